@@ -1,0 +1,270 @@
+"""`open_log`: one robot log, whatever wrote it.
+
+A :class:`Log` knows its channels (schema, encoding, count, rate, whether the
+toolkit can decode them), the role each topic plays, its metadata, the ego
+trajectory, the camera calibration and mounting, and a frame index over the
+camera stream. Everything recovered from (damage, defaults, bad samples) is in
+``log.issues`` and issued once as a :class:`~mimic_core.errors.LogWarning`.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+from mcap.records import Schema
+
+from mimic_core.errors import Issue, LogWarning, NoCameraError
+from mimic_core.io import adapters
+from mimic_core.io.decoding import Decoders
+from mimic_core.io.mcap_file import McapFile
+from mimic_core.io.roles import TopicInfo, detect_roles
+from mimic_core.io.trajectory import Trajectory, build_trajectory
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """One topic of the log. Rates in Hz, times in ns since the epoch."""
+
+    id: int
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    message_encoding: str
+    message_count: int
+    start_ns: int | None
+    end_ns: int | None
+    decodable: bool
+    problem: str | None = None
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean message rate over the channel's own time span (0 with fewer than 2 messages)."""
+        if self.message_count < 2 or not self.end_ns or self.end_ns <= self.start_ns:
+            return 0.0
+        return (self.message_count - 1) / ((self.end_ns - self.start_ns) / 1e9)
+
+
+def open_log(path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> "Log":
+    """Open an MCAP log. ``roles`` overrides detected topic roles, e.g. ``{"camera": "/cam"}``."""
+    return Log(path, roles=roles, chunk_cache=chunk_cache)
+
+
+class Log:
+    """An open robot log (see module docstring). Use as a context manager or call ``close()``."""
+
+    def __init__(self, path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8):
+        self.path = Path(path)
+        self.issues: list[Issue] = []
+        self.file = McapFile(self.path, chunk_cache=chunk_cache, on_issue=self._report)
+        self._decoders = Decoders()
+        self.channels: list[ChannelInfo] = []
+        for ch in sorted(self.file.channels.values(), key=lambda c: c.topic):
+            sch = self.file.schemas.get(ch.schema_id)
+            schema = Schema(id=sch.id, name=sch.name, encoding=sch.encoding, data=sch.data) if sch else None
+            decoder = self._decoders.for_channel(ch.id, ch.message_encoding, schema)
+            ix = self.file.channel_index(ch.id)
+            n = len(ix.log_time)
+            info = ChannelInfo(
+                id=ch.id, topic=ch.topic, schema_name=sch.name if sch else "", schema_encoding=sch.encoding if sch else "",
+                message_encoding=ch.message_encoding, message_count=n,
+                start_ns=int(ix.log_time[0]) if n else None, end_ns=int(ix.log_time[-1]) if n else None,
+                decodable=decoder is not None, problem=self._decoders.problems.get(ch.id))
+            self.channels.append(info)
+            if decoder is None:
+                self._report(Issue("undecodable_topic", f"{self.path}: topic {ch.topic} cannot be decoded "
+                                   f"({info.problem}); listed, not read"))
+        self._by_topic = {c.topic: c for c in self.channels}
+        self.roles = detect_roles([TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable)
+                                   for c in self.channels], roles)
+        self._decode_failures: dict[str, int] = {}
+
+    # -- plumbing ---------------------------------------------------------------
+    def _report(self, issue: Issue) -> None:
+        self.issues.append(issue)
+        warnings.warn(LogWarning(issue.message), stacklevel=3)
+
+    def close(self) -> None:
+        self.file.close()
+
+    def __enter__(self) -> "Log":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"Log({str(self.path)!r}, {len(self.channels)} channels, {self.duration_s:.1f} s)"
+
+    # -- summary --------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    @property
+    def metadata(self) -> dict[str, dict[str, str]]:
+        return self.file.metadata
+
+    @property
+    def start_ns(self) -> int | None:
+        starts = [c.start_ns for c in self.channels if c.start_ns is not None]
+        return min(starts) if starts else None
+
+    @property
+    def end_ns(self) -> int | None:
+        ends = [c.end_ns for c in self.channels if c.end_ns is not None]
+        return max(ends) if ends else None
+
+    @property
+    def duration_s(self) -> float:
+        if self.start_ns is None:
+            return 0.0
+        return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def message_count(self) -> int:
+        return sum(c.message_count for c in self.channels)
+
+    def channel(self, topic: str) -> ChannelInfo:
+        from mimic_core.errors import ConfigError
+
+        try:
+            return self._by_topic[topic]
+        except KeyError:
+            raise ConfigError(f"{self.path}: no topic {topic!r}") from None
+
+    def role_channel(self, role: str) -> ChannelInfo | None:
+        topic = self.roles.get(role)
+        return self._by_topic[topic] if topic else None
+
+    @property
+    def has_camera(self) -> bool:
+        return "camera" in self.roles
+
+    # -- messages -------------------------------------------------------------------
+    def _decoder(self, ch: ChannelInfo):
+        return self._decoders.for_channel(ch.id, ch.message_encoding, None) if ch.decodable else None
+
+    def decode(self, ch: ChannelInfo, data):
+        """Decode one message's bytes; None (counted and reported once) when it does not decode."""
+        dec = self._decoder(ch)
+        try:
+            return dec(data)
+        except Exception as e:
+            n = self._decode_failures.get(ch.topic, 0)
+            self._decode_failures[ch.topic] = n + 1
+            if n == 0:
+                self._report(Issue("bad_message", f"{self.path}: a message on {ch.topic} does not decode "
+                                   f"({type(e).__name__}: {e}); such messages are skipped"))
+            return None
+
+    def messages(self, topic: str, start_ns: int | None = None, end_ns: int | None = None):
+        """Yield (log_time_ns, decoded message) of one topic within [start_ns, end_ns)."""
+        ch = self.channel(topic)
+        if not ch.decodable:
+            return
+        for m in self.file.iter_messages([ch.id], start_ns, end_ns):
+            msg = self.decode(ch, m.data)
+            if msg is not None:
+                yield m.log_time, msg
+
+    # -- state ----------------------------------------------------------------------
+    @cached_property
+    def trajectory(self) -> Trajectory:
+        """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
+        pose_t, pose_rows = [], []
+        odo = self.role_channel("odometry")
+        if odo is not None and odo.decodable:
+            for t, msg in self.messages(odo.topic):
+                for row in adapters.pose_rows(odo.schema_name, msg):
+                    pose_t.append(t)
+                    pose_rows.append(row)
+        gps_t, gps_rows = [], []
+        gps = self.role_channel("gps")
+        if gps is not None and gps.decodable:
+            for t, msg in self.messages(gps.topic):
+                row = adapters.gps_row(gps.schema_name, msg)
+                if row is not None:
+                    gps_t.append(t)
+                    gps_rows.append(row)
+        issues: list[Issue] = []
+        traj = build_trajectory(np.array(pose_t, np.int64), np.array(pose_rows, np.float64).reshape(-1, 10),
+                                np.array(gps_t, np.int64), np.array(gps_rows, np.float64).reshape(-1, 4),
+                                source=str(self.path), enu_origin=self.enu_origin, issues=issues)
+        for issue in issues:
+            self._report(issue)
+        return traj
+
+    def trajectory_df(self):
+        """The ego trajectory as a polars DataFrame (columns: see ``TRAJECTORY_COLUMNS``)."""
+        return self.trajectory.to_polars()
+
+    @property
+    def enu_origin(self) -> tuple[float, float, float] | None:
+        """The local ENU origin given in the log's metadata (``origin_lat/lon/alt``), if any."""
+        for rec in self.metadata.values():
+            if "origin_lat" in rec and "origin_lon" in rec:
+                try:
+                    return float(rec["origin_lat"]), float(rec["origin_lon"]), float(rec.get("origin_alt", 0.0))
+                except ValueError:
+                    return None
+        return None
+
+    # -- camera -----------------------------------------------------------------------
+    @cached_property
+    def camera(self):
+        """The camera model from the calibration topic, else the Coco fisheye default (with a warning)."""
+        from mimic_core.geometry import coco_front_camera
+
+        cal = self.role_channel("calibration")
+        problem = "the log has no calibration topic"
+        if cal is not None:
+            for _t, msg in self.messages(cal.topic):
+                try:
+                    return adapters.camera_from_calibration(msg)
+                except (ValueError, TypeError) as e:
+                    problem = f"calibration on {cal.topic} is unusable ({e})"
+                    break
+            else:
+                problem = f"calibration topic {cal.topic} has no readable message"
+        width, height = self._image_size()
+        cam = coco_front_camera(width, height)
+        self._report(Issue("default_calibration", f"{self.path}: {problem}; using the default Coco fisheye "
+                           f"(Kannala-Brandt, fx=fy={cam.fx:.2f} at {width}x{height})"))
+        return cam
+
+    def _image_size(self) -> tuple[int, int]:
+        if self.has_camera:
+            try:
+                img = self.frames.image(0)
+                return int(img.shape[1]), int(img.shape[0])
+            except Exception:  # noqa: BLE001 - fall back to the Coco size
+                pass
+        return 480, 270
+
+    @cached_property
+    def mount(self):
+        """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default."""
+        from mimic_core.geometry import CameraMount
+
+        rec = self.metadata.get("camera_mount")
+        if rec:
+            try:
+                return CameraMount(**{k: float(v) for k, v in rec.items()
+                                      if k in ("x", "y", "z", "roll", "pitch", "yaw")})
+            except (ValueError, TypeError):
+                pass
+        return CameraMount()
+
+    @cached_property
+    def frames(self):
+        """The frame index over the camera stream; raises NoCameraError when the log has none."""
+        from mimic_core.io.frames import FrameIndex
+
+        if not self.has_camera:
+            raise NoCameraError(self.path, "has no camera image topic")
+        return FrameIndex(self, self.role_channel("camera"))

@@ -1,0 +1,48 @@
+"""The `mimic` command line: thin commands over library functions.
+
+Each command lives in ``mimic_viz/commands/<name>.py`` and exposes
+``register(app)``. Problems that stop a command become one line on stderr and
+a non-zero exit code (``--debug`` shows the traceback); damage a command
+recovers from is a warning on stderr and the command exits 0.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from mimic_viz.commands import COMMANDS
+from mimic_viz.commands._common import state
+
+app = typer.Typer(
+    name="mimic",
+    help="MIMIC toolkit: read, simulate, curate and show sidewalk-robot MCAP logs.\n\n"
+    "Example: mimic info recordings/sample/log_000.mcap",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show the full traceback when a command fails."),
+) -> None:
+    state.debug = debug
+
+
+for _name in COMMANDS:
+    importlib.import_module(f"mimic_viz.commands.{_name}").register(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    from mimic_viz.commands._common import run_app
+
+    return run_app(app, sys.argv[1:] if argv is None else argv)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
