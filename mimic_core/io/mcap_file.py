@@ -543,7 +543,7 @@ class McapFile:
         n_msgs = sum(len(ix.log_time) for ix in self._index.values())
         if not clean_end:
             span = self._time_span()
-            rng = f"{span[0] / 1e9:.3f}-{span[1] / 1e9:.3f} s" if span else "no messages"
+            rng = fmt_span(*span) if span else "no messages"
             self._issue(Issue(
                 "truncated",
                 f"{self.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
@@ -594,7 +594,7 @@ class McapFile:
     def _report_bad_chunk(self, ch: ChunkInfo) -> None:
         self._issue(Issue(
             "bad_chunk",
-            f"{self.path}: skipped the chunk at byte {ch.offset} ({ch.start_ns / 1e9:.3f}-{ch.end_ns / 1e9:.3f} s): "
+            f"{self.path}: skipped the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}): "
             f"{ch.bad}"))
 
     def chunk_data(self, i: int, verify: bool = False):
@@ -715,6 +715,16 @@ class McapFile:
             m = self.read_message(int(cids[j]), int(ks[j]), verify=verify)
             if m is not None:
                 yield m
+
+
+def fmt_span(start_ns: int, end_ns: int) -> str:
+    """'2026-01-01T00:00:00.000Z to ...T00:00:01.800Z (1.800 s)' for warnings."""
+    from datetime import datetime, timezone
+
+    def iso(t):
+        return datetime.fromtimestamp(t / 1e9, tz=timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
+
+    return f"{iso(start_ns)} to {iso(end_ns)}, {(end_ns - start_ns) / 1e9:.3f} s"
 
 
 _ZSTD = None

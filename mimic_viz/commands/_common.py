@@ -8,7 +8,6 @@ import traceback
 import warnings
 from dataclasses import dataclass
 
-import click
 import typer
 
 from mimic_core.errors import LogWarning, MimicError
@@ -51,26 +50,23 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 
 def run_app(app: typer.Typer, argv: list[str]) -> int:
-    """Run the typer app; turn failures into one line and an exit code."""
+    """Run the typer app; turn failures into one line on stderr and an exit code.
+
+    Usage errors keep click's own message (exit 2); toolkit errors and OS errors
+    print ``error: <one line>`` (exit 1); anything else is a bug, still one line
+    (exit 2) unless ``--debug``.
+    """
     warnings.showwarning = _show_warning
     debug = "--debug" in argv
     try:
-        app(args=argv, prog_name="mimic", standalone_mode=False)
+        app(args=argv, prog_name="mimic")  # standalone: click handles usage errors and --help
         return 0
-    except click.exceptions.Exit as e:
-        return e.exit_code
-    except click.ClickException as e:  # usage errors: click's own message
-        e.show()
-        return e.exit_code
-    except click.exceptions.Abort:
-        print("error: aborted", file=sys.stderr)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
         return 130
-    except MimicError as e:
-        if debug:
-            traceback.print_exc()
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except (OSError, ValueError) as e:
+    except (MimicError, OSError) as e:
         if debug:
             traceback.print_exc()
         print(f"error: {e}", file=sys.stderr)
@@ -78,5 +74,17 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     except Exception as e:  # a bug: still one line unless --debug
         if debug:
             traceback.print_exc()
-        print(f"error: internal error ({type(e).__name__}: {e}); rerun with --debug", file=sys.stderr)
+        print(f"error: internal error ({type(e).__name__}: {e}); rerun with --debug for the traceback",
+              file=sys.stderr)
         return 2
+
+
+def parse_roles(pairs: list[str]) -> dict[str, str]:
+    """``["camera=/cam", ...]`` -> ``{"camera": "/cam"}`` (a bad pair is a usage error)."""
+    out = {}
+    for p in pairs:
+        role, sep, topic = p.partition("=")
+        if not sep or not role or not topic:
+            raise typer.BadParameter(f"expected ROLE=TOPIC, got {p!r}", param_hint="--role")
+        out[role.strip()] = topic.strip()
+    return out
