@@ -1,0 +1,347 @@
+"""Procedural sidewalk neighbourhood from a seed: :func:`generate_scene`.
+
+A grid of blocks (the outer ring is scenery, the robot's route runs around and
+between the inner blocks). From each block's edge inwards: curb, an optional
+grass strip, the sidewalk, a front yard or a plaza, then buildings. Roads have
+gutters, dashed centre lines and zebra crosswalks where the sidewalks meet the
+road, with lowered curb ramps (tactile pads) at both ends. Street furniture:
+lamps, trees, hydrants, benches, bins, parked scooters, debris, traffic lights,
+parked cars. Pedestrians walk along the route (towards and away from the
+robot), across the crosswalks, or stand at the edges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mimic_core.errors import ConfigError
+from mimic_core.sim import scene as S
+from mimic_core.sim.scene import Pedestrian, Scene
+
+_FACADES = [(0.45, 0.22, 0.16), (0.55, 0.30, 0.20), (0.62, 0.56, 0.46), (0.70, 0.66, 0.58), (0.50, 0.50, 0.50),
+            (0.80, 0.78, 0.72), (0.45, 0.50, 0.55), (0.62, 0.52, 0.38), (0.36, 0.30, 0.28), (0.70, 0.60, 0.50)]
+_CARS = [(0.55, 0.05, 0.05), (0.05, 0.10, 0.35), (0.75, 0.75, 0.75), (0.08, 0.08, 0.08), (0.85, 0.85, 0.82),
+         (0.30, 0.32, 0.35), (0.10, 0.25, 0.12)]
+_SHIRTS = [(0.55, 0.08, 0.08), (0.08, 0.15, 0.45), (0.75, 0.75, 0.72), (0.08, 0.08, 0.08), (0.15, 0.40, 0.20),
+           (0.70, 0.55, 0.10), (0.45, 0.25, 0.50), (0.35, 0.35, 0.38)]
+_PANTS = [(0.08, 0.10, 0.22), (0.06, 0.06, 0.06), (0.35, 0.30, 0.22), (0.25, 0.25, 0.27), (0.15, 0.18, 0.35)]
+_SKINS = [(0.75, 0.55, 0.42), (0.55, 0.38, 0.26), (0.36, 0.24, 0.16), (0.80, 0.62, 0.50), (0.10, 0.08, 0.06)]
+
+
+def _snap(v: float) -> float:
+    return round(round(v / S.RASTER_RES) * S.RASTER_RES, 4)
+
+
+class _Builder:
+    def __init__(self) -> None:
+        self.rects: list = []
+        self.boxes: list = []
+        self.cyls: list = []
+        self.sph: list = []
+        self.lights: list = []
+
+    def rect(self, code, x0, y0, x1, y1):
+        self.rects.append((code, _snap(min(x0, x1)), _snap(min(y0, y1)), _snap(max(x0, x1)), _snap(max(y0, y1))))
+
+    def box(self, x0, y0, z0, x1, y1, z1, mat, rgb):
+        self.boxes.append(((min(x0, x1), min(y0, y1), z0, max(x0, x1), max(y0, y1), z1), mat, rgb))
+
+    def cyl(self, cx, cy, r, z0, z1, mat, rgb):
+        self.cyls.append(((cx, cy, r, z0, z1), mat, rgb))
+
+    def sphere(self, cx, cy, cz, r, mat, rgb):
+        self.sph.append(((cx, cy, cz, r), mat, rgb))
+
+
+def _jitter(rgb, rng, amount=0.08):
+    return tuple(float(np.clip(c * (1.0 + rng.uniform(-amount, amount)), 0.0, 1.0)) for c in rgb)
+
+
+def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400.0, t0_ns: int = 0,
+                   n_blocks: int = 5, n_pedestrians: int | None = None) -> Scene:
+    """Build a neighbourhood and a route through it, deterministically from ``seed``.
+
+    n_blocks: blocks per side (>= 3; the outer ring is scenery). route_length_m:
+    the route is at least this long. t0_ns: scene time zero (pedestrians).
+    """
+    if n_blocks < 3:
+        raise ConfigError(f"generate_scene: n_blocks must be >= 3, got {n_blocks}")
+    if lighting not in S.LIGHTINGS:
+        raise ConfigError(f"generate_scene: lighting must be one of {S.LIGHTINGS}, got {lighting!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5157]))
+    BW, BH, RW = _snap(rng.uniform(48, 72)), _snap(rng.uniform(38, 58)), _snap(rng.uniform(8.5, 11.5))
+    curb_w = 0.3
+    grass_w = _snap(rng.uniform(0.9, 1.8)) if rng.random() < 0.75 else 0.0
+    sw = _snap(rng.uniform(1.9, 2.8))
+    s_off = round(curb_w + grass_w + sw / 2.0, 4)
+    px, py = BW + RW, BH + RW
+    ox, oy = _snap(-(n_blocks * px - RW) / 2.0), _snap(-(n_blocks * py - RW) / 2.0)
+    bx0 = [round(ox + i * px, 4) for i in range(n_blocks)]
+    by0 = [round(oy + j * py, 4) for j in range(n_blocks)]
+    bounds = (_snap(ox - RW), _snap(oy - RW), _snap(ox + n_blocks * px), _snap(oy + n_blocks * py))
+    b = _Builder()
+    b.rect(S.G_ROAD, *bounds)
+
+    # centre lines: dashed yellow along each road, between intersections
+    for i in range(n_blocks + 1):
+        xc = ox + i * px - RW / 2.0
+        for j in range(n_blocks):
+            for y in np.arange(by0[j] + 2.0, by0[j] + BH - 2.0, 6.0):
+                b.rect(S.G_MARK_YELLOW, xc - 0.05, y, xc + 0.05, min(y + 3.0, by0[j] + BH - 2.0))
+    for j in range(n_blocks + 1):
+        yc = oy + j * py - RW / 2.0
+        for i in range(n_blocks):
+            for x in np.arange(bx0[i] + 2.0, bx0[i] + BW - 2.0, 6.0):
+                b.rect(S.G_MARK_YELLOW, x, yc - 0.05, min(x + 3.0, bx0[i] + BW - 2.0), yc + 0.05)
+
+    blocks = []
+    for i in range(n_blocks):
+        for j in range(n_blocks):
+            blocks.append((i, j, bx0[i], by0[j], bx0[i] + BW, by0[j] + BH))
+    for (_, _, x0, y0, x1, y1) in blocks:
+        b.rect(S.G_GUTTER, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)
+
+    # crosswalks on the continuation of every ring line across the roads
+    xw = 3.0
+    for i in range(n_blocks - 1):
+        xa, xb = bx0[i] + BW, bx0[i + 1]
+        for j in range(n_blocks):
+            for yl in (by0[j] + s_off, by0[j] + BH - s_off):
+                b.rect(S.G_XWALK_GAP, xa, yl - xw / 2, xb, yl + xw / 2)
+                for x in np.arange(xa + 0.3, xb - 0.5, 1.0):
+                    b.rect(S.G_XWALK_STRIPE, x, yl - xw / 2, x + 0.5, yl + xw / 2)
+    for j in range(n_blocks - 1):
+        ya, yb = by0[j] + BH, by0[j + 1]
+        for i in range(n_blocks):
+            for xl in (bx0[i] + s_off, bx0[i] + BW - s_off):
+                b.rect(S.G_XWALK_GAP, xl - xw / 2, ya, xl + xw / 2, yb)
+                for y in np.arange(ya + 0.3, yb - 0.5, 1.0):
+                    b.rect(S.G_XWALK_STRIPE, xl - xw / 2, y, xl + xw / 2, y + 0.5)
+
+    for (bi, bj, x0, y0, x1, y1) in blocks:
+        _block(b, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, n_blocks, xw)
+
+    # the route: a walk on the lattice of ring-line corners of the inner blocks
+    X = sorted(v for i in range(1, n_blocks - 1) for v in (bx0[i] + s_off, bx0[i] + BW - s_off))
+    Y = sorted(v for j in range(1, n_blocks - 1) for v in (by0[j] + s_off, by0[j] + BH - s_off))
+    route = _route(rng, X, Y, route_length_m)
+
+    scene = Scene(
+        seed=int(seed), lighting=lighting, t0_ns=int(t0_ns), bounds=bounds,
+        layout={"block_w": BW, "block_h": BH, "road_w": RW, "n_blocks": n_blocks, "origin": [ox, oy],
+                "curb_w": curb_w, "grass_w": grass_w, "sidewalk_w": sw, "ring_offset": s_off,
+                "raised_h": S.RAISED_H, "crosswalk_w": xw},
+        ground_rects=np.array(b.rects, np.float64).reshape(-1, 5),
+        boxes=np.array([r[0] for r in b.boxes]).reshape(-1, 6), box_mat=np.array([r[1] for r in b.boxes], np.int32),
+        box_rgb=np.array([r[2] for r in b.boxes], np.float32).reshape(-1, 3),
+        cyls=np.array([r[0] for r in b.cyls]).reshape(-1, 5), cyl_mat=np.array([r[1] for r in b.cyls], np.int32),
+        cyl_rgb=np.array([r[2] for r in b.cyls], np.float32).reshape(-1, 3),
+        spheres=np.array([r[0] for r in b.sph]).reshape(-1, 4), sph_mat=np.array([r[1] for r in b.sph], np.int32),
+        sph_rgb=np.array([r[2] for r in b.sph], np.float32).reshape(-1, 3),
+        lights=np.array(b.lights).reshape(-1, 3), route=route,
+        geo_origin=(round(34.05 + rng.uniform(-0.05, 0.05), 6), round(-118.25 + rng.uniform(-0.05, 0.05), 6), 90.0),
+    )
+    scene.pedestrians = _pedestrians(rng, scene, route, sw, n_pedestrians)
+    return scene
+
+
+def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, nb, xw) -> None:
+    H = S.RAISED_H
+    b.rect(S.G_CURB, x0, y0, x1, y1)
+    has_grass = grass_w > 0
+    g = curb_w
+    if has_grass:
+        b.rect(S.G_GRASS, x0 + g, y0 + g, x1 - g, y1 - g)
+        g += grass_w
+    b.rect(S.G_SIDEWALK, x0 + g, y0 + g, x1 - g, y1 - g)
+    inner = curb_w + grass_w + sw
+    commercial = rng.random() < 0.4
+    setback = 0.0 if commercial else _snap(rng.uniform(2.0, 6.0))
+    b.rect(S.G_PLAZA if commercial else S.G_GRASS, x0 + inner, y0 + inner, x1 - inner, y1 - inner)
+    d_b = inner + setback
+    # curb ramps where the ring lines leave the block (to the crosswalks)
+    for yl in (y0 + s_off, y1 - s_off):
+        if bi > 0:
+            b.rect(S.G_RAMP, x0, yl - xw / 2, x0 + s_off, yl + xw / 2)
+            b.rect(S.G_TACTILE, x0, yl - xw / 2, x0 + 0.6, yl + xw / 2)
+        if bi < nb - 1:
+            b.rect(S.G_RAMP, x1 - s_off, yl - xw / 2, x1, yl + xw / 2)
+            b.rect(S.G_TACTILE, x1 - 0.6, yl - xw / 2, x1, yl + xw / 2)
+    for xl in (x0 + s_off, x1 - s_off):
+        if bj > 0:
+            b.rect(S.G_RAMP, xl - xw / 2, y0, xl + xw / 2, y0 + s_off)
+            b.rect(S.G_TACTILE, xl - xw / 2, y0, xl + xw / 2, y0 + 0.6)
+        if bj < nb - 1:
+            b.rect(S.G_RAMP, xl - xw / 2, y1 - s_off, xl + xw / 2, y1)
+            b.rect(S.G_TACTILE, xl - xw / 2, y1 - 0.6, xl + xw / 2, y1)
+
+    # sides: (axis along, u0, u1, edge coordinate, inward sign)
+    sides = [("x", x0, x1, y0, +1), ("x", x0, x1, y1, -1), ("y", y0, y1, x0, +1), ("y", y0, y1, x1, -1)]
+
+    def P(ax, u, c, n, d):  # side coordinate u, inset d -> world (x, y)
+        return (u, c + n * d) if ax == "x" else (c + n * d, u)
+
+    def fbox(ax, u, c, n, d, along, across, z0, z1, mat, rgb):
+        x, y = P(ax, u, c, n, d)
+        hx, hy = (along / 2, across / 2) if ax == "x" else (across / 2, along / 2)
+        b.box(x - hx, y - hy, z0, x + hx, y + hy, z1, mat, rgb)
+
+    for ax, u0, u1, c, n in sides:
+        # buildings
+        u = u0 + d_b + rng.uniform(0, 4)
+        depth = rng.uniform(10, 16)
+        while u < u1 - d_b - 6:
+            w = min(rng.uniform(8, 24), u1 - d_b - u)
+            h = rng.uniform(6, 18) if commercial else rng.uniform(4.5, 9)
+            rgb = _jitter(_FACADES[rng.integers(len(_FACADES))], rng)
+            fbox(ax, u + w / 2, c, n, d_b + depth / 2, w, depth, H, H + h, S.M_FACADE, rgb)
+            gap = rng.uniform(0.0, 1.5) if commercial else rng.uniform(2.0, 6.0)
+            if not commercial and gap > 3.2 and rng.random() < 0.7:  # driveway in the gap
+                gu = u + w + gap / 2
+                for d_a, d_b2 in ((0.0, curb_w + grass_w), (inner, d_b + 4)):
+                    xa, ya = P(ax, gu - 1.5, c, n, d_a)
+                    xb, yb = P(ax, gu + 1.5, c, n, d_b2)
+                    b.rect(S.G_DRIVEWAY, xa, ya, xb, yb)
+            u += w + gap
+        lo, hi = u0 + 6.0, u1 - 6.0
+        if hi <= lo:
+            continue
+        # street lamps
+        for ul in np.arange(lo + rng.uniform(0, 8), hi, rng.uniform(24, 32)):
+            x, y = P(ax, ul, c, n, curb_w + 0.35)
+            b.cyl(x, y, 0.08, H, H + 5.5, S.M_POLE, (0.25, 0.26, 0.27))
+            fbox(ax, ul, c, n, curb_w + 0.7, 0.35, 0.8, H + 5.35, H + 5.55, S.M_LAMP, (0.3, 0.3, 0.3))
+            lx, ly = P(ax, ul, c, n, curb_w + 0.9)
+            b.lights.append((lx, ly, H + 5.3))
+        # trees in the grass strip
+        if has_grass:
+            for ut in np.arange(lo + rng.uniform(2, 6), hi, rng.uniform(8, 14)):
+                if rng.random() < 0.25:
+                    continue
+                x, y = P(ax, ut, c, n, curb_w + grass_w / 2)
+                th, r = rng.uniform(2.0, 3.0), rng.uniform(1.3, 2.4)
+                b.cyl(x, y, rng.uniform(0.11, 0.18), H, H + th + r * 0.5, S.M_TRUNK, _jitter((0.22, 0.15, 0.09), rng))
+                b.sphere(x, y, H + th + r * 0.7, r, S.M_FOLIAGE, _jitter((0.10, 0.22, 0.06), rng, 0.25))
+        if rng.random() < 0.5:
+            x, y = P(ax, rng.uniform(lo, hi), c, n, curb_w + 0.4)
+            b.cyl(x, y, 0.13, H, H + 0.6, S.M_HYDRANT, (0.60, 0.06, 0.04))
+            b.sphere(x, y, H + 0.6, 0.11, S.M_HYDRANT, (0.60, 0.06, 0.04))
+        if rng.random() < 0.4:
+            fbox(ax, rng.uniform(lo, hi), c, n, inner - 0.35, 1.6, 0.5, H + 0.2, H + 0.5, S.M_BENCH, _jitter((0.35, 0.20, 0.10), rng))
+        for _ in range(rng.integers(0, 3)):
+            d = inner - 0.35 if rng.random() < 0.6 else curb_w + 0.45
+            fbox(ax, rng.uniform(lo, hi), c, n, d, 0.55, 0.55, H, H + 1.0, S.M_BIN,
+                 [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)])
+        for _ in range(rng.integers(0, 3)):  # parked scooters, some in the robot's lane
+            us = rng.uniform(lo, hi)
+            d = s_off + rng.choice([-1, 1]) * rng.uniform(0.2, sw / 2 - 0.3)
+            rgb = [(0.1, 0.1, 0.1), (0.05, 0.45, 0.15), (0.85, 0.35, 0.05), (0.8, 0.8, 0.8)][rng.integers(4)]
+            fbox(ax, us, c, n, d, 1.1, 0.18, H + 0.06, H + 0.18, S.M_SCOOTER, rgb)
+            x, y = P(ax, us + 0.5, c, n, d)
+            b.cyl(x, y, 0.025, H + 0.1, H + 1.1, S.M_SCOOTER, (0.15, 0.15, 0.15))
+            fbox(ax, us + 0.5, c, n, d, 0.05, 0.5, H + 1.05, H + 1.1, S.M_SCOOTER, (0.15, 0.15, 0.15))
+        for _ in range(rng.integers(0, 2)):  # debris
+            d = s_off + rng.uniform(-sw / 2 + 0.2, sw / 2 - 0.2)
+            sz = rng.uniform(0.15, 0.4)
+            fbox(ax, rng.uniform(lo, hi), c, n, d, sz, sz * rng.uniform(0.6, 1.2), H, H + sz * 0.6, S.M_FOD,
+                 [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)])
+        # parked cars along the curb
+        uc = u0 + 9.0 + rng.uniform(0, 4)
+        while uc < u1 - 11.0:
+            if rng.random() < 0.5:
+                rgb = _jitter(_CARS[rng.integers(len(_CARS))], rng)
+                fbox(ax, uc, c, n, -1.45, 4.4, 1.8, 0.25, 1.0, S.M_CAR, rgb)
+                fbox(ax, uc - 0.2, c, n, -1.45, 2.4, 1.6, 1.0, 1.45, S.M_CAR_GLASS, (0.05, 0.06, 0.07))
+            uc += rng.uniform(5.5, 9.0)
+    # traffic lights at the corners
+    for cx, sx in ((x0, 1), (x1, -1)):
+        for cy, sy in ((y0, 1), (y1, -1)):
+            if rng.random() < 0.5:
+                px_, py_ = cx + sx * (curb_w + 0.3), cy + sy * (curb_w + 0.3)
+                b.cyl(px_, py_, 0.1, H, H + 3.3, S.M_POLE, (0.2, 0.2, 0.18))
+                b.box(px_ - 0.16, py_ - 0.16, H + 2.5, px_ + 0.16, py_ + 0.16, H + 3.4, S.M_TRAFFIC_LIGHT, (0.12, 0.12, 0.05))
+
+
+def _route(rng, X, Y, length_m) -> np.ndarray:
+    """A walk on the ring-corner lattice, no U-turns, at least ``length_m`` long."""
+    nx, ny = len(X), len(Y)
+    a, bb = int(rng.integers(nx)), int(rng.integers(ny))
+    # start on a sidewalk segment: a and its neighbour are in the same block (a//2 pairs)
+    dirs = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+    d = dirs[int(rng.integers(4))]
+    nodes = []
+    # begin in the middle of a sidewalk edge behind the first corner
+    if d[0] != 0:
+        a = (a // 2) * 2 + (0 if d[0] > 0 else 1)
+    else:
+        bb = (bb // 2) * 2 + (0 if d[1] > 0 else 1)
+    total = 0.0
+    cur = (a, bb)
+    prev_pt = None
+    while total < length_m or len(nodes) < 3:
+        pt = (X[cur[0]], Y[cur[1]])
+        if prev_pt is not None:
+            total += math.dist(pt, prev_pt)
+        nodes.append(pt)
+        prev_pt = pt
+        opts = []
+        for dd in dirs:
+            if dd == (-d[0], -d[1]):
+                continue
+            na, nb = cur[0] + dd[0], cur[1] + dd[1]
+            if 0 <= na < nx and 0 <= nb < ny:
+                opts.append(dd)
+        if not opts:
+            opts = [(-d[0], -d[1])]
+        w = np.array([2.2 if dd == d else 1.0 for dd in opts])
+        d = opts[int(rng.choice(len(opts), p=w / w.sum()))]
+        cur = (cur[0] + d[0], cur[1] + d[1])
+    nodes = np.array(nodes, np.float64)
+    # start in the middle of the first edge
+    nodes[0] = (nodes[0] + nodes[1]) / 2.0
+    return nodes
+
+
+def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None) -> list:
+    peds = []
+    n = int(rng.integers(18, 34)) if n is None else n
+    seg = np.diff(route, axis=0)
+    seglen = np.linalg.norm(seg, axis=1)
+    mids = (route[:-1] + route[1:]) / 2
+    walkable = [k for k in range(len(seg)) if seglen[k] > 8 and scene.ground_height(*mids[k]) > 0]
+    crossings = [k for k in range(len(seg)) if scene.ground_height(*mids[k]) == 0]
+
+    def look():
+        return dict(height=float(rng.uniform(1.5, 1.9)), shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
+                    pants=_PANTS[rng.integers(len(_PANTS))], skin=_SKINS[rng.integers(len(_SKINS))])
+
+    for _ in range(n):
+        r = rng.random()
+        if r < 0.6 and walkable:
+            k = walkable[int(rng.integers(len(walkable)))]
+            dvec = seg[k] / seglen[k]
+            nrm = np.array([-dvec[1], dvec[0]])
+            off = rng.uniform(-0.6, 0.6) * min(1.0, sw / 2.4)
+            a = rng.uniform(0, seglen[k] * 0.5)
+            bnd = min(seglen[k], a + rng.uniform(8, 40))
+            path = [route[k] + dvec * a + nrm * off, route[k] + dvec * bnd + nrm * off]
+            peds.append(Pedestrian(path=path, speed=float(rng.uniform(0.9, 1.5)), phase=float(rng.uniform(0, 80)),
+                                   kind="along", **look()))
+        elif r < 0.8 and crossings:
+            k = crossings[int(rng.integers(len(crossings)))]
+            dvec = seg[k] / seglen[k]
+            nrm = np.array([-dvec[1], dvec[0]])
+            off = rng.uniform(-1.0, 1.0)
+            path = [route[k] - dvec * 1.0 + nrm * off, route[k + 1] + dvec * 1.0 + nrm * off]
+            peds.append(Pedestrian(path=path, speed=float(rng.uniform(1.1, 1.6)), phase=float(rng.uniform(0, 60)),
+                                   kind="across", **look()))
+        elif walkable:
+            k = walkable[int(rng.integers(len(walkable)))]
+            dvec = seg[k] / seglen[k]
+            nrm = np.array([-dvec[1], dvec[0]])
+            off = rng.choice([-1, 1]) * (sw / 2 + 0.1)
+            p = route[k] + dvec * rng.uniform(3, seglen[k] - 3) + nrm * off
+            peds.append(Pedestrian(path=[p], speed=0.0, phase=0.0, kind="standing", **look()))
+    return peds
