@@ -1,0 +1,247 @@
+"""Curate logs into a dataset catalog: one row per 5 Hz sample, as parquet.
+
+``curate_log`` runs the pipeline on one log; ``curate`` runs it over many
+(optionally in worker processes), skips logs already in the catalog with the
+same content hash and settings, reports and skips logs that fail to read, and
+writes the catalog atomically. Reading the catalog back is a lazy polars scan,
+so it scales to thousands of logs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+import polars as pl
+
+from mimic_core.curation import samples as S
+from mimic_core.curation.config import CurationConfig
+from mimic_core.curation.motion import estimate_motion
+from mimic_core.curation.truth import read_truth, truth_at
+from mimic_core.errors import MimicError, NoCameraError
+
+CATALOG_COLUMNS = (
+    "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",
+    "behavior", "abnormal", "abnormal_kind", "window_abnormal", "full_window", "keep", "weight",
+    "goal_strategy", "goal_x", "goal_y", "goal_d", "goal_cos", "goal_sin", "split",
+    "log_duration_s", "log_distance_m", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
+)
+
+
+def config_hash(cfg: CurationConfig) -> str:
+    return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def split_of(log_name: str, cfg: CurationConfig) -> str:
+    """train/val/test by a stable hash of the log's file name (same log, same split, everywhere)."""
+    u = int(hashlib.sha256(f"{cfg.seed}:{log_name}".encode()).hexdigest()[:12], 16) / float(1 << 48)
+    a, b, _ = cfg.split
+    return "train" if u < a else ("val" if u < a + b else "test")
+
+
+def _seed_for(log_hash: str, cfg: CurationConfig) -> int:
+    return int(hashlib.sha256(f"{cfg.seed}:{log_hash}".encode()).hexdigest()[:15], 16)
+
+
+def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, log_hash: str | None = None,
+               roles: dict | None = None) -> pl.DataFrame:
+    """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
+    from mimic_core.io import open_log
+    from mimic_core.io.hashing import content_hash
+
+    cfg = cfg or CurationConfig()
+    path = Path(path)
+    log_hash = log_hash or content_hash(path)
+    with open_log(path, roles=roles) as log:
+        traj = log.trajectory
+        if not log.has_camera:
+            raise NoCameraError(path, "has no camera image topic; curation needs camera frames")
+        frame_t = log.frames.t_ns
+        truth = read_truth(log)
+    if len(traj) < 2:
+        raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
+    motion = estimate_motion(traj)
+    fidx, seg = S.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
+    t_ns = frame_t[fidx]
+    t0 = traj.t_ns[0]
+    tq = (t_ns - t0) / 1e9
+    t_s = motion.t_s
+    st = traj.states_at(t_ns)
+    yaw_clean = np.interp(tq, t_s, motion.yaw)
+    v = np.where(np.isfinite(traj.v), traj.v, 0.0)
+    behavior = S.classify(tq, t_s, v, motion, cfg)
+    gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
+    kinds = S.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
+    abnormal = np.array([k is not None for k in kinds], bool)
+    full = S.full_window(seg, cfg)
+    window_abn = S.window_touches(abnormal, seg, cfg)
+    rng = np.random.default_rng(_seed_for(log_hash, cfg))
+    goal = S.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
+    keep = S.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
+    n = len(fidx)
+    cols = {
+        "log": [path.name] * n, "log_hash": [log_hash] * n, "config_hash": [config_hash(cfg)] * n,
+        "t_ns": t_ns.astype(np.int64), "frame": fidx.astype(np.int64), "segment": seg.astype(np.int32),
+        "x": st["x"], "y": st["y"], "yaw": yaw_clean, "v": st["v"], "w": st["w"],
+        "behavior": behavior.astype(str), "abnormal": abnormal,
+        "abnormal_kind": pl.Series(list(kinds), dtype=pl.Utf8), "window_abnormal": window_abn,
+        "full_window": full, "keep": keep, "weight": np.zeros(n),
+        **{k: (v_.astype(str) if k == "goal_strategy" else v_) for k, v_ in goal.items()},
+        "split": [split_of(path.name, cfg)] * n,
+        "log_duration_s": np.full(n, (traj.t_ns[-1] - traj.t_ns[0]) / 1e9),
+        "log_distance_m": np.full(n, traj.distance_m()),
+    }
+    if truth is not None:
+        tb, ta, tk = truth_at(t_ns, truth, cfg.abnormal_margin_s)
+        cols["truth_behavior"] = pl.Series(list(tb), dtype=pl.Utf8)
+        cols["truth_abnormal"] = pl.Series(list(ta), dtype=pl.Boolean)
+        cols["truth_abnormal_kind"] = pl.Series(list(tk), dtype=pl.Utf8)
+    else:
+        cols["truth_behavior"] = pl.Series([None] * n, dtype=pl.Utf8)
+        cols["truth_abnormal"] = pl.Series([None] * n, dtype=pl.Boolean)
+        cols["truth_abnormal_kind"] = pl.Series([None] * n, dtype=pl.Utf8)
+    return pl.DataFrame(cols).select(CATALOG_COLUMNS)
+
+
+def assign_weights(df: pl.DataFrame) -> pl.DataFrame:
+    """Inverse class frequency among kept samples, normalised to mean 1; dropped samples weigh 0."""
+    kept = df.filter(pl.col("keep"))
+    if kept.height == 0:
+        return df.with_columns(pl.lit(0.0).alias("weight"))
+    counts = kept.group_by("behavior").len()
+    n_classes = counts.height
+    w = counts.with_columns((kept.height / (n_classes * pl.col("len"))).alias("_w")).select("behavior", "_w")
+    return (df.drop("weight").join(w, on="behavior", how="left")
+            .with_columns(pl.when(pl.col("keep")).then(pl.col("_w")).otherwise(0.0).alias("weight"))
+            .drop("_w").select(CATALOG_COLUMNS))
+
+
+def find_logs(inputs: Iterable[str | os.PathLike]) -> list[Path]:
+    """MCAP files named directly or found (recursively) in directories, sorted, without duplicates."""
+    from mimic_core.errors import LogError
+
+    out: list[Path] = []
+    for item in inputs:
+        p = Path(item)
+        if p.is_dir():
+            out.extend(sorted(q for q in p.rglob("*.mcap") if q.is_file()))
+        elif p.exists():
+            out.append(p)
+        else:
+            raise LogError(p, "no such file or directory")
+    seen, uniq = set(), []
+    for p in out:
+        r = p.resolve()
+        if r not in seen:
+            seen.add(r)
+            uniq.append(p)
+    return uniq
+
+
+@dataclass
+class CurateResult:
+    catalog: Path
+    processed: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (log, one-line reason)
+    rows: int = 0
+
+
+def _work(args):
+    path, cfg, log_hash = args
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # recovered damage is summarised by the caller
+        try:
+            return str(path), curate_log(path, cfg, log_hash=log_hash), None
+        except MimicError as e:
+            return str(path), None, str(e)
+        except Exception as e:  # noqa: BLE001 - one bad log must not stop the batch
+            return str(path), None, f"{path}: {type(e).__name__}: {e}"
+
+
+def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
+           workers: int = 1, progress: Callable[[str], None] | None = None) -> CurateResult:
+    """Curate many logs into ``out`` (parquet); see module docstring."""
+    from mimic_core.io.hashing import content_hash
+
+    cfg = cfg or CurationConfig()
+    out = Path(out)
+    logs = find_logs(inputs)
+    res = CurateResult(out)
+    chash = config_hash(cfg)
+    existing = None
+    known: dict[str, str] = {}
+    if out.exists():
+        existing = pl.read_parquet(out)
+        if set(CATALOG_COLUMNS) <= set(existing.columns):
+            for row in existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().iter_rows():
+                known[row[0]] = row[1]
+        else:
+            existing = None  # an older layout: rebuild
+    todo = []
+    for p in logs:
+        try:
+            h = content_hash(p)
+        except MimicError as e:
+            res.failed.append((p.name, str(e)))
+            if progress:
+                progress(p.name)
+            continue
+        if known.get(p.name) == h:
+            res.skipped.append(p.name)
+            if progress:
+                progress(p.name)
+        else:
+            todo.append((p, cfg, h))
+    frames: list[pl.DataFrame] = []
+    if workers > 1 and len(todo) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(min(workers, len(todo))) as pool:
+            results = pool.imap_unordered(_work, todo)
+            for name, df, err in results:
+                _collect(res, frames, name, df, err, progress)
+    else:
+        for item in todo:
+            _collect(res, frames, *_work(item), progress)
+    # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
+    drop = {Path(n).name for n in res.processed} | {n for n, _ in res.failed}
+    parts = [existing.filter(~pl.col("log").is_in(sorted(drop)))] if existing is not None else []
+    parts.extend(frames)
+    catalog = assign_weights(pl.concat(parts, how="vertical_relaxed").sort("log", "t_ns")) if parts else \
+        pl.DataFrame(schema={c: pl.Utf8 for c in CATALOG_COLUMNS})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    catalog.write_parquet(tmp)
+    os.replace(tmp, out)
+    res.rows = catalog.height
+    return res
+
+
+def _collect(res, frames, name, df, err, progress):
+    if err is not None:
+        res.failed.append((Path(name).name, err))
+    else:
+        res.processed.append(name)
+        frames.append(df)
+    if progress:
+        progress(Path(name).name)
+
+
+def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:
+    """The catalog as a lazy polars scan (filters and aggregations push down)."""
+    from mimic_core.errors import LogError
+
+    p = Path(path)
+    if not p.exists():
+        raise LogError(p, "no such catalog")
+    try:
+        return pl.scan_parquet(p)
+    except Exception as e:  # noqa: BLE001
+        raise LogError(p, f"not a parquet catalog ({e})") from None

@@ -1,0 +1,79 @@
+"""`mimic curate`: logs -> dataset catalog (parquet), optionally audited against simulator truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic_viz.commands._common import print_json, warn
+
+
+def register(app: typer.Typer) -> None:
+    app.command(
+        "curate",
+        help="Curate logs into a catalog with one row per 5 Hz sample: behaviour class, abnormal flags, "
+        "goals, balancing, split. Re-running skips logs already in the catalog unchanged.\n\n"
+        "Example: mimic curate recordings/sample --out recordings/catalog.parquet --workers 2 --audit",
+    )(curate_cmd)
+
+
+def curate_cmd(
+    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...", help="MCAP files or directories of them."),
+    out: Path = typer.Option(..., "--out", help="Catalog to write (parquet)."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
+    straight_keep: float = typer.Option(0.35, "--straight-keep", help="Fraction of straight samples kept."),
+    seed: int = typer.Option(0, "--seed", help="Seed of goals, balancing and splits."),
+    audit: bool = typer.Option(False, "--audit", help="Score labels against the simulator's /sim/truth."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from mimic_core.curation import CurationConfig, curate, scan_catalog
+    from mimic_core.curation.audit import audit as run_audit
+    from mimic_core.curation.catalog import find_logs
+
+    cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
+    total = len(find_logs(inputs))
+    with Progress(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+        task = prog.add_task("", total=total)
+        res = curate(inputs, out, cfg, workers=workers,
+                     progress=lambda name: prog.update(task, advance=1, description=name))
+    for name, why in res.failed:
+        warn(f"skipped {name}: {why}")
+    summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
+               "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed]}
+    if audit:
+        summary["audit"] = run_audit(scan_catalog(out))
+    if as_json:
+        print_json(summary)
+        return
+    print(f"catalog {res.catalog}: {res.rows} samples; {len(res.processed)} logs curated, "
+          f"{len(res.skipped)} unchanged, {len(res.failed)} failed")
+    if audit:
+        _print_audit(summary["audit"])
+
+
+def _print_audit(a: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    if not a.get("samples"):
+        con.print("audit: no simulator truth in these logs")
+        return
+    con.print(f"audit over {a['logs']} logs, {a['samples']} samples: behaviour accuracy "
+              f"[bold]{a['behavior_accuracy']:.3f}[/bold] ({a['behavior_samples']} samples), abnormal recall "
+              f"[bold]{a['abnormal_recall']:.3f}[/bold], precision [bold]{a['abnormal_precision']:.3f}[/bold] "
+              f"({a['abnormal_truth_samples']} truly abnormal samples)")
+    t = Table(title="confusion (rows: truth, columns: curated)")
+    classes = list(a["confusion"])
+    t.add_column("truth")
+    for c in classes:
+        t.add_column(c, justify="right")
+    for r in classes:
+        t.add_row(r, *(str(a["confusion"][r].get(c, 0)) for c in classes))
+    con.print(t)
+    for kind, d in a["abnormal_by_kind"].items():
+        con.print(f"  {kind}: recall {d['recall']:.3f} over {d['truth_samples']} samples")
