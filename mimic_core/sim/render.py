@@ -27,10 +27,13 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2, SE3, CameraMount
+from mimic_core.sim import _kernels as K
 from mimic_core.sim import scene as S
 from mimic_core.sim.classes import CocoClass
 
 TWO_PI = 2.0 * math.pi
+USE_NUMBA = K.HAVE_NUMBA
+"""Use the numba kernels for solids when numba is installed (set False to force numpy)."""
 _NOISE_N = 512
 
 # per ground code: texture amplitude (coarse, fine), slab size for joints (0: none)
@@ -355,7 +358,9 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
                 ac = np.arctan2(cy[keep].mean(1), cx[keep].mean(1))
                 rel = np.angle(np.exp(1j * (np.arctan2(cy[keep], cx[keep]) - ac[:, None])))
                 i0, i1, j1 = _intervals(az_lo, ac + rel.min(1) - 1e-4, ac + rel.max(1) + 1e-4, az)
-                for n, k in enumerate(keep):
+                if USE_NUMBA:
+                    K.boxes_kernel(boxes, keep, i0, i1, j1, ox, oy, oz, dx, dy, dz, tt, gid, 0)
+                for n, k in enumerate(keep if not USE_NUMBA else ()):
                     x0, y0, z0, x1, y1, z1 = (float(v) for v in boxes[k])
                     for a, b in ((i0[n], i1[n]), (0, j1[n])):
                         if b <= a:
@@ -379,13 +384,16 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
             fx, fy = cyls[:, 0] - ox, cyls[:, 1] - oy
             dist = np.hypot(fx, fy)
             keep = np.nonzero((dist < 45.0) & (dist > cyls[:, 2] + 1e-3))[0]
-            if keep.size:
+            if keep.size and not USE_NUMBA:
                 dxy2 = dx * dx + dy * dy
                 inv_a = 1.0 / dxy2
+            if keep.size:
                 ac = np.arctan2(fy[keep], fx[keep])
                 half = np.arcsin(np.minimum(cyls[keep, 2] / dist[keep], 1.0)) + 1e-4
                 i0, i1, j1 = _intervals(az_lo, ac - half, ac + half, az)
-                for n, k in enumerate(keep):
+                if USE_NUMBA:
+                    K.cyls_kernel(cyls, keep, i0, i1, j1, ox, oy, oz, dx, dy, dz, tt, gid, nb)
+                for n, k in enumerate(keep if not USE_NUMBA else ()):
                     qx, qy = ox - float(cyls[k, 0]), oy - float(cyls[k, 1])
                     r, z0, z1 = (float(v) for v in cyls[k, 2:5])
                     cq = qx * qx + qy * qy - r * r
@@ -417,7 +425,9 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
                 ac = np.arctan2(fy[keep], fx[keep])
                 half = np.where(dist[keep] > sph[keep, 3], np.arcsin(np.minimum(sph[keep, 3] / np.maximum(dist[keep], 1e-9), 1.0)), math.pi) + 1e-4
                 i0, i1, j1 = _intervals(az_lo, ac - half, ac + half, az)
-                for n, k in enumerate(keep):
+                if USE_NUMBA:
+                    K.spheres_kernel(sph, keep, i0, i1, j1, ox, oy, oz, dx, dy, dz, tt, gid, nb + nc)
+                for n, k in enumerate(keep if not USE_NUMBA else ()):
                     qx, qy, qz = ox - float(sph[k, 0]), oy - float(sph[k, 1]), oz - float(sph[k, 2])
                     r = float(sph[k, 3])
                     cq = qx * qx + qy * qy + qz * qz - r * r

@@ -198,8 +198,8 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
             rgb = _jitter(_FACADES[rng.integers(len(_FACADES))], rng)
             fbox(ax, u + w / 2, c, n, d_b + depth / 2, w, depth, H, H + h, S.M_FACADE, rgb)
             gap = rng.uniform(0.0, 1.5) if commercial else rng.uniform(2.0, 6.0)
-            if not commercial and gap > 3.2 and rng.random() < 0.7:  # driveway in the gap
-                gu = u + w + gap / 2
+            gu = u + w + gap / 2
+            if not commercial and gap > 3.2 and u0 + inner + 6 < gu < u1 - inner - 6 and rng.random() < 0.7:
                 for d_a, d_b2 in ((0.0, curb_w + grass_w), (inner, d_b + 4)):
                     xa, ya = P(ax, gu - 1.5, c, n, d_a)
                     xb, yb = P(ax, gu + 1.5, c, n, d_b2)
@@ -306,12 +306,13 @@ def _route(rng, X, Y, length_m) -> np.ndarray:
 
 def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None) -> list:
     peds = []
-    n = int(rng.integers(18, 34)) if n is None else n
+    n = int(rng.integers(10, 22)) if n is None else n
     seg = np.diff(route, axis=0)
     seglen = np.linalg.norm(seg, axis=1)
     mids = (route[:-1] + route[1:]) / 2
     walkable = [k for k in range(len(seg)) if seglen[k] > 8 and scene.ground_height(*mids[k]) > 0]
     crossings = [k for k in range(len(seg)) if scene.ground_height(*mids[k]) == 0]
+    wlen = seglen[walkable] / seglen[walkable].sum() if walkable else None
 
     def look():
         return dict(height=float(rng.uniform(1.5, 1.9)), shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
@@ -320,7 +321,7 @@ def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None)
     for _ in range(n):
         r = rng.random()
         if r < 0.6 and walkable:
-            k = walkable[int(rng.integers(len(walkable)))]
+            k = walkable[int(rng.choice(len(walkable), p=wlen))]
             dvec = seg[k] / seglen[k]
             nrm = np.array([-dvec[1], dvec[0]])
             off = rng.uniform(-0.6, 0.6) * min(1.0, sw / 2.4)

@@ -1,0 +1,429 @@
+"""A teleoperator-like driver along the scene's route, and the real-log quirks.
+
+:func:`drive` simulates the robot at 20 Hz: cruising 1.0-1.6 m/s with
+human-like noise, slowing and waiting at crossings, slowing for corners,
+yielding to and sidestepping pedestrians, detouring around obstacles in its
+lane. Quirks are injected at the rates of a :class:`QuirkConfig`:
+
+- true motion: parking for seconds (optionally at the start), reversing (up to
+  ``reverse_max_mps``);
+- recorded state only: spinning while stationary (the recorded heading turns
+  while the robot stands still), the recorded heading flipped by 180 degrees
+  near the yaw wrap, GPS noise (correlated) and GPS jumps.
+
+Every event is kept in :attr:`Trajectory.events` and per frame in
+:attr:`Trajectory.flags`; :func:`behavior_labels` gives the truth labels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from mimic_core.errors import ConfigError
+from mimic_core.sim import scene as S
+from mimic_core.sim.scene import Scene
+
+DT_NS = 50_000_000
+"""Frame period (20 Hz) in nanoseconds."""
+DT = DT_NS * 1e-9
+HORIZON_FRAMES = 80
+"""Frames of future motion (4 s) that define a frame's behaviour label."""
+QUIRK_KINDS = ("parked", "reversing", "spin_in_place", "heading_flip", "gps_jump")
+ABNORMAL_KINDS = ("reversing", "spin_in_place", "heading_flip", "gps_jump")
+"""Quirks that make a frame abnormal, in the priority used for ``abnormal_kind``."""
+
+
+@dataclass(frozen=True)
+class QuirkConfig:
+    """Rates of the real-log quirks (events per minute unless noted).
+
+    park_start_prob: probability that the log starts parked, for
+    ``park_start_s`` seconds (range). heading_flip_rate_per_min counts per
+    minute spent near the yaw wrap (|yaw| > pi - 0.3). spin_rate_per_min
+    events start at the next stop. gps_noise_m: 1-sigma of the correlated GPS
+    error.
+    """
+
+    park_start_prob: float = 0.5
+    park_start_s: tuple = (2.0, 4.5)
+    park_rate_per_min: float = 0.6
+    park_s: tuple = (2.0, 8.0)
+    reverse_rate_per_min: float = 0.4
+    reverse_max_mps: float = 2.2
+    spin_rate_per_min: float = 0.4
+    heading_flip_rate_per_min: float = 3.0
+    gps_noise_m: float = 1.2
+    gps_jump_rate_per_min: float = 0.4
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            vals = v if isinstance(v, tuple) else (v,)
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in vals):
+                raise ConfigError(f"QuirkConfig: {f.name} must be finite and >= 0, got {v!r}")
+            if isinstance(v, tuple) and (len(v) != 2 or v[0] > v[1]):
+                raise ConfigError(f"QuirkConfig: {f.name} must be a (low, high) range, got {v!r}")
+        if self.park_start_prob > 1:
+            raise ConfigError(f"QuirkConfig: park_start_prob must be in [0, 1], got {self.park_start_prob!r}")
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def none(cls) -> QuirkConfig:
+        """No quirks at all (and perfect GPS)."""
+        return cls(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0, spin_rate_per_min=0.0,
+                   heading_flip_rate_per_min=0.0, gps_noise_m=0.0, gps_jump_rate_per_min=0.0)
+
+
+@dataclass
+class Trajectory:
+    """The true and the recorded robot state, one row per 20 Hz frame.
+
+    True: x, y, z (ground contact height), yaw (wrapped), v (forward m/s),
+    w (rad/s). Recorded: yaw_rec, w_rec (with spin and flip quirks).
+    GPS (every 4th frame): gps_idx (frame indices), gps_enu (n, 2) east/north
+    metres with noise and jumps, gps_std (n,) the reported 1-sigma.
+    flags: quirk name -> (N,) bool; events: dicts with kind, start, end frames.
+    """
+
+    t_ns: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    yaw_rec: np.ndarray
+    w_rec: np.ndarray
+    gps_idx: np.ndarray
+    gps_enu: np.ndarray
+    gps_std: np.ndarray
+    flags: dict = field(default_factory=dict)
+    events: list = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    def abnormal_kind(self, k: int) -> str | None:
+        for kind in ABNORMAL_KINDS:
+            if self.flags[kind][k]:
+                return kind
+        return None
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _poisson_times(rng, rate_per_min: float, duration_s: float) -> list[float]:
+    out, t = [], 0.0
+    if rate_per_min <= 0:
+        return out
+    while True:
+        t += rng.exponential(60.0 / rate_per_min)
+        if t >= duration_s:
+            return out
+        out.append(t)
+
+
+class _Path:
+    """The route as a dense polyline with arc length, tangents and crossing spans."""
+
+    def __init__(self, scene: Scene):
+        nodes = scene.route
+        pts = [nodes[0]]
+        for a, b in zip(nodes[:-1], nodes[1:]):
+            n = max(int(np.ceil(np.linalg.norm(b - a) / 0.1)), 1)
+            pts.extend(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+        self.p = np.array(pts)
+        d = np.linalg.norm(np.diff(self.p, axis=0), axis=1)
+        self.s = np.concatenate([[0.0], np.cumsum(d)])
+        tang = np.gradient(self.p, axis=0)
+        self.t = tang / np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-9)
+        self.n = np.stack([-self.t[:, 1], self.t[:, 0]], 1)
+        seg_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes, axis=0), axis=1))])
+        mids = (nodes[:-1] + nodes[1:]) / 2
+        self.crossings = [(seg_s[k], seg_s[k + 1]) for k in range(len(nodes) - 1)
+                          if scene.ground_height(*mids[k]) == 0]
+        # node s-values where the route turns (for corner slow-down)
+        dirs = np.diff(nodes, axis=0)
+        ang = np.arctan2(dirs[:, 1], dirs[:, 0])
+        self.turns = [seg_s[k + 1] for k in range(len(ang) - 1) if abs(_wrap(ang[k + 1] - ang[k])) > 0.3]
+        self.detour = np.zeros(len(self.p))
+
+    def at(self, s: float) -> int:
+        return int(np.clip(np.searchsorted(self.s, s), 0, len(self.s) - 1))
+
+    def project(self, x: float, y: float, i_prev: int) -> int:
+        lo, hi = max(i_prev - 40, 0), min(i_prev + 60, len(self.p))
+        d = np.sum((self.p[lo:hi] - (x, y)) ** 2, axis=1)
+        return lo + int(np.argmin(d))
+
+
+def _detours(path: _Path, scene: Scene, half_width: float) -> None:
+    """Lateral offsets (metres, left +) that take the robot round obstacles in its lane."""
+    obs = []
+    small = np.isin(scene.box_mat, [S.M_BIN, S.M_BENCH, S.M_SCOOTER, S.M_FOD])
+    for b in scene.boxes[small]:
+        obs.append(((b[0] + b[3]) / 2, (b[1] + b[4]) / 2, 0.5 * math.hypot(b[3] - b[0], b[4] - b[1])))
+    for c in scene.cyls:
+        if c[2] < 0.5:
+            obs.append((c[0], c[1], c[2]))
+    if not obs:
+        return
+    obs = np.array(obs)
+    off = np.zeros(len(path.p))
+    for ox, oy, r in obs:
+        d2 = np.sum((path.p - (ox, oy)) ** 2, axis=1)
+        i = int(np.argmin(d2))
+        if d2[i] > 2.0**2:
+            continue
+        lat = float(np.dot((ox, oy) - path.p[i], path.n[i]))
+        need = r + 0.42
+        if abs(lat) >= need:
+            continue
+        target = lat - need if lat >= 0 else lat + need
+        target = float(np.clip(target, -half_width, half_width))
+        ds = np.abs(path.s - path.s[i])
+        prof = np.clip(1.5 - ds / 2.5, 0.0, 1.0)
+        prof = prof * prof * (3 - 2 * prof)
+        cand = target * prof
+        off = np.where(np.abs(cand) > np.abs(off), cand, off)
+    path.detour = off
+
+
+def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = None) -> Trajectory:
+    """Simulate ``seconds`` of teleoperated driving along ``scene.route`` (deterministic in ``seed``)."""
+    if not (seconds > 0 and math.isfinite(seconds)):
+        raise ConfigError(f"drive: seconds must be > 0, got {seconds!r}")
+    q = quirks if quirks is not None else QuirkConfig()
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xD21E]))
+    N = int(round(seconds / DT))
+    path = _Path(scene)
+    sw = float(scene.layout["sidewalk_w"])
+    _detours(path, scene, half_width=max(sw / 2 - 0.35, 0.1))
+
+    # true-motion quirk schedule
+    flags = {k: np.zeros(N, bool) for k in QUIRK_KINDS}
+    events = []
+    park_until = -1
+    if rng.random() < q.park_start_prob:
+        park_until = int(rng.uniform(*q.park_start_s) / DT)
+        events.append({"kind": "parked", "start": 0, "end": park_until, "at_start": True})
+    park_starts = [int(t / DT) for t in _poisson_times(rng, q.park_rate_per_min, seconds)]
+    park_durs = [int(rng.uniform(*q.park_s) / DT) for _ in park_starts]
+    rev_starts = [int(t / DT) for t in _poisson_times(rng, q.reverse_rate_per_min, seconds)]
+    rev_params = [(rng.uniform(0.5, q.reverse_max_mps) if q.reverse_max_mps > 0.5 else q.reverse_max_mps,
+                   rng.uniform(1.0, 2.5)) for _ in rev_starts]
+    spin_times = [int(t / DT) for t in _poisson_times(rng, q.spin_rate_per_min, seconds)]
+    jump_times = [int(t / DT) for t in _poisson_times(rng, q.gps_jump_rate_per_min, seconds)]
+
+    # state
+    p0 = path.p[0]
+    x, y = float(p0[0]), float(p0[1])
+    yaw = float(math.atan2(path.t[0, 1], path.t[0, 0]))
+    v, w = 0.0, 0.0
+    i_proj = 0
+    cruise_mean = rng.uniform(1.15, 1.45)
+    cruise = cruise_mean
+    lat_noise, w_noise, v_noise = 0.0, 0.0, 0.0
+    dodge = 0.0
+    crossing_wait = {k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0)) for k in range(len(path.crossings))}
+    waited = {k: 0.0 for k in crossing_wait}
+    rev_state = None  # (frames_left, peak)
+    park_state = park_until  # frame index until which the robot is parked
+    X, Y, YAW, V, W = (np.zeros(N) for _ in range(5))
+    for k in range(N):
+        X[k], Y[k], YAW[k], V[k], W[k] = x, y, yaw, v, w
+        # human-like noise processes
+        cruise += (cruise_mean - cruise) * DT / 6.0 + rng.normal(0, 0.06) * math.sqrt(DT)
+        cruise = float(np.clip(cruise, 1.0, 1.6))
+        lat_noise += -lat_noise * DT / 3.0 + rng.normal(0, 0.08) * math.sqrt(DT)
+        w_noise += -w_noise * DT / 0.5 + rng.normal(0, 0.06) * math.sqrt(DT)
+        v_noise += -v_noise * DT / 1.0 + rng.normal(0, 0.05) * math.sqrt(DT)
+        s_now = path.s[i_proj]
+        v_target = cruise + v_noise
+        # quirks that change the true motion
+        if park_starts and k >= park_starts[0]:
+            park_starts.pop(0)
+            d = park_durs.pop(0)
+            park_state = max(park_state, k + d)
+            events.append({"kind": "parked", "start": k, "end": k + d})
+        if rev_starts and k >= rev_starts[0] and rev_state is None and k >= park_state:
+            rev_starts.pop(0)
+            peak, dur = rev_params.pop(0)
+            rev_state = [int(dur / DT) + int(abs(v) / 1.5 / DT) + 1, peak, k]
+        parked = k < park_state
+        flags["parked"][k] = parked
+        if parked:
+            v_target = 0.0
+        # crossings: slow down, stop at the curb ramp, wait, then go
+        for ci, (c0, c1) in enumerate(path.crossings):
+            dist = c0 - s_now
+            if -0.5 < dist < 4.0 and waited[ci] < crossing_wait[ci]:
+                if dist < 0.9:
+                    v_target = 0.0
+                    if abs(v) < 0.05:
+                        waited[ci] += DT
+                else:
+                    v_target = min(v_target, 0.25 + 0.3 * (dist - 0.9))
+        # corners
+        for ts in path.turns:
+            dist = ts - s_now
+            if -1.5 < dist < 3.0:
+                v_target = min(v_target, 0.6 + 0.2 * max(dist, 0.0))
+        # pedestrians: yield and sidestep
+        peds = scene.pedestrian_states(scene.t0_ns + k * DT_NS)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        dodge_target = 0.0
+        lat_lim = max(sw / 2 - 0.3, 0.1)
+        for px, py, ph, _ in peds:
+            fx, fy = c * (px - x) + sn * (py - y), -sn * (px - x) + c * (py - y)
+            if 0.0 < fx < 7.0 and abs(fy) < 0.95:
+                want = fy - math.copysign(0.95, fy if fy != 0 else 1.0)
+                dodge_target = float(np.clip(want, -lat_lim, lat_lim))
+                if abs(fy) < 0.55:
+                    room = abs(want - dodge_target) < 0.2
+                    v_target = min(v_target, max(0.25 if room else 0.0, 0.5 * (fx - 1.2)))
+        dodge += (dodge_target - dodge) * min(1.0, DT / 0.6)
+        # speed control with accel limits (or the reversing manoeuvre)
+        if rev_state is not None:
+            left, peak, k0 = rev_state
+            if abs(v) > 0.05 and v > 0 and k - k0 < int(1.5 / DT):
+                v_target = 0.0
+            else:
+                v_target = -peak
+                flags["reversing"][k] = True
+            rev_state[0] -= 1
+            if rev_state[0] <= 0:
+                events.append({"kind": "reversing", "start": k0, "end": k, "peak_mps": round(float(peak), 3)})
+                rev_state = None
+        a_max, d_max = (0.7, 1.6) if rev_state is None else (1.6, 1.6)
+        dv = float(np.clip(v_target - v, -d_max * DT, a_max * DT))
+        v = v + dv
+        if rev_state is None and v < 0:
+            v = min(v + 1.6 * DT, 0.0)
+        # steering: pure pursuit onto the route plus offsets
+        i_proj = path.project(x, y, i_proj)
+        if v > 0.02:
+            la = 1.0 + 0.6 * v
+            j = path.at(path.s[i_proj] + la)
+            lat = path.detour[j] + dodge + 0.6 * lat_noise
+            tx, ty = path.p[j] + path.n[j] * lat
+            alpha = _wrap(math.atan2(ty - y, tx - x) - yaw)
+            kappa = 2.0 * math.sin(alpha) / la
+            w = float(np.clip(v * kappa + w_noise * min(v, 1.0), -1.1, 1.1))
+        elif v < -0.02:
+            w = 0.3 * w_noise
+        else:
+            w = 0.0
+        yaw = float(_wrap(yaw + w * DT))
+        x += v * math.cos(yaw) * DT
+        y += v * math.sin(yaw) * DT
+        if i_proj >= len(path.p) - 5:
+            v = 0.0
+    # ground contact height: low-passed at the curb ramps
+    zg = scene.ground_height(X, Y).astype(np.float64)
+    Z = np.empty(N)
+    zf = zg[0]
+    for k in range(N):
+        zf += (zg[k] - zf) * 0.35
+        Z[k] = zf
+
+    # recorded-only quirks
+    yaw_off = np.zeros(N)
+    moving = np.abs(V) > 0.03
+    for st in spin_times:
+        k = st
+        while k < N and moving[k]:
+            k += 1
+        if k >= N:
+            continue
+        e = k
+        while e < N and not moving[e]:
+            e += 1
+        dur = min(e - k, int(rng.uniform(1.0, 4.0) / DT))
+        if dur < 4:
+            continue
+        rate = rng.choice([-1, 1]) * rng.uniform(0.5, 1.4)
+        half = dur / 2.0
+        tt = np.arange(dur)
+        yaw_off[k:k + dur] += rate * DT * np.where(tt < half, tt, dur - tt)
+        flags["spin_in_place"][k:k + dur] = True
+        events.append({"kind": "spin_in_place", "start": k, "end": k + dur, "rate_radps": round(float(rate), 3)})
+    yaw_rec = _wrap(YAW + yaw_off)
+    near = np.abs(_wrap(YAW)) > math.pi - 0.3
+    p_frame = q.heading_flip_rate_per_min * DT / 60.0
+    k = 0
+    while k < N:
+        if near[k] and rng.random() < p_frame:
+            dur = int(rng.uniform(0.2, 1.0) / DT)
+            e = k
+            while e < min(N, k + dur) and near[e]:
+                e += 1
+            yaw_rec[k:e] = _wrap(yaw_rec[k:e] + math.pi)
+            flags["heading_flip"][k:e] = True
+            events.append({"kind": "heading_flip", "start": k, "end": e})
+            k = e + 1
+        else:
+            k += 1
+    w_rec = np.concatenate([[0.0], _wrap(np.diff(np.unwrap(yaw_rec)))]) / DT
+    w_rec = np.where(flags["heading_flip"] | np.roll(flags["heading_flip"], 1), W, w_rec)
+    # GPS at 5 Hz: correlated noise plus jumps
+    gps_idx = np.arange(0, N, 4)
+    n = len(gps_idx)
+    err = np.zeros((n, 2))
+    e_ = rng.normal(0, q.gps_noise_m, 2)
+    dt_g = 4 * DT
+    for i in range(n):
+        e_ += -e_ * dt_g / 8.0 + rng.normal(0, q.gps_noise_m * math.sqrt(2 * dt_g / 8.0), 2)
+        err[i] = e_ + rng.normal(0, 0.15 * q.gps_noise_m, 2)
+    std = np.full(n, max(q.gps_noise_m, 0.05)) * rng.uniform(0.85, 1.25, n)
+    for jt in jump_times:
+        dur = int(rng.uniform(1.0, 5.0) / DT)
+        mag, ang = rng.uniform(5.0, 20.0), rng.uniform(-math.pi, math.pi)
+        flags["gps_jump"][jt:jt + dur] = True
+        sel = (gps_idx >= jt) & (gps_idx < jt + dur)
+        err[sel] += (mag * math.cos(ang), mag * math.sin(ang))
+        events.append({"kind": "gps_jump", "start": jt, "end": min(jt + dur, N), "offset_m": round(float(mag), 3)})
+    gps_enu = np.stack([X[gps_idx], Y[gps_idx]], 1) + err
+    t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
+    events.sort(key=lambda e: (e["start"], e["kind"]))
+    return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
+                      gps_idx=gps_idx, gps_enu=gps_enu, gps_std=std, flags=flags, events=events)
+
+
+def behavior_labels(traj: Trajectory, horizon: int = HORIZON_FRAMES) -> list[str]:
+    """The true motion over the next ``horizon`` frames (4 s) of every frame.
+
+    ``stopped`` (< 0.5 m travelled), ``reversing`` (mean forward speed <
+    -0.1 m/s), ``turn_left`` / ``turn_right`` (heading change > 30 degrees),
+    else ``straight``. Near the end the window is what is left of the log.
+    """
+    N = len(traj)
+    step = np.hypot(np.diff(traj.x), np.diff(traj.y))
+    cum = np.concatenate([[0.0], np.cumsum(step)])
+    uy = np.unwrap(traj.yaw)
+    cv = np.concatenate([[0.0], np.cumsum(traj.v)])
+    out = []
+    lim = math.radians(30.0)
+    for k in range(N):
+        e = min(k + horizon, N - 1)
+        travelled = cum[e] - cum[k]
+        mean_v = (cv[e + 1] - cv[k]) / (e + 1 - k)
+        dyaw = uy[e] - uy[k]
+        if travelled < 0.5:
+            out.append("stopped")
+        elif mean_v < -0.1:
+            out.append("reversing")
+        elif dyaw > lim:
+            out.append("turn_left")
+        elif dyaw < -lim:
+            out.append("turn_right")
+        else:
+            out.append("straight")
+    return out

@@ -1,0 +1,298 @@
+"""Synthetic teleoperation logs: :func:`simulate_log` and :func:`simulate_logs`.
+
+One log = one scene (:func:`~mimic_core.sim.world.generate_scene`), one drive
+(:func:`~mimic_core.sim.driver.drive`) and one render per camera frame, written
+with :class:`~mimic_core.io.writer.LogWriter`:
+
+- fisheye JPEG 20 Hz and its calibration (1 Hz), depth and semantic images
+  (optional), odometry 20 Hz (recorded heading, with its quirks), GPS 5 Hz;
+- metadata ``mimic.sim`` (robot, camera, mount, seed, world, quirk rates);
+- ``/sim/scene``: the scene JSON once at the first frame (re-render with
+  ``Scene.from_json`` and :func:`~mimic_core.sim.render.render`);
+- ``/sim/truth``: one JSON per camera frame at the image time: ``t_ns``,
+  ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
+  active), ``pose`` (true ego pose in the scene frame x, y, z, yaw; roll =
+  pitch = 0; the odometry frame is shifted by metadata
+  ``odom_origin_in_scene``, see :func:`odom_origin`), ``v``,
+  ``w`` (true), ``scene_topic``.
+
+Deterministic: the same config gives the same bytes of image data.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from mimic_core.errors import ConfigError
+from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
+from mimic_core.sim.classes import CLASS_NAMES
+from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
+from mimic_core.sim.render import Renderer
+from mimic_core.sim.scene import LIGHTINGS, Scene
+from mimic_core.sim.world import generate_scene
+
+SIM_VERSION = "1"
+TRUTH_TOPIC = "/sim/truth"
+SCENE_TOPIC = "/sim/scene"
+ENCODINGS = ("protobuf", "ros2")
+START_NS = 1_718_000_000 * 10**9
+"""Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""
+
+TRUTH_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "t_ns": {"type": "integer"}, "frame": {"type": "integer"},
+        "behavior": {"type": "string", "enum": ["stopped", "reversing", "turn_left", "turn_right", "straight"]},
+        "abnormal": {"type": "boolean"},
+        "abnormal_kind": {"type": ["string", "null"], "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None]},
+        "quirks": {"type": "array", "items": {"type": "string"}},
+        "pose": {"type": "object"}, "v": {"type": "number"}, "w": {"type": "number"},
+        "scene_topic": {"type": "string"},
+    },
+}
+
+
+def default_mount() -> CameraMount:
+    """The sim robot's front camera: 0.3 m ahead of the centre, Coco height, 3 degrees down."""
+    return CameraMount(x=0.3, y=0.0, z=0.456, roll=0.0, pitch=math.radians(3.0), yaw=0.0)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """One synthetic log. Validates itself; the bad value is quoted.
+
+    seconds: log length; seed: everything random; encoding: ``protobuf``
+    (Foxglove) or ``ros2``; width x height: image size (Coco fisheye scaled);
+    lighting: ``day``, ``dusk`` or ``night``; depth: also write depth and
+    semantic images; quirks: rates of the real-log quirks.
+    """
+
+    seconds: float = 60.0
+    seed: int = 0
+    encoding: str = "protobuf"
+    width: int = 480
+    height: int = 270
+    lighting: str = "day"
+    depth: bool = True
+    quirks: QuirkConfig = field(default_factory=QuirkConfig)
+    mount: CameraMount = field(default_factory=default_mount)
+    jpeg_quality: int = 85
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.seconds, (int, float)) and math.isfinite(self.seconds) and 0 < self.seconds <= 3600):
+            raise ConfigError(f"SimConfig: seconds must be in (0, 3600], got {self.seconds!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"SimConfig: seed must be an integer >= 0, got {self.seed!r}")
+        if self.encoding not in ENCODINGS:
+            raise ConfigError(f"SimConfig: encoding must be one of {ENCODINGS}, got {self.encoding!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or not 16 <= v <= 4096:
+                raise ConfigError(f"SimConfig: {name} must be an integer in [16, 4096], got {v!r}")
+        if self.lighting not in LIGHTINGS:
+            raise ConfigError(f"SimConfig: lighting must be one of {LIGHTINGS}, got {self.lighting!r}")
+        if not 1 <= int(self.jpeg_quality) <= 100:
+            raise ConfigError(f"SimConfig: jpeg_quality must be in [1, 100], got {self.jpeg_quality!r}")
+
+    @property
+    def n_frames(self) -> int:
+        return int(round(self.seconds * 1e9 / DT_NS))
+
+    @property
+    def t0_ns(self) -> int:
+        return START_NS + (self.seed % 8760) * 3600 * 10**9
+
+    def fingerprint(self) -> dict[str, str]:
+        """What identifies the log's content (kept in its metadata; used to skip complete logs)."""
+        return {"sim_version": SIM_VERSION, "seed": str(self.seed), "seconds": repr(float(self.seconds)),
+                "encoding": self.encoding, "size": f"{self.width}x{self.height}", "lighting": self.lighting,
+                "depth": str(bool(self.depth)).lower(), "quirks": json.dumps(self.quirks.to_dict(), sort_keys=True),
+                "mount": json.dumps(self.mount.to_dict(), sort_keys=True), "jpeg_quality": str(int(self.jpeg_quality))}
+
+
+@dataclass
+class SimResult:
+    """What :func:`simulate_log` made (or found complete)."""
+
+    path: Path
+    frames: int
+    skipped: bool
+    scene: Scene | None = None
+    trajectory: Trajectory | None = None
+
+
+def build(config: SimConfig) -> tuple[Scene, Trajectory]:
+    """The scene and the drive of a config, without rendering (cheap)."""
+    scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
+                           t0_ns=config.t0_ns)
+    traj = drive(scene, config.seconds, config.seed, config.quirks)
+    return scene, traj
+
+
+def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
+    """The ``/sim/truth`` message of every frame."""
+    labels = behavior_labels(traj)
+    out = []
+    names = list(traj.flags)
+    for k in range(len(traj)):
+        kind = traj.abnormal_kind(k)
+        out.append({
+            "t_ns": int(traj.t_ns[k]), "frame": k, "behavior": labels[k], "abnormal": kind is not None,
+            "abnormal_kind": kind, "quirks": [n for n in names if traj.flags[n][k]],
+            "pose": {"x": round(float(traj.x[k]), 5), "y": round(float(traj.y[k]), 5), "z": round(float(traj.z[k]), 5),
+                     "yaw": round(float(traj.yaw[k]), 6), "roll": 0.0, "pitch": 0.0},
+            "v": round(float(traj.v[k]), 5), "w": round(float(traj.w[k]), 5), "scene_topic": SCENE_TOPIC,
+        })
+    return out
+
+
+def odom_origin(traj: Trajectory) -> tuple[float, float]:
+    """Scene (x, y) of the recorded odometry frame's origin: the robot's first position.
+
+    Recorded odometry = scene pose minus this; ``/sim/truth`` poses are in the scene frame.
+    """
+    return (round(float(traj.x[0]), 3), round(float(traj.y[0]), 3))
+
+
+def true_pose(traj: Trajectory, k: int) -> SE3:
+    """T_world_ego of frame ``k`` (what the image was rendered from)."""
+    c, s = math.cos(traj.yaw[k]), math.sin(traj.yaw[k])
+    return SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([traj.x[k], traj.y[k], traj.z[k]]))
+
+
+def _is_complete(path: Path, config: SimConfig) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as f:
+            for md in make_reader(f).iter_metadata():
+                if md.name == "mimic.sim":
+                    want = config.fingerprint()
+                    return all(md.metadata.get(k) == v for k, v in want.items())
+    except Exception:
+        return False
+    return False
+
+
+def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] | None = None,
+                 overwrite: bool = False) -> SimResult:
+    """Write one synthetic log to ``path`` (atomically); skip it if already complete.
+
+    progress(frames_done, frames_total) is called as frames are written.
+    """
+    from mimic_core.io.writer import LogWriter
+
+    path = Path(path)
+    if not overwrite and _is_complete(path, config):
+        return SimResult(path, config.n_frames, True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scene, traj = build(config)
+    camera = coco_front_camera(config.width, config.height)
+    renderer = Renderer(camera, config.mount)
+    truth = truth_messages(scene, traj)
+    # the odometry frame starts at the robot's first position (as the reader's ENU origin is the first fix);
+    # scene.geo_origin is the geodetic position of the scene origin
+    off = odom_origin(traj)
+    enu = LocalENU(*scene.geo_origin)
+    lat, lon, alt = enu.to_geodetic(traj.gps_enu[:, 0], traj.gps_enu[:, 1], traj.z[traj.gps_idx])
+    N = len(traj)
+    meta = {
+        "robot": "coco-sim", "generator": "mimic_core.sim", "camera_model": "kannala_brandt",
+        "camera": json.dumps(camera.to_dict(), sort_keys=True), "camera_height_m": repr(config.mount.z),
+        "fps": "20", "world": json.dumps(scene.layout, sort_keys=True), "geo_origin": json.dumps(list(scene.geo_origin)),
+        "classes": json.dumps(CLASS_NAMES, sort_keys=True), "depth_kind": "camera_z_m",
+        "events": json.dumps(traj.events), "odom_origin_in_scene": json.dumps(list(off)), "pedestrians": str(len(scene.pedestrians)),
+        **config.fingerprint(),
+    }
+    q = [cv2.IMWRITE_JPEG_QUALITY, int(config.jpeg_quality)]
+    gps_at = {int(k): i for i, k in enumerate(traj.gps_idx)}
+    with LogWriter(path, layout=config.encoding) as w:
+        w.add_metadata("mimic.sim", meta)
+        w.write_json(SCENE_TOPIC, int(traj.t_ns[0]), scene.to_dict(), "mimic.sim.Scene")
+        for k in range(N):
+            t = int(traj.t_ns[k])
+            if k % 20 == 0:
+                w.write_calibration(t, camera)
+            rgb, depth, sem = renderer.render(scene, true_pose(traj, k), t)
+            ok, jpg = cv2.imencode(".jpg", rgb[..., ::-1], q)
+            if not ok:  # pragma: no cover - cv2 failure
+                raise ConfigError(f"{path}: JPEG encoding failed at frame {k}")
+            w.write_image(t, jpg.tobytes())
+            if config.depth:
+                w.write_depth(t, depth)
+                w.write_semantic(t, sem)
+            w.write_odometry(t, float(traj.x[k] - off[0]), float(traj.y[k] - off[1]), float(traj.yaw_rec[k]), float(traj.v[k]),
+                             float(traj.w_rec[k]), z=float(traj.z[k]))
+            i = gps_at.get(k)
+            if i is not None:
+                w.write_gps(t, float(lat[i]), float(lon[i]), float(alt[i]), float(traj.gps_std[i]))
+            w.write_json(TRUTH_TOPIC, t, truth[k], "mimic.sim.Truth", TRUTH_SCHEMA)
+            if progress is not None:
+                progress(k + 1, N)
+    return SimResult(path, N, False, scene, traj)
+
+
+def log_seed(seed: int, index: int) -> int:
+    """The seed of log ``index`` of a batch made with ``seed``."""
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 1_000_000_007)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"480x270"`` -> (480, 270)."""
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"size must look like 480x270, got {text!r}") from None
+    return w, h
+
+
+def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
+                  size: str | tuple[int, int] = (480, 270), lighting: str = "day", depth: bool = True,
+                  quirks: QuirkConfig | None = None,
+                  progress: Callable[[int, int, int], None] | None = None) -> list[SimResult]:
+    """Write ``n`` logs ``out_dir/log_000.mcap`` ... (deterministic in ``seed``).
+
+    lighting: ``day``, ``dusk``, ``night`` or ``mixed`` (a seeded mix). Logs
+    already complete with the same settings are skipped.
+    progress(log_index, frames_done, frames_total).
+    """
+    if not isinstance(n, int) or n < 1:
+        raise ConfigError(f"simulate_logs: n must be an integer >= 1, got {n!r}")
+    if lighting not in LIGHTINGS + ("mixed",):
+        raise ConfigError(f"simulate_logs: lighting must be day, dusk, night or mixed, got {lighting!r}")
+    w, h = parse_size(size) if isinstance(size, str) else size
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mix = np.random.default_rng(np.random.SeedSequence([int(seed), 0x11A7]))
+    results = []
+    for i in range(n):
+        light = lighting if lighting != "mixed" else str(mix.choice(LIGHTINGS, p=[0.5, 0.25, 0.25]))
+        cfg = SimConfig(seconds=seconds, seed=log_seed(seed, i), encoding=encoding, width=w, height=h,
+                        lighting=light, depth=depth, quirks=quirks if quirks is not None else QuirkConfig())
+        cb = None if progress is None else (lambda d, t, i=i: progress(i, d, t))
+        results.append(simulate_log(out / f"log_{i:03d}.mcap", cfg, cb))
+    return results
+
+
+def load_scene(path) -> Scene:
+    """The scene stored in a simulated log's ``/sim/scene`` topic."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        for _schema, _channel, msg in make_reader(f).iter_messages(topics=[SCENE_TOPIC]):
+            return Scene.from_json(msg.data.decode("utf-8"))
+    raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
+
+
+__all__ = ["SimConfig", "SimResult", "build", "default_mount", "load_scene", "log_seed", "parse_size",
+           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "TRUTH_TOPIC", "SCENE_TOPIC"]
