@@ -99,28 +99,63 @@ def _deflip(t_s, yaw_raw, v, travel_dir, speed, segment):
     return out, flipped
 
 
-def _gps_jumps(t_s, x, y, gps_e, gps_n, gps_valid, window_s=15.0):
-    """Samples whose GPS is off the robust GPS-minus-odometry track by more than max(3 m, 5 MAD).
+def gps_jump_fixes(fix_t_s, res_e, res_n, step_m: float = GPS_JUMP_MIN_M, max_s: float = 10.0) -> np.ndarray:
+    """Which GPS fixes sit on a jump, from the GPS-minus-odometry residual at each fix (M,).
 
-    Odometry drifts slowly and GPS is noisy, so the offset between them is
-    tracked by a rolling median over +-window_s; a jump is a departure from it.
+    GPS noise wanders slowly and odometry drifts slowly, so their residual
+    changes little between consecutive fixes; a jump is a step of more than
+    ``step_m`` away and (usually) a matching step back. Fixes from the step
+    away up to the step back (or until the residual returns near its level
+    before the jump, at most ``max_s``) are marked. Loops run over the few
+    step events only.
     """
-    import polars as pl
-
-    ok = gps_valid & np.isfinite(gps_e) & np.isfinite(gps_n)
-    out = np.zeros(len(t_s), bool)
-    if ok.sum() < 10:
+    m = len(fix_t_s)
+    out = np.zeros(m, bool)
+    if m < 3:
         return out
-    idx = np.flatnonzero(ok)
-    rate = len(idx) / max(t_s[idx[-1]] - t_s[idx[0]], 1e-3)
-    win = 2 * int(round(window_s * rate)) + 1
-    rx, ry = gps_e[idx] - x[idx], gps_n[idx] - y[idx]
-    med = pl.DataFrame({"rx": rx, "ry": ry}).select(
-        pl.col("rx").rolling_median(win, min_samples=1, center=True),
-        pl.col("ry").rolling_median(win, min_samples=1, center=True))
-    dev = np.hypot(rx - med["rx"].to_numpy(), ry - med["ry"].to_numpy())
-    mad = np.median(dev) * 1.4826
-    out[idx] = dev > max(GPS_JUMP_MIN_M, 5.0 * mad)
+    d = np.stack([np.diff(res_e), np.diff(res_n)], 1)
+    mag = np.hypot(d[:, 0], d[:, 1])
+    steps = list(np.flatnonzero(mag > step_m) + 1)  # fix index right after each step
+    used = set()
+    for a_i, a in enumerate(steps):
+        if a in used:
+            continue
+        before = np.array([res_e[a - 1], res_n[a - 1]])
+        end = None
+        for b in steps[a_i + 1:]:
+            if fix_t_s[b] - fix_t_s[a] > max_s:
+                break
+            back = d[b - 1] + d[a - 1]
+            if b not in used and np.hypot(*back) < max(2.0, 0.4 * mag[a - 1]):
+                end = b
+                used.add(b)
+                break
+        if end is None:
+            off = np.hypot(res_e[a:] - before[0], res_n[a:] - before[1])
+            within = fix_t_s[a:] - fix_t_s[a] <= max_s
+            back_idx = np.flatnonzero((off < step_m) | ~within)
+            end = a + (back_idx[0] if len(back_idx) else len(off))
+        out[a:end] = True
+        used.add(a)
+    return out
+
+
+def _gps_jumps(traj) -> np.ndarray:
+    """Per trajectory sample: True while the GPS fix in force sits on a jump."""
+    n = len(traj)
+    out = np.zeros(n, bool)
+    ft = traj.fix_t_ns
+    if len(ft) < 3 or n < 2 or bool(traj.pose_from_gps[0]):
+        return out
+    base = traj.t_ns[0]
+    fts = (ft - base) / 1e9
+    tts = (traj.t_ns - base) / 1e9
+    ox, oy = np.interp(fts, tts, traj.x), np.interp(fts, tts, traj.y)
+    jump = gps_jump_fixes(fts, traj.fix_e - ox, traj.fix_n - oy)
+    # A pose sample takes the flag of the latest fix at or before it.
+    j = np.searchsorted(ft, traj.t_ns, "right") - 1
+    ok = j >= 0
+    out[ok] = jump[j[ok]]
     return out
 
 
@@ -145,5 +180,5 @@ def estimate_motion(traj) -> Motion:
     rot = np.maximum(np.abs(_rolling_mean(w, t_s, 0.25)), np.abs(_rolling_mean(dyaw, t_s, 0.25)))
     spin = stationary & (rot > ROTATING_RADPS)
     reversing = _rolling_mean(v, t_s, 0.25) < -0.1
-    gps_jump = _gps_jumps(t_s, traj.x, traj.y, traj.gps_e, traj.gps_n, traj.gps_valid)
+    gps_jump = _gps_jumps(traj)
     return Motion(t_s, yaw, speed, stationary, flipped, spin, reversing, gps_jump)

@@ -75,3 +75,34 @@ def write_synthetic_log(path: str | os.PathLike, seconds: float = 5.0, *, layout
                              float(np.ravel(alt)[0]), 0.5)
                 written["gps_t_ns"].append(int(t[k]))
     return written
+
+
+def write_state_log(path: str | os.PathLike, t_ns: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray,
+                    v: np.ndarray, w: np.ndarray, *, gps_t_ns: np.ndarray | None = None,
+                    gps_en: np.ndarray | None = None, width: int = 32, height: int = 18,
+                    layout: str = "protobuf", truth: list[dict] | None = None) -> None:
+    """A log of given states (N,) with a tiny camera frame at every state time.
+
+    ``gps_en`` (M, 2) east/north metres relative to :data:`ORIGIN` at
+    ``gps_t_ns`` (M,); ``truth`` (N dicts) is written to ``/sim/truth``.
+    For tests that need exact control of the recorded state.
+    """
+    from mimic_core.geometry import LocalENU, coco_front_camera
+
+    ok, jpg = cv2.imencode(".jpg", np.full((height, width, 3), 128, np.uint8))
+    jpeg = jpg.tobytes()
+    enu = LocalENU(*ORIGIN)
+    with LogWriter(path, layout=layout) as wr:
+        wr.add_metadata("world", {"origin_lat": ORIGIN[0], "origin_lon": ORIGIN[1], "origin_alt": ORIGIN[2]})
+        wr.write_calibration(int(t_ns[0]), coco_front_camera(width, height))
+        gi = 0
+        for k in range(len(t_ns)):
+            wr.write_odometry(int(t_ns[k]), x[k], y[k], yaw[k], v[k], w[k])
+            wr.write_image(int(t_ns[k]), jpeg)
+            if truth is not None:
+                wr.write_json("/sim/truth", int(t_ns[k]), truth[k], "mimic.sim.Truth")
+            while gps_t_ns is not None and gi < len(gps_t_ns) and gps_t_ns[gi] <= t_ns[k]:
+                lat, lon, alt = enu.to_geodetic(gps_en[gi, 0], gps_en[gi, 1], 0.0)
+                wr.write_gps(int(gps_t_ns[gi]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]),
+                             float(np.ravel(alt)[0]), 1.0)
+                gi += 1

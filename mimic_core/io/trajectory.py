@@ -7,7 +7,7 @@ nothing downstream is fed them silently.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -48,6 +48,11 @@ class Trajectory:
     gps_valid: np.ndarray
     pose_from_gps: np.ndarray
     gaps: list[tuple[int, int]]  # (t_ns before, t_ns after) of every gap
+    #: the GPS fixes themselves (M,): time, ENU east/north (m), reported horizontal std (m, NaN if unknown)
+    fix_t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    fix_e: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fix_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fix_std: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -187,8 +192,11 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
     gvalid = np.zeros(n, bool)
     if len(gps_t):
         ge, gn, lat, lon, gvalid = _gps_onto(pose_t, gps_t, gps, gps_en)
+    fixes = {}
+    if len(gps_t):
+        fixes = {"fix_t_ns": gps_t, "fix_e": gps_en[:, 0], "fix_n": gps_en[:, 1], "fix_std": gps[:, 3]}
     return Trajectory(pose_t, x, y, z, yaw, v, w, lat, lon, ge, gn, segment, measured, gvalid,
-                      np.full(n, pose_from_gps), gaps)
+                      np.full(n, pose_from_gps), gaps, **fixes)
 
 
 def _segments(t: np.ndarray, source: str, issues: list[Issue]):

@@ -201,10 +201,22 @@ class LogWriter:
                 timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, width=w, height=h,
                 encoding=encoding, step=step, data=array.tobytes()))
 
-    def write_depth(self, t_ns: int, depth_m: np.ndarray) -> None:
-        """Metric depth along the optical axis: (H, W) float32 metres, 0 = unknown."""
+    def write_depth(self, t_ns: int, depth_m: np.ndarray, encoding: str = "16UC1") -> None:
+        """Metric depth along the optical axis: (H, W) float metres, 0 = unknown.
+
+        Stored as ``16UC1`` millimetres by default (the ROS convention; a
+        quarter of the float size and it compresses well), depths beyond
+        65.535 m becoming unknown; ``encoding="32FC1"`` keeps float32 metres.
+        """
         check_shape("depth_m", depth_m, (None, None))
-        self._write_raw_image("depth", t_ns, np.asarray(depth_m, dtype="<f4"), "32FC1")
+        d = np.asarray(depth_m, dtype=np.float32)
+        if encoding == "16UC1":
+            mm = np.where(np.isfinite(d) & (d > 0) & (d < 65.5355), np.rint(d * 1000.0), 0.0)
+            self._write_raw_image("depth", t_ns, mm.astype("<u2"), "16UC1")
+        elif encoding == "32FC1":
+            self._write_raw_image("depth", t_ns, np.where(np.isfinite(d), d, 0.0).astype("<f4"), "32FC1")
+        else:
+            raise ConfigError(f"depth encoding must be '16UC1' or '32FC1', got {encoding!r}")
 
     def write_semantic(self, t_ns: int, labels: np.ndarray) -> None:
         """Semantic classes: (H, W) uint8 Coco class ids."""
