@@ -677,14 +677,18 @@ class McapFile:
     def read_message(self, channel_id: int, k: int, verify: bool = False) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        c = int(ix.chunk[k])
-        off = int(ix.offset[k])
-        if c < 0:
-            return self._message_at(self.buf, off, self.size)
-        data = self.chunk_data(c, verify=verify)
-        if data is None:
-            return None
-        return self._message_at(data, off, len(data))
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify)
+
+    def read_at(self, chunk: int, offset: int, verify: bool = False) -> RawMessage | None:
+        """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged."""
+        if chunk < 0:
+            m = self._message_at(self.buf, offset, self.size)
+        else:
+            data = self.chunk_data(chunk, verify=verify)
+            if data is None:
+                return None
+            m = self._message_at(data, offset, len(data))
+        return m
 
     def _message_at(self, data, off: int, limit: int) -> RawMessage | None:
         if off + 9 + _MSG.size > limit:
@@ -704,15 +708,17 @@ class McapFile:
             lo = 0 if start_ns is None else int(np.searchsorted(ix.log_time, start_ns, "left"))
             hi = len(ix.log_time) if end_ns is None else int(np.searchsorted(ix.log_time, end_ns, "left"))
             if hi > lo:
-                parts.append((ix.log_time[lo:hi], np.full(hi - lo, cid, np.int32), np.arange(lo, hi)))
+                parts.append((ix.log_time[lo:hi], ix.chunk[lo:hi], ix.offset[lo:hi]))
         if not parts:
             return
+        # Locations, not positions in the index: a chunk that fails its CRC while this runs is
+        # dropped from the index, which would shift every later position.
         t = np.concatenate([p[0] for p in parts])
-        cids = np.concatenate([p[1] for p in parts])
-        ks = np.concatenate([p[2] for p in parts])
+        chunks = np.concatenate([p[1] for p in parts])
+        offsets = np.concatenate([p[2] for p in parts])
         order = np.argsort(t, kind="stable")
         for j in order:
-            m = self.read_message(int(cids[j]), int(ks[j]), verify=verify)
+            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify)
             if m is not None:
                 yield m
 
