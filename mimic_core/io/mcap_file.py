@@ -200,6 +200,7 @@ class McapFile:
         self.recovered_by_scan = False
         self._index: dict[int, ChannelIndex] = {}
         self._cache: OrderedDict[int, bytes] = OrderedDict()
+        self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
         self._cache_size = max(1, int(chunk_cache))
         self._open()
 
@@ -358,20 +359,22 @@ class McapFile:
         rec = self._record_at(ch.offset)
         if rec is None or rec[0] != OP_CHUNK:
             ch.bad = "its record is missing or cut off"
-            return
-        try:
-            c = _Cursor(self.buf, rec[1], rec[2])
-            _s, _e, usize, crc = c.unpack(_CHUNK_HEAD)
-            comp = c.string()
-            size = c.u64()
-            ch.uncompressed_crc = crc
-            ch.records_offset, ch.records_size, ch.compression = c.pos, size, comp
-            if c.pos + size > rec[2]:
-                raise _Bad("records run past the chunk")
-            if usize > MAX_CHUNK_BYTES or usize != ch.uncompressed_size:
-                raise _Bad(f"implausible uncompressed size {usize}")
-        except _Bad as e:
-            ch.bad = str(e)
+        else:
+            try:
+                c = _Cursor(self.buf, rec[1], rec[2])
+                _s, _e, usize, crc = c.unpack(_CHUNK_HEAD)
+                comp = c.string()
+                size = c.u64()
+                ch.uncompressed_crc = crc
+                ch.records_offset, ch.records_size, ch.compression = c.pos, size, comp
+                if c.pos + size > rec[2]:
+                    raise _Bad("records run past the chunk")
+                if usize > MAX_CHUNK_BYTES or usize != ch.uncompressed_size:
+                    raise _Bad(f"implausible uncompressed size {usize}")
+            except _Bad as e:
+                ch.bad = str(e)
+        if ch.bad:  # its messages are left out of the index: say so
+            self._report_bad_chunk(ch)
 
     def _add_schema(self, c: _Cursor) -> None:
         sid = c.u16()
@@ -688,6 +691,12 @@ class McapFile:
             if data is None:
                 return None
             m = self._message_at(data, offset, len(data))
+        if m is None and (chunk, offset) not in self._bad_messages:
+            self._bad_messages.add((chunk, offset))
+            where = f"byte {offset}" if chunk < 0 else \
+                f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
+            self._issue(Issue("bad_record", f"{self.path}: the message record at {where} is damaged "
+                                            "(bad opcode or length); skipped"))
         return m
 
     def _message_at(self, data, off: int, limit: int) -> RawMessage | None:
