@@ -198,6 +198,7 @@ class McapFile:
         self.header_profile = ""
         self.header_library = ""
         self.recovered_by_scan = False
+        self._has_footer = False  # the file ends with a footer record and the magic
         self._index: dict[int, ChannelIndex] = {}
         self._cache: OrderedDict[int, bytes] = OrderedDict()
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
@@ -277,6 +278,7 @@ class McapFile:
         rec = self._record_at(foot_pos)
         if rec is None or rec[0] != OP_FOOTER or rec[2] - rec[1] != 20:
             return False
+        self._has_footer = True
         summary_start, _summary_offset_start, summary_crc = struct.unpack_from("<QQI", self.buf, rec[1])
         if summary_start == 0 or summary_start >= foot_pos:
             return False
@@ -544,13 +546,18 @@ class McapFile:
                 (np.asarray(b.times, np.int64), -1, np.asarray(b.offsets, np.int64)))
         self._finish_index(builders)
         n_msgs = sum(len(ix.log_time) for ix in self._index.values())
+        span = self._time_span()
+        rng = fmt_span(*span) if span else "no messages"
         if not clean_end:
-            span = self._time_span()
-            rng = fmt_span(*span) if span else "no messages"
             self._issue(Issue(
                 "truncated",
                 f"{self.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
                 f"({rng}) by a linear scan that stopped at byte {pos} of {self.size}"))
+        elif not self._has_footer:  # cut after the data section: nothing lost, but still damaged
+            self._issue(Issue(
+                "truncated",
+                f"{self.path}: file is truncated after its data section (no footer at byte {self.size}); "
+                f"recovered all {n_msgs} messages ({rng}) by a linear scan"))
         elif not any(i.kind == "bad_summary" for i in self.issues) and n_before:
             pass
         if not self.channels and not self.chunks and not per and pos <= len(MAGIC) + 9 and self.size > 64:
