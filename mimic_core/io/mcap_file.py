@@ -478,6 +478,13 @@ class McapFile:
             offs = np.concatenate([p[2] for p in parts])
             order = np.lexsort((offs, chunks, times))
             self._index[cid] = ChannelIndex(times[order], chunks[order], offs[order])
+            stored = times[np.lexsort((offs, chunks))]  # in file order
+            n_back = int(np.sum(np.diff(stored) < 0))
+            if n_back:
+                ch = self.channels.get(cid)
+                topic = ch.topic if ch else f"channel {cid}"
+                self._issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {topic} are stored out of "
+                                                  "log-time order; they are read sorted by log time"))
 
     def _scan_chunk_records(self, data, per: dict, chunk_no: int) -> None:
         """Register schemas/channels and collect message offsets inside one chunk's records."""
