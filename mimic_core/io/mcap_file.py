@@ -449,6 +449,9 @@ class McapFile:
                         ok = False
                         break
                     pairs = np.frombuffer(self.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
+                    if len(pairs) and pairs[:, 1].max() >= ch.uncompressed_size:  # damaged: index by scanning
+                        ok = False
+                        break
                     builders.setdefault(cid, []).append((pairs[:, 0].astype(np.int64), i, pairs[:, 1].astype(np.int64)))
                 pos = e
             if not ok:
@@ -714,7 +717,7 @@ class McapFile:
         return m
 
     def _message_at(self, data, off: int, limit: int) -> RawMessage | None:
-        if off + 9 + _MSG.size > limit:
+        if off < 0 or off + 9 + _MSG.size > limit:
             return None
         op, length = _REC.unpack_from(data, off)
         if op != OP_MESSAGE or length < _MSG.size or off + 9 + length > limit:
