@@ -1,0 +1,198 @@
+"""`mimic info` and the CLI's error handling: exit codes, one-line errors, warnings on stderr, --help examples."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mimic_core.io.synthetic import write_synthetic_log
+from mimic_viz.cli import app, main
+from mimic_viz.commands import COMMANDS
+
+EXTERNAL = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "external-mcap").resolve()
+EXTERNAL_FILES = sorted(EXTERNAL.glob("*.mcap")) if EXTERNAL.is_dir() else []
+
+
+@pytest.fixture(scope="module")
+def good_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "good.mcap"
+    write_synthetic_log(path, 3.0, chunk_size=8 * 1024)
+    return path
+
+
+def run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _assert_one_line_error(err: str, path) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"error: {path}: "), err
+    assert "Traceback" not in err
+
+
+def test_info_on_a_good_log(capsys, good_log):
+    rc, out, err = run(capsys, "info", good_log)
+    assert rc == 0, err
+    assert err == ""
+    for text in ("/camera/front/image", "foxglove.CompressedImage", "/robot/odometry", "Camera:", "60 frames",
+                 "kannala_brandt", "Trajectory (odometry)"):
+        assert text in out, text
+    assert "error" not in out.lower()
+
+
+def test_info_json_is_one_object(capsys, good_log):
+    rc, out, err = run(capsys, "info", good_log, "--json")
+    assert rc == 0, err
+    d = json.loads(out)  # the whole of stdout is one JSON document
+    assert isinstance(d, dict)
+    assert out.strip().count("\n") == 0
+    assert d["has_camera"] is True and d["camera"]["frames"] == 60
+    assert d["duration_s"] == pytest.approx(2.95)
+    assert {c["topic"]: c["count"] for c in d["channels"]}["/camera/front/image"] == 60
+    assert d["trajectory"]["distance_m"] == pytest.approx(1.3 * 2.95, rel=1e-3)
+    assert d["warnings"] == []
+
+
+@pytest.mark.parametrize("kind", ["text", "empty", "missing", "directory"])
+def test_unreadable_input_is_exit_1_and_one_line(capsys, tmp_path, kind):
+    path = tmp_path / f"{kind}.mcap"
+    if kind == "text":
+        path.write_text("not an mcap file\n")
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "directory":
+        path.mkdir()
+    rc, out, err = run(capsys, "info", path)
+    assert rc == 1
+    assert out == ""
+    _assert_one_line_error(err, path)
+    if kind == "empty":
+        assert "empty" in err
+    if kind == "missing":
+        assert "no such file" in err
+
+
+def test_json_error_is_also_one_line_on_stderr(capsys, tmp_path):
+    path = tmp_path / "missing.mcap"
+    rc, out, err = run(capsys, "info", path, "--json")
+    assert rc == 1 and out == ""
+    _assert_one_line_error(err, path)
+
+
+def test_truncated_log_is_a_warning_and_exit_0(capsys, tmp_path, good_log):
+    data = good_log.read_bytes()
+    path = tmp_path / "truncated.mcap"
+    path.write_bytes(data[: int(len(data) * 0.6)])
+    rc, out, err = run(capsys, "info", path)
+    assert rc == 0, err
+    warn_lines = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert any("truncated" in ln and str(path) in ln for ln in warn_lines), err
+    assert all(ln.startswith("warning:") for ln in err.splitlines()), err  # nothing but one-line warnings
+    assert "Traceback" not in err
+    assert "Camera:" in out
+    # and in --json mode the same warning is in the object
+    rc, out, _err = run(capsys, "info", path, "--json")
+    assert rc == 0 and any("truncated" in w for w in json.loads(out)["warnings"])
+
+
+def test_debug_shows_the_traceback(capsys, tmp_path):
+    path = tmp_path / "bad.mcap"
+    path.write_text("nope")
+    rc, _out, err = run(capsys, "--debug", "info", path)
+    assert rc == 1
+    assert "Traceback (most recent call last)" in err
+    assert "NotMcapError" in err
+    assert err.strip().splitlines()[-1].startswith(f"error: {path}: ")
+
+
+def _help_text(capsys, *argv):
+    rc, out, err = run(capsys, *argv, "--help")
+    assert rc == 0, err
+    return out
+
+
+def test_every_command_help_has_an_example(capsys):
+    assert "Example" in _help_text(capsys)
+    names = [c.name or c.callback.__name__ for c in app.registered_commands]
+    assert set(COMMANDS) <= set(names)
+    for name in names:
+        assert "Example" in _help_text(capsys, name), name
+
+
+def test_no_arguments_shows_help_not_a_traceback(capsys):
+    rc, out, err = run(capsys)
+    assert "Traceback" not in out + err
+    assert "info" in out + err
+    assert rc in (0, 2)
+
+
+@pytest.mark.parametrize("bad", ["camera", "=/camera/front/image", "camera="])
+def test_malformed_role_is_a_usage_error(capsys, good_log, bad):
+    rc, _out, err = run(capsys, "info", good_log, "--role", bad)
+    assert rc != 0
+    assert "--role" in err and "ROLE=TOPIC" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("pair, words", [("wheels=/robot/odometry", "unknown topic role"),
+                                         ("camera=/no/such/topic", "not in the log")])
+def test_bad_role_value_is_a_one_line_error(capsys, good_log, pair, words):
+    rc, _out, err = run(capsys, "info", good_log, "--role", pair)
+    assert rc == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], err
+
+
+def test_role_override_is_used(capsys, tmp_path):
+    path = tmp_path / "two_cams.mcap"
+    write_synthetic_log(path, 1.0, semantic=True)
+    rc, out, err = run(capsys, "info", path, "--json", "--role", "camera=/camera/front/semantic")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["roles"]["camera"] == "/camera/front/semantic"  # detected: /camera/front/image
+    assert d["camera"]["topic"] == "/camera/front/semantic" and d["camera"]["frames"] == 20
+
+
+@pytest.mark.skipif(not EXTERNAL_FILES, reason=f"no external MCAP files at {EXTERNAL}")
+@pytest.mark.parametrize("path", EXTERNAL_FILES, ids=[p.name for p in EXTERNAL_FILES])
+def test_info_on_external_files_says_there_is_no_camera(capsys, path):
+    rc, out, err = run(capsys, "info", path)
+    assert rc == 0, err
+    assert "no camera" in out.lower()
+    assert "Traceback" not in err and "error" not in err
+    rc, out, err = run(capsys, "info", path, "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["has_camera"] is False and d["camera"] is None
+    assert d["message_count"] > 0
+
+
+def _console_script() -> str | None:
+    cand = Path(sys.executable).parent / "mimic"
+    if cand.exists():
+        return str(cand)
+    return shutil.which("mimic")
+
+
+@pytest.mark.skipif(_console_script() is None, reason="the `mimic` console script is not installed")
+def test_console_script_end_to_end(tmp_path, good_log):
+    exe = _console_script()
+    env = {**os.environ, "COLUMNS": "200"}
+    ok = subprocess.run([exe, "info", str(good_log), "--json"], capture_output=True, text=True, env=env,
+                        timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["camera"]["frames"] == 60
+    missing = tmp_path / "missing.mcap"
+    bad = subprocess.run([exe, "info", str(missing)], capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 1
+    assert bad.stdout == ""
+    _assert_one_line_error(bad.stderr, missing)

@@ -1,0 +1,360 @@
+"""Damaged files made in the tests: only the toolkit's own errors, nothing before the damage lost, warnings that say what happened."""
+
+from __future__ import annotations
+
+import struct
+import time
+
+import numpy as np
+import pytest
+from iohelpers import (
+    MAGIC,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_DATA_END,
+    OP_FOOTER,
+    as_multiset,
+    chunk_layouts,
+    issues_of,
+    make_log,
+    messages_by_top_record,
+    official_messages,
+    recovered_messages,
+    top_level_records,
+)
+
+from mimic_core.errors import (
+    CorruptLogError,
+    LogError,
+    MimicError,
+    NoCameraError,
+    NotMcapError,
+    UnsupportedCompressionError,
+)
+from mimic_core.io import open_log
+from mimic_core.io.describe import describe_log
+
+pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
+
+
+def exercise(path):
+    """open_log + trajectory + every frame + describe_log. Returns (log, recovered messages) or (None, error).
+
+    Anything but a MimicError escaping is a failure of the test.
+    """
+    try:
+        log = open_log(path)
+    except MimicError as e:
+        assert str(path) in str(e), f"error does not name the file: {e}"
+        return None, e
+    try:
+        log.trajectory
+        if log.has_camera:
+            n = sum(1 for _ in log.frames)
+            assert n <= len(log.frames)
+        d = describe_log(log)
+        assert d["path"] == str(path)
+        return log, recovered_messages(log)
+    except MimicError as e:
+        log.close()
+        return None, e
+
+
+@pytest.fixture(scope="module")
+def intact(tmp_path_factory):
+    """A 3 s log in ~40 small chunks, with depth (so chunks are not all alike), and what each top record holds."""
+    path, written = make_log(tmp_path_factory.mktemp("intact"), seconds=3.0, chunk_size=8 * 1024,
+                             compression="lz4")
+    return path, written, path.read_bytes(), messages_by_top_record(path)
+
+
+def _expected_before(by_record, cut: int):
+    """Messages held by top-level records that end at or before ``cut``."""
+    return [m for rec, msgs in by_record if rec.end <= cut for m in msgs]
+
+
+def _truncation_offsets(size: int) -> list[int]:
+    spread = np.linspace(0, size - 1, 40).astype(int).tolist()
+    return sorted(set(spread) | set(range(0, 400)))
+
+
+def test_truncation_at_many_offsets(intact, tmp_path):
+    path, _w, data, by_record = intact
+    assert len([r for r, _ in by_record if r.opcode == OP_CHUNK]) > 10
+    cut_path = tmp_path / "cut.mcap"
+    for cut in _truncation_offsets(len(data)):
+        cut_path.write_bytes(data[:cut])
+        log, got = exercise(cut_path)
+        expected = _expected_before(by_record, cut)
+        if log is None:
+            assert not expected, f"cut at {cut}: {got!r} although {len(expected)} messages lie before it"
+            continue
+        with log:
+            assert as_multiset(got) == as_multiset(expected), f"cut at {cut}"
+            trunc = issues_of(log, "truncated")
+            assert len(trunc) == 1, f"cut at {cut}: {log.issues}"
+            msg = trunc[0].message
+            assert str(cut_path) in msg
+            assert f"{cut}" in msg, msg  # where the file ends
+            assert f"{len(expected)} messages" in msg, msg
+
+
+def test_truncation_inside_the_summary_still_warns(intact, tmp_path):
+    """Cut after the DataEnd record: no message is lost, but the file is still damaged and says so."""
+    path, _w, data, by_record = intact
+    data_end = next(r for r, _ in by_record if r.opcode == OP_DATA_END)
+    cut_path = tmp_path / "cut.mcap"
+    for cut in (data_end.end, data_end.end + 30, len(data) - 10, len(data) - 1):
+        cut_path.write_bytes(data[:cut])
+        log, got = exercise(cut_path)
+        assert log is not None, got
+        with log:
+            assert as_multiset(got) == as_multiset(official_messages(path))
+            assert issues_of(log, "truncated"), f"cut at {cut} of {len(data)}: no warning ({log.issues})"
+
+
+def test_summary_removed_by_cutting_at_data_end(intact, tmp_path):
+    path, w, data, by_record = intact
+    data_end = next(r for r, _ in by_record if r.opcode == OP_DATA_END)
+    cut_path = tmp_path / "nosummary.mcap"
+    cut_path.write_bytes(data[: data_end.offset])
+    log, got = exercise(cut_path)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        assert log.file.recovered_by_scan
+        assert [f.encoded(k).data for f in [log.frames] for k in range(len(f))] == w["jpeg"]
+        np.testing.assert_allclose(log.trajectory.x, w["x"])
+        assert log.metadata["robot"]["name"] == "synthetic"
+        (t,) = issues_of(log, "truncated")
+        assert f"{len(got)} messages" in t.message
+
+
+def test_zeroed_summary_start_reads_everything_by_scan(intact, tmp_path):
+    path, w, data, by_record = intact
+    footer = next(r for r, _ in by_record if r.opcode == OP_FOOTER)
+    bad = bytearray(data)
+    bad[footer.offset + 9 : footer.offset + 9 + 20] = bytes(20)  # summary_start, summary_offset_start, crc
+    p = tmp_path / "zeroed.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert log.file.recovered_by_scan
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        assert len(log.frames) == len(w["jpeg"])
+
+
+def _chunk_message_span(path, by_record, chunk):
+    for rec, msgs in by_record:
+        if rec.offset == chunk.offset:
+            return msgs
+    raise AssertionError("chunk not found")
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_flipped_bytes_in_a_chunk_skip_only_that_chunk(tmp_path, compression, with_summary):
+    path, w = make_log(tmp_path, seconds=3.0, chunk_size=8 * 1024, compression=compression)
+    data = path.read_bytes()
+    by_record = messages_by_top_record(path)
+    chunks = chunk_layouts(data)
+    victim = chunks[len(chunks) // 2]
+    lost = _chunk_message_span(path, by_record, victim)
+    assert lost
+    bad = bytearray(data)
+    mid = victim.records_offset + victim.records_size // 2
+    for i in range(mid, mid + 16):
+        bad[i] ^= 0xFF
+    if not with_summary:
+        de = next(r for r, _ in by_record if r.opcode == OP_DATA_END)
+        bad = bad[: de.offset]
+    p = tmp_path / "flipped.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        expected = as_multiset(official_messages(path)) - as_multiset(lost)
+        assert as_multiset(got) == expected
+        (issue,) = issues_of(log, "bad_chunk")
+        assert str(p) in issue.message and f"byte {victim.offset}" in issue.message
+        # the frames of the other chunks all read, and the bad chunk's frames are simply absent
+        lost_t = {t for topic, t, _ in lost if topic == log.roles["camera"]}
+        assert lost_t
+        jpegs = {int(t): j for t, j in zip(w["t_ns"], w["jpeg"])}
+        fr = log.frames
+        assert len(fr) == len(w["jpeg"]) - len(lost_t)
+        for k in range(len(fr)):
+            e = fr.encoded(k)
+            assert e.t_ns not in lost_t and e.data == jpegs[e.t_ns]
+        assert len(log.trajectory) == len(w["t_ns"]) - len({t for topic, t, _ in lost if topic == "/robot/odometry"})
+
+
+def _patch_compression(data: bytes, old: str, new: str) -> bytes:
+    """Rename the compression in every chunk and in every chunk index (same length)."""
+    assert len(old) == len(new)
+    bad = bytearray(data)
+    n = 0
+    for c in chunk_layouts(data):
+        assert c.compression == old
+        bad[c.compression_offset : c.compression_offset + len(old)] = new.encode()
+        n += 1
+    pat = struct.pack("<I", len(old)) + old.encode()
+    for r in top_level_records(data):
+        if r.opcode == OP_CHUNK_INDEX:
+            i = data.index(pat, r.offset, r.end)
+            bad[i + 4 : i + 4 + len(old)] = new.encode()
+            n += 1
+    assert n
+    return bytes(bad)
+
+
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_unknown_compression_is_a_one_line_error(tmp_path, with_summary):
+    path, _w = make_log(tmp_path, seconds=1.0, compression="zstd")
+    bad = _patch_compression(path.read_bytes(), "zstd", "zzzz")
+    if not with_summary:
+        de = next(r for r in top_level_records(bad) if r.opcode == OP_DATA_END)
+        bad = bad[: de.offset]
+    p = tmp_path / "zzzz.mcap"
+    p.write_bytes(bad)
+    with pytest.raises(UnsupportedCompressionError) as e:
+        open_log(p)
+    msg = str(e.value)
+    assert str(p) in msg and "'zzzz'" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("target", ["first_record", "first_chunk", "middle_chunk"])
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_absurd_top_level_length_is_bounded(tmp_path, with_summary, target):
+    """A top-level record (the one right after the header, or a chunk) declares 2**62 bytes."""
+    path, _w = make_log(tmp_path, seconds=2.0, chunk_size=8 * 1024)
+    data = path.read_bytes()
+    recs = top_level_records(data)
+    assert recs[0].opcode == 0x01  # the header
+    chunks = [r for r in recs if r.opcode == OP_CHUNK]
+    rec = {"first_record": recs[1], "first_chunk": chunks[0], "middle_chunk": chunks[len(chunks) // 2]}[target]
+    bad = bytearray(data)
+    struct.pack_into("<Q", bad, rec.offset + 1, 2**62)
+    if not with_summary:
+        de = next(r for r in recs if r.opcode == OP_DATA_END)
+        bad = bad[: de.offset]
+    p = tmp_path / "absurd.mcap"
+    p.write_bytes(bytes(bad))
+    t0 = time.perf_counter()
+    log, got = exercise(p)
+    assert time.perf_counter() - t0 < 5.0
+    by_record = messages_by_top_record(path)
+    if log is None:  # only acceptable when nothing at all lies before the damage
+        assert not [m for r, msgs in by_record if r.end <= rec.offset for m in msgs], got
+        return
+    with log:
+        assert log.issues, "the damage must be reported"
+        assert any(str(p) in i.message and str(rec.offset) in i.message for i in log.issues), log.issues
+        if with_summary:  # the summary still indexes everything after the damaged record
+            expected = [m for r, msgs in by_record if r.offset != rec.offset for m in msgs]
+        else:  # a linear scan cannot get past a record of unknown length
+            expected = [m for r, msgs in by_record if r.end <= rec.offset for m in msgs]
+        assert as_multiset(got) == as_multiset(expected)
+
+
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_absurd_length_inside_a_chunk_is_bounded(tmp_path, with_summary):
+    """A message record inside an (uncompressed) chunk declares 2**62 bytes; the chunk CRC is zeroed so only the length is wrong."""
+    path, w = make_log(tmp_path, seconds=2.0, chunk_size=8 * 1024, compression="none")
+    data = path.read_bytes()
+    chunks = chunk_layouts(data)
+    victim = chunks[3]
+    bad = bytearray(data)
+    struct.pack_into("<I", bad, victim.crc_offset, 0)
+    # walk the chunk's inner records to its last message record
+    pos, end, last_msg = victim.records_offset, victim.records_offset + victim.records_size, None
+    while pos < end:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == 0x05:
+            last_msg = pos
+        pos += 9 + length
+    assert last_msg is not None
+    struct.pack_into("<Q", bad, last_msg + 1, 2**62)
+    if not with_summary:
+        de = next(r for r in top_level_records(data) if r.opcode == OP_DATA_END)
+        bad = bad[: de.offset]
+    p = tmp_path / "absurd_inner.mcap"
+    p.write_bytes(bytes(bad))
+    t0 = time.perf_counter()
+    log, got = exercise(p)
+    assert time.perf_counter() - t0 < 5.0
+    assert log is not None, got
+    with log:
+        by_record = messages_by_top_record(path)
+        in_victim = _chunk_message_span(path, by_record, victim)
+        others = [m for r, msgs in by_record if r.offset != victim.offset for m in msgs]
+        # everything outside the damaged chunk is kept; of the damaged chunk at most the intact messages
+        assert as_multiset(others) <= as_multiset(got)
+        assert as_multiset(got) <= as_multiset(others) + as_multiset(in_victim)
+        assert len(got) < len(others) + len(in_victim)  # the damaged message is not made up
+        assert log.issues, "the damaged record must be reported, not dropped silently"
+        assert any(str(victim.offset) in i.message or "chunk" in i.message for i in log.issues)
+
+
+def test_not_mcap_empty_directory_missing(tmp_path):
+    txt = tmp_path / "notes.mcap"
+    txt.write_text("hello, this is not a log\n" * 10)
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    magic_only = tmp_path / "magic_only.mcap"
+    magic_only.write_bytes(MAGIC)
+    garbage_after_magic = tmp_path / "garbage.mcap"
+    garbage_after_magic.write_bytes(MAGIC + bytes(np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8)))
+    cases = [(txt, NotMcapError), (empty, NotMcapError), (tmp_path, LogError), (tmp_path / "missing.mcap", LogError)]
+    for p, err in cases:
+        with pytest.raises(err) as e:
+            open_log(p)
+        msg = str(e.value)
+        assert msg.startswith(str(p) + ":") and "\n" not in msg, msg
+    assert "empty" in str(pytest.raises(NotMcapError, open_log, empty).value)
+    assert "no such file" in str(pytest.raises(LogError, open_log, tmp_path / "missing.mcap").value)
+    for p in (magic_only, garbage_after_magic):
+        log, got = exercise(p)
+        if log is None:
+            assert isinstance(got, (CorruptLogError, NoCameraError, LogError)), got
+        else:
+            with log:
+                assert got == [] and log.issues
+
+
+def test_damaged_message_index_falls_back_to_scanning_the_chunk(intact, tmp_path):
+    path, _w, data, by_record = intact
+    bad = bytearray(data)
+    n = 0
+    for rec, _msgs in by_record:
+        if rec.opcode == 0x07 and n < 3:  # message index: channel u16, length u32, (time u64, offset u64)*
+            struct.pack_into("<Q", bad, rec.offset + 9 + 6 + 8, 2**63 + 5)  # first entry's offset
+            n += 1
+    assert n == 3
+    p = tmp_path / "bad_message_index.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path))
+
+
+def test_random_byte_damage_never_escapes_as_a_foreign_error(intact, tmp_path):
+    """Fuzz: random runs of bytes overwritten, single bits flipped, 0xff runs, anywhere in the file."""
+    _path, _w, data, _by_record = intact
+    rng = np.random.default_rng(7)
+    p = tmp_path / "fuzz.mcap"
+    for i in range(150):
+        bad = bytearray(data)
+        at = int(rng.integers(0, len(data) - 8))
+        if i % 3 == 0:
+            bad[at : at + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        elif i % 3 == 1:
+            bad[at] ^= 1 << int(rng.integers(0, 8))
+        else:
+            bad[at : at + 8] = b"\xff" * 8
+        p.write_bytes(bytes(bad))
+        log, _got = exercise(p)
+        if log is not None:
+            log.close()
