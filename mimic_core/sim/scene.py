@@ -110,10 +110,9 @@ class Pedestrian:
 
     def to_dict(self) -> dict:
         return {
-            "path": np.round(self.path, 3).tolist(), "speed": round(float(self.speed), 4),
-            "phase": round(float(self.phase), 4), "height": round(float(self.height), 3),
-            "shirt": [round(float(v), 3) for v in self.shirt], "pants": [round(float(v), 3) for v in self.pants],
-            "skin": [round(float(v), 3) for v in self.skin], "kind": self.kind,
+            "path": self.path.tolist(), "speed": float(self.speed), "phase": float(self.phase),
+            "height": float(self.height), "shirt": [float(v) for v in self.shirt],
+            "pants": [float(v) for v in self.pants], "skin": [float(v) for v in self.skin], "kind": self.kind,
         }
 
     @classmethod
@@ -188,7 +187,7 @@ class Scene:
              "geo_origin": list(self.geo_origin)}
         for name in _ARRAYS:
             a = getattr(self, name)
-            d[name] = a.tolist() if a.dtype.kind == "i" else np.round(a.astype(np.float64), 4).tolist()
+            d[name] = a.tolist()  # lossless: re-rendering from the JSON gives the same pixels
         d["pedestrians"] = [p.to_dict() for p in self.pedestrians]
         return d
 

@@ -11,9 +11,8 @@ with :class:`~mimic_core.io.writer.LogWriter`:
   ``Scene.from_json`` and :func:`~mimic_core.sim.render.render`);
 - ``/sim/truth``: one JSON per camera frame at the image time: ``t_ns``,
   ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
-  active), ``pose`` (true ego pose in the scene frame x, y, z, yaw; roll =
-  pitch = 0; the odometry frame is shifted by metadata
-  ``odom_origin_in_scene``, see :func:`odom_origin`), ``v``,
+  active), ``pose`` (true ego pose in the scene frame, which is also the odometry
+  frame: x, y, z, yaw; roll = pitch = 0), ``v``,
   ``w`` (true), ``scene_topic``.
 
 Deterministic: the same config gives the same bytes of image data.
@@ -154,14 +153,6 @@ def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
     return out
 
 
-def odom_origin(traj: Trajectory) -> tuple[float, float]:
-    """Scene (x, y) of the recorded odometry frame's origin: the robot's first position.
-
-    Recorded odometry = scene pose minus this; ``/sim/truth`` poses are in the scene frame.
-    """
-    return (round(float(traj.x[0]), 3), round(float(traj.y[0]), 3))
-
-
 def true_pose(traj: Trajectory, k: int) -> SE3:
     """T_world_ego of frame ``k`` (what the image was rendered from)."""
     c, s = math.cos(traj.yaw[k]), math.sin(traj.yaw[k])
@@ -200,9 +191,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     camera = coco_front_camera(config.width, config.height)
     renderer = Renderer(camera, config.mount)
     truth = truth_messages(scene, traj)
-    # the odometry frame starts at the robot's first position (as the reader's ENU origin is the first fix);
-    # scene.geo_origin is the geodetic position of the scene origin
-    off = odom_origin(traj)
+    # odometry and truth share the scene frame; its geodetic origin is in the metadata (origin_lat/lon/alt)
     enu = LocalENU(*scene.geo_origin)
     lat, lon, alt = enu.to_geodetic(traj.gps_enu[:, 0], traj.gps_enu[:, 1], traj.z[traj.gps_idx])
     N = len(traj)
@@ -211,7 +200,8 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
         "camera": json.dumps(camera.to_dict(), sort_keys=True), "camera_height_m": repr(config.mount.z),
         "fps": "20", "world": json.dumps(scene.layout, sort_keys=True), "geo_origin": json.dumps(list(scene.geo_origin)),
         "classes": json.dumps(CLASS_NAMES, sort_keys=True), "depth_kind": "camera_z_m",
-        "events": json.dumps(traj.events), "odom_origin_in_scene": json.dumps(list(off)), "pedestrians": str(len(scene.pedestrians)),
+        "events": json.dumps(traj.events), "origin_lat": repr(scene.geo_origin[0]),
+        "origin_lon": repr(scene.geo_origin[1]), "origin_alt": repr(scene.geo_origin[2]), "pedestrians": str(len(scene.pedestrians)),
         **config.fingerprint(),
     }
     q = [cv2.IMWRITE_JPEG_QUALITY, int(config.jpeg_quality)]
@@ -231,7 +221,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             if config.depth:
                 w.write_depth(t, depth)
                 w.write_semantic(t, sem)
-            w.write_odometry(t, float(traj.x[k] - off[0]), float(traj.y[k] - off[1]), float(traj.yaw_rec[k]), float(traj.v[k]),
+            w.write_odometry(t, float(traj.x[k]), float(traj.y[k]), float(traj.yaw_rec[k]), float(traj.v[k]),
                              float(traj.w_rec[k]), z=float(traj.z[k]))
             i = gps_at.get(k)
             if i is not None:

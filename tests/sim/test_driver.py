@@ -1,0 +1,70 @@
+import math
+
+import numpy as np
+import pytest
+
+from mimic_core.errors import ConfigError
+from mimic_core.sim.driver import QuirkConfig, behavior_labels, drive, DT
+from mimic_core.sim.world import generate_scene
+
+
+@pytest.fixture(scope="module")
+def long_drive():
+    q = QuirkConfig(park_rate_per_min=1.0, reverse_rate_per_min=1.0, spin_rate_per_min=1.0,
+                    gps_jump_rate_per_min=2.0, heading_flip_rate_per_min=6.0)
+    sc = generate_scene(21, route_length_m=8 * 60 * 1.7 + 60)
+    return sc, drive(sc, 8 * 60, 21, q), q
+
+
+def test_cruise_and_stays_on_walkable_ground(long_drive):
+    sc, tr, _ = long_drive
+    moving = tr.v > 0.3
+    assert 1.0 <= np.median(tr.v[moving]) <= 1.6
+    assert tr.v.min() >= -2.2 - 1e-9 and tr.v.max() <= 1.7
+    cls = sc.ground_class(tr.x, tr.y)
+    assert np.isin(cls, [6, 7, 8, 10, 11, 12]).mean() > 0.99
+
+
+def test_quirk_rates_as_configured(long_drive):
+    _, tr, q = long_drive
+    minutes = len(tr) * DT / 60
+    count = lambda k: sum(e["kind"] == k for e in tr.events)
+    # Poisson counts: within 3.5 sigma of the configured rate
+    for kind, rate in (("gps_jump", q.gps_jump_rate_per_min), ("parked", q.park_rate_per_min)):
+        lam = rate * minutes
+        assert abs(count(kind) - lam - (kind == "parked") * 0.5) <= 3.5 * math.sqrt(lam) + 1, (kind, count(kind), lam)
+    assert count("reversing") >= 1 and count("spin_in_place") >= 1
+    # heading flips only near the wrap; spins only while stationary
+    assert np.all(np.abs(tr.yaw[tr.flags["heading_flip"]]) > math.pi - 0.3)
+    assert np.all(np.abs(tr.v[tr.flags["spin_in_place"]]) <= 0.03)
+    assert np.abs(tr.v[tr.flags["reversing"]]).max() <= 2.2 + 1e-9
+
+
+def test_no_quirks():
+    sc = generate_scene(3, route_length_m=200)
+    tr = drive(sc, 60, 3, QuirkConfig.none())
+    assert not any(f.any() for f in tr.flags.values()) and tr.events == []
+    np.testing.assert_array_equal(tr.yaw_rec, tr.yaw)
+    assert tr.v.min() >= 0
+
+
+def test_labels_follow_the_true_trajectory(long_drive):
+    _, tr, _ = long_drive
+    lab = behavior_labels(tr)
+    k = np.arange(len(tr) - 80)
+    dist = np.array([np.hypot(np.diff(tr.x[i:i + 81]), np.diff(tr.y[i:i + 81])).sum() for i in k])
+    dyaw = np.array([np.unwrap(tr.yaw[i:i + 81])[-1] - tr.yaw[i] for i in k])
+    lab = np.array(lab)[k]
+    assert np.all(dist[lab == "stopped"] < 0.5)
+    assert np.all(dyaw[lab == "turn_left"] > math.radians(30))
+    assert np.all(dyaw[lab == "turn_right"] < -math.radians(30))
+    s = lab == "straight"
+    assert np.all(np.abs(dyaw[s]) <= math.radians(30) + 1e-9) and np.all(dist[s] >= 0.5)
+    assert {"stopped", "straight"} <= set(lab) and ({"turn_left", "turn_right"} & set(lab))
+
+
+def test_config_validates():
+    with pytest.raises(ConfigError, match="reverse_rate_per_min"):
+        QuirkConfig(reverse_rate_per_min=-1)
+    with pytest.raises(ConfigError, match="park_s"):
+        QuirkConfig(park_s=(5.0, 1.0))

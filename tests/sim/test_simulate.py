@@ -1,0 +1,83 @@
+import json
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from mimic_core.errors import ConfigError
+from mimic_core.io import open_log
+from mimic_core.sim import render
+from mimic_core.sim.driver import ABNORMAL_KINDS
+from mimic_core.sim.simulate import SimConfig, load_scene, simulate_log, simulate_logs, true_pose, default_mount
+from mimic_core.geometry import coco_front_camera
+
+
+def _topic(path, topic):
+    with open(path, "rb") as f:
+        return [(m.log_time, m.data) for _, _, m in make_reader(f).iter_messages(topics=[topic])]
+
+
+def test_same_seed_same_image_bytes(tiny_logs, tmp_path):
+    cfg = SimConfig(seconds=2.0, seed=5, encoding="protobuf", width=96, height=54)
+    again = simulate_log(tmp_path / "again.mcap", cfg)
+    assert not again.skipped
+    with open_log(tiny_logs["protobuf"].path) as a, open_log(again.path) as b:
+        fa, fb = a.frames, b.frames
+        assert len(fa) == len(fb) == 40
+        for k in (0, 17, 39):
+            assert fa.encoded(k).data == fb.encoded(k).data
+            np.testing.assert_array_equal(fa.image(k), fb.image(k))
+
+
+def test_rerun_skips_complete(tiny_logs):
+    r = tiny_logs["protobuf"]
+    again = simulate_log(r.path, SimConfig(seconds=2.0, seed=5, encoding="protobuf", width=96, height=54))
+    assert again.skipped
+
+
+def test_encodings_read_back_identically(tiny_logs):
+    with open_log(tiny_logs["protobuf"].path) as a, open_log(tiny_logs["ros2"].path) as b:
+        assert len(a.frames) == len(b.frames) == 40
+        for k in (0, 20, 39):
+            np.testing.assert_array_equal(a.frames.image(k), b.frames.image(k))
+            np.testing.assert_array_equal(a.frames.depth(k), b.frames.depth(k))
+            np.testing.assert_array_equal(a.frames.semantic(k), b.frames.semantic(k))
+        ta, tb = a.trajectory.to_polars(), b.trajectory.to_polars()
+        for col in ("x", "y", "yaw", "v", "w"):
+            np.testing.assert_allclose(ta[col].to_numpy(), tb[col].to_numpy(), atol=1e-6)
+        assert a.camera == b.camera
+
+
+def test_truth_topic(tiny_logs):
+    r = tiny_logs["protobuf"]
+    msgs = _topic(r.path, "/sim/truth")
+    imgs = _topic(r.path, "/camera/front/image")
+    assert [t for t, _ in msgs] == [t for t, _ in imgs]
+    for t, data in msgs:
+        m = json.loads(data)
+        assert m["t_ns"] == t
+        assert m["behavior"] in ("stopped", "reversing", "turn_left", "turn_right", "straight")
+        assert m["abnormal"] == (m["abnormal_kind"] is not None)
+        assert m["abnormal_kind"] in ABNORMAL_KINDS + (None,)
+        assert set(m["pose"]) >= {"x", "y", "z", "yaw"}
+
+
+def test_rerender_from_stored_scene(tiny_logs):
+    r = tiny_logs["protobuf"]
+    scene = load_scene(r.path)
+    _, _, sem = render(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
+                       default_mount())
+    with open_log(r.path) as log:
+        np.testing.assert_array_equal(log.frames.semantic(10), sem)
+
+
+def test_batch_and_config_errors(tmp_path):
+    res = simulate_logs(tmp_path, 2, 0.5, seed=1, size="64x36", lighting="mixed", depth=False)
+    assert [p.path.name for p in res] == ["log_000.mcap", "log_001.mcap"]
+    with open_log(res[0].path) as log:
+        assert log.role_channel("depth") is None
+    assert all(r.skipped for r in simulate_logs(tmp_path, 2, 0.5, seed=1, size="64x36", lighting="mixed", depth=False))
+    with pytest.raises(ConfigError, match="encoding"):
+        SimConfig(encoding="json")
+    with pytest.raises(ConfigError, match="size"):
+        simulate_logs(tmp_path, 1, 1.0, size="big")
