@@ -177,19 +177,24 @@ class Log:
     def trajectory(self) -> Trajectory:
         """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
         pose_t, pose_rows = [], []
-        odo = self.role_channel("odometry")
-        if odo is not None and odo.decodable:
-            for t, msg in self.messages(odo.topic):
-                for row in adapters.pose_rows(odo.schema_name, msg):
-                    pose_t.append(t)
-                    pose_rows.append(row)
         gps_t, gps_rows = [], []
+        odo = self.role_channel("odometry")
         gps = self.role_channel("gps")
-        if gps is not None and gps.decodable:
-            for t, msg in self.messages(gps.topic):
+        wanted = {c.id: c for c in (odo, gps) if c is not None and c.decodable}
+        # One pass over both topics: their messages share chunks, each is decompressed once.
+        for m in self.file.iter_messages(list(wanted)):
+            ch = wanted[m.channel_id]
+            msg = self.decode(ch, m.data)
+            if msg is None:
+                continue
+            if ch is odo:
+                for row in adapters.pose_rows(odo.schema_name, msg):
+                    pose_t.append(m.log_time)
+                    pose_rows.append(row)
+            else:
                 row = adapters.gps_row(gps.schema_name, msg)
                 if row is not None:
-                    gps_t.append(t)
+                    gps_t.append(m.log_time)
                     gps_rows.append(row)
         issues: list[Issue] = []
         traj = build_trajectory(np.array(pose_t, np.int64), np.array(pose_rows, np.float64).reshape(-1, 10),
