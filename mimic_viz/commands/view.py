@@ -1,0 +1,76 @@
+"""`mimic view`: logs in the Rerun viewer (or an .rrd file), one recording per log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic_viz.commands._common import print_json
+from mimic_viz.rerun.options import (
+    BindOpt,
+    CatalogOpt,
+    EndOpt,
+    LayersOpt,
+    SaveOpt,
+    ServeWebOpt,
+    SpawnOpt,
+    StartOpt,
+    WebPortOpt,
+    layers_help,
+)
+
+
+def register(app: typer.Typer) -> None:
+    app.command(
+        "view",
+        help="Show logs in Rerun: the fisheye image (JPEG passed through), depth and semantics, the robot in 3-D "
+        "with its camera frustum, odometry and GPS paths, the ground-truth future (also projected into the "
+        "image), the point cloud, speed / yaw rate / GPS-odometry series, and curation labels beside the "
+        "simulator's truth. A folder gives one recording per log (the viewer's recording picker switches).\n\n"
+        f"{layers_help()}\n\n"
+        "Example: mimic view recordings/sample/log_000.mcap --catalog recordings/catalog.parquet "
+        "--save recordings/log_000.rrd --start 10 --end 40",
+    )(view)
+
+
+def view(
+    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...", help="MCAP logs or folders of them."),
+    save: SaveOpt = None,
+    spawn: SpawnOpt = False,
+    serve_web: ServeWebOpt = False,
+    start: StartOpt = None,
+    end: EndOpt = None,
+    layers: LayersOpt = None,
+    catalog: CatalogOpt = None,
+    web_port: WebPortOpt = 9090,
+    bind: BindOpt = "127.0.0.1",
+    cloud_every: int = typer.Option(10, "--cloud-every", help="A point cloud every N camera frames."),
+    aux_every: int = typer.Option(1, "--aux-every", help="Depth and semantic images every N frames."),
+    as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
+) -> None:
+    import sys
+
+    from mimic_viz.rerun.layers import LayerOptions
+    from mimic_viz.rerun.recording import Output, view_logs
+
+    out = Output(save=save, spawn=spawn, serve_web=serve_web, web_port=web_port, bind=bind)
+
+    def report(res) -> None:
+        if as_json:
+            return
+        where = f" -> {res.path}" if res.path else ""
+        rows = ", ".join(f"{k} {v}" for k, v in res.rows.items())
+        print(f"{res.log}: {rows} ({res.seconds:.1f} s){where}", file=sys.stderr)
+        for k, why in res.skipped.items():
+            if k in (layers or "") or why == "nothing in range":
+                print(f"  skipped {k}: {why}", file=sys.stderr)
+
+    results = view_logs(logs, out, layers=layers, start_s=start, end_s=end, catalog=catalog,
+                        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every), progress=report)
+    if as_json:
+        print_json([{"log": r.log, "path": r.path, "rows": r.rows, "skipped": r.skipped, "seconds": r.seconds}
+                    for r in results])
+    elif save and not serve_web:
+        paths = " ".join(str(r.path) for r in results)
+        print(f"open with: rerun {paths}")

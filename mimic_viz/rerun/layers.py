@@ -1,0 +1,475 @@
+"""One ``log_<layer>(rec, scene, opts)`` function per layer of a recording.
+
+Each function writes its entities (see :mod:`.entities`) into the Rerun
+recording ``rec`` for the :class:`~.scene.LogScene` ``scene`` and returns the
+number of rows it sent (0: nothing to show, e.g. no depth topic). Static data
+(calibration, mounting, paths, class tables) is logged once with
+``static=True``; everything over time goes column-wise through
+``rec.send_columns`` on both timelines. To add a layer: write its function,
+register it in :data:`LAYERS` and give its entities a view in
+:mod:`.blueprint`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import rerun as rr
+
+from mimic_viz.rerun import entities as E
+from mimic_viz.rerun.scene import FUTURE_MARKS_S, FUTURE_STEP_S, LogScene, runs
+
+
+@dataclass(frozen=True)
+class LayerOptions:
+    """Knobs of the heavier layers.
+
+    cloud_every: a point cloud every N camera frames; cloud_stride: every Nth
+    pixel in each direction; cloud_max_m: points farther than this are dropped;
+    aux_every: depth and semantic images every N frames.
+    """
+
+    cloud_every: int = 10
+    cloud_stride: int = 4
+    cloud_max_m: float = 30.0
+    aux_every: int = 1
+
+
+#: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
+IMAGE_BATCH = 64
+
+
+def time_columns(scene: LogScene, t_ns: np.ndarray, frame: np.ndarray | None = None) -> list:
+    """The two timelines of every row: camera frame number and log time."""
+    t_ns = np.asarray(t_ns, np.int64)
+    frame = scene.frame_of(t_ns) if frame is None else np.asarray(frame, np.int64)
+    return [rr.TimeColumn(E.FRAME_TIMELINE, sequence=frame),
+            rr.TimeColumn(E.TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
+
+
+def set_time(rec, scene: LogScene, t_ns: int, frame: int | None = None) -> None:
+    rec.set_time(E.FRAME_TIMELINE, sequence=int(scene.frame_of(np.array([t_ns]))[0] if frame is None else frame))
+    rec.set_time(E.TIME_TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+
+
+def _rgb(c) -> list[int]:
+    return [int(v) for v in c]
+
+
+def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
+    h = np.asarray(yaw, np.float64) / 2.0
+    z = np.zeros_like(h)
+    return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
+
+
+# -- camera -------------------------------------------------------------------------------
+
+
+def log_image(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """The camera stream, passed through as stored (JPEG bytes, no decoding or re-encoding).
+
+    One sequential pass over the camera channel; sent in batches of
+    ``IMAGE_BATCH`` frames so Rerun writes while the log is still being read.
+    """
+    if not scene.has_camera or not len(scene.k):
+        return 0
+    from mimic_core.io import adapters
+
+    frames = scene.frames
+    ch = frames.channel
+    lo, hi = int(scene.k[0]), int(scene.k[-1]) + 1
+    blobs: list[bytes] = []
+    times: list[int] = []
+    media = None
+    n = 0
+
+    def flush() -> None:
+        t = np.asarray(times, np.int64)
+        rec.send_columns(E.IMAGE, indexes=time_columns(scene, t),
+                         columns=rr.EncodedImage.columns(blob=blobs, media_type=[media] * len(blobs)))
+        blobs.clear()
+        times.clear()
+
+    for m in scene.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1):
+        msg = scene.log.decode(ch, m.data)
+        if msg is None:
+            continue
+        kind, *payload = adapters.image_payload(ch.schema_name, msg)
+        if kind != "compressed":
+            return _log_raw_images(rec, scene)
+        if media is None:
+            media = "image/png" if "png" in (payload[0] or "").lower() else "image/jpeg"
+        blobs.append(bytes(payload[1]))
+        times.append(m.log_time)
+        n += 1
+        if len(blobs) >= IMAGE_BATCH:
+            flush()
+    if blobs:
+        flush()
+    return n
+
+
+def _log_raw_images(rec, scene: LogScene) -> int:
+    """Fallback for logs whose camera topic holds raw images."""
+    n = 0
+    for i, k in enumerate(scene.k):
+        set_time(rec, scene, int(scene.frame_t[i]), int(k))
+        rec.log(E.IMAGE, rr.Image(scene.frames.image(int(k))))
+        n += 1
+    return n
+
+
+def log_depth(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """Metric depth per frame (uint16 millimetres; 0 = unknown)."""
+    if not scene.has_camera or scene.log.role_channel("depth") is None:
+        return 0
+    n = 0
+    for i in range(0, len(scene.k), max(1, opts.aux_every)):
+        d = scene.frames.depth(int(scene.k[i]))
+        if d is None:
+            continue
+        mm = np.clip(np.nan_to_num(d, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
+        set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
+        rec.log(E.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
+        n += 1
+    return n
+
+
+def log_semantic(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """Coco semantic classes per frame, with the class table (names, colours) logged once."""
+    if not scene.has_camera or scene.log.role_channel("semantic") is None:
+        return 0
+    rec.log(E.SEMANTIC, rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in E.SEMANTIC_CLASSES.items()]),
+            static=True)
+    n = 0
+    for i in range(0, len(scene.k), max(1, opts.aux_every)):
+        s = scene.frames.semantic(int(scene.k[i]))
+        if s is None:
+            continue
+        set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
+        rec.log(E.SEMANTIC, rr.SegmentationImage(np.ascontiguousarray(s.astype(np.uint8))))
+        n += 1
+    return n
+
+
+# -- world ---------------------------------------------------------------------------------
+
+
+def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """Robot pose over time, the robot body and camera frustum (static), the odometry path."""
+    tr = scene.trajectory
+    idx = scene.traj_idx
+    if not len(idx):
+        return 0
+    rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(E.PATH_ODOMETRY, rr.LineStrips3D([np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
+                                             colors=[_rgb(E.ODOMETRY_COLOR)], radii=[0.04],
+                                             labels=["odometry"]), static=True)
+    rec.log(E.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
+                                   colors=[_rgb(E.EGO_COLOR)], fill_mode="solid"), static=True)
+    if scene.has_camera:
+        T = scene.mount.T_ego_cam
+        q = T.as_quat()  # wxyz
+        rec.log(E.EGO_CAMERA, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
+                static=True)
+        cam = scene.camera
+        # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
+        half_w = np.radians(cam.fov_deg() / 2.0)
+        rays = cam.unproject(np.array([[cam.cx, 0.0]]))
+        half_h = float(np.arctan2(abs(rays[0, 1]), rays[0, 2]))
+        fx = (cam.width / 2.0) / np.tan(min(half_w, np.radians(80)))
+        fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
+        rec.log(E.EGO_CAMERA, rr.Pinhole(focal_length=[fx, fy], width=cam.width, height=cam.height,
+                                         camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.6,
+                                         color=_rgb(E.EGO_COLOR)), static=True)
+    t = tr.t_ns[idx]
+    rec.send_columns(E.EGO, indexes=time_columns(scene, t),
+                     columns=rr.Transform3D.columns(
+                         translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
+                         quaternion=_quat_xyzw_yaw(tr.yaw[idx])))
+    return len(idx)
+
+
+def log_gps(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """GPS (local ENU, as the reader interpolates it onto the pose times) as a path and a moving point,
+    and its disagreement with odometry. No extra pass over the log: the trajectory already holds it."""
+    tr = scene.trajectory
+    idx = scene.traj_idx
+    if not len(idx):
+        return 0
+    ok = idx[tr.gps_valid[idx] & np.isfinite(tr.gps_e[idx])]
+    if not len(ok):
+        return 0
+    rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    ge, gn = tr.gps_e[ok], tr.gps_n[ok]
+    strips = [np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
+              for a, b in runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
+    rec.log(E.PATH_GPS, rr.LineStrips3D(strips, colors=[_rgb(E.GPS_COLOR)] * len(strips), radii=[0.03] * len(strips),
+                                        labels=["GPS"] * len(strips)), static=True)
+    idxc = time_columns(scene, tr.t_ns[ok])
+    rec.send_columns(E.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
+        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(_rgb(E.GPS_COLOR), (len(ge), 1)),
+        radii=np.full(len(ge), 0.15)))
+    err = np.hypot(tr.x[ok] - ge, tr.y[ok] - gn)
+    rec.log(E.GPS_ERROR, rr.SeriesLines(colors=[_rgb(E.GPS_COLOR)], names=["|GPS - odometry| (m)"]), static=True)
+    rec.send_columns(E.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
+    return 2 * len(ok)
+
+
+def log_future(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """The ground-truth future (8 s) of every frame: a line in 3-D and projected into the fisheye."""
+    if not scene.has_camera or not len(scene.k):
+        return 0
+    xy, valid = scene.futures
+    F = len(scene.k)
+    strips3, strips2, marks, mark_lengths, strip2_lengths = [], [], [], [], []
+    uv, seen = scene.futures_uv
+    mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
+    mark_idx = mark_idx[mark_idx < xy.shape[1]]
+    for i in range(F):
+        n = int(valid[i].sum())
+        strips3.append(np.column_stack([xy[i, :n], np.full(n, 0.03)]))
+        pieces = [uv[i, a:b] for a, b in runs(seen[i]) if b - a >= 2]
+        strips2.extend(pieces)
+        strip2_lengths.append(len(pieces))
+        ok = seen[i, mark_idx]
+        marks.append(uv[i, mark_idx][ok])
+        mark_lengths.append(int(ok.sum()))
+    idx = time_columns(scene, scene.frame_t, scene.k)
+    rec.send_columns(E.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
+        strips=strips3, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (F, 1)), radii=np.full(F, 0.06)))
+    if strips2:
+        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(strips2), 1)),
+                                       radii=np.full(len(strips2), 2.0))
+        rec.send_columns(E.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
+    allm = np.concatenate(marks) if any(mark_lengths) else np.zeros((0, 2))
+    if len(allm):
+        lbl = [f"{m:g}s" for i in range(F) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
+        rec.send_columns(E.IMAGE_FUTURE_MARKS, indexes=idx, columns=rr.Points2D.columns(
+            positions=allm, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(allm), 1)),
+            radii=np.full(len(allm), 4.0), labels=lbl).partition(mark_lengths))
+    return F
+
+
+def log_cloud(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """The frame's coloured point cloud from metric depth, in the world frame, every few frames."""
+    if not scene.has_camera or scene.log.role_channel("depth") is None or not len(scene.k):
+        return 0
+    cam, stride = scene.camera, max(1, opts.cloud_stride)
+    vv, uu = np.mgrid[stride // 2:cam.height:stride, stride // 2:cam.width:stride]
+    rays = cam.unproject(np.stack([uu.ravel() + 0.5, vv.ravel() + 0.5], axis=-1).astype(np.float64))
+    front = rays[:, 2] > 0.05
+    T_ego_cam = scene.mount.T_ego_cam
+    st = scene.frame_states
+    pos, col, lengths, sel = [], [], [], []
+    for i in range(0, len(scene.k), max(1, opts.cloud_every)):
+        k = int(scene.k[i])
+        d = scene.frames.depth(k)
+        if d is None:
+            continue
+        if d.shape != (cam.height, cam.width):
+            import cv2
+
+            d = cv2.resize(d, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
+        z = d[vv, uu].ravel().astype(np.float64)
+        ok = front & (z > 0) & (z < opts.cloud_max_m) & np.isfinite(z)
+        p_cam = rays[ok] * (z[ok] / rays[ok, 2])[:, None]
+        p_ego = T_ego_cam.apply(p_cam)
+        c, s = np.cos(st["yaw"][i]), np.sin(st["yaw"][i])
+        p_w = np.column_stack([c * p_ego[:, 0] - s * p_ego[:, 1] + st["x"][i],
+                               s * p_ego[:, 0] + c * p_ego[:, 1] + st["y"][i], p_ego[:, 2]])
+        try:
+            rgb = scene.frames.image(k)[vv, uu].reshape(-1, 3)[ok]
+        except Exception:  # noqa: BLE001 - a frame that does not decode gets a flat colour
+            rgb = np.full((int(ok.sum()), 3), 180, np.uint8)
+        pos.append(p_w.astype(np.float32))
+        col.append(rgb)
+        lengths.append(len(p_w))
+        sel.append(i)
+    if not sel:
+        return 0
+    sel = np.asarray(sel)
+    rec.send_columns(E.CLOUD, indexes=time_columns(scene, scene.frame_t[sel], scene.k[sel]),
+                     columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
+                                                 radii=np.full(sum(lengths), 0.03, np.float32)).partition(lengths))
+    return len(sel)
+
+
+def log_goal(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """The catalog's goal point of each sample: in the world and projected into the image."""
+    cat = scene.catalog
+    if cat is None or not len(cat):
+        return 0
+    import polars as pl
+
+    cat = cat.filter(pl.col("goal_x").is_not_null() & pl.col("goal_y").is_not_null())
+    if not len(cat):
+        return 0
+    t = cat["t_ns"].to_numpy().astype(np.int64)
+    gx, gy = cat["goal_x"].to_numpy().astype(float), cat["goal_y"].to_numpy().astype(float)
+    frame = scene.frame_of(t)
+    rec.send_columns(E.GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points3D.columns(
+        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(_rgb(E.GOAL_COLOR), (len(t), 1)),
+        radii=np.full(len(t), 0.25), labels=["goal"] * len(t)))
+    if scene.has_camera:
+        from mimic_viz.rerun.scene import project_ego_ground, world_to_ego_xy
+
+        st = scene.trajectory.states_at(t)
+        ego = world_to_ego_xy(np.column_stack([gx, gy])[:, None, :], st["x"], st["y"], st["yaw"])
+        uv, ok = project_ego_ground(scene.camera, scene.mount, ego)
+        lengths = ok[:, 0].astype(int)
+        pts = uv[ok[:, 0], 0]
+        rec.send_columns(E.IMAGE_GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points2D.columns(
+            positions=pts, colors=np.tile(_rgb(E.GOAL_COLOR), (len(pts), 1)), radii=np.full(len(pts), 6.0),
+            labels=["goal"] * len(pts)).partition(lengths))
+    return len(t)
+
+
+def log_map(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """The GPS track on a map (WGS84): needs map tiles from the internet in the viewer."""
+    tr = scene.trajectory
+    idx = scene.traj_idx
+    ok = idx[tr.gps_valid[idx] & np.isfinite(tr.lat[idx])]
+    if not len(ok):
+        return 0
+    rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
+                                          colors=[_rgb(E.GPS_COLOR)], radii=rr.Radius.ui_points(2.0)), static=True)
+    rec.send_columns(E.MAP_EGO, indexes=time_columns(scene, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
+        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(_rgb(E.EGO_COLOR), (len(ok), 1))))
+    return len(ok)
+
+
+# -- time series and labels ---------------------------------------------------------------------
+
+
+def log_series(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """Speed (m/s) and yaw rate (rad/s) of every pose sample."""
+    tr = scene.trajectory
+    idx = scene.traj_idx
+    if not len(idx):
+        return 0
+    idxc = time_columns(scene, tr.t_ns[idx])
+    rec.log(E.SPEED, rr.SeriesLines(colors=[_rgb(E.ODOMETRY_COLOR)], names=["speed (m/s)"]), static=True)
+    rec.log(E.YAW_RATE, rr.SeriesLines(colors=[[142, 36, 170]], names=["yaw rate (rad/s)"]), static=True)
+    rec.send_columns(E.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
+    rec.send_columns(E.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[idx]))
+    return 2 * len(idx)
+
+
+def _changes(values: list) -> np.ndarray:
+    """Indices where a sequence of labels changes (the first always counts)."""
+    keep = [0] if values else []
+    keep += [i for i in range(1, len(values)) if values[i] != values[i - 1]]
+    return np.asarray(keep, np.int64)
+
+
+def _state_lane(rec, scene: LogScene, path: str, t_ns: np.ndarray, values: list[str], colors: dict) -> int:
+    if not len(values):
+        return 0
+    names = list(dict.fromkeys(list(colors) + sorted(set(values) - set(colors))))
+    rec.log(path, rr.StateConfiguration(values=names, colors=[_rgb(colors.get(v, (158, 158, 158))) + [255]
+                                                              for v in names]), static=True)
+    ch = _changes(values)
+    rec.send_columns(path, indexes=time_columns(scene, t_ns[ch]),
+                     columns=rr.StateChange.columns(state=[values[i] for i in ch]))
+    return len(ch)
+
+
+def _label_values(df, col: str, none: str = "normal") -> list[str]:
+    return [none if v is None or v == "" else str(v) for v in df[col].to_list()]
+
+
+def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
+    """Curation labels (behaviour, abnormal kind, kept/dropped) and, on simulated logs, the truth beside them.
+
+    Coloured lanes in a state-timeline view, a text log of every change and of
+    every stretch where curation and truth disagree.
+    """
+    cat, truth = scene.catalog, scene.truth
+    n = 0
+    texts: list[tuple[int, str, str]] = []
+    if cat is not None and len(cat):
+        t = cat["t_ns"].to_numpy().astype(np.int64)
+        beh = _label_values(cat, "behavior", "unknown")
+        abn = _abnormal_values(cat)
+        keep = ["kept" if k is None or bool(k) else "dropped" for k in cat["keep"].to_list()]
+        n += _state_lane(rec, scene, E.CURATED_BEHAVIOR, t, beh, E.BEHAVIOR_COLORS)
+        n += _state_lane(rec, scene, E.CURATED_ABNORMAL, t, abn, E.ABNORMAL_COLORS)
+        n += _state_lane(rec, scene, E.CURATED_KEEP, t, keep, E.KEEP_COLORS)
+        w = cat["weight"].to_list()
+        for i in _changes(list(zip(beh, abn, keep))):
+            wt = "" if w[i] is None else f", weight {float(w[i]):.2f}"
+            texts.append((int(t[i]), "INFO", f"curated: {beh[i]}, {abn[i]}, {keep[i]}{wt}"))
+    if truth is not None and len(truth):
+        tt = truth["t_ns"].to_numpy().astype(np.int64)
+        tb = _label_values(truth, "behavior", "unknown")
+        ta = _abnormal_values(truth)
+        n += _state_lane(rec, scene, E.TRUTH_BEHAVIOR, tt, tb, E.BEHAVIOR_COLORS)
+        n += _state_lane(rec, scene, E.TRUTH_ABNORMAL, tt, ta, E.ABNORMAL_COLORS)
+        if cat is not None and len(cat):
+            j = np.clip(np.searchsorted(tt, t), 0, len(tt) - 1)
+            jl = np.clip(j - 1, 0, len(tt) - 1)
+            j = np.where(np.abs(tt[jl] - t) < np.abs(tt[j] - t), jl, j)
+            cb = ["agree" if beh[i] == tb[j[i]] else "disagree" for i in range(len(t))]
+            ca = ["agree" if (abn[i] == "normal") == (ta[j[i]] == "normal") else "disagree" for i in range(len(t))]
+            n += _state_lane(rec, scene, E.CHECK_BEHAVIOR, t, cb, E.CHECK_COLORS)
+            n += _state_lane(rec, scene, E.CHECK_ABNORMAL, t, ca, E.CHECK_COLORS)
+            for i in _changes(cb):
+                if cb[i] == "disagree":
+                    texts.append((int(t[i]), "WARN", f"behaviour: curation says {beh[i]}, truth says {tb[j[i]]}"))
+            for i in _changes(ca):
+                if ca[i] == "disagree":
+                    texts.append((int(t[i]), "WARN", f"abnormal: curation says {abn[i]}, truth says {ta[j[i]]}"))
+        else:
+            for i in _changes(list(zip(tb, ta))):
+                texts.append((int(tt[i]), "INFO", f"truth: {tb[i]}, {ta[i]}"))
+    if texts:
+        texts.sort(key=lambda x: x[0])
+        tx = np.asarray([x[0] for x in texts], np.int64)
+        rec.send_columns(E.LABEL_LOG, indexes=time_columns(scene, tx), columns=rr.TextLog.columns(
+            text=[x[2] for x in texts], level=[x[1] for x in texts]))
+        n += len(texts)
+    return n
+
+
+def _abnormal_values(df) -> list[str]:
+    kinds = df["abnormal_kind"].to_list()
+    flags = df["abnormal"].to_list()
+    out = []
+    for k, f in zip(kinds, flags):
+        if k:
+            out.append(str(k))
+        elif f:
+            out.append("abnormal")
+        else:
+            out.append("normal")
+    return out
+
+
+# -- registry -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Layer:
+    name: str
+    log: Callable
+    help: str
+    default: bool = True
+
+
+LAYERS: dict[str, Layer] = {layer.name: layer for layer in [
+    Layer("image", log_image, "the camera stream (encoded JPEG, passed through)"),
+    Layer("depth", log_depth, "metric depth per frame"),
+    Layer("semantic", log_semantic, "semantic classes per frame"),
+    Layer("pose", log_pose, "robot pose, body, camera frustum and odometry path (3-D)"),
+    Layer("gps", log_gps, "GPS path and fixes, GPS-odometry disagreement"),
+    Layer("future", log_future, "ground-truth future (8 s) in 3-D and projected into the fisheye"),
+    Layer("cloud", log_cloud, "coloured point cloud from depth, every few frames"),
+    Layer("series", log_series, "speed and yaw rate"),
+    Layer("labels", log_labels, "curation labels and simulator truth as lanes and text"),
+    Layer("goal", log_goal, "the catalog's goal point, in 3-D and in the image"),
+    Layer("map", log_map, "GPS on a map (the viewer needs internet map tiles)", default=False),
+]}
+DEFAULT_LAYERS = tuple(n for n, layer in LAYERS.items() if layer.default)

@@ -1,0 +1,34 @@
+"""The command-line options every Rerun entry point shares (typer ``Annotated`` aliases).
+
+A later command that shows something in Rerun (expansion, anchors, predictions)
+takes the same ``--save / --spawn / --serve-web / --start / --end / --layers``
+by annotating its parameters with these.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+SaveOpt = Annotated[Optional[Path], typer.Option(
+    "--save", metavar="OUT.rrd", help="Write the recording to this .rrd file (a folder for several logs).")]
+SpawnOpt = Annotated[bool, typer.Option("--spawn", help="Open the native Rerun viewer and stream to it.")]
+ServeWebOpt = Annotated[bool, typer.Option(
+    "--serve-web", help="Serve a web viewer (binds --bind, 127.0.0.1 by default); blocks until Ctrl-C.")]
+StartOpt = Annotated[Optional[float], typer.Option("--start", metavar="S", help="Seconds from the log's start.")]
+EndOpt = Annotated[Optional[float], typer.Option("--end", metavar="E", help="Seconds from the log's start.")]
+LayersOpt = Annotated[Optional[str], typer.Option(
+    "--layers", metavar="L1,L2", help="Comma-separated layers, or 'all' (default: every default layer).")]
+CatalogOpt = Annotated[Optional[Path], typer.Option(
+    "--catalog", metavar="CATALOG.parquet", help="Curation catalog (labels, kept/dropped, goals).")]
+WebPortOpt = Annotated[int, typer.Option("--web-port", help="Port of the web viewer (--serve-web).")]
+BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer binds (--serve-web).")]
+
+
+def layers_help() -> str:
+    from mimic_viz.rerun.layers import LAYERS
+
+    return "Layers: " + "; ".join(f"{n} ({'default' if l.default else 'opt-in'}): {l.help}"
+                                  for n, l in LAYERS.items()) + "."

@@ -1,0 +1,224 @@
+"""Recordings of logs: pick layers, log them, send them where the user asked.
+
+``record_log`` logs one log into a Rerun ``RecordingStream``; ``view_logs`` is
+the whole of ``mimic view``: one recording per log (all with the application id
+``mimic``, so a viewer lists them in its recording picker), written to .rrd
+files, sent to a spawned native viewer, or served to a browser bound to
+127.0.0.1. Every entry point takes the same :class:`Output`.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mimic_core.errors import ConfigError, MimicError
+from mimic_viz.rerun.scene import TRUTH_TOPIC, LogScene
+
+APPLICATION_ID = "mimic"
+
+
+@dataclass(frozen=True)
+class Output:
+    """Where recordings go: ``save`` (.rrd file, or a folder for several logs), ``spawn`` a native viewer,
+    ``serve_web`` a web viewer on ``bind:web_port`` (127.0.0.1 unless asked otherwise)."""
+
+    save: Path | None = None
+    spawn: bool = False
+    serve_web: bool = False
+    web_port: int = 9090
+    bind: str = "127.0.0.1"
+
+    def __post_init__(self) -> None:
+        if not (self.save or self.spawn or self.serve_web):
+            raise ConfigError("say where the recording goes: --save OUT.rrd, --spawn or --serve-web")
+        if self.spawn and self.serve_web:
+            raise ConfigError("choose one viewer: --spawn or --serve-web, not both")
+
+
+@dataclass
+class RecordResult:
+    """What one recording holds: rows per layer, the layers skipped (and why), where it went."""
+
+    log: str
+    rows: dict[str, int] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    path: Path | None = None
+    seconds: float = 0.0
+
+
+def parse_layers(spec) -> tuple[str, ...]:
+    """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
+    from mimic_viz.rerun.layers import DEFAULT_LAYERS, LAYERS
+
+    if spec is None or spec == [] or spec == "":
+        return DEFAULT_LAYERS
+    items = spec.split(",") if isinstance(spec, str) else [p for s in spec for p in str(s).split(",")]
+    items = [s.strip() for s in items if s.strip()]
+    if items == ["all"]:
+        return tuple(LAYERS)
+    if items == ["default"]:
+        return DEFAULT_LAYERS
+    bad = [s for s in items if s not in LAYERS]
+    if bad:
+        raise ConfigError(f"unknown layer(s) {bad}; layers are: {', '.join(LAYERS)} (or 'all')")
+    return tuple(dict.fromkeys(items))
+
+
+def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str, str]]:
+    """Split requested layers into those the log can fill and those skipped (with the reason)."""
+    log = scene.log
+    ok, skipped = [], {}
+    has_traj = "odometry" in log.roles or "gps" in log.roles
+    for name in layers:
+        why = None
+        if name in ("image", "future") and not log.has_camera:
+            why = "the log has no camera"
+        elif name in ("depth", "cloud") and ("depth" not in log.roles or not log.has_camera):
+            why = "the log has no depth topic"
+        elif name == "semantic" and ("semantic" not in log.roles or not log.has_camera):
+            why = "the log has no semantic topic"
+        elif name in ("pose", "series", "future") and not has_traj:
+            why = "the log has no pose, odometry or GPS"
+        elif name in ("gps", "map") and "gps" not in log.roles:
+            why = "the log has no GPS topic"
+        elif name == "goal" and scene._catalog_src is None:
+            why = "no --catalog given"
+        elif name == "labels" and scene._catalog_src is None and TRUTH_TOPIC not in {c.topic for c in log.channels}:
+            why = f"no --catalog given and the log has no {TRUTH_TOPIC}"
+        if why:
+            skipped[name] = why
+        else:
+            ok.append(name)
+    return tuple(ok), skipped
+
+
+def record_log(rec, scene: LogScene, layers, opts=None) -> RecordResult:
+    """Log ``layers`` of ``scene`` into the recording ``rec``; returns rows per layer."""
+    import rerun as rr
+
+    from mimic_viz.rerun.layers import LAYERS, LayerOptions
+
+    opts = opts or LayerOptions()
+    t0 = time.perf_counter()
+    res = RecordResult(scene.name)
+    use, res.skipped = available_layers(scene, layers)
+    rec.send_recording_name(scene.name)
+    rec.send_recording_start_time_nanos(int(scene.t0_ns))
+    rec.send_property("log", rr.AnyValues(path=str(scene.log.path), duration_s=float(scene.log.duration_s),
+                                          layers=",".join(use)))
+    for name in use:
+        n = LAYERS[name].log(rec, scene, opts)
+        if n:
+            res.rows[name] = n
+        else:
+            res.skipped[name] = "nothing in range"
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def _rerun_executable() -> str:
+    exe = Path(sys.executable).with_name("rerun")
+    if exe.exists():
+        return str(exe)
+    found = shutil.which("rerun")
+    if not found:
+        raise MimicError("the `rerun` viewer executable is not installed (pip install rerun-sdk)")
+    return found
+
+
+def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
+    if save is None:
+        return []
+    save = Path(save)
+    if len(logs) == 1 and save.suffix == ".rrd":
+        return [save]
+    if save.suffix == ".rrd":
+        raise ConfigError(f"{save}: several logs give several recordings; --save a folder instead")
+    return [save / (p.stem + ".rrd") for p in logs]
+
+
+def expand_logs(paths) -> list[Path]:
+    """Log files from files and folders (a folder gives its *.mcap, sorted)."""
+    out: list[Path] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = sorted(p.glob("*.mcap"))
+            if not found:
+                raise ConfigError(f"{p}: folder has no .mcap logs")
+            out.extend(found)
+        elif p.exists():
+            out.append(p)
+        else:
+            raise ConfigError(f"{p}: no such log")
+    return out
+
+
+def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
+              catalog=None, opts=None, progress=None) -> list[RecordResult]:
+    """``mimic view`` as a function: one recording per log, sent to ``output``."""
+    import rerun as rr
+
+    from mimic_core.io import open_log
+    from mimic_viz.rerun.blueprint import make_blueprint
+    from mimic_viz.rerun.scene import load_catalog
+
+    logs = expand_logs(paths)
+    layers = parse_layers(layers)
+    if catalog is not None:
+        catalog = load_catalog(catalog)
+    targets = _save_targets(logs, output.save)
+    tmpdir = None
+    if output.serve_web and not targets:
+        tmpdir = Path(tempfile.mkdtemp(prefix="mimic_view_"))
+        targets = [tmpdir / (p.stem + ".rrd") for p in logs]
+    results = []
+    for i, path in enumerate(logs):
+        with open_log(path) as log:
+            scene = LogScene(log, start_s, end_s, catalog=catalog)
+            use, _ = available_layers(scene, layers)
+            bp = make_blueprint(use)
+            rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
+                                     make_thread_default=False)
+            tmp = None
+            if targets:
+                final = targets[i]
+                final.parent.mkdir(parents=True, exist_ok=True)
+                tmp = final.with_name(final.name + ".tmp")
+                rec.save(tmp, default_blueprint=bp)
+            elif output.spawn:
+                rec.spawn(default_blueprint=bp)
+            try:
+                res = record_log(rec, scene, layers, opts)
+                rec.flush()
+            finally:
+                rec.disconnect()
+            if tmp is not None:
+                os.replace(tmp, targets[i])
+                res.path = targets[i]
+            if output.spawn and targets:  # saved and shown
+                subprocess.Popen([_rerun_executable(), str(targets[i])], start_new_session=True)
+            results.append(res)
+        if progress:
+            progress(res)
+    if output.serve_web:
+        serve_web(targets, bind=output.bind, web_port=output.web_port)
+    return results
+
+
+def serve_web(rrd_paths, *, bind: str = "127.0.0.1", web_port: int = 9090) -> None:
+    """Serve .rrd recordings to a browser (blocks until interrupted); binds ``bind`` only."""
+    cmd = [_rerun_executable(), "--web-viewer", "--bind", bind, "--web-viewer-port", str(web_port),
+           *[str(p) for p in rrd_paths]]
+    print(f"serving {len(rrd_paths)} recording(s) at http://{bind}:{web_port} (Ctrl-C to stop)", file=sys.stderr)
+    try:
+        subprocess.run(cmd, check=False)
+    except KeyboardInterrupt:  # pragma: no cover - interactive
+        pass

@@ -1,0 +1,338 @@
+"""What the layers and the figures show of one log, computed once.
+
+:class:`LogScene` wraps an open :class:`~mimic_core.io.Log` with a time range,
+the catalog rows of that log and the simulator's truth labels, and gives the
+arrays every layer needs (frames in range, their ego states, the ground-truth
+future of every frame, projections into the camera). Nothing here imports
+Rerun or matplotlib, so figures, clips and notebooks use it too.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.errors import ConfigError, MimicError
+
+#: Longest horizon of the method: T = 40 frames at 5 Hz.
+FUTURE_HORIZON_S = 8.0
+#: The future line is sampled this often (finer than 5 Hz so it bends smoothly in the fisheye).
+FUTURE_STEP_S = 0.1
+#: Horizons marked on the future line (the paper's L2 horizons).
+FUTURE_MARKS_S = (1.0, 2.0, 4.0, 8.0)
+TRUTH_TOPIC = "/sim/truth"
+
+CATALOG_DEFAULTS = {"behavior": None, "abnormal": False, "abnormal_kind": None, "keep": True, "weight": 1.0,
+                    "frame": None, "goal_x": None, "goal_y": None, "split": None}
+
+
+# -- catalog and truth ------------------------------------------------------------------
+
+
+def load_catalog(source) -> "pl.DataFrame":
+    """A curation catalog as a polars DataFrame (a parquet path, a DataFrame or a LazyFrame).
+
+    Needs ``log`` and ``t_ns``; the optional columns (``behavior``,
+    ``abnormal``, ``abnormal_kind``, ``keep``, ``weight``, ``frame``,
+    ``goal_x``, ``goal_y``, ``split``) are added with neutral values when missing.
+    """
+    import polars as pl
+
+    if isinstance(source, (str, os.PathLike)):
+        path = Path(source)
+        if not path.exists():
+            raise ConfigError(f"{path}: no such catalog")
+        try:
+            df = pl.read_parquet(path)
+        except Exception as e:  # polars raises its own types on a bad file
+            raise ConfigError(f"{path}: not a readable parquet catalog ({type(e).__name__}: {e})") from None
+        where = str(path)
+    elif isinstance(source, pl.LazyFrame):
+        df, where = source.collect(), "catalog"
+    elif isinstance(source, pl.DataFrame):
+        df, where = source, "catalog"
+    else:
+        raise ConfigError(f"catalog must be a parquet path or a polars DataFrame, got {type(source).__name__}")
+    missing = [c for c in ("log", "t_ns") if c not in df.columns]
+    if missing:
+        raise ConfigError(f"{where}: catalog lacks required column(s) {missing} (has {df.columns})")
+    add = []
+    for col, default in CATALOG_DEFAULTS.items():
+        if col not in df.columns:
+            dtype = {bool: pl.Boolean, float: pl.Float64}.get(type(default), pl.Utf8)
+            if col in ("frame",):
+                dtype = pl.Int64
+            if col in ("goal_x", "goal_y"):
+                dtype = pl.Float64
+            add.append(pl.lit(default, dtype=dtype).alias(col))
+    if add:
+        df = df.with_columns(add)
+    return df.with_columns(pl.col("t_ns").cast(pl.Int64))
+
+
+def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: int | None = None):
+    """The catalog rows of one log (matched by file name), sorted by time, within [start_ns, end_ns)."""
+    import polars as pl
+
+    df = load_catalog(catalog)
+    name = Path(log_name).name
+    stem = Path(name).stem
+    logs = pl.col("log").cast(pl.Utf8)
+    base = logs.str.split("/").list.last()
+    rows = df.filter((base == name) | (base == stem))
+    if start_ns is not None:
+        rows = rows.filter(pl.col("t_ns") >= start_ns)
+    if end_ns is not None:
+        rows = rows.filter(pl.col("t_ns") < end_ns)
+    return rows.sort("t_ns")
+
+
+def read_truth(log, topic: str = TRUTH_TOPIC):
+    """The simulator's truth labels of a log (one row per camera frame), or None when it has none.
+
+    Columns: ``t_ns``, ``behavior``, ``abnormal``, ``abnormal_kind``.
+    """
+    import polars as pl
+
+    if topic not in {c.topic for c in log.channels}:
+        return None
+    rows = {"t_ns": [], "behavior": [], "abnormal": [], "abnormal_kind": []}
+    for t, msg in log.messages(topic):
+        if not isinstance(msg, dict):
+            continue
+        rows["t_ns"].append(int(msg.get("t_ns", t)))
+        rows["behavior"].append(msg.get("behavior"))
+        rows["abnormal"].append(bool(msg.get("abnormal", False)))
+        kind = msg.get("abnormal_kind")
+        rows["abnormal_kind"].append(str(kind) if kind else None)
+    if not rows["t_ns"]:
+        return None
+    return pl.DataFrame(rows, schema={"t_ns": pl.Int64, "behavior": pl.Utf8, "abnormal": pl.Boolean,
+                                      "abnormal_kind": pl.Utf8}).sort("t_ns")
+
+
+# -- geometry helpers (numpy) ------------------------------------------------------------
+
+
+def future_world(trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S,
+                 step_s: float = FUTURE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded path ahead of each time: ``xy`` (F, H, 2) world metres, ``valid`` (F, H) bool.
+
+    H = horizon_s / step_s + 1 samples from t (offset 0) to t + horizon_s.
+    A sample is valid while it lies inside the trajectory and in the same
+    segment (no time gap) as t; after the first invalid one all are invalid.
+    """
+    t_ns = np.asarray(t_ns, np.int64)
+    offs = np.round(np.arange(0.0, horizon_s + 1e-9, step_s) * 1e9).astype(np.int64)
+    tq = (t_ns[:, None] + offs[None, :]).reshape(-1)
+    st = trajectory.states_at(tq)
+    F, H = len(t_ns), len(offs)
+    xy = np.stack([st["x"], st["y"]], axis=-1).reshape(F, H, 2)
+    valid = st["valid"].reshape(F, H)
+    if len(trajectory):
+        seg = trajectory.segment[np.clip(np.searchsorted(trajectory.t_ns, tq, "right") - 1, 0, len(trajectory) - 1)]
+        seg = seg.reshape(F, H)
+        valid &= seg == seg[:, :1]
+    valid = np.cumprod(valid, axis=1).astype(bool)
+    return xy, valid
+
+
+def world_to_ego_xy(xy: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """World points (F, H, 2) into the ego frames of F poses (x, y, yaw each (F,)) -> (F, H, 2)."""
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    dx, dy = xy[..., 0] - x[:, None], xy[..., 1] - y[:, None]
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+
+def project_ego_ground(camera, mount, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground points in the ego frame (..., 2) (z = 0) -> pixels (..., 2) and seen-mask (...)."""
+    pts = np.concatenate([ego_xy, np.zeros(ego_xy.shape[:-1] + (1,))], axis=-1)
+    cam = mount.T_cam_ego.apply(pts.reshape(-1, 3))
+    uv, ok = camera.project_with_mask(cam)
+    return uv.reshape(ego_xy.shape), ok.reshape(ego_xy.shape[:-1])
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Contiguous True runs of a 1-D mask as (start, stop) index pairs."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+@dataclass(frozen=True)
+class FrameOverlay:
+    """What is drawn over one camera frame: the future (and goal) in pixels."""
+
+    k: int
+    t_ns: int
+    future_uv: list[np.ndarray]  # contiguous visible pieces, each (n, 2)
+    marks_uv: np.ndarray  # (m, 2) visible horizon marks
+    marks_s: np.ndarray  # (m,) their horizons, seconds
+    goal_uv: np.ndarray | None  # (2,) when the goal is in view
+
+
+class LogScene:
+    """One log prepared for showing: frames in range, states, futures, labels.
+
+    ``start_s`` / ``end_s`` are seconds from the log's first message;
+    ``catalog`` a parquet path or polars DataFrame (the rows of this log are
+    taken); ``truth`` True reads ``/sim/truth`` when the log has it.
+    """
+
+    def __init__(self, log, start_s: float | None = None, end_s: float | None = None, catalog=None,
+                 truth: bool = True):
+        self.log = log
+        if log.start_ns is None:
+            raise MimicError(f"{log.path}: the log has no messages")
+        self.t0_ns = int(log.start_ns)
+        if start_s is not None and end_s is not None and end_s <= start_s:
+            raise ConfigError(f"--end ({end_s}) must be after --start ({start_s})")
+        if start_s is not None and start_s < 0:
+            raise ConfigError(f"--start must be >= 0 seconds, got {start_s}")
+        self.start_ns = self.t0_ns + int(round(start_s * 1e9)) if start_s is not None else self.t0_ns
+        self.end_ns = self.t0_ns + int(round(end_s * 1e9)) if end_s is not None else int(log.end_ns) + 1
+        if self.start_ns > int(log.end_ns):
+            raise ConfigError(f"{log.path}: --start {start_s} s is after the log's end ({log.duration_s:.1f} s)")
+        self._catalog_src = catalog
+        self._want_truth = truth
+
+    # -- basics ------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.log.name
+
+    @property
+    def has_camera(self) -> bool:
+        return self.log.has_camera
+
+    @cached_property
+    def frames(self):
+        return self.log.frames
+
+    @cached_property
+    def camera(self):
+        return self.log.camera
+
+    @cached_property
+    def mount(self):
+        return self.log.mount
+
+    @cached_property
+    def trajectory(self):
+        return self.log.trajectory
+
+    @cached_property
+    def k(self) -> np.ndarray:
+        """(F,) camera frame numbers in range."""
+        if not self.has_camera:
+            return np.zeros(0, np.int64)
+        return self.frames.indices_between(self.start_ns, self.end_ns)
+
+    @cached_property
+    def frame_t(self) -> np.ndarray:
+        """(F,) int64 ns: times of the frames in range."""
+        return self.frames.t_ns[self.k] if self.has_camera else np.zeros(0, np.int64)
+
+    @cached_property
+    def frame_states(self) -> dict[str, np.ndarray]:
+        """Ego state at each frame in range: dict of (F,) arrays (see Trajectory.states_at)."""
+        return {c: v[self.k] for c, v in self.frames.states.items()} if self.has_camera else \
+            self.trajectory.states_at(self.frame_t)
+
+    @cached_property
+    def traj_idx(self) -> np.ndarray:
+        """(N,) indices of the trajectory samples in range."""
+        t = self.trajectory.t_ns
+        return np.arange(int(np.searchsorted(t, self.start_ns, "left")), int(np.searchsorted(t, self.end_ns, "left")))
+
+    def frame_of(self, t_ns: np.ndarray) -> np.ndarray:
+        """The camera frame shown at each time (the latest at or before it; 0 before the first)."""
+        if not self.has_camera or not len(self.frames):
+            return np.zeros(len(t_ns), np.int64)
+        return np.clip(np.searchsorted(self.frames.t_ns, np.asarray(t_ns, np.int64), "right") - 1, 0, None)
+
+    def seconds(self, t_ns) -> np.ndarray | float:
+        """Seconds since the log's first message."""
+        return (np.asarray(t_ns, np.int64) - self.t0_ns) / 1e9
+
+    # -- labels --------------------------------------------------------------------------
+    @cached_property
+    def catalog(self):
+        """This log's catalog rows in range (polars), or None without a catalog."""
+        if self._catalog_src is None:
+            return None
+        return catalog_rows(self._catalog_src, self.name, self.start_ns, self.end_ns)
+
+    @cached_property
+    def truth(self):
+        """The simulator's truth labels in range (polars), or None."""
+        if not self._want_truth:
+            return None
+        df = read_truth(self.log)
+        if df is None:
+            return None
+        import polars as pl
+
+        return df.filter((pl.col("t_ns") >= self.start_ns) & (pl.col("t_ns") < self.end_ns))
+
+    def labels_at(self, t_ns: int) -> dict:
+        """Curated and true labels nearest to ``t_ns`` (keys present only where known)."""
+        out: dict = {}
+        for src, df in (("curated", self.catalog), ("truth", self.truth)):
+            if df is None or not len(df):
+                continue
+            t = df["t_ns"].to_numpy()
+            j = int(np.clip(np.searchsorted(t, t_ns), 0, len(t) - 1))
+            if j > 0 and abs(t[j - 1] - t_ns) < abs(t[j] - t_ns):
+                j -= 1
+            row = df.row(j, named=True)
+            out[src] = {c: row.get(c) for c in ("behavior", "abnormal", "abnormal_kind", "keep", "weight",
+                                                "goal_x", "goal_y") if c in row}
+        return out
+
+    # -- futures and overlays --------------------------------------------------------------
+    @cached_property
+    def futures(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth future of every frame in range: (F, H, 2) world xy and (F, H) valid."""
+        return future_world(self.trajectory, self.frame_t)
+
+    @cached_property
+    def futures_uv(self) -> tuple[np.ndarray, np.ndarray]:
+        """The futures projected into the camera: (F, H, 2) pixels, (F, H) seen."""
+        xy, valid = self.futures
+        s = self.frame_states
+        ego = world_to_ego_xy(xy, s["x"], s["y"], s["yaw"])
+        uv, seen = project_ego_ground(self.camera, self.mount, ego)
+        return uv, seen & valid
+
+    def overlay(self, i: int) -> FrameOverlay:
+        """Overlay of the i-th frame in range (pixels of the future, horizon marks, goal)."""
+        uv, seen = self.futures_uv
+        pieces = [uv[i, a:b] for a, b in runs(seen[i]) if b - a >= 2]
+        mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
+        mark_idx = mark_idx[mark_idx < uv.shape[1]]
+        ok = seen[i, mark_idx]
+        goal_uv = None
+        t = int(self.frame_t[i])
+        lab = self.labels_at(t).get("curated", {})
+        gx, gy = lab.get("goal_x"), lab.get("goal_y")
+        if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
+            s = self.frame_states
+            ego = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])
+            g, gok = project_ego_ground(self.camera, self.mount, ego)
+            if gok[0, 0]:
+                goal_uv = g[0, 0]
+        return FrameOverlay(int(self.k[i]), t, pieces, uv[i, mark_idx][ok],
+                            np.asarray(FUTURE_MARKS_S)[: len(mark_idx)][ok], goal_uv)
+
+    def position_of_frame(self, k: int) -> int:
+        """Index within the range of camera frame ``k`` (ConfigError when outside)."""
+        j = int(np.searchsorted(self.k, k))
+        if j >= len(self.k) or self.k[j] != k:
+            raise ConfigError(f"{self.log.path}: frame {k} is not in the log's range "
+                              f"(frames {int(self.k[0]) if len(self.k) else 0}..{int(self.k[-1]) if len(self.k) else -1})")
+        return j
