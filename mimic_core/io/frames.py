@@ -79,7 +79,6 @@ class FrameIndex:
             bad = int((~self.states["valid"]).sum())
             log._report(Issue("state_unsynced", f"{log.path}: {bad} of {len(self.t_ns)} camera frames have no "
                               "ego state (outside the trajectory or in a time gap); their state is flagged invalid"))
-        self._aux: dict[str, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -183,9 +182,9 @@ class FrameIndex:
         ch = self._log.role_channel(role)
         if ch is None or not ch.decodable:
             return None
-        if role not in self._aux:
-            self._aux[role] = (ch, self._file.channel_index(ch.id).log_time)
-        ch, times = self._aux[role]
+        # Looked up afresh each time: a chunk found bad later drops out of the index.
+        ix = self._file.channel_index(ch.id)
+        times = ix.log_time
         if not len(times):
             return None
         t = int(self.t_ns[k])
@@ -194,7 +193,7 @@ class FrameIndex:
             j -= 1
         if abs(int(times[j]) - t) > AUX_MATCH_NS:
             return None
-        m = self._file.read_message(ch.id, j)
+        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), verify=True)
         if m is None:
             return None
         msg = self._log.decode(ch, m.data)

@@ -629,10 +629,11 @@ class McapFile:
             return data
         if ch.bad:
             return None
-        raw = self.buf[ch.records_offset : ch.records_offset + ch.records_size]
+        # A view, not a copy: zstd/lz4 read the mapped bytes directly.
+        raw = memoryview(self.buf)[ch.records_offset : ch.records_offset + ch.records_size]
         try:
             if ch.compression == "":
-                data = raw
+                data = bytes(raw)  # messages are sliced from it and outlive the mapping
             elif ch.compression == "zstd":
                 data = _zstd().decompress(raw, max_output_size=ch.uncompressed_size)
             elif ch.compression == "lz4":

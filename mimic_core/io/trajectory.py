@@ -156,6 +156,11 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
     if len(pose_t):
         twist_cols = pose[:, 7:10]
         measured = np.all(np.isfinite(twist_cols), axis=1)
+        # NaN velocities mean "not measured" (pose-only schemas); infinities are bad values.
+        n_inf = int(np.any(np.isinf(twist_cols), axis=1).sum())
+        if n_inf:
+            issues.append(Issue("bad_values", f"{source}: {n_inf} pose samples have infinite velocities; "
+                                "speed and yaw rate there are derived from the positions instead"))
         # Only position and orientation must be finite; missing velocities are derived.
         rows = np.column_stack([pose[:, :7], np.where(measured[:, None], twist_cols, 0.0), measured])
         pose_t, vals_clean = _clean_times(pose_t, rows, "pose", source, issues)

@@ -9,7 +9,6 @@ leaves a file that looks complete.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,8 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
 
 
 def _yaw_quat_xyzw(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+    # numpy, not math: a NaN or infinite yaw (tests write bad samples on purpose) gives NaN, not an error
+    return (0.0, 0.0, float(np.sin(yaw / 2.0)), float(np.cos(yaw / 2.0)))
 
 
 def _calibration_arrays(camera) -> tuple[str, list[float], list[float], list[float], list[float]]:
