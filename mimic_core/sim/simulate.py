@@ -38,7 +38,7 @@ from mimic_core.sim.render import Renderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "1"
+SIM_VERSION = "2"  # 2: the camera mounting is also written as metadata "camera_mount"
 TRUTH_TOPIC = "/sim/truth"
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
@@ -208,6 +208,8 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     gps_at = {int(k): i for i, k in enumerate(traj.gps_idx)}
     with LogWriter(path, layout=config.encoding) as w:
         w.add_metadata("mimic.sim", meta)
+        # the reader takes the mounting from "camera_mount"; without it a sim log read as the Coco default mount
+        w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in config.mount.to_dict().items()})
         w.write_json(SCENE_TOPIC, int(traj.t_ns[0]), scene.to_dict(), "mimic.sim.Scene")
         for k in range(N):
             t = int(traj.t_ns[k])
