@@ -1,0 +1,38 @@
+"""`mimic figure`: publication panels of chosen camera frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic_viz.rerun.options import CatalogOpt
+
+
+def register(app: typer.Typer) -> None:
+    app.command(
+        "figure",
+        help="Publication-quality panels of camera frames: the fisheye image with the ground-truth future "
+        "projected through the calibrated camera (dots at 1, 2, 4, 8 s), the catalog's goal, a bird's-eye "
+        "inset and a caption (log, time, behaviour); several frames make a grid.\n\n"
+        "Example: mimic figure recordings/sample/log_000.mcap --frames 200,400,600,800 --out figs/log_000.pdf",
+    )(figure)
+
+
+def figure(
+    log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
+    frames: str = typer.Option(..., "--frames", metavar="F1,F2,...", help="Camera frame numbers."),
+    out: Path = typer.Option(..., "--out", metavar="FIG.png|pdf|svg", help="Output figure."),
+    catalog: CatalogOpt = None,
+    cols: int = typer.Option(0, "--cols", help="Panels per row (0: automatic)."),
+    no_inset: bool = typer.Option(False, "--no-inset", help="Leave out the bird's-eye inset."),
+) -> None:
+    from mimic_core.errors import ConfigError
+    from mimic_viz.figures.panels import frame_figure
+
+    try:
+        ks = [int(f) for f in frames.split(",") if f.strip()]
+    except ValueError:
+        raise ConfigError(f"--frames must be comma-separated integers, got {frames!r}") from None
+    path = frame_figure(log_path, ks, out, catalog=catalog, cols=cols or None, inset=not no_inset)
+    print(f"wrote {path}")

@@ -1,0 +1,240 @@
+"""Publication panels: the camera image with trajectories projected, a bird's-eye inset, a caption.
+
+``frame_figure(log, frames, out)`` makes a grid of panels; ``draw_frame`` draws
+one into a matplotlib Axes. Trajectories are ego-frame ground points (x
+forward, y left, metres) projected through the log's calibrated camera model;
+the ground truth is the recorded future (8 s), predicted modes (when given)
+are drawn by score with the best in green, as in the paper.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.errors import ConfigError
+from mimic_viz.rerun.entities import BEHAVIOR_COLORS
+from mimic_viz.rerun.scene import LogScene, project_ego_ground, runs, world_to_ego_xy
+
+GT_COLOR = "#FFC400"  # ground truth: amber
+BEST_COLOR = "#00E676"  # best mode: green (the paper's convention)
+GOAL_COLOR = "#00E5FF"
+PAST_COLOR = "#9E9E9E"
+
+STYLE = {
+    "font.family": "DejaVu Sans",
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.linewidth": 0.6,
+    "savefig.dpi": 200,
+    "savefig.bbox": "tight",
+    "savefig.pad_inches": 0.04,
+}
+
+
+@dataclass(frozen=True)
+class Modes:
+    """Predicted modes of one frame: ``xy`` (M, T, 2) ego-frame metres, ``scores`` (M,)."""
+
+    xy: np.ndarray
+    scores: np.ndarray
+
+    def __post_init__(self) -> None:
+        xy = np.asarray(self.xy, float)
+        sc = np.asarray(self.scores, float)
+        if xy.ndim != 3 or xy.shape[-1] != 2 or sc.shape != (xy.shape[0],):
+            raise ConfigError(f"Modes: expected xy (M, T, 2) and scores (M,), got {xy.shape} and {sc.shape}")
+        object.__setattr__(self, "xy", xy)
+        object.__setattr__(self, "scores", sc)
+
+
+def _outline(lw: float):
+    from matplotlib import patheffects as pe
+
+    return [pe.Stroke(linewidth=lw + 1.6, foreground="black", alpha=0.55), pe.Normal()]
+
+
+def _ego_future(scene: LogScene, i: int) -> np.ndarray:
+    xy, valid = scene.futures
+    s = scene.frame_states
+    ego = world_to_ego_xy(xy[i:i + 1], s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
+    return ego[valid[i]]
+
+
+def _ego_past(scene: LogScene, i: int, seconds: float = 4.0) -> np.ndarray:
+    tr = scene.trajectory
+    t = int(scene.frame_t[i])
+    m = (tr.t_ns >= t - int(seconds * 1e9)) & (tr.t_ns <= t)
+    s = scene.frame_states
+    pts = np.column_stack([tr.x[m], tr.y[m]])[None]
+    return world_to_ego_xy(pts, s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
+
+
+def _draw_projected(ax, scene: LogScene, ego_xy: np.ndarray, color, lw: float, z: int, alpha: float = 1.0,
+                    densify: int = 4) -> None:
+    """Draw an ego-frame ground polyline in the image (densified so it bends with the fisheye)."""
+    if len(ego_xy) < 2:
+        return
+    s = np.linspace(0, len(ego_xy) - 1, (len(ego_xy) - 1) * densify + 1)
+    dense = np.column_stack([np.interp(s, np.arange(len(ego_xy)), ego_xy[:, j]) for j in range(2)])
+    uv, ok = project_ego_ground(scene.camera, scene.mount, dense)
+    for a, b in runs(ok):
+        if b - a >= 2:
+            ax.plot(uv[a:b, 0], uv[a:b, 1], color=color, lw=lw, alpha=alpha, zorder=z, solid_capstyle="round",
+                    path_effects=_outline(lw))
+
+
+def caption_text(scene: LogScene, i: int) -> str:
+    """``log · t = 12.35 s · frame 247 · straight (truth: straight)``."""
+    t = int(scene.frame_t[i])
+    parts = [Path(scene.name).stem, f"{scene.seconds(t):.1f} s", f"frame {int(scene.k[i])}"]
+    lab = scene.labels_at(t)
+    cur, tru = lab.get("curated", {}), lab.get("truth", {})
+    beh = cur.get("behavior") or tru.get("behavior")
+    if beh:
+        b = str(beh).replace("_", " ")
+        if cur.get("behavior") and tru.get("behavior") and cur["behavior"] != tru["behavior"]:
+            b += f" (truth: {str(tru['behavior']).replace('_', ' ')})"
+        parts.append(b)
+    kind = cur.get("abnormal_kind") or tru.get("abnormal_kind")
+    if kind:
+        parts.append(f"abnormal: {str(kind).replace('_', ' ')}")
+    return "  \u00b7  ".join(parts)
+
+
+def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset: bool = True,
+               caption: bool = True, image: np.ndarray | None = None) -> None:
+    """Draw panel i (index within the scene's range) into ``ax``."""
+    k = int(scene.k[i])
+    img = scene.frames.image(k) if image is None else image
+    h, w = img.shape[:2]
+    ax.imshow(img, interpolation="lanczos")
+    ax.set_xlim(0, w)
+    ax.set_ylim(h, 0)
+    ax.set_axis_off()
+    lw = max(1.2, w / 260)
+    if modes is not None:
+        order = np.argsort(modes.scores)
+        best = order[-1]
+        for j in order[:-1]:
+            a = 0.35 + 0.5 * float(modes.scores[j] / max(modes.scores[best], 1e-9))
+            _draw_projected(ax, scene, modes.xy[j], "#90CAF9", lw * 0.8, 3, alpha=min(1.0, a))
+        _draw_projected(ax, scene, modes.xy[best], BEST_COLOR, lw * 1.1, 5)
+    fut = _ego_future(scene, i)
+    _draw_projected(ax, scene, fut, GT_COLOR, lw, 4)
+    ov = scene.overlay(i)
+    if len(ov.marks_uv):
+        ax.scatter(ov.marks_uv[:, 0], ov.marks_uv[:, 1], s=(lw * 1.9) ** 2, c=GT_COLOR, edgecolors="black",
+                   linewidths=0.5, zorder=6)
+    if ov.goal_uv is not None:
+        ax.scatter([ov.goal_uv[0]], [ov.goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=GOAL_COLOR,
+                   edgecolors="black", linewidths=0.5, zorder=7)
+    if inset:
+        _draw_inset(ax, scene, i, fut, modes)
+    if caption:
+        ax.set_title(caption_text(scene, i), loc="left", pad=2.5, fontsize=7.5, color="#212121")
+
+
+def _draw_inset(ax, scene: LogScene, i: int, fut: np.ndarray, modes: Modes | None) -> None:
+    """Bird's-eye inset (ego frame, forward up) in the top-right corner of the panel."""
+    ins = ax.inset_axes([0.765, 0.565, 0.225, 0.42])
+    ins.set_facecolor((0.07, 0.08, 0.1, 0.82))
+    for sp in ins.spines.values():
+        sp.set_color("white")
+        sp.set_linewidth(0.6)
+    ins.set_xticks([])
+    ins.set_yticks([])
+    past = _ego_past(scene, i)
+    pts = [fut, past] + ([m for m in modes.xy] if modes is not None else [])
+    allp = np.concatenate([p for p in pts if len(p)] or [np.zeros((1, 2))])
+    fwd = max(6.0, float(np.max(allp[:, 0])) + 1.0)
+    back = min(-2.0, float(np.min(allp[:, 0])) - 0.5)
+    lat = max(3.0, float(np.max(np.abs(allp[:, 1]))) + 1.0, (fwd - back) * 0.5)
+    # forward is up: plot (-y, x)
+    for r in range(5, int(fwd) + 5, 5):
+        ins.plot(np.cos(np.linspace(0, np.pi, 60)) * r, np.sin(np.linspace(0, np.pi, 60)) * r, color="white",
+                 lw=0.4, alpha=0.18)
+    if len(past) >= 2:
+        ins.plot(-past[:, 1], past[:, 0], color=PAST_COLOR, lw=1.2)
+    if modes is not None:
+        order = np.argsort(modes.scores)
+        for j in order[:-1]:
+            ins.plot(-modes.xy[j, :, 1], modes.xy[j, :, 0], color="#90CAF9", lw=0.9, alpha=0.7)
+        ins.plot(-modes.xy[order[-1], :, 1], modes.xy[order[-1], :, 0], color=BEST_COLOR, lw=1.5)
+    if len(fut) >= 2:
+        ins.plot(-fut[:, 1], fut[:, 0], color=GT_COLOR, lw=1.6)
+    lab = scene.labels_at(int(scene.frame_t[i])).get("curated", {})
+    gx, gy = lab.get("goal_x"), lab.get("goal_y")
+    if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
+        s = scene.frame_states
+        g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0, 0]
+        ins.scatter([-g[1]], [g[0]], marker="*", s=60, c=GOAL_COLOR, edgecolors="black", linewidths=0.4, zorder=5)
+    ins.fill([-0.28, 0.28, 0.0], [-0.35, -0.35, 0.45], color="white", zorder=6)
+    ins.set_xlim(-lat, lat)
+    ins.set_ylim(back, fwd)
+    ins.set_aspect("equal", adjustable="box")
+    ins.text(0.04, 0.03, f"{int(round(fwd - back))} m", transform=ins.transAxes, color="white", fontsize=6,
+             alpha=0.8)
+
+
+def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, catalog=None, cols: int | None = None,
+                 modes: dict[int, Modes] | None = None, inset: bool = True, panel_width_in: float = 3.4) -> Path:
+    """A grid of panels for camera frames ``frames`` of a log, saved to ``out`` (.png, .pdf or .svg)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from mimic_core.io import open_log
+
+    out = Path(out)
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise ConfigError(f"{out}: the figure must be .png, .pdf or .svg")
+    frames = [int(f) for f in frames]
+    if not frames:
+        raise ConfigError("give at least one frame (--frames F1,F2,...)")
+    with open_log(log_path) as log, plt.rc_context(STYLE):
+        scene = LogScene(log, catalog=catalog)
+        n = len(frames)
+        cols = cols or (n if n <= 3 else (2 if n == 4 else 3))
+        rows = int(np.ceil(n / cols))
+        cam = scene.camera
+        aspect = cam.height / cam.width
+        fig, axes = plt.subplots(rows, cols, figsize=(panel_width_in * cols,
+                                                      (panel_width_in * aspect + 0.22) * rows + 0.25), squeeze=False)
+        for ax, f in zip(axes.ravel(), frames):
+            i = scene.position_of_frame(f)
+            draw_frame(ax, scene, i, modes=(modes or {}).get(f), inset=inset)
+        for ax in axes.ravel()[n:]:
+            ax.set_axis_off()
+        _legend(fig, has_modes=bool(modes), has_goal=scene.catalog is not None)
+        fig.subplots_adjust(left=0.005, right=0.995, top=1 - 0.2 / fig.get_figheight(),
+                            bottom=0.3 / fig.get_figheight(), wspace=0.025, hspace=0.2)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+        fig.savefig(tmp)
+        plt.close(fig)
+        os.replace(tmp, out)
+    return out
+
+
+def _legend(fig, has_modes: bool, has_goal: bool) -> None:
+    from matplotlib.lines import Line2D
+
+    items = [Line2D([], [], color=GT_COLOR, lw=2, label="ground truth (8 s; dots at 1, 2, 4, 8 s)")]
+    if has_modes:
+        items += [Line2D([], [], color=BEST_COLOR, lw=2, label="best mode"),
+                  Line2D([], [], color="#90CAF9", lw=2, label="other modes")]
+    if has_goal:
+        items.append(Line2D([], [], color=GOAL_COLOR, marker="*", lw=0, markersize=9, markeredgecolor="black",
+                            label="goal"))
+    fig.legend(handles=items, loc="lower center", ncol=len(items), frameon=False, fontsize=7.5,
+               bbox_to_anchor=(0.5, 0.0), handlelength=1.6, columnspacing=1.4)
+
+
+def behavior_color(name: str | None) -> str:
+    c = BEHAVIOR_COLORS.get(name or "", (158, 158, 158))
+    return "#%02x%02x%02x" % c
