@@ -1,0 +1,36 @@
+"""Curation against the simulator's truth, on a small set of simulated logs (issue goals)."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from mimic_core.curation import curate, scan_catalog
+from mimic_core.curation.audit import audit
+from mimic_core.sim.driver import QuirkConfig
+from mimic_core.sim.simulate import simulate_logs
+
+
+@pytest.fixture(scope="module")
+def catalog(tmp_path_factory):
+    out = tmp_path_factory.mktemp("audit")
+    # Quirks more frequent than the defaults so a few short logs hold every kind.
+    quirks = QuirkConfig(park_rate_per_min=1.5, reverse_rate_per_min=1.5, spin_rate_per_min=1.5,
+                         heading_flip_rate_per_min=6.0, gps_jump_rate_per_min=1.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate_logs(out / "logs", 4, 45.0, seed=7, size=(32, 18), depth=False, quirks=quirks)
+        curate([out / "logs"], out / "catalog.parquet")
+    return scan_catalog(out / "catalog.parquet")
+
+
+def test_behaviour_and_abnormal_against_truth(catalog):
+    a = audit(catalog)
+    assert a["logs"] == 4 and a["behavior_samples"] > 600
+    assert a["behavior_accuracy"] >= 0.95, a["confusion"]
+    assert a["abnormal_truth_samples"] > 40
+    assert a["abnormal_recall"] >= 0.95, a["abnormal_by_kind"]
+    assert a["abnormal_precision"] >= 0.90
+    # several kinds of quirk were present and found
+    assert len(a["abnormal_by_kind"]) >= 3
