@@ -78,7 +78,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     behavior = S.classify(tq, t_s, v, motion, cfg)
     gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
     kinds = S.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
-    abnormal = np.array([k is not None for k in kinds], bool)
+    abnormal = np.not_equal(kinds, None)
     full = S.full_window(seg, cfg)
     window_abn = S.window_touches(abnormal, seg, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
@@ -109,17 +109,20 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     return pl.DataFrame(cols).select(CATALOG_COLUMNS)
 
 
-def assign_weights(df: pl.DataFrame) -> pl.DataFrame:
-    """Inverse class frequency among kept samples, normalised to mean 1; dropped samples weigh 0."""
-    kept = df.filter(pl.col("keep"))
-    if kept.height == 0:
-        return df.with_columns(pl.lit(0.0).alias("weight"))
-    counts = kept.group_by("behavior").len()
-    n_classes = counts.height
-    w = counts.with_columns((kept.height / (n_classes * pl.col("len"))).alias("_w")).select("behavior", "_w")
-    return (df.drop("weight").join(w, on="behavior", how="left")
-            .with_columns(pl.when(pl.col("keep")).then(pl.col("_w")).otherwise(0.0).alias("weight"))
-            .drop("_w").select(CATALOG_COLUMNS))
+def assign_weights(df: pl.DataFrame | pl.LazyFrame):
+    """Inverse class frequency among kept samples, normalised to mean 1; dropped samples weigh 0.
+
+    Lazy in, lazy out (eager in, eager out).
+    """
+    lf = df.lazy()
+    counts = lf.filter(pl.col("keep")).group_by("behavior").agg(pl.len().alias("_n"))
+    total = counts.select(pl.col("_n").sum().alias("_total"), pl.len().alias("_classes"))
+    out = (lf.drop("weight").join(counts, on="behavior", how="left").join(total, how="cross")
+           .with_columns(pl.when(pl.col("keep"))
+                         .then(pl.col("_total") / (pl.col("_classes") * pl.col("_n")))
+                         .otherwise(0.0).cast(pl.Float64).alias("weight"))
+           .select(CATALOG_COLUMNS))
+    return out.collect() if isinstance(df, pl.DataFrame) else out
 
 
 def find_logs(inputs: Iterable[str | os.PathLike]) -> list[Path]:
@@ -178,10 +181,10 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
     existing = None
     known: dict[str, str] = {}
     if out.exists():
-        existing = pl.read_parquet(out)
-        if set(CATALOG_COLUMNS) <= set(existing.columns):
-            for row in existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().iter_rows():
-                known[row[0]] = row[1]
+        existing = scan_catalog(out)
+        if set(CATALOG_COLUMNS) <= set(existing.collect_schema().names()):
+            seen = existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().collect()
+            known = dict(seen.iter_rows())
         else:
             existing = None  # an older layout: rebuild
     todo = []
@@ -211,16 +214,19 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         for item in todo:
             _collect(res, frames, *_work(item), progress)
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
-    drop = {Path(n).name for n in res.processed} | {n for n, _ in res.failed}
-    parts = [existing.filter(~pl.col("log").is_in(sorted(drop)))] if existing is not None else []
-    parts.extend(frames)
-    catalog = assign_weights(pl.concat(parts, how="vertical_relaxed").sort("log", "t_ns")) if parts else \
-        pl.DataFrame(schema={c: pl.Utf8 for c in CATALOG_COLUMNS})
+    # Lazily: the old catalog is streamed through, never loaded whole.
+    drop = sorted({Path(n).name for n in res.processed} | {n for n, _ in res.failed})
+    parts = [existing.filter(~pl.col("log").is_in(drop))] if existing is not None else []
+    parts.extend(df.lazy() for df in frames)
+    if parts:
+        catalog = assign_weights(pl.concat(parts, how="vertical_relaxed")).sort("log", "t_ns")
+    else:
+        catalog = pl.LazyFrame(schema={c: pl.Utf8 for c in CATALOG_COLUMNS})
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
-    catalog.write_parquet(tmp)
+    catalog.sink_parquet(tmp)
     os.replace(tmp, out)
-    res.rows = catalog.height
+    res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
 
 
@@ -242,6 +248,8 @@ def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:
     if not p.exists():
         raise LogError(p, "no such catalog")
     try:
-        return pl.scan_parquet(p)
-    except Exception as e:  # noqa: BLE001
-        raise LogError(p, f"not a parquet catalog ({e})") from None
+        lf = pl.scan_parquet(p)
+        lf.collect_schema()
+        return lf
+    except Exception as e:  # noqa: BLE001 - polars raises several types on a bad file
+        raise LogError(p, f"not a parquet catalog ({type(e).__name__}: {str(e).splitlines()[0]})") from None
