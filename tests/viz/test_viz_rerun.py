@@ -1,0 +1,169 @@
+"""mimic view / mimic_viz.rerun: saved recordings hold the expected layers, timelines and counts."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import polars as pl
+import pytest
+from rrd import rrd_summary, rrd_verify
+
+from mimic_core.errors import ConfigError
+from mimic_viz.rerun import entities as E
+from mimic_viz.rerun import LogScene, Output, load_catalog, parse_layers, view_logs
+
+pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
+
+
+@pytest.fixture(scope="module")
+def full_rrd(sim_log, catalog, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rrd") / "full.rrd"
+    (res,) = view_logs([sim_log], Output(save=out), layers="all", catalog=catalog)
+    return out, res
+
+
+def _frames(path):
+    from mimic_core.io import open_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(path) as log:
+            return len(log.frames), log.frames.t_ns.copy(), [log.frames.encoded(k).data for k in range(3)]
+
+
+def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
+    out, res = full_rrd
+    v = rrd_verify(out)
+    assert v.returncode == 0, v.stderr
+    s = rrd_summary(out)
+    n, _, _ = _frames(sim_log)
+    temporal = [E.IMAGE, E.DEPTH, E.SEMANTIC, E.EGO, E.GPS_FIX, E.FUTURE, E.CLOUD, E.SPEED,
+                E.YAW_RATE, E.GPS_ERROR, E.GOAL, E.CURATED_BEHAVIOR, E.TRUTH_BEHAVIOR, E.CHECK_BEHAVIOR, E.LABEL_LOG,
+                E.MAP_EGO]
+    for ent in temporal:
+        assert f"/{ent}" in s, f"{ent} missing; have {sorted(s)}"
+        assert {"frame", "log_time"} <= s[f"/{ent}"]["timelines"], ent
+        assert s[f"/{ent}"]["rows"] > 0, ent
+    assert s[f"/{E.IMAGE}"]["rows"] == n
+    assert s[f"/{E.FUTURE}"]["rows"] == n
+    assert s[f"/{E.DEPTH}"]["rows"] == n
+    # static data logged once, never on a timeline
+    for ent in (E.EGO_CAMERA, E.EGO_BODY, E.PATH_ODOMETRY, E.PATH_GPS, E.WORLD):
+        assert s[f"/{ent}"]["static"] and s[f"/{ent}"]["rows"] == 0, ent
+    assert "Pinhole:image_from_camera" in s[f"/{E.EGO_CAMERA}"]["columns"]
+    assert "AnnotationContext:context" in s[f"/{E.SEMANTIC}"]["columns"]
+    assert set(res.rows) == {"image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels",
+                             "goal", "map"}
+
+
+def test_future_is_projected_into_the_image(tmp_path):
+    """On a log that always moves (synthetic loop), every frame gets its projected future and marks."""
+    from mimic_core.io.synthetic import write_synthetic_log
+
+    log = tmp_path / "loop.mcap"
+    write_synthetic_log(log, seconds=3.0, width=96, height=54)
+    out = tmp_path / "loop.rrd"
+    view_logs([log], Output(save=out), layers="image,future")
+    s = rrd_summary(out)
+    assert s[f"/{E.IMAGE_FUTURE}"]["rows"] == 60 and s[f"/{E.IMAGE_FUTURE_MARKS}"]["rows"] == 60
+
+
+def test_image_is_passed_through_as_stored(full_rrd, sim_log):
+    from rerun.chunk import RrdReader
+
+    out, _ = full_rrd
+    _, _, jpegs = _frames(sim_log)
+    blobs = []
+    for ch in RrdReader(str(out)).stream().collect().stream():
+        if ch.entity_path == f"/{E.IMAGE}":
+            rb = ch.to_record_batch()
+            col = rb.column(rb.schema.names.index("EncodedImage:blob"))
+            for row in col:
+                blobs.append(bytes(np.asarray(row.values.flatten().to_numpy(zero_copy_only=False), np.uint8)))
+    assert blobs[:3] == jpegs  # byte for byte: no decode / re-encode
+
+
+def test_curated_and_truth_disagreement_is_logged(full_rrd):
+    from rerun.chunk import RrdReader
+
+    out, _ = full_rrd
+    texts = []
+    for ch in RrdReader(str(out)).stream().collect().stream():
+        if ch.entity_path == f"/{E.LABEL_LOG}":
+            rb = ch.to_record_batch()
+            texts += [str(t) for t in rb.column(rb.schema.names.index("TextLog:text")).to_pylist()]
+    joined = " ".join(texts)
+    assert "curation says turn_left" in joined  # the stretch the test catalog labels wrongly
+    assert "curation says gps_jump" in joined
+
+
+def test_layers_and_time_range(sim_log, tmp_path):
+    out = tmp_path / "part.rrd"
+    (res,) = view_logs([sim_log], Output(save=out), layers="image,pose,gps", start_s=1.0, end_s=2.5)
+    s = rrd_summary(out)
+    n, t, _ = _frames(sim_log)
+    t0 = t[0]
+    # the log's first message may precede the first frame; count frames in [1.0, 2.5) s of the log start
+    from mimic_core.io import open_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(sim_log) as log:
+            start = log.start_ns
+    want = int(((t >= start + 1_000_000_000) & (t < start + 2_500_000_000)).sum())
+    assert s[f"/{E.IMAGE}"]["rows"] == want
+    assert f"/{E.FUTURE}" not in s and f"/{E.DEPTH}" not in s and f"/{E.LABEL_LOG}" not in s
+    assert set(res.rows) == {"image", "pose", "gps"}
+    assert t0 <= t[-1]
+
+
+def test_directory_gives_one_recording_per_log(sim_dir, tmp_path):
+    res = view_logs([sim_dir], Output(save=tmp_path / "out"), layers="pose,series")
+    assert [r.path.name for r in res] == ["log_000.rrd", "log_001.rrd"]
+    for r in res:
+        assert rrd_verify(r.path).returncode == 0
+    with pytest.raises(ConfigError, match="folder"):
+        view_logs([sim_dir], Output(save=tmp_path / "one.rrd"), layers="pose")
+
+
+def test_bad_options_are_one_line_errors(sim_log, tmp_path):
+    with pytest.raises(ConfigError, match="unknown layer"):
+        parse_layers("image,bogus")
+    assert "map" in parse_layers("all") and "map" not in parse_layers(None)
+    with pytest.raises(ConfigError, match="--save"):
+        Output()
+    with pytest.raises(ConfigError, match="after --start"):
+        view_logs([sim_log], Output(save=tmp_path / "x.rrd"), start_s=3, end_s=1)
+
+
+def test_catalog_tolerates_missing_optional_columns(sim_log):
+    df = pl.DataFrame({"log": ["log_000.mcap", "other.mcap"], "t_ns": [1, 2]})
+    cat = load_catalog(df)
+    assert {"behavior", "keep", "weight", "goal_x", "abnormal_kind"} <= set(cat.columns)
+    assert cat["keep"].to_list() == [True, True]
+    with pytest.raises(ConfigError, match="t_ns"):
+        load_catalog(pl.DataFrame({"log": ["a"]}))
+    from mimic_core.io import open_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(sim_log) as log:
+            sc = LogScene(log, catalog=df)
+            assert len(sc.catalog) == 0 or sc.catalog["log"].to_list() == ["log_000.mcap"]
+
+
+def test_cli_view_without_torch(sim_log, tmp_path):
+    out = tmp_path / "cli.rrd"
+    code = ("import sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
+            "assert 'torch' not in sys.modules, 'mimic view imported torch'; sys.exit(rc)")
+    r = subprocess.run([sys.executable, "-c", code, "view", str(sim_log), "--save", str(out),
+                        "--layers", "image,pose,gps"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "open with: rerun" in r.stdout
+    assert rrd_verify(out).returncode == 0
+    r = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "view", str(sim_log), "--save", str(out),
+                        "--layers", "nope"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and r.stderr.strip().startswith("error:") and len(r.stderr.strip().splitlines()) == 1
