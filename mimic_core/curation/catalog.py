@@ -23,7 +23,7 @@ import polars as pl
 from mimic_core.curation import samples as S
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
-from mimic_core.curation.truth import read_truth, truth_at
+from mimic_core.curation.truth import TRUTH_TOPIC, read_truth, truth_at
 from mimic_core.errors import MimicError, NoCameraError
 
 CATALOG_COLUMNS = (
@@ -59,6 +59,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     path = Path(path)
     log_hash = log_hash or content_hash(path)
     with open_log(path, roles=roles) as log:
+        log.prefetch(TRUTH_TOPIC)  # read with the state, in one pass over the chunks
         traj = log.trajectory
         if not log.has_camera:
             raise NoCameraError(path, "has no camera image topic; curation needs camera frames")

@@ -82,6 +82,8 @@ class Log:
         self.roles = detect_roles([TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable)
                                    for c in self.channels], roles)
         self._decode_failures: dict[str, int] = {}
+        self._prefetch: set[str] = set()
+        self._stash: dict[str, list] = {}
 
     # -- plumbing ---------------------------------------------------------------
     def _report(self, issue: Issue) -> None:
@@ -162,10 +164,24 @@ class Log:
                                    f"({type(e).__name__}: {e}); such messages are skipped"))
             return None
 
+    def prefetch(self, *topics: str) -> None:
+        """Decode these topics in the same pass as the trajectory (each chunk is decompressed once).
+
+        Call before the first use of ``trajectory``; ``messages(topic)`` then serves them from memory.
+        """
+        for t in topics:
+            if t in self._by_topic:
+                self._prefetch.add(t)
+
     def messages(self, topic: str, start_ns: int | None = None, end_ns: int | None = None):
         """Yield (log_time_ns, decoded message) of one topic within [start_ns, end_ns)."""
         ch = self.channel(topic)
         if not ch.decodable:
+            return
+        if topic in self._stash:
+            for t, msg in self._stash[topic]:
+                if (start_ns is None or t >= start_ns) and (end_ns is None or t < end_ns):
+                    yield t, msg
             return
         for m in self.file.iter_messages([ch.id], start_ns, end_ns):
             msg = self.decode(ch, m.data)
@@ -180,22 +196,27 @@ class Log:
         gps_t, gps_rows = [], []
         odo = self.role_channel("odometry")
         gps = self.role_channel("gps")
-        wanted = {c.id: c for c in (odo, gps) if c is not None and c.decodable}
-        # One pass over both topics: their messages share chunks, each is decompressed once.
+        extra = [self._by_topic[t] for t in sorted(self._prefetch)]
+        wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
+        stash: dict[str, list] = {c.topic: [] for c in extra if c.decodable}
+        # One pass over all these topics: their messages share chunks, each is decompressed once.
         for m in self.file.iter_messages(list(wanted)):
             ch = wanted[m.channel_id]
             msg = self.decode(ch, m.data)
             if msg is None:
                 continue
+            if ch.topic in stash:
+                stash[ch.topic].append((m.log_time, msg))
             if ch is odo:
                 for row in adapters.pose_rows(odo.schema_name, msg):
                     pose_t.append(m.log_time)
                     pose_rows.append(row)
-            else:
+            elif ch is gps:
                 row = adapters.gps_row(gps.schema_name, msg)
                 if row is not None:
                     gps_t.append(m.log_time)
                     gps_rows.append(row)
+        self._stash.update(stash)
         issues: list[Issue] = []
         traj = build_trajectory(np.array(pose_t, np.int64), np.array(pose_rows, np.float64).reshape(-1, 10),
                                 np.array(gps_t, np.int64), np.array(gps_rows, np.float64).reshape(-1, 4),

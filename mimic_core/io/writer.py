@@ -4,6 +4,13 @@ The simulator and the tests write through :class:`LogWriter`; both layouts
 carry the same content (see :mod:`mimic_core.io.layout`). The file is written
 to ``<path>.tmp`` and renamed on a clean close, so an interrupted run never
 leaves a file that looks complete.
+
+Messages are grouped into chunks by kind: camera frames, depth images,
+semantic images and everything else (state: odometry, GPS, calibration,
+JSON) each fill chunks of their own. A reader that wants the trajectory then
+decompresses only the small state chunks, and a frame read decompresses only
+camera data. (MCAP allows chunks to overlap in time; every reader that uses
+the index, this one and the official ones, returns messages in time order.)
 """
 
 from __future__ import annotations
@@ -26,6 +33,9 @@ from mimic_core.io.layout import (
     TOPICS,
     WORLD_FRAME_ID,
 )
+
+#: a chunk group is written out at least this often (log time)
+GROUP_SPAN_NS = 10_000_000_000
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -73,6 +83,7 @@ class LogWriter:
         chunk_size: int = 1024 * 1024,
         compression: str = "zstd",
         profile: str | None = None,
+        group_chunks: bool = True,
     ):
         if layout not in LAYOUTS:
             raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
@@ -91,6 +102,12 @@ class LogWriter:
         self._schemas: dict[str, int] = {}
         self._encoders: dict[str, Any] = {}
         self._closed = False
+        self._chunk_size = int(chunk_size)
+        self._group_chunks = bool(group_chunks)
+        media = {self.topics[r]: r for r in ("camera", "depth", "semantic")}
+        self._group_of = lambda topic: media.get(topic, "state")
+        self._pending: dict[str, list] = {}  # group -> [(channel id, t_ns, data)]
+        self._pending_bytes: dict[str, int] = {}
 
     # -- plumbing -----------------------------------------------------------
     def _channel(self, topic: str, schema_name: str) -> int:
@@ -132,8 +149,30 @@ class LogWriter:
             data = enc(message)
         else:
             data = message.SerializeToString()
-        t_ns = int(t_ns)
-        self._mcap.add_message(channel_id=cid, log_time=t_ns, publish_time=t_ns, sequence=0, data=data)
+        self._add(topic, cid, int(t_ns), data)
+
+    def _add(self, topic: str, cid: int, t_ns: int, data: bytes) -> None:
+        if not self._group_chunks:
+            self._mcap.add_message(channel_id=cid, log_time=t_ns, publish_time=t_ns, sequence=0, data=data)
+            return
+        group = self._group_of(topic)
+        self._pending.setdefault(group, []).append((cid, t_ns, data))
+        size = self._pending_bytes.get(group, 0) + len(data) + 31  # record header + message fields
+        self._pending_bytes[group] = size
+        # Bounded in size and in time: a crash loses at most ~GROUP_SPAN_NS of buffered state.
+        if size >= self._chunk_size or t_ns - self._pending[group][0][1] >= GROUP_SPAN_NS:
+            self._flush_group(group)
+
+    def _flush_group(self, group: str) -> None:
+        """Write one group's pending messages as chunk(s) of their own."""
+        msgs = self._pending.pop(group, [])
+        self._pending_bytes.pop(group, None)
+        if not msgs:
+            return
+        self._mcap.flush()  # ends the chunk in progress (another group's), if any
+        for cid, t, data in msgs:
+            self._mcap.add_message(channel_id=cid, log_time=t, publish_time=t, sequence=0, data=data)
+        self._mcap.flush()
 
     @staticmethod
     def _stamp_pb(t_ns: int):
@@ -274,7 +313,7 @@ class LogWriter:
             cid = self._mcap.register_channel(topic=topic, message_encoding="json", schema_id=sid)
             self._channels[topic] = cid
         data = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
-        self._mcap.add_message(channel_id=cid, log_time=int(t_ns), publish_time=int(t_ns), sequence=0, data=data)
+        self._add(topic, cid, int(t_ns), data)
 
     # -- lifecycle ------------------------------------------------------------
     def close(self) -> None:
@@ -282,6 +321,8 @@ class LogWriter:
         if self._closed:
             return
         self._closed = True
+        for group in sorted(self._pending, key=lambda g: self._pending[g][0][1]):
+            self._flush_group(group)
         self._mcap.finish()
         self._file.close()
         os.replace(self._tmp, self.path)
