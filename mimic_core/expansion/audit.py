@@ -1,0 +1,194 @@
+"""Audit of the expansion on simulated logs: synthesised views against the simulator's true views.
+
+For perturbed windows of a simulated log, every history frame whose pose is
+shifted is synthesised as training would see it and compared with the view
+the simulator renders from the same shifted pose at the same time (the true
+pose from ``/sim/truth`` moved by the frame's offset in its ego frame, on the
+recorded height), resized to the output size the same way originals are:
+
+- PSNR and SSIM over the valid pixels (everything but the holes left after
+  filling), PSNR over the directly warped pixels only, the hole fraction
+  before filling and the fraction still unfilled after it;
+- a noise floor: the original frame against the true view at the recorded
+  pose (JPEG and resizing alone);
+- for each relighting style, the relit original against the original: edge-
+  structure similarity (geometry kept), SSIM and PSNR.
+
+Goals (issue 6; depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
+pixels, at most 5 % holes after filling.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.expansion import metrics as M
+from mimic_core.expansion.errors import ExpansionError, WindowSkipped
+from mimic_core.expansion.perturb import PerturbConfig
+from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
+from mimic_core.geometry import SE2, SE3
+
+AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
+PSNR_GOAL_DB = 25.0
+UNFILLED_GOAL = 0.05
+
+
+def _truth_poses(log) -> dict[int, dict]:
+    from mimic_core.sim.simulate import TRUTH_TOPIC
+
+    out = {}
+    for _t, msg in log.messages(TRUTH_TOPIC):
+        out[int(msg["frame"])] = msg
+    if not out:
+        raise ExpansionError(f"{log.path}: no {TRUTH_TOPIC} messages (the audit needs a simulated log)")
+    return out
+
+
+def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: float = 3.0) -> list[int]:
+    """Up to ``n`` window times (ns) that expand, spread over the log, ``spacing_s`` apart at least."""
+    c = synth.cfg.curation
+    t = synth.log.frames.t_ns
+    period = int(round(1e9 / c.sample_hz))
+    first = int(t[0]) + (c.history_frames - 1) * period
+    last = int(t[-1]) - c.future_frames * period
+    ok = []
+    for tt in range(first, last + 1, period):
+        try:
+            synth.perturb(tt, pcfg)
+        except WindowSkipped:
+            continue
+        if not ok or tt - ok[-1] >= spacing_s * 1e9:
+            ok.append(tt)
+    if len(ok) <= n:
+        return ok
+    pick = np.linspace(0, len(ok) - 1, n).round().astype(int)
+    return [ok[i] for i in pick]
+
+
+def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "log", windows: int = 6,
+              size: tuple[int, int] = (256, 256), fuse: tuple[int, ...] | None = None,
+              styles: tuple[str, ...] = AUDIT_STYLES, dump: str | Path | None = None, progress=None) -> dict:
+    """Audit one simulated log; returns a JSON-ready dict (see the module docstring)."""
+    import cv2
+
+    from mimic_core.io import open_log
+    from mimic_core.sim.render import Renderer
+    from mimic_core.sim.simulate import load_scene
+
+    path = Path(path)
+    scfg = SynthConfig(size=tuple(size), depth=depth)
+    if fuse is not None:
+        scfg = replace(scfg, fuse=tuple(fuse))
+    pcfg = PerturbConfig(alpha=alpha, profile=profile)
+    rcfg = RelightConfig()
+    relighter = make_relighter(rcfg.relighter)
+    with open_log(path) as log:
+        truth = _truth_poses(log)
+        scene = load_scene(path)
+        synth = WindowSynth(log, scfg)
+        renderer = Renderer(log.camera, log.mount)
+        times = candidate_times(synth, pcfg, windows)
+        per_frame = []
+        floor_mse = []
+        relit: dict[str, list[tuple[float, float, float]]] = {s: [] for s in styles}
+        dump_dir = Path(dump) if dump else None
+        if dump_dir:
+            dump_dir.mkdir(parents=True, exist_ok=True)
+        for wi, t_ns in enumerate(times):
+            p = synth.perturb(t_ns, pcfg)
+            frames = synth.history_frames(p.t_ns[: p.current + 1])
+            for i, k in enumerate(frames):
+                k = int(k)
+                lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
+                tr = truth.get(k)
+                if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
+                    continue
+                pose = tr["pose"]
+                T_true = SE3.from_se2(SE2(pose["x"], pose["y"], pose["yaw"]), pose["z"])
+                T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
+                t_frame = int(log.frames.t_ns[k])
+                true = resize_image(renderer.render(scene, T_pert, t_frame)[0], scfg.size)
+                view = synth.render_frame(k, lat, lon, dyaw)
+                valid = ~view.unfilled
+                e = M.mse(view.image, true, valid)
+                per_frame.append({
+                    "window": wi, "frame": k, "lateral_m": lat, "yaw_offset_deg": math.degrees(dyaw),
+                    "mse": e, "psnr": M.psnr_from_mse(e), "ssim": M.ssim(view.image, true, valid),
+                    "psnr_warped": M.psnr(view.image, true, ~view.hole),
+                    "hole_fraction": view.hole_fraction, "unfilled_fraction": view.unfilled_fraction,
+                })
+                if i == p.current:
+                    orig = resize_image(log.frames.image(k), scfg.size)
+                    true0 = resize_image(renderer.render(scene, T_true, t_frame)[0], scfg.size)
+                    floor_mse.append(M.mse(orig, true0))
+                    sem = log.frames.semantic(k)
+                    sem = None if sem is None else resize_labels(sem, scfg.size)
+                    dep = log.frames.depth(k)
+                    dep = None if dep is None else resize_labels(dep, scfg.size)
+                    fg = foreground_mask(orig.shape[:2], sem, dep, rcfg.near_m)
+                    for s in styles:
+                        r = relighter(orig, fg, s, rcfg.alpha_f, rcfg.alpha_b)
+                        relit[s].append((M.edge_similarity(orig, r), M.ssim(orig, r), M.psnr(orig, r)))
+                    if dump_dir:
+                        diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)
+                        hole = np.zeros_like(view.image)
+                        hole[view.hole] = (255, 160, 0)
+                        hole[view.unfilled] = (255, 0, 0)
+                        stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
+                        for name, img in (("synth", view.image), ("true", true), ("diff", diff.astype(np.uint8)),
+                                          ("holes", hole), ("original", orig)):
+                            cv2.imwrite(str(dump_dir / f"{stem}_{name}.png"), img[..., ::-1])
+                        cv2.imwrite(str(dump_dir / f"{stem}_panel.png"),
+                                    np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)[..., ::-1])
+            if progress is not None:
+                progress(wi + 1, len(times))
+    return summarize(str(path), per_frame, floor_mse, relit,
+                     {"alpha": alpha, "profile": profile, "depth": depth, "size": list(scfg.size),
+                      "fuse": list(scfg.fuse), "windows": len(times)})
+
+
+def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: dict, params: dict) -> dict:
+    def agg(key):
+        v = np.array([f[key] for f in per_frame], float)
+        v = v[np.isfinite(v)]
+        return float(v.mean()) if v.size else float("nan")
+
+    frames = len(per_frame)
+    pooled = float(np.mean([f["mse"] for f in per_frame])) if frames else float("nan")
+    cur = [f for f in per_frame if f["lateral_m"] == max((g["lateral_m"] for g in per_frame
+                                                           if g["window"] == f["window"]), default=0)]
+    out = {
+        "log": log, **params, "frames": frames,
+        "psnr_db": M.psnr_from_mse(pooled) if frames else float("nan"),
+        "psnr_db_mean": agg("psnr"), "psnr_warped_db": agg("psnr_warped"), "ssim": agg("ssim"),
+        "hole_fraction": agg("hole_fraction"), "unfilled_fraction": agg("unfilled_fraction"),
+        "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
+        "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
+        "noise_floor_psnr_db": M.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
+        "relit": {s: {"edge_similarity": float(np.mean([a for a, _, _ in v])), "ssim": float(np.mean([b for _, b, _ in v])),
+                      "psnr_db": float(np.mean([c for _, _, c in v]))} for s, v in relit.items() if v},
+    }
+    out["goals"] = {"psnr_db>=25": bool(out["psnr_db"] >= PSNR_GOAL_DB),
+                    "unfilled<=0.05": bool(out["unfilled_fraction"] <= UNFILLED_GOAL)}
+    out["per_frame"] = per_frame
+    return out
+
+
+def combine(results: list[dict]) -> dict:
+    """Several logs' audits -> one summary (frames pooled)."""
+    frames = [f for r in results for f in r["per_frame"]]
+    relit: dict[str, list] = {}
+    for r in results:
+        for s, d in r["relit"].items():
+            relit.setdefault(s, []).append((d["edge_similarity"], d["ssim"], d["psnr_db"]))
+    floor = [10 ** (-r["noise_floor_psnr_db"] / 10) * 255**2 for r in results if math.isfinite(r["noise_floor_psnr_db"])]
+    params = {k: results[0][k] for k in ("alpha", "profile", "depth", "size", "fuse")} if results else {}
+    params["windows"] = sum(r["windows"] for r in results)
+    out = summarize(",".join(r["log"] for r in results), frames, floor, relit, params)
+    out["logs"] = [r["log"] for r in results]
+    return out

@@ -1,0 +1,116 @@
+"""Coloured point clouds from depth and RGB through the camera model, and multi-frame fusion.
+
+A :class:`PointCloud` holds points (N, 3) float32 in one frame (usually the
+source camera's), their colours (N, 3) uint8, optional semantic labels (N,)
+uint8 and a ``far`` flag (N,) for pixels whose depth is unknown: those are
+placed :data:`FAR_M` along their ray, so that re-rendering moves them by the
+rotation alone (the sky, distant facades) and any real point hides them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimic_core.errors import ShapeError, check_shape
+from mimic_core.expansion.depth import DepthMap, pixel_rays
+from mimic_core.geometry import SE3
+
+#: Distance (m) at which points of unknown depth are placed (parallax-free at robot scale).
+FAR_M = 1.0e4
+#: Coco ids of things that move on their own (people, riders, vehicles): left out of fused neighbour frames.
+DYNAMIC_CLASSES = (2, 3, 4)
+
+
+@dataclass
+class PointCloud:
+    """points (N, 3) float32, colors (N, 3) uint8, far (N,) bool, labels (N,) uint8 or None."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    far: np.ndarray
+    labels: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        check_shape("points", self.points, (None, 3))
+        n = self.points.shape[0]
+        check_shape("colors", self.colors, (n, 3))
+        check_shape("far", self.far, (n,))
+        if self.labels is not None:
+            check_shape("labels", self.labels, (n,))
+        self.points = np.ascontiguousarray(self.points, np.float32)
+        self.colors = np.ascontiguousarray(self.colors, np.uint8)
+        self.far = np.ascontiguousarray(self.far, bool)
+
+    def __len__(self) -> int:
+        return self.points.shape[0]
+
+    def transformed(self, T: SE3) -> PointCloud:
+        """The same cloud with every point mapped through ``T`` (far points keep their direction)."""
+        R = np.asarray(T.rotation, np.float64)
+        t = np.asarray(T.translation, np.float64)
+        p = self.points.astype(np.float64) @ R.T
+        p[~self.far] += t
+        return PointCloud(p.astype(np.float32), self.colors, self.far, self.labels)
+
+    def select(self, mask: np.ndarray) -> PointCloud:
+        return PointCloud(self.points[mask], self.colors[mask], self.far[mask],
+                          None if self.labels is None else self.labels[mask])
+
+    @staticmethod
+    def concat(clouds: list[PointCloud]) -> PointCloud:
+        clouds = [c for c in clouds if c is not None]
+        if not clouds:
+            return PointCloud(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8), np.zeros(0, bool))
+        labels = None
+        if all(c.labels is not None for c in clouds):
+            labels = np.concatenate([c.labels for c in clouds])
+        return PointCloud(np.concatenate([c.points for c in clouds]), np.concatenate([c.colors for c in clouds]),
+                          np.concatenate([c.far for c in clouds]), labels)
+
+
+def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, unknown: str = "far",
+                semantic: np.ndarray | None = None) -> PointCloud:
+    """One frame's cloud in its camera frame.
+
+    rgb: (H, W, 3) uint8; depth: a :class:`DepthMap` of the same size (camera
+    z); unknown: ``far`` (place unknown pixels at :data:`FAR_M`) or ``drop``.
+    """
+    H, W = int(camera.height), int(camera.width)
+    check_shape("rgb", rgb, (H, W, 3))
+    check_shape("depth", depth.depth, (H, W))
+    if unknown not in ("far", "drop"):
+        raise ShapeError(f"frame_cloud: unknown must be 'far' or 'drop', got {unknown!r}")
+    rays = pixel_rays(camera)
+    sl = (slice(None, None, stride), slice(None, None, stride))
+    r, z, ok = rays[sl], depth.depth[sl].astype(np.float64), depth.valid[sl]
+    rz = np.where(np.abs(r[..., 2]) > 1e-6, r[..., 2], 1e-6)
+    dist = np.where(ok, z / rz, FAR_M)
+    pts = r * dist[..., None]
+    keep = np.ones(ok.shape, bool) if unknown == "far" else ok
+    keep &= np.isfinite(pts).all(-1)
+    lab = None if semantic is None else np.asarray(semantic)[sl][keep]
+    return PointCloud(pts[keep].astype(np.float32), rgb[sl][keep], ~ok[keep], lab)
+
+
+def camera_poses(ego_poses: SE3, mount) -> SE3:
+    """T_world_cam for ego poses T_world_ego (batched)."""
+    return ego_poses @ mount.T_ego_cam
+
+
+def fuse_neighbours(primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]],
+                    dynamic_classes=DYNAMIC_CLASSES) -> PointCloud:
+    """Neighbour frames' clouds (each with its T_world_cam) brought into the primary camera frame.
+
+    Far points and points of moving classes (when labelled) are left out: the
+    first are the primary's own, the second would be ghosts at the wrong place.
+    """
+    inv = primary_T_world_cam.inverse()
+    out = []
+    for cloud, T in neighbours:
+        keep = ~cloud.far
+        if cloud.labels is not None and dynamic_classes:
+            keep &= ~np.isin(cloud.labels, dynamic_classes)
+        out.append(cloud.select(keep).transformed(inv @ T))
+    return PointCloud.concat(out)

@@ -1,0 +1,370 @@
+"""Expanded training samples on disk: one ``.npz`` per (window, variant) plus a parquet index.
+
+Layout of ``OUT``::
+
+    OUT/index.parquet             one row per planned sample (status ok / skipped / failed)
+    OUT/samples/<log>/<id>.npz    the sample (see SAMPLE_KEYS)
+    OUT/manifests/<log>.jsonl     rows as they are made (what a re-run resumes from)
+
+A variant is one lateral amplitude ``alpha`` (signed metres; 0 = the
+recorded window) with one relighting style (``none`` = unlit). A sample's
+arrays (read with ``np.load(path)``; every array is plain numpy, no pickle):
+
+- ``images`` (T_h, H, W, 3) uint8: the history views (re-rendered, relit);
+- ``hole`` (T_h, H, W) bool: pixels with no source point (filled or not);
+  ``unfilled`` (T_h, H, W) bool: still empty after filling (black);
+- ``future`` (T, 3) float32: label x, y, yaw in the (shifted) current ego
+  frame, 5 Hz; ``future_smoothed`` (T, 3): the same after the curation's
+  constant-speed smoothing of the whole shifted window;
+- ``history`` (T_h, 3) float32: the shifted history poses in that frame;
+- ``goal`` (3,) float32: (d, cos phi, sin phi) of the catalog's goal in that frame;
+- ``speed`` (T_h,) float32 m/s; ``frames`` (T_h,) int64 camera frames; ``t_ns`` (M,) int64;
+- ``poses`` / ``recorded`` (M, 3) float64: world x, y, yaw, shifted / recorded;
+- ``lateral``, ``longitudinal`` (M,) m, ``yaw_offset`` (M,) rad: the perturbation;
+- ``camera`` (16,) float32: fx, fy, cx, cy, k1, k2, k3, k4 of the output-size
+  camera, then the mount x, y, z, roll, pitch, yaw, and 0, 0;
+- ``meta``: a JSON string with every parameter (alpha, profile, style, ...).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+import polars as pl
+
+from mimic_core.curation.smoothing import smooth_window
+from mimic_core.errors import ConfigError, MimicError
+from mimic_core.expansion.errors import WindowSkipped
+from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
+from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_style, make_relighter
+from mimic_core.expansion.synth import SynthConfig, WindowSynth
+
+SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
+               "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
+INDEX_COLUMNS = ("id", "log", "t_ns", "frame", "alpha", "profile", "longitudinal", "style", "status", "reason",
+                 "path", "hole_fraction", "unfilled_fraction", "split", "behavior", "weight")
+
+
+@dataclass(frozen=True)
+class ExpandConfig:
+    """What ``mimic expand`` makes.
+
+    alphas: lateral amplitudes, metres (+ left; 0 = recorded); styles:
+    relighting styles (``none`` = unlit); profile: ``sin`` or
+    ``raised_cosine``; every: take every Nth eligible catalog sample;
+    split: only this split (None: all).
+    """
+
+    alphas: tuple[float, ...] = (-0.5, 0.5)
+    styles: tuple[str, ...] = ("none",)
+    profile: str = "sin"
+    longitudinal: float = 0.0
+    min_speed_mps: float = 0.2
+    max_yaw_offset_deg: float = 20.0
+    every: int = 1
+    split: str | None = None
+    synth: SynthConfig = field(default_factory=SynthConfig)
+    relight: RelightConfig = field(default_factory=RelightConfig)
+
+    def __post_init__(self) -> None:
+        if not self.alphas:
+            raise ConfigError("ExpandConfig: alphas must not be empty")
+        for a in self.alphas:
+            PerturbConfig(alpha=float(a))
+        if self.profile not in PROFILES:
+            raise ConfigError(f"ExpandConfig: profile must be one of {PROFILES}, got {self.profile!r}")
+        for s in self.styles:
+            get_style(s)
+        if not isinstance(self.every, int) or self.every < 1:
+            raise ConfigError(f"ExpandConfig: every must be an integer >= 1, got {self.every!r}")
+
+    def perturb_config(self, alpha: float) -> PerturbConfig:
+        return PerturbConfig(alpha=float(alpha), profile=self.profile, longitudinal=self.longitudinal,
+                             min_speed_mps=self.min_speed_mps, max_yaw_offset_deg=self.max_yaw_offset_deg)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["synth"]["curation"] = self.synth.curation.to_dict()
+        return d
+
+
+def variant_name(alpha: float, profile: str, style: str) -> str:
+    return f"a{alpha:+.2f}_{profile}_{style.replace(':', '')}"
+
+
+def sample_id(log_name: str, t_ns: int, alpha: float, profile: str, style: str) -> str:
+    return f"{Path(log_name).stem}_{int(t_ns)}_{variant_name(alpha, profile, style)}"
+
+
+def camera_vector(camera, mount) -> np.ndarray:
+    d = [getattr(camera, n, 0.0) for n in ("k1", "k2", "k3", "k4")]
+    m = mount.to_dict()
+    return np.array([camera.fx, camera.fy, camera.cx, camera.cy, *d,
+                     m["x"], m["y"], m["z"], m["roll"], m["pitch"], m["yaw"], 0.0, 0.0], np.float32)
+
+
+def write_npz_atomic(path: Path, arrays: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
+    gx, gy = row.get("goal_x"), row.get("goal_y")
+    if gx is None or gy is None or not (math.isfinite(gx) and math.isfinite(gy)):
+        return np.array([0.0, 1.0, 0.0], np.float32)
+    g = in_frame(np.array([[gx, gy, 0.0]]), origin)[0]
+    d = float(math.hypot(g[0], g[1]))
+    phi = math.atan2(g[1], g[0])
+    return np.array([d, math.cos(phi) if d > 1e-6 else 1.0, math.sin(phi) if d > 1e-6 else 0.0], np.float32)
+
+
+def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=None) -> list[tuple[dict, dict]]:
+    """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants)."""
+    out = []
+    t_ns = int(row["t_ns"])
+    relighter = relighter or make_relighter(cfg.relight.relighter)
+    cam_vec = camera_vector(synth.target_camera, synth.mount)
+    for alpha in cfg.alphas:
+        pcfg = cfg.perturb_config(alpha)
+        base = {"log": row["log"], "t_ns": t_ns, "frame": int(row.get("frame", -1)), "alpha": float(alpha),
+                "profile": cfg.profile, "longitudinal": float(cfg.longitudinal), "split": row.get("split"),
+                "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)}
+        try:
+            p = synth.perturb(t_ns, pcfg)
+        except WindowSkipped as e:
+            for style in cfg.styles:
+                out.append(({**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
+                             "status": "skipped", "reason": e.reason}, {}))
+            continue
+        sw = synth.render(p)
+        fut = p.label()
+        sm = smooth_window(p.poses[:, 0], p.poses[:, 1], p.poses[:, 2])
+        fut_s = in_frame(sm[p.current + 1:], sm[p.current])
+        hole = np.stack([v.hole for v in sw.views])
+        unfilled = np.stack([v.unfilled for v in sw.views])
+        for style in cfg.styles:
+            if style == "none":
+                imgs = np.stack([v.image for v in sw.views])
+            else:
+                imgs = np.stack([relighter(v.image, foreground_mask(v.image.shape[:2], v.semantic,
+                                                                    v.depth, cfg.relight.near_m),
+                                           style, cfg.relight.alpha_f, cfg.relight.alpha_b) for v in sw.views])
+            meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
+                    "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
+                    "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
+                    "mount": synth.mount.to_dict()}
+            arrays = {
+                "images": imgs, "hole": hole, "unfilled": unfilled, "future": fut.astype(np.float32),
+                "future_smoothed": fut_s.astype(np.float32), "history": p.history().astype(np.float32),
+                "goal": _goal(row, p.poses[p.current]),
+                "speed": synth.window(t_ns).speed[: p.current + 1].astype(np.float32),
+                "frames": sw.frames.astype(np.int64), "t_ns": np.asarray(p.t_ns, np.int64),
+                "poses": p.poses, "recorded": p.recorded, "lateral": p.lateral, "longitudinal": p.longitudinal,
+                "yaw_offset": p.yaw_offset, "camera": cam_vec, "meta": np.array(json.dumps(meta, default=str)),
+            }
+            idx = {**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
+                   "status": "ok", "reason": None, "hole_fraction": float(hole.mean()),
+                   "unfilled_fraction": float(unfilled.mean())}
+            out.append((idx, arrays))
+    return out
+
+
+def _read_manifest(path: Path) -> list[dict]:
+    rows = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except ValueError:
+                continue  # a line cut by an interruption
+    return rows
+
+
+def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
+    """Worker: every row of one log; returns (log, index rows, failures)."""
+    log_path, rows, cfg, out = args
+    from mimic_core.io import open_log
+
+    out = Path(out)
+    name = Path(log_path).name
+    man = out / "manifests" / f"{Path(name).stem}.jsonl"
+    done = {r["id"]: r for r in _read_manifest(man)}
+    results, failures = [], []
+    try:
+        log = open_log(log_path)
+    except MimicError as e:
+        return name, [], [(int(r["t_ns"]), str(e)) for r in rows]
+    with log:
+        synth = None
+        relighter = make_relighter(cfg.relight.relighter)
+        man.parent.mkdir(parents=True, exist_ok=True)
+        with open(man, "a") as mf:
+            for row in rows:
+                ids = [sample_id(name, row["t_ns"], a, cfg.profile, s) for a in cfg.alphas for s in cfg.styles]
+                prev = [done.get(i) for i in ids]
+                if all(r is not None and (r["status"] == "skipped" or
+                                          (r["status"] == "ok" and (out / r["path"]).is_file())) for r in prev):
+                    results.extend(prev)
+                    continue
+                try:
+                    if synth is None:
+                        synth = WindowSynth(log, cfg.synth)
+                    made = expand_window(synth, row, cfg, relighter)
+                except Exception as e:  # noqa: BLE001 - one window's failure is reported, the rest go on
+                    msg = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+                    if not isinstance(e, MimicError):
+                        msg += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-1]
+                    failures.append((int(row["t_ns"]), msg))
+                    for i, a, s in [(sample_id(name, row["t_ns"], a, cfg.profile, s), a, s)
+                                    for a in cfg.alphas for s in cfg.styles]:
+                        results.append({"id": i, "log": name, "t_ns": int(row["t_ns"]), "frame": int(row.get("frame", -1)),
+                                        "alpha": float(a), "profile": cfg.profile, "longitudinal": cfg.longitudinal,
+                                        "style": s, "status": "failed", "reason": msg, "split": row.get("split"),
+                                        "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)})
+                    continue
+                for idx, arrays in made:
+                    if idx["status"] == "ok":
+                        rel = Path("samples") / Path(name).stem / f"{idx['id']}.npz"
+                        write_npz_atomic(out / rel, arrays)
+                        idx["path"] = str(rel)
+                    mf.write(json.dumps(idx, default=str) + "\n")
+                    mf.flush()
+                    results.append(idx)
+    return name, results, failures
+
+
+@dataclass
+class ExpandResult:
+    index: Path
+    ok: int
+    skipped: int
+    failed: list[tuple[str, int, str]]
+    reasons: dict[str, int]
+
+
+def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
+    """Catalog rows worth expanding: kept, full window, no abnormal sample in it (and the split asked)."""
+    from mimic_core.curation.catalog import scan_catalog
+
+    lf = scan_catalog(catalog) if not isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else catalog.lazy()
+    lf = lf.filter(pl.col("keep") & pl.col("full_window") & ~pl.col("window_abnormal"))
+    if cfg.split is not None:
+        lf = lf.filter(pl.col("split") == cfg.split)
+    df = lf.sort(["log", "t_ns"]).collect()
+    if cfg.every > 1:
+        df = df.with_row_index("_i").filter(pl.col("_i") % cfg.every == 0).drop("_i")
+    return df
+
+
+def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
+    """Catalog log names (file names) -> paths, searched under ``roots`` (recursively)."""
+    want = set(names)
+    found: dict[str, Path] = {}
+    for root in roots:
+        root = Path(root)
+        cands = [root] if root.is_file() else root.rglob("*.mcap")
+        for p in cands:
+            if p.name in want and p.name not in found:
+                found[p.name] = p
+    return found
+
+
+def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str | os.PathLike] | None = None,
+           workers: int = 1, limit: int | None = None,
+           progress: Callable[[str, int], None] | None = None) -> ExpandResult:
+    """Expand a catalog into ``out`` (resumable; atomic outputs; per-window failures reported and skipped).
+
+    logs: where to find the catalog's logs (default: the catalog's folder);
+    progress(log name, windows done in it) after each log.
+    """
+    cfg = cfg or ExpandConfig()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = eligible_rows(catalog, cfg)
+    if limit is not None:
+        rows = rows.head(int(limit))
+    roots = list(logs) if logs else [Path(catalog).parent]
+    paths = find_log_paths(rows["log"].unique().to_list(), roots)
+    failed: list[tuple[str, int, str]] = []
+    tasks = []
+    for name, grp in rows.group_by("log", maintain_order=True):
+        name = name[0] if isinstance(name, tuple) else name
+        if name not in paths:
+            failed.append((name, -1, f"log not found under {', '.join(map(str, roots))}"))
+            continue
+        tasks.append((str(paths[name]), grp.to_dicts(), cfg, str(out)))
+    all_rows: list[dict] = []
+
+    def collect(res):
+        name, rws, fails = res
+        all_rows.extend(rws)
+        failed.extend((name, t, m) for t, m in fails)
+        if progress is not None:
+            progress(name, len({r["t_ns"] for r in rws}))
+
+    if workers > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
+            for res in pool.imap_unordered(_expand_log, tasks):
+                collect(res)
+    else:
+        for t in tasks:
+            collect(_expand_log(t))
+    index = write_index(out, all_rows)
+    ok = sum(r["status"] == "ok" for r in all_rows)
+    reasons: dict[str, int] = {}
+    for r in all_rows:
+        if r["status"] == "skipped":
+            reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+    return ExpandResult(index, ok, sum(r["status"] == "skipped" for r in all_rows), failed, reasons)
+
+
+def write_index(out: Path, rows: list[dict]) -> Path:
+    """The index parquet (atomically), one row per sample id (the latest)."""
+    by_id = {r["id"]: r for r in rows}
+    cols = {c: [r.get(c) for r in by_id.values()] for c in INDEX_COLUMNS}
+    schema = {"id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64, "alpha": pl.Float64,
+              "profile": pl.Utf8, "longitudinal": pl.Float64, "style": pl.Utf8, "status": pl.Utf8, "reason": pl.Utf8,
+              "path": pl.Utf8, "hole_fraction": pl.Float64, "unfilled_fraction": pl.Float64, "split": pl.Utf8,
+              "behavior": pl.Utf8, "weight": pl.Float64}
+    df = pl.DataFrame(cols, schema=schema).sort(["log", "t_ns", "alpha", "style"])
+    path = out / "index.parquet"
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=".parquet")
+    os.close(fd)
+    try:
+        df.write_parquet(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_sample(path) -> dict:
+    """One sample as a dict of arrays (``meta`` decoded to a dict)."""
+    with np.load(path, allow_pickle=False) as z:
+        d = {k: z[k] for k in z.files}
+    d["meta"] = json.loads(str(d["meta"]))
+    return d
+
+
+__all__ = ["ExpandConfig", "ExpandResult", "INDEX_COLUMNS", "SAMPLE_KEYS", "camera_vector", "eligible_rows", "expand",
+           "expand_window", "find_log_paths", "load_sample", "sample_id", "write_index"]

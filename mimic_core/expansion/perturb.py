@@ -1,0 +1,175 @@
+"""Corrective perturbation of a (T_h + T) window: shifted poses, skip rules, recovery labels.
+
+A window is M = T_h + T poses at ``sample_hz`` (x, y, yaw in the world frame),
+history first, the current frame at index ``T_h - 1``. With u = i / (M - 1)
+running from 0 at the first history pose to 1 at the last future pose:
+
+- ``sin``: Delta(u) = alpha * sin(pi u) (the paper's Delta(tau) =
+  alpha sin(pi tau / (T_h + T)), zero at both ends);
+- ``raised_cosine``: Delta(u) = alpha * (1 - cos(2 pi u)) / 2 (the authors'
+  code's alternative, also zero at both ends, with zero slope there).
+
+Each pose moves by Delta(u) along the left normal of its recorded heading (and
+optionally by ``longitudinal`` * profile along it); the heading turns with the
+shifted path's tangent (the recorded heading plus the tangent's change), so
+the robot looks where it goes. The label is the shifted future expressed in
+the shifted current ego frame: it leads back onto the recorded path.
+
+Skip rules (:func:`skip_reason`): parked (mean speed under ``min_speed_mps``),
+a corrupt heading (a detected flip) or a heading against the direction of
+travel (reversing, or a flip not caught) inside the window, an incomplete
+window, or a heading change from the
+perturbation above ``max_yaw_offset_deg`` (slow windows: the shift would turn
+the robot more than the views can show).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from mimic_core.errors import ConfigError, check_shape
+from mimic_core.expansion.errors import WindowSkipped
+from mimic_core.geometry import SE2
+
+PROFILES = ("sin", "raised_cosine")
+
+
+@dataclass(frozen=True)
+class PerturbConfig:
+    """One perturbation: lateral amplitude ``alpha`` (m, + = left), ``profile``, optional ``longitudinal`` (m).
+
+    Skip rules: ``min_speed_mps`` (mean speed over the window), ``max_yaw_offset_deg``.
+    """
+
+    alpha: float = 0.5
+    profile: str = "sin"
+    longitudinal: float = 0.0
+    min_speed_mps: float = 0.2
+    max_yaw_offset_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ConfigError(f"PerturbConfig: profile must be one of {PROFILES}, got {self.profile!r}")
+        for name in ("alpha", "longitudinal"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and abs(v) <= 5.0):
+                raise ConfigError(f"PerturbConfig: {name} must be a number in [-5, 5] m, got {v!r}")
+        if not self.min_speed_mps >= 0:
+            raise ConfigError(f"PerturbConfig: min_speed_mps must be >= 0, got {self.min_speed_mps!r}")
+        if not 0 < self.max_yaw_offset_deg <= 90:
+            raise ConfigError(f"PerturbConfig: max_yaw_offset_deg must be in (0, 90], got {self.max_yaw_offset_deg!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def profile_values(profile: str, m: int) -> np.ndarray:
+    """The unit profile (M,) over the window: 0 at both ends, peak 1."""
+    if m < 2:
+        raise ConfigError(f"profile_values: a window needs at least 2 poses, got {m}")
+    u = np.linspace(0.0, 1.0, m)
+    if profile == "sin":
+        return np.sin(np.pi * u)
+    if profile == "raised_cosine":
+        return 0.5 * (1.0 - np.cos(2.0 * np.pi * u))
+    raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
+
+
+def _tangent_heading(x: np.ndarray, y: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    dx, dy = np.gradient(x), np.gradient(y)
+    ok = np.hypot(dx, dy) > 1e-4
+    h = np.where(ok, np.arctan2(dy, dx), fallback)
+    return np.unwrap(h)
+
+
+@dataclass
+class Perturbed:
+    """A perturbed window.
+
+    poses (M, 3) and recorded (M, 3): x, y, yaw world; lateral (M,) and
+    longitudinal (M,) offsets (m); yaw_offset (M,) rad; current: index of
+    the current frame (T_h - 1).
+    """
+
+    poses: np.ndarray
+    recorded: np.ndarray
+    lateral: np.ndarray
+    longitudinal: np.ndarray
+    yaw_offset: np.ndarray
+    current: int
+
+    def label(self) -> np.ndarray:
+        """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
+        return in_frame(self.poses[self.current + 1:], self.poses[self.current])
+
+    def history(self) -> np.ndarray:
+        """The shifted history (T_h, 3) in the shifted current ego frame (last row = 0)."""
+        return in_frame(self.poses[: self.current + 1], self.poses[self.current])
+
+
+def in_frame(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """World poses (K, 3) expressed in the frame of ``origin`` (3,): (K, 3), yaw wrapped to (-pi, pi]."""
+    rel = SE2.from_array(poses).relative_to(SE2(*origin))
+    return rel.as_array()
+
+
+def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) -> Perturbed:
+    """Shift a recorded window (M, 3) by ``cfg``; see the module docstring."""
+    check_shape("window", window, (None, 3))
+    w = np.asarray(window, np.float64)
+    m = len(w)
+    if not 1 <= history_frames < m:
+        raise ConfigError(f"perturb_window: history_frames must be in [1, {m - 1}], got {history_frames}")
+    prof = profile_values(cfg.profile, m)
+    lat = cfg.alpha * prof
+    lon = cfg.longitudinal * prof
+    x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
+    c, s = np.cos(yaw), np.sin(yaw)
+    xs = x + c * lon - s * lat
+    ys = y + s * lon + c * lat
+    base = _tangent_heading(x, y, yaw)
+    new = _tangent_heading(xs, ys, yaw)
+    dyaw = np.angle(np.exp(1j * (new - base)))
+    return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
+                     history_frames - 1)
+
+
+def skip_reason(window: np.ndarray, speed: np.ndarray, flip: np.ndarray, valid: np.ndarray,
+                cfg: PerturbConfig, perturbed: Perturbed | None = None) -> str | None:
+    """Why a window must not be expanded, or None.
+
+    Reasons: ``incomplete``, ``parked``, ``heading_corrupt``, ``against_travel``, ``sharp_turn``.
+
+    window (M, 3); speed, flip, valid (M,): speed (m/s), heading-flip flags, state valid.
+    """
+    if not np.all(valid):
+        return "incomplete"
+    if float(np.mean(np.abs(speed))) < cfg.min_speed_mps:
+        return "parked"
+    if np.any(flip):
+        return "heading_corrupt"
+    # recorded heading against the direction of travel (a flip the de-flipper did not catch, or reversing)
+    x, y, yaw = window[:, 0], window[:, 1], window[:, 2]
+    dx, dy = np.gradient(x), np.gradient(y)
+    moving = np.hypot(dx, dy) > 0.02
+    if moving.any():
+        dev = np.abs(np.angle(np.exp(1j * (np.arctan2(dy, dx) - yaw))))[moving]
+        if np.any(dev > math.radians(100.0)):
+            return "against_travel"
+    if perturbed is not None and np.max(np.abs(perturbed.yaw_offset)) > math.radians(cfg.max_yaw_offset_deg):
+        return "sharp_turn"
+    return None
+
+
+def require_expandable(window, speed, flip, valid, cfg: PerturbConfig, perturbed: Perturbed | None = None) -> None:
+    """Raise :class:`WindowSkipped` if :func:`skip_reason` gives a reason."""
+    why = skip_reason(window, speed, flip, valid, cfg, perturbed)
+    if why is not None:
+        detail = {"parked": f"mean speed under {cfg.min_speed_mps} m/s", "heading_corrupt": "heading flip in the window",
+                  "incomplete": "window leaves the trajectory or crosses a gap",
+                  "against_travel": "heading against the direction of travel (reversing, or a flip not caught)",
+                  "sharp_turn": f"perturbation turns the heading more than {cfg.max_yaw_offset_deg} deg"}[why]
+        raise WindowSkipped(why, detail)

@@ -1,0 +1,216 @@
+"""Synthesising the history views of a perturbed window from one log.
+
+:class:`WindowSynth` holds an open log, its cleaned poses and a small cache
+of per-frame point clouds. ``synth.perturb(t_ns, cfg)`` gives the perturbed
+window (or raises :class:`~mimic_core.expansion.errors.WindowSkipped`);
+``synth.render(perturbed)`` re-renders every history frame from its shifted
+pose. Each history frame's target camera is its recorded camera moved by the
+frame's offset in its own ego frame (lateral, longitudinal, heading), so the
+re-rendering depends only on the offsets, never on the absolute pose
+accuracy; neighbour frames fused for disocclusions do use the recorded poses.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from mimic_core.curation.config import CurationConfig
+from mimic_core.curation.motion import estimate_motion
+from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fuse_neighbours
+from mimic_core.expansion.depth import DepthProvider, make_provider
+from mimic_core.expansion.errors import DepthError, WindowSkipped
+from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_window, require_expandable
+from mimic_core.expansion.warp import View, forward_warp
+from mimic_core.geometry import SE2, SE3
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """How views are synthesised.
+
+    size: output (width, height) (the model's 256 x 256); fuse: neighbour
+    camera-frame offsets whose clouds fill disocclusions (() = off);
+    fill_radius: hole filling reach, output pixels; depth: provider spec
+    (``auto``, ``log``, ``ground``, ``mono:PATH``).
+    """
+
+    size: tuple[int, int] = (256, 256)
+    fuse: tuple[int, ...] = (-8, -4, 4)
+    fill_radius: int = 8
+    depth: str = "auto"
+    curation: CurationConfig = field(default_factory=CurationConfig)
+
+
+def ego_offset_transform(mount, lat: float, lon: float, dyaw: float) -> SE3:
+    """T_tgtcam_srccam for a camera whose robot moved by (lon, lat, dyaw) in its own ego frame."""
+    T_e_c = mount.T_ego_cam
+    D = SE3.from_se2(SE2(lon, lat, dyaw))
+    return (D @ T_e_c).inverse() @ T_e_c
+
+
+def resize_image(rgb: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """The resize used for originals (area averaging), (H, W, 3) -> (size[1], size[0], 3)."""
+    if (rgb.shape[1], rgb.shape[0]) == tuple(size):
+        return rgb
+    return cv2.resize(rgb, tuple(size), interpolation=cv2.INTER_AREA)
+
+
+def resize_labels(a: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    if (a.shape[1], a.shape[0]) == tuple(size):
+        return a
+    return cv2.resize(a, tuple(size), interpolation=cv2.INTER_NEAREST)
+
+
+@dataclass
+class Window:
+    """A recorded window: t_ns (M,), poses (M, 3) x, y, yaw (de-flipped), z (M,), speed, flip, valid (M,)."""
+
+    t_ns: np.ndarray
+    poses: np.ndarray
+    z: np.ndarray
+    speed: np.ndarray
+    flip: np.ndarray
+    valid: np.ndarray
+
+
+@dataclass
+class SynthWindow:
+    """A synthesised window: views (T_h,) of :class:`~mimic_core.expansion.warp.View`, frames (T_h,), originals."""
+
+    perturbed: Perturbed
+    frames: np.ndarray
+    views: list[View]
+    originals: list[np.ndarray]
+
+
+class WindowSynth:
+    """Synthesis over one open log (see the module docstring)."""
+
+    def __init__(self, log, cfg: SynthConfig | None = None, provider: DepthProvider | None = None,
+                 cache_frames: int = 24):
+        self.log = log
+        self.cfg = cfg or SynthConfig()
+        self.provider = provider if provider is not None else make_provider(self.cfg.depth)
+        self.camera = log.camera
+        self.mount = log.mount
+        self.target_camera = self.camera.scaled(*self.cfg.size)
+        self.traj = log.trajectory
+        self.motion = estimate_motion(self.traj)
+        self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._cache_n = cache_frames
+
+    # -- poses --------------------------------------------------------------------
+    def states(self, t_ns: np.ndarray) -> Window:
+        t_ns = np.asarray(t_ns, np.int64)
+        st = self.traj.states_at(t_ns)
+        ts = (t_ns - self.traj.t_ns[0]) / 1e9
+        yaw = np.interp(ts, self.motion.t_s, self.motion.yaw)
+        speed = np.interp(ts, self.motion.t_s, self.motion.speed)
+        # a sample is corrupt if any trajectory sample within +-0.15 s around it is a detected flip
+        flip_t = self.motion.t_s[self.motion.heading_flip]
+        flip = np.zeros(len(ts), bool)
+        if flip_t.size:
+            j = np.searchsorted(flip_t, ts)
+            near = np.minimum(np.abs(flip_t[np.clip(j, 0, flip_t.size - 1)] - ts),
+                              np.abs(flip_t[np.clip(j - 1, 0, flip_t.size - 1)] - ts))
+            flip = near < 0.15
+        return Window(t_ns, np.column_stack([st["x"], st["y"], yaw]), st["z"], speed, flip, st["valid"])
+
+    def window(self, t_ns: int) -> Window:
+        c = self.cfg.curation
+        period = int(round(1e9 / c.sample_hz))
+        k = np.arange(-(c.history_frames - 1), c.future_frames + 1)
+        return self.states(int(t_ns) + k * period)
+
+    def frame_pose(self, k: int) -> SE3:
+        w = self.states(np.array([self.log.frames.t_ns[k]]))
+        return SE3.from_se2(SE2(*w.poses[0]), w.z[0])
+
+    # -- clouds -------------------------------------------------------------------
+    def cloud(self, k: int) -> PointCloud:
+        c = self._clouds.get(k)
+        if c is not None:
+            self._clouds.move_to_end(k)
+            return c
+        rgb = self.log.frames.image(k)
+        dm = self.provider(self.log, k, rgb)
+        sem = None
+        if self.log.role_channel("semantic") is not None:
+            try:
+                sem = self.log.frames.semantic(k)
+            except Exception:  # noqa: BLE001 - semantics are optional
+                sem = None
+            if sem is not None and sem.shape != dm.depth.shape:
+                sem = None
+        if dm.depth.shape != rgb.shape[:2]:
+            raise DepthError(f"{self.log.path}: frame {k} depth is {dm.depth.shape}, image {rgb.shape[:2]}")
+        c = frame_cloud(rgb, dm, self.camera, semantic=sem)
+        self._clouds[k] = c
+        while len(self._clouds) > self._cache_n:
+            self._clouds.popitem(last=False)
+        return c
+
+    def secondary(self, k: int) -> PointCloud | None:
+        n = len(self.log.frames)
+        ks = [k + o for o in self.cfg.fuse if 0 <= k + o < n]
+        if not ks:
+            return None
+        T = camera_poses(self.frame_pose(k), self.mount)
+        return fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+
+    # -- windows ------------------------------------------------------------------
+    def perturb(self, t_ns: int, pcfg: PerturbConfig) -> Perturbed:
+        w = self.window(t_ns)
+        require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg)
+        p = perturb_window(w.poses, self.cfg.curation.history_frames, pcfg)
+        require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg, p)
+        p.t_ns = w.t_ns  # type: ignore[attr-defined]
+        return p
+
+    def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
+        return np.array([self.log.frames.index_at(int(t)) for t in t_ns], np.int64)
+
+    def render_frame(self, k: int, lat: float, lon: float, dyaw: float) -> View:
+        """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame."""
+        T = ego_offset_transform(self.mount, lat, lon, dyaw)
+        sec = self.secondary(k) if self.cfg.fuse else None
+        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius)
+
+    def original(self, k: int) -> View:
+        """Frame ``k`` resized to the output size, as a view with no holes."""
+        img = resize_image(self.log.frames.image(k), self.cfg.size)
+        W, H = self.cfg.size
+        z = np.zeros((H, W), bool)
+        sem = None
+        if self.log.role_channel("semantic") is not None:
+            s = self.log.frames.semantic(k)
+            sem = None if s is None else resize_labels(s, self.cfg.size)
+        dep = None
+        try:
+            dm = self.provider(self.log, k, None)
+            dep = resize_labels(dm.depth, self.cfg.size)
+        except DepthError:
+            dep = np.zeros((H, W), np.float32)
+        return View(img, dep, z, z.copy(), sem)
+
+    def render(self, p: Perturbed) -> SynthWindow:
+        """Every history frame of ``p`` from its shifted pose (frames with zero offset are the originals)."""
+        t = p.t_ns[: p.current + 1]  # type: ignore[attr-defined]
+        frames = self.history_frames(t)
+        views, originals = [], []
+        for i, k in enumerate(frames):
+            lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
+            if abs(lat) < 1e-4 and abs(lon) < 1e-4 and abs(dyaw) < 1e-6:
+                views.append(self.original(int(k)))
+            else:
+                views.append(self.render_frame(int(k), lat, lon, dyaw))
+            originals.append(resize_image(self.log.frames.image(int(k)), self.cfg.size))
+        return SynthWindow(p, frames, views, originals)
+
+
+__all__ = ["SynthConfig", "SynthWindow", "Window", "WindowSynth", "WindowSkipped", "ego_offset_transform",
+           "resize_image", "resize_labels"]
