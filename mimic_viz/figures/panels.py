@@ -88,7 +88,13 @@ def _draw_projected(ax, scene: LogScene, ego_xy: np.ndarray, color, lw: float, z
 
 
 def caption_text(scene: LogScene, i: int) -> str:
-    """``log · t = 12.35 s · frame 247 · straight (truth: straight)``."""
+    """``log · 12.3 s · frame 247 · straight (truth: turn left) · abnormal: gps jump``."""
+    where, what = caption_parts(scene, i)
+    return "  \u00b7  ".join(where + what)
+
+
+def caption_parts(scene: LogScene, i: int) -> tuple[list[str], list[str]]:
+    """(where: log, time, frame; what: behaviour and abnormal kind) of panel i."""
     t = int(scene.frame_t[i])
     parts = [Path(scene.name).stem, f"{scene.seconds(t):.1f} s", f"frame {int(scene.k[i])}"]
     lab = scene.labels_at(t)
@@ -102,7 +108,7 @@ def caption_text(scene: LogScene, i: int) -> str:
     kind = cur.get("abnormal_kind") or tru.get("abnormal_kind")
     if kind:
         parts.append(f"abnormal: {str(kind).replace('_', ' ')}")
-    return "  \u00b7  ".join(parts)
+    return parts[:3], parts[3:]
 
 
 def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset: bool = True,
@@ -135,7 +141,14 @@ def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset
     if inset:
         _draw_inset(ax, scene, i, fut, modes)
     if caption:
-        ax.set_title(caption_text(scene, i), loc="left", pad=2.5, fontsize=7.5, color="#212121")
+        # Where above the panel; what (behaviour, abnormal kind) as a tag in its top-left corner,
+        # so long labels never run into the next panel.
+        where, what = caption_parts(scene, i)
+        ax.set_title("  \u00b7  ".join(where), loc="left", pad=2.5, fontsize=7.5, color="#212121")
+        if what:
+            ax.text(0.012, 0.975, "  \u00b7  ".join(what), transform=ax.transAxes, ha="left", va="top",
+                    fontsize=6.5, color="white", zorder=8,
+                    bbox=dict(boxstyle="round,pad=0.3", facecolor=(0.07, 0.08, 0.1, 0.72), edgecolor="none"))
 
 
 def _draw_inset(ax, scene: LogScene, i: int, fut: np.ndarray, modes: Modes | None) -> None:
