@@ -13,6 +13,8 @@ def read_truth(log):
         return None
     t, beh, ab, kind = [], [], [], []
     for ts, msg in log.messages(TRUTH_TOPIC):
+        if not isinstance(msg, dict):
+            continue
         t.append(int(msg.get("t_ns", ts)))
         beh.append(msg.get("behavior"))
         ab.append(bool(msg.get("abnormal", False)))

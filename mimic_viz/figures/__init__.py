@@ -9,6 +9,21 @@ from __future__ import annotations
 
 import importlib
 
+def save_figure(fig, out) -> None:
+    """Save a matplotlib figure atomically (temporary file, then rename) and close it."""
+    import os
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, out)
+
+
 _EXPORTS = {"frame_figure": "panels", "draw_frame": "panels", "Modes": "panels", "caption_text": "panels",
             "render_clip": "clip", "render_frame": "clip", "plot_curation_stats": "stats"}
 __all__ = sorted(_EXPORTS)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError
+from mimic_viz.figures import save_figure
 from mimic_viz.rerun.entities import BEHAVIOR_COLORS
 from mimic_viz.rerun.scene import LogScene, project_ego_ground, runs, world_to_ego_xy
 
@@ -226,11 +227,7 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
         _legend(fig, has_modes=bool(modes), has_goal=scene.catalog is not None)
         fig.subplots_adjust(left=0.005, right=0.995, top=1 - 0.2 / fig.get_figheight(),
                             bottom=0.3 / fig.get_figheight(), wspace=0.025, hspace=0.2)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-        fig.savefig(tmp)
-        plt.close(fig)
-        os.replace(tmp, out)
+        save_figure(fig, out)
     return out
 
 

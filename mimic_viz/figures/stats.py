@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError
+from mimic_viz.figures import save_figure
 from mimic_viz.figures.panels import STYLE
 from mimic_viz.rerun.entities import ABNORMAL_COLORS, BEHAVIOR_COLORS
 
@@ -145,9 +146,5 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
         fig.suptitle(f"Curation: {len(df)} samples from {df['log'].n_unique()} log(s), {hours * 60:.1f} min; "
                      f"{int(keep.sum())} kept", x=0.01, ha="left", fontsize=10)
         fig.tight_layout()
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-        fig.savefig(tmp)
-        plt.close(fig)
-        os.replace(tmp, out)
+        save_figure(fig, out)
     return out

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
+from mimic_core.curation.truth import TRUTH_TOPIC
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
@@ -24,7 +25,6 @@ FUTURE_HORIZON_S = 8.0
 FUTURE_STEP_S = 0.1
 #: Horizons marked on the future line (the paper's L2 horizons).
 FUTURE_MARKS_S = (1.0, 2.0, 4.0, 8.0)
-TRUTH_TOPIC = "/sim/truth"
 
 CATALOG_DEFAULTS = {"behavior": None, "abnormal": False, "abnormal_kind": None, "keep": True, "weight": 1.0,
                     "frame": None, "goal_x": None, "goal_y": None, "split": None}
@@ -91,28 +91,24 @@ def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: in
     return rows.sort("t_ns")
 
 
-def read_truth(log, topic: str = TRUTH_TOPIC):
+def read_truth(log):
     """The simulator's truth labels of a log (one row per camera frame), or None when it has none.
 
-    Columns: ``t_ns``, ``behavior``, ``abnormal``, ``abnormal_kind``.
+    Columns: ``t_ns``, ``behavior``, ``abnormal``, ``abnormal_kind`` (read by
+    :func:`mimic_core.curation.truth.read_truth`).
     """
     import polars as pl
 
-    if topic not in {c.topic for c in log.channels}:
+    from mimic_core.curation.truth import read_truth as read_truth_arrays
+
+    truth = read_truth_arrays(log)
+    if truth is None:
         return None
-    rows = {"t_ns": [], "behavior": [], "abnormal": [], "abnormal_kind": []}
-    for t, msg in log.messages(topic):
-        if not isinstance(msg, dict):
-            continue
-        rows["t_ns"].append(int(msg.get("t_ns", t)))
-        rows["behavior"].append(msg.get("behavior"))
-        rows["abnormal"].append(bool(msg.get("abnormal", False)))
-        kind = msg.get("abnormal_kind")
-        rows["abnormal_kind"].append(str(kind) if kind else None)
-    if not rows["t_ns"]:
-        return None
-    return pl.DataFrame(rows, schema={"t_ns": pl.Int64, "behavior": pl.Utf8, "abnormal": pl.Boolean,
-                                      "abnormal_kind": pl.Utf8}).sort("t_ns")
+    t, beh, ab, kind = truth
+    return pl.DataFrame({"t_ns": t, "behavior": list(beh), "abnormal": ab,
+                         "abnormal_kind": [str(k) if k else None for k in kind]},
+                        schema={"t_ns": pl.Int64, "behavior": pl.Utf8, "abnormal": pl.Boolean,
+                                "abnormal_kind": pl.Utf8})
 
 
 # -- geometry helpers (numpy) ------------------------------------------------------------
