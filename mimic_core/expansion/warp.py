@@ -22,6 +22,7 @@ The fast path is three numba kernels (compiled once, cached on disk):
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,154 +32,165 @@ from mimic_core.errors import ConfigError
 from mimic_core.expansion.cloud import FAR_M, PointCloud
 from mimic_core.geometry import SE3, KannalaBrandtCamera, PinholeCamera
 
+#: project points on all cores (numba prange); off by default: on shared 2-core machines a
+#: parallel loop waits for its slowest thread, and the serial loop was faster there
+PARALLEL = os.environ.get("MIMIC_WARP_PARALLEL", "0") == "1"
 #: "empty" range in the kernels (fastmath forbids inf)
 BIG = np.float32(1e30)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def _project(pts, R, t, far, model, fx, fy, cx, cy, d, lim, W, H, pix, uv, rng, zc):  # pragma: no cover - numba
+@njit(fastmath=True, cache=True, inline="always")
+def _atan_pos(x):  # pragma: no cover - numba
+    """atan(x) for x >= 0, |error| < 1e-5 rad (minimax polynomial on [0, 1] with reciprocal reduction)."""
+    inv = x > 1.0
+    if inv:
+        x = 1.0 / x
+    x2 = x * x
+    a = x * (0.99997726 + x2 * (-0.33262347 + x2 * (0.19354346 + x2 * (-0.11643287 + x2 * (0.05265332
+                                                                                        + x2 * -0.01172120)))))
+    return 1.5707963267948966 - a if inv else a
+
+
+@njit(parallel=PARALLEL, fastmath=True, cache=True)
+def _project(pts, R, t, far, model, fx, fy, cx, cy, d, lim, W, H, q0, qn, ab, rng, zc):  # pragma: no cover
+    """Per point (in parallel): top-left bilinear pixel q0 and own pixel qn in the padded (H+2, W+2) grid
+    (-1: not seen), bilinear fractions ab, range and camera z in the target camera."""
     N = pts.shape[0]
+    Wp = W + 2
+    r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
+    r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
+    r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
     for i in prange(N):
         px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
-        x = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz
-        y = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz
-        z = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz
+        x = r00 * px + r01 * py + r02 * pz
+        y = r10 * px + r11 * py + r12 * pz
+        z = r20 * px + r21 * py + r22 * pz
         if not far[i]:
             x += t[0]
             y += t[1]
             z += t[2]
-        pix[i] = -1
+        q0[i] = -1
+        u = -1.0
+        v = -1.0
         if model == 0:  # Kannala-Brandt
             rho = math.sqrt(x * x + y * y)
-            theta = math.atan2(rho, z)
-            if theta >= lim:
-                continue
-            if rho < 1e-12:
-                if z <= 0.0:
-                    continue
-                s = 1.0 / z
+            if z > 0.0:
+                theta = _atan_pos(rho / z)
             else:
-                t2 = theta * theta
-                s = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])))) / rho
-            u = fx * x * s + cx
-            v = fy * y * s + cy
-        else:  # pinhole, Brown-Conrady (k1, k2, p1, p2, k3)
-            if z <= 1e-6:
-                continue
+                theta = math.atan2(rho, z)
+            if theta < lim:
+                if rho < 1e-9:
+                    u, v = cx, cy
+                else:
+                    t2 = theta * theta
+                    s = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])))) / rho
+                    u = fx * x * s + cx
+                    v = fy * y * s + cy
+        elif z > 1e-6:  # pinhole, Brown-Conrady (k1, k2, p1, p2, k3)
             a = x / z
             b = y / z
             r2 = a * a + b * b
-            if r2 >= lim * lim:
-                continue
-            rad = 1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))
-            ab = a * b
-            u = fx * (a * rad + 2.0 * d[2] * ab + d[3] * (r2 + 2.0 * a * a)) + cx
-            v = fy * (b * rad + d[2] * (r2 + 2.0 * b * b) + 2.0 * d[3] * ab) + cy
+            if r2 < lim * lim:
+                rad = 1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))
+                ab_ = a * b
+                u = fx * (a * rad + 2.0 * d[2] * ab_ + d[3] * (r2 + 2.0 * a * a)) + cx
+                v = fy * (b * rad + d[2] * (r2 + 2.0 * b * b) + 2.0 * d[3] * ab_) + cy
         if u >= 0.0 and u < W and v >= 0.0 and v < H:
-            pix[i] = int(v) * W + int(u)
-            uv[i, 0] = u
-            uv[i, 1] = v
+            fu = u - 0.5
+            fv = v - 0.5
+            i0 = int(math.floor(fu))
+            j0 = int(math.floor(fv))
+            q0[i] = (j0 + 1) * Wp + (i0 + 1)
+            qn[i] = (int(v) + 1) * Wp + (int(u) + 1)
+            ab[i, 0] = fu - i0
+            ab[i, 1] = fv - j0
             rng[i] = math.sqrt(x * x + y * y + z * z)
-            zc[i] = z
+            zc[i] = 0.0 if far[i] else z
 
 
 @njit(fastmath=True, cache=True)
-def _splat(pix, uv, rng, zc, colors, far, W, H, tol, crack, sharp, out_rgb, out_z, out_r, known, win):  # pragma: no cover
-    P = W * H
-    N = pix.shape[0]
+def _splat(q0, qn, ab, rng, zc, colors, W, H, tol, crack, sharp, out_rgb, out_z, out_r, known, win):  # pragma: no cover
+    """Soft z-buffer into the padded grid (no bounds checks in the point loops), then crack removal."""
+    Wp = W + 2
+    Pp = Wp * (H + 2)
+    N = q0.shape[0]
     # z-buffers: zN over each point's own pixel, zB over the 2x2 pixels its bilinear footprint touches
-    zN = np.full(P, BIG, np.float32)
-    zB = np.full(P, BIG, np.float32)
+    zN = np.full(Pp, BIG, np.float32)
+    zB = np.full(Pp, BIG, np.float32)
+    wn = np.full(Pp, -1, np.int64)
     for i in range(N):
-        j = pix[i]
-        if j < 0:
+        q = q0[i]
+        if q < 0:
             continue
         r = rng[i]
+        j = qn[i]
         if r < zN[j]:
             zN[j] = r
-            win[j] = i
-        fu = uv[i, 0] - 0.5
-        fv = uv[i, 1] - 0.5
-        i0 = int(math.floor(fu))
-        j0 = int(math.floor(fv))
-        for dv in range(2):
-            vv = j0 + dv
-            if vv < 0 or vv >= H:
-                continue
-            for du in range(2):
-                uu = i0 + du
-                if uu < 0 or uu >= W:
-                    continue
-                q = vv * W + uu
-                if r < zB[q]:
-                    zB[q] = r
-    for j in range(P):
+            wn[j] = i
+        if r < zB[q]:
+            zB[q] = r
+        if r < zB[q + 1]:
+            zB[q + 1] = r
+        if r < zB[q + Wp]:
+            zB[q + Wp] = r
+        if r < zB[q + Wp + 1]:
+            zB[q + Wp + 1] = r
+    for j in range(Pp):
         if zN[j] >= BIG:
             zN[j] = zB[j]
-    acc = np.zeros((P, 3), np.float32)
-    wsum = np.zeros(P, np.float32)
-    zacc = np.zeros(P, np.float32)
+        zN[j] *= 1.0 + tol
+    acc = np.zeros((Pp, 5), np.float32)
     for i in range(N):
-        if pix[i] < 0:
+        q = q0[i]
+        if q < 0:
             continue
         r = rng[i]
-        fu = uv[i, 0] - 0.5
-        fv = uv[i, 1] - 0.5
-        i0 = int(math.floor(fu))
-        j0 = int(math.floor(fv))
-        a = fu - i0
-        b = fv - j0
+        a = ab[i, 0]
+        b = ab[i, 1]
         if sharp != 1.0:  # sharpen the tent: weights toward the nearest pixel
             pa, qa = a**sharp, (1.0 - a) ** sharp
             pb, qb = b**sharp, (1.0 - b) ** sharp
             a = pa / (pa + qa)
             b = pb / (pb + qb)
-        zi = 0.0 if far[i] else zc[i]
-        for dv in range(2):
-            vv = j0 + dv
-            if vv < 0 or vv >= H:
-                continue
-            wv = b if dv == 1 else 1.0 - b
-            for du in range(2):
-                uu = i0 + du
-                if uu < 0 or uu >= W:
-                    continue
-                q = vv * W + uu
-                if r <= zN[q] * (1.0 + tol):
-                    w = wv * (a if du == 1 else 1.0 - a) + 1e-4
-                    acc[q, 0] += w * colors[i, 0]
-                    acc[q, 1] += w * colors[i, 1]
-                    acc[q, 2] += w * colors[i, 2]
-                    wsum[q] += w
-                    zacc[q] += w * zi
-    for j in range(P):
-        v, u = j // W, j % W
-        if wsum[j] > 0:
-            inv = 1.0 / wsum[j]
-            out_rgb[v, u, 0] = acc[j, 0] * inv
-            out_rgb[v, u, 1] = acc[j, 1] * inv
-            out_rgb[v, u, 2] = acc[j, 2] * inv
-            out_z[v, u] = zacc[j] * inv
-            out_r[v, u] = zN[j]
-            known[v, u] = True
-        else:
-            out_r[v, u] = BIG
-            known[v, u] = False
+        c0, c1, c2, zi = np.float32(colors[i, 0]), np.float32(colors[i, 1]), np.float32(colors[i, 2]), zc[i]
+        for corner in range(4):
+            qq = q + (corner & 1) + (corner >> 1) * Wp
+            if r <= zN[qq]:
+                w = ((a if corner & 1 else 1.0 - a) * (b if corner >> 1 else 1.0 - b)) + 1e-4
+                acc[qq, 0] += w * c0
+                acc[qq, 1] += w * c1
+                acc[qq, 2] += w * c2
+                acc[qq, 3] += w
+                acc[qq, 4] += w * zi
+    for v in range(H):
+        for u in range(W):
+            j = (v + 1) * Wp + u + 1
+            wsum = acc[j, 3]
+            if wsum > 0:
+                inv = 1.0 / wsum
+                out_rgb[v, u, 0] = acc[j, 0] * inv
+                out_rgb[v, u, 1] = acc[j, 1] * inv
+                out_rgb[v, u, 2] = acc[j, 2] * inv
+                out_z[v, u] = acc[j, 4] * inv
+                out_r[v, u] = zN[j] / (1.0 + tol)
+                known[v, u] = True
+                win[v * W + u] = wn[j]
+            else:
+                out_r[v, u] = BIG
+                known[v, u] = False
     if crack:
         # background seen through a crack: most known neighbours are much nearer
         bad = np.zeros((H, W), np.bool_)
-        for v in range(H):
-            for u in range(W):
+        for v in range(1, H - 1):
+            for u in range(1, W - 1):
                 if not known[v, u]:
                     continue
-                r = out_r[v, u]
+                lim = 0.85 * out_r[v, u]
                 near = 0
                 for dv in range(-1, 2):
                     for du in range(-1, 2):
-                        vv, uu = v + dv, u + du
-                        if (dv != 0 or du != 0) and vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu]:
-                            if out_r[vv, uu] < 0.85 * r:
-                                near += 1
+                        if out_r[v + dv, u + du] < lim:
+                            near += 1
                 if near >= 5:
                     bad[v, u] = True
         for v in range(H):
@@ -256,9 +268,10 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
 
 def _camera_args(camera):
     if isinstance(camera, KannalaBrandtCamera):
-        return 0, np.array([camera.k1, camera.k2, camera.k3, camera.k4, 0.0]), float(camera.theta_max)
+        return 0, np.array([camera.k1, camera.k2, camera.k3, camera.k4, 0.0], np.float32), float(camera.theta_max)
     if isinstance(camera, PinholeCamera):
-        return 1, np.array([camera.k1, camera.k2, camera.p1, camera.p2, camera.k3]), float(min(camera.r_max, 1e6))
+        return (1, np.array([camera.k1, camera.k2, camera.p1, camera.p2, camera.k3], np.float32),
+                float(min(camera.r_max, 1e6)))
     raise ConfigError(f"forward_warp: unsupported camera {type(camera).__name__}")
 
 
@@ -290,10 +303,11 @@ class View:
 
 def _relative(T_tgt_src: SE3 | None):
     if T_tgt_src is None:
-        return np.eye(3), np.zeros(3)
+        return np.eye(3, dtype=np.float32), np.zeros(3, np.float32)
     if not isinstance(T_tgt_src, SE3) or T_tgt_src.shape != ():
         raise ConfigError("forward_warp: T_tgt_src must be one SE3")
-    return np.ascontiguousarray(T_tgt_src.rotation, np.float64), np.ascontiguousarray(T_tgt_src.translation, np.float64)
+    return (np.ascontiguousarray(T_tgt_src.rotation, np.float32),
+            np.ascontiguousarray(T_tgt_src.translation, np.float32))
 
 
 def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03, crack: bool = True,
@@ -308,19 +322,19 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     model, d, lim = _camera_args(camera)
     W, H = int(camera.width), int(camera.height)
     N = len(cloud)
-    pix = np.empty(N, np.int64)
-    uv = np.empty((N, 2), np.float32)
+    q0 = np.empty(N, np.int64)
+    qn = np.empty(N, np.int64)
+    ab = np.empty((N, 2), np.float32)
     rng = np.empty(N, np.float32)
     zc = np.empty(N, np.float32)
     _project(cloud.points, R, t, cloud.far, model, float(camera.fx), float(camera.fy), float(camera.cx),
-             float(camera.cy), d, lim, W, H, pix, uv, rng, zc)
+             float(camera.cy), d, lim, W, H, q0, qn, ab, rng, zc)
     rgb = np.zeros((H, W, 3), np.float32)
     z = np.zeros((H, W), np.float32)
     r = np.empty((H, W), np.float32)
     known = np.zeros((H, W), np.bool_)
     win = np.full(W * H, -1, np.int64)
-    _splat(pix, uv, rng, zc, cloud.colors, cloud.far, W, H, float(tol), bool(crack), float(sharp), rgb, z, r, known,
-           win)
+    _splat(q0, qn, ab, rng, zc, cloud.colors, W, H, float(tol), bool(crack), float(sharp), rgb, z, r, known, win)
     labels = None
     if cloud.labels is not None:
         labels = np.where(win >= 0, cloud.labels[np.maximum(win, 0)], 0).astype(np.uint8).reshape(H, W)
@@ -365,6 +379,7 @@ def warp_reference_torch(cloud: PointCloud, T_tgt_src: SE3 | None, camera):
     import torch
 
     R, t = _relative(T_tgt_src)
+    R, t = R.astype(np.float64), t.astype(np.float64)
     W, H = int(camera.width), int(camera.height)
     p = torch.from_numpy(cloud.points).double()
     far = torch.from_numpy(cloud.far)

@@ -1,0 +1,76 @@
+"""`mimic expand`: a curated catalog -> corrective (perturbed) and relit training samples."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic_viz.commands._common import print_json, warn
+
+
+def register(app: typer.Typer) -> None:
+    app.command(
+        "expand",
+        help="Expand a catalog's windows with corrective behaviour (history views re-rendered from laterally "
+        "shifted poses, labels leading back to the recorded path) and relit variants. Writes one .npz per "
+        "sample and OUT/index.parquet; re-running skips finished windows.\n\n"
+        "Example: mimic expand recordings/catalog.parquet --out recordings/expanded --alpha -0.5,0.5 "
+        "--relight none,dusk,night --workers 2",
+    )(expand_cmd)
+
+
+def _floats(text: str, what: str) -> tuple[float, ...]:
+    from mimic_core.errors import ConfigError
+
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ConfigError(f"{what} must be comma-separated numbers, got {text!r}") from None
+
+
+def expand_cmd(
+    catalog: Path = typer.Argument(..., metavar="CATALOG", help="Catalog parquet from `mimic curate`."),
+    out: Path = typer.Option(..., "--out", help="Output directory."),
+    alpha: str = typer.Option("-0.5,0.5", "--alpha", metavar="A1,A2,...",
+                              help="Lateral amplitudes in metres (+ left; 0 keeps the recorded window)."),
+    relight: str = typer.Option("none", "--relight", metavar="STYLES",
+                                help="Relighting styles: none, night, dusk, overcast, low_sun, rain, warm, cool, "
+                                "temp:KELVIN (comma-separated; each is one variant)."),
+    profile: str = typer.Option("sin", "--profile", help="Shift profile: sin or raised_cosine."),
+    longitudinal: float = typer.Option(0.0, "--longitudinal", help="Longitudinal amplitude, metres."),
+    depth: str = typer.Option("auto", "--depth", help="Depth: auto, log, ground, or mono:PATH (local checkpoint)."),
+    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
+    split: str = typer.Option(None, "--split", help="Only this split (train, val, test)."),
+    every: int = typer.Option(1, "--every", min=1, help="Every Nth eligible window."),
+    limit: int = typer.Option(None, "--limit", min=1, help="At most this many windows."),
+    size: str = typer.Option("256x256", "--size", help="Output image size WxH."),
+    no_fuse: bool = typer.Option(False, "--no-fuse", help="Do not fuse neighbour frames into disocclusions."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes (one log each)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from mimic_core.expansion.dataset import ExpandConfig, eligible_rows, expand
+    from mimic_core.expansion.synth import SynthConfig
+    from mimic_core.sim.simulate import parse_size
+
+    synth = SynthConfig(size=parse_size(size), depth=depth, **({"fuse": ()} if no_fuse else {}))
+    cfg = ExpandConfig(alphas=_floats(alpha, "--alpha"), styles=tuple(s.strip() for s in relight.split(",") if s.strip()),
+                       profile=profile, longitudinal=longitudinal, split=split, every=every, synth=synth)
+    rows = eligible_rows(catalog, cfg)
+    n_logs = rows["log"].n_unique() if len(rows) else 0
+    with Progress(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+        task = prog.add_task("", total=n_logs)
+        res = expand(catalog, out, cfg, logs=logs or None, workers=workers, limit=limit,
+                     progress=lambda name, n: prog.update(task, advance=1, description=f"{name} ({n} windows)"))
+    for name, t, why in res.failed:
+        warn(f"{name} t={t}: {why}")
+    summary = {"index": str(res.index), "ok": res.ok, "skipped": res.skipped, "skip_reasons": res.reasons,
+               "failed": [{"log": n, "t_ns": t, "error": e} for n, t, e in res.failed]}
+    if as_json:
+        print_json(summary)
+        return
+    reasons = ", ".join(f"{k} {v}" for k, v in sorted(res.reasons.items())) or "none"
+    print(f"index {res.index}: {res.ok} samples written, {res.skipped} skipped ({reasons}), {len(res.failed)} failed")

@@ -1,0 +1,103 @@
+"""The paper-style augmentation figure: original, perturbed view, relit view, with trajectories drawn in.
+
+One row per chosen window (by camera frame): the original frame with the
+recorded future, the synthesised view from the shifted pose with the
+recovery label (which returns to the recorded path; the recorded path seen
+from the shifted pose is drawn thin), the same view relit, and a bird's-eye
+panel of both paths. Trajectories are ego-frame ground points projected
+through the output-size camera on the log's mount.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mimic_viz.figures import save_figure
+
+REC_COLOR = "#FFC400"
+LABEL_COLOR = "#00E676"
+HOLE_COLOR = (255, 0, 255)
+
+
+def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
+    """Ego ground points (K, 2) -> pixels (K', 2) of the points in front of the camera and in the image."""
+    pts = np.column_stack([ego_xy, np.zeros(len(ego_xy))])
+    cam = mount.T_cam_ego.apply(pts)
+    uv, ok = camera.project_with_mask(cam)
+    return np.asarray(uv)[np.asarray(ok)]
+
+
+def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, alpha: float = 0.5,
+                        style: str = "dusk", profile: str = "sin", depth: str = "auto",
+                        show_holes: bool = True) -> Path:
+    """Write the figure for windows ending at camera ``frames`` of a log; returns ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mimic_core.errors import ConfigError
+    from mimic_core.expansion.errors import WindowSkipped
+    from mimic_core.expansion.perturb import PerturbConfig, in_frame
+    from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+    from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image
+    from mimic_core.io import open_log
+
+    frames = list(frames)
+    if not frames:
+        raise ConfigError("augmentation figure: give at least one frame")
+    rcfg = RelightConfig()
+    relighter = make_relighter(rcfg.relighter)
+    with open_log(log_path) as log:
+        synth = WindowSynth(log, SynthConfig(depth=depth))
+        cam, mount = synth.target_camera, synth.mount
+        fig, axes = plt.subplots(len(frames), 4, figsize=(12, 3.1 * len(frames)), squeeze=False,
+                                 gridspec_kw={"width_ratios": [1, 1, 1, 0.8]})
+        for row, k in zip(axes, frames):
+            t = int(log.frames.t_ns[int(k)])
+            try:
+                p = synth.perturb(t, PerturbConfig(alpha=alpha, profile=profile))
+            except WindowSkipped as e:
+                raise ConfigError(f"frame {k}: {e}") from None
+            i = p.current
+            view = synth.render_frame(int(synth.history_frames(p.t_ns[i:i + 1])[0]), float(p.lateral[i]),
+                                      float(p.longitudinal[i]), float(p.yaw_offset[i]))
+            orig = resize_image(log.frames.image(int(k)), synth.cfg.size)
+            fg = foreground_mask(view.image.shape[:2], view.semantic, view.depth, rcfg.near_m)
+            lit = relighter(view.image, fg, style, rcfg.alpha_f, rcfg.alpha_b)
+            rec_ego = in_frame(p.recorded[i + 1:], p.recorded[i])[:, :2]
+            label = p.label()[:, :2]
+            rec_from_shift = in_frame(p.recorded[i + 1:], p.poses[i])[:, :2]
+            shown = view.image.copy()
+            if show_holes:
+                shown[view.unfilled] = HOLE_COLOR
+            for ax, img, title in ((row[0], orig, "original"),
+                                   (row[1], shown, f"perturbed ({alpha:+.2f} m, {profile})"),
+                                   (row[2], lit, f"perturbed + relit ({style})")):
+                ax.imshow(img)
+                ax.set_title(title, fontsize=9)
+                ax.set_axis_off()
+            uv = _project(cam, mount, rec_ego)
+            row[0].plot(uv[:, 0], uv[:, 1], "-", color=REC_COLOR, lw=2)
+            for ax in (row[1], row[2]):
+                uv = _project(cam, mount, rec_from_shift)
+                ax.plot(uv[:, 0], uv[:, 1], "--", color=REC_COLOR, lw=1)
+                uv = _project(cam, mount, label)
+                ax.plot(uv[:, 0], uv[:, 1], "-", color=LABEL_COLOR, lw=2)
+            bev = row[3]
+            rec_all = in_frame(p.recorded, p.recorded[i])
+            pert_all = in_frame(p.poses, p.recorded[i])
+            bev.plot(-rec_all[:, 1], rec_all[:, 0], "-", color=REC_COLOR, lw=2, label="recorded")
+            bev.plot(-pert_all[:, 1], pert_all[:, 0], "-", color=LABEL_COLOR, lw=2, label="perturbed")
+            bev.plot(-pert_all[: i + 1, 1], pert_all[: i + 1, 0], "-", color="#888888", lw=3, label="history")
+            bev.plot([0, -pert_all[i, 1]], [0, pert_all[i, 0]], "o", color="black", ms=3)
+            bev.set_aspect("equal", adjustable="datalim")
+            bev.set_title(f"frame {k}: bird's-eye (m)", fontsize=9)
+            bev.tick_params(labelsize=7)
+            bev.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        save_figure(fig, out)
+    return Path(out)
