@@ -26,6 +26,10 @@ def figure(
     catalog: CatalogOpt = None,
     cols: int = typer.Option(0, "--cols", help="Panels per row (0: automatic)."),
     no_inset: bool = typer.Option(False, "--no-inset", help="Leave out the bird's-eye inset."),
+    augmentation: bool = typer.Option(False, "--augmentation", help="The augmentation comparison instead: original, "
+                                      "perturbed view, relit view, with trajectories (see mimic expand)."),
+    alpha: float = typer.Option(0.5, "--alpha", help="With --augmentation: lateral shift, metres."),
+    style: str = typer.Option("dusk", "--style", help="With --augmentation: relighting style."),
 ) -> None:
     from mimic_core.errors import ConfigError
     from mimic_viz.figures.panels import frame_figure
@@ -34,5 +38,10 @@ def figure(
         ks = [int(f) for f in frames.split(",") if f.strip()]
     except ValueError:
         raise ConfigError(f"--frames must be comma-separated integers, got {frames!r}") from None
+    if augmentation:
+        from mimic_viz.figures.augmentation import augmentation_figure
+
+        print(f"wrote {augmentation_figure(log_path, ks, out, alpha=alpha, style=style)}")
+        return
     path = frame_figure(log_path, ks, out, catalog=catalog, cols=cols or None, inset=not no_inset)
     print(f"wrote {path}")
