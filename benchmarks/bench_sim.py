@@ -1,45 +1,64 @@
 """Benchmark of the simulator: render rate and log-writing time (JSON lines on stdout).
 
-Figures:
+Figures (each the median of ``--repeat`` runs, with the runs and the machine's
+load average alongside, since the machine is shared):
+
 - ``sim.render.fps``: frames/s of RGB + depth + semantics + JPEG encode at 480x270
-  along a real drive (day lighting);
-- ``sim.render.fps.night``: the same at night (street lights, headlight);
+  along a real drive (day lighting), numba kernels (the default path);
+- ``sim.render.fps.reference``: the same with the numpy path (``USE_NUMBA = False``),
+  measured in the same run (fewer frames);
+- ``sim.render.fps.night``: the default path at night (street lights, headlight);
 - ``sim.log.seconds_per_60s``: wall seconds to write a 60 s log end to end
   (protobuf layout, depth and semantics on), extrapolated from ``--log-seconds``.
 
-Usage: python benchmarks/bench_sim.py [--frames 100] [--log-seconds 15]
+Usage: python benchmarks/bench_sim.py [--frames 100] [--log-seconds 15] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import cv2
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
-def _emit(figure: str, value: float, unit: str, **extra) -> None:
-    print(json.dumps({"figure": figure, "value": round(value, 3), "unit": unit, **extra}), flush=True)
+def _emit(figure: str, runs: list[float], unit: str, **extra) -> None:
+    rec = {"figure": figure, "value": round(statistics.median(runs), 3), "unit": unit,
+           "runs": [round(r, 3) for r in runs], **extra}
+    print(json.dumps(rec), flush=True)
 
 
-def bench_render(frames: int, lighting: str) -> float:
+def _load() -> list[float]:
+    return [round(v, 2) for v in os.getloadavg()]
+
+
+def bench_render(frames: int, lighting: str, numba: bool = True) -> float:
+    import importlib
+
     from mimic_core.geometry import coco_front_camera
-    from mimic_core.sim.render import Renderer
-    from mimic_core.sim.scene import Scene
-    from mimic_core.sim.simulate import SimConfig, build, default_mount, true_pose
+    from mimic_core.sim.simulate import SimConfig, build, default_mount, encode_jpeg, true_pose
 
+    R = importlib.import_module("mimic_core.sim.render")
     scene, traj = build(SimConfig(seconds=frames / 20 + 1, seed=3))
     scene = scene.with_lighting(lighting) if lighting != scene.lighting else scene
-    r = Renderer(coco_front_camera(480, 270), default_mount())
-    r.render(scene, true_pose(traj, 0), int(traj.t_ns[0]))  # JIT / caches
-    t = time.perf_counter()
-    for k in range(frames):
-        rgb, depth, sem = r.render(scene, true_pose(traj, k), int(traj.t_ns[k]))
-        cv2.imencode(".jpg", rgb[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 85])
-    return frames / (time.perf_counter() - t)
+    old = R.USE_NUMBA
+    R.USE_NUMBA = numba and R.K.HAVE_NUMBA
+    try:
+        r = R.Renderer(coco_front_camera(480, 270), default_mount())
+        r.render(scene, true_pose(traj, 0), int(traj.t_ns[0]))  # JIT / caches
+        t = time.perf_counter()
+        for k in range(frames):
+            rgb, depth, sem = r.render(scene, true_pose(traj, k), int(traj.t_ns[k]))
+            encode_jpeg(rgb, 85)
+        return frames / (time.perf_counter() - t)
+    finally:
+        R.USE_NUMBA = old
 
 
 def bench_log(seconds: float) -> float:
@@ -55,11 +74,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--log-seconds", type=float, default=15.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per figure (the median is reported)")
     a = ap.parse_args()
-    _emit("sim.render.fps", bench_render(a.frames, "day"), "frames/s", size="480x270", goal=">= 20")
-    _emit("sim.render.fps.night", bench_render(a.frames, "night"), "frames/s", size="480x270")
-    _emit("sim.log.seconds_per_60s", bench_log(a.log_seconds), "s", goal="<= 60",
-          what=f"simulate_log, protobuf, depth+semantic, extrapolated from {a.log_seconds:g} s")
+    n = max(1, a.repeat)
+    load0 = _load()
+    _emit("sim.render.fps", [bench_render(a.frames, "day") for _ in range(n)], "frames/s", size="480x270",
+          goal=">= 20", load_avg=_load())
+    _emit("sim.render.fps.reference", [bench_render(max(a.frames // 4, 10), "day", numba=False) for _ in range(n)],
+          "frames/s", size="480x270", what="the same frames through the numpy path (USE_NUMBA = False)",
+          load_avg=_load())
+    _emit("sim.render.fps.night", [bench_render(a.frames, "night") for _ in range(n)], "frames/s", size="480x270",
+          load_avg=_load())
+    _emit("sim.log.seconds_per_60s", [bench_log(a.log_seconds) for _ in range(n)], "s", goal="<= 60",
+          what=f"simulate_log, protobuf, depth+semantic, extrapolated from {a.log_seconds:g} s",
+          load_avg_start=load0, load_avg=_load())
 
 
 if __name__ == "__main__":

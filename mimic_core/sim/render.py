@@ -14,6 +14,17 @@ level and raised level) resolved through a 2-D raster of ground codes, with
 the vertical curb faces found exactly where a ray passes from above the road
 into a raised block. Textures are procedural, sampled at world coordinates.
 
+Two implementations of the same maths: per-pixel numba kernels
+(:mod:`mimic_core.sim._kernels`, the default when numba is installed: ground,
+solids, shading and the camera's vignette, grain and gamma, written straight
+into the output images) and the numpy path (``USE_NUMBA = False``, or no
+numba). On the ground and the sky they do the same float32 operations in the
+same order, so depth and classes agree to the last bit and colour to within
+one level (libm's exp); solids differ at the few pixels where the numpy
+path's float32 hit tests round differently from the kernels' float64 ones
+(silhouettes, coplanar faces). Both are deterministic: the same scene, pose
+and time give the same bytes.
+
 Outputs (H, W): ``rgb`` uint8 (H, W, 3); ``depth`` float32 metres, the
 camera-frame z (OpenCV optical axis) of the hit point, 0 where unknown (sky);
 ``semantic`` uint8 Coco class ids (:class:`~mimic_core.sim.classes.CocoClass`).
@@ -22,6 +33,7 @@ camera-frame z (OpenCV optical axis) of the hit point, 0 where unknown (sky);
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -33,7 +45,7 @@ from mimic_core.sim.classes import CocoClass
 
 TWO_PI = 2.0 * math.pi
 USE_NUMBA = K.HAVE_NUMBA
-"""Use the numba kernels for solids when numba is installed (set False to force numpy)."""
+"""Render with the numba kernels when numba is installed (set False to force the numpy path)."""
 _NOISE_N = 512
 
 # per ground code: texture amplitude (coarse, fine), slab size for joints (0: none)
@@ -113,6 +125,10 @@ def _gamma_lut() -> np.ndarray:
 
 
 _GAMMA = _gamma_lut()
+_WINDOW_EMIT = np.array([0.9, 0.7, 0.42], np.float32)
+"""Radiance of a lit window (linear rgb) at dusk and night."""
+_LAMP_EMIT = np.array([6.0, 5.0, 3.6], np.float32)
+"""Radiance of a street-lamp head seen from below (dusk and night)."""
 
 
 class _Static:
@@ -129,6 +145,11 @@ class _Static:
         self.pitch_x, self.pitch_y = L["block_w"] + L["road_w"], L["block_h"] + L["road_w"]
         self.bw, self.bh, self.nb = L["block_w"], L["block_h"], L["n_blocks"]
         self.light_map, self.lm_res = _light_map(scene)
+        self.light_map_flat = self.light_map.ravel()
+        # solid tables for the shading kernel (the pedestrians are appended per frame)
+        self.box32 = np.ascontiguousarray(scene.boxes, np.float32).reshape(-1, 6)
+        self.cyl32 = np.ascontiguousarray(scene.cyls, np.float32).reshape(-1, 5)
+        self.sph32 = np.ascontiguousarray(scene.spheres, np.float32).reshape(-1, 4)
 
 
 def _light_map(scene: S.Scene, res: float = 0.5):
@@ -152,6 +173,33 @@ def _light_map(scene: S.Scene, res: float = 0.5):
         if ej > sj and ei > si:
             lm[j0 + sj:j0 + ej, i0 + si:i0 + ei] += val[sj:ej, si:ei]
     return lm, res
+
+
+def _solid_tables(scene: S.Scene, st: _Static, solids, dyn):
+    """(nb, nc, mats (n,) int32, rgbs (n, 3) float32, boxes, cylinders, spheres float32) for the shading kernel."""
+    cyls, sph = solids
+    dc, dcm, dcr, ds, dsm, dsr = dyn
+    mats = np.concatenate([scene.box_mat, scene.cyl_mat, dcm, scene.sph_mat, dsm]).astype(np.int32)
+    rgbs = np.ascontiguousarray(np.concatenate([scene.box_rgb, scene.cyl_rgb, dcr, scene.sph_rgb, dsr]), np.float32)
+    cyl32 = np.concatenate([st.cyl32, dc.astype(np.float32)]) if len(dc) else st.cyl32
+    sph32 = np.concatenate([st.sph32, ds.astype(np.float32)]) if len(ds) else st.sph32
+    return len(scene.boxes), len(cyls), mats, rgbs.reshape(-1, 3), st.box32, cyl32, sph32
+
+
+def _light_vector(lighting: str, R: np.ndarray):
+    """The lighting constants of the shading kernel: (light (27,) float32, mode, window rgb, lit share)."""
+    L = _LIGHT[lighting]
+    saz, sel = math.radians(L[0]), math.radians(L[1])
+    sun = (math.cos(sel) * math.cos(saz), math.cos(sel) * math.sin(saz), math.sin(sel))
+    lamp = np.array([1.0, 0.78, 0.5], np.float32) * (0.5 if lighting == "dusk" else 1.0)
+    fwd = R[:, 0]
+    v = np.concatenate([np.array(sun, np.float64).astype(np.float32), np.array(L[2], np.float32),
+                        np.array(L[3], np.float32), np.array(L[4], np.float32), np.array(L[5], np.float32),
+                        np.array([1.0 / L[6], L[7]]).astype(np.float32), lamp,
+                        np.array([1.6 if lighting == "night" else 0.5], np.float32),
+                        np.array([float(f) for f in fwd]).astype(np.float32), _LAMP_EMIT]).astype(np.float32)
+    mode = {"day": 0, "dusk": 1, "night": 2}[lighting]
+    return v, mode, _WINDOW_EMIT, np.float32(0.45 if lighting == "night" else 0.25)
 
 
 def _static(scene: S.Scene) -> _Static:
@@ -203,6 +251,7 @@ class Renderer:
         order = np.argsort(az, kind="stable")
         self.order = order.astype(np.int64)
         self.d_ego = d_ego[order]
+        self._de = tuple(np.ascontiguousarray(self.d_ego[:, c]) for c in range(3))
         self.az_ego = az[order]
         self.zcam = rays[order, 2].astype(np.float32)
         self.valid_sorted = ok[order]
@@ -210,6 +259,19 @@ class Renderer:
         self.vignette = (1.0 - 0.32 * r2[order] ** 1.3).astype(np.float32)
         rng = np.random.default_rng(1234)
         self.grain = (rng.standard_normal(2 * W * H) * 0.006).astype(np.float32)
+        self._local = threading.local()  # per-thread scratch buffers of the numba path
+
+    def _scratch(self) -> dict:
+        """Per-ray work arrays, reused from frame to frame (allocating them costs more than filling them)."""
+        b = getattr(self._local, "buf", None)
+        if b is None:
+            P = self.W * self.H
+            b = self._local.buf = {
+                "dx": np.empty(P, np.float32), "dy": np.empty(P, np.float32), "dz": np.empty(P, np.float32),
+                "az": np.empty(P, np.float64), "tt": np.empty(P, np.float32), "code": np.empty(P, np.uint8),
+                "gid": np.empty(P, np.int32), "fnx": np.empty(P, np.float32), "fny": np.empty(P, np.float32),
+                "inv": np.empty((3, P), np.float64)}
+        return b
 
     # -- rays of one frame ---------------------------------------------------------
     def _frame_rays(self, R: np.ndarray, t: np.ndarray):
@@ -217,11 +279,17 @@ class Renderer:
         if abs(R[2, 2] - 1.0) < 1e-9:  # yaw only: azimuth order is preserved
             yaw = math.atan2(R[1, 0], R[0, 0])
             c, s = math.cos(yaw), math.sin(yaw)
-            de = self.d_ego
-            dx = (c * de[:, 0] - s * de[:, 1]).astype(np.float32)
-            dy = (s * de[:, 0] + c * de[:, 1]).astype(np.float32)
-            dz = de[:, 2].astype(np.float32)
-            az = self.az_ego + yaw
+            if USE_NUMBA:
+                b = self._scratch()
+                dx, dy, dz, az = b["dx"], b["dy"], b["dz"], b["az"]
+                K.frame_rays_kernel(*self._de, c, s, dx, dy, dz)
+                np.add(self.az_ego, yaw, out=az)
+            else:
+                de = self.d_ego
+                dx = (c * de[:, 0] - s * de[:, 1]).astype(np.float32)
+                dy = (s * de[:, 0] + c * de[:, 1]).astype(np.float32)
+                dz = de[:, 2].astype(np.float32)
+                az = self.az_ego + yaw
             return o, dx, dy, dz, az, self.order, self.zcam, self.vignette, self.valid_sorted
         d = self.d_ego @ R.T
         az = np.arctan2(d[:, 1], d[:, 0])
@@ -239,12 +307,14 @@ class Renderer:
         o, dx, dy, dz, az, out_idx, zcam, vign, valid = self._frame_rays(R, t)
         st = _static(scene)
         dyn = scene.dynamic_primitives(int(t_ns))
+        P = self.W * self.H
+        shift = int((int(t_ns) // 1000) % P)
+        if USE_NUMBA:
+            return self._render_numba(scene, st, R, o, dx, dy, dz, az, out_idx, zcam, vign, valid, dyn, shift)
         tt, code, gid, fnorm = _trace(scene, st, o, dx, dy, dz, az, dyn)
         col, cls = _shade(scene, st, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn)
         L = _LIGHT[scene.lighting]
         col *= vign * L[7]
-        P = self.W * self.H
-        shift = int((int(t_ns) // 1000) % P)
         col += self.grain[shift:shift + P]
         np.clip(col, 0.0, 1.0, out=col)
         idx = (col * 4095.0).astype(np.int32)
@@ -260,6 +330,32 @@ class Renderer:
         sem = np.empty(P, np.uint8)
         sem[out_idx] = cls
         return rgb, depth.reshape(self.H, self.W), sem.reshape(self.H, self.W)
+
+    def _render_numba(self, scene, st, R, o, dx, dy, dz, az, out_idx, zcam, vign, valid, dyn, shift):
+        P = dx.shape[0]
+        f32 = np.float32
+        ox, oy, oz = (float(v) for v in o)
+        b = self._scratch()
+        tt, code, gid, fnx, fny, inv = b["tt"], b["code"], b["gid"], b["fnx"], b["fny"], b["inv"]
+        K.ground_kernel(f32(ox), f32(oy), f32(S.RAISED_H - oz), f32(-oz), dx, dy, dz, st.raster_flat, st.nx,
+                        f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / S.RASTER_RES),
+                        S.GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x), f32(st.pitch_y), f32(st.bw),
+                        f32(st.bh), S.G_CURB, tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
+        solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
+        nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
+        light, mode, win_emit, win_p = _light_vector(scene.lighting, R)
+        rgb = np.empty((self.H, self.W, 3), np.uint8)
+        depth = np.empty((self.H, self.W), np.float32)
+        sem = np.empty((self.H, self.W), np.uint8)
+        K.shade_kernel(f32(ox), f32(oy), f32(oz), dx, dy, dz, tt, code, gid, fnx, fny,
+                       S.GROUND_ALBEDO, S.GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB,
+                       nb, nc, mats, rgbs, box32, cyl32, sph32, S.MATERIAL_CLASS, _MAT_TEX,
+                       _NOISE_FLAT, _CLOUD_FLAT, light, mode, win_emit, win_p, st.light_map_flat,
+                       st.light_map.shape[1], st.light_map.shape[0], f32(st.x0), f32(st.y0), f32(1.0 / st.lm_res),
+                       vign, self.grain, shift, _GAMMA, zcam, valid, out_idx,
+                       rgb.reshape(-1), depth.reshape(-1), sem.reshape(-1),
+                       S.M_FACADE, S.M_LAMP, S.M_CAR_GLASS, int(CocoClass.SKY), S.RAISED_H)
+        return rgb, depth, sem
 
 
 def render(scene: S.Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
@@ -339,7 +435,21 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
                      np.where(xn, 0.0, -np.sign(dy[fi])).astype(np.float32))
         tt = tt.astype(np.float32)
 
-        # solids: static plus the pedestrians at t_ns
+    _solids(scene, o, dx, dy, dz, (inv_dx, inv_dy, inv_dz), az, dyn, tt, gid)
+    tt = np.where(tt > 1500.0, np.float32(np.inf), tt)
+    return tt, code, gid, fnorm
+
+
+def _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid):
+    """Nearest hits of the solids (static plus the pedestrians of ``dyn``), in place in ``tt`` / ``gid``.
+
+    inv: the reciprocals of dx, dy, dz (float64 for the numba kernels, float32 for numpy).
+    Returns (cylinders, spheres) including the pedestrians' (the ids in ``gid`` index boxes, then
+    these cylinders, then these spheres).
+    """
+    ox, oy, oz = (float(v) for v in o)
+    inv_dx, inv_dy, inv_dz = inv
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         dc, dcm, dcr, ds, dsm, dsr = dyn
         boxes, cyls, sph = scene.boxes, np.concatenate([scene.cyls, dc]), np.concatenate([scene.spheres, ds])
         nb, nc = len(boxes), len(cyls)
@@ -359,7 +469,7 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
                 rel = np.angle(np.exp(1j * (np.arctan2(cy[keep], cx[keep]) - ac[:, None])))
                 i0, i1, j1 = _intervals(az_lo, ac + rel.min(1) - 1e-4, ac + rel.max(1) + 1e-4, az)
                 if USE_NUMBA:
-                    K.boxes_kernel(boxes, keep, i0, i1, j1, ox, oy, oz, dx, dy, dz, tt, gid, 0)
+                    K.boxes_kernel(boxes, keep, i0, i1, j1, ox, oy, oz, inv_dx, inv_dy, inv_dz, tt, gid, 0)
                 for n, k in enumerate(keep if not USE_NUMBA else ()):
                     x0, y0, z0, x1, y1, z1 = (float(v) for v in boxes[k])
                     for a, b in ((i0[n], i1[n]), (0, j1[n])):
@@ -442,8 +552,7 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
                         hit = (disc > 0) & (th > 1e-3) & (th < zs)
                         np.copyto(zs, th, where=hit)
                         np.copyto(gid[sl], np.int32(nb + nc + k), where=hit)
-    tt = np.where(tt > 1500.0, np.float32(np.inf), tt)
-    return tt, code, gid, fnorm
+    return cyls, sph
 
 
 # -- shading ----------------------------------------------------------------------
@@ -542,12 +651,12 @@ def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
             if scene.lighting != "day":
                 lit = win & (_hash01(np.floor(wu) + g[fac] * 31, np.floor(wz)) < (0.45 if scene.lighting == "night" else 0.25))
                 semit = np.zeros((3, n), np.float32)
-                semit[:, fac[lit]] = np.array([0.9, 0.7, 0.42], np.float32)[:, None]
+                semit[:, fac[lit]] = _WINDOW_EMIT[:, None]
         if scene.lighting != "day":
             lamp = np.nonzero((mt == S.M_LAMP) & (nz < -0.5))[0]
             if lamp.size:
                 semit = np.zeros((3, n), np.float32) if semit is None else semit
-                semit[:, lamp] = np.array([6.0, 5.0, 3.6], np.float32)[:, None]
+                semit[:, lamp] = _LAMP_EMIT[:, None]
         glassy = np.nonzero(mt == S.M_CAR_GLASS)[0]
         if glassy.size:
             a[:, glassy] += 0.25 * hor * np.clip(1.0 - nz[glassy], 0, 1)

@@ -128,6 +128,19 @@ class SimResult:
     trajectory: Trajectory | None = None
 
 
+def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
+    """JPEG bytes of an (H, W, 3) uint8 RGB image (OpenCV's libjpeg, 4:2:0, baseline).
+
+    cv2.cvtColor makes the BGR copy OpenCV wants in a fraction of the time
+    ``rgb[..., ::-1]`` takes (a negative-stride view cv2 copies slowly); the
+    bytes are the same.
+    """
+    ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:  # pragma: no cover - cv2 failure
+        raise ConfigError("JPEG encoding failed")
+    return jpg.tobytes()
+
+
 def build(config: SimConfig) -> tuple[Scene, Trajectory]:
     """The scene and the drive of a config, without rendering (cheap)."""
     scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
@@ -204,7 +217,6 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
         "origin_lon": repr(scene.geo_origin[1]), "origin_alt": repr(scene.geo_origin[2]), "pedestrians": str(len(scene.pedestrians)),
         **config.fingerprint(),
     }
-    q = [cv2.IMWRITE_JPEG_QUALITY, int(config.jpeg_quality)]
     gps_at = {int(k): i for i, k in enumerate(traj.gps_idx)}
     with LogWriter(path, layout=config.encoding) as w:
         w.add_metadata("mimic.sim", meta)
@@ -216,10 +228,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             if k % 20 == 0:
                 w.write_calibration(t, camera)
             rgb, depth, sem = renderer.render(scene, true_pose(traj, k), t)
-            ok, jpg = cv2.imencode(".jpg", rgb[..., ::-1], q)
-            if not ok:  # pragma: no cover - cv2 failure
-                raise ConfigError(f"{path}: JPEG encoding failed at frame {k}")
-            w.write_image(t, jpg.tobytes())
+            w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
             if config.depth:
                 w.write_depth(t, depth)
                 w.write_semantic(t, sem)
@@ -286,5 +295,5 @@ def load_scene(path) -> Scene:
     raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
 
 
-__all__ = ["SimConfig", "SimResult", "build", "default_mount", "load_scene", "log_seed", "parse_size",
+__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed", "parse_size",
            "simulate_log", "simulate_logs", "true_pose", "truth_messages", "TRUTH_TOPIC", "SCENE_TOPIC"]

@@ -113,13 +113,70 @@ def test_se3_pose_matches_se2(scene):
     assert (sem == CocoClass.SKY).any()
 
 
-def test_numpy_fallback_matches_numba(scene, monkeypatch):
+_GROUND_OR_SKY = [CocoClass.GROUND_CURB, CocoClass.GROUND_CROSSWALK, CocoClass.GROUND_DRIVEWAY,
+                  CocoClass.GROUND_NATURAL, CocoClass.GROUND_SIDEWALK, CocoClass.GROUND_ROAD,
+                  CocoClass.GROUND_ROAD_GUTTER, CocoClass.SKY]
+
+
+def _tilted(scene):
     pose = _start(scene)
-    a = Renderer(CAM, MOUNT).render(scene, pose, scene.t0_ns)
+    z = float(scene.ground_height(pose.x, pose.y))
+    c, s = math.cos(0.05), math.sin(0.05)
+    return SE3(SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+               [float(pose.x), float(pose.y), z])
+
+
+@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("light", ["day", "dusk", "night"])
+@pytest.mark.parametrize("tilt", [False, True], ids=["se2", "tilted"])
+def test_numpy_fallback_matches_numba(scene, monkeypatch, light, tilt):
+    """The numba kernels and the numpy path render the same images.
+
+    Ground and sky: the same float32 arithmetic in the same order, so depth is
+    bit-identical and colour within one level (libm rounding of exp). Solids:
+    the numpy hit tests run in float32, the kernels in float64, so a few
+    silhouette and coplanar-face pixels may differ.
+    """
+    sc = scene.with_lighting(light) if light != scene.lighting else scene
+    pose = _tilted(sc) if tilt else _start(sc)
+    t = sc.t0_ns + 10**9
+    a = Renderer(CAM, MOUNT).render(sc, pose, t)
     monkeypatch.setattr(R, "USE_NUMBA", False)
-    b = Renderer(CAM, MOUNT).render(scene, pose, scene.t0_ns)
-    assert np.mean(a[2] == b[2]) > 0.995
-    np.testing.assert_allclose(a[1], b[1], rtol=1e-3, atol=1e-3)
+    b = Renderer(CAM, MOUNT).render(sc, pose, t)
+    rgb_diff = np.abs(a[0].astype(int) - b[0].astype(int)).max(-1)
+    assert np.mean(a[2] == b[2]) > 0.999
+    g = (a[2] == b[2]) & np.isin(a[2], _GROUND_OR_SKY)
+    assert g.sum() > 0.4 * g.size
+    assert rgb_diff[g].max() <= 1
+    np.testing.assert_array_equal(a[1][g], b[1][g])
+    assert np.mean(rgb_diff <= 2) > 0.995
+    assert np.mean(np.isclose(a[1], b[1], rtol=1e-3, atol=1e-3)) > 0.999
+
+
+def test_reused_buffers_do_not_leak_between_frames(scene):
+    """A renderer reuses its work arrays; frames in any order, and from threads, render the same."""
+    import threading
+
+    r = Renderer(CAM, MOUNT)
+    p0, p1 = _start(scene), _tilted(scene)
+    a = r.render(scene, p0, scene.t0_ns)
+    r.render(scene, p1, scene.t0_ns + 5 * 10**8)
+    r.render(scene.with_lighting("night"), p0, scene.t0_ns + 10**9)
+    b = r.render(scene, p0, scene.t0_ns)
+    out = {}
+
+    def work(i):
+        out[i] = r.render(scene, p0, scene.t0_ns)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for other in [b, *out.values()]:
+        for x, y in zip(a, other):
+            np.testing.assert_array_equal(x, y)
+    assert not np.shares_memory(a[0], b[0]) and not np.shares_memory(a[1], b[1])
 
 
 def test_lighting_and_bad_pose(scene):
@@ -128,3 +185,10 @@ def test_lighting_and_bad_pose(scene):
         assert rgb.mean() > 3
     with pytest.raises(ConfigError, match="pose"):
         render(scene, "nope", scene.t0_ns, CAM, MOUNT)
+
+
+@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
+def test_kernels_are_cached_on_disk():
+    """The kernels compile once per checkout (numba cache=True), not in every test session."""
+    for name in ("frame_rays_kernel", "ground_kernel", "boxes_kernel", "cyls_kernel", "spheres_kernel", "shade_kernel"):
+        assert type(getattr(R.K, name)._cache).__name__ == "FunctionCache", name
