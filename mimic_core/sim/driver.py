@@ -87,7 +87,8 @@ class Trajectory:
     w (rad/s). Recorded: yaw_rec, w_rec (with spin and flip quirks).
     GPS (every 4th frame): gps_idx (frame indices), gps_enu (n, 2) east/north
     metres with noise and jumps, gps_std (n,) the reported 1-sigma.
-    flags: quirk name -> (N,) bool; events: dicts with kind, start, end frames.
+    flags: quirk name -> (N,) bool; events: dicts with kind, start, end frames (end exclusive);
+    ``reversing`` is active while the manoeuvre really moves backwards (true v < 0).
     """
 
     t_ns: np.ndarray
@@ -234,7 +235,8 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
     dodge = 0.0
     crossing_wait = {k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0)) for k in range(len(path.crossings))}
     waited = {k: 0.0 for k in crossing_wait}
-    rev_state = None  # (frames_left, peak)
+    rev_state = None  # [frames_left, peak, start frame]
+    manoeuvres = []  # (start frame, frame the reverse command ended, peak) of every reversing manoeuvre
     park_state = park_until  # frame index until which the robot is parked
     X, Y, YAW, V, W = (np.zeros(N) for _ in range(5))
     for k in range(N):
@@ -294,13 +296,12 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
         if rev_state is not None:
             left, peak, k0 = rev_state
             if abs(v) > 0.05 and v > 0 and k - k0 < int(1.5 / DT):
-                v_target = 0.0
+                v_target = 0.0  # brake to a stop first
             else:
                 v_target = -peak
-                flags["reversing"][k] = True
             rev_state[0] -= 1
-            if rev_state[0] <= 0:
-                events.append({"kind": "reversing", "start": k0, "end": k, "peak_mps": round(float(peak), 3)})
+            if rev_state[0] <= 0:  # done: the robot now brakes back to zero (still moving backwards)
+                manoeuvres.append((k0, k, float(peak)))
                 rev_state = None
         a_max, d_max = (0.7, 1.6) if rev_state is None else (1.6, 1.6)
         dv = float(np.clip(v_target - v, -d_max * DT, a_max * DT))
@@ -326,6 +327,9 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
         y += v * math.sin(yaw) * DT
         if i_proj >= len(path.p) - 5:
             v = 0.0
+    if rev_state is not None:  # cut off by the end of the log
+        manoeuvres.append((rev_state[2], N - 1, float(rev_state[1])))
+    _reversing_events(V, manoeuvres, flags["reversing"], events)
     # ground contact height: low-passed at the curb ramps
     zg = scene.ground_height(X, Y).astype(np.float64)
     Z = np.empty(N)
@@ -395,6 +399,40 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
     events.sort(key=lambda e: (e["start"], e["kind"]))
     return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
                       gps_idx=gps_idx, gps_enu=gps_enu, gps_std=std, flags=flags, events=events)
+
+
+def _reversing_events(V: np.ndarray, manoeuvres: list, flag: np.ndarray, events: list) -> None:
+    """Flag (in place) and record the frames in which each reversing manoeuvre really moves backwards.
+
+    A manoeuvre brakes to a stop, reverses towards its peak speed, then brakes
+    back to zero; the quirk is active from its first frame with a true forward
+    speed below zero until the first frame that no longer moves backwards
+    (``end``, exclusive, like the other events), the final deceleration
+    included. Manoeuvres whose backward runs touch are one event.
+    """
+    N = len(V)
+    back = V < 0.0
+    runs: list[list] = []  # [start, end, peak]
+    for k0, k1, peak in manoeuvres:
+        s = k0
+        while s < min(k1 + 2, N) and not back[s]:  # V[k1 + 1] is the first speed after the last command
+            s += 1
+        if s >= min(k1 + 2, N):
+            continue  # never moved backwards (e.g. stopped by the end of the route)
+        while s > 0 and back[s - 1]:  # already moving backwards: the run began earlier
+            s -= 1
+        e = s
+        while e < N and back[e]:
+            e += 1
+        if runs and s <= runs[-1][1]:
+            runs[-1][1] = max(runs[-1][1], e)
+            runs[-1][2] = max(runs[-1][2], peak)
+        else:
+            runs.append([s, e, peak])
+    for s, e, peak in runs:
+        flag[s:e] = True
+        events.append({"kind": "reversing", "start": int(s), "end": int(e), "peak_mps": round(float(peak), 3),
+                       "max_mps": round(float(-V[s:e].min()), 3)})
 
 
 def behavior_labels(traj: Trajectory, horizon: int = HORIZON_FRAMES) -> list[str]:

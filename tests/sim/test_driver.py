@@ -40,6 +40,41 @@ def test_quirk_rates_as_configured(long_drive):
     assert np.abs(tr.v[tr.flags["reversing"]]).max() <= 2.2 + 1e-9
 
 
+def test_reversing_flags_follow_the_true_speed(long_drive):
+    """The reversing quirk is active exactly while a manoeuvre really moves backwards, deceleration included."""
+    _, tr, _ = long_drive
+    flag = tr.flags["reversing"]
+    ev = [e for e in tr.events if e["kind"] == "reversing"]
+    assert len(ev) >= 2
+    union = np.zeros(len(tr), bool)
+    for e in ev:
+        s, t = e["start"], e["end"]
+        assert 0 <= s < t <= len(tr)
+        union[s:t] = True
+        assert np.all(tr.v[s:t] < 0)  # every flagged frame moves backwards
+        assert s == 0 or tr.v[s - 1] >= 0  # from the first frame moving backwards...
+        assert t == len(tr) or tr.v[t] >= 0  # ...until it has stopped going backwards
+        assert t == len(tr) or tr.v[t - 1] > -0.2  # so the braking back to zero is inside
+        assert e["max_mps"] == pytest.approx(-tr.v[s:t].min(), abs=1e-3) and e["max_mps"] <= 2.2 + 1e-9
+    np.testing.assert_array_equal(union, flag)  # the flags are the events, nothing else
+    # backward motion only comes from the manoeuvres: every frame with V < -0.05 is flagged
+    assert np.all(flag[tr.v < -0.05])
+    assert all(tr.abnormal_kind(k) == "reversing" for k in np.nonzero(flag)[0])
+
+
+def test_reversing_events_from_the_speed():
+    """Braking frames before, the deceleration after, a cut-off end and back-to-back manoeuvres."""
+    from mimic_core.sim.driver import _reversing_events
+
+    V = np.array([0.3, 0.1, 0.0, -0.08, -0.5, -0.2, -0.04, 0.0, 0.0, -0.1, -0.3, -0.1, -0.05, -0.2, -0.3])
+    flag, events = np.zeros(len(V), bool), []
+    # manoeuvre 1 starts braking at frame 0, its command ends at 4; 2 and 3 touch; 3 is cut off by the end
+    _reversing_events(V, [(0, 4, 0.5), (8, 10, 0.3), (12, len(V) - 1, 0.4)], flag, events)
+    assert [(e["start"], e["end"]) for e in events] == [(3, 7), (9, 15)]
+    assert events[0]["max_mps"] == 0.5 and events[1]["peak_mps"] == 0.4 and events[1]["max_mps"] == 0.3
+    np.testing.assert_array_equal(flag, V < 0)
+
+
 def test_no_quirks():
     sc = generate_scene(3, route_length_m=200)
     tr = drive(sc, 60, 3, QuirkConfig.none())
