@@ -72,8 +72,13 @@ def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: 
 
 def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "log", windows: int = 6,
               size: tuple[int, int] = (256, 256), fuse: tuple[int, ...] | None = None,
-              styles: tuple[str, ...] = AUDIT_STYLES, dump: str | Path | None = None, progress=None) -> dict:
-    """Audit one simulated log; returns a JSON-ready dict (see the module docstring)."""
+              styles: tuple[str, ...] = AUDIT_STYLES, dump: str | Path | None = None, progress=None,
+              curation=None) -> dict:
+    """Audit one simulated log; returns a JSON-ready dict (see the module docstring).
+
+    curation: a :class:`~mimic_core.curation.config.CurationConfig` for the window
+    length (default: the paper's 16 + 40 samples at 5 Hz).
+    """
     import cv2
 
     from mimic_core.io import open_log
@@ -82,6 +87,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
 
     path = Path(path)
     scfg = SynthConfig(size=tuple(size), depth=depth)
+    if curation is not None:
+        scfg = replace(scfg, curation=curation)
     if fuse is not None:
         scfg = replace(scfg, fuse=tuple(fuse))
     pcfg = PerturbConfig(alpha=alpha, profile=profile)
@@ -158,6 +165,7 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
         v = v[np.isfinite(v)]
         return float(v.mean()) if v.size else float("nan")
 
+    per_frame = [{k: (v if v is not None else float("nan")) for k, v in f.items()} for f in per_frame]
     frames = len(per_frame)
     pooled = float(np.mean([f["mse"] for f in per_frame])) if frames else float("nan")
     cur = [f for f in per_frame if f["lateral_m"] == max((g["lateral_m"] for g in per_frame
@@ -173,10 +181,25 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
         "relit": {s: {"edge_similarity": float(np.mean([a for a, _, _ in v])), "ssim": float(np.mean([b for _, b, _ in v])),
                       "psnr_db": float(np.mean([c for _, _, c in v]))} for s, v in relit.items() if v},
     }
-    out["goals"] = {"psnr_db>=25": bool(out["psnr_db"] >= PSNR_GOAL_DB),
-                    "unfilled<=0.05": bool(out["unfilled_fraction"] <= UNFILLED_GOAL)}
+    out["goals"] = {"psnr_db>=25": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
+                    "unfilled<=0.05": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL)}
     out["per_frame"] = per_frame
-    return out
+    return json_ready(out)
+
+
+def json_ready(o):
+    """The same structure with non-finite floats (no frames, identical images) as None."""
+    if isinstance(o, dict):
+        return {k: json_ready(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_ready(v) for v in o]
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
 
 
 def combine(results: list[dict]) -> dict:
@@ -186,7 +209,7 @@ def combine(results: list[dict]) -> dict:
     for r in results:
         for s, d in r["relit"].items():
             relit.setdefault(s, []).append((d["edge_similarity"], d["ssim"], d["psnr_db"]))
-    floor = [10 ** (-r["noise_floor_psnr_db"] / 10) * 255**2 for r in results if math.isfinite(r["noise_floor_psnr_db"])]
+    floor = [10 ** (-r["noise_floor_psnr_db"] / 10) * 255**2 for r in results if r["noise_floor_psnr_db"] is not None]
     params = {k: results[0][k] for k in ("alpha", "profile", "depth", "size", "fuse")} if results else {}
     params["windows"] = sum(r["windows"] for r in results)
     out = summarize(",".join(r["log"] for r in results), frames, floor, relit, params)

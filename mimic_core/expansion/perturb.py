@@ -78,11 +78,14 @@ def profile_values(profile: str, m: int) -> np.ndarray:
     raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
 
 
-def _tangent_heading(x: np.ndarray, y: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    dx, dy = np.gradient(x), np.gradient(y)
-    ok = np.hypot(dx, dy) > 1e-4
-    h = np.where(ok, np.arctan2(dy, dx), fallback)
-    return np.unwrap(h)
+def profile_slope(profile: str, m: int) -> np.ndarray:
+    """d(profile)/du (M,) of :func:`profile_values`."""
+    u = np.linspace(0.0, 1.0, m)
+    if profile == "sin":
+        return np.pi * np.cos(np.pi * u)
+    if profile == "raised_cosine":
+        return np.pi * np.sin(2.0 * np.pi * u)
+    raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
 
 
 @dataclass
@@ -124,15 +127,21 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
     if not 1 <= history_frames < m:
         raise ConfigError(f"perturb_window: history_frames must be in [1, {m - 1}], got {history_frames}")
     prof = profile_values(cfg.profile, m)
+    dprof = profile_slope(cfg.profile, m)  # d(profile)/du, exact
     lat = cfg.alpha * prof
     lon = cfg.longitudinal * prof
     x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
     c, s = np.cos(yaw), np.sin(yaw)
     xs = x + c * lon - s * lat
     ys = y + s * lon + c * lat
-    base = _tangent_heading(x, y, yaw)
-    new = _tangent_heading(xs, ys, yaw)
-    dyaw = np.angle(np.exp(1j * (new - base)))
+    # the shifted path p + lon t + lat n has tangent (1 - k lat + lon') t + (lat' + k lon) n, with ' = d/ds
+    # and k the path's curvature: its angle to t is the heading change (exact profile slopes, so the
+    # raised cosine's zero slope at the ends gives no heading change there)
+    ds_di = np.maximum(np.hypot(np.gradient(x), np.gradient(y)), 1e-6)
+    du_ds = 1.0 / ((m - 1) * ds_di)
+    k = np.gradient(yaw) / ds_di
+    lat_s, lon_s = cfg.alpha * dprof * du_ds, cfg.longitudinal * dprof * du_ds
+    dyaw = np.arctan2(lat_s + k * lon, 1.0 - k * lat + lon_s)
     return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
                      history_frames - 1)
 

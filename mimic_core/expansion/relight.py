@@ -204,7 +204,6 @@ def _relight_net(cfg: dict):
             one[torch.arange(B), style_idx] = 1.0
             return rgb * torch.exp(self.net(torch.cat([rgb, fg, one], 1)))
 
-    del torch
     return RelightNet(cfg["styles"], int(cfg.get("width", 16)))
 
 

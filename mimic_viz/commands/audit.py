@@ -40,6 +40,11 @@ def audit_cmd(
         print_json(out)
         return
     g = out["goals"]
+    if not out["frames"]:
+        from mimic_core.expansion.errors import ExpansionError
+
+        raise ExpansionError(f"audit: no window of {', '.join(map(str, logs))} can be perturbed "
+                             f"(parked, turning or too short for alpha {alpha} m)")
     print(f"{len(res)} log(s), {out['windows']} windows, {out['frames']} frames, alpha {alpha} m ({profile}), "
           f"depth {depth}")
     print(f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 25: {'met' if g['psnr_db>=25'] else 'NOT met'}); "

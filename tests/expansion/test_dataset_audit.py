@@ -1,0 +1,103 @@
+import json
+
+import numpy as np
+import polars as pl
+import pytest
+
+from mimic_core.expansion.audit import audit_log
+from mimic_core.expansion.dataset import SAMPLE_KEYS, ExpandConfig, expand, load_sample
+from mimic_core.expansion.synth import SynthConfig, WindowSynth
+from mimic_core.expansion.perturb import PerturbConfig
+from mimic_core.io import open_log
+from mimic_viz.cli import main
+
+from mimic_core.curation.config import CurationConfig
+
+SHORT = CurationConfig(history_frames=4, future_frames=6)
+
+
+def catalog_for(log_path, every_s=0.6):
+    with open_log(log_path) as log:
+        t = log.frames.t_ns
+    ts = np.arange(int(t[0]) + int(1.0e9), int(t[-1]) - int(1.5e9), int(every_s * 1e9))
+    n = len(ts)
+    return pl.DataFrame({"log": [log_path.name] * n, "t_ns": ts, "frame": np.arange(n), "keep": [True] * n,
+                         "full_window": [True] * n, "window_abnormal": [False] * n, "split": ["train"] * n,
+                         "behavior": ["straight"] * n, "weight": [1.0] * n, "goal_x": [np.nan] * n,
+                         "goal_y": [np.nan] * n})
+
+
+def small_cfg(**kw):
+    return ExpandConfig(synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=(-4,)), min_speed_mps=0.05,
+                        max_yaw_offset_deg=60.0, **kw)
+
+
+def test_expand_writes_samples_an_index_and_resumes(tmp_path, tiny_log):
+    cat = catalog_for(tiny_log)
+    out = tmp_path / "out"
+    cfg = small_cfg(alphas=(-0.3, 0.3), styles=("none", "dusk"))
+    res = expand(cat, out, cfg, logs=[tiny_log.parent])
+    idx = pl.read_parquet(res.index)
+    assert len(idx) == 4 * len(cat) and res.ok > 0 and not res.failed
+    ok = idx.filter(pl.col("status") == "ok")
+    s = load_sample(out / ok["path"][0])
+    assert set(SAMPLE_KEYS) <= set(s)
+    Th, T = SHORT.history_frames, SHORT.future_frames
+    assert s["images"].shape == (Th, 32, 32, 3) and s["images"].dtype == np.uint8
+    assert s["hole"].shape == (Th, 32, 32) and s["future"].shape == (T, 3) and s["history"].shape == (Th, 3)
+    assert s["camera"].shape == (16,) and s["goal"].shape == (3,)
+    meta = s["meta"]
+    assert meta["perturb"]["alpha"] in (-0.3, 0.3) and meta["style"] in ("none", "dusk")
+    # the shift is recorded and returns to zero; the label ends on the recorded path
+    assert s["lateral"][0] == 0 and abs(s["lateral"][-1]) < 1e-9
+    assert np.allclose(s["poses"][-1, :2], s["recorded"][-1, :2])
+    assert not list(out.rglob(".tmp-*"))
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}
+    res2 = expand(cat, out, cfg, logs=[tiny_log.parent])
+    assert res2.ok == res.ok and {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")} == before
+
+
+def test_expand_reports_missing_logs_and_skips(tmp_path, tiny_log):
+    cat = catalog_for(tiny_log).with_columns(pl.lit("gone.mcap").alias("log"))
+    res = expand(cat, tmp_path / "o", small_cfg(), logs=[tiny_log.parent])
+    assert res.failed and "not found" in res.failed[0][2]
+    # the paper's 16 + 40 window (11 s) hardly fits a 12 s log: windows are skipped, most as incomplete
+    res = expand(catalog_for(tiny_log), tmp_path / "o2", ExpandConfig(synth=SynthConfig(size=(32, 32))),
+                 logs=[tiny_log.parent])
+    assert res.ok == 0 and res.reasons["incomplete"] > res.skipped / 2
+
+
+def test_synthesised_views_against_truth(tmp_path, tiny_log):
+    r = audit_log(tiny_log, alpha=0.2, windows=2, size=(48, 48), curation=SHORT, dump=tmp_path / "dump",
+                  styles=("night",))
+    assert r["frames"] > 0 and r["windows"] >= 1
+    assert r["psnr_db"] > 18 and 0 <= r["unfilled_fraction"] <= r["hole_fraction"] <= 1
+    assert r["ssim"] > 0.4 and r["relit"]["night"]["edge_similarity"] > 0.8
+    assert list((tmp_path / "dump").glob("*_panel.png"))
+
+
+def test_window_synth_zero_offset_frames_are_originals(tiny_log):
+    with open_log(tiny_log) as log:
+        s = WindowSynth(log, SynthConfig(size=(32, 32), curation=SHORT, fuse=()))
+        p = s.perturb(int(log.frames.t_ns[180]), PerturbConfig(alpha=0.3, profile="raised_cosine",
+                                                                   min_speed_mps=0.05, max_yaw_offset_deg=60))
+        w = s.render(p)
+        assert len(w.views) == SHORT.history_frames
+        # raised cosine: no offset and no heading change at u = 0, so the first view is the original
+        assert np.array_equal(w.views[0].image, w.originals[0])
+        assert not np.array_equal(w.views[-1].image, w.originals[-1])
+
+
+def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
+    cat = catalog_for(tiny_log)
+    cat_path = tmp_path / "catalog.parquet"
+    cat.write_parquet(cat_path)
+    rc = main(["expand", str(cat_path), "--out", str(tmp_path / "x"), "--logs", str(tiny_log.parent),
+               "--size", "32x32", "--alpha", "0.5", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["ok"] == 0 and out["skip_reasons"]["incomplete"] > 0
+    rc = main(["audit", str(tiny_log), "--windows", "1", "--size", "32x32", "--alpha", "0.1", "--json"])
+    assert rc == 0 and "psnr_db" in json.loads(capsys.readouterr().out)
+    assert main(["expand", str(cat_path), "--out", str(tmp_path / "y"), "--alpha", "x"]) == 1
+    assert "--alpha" in capsys.readouterr().err

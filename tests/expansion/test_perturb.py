@@ -1,0 +1,102 @@
+import math
+
+import numpy as np
+import pytest
+
+from mimic_core.errors import ConfigError
+from mimic_core.expansion.errors import WindowSkipped
+from mimic_core.expansion.perturb import (PerturbConfig, in_frame, perturb_window, profile_values,
+                                          require_expandable, skip_reason)
+
+
+def straight(m=56, speed=1.0, hz=5.0, yaw=0.3):
+    s = np.arange(m) * speed / hz
+    return np.column_stack([np.cos(yaw) * s, np.sin(yaw) * s, np.full(m, yaw)])
+
+
+@pytest.mark.parametrize("profile", ["sin", "raised_cosine"])
+def test_profiles_zero_at_both_ends_peak_one(profile):
+    p = profile_values(profile, 56)
+    assert p[0] == pytest.approx(0, abs=1e-12) and p[-1] == pytest.approx(0, abs=1e-12)
+    assert p.max() == pytest.approx(1.0, abs=2e-3)
+    if profile == "raised_cosine":  # zero slope at the ends
+        assert p[1] < profile_values("sin", 56)[1]
+
+
+def test_sin_matches_paper_formula():
+    m = 56
+    tau = np.linspace(0, m, m)
+    assert np.allclose(0.5 * profile_values("sin", m), 0.5 * np.sin(np.pi * tau / m))
+
+
+def test_lateral_shift_heading_and_label_return():
+    w = straight()
+    p = perturb_window(w, 16, PerturbConfig(alpha=0.5))
+    # offsets along the left normal of the recorded heading
+    rel = np.array([in_frame(p.poses[i:i + 1], w[i])[0] for i in range(len(w))])
+    assert np.allclose(rel[:, 0], 0, atol=1e-9)
+    assert np.allclose(rel[:, 1], p.lateral, atol=1e-9)
+    assert p.lateral[15] == pytest.approx(0.5 * math.sin(math.pi * 15 / 55))
+    # heading follows the shifted path: turned left while moving away, right while returning
+    assert p.yaw_offset[5] > 0 and p.yaw_offset[45] < 0
+    tangent = np.arctan2(np.gradient(p.poses[:, 1]), np.gradient(p.poses[:, 0]))
+    assert np.allclose(np.angle(np.exp(1j * (tangent - p.poses[:, 2])))[1:-1], 0, atol=2e-3)
+    assert p.yaw_offset[0] == pytest.approx(math.atan(0.5 * math.pi / 11.0))  # exact slope at the start
+    # the label ends on the recorded path
+    lab = p.label()
+    assert lab.shape == (40, 3)
+    end_world = in_frame(p.poses[-1:], w[-1])[0]
+    assert np.allclose(end_world[:2], 0, atol=1e-9)  # position back on the path
+    assert end_world[2] < 0  # sin: still turning back in (its slope is not 0 at the end) ...
+    rc = perturb_window(w, 16, PerturbConfig(alpha=0.5, profile="raised_cosine"))
+    assert np.allclose(in_frame(rc.poses[-1:], w[-1])[0], 0, atol=1e-9)
+    assert rc.yaw_offset[0] == pytest.approx(0, abs=1e-9)  # ... raised cosine: heading too
+    # expressed in the shifted ego frame: the recorded path lies to the right (negative y) of the start
+    assert lab[0, 1] < 0 and abs(lab[0, 2]) < 0.2
+    assert p.history().shape == (16, 3) and np.allclose(p.history()[-1], 0)
+
+
+def test_heading_on_a_curve_follows_the_shifted_arc():
+    R, m = 10.0, 56
+    th = np.linspace(0, 1.0, m)
+    w = np.column_stack([R * np.sin(th), R - R * np.cos(th), th])  # a left circle of radius 10
+    p = perturb_window(w, 16, PerturbConfig(alpha=0.5))
+    tangent = np.unwrap(np.arctan2(np.gradient(p.poses[:, 1]), np.gradient(p.poses[:, 0])))
+    assert np.allclose(tangent[1:-1], p.poses[1:-1, 2], atol=3e-3)
+
+
+def test_longitudinal_shift():
+    p = perturb_window(straight(), 16, PerturbConfig(alpha=0.0, longitudinal=0.3))
+    assert np.allclose(p.lateral, 0) and p.longitudinal.max() == pytest.approx(0.3, abs=1e-3)
+
+
+def test_skip_rules():
+    w = straight()
+    m = len(w)
+    ok = dict(speed=np.full(m, 1.0), flip=np.zeros(m, bool), valid=np.ones(m, bool))
+    cfg = PerturbConfig()
+    assert skip_reason(w, cfg=cfg, **ok) is None
+    assert skip_reason(w, **{**ok, "speed": np.full(m, 0.1)}, cfg=cfg) == "parked"
+    f = ok["flip"].copy()
+    f[20] = True
+    assert skip_reason(w, **{**ok, "flip": f}, cfg=cfg) == "heading_corrupt"
+    v = ok["valid"].copy()
+    v[-1] = False
+    assert skip_reason(w, **{**ok, "valid": v}, cfg=cfg) == "incomplete"
+    back = w.copy()
+    back[:, 2] += math.pi
+    assert skip_reason(back, cfg=cfg, **ok) == "against_travel"
+    slow = straight(speed=0.25)
+    p = perturb_window(slow, 16, PerturbConfig(alpha=0.5))
+    assert skip_reason(slow, **{**ok, "speed": np.full(m, 0.25)}, cfg=cfg, perturbed=p) == "sharp_turn"
+    with pytest.raises(WindowSkipped, match="parked"):
+        require_expandable(w, np.full(m, 0.0), ok["flip"], ok["valid"], cfg)
+
+
+def test_config_validation_quotes_value():
+    with pytest.raises(ConfigError, match="'square'"):
+        PerturbConfig(profile="square")
+    with pytest.raises(ConfigError, match="alpha"):
+        PerturbConfig(alpha=float("nan"))
+    with pytest.raises(ConfigError):
+        perturb_window(straight(5), 5, PerturbConfig())

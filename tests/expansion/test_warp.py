@@ -1,0 +1,129 @@
+
+import numpy as np
+import pytest
+
+from mimic_core.errors import ConfigError, ShapeError
+from mimic_core.expansion.cloud import FAR_M, PointCloud, frame_cloud, fuse_neighbours
+from mimic_core.expansion.depth import DepthMap, pixel_rays
+from mimic_core.expansion.metrics import psnr
+from mimic_core.expansion.warp import forward_warp, splat, warp_reference_torch
+from mimic_core.geometry import SE2, SE3, PinholeCamera, coco_front_camera
+
+
+def wall(cam, z=4.0, seed=0):
+    """A fronto-parallel textured wall at camera z: image, depth map."""
+    rng = np.random.default_rng(seed)
+    H, W = cam.height, cam.width
+    img = np.kron(rng.integers(0, 255, (H // 4 + 1, W // 4 + 1, 3)), np.ones((4, 4, 1)))[:H, :W].astype(np.uint8)
+    return img, DepthMap.from_depth(np.full((H, W), z, np.float32), "test")
+
+
+@pytest.mark.parametrize("cam", [coco_front_camera(64, 36), PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0, k1=-0.05)])
+def test_identity_warp_reproduces_the_image(cam):
+    img, dm = wall(cam)
+    cloud = frame_cloud(img, dm, cam)
+    v = forward_warp(cloud, None, cam)
+    assert v.hole.mean() < 0.01 and not v.unfilled.any()
+    assert psnr(v.image, img) > 40
+    assert np.allclose(v.depth[~v.hole], 4.0, atol=1e-3)
+
+
+def test_cloud_points_project_back_to_their_pixels():
+    cam = coco_front_camera(48, 27)
+    img, dm = wall(cam, 3.0)
+    c = frame_cloud(img, dm, cam)
+    uv = np.asarray(cam.project(c.points.astype(np.float64)))
+    u, v = np.meshgrid(np.arange(48) + 0.5, np.arange(27) + 0.5)
+    assert np.allclose(uv, np.stack([u, v], -1).reshape(-1, 2), atol=1e-3)
+    assert np.allclose(c.points[:, 2], 3.0, atol=1e-4)
+    with pytest.raises(ShapeError):
+        frame_cloud(img[:5], dm, cam)
+
+
+def test_near_point_hides_far_and_matches_the_torch_reference():
+    cam = PinholeCamera(16, 16, 10.0, 10.0, 8.0, 8.0)
+    pts = np.array([[0.0, 0.0, 5.0], [0.0, 0.0, 2.0], [0.4, 0.0, 2.0]], np.float32)
+    col = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255]], np.uint8)
+    c = PointCloud(pts, col, np.zeros(3, bool))
+    rgb, z, r, known, _ = splat(c, None, cam, crack=False)
+    assert known[8, 8] and rgb[8, 8, 1] > 200 and rgb[8, 8, 0] < 1  # the near green point wins the centre
+    ref, hole = warp_reference_torch(c, None, cam)
+    assert tuple(ref[8, 8]) == (0, 255, 0) and not hole[8, 8]
+
+
+def test_numba_warp_agrees_with_torch_reference_on_a_scene():
+    cam = coco_front_camera(64, 36)
+    img, dm = wall(cam, 5.0)
+    c = frame_cloud(img, dm, cam)
+    T = SE3.from_se2(SE2(0.0, 0.0, 0.05)).inverse()
+    v = forward_warp(c, T, cam, fill_radius=0)
+    ref, hole = warp_reference_torch(c, T, cam)
+    both = ~v.hole & ~hole
+    assert both.mean() > 0.8
+    assert psnr(v.image, ref, both) > 20
+
+
+def test_far_points_move_by_rotation_only():
+    cam = PinholeCamera(32, 32, 20.0, 20.0, 16.0, 16.0)
+    c = PointCloud(np.array([[0.0, 0.0, 1.0]], np.float32) * FAR_M, np.full((1, 3), 200, np.uint8), np.array([True]))
+    T = SE3(np.eye(3), np.array([5.0, 0.0, 0.0]))  # a big sideways move: a far point must not shift
+    rgb, z, r, known, _ = splat(c, T, cam)
+    assert known[15:17, 15:17].any()
+    v = forward_warp(c, T, cam, fill_radius=0)
+    assert np.all(v.depth == 0)  # depth of far points is unknown
+
+
+def test_holes_are_reported_and_filled_within_the_radius():
+    cam = PinholeCamera(32, 32, 20.0, 20.0, 16.0, 16.0)
+    img, dm = wall(cam, 4.0)
+    dm.valid[:, 10:18] = False  # an 8-pixel-wide gap of no points
+    dm.depth[:, 10:18] = 0
+    c = frame_cloud(img, dm, cam, unknown="drop")
+    v = forward_warp(c, None, cam, fill_radius=1)
+    assert v.hole[:, 12:16].all() and v.unfilled[:, 13:15].all()
+    v2 = forward_warp(c, None, cam, fill_radius=4)
+    assert v2.hole[:, 12:16].all() and not v2.unfilled.any()
+    assert v2.image[:, 12:16].std() > 0  # filled from the neighbours, not a constant
+
+
+def test_lateral_shift_opens_disocclusion_behind_a_near_object():
+    cam = PinholeCamera(64, 32, 30.0, 30.0, 32.0, 16.0)
+    img, dm = wall(cam, 10.0)
+    dm.depth[8:24, 28:36] = 2.0  # a near box in front of the wall
+    img[8:24, 28:36] = (250, 0, 0)
+    c = frame_cloud(img, dm, cam)
+    T = SE3(np.eye(3), np.array([-0.4, 0.0, 0.0]))  # camera 0.4 m to the right: near things move left more
+    v = forward_warp(c, T, cam, fill_radius=0)
+    assert v.hole.any()
+    red = (v.image[..., 0] > 200) & (v.image[..., 1] < 50)
+    cols = np.flatnonzero(red.any(0))
+    assert cols.min() < 28  # the box moved left by about 30 * 0.4 / 2 = 6 px minus the wall's 1.2 px
+    assert 0 < v.hole.mean() < 0.2
+
+
+def test_fusion_drops_moving_classes_and_far_points():
+    cam = coco_front_camera(32, 18)
+    img, dm = wall(cam, 4.0)
+    sem = np.full((18, 32), 10, np.uint8)
+    sem[:, :8] = 2  # a person
+    dm.valid[0, :] = False
+    c = frame_cloud(img, dm, cam, semantic=sem)
+    T = SE3.identity()
+    f = fuse_neighbours(T, [(c, T)])
+    assert len(f) == int((sem != 2).sum() - (sem[0] != 2).sum())
+    assert not f.far.any()
+
+
+def test_bad_camera_and_pose():
+    c = PointCloud(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8), np.zeros(1, bool))
+    with pytest.raises(ConfigError):
+        forward_warp(c, None, object())
+    with pytest.raises(ConfigError):
+        forward_warp(c, "pose", PinholeCamera(8, 8, 5.0, 5.0, 4.0, 4.0))
+
+
+def test_pixel_rays_are_unit_and_cached():
+    cam = coco_front_camera(20, 10)
+    r = pixel_rays(cam)
+    assert r.shape == (10, 20, 3) and np.allclose(np.linalg.norm(r, axis=-1), 1)
+    assert pixel_rays(cam) is r
