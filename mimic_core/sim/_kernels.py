@@ -266,7 +266,8 @@ def _cloud(cloud, u, v):
 def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
                  g_albedo, g_class, g_coarse, g_fine, g_slab, g_inv_slab,
                  nb, nc, mats, rgbs, boxes32, cyls32, sph32, mat_class, mat_tex,
-                 noise, cloud, light, mode, win_emit, win_p, light_map, lm_w, lm_h, lm_x0, lm_y0, lm_inv,
+                 noise, cloud, light, mode, win_tints, win_p, win_base, win_spread, inv_expo,
+                 light_map, lm_w, lm_h, lm_x0, lm_y0, lm_inv,
                  vign, grain, shift, gamma, zcam, valid, out_idx, rgb_out, depth_out, sem_out,
                  m_facade, m_lamp, m_car_glass, sky_class, raised_h):
     """Colour, depth and class of every ray, written into the (flat) output images.
@@ -274,7 +275,8 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
     light (27,) float32, see ``render._light_vector``: sun direction (3), sun rgb (3), ambient (3),
     sky horizon (3), zenith (3), 1 / fog distance, exposure, street-lamp rgb (3), headlight
     strength, robot forward (3), lamp-head emission (3). mode: 0 day, 1 dusk, 2 night.
-    win_emit (3,) float32: lit-window radiance; win_p: share of lit windows.
+    win_tints (K, 3) float32: lit-window colours; win_p: share of lit windows; win_base, win_spread:
+    lit-window level after exposure (``render._window_emission``); inv_expo: 1 / exposure.
     rgb_out (P*3,) uint8, depth_out (P,) float32, sem_out (P,) uint8 in image order
     (``out_idx`` maps sorted ray -> pixel).
     """
@@ -292,7 +294,7 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
     f0_6, f0_35, f1_35, f0_05, f0_75 = (np.float32(0.6), np.float32(0.35), np.float32(1.35),
                                          np.float32(0.05), np.float32(0.75))
     glass0, glass1, glass2 = np.float32(0.05), np.float32(0.06), np.float32(0.08)
-    f0_08 = np.float32(0.08)
+    f0_08, f0_8, f1_054 = np.float32(0.08), np.float32(0.8), np.float32(1.0 / 0.54)
     f0_62, f0_38, f0_55, f0_45 = np.float32(0.62), np.float32(0.38), np.float32(0.55), np.float32(0.45)
     f1500, f4095, f0_03, f100, f50 = (np.float32(1500.0), np.float32(4095.0), np.float32(0.03),
                                       np.float32(100.0), np.float32(50.0))
@@ -411,7 +413,13 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
                         a1 = glass1 + f0_08 * light[10]
                         a2 = glass2 + f0_08 * light[11]
                         if mode != 0 and _hash01(np.float64(fwu) + g * 31, fwz) < win_p:
-                            e0, e1, e2 = win_emit[0], win_emit[1], win_emit[2]
+                            # tone-mapped lit window: a colour and a level per window, brighter at the top
+                            kf = _hash01(np.float64(fwz) + g * 17, fwu) * np.float32(win_tints.shape[0])
+                            ki = np.int32(kf)
+                            level = win_base + win_spread * (kf - np.float32(ki))
+                            grad = f0_8 + c03 * ((rz - f0_28) * f1_054)
+                            kk = level * grad * inv_expo
+                            e0, e1, e2 = win_tints[ki, 0] * kk, win_tints[ki, 1] * kk, win_tints[ki, 2] * kk
                 if mode != 0 and mt == m_lamp and nz < -_F05:
                     e0, e1, e2 = lamp_e0, lamp_e1, lamp_e2
                 if mt == m_car_glass:

@@ -387,18 +387,49 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
         e_ += -e_ * dt_g / 8.0 + rng.normal(0, q.gps_noise_m * math.sqrt(2 * dt_g / 8.0), 2)
         err[i] = e_ + rng.normal(0, 0.15 * q.gps_noise_m, 2)
     std = np.full(n, max(q.gps_noise_m, 0.05)) * rng.uniform(0.85, 1.25, n)
+    # the reported covariance of a jump (own stream: the jumps themselves stay as they were)
+    rng_cov = np.random.default_rng(np.random.SeedSequence([int(seed), 0xC0F]))
     for jt in jump_times:
         dur = int(rng.uniform(1.0, 5.0) / DT)
         mag, ang = rng.uniform(5.0, 20.0), rng.uniform(-math.pi, math.pi)
         flags["gps_jump"][jt:jt + dur] = True
         sel = (gps_idx >= jt) & (gps_idx < jt + dur)
         err[sel] += (mag * math.cos(ang), mag * math.sin(ang))
+        std = np.maximum(std, _jump_std(gps_idx, jt, dur, mag, rng_cov))
         events.append({"kind": "gps_jump", "start": jt, "end": min(jt + dur, N), "offset_m": round(float(mag), 3)})
     gps_enu = np.stack([X[gps_idx], Y[gps_idx]], 1) + err
     t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
     events.sort(key=lambda e: (e["start"], e["kind"]))
     return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
                       gps_idx=gps_idx, gps_enu=gps_enu, gps_std=std, flags=flags, events=events)
+
+
+GPS_JUMP_STD_SHARE = 0.5
+"""During a GPS jump the reported 1-sigma inflates to about this share of the jump's offset."""
+GPS_JUMP_STD_DECAY_S = 1.0
+"""Time constant (s) of the reported 1-sigma relaxing back after a jump."""
+
+
+def _jump_std(gps_idx: np.ndarray, start: int, dur: int, mag: float, rng) -> np.ndarray:
+    """(n,) reported GPS 1-sigma (m) that a jump of ``mag`` metres over frames [start, start + dur) implies.
+
+    A receiver whose solution jumps (multipath, a bad satellite) inflates its
+    covariance, though not all at once and never quite to the true error: the
+    first fix of the jump reports about half the final value, the rest about
+    ``GPS_JUMP_STD_SHARE x mag`` (+-25 %, fix to fix); afterwards it relaxes
+    back with time constant ``GPS_JUMP_STD_DECAY_S``. Zero away from the jump.
+    """
+    out = np.zeros(len(gps_idx))
+    level = GPS_JUMP_STD_SHARE * mag
+    inside = np.flatnonzero((gps_idx >= start) & (gps_idx < start + dur))
+    if len(inside):
+        out[inside] = level * rng.uniform(0.75, 1.25, len(inside))
+        out[inside[0]] *= 0.5
+    after = np.flatnonzero((gps_idx >= start + dur) & (gps_idx < start + dur + int(5 * GPS_JUMP_STD_DECAY_S / DT)))
+    if len(after):
+        dt_s = (gps_idx[after] - (start + dur)) * DT + 4 * DT
+        out[after] = level * np.exp(-dt_s / GPS_JUMP_STD_DECAY_S)
+    return out
 
 
 def _reversing_events(V: np.ndarray, manoeuvres: list, flag: np.ndarray, events: list) -> None:

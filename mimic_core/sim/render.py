@@ -125,8 +125,27 @@ def _gamma_lut() -> np.ndarray:
 
 
 _GAMMA = _gamma_lut()
-_WINDOW_EMIT = np.array([0.9, 0.7, 0.42], np.float32)
-"""Radiance of a lit window (linear rgb) at dusk and night."""
+_WINDOW_TINTS = np.array([[1.0, 0.66, 0.30], [1.0, 0.74, 0.42], [1.0, 0.84, 0.60], [0.78, 0.86, 1.0]], np.float32)
+"""Colours of lit windows at dusk and night (linear rgb): tungsten, warm, neutral, a cool screen or tube."""
+_WINDOW_LEVEL = (0.5, 0.32)
+"""Brightness of a lit window after exposure: base + spread x (a per-window value in [0, 1))."""
+
+
+def _window_emission(wu, wz, rz, g, exposure: float) -> np.ndarray:
+    """(3, n) float32 radiance of lit window pixels: window cells (wu, wz) of solid ``g``, rz the height in the cell.
+
+    Tone-mapped: the radiance is divided by the exposure so a lit window ends
+    up around 0.5-0.8 of full scale (it reads as a warm lit room, not as a
+    blown-out white patch), with a colour and a level per window and a little
+    more light towards the top of the pane (the ceiling lamp).
+    """
+    h = _hash01(np.floor(wz) + g * 17, np.floor(wu))
+    kf = h * np.float32(len(_WINDOW_TINTS))
+    ki = kf.astype(np.int32)
+    level = np.float32(_WINDOW_LEVEL[0]) + np.float32(_WINDOW_LEVEL[1]) * (kf - ki.astype(np.float32))
+    grad = 0.8 + 0.3 * ((rz - 0.28) * (1.0 / 0.54))
+    k = level * grad * np.float32(1.0 / exposure)
+    return _WINDOW_TINTS[ki].T * k
 _LAMP_EMIT = np.array([6.0, 5.0, 3.6], np.float32)
 """Radiance of a street-lamp head seen from below (dusk and night)."""
 
@@ -187,7 +206,7 @@ def _solid_tables(scene: S.Scene, st: _Static, solids, dyn):
 
 
 def _light_vector(lighting: str, R: np.ndarray):
-    """The lighting constants of the shading kernel: (light (27,) float32, mode, window rgb, lit share)."""
+    """The lighting constants of the shading kernel: (light (27,) float32, mode, window tints, lit share)."""
     L = _LIGHT[lighting]
     saz, sel = math.radians(L[0]), math.radians(L[1])
     sun = (math.cos(sel) * math.cos(saz), math.cos(sel) * math.sin(saz), math.sin(sel))
@@ -199,7 +218,7 @@ def _light_vector(lighting: str, R: np.ndarray):
                         np.array([1.6 if lighting == "night" else 0.5], np.float32),
                         np.array([float(f) for f in fwd]).astype(np.float32), _LAMP_EMIT]).astype(np.float32)
     mode = {"day": 0, "dusk": 1, "night": 2}[lighting]
-    return v, mode, _WINDOW_EMIT, np.float32(0.45 if lighting == "night" else 0.25)
+    return v, mode, _WINDOW_TINTS, np.float32(0.45 if lighting == "night" else 0.25)
 
 
 def _static(scene: S.Scene) -> _Static:
@@ -343,14 +362,15 @@ class Renderer:
                         f32(st.bh), S.G_CURB, tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
         solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
         nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
-        light, mode, win_emit, win_p = _light_vector(scene.lighting, R)
+        light, mode, win_tints, win_p = _light_vector(scene.lighting, R)
         rgb = np.empty((self.H, self.W, 3), np.uint8)
         depth = np.empty((self.H, self.W), np.float32)
         sem = np.empty((self.H, self.W), np.uint8)
         K.shade_kernel(f32(ox), f32(oy), f32(oz), dx, dy, dz, tt, code, gid, fnx, fny,
                        S.GROUND_ALBEDO, S.GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB,
                        nb, nc, mats, rgbs, box32, cyl32, sph32, S.MATERIAL_CLASS, _MAT_TEX,
-                       _NOISE_FLAT, _CLOUD_FLAT, light, mode, win_emit, win_p, st.light_map_flat,
+                       _NOISE_FLAT, _CLOUD_FLAT, light, mode, win_tints, win_p, f32(_WINDOW_LEVEL[0]),
+                       f32(_WINDOW_LEVEL[1]), f32(1.0 / _LIGHT[scene.lighting][7]), st.light_map_flat,
                        st.light_map.shape[1], st.light_map.shape[0], f32(st.x0), f32(st.y0), f32(1.0 / st.lm_res),
                        vign, self.grain, shift, _GAMMA, zcam, valid, out_idx,
                        rgb.reshape(-1), depth.reshape(-1), sem.reshape(-1),
@@ -651,7 +671,9 @@ def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
             if scene.lighting != "day":
                 lit = win & (_hash01(np.floor(wu) + g[fac] * 31, np.floor(wz)) < (0.45 if scene.lighting == "night" else 0.25))
                 semit = np.zeros((3, n), np.float32)
-                semit[:, fac[lit]] = _WINDOW_EMIT[:, None]
+                li = np.nonzero(lit)[0]
+                if li.size:
+                    semit[:, fac[li]] = _window_emission(wu[li], wz[li], rz[li], g[fac[li]], L[7])
         if scene.lighting != "day":
             lamp = np.nonzero((mt == S.M_LAMP) & (nz < -0.5))[0]
             if lamp.size:

@@ -38,10 +38,11 @@ from mimic_core.sim.render import Renderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "3"
+SIM_VERSION = "4"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
-every frame of the manoeuvre that moves backwards (the braking back to zero included)."""
+every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
+reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped."""
 TRUTH_TOPIC = "/sim/truth"
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")

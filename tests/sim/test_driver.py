@@ -62,6 +62,26 @@ def test_reversing_flags_follow_the_true_speed(long_drive):
     assert all(tr.abnormal_kind(k) == "reversing" for k in np.nonzero(flag)[0])
 
 
+def test_gps_std_inflates_during_jumps(long_drive):
+    """The reported GPS 1-sigma grows to about half of a jump's offset, then relaxes back."""
+    _, tr, q = long_drive
+    jumps = [e for e in tr.events if e["kind"] == "gps_jump"]
+    assert jumps
+    near = np.zeros(len(tr.gps_idx), bool)
+    cap = np.full(len(tr.gps_idx), 1.25 * q.gps_noise_m)  # plausible: never above ~0.6 x the offset
+    for e in jumps:
+        inside = (tr.gps_idx >= e["start"]) & (tr.gps_idx < e["end"])
+        around = (tr.gps_idx >= e["start"]) & (tr.gps_idx < e["end"] + 6 / DT)
+        near |= around
+        cap[around] = np.maximum(cap[around], 0.63 * e["offset_m"])
+        std = tr.gps_std[inside]
+        assert np.all(std >= 0.18 * e["offset_m"])  # the first fix of a jump reports about half
+        assert np.median(std) >= 0.35 * e["offset_m"]
+    assert np.all(tr.gps_std <= cap + 1e-9)
+    calm = tr.gps_std[~near]
+    assert calm.min() >= 0.85 * q.gps_noise_m - 1e-9 and calm.max() <= 1.25 * q.gps_noise_m + 1e-9
+
+
 def test_reversing_events_from_the_speed():
     """Braking frames before, the deceleration after, a cut-off end and back-to-back manoeuvres."""
     from mimic_core.sim.driver import _reversing_events

@@ -192,3 +192,19 @@ def test_kernels_are_cached_on_disk():
     """The kernels compile once per checkout (numba cache=True), not in every test session."""
     for name in ("frame_rays_kernel", "ground_kernel", "boxes_kernel", "cyls_kernel", "spheres_kernel", "shade_kernel"):
         assert type(getattr(R.K, name)._cache).__name__ == "FunctionCache", name
+
+
+@pytest.mark.parametrize("numba", [True, False], ids=["numba", "numpy"])
+def test_lit_windows_at_night_are_not_blown_out(monkeypatch, numba):
+    """Night: lit windows read as warm lit rooms (tone-mapped), not clipped white patches."""
+    if numba and not R.K.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    monkeypatch.setattr(R, "USE_NUMBA", numba)
+    scene, traj = build(SimConfig(seconds=1.0, seed=3))
+    cam = coco_front_camera(160, 90)
+    rgb, _, sem = Renderer(cam, MOUNT).render(scene.with_lighting("night"), true_pose(traj, 0), int(traj.t_ns[0]))
+    facade = sem == CocoClass.STATIC_STRUCTURE
+    px = rgb[facade].astype(int)
+    lit = (px[:, 0] > 150) & (px[:, 0] > px[:, 2] + 40)
+    assert facade.sum() > 1000 and lit.sum() > 0.03 * facade.sum()  # plenty of lit window pixels...
+    assert np.mean(px.max(1) >= 254) < 0.002  # ...and hardly a saturated one (they were ~15 % before)
