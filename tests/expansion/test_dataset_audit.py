@@ -101,3 +101,11 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
     assert rc == 0 and "psnr_db" in json.loads(capsys.readouterr().out)
     assert main(["expand", str(cat_path), "--out", str(tmp_path / "y"), "--alpha", "x"]) == 1
     assert "--alpha" in capsys.readouterr().err
+
+
+def test_viewer_expansion_layer(tmp_path, tiny_log, capsys):
+    pytest.importorskip("rerun")
+    rrd = tmp_path / "x.rrd"
+    assert main(["view", str(tiny_log), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "expansion" in out and rrd.is_file()
