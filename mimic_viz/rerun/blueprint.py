@@ -23,6 +23,7 @@ VIEW_LAYERS = {
     "labels": {"labels"},
     "label_log": {"labels"},
     "map": {"map"},
+    "expansion": {"expansion"},
 }
 
 
@@ -41,6 +42,10 @@ def make_blueprint(layers) -> rrb.Blueprint:
         aux.append(rrb.Spatial2DView(name="Semantics", origin=E.SEMANTIC))
     if aux:
         left.append(rrb.Horizontal(*aux) if len(aux) > 1 else aux[0])
+    if "expansion" in has:
+        left.append(rrb.Horizontal(rrb.Spatial2DView(name="Original", origin="expansion/original"),
+                                   rrb.Spatial2DView(name="Perturbed (holes)", origin="expansion/perturbed"),
+                                   rrb.Spatial2DView(name="Relit", origin="expansion/relit")))
     if "world" in has:
         right.append(rrb.Spatial3DView(
             name="World (ENU, follows the robot)", origin=E.WORLD,
@@ -62,7 +67,7 @@ def make_blueprint(layers) -> rrb.Blueprint:
         right.append(rrb.MapView(name="Map", origin=E.MAP))
     cols = []
     if left:
-        cols.append(rrb.Vertical(*left, row_shares=[3, 2][: len(left)]) if len(left) > 1 else left[0])
+        cols.append(rrb.Vertical(*left, row_shares=[3, 2, 2][: len(left)]) if len(left) > 1 else left[0])
     if right:
         shares = [4, 2, 2, 2][: len(right)]
         cols.append(rrb.Vertical(*right, row_shares=shares) if len(right) > 1 else right[0])

@@ -471,5 +471,14 @@ LAYERS: dict[str, Layer] = {layer.name: layer for layer in [
     Layer("labels", log_labels, "curation labels and simulator truth as lanes and text"),
     Layer("goal", log_goal, "the catalog's goal point, in 3-D and in the image"),
     Layer("map", log_map, "GPS on a map (the viewer needs internet map tiles)", default=False),
+    Layer("expansion", lambda rec, scene, opts: _expansion().log_expansion(rec, scene, opts),
+          "perturbed windows: shifted paths, recovery labels, synthesised views with holes, relit (slow)",
+          default=False),
 ]}
+
+
+def _expansion():
+    from mimic_viz.rerun import expansion
+
+    return expansion
 DEFAULT_LAYERS = tuple(n for n, layer in LAYERS.items() if layer.default)
