@@ -6,7 +6,9 @@ it is re-rendered 0.4 m to the left into the 256x256 output camera:
 - ``expand.warp_256.median``: the numba kernels (project, soft z-buffer,
   crack removal), source = the frame resized to 256x256 (65k points);
 - ``expand.warp_256.median.reference``: a straightforward torch scatter
-  z-buffer (``scatter_reduce`` amin + gather) on the same cloud;
+  z-buffer (``scatter_reduce`` amin + gather) on the same cloud, one torch
+  thread (with two, torch's pool fights numba's threads in the same process
+  and the reference becomes tens of times slower, which would flatter us);
 - ``expand.warp_256_filled.median``: the same plus hole filling;
 - ``expand.warp_native_fused.median``: what ``mimic expand`` does per frame by
   default: native-resolution cloud (130k points) plus 3 fused neighbours, with filling.
@@ -45,7 +47,7 @@ def main(repeats: int = 30) -> None:
     from mimic_core.io import open_log
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.mcap"
         simulate_log(path, SimConfig(seconds=3.0, seed=2, width=480, height=270))
@@ -71,7 +73,7 @@ def main(repeats: int = 30) -> None:
     rows = [
         {"figure": "expand.warp_256.median", "value": round(ours, 3), "unit": "ms", "points": len(c256)},
         {"figure": "expand.warp_256.median.reference", "value": round(ref, 3), "unit": "ms",
-         "what": "torch scatter_reduce(amin) z-buffer + gather, same cloud, 2 threads"},
+         "what": "torch scatter_reduce(amin) z-buffer + gather, same cloud, 1 thread"},
         {"figure": "expand.warp_256.speedup", "value": round(ref / ours, 2), "unit": "x"},
         {"figure": "expand.warp_256_filled.median", "value": round(filled, 3), "unit": "ms"},
         {"figure": "expand.warp_native_fused.median", "value": round(fused, 3), "unit": "ms",
