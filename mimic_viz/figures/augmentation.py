@@ -30,6 +30,35 @@ def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
     return np.asarray(uv)[np.asarray(ok)]
 
 
+def _usable_window(log, synth, k: int, pcfg, WindowSkipped, ConfigError, search_s: float = 3.0):
+    """(frame, perturbed window) for frame ``k``, or for the nearest frame within ``search_s`` whose window
+    is not skipped (parked, corrupt heading, ...), with a warning saying which frame is shown instead."""
+    import warnings
+
+    from mimic_core.errors import LogWarning
+
+    n = len(log.frames)
+    if not 0 <= k < n:
+        raise ConfigError(f"{log.path}: frame {k} out of range (the log has {n} frames)")
+    first_reason = None
+    step = max(1, int(round(len(log.frames) / max(log.duration_s, 1e-3) / 5)))  # 5 Hz
+    for off in [0] + [s * j for j in range(1, int(search_s * 5) + 1) for s in (1, -1)]:
+        kk = k + off * step
+        if not 0 <= kk < n:
+            continue
+        try:
+            p = synth.perturb(int(log.frames.t_ns[kk]), pcfg)
+        except WindowSkipped as e:
+            first_reason = first_reason or str(e)
+            continue
+        if kk != k:
+            warnings.warn(LogWarning(f"{log.path}: frame {k}: {first_reason}; "
+                                     f"showing frame {kk} instead"), stacklevel=2)
+        return kk, p
+    raise ConfigError(f"{log.path}: frame {k}: {first_reason}, and so are all windows "
+                      f"within {search_s:g} s of it")
+
+
 def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, alpha: float = 0.5,
                         style: str = "dusk", profile: str = "sin", depth: str = "auto",
                         show_holes: bool = True) -> Path:
@@ -56,12 +85,9 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
         cam, mount = synth.target_camera, synth.mount
         fig, axes = plt.subplots(len(frames), 4, figsize=(12, 3.1 * len(frames)), squeeze=False,
                                  gridspec_kw={"width_ratios": [1, 1, 1, 0.8]})
+        pcfg = PerturbConfig(alpha=alpha, profile=profile)
         for row, k in zip(axes, frames):
-            t = int(log.frames.t_ns[int(k)])
-            try:
-                p = synth.perturb(t, PerturbConfig(alpha=alpha, profile=profile))
-            except WindowSkipped as e:
-                raise ConfigError(f"frame {k}: {e}") from None
+            k, p = _usable_window(log, synth, int(k), pcfg, WindowSkipped, ConfigError)
             i = p.current
             view = synth.render_frame(int(synth.history_frames(p.t_ns[i:i + 1])[0]), float(p.lateral[i]),
                                       float(p.longitudinal[i]), float(p.yaw_offset[i]))
