@@ -3,13 +3,14 @@
 The fast path is three numba kernels (compiled once, cached on disk):
 
 1. ``_project``: every point through the relative pose and the camera model
-   (Kannala-Brandt or pinhole), in parallel over points -> target pixel and range.
+   (Kannala-Brandt or pinhole) -> target pixel and range; branch-free float32
+   on flat arrays so that LLVM vectorises it.
 2. ``_splat``: a z-buffer on range; every point within ``tol`` (relative) of
    the nearest at its pixel is averaged into it (a soft z-buffer: sources
    denser than the target are anti-aliased instead of picked at random), then
    *bleed-through* is removed: a pixel much farther than most of its 8
    neighbours is background seen through a crack in a foreground surface,
-   and becomes a hole.
+   and becomes a hole. Its buffers are per-thread scratch kept between calls.
 3. ``_fill``: holes are filled from their known neighbours, background first
    (only neighbours at least ``bg_ratio`` of the farthest neighbour's range
    contribute), ring by ring, up to ``fill_radius`` pixels; what is still
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,165 +41,214 @@ PARALLEL = os.environ.get("MIMIC_WARP_PARALLEL", "0") == "1"
 BIG = np.float32(1e30)
 
 
+#: float32 constants for the kernels: a Python float (float64) meeting a float32 value makes numba
+#: compute in float64 (slower, and it keeps the loops from vectorising as wide)
+_F0 = np.float32(0.0)
+_F1 = np.float32(1.0)
+_HALF = np.float32(0.5)
+_HALF_PI = np.float32(math.pi / 2)
+_PI = np.float32(math.pi)
+_W_EPS = np.float32(1e-4)
+_CRACK = np.float32(0.85)
+#: camera models of ``_project``
+KANNALA_BRANDT, PINHOLE = 0, 1
+
+
 @njit(fastmath=True, cache=True, inline="always")
-def _atan_pos(x):  # pragma: no cover - numba
-    """atan(x) for x >= 0, |error| < 1e-5 rad (minimax polynomial on [0, 1] with reciprocal reduction)."""
-    inv = x > 1.0
-    if inv:
-        x = 1.0 / x
+def _atan_unit(x):  # pragma: no cover - numba
+    """atan(x) for 0 <= x <= 1 (float32), |error| < 1e-5 rad (minimax polynomial)."""
     x2 = x * x
-    a = x * (0.99997726 + x2 * (-0.33262347 + x2 * (0.19354346 + x2 * (-0.11643287 + x2 * (0.05265332
-                                                                                        + x2 * -0.01172120)))))
-    return 1.5707963267948966 - a if inv else a
+    return x * (np.float32(0.99997726) + x2 * (np.float32(-0.33262347) + x2 * (np.float32(0.19354346) + x2 * (
+        np.float32(-0.11643287) + x2 * (np.float32(0.05265332) + x2 * np.float32(-0.01172120))))))
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _ray_angle(rho, z):  # pragma: no cover - numba
+    """atan2(rho, z) for rho >= 0, any z, without branches: one ratio in [0, 1] and selects."""
+    az = abs(z)
+    lo = min(rho, az)
+    hi = max(rho, az)
+    a = _atan_unit(lo / (hi if hi > _F0 else _F1))
+    a = _HALF_PI - a if rho > az else a  # octant: the ratio was |z| / rho
+    return _PI - a if z < _F0 else a
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _transform(pts, far, i, r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2):  # pragma: no cover
+    px, py, pz = pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]
+    nf = _F0 if far[i] else _F1  # far points move by the rotation alone
+    x = r00 * px + r01 * py + r02 * pz + nf * t0
+    y = r10 * px + r11 * py + r12 * pz + nf * t1
+    z = r20 * px + r21 * py + r22 * pz + nf * t2
+    return x, y, z, nf
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt):  # pragma: no cover - numba
+    seen = ok & (u >= _F0) & (u < np.float32(W)) & (v >= _F0) & (v < np.float32(H))
+    # unseen points get a harmless in-image position: no float -> int conversion out of range
+    fu = (u if seen else _HALF) - _HALF
+    fv = (v if seen else _HALF) - _HALF
+    # fu, fv >= -0.5: truncating them + 1 floors them
+    i0 = np.int32(fu + _F1) - 1
+    j0 = np.int32(fv + _F1) - 1
+    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else -1
+    pt[4 * i] = fu - np.float32(i0)
+    pt[4 * i + 1] = fv - np.float32(j0)
+    pt[4 * i + 2] = math.sqrt(x * x + y * y + z * z)
+    pt[4 * i + 3] = z * nf
 
 
 @njit(parallel=PARALLEL, fastmath=True, cache=True)
-def _project(pts, R, t, far, model, fx, fy, cx, cy, d, lim, W, H, q0, qn, ab, rng, zc):  # pragma: no cover
-    """Per point (in parallel): top-left bilinear pixel q0 and own pixel qn in the padded (H+2, W+2) grid
-    (-1: not seen), bilinear fractions ab, range and camera z in the target camera."""
-    N = pts.shape[0]
-    Wp = W + 2
+def _project(pts, far, R, t, model, cam, d, W, H, q0, pt):  # pragma: no cover - numba
+    """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid (-1: not seen) and
+    pt = (bilinear fractions a, b, range, camera z (0 for far points)) in the target camera.
+
+    One loop per model, straight-line float32 code with selects instead of branches: LLVM
+    vectorises it (8-16 points per instruction; the scalar loop was 7x slower).
+    """
+    N = far.shape[0]
+    fx, fy, cx, cy, lim = cam[0], cam[1], cam[2], cam[3], cam[4]
+    d0, d1, d2, d3, d4 = d[0], d[1], d[2], d[3], d[4]
     r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
     r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
     r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
-    for i in prange(N):
-        px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
-        x = r00 * px + r01 * py + r02 * pz
-        y = r10 * px + r11 * py + r12 * pz
-        z = r20 * px + r21 * py + r22 * pz
-        if not far[i]:
-            x += t[0]
-            y += t[1]
-            z += t[2]
-        q0[i] = -1
-        u = -1.0
-        v = -1.0
-        if model == 0:  # Kannala-Brandt
+    t0, t1, t2 = t[0], t[1], t[2]
+    two = np.float32(2.0)
+    if model == KANNALA_BRANDT:
+        for i in prange(N):
+            x, y, z, nf = _transform(pts, far, i, r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2)
             rho = math.sqrt(x * x + y * y)
-            if z > 0.0:
-                theta = _atan_pos(rho / z)
-            else:
-                theta = math.atan2(rho, z)
-            if theta < lim:
-                if rho < 1e-9:
-                    u, v = cx, cy
-                else:
-                    t2 = theta * theta
-                    s = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])))) / rho
-                    u = fx * x * s + cx
-                    v = fy * y * s + cy
-        elif z > 1e-6:  # pinhole, Brown-Conrady (k1, k2, p1, p2, k3)
-            a = x / z
-            b = y / z
+            theta = _ray_angle(rho, z)
+            th2 = theta * theta
+            # on the axis theta_d / rho -> 1 / z
+            axis = rho < np.float32(1e-9)
+            s = theta * (_F1 + th2 * (d0 + th2 * (d1 + th2 * (d2 + th2 * d3)))) / (_F1 if axis else rho)
+            s = (_F1 / (z if z > _F0 else _F1)) if axis else s
+            ok = (theta < lim) & ~(axis & (z <= _F0))
+            _store(i, ok, fx * x * s + cx, fy * y * s + cy, x, y, z, nf, W, H, q0, pt)
+    else:  # pinhole, Brown-Conrady (k1, k2, p1, p2, k3)
+        for i in prange(N):
+            x, y, z, nf = _transform(pts, far, i, r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2)
+            ok = z > np.float32(1e-6)
+            iz = _F1 / (z if ok else _F1)
+            a = x * iz
+            b = y * iz
             r2 = a * a + b * b
-            if r2 < lim * lim:
-                rad = 1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))
-                ab_ = a * b
-                u = fx * (a * rad + 2.0 * d[2] * ab_ + d[3] * (r2 + 2.0 * a * a)) + cx
-                v = fy * (b * rad + d[2] * (r2 + 2.0 * b * b) + 2.0 * d[3] * ab_) + cy
-        if u >= 0.0 and u < W and v >= 0.0 and v < H:
-            fu = u - 0.5
-            fv = v - 0.5
-            i0 = int(math.floor(fu))
-            j0 = int(math.floor(fv))
-            q0[i] = (j0 + 1) * Wp + (i0 + 1)
-            qn[i] = (int(v) + 1) * Wp + (int(u) + 1)
-            ab[i, 0] = fu - i0
-            ab[i, 1] = fv - j0
-            rng[i] = math.sqrt(x * x + y * y + z * z)
-            zc[i] = 0.0 if far[i] else z
+            ok = ok & (r2 < lim * lim)
+            rad = _F1 + r2 * (d0 + r2 * (d1 + r2 * d4))
+            ab_ = a * b
+            u = fx * (a * rad + two * d2 * ab_ + d3 * (r2 + two * a * a)) + cx
+            v = fy * (b * rad + d2 * (r2 + two * b * b) + two * d3 * ab_) + cy
+            _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt)
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _add(acc, j, w, c0, c1, c2, zi):  # pragma: no cover - numba
+    k = 5 * j
+    acc[k] += w * c0
+    acc[k + 1] += w * c1
+    acc[k + 2] += w * c2
+    acc[k + 3] += w
+    acc[k + 4] += w * zi
 
 
 @njit(fastmath=True, cache=True)
-def _splat(q0, qn, ab, rng, zc, colors, W, H, tol, crack, sharp, out_rgb, out_z, out_r, known, win):  # pragma: no cover
-    """Soft z-buffer into the padded grid (no bounds checks in the point loops), then crack removal."""
+def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
+           out_rgb, out_z, out_r, known, win):  # pragma: no cover - numba
+    """Soft z-buffer into the padded grid (no bounds checks in the point loops), then crack removal.
+
+    All arrays flat (1-D: constant strides let LLVM vectorise the pixel loops): q0 (N,), pt (4 N,)
+    from ``_project``, colors (3 N,) uint8; scratch of any content: zN, zB (Pp,) float32, wn (Pp,)
+    int32, acc (5 Pp,) float32, bad (H W,) bool; outputs, every pixel written: out_rgb (3 H W,),
+    out_z, out_r (H W,) float32, known (H W,) bool, win (H W,) int32.
+    """
     Wp = W + 2
     Pp = Wp * (H + 2)
     N = q0.shape[0]
     # z-buffers: zN over each point's own pixel, zB over the 2x2 pixels its bilinear footprint touches
-    zN = np.full(Pp, BIG, np.float32)
-    zB = np.full(Pp, BIG, np.float32)
-    wn = np.full(Pp, -1, np.int64)
+    zN[:] = BIG
+    zB[:] = BIG
+    wn[:] = -1
     for i in range(N):
         q = q0[i]
         if q < 0:
             continue
-        r = rng[i]
-        j = qn[i]
-        if r < zN[j]:
-            zN[j] = r
-            wn[j] = i
-        if r < zB[q]:
-            zB[q] = r
-        if r < zB[q + 1]:
-            zB[q + 1] = r
-        if r < zB[q + Wp]:
-            zB[q + Wp] = r
-        if r < zB[q + Wp + 1]:
-            zB[q + Wp + 1] = r
+        r = pt[4 * i + 2]
+        # own pixel: the footprint corner nearest the point (fractions of 0.5 and more are right / below)
+        j = q + np.int32(pt[4 * i] >= _HALF) + Wp * np.int32(pt[4 * i + 1] >= _HALF)
+        # min() and selects, not ifs: which point is nearer is a coin toss the branch predictor loses
+        zj = zN[j]
+        wn[j] = i if r < zj else wn[j]
+        zN[j] = min(zj, r)
+        zB[q] = min(zB[q], r)
+        zB[q + 1] = min(zB[q + 1], r)
+        zB[q + Wp] = min(zB[q + Wp], r)
+        zB[q + Wp + 1] = min(zB[q + Wp + 1], r)
+    # pixels no point calls its own take the nearest footprint; points up to tol farther are averaged
+    tol1 = np.float32(1.0 + tol)
     for j in range(Pp):
-        if zN[j] >= BIG:
-            zN[j] = zB[j]
-        zN[j] *= 1.0 + tol
-    acc = np.zeros((Pp, 5), np.float32)
+        zj = zN[j] if zN[j] < BIG else zB[j]
+        zN[j] = zj
+        zB[j] = zj * tol1
+    acc[:] = 0.0
+    sh = np.float32(sharp)
     for i in range(N):
         q = q0[i]
         if q < 0:
             continue
-        r = rng[i]
-        a = ab[i, 0]
-        b = ab[i, 1]
+        a, b, r, zi = pt[4 * i], pt[4 * i + 1], pt[4 * i + 2], pt[4 * i + 3]
         if sharp != 1.0:  # sharpen the tent: weights toward the nearest pixel
-            pa, qa = a**sharp, (1.0 - a) ** sharp
-            pb, qb = b**sharp, (1.0 - b) ** sharp
+            pa, qa = a**sh, (_F1 - a) ** sh
+            pb, qb = b**sh, (_F1 - b) ** sh
             a = pa / (pa + qa)
             b = pb / (pb + qb)
-        c0, c1, c2, zi = np.float32(colors[i, 0]), np.float32(colors[i, 1]), np.float32(colors[i, 2]), zc[i]
-        for corner in range(4):
-            qq = q + (corner & 1) + (corner >> 1) * Wp
-            if r <= zN[qq]:
-                w = ((a if corner & 1 else 1.0 - a) * (b if corner >> 1 else 1.0 - b)) + 1e-4
-                acc[qq, 0] += w * c0
-                acc[qq, 1] += w * c1
-                acc[qq, 2] += w * c2
-                acc[qq, 3] += w
-                acc[qq, 4] += w * zi
+        c0, c1, c2 = np.float32(colors[3 * i]), np.float32(colors[3 * i + 1]), np.float32(colors[3 * i + 2])
+        a0, b0 = _F1 - a, _F1 - b
+        if r <= zB[q]:
+            _add(acc, q, a0 * b0 + _W_EPS, c0, c1, c2, zi)
+        if r <= zB[q + 1]:
+            _add(acc, q + 1, a * b0 + _W_EPS, c0, c1, c2, zi)
+        if r <= zB[q + Wp]:
+            _add(acc, q + Wp, a0 * b + _W_EPS, c0, c1, c2, zi)
+        if r <= zB[q + Wp + 1]:
+            _add(acc, q + Wp + 1, a * b + _W_EPS, c0, c1, c2, zi)
+    # the pixel loops index row slices: offsets from the row start keep numba's negative-index
+    # wraparound out of the loop, and LLVM vectorises them (10x faster than flat p +- W indexing)
     for v in range(H):
+        j0, p0 = (v + 1) * Wp + 1, v * W
+        a_row, zn_row, wn_row = acc[5 * j0:5 * (j0 + W)], zN[j0:j0 + W], wn[j0:j0 + W]
+        rgb_row, z_row, r_row = out_rgb[3 * p0:3 * (p0 + W)], out_z[p0:p0 + W], out_r[p0:p0 + W]
+        kn_row, win_row = known[p0:p0 + W], win[p0:p0 + W]
         for u in range(W):
-            j = (v + 1) * Wp + u + 1
-            wsum = acc[j, 3]
-            if wsum > 0:
-                inv = 1.0 / wsum
-                out_rgb[v, u, 0] = acc[j, 0] * inv
-                out_rgb[v, u, 1] = acc[j, 1] * inv
-                out_rgb[v, u, 2] = acc[j, 2] * inv
-                out_z[v, u] = acc[j, 4] * inv
-                out_r[v, u] = zN[j] / (1.0 + tol)
-                known[v, u] = True
-                win[v * W + u] = wn[j]
-            else:
-                out_r[v, u] = BIG
-                known[v, u] = False
+            wsum = a_row[5 * u + 3]
+            has = wsum > _F0
+            inv = _F1 / (wsum if has else _F1)
+            inv = inv if has else _F0  # unknown pixels: colour and z 0
+            rgb_row[3 * u] = a_row[5 * u] * inv
+            rgb_row[3 * u + 1] = a_row[5 * u + 1] * inv
+            rgb_row[3 * u + 2] = a_row[5 * u + 2] * inv
+            z_row[u] = a_row[5 * u + 4] * inv
+            r_row[u] = zn_row[u] if has else BIG
+            kn_row[u] = has
+            win_row[u] = wn_row[u] if has else -1
     if crack:
-        # background seen through a crack: most known neighbours are much nearer
-        bad = np.zeros((H, W), np.bool_)
+        # background seen through a crack: most (5 of 8) known neighbours are much nearer
+        # (unknown pixels are BIG: never nearer). Flags first, then applied: the test reads the ranges
         for v in range(1, H - 1):
+            r0, r1, r2 = out_r[(v - 1) * W:v * W], out_r[v * W:(v + 1) * W], out_r[(v + 1) * W:(v + 2) * W]
+            kn_row, bad_row = known[v * W:(v + 1) * W], bad[v * W:(v + 1) * W]
             for u in range(1, W - 1):
-                if not known[v, u]:
-                    continue
-                lim = 0.85 * out_r[v, u]
-                near = 0
-                for dv in range(-1, 2):
-                    for du in range(-1, 2):
-                        if out_r[v + dv, u + du] < lim:
-                            near += 1
-                if near >= 5:
-                    bad[v, u] = True
-        for v in range(H):
-            for u in range(W):
-                if bad[v, u]:
-                    known[v, u] = False
-                    out_r[v, u] = BIG
+                lim = _CRACK * r1[u]
+                near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
+                        + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+                bad_row[u] = kn_row[u] and near >= 5
+        for v in range(1, H - 1):
+            r_row, kn_row, bad_row = out_r[v * W:(v + 1) * W], known[v * W:(v + 1) * W], bad[v * W:(v + 1) * W]
+            for u in range(1, W - 1):
+                b_ = bad_row[u]
+                kn_row[u] = kn_row[u] and not b_
+                r_row[u] = BIG if b_ else r_row[u]
 
 
 @njit(fastmath=True, cache=True)
@@ -267,12 +318,47 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
 
 
 def _camera_args(camera):
+    """(model, (fx, fy, cx, cy, limit) float32, distortion (5,) float32) for ``_project``."""
     if isinstance(camera, KannalaBrandtCamera):
-        return 0, np.array([camera.k1, camera.k2, camera.k3, camera.k4, 0.0], np.float32), float(camera.theta_max)
-    if isinstance(camera, PinholeCamera):
-        return (1, np.array([camera.k1, camera.k2, camera.p1, camera.p2, camera.k3], np.float32),
-                float(min(camera.r_max, 1e6)))
-    raise ConfigError(f"forward_warp: unsupported camera {type(camera).__name__}")
+        model, lim = KANNALA_BRANDT, float(camera.theta_max)
+        d = np.array([camera.k1, camera.k2, camera.k3, camera.k4, 0.0], np.float32)
+    elif isinstance(camera, PinholeCamera):
+        model, lim = PINHOLE, float(min(camera.r_max, 1e6))
+        d = np.array([camera.k1, camera.k2, camera.p1, camera.p2, camera.k3], np.float32)
+    else:
+        raise ConfigError(f"forward_warp: unsupported camera {type(camera).__name__}")
+    return model, np.array([camera.fx, camera.fy, camera.cx, camera.cy, lim], np.float32), d
+
+
+class _Scratch(threading.local):
+    """Per-thread kernel buffers, kept between calls: allocating (and first touching) ~5 MB per frame
+    cost as much as the kernels (the freshly mapped pages fault in one by one)."""
+
+    def __init__(self):
+        self.n = -1
+        self.shape = None
+
+    def points(self, N):
+        if N > self.n:
+            self.n = N
+            self.q0 = np.empty(N, np.int32)
+            self.pt = np.empty((N, 4), np.float32)
+        return self.q0[:N], self.pt[:N]
+
+    def pixels(self, W, H):
+        if self.shape != (W, H):
+            self.shape = (W, H)
+            Pp = (W + 2) * (H + 2)
+            self.zN = np.empty(Pp, np.float32)
+            self.zB = np.empty(Pp, np.float32)
+            self.wn = np.empty(Pp, np.int32)
+            self.acc = np.empty(5 * Pp, np.float32)
+            self.bad = np.empty(H * W, np.bool_)
+            self.win = np.empty(W * H, np.int32)
+        return self.zN, self.zB, self.wn, self.acc, self.bad, self.win
+
+
+_scratch = _Scratch()
 
 
 @dataclass
@@ -319,22 +405,18 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     the label of each pixel's nearest point) before hole filling.
     """
     R, t = _relative(T_tgt_src)
-    model, d, lim = _camera_args(camera)
+    model, cam, d = _camera_args(camera)
     W, H = int(camera.width), int(camera.height)
-    N = len(cloud)
-    q0 = np.empty(N, np.int64)
-    qn = np.empty(N, np.int64)
-    ab = np.empty((N, 2), np.float32)
-    rng = np.empty(N, np.float32)
-    zc = np.empty(N, np.float32)
-    _project(cloud.points, R, t, cloud.far, model, float(camera.fx), float(camera.fy), float(camera.cx),
-             float(camera.cy), d, lim, W, H, q0, qn, ab, rng, zc)
-    rgb = np.zeros((H, W, 3), np.float32)
-    z = np.zeros((H, W), np.float32)
+    q0, pt = _scratch.points(len(cloud))
+    _project(cloud.points.reshape(-1), cloud.far, R, t, model, cam, d, W, H, q0, pt.reshape(-1))
+    zN, zB, wn, acc, bad, win = _scratch.pixels(W, H)
+    # every pixel of the outputs is written by the kernel
+    rgb = np.empty((H, W, 3), np.float32)
+    z = np.empty((H, W), np.float32)
     r = np.empty((H, W), np.float32)
-    known = np.zeros((H, W), np.bool_)
-    win = np.full(W * H, -1, np.int64)
-    _splat(q0, qn, ab, rng, zc, cloud.colors, W, H, float(tol), bool(crack), float(sharp), rgb, z, r, known, win)
+    known = np.empty((H, W), np.bool_)
+    _splat(q0, pt.reshape(-1), cloud.colors.reshape(-1), W, H, float(tol), bool(crack), float(sharp),
+           zN, zB, wn, acc, bad, rgb.reshape(-1), z.reshape(-1), r.reshape(-1), known.reshape(-1), win)
     labels = None
     if cloud.labels is not None:
         labels = np.where(win >= 0, cloud.labels[np.maximum(win, 0)], 0).astype(np.uint8).reshape(H, W)

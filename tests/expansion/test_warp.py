@@ -7,7 +7,7 @@ from mimic_core.expansion.cloud import FAR_M, PointCloud, frame_cloud, fuse_neig
 from mimic_core.expansion.depth import DepthMap, pixel_rays
 from mimic_core.expansion.metrics import psnr
 from mimic_core.expansion.warp import forward_warp, splat, warp_reference_torch
-from mimic_core.geometry import SE2, SE3, PinholeCamera, coco_front_camera
+from mimic_core.geometry import SE2, SE3, KannalaBrandtCamera, PinholeCamera, coco_front_camera
 
 
 def wall(cam, z=4.0, seed=0):
@@ -127,3 +127,35 @@ def test_pixel_rays_are_unit_and_cached():
     r = pixel_rays(cam)
     assert r.shape == (10, 20, 3) and np.allclose(np.linalg.norm(r, axis=-1), 1)
     assert pixel_rays(cam) is r
+
+
+@pytest.mark.parametrize("cam", [
+    coco_front_camera(256, 256),
+    KannalaBrandtCamera(64, 64, 10.0, 10.0, 32.0, 32.0, k1=0.01),  # about 200 deg: rays behind the camera
+    PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0, k1=-0.05, p1=0.001, p2=-0.002),
+])
+def test_branch_free_projection_matches_the_camera_model(cam):
+    """The kernel's float32 projection (polynomial atan2, selects) is within 0.01 px of ``camera.project``."""
+    from mimic_core.expansion import warp
+
+    rng = np.random.default_rng(1)
+    W, H = cam.width, cam.height
+    uv = rng.uniform([0.0, 0.0], [W, H], (5000, 2))
+    rays = np.asarray(cam.unproject(uv))
+    # pixels the model reaches (the wide fisheye's corners lie beyond theta_max: unproject clamps them)
+    reach = np.abs(np.asarray(cam.project(rays)) - uv).max(1) < 1e-6
+    pts = (rays[reach] * rng.uniform(0.5, 50.0, (int(reach.sum()), 1))).astype(np.float32)
+    if isinstance(cam, KannalaBrandtCamera) and cam.fx < 20:
+        assert (pts[:, 2] < 0).sum() > 100  # the half of atan2 behind the camera is exercised
+    model, args, d = warp._camera_args(cam)
+    q0 = np.empty(len(pts), np.int32)
+    pt = np.empty((len(pts), 4), np.float32)
+    warp._project(pts.reshape(-1), np.zeros(len(pts), bool), np.eye(3, dtype=np.float32), np.zeros(3, np.float32),
+                  model, args, d, W, H, q0, pt.reshape(-1))
+    want = np.asarray(cam.project(pts.astype(np.float64)))
+    seen = q0 >= 0
+    inside = (want[:, 0] > 0.01) & (want[:, 0] < W - 0.01) & (want[:, 1] > 0.01) & (want[:, 1] < H - 0.01)
+    assert seen.sum() > 1000 and seen[inside].all()
+    got = np.stack([q0 % (W + 2) - 1 + pt[:, 0], q0 // (W + 2) - 1 + pt[:, 1]], -1) + 0.5
+    assert np.abs(got[seen] - want[seen]).max() < 0.01
+    assert np.allclose(pt[seen, 2], np.linalg.norm(pts[seen], axis=1), rtol=1e-5)
