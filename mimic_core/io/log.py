@@ -149,7 +149,7 @@ class Log:
 
     # -- messages -------------------------------------------------------------------
     def _decoder(self, ch: ChannelInfo):
-        return self._decoders.for_channel(ch.id, ch.message_encoding, None) if ch.decodable else None
+        return self._decoders.get(ch.id)  # built for every channel when the log was opened
 
     def decode(self, ch: ChannelInfo, data):
         """Decode one message's bytes; None (counted and reported once) when it does not decode."""

@@ -520,7 +520,6 @@ class McapFile:
         builders: dict[int, list] = {}
         pos = len(MAGIC)
         clean_end = False
-        n_before = 0
         while True:
             rec = self._record_at(pos)
             if rec is None:
@@ -568,8 +567,6 @@ class McapFile:
                 "truncated",
                 f"{self.path}: file is truncated after its data section (no footer at byte {self.size}); "
                 f"recovered all {n_msgs} messages ({rng}) by a linear scan"))
-        elif not any(i.kind == "bad_summary" for i in self.issues) and n_before:
-            pass
         if not self.channels and not self.chunks and not per and pos <= len(MAGIC) + 9 and self.size > 64:
             raise CorruptLogError(self.path, f"no readable MCAP record after the magic (byte {len(MAGIC)})")
 
