@@ -54,6 +54,9 @@ def main() -> None:
     from mcap.reader import make_reader
 
     from mimic_core.io import open_log
+    from mimic_core.io.decoding import Decoders
+
+    Decoders()  # import the decoder packages now: their import time is not part of opening a log
 
     # -- open + index --------------------------------------------------------------
     t0 = timer()
