@@ -168,8 +168,8 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
     per_frame = [{k: (v if v is not None else float("nan")) for k, v in f.items()} for f in per_frame]
     frames = len(per_frame)
     pooled = float(np.mean([f["mse"] for f in per_frame])) if frames else float("nan")
-    cur = [f for f in per_frame if f["lateral_m"] == max((g["lateral_m"] for g in per_frame
-                                                           if g["window"] == f["window"]), default=0)]
+    cur = [f for f in per_frame if abs(f["lateral_m"]) == max((abs(g["lateral_m"]) for g in per_frame
+                                                                if g["window"] == f["window"]), default=0)]
     out = {
         "log": log, **params, "frames": frames,
         "psnr_db": M.psnr_from_mse(pooled) if frames else float("nan"),

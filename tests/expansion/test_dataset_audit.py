@@ -109,3 +109,15 @@ def test_viewer_expansion_layer(tmp_path, tiny_log, capsys):
     assert main(["view", str(tiny_log), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
     out = capsys.readouterr().out
     assert "expansion" in out and rrd.is_file()
+
+
+def test_audit_max_lateral_psnr_uses_the_largest_shift_for_negative_alpha():
+    from mimic_core.expansion.audit import summarize
+
+    def row(lat, psnr):
+        return {"window": 0, "frame": 0, "lateral_m": lat, "yaw_offset_deg": 0.0, "mse": 1.0, "psnr": psnr,
+                "ssim": 1.0, "psnr_warped": psnr, "hole_fraction": 0.0, "unfilled_fraction": 0.0}
+
+    for sign in (1.0, -1.0):
+        out = summarize("x", [row(sign * 0.1, 40.0), row(sign * 0.5, 20.0)], [], {}, {})
+        assert out["max_lateral_psnr_db"] == 20.0
