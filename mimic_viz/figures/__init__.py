@@ -24,6 +24,21 @@ def save_figure(fig, out) -> None:
     os.replace(tmp, out)
 
 
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_figure_path(out):
+    """``out`` as a Path; ConfigError unless it ends in .png, .pdf or .svg (checked before any work)."""
+    from pathlib import Path
+
+    from mimic_core.errors import ConfigError
+
+    out = Path(out)
+    if out.suffix.lower() not in FIGURE_SUFFIXES:
+        raise ConfigError(f"{out}: the figure must be .png, .pdf or .svg")
+    return out
+
+
 _EXPORTS = {"frame_figure": "panels", "draw_frame": "panels", "Modes": "panels", "caption_text": "panels",
             "render_clip": "clip", "render_frame": "clip", "plot_curation_stats": "stats"}
 __all__ = sorted(_EXPORTS)

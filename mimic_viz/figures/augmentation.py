@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_viz.figures import save_figure
+from mimic_viz.figures import check_figure_path, save_figure
 
 REC_COLOR = "#FFC400"
 LABEL_COLOR = "#00E676"
@@ -75,6 +75,7 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
     from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image
     from mimic_core.io import open_log
 
+    out = check_figure_path(out)
     frames = list(frames)
     if not frames:
         raise ConfigError("augmentation figure: give at least one frame")
@@ -126,4 +127,4 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
             bev.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
         save_figure(fig, out)
-    return Path(out)
+    return out

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_viz.figures import save_figure
+from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.rerun.entities import BEHAVIOR_COLORS
 from mimic_viz.rerun.scene import LogScene, project_ego_ground, runs, world_to_ego_xy
 
@@ -204,9 +204,7 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
 
     from mimic_core.io import open_log
 
-    out = Path(out)
-    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise ConfigError(f"{out}: the figure must be .png, .pdf or .svg")
+    out = check_figure_path(out)
     frames = [int(f) for f in frames]
     if not frames:
         raise ConfigError("give at least one frame (--frames F1,F2,...)")

@@ -121,3 +121,9 @@ def test_audit_max_lateral_psnr_uses_the_largest_shift_for_negative_alpha():
     for sign in (1.0, -1.0):
         out = summarize("x", [row(sign * 0.1, 40.0), row(sign * 0.5, 20.0)], [], {}, {})
         assert out["max_lateral_psnr_db"] == 20.0
+
+
+def test_cli_augmentation_figure_rejects_a_bad_suffix_up_front(tmp_path, tiny_log, capsys):
+    rc = main(["figure", str(tiny_log), "--frames", "100", "--augmentation", "--out", str(tmp_path / "f.xyz")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "must be .png, .pdf or .svg" in err and "internal error" not in err
