@@ -33,6 +33,18 @@ CATALOG_COLUMNS = (
     "log_duration_s", "log_distance_m", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
 )
 
+#: column dtypes (what ``curate_log`` produces); an empty catalog is written with these, so that
+#: reading it (stats, audit) and adding logs to it later work as on any other catalog
+_STR, _I64, _F64, _BOOL = pl.Utf8, pl.Int64, pl.Float64, pl.Boolean
+CATALOG_SCHEMA = {
+    "log": _STR, "log_hash": _STR, "config_hash": _STR, "t_ns": _I64, "frame": _I64, "segment": pl.Int32,
+    "x": _F64, "y": _F64, "yaw": _F64, "v": _F64, "w": _F64, "behavior": _STR, "abnormal": _BOOL,
+    "abnormal_kind": _STR, "window_abnormal": _BOOL, "full_window": _BOOL, "keep": _BOOL, "weight": _F64,
+    "goal_strategy": _STR, "goal_x": _F64, "goal_y": _F64, "goal_d": _F64, "goal_cos": _F64, "goal_sin": _F64,
+    "split": _STR, "log_duration_s": _F64, "log_distance_m": _F64, "truth_behavior": _STR,
+    "truth_abnormal": _BOOL, "truth_abnormal_kind": _STR,
+}
+
 
 def config_hash(cfg: CurationConfig) -> str:
     return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
@@ -222,7 +234,7 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
     if parts:
         catalog = assign_weights(pl.concat(parts, how="vertical_relaxed")).sort("log", "t_ns")
     else:
-        catalog = pl.LazyFrame(schema={c: pl.Utf8 for c in CATALOG_COLUMNS})
+        catalog = pl.LazyFrame(schema=CATALOG_SCHEMA)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     catalog.sink_parquet(tmp)

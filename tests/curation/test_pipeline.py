@@ -174,6 +174,20 @@ def test_bad_log_is_reported_and_others_processed(tmp_path):
     assert len(res.failed) == 1 and res.failed[0][0] == "bad.mcap" and "not an MCAP file" in res.failed[0][1]
 
 
+def test_empty_catalog_has_the_catalog_dtypes_and_can_be_added_to(tmp_path):
+    # A run where no log curates still writes a catalog; stats must read it and a later run extend it.
+    (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
+    cat = tmp_path / "cat.parquet"
+    res = curate([tmp_path / "bad.mcap"], cat)
+    assert res.rows == 0 and len(res.failed) == 1
+    ref = curate_log(_log(tmp_path, "ref.mcap", np.full(20 * HZ, 1.0), np.zeros(20 * HZ))[0])
+    assert pl.read_parquet(cat).schema == ref.schema
+    assert catalog_stats(scan_catalog(cat))["samples"] == 0
+    (tmp_path / "bad.mcap").unlink()
+    res = curate([tmp_path], cat)
+    assert res.rows == ref.height and catalog_stats(scan_catalog(cat))["logs"] == 1
+
+
 def test_smoothing_constant_speed_same_ends():
     x = np.concatenate([np.linspace(0, 4, 20), np.full(16, 4.0), np.linspace(4, 8, 20)])
     y = 0.1 * x ** 2
