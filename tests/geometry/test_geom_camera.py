@@ -38,6 +38,9 @@ def kb_cameras(draw):
     # every pixel must be reachable by the model (theta_d still increasing at the corners)
     corner = max(math.hypot(x - cam.cx, y - cam.cy) for x in (0, w) for y in (0, h)) / min(cam.fx, cam.fy)
     assume(cam._theta_d(cam.theta_max) > 1.05 * corner)
+    # the shifted centre and fy can push the corner past 1.5; near 90 degrees x/z (what OpenCV's
+    # undistortPoints returns) blows up, so keep the corner where the comparison means something
+    assume(corner <= 1.5)
     return cam
 
 
