@@ -128,7 +128,10 @@ def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s:
                 wr.write(render_frame(scene, i, scale))
                 if progress:
                     progress(i + 1, len(scene.k))
-        finally:
+        except BaseException:
             wr.release()
+            tmp.unlink(missing_ok=True)
+            raise
+        wr.release()
         os.replace(tmp, out)
     return out

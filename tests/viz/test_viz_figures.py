@@ -114,3 +114,20 @@ def test_cli_figure_and_clip(sim_log, tmp_path):
         assert main(["clip", str(sim_log), "--start", "0", "--end", "0.5", "--out", str(tmp_path / "c.mp4")]) == 0
         assert main(["figure", str(sim_log), "--frames", "a,b", "--out", str(tmp_path / "g.png")]) == 1
     assert (tmp_path / "f.png").exists() and (tmp_path / "c.mp4").exists()
+
+
+def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypatch):
+    from mimic_viz.figures import clip as C
+
+    real, calls = C.render_frame, []
+
+    def failing(scene, i, scale=2.0, image=None):
+        calls.append(i)
+        if len(calls) > 3:
+            raise KeyboardInterrupt
+        return real(scene, i, scale, image)
+
+    monkeypatch.setattr(C, "render_frame", failing)
+    with pytest.raises(KeyboardInterrupt):
+        C.render_clip(loop_log, tmp_path / "out" / "c.mp4", start_s=1.0, end_s=2.0, scale=1.0)
+    assert list((tmp_path / "out").iterdir()) == []
