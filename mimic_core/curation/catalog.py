@@ -189,6 +189,15 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
     cfg = cfg or CurationConfig()
     out = Path(out)
     logs = find_logs(inputs)
+    # The catalog names a log by its file name: two inputs with one name would overwrite each other.
+    by_name: dict[str, Path] = {}
+    for p in logs:
+        if p.name in by_name:
+            from mimic_core.errors import ConfigError
+
+            raise ConfigError(f"two logs are named {p.name} ({by_name[p.name]} and {p}); the catalog keys logs "
+                              "by file name, so curate them into separate catalogs or rename one")
+        by_name[p.name] = p
     res = CurateResult(out)
     chash = config_hash(cfg)
     existing = None

@@ -12,6 +12,7 @@ from mimic_core.curation import CurationConfig, curate, curate_log, scan_catalog
 from mimic_core.curation.audit import audit
 from mimic_core.curation.smoothing import sample_window, smooth_window
 from mimic_core.curation.stats import catalog_stats
+from mimic_core.errors import ConfigError
 from mimic_core.io import open_log
 from mimic_core.io.synthetic import T0_NS, write_state_log
 
@@ -186,6 +187,17 @@ def test_empty_catalog_has_the_catalog_dtypes_and_can_be_added_to(tmp_path):
     (tmp_path / "bad.mcap").unlink()
     res = curate([tmp_path], cat)
     assert res.rows == ref.height and catalog_stats(scan_catalog(cat))["logs"] == 1
+
+
+def test_two_logs_with_one_name_are_refused(tmp_path):
+    # The catalog keys logs by file name; two log_000.mcap from two folders lost one on the next run.
+    n = 20 * HZ
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        _log(tmp_path / d, "log_000.mcap", np.full(n, 1.0), np.zeros(n), seed=ord(d))
+    with pytest.raises(ConfigError, match="log_000.mcap"):
+        curate([tmp_path / "a", tmp_path / "b"], tmp_path / "cat.parquet")
+    assert not (tmp_path / "cat.parquet").exists()
 
 
 def test_smoothing_constant_speed_same_ends():
