@@ -199,6 +199,7 @@ class Log:
         extra = [self._by_topic[t] for t in sorted(self._prefetch)]
         wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
         stash: dict[str, list] = {c.topic: [] for c in extra if c.decodable}
+        gps_failures = 0
         # One pass over all these topics: their messages share chunks, each is decompressed once.
         for m in self.file.iter_messages(list(wanted)):
             ch = wanted[m.channel_id]
@@ -212,7 +213,14 @@ class Log:
                     pose_t.append(m.log_time)
                     pose_rows.append(row)
             elif ch is gps:
-                row = adapters.gps_row(gps.schema_name, msg)
+                try:
+                    row = adapters.gps_row(gps.schema_name, msg)
+                except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
+                    if not gps_failures:
+                        self._report(Issue("bad_message", f"{self.path}: a message on {gps.topic} is not a GPS fix "
+                                           f"({type(e).__name__}: {e}); such messages are skipped"))
+                    gps_failures += 1
+                    continue
                 if row is not None:
                     gps_t.append(m.log_time)
                     gps_rows.append(row)

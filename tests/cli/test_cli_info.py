@@ -162,6 +162,14 @@ def test_role_override_is_used(capsys, tmp_path):
     assert d["camera"]["topic"] == "/camera/front/semantic" and d["camera"]["frames"] == 20
 
 
+def test_gps_role_on_a_topic_without_fixes_is_a_warning(capsys, good_log):
+    # gps_row raised TypeError on a calibration message: an internal error instead of a warning.
+    rc, out, err = run(capsys, "info", good_log, "--json", "--role", "gps=/camera/front/calibration")
+    assert rc == 0, err
+    assert "/camera/front/calibration is not a GPS fix" in err and "internal error" not in err
+    assert json.loads(out)["trajectory"]["source"] == "odometry"
+
+
 @pytest.mark.skipif(not EXTERNAL_FILES, reason=f"no external MCAP files at {EXTERNAL}")
 @pytest.mark.parametrize("path", EXTERNAL_FILES, ids=[p.name for p in EXTERNAL_FILES])
 def test_info_on_external_files_says_there_is_no_camera(capsys, path):
