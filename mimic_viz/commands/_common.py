@@ -74,7 +74,8 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     except Exception as e:  # a bug: still one line unless --debug
         if debug:
             traceback.print_exc()
-        print(f"error: internal error ({type(e).__name__}: {e}); rerun with --debug for the traceback",
+        first = (str(e).strip().splitlines() or [""])[0]  # e.g. polars appends its query plan
+        print(f"error: internal error ({type(e).__name__}: {first}); rerun with --debug for the traceback",
               file=sys.stderr)
         return 2
 

@@ -114,6 +114,19 @@ def test_debug_shows_the_traceback(capsys, tmp_path):
     assert err.strip().splitlines()[-1].startswith(f"error: {path}: ")
 
 
+def test_internal_error_with_a_multiline_message_is_still_one_line(capsys, good_log, monkeypatch):
+    import mimic_core.io.describe as describe
+
+    def boom(log):
+        raise RuntimeError("first line\n\nResolved plan until failure:\n  ...")
+
+    monkeypatch.setattr(describe, "describe_log", boom)
+    rc, _out, err = run(capsys, "info", good_log)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "RuntimeError: first line" in lines[0] and "--debug" in lines[0], err
+
+
 def _help_text(capsys, *argv):
     rc, out, err = run(capsys, *argv, "--help")
     assert rc == 0, err
