@@ -337,15 +337,28 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
 
 
 def write_index(out: Path, rows: list[dict]) -> Path:
-    """The index parquet (atomically), one row per sample id (the latest)."""
+    """The index parquet (atomically), one row per sample id (the latest).
+
+    Rows of earlier runs that this run did not redo (another ``--limit``,
+    ``--split`` or set of logs) are kept: the index always covers every
+    sample in ``out``.
+    """
     by_id = {r["id"]: r for r in rows}
     cols = {c: [r.get(c) for r in by_id.values()] for c in INDEX_COLUMNS}
     schema = {"id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64, "alpha": pl.Float64,
               "profile": pl.Utf8, "longitudinal": pl.Float64, "style": pl.Utf8, "status": pl.Utf8, "reason": pl.Utf8,
               "path": pl.Utf8, "hole_fraction": pl.Float64, "unfilled_fraction": pl.Float64, "split": pl.Utf8,
               "behavior": pl.Utf8, "weight": pl.Float64}
-    df = pl.DataFrame(cols, schema=schema).sort(["log", "t_ns", "alpha", "style"])
+    df = pl.DataFrame(cols, schema=schema)
     path = out / "index.parquet"
+    if path.is_file():
+        try:
+            earlier = pl.read_parquet(path).select(list(schema)).cast(schema)
+        except Exception:  # noqa: BLE001 - an unreadable old index is rebuilt from this run
+            earlier = None
+        if earlier is not None:
+            df = pl.concat([earlier.filter(~pl.col("id").is_in(list(by_id))), df])
+    df = df.sort(["log", "t_ns", "alpha", "style"])
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=".parquet")
     os.close(fd)
     try:

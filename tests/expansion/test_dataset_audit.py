@@ -127,3 +127,15 @@ def test_cli_augmentation_figure_rejects_a_bad_suffix_up_front(tmp_path, tiny_lo
     rc = main(["figure", str(tiny_log), "--frames", "100", "--augmentation", "--out", str(tmp_path / "f.xyz")])
     err = capsys.readouterr().err
     assert rc == 1 and "must be .png, .pdf or .svg" in err and "internal error" not in err
+
+
+def test_index_keeps_samples_of_earlier_runs(tmp_path, tiny_log):
+    cat = catalog_for(tiny_log)
+    out = tmp_path / "out"
+    cfg = small_cfg(alphas=(0.3,), styles=("none",))
+    first = expand(cat, out, cfg, logs=[tiny_log.parent], limit=1)
+    assert len(pl.read_parquet(first.index)) == 1
+    # a second run over other samples must not drop the first run's rows from the index
+    rest = expand(cat.slice(1), out, cfg, logs=[tiny_log.parent])
+    idx = pl.read_parquet(rest.index)
+    assert len(idx) == len(cat) and idx["id"].n_unique() == len(cat)
