@@ -159,6 +159,12 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                       "fuse": list(scfg.fuse), "windows": len(times)})
 
 
+def _finite_mean(values) -> float:
+    """Mean of the finite values (None, as json_ready writes non-finite ones, and inf are left out); NaN if none."""
+    xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    return float(np.mean(xs)) if xs else float("nan")
+
+
 def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: dict, params: dict) -> dict:
     def agg(key):
         v = np.array([f[key] for f in per_frame], float)
@@ -178,8 +184,8 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
         "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
         "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
         "noise_floor_psnr_db": M.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
-        "relit": {s: {"edge_similarity": float(np.mean([a for a, _, _ in v])), "ssim": float(np.mean([b for _, b, _ in v])),
-                      "psnr_db": float(np.mean([c for _, _, c in v]))} for s, v in relit.items() if v},
+        "relit": {s: {"edge_similarity": _finite_mean([a for a, _, _ in v]), "ssim": _finite_mean([b for _, b, _ in v]),
+                      "psnr_db": _finite_mean([c for _, _, c in v])} for s, v in relit.items() if v},
     }
     out["goals"] = {"psnr_db>=25": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
                     "unfilled<=0.05": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL)}

@@ -139,3 +139,15 @@ def test_index_keeps_samples_of_earlier_runs(tmp_path, tiny_log):
     rest = expand(cat.slice(1), out, cfg, logs=[tiny_log.parent])
     idx = pl.read_parquet(rest.index)
     assert len(idx) == len(cat) and idx["id"].n_unique() == len(cat)
+
+
+def test_combine_pools_relit_metrics_with_missing_values():
+    from mimic_core.expansion.audit import combine
+
+    base = {"per_frame": [], "noise_floor_psnr_db": None, "alpha": 0.5, "profile": "sin", "depth": "log",
+            "size": [32, 32], "fuse": [], "windows": 1}
+    a = dict(base, log="a", relit={"dusk": {"edge_similarity": 0.9, "ssim": 0.8, "psnr_db": None}})
+    b = dict(base, log="b", relit={"dusk": {"edge_similarity": 0.7, "ssim": 0.6, "psnr_db": 30.0}})
+    out = combine([a, b])
+    d = out["relit"]["dusk"]
+    assert d["edge_similarity"] == pytest.approx(0.8) and d["psnr_db"] == pytest.approx(30.0)
