@@ -93,7 +93,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     kinds = S.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
     abnormal = np.not_equal(kinds, None)
     full = S.full_window(seg, cfg)
-    window_abn = S.window_touches(abnormal, seg, cfg)
+    window_abn = S.window_touches(abnormal, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
     goal = S.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
     keep = S.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)

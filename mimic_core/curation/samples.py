@@ -54,8 +54,7 @@ def classify(t_q: np.ndarray, t_s: np.ndarray, v: np.ndarray, motion: Motion, cf
     """
     h = cfg.behavior_horizon_s
     dt = np.diff(t_s, prepend=t_s[0])
-    speed = np.maximum(np.abs(v), motion.speed * (~np.isfinite(v)))
-    dist_c = np.concatenate([[0.0], np.cumsum(speed * dt)])
+    dist_c = np.concatenate([[0.0], np.cumsum(np.abs(v) * dt)])
     v_c = np.concatenate([[0.0], np.cumsum(v * dt)])
     dyaw = np.diff(motion.yaw, prepend=motion.yaw[0])
     dyaw = np.where(motion.stationary, 0.0, dyaw)
@@ -151,8 +150,12 @@ def full_window(seg_of_sample: np.ndarray, cfg: CurationConfig) -> np.ndarray:
     return out
 
 
-def window_touches(flag: np.ndarray, seg_of_sample: np.ndarray, cfg: CurationConfig) -> np.ndarray:
-    """True where any sample of the (T_h + T) window around a sample is flagged."""
+def window_touches(flag: np.ndarray, cfg: CurationConfig) -> np.ndarray:
+    """True where any sample of the (T_h + T) window around a sample is flagged.
+
+    Windows are not cut at segment boundaries: only full-window samples (which lie
+    inside one segment) are kept for training anyway.
+    """
     S = len(flag)
     c = np.concatenate([[0], np.cumsum(flag)])
     i = np.arange(S)

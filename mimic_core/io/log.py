@@ -212,7 +212,7 @@ class Log:
                 for row in adapters.pose_rows(odo.schema_name, msg):
                     pose_t.append(m.log_time)
                     pose_rows.append(row)
-            elif ch is gps:
+            if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)
                 try:
                     row = adapters.gps_row(gps.schema_name, msg)
                 except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes

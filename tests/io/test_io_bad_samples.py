@@ -193,3 +193,20 @@ def test_json_topic_decodes(tmp_path):
         ch = log.channel("/status")
         assert ch.decodable and ch.message_encoding == "json" and ch.schema_encoding == "jsonschema"
         assert [m for _t, m in log.messages("/status")] == [{"k": k, "ok": True} for k in range(3)]
+
+
+def test_one_topic_in_both_pose_and_gps_roles(tmp_path):
+    """--role odometry=<the GPS topic>: the trajectory comes from GPS instead of being empty."""
+    import warnings
+
+    from mimic_core.io import open_log
+    from mimic_core.io.synthetic import write_synthetic_log
+
+    path = tmp_path / "r.mcap"
+    write_synthetic_log(path, 5.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(path, roles={"odometry": "/gps/fix"}) as log:
+            traj = log.trajectory
+            assert len(traj) == log.channel("/gps/fix").message_count
+            assert traj.pose_from_gps.all()
