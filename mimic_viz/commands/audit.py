@@ -36,15 +36,15 @@ def audit_cmd(
     res = [audit_log(p, alpha=alpha, profile=profile, depth=depth, windows=windows, size=parse_size(size),
                      fuse=() if no_fuse else None, dump=dump) for p in logs]
     out = combine(res) if len(res) > 1 else res[0]
-    if not out["frames"]:  # nothing was measured: an error in text and JSON mode alike
-        from mimic_core.expansion.errors import ExpansionError
-
-        raise ExpansionError(f"audit: no window of {', '.join(map(str, logs))} can be perturbed "
-                             f"(parked, turning or too short for alpha {alpha} m)")
     if as_json:
         print_json(out)
         return
     g = out["goals"]
+    if not out["frames"]:
+        from mimic_core.expansion.errors import ExpansionError
+
+        raise ExpansionError(f"audit: no window of {', '.join(map(str, logs))} can be perturbed "
+                             f"(parked, turning or too short for alpha {alpha} m)")
     print(f"{len(res)} log(s), {out['windows']} windows, {out['frames']} frames, alpha {alpha} m ({profile}), "
           f"depth {depth}")
     print(f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 25: {'met' if g['psnr_db>=25'] else 'NOT met'}); "
