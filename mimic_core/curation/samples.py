@@ -10,6 +10,7 @@ import numpy as np
 
 from mimic_core.curation.config import ABNORMAL_KINDS, CurationConfig
 from mimic_core.curation.motion import Motion
+from mimic_core.geometry import SE2
 
 #: priority when several quirks overlap (first wins)
 KIND_PRIORITY = ("heading_flip", "spin_in_place", "reversing", "gps_jump", "time_gap")
@@ -130,11 +131,9 @@ def goals(sample_idx: np.ndarray, seg_of_sample: np.ndarray, xs: np.ndarray, ys:
         use_ahead = strategy[idx] == "ahead"
         gx[idx] = np.where(use_ahead, ax, ex)
         gy[idx] = np.where(use_ahead, ay, ey)
-    dx, dy = gx - xs, gy - ys
-    c, sn = np.cos(yaws), np.sin(yaws)
-    ex_, ey_ = c * dx + sn * dy, -sn * dx + c * dy  # in the ego frame
-    d = np.hypot(ex_, ey_)
-    phi = np.arctan2(ey_, ex_)
+    ego = SE2(xs, ys, yaws).inverse().apply(np.stack([gx, gy], axis=-1))  # goal in each sample's ego frame
+    d = np.hypot(ego[:, 0], ego[:, 1])
+    phi = np.arctan2(ego[:, 1], ego[:, 0])
     return {"goal_strategy": strategy, "goal_x": gx, "goal_y": gy, "goal_d": d,
             "goal_cos": np.where(d > 1e-6, np.cos(phi), 1.0), "goal_sin": np.where(d > 1e-6, np.sin(phi), 0.0)}
 

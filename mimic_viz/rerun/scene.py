@@ -139,9 +139,10 @@ def future_world(trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON
 
 def world_to_ego_xy(xy: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """World points (F, H, 2) into the ego frames of F poses (x, y, yaw each (F,)) -> (F, H, 2)."""
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    dx, dy = xy[..., 0] - x[:, None], xy[..., 1] - y[:, None]
-    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+    from mimic_core.geometry import SE2
+
+    ego = SE2(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], np.asarray(yaw, float)[:, None])
+    return ego.inverse().apply(xy)
 
 
 def project_ego_ground(camera, mount, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
