@@ -38,6 +38,12 @@ def smooth_window(x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.column_stack([xs, ys, ys_yaw])
 
 
+def window_times(t_ns: int, cfg: CurationConfig) -> np.ndarray:
+    """The (T_h + T,) int64 sample times of the window around ``t_ns``: T_h - 1 before, T after, at sample_hz."""
+    period = int(round(1e9 / cfg.sample_hz))
+    return int(t_ns) + np.arange(-(cfg.history_frames - 1), cfg.future_frames + 1, dtype=np.int64) * period
+
+
 def sample_window(log, t_ns: int, cfg: CurationConfig | None = None) -> dict:
     """The raw and smoothed (T_h + T) window around sample time ``t_ns`` of an open log.
 
@@ -49,9 +55,7 @@ def sample_window(log, t_ns: int, cfg: CurationConfig | None = None) -> dict:
     cfg = cfg or CurationConfig()
     traj = log.trajectory
     motion = estimate_motion(traj)
-    period = int(round(1e9 / cfg.sample_hz))
-    k = np.arange(-(cfg.history_frames - 1), cfg.future_frames + 1)
-    ts = int(t_ns) + k * period
+    ts = window_times(t_ns, cfg)
     st = traj.states_at(ts)
     yaw = np.interp((ts - traj.t_ns[0]) / 1e9, motion.t_s, motion.yaw)
     raw = np.column_stack([st["x"], st["y"], yaw])

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from mimic_core.curation.config import CurationConfig
+from mimic_core.curation.smoothing import window_times
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
@@ -121,10 +122,7 @@ class WindowSynth:
         return Window(t_ns, np.column_stack([st["x"], st["y"], yaw]), st["z"], speed, flip, st["valid"])
 
     def window(self, t_ns: int) -> Window:
-        c = self.cfg.curation
-        period = int(round(1e9 / c.sample_hz))
-        k = np.arange(-(c.history_frames - 1), c.future_frames + 1)
-        return self.states(int(t_ns) + k * period)
+        return self.states(window_times(t_ns, self.cfg.curation))
 
     def frame_pose(self, k: int) -> SE3:
         w = self.states(np.array([self.log.frames.t_ns[k]]))

@@ -120,7 +120,12 @@ def _clean_times(t: np.ndarray, values: np.ndarray, what: str, source: str, issu
 
 
 def yaw_from_quaternions(q_wxyz: np.ndarray) -> np.ndarray:
-    """Yaw (rad) of (N, 4) wxyz quaternions (ZYX convention, z up)."""
+    """Yaw (rad) of (N, 4) wxyz quaternions (ZYX convention, z up).
+
+    Same formula as :func:`mimic_core.geometry.yaw_from_quat`, without its
+    normalisation: a recorded zero quaternion must not abort reading a whole
+    log (atan2 of unnormalised components gives the same yaw otherwise).
+    """
     w, x, y, z = q_wxyz.T
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 

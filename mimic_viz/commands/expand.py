@@ -58,7 +58,9 @@ def expand_cmd(
     synth = SynthConfig(size=parse_size(size), depth=depth, **({"fuse": ()} if no_fuse else {}))
     cfg = ExpandConfig(alphas=_floats(alpha, "--alpha"), styles=tuple(s.strip() for s in relight.split(",") if s.strip()),
                        profile=profile, longitudinal=longitudinal, split=split, every=every, synth=synth)
-    rows = eligible_rows(catalog, cfg)
+    rows = eligible_rows(catalog, cfg)  # only to size the progress bar (a lazy scan; expand() filters again)
+    if limit is not None:
+        rows = rows.head(int(limit))
     n_logs = rows["log"].n_unique() if len(rows) else 0
     with Progress(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
