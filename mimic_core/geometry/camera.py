@@ -26,7 +26,7 @@ from typing import ClassVar
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.geometry._backend import _is_torch, namespace
+from mimic_core.geometry._backend import namespace
 
 COCO_CAMERA_HEIGHT_M = 0.456
 """Height of the Coco front camera above the ground, metres."""

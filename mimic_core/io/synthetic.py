@@ -7,7 +7,6 @@ WGS84 with small noise. For realistic sidewalk logs use :mod:`mimic_core.sim`.
 
 from __future__ import annotations
 
-import math
 import os
 
 import cv2

@@ -351,7 +351,6 @@ class Renderer:
         return rgb, depth.reshape(self.H, self.W), sem.reshape(self.H, self.W)
 
     def _render_numba(self, scene, st, R, o, dx, dy, dz, az, out_idx, zcam, vign, valid, dyn, shift):
-        P = dx.shape[0]
         f32 = np.float32
         ox, oy, oz = (float(v) for v in o)
         b = self._scratch()

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_core.curation.truth import TRUTH_TOPIC
+from mimic_core.curation.truth import TRUTH_TOPIC  # noqa: F401 - re-exported to recording.py
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
@@ -43,14 +43,9 @@ def load_catalog(source) -> "pl.DataFrame":
     import polars as pl
 
     if isinstance(source, (str, os.PathLike)):
-        path = Path(source)
-        if not path.exists():
-            raise ConfigError(f"{path}: no such catalog")
-        try:
-            df = pl.read_parquet(path)
-        except Exception as e:  # polars raises its own types on a bad file
-            raise ConfigError(f"{path}: not a readable parquet catalog ({type(e).__name__}: {e})") from None
-        where = str(path)
+        from mimic_core.curation import scan_catalog
+
+        df, where = scan_catalog(source).collect(), str(source)  # one-line errors for a missing or bad file
     elif isinstance(source, pl.LazyFrame):
         df, where = source.collect(), "catalog"
     elif isinstance(source, pl.DataFrame):

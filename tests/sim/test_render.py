@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mimic_core.errors import ConfigError
-from mimic_core.geometry import SE2, SE3, CameraMount, camera_to_world, coco_front_camera, world_to_camera
+from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, world_to_camera
 import importlib
 
 R = importlib.import_module("mimic_core.sim.render")  # the module (the package exports the function)
