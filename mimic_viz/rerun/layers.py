@@ -19,6 +19,7 @@ import numpy as np
 import rerun as rr
 
 from mimic_viz.rerun import entities as E
+from mimic_viz.rerun.layer_table import LAYER_TABLE
 from mimic_viz.rerun.scene import FUTURE_MARKS_S, FUTURE_STEP_S, LogScene, runs
 
 
@@ -459,22 +460,13 @@ class Layer:
     default: bool = True
 
 
-LAYERS: dict[str, Layer] = {layer.name: layer for layer in [
-    Layer("image", log_image, "the camera stream (encoded JPEG, passed through)"),
-    Layer("depth", log_depth, "metric depth per frame"),
-    Layer("semantic", log_semantic, "semantic classes per frame"),
-    Layer("pose", log_pose, "robot pose, body, camera frustum and odometry path (3-D)"),
-    Layer("gps", log_gps, "GPS path and fixes, GPS-odometry disagreement"),
-    Layer("future", log_future, "ground-truth future (8 s) in 3-D and projected into the fisheye"),
-    Layer("cloud", log_cloud, "coloured point cloud from depth, every few frames"),
-    Layer("series", log_series, "speed and yaw rate"),
-    Layer("labels", log_labels, "curation labels and simulator truth as lanes and text"),
-    Layer("goal", log_goal, "the catalog's goal point, in 3-D and in the image"),
-    Layer("map", log_map, "GPS on a map (the viewer needs internet map tiles)", default=False),
-    Layer("expansion", lambda rec, scene, opts: _expansion().log_expansion(rec, scene, opts),
-          "perturbed windows: shifted paths, recovery labels, synthesised views with holes, relit (slow)",
-          default=False),
-]}
+_LOGGERS: dict[str, Callable] = {
+    "image": log_image, "depth": log_depth, "semantic": log_semantic, "pose": log_pose, "gps": log_gps,
+    "future": log_future, "cloud": log_cloud, "series": log_series, "labels": log_labels, "goal": log_goal,
+    "map": log_map, "expansion": lambda rec, scene, opts: _expansion().log_expansion(rec, scene, opts),
+}
+assert set(_LOGGERS) == {n for n, _, _ in LAYER_TABLE}, "layer_table.py and _LOGGERS must name the same layers"
+LAYERS: dict[str, Layer] = {n: Layer(n, _LOGGERS[n], h, d) for n, h, d in LAYER_TABLE}
 
 
 def _expansion():

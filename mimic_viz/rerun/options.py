@@ -28,7 +28,6 @@ BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer bin
 
 
 def layers_help() -> str:
-    from mimic_viz.rerun.layers import LAYERS
+    from mimic_viz.rerun.layer_table import LAYER_TABLE  # not .layers: that imports Rerun
 
-    return "Layers: " + "; ".join(f"{n} ({'default' if l.default else 'opt-in'}): {l.help}"
-                                  for n, l in LAYERS.items()) + "."
+    return "Layers: " + "; ".join(f"{n} ({'default' if d else 'opt-in'}): {h}" for n, h, d in LAYER_TABLE) + "."
