@@ -1,0 +1,109 @@
+"""Checkpoints: ``model.safetensors`` + ``config.json`` + ``anchors.safetensors`` in one directory.
+
+No pickle anywhere. ``config.json`` holds ``{"format": "mimic-policy",
+"model_config": {...}, "config_hash": "...", "extra": {...}}``; ``extra`` is
+whatever JSON-serialisable dict the caller passes (training step, metrics, ...).
+Each file is written to a temporary name and renamed, the config last, so a
+directory with a ``config.json`` holds a complete checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ..errors import ConfigError, MimicError
+from .anchors import AnchorError, Anchors
+from .config import ModelConfig
+from .policy import MimicPolicy
+
+MODEL_FILE = "model.safetensors"
+CONFIG_FILE = "config.json"
+ANCHORS_FILE = "anchors.safetensors"
+
+
+class CheckpointError(MimicError):
+    """A checkpoint directory cannot be read; the message names the file."""
+
+
+def _atomic(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors | None = None,
+                    extra: dict[str, Any] | None = None) -> Path:
+    """Write the checkpoint into ``directory`` (created if needed); returns it."""
+    from safetensors.torch import save_file
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    anchors = policy.anchors if anchors is None else anchors
+    state = {k: v.detach().cpu().contiguous().clone() for k, v in policy.state_dict().items()}
+    doc = {"format": "mimic-policy", "model_config": policy.config.to_dict(),
+           "config_hash": policy.config.config_hash(), "extra": extra or {}}
+    try:
+        text = json.dumps(doc, indent=2, sort_keys=True)
+    except TypeError as e:
+        raise ConfigError(f"{directory / CONFIG_FILE}: extra is not JSON-serialisable ({e})") from None
+    _atomic(directory / MODEL_FILE, lambda tmp: save_file(state, tmp, metadata={"format": "pt"}))
+    _atomic(directory / ANCHORS_FILE, anchors.save)
+    _atomic(directory / CONFIG_FILE, lambda tmp: Path(tmp).write_text(text + "\n"))
+    return directory
+
+
+def read_checkpoint_config(directory: str | Path) -> tuple[ModelConfig, dict[str, Any]]:
+    """``(config, extra)`` from ``directory/config.json`` without loading weights."""
+    path = Path(directory) / CONFIG_FILE
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint config")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{path}: not a readable JSON checkpoint config ({e})") from None
+    if not isinstance(doc, dict) or doc.get("format") != "mimic-policy" or "model_config" not in doc:
+        raise CheckpointError(f"{path}: not a mimic policy checkpoint config")
+    config = ModelConfig.from_dict(doc["model_config"], where=str(path))
+    return config, dict(doc.get("extra") or {})
+
+
+def load_checkpoint(directory: str | Path, map_location: str | torch.device = "cpu"
+                    ) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
+    """``(policy in eval mode, anchors, extra)``; strict: every weight must be present and used."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    directory = Path(directory)
+    config, extra = read_checkpoint_config(directory)
+    try:
+        anchors = Anchors.load(directory / ANCHORS_FILE)
+    except AnchorError as e:
+        raise CheckpointError(str(e)) from None
+    model_path = directory / MODEL_FILE
+    if not model_path.is_file():
+        raise CheckpointError(f"{model_path}: no such model weights file")
+    try:
+        state = load_file(str(model_path), device=str(map_location))
+    except (SafetensorError, OSError, ValueError) as e:
+        raise CheckpointError(f"{model_path}: not a safetensors weights file ({str(e).splitlines()[0]})") from None
+    try:
+        policy = MimicPolicy(config, anchors, load_pretrained=False)
+    except ConfigError as e:
+        raise CheckpointError(f"{directory}: {e}") from None
+    result = policy.load_state_dict(state, strict=False)
+    if result.missing_keys or result.unexpected_keys:
+        what = ("missing", result.missing_keys) if result.missing_keys else ("unexpected", result.unexpected_keys)
+        raise CheckpointError(f"{model_path}: {len(what[1])} {what[0]} weight(s), e.g. {what[1][0]!r}")
+    policy.to(map_location).eval()
+    return policy, anchors, extra

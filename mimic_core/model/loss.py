@@ -1,0 +1,132 @@
+"""The MIMIC training loss.
+
+Per decoder layer, for each horizon h (I, S, M, L of T_h steps):
+
+- the positive mode: the anchor whose point at the sample's *reference step* is
+  nearest (x, y) to the ground truth there. The reference step is the horizon's
+  endpoint, or the last valid step inside the horizon when the log ends before
+  it; a sample with no valid step inside the horizon is left out of that
+  horizon's terms.
+- regression: smooth L1 (``smooth_l1_beta``) between the positive mode's
+  predicted trajectory and the ground truth over the valid steps, on x, y (m)
+  and psi (rad, the difference wrapped to [-pi, pi]); mean over valid
+  elements per sample.
+- score: BCE with logits, target 1 for the positive anchor and 0 for the
+  others, summed over the K anchors; weighted by ``score_loss_weight``
+  (lambda).
+
+Plus the query-free regression (same smooth L1 over the first ``qf_steps``).
+Per-sample terms are averaged with the catalog's sample weights over the
+samples included; the layer total is ``sum_h (reg_h + lambda * bce_h) + qf``,
+and the loss is the mean of the layer totals.
+
+A perfect prediction (trajectories equal to the ground truth, logits at +inf
+for the positive and -inf elsewhere, in practice +/-1e4) gives exactly 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch.nn import functional as F
+
+from .anchors import Anchors
+from .config import HEAD_NAMES, ModelConfig
+from .decoder import PolicyOutput
+
+
+def wrap_angle(a: torch.Tensor) -> torch.Tensor:
+    """Angles to [-pi, pi)."""
+    return torch.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
+def reference_steps(valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``valid (B, T_i)`` -> (index of the last valid step (B,) long, any valid (B,) bool)."""
+    steps = valid.shape[1]
+    idx = torch.arange(steps, device=valid.device).expand_as(valid)
+    last = torch.where(valid, idx, torch.full_like(idx, -1)).amax(dim=1)
+    return last.clamp(min=0), last >= 0
+
+
+def positive_modes(anchors: torch.Tensor, future: torch.Tensor, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The positive anchor per sample for one horizon.
+
+    anchors (K, T_i, 3); future (B, >=T_i, 3); valid (B, >=T_i) bool ->
+    (anchor index (B,) long, included (B,) bool). Distance in x, y at the
+    reference step (the endpoint or the last valid step before it).
+    """
+    steps = anchors.shape[1]
+    ref, included = reference_steps(valid[:, :steps])
+    gt = future[torch.arange(future.shape[0], device=future.device), ref, :2]  # (B, 2)
+    anchor_pts = anchors[:, :, :2].permute(1, 0, 2)[ref]  # (B, K, 2)
+    dist = (anchor_pts - gt.unsqueeze(1)).square().sum(-1)
+    return dist.argmin(dim=1), included
+
+
+def trajectory_error(pred: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, beta: float) -> torch.Tensor:
+    """Smooth L1 per sample: pred, gt (B, T_i, 3), valid (B, T_i) -> (B,) mean over valid x, y, psi.
+    Samples with no valid step get 0."""
+    diff = torch.cat([pred[..., :2] - gt[..., :2], wrap_angle(pred[..., 2:] - gt[..., 2:])], dim=-1)
+    per = F.smooth_l1_loss(diff, torch.zeros_like(diff), reduction="none", beta=beta) if beta > 0 \
+        else diff.abs()
+    mask = valid.unsqueeze(-1).to(per.dtype)
+    return (per * mask).sum(dim=(1, 2)) / (3.0 * valid.sum(dim=1).clamp(min=1).to(per.dtype))
+
+
+def weighted_mean(values: torch.Tensor, weight: torch.Tensor, included: torch.Tensor) -> torch.Tensor:
+    """Sum(w * v) / sum(w) over included samples; 0 (with a gradient path) when none is."""
+    w = weight * included.to(weight.dtype)
+    total = w.sum()
+    return (values * w).sum() / total.clamp(min=1e-12)
+
+
+def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: Anchors,
+                config: ModelConfig) -> tuple[torch.Tensor, dict[str, float]]:
+    """``(loss scalar, parts)``; parts: ``reg_<h>``, ``bce_<h>`` per head, ``qf``, ``loss``, each
+    averaged over layers, and ``loss_last`` (the last layer's total) as floats."""
+    future = batch["future"]
+    valid = batch["valid"].to(torch.bool)
+    weight = batch.get("weight")
+    if weight is None:
+        weight = torch.ones(future.shape[0], dtype=future.dtype, device=future.device)
+    weight = weight.to(future.dtype)
+    lam = config.score_loss_weight
+    beta = config.smooth_l1_beta
+    b = future.shape[0]
+    rows = torch.arange(b, device=future.device)
+
+    positives = {}
+    for name in HEAD_NAMES:
+        a = anchors[name].to(future.device)
+        positives[name] = positive_modes(a, future, valid)
+    qf_steps = config.qf_steps
+    qf_valid = valid[:, :qf_steps]
+    qf_included = qf_valid.any(dim=1)
+
+    layer_totals = []
+    sums: dict[str, torch.Tensor] = {}
+    for layer in output.layers:
+        total = torch.zeros((), dtype=future.dtype, device=future.device)
+        for name in HEAD_NAMES:
+            steps = anchors[name].shape[1]
+            pos, included = positives[name]
+            pred = layer.trajs[name][rows, pos]
+            reg = weighted_mean(trajectory_error(pred, future[:, :steps], valid[:, :steps], beta), weight, included)
+            logits = layer.scores[name]
+            target = F.one_hot(pos, logits.shape[1]).to(logits.dtype)
+            bce_per = F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=1)
+            bce = weighted_mean(bce_per, weight, included)
+            total = total + reg + lam * bce
+            sums[f"reg_{name}"] = sums.get(f"reg_{name}", 0) + reg.detach()
+            sums[f"bce_{name}"] = sums.get(f"bce_{name}", 0) + bce.detach()
+        qf = weighted_mean(trajectory_error(layer.qf, future[:, :qf_steps], qf_valid, beta), weight, qf_included)
+        total = total + qf
+        sums["qf"] = sums.get("qf", 0) + qf.detach()
+        layer_totals.append(total)
+    n = len(layer_totals)
+    loss = torch.stack(layer_totals).mean()
+    parts = {k: float(v) / n for k, v in sums.items()}
+    parts["loss"] = float(loss.detach())
+    parts["loss_last"] = float(layer_totals[-1].detach())
+    return loss, parts

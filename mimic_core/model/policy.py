@@ -1,0 +1,134 @@
+"""``MimicPolicy``: the multi-scale imitation policy (encoder + anchor decoder).
+
+Batch in (``dict[str, Tensor]``, see the train data contract): ``images``
+(B, T_h, 3, H, W) uint8 oldest first, ``frame_dt`` (B, T_h) s, ``ego``
+(B, T_h, 4), ``goal`` (B, 3), ``camera`` (B, 16); the loss also reads
+``future`` (B, T, 3), ``valid`` (B, T) and ``weight`` (B,).
+
+Out: a :class:`~mimic_core.model.decoder.PolicyOutput` with every decoder
+layer's scores, trajectories (per head I, S, M, L) and query-free trajectory;
+:meth:`MimicPolicy.final_modes` turns the last layer's head L into the top
+modes after NMS.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ..errors import ConfigError, ShapeError
+from .anchors import Anchors
+from .config import HEAD_NAMES, ModelConfig
+from .decoder import Decoder, PolicyOutput
+from .encoder import ContextEncoder, FrameEncoder, draw_token_mask
+from .nms import greedy_nms
+
+INPUT_KEYS = ("images", "frame_dt", "ego", "goal", "camera")
+
+
+class MimicPolicy(nn.Module):
+    """``MimicPolicy(config, anchors)``; ``load_pretrained=False`` skips reading pretrained
+    backbone weights (used when a checkpoint's weights follow)."""
+
+    def __init__(self, config: ModelConfig, anchors: Anchors, load_pretrained: bool = True):
+        super().__init__()
+        if not isinstance(config, ModelConfig):
+            raise ConfigError(f"MimicPolicy: config must be a ModelConfig, got {type(config).__name__}")
+        if not anchors.matches(config.anchors_per_horizon, config.horizons):
+            raise ConfigError(f"MimicPolicy: anchors have k={anchors.k}, horizons={anchors.horizons} but the "
+                              f"config has anchors_per_horizon={config.anchors_per_horizon!r}, "
+                              f"horizons={config.horizons!r}")
+        self.config = config
+        self.anchors = anchors
+        for name in HEAD_NAMES:  # buffers so they follow .to(device); saved in anchors.safetensors
+            self.register_buffer(f"anchor_{name}", anchors[name].clone(), persistent=False)
+        self.frame_encoder = FrameEncoder(config, load_pretrained=load_pretrained)
+        self.context_encoder = ContextEncoder(config)
+        self.decoder = Decoder(config)
+
+    # -- pieces (also used by streaming and ONNX export) -----------------------------------------
+
+    def anchor_tensors(self) -> dict[str, torch.Tensor]:
+        return {name: getattr(self, f"anchor_{name}") for name in HEAD_NAMES}
+
+    def encode_history(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``images (B, T_h, 3, H, W)`` uint8 -> coarse (B, T_h, D), fine tokens of the last frame (B, G*G, D)."""
+        b, t = images.shape[:2]
+        fe = self.frame_encoder
+        glob, patches = fe.run_backbone(images.reshape(b * t, *images.shape[2:]))
+        coarse = fe.coarse_proj(glob).reshape(b, t, -1)
+        last = patches.reshape(b, t, *patches.shape[1:])[:, -1]
+        from .backbones import pool_patch_grid
+
+        fine = fe.fine_proj(pool_patch_grid(last, self.config.fine_grid))
+        return coarse, fine
+
+    def decode(self, coarse: torch.Tensor, fine: torch.Tensor, frame_dt: torch.Tensor, ego: torch.Tensor,
+               goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None) -> PolicyOutput:
+        """Per-frame features + state -> outputs of every decoder layer (shapes: see ContextEncoder)."""
+        context = self.context_encoder(coarse, fine, frame_dt, ego, goal, camera, token_mask)
+        return PolicyOutput(self.decoder(context, self.anchor_tensors()))
+
+    # -- the model ---------------------------------------------------------------------------------
+
+    def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
+                mask_tokens: bool | None = None) -> PolicyOutput:
+        """Batch -> :class:`PolicyOutput`. Tokens are masked when ``mask_tokens`` (default: in
+        training mode), drawn from ``generator`` (default: torch's global RNG)."""
+        self.check_batch(batch)
+        coarse, fine = self.encode_history(batch["images"])
+        if mask_tokens is None:
+            mask_tokens = self.training
+        token_mask = None
+        if mask_tokens and (self.config.goal_mask_p > 0 or self.config.token_mask_p > 0):
+            token_mask = draw_token_mask(coarse.shape[0], self.config, generator, device=coarse.device)
+        return self.decode(coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"],
+                           token_mask)
+
+    def final_modes(self, output: PolicyOutput) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Last layer, head L, greedy NMS on endpoints -> trajs (B, M, T, 3), scores (B, M)
+        sigmoid probabilities, anchor indices (B, M) long; best first."""
+        return final_modes(output.last.scores["L"], output.last.trajs["L"], self.config.final_modes,
+                           self.config.nms_threshold_m)
+
+    def check_batch(self, batch: dict[str, torch.Tensor]) -> None:
+        c = self.config
+        missing = [k for k in INPUT_KEYS if k not in batch]
+        if missing:
+            raise ShapeError(f"policy batch: missing key(s) {', '.join(missing)}")
+        images = batch["images"]
+        if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
+            raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, {c.image_size}), "
+                             f"got {tuple(images.shape)}")
+        if images.dtype != torch.uint8:
+            raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
+        b = images.shape[0]
+        want = {"frame_dt": (b, c.history), "ego": (b, c.history, 4), "goal": (b, 3), "camera": (b, 16)}
+        for key, shape in want.items():
+            if tuple(batch[key].shape) != shape:
+                raise ShapeError(f"policy batch: {key} expected {shape}, got {tuple(batch[key].shape)}")
+
+    def num_parameters(self, trainable_only: bool = False) -> int:
+        return sum(p.numel() for p in self.parameters() if p.requires_grad or not trainable_only)
+
+    def parameter_counts(self) -> dict[str, int]:
+        """Parameters per part: backbone, frame projections, context encoder, decoder, total."""
+        fe = self.frame_encoder
+        backbone = sum(p.numel() for p in fe.backbone.parameters())
+        return {
+            "backbone": backbone,
+            "frame_projection": sum(p.numel() for p in fe.parameters()) - backbone,
+            "context_encoder": sum(p.numel() for p in self.context_encoder.parameters()),
+            "decoder": sum(p.numel() for p in self.decoder.parameters()),
+            "total": self.num_parameters(),
+            "trainable": self.num_parameters(trainable_only=True),
+        }
+
+
+def final_modes(scores_l: torch.Tensor, trajs_l: torch.Tensor, m: int, threshold_m: float
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """scores (B, K) logits, trajs (B, K, T, 3) -> (trajs (B, m, T, 3), probs (B, m), idx (B, m))."""
+    probs = torch.sigmoid(scores_l)
+    idx = greedy_nms(trajs_l[:, :, -1, :2], probs, m, threshold_m)
+    trajs = torch.gather(trajs_l, 1, idx[:, :, None, None].expand(-1, -1, trajs_l.shape[2], trajs_l.shape[3]))
+    return trajs, torch.gather(probs, 1, idx), idx
