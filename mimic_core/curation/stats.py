@@ -47,5 +47,15 @@ def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) 
         "classes_after_balancing": {r[0]: r[1] for r in after.sort("behavior").iter_rows()},
         "abnormal_by_kind": {str(r[0]): r[1] for r in kinds.sort("abnormal_kind").iter_rows()},
         "splits": {r[0]: r[1] for r in per_log.group_by("split").len().sort("split").iter_rows()},
+        "split_scheme": _split_scheme(lf),
         "per_log": per_log.to_dicts(),
     }
+
+
+def _split_scheme(lf: pl.LazyFrame) -> dict:
+    """The split training uses (mimic_core.train.splits: whole logs, or time blocks on few logs)."""
+    from mimic_core.train.splits import assign_splits
+
+    cols = [c for c in ("log", "t_ns", "split", "keep") if c in lf.collect_schema().names()]
+    _, info = assign_splits(lf.select(cols))
+    return info.to_dict()
