@@ -58,6 +58,7 @@ import torch
 from torch.utils.data import Dataset, Sampler
 
 from mimic_core.train.errors import DataError
+from mimic_core.train.frame_cache import nearest_rows
 from mimic_core.train.splits import SplitConfig, SplitInfo, assign_splits
 
 #: relighting styles drawn by the sensor augmentation
@@ -153,7 +154,7 @@ class LogData:
     motion_yaw: np.ndarray
     frame_t_ns: np.ndarray
     camera: np.ndarray
-    sidecar: Path
+    sidecar: Path | None  # None: opened without images (futures only)
 
     def states(self, t_ns: np.ndarray) -> dict[str, np.ndarray]:
         """x, y, yaw (de-flipped), v, w, valid at times (any shape)."""
@@ -174,14 +175,16 @@ def to_ego(x, y, yaw, x0, y0, yaw0):
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - yaw0)
 
 
-def open_log_data(path: Path, size: int, cache_dir: Path, frames: Iterable[int] | None, hz: float,
+def open_log_data(path: Path, size: int, cache_dir: Path | None, frames: Iterable[int] | None, hz: float,
                   progress: Callable[[int, int], None] | None = None) -> LogData:
-    """Read what the dataset needs of one log and make sure its frame cache is built."""
+    """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None)."""
     from mimic_core.curation.motion import estimate_motion
     from mimic_core.io import open_log
     from mimic_core.train.frame_cache import ensure_cache
 
-    cache, _ = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress)
+    sidecar = None
+    if cache_dir is not None:
+        sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress)[0].sidecar
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
         with open_log(path) as log:
@@ -189,7 +192,7 @@ def open_log_data(path: Path, size: int, cache_dir: Path, frames: Iterable[int] 
             motion = estimate_motion(traj)
             cam = camera_vector(log.camera, log.mount)
             frame_t = log.frames.t_ns.copy()
-    return LogData(path.name, path, traj, motion.t_s, motion.yaw, frame_t, cam, cache.sidecar)
+    return LogData(path.name, path, traj, motion.t_s, motion.yaw, frame_t, cam, sidecar)
 
 
 def catalog_hash(path: str | os.PathLike) -> str:
@@ -225,13 +228,15 @@ class PolicyDataset(Dataset):
     catalog); expansions: a ``mimic expand`` output folder; rows: a
     function that narrows the selected catalog rows (e.g. ``lambda df: df.head(8)``);
     keep_only: False also takes rows curation did not keep (their futures
-    may run past the log's end: see ``valid``).
+    may run past the log's end: see ``valid``); with_images: False builds no
+    frame cache and serves no items (the futures, ego states and metadata
+    only, e.g. for anchors).
     """
 
     def __init__(self, catalog, split: str = "train", cfg: DataConfig | None = None, *,
                  logs: Iterable[str | os.PathLike] | None = None, cache_dir: str | os.PathLike | None = None,
                  expansions: str | os.PathLike | None = None, keep_only: bool = True,
-                 rows: Callable[[pl.DataFrame], pl.DataFrame] | None = None,
+                 rows: Callable[[pl.DataFrame], pl.DataFrame] | None = None, with_images: bool = True,
                  progress: Callable[[str, int, int], None] | None = None):
         from mimic_core.expansion.dataset import find_log_paths
         from mimic_core.train.frame_cache import default_cache_dir
@@ -274,9 +279,12 @@ class PolicyDataset(Dataset):
         for name in names:
             frames = full.filter(pl.col("log") == name)["frame"].to_numpy()
             cb = None if progress is None else (lambda d, t, name=name: progress(name, d, t))
-            self.logs[name] = open_log_data(paths[name], self.cfg.image_size, self.cache_dir, frames,
-                                            self.cfg.sample_hz, cb)
+            self.logs[name] = open_log_data(paths[name], self.cfg.image_size,
+                                            self.cache_dir if with_images else None, frames, self.cfg.sample_hz, cb)
+        self.with_images = with_images
         self._log_names = list(self.logs)
+        #: the selected catalog rows (one per regular sample, in sample order)
+        self.selected = sel
         self._build_regular(sel)
         self._caches: dict = {}
         self._relighter = None
@@ -322,13 +330,14 @@ class PolicyDataset(Dataset):
             if not len(i):
                 continue
             ld = self.logs[name]
-            cache = open_cache(ld.sidecar)
+            # history frames: the cached frames nearest the 5 Hz grid (without images: any frame)
+            table = open_cache(ld.sidecar).t_ns if ld.sidecar is not None else ld.frame_t_ns
             self.log_of[i] = li
             t_now = t_all[i]
             grid = t_now[:, None] + np.arange(-(Th - 1), 1, dtype=np.int64) * p
-            rows = cache.rows_at(grid.ravel()).reshape(grid.shape)
-            rows[:, -1] = cache.rows_at(t_now)
-            t_fr = cache.t_ns[rows]
+            rows = nearest_rows(table, grid)
+            rows[:, -1] = nearest_rows(table, t_now)
+            t_fr = table[rows]
             self.rows[i] = rows
             self.frame_dt[i] = (t_fr - t_fr[:, -1:]) / 1e9
             now = ld.states(t_now)
@@ -376,6 +385,8 @@ class PolicyDataset(Dataset):
     def _cache(self, li: int):
         from mimic_core.train.frame_cache import open_cache
 
+        if not self.with_images:
+            raise DataError("this dataset was opened with_images=False: it serves futures only")
         c = self._caches.get(li)
         if c is None:
             c = self._caches[li] = open_cache(self.logs[self._log_names[li]].sidecar)
@@ -418,21 +429,31 @@ class PolicyDataset(Dataset):
         return out
 
     def _corrective(self, j: int) -> dict:
-        import cv2
-
         from mimic_core.expansion.dataset import load_sample
 
-        c = self.cfg
         r = self.corrective.row(j, named=True)
-        s = load_sample(self.expansions / r["path"])
+        path = self.expansions / r["path"]
+        meta = {"sample_id": r["id"], "log": r["log"], "t_ns": int(r["t_ns"]), "frame": int(r["frame"]),
+                "split": r["split"], "subset": "recovery", "behavior": r["behavior"]}
+        return self.corrective_item(load_sample(path), meta, float(r["weight"] or 0.0), where=path)
+
+    def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample") -> dict:
+        """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).
+
+        The last T_h views, resized to S; ego x, y from the shifted history, v and w from the log at
+        the history frames (w plus the perturbation's heading rate); the label is the shifted future.
+        """
+        import cv2
+
+        c = self.cfg
         th = s["images"].shape[0]
         if th < c.history:
-            raise DataError(f"{self.expansions / r['path']}: {th} history frames, the model needs {c.history}")
+            raise DataError(f"{where}: {th} history frames, the model needs {c.history}")
         imgs = s["images"][th - c.history:]
         if imgs.shape[1] != c.image_size or imgs.shape[2] != c.image_size:
             imgs = np.stack([cv2.resize(im, (c.image_size, c.image_size), interpolation=cv2.INTER_AREA)
                              for im in imgs])
-        ld = self.logs[r["log"]]
+        ld = self.logs[meta["log"]]
         frames = s["frames"][th - c.history:]
         t_fr = ld.frame_t_ns[np.clip(frames, 0, len(ld.frame_t_ns) - 1)]
         st = ld.states(t_fr)
@@ -442,14 +463,12 @@ class PolicyDataset(Dataset):
         ego[-1, 2:] = 0.0
         fut = s["future_smoothed"] if c.smooth_future else s["future"]
         if fut.shape[0] < c.future:
-            raise DataError(f"{self.expansions / r['path']}: {fut.shape[0]} future steps, the model needs {c.future}")
-        meta = {"sample_id": r["id"], "log": r["log"], "t_ns": int(r["t_ns"]), "frame": int(r["frame"]),
-                "split": r["split"], "subset": "recovery", "behavior": r["behavior"]}
+            raise DataError(f"{where}: {fut.shape[0]} future steps, the model needs {c.future}")
         return {"images": np.ascontiguousarray(imgs.transpose(0, 3, 1, 2)),
                 "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego,
-                "goal": s["goal"].astype(np.float32), "camera": ld.camera,
-                "future": fut[: c.future].astype(np.float32), "valid": np.ones(c.future, bool),
-                "weight": np.float32(r["weight"] or 0.0), "meta": meta}
+                "goal": np.asarray(s["goal"], np.float32), "camera": ld.camera,
+                "future": np.asarray(fut[: c.future], np.float32), "valid": np.ones(c.future, bool),
+                "weight": np.float32(weight), "meta": meta}
 
     # -- whole-split arrays -----------------------------------------------------------
     def regular_futures(self) -> tuple[np.ndarray, np.ndarray]:

@@ -58,11 +58,8 @@ class FrameCache:
         return len(self.frames)
 
     def rows_at(self, t_ns: np.ndarray) -> np.ndarray:
-        """Row of the cached frame nearest to each time (M,) -> (M,) int64."""
-        t = np.asarray(t_ns, np.int64)
-        j = np.clip(np.searchsorted(self.t_ns, t), 0, len(self.t_ns) - 1)
-        jm = np.clip(j - 1, 0, len(self.t_ns) - 1)
-        return np.where(np.abs(self.t_ns[jm] - t) <= np.abs(self.t_ns[j] - t), jm, j)
+        """Row of the cached frame nearest to each time (any shape) -> int64 of that shape."""
+        return nearest_rows(self.t_ns, t_ns)
 
     def rows_of(self, frames: np.ndarray) -> np.ndarray:
         """Rows of these camera frames (M,) -> (M,) int64; raises if one is not cached."""
@@ -72,6 +69,14 @@ class FrameCache:
         if missing.any():
             raise CacheError(f"{self.sidecar}: frame {int(f[missing][0])} is not in the cache")
         return j
+
+
+def nearest_rows(table: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
+    """Index of the time in the sorted ``table`` (N,) nearest to each of ``t_ns`` (any shape)."""
+    t = np.asarray(t_ns, np.int64)
+    j = np.clip(np.searchsorted(table, t), 0, len(table) - 1)
+    jm = np.clip(j - 1, 0, len(table) - 1)
+    return np.where(np.abs(table[jm] - t) <= np.abs(table[j] - t), jm, j)
 
 
 def sidecar_path(cache_dir: str | os.PathLike, log_name: str, size: int) -> Path:
@@ -269,4 +274,4 @@ def build_cache(log_path: str | os.PathLike, size: int, cache_dir: str | os.Path
 
 
 __all__ = ["CACHE_VERSION", "FrameCache", "build_cache", "default_cache_dir", "ensure_cache", "grid_frames",
-           "open_cache", "sidecar_path"]
+           "nearest_rows", "open_cache", "sidecar_path"]

@@ -1,0 +1,480 @@
+"""Training the policy (``mimic train``): one loop that reads top to bottom.
+
+``train(TrainConfig)`` builds the training and validation datasets over a
+catalog (+ optional ``mimic expand`` outputs), computes the anchors from the
+training futures (or loads ``anchors``), and runs AdamW with linear warmup and
+cosine decay. Every ``eval_interval`` steps it measures the validation loss and
+minADE_1s of the final modes; every ``ckpt_interval`` steps it saves a
+checkpoint. A run directory::
+
+    RUN_DIR/run.json                     the TrainConfig, the data (counts, split scheme), the model config
+    RUN_DIR/anchors.safetensors          the anchors the run uses
+    RUN_DIR/metrics.csv                  step, elapsed_s, lr, train_loss, val_loss, val_minade_1s, samples_per_s
+    RUN_DIR/tb/events.out.tfevents.*     the same scalars for TensorBoard
+    RUN_DIR/checkpoints/step_000400/     model.safetensors, config.json, anchors.safetensors (the model's
+                                         checkpoint) + train_state.safetensors / train_state.json
+                                         (AdamW moments, torch RNG states, step; no pickle)
+    RUN_DIR/checkpoints/latest           the name of the newest complete checkpoint
+
+Resuming (``resume=True``) loads the newest checkpoint and continues; an
+interruption loses at most one checkpoint interval. Runs are deterministic for
+a seed on a CPU: batch s is a pure function of (seed, s) (:class:`~.data.StepSampler`),
+the weights start from ``torch.manual_seed(seed)``, token masking draws from its
+own generator, and both RNG states travel in the checkpoint, so a resumed run
+ends with the same weights as an uninterrupted one. The learning-rate schedule
+is a function of the step (:func:`get_lr`), so it needs no saved state.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from mimic_core.errors import ConfigError
+from mimic_core.train.errors import TrainError
+
+#: settings a resumed run may change (how it runs, not what it computes; another device or thread
+#: count can change the floating-point results, so determinism holds only when they are kept)
+RUNTIME_FIELDS = ("max_steps", "workers", "threads", "device")
+CSV_COLUMNS = ("step", "elapsed_s", "lr", "train_loss", "val_loss", "val_minade_1s", "samples_per_s")
+STATE_TENSORS = "train_state.safetensors"
+STATE_JSON = "train_state.json"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run. lr is the peak learning rate (after ``warmup_steps``), decayed by a cosine
+    to ``lr * min_lr_ratio`` at ``max_steps``; intervals in steps; ``model`` overrides fields of the preset."""
+
+    catalog: str
+    out: str
+    preset: str = "cpu-small"
+    model: dict = field(default_factory=dict)
+    expansions: str | None = None
+    corrective_ratio: float = 0.25
+    relight: bool = False
+    logs: tuple[str, ...] | None = None
+    cache_dir: str | None = None
+    anchors: str | None = None
+    max_steps: int = 1000
+    batch_size: int = 32
+    lr: float = 5e-4
+    min_lr_ratio: float = 0.1
+    warmup_steps: int = 50
+    weight_decay: float = 0.01
+    grad_clip: float = 1.0
+    eval_interval: int = 100
+    eval_samples: int = 256
+    ckpt_interval: int = 100
+    keep_checkpoints: int = 2
+    log_interval: int = 10
+    seed: int = 0
+    workers: int = 2
+    threads: int | None = None
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        def bad(name, why):
+            raise ConfigError(f"train config: {name}={getattr(self, name)!r} {why}")
+
+        for name in ("max_steps", "batch_size", "eval_interval", "eval_samples", "ckpt_interval",
+                     "keep_checkpoints", "log_interval"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                bad(name, "must be an integer >= 1")
+        if isinstance(self.warmup_steps, bool) or not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
+            bad("warmup_steps", "must be an integer >= 0")
+        if not (isinstance(self.lr, (int, float)) and 0 < self.lr < 1):
+            bad("lr", "must be a number in (0, 1)")
+        if not 0 <= self.min_lr_ratio <= 1:
+            bad("min_lr_ratio", "must be in [0, 1]")
+        if not self.weight_decay >= 0:
+            bad("weight_decay", "must be >= 0")
+        if not self.grad_clip >= 0:
+            bad("grad_clip", "must be >= 0 (0 = no clipping)")
+        if not 0 <= self.corrective_ratio <= 1:
+            bad("corrective_ratio", "must be in [0, 1]")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
+            bad("workers", "must be an integer >= 0")
+        if self.device not in ("cpu", "cuda", "auto"):
+            bad("device", "must be cpu, cuda or auto")
+        if self.logs is not None and not isinstance(self.logs, tuple):
+            object.__setattr__(self, "logs", tuple(str(p) for p in self.logs))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["logs"] = list(self.logs) if self.logs is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ConfigError(f"train config: unknown field(s) {', '.join(map(repr, unknown))}")
+        d = dict(d)
+        if d.get("logs") is not None:
+            d["logs"] = tuple(d["logs"])
+        return cls(**d)
+
+    def model_config(self):
+        from mimic_core.model import preset
+
+        try:
+            return preset(self.preset).replace(**self.model)
+        except TypeError as e:
+            raise ConfigError(f"train config: model overrides {self.model!r} do not fit the model config ({e})") \
+                from None
+
+
+# -- small named helpers -------------------------------------------------------------------------
+
+
+def get_lr(step: int, cfg: TrainConfig) -> float:
+    """Linear warmup to ``lr`` over ``warmup_steps``, then cosine decay to ``lr * min_lr_ratio`` at ``max_steps``."""
+    min_lr = cfg.lr * cfg.min_lr_ratio
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / (cfg.warmup_steps + 1)
+    span = max(cfg.max_steps - cfg.warmup_steps, 1)
+    u = min(max((step - cfg.warmup_steps) / span, 0.0), 1.0)
+    return min_lr + 0.5 * (1.0 + math.cos(math.pi * u)) * (cfg.lr - min_lr)
+
+
+def to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.AdamW:
+    """AdamW over the trainable parameters; no weight decay on biases, norms and embeddings (1-D)."""
+    params = [p for p in policy.parameters() if p.requires_grad]
+    decay = [p for p in params if p.ndim >= 2]
+    no_decay = [p for p in params if p.ndim < 2]
+    return torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
+                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.95))
+
+
+@torch.no_grad()
+def estimate_loss(policy, loader, anchors, model_cfg, device) -> dict[str, float]:
+    """Validation loss (sample-weighted) and minADE_1s of the final modes, in eval mode; RNG untouched."""
+    from mimic_core.model import policy_loss
+    from mimic_core.train.metrics import min_ade
+
+    was_training = policy.training
+    policy.eval()
+    total, weight, ades = 0.0, 0.0, []
+    with torch.random.fork_rng(devices=[]):
+        for batch, _meta in loader:
+            batch = to_device(batch, device)
+            out = policy(batch, mask_tokens=False)
+            loss, _ = policy_loss(out, batch, anchors, model_cfg)
+            w = float(batch["weight"].sum())
+            total += float(loss) * w
+            weight += w
+            modes, _, _ = policy.final_modes(out)
+            ades.append(min_ade(modes.cpu().numpy(), batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()))
+    policy.train(was_training)
+    ade = np.concatenate(ades) if ades else np.zeros(0)
+    return {"val_loss": total / weight if weight > 0 else float("nan"),
+            "val_minade_1s": float(np.nanmean(ade)) if np.isfinite(ade).any() else float("nan")}
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def optimizer_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+    """The optimizer's state as flat tensors ``state.<param>.<key>`` + its JSON-able param groups."""
+    sd = opt.state_dict()
+    tensors = {}
+    for pid, st in sd["state"].items():
+        for k, v in st.items():
+            t = v if torch.is_tensor(v) else torch.tensor(v)
+            tensors[f"state.{pid}.{k}"] = t.detach().cpu().contiguous().clone()
+    return tensors, {"param_groups": sd["param_groups"]}
+
+
+def load_optimizer_tensors(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], groups: dict) -> None:
+    state: dict[int, dict] = {}
+    for key, t in tensors.items():
+        if not key.startswith("state."):
+            continue
+        _, pid, name = key.split(".", 2)
+        state.setdefault(int(pid), {})[name] = t
+    opt.load_state_dict({"state": state, "param_groups": groups["param_groups"]})
+
+
+def save_state(ckpt_root: Path, step: int, policy, anchors, opt, mask_gen: torch.Generator, extra: dict,
+               keep: int, log_window: tuple[float, int] = (0.0, 0)) -> Path:
+    """Checkpoint of step ``step``: the model (``save_checkpoint``) + optimizer and RNG states (and the
+    running train-loss sum and count since the last metrics row), written into a temporary folder
+    renamed into place, then ``latest`` updated; older ones beyond ``keep`` removed."""
+    from safetensors.torch import save_file
+
+    from mimic_core.model import save_checkpoint
+
+    ckpt_root.mkdir(parents=True, exist_ok=True)
+    final = ckpt_root / f"step_{step:06d}"
+    tmp = Path(tempfile.mkdtemp(dir=ckpt_root, prefix=".tmp-"))
+    try:
+        save_checkpoint(tmp, policy, anchors, extra)
+        tensors, groups = optimizer_tensors(opt)
+        tensors["rng.torch"] = torch.get_rng_state()
+        tensors["rng.mask"] = mask_gen.get_state()
+        save_file(tensors, str(tmp / STATE_TENSORS))
+        (tmp / STATE_JSON).write_text(json.dumps({"step": step, "optimizer": groups,
+                                                  "log_window": list(log_window)}, indent=1))
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _atomic_text(ckpt_root / "latest", final.name + "\n")
+    done = sorted(p for p in ckpt_root.glob("step_*") if p.is_dir())
+    for old in done[:-keep]:
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
+    """The newest complete checkpoint of a run directory, or None."""
+    root = Path(run_dir) / "checkpoints"
+    try:
+        name = (root / "latest").read_text().strip()
+    except OSError:
+        return None
+    p = root / name
+    return p if (p / "config.json").is_file() and (p / STATE_JSON).is_file() else None
+
+
+def load_state(ckpt: Path, policy, opt, mask_gen: torch.Generator) -> tuple[int, tuple[float, int]]:
+    """Restore weights, optimizer and RNG states from a checkpoint; returns (its step, its log window)."""
+    from safetensors.torch import load_file
+
+    from mimic_core.model.checkpoint import MODEL_FILE
+
+    state = load_file(str(ckpt / MODEL_FILE))
+    policy.load_state_dict(state, strict=False)
+    tensors = load_file(str(ckpt / STATE_TENSORS))
+    meta = json.loads((ckpt / STATE_JSON).read_text())
+    load_optimizer_tensors(opt, tensors, meta["optimizer"])
+    torch.set_rng_state(tensors["rng.torch"])
+    mask_gen.set_state(tensors["rng.mask"])
+    loss_sum, n = meta.get("log_window", (0.0, 0))
+    return int(meta["step"]), (float(loss_sum), int(n))
+
+
+class MetricsLog:
+    """metrics.csv (rows after a resumed step are dropped first) + TensorBoard scalars."""
+
+    def __init__(self, run_dir: Path, start_step: int):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.path = run_dir / "metrics.csv"
+        rows = []
+        if start_step > 0 and self.path.is_file():
+            with open(self.path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start_step]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, CSV_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+        _atomic_text(self.path, buf.getvalue())
+        self._file = open(self.path, "a", newline="")
+        self._csv = csv.DictWriter(self._file, CSV_COLUMNS)
+        self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=start_step if start_step > 0 else None)
+
+    def write(self, row: dict) -> None:
+        self._csv.writerow({k: ("" if row.get(k) is None else row[k]) for k in CSV_COLUMNS})
+        self._file.flush()
+        for k, v in row.items():
+            if k != "step" and v is not None and k != "elapsed_s":
+                self.tb.add_scalar(k.replace("_", "/", 1) if k.startswith(("train_", "val_")) else k, v, row["step"])
+        self.tb.flush()
+
+    def close(self) -> None:
+        self._file.close()
+        self.tb.close()
+
+
+def training_anchors(train_ds, k: int, horizons: tuple[int, ...], seed: int = 0):
+    """K-means anchors (``mimic_core.model.compute_anchors``) over a dataset's regular futures."""
+    from mimic_core.model import AnchorError, compute_anchors
+
+    fut, valid = train_ds.regular_futures()
+    try:
+        return compute_anchors(fut, valid, k=k, seed=seed, horizons=horizons)
+    except AnchorError as e:
+        raise TrainError(f"{train_ds.split} split of the catalog: {e}") from None
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("train config: device='cuda' but no CUDA device is available")
+    return torch.device(name)
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    step: int
+    checkpoint: Path
+    metrics: dict
+    wall_s: float
+
+
+# -- the loop ---------------------------------------------------------------------------------------
+
+
+def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], None] | None = None,
+          on_step: Callable[[int], None] | None = None,
+          cache_progress: Callable[[str, int, int], None] | None = None) -> TrainResult:
+    """Run (or resume) training; see the module docstring. A resumed run keeps the settings saved in
+    ``run.json`` except :data:`RUNTIME_FIELDS`, taken from ``cfg``.
+
+    progress(dict) after every step: step, max_steps, loss, lr, samples_per_s, and val_loss /
+    val_minade_1s once known. on_step(step) after every step (after any checkpoint of that step).
+    cache_progress(log name, frames done, total) while a frame cache is built.
+    """
+    from torch.utils.data import DataLoader
+
+    from mimic_core.model import Anchors, MimicPolicy, policy_loss
+    from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler, collate
+
+    t_start = time.perf_counter()
+    run_dir = Path(cfg.out)
+    ckpt_root = run_dir / "checkpoints"
+    previous = latest_checkpoint(run_dir)
+    if resume:
+        if previous is None:
+            raise TrainError(f"{run_dir}: nothing to resume (no complete checkpoint)")
+        saved = TrainConfig.from_dict(json.loads((run_dir / "run.json").read_text())["train_config"])
+        cfg = replace(saved, **{f: getattr(cfg, f) for f in RUNTIME_FIELDS})  # a resumed run keeps its settings
+    elif previous is not None:
+        raise TrainError(f"{run_dir}: already holds a run (pass --resume to continue it, or another --out)")
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    device = resolve_device(cfg.device)
+    model_cfg = cfg.model_config()
+
+    # data: the catalog's training and validation splits, frames from the per-log cache
+    data_cfg = DataConfig.for_model(model_cfg.history, model_cfg.image_size, model_cfg.future_steps,
+                                    corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
+                                    relight=cfg.relight)
+    common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
+    train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
+    val_ds = PolicyDataset(cfg.catalog, "val", replace(data_cfg, relight=False, corrective_ratio=0.0),
+                           rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed)
+                           .sort("log", "t_ns"), **common)
+    if train_ds.n_regular == 0:
+        raise TrainError(f"{cfg.catalog}: the train split has no kept samples")
+
+    # anchors: from the training futures (or a file), fixed for the run
+    if resume:
+        anchors = Anchors.load(previous / "anchors.safetensors")
+    elif cfg.anchors:
+        anchors = Anchors.load(cfg.anchors)
+    else:
+        anchors = training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
+
+    # model and optimizer, seeded
+    torch.manual_seed(cfg.seed)
+    policy = MimicPolicy(model_cfg, anchors).to(device)
+    policy.train()
+    opt = make_optimizer(policy, cfg)
+    mask_gen = torch.Generator().manual_seed(cfg.seed + 1)
+    step, (window_loss, window_n) = load_state(previous, policy, opt, mask_gen) if resume else (0, (0.0, 0))
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        anchors.save(run_dir / "anchors.safetensors")
+        _atomic_text(run_dir / "run.json", json.dumps({
+            "train_config": cfg.to_dict(), "model_config": model_cfg.to_dict(),
+            "config_hash": model_cfg.config_hash(), "train_data": train_ds.describe(),
+            "val_data": val_ds.describe()}, indent=1, default=str))
+    log = MetricsLog(run_dir, step)
+    extra = {"split_info": train_ds.split_info.to_dict(), "catalog_hash": train_ds.catalog_hash,
+             "data_config": data_cfg.to_dict(), "train_config": cfg.to_dict()}
+
+    sampler = StepSampler(train_ds.n_regular, train_ds.n_corrective, cfg.batch_size,
+                          corrective_ratio=data_cfg.corrective_ratio, seed=cfg.seed, start_step=step,
+                          steps=cfg.max_steps - step)
+    loader = iter(DataLoader(train_ds, batch_sampler=sampler, collate_fn=collate, num_workers=cfg.workers,
+                             persistent_workers=cfg.workers > 0, generator=torch.Generator().manual_seed(0)))
+    val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, shuffle=False, collate_fn=collate, num_workers=0)
+
+    last_ckpt = previous
+    metrics: dict = {}
+    window_t, speed_n = time.perf_counter(), 0  # throughput over the steps timed in this process
+    try:
+        while step < cfg.max_steps:
+            lr = get_lr(step, cfg)
+            for group in opt.param_groups:
+                group["lr"] = lr
+            batch, _meta = next(loader)
+            batch = to_device(batch, device)
+            out = policy(batch, generator=mask_gen)
+            loss, _parts = policy_loss(out, batch, anchors, model_cfg)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_([p for p in policy.parameters() if p.requires_grad], cfg.grad_clip)
+            opt.step()
+            step += 1
+
+            window_loss += float(loss.detach())
+            window_n += 1
+            speed_n += 1
+            metrics.update(step=step, max_steps=cfg.max_steps, loss=float(loss.detach()), lr=lr)
+            row = None
+            if step % cfg.log_interval == 0 or step == cfg.max_steps:
+                now = time.perf_counter()
+                sps = speed_n * cfg.batch_size / max(now - window_t, 1e-9)
+                row = {"step": step, "elapsed_s": round(now - t_start, 3), "lr": lr,
+                       "train_loss": window_loss / window_n, "samples_per_s": sps}
+                metrics["samples_per_s"] = sps
+                window_loss, window_n, window_t, speed_n = 0.0, 0, now, 0
+            if len(val_ds) and (step % cfg.eval_interval == 0 or step == cfg.max_steps):
+                val = estimate_loss(policy, val_loader, anchors, model_cfg, device)
+                metrics.update(val)
+                row = {**(row or {"step": step, "elapsed_s": round(time.perf_counter() - t_start, 3), "lr": lr}),
+                       **val}
+                window_t, speed_n = time.perf_counter(), 0  # validation time is not training throughput
+            if row is not None:
+                log.write(row)
+            if step % cfg.ckpt_interval == 0 or step == cfg.max_steps:
+                last_ckpt = save_state(ckpt_root, step, policy, anchors, opt, mask_gen,
+                                       {**extra, "step": step, "metrics": _finite(metrics)}, cfg.keep_checkpoints,
+                                       (window_loss, window_n))
+            if progress is not None:
+                progress(dict(metrics))
+            if on_step is not None:
+                on_step(step)
+    finally:
+        log.close()
+    return TrainResult(run_dir, step, last_ckpt, _finite(metrics), time.perf_counter() - t_start)
+
+
+def _finite(d: dict) -> dict:
+    return {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in d.items()}
+
+
+__all__ = ["CSV_COLUMNS", "TrainConfig", "TrainResult", "estimate_loss", "get_lr", "latest_checkpoint",
+           "load_state", "make_optimizer", "save_state", "train", "training_anchors"]

@@ -1,0 +1,282 @@
+"""Open-loop predictions of a trained policy over a catalog split (``mimic predict``).
+
+Two parquet files, the contract that evaluation and the viewers read.
+
+PREDICTIONS.parquet, one row per (sample, head, mode):
+
+=========  ===============================  ===================================================
+column     type                             meaning
+=========  ===============================  ===================================================
+sample_id  str                              the sample (as in SAMPLES.parquet)
+log        str                              the log file's name, as in the catalog
+t_ns       int64                            the sample's (current frame's) time
+head       str                              ``I``, ``S``, ``M``, ``L`` (horizons T/8, T/4, T/2, T),
+                                            ``QF`` (query-free, T/4) or ``final`` (top modes
+                                            after NMS over head L, best first)
+mode       int32                            rank within the head by score (0 = best); 0 for QF;
+                                            for final the NMS order (the modes that survive
+                                            suppression by score, then the best suppressed ones
+                                            if fewer than 6 survive)
+anchor     int32                            the anchor a head mode refines; -1 for QF and final
+score      float32                          sigmoid probability of the mode (1.0 for QF, which
+                                            has no score)
+traj       list<fixed_size_list<float32,3>> waypoints [x m, y m, psi rad], 5 Hz from 0.2 s, ego
+                                            frame at t_ns (x forward, y left); the head's own
+                                            length (5, 10, 20, 40 steps; QF 10; final 40)
+=========  ===============================  ===================================================
+
+Only the last decoder layer's outputs are written (the layer inference uses).
+
+SAMPLES.parquet (written beside PREDICTIONS.parquet), one row per sample:
+
+=========  ===============================  ===================================================
+sample_id  str                              ``<log stem>_<t_ns>`` (regular) or the expansion
+                                            id ``<log stem>_<t_ns>_a+0.50_sin_none`` (recovery)
+log        str                              the log file's name
+t_ns       int64                            the current frame's time
+frame      int64                            the current camera frame
+split      str                              ``train``, ``val`` or ``test`` (the effective split)
+subset     str                              ``regular``, or ``recovery``: the observations
+                                            perturbed (history re-rendered from laterally
+                                            shifted poses), the label the shifted future
+behavior   str                              the catalog's behaviour class
+gt         list<fixed_size_list<float32,3>> ground truth, 40 steps, as ``traj``
+valid      list<bool>                       40 flags, False where the log has ended
+=========  ===============================  ===================================================
+
+File-level key-value metadata of both files: ``config_hash`` (the
+checkpoint's model config hash), ``catalog_hash`` (sha256 of the catalog file,
+16 hex digits), ``checkpoint``, ``split``, ``split_scheme``, ``format``
+(``mimic-predictions/1`` or ``mimic-samples/1``). Read it with
+``polars.read_parquet_metadata(path)``.
+
+``recovery=True`` adds, for every test sample whose window can be perturbed
+(the expansion's skip rules: parked, sharp turn, ...), the sample with a
+lateral shift of +alpha / -alpha metres (alternating) applied through
+:func:`mimic_core.expansion.dataset.expand_window` - the paper's CoS-Recovery
+analogue; the regular samples stay in the files too.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+import polars as pl
+import torch
+
+from mimic_core.train.errors import TrainError
+
+PREDICTION_COLUMNS = ("sample_id", "log", "t_ns", "head", "mode", "anchor", "score", "traj")
+SAMPLE_COLUMNS = ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior", "gt", "valid")
+
+
+def resolve_checkpoint(source: str | os.PathLike) -> Path:
+    """A run directory (its newest checkpoint) or a checkpoint directory (holding config.json)."""
+    from mimic_core.train.loop import latest_checkpoint
+
+    p = Path(source)
+    if (p / "config.json").is_file():
+        return p
+    latest = latest_checkpoint(p)
+    if latest is not None:
+        return latest
+    if not p.exists():
+        raise TrainError(f"{p}: no such run directory or checkpoint")
+    raise TrainError(f"{p}: neither a checkpoint (no config.json) nor a run directory with a checkpoint")
+
+
+def _traj_array(trajs: list[np.ndarray]):
+    """A list of (T_i, 3) float32 arrays -> pyarrow list<fixed_size_list<float32, 3>>."""
+    import pyarrow as pa
+
+    lengths = np.array([len(t) for t in trajs], np.int32)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
+    flat = np.concatenate([np.asarray(t, np.float32).reshape(-1) for t in trajs]) if trajs else np.zeros(0, np.float32)
+    inner = pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), 3)
+    return pa.ListArray.from_arrays(pa.array(offsets), inner)
+
+
+class _Rows:
+    """Accumulates prediction and sample rows batch by batch."""
+
+    def __init__(self, heads: dict[str, int]):
+        self.heads = heads
+        self.pred = {c: [] for c in PREDICTION_COLUMNS}
+        self.samples = {c: [] for c in SAMPLE_COLUMNS}
+
+    def add(self, policy, batch: dict[str, torch.Tensor], meta: list[dict]) -> None:
+        out = policy(batch, mask_tokens=False)
+        last = out.last
+        modes, mode_scores, _ = policy.final_modes(out)
+        per_head = {h: (torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy()) for h in self.heads}
+        qf = last.qf.cpu().numpy()
+        modes, mode_scores = modes.cpu().numpy(), mode_scores.cpu().numpy()
+        gt, valid = batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()
+        for b, m in enumerate(meta):
+            for h, (scores, trajs) in per_head.items():
+                order = np.argsort(-scores[b], kind="stable")
+                for rank, k in enumerate(order):
+                    self._pred(m, h, rank, int(k), float(scores[b, k]), trajs[b, k])
+            self._pred(m, "QF", 0, -1, 1.0, qf[b])
+            for rank in range(modes.shape[1]):
+                self._pred(m, "final", rank, -1, float(mode_scores[b, rank]), modes[b, rank])
+            for c in ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior"):
+                self.samples[c].append(m[c])
+            self.samples["gt"].append(gt[b])
+            self.samples["valid"].append(valid[b].tolist())
+
+    def _pred(self, m, head, mode, anchor, score, traj) -> None:
+        p = self.pred
+        p["sample_id"].append(m["sample_id"])
+        p["log"].append(m["log"])
+        p["t_ns"].append(m["t_ns"])
+        p["head"].append(head)
+        p["mode"].append(mode)
+        p["anchor"].append(anchor)
+        p["score"].append(score)
+        p["traj"].append(traj)
+
+    def frames(self) -> tuple[pl.DataFrame, pl.DataFrame]:
+        p, s = self.pred, self.samples
+        pred = pl.DataFrame({
+            "sample_id": pl.Series(p["sample_id"], dtype=pl.Utf8), "log": pl.Series(p["log"], dtype=pl.Utf8),
+            "t_ns": pl.Series(p["t_ns"], dtype=pl.Int64), "head": pl.Series(p["head"], dtype=pl.Utf8),
+            "mode": pl.Series(p["mode"], dtype=pl.Int32), "anchor": pl.Series(p["anchor"], dtype=pl.Int32),
+            "score": pl.Series(p["score"], dtype=pl.Float32),
+            "traj": pl.from_arrow(_traj_array(p["traj"])).cast(pl.List(pl.Array(pl.Float32, 3))).alias("traj"),
+        })
+        samples = pl.DataFrame({
+            "sample_id": pl.Series(s["sample_id"], dtype=pl.Utf8), "log": pl.Series(s["log"], dtype=pl.Utf8),
+            "t_ns": pl.Series(s["t_ns"], dtype=pl.Int64), "frame": pl.Series(s["frame"], dtype=pl.Int64),
+            "split": pl.Series(s["split"], dtype=pl.Utf8), "subset": pl.Series(s["subset"], dtype=pl.Utf8),
+            "behavior": pl.Series(s["behavior"], dtype=pl.Utf8),
+            "gt": pl.from_arrow(_traj_array(s["gt"])).cast(pl.List(pl.Array(pl.Float32, 3))).alias("gt"),
+            "valid": pl.Series(s["valid"], dtype=pl.List(pl.Boolean)),
+        })
+        return pred, samples
+
+
+def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None) -> Iterable[dict]:
+    """The dataset's regular samples with a lateral perturbation of +alpha / -alpha (alternating), items
+    as :meth:`PolicyDataset.corrective_item` gives; windows the expansion skips are left out."""
+    from mimic_core.expansion.dataset import ExpandConfig, expand_window
+    from mimic_core.expansion.synth import SynthConfig, WindowSynth
+    from mimic_core.io import open_log
+
+    size = (ds.cfg.image_size, ds.cfg.image_size)
+    rows = ds.selected.with_row_index("_i")
+    for (name,), grp in rows.group_by("log", maintain_order=True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with open_log(ds.logs[name].path) as log:
+                synth = WindowSynth(log, SynthConfig(size=size))
+                for row in grp.iter_rows(named=True):
+                    a = alpha if row["_i"] % 2 == 0 else -alpha
+                    made = expand_window(synth, row, ExpandConfig(alphas=(a,), styles=("none",),
+                                                                  synth=SynthConfig(size=size)))
+                    if progress is not None:
+                        progress(1)
+                    for idx, arrays in made:
+                        if idx["status"] != "ok":
+                            continue
+                        meta = {"sample_id": idx["id"], "log": name, "t_ns": int(row["t_ns"]),
+                                "frame": int(row["frame"]), "split": row["split"], "subset": "recovery",
+                                "behavior": row["behavior"]}
+                        yield ds.corrective_item(arrays, meta, float(row["weight"] or 0.0), where=idx["id"])
+
+
+def _batches(items: Iterable[dict], batch_size: int):
+    from mimic_core.train.data import collate
+
+    buf = []
+    for it in items:
+        buf.append(it)
+        if len(buf) == batch_size:
+            yield collate(buf)
+            buf = []
+    if buf:
+        yield collate(buf)
+
+
+def write_parquet_atomic(df: pl.DataFrame, path: Path, metadata: dict[str, str]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".parquet")
+    os.close(fd)
+    try:
+        df.write_parquet(tmp, metadata=metadata)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class PredictResult:
+    predictions: Path
+    samples: Path
+    n_samples: int
+    n_recovery: int
+    rows: int
+    checkpoint: Path
+
+
+def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os.PathLike, *, split: str = "test",
+            recovery: bool = False, alpha: float = 0.5, logs: Iterable[str | os.PathLike] | None = None,
+            cache_dir: str | os.PathLike | None = None, batch_size: int = 32, device: str = "cpu",
+            progress: Callable[[str, int, int], None] | None = None) -> PredictResult:
+    """Write PREDICTIONS (``out``) and SAMPLES (beside it) for one split; see the module docstring.
+
+    progress(stage, done, total) with stage ``regular`` or ``recovery``.
+    """
+    from mimic_core.model import load_checkpoint
+    from mimic_core.train.data import DataConfig, PolicyDataset, catalog_hash
+
+    out = Path(out)
+    if out.suffix != ".parquet":
+        raise TrainError(f"{out}: the predictions file must end in .parquet")
+    if not 0 < abs(alpha) <= 5:
+        raise TrainError(f"--alpha must be in (0, 5] metres, got {alpha!r}")
+    ckpt = resolve_checkpoint(source)
+    policy, _anchors, _extra = load_checkpoint(ckpt, map_location=device)
+    cfg = policy.config
+    ds = PolicyDataset(catalog, split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
+                       logs=logs, cache_dir=cache_dir)
+    rows = _Rows(cfg.head_steps)
+    dev = torch.device(device)
+    done = 0
+    with torch.no_grad():
+        for batch, meta in _batches((ds[i] for i in range(ds.n_regular)), batch_size):
+            rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
+            done += len(meta)
+            if progress is not None:
+                progress("regular", done, ds.n_regular)
+        n_rec = 0
+        if recovery:
+            seen = [0]
+
+            def tick(n):
+                seen[0] += n
+                if progress is not None:
+                    progress("recovery", seen[0], ds.n_regular)
+
+            for batch, meta in _batches(recovery_items(ds, alpha, tick), batch_size):
+                rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
+                n_rec += len(meta)
+    pred, samples = rows.frames()
+    meta = {"config_hash": cfg.config_hash(), "catalog_hash": catalog_hash(catalog), "checkpoint": str(ckpt),
+            "split": split, "split_scheme": ds.split_info.scheme}
+    samples_path = out.with_name("SAMPLES.parquet")
+    if samples_path == out:
+        raise TrainError(f"{out}: the predictions file cannot be named SAMPLES.parquet (SAMPLES.parquet goes beside it)")
+    write_parquet_atomic(samples, samples_path, {**meta, "format": "mimic-samples/1"})
+    write_parquet_atomic(pred, out, {**meta, "format": "mimic-predictions/1"})
+    return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
+
+
+__all__ = ["PREDICTION_COLUMNS", "PredictResult", "SAMPLE_COLUMNS", "predict", "recovery_items", "resolve_checkpoint"]

@@ -1,0 +1,93 @@
+"""`mimic train`: train the MIMIC policy on a curated catalog (and corrective expansions)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic_viz.commands._common import print_json
+
+
+def register(app: typer.Typer) -> None:
+    app.command(
+        "train",
+        help="Train the policy on a catalog's train split (validation on its val split): AdamW, cosine "
+        "schedule, TensorBoard + CSV scalars, safetensors checkpoints; --resume continues an interrupted "
+        "run from its last checkpoint. Frames come from a per-log cache built on first use.\n\n"
+        "Example: mimic train --preset cpu-small --catalog recordings/catalog.parquet --out runs/cpu "
+        "--max-steps 1500",
+    )(train_cmd)
+
+
+def train_cmd(
+    catalog: Path = typer.Option(..., "--catalog", help="Catalog parquet from `mimic curate`."),
+    out: Path = typer.Option(..., "--out", metavar="RUN_DIR", help="Run directory (checkpoints, metrics, tb/)."),
+    preset: str = typer.Option("cpu-small", "--preset", help="Model preset: paper, cpu-small or tiny."),
+    expansions: Path = typer.Option(None, "--expansions", metavar="DIR", help="`mimic expand` output to mix in."),
+    corrective_ratio: float = typer.Option(0.25, "--corrective-ratio",
+                                           help="Share of corrective samples per batch (with --expansions)."),
+    relight: bool = typer.Option(False, "--relight", help="Sensor augmentation: relight history frames."),
+    max_steps: int = typer.Option(1000, "--max-steps", min=1, help="Training steps."),
+    batch_size: int = typer.Option(32, "--batch-size", min=1, help="Samples per step."),
+    lr: float = typer.Option(5e-4, "--lr", help="Peak learning rate (cosine decay to 0.1x)."),
+    warmup: int = typer.Option(50, "--warmup", min=0, help="Linear warmup steps."),
+    eval_interval: int = typer.Option(100, "--eval-interval", min=1, help="Validate every N steps."),
+    ckpt_interval: int = typer.Option(100, "--ckpt-interval", min=1, help="Checkpoint every N steps."),
+    anchors: Path = typer.Option(None, "--anchors", help="Anchors file (default: computed from the train split)."),
+    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
+    cache_dir: Path = typer.Option(None, "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."),
+    workers: int = typer.Option(2, "--workers", min=0, help="Data loader worker processes."),
+    threads: int = typer.Option(None, "--threads", min=1, help="torch CPU threads (default: torch's)."),
+    device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of weights, batches and masking."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in RUN_DIR with its saved settings "
+                                "(only --max-steps, --workers, --threads, --device may change)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end (no progress bar)."),
+) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from mimic_core.train.loop import TrainConfig, train
+
+    def absolute(p: Path | None) -> str | None:  # run.json keeps paths that work from any folder on --resume
+        return None if p is None else str(p.resolve())
+
+    cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset,
+                      expansions=absolute(expansions), corrective_ratio=corrective_ratio,
+                      relight=relight, logs=tuple(absolute(p) for p in logs) if logs else None,
+                      cache_dir=absolute(cache_dir), anchors=absolute(anchors),
+                      max_steps=max_steps, batch_size=batch_size, lr=lr, warmup_steps=warmup,
+                      eval_interval=eval_interval, ckpt_interval=ckpt_interval, seed=seed, workers=workers,
+                      threads=threads, device=device)
+    cfg.model_config()  # a bad preset fails before any work
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                  transient=True, disable=as_json) as bar:
+        tasks: dict[str, int] = {}
+
+        def on_cache(name: str, done: int, total: int) -> None:
+            key = f"cache {name}"
+            if key not in tasks:
+                tasks[key] = bar.add_task(key, total=total, info="frames")
+            bar.update(tasks[key], completed=done)
+
+        def on_progress(m: dict) -> None:
+            if "train" not in tasks:
+                tasks["train"] = bar.add_task("training", total=m["max_steps"], info="")
+            info = f"loss {m['loss']:.3f}"
+            if m.get("val_loss") is not None:
+                info += f"  val {m['val_loss']:.3f}  minADE_1s {m['val_minade_1s']:.3f} m"
+            if m.get("samples_per_s"):
+                info += f"  {m['samples_per_s']:.1f} samples/s"
+            bar.update(tasks["train"], completed=m["step"], info=info)
+
+        res = train(cfg, resume=resume, progress=on_progress, cache_progress=on_cache)
+    summary = {"run_dir": str(res.run_dir), "step": res.step, "checkpoint": str(res.checkpoint),
+               "wall_s": round(res.wall_s, 1), **{k: v for k, v in res.metrics.items() if k not in ("max_steps",)}}
+    if as_json:
+        print_json(summary)
+        return
+    val = (f", val loss {summary['val_loss']:.4f}, val minADE_1s {summary['val_minade_1s']:.3f} m"
+           if summary.get("val_loss") is not None else "")
+    print(f"{res.run_dir}: step {res.step}, train loss {summary.get('loss', float('nan')):.4f}{val}; "
+          f"checkpoint {res.checkpoint} ({res.wall_s:.0f} s)")
