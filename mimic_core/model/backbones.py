@@ -241,6 +241,14 @@ def build_backbone(config: ModelConfig, load_pretrained: bool = True) -> Backbon
     raise ConfigError(f"model config: backbone={config.backbone!r} is unknown")  # pragma: no cover
 
 
-def pool_patch_grid(patches: torch.Tensor, grid: int) -> torch.Tensor:
-    """``(N, D, h, w)`` -> ``(N, grid*grid, D)`` by adaptive average pooling (row-major cells)."""
-    return F.adaptive_avg_pool2d(patches, grid).flatten(2).transpose(1, 2)
+def pool_patch_grid(patches: torch.Tensor, grid: int, in_grid: int | None = None) -> torch.Tensor:
+    """``(N, D, h, w)`` -> ``(N, grid*grid, D)`` by average pooling over equal cells (row-major).
+
+    ``in_grid``: the known ``h == w`` (from the config), so that the pooling is a fixed
+    ``avg_pool2d`` when ``grid`` divides it (exports to ONNX whatever the traced shapes)."""
+    if in_grid is not None and in_grid % grid == 0:
+        k = in_grid // grid
+        pooled = patches if k == 1 else F.avg_pool2d(patches, kernel_size=k, stride=k)
+    else:
+        pooled = F.adaptive_avg_pool2d(patches, grid)
+    return pooled.flatten(2).transpose(1, 2)

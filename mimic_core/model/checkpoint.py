@@ -101,7 +101,11 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
         policy = MimicPolicy(config, anchors, load_pretrained=False)
     except ConfigError as e:
         raise CheckpointError(f"{directory}: {e}") from None
-    result = policy.load_state_dict(state, strict=False)
+    try:
+        result = policy.load_state_dict(state, strict=False)
+    except RuntimeError as e:  # a tensor of the wrong shape for this config
+        detail = next((line.strip() for line in str(e).splitlines() if "size mismatch" in line), str(e))
+        raise CheckpointError(f"{model_path}: weights do not fit {CONFIG_FILE} ({detail})") from None
     if result.missing_keys or result.unexpected_keys:
         what = ("missing", result.missing_keys) if result.missing_keys else ("unexpected", result.unexpected_keys)
         raise CheckpointError(f"{model_path}: {len(what[1])} {what[0]} weight(s), e.g. {what[1][0]!r}")

@@ -20,7 +20,10 @@ Presets (``PRESETS``):
   (1.6 s of history; lite0 at 128 px is ~0.13 GFLOP per frame, stride 16 gives
   exactly the 8 x 8 fine grid), hidden 128, 2 decoder layers (deep supervision
   still has two layers), 32 anchors per horizon (a few thousand training
-  samples do not fill 64 distinct K-means clusters per horizon).
+  samples do not fill 64 distinct K-means clusters per horizon), feed-forward
+  width 2 x hidden (the 4 x 32 queries' feed-forward is most of the decoder's
+  cost). With the backbone frozen, a training loop may cache its per-frame
+  outputs (``MimicPolicy.backbone_features``) and skip it altogether.
 - ``tiny``: the small CNN, for tests (seconds).
 """
 
@@ -273,7 +276,7 @@ PRESETS: dict[str, ModelConfig] = {
     "paper": ModelConfig(),
     "cpu-small": ModelConfig(
         backbone="efficientnet-lite0", pretrained=True, freeze_backbone=True,
-        history=8, image_size=128, hidden=128, decoder_layers=2, heads=4,
+        history=8, image_size=128, hidden=128, decoder_layers=2, heads=4, ffn_mult=2,
         dropout=0.1, anchors_per_horizon=32,
     ),
     "tiny": ModelConfig(

@@ -75,7 +75,12 @@ class FrameEncoder(nn.Module):
         coarse = self.coarse_proj(glob)
         if not fine:
             return coarse, None
-        return coarse, self.fine_proj(pool_patch_grid(patches, self.config.fine_grid))
+        return coarse, self.pool_fine(patches)
+
+    def pool_fine(self, patches: torch.Tensor) -> torch.Tensor:
+        """Patch grid (N, Dp, h, w) -> fine tokens (N, G*G, D)."""
+        c = self.config
+        return self.fine_proj(pool_patch_grid(patches, c.fine_grid, c.image_size // c.patch_stride))
 
 
 def draw_token_mask(batch: int, config: ModelConfig, generator: torch.Generator | None = None,

@@ -24,6 +24,7 @@ from .encoder import ContextEncoder, FrameEncoder, draw_token_mask
 from .nms import greedy_nms
 
 INPUT_KEYS = ("images", "frame_dt", "ego", "goal", "camera")
+FEATURE_KEYS = ("backbone_global", "backbone_patches")  # a frozen backbone's cached outputs
 
 
 class MimicPolicy(nn.Module):
@@ -54,14 +55,15 @@ class MimicPolicy(nn.Module):
     def encode_history(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``images (B, T_h, 3, H, W)`` uint8 -> coarse (B, T_h, D), fine tokens of the last frame (B, G*G, D)."""
         b, t = images.shape[:2]
-        fe = self.frame_encoder
-        glob, patches = fe.run_backbone(images.reshape(b * t, *images.shape[2:]))
-        coarse = fe.coarse_proj(glob).reshape(b, t, -1)
+        glob, patches = self.frame_encoder.run_backbone(images.reshape(b * t, *images.shape[2:]))
         last = patches.reshape(b, t, *patches.shape[1:])[:, -1]
-        from .backbones import pool_patch_grid
+        return self.encode_backbone_features(glob.reshape(b, t, -1), last)
 
-        fine = fe.fine_proj(pool_patch_grid(last, self.config.fine_grid))
-        return coarse, fine
+    def encode_backbone_features(self, glob: torch.Tensor, patches: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Backbone outputs -> tokens: ``glob (B, T_h, Dg)`` of every history frame and ``patches
+        (B, Dp, h, w)`` of the current one -> coarse (B, T_h, D), fine (B, G*G, D)."""
+        fe = self.frame_encoder
+        return fe.coarse_proj(glob), fe.pool_fine(patches)
 
     def decode(self, coarse: torch.Tensor, fine: torch.Tensor, frame_dt: torch.Tensor, ego: torch.Tensor,
                goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None) -> PolicyOutput:
@@ -74,9 +76,16 @@ class MimicPolicy(nn.Module):
     def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
                 mask_tokens: bool | None = None) -> PolicyOutput:
         """Batch -> :class:`PolicyOutput`. Tokens are masked when ``mask_tokens`` (default: in
-        training mode), drawn from ``generator`` (default: torch's global RNG)."""
+        training mode), drawn from ``generator`` (default: torch's global RNG).
+
+        With a frozen backbone the batch may carry the backbone's outputs instead of images
+        (``backbone_global`` (B, T_h, Dg) and ``backbone_patches`` (B, Dp, h, w) of the current
+        frame, from :meth:`backbone_features`), so a training loop can cache them per frame."""
         self.check_batch(batch)
-        coarse, fine = self.encode_history(batch["images"])
+        if FEATURE_KEYS[0] in batch:
+            coarse, fine = self.encode_backbone_features(batch[FEATURE_KEYS[0]], batch[FEATURE_KEYS[1]])
+        else:
+            coarse, fine = self.encode_history(batch["images"])
         if mask_tokens is None:
             mask_tokens = self.training
         token_mask = None
@@ -91,19 +100,44 @@ class MimicPolicy(nn.Module):
         return final_modes(output.last.scores["L"], output.last.trajs["L"], self.config.final_modes,
                            self.config.nms_threshold_m)
 
+    @torch.no_grad()
+    def backbone_features(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``images (N, 3, H, W)`` uint8 -> the frozen backbone's ``global (N, Dg)``, ``patches
+        (N, Dp, h, w)`` float32, for a per-frame cache (see :meth:`forward`)."""
+        if not self.config.freeze_backbone:
+            raise ConfigError("policy: backbone features can be cached only with freeze_backbone=true")
+        return self.frame_encoder.run_backbone(images)
+
+    @property
+    def backbone_feature_shapes(self) -> tuple[tuple[int], tuple[int, int, int]]:
+        """Per-frame shapes of :meth:`backbone_features`: ``((Dg,), (Dp, h, w))``."""
+        bb = self.frame_encoder.backbone
+        g = self.config.image_size // self.config.patch_stride
+        return (bb.global_dim,), (bb.patch_dim, g, g)
+
     def check_batch(self, batch: dict[str, torch.Tensor]) -> None:
         c = self.config
-        missing = [k for k in INPUT_KEYS if k not in batch]
+        cached = FEATURE_KEYS[0] in batch
+        keys = (FEATURE_KEYS + INPUT_KEYS[1:]) if cached else INPUT_KEYS
+        missing = [k for k in keys if k not in batch]
         if missing:
             raise ShapeError(f"policy batch: missing key(s) {', '.join(missing)}")
-        images = batch["images"]
-        if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
-            raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, {c.image_size}), "
-                             f"got {tuple(images.shape)}")
-        if images.dtype != torch.uint8:
-            raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
-        b = images.shape[0]
-        want = {"frame_dt": (b, c.history), "ego": (b, c.history, 4), "goal": (b, 3), "camera": (b, 16)}
+        if cached:
+            if not c.freeze_backbone:
+                raise ConfigError("policy batch: backbone features given but freeze_backbone is false")
+            (dg,), (dp, h, w) = self.backbone_feature_shapes
+            b = batch[FEATURE_KEYS[0]].shape[0]
+            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: (b, dp, h, w)}
+        else:
+            images = batch["images"]
+            if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
+                raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, "
+                                 f"{c.image_size}), got {tuple(images.shape)}")
+            if images.dtype != torch.uint8:
+                raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
+            b = images.shape[0]
+            want = {}
+        want.update({"frame_dt": (b, c.history), "ego": (b, c.history, 4), "goal": (b, 3), "camera": (b, 16)})
         for key, shape in want.items():
             if tuple(batch[key].shape) != shape:
                 raise ShapeError(f"policy batch: {key} expected {shape}, got {tuple(batch[key].shape)}")

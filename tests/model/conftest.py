@@ -7,6 +7,15 @@ from mimic_core.model import PRESETS, MimicPolicy
 from mimic_core.model.synthetic import synthetic_anchors, synthetic_batch
 
 
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Tiny models run fastest on one thread, and do not fight the machine's other jobs for cores."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="session")
 def tiny_config():
     return PRESETS["tiny"]
