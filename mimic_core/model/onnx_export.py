@@ -98,6 +98,7 @@ def _export(module: nn.Module, args: tuple, path: Path, inputs: list[str], outpu
             warnings.simplefilter("ignore")  # the exporter's deprecation and tracer notes
             torch.onnx.export(module, args, tmp, input_names=inputs, output_names=outputs, dynamic_axes=dynamic,
                               opset_version=OPSET, dynamo=False, do_constant_folding=True)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -147,6 +148,7 @@ def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
     fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=".tmp-", suffix=".json")
     with os.fdopen(fd, "w") as f:
         json.dump(io, f, indent=2)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, out_dir / IO_FILE)
     return {"frame_encoder": out_dir / FRAME_ENCODER_FILE, "decoder": out_dir / DECODER_FILE,
             "io": out_dir / IO_FILE}

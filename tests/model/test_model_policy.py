@@ -92,3 +92,30 @@ def test_bad_batches_and_anchors(tiny_policy, tiny_batch, tiny_config):
     other = synthetic_anchors(tiny_config.replace(anchors_per_horizon=6), n=200)
     with pytest.raises(ConfigError, match="anchors have k=6"):
         MimicPolicy(tiny_config, other)
+
+
+def test_cached_backbone_features_give_the_same_outputs():
+    """A frozen backbone's per-frame outputs can stand in for the images (a training cache)."""
+    from mimic_core.model import PRESETS
+    from mimic_core.model.synthetic import synthetic_batch
+
+    config = PRESETS["cpu-small"]
+    torch.manual_seed(0)
+    policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+    batch = synthetic_batch(config, 2)
+    b, t = batch["images"].shape[:2]
+    glob, patches = policy.backbone_features(batch["images"].flatten(0, 1))
+    assert (tuple(glob.shape[1:]), tuple(patches.shape[1:])) == policy.backbone_feature_shapes == ((1280,), (112, 8, 8))
+    cached = {k: v for k, v in batch.items() if k != "images"}
+    cached["backbone_global"] = glob.reshape(b, t, -1)
+    cached["backbone_patches"] = patches.reshape(b, t, *patches.shape[1:])[:, -1]
+    with torch.no_grad():
+        a, c = policy(batch).last, policy(cached).last
+    assert torch.allclose(a.scores["L"], c.scores["L"], atol=1e-6) and torch.allclose(a.qf, c.qf, atol=1e-6)
+    with pytest.raises(ShapeError, match="backbone_patches expected"):
+        policy(dict(cached, backbone_patches=cached["backbone_patches"][:, :10]))
+
+
+def test_cached_features_need_a_frozen_backbone(tiny_policy):
+    with pytest.raises(ConfigError, match="freeze_backbone"):
+        tiny_policy.backbone_features(torch.zeros(1, 3, 64, 64, dtype=torch.uint8))
