@@ -188,15 +188,20 @@ class Decoder(nn.Module):
             parts.append(self.anchor_embed[name](scaled) + self.horizon_embed[i])
         return torch.cat(parts, dim=0)
 
-    def forward(self, context: torch.Tensor, anchors: dict[str, torch.Tensor]) -> list[LayerOutput]:
+    def forward(self, context: torch.Tensor, anchors: dict[str, torch.Tensor],
+                all_layers: bool = True) -> list[LayerOutput]:
+        """``all_layers=False`` runs the heads of the last layer only (inference: the earlier
+        layers' outputs exist for deep supervision) and returns a one-element list."""
         b = context.shape[0]
         k = anchors[HEAD_NAMES[0]].shape[0]
         pos = self.query_embedding(anchors).unsqueeze(0).expand(b, -1, -1)
         q = pos
         outputs = []
-        for layer in self.layers:
+        for i, layer in enumerate(self.layers):
             context = layer.context_block(context)
             q = layer.query_block(q, pos, context)
+            if not all_layers and i < len(self.layers) - 1:
+                continue
             scores, trajs = {}, {}
             for i, name in enumerate(HEAD_NAMES):
                 scores[name], trajs[name] = layer.heads[name](q[:, i * k:(i + 1) * k], anchors[name])

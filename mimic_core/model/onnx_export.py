@@ -67,7 +67,7 @@ class DecoderGraph(nn.Module):
 
     def forward(self, coarse, fine, frame_dt, ego, goal, camera):
         p = self.policy
-        last = p.decode(coarse, fine, frame_dt, ego, goal, camera).last
+        last = p.decode(coarse, fine, frame_dt, ego, goal, camera, all_layers=False).last
         trajs, scores, idx = final_modes(last.scores["L"], last.trajs["L"], p.config.final_modes,
                                          p.config.nms_threshold_m)
         return ((trajs, scores, idx) + tuple(last.scores[h] for h in HEAD_NAMES)

@@ -114,8 +114,8 @@ class StreamingPolicy:
             return torch.as_tensor(x, dtype=torch.float32, device=device).unsqueeze(0)
 
         out = self.policy.decode(torch.stack([f.coarse for f in window]).unsqueeze(0), fine, t(frame_dt), t(rows),
-                                 t(goal), t(camera))
+                                 t(goal), t(camera), all_layers=False)
         trajs, scores, idx = final_modes(out.last.scores["L"], out.last.trajs["L"], self.config.final_modes,
                                          self.config.nms_threshold_m)
-        self.last_output = out
+        self.last_output = out  # the last decoder layer's outputs (out.last)
         return trajs[0], scores[0], idx[0]

@@ -119,3 +119,13 @@ def test_cached_backbone_features_give_the_same_outputs():
 def test_cached_features_need_a_frozen_backbone(tiny_policy):
     with pytest.raises(ConfigError, match="freeze_backbone"):
         tiny_policy.backbone_features(torch.zeros(1, 3, 64, 64, dtype=torch.uint8))
+
+
+def test_last_layer_only_equals_the_full_run(tiny_policy, tiny_batch):
+    with torch.no_grad():
+        full, last = tiny_policy(tiny_batch), tiny_policy(tiny_batch, all_layers=False)
+    assert len(last.layers) == 1
+    for h in HEAD_NAMES:
+        assert torch.equal(full.last.scores[h], last.last.scores[h])
+        assert torch.equal(full.last.trajs[h], last.last.trajs[h])
+    assert torch.equal(full.last.qf, last.last.qf)

@@ -1,13 +1,15 @@
 """Streaming inference equals recomputing the whole history; ONNX equals PyTorch."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 import torch
 
 from mimic_core.errors import ShapeError
-from mimic_core.model import PRESETS, MimicPolicy
+from mimic_core.model import PRESETS, MimicPolicy, ViTConfig
+from mimic_core.model.backbones import RandomWeightsWarning
 from mimic_core.model.streaming import StreamingPolicy
 from mimic_core.model.synthetic import synthetic_anchors
 
@@ -79,14 +81,19 @@ def test_streaming_rejects_bad_steps(tiny_policy, tiny_config):
         stream.step(image, 5, np.zeros(5), [1, 1, 0], np.zeros(16))
 
 
-@pytest.mark.parametrize("preset_name", ["tiny", "cpu-small"])
-def test_onnx_streaming_matches_pytorch(preset_name, tmp_path):
-    pytest.importorskip("onnxruntime")
+TINY_DINO = PRESETS["tiny"].replace(backbone="dinov3", vit=ViTConfig(
+    hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4))
+
+
+@pytest.mark.parametrize("config", [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO],
+                         ids=["small-cnn", "efficientnet-lite0", "dinov3"])
+def test_onnx_streaming_matches_pytorch(config, tmp_path):
     from mimic_core.model.onnx_export import IO_FILE, OnnxStreamingPolicy, export_onnx
 
-    config = PRESETS[preset_name]
     torch.manual_seed(0)
-    policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RandomWeightsWarning)
+        policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
     export_onnx(policy, tmp_path / "onnx")
     assert (tmp_path / "onnx" / IO_FILE).is_file()
     torch_stream, onnx_stream = StreamingPolicy(policy), OnnxStreamingPolicy(tmp_path / "onnx")
