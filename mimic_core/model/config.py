@@ -101,6 +101,12 @@ class ModelConfig:
     RGB at 5 Hz. Outputs: per horizon in ``horizons`` (steps of 0.2 s, heads I,
     S, M, L) ``anchors_per_horizon`` scored trajectories, plus the query-free
     head of ``qf_steps`` steps; ``final_modes`` after NMS on head L.
+
+    Loss weights (the paper gives no numbers): the score BCE is summed over the K anchors
+    (about 3-4.5 nats at initialisation, near 0 once the positive is found), so
+    ``score_loss_weight`` 0.1 puts it on the scale of the per-horizon regression (smooth L1
+    in metres, ~0.05-0.5 early on). ``smooth_l1_beta`` 0.1 m: quadratic only within 10 cm,
+    so small errors keep a useful gradient.
     """
 
     backbone: str = "dinov3"

@@ -104,12 +104,14 @@ class MimicPolicy(nn.Module):
                            self.config.nms_threshold_m)
 
     @torch.no_grad()
-    def backbone_features(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def backbone_features(self, images: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
         """``images (N, 3, H, W)`` uint8 -> the frozen backbone's ``global (N, Dg)``, ``patches
-        (N, Dp, h, w)`` float32, for a per-frame cache (see :meth:`forward`)."""
+        (N, Dp, h, w)`` float32, for a per-frame cache (see :meth:`forward`); ``chunk`` frames
+        at a time. Always in eval mode, as a frozen backbone runs in training too."""
         if not self.config.freeze_backbone:
             raise ConfigError("policy: backbone features can be cached only with freeze_backbone=true")
-        return self.frame_encoder.run_backbone(images)
+        parts = [self.frame_encoder.run_backbone(images[i:i + chunk]) for i in range(0, images.shape[0], chunk)]
+        return torch.cat([g for g, _ in parts]), torch.cat([p for _, p in parts])
 
     @property
     def backbone_feature_shapes(self) -> tuple[tuple[int], tuple[int, int, int]]:

@@ -104,7 +104,7 @@ def test_cached_backbone_features_give_the_same_outputs():
     policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
     batch = synthetic_batch(config, 2)
     b, t = batch["images"].shape[:2]
-    glob, patches = policy.backbone_features(batch["images"].flatten(0, 1))
+    glob, patches = policy.backbone_features(batch["images"].flatten(0, 1), chunk=5)
     assert (tuple(glob.shape[1:]), tuple(patches.shape[1:])) == policy.backbone_feature_shapes == ((1280,), (112, 8, 8))
     cached = {k: v for k, v in batch.items() if k != "images"}
     cached["backbone_global"] = glob.reshape(b, t, -1)

@@ -53,14 +53,29 @@ def recompute_batch(frames, k, config, goal, camera):
     }
 
 
-def test_streaming_equals_recomputing(tiny_policy, tiny_config):
-    frames = drive(tiny_config.history + 4, tiny_config.image_size)
+TINY_DINO = PRESETS["tiny"].replace(backbone="dinov3", vit=ViTConfig(
+    hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4))
+CONFIGS = [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO]
+CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3"]
+
+
+def build(config):
+    torch.manual_seed(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RandomWeightsWarning)
+        return MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=CONFIG_IDS)
+def test_streaming_equals_recomputing(config):
+    policy = build(config)
+    frames = drive(config.history + 4, config.image_size)
     goal, camera = [6.0, 0.8, 0.6], list(np.linspace(0, 1, 16))
-    stream = StreamingPolicy(tiny_policy)
+    stream = StreamingPolicy(policy)
     for k, (image, t_ns, ego) in enumerate(frames):
         trajs, scores, idx = stream.step(torch.from_numpy(image), t_ns, ego, goal, camera)
         with torch.no_grad():
-            ref = tiny_policy.final_modes(tiny_policy(recompute_batch(frames, k, tiny_config, goal, camera)))
+            ref = policy.final_modes(policy(recompute_batch(frames, k, config, goal, camera)))
         assert torch.allclose(trajs, ref[0][0], atol=1e-5)
         assert torch.allclose(scores, ref[1][0], atol=1e-6)
         assert torch.equal(idx, ref[2][0])
@@ -81,19 +96,11 @@ def test_streaming_rejects_bad_steps(tiny_policy, tiny_config):
         stream.step(image, 5, np.zeros(5), [1, 1, 0], np.zeros(16))
 
 
-TINY_DINO = PRESETS["tiny"].replace(backbone="dinov3", vit=ViTConfig(
-    hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4))
-
-
-@pytest.mark.parametrize("config", [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO],
-                         ids=["small-cnn", "efficientnet-lite0", "dinov3"])
+@pytest.mark.parametrize("config", CONFIGS, ids=CONFIG_IDS)
 def test_onnx_streaming_matches_pytorch(config, tmp_path):
     from mimic_core.model.onnx_export import IO_FILE, OnnxStreamingPolicy, export_onnx
 
-    torch.manual_seed(0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RandomWeightsWarning)
-        policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+    policy = build(config)
     export_onnx(policy, tmp_path / "onnx")
     assert (tmp_path / "onnx" / IO_FILE).is_file()
     torch_stream, onnx_stream = StreamingPolicy(policy), OnnxStreamingPolicy(tmp_path / "onnx")
