@@ -19,10 +19,9 @@ import statistics
 import tempfile
 import warnings
 
-from _common import figure, timer
-
 import numpy as np
 import torch
+from _common import figure, timer
 
 from mimic_core.model import PRESETS, MimicPolicy
 from mimic_core.model.streaming import StreamingPolicy
@@ -88,8 +87,7 @@ def main() -> None:
     for n in threads:
         torch.set_num_threads(n)
         stream = StreamingPolicy(policy)
-        ms, best = time_streaming(lambda im, t, e, g, c: stream.step(torch.from_numpy(im), t, e, g, c), config,
-                                  args.steps)
+        ms, best = time_streaming(stream.step, config, args.steps)
         ref, ref_best = time_recompute(policy, config, args.recompute_repeats)
         figure(f"infer.{args.preset}.stream_step.threads{n}", ms, "ms",
                what="PyTorch streaming step (median): 1 new frame + decoder + NMS", goal_ms=200,

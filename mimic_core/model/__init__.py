@@ -9,14 +9,34 @@ Public surface (modules: ``config``, ``anchors``, ``backbones``, ``encoder``,
 """
 
 from .anchors import AnchorError, Anchors, compute_anchors
-from .checkpoint import CheckpointError, load_checkpoint, read_checkpoint_config, save_checkpoint
+from .checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    read_checkpoint_config,
+    save_checkpoint,
+)
 from .config import HEAD_NAMES, PRESETS, ModelConfig, ViTConfig, config_hash, preset
 from .decoder import LayerOutput, PolicyOutput
 from .loss import policy_loss, positive_modes
 from .policy import MimicPolicy
 
 __all__ = [
-    "AnchorError", "Anchors", "CheckpointError", "HEAD_NAMES", "LayerOutput", "MimicPolicy", "ModelConfig",
-    "PRESETS", "PolicyOutput", "ViTConfig", "compute_anchors", "config_hash", "load_checkpoint",
-    "policy_loss", "positive_modes", "preset", "read_checkpoint_config", "save_checkpoint",
+    "HEAD_NAMES",
+    "PRESETS",
+    "AnchorError",
+    "Anchors",
+    "CheckpointError",
+    "LayerOutput",
+    "MimicPolicy",
+    "ModelConfig",
+    "PolicyOutput",
+    "ViTConfig",
+    "compute_anchors",
+    "config_hash",
+    "load_checkpoint",
+    "policy_loss",
+    "positive_modes",
+    "preset",
+    "read_checkpoint_config",
+    "save_checkpoint",
 ]

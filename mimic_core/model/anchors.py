@@ -95,7 +95,7 @@ class Anchors(Mapping):
             raise
 
     @classmethod
-    def load(cls, path: str | Path) -> "Anchors":
+    def load(cls, path: str | Path) -> Anchors:
         from safetensors import SafetensorError
         from safetensors.torch import load_file
 

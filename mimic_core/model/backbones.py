@@ -114,7 +114,7 @@ def load_efficientnet_state(path: Path | None = None) -> dict[str, torch.Tensor]
         raise BackboneError(f"{path}: efficientnet-lite0 weights file not found")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises several types for a damaged file
+    except Exception as e:  # noqa: BLE001 -- torch raises many types (pickle, zip, runtime) for a damaged file
         raise BackboneError(f"{path}: cannot read efficientnet-lite0 weights ({str(e).splitlines()[0]})") from None
     return dict(state)
 

@@ -230,7 +230,7 @@ class ModelConfig:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], where: str = "model config") -> "ModelConfig":
+    def from_dict(cls, d: dict[str, Any], where: str = "model config") -> ModelConfig:
         if not isinstance(d, dict):
             raise ConfigError(f"{where}: expected a JSON object, got {type(d).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
@@ -247,7 +247,7 @@ class ModelConfig:
         return cls(**d)
 
     @classmethod
-    def from_json(cls, text_or_path: str | Path) -> "ModelConfig":
+    def from_json(cls, text_or_path: str | Path) -> ModelConfig:
         """Parse JSON text, or read it from a path (a ``Path`` or a string naming a file)."""
         where = "model config"
         text = text_or_path
@@ -270,7 +270,7 @@ class ModelConfig:
         canon = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canon.encode()).hexdigest()[:16]
 
-    def replace(self, **changes: Any) -> "ModelConfig":
+    def replace(self, **changes: Any) -> ModelConfig:
         return dataclasses.replace(self, **changes)
 
 

@@ -58,7 +58,7 @@ class FrameEncoder(nn.Module):
         self.coarse_proj = nn.Sequential(nn.LayerNorm(self.backbone.global_dim), nn.Linear(self.backbone.global_dim, d))
         self.fine_proj = nn.Sequential(nn.LayerNorm(self.backbone.patch_dim), nn.Linear(self.backbone.patch_dim, d))
 
-    def train(self, mode: bool = True) -> "FrameEncoder":
+    def train(self, mode: bool = True) -> FrameEncoder:
         super().train(mode)
         if self.frozen:  # a frozen backbone keeps its BatchNorm statistics and skips dropout
             self.backbone.eval()

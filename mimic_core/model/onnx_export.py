@@ -164,7 +164,7 @@ def onnx_session(path: Path, threads: int = 1):
     opts.inter_op_num_threads = 1
     try:
         return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    except Exception as e:
+    except Exception as e:  # noqa: BLE001 -- onnxruntime raises its own untyped errors for a bad model
         raise OnnxExportError(f"{path}: onnxruntime cannot load it ({str(e).splitlines()[0]})") from None
 
 

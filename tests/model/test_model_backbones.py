@@ -8,9 +8,20 @@ import pytest
 import torch
 
 from mimic_core.model import PRESETS, ViTConfig
-from mimic_core.model.backbones import (EFFICIENTNET_STRIDE16_BLOCKS, IMAGENET_MEAN, IMAGENET_STD, BackboneError,
-                                        DINOv3, EfficientNetLite0, RandomWeightsWarning, SmallCNN, build_backbone,
-                                        build_efficientnet, efficientnet_weights_path, load_efficientnet_state)
+from mimic_core.model.backbones import (
+    EFFICIENTNET_STRIDE16_BLOCKS,
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    BackboneError,
+    DINOv3,
+    EfficientNetLite0,
+    RandomWeightsWarning,
+    SmallCNN,
+    build_backbone,
+    build_efficientnet,
+    efficientnet_weights_path,
+    load_efficientnet_state,
+)
 
 DAISY, PALACE, MONASTERY, BELL_COTE, CHURCH, STUPA = 985, 698, 663, 442, 497, 832
 

@@ -5,7 +5,13 @@ import json
 import pytest
 import torch
 
-from mimic_core.model import CheckpointError, MimicPolicy, load_checkpoint, read_checkpoint_config, save_checkpoint
+from mimic_core.model import (
+    CheckpointError,
+    MimicPolicy,
+    load_checkpoint,
+    read_checkpoint_config,
+    save_checkpoint,
+)
 from mimic_core.model.checkpoint import ANCHORS_FILE, CONFIG_FILE, MODEL_FILE
 
 

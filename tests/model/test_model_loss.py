@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from mimic_core.model import HEAD_NAMES, Anchors, policy_loss, positive_modes
+from mimic_core.model import HEAD_NAMES, policy_loss, positive_modes
 from mimic_core.model.decoder import LayerOutput, PolicyOutput
 from mimic_core.model.loss import reference_steps
 
