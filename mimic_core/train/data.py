@@ -287,6 +287,8 @@ class PolicyDataset(Dataset):
         self.selected = sel
         self._build_regular(sel)
         self._caches: dict = {}
+        self._features: dict[int, Path] | None = None
+        self._feature_maps: dict = {}
         self._relighter = None
 
     # -- construction ---------------------------------------------------------------
@@ -379,6 +381,7 @@ class PolicyDataset(Dataset):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_caches"] = {}  # memory maps are reopened in each worker, not pickled as arrays
+        d["_feature_maps"] = {}
         d["_relighter"] = None
         return d
 
@@ -401,7 +404,20 @@ class PolicyDataset(Dataset):
             return self._regular(index, aug_seed)
         return self._corrective(index - self.n_regular)
 
+    def attach_features(self, sidecars: dict[str, Path]) -> None:
+        """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`), per log name.
+
+        Regular items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of
+        the current frame; images that change per draw (relighting, corrective samples) cannot.
+        """
+        if self.cfg.relight or self.n_corrective:
+            raise DataError("cached backbone features need unchanging images: no relighting, no expansions")
+        self._features = {self._log_names.index(name): Path(p) for name, p in sidecars.items()}
+        self._feature_maps = {}
+
     def _regular(self, i: int, aug_seed: int | None) -> dict:
+        if self._features is not None:
+            return self._regular_features(i)
         cache = self._cache(int(self.log_of[i]))
         rows = self.rows[i]
         images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
@@ -411,6 +427,19 @@ class PolicyDataset(Dataset):
                 "ego": self.ego[i], "goal": self.goal[i], "camera": self.logs[self._log_names[self.log_of[i]]].camera,
                 "future": self.future[i], "valid": self.valid[i], "weight": np.float32(self.weight[i]),
                 "meta": self.meta[i]}
+
+    def _regular_features(self, i: int) -> dict:
+        from mimic_core.train.feature_cache import open_features
+
+        li = int(self.log_of[i])
+        f = self._feature_maps.get(li)
+        if f is None:
+            f = self._feature_maps[li] = open_features(self._features[li])
+        rows = self.rows[i]
+        return {"backbone_global": np.asarray(f.glob[rows]), "backbone_patches": np.asarray(f.patches[rows[-1]]),
+                "frame_dt": self.frame_dt[i], "ego": self.ego[i], "goal": self.goal[i],
+                "camera": self.logs[self._log_names[li]].camera, "future": self.future[i], "valid": self.valid[i],
+                "weight": np.float32(self.weight[i]), "meta": self.meta[i]}
 
     def _augment(self, images: np.ndarray, fg: np.ndarray | None, seed: int) -> np.ndarray:
         from mimic_core.expansion.relight import ClassicRelighter, RelightConfig
@@ -482,18 +511,16 @@ class PolicyDataset(Dataset):
                 "data_config": self.cfg.to_dict()}
 
 
+#: batch keys and their dtypes (``images`` or, with cached backbone outputs, the two ``backbone_*`` keys)
+BATCH_DTYPES = {"images": np.uint8, "backbone_global": np.float32, "backbone_patches": np.float32,
+                "frame_dt": np.float32, "ego": np.float32, "goal": np.float32, "camera": np.float32,
+                "future": np.float32, "valid": bool, "weight": np.float32}
+
+
 def collate(items: list[dict]):
     """Items -> (batch dict of torch tensors as the model reads them, list of metadata dicts)."""
-    batch = {
-        "images": torch.from_numpy(np.stack([it["images"] for it in items])),
-        "frame_dt": torch.from_numpy(np.stack([it["frame_dt"] for it in items]).astype(np.float32)),
-        "ego": torch.from_numpy(np.stack([it["ego"] for it in items]).astype(np.float32)),
-        "goal": torch.from_numpy(np.stack([it["goal"] for it in items]).astype(np.float32)),
-        "camera": torch.from_numpy(np.stack([it["camera"] for it in items]).astype(np.float32)),
-        "future": torch.from_numpy(np.stack([it["future"] for it in items]).astype(np.float32)),
-        "valid": torch.from_numpy(np.stack([it["valid"] for it in items]).astype(bool)),
-        "weight": torch.from_numpy(np.array([it["weight"] for it in items], np.float32)),
-    }
+    batch = {k: torch.from_numpy(np.stack([it[k] for it in items]).astype(dt, copy=False))
+             for k, dt in BATCH_DTYPES.items() if k in items[0]}
     return batch, [it["meta"] for it in items]
 
 

@@ -81,9 +81,12 @@ class TrainConfig:
     keep_checkpoints: int = 2
     log_interval: int = 10
     seed: int = 0
-    workers: int = 2
+    #: loader worker processes; 0 keeps up on a CPU (benchmarks/bench_loader.py), raise it for a fast GPU step
+    workers: int = 0
     threads: int | None = None
     device: str = "cpu"
+    #: with a frozen backbone and unchanging images, train on its cached per-frame outputs (:mod:`.feature_cache`)
+    backbone_cache: bool = True
 
     def __post_init__(self) -> None:
         def bad(name, why):
@@ -323,6 +326,24 @@ def training_anchors(train_ds, k: int, horizons: tuple[int, ...], seed: int = 0)
         raise TrainError(f"{train_ds.split} split of the catalog: {e}") from None
 
 
+def use_backbone_cache(cfg: TrainConfig, model_cfg, train_ds) -> bool:
+    """Whether the run trains on cached backbone outputs: a frozen backbone and images that never change."""
+    return bool(cfg.backbone_cache and model_cfg.freeze_backbone and not cfg.relight and not train_ds.n_corrective)
+
+
+def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int], None] | None = None) -> None:
+    """Compute (or reuse) each log's cached backbone outputs and let the datasets serve them."""
+    from mimic_core.train.feature_cache import backbone_key, ensure_features
+
+    key = backbone_key(policy)
+    for ds in datasets:
+        sidecars = {}
+        for name, ld in ds.logs.items():
+            cb = None if progress is None else (lambda d, t, name=name: progress(f"{name} features", d, t))
+            sidecars[name] = ensure_features(ld.sidecar, policy, key, progress=cb)[0]
+        ds.attach_features(sidecars)
+
+
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -401,6 +422,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     opt = make_optimizer(policy, cfg)
     mask_gen = torch.Generator().manual_seed(cfg.seed + 1)
     step, (window_loss, window_n) = load_state(previous, policy, opt, mask_gen) if resume else (0, (0.0, 0))
+    features = use_backbone_cache(cfg, model_cfg, train_ds)
+    if features:
+        attach_backbone_features(policy, (train_ds, val_ds), cache_progress)
 
     run_dir.mkdir(parents=True, exist_ok=True)
     if not resume:
@@ -408,7 +432,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
         _atomic_text(run_dir / "run.json", json.dumps({
             "train_config": cfg.to_dict(), "model_config": model_cfg.to_dict(),
             "config_hash": model_cfg.config_hash(), "train_data": train_ds.describe(),
-            "val_data": val_ds.describe()}, indent=1, default=str))
+            "val_data": val_ds.describe(), "backbone_features_cached": features}, indent=1, default=str))
     log = MetricsLog(run_dir, step)
     extra = {"split_info": train_ds.split_info.to_dict(), "catalog_hash": train_ds.catalog_hash,
              "data_config": data_cfg.to_dict(), "train_config": cfg.to_dict()}

@@ -104,3 +104,9 @@ def test_cache_anchors_train_predict_export(capsys, catalog, tmp_path):
     samples = pl.read_parquet(d["samples"])
     assert d["n_samples"] == samples.height > 0 and set(samples["split"]) == {"val"}
     assert pl.read_parquet(pred)["sample_id"].n_unique() == samples.height
+
+    rc, out, err = run(capsys, "export", run_dir, "--onnx", tmp_path / "onnx", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    names = {f.rsplit("/", 1)[-1] for f in d["files"]}
+    assert {"frame_encoder.onnx", "decoder.onnx"} <= names and d["checkpoint"].endswith("step_000006")

@@ -133,3 +133,15 @@ def test_anchors_from_a_file_must_fit_the_preset(sim_catalog, tmp_path):
     with pytest.raises(ConfigError, match="anchors have k=8"):
         train(replace(_cfg(sim_catalog, tmp_path / "c", max_steps=2, anchors=str(tmp_path / "a" / "anchors.safetensors")),
                       model={"anchors_per_horizon": 6}))
+
+
+def test_cached_backbone_features_train_like_images(sim_catalog, tmp_path):
+    # a frozen (randomly initialised, seeded) small CNN: the run trains on its cached per-frame outputs
+    frozen = {"freeze_backbone": True}
+    fast = train(_cfg(sim_catalog, tmp_path / "f", max_steps=4, model=frozen))
+    slow = train(_cfg(sim_catalog, tmp_path / "i", max_steps=4, model=frozen, backbone_cache=False))
+    assert json.loads((tmp_path / "f" / "run.json").read_text())["backbone_features_cached"] is True
+    assert json.loads((tmp_path / "i" / "run.json").read_text())["backbone_features_cached"] is False
+    wf, wi = _weights(fast.checkpoint), _weights(slow.checkpoint)
+    assert all(torch.allclose(wf[k], wi[k], atol=1e-5) for k in wf)
+    assert fast.metrics["val_loss"] == pytest.approx(slow.metrics["val_loss"], rel=1e-4)
