@@ -1,0 +1,129 @@
+"""Where every message of an MCAP file lies: per-channel indexes sorted by log time.
+
+An index is assembled from parts, one per (channel, chunk): the message log
+times and offsets, read from the file's message index records
+(:mod:`~mimic_core.io.mcap_summary`) or found by walking a chunk's records
+(:func:`scan_chunk_records`, also used by the recovery scan).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mimic_core.io.mcap_records import (
+    MESSAGE_HEAD,
+    OP_CHANNEL,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    RECORD_HEAD,
+    BadRecord,
+    ChannelRecord,
+    Cursor,
+    SchemaRecord,
+    read_channel,
+    read_schema,
+)
+
+#: One part of a channel's index: (log times (M,) int64 ns, chunk number or -1, offsets (M,) int64).
+IndexPart = tuple[np.ndarray, int, np.ndarray]
+#: Channel id -> the parts of its index, in the order they were found.
+IndexParts = dict[int, list[IndexPart]]
+
+
+@dataclass
+class ChannelIndex:
+    """Every message of one channel, sorted by log time.
+
+    ``chunk[i] == -1`` marks a message outside any chunk; then ``offset[i]``
+    is its record's file offset, else the offset inside the decompressed chunk.
+    """
+
+    log_time: np.ndarray  # (M,) int64 ns
+    chunk: np.ndarray  # (M,) int32
+    offset: np.ndarray  # (M,) int64
+
+
+@dataclass
+class MessageLocations:
+    """Log times and record offsets of one channel's messages in one chunk (or outside chunks), as found."""
+
+    times: list = field(default_factory=list)
+    offsets: list = field(default_factory=list)
+
+    def add(self, t: int, offset: int) -> None:
+        self.times.append(t)
+        self.offsets.append(offset)
+
+
+def add_parts(parts: IndexParts, found: dict[int, MessageLocations], chunk_no: int) -> None:
+    """Append what was found in chunk ``chunk_no`` (-1: outside chunks) to ``parts``."""
+    for cid, loc in found.items():
+        parts.setdefault(cid, []).append(
+            (np.asarray(loc.times, np.int64), chunk_no, np.asarray(loc.offsets, np.int64)))
+
+
+def scan_chunk_records(data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
+                       ) -> dict[int, MessageLocations]:
+    """Message locations per channel inside one chunk's records; schemas and channels met are registered.
+
+    Raises BadRecord at the first record that is cut off or too short (the
+    schemas and channels before it stay registered).
+    """
+    found: dict[int, MessageLocations] = {}
+    pos, end = 0, len(data)
+    while pos < end:
+        if pos + 9 > end:
+            raise BadRecord(f"record header cut off at chunk offset {pos}")
+        op, length = RECORD_HEAD.unpack_from(data, pos)
+        s = pos + 9
+        if length > end - s:
+            raise BadRecord(f"record of {length} bytes runs past the chunk at offset {pos}")
+        e = s + length
+        if op == OP_MESSAGE:
+            if length < MESSAGE_HEAD.size:
+                raise BadRecord("message record too short")
+            cid, _seq, t, _pt = MESSAGE_HEAD.unpack_from(data, s)
+            found.setdefault(cid, MessageLocations()).add(t, pos)
+        elif op == OP_SCHEMA:
+            sch = read_schema(Cursor(data, s, e))
+            if sch.id != 0:
+                schemas[sch.id] = sch
+        elif op == OP_CHANNEL:
+            ch = read_channel(Cursor(data, s, e))
+            channels[ch.id] = ch
+        pos = e
+    return found
+
+
+def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tuple[int, int]]]:
+    """Channel id -> ChannelIndex sorted by log time, and (channel id, messages stored out of order).
+
+    Ties in log time keep file order (chunk, then offset). The second list
+    names every channel whose messages are not stored in log-time order, with
+    how many steps go back in time.
+    """
+    index: dict[int, ChannelIndex] = {}
+    out_of_order: list[tuple[int, int]] = []
+    for cid, channel_parts in parts.items():
+        if not channel_parts:
+            continue
+        times = np.concatenate([p[0] for p in channel_parts])
+        chunks = np.concatenate([np.full(len(p[0]), p[1], np.int32) for p in channel_parts])
+        offs = np.concatenate([p[2] for p in channel_parts])
+        order = np.lexsort((offs, chunks, times))
+        index[cid] = ChannelIndex(times[order], chunks[order], offs[order])
+        stored = times[np.lexsort((offs, chunks))]  # in file order
+        n_back = int(np.sum(np.diff(stored) < 0))
+        if n_back:
+            out_of_order.append((cid, n_back))
+    return index, out_of_order
+
+
+def time_span(index: dict[int, ChannelIndex]) -> tuple[int, int] | None:
+    """(first, last) log time (ns) over all channels, or None without messages."""
+    spans = [(int(ix.log_time.min()), int(ix.log_time.max())) for ix in index.values() if len(ix.log_time)]
+    if not spans:
+        return None
+    return min(s[0] for s in spans), max(s[1] for s in spans)

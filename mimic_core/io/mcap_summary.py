@@ -1,0 +1,210 @@
+"""Opening an intact MCAP file through its footer, summary section and message indexes.
+
+The fast path: schemas, channels, chunk indexes, metadata and attachments come
+from the summary, and every message's (chunk, offset) from the message index
+records after each chunk, without decompressing anything. A chunk whose
+message index is missing or damaged is indexed by walking its records.
+:func:`read_summary` returns False when the summary is missing or unusable;
+the caller then recovers by the linear scan (:mod:`~mimic_core.io.mcap_recovery`).
+"""
+
+from __future__ import annotations
+
+import zlib
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mimic_core.errors import Issue
+from mimic_core.io.mcap_index import IndexParts, add_parts, scan_chunk_records
+from mimic_core.io.mcap_records import (
+    MAGIC,
+    MAX_CHUNK_BYTES,
+    OP_ATTACHMENT,
+    OP_ATTACHMENT_INDEX,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    U16,
+    U32,
+    BadRecord,
+    ChunkInfo,
+    Cursor,
+    read_attachment,
+    read_channel,
+    read_chunk_head,
+    read_chunk_index,
+    read_footer,
+    read_header,
+    read_index_offset,
+    read_metadata,
+    read_schema,
+    read_statistics_chunk_count,
+)
+
+if TYPE_CHECKING:
+    from mimic_core.io.mcap_file import McapFile
+
+
+def read_summary(f: McapFile) -> bool:
+    """Fill ``f`` from the footer's summary section; False when it is missing or unusable."""
+    foot_pos = f.size - len(MAGIC) - 29
+    if foot_pos < len(MAGIC) or f.buf[f.size - len(MAGIC):] != MAGIC:
+        return False
+    rec = f.record_at(foot_pos)
+    if rec is None or rec[0] != OP_FOOTER or rec[2] - rec[1] != 20:
+        return False
+    f.has_footer = True
+    summary_start, _summary_offset_start, summary_crc = read_footer(f.buf, rec[1])
+    if summary_start == 0 or summary_start >= foot_pos:
+        return False
+    if summary_crc:
+        crc = zlib.crc32(f.buf[summary_start : foot_pos + 9 + 16])
+        if crc != summary_crc:
+            f.report_issue(Issue("bad_summary", f"{f.path}: summary section fails its CRC; "
+                                                "rebuilt the index by scanning the file"))
+            return False
+    _read_header(f)
+    stats_chunks = None
+    chunk_indexes: list[ChunkInfo] = []
+    pos = summary_start
+    try:
+        while pos < foot_pos:
+            rec = f.record_at(pos, foot_pos)
+            if rec is None:
+                return False
+            op, s, e = rec
+            c = Cursor(f.buf, s, e)
+            if op == OP_SCHEMA:
+                sch = read_schema(c)
+                if sch.id != 0:
+                    f.schemas[sch.id] = sch
+            elif op == OP_CHANNEL:
+                ch = read_channel(c)
+                f.channels[ch.id] = ch
+            elif op == OP_CHUNK_INDEX:
+                chunk_indexes.append(read_chunk_index(c))
+            elif op == OP_STATISTICS:
+                stats_chunks = read_statistics_chunk_count(c)
+            elif op == OP_METADATA_INDEX:
+                _read_metadata_at(f, read_index_offset(c)[0])
+            elif op == OP_ATTACHMENT_INDEX:
+                _read_attachment_at(f, read_index_offset(c)[0])
+            pos = e
+    except BadRecord:
+        f.report_issue(Issue("bad_summary", f"{f.path}: summary section does not parse; "
+                                            "rebuilt the index by scanning the file"))
+        f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
+        return False
+    if stats_chunks is not None and stats_chunks != len(chunk_indexes):
+        return False  # chunks without an index (or none at all): scan to find them
+    if stats_chunks is None and not chunk_indexes:
+        return False
+    f.chunks = sorted(chunk_indexes, key=lambda ch: ch.offset)
+    for ch in f.chunks:
+        _validate_chunk_bounds(f, ch)
+    _index_from_message_indexes(f)
+    return True
+
+
+def _read_header(f: McapFile) -> None:
+    rec = f.record_at(len(MAGIC))
+    if rec is not None and rec[0] == OP_HEADER:
+        try:
+            f.header_profile, f.header_library = read_header(Cursor(f.buf, rec[1], rec[2]))
+        except BadRecord:
+            pass
+
+
+def _validate_chunk_bounds(f: McapFile, ch: ChunkInfo) -> None:
+    """Check a chunk index against the chunk record it points at; mark (and report) the chunk bad if not."""
+    rec = f.record_at(ch.offset)
+    if rec is None or rec[0] != OP_CHUNK:
+        ch.bad = "its record is missing or cut off"
+    else:
+        try:
+            c = Cursor(f.buf, rec[1], rec[2])
+            _s, _e, usize, crc, comp, size = read_chunk_head(c)
+            ch.uncompressed_crc = crc
+            ch.records_offset, ch.records_size, ch.compression = c.pos, size, comp
+            if c.pos + size > rec[2]:
+                raise BadRecord("records run past the chunk")
+            if usize > MAX_CHUNK_BYTES or usize != ch.uncompressed_size:
+                raise BadRecord(f"implausible uncompressed size {usize}")
+        except BadRecord as e:
+            ch.bad = str(e)
+    if ch.bad:  # its messages are left out of the index: say so
+        f.report_bad_chunk(ch)
+
+
+def _read_metadata_at(f: McapFile, off: int) -> None:
+    rec = f.record_at(off)
+    if rec is None or rec[0] != OP_METADATA:
+        f.report_issue(Issue("bad_metadata", f"{f.path}: metadata record at byte {off} is missing"))
+        return
+    name, values = read_metadata(Cursor(f.buf, rec[1], rec[2]))
+    f.metadata[name] = values
+
+
+def _read_attachment_at(f: McapFile, off: int) -> None:
+    rec = f.record_at(off)
+    if rec is None or rec[0] != OP_ATTACHMENT:
+        f.report_issue(Issue("bad_attachment", f"{f.path}: attachment at byte {off} is missing"))
+        return
+    f.attachments.append(read_attachment(Cursor(f.buf, rec[1], rec[2])))
+
+
+def _index_from_message_indexes(f: McapFile) -> None:
+    """Every message's (chunk, offset) from the message index records that follow each chunk."""
+    parts: IndexParts = {}
+    for i, ch in enumerate(f.chunks):
+        if ch.bad:
+            continue
+        if ch.message_index_length == 0:
+            _index_chunk_by_scan(f, i, parts)
+            continue
+        pos, end = ch.offset + ch.length, ch.offset + ch.length + ch.message_index_length
+        end = min(end, f.size)
+        ok = True
+        while pos < end:
+            rec = f.record_at(pos, end)
+            if rec is None:
+                ok = False
+                break
+            op, s, e = rec
+            if op == OP_MESSAGE_INDEX:
+                if e - s < 6:
+                    ok = False
+                    break
+                cid = U16.unpack_from(f.buf, s)[0]
+                n = U32.unpack_from(f.buf, s + 2)[0]
+                if n % 16 or s + 6 + n > e:
+                    ok = False
+                    break
+                pairs = np.frombuffer(f.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
+                if len(pairs) and pairs[:, 1].max() >= ch.uncompressed_size:  # damaged: index by scanning
+                    ok = False
+                    break
+                parts.setdefault(cid, []).append((pairs[:, 0].astype(np.int64), i, pairs[:, 1].astype(np.int64)))
+            pos = e
+        if not ok:
+            _index_chunk_by_scan(f, i, parts, replace=True)
+    f.set_index(parts)
+
+
+def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts, replace: bool = False) -> None:
+    """Index chunk ``i`` by walking its records (``replace``: drop what its message indexes gave first)."""
+    if replace:
+        for channel_parts in parts.values():
+            channel_parts[:] = [p for p in channel_parts if p[1] != i]
+    data = f.chunk_data(i, verify=True)
+    if data is None:
+        return
+    add_parts(parts, scan_chunk_records(data, f.schemas, f.channels), i)
