@@ -198,19 +198,56 @@ def _detours(path: _Path, scene: Scene, half_width: float) -> None:
 
 
 def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = None) -> Trajectory:
-    """Simulate ``seconds`` of teleoperated driving along ``scene.route`` (deterministic in ``seed``)."""
+    """Simulate ``seconds`` of teleoperated driving along ``scene.route`` (deterministic in ``seed``).
+
+    The phases, in the order they draw from the random stream: the schedule of
+    the true-motion quirks, the 20 Hz control loop (the true motion), the
+    recorded-only quirks (spin in place, heading flips) and the GPS fixes.
+    """
     if not (seconds > 0 and math.isfinite(seconds)):
         raise ConfigError(f"drive: seconds must be > 0, got {seconds!r}")
     q = quirks if quirks is not None else QuirkConfig()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xD21E]))
     N = int(round(seconds / DT))
     path = _Path(scene)
-    sw = float(scene.layout["sidewalk_w"])
-    _detours(path, scene, half_width=max(sw / 2 - 0.35, 0.1))
-
-    # true-motion quirk schedule
+    sidewalk_w = float(scene.layout["sidewalk_w"])
+    _detours(path, scene, half_width=max(sidewalk_w / 2 - 0.35, 0.1))
     flags = {k: np.zeros(N, bool) for k in QUIRK_KINDS}
-    events = []
+    events: list[dict] = []
+
+    schedule = _schedule_quirks(rng, q, seconds, events)
+    X, Y, YAW, V, W, manoeuvres = _true_motion(scene, path, rng, schedule, N, sidewalk_w, flags["parked"], events)
+    _reversing_events(V, manoeuvres, flags["reversing"], events)
+    Z = _ground_contact_height(scene, X, Y)
+    yaw_rec = _wrap(YAW + _spin_in_place(rng, V, schedule.spin_times, flags["spin_in_place"], events))
+    _heading_flips(rng, YAW, yaw_rec, q.heading_flip_rate_per_min, flags["heading_flip"], events)
+    w_rec = _recorded_yaw_rate(yaw_rec, W, flags["heading_flip"])
+    gps_idx, gps_enu, gps_std = _gps_fixes(rng, seed, q.gps_noise_m, X, Y, schedule.jump_times, flags["gps_jump"],
+                                           events)
+
+    t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
+    events.sort(key=lambda e: (e["start"], e["kind"]))
+    return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
+                      gps_idx=gps_idx, gps_enu=gps_enu, gps_std=gps_std, flags=flags, events=events)
+
+
+# -- true-motion quirk schedule ------------------------------------------------------
+
+@dataclass
+class _QuirkSchedule:
+    """Frames at which the quirks start; the control loop pops the true-motion ones as they fire."""
+
+    park_until: int  # frame until which the log starts parked (-1: it does not)
+    park_starts: list[int]
+    park_durs: list[int]  # frames
+    rev_starts: list[int]
+    rev_params: list[tuple[float, float]]  # (peak backward speed m/s, duration s) per reversing manoeuvre
+    spin_times: list[int]
+    jump_times: list[int]
+
+
+def _schedule_quirks(rng, q: QuirkConfig, seconds: float, events: list) -> _QuirkSchedule:
+    """Draw when every quirk starts (Poisson times); a parked start is recorded in ``events`` now."""
     park_until = -1
     if rng.random() < q.park_start_prob:
         park_until = int(rng.uniform(*q.park_start_s) / DT)
@@ -222,127 +259,203 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
                    rng.uniform(1.0, 2.5)) for _ in rev_starts]
     spin_times = [int(t / DT) for t in _poisson_times(rng, q.spin_rate_per_min, seconds)]
     jump_times = [int(t / DT) for t in _poisson_times(rng, q.gps_jump_rate_per_min, seconds)]
+    return _QuirkSchedule(park_until, park_starts, park_durs, rev_starts, rev_params, spin_times, jump_times)
 
-    # state
+
+# -- the 20 Hz control loop ----------------------------------------------------------
+
+@dataclass
+class _DriverState:
+    """The robot's true state and the teleoperator's slowly drifting habits, advanced frame by frame."""
+
+    x: float
+    y: float
+    yaw: float
+    cruise_mean: float  # m/s this teleoperator likes to cruise at
+    crossing_wait: dict[int, float]  # crossing -> seconds to wait at its curb (0: goes straight on)
+    park_state: int  # frame until which the robot is parked
+    v: float = 0.0
+    w: float = 0.0
+    i_proj: int = 0  # nearest point of the route polyline
+    cruise: float = 0.0
+    lat_noise: float = 0.0
+    w_noise: float = 0.0
+    v_noise: float = 0.0
+    dodge: float = 0.0  # lateral offset (m, left +) stepping round pedestrians
+    waited: dict[int, float] = field(default_factory=dict)  # crossing -> seconds waited so far
+    rev_state: list | None = None  # [frames_left, peak, start frame] of the reversing manoeuvre under way
+
+
+def _true_motion(scene: Scene, path: _Path, rng, schedule: _QuirkSchedule, N: int, sidewalk_w: float,
+                 parked_flag: np.ndarray, events: list):
+    """Run the control loop for N frames: (X, Y, YAW, V, W) (N,) each, and the reversing manoeuvres.
+
+    Manoeuvres: (start frame, frame the reverse command ended, peak m/s). Fills
+    ``parked_flag`` and appends the park events.
+    """
     p0 = path.p[0]
-    x, y = float(p0[0]), float(p0[1])
-    yaw = float(math.atan2(path.t[0, 1], path.t[0, 0]))
-    v, w = 0.0, 0.0
-    i_proj = 0
     cruise_mean = rng.uniform(1.15, 1.45)
-    cruise = cruise_mean
-    lat_noise, w_noise, v_noise = 0.0, 0.0, 0.0
-    dodge = 0.0
-    crossing_wait = {k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0)) for k in range(len(path.crossings))}
-    waited = {k: 0.0 for k in crossing_wait}
-    rev_state = None  # [frames_left, peak, start frame]
-    manoeuvres = []  # (start frame, frame the reverse command ended, peak) of every reversing manoeuvre
-    park_state = park_until  # frame index until which the robot is parked
+    st = _DriverState(x=float(p0[0]), y=float(p0[1]), yaw=float(math.atan2(path.t[0, 1], path.t[0, 0])),
+                      cruise_mean=cruise_mean, cruise=cruise_mean,
+                      crossing_wait={k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0))
+                                     for k in range(len(path.crossings))},
+                      park_state=schedule.park_until)
+    st.waited = {k: 0.0 for k in st.crossing_wait}
+    lat_lim = max(sidewalk_w / 2 - 0.3, 0.1)
+    manoeuvres: list[tuple[int, int, float]] = []
     X, Y, YAW, V, W = (np.zeros(N) for _ in range(5))
     for k in range(N):
-        X[k], Y[k], YAW[k], V[k], W[k] = x, y, yaw, v, w
-        # human-like noise processes
-        cruise += (cruise_mean - cruise) * DT / 6.0 + rng.normal(0, 0.06) * math.sqrt(DT)
-        cruise = float(np.clip(cruise, 1.0, 1.6))
-        lat_noise += -lat_noise * DT / 3.0 + rng.normal(0, 0.08) * math.sqrt(DT)
-        w_noise += -w_noise * DT / 0.5 + rng.normal(0, 0.06) * math.sqrt(DT)
-        v_noise += -v_noise * DT / 1.0 + rng.normal(0, 0.05) * math.sqrt(DT)
-        s_now = path.s[i_proj]
-        v_target = cruise + v_noise
-        # quirks that change the true motion
-        if park_starts and k >= park_starts[0]:
-            park_starts.pop(0)
-            d = park_durs.pop(0)
-            park_state = max(park_state, k + d)
-            events.append({"kind": "parked", "start": k, "end": k + d})
-        if rev_starts and k >= rev_starts[0] and rev_state is None and k >= park_state:
-            rev_starts.pop(0)
-            peak, dur = rev_params.pop(0)
-            rev_state = [int(dur / DT) + int(abs(v) / 1.5 / DT) + 1, peak, k]
-        parked = k < park_state
-        flags["parked"][k] = parked
+        X[k], Y[k], YAW[k], V[k], W[k] = st.x, st.y, st.yaw, st.v, st.w
+        _drift_habits(st, rng)
+        s_now = path.s[st.i_proj]
+        v_target = st.cruise + st.v_noise
+        _start_motion_quirks(st, k, schedule, events)
+        parked = k < st.park_state
+        parked_flag[k] = parked
         if parked:
             v_target = 0.0
-        # crossings: slow down, stop at the curb ramp, wait, then go
-        for ci, (c0, c1) in enumerate(path.crossings):
-            dist = c0 - s_now
-            if -0.5 < dist < 4.0 and waited[ci] < crossing_wait[ci]:
-                if dist < 0.9:
-                    v_target = 0.0
-                    if abs(v) < 0.05:
-                        waited[ci] += DT
-                else:
-                    v_target = min(v_target, 0.25 + 0.3 * (dist - 0.9))
-        # corners
-        for ts in path.turns:
-            dist = ts - s_now
-            if -1.5 < dist < 3.0:
-                v_target = min(v_target, 0.6 + 0.2 * max(dist, 0.0))
-        # pedestrians: yield and sidestep
-        peds = scene.pedestrian_states(scene.t0_ns + k * DT_NS)
-        c, sn = math.cos(yaw), math.sin(yaw)
-        dodge_target = 0.0
-        lat_lim = max(sw / 2 - 0.3, 0.1)
-        for px, py, ph, _ in peds:
-            fx, fy = c * (px - x) + sn * (py - y), -sn * (px - x) + c * (py - y)
-            if 0.0 < fx < 7.0 and abs(fy) < 0.95:
-                want = fy - math.copysign(0.95, fy if fy != 0 else 1.0)
-                dodge_target = float(np.clip(want, -lat_lim, lat_lim))
-                if abs(fy) < 0.55:
-                    room = abs(want - dodge_target) < 0.2
-                    v_target = min(v_target, max(0.25 if room else 0.0, 0.5 * (fx - 1.2)))
-        dodge += (dodge_target - dodge) * min(1.0, DT / 0.6)
-        # speed control with accel limits (or the reversing manoeuvre)
-        if rev_state is not None:
-            left, peak, k0 = rev_state
-            if abs(v) > 0.05 and v > 0 and k - k0 < int(1.5 / DT):
-                v_target = 0.0  # brake to a stop first
+        v_target = _crossing_speed(path, st, s_now, v_target)
+        v_target = _corner_speed(path, s_now, v_target)
+        v_target = _yield_to_pedestrians(scene, st, k, lat_lim, v_target)
+        _control_speed(st, k, v_target, manoeuvres)
+        _steer(path, st)
+        _step_pose(path, st)
+    if st.rev_state is not None:  # cut off by the end of the log
+        manoeuvres.append((st.rev_state[2], N - 1, float(st.rev_state[1])))
+    return X, Y, YAW, V, W, manoeuvres
+
+
+def _drift_habits(st: _DriverState, rng) -> None:
+    """Human-like noise processes: cruise speed, lateral wander, steering and speed jitter."""
+    st.cruise += (st.cruise_mean - st.cruise) * DT / 6.0 + rng.normal(0, 0.06) * math.sqrt(DT)
+    st.cruise = float(np.clip(st.cruise, 1.0, 1.6))
+    st.lat_noise += -st.lat_noise * DT / 3.0 + rng.normal(0, 0.08) * math.sqrt(DT)
+    st.w_noise += -st.w_noise * DT / 0.5 + rng.normal(0, 0.06) * math.sqrt(DT)
+    st.v_noise += -st.v_noise * DT / 1.0 + rng.normal(0, 0.05) * math.sqrt(DT)
+
+
+def _start_motion_quirks(st: _DriverState, k: int, schedule: _QuirkSchedule, events: list) -> None:
+    """Quirks that change the true motion: a park or a reversing manoeuvre due at frame ``k`` begins."""
+    if schedule.park_starts and k >= schedule.park_starts[0]:
+        schedule.park_starts.pop(0)
+        d = schedule.park_durs.pop(0)
+        st.park_state = max(st.park_state, k + d)
+        events.append({"kind": "parked", "start": k, "end": k + d})
+    if schedule.rev_starts and k >= schedule.rev_starts[0] and st.rev_state is None and k >= st.park_state:
+        schedule.rev_starts.pop(0)
+        peak, dur = schedule.rev_params.pop(0)
+        st.rev_state = [int(dur / DT) + int(abs(st.v) / 1.5 / DT) + 1, peak, k]
+
+
+def _crossing_speed(path: _Path, st: _DriverState, s_now: float, v_target: float) -> float:
+    """Crossings: slow down, stop at the curb ramp, wait, then go."""
+    for ci, (c0, _c1) in enumerate(path.crossings):
+        dist = c0 - s_now
+        if -0.5 < dist < 4.0 and st.waited[ci] < st.crossing_wait[ci]:
+            if dist < 0.9:
+                v_target = 0.0
+                if abs(st.v) < 0.05:
+                    st.waited[ci] += DT
             else:
-                v_target = -peak
-            rev_state[0] -= 1
-            if rev_state[0] <= 0:  # done: the robot now brakes back to zero (still moving backwards)
-                manoeuvres.append((k0, k, float(peak)))
-                rev_state = None
-        a_max, d_max = (0.7, 1.6) if rev_state is None else (1.6, 1.6)
-        dv = float(np.clip(v_target - v, -d_max * DT, a_max * DT))
-        v = v + dv
-        if rev_state is None and v < 0:
-            v = min(v + 1.6 * DT, 0.0)
-        # steering: pure pursuit onto the route plus offsets
-        i_proj = path.project(x, y, i_proj)
-        if v > 0.02:
-            la = 1.0 + 0.6 * v
-            j = path.at(path.s[i_proj] + la)
-            lat = path.detour[j] + dodge + 0.6 * lat_noise
-            tx, ty = path.p[j] + path.n[j] * lat
-            alpha = _wrap(math.atan2(ty - y, tx - x) - yaw)
-            kappa = 2.0 * math.sin(alpha) / la
-            w = float(np.clip(v * kappa + w_noise * min(v, 1.0), -1.1, 1.1))
-        elif v < -0.02:
-            w = 0.3 * w_noise
+                v_target = min(v_target, 0.25 + 0.3 * (dist - 0.9))
+    return v_target
+
+
+def _corner_speed(path: _Path, s_now: float, v_target: float) -> float:
+    """Corners: slow down before and through every turn of the route."""
+    for ts in path.turns:
+        dist = ts - s_now
+        if -1.5 < dist < 3.0:
+            v_target = min(v_target, 0.6 + 0.2 * max(dist, 0.0))
+    return v_target
+
+
+def _yield_to_pedestrians(scene: Scene, st: _DriverState, k: int, lat_lim: float, v_target: float) -> float:
+    """Pedestrians ahead: sidestep (``st.dodge``, within ``lat_lim`` m) and yield when there is no room."""
+    peds = scene.pedestrian_states(scene.t0_ns + k * DT_NS)
+    c, sn = math.cos(st.yaw), math.sin(st.yaw)
+    dodge_target = 0.0
+    for px, py, _ph, _ in peds:
+        fx, fy = c * (px - st.x) + sn * (py - st.y), -sn * (px - st.x) + c * (py - st.y)
+        if 0.0 < fx < 7.0 and abs(fy) < 0.95:
+            want = fy - math.copysign(0.95, fy if fy != 0 else 1.0)
+            dodge_target = float(np.clip(want, -lat_lim, lat_lim))
+            if abs(fy) < 0.55:
+                room = abs(want - dodge_target) < 0.2
+                v_target = min(v_target, max(0.25 if room else 0.0, 0.5 * (fx - 1.2)))
+    st.dodge += (dodge_target - st.dodge) * min(1.0, DT / 0.6)
+    return v_target
+
+
+def _control_speed(st: _DriverState, k: int, v_target: float, manoeuvres: list) -> None:
+    """Speed control with accel limits, or the reversing manoeuvre (recorded in ``manoeuvres`` when it ends)."""
+    if st.rev_state is not None:
+        _left, peak, k0 = st.rev_state
+        if abs(st.v) > 0.05 and st.v > 0 and k - k0 < int(1.5 / DT):
+            v_target = 0.0  # brake to a stop first
         else:
-            w = 0.0
-        yaw = float(_wrap(yaw + w * DT))
-        x += v * math.cos(yaw) * DT
-        y += v * math.sin(yaw) * DT
-        if i_proj >= len(path.p) - 5:
-            v = 0.0
-    if rev_state is not None:  # cut off by the end of the log
-        manoeuvres.append((rev_state[2], N - 1, float(rev_state[1])))
-    _reversing_events(V, manoeuvres, flags["reversing"], events)
-    # ground contact height: low-passed at the curb ramps
+            v_target = -peak
+        st.rev_state[0] -= 1
+        if st.rev_state[0] <= 0:  # done: the robot now brakes back to zero (still moving backwards)
+            manoeuvres.append((k0, k, float(peak)))
+            st.rev_state = None
+    a_max, d_max = (0.7, 1.6) if st.rev_state is None else (1.6, 1.6)
+    dv = float(np.clip(v_target - st.v, -d_max * DT, a_max * DT))
+    st.v = st.v + dv
+    if st.rev_state is None and st.v < 0:
+        st.v = min(st.v + 1.6 * DT, 0.0)
+
+
+def _steer(path: _Path, st: _DriverState) -> None:
+    """Steering: pure pursuit onto the route plus the detour, dodge and lateral-wander offsets."""
+    st.i_proj = path.project(st.x, st.y, st.i_proj)
+    if st.v > 0.02:
+        la = 1.0 + 0.6 * st.v
+        j = path.at(path.s[st.i_proj] + la)
+        lat = path.detour[j] + st.dodge + 0.6 * st.lat_noise
+        tx, ty = path.p[j] + path.n[j] * lat
+        alpha = _wrap(math.atan2(ty - st.y, tx - st.x) - st.yaw)
+        kappa = 2.0 * math.sin(alpha) / la
+        st.w = float(np.clip(st.v * kappa + st.w_noise * min(st.v, 1.0), -1.1, 1.1))
+    elif st.v < -0.02:
+        st.w = 0.3 * st.w_noise
+    else:
+        st.w = 0.0
+
+
+def _step_pose(path: _Path, st: _DriverState) -> None:
+    """Integrate one frame of motion; stop at the end of the route."""
+    st.yaw = float(_wrap(st.yaw + st.w * DT))
+    st.x += st.v * math.cos(st.yaw) * DT
+    st.y += st.v * math.sin(st.yaw) * DT
+    if st.i_proj >= len(path.p) - 5:
+        st.v = 0.0
+
+
+def _ground_contact_height(scene: Scene, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """(N,) ground contact height (m), low-passed at the curb ramps."""
     zg = scene.ground_height(X, Y).astype(np.float64)
-    Z = np.empty(N)
+    Z = np.empty(len(X))
     zf = zg[0]
-    for k in range(N):
+    for k in range(len(X)):
         zf += (zg[k] - zf) * 0.35
         Z[k] = zf
+    return Z
 
-    # recorded-only quirks
+
+# -- recorded-only quirks ------------------------------------------------------------
+
+def _spin_in_place(rng, V: np.ndarray, spin_times: list[int], flag: np.ndarray, events: list) -> np.ndarray:
+    """(N,) offset (rad) of the recorded heading: it turns while the robot stands still.
+
+    Each spin starts at the first stop after its scheduled time; flags (in
+    place) and records every spin.
+    """
+    N = len(V)
     yaw_off = np.zeros(N)
     moving = np.abs(V) > 0.03
-    for st in spin_times:
-        k = st
+    for start in spin_times:
+        k = start
         while k < N and moving[k]:
             k += 1
         if k >= N:
@@ -357,11 +470,17 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
         half = dur / 2.0
         tt = np.arange(dur)
         yaw_off[k:k + dur] += rate * DT * np.where(tt < half, tt, dur - tt)
-        flags["spin_in_place"][k:k + dur] = True
+        flag[k:k + dur] = True
         events.append({"kind": "spin_in_place", "start": k, "end": k + dur, "rate_radps": round(float(rate), 3)})
-    yaw_rec = _wrap(YAW + yaw_off)
+    return yaw_off
+
+
+def _heading_flips(rng, YAW: np.ndarray, yaw_rec: np.ndarray, rate_per_min: float, flag: np.ndarray,
+                   events: list) -> None:
+    """Flip the recorded heading (in place) by 180 degrees for short spells near the yaw wrap."""
+    N = len(YAW)
     near = np.abs(_wrap(YAW)) > math.pi - 0.3
-    p_frame = q.heading_flip_rate_per_min * DT / 60.0
+    p_frame = rate_per_min * DT / 60.0
     k = 0
     while k < N:
         if near[k] and rng.random() < p_frame:
@@ -370,38 +489,44 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
             while e < min(N, k + dur) and near[e]:
                 e += 1
             yaw_rec[k:e] = _wrap(yaw_rec[k:e] + math.pi)
-            flags["heading_flip"][k:e] = True
+            flag[k:e] = True
             events.append({"kind": "heading_flip", "start": k, "end": e})
             k = e + 1
         else:
             k += 1
+
+
+def _recorded_yaw_rate(yaw_rec: np.ndarray, W: np.ndarray, flip: np.ndarray) -> np.ndarray:
+    """(N,) recorded yaw rate (rad/s): the recorded heading's rate, the true one across a flip's edges."""
     w_rec = np.concatenate([[0.0], _wrap(np.diff(np.unwrap(yaw_rec)))]) / DT
-    w_rec = np.where(flags["heading_flip"] | np.roll(flags["heading_flip"], 1), W, w_rec)
-    # GPS at 5 Hz: correlated noise plus jumps
+    return np.where(flip | np.roll(flip, 1), W, w_rec)
+
+
+def _gps_fixes(rng, seed: int, gps_noise_m: float, X: np.ndarray, Y: np.ndarray, jump_times: list[int],
+               flag: np.ndarray, events: list):
+    """GPS at 5 Hz, correlated noise plus jumps: (frame indices (n,), ENU (n, 2) m, reported 1-sigma (n,) m)."""
+    N = len(X)
     gps_idx = np.arange(0, N, 4)
     n = len(gps_idx)
     err = np.zeros((n, 2))
-    e_ = rng.normal(0, q.gps_noise_m, 2)
+    e_ = rng.normal(0, gps_noise_m, 2)
     dt_g = 4 * DT
     for i in range(n):
-        e_ += -e_ * dt_g / 8.0 + rng.normal(0, q.gps_noise_m * math.sqrt(2 * dt_g / 8.0), 2)
-        err[i] = e_ + rng.normal(0, 0.15 * q.gps_noise_m, 2)
-    std = np.full(n, max(q.gps_noise_m, 0.05)) * rng.uniform(0.85, 1.25, n)
+        e_ += -e_ * dt_g / 8.0 + rng.normal(0, gps_noise_m * math.sqrt(2 * dt_g / 8.0), 2)
+        err[i] = e_ + rng.normal(0, 0.15 * gps_noise_m, 2)
+    std = np.full(n, max(gps_noise_m, 0.05)) * rng.uniform(0.85, 1.25, n)
     # the reported covariance of a jump (own stream: the jumps themselves stay as they were)
     rng_cov = np.random.default_rng(np.random.SeedSequence([int(seed), 0xC0F]))
     for jt in jump_times:
         dur = int(rng.uniform(1.0, 5.0) / DT)
         mag, ang = rng.uniform(5.0, 20.0), rng.uniform(-math.pi, math.pi)
-        flags["gps_jump"][jt:jt + dur] = True
+        flag[jt:jt + dur] = True
         sel = (gps_idx >= jt) & (gps_idx < jt + dur)
         err[sel] += (mag * math.cos(ang), mag * math.sin(ang))
         std = np.maximum(std, _jump_std(gps_idx, jt, dur, mag, rng_cov))
         events.append({"kind": "gps_jump", "start": jt, "end": min(jt + dur, N), "offset_m": round(float(mag), 3)})
     gps_enu = np.stack([X[gps_idx], Y[gps_idx]], 1) + err
-    t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
-    events.sort(key=lambda e: (e["start"], e["kind"]))
-    return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
-                      gps_idx=gps_idx, gps_enu=gps_enu, gps_std=std, flags=flags, events=events)
+    return gps_idx, gps_enu, std
 
 
 GPS_JUMP_STD_SHARE = 0.5
