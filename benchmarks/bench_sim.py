@@ -5,8 +5,8 @@ load average alongside, since the machine is shared):
 
 - ``sim.render.fps``: frames/s of RGB + depth + semantics + JPEG encode at 480x270
   along a real drive (day lighting), numba kernels (the default path);
-- ``sim.render.fps.reference``: the same with the numpy path (``USE_NUMBA = False``),
-  measured in the same run (fewer frames);
+- ``sim.render.fps.reference``: the same through the plain-numpy reference renderer
+  (``tests/sim/reference_render.py``), measured in the same run (fewer frames);
 - ``sim.render.fps.night``: the default path at night (street lights, headlight);
 - ``sim.log.seconds_per_60s``: wall seconds to write a 60 s log end to end
   (protobuf layout, depth and semantics on), extrapolated from ``--log-seconds``.
@@ -25,7 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "sim"))  # reference_render: the numpy reference of the kernels
 
 
 def _emit(figure: str, runs: list[float], unit: str, **extra) -> None:
@@ -38,27 +40,28 @@ def _load() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
 
 
-def bench_render(frames: int, lighting: str, numba: bool = True) -> float:
-    import importlib
+def bench_render(frames: int, lighting: str, reference: bool = False) -> float:
+    from reference_render import reference_render_images
 
     from mimic_core.geometry import coco_front_camera
+    from mimic_core.sim.render import Renderer
     from mimic_core.sim.simulate import SimConfig, build, default_mount, encode_jpeg, true_pose
 
-    R = importlib.import_module("mimic_core.sim.render")
     scene, traj = build(SimConfig(seconds=frames / 20 + 1, seed=3))
     scene = scene.with_lighting(lighting) if lighting != scene.lighting else scene
-    old = R.USE_NUMBA
-    R.USE_NUMBA = numba and R.K.HAVE_NUMBA
-    try:
-        r = R.Renderer(coco_front_camera(480, 270), default_mount())
-        r.render(scene, true_pose(traj, 0), int(traj.t_ns[0]))  # JIT / caches
-        t = time.perf_counter()
-        for k in range(frames):
-            rgb, depth, sem = r.render(scene, true_pose(traj, k), int(traj.t_ns[k]))
-            encode_jpeg(rgb, 85)
-        return frames / (time.perf_counter() - t)
-    finally:
-        R.USE_NUMBA = old
+    r = Renderer(coco_front_camera(480, 270), default_mount())
+
+    def frame_images(k: int):
+        if reference:
+            return reference_render_images(r, scene, true_pose(traj, k), int(traj.t_ns[k]))
+        return r.render(scene, true_pose(traj, k), int(traj.t_ns[k]))
+
+    frame_images(0)  # JIT / caches
+    t = time.perf_counter()
+    for k in range(frames):
+        rgb, depth, sem = frame_images(k)
+        encode_jpeg(rgb, 85)
+    return frames / (time.perf_counter() - t)
 
 
 def bench_log(seconds: float) -> float:
@@ -80,8 +83,8 @@ def main() -> None:
     load0 = _load()
     _emit("sim.render.fps", [bench_render(a.frames, "day") for _ in range(n)], "frames/s", size="480x270",
           goal=">= 20", load_avg=_load())
-    _emit("sim.render.fps.reference", [bench_render(max(a.frames // 4, 10), "day", numba=False) for _ in range(n)],
-          "frames/s", size="480x270", what="the same frames through the numpy path (USE_NUMBA = False)",
+    _emit("sim.render.fps.reference", [bench_render(max(a.frames // 4, 10), "day", reference=True) for _ in range(n)],
+          "frames/s", size="480x270", what="the same frames through the numpy reference renderer",
           load_avg=_load())
     _emit("sim.render.fps.night", [bench_render(a.frames, "night") for _ in range(n)], "frames/s", size="480x270",
           load_avg=_load())

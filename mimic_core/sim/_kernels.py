@@ -1,7 +1,8 @@
-"""Optional numba kernels of the renderer: rays, ground, solids, shading.
+"""The numba kernels of the renderer: rays, ground, solids, shading.
 
-Without numba the renderer uses its numpy path (the same maths, slower); the
-tests check that both agree. Compiled once and cached on disk (``cache=True``).
+Compiled once and cached on disk (``cache=True``). A plain-numpy transcription
+of the same maths (``tests/sim/reference_render.py``) is the tests' and the
+benchmark's reference; the tests check that both agree.
 
 - :func:`frame_rays_kernel`: the ego ray directions rotated by the frame's yaw.
 - :func:`ground_kernel`: per ray, the hit on the two ground planes (raised and
@@ -15,27 +16,19 @@ tests check that both agree. Compiled once and cached on disk (``cache=True``).
 Determinism: no ``fastmath`` (IEEE arithmetic in program order), and every
 parallel loop writes only its own pixels, so results are bit-identical from
 run to run and do not depend on the number of threads. The ground and shading
-kernels repeat the numpy path's float32 arithmetic step by step (the same
-operations in the same order on the same types), so the two paths agree to
-the last bit except where a libm function (``exp``) rounds differently.
+kernels repeat the reference's float32 arithmetic step by step (the same
+operations in the same order on the same types), so the two agree to the last
+bit except where a libm function (``exp``) rounds differently.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-try:  # pragma: no cover - exercised when numba is installed
-    import numba
-
-    _njit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
-
-    def _njit(f):
-        return f
+_njit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 _F0, _F1, _F05 = np.float32(0.0), np.float32(1.0), np.float32(0.5)
 _INF32 = np.float32(np.inf)
@@ -73,7 +66,7 @@ def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, x0, y0, xmax, ymax, 
     fnx/fny (curb-face normal), inv_d* (float64 reciprocals for the solid kernels).
 
     All float scalars are float32 (oxf, oyf: camera x, y; h1 = RAISED_H - oz, h0 = -oz), mirroring
-    the numpy path's float32 arithmetic.
+    the numpy reference's float32 arithmetic.
     """
     down_lim = np.float32(-1e-5)
     tmax = np.float32(2000.0)
@@ -276,7 +269,7 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
     sky horizon (3), zenith (3), 1 / fog distance, exposure, street-lamp rgb (3), headlight
     strength, robot forward (3), lamp-head emission (3). mode: 0 day, 1 dusk, 2 night.
     win_tints (K, 3) float32: lit-window colours; win_p: share of lit windows; win_base, win_spread:
-    lit-window level after exposure (``render._window_emission``); inv_expo: 1 / exposure.
+    lit-window level after exposure (the reference's ``_window_emission``); inv_expo: 1 / exposure.
     rgb_out (P*3,) uint8, depth_out (P,) float32, sem_out (P,) uint8 in image order
     (``out_idx`` maps sorted ray -> pixel).
     """

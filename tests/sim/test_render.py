@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 from mimic_core.errors import ConfigError
-from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, world_to_camera
-import importlib
+from reference_render import reference_render_images
 
-R = importlib.import_module("mimic_core.sim.render")  # the module (the package exports the function)
-from mimic_core.sim import CocoClass, Renderer, Scene, generate_scene, render
+from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, world_to_camera
+from mimic_core.sim import CocoClass, Renderer, Scene, _kernels, generate_scene, render
 from mimic_core.sim.simulate import build, SimConfig, default_mount, true_pose
 
 CAM = coco_front_camera(96, 54)
@@ -126,23 +125,21 @@ def _tilted(scene):
                [float(pose.x), float(pose.y), z])
 
 
-@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
 @pytest.mark.parametrize("light", ["day", "dusk", "night"])
 @pytest.mark.parametrize("tilt", [False, True], ids=["se2", "tilted"])
-def test_numpy_fallback_matches_numba(scene, monkeypatch, light, tilt):
-    """The numba kernels and the numpy path render the same images.
+def test_kernels_match_the_numpy_reference(scene, light, tilt):
+    """The numba kernels and the numpy reference (reference_render.py) render the same images.
 
     Ground and sky: the same float32 arithmetic in the same order, so depth is
     bit-identical and colour within one level (libm rounding of exp). Solids:
-    the numpy hit tests run in float32, the kernels in float64, so a few
-    silhouette and coplanar-face pixels may differ.
+    the reference's hit tests run in float32, the kernels in float64, so a
+    few silhouette and coplanar-face pixels may differ.
     """
     sc = scene.with_lighting(light) if light != scene.lighting else scene
     pose = _tilted(sc) if tilt else _start(sc)
     t = sc.t0_ns + 10**9
     a = Renderer(CAM, MOUNT).render(sc, pose, t)
-    monkeypatch.setattr(R, "USE_NUMBA", False)
-    b = Renderer(CAM, MOUNT).render(sc, pose, t)
+    b = reference_render_images(Renderer(CAM, MOUNT), sc, pose, t)
     rgb_diff = np.abs(a[0].astype(int) - b[0].astype(int)).max(-1)
     assert np.mean(a[2] == b[2]) > 0.999
     g = (a[2] == b[2]) & np.isin(a[2], _GROUND_OR_SKY)
@@ -187,22 +184,20 @@ def test_lighting_and_bad_pose(scene):
         render(scene, "nope", scene.t0_ns, CAM, MOUNT)
 
 
-@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
 def test_kernels_are_cached_on_disk():
     """The kernels compile once per checkout (numba cache=True), not in every test session."""
     for name in ("frame_rays_kernel", "ground_kernel", "boxes_kernel", "cyls_kernel", "spheres_kernel", "shade_kernel"):
-        assert type(getattr(R.K, name)._cache).__name__ == "FunctionCache", name
+        assert type(getattr(_kernels, name)._cache).__name__ == "FunctionCache", name
 
 
-@pytest.mark.parametrize("numba", [True, False], ids=["numba", "numpy"])
-def test_lit_windows_at_night_are_not_blown_out(monkeypatch, numba):
+@pytest.mark.parametrize("reference", [False, True], ids=["kernels", "numpy_reference"])
+def test_lit_windows_at_night_are_not_blown_out(reference):
     """Night: lit windows read as warm lit rooms (tone-mapped), not clipped white patches."""
-    if numba and not R.K.HAVE_NUMBA:
-        pytest.skip("numba not installed")
-    monkeypatch.setattr(R, "USE_NUMBA", numba)
     scene, traj = build(SimConfig(seconds=1.0, seed=3))
     cam = coco_front_camera(160, 90)
-    rgb, _, sem = Renderer(cam, MOUNT).render(scene.with_lighting("night"), true_pose(traj, 0), int(traj.t_ns[0]))
+    renderer = Renderer(cam, MOUNT)
+    night, pose, t = scene.with_lighting("night"), true_pose(traj, 0), int(traj.t_ns[0])
+    rgb, _, sem = reference_render_images(renderer, night, pose, t) if reference else renderer.render(night, pose, t)
     facade = sem == CocoClass.STATIC_STRUCTURE
     px = rgb[facade].astype(int)
     lit = (px[:, 0] > 150) & (px[:, 0] > px[:, 2] + 40)
