@@ -160,7 +160,7 @@ def _gps_jumps(traj) -> np.ndarray:
 
 
 def estimate_motion(traj) -> Motion:
-    """Cleaned motion of a :class:`~mimic_core.io.trajectory.Trajectory`."""
+    """Cleaned motion of a :class:`~mimic_core.io.trajectory.EgoTrajectory`."""
     n = len(traj)
     t_s = (traj.t_ns - traj.t_ns[0]) / 1e9 if n else np.zeros(0)
     if n == 0:

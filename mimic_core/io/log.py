@@ -23,7 +23,7 @@ from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
 from mimic_core.io.roles import TopicInfo, detect_roles
-from mimic_core.io.trajectory import Trajectory, build_trajectory
+from mimic_core.io.trajectory import EgoTrajectory, build_trajectory
 
 
 @dataclass(frozen=True)
@@ -190,7 +190,7 @@ class Log:
 
     # -- state ----------------------------------------------------------------------
     @cached_property
-    def trajectory(self) -> Trajectory:
+    def trajectory(self) -> EgoTrajectory:
         """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
         pose_t, pose_rows = [], []
         gps_t, gps_rows = [], []

@@ -23,8 +23,8 @@ TRAJECTORY_COLUMNS = ("t_ns", "x", "y", "z", "yaw", "v", "w", "lat", "lon", "gps
 
 
 @dataclass
-class Trajectory:
-    """Cleaned ego samples, sorted by time; all arrays (N,).
+class EgoTrajectory:
+    """The ego trajectory read from a log: cleaned samples sorted by time; all arrays (N,).
 
     ``yaw`` is unwrapped (continuous), radians; ``v`` forward speed m/s; ``w``
     yaw rate rad/s; ``gps_e/gps_n`` the GPS fix in the local ENU frame (m),
@@ -132,7 +132,7 @@ def yaw_from_quaternions(q_wxyz: np.ndarray) -> np.ndarray:
 
 def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gps: np.ndarray,
                      source: str, enu_origin: tuple[float, float, float] | None = None,
-                     issues: list[Issue] | None = None) -> Trajectory:
+                     issues: list[Issue] | None = None) -> EgoTrajectory:
     """Clean and assemble the trajectory.
 
     pose_t: (N,) int64 ns; pose: (N, 10) rows of adapters.POSE_FIELDS (velocity
@@ -184,8 +184,8 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
         v, w = np.zeros(len(x)), np.zeros(len(x))
     else:
         empty = np.zeros(0)
-        return Trajectory(np.zeros(0, np.int64), *(empty,) * 10, np.zeros(0, np.int32), np.zeros(0, bool),
-                          np.zeros(0, bool), np.zeros(0, bool), [])
+        return EgoTrajectory(np.zeros(0, np.int64), *(empty,) * 10, np.zeros(0, np.int32), np.zeros(0, bool),
+                             np.zeros(0, bool), np.zeros(0, bool), [])
 
     yaw = np.unwrap(yaw)
     segment, gaps = _segments(pose_t, source, issues)
@@ -205,8 +205,8 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
     fixes = {}
     if len(gps_t):
         fixes = {"fix_t_ns": gps_t, "fix_e": gps_en[:, 0], "fix_n": gps_en[:, 1], "fix_std": gps[:, 3]}
-    return Trajectory(pose_t, x, y, z, yaw, v, w, lat, lon, ge, gn, segment, measured, gvalid,
-                      np.full(n, pose_from_gps), gaps, **fixes)
+    return EgoTrajectory(pose_t, x, y, z, yaw, v, w, lat, lon, ge, gn, segment, measured, gvalid,
+                         np.full(n, pose_from_gps), gaps, **fixes)
 
 
 def _segments(t: np.ndarray, source: str, issues: list[Issue]):

@@ -11,8 +11,8 @@ lane. Quirks are injected at the rates of a :class:`QuirkConfig`:
   while the robot stands still), the recorded heading flipped by 180 degrees
   near the yaw wrap, GPS noise (correlated) and GPS jumps.
 
-Every event is kept in :attr:`Trajectory.events` and per frame in
-:attr:`Trajectory.flags`; :func:`behavior_labels` gives the truth labels.
+Every event is kept in :attr:`SimulatedDrive.events` and per frame in
+:attr:`SimulatedDrive.flags`; :func:`behavior_labels` gives the truth labels.
 """
 
 from __future__ import annotations
@@ -80,8 +80,8 @@ class QuirkConfig:
 
 
 @dataclass
-class Trajectory:
-    """The true and the recorded robot state, one row per 20 Hz frame.
+class SimulatedDrive:
+    """A simulated drive: the true and the recorded robot state, one row per 20 Hz frame, and its quirks.
 
     True: x, y, z (ground contact height), yaw (wrapped), v (forward m/s),
     w (rad/s). Recorded: yaw_rec, w_rec (with spin and flip quirks).
@@ -197,7 +197,7 @@ def _detours(path: _Path, scene: Scene, half_width: float) -> None:
     path.detour = off
 
 
-def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = None) -> Trajectory:
+def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = None) -> SimulatedDrive:
     """Simulate ``seconds`` of teleoperated driving along ``scene.route`` (deterministic in ``seed``).
 
     The phases, in the order they draw from the random stream: the schedule of
@@ -227,8 +227,8 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
 
     t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
     events.sort(key=lambda e: (e["start"], e["kind"]))
-    return Trajectory(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
-                      gps_idx=gps_idx, gps_enu=gps_enu, gps_std=gps_std, flags=flags, events=events)
+    return SimulatedDrive(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
+                          gps_idx=gps_idx, gps_enu=gps_enu, gps_std=gps_std, flags=flags, events=events)
 
 
 # -- true-motion quirk schedule ------------------------------------------------------
@@ -591,7 +591,7 @@ def _reversing_events(V: np.ndarray, manoeuvres: list, flag: np.ndarray, events:
                        "max_mps": round(float(-V[s:e].min()), 3)})
 
 
-def behavior_labels(traj: Trajectory, horizon: int = HORIZON_FRAMES) -> list[str]:
+def behavior_labels(traj: SimulatedDrive, horizon: int = HORIZON_FRAMES) -> list[str]:
     """The true motion over the next ``horizon`` frames (4 s) of every frame.
 
     ``stopped`` (< 0.5 m travelled), ``reversing`` (mean forward speed <

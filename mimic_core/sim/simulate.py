@@ -32,7 +32,7 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.sim.classes import CLASS_NAMES
-from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
+from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
 from mimic_core.sim.render import Renderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
@@ -128,7 +128,7 @@ class SimResult:
     frames: int
     skipped: bool
     scene: Scene | None = None
-    trajectory: Trajectory | None = None
+    trajectory: SimulatedDrive | None = None
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
@@ -144,7 +144,7 @@ def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
     return jpg.tobytes()
 
 
-def build(config: SimConfig) -> tuple[Scene, Trajectory]:
+def build(config: SimConfig) -> tuple[Scene, SimulatedDrive]:
     """The scene and the drive of a config, without rendering (cheap)."""
     scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
                            t0_ns=config.t0_ns)
@@ -152,7 +152,7 @@ def build(config: SimConfig) -> tuple[Scene, Trajectory]:
     return scene, traj
 
 
-def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
+def truth_messages(scene: Scene, traj: SimulatedDrive) -> list[dict]:
     """The ``/sim/truth`` message of every frame."""
     labels = behavior_labels(traj)
     out = []
@@ -169,7 +169,7 @@ def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
     return out
 
 
-def true_pose(traj: Trajectory, k: int) -> SE3:
+def true_pose(traj: SimulatedDrive, k: int) -> SE3:
     """T_world_ego of frame ``k`` (what the image was rendered from)."""
     c, s = math.cos(traj.yaw[k]), math.sin(traj.yaw[k])
     return SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([traj.x[k], traj.y[k], traj.z[k]]))

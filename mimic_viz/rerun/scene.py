@@ -231,7 +231,7 @@ class LogScene:
 
     @cached_property
     def frame_states(self) -> dict[str, np.ndarray]:
-        """Ego state at each frame in range: dict of (F,) arrays (see Trajectory.states_at)."""
+        """Ego state at each frame in range: dict of (F,) arrays (see EgoTrajectory.states_at)."""
         return {c: v[self.k] for c, v in self.frames.states.items()} if self.has_camera else \
             self.trajectory.states_at(self.frame_t)
 
