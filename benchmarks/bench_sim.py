@@ -44,17 +44,17 @@ def bench_render(frames: int, lighting: str, reference: bool = False) -> float:
     from reference_render import reference_render_images
 
     from mimic_core.geometry import coco_front_camera
-    from mimic_core.sim.render import Renderer
+    from mimic_core.sim.scene_render import SceneRenderer
     from mimic_core.sim.simulate import SimConfig, build, default_mount, encode_jpeg, true_pose
 
     scene, traj = build(SimConfig(seconds=frames / 20 + 1, seed=3))
     scene = scene.with_lighting(lighting) if lighting != scene.lighting else scene
-    r = Renderer(coco_front_camera(480, 270), default_mount())
+    r = SceneRenderer(coco_front_camera(480, 270), default_mount())
 
     def frame_images(k: int):
         if reference:
             return reference_render_images(r, scene, true_pose(traj, k), int(traj.t_ns[k]))
-        return r.render(scene, true_pose(traj, k), int(traj.t_ns[k]))
+        return r.render_images(scene, true_pose(traj, k), int(traj.t_ns[k]))
 
     frame_images(0)  # JIT / caches
     t = time.perf_counter()

@@ -82,7 +82,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     import cv2
 
     from mimic_core.io import open_log
-    from mimic_core.sim.render import Renderer
+    from mimic_core.sim.scene_render import SceneRenderer
     from mimic_core.sim.simulate import load_scene
 
     path = Path(path)
@@ -98,7 +98,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
         truth = _truth_poses(log)
         scene = load_scene(path)
         synth = WindowSynth(log, scfg)
-        renderer = Renderer(log.camera, log.mount)
+        renderer = SceneRenderer(log.camera, log.mount)
         times = candidate_times(synth, pcfg, windows)
         per_frame = []
         floor_mse = []
@@ -119,7 +119,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 T_true = SE3.from_se2(SE2(pose["x"], pose["y"], pose["yaw"]), pose["z"])
                 T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
                 t_frame = int(log.frames.t_ns[k])
-                true = resize_image(renderer.render(scene, T_pert, t_frame)[0], scfg.size)
+                true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
                 view = synth.render_frame(k, lat, lon, dyaw)
                 valid = ~view.unfilled
                 e = M.mse(view.image, true, valid)
@@ -131,7 +131,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 })
                 if i == p.current:
                     orig = resize_image(log.frames.image(k), scfg.size)
-                    true0 = resize_image(renderer.render(scene, T_true, t_frame)[0], scfg.size)
+                    true0 = resize_image(renderer.render_images(scene, T_true, t_frame)[0], scfg.size)
                     floor_mse.append(M.mse(orig, true0))
                     sem = log.frames.semantic(k)
                     sem = None if sem is None else resize_labels(sem, scfg.size)

@@ -152,7 +152,7 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=No
                 out.append(({**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
                              "status": "skipped", "reason": e.reason}, {}))
             continue
-        sw = synth.render(p)
+        sw = synth.render_history(p)
         fut = p.label()
         sm = smooth_window(p.poses[:, 0], p.poses[:, 1], p.poses[:, 2])
         fut_s = in_frame(sm[p.current + 1:], sm[p.current])

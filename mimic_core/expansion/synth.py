@@ -3,7 +3,7 @@
 :class:`WindowSynth` holds an open log, its cleaned poses and a small cache
 of per-frame point clouds. ``synth.perturb(t_ns, cfg)`` gives the perturbed
 window (or raises :class:`~mimic_core.expansion.errors.WindowSkipped`);
-``synth.render(perturbed)`` re-renders every history frame from its shifted
+``synth.render_history(perturbed)`` re-renders every history frame from its shifted
 pose. Each history frame's target camera is its recorded camera moved by the
 frame's offset in its own ego frame (lateral, longitudinal, heading), so the
 re-rendering depends only on the offsets, never on the absolute pose
@@ -195,7 +195,7 @@ class WindowSynth:
             dep = np.zeros((H, W), np.float32)
         return View(img, dep, z, z.copy(), sem)
 
-    def render(self, p: Perturbed) -> SynthWindow:
+    def render_history(self, p: Perturbed) -> SynthWindow:
         """Every history frame of ``p`` from its shifted pose (frames with zero offset are the originals)."""
         t = p.t_ns[: p.current + 1]  # type: ignore[attr-defined]
         frames = self.history_frames(t)

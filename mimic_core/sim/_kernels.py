@@ -265,7 +265,7 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
                  m_facade, m_lamp, m_car_glass, sky_class, raised_h):
     """Colour, depth and class of every ray, written into the (flat) output images.
 
-    light (27,) float32, see ``render._light_vector``: sun direction (3), sun rgb (3), ambient (3),
+    light (27,) float32, see ``scene_render._light_vector``: sun direction (3), sun rgb (3), ambient (3),
     sky horizon (3), zenith (3), 1 / fog distance, exposure, street-lamp rgb (3), headlight
     strength, robot forward (3), lamp-head emission (3). mode: 0 day, 1 dusk, 2 night.
     win_tints (K, 3) float32: lit-window colours; win_p: share of lit windows; win_base, win_spread:

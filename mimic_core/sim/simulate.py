@@ -8,7 +8,7 @@ with :class:`~mimic_core.io.writer.LogWriter`:
   (optional), odometry 20 Hz (recorded heading, with its quirks), GPS 5 Hz;
 - metadata ``mimic.sim`` (robot, camera, mount, seed, world, quirk rates);
 - ``/sim/scene``: the scene JSON once at the first frame (re-render with
-  ``Scene.from_json`` and :func:`~mimic_core.sim.render.render`);
+  ``Scene.from_json`` and :func:`~mimic_core.sim.scene_render.render_scene_images`);
 - ``/sim/truth``: one JSON per camera frame at the image time: ``t_ns``,
   ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
   active), ``pose`` (true ego pose in the scene frame, which is also the odometry
@@ -33,7 +33,7 @@ from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.sim.classes import CLASS_NAMES
 from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
-from mimic_core.sim.render import Renderer
+from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
@@ -205,7 +205,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     path.parent.mkdir(parents=True, exist_ok=True)
     scene, traj = build(config)
     camera = coco_front_camera(config.width, config.height)
-    renderer = Renderer(camera, config.mount)
+    renderer = SceneRenderer(camera, config.mount)
     truth = truth_messages(scene, traj)
     # odometry and truth share the scene frame; its geodetic origin is in the metadata (origin_lat/lon/alt)
     enu = LocalENU(*scene.geo_origin)
@@ -230,7 +230,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             t = int(traj.t_ns[k])
             if k % 20 == 0:
                 w.write_calibration(t, camera)
-            rgb, depth, sem = renderer.render(scene, true_pose(traj, k), t)
+            rgb, depth, sem = renderer.render_images(scene, true_pose(traj, k), t)
             w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
             if config.depth:
                 w.write_depth(t, depth)

@@ -81,7 +81,7 @@ def test_window_synth_zero_offset_frames_are_originals(tiny_log):
         s = WindowSynth(log, SynthConfig(size=(32, 32), curation=SHORT, fuse=()))
         p = s.perturb(int(log.frames.t_ns[180]), PerturbConfig(alpha=0.3, profile="raised_cosine",
                                                                    min_speed_mps=0.05, max_yaw_offset_deg=60))
-        w = s.render(p)
+        w = s.render_history(p)
         assert len(w.views) == SHORT.history_frames
         # raised cosine: no offset and no heading change at u = 0, so the first view is the original
         assert np.array_equal(w.views[0].image, w.originals[0])

@@ -1,6 +1,6 @@
 """The scene renderer's maths in plain numpy: the reference its numba kernels are checked and timed against.
 
-:func:`reference_render_images` renders what ``Renderer.render`` renders, with
+:func:`reference_render_images` renders what ``SceneRenderer.render_images`` renders, with
 the per-pixel work (ground, solids, shading, vignette, grain, gamma) written as
 whole-array numpy operations instead of the kernels of
 ``mimic_core.sim._kernels``; the per-camera rays, the candidate solids and the
@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from mimic_core.sim.classes import CocoClass
-from mimic_core.sim.render import (
+from mimic_core.sim.scene_render import (
     _CLOUD_FLAT,
     _G_COARSE,
     _G_FINE,

@@ -7,7 +7,7 @@ from mimic_core.errors import ConfigError
 from reference_render import reference_render_images
 
 from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, world_to_camera
-from mimic_core.sim import CocoClass, Renderer, Scene, _kernels, generate_scene, render
+from mimic_core.sim import CocoClass, Scene, SceneRenderer, _kernels, generate_scene, render_scene_images
 from mimic_core.sim.simulate import build, SimConfig, default_mount, true_pose
 
 CAM = coco_front_camera(96, 54)
@@ -25,7 +25,7 @@ def _start(scene):
 
 
 def test_outputs_shapes_and_classes(scene):
-    rgb, depth, sem = render(scene, _start(scene), scene.t0_ns, CAM, MOUNT)
+    rgb, depth, sem = render_scene_images(scene, _start(scene), scene.t0_ns, CAM, MOUNT)
     assert rgb.shape == (54, 96, 3) and rgb.dtype == np.uint8
     assert depth.shape == (54, 96) and depth.dtype == np.float32
     assert sem.shape == (54, 96) and sem.dtype == np.uint8
@@ -35,8 +35,8 @@ def test_outputs_shapes_and_classes(scene):
 
 
 def test_deterministic(scene):
-    a = render(scene, _start(scene), scene.t0_ns + 10**9, CAM, MOUNT)
-    b = Renderer(CAM, MOUNT).render(Scene.from_json(scene.to_json()), _start(scene), scene.t0_ns + 10**9)
+    a = render_scene_images(scene, _start(scene), scene.t0_ns + 10**9, CAM, MOUNT)
+    b = SceneRenderer(CAM, MOUNT).render_images(Scene.from_json(scene.to_json()), _start(scene), scene.t0_ns + 10**9)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
 
@@ -44,7 +44,7 @@ def test_deterministic(scene):
 def test_rendered_point_lands_where_projection_says(scene):
     """A pole of the scene, projected with the geometry module, is a pole pixel in the render."""
     pose = _start(scene)
-    rgb, depth, sem = render(scene, pose, scene.t0_ns, CAM, MOUNT)
+    rgb, depth, sem = render_scene_images(scene, pose, scene.t0_ns, CAM, MOUNT)
     cam = coco_front_camera(96, 54)
     hits = 0
     for cx, cy, r, z0, z1 in scene.cyls:
@@ -82,7 +82,7 @@ def test_depth_consistent_between_poses(scene):
     p0 = _start(scene)
     p1 = SE2(p0.x + 0.7 * math.cos(p0.yaw), p0.y + 0.7 * math.sin(p0.yaw), p0.yaw + 0.1)
     t = scene.t0_ns
-    _, d0, s0 = render(scene, p0, t, CAM, MOUNT)
+    _, d0, s0 = render_scene_images(scene, p0, t, CAM, MOUNT)
     u, v = np.meshgrid(np.arange(96) + 0.5, np.arange(54) + 0.5)
     rays = CAM.unproject(np.stack([u, v], -1).reshape(-1, 2))
     ok = (d0.ravel() > 0) & (d0.ravel() < 25) & (s0.ravel() != CocoClass.ACTOR_PERSON)
@@ -90,7 +90,7 @@ def test_depth_consistent_between_poses(scene):
     c1 = world_to_camera(pw, p1, MOUNT)
     front = c1[:, 2] > 0.3
     cam1 = _RayCamera(c1[front])
-    _, d1, _ = Renderer(cam1, MOUNT).render(scene, p1, t)
+    _, d1, _ = SceneRenderer(cam1, MOUNT).render_images(scene, p1, t)
     q = camera_to_world(cam1.rays / cam1.rays[:, 2:3] * d1[0, :, None], p1, MOUNT)
     err = np.linalg.norm(q - pw[front], axis=1)
     assert front.sum() > 2000
@@ -102,13 +102,13 @@ def test_depth_consistent_between_poses(scene):
 def test_se3_pose_matches_se2(scene):
     pose = _start(scene)
     z = float(scene.ground_height(pose.x, pose.y))
-    a = render(scene, pose, scene.t0_ns, CAM, MOUNT)
-    b = render(scene, SE3.from_se2(pose, z), scene.t0_ns, CAM, MOUNT)
+    a = render_scene_images(scene, pose, scene.t0_ns, CAM, MOUNT)
+    b = render_scene_images(scene, SE3.from_se2(pose, z), scene.t0_ns, CAM, MOUNT)
     np.testing.assert_array_equal(a[2], b[2])
     # a tilted pose takes the general path and still renders
     c, s = math.cos(0.05), math.sin(0.05)
     tilt = SE3(SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), [float(pose.x), float(pose.y), z])
-    rgb, depth, sem = render(scene, tilt, scene.t0_ns, CAM, MOUNT)
+    rgb, depth, sem = render_scene_images(scene, tilt, scene.t0_ns, CAM, MOUNT)
     assert (sem == CocoClass.SKY).any()
 
 
@@ -138,8 +138,8 @@ def test_kernels_match_the_numpy_reference(scene, light, tilt):
     sc = scene.with_lighting(light) if light != scene.lighting else scene
     pose = _tilted(sc) if tilt else _start(sc)
     t = sc.t0_ns + 10**9
-    a = Renderer(CAM, MOUNT).render(sc, pose, t)
-    b = reference_render_images(Renderer(CAM, MOUNT), sc, pose, t)
+    a = SceneRenderer(CAM, MOUNT).render_images(sc, pose, t)
+    b = reference_render_images(SceneRenderer(CAM, MOUNT), sc, pose, t)
     rgb_diff = np.abs(a[0].astype(int) - b[0].astype(int)).max(-1)
     assert np.mean(a[2] == b[2]) > 0.999
     g = (a[2] == b[2]) & np.isin(a[2], _GROUND_OR_SKY)
@@ -154,16 +154,16 @@ def test_reused_buffers_do_not_leak_between_frames(scene):
     """A renderer reuses its work arrays; frames in any order, and from threads, render the same."""
     import threading
 
-    r = Renderer(CAM, MOUNT)
+    r = SceneRenderer(CAM, MOUNT)
     p0, p1 = _start(scene), _tilted(scene)
-    a = r.render(scene, p0, scene.t0_ns)
-    r.render(scene, p1, scene.t0_ns + 5 * 10**8)
-    r.render(scene.with_lighting("night"), p0, scene.t0_ns + 10**9)
-    b = r.render(scene, p0, scene.t0_ns)
+    a = r.render_images(scene, p0, scene.t0_ns)
+    r.render_images(scene, p1, scene.t0_ns + 5 * 10**8)
+    r.render_images(scene.with_lighting("night"), p0, scene.t0_ns + 10**9)
+    b = r.render_images(scene, p0, scene.t0_ns)
     out = {}
 
     def work(i):
-        out[i] = r.render(scene, p0, scene.t0_ns)
+        out[i] = r.render_images(scene, p0, scene.t0_ns)
 
     threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
     for th in threads:
@@ -178,10 +178,10 @@ def test_reused_buffers_do_not_leak_between_frames(scene):
 
 def test_lighting_and_bad_pose(scene):
     for light in ("dusk", "night"):
-        rgb, _, _ = render(scene.with_lighting(light), _start(scene), scene.t0_ns, CAM, MOUNT)
+        rgb, _, _ = render_scene_images(scene.with_lighting(light), _start(scene), scene.t0_ns, CAM, MOUNT)
         assert rgb.mean() > 3
     with pytest.raises(ConfigError, match="pose"):
-        render(scene, "nope", scene.t0_ns, CAM, MOUNT)
+        render_scene_images(scene, "nope", scene.t0_ns, CAM, MOUNT)
 
 
 def test_kernels_are_cached_on_disk():
@@ -195,9 +195,10 @@ def test_lit_windows_at_night_are_not_blown_out(reference):
     """Night: lit windows read as warm lit rooms (tone-mapped), not clipped white patches."""
     scene, traj = build(SimConfig(seconds=1.0, seed=3))
     cam = coco_front_camera(160, 90)
-    renderer = Renderer(cam, MOUNT)
+    renderer = SceneRenderer(cam, MOUNT)
     night, pose, t = scene.with_lighting("night"), true_pose(traj, 0), int(traj.t_ns[0])
-    rgb, _, sem = reference_render_images(renderer, night, pose, t) if reference else renderer.render(night, pose, t)
+    render = reference_render_images if reference else SceneRenderer.render_images
+    rgb, _, sem = render(renderer, night, pose, t)
     facade = sem == CocoClass.STATIC_STRUCTURE
     px = rgb[facade].astype(int)
     lit = (px[:, 0] > 150) & (px[:, 0] > px[:, 2] + 40)

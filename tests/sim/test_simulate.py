@@ -6,7 +6,7 @@ from mcap.reader import make_reader
 
 from mimic_core.errors import ConfigError
 from mimic_core.io import open_log
-from mimic_core.sim import render
+from mimic_core.sim import render_scene_images
 from mimic_core.sim.driver import ABNORMAL_KINDS
 from mimic_core.sim.simulate import SimConfig, load_scene, simulate_log, simulate_logs, true_pose, default_mount
 from mimic_core.geometry import coco_front_camera
@@ -65,7 +65,7 @@ def test_truth_topic(tiny_logs):
 def test_rerender_from_stored_scene(tiny_logs):
     r = tiny_logs["protobuf"]
     scene = load_scene(r.path)
-    _, _, sem = render(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
+    _, _, sem = render_scene_images(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
                        default_mount())
     with open_log(r.path) as log:
         np.testing.assert_array_equal(log.frames.semantic(10), sem)

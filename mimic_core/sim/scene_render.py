@@ -1,8 +1,9 @@
 """Ray-cast renderer of a :class:`~mimic_core.sim.scene.Scene` through any camera.
 
-:func:`render` gives RGB, metric depth and Coco semantic classes for one pose
-and time; :class:`Renderer` is the same with the per-camera work (one ray per
-pixel from ``camera.unproject``) done once, for rendering many frames.
+:func:`render_scene_images` gives RGB, metric depth and Coco semantic classes
+for one pose and time; :class:`SceneRenderer` is the same with the per-camera
+work (one ray per pixel from ``camera.unproject``) done once, for rendering many
+frames (:meth:`SceneRenderer.render_images`).
 
 How it stays fast: every pixel ray is kept sorted by its azimuth in the ego
 frame. All solids are vertical extrusions (axis-aligned boxes, vertical
@@ -195,7 +196,7 @@ def _pose_Rt(pose, scene: S.Scene) -> tuple[np.ndarray, np.ndarray]:
     raise ConfigError(f"render: pose must be an SE2, SE3 or (x, y, yaw), got {type(pose).__name__}")
 
 
-class Renderer:
+class SceneRenderer:
     """Renders a scene through one camera on one mount; reuse it across frames.
 
     camera: a :mod:`mimic_core.geometry` camera (``unproject``, ``width``,
@@ -259,7 +260,7 @@ class Renderer:
         return (o, d[:, 0].astype(np.float32), d[:, 1].astype(np.float32), d[:, 2].astype(np.float32), az[perm],
                 self.order[perm], self.zcam[perm], self.vignette[perm], self.valid_sorted[perm])
 
-    def render(self, scene: S.Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render_images(self, scene: S.Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rgb (H, W, 3) uint8, depth (H, W) float32 m, semantic (H, W) uint8) at ``pose``, ``t_ns``.
 
         pose: T_world_ego as SE3, or SE2 / (x, y, yaw) standing on the ground.
@@ -296,13 +297,13 @@ class Renderer:
         return rgb, depth, sem
 
 
-def render(scene: S.Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
+def render_scene_images(scene: S.Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
     """Render ``scene`` from ``pose`` at ``t_ns`` through ``camera`` on ``mount``.
 
     Returns ``(rgb (H, W, 3) uint8, depth (H, W) float32 metres (camera z, 0 =
     sky), semantic (H, W) uint8 Coco ids)``. pose is T_world_ego: an SE3, or an
     SE2 / ``(x, y, yaw)`` placed on the scene's ground. For many frames build
-    a :class:`Renderer` once (this caches one per camera and mount on the scene).
+    a :class:`SceneRenderer` once (this caches one per camera and mount on the scene).
     """
     key = ("renderer", repr(camera), repr(mount))
     r = scene._cache.get(key)
@@ -310,8 +311,8 @@ def render(scene: S.Scene, pose, t_ns: int, camera, mount: CameraMount | None = 
         if len([k for k in scene._cache if isinstance(k, tuple)]) > 8:
             for k in [k for k in scene._cache if isinstance(k, tuple)]:
                 del scene._cache[k]
-        r = scene._cache[key] = Renderer(camera, mount)
-    return r.render(scene, pose, t_ns)
+        r = scene._cache[key] = SceneRenderer(camera, mount)
+    return r.render_images(scene, pose, t_ns)
 
 
 # -- candidate solids and their ray slices -------------------------------------------
