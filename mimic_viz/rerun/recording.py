@@ -144,7 +144,7 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
     return [save / (p.stem + ".rrd") for p in logs]
 
 
-def expand_logs(paths) -> list[Path]:
+def list_log_files(paths) -> list[Path]:
     """Log files from files and folders (a folder gives its *.mcap, sorted)."""
     out: list[Path] = []
     for p in paths:
@@ -170,7 +170,7 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     from mimic_viz.rerun.blueprint import make_blueprint
     from mimic_viz.rerun.scene import load_catalog
 
-    logs = expand_logs(paths)
+    logs = list_log_files(paths)
     layers = parse_layers(layers)
     if catalog is not None:
         catalog = load_catalog(catalog)
