@@ -20,7 +20,7 @@ from typing import Callable, Iterable
 import numpy as np
 import polars as pl
 
-from mimic_core.curation import samples as S
+from mimic_core.curation import samples
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.truth import TRUTH_TOPIC, read_truth, truth_at
@@ -80,7 +80,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     if len(traj) < 2:
         raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
     motion = estimate_motion(traj)
-    fidx, seg = S.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
+    fidx, seg = samples.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
     t_ns = frame_t[fidx]
     t0 = traj.t_ns[0]
     tq = (t_ns - t0) / 1e9
@@ -88,15 +88,15 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     st = traj.states_at(t_ns)
     yaw_clean = np.interp(tq, t_s, motion.yaw)
     v = np.where(np.isfinite(traj.v), traj.v, 0.0)
-    behavior = S.classify(tq, t_s, v, motion, cfg)
+    behavior = samples.classify(tq, t_s, v, motion, cfg)
     gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
-    kinds = S.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
+    kinds = samples.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
     abnormal = np.not_equal(kinds, None)
-    full = S.full_window(seg, cfg)
-    window_abn = S.window_touches(abnormal, cfg)
+    full = samples.full_window(seg, cfg)
+    window_abn = samples.window_touches(abnormal, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
-    goal = S.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
-    keep = S.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
+    goal = samples.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
+    keep = samples.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
     n = len(fidx)
     cols = {
         "log": [path.name] * n, "log_hash": [log_hash] * n, "config_hash": [config_hash(cfg)] * n,

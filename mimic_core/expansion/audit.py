@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.expansion import metrics as M
+from mimic_core.expansion import metrics
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig
 from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
@@ -122,17 +122,17 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
                 view = synth.render_frame(k, lat, lon, dyaw)
                 valid = ~view.unfilled
-                e = M.mse(view.image, true, valid)
+                e = metrics.mse(view.image, true, valid)
                 per_frame.append({
                     "window": wi, "frame": k, "lateral_m": lat, "yaw_offset_deg": math.degrees(dyaw),
-                    "mse": e, "psnr": M.psnr_from_mse(e), "ssim": M.ssim(view.image, true, valid),
-                    "psnr_warped": M.psnr(view.image, true, ~view.hole),
+                    "mse": e, "psnr": metrics.psnr_from_mse(e), "ssim": metrics.ssim(view.image, true, valid),
+                    "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
                     "hole_fraction": view.hole_fraction, "unfilled_fraction": view.unfilled_fraction,
                 })
                 if i == p.current:
                     orig = resize_image(log.frames.image(k), scfg.size)
                     true0 = resize_image(renderer.render_images(scene, T_true, t_frame)[0], scfg.size)
-                    floor_mse.append(M.mse(orig, true0))
+                    floor_mse.append(metrics.mse(orig, true0))
                     sem = log.frames.semantic(k)
                     sem = None if sem is None else resize_labels(sem, scfg.size)
                     dep = log.frames.depth(k)
@@ -140,7 +140,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                     fg = foreground_mask(orig.shape[:2], sem, dep, rcfg.near_m)
                     for s in styles:
                         r = relighter(orig, fg, s, rcfg.alpha_f, rcfg.alpha_b)
-                        relit[s].append((M.edge_similarity(orig, r), M.ssim(orig, r), M.psnr(orig, r)))
+                        relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r),
+                                         metrics.psnr(orig, r)))
                     if dump_dir:
                         diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)
                         hole = np.zeros_like(view.image)
@@ -178,12 +179,12 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
                                                                 if g["window"] == f["window"]), default=0)]
     out = {
         "log": log, **params, "frames": frames,
-        "psnr_db": M.psnr_from_mse(pooled) if frames else float("nan"),
+        "psnr_db": metrics.psnr_from_mse(pooled) if frames else float("nan"),
         "psnr_db_mean": agg("psnr"), "psnr_warped_db": agg("psnr_warped"), "ssim": agg("ssim"),
         "hole_fraction": agg("hole_fraction"), "unfilled_fraction": agg("unfilled_fraction"),
         "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
         "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
-        "noise_floor_psnr_db": M.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
+        "noise_floor_psnr_db": metrics.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
         "relit": {s: {"edge_similarity": _finite_mean([a for a, _, _ in v]), "ssim": _finite_mean([b for _, b, _ in v]),
                       "psnr_db": _finite_mean([c for _, _, c in v])} for s, v in relit.items() if v},
     }

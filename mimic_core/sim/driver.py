@@ -23,8 +23,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.sim import scene as S
-from mimic_core.sim.scene import Scene
+from mimic_core.sim.scene import M_BENCH, M_BIN, M_FOD, M_SCOOTER, Scene
 
 DT_NS = 50_000_000
 """Frame period (20 Hz) in nanoseconds."""
@@ -168,7 +167,7 @@ class _Path:
 def _detours(path: _Path, scene: Scene, half_width: float) -> None:
     """Lateral offsets (metres, left +) that take the robot round obstacles in its lane."""
     obs = []
-    small = np.isin(scene.box_mat, [S.M_BIN, S.M_BENCH, S.M_SCOOTER, S.M_FOD])
+    small = np.isin(scene.box_mat, [M_BIN, M_BENCH, M_SCOOTER, M_FOD])
     for b in scene.boxes[small]:
         obs.append(((b[0] + b[3]) / 2, (b[1] + b[4]) / 2, 0.5 * math.hypot(b[3] - b[0], b[4] - b[1])))
     for c in scene.cyls:

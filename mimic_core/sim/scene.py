@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.sim.classes import CocoClass as C
+from mimic_core.sim.classes import CocoClass
 
 RAISED_H = 0.15
 """Height of curbs, sidewalks and grass above the road surface (metres)."""
@@ -33,20 +33,20 @@ G_CURB, G_SIDEWALK, G_GRASS, G_DRIVEWAY, G_RAMP, G_TACTILE, G_PLAZA, G_FLOOR = 6
 N_GROUND = 14
 # class id, raised (1) or road level (0), albedo (linear rgb)
 GROUND_TABLE = [
-    (C.GROUND_ROAD, 0, (0.16, 0.16, 0.17)),
-    (C.GROUND_ROAD, 0, (0.78, 0.78, 0.76)),
-    (C.GROUND_ROAD, 0, (0.80, 0.62, 0.18)),
-    (C.GROUND_ROAD_GUTTER, 0, (0.36, 0.35, 0.33)),
-    (C.GROUND_CROSSWALK, 0, (0.80, 0.80, 0.78)),
-    (C.GROUND_CROSSWALK, 0, (0.17, 0.17, 0.18)),
-    (C.GROUND_CURB, 1, (0.55, 0.54, 0.51)),
-    (C.GROUND_SIDEWALK, 1, (0.46, 0.45, 0.43)),
-    (C.GROUND_NATURAL, 1, (0.13, 0.24, 0.07)),
-    (C.GROUND_DRIVEWAY, 1, (0.40, 0.38, 0.35)),
-    (C.GROUND_SIDEWALK, 0, (0.48, 0.47, 0.45)),
-    (C.GROUND_SIDEWALK, 0, (0.70, 0.55, 0.12)),
-    (C.GROUND_SIDEWALK, 1, (0.42, 0.37, 0.33)),
-    (C.STATIC_STRUCTURE, 1, (0.30, 0.28, 0.26)),
+    (CocoClass.GROUND_ROAD, 0, (0.16, 0.16, 0.17)),
+    (CocoClass.GROUND_ROAD, 0, (0.78, 0.78, 0.76)),
+    (CocoClass.GROUND_ROAD, 0, (0.80, 0.62, 0.18)),
+    (CocoClass.GROUND_ROAD_GUTTER, 0, (0.36, 0.35, 0.33)),
+    (CocoClass.GROUND_CROSSWALK, 0, (0.80, 0.80, 0.78)),
+    (CocoClass.GROUND_CROSSWALK, 0, (0.17, 0.17, 0.18)),
+    (CocoClass.GROUND_CURB, 1, (0.55, 0.54, 0.51)),
+    (CocoClass.GROUND_SIDEWALK, 1, (0.46, 0.45, 0.43)),
+    (CocoClass.GROUND_NATURAL, 1, (0.13, 0.24, 0.07)),
+    (CocoClass.GROUND_DRIVEWAY, 1, (0.40, 0.38, 0.35)),
+    (CocoClass.GROUND_SIDEWALK, 0, (0.48, 0.47, 0.45)),
+    (CocoClass.GROUND_SIDEWALK, 0, (0.70, 0.55, 0.12)),
+    (CocoClass.GROUND_SIDEWALK, 1, (0.42, 0.37, 0.33)),
+    (CocoClass.STATIC_STRUCTURE, 1, (0.30, 0.28, 0.26)),
 ]
 GROUND_CLASS = np.array([int(r[0]) for r in GROUND_TABLE], np.uint8)
 GROUND_RAISED = np.array([r[1] for r in GROUND_TABLE], np.uint8)
@@ -57,9 +57,11 @@ GROUND_ALBEDO = np.array([r[2] for r in GROUND_TABLE], np.float32)
  M_TRAFFIC_LIGHT, M_LAMP, M_PED_LEGS, M_PED_TORSO, M_PED_HEAD) = range(16)
 N_MATERIALS = 16
 MATERIAL_CLASS = np.array(
-    [C.STATIC_STRUCTURE, C.VEGETATION_OBSTACLE, C.VEGETATION_OBSTACLE, C.OBJECT_OBSTACLE, C.OBJECT_OBSTACLE,
-     C.OBJECT_OBSTACLE, C.OBJECT_OBSTACLE, C.OBJECT_OBSTACLE, C.OBJECT_FOD, C.ACTOR_VEHICLE, C.ACTOR_VEHICLE,
-     C.OBJECT_TRAFFIC_LIGHT, C.OBJECT_OBSTACLE, C.ACTOR_PERSON, C.ACTOR_PERSON, C.ACTOR_PERSON],
+    [CocoClass.STATIC_STRUCTURE, CocoClass.VEGETATION_OBSTACLE, CocoClass.VEGETATION_OBSTACLE,
+     CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE,
+     CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_FOD, CocoClass.ACTOR_VEHICLE, CocoClass.ACTOR_VEHICLE,
+     CocoClass.OBJECT_TRAFFIC_LIGHT, CocoClass.OBJECT_OBSTACLE, CocoClass.ACTOR_PERSON, CocoClass.ACTOR_PERSON,
+     CocoClass.ACTOR_PERSON],
     np.uint8,
 )
 LIGHTINGS = ("day", "dusk", "night")

@@ -38,23 +38,49 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2, SE3, CameraMount
-from mimic_core.sim import _kernels as K
-from mimic_core.sim import scene as S
+from mimic_core.sim import _kernels
+from mimic_core.sim.scene import (
+    GROUND_ALBEDO,
+    GROUND_CLASS,
+    GROUND_RAISED,
+    G_CURB,
+    G_DRIVEWAY,
+    G_FLOOR,
+    G_GRASS,
+    G_GUTTER,
+    G_MARK_WHITE,
+    G_MARK_YELLOW,
+    G_PLAZA,
+    G_RAMP,
+    G_ROAD,
+    G_SIDEWALK,
+    G_TACTILE,
+    G_XWALK_GAP,
+    G_XWALK_STRIPE,
+    MATERIAL_CLASS,
+    M_CAR_GLASS,
+    M_FACADE,
+    M_LAMP,
+    N_GROUND,
+    RAISED_H,
+    RASTER_RES,
+    Scene,
+)
 from mimic_core.sim.classes import CocoClass
 
 TWO_PI = 2.0 * math.pi
 _NOISE_N = 512
 
 # per ground code: texture amplitude (coarse, fine), slab size for joints (0: none)
-_G_COARSE = np.zeros(S.N_GROUND, np.float32)
-_G_FINE = np.zeros(S.N_GROUND, np.float32)
-_G_SLAB = np.zeros(S.N_GROUND, np.float32)
+_G_COARSE = np.zeros(N_GROUND, np.float32)
+_G_FINE = np.zeros(N_GROUND, np.float32)
+_G_SLAB = np.zeros(N_GROUND, np.float32)
 for _c, (_a, _f, _s) in {
-    S.G_ROAD: (0.35, 0.45, 0.0), S.G_MARK_WHITE: (0.2, 0.2, 0.0), S.G_MARK_YELLOW: (0.3, 0.3, 0.0),
-    S.G_GUTTER: (0.3, 0.3, 1.8), S.G_XWALK_STRIPE: (0.25, 0.3, 0.0), S.G_XWALK_GAP: (0.35, 0.45, 0.0),
-    S.G_CURB: (0.2, 0.25, 2.0), S.G_SIDEWALK: (0.3, 0.3, 1.5), S.G_GRASS: (0.9, 0.8, 0.0),
-    S.G_DRIVEWAY: (0.3, 0.3, 3.0), S.G_RAMP: (0.25, 0.3, 1.5), S.G_TACTILE: (0.2, 0.5, 0.3),
-    S.G_PLAZA: (0.25, 0.3, 0.6), S.G_FLOOR: (0.2, 0.2, 0.0),
+    G_ROAD: (0.35, 0.45, 0.0), G_MARK_WHITE: (0.2, 0.2, 0.0), G_MARK_YELLOW: (0.3, 0.3, 0.0),
+    G_GUTTER: (0.3, 0.3, 1.8), G_XWALK_STRIPE: (0.25, 0.3, 0.0), G_XWALK_GAP: (0.35, 0.45, 0.0),
+    G_CURB: (0.2, 0.25, 2.0), G_SIDEWALK: (0.3, 0.3, 1.5), G_GRASS: (0.9, 0.8, 0.0),
+    G_DRIVEWAY: (0.3, 0.3, 3.0), G_RAMP: (0.25, 0.3, 1.5), G_TACTILE: (0.2, 0.5, 0.3),
+    G_PLAZA: (0.25, 0.3, 0.6), G_FLOOR: (0.2, 0.2, 0.0),
 }.items():
     _G_COARSE[_c], _G_FINE[_c], _G_SLAB[_c] = _a, _f, _s
 _G_INV_SLAB = np.where(_G_SLAB > 0, 1.0 / np.maximum(_G_SLAB, 1e-6), 0.0).astype(np.float32)
@@ -103,12 +129,12 @@ _LAMP_EMIT = np.array([6.0, 5.0, 3.6], np.float32)
 class _Static:
     """Per-scene arrays in the layout the tracer wants (cached on the scene)."""
 
-    def __init__(self, scene: S.Scene):
+    def __init__(self, scene: Scene):
         self.raster_flat = scene.raster.ravel()
         self.nx, self.ny = scene.raster.shape[1], scene.raster.shape[0]
         x0, y0, x1, y1 = scene.bounds
         self.x0, self.y0 = x0, y0
-        self.xmax, self.ymax = x0 + self.nx * S.RASTER_RES - 1e-3, y0 + self.ny * S.RASTER_RES - 1e-3
+        self.xmax, self.ymax = x0 + self.nx * RASTER_RES - 1e-3, y0 + self.ny * RASTER_RES - 1e-3
         L = scene.layout
         self.ox, self.oy = L["origin"]
         self.pitch_x, self.pitch_y = L["block_w"] + L["road_w"], L["block_h"] + L["road_w"]
@@ -121,7 +147,7 @@ class _Static:
         self.sph32 = np.ascontiguousarray(scene.spheres, np.float32).reshape(-1, 4)
 
 
-def _light_map(scene: S.Scene, res: float = 0.5):
+def _light_map(scene: Scene, res: float = 0.5):
     """(ny, nx) float32 street-lamp irradiance on the ground (used at dusk and night)."""
     x0, y0, x1, y1 = scene.bounds
     nx, ny = int((x1 - x0) / res) + 1, int((y1 - y0) / res) + 1
@@ -144,7 +170,7 @@ def _light_map(scene: S.Scene, res: float = 0.5):
     return lm, res
 
 
-def _solid_tables(scene: S.Scene, st: _Static, solids, dyn):
+def _solid_tables(scene: Scene, st: _Static, solids, dyn):
     """(nb, nc, mats (n,) int32, rgbs (n, 3) float32, boxes, cylinders, spheres float32) for the shading kernel."""
     cyls, sph = solids
     dc, dcm, dcr, ds, dsm, dsr = dyn
@@ -171,14 +197,14 @@ def _light_vector(lighting: str, R: np.ndarray):
     return v, mode, _WINDOW_TINTS, np.float32(0.45 if lighting == "night" else 0.25)
 
 
-def _static(scene: S.Scene) -> _Static:
+def _static(scene: Scene) -> _Static:
     st = scene._cache.get("render_static")
     if st is None:
         st = scene._cache["render_static"] = _Static(scene)
     return st
 
 
-def _pose_Rt(pose, scene: S.Scene) -> tuple[np.ndarray, np.ndarray]:
+def _pose_Rt(pose, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """T_world_ego as (R (3,3), t (3,)); an SE2 (or (x, y, yaw)) stands on the scene's ground."""
     if isinstance(pose, (tuple, list, np.ndarray)) and np.shape(pose) == (3,):
         pose = SE2(*[float(v) for v in pose])
@@ -250,7 +276,7 @@ class SceneRenderer:
             c, s = math.cos(yaw), math.sin(yaw)
             b = self._scratch()
             dx, dy, dz, az = b["dx"], b["dy"], b["dz"], b["az"]
-            K.frame_rays_kernel(*self._de, c, s, dx, dy, dz)
+            _kernels.frame_rays_kernel(*self._de, c, s, dx, dy, dz)
             np.add(self.az_ego, yaw, out=az)
             return o, dx, dy, dz, az, self.order, self.zcam, self.vignette, self.valid_sorted
         d = self.d_ego @ R.T
@@ -260,7 +286,7 @@ class SceneRenderer:
         return (o, d[:, 0].astype(np.float32), d[:, 1].astype(np.float32), d[:, 2].astype(np.float32), az[perm],
                 self.order[perm], self.zcam[perm], self.vignette[perm], self.valid_sorted[perm])
 
-    def render_images(self, scene: S.Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render_images(self, scene: Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rgb (H, W, 3) uint8, depth (H, W) float32 m, semantic (H, W) uint8) at ``pose``, ``t_ns``.
 
         pose: T_world_ego as SE3, or SE2 / (x, y, yaw) standing on the ground.
@@ -275,29 +301,29 @@ class SceneRenderer:
         ox, oy, oz = (float(v) for v in o)
         b = self._scratch()
         tt, code, gid, fnx, fny, inv = b["tt"], b["code"], b["gid"], b["fnx"], b["fny"], b["inv"]
-        K.ground_kernel(f32(ox), f32(oy), f32(S.RAISED_H - oz), f32(-oz), dx, dy, dz, st.raster_flat, st.nx,
-                        f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / S.RASTER_RES),
-                        S.GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x), f32(st.pitch_y), f32(st.bw),
-                        f32(st.bh), S.G_CURB, tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
+        _kernels.ground_kernel(f32(ox), f32(oy), f32(RAISED_H - oz), f32(-oz), dx, dy, dz, st.raster_flat, st.nx,
+                        f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / RASTER_RES),
+                        GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x), f32(st.pitch_y), f32(st.bw),
+                        f32(st.bh), G_CURB, tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
         solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
         nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
         light, mode, win_tints, win_p = _light_vector(scene.lighting, R)
         rgb = np.empty((self.H, self.W, 3), np.uint8)
         depth = np.empty((self.H, self.W), np.float32)
         sem = np.empty((self.H, self.W), np.uint8)
-        K.shade_kernel(f32(ox), f32(oy), f32(oz), dx, dy, dz, tt, code, gid, fnx, fny,
-                       S.GROUND_ALBEDO, S.GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB,
-                       nb, nc, mats, rgbs, box32, cyl32, sph32, S.MATERIAL_CLASS, _MAT_TEX,
+        _kernels.shade_kernel(f32(ox), f32(oy), f32(oz), dx, dy, dz, tt, code, gid, fnx, fny,
+                       GROUND_ALBEDO, GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB,
+                       nb, nc, mats, rgbs, box32, cyl32, sph32, MATERIAL_CLASS, _MAT_TEX,
                        _NOISE_FLAT, _CLOUD_FLAT, light, mode, win_tints, win_p, f32(_WINDOW_LEVEL[0]),
                        f32(_WINDOW_LEVEL[1]), f32(1.0 / _LIGHT[scene.lighting][7]), st.light_map_flat,
                        st.light_map.shape[1], st.light_map.shape[0], f32(st.x0), f32(st.y0), f32(1.0 / st.lm_res),
                        vign, self.grain, shift, _GAMMA, zcam, valid, out_idx,
                        rgb.reshape(-1), depth.reshape(-1), sem.reshape(-1),
-                       S.M_FACADE, S.M_LAMP, S.M_CAR_GLASS, int(CocoClass.SKY), S.RAISED_H)
+                       M_FACADE, M_LAMP, M_CAR_GLASS, int(CocoClass.SKY), RAISED_H)
         return rgb, depth, sem
 
 
-def render_scene_images(scene: S.Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
+def render_scene_images(scene: Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
     """Render ``scene`` from ``pose`` at ``t_ns`` through ``camera`` on ``mount``.
 
     Returns ``(rgb (H, W, 3) uint8, depth (H, W) float32 metres (camera z, 0 =
@@ -327,7 +353,7 @@ def _intervals(az_lo: float, a0: np.ndarray, a1: np.ndarray, az: np.ndarray):
     return i0, i1, j1
 
 
-def _frame_solids(scene: S.Scene, dyn) -> tuple[np.ndarray, np.ndarray]:
+def _frame_solids(scene: Scene, dyn) -> tuple[np.ndarray, np.ndarray]:
     """(cylinders (nc, 5), spheres (ns, 4)) of this frame: the scene's followed by the pedestrians' of ``dyn``."""
     dc, _dcm, _dcr, ds, _dsm, _dsr = dyn
     return np.concatenate([scene.cyls, dc]), np.concatenate([scene.spheres, ds])
@@ -386,7 +412,7 @@ def _sphere_candidates(sph: np.ndarray, ox: float, oy: float, oz: float, az: np.
         return (keep, *_intervals(float(az[0]), ac - half, ac + half, az))
 
 
-def _solids(scene: S.Scene, o, dx, dy, dz, inv, az, dyn, tt, gid):
+def _solids(scene: Scene, o, dx, dy, dz, inv, az, dyn, tt, gid):
     """Nearest hits of the solids (static plus the pedestrians of ``dyn``), in place in ``tt`` / ``gid``.
 
     inv: the float64 reciprocals of dx, dy, dz. Returns (cylinders, spheres)
@@ -400,11 +426,11 @@ def _solids(scene: S.Scene, o, dx, dy, dz, inv, az, dyn, tt, gid):
     nb, nc = len(boxes), len(cyls)
     cand = _box_candidates(boxes, ox, oy, az)
     if cand is not None:
-        K.boxes_kernel(boxes, *cand, ox, oy, oz, inv_dx, inv_dy, inv_dz, tt, gid, 0)
+        _kernels.boxes_kernel(boxes, *cand, ox, oy, oz, inv_dx, inv_dy, inv_dz, tt, gid, 0)
     cand = _cylinder_candidates(cyls, ox, oy, az)
     if cand is not None:
-        K.cyls_kernel(cyls, *cand, ox, oy, oz, dx, dy, dz, tt, gid, nb)
+        _kernels.cyls_kernel(cyls, *cand, ox, oy, oz, dx, dy, dz, tt, gid, nb)
     cand = _sphere_candidates(sph, ox, oy, oz, az)
     if cand is not None:
-        K.spheres_kernel(sph, *cand, ox, oy, oz, dx, dy, dz, tt, gid, nb + nc)
+        _kernels.spheres_kernel(sph, *cand, ox, oy, oz, dx, dy, dz, tt, gid, nb + nc)
     return cyls, sph

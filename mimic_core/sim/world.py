@@ -17,8 +17,38 @@ import math
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.sim import scene as S
-from mimic_core.sim.scene import Pedestrian, Scene
+from mimic_core.sim.scene import (
+    G_CURB,
+    G_DRIVEWAY,
+    G_GRASS,
+    G_GUTTER,
+    G_MARK_YELLOW,
+    G_PLAZA,
+    G_RAMP,
+    G_ROAD,
+    G_SIDEWALK,
+    G_TACTILE,
+    G_XWALK_GAP,
+    G_XWALK_STRIPE,
+    LIGHTINGS,
+    M_BENCH,
+    M_BIN,
+    M_CAR,
+    M_CAR_GLASS,
+    M_FACADE,
+    M_FOD,
+    M_FOLIAGE,
+    M_HYDRANT,
+    M_LAMP,
+    M_POLE,
+    M_SCOOTER,
+    M_TRAFFIC_LIGHT,
+    M_TRUNK,
+    RAISED_H,
+    RASTER_RES,
+    Pedestrian,
+    Scene,
+)
 
 _FACADES = [(0.45, 0.22, 0.16), (0.55, 0.30, 0.20), (0.62, 0.56, 0.46), (0.70, 0.66, 0.58), (0.50, 0.50, 0.50),
             (0.80, 0.78, 0.72), (0.45, 0.50, 0.55), (0.62, 0.52, 0.38), (0.36, 0.30, 0.28), (0.70, 0.60, 0.50)]
@@ -31,7 +61,7 @@ _SKINS = [(0.75, 0.55, 0.42), (0.55, 0.38, 0.26), (0.36, 0.24, 0.16), (0.80, 0.6
 
 
 def _snap(v: float) -> float:
-    return round(round(v / S.RASTER_RES) * S.RASTER_RES, 4)
+    return round(round(v / RASTER_RES) * RASTER_RES, 4)
 
 
 class _Builder:
@@ -68,8 +98,8 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
     """
     if n_blocks < 3:
         raise ConfigError(f"generate_scene: n_blocks must be >= 3, got {n_blocks}")
-    if lighting not in S.LIGHTINGS:
-        raise ConfigError(f"generate_scene: lighting must be one of {S.LIGHTINGS}, got {lighting!r}")
+    if lighting not in LIGHTINGS:
+        raise ConfigError(f"generate_scene: lighting must be one of {LIGHTINGS}, got {lighting!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5157]))
     BW, BH, RW = _snap(rng.uniform(48, 72)), _snap(rng.uniform(38, 58)), _snap(rng.uniform(8.5, 11.5))
     curb_w = 0.3
@@ -82,26 +112,26 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
     by0 = [round(oy + j * py, 4) for j in range(n_blocks)]
     bounds = (_snap(ox - RW), _snap(oy - RW), _snap(ox + n_blocks * px), _snap(oy + n_blocks * py))
     b = _Builder()
-    b.rect(S.G_ROAD, *bounds)
+    b.rect(G_ROAD, *bounds)
 
     # centre lines: dashed yellow along each road, between intersections
     for i in range(n_blocks + 1):
         xc = ox + i * px - RW / 2.0
         for j in range(n_blocks):
             for y in np.arange(by0[j] + 2.0, by0[j] + BH - 2.0, 6.0):
-                b.rect(S.G_MARK_YELLOW, xc - 0.05, y, xc + 0.05, min(y + 3.0, by0[j] + BH - 2.0))
+                b.rect(G_MARK_YELLOW, xc - 0.05, y, xc + 0.05, min(y + 3.0, by0[j] + BH - 2.0))
     for j in range(n_blocks + 1):
         yc = oy + j * py - RW / 2.0
         for i in range(n_blocks):
             for x in np.arange(bx0[i] + 2.0, bx0[i] + BW - 2.0, 6.0):
-                b.rect(S.G_MARK_YELLOW, x, yc - 0.05, min(x + 3.0, bx0[i] + BW - 2.0), yc + 0.05)
+                b.rect(G_MARK_YELLOW, x, yc - 0.05, min(x + 3.0, bx0[i] + BW - 2.0), yc + 0.05)
 
     blocks = []
     for i in range(n_blocks):
         for j in range(n_blocks):
             blocks.append((i, j, bx0[i], by0[j], bx0[i] + BW, by0[j] + BH))
     for (_, _, x0, y0, x1, y1) in blocks:
-        b.rect(S.G_GUTTER, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)
+        b.rect(G_GUTTER, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)
 
     # crosswalks on the continuation of every ring line across the roads
     xw = 3.0
@@ -109,16 +139,16 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
         xa, xb = bx0[i] + BW, bx0[i + 1]
         for j in range(n_blocks):
             for yl in (by0[j] + s_off, by0[j] + BH - s_off):
-                b.rect(S.G_XWALK_GAP, xa, yl - xw / 2, xb, yl + xw / 2)
+                b.rect(G_XWALK_GAP, xa, yl - xw / 2, xb, yl + xw / 2)
                 for x in np.arange(xa + 0.3, xb - 0.5, 1.0):
-                    b.rect(S.G_XWALK_STRIPE, x, yl - xw / 2, x + 0.5, yl + xw / 2)
+                    b.rect(G_XWALK_STRIPE, x, yl - xw / 2, x + 0.5, yl + xw / 2)
     for j in range(n_blocks - 1):
         ya, yb = by0[j] + BH, by0[j + 1]
         for i in range(n_blocks):
             for xl in (bx0[i] + s_off, bx0[i] + BW - s_off):
-                b.rect(S.G_XWALK_GAP, xl - xw / 2, ya, xl + xw / 2, yb)
+                b.rect(G_XWALK_GAP, xl - xw / 2, ya, xl + xw / 2, yb)
                 for y in np.arange(ya + 0.3, yb - 0.5, 1.0):
-                    b.rect(S.G_XWALK_STRIPE, xl - xw / 2, y, xl + xw / 2, y + 0.5)
+                    b.rect(G_XWALK_STRIPE, xl - xw / 2, y, xl + xw / 2, y + 0.5)
 
     for (bi, bj, x0, y0, x1, y1) in blocks:
         _block(b, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, n_blocks, xw)
@@ -132,7 +162,7 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
         seed=int(seed), lighting=lighting, t0_ns=int(t0_ns), bounds=bounds,
         layout={"block_w": BW, "block_h": BH, "road_w": RW, "n_blocks": n_blocks, "origin": [ox, oy],
                 "curb_w": curb_w, "grass_w": grass_w, "sidewalk_w": sw, "ring_offset": s_off,
-                "raised_h": S.RAISED_H, "crosswalk_w": xw},
+                "raised_h": RAISED_H, "crosswalk_w": xw},
         ground_rects=np.array(b.rects, np.float64).reshape(-1, 5),
         boxes=np.array([r[0] for r in b.boxes]).reshape(-1, 6), box_mat=np.array([r[1] for r in b.boxes], np.int32),
         box_rgb=np.array([r[2] for r in b.boxes], np.float32).reshape(-1, 3),
@@ -148,34 +178,34 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
 
 
 def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, nb, xw) -> None:
-    H = S.RAISED_H
-    b.rect(S.G_CURB, x0, y0, x1, y1)
+    H = RAISED_H
+    b.rect(G_CURB, x0, y0, x1, y1)
     has_grass = grass_w > 0
     g = curb_w
     if has_grass:
-        b.rect(S.G_GRASS, x0 + g, y0 + g, x1 - g, y1 - g)
+        b.rect(G_GRASS, x0 + g, y0 + g, x1 - g, y1 - g)
         g += grass_w
-    b.rect(S.G_SIDEWALK, x0 + g, y0 + g, x1 - g, y1 - g)
+    b.rect(G_SIDEWALK, x0 + g, y0 + g, x1 - g, y1 - g)
     inner = curb_w + grass_w + sw
     commercial = rng.random() < 0.4
     setback = 0.0 if commercial else _snap(rng.uniform(2.0, 6.0))
-    b.rect(S.G_PLAZA if commercial else S.G_GRASS, x0 + inner, y0 + inner, x1 - inner, y1 - inner)
+    b.rect(G_PLAZA if commercial else G_GRASS, x0 + inner, y0 + inner, x1 - inner, y1 - inner)
     d_b = inner + setback
     # curb ramps where the ring lines leave the block (to the crosswalks)
     for yl in (y0 + s_off, y1 - s_off):
         if bi > 0:
-            b.rect(S.G_RAMP, x0, yl - xw / 2, x0 + s_off, yl + xw / 2)
-            b.rect(S.G_TACTILE, x0, yl - xw / 2, x0 + 0.6, yl + xw / 2)
+            b.rect(G_RAMP, x0, yl - xw / 2, x0 + s_off, yl + xw / 2)
+            b.rect(G_TACTILE, x0, yl - xw / 2, x0 + 0.6, yl + xw / 2)
         if bi < nb - 1:
-            b.rect(S.G_RAMP, x1 - s_off, yl - xw / 2, x1, yl + xw / 2)
-            b.rect(S.G_TACTILE, x1 - 0.6, yl - xw / 2, x1, yl + xw / 2)
+            b.rect(G_RAMP, x1 - s_off, yl - xw / 2, x1, yl + xw / 2)
+            b.rect(G_TACTILE, x1 - 0.6, yl - xw / 2, x1, yl + xw / 2)
     for xl in (x0 + s_off, x1 - s_off):
         if bj > 0:
-            b.rect(S.G_RAMP, xl - xw / 2, y0, xl + xw / 2, y0 + s_off)
-            b.rect(S.G_TACTILE, xl - xw / 2, y0, xl + xw / 2, y0 + 0.6)
+            b.rect(G_RAMP, xl - xw / 2, y0, xl + xw / 2, y0 + s_off)
+            b.rect(G_TACTILE, xl - xw / 2, y0, xl + xw / 2, y0 + 0.6)
         if bj < nb - 1:
-            b.rect(S.G_RAMP, xl - xw / 2, y1 - s_off, xl + xw / 2, y1)
-            b.rect(S.G_TACTILE, xl - xw / 2, y1 - 0.6, xl + xw / 2, y1)
+            b.rect(G_RAMP, xl - xw / 2, y1 - s_off, xl + xw / 2, y1)
+            b.rect(G_TACTILE, xl - xw / 2, y1 - 0.6, xl + xw / 2, y1)
 
     # sides: (axis along, u0, u1, edge coordinate, inward sign)
     sides = [("x", x0, x1, y0, +1), ("x", x0, x1, y1, -1), ("y", y0, y1, x0, +1), ("y", y0, y1, x1, -1)]
@@ -196,14 +226,14 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
             w = min(rng.uniform(8, 24), u1 - d_b - u)
             h = rng.uniform(6, 18) if commercial else rng.uniform(4.5, 9)
             rgb = _jitter(_FACADES[rng.integers(len(_FACADES))], rng)
-            fbox(ax, u + w / 2, c, n, d_b + depth / 2, w, depth, H, H + h, S.M_FACADE, rgb)
+            fbox(ax, u + w / 2, c, n, d_b + depth / 2, w, depth, H, H + h, M_FACADE, rgb)
             gap = rng.uniform(0.0, 1.5) if commercial else rng.uniform(2.0, 6.0)
             gu = u + w + gap / 2
             if not commercial and gap > 3.2 and u0 + inner + 6 < gu < u1 - inner - 6 and rng.random() < 0.7:
                 for d_a, d_b2 in ((0.0, curb_w + grass_w), (inner, d_b + 4)):
                     xa, ya = P(ax, gu - 1.5, c, n, d_a)
                     xb, yb = P(ax, gu + 1.5, c, n, d_b2)
-                    b.rect(S.G_DRIVEWAY, xa, ya, xb, yb)
+                    b.rect(G_DRIVEWAY, xa, ya, xb, yb)
             u += w + gap
         lo, hi = u0 + 6.0, u1 - 6.0
         if hi <= lo:
@@ -211,8 +241,8 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
         # street lamps
         for ul in np.arange(lo + rng.uniform(0, 8), hi, rng.uniform(24, 32)):
             x, y = P(ax, ul, c, n, curb_w + 0.35)
-            b.cyl(x, y, 0.08, H, H + 5.5, S.M_POLE, (0.25, 0.26, 0.27))
-            fbox(ax, ul, c, n, curb_w + 0.7, 0.35, 0.8, H + 5.35, H + 5.55, S.M_LAMP, (0.3, 0.3, 0.3))
+            b.cyl(x, y, 0.08, H, H + 5.5, M_POLE, (0.25, 0.26, 0.27))
+            fbox(ax, ul, c, n, curb_w + 0.7, 0.35, 0.8, H + 5.35, H + 5.55, M_LAMP, (0.3, 0.3, 0.3))
             lx, ly = P(ax, ul, c, n, curb_w + 0.9)
             b.lights.append((lx, ly, H + 5.3))
         # trees in the grass strip
@@ -222,46 +252,46 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
                     continue
                 x, y = P(ax, ut, c, n, curb_w + grass_w / 2)
                 th, r = rng.uniform(2.0, 3.0), rng.uniform(1.3, 2.4)
-                b.cyl(x, y, rng.uniform(0.11, 0.18), H, H + th + r * 0.5, S.M_TRUNK, _jitter((0.22, 0.15, 0.09), rng))
-                b.sphere(x, y, H + th + r * 0.7, r, S.M_FOLIAGE, _jitter((0.10, 0.22, 0.06), rng, 0.25))
+                b.cyl(x, y, rng.uniform(0.11, 0.18), H, H + th + r * 0.5, M_TRUNK, _jitter((0.22, 0.15, 0.09), rng))
+                b.sphere(x, y, H + th + r * 0.7, r, M_FOLIAGE, _jitter((0.10, 0.22, 0.06), rng, 0.25))
         if rng.random() < 0.5:
             x, y = P(ax, rng.uniform(lo, hi), c, n, curb_w + 0.4)
-            b.cyl(x, y, 0.13, H, H + 0.6, S.M_HYDRANT, (0.60, 0.06, 0.04))
-            b.sphere(x, y, H + 0.6, 0.11, S.M_HYDRANT, (0.60, 0.06, 0.04))
+            b.cyl(x, y, 0.13, H, H + 0.6, M_HYDRANT, (0.60, 0.06, 0.04))
+            b.sphere(x, y, H + 0.6, 0.11, M_HYDRANT, (0.60, 0.06, 0.04))
         if rng.random() < 0.4:
-            fbox(ax, rng.uniform(lo, hi), c, n, inner - 0.35, 1.6, 0.5, H + 0.2, H + 0.5, S.M_BENCH, _jitter((0.35, 0.20, 0.10), rng))
+            fbox(ax, rng.uniform(lo, hi), c, n, inner - 0.35, 1.6, 0.5, H + 0.2, H + 0.5, M_BENCH, _jitter((0.35, 0.20, 0.10), rng))
         for _ in range(rng.integers(0, 3)):
             d = inner - 0.35 if rng.random() < 0.6 else curb_w + 0.45
-            fbox(ax, rng.uniform(lo, hi), c, n, d, 0.55, 0.55, H, H + 1.0, S.M_BIN,
+            fbox(ax, rng.uniform(lo, hi), c, n, d, 0.55, 0.55, H, H + 1.0, M_BIN,
                  [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)])
         for _ in range(rng.integers(0, 3)):  # parked scooters, some in the robot's lane
             us = rng.uniform(lo, hi)
             d = s_off + rng.choice([-1, 1]) * rng.uniform(0.2, sw / 2 - 0.3)
             rgb = [(0.1, 0.1, 0.1), (0.05, 0.45, 0.15), (0.85, 0.35, 0.05), (0.8, 0.8, 0.8)][rng.integers(4)]
-            fbox(ax, us, c, n, d, 1.1, 0.18, H + 0.06, H + 0.18, S.M_SCOOTER, rgb)
+            fbox(ax, us, c, n, d, 1.1, 0.18, H + 0.06, H + 0.18, M_SCOOTER, rgb)
             x, y = P(ax, us + 0.5, c, n, d)
-            b.cyl(x, y, 0.025, H + 0.1, H + 1.1, S.M_SCOOTER, (0.15, 0.15, 0.15))
-            fbox(ax, us + 0.5, c, n, d, 0.05, 0.5, H + 1.05, H + 1.1, S.M_SCOOTER, (0.15, 0.15, 0.15))
+            b.cyl(x, y, 0.025, H + 0.1, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
+            fbox(ax, us + 0.5, c, n, d, 0.05, 0.5, H + 1.05, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
         for _ in range(rng.integers(0, 2)):  # debris
             d = s_off + rng.uniform(-sw / 2 + 0.2, sw / 2 - 0.2)
             sz = rng.uniform(0.15, 0.4)
-            fbox(ax, rng.uniform(lo, hi), c, n, d, sz, sz * rng.uniform(0.6, 1.2), H, H + sz * 0.6, S.M_FOD,
+            fbox(ax, rng.uniform(lo, hi), c, n, d, sz, sz * rng.uniform(0.6, 1.2), H, H + sz * 0.6, M_FOD,
                  [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)])
         # parked cars along the curb
         uc = u0 + 9.0 + rng.uniform(0, 4)
         while uc < u1 - 11.0:
             if rng.random() < 0.5:
                 rgb = _jitter(_CARS[rng.integers(len(_CARS))], rng)
-                fbox(ax, uc, c, n, -1.45, 4.4, 1.8, 0.25, 1.0, S.M_CAR, rgb)
-                fbox(ax, uc - 0.2, c, n, -1.45, 2.4, 1.6, 1.0, 1.45, S.M_CAR_GLASS, (0.05, 0.06, 0.07))
+                fbox(ax, uc, c, n, -1.45, 4.4, 1.8, 0.25, 1.0, M_CAR, rgb)
+                fbox(ax, uc - 0.2, c, n, -1.45, 2.4, 1.6, 1.0, 1.45, M_CAR_GLASS, (0.05, 0.06, 0.07))
             uc += rng.uniform(5.5, 9.0)
     # traffic lights at the corners
     for cx, sx in ((x0, 1), (x1, -1)):
         for cy, sy in ((y0, 1), (y1, -1)):
             if rng.random() < 0.5:
                 px_, py_ = cx + sx * (curb_w + 0.3), cy + sy * (curb_w + 0.3)
-                b.cyl(px_, py_, 0.1, H, H + 3.3, S.M_POLE, (0.2, 0.2, 0.18))
-                b.box(px_ - 0.16, py_ - 0.16, H + 2.5, px_ + 0.16, py_ + 0.16, H + 3.4, S.M_TRAFFIC_LIGHT, (0.12, 0.12, 0.05))
+                b.cyl(px_, py_, 0.1, H, H + 3.3, M_POLE, (0.2, 0.2, 0.18))
+                b.box(px_ - 0.16, py_ - 0.16, H + 2.5, px_ + 0.16, py_ + 0.16, H + 3.4, M_TRAFFIC_LIGHT, (0.12, 0.12, 0.05))
 
 
 def _route(rng, X, Y, length_m) -> np.ndarray:
