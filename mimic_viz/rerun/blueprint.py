@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from mimic_viz.rerun import entities as E
+from mimic_viz.rerun import entities
 
 #: view name -> the layers whose entities it shows.
 VIEW_LAYERS = {
@@ -33,13 +33,13 @@ def make_blueprint(layers) -> rrb.Blueprint:
     has = {view for view, ls in VIEW_LAYERS.items() if ls & layers}
     left, right = [], []
     if "camera" in has:
-        left.append(rrb.Spatial2DView(name="Camera (fisheye)", origin=E.IMAGE,
-                                      contents=[f"/{E.IMAGE}", f"/{E.IMAGE}/**"]))
+        left.append(rrb.Spatial2DView(name="Camera (fisheye)", origin=entities.IMAGE,
+                                      contents=[f"/{entities.IMAGE}", f"/{entities.IMAGE}/**"]))
     aux = []
     if "depth" in has:
-        aux.append(rrb.Spatial2DView(name="Depth", origin=E.DEPTH))
+        aux.append(rrb.Spatial2DView(name="Depth", origin=entities.DEPTH))
     if "semantic" in has:
-        aux.append(rrb.Spatial2DView(name="Semantics", origin=E.SEMANTIC))
+        aux.append(rrb.Spatial2DView(name="Semantics", origin=entities.SEMANTIC))
     if aux:
         left.append(rrb.Horizontal(*aux) if len(aux) > 1 else aux[0])
     if "expansion" in has:
@@ -48,23 +48,23 @@ def make_blueprint(layers) -> rrb.Blueprint:
                                    rrb.Spatial2DView(name="Relit", origin="expansion/relit")))
     if "world" in has:
         right.append(rrb.Spatial3DView(
-            name="World (ENU, follows the robot)", origin=E.WORLD,
-            eye_controls=rrb.EyeControls3D(tracking_entity=f"/{E.EGO}", position=[-6.0, 0.0, 9.0],
+            name="World (ENU, follows the robot)", origin=entities.WORLD,
+            eye_controls=rrb.EyeControls3D(tracking_entity=f"/{entities.EGO}", position=[-6.0, 0.0, 9.0],
                                            look_target=[4.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0]),
             background=rrb.Background(color=[24, 26, 30])))
     series = []
     if "motion" in has:
-        series.append(rrb.TimeSeriesView(name="Speed and yaw rate", origin=f"{E.SERIES}/motion"))
+        series.append(rrb.TimeSeriesView(name="Speed and yaw rate", origin=f"{entities.SERIES}/motion"))
     if "gps" in has:
-        series.append(rrb.TimeSeriesView(name="GPS - odometry (m)", origin=f"{E.SERIES}/gps"))
+        series.append(rrb.TimeSeriesView(name="GPS - odometry (m)", origin=f"{entities.SERIES}/gps"))
     if series:
         right.append(rrb.Horizontal(*series) if len(series) > 1 else series[0])
     if "labels" in has:
         right.append(rrb.Tabs(
-            rrb.StateTimelineView(name="Labels: curated vs truth", origin=E.LABELS),
-            rrb.TextLogView(name="Label log", origin=E.LABEL_LOG)))
+            rrb.StateTimelineView(name="Labels: curated vs truth", origin=entities.LABELS),
+            rrb.TextLogView(name="Label log", origin=entities.LABEL_LOG)))
     if "map" in has:
-        right.append(rrb.MapView(name="Map", origin=E.MAP))
+        right.append(rrb.MapView(name="Map", origin=entities.MAP))
     cols = []
     if left:
         cols.append(rrb.Vertical(*left, row_shares=[3, 2, 2][: len(left)]) if len(left) > 1 else left[0])
@@ -74,4 +74,4 @@ def make_blueprint(layers) -> rrb.Blueprint:
     if not cols:
         cols = [rrb.TextLogView(name="Empty", origin="/")]
     root = rrb.Horizontal(*cols, column_shares=[5, 4][: len(cols)]) if len(cols) > 1 else cols[0]
-    return rrb.Blueprint(root, rrb.TimePanel(timeline=E.FRAME_TIMELINE), collapse_panels=False)
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=entities.FRAME_TIMELINE), collapse_panels=False)

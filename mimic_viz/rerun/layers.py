@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 
-from mimic_viz.rerun import entities as E
+from mimic_viz.rerun import entities
 from mimic_viz.rerun.layer_table import LAYER_TABLE
 from mimic_viz.rerun.scene import FUTURE_MARKS_S, FUTURE_STEP_S, LogScene, runs
 
@@ -46,13 +46,13 @@ def time_columns(scene: LogScene, t_ns: np.ndarray, frame: np.ndarray | None = N
     """The two timelines of every row: camera frame number and log time."""
     t_ns = np.asarray(t_ns, np.int64)
     frame = scene.frame_of(t_ns) if frame is None else np.asarray(frame, np.int64)
-    return [rr.TimeColumn(E.FRAME_TIMELINE, sequence=frame),
-            rr.TimeColumn(E.TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
+    return [rr.TimeColumn(entities.FRAME_TIMELINE, sequence=frame),
+            rr.TimeColumn(entities.TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
 
 
 def set_time(rec, scene: LogScene, t_ns: int, frame: int | None = None) -> None:
-    rec.set_time(E.FRAME_TIMELINE, sequence=int(scene.frame_of(np.array([t_ns]))[0] if frame is None else frame))
-    rec.set_time(E.TIME_TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
+    rec.set_time(entities.FRAME_TIMELINE, sequence=int(scene.frame_of(np.array([t_ns]))[0] if frame is None else frame))
+    rec.set_time(entities.TIME_TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
 
 
 def _rgb(c) -> list[int]:
@@ -88,7 +88,7 @@ def log_image(rec, scene: LogScene, opts: LayerOptions) -> int:
 
     def flush() -> None:
         t = np.asarray(times, np.int64)
-        rec.send_columns(E.IMAGE, indexes=time_columns(scene, t),
+        rec.send_columns(entities.IMAGE, indexes=time_columns(scene, t),
                          columns=rr.EncodedImage.columns(blob=blobs, media_type=[media] * len(blobs)))
         blobs.clear()
         times.clear()
@@ -117,7 +117,7 @@ def _log_raw_images(rec, scene: LogScene) -> int:
     n = 0
     for i, k in enumerate(scene.k):
         set_time(rec, scene, int(scene.frame_t[i]), int(k))
-        rec.log(E.IMAGE, rr.Image(scene.frames.image(int(k))))
+        rec.log(entities.IMAGE, rr.Image(scene.frames.image(int(k))))
         n += 1
     return n
 
@@ -133,7 +133,7 @@ def log_depth(rec, scene: LogScene, opts: LayerOptions) -> int:
             continue
         mm = np.clip(np.nan_to_num(d, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
         set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
-        rec.log(E.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
+        rec.log(entities.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
         n += 1
     return n
 
@@ -142,7 +142,7 @@ def log_semantic(rec, scene: LogScene, opts: LayerOptions) -> int:
     """Coco semantic classes per frame, with the class table (names, colours) logged once."""
     if not scene.has_camera or scene.log.role_channel("semantic") is None:
         return 0
-    rec.log(E.SEMANTIC, rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in E.SEMANTIC_CLASSES.items()]),
+    rec.log(entities.SEMANTIC, rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in entities.SEMANTIC_CLASSES.items()]),
             static=True)
     n = 0
     for i in range(0, len(scene.k), max(1, opts.aux_every)):
@@ -150,7 +150,7 @@ def log_semantic(rec, scene: LogScene, opts: LayerOptions) -> int:
         if s is None:
             continue
         set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
-        rec.log(E.SEMANTIC, rr.SegmentationImage(np.ascontiguousarray(s.astype(np.uint8))))
+        rec.log(entities.SEMANTIC, rr.SegmentationImage(np.ascontiguousarray(s.astype(np.uint8))))
         n += 1
     return n
 
@@ -164,16 +164,16 @@ def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
     idx = scene.traj_idx
     if not len(idx):
         return 0
-    rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log(E.PATH_ODOMETRY, rr.LineStrips3D([np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
-                                             colors=[_rgb(E.ODOMETRY_COLOR)], radii=[0.04],
+    rec.log(entities.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(entities.PATH_ODOMETRY, rr.LineStrips3D([np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
+                                             colors=[_rgb(entities.ODOMETRY_COLOR)], radii=[0.04],
                                              labels=["odometry"]), static=True)
-    rec.log(E.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
-                                   colors=[_rgb(E.EGO_COLOR)], fill_mode="solid"), static=True)
+    rec.log(entities.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
+                                   colors=[_rgb(entities.EGO_COLOR)], fill_mode="solid"), static=True)
     if scene.has_camera:
         T = scene.mount.T_ego_cam
         q = T.as_quat()  # wxyz
-        rec.log(E.EGO_CAMERA, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
+        rec.log(entities.EGO_CAMERA, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
                 static=True)
         cam = scene.camera
         # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
@@ -182,11 +182,11 @@ def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
         half_h = float(np.arctan2(abs(rays[0, 1]), rays[0, 2]))
         fx = (cam.width / 2.0) / np.tan(min(half_w, np.radians(80)))
         fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
-        rec.log(E.EGO_CAMERA, rr.Pinhole(focal_length=[fx, fy], width=cam.width, height=cam.height,
+        rec.log(entities.EGO_CAMERA, rr.Pinhole(focal_length=[fx, fy], width=cam.width, height=cam.height,
                                          camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.6,
-                                         color=_rgb(E.EGO_COLOR)), static=True)
+                                         color=_rgb(entities.EGO_COLOR)), static=True)
     t = tr.t_ns[idx]
-    rec.send_columns(E.EGO, indexes=time_columns(scene, t),
+    rec.send_columns(entities.EGO, indexes=time_columns(scene, t),
                      columns=rr.Transform3D.columns(
                          translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
                          quaternion=_quat_xyzw_yaw(tr.yaw[idx])))
@@ -203,19 +203,19 @@ def log_gps(rec, scene: LogScene, opts: LayerOptions) -> int:
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.gps_e[idx])]
     if not len(ok):
         return 0
-    rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(entities.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     ge, gn = tr.gps_e[ok], tr.gps_n[ok]
     strips = [np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
               for a, b in runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
-    rec.log(E.PATH_GPS, rr.LineStrips3D(strips, colors=[_rgb(E.GPS_COLOR)] * len(strips), radii=[0.03] * len(strips),
+    rec.log(entities.PATH_GPS, rr.LineStrips3D(strips, colors=[_rgb(entities.GPS_COLOR)] * len(strips), radii=[0.03] * len(strips),
                                         labels=["GPS"] * len(strips)), static=True)
     idxc = time_columns(scene, tr.t_ns[ok])
-    rec.send_columns(E.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
-        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(_rgb(E.GPS_COLOR), (len(ge), 1)),
+    rec.send_columns(entities.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
+        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(_rgb(entities.GPS_COLOR), (len(ge), 1)),
         radii=np.full(len(ge), 0.15)))
     err = np.hypot(tr.x[ok] - ge, tr.y[ok] - gn)
-    rec.log(E.GPS_ERROR, rr.SeriesLines(colors=[_rgb(E.GPS_COLOR)], names=["|GPS - odometry| (m)"]), static=True)
-    rec.send_columns(E.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
+    rec.log(entities.GPS_ERROR, rr.SeriesLines(colors=[_rgb(entities.GPS_COLOR)], names=["|GPS - odometry| (m)"]), static=True)
+    rec.send_columns(entities.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
     return 2 * len(ok)
 
 
@@ -239,17 +239,17 @@ def log_future(rec, scene: LogScene, opts: LayerOptions) -> int:
         marks.append(uv[i, mark_idx][ok])
         mark_lengths.append(int(ok.sum()))
     idx = time_columns(scene, scene.frame_t, scene.k)
-    rec.send_columns(E.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
-        strips=strips3, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (F, 1)), radii=np.full(F, 0.06)))
+    rec.send_columns(entities.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
+        strips=strips3, colors=np.tile(_rgb(entities.TRUTH_FUTURE_COLOR), (F, 1)), radii=np.full(F, 0.06)))
     if strips2:
-        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(strips2), 1)),
+        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(_rgb(entities.TRUTH_FUTURE_COLOR), (len(strips2), 1)),
                                        radii=np.full(len(strips2), 2.0))
-        rec.send_columns(E.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
+        rec.send_columns(entities.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
     allm = np.concatenate(marks) if any(mark_lengths) else np.zeros((0, 2))
     if len(allm):
         lbl = [f"{m:g}s" for i in range(F) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
-        rec.send_columns(E.IMAGE_FUTURE_MARKS, indexes=idx, columns=rr.Points2D.columns(
-            positions=allm, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(allm), 1)),
+        rec.send_columns(entities.IMAGE_FUTURE_MARKS, indexes=idx, columns=rr.Points2D.columns(
+            positions=allm, colors=np.tile(_rgb(entities.TRUTH_FUTURE_COLOR), (len(allm), 1)),
             radii=np.full(len(allm), 4.0), labels=lbl).partition(mark_lengths))
     return F
 
@@ -292,7 +292,7 @@ def log_cloud(rec, scene: LogScene, opts: LayerOptions) -> int:
     if not sel:
         return 0
     sel = np.asarray(sel)
-    rec.send_columns(E.CLOUD, indexes=time_columns(scene, scene.frame_t[sel], scene.k[sel]),
+    rec.send_columns(entities.CLOUD, indexes=time_columns(scene, scene.frame_t[sel], scene.k[sel]),
                      columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
                                                  radii=np.full(sum(lengths), 0.03, np.float32)).partition(lengths))
     return len(sel)
@@ -311,8 +311,8 @@ def log_goal(rec, scene: LogScene, opts: LayerOptions) -> int:
     t = cat["t_ns"].to_numpy().astype(np.int64)
     gx, gy = cat["goal_x"].to_numpy().astype(float), cat["goal_y"].to_numpy().astype(float)
     frame = scene.frame_of(t)
-    rec.send_columns(E.GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points3D.columns(
-        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(_rgb(E.GOAL_COLOR), (len(t), 1)),
+    rec.send_columns(entities.GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points3D.columns(
+        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(_rgb(entities.GOAL_COLOR), (len(t), 1)),
         radii=np.full(len(t), 0.25), labels=["goal"] * len(t)))
     if scene.has_camera:
         from mimic_viz.rerun.scene import project_ego_ground, world_to_ego_xy
@@ -322,8 +322,8 @@ def log_goal(rec, scene: LogScene, opts: LayerOptions) -> int:
         uv, ok = project_ego_ground(scene.camera, scene.mount, ego)
         lengths = ok[:, 0].astype(int)
         pts = uv[ok[:, 0], 0]
-        rec.send_columns(E.IMAGE_GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points2D.columns(
-            positions=pts, colors=np.tile(_rgb(E.GOAL_COLOR), (len(pts), 1)), radii=np.full(len(pts), 6.0),
+        rec.send_columns(entities.IMAGE_GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points2D.columns(
+            positions=pts, colors=np.tile(_rgb(entities.GOAL_COLOR), (len(pts), 1)), radii=np.full(len(pts), 6.0),
             labels=["goal"] * len(pts)).partition(lengths))
     return len(t)
 
@@ -335,10 +335,10 @@ def log_map(rec, scene: LogScene, opts: LayerOptions) -> int:
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.lat[idx])]
     if not len(ok):
         return 0
-    rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
-                                          colors=[_rgb(E.GPS_COLOR)], radii=rr.Radius.ui_points(2.0)), static=True)
-    rec.send_columns(E.MAP_EGO, indexes=time_columns(scene, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
-        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(_rgb(E.EGO_COLOR), (len(ok), 1))))
+    rec.log(entities.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
+                                          colors=[_rgb(entities.GPS_COLOR)], radii=rr.Radius.ui_points(2.0)), static=True)
+    rec.send_columns(entities.MAP_EGO, indexes=time_columns(scene, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
+        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(_rgb(entities.EGO_COLOR), (len(ok), 1))))
     return len(ok)
 
 
@@ -352,10 +352,10 @@ def log_series(rec, scene: LogScene, opts: LayerOptions) -> int:
     if not len(idx):
         return 0
     idxc = time_columns(scene, tr.t_ns[idx])
-    rec.log(E.SPEED, rr.SeriesLines(colors=[_rgb(E.ODOMETRY_COLOR)], names=["speed (m/s)"]), static=True)
-    rec.log(E.YAW_RATE, rr.SeriesLines(colors=[[142, 36, 170]], names=["yaw rate (rad/s)"]), static=True)
-    rec.send_columns(E.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
-    rec.send_columns(E.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[idx]))
+    rec.log(entities.SPEED, rr.SeriesLines(colors=[_rgb(entities.ODOMETRY_COLOR)], names=["speed (m/s)"]), static=True)
+    rec.log(entities.YAW_RATE, rr.SeriesLines(colors=[[142, 36, 170]], names=["yaw rate (rad/s)"]), static=True)
+    rec.send_columns(entities.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
+    rec.send_columns(entities.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[idx]))
     return 2 * len(idx)
 
 
@@ -396,9 +396,9 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
         beh = _label_values(cat, "behavior", "unknown")
         abn = _abnormal_values(cat)
         keep = ["kept" if k is None or bool(k) else "dropped" for k in cat["keep"].to_list()]
-        n += _state_lane(rec, scene, E.CURATED_BEHAVIOR, t, beh, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, scene, E.CURATED_ABNORMAL, t, abn, E.ABNORMAL_COLORS)
-        n += _state_lane(rec, scene, E.CURATED_KEEP, t, keep, E.KEEP_COLORS)
+        n += _state_lane(rec, scene, entities.CURATED_BEHAVIOR, t, beh, entities.BEHAVIOR_COLORS)
+        n += _state_lane(rec, scene, entities.CURATED_ABNORMAL, t, abn, entities.ABNORMAL_COLORS)
+        n += _state_lane(rec, scene, entities.CURATED_KEEP, t, keep, entities.KEEP_COLORS)
         w = cat["weight"].to_list()
         for i in _changes(list(zip(beh, abn, keep))):
             wt = "" if w[i] is None else f", weight {float(w[i]):.2f}"
@@ -407,16 +407,16 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
         tt = truth["t_ns"].to_numpy().astype(np.int64)
         tb = _label_values(truth, "behavior", "unknown")
         ta = _abnormal_values(truth)
-        n += _state_lane(rec, scene, E.TRUTH_BEHAVIOR, tt, tb, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, scene, E.TRUTH_ABNORMAL, tt, ta, E.ABNORMAL_COLORS)
+        n += _state_lane(rec, scene, entities.TRUTH_BEHAVIOR, tt, tb, entities.BEHAVIOR_COLORS)
+        n += _state_lane(rec, scene, entities.TRUTH_ABNORMAL, tt, ta, entities.ABNORMAL_COLORS)
         if cat is not None and len(cat):
             j = np.clip(np.searchsorted(tt, t), 0, len(tt) - 1)
             jl = np.clip(j - 1, 0, len(tt) - 1)
             j = np.where(np.abs(tt[jl] - t) < np.abs(tt[j] - t), jl, j)
             cb = ["agree" if beh[i] == tb[j[i]] else "disagree" for i in range(len(t))]
             ca = ["agree" if (abn[i] == "normal") == (ta[j[i]] == "normal") else "disagree" for i in range(len(t))]
-            n += _state_lane(rec, scene, E.CHECK_BEHAVIOR, t, cb, E.CHECK_COLORS)
-            n += _state_lane(rec, scene, E.CHECK_ABNORMAL, t, ca, E.CHECK_COLORS)
+            n += _state_lane(rec, scene, entities.CHECK_BEHAVIOR, t, cb, entities.CHECK_COLORS)
+            n += _state_lane(rec, scene, entities.CHECK_ABNORMAL, t, ca, entities.CHECK_COLORS)
             for i in _changes(cb):
                 if cb[i] == "disagree":
                     texts.append((int(t[i]), "WARN", f"behaviour: curation says {beh[i]}, truth says {tb[j[i]]}"))
@@ -429,7 +429,7 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
     if texts:
         texts.sort(key=lambda x: x[0])
         tx = np.asarray([x[0] for x in texts], np.int64)
-        rec.send_columns(E.LABEL_LOG, indexes=time_columns(scene, tx), columns=rr.TextLog.columns(
+        rec.send_columns(entities.LABEL_LOG, indexes=time_columns(scene, tx), columns=rr.TextLog.columns(
             text=[x[2] for x in texts], level=[x[1] for x in texts]))
         n += len(texts)
     return n

@@ -117,9 +117,9 @@ def test_cli_figure_and_clip(sim_log, tmp_path):
 
 
 def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypatch):
-    from mimic_viz.figures import clip as C
+    from mimic_viz.figures import clip
 
-    real, calls = C.render_frame, []
+    real, calls = clip.render_frame, []
 
     def failing(scene, i, scale=2.0, image=None):
         calls.append(i)
@@ -127,7 +127,7 @@ def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypat
             raise KeyboardInterrupt
         return real(scene, i, scale, image)
 
-    monkeypatch.setattr(C, "render_frame", failing)
+    monkeypatch.setattr(clip, "render_frame", failing)
     with pytest.raises(KeyboardInterrupt):
-        C.render_clip(loop_log, tmp_path / "out" / "c.mp4", start_s=1.0, end_s=2.0, scale=1.0)
+        clip.render_clip(loop_log, tmp_path / "out" / "c.mp4", start_s=1.0, end_s=2.0, scale=1.0)
     assert list((tmp_path / "out").iterdir()) == []

@@ -12,7 +12,7 @@ import pytest
 from rrd import rrd_summary, rrd_verify
 
 from mimic_core.errors import ConfigError
-from mimic_viz.rerun import entities as E
+from mimic_viz.rerun import entities
 from mimic_viz.rerun import LogScene, Output, load_catalog, parse_layers, view_logs
 
 pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
@@ -40,21 +40,21 @@ def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
     assert v.returncode == 0, v.stderr
     s = rrd_summary(out)
     n, _, _ = _frames(sim_log)
-    temporal = [E.IMAGE, E.DEPTH, E.SEMANTIC, E.EGO, E.GPS_FIX, E.FUTURE, E.CLOUD, E.SPEED,
-                E.YAW_RATE, E.GPS_ERROR, E.GOAL, E.CURATED_BEHAVIOR, E.TRUTH_BEHAVIOR, E.CHECK_BEHAVIOR, E.LABEL_LOG,
-                E.MAP_EGO]
+    temporal = [entities.IMAGE, entities.DEPTH, entities.SEMANTIC, entities.EGO, entities.GPS_FIX, entities.FUTURE, entities.CLOUD, entities.SPEED,
+                entities.YAW_RATE, entities.GPS_ERROR, entities.GOAL, entities.CURATED_BEHAVIOR, entities.TRUTH_BEHAVIOR, entities.CHECK_BEHAVIOR, entities.LABEL_LOG,
+                entities.MAP_EGO]
     for ent in temporal:
         assert f"/{ent}" in s, f"{ent} missing; have {sorted(s)}"
         assert {"frame", "log_time"} <= s[f"/{ent}"]["timelines"], ent
         assert s[f"/{ent}"]["rows"] > 0, ent
-    assert s[f"/{E.IMAGE}"]["rows"] == n
-    assert s[f"/{E.FUTURE}"]["rows"] == n
-    assert s[f"/{E.DEPTH}"]["rows"] == n
+    assert s[f"/{entities.IMAGE}"]["rows"] == n
+    assert s[f"/{entities.FUTURE}"]["rows"] == n
+    assert s[f"/{entities.DEPTH}"]["rows"] == n
     # static data logged once, never on a timeline
-    for ent in (E.EGO_CAMERA, E.EGO_BODY, E.PATH_ODOMETRY, E.PATH_GPS, E.WORLD):
+    for ent in (entities.EGO_CAMERA, entities.EGO_BODY, entities.PATH_ODOMETRY, entities.PATH_GPS, entities.WORLD):
         assert s[f"/{ent}"]["static"] and s[f"/{ent}"]["rows"] == 0, ent
-    assert "Pinhole:image_from_camera" in s[f"/{E.EGO_CAMERA}"]["columns"]
-    assert "AnnotationContext:context" in s[f"/{E.SEMANTIC}"]["columns"]
+    assert "Pinhole:image_from_camera" in s[f"/{entities.EGO_CAMERA}"]["columns"]
+    assert "AnnotationContext:context" in s[f"/{entities.SEMANTIC}"]["columns"]
     assert set(res.rows) == {"image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels",
                              "goal", "map"}
 
@@ -68,7 +68,7 @@ def test_future_is_projected_into_the_image(tmp_path):
     out = tmp_path / "loop.rrd"
     view_logs([log], Output(save=out), layers="image,future")
     s = rrd_summary(out)
-    assert s[f"/{E.IMAGE_FUTURE}"]["rows"] == 60 and s[f"/{E.IMAGE_FUTURE_MARKS}"]["rows"] == 60
+    assert s[f"/{entities.IMAGE_FUTURE}"]["rows"] == 60 and s[f"/{entities.IMAGE_FUTURE_MARKS}"]["rows"] == 60
 
 
 def test_image_is_passed_through_as_stored(full_rrd, sim_log):
@@ -78,7 +78,7 @@ def test_image_is_passed_through_as_stored(full_rrd, sim_log):
     _, _, jpegs = _frames(sim_log)
     blobs = []
     for ch in RrdReader(str(out)).stream().collect().stream():
-        if ch.entity_path == f"/{E.IMAGE}":
+        if ch.entity_path == f"/{entities.IMAGE}":
             rb = ch.to_record_batch()
             col = rb.column(rb.schema.names.index("EncodedImage:blob"))
             for row in col:
@@ -92,7 +92,7 @@ def test_curated_and_truth_disagreement_is_logged(full_rrd):
     out, _ = full_rrd
     texts = []
     for ch in RrdReader(str(out)).stream().collect().stream():
-        if ch.entity_path == f"/{E.LABEL_LOG}":
+        if ch.entity_path == f"/{entities.LABEL_LOG}":
             rb = ch.to_record_batch()
             texts += [str(t) for t in rb.column(rb.schema.names.index("TextLog:text")).to_pylist()]
     joined = " ".join(texts)
@@ -114,8 +114,8 @@ def test_layers_and_time_range(sim_log, tmp_path):
         with open_log(sim_log) as log:
             start = log.start_ns
     want = int(((t >= start + 1_000_000_000) & (t < start + 2_500_000_000)).sum())
-    assert s[f"/{E.IMAGE}"]["rows"] == want
-    assert f"/{E.FUTURE}" not in s and f"/{E.DEPTH}" not in s and f"/{E.LABEL_LOG}" not in s
+    assert s[f"/{entities.IMAGE}"]["rows"] == want
+    assert f"/{entities.FUTURE}" not in s and f"/{entities.DEPTH}" not in s and f"/{entities.LABEL_LOG}" not in s
     assert set(res.rows) == {"image", "pose", "gps"}
     assert t0 <= t[-1]
 
