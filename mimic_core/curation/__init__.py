@@ -1,7 +1,7 @@
 """Dataset curation: 5 Hz samples with behaviour classes, abnormal flags, goals, balancing.
 
 - :func:`curate_log` / :func:`curate`: logs -> catalog (parquet, one row per sample)
-- :func:`audit`: curated labels against the simulator's truth
+- :func:`audit_labels`: curated labels against the simulator's truth
 - :func:`catalog_stats`: hours, km, class histograms, abnormal counts, per-log table
 - :func:`sample_window`: a sample's raw and smoothed (T_h + T) window, for inspection
 """

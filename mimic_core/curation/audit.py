@@ -7,7 +7,7 @@ import polars as pl
 from mimic_core.curation.config import ABNORMAL_KINDS, BEHAVIORS
 
 
-def audit(catalog: pl.DataFrame | pl.LazyFrame, horizon_s: float = 4.0) -> dict:
+def audit_labels(catalog: pl.DataFrame | pl.LazyFrame, horizon_s: float = 4.0) -> dict:
     """Compare curated labels with ``truth_*`` columns.
 
     Behaviour accuracy counts samples whose behaviour horizon lies inside the

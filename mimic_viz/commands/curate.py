@@ -30,7 +30,7 @@ def curate_cmd(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
-    from mimic_core.curation.audit import audit as run_audit
+    from mimic_core.curation.audit import audit_labels
     from mimic_core.curation.catalog import find_logs
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
@@ -45,7 +45,7 @@ def curate_cmd(
     summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
                "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed]}
     if audit:
-        summary["audit"] = run_audit(scan_catalog(out))
+        summary["audit"] = audit_labels(scan_catalog(out))
     if as_json:
         print_json(summary)
         return

@@ -7,7 +7,7 @@ import warnings
 import pytest
 
 from mimic_core.curation import curate, scan_catalog
-from mimic_core.curation.audit import audit
+from mimic_core.curation.audit import audit_labels
 from mimic_core.sim.driver import QuirkConfig
 from mimic_core.sim.simulate import simulate_logs
 
@@ -26,7 +26,7 @@ def catalog(tmp_path_factory):
 
 
 def test_behaviour_and_abnormal_against_truth(catalog):
-    a = audit(catalog)
+    a = audit_labels(catalog)
     assert a["logs"] == 4 and a["behavior_samples"] > 600
     assert a["behavior_accuracy"] >= 0.95, a["confusion"]
     assert a["abnormal_truth_samples"] > 40

@@ -9,7 +9,7 @@ import polars as pl
 import pytest
 
 from mimic_core.curation import CurationConfig, curate, curate_log, scan_catalog
-from mimic_core.curation.audit import audit
+from mimic_core.curation.audit import audit_labels
 from mimic_core.curation.smoothing import sample_window, smooth_window
 from mimic_core.curation.stats import catalog_stats
 from mimic_core.errors import ConfigError
@@ -231,6 +231,6 @@ def test_audit_counts(tmp_path):
         "truth_abnormal": [True, False, True, False, False, False],
         "truth_abnormal_kind": ["gps_jump", None, "spin_in_place", None, None, None],
     })
-    a = audit(df)
+    a = audit_labels(df)
     assert a["behavior_samples"] == 5 and a["behavior_accuracy"] == pytest.approx(4 / 5)
     assert a["abnormal_recall"] == pytest.approx(0.5) and a["abnormal_precision"] == pytest.approx(0.5)
