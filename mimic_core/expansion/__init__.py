@@ -6,12 +6,13 @@
 - :mod:`.warp`: forward warping with a z-buffer (numba), hole filling with a reported mask; torch reference.
 - :mod:`.synth`: history views of a perturbed window from one log.
 - :mod:`.relight`: relighting with foreground / background strengths, named styles, learned plug-in point.
-- :mod:`.dataset`: ``expand(catalog, out)``: samples (.npz) + parquet index, resumable.
+- :mod:`.dataset`: :func:`expand` (catalog, out, :class:`ExpandConfig`): samples (.npz) + parquet index, resumable.
 - :mod:`.audit`: synthesised vs simulator-true views (PSNR, SSIM, holes; relit edge similarity).
 - :mod:`.metrics`: PSNR, SSIM, edge-structure similarity over masks.
 """
 
 from mimic_core.expansion.cloud import PointCloud, frame_cloud, fuse_neighbours
+from mimic_core.expansion.dataset import ExpandConfig, expand
 from mimic_core.expansion.depth import (
     AutoDepth,
     DepthMap,
@@ -34,9 +35,9 @@ from mimic_core.expansion.relight import (
 from mimic_core.expansion.warp import View, forward_warp, warp_reference_torch
 
 __all__ = [
-    "AutoDepth", "ClassicRelighter", "DepthError", "DepthMap", "ExpansionError", "GroundPlaneDepth",
+    "AutoDepth", "ClassicRelighter", "DepthError", "DepthMap", "ExpandConfig", "ExpansionError", "GroundPlaneDepth",
     "LearnedRelighter", "LogDepth", "MonocularDepth", "PerturbConfig", "Perturbed", "PointCloud", "RelightConfig",
-    "STYLES", "View", "WindowSkipped", "forward_warp", "frame_cloud", "fuse_neighbours", "make_provider",
+    "STYLES", "View", "WindowSkipped", "expand", "forward_warp", "frame_cloud", "fuse_neighbours", "make_provider",
     "make_relighter", "perturb_window", "profile_values", "register_relighter", "relight", "skip_reason",
     "warp_reference_torch",
 ]
