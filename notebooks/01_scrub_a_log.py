@@ -10,21 +10,23 @@
 from _nb import catalog_path, setup
 
 from mimic_core.io import open_log
-from mimic_viz.rerun import LogScene, Output, view_logs
+from mimic_viz.excerpt import LogExcerpt
+from mimic_viz.rerun import Output, view_logs
 
 logs, out = setup()
 log_path = sorted(logs.glob("*.mcap"))[0]
 
 # %% one frame, its state and what the overlays draw
 with open_log(log_path) as log:
-    scene = LogScene(log, catalog=catalog_path(logs))
-    i = len(scene.k) // 2
-    state = log.frames.state(int(scene.k[i]))
-    ov = scene.overlay(i)
-    print(f"{log.name}: {len(scene.k)} frames; frame {ov.k} at {scene.seconds(ov.t_ns):.2f} s, "
+    excerpt = LogExcerpt(log, catalog=catalog_path(logs))
+    i = len(excerpt.frame_numbers) // 2
+    state = log.frames.state(int(excerpt.frame_numbers[i]))
+    ov = excerpt.overlay(i)
+    print(f"{log.name}: {len(excerpt.frame_numbers)} frames; frame {ov.frame_number} at "
+          f"{excerpt.seconds_from_start(ov.t_ns):.2f} s, "
           f"v = {state.v:.2f} m/s, yaw = {state.yaw:.2f} rad")
     print("future pixels (first piece):", ov.future_uv[0][:3].round(1) if ov.future_uv else "none in view")
-    print("labels:", scene.labels_at(ov.t_ns))
+    print("labels:", excerpt.labels_at(ov.t_ns))
 
 # %% a recording with every layer, over the middle half of the log
 start, end = 0.25 * log.duration_s, 0.75 * log.duration_s

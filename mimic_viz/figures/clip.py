@@ -14,7 +14,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_viz.figures.panels import _ego_future, _ego_past, caption_text
-from mimic_viz.rerun.scene import LogScene, project_ego_ground, runs, world_to_ego_xy
+from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 
 _GT = (0, 196, 255)  # BGR of the amber ground truth
 _GOAL = (255, 229, 0)
@@ -27,22 +27,22 @@ def _poly(img, uv: np.ndarray, color, thick: int, scale: float) -> None:
     cv2.polylines(img, [pts], False, color, thick, cv2.LINE_AA, shift=4)
 
 
-def render_frame(scene: LogScene, i: int, scale: float = 2.0, image: np.ndarray | None = None) -> np.ndarray:
-    """Frame i of the scene with overlays: (H*scale, W*scale, 3) uint8 BGR."""
-    rgb = scene.frames.image(int(scene.k[i])) if image is None else image
+def render_frame(excerpt: LogExcerpt, i: int, scale: float = 2.0, image: np.ndarray | None = None) -> np.ndarray:
+    """Frame i of the excerpt with overlays: (H*scale, W*scale, 3) uint8 BGR."""
+    rgb = excerpt.frames.image(int(excerpt.frame_numbers[i])) if image is None else image
     h, w = rgb.shape[:2]
     img = cv2.resize(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), (int(w * scale), int(h * scale)),
                      interpolation=cv2.INTER_CUBIC)
     thick = max(2, int(round(2 * scale)))
-    fut = _ego_future(scene, i)
+    fut = _ego_future(excerpt, i)
     if len(fut) >= 2:
         s = np.linspace(0, len(fut) - 1, (len(fut) - 1) * 4 + 1)
         dense = np.column_stack([np.interp(s, np.arange(len(fut)), fut[:, j]) for j in range(2)])
-        uv, ok = project_ego_ground(scene.camera, scene.mount, dense)
-        for a, b in runs(ok):
+        uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, dense)
+        for a, b in true_runs(ok):
             if b - a >= 2:
                 _poly(img, uv[a:b], _GT, thick, scale)
-    ov = scene.overlay(i)
+    ov = excerpt.overlay(i)
     for p in ov.marks_uv:
         c = tuple(int(v) for v in np.round(p * scale))
         cv2.circle(img, c, thick + 2, (0, 0, 0), -1, cv2.LINE_AA)
@@ -51,12 +51,12 @@ def render_frame(scene: LogScene, i: int, scale: float = 2.0, image: np.ndarray 
         c = tuple(int(v) for v in np.round(ov.goal_uv * scale))
         cv2.drawMarker(img, c, (0, 0, 0), cv2.MARKER_STAR, 8 * thick, thick + 2, cv2.LINE_AA)
         cv2.drawMarker(img, c, _GOAL, cv2.MARKER_STAR, 8 * thick, thick, cv2.LINE_AA)
-    _inset(img, scene, i, fut)
-    _caption(img, caption_text(scene, i))
+    _inset(img, excerpt, i, fut)
+    _caption(img, caption_text(excerpt, i))
     return img
 
 
-def _inset(img, scene: LogScene, i: int, fut: np.ndarray) -> None:
+def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
     H, W = img.shape[:2]
     size = int(min(H, W) * 0.42)
     x0, y0 = W - size - 8, 8
@@ -72,15 +72,15 @@ def _inset(img, scene: LogScene, i: int, fut: np.ndarray) -> None:
     for r in range(5, int(span) + 5, 5):  # range rings, drawn into the inset only (clipped there)
         cv2.ellipse(roi, (int(size / 2), int(size - 3.0 * px)), (int(r * px), int(r * px)), 0, 180, 360,
                     (90, 90, 90), 1, cv2.LINE_AA)
-    past = _ego_past(scene, i)
+    past = _ego_past(excerpt, i)
     if len(past) >= 2:
         _poly(img, to_px(past), _PAST, 2, 1.0)
     if len(fut) >= 2:
         _poly(img, to_px(fut), _GT, 2, 1.0)
-    lab = scene.labels_at(int(scene.frame_t[i])).get("curated", {})
+    lab = excerpt.labels_at(int(excerpt.frame_t_ns[i])).get("curated", {})
     gx, gy = lab.get("goal_x"), lab.get("goal_y")
     if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
-        s = scene.frame_states
+        s = excerpt.frame_states
         g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
         c = tuple(int(v) for v in to_px(g)[0])
         cv2.drawMarker(img, c, _GOAL, cv2.MARKER_STAR, 12, 2, cv2.LINE_AA)
@@ -108,13 +108,13 @@ def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s:
     if out.suffix.lower() not in (".mp4", ".avi"):
         raise ConfigError(f"{out}: the clip must be .mp4 (or .avi)")
     with open_log(log_path) as log:
-        scene = LogScene(log, start_s, end_s, catalog=catalog)
-        if not len(scene.k):
+        excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog)
+        if not len(excerpt.frame_numbers):
             raise ConfigError(f"{log.path}: no camera frames between {start_s} s and {end_s} s")
         if fps is None:
-            dt = np.diff(scene.frame_t)
+            dt = np.diff(excerpt.frame_t_ns)
             fps = float(1e9 / np.median(dt)) if len(dt) else 20.0
-        first = render_frame(scene, 0, scale)
+        first = render_frame(excerpt, 0, scale)
         h, w = first.shape[:2]
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.stem + ".tmp" + out.suffix)
@@ -124,10 +124,10 @@ def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s:
             raise MimicError(f"{out}: OpenCV cannot write this video format here")
         try:
             wr.write(first)
-            for i in range(1, len(scene.k)):
-                wr.write(render_frame(scene, i, scale))
+            for i in range(1, len(excerpt.frame_numbers)):
+                wr.write(render_frame(excerpt, i, scale))
                 if progress:
-                    progress(i + 1, len(scene.k))
+                    progress(i + 1, len(excerpt.frame_numbers))
         except BaseException:
             wr.release()
             tmp.unlink(missing_ok=True)

@@ -18,7 +18,7 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.rerun.entities import BEHAVIOR_COLORS
-from mimic_viz.rerun.scene import LogScene, project_ego_ground, runs, world_to_ego_xy
+from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 
 GT_COLOR = "#FFC400"  # ground truth: amber
 BEST_COLOR = "#00E676"  # best mode: green (the paper's convention)
@@ -58,47 +58,48 @@ def _outline(lw: float):
     return [pe.Stroke(linewidth=lw + 1.6, foreground="black", alpha=0.55), pe.Normal()]
 
 
-def _ego_future(scene: LogScene, i: int) -> np.ndarray:
-    xy, valid = scene.futures
-    s = scene.frame_states
+def _ego_future(excerpt: LogExcerpt, i: int) -> np.ndarray:
+    xy, valid = excerpt.futures_xy
+    s = excerpt.frame_states
     ego = world_to_ego_xy(xy[i:i + 1], s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
     return ego[valid[i]]
 
 
-def _ego_past(scene: LogScene, i: int, seconds: float = 4.0) -> np.ndarray:
-    tr = scene.trajectory
-    t = int(scene.frame_t[i])
+def _ego_past(excerpt: LogExcerpt, i: int, seconds: float = 4.0) -> np.ndarray:
+    tr = excerpt.trajectory
+    t = int(excerpt.frame_t_ns[i])
     m = (tr.t_ns >= t - int(seconds * 1e9)) & (tr.t_ns <= t)
-    s = scene.frame_states
+    s = excerpt.frame_states
     pts = np.column_stack([tr.x[m], tr.y[m]])[None]
     return world_to_ego_xy(pts, s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
 
 
-def _draw_projected(ax, scene: LogScene, ego_xy: np.ndarray, color, lw: float, z: int, alpha: float = 1.0,
+def _draw_projected(ax, excerpt: LogExcerpt, ego_xy: np.ndarray, color, lw: float, z: int, alpha: float = 1.0,
                     densify: int = 4) -> None:
     """Draw an ego-frame ground polyline in the image (densified so it bends with the fisheye)."""
     if len(ego_xy) < 2:
         return
     s = np.linspace(0, len(ego_xy) - 1, (len(ego_xy) - 1) * densify + 1)
     dense = np.column_stack([np.interp(s, np.arange(len(ego_xy)), ego_xy[:, j]) for j in range(2)])
-    uv, ok = project_ego_ground(scene.camera, scene.mount, dense)
-    for a, b in runs(ok):
+    uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, dense)
+    for a, b in true_runs(ok):
         if b - a >= 2:
             ax.plot(uv[a:b, 0], uv[a:b, 1], color=color, lw=lw, alpha=alpha, zorder=z, solid_capstyle="round",
                     path_effects=_outline(lw))
 
 
-def caption_text(scene: LogScene, i: int) -> str:
+def caption_text(excerpt: LogExcerpt, i: int) -> str:
     """``log · 12.3 s · frame 247 · straight (truth: turn left) · abnormal: gps jump``."""
-    where, what = caption_parts(scene, i)
+    where, what = caption_parts(excerpt, i)
     return "  \u00b7  ".join(where + what)
 
 
-def caption_parts(scene: LogScene, i: int) -> tuple[list[str], list[str]]:
+def caption_parts(excerpt: LogExcerpt, i: int) -> tuple[list[str], list[str]]:
     """(where: log, time, frame; what: behaviour and abnormal kind) of panel i."""
-    t = int(scene.frame_t[i])
-    parts = [Path(scene.name).stem, f"{scene.seconds(t):.1f} s", f"frame {int(scene.k[i])}"]
-    lab = scene.labels_at(t)
+    t = int(excerpt.frame_t_ns[i])
+    parts = [Path(excerpt.name).stem, f"{excerpt.seconds_from_start(t):.1f} s",
+             f"frame {int(excerpt.frame_numbers[i])}"]
+    lab = excerpt.labels_at(t)
     cur, tru = lab.get("curated", {}), lab.get("truth", {})
     beh = cur.get("behavior") or tru.get("behavior")
     if beh:
@@ -112,11 +113,11 @@ def caption_parts(scene: LogScene, i: int) -> tuple[list[str], list[str]]:
     return parts[:3], parts[3:]
 
 
-def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset: bool = True,
+def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, inset: bool = True,
                caption: bool = True, image: np.ndarray | None = None) -> None:
-    """Draw panel i (index within the scene's range) into ``ax``."""
-    k = int(scene.k[i])
-    img = scene.frames.image(k) if image is None else image
+    """Draw panel i (index within the excerpt's range) into ``ax``."""
+    k = int(excerpt.frame_numbers[i])
+    img = excerpt.frames.image(k) if image is None else image
     h, w = img.shape[:2]
     ax.imshow(img, interpolation="lanczos")
     ax.set_xlim(0, w)
@@ -128,11 +129,11 @@ def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset
         best = order[-1]
         for j in order[:-1]:
             a = 0.35 + 0.5 * float(modes.scores[j] / max(modes.scores[best], 1e-9))
-            _draw_projected(ax, scene, modes.xy[j], "#90CAF9", lw * 0.8, 3, alpha=min(1.0, a))
-        _draw_projected(ax, scene, modes.xy[best], BEST_COLOR, lw * 1.1, 5)
-    fut = _ego_future(scene, i)
-    _draw_projected(ax, scene, fut, GT_COLOR, lw, 4)
-    ov = scene.overlay(i)
+            _draw_projected(ax, excerpt, modes.xy[j], "#90CAF9", lw * 0.8, 3, alpha=min(1.0, a))
+        _draw_projected(ax, excerpt, modes.xy[best], BEST_COLOR, lw * 1.1, 5)
+    fut = _ego_future(excerpt, i)
+    _draw_projected(ax, excerpt, fut, GT_COLOR, lw, 4)
+    ov = excerpt.overlay(i)
     if len(ov.marks_uv):
         ax.scatter(ov.marks_uv[:, 0], ov.marks_uv[:, 1], s=(lw * 1.9) ** 2, c=GT_COLOR, edgecolors="black",
                    linewidths=0.5, zorder=6)
@@ -140,11 +141,11 @@ def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset
         ax.scatter([ov.goal_uv[0]], [ov.goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=GOAL_COLOR,
                    edgecolors="black", linewidths=0.5, zorder=7)
     if inset:
-        _draw_inset(ax, scene, i, fut, modes)
+        _draw_inset(ax, excerpt, i, fut, modes)
     if caption:
         # Where above the panel; what (behaviour, abnormal kind) as a tag in its top-left corner,
         # so long labels never run into the next panel.
-        where, what = caption_parts(scene, i)
+        where, what = caption_parts(excerpt, i)
         ax.set_title("  \u00b7  ".join(where), loc="left", pad=2.5, fontsize=7.5, color="#212121")
         if what:
             ax.text(0.012, 0.975, "  \u00b7  ".join(what), transform=ax.transAxes, ha="left", va="top",
@@ -152,7 +153,7 @@ def draw_frame(ax, scene: LogScene, i: int, *, modes: Modes | None = None, inset
                     bbox=dict(boxstyle="round,pad=0.3", facecolor=(0.07, 0.08, 0.1, 0.72), edgecolor="none"))
 
 
-def _draw_inset(ax, scene: LogScene, i: int, fut: np.ndarray, modes: Modes | None) -> None:
+def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes | None) -> None:
     """Bird's-eye inset (ego frame, forward up) in the top-right corner of the panel."""
     ins = ax.inset_axes([0.765, 0.565, 0.225, 0.42])
     ins.set_facecolor((0.07, 0.08, 0.1, 0.82))
@@ -161,7 +162,7 @@ def _draw_inset(ax, scene: LogScene, i: int, fut: np.ndarray, modes: Modes | Non
         sp.set_linewidth(0.6)
     ins.set_xticks([])
     ins.set_yticks([])
-    past = _ego_past(scene, i)
+    past = _ego_past(excerpt, i)
     pts = [fut, past] + ([m for m in modes.xy] if modes is not None else [])
     allp = np.concatenate([p for p in pts if len(p)] or [np.zeros((1, 2))])
     fwd = max(6.0, float(np.max(allp[:, 0])) + 1.0)
@@ -180,10 +181,10 @@ def _draw_inset(ax, scene: LogScene, i: int, fut: np.ndarray, modes: Modes | Non
         ins.plot(-modes.xy[order[-1], :, 1], modes.xy[order[-1], :, 0], color=BEST_COLOR, lw=1.5)
     if len(fut) >= 2:
         ins.plot(-fut[:, 1], fut[:, 0], color=GT_COLOR, lw=1.6)
-    lab = scene.labels_at(int(scene.frame_t[i])).get("curated", {})
+    lab = excerpt.labels_at(int(excerpt.frame_t_ns[i])).get("curated", {})
     gx, gy = lab.get("goal_x"), lab.get("goal_y")
     if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
-        s = scene.frame_states
+        s = excerpt.frame_states
         g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0, 0]
         ins.scatter([-g[1]], [g[0]], marker="*", s=60, c=GOAL_COLOR, edgecolors="black", linewidths=0.4, zorder=5)
     ins.fill([-0.28, 0.28, 0.0], [-0.35, -0.35, 0.45], color="white", zorder=6)
@@ -209,20 +210,20 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
     if not frames:
         raise ConfigError("give at least one frame (--frames F1,F2,...)")
     with open_log(log_path) as log, plt.rc_context(STYLE):
-        scene = LogScene(log, catalog=catalog)
+        excerpt = LogExcerpt(log, catalog=catalog)
         n = len(frames)
         cols = cols or (n if n <= 3 else (2 if n == 4 else 3))
         rows = int(np.ceil(n / cols))
-        cam = scene.camera
+        cam = excerpt.camera
         aspect = cam.height / cam.width
         fig, axes = plt.subplots(rows, cols, figsize=(panel_width_in * cols,
                                                       (panel_width_in * aspect + 0.22) * rows + 0.25), squeeze=False)
         for ax, f in zip(axes.ravel(), frames):
-            i = scene.position_of_frame(f)
-            draw_frame(ax, scene, i, modes=(modes or {}).get(f), inset=inset)
+            i = excerpt.index_of_frame(f)
+            draw_frame(ax, excerpt, i, modes=(modes or {}).get(f), inset=inset)
         for ax in axes.ravel()[n:]:
             ax.set_axis_off()
-        _legend(fig, has_modes=bool(modes), has_goal=scene.catalog is not None)
+        _legend(fig, has_modes=bool(modes), has_goal=excerpt.catalog is not None)
         fig.subplots_adjust(left=0.005, right=0.995, top=1 - 0.2 / fig.get_figheight(),
                             bottom=0.3 / fig.get_figheight(), wspace=0.025, hspace=0.2)
         save_figure(fig, out)

@@ -37,7 +37,7 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
     import matplotlib.pyplot as plt
     import polars as pl
 
-    from mimic_viz.rerun.scene import load_catalog
+    from mimic_viz.excerpt import load_catalog
 
     out = Path(out_path)
     if out.suffix.lower() not in (".png", ".pdf", ".svg"):

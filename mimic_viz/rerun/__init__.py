@@ -1,9 +1,9 @@
 """Logs in Rerun: one ``log_<layer>`` function per layer, one blueprint, one set of outputs.
 
-Public surface (imported lazily, so ``LogScene`` and the catalog helpers work
-without loading the Rerun SDK):
+Public surface (imported lazily, so importing the package does not load the
+Rerun SDK). What is shown of a log, :class:`~mimic_viz.excerpt.LogExcerpt`,
+lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
 
-- :class:`LogScene` (:mod:`.scene`): a log with a time range, its catalog rows and truth labels.
 - :data:`LAYERS`, :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
@@ -20,7 +20,6 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "LogScene": "scene", "load_catalog": "scene", "catalog_rows": "scene", "read_truth": "scene",
     "LAYERS": "layers", "DEFAULT_LAYERS": "layers", "LayerOptions": "layers", "time_columns": "layers",
     "log_image": "layers", "log_depth": "layers", "log_semantic": "layers", "log_pose": "layers",
     "log_gps": "layers", "log_future": "layers", "log_cloud": "layers", "log_series": "layers",

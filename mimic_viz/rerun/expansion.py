@@ -1,7 +1,7 @@
 """The expansion's layers in Rerun (issue 6): perturbed windows beside the recorded ones.
 
-``log_expansion(rec, scene, opts)``: every :data:`EVERY_S` seconds of the
-scene's range, one perturbed window (alpha :data:`ALPHA` m, sin profile) is
+``log_expansion(rec, excerpt, opts)``: every :data:`EVERY_S` seconds of the
+excerpt's range, one perturbed window (alpha :data:`ALPHA` m, sin profile) is
 synthesised and logged at its current frame:
 
 - ``world/expansion/recorded`` and ``world/expansion/perturbed``: the window's
@@ -34,9 +34,9 @@ STYLE = "dusk"
 MAX_WINDOWS = 40
 
 
-def log_expansion(rec, scene, opts) -> int:
+def log_expansion(rec, excerpt, opts) -> int:
     """Perturbed windows, synthesised views with hole masks, relit variants, recovery labels."""
-    if not scene.has_camera or not len(scene.k):
+    if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
     from mimic_core.expansion.errors import DepthError, WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig
@@ -44,12 +44,12 @@ def log_expansion(rec, scene, opts) -> int:
     from mimic_core.expansion.synth import WindowSynth, resize_image
     from mimic_viz.rerun.layers import set_time
 
-    synth = WindowSynth(scene.log)
+    synth = WindowSynth(excerpt.log)
     rcfg = RelightConfig()
     relighter = make_relighter(rcfg.relighter)
     pcfg = PerturbConfig(alpha=ALPHA)
     rec.log(HOLES, rr.AnnotationContext([(1, "filled", (255, 160, 0)), (2, "empty", (255, 0, 0))]), static=True)
-    t_all = scene.frame_t
+    t_all = excerpt.frame_t_ns
     n, next_t = 0, int(t_all[0])
     for i, t in enumerate(t_all):
         if t < next_t or n >= MAX_WINDOWS:
@@ -62,14 +62,15 @@ def log_expansion(rec, scene, opts) -> int:
         except (WindowSkipped, DepthError):
             continue
         next_t = int(t) + int(EVERY_S * 1e9)
-        set_time(rec, scene, int(t), int(scene.k[i]))
+        set_time(rec, excerpt, int(t), int(excerpt.frame_numbers[i]))
         z = np.zeros((len(p.poses), 1))
         rec.log(W_RECORDED, rr.LineStrips3D([np.hstack([p.recorded[:, :2], z])], colors=[(255, 196, 0)], radii=[0.03]))
         rec.log(W_PERTURBED, rr.LineStrips3D([np.hstack([p.poses[: c + 1, :2], z[: c + 1]])],
-                                             colors=[(160, 160, 160)], radii=[0.05], labels=[f"history {ALPHA:+.2f} m"]))
+                                             colors=[(160, 160, 160)], radii=[0.05],
+                                             labels=[f"history {ALPHA:+.2f} m"]))
         rec.log(W_LABEL, rr.LineStrips3D([np.hstack([p.poses[c:, :2], z[c:]])], colors=[(0, 230, 118)], radii=[0.05],
                                          labels=["recovery label"]))
-        rec.log(ORIGINAL, rr.Image(resize_image(scene.frames.image(k), synth.cfg.size)))
+        rec.log(ORIGINAL, rr.Image(resize_image(excerpt.frames.image(k), synth.cfg.size)))
         rec.log(PERTURBED, rr.Image(view.image))
         seg = np.zeros(view.hole.shape, np.uint8)
         seg[view.hole] = 1

@@ -1,7 +1,7 @@
-"""One ``log_<layer>(rec, scene, opts)`` function per layer of a recording.
+"""One ``log_<layer>(rec, excerpt, opts)`` function per layer of a recording.
 
 Each function writes its entities (see :mod:`.entities`) into the Rerun
-recording ``rec`` for the :class:`~.scene.LogScene` ``scene`` and returns the
+recording ``rec`` for the :class:`~.excerpt.LogExcerpt` ``excerpt`` and returns the
 number of rows it sent (0: nothing to show, e.g. no depth topic). Static data
 (calibration, mounting, paths, class tables) is logged once with
 ``static=True``; everything over time goes column-wise through
@@ -20,7 +20,7 @@ import rerun as rr
 
 from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.layer_table import LAYER_TABLE
-from mimic_viz.rerun.scene import FUTURE_MARKS_S, FUTURE_STEP_S, LogScene, runs
+from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
 
 
 @dataclass(frozen=True)
@@ -42,16 +42,17 @@ class LayerOptions:
 IMAGE_BATCH = 64
 
 
-def time_columns(scene: LogScene, t_ns: np.ndarray, frame: np.ndarray | None = None) -> list:
+def time_columns(excerpt: LogExcerpt, t_ns: np.ndarray, frame: np.ndarray | None = None) -> list:
     """The two timelines of every row: camera frame number and log time."""
     t_ns = np.asarray(t_ns, np.int64)
-    frame = scene.frame_of(t_ns) if frame is None else np.asarray(frame, np.int64)
+    frame = excerpt.frame_number_at(t_ns) if frame is None else np.asarray(frame, np.int64)
     return [rr.TimeColumn(E.FRAME_TIMELINE, sequence=frame),
             rr.TimeColumn(E.TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
 
 
-def set_time(rec, scene: LogScene, t_ns: int, frame: int | None = None) -> None:
-    rec.set_time(E.FRAME_TIMELINE, sequence=int(scene.frame_of(np.array([t_ns]))[0] if frame is None else frame))
+def set_time(rec, excerpt: LogExcerpt, t_ns: int, frame: int | None = None) -> None:
+    frame = int(excerpt.frame_number_at(np.array([t_ns]))[0]) if frame is None else int(frame)
+    rec.set_time(E.FRAME_TIMELINE, sequence=frame)
     rec.set_time(E.TIME_TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
 
 
@@ -68,19 +69,19 @@ def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
 # -- camera -------------------------------------------------------------------------------
 
 
-def log_image(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The camera stream, passed through as stored (JPEG bytes, no decoding or re-encoding).
 
     One sequential pass over the camera channel; sent in batches of
     ``IMAGE_BATCH`` frames so Rerun writes while the log is still being read.
     """
-    if not scene.has_camera or not len(scene.k):
+    if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
     from mimic_core.io import adapters
 
-    frames = scene.frames
+    frames = excerpt.frames
     ch = frames.channel
-    lo, hi = int(scene.k[0]), int(scene.k[-1]) + 1
+    lo, hi = int(excerpt.frame_numbers[0]), int(excerpt.frame_numbers[-1]) + 1
     blobs: list[bytes] = []
     times: list[int] = []
     media = None
@@ -88,18 +89,18 @@ def log_image(rec, scene: LogScene, opts: LayerOptions) -> int:
 
     def flush() -> None:
         t = np.asarray(times, np.int64)
-        rec.send_columns(E.IMAGE, indexes=time_columns(scene, t),
+        rec.send_columns(E.IMAGE, indexes=time_columns(excerpt, t),
                          columns=rr.EncodedImage.columns(blob=blobs, media_type=[media] * len(blobs)))
         blobs.clear()
         times.clear()
 
-    for m in scene.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1):
-        msg = scene.log.decode(ch, m.data)
+    for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1):
+        msg = excerpt.log.decode(ch, m.data)
         if msg is None:
             continue
         kind, *payload = adapters.image_payload(ch.schema_name, msg)
         if kind != "compressed":
-            return _log_raw_images(rec, scene)
+            return _log_raw_images(rec, excerpt)
         if media is None:
             media = "image/png" if "png" in (payload[0] or "").lower() else "image/jpeg"
         blobs.append(bytes(payload[1]))
@@ -112,44 +113,44 @@ def log_image(rec, scene: LogScene, opts: LayerOptions) -> int:
     return n
 
 
-def _log_raw_images(rec, scene: LogScene) -> int:
+def _log_raw_images(rec, excerpt: LogExcerpt) -> int:
     """Fallback for logs whose camera topic holds raw images."""
     n = 0
-    for i, k in enumerate(scene.k):
-        set_time(rec, scene, int(scene.frame_t[i]), int(k))
-        rec.log(E.IMAGE, rr.Image(scene.frames.image(int(k))))
+    for i, k in enumerate(excerpt.frame_numbers):
+        set_time(rec, excerpt, int(excerpt.frame_t_ns[i]), int(k))
+        rec.log(E.IMAGE, rr.Image(excerpt.frames.image(int(k))))
         n += 1
     return n
 
 
-def log_depth(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Metric depth per frame (uint16 millimetres; 0 = unknown)."""
-    if not scene.has_camera or scene.log.role_channel("depth") is None:
+    if not excerpt.has_camera or excerpt.log.role_channel("depth") is None:
         return 0
     n = 0
-    for i in range(0, len(scene.k), max(1, opts.aux_every)):
-        d = scene.frames.depth(int(scene.k[i]))
+    for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+        d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
         if d is None:
             continue
         mm = np.clip(np.nan_to_num(d, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
-        set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
+        set_time(rec, excerpt, int(excerpt.frame_t_ns[i]), int(excerpt.frame_numbers[i]))
         rec.log(E.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
         n += 1
     return n
 
 
-def log_semantic(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_semantic(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Coco semantic classes per frame, with the class table (names, colours) logged once."""
-    if not scene.has_camera or scene.log.role_channel("semantic") is None:
+    if not excerpt.has_camera or excerpt.log.role_channel("semantic") is None:
         return 0
     rec.log(E.SEMANTIC, rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in E.SEMANTIC_CLASSES.items()]),
             static=True)
     n = 0
-    for i in range(0, len(scene.k), max(1, opts.aux_every)):
-        s = scene.frames.semantic(int(scene.k[i]))
+    for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+        s = excerpt.frames.semantic(int(excerpt.frame_numbers[i]))
         if s is None:
             continue
-        set_time(rec, scene, int(scene.frame_t[i]), int(scene.k[i]))
+        set_time(rec, excerpt, int(excerpt.frame_t_ns[i]), int(excerpt.frame_numbers[i]))
         rec.log(E.SEMANTIC, rr.SegmentationImage(np.ascontiguousarray(s.astype(np.uint8))))
         n += 1
     return n
@@ -158,10 +159,10 @@ def log_semantic(rec, scene: LogScene, opts: LayerOptions) -> int:
 # -- world ---------------------------------------------------------------------------------
 
 
-def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Robot pose over time, the robot body and camera frustum (static), the odometry path."""
-    tr = scene.trajectory
-    idx = scene.traj_idx
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
     if not len(idx):
         return 0
     rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -170,12 +171,12 @@ def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
                                              labels=["odometry"]), static=True)
     rec.log(E.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
                                    colors=[_rgb(E.EGO_COLOR)], fill_mode="solid"), static=True)
-    if scene.has_camera:
-        T = scene.mount.T_ego_cam
+    if excerpt.has_camera:
+        T = excerpt.mount.T_ego_cam
         q = T.as_quat()  # wxyz
         rec.log(E.EGO_CAMERA, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
                 static=True)
-        cam = scene.camera
+        cam = excerpt.camera
         # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
         half_w = np.radians(cam.fov_deg() / 2.0)
         rays = cam.unproject(np.array([[cam.cx, 0.0]]))
@@ -186,18 +187,18 @@ def log_pose(rec, scene: LogScene, opts: LayerOptions) -> int:
                                          camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.6,
                                          color=_rgb(E.EGO_COLOR)), static=True)
     t = tr.t_ns[idx]
-    rec.send_columns(E.EGO, indexes=time_columns(scene, t),
+    rec.send_columns(E.EGO, indexes=time_columns(excerpt, t),
                      columns=rr.Transform3D.columns(
                          translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
                          quaternion=_quat_xyzw_yaw(tr.yaw[idx])))
     return len(idx)
 
 
-def log_gps(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_gps(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """GPS (local ENU, as the reader interpolates it onto the pose times) as a path and a moving point,
     and its disagreement with odometry. No extra pass over the log: the trajectory already holds it."""
-    tr = scene.trajectory
-    idx = scene.traj_idx
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
     if not len(idx):
         return 0
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.gps_e[idx])]
@@ -206,10 +207,10 @@ def log_gps(rec, scene: LogScene, opts: LayerOptions) -> int:
     rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     ge, gn = tr.gps_e[ok], tr.gps_n[ok]
     strips = [np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
-              for a, b in runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
+              for a, b in true_runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
     rec.log(E.PATH_GPS, rr.LineStrips3D(strips, colors=[_rgb(E.GPS_COLOR)] * len(strips), radii=[0.03] * len(strips),
                                         labels=["GPS"] * len(strips)), static=True)
-    idxc = time_columns(scene, tr.t_ns[ok])
+    idxc = time_columns(excerpt, tr.t_ns[ok])
     rec.send_columns(E.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
         positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(_rgb(E.GPS_COLOR), (len(ge), 1)),
         radii=np.full(len(ge), 0.15)))
@@ -219,26 +220,26 @@ def log_gps(rec, scene: LogScene, opts: LayerOptions) -> int:
     return 2 * len(ok)
 
 
-def log_future(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The ground-truth future (8 s) of every frame: a line in 3-D and projected into the fisheye."""
-    if not scene.has_camera or not len(scene.k):
+    if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
-    xy, valid = scene.futures
-    F = len(scene.k)
+    xy, valid = excerpt.futures_xy
+    F = len(excerpt.frame_numbers)
     strips3, strips2, marks, mark_lengths, strip2_lengths = [], [], [], [], []
-    uv, seen = scene.futures_uv
+    uv, seen = excerpt.futures_uv
     mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
     mark_idx = mark_idx[mark_idx < xy.shape[1]]
     for i in range(F):
         n = int(valid[i].sum())
         strips3.append(np.column_stack([xy[i, :n], np.full(n, 0.03)]))
-        pieces = [uv[i, a:b] for a, b in runs(seen[i]) if b - a >= 2]
+        pieces = [uv[i, a:b] for a, b in true_runs(seen[i]) if b - a >= 2]
         strips2.extend(pieces)
         strip2_lengths.append(len(pieces))
         ok = seen[i, mark_idx]
         marks.append(uv[i, mark_idx][ok])
         mark_lengths.append(int(ok.sum()))
-    idx = time_columns(scene, scene.frame_t, scene.k)
+    idx = time_columns(excerpt, excerpt.frame_t_ns, excerpt.frame_numbers)
     rec.send_columns(E.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
         strips=strips3, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (F, 1)), radii=np.full(F, 0.06)))
     if strips2:
@@ -254,20 +255,20 @@ def log_future(rec, scene: LogScene, opts: LayerOptions) -> int:
     return F
 
 
-def log_cloud(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The frame's coloured point cloud from metric depth, in the world frame, every few frames."""
-    if not scene.has_camera or scene.log.role_channel("depth") is None or not len(scene.k):
+    if not excerpt.has_camera or excerpt.log.role_channel("depth") is None or not len(excerpt.frame_numbers):
         return 0
-    cam, stride = scene.camera, max(1, opts.cloud_stride)
+    cam, stride = excerpt.camera, max(1, opts.cloud_stride)
     vv, uu = np.mgrid[stride // 2:cam.height:stride, stride // 2:cam.width:stride]
     rays = cam.unproject(np.stack([uu.ravel() + 0.5, vv.ravel() + 0.5], axis=-1).astype(np.float64))
     front = rays[:, 2] > 0.05
-    T_ego_cam = scene.mount.T_ego_cam
-    st = scene.frame_states
+    T_ego_cam = excerpt.mount.T_ego_cam
+    st = excerpt.frame_states
     pos, col, lengths, sel = [], [], [], []
-    for i in range(0, len(scene.k), max(1, opts.cloud_every)):
-        k = int(scene.k[i])
-        d = scene.frames.depth(k)
+    for i in range(0, len(excerpt.frame_numbers), max(1, opts.cloud_every)):
+        k = int(excerpt.frame_numbers[i])
+        d = excerpt.frames.depth(k)
         if d is None:
             continue
         if d.shape != (cam.height, cam.width):
@@ -282,7 +283,7 @@ def log_cloud(rec, scene: LogScene, opts: LayerOptions) -> int:
         p_w = np.column_stack([c * p_ego[:, 0] - s * p_ego[:, 1] + st["x"][i],
                                s * p_ego[:, 0] + c * p_ego[:, 1] + st["y"][i], p_ego[:, 2]])
         try:
-            rgb = scene.frames.image(k)[vv, uu].reshape(-1, 3)[ok]
+            rgb = excerpt.frames.image(k)[vv, uu].reshape(-1, 3)[ok]
         except Exception:  # noqa: BLE001 - a frame that does not decode gets a flat colour
             rgb = np.full((int(ok.sum()), 3), 180, np.uint8)
         pos.append(p_w.astype(np.float32))
@@ -292,15 +293,15 @@ def log_cloud(rec, scene: LogScene, opts: LayerOptions) -> int:
     if not sel:
         return 0
     sel = np.asarray(sel)
-    rec.send_columns(E.CLOUD, indexes=time_columns(scene, scene.frame_t[sel], scene.k[sel]),
+    rec.send_columns(E.CLOUD, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
                      columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
                                                  radii=np.full(sum(lengths), 0.03, np.float32)).partition(lengths))
     return len(sel)
 
 
-def log_goal(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The catalog's goal point of each sample: in the world and projected into the image."""
-    cat = scene.catalog
+    cat = excerpt.catalog
     if cat is None or not len(cat):
         return 0
     import polars as pl
@@ -310,34 +311,34 @@ def log_goal(rec, scene: LogScene, opts: LayerOptions) -> int:
         return 0
     t = cat["t_ns"].to_numpy().astype(np.int64)
     gx, gy = cat["goal_x"].to_numpy().astype(float), cat["goal_y"].to_numpy().astype(float)
-    frame = scene.frame_of(t)
-    rec.send_columns(E.GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points3D.columns(
+    frame = excerpt.frame_number_at(t)
+    rec.send_columns(E.GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points3D.columns(
         positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(_rgb(E.GOAL_COLOR), (len(t), 1)),
         radii=np.full(len(t), 0.25), labels=["goal"] * len(t)))
-    if scene.has_camera:
-        from mimic_viz.rerun.scene import project_ego_ground, world_to_ego_xy
+    if excerpt.has_camera:
+        from mimic_viz.excerpt import project_ego_ground, world_to_ego_xy
 
-        st = scene.trajectory.states_at(t)
+        st = excerpt.trajectory.states_at(t)
         ego = world_to_ego_xy(np.column_stack([gx, gy])[:, None, :], st["x"], st["y"], st["yaw"])
-        uv, ok = project_ego_ground(scene.camera, scene.mount, ego)
+        uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, ego)
         lengths = ok[:, 0].astype(int)
         pts = uv[ok[:, 0], 0]
-        rec.send_columns(E.IMAGE_GOAL, indexes=time_columns(scene, t, frame), columns=rr.Points2D.columns(
+        rec.send_columns(E.IMAGE_GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points2D.columns(
             positions=pts, colors=np.tile(_rgb(E.GOAL_COLOR), (len(pts), 1)), radii=np.full(len(pts), 6.0),
             labels=["goal"] * len(pts)).partition(lengths))
     return len(t)
 
 
-def log_map(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_map(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The GPS track on a map (WGS84): needs map tiles from the internet in the viewer."""
-    tr = scene.trajectory
-    idx = scene.traj_idx
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.lat[idx])]
     if not len(ok):
         return 0
     rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
                                           colors=[_rgb(E.GPS_COLOR)], radii=rr.Radius.ui_points(2.0)), static=True)
-    rec.send_columns(E.MAP_EGO, indexes=time_columns(scene, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
+    rec.send_columns(E.MAP_EGO, indexes=time_columns(excerpt, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
         positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(_rgb(E.EGO_COLOR), (len(ok), 1))))
     return len(ok)
 
@@ -345,13 +346,13 @@ def log_map(rec, scene: LogScene, opts: LayerOptions) -> int:
 # -- time series and labels ---------------------------------------------------------------------
 
 
-def log_series(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_series(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Speed (m/s) and yaw rate (rad/s) of every pose sample."""
-    tr = scene.trajectory
-    idx = scene.traj_idx
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
     if not len(idx):
         return 0
-    idxc = time_columns(scene, tr.t_ns[idx])
+    idxc = time_columns(excerpt, tr.t_ns[idx])
     rec.log(E.SPEED, rr.SeriesLines(colors=[_rgb(E.ODOMETRY_COLOR)], names=["speed (m/s)"]), static=True)
     rec.log(E.YAW_RATE, rr.SeriesLines(colors=[[142, 36, 170]], names=["yaw rate (rad/s)"]), static=True)
     rec.send_columns(E.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
@@ -366,14 +367,14 @@ def _changes(values: list) -> np.ndarray:
     return np.asarray(keep, np.int64)
 
 
-def _state_lane(rec, scene: LogScene, path: str, t_ns: np.ndarray, values: list[str], colors: dict) -> int:
+def _state_lane(rec, excerpt: LogExcerpt, path: str, t_ns: np.ndarray, values: list[str], colors: dict) -> int:
     if not len(values):
         return 0
     names = list(dict.fromkeys(list(colors) + sorted(set(values) - set(colors))))
     rec.log(path, rr.StateConfiguration(values=names, colors=[_rgb(colors.get(v, (158, 158, 158))) + [255]
                                                               for v in names]), static=True)
     ch = _changes(values)
-    rec.send_columns(path, indexes=time_columns(scene, t_ns[ch]),
+    rec.send_columns(path, indexes=time_columns(excerpt, t_ns[ch]),
                      columns=rr.StateChange.columns(state=[values[i] for i in ch]))
     return len(ch)
 
@@ -382,13 +383,13 @@ def _label_values(df, col: str, none: str = "normal") -> list[str]:
     return [none if v is None or v == "" else str(v) for v in df[col].to_list()]
 
 
-def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
+def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Curation labels (behaviour, abnormal kind, kept/dropped) and, on simulated logs, the truth beside them.
 
     Coloured lanes in a state-timeline view, a text log of every change and of
     every stretch where curation and truth disagree.
     """
-    cat, truth = scene.catalog, scene.truth
+    cat, truth = excerpt.catalog, excerpt.truth
     n = 0
     texts: list[tuple[int, str, str]] = []
     if cat is not None and len(cat):
@@ -396,9 +397,9 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
         beh = _label_values(cat, "behavior", "unknown")
         abn = _abnormal_values(cat)
         keep = ["kept" if k is None or bool(k) else "dropped" for k in cat["keep"].to_list()]
-        n += _state_lane(rec, scene, E.CURATED_BEHAVIOR, t, beh, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, scene, E.CURATED_ABNORMAL, t, abn, E.ABNORMAL_COLORS)
-        n += _state_lane(rec, scene, E.CURATED_KEEP, t, keep, E.KEEP_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_BEHAVIOR, t, beh, E.BEHAVIOR_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_ABNORMAL, t, abn, E.ABNORMAL_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_KEEP, t, keep, E.KEEP_COLORS)
         w = cat["weight"].to_list()
         for i in _changes(list(zip(beh, abn, keep))):
             wt = "" if w[i] is None else f", weight {float(w[i]):.2f}"
@@ -407,16 +408,16 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
         tt = truth["t_ns"].to_numpy().astype(np.int64)
         tb = _label_values(truth, "behavior", "unknown")
         ta = _abnormal_values(truth)
-        n += _state_lane(rec, scene, E.TRUTH_BEHAVIOR, tt, tb, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, scene, E.TRUTH_ABNORMAL, tt, ta, E.ABNORMAL_COLORS)
+        n += _state_lane(rec, excerpt, E.TRUTH_BEHAVIOR, tt, tb, E.BEHAVIOR_COLORS)
+        n += _state_lane(rec, excerpt, E.TRUTH_ABNORMAL, tt, ta, E.ABNORMAL_COLORS)
         if cat is not None and len(cat):
             j = np.clip(np.searchsorted(tt, t), 0, len(tt) - 1)
             jl = np.clip(j - 1, 0, len(tt) - 1)
             j = np.where(np.abs(tt[jl] - t) < np.abs(tt[j] - t), jl, j)
             cb = ["agree" if beh[i] == tb[j[i]] else "disagree" for i in range(len(t))]
             ca = ["agree" if (abn[i] == "normal") == (ta[j[i]] == "normal") else "disagree" for i in range(len(t))]
-            n += _state_lane(rec, scene, E.CHECK_BEHAVIOR, t, cb, E.CHECK_COLORS)
-            n += _state_lane(rec, scene, E.CHECK_ABNORMAL, t, ca, E.CHECK_COLORS)
+            n += _state_lane(rec, excerpt, E.CHECK_BEHAVIOR, t, cb, E.CHECK_COLORS)
+            n += _state_lane(rec, excerpt, E.CHECK_ABNORMAL, t, ca, E.CHECK_COLORS)
             for i in _changes(cb):
                 if cb[i] == "disagree":
                     texts.append((int(t[i]), "WARN", f"behaviour: curation says {beh[i]}, truth says {tb[j[i]]}"))
@@ -429,7 +430,7 @@ def log_labels(rec, scene: LogScene, opts: LayerOptions) -> int:
     if texts:
         texts.sort(key=lambda x: x[0])
         tx = np.asarray([x[0] for x in texts], np.int64)
-        rec.send_columns(E.LABEL_LOG, indexes=time_columns(scene, tx), columns=rr.TextLog.columns(
+        rec.send_columns(E.LABEL_LOG, indexes=time_columns(excerpt, tx), columns=rr.TextLog.columns(
             text=[x[2] for x in texts], level=[x[1] for x in texts]))
         n += len(texts)
     return n
@@ -463,7 +464,7 @@ class Layer:
 _LOGGERS: dict[str, Callable] = {
     "image": log_image, "depth": log_depth, "semantic": log_semantic, "pose": log_pose, "gps": log_gps,
     "future": log_future, "cloud": log_cloud, "series": log_series, "labels": log_labels, "goal": log_goal,
-    "map": log_map, "expansion": lambda rec, scene, opts: _expansion().log_expansion(rec, scene, opts),
+    "map": log_map, "expansion": lambda rec, excerpt, opts: _expansion().log_expansion(rec, excerpt, opts),
 }
 assert set(_LOGGERS) == {n for n, _, _ in LAYER_TABLE}, "layer_table.py and _LOGGERS must name the same layers"
 LAYERS: dict[str, Layer] = {n: Layer(n, _LOGGERS[n], h, d) for n, h, d in LAYER_TABLE}

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.rerun.scene import TRUTH_TOPIC, LogScene
+from mimic_viz.excerpt import TRUTH_TOPIC, LogExcerpt
 
 APPLICATION_ID = "mimic"
 
@@ -71,9 +71,9 @@ def parse_layers(spec) -> tuple[str, ...]:
     return tuple(dict.fromkeys(items))
 
 
-def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str, str]]:
+def available_layers(excerpt: LogExcerpt, layers) -> tuple[tuple[str, ...], dict[str, str]]:
     """Split requested layers into those the log can fill and those skipped (with the reason)."""
-    log = scene.log
+    log = excerpt.log
     ok, skipped = [], {}
     has_traj = "odometry" in log.roles or "gps" in log.roles
     for name in layers:
@@ -88,9 +88,9 @@ def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str
             why = "the log has no pose, odometry or GPS"
         elif name in ("gps", "map") and "gps" not in log.roles:
             why = "the log has no GPS topic"
-        elif name == "goal" and scene._catalog_src is None:
+        elif name == "goal" and not excerpt.has_catalog:
             why = "no --catalog given"
-        elif name == "labels" and scene._catalog_src is None and TRUTH_TOPIC not in {c.topic for c in log.channels}:
+        elif name == "labels" and not excerpt.has_catalog and not excerpt.has_truth_topic:
             why = f"no --catalog given and the log has no {TRUTH_TOPIC}"
         if why:
             skipped[name] = why
@@ -99,22 +99,22 @@ def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str
     return tuple(ok), skipped
 
 
-def record_log(rec, scene: LogScene, layers, opts=None) -> RecordResult:
-    """Log ``layers`` of ``scene`` into the recording ``rec``; returns rows per layer."""
+def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
+    """Log ``layers`` of ``excerpt`` into the recording ``rec``; returns rows per layer."""
     import rerun as rr
 
     from mimic_viz.rerun.layers import LAYERS, LayerOptions
 
     opts = opts or LayerOptions()
     t0 = time.perf_counter()
-    res = RecordResult(scene.name)
-    use, res.skipped = available_layers(scene, layers)
-    rec.send_recording_name(scene.name)
-    rec.send_recording_start_time_nanos(int(scene.t0_ns))
-    rec.send_property("log", rr.AnyValues(path=str(scene.log.path), duration_s=float(scene.log.duration_s),
+    res = RecordResult(excerpt.name)
+    use, res.skipped = available_layers(excerpt, layers)
+    rec.send_recording_name(excerpt.name)
+    rec.send_recording_start_time_nanos(int(excerpt.log_start_ns))
+    rec.send_property("log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s),
                                           layers=",".join(use)))
     for name in use:
-        n = LAYERS[name].log(rec, scene, opts)
+        n = LAYERS[name].log(rec, excerpt, opts)
         if n:
             res.rows[name] = n
         else:
@@ -168,7 +168,7 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
 
     from mimic_core.io import open_log
     from mimic_viz.rerun.blueprint import make_blueprint
-    from mimic_viz.rerun.scene import load_catalog
+    from mimic_viz.excerpt import load_catalog
 
     logs = expand_logs(paths)
     layers = parse_layers(layers)
@@ -182,8 +182,8 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     results = []
     for i, path in enumerate(logs):
         with open_log(path) as log:
-            scene = LogScene(log, start_s, end_s, catalog=catalog)
-            use, _ = available_layers(scene, layers)
+            excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog)
+            use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
                                      make_thread_default=False)
@@ -196,7 +196,7 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
             elif output.spawn:
                 rec.spawn(default_blueprint=bp)
             try:
-                res = record_log(rec, scene, layers, opts)
+                res = record_log(rec, excerpt, layers, opts)
                 rec.flush()
             finally:
                 rec.disconnect()

@@ -31,14 +31,14 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
 
     from mimic_core.io import open_log
     from mimic_viz.figures.panels import GT_COLOR, _ego_future, draw_frame
-    from mimic_viz.rerun.scene import LogScene
+    from mimic_viz.excerpt import LogExcerpt
 
     with open_log(loop_log) as log:
-        sc = LogScene(log)
+        excerpt = LogExcerpt(log)
         i = 10
-        fut = _ego_future(sc, i)
-        # independent of the scene helpers: ego ground point -> camera frame -> KB fisheye
-        s = log.frames.state(int(sc.k[i]))
+        fut = _ego_future(excerpt, i)
+        # independent of the excerpt helpers: ego ground point -> camera frame -> KB fisheye
+        s = log.frames.state(int(excerpt.frame_numbers[i]))
         j = 20  # 2 s ahead
         p_ego = np.array([fut[j, 0], fut[j, 1], 0.0])
         expect = log.camera.project(log.mount.T_cam_ego.apply(p_ego[None]))[0]
@@ -48,13 +48,13 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
         assert np.allclose([np.cos(s.yaw) * dx + np.sin(s.yaw) * dy, -np.sin(s.yaw) * dx + np.cos(s.yaw) * dy],
                            fut[j], atol=1e-6)
         fig, ax = plt.subplots()
-        draw_frame(ax, sc, i, inset=False)
+        draw_frame(ax, excerpt, i, inset=False)
         gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == GT_COLOR.lower()]
         assert gt_lines
         pts = np.concatenate([ln.get_xydata() for ln in gt_lines])
         assert np.min(np.linalg.norm(pts - expect, axis=1)) < 1e-6
         # the 2 s dot of the overlay is at the same pixel
-        ov = sc.overlay(i)
+        ov = excerpt.overlay(i)
         assert np.min(np.linalg.norm(ov.marks_uv - expect, axis=1)) < 1e-6
         plt.close(fig)
 
@@ -121,11 +121,11 @@ def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypat
 
     real, calls = C.render_frame, []
 
-    def failing(scene, i, scale=2.0, image=None):
+    def failing(excerpt, i, scale=2.0, image=None):
         calls.append(i)
         if len(calls) > 3:
             raise KeyboardInterrupt
-        return real(scene, i, scale, image)
+        return real(excerpt, i, scale, image)
 
     monkeypatch.setattr(C, "render_frame", failing)
     with pytest.raises(KeyboardInterrupt):

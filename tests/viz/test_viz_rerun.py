@@ -13,7 +13,8 @@ from rrd import rrd_summary, rrd_verify
 
 from mimic_core.errors import ConfigError
 from mimic_viz.rerun import entities as E
-from mimic_viz.rerun import LogScene, Output, load_catalog, parse_layers, view_logs
+from mimic_viz.excerpt import LogExcerpt, load_catalog
+from mimic_viz.rerun import Output, parse_layers, view_logs
 
 pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
 
@@ -151,8 +152,8 @@ def test_catalog_tolerates_missing_optional_columns(sim_log):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with open_log(sim_log) as log:
-            sc = LogScene(log, catalog=df)
-            assert len(sc.catalog) == 0 or sc.catalog["log"].to_list() == ["log_000.mcap"]
+            excerpt = LogExcerpt(log, catalog=df)
+            assert len(excerpt.catalog) == 0 or excerpt.catalog["log"].to_list() == ["log_000.mcap"]
 
 
 def test_cli_view_without_torch(sim_log, tmp_path):

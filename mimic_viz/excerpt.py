@@ -1,10 +1,11 @@
-"""What the layers and the figures show of one log, computed once.
+"""What the Rerun layers, the figures and the clips show of one log, computed once.
 
-:class:`LogScene` wraps an open :class:`~mimic_core.io.Log` with a time range,
-the catalog rows of that log and the simulator's truth labels, and gives the
-arrays every layer needs (frames in range, their ego states, the ground-truth
-future of every frame, projections into the camera). Nothing here imports
-Rerun or matplotlib, so figures, clips and notebooks use it too.
+:class:`LogExcerpt` is an open :class:`~mimic_core.io.Log` cut to a time
+range, with the catalog rows of that log and the simulator's truth labels; it
+gives the arrays every layer needs (camera frames in range, their ego states,
+the ground-truth future of every frame, projections into the camera). Called
+an excerpt, not a scene: in this project a scene is the simulator's world
+(:mod:`mimic_core.sim.scene`). Nothing here imports Rerun or matplotlib.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_core.curation.truth import TRUTH_TOPIC  # noqa: F401 - re-exported to recording.py
+from mimic_core.curation.truth import TRUTH_TOPIC
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
@@ -148,7 +149,7 @@ def project_ego_ground(camera, mount, ego_xy: np.ndarray) -> tuple[np.ndarray, n
     return uv.reshape(ego_xy.shape), ok.reshape(ego_xy.shape[:-1])
 
 
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Contiguous True runs of a 1-D mask as (start, stop) index pairs."""
     m = np.concatenate([[False], np.asarray(mask, bool), [False]])
     d = np.diff(m.astype(np.int8))
@@ -159,7 +160,7 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
 class FrameOverlay:
     """What is drawn over one camera frame: the future (and goal) in pixels."""
 
-    k: int
+    frame_number: int
     t_ns: int
     future_uv: list[np.ndarray]  # contiguous visible pieces, each (n, 2)
     marks_uv: np.ndarray  # (m, 2) visible horizon marks
@@ -167,12 +168,15 @@ class FrameOverlay:
     goal_uv: np.ndarray | None  # (2,) when the goal is in view
 
 
-class LogScene:
-    """One log prepared for showing: frames in range, states, futures, labels.
+class LogExcerpt:
+    """One log cut to ``[start_s, end_s)`` and prepared for showing: frames, states, futures, labels.
 
-    ``start_s`` / ``end_s`` are seconds from the log's first message;
-    ``catalog`` a parquet path or polars DataFrame (the rows of this log are
-    taken); ``truth`` True reads ``/sim/truth`` when the log has it.
+    ``start_s`` / ``end_s`` are seconds from the log's first message (None:
+    the log's start / end); ``catalog`` a parquet path or polars DataFrame (the
+    rows of this log are taken); ``truth`` True reads ``/sim/truth`` when the
+    log has it. Per-frame arrays have length F, the number of camera frames in
+    range, and are indexed by ``i`` (0..F-1), the frame's index in the excerpt;
+    a frame *number* is the frame's index in the whole log.
     """
 
     def __init__(self, log, start_s: float | None = None, end_s: float | None = None, catalog=None,
@@ -180,17 +184,19 @@ class LogScene:
         self.log = log
         if log.start_ns is None:
             raise MimicError(f"{log.path}: the log has no messages")
-        self.t0_ns = int(log.start_ns)
+        self.log_start_ns = int(log.start_ns)
         if start_s is not None and end_s is not None and end_s <= start_s:
             raise ConfigError(f"--end ({end_s}) must be after --start ({start_s})")
         if start_s is not None and start_s < 0:
             raise ConfigError(f"--start must be >= 0 seconds, got {start_s}")
-        self.start_ns = self.t0_ns + int(round(start_s * 1e9)) if start_s is not None else self.t0_ns
-        self.end_ns = self.t0_ns + int(round(end_s * 1e9)) if end_s is not None else int(log.end_ns) + 1
+        t0 = self.log_start_ns
+        #: The range, int64 ns on the log's clock: start_ns inclusive, end_ns exclusive.
+        self.start_ns = t0 + int(round(start_s * 1e9)) if start_s is not None else t0
+        self.end_ns = t0 + int(round(end_s * 1e9)) if end_s is not None else int(log.end_ns) + 1
         if self.start_ns > int(log.end_ns):
             raise ConfigError(f"{log.path}: --start {start_s} s is after the log's end ({log.duration_s:.1f} s)")
-        self._catalog_src = catalog
-        self._want_truth = truth
+        self.catalog_source = catalog
+        self.reads_truth = truth
 
     # -- basics ------------------------------------------------------------------------
     @property
@@ -200,6 +206,16 @@ class LogScene:
     @property
     def has_camera(self) -> bool:
         return self.log.has_camera
+
+    @property
+    def has_catalog(self) -> bool:
+        """Whether a catalog was given (it may hold no rows of this log)."""
+        return self.catalog_source is not None
+
+    @property
+    def has_truth_topic(self) -> bool:
+        """Whether the log has the simulator's truth topic."""
+        return TRUTH_TOPIC in {c.topic for c in self.log.channels}
 
     @cached_property
     def frames(self):
@@ -218,51 +234,51 @@ class LogScene:
         return self.log.trajectory
 
     @cached_property
-    def k(self) -> np.ndarray:
-        """(F,) camera frame numbers in range."""
+    def frame_numbers(self) -> np.ndarray:
+        """(F,) int64: the log's camera frame numbers in range."""
         if not self.has_camera:
             return np.zeros(0, np.int64)
         return self.frames.indices_between(self.start_ns, self.end_ns)
 
     @cached_property
-    def frame_t(self) -> np.ndarray:
+    def frame_t_ns(self) -> np.ndarray:
         """(F,) int64 ns: times of the frames in range."""
-        return self.frames.t_ns[self.k] if self.has_camera else np.zeros(0, np.int64)
+        return self.frames.t_ns[self.frame_numbers] if self.has_camera else np.zeros(0, np.int64)
 
     @cached_property
     def frame_states(self) -> dict[str, np.ndarray]:
         """Ego state at each frame in range: dict of (F,) arrays (see Trajectory.states_at)."""
-        return {c: v[self.k] for c, v in self.frames.states.items()} if self.has_camera else \
-            self.trajectory.states_at(self.frame_t)
+        return {c: v[self.frame_numbers] for c, v in self.frames.states.items()} if self.has_camera else \
+            self.trajectory.states_at(self.frame_t_ns)
 
     @cached_property
-    def traj_idx(self) -> np.ndarray:
-        """(N,) indices of the trajectory samples in range."""
+    def trajectory_rows(self) -> np.ndarray:
+        """(N,) int64: indices of the trajectory's samples in range."""
         t = self.trajectory.t_ns
         return np.arange(int(np.searchsorted(t, self.start_ns, "left")), int(np.searchsorted(t, self.end_ns, "left")))
 
-    def frame_of(self, t_ns: np.ndarray) -> np.ndarray:
-        """The camera frame shown at each time (the latest at or before it; 0 before the first)."""
+    def frame_number_at(self, t_ns: np.ndarray) -> np.ndarray:
+        """The camera frame number shown at each time (the latest at or before it; 0 before the first)."""
         if not self.has_camera or not len(self.frames):
             return np.zeros(len(t_ns), np.int64)
         return np.clip(np.searchsorted(self.frames.t_ns, np.asarray(t_ns, np.int64), "right") - 1, 0, None)
 
-    def seconds(self, t_ns) -> np.ndarray | float:
+    def seconds_from_start(self, t_ns) -> np.ndarray | float:
         """Seconds since the log's first message."""
-        return (np.asarray(t_ns, np.int64) - self.t0_ns) / 1e9
+        return (np.asarray(t_ns, np.int64) - self.log_start_ns) / 1e9
 
     # -- labels --------------------------------------------------------------------------
     @cached_property
     def catalog(self):
         """This log's catalog rows in range (polars), or None without a catalog."""
-        if self._catalog_src is None:
+        if self.catalog_source is None:
             return None
-        return catalog_rows(self._catalog_src, self.name, self.start_ns, self.end_ns)
+        return catalog_rows(self.catalog_source, self.name, self.start_ns, self.end_ns)
 
     @cached_property
     def truth(self):
         """The simulator's truth labels in range (polars), or None."""
-        if not self._want_truth:
+        if not self.reads_truth:
             return None
         df = read_truth(self.log)
         if df is None:
@@ -288,14 +304,14 @@ class LogScene:
 
     # -- futures and overlays --------------------------------------------------------------
     @cached_property
-    def futures(self) -> tuple[np.ndarray, np.ndarray]:
-        """Ground-truth future of every frame in range: (F, H, 2) world xy and (F, H) valid."""
-        return future_world(self.trajectory, self.frame_t)
+    def futures_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth future of every frame in range: (F, H, 2) world xy metres and (F, H) valid."""
+        return future_world(self.trajectory, self.frame_t_ns)
 
     @cached_property
     def futures_uv(self) -> tuple[np.ndarray, np.ndarray]:
         """The futures projected into the camera: (F, H, 2) pixels, (F, H) seen."""
-        xy, valid = self.futures
+        xy, valid = self.futures_xy
         s = self.frame_states
         ego = world_to_ego_xy(xy, s["x"], s["y"], s["yaw"])
         uv, seen = project_ego_ground(self.camera, self.mount, ego)
@@ -304,12 +320,12 @@ class LogScene:
     def overlay(self, i: int) -> FrameOverlay:
         """Overlay of the i-th frame in range (pixels of the future, horizon marks, goal)."""
         uv, seen = self.futures_uv
-        pieces = [uv[i, a:b] for a, b in runs(seen[i]) if b - a >= 2]
+        pieces = [uv[i, a:b] for a, b in true_runs(seen[i]) if b - a >= 2]
         mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
         mark_idx = mark_idx[mark_idx < uv.shape[1]]
         ok = seen[i, mark_idx]
         goal_uv = None
-        t = int(self.frame_t[i])
+        t = int(self.frame_t_ns[i])
         lab = self.labels_at(t).get("curated", {})
         gx, gy = lab.get("goal_x"), lab.get("goal_y")
         if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
@@ -318,13 +334,15 @@ class LogScene:
             g, gok = project_ego_ground(self.camera, self.mount, ego)
             if gok[0, 0]:
                 goal_uv = g[0, 0]
-        return FrameOverlay(int(self.k[i]), t, pieces, uv[i, mark_idx][ok],
+        return FrameOverlay(int(self.frame_numbers[i]), t, pieces, uv[i, mark_idx][ok],
                             np.asarray(FUTURE_MARKS_S)[: len(mark_idx)][ok], goal_uv)
 
-    def position_of_frame(self, k: int) -> int:
-        """Index within the range of camera frame ``k`` (ConfigError when outside)."""
-        j = int(np.searchsorted(self.k, k))
-        if j >= len(self.k) or self.k[j] != k:
-            raise ConfigError(f"{self.log.path}: frame {k} is not in the log's range "
-                              f"(frames {int(self.k[0]) if len(self.k) else 0}..{int(self.k[-1]) if len(self.k) else -1})")
+    def index_of_frame(self, frame_number: int) -> int:
+        """Index ``i`` within the excerpt of camera frame ``frame_number`` (ConfigError when outside)."""
+        numbers = self.frame_numbers
+        j = int(np.searchsorted(numbers, frame_number))
+        if j >= len(numbers) or numbers[j] != frame_number:
+            raise ConfigError(f"{self.log.path}: frame {frame_number} is not in the log's range "
+                              f"(frames {int(numbers[0]) if len(numbers) else 0}.."
+                              f"{int(numbers[-1]) if len(numbers) else -1})")
         return j
