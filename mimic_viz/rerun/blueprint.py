@@ -11,6 +11,7 @@ from __future__ import annotations
 import rerun.blueprint as rrb
 
 from mimic_viz.rerun import entities as E
+from mimic_viz.rerun.timeline import FRAME_TIMELINE
 
 #: view name -> the layers whose entities it shows.
 VIEW_LAYERS = {
@@ -74,4 +75,4 @@ def make_blueprint(layers) -> rrb.Blueprint:
     if not cols:
         cols = [rrb.TextLogView(name="Empty", origin="/")]
     root = rrb.Horizontal(*cols, column_shares=[5, 4][: len(cols)]) if len(cols) > 1 else cols[0]
-    return rrb.Blueprint(root, rrb.TimePanel(timeline=E.FRAME_TIMELINE), collapse_panels=False)
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=FRAME_TIMELINE), collapse_panels=False)

@@ -1,14 +1,10 @@
-"""Where every layer puts its data: entity paths, timelines, colours, class tables.
+"""Where every layer puts its data: entity paths, colours, class tables.
 
 One place for the names the layers write and the blueprint reads, so a layer
 and its view can never drift apart.
 """
 
 from __future__ import annotations
-
-#: Timelines of every recording: camera frame number and the log's own clock.
-FRAME_TIMELINE = "frame"
-TIME_TIMELINE = "log_time"
 
 # -- camera (2-D) --------------------------------------------------------------
 CAMERA = "camera"

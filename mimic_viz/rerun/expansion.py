@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from mimic_viz.rerun.timeline import set_time
+
 EXPANSION = "expansion"
 ORIGINAL = "expansion/original"
 PERTURBED = "expansion/perturbed"
@@ -42,7 +44,6 @@ def log_expansion(rec, excerpt, opts) -> int:
     from mimic_core.expansion.perturb import PerturbConfig
     from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
     from mimic_core.expansion.synth import WindowSynth, resize_image
-    from mimic_viz.rerun.layers import set_time
 
     synth = WindowSynth(excerpt.log)
     rcfg = RelightConfig()

@@ -21,6 +21,7 @@ import rerun as rr
 from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.layer_table import LAYER_TABLE
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
+from mimic_viz.rerun.timeline import set_time, time_columns
 
 
 @dataclass(frozen=True)
@@ -40,20 +41,6 @@ class LayerOptions:
 
 #: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
 IMAGE_BATCH = 64
-
-
-def time_columns(excerpt: LogExcerpt, t_ns: np.ndarray, frame: np.ndarray | None = None) -> list:
-    """The two timelines of every row: camera frame number and log time."""
-    t_ns = np.asarray(t_ns, np.int64)
-    frame = excerpt.frame_number_at(t_ns) if frame is None else np.asarray(frame, np.int64)
-    return [rr.TimeColumn(E.FRAME_TIMELINE, sequence=frame),
-            rr.TimeColumn(E.TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
-
-
-def set_time(rec, excerpt: LogExcerpt, t_ns: int, frame: int | None = None) -> None:
-    frame = int(excerpt.frame_number_at(np.array([t_ns]))[0]) if frame is None else int(frame)
-    rec.set_time(E.FRAME_TIMELINE, sequence=frame)
-    rec.set_time(E.TIME_TIMELINE, timestamp=np.datetime64(int(t_ns), "ns"))
 
 
 def _rgb(c) -> list[int]:
