@@ -16,10 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_viz.figures import check_figure_path, save_figure
-
-REC_COLOR = "#FFC400"
-LABEL_COLOR = "#00E676"
-HOLE_COLOR = (255, 0, 255)
+from mimic_viz.style import BLACK, HOLE_UNFILLED, PANEL, PERTURBED_HISTORY, RECOVERY, TRUTH
 
 
 def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
@@ -100,7 +97,7 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
             rec_from_shift = in_frame(p.recorded[i + 1:], p.poses[i])[:, :2]
             shown = view.image.copy()
             if show_holes:
-                shown[view.unfilled] = HOLE_COLOR
+                shown[view.unfilled] = HOLE_UNFILLED.rgb
             for ax, img, title in ((row[0], orig, "original"),
                                    (row[1], shown, f"perturbed ({alpha:+.2f} m, {profile})"),
                                    (row[2], lit, f"perturbed + relit ({style})")):
@@ -108,19 +105,22 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
                 ax.set_title(title, fontsize=9)
                 ax.set_axis_off()
             uv = _project(cam, mount, rec_ego)
-            row[0].plot(uv[:, 0], uv[:, 1], "-", color=REC_COLOR, lw=2)
+            row[0].plot(uv[:, 0], uv[:, 1], "-", color=TRUTH.hex, lw=PANEL.augmentation_path)
             for ax in (row[1], row[2]):
                 uv = _project(cam, mount, rec_from_shift)
-                ax.plot(uv[:, 0], uv[:, 1], "--", color=REC_COLOR, lw=1)
+                ax.plot(uv[:, 0], uv[:, 1], "--", color=TRUTH.hex, lw=PANEL.augmentation_seen_from_shift)
                 uv = _project(cam, mount, label)
-                ax.plot(uv[:, 0], uv[:, 1], "-", color=LABEL_COLOR, lw=2)
+                ax.plot(uv[:, 0], uv[:, 1], "-", color=RECOVERY.hex, lw=PANEL.augmentation_path)
             bev = row[3]
             rec_all = in_frame(p.recorded, p.recorded[i])
             pert_all = in_frame(p.poses, p.recorded[i])
-            bev.plot(-rec_all[:, 1], rec_all[:, 0], "-", color=REC_COLOR, lw=2, label="recorded")
-            bev.plot(-pert_all[:, 1], pert_all[:, 0], "-", color=LABEL_COLOR, lw=2, label="perturbed")
-            bev.plot(-pert_all[: i + 1, 1], pert_all[: i + 1, 0], "-", color="#888888", lw=3, label="history")
-            bev.plot([0, -pert_all[i, 1]], [0, pert_all[i, 0]], "o", color="black", ms=3)
+            bev.plot(-rec_all[:, 1], rec_all[:, 0], "-", color=TRUTH.hex, lw=PANEL.augmentation_path,
+                     label="recorded")
+            bev.plot(-pert_all[:, 1], pert_all[:, 0], "-", color=RECOVERY.hex, lw=PANEL.augmentation_path,
+                     label="perturbed")
+            bev.plot(-pert_all[: i + 1, 1], pert_all[: i + 1, 0], "-", color=PERTURBED_HISTORY.hex,
+                     lw=PANEL.augmentation_history, label="history")
+            bev.plot([0, -pert_all[i, 1]], [0, pert_all[i, 0]], "o", color=BLACK.hex, ms=3)
             bev.set_aspect("equal", adjustable="datalim")
             bev.set_title(f"frame {k}: bird's-eye (m)", fontsize=9)
             bev.tick_params(labelsize=7)

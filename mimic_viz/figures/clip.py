@@ -1,7 +1,7 @@
 """Clips for presenters: the camera stream with the figure overlays and a bird's-eye inset, as MP4.
 
 Drawn with OpenCV (antialiased lines), not matplotlib, so a minute of log
-renders in seconds. Colours match :mod:`.panels`.
+renders in seconds. Colours and widths come from :mod:`mimic_viz.style`, as the figures' do.
 """
 
 from __future__ import annotations
@@ -13,17 +13,18 @@ import cv2
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.figures.panels import _ego_future, _ego_past, caption_text
+from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
+from mimic_viz.figures.panels import _ego_future, _ego_past, caption_text
+from mimic_viz.style import CLIP
 
-_GT = (0, 196, 255)  # BGR of the amber ground truth
-_GOAL = (255, 229, 0)
-_PAST = (158, 158, 158)
+_BLACK = style.BLACK.bgr
+_WHITE = style.WHITE.bgr
 
 
 def _poly(img, uv: np.ndarray, color, thick: int, scale: float) -> None:
     pts = np.round(uv * scale * 16).astype(np.int32).reshape(-1, 1, 2)
-    cv2.polylines(img, [pts], False, (0, 0, 0), thick + 2, cv2.LINE_AA, shift=4)
+    cv2.polylines(img, [pts], False, _BLACK, thick + CLIP.outline_extra, cv2.LINE_AA, shift=4)
     cv2.polylines(img, [pts], False, color, thick, cv2.LINE_AA, shift=4)
 
 
@@ -33,7 +34,7 @@ def render_frame(excerpt: LogExcerpt, i: int, scale: float = 2.0, image: np.ndar
     h, w = rgb.shape[:2]
     img = cv2.resize(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), (int(w * scale), int(h * scale)),
                      interpolation=cv2.INTER_CUBIC)
-    thick = max(2, int(round(2 * scale)))
+    thick = CLIP.over_image(scale)
     fut = _ego_future(excerpt, i)
     if len(fut) >= 2:
         s = np.linspace(0, len(fut) - 1, (len(fut) - 1) * 4 + 1)
@@ -41,16 +42,16 @@ def render_frame(excerpt: LogExcerpt, i: int, scale: float = 2.0, image: np.ndar
         uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, dense)
         for a, b in true_runs(ok):
             if b - a >= 2:
-                _poly(img, uv[a:b], _GT, thick, scale)
+                _poly(img, uv[a:b], style.TRUTH.bgr, thick, scale)
     ov = excerpt.overlay(i)
     for p in ov.marks_uv:
         c = tuple(int(v) for v in np.round(p * scale))
-        cv2.circle(img, c, thick + 2, (0, 0, 0), -1, cv2.LINE_AA)
-        cv2.circle(img, c, thick + 1, _GT, -1, cv2.LINE_AA)
+        cv2.circle(img, c, thick + 2, _BLACK, -1, cv2.LINE_AA)
+        cv2.circle(img, c, thick + 1, style.TRUTH.bgr, -1, cv2.LINE_AA)
     if ov.goal_uv is not None:
         c = tuple(int(v) for v in np.round(ov.goal_uv * scale))
-        cv2.drawMarker(img, c, (0, 0, 0), cv2.MARKER_STAR, 8 * thick, thick + 2, cv2.LINE_AA)
-        cv2.drawMarker(img, c, _GOAL, cv2.MARKER_STAR, 8 * thick, thick, cv2.LINE_AA)
+        cv2.drawMarker(img, c, _BLACK, cv2.MARKER_STAR, 8 * thick, thick + CLIP.outline_extra, cv2.LINE_AA)
+        cv2.drawMarker(img, c, style.GOAL.bgr, cv2.MARKER_STAR, 8 * thick, thick, cv2.LINE_AA)
     _inset(img, excerpt, i, fut)
     _caption(img, caption_text(excerpt, i))
     return img
@@ -61,8 +62,8 @@ def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
     size = int(min(H, W) * 0.42)
     x0, y0 = W - size - 8, 8
     roi = img[y0:y0 + size, x0:x0 + size]
-    roi[:] = (roi * 0.25 + np.array([30, 26, 24]) * 0.75).astype(np.uint8)
-    cv2.rectangle(img, (x0, y0), (x0 + size - 1, y0 + size - 1), (255, 255, 255), 1, cv2.LINE_AA)
+    roi[:] = (roi * 0.25 + np.array(style.INSET_BACKGROUND.bgr) * 0.75).astype(np.uint8)
+    cv2.rectangle(img, (x0, y0), (x0 + size - 1, y0 + size - 1), _WHITE, CLIP.inset_frame, cv2.LINE_AA)
     span = max(10.0, float(np.max(fut[:, 0])) + 2.0 if len(fut) else 10.0)
     px = size / (span + 3.0)
 
@@ -71,23 +72,23 @@ def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
 
     for r in range(5, int(span) + 5, 5):  # range rings, drawn into the inset only (clipped there)
         cv2.ellipse(roi, (int(size / 2), int(size - 3.0 * px)), (int(r * px), int(r * px)), 0, 180, 360,
-                    (90, 90, 90), 1, cv2.LINE_AA)
+                    style.INSET_RING.bgr, CLIP.inset_ring, cv2.LINE_AA)
     past = _ego_past(excerpt, i)
     if len(past) >= 2:
-        _poly(img, to_px(past), _PAST, 2, 1.0)
+        _poly(img, to_px(past), style.PAST.bgr, CLIP.inset_path, 1.0)
     if len(fut) >= 2:
-        _poly(img, to_px(fut), _GT, 2, 1.0)
+        _poly(img, to_px(fut), style.TRUTH.bgr, CLIP.inset_path, 1.0)
     lab = excerpt.labels_at(int(excerpt.frame_t_ns[i])).get("curated", {})
     gx, gy = lab.get("goal_x"), lab.get("goal_y")
     if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
         s = excerpt.frame_states
         g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
         c = tuple(int(v) for v in to_px(g)[0])
-        cv2.drawMarker(img, c, _GOAL, cv2.MARKER_STAR, 12, 2, cv2.LINE_AA)
+        cv2.drawMarker(img, c, style.GOAL.bgr, cv2.MARKER_STAR, 12, CLIP.inset_path, cv2.LINE_AA)
     tri = to_px(np.array([[0.45, 0.0], [-0.35, 0.28], [-0.35, -0.28]])).astype(np.int32)
-    cv2.fillConvexPoly(img, tri, (255, 255, 255), cv2.LINE_AA)
+    cv2.fillConvexPoly(img, tri, _WHITE, cv2.LINE_AA)
     cv2.putText(img, f"{int(round(span + 3))} m", (x0 + 5, y0 + size - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                (220, 220, 220), 1, cv2.LINE_AA)
+                style.INSET_TEXT.bgr, CLIP.text, cv2.LINE_AA)
 
 
 def _caption(img, text: str) -> None:
@@ -95,7 +96,7 @@ def _caption(img, text: str) -> None:
     H, W = img.shape[:2]
     bar = 26
     img[H - bar:] = (img[H - bar:] * 0.35).astype(np.uint8)
-    cv2.putText(img, text, (10, H - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(img, text, (10, H - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, _WHITE, CLIP.text, cv2.LINE_AA)
 
 
 def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s: float | None = None,

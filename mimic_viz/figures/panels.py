@@ -17,23 +17,9 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_viz.figures import check_figure_path, save_figure
-from mimic_viz.rerun.entities import BEHAVIOR_COLORS
+from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
-
-GT_COLOR = "#FFC400"  # ground truth: amber
-BEST_COLOR = "#00E676"  # best mode: green (the paper's convention)
-GOAL_COLOR = "#00E5FF"
-PAST_COLOR = "#9E9E9E"
-
-STYLE = {
-    "font.family": "DejaVu Sans",
-    "font.size": 9,
-    "axes.titlesize": 9,
-    "axes.linewidth": 0.6,
-    "savefig.dpi": 200,
-    "savefig.bbox": "tight",
-    "savefig.pad_inches": 0.04,
-}
+from mimic_viz.style import PANEL
 
 
 @dataclass(frozen=True)
@@ -55,7 +41,7 @@ class Modes:
 def _outline(lw: float):
     from matplotlib import patheffects as pe
 
-    return [pe.Stroke(linewidth=lw + 1.6, foreground="black", alpha=0.55), pe.Normal()]
+    return [pe.Stroke(linewidth=lw + PANEL.outline_extra, foreground=style.BLACK.hex, alpha=0.55), pe.Normal()]
 
 
 def _ego_future(excerpt: LogExcerpt, i: int) -> np.ndarray:
@@ -123,43 +109,45 @@ def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, i
     ax.set_xlim(0, w)
     ax.set_ylim(h, 0)
     ax.set_axis_off()
-    lw = max(1.2, w / 260)
+    lw = PANEL.over_image(w)
     if modes is not None:
         order = np.argsort(modes.scores)
         best = order[-1]
         for j in order[:-1]:
             a = 0.35 + 0.5 * float(modes.scores[j] / max(modes.scores[best], 1e-9))
-            _draw_projected(ax, excerpt, modes.xy[j], "#90CAF9", lw * 0.8, 3, alpha=min(1.0, a))
-        _draw_projected(ax, excerpt, modes.xy[best], BEST_COLOR, lw * 1.1, 5)
+            _draw_projected(ax, excerpt, modes.xy[j], style.OTHER_MODES.hex, lw * PANEL.other_mode_factor, 3,
+                            alpha=min(1.0, a))
+        _draw_projected(ax, excerpt, modes.xy[best], style.BEST_MODE.hex, lw * PANEL.best_mode_factor, 5)
     fut = _ego_future(excerpt, i)
-    _draw_projected(ax, excerpt, fut, GT_COLOR, lw, 4)
+    _draw_projected(ax, excerpt, fut, style.TRUTH.hex, lw, 4)
     ov = excerpt.overlay(i)
     if len(ov.marks_uv):
-        ax.scatter(ov.marks_uv[:, 0], ov.marks_uv[:, 1], s=(lw * 1.9) ** 2, c=GT_COLOR, edgecolors="black",
-                   linewidths=0.5, zorder=6)
+        ax.scatter(ov.marks_uv[:, 0], ov.marks_uv[:, 1], s=(lw * 1.9) ** 2, c=style.TRUTH.hex,
+                   edgecolors=style.BLACK.hex, linewidths=PANEL.marker_edge, zorder=6)
     if ov.goal_uv is not None:
-        ax.scatter([ov.goal_uv[0]], [ov.goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=GOAL_COLOR,
-                   edgecolors="black", linewidths=0.5, zorder=7)
+        ax.scatter([ov.goal_uv[0]], [ov.goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=style.GOAL.hex,
+                   edgecolors=style.BLACK.hex, linewidths=PANEL.marker_edge, zorder=7)
     if inset:
         _draw_inset(ax, excerpt, i, fut, modes)
     if caption:
         # Where above the panel; what (behaviour, abnormal kind) as a tag in its top-left corner,
         # so long labels never run into the next panel.
         where, what = caption_parts(excerpt, i)
-        ax.set_title("  \u00b7  ".join(where), loc="left", pad=2.5, fontsize=7.5, color="#212121")
+        ax.set_title("  \u00b7  ".join(where), loc="left", pad=2.5, fontsize=7.5, color=style.TITLE_TEXT.hex)
         if what:
             ax.text(0.012, 0.975, "  \u00b7  ".join(what), transform=ax.transAxes, ha="left", va="top",
-                    fontsize=6.5, color="white", zorder=8,
-                    bbox=dict(boxstyle="round,pad=0.3", facecolor=(0.07, 0.08, 0.1, 0.72), edgecolor="none"))
+                    fontsize=6.5, color=style.WHITE.hex, zorder=8,
+                    bbox=dict(boxstyle="round,pad=0.3", facecolor=style.INSET_BACKGROUND.mpl_rgba(0.72),
+                              edgecolor="none"))
 
 
 def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes | None) -> None:
     """Bird's-eye inset (ego frame, forward up) in the top-right corner of the panel."""
     ins = ax.inset_axes([0.765, 0.565, 0.225, 0.42])
-    ins.set_facecolor((0.07, 0.08, 0.1, 0.82))
+    ins.set_facecolor(style.INSET_BACKGROUND.mpl_rgba(0.82))
     for sp in ins.spines.values():
-        sp.set_color("white")
-        sp.set_linewidth(0.6)
+        sp.set_color(style.WHITE.hex)
+        sp.set_linewidth(PANEL.frame)
     ins.set_xticks([])
     ins.set_yticks([])
     past = _ego_past(excerpt, i)
@@ -170,28 +158,31 @@ def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes |
     lat = max(3.0, float(np.max(np.abs(allp[:, 1]))) + 1.0, (fwd - back) * 0.5)
     # forward is up: plot (-y, x)
     for r in range(5, int(fwd) + 5, 5):
-        ins.plot(np.cos(np.linspace(0, np.pi, 60)) * r, np.sin(np.linspace(0, np.pi, 60)) * r, color="white",
-                 lw=0.4, alpha=0.18)
+        ins.plot(np.cos(np.linspace(0, np.pi, 60)) * r, np.sin(np.linspace(0, np.pi, 60)) * r,
+                 color=style.WHITE.hex, lw=PANEL.inset_ring, alpha=0.18)
     if len(past) >= 2:
-        ins.plot(-past[:, 1], past[:, 0], color=PAST_COLOR, lw=1.2)
+        ins.plot(-past[:, 1], past[:, 0], color=style.PAST.hex, lw=PANEL.inset_past)
     if modes is not None:
         order = np.argsort(modes.scores)
         for j in order[:-1]:
-            ins.plot(-modes.xy[j, :, 1], modes.xy[j, :, 0], color="#90CAF9", lw=0.9, alpha=0.7)
-        ins.plot(-modes.xy[order[-1], :, 1], modes.xy[order[-1], :, 0], color=BEST_COLOR, lw=1.5)
+            ins.plot(-modes.xy[j, :, 1], modes.xy[j, :, 0], color=style.OTHER_MODES.hex, lw=PANEL.inset_other_mode,
+                     alpha=0.7)
+        ins.plot(-modes.xy[order[-1], :, 1], modes.xy[order[-1], :, 0], color=style.BEST_MODE.hex,
+                 lw=PANEL.inset_best_mode)
     if len(fut) >= 2:
-        ins.plot(-fut[:, 1], fut[:, 0], color=GT_COLOR, lw=1.6)
+        ins.plot(-fut[:, 1], fut[:, 0], color=style.TRUTH.hex, lw=PANEL.inset_truth)
     lab = excerpt.labels_at(int(excerpt.frame_t_ns[i])).get("curated", {})
     gx, gy = lab.get("goal_x"), lab.get("goal_y")
     if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
         s = excerpt.frame_states
         g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0, 0]
-        ins.scatter([-g[1]], [g[0]], marker="*", s=60, c=GOAL_COLOR, edgecolors="black", linewidths=0.4, zorder=5)
-    ins.fill([-0.28, 0.28, 0.0], [-0.35, -0.35, 0.45], color="white", zorder=6)
+        ins.scatter([-g[1]], [g[0]], marker="*", s=60, c=style.GOAL.hex, edgecolors=style.BLACK.hex,
+                    linewidths=PANEL.inset_goal_edge, zorder=5)
+    ins.fill([-0.28, 0.28, 0.0], [-0.35, -0.35, 0.45], color=style.WHITE.hex, zorder=6)
     ins.set_xlim(-lat, lat)
     ins.set_ylim(back, fwd)
     ins.set_aspect("equal", adjustable="box")
-    ins.text(0.04, 0.03, f"{int(round(fwd - back))} m", transform=ins.transAxes, color="white", fontsize=6,
+    ins.text(0.04, 0.03, f"{int(round(fwd - back))} m", transform=ins.transAxes, color=style.WHITE.hex, fontsize=6,
              alpha=0.8)
 
 
@@ -209,7 +200,7 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
     frames = [int(f) for f in frames]
     if not frames:
         raise ConfigError("give at least one frame (--frames F1,F2,...)")
-    with open_log(log_path) as log, plt.rc_context(STYLE):
+    with open_log(log_path) as log, plt.rc_context(style.MATPLOTLIB_RC):
         excerpt = LogExcerpt(log, catalog=catalog)
         n = len(frames)
         cols = cols or (n if n <= 3 else (2 if n == 4 else 3))
@@ -233,17 +224,14 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
 def _legend(fig, has_modes: bool, has_goal: bool) -> None:
     from matplotlib.lines import Line2D
 
-    items = [Line2D([], [], color=GT_COLOR, lw=2, label="ground truth (8 s; dots at 1, 2, 4, 8 s)")]
+    lw = PANEL.legend_line
+    items = [Line2D([], [], color=style.TRUTH.hex, lw=lw, label="ground truth (8 s; dots at 1, 2, 4, 8 s)")]
     if has_modes:
-        items += [Line2D([], [], color=BEST_COLOR, lw=2, label="best mode"),
-                  Line2D([], [], color="#90CAF9", lw=2, label="other modes")]
+        items += [Line2D([], [], color=style.BEST_MODE.hex, lw=lw, label="best mode"),
+                  Line2D([], [], color=style.OTHER_MODES.hex, lw=lw, label="other modes")]
     if has_goal:
-        items.append(Line2D([], [], color=GOAL_COLOR, marker="*", lw=0, markersize=9, markeredgecolor="black",
-                            label="goal"))
+        items.append(Line2D([], [], color=style.GOAL.hex, marker="*", lw=0, markersize=9,
+                            markeredgecolor=style.BLACK.hex, label="goal"))
     fig.legend(handles=items, loc="lower center", ncol=len(items), frameon=False, fontsize=7.5,
                bbox_to_anchor=(0.5, 0.0), handlelength=1.6, columnspacing=1.4)
 
-
-def behavior_color(name: str | None) -> str:
-    c = BEHAVIOR_COLORS.get(name or "", (158, 158, 158))
-    return "#%02x%02x%02x" % c

@@ -13,15 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError
+from mimic_viz import style
 from mimic_viz.figures import save_figure
-from mimic_viz.figures.panels import STYLE
-from mimic_viz.rerun.entities import ABNORMAL_COLORS, BEHAVIOR_COLORS
+from mimic_viz.style import ABNORMAL_COLORS, BEHAVIOR_COLORS, PANEL, label_color
 
 BEHAVIORS = ["straight", "turn_left", "turn_right", "stopped", "reversing"]
-
-
-def _hex(c) -> str:
-    return "#%02x%02x%02x" % tuple(c)
 
 
 def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: int = 30) -> Path:
@@ -45,7 +41,7 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
     df = load_catalog(catalog_df)
     if not len(df):
         raise ConfigError("the catalog is empty: nothing to plot")
-    with plt.rc_context(STYLE):
+    with plt.rc_context(style.MATPLOTLIB_RC):
         fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.2))
         (a, b), (c, d) = axes
         # (a) classes before / after balancing
@@ -55,11 +51,11 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
         before = np.array([(beh == n).sum() for n in names], float)
         after = np.array([((beh == n).to_numpy() & keep).sum() for n in names], float)
         x = np.arange(len(names))
-        colors = [_hex(BEHAVIOR_COLORS.get(n, (158, 158, 158))) for n in names]
+        colors = [label_color(BEHAVIOR_COLORS, n).hex for n in names]
         a.bar(x - 0.2, before, 0.4, color=colors, alpha=0.35, label="all samples", edgecolor="none")
         a.bar(x + 0.2, after, 0.4, color=colors, label="kept (balanced)", edgecolor="none")
         for xi, (b0, b1) in enumerate(zip(before, after)):
-            a.text(xi - 0.2, b0, f"{int(b0)}", ha="center", va="bottom", fontsize=7, color="#616161")
+            a.text(xi - 0.2, b0, f"{int(b0)}", ha="center", va="bottom", fontsize=7, color=style.MUTED_TEXT.hex)
             a.text(xi + 0.2, b1, f"{int(b1)}", ha="center", va="bottom", fontsize=7)
         a.set_xticks(x, [n.replace("_", " ") for n in names])
         a.set_ylabel("samples (5 Hz)")
@@ -71,9 +67,9 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
             ok = np.isfinite(v)
             bins = np.linspace(min(-2.5, np.nanmin(v[ok]) if ok.any() else 0), max(2.5, np.nanmax(v[ok]) if ok.any()
                                                                                      else 1), 46)
-            b.hist(v[ok], bins=bins, color="#90A4AE", label="all")
-            b.hist(v[ok & keep], bins=bins, color="#1E88E5", alpha=0.85, label="kept")
-            b.axvline(0, color="black", lw=0.6)
+            b.hist(v[ok], bins=bins, color=style.ALL_SAMPLES.hex, label="all")
+            b.hist(v[ok & keep], bins=bins, color=style.KEPT_SAMPLES.hex, alpha=0.85, label="kept")
+            b.axvline(0, color=style.BLACK.hex, lw=PANEL.stats_zero_line)
             b.set_xlabel("forward speed (m/s)")
             b.set_ylabel("samples")
             b.legend(frameon=False, fontsize=7)
@@ -90,7 +86,7 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
         if uniq:
             y = np.arange(len(uniq))
             c.set_ylim(-0.8, max(2, len(uniq)) - 0.2)
-            c.barh(y, counts, height=0.55, color=[_hex(ABNORMAL_COLORS.get(u, (158, 158, 158))) for u in uniq])
+            c.barh(y, counts, height=0.55, color=[label_color(ABNORMAL_COLORS, u).hex for u in uniq])
             c.set_yticks(y, [u.replace("_", " ") for u in uniq])
             for yi, n in zip(y, counts):
                 c.text(n, yi, f" {n} ({100 * n / len(df):.1f}%)", va="center", fontsize=7)
@@ -113,7 +109,8 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
             secs = secs[order]
             fl = flagged[m][order]
             kk = np.array(klist, dtype=object)[m][order]
-            d.plot([secs[0], secs[-1]], [row, row], color="#E0E0E0", lw=6, solid_capstyle="butt")
+            d.plot([secs[0], secs[-1]], [row, row], color=style.LANE_BACKGROUND.hex, lw=PANEL.stats_lane,
+                   solid_capstyle="butt")
             dt = np.median(np.diff(secs)) if len(secs) > 1 else 0.2
             i = 0
             while i < len(secs):
@@ -121,8 +118,8 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
                     j = i
                     while j + 1 < len(secs) and fl[j + 1] and kk[j + 1] == kk[i]:
                         j += 1
-                    d.plot([secs[i], secs[j] + dt], [row, row], lw=6, solid_capstyle="butt",
-                           color=_hex(ABNORMAL_COLORS.get(kk[i], (158, 158, 158))))
+                    d.plot([secs[i], secs[j] + dt], [row, row], lw=PANEL.stats_lane, solid_capstyle="butt",
+                           color=label_color(ABNORMAL_COLORS, kk[i]).hex)
                     i = j + 1
                 else:
                     i += 1
@@ -134,7 +131,7 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
 
         shown = [u for u in uniq if u in ABNORMAL_COLORS or u == "unspecified"]
         if shown:
-            d.legend(handles=[Line2D([], [], color=_hex(ABNORMAL_COLORS.get(u, (158, 158, 158))), lw=5,
+            d.legend(handles=[Line2D([], [], color=label_color(ABNORMAL_COLORS, u).hex, lw=PANEL.stats_legend,
                                      label=u.replace("_", " ")) for u in shown],
                      frameon=False, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=len(shown))
         for ax in (a, b, c, d):

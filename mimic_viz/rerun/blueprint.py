@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
+from mimic_viz import style
 from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.timeline import FRAME_TIMELINE
 
@@ -52,7 +53,7 @@ def make_blueprint(layers) -> rrb.Blueprint:
             name="World (ENU, follows the robot)", origin=E.WORLD,
             eye_controls=rrb.EyeControls3D(tracking_entity=f"/{E.EGO}", position=[-6.0, 0.0, 9.0],
                                            look_target=[4.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0]),
-            background=rrb.Background(color=[24, 26, 30])))
+            background=rrb.Background(color=style.VIEWER_BACKGROUND.rgb)))
     series = []
     if "motion" in has:
         series.append(rrb.TimeSeriesView(name="Speed and yaw rate", origin=f"{E.SERIES}/motion"))

@@ -1,4 +1,4 @@
-"""Where every layer puts its data: entity paths, colours, class tables.
+"""Where every layer puts its data: entity paths and the semantic class table.
 
 One place for the names the layers write and the blueprint reads, so a layer
 and its view can never drift apart.
@@ -46,30 +46,6 @@ TRUTH_ABNORMAL = "labels/truth/abnormal"
 CHECK_BEHAVIOR = "labels/check/behavior"
 CHECK_ABNORMAL = "labels/check/abnormal"
 LABEL_LOG = "text/labels"  # TextLog: label changes and disagreements
-
-# -- colours (RGB), shared with the figures ------------------------------------------
-BEHAVIOR_COLORS = {
-    "straight": (120, 144, 156),
-    "turn_left": (255, 152, 0),
-    "turn_right": (156, 39, 176),
-    "stopped": (229, 57, 53),
-    "reversing": (121, 85, 72),
-}
-ABNORMAL_COLORS = {
-    "normal": (200, 230, 201),
-    "spin_in_place": (244, 67, 54),
-    "reversing": (121, 85, 72),
-    "heading_flip": (233, 30, 99),
-    "gps_jump": (33, 150, 243),
-    "time_gap": (96, 125, 139),
-}
-KEEP_COLORS = {"kept": (67, 160, 71), "dropped": (189, 189, 189)}
-CHECK_COLORS = {"agree": (129, 199, 132), "disagree": (229, 57, 53)}
-TRUTH_FUTURE_COLOR = (255, 214, 0)  # ground-truth future line (yellow, visible on grey pavement)
-GOAL_COLOR = (0, 229, 255)
-ODOMETRY_COLOR = (30, 136, 229)
-GPS_COLOR = (255, 112, 67)
-EGO_COLOR = (38, 198, 218)
 
 #: Coco semantic classes (DESIGN.md): id -> (name, RGB).
 SEMANTIC_CLASSES = {

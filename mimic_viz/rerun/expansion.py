@@ -19,7 +19,9 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from mimic_viz import style
 from mimic_viz.rerun.timeline import set_time
+from mimic_viz.style import RERUN
 
 EXPANSION = "expansion"
 ORIGINAL = "expansion/original"
@@ -49,7 +51,8 @@ def log_expansion(rec, excerpt, opts) -> int:
     rcfg = RelightConfig()
     relighter = make_relighter(rcfg.relighter)
     pcfg = PerturbConfig(alpha=ALPHA)
-    rec.log(HOLES, rr.AnnotationContext([(1, "filled", (255, 160, 0)), (2, "empty", (255, 0, 0))]), static=True)
+    rec.log(HOLES, rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb),
+                                        (2, "empty", style.HOLE_UNFILLED.rgb)]), static=True)
     t_all = excerpt.frame_t_ns
     n, next_t = 0, int(t_all[0])
     for i, t in enumerate(t_all):
@@ -65,12 +68,13 @@ def log_expansion(rec, excerpt, opts) -> int:
         next_t = int(t) + int(EVERY_S * 1e9)
         set_time(rec, excerpt, int(t), int(excerpt.frame_numbers[i]))
         z = np.zeros((len(p.poses), 1))
-        rec.log(W_RECORDED, rr.LineStrips3D([np.hstack([p.recorded[:, :2], z])], colors=[(255, 196, 0)], radii=[0.03]))
+        rec.log(W_RECORDED, rr.LineStrips3D([np.hstack([p.recorded[:, :2], z])], colors=[style.TRUTH.rgb],
+                                            radii=[RERUN.expansion_recorded_m]))
         rec.log(W_PERTURBED, rr.LineStrips3D([np.hstack([p.poses[: c + 1, :2], z[: c + 1]])],
-                                             colors=[(160, 160, 160)], radii=[0.05],
+                                             colors=[style.PERTURBED_HISTORY.rgb], radii=[RERUN.expansion_path_m],
                                              labels=[f"history {ALPHA:+.2f} m"]))
-        rec.log(W_LABEL, rr.LineStrips3D([np.hstack([p.poses[c:, :2], z[c:]])], colors=[(0, 230, 118)], radii=[0.05],
-                                         labels=["recovery label"]))
+        rec.log(W_LABEL, rr.LineStrips3D([np.hstack([p.poses[c:, :2], z[c:]])], colors=[style.RECOVERY.rgb],
+                                         radii=[RERUN.expansion_path_m], labels=["recovery label"]))
         rec.log(ORIGINAL, rr.Image(resize_image(excerpt.frames.image(k), synth.cfg.size)))
         rec.log(PERTURBED, rr.Image(view.image))
         seg = np.zeros(view.hole.shape, np.uint8)

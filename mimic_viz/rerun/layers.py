@@ -18,10 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 
+from mimic_viz import style
 from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.layer_table import LAYER_TABLE
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
 from mimic_viz.rerun.timeline import set_time, time_columns
+from mimic_viz.style import RERUN, label_color
 
 
 @dataclass(frozen=True)
@@ -41,10 +43,6 @@ class LayerOptions:
 
 #: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
 IMAGE_BATCH = 64
-
-
-def _rgb(c) -> list[int]:
-    return [int(v) for v in c]
 
 
 def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
@@ -154,10 +152,10 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         return 0
     rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(E.PATH_ODOMETRY, rr.LineStrips3D([np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
-                                             colors=[_rgb(E.ODOMETRY_COLOR)], radii=[0.04],
+                                             colors=[style.ODOMETRY.rgb], radii=[RERUN.odometry_m],
                                              labels=["odometry"]), static=True)
     rec.log(E.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
-                                   colors=[_rgb(E.EGO_COLOR)], fill_mode="solid"), static=True)
+                                   colors=[style.EGO.rgb], fill_mode="solid"), static=True)
     if excerpt.has_camera:
         T = excerpt.mount.T_ego_cam
         q = T.as_quat()  # wxyz
@@ -172,7 +170,7 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
         rec.log(E.EGO_CAMERA, rr.Pinhole(focal_length=[fx, fy], width=cam.width, height=cam.height,
                                          camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.6,
-                                         color=_rgb(E.EGO_COLOR)), static=True)
+                                         color=style.EGO.rgb), static=True)
     t = tr.t_ns[idx]
     rec.send_columns(E.EGO, indexes=time_columns(excerpt, t),
                      columns=rr.Transform3D.columns(
@@ -195,14 +193,15 @@ def log_gps(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     ge, gn = tr.gps_e[ok], tr.gps_n[ok]
     strips = [np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
               for a, b in true_runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
-    rec.log(E.PATH_GPS, rr.LineStrips3D(strips, colors=[_rgb(E.GPS_COLOR)] * len(strips), radii=[0.03] * len(strips),
+    rec.log(E.PATH_GPS, rr.LineStrips3D(strips, colors=[style.GPS.rgb] * len(strips),
+                                        radii=[RERUN.gps_path_m] * len(strips),
                                         labels=["GPS"] * len(strips)), static=True)
     idxc = time_columns(excerpt, tr.t_ns[ok])
     rec.send_columns(E.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
-        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(_rgb(E.GPS_COLOR), (len(ge), 1)),
-        radii=np.full(len(ge), 0.15)))
+        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(style.GPS.rgb, (len(ge), 1)),
+        radii=np.full(len(ge), RERUN.gps_fix_m)))
     err = np.hypot(tr.x[ok] - ge, tr.y[ok] - gn)
-    rec.log(E.GPS_ERROR, rr.SeriesLines(colors=[_rgb(E.GPS_COLOR)], names=["|GPS - odometry| (m)"]), static=True)
+    rec.log(E.GPS_ERROR, rr.SeriesLines(colors=[style.GPS.rgb], names=["|GPS - odometry| (m)"]), static=True)
     rec.send_columns(E.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
     return 2 * len(ok)
 
@@ -228,17 +227,17 @@ def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         mark_lengths.append(int(ok.sum()))
     idx = time_columns(excerpt, excerpt.frame_t_ns, excerpt.frame_numbers)
     rec.send_columns(E.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
-        strips=strips3, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (F, 1)), radii=np.full(F, 0.06)))
+        strips=strips3, colors=np.tile(style.TRUTH.rgb, (F, 1)), radii=np.full(F, RERUN.future_m)))
     if strips2:
-        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(strips2), 1)),
-                                       radii=np.full(len(strips2), 2.0))
+        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(style.TRUTH.rgb, (len(strips2), 1)),
+                                       radii=np.full(len(strips2), RERUN.future_px))
         rec.send_columns(E.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
     allm = np.concatenate(marks) if any(mark_lengths) else np.zeros((0, 2))
     if len(allm):
         lbl = [f"{m:g}s" for i in range(F) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
         rec.send_columns(E.IMAGE_FUTURE_MARKS, indexes=idx, columns=rr.Points2D.columns(
-            positions=allm, colors=np.tile(_rgb(E.TRUTH_FUTURE_COLOR), (len(allm), 1)),
-            radii=np.full(len(allm), 4.0), labels=lbl).partition(mark_lengths))
+            positions=allm, colors=np.tile(style.TRUTH.rgb, (len(allm), 1)),
+            radii=np.full(len(allm), RERUN.future_mark_px), labels=lbl).partition(mark_lengths))
     return F
 
 
@@ -272,7 +271,7 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         try:
             rgb = excerpt.frames.image(k)[vv, uu].reshape(-1, 3)[ok]
         except Exception:  # noqa: BLE001 - a frame that does not decode gets a flat colour
-            rgb = np.full((int(ok.sum()), 3), 180, np.uint8)
+            rgb = np.tile(np.array(style.UNDECODED_POINT.rgb, np.uint8), (int(ok.sum()), 1))
         pos.append(p_w.astype(np.float32))
         col.append(rgb)
         lengths.append(len(p_w))
@@ -282,7 +281,7 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     sel = np.asarray(sel)
     rec.send_columns(E.CLOUD, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
                      columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
-                                                 radii=np.full(sum(lengths), 0.03, np.float32)).partition(lengths))
+                                                 radii=np.full(sum(lengths), RERUN.cloud_point_m, np.float32)).partition(lengths))
     return len(sel)
 
 
@@ -300,8 +299,8 @@ def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     gx, gy = cat["goal_x"].to_numpy().astype(float), cat["goal_y"].to_numpy().astype(float)
     frame = excerpt.frame_number_at(t)
     rec.send_columns(E.GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points3D.columns(
-        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(_rgb(E.GOAL_COLOR), (len(t), 1)),
-        radii=np.full(len(t), 0.25), labels=["goal"] * len(t)))
+        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(style.GOAL.rgb, (len(t), 1)),
+        radii=np.full(len(t), RERUN.goal_m), labels=["goal"] * len(t)))
     if excerpt.has_camera:
         from mimic_viz.excerpt import project_ego_ground, world_to_ego_xy
 
@@ -311,7 +310,7 @@ def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         lengths = ok[:, 0].astype(int)
         pts = uv[ok[:, 0], 0]
         rec.send_columns(E.IMAGE_GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points2D.columns(
-            positions=pts, colors=np.tile(_rgb(E.GOAL_COLOR), (len(pts), 1)), radii=np.full(len(pts), 6.0),
+            positions=pts, colors=np.tile(style.GOAL.rgb, (len(pts), 1)), radii=np.full(len(pts), RERUN.goal_px),
             labels=["goal"] * len(pts)).partition(lengths))
     return len(t)
 
@@ -324,9 +323,9 @@ def log_map(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not len(ok):
         return 0
     rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
-                                          colors=[_rgb(E.GPS_COLOR)], radii=rr.Radius.ui_points(2.0)), static=True)
+                                          colors=[style.GPS.rgb], radii=rr.Radius.ui_points(RERUN.map_path_ui)), static=True)
     rec.send_columns(E.MAP_EGO, indexes=time_columns(excerpt, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
-        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(_rgb(E.EGO_COLOR), (len(ok), 1))))
+        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(style.EGO.rgb, (len(ok), 1))))
     return len(ok)
 
 
@@ -340,8 +339,8 @@ def log_series(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not len(idx):
         return 0
     idxc = time_columns(excerpt, tr.t_ns[idx])
-    rec.log(E.SPEED, rr.SeriesLines(colors=[_rgb(E.ODOMETRY_COLOR)], names=["speed (m/s)"]), static=True)
-    rec.log(E.YAW_RATE, rr.SeriesLines(colors=[[142, 36, 170]], names=["yaw rate (rad/s)"]), static=True)
+    rec.log(E.SPEED, rr.SeriesLines(colors=[style.ODOMETRY.rgb], names=["speed (m/s)"]), static=True)
+    rec.log(E.YAW_RATE, rr.SeriesLines(colors=[style.YAW_RATE.rgb], names=["yaw rate (rad/s)"]), static=True)
     rec.send_columns(E.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
     rec.send_columns(E.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[idx]))
     return 2 * len(idx)
@@ -358,8 +357,8 @@ def _state_lane(rec, excerpt: LogExcerpt, path: str, t_ns: np.ndarray, values: l
     if not len(values):
         return 0
     names = list(dict.fromkeys(list(colors) + sorted(set(values) - set(colors))))
-    rec.log(path, rr.StateConfiguration(values=names, colors=[_rgb(colors.get(v, (158, 158, 158))) + [255]
-                                                              for v in names]), static=True)
+    rec.log(path, rr.StateConfiguration(values=names, colors=[label_color(colors, v).rgba() for v in names]),
+            static=True)
     ch = _changes(values)
     rec.send_columns(path, indexes=time_columns(excerpt, t_ns[ch]),
                      columns=rr.StateChange.columns(state=[values[i] for i in ch]))
@@ -384,9 +383,9 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         beh = _label_values(cat, "behavior", "unknown")
         abn = _abnormal_values(cat)
         keep = ["kept" if k is None or bool(k) else "dropped" for k in cat["keep"].to_list()]
-        n += _state_lane(rec, excerpt, E.CURATED_BEHAVIOR, t, beh, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, excerpt, E.CURATED_ABNORMAL, t, abn, E.ABNORMAL_COLORS)
-        n += _state_lane(rec, excerpt, E.CURATED_KEEP, t, keep, E.KEEP_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_BEHAVIOR, t, beh, style.BEHAVIOR_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_ABNORMAL, t, abn, style.ABNORMAL_COLORS)
+        n += _state_lane(rec, excerpt, E.CURATED_KEEP, t, keep, style.KEEP_COLORS)
         w = cat["weight"].to_list()
         for i in _changes(list(zip(beh, abn, keep))):
             wt = "" if w[i] is None else f", weight {float(w[i]):.2f}"
@@ -395,16 +394,16 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         tt = truth["t_ns"].to_numpy().astype(np.int64)
         tb = _label_values(truth, "behavior", "unknown")
         ta = _abnormal_values(truth)
-        n += _state_lane(rec, excerpt, E.TRUTH_BEHAVIOR, tt, tb, E.BEHAVIOR_COLORS)
-        n += _state_lane(rec, excerpt, E.TRUTH_ABNORMAL, tt, ta, E.ABNORMAL_COLORS)
+        n += _state_lane(rec, excerpt, E.TRUTH_BEHAVIOR, tt, tb, style.BEHAVIOR_COLORS)
+        n += _state_lane(rec, excerpt, E.TRUTH_ABNORMAL, tt, ta, style.ABNORMAL_COLORS)
         if cat is not None and len(cat):
             j = np.clip(np.searchsorted(tt, t), 0, len(tt) - 1)
             jl = np.clip(j - 1, 0, len(tt) - 1)
             j = np.where(np.abs(tt[jl] - t) < np.abs(tt[j] - t), jl, j)
             cb = ["agree" if beh[i] == tb[j[i]] else "disagree" for i in range(len(t))]
             ca = ["agree" if (abn[i] == "normal") == (ta[j[i]] == "normal") else "disagree" for i in range(len(t))]
-            n += _state_lane(rec, excerpt, E.CHECK_BEHAVIOR, t, cb, E.CHECK_COLORS)
-            n += _state_lane(rec, excerpt, E.CHECK_ABNORMAL, t, ca, E.CHECK_COLORS)
+            n += _state_lane(rec, excerpt, E.CHECK_BEHAVIOR, t, cb, style.CHECK_COLORS)
+            n += _state_lane(rec, excerpt, E.CHECK_ABNORMAL, t, ca, style.CHECK_COLORS)
             for i in _changes(cb):
                 if cb[i] == "disagree":
                     texts.append((int(t[i]), "WARN", f"behaviour: curation says {beh[i]}, truth says {tb[j[i]]}"))

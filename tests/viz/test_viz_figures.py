@@ -30,7 +30,8 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
     import matplotlib.pyplot as plt
 
     from mimic_core.io import open_log
-    from mimic_viz.figures.panels import GT_COLOR, _ego_future, draw_frame
+    from mimic_viz.figures.panels import _ego_future, draw_frame
+    from mimic_viz.style import TRUTH
     from mimic_viz.excerpt import LogExcerpt
 
     with open_log(loop_log) as log:
@@ -49,7 +50,7 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
                            fut[j], atol=1e-6)
         fig, ax = plt.subplots()
         draw_frame(ax, excerpt, i, inset=False)
-        gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == GT_COLOR.lower()]
+        gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == TRUTH.hex]
         assert gt_lines
         pts = np.concatenate([ln.get_xydata() for ln in gt_lines])
         assert np.min(np.linalg.norm(pts - expect, axis=1)) < 1e-6

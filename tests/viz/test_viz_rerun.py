@@ -168,3 +168,27 @@ def test_cli_view_without_torch(sim_log, tmp_path):
     r = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "view", str(sim_log), "--save", str(out),
                         "--layers", "nope"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and r.stderr.strip().startswith("error:") and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_rerun_draws_the_palettes_colours(full_rrd):
+    """The recording's colours are the palette's (the figures and clips draw from the same one)."""
+    from rerun.chunk import RrdReader
+
+    from mimic_viz import style
+
+    def packed(c) -> int:
+        r, g, b, a = c.rgba()
+        return (r << 24) | (g << 16) | (b << 8) | a
+
+    out, _ = full_rrd
+    want = {f"/{E.FUTURE}": style.TRUTH, f"/{E.GOAL}": style.GOAL,
+            f"/{E.PATH_ODOMETRY}": style.ODOMETRY, f"/{E.GPS_FIX}": style.GPS}
+    seen = {}
+    for ch in RrdReader(str(out)).stream().collect().stream():
+        if ch.entity_path in want:
+            rb = ch.to_record_batch()
+            col = [n for n in rb.schema.names if n.endswith(":colors")]
+            if col:
+                seen.setdefault(ch.entity_path, set()).update(
+                    v for row in rb.column(col[0]).to_pylist() if row for v in row)
+    assert seen == {path: {packed(c)} for path, c in want.items()}
