@@ -4,7 +4,8 @@ Public surface (imported lazily, so importing the package does not load the
 Rerun SDK). What is shown of a log, :class:`~mimic_viz.excerpt.LogExcerpt`,
 lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
 
-- :data:`LAYERS`, :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`).
+- :data:`LAYERS`: one :class:`Layer` record per layer, :func:`available_layers` (:mod:`.registry`, no Rerun).
+- :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`).
 - :func:`time_columns`, :func:`set_time`: the ``frame`` and ``log_time`` timelines (:mod:`.timeline`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
@@ -21,15 +22,16 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "LAYERS": "layers", "DEFAULT_LAYERS": "layers", "LayerOptions": "layers",
+    "LAYERS": "registry", "Layer": "registry", "View": "registry", "Need": "registry",
+    "default_layers": "registry", "available_layers": "registry", "LayerOptions": "layers",
     "log_image": "layers", "log_depth": "layers", "log_semantic": "layers", "log_pose": "layers",
     "log_gps": "layers", "log_future": "layers", "log_cloud": "layers", "log_series": "layers",
-    "log_labels": "layers", "log_goal": "layers", "log_map": "layers",
+    "log_labels": "layers", "log_goal": "layers", "log_map": "layers", "log_expansion": "expansion",
     "time_columns": "timeline", "set_time": "timeline", "FRAME_TIMELINE": "timeline",
     "LOG_TIME_TIMELINE": "timeline",
     "make_blueprint": "blueprint",
     "Output": "recording", "RecordResult": "recording", "record_log": "recording", "view_logs": "recording",
-    "parse_layers": "recording", "available_layers": "recording", "serve_web": "recording",
+    "parse_layers": "recording", "serve_web": "recording",
 }
 
 __all__ = sorted(_EXPORTS)

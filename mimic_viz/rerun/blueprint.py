@@ -1,79 +1,77 @@
-"""The one blueprint: which view shows which layer, laid out for debugging a log.
+"""The one blueprint: the views the recording's layers name, laid out for debugging a log.
 
-Left: the fisheye image with the projected future (and goal), under it depth
-and semantics. Right: the 3-D / bird's-eye world following the robot, the time
-series (motion; GPS vs odometry), the label lanes (curated beside truth) and the
-label text log. A view appears only when one of its layers is in the recording.
+Which views there are, and where each goes, is declared with the layers
+(:class:`~.registry.View` in :mod:`.registry`); this module only turns them
+into Rerun containers. Left column: the fisheye image with the projected
+future (and goal), under it depth and semantics, then the expansion's views.
+Right: the 3-D world following the robot, the time series (motion; GPS vs
+odometry), the label lanes (curated beside truth) and the label text log, the
+map. A view appears only when one of its layers is in the recording.
 """
 
 from __future__ import annotations
+
+from itertools import groupby
 
 import rerun.blueprint as rrb
 
 from mimic_viz import style
 from mimic_viz.rerun import entities as E
+from mimic_viz.rerun.registry import COLUMNS, View, views_of
 from mimic_viz.rerun.timeline import FRAME_TIMELINE
 
-#: view name -> the layers whose entities it shows.
-VIEW_LAYERS = {
-    "camera": {"image", "future", "goal"},
-    "depth": {"depth"},
-    "semantic": {"semantic"},
-    "world": {"pose", "gps", "future", "cloud", "goal"},
-    "motion": {"series"},
-    "gps": {"gps"},
-    "labels": {"labels"},
-    "label_log": {"labels"},
-    "map": {"map"},
-    "expansion": {"expansion"},
+#: Relative widths of the columns, and heights of a column's rows: the first row shown gets the lead share.
+COLUMN_SHARES = {"left": 5, "right": 4}
+FIRST_ROW_SHARES = {"left": 3, "right": 4}
+ROW_SHARE = 2
+
+#: The 3-D view's eye, relative to the robot it follows (metres, ENU).
+EYE_POSITION = [-6.0, 0.0, 9.0]
+EYE_TARGET = [4.0, 0.0, 0.0]
+
+#: Rerun's view class for each :data:`~.registry.VIEW_KINDS` entry.
+VIEW_CLASSES = {
+    "2d": rrb.Spatial2DView,
+    "3d": rrb.Spatial3DView,
+    "time_series": rrb.TimeSeriesView,
+    "state_timeline": rrb.StateTimelineView,
+    "text_log": rrb.TextLogView,
+    "map": rrb.MapView,
 }
 
 
+def make_view(view: View):
+    """The Rerun view of one :class:`~.registry.View`; 3-D views follow the robot."""
+    kwargs = {"name": view.title, "origin": view.origin}
+    if view.contents is not None:
+        kwargs["contents"] = list(view.contents)
+    if view.kind == "3d":
+        kwargs["eye_controls"] = rrb.EyeControls3D(tracking_entity=f"/{E.EGO}", position=EYE_POSITION,
+                                                   look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0])
+        kwargs["background"] = rrb.Background(color=style.VIEWER_BACKGROUND.rgb)
+    return VIEW_CLASSES[view.kind](**kwargs)
+
+
+def _row(views: list[View]):
+    shown = [make_view(v) for v in sorted(views, key=lambda v: v.position)]
+    if any(v.tabs for v in views):
+        return rrb.Tabs(*shown)
+    return rrb.Horizontal(*shown) if len(shown) > 1 else shown[0]
+
+
 def make_blueprint(layers) -> rrb.Blueprint:
-    """The blueprint for a recording holding ``layers`` (names from :data:`~.layers.LAYERS`)."""
-    layers = set(layers)
-    has = {view for view, ls in VIEW_LAYERS.items() if ls & layers}
-    left, right = [], []
-    if "camera" in has:
-        left.append(rrb.Spatial2DView(name="Camera (fisheye)", origin=E.IMAGE,
-                                      contents=[f"/{E.IMAGE}", f"/{E.IMAGE}/**"]))
-    aux = []
-    if "depth" in has:
-        aux.append(rrb.Spatial2DView(name="Depth", origin=E.DEPTH))
-    if "semantic" in has:
-        aux.append(rrb.Spatial2DView(name="Semantics", origin=E.SEMANTIC))
-    if aux:
-        left.append(rrb.Horizontal(*aux) if len(aux) > 1 else aux[0])
-    if "expansion" in has:
-        left.append(rrb.Horizontal(rrb.Spatial2DView(name="Original", origin="expansion/original"),
-                                   rrb.Spatial2DView(name="Perturbed (holes)", origin="expansion/perturbed"),
-                                   rrb.Spatial2DView(name="Relit", origin="expansion/relit")))
-    if "world" in has:
-        right.append(rrb.Spatial3DView(
-            name="World (ENU, follows the robot)", origin=E.WORLD,
-            eye_controls=rrb.EyeControls3D(tracking_entity=f"/{E.EGO}", position=[-6.0, 0.0, 9.0],
-                                           look_target=[4.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0]),
-            background=rrb.Background(color=style.VIEWER_BACKGROUND.rgb)))
-    series = []
-    if "motion" in has:
-        series.append(rrb.TimeSeriesView(name="Speed and yaw rate", origin=f"{E.SERIES}/motion"))
-    if "gps" in has:
-        series.append(rrb.TimeSeriesView(name="GPS - odometry (m)", origin=f"{E.SERIES}/gps"))
-    if series:
-        right.append(rrb.Horizontal(*series) if len(series) > 1 else series[0])
-    if "labels" in has:
-        right.append(rrb.Tabs(
-            rrb.StateTimelineView(name="Labels: curated vs truth", origin=E.LABELS),
-            rrb.TextLogView(name="Label log", origin=E.LABEL_LOG)))
-    if "map" in has:
-        right.append(rrb.MapView(name="Map", origin=E.MAP))
-    cols = []
-    if left:
-        cols.append(rrb.Vertical(*left, row_shares=[3, 2, 2][: len(left)]) if len(left) > 1 else left[0])
-    if right:
-        shares = [4, 2, 2, 2][: len(right)]
-        cols.append(rrb.Vertical(*right, row_shares=shares) if len(right) > 1 else right[0])
+    """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`)."""
+    views = views_of(layers)
+    cols, shares = [], []
+    for column in COLUMNS:
+        in_column = sorted((v for v in views if v.column == column), key=lambda v: v.row)
+        rows = [_row(list(group)) for _, group in groupby(in_column, key=lambda v: v.row)]
+        if not rows:
+            continue
+        row_shares = [FIRST_ROW_SHARES[column]] + [ROW_SHARE] * (len(rows) - 1)
+        cols.append(rrb.Vertical(*rows, row_shares=row_shares) if len(rows) > 1 else rows[0])
+        shares.append(COLUMN_SHARES[column])
     if not cols:
         cols = [rrb.TextLogView(name="Empty", origin="/")]
-    root = rrb.Horizontal(*cols, column_shares=[5, 4][: len(cols)]) if len(cols) > 1 else cols[0]
+    root = rrb.Horizontal(*cols, column_shares=shares) if len(cols) > 1 else cols[0]
     return rrb.Blueprint(root, rrb.TimePanel(timeline=FRAME_TIMELINE), collapse_panels=False)

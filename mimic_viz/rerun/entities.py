@@ -1,7 +1,7 @@
 """Where every layer puts its data: entity paths and the semantic class table.
 
-One place for the names the layers write and the blueprint reads, so a layer
-and its view can never drift apart.
+One place for the paths the layers write and the registry's records and views
+name (:mod:`.registry`), so a layer and its view can never drift apart.
 """
 
 from __future__ import annotations
@@ -46,6 +46,16 @@ TRUTH_ABNORMAL = "labels/truth/abnormal"
 CHECK_BEHAVIOR = "labels/check/behavior"
 CHECK_ABNORMAL = "labels/check/abnormal"
 LABEL_LOG = "text/labels"  # TextLog: label changes and disagreements
+
+# -- expansion: perturbed windows beside the recorded ones ---------------------------
+EXPANSION = "expansion"
+EXPANSION_ORIGINAL = "expansion/original"  # Image: the current history frame at the output size
+EXPANSION_PERTURBED = "expansion/perturbed"  # Image: the view synthesised from the shifted pose
+EXPANSION_HOLES = "expansion/perturbed/holes"  # SegmentationImage: 1 = filled, 2 = still empty
+EXPANSION_RELIT = "expansion/relit"  # Image: the perturbed view relit
+EXPANSION_RECORDED_PATH = "world/expansion/recorded"  # LineStrips3D: the window's recorded path
+EXPANSION_PERTURBED_PATH = "world/expansion/perturbed"  # LineStrips3D: its shifted history
+EXPANSION_LABEL_PATH = "world/expansion/label"  # LineStrips3D: the recovery label
 
 #: Coco semantic classes (DESIGN.md): id -> (name, RGB).
 SEMANTIC_CLASSES = {

@@ -4,12 +4,13 @@
 excerpt's range, one perturbed window (alpha :data:`ALPHA` m, sin profile) is
 synthesised and logged at its current frame:
 
-- ``world/expansion/recorded`` and ``world/expansion/perturbed``: the window's
-  recorded and shifted paths (3-D, beside the odometry);
-  ``world/expansion/label``: the recovery label (the shifted future);
-- ``expansion/original``, ``expansion/perturbed`` (with ``.../holes``: 1 =
-  filled, 2 = still empty), ``expansion/relit`` (style :data:`STYLE`):
-  the current history frame at the output size.
+- the window's recorded and shifted paths and its recovery label (the
+  shifted future) in 3-D, beside the odometry;
+- the current history frame at the output size: as recorded, as synthesised
+  from the shifted pose (with its holes: filled, still empty) and relit
+  (style :data:`STYLE`).
+
+Entity paths: ``EXPANSION_*`` in :mod:`.entities`.
 
 Heavy (it re-renders views), so not a default layer: ask for ``expansion``.
 """
@@ -20,17 +21,9 @@ import numpy as np
 import rerun as rr
 
 from mimic_viz import style
+from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.timeline import set_time
 from mimic_viz.style import RERUN
-
-EXPANSION = "expansion"
-ORIGINAL = "expansion/original"
-PERTURBED = "expansion/perturbed"
-HOLES = "expansion/perturbed/holes"
-RELIT = "expansion/relit"
-W_RECORDED = "world/expansion/recorded"
-W_PERTURBED = "world/expansion/perturbed"
-W_LABEL = "world/expansion/label"
 
 EVERY_S = 2.0
 ALPHA = 0.5
@@ -51,8 +44,8 @@ def log_expansion(rec, excerpt, opts) -> int:
     rcfg = RelightConfig()
     relighter = make_relighter(rcfg.relighter)
     pcfg = PerturbConfig(alpha=ALPHA)
-    rec.log(HOLES, rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb),
-                                        (2, "empty", style.HOLE_UNFILLED.rgb)]), static=True)
+    rec.log(E.EXPANSION_HOLES, rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb),
+                                                     (2, "empty", style.HOLE_UNFILLED.rgb)]), static=True)
     t_all = excerpt.frame_t_ns
     n, next_t = 0, int(t_all[0])
     for i, t in enumerate(t_all):
@@ -68,20 +61,23 @@ def log_expansion(rec, excerpt, opts) -> int:
         next_t = int(t) + int(EVERY_S * 1e9)
         set_time(rec, excerpt, int(t), int(excerpt.frame_numbers[i]))
         z = np.zeros((len(p.poses), 1))
-        rec.log(W_RECORDED, rr.LineStrips3D([np.hstack([p.recorded[:, :2], z])], colors=[style.TRUTH.rgb],
-                                            radii=[RERUN.expansion_recorded_m]))
-        rec.log(W_PERTURBED, rr.LineStrips3D([np.hstack([p.poses[: c + 1, :2], z[: c + 1]])],
-                                             colors=[style.PERTURBED_HISTORY.rgb], radii=[RERUN.expansion_path_m],
-                                             labels=[f"history {ALPHA:+.2f} m"]))
-        rec.log(W_LABEL, rr.LineStrips3D([np.hstack([p.poses[c:, :2], z[c:]])], colors=[style.RECOVERY.rgb],
-                                         radii=[RERUN.expansion_path_m], labels=["recovery label"]))
-        rec.log(ORIGINAL, rr.Image(resize_image(excerpt.frames.image(k), synth.cfg.size)))
-        rec.log(PERTURBED, rr.Image(view.image))
+        recorded = np.hstack([p.recorded[:, :2], z])
+        history = np.hstack([p.poses[: c + 1, :2], z[: c + 1]])
+        label = np.hstack([p.poses[c:, :2], z[c:]])
+        rec.log(E.EXPANSION_RECORDED_PATH, rr.LineStrips3D([recorded], colors=[style.TRUTH.rgb],
+                                                           radii=[RERUN.expansion_recorded_m]))
+        rec.log(E.EXPANSION_PERTURBED_PATH, rr.LineStrips3D([history], colors=[style.PERTURBED_HISTORY.rgb],
+                                                            radii=[RERUN.expansion_path_m],
+                                                            labels=[f"history {ALPHA:+.2f} m"]))
+        rec.log(E.EXPANSION_LABEL_PATH, rr.LineStrips3D([label], colors=[style.RECOVERY.rgb],
+                                                        radii=[RERUN.expansion_path_m], labels=["recovery label"]))
+        rec.log(E.EXPANSION_ORIGINAL, rr.Image(resize_image(excerpt.frames.image(k), synth.cfg.size)))
+        rec.log(E.EXPANSION_PERTURBED, rr.Image(view.image))
         seg = np.zeros(view.hole.shape, np.uint8)
         seg[view.hole] = 1
         seg[view.unfilled] = 2
-        rec.log(HOLES, rr.SegmentationImage(seg, opacity=0.4))
+        rec.log(E.EXPANSION_HOLES, rr.SegmentationImage(seg, opacity=0.4))
         fg = foreground_mask(view.image.shape[:2], view.semantic, view.depth, rcfg.near_m)
-        rec.log(RELIT, rr.Image(relighter(view.image, fg, STYLE, rcfg.alpha_f, rcfg.alpha_b)))
+        rec.log(E.EXPANSION_RELIT, rr.Image(relighter(view.image, fg, STYLE, rcfg.alpha_f, rcfg.alpha_b)))
         n += 1
     return n

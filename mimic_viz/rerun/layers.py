@@ -1,27 +1,25 @@
 """One ``log_<layer>(rec, excerpt, opts)`` function per layer of a recording.
 
 Each function writes its entities (see :mod:`.entities`) into the Rerun
-recording ``rec`` for the :class:`~.excerpt.LogExcerpt` ``excerpt`` and returns the
-number of rows it sent (0: nothing to show, e.g. no depth topic). Static data
-(calibration, mounting, paths, class tables) is logged once with
-``static=True``; everything over time goes column-wise through
-``rec.send_columns`` on both timelines. To add a layer: write its function,
-register it in :data:`LAYERS` and give its entities a view in
-:mod:`.blueprint`.
+recording ``rec`` for the :class:`~mimic_viz.excerpt.LogExcerpt` ``excerpt``
+and returns the number of rows it sent (0: nothing to show, e.g. no depth
+topic). Static data (calibration, mounting, paths, class tables) is logged
+once with ``static=True``; everything over time goes column-wise through
+``rec.send_columns`` on both timelines (:mod:`.timeline`). Each layer is
+declared, with its needs, entities and views, by one record in
+:mod:`.registry`; the expansion's function lives in :mod:`.expansion`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
 from mimic_viz import style
-from mimic_viz.rerun import entities as E
-from mimic_viz.rerun.layer_table import LAYER_TABLE
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
+from mimic_viz.rerun import entities as E
 from mimic_viz.rerun.timeline import set_time, time_columns
 from mimic_viz.style import RERUN, label_color
 
@@ -434,30 +432,3 @@ def _abnormal_values(df) -> list[str]:
         else:
             out.append("normal")
     return out
-
-
-# -- registry -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Layer:
-    name: str
-    log: Callable
-    help: str
-    default: bool = True
-
-
-_LOGGERS: dict[str, Callable] = {
-    "image": log_image, "depth": log_depth, "semantic": log_semantic, "pose": log_pose, "gps": log_gps,
-    "future": log_future, "cloud": log_cloud, "series": log_series, "labels": log_labels, "goal": log_goal,
-    "map": log_map, "expansion": lambda rec, excerpt, opts: _expansion().log_expansion(rec, excerpt, opts),
-}
-assert set(_LOGGERS) == {n for n, _, _ in LAYER_TABLE}, "layer_table.py and _LOGGERS must name the same layers"
-LAYERS: dict[str, Layer] = {n: Layer(n, _LOGGERS[n], h, d) for n, h, d in LAYER_TABLE}
-
-
-def _expansion():
-    from mimic_viz.rerun import expansion
-
-    return expansion
-DEFAULT_LAYERS = tuple(n for n, layer in LAYERS.items() if layer.default)

@@ -28,6 +28,7 @@ BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer bin
 
 
 def layers_help() -> str:
-    from mimic_viz.rerun.layer_table import LAYER_TABLE  # not .layers: that imports Rerun
+    """The layers paragraph of ``--help``, from the layer records (which import no Rerun)."""
+    from mimic_viz.rerun.registry import layers_help
 
-    return "Layers: " + "; ".join(f"{n} ({'default' if d else 'opt-in'}): {h}" for n, h, d in LAYER_TABLE) + "."
+    return layers_help()

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.excerpt import TRUTH_TOPIC, LogExcerpt
+from mimic_viz.excerpt import LogExcerpt
+from mimic_viz.rerun.registry import LAYERS, available_layers, default_layers
 
 APPLICATION_ID = "mimic"
 
@@ -55,55 +56,25 @@ class RecordResult:
 
 def parse_layers(spec) -> tuple[str, ...]:
     """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
-    from mimic_viz.rerun.layers import DEFAULT_LAYERS, LAYERS
-
     if spec is None or spec == [] or spec == "":
-        return DEFAULT_LAYERS
+        return default_layers()
     items = spec.split(",") if isinstance(spec, str) else [p for s in spec for p in str(s).split(",")]
     items = [s.strip() for s in items if s.strip()]
     if items == ["all"]:
         return tuple(LAYERS)
     if items == ["default"]:
-        return DEFAULT_LAYERS
+        return default_layers()
     bad = [s for s in items if s not in LAYERS]
     if bad:
         raise ConfigError(f"unknown layer(s) {bad}; layers are: {', '.join(LAYERS)} (or 'all')")
     return tuple(dict.fromkeys(items))
 
 
-def available_layers(excerpt: LogExcerpt, layers) -> tuple[tuple[str, ...], dict[str, str]]:
-    """Split requested layers into those the log can fill and those skipped (with the reason)."""
-    log = excerpt.log
-    ok, skipped = [], {}
-    has_traj = "odometry" in log.roles or "gps" in log.roles
-    for name in layers:
-        why = None
-        if name in ("image", "future") and not log.has_camera:
-            why = "the log has no camera"
-        elif name in ("depth", "cloud") and ("depth" not in log.roles or not log.has_camera):
-            why = "the log has no depth topic"
-        elif name == "semantic" and ("semantic" not in log.roles or not log.has_camera):
-            why = "the log has no semantic topic"
-        elif name in ("pose", "series", "future") and not has_traj:
-            why = "the log has no pose, odometry or GPS"
-        elif name in ("gps", "map") and "gps" not in log.roles:
-            why = "the log has no GPS topic"
-        elif name == "goal" and not excerpt.has_catalog:
-            why = "no --catalog given"
-        elif name == "labels" and not excerpt.has_catalog and not excerpt.has_truth_topic:
-            why = f"no --catalog given and the log has no {TRUTH_TOPIC}"
-        if why:
-            skipped[name] = why
-        else:
-            ok.append(name)
-    return tuple(ok), skipped
-
-
 def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
     """Log ``layers`` of ``excerpt`` into the recording ``rec``; returns rows per layer."""
     import rerun as rr
 
-    from mimic_viz.rerun.layers import LAYERS, LayerOptions
+    from mimic_viz.rerun.layers import LayerOptions
 
     opts = opts or LayerOptions()
     t0 = time.perf_counter()
@@ -114,7 +85,7 @@ def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
     rec.send_property("log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s),
                                           layers=",".join(use)))
     for name in use:
-        n = LAYERS[name].log(rec, excerpt, opts)
+        n = LAYERS[name].log_function()(rec, excerpt, opts)
         if n:
             res.rows[name] = n
         else:
@@ -167,8 +138,8 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     import rerun as rr
 
     from mimic_core.io import open_log
-    from mimic_viz.rerun.blueprint import make_blueprint
     from mimic_viz.excerpt import load_catalog
+    from mimic_viz.rerun.blueprint import make_blueprint
 
     logs = expand_logs(paths)
     layers = parse_layers(layers)

@@ -1,0 +1,201 @@
+"""Every Rerun layer, declared once: one :class:`Layer` record per layer in :data:`LAYERS`.
+
+A record says what the layer is called and shows (``help``), whether it is on
+by default, what data it needs (:class:`Need`), which function logs it
+(``logger``, ``"module:function"``, imported only when the layer is logged),
+the entity paths it writes and the blueprint views that show them
+(:class:`View`). Everything else reads these records: ``mimic view --help``,
+``--layers`` parsing, skipping what a log cannot fill, logging, the
+blueprint. Adding a layer means adding a record here and its
+``log_<layer>(rec, excerpt, opts) -> rows`` function.
+
+No Rerun here (nor numpy): the CLI builds ``mimic view --help`` from these
+records at start-up, which every ``mimic`` command pays for.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mimic_viz.rerun import entities as E
+
+# -- what a layer needs -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Need:
+    """Data a layer cannot be drawn without: ``missing(excerpt)`` is why it is absent, or None."""
+
+    name: str
+    missing: Callable[[object], str | None]
+
+
+def _camera(ex) -> str | None:
+    return None if ex.log.has_camera else "the log has no camera"
+
+
+def _role(role: str, what: str, camera: bool = False) -> Callable[[object], str | None]:
+    def missing(ex) -> str | None:
+        ok = role in ex.log.roles and (ex.log.has_camera or not camera)
+        return None if ok else f"the log has no {what}"
+    return missing
+
+
+def _trajectory(ex) -> str | None:
+    roles = ex.log.roles
+    return None if "odometry" in roles or "gps" in roles else "the log has no pose, odometry or GPS"
+
+
+def _catalog(ex) -> str | None:
+    return None if ex.has_catalog else "no --catalog given"
+
+
+def _catalog_or_truth(ex) -> str | None:
+    if ex.has_catalog or ex.has_truth_topic:
+        return None
+    from mimic_viz.excerpt import TRUTH_TOPIC
+
+    return f"no --catalog given and the log has no {TRUTH_TOPIC}"
+
+
+CAMERA = Need("camera", _camera)
+DEPTH = Need("depth", _role("depth", "depth topic", camera=True))
+SEMANTIC = Need("semantic", _role("semantic", "semantic topic", camera=True))
+TRAJECTORY = Need("trajectory", _trajectory)
+GPS = Need("gps", _role("gps", "GPS topic"))
+CATALOG = Need("catalog", _catalog)
+CATALOG_OR_TRUTH = Need("catalog or truth", _catalog_or_truth)
+
+# -- where a layer is shown ---------------------------------------------------------------------
+
+#: The kinds of view the blueprint can build.
+VIEW_KINDS = ("2d", "3d", "time_series", "state_timeline", "text_log", "map")
+#: The blueprint's columns, left to right.
+COLUMNS = ("left", "right")
+
+
+@dataclass(frozen=True)
+class View:
+    """One view of the blueprint, shown when a layer in the recording names it.
+
+    ``origin``: the entity path it shows (with everything below it, unless
+    ``contents`` lists the paths). Placement: ``column`` (see :data:`COLUMNS`),
+    ``row`` within the column (top first), ``position`` within the row (left
+    first); ``tabs``: the views of this row are tabs instead of side by side.
+    """
+
+    title: str
+    kind: str
+    origin: str
+    column: str
+    row: int
+    position: int = 0
+    tabs: bool = False
+    contents: tuple[str, ...] | None = None
+
+
+CAMERA_VIEW = View("Camera (fisheye)", "2d", E.IMAGE, "left", 0, contents=(f"/{E.IMAGE}", f"/{E.IMAGE}/**"))
+DEPTH_VIEW = View("Depth", "2d", E.DEPTH, "left", 1, 0)
+SEMANTIC_VIEW = View("Semantics", "2d", E.SEMANTIC, "left", 1, 1)
+EXPANSION_ORIGINAL_VIEW = View("Original", "2d", E.EXPANSION_ORIGINAL, "left", 2, 0)
+EXPANSION_PERTURBED_VIEW = View("Perturbed (holes)", "2d", E.EXPANSION_PERTURBED, "left", 2, 1)
+EXPANSION_RELIT_VIEW = View("Relit", "2d", E.EXPANSION_RELIT, "left", 2, 2)
+WORLD_VIEW = View("World (ENU, follows the robot)", "3d", E.WORLD, "right", 0)
+MOTION_VIEW = View("Speed and yaw rate", "time_series", f"{E.SERIES}/motion", "right", 1, 0)
+GPS_SERIES_VIEW = View("GPS - odometry (m)", "time_series", f"{E.SERIES}/gps", "right", 1, 1)
+LABELS_VIEW = View("Labels: curated vs truth", "state_timeline", E.LABELS, "right", 2, 0, tabs=True)
+LABEL_LOG_VIEW = View("Label log", "text_log", E.LABEL_LOG, "right", 2, 1, tabs=True)
+MAP_VIEW = View("Map", "map", E.MAP, "right", 3)
+
+# -- the layers ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One layer of a recording (see the module docstring)."""
+
+    name: str
+    help: str
+    default: bool
+    needs: tuple[Need, ...]
+    logger: str
+    entities: tuple[str, ...]
+    views: tuple[View, ...]
+
+    def missing(self, excerpt) -> str | None:
+        """Why ``excerpt`` cannot fill this layer (the first need it lacks), or None."""
+        for need in self.needs:
+            why = need.missing(excerpt)
+            if why:
+                return why
+        return None
+
+    def log_function(self) -> Callable:
+        """The function that logs this layer, ``(rec, excerpt, opts) -> rows``, imported now."""
+        module, _, function = self.logger.partition(":")
+        return getattr(importlib.import_module(module), function)
+
+
+_LAYERS = "mimic_viz.rerun.layers"
+
+LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
+    Layer("image", "the camera stream (encoded JPEG, passed through)", True, (CAMERA,),
+          f"{_LAYERS}:log_image", (E.IMAGE,), (CAMERA_VIEW,)),
+    Layer("depth", "metric depth per frame", True, (DEPTH,),
+          f"{_LAYERS}:log_depth", (E.DEPTH,), (DEPTH_VIEW,)),
+    Layer("semantic", "semantic classes per frame", True, (SEMANTIC,),
+          f"{_LAYERS}:log_semantic", (E.SEMANTIC,), (SEMANTIC_VIEW,)),
+    Layer("pose", "robot pose, body, camera frustum and odometry path (3-D)", True, (TRAJECTORY,),
+          f"{_LAYERS}:log_pose", (E.WORLD, E.EGO, E.EGO_BODY, E.EGO_CAMERA, E.PATH_ODOMETRY), (WORLD_VIEW,)),
+    Layer("gps", "GPS path and fixes, GPS-odometry disagreement", True, (GPS,),
+          f"{_LAYERS}:log_gps", (E.WORLD, E.PATH_GPS, E.GPS_FIX, E.GPS_ERROR), (WORLD_VIEW, GPS_SERIES_VIEW)),
+    Layer("future", "ground-truth future (8 s) in 3-D and projected into the fisheye", True, (CAMERA, TRAJECTORY),
+          f"{_LAYERS}:log_future", (E.FUTURE, E.IMAGE_FUTURE, E.IMAGE_FUTURE_MARKS), (CAMERA_VIEW, WORLD_VIEW)),
+    Layer("cloud", "coloured point cloud from depth, every few frames", True, (DEPTH,),
+          f"{_LAYERS}:log_cloud", (E.CLOUD,), (WORLD_VIEW,)),
+    Layer("series", "speed and yaw rate", True, (TRAJECTORY,),
+          f"{_LAYERS}:log_series", (E.SPEED, E.YAW_RATE), (MOTION_VIEW,)),
+    Layer("labels", "curation labels and simulator truth as lanes and text", True, (CATALOG_OR_TRUTH,),
+          f"{_LAYERS}:log_labels",
+          (E.CURATED_BEHAVIOR, E.CURATED_ABNORMAL, E.CURATED_KEEP, E.TRUTH_BEHAVIOR, E.TRUTH_ABNORMAL,
+           E.CHECK_BEHAVIOR, E.CHECK_ABNORMAL, E.LABEL_LOG), (LABELS_VIEW, LABEL_LOG_VIEW)),
+    Layer("goal", "the catalog's goal point, in 3-D and in the image", True, (CATALOG,),
+          f"{_LAYERS}:log_goal", (E.GOAL, E.IMAGE_GOAL), (CAMERA_VIEW, WORLD_VIEW)),
+    Layer("map", "GPS on a map (the viewer needs internet map tiles)", False, (GPS,),
+          f"{_LAYERS}:log_map", (E.MAP_PATH, E.MAP_EGO), (MAP_VIEW,)),
+    Layer("expansion", "perturbed windows: shifted paths, recovery labels, synthesised views with holes, relit (slow)",
+          False, (CAMERA,), "mimic_viz.rerun.expansion:log_expansion",
+          (E.EXPANSION_ORIGINAL, E.EXPANSION_PERTURBED, E.EXPANSION_HOLES, E.EXPANSION_RELIT,
+           E.EXPANSION_RECORDED_PATH, E.EXPANSION_PERTURBED_PATH, E.EXPANSION_LABEL_PATH),
+          (EXPANSION_ORIGINAL_VIEW, EXPANSION_PERTURBED_VIEW, EXPANSION_RELIT_VIEW, WORLD_VIEW)),
+)}
+
+
+def default_layers() -> tuple[str, ...]:
+    """The layers ``mimic view`` logs without ``--layers``."""
+    return tuple(name for name, layer in LAYERS.items() if layer.default)
+
+
+def available_layers(excerpt, layers) -> tuple[tuple[str, ...], dict[str, str]]:
+    """Split requested layer names into those ``excerpt`` can fill and those skipped (name -> why)."""
+    ok, skipped = [], {}
+    for name in layers:
+        why = LAYERS[name].missing(excerpt)
+        if why:
+            skipped[name] = why
+        else:
+            ok.append(name)
+    return tuple(ok), skipped
+
+
+def views_of(layers) -> list[View]:
+    """The views that show ``layers`` (names), each once, in the order the layers name them."""
+    return list(dict.fromkeys(view for name in layers for view in LAYERS[name].views))
+
+
+def layers_help() -> str:
+    """The layers paragraph of ``mimic view --help``."""
+    return "Layers: " + "; ".join(f"{n} ({'default' if layer.default else 'opt-in'}): {layer.help}"
+                                  for n, layer in LAYERS.items()) + "."

@@ -1,0 +1,182 @@
+"""The layer registry: one record per layer is all a layer needs, and the records agree with what is logged."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+from conftest import make_catalog
+from rrd import rrd_summary
+
+from mimic_viz.rerun import blueprint, registry
+from mimic_viz.rerun.registry import COLUMNS, LAYERS, VIEW_KINDS, Layer, View
+from mimic_viz.rerun.timeline import time_columns
+
+pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
+
+
+def _under(path: str, origin: str) -> bool:
+    return path == origin or path.startswith(origin.rstrip("/") + "/")
+
+
+def _blueprint_views(node) -> list:
+    """Every view in a blueprint (or container), depth first."""
+    if isinstance(node, rrb.Blueprint):
+        return _blueprint_views(node.root_container)
+    if isinstance(node, rrb.Container):
+        return [v for child in node.contents for v in _blueprint_views(child)]
+    return [node]
+
+
+@pytest.fixture(scope="module")
+def drive_log(tmp_path_factory):
+    """16 s, 96x54, a clean drive: long enough for the expansion's windows (3 s history + 8 s future)."""
+    from mimic_core.sim.driver import QuirkConfig
+    from mimic_core.sim.simulate import SimConfig, simulate_log
+
+    q = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0, spin_rate_per_min=0.0,
+                    heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate_log(tmp_path_factory.mktemp("registry") / "drive.mcap",
+                            SimConfig(seconds=16.0, seed=2, width=96, height=54, quirks=q)).path
+
+
+# -- the records agree with each other and with the blueprint --------------------------------------
+
+
+def test_every_logger_resolves_to_its_log_function():
+    for name, layer in LAYERS.items():
+        fn = layer.log_function()
+        assert fn.__name__ == f"log_{name}", layer.logger
+        assert list(inspect.signature(fn).parameters)[:3] == ["rec", "excerpt", "opts"], layer.logger
+
+
+def test_every_entity_is_shown_by_one_of_its_layers_views():
+    for name, layer in LAYERS.items():
+        assert layer.views and layer.entities, name
+        assert len(set(layer.entities)) == len(layer.entities), name
+        for path in layer.entities:
+            assert any(_under(path, v.origin) for v in layer.views), f"{name}: {path} is in none of its views"
+
+
+def test_views_are_placed_once_and_every_view_is_used():
+    declared = {n: v for n, v in vars(registry).items() if isinstance(v, View)}
+    used = {v for layer in LAYERS.values() for v in layer.views}
+    assert used == set(declared.values()), "a View constant no layer names, or a view declared inline"
+    places = [(v.column, v.row, v.position) for v in used]
+    assert len(places) == len(set(places)), "two views in the same place"
+    for v in used:
+        assert v.kind in VIEW_KINDS and v.kind in blueprint.VIEW_CLASSES, v
+        assert v.column in COLUMNS and v.column in blueprint.COLUMN_SHARES, v
+        same_row = [w for w in used if (w.column, w.row) == (v.column, v.row)]
+        assert len({w.tabs for w in same_row}) == 1, f"row {v.column}/{v.row} mixes tabs and side by side"
+
+
+def test_blueprint_shows_exactly_the_views_of_its_layers():
+    for name, layer in LAYERS.items():
+        shown = {(type(v).__name__, v.name, str(v.origin)) for v in _blueprint_views(blueprint.make_blueprint([name]))}
+        want = {(type(blueprint.make_view(v)).__name__, v.title, v.origin) for v in layer.views}
+        assert shown == want, name
+    everything = _blueprint_views(blueprint.make_blueprint(list(LAYERS)))
+    assert len(everything) == len(registry.views_of(LAYERS))
+
+
+def test_help_lists_every_layer_from_its_record():
+    from mimic_viz.rerun.options import layers_help
+
+    text = layers_help()
+    for name, layer in LAYERS.items():
+        assert f"{name} ({'default' if layer.default else 'opt-in'}): {layer.help}" in text
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["view", "--help"]])
+def test_cli_help_does_not_import_rerun(argv):
+    code = ("import json, sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
+            "print(json.dumps({'rc': rc, 'modules': sorted(sys.modules)}), file=sys.stderr)")
+    r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=60)
+    report = json.loads(r.stderr.strip().splitlines()[-1])
+    assert report["rc"] == 0, r.stderr
+    rerun = [m for m in report["modules"] if m == "rerun" or m.startswith("rerun.")]
+    assert not rerun, f"mimic {' '.join(argv)} imported {rerun[:5]}"
+    assert "mimic_viz.rerun.registry" in report["modules"]  # the help was built from the records
+    if argv[0] == "view":
+        assert "expansion (opt-in)" in r.stdout.replace("\n", " ")
+
+
+# -- what is logged is what is declared -----------------------------------------------------------
+
+
+def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, tmp_path):
+    from mimic_viz.rerun import Output, view_logs
+
+    catalog = make_catalog(drive_log)
+    logged: set[str] = set()
+    for name, layer in LAYERS.items():
+        (res,) = view_logs([drive_log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog)
+        assert res.rows.get(name, 0) > 0, f"{name}: {res.skipped}"
+        paths = {p.lstrip("/") for p in rrd_summary(res.path) if not p.startswith("/__")}
+        assert paths <= set(layer.entities), f"{name} logs undeclared {sorted(paths - set(layer.entities))}"
+        logged |= paths
+    declared = {p for layer in LAYERS.values() for p in layer.entities}
+    assert logged == declared, f"declared but never logged: {sorted(declared - logged)}"
+
+
+def test_a_layer_skipped_says_which_need_is_missing(tmp_path):
+    from mimic_core.io import open_log
+    from mimic_core.io.synthetic import write_synthetic_log
+    from mimic_viz.excerpt import LogExcerpt
+
+    path = tmp_path / "plain.mcap"
+    write_synthetic_log(path, seconds=1.0, width=64, height=36)
+    with open_log(path) as log:
+        use, skipped = registry.available_layers(LogExcerpt(log), list(LAYERS))
+    assert skipped["goal"] == "no --catalog given"
+    assert skipped["labels"] == "no --catalog given and the log has no /sim/truth"
+    assert set(use) | set(skipped) == set(LAYERS) and not set(use) & set(skipped)
+
+
+# -- adding a layer: one record and one function -----------------------------------------------------
+
+PROBE_PATH = "world/probe"
+PROBE_VIEW = View("Probe: distance driven (m)", "time_series", "probe", "right", 4)
+
+
+def log_probe(rec, excerpt, opts) -> int:
+    """A layer that is not in the project: the distance driven, in 3-D and as a series."""
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
+    dist = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(tr.x[idx]), np.diff(tr.y[idx])))])
+    cols = time_columns(excerpt, tr.t_ns[idx])
+    rec.send_columns(PROBE_PATH, indexes=cols, columns=rr.Points3D.columns(
+        positions=np.column_stack([tr.x[idx], tr.y[idx], dist * 0.01])))
+    rec.send_columns("probe/distance", indexes=cols, columns=rr.Scalars.columns(scalars=dist))
+    return len(idx)
+
+
+def test_a_new_layer_is_one_record_and_one_function(monkeypatch, sim_log, tmp_path):
+    from mimic_viz.rerun import Output, parse_layers, view_logs
+    from mimic_viz.rerun.options import layers_help
+
+    probe = Layer("probe", "distance driven so far", False, (registry.TRAJECTORY,), f"{__name__}:log_probe",
+                  (PROBE_PATH, "probe/distance"), (registry.WORLD_VIEW, PROBE_VIEW))
+    monkeypatch.setitem(LAYERS, "probe", probe)
+
+    assert "probe (opt-in): distance driven so far" in layers_help()
+    assert "probe" in parse_layers("all") and "probe" not in parse_layers(None)
+    (res,) = view_logs([sim_log], Output(save=tmp_path / "probe.rrd"), layers="pose,probe")
+    assert res.rows["probe"] == res.rows["pose"] > 0
+    s = rrd_summary(res.path)
+    assert s[f"/{PROBE_PATH}"]["rows"] == res.rows["probe"] and s["/probe/distance"]["rows"] == res.rows["probe"]
+    titles = [v.name for v in _blueprint_views(blueprint.make_blueprint(["pose", "probe"]))]
+    assert titles == [registry.WORLD_VIEW.title, PROBE_VIEW.title]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        probe.name = "other"  # records are values: a layer is changed by editing its one record
