@@ -277,9 +277,10 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not sel:
         return 0
     sel = np.asarray(sel)
+    radii = np.full(sum(lengths), RERUN.cloud_point_m, np.float32)
     rec.send_columns(E.CLOUD, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
                      columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
-                                                 radii=np.full(sum(lengths), RERUN.cloud_point_m, np.float32)).partition(lengths))
+                                                 radii=radii).partition(lengths))
     return len(sel)
 
 
@@ -320,8 +321,8 @@ def log_map(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.lat[idx])]
     if not len(ok):
         return 0
-    rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
-                                          colors=[style.GPS.rgb], radii=rr.Radius.ui_points(RERUN.map_path_ui)), static=True)
+    rec.log(E.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])], colors=[style.GPS.rgb],
+                                          radii=rr.Radius.ui_points(RERUN.map_path_ui)), static=True)
     rec.send_columns(E.MAP_EGO, indexes=time_columns(excerpt, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
         positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(style.EGO.rgb, (len(ok), 1))))
     return len(ok)
