@@ -1,14 +1,10 @@
-"""Where every layer puts its data: entity paths, timelines, colours, class tables.
+"""Where every layer puts its data: entity paths and the semantic class table.
 
-One place for the names the layers write and the blueprint reads, so a layer
-and its view can never drift apart.
+One place for the paths the layers write and the registry's records and views
+name (:mod:`.registry`), so a layer and its view can never drift apart.
 """
 
 from __future__ import annotations
-
-#: Timelines of every recording: camera frame number and the log's own clock.
-FRAME_TIMELINE = "frame"
-TIME_TIMELINE = "log_time"
 
 # -- camera (2-D) --------------------------------------------------------------
 CAMERA = "camera"
@@ -51,29 +47,15 @@ CHECK_BEHAVIOR = "labels/check/behavior"
 CHECK_ABNORMAL = "labels/check/abnormal"
 LABEL_LOG = "text/labels"  # TextLog: label changes and disagreements
 
-# -- colours (RGB), shared with the figures ------------------------------------------
-BEHAVIOR_COLORS = {
-    "straight": (120, 144, 156),
-    "turn_left": (255, 152, 0),
-    "turn_right": (156, 39, 176),
-    "stopped": (229, 57, 53),
-    "reversing": (121, 85, 72),
-}
-ABNORMAL_COLORS = {
-    "normal": (200, 230, 201),
-    "spin_in_place": (244, 67, 54),
-    "reversing": (121, 85, 72),
-    "heading_flip": (233, 30, 99),
-    "gps_jump": (33, 150, 243),
-    "time_gap": (96, 125, 139),
-}
-KEEP_COLORS = {"kept": (67, 160, 71), "dropped": (189, 189, 189)}
-CHECK_COLORS = {"agree": (129, 199, 132), "disagree": (229, 57, 53)}
-TRUTH_FUTURE_COLOR = (255, 214, 0)  # ground-truth future line (yellow, visible on grey pavement)
-GOAL_COLOR = (0, 229, 255)
-ODOMETRY_COLOR = (30, 136, 229)
-GPS_COLOR = (255, 112, 67)
-EGO_COLOR = (38, 198, 218)
+# -- expansion: perturbed windows beside the recorded ones ---------------------------
+EXPANSION = "expansion"
+EXPANSION_ORIGINAL = "expansion/original"  # Image: the current history frame at the output size
+EXPANSION_PERTURBED = "expansion/perturbed"  # Image: the view synthesised from the shifted pose
+EXPANSION_HOLES = "expansion/perturbed/holes"  # SegmentationImage: 1 = filled, 2 = still empty
+EXPANSION_RELIT = "expansion/relit"  # Image: the perturbed view relit
+EXPANSION_RECORDED_PATH = "world/expansion/recorded"  # LineStrips3D: the window's recorded path
+EXPANSION_PERTURBED_PATH = "world/expansion/perturbed"  # LineStrips3D: its shifted history
+EXPANSION_LABEL_PATH = "world/expansion/label"  # LineStrips3D: the recovery label
 
 #: Coco semantic classes (DESIGN.md): id -> (name, RGB).
 SEMANTIC_CLASSES = {

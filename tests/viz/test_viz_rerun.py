@@ -13,7 +13,8 @@ from rrd import rrd_summary, rrd_verify
 
 from mimic_core.errors import ConfigError
 from mimic_viz.rerun import entities
-from mimic_viz.rerun import LogScene, Output, load_catalog, parse_layers, view_logs
+from mimic_viz.excerpt import LogExcerpt, load_catalog
+from mimic_viz.rerun import Output, parse_layers, view_logs
 
 pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
 
@@ -151,8 +152,8 @@ def test_catalog_tolerates_missing_optional_columns(sim_log):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with open_log(sim_log) as log:
-            sc = LogScene(log, catalog=df)
-            assert len(sc.catalog) == 0 or sc.catalog["log"].to_list() == ["log_000.mcap"]
+            excerpt = LogExcerpt(log, catalog=df)
+            assert len(excerpt.catalog) == 0 or excerpt.catalog["log"].to_list() == ["log_000.mcap"]
 
 
 def test_cli_view_without_torch(sim_log, tmp_path):
@@ -167,3 +168,27 @@ def test_cli_view_without_torch(sim_log, tmp_path):
     r = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "view", str(sim_log), "--save", str(out),
                         "--layers", "nope"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and r.stderr.strip().startswith("error:") and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_rerun_draws_the_palettes_colours(full_rrd):
+    """The recording's colours are the palette's (the figures and clips draw from the same one)."""
+    from rerun.chunk import RrdReader
+
+    from mimic_viz import style
+
+    def packed(c) -> int:
+        r, g, b, a = c.rgba()
+        return (r << 24) | (g << 16) | (b << 8) | a
+
+    out, _ = full_rrd
+    want = {f"/{entities.FUTURE}": style.TRUTH, f"/{entities.GOAL}": style.GOAL,
+            f"/{entities.PATH_ODOMETRY}": style.ODOMETRY, f"/{entities.GPS_FIX}": style.GPS}
+    seen = {}
+    for ch in RrdReader(str(out)).stream().collect().stream():
+        if ch.entity_path in want:
+            rb = ch.to_record_batch()
+            col = [n for n in rb.schema.names if n.endswith(":colors")]
+            if col:
+                seen.setdefault(ch.entity_path, set()).update(
+                    v for row in rb.column(col[0]).to_pylist() if row for v in row)
+    assert seen == {path: {packed(c)} for path, c in want.items()}
