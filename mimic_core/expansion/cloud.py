@@ -16,11 +16,10 @@ import numpy as np
 from mimic_core.errors import ShapeError, check_shape
 from mimic_core.expansion.depth import DepthMap, pixel_rays
 from mimic_core.geometry import SE3
+from mimic_core.semantics import DYNAMIC_IDS
 
 #: Distance (m) at which points of unknown depth are placed (parallax-free at robot scale).
 FAR_M = 1.0e4
-#: Coco ids of things that move on their own (people, riders, vehicles): left out of fused neighbour frames.
-DYNAMIC_CLASSES = (2, 3, 4)
 
 
 @dataclass
@@ -100,7 +99,7 @@ def camera_poses(ego_poses: SE3, mount) -> SE3:
 
 
 def fuse_neighbours(primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]],
-                    dynamic_classes=DYNAMIC_CLASSES) -> PointCloud:
+                    dynamic_classes=DYNAMIC_IDS) -> PointCloud:
     """Neighbour frames' clouds (each with its T_world_cam) brought into the primary camera frame.
 
     Far points and points of moving classes (when labelled) are left out: the

@@ -40,9 +40,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError, check_shape
 from mimic_core.expansion.errors import ExpansionError
-
-#: Coco ids treated as foreground: person, rider, vehicle, obstacle, FOD
-FOREGROUND_CLASSES = (2, 3, 4, 15, 16)
+from mimic_core.semantics import FOREGROUND_IDS
 
 
 @dataclass(frozen=True)
@@ -111,7 +109,7 @@ def foreground_mask(shape: tuple[int, int], semantic: np.ndarray | None = None, 
     fg = np.zeros(shape, bool)
     if semantic is not None:
         check_shape("semantic", semantic, shape)
-        fg |= np.isin(semantic, FOREGROUND_CLASSES)
+        fg |= np.isin(semantic, FOREGROUND_IDS)
     if depth is not None:
         check_shape("depth", depth, shape)
         fg |= (depth > 0) & (depth < near_m)

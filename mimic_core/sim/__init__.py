@@ -1,8 +1,7 @@
 """Synthetic sidewalk world, fisheye renderer and teleoperation driver -> MCAP logs."""
 
-from mimic_core.sim.classes import CLASS_NAMES, CocoClass
 from mimic_core.sim.render import Renderer, render
 from mimic_core.sim.scene import Pedestrian, Scene
 from mimic_core.sim.world import generate_scene
 
-__all__ = ["CLASS_NAMES", "CocoClass", "Pedestrian", "Renderer", "Scene", "generate_scene", "render"]
+__all__ = ["Pedestrian", "Renderer", "Scene", "generate_scene", "render"]

@@ -27,7 +27,7 @@ and time give the same bytes.
 
 Outputs (H, W): ``rgb`` uint8 (H, W, 3); ``depth`` float32 metres, the
 camera-frame z (OpenCV optical axis) of the hit point, 0 where unknown (sky);
-``semantic`` uint8 Coco class ids (:class:`~mimic_core.sim.classes.CocoClass`).
+``semantic`` uint8 Coco class ids (:class:`~mimic_core.semantics.CocoClass`).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2, SE3, CameraMount
 from mimic_core.sim import _kernels as K
 from mimic_core.sim import scene as S
-from mimic_core.sim.classes import CocoClass
+from mimic_core.semantics import CocoClass
 
 TWO_PI = 2.0 * math.pi
 USE_NUMBA = K.HAVE_NUMBA

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.sim.classes import CocoClass as C
+from mimic_core.semantics import CocoClass as C
 
 RAISED_H = 0.15
 """Height of curbs, sidewalks and grass above the road surface (metres)."""

@@ -31,7 +31,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
-from mimic_core.sim.classes import CLASS_NAMES
+from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
 from mimic_core.sim.render import Renderer
 from mimic_core.sim.scene import LIGHTINGS, Scene

@@ -6,6 +6,8 @@ and its view can never drift apart.
 
 from __future__ import annotations
 
+from mimic_core.semantics import CLASSES
+
 #: Timelines of every recording: camera frame number and the log's own clock.
 FRAME_TIMELINE = "frame"
 TIME_TIMELINE = "log_time"
@@ -75,24 +77,5 @@ ODOMETRY_COLOR = (30, 136, 229)
 GPS_COLOR = (255, 112, 67)
 EGO_COLOR = (38, 198, 218)
 
-#: Coco semantic classes (DESIGN.md): id -> (name, RGB).
-SEMANTIC_CLASSES = {
-    0: ("UNKNOWN", (0, 0, 0)),
-    1: ("EGO_OCCLUSION", (60, 60, 60)),
-    2: ("ACTOR_PERSON", (220, 20, 60)),
-    3: ("ACTOR_RIDER", (255, 0, 0)),
-    4: ("ACTOR_VEHICLE", (0, 0, 142)),
-    6: ("GROUND_CURB", (196, 196, 196)),
-    7: ("GROUND_CROSSWALK", (255, 255, 255)),
-    8: ("GROUND_DRIVEWAY", (170, 120, 50)),
-    9: ("GROUND_NATURAL", (107, 142, 35)),
-    10: ("GROUND_SIDEWALK", (244, 35, 232)),
-    11: ("GROUND_ROAD", (128, 64, 128)),
-    12: ("GROUND_ROAD_GUTTER", (90, 40, 90)),
-    14: ("OBJECT_TRAFFIC_LIGHT", (250, 170, 30)),
-    15: ("OBJECT_OBSTACLE", (220, 220, 0)),
-    16: ("OBJECT_FOD", (255, 128, 0)),
-    17: ("VEGETATION_OBSTACLE", (0, 160, 0)),
-    19: ("STATIC_STRUCTURE", (70, 70, 70)),
-    20: ("SKY", (70, 130, 180)),
-}
+#: Coco semantic classes: id -> (name, RGB), from the one class table.
+SEMANTIC_CLASSES = {c.id: (c.name, c.color) for c in CLASSES}

@@ -8,7 +8,8 @@ from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, wo
 import importlib
 
 R = importlib.import_module("mimic_core.sim.render")  # the module (the package exports the function)
-from mimic_core.sim import CocoClass, Renderer, Scene, generate_scene, render
+from mimic_core.semantics import CocoClass
+from mimic_core.sim import Renderer, Scene, generate_scene, render
 from mimic_core.sim.simulate import build, SimConfig, default_mount, true_pose
 
 CAM = coco_front_camera(96, 54)
