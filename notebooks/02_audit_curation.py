@@ -11,8 +11,8 @@ import polars as pl
 from _nb import catalog_path, setup
 
 from mimic_core.io import open_log
+from mimic_core.io.truth import read_truth
 from mimic_viz.figures import plot_curation_stats
-from mimic_viz.rerun import read_truth
 
 logs, out = setup()
 cat = pl.read_parquet(catalog_path(logs))

@@ -23,8 +23,9 @@ import polars as pl
 from mimic_core.curation import samples as S
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
-from mimic_core.curation.truth import TRUTH_TOPIC, read_truth, truth_at
+from mimic_core.curation.truth import truth_at
 from mimic_core.errors import MimicError, NoCameraError
+from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 CATALOG_COLUMNS = (
     "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",

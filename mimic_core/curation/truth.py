@@ -1,34 +1,23 @@
-"""Simulator ground truth (``/sim/truth``), for auditing curation against it."""
+"""Curation's view of the simulator's truth: the true labels at each sample time, for the audit.
+
+The truth itself is read by :func:`mimic_core.io.truth.read_truth`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-TRUTH_TOPIC = "/sim/truth"
-
-
-def read_truth(log):
-    """(t_ns (F,), behavior (F,) object, abnormal (F,) bool, abnormal_kind (F,) object) or None."""
-    if TRUTH_TOPIC not in {c.topic for c in log.channels}:
-        return None
-    t, beh, ab, kind = [], [], [], []
-    for ts, msg in log.messages(TRUTH_TOPIC):
-        if not isinstance(msg, dict):
-            continue
-        t.append(int(msg.get("t_ns", ts)))
-        beh.append(msg.get("behavior"))
-        ab.append(bool(msg.get("abnormal", False)))
-        kind.append(msg.get("abnormal_kind"))
-    if not t:
-        return None
-    order = np.argsort(np.asarray(t, np.int64), kind="stable")
-    return (np.asarray(t, np.int64)[order], np.asarray(beh, object)[order], np.asarray(ab, bool)[order],
-            np.asarray(kind, object)[order])
-
 
 def truth_at(sample_t_ns: np.ndarray, truth, margin_s: float):
-    """Truth per sample: behavior at the sample's frame, abnormal if any truth frame within +-margin is."""
-    tt, beh, ab, kind = truth
+    """Truth per sample: behavior at the sample's frame, abnormal if any truth frame within +-margin is.
+
+    sample_t_ns (S,) int64; truth: the DataFrame of :func:`~mimic_core.io.truth.read_truth`.
+    Returns behavior (S,) object, abnormal (S,) bool, abnormal_kind (S,) object (None when normal).
+    """
+    tt = truth["t_ns"].to_numpy()
+    beh = np.asarray(truth["behavior"].to_list(), object)
+    ab = truth["abnormal"].to_numpy()
+    kind = np.asarray(truth["abnormal_kind"].to_list(), object)
     j = np.clip(np.searchsorted(tt, sample_t_ns), 0, len(tt) - 1)
     jm = np.clip(j - 1, 0, len(tt) - 1)
     near = np.where(np.abs(tt[jm] - sample_t_ns) < np.abs(tt[j] - sample_t_ns), jm, j)

@@ -32,20 +32,22 @@ from mimic_core.expansion.perturb import PerturbConfig
 from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
+from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
 PSNR_GOAL_DB = 25.0
 UNFILLED_GOAL = 0.05
 
 
-def _truth_poses(log) -> dict[int, dict]:
-    from mimic_core.sim.simulate import TRUTH_TOPIC
-
-    out = {}
-    for _t, msg in log.messages(TRUTH_TOPIC):
-        out[int(msg["frame"])] = msg
-    if not out:
+def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
+    """Camera frame -> true ego pose (x, y, z, yaw) in the scene frame, from :func:`read_truth`."""
+    truth = read_truth(log)
+    if truth is None:
         raise ExpansionError(f"{log.path}: no {TRUTH_TOPIC} messages (the audit needs a simulated log)")
+    out = {}
+    for k, *pose in truth.select("frame", "x", "y", "z", "yaw").iter_rows():
+        if k is not None and all(v is not None and math.isfinite(v) for v in pose):
+            out[int(k)] = tuple(pose)  # a later message of the same frame wins
     return out
 
 
@@ -115,8 +117,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 tr = truth.get(k)
                 if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
                     continue
-                pose = tr["pose"]
-                T_true = SE3.from_se2(SE2(pose["x"], pose["y"], pose["yaw"]), pose["z"])
+                x, y, z, yaw = tr
+                T_true = SE3.from_se2(SE2(x, y, yaw), z)
                 T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
                 t_frame = int(log.frames.t_ns[k])
                 true = resize_image(renderer.render(scene, T_pert, t_frame)[0], scfg.size)

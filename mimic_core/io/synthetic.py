@@ -12,6 +12,7 @@ import os
 import cv2
 import numpy as np
 
+from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.io.writer import LogWriter
 
 T0_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z
@@ -99,7 +100,7 @@ def write_state_log(path: str | os.PathLike, t_ns: np.ndarray, x: np.ndarray, y:
             wr.write_odometry(int(t_ns[k]), x[k], y[k], yaw[k], v[k], w[k])
             wr.write_image(int(t_ns[k]), jpeg)
             if truth is not None:
-                wr.write_json("/sim/truth", int(t_ns[k]), truth[k], "mimic.sim.Truth")
+                wr.write_json(TRUTH_TOPIC, int(t_ns[k]), truth[k], "mimic.sim.Truth", TRUTH_SCHEMA)
             while gps_t_ns is not None and gi < len(gps_t_ns) and gps_t_ns[gi] <= t_ns[k]:
                 lat, lon, alt = enu.to_geodetic(gps_en[gi, 0], gps_en[gi, 1], 0.0)
                 wr.write_gps(int(gps_t_ns[gi]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]),

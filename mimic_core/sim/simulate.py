@@ -13,7 +13,7 @@ with :class:`~mimic_core.io.writer.LogWriter`:
   ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
   active), ``pose`` (true ego pose in the scene frame, which is also the odometry
   frame: x, y, z, yaw; roll = pitch = 0), ``v``,
-  ``w`` (true), ``scene_topic``.
+  ``w`` (true), ``scene_topic``; its schema and reader are in :mod:`mimic_core.io.truth`.
 
 Deterministic: the same config gives the same bytes of image data.
 """
@@ -31,6 +31,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
+from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
 from mimic_core.sim.render import Renderer
@@ -42,24 +43,10 @@ SIM_VERSION = "4"
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
 reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped."""
-TRUTH_TOPIC = "/sim/truth"
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
 """Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""
-
-TRUTH_SCHEMA = {
-    "type": "object",
-    "properties": {
-        "t_ns": {"type": "integer"}, "frame": {"type": "integer"},
-        "behavior": {"type": "string", "enum": ["stopped", "reversing", "turn_left", "turn_right", "straight"]},
-        "abnormal": {"type": "boolean"},
-        "abnormal_kind": {"type": ["string", "null"], "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None]},
-        "quirks": {"type": "array", "items": {"type": "string"}},
-        "pose": {"type": "object"}, "v": {"type": "number"}, "w": {"type": "number"},
-        "scene_topic": {"type": "string"},
-    },
-}
 
 
 def default_mount() -> CameraMount:
@@ -299,4 +286,4 @@ def load_scene(path) -> Scene:
 
 
 __all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed", "parse_size",
-           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "TRUTH_TOPIC", "SCENE_TOPIC"]
+           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "SCENE_TOPIC"]

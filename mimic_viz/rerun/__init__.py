@@ -20,7 +20,7 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "LogScene": "scene", "load_catalog": "scene", "catalog_rows": "scene", "read_truth": "scene",
+    "LogScene": "scene", "load_catalog": "scene", "catalog_rows": "scene",
     "LAYERS": "layers", "DEFAULT_LAYERS": "layers", "LayerOptions": "layers", "time_columns": "layers",
     "log_image": "layers", "log_depth": "layers", "log_semantic": "layers", "log_pose": "layers",
     "log_gps": "layers", "log_future": "layers", "log_cloud": "layers", "log_series": "layers",

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.rerun.scene import TRUTH_TOPIC, LogScene
+from mimic_core.io.truth import TRUTH_TOPIC, has_truth
+from mimic_viz.rerun.scene import LogScene
 
 APPLICATION_ID = "mimic"
 
@@ -90,7 +91,7 @@ def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str
             why = "the log has no GPS topic"
         elif name == "goal" and scene._catalog_src is None:
             why = "no --catalog given"
-        elif name == "labels" and scene._catalog_src is None and TRUTH_TOPIC not in {c.topic for c in log.channels}:
+        elif name == "labels" and scene._catalog_src is None and not has_truth(log):
             why = f"no --catalog given and the log has no {TRUTH_TOPIC}"
         if why:
             skipped[name] = why

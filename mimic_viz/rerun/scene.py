@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_core.curation.truth import TRUTH_TOPIC  # noqa: F401 - re-exported to recording.py
+from mimic_core.io.truth import read_truth
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
@@ -84,26 +84,6 @@ def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: in
     if end_ns is not None:
         rows = rows.filter(pl.col("t_ns") < end_ns)
     return rows.sort("t_ns")
-
-
-def read_truth(log):
-    """The simulator's truth labels of a log (one row per camera frame), or None when it has none.
-
-    Columns: ``t_ns``, ``behavior``, ``abnormal``, ``abnormal_kind`` (read by
-    :func:`mimic_core.curation.truth.read_truth`).
-    """
-    import polars as pl
-
-    from mimic_core.curation.truth import read_truth as read_truth_arrays
-
-    truth = read_truth_arrays(log)
-    if truth is None:
-        return None
-    t, beh, ab, kind = truth
-    return pl.DataFrame({"t_ns": t, "behavior": list(beh), "abnormal": ab,
-                         "abnormal_kind": [str(k) if k else None for k in kind]},
-                        schema={"t_ns": pl.Int64, "behavior": pl.Utf8, "abnormal": pl.Boolean,
-                                "abnormal_kind": pl.Utf8})
 
 
 # -- geometry helpers (numpy) ------------------------------------------------------------
@@ -261,7 +241,7 @@ class LogScene:
 
     @cached_property
     def truth(self):
-        """The simulator's truth labels in range (polars), or None."""
+        """The simulator's truth in range (polars, :func:`mimic_core.io.truth.read_truth`'s columns), or None."""
         if not self._want_truth:
             return None
         df = read_truth(self.log)

@@ -81,3 +81,37 @@ def test_batch_and_config_errors(tmp_path):
         SimConfig(encoding="json")
     with pytest.raises(ConfigError, match="size"):
         simulate_logs(tmp_path, 1, 1.0, size="big")
+
+
+def test_truth_reader_gives_what_the_simulator_wrote(tiny_logs):
+    from mimic_core.io.truth import read_truth
+    from mimic_core.sim.simulate import build, truth_messages
+
+    r = tiny_logs["protobuf"]
+    with open_log(r.path) as log:
+        df = read_truth(log)
+    want = truth_messages(*build(SimConfig(seconds=2.0, seed=5, width=96, height=54)))
+    assert df["frame"].to_list() == [m["frame"] for m in want]
+    assert df["behavior"].to_list() == [m["behavior"] for m in want]
+    assert df["abnormal_kind"].to_list() == [m["abnormal_kind"] for m in want]
+    for c in ("x", "y", "z", "yaw"):
+        np.testing.assert_allclose(df[c].to_numpy(), [m["pose"][c] for m in want])
+    np.testing.assert_allclose(df["v"].to_numpy(), [m["v"] for m in want])
+
+
+def test_viewer_and_curation_see_the_same_truth(tiny_logs, tmp_path):
+    import polars as pl
+
+    from mimic_core.curation import curate
+    from mimic_core.curation.truth import truth_at
+    from mimic_core.io.truth import read_truth
+    from mimic_viz.rerun.scene import LogScene
+
+    r = tiny_logs["protobuf"]
+    with open_log(r.path) as log:
+        df = read_truth(log)
+        shown = LogScene(log).truth
+    assert shown.equals(df)  # the whole log is in range
+    cat = pl.read_parquet(curate([r.path], tmp_path / "c.parquet").catalog)
+    beh, _, _ = truth_at(cat["t_ns"].to_numpy(), df, 0.5)
+    assert cat["truth_behavior"].to_list() == list(beh)

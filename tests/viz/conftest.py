@@ -29,7 +29,7 @@ def make_catalog(log_path, wrong_from_s: float = 1.0, wrong_to_s: float = 2.0) -
     """A small catalog of one log: 5 Hz rows with truth labels, except a stretch labelled wrongly
     (``turn_left``, abnormal ``gps_jump``, dropped) so curated-vs-truth disagreement is visible."""
     from mimic_core.io import open_log
-    from mimic_viz.rerun.scene import read_truth
+    from mimic_core.io.truth import read_truth
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
