@@ -25,6 +25,7 @@ from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.truth import truth_at
 from mimic_core.errors import MimicError, NoCameraError
+from mimic_core.io.atomic import atomic_write
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 CATALOG_COLUMNS = (
@@ -245,10 +246,8 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         catalog = assign_weights(pl.concat(parts, how="vertical_relaxed")).sort("log", "t_ns")
     else:
         catalog = pl.LazyFrame(schema=CATALOG_SCHEMA)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    catalog.sink_parquet(tmp)
-    os.replace(tmp, out)
+    with atomic_write(out) as tmp:
+        catalog.sink_parquet(tmp)
     res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
 

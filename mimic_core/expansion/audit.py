@@ -32,6 +32,7 @@ from mimic_core.expansion.perturb import PerturbConfig
 from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
+from mimic_core.io.atomic import atomic_write
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
@@ -149,11 +150,11 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                         hole[view.hole] = (255, 160, 0)
                         hole[view.unfilled] = (255, 0, 0)
                         stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
+                        panel = np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)
                         for name, img in (("synth", view.image), ("true", true), ("diff", diff.astype(np.uint8)),
-                                          ("holes", hole), ("original", orig)):
-                            cv2.imwrite(str(dump_dir / f"{stem}_{name}.png"), img[..., ::-1])
-                        cv2.imwrite(str(dump_dir / f"{stem}_panel.png"),
-                                    np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)[..., ::-1])
+                                          ("holes", hole), ("original", orig), ("panel", panel)):
+                            with atomic_write(dump_dir / f"{stem}_{name}.png") as tmp:
+                                cv2.imwrite(str(tmp), img[..., ::-1])
             if progress is not None:
                 progress(wi + 1, len(times))
     return summarize(str(path), per_frame, floor_mse, relit,

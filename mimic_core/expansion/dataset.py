@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ from mimic_core.expansion.errors import WindowSkipped
 from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
 from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_style, make_relighter
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
+from mimic_core.io.atomic import atomic_write
 
 SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
                "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
@@ -112,16 +112,8 @@ def camera_vector(camera, mount) -> np.ndarray:
 
 
 def write_npz_atomic(path: Path, arrays: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
@@ -359,15 +351,8 @@ def write_index(out: Path, rows: list[dict]) -> Path:
         if earlier is not None:
             df = pl.concat([earlier.filter(~pl.col("id").is_in(list(by_id))), df])
     df = df.sort(["log", "t_ns", "alpha", "style"])
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=".parquet")
-    os.close(fd)
-    try:
+    with atomic_write(path) as tmp:
         df.write_parquet(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

@@ -2,8 +2,8 @@
 
 The simulator and the tests write through :class:`LogWriter`; both layouts
 carry the same content (see :mod:`mimic_core.io.layout`). The file is written
-to ``<path>.tmp`` and renamed on a clean close, so an interrupted run never
-leaves a file that looks complete.
+atomically (:mod:`mimic_core.io.atomic`: a hidden temporary file renamed on a
+clean close), so an interrupted run never leaves a file that looks complete.
 
 Messages are grouped into chunks by kind: camera frames, depth images,
 semantic images and everything else (state: odometry, GPS, calibration,
@@ -25,6 +25,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from mimic_core.errors import ConfigError, check_shape
+from mimic_core.io.atomic import AtomicPath
 from mimic_core.io.layout import (
     BODY_FRAME_ID,
     CAMERA_FRAME_ID,
@@ -92,9 +93,8 @@ class LogWriter:
         self.path = Path(path)
         self.layout = layout
         self.topics = dict(TOPICS[layout])
-        self._tmp = self.path.with_name(self.path.name + ".tmp")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self._tmp, "wb")
+        self._out = AtomicPath(self.path)
+        self._file = open(self._out.tmp, "wb")
         self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._mcap.start(profile=profile if profile is not None else ("ros2" if layout == "ros2" else ""),
                          library="mimic-toolkit")
@@ -325,7 +325,7 @@ class LogWriter:
             self._flush_group(group)
         self._mcap.finish()
         self._file.close()
-        os.replace(self._tmp, self.path)
+        self._out.commit()
 
     def abort(self) -> None:
         """Drop the partial file (used when writing fails)."""
@@ -335,7 +335,7 @@ class LogWriter:
         try:
             self._file.close()
         finally:
-            self._tmp.unlink(missing_ok=True)
+            self._out.discard()
 
     def __enter__(self) -> "LogWriter":
         return self

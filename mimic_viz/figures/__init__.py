@@ -11,17 +11,15 @@ import importlib
 
 def save_figure(fig, out) -> None:
     """Save a matplotlib figure atomically (temporary file, then rename) and close it."""
-    import os
-    from pathlib import Path
-
     import matplotlib.pyplot as plt
 
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, out)
+    from mimic_core.io.atomic import atomic_write
+
+    try:
+        with atomic_write(out) as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
 
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")

@@ -103,6 +103,7 @@ def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s:
                 progress=None) -> Path:
     """Write frames [start_s, end_s) of a log with overlays to ``out`` (.mp4); returns the path."""
     from mimic_core.io import open_log
+    from mimic_core.io.atomic import atomic_write
 
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".avi"):
@@ -116,22 +117,17 @@ def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s:
             fps = float(1e9 / np.median(dt)) if len(dt) else 20.0
         first = render_frame(scene, 0, scale)
         h, w = first.shape[:2]
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
         fourcc = cv2.VideoWriter_fourcc(*("mp4v" if out.suffix.lower() == ".mp4" else "MJPG"))
-        wr = cv2.VideoWriter(str(tmp), fourcc, fps, (w, h))
-        if not wr.isOpened():
-            raise MimicError(f"{out}: OpenCV cannot write this video format here")
-        try:
-            wr.write(first)
-            for i in range(1, len(scene.k)):
-                wr.write(render_frame(scene, i, scale))
-                if progress:
-                    progress(i + 1, len(scene.k))
-        except BaseException:
-            wr.release()
-            tmp.unlink(missing_ok=True)
-            raise
-        wr.release()
-        os.replace(tmp, out)
+        with atomic_write(out) as tmp:
+            wr = cv2.VideoWriter(str(tmp), fourcc, fps, (w, h))
+            if not wr.isOpened():
+                raise MimicError(f"{out}: OpenCV cannot write this video format here")
+            try:
+                wr.write(first)
+                for i in range(1, len(scene.k)):
+                    wr.write(render_frame(scene, i, scale))
+                    if progress:
+                        progress(i + 1, len(scene.k))
+            finally:
+                wr.release()
     return out

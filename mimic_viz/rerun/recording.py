@@ -9,12 +9,12 @@ files, sent to a spawned native viewer, or served to a browser bound to
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -168,6 +168,7 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     import rerun as rr
 
     from mimic_core.io import open_log
+    from mimic_core.io.atomic import atomic_write
     from mimic_viz.rerun.blueprint import make_blueprint
     from mimic_viz.rerun.scene import load_catalog
 
@@ -188,21 +189,17 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
             bp = make_blueprint(use)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
                                      make_thread_default=False)
-            tmp = None
+            with atomic_write(targets[i]) if targets else nullcontext() as tmp:
+                if tmp is not None:
+                    rec.save(tmp, default_blueprint=bp)
+                elif output.spawn:
+                    rec.spawn(default_blueprint=bp)
+                try:
+                    res = record_log(rec, scene, layers, opts)
+                    rec.flush()
+                finally:
+                    rec.disconnect()
             if targets:
-                final = targets[i]
-                final.parent.mkdir(parents=True, exist_ok=True)
-                tmp = final.with_name(final.name + ".tmp")
-                rec.save(tmp, default_blueprint=bp)
-            elif output.spawn:
-                rec.spawn(default_blueprint=bp)
-            try:
-                res = record_log(rec, scene, layers, opts)
-                rec.flush()
-            finally:
-                rec.disconnect()
-            if tmp is not None:
-                os.replace(tmp, targets[i])
                 res.path = targets[i]
             if output.spawn and targets:  # saved and shown
                 subprocess.Popen([_rerun_executable(), str(targets[i])], start_new_session=True)
