@@ -10,10 +10,11 @@
 from _nb import catalog_path, setup
 
 from mimic_core.io import open_log
+from mimic_core.io.discover import find_logs
 from mimic_viz.rerun import LogScene, Output, view_logs
 
 logs, out = setup()
-log_path = sorted(logs.glob("*.mcap"))[0]
+log_path = find_logs(logs)[0]
 
 # %% one frame, its state and what the overlays draw
 with open_log(log_path) as log:

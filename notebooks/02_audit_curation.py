@@ -11,6 +11,7 @@ import polars as pl
 from _nb import catalog_path, setup
 
 from mimic_core.io import open_log
+from mimic_core.io.discover import find_logs
 from mimic_core.io.truth import read_truth
 from mimic_viz.figures import plot_curation_stats
 
@@ -19,7 +20,7 @@ cat = pl.read_parquet(catalog_path(logs))
 
 # %% behaviour agreement per log
 rows = []
-for log_path in sorted(logs.glob("*.mcap")):
+for log_path in find_logs(logs):
     with open_log(log_path) as log:
         truth = read_truth(log)
     mine = cat.filter(pl.col("log") == log_path.name).sort("t_ns")

@@ -11,10 +11,11 @@ import numpy as np
 from _nb import catalog_path, setup
 
 from mimic_core.io import open_log
+from mimic_core.io.discover import find_logs
 from mimic_viz.figures import Modes, frame_figure, render_clip
 
 logs, out = setup()
-log_path = sorted(logs.glob("*.mcap"))[0]
+log_path = find_logs(logs)[0]
 with open_log(log_path) as log:
     n = len(log.frames)
 frames = [int(n * f) for f in (0.3, 0.5, 0.7, 0.9)]

@@ -26,6 +26,7 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.truth import truth_at
 from mimic_core.errors import MimicError, NoCameraError
 from mimic_core.io.atomic import atomic_write
+from mimic_core.io.discover import find_logs
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 CATALOG_COLUMNS = (
@@ -138,28 +139,6 @@ def assign_weights(df: pl.DataFrame | pl.LazyFrame):
                          .otherwise(0.0).cast(pl.Float64).alias("weight"))
            .select(CATALOG_COLUMNS))
     return out.collect() if isinstance(df, pl.DataFrame) else out
-
-
-def find_logs(inputs: Iterable[str | os.PathLike]) -> list[Path]:
-    """MCAP files named directly or found (recursively) in directories, sorted, without duplicates."""
-    from mimic_core.errors import LogError
-
-    out: list[Path] = []
-    for item in inputs:
-        p = Path(item)
-        if p.is_dir():
-            out.extend(sorted(q for q in p.rglob("*.mcap") if q.is_file()))
-        elif p.exists():
-            out.append(p)
-        else:
-            raise LogError(p, "no such file or directory")
-    seen, uniq = set(), []
-    for p in out:
-        r = p.resolve()
-        if r not in seen:
-            seen.add(r)
-            uniq.append(p)
-    return uniq
 
 
 @dataclass

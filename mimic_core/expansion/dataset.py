@@ -46,6 +46,7 @@ from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
 from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_style, make_relighter
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.io.atomic import atomic_write
+from mimic_core.io.discover import find_logs
 
 SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
                "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
@@ -265,15 +266,12 @@ def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
 
 
 def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
-    """Catalog log names (file names) -> paths, searched under ``roots`` (recursively)."""
+    """Catalog log names (file names) -> paths, among the logs ``roots`` name (:func:`~mimic_core.io.discover.find_logs`)."""
     want = set(names)
     found: dict[str, Path] = {}
-    for root in roots:
-        root = Path(root)
-        cands = [root] if root.is_file() else root.rglob("*.mcap")
-        for p in cands:
-            if p.name in want and p.name not in found:
-                found[p.name] = p
+    for p in find_logs(roots):
+        if p.name in want and p.name not in found:
+            found[p.name] = p
     return found
 
 

@@ -20,7 +20,8 @@ def register(app: typer.Typer) -> None:
 
 
 def audit_cmd(
-    logs: list[Path] = typer.Argument(..., metavar="LOG...", help="Simulated MCAP logs (with /sim/scene)."),
+    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...",
+                                      help="Simulated MCAP logs (with /sim/scene) or folders of them."),
     alpha: float = typer.Option(0.5, "--alpha", help="Lateral amplitude, metres."),
     profile: str = typer.Option("sin", "--profile", help="sin or raised_cosine."),
     depth: str = typer.Option("log", "--depth", help="Depth: log, ground, auto or mono:PATH."),
@@ -31,10 +32,11 @@ def audit_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (with per-frame rows)."),
 ) -> None:
     from mimic_core.expansion.audit import audit_log, combine
+    from mimic_core.io.discover import find_logs
     from mimic_core.sim.simulate import parse_size
 
     res = [audit_log(p, alpha=alpha, profile=profile, depth=depth, windows=windows, size=parse_size(size),
-                     fuse=() if no_fuse else None, dump=dump) for p in logs]
+                     fuse=() if no_fuse else None, dump=dump) for p in find_logs(logs)]
     out = combine(res) if len(res) > 1 else res[0]
     if as_json:
         print_json(out)

@@ -19,7 +19,8 @@ def register(app: typer.Typer) -> None:
 
 
 def curate_cmd(
-    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...", help="MCAP files or directories of them."),
+    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...",
+                                      help="MCAP files or folders of them (searched recursively)."),
     out: Path = typer.Option(..., "--out", help="Catalog to write (parquet)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
     straight_keep: float = typer.Option(0.35, "--straight-keep", help="Fraction of straight samples kept."),
@@ -31,7 +32,7 @@ def curate_cmd(
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit as run_audit
-    from mimic_core.curation.catalog import find_logs
+    from mimic_core.io.discover import find_logs
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))

@@ -35,7 +35,8 @@ def register(app: typer.Typer) -> None:
 
 
 def view(
-    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...", help="MCAP logs or folders of them."),
+    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...",
+                                      help="MCAP logs or folders of them (searched recursively)."),
     save: SaveOpt = None,
     spawn: SpawnOpt = False,
     serve_web: ServeWebOpt = False,

@@ -142,24 +142,13 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
         return [save]
     if save.suffix == ".rrd":
         raise ConfigError(f"{save}: several logs give several recordings; --save a folder instead")
-    return [save / (p.stem + ".rrd") for p in logs]
-
-
-def expand_logs(paths) -> list[Path]:
-    """Log files from files and folders (a folder gives its *.mcap, sorted)."""
-    out: list[Path] = []
-    for p in paths:
-        p = Path(p)
-        if p.is_dir():
-            found = sorted(p.glob("*.mcap"))
-            if not found:
-                raise ConfigError(f"{p}: folder has no .mcap logs")
-            out.extend(found)
-        elif p.exists():
-            out.append(p)
-        else:
-            raise ConfigError(f"{p}: no such log")
-    return out
+    targets = [save / (p.stem + ".rrd") for p in logs]
+    by_name: dict[Path, Path] = {}
+    for p, t in zip(logs, targets):
+        if t in by_name:  # logs of one name in different folders
+            raise ConfigError(f"{t}: both {by_name[t]} and {p} would be saved here; save them separately")
+        by_name[t] = p
+    return targets
 
 
 def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
@@ -169,10 +158,11 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
 
     from mimic_core.io import open_log
     from mimic_core.io.atomic import atomic_write
+    from mimic_core.io.discover import find_logs
     from mimic_viz.rerun.blueprint import make_blueprint
     from mimic_viz.rerun.scene import load_catalog
 
-    logs = expand_logs(paths)
+    logs = find_logs(paths)
     layers = parse_layers(layers)
     if catalog is not None:
         catalog = load_catalog(catalog)

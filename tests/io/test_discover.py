@@ -1,0 +1,90 @@
+"""One rule for which logs a LOG_OR_DIR names (``mimic_core.io.discover.find_logs``), for every command."""
+
+import json
+import shutil
+
+import pytest
+
+from mimic_core.errors import LogError
+from mimic_core.io.atomic import temp_path_for
+from mimic_core.io.discover import find_logs
+from mimic_core.io.synthetic import write_synthetic_log
+
+
+@pytest.fixture(scope="module")
+def one_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("one") / "one.mcap"
+    write_synthetic_log(path, 0.5, width=32, height=18)
+    return path
+
+
+@pytest.fixture
+def tree(tmp_path, one_log):
+    """root/{b.mcap, a.mcap, notes.txt, .hidden.mcap, <temporary of c.mcap>, sub/{z.mcap, deeper/y.mcap}, .cache/x.mcap}"""
+    root = tmp_path / "root"
+    for rel in ("b.mcap", "a.mcap", ".hidden.mcap", "sub/z.mcap", "sub/deeper/y.mcap", ".cache/x.mcap"):
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(one_log, root / rel)
+    shutil.copy(one_log, temp_path_for(root / "c.mcap"))  # an unfinished atomic write
+    (root / "notes.txt").write_text("not a log")
+    return root
+
+
+def _rel(paths, root):
+    return [p.relative_to(root).as_posix() for p in paths]
+
+
+def test_recursive_sorted_without_hidden_or_temporary_files(tree):
+    assert _rel(find_logs([tree]), tree) == ["a.mcap", "b.mcap", "sub/deeper/y.mcap", "sub/z.mcap"]
+    assert _rel(find_logs([tree], recursive=False), tree) == ["a.mcap", "b.mcap"]
+
+
+def test_files_named_directly_keep_their_place_and_duplicates_go(tree):
+    got = find_logs([tree / "sub" / "z.mcap", tree, tree / "notes.txt", str(tree / "a.mcap")])
+    assert _rel(got, tree) == ["sub/z.mcap", "a.mcap", "b.mcap", "sub/deeper/y.mcap", "notes.txt"]
+    assert _rel(find_logs(tree / "sub"), tree / "sub") == ["deeper/y.mcap", "z.mcap"]  # one path is fine too
+
+
+def test_missing_paths_and_empty_folders_are_one_line_errors(tmp_path, tree):
+    with pytest.raises(LogError, match="no such file or directory"):
+        find_logs([tmp_path / "nope"])
+    (tmp_path / "empty" / ".git").mkdir(parents=True)
+    shutil.copy(tree / "a.mcap", tmp_path / "empty" / ".git" / "x.mcap")
+    with pytest.raises(LogError, match=r"empty: no \.mcap logs in this folder or below it"):
+        find_logs([tmp_path / "empty"])
+    (tmp_path / "nest" / "inner").mkdir(parents=True)
+    shutil.copy(tree / "a.mcap", tmp_path / "nest" / "inner" / "l.mcap")
+    with pytest.raises(LogError, match=r"nest: no \.mcap logs in this folder$"):
+        find_logs([tmp_path / "nest"], recursive=False)
+    with pytest.raises(LogError, match="no logs given"):
+        find_logs([])
+
+
+def test_curate_and_view_find_the_same_logs_in_a_nested_folder(tree, tmp_path, capsys):
+    from mimic_viz.cli import main
+
+    want = ["a.mcap", "b.mcap", "y.mcap", "z.mcap"]
+    rc = main(["curate", str(tree), "--out", str(tmp_path / "cat.parquet"), "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    cur = json.loads(out)
+    assert cur["processed"] + len(cur["failed"]) == len(want)
+    import polars as pl
+
+    curated = sorted(set(pl.read_parquet(tmp_path / "cat.parquet")["log"].to_list()) |
+                     {f["log"] for f in cur["failed"]})
+    rc = main(["view", str(tree), "--save", str(tmp_path / "rrd"), "--layers", "image", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    viewed = sorted(r["log"] for r in json.loads(out))
+    assert curated == viewed == want
+    assert sorted(p.name for p in (tmp_path / "rrd").iterdir()) == [n.replace(".mcap", ".rrd") for n in want]
+
+
+def test_view_refuses_two_logs_that_would_share_one_recording(tree, tmp_path, capsys):
+    from mimic_viz.cli import main
+
+    shutil.copy(tree / "a.mcap", tree / "sub" / "a.mcap")
+    rc = main(["view", str(tree), "--save", str(tmp_path / "rrd"), "--layers", "image"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "a.rrd: both" in err and len(err.strip().splitlines()) == 1
