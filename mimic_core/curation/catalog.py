@@ -28,6 +28,7 @@ from mimic_core.errors import MimicError, NoCameraError
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
+from mimic_core.parallel import map_logs
 
 CATALOG_COLUMNS = (
     "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",
@@ -150,16 +151,12 @@ class CurateResult:
     rows: int = 0
 
 
-def _work(args):
+def _curate_one(args) -> pl.DataFrame:
+    """Worker of :func:`curate`: one log's rows (a failure is reported by :func:`~mimic_core.parallel.map_logs`)."""
     path, cfg, log_hash = args
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage is summarised by the caller
-        try:
-            return str(path), curate_log(path, cfg, log_hash=log_hash), None
-        except MimicError as e:
-            return str(path), None, str(e)
-        except Exception as e:  # noqa: BLE001 - one bad log must not stop the batch
-            return str(path), None, f"{path}: {type(e).__name__}: {e}"
+        return curate_log(path, cfg, log_hash=log_hash)
 
 
 def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
@@ -206,16 +203,15 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         else:
             todo.append((p, cfg, h))
     frames: list[pl.DataFrame] = []
-    if workers > 1 and len(todo) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(min(workers, len(todo))) as pool:
-            results = pool.imap_unordered(_work, todo)
-            for name, df, err in results:
-                _collect(res, frames, name, df, err, progress)
-    else:
-        for item in todo:
-            _collect(res, frames, *_work(item), progress)
+    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0])):
+        name = str(o.item[0])
+        if o.ok:
+            res.processed.append(name)
+            frames.append(o.value)
+        else:
+            res.failed.append((Path(name).name, o.error))
+        if progress:
+            progress(Path(name).name)
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
     # Lazily: the old catalog is streamed through, never loaded whole.
     drop = sorted({Path(n).name for n in res.processed} | {n for n, _ in res.failed})
@@ -229,16 +225,6 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         catalog.sink_parquet(tmp)
     res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
-
-
-def _collect(res, frames, name, df, err, progress):
-    if err is not None:
-        res.failed.append((Path(name).name, err))
-    else:
-        res.processed.append(name)
-        frames.append(df)
-    if progress:
-        progress(Path(name).name)
 
 
 def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:

@@ -47,6 +47,7 @@ from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_sty
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
+from mimic_core.parallel import map_logs
 
 SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
                "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
@@ -308,15 +309,14 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
         if progress is not None:
             progress(name, len({r["t_ns"] for r in rws}))
 
-    if workers > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
-            for res in pool.imap_unordered(_expand_log, tasks):
-                collect(res)
-    else:
-        for t in tasks:
-            collect(_expand_log(t))
+    for o in map_logs(_expand_log, tasks, workers, name=lambda task: str(task[0])):
+        if o.ok:
+            collect(o.value)
+        else:  # the log's worker failed outside any one window
+            name = Path(o.item[0]).name
+            failed.append((name, -1, o.error))
+            if progress is not None:
+                progress(name, 0)
     index = write_index(out, all_rows)
     ok = sum(r["status"] == "ok" for r in all_rows)
     reasons: dict[str, int] = {}

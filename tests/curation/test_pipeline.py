@@ -166,13 +166,21 @@ def test_goals_balancing_weights_and_catalog(tmp_path):
     assert sum(stats["classes_after_balancing"].values()) == stats["kept"]
 
 
-def test_bad_log_is_reported_and_others_processed(tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_bad_log_is_reported_and_others_processed(tmp_path, workers):
     n = 20 * HZ
     _log(tmp_path, "good.mcap", np.full(n, 1.0), np.zeros(n))
     (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
-    res = curate([tmp_path], tmp_path / "cat.parquet")
+    from mimic_core.io.writer import LogWriter
+
+    with LogWriter(tmp_path / "nocam.mcap") as w:  # a valid log that fails in the worker
+        for k in range(5):
+            w.write_odometry(k * 50_000_000, 0.1 * k, 0.0, 0.0, 1.0, 0.0)
+    res = curate([tmp_path], tmp_path / "cat.parquet", workers=workers)
     assert [p.rsplit("/", 1)[-1] for p in res.processed] == ["good.mcap"]
-    assert len(res.failed) == 1 and res.failed[0][0] == "bad.mcap" and "not an MCAP file" in res.failed[0][1]
+    failed = dict(res.failed)
+    assert sorted(failed) == ["bad.mcap", "nocam.mcap"] and "not an MCAP file" in failed["bad.mcap"]
+    assert "no camera" in failed["nocam.mcap"] and failed["nocam.mcap"].startswith(str(tmp_path / "nocam.mcap"))
 
 
 def test_empty_catalog_has_the_catalog_dtypes_and_can_be_added_to(tmp_path):
