@@ -27,6 +27,7 @@ from mimic_core.expansion.relight import (
     ClassicRelighter,
     LearnedRelighter,
     RelightConfig,
+    Relighting,
     make_relighter,
     register_relighter,
     relight,
@@ -36,7 +37,7 @@ from mimic_core.expansion.warp import View, forward_warp, warp_reference_torch
 __all__ = [
     "AutoDepth", "ClassicRelighter", "DepthError", "DepthMap", "ExpansionError", "GroundPlaneDepth",
     "LearnedRelighter", "LogDepth", "MonocularDepth", "PerturbConfig", "Perturbed", "PointCloud", "RelightConfig",
-    "STYLES", "View", "WindowSkipped", "forward_warp", "frame_cloud", "fuse_neighbours", "make_provider",
+    "Relighting", "STYLES", "View", "WindowSkipped", "forward_warp", "frame_cloud", "fuse_neighbours", "make_provider",
     "make_relighter", "perturb_window", "profile_values", "register_relighter", "relight", "skip_reason",
     "warp_reference_torch",
 ]

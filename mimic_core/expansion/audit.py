@@ -29,7 +29,7 @@ import numpy as np
 from mimic_core.expansion import metrics as M
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig
-from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+from mimic_core.expansion.relight import Relighting
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
 from mimic_core.io.atomic import atomic_write
@@ -95,8 +95,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     if fuse is not None:
         scfg = replace(scfg, fuse=tuple(fuse))
     pcfg = PerturbConfig(alpha=alpha, profile=profile)
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     with open_log(path) as log:
         truth = _truth_poses(log)
         scene = load_scene(path)
@@ -140,9 +139,9 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                     sem = None if sem is None else resize_labels(sem, scfg.size)
                     dep = log.frames.depth(k)
                     dep = None if dep is None else resize_labels(dep, scfg.size)
-                    fg = foreground_mask(orig.shape[:2], sem, dep, rcfg.near_m)
+                    fg = relighting.foreground(orig, sem, dep)
                     for s in styles:
-                        r = relighter(orig, fg, s, rcfg.alpha_f, rcfg.alpha_b)
+                        r = relighting(orig, s, fg=fg)
                         relit[s].append((M.edge_similarity(orig, r), M.ssim(orig, r), M.psnr(orig, r)))
                     if dump_dir:
                         diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)

@@ -43,7 +43,7 @@ from mimic_core.curation.smoothing import smooth_window
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.expansion.errors import WindowSkipped
 from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
-from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_style, make_relighter
+from mimic_core.expansion.relight import RelightConfig, Relighting, get_style
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
@@ -128,11 +128,15 @@ def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
     return np.array([d, math.cos(phi) if d > 1e-6 else 1.0, math.sin(phi) if d > 1e-6 else 0.0], np.float32)
 
 
-def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=None) -> list[tuple[dict, dict]]:
-    """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants)."""
+def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
+                  relighting: Relighting | None = None) -> list[tuple[dict, dict]]:
+    """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants).
+
+    relighting: built from ``cfg.relight`` when not given (pass one to reuse it over windows).
+    """
     out = []
     t_ns = int(row["t_ns"])
-    relighter = relighter or make_relighter(cfg.relight.relighter)
+    relighting = relighting or Relighting(cfg.relight)
     cam_vec = camera_vector(synth.target_camera, synth.mount)
     for alpha in cfg.alphas:
         pcfg = cfg.perturb_config(alpha)
@@ -153,12 +157,7 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=No
         hole = np.stack([v.hole for v in sw.views])
         unfilled = np.stack([v.unfilled for v in sw.views])
         for style in cfg.styles:
-            if style == "none":
-                imgs = np.stack([v.image for v in sw.views])
-            else:
-                imgs = np.stack([relighter(v.image, foreground_mask(v.image.shape[:2], v.semantic,
-                                                                    v.depth, cfg.relight.near_m),
-                                           style, cfg.relight.alpha_f, cfg.relight.alpha_b) for v in sw.views])
+            imgs = np.stack([relighting(v.image, style, semantic=v.semantic, depth=v.depth) for v in sw.views])
             meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
                     "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
                     "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
@@ -206,7 +205,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
         return name, [], [(int(r["t_ns"]), str(e)) for r in rows]
     with log:
         synth = None
-        relighter = make_relighter(cfg.relight.relighter)
+        relighting = Relighting(cfg.relight)
         man.parent.mkdir(parents=True, exist_ok=True)
         with open(man, "a") as mf:
             for row in rows:
@@ -219,7 +218,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                 try:
                     if synth is None:
                         synth = WindowSynth(log, cfg.synth)
-                    made = expand_window(synth, row, cfg, relighter)
+                    made = expand_window(synth, row, cfg, relighting)
                 except Exception as e:  # noqa: BLE001 - one window's failure is reported, the rest go on
                     msg = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
                     if not isinstance(e, MimicError):

@@ -293,13 +293,41 @@ class RelightConfig:
                 raise ConfigError(f"RelightConfig: {name} must be in [0, 1], got {v!r}")
 
 
+class Relighting:
+    """The one way callers relight: a :class:`RelightConfig` with its relighter, built once, applied to many images.
+
+    ``Relighting(cfg)(rgb, style, semantic=..., depth=...)`` relights one
+    (H, W, 3) uint8 image: the foreground (:func:`foreground_mask`: the
+    semantic foreground classes and/or depth under ``cfg.near_m``) gets
+    ``cfg.alpha_f``, the rest ``cfg.alpha_b``. ``relighter`` overrides the one
+    ``cfg.relighter`` names (e.g. one already loaded).
+    """
+
+    def __init__(self, cfg: RelightConfig | None = None, relighter: Relighter | None = None):
+        self.cfg = cfg or RelightConfig()
+        self.relighter = relighter or make_relighter(self.cfg.relighter)
+
+    def foreground(self, rgb: np.ndarray, semantic: np.ndarray | None = None,
+                   depth: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) float32 in [0, 1]: the foreground mask of ``rgb`` (compute once to relight in several styles)."""
+        return foreground_mask(rgb.shape[:2], semantic, depth, self.cfg.near_m)
+
+    def __call__(self, rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None,
+                 depth: np.ndarray | None = None, fg: np.ndarray | None = None) -> np.ndarray:
+        """``rgb`` relit with ``style`` (``none``: ``rgb`` itself); ``fg`` replaces the mask from semantic / depth."""
+        if style == "none":
+            return rgb
+        if fg is None:
+            fg = self.foreground(rgb, semantic, depth)
+        return self.relighter(rgb, fg, style, self.cfg.alpha_f, self.cfg.alpha_b)
+
+
 def relight(rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None, depth: np.ndarray | None = None,
             cfg: RelightConfig | None = None, relighter: Relighter | None = None) -> np.ndarray:
-    """Relight one image (H, W, 3) uint8 with ``style``; foreground from ``semantic`` and/or ``depth``."""
-    cfg = cfg or RelightConfig()
+    """Relight one image (H, W, 3) uint8 with ``style``; foreground from ``semantic`` and/or ``depth``.
+
+    For many images build one :class:`Relighting` and call it (a learned relighter loads once).
+    """
     if style == "none":
         return rgb
-    get_style(style) if not isinstance(relighter, LearnedRelighter) else None
-    fg = foreground_mask(rgb.shape[:2], semantic, depth, cfg.near_m)
-    r = relighter or make_relighter(cfg.relighter)
-    return r(rgb, fg, style, cfg.alpha_f, cfg.alpha_b)
+    return Relighting(cfg, relighter)(rgb, style, semantic=semantic, depth=depth)

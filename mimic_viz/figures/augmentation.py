@@ -71,7 +71,7 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
     from mimic_core.errors import ConfigError
     from mimic_core.expansion.errors import WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig, in_frame
-    from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+    from mimic_core.expansion.relight import Relighting
     from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image
     from mimic_core.io import open_log
 
@@ -79,8 +79,7 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
     frames = list(frames)
     if not frames:
         raise ConfigError("augmentation figure: give at least one frame")
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     with open_log(log_path) as log:
         synth = WindowSynth(log, SynthConfig(depth=depth))
         cam, mount = synth.target_camera, synth.mount
@@ -93,8 +92,7 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
             view = synth.render_frame(int(synth.history_frames(p.t_ns[i:i + 1])[0]), float(p.lateral[i]),
                                       float(p.longitudinal[i]), float(p.yaw_offset[i]))
             orig = resize_image(log.frames.image(int(k)), synth.cfg.size)
-            fg = foreground_mask(view.image.shape[:2], view.semantic, view.depth, rcfg.near_m)
-            lit = relighter(view.image, fg, style, rcfg.alpha_f, rcfg.alpha_b)
+            lit = relighting(view.image, style, semantic=view.semantic, depth=view.depth)
             rec_ego = in_frame(p.recorded[i + 1:], p.recorded[i])[:, :2]
             label = p.label()[:, :2]
             rec_from_shift = in_frame(p.recorded[i + 1:], p.poses[i])[:, :2]

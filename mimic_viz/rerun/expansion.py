@@ -40,13 +40,12 @@ def log_expansion(rec, scene, opts) -> int:
         return 0
     from mimic_core.expansion.errors import DepthError, WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig
-    from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+    from mimic_core.expansion.relight import Relighting
     from mimic_core.expansion.synth import WindowSynth, resize_image
     from mimic_viz.rerun.layers import set_time
 
     synth = WindowSynth(scene.log)
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     pcfg = PerturbConfig(alpha=ALPHA)
     rec.log(HOLES, rr.AnnotationContext([(1, "filled", (255, 160, 0)), (2, "empty", (255, 0, 0))]), static=True)
     t_all = scene.frame_t
@@ -75,7 +74,6 @@ def log_expansion(rec, scene, opts) -> int:
         seg[view.hole] = 1
         seg[view.unfilled] = 2
         rec.log(HOLES, rr.SegmentationImage(seg, opacity=0.4))
-        fg = foreground_mask(view.image.shape[:2], view.semantic, view.depth, rcfg.near_m)
-        rec.log(RELIT, rr.Image(relighter(view.image, fg, STYLE, rcfg.alpha_f, rcfg.alpha_b)))
+        rec.log(RELIT, rr.Image(relighting(view.image, STYLE, semantic=view.semantic, depth=view.depth)))
         n += 1
     return n

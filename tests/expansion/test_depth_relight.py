@@ -175,3 +175,35 @@ def test_metrics():
     assert edge_similarity(img, shifted) < 0.8
     assert np.isnan(psnr(img, img, np.zeros((64, 64), bool)))
     assert isinstance(DepthMap.from_depth(np.zeros((2, 2)), "x").coverage, float)
+
+
+def test_relighting_is_the_one_call_and_builds_its_relighter_once():
+    from mimic_core.expansion.relight import RelightConfig, Relighting, blend
+
+    built = []
+
+    def factory():
+        built.append(1)
+        return ClassicRelighter()
+
+    register_relighter("counted", factory)
+    cfg = RelightConfig(alpha_f=0.2, alpha_b=0.7, near_m=3.0, relighter="counted")
+    r = Relighting(cfg)
+    img = scene_image()
+    sem = np.zeros((64, 64), np.uint8)
+    sem[20:44, 10:30] = 2
+    depth = np.full((64, 64), 20.0, np.float32)
+    depth[:8] = 2.0
+    outs = [r(img, s, semantic=sem, depth=depth) for s in ("dusk", "night", "dusk")]
+    assert len(built) == 1  # one relighter for every image and style
+    # the same as spelling the steps out with the config's values
+    fg = foreground_mask((64, 64), sem, depth, near_m=3.0)
+    want = blend(img, ClassicRelighter().styled(img, "dusk"), fg, 0.2, 0.7)
+    np.testing.assert_array_equal(outs[0], want)
+    np.testing.assert_array_equal(outs[0], outs[2])
+    np.testing.assert_array_equal(r.foreground(img, sem, depth), fg)
+    np.testing.assert_array_equal(r(img, "dusk", fg=fg), want)  # a mask computed once, reused
+    assert r(img, "none") is img
+    np.testing.assert_array_equal(relight(img, "dusk", semantic=sem, depth=depth, cfg=cfg), want)
+    with pytest.raises(ConfigError, match="'disco'"):
+        r(img, "disco")
