@@ -32,6 +32,7 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
+from mimic_core.parsing import parse_size
 from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
 from mimic_core.sim.render import Renderer
@@ -238,15 +239,6 @@ def log_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 1_000_000_007)
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"480x270"`` -> (480, 270)."""
-    try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise ConfigError(f"size must look like 480x270, got {text!r}") from None
-    return w, h
-
-
 def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
                   size: str | tuple[int, int] = (480, 270), lighting: str = "day", depth: bool = True,
                   quirks: QuirkConfig | None = None,
@@ -285,5 +277,5 @@ def load_scene(path) -> Scene:
     raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
 
 
-__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed", "parse_size",
+__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed",
            "simulate_log", "simulate_logs", "true_pose", "truth_messages", "SCENE_TOPIC"]

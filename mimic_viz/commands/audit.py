@@ -33,9 +33,10 @@ def audit_cmd(
 ) -> None:
     from mimic_core.expansion.audit import audit_log, combine
     from mimic_core.io.discover import find_logs
-    from mimic_core.sim.simulate import parse_size
+    from mimic_core.parsing import parse_size
 
-    res = [audit_log(p, alpha=alpha, profile=profile, depth=depth, windows=windows, size=parse_size(size),
+    wh = parse_size(size, what="--size")
+    res = [audit_log(p, alpha=alpha, profile=profile, depth=depth, windows=windows, size=wh,
                      fuse=() if no_fuse else None, dump=dump) for p in find_logs(logs)]
     out = combine(res) if len(res) > 1 else res[0]
     if as_json:

@@ -20,15 +20,6 @@ def register(app: typer.Typer) -> None:
     )(expand_cmd)
 
 
-def _floats(text: str, what: str) -> tuple[float, ...]:
-    from mimic_core.errors import ConfigError
-
-    try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise ConfigError(f"{what} must be comma-separated numbers, got {text!r}") from None
-
-
 def expand_cmd(
     catalog: Path = typer.Argument(..., metavar="CATALOG", help="Catalog parquet from `mimic curate`."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
@@ -53,10 +44,10 @@ def expand_cmd(
 
     from mimic_core.expansion.dataset import ExpandConfig, eligible_rows, expand
     from mimic_core.expansion.synth import SynthConfig
-    from mimic_core.sim.simulate import parse_size
+    from mimic_core.parsing import parse_list, parse_size
 
-    synth = SynthConfig(size=parse_size(size), depth=depth, **({"fuse": ()} if no_fuse else {}))
-    cfg = ExpandConfig(alphas=_floats(alpha, "--alpha"), styles=tuple(s.strip() for s in relight.split(",") if s.strip()),
+    synth = SynthConfig(size=parse_size(size, what="--size"), depth=depth, **({"fuse": ()} if no_fuse else {}))
+    cfg = ExpandConfig(alphas=parse_list(alpha, float, what="--alpha"), styles=parse_list(relight, what="--relight"),
                        profile=profile, longitudinal=longitudinal, split=split, every=every, synth=synth)
     rows = eligible_rows(catalog, cfg)  # only to size the progress bar (a lazy scan; expand() filters again)
     if limit is not None:

@@ -31,13 +31,10 @@ def figure(
     alpha: float = typer.Option(0.5, "--alpha", help="With --augmentation: lateral shift, metres."),
     style: str = typer.Option("dusk", "--style", help="With --augmentation: relighting style."),
 ) -> None:
-    from mimic_core.errors import ConfigError
+    from mimic_core.parsing import parse_list
     from mimic_viz.figures.panels import frame_figure
 
-    try:
-        ks = [int(f) for f in frames.split(",") if f.strip()]
-    except ValueError:
-        raise ConfigError(f"--frames must be comma-separated integers, got {frames!r}") from None
+    ks = list(parse_list(frames, int, what="--frames"))
     if augmentation:
         from mimic_viz.figures.augmentation import augmentation_figure
 

@@ -32,6 +32,7 @@ def simulate(
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from mimic_core.parsing import parse_size
     from mimic_core.sim.simulate import simulate_logs
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
@@ -43,7 +44,8 @@ def simulate(
                 tasks[i] = bar.add_task(f"log_{i:03d}", total=total)
             bar.update(tasks[i], completed=done)
 
-        results = simulate_logs(out_dir, logs, seconds, seed=seed, encoding=encoding, size=size,
+        results = simulate_logs(out_dir, logs, seconds, seed=seed, encoding=encoding,
+                                size=parse_size(size, what="--size"),
                                 lighting=lighting, depth=not no_depth, progress=progress)
     if as_json:
         print_json({"logs": [{"path": str(r.path), "frames": r.frames, "skipped": r.skipped} for r in results]})

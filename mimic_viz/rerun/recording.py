@@ -56,12 +56,12 @@ class RecordResult:
 
 def parse_layers(spec) -> tuple[str, ...]:
     """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
+    from mimic_core.parsing import parse_list
     from mimic_viz.rerun.layers import DEFAULT_LAYERS, LAYERS
 
-    if spec is None or spec == [] or spec == "":
+    items = list(parse_list(spec, what="--layers"))
+    if not items:
         return DEFAULT_LAYERS
-    items = spec.split(",") if isinstance(spec, str) else [p for s in spec for p in str(s).split(",")]
-    items = [s.strip() for s in items if s.strip()]
     if items == ["all"]:
         return tuple(LAYERS)
     if items == ["default"]:

@@ -20,7 +20,7 @@ def one_log(tmp_path_factory):
 
 @pytest.fixture
 def tree(tmp_path, one_log):
-    """root/{b.mcap, a.mcap, notes.txt, .hidden.mcap, <temporary of c.mcap>, sub/{z.mcap, deeper/y.mcap}, .cache/x.mcap}"""
+    """root/{b, a, .hidden}.mcap, notes.txt, <temporary of c.mcap>, sub/{z.mcap, deeper/y.mcap}, .cache/x.mcap"""
     root = tmp_path / "root"
     for rel in ("b.mcap", "a.mcap", ".hidden.mcap", "sub/z.mcap", "sub/deeper/y.mcap", ".cache/x.mcap"):
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
