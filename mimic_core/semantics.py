@@ -6,9 +6,10 @@ pixels by group, and the viewer colours them; all of them read this table.
 
 Groups (``SemanticClass.group``): ``unknown``, ``ego`` (the robot's own
 body), ``actor`` (people, riders, vehicles: they move on their own),
-``ground``, ``object``, ``vegetation``, ``structure``, ``sky``. Two derived
-sets are what the expansion uses:
+``ground``, ``object``, ``vegetation``, ``structure``, ``sky``. The sets
+the expansion selects pixels by:
 
+- :data:`GROUND_IDS`: the ground; a relative depth model is scaled on it;
 - :data:`DYNAMIC_IDS`: the actors; their points are left out of fused
   neighbour frames, where they would be ghosts at the wrong place;
 - :data:`FOREGROUND_IDS`: actors plus obstacles and foreign objects on the
@@ -101,8 +102,9 @@ def ids_in(group: str) -> tuple[int, ...]:
     return tuple(c.id for c in CLASSES if c.group == group)
 
 
+GROUND_IDS: tuple[int, ...] = ids_in("ground")
 DYNAMIC_IDS: tuple[int, ...] = ids_in("actor")
 FOREGROUND_IDS: tuple[int, ...] = tuple(c.id for c in CLASSES if c.foreground)
 
-__all__ = ["CLASSES", "CLASS_BY_ID", "CLASS_COLORS", "CLASS_NAMES", "DYNAMIC_IDS", "FOREGROUND_IDS", "GROUPS",
-           "CocoClass", "SemanticClass", "ids_in"]
+__all__ = ["CLASSES", "CLASS_BY_ID", "CLASS_COLORS", "CLASS_NAMES", "DYNAMIC_IDS", "FOREGROUND_IDS", "GROUND_IDS",
+           "GROUPS", "CocoClass", "SemanticClass", "ids_in"]

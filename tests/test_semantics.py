@@ -27,6 +27,7 @@ def test_groups_follow_the_name_prefixes():
 def test_derived_sets_are_what_relighting_and_fusion_used():
     # people, riders, vehicles move on their own; obstacles and foreign objects are also foreground
     assert DYNAMIC_IDS == (2, 3, 4)
+    assert sem.GROUND_IDS == (6, 7, 8, 9, 10, 11, 12)
     assert FOREGROUND_IDS == (2, 3, 4, 15, 16)
     assert CocoClass.OBJECT_TRAFFIC_LIGHT not in FOREGROUND_IDS
 

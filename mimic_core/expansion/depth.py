@@ -27,9 +27,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.expansion.errors import DepthError
-
-#: Coco semantic ids of the ground (curb, crosswalk, driveway, natural, sidewalk, road, gutter)
-GROUND_CLASSES = (6, 7, 8, 9, 10, 11, 12)
+from mimic_core.semantics import GROUND_IDS
 
 
 @dataclass
@@ -202,7 +200,7 @@ class MonocularDepth:
         prior = self.ground.estimate(camera, mount)
         sel = prior.valid & np.isfinite(pred)
         if semantic is not None:
-            g = np.isin(semantic, GROUND_CLASSES)
+            g = np.isin(semantic, GROUND_IDS)
             if (sel & g).sum() >= 50:
                 sel &= g
         if sel.sum() < 50:
