@@ -29,23 +29,26 @@ import numpy as np
 from mimic_core.expansion import metrics
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig
-from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+from mimic_core.expansion.relight import Relighting
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
+from mimic_core.io.atomic import atomic_write
+from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
 PSNR_GOAL_DB = 25.0
 UNFILLED_GOAL = 0.05
 
 
-def _truth_poses(log) -> dict[int, dict]:
-    from mimic_core.sim.simulate import TRUTH_TOPIC
-
-    out = {}
-    for _t, msg in log.messages(TRUTH_TOPIC):
-        out[int(msg["frame"])] = msg
-    if not out:
+def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
+    """Camera frame -> true ego pose (x, y, z, yaw) in the scene frame, from :func:`read_truth`."""
+    truth = read_truth(log)
+    if truth is None:
         raise ExpansionError(f"{log.path}: no {TRUTH_TOPIC} messages (the audit needs a simulated log)")
+    out = {}
+    for k, *pose in truth.select("frame", "x", "y", "z", "yaw").iter_rows():
+        if k is not None and all(v is not None and math.isfinite(v) for v in pose):
+            out[int(k)] = tuple(pose)  # a later message of the same frame wins
     return out
 
 
@@ -92,8 +95,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     if fuse is not None:
         scfg = replace(scfg, fuse=tuple(fuse))
     pcfg = PerturbConfig(alpha=alpha, profile=profile)
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     with open_log(path) as log:
         truth = _truth_poses(log)
         scene = load_scene(path)
@@ -115,8 +117,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 tr = truth.get(k)
                 if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
                     continue
-                pose = tr["pose"]
-                T_true = SE3.from_se2(SE2(pose["x"], pose["y"], pose["yaw"]), pose["z"])
+                x, y, z, yaw = tr
+                T_true = SE3.from_se2(SE2(x, y, yaw), z)
                 T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
                 t_frame = int(log.frames.t_ns[k])
                 true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
@@ -137,9 +139,9 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                     sem = None if sem is None else resize_labels(sem, scfg.size)
                     dep = log.frames.depth(k)
                     dep = None if dep is None else resize_labels(dep, scfg.size)
-                    fg = foreground_mask(orig.shape[:2], sem, dep, rcfg.near_m)
+                    fg = relighting.foreground(orig, sem, dep)
                     for s in styles:
-                        r = relighter(orig, fg, s, rcfg.alpha_f, rcfg.alpha_b)
+                        r = relighting(orig, s, fg=fg)
                         relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r),
                                          metrics.psnr(orig, r)))
                     if dump_dir:
@@ -148,11 +150,11 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                         hole[view.hole] = (255, 160, 0)
                         hole[view.unfilled] = (255, 0, 0)
                         stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
+                        panel = np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)
                         for name, img in (("synth", view.image), ("true", true), ("diff", diff.astype(np.uint8)),
-                                          ("holes", hole), ("original", orig)):
-                            cv2.imwrite(str(dump_dir / f"{stem}_{name}.png"), img[..., ::-1])
-                        cv2.imwrite(str(dump_dir / f"{stem}_panel.png"),
-                                    np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)[..., ::-1])
+                                          ("holes", hole), ("original", orig), ("panel", panel)):
+                            with atomic_write(dump_dir / f"{stem}_{name}.png") as tmp:
+                                cv2.imwrite(str(tmp), img[..., ::-1])
             if progress is not None:
                 progress(wi + 1, len(times))
     return summarize(str(path), per_frame, floor_mse, relit,

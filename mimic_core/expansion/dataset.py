@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -44,8 +43,11 @@ from mimic_core.curation.smoothing import smooth_window
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.expansion.errors import WindowSkipped
 from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
-from mimic_core.expansion.relight import RelightConfig, foreground_mask, get_style, make_relighter
+from mimic_core.expansion.relight import RelightConfig, Relighting, get_style
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
+from mimic_core.io.atomic import atomic_write
+from mimic_core.io.discover import find_logs
+from mimic_core.parallel import map_logs
 
 SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
                "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
@@ -112,16 +114,8 @@ def camera_vector(camera, mount) -> np.ndarray:
 
 
 def write_npz_atomic(path: Path, arrays: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
@@ -134,11 +128,15 @@ def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
     return np.array([d, math.cos(phi) if d > 1e-6 else 1.0, math.sin(phi) if d > 1e-6 else 0.0], np.float32)
 
 
-def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=None) -> list[tuple[dict, dict]]:
-    """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants)."""
+def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
+                  relighting: Relighting | None = None) -> list[tuple[dict, dict]]:
+    """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants).
+
+    relighting: built from ``cfg.relight`` when not given (pass one to reuse it over windows).
+    """
     out = []
     t_ns = int(row["t_ns"])
-    relighter = relighter or make_relighter(cfg.relight.relighter)
+    relighting = relighting or Relighting(cfg.relight)
     cam_vec = camera_vector(synth.target_camera, synth.mount)
     for alpha in cfg.alphas:
         pcfg = cfg.perturb_config(alpha)
@@ -159,12 +157,7 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig, relighter=No
         hole = np.stack([v.hole for v in sw.views])
         unfilled = np.stack([v.unfilled for v in sw.views])
         for style in cfg.styles:
-            if style == "none":
-                imgs = np.stack([v.image for v in sw.views])
-            else:
-                imgs = np.stack([relighter(v.image, foreground_mask(v.image.shape[:2], v.semantic,
-                                                                    v.depth, cfg.relight.near_m),
-                                           style, cfg.relight.alpha_f, cfg.relight.alpha_b) for v in sw.views])
+            imgs = np.stack([relighting(v.image, style, semantic=v.semantic, depth=v.depth) for v in sw.views])
             meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
                     "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
                     "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
@@ -212,7 +205,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
         return name, [], [(int(r["t_ns"]), str(e)) for r in rows]
     with log:
         synth = None
-        relighter = make_relighter(cfg.relight.relighter)
+        relighting = Relighting(cfg.relight)
         man.parent.mkdir(parents=True, exist_ok=True)
         with open(man, "a") as mf:
             for row in rows:
@@ -225,7 +218,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                 try:
                     if synth is None:
                         synth = WindowSynth(log, cfg.synth)
-                    made = expand_window(synth, row, cfg, relighter)
+                    made = expand_window(synth, row, cfg, relighting)
                 except Exception as e:  # noqa: BLE001 - one window's failure is reported, the rest go on
                     msg = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
                     if not isinstance(e, MimicError):
@@ -273,15 +266,12 @@ def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
 
 
 def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
-    """Catalog log names (file names) -> paths, searched under ``roots`` (recursively)."""
+    """Catalog log names (file names) -> paths, among the logs ``roots`` name (:func:`~mimic_core.io.discover.find_logs`)."""
     want = set(names)
     found: dict[str, Path] = {}
-    for root in roots:
-        root = Path(root)
-        cands = [root] if root.is_file() else root.rglob("*.mcap")
-        for p in cands:
-            if p.name in want and p.name not in found:
-                found[p.name] = p
+    for p in find_logs(roots):
+        if p.name in want and p.name not in found:
+            found[p.name] = p
     return found
 
 
@@ -318,15 +308,14 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
         if progress is not None:
             progress(name, len({r["t_ns"] for r in rws}))
 
-    if workers > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(min(workers, len(tasks))) as pool:
-            for res in pool.imap_unordered(_expand_log, tasks):
-                collect(res)
-    else:
-        for t in tasks:
-            collect(_expand_log(t))
+    for o in map_logs(_expand_log, tasks, workers, name=lambda task: str(task[0])):
+        if o.ok:
+            collect(o.value)
+        else:  # the log's worker failed outside any one window
+            name = Path(o.item[0]).name
+            failed.append((name, -1, o.error))
+            if progress is not None:
+                progress(name, 0)
     index = write_index(out, all_rows)
     ok = sum(r["status"] == "ok" for r in all_rows)
     reasons: dict[str, int] = {}
@@ -359,15 +348,8 @@ def write_index(out: Path, rows: list[dict]) -> Path:
         if earlier is not None:
             df = pl.concat([earlier.filter(~pl.col("id").is_in(list(by_id))), df])
     df = df.sort(["log", "t_ns", "alpha", "style"])
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=".parquet")
-    os.close(fd)
-    try:
+    with atomic_write(path) as tmp:
         df.write_parquet(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

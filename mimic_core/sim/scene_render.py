@@ -26,7 +26,7 @@ package as the tests' and the benchmark's reference
 
 Outputs (H, W): ``rgb`` uint8 (H, W, 3); ``depth`` float32 metres, the
 camera-frame z (OpenCV optical axis) of the hit point, 0 where unknown (sky);
-``semantic`` uint8 Coco class ids (:class:`~mimic_core.sim.classes.CocoClass`).
+``semantic`` uint8 Coco class ids (:class:`~mimic_core.semantics.CocoClass`).
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ from mimic_core.sim.scene import (
     RASTER_RES,
     Scene,
 )
-from mimic_core.sim.classes import CocoClass
+from mimic_core.semantics import CocoClass
 
 TWO_PI = 2.0 * math.pi
 _NOISE_N = 512

@@ -13,7 +13,7 @@ with :class:`~mimic_core.io.writer.LogWriter`:
   ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
   active), ``pose`` (true ego pose in the scene frame, which is also the odometry
   frame: x, y, z, yaw; roll = pitch = 0), ``v``,
-  ``w`` (true), ``scene_topic``.
+  ``w`` (true), ``scene_topic``; its schema and reader are in :mod:`mimic_core.io.truth`.
 
 Deterministic: the same config gives the same bytes of image data.
 """
@@ -31,7 +31,9 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
-from mimic_core.sim.classes import CLASS_NAMES
+from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
+from mimic_core.parsing import parse_size
+from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
 from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
@@ -42,24 +44,10 @@ SIM_VERSION = "4"
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
 reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped."""
-TRUTH_TOPIC = "/sim/truth"
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
 """Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""
-
-TRUTH_SCHEMA = {
-    "type": "object",
-    "properties": {
-        "t_ns": {"type": "integer"}, "frame": {"type": "integer"},
-        "behavior": {"type": "string", "enum": ["stopped", "reversing", "turn_left", "turn_right", "straight"]},
-        "abnormal": {"type": "boolean"},
-        "abnormal_kind": {"type": ["string", "null"], "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None]},
-        "quirks": {"type": "array", "items": {"type": "string"}},
-        "pose": {"type": "object"}, "v": {"type": "number"}, "w": {"type": "number"},
-        "scene_topic": {"type": "string"},
-    },
-}
 
 
 def default_mount() -> CameraMount:
@@ -251,15 +239,6 @@ def log_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 1_000_000_007)
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"480x270"`` -> (480, 270)."""
-    try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise ConfigError(f"size must look like 480x270, got {text!r}") from None
-    return w, h
-
-
 def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
                   size: str | tuple[int, int] = (480, 270), lighting: str = "day", depth: bool = True,
                   quirks: QuirkConfig | None = None,
@@ -298,5 +277,5 @@ def load_scene(path) -> Scene:
     raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
 
 
-__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed", "parse_size",
-           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "TRUTH_TOPIC", "SCENE_TOPIC"]
+__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed",
+           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "SCENE_TOPIC"]

@@ -37,12 +37,11 @@ def log_expansion(rec, excerpt, opts) -> int:
         return 0
     from mimic_core.expansion.errors import DepthError, WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig
-    from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+    from mimic_core.expansion.relight import Relighting
     from mimic_core.expansion.synth import WindowSynth, resize_image
 
     synth = WindowSynth(excerpt.log)
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     pcfg = PerturbConfig(alpha=ALPHA)
     rec.log(entities.EXPANSION_HOLES, rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb),
                                                      (2, "empty", style.HOLE_UNFILLED.rgb)]), static=True)
@@ -77,7 +76,7 @@ def log_expansion(rec, excerpt, opts) -> int:
         seg[view.hole] = 1
         seg[view.unfilled] = 2
         rec.log(entities.EXPANSION_HOLES, rr.SegmentationImage(seg, opacity=0.4))
-        fg = foreground_mask(view.image.shape[:2], view.semantic, view.depth, rcfg.near_m)
-        rec.log(entities.EXPANSION_RELIT, rr.Image(relighter(view.image, fg, STYLE, rcfg.alpha_f, rcfg.alpha_b)))
+        rec.log(entities.EXPANSION_RELIT, rr.Image(relighting(view.image, STYLE, semantic=view.semantic,
+                                                              depth=view.depth)))
         n += 1
     return n

@@ -9,12 +9,12 @@ files, sent to a spawned native viewer, or served to a browser bound to
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,10 +56,11 @@ class RecordResult:
 
 def parse_layers(spec) -> tuple[str, ...]:
     """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
-    if spec is None or spec == [] or spec == "":
+    from mimic_core.parsing import parse_list
+
+    items = list(parse_list(spec, what="--layers"))
+    if not items:
         return default_layers()
-    items = spec.split(",") if isinstance(spec, str) else [p for s in spec for p in str(s).split(",")]
-    items = [s.strip() for s in items if s.strip()]
     if items == ["all"]:
         return tuple(LAYERS)
     if items == ["default"]:
@@ -112,24 +113,13 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
         return [save]
     if save.suffix == ".rrd":
         raise ConfigError(f"{save}: several logs give several recordings; --save a folder instead")
-    return [save / (p.stem + ".rrd") for p in logs]
-
-
-def list_log_files(paths) -> list[Path]:
-    """Log files from files and folders (a folder gives its *.mcap, sorted)."""
-    out: list[Path] = []
-    for p in paths:
-        p = Path(p)
-        if p.is_dir():
-            found = sorted(p.glob("*.mcap"))
-            if not found:
-                raise ConfigError(f"{p}: folder has no .mcap logs")
-            out.extend(found)
-        elif p.exists():
-            out.append(p)
-        else:
-            raise ConfigError(f"{p}: no such log")
-    return out
+    targets = [save / (p.stem + ".rrd") for p in logs]
+    by_name: dict[Path, Path] = {}
+    for p, t in zip(logs, targets):
+        if t in by_name:  # logs of one name in different folders
+            raise ConfigError(f"{t}: both {by_name[t]} and {p} would be saved here; save them separately")
+        by_name[t] = p
+    return targets
 
 
 def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
@@ -138,10 +128,12 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     import rerun as rr
 
     from mimic_core.io import open_log
+    from mimic_core.io.atomic import atomic_write
+    from mimic_core.io.discover import find_logs
     from mimic_viz.excerpt import load_catalog
     from mimic_viz.rerun.blueprint import make_blueprint
 
-    logs = list_log_files(paths)
+    logs = find_logs(paths)
     layers = parse_layers(layers)
     if catalog is not None:
         catalog = load_catalog(catalog)
@@ -158,21 +150,17 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
             bp = make_blueprint(use)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
                                      make_thread_default=False)
-            tmp = None
+            with atomic_write(targets[i]) if targets else nullcontext() as tmp:
+                if tmp is not None:
+                    rec.save(tmp, default_blueprint=bp)
+                elif output.spawn:
+                    rec.spawn(default_blueprint=bp)
+                try:
+                    res = record_log(rec, excerpt, layers, opts)
+                    rec.flush()
+                finally:
+                    rec.disconnect()
             if targets:
-                final = targets[i]
-                final.parent.mkdir(parents=True, exist_ok=True)
-                tmp = final.with_name(final.name + ".tmp")
-                rec.save(tmp, default_blueprint=bp)
-            elif output.spawn:
-                rec.spawn(default_blueprint=bp)
-            try:
-                res = record_log(rec, excerpt, layers, opts)
-                rec.flush()
-            finally:
-                rec.disconnect()
-            if tmp is not None:
-                os.replace(tmp, targets[i])
                 res.path = targets[i]
             if output.spawn and targets:  # saved and shown
                 subprocess.Popen([_rerun_executable(), str(targets[i])], start_new_session=True)

@@ -55,7 +55,7 @@ def _catalog(ex) -> str | None:
 def _catalog_or_truth(ex) -> str | None:
     if ex.has_catalog or ex.has_truth_topic:
         return None
-    from mimic_viz.excerpt import TRUTH_TOPIC
+    from mimic_core.io.truth import TRUTH_TOPIC
 
     return f"no --catalog given and the log has no {TRUTH_TOPIC}"
 

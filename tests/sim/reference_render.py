@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from mimic_core.sim.classes import CocoClass
+from mimic_core.semantics import CocoClass
 from mimic_core.sim.scene_render import (
     _CLOUD_FLAT,
     _G_COARSE,
