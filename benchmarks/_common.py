@@ -12,7 +12,7 @@ sys.path.insert(0, str(ROOT))
 
 
 def figure(name: str, value: float, unit: str, what: str | None = None, **extra) -> None:
-    """Print one figure as a JSON line (see DESIGN.md, Conventions)."""
+    """Print one figure as a JSON line (see the README, Benchmarks)."""
     rec = {"figure": name, "value": round(float(value), 4), "unit": unit}
     if what:
         rec["what"] = what

@@ -1,4 +1,4 @@
-"""Speed of re-rendering: milliseconds per forward-warped 256x256 frame (issue 6 goal: <= 3 ms).
+"""Speed of re-rendering: milliseconds per forward-warped 256x256 frame (goal: <= 3 ms).
 
 A simulated 480x270 frame with its logged depth becomes a coloured cloud;
 it is re-rendered 0.4 m to the left into the 256x256 output camera:

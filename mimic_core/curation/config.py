@@ -12,7 +12,7 @@ ABNORMAL_KINDS = ("spin_in_place", "reversing", "heading_flip", "gps_jump", "tim
 
 @dataclass(frozen=True)
 class CurationConfig:
-    """How logs become 5 Hz training samples (paper defaults; see DESIGN.md, Method facts).
+    """How logs become 5 Hz training samples (paper defaults; see docs/method.md).
 
     Times in seconds, distances in metres, angles in degrees.
     """

@@ -1,4 +1,4 @@
-"""Corrective behaviour expansion and sensor augmentation (DESIGN.md, "Method facts").
+"""Corrective behaviour expansion and sensor augmentation (docs/method.md).
 
 - :mod:`.depth`: depth providers (log topic, flat-ground prior, monocular network from a local checkpoint).
 - :mod:`.cloud`: coloured point clouds through the camera model; multi-frame fusion.

@@ -14,7 +14,7 @@ recorded height), resized to the output size the same way originals are:
 - for each relighting style, the relit original against the original: edge-
   structure similarity (geometry kept), SSIM and PSNR.
 
-Goals (issue 6; depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
+Goals (depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
 pixels, at most 5 % holes after filling.
 """
 

@@ -1,4 +1,4 @@
-"""Coco semantic class ids (uint8 per pixel), as in the real logs (DESIGN.md)."""
+"""Coco semantic class ids (uint8 per pixel), as in the real logs (docs/log-layout.md)."""
 
 from __future__ import annotations
 

@@ -75,7 +75,7 @@ ODOMETRY_COLOR = (30, 136, 229)
 GPS_COLOR = (255, 112, 67)
 EGO_COLOR = (38, 198, 218)
 
-#: Coco semantic classes (DESIGN.md): id -> (name, RGB).
+#: Coco semantic classes (docs/log-layout.md): id -> (name, RGB).
 SEMANTIC_CLASSES = {
     0: ("UNKNOWN", (0, 0, 0)),
     1: ("EGO_OCCLUSION", (60, 60, 60)),

@@ -1,4 +1,4 @@
-"""The expansion's layers in Rerun (issue 6): perturbed windows beside the recorded ones.
+"""The expansion's layers in Rerun: perturbed windows beside the recorded ones.
 
 ``log_expansion(rec, scene, opts)``: every :data:`EVERY_S` seconds of the
 scene's range, one perturbed window (alpha :data:`ALPHA` m, sin profile) is

@@ -1,4 +1,4 @@
-"""Curation against the simulator's truth, on a small set of simulated logs (issue goals)."""
+"""Curation against the simulator's truth, on a small set of simulated logs (the curation's accuracy goals)."""
 
 from __future__ import annotations
 
