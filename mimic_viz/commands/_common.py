@@ -69,7 +69,7 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     except (MimicError, OSError) as e:
         if debug:
             traceback.print_exc()
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {_os_error_line(e) if isinstance(e, OSError) else e}", file=sys.stderr)
         return 1
     except Exception as e:  # a bug: still one line unless --debug
         if debug:
@@ -78,6 +78,21 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
         print(f"error: internal error ({type(e).__name__}: {first}); rerun with --debug for the traceback",
               file=sys.stderr)
         return 2
+
+
+def _os_error_line(e: OSError) -> str:
+    """``<file>: <problem>`` for an OS error about a file, as the toolkit's own errors read; else its text.
+
+    ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted.
+    """
+    import os
+
+    if isinstance(e.filename, (str, bytes, os.PathLike)) and e.strerror:
+        where = os.fsdecode(e.filename)
+        if isinstance(e.filename2, (str, bytes, os.PathLike)):
+            where += f" -> {os.fsdecode(e.filename2)}"
+        return f"{where}: {e.strerror}"
+    return str(e)
 
 
 def parse_roles(pairs: list[str]) -> dict[str, str]:
