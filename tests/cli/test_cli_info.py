@@ -10,9 +10,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from clihelpers import assert_one_line_error, check_help_and_example, run
 
 from mimic_core.io.synthetic import write_synthetic_log
-from mimic_viz.cli import app, main
+from mimic_viz.cli import app
 from mimic_viz.commands import COMMANDS
 
 EXTERNAL = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "external-mcap").resolve()
@@ -24,19 +25,6 @@ def good_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("cli") / "good.mcap"
     write_synthetic_log(path, 3.0, chunk_size=8 * 1024)
     return path
-
-
-def run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def _assert_one_line_error(err: str, path) -> None:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"error: {path}: "), err
-    assert "Traceback" not in err
 
 
 def test_info_on_a_good_log(capsys, good_log):
@@ -74,7 +62,7 @@ def test_unreadable_input_is_exit_1_and_one_line(capsys, tmp_path, kind):
     rc, out, err = run(capsys, "info", path)
     assert rc == 1
     assert out == ""
-    _assert_one_line_error(err, path)
+    assert_one_line_error(err, path)
     if kind == "empty":
         assert "empty" in err
     if kind == "missing":
@@ -85,7 +73,7 @@ def test_json_error_is_also_one_line_on_stderr(capsys, tmp_path):
     path = tmp_path / "missing.mcap"
     rc, out, err = run(capsys, "info", path, "--json")
     assert rc == 1 and out == ""
-    _assert_one_line_error(err, path)
+    assert_one_line_error(err, path)
 
 
 def test_truncated_log_is_a_warning_and_exit_0(capsys, tmp_path, good_log):
@@ -139,6 +127,16 @@ def test_every_command_help_has_an_example(capsys):
     assert set(COMMANDS) <= set(names)
     for name in names:
         assert "Example" in _help_text(capsys, name), name
+
+
+def test_info_help_shows_a_valid_example(capsys):
+    check_help_and_example(capsys, "info")
+
+
+def test_every_command_has_its_own_cli_tests():
+    """A command added to the CLI comes with tests/cli/test_cli_<command>.py."""
+    here = Path(__file__).resolve().parent
+    assert [n for n in COMMANDS if not (here / f"test_cli_{n}.py").is_file()] == []
 
 
 def test_no_arguments_shows_help_not_a_traceback(capsys):
@@ -216,4 +214,4 @@ def test_console_script_end_to_end(tmp_path, good_log):
     bad = subprocess.run([exe, "info", str(missing)], capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 1
     assert bad.stdout == ""
-    _assert_one_line_error(bad.stderr, missing)
+    assert_one_line_error(bad.stderr, missing)

@@ -1,0 +1,45 @@
+"""Running `mimic` in-process in the CLI tests, and the checks every command shares."""
+
+from __future__ import annotations
+
+import shlex
+
+import typer.main
+
+from mimic_viz.cli import app, main
+
+
+def run(capsys, *argv) -> tuple[int, str, str]:
+    """``mimic ARGV...`` through the console script's entry point: (exit code, stdout, stderr)."""
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def assert_one_line_error(err: str, path) -> None:
+    """stderr is exactly one ``error: <path>: <problem>`` line, no traceback."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"error: {path}: "), err
+    assert "Traceback" not in err
+
+
+def example_of(name: str) -> list[str]:
+    """The argv of the ``Example: mimic NAME ...`` line in the command's help text (without ``mimic``)."""
+    command = typer.main.get_command(app).commands[name]
+    lines = [ln for ln in (command.help or "").splitlines() if ln.strip().startswith("Example:")]
+    assert len(lines) == 1, f"{name}: expected one 'Example:' line in its help, got {lines}"
+    argv = shlex.split(lines[0].split("Example:", 1)[1])
+    assert argv[:2] == ["mimic", name], f"{name}: the example runs {argv[:2]}"
+    return argv[1:]
+
+
+def check_help_and_example(capsys, name: str) -> None:
+    """``mimic NAME --help`` exits 0 and shows the example, and the example parses as NAME's arguments."""
+    rc, out, err = run(capsys, name, "--help")
+    assert rc == 0, err
+    assert f"Example: mimic {name}" in out
+    argv = example_of(name)
+    command = typer.main.get_command(app).commands[name]
+    # parsing checks every option name, type and range, without running the command
+    command.make_context(name, argv[1:])

@@ -1,0 +1,65 @@
+"""`mimic expand`: help, a missing catalog, a bad amplitude, samples written and resumed."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import polars as pl
+from clihelpers import assert_one_line_error, check_help_and_example, run
+
+from mimic_core.expansion.dataset import INDEX_COLUMNS, SAMPLE_KEYS, load_sample
+
+
+def test_help_shows_a_valid_example(capsys):
+    check_help_and_example(capsys, "expand")
+
+
+def test_a_missing_catalog_is_one_error_line(capsys, tmp_path):
+    path = tmp_path / "missing.parquet"
+    rc, out, err = run(capsys, "expand", path, "--out", tmp_path / "x")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, path)
+
+
+def test_a_bad_amplitude_is_one_error_line(capsys, tmp_path, cli_catalog):
+    rc, _out, err = run(capsys, "expand", cli_catalog, "--out", tmp_path / "x", "--alpha", "0.5,left")
+    assert rc == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --alpha") and "'0.5,left'" in lines[0], err
+
+
+def test_writes_samples_and_an_index_then_resumes(capsys, tmp_path, cli_catalog):
+    out = tmp_path / "expanded"
+    args = ("expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse", "--alpha", "0.2",
+            "--relight", "none,dusk", "--limit", "2", "--json")
+    rc, stdout, err = run(capsys, *args)
+    assert rc == 0, err
+    d = json.loads(stdout)
+    assert d == {"index": str(out / "index.parquet"), "ok": 4, "skipped": 0, "skip_reasons": {}, "failed": []}
+    idx = pl.read_parquet(out / "index.parquet")
+    assert tuple(idx.columns) == INDEX_COLUMNS and idx.height == 4
+    assert idx["status"].to_list() == ["ok"] * 4 and sorted(set(idx["style"])) == ["dusk", "none"]
+    samples = {r["style"]: load_sample(out / r["path"]) for r in idx.head(2).to_dicts()}
+    for s in samples.values():
+        assert set(SAMPLE_KEYS) <= set(s)
+        assert s["images"].shape == (16, 32, 32, 3) and s["images"].dtype == np.uint8
+        assert s["future"].shape == (40, 3) and s["history"].shape == (16, 3) and s["camera"].shape == (16,)
+        assert s["meta"]["perturb"]["alpha"] == 0.2 and s["lateral"].max() > 0.19
+    assert not np.array_equal(samples["none"]["images"], samples["dusk"]["images"])  # relit
+    np.testing.assert_array_equal(samples["none"]["future"], samples["dusk"]["future"])  # same window
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}
+    assert len(stamps) == 4 and not list(out.rglob(".tmp-*"))
+
+    rc, stdout, err = run(capsys, *args)
+    assert rc == 0, err
+    assert json.loads(stdout)["ok"] == 4
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")} == stamps  # finished windows are not redone
+
+
+def test_text_output_is_one_summary_line(capsys, tmp_path, cli_catalog):
+    out = tmp_path / "e"
+    rc, stdout, err = run(capsys, "expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse",
+                          "--alpha", "0.2", "--limit", "1")
+    assert rc == 0, err
+    assert stdout.strip() == f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed"

@@ -1,0 +1,50 @@
+"""`mimic view`: help, a missing log, nowhere to send the recording, a saved recording."""
+
+from __future__ import annotations
+
+import json
+
+from clihelpers import assert_one_line_error, check_help_and_example, run
+from rerun.chunk import RrdReader
+
+
+def test_help_shows_a_valid_example(capsys):
+    check_help_and_example(capsys, "view")
+
+
+def test_a_missing_log_is_one_error_line(capsys, tmp_path):
+    path = tmp_path / "missing.mcap"
+    rc, out, err = run(capsys, "view", path, "--save", tmp_path / "x.rrd")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, path)
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_no_output_is_one_error_line(capsys, cli_log):
+    rc, _out, err = run(capsys, "view", cli_log)
+    assert rc == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "--save" in lines[0], err
+
+
+def test_saves_a_recording_of_the_layers_asked_for(capsys, tmp_path, cli_log, cli_catalog):
+    rrd = tmp_path / "rec" / "log_000.rrd"
+    rc, out, err = run(capsys, "view", cli_log, "--catalog", cli_catalog, "--layers", "image,pose,labels",
+                       "--start", "2", "--end", "4", "--save", rrd, "--json")
+    assert rc == 0, err
+    (res,) = json.loads(out)
+    assert res["log"] == "log_000.mcap" and res["path"] == str(rrd)
+    assert set(res["rows"]) == {"image", "pose", "labels"}
+    assert res["rows"]["image"] in (40, 41)  # 2 s at 20 Hz
+    entities = {ch.entity_path for ch in RrdReader(str(rrd)).stream().collect().stream()}
+    assert any("image" in e for e in entities), entities
+    assert not any("depth" in e for e in entities), entities  # not asked for
+    assert not list(rrd.parent.glob("*.tmp"))
+
+
+def test_text_output_says_how_to_open_it(capsys, tmp_path, cli_log):
+    rrd = tmp_path / "x.rrd"
+    rc, out, err = run(capsys, "view", cli_log, "--layers", "pose", "--save", rrd)
+    assert rc == 0, err
+    assert out.strip() == f"open with: rerun {rrd}"
+    assert err.startswith("log_000.mcap: pose ") and rrd.is_file()
