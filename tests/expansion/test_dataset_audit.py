@@ -104,7 +104,6 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
 
 
 def test_viewer_expansion_layer(tmp_path, tiny_log, capsys):
-    pytest.importorskip("rerun")
     rrd = tmp_path / "x.rrd"
     assert main(["view", str(tiny_log), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
     out = capsys.readouterr().out

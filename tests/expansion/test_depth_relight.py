@@ -60,18 +60,24 @@ def tiny_depth_anything(tmp_path, kind="relative"):
 
 @pytest.mark.parametrize("kind", ["relative", "metric"])
 def test_monocular_depth_from_a_local_checkpoint(tmp_path, tiny_log, kind):
-    pytest.importorskip("transformers")
     path = tiny_depth_anything(tmp_path, kind)
     prov = make_provider(f"mono:{path}")
     assert isinstance(prov, MonocularDepth) and prov.kind == kind
     prov.input_size = 28
     with open_log(tiny_log) as log:
-        try:
-            dm = prov(log, 2)
-        except DepthError as e:  # a random net may not fit the ground: the error must be the one-line kind
-            assert kind == "relative" and "ground" in str(e)
+        pred = prov.predict(log.frames.image(2))
+        assert pred.shape == (54, 96) and pred.dtype == np.float32 and np.isfinite(pred).all()
+        if kind == "relative":
+            # the seeded random network's disparity falls with the ground prior's: a one-line error, not a
+            # negative depth (the fit itself is tested in test_relative_depth_is_scaled_by_the_ground_prior)
+            with pytest.raises(DepthError, match="does not fit the ground prior"):
+                prov(log, 2)
             return
+        dm = prov(log, 2)
     assert dm.depth.shape == (54, 96) and dm.valid.dtype == bool and dm.source == "mono"
+    assert dm.valid.any()
+    np.testing.assert_array_equal(dm.depth[dm.valid], pred[dm.valid])  # metric output is used as it is
+    assert (dm.depth[~dm.valid] == 0).all()
 
 
 def test_monocular_depth_bad_path(tmp_path):
@@ -138,7 +144,6 @@ def test_style_errors_and_temperature():
 
 
 def test_learned_relighter_loads_from_safetensors(tmp_path):
-    pytest.importorskip("safetensors")
     import torch
     from safetensors.torch import save_file
 

@@ -126,7 +126,6 @@ def _tilted(scene):
                [float(pose.x), float(pose.y), z])
 
 
-@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
 @pytest.mark.parametrize("light", ["day", "dusk", "night"])
 @pytest.mark.parametrize("tilt", [False, True], ids=["se2", "tilted"])
 def test_numpy_fallback_matches_numba(scene, monkeypatch, light, tilt):
@@ -137,6 +136,7 @@ def test_numpy_fallback_matches_numba(scene, monkeypatch, light, tilt):
     the numpy hit tests run in float32, the kernels in float64, so a few
     silhouette and coplanar-face pixels may differ.
     """
+    assert R.USE_NUMBA, "numba is a dependency of the project: the first render must use its kernels"
     sc = scene.with_lighting(light) if light != scene.lighting else scene
     pose = _tilted(sc) if tilt else _start(sc)
     t = sc.t0_ns + 10**9
@@ -187,9 +187,9 @@ def test_lighting_and_bad_pose(scene):
         render(scene, "nope", scene.t0_ns, CAM, MOUNT)
 
 
-@pytest.mark.skipif(not R.K.HAVE_NUMBA, reason="numba not installed")
 def test_kernels_are_cached_on_disk():
     """The kernels compile once per checkout (numba cache=True), not in every test session."""
+    assert R.K.HAVE_NUMBA, "numba is a dependency of the project: its kernels must load"
     for name in ("frame_rays_kernel", "ground_kernel", "boxes_kernel", "cyls_kernel", "spheres_kernel", "shade_kernel"):
         assert type(getattr(R.K, name)._cache).__name__ == "FunctionCache", name
 
@@ -197,8 +197,6 @@ def test_kernels_are_cached_on_disk():
 @pytest.mark.parametrize("numba", [True, False], ids=["numba", "numpy"])
 def test_lit_windows_at_night_are_not_blown_out(monkeypatch, numba):
     """Night: lit windows read as warm lit rooms (tone-mapped), not clipped white patches."""
-    if numba and not R.K.HAVE_NUMBA:
-        pytest.skip("numba not installed")
     monkeypatch.setattr(R, "USE_NUMBA", numba)
     scene, traj = build(SimConfig(seconds=1.0, seed=3))
     cam = coco_front_camera(160, 90)
