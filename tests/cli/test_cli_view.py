@@ -48,3 +48,16 @@ def test_text_output_says_how_to_open_it(capsys, tmp_path, cli_log):
     assert rc == 0, err
     assert out.strip() == f"open with: rerun {rrd}"
     assert err.startswith("log_000.mcap: pose ") and rrd.is_file()
+
+
+def test_the_expansion_layer_on_request(capsys, tmp_path, cli_log):
+    rrd = tmp_path / "x.rrd"
+    rc, out, err = run(capsys, "view", cli_log, "--layers", "pose,expansion", "--save", rrd, "--json")
+    assert rc == 0, err
+    (res,) = json.loads(out)
+    assert res["skipped"] == {} and res["rows"]["expansion"] >= 1  # a window fits the 16 s log
+    rows = {}
+    for ch in RrdReader(str(rrd)).stream().collect().stream():
+        if "expansion" in ch.entity_path and not ch.is_static:
+            rows[ch.entity_path] = rows.get(ch.entity_path, 0) + ch.num_rows
+    assert len(rows) >= 4 and min(rows.values()) == res["rows"]["expansion"], rows  # paths and views per window

@@ -98,16 +98,21 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] == 0 and out["skip_reasons"]["incomplete"] > 0
     rc = main(["audit", str(tiny_log), "--windows", "1", "--size", "32x32", "--alpha", "0.1", "--json"])
-    assert rc == 0 and "psnr_db" in json.loads(capsys.readouterr().out)
+    # the paper's 16 + 40 window hardly fits the 12 s log: --json still gives the object, with no figures
+    got = json.loads(capsys.readouterr().out)
+    assert rc == 0 and got["windows"] == got["frames"] == 0 and got["psnr_db"] is None
+    assert got["goals"] == {"psnr_db>=25": False, "unfilled<=0.05": False}
     assert main(["expand", str(cat_path), "--out", str(tmp_path / "y"), "--alpha", "x"]) == 1
     assert "--alpha" in capsys.readouterr().err
 
 
-def test_viewer_expansion_layer(tmp_path, tiny_log, capsys):
+def test_viewer_expansion_layer_without_a_full_window_is_reported_skipped(tmp_path, tiny_log, capsys):
+    # (the layer's content, on a log long enough, is tested with `mimic view` in tests/cli)
     rrd = tmp_path / "x.rrd"
     assert main(["view", str(tiny_log), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
-    out = capsys.readouterr().out
-    assert "expansion" in out and rrd.is_file()
+    (res,) = json.loads(capsys.readouterr().out)
+    assert "expansion" not in res["rows"] and res["skipped"] == {"expansion": "nothing in range"}
+    assert res["rows"]["pose"] > 0 and rrd.is_file()
 
 
 def test_audit_max_lateral_psnr_uses_the_largest_shift_for_negative_alpha():

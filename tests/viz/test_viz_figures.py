@@ -97,10 +97,12 @@ def test_curation_plot_from_a_small_catalog(catalog, tmp_path):
     from mimic_viz.figures import plot_curation_stats
 
     out = plot_curation_stats(catalog, tmp_path / "stats.png")
-    assert out.exists() and cv2.imread(str(out)) is not None
+    img = cv2.imread(str(out))
+    assert out == tmp_path / "stats.png" and img is not None and min(img.shape[:2]) > 300 and img.std() > 10
     # only the required columns: still a plot
     out = plot_curation_stats(pl.DataFrame({"log": ["a", "a", "b"], "t_ns": [0, 200_000_000, 0]}), tmp_path / "s.svg")
-    assert out.exists()
+    svg = out.read_text()
+    assert out == tmp_path / "s.svg" and "<svg" in svg and svg.rstrip().endswith("</svg>")
     with pytest.raises(ConfigError, match="empty"):
         plot_curation_stats(catalog.head(0), tmp_path / "e.png")
 
@@ -113,7 +115,15 @@ def test_cli_figure_and_clip(sim_log, tmp_path):
         assert main(["figure", str(sim_log), "--frames", "5,50", "--out", str(tmp_path / "f.png")]) == 0
         assert main(["clip", str(sim_log), "--start", "0", "--end", "0.5", "--out", str(tmp_path / "c.mp4")]) == 0
         assert main(["figure", str(sim_log), "--frames", "a,b", "--out", str(tmp_path / "g.png")]) == 1
-    assert (tmp_path / "f.png").exists() and (tmp_path / "c.mp4").exists()
+    panels = cv2.imread(str(tmp_path / "f.png"))
+    assert panels is not None and panels.shape[1] > panels.shape[0] and panels.std() > 10  # two panels in a row
+    cap = cv2.VideoCapture(str(tmp_path / "c.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 10  # 0.5 s at 20 Hz
+    assert not (tmp_path / "g.png").exists()
 
 
 def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypatch):

@@ -151,8 +151,10 @@ def test_catalog_tolerates_missing_optional_columns(sim_log):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with open_log(sim_log) as log:
-            sc = LogScene(log, catalog=df)
-            assert len(sc.catalog) == 0 or sc.catalog["log"].to_list() == ["log_000.mcap"]
+            t = int(log.frames.t_ns[10])
+            assert len(LogScene(log, catalog=df).catalog) == 0  # t_ns 1 and 2: outside the log's range
+            sc = LogScene(log, catalog=df.with_columns(pl.lit(t).alias("t_ns")))
+            assert sc.catalog["log"].to_list() == ["log_000.mcap"] and sc.catalog["t_ns"].to_list() == [t]
 
 
 def test_cli_view_without_torch(sim_log, tmp_path):
