@@ -114,7 +114,7 @@ class Perturbed:
 
 
 def in_frame(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """World poses (K, 3) expressed in the frame of ``origin`` (3,): (K, 3), yaw wrapped to (-pi, pi]."""
+    """World poses (K, 3) expressed in the frame of ``origin`` (3,): (K, 3), yaw wrapped to [-pi, pi)."""
     rel = SE2.from_array(poses).relative_to(SE2(*origin))
     return rel.as_array()
 
