@@ -1,7 +1,7 @@
 """The semantic classes of the Coco robot logs: one table of id, name, colour and group.
 
-Semantic images are uint8 class ids per pixel (DESIGN.md, "Facts about real
-logs"). The simulator renders them, relighting and point-cloud fusion select
+Semantic images are uint8 class ids per pixel (docs/log-layout.md, as in the real
+logs). The simulator renders them, relighting and point-cloud fusion select
 pixels by group, and the viewer colours them; all of them read this table.
 
 Groups (``SemanticClass.group``): ``unknown``, ``ego`` (the robot's own
