@@ -1,0 +1,27 @@
+"""Open-loop evaluation: the PREDICTIONS/SAMPLES contract, metrics, analytic baselines.
+
+- :mod:`mimic_core.eval.contract`: schemas, :func:`write_predictions`, :func:`write_samples`,
+  :func:`prediction_rows`, :func:`read_samples`, :func:`read_predictions` (validated dense arrays)
+- :mod:`mimic_core.eval.metrics`: minADE/minFDE at 1 s, L2 at 1/2/4/8 s, mAP; :func:`evaluate`,
+  :func:`per_sample_table` (the definitions are in that module's docstring)
+- :mod:`mimic_core.eval.baselines`: constant velocity and a straight line to the goal
+- :mod:`mimic_core.eval.reference`: a plain-Python reference of the metrics, for checks
+"""
+
+from mimic_core.eval.baselines import (
+    BASELINES, baseline_predictions, baseline_trajectories, constant_velocity, goal_line, write_baseline,
+)
+from mimic_core.eval.contract import (
+    HEAD_STEPS, HEADS, PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA, ContractError, HeadModes,
+    Predictions, Samples, check_predictions, check_samples, prediction_rows, read_eval_inputs, read_metadata,
+    read_predictions, read_samples, write_predictions, write_samples,
+)
+from mimic_core.eval.metrics import METRICS, evaluate, per_sample_table, sample_errors, summarize
+
+__all__ = [
+    "BASELINES", "HEAD_STEPS", "HEADS", "METRICS", "PREDICTIONS_SCHEMA", "SAMPLES_OPTIONAL_SCHEMA", "SAMPLES_SCHEMA",
+    "ContractError", "HeadModes", "Predictions", "Samples", "baseline_predictions", "baseline_trajectories",
+    "check_predictions", "check_samples", "constant_velocity", "evaluate", "goal_line", "per_sample_table",
+    "prediction_rows", "read_eval_inputs", "read_metadata", "read_predictions", "read_samples", "sample_errors",
+    "summarize", "write_baseline", "write_predictions", "write_samples",
+]

@@ -1,0 +1,626 @@
+"""The PREDICTIONS / SAMPLES file contract: schemas, writers, validated dense readers.
+
+A policy's predictions and the samples they were made for travel as two
+parquet files; evaluation, the baselines and the viewers meet only here.
+
+PREDICTIONS.parquet, one row per (sample, head, mode):
+
+======== ======================= ==============================================
+column   dtype                   meaning
+======== ======================= ==============================================
+sample_id String                 the sample (a row of SAMPLES)
+log      String                  the log file's name, as in the catalog
+t_ns     Int64                   the sample's time (the current frame), ns
+head     String                  ``I``, ``S``, ``M``, ``L``, ``QF``, or ``final``
+                                 (the top modes after NMS)
+mode     Int32                   the mode's number within (sample, head)
+anchor   Int32                   the anchor it came from; -1 for ``QF``/``final``
+score    Float32                 the mode's score (higher is more likely)
+traj     List(Array(Float32, 3)) [x, y, psi] per step, 5 Hz from 0.2 s, in the
+                                 ego frame at t_ns (m, m, rad); the head's own
+                                 horizon: I 5, S 10, M 20, L 40, QF 10, final 40
+======== ======================= ==============================================
+
+File-level parquet metadata (key-value): ``mimic.config_hash`` (the
+checkpoint's configuration, or the baseline's) and ``mimic.catalog_hash``
+(the catalog the samples came from).
+
+SAMPLES.parquet, one row per sample: ``sample_id``, ``log``, ``t_ns``,
+``frame`` (Int64, the camera frame), ``split``, ``subset`` (``regular`` or
+``recovery``), ``behavior`` (the curated class), ``gt`` (List(Array(Float32,
+3)), 40 steps of [x, y, psi] like ``traj``), ``valid`` (List(Boolean), 40:
+False where the ground truth of a step is unknown, e.g. past the log's end;
+its ``gt`` may then be NaN). Optional columns (Float64, read when present,
+written by ``mimic predict``; the analytic baselines need them): ``v`` (m/s,
+signed forward speed at t_ns), ``w`` (rad/s, yaw rate at t_ns), ``goal_d``
+(m), ``goal_cos``, ``goal_sin`` (the goal's distance and bearing in the ego
+frame at t_ns, as in the catalog). Metadata: ``mimic.catalog_hash``.
+
+Readers return dense numpy arrays aligned to the samples' order, with modes
+padded by NaN and a mode mask. Every problem is a :class:`ContractError`
+whose one-line message names the file and the first bad row (rows are
+counted from 0, in file order).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from mimic_core.errors import LogError
+
+#: steps (5 Hz, from 0.2 s) of each head's trajectories
+HEAD_STEPS: dict[str, int] = {"I": 5, "S": 10, "M": 20, "L": 40, "QF": 10, "final": 40}
+HEADS: tuple[str, ...] = tuple(HEAD_STEPS)
+#: heads without anchors (their rows carry anchor -1)
+ANCHORLESS_HEADS: tuple[str, ...] = ("QF", "final")
+GT_STEPS = 40
+STEP_S = 0.2
+SUBSETS: tuple[str, ...] = ("regular", "recovery")
+
+POSE = pl.Array(pl.Float32, 3)
+PREDICTIONS_SCHEMA = pl.Schema({
+    "sample_id": pl.String, "log": pl.String, "t_ns": pl.Int64, "head": pl.String, "mode": pl.Int32,
+    "anchor": pl.Int32, "score": pl.Float32, "traj": pl.List(POSE),
+})
+SAMPLES_SCHEMA = pl.Schema({
+    "sample_id": pl.String, "log": pl.String, "t_ns": pl.Int64, "frame": pl.Int64, "split": pl.String,
+    "subset": pl.String, "behavior": pl.String, "gt": pl.List(POSE), "valid": pl.List(pl.Boolean),
+})
+#: optional SAMPLES columns: ego state and goal at t_ns (what the analytic baselines need)
+SAMPLES_OPTIONAL_SCHEMA = pl.Schema({
+    "v": pl.Float64, "w": pl.Float64, "goal_d": pl.Float64, "goal_cos": pl.Float64, "goal_sin": pl.Float64,
+})
+PREDICTIONS_METADATA_KEYS = ("config_hash", "catalog_hash")
+SAMPLES_METADATA_KEYS = ("catalog_hash",)
+_META_PREFIX = "mimic."
+
+
+class ContractError(LogError):
+    """A PREDICTIONS or SAMPLES file (or frame) breaks the contract; the message names the first bad row."""
+
+
+# ----------------------------------------------------------------------------------------------- dense forms
+
+
+@dataclass(frozen=True)
+class Samples:
+    """SAMPLES as arrays, N samples in file order (several files: concatenated in the order given).
+
+    ``table``: the scalar columns (sample_id, log, t_ns, frame, split, subset,
+    behavior, and the optional columns present), N rows. ``gt``: (N, 40, 3)
+    float32 [x, y, psi] (m, m, rad), ego frame at t_ns. ``valid``: (N, 40) bool.
+    """
+
+    paths: tuple[str, ...]
+    table: pl.DataFrame
+    gt: np.ndarray
+    valid: np.ndarray
+    metadata: tuple[dict[str, str], ...] = ()
+
+    def __len__(self) -> int:
+        return self.table.height
+
+    def column(self, name: str) -> np.ndarray:
+        """One scalar column as a numpy array (strings: object array; optional columns: float64, NaN for null)."""
+        if name not in self.table.columns:
+            where = ", ".join(self.paths) or "<samples>"
+            raise ContractError(where, f"no column {name!r} (optional columns: "
+                                       f"{', '.join(SAMPLES_OPTIONAL_SCHEMA.names())})")
+        s = self.table[name]
+        return s.fill_null(float("nan")).to_numpy() if s.dtype == pl.Float64 else s.to_numpy()
+
+    @property
+    def sample_id(self) -> np.ndarray:
+        return self.column("sample_id")
+
+    @property
+    def subset(self) -> np.ndarray:
+        return self.column("subset")
+
+    @property
+    def behavior(self) -> np.ndarray:
+        return self.column("behavior")
+
+
+@dataclass(frozen=True)
+class HeadModes:
+    """One head's modes, aligned to the samples: row i belongs to sample i.
+
+    K is the most modes any sample has for this head; slots are ordered by the
+    ``mode`` number. ``traj``: (N, K, T, 3) float32, NaN where ``~mask``;
+    ``score``: (N, K) float32, NaN where ``~mask``; ``mask``: (N, K) bool;
+    ``mode``, ``anchor``: (N, K) int32, -1 where ``~mask``. T = HEAD_STEPS[head].
+    """
+
+    head: str
+    traj: np.ndarray
+    score: np.ndarray
+    mask: np.ndarray
+    mode: np.ndarray
+    anchor: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        return self.traj.shape[2]
+
+
+@dataclass(frozen=True)
+class Predictions:
+    """PREDICTIONS as arrays: ``heads[name]`` for each head read, aligned to a :class:`Samples`."""
+
+    paths: tuple[str, ...]
+    heads: dict[str, HeadModes] = field(default_factory=dict)
+    metadata: tuple[dict[str, str], ...] = ()
+
+
+# ----------------------------------------------------------------------------------------------- building frames
+
+
+def prediction_rows(head: str, sample_id, log, t_ns, traj: np.ndarray, score: np.ndarray,
+                    anchor: np.ndarray | None = None, mask: np.ndarray | None = None) -> pl.DataFrame:
+    """PREDICTIONS rows of one head from dense arrays (vectorised).
+
+    ``sample_id``, ``log``, ``t_ns``: (N,); ``traj``: (N, K, T, 3) with T =
+    HEAD_STEPS[head]; ``score``: (N, K); ``anchor``: (N, K) int (default -1);
+    ``mask``: (N, K) bool, False drops that slot. The mode number is the slot k.
+    Returns a frame with PREDICTIONS_SCHEMA (not yet checked: the writers check).
+    """
+    if head not in HEAD_STEPS:
+        raise ContractError("<predictions>", f"unknown head {head!r} (expected {', '.join(HEADS)})")
+    traj = np.asarray(traj, np.float32)
+    score = np.asarray(score, np.float32)
+    if traj.ndim != 4 or traj.shape[3] != 3 or score.shape != traj.shape[:2]:
+        raise ContractError("<predictions>", f"head {head}: traj must be (N, K, T, 3) and score (N, K), "
+                                             f"got {traj.shape} and {score.shape}")
+    n, k, steps, _ = traj.shape
+    if anchor is None:
+        anchor = np.full((n, k), -1, np.int32)
+    mask = np.ones((n, k), bool) if mask is None else np.asarray(mask, bool)
+    si, ki = np.nonzero(mask)
+    per_sample = {name: np.asarray(col)[si] for name, col in (("sample_id", sample_id), ("log", log),
+                                                             ("t_ns", t_ns))}
+    return pl.DataFrame({
+        "sample_id": pl.Series(per_sample["sample_id"], dtype=pl.String),
+        "log": pl.Series(per_sample["log"], dtype=pl.String),
+        "t_ns": pl.Series(per_sample["t_ns"], dtype=pl.Int64),
+        "head": pl.Series([head] * len(si), dtype=pl.String),
+        "mode": pl.Series(ki, dtype=pl.Int32),
+        "anchor": pl.Series(np.asarray(anchor)[si, ki], dtype=pl.Int32),
+        "score": pl.Series(score[si, ki], dtype=pl.Float32),
+        "traj": _pose_lists(traj[si, ki], steps),
+    })
+
+
+def _pose_lists(arr: np.ndarray, steps: int) -> pl.Series:
+    """(R, T, 3) -> a List(Array(Float32, 3)) series of R rows."""
+    arr = np.ascontiguousarray(arr, np.float32).reshape(-1, steps, 3)
+    return pl.Series(arr).cast(pl.List(POSE))
+
+
+def _to_frame(data: Any, schema: pl.Schema, optional: pl.Schema, where: str) -> pl.DataFrame:
+    """A DataFrame, a mapping of columns (arrays allowed: (N, T, 3) poses, (N, T) masks) or rows (dicts)."""
+    if isinstance(data, pl.DataFrame):
+        return data
+    if isinstance(data, Mapping):
+        cols = {}
+        for name, col in data.items():
+            if isinstance(col, np.ndarray) and col.ndim >= 2 and len(col):
+                s = pl.Series(name, np.ascontiguousarray(col))
+                want = schema.get(name) or optional.get(name)
+                cols[name] = s.cast(want) if want is not None else s
+            else:
+                cols[name] = pl.Series(name, list(col) if isinstance(col, np.ndarray) and col.dtype == object
+                                       else col)
+        return pl.DataFrame(cols)
+    if isinstance(data, Sequence):
+        rows = list(data)
+        if not rows:
+            return pl.DataFrame(schema=schema)
+        names = list(rows[0])
+        cols = {}
+        for name in names:
+            vals = [r[name] for r in rows]
+            if vals and isinstance(vals[0], np.ndarray):
+                vals = [v.tolist() for v in vals]
+            cols[name] = vals
+        return pl.DataFrame(cols, schema_overrides={k: v for k, v in {**schema, **optional}.items() if k in cols},
+                            strict=False)
+    raise ContractError(where, f"expected a polars DataFrame, a mapping of columns or a list of rows, "
+                               f"got {type(data).__name__}")
+
+
+# ----------------------------------------------------------------------------------------------- checks
+
+
+def _first(bad: np.ndarray | pl.Series) -> int | None:
+    arr = bad.to_numpy() if isinstance(bad, pl.Series) else bad
+    idx = np.flatnonzero(arr)
+    return int(idx[0]) if len(idx) else None
+
+
+def _conform(df: pl.DataFrame, schema: pl.Schema, optional: pl.Schema, where: str, what: str) -> pl.DataFrame:
+    """Required columns present, every known column cast to its dtype, no nulls in required columns."""
+    missing = [c for c in schema.names() if c not in df.columns]
+    if missing:
+        raise ContractError(where, f"missing column(s) {', '.join(missing)} ({what} needs "
+                                   f"{', '.join(schema.names())})")
+    casts = []
+    for name, dtype in (*schema.items(), *((k, v) for k, v in optional.items() if k in df.columns)):
+        got = df.schema[name]
+        if got == dtype:
+            continue
+        if isinstance(got, (pl.List, pl.Array)) and isinstance(dtype, pl.List) and isinstance(dtype.inner, pl.Array):
+            _check_pose_width(df, name, where)
+        try:
+            casts.append(df[name].cast(dtype, strict=True))
+        except Exception:  # noqa: BLE001 - polars raises several types on a failed cast
+            raise ContractError(where, f"column {name!r} has dtype {got}, expected {dtype}") from None
+    if casts:
+        df = df.with_columns(casts)
+    for name in schema.names():
+        row = _first(df[name].is_null())
+        if row is not None:
+            raise ContractError(where, f"row {row}{_who(df, row)}: {name} is null")
+    return df.select(*schema.names(), *(c for c in optional.names() if c in df.columns))
+
+
+def _check_pose_width(df: pl.DataFrame, name: str, where: str) -> None:
+    """A list-of-lists pose column: every pose must have exactly 3 numbers."""
+    inner = df.schema[name].inner
+    if isinstance(inner, (pl.List, pl.Array)):
+        lens = df[name].list.eval(pl.element().list.len() if isinstance(inner, pl.List)
+                                  else pl.element().arr.len())
+        row = _first(lens.list.eval(pl.element() != 3).list.any().fill_null(False))
+        if row is not None:
+            raise ContractError(where, f"row {row}{_who(df, row)}: {name} has a pose that is not [x, y, psi]")
+
+
+def _who(df: pl.DataFrame, row: int) -> str:
+    """' (sample_id 'x', head 'I', mode 2)' for a row, with what the frame has."""
+    parts = []
+    for name in ("sample_id", "head", "mode"):
+        if name in df.columns:
+            v = df[name][row]
+            if v is not None:
+                parts.append(f"{name} {v!r}" if isinstance(v, str) else f"{name} {v}")
+    return f" ({', '.join(parts)})" if parts else ""
+
+
+def _finite_rows(series: pl.Series) -> np.ndarray:
+    """(R,) bool: every number of the row's list of poses is finite (nulls count as not finite)."""
+    lens = series.list.len().to_numpy()
+    flat = series.list.explode().to_numpy()
+    if flat.size == 0:
+        return np.ones(len(lens), bool)
+    ok_pose = np.isfinite(np.asarray(flat, np.float32).reshape(-1, 3)).all(axis=1)
+    row_of_pose = np.repeat(np.arange(len(lens)), lens)
+    return np.bincount(row_of_pose[~ok_pose], minlength=len(lens)) == 0
+
+
+def check_predictions(df: pl.DataFrame, where: str = "<predictions>") -> pl.DataFrame:
+    """Check one PREDICTIONS frame on its own (no SAMPLES needed); return it cast to PREDICTIONS_SCHEMA.
+
+    Checked, in this order: columns and dtypes; nulls; head names; anchors (-1
+    exactly for QF/final, >= 0 otherwise); trajectory length of the head; NaN or
+    infinite trajectory values; non-finite scores; repeated (sample_id, head,
+    mode). The first failure raises :class:`ContractError` naming ``where``
+    and the row.
+    """
+    df = _conform(df, PREDICTIONS_SCHEMA, pl.Schema(), where, "PREDICTIONS")
+    row = _first(~df["head"].is_in(HEADS))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: unknown head {df['head'][row]!r} "
+                                   f"(expected {', '.join(HEADS)})")
+    anchorless = df["head"].is_in(ANCHORLESS_HEADS)
+    row = _first((anchorless & (df["anchor"] != -1)) | (~anchorless & (df["anchor"] < 0)))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: anchor {df['anchor'][row]} (QF and final rows "
+                                   f"carry -1, the anchor heads an anchor index >= 0)")
+    want = df["head"].replace_strict(HEAD_STEPS, return_dtype=pl.UInt32)
+    got = df["traj"].list.len()
+    row = _first(got != want)
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: traj has {got[row]} steps, head "
+                                   f"{df['head'][row]} has {want[row]}")
+    row = _first(~_finite_rows(df["traj"]))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: traj has NaN or infinite values")
+    row = _first(~np.isfinite(df["score"].to_numpy()))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: score is {df['score'][row]}")
+    row = _first(~df.select(pl.struct("sample_id", "head", "mode").is_first_distinct()).to_series())
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: repeats an earlier row's (sample_id, head, mode)")
+    return df
+
+
+def check_samples(df: pl.DataFrame, where: str = "<samples>") -> pl.DataFrame:
+    """Check one SAMPLES frame; return it cast to SAMPLES_SCHEMA plus the optional columns present.
+
+    Checked, in this order: columns and dtypes; nulls; subset names; gt and
+    valid lengths (40); NaN or infinite gt at a valid step; repeated sample ids.
+    """
+    df = _conform(df, SAMPLES_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, where, "SAMPLES")
+    row = _first(~df["subset"].is_in(SUBSETS))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: unknown subset {df['subset'][row]!r} "
+                                   f"(expected {', '.join(SUBSETS)})")
+    for name in ("gt", "valid"):
+        got = df[name].list.len()
+        row = _first(got != GT_STEPS)
+        if row is not None:
+            raise ContractError(where, f"row {row}{_who(df, row)}: {name} has {got[row]} steps, expected {GT_STEPS}")
+    row = _first(df["valid"].list.eval(pl.element().is_null()).list.any())
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: valid has a null step")
+    gt, valid = _dense_gt(df)
+    row = _first((~np.isfinite(gt).all(axis=2) & valid).any(axis=1))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: gt has NaN or infinite values at a valid step")
+    row = _first(~df["sample_id"].is_first_distinct())
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: repeats an earlier row's sample_id")
+    return df
+
+
+def _dense_gt(df: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    n = df.height
+    gt = df["gt"].list.explode().to_numpy()
+    gt = np.asarray(gt, np.float32).reshape(n, GT_STEPS, 3) if n else np.zeros((0, GT_STEPS, 3), np.float32)
+    valid = df["valid"].list.explode().to_numpy().astype(bool).reshape(n, GT_STEPS)
+    return gt, valid
+
+
+# ----------------------------------------------------------------------------------------------- writing
+
+
+def _write(path: str | os.PathLike, df: pl.DataFrame, metadata: Mapping[str, str], required: Sequence[str],
+           kind: str) -> Path:
+    out = Path(path)
+    missing = [k for k in required if not metadata.get(k)]
+    if missing:
+        raise ContractError(out, f"metadata needs {', '.join(required)} (missing {', '.join(missing)})")
+    bad = [k for k, v in metadata.items() if not isinstance(v, str)]
+    if bad:
+        raise ContractError(out, f"metadata values must be strings ({', '.join(bad)} is not)")
+    meta = {f"{_META_PREFIX}{k}": v for k, v in metadata.items()}
+    meta[f"{_META_PREFIX}contract"] = f"{kind}/1"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        df.write_parquet(tmp, metadata=meta)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def write_predictions(path: str | os.PathLike, data: Any, metadata: Mapping[str, str]) -> Path:
+    """Check and write PREDICTIONS.parquet atomically; return its path.
+
+    ``data``: a polars DataFrame, a mapping of columns, or a list of row dicts
+    (``traj`` as (T, 3) arrays or nested lists); :func:`prediction_rows` builds
+    one head's rows from dense arrays. ``metadata`` must hold ``config_hash``
+    and ``catalog_hash`` (strings); other string keys are kept too.
+    """
+    df = check_predictions(_to_frame(data, PREDICTIONS_SCHEMA, pl.Schema(), str(path)), str(path))
+    return _write(path, df, metadata, PREDICTIONS_METADATA_KEYS, "predictions")
+
+
+def write_samples(path: str | os.PathLike, data: Any, metadata: Mapping[str, str]) -> Path:
+    """Check and write SAMPLES.parquet atomically; return its path.
+
+    ``data`` as for :func:`write_predictions`; ``gt`` may be a (N, 40, 3)
+    array and ``valid`` a (N, 40) bool array. The optional columns (``v``,
+    ``w``, ``goal_d``, ``goal_cos``, ``goal_sin``) are kept when given, other
+    extra columns are dropped. ``metadata`` must hold ``catalog_hash``.
+    """
+    df = check_samples(_to_frame(data, SAMPLES_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, str(path)), str(path))
+    return _write(path, df, metadata, SAMPLES_METADATA_KEYS, "samples")
+
+
+# ----------------------------------------------------------------------------------------------- reading
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, str]:
+    """The contract's file-level metadata (``config_hash``, ``catalog_hash``, ...), without the prefix."""
+    p = _existing(path)
+    try:
+        raw = pl.read_parquet_metadata(p)
+    except Exception as e:  # noqa: BLE001
+        raise ContractError(p, f"not a parquet file ({type(e).__name__}: {_first_line(e)})") from None
+    return {k[len(_META_PREFIX):]: v for k, v in raw.items() if k.startswith(_META_PREFIX)}
+
+
+def _first_line(e: Exception) -> str:
+    return (str(e).strip().splitlines() or [""])[0]
+
+
+def _existing(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise ContractError(p, "no such file")
+    if p.is_dir():
+        raise ContractError(p, "is a directory, not a parquet file")
+    return p
+
+
+def _scan(path: str | os.PathLike) -> tuple[Path, pl.LazyFrame]:
+    p = _existing(path)
+    try:
+        lf = pl.scan_parquet(p)
+        lf.collect_schema()
+    except Exception as e:  # noqa: BLE001 - polars raises several types on a bad file
+        raise ContractError(p, f"not a parquet file ({type(e).__name__}: {_first_line(e)})") from None
+    return p, lf
+
+
+def _as_paths(paths) -> list[str | os.PathLike]:
+    return [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+
+
+def read_samples(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> Samples:
+    """Read and check SAMPLES file(s) (several: concatenated; sample ids unique across them)."""
+    frames, metas, names = [], [], []
+    for path in _as_paths(paths):
+        p, lf = _scan(path)
+        df = check_samples(lf.collect(), str(p))
+        frames.append(df)
+        metas.append(read_metadata(p))
+        names.append(str(p))
+    if not frames:
+        raise ContractError("<samples>", "no SAMPLES file given")
+    optional = [c for c in SAMPLES_OPTIONAL_SCHEMA.names() if all(c in f.columns for f in frames)]
+    df = pl.concat([f.select(*SAMPLES_SCHEMA.names(), *optional) for f in frames])
+    dup = _first(~df["sample_id"].is_first_distinct())
+    if dup is not None:
+        fi, row = _locate(dup, [f.height for f in frames])
+        raise ContractError(names[fi], f"row {row} (sample_id {df['sample_id'][dup]!r}): sample_id is also in "
+                                       f"an earlier SAMPLES file")
+    gt, valid = _dense_gt(df)
+    return Samples(tuple(names), df.drop("gt", "valid"), gt, valid, tuple(metas))
+
+
+def _locate(i: int, heights: list[int]) -> tuple[int, int]:
+    """Global row -> (file index, row in that file)."""
+    ends = np.cumsum(heights)
+    fi = int(np.searchsorted(ends, i, side="right"))
+    return fi, i - (int(ends[fi - 1]) if fi else 0)
+
+
+def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], samples: Samples,
+                     heads: Sequence[str] | None = None, max_modes: int | None = None) -> Predictions:
+    """Read and check PREDICTIONS file(s) against ``samples``; dense arrays per head.
+
+    ``heads``: the heads to read (default: all present); rows of other heads
+    are not checked beyond the columns. ``max_modes``: keep each (sample,
+    head)'s highest-scoring modes only (ties: lower mode number first).
+
+    Beyond :func:`check_predictions`: every sample_id must be in SAMPLES, with
+    the same log and t_ns; every head read must have a row for every sample;
+    the catalog hashes of the files must agree where both are known.
+    """
+    if heads is not None:
+        unknown = [h for h in heads if h not in HEAD_STEPS]
+        if unknown:
+            raise ContractError("<predictions>", f"unknown head(s) {', '.join(unknown)} (expected {', '.join(HEADS)})")
+    key = samples.table.select("sample_id", "log", "t_ns").with_row_index("_sidx")
+    parts, metas, names = [], [], []
+    for fi, path in enumerate(_as_paths(paths)):
+        p, lf = _scan(path)
+        cols = lf.collect_schema().names()
+        missing = [c for c in PREDICTIONS_SCHEMA.names() if c not in cols]
+        if missing:
+            raise ContractError(p, f"missing column(s) {', '.join(missing)} (PREDICTIONS needs "
+                                   f"{', '.join(PREDICTIONS_SCHEMA.names())})")
+        lf = lf.with_row_index("_row")
+        if heads is not None:
+            lf = lf.filter(pl.col("head").cast(pl.String).is_in(list(heads)))
+        df = lf.collect()
+        rows = df["_row"]
+        df = check_predictions(df.drop("_row"), str(p)).with_columns(rows, pl.lit(fi, pl.Int32).alias("_file"))
+        meta = read_metadata(p)
+        _check_catalog(p, meta, samples)
+        parts.append(_join_samples(df, key, p, samples))
+        metas.append(meta)
+        names.append(str(p))
+    if not parts:
+        raise ContractError("<predictions>", "no PREDICTIONS file given")
+    df = pl.concat(parts)
+    dup = _first(~df.select(pl.struct("sample_id", "head", "mode").is_first_distinct()).to_series())
+    if dup is not None:
+        raise ContractError(names[df["_file"][dup]], f"row {df['_row'][dup]}{_who(df, dup)}: repeats a row of an "
+                                                     f"earlier PREDICTIONS file")
+    present = [h for h in HEADS if h in set(df["head"].unique().to_list())]
+    out = {}
+    for h in present if heads is None else [h for h in heads if h in present]:
+        out[h] = _pack_head(df.filter(pl.col("head") == h), h, len(samples), max_modes, names, samples)
+    if heads is not None:
+        absent = [h for h in heads if h not in present]
+        if absent:
+            raise ContractError(", ".join(names), f"no rows of head(s) {', '.join(absent)}")
+    return Predictions(tuple(names), out, tuple(metas))
+
+
+def _check_catalog(p: Path, meta: dict[str, str], samples: Samples) -> None:
+    mine = meta.get("catalog_hash")
+    for sp, sm in zip(samples.paths, samples.metadata):
+        theirs = sm.get("catalog_hash")
+        if mine and theirs and "unknown" not in (mine, theirs) and mine != theirs:
+            raise ContractError(p, f"catalog hash {mine} differs from {sp}'s {theirs} "
+                                   f"(predictions for another dataset?)")
+
+
+def _join_samples(df: pl.DataFrame, key: pl.DataFrame, p: Path, samples: Samples) -> pl.DataFrame:
+    joined = df.join(key, on="sample_id", how="left", suffix="_samples", maintain_order="left")
+    row = _first(joined["_sidx"].is_null())
+    if row is not None:
+        raise ContractError(p, f"row {joined['_row'][row]}{_who(joined, row)}: sample_id is not in SAMPLES "
+                               f"({', '.join(samples.paths)})")
+    row = _first((joined["log"] != joined["log_samples"]) | (joined["t_ns"] != joined["t_ns_samples"]))
+    if row is not None:
+        raise ContractError(p, f"row {joined['_row'][row]}{_who(joined, row)}: log {joined['log'][row]!r} / t_ns "
+                               f"{joined['t_ns'][row]} differ from SAMPLES's {joined['log_samples'][row]!r} / "
+                               f"{joined['t_ns_samples'][row]}")
+    return joined.drop("log_samples", "t_ns_samples")
+
+
+def _pack_head(df: pl.DataFrame, head: str, n: int, max_modes: int | None, names: list[str],
+               samples: Samples) -> HeadModes:
+    """One head's rows -> (N, K, ...) arrays, slots in mode order."""
+    steps = HEAD_STEPS[head]
+    sidx = df["_sidx"].to_numpy().astype(np.int64)
+    covered = np.zeros(n, bool)
+    covered[sidx] = True
+    miss = _first(~covered)
+    if miss is not None:
+        raise ContractError(", ".join(names), f"head {head} has no row for sample_id "
+                                              f"{samples.table['sample_id'][miss]!r} (SAMPLES row {miss})")
+    score = df["score"].to_numpy().astype(np.float32)
+    mode = df["mode"].to_numpy().astype(np.int32)
+    if max_modes is not None:
+        # rank within the sample by score (descending; ties: lower mode first); keep the first max_modes
+        order = np.lexsort((mode, -score.astype(np.float64), sidx))
+        slot = _slots(sidx[order])
+        keep = np.zeros(len(df), bool)
+        keep[order[slot < max_modes]] = True
+        df, sidx, score, mode = df.filter(pl.Series(keep)), sidx[keep], score[keep], mode[keep]
+    order = np.lexsort((mode, sidx))
+    slot = np.empty(len(order), np.int64)
+    slot[order] = _slots(sidx[order])
+    k = int(slot.max()) + 1 if len(slot) else 0
+    traj = np.full((n, k, steps, 3), np.nan, np.float32)
+    traj[sidx, slot] = np.asarray(df["traj"].list.explode().to_numpy(), np.float32).reshape(-1, steps, 3)
+    out_score = np.full((n, k), np.nan, np.float32)
+    out_score[sidx, slot] = score
+    mask = np.zeros((n, k), bool)
+    mask[sidx, slot] = True
+    out_mode = np.full((n, k), -1, np.int32)
+    out_mode[sidx, slot] = mode
+    anchor = np.full((n, k), -1, np.int32)
+    anchor[sidx, slot] = df["anchor"].to_numpy()
+    return HeadModes(head, traj, out_score, mask, out_mode, anchor)
+
+
+def _slots(sorted_group: np.ndarray) -> np.ndarray:
+    """Position of each element within its run of equal values (the input sorted by group)."""
+    m = len(sorted_group)
+    if m == 0:
+        return np.zeros(0, np.int64)
+    starts = np.r_[0, np.flatnonzero(np.diff(sorted_group)) + 1]
+    counts = np.diff(np.r_[starts, m])
+    return np.arange(m) - np.repeat(starts, counts)
+
+
+def read_eval_inputs(predictions, samples, heads: Sequence[str] | None = None,
+                     max_modes: int | None = None) -> tuple[Samples, Predictions]:
+    """:func:`read_samples` then :func:`read_predictions` (paths, or lists of paths)."""
+    s = read_samples(samples)
+    return s, read_predictions(predictions, s, heads=heads, max_modes=max_modes)
