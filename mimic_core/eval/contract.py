@@ -390,12 +390,17 @@ def _write(path: str | os.PathLike, df: pl.DataFrame, metadata: Mapping[str, str
     bad = [k for k, v in metadata.items() if not isinstance(v, str)]
     if bad:
         raise ContractError(out, f"metadata values must be strings ({', '.join(bad)} is not)")
-    meta = {f"{_META_PREFIX}{k}": v for k, v in metadata.items()}
-    meta[f"{_META_PREFIX}contract"] = f"{kind}/1"
+    return write_parquet_atomic(out, df, {**metadata, "contract": f"{kind}/1"})
+
+
+def write_parquet_atomic(path: str | os.PathLike, df: pl.DataFrame, metadata: Mapping[str, str] | None = None) -> Path:
+    """Write ``df`` to ``path`` through a temporary file and a rename; metadata keys get the ``mimic.`` prefix."""
+    out = Path(path)
+    meta = {f"{_META_PREFIX}{k}": v for k, v in (metadata or {}).items()}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     try:
-        df.write_parquet(tmp, metadata=meta)
+        df.write_parquet(tmp, metadata=meta or None)
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from mimic_core.eval.contract import STEP_S, SUBSETS, HeadModes, Predictions, Samples
+from mimic_core.eval.contract import STEP_S, SUBSETS, HeadModes, Predictions, Samples, write_parquet_atomic
 
 #: the L2 horizons, seconds
 L2_HORIZONS_S = (1, 2, 4, 8)
@@ -310,3 +310,13 @@ def per_sample_table(samples: Samples, predictions: Predictions, head: str = "fi
         pl.when(pl.Series(e.eligible)).then(pl.col("tp_1s")).otherwise(None).alias("tp_1s"),
         pl.when(pl.col("best_mode") >= 0).then(pl.col("best_mode")).otherwise(None).alias("best_mode"),
     ).select(PER_SAMPLE_COLUMNS)
+
+
+def write_per_sample(path, samples: Samples, predictions: Predictions, head: str = "final"):
+    """Write :func:`per_sample_table` to ``path`` (parquet, atomically); return the path."""
+    meta = {"per_sample_head": head}
+    for k in ("config_hash", "catalog_hash"):
+        vals = sorted({m[k] for m in predictions.metadata if m.get(k)})
+        if vals:
+            meta[k] = ",".join(vals)
+    return write_parquet_atomic(path, per_sample_table(samples, predictions, head), meta)
