@@ -293,26 +293,26 @@ def _who(df: pl.DataFrame, row: int) -> str:
     return f" ({', '.join(parts)})" if parts else ""
 
 
-def _finite_rows(series: pl.Series) -> np.ndarray:
-    """(R,) bool: every number of the row's list of poses is finite (nulls count as not finite)."""
-    lens = series.list.len().to_numpy()
-    flat = series.list.explode().to_numpy()
-    if flat.size == 0:
-        return np.ones(len(lens), bool)
-    ok_pose = np.isfinite(np.asarray(flat, np.float32).reshape(-1, 3)).all(axis=1)
-    row_of_pose = np.repeat(np.arange(len(lens)), lens)
-    return np.bincount(row_of_pose[~ok_pose], minlength=len(lens)) == 0
+def _flat_poses(series: pl.Series) -> tuple[np.ndarray, np.ndarray]:
+    """A List(Array(Float32, 3)) column -> ((P, 3) float32 poses of all rows in order, (R,) int64 lengths).
 
-
-def check_predictions(df: pl.DataFrame, where: str = "<predictions>") -> pl.DataFrame:
-    """Check one PREDICTIONS frame on its own (no SAMPLES needed); return it cast to PREDICTIONS_SCHEMA.
-
-    Checked, in this order: columns and dtypes; nulls; head names; anchors (-1
-    exactly for QF/final, >= 0 otherwise); trajectory length of the head; NaN or
-    infinite trajectory values; non-finite scores; repeated (sample_id, head,
-    mode). The first failure raises :class:`ContractError` naming ``where``
-    and the row.
+    Every row must have at least one pose (the length checks come first).
     """
+    lens = series.list.len().to_numpy().astype(np.int64)
+    flat = series.list.explode().to_numpy()
+    return np.asarray(flat, np.float32).reshape(-1, 3), lens
+
+
+def _first_nonfinite_row(flat: np.ndarray, lens: np.ndarray) -> int | None:
+    """The first row with a NaN or infinite pose value, or None (one float64 sum when all are finite)."""
+    if flat.size == 0 or np.isfinite(flat.sum(dtype=np.float64)):
+        return None
+    bad_pose = int(np.argmin(np.isfinite(flat).all(axis=1)))
+    return int(np.searchsorted(np.cumsum(lens), bad_pose, side="right"))
+
+
+def _check_prediction_columns(df: pl.DataFrame, where: str) -> pl.DataFrame:
+    """The row-wise checks that need no pose values: dtypes, nulls, heads, anchors, lengths, scores."""
     df = _conform(df, PREDICTIONS_SCHEMA, pl.Schema(), where, "PREDICTIONS")
     row = _first(~df["head"].is_in(HEADS))
     if row is not None:
@@ -329,12 +329,25 @@ def check_predictions(df: pl.DataFrame, where: str = "<predictions>") -> pl.Data
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: traj has {got[row]} steps, head "
                                    f"{df['head'][row]} has {want[row]}")
-    row = _first(~_finite_rows(df["traj"]))
-    if row is not None:
-        raise ContractError(where, f"row {row}{_who(df, row)}: traj has NaN or infinite values")
     row = _first(~np.isfinite(df["score"].to_numpy()))
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: score is {df['score'][row]}")
+    return df
+
+
+def check_predictions(df: pl.DataFrame, where: str = "<predictions>") -> pl.DataFrame:
+    """Check one PREDICTIONS frame on its own (no SAMPLES needed); return it cast to PREDICTIONS_SCHEMA.
+
+    Checked, in this order: columns and dtypes; nulls; head names; anchors (-1
+    exactly for QF/final, >= 0 otherwise); trajectory length of the head;
+    non-finite scores; NaN or infinite trajectory values; repeated (sample_id,
+    head, mode). The first failure raises :class:`ContractError` naming
+    ``where`` and the row.
+    """
+    df = _check_prediction_columns(df, where)
+    row = _first_nonfinite_row(*_flat_poses(df["traj"]))
+    if row is not None:
+        raise ContractError(where, f"row {row}{_who(df, row)}: traj has NaN or infinite values")
     row = _first(~df.select(pl.struct("sample_id", "head", "mode").is_first_distinct()).to_series())
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: repeats an earlier row's (sample_id, head, mode)")
@@ -347,6 +360,11 @@ def check_samples(df: pl.DataFrame, where: str = "<samples>") -> pl.DataFrame:
     Checked, in this order: columns and dtypes; nulls; subset names; gt and
     valid lengths (40); NaN or infinite gt at a valid step; repeated sample ids.
     """
+    return _checked_samples(df, where)[0]
+
+
+def _checked_samples(df: pl.DataFrame, where: str) -> tuple[pl.DataFrame, np.ndarray, np.ndarray]:
+    """:func:`check_samples`, also returning the dense gt (N, 40, 3) and valid (N, 40) it checked."""
     df = _conform(df, SAMPLES_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, where, "SAMPLES")
     row = _first(~df["subset"].is_in(SUBSETS))
     if row is not None:
@@ -360,22 +378,16 @@ def check_samples(df: pl.DataFrame, where: str = "<samples>") -> pl.DataFrame:
     row = _first(df["valid"].list.eval(pl.element().is_null()).list.any())
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: valid has a null step")
-    gt, valid = _dense_gt(df)
+    n = df.height
+    gt = _flat_poses(df["gt"])[0].reshape(n, GT_STEPS, 3)
+    valid = df["valid"].list.explode().to_numpy().astype(bool).reshape(n, GT_STEPS)
     row = _first((~np.isfinite(gt).all(axis=2) & valid).any(axis=1))
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: gt has NaN or infinite values at a valid step")
     row = _first(~df["sample_id"].is_first_distinct())
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: repeats an earlier row's sample_id")
-    return df
-
-
-def _dense_gt(df: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    n = df.height
-    gt = df["gt"].list.explode().to_numpy()
-    gt = np.asarray(gt, np.float32).reshape(n, GT_STEPS, 3) if n else np.zeros((0, GT_STEPS, 3), np.float32)
-    valid = df["valid"].list.explode().to_numpy().astype(bool).reshape(n, GT_STEPS)
-    return gt, valid
+    return df, gt, valid
 
 
 # ----------------------------------------------------------------------------------------------- writing
@@ -400,7 +412,7 @@ def write_parquet_atomic(path: str | os.PathLike, df: pl.DataFrame, metadata: Ma
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     try:
-        df.write_parquet(tmp, metadata=meta or None)
+        df.write_parquet(tmp, compression="lz4", metadata=meta or None)
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
@@ -473,24 +485,29 @@ def _as_paths(paths) -> list[str | os.PathLike]:
 
 def read_samples(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> Samples:
     """Read and check SAMPLES file(s) (several: concatenated; sample ids unique across them)."""
-    frames, metas, names = [], [], []
+    frames, gts, valids, metas, names = [], [], [], [], []
     for path in _as_paths(paths):
         p, lf = _scan(path)
-        df = check_samples(lf.collect(), str(p))
-        frames.append(df)
+        df, gt, valid = _checked_samples(lf.collect(), str(p))
+        frames.append(df.drop("gt", "valid"))
+        gts.append(gt)
+        valids.append(valid)
         metas.append(read_metadata(p))
         names.append(str(p))
     if not frames:
         raise ContractError("<samples>", "no SAMPLES file given")
+    scalars = [c for c in SAMPLES_SCHEMA.names() if c not in ("gt", "valid")]
     optional = [c for c in SAMPLES_OPTIONAL_SCHEMA.names() if all(c in f.columns for f in frames)]
-    df = pl.concat([f.select(*SAMPLES_SCHEMA.names(), *optional) for f in frames])
-    dup = _first(~df["sample_id"].is_first_distinct())
+    table = pl.concat([f.select(*scalars, *optional) for f in frames]) if len(frames) > 1 else \
+        frames[0].select(*scalars, *optional)
+    dup = _first(~table["sample_id"].is_first_distinct())
     if dup is not None:
         fi, row = _locate(dup, [f.height for f in frames])
-        raise ContractError(names[fi], f"row {row} (sample_id {df['sample_id'][dup]!r}): sample_id is also in "
+        raise ContractError(names[fi], f"row {row} (sample_id {table['sample_id'][dup]!r}): sample_id is also in "
                                        f"an earlier SAMPLES file")
-    gt, valid = _dense_gt(df)
-    return Samples(tuple(names), df.drop("gt", "valid"), gt, valid, tuple(metas))
+    gt = np.concatenate(gts) if len(gts) > 1 else gts[0]
+    valid = np.concatenate(valids) if len(valids) > 1 else valids[0]
+    return Samples(tuple(names), table, gt, valid, tuple(metas))
 
 
 def _locate(i: int, heights: list[int]) -> tuple[int, int]:
@@ -498,6 +515,21 @@ def _locate(i: int, heights: list[int]) -> tuple[int, int]:
     ends = np.cumsum(heights)
     fi = int(np.searchsorted(ends, i, side="right"))
     return fi, i - (int(ends[fi - 1]) if fi else 0)
+
+
+@dataclass
+class _Rows:
+    """The predictions read so far, one entry per row: the frame and where each row came from."""
+
+    df: pl.DataFrame
+    sidx: np.ndarray  # (R,) int64, the sample's index in Samples
+    row: np.ndarray  # (R,) int64, the row in its file
+    file: np.ndarray  # (R,) int64, the file's index
+    names: list[str]
+
+    def where(self, i: int) -> tuple[str, str]:
+        """(file, 'row r (sample_id ..., head ..., mode ...)') of row i."""
+        return self.names[int(self.file[i])], f"row {int(self.row[i])}{_who(self.df, i)}"
 
 
 def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], samples: Samples,
@@ -510,15 +542,16 @@ def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], sam
 
     Beyond :func:`check_predictions`: every sample_id must be in SAMPLES, with
     the same log and t_ns; every head read must have a row for every sample;
-    the catalog hashes of the files must agree where both are known.
+    the catalog hashes of the files must agree where both are known. The
+    arrays may be read-only views of the file's data.
     """
     if heads is not None:
         unknown = [h for h in heads if h not in HEAD_STEPS]
         if unknown:
             raise ContractError("<predictions>", f"unknown head(s) {', '.join(unknown)} (expected {', '.join(HEADS)})")
     key = samples.table.select("sample_id", "log", "t_ns").with_row_index("_sidx")
-    parts, metas, names = [], [], []
-    for fi, path in enumerate(_as_paths(paths)):
+    frames, sidxs, rowss, metas, names = [], [], [], [], []
+    for path in _as_paths(paths):
         p, lf = _scan(path)
         cols = lf.collect_schema().names()
         missing = [c for c in PREDICTIONS_SCHEMA.names() if c not in cols]
@@ -529,28 +562,40 @@ def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], sam
         if heads is not None:
             lf = lf.filter(pl.col("head").cast(pl.String).is_in(list(heads)))
         df = lf.collect()
-        rows = df["_row"]
-        df = check_predictions(df.drop("_row"), str(p)).with_columns(rows, pl.lit(fi, pl.Int32).alias("_file"))
+        rows = df["_row"].to_numpy().astype(np.int64)
+        df = _check_prediction_columns(df.drop("_row"), str(p))
         meta = read_metadata(p)
         _check_catalog(p, meta, samples)
-        parts.append(_join_samples(df, key, p, samples))
+        sidxs.append(_sample_index(df, rows, key, p, samples))
+        frames.append(df)
+        rowss.append(rows)
         metas.append(meta)
         names.append(str(p))
-    if not parts:
+    if not frames:
         raise ContractError("<predictions>", "no PREDICTIONS file given")
-    df = pl.concat(parts)
-    dup = _first(~df.select(pl.struct("sample_id", "head", "mode").is_first_distinct()).to_series())
-    if dup is not None:
-        raise ContractError(names[df["_file"][dup]], f"row {df['_row'][dup]}{_who(df, dup)}: repeats a row of an "
-                                                     f"earlier PREDICTIONS file")
-    present = [h for h in HEADS if h in set(df["head"].unique().to_list())]
-    out = {}
-    for h in present if heads is None else [h for h in heads if h in present]:
-        out[h] = _pack_head(df.filter(pl.col("head") == h), h, len(samples), max_modes, names, samples)
+    rows = _Rows(pl.concat(frames) if len(frames) > 1 else frames[0], np.concatenate(sidxs), np.concatenate(rowss),
+                 np.repeat(np.arange(len(frames)), [f.height for f in frames]), names)
+    flat, lens = _flat_poses(rows.df["traj"])
+    bad = _first_nonfinite_row(flat, lens)
+    if bad is not None:
+        f, r = rows.where(bad)
+        raise ContractError(f, f"{r}: traj has NaN or infinite values")
+    head_code = rows.df["head"].replace_strict({h: i for i, h in enumerate(HEADS)}, return_dtype=pl.Int8).to_numpy()
+    mode = rows.df["mode"].to_numpy().astype(np.int64)
+    _check_repeats(rows, head_code, mode)
+    starts = np.cumsum(lens) - lens
+    present = [h for i, h in enumerate(HEADS) if (head_code == i).any()]
     if heads is not None:
         absent = [h for h in heads if h not in present]
         if absent:
             raise ContractError(", ".join(names), f"no rows of head(s) {', '.join(absent)}")
+    score = rows.df["score"].to_numpy()
+    anchor = rows.df["anchor"].to_numpy()
+    out = {}
+    for h in present if heads is None else list(heads):
+        sel = np.flatnonzero(head_code == HEADS.index(h))
+        out[h] = _pack_head(h, rows.sidx[sel], mode[sel], score[sel], anchor[sel], starts[sel], flat, samples,
+                            max_modes, names)
     return Predictions(tuple(names), out, tuple(metas))
 
 
@@ -563,55 +608,75 @@ def _check_catalog(p: Path, meta: dict[str, str], samples: Samples) -> None:
                                    f"(predictions for another dataset?)")
 
 
-def _join_samples(df: pl.DataFrame, key: pl.DataFrame, p: Path, samples: Samples) -> pl.DataFrame:
-    joined = df.join(key, on="sample_id", how="left", suffix="_samples", maintain_order="left")
-    row = _first(joined["_sidx"].is_null())
+def _sample_index(df: pl.DataFrame, rows: np.ndarray, key: pl.DataFrame, p: Path, samples: Samples) -> np.ndarray:
+    """(R,) int64: each row's sample in ``samples``; the row's log and t_ns must be the sample's."""
+    j = df.select("sample_id", "log", "t_ns").join(key, on="sample_id", how="left", suffix="_samples",
+                                                   maintain_order="left")
+    row = _first(j["_sidx"].is_null())
     if row is not None:
-        raise ContractError(p, f"row {joined['_row'][row]}{_who(joined, row)}: sample_id is not in SAMPLES "
+        raise ContractError(p, f"row {rows[row]}{_who(df, row)}: sample_id is not in SAMPLES "
                                f"({', '.join(samples.paths)})")
-    row = _first((joined["log"] != joined["log_samples"]) | (joined["t_ns"] != joined["t_ns_samples"]))
+    row = _first((j["log"] != j["log_samples"]) | (j["t_ns"] != j["t_ns_samples"]))
     if row is not None:
-        raise ContractError(p, f"row {joined['_row'][row]}{_who(joined, row)}: log {joined['log'][row]!r} / t_ns "
-                               f"{joined['t_ns'][row]} differ from SAMPLES's {joined['log_samples'][row]!r} / "
-                               f"{joined['t_ns_samples'][row]}")
-    return joined.drop("log_samples", "t_ns_samples")
+        raise ContractError(p, f"row {rows[row]}{_who(df, row)}: log {j['log'][row]!r} / t_ns {j['t_ns'][row]} "
+                               f"differ from SAMPLES's {j['log_samples'][row]!r} / {j['t_ns_samples'][row]}")
+    return j["_sidx"].to_numpy().astype(np.int64)
 
 
-def _pack_head(df: pl.DataFrame, head: str, n: int, max_modes: int | None, names: list[str],
-               samples: Samples) -> HeadModes:
-    """One head's rows -> (N, K, ...) arrays, slots in mode order."""
-    steps = HEAD_STEPS[head]
-    sidx = df["_sidx"].to_numpy().astype(np.int64)
-    covered = np.zeros(n, bool)
-    covered[sidx] = True
-    miss = _first(~covered)
+def _check_repeats(rows: _Rows, head_code: np.ndarray, mode: np.ndarray) -> None:
+    """No (sample, head, mode) twice, within a file or across files; names the first repeating row."""
+    order = np.lexsort((np.arange(len(mode)), mode, head_code, rows.sidx))
+    s, h, m = rows.sidx[order], head_code[order], mode[order]
+    again = (s[1:] == s[:-1]) & (h[1:] == h[:-1]) & (m[1:] == m[:-1])
+    if again.any():
+        i = int(order[1:][again].min())  # the earliest row (in file order) that repeats an earlier one
+        f, r = rows.where(i)
+        raise ContractError(f, f"{r}: repeats an earlier row's (sample_id, head, mode)")
+
+
+def _pack_head(head: str, sidx: np.ndarray, mode: np.ndarray, score: np.ndarray, anchor: np.ndarray,
+               starts: np.ndarray, flat: np.ndarray, samples: Samples, max_modes: int | None,
+               names: list[str]) -> HeadModes:
+    """One head's rows -> (N, K, ...) arrays, slots in mode order.
+
+    ``sidx``, ``mode``, ``score``, ``anchor``, ``starts`` (first pose of the
+    row in ``flat``): (R,) per row of the head; ``flat``: (P, 3) all poses.
+    """
+    n, steps = len(samples), HEAD_STEPS[head]
+    count = np.bincount(sidx, minlength=n)
+    miss = _first(count == 0)
     if miss is not None:
         raise ContractError(", ".join(names), f"head {head} has no row for sample_id "
                                               f"{samples.table['sample_id'][miss]!r} (SAMPLES row {miss})")
-    score = df["score"].to_numpy().astype(np.float32)
-    mode = df["mode"].to_numpy().astype(np.int32)
-    if max_modes is not None:
+    if max_modes is not None and count.max() > max_modes:
         # rank within the sample by score (descending; ties: lower mode first); keep the first max_modes
         order = np.lexsort((mode, -score.astype(np.float64), sidx))
-        slot = _slots(sidx[order])
-        keep = np.zeros(len(df), bool)
-        keep[order[slot < max_modes]] = True
-        df, sidx, score, mode = df.filter(pl.Series(keep)), sidx[keep], score[keep], mode[keep]
+        keep = np.sort(order[_slots(sidx[order]) < max_modes])
+        sidx, mode, score, anchor, starts = sidx[keep], mode[keep], score[keep], anchor[keep], starts[keep]
+        count = np.minimum(count, max_modes)
     order = np.lexsort((mode, sidx))
-    slot = np.empty(len(order), np.int64)
-    slot[order] = _slots(sidx[order])
-    k = int(slot.max()) + 1 if len(slot) else 0
+    s_sorted, first = sidx[order], starts[order]
+    k = int(count.max())
+    if (count == k).all():
+        # every sample has k modes: the sorted rows are the (N, K) grid itself
+        if np.array_equal(first, first[0] + steps * np.arange(len(first))):
+            traj = flat[first[0]:first[0] + len(first) * steps].reshape(n, k, steps, 3)  # a view, no copy
+        else:
+            traj = flat[(first[:, None] + np.arange(steps)).ravel()].reshape(n, k, steps, 3)
+        return HeadModes(head, traj, score[order].reshape(n, k).astype(np.float32), np.ones((n, k), bool),
+                         mode[order].reshape(n, k).astype(np.int32), anchor[order].reshape(n, k).astype(np.int32))
+    slot = _slots(s_sorted)
     traj = np.full((n, k, steps, 3), np.nan, np.float32)
-    traj[sidx, slot] = np.asarray(df["traj"].list.explode().to_numpy(), np.float32).reshape(-1, steps, 3)
+    traj[s_sorted, slot] = flat[(first[:, None] + np.arange(steps)).ravel()].reshape(-1, steps, 3)
     out_score = np.full((n, k), np.nan, np.float32)
-    out_score[sidx, slot] = score
+    out_score[s_sorted, slot] = score[order]
     mask = np.zeros((n, k), bool)
-    mask[sidx, slot] = True
+    mask[s_sorted, slot] = True
     out_mode = np.full((n, k), -1, np.int32)
-    out_mode[sidx, slot] = mode
-    anchor = np.full((n, k), -1, np.int32)
-    anchor[sidx, slot] = df["anchor"].to_numpy()
-    return HeadModes(head, traj, out_score, mask, out_mode, anchor)
+    out_mode[s_sorted, slot] = mode[order]
+    out_anchor = np.full((n, k), -1, np.int32)
+    out_anchor[s_sorted, slot] = anchor[order]
+    return HeadModes(head, traj, out_score, mask, out_mode, out_anchor)
 
 
 def _slots(sorted_group: np.ndarray) -> np.ndarray:

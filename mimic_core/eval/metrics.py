@@ -183,8 +183,9 @@ def mean_average_precision(score: np.ndarray, mask: np.ndarray, tp: np.ndarray, 
     (mAP, {class: AP}); mAP is NaN when no class is present.
     """
     aps = {}
-    for cls in sorted(set(behavior[eligible].tolist())):
-        sel = eligible & (behavior == cls)
+    classes, code = np.unique(np.asarray(behavior).astype(str), return_inverse=True)  # codes: compare ints, not str
+    for c in np.unique(code[eligible]):
+        cls, sel = str(classes[c]), eligible & (code == c)
         # pairs in (sample, descending score) order: the stable global sort then breaks no ties by accident
         order = score_order(score[sel], mask[sel])
         m = np.take_along_axis(mask[sel], order, axis=1)
