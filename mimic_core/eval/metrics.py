@@ -32,6 +32,8 @@ The definitions, each written once here (docs/eval.md repeats them):
 - Subsets: ``regular`` and ``recovery`` (each when present) and ``all``; a
   metric of a subset is the mean over its samples (mAP: over its samples'
   pairs).
+- The modes are those read (``read_predictions(max_modes=...)``; ``mimic
+  eval`` keeps each head's 6 highest-scoring, the paper's top 6).
 """
 
 from __future__ import annotations
@@ -41,7 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from mimic_core.eval.contract import STEP_S, SUBSETS, HeadModes, Predictions, Samples, write_parquet_atomic
+from mimic_core.eval.contract import (
+    STEP_S, SUBSETS, ContractError, HeadModes, Predictions, Samples, write_parquet_atomic,
+)
 
 #: the L2 horizons, seconds
 L2_HORIZONS_S = (1, 2, 4, 8)
@@ -276,6 +280,9 @@ def evaluate(samples: Samples, predictions: Predictions,
     reading (``read_predictions(max_modes=...)``).
     """
     heads = list(predictions.heads) if heads is None else list(heads)
+    absent = [h for h in heads if h not in predictions.heads]
+    if absent:
+        raise ContractError(", ".join(predictions.paths) or "<predictions>", f"no rows of head(s) {', '.join(absent)}")
     behavior = samples.behavior
     errs = {h: sample_errors(predictions.heads[h], samples.gt, samples.valid) for h in heads}
     return {name: {h: summarize(e, behavior, sel) for h, e in errs.items()}
