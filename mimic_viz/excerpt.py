@@ -14,11 +14,15 @@ import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.io.truth import has_truth, read_truth
+
+if TYPE_CHECKING:
+    import polars as pl
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
