@@ -40,6 +40,8 @@ from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
+    OP_CHANNEL,
+    OP_SCHEMA,
     BadRecord,
     ChannelRecord,
     ChunkInfo,
@@ -48,6 +50,8 @@ from mimic_core.io.mcap_records import (
     decompress,
     fmt_span,
     message_at,
+    read_channel,
+    read_schema,
     record_at,
 )
 from mimic_core.io.mcap_recovery import scan_file
@@ -133,6 +137,19 @@ class McapFile:
 
     def __exit__(self, *exc):
         self.close()
+
+    def add_definition(self, op: int, c) -> bool:
+        """Register the schema or channel record ``op`` at cursor ``c``; False for any other record."""
+        if op == OP_SCHEMA:
+            sch = read_schema(c)
+            if sch.id != 0:  # schema id 0 means "no schema"
+                self.schemas[sch.id] = sch
+        elif op == OP_CHANNEL:
+            ch = read_channel(c)
+            self.channels[ch.id] = ch
+        else:
+            return False
+        return True
 
     def record_at(self, pos: int, limit: int | None = None) -> tuple[int, int, int] | None:
         """(opcode, content start, content end) of the file's record at ``pos``, or None if it is cut off."""

@@ -19,24 +19,20 @@ from mimic_core.io.mcap_records import (
     MAX_CHUNK_BYTES,
     MESSAGE_HEAD,
     OP_ATTACHMENT,
-    OP_CHANNEL,
     OP_CHUNK,
     OP_DATA_END,
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE,
     OP_METADATA,
-    OP_SCHEMA,
     BadRecord,
     ChunkInfo,
     Cursor,
     fmt_span,
     read_attachment,
-    read_channel,
     read_chunk_head,
     read_header,
     read_metadata,
-    read_schema,
 )
 
 if TYPE_CHECKING:
@@ -60,13 +56,8 @@ def scan_file(f: McapFile) -> None:
         try:
             if op == OP_HEADER:
                 f.header_profile, f.header_library = read_header(c)
-            elif op == OP_SCHEMA:
-                sch = read_schema(c)
-                if sch.id != 0:
-                    f.schemas[sch.id] = sch
-            elif op == OP_CHANNEL:
-                ch = read_channel(c)
-                f.channels[ch.id] = ch
+            elif f.add_definition(op, c):
+                pass
             elif op == OP_MESSAGE:
                 cid, _seq, t, _pt = c.unpack(MESSAGE_HEAD)
                 loose.setdefault(cid, MessageLocations()).add(t, pos)

@@ -22,7 +22,6 @@ from mimic_core.io.mcap_records import (
     MAX_CHUNK_BYTES,
     OP_ATTACHMENT,
     OP_ATTACHMENT_INDEX,
-    OP_CHANNEL,
     OP_CHUNK,
     OP_CHUNK_INDEX,
     OP_FOOTER,
@@ -30,7 +29,6 @@ from mimic_core.io.mcap_records import (
     OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_METADATA_INDEX,
-    OP_SCHEMA,
     OP_STATISTICS,
     U16,
     U32,
@@ -38,14 +36,12 @@ from mimic_core.io.mcap_records import (
     ChunkInfo,
     Cursor,
     read_attachment,
-    read_channel,
     read_chunk_head,
     read_chunk_index,
     read_footer,
     read_header,
     read_index_offset,
     read_metadata,
-    read_schema,
     read_statistics_chunk_count,
 )
 
@@ -82,13 +78,8 @@ def read_summary(f: McapFile) -> bool:
                 return False
             op, s, e = rec
             c = Cursor(f.buf, s, e)
-            if op == OP_SCHEMA:
-                sch = read_schema(c)
-                if sch.id != 0:
-                    f.schemas[sch.id] = sch
-            elif op == OP_CHANNEL:
-                ch = read_channel(c)
-                f.channels[ch.id] = ch
+            if f.add_definition(op, c):
+                pass
             elif op == OP_CHUNK_INDEX:
                 chunk_indexes.append(read_chunk_index(c))
             elif op == OP_STATISTICS:
