@@ -6,6 +6,10 @@
   :func:`per_sample_table` (the definitions are in that module's docstring)
 - :mod:`mimic_core.eval.baselines`: constant velocity and a straight line to the goal
 - :mod:`mimic_core.eval.reference`: a plain-Python reference of the metrics, for checks
+- :mod:`mimic_core.eval.per_sample`: the per-sample errors file read back (:func:`read_per_sample`) and
+  its worst samples (:func:`worst_samples`)
+- :mod:`mimic_core.eval.anchors_file`: the policy's ``anchors.safetensors`` as arrays (:func:`read_anchors`,
+  :func:`find_anchors`)
 """
 
 from mimic_core.eval.baselines import (
@@ -16,12 +20,15 @@ from mimic_core.eval.contract import (
     Predictions, Samples, check_predictions, check_samples, prediction_rows, read_eval_inputs, read_metadata,
     read_predictions, read_samples, write_predictions, write_samples,
 )
+from mimic_core.eval.anchors_file import AnchorsFileError, find_anchors, read_anchors
 from mimic_core.eval.metrics import METRICS, evaluate, per_sample_table, sample_errors, summarize
+from mimic_core.eval.per_sample import read_per_sample, worst_samples
 
 __all__ = [
     "BASELINES", "HEAD_STEPS", "HEADS", "METRICS", "PREDICTIONS_SCHEMA", "SAMPLES_OPTIONAL_SCHEMA", "SAMPLES_SCHEMA",
-    "ContractError", "HeadModes", "Predictions", "Samples", "baseline_predictions", "baseline_trajectories",
-    "check_predictions", "check_samples", "constant_velocity", "evaluate", "goal_line", "per_sample_table",
-    "prediction_rows", "read_eval_inputs", "read_metadata", "read_predictions", "read_samples", "sample_errors",
-    "summarize", "write_baseline", "write_predictions", "write_samples",
+    "AnchorsFileError", "ContractError", "HeadModes", "Predictions", "Samples", "baseline_predictions",
+    "baseline_trajectories", "check_predictions", "check_samples", "constant_velocity", "evaluate", "find_anchors",
+    "goal_line", "per_sample_table", "prediction_rows", "read_anchors", "read_eval_inputs", "read_metadata",
+    "read_per_sample", "read_predictions", "read_samples", "sample_errors", "summarize", "worst_samples",
+    "write_baseline", "write_predictions", "write_samples",
 ]
