@@ -158,13 +158,14 @@ class LogExcerpt:
     ``start_s`` / ``end_s`` are seconds from the log's first message (None:
     the log's start / end); ``catalog`` a parquet path or polars DataFrame (the
     rows of this log are taken); ``truth`` True reads ``/sim/truth`` when the
-    log has it. Per-frame arrays have length F, the number of camera frames in
+    log has it; ``policy`` a :class:`~mimic_viz.predictions.PolicyData` (the policy's predictions, errors and
+    anchors; this log's part in range is :attr:`policy`). Per-frame arrays have length F, the number of camera frames in
     range, and are indexed by ``i`` (0..F-1), the frame's index in the excerpt;
     a frame *number* is the frame's index in the whole log.
     """
 
     def __init__(self, log, start_s: float | None = None, end_s: float | None = None, catalog=None,
-                 truth: bool = True):
+                 truth: bool = True, policy=None):
         self.log = log
         if log.start_ns is None:
             raise MimicError(f"{log.path}: the log has no messages")
@@ -181,6 +182,7 @@ class LogExcerpt:
             raise ConfigError(f"{log.path}: --start {start_s} s is after the log's end ({log.duration_s:.1f} s)")
         self.catalog_source = catalog
         self.reads_truth = truth
+        self.policy_source = policy
 
     # -- basics ------------------------------------------------------------------------
     @property
@@ -270,6 +272,13 @@ class LogExcerpt:
         import polars as pl
 
         return df.filter((pl.col("t_ns") >= self.start_ns) & (pl.col("t_ns") < self.end_ns))
+
+    @cached_property
+    def policy(self):
+        """This log's predictions, errors and anchors in range (:class:`~mimic_viz.predictions.LogPolicy`), or None."""
+        if self.policy_source is None:
+            return None
+        return self.policy_source.for_log(self.name, self.start_ns, self.end_ns)
 
     def labels_at(self, t_ns: int) -> dict:
         """Curated and true labels nearest to ``t_ns`` (keys present only where known)."""

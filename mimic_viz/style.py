@@ -81,6 +81,21 @@ RECOVERY = _h("#00E676")  # the expansion's recovery label (the shifted window's
 PERTURBED_HISTORY = _h("#888888")  # the expansion's shifted history
 HOLE_FILLED = _c(255, 160, 0)  # synthesised pixels the warp left empty and the filler filled
 HOLE_UNFILLED = _c(255, 0, 255)  # synthesised pixels still empty
+# the other predicted modes in the viewer: a ramp by score, from the sample's lowest to just below the best
+MODE_RAMP_LOW = _h("#5C6BC0")  # indigo: the least likely mode
+MODE_RAMP_HIGH = _h("#B3E5FC")  # pale blue: the runner-up
+#: each horizon head's modes (the heads layer) and anchors (the anchors layer)
+HEAD_COLORS = {
+    "I": _h("#F06292"),
+    "S": _h("#FFB74D"),
+    "M": _h("#AED581"),
+    "L": _h("#4FC3F7"),
+    "QF": _h("#E0E0E0"),
+}
+# the policy's errors per sample (time series)
+MIN_ADE = _h("#42A5F5")
+MIN_FDE = _h("#EF5350")
+TRUE_POSITIVE = _h("#66BB6A")
 
 # -- the robot and its sensors ---------------------------------------------------------------
 ODOMETRY = _c(30, 136, 229)  # odometry path and speed
@@ -108,6 +123,26 @@ ABNORMAL_COLORS = {
 }
 KEEP_COLORS = {"kept": _c(67, 160, 71), "dropped": _c(189, 189, 189)}
 CHECK_COLORS = {"agree": _c(129, 199, 132), "disagree": _c(229, 57, 53)}
+
+
+def mix(a: Color, b: Color, t: float) -> Color:
+    """The colour ``t`` of the way from ``a`` (t = 0) to ``b`` (t = 1), channel by channel in sRGB."""
+    t = min(1.0, max(0.0, float(t)))
+    return Color(a.red + (b.red - a.red) * t, a.green + (b.green - a.green) * t, a.blue + (b.blue - a.blue) * t)
+
+
+def mode_colors(scores) -> list[Color]:
+    """One colour per mode of a sample: the highest score :data:`BEST_MODE`, the others on the ramp
+    :data:`MODE_RAMP_LOW` -> :data:`MODE_RAMP_HIGH` by score (min-max over the sample; ties with the best:
+    the lower index is the best)."""
+    scores = [float(s) for s in scores]
+    if not scores:
+        return []
+    best = max(range(len(scores)), key=lambda i: (scores[i], -i))
+    lo, hi = min(scores), scores[best]
+    span = hi - lo
+    return [BEST_MODE if i == best else mix(MODE_RAMP_LOW, MODE_RAMP_HIGH, (s - lo) / span if span > 0 else 1.0)
+            for i, s in enumerate(scores)]
 
 
 def label_color(table: dict[str, Color], value: str | None) -> Color:
@@ -148,6 +183,13 @@ class RerunWidths:
     future_mark_px: float = 4.0
     goal_px: float = 6.0
     map_path_ui: float = 2.0
+    mode_m: float = 0.035  # the predicted modes in 3-D
+    best_mode_m: float = 0.06
+    mode_px: float = 1.2  # ... projected into the camera image
+    best_mode_px: float = 2.2
+    head_mode_m: float = 0.02  # each head's modes (many per sample)
+    head_best_m: float = 0.045
+    anchor_m: float = 0.012
 
 
 @dataclass(frozen=True)

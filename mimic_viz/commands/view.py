@@ -8,10 +8,14 @@ import typer
 
 from mimic_viz.commands._common import print_json
 from mimic_viz.rerun.options import (
+    AnchorsOpt,
     BindOpt,
     CatalogOpt,
     EndOpt,
     LayersOpt,
+    PerSampleOpt,
+    PredictionsOpt,
+    SamplesOpt,
     SaveOpt,
     ServeWebOpt,
     SpawnOpt,
@@ -27,7 +31,9 @@ def register(app: typer.Typer) -> None:
         help="Show logs in Rerun: the fisheye image (JPEG passed through), depth and semantics, the robot in 3-D "
         "with its camera frustum, odometry and GPS paths, the ground-truth future (also projected into the "
         "image), the point cloud, speed / yaw rate / GPS-odometry series, and curation labels beside the "
-        "simulator's truth. A folder gives one recording per log (the viewer's recording picker switches).\n\n"
+        "simulator's truth. A folder gives one recording per log (the viewer's recording picker switches). "
+        "With a policy's --predictions and --samples: its modes in 3-D and in the image, each head's modes, "
+        "the errors per sample over time; with --anchors, its anchor sets.\n\n"
         f"{layers_help()}\n\n"
         "Example: mimic view recordings/sample/log_000.mcap --catalog recordings/catalog.parquet "
         "--save recordings/log_000.rrd --start 10 --end 40",
@@ -44,6 +50,10 @@ def view(
     end: EndOpt = None,
     layers: LayersOpt = None,
     catalog: CatalogOpt = None,
+    predictions: PredictionsOpt = None,
+    samples: SamplesOpt = None,
+    per_sample: PerSampleOpt = None,
+    anchors: AnchorsOpt = None,
     web_port: WebPortOpt = 9090,
     bind: BindOpt = "127.0.0.1",
     cloud_every: int = typer.Option(10, "--cloud-every", help="A point cloud every N camera frames."),
@@ -52,10 +62,17 @@ def view(
 ) -> None:
     import sys
 
+    from mimic_core.parsing import parse_list
+    from mimic_viz.predictions import PolicyInputs
     from mimic_viz.rerun.layers import LayerOptions
     from mimic_viz.rerun.recording import Output, view_logs
+    from mimic_viz.rerun.registry import LAYERS
 
+    policy = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     out = Output(save=save, spawn=spawn, serve_web=serve_web, web_port=web_port, bind=bind)
+    # a skipped layer is worth a line when it was named, or its policy input was given
+    named = set(parse_list(layers, what="--layers")) & set(LAYERS)
+    named |= {n for n, layer in LAYERS.items() if policy.given & set(layer.default_with)}
 
     def report(res) -> None:
         if as_json:
@@ -64,11 +81,12 @@ def view(
         rows = ", ".join(f"{k} {v}" for k, v in res.rows.items())
         print(f"{res.log}: {rows} ({res.seconds:.1f} s){where}", file=sys.stderr)
         for k, why in res.skipped.items():
-            if k in (layers or "") or why == "nothing in range":
+            if k in named or why == "nothing in range":
                 print(f"  skipped {k}: {why}", file=sys.stderr)
 
     results = view_logs(logs, out, layers=layers, start_s=start, end_s=end, catalog=catalog,
-                        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every), progress=report)
+                        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every), progress=report,
+                        policy=policy)
     if as_json:
         print_json([{"log": r.log, "path": r.path, "rows": r.rows, "skipped": r.skipped, "seconds": r.seconds}
                     for r in results])

@@ -5,7 +5,8 @@ Rerun SDK). What is shown of a log, :class:`~mimic_viz.excerpt.LogExcerpt`,
 lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
 
 - :data:`LAYERS`: one :class:`Layer` record per layer, :func:`available_layers` (:mod:`.registry`, no Rerun).
-- :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`).
+- :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`); the policy's ``log_modes``,
+  ``log_heads``, ``log_anchors``, ``log_errors`` (:mod:`.policy`).
 - :func:`time_columns`, :func:`set_time`: the frame-number and log-time timelines, :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
@@ -31,7 +32,8 @@ _EXPORTS = {
     "LOG_TIME_TIMELINE": "timeline",
     "make_blueprint": "blueprint",
     "Output": "recording", "RecordResult": "recording", "record_log": "recording", "view_logs": "recording",
-    "parse_layers": "recording", "serve_web": "recording",
+    "parse_layers": "recording", "serve_web": "recording", "policy_data": "recording",
+    "log_modes": "policy", "log_heads": "policy", "log_anchors": "policy", "log_errors": "policy",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -59,5 +59,19 @@ EXPANSION_RECORDED_PATH = "world/expansion/recorded"  # LineStrips3D: the window
 EXPANSION_PERTURBED_PATH = "world/expansion/perturbed"  # LineStrips3D: its shifted history
 EXPANSION_LABEL_PATH = "world/expansion/label"  # LineStrips3D: the recovery label
 
+# -- the policy: its predictions, anchors and errors ------------------------------------
+MODES = "world/modes"  # LineStrips3D per sample: the final modes, world frame
+IMAGE_MODES = "camera/image/modes"  # LineStrips2D per sample: the final modes projected
+HEADS = "world/heads"
+#: LineStrips3D per sample: each horizon head's modes, one entity per head (toggled one by one)
+HEAD_MODES = {h: f"{HEADS}/{h}" for h in ("I", "S", "M", "L", "QF")}
+ANCHORS = "world/anchors"  # Transform3D per pose sample: follows the robot
+#: LineStrips3D, static, ego frame under ANCHORS: each head's anchor set
+HEAD_ANCHORS = {h: f"{ANCHORS}/{h}" for h in ("I", "S", "M", "L")}
+ERRORS = "series/errors"
+ERROR_MIN_ADE = "series/errors/minADE_1s"  # Scalars per sample, m
+ERROR_MIN_FDE = "series/errors/minFDE_1s"  # Scalars per sample, m
+ERROR_TP = "series/errors/tp_1s"  # Scalars per sample: 1 a true positive within 1 m at 1 s, 0 none
+
 #: Coco semantic classes: id -> (name, RGB), from the one class table.
 SEMANTIC_CLASSES = {c.id: (c.name, c.color) for c in CLASSES}

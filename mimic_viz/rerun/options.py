@@ -2,6 +2,7 @@
 
 A later command that shows something in Rerun (expansion, anchors, predictions)
 takes the same ``--save / --spawn / --serve-web / --start / --end / --layers``
+(and the policy's ``--predictions / --samples / --per-sample / --anchors``)
 by annotating its parameters with these.
 """
 
@@ -23,6 +24,16 @@ LayersOpt = Annotated[Optional[str], typer.Option(
     "--layers", metavar="L1,L2", help="Comma-separated layers, or 'all' (default: every default layer).")]
 CatalogOpt = Annotated[Optional[Path], typer.Option(
     "--catalog", metavar="CATALOG.parquet", help="Curation catalog (labels, kept/dropped, goals).")]
+PredictionsOpt = Annotated[Optional[list[Path]], typer.Option(
+    "--predictions", metavar="PREDICTIONS.parquet", help="A policy's predictions (repeatable; needs --samples): "
+    "the modes, heads and errors layers.")]
+SamplesOpt = Annotated[Optional[list[Path]], typer.Option(
+    "--samples", metavar="SAMPLES.parquet", help="The samples the predictions were made for (repeatable).")]
+PerSampleOpt = Annotated[Optional[Path], typer.Option(
+    "--per-sample", metavar="ERRORS.parquet", help="Per-sample errors (mimic eval --per-sample) for the errors "
+    "layer; without it the errors are computed from --predictions.")]
+AnchorsOpt = Annotated[Optional[Path], typer.Option(
+    "--anchors", metavar="PATH", help="The policy's anchors.safetensors, or a run or checkpoint folder holding it.")]
 WebPortOpt = Annotated[int, typer.Option("--web-port", help="Port of the web viewer (--serve-web).")]
 BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer binds (--serve-web).")]
 

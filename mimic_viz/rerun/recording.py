@@ -54,17 +54,19 @@ class RecordResult:
     seconds: float = 0.0
 
 
-def parse_layers(spec) -> tuple[str, ...]:
-    """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
+def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
+    """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked.
+
+    ``given``: the policy's inputs given (``{"predictions", "per_sample", "anchors"}``), which add the
+    layers that are on by default with them.
+    """
     from mimic_core.parsing import parse_list
 
     items = list(parse_list(spec, what="--layers"))
-    if not items:
-        return default_layers()
+    if not items or items == ["default"]:
+        return default_layers(given)
     if items == ["all"]:
         return tuple(LAYERS)
-    if items == ["default"]:
-        return default_layers()
     bad = [s for s in items if s not in LAYERS]
     if bad:
         raise ConfigError(f"unknown layer(s) {bad}; layers are: {', '.join(LAYERS)} (or 'all')")
@@ -122,9 +124,24 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
     return targets
 
 
+def policy_data(policy):
+    """A :class:`~mimic_viz.predictions.PolicyData` from PolicyInputs, PolicyData or None (None: nothing given)."""
+    from mimic_viz.predictions import PolicyData, PolicyInputs
+
+    if policy is None or isinstance(policy, PolicyData):
+        return policy
+    if not isinstance(policy, PolicyInputs):
+        raise ConfigError(f"policy must be PolicyInputs or PolicyData, got {type(policy).__name__}")
+    return PolicyData(policy) if policy else None
+
+
 def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
-              catalog=None, opts=None, progress=None) -> list[RecordResult]:
-    """``mimic view`` as a function: one recording per log, sent to ``output``."""
+              catalog=None, opts=None, progress=None, policy=None) -> list[RecordResult]:
+    """``mimic view`` as a function: one recording per log, sent to ``output``.
+
+    ``policy``: the policy's files (:class:`~mimic_viz.predictions.PolicyInputs`, or a
+    :class:`~mimic_viz.predictions.PolicyData` already read) for the policy layers.
+    """
     import rerun as rr
 
     from mimic_core.io import open_log
@@ -134,9 +151,12 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     from mimic_viz.rerun.blueprint import make_blueprint
 
     logs = find_logs(paths)
-    layers = parse_layers(layers)
+    policy = policy_data(policy)
+    layers = parse_layers(layers, policy.inputs.given if policy is not None else frozenset())
     if catalog is not None:
         catalog = load_catalog(catalog)
+    if policy is not None:
+        policy.load(layers)
     targets = _save_targets(logs, output.save)
     tmpdir = None
     if output.serve_web and not targets:
@@ -145,7 +165,7 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     results = []
     for i, path in enumerate(logs):
         with open_log(path) as log:
-            excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog)
+            excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog, policy=policy)
             use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,

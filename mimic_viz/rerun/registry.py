@@ -60,6 +60,32 @@ def _catalog_or_truth(ex) -> str | None:
     return f"no --catalog given and the log has no {TRUTH_TOPIC}"
 
 
+def _predictions(ex) -> str | None:
+    p = ex.policy_source
+    if p is None or not p.has_predictions:
+        return "no --predictions given"
+    return None if p.has_log(ex.name) else "the SAMPLES have no sample of this log"
+
+
+def _horizon_heads(ex) -> str | None:
+    p = ex.policy_source
+    if p is None or not p.has_predictions:
+        return "no --predictions given"
+    return None if p.horizon_head_names else "the predictions have only final modes (no I, S, M, L or QF rows)"
+
+
+def _errors(ex) -> str | None:
+    p = ex.policy_source
+    if p is None or not p.has_errors:
+        return "no --per-sample or --predictions given"
+    return None if p.errors_have_log(ex.name) else "the per-sample errors have no sample of this log"
+
+
+def _anchors(ex) -> str | None:
+    p = ex.policy_source
+    return None if p is not None and p.has_anchors else "no --anchors given"
+
+
 CAMERA = Need("camera", _camera)
 DEPTH = Need("depth", _role("depth", "depth topic", camera=True))
 SEMANTIC = Need("semantic", _role("semantic", "semantic topic", camera=True))
@@ -67,6 +93,13 @@ TRAJECTORY = Need("trajectory", _trajectory)
 GPS = Need("gps", _role("gps", "GPS topic"))
 CATALOG = Need("catalog", _catalog)
 CATALOG_OR_TRUTH = Need("catalog or truth", _catalog_or_truth)
+PREDICTIONS = Need("predictions", _predictions)
+HORIZON_HEADS = Need("horizon heads", _horizon_heads)
+ERRORS = Need("errors", _errors)
+ANCHORS = Need("anchors", _anchors)
+
+#: The policy's inputs a layer can be on by default with (see :attr:`Layer.default_with`), and their options.
+INPUT_OPTIONS = {"predictions": "--predictions", "per_sample": "--per-sample", "anchors": "--anchors"}
 
 # -- where a layer is shown ---------------------------------------------------------------------
 
@@ -108,13 +141,20 @@ GPS_SERIES_VIEW = View("GPS - odometry (m)", "time_series", f"{entities.SERIES}/
 LABELS_VIEW = View("Labels: curated vs truth", "state_timeline", entities.LABELS, "right", 2, 0, tabs=True)
 LABEL_LOG_VIEW = View("Label log", "text_log", entities.LABEL_LOG, "right", 2, 1, tabs=True)
 MAP_VIEW = View("Map", "map", entities.MAP, "right", 3)
+ERRORS_VIEW = View("Policy errors per sample (minADE/minFDE_1s m; TP 1 = hit)", "time_series", entities.ERRORS,
+                   "left", 3)
 
 # -- the layers ---------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class Layer:
-    """One layer of a recording (see the module docstring)."""
+    """One layer of a recording (see the module docstring).
+
+    ``default_with``: inputs (keys of :data:`INPUT_OPTIONS`) any of which,
+    when given, puts the layer among the defaults (a layer off by default
+    that is worth seeing whenever its files are given).
+    """
 
     name: str
     help: str
@@ -123,6 +163,16 @@ class Layer:
     logger: str
     entities: tuple[str, ...]
     views: tuple[View, ...]
+    default_with: tuple[str, ...] = ()
+
+    @property
+    def default_label(self) -> str:
+        """``default``, ``opt-in``, or ``default with --predictions`` (the help's word for when it is on)."""
+        if self.default:
+            return "default"
+        if self.default_with:
+            return "default with " + " or ".join(INPUT_OPTIONS[i] for i in self.default_with)
+        return "opt-in"
 
     def missing(self, excerpt) -> str | None:
         """Why ``excerpt`` cannot fill this layer (the first need it lacks), or None."""
@@ -139,6 +189,7 @@ class Layer:
 
 
 _LAYERS = "mimic_viz.rerun.layers"
+_POLICY = "mimic_viz.rerun.policy"
 
 LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
     Layer("image", "the camera stream (encoded JPEG, passed through)", True, (CAMERA,),
@@ -170,12 +221,25 @@ LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
           (entities.EXPANSION_ORIGINAL, entities.EXPANSION_PERTURBED, entities.EXPANSION_HOLES, entities.EXPANSION_RELIT,
            entities.EXPANSION_RECORDED_PATH, entities.EXPANSION_PERTURBED_PATH, entities.EXPANSION_LABEL_PATH),
           (EXPANSION_ORIGINAL_VIEW, EXPANSION_PERTURBED_VIEW, EXPANSION_RELIT_VIEW, WORLD_VIEW)),
+    Layer("modes", "the policy's final modes at each sample, in 3-D and projected into the fisheye (best green, "
+          "the others by score)", False, (PREDICTIONS, TRAJECTORY), f"{_POLICY}:log_modes",
+          (entities.MODES, entities.IMAGE_MODES), (CAMERA_VIEW, WORLD_VIEW), default_with=("predictions",)),
+    Layer("heads", "each horizon head's modes (I, S, M, L, QF), one entity per head", False,
+          (PREDICTIONS, HORIZON_HEADS, TRAJECTORY), f"{_POLICY}:log_heads", tuple(entities.HEAD_MODES.values()),
+          (WORLD_VIEW,)),
+    Layer("anchors", "each horizon's anchor set (ego frame), drawn at the current pose, one entity per head", False,
+          (ANCHORS, TRAJECTORY), f"{_POLICY}:log_anchors", (entities.ANCHORS, *entities.HEAD_ANCHORS.values()),
+          (WORLD_VIEW,), default_with=("anchors",)),
+    Layer("errors", "minADE_1s, minFDE_1s and the mAP true positive of every sample as time series", False,
+          (ERRORS,), f"{_POLICY}:log_errors", (entities.ERROR_MIN_ADE, entities.ERROR_MIN_FDE, entities.ERROR_TP),
+          (ERRORS_VIEW,), default_with=("predictions", "per_sample")),
 )}
 
 
-def default_layers() -> tuple[str, ...]:
-    """The layers ``mimic view`` logs without ``--layers``."""
-    return tuple(name for name, layer in LAYERS.items() if layer.default)
+def default_layers(given=frozenset()) -> tuple[str, ...]:
+    """The layers ``mimic view`` logs without ``--layers``; ``given``: the inputs given (see :data:`INPUT_OPTIONS`)."""
+    given = set(given)
+    return tuple(name for name, layer in LAYERS.items() if layer.default or given & set(layer.default_with))
 
 
 def available_layers(excerpt, layers) -> tuple[tuple[str, ...], dict[str, str]]:
@@ -197,5 +261,4 @@ def views_of(layers) -> list[View]:
 
 def layers_help() -> str:
     """The layers paragraph of ``mimic view --help``."""
-    return "Layers: " + "; ".join(f"{n} ({'default' if layer.default else 'opt-in'}): {layer.help}"
-                                  for n, layer in LAYERS.items()) + "."
+    return "Layers: " + "; ".join(f"{n} ({layer.default_label}): {layer.help}" for n, layer in LAYERS.items()) + "."

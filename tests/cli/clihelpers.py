@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import shlex
+import sys
+from pathlib import Path
 
 import typer.main
 
@@ -43,3 +46,25 @@ def check_help_and_example(capsys, name: str) -> None:
     command = typer.main.get_command(app).commands[name]
     # parsing checks every option name, type and range, without running the command
     command.make_context(name, argv[1:])
+
+
+def viz_helpers():
+    """tests/viz/vizhelpers.py, whose hand-made policy files (PREDICTIONS, SAMPLES, errors, anchors) the CLI
+    tests share; imported by path, since only the test's own folder is on ``sys.path``."""
+    if "vizhelpers" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("vizhelpers", Path(__file__).parents[1] / "viz" / "vizhelpers.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["vizhelpers"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["vizhelpers"]
+
+
+def best_mode_pixels(png) -> int:
+    """How many pixels of a figure are the best mode's green (within 40 of it in every channel)."""
+    import cv2
+    import numpy as np
+
+    from mimic_viz import style
+
+    img = cv2.imread(str(png)).astype(int)
+    return int((np.abs(img - np.array(style.BEST_MODE.bgr)).max(axis=2) < 40).sum())

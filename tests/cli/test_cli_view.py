@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from clihelpers import assert_one_line_error, check_help_and_example, run
+from clihelpers import assert_one_line_error, check_help_and_example, run, viz_helpers
 from rerun.chunk import RrdReader
 
 
@@ -61,3 +61,26 @@ def test_the_expansion_layer_on_request(capsys, tmp_path, cli_log):
         if "expansion" in ch.entity_path and not ch.is_static:
             rows[ch.entity_path] = rows.get(ch.entity_path, 0) + ch.num_rows
     assert len(rows) >= 4 and min(rows.values()) == res["rows"]["expansion"], rows  # paths and views per window
+
+
+def test_predictions_without_samples_is_one_error_line(capsys, tmp_path, cli_log):
+    preds = tmp_path / "PREDICTIONS.parquet"
+    rc, out, err = run(capsys, "view", cli_log, "--predictions", preds, "--save", tmp_path / "x.rrd")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, preds)
+    assert "--samples" in err and not (tmp_path / "x.rrd").exists()
+
+
+def test_the_policy_layers_with_predictions(capsys, tmp_path, cli_log):
+    policy, frames = viz_helpers().write_policy_files(cli_log, tmp_path / "policy")
+    rrd = tmp_path / "policy.rrd"
+    rc, out, err = run(capsys, "view", cli_log, "--predictions", policy.predictions[0], "--samples",
+                       policy.samples[0], "--anchors", policy.anchors.parent, "--start", "2", "--end", "4",
+                       "--save", rrd, "--json")
+    assert rc == 0, err
+    (res,) = json.loads(out)
+    # on by default with their inputs: the final modes (2 s of 5 Hz samples), the errors, the anchors; not the heads
+    assert res["rows"]["modes"] == 10 and res["rows"]["errors"] > 0 and res["rows"]["anchors"] > 0
+    assert "heads" not in res["rows"] and "heads" not in res["skipped"]
+    entities = {ch.entity_path for ch in RrdReader(str(rrd)).stream().collect().stream()}
+    assert {"/world/modes", "/camera/image/modes", "/series/errors/minADE_1s", "/world/anchors/S"} <= entities

@@ -29,3 +29,21 @@ def rerun_cli() -> str:
 
 def rrd_verify(path) -> subprocess.CompletedProcess:
     return subprocess.run([rerun_cli(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+
+
+def rrd_rows(path, entity: str, column: str) -> list[tuple[int | None, object]]:
+    """Every row of one entity's component column: (frame, value as Python), in frame order (static: frame None)."""
+    from rerun.chunk import RrdReader
+
+    rows = []
+    for ch in RrdReader(str(path)).stream().collect().stream():
+        if ch.entity_path != entity:
+            continue
+        rb = ch.to_record_batch()
+        if column not in rb.schema.names:
+            continue
+        frames = [None] * rb.num_rows if ch.is_static else rb.column("frame").to_pylist()
+        times = [0] * rb.num_rows if ch.is_static else rb.column("log_time").cast("int64").to_pylist()
+        rows += [(t, f, v) for t, f, v in zip(times, frames, rb.column(column).to_pylist())]
+    rows.sort(key=lambda r: r[0])
+    return [(f, v) for _, f, v in rows]

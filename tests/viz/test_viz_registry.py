@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-from vizhelpers import make_catalog
+from vizhelpers import make_catalog, write_policy_files
 from rrd import rrd_summary
 
 from mimic_viz.rerun import blueprint, registry
@@ -95,7 +95,9 @@ def test_help_lists_every_layer_from_its_record():
 
     text = layers_help()
     for name, layer in LAYERS.items():
-        assert f"{name} ({'default' if layer.default else 'opt-in'}): {layer.help}" in text
+        assert f"{name} ({layer.default_label}): {layer.help}" in text
+    assert "modes (default with --predictions)" in text and "heads (opt-in)" in text
+    assert "errors (default with --predictions or --per-sample)" in text
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["view", "--help"]])
@@ -119,9 +121,11 @@ def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, tmp_path
     from mimic_viz.rerun import Output, view_logs
 
     catalog = make_catalog(drive_log)
+    policy, _ = write_policy_files(drive_log, tmp_path / "policy")
     logged: set[str] = set()
     for name, layer in LAYERS.items():
-        (res,) = view_logs([drive_log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog)
+        (res,) = view_logs([drive_log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog,
+                           policy=policy)
         assert res.rows.get(name, 0) > 0, f"{name}: {res.skipped}"
         paths = {p.lstrip("/") for p in rrd_summary(res.path) if not p.startswith("/__")}
         assert paths <= set(layer.entities), f"{name} logs undeclared {sorted(paths - set(layer.entities))}"

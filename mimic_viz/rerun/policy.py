@@ -1,0 +1,260 @@
+"""The policy layers: ``log_modes``, ``log_heads``, ``log_anchors``, ``log_errors`` (one per layer).
+
+They draw the :class:`~mimic_viz.predictions.LogPolicy` of an excerpt
+(``excerpt.policy``): predicted trajectories are ego-frame waypoints at a
+sample's ``t_ns`` (x forward, y left, 5 Hz from 0.2 s); each is drawn from the
+robot (the ego origin is prepended) and moved into the world frame by the
+robot's pose at ``t_ns``, or projected into the fisheye through the log's
+camera model and mount as the ``future`` layer projects the ground truth
+(:func:`~mimic_viz.excerpt.project_ego_ground`). A sample's modes are logged
+at its time; frames after it show them (Rerun's latest-at) until the next
+sample, or for :data:`HOLD_S` when the next one is further away (samples
+curation dropped), after which an empty row clears them, so a stale
+prediction is never drawn where the robot no longer is. Declared, with their
+needs, entities and views, in :mod:`.registry`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from mimic_viz import style
+from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs
+from mimic_viz.rerun import entities
+from mimic_viz.rerun.timeline import time_columns
+from mimic_viz.style import RERUN
+
+#: how long a sample's modes stay drawn when no next sample follows sooner, s
+HOLD_S = 0.5
+#: points per waypoint interval of a line projected into the fisheye (so it bends with the lens)
+DENSIFY = 4
+#: heights of the policy's lines above the ground in 3-D (m): above the ground truth (0.03), below the goal
+MODES_Z = 0.05
+HEADS_Z = 0.04
+ANCHORS_Z = 0.02
+
+
+# -- geometry ---------------------------------------------------------------------------------------
+
+
+def with_origin(xy: np.ndarray) -> np.ndarray:
+    """Ego-frame waypoints (..., T, 2) with the robot's position (0, 0) prepended -> (..., T + 1, 2)."""
+    zero = np.zeros(xy.shape[:-2] + (1, 2), xy.dtype)
+    return np.concatenate([zero, xy], axis=-2)
+
+
+def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """Ego-frame points (..., 2) of one pose -> world (..., 2)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    px, py = xy[..., 0], xy[..., 1]
+    return np.stack([c * px - s * py + x, s * px + c * py + y], axis=-1)
+
+
+def densify(xy: np.ndarray, n: int = DENSIFY) -> np.ndarray:
+    """A polyline (T, 2) with ``n - 1`` points inserted, evenly, in every interval -> ((T - 1) n + 1, 2)."""
+    if len(xy) < 2:
+        return xy
+    s = np.linspace(0, len(xy) - 1, (len(xy) - 1) * n + 1)
+    k = np.arange(len(xy))
+    return np.column_stack([np.interp(s, k, xy[:, 0]), np.interp(s, k, xy[:, 1])])
+
+
+def projected_pieces(excerpt: LogExcerpt, ego_xy: np.ndarray) -> list[np.ndarray]:
+    """An ego-frame ground polyline (T, 2) in the fisheye: its visible pieces, each (n >= 2, 2) pixels."""
+    uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, densify(ego_xy))
+    return [uv[a:b] for a, b in true_runs(ok) if b - a >= 2]
+
+
+# -- rows over time ----------------------------------------------------------------------------------
+
+
+def hold_rows(t_ns: np.ndarray, end_ns: int, hold_s: float = HOLD_S) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of a per-sample entity: (times (R,) int64, sample index (R,) int64, -1 for a clearing row).
+
+    ``t_ns``: (S,) sorted sample times. After a sample whose next one is more
+    than ``hold_s`` later (or that is the last) comes an empty row at
+    t + hold_s, when that is before ``end_ns``.
+    """
+    t_ns = np.asarray(t_ns, np.int64)
+    hold = int(round(hold_s * 1e9))
+    nxt = np.r_[t_ns[1:], np.iinfo(np.int64).max]
+    clear = (nxt - t_ns > hold) & (t_ns + hold < end_ns)
+    times = np.r_[t_ns, t_ns[clear] + hold]
+    which = np.r_[np.arange(len(t_ns)), np.full(int(clear.sum()), -1)]
+    order = np.argsort(times, kind="stable")
+    return times[order], which[order]
+
+
+def _sample_poses(excerpt: LogExcerpt, t_ns: np.ndarray) -> dict[str, np.ndarray]:
+    return excerpt.trajectory.states_at(np.asarray(t_ns, np.int64))
+
+
+# -- the final modes ---------------------------------------------------------------------------------
+
+
+def log_modes(rec, excerpt: LogExcerpt, opts) -> int:
+    """The final modes of every sample: lines in 3-D (world frame) and projected into the fisheye.
+
+    Coloured by score: the best green, the others on a ramp by score
+    (:func:`~mimic_viz.style.mode_colors`); the best is drawn last (on top)
+    and wider. Returns the number of samples drawn.
+    """
+    lp = excerpt.policy
+    if lp is None or lp.final is None or not len(lp.t_ns):
+        return 0
+    final = lp.final
+    pose = _sample_poses(excerpt, lp.t_ns)
+    drawn = np.flatnonzero(pose["valid"] & final.mask.any(axis=1))
+    if not len(drawn):
+        return 0
+    times, which = hold_rows(lp.t_ns[drawn], excerpt.end_ns)
+    camera = excerpt.has_camera
+    strips3, colors3, radii3, labels3, n3 = [], [], [], [], []
+    strips2, colors2, radii2, n2 = [], [], [], []
+    for w in which:
+        if w < 0:
+            n3.append(0)
+            n2.append(0)
+            continue
+        i = int(drawn[w])
+        slots = np.flatnonzero(final.mask[i])
+        scores = final.score[i, slots]
+        colors = style.mode_colors(scores)
+        best = colors.index(style.BEST_MODE)
+        order = [j for j in range(len(slots)) if j != best] + [best]  # the best on top
+        paths = with_origin(final.traj[i, slots, :, :2].astype(np.float64))
+        world = ego_to_world(paths, pose["x"][i], pose["y"][i], pose["yaw"][i])
+        pieces_row = 0
+        for j in order:
+            is_best = j == best
+            strips3.append(np.column_stack([world[j], np.full(len(world[j]), MODES_Z)]))
+            colors3.append(colors[j].rgb)
+            radii3.append(RERUN.best_mode_m if is_best else RERUN.mode_m)
+            labels3.append(f"{'best ' if is_best else ''}mode {int(final.mode[i, slots[j]])}: {scores[j]:.3g}")
+            if camera:
+                for piece in projected_pieces(excerpt, paths[j]):
+                    strips2.append(piece)
+                    colors2.append(colors[j].rgb)
+                    radii2.append(RERUN.best_mode_px if is_best else RERUN.mode_px)
+                    pieces_row += 1
+        n3.append(len(order))
+        n2.append(pieces_row)
+    index = time_columns(excerpt, times)
+    rec.send_columns(entities.MODES, indexes=index, columns=rr.LineStrips3D.columns(
+        strips=strips3, colors=colors3, radii=radii3, labels=labels3, show_labels=[False] * len(strips3),
+    ).partition(n3))
+    if camera:
+        rec.send_columns(entities.IMAGE_MODES, indexes=index, columns=rr.LineStrips2D.columns(
+            strips=strips2, colors=colors2, radii=radii2).partition(n2))
+    return len(drawn)
+
+
+# -- every horizon head's modes -----------------------------------------------------------------------
+
+
+def log_heads(rec, excerpt: LogExcerpt, opts) -> int:
+    """Each horizon head's modes (I, S, M, L, QF), one entity per head, in 3-D (world frame) at each sample.
+
+    A head's colour (:data:`~mimic_viz.style.HEAD_COLORS`), fainter for lower
+    scores; the head's best mode wider. Returns rows sent over all heads.
+    """
+    lp = excerpt.policy
+    if lp is None or not lp.heads or not len(lp.t_ns):
+        return 0
+    pose = _sample_poses(excerpt, lp.t_ns)
+    total = 0
+    for head, modes in lp.heads.items():
+        drawn = np.flatnonzero(pose["valid"] & modes.mask.any(axis=1))
+        if not len(drawn):
+            continue
+        times, which = hold_rows(lp.t_ns[drawn], excerpt.end_ns)
+        color = style.HEAD_COLORS[head]
+        strips, colors, radii, counts = [], [], [], []
+        for w in which:
+            if w < 0:
+                counts.append(0)
+                continue
+            i = int(drawn[w])
+            slots = np.flatnonzero(modes.mask[i])
+            scores = modes.score[i, slots].astype(np.float64)
+            span = scores.max() - scores.min()
+            strength = (scores - scores.min()) / span if span > 0 else np.ones(len(scores))
+            best = int(np.argmax(scores))  # ties: the lower slot, as the metrics break them
+            world = ego_to_world(with_origin(modes.traj[i, slots, :, :2].astype(np.float64)),
+                                 pose["x"][i], pose["y"][i], pose["yaw"][i])
+            for j in [j for j in range(len(slots)) if j != best] + [best]:
+                strips.append(np.column_stack([world[j], np.full(len(world[j]), HEADS_Z)]))
+                colors.append(color.rgba(0.25 + 0.75 * float(strength[j])))
+                radii.append(RERUN.head_best_m if j == best else RERUN.head_mode_m)
+            counts.append(len(slots))
+        rec.send_columns(entities.HEAD_MODES[head], indexes=time_columns(excerpt, times),
+                         columns=rr.LineStrips3D.columns(strips=strips, colors=colors, radii=radii).partition(counts))
+        total += len(times)
+    return total
+
+
+# -- the anchors -----------------------------------------------------------------------------------------
+
+
+def log_anchors(rec, excerpt: LogExcerpt, opts) -> int:
+    """Each head's anchor set (ego frame), one static entity per head under a frame that follows the robot.
+
+    The anchors never change, so they are logged once; ``world/anchors``
+    carries the robot's pose at every pose sample in range, so they are drawn
+    at the current pose whether or not the ``pose`` layer is shown. Returns
+    the number of pose rows.
+    """
+    lp = excerpt.policy
+    anchors = None if lp is None else lp.anchors
+    tr = excerpt.trajectory
+    idx = excerpt.trajectory_rows
+    if not anchors or not len(idx):
+        return 0
+    for head, entity in entities.HEAD_ANCHORS.items():
+        a = with_origin(np.asarray(anchors[head][:, :, :2], np.float64))
+        strips = [np.column_stack([p, np.full(len(p), ANCHORS_Z)]) for p in a]
+        rec.log(entity, rr.LineStrips3D(strips, colors=[style.HEAD_COLORS[head].rgba(0.55)] * len(strips),
+                                        radii=[RERUN.anchor_m] * len(strips),
+                                        labels=[f"{head} anchor {k}" for k in range(len(strips))],
+                                        show_labels=False), static=True)
+    h = tr.yaw[idx] / 2.0
+    z = np.zeros(len(idx))
+    rec.send_columns(entities.ANCHORS, indexes=time_columns(excerpt, tr.t_ns[idx]), columns=rr.Transform3D.columns(
+        translation=np.column_stack([tr.x[idx], tr.y[idx], z]),
+        quaternion=np.column_stack([z, z, np.sin(h), np.cos(h)])))
+    return len(idx)
+
+
+# -- the errors -----------------------------------------------------------------------------------------
+
+
+def log_errors(rec, excerpt: LogExcerpt, opts) -> int:
+    """minADE_1s, minFDE_1s (m) and the mAP true positive at 1 s (1 / 0) of every sample, as time series.
+
+    From the per-sample errors (``--per-sample``, or computed from the final
+    modes); a sample without a value (no valid ground truth) has no point.
+    Returns rows sent over the three series.
+    """
+    lp = excerpt.policy
+    df = None if lp is None else lp.errors
+    if df is None or not df.height:
+        return 0
+    t = df["t_ns"].to_numpy().astype(np.int64)
+    series = (
+        (entities.ERROR_MIN_ADE, df["minADE_1s"].cast(float).to_numpy(), style.MIN_ADE, "minADE_1s (m)", False),
+        (entities.ERROR_MIN_FDE, df["minFDE_1s"].cast(float).to_numpy(), style.MIN_FDE, "minFDE_1s (m)", False),
+        (entities.ERROR_TP, df["tp_1s"].cast(float).to_numpy(), style.TRUE_POSITIVE, "TP at 1 s (1 = hit)", True),
+    )
+    n = 0
+    for entity, values, color, name, points in series:
+        values = np.asarray(values, np.float64)
+        ok = np.isfinite(values)
+        if not ok.any():
+            continue
+        kind = rr.SeriesPoints(colors=[color.rgb], names=[name], markers=["circle"], marker_sizes=[3.0]) if points \
+            else rr.SeriesLines(colors=[color.rgb], names=[name])
+        rec.log(entity, kind, static=True)
+        rec.send_columns(entity, indexes=time_columns(excerpt, t[ok]), columns=rr.Scalars.columns(scalars=values[ok]))
+        n += int(ok.sum())
+    return n
