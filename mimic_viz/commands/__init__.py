@@ -1,4 +1,4 @@
 """CLI commands, one module each; every module has ``register(app)``."""
 
 # Import order is the order shown by `mimic --help`.
-COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit", "baseline", "eval"]
+COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit", "baseline", "eval", "failures"]

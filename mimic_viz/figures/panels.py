@@ -187,8 +187,13 @@ def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes |
 
 
 def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, catalog=None, cols: int | None = None,
-                 modes: dict[int, Modes] | None = None, inset: bool = True, panel_width_in: float = 3.4) -> Path:
-    """A grid of panels for camera frames ``frames`` of a log, saved to ``out`` (.png, .pdf or .svg)."""
+                 modes: dict[int, Modes] | None = None, inset: bool = True, panel_width_in: float = 3.4,
+                 title: str | None = None) -> Path:
+    """A grid of panels for camera frames ``frames`` of a log, saved to ``out`` (.png, .pdf or .svg).
+
+    ``modes``: predicted modes per frame number (drawn by score, the best green); ``title``: a line
+    above the panels.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -215,7 +220,13 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
         for ax in axes.ravel()[n:]:
             ax.set_axis_off()
         _legend(fig, has_modes=bool(modes), has_goal=excerpt.catalog is not None)
-        fig.subplots_adjust(left=0.005, right=0.995, top=1 - 0.2 / fig.get_figheight(),
+        top_in = 0.2
+        if title:
+            fig.set_figheight(fig.get_figheight() + 0.22)
+            fig.suptitle(title, x=0.005, y=1 - 0.04 / fig.get_figheight(), ha="left", va="top", fontsize=8,
+                         color=style.TITLE_TEXT.hex)
+            top_in += 0.22
+        fig.subplots_adjust(left=0.005, right=0.995, top=1 - top_in / fig.get_figheight(),
                             bottom=0.3 / fig.get_figheight(), wspace=0.025, hspace=0.2)
         save_figure(fig, out)
     return out

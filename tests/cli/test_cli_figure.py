@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import cv2
-from clihelpers import assert_one_line_error, check_help_and_example, run
+from clihelpers import assert_one_line_error, best_mode_pixels, check_help_and_example, run, viz_helpers
 
 
 def test_help_shows_a_valid_example(capsys):
@@ -41,3 +41,18 @@ def test_panels_as_png_and_pdf(capsys, tmp_path, cli_log, cli_catalog):
     assert rc == 0, err
     assert pdf.read_bytes()[:5] == b"%PDF-"
     assert not list(tmp_path.rglob("*.tmp.*"))
+
+
+def test_panels_with_a_policys_modes(capsys, tmp_path, cli_log):
+    policy, frames = viz_helpers().write_policy_files(cli_log, tmp_path / "policy")
+    assert 120 in frames
+    plain, with_modes = tmp_path / "plain.png", tmp_path / "modes.png"
+    rc, _out, err = run(capsys, "figure", cli_log, "--frames", "120", "--out", plain)
+    assert rc == 0, err
+    rc, out, err = run(capsys, "figure", cli_log, "--frames", "120,121", "--predictions", policy.predictions[0],
+                       "--samples", policy.samples[0], "--out", with_modes)
+    assert rc == 0, err
+    assert out.strip() == f"wrote {with_modes}"
+    assert err.strip() == (f"warning: {cli_log}: frame 121 is no sample in {policy.samples[0]}; "
+                           f"its panel shows no modes")
+    assert best_mode_pixels(plain) == 0 and best_mode_pixels(with_modes) > 100  # the best mode, in green

@@ -1,0 +1,90 @@
+"""`mimic failures`: help, bad inputs, the ranked table, a figure and a recording per failure."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import pytest
+from clihelpers import assert_one_line_error, best_mode_pixels, check_help_and_example, run, viz_helpers
+from rerun.chunk import RrdReader
+
+SPIKE = 30  # the sample (frame 120, 6 s) whose final modes all drift 2 m further: the worst by far
+
+
+@pytest.fixture
+def policy_dir(tmp_path, cli_log):
+    """The CLI log copied beside its hand-made policy files (so the default log search finds it)."""
+    log = shutil.copy(cli_log, tmp_path / cli_log.name)
+    inputs, frames = viz_helpers().write_policy_files(log, tmp_path, spike=SPIKE)
+    assert frames[SPIKE] == 120
+    return inputs
+
+
+def test_help_shows_a_valid_example(capsys):
+    check_help_and_example(capsys, "failures")
+
+
+def test_a_missing_file_is_one_error_line(capsys, tmp_path):
+    path = tmp_path / "missing.parquet"
+    rc, out, err = run(capsys, "failures", path)
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, path)
+
+
+def test_a_bad_metric_is_one_error_line(capsys, policy_dir):
+    rc, _out, err = run(capsys, "failures", policy_dir.per_sample, "--metric", "mAP")
+    assert rc == 1
+    assert_one_line_error(err, "--metric")
+    assert "minFDE_1s" in err
+
+
+def test_the_worst_samples_as_a_table(capsys, policy_dir):
+    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "3")
+    assert rc == 0, err
+    lines = [ln for ln in out.splitlines() if "log_000:" in ln]
+    assert len(lines) == 3 and "log_000:120" in lines[0]
+    first = lines[0].split("\u2502")
+    assert first[1].strip() == "1" and first[4].strip() == "6.0"  # rank, time from the log's start
+    assert "2.300" in lines[0] and "no" in first[-2]  # minFDE_1s; no true positive within 1 m
+    assert "the 3 worst samples by minFDE_1s" in out
+
+
+def test_figures_and_recordings_of_each_failure(capsys, tmp_path, policy_dir):
+    out_dir = tmp_path / "failures"
+    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "2", "--predictions",
+                       policy_dir.predictions[0], "--samples", policy_dir.samples[0], "--anchors",
+                       policy_dir.anchors, "--out", out_dir, "--json")
+    assert rc == 0, err
+    rows = json.loads(out)
+    assert [r["sample_id"] for r in rows][0] == "log_000:120" and [r["rank"] for r in rows] == [1, 2]
+    assert rows[0]["time_s"] == pytest.approx(6.0) and rows[0]["minFDE_1s"] == pytest.approx(2.3, abs=1e-3)
+    png, rrd = out_dir / "01_log_000_120.png", out_dir / "01_log_000_120.rrd"
+    assert rows[0]["figure"] == str(png) and rows[0]["recording"] == str(rrd)
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[1] > img.shape[0] > 100 and img.std() > 10
+    assert best_mode_pixels(png) > 100  # the predicted modes are drawn, the best in green
+    rows_of: dict[str, int] = {}
+    for ch in RrdReader(str(rrd)).stream().collect().stream():
+        rows_of[ch.entity_path] = rows_of.get(ch.entity_path, 0) + ch.num_rows
+    # the window: 4 s either side of 6 s, the camera at 20 Hz and the samples at 5 Hz
+    assert rows_of["/camera/image"] == 160
+    assert 40 <= rows_of["/world/modes"] <= 41 and rows_of["/camera/image/modes"] == rows_of["/world/modes"]
+    for head in ("I", "S", "M", "L", "QF"):
+        assert rows_of[f"/world/heads/{head}"] == rows_of["/world/modes"], head
+    assert rows_of["/series/errors/minFDE_1s"] > 0 and "/world/anchors/L" in rows_of
+    assert sorted(p.name for p in out_dir.iterdir()) == ["01_log_000_120.png", "01_log_000_120.rrd",
+                                                         "02_" + rows[1]["sample_id"].replace(":", "_") + ".png",
+                                                         "02_" + rows[1]["sample_id"].replace(":", "_") + ".rrd"]
+
+
+def test_a_log_not_found_is_one_error_line(capsys, tmp_path, policy_dir):
+    (tmp_path / "log_000.mcap").unlink()
+    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1")
+    assert rc == 0, err
+    assert "n/a" in out and "log not found under" in out.replace("\n", " ")
+    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1", "--out", tmp_path / "f")
+    assert rc == 1
+    assert_one_line_error(err, "log_000.mcap")
+    assert "--logs DIR" in err
