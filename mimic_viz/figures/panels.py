@@ -10,6 +10,7 @@ are drawn by score with the best in green, as in the paper.
 from __future__ import annotations
 
 import os
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -222,10 +223,13 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
         _legend(fig, has_modes=bool(modes), has_goal=excerpt.catalog is not None)
         top_in = 0.2
         if title:
-            fig.set_figheight(fig.get_figheight() + 0.22)
-            fig.suptitle(title, x=0.005, y=1 - 0.04 / fig.get_figheight(), ha="left", va="top", fontsize=8,
-                         color=style.TITLE_TEXT.hex)
-            top_in += 0.22
+            # wrapped to the figure's width: a bbox_inches="tight" save would otherwise widen the canvas
+            chars = max(20, int(fig.get_figwidth() * 72 / (8 * 0.6)))  # 8 pt text, ~0.6 em per character
+            lines = textwrap.wrap(title, chars, break_on_hyphens=False)
+            fig.set_figheight(fig.get_figheight() + 0.16 * len(lines) + 0.06)
+            fig.suptitle("\n".join(lines), x=0.005, y=1 - 0.04 / fig.get_figheight(), ha="left", va="top",
+                         fontsize=8, color=style.TITLE_TEXT.hex)
+            top_in += 0.16 * len(lines) + 0.06
         fig.subplots_adjust(left=0.005, right=0.995, top=1 - top_in / fig.get_figheight(),
                             bottom=0.3 / fig.get_figheight(), wspace=0.025, hspace=0.2)
         save_figure(fig, out)
