@@ -20,11 +20,15 @@ from typing import Callable, Iterable
 import numpy as np
 import polars as pl
 
-from mimic_core.curation import samples as S
+from mimic_core.curation import samples
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
-from mimic_core.curation.truth import TRUTH_TOPIC, read_truth, truth_at
+from mimic_core.curation.truth import truth_at
 from mimic_core.errors import MimicError, NoCameraError
+from mimic_core.io.atomic import atomic_write
+from mimic_core.io.discover import find_logs
+from mimic_core.io.truth import TRUTH_TOPIC, read_truth
+from mimic_core.parallel import map_logs
 
 CATALOG_COLUMNS = (
     "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",
@@ -80,7 +84,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     if len(traj) < 2:
         raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
     motion = estimate_motion(traj)
-    fidx, seg = S.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
+    fidx, seg = samples.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
     t_ns = frame_t[fidx]
     t0 = traj.t_ns[0]
     tq = (t_ns - t0) / 1e9
@@ -88,15 +92,15 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     st = traj.states_at(t_ns)
     yaw_clean = np.interp(tq, t_s, motion.yaw)
     v = np.where(np.isfinite(traj.v), traj.v, 0.0)
-    behavior = S.classify(tq, t_s, v, motion, cfg)
+    behavior = samples.classify(tq, t_s, v, motion, cfg)
     gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
-    kinds = S.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
+    kinds = samples.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
     abnormal = np.not_equal(kinds, None)
-    full = S.full_window(seg, cfg)
-    window_abn = S.window_touches(abnormal, cfg)
+    full = samples.full_window(seg, cfg)
+    window_abn = samples.window_touches(abnormal, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
-    goal = S.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
-    keep = S.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
+    goal = samples.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
+    keep = samples.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
     n = len(fidx)
     cols = {
         "log": [path.name] * n, "log_hash": [log_hash] * n, "config_hash": [config_hash(cfg)] * n,
@@ -138,28 +142,6 @@ def assign_weights(df: pl.DataFrame | pl.LazyFrame):
     return out.collect() if isinstance(df, pl.DataFrame) else out
 
 
-def find_logs(inputs: Iterable[str | os.PathLike]) -> list[Path]:
-    """MCAP files named directly or found (recursively) in directories, sorted, without duplicates."""
-    from mimic_core.errors import LogError
-
-    out: list[Path] = []
-    for item in inputs:
-        p = Path(item)
-        if p.is_dir():
-            out.extend(sorted(q for q in p.rglob("*.mcap") if q.is_file()))
-        elif p.exists():
-            out.append(p)
-        else:
-            raise LogError(p, "no such file or directory")
-    seen, uniq = set(), []
-    for p in out:
-        r = p.resolve()
-        if r not in seen:
-            seen.add(r)
-            uniq.append(p)
-    return uniq
-
-
 @dataclass
 class CurateResult:
     catalog: Path
@@ -169,16 +151,12 @@ class CurateResult:
     rows: int = 0
 
 
-def _work(args):
+def _curate_one(args) -> pl.DataFrame:
+    """Worker of :func:`curate`: one log's rows (a failure is reported by :func:`~mimic_core.parallel.map_logs`)."""
     path, cfg, log_hash = args
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage is summarised by the caller
-        try:
-            return str(path), curate_log(path, cfg, log_hash=log_hash), None
-        except MimicError as e:
-            return str(path), None, str(e)
-        except Exception as e:  # noqa: BLE001 - one bad log must not stop the batch
-            return str(path), None, f"{path}: {type(e).__name__}: {e}"
+        return curate_log(path, cfg, log_hash=log_hash)
 
 
 def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
@@ -225,16 +203,15 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         else:
             todo.append((p, cfg, h))
     frames: list[pl.DataFrame] = []
-    if workers > 1 and len(todo) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(min(workers, len(todo))) as pool:
-            results = pool.imap_unordered(_work, todo)
-            for name, df, err in results:
-                _collect(res, frames, name, df, err, progress)
-    else:
-        for item in todo:
-            _collect(res, frames, *_work(item), progress)
+    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0])):
+        name = str(o.item[0])
+        if o.ok:
+            res.processed.append(name)
+            frames.append(o.value)
+        else:
+            res.failed.append((Path(name).name, o.error))
+        if progress:
+            progress(Path(name).name)
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
     # Lazily: the old catalog is streamed through, never loaded whole.
     drop = sorted({Path(n).name for n in res.processed} | {n for n, _ in res.failed})
@@ -244,22 +221,10 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         catalog = assign_weights(pl.concat(parts, how="vertical_relaxed")).sort("log", "t_ns")
     else:
         catalog = pl.LazyFrame(schema=CATALOG_SCHEMA)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    catalog.sink_parquet(tmp)
-    os.replace(tmp, out)
+    with atomic_write(out) as tmp:
+        catalog.sink_parquet(tmp)
     res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
-
-
-def _collect(res, frames, name, df, err, progress):
-    if err is not None:
-        res.failed.append((Path(name).name, err))
-    else:
-        res.processed.append(name)
-        frames.append(df)
-    if progress:
-        progress(Path(name).name)
 
 
 def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:

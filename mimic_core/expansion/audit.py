@@ -14,7 +14,7 @@ recorded height), resized to the output size the same way originals are:
 - for each relighting style, the relit original against the original: edge-
   structure similarity (geometry kept), SSIM and PSNR.
 
-Goals (issue 6; depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
+Goals (depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
 pixels, at most 5 % holes after filling.
 """
 
@@ -26,26 +26,29 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.expansion import metrics as M
+from mimic_core.expansion import metrics
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig
-from mimic_core.expansion.relight import RelightConfig, foreground_mask, make_relighter
+from mimic_core.expansion.relight import Relighting
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
+from mimic_core.io.atomic import atomic_write
+from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
 PSNR_GOAL_DB = 25.0
 UNFILLED_GOAL = 0.05
 
 
-def _truth_poses(log) -> dict[int, dict]:
-    from mimic_core.sim.simulate import TRUTH_TOPIC
-
-    out = {}
-    for _t, msg in log.messages(TRUTH_TOPIC):
-        out[int(msg["frame"])] = msg
-    if not out:
+def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
+    """Camera frame -> true ego pose (x, y, z, yaw) in the scene frame, from :func:`read_truth`."""
+    truth = read_truth(log)
+    if truth is None:
         raise ExpansionError(f"{log.path}: no {TRUTH_TOPIC} messages (the audit needs a simulated log)")
+    out = {}
+    for k, *pose in truth.select("frame", "x", "y", "z", "yaw").iter_rows():
+        if k is not None and all(v is not None and math.isfinite(v) for v in pose):
+            out[int(k)] = tuple(pose)  # a later message of the same frame wins
     return out
 
 
@@ -82,7 +85,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     import cv2
 
     from mimic_core.io import open_log
-    from mimic_core.sim.render import Renderer
+    from mimic_core.sim.scene_render import SceneRenderer
     from mimic_core.sim.simulate import load_scene
 
     path = Path(path)
@@ -92,13 +95,12 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     if fuse is not None:
         scfg = replace(scfg, fuse=tuple(fuse))
     pcfg = PerturbConfig(alpha=alpha, profile=profile)
-    rcfg = RelightConfig()
-    relighter = make_relighter(rcfg.relighter)
+    relighting = Relighting()
     with open_log(path) as log:
         truth = _truth_poses(log)
         scene = load_scene(path)
         synth = WindowSynth(log, scfg)
-        renderer = Renderer(log.camera, log.mount)
+        renderer = SceneRenderer(log.camera, log.mount)
         times = candidate_times(synth, pcfg, windows)
         per_frame = []
         floor_mse = []
@@ -115,43 +117,44 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 tr = truth.get(k)
                 if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
                     continue
-                pose = tr["pose"]
-                T_true = SE3.from_se2(SE2(pose["x"], pose["y"], pose["yaw"]), pose["z"])
+                x, y, z, yaw = tr
+                T_true = SE3.from_se2(SE2(x, y, yaw), z)
                 T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
                 t_frame = int(log.frames.t_ns[k])
-                true = resize_image(renderer.render(scene, T_pert, t_frame)[0], scfg.size)
+                true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
                 view = synth.render_frame(k, lat, lon, dyaw)
                 valid = ~view.unfilled
-                e = M.mse(view.image, true, valid)
+                e = metrics.mse(view.image, true, valid)
                 per_frame.append({
                     "window": wi, "frame": k, "lateral_m": lat, "yaw_offset_deg": math.degrees(dyaw),
-                    "mse": e, "psnr": M.psnr_from_mse(e), "ssim": M.ssim(view.image, true, valid),
-                    "psnr_warped": M.psnr(view.image, true, ~view.hole),
+                    "mse": e, "psnr": metrics.psnr_from_mse(e), "ssim": metrics.ssim(view.image, true, valid),
+                    "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
                     "hole_fraction": view.hole_fraction, "unfilled_fraction": view.unfilled_fraction,
                 })
                 if i == p.current:
                     orig = resize_image(log.frames.image(k), scfg.size)
-                    true0 = resize_image(renderer.render(scene, T_true, t_frame)[0], scfg.size)
-                    floor_mse.append(M.mse(orig, true0))
+                    true0 = resize_image(renderer.render_images(scene, T_true, t_frame)[0], scfg.size)
+                    floor_mse.append(metrics.mse(orig, true0))
                     sem = log.frames.semantic(k)
                     sem = None if sem is None else resize_labels(sem, scfg.size)
                     dep = log.frames.depth(k)
                     dep = None if dep is None else resize_labels(dep, scfg.size)
-                    fg = foreground_mask(orig.shape[:2], sem, dep, rcfg.near_m)
+                    fg = relighting.foreground(orig, sem, dep)
                     for s in styles:
-                        r = relighter(orig, fg, s, rcfg.alpha_f, rcfg.alpha_b)
-                        relit[s].append((M.edge_similarity(orig, r), M.ssim(orig, r), M.psnr(orig, r)))
+                        r = relighting(orig, s, fg=fg)
+                        relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r),
+                                         metrics.psnr(orig, r)))
                     if dump_dir:
                         diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)
                         hole = np.zeros_like(view.image)
                         hole[view.hole] = (255, 160, 0)
                         hole[view.unfilled] = (255, 0, 0)
                         stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
+                        panel = np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)
                         for name, img in (("synth", view.image), ("true", true), ("diff", diff.astype(np.uint8)),
-                                          ("holes", hole), ("original", orig)):
-                            cv2.imwrite(str(dump_dir / f"{stem}_{name}.png"), img[..., ::-1])
-                        cv2.imwrite(str(dump_dir / f"{stem}_panel.png"),
-                                    np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)[..., ::-1])
+                                          ("holes", hole), ("original", orig), ("panel", panel)):
+                            with atomic_write(dump_dir / f"{stem}_{name}.png") as tmp:
+                                cv2.imwrite(str(tmp), img[..., ::-1])
             if progress is not None:
                 progress(wi + 1, len(times))
     return summarize(str(path), per_frame, floor_mse, relit,
@@ -178,12 +181,12 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
                                                                 if g["window"] == f["window"]), default=0)]
     out = {
         "log": log, **params, "frames": frames,
-        "psnr_db": M.psnr_from_mse(pooled) if frames else float("nan"),
+        "psnr_db": metrics.psnr_from_mse(pooled) if frames else float("nan"),
         "psnr_db_mean": agg("psnr"), "psnr_warped_db": agg("psnr_warped"), "ssim": agg("ssim"),
         "hole_fraction": agg("hole_fraction"), "unfilled_fraction": agg("unfilled_fraction"),
         "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
         "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
-        "noise_floor_psnr_db": M.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
+        "noise_floor_psnr_db": metrics.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
         "relit": {s: {"edge_similarity": _finite_mean([a for a, _, _ in v]), "ssim": _finite_mean([b for _, b, _ in v]),
                       "psnr_db": _finite_mean([c for _, _, c in v])} for s, v in relit.items() if v},
     }

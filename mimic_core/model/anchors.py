@@ -14,8 +14,6 @@ futures in each cluster; the metadata holds the horizons.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -24,6 +22,7 @@ import numpy as np
 import torch
 
 from ..errors import MimicError, ShapeError, check_shape
+from ..io.atomic import atomic_write
 from .config import HEAD_NAMES
 
 
@@ -83,16 +82,8 @@ class Anchors(Mapping):
         tensors = {name: t.contiguous() for name, t in self._trajs.items()}
         tensors.update({f"{name}.count": c.contiguous() for name, c in self.counts.items()})
         meta = {"format": "mimic-anchors", "horizons": json.dumps(list(self.horizons)), "k": str(self.k)}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".safetensors")
-        os.close(fd)
-        try:
+        with atomic_write(path) as tmp:
             save_file(tensors, tmp, metadata=meta)
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
 
     @classmethod
     def load(cls, path: str | Path) -> Anchors:

@@ -10,14 +10,13 @@ directory with a ``config.json`` holds a complete checkpoint.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from ..errors import ConfigError, MimicError
+from ..io.atomic import atomic_write, atomic_write_text
 from .anchors import AnchorError, Anchors
 from .config import ModelConfig
 from .policy import MimicPolicy
@@ -29,18 +28,6 @@ ANCHORS_FILE = "anchors.safetensors"
 
 class CheckpointError(MimicError):
     """A checkpoint directory cannot be read; the message names the file."""
-
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a checkpoint is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors | None = None,
@@ -58,9 +45,10 @@ def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors
         text = json.dumps(doc, indent=2, sort_keys=True)
     except TypeError as e:
         raise ConfigError(f"{directory / CONFIG_FILE}: extra is not JSON-serialisable ({e})") from None
-    _atomic(directory / MODEL_FILE, lambda tmp: save_file(state, tmp, metadata={"format": "pt"}))
-    _atomic(directory / ANCHORS_FILE, anchors.save)
-    _atomic(directory / CONFIG_FILE, lambda tmp: Path(tmp).write_text(text + "\n"))
+    with atomic_write(directory / MODEL_FILE) as tmp:
+        save_file(state, tmp, metadata={"format": "pt"})
+    anchors.save(directory / ANCHORS_FILE)
+    atomic_write_text(directory / CONFIG_FILE, text + "\n")
     return directory
 
 

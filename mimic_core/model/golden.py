@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..io.atomic import atomic_write, atomic_write_text
 from .anchors import Anchors
 from .config import HEAD_NAMES, PRESETS, ModelConfig
 from .loss import policy_loss
@@ -81,13 +80,9 @@ def write(directory: Path = GOLDEN_DIR) -> None:
 
     tensors, meta = golden_outputs()
     directory.mkdir(parents=True, exist_ok=True)
-    for name, write_fn in ((OUTPUTS_FILE, lambda p: save_file(tensors, p)),
-                           (META_FILE, lambda p: Path(p).write_text(json.dumps(meta, indent=2) + "\n"))):
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-")
-        os.close(fd)
-        write_fn(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, directory / name)
+    with atomic_write(directory / OUTPUTS_FILE) as tmp:
+        save_file(tensors, tmp)
+    atomic_write_text(directory / META_FILE, json.dumps(meta, indent=2) + "\n")
     print(f"wrote {directory / OUTPUTS_FILE} and {directory / META_FILE} (loss {meta['loss']:.6f})")
 
 

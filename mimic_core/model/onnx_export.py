@@ -24,8 +24,6 @@ extra package and handles every op used here.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -34,6 +32,7 @@ import torch
 from torch import nn
 
 from ..errors import MimicError
+from ..io.atomic import atomic_write, atomic_write_text
 from .config import HEAD_NAMES, ModelConfig
 from .policy import MimicPolicy, final_modes
 from .streaming import CachedFrame, FrameStream, check_step_inputs, history_rows
@@ -91,18 +90,10 @@ def example_inputs(config: ModelConfig, batch: int = 1) -> dict[str, torch.Tenso
 
 def _export(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs: list[str],
             dynamic: dict[str, dict[int, str]]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".onnx")
-    os.close(fd)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the exporter's deprecation and tracer notes
-            torch.onnx.export(module, args, tmp, input_names=inputs, output_names=outputs, dynamic_axes=dynamic,
-                              opset_version=OPSET, dynamo=False, do_constant_folding=True)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the exporter's deprecation and tracer notes
+        torch.onnx.export(module, args, tmp, input_names=inputs, output_names=outputs, dynamic_axes=dynamic,
+                          opset_version=OPSET, dynamo=False, do_constant_folding=True)
 
 
 def _describe(path: Path) -> dict:
@@ -145,11 +136,7 @@ def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
           "model_config": config.to_dict(),
           "frame_encoder": {"file": FRAME_ENCODER_FILE, **_describe(out_dir / FRAME_ENCODER_FILE)},
           "decoder": {"file": DECODER_FILE, **_describe(out_dir / DECODER_FILE)}}
-    fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=".tmp-", suffix=".json")
-    with os.fdopen(fd, "w") as f:
-        json.dump(io, f, indent=2)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, out_dir / IO_FILE)
+    atomic_write_text(out_dir / IO_FILE, json.dumps(io, indent=2))
     return {"frame_encoder": out_dir / FRAME_ENCODER_FILE, "decoder": out_dir / DECODER_FILE,
             "io": out_dir / IO_FILE}
 

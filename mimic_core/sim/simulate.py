@@ -8,12 +8,12 @@ with :class:`~mimic_core.io.writer.LogWriter`:
   (optional), odometry 20 Hz (recorded heading, with its quirks), GPS 5 Hz;
 - metadata ``mimic.sim`` (robot, camera, mount, seed, world, quirk rates);
 - ``/sim/scene``: the scene JSON once at the first frame (re-render with
-  ``Scene.from_json`` and :func:`~mimic_core.sim.render.render`);
+  ``Scene.from_json`` and :func:`~mimic_core.sim.scene_render.render_scene_images`);
 - ``/sim/truth``: one JSON per camera frame at the image time: ``t_ns``,
   ``frame``, ``behavior``, ``abnormal``, ``abnormal_kind``, ``quirks`` (all
   active), ``pose`` (true ego pose in the scene frame, which is also the odometry
   frame: x, y, z, yaw; roll = pitch = 0), ``v``,
-  ``w`` (true), ``scene_topic``.
+  ``w`` (true), ``scene_topic``; its schema and reader are in :mod:`mimic_core.io.truth`.
 
 Deterministic: the same config gives the same bytes of image data.
 """
@@ -31,9 +31,11 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
-from mimic_core.sim.classes import CLASS_NAMES
-from mimic_core.sim.driver import DT_NS, QuirkConfig, Trajectory, behavior_labels, drive
-from mimic_core.sim.render import Renderer
+from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
+from mimic_core.parsing import parse_size
+from mimic_core.semantics import CLASS_NAMES
+from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
+from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
@@ -42,24 +44,10 @@ SIM_VERSION = "4"
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
 reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped."""
-TRUTH_TOPIC = "/sim/truth"
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
 """Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""
-
-TRUTH_SCHEMA = {
-    "type": "object",
-    "properties": {
-        "t_ns": {"type": "integer"}, "frame": {"type": "integer"},
-        "behavior": {"type": "string", "enum": ["stopped", "reversing", "turn_left", "turn_right", "straight"]},
-        "abnormal": {"type": "boolean"},
-        "abnormal_kind": {"type": ["string", "null"], "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None]},
-        "quirks": {"type": "array", "items": {"type": "string"}},
-        "pose": {"type": "object"}, "v": {"type": "number"}, "w": {"type": "number"},
-        "scene_topic": {"type": "string"},
-    },
-}
 
 
 def default_mount() -> CameraMount:
@@ -128,7 +116,7 @@ class SimResult:
     frames: int
     skipped: bool
     scene: Scene | None = None
-    trajectory: Trajectory | None = None
+    trajectory: SimulatedDrive | None = None
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
@@ -144,7 +132,7 @@ def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
     return jpg.tobytes()
 
 
-def build(config: SimConfig) -> tuple[Scene, Trajectory]:
+def build(config: SimConfig) -> tuple[Scene, SimulatedDrive]:
     """The scene and the drive of a config, without rendering (cheap)."""
     scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
                            t0_ns=config.t0_ns)
@@ -152,7 +140,7 @@ def build(config: SimConfig) -> tuple[Scene, Trajectory]:
     return scene, traj
 
 
-def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
+def truth_messages(scene: Scene, traj: SimulatedDrive) -> list[dict]:
     """The ``/sim/truth`` message of every frame."""
     labels = behavior_labels(traj)
     out = []
@@ -169,7 +157,7 @@ def truth_messages(scene: Scene, traj: Trajectory) -> list[dict]:
     return out
 
 
-def true_pose(traj: Trajectory, k: int) -> SE3:
+def true_pose(traj: SimulatedDrive, k: int) -> SE3:
     """T_world_ego of frame ``k`` (what the image was rendered from)."""
     c, s = math.cos(traj.yaw[k]), math.sin(traj.yaw[k])
     return SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([traj.x[k], traj.y[k], traj.z[k]]))
@@ -205,7 +193,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     path.parent.mkdir(parents=True, exist_ok=True)
     scene, traj = build(config)
     camera = coco_front_camera(config.width, config.height)
-    renderer = Renderer(camera, config.mount)
+    renderer = SceneRenderer(camera, config.mount)
     truth = truth_messages(scene, traj)
     # odometry and truth share the scene frame; its geodetic origin is in the metadata (origin_lat/lon/alt)
     enu = LocalENU(*scene.geo_origin)
@@ -230,7 +218,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             t = int(traj.t_ns[k])
             if k % 20 == 0:
                 w.write_calibration(t, camera)
-            rgb, depth, sem = renderer.render(scene, true_pose(traj, k), t)
+            rgb, depth, sem = renderer.render_images(scene, true_pose(traj, k), t)
             w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
             if config.depth:
                 w.write_depth(t, depth)
@@ -249,15 +237,6 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
 def log_seed(seed: int, index: int) -> int:
     """The seed of log ``index`` of a batch made with ``seed``."""
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 1_000_000_007)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"480x270"`` -> (480, 270)."""
-    try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise ConfigError(f"size must look like 480x270, got {text!r}") from None
-    return w, h
 
 
 def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
@@ -298,5 +277,5 @@ def load_scene(path) -> Scene:
     raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
 
 
-__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed", "parse_size",
-           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "TRUTH_TOPIC", "SCENE_TOPIC"]
+__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed",
+           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "SCENE_TOPIC"]

@@ -19,7 +19,8 @@ def register(app: typer.Typer) -> None:
 
 
 def curate_cmd(
-    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...", help="MCAP files or directories of them."),
+    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...",
+                                      help="MCAP files or folders of them (searched recursively)."),
     out: Path = typer.Option(..., "--out", help="Catalog to write (parquet)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
     straight_keep: float = typer.Option(0.35, "--straight-keep", help="Fraction of straight samples kept."),
@@ -30,8 +31,8 @@ def curate_cmd(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
-    from mimic_core.curation.audit import audit as run_audit
-    from mimic_core.curation.catalog import find_logs
+    from mimic_core.curation.audit import audit_labels
+    from mimic_core.io.discover import find_logs
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))
@@ -45,7 +46,7 @@ def curate_cmd(
     summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
                "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed]}
     if audit:
-        summary["audit"] = run_audit(scan_catalog(out))
+        summary["audit"] = audit_labels(scan_catalog(out))
     if as_json:
         print_json(summary)
         return

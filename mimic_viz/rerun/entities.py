@@ -1,14 +1,12 @@
-"""Where every layer puts its data: entity paths, timelines, colours, class tables.
+"""Where every layer puts its data: entity paths and the semantic class table.
 
-One place for the names the layers write and the blueprint reads, so a layer
-and its view can never drift apart.
+One place for the paths the layers write and the registry's records and views
+name (:mod:`.registry`), so a layer and its view can never drift apart.
 """
 
 from __future__ import annotations
 
-#: Timelines of every recording: camera frame number and the log's own clock.
-FRAME_TIMELINE = "frame"
-TIME_TIMELINE = "log_time"
+from mimic_core.semantics import CLASSES
 
 # -- camera (2-D) --------------------------------------------------------------
 CAMERA = "camera"
@@ -51,48 +49,29 @@ CHECK_BEHAVIOR = "labels/check/behavior"
 CHECK_ABNORMAL = "labels/check/abnormal"
 LABEL_LOG = "text/labels"  # TextLog: label changes and disagreements
 
-# -- colours (RGB), shared with the figures ------------------------------------------
-BEHAVIOR_COLORS = {
-    "straight": (120, 144, 156),
-    "turn_left": (255, 152, 0),
-    "turn_right": (156, 39, 176),
-    "stopped": (229, 57, 53),
-    "reversing": (121, 85, 72),
-}
-ABNORMAL_COLORS = {
-    "normal": (200, 230, 201),
-    "spin_in_place": (244, 67, 54),
-    "reversing": (121, 85, 72),
-    "heading_flip": (233, 30, 99),
-    "gps_jump": (33, 150, 243),
-    "time_gap": (96, 125, 139),
-}
-KEEP_COLORS = {"kept": (67, 160, 71), "dropped": (189, 189, 189)}
-CHECK_COLORS = {"agree": (129, 199, 132), "disagree": (229, 57, 53)}
-TRUTH_FUTURE_COLOR = (255, 214, 0)  # ground-truth future line (yellow, visible on grey pavement)
-GOAL_COLOR = (0, 229, 255)
-ODOMETRY_COLOR = (30, 136, 229)
-GPS_COLOR = (255, 112, 67)
-EGO_COLOR = (38, 198, 218)
+# -- expansion: perturbed windows beside the recorded ones ---------------------------
+EXPANSION = "expansion"
+EXPANSION_ORIGINAL = "expansion/original"  # Image: the current history frame at the output size
+EXPANSION_PERTURBED = "expansion/perturbed"  # Image: the view synthesised from the shifted pose
+EXPANSION_HOLES = "expansion/perturbed/holes"  # SegmentationImage: 1 = filled, 2 = still empty
+EXPANSION_RELIT = "expansion/relit"  # Image: the perturbed view relit
+EXPANSION_RECORDED_PATH = "world/expansion/recorded"  # LineStrips3D: the window's recorded path
+EXPANSION_PERTURBED_PATH = "world/expansion/perturbed"  # LineStrips3D: its shifted history
+EXPANSION_LABEL_PATH = "world/expansion/label"  # LineStrips3D: the recovery label
 
-#: Coco semantic classes (DESIGN.md): id -> (name, RGB).
-SEMANTIC_CLASSES = {
-    0: ("UNKNOWN", (0, 0, 0)),
-    1: ("EGO_OCCLUSION", (60, 60, 60)),
-    2: ("ACTOR_PERSON", (220, 20, 60)),
-    3: ("ACTOR_RIDER", (255, 0, 0)),
-    4: ("ACTOR_VEHICLE", (0, 0, 142)),
-    6: ("GROUND_CURB", (196, 196, 196)),
-    7: ("GROUND_CROSSWALK", (255, 255, 255)),
-    8: ("GROUND_DRIVEWAY", (170, 120, 50)),
-    9: ("GROUND_NATURAL", (107, 142, 35)),
-    10: ("GROUND_SIDEWALK", (244, 35, 232)),
-    11: ("GROUND_ROAD", (128, 64, 128)),
-    12: ("GROUND_ROAD_GUTTER", (90, 40, 90)),
-    14: ("OBJECT_TRAFFIC_LIGHT", (250, 170, 30)),
-    15: ("OBJECT_OBSTACLE", (220, 220, 0)),
-    16: ("OBJECT_FOD", (255, 128, 0)),
-    17: ("VEGETATION_OBSTACLE", (0, 160, 0)),
-    19: ("STATIC_STRUCTURE", (70, 70, 70)),
-    20: ("SKY", (70, 130, 180)),
-}
+# -- the policy: its predictions, anchors and errors ------------------------------------
+MODES = "world/modes"  # LineStrips3D per sample: the final modes, world frame
+IMAGE_MODES = "camera/image/modes"  # LineStrips2D per sample: the final modes projected
+HEADS = "world/heads"
+#: LineStrips3D per sample: each horizon head's modes, one entity per head (toggled one by one)
+HEAD_MODES = {h: f"{HEADS}/{h}" for h in ("I", "S", "M", "L", "QF")}
+ANCHORS = "world/anchors"  # Transform3D per pose sample: follows the robot
+#: LineStrips3D, static, ego frame under ANCHORS: each head's anchor set
+HEAD_ANCHORS = {h: f"{ANCHORS}/{h}" for h in ("I", "S", "M", "L")}
+ERRORS = "series/errors"
+ERROR_MIN_ADE = "series/errors/minADE_1s"  # Scalars per sample, m
+ERROR_MIN_FDE = "series/errors/minFDE_1s"  # Scalars per sample, m
+ERROR_TP = "series/errors/tp_1s"  # Scalars per sample: 1 a true positive within 1 m at 1 s, 0 none
+
+#: Coco semantic classes: id -> (name, RGB), from the one class table.
+SEMANTIC_CLASSES = {c.id: (c.name, c.color) for c in CLASSES}

@@ -9,17 +9,18 @@ files, sent to a spawned native viewer, or served to a browser bound to
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.rerun.scene import TRUTH_TOPIC, LogScene
+from mimic_viz.excerpt import LogExcerpt
+from mimic_viz.rerun.registry import LAYERS, available_layers, default_layers
 
 APPLICATION_ID = "mimic"
 
@@ -53,68 +54,41 @@ class RecordResult:
     seconds: float = 0.0
 
 
-def parse_layers(spec) -> tuple[str, ...]:
-    """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked."""
-    from mimic_viz.rerun.layers import DEFAULT_LAYERS, LAYERS
+def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
+    """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked.
 
-    if spec is None or spec == [] or spec == "":
-        return DEFAULT_LAYERS
-    items = spec.split(",") if isinstance(spec, str) else [p for s in spec for p in str(s).split(",")]
-    items = [s.strip() for s in items if s.strip()]
+    ``given``: the policy's inputs given (``{"predictions", "per_sample", "anchors"}``), which add the
+    layers that are on by default with them.
+    """
+    from mimic_core.parsing import parse_list
+
+    items = list(parse_list(spec, what="--layers"))
+    if not items or items == ["default"]:
+        return default_layers(given)
     if items == ["all"]:
         return tuple(LAYERS)
-    if items == ["default"]:
-        return DEFAULT_LAYERS
     bad = [s for s in items if s not in LAYERS]
     if bad:
         raise ConfigError(f"unknown layer(s) {bad}; layers are: {', '.join(LAYERS)} (or 'all')")
     return tuple(dict.fromkeys(items))
 
 
-def available_layers(scene: LogScene, layers) -> tuple[tuple[str, ...], dict[str, str]]:
-    """Split requested layers into those the log can fill and those skipped (with the reason)."""
-    log = scene.log
-    ok, skipped = [], {}
-    has_traj = "odometry" in log.roles or "gps" in log.roles
-    for name in layers:
-        why = None
-        if name in ("image", "future") and not log.has_camera:
-            why = "the log has no camera"
-        elif name in ("depth", "cloud") and ("depth" not in log.roles or not log.has_camera):
-            why = "the log has no depth topic"
-        elif name == "semantic" and ("semantic" not in log.roles or not log.has_camera):
-            why = "the log has no semantic topic"
-        elif name in ("pose", "series", "future") and not has_traj:
-            why = "the log has no pose, odometry or GPS"
-        elif name in ("gps", "map") and "gps" not in log.roles:
-            why = "the log has no GPS topic"
-        elif name == "goal" and scene._catalog_src is None:
-            why = "no --catalog given"
-        elif name == "labels" and scene._catalog_src is None and TRUTH_TOPIC not in {c.topic for c in log.channels}:
-            why = f"no --catalog given and the log has no {TRUTH_TOPIC}"
-        if why:
-            skipped[name] = why
-        else:
-            ok.append(name)
-    return tuple(ok), skipped
-
-
-def record_log(rec, scene: LogScene, layers, opts=None) -> RecordResult:
-    """Log ``layers`` of ``scene`` into the recording ``rec``; returns rows per layer."""
+def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
+    """Log ``layers`` of ``excerpt`` into the recording ``rec``; returns rows per layer."""
     import rerun as rr
 
-    from mimic_viz.rerun.layers import LAYERS, LayerOptions
+    from mimic_viz.rerun.layers import LayerOptions
 
     opts = opts or LayerOptions()
     t0 = time.perf_counter()
-    res = RecordResult(scene.name)
-    use, res.skipped = available_layers(scene, layers)
-    rec.send_recording_name(scene.name)
-    rec.send_recording_start_time_nanos(int(scene.t0_ns))
-    rec.send_property("log", rr.AnyValues(path=str(scene.log.path), duration_s=float(scene.log.duration_s),
+    res = RecordResult(excerpt.name)
+    use, res.skipped = available_layers(excerpt, layers)
+    rec.send_recording_name(excerpt.name)
+    rec.send_recording_start_time_nanos(int(excerpt.log_start_ns))
+    rec.send_property("log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s),
                                           layers=",".join(use)))
     for name in use:
-        n = LAYERS[name].log(rec, scene, opts)
+        n = LAYERS[name].log_function()(rec, excerpt, opts)
         if n:
             res.rows[name] = n
         else:
@@ -141,39 +115,48 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
         return [save]
     if save.suffix == ".rrd":
         raise ConfigError(f"{save}: several logs give several recordings; --save a folder instead")
-    return [save / (p.stem + ".rrd") for p in logs]
+    targets = [save / (p.stem + ".rrd") for p in logs]
+    by_name: dict[Path, Path] = {}
+    for p, t in zip(logs, targets):
+        if t in by_name:  # logs of one name in different folders
+            raise ConfigError(f"{t}: both {by_name[t]} and {p} would be saved here; save them separately")
+        by_name[t] = p
+    return targets
 
 
-def expand_logs(paths) -> list[Path]:
-    """Log files from files and folders (a folder gives its *.mcap, sorted)."""
-    out: list[Path] = []
-    for p in paths:
-        p = Path(p)
-        if p.is_dir():
-            found = sorted(p.glob("*.mcap"))
-            if not found:
-                raise ConfigError(f"{p}: folder has no .mcap logs")
-            out.extend(found)
-        elif p.exists():
-            out.append(p)
-        else:
-            raise ConfigError(f"{p}: no such log")
-    return out
+def policy_data(policy):
+    """A :class:`~mimic_viz.predictions.PolicyData` from PolicyInputs, PolicyData or None (None: nothing given)."""
+    from mimic_viz.predictions import PolicyData, PolicyInputs
+
+    if policy is None or isinstance(policy, PolicyData):
+        return policy
+    if not isinstance(policy, PolicyInputs):
+        raise ConfigError(f"policy must be PolicyInputs or PolicyData, got {type(policy).__name__}")
+    return PolicyData(policy) if policy else None
 
 
 def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
-              catalog=None, opts=None, progress=None) -> list[RecordResult]:
-    """``mimic view`` as a function: one recording per log, sent to ``output``."""
+              catalog=None, opts=None, progress=None, policy=None) -> list[RecordResult]:
+    """``mimic view`` as a function: one recording per log, sent to ``output``.
+
+    ``policy``: the policy's files (:class:`~mimic_viz.predictions.PolicyInputs`, or a
+    :class:`~mimic_viz.predictions.PolicyData` already read) for the policy layers.
+    """
     import rerun as rr
 
     from mimic_core.io import open_log
+    from mimic_core.io.atomic import atomic_write
+    from mimic_core.io.discover import find_logs
+    from mimic_viz.excerpt import load_catalog
     from mimic_viz.rerun.blueprint import make_blueprint
-    from mimic_viz.rerun.scene import load_catalog
 
-    logs = expand_logs(paths)
-    layers = parse_layers(layers)
+    logs = find_logs(paths)
+    policy = policy_data(policy)
+    layers = parse_layers(layers, policy.inputs.given if policy is not None else frozenset())
     if catalog is not None:
         catalog = load_catalog(catalog)
+    if policy is not None:
+        policy.load(layers)
     targets = _save_targets(logs, output.save)
     tmpdir = None
     if output.serve_web and not targets:
@@ -182,26 +165,22 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
     results = []
     for i, path in enumerate(logs):
         with open_log(path) as log:
-            scene = LogScene(log, start_s, end_s, catalog=catalog)
-            use, _ = available_layers(scene, layers)
+            excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog, policy=policy)
+            use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
                                      make_thread_default=False)
-            tmp = None
+            with atomic_write(targets[i]) if targets else nullcontext() as tmp:
+                if tmp is not None:
+                    rec.save(tmp, default_blueprint=bp)
+                elif output.spawn:
+                    rec.spawn(default_blueprint=bp)
+                try:
+                    res = record_log(rec, excerpt, layers, opts)
+                    rec.flush()
+                finally:
+                    rec.disconnect()
             if targets:
-                final = targets[i]
-                final.parent.mkdir(parents=True, exist_ok=True)
-                tmp = final.with_name(final.name + ".tmp")
-                rec.save(tmp, default_blueprint=bp)
-            elif output.spawn:
-                rec.spawn(default_blueprint=bp)
-            try:
-                res = record_log(rec, scene, layers, opts)
-                rec.flush()
-            finally:
-                rec.disconnect()
-            if tmp is not None:
-                os.replace(tmp, targets[i])
                 res.path = targets[i]
             if output.spawn and targets:  # saved and shown
                 subprocess.Popen([_rerun_executable(), str(targets[i])], start_new_session=True)

@@ -9,7 +9,7 @@ import polars as pl
 import pytest
 
 from mimic_core.curation import CurationConfig, curate, curate_log, scan_catalog
-from mimic_core.curation.audit import audit
+from mimic_core.curation.audit import audit_labels
 from mimic_core.curation.smoothing import sample_window, smooth_window
 from mimic_core.curation.stats import catalog_stats
 from mimic_core.errors import ConfigError
@@ -166,13 +166,21 @@ def test_goals_balancing_weights_and_catalog(tmp_path):
     assert sum(stats["classes_after_balancing"].values()) == stats["kept"]
 
 
-def test_bad_log_is_reported_and_others_processed(tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_bad_log_is_reported_and_others_processed(tmp_path, workers):
     n = 20 * HZ
     _log(tmp_path, "good.mcap", np.full(n, 1.0), np.zeros(n))
     (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
-    res = curate([tmp_path], tmp_path / "cat.parquet")
+    from mimic_core.io.writer import LogWriter
+
+    with LogWriter(tmp_path / "nocam.mcap") as w:  # a valid log that fails in the worker
+        for k in range(5):
+            w.write_odometry(k * 50_000_000, 0.1 * k, 0.0, 0.0, 1.0, 0.0)
+    res = curate([tmp_path], tmp_path / "cat.parquet", workers=workers)
     assert [p.rsplit("/", 1)[-1] for p in res.processed] == ["good.mcap"]
-    assert len(res.failed) == 1 and res.failed[0][0] == "bad.mcap" and "not an MCAP file" in res.failed[0][1]
+    failed = dict(res.failed)
+    assert sorted(failed) == ["bad.mcap", "nocam.mcap"] and "not an MCAP file" in failed["bad.mcap"]
+    assert "no camera" in failed["nocam.mcap"] and failed["nocam.mcap"].startswith(str(tmp_path / "nocam.mcap"))
 
 
 def test_empty_catalog_has_the_catalog_dtypes_and_can_be_added_to(tmp_path):
@@ -231,6 +239,6 @@ def test_audit_counts(tmp_path):
         "truth_abnormal": [True, False, True, False, False, False],
         "truth_abnormal_kind": ["gps_jump", None, "spin_in_place", None, None, None],
     })
-    a = audit(df)
+    a = audit_labels(df)
     assert a["behavior_samples"] == 5 and a["behavior_accuracy"] == pytest.approx(4 / 5)
     assert a["abnormal_recall"] == pytest.approx(0.5) and a["abnormal_precision"] == pytest.approx(0.5)

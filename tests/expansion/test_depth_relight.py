@@ -60,18 +60,24 @@ def tiny_depth_anything(tmp_path, kind="relative"):
 
 @pytest.mark.parametrize("kind", ["relative", "metric"])
 def test_monocular_depth_from_a_local_checkpoint(tmp_path, tiny_log, kind):
-    pytest.importorskip("transformers")
     path = tiny_depth_anything(tmp_path, kind)
     prov = make_provider(f"mono:{path}")
     assert isinstance(prov, MonocularDepth) and prov.kind == kind
     prov.input_size = 28
     with open_log(tiny_log) as log:
-        try:
-            dm = prov(log, 2)
-        except DepthError as e:  # a random net may not fit the ground: the error must be the one-line kind
-            assert kind == "relative" and "ground" in str(e)
+        pred = prov.predict(log.frames.image(2))
+        assert pred.shape == (54, 96) and pred.dtype == np.float32 and np.isfinite(pred).all()
+        if kind == "relative":
+            # the seeded random network's disparity falls with the ground prior's: a one-line error, not a
+            # negative depth (the fit itself is tested in test_relative_depth_is_scaled_by_the_ground_prior)
+            with pytest.raises(DepthError, match="does not fit the ground prior"):
+                prov(log, 2)
             return
+        dm = prov(log, 2)
     assert dm.depth.shape == (54, 96) and dm.valid.dtype == bool and dm.source == "mono"
+    assert dm.valid.any()
+    np.testing.assert_array_equal(dm.depth[dm.valid], pred[dm.valid])  # metric output is used as it is
+    assert (dm.depth[~dm.valid] == 0).all()
 
 
 def test_monocular_depth_bad_path(tmp_path):
@@ -138,7 +144,6 @@ def test_style_errors_and_temperature():
 
 
 def test_learned_relighter_loads_from_safetensors(tmp_path):
-    pytest.importorskip("safetensors")
     import torch
     from safetensors.torch import save_file
 
@@ -175,3 +180,35 @@ def test_metrics():
     assert edge_similarity(img, shifted) < 0.8
     assert np.isnan(psnr(img, img, np.zeros((64, 64), bool)))
     assert isinstance(DepthMap.from_depth(np.zeros((2, 2)), "x").coverage, float)
+
+
+def test_relighting_is_the_one_call_and_builds_its_relighter_once():
+    from mimic_core.expansion.relight import RelightConfig, Relighting, blend
+
+    built = []
+
+    def factory():
+        built.append(1)
+        return ClassicRelighter()
+
+    register_relighter("counted", factory)
+    cfg = RelightConfig(alpha_f=0.2, alpha_b=0.7, near_m=3.0, relighter="counted")
+    r = Relighting(cfg)
+    img = scene_image()
+    sem = np.zeros((64, 64), np.uint8)
+    sem[20:44, 10:30] = 2
+    depth = np.full((64, 64), 20.0, np.float32)
+    depth[:8] = 2.0
+    outs = [r(img, s, semantic=sem, depth=depth) for s in ("dusk", "night", "dusk")]
+    assert len(built) == 1  # one relighter for every image and style
+    # the same as spelling the steps out with the config's values
+    fg = foreground_mask((64, 64), sem, depth, near_m=3.0)
+    want = blend(img, ClassicRelighter().styled(img, "dusk"), fg, 0.2, 0.7)
+    np.testing.assert_array_equal(outs[0], want)
+    np.testing.assert_array_equal(outs[0], outs[2])
+    np.testing.assert_array_equal(r.foreground(img, sem, depth), fg)
+    np.testing.assert_array_equal(r(img, "dusk", fg=fg), want)  # a mask computed once, reused
+    assert r(img, "none") is img
+    np.testing.assert_array_equal(relight(img, "dusk", semantic=sem, depth=depth, cfg=cfg), want)
+    with pytest.raises(ConfigError, match="'disco'"):
+        r(img, "disco")

@@ -6,7 +6,7 @@ from mcap.reader import make_reader
 
 from mimic_core.errors import ConfigError
 from mimic_core.io import open_log
-from mimic_core.sim import render
+from mimic_core.sim import render_scene_images
 from mimic_core.sim.driver import ABNORMAL_KINDS
 from mimic_core.sim.simulate import SimConfig, load_scene, simulate_log, simulate_logs, true_pose, default_mount
 from mimic_core.geometry import coco_front_camera
@@ -65,7 +65,7 @@ def test_truth_topic(tiny_logs):
 def test_rerender_from_stored_scene(tiny_logs):
     r = tiny_logs["protobuf"]
     scene = load_scene(r.path)
-    _, _, sem = render(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
+    _, _, sem = render_scene_images(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
                        default_mount())
     with open_log(r.path) as log:
         np.testing.assert_array_equal(log.frames.semantic(10), sem)
@@ -81,3 +81,37 @@ def test_batch_and_config_errors(tmp_path):
         SimConfig(encoding="json")
     with pytest.raises(ConfigError, match="size"):
         simulate_logs(tmp_path, 1, 1.0, size="big")
+
+
+def test_truth_reader_gives_what_the_simulator_wrote(tiny_logs):
+    from mimic_core.io.truth import read_truth
+    from mimic_core.sim.simulate import build, truth_messages
+
+    r = tiny_logs["protobuf"]
+    with open_log(r.path) as log:
+        df = read_truth(log)
+    want = truth_messages(*build(SimConfig(seconds=2.0, seed=5, width=96, height=54)))
+    assert df["frame"].to_list() == [m["frame"] for m in want]
+    assert df["behavior"].to_list() == [m["behavior"] for m in want]
+    assert df["abnormal_kind"].to_list() == [m["abnormal_kind"] for m in want]
+    for c in ("x", "y", "z", "yaw"):
+        np.testing.assert_allclose(df[c].to_numpy(), [m["pose"][c] for m in want])
+    np.testing.assert_allclose(df["v"].to_numpy(), [m["v"] for m in want])
+
+
+def test_viewer_and_curation_see_the_same_truth(tiny_logs, tmp_path):
+    import polars as pl
+
+    from mimic_core.curation import curate
+    from mimic_core.curation.truth import truth_at
+    from mimic_core.io.truth import read_truth
+    from mimic_viz.excerpt import LogExcerpt
+
+    r = tiny_logs["protobuf"]
+    with open_log(r.path) as log:
+        df = read_truth(log)
+        shown = LogExcerpt(log).truth
+    assert shown.equals(df)  # the whole log is in range
+    cat = pl.read_parquet(curate([r.path], tmp_path / "c.parquet").catalog)
+    beh, _, _ = truth_at(cat["t_ns"].to_numpy(), df, 0.5)
+    assert cat["truth_behavior"].to_list() == list(beh)

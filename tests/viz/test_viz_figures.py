@@ -30,15 +30,16 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
     import matplotlib.pyplot as plt
 
     from mimic_core.io import open_log
-    from mimic_viz.figures.panels import GT_COLOR, _ego_future, draw_frame
-    from mimic_viz.rerun.scene import LogScene
+    from mimic_viz.figures.panels import _ego_future, draw_frame
+    from mimic_viz.style import TRUTH
+    from mimic_viz.excerpt import LogExcerpt
 
     with open_log(loop_log) as log:
-        sc = LogScene(log)
+        excerpt = LogExcerpt(log)
         i = 10
-        fut = _ego_future(sc, i)
-        # independent of the scene helpers: ego ground point -> camera frame -> KB fisheye
-        s = log.frames.state(int(sc.k[i]))
+        fut = _ego_future(excerpt, i)
+        # independent of the excerpt helpers: ego ground point -> camera frame -> KB fisheye
+        s = log.frames.state(int(excerpt.frame_numbers[i]))
         j = 20  # 2 s ahead
         p_ego = np.array([fut[j, 0], fut[j, 1], 0.0])
         expect = log.camera.project(log.mount.T_cam_ego.apply(p_ego[None]))[0]
@@ -48,13 +49,13 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
         assert np.allclose([np.cos(s.yaw) * dx + np.sin(s.yaw) * dy, -np.sin(s.yaw) * dx + np.cos(s.yaw) * dy],
                            fut[j], atol=1e-6)
         fig, ax = plt.subplots()
-        draw_frame(ax, sc, i, inset=False)
-        gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == GT_COLOR.lower()]
+        draw_frame(ax, excerpt, i, inset=False)
+        gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == TRUTH.hex]
         assert gt_lines
         pts = np.concatenate([ln.get_xydata() for ln in gt_lines])
         assert np.min(np.linalg.norm(pts - expect, axis=1)) < 1e-6
         # the 2 s dot of the overlay is at the same pixel
-        ov = sc.overlay(i)
+        ov = excerpt.overlay(i)
         assert np.min(np.linalg.norm(ov.marks_uv - expect, axis=1)) < 1e-6
         plt.close(fig)
 
@@ -97,10 +98,12 @@ def test_curation_plot_from_a_small_catalog(catalog, tmp_path):
     from mimic_viz.figures import plot_curation_stats
 
     out = plot_curation_stats(catalog, tmp_path / "stats.png")
-    assert out.exists() and cv2.imread(str(out)) is not None
+    img = cv2.imread(str(out))
+    assert out == tmp_path / "stats.png" and img is not None and min(img.shape[:2]) > 300 and img.std() > 10
     # only the required columns: still a plot
     out = plot_curation_stats(pl.DataFrame({"log": ["a", "a", "b"], "t_ns": [0, 200_000_000, 0]}), tmp_path / "s.svg")
-    assert out.exists()
+    svg = out.read_text()
+    assert out == tmp_path / "s.svg" and "<svg" in svg and svg.rstrip().endswith("</svg>")
     with pytest.raises(ConfigError, match="empty"):
         plot_curation_stats(catalog.head(0), tmp_path / "e.png")
 
@@ -113,21 +116,29 @@ def test_cli_figure_and_clip(sim_log, tmp_path):
         assert main(["figure", str(sim_log), "--frames", "5,50", "--out", str(tmp_path / "f.png")]) == 0
         assert main(["clip", str(sim_log), "--start", "0", "--end", "0.5", "--out", str(tmp_path / "c.mp4")]) == 0
         assert main(["figure", str(sim_log), "--frames", "a,b", "--out", str(tmp_path / "g.png")]) == 1
-    assert (tmp_path / "f.png").exists() and (tmp_path / "c.mp4").exists()
+    panels = cv2.imread(str(tmp_path / "f.png"))
+    assert panels is not None and panels.shape[1] > panels.shape[0] and panels.std() > 10  # two panels in a row
+    cap = cv2.VideoCapture(str(tmp_path / "c.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 10  # 0.5 s at 20 Hz
+    assert not (tmp_path / "g.png").exists()
 
 
 def test_clip_interrupted_leaves_no_temporary_file(loop_log, tmp_path, monkeypatch):
-    from mimic_viz.figures import clip as C
+    from mimic_viz.figures import clip
 
-    real, calls = C.render_frame, []
+    real, calls = clip.render_frame, []
 
-    def failing(scene, i, scale=2.0, image=None):
+    def failing(excerpt, i, scale=2.0, image=None):
         calls.append(i)
         if len(calls) > 3:
             raise KeyboardInterrupt
-        return real(scene, i, scale, image)
+        return real(excerpt, i, scale, image)
 
-    monkeypatch.setattr(C, "render_frame", failing)
+    monkeypatch.setattr(clip, "render_frame", failing)
     with pytest.raises(KeyboardInterrupt):
-        C.render_clip(loop_log, tmp_path / "out" / "c.mp4", start_s=1.0, end_s=2.0, scale=1.0)
+        clip.render_clip(loop_log, tmp_path / "out" / "c.mp4", start_s=1.0, end_s=2.0, scale=1.0)
     assert list((tmp_path / "out").iterdir()) == []
