@@ -98,7 +98,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
     relighting = Relighting()
     with open_log(path) as log:
         truth = _truth_poses(log)
-        scene = load_scene(path)
+        scene = load_scene(log)
         synth = WindowSynth(log, scfg)
         renderer = SceneRenderer(log.camera, log.mount)
         times = candidate_times(synth, pcfg, windows)

@@ -267,14 +267,24 @@ def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str 
     return results
 
 
-def load_scene(path) -> Scene:
-    """The scene stored in a simulated log's ``/sim/scene`` topic."""
-    from mcap.reader import make_reader
+def load_scene(source) -> Scene:
+    """The scene stored in a simulated log's ``/sim/scene`` topic; ``source``: a log's path or an open Log.
 
-    with open(path, "rb") as f:
-        for _schema, _channel, msg in make_reader(f).iter_messages(topics=[SCENE_TOPIC]):
-            return Scene.from_json(msg.data.decode("utf-8"))
-    raise ConfigError(f"{path}: no {SCENE_TOPIC} topic (not a simulated log?)")
+    Read through the toolkit's reader, so a damaged log gives its scene if that message survived.
+    """
+    from mimic_core.io import Log, open_log
+
+    if not isinstance(source, Log):
+        with open_log(source) as log:
+            return load_scene(log)
+    f = source.file
+    ids = [c.id for c in source.channels if c.topic == SCENE_TOPIC]
+    for m in f.iter_messages(ids):
+        try:
+            return Scene.from_json(bytes(m.data).decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, KeyError, TypeError) as e:
+            raise ConfigError(f"{source.path}: the {SCENE_TOPIC} message does not parse ({type(e).__name__})") from None
+    raise ConfigError(f"{source.path}: no readable {SCENE_TOPIC} message (not a simulated log?)")
 
 
 __all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed",

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from mimic_core.errors import ConfigError
+from mimic_core.errors import ConfigError, LogWarning
 from mimic_core.io import open_log
+from mimic_core.io.synthetic import write_synthetic_log
 from mimic_core.sim import render_scene_images
 from mimic_core.sim.driver import ABNORMAL_KINDS
 from mimic_core.sim.simulate import SimConfig, load_scene, simulate_log, simulate_logs, true_pose, default_mount
@@ -69,6 +70,24 @@ def test_rerender_from_stored_scene(tiny_logs):
                        default_mount())
     with open_log(r.path) as log:
         np.testing.assert_array_equal(log.frames.semantic(10), sem)
+
+
+@pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
+def test_the_scene_of_a_truncated_log_is_still_read(tiny_logs, tmp_path):
+    """The official reader needs a summary and raised on a cut log (audit failed with an internal error)."""
+    r = tiny_logs["protobuf"]
+    data = r.path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.8)])
+    with pytest.warns(LogWarning, match="truncated"):
+        scene = load_scene(cut)
+    assert scene.to_dict() == load_scene(r.path).to_dict()
+    with open_log(cut) as log:  # an open log is read as it is, not opened again
+        assert load_scene(log).to_dict() == scene.to_dict()
+    other = tmp_path / "not_simulated.mcap"
+    write_synthetic_log(other, 0.5)
+    with pytest.raises(ConfigError, match="no readable /sim/scene message"):
+        load_scene(other)
 
 
 def test_batch_and_config_errors(tmp_path):
