@@ -5,7 +5,11 @@ hand :func:`map_logs` a module-level function and the items; it runs them in
 the calling process or in worker processes and yields an :class:`Outcome`
 for every item as it finishes (in completion order; ``Outcome.index`` gives
 the item's place). A failing item never stops the others: its exception
-becomes ``Outcome.error``, one line that names the item.
+becomes ``Outcome.error``, one line that names the item. Warnings ``fn``
+issues (e.g. a log's recovered damage, a
+:class:`~mimic_core.errors.LogWarning`) travel back in ``Outcome.warnings``
+and are issued again in the calling process as the outcome is yielded, so
+a caller sees them wherever the work ran.
 
 Where the work runs is a :class:`Backend`: ``serial`` (this process) and
 ``process`` (spawned worker processes, so no state leaks in from the
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Generic, Iterable, Iterator, Protocol, Sequence, TypeVar
 
@@ -32,12 +37,16 @@ T = TypeVar("T")
 
 @dataclass(frozen=True)
 class Outcome(Generic[T]):
-    """What became of one item: ``value`` (what ``fn`` returned) or ``error`` (one line naming the item)."""
+    """What became of one item: ``value`` (what ``fn`` returned) or ``error`` (one line naming the item).
+
+    ``warnings``: (category, message) of every warning ``fn`` issued on the item, in order.
+    """
 
     index: int
     item: Any
     value: T | None = None
     error: str | None = None
+    warnings: tuple[tuple[type[Warning], str], ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -69,10 +78,15 @@ class Task:
 
     def __call__(self, job: Job) -> Outcome:
         index, item, label = job
-        try:
-            return Outcome(index, item, value=self.fn(item))
-        except Exception as e:  # noqa: BLE001 - one item's failure is reported, the others go on
-            return Outcome(index, item, error=describe_failure(label, e))
+        # Recorded, not shown: a worker process's stderr is not the caller's, and the caller's filters
+        # decide what it shows when the outcome is yielded. The caller's filters apply here too (copied).
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                value, error = self.fn(item), None
+            except Exception as e:  # noqa: BLE001 - one item's failure is reported, the others go on
+                value, error = None, describe_failure(label, e)
+        return Outcome(index, item, value=value, error=error,
+                       warnings=tuple((w.category, str(w.message)) for w in caught))
 
     @staticmethod
     def lost(job: Job, exc: BaseException) -> Outcome:
@@ -157,6 +171,8 @@ def _outcomes(runner: Backend, task: Task, jobs: list[Job], workers: int, progre
     if not jobs:
         return
     for outcome in runner.run(task, jobs, workers):
+        for category, message in outcome.warnings:
+            warnings.warn(message, category, stacklevel=2)
         if progress is not None:
             progress(outcome)
         yield outcome

@@ -1,11 +1,12 @@
 """The per-log worker pool (``mimic_core.parallel.map_logs``): outcomes, failures, backends."""
 
 import os
+import warnings
 
 import numpy as np
 import pytest
 
-from mimic_core.errors import ConfigError, LogError
+from mimic_core.errors import ConfigError, LogError, LogWarning
 from mimic_core.parallel import Outcome, SerialBackend, map_logs, register_backend
 
 
@@ -20,6 +21,13 @@ def square_or_fail(x):
 def die_on_three(x):
     if x == 3:
         os._exit(7)  # a worker that crashes outright (as a segfault or the OOM killer would)
+    return x
+
+
+def warn_then_maybe_fail(x):
+    warnings.warn(LogWarning(f"log{x}.mcap: file is truncated"))
+    if x == 2:
+        raise LogError(f"log{x}.mcap", "no usable trajectory")
     return x
 
 
@@ -83,3 +91,22 @@ def test_process_results_equal_serial_results():
     serial = {o.item: o.value for o in map_logs(square_or_fail, xs, 1)}
     pooled = {o.item: o.value for o in map_logs(square_or_fail, xs, 3, backend="process")}
     assert serial == pooled
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_warnings_of_an_item_travel_back_and_are_issued_in_the_caller(workers):
+    """A log's recovered damage, warned in a worker process, reaches the caller (failed items' too)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = {o.item: o for o in map_logs(warn_then_maybe_fail, [1, 2, 3], workers)}
+    assert out[1].warnings == ((LogWarning, "log1.mcap: file is truncated"),)
+    assert not out[2].ok and out[2].warnings == ((LogWarning, "log2.mcap: file is truncated"),)
+    assert sorted(str(w.message) for w in caught if w.category is LogWarning) == [
+        f"log{x}.mcap: file is truncated" for x in (1, 2, 3)]
+
+
+def test_warnings_the_caller_ignores_are_not_collected():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)
+        (o,) = map_logs(warn_then_maybe_fail, [1], 1)
+    assert o.ok and o.warnings == ()

@@ -3,7 +3,10 @@
 ``curate_log`` runs the pipeline on one log; ``curate`` runs it over many
 (optionally in worker processes), skips logs already in the catalog with the
 same content hash and settings, reports and skips logs that fail to read, and
-writes the catalog atomically. Reading the catalog back is a lazy polars scan,
+writes the catalog atomically. What the reader recovered from in a log
+(``log.issues``: truncation, bad chunks, ...) is issued as a
+:class:`~mimic_core.errors.LogWarning` while it is curated, wherever it runs,
+and kept in the catalog's ``log_issues`` column. Reading the catalog back is a lazy polars scan,
 so it scales to thousands of logs.
 """
 
@@ -12,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
@@ -34,7 +36,7 @@ CATALOG_COLUMNS = (
     "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",
     "behavior", "abnormal", "abnormal_kind", "window_abnormal", "full_window", "keep", "weight",
     "goal_strategy", "goal_x", "goal_y", "goal_d", "goal_cos", "goal_sin", "split",
-    "log_duration_s", "log_distance_m", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
+    "log_duration_s", "log_distance_m", "log_issues", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
 )
 
 #: column dtypes (what ``curate_log`` produces); an empty catalog is written with these, so that
@@ -45,7 +47,8 @@ CATALOG_SCHEMA = {
     "x": _F64, "y": _F64, "yaw": _F64, "v": _F64, "w": _F64, "behavior": _STR, "abnormal": _BOOL,
     "abnormal_kind": _STR, "window_abnormal": _BOOL, "full_window": _BOOL, "keep": _BOOL, "weight": _F64,
     "goal_strategy": _STR, "goal_x": _F64, "goal_y": _F64, "goal_d": _F64, "goal_cos": _F64, "goal_sin": _F64,
-    "split": _STR, "log_duration_s": _F64, "log_distance_m": _F64, "truth_behavior": _STR,
+    "split": _STR, "log_duration_s": _F64, "log_distance_m": _F64, "log_issues": pl.List(pl.Utf8),
+    "truth_behavior": _STR,
     "truth_abnormal": _BOOL, "truth_abnormal_kind": _STR,
 }
 
@@ -81,6 +84,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
             raise NoCameraError(path, "has no camera image topic; curation needs camera frames")
         frame_t = log.frames.t_ns
         truth = read_truth(log)
+        issues = [i.message for i in log.issues]
     if len(traj) < 2:
         raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
     motion = estimate_motion(traj)
@@ -113,6 +117,7 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
         "split": [split_of(path.name, cfg)] * n,
         "log_duration_s": np.full(n, (traj.t_ns[-1] - traj.t_ns[0]) / 1e9),
         "log_distance_m": np.full(n, traj.distance_m()),
+        "log_issues": pl.Series([issues] * n, dtype=pl.List(pl.Utf8)),
     }
     if truth is not None:
         tb, ta, tk = truth_at(t_ns, truth, cfg.abnormal_margin_s)
@@ -149,14 +154,17 @@ class CurateResult:
     skipped: list[str] = field(default_factory=list)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (log, one-line reason)
     rows: int = 0
+    issues: dict[str, list[str]] = field(default_factory=dict)  # log curated now -> what was recovered in it
 
 
 def _curate_one(args) -> pl.DataFrame:
-    """Worker of :func:`curate`: one log's rows (a failure is reported by :func:`~mimic_core.parallel.map_logs`)."""
+    """Worker of :func:`curate`: one log's rows.
+
+    A failure is reported, and the log's warnings are brought back to the caller, by
+    :func:`~mimic_core.parallel.map_logs`.
+    """
     path, cfg, log_hash = args
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # recovered damage is summarised by the caller
-        return curate_log(path, cfg, log_hash=log_hash)
+    return curate_log(path, cfg, log_hash=log_hash)
 
 
 def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
@@ -208,6 +216,8 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         if o.ok:
             res.processed.append(name)
             frames.append(o.value)
+            if o.value.height and o.value["log_issues"][0].len():
+                res.issues[Path(name).name] = o.value["log_issues"][0].to_list()
         else:
             res.failed.append((Path(name).name, o.error))
         if progress:

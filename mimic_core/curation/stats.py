@@ -8,8 +8,17 @@ SPEED_BINS = (0.05, 0.5, 1.0, 1.5, 2.0)
 
 
 def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) -> dict:
-    """Hours, km, speed distribution, class histograms before/after balancing, abnormal kinds, per-log table."""
+    """Hours, km, speed distribution, class histograms before/after balancing, abnormal kinds, per-log table.
+
+    ``per_log[i]["issues"]`` lists what the reader recovered from in that log (the catalog's
+    ``log_issues``; empty for a catalog written before that column existed), and
+    ``logs_with_issues`` counts the logs where it is not empty.
+    """
     lf = catalog.lazy() if isinstance(catalog, pl.DataFrame) else catalog
+    if "log_issues" in lf.collect_schema().names():
+        issues = pl.col("log_issues").first().fill_null([]).alias("issues")
+    else:
+        issues = pl.lit([], dtype=pl.List(pl.Utf8)).alias("issues")
     per_log = (lf.group_by("log").agg(
         pl.col("log_duration_s").first().alias("duration_s"),
         pl.col("log_distance_m").first().alias("distance_m"),
@@ -18,6 +27,7 @@ def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) 
         pl.col("abnormal").sum().alias("abnormal"),
         pl.col("split").first().alias("split"),
         pl.col("v").abs().mean().alias("mean_speed_mps"),
+        issues,
     ).sort("log").collect())
     before = (lf.filter(pl.col("full_window")).group_by("behavior").len().collect())
     after = (lf.filter(pl.col("keep")).group_by("behavior").len().collect())
@@ -47,5 +57,6 @@ def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) 
         "classes_after_balancing": {r[0]: r[1] for r in after.sort("behavior").iter_rows()},
         "abnormal_by_kind": {str(r[0]): r[1] for r in kinds.sort("abnormal_kind").iter_rows()},
         "splits": {r[0]: r[1] for r in per_log.group_by("split").len().sort("split").iter_rows()},
+        "logs_with_issues": int((per_log["issues"].list.len() > 0).sum()) if per_log.height else 0,
         "per_log": per_log.to_dicts(),
     }

@@ -41,12 +41,23 @@ def _json_default(o):
     return str(o)
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
-    # Library warnings (LogWarning) are one line each on stderr, no source line.
-    if issubclass(category, LogWarning):
-        warn(str(message))
-    else:
-        print(f"warning: {category.__name__}: {message}", file=sys.stderr)
+class _WarningPrinter:
+    """``warnings.showwarning`` during one command: a warning is one line on stderr, each text once.
+
+    A log's recovered issues (:class:`LogWarning`, each naming its file) are issued by whatever
+    reads the log, in this process or in a worker (:func:`mimic_core.parallel.map_logs` brings
+    them back); a log read twice in one command would repeat them, so a text already printed is
+    not printed again.
+    """
+
+    def __init__(self):
+        self.seen: set[str] = set()
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None):
+        text = str(message) if issubclass(category, LogWarning) else f"{category.__name__}: {message}"
+        if text not in self.seen:
+            self.seen.add(text)
+            warn(text)
 
 
 def run_app(app: typer.Typer, argv: list[str]) -> int:
@@ -56,10 +67,14 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     print ``error: <one line>`` (exit 1); anything else is a bug, still one line
     (exit 2) unless ``--debug``.
     """
-    warnings.showwarning = _show_warning
     debug = "--debug" in argv
     try:
-        app(args=argv, prog_name="mimic")  # standalone: click handles usage errors and --help
+        with warnings.catch_warnings():
+            # Every LogWarning reaches the printer, which shows each text once per command: Python's
+            # own "once per code location" would hide it in a second command run by the same process.
+            warnings.simplefilter("always", LogWarning)
+            warnings.showwarning = _WarningPrinter()
+            app(args=argv, prog_name="mimic")  # standalone: click handles usage errors and --help
         return 0
     except SystemExit as e:
         return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)

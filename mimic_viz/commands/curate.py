@@ -32,6 +32,7 @@ def curate_cmd(
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
+    from mimic_core.errors import MimicError
     from mimic_core.io.discover import find_logs
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
@@ -41,10 +42,17 @@ def curate_cmd(
         task = prog.add_task("", total=total)
         res = curate(inputs, out, cfg, workers=workers,
                      progress=lambda name: prog.update(task, advance=1, description=name))
+    if res.failed and not res.processed and not res.skipped:  # nothing could be curated: an error, exit 1
+        if len(res.failed) == 1:
+            raise MimicError(res.failed[0][1])  # one line that names the log
+        for name, why in res.failed:
+            warn(f"skipped {name}: {why}")
+        raise MimicError(f"{out}: none of the {len(res.failed)} logs could be curated (see the warnings above)")
     for name, why in res.failed:
         warn(f"skipped {name}: {why}")
     summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
-               "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed]}
+               "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed],
+               "issues": res.issues}
     if audit:
         summary["audit"] = audit_labels(scan_catalog(out))
     if as_json:

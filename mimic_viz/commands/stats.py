@@ -85,3 +85,8 @@ def _print(d: dict) -> None:
         p.add_row(r["log"], r["split"], f"{r['duration_s']:.1f}", f"{r['distance_m']:.1f}", str(r["samples"]),
                   str(r["kept"]), str(r["abnormal"]))
     con.print(p)
+    if d["logs_with_issues"]:
+        con.print(f"recovered issues (as read when curated) in {d['logs_with_issues']} of {d['logs']} logs:")
+        for r in d["per_log"]:
+            if r["issues"]:  # one line per log, never wrapped
+                con.print(f"  {r['log']}: " + "; ".join(r["issues"]), soft_wrap=True, markup=False, highlight=False)
