@@ -166,6 +166,13 @@ class McapFile:
             f"{self.path}: skipped the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}): "
             f"{ch.bad}"))
 
+    def report_damaged_chunk_records(self, ch: ChunkInfo, problem: str, kept: int) -> None:
+        """A chunk walked record by record stopped at a damaged record: the messages before it are kept."""
+        self.report_issue(Issue(
+            "bad_record",
+            f"{self.path}: the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}) is damaged "
+            f"({problem}); kept the {kept} messages before it"))
+
     def chunk_data(self, i: int, verify: bool = False):
         """Decompressed records of chunk ``i`` (cached), or None if the chunk is bad.
 

@@ -65,36 +65,45 @@ def add_parts(parts: IndexParts, found: dict[int, MessageLocations], chunk_no: i
 
 
 def scan_chunk_records(data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
-                       ) -> dict[int, MessageLocations]:
+                       ) -> tuple[dict[int, MessageLocations], str | None]:
     """Message locations per channel inside one chunk's records; schemas and channels met are registered.
 
-    Raises BadRecord at the first record that is cut off or too short (the
-    schemas and channels before it stay registered).
+    Returns the locations and why the walk stopped early: None when every record parsed, else a
+    one-line reason naming the offset of the first record that is cut off, too short or does not
+    parse. What lies before that record is kept (a length cannot be trusted past it).
     """
     found: dict[int, MessageLocations] = {}
     pos, end = 0, len(data)
-    while pos < end:
-        if pos + 9 > end:
-            raise BadRecord(f"record header cut off at chunk offset {pos}")
-        op, length = RECORD_HEAD.unpack_from(data, pos)
-        s = pos + 9
-        if length > end - s:
-            raise BadRecord(f"record of {length} bytes runs past the chunk at offset {pos}")
-        e = s + length
-        if op == OP_MESSAGE:
-            if length < MESSAGE_HEAD.size:
-                raise BadRecord("message record too short")
-            cid, _seq, t, _pt = MESSAGE_HEAD.unpack_from(data, s)
-            found.setdefault(cid, MessageLocations()).add(t, pos)
-        elif op == OP_SCHEMA:
-            sch = read_schema(Cursor(data, s, e))
-            if sch.id != 0:
-                schemas[sch.id] = sch
-        elif op == OP_CHANNEL:
-            ch = read_channel(Cursor(data, s, e))
-            channels[ch.id] = ch
-        pos = e
-    return found
+    try:
+        while pos < end:
+            if pos + 9 > end:
+                raise BadRecord("record header cut off")
+            op, length = RECORD_HEAD.unpack_from(data, pos)
+            s = pos + 9
+            if length > end - s:
+                raise BadRecord(f"record of {length} bytes runs past the chunk")
+            e = s + length
+            if op == OP_MESSAGE:
+                if length < MESSAGE_HEAD.size:
+                    raise BadRecord("message record too short")
+                cid, _seq, t, _pt = MESSAGE_HEAD.unpack_from(data, s)
+                found.setdefault(cid, MessageLocations()).add(t, pos)
+            elif op == OP_SCHEMA:
+                sch = read_schema(Cursor(data, s, e))
+                if sch.id != 0:
+                    schemas[sch.id] = sch
+            elif op == OP_CHANNEL:
+                ch = read_channel(Cursor(data, s, e))
+                channels[ch.id] = ch
+            pos = e
+    except BadRecord as err:
+        return found, f"{err} at chunk offset {pos}"
+    return found, None
+
+
+def count(found: dict[int, MessageLocations]) -> int:
+    """How many messages ``found`` locates."""
+    return sum(len(loc.times) for loc in found.values())
 
 
 def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tuple[int, int]]]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from mimic_core.errors import CorruptLogError, Issue, UnsupportedCompressionError
-from mimic_core.io.mcap_index import IndexParts, MessageLocations, add_parts, scan_chunk_records, time_span
+from mimic_core.io.mcap_index import IndexParts, MessageLocations, add_parts, count, scan_chunk_records, time_span
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
@@ -123,10 +123,7 @@ def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -
     data = f.chunk_data(i, verify=True)
     if data is None:
         return
-    try:
-        found = scan_chunk_records(data, f.schemas, f.channels)
-    except BadRecord as err:
-        ch.bad = str(err)
-        f.report_bad_chunk(ch)
-        return
+    found, problem = scan_chunk_records(data, f.schemas, f.channels)
     add_parts(parts, found, i)
+    if problem:
+        f.report_damaged_chunk_records(ch, problem, count(found))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import Issue
-from mimic_core.io.mcap_index import IndexParts, add_parts, scan_chunk_records
+from mimic_core.io.mcap_index import IndexParts, add_parts, count, scan_chunk_records
 from mimic_core.io.mcap_records import (
     MAGIC,
     MAX_CHUNK_BYTES,
@@ -207,4 +207,7 @@ def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts, replace: bool =
     data = f.chunk_data(i, verify=True)
     if data is None:
         return
-    add_parts(parts, scan_chunk_records(data, f.schemas, f.channels), i)
+    found, problem = scan_chunk_records(data, f.schemas, f.channels)
+    add_parts(parts, found, i)
+    if problem:
+        f.report_damaged_chunk_records(f.chunks[i], problem, count(found))

@@ -118,3 +118,36 @@ def as_multiset(msgs) -> Counter:
 
 def issues_of(log, kind: str):
     return [i for i in log.issues if i.kind == kind]
+
+
+def rewrite_plain(src, out, chunk_size: int = 8 * 1024) -> None:
+    """The messages of ``src`` rewritten (official writer) in uncompressed chunks with no message indexes and
+    no CRCs: valid MCAP, as some writers make it, whose chunks a reader must walk to find the messages."""
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    with open(src, "rb") as f, open(out, "wb") as o:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        w = Writer(o, chunk_size=chunk_size, compression=CompressionType.NONE,
+                   index_types=IndexType.ALL & ~IndexType.MESSAGE, enable_crcs=False)
+        w.start(profile="", library="iohelpers.rewrite_plain")
+        for sch in summary.schemas.values():
+            w.register_schema(sch.name, sch.encoding, sch.data)
+        for ch in summary.channels.values():
+            w.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata)
+        for _s, ch, m in reader.iter_messages(log_time_order=False):
+            w.add_message(ch.id, m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+
+
+def inner_messages(data: bytes, chunk: "ChunkLayout", topics: dict[int, str]):
+    """(record offset, record end, (topic, log_time, data)) of the messages in an uncompressed chunk, by walking it."""
+    out = []
+    pos, end = chunk.records_offset, chunk.records_offset + chunk.records_size
+    while pos + 9 <= end:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == OP_MESSAGE:
+            cid, _seq, t, _pt = struct.unpack_from("<HIQQ", data, pos + 9)
+            out.append((pos, pos + 9 + length, (topics[cid], t, data[pos + 9 + 22 : pos + 9 + length])))
+        pos += 9 + length
+    return out

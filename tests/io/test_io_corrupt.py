@@ -15,11 +15,13 @@ from iohelpers import (
     OP_FOOTER,
     as_multiset,
     chunk_layouts,
+    inner_messages,
     issues_of,
     make_log,
     messages_by_top_record,
     official_messages,
     recovered_messages,
+    rewrite_plain,
     top_level_records,
 )
 
@@ -358,3 +360,40 @@ def test_random_byte_damage_never_escapes_as_a_foreign_error(intact, tmp_path):
         log, _got = exercise(p)
         if log is not None:
             log.close()
+
+
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_a_damaged_record_in_a_chunk_without_message_index_keeps_what_lies_before(tmp_path, with_summary):
+    """Chunks without message index or CRC are walked; a record there with an absurd length raised the
+    internal BadRecord out of open_log (with the summary) or lost the whole chunk (by the recovery scan)."""
+    src, _w = make_log(tmp_path, seconds=2.0)
+    plain = tmp_path / "plain.mcap"
+    rewrite_plain(src, plain)
+    data = plain.read_bytes()
+    topics = {cid: topic for cid, topic in _topics(plain).items()}
+    chunks = chunk_layouts(data)
+    victim = chunks[len(chunks) // 2]
+    inner = inner_messages(data, victim, topics)
+    assert len(inner) >= 3
+    start, _end, _m = inner[len(inner) // 2]
+    bad = bytearray(data)
+    struct.pack_into("<Q", bad, start + 1, 2**62)
+    if not with_summary:
+        bad = bad[: next(r for r in top_level_records(data) if r.opcode == OP_DATA_END).offset]
+    p = tmp_path / "damaged.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        others = [m for r, msgs in messages_by_top_record(plain) if r.offset != victim.offset for m in msgs]
+        before = [m for s, e, m in inner if e <= start]
+        assert as_multiset(got) == as_multiset(others + before)
+        (issue,) = [i for i in log.issues if f"chunk at byte {victim.offset}" in i.message]
+        assert str(p) in issue.message and f"kept the {len(before)} messages before it" in issue.message, issue
+
+
+def _topics(path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return {cid: c.topic for cid, c in make_reader(f).get_summary().channels.items()}
