@@ -110,12 +110,6 @@ class McapFile:
         except LogError:
             self.close()
             raise
-        for ch in self.chunks:
-            if ch.compression not in KNOWN_COMPRESSIONS and ch.bad is None:
-                self.close()
-                raise UnsupportedCompressionError(
-                    self.path, f"chunk at byte {ch.offset} uses unknown compression {ch.compression!r}"
-                    f" (known: zstd, lz4, none)")
 
     def close(self) -> None:
         buf = getattr(self, "buf", None)
@@ -160,6 +154,22 @@ class McapFile:
         return None
 
     # -- chunk access -------------------------------------------------------------
+    def check_compressions(self) -> None:
+        """Chunks in a compression this reader does not know (call before indexing their messages).
+
+        When no chunk uses a known one the file was written so: UnsupportedCompressionError. Else
+        the odd ones are damage (a flipped byte in the name): each is marked bad and reported.
+        """
+        unknown = [ch for ch in self.chunks if ch.compression not in KNOWN_COMPRESSIONS]
+        if unknown and len(unknown) == len(self.chunks):
+            raise UnsupportedCompressionError(
+                self.path, f"chunk at byte {unknown[0].offset} uses unknown compression {unknown[0].compression!r}"
+                f" (known: zstd, lz4, none)")
+        for ch in unknown:
+            if ch.bad is None:
+                ch.bad = f"uses unknown compression {ch.compression!r} (known: zstd, lz4, none)"
+                self.report_bad_chunk(ch)
+
     def report_bad_chunk(self, ch: ChunkInfo) -> None:
         self.report_issue(Issue(
             "bad_chunk",

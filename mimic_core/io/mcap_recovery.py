@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from mimic_core.errors import CorruptLogError, Issue, UnsupportedCompressionError
+from mimic_core.errors import CorruptLogError, Issue
 from mimic_core.io.mcap_index import IndexParts, MessageLocations, add_parts, count, scan_chunk_records, time_span
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
@@ -84,6 +84,7 @@ def scan_file(f: McapFile) -> None:
             f.report_issue(Issue("bad_record", f"{f.path}: record (opcode 0x{op:02x}) at byte "
                                                f"{pos} does not parse ({err}); skipped"))
         pos = e
+    f.check_compressions()
     add_parts(parts, loose, -1)
     f.set_index(parts)
     n_msgs = sum(len(ix.log_time) for ix in f.channel_indexes.values())
@@ -112,13 +113,12 @@ def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -
         ch.bad = "records run past the chunk"
     elif usize > MAX_CHUNK_BYTES:
         ch.bad = f"implausible uncompressed size {usize}"
-    elif comp not in KNOWN_COMPRESSIONS:
-        raise UnsupportedCompressionError(
-            f.path, f"chunk at byte {pos} uses unknown compression {comp!r} (known: zstd, lz4, none)")
     i = len(f.chunks)
     f.chunks.append(ch)
     if ch.bad:
         f.report_bad_chunk(ch)
+        return
+    if comp not in KNOWN_COMPRESSIONS:  # judged with the other chunks, once all are found
         return
     data = f.chunk_data(i, verify=True)
     if data is None:

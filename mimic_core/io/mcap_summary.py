@@ -110,6 +110,7 @@ def read_summary(f: McapFile) -> bool:
     f.chunks = sorted(chunk_indexes, key=lambda ch: ch.offset)
     for ch in f.chunks:
         _validate_chunk_bounds(f, ch)
+    f.check_compressions()
     _index_from_message_indexes(f)
     return True
 

@@ -226,6 +226,28 @@ def test_unknown_compression_is_a_one_line_error(tmp_path, with_summary):
     assert str(p) in msg and "'zzzz'" in msg and "\n" not in msg
 
 
+@pytest.mark.parametrize("with_summary", [True, False])
+def test_one_chunk_with_a_garbled_compression_name_is_skipped(tmp_path, with_summary):
+    """A flipped byte in one chunk's compression name refused the whole file as 'unknown compression'."""
+    path, _w = make_log(tmp_path, seconds=3.0, chunk_size=8 * 1024, compression="zstd")
+    data = path.read_bytes()
+    chunks = chunk_layouts(data)
+    victim = chunks[len(chunks) // 2]
+    bad = bytearray(data)
+    bad[victim.compression_offset + 1] = ord("x")  # zstd -> zxtd, in the chunk record only
+    if not with_summary:
+        bad = bad[: next(r for r in top_level_records(data) if r.opcode == OP_DATA_END).offset]
+    p = tmp_path / "zxtd.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        lost = _chunk_message_span(path, messages_by_top_record(path), victim)
+        assert lost and as_multiset(got) == as_multiset(official_messages(path)) - as_multiset(lost)
+        (issue,) = issues_of(log, "bad_chunk")
+        assert f"byte {victim.offset}" in issue.message and "unknown compression 'zxtd'" in issue.message
+
+
 @pytest.mark.parametrize("target", ["first_record", "first_chunk", "middle_chunk"])
 @pytest.mark.parametrize("with_summary", [True, False])
 def test_absurd_top_level_length_is_bounded(tmp_path, with_summary, target):
