@@ -63,7 +63,12 @@ def read_summary(f: McapFile) -> bool:
         return False
     f.has_footer = True
     summary_start, _summary_offset_start, summary_crc = read_footer(f.buf, rec[1])
-    if summary_start == 0 or summary_start >= foot_pos:
+    if summary_start == 0:  # written without a summary (valid): the scan reads everything
+        return False
+    if not len(MAGIC) < summary_start < foot_pos:
+        where = "past the end of the file" if summary_start >= f.size else "where no summary can be"
+        f.report_issue(Issue("bad_summary", f"{f.path}: the footer puts the summary at byte {summary_start}, {where} "
+                                            f"({f.size} bytes); rebuilt the index by scanning the file"))
         return False
     if summary_crc:
         crc = zlib.crc32(f.buf[summary_start : foot_pos + 9 + 16])

@@ -147,6 +147,25 @@ def test_zeroed_summary_start_reads_everything_by_scan(intact, tmp_path):
         assert len(log.frames) == len(w["jpeg"])
 
 
+@pytest.mark.parametrize("summary_start", ["past_the_end", "2**63", "inside_the_magic"])
+def test_a_footer_pointing_outside_the_file_is_reported(intact, tmp_path, summary_start):
+    """Everything is read back by the scan, but the damage was silent."""
+    path, _w, data, by_record = intact
+    footer = next(r for r, _ in by_record if r.opcode == OP_FOOTER)
+    value = {"past_the_end": len(data) + 1000, "2**63": 2**63, "inside_the_magic": 3}[summary_start]
+    bad = bytearray(data)
+    struct.pack_into("<Q", bad, footer.offset + 9, value)
+    p = tmp_path / "footer.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert log.file.recovered_by_scan
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        (issue,) = issues_of(log, "bad_summary")
+        assert str(p) in issue.message and f"byte {value}" in issue.message, issue
+
+
 def _chunk_message_span(path, by_record, chunk):
     for rec, msgs in by_record:
         if rec.offset == chunk.offset:
