@@ -25,6 +25,7 @@ from mimic_core.io.mcap_records import (
     OP_CHANNEL,
     OP_CHUNK,
     OP_CHUNK_INDEX,
+    OP_DATA_END,
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE_INDEX,
@@ -84,7 +85,7 @@ def read_summary(f: McapFile) -> bool:
         while pos < foot_pos:
             rec = f.record_at(pos, foot_pos)
             if rec is None:
-                return False
+                return _unusable(f, "summary section does not parse")
             op, s, e = rec
             c = Cursor(f.buf, s, e)
             if op == OP_SCHEMA:
@@ -104,20 +105,48 @@ def read_summary(f: McapFile) -> bool:
                 _read_attachment_at(f, read_index_offset(c)[0])
             pos = e
     except BadRecord:
-        f.report_issue(Issue("bad_summary", f"{f.path}: summary section does not parse; "
-                                            "rebuilt the index by scanning the file"))
-        f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
-        return False
+        return _unusable(f, "summary section does not parse")
     if stats_chunks is not None and stats_chunks != len(chunk_indexes):
-        return False  # chunks without an index (or none at all): scan to find them
+        return _unusable(f)  # chunks without an index (or none at all): scan to find them
     if stats_chunks is None and not chunk_indexes:
-        return False
+        return _unusable(f)
     f.chunks = sorted(chunk_indexes, key=lambda ch: ch.offset)
-    for ch in f.chunks:
-        _validate_chunk_bounds(f, ch)
+    mismatched = [ch for ch in f.chunks if _check_chunk_record(f, ch)]
+    if mismatched and _data_section_walks(f, summary_start):
+        # The chunk records are all there and intact in their framing: the index is what is wrong.
+        ch = mismatched[0]
+        return _unusable(f, f"summary's index of the chunk at byte {ch.offset} does not match the file ({ch.bad})")
+    for ch in mismatched:  # a damaged chunk record: its messages are left out, the summary finds the rest
+        f.report_bad_chunk(ch)
     f.check_compressions()
     _index_from_message_indexes(f)
     return True
+
+
+def _unusable(f: McapFile, why: str | None = None) -> bool:
+    """Forget what the summary gave (the scan rebuilds it); report ``why`` unless the summary is merely incomplete."""
+    if why:
+        f.report_issue(Issue("bad_summary", f"{f.path}: {why}; rebuilt the index by scanning the file"))
+    f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
+    f.chunks = []
+    return False
+
+
+def _data_section_walks(f: McapFile, summary_start: int) -> bool:
+    """True when the records from the magic to the summary follow one another up to a DataEnd record.
+
+    Only the 9-byte record headers are read (nothing is decompressed): a damaged length field
+    stops the walk, a record of unknown opcode does not.
+    """
+    pos = len(MAGIC)
+    while pos < summary_start:
+        rec = f.record_at(pos, summary_start)
+        if rec is None:
+            return False
+        if rec[0] == OP_DATA_END:
+            return True
+        pos = rec[2]
+    return False
 
 
 def _read_header(f: McapFile) -> None:
@@ -129,8 +158,8 @@ def _read_header(f: McapFile) -> None:
             pass
 
 
-def _validate_chunk_bounds(f: McapFile, ch: ChunkInfo) -> None:
-    """Check a chunk index against the chunk record it points at; mark (and report) the chunk bad if not."""
+def _check_chunk_record(f: McapFile, ch: ChunkInfo) -> bool:
+    """Check a chunk index against the chunk record it points at; True (with ``ch.bad`` set) if they disagree."""
     rec = f.record_at(ch.offset)
     if rec is None or rec[0] != OP_CHUNK:
         ch.bad = "its record is missing or cut off"
@@ -146,8 +175,7 @@ def _validate_chunk_bounds(f: McapFile, ch: ChunkInfo) -> None:
                 raise BadRecord(f"implausible uncompressed size {usize}")
         except BadRecord as e:
             ch.bad = str(e)
-    if ch.bad:  # its messages are left out of the index: say so
-        f.report_bad_chunk(ch)
+    return ch.bad is not None
 
 
 def _read_metadata_at(f: McapFile, off: int) -> None:

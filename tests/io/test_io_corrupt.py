@@ -166,6 +166,48 @@ def test_a_footer_pointing_outside_the_file_is_reported(intact, tmp_path, summar
         assert str(p) in issue.message and f"byte {value}" in issue.message, issue
 
 
+@pytest.mark.parametrize("field", ["chunk_offset", "uncompressed_size"])
+def test_a_summary_that_lies_about_a_chunk_is_rebuilt_from_the_data(intact, tmp_path, field):
+    """A chunk index (in a summary without CRC) that does not match its chunk lost that chunk's messages,
+    although the chunk itself is intact."""
+    path, _w, data, by_record = intact
+    footer = next(r for r, _ in by_record if r.opcode == OP_FOOTER)
+    index = [r for r, _ in by_record if r.opcode == OP_CHUNK_INDEX][3]
+    bad = bytearray(data)
+    struct.pack_into("<I", bad, footer.offset + 9 + 16, 0)  # no summary CRC: nothing reveals the lie but the data
+    if field == "chunk_offset":  # start time, end time, then the chunk's offset
+        bad[index.offset + 9 + 16] ^= 0x01
+    else:  # the last field of the chunk index
+        struct.pack_into("<Q", bad, index.end - 8, struct.unpack_from("<Q", data, index.end - 8)[0] + 1)
+    p = tmp_path / "lying_summary.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        assert log.file.recovered_by_scan and not issues_of(log, "bad_chunk"), log.issues
+        (issue,) = issues_of(log, "bad_summary")
+        assert "does not match the file" in issue.message and "rebuilt the index by scanning" in issue.message
+
+
+def test_a_damaged_chunk_record_keeps_the_summary_for_the_rest(intact, tmp_path):
+    """The other way round: the chunk's own length is damaged, so the summary still finds every other chunk."""
+    path, _w, data, by_record = intact
+    chunk = [r for r, _ in by_record if r.opcode == OP_CHUNK][2]
+    bad = bytearray(data)
+    struct.pack_into("<Q", bad, chunk.offset + 1, 2**62)
+    p = tmp_path / "damaged_chunk.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        lost = _chunk_message_span(path, by_record, chunk)
+        assert not log.file.recovered_by_scan
+        assert as_multiset(got) == as_multiset(official_messages(path)) - as_multiset(lost)
+        (issue,) = issues_of(log, "bad_chunk")
+        assert f"byte {chunk.offset}" in issue.message
+
+
 def _chunk_message_span(path, by_record, chunk):
     for rec, msgs in by_record:
         if rec.offset == chunk.offset:
