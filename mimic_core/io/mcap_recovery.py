@@ -51,9 +51,11 @@ def scan_file(f: McapFile) -> None:
     parts: IndexParts = {}
     pos = len(MAGIC)
     clean_end = False
+    from_cut_chunk = 0
     while True:
         rec = f.record_at(pos)
         if rec is None:
+            from_cut_chunk = _scan_cut_chunk(f, pos, parts)
             break
         op, s, e = rec
         c = Cursor(f.buf, s, e)
@@ -91,10 +93,12 @@ def scan_file(f: McapFile) -> None:
     span = time_span(f.channel_indexes)
     rng = fmt_span(*span) if span else "no messages"
     if not clean_end:
+        cut = (f", {from_cut_chunk} of them from the uncompressed chunk cut off there (not CRC-checked)"
+               if from_cut_chunk else "")
         f.report_issue(Issue(
             "truncated",
             f"{f.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
-            f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}"))
+            f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}{cut}"))
     elif not f.has_footer:  # cut after the data section: nothing lost, but still damaged
         f.report_issue(Issue(
             "truncated",
@@ -102,6 +106,31 @@ def scan_file(f: McapFile) -> None:
             f"recovered all {n_msgs} messages ({rng}) by a linear scan"))
     if not f.channels and not f.chunks and not loose and pos <= len(MAGIC) + 9 and f.size > 64:
         raise CorruptLogError(f.path, f"no readable MCAP record after the magic (byte {len(MAGIC)})")
+
+
+def _scan_cut_chunk(f: McapFile, pos: int, parts: IndexParts) -> int:
+    """Index the complete messages of an uncompressed chunk that the file's end (or a length past it) cuts.
+
+    Its records are plain bytes, so every message record before the cut is whole; its CRC covers
+    the whole chunk and cannot be checked. Returns how many messages were kept (0: not such a chunk).
+    """
+    if pos + 9 > f.size or f.buf[pos] != OP_CHUNK:
+        return 0
+    c = Cursor(f.buf, pos + 9, f.size)
+    try:
+        start, stop, _usize, _crc, comp, size = read_chunk_head(c)
+    except BadRecord:
+        return 0
+    if comp != "":  # a compressed chunk cut short does not decompress
+        return 0
+    avail = min(size, f.size - c.pos)
+    ch = ChunkInfo(offset=pos, length=f.size - pos, start_ns=start, end_ns=stop, compression="",
+                   uncompressed_size=avail, uncompressed_crc=0, records_offset=c.pos, records_size=avail)
+    f.chunks.append(ch)
+    data = f.chunk_data(len(f.chunks) - 1)
+    found, _cut = scan_chunk_records(data, f.schemas, f.channels)  # stops at the record the cut runs through
+    add_parts(parts, found, len(f.chunks) - 1)
+    return count(found)
 
 
 def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -> None:

@@ -480,3 +480,29 @@ def _topics(path):
 
     with open(path, "rb") as f:
         return {cid: c.topic for cid, c in make_reader(f).get_summary().channels.items()}
+
+
+@pytest.mark.parametrize("layout", ["no_index_no_crc", "python_writer_none"])
+def test_a_cut_through_an_uncompressed_chunk_keeps_its_complete_messages(tmp_path, layout):
+    """The messages of an uncompressed chunk that lie wholly before the cut were lost with the whole chunk."""
+    if layout == "no_index_no_crc":
+        src, _w = make_log(tmp_path, seconds=2.0)
+        path = tmp_path / "plain.mcap"
+        rewrite_plain(src, path)
+    else:
+        path, _w = make_log(tmp_path, seconds=2.0, chunk_size=8 * 1024, compression="none")
+    data = path.read_bytes()
+    victim = chunk_layouts(data)[2]
+    inner = inner_messages(data, victim, _topics(path))
+    start, end, _m = inner[len(inner) // 2]
+    for cut in (end, end + 5, start + 3):
+        p = tmp_path / "cut.mcap"
+        p.write_bytes(data[:cut])
+        log, got = exercise(p)
+        assert log is not None, got
+        with log:
+            before = [m for r, msgs in messages_by_top_record(path) if r.end <= victim.offset for m in msgs]
+            kept = [m for s, e, m in inner if e <= cut]
+            assert as_multiset(got) == as_multiset(before + kept), cut
+            (t,) = issues_of(log, "truncated")
+            assert f"stopped at byte {victim.offset} of {cut}, {len(kept)} of them from the uncompressed chunk" in t.message
