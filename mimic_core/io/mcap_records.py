@@ -240,21 +240,78 @@ def message_at(data, off: int, limit: int) -> RawMessage | None:
 def decompress(raw, compression: str, uncompressed_size: int) -> bytes:
     """A chunk's records from its compressed bytes ``raw`` (a memoryview of the mapped file).
 
-    Raises BadRecord on a size mismatch; zstd / lz4 raise their own types on corrupt input.
+    Never allocates much more than the chunk's real content: a size in the compressed frame's
+    header must agree with ``uncompressed_size``, and without one the output is made in growing
+    pieces and stops past ``uncompressed_size``. Raises BadRecord on a size mismatch; zstd / lz4
+    raise their own types on corrupt input.
     """
     if compression == "":
         data = bytes(raw)  # messages are sliced from it and outlive the mapping
     elif compression == "zstd":
-        data = _zstd().decompress(raw, max_output_size=uncompressed_size)
+        data = _zstd_decompress(raw, uncompressed_size)
     elif compression == "lz4":
-        import lz4.frame
-
-        data = lz4.frame.decompress(raw)
+        data = _lz4_decompress(raw, uncompressed_size)
     else:  # pragma: no cover - rejected at open
         raise BadRecord(f"unknown compression {compression!r}")
     if len(data) != uncompressed_size:
         raise BadRecord(f"decompressed to {len(data)} bytes, expected {uncompressed_size}")
     return data
+
+
+_MAX_PIECE = 16 << 20
+
+
+def _first_piece(raw) -> int:
+    """The first output piece when the frame does not say its size: about what the input holds at a
+    typical ratio; later pieces double, so the output is allocated at most about twice."""
+    return max(64 << 10, 4 * len(raw))
+
+
+def _zstd_decompress(raw, size: int) -> bytes:
+    import zstandard
+
+    in_frame = zstandard.frame_content_size(raw)  # -1: the writer left it out (the Go writer does)
+    if in_frame >= 0:
+        if in_frame != size:
+            raise BadRecord(f"its zstd frame holds {in_frame} bytes, the chunk claims {size}")
+        return _zstd().decompress(raw, max_output_size=size)  # allocates the frame's size
+    # max_output_size would be allocated up front: a damaged size field could claim up to 1 GiB.
+    pieces, n, step = [], 0, _first_piece(raw)
+    with _zstd().stream_reader(raw) as reader:
+        while n <= size:
+            piece = reader.read(min(step, size - n + 1))
+            if not piece:
+                break
+            pieces.append(piece)
+            n += len(piece)
+            step = min(2 * step, _MAX_PIECE)
+    if n > size:
+        raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
+    return b"".join(pieces)
+
+
+def _lz4_decompress(raw, size: int) -> bytes:
+    import lz4.frame
+
+    in_frame = lz4.frame.get_frame_info(raw)["content_size"]  # 0: not given
+    if in_frame:
+        if in_frame != size:
+            raise BadRecord(f"its lz4 frame holds {in_frame} bytes, the chunk claims {size}")
+        return lz4.frame.decompress(raw)  # allocates the frame's size
+    # max_length would be allocated up front, as zstd's max_output_size is.
+    d = lz4.frame.LZ4FrameDecompressor()
+    pieces, n, data, step = [], 0, raw, _first_piece(raw)
+    while not d.eof and n <= size:
+        piece = d.decompress(data, max_length=min(step, size - n + 1))
+        data = b""
+        if not piece:
+            break  # the frame is cut short
+        pieces.append(piece)
+        n += len(piece)
+        step = min(2 * step, _MAX_PIECE)
+    if n > size:
+        raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
+    return b"".join(pieces)
 
 
 def fmt_span(start_ns: int, end_ns: int) -> str:

@@ -506,3 +506,32 @@ def test_a_cut_through_an_uncompressed_chunk_keeps_its_complete_messages(tmp_pat
             assert as_multiset(got) == as_multiset(before + kept), cut
             (t,) = issues_of(log, "truncated")
             assert f"stopped at byte {victim.offset} of {cut}, {len(kept)} of them from the uncompressed chunk" in t.message
+
+
+@pytest.mark.parametrize("compression", ["zstd_without_size", "zstd", "lz4", "lz4_without_size"])
+def test_a_chunk_claiming_a_huge_size_allocates_no_more_than_it_holds(compression):
+    """A damaged uncompressed-size field (up to the 1 GiB accepted) made zstd allocate all of it up front
+    when the frame does not store its size (as the Go writer's frames do)."""
+    import tracemalloc
+
+    import lz4.frame
+    import zstandard
+
+    from mimic_core.io.mcap_records import BadRecord, decompress
+
+    content = np.random.default_rng(0).integers(0, 4, 300_000, dtype=np.uint8).tobytes()
+    raw = {"zstd_without_size": lambda: zstandard.ZstdCompressor(write_content_size=False).compress(content),
+           "zstd": lambda: zstandard.ZstdCompressor().compress(content),
+           "lz4": lambda: lz4.frame.compress(content),
+           "lz4_without_size": lambda: lz4.frame.compress(content, store_size=False)}[compression]()
+    codec = compression.split("_")[0]
+    assert decompress(memoryview(raw), codec, len(content)) == content
+    for claimed in (2**29, len(content) - 1):
+        tracemalloc.start()
+        try:
+            with pytest.raises(BadRecord):
+                decompress(memoryview(raw), codec, claimed)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak < 4 * len(content) + (2 << 20), (claimed, peak)
