@@ -134,12 +134,18 @@ class McapFile:
 
     def set_index(self, parts: IndexParts) -> None:
         """Replace the message index by one built from ``parts``; report channels stored out of order."""
-        self._index, out_of_order = build_indexes(parts)
+        self._index, out_of_order, bad_times = build_indexes(parts)
+        for cid, n in bad_times:
+            many = "messages have" if n > 1 else "message has"
+            self.report_issue(Issue("bad_time", f"{self.path}: {n} {many} on {self._topic(cid)} a log time past the "
+                                                "year 2262 (damaged); skipped"))
         for cid, n_back in out_of_order:
-            ch = self.channels.get(cid)
-            topic = ch.topic if ch else f"channel {cid}"
-            self.report_issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {topic} are stored out of "
-                                                    "log-time order; they are read sorted by log time"))
+            self.report_issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {self._topic(cid)} are stored "
+                                                    "out of log-time order; they are read sorted by log time"))
+
+    def _topic(self, channel_id: int) -> str:
+        ch = self.channels.get(channel_id)
+        return ch.topic if ch else f"channel {channel_id}"
 
     @property
     def channel_indexes(self) -> dict[int, ChannelIndex]:

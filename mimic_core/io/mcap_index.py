@@ -26,7 +26,7 @@ from mimic_core.io.mcap_records import (
     read_schema,
 )
 
-#: One part of a channel's index: (log times (M,) int64 ns, chunk number or -1, offsets (M,) int64).
+#: One part of a channel's index: (log times (M,) uint64 ns as stored, chunk number or -1, offsets (M,) int64).
 IndexPart = tuple[np.ndarray, int, np.ndarray]
 #: Channel id -> the parts of its index, in the order they were found.
 IndexParts = dict[int, list[IndexPart]]
@@ -61,7 +61,7 @@ def add_parts(parts: IndexParts, found: dict[int, MessageLocations], chunk_no: i
     """Append what was found in chunk ``chunk_no`` (-1: outside chunks) to ``parts``."""
     for cid, loc in found.items():
         parts.setdefault(cid, []).append(
-            (np.asarray(loc.times, np.int64), chunk_no, np.asarray(loc.offsets, np.int64)))
+            (np.asarray(loc.times, np.uint64), chunk_no, np.asarray(loc.offsets, np.int64)))
 
 
 def scan_chunk_records(data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
@@ -106,8 +106,13 @@ def count(found: dict[int, MessageLocations]) -> int:
     return sum(len(loc.times) for loc in found.values())
 
 
-def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tuple[int, int]]]:
-    """Channel id -> ChannelIndex sorted by log time, and (channel id, messages stored out of order).
+#: Log times are u64 in the file; at or past this (2262-04-11) they do not fit the index's int64 ns.
+MAX_LOG_TIME = np.iinfo(np.int64).max
+
+
+def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tuple[int, int]], list[tuple[int, int]]]:
+    """Channel id -> ChannelIndex sorted by log time, (channel id, messages stored out of order) and
+    (channel id, messages dropped for a log time past :data:`MAX_LOG_TIME`, which only damage makes).
 
     Ties in log time keep file order (chunk, then offset). The second list
     names every channel whose messages are not stored in log-time order, with
@@ -115,19 +120,25 @@ def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tupl
     """
     index: dict[int, ChannelIndex] = {}
     out_of_order: list[tuple[int, int]] = []
+    bad_times: list[tuple[int, int]] = []
     for cid, channel_parts in parts.items():
         if not channel_parts:
             continue
-        times = np.concatenate([p[0] for p in channel_parts])
+        times = np.concatenate([np.asarray(p[0], np.uint64) for p in channel_parts])
         chunks = np.concatenate([np.full(len(p[0]), p[1], np.int32) for p in channel_parts])
         offs = np.concatenate([p[2] for p in channel_parts])
+        ok = times < np.uint64(MAX_LOG_TIME)
+        if not ok.all():
+            bad_times.append((cid, int((~ok).sum())))
+            times, chunks, offs = times[ok], chunks[ok], offs[ok]
+        times = times.astype(np.int64)
         order = np.lexsort((offs, chunks, times))
         index[cid] = ChannelIndex(times[order], chunks[order], offs[order])
         stored = times[np.lexsort((offs, chunks))]  # in file order
         n_back = int(np.sum(np.diff(stored) < 0))
         if n_back:
             out_of_order.append((cid, n_back))
-    return index, out_of_order
+    return index, out_of_order, bad_times
 
 
 def time_span(index: dict[int, ChannelIndex]) -> tuple[int, int] | None:

@@ -226,7 +226,7 @@ def _index_from_message_indexes(f: McapFile) -> None:
                 if len(pairs) and pairs[:, 1].max() >= ch.uncompressed_size:  # damaged: index by scanning
                     ok = False
                     break
-                parts.setdefault(cid, []).append((pairs[:, 0].astype(np.int64), i, pairs[:, 1].astype(np.int64)))
+                parts.setdefault(cid, []).append((pairs[:, 0], i, pairs[:, 1].astype(np.int64)))
             pos = e
         if not ok:
             _index_chunk_by_scan(f, i, parts, replace=True)

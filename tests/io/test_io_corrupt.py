@@ -535,3 +535,41 @@ def test_a_chunk_claiming_a_huge_size_allocates_no_more_than_it_holds(compressio
         finally:
             tracemalloc.stop()
         assert peak < 4 * len(content) + (2 << 20), (claimed, peak)
+
+
+@pytest.mark.parametrize("layout", ["plain_no_summary", "with_message_index"])
+def test_a_log_time_past_2262_is_dropped_and_reported(tmp_path, layout):
+    """A message's log time is a u64; a flipped top byte made the recovery scan raise OverflowError, and
+    the message index path wrapped it to a negative time."""
+    src, _w = make_log(tmp_path, seconds=2.0)
+    if layout == "plain_no_summary":
+        path = tmp_path / "plain.mcap"
+        rewrite_plain(src, path)
+    else:
+        path, _w = make_log(tmp_path, "none.mcap", seconds=2.0, chunk_size=8 * 1024, compression="none")
+    data = path.read_bytes()
+    victim = chunk_layouts(data)[1]
+    (start, _end, damaged), *_ = inner_messages(data, victim, _topics(path))
+    bad = bytearray(data)
+    bad[start + 9 + 2 + 4 + 7] ^= 0x80  # the top byte of the log time: channel u16, sequence u32, log time u64
+    struct.pack_into("<I", bad, victim.crc_offset, 0)  # only the time is wrong
+    if layout == "plain_no_summary":
+        bad = bad[: next(r for r in top_level_records(data) if r.opcode == OP_DATA_END).offset]
+    else:  # the message index gives the time, as the writer recorded it: damage it there too
+        following = [r for r in top_level_records(data) if r.offset >= victim.end]
+        until = next(i for i, r in enumerate(following) if r.opcode != 0x07)
+        for r in following[:until]:  # the message indexes of the victim chunk
+            if struct.unpack_from("<H", data, r.offset + 9)[0] == struct.unpack_from("<H", data, start + 9)[0]:
+                for k in range(struct.unpack_from("<I", data, r.offset + 9 + 2)[0] // 16):
+                    at = r.offset + 9 + 6 + 16 * k
+                    if struct.unpack_from("<Q", data, at + 8)[0] == start - victim.records_offset:
+                        bad[at + 7] ^= 0x80
+    p = tmp_path / "time.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path)) - as_multiset([damaged])
+        assert log.start_ns >= 0
+        (issue,) = issues_of(log, "bad_time")
+        assert str(p) in issue.message and "1 message" in issue.message and damaged[0] in issue.message
