@@ -9,6 +9,8 @@ The toolkit registers Foxglove/any protobuf (``protobuf``), ROS 2 CDR
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from typing import Any, Callable
 
@@ -67,7 +69,10 @@ class Decoders:
             f" with schema encoding {schema.encoding!r}" if schema is not None else " without a schema")
         for f in self._factories:
             try:
-                decoder = f.decoder_for(message_encoding, schema)
+                # The ROS 2 definition parser prints its own lines on stderr before it raises; the
+                # reason below says the same in the one line the toolkit reports.
+                with contextlib.redirect_stderr(io.StringIO()):
+                    decoder = f.decoder_for(message_encoding, schema)
             except Exception as e:  # a schema that does not parse
                 reason = f"schema {schema.name if schema else '?'!r} does not parse ({type(e).__name__}: {e})"
                 decoder = None

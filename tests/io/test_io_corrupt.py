@@ -573,3 +573,24 @@ def test_a_log_time_past_2262_is_dropped_and_reported(tmp_path, layout):
         assert log.start_ns >= 0
         (issue,) = issues_of(log, "bad_time")
         assert str(p) in issue.message and "1 message" in issue.message and damaged[0] in issue.message
+
+
+def test_a_damaged_ros2_schema_prints_nothing_but_is_reported(tmp_path, capfd):
+    """The ROS 2 message-definition parser prints its own 'Error processing ...' lines on stderr before it
+    raises: stray lines beside the CLI's one-line warnings."""
+    path, _w = make_log(tmp_path, seconds=1.0, layout="ros2", compression="none")
+    data = path.read_bytes()
+    bad = bytearray(data[: next(r for r in top_level_records(data) if r.opcode == OP_DATA_END).offset])
+    at = bytes(bad).index(b"string child_frame_id") + len("string chi")  # in a chunk: the scan reads it there
+    bad[at] = ord("@")  # a field name the parser refuses
+    for c in chunk_layouts(data):
+        if c.records_offset <= at < c.records_offset + c.records_size:
+            struct.pack_into("<I", bad, c.crc_offset, 0)  # only the schema is wrong
+    p = tmp_path / "ros2_schema.mcap"
+    p.write_bytes(bytes(bad))
+    capfd.readouterr()
+    with open_log(p) as log:
+        out, err = capfd.readouterr()
+        assert out == "" and err == "", (out, err)
+        (issue,) = issues_of(log, "undecodable_topic")
+        assert "topic /odom " in issue.message and "chi@d_frame_id" in issue.message
