@@ -259,10 +259,15 @@ class McapFile:
     def read_message(self, channel_id: int, k: int, verify: bool = False) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify)
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify, channel_id=channel_id)
 
-    def read_at(self, chunk: int, offset: int, verify: bool = False) -> RawMessage | None:
-        """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged."""
+    def read_at(self, chunk: int, offset: int, verify: bool = False,
+                channel_id: int | None = None) -> RawMessage | None:
+        """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
+
+        ``channel_id``: the channel the index says the record belongs to; a record of another
+        channel there means a damaged message index (it has no CRC), and it is not served.
+        """
         if chunk < 0:
             m = message_at(self.buf, offset, self.size)
         else:
@@ -270,13 +275,23 @@ class McapFile:
             if data is None:
                 return None
             m = message_at(data, offset, len(data))
-        if m is None and (chunk, offset) not in self._bad_messages:
-            self._bad_messages.add((chunk, offset))
-            where = f"byte {offset}" if chunk < 0 else \
-                f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
-            self.report_issue(Issue("bad_record", f"{self.path}: the message record at {where} is damaged "
-                                                  "(bad opcode or length); skipped"))
+        if m is None:
+            self._report_bad_message(chunk, offset, "bad_record", lambda where: (
+                f"the message record at {where} is damaged (bad opcode or length); skipped"))
+        elif channel_id is not None and m.channel_id != channel_id:
+            self._report_bad_message(chunk, offset, "bad_index", lambda where: (
+                f"the index of {self._topic(channel_id)} points at a message of {self._topic(m.channel_id)} "
+                f"({where}): its message index is damaged; skipped"))
+            return None
         return m
+
+    def _report_bad_message(self, chunk: int, offset: int, kind: str, text) -> None:
+        """Report a record once, however often it is asked for; ``text(where)`` says what is wrong there."""
+        if (chunk, offset) in self._bad_messages:
+            return
+        self._bad_messages.add((chunk, offset))
+        where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
+        self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
     def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None,
                       verify: bool = True):
@@ -287,7 +302,7 @@ class McapFile:
             lo = 0 if start_ns is None else int(np.searchsorted(ix.log_time, start_ns, "left"))
             hi = len(ix.log_time) if end_ns is None else int(np.searchsorted(ix.log_time, end_ns, "left"))
             if hi > lo:
-                parts.append((ix.log_time[lo:hi], ix.chunk[lo:hi], ix.offset[lo:hi]))
+                parts.append((ix.log_time[lo:hi], ix.chunk[lo:hi], ix.offset[lo:hi], cid))
         if not parts:
             return
         # Locations, not positions in the index: a chunk that fails its CRC while this runs is
@@ -295,8 +310,9 @@ class McapFile:
         t = np.concatenate([p[0] for p in parts])
         chunks = np.concatenate([p[1] for p in parts])
         offsets = np.concatenate([p[2] for p in parts])
+        owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
         for j in order:
-            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify)
+            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify, channel_id=int(owners[j]))
             if m is not None:
                 yield m

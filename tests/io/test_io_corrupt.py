@@ -594,3 +594,25 @@ def test_a_damaged_ros2_schema_prints_nothing_but_is_reported(tmp_path, capfd):
         assert out == "" and err == "", (out, err)
         (issue,) = issues_of(log, "undecodable_topic")
         assert "topic /odom " in issue.message and "chi@d_frame_id" in issue.message
+
+
+def test_a_message_index_pointing_at_another_topics_record_is_skipped(intact, tmp_path):
+    """Message index records have no CRC: an offset that lands on another channel's record served that
+    record as a message of the asked channel (the trajectory then failed with a KeyError)."""
+    path, _w, data, by_record = intact
+    recs = [r for r, _ in by_record]
+    chunk_i = next(i for i, r in enumerate(recs) if r.opcode == OP_CHUNK and recs[i + 1].opcode == 0x07
+                   and recs[i + 2].opcode == 0x07)
+    a, b = recs[chunk_i + 1], recs[chunk_i + 2]  # the message indexes of two channels of one chunk
+    topics = _topics(path)
+    channel_a = topics[struct.unpack_from("<H", data, a.offset + 9)[0]]
+    bad = bytearray(data)
+    bad[a.offset + 9 + 6 + 8 : a.offset + 9 + 6 + 16] = data[b.offset + 9 + 6 + 8 : b.offset + 9 + 6 + 16]
+    p = tmp_path / "crossed_index.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) <= as_multiset(official_messages(path))
+        (issue,) = issues_of(log, "bad_index")
+        assert str(p) in issue.message and channel_a in issue.message
