@@ -193,7 +193,8 @@ class FrameIndex:
             j -= 1
         if abs(int(times[j]) - t) > AUX_MATCH_NS:
             return None
-        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), verify=True, channel_id=ch.id)
+        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), verify=True, channel_id=ch.id,
+                               log_time=int(times[j]))
         if m is None:
             return None
         msg = self._log.decode(ch, m.data)

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import Issue, LogError, NotMcapError, UnsupportedCompressionError
-from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes
+from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes, scan_chunk_records
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
@@ -76,6 +76,7 @@ class McapFile:
         self._index: dict[int, ChannelIndex] = {}
         self._cache: OrderedDict[int, bytes] = OrderedDict()
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
+        self._walked: dict[int, dict[tuple[int, int], int]] = {}  # chunk -> (channel, log time) -> offset
         self._cache_size = max(1, int(chunk_cache))
         self._open()
 
@@ -259,14 +260,16 @@ class McapFile:
     def read_message(self, channel_id: int, k: int, verify: bool = False) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify, channel_id=channel_id)
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify, channel_id=channel_id,
+                            log_time=int(ix.log_time[k]))
 
-    def read_at(self, chunk: int, offset: int, verify: bool = False,
-                channel_id: int | None = None) -> RawMessage | None:
+    def read_at(self, chunk: int, offset: int, verify: bool = False, channel_id: int | None = None,
+                log_time: int | None = None) -> RawMessage | None:
         """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
 
-        ``channel_id``: the channel the index says the record belongs to; a record of another
-        channel there means a damaged message index (it has no CRC), and it is not served.
+        ``channel_id``, ``log_time``: what the index says is there. No CRC covers a message index:
+        when the record there is not a message of that channel, the chunk is walked for the message
+        of that channel and time, which is served if found (and the damaged index reported).
         """
         if chunk < 0:
             m = message_at(self.buf, offset, self.size)
@@ -275,6 +278,13 @@ class McapFile:
             if data is None:
                 return None
             m = message_at(data, offset, len(data))
+            if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
+                found = self._walk(chunk, data).get((channel_id, log_time))
+                if found is not None and found != offset:
+                    self._report_bad_message(chunk, offset, "bad_index", lambda where: (
+                        f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
+                        "at that time); found the message by walking the chunk"))
+                    return message_at(data, found, len(data))
         if m is None:
             self._report_bad_message(chunk, offset, "bad_record", lambda where: (
                 f"the message record at {where} is damaged (bad opcode or length); skipped"))
@@ -284,6 +294,18 @@ class McapFile:
                 f"({where}): its message index is damaged; skipped"))
             return None
         return m
+
+    def _walk(self, chunk: int, data) -> dict[tuple[int, int], int]:
+        """(channel, log time) -> offset of the first such message in a chunk, by walking its records (cached)."""
+        walked = self._walked.get(chunk)
+        if walked is None:
+            found, _stop = scan_chunk_records(data, {}, {})  # as far as the records parse
+            walked = {}
+            for cid, loc in found.items():
+                for t, off in zip(loc.times, loc.offsets):
+                    walked.setdefault((cid, t), off)
+            self._walked[chunk] = walked
+        return walked
 
     def _report_bad_message(self, chunk: int, offset: int, kind: str, text) -> None:
         """Report a record once, however often it is asked for; ``text(where)`` says what is wrong there."""
@@ -313,6 +335,7 @@ class McapFile:
         owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
         for j in order:
-            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify, channel_id=int(owners[j]))
+            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify, channel_id=int(owners[j]),
+                             log_time=int(t[j]))
             if m is not None:
                 yield m

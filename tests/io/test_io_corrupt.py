@@ -596,9 +596,10 @@ def test_a_damaged_ros2_schema_prints_nothing_but_is_reported(tmp_path, capfd):
         assert "topic /odom " in issue.message and "chi@d_frame_id" in issue.message
 
 
-def test_a_message_index_pointing_at_another_topics_record_is_skipped(intact, tmp_path):
+def test_a_message_index_pointing_at_another_topics_record_finds_the_right_one(intact, tmp_path):
     """Message index records have no CRC: an offset that lands on another channel's record served that
-    record as a message of the asked channel (the trajectory then failed with a KeyError)."""
+    record as a message of the asked channel (the trajectory then failed with a KeyError). The chunk is
+    walked for the message of that channel and time instead."""
     path, _w, data, by_record = intact
     recs = [r for r, _ in by_record]
     chunk_i = next(i for i, r in enumerate(recs) if r.opcode == OP_CHUNK and recs[i + 1].opcode == 0x07
@@ -613,6 +614,6 @@ def test_a_message_index_pointing_at_another_topics_record_is_skipped(intact, tm
     log, got = exercise(p)
     assert log is not None, got
     with log:
-        assert as_multiset(got) <= as_multiset(official_messages(path))
+        assert as_multiset(got) == as_multiset(official_messages(path))
         (issue,) = issues_of(log, "bad_index")
-        assert str(p) in issue.message and channel_a in issue.message
+        assert str(p) in issue.message and channel_a in issue.message and "walking the chunk" in issue.message
