@@ -54,6 +54,18 @@ from mimic_core.io.mcap_recovery import scan_file
 from mimic_core.io.mcap_summary import read_summary
 
 
+def _likeliest(candidates, damaged: int, indexed: set[int]) -> int | None:
+    """Of the offsets where a message of the asked channel and time lies, the one a damaged index entry most
+    likely meant: one no other entry of the channel gives (several messages may share a time), then one
+    differing from it in a single byte (one flipped byte), then the nearest."""
+    others = [c for c in candidates if c != damaged and c not in indexed] or \
+        [c for c in candidates if c != damaged]
+    if not others:
+        return None
+    one_byte = [c for c in others if sum(((c ^ damaged) >> (8 * k)) & 0xFF != 0 for k in range(8)) == 1]
+    return min(one_byte or others, key=lambda c: abs(c - damaged))
+
+
 class McapFile:
     """An open MCAP file: schemas, channels, metadata, and indexed messages.
 
@@ -279,8 +291,9 @@ class McapFile:
                 return None
             m = message_at(data, offset, len(data))
             if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
-                found = self._walk(chunk, data).get((channel_id, log_time))
-                if found is not None and found != offset:
+                found = _likeliest(self._walk(chunk, data).get((channel_id, log_time), ()), offset,
+                                   self._indexed_offsets(chunk, channel_id))
+                if found is not None:
                     self._report_bad_message(chunk, offset, "bad_index", lambda where: (
                         f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
                         "at that time); found the message by walking the chunk"))
@@ -295,17 +308,21 @@ class McapFile:
             return None
         return m
 
-    def _walk(self, chunk: int, data) -> dict[tuple[int, int], int]:
-        """(channel, log time) -> offset of the first such message in a chunk, by walking its records (cached)."""
+    def _walk(self, chunk: int, data) -> dict[tuple[int, int], list[int]]:
+        """(channel, log time) -> offsets of such messages in a chunk, by walking its records (cached)."""
         walked = self._walked.get(chunk)
         if walked is None:
             found, _stop = scan_chunk_records(data, {}, {})  # as far as the records parse
             walked = {}
             for cid, loc in found.items():
                 for t, off in zip(loc.times, loc.offsets):
-                    walked.setdefault((cid, t), off)
+                    walked.setdefault((cid, t), []).append(off)
             self._walked[chunk] = walked
         return walked
+
+    def _indexed_offsets(self, chunk: int, channel_id: int) -> set[int]:
+        ix = self.channel_index(channel_id)
+        return set(ix.offset[ix.chunk == chunk].tolist())
 
     def _report_bad_message(self, chunk: int, offset: int, kind: str, text) -> None:
         """Report a record once, however often it is asked for; ``text(where)`` says what is wrong there."""

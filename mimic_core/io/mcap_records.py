@@ -117,6 +117,7 @@ class ChunkInfo:
     records_size: int
     message_index_offset: int = 0
     message_index_length: int = 0
+    message_index_channels: tuple[int, ...] = ()  # the channels the chunk index lists a message index for
     verified: bool = False
     bad: str | None = None  # why the chunk is unreadable, once known
 
@@ -195,9 +196,9 @@ def read_chunk_index(c: Cursor) -> ChunkInfo:
     """A chunk index record of the summary as a ChunkInfo (CRC still unknown: 0)."""
     start, end, offset, length = c.unpack(_CHUNK_INDEX_HEAD)
     mi_end = c.pos + c.u32()
-    mi_offsets = []
+    mi_offsets, mi_channels = [], []
     while c.pos < mi_end:
-        c.u16()
+        mi_channels.append(c.u16())
         mi_offsets.append(c.u64())
     mi_length = c.u64()
     compression = c.string()
@@ -208,7 +209,7 @@ def read_chunk_index(c: Cursor) -> ChunkInfo:
                      uncompressed_size=uncompressed_size, uncompressed_crc=0,
                      records_offset=records_offset, records_size=compressed_size,
                      message_index_offset=min(mi_offsets) if mi_offsets else offset + length,
-                     message_index_length=mi_length)
+                     message_index_length=mi_length, message_index_channels=tuple(mi_channels))
 
 
 def read_chunk_head(c: Cursor) -> tuple[int, int, int, int, str, int]:

@@ -196,7 +196,11 @@ def _read_attachment_at(f: McapFile, off: int) -> None:
 
 
 def _index_from_message_indexes(f: McapFile) -> None:
-    """Every message's (chunk, offset) from the message index records that follow each chunk."""
+    """Every message's (chunk, offset) from the message index records that follow each chunk.
+
+    A chunk without message indexes is walked record by record; one whose indexes are damaged (no
+    CRC covers them) is walked too, and that is reported.
+    """
     parts: IndexParts = {}
     for i, ch in enumerate(f.chunks):
         if ch.bad:
@@ -204,40 +208,57 @@ def _index_from_message_indexes(f: McapFile) -> None:
         if ch.message_index_length == 0:
             _index_chunk_by_scan(f, i, parts)
             continue
-        pos, end = ch.offset + ch.length, ch.offset + ch.length + ch.message_index_length
-        end = min(end, f.size)
-        ok = True
-        while pos < end:
-            rec = f.record_at(pos, end)
-            if rec is None:
-                ok = False
-                break
-            op, s, e = rec
-            if op == OP_MESSAGE_INDEX:
-                if e - s < 6:
-                    ok = False
-                    break
-                cid = U16.unpack_from(f.buf, s)[0]
-                n = U32.unpack_from(f.buf, s + 2)[0]
-                if n % 16 or s + 6 + n > e:
-                    ok = False
-                    break
-                pairs = np.frombuffer(f.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
-                if len(pairs) and pairs[:, 1].max() >= ch.uncompressed_size:  # damaged: index by scanning
-                    ok = False
-                    break
-                parts.setdefault(cid, []).append((pairs[:, 0], i, pairs[:, 1].astype(np.int64)))
-            pos = e
-        if not ok:
-            _index_chunk_by_scan(f, i, parts, replace=True)
+        found, problem = _read_message_indexes(f, ch)
+        if problem is None:
+            for cid, times, offsets in found:
+                parts.setdefault(cid, []).append((times, i, offsets))
+            continue
+        f.report_issue(Issue("bad_index", f"{f.path}: the message index of the chunk at byte {ch.offset} is damaged "
+                                          f"({problem}); indexed the chunk by walking its records"))
+        _index_chunk_by_scan(f, i, parts)
     f.set_index(parts)
 
 
-def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts, replace: bool = False) -> None:
-    """Index chunk ``i`` by walking its records (``replace``: drop what its message indexes gave first)."""
-    if replace:
-        for channel_parts in parts.values():
-            channel_parts[:] = [p for p in channel_parts if p[1] != i]
+def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]:
+    """[(channel id, log times (M,) uint64, offsets (M,) int64)] of the message indexes after ``ch``, and
+    what is wrong with them (None: nothing seen). Checked against the file: only message index records,
+    sizes, known channels, one index for each channel the chunk index lists, offsets inside the chunk,
+    times inside the chunk's time range."""
+    out, seen = [], set()
+    pos, end = ch.offset + ch.length, min(ch.offset + ch.length + ch.message_index_length, f.size)
+    start_ns, end_ns = np.uint64(ch.start_ns), np.uint64(ch.end_ns)
+    while pos < end:
+        rec = f.record_at(pos, end)
+        if rec is None:
+            return out, f"the record at byte {pos} is cut off"
+        op, s, e = rec
+        if op == OP_MESSAGE_INDEX:
+            if e - s < 6:
+                return out, f"the record at byte {pos} is too short"
+            cid = U16.unpack_from(f.buf, s)[0]
+            n = U32.unpack_from(f.buf, s + 2)[0]
+            if n % 16 or s + 6 + n > e:
+                return out, f"the entries of the record at byte {pos} run past it"
+            if (f.channels and cid not in f.channels) or cid in seen:
+                return out, f"the record at byte {pos} names channel {cid}, unknown or already indexed"
+            seen.add(cid)
+            pairs = np.frombuffer(f.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
+            times, offsets = pairs[:, 0], pairs[:, 1]
+            if len(pairs) and offsets.max() >= ch.uncompressed_size:
+                return out, f"the record at byte {pos} points past the chunk's records"
+            if len(pairs) and start_ns <= end_ns and (times.min() < start_ns or times.max() > end_ns):
+                return out, f"the record at byte {pos} gives a log time outside the chunk's"
+            out.append((cid, times, offsets.astype(np.int64)))
+        else:  # only message indexes follow a chunk, up to the length its index gives
+            return out, f"the record at byte {pos} is not a message index (opcode 0x{op:02x})"
+        pos = e
+    if ch.message_index_channels and seen != set(ch.message_index_channels):
+        return out, f"it indexes channels {sorted(seen)}, the chunk index lists {sorted(ch.message_index_channels)}"
+    return out, None
+
+
+def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts) -> None:
+    """Index chunk ``i`` by walking its records."""
     data = f.chunk_data(i, verify=True)
     if data is None:
         return

@@ -617,3 +617,51 @@ def test_a_message_index_pointing_at_another_topics_record_finds_the_right_one(i
         assert as_multiset(got) == as_multiset(official_messages(path))
         (issue,) = issues_of(log, "bad_index")
         assert str(p) in issue.message and channel_a in issue.message and "walking the chunk" in issue.message
+
+
+@pytest.mark.parametrize("damage", ["opcode", "channel_id", "time_high_byte", "entries_length"])
+def test_a_damaged_message_index_is_reported_and_the_chunk_walked(intact, tmp_path, damage):
+    """A message index has no CRC. An opcode or channel id flipped there lost the channel's messages in that
+    chunk silently; a flipped time made them 'past 2262' and dropped them; a bad length was walked silently."""
+    path, _w, data, by_record = intact
+    recs = [r for r, _ in by_record]
+    index = next(r for i, r in enumerate(recs) if r.opcode == 0x07 and recs[i - 1].opcode == OP_CHUNK and i > 10)
+    at = {"opcode": index.offset, "channel_id": index.offset + 9, "time_high_byte": index.offset + 9 + 6 + 7,
+          "entries_length": index.offset + 9 + 2}[damage]
+    bad = bytearray(data)
+    bad[at] ^= 0x80 if damage != "entries_length" else 0x01
+    p = tmp_path / "index.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        (issue,) = issues_of(log, "bad_index")
+        assert str(p) in issue.message and "indexed the chunk by walking its records" in issue.message
+
+
+def test_a_damaged_index_offset_among_messages_of_one_time_finds_the_lost_one(tmp_path):
+    """Several messages of a channel at one log time (all at 0 in one of the external bags): the repair
+    must serve the message the damaged entry lost, not one another entry already gives."""
+    from mcap.writer import CompressionType, Writer
+
+    path = tmp_path / "same_time.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/t", "json", sid)
+        for k in range(40):
+            w.add_message(cid, 0, f'{{"k": {k}}}'.encode(), 0)
+        w.finish()
+    data = path.read_bytes()
+    index = next(r for r in top_level_records(data) if r.opcode == 0x07)
+    bad = bytearray(data)
+    bad[index.offset + 9 + 6 + 16 * 20 + 8] ^= 0x04  # the low byte of the 21st entry's offset
+    p = tmp_path / "damaged.mcap"
+    p.write_bytes(bytes(bad))
+    log, got = exercise(p)
+    assert log is not None, got
+    with log:
+        assert as_multiset(got) == as_multiset(official_messages(path))
+        assert issues_of(log, "bad_index") or issues_of(log, "bad_record")
