@@ -199,7 +199,7 @@ class Log:
         extra = [self._by_topic[t] for t in sorted(self._prefetch)]
         wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
         stash: dict[str, list] = {c.topic: [] for c in extra if c.decodable}
-        gps_failures = 0
+        gps_failures = pose_failures = 0
         # One pass over all these topics: their messages share chunks, each is decompressed once.
         for m in self.file.iter_messages(list(wanted)):
             ch = wanted[m.channel_id]
@@ -209,7 +209,15 @@ class Log:
             if ch.topic in stash:
                 stash[ch.topic].append((m.log_time, msg))
             if ch is odo:
-                for row in adapters.pose_rows(odo.schema_name, msg):
+                try:
+                    rows = adapters.pose_rows(odo.schema_name, msg)
+                except (TypeError, ValueError, AttributeError) as e:  # a field that is not a number: damage
+                    if not pose_failures:
+                        self._report(Issue("bad_message", f"{self.path}: a message on {odo.topic} is not a usable "
+                                           f"pose ({type(e).__name__}: {e}); such messages are skipped"))
+                    pose_failures += 1
+                    rows = []
+                for row in rows:
                     pose_t.append(m.log_time)
                     pose_rows.append(row)
             if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)

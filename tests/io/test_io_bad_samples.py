@@ -210,3 +210,29 @@ def test_one_topic_in_both_pose_and_gps_roles(tmp_path):
             traj = log.trajectory
             assert len(traj) == log.channel("/gps/fix").message_count
             assert traj.pose_from_gps.all()
+
+
+def test_a_pose_whose_fields_are_not_numbers_is_skipped_and_reported(tmp_path):
+    """A damaged message that still decodes (a chunk without CRC) gave a pose field '' and the trajectory
+    raised ValueError out of open_log's users (mimic info: an internal error)."""
+    import json
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "json_odometry.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("foxglove.Odometry", "jsonschema", b"{}")
+        cid = w.register_channel("/odom", "json", sid)
+        for k in range(20):
+            x = "" if k == 7 else 0.1 * k  # the damaged one
+            msg = {"pose": {"position": {"x": x, "y": 0.0, "z": 0.0}, "orientation": {"w": 1.0}},
+                   "linear_velocity": {"x": 1.0}, "angular_velocity": {"z": 0.0}}
+            w.add_message(cid, T0_NS + k * DT, json.dumps(msg).encode(), T0_NS + k * DT)
+        w.finish()
+    with open_log(path) as log:
+        assert log.roles["odometry"] == "/odom"
+        assert len(log.trajectory) == 19
+        (issue,) = [i for i in issues_of(log, "bad_message") if "/odom" in i.message]
+        assert "not a usable pose" in issue.message and str(path) in issue.message
