@@ -262,10 +262,14 @@ def decompress(raw, compression: str, uncompressed_size: int) -> bytes:
 _MAX_PIECE = 16 << 20
 
 
-def _first_piece(raw) -> int:
-    """The first output piece when the frame does not say its size: about what the input holds at a
-    typical ratio; later pieces double, so the output is allocated at most about twice."""
-    return max(64 << 10, 4 * len(raw))
+def _first_piece(raw, size: int) -> int:
+    """The first output piece when the frame does not say its size: all of ``size`` (and one byte, to see
+    more) unless that is more than the input holds at a typical ratio; later pieces double."""
+    return min(size + 1, max(256 << 10, 4 * len(raw)))
+
+
+def _joined(pieces: list[bytes]) -> bytes:
+    return pieces[0] if len(pieces) == 1 else b"".join(pieces)
 
 
 def _zstd_decompress(raw, size: int) -> bytes:
@@ -277,18 +281,19 @@ def _zstd_decompress(raw, size: int) -> bytes:
             raise BadRecord(f"its zstd frame holds {in_frame} bytes, the chunk claims {size}")
         return _zstd().decompress(raw, max_output_size=size)  # allocates the frame's size
     # max_output_size would be allocated up front: a damaged size field could claim up to 1 GiB.
-    pieces, n, step = [], 0, _first_piece(raw)
+    pieces, n, step = [], 0, _first_piece(raw, size)
     with _zstd().stream_reader(raw) as reader:
         while n <= size:
-            piece = reader.read(min(step, size - n + 1))
-            if not piece:
-                break
+            want = min(step, size - n + 1)
+            piece = reader.read(want)
             pieces.append(piece)
             n += len(piece)
+            if len(piece) < want:  # the end of the frame
+                break
             step = min(2 * step, _MAX_PIECE)
     if n > size:
         raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
-    return b"".join(pieces)
+    return _joined(pieces)
 
 
 def _lz4_decompress(raw, size: int) -> bytes:
@@ -301,18 +306,19 @@ def _lz4_decompress(raw, size: int) -> bytes:
         return lz4.frame.decompress(raw)  # allocates the frame's size
     # max_length would be allocated up front, as zstd's max_output_size is.
     d = lz4.frame.LZ4FrameDecompressor()
-    pieces, n, data, step = [], 0, raw, _first_piece(raw)
+    pieces, n, data, step = [], 0, raw, _first_piece(raw, size)
     while not d.eof and n <= size:
-        piece = d.decompress(data, max_length=min(step, size - n + 1))
+        want = min(step, size - n + 1)
+        piece = d.decompress(data, max_length=want)
         data = b""
-        if not piece:
-            break  # the frame is cut short
         pieces.append(piece)
         n += len(piece)
+        if len(piece) < want:  # the end of the frame, or of the input
+            break
         step = min(2 * step, _MAX_PIECE)
     if n > size:
         raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
-    return b"".join(pieces)
+    return _joined(pieces)
 
 
 def fmt_span(start_ns: int, end_ns: int) -> str:
