@@ -237,8 +237,8 @@ def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]
                 return out, f"the record at byte {pos} is too short"
             cid = U16.unpack_from(f.buf, s)[0]
             n = U32.unpack_from(f.buf, s + 2)[0]
-            if n % 16 or s + 6 + n > e:
-                return out, f"the entries of the record at byte {pos} run past it"
+            if n % 16 or s + 6 + n != e:  # the entries fill the record exactly
+                return out, f"the entries of the record at byte {pos} do not fill it"
             if (f.channels and cid not in f.channels) or cid in seen:
                 return out, f"the record at byte {pos} names channel {cid}, unknown or already indexed"
             seen.add(cid)

@@ -619,17 +619,22 @@ def test_a_message_index_pointing_at_another_topics_record_finds_the_right_one(i
         assert str(p) in issue.message and channel_a in issue.message and "walking the chunk" in issue.message
 
 
-@pytest.mark.parametrize("damage", ["opcode", "channel_id", "time_high_byte", "entries_length"])
+@pytest.mark.parametrize("damage", ["opcode", "channel_id", "time_high_byte", "entries_length", "fewer_entries"])
 def test_a_damaged_message_index_is_reported_and_the_chunk_walked(intact, tmp_path, damage):
     """A message index has no CRC. An opcode or channel id flipped there lost the channel's messages in that
-    chunk silently; a flipped time made them 'past 2262' and dropped them; a bad length was walked silently."""
+    chunk silently, and so did an entries length that still fits the record; a flipped time made them
+    'past 2262' and dropped them; a bad length was walked silently."""
     path, _w, data, by_record = intact
     recs = [r for r, _ in by_record]
     index = next(r for i, r in enumerate(recs) if r.opcode == 0x07 and recs[i - 1].opcode == OP_CHUNK and i > 10)
     at = {"opcode": index.offset, "channel_id": index.offset + 9, "time_high_byte": index.offset + 9 + 6 + 7,
-          "entries_length": index.offset + 9 + 2}[damage]
+          "entries_length": index.offset + 9 + 2, "fewer_entries": index.offset + 9 + 2}[damage]
     bad = bytearray(data)
-    bad[at] ^= 0x80 if damage != "entries_length" else 0x01
+    if damage == "fewer_entries":  # still a whole number of entries, inside the record: the last ones dropped
+        assert struct.unpack_from("<I", data, at)[0] >= 32
+        struct.pack_into("<I", bad, at, struct.unpack_from("<I", data, at)[0] - 16)
+    else:
+        bad[at] ^= 0x80 if damage != "entries_length" else 0x01
     p = tmp_path / "index.mcap"
     p.write_bytes(bytes(bad))
     log, got = exercise(p)
