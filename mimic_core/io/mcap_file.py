@@ -6,14 +6,23 @@ memory-mapped, the summary's chunk and message indexes give every message's
 (chunk, offset) up front, a message is sliced straight out of its decompressed
 chunk, and a small LRU cache keeps recently decompressed chunks.
 
-Damage is recovered, never raised past what is lost:
+Damage is recovered, never raised past what is lost, and always reported:
 
-* no summary or footer (a crash while recording): a linear scan keeps every
-  complete record before the damage and reports where it stopped;
-* a chunk that fails its CRC or does not decompress: skipped and reported with
-  its byte offset and time range, the rest of the file still reads;
+* no summary or footer (a crash while recording), a summary that fails its
+  CRC, a footer pointing outside the file, or a summary whose chunk index
+  does not match an intact data section: a linear scan keeps every complete
+  record before the damage (and the complete messages of an uncompressed
+  chunk the end cuts through) and reports where it stopped;
+* a chunk that fails its CRC, does not decompress or names an unknown
+  compression among known ones: skipped and reported with its byte offset
+  and time range, the rest of the file still reads; a damaged record inside a
+  chunk keeps the messages before it;
+* a damaged message index (no CRC covers it): the chunk is walked instead,
+  and an entry that does not point at its channel's message is looked up by
+  walking the chunk;
 * lengths are checked against the file size before anything is read or
-  allocated, so an absurd declared length cannot exhaust memory.
+  allocated, and a chunk is never decompressed into more than its frame
+  holds, so an absurd declared length cannot exhaust memory.
 
 Fatal problems (not MCAP, empty, unknown compression) raise one-line
 :class:`~mimic_core.errors.LogError` subclasses naming the file.
