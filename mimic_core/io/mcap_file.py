@@ -6,14 +6,23 @@ memory-mapped, the summary's chunk and message indexes give every message's
 (chunk, offset) up front, a message is sliced straight out of its decompressed
 chunk, and a small LRU cache keeps recently decompressed chunks.
 
-Damage is recovered, never raised past what is lost:
+Damage is recovered, never raised past what is lost, and always reported:
 
-* no summary or footer (a crash while recording): a linear scan keeps every
-  complete record before the damage and reports where it stopped;
-* a chunk that fails its CRC or does not decompress: skipped and reported with
-  its byte offset and time range, the rest of the file still reads;
+* no summary or footer (a crash while recording), a summary that fails its
+  CRC, a footer pointing outside the file, or a summary whose chunk index
+  does not match an intact data section: a linear scan keeps every complete
+  record before the damage (and the complete messages of an uncompressed
+  chunk the end cuts through) and reports where it stopped;
+* a chunk that fails its CRC, does not decompress or names an unknown
+  compression among known ones: skipped and reported with its byte offset
+  and time range, the rest of the file still reads; a damaged record inside a
+  chunk keeps the messages before it;
+* a damaged message index (no CRC covers it): the chunk is walked instead,
+  and an entry that does not point at its channel's message is looked up by
+  walking the chunk;
 * lengths are checked against the file size before anything is read or
-  allocated, so an absurd declared length cannot exhaust memory.
+  allocated, and a chunk is never decompressed into more than its frame
+  holds, so an absurd declared length cannot exhaust memory.
 
 Fatal problems (not MCAP, empty, unknown compression) raise one-line
 :class:`~mimic_core.errors.LogError` subclasses naming the file.
@@ -36,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import Issue, LogError, NotMcapError, UnsupportedCompressionError
-from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes
+from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes, scan_chunk_records
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
@@ -56,6 +65,18 @@ from mimic_core.io.mcap_records import (
 )
 from mimic_core.io.mcap_recovery import scan_file
 from mimic_core.io.mcap_summary import read_summary
+
+
+def _likeliest(candidates, damaged: int, indexed: set[int]) -> int | None:
+    """Of the offsets where a message of the asked channel and time lies, the one a damaged index entry most
+    likely meant: one no other entry of the channel gives (several messages may share a time), then one
+    differing from it in a single byte (one flipped byte), then the nearest."""
+    others = [c for c in candidates if c != damaged and c not in indexed] or \
+        [c for c in candidates if c != damaged]
+    if not others:
+        return None
+    one_byte = [c for c in others if sum(((c ^ damaged) >> (8 * k)) & 0xFF != 0 for k in range(8)) == 1]
+    return min(one_byte or others, key=lambda c: abs(c - damaged))
 
 
 class McapFile:
@@ -80,6 +101,7 @@ class McapFile:
         self._index: dict[int, ChannelIndex] = {}
         self._cache: OrderedDict[int, bytes] = OrderedDict()
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
+        self._walked: dict[int, dict[tuple[int, int], int]] = {}  # chunk -> (channel, log time) -> offset
         self._cache_size = max(1, int(chunk_cache))
         self._open()
 
@@ -114,12 +136,6 @@ class McapFile:
         except LogError:
             self.close()
             raise
-        for ch in self.chunks:
-            if ch.compression not in KNOWN_COMPRESSIONS and ch.bad is None:
-                self.close()
-                raise UnsupportedCompressionError(
-                    self.path, f"chunk at byte {ch.offset} uses unknown compression {ch.compression!r}"
-                    f" (known: zstd, lz4, none)")
 
     def close(self) -> None:
         buf = getattr(self, "buf", None)
@@ -157,12 +173,18 @@ class McapFile:
 
     def set_index(self, parts: IndexParts) -> None:
         """Replace the message index by one built from ``parts``; report channels stored out of order."""
-        self._index, out_of_order = build_indexes(parts)
+        self._index, out_of_order, bad_times = build_indexes(parts)
+        for cid, n in bad_times:
+            many = "messages have" if n > 1 else "message has"
+            self.report_issue(Issue("bad_time", f"{self.path}: {n} {many} on {self._topic(cid)} a log time past the "
+                                                "year 2262 (damaged); skipped"))
         for cid, n_back in out_of_order:
-            ch = self.channels.get(cid)
-            topic = ch.topic if ch else f"channel {cid}"
-            self.report_issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {topic} are stored out of "
-                                                    "log-time order; they are read sorted by log time"))
+            self.report_issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {self._topic(cid)} are stored "
+                                                    "out of log-time order; they are read sorted by log time"))
+
+    def _topic(self, channel_id: int) -> str:
+        ch = self.channels.get(channel_id)
+        return ch.topic if ch else f"channel {channel_id}"
 
     @property
     def channel_indexes(self) -> dict[int, ChannelIndex]:
@@ -177,11 +199,34 @@ class McapFile:
         return None
 
     # -- chunk access -------------------------------------------------------------
+    def check_compressions(self) -> None:
+        """Chunks in a compression this reader does not know (call before indexing their messages).
+
+        When no chunk uses a known one the file was written so: UnsupportedCompressionError. Else
+        the odd ones are damage (a flipped byte in the name): each is marked bad and reported.
+        """
+        unknown = [ch for ch in self.chunks if ch.compression not in KNOWN_COMPRESSIONS]
+        if unknown and len(unknown) == len(self.chunks):
+            raise UnsupportedCompressionError(
+                self.path, f"chunk at byte {unknown[0].offset} uses unknown compression {unknown[0].compression!r}"
+                f" (known: zstd, lz4, none)")
+        for ch in unknown:
+            if ch.bad is None:
+                ch.bad = f"uses unknown compression {ch.compression!r} (known: zstd, lz4, none)"
+                self.report_bad_chunk(ch)
+
     def report_bad_chunk(self, ch: ChunkInfo) -> None:
         self.report_issue(Issue(
             "bad_chunk",
             f"{self.path}: skipped the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}): "
             f"{ch.bad}"))
+
+    def report_damaged_chunk_records(self, ch: ChunkInfo, problem: str, kept: int) -> None:
+        """A chunk walked record by record stopped at a damaged record: the messages before it are kept."""
+        self.report_issue(Issue(
+            "bad_record",
+            f"{self.path}: the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}) is damaged "
+            f"({problem}); kept the {kept} messages before it"))
 
     def chunk_data(self, i: int, verify: bool = False):
         """Decompressed records of chunk ``i`` (cached), or None if the chunk is bad.
@@ -253,10 +298,17 @@ class McapFile:
     def read_message(self, channel_id: int, k: int, verify: bool = False) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify)
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify, channel_id=channel_id,
+                            log_time=int(ix.log_time[k]))
 
-    def read_at(self, chunk: int, offset: int, verify: bool = False) -> RawMessage | None:
-        """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged."""
+    def read_at(self, chunk: int, offset: int, verify: bool = False, channel_id: int | None = None,
+                log_time: int | None = None) -> RawMessage | None:
+        """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
+
+        ``channel_id``, ``log_time``: what the index says is there. No CRC covers a message index:
+        when the record there is not a message of that channel, the chunk is walked for the message
+        of that channel and time, which is served if found (and the damaged index reported).
+        """
         if chunk < 0:
             m = message_at(self.buf, offset, self.size)
         else:
@@ -264,13 +316,47 @@ class McapFile:
             if data is None:
                 return None
             m = message_at(data, offset, len(data))
-        if m is None and (chunk, offset) not in self._bad_messages:
-            self._bad_messages.add((chunk, offset))
-            where = f"byte {offset}" if chunk < 0 else \
-                f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
-            self.report_issue(Issue("bad_record", f"{self.path}: the message record at {where} is damaged "
-                                                  "(bad opcode or length); skipped"))
+            if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
+                found = _likeliest(self._walk(chunk, data).get((channel_id, log_time), ()), offset,
+                                   self._indexed_offsets(chunk, channel_id))
+                if found is not None:
+                    self._report_bad_message(chunk, offset, "bad_index", lambda where: (
+                        f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
+                        "at that time); found the message by walking the chunk"))
+                    return message_at(data, found, len(data))
+        if m is None:
+            self._report_bad_message(chunk, offset, "bad_record", lambda where: (
+                f"the message record at {where} is damaged (bad opcode or length); skipped"))
+        elif channel_id is not None and m.channel_id != channel_id:
+            self._report_bad_message(chunk, offset, "bad_index", lambda where: (
+                f"the index of {self._topic(channel_id)} points at a message of {self._topic(m.channel_id)} "
+                f"({where}): its message index is damaged; skipped"))
+            return None
         return m
+
+    def _walk(self, chunk: int, data) -> dict[tuple[int, int], list[int]]:
+        """(channel, log time) -> offsets of such messages in a chunk, by walking its records (cached)."""
+        walked = self._walked.get(chunk)
+        if walked is None:
+            found, _stop = scan_chunk_records(data, {}, {})  # as far as the records parse
+            walked = {}
+            for cid, loc in found.items():
+                for t, off in zip(loc.times, loc.offsets):
+                    walked.setdefault((cid, t), []).append(off)
+            self._walked[chunk] = walked
+        return walked
+
+    def _indexed_offsets(self, chunk: int, channel_id: int) -> set[int]:
+        ix = self.channel_index(channel_id)
+        return set(ix.offset[ix.chunk == chunk].tolist())
+
+    def _report_bad_message(self, chunk: int, offset: int, kind: str, text) -> None:
+        """Report a record once, however often it is asked for; ``text(where)`` says what is wrong there."""
+        if (chunk, offset) in self._bad_messages:
+            return
+        self._bad_messages.add((chunk, offset))
+        where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
+        self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
     def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None,
                       verify: bool = True):
@@ -281,7 +367,7 @@ class McapFile:
             lo = 0 if start_ns is None else int(np.searchsorted(ix.log_time, start_ns, "left"))
             hi = len(ix.log_time) if end_ns is None else int(np.searchsorted(ix.log_time, end_ns, "left"))
             if hi > lo:
-                parts.append((ix.log_time[lo:hi], ix.chunk[lo:hi], ix.offset[lo:hi]))
+                parts.append((ix.log_time[lo:hi], ix.chunk[lo:hi], ix.offset[lo:hi], cid))
         if not parts:
             return
         # Locations, not positions in the index: a chunk that fails its CRC while this runs is
@@ -289,8 +375,10 @@ class McapFile:
         t = np.concatenate([p[0] for p in parts])
         chunks = np.concatenate([p[1] for p in parts])
         offsets = np.concatenate([p[2] for p in parts])
+        owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
         for j in order:
-            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify)
+            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify, channel_id=int(owners[j]),
+                             log_time=int(t[j]))
             if m is not None:
                 yield m

@@ -117,6 +117,7 @@ class ChunkInfo:
     records_size: int
     message_index_offset: int = 0
     message_index_length: int = 0
+    message_index_channels: tuple[int, ...] = ()  # the channels the chunk index lists a message index for
     verified: bool = False
     bad: str | None = None  # why the chunk is unreadable, once known
 
@@ -195,9 +196,9 @@ def read_chunk_index(c: Cursor) -> ChunkInfo:
     """A chunk index record of the summary as a ChunkInfo (CRC still unknown: 0)."""
     start, end, offset, length = c.unpack(_CHUNK_INDEX_HEAD)
     mi_end = c.pos + c.u32()
-    mi_offsets = []
+    mi_offsets, mi_channels = [], []
     while c.pos < mi_end:
-        c.u16()
+        mi_channels.append(c.u16())
         mi_offsets.append(c.u64())
     mi_length = c.u64()
     compression = c.string()
@@ -208,7 +209,7 @@ def read_chunk_index(c: Cursor) -> ChunkInfo:
                      uncompressed_size=uncompressed_size, uncompressed_crc=0,
                      records_offset=records_offset, records_size=compressed_size,
                      message_index_offset=min(mi_offsets) if mi_offsets else offset + length,
-                     message_index_length=mi_length)
+                     message_index_length=mi_length, message_index_channels=tuple(mi_channels))
 
 
 def read_chunk_head(c: Cursor) -> tuple[int, int, int, int, str, int]:
@@ -240,21 +241,84 @@ def message_at(data, off: int, limit: int) -> RawMessage | None:
 def decompress(raw, compression: str, uncompressed_size: int) -> bytes:
     """A chunk's records from its compressed bytes ``raw`` (a memoryview of the mapped file).
 
-    Raises BadRecord on a size mismatch; zstd / lz4 raise their own types on corrupt input.
+    Never allocates much more than the chunk's real content: a size in the compressed frame's
+    header must agree with ``uncompressed_size``, and without one the output is made in growing
+    pieces and stops past ``uncompressed_size``. Raises BadRecord on a size mismatch; zstd / lz4
+    raise their own types on corrupt input.
     """
     if compression == "":
         data = bytes(raw)  # messages are sliced from it and outlive the mapping
     elif compression == "zstd":
-        data = _zstd().decompress(raw, max_output_size=uncompressed_size)
+        data = _zstd_decompress(raw, uncompressed_size)
     elif compression == "lz4":
-        import lz4.frame
-
-        data = lz4.frame.decompress(raw)
+        data = _lz4_decompress(raw, uncompressed_size)
     else:  # pragma: no cover - rejected at open
         raise BadRecord(f"unknown compression {compression!r}")
     if len(data) != uncompressed_size:
         raise BadRecord(f"decompressed to {len(data)} bytes, expected {uncompressed_size}")
     return data
+
+
+_MAX_PIECE = 16 << 20
+
+
+def _first_piece(raw, size: int) -> int:
+    """The first output piece when the frame does not say its size: all of ``size`` (and one byte, to see
+    more) unless that is more than the input holds at a typical ratio; later pieces double."""
+    return min(size + 1, max(256 << 10, 4 * len(raw)))
+
+
+def _joined(pieces: list[bytes]) -> bytes:
+    return pieces[0] if len(pieces) == 1 else b"".join(pieces)
+
+
+def _zstd_decompress(raw, size: int) -> bytes:
+    import zstandard
+
+    in_frame = zstandard.frame_content_size(raw)  # -1: the writer left it out (the Go writer does)
+    if in_frame >= 0:
+        if in_frame != size:
+            raise BadRecord(f"its zstd frame holds {in_frame} bytes, the chunk claims {size}")
+        return _zstd().decompress(raw, max_output_size=size)  # allocates the frame's size
+    # max_output_size would be allocated up front: a damaged size field could claim up to 1 GiB.
+    pieces, n, step = [], 0, _first_piece(raw, size)
+    with _zstd().stream_reader(raw) as reader:
+        while n <= size:
+            want = min(step, size - n + 1)
+            piece = reader.read(want)
+            pieces.append(piece)
+            n += len(piece)
+            if len(piece) < want:  # the end of the frame
+                break
+            step = min(2 * step, _MAX_PIECE)
+    if n > size:
+        raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
+    return _joined(pieces)
+
+
+def _lz4_decompress(raw, size: int) -> bytes:
+    import lz4.frame
+
+    in_frame = lz4.frame.get_frame_info(raw)["content_size"]  # 0: not given
+    if in_frame:
+        if in_frame != size:
+            raise BadRecord(f"its lz4 frame holds {in_frame} bytes, the chunk claims {size}")
+        return lz4.frame.decompress(raw)  # allocates the frame's size
+    # max_length would be allocated up front, as zstd's max_output_size is.
+    d = lz4.frame.LZ4FrameDecompressor()
+    pieces, n, data, step = [], 0, raw, _first_piece(raw, size)
+    while not d.eof and n <= size:
+        want = min(step, size - n + 1)
+        piece = d.decompress(data, max_length=want)
+        data = b""
+        pieces.append(piece)
+        n += len(piece)
+        if len(piece) < want:  # the end of the frame, or of the input
+            break
+        step = min(2 * step, _MAX_PIECE)
+    if n > size:
+        raise BadRecord(f"decompresses past the {size} bytes the chunk claims")
+    return _joined(pieces)
 
 
 def fmt_span(start_ns: int, end_ns: int) -> str:

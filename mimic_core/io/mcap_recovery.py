@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from mimic_core.errors import CorruptLogError, Issue, UnsupportedCompressionError
-from mimic_core.io.mcap_index import IndexParts, MessageLocations, add_parts, scan_chunk_records, time_span
+from mimic_core.errors import CorruptLogError, Issue
+from mimic_core.io.mcap_index import IndexParts, MessageLocations, add_parts, count, scan_chunk_records, time_span
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
@@ -47,9 +47,11 @@ def scan_file(f: McapFile) -> None:
     parts: IndexParts = {}
     pos = len(MAGIC)
     clean_end = False
+    from_cut_chunk = 0
     while True:
         rec = f.record_at(pos)
         if rec is None:
+            from_cut_chunk = _scan_cut_chunk(f, pos, parts)
             break
         op, s, e = rec
         c = Cursor(f.buf, s, e)
@@ -75,16 +77,19 @@ def scan_file(f: McapFile) -> None:
             f.report_issue(Issue("bad_record", f"{f.path}: record (opcode 0x{op:02x}) at byte "
                                                f"{pos} does not parse ({err}); skipped"))
         pos = e
+    f.check_compressions()
     add_parts(parts, loose, -1)
     f.set_index(parts)
     n_msgs = sum(len(ix.log_time) for ix in f.channel_indexes.values())
     span = time_span(f.channel_indexes)
     rng = fmt_span(*span) if span else "no messages"
     if not clean_end:
+        cut = (f", {from_cut_chunk} of them from the uncompressed chunk cut off there (not CRC-checked)"
+               if from_cut_chunk else "")
         f.report_issue(Issue(
             "truncated",
             f"{f.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
-            f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}"))
+            f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}{cut}"))
     elif not f.has_footer:  # cut after the data section: nothing lost, but still damaged
         f.report_issue(Issue(
             "truncated",
@@ -92,6 +97,31 @@ def scan_file(f: McapFile) -> None:
             f"recovered all {n_msgs} messages ({rng}) by a linear scan"))
     if not f.channels and not f.chunks and not loose and pos <= len(MAGIC) + 9 and f.size > 64:
         raise CorruptLogError(f.path, f"no readable MCAP record after the magic (byte {len(MAGIC)})")
+
+
+def _scan_cut_chunk(f: McapFile, pos: int, parts: IndexParts) -> int:
+    """Index the complete messages of an uncompressed chunk that the file's end (or a length past it) cuts.
+
+    Its records are plain bytes, so every message record before the cut is whole; its CRC covers
+    the whole chunk and cannot be checked. Returns how many messages were kept (0: not such a chunk).
+    """
+    if pos + 9 > f.size or f.buf[pos] != OP_CHUNK:
+        return 0
+    c = Cursor(f.buf, pos + 9, f.size)
+    try:
+        start, stop, _usize, _crc, comp, size = read_chunk_head(c)
+    except BadRecord:
+        return 0
+    if comp != "":  # a compressed chunk cut short does not decompress
+        return 0
+    avail = min(size, f.size - c.pos)
+    ch = ChunkInfo(offset=pos, length=f.size - pos, start_ns=start, end_ns=stop, compression="",
+                   uncompressed_size=avail, uncompressed_crc=0, records_offset=c.pos, records_size=avail)
+    f.chunks.append(ch)
+    data = f.chunk_data(len(f.chunks) - 1)
+    found, _cut = scan_chunk_records(data, f.schemas, f.channels)  # stops at the record the cut runs through
+    add_parts(parts, found, len(f.chunks) - 1)
+    return count(found)
 
 
 def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -> None:
@@ -103,21 +133,17 @@ def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -
         ch.bad = "records run past the chunk"
     elif usize > MAX_CHUNK_BYTES:
         ch.bad = f"implausible uncompressed size {usize}"
-    elif comp not in KNOWN_COMPRESSIONS:
-        raise UnsupportedCompressionError(
-            f.path, f"chunk at byte {pos} uses unknown compression {comp!r} (known: zstd, lz4, none)")
     i = len(f.chunks)
     f.chunks.append(ch)
     if ch.bad:
         f.report_bad_chunk(ch)
         return
+    if comp not in KNOWN_COMPRESSIONS:  # judged with the other chunks, once all are found
+        return
     data = f.chunk_data(i, verify=True)
     if data is None:
         return
-    try:
-        found = scan_chunk_records(data, f.schemas, f.channels)
-    except BadRecord as err:
-        ch.bad = str(err)
-        f.report_bad_chunk(ch)
-        return
+    found, problem = scan_chunk_records(data, f.schemas, f.channels)
     add_parts(parts, found, i)
+    if problem:
+        f.report_damaged_chunk_records(ch, problem, count(found))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import Issue
-from mimic_core.io.mcap_index import IndexParts, add_parts, scan_chunk_records
+from mimic_core.io.mcap_index import IndexParts, add_parts, count, scan_chunk_records
 from mimic_core.io.mcap_records import (
     MAGIC,
     MAX_CHUNK_BYTES,
@@ -24,6 +24,7 @@ from mimic_core.io.mcap_records import (
     OP_ATTACHMENT_INDEX,
     OP_CHUNK,
     OP_CHUNK_INDEX,
+    OP_DATA_END,
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE_INDEX,
@@ -59,7 +60,12 @@ def read_summary(f: McapFile) -> bool:
         return False
     f.has_footer = True
     summary_start, _summary_offset_start, summary_crc = read_footer(f.buf, rec[1])
-    if summary_start == 0 or summary_start >= foot_pos:
+    if summary_start == 0:  # written without a summary (valid): the scan reads everything
+        return False
+    if not len(MAGIC) < summary_start < foot_pos:
+        where = "past the end of the file" if summary_start >= f.size else "where no summary can be"
+        f.report_issue(Issue("bad_summary", f"{f.path}: the footer puts the summary at byte {summary_start}, {where} "
+                                            f"({f.size} bytes); rebuilt the index by scanning the file"))
         return False
     if summary_crc:
         crc = zlib.crc32(f.buf[summary_start : foot_pos + 9 + 16])
@@ -75,7 +81,7 @@ def read_summary(f: McapFile) -> bool:
         while pos < foot_pos:
             rec = f.record_at(pos, foot_pos)
             if rec is None:
-                return False
+                return _unusable(f, "summary section does not parse")
             op, s, e = rec
             c = Cursor(f.buf, s, e)
             if f.add_definition(op, c):
@@ -90,19 +96,48 @@ def read_summary(f: McapFile) -> bool:
                 _read_attachment_at(f, read_index_offset(c)[0])
             pos = e
     except BadRecord:
-        f.report_issue(Issue("bad_summary", f"{f.path}: summary section does not parse; "
-                                            "rebuilt the index by scanning the file"))
-        f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
-        return False
+        return _unusable(f, "summary section does not parse")
     if stats_chunks is not None and stats_chunks != len(chunk_indexes):
-        return False  # chunks without an index (or none at all): scan to find them
+        return _unusable(f)  # chunks without an index (or none at all): scan to find them
     if stats_chunks is None and not chunk_indexes:
-        return False
+        return _unusable(f)
     f.chunks = sorted(chunk_indexes, key=lambda ch: ch.offset)
-    for ch in f.chunks:
-        _validate_chunk_bounds(f, ch)
+    mismatched = [ch for ch in f.chunks if _check_chunk_record(f, ch)]
+    if mismatched and _data_section_walks(f, summary_start):
+        # The chunk records are all there and intact in their framing: the index is what is wrong.
+        ch = mismatched[0]
+        return _unusable(f, f"summary's index of the chunk at byte {ch.offset} does not match the file ({ch.bad})")
+    for ch in mismatched:  # a damaged chunk record: its messages are left out, the summary finds the rest
+        f.report_bad_chunk(ch)
+    f.check_compressions()
     _index_from_message_indexes(f)
     return True
+
+
+def _unusable(f: McapFile, why: str | None = None) -> bool:
+    """Forget what the summary gave (the scan rebuilds it); report ``why`` unless the summary is merely incomplete."""
+    if why:
+        f.report_issue(Issue("bad_summary", f"{f.path}: {why}; rebuilt the index by scanning the file"))
+    f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
+    f.chunks = []
+    return False
+
+
+def _data_section_walks(f: McapFile, summary_start: int) -> bool:
+    """True when the records from the magic to the summary follow one another up to a DataEnd record.
+
+    Only the 9-byte record headers are read (nothing is decompressed): a damaged length field
+    stops the walk, a record of unknown opcode does not.
+    """
+    pos = len(MAGIC)
+    while pos < summary_start:
+        rec = f.record_at(pos, summary_start)
+        if rec is None:
+            return False
+        if rec[0] == OP_DATA_END:
+            return True
+        pos = rec[2]
+    return False
 
 
 def _read_header(f: McapFile) -> None:
@@ -114,8 +149,8 @@ def _read_header(f: McapFile) -> None:
             pass
 
 
-def _validate_chunk_bounds(f: McapFile, ch: ChunkInfo) -> None:
-    """Check a chunk index against the chunk record it points at; mark (and report) the chunk bad if not."""
+def _check_chunk_record(f: McapFile, ch: ChunkInfo) -> bool:
+    """Check a chunk index against the chunk record it points at; True (with ``ch.bad`` set) if they disagree."""
     rec = f.record_at(ch.offset)
     if rec is None or rec[0] != OP_CHUNK:
         ch.bad = "its record is missing or cut off"
@@ -131,8 +166,7 @@ def _validate_chunk_bounds(f: McapFile, ch: ChunkInfo) -> None:
                 raise BadRecord(f"implausible uncompressed size {usize}")
         except BadRecord as e:
             ch.bad = str(e)
-    if ch.bad:  # its messages are left out of the index: say so
-        f.report_bad_chunk(ch)
+    return ch.bad is not None
 
 
 def _read_metadata_at(f: McapFile, off: int) -> None:
@@ -153,7 +187,11 @@ def _read_attachment_at(f: McapFile, off: int) -> None:
 
 
 def _index_from_message_indexes(f: McapFile) -> None:
-    """Every message's (chunk, offset) from the message index records that follow each chunk."""
+    """Every message's (chunk, offset) from the message index records that follow each chunk.
+
+    A chunk without message indexes is walked record by record; one whose indexes are damaged (no
+    CRC covers them) is walked too, and that is reported.
+    """
     parts: IndexParts = {}
     for i, ch in enumerate(f.chunks):
         if ch.bad:
@@ -161,41 +199,61 @@ def _index_from_message_indexes(f: McapFile) -> None:
         if ch.message_index_length == 0:
             _index_chunk_by_scan(f, i, parts)
             continue
-        pos, end = ch.offset + ch.length, ch.offset + ch.length + ch.message_index_length
-        end = min(end, f.size)
-        ok = True
-        while pos < end:
-            rec = f.record_at(pos, end)
-            if rec is None:
-                ok = False
-                break
-            op, s, e = rec
-            if op == OP_MESSAGE_INDEX:
-                if e - s < 6:
-                    ok = False
-                    break
-                cid = U16.unpack_from(f.buf, s)[0]
-                n = U32.unpack_from(f.buf, s + 2)[0]
-                if n % 16 or s + 6 + n > e:
-                    ok = False
-                    break
-                pairs = np.frombuffer(f.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
-                if len(pairs) and pairs[:, 1].max() >= ch.uncompressed_size:  # damaged: index by scanning
-                    ok = False
-                    break
-                parts.setdefault(cid, []).append((pairs[:, 0].astype(np.int64), i, pairs[:, 1].astype(np.int64)))
-            pos = e
-        if not ok:
-            _index_chunk_by_scan(f, i, parts, replace=True)
+        found, problem = _read_message_indexes(f, ch)
+        if problem is None:
+            for cid, times, offsets in found:
+                parts.setdefault(cid, []).append((times, i, offsets))
+            continue
+        f.report_issue(Issue("bad_index", f"{f.path}: the message index of the chunk at byte {ch.offset} is damaged "
+                                          f"({problem}); indexed the chunk by walking its records"))
+        _index_chunk_by_scan(f, i, parts)
     f.set_index(parts)
 
 
-def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts, replace: bool = False) -> None:
-    """Index chunk ``i`` by walking its records (``replace``: drop what its message indexes gave first)."""
-    if replace:
-        for channel_parts in parts.values():
-            channel_parts[:] = [p for p in channel_parts if p[1] != i]
+def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]:
+    """[(channel id, log times (M,) uint64, offsets (M,) int64)] of the message indexes after ``ch``, and
+    what is wrong with them (None: nothing seen). Checked against the file: only message index records,
+    sizes, known channels, one index for each channel the chunk index lists, offsets inside the chunk,
+    times inside the chunk's time range."""
+    out, seen = [], set()
+    pos, end = ch.offset + ch.length, min(ch.offset + ch.length + ch.message_index_length, f.size)
+    start_ns, end_ns = np.uint64(ch.start_ns), np.uint64(ch.end_ns)
+    while pos < end:
+        rec = f.record_at(pos, end)
+        if rec is None:
+            return out, f"the record at byte {pos} is cut off"
+        op, s, e = rec
+        if op == OP_MESSAGE_INDEX:
+            if e - s < 6:
+                return out, f"the record at byte {pos} is too short"
+            cid = U16.unpack_from(f.buf, s)[0]
+            n = U32.unpack_from(f.buf, s + 2)[0]
+            if n % 16 or s + 6 + n != e:  # the entries fill the record exactly
+                return out, f"the entries of the record at byte {pos} do not fill it"
+            if (f.channels and cid not in f.channels) or cid in seen:
+                return out, f"the record at byte {pos} names channel {cid}, unknown or already indexed"
+            seen.add(cid)
+            pairs = np.frombuffer(f.buf, dtype="<u8", count=n // 8, offset=s + 6).reshape(-1, 2)
+            times, offsets = pairs[:, 0], pairs[:, 1]
+            if len(pairs) and offsets.max() >= ch.uncompressed_size:
+                return out, f"the record at byte {pos} points past the chunk's records"
+            if len(pairs) and start_ns <= end_ns and (times.min() < start_ns or times.max() > end_ns):
+                return out, f"the record at byte {pos} gives a log time outside the chunk's"
+            out.append((cid, times, offsets.astype(np.int64)))
+        else:  # only message indexes follow a chunk, up to the length its index gives
+            return out, f"the record at byte {pos} is not a message index (opcode 0x{op:02x})"
+        pos = e
+    if ch.message_index_channels and seen != set(ch.message_index_channels):
+        return out, f"it indexes channels {sorted(seen)}, the chunk index lists {sorted(ch.message_index_channels)}"
+    return out, None
+
+
+def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts) -> None:
+    """Index chunk ``i`` by walking its records."""
     data = f.chunk_data(i, verify=True)
     if data is None:
         return
-    add_parts(parts, scan_chunk_records(data, f.schemas, f.channels), i)
+    found, problem = scan_chunk_records(data, f.schemas, f.channels)
+    add_parts(parts, found, i)
+    if problem:
+        f.report_damaged_chunk_records(f.chunks[i], problem, count(found))

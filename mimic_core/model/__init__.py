@@ -1,8 +1,7 @@
 """The MIMIC policy: configuration, backbones, encoder, anchor decoder, loss, checkpoints.
 
-Public surface (modules: ``config``, ``anchors``, ``backbones``, ``encoder``,
-``decoder``, ``loss``, ``nms``, ``policy``, ``checkpoint``, ``streaming``,
-``onnx_export``)::
+Public surface, from the modules config, anchors, backbones, encoder, decoder,
+loss, nms, policy, checkpoint, streaming and onnx_export::
 
     from mimic_core.model import (ModelConfig, PRESETS, Anchors, compute_anchors,
                                   MimicPolicy, policy_loss, save_checkpoint, load_checkpoint)
