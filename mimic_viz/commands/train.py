@@ -24,6 +24,9 @@ def train_cmd(
     catalog: Path = typer.Option(..., "--catalog", help="Catalog parquet from `mimic curate`."),
     out: Path = typer.Option(..., "--out", metavar="RUN_DIR", help="Run directory (checkpoints, metrics, tb/)."),
     preset: str = typer.Option("cpu-small", "--preset", help="Model preset: paper, cpu-small or tiny."),
+    model: list[str] = typer.Option(None, "--model", metavar="FIELD=VALUE",
+                                    help="Override a field of the preset's model config, e.g. --model dropout=0.3 "
+                                    "(repeatable; values are JSON)."),
     expansions: Path = typer.Option(None, "--expansions", metavar="DIR", help="`mimic expand` output to mix in."),
     corrective_ratio: float = typer.Option(0.25, "--corrective-ratio",
                                            help="Share of corrective samples per batch (with --expansions)."),
@@ -31,6 +34,7 @@ def train_cmd(
     max_steps: int = typer.Option(1000, "--max-steps", min=1, help="Training steps."),
     batch_size: int = typer.Option(32, "--batch-size", min=1, help="Samples per step."),
     lr: float = typer.Option(5e-4, "--lr", help="Peak learning rate (cosine decay to 0.1x)."),
+    weight_decay: float = typer.Option(0.01, "--weight-decay", min=0.0, help="AdamW weight decay (weights only)."),
     warmup: int = typer.Option(50, "--warmup", min=0, help="Linear warmup steps."),
     eval_interval: int = typer.Option(100, "--eval-interval", min=1, help="Validate every N steps."),
     ckpt_interval: int = typer.Option(100, "--ckpt-interval", min=1, help="Checkpoint every N steps."),
@@ -53,7 +57,8 @@ def train_cmd(
     def absolute(p: Path | None) -> str | None:  # run.json keeps paths that work from any folder on --resume
         return None if p is None else str(p.resolve())
 
-    cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset,
+    cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset, model=_overrides(model or []),
+                      weight_decay=weight_decay,
                       expansions=absolute(expansions), corrective_ratio=corrective_ratio,
                       relight=relight, logs=tuple(absolute(p) for p in logs) if logs else None,
                       cache_dir=absolute(cache_dir), anchors=absolute(anchors),
@@ -92,3 +97,19 @@ def train_cmd(
            if summary.get("val_loss") is not None else "")
     print(f"{res.run_dir}: step {res.step}, train loss {summary.get('loss', float('nan')):.4f}{val}; "
           f"checkpoint {res.checkpoint} ({res.wall_s:.0f} s)")
+
+
+def _overrides(pairs: list[str]) -> dict:
+    """``["dropout=0.3", ...]`` -> ``{"dropout": 0.3}`` (values parsed as JSON, else kept as text)."""
+    import json
+
+    out = {}
+    for p in pairs:
+        key, sep, value = p.partition("=")
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected FIELD=VALUE, got {p!r}", param_hint="--model")
+        try:
+            out[key.strip()] = json.loads(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
