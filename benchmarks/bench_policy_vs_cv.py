@@ -49,7 +49,7 @@ def main() -> None:
     cfg = policy.config
     ds = PolicyDataset(args.catalog, args.split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps))
     t = time.perf_counter()
-    modes, best = [], []
+    modes = []
     with torch.no_grad():
         for a in range(0, len(ds), args.batch_size):
             batch, _ = collate([ds[i] for i in range(a, min(a + args.batch_size, len(ds)))])

@@ -48,9 +48,9 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 import polars as pl
@@ -129,7 +129,7 @@ class DataConfig:
         return int(round(1e9 / self.sample_hz))
 
     @classmethod
-    def for_model(cls, history: int, image_size: int, future: int = 40, **kw) -> "DataConfig":
+    def for_model(cls, history: int, image_size: int, future: int = 40, **kw) -> DataConfig:
         """A config for a model's T_h, S and T; the split gap covers the curation's window or the model's."""
         split = kw.pop("split", None) or SplitConfig(history_frames=max(16, history), future_frames=max(40, future))
         return cls(history=history, image_size=image_size, future=future, split=split, **kw)

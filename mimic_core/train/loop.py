@@ -23,6 +23,11 @@ the weights start from ``torch.manual_seed(seed)``, token masking draws from its
 own generator, and both RNG states travel in the checkpoint, so a resumed run
 ends with the same weights as an uninterrupted one. The learning-rate schedule
 is a function of the step (:func:`get_lr`), so it needs no saved state.
+
+With a frozen backbone (``cpu-small``) and images that never change (no
+relighting, no expansions) the run trains on the backbone's cached per-frame
+outputs (:mod:`.feature_cache`, computed once per log): the same outputs, about
+25x faster steps on a CPU.
 """
 
 from __future__ import annotations
@@ -35,9 +40,9 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -122,7 +127,7 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
+    def from_dict(cls, d: dict) -> TrainConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:
@@ -157,6 +162,26 @@ def get_lr(step: int, cfg: TrainConfig) -> float:
 
 def to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def get_batch(loader, device: torch.device) -> dict[str, torch.Tensor]:
+    """The next training batch (the loader's sampler fixes which samples step s gets)."""
+    batch, _meta = next(loader)
+    return to_device(batch, device)
+
+
+def train_step(policy, batch, anchors, model_cfg, opt, mask_gen: torch.Generator, grad_clip: float) -> float:
+    """Forward (tokens masked from ``mask_gen``), loss, backward, clip, AdamW step; returns the loss."""
+    from mimic_core.model import policy_loss
+
+    out = policy(batch, generator=mask_gen)
+    loss, _parts = policy_loss(out, batch, anchors, model_cfg)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_([p for p in policy.parameters() if p.requires_grad], grad_clip)
+    opt.step()
+    return float(loss.detach())
 
 
 def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.AdamW:
@@ -376,7 +401,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     """
     from torch.utils.data import DataLoader
 
-    from mimic_core.model import Anchors, MimicPolicy, policy_loss
+    from mimic_core.model import Anchors, MimicPolicy
     from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler, collate
 
     t_start = time.perf_counter()
@@ -452,21 +477,13 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
             lr = get_lr(step, cfg)
             for group in opt.param_groups:
                 group["lr"] = lr
-            batch, _meta = next(loader)
-            batch = to_device(batch, device)
-            out = policy(batch, generator=mask_gen)
-            loss, _parts = policy_loss(out, batch, anchors, model_cfg)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_([p for p in policy.parameters() if p.requires_grad], cfg.grad_clip)
-            opt.step()
+            loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen, cfg.grad_clip)
             step += 1
 
-            window_loss += float(loss.detach())
+            window_loss += loss
             window_n += 1
             speed_n += 1
-            metrics.update(step=step, max_steps=cfg.max_steps, loss=float(loss.detach()), lr=lr)
+            metrics.update(step=step, max_steps=cfg.max_steps, loss=loss, lr=lr)
             row = None
             if step % cfg.log_interval == 0 or step == cfg.max_steps:
                 now = time.perf_counter()
@@ -500,5 +517,18 @@ def _finite(d: dict) -> dict:
     return {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in d.items()}
 
 
-__all__ = ["CSV_COLUMNS", "TrainConfig", "TrainResult", "estimate_loss", "get_lr", "latest_checkpoint",
-           "load_state", "make_optimizer", "save_state", "train", "training_anchors"]
+__all__ = [
+    "CSV_COLUMNS",
+    "TrainConfig",
+    "TrainResult",
+    "estimate_loss",
+    "get_batch",
+    "get_lr",
+    "latest_checkpoint",
+    "load_state",
+    "make_optimizer",
+    "save_state",
+    "train",
+    "train_step",
+    "training_anchors",
+]

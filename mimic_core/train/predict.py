@@ -62,9 +62,9 @@ from __future__ import annotations
 import os
 import tempfile
 import warnings
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 import polars as pl
@@ -279,4 +279,4 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
 
 
-__all__ = ["PREDICTION_COLUMNS", "PredictResult", "SAMPLE_COLUMNS", "predict", "recovery_items", "resolve_checkpoint"]
+__all__ = ["PREDICTION_COLUMNS", "SAMPLE_COLUMNS", "PredictResult", "predict", "recovery_items", "resolve_checkpoint"]

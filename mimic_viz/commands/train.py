@@ -50,7 +50,14 @@ def train_cmd(
                                 "(only --max-steps, --workers, --threads, --device may change)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end (no progress bar)."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from mimic_core.train.loop import TrainConfig, train
 

@@ -55,7 +55,7 @@ def test_help_has_an_example(capsys, name):
 def test_bad_paths_are_one_line_errors(capsys, tmp_path, argv):
     missing = tmp_path / "missing.parquet"
     args = [a.format(missing=missing, tmp=tmp_path) for a in argv]
-    rc, out, err = run(capsys, *args)
+    rc, _out, err = run(capsys, *args)
     assert rc == 1, err
     first = str(tmp_path / "no_run") if argv[0] in ("predict", "export") else str(missing)
     _one_line_error(err, first)

@@ -68,7 +68,7 @@ def test_values_match_the_log(sim_catalog, train_ds):
         np.testing.assert_allclose(it["future"], rel, atol=1e-4)
         assert poses.x.shape == (41,)
         # camera vector from the calibration and mount
-        cam, mount = log.camera, log.mount
+        cam = log.camera
         c = it["camera"]
         np.testing.assert_allclose(c[:4], [cam.fx / cam.width, cam.fy / cam.height, cam.cx / cam.width,
                                            cam.cy / cam.height], rtol=1e-6)

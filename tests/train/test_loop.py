@@ -69,7 +69,7 @@ def test_run_outputs_and_determinism(sim_catalog, tmp_path):
     assert latest_checkpoint(run) == run / "checkpoints" / "step_000008"
     assert {p.name for p in a.checkpoint.iterdir()} == {"model.safetensors", "config.json", "anchors.safetensors",
                                                           "train_state.safetensors", "train_state.json"}
-    policy, anchors, extra = load_checkpoint(a.checkpoint)
+    _policy, anchors, extra = load_checkpoint(a.checkpoint)
     assert extra["step"] == 8 and extra["split_info"]["scheme"] == "time_blocks" and extra["catalog_hash"]
     assert anchors.k == 8 and torch.equal(anchors["L"], Anchors.load(run / "anchors.safetensors")["L"])
     meta = json.loads((run / "run.json").read_text())
