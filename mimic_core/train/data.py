@@ -101,6 +101,8 @@ class DataConfig:
     relight_p: float = 0.5
     relight_styles: tuple[str, ...] = AUGMENT_STYLES
     smooth_future: bool = False
+    #: ``catalog``: each sample weighs its catalog weight in the loss; ``uniform``: every sample 1
+    sample_weights: str = "catalog"
     split: SplitConfig = field(default_factory=SplitConfig)
 
     def __post_init__(self) -> None:
@@ -114,6 +116,8 @@ class DataConfig:
             raise ConfigError(f"data config: future must be an integer >= 1, got {self.future!r}")
         if not 0.0 <= self.corrective_ratio <= 1.0:
             raise ConfigError(f"data config: corrective_ratio must be in [0, 1], got {self.corrective_ratio!r}")
+        if self.sample_weights not in ("catalog", "uniform"):
+            raise ConfigError(f"data config: sample_weights must be catalog or uniform, got {self.sample_weights!r}")
         if not 0.0 <= self.relight_p <= 1.0:
             raise ConfigError(f"data config: relight_p must be in [0, 1], got {self.relight_p!r}")
         from mimic_core.expansion.relight import get_style
@@ -319,7 +323,8 @@ class PolicyDataset(Dataset):
                              1).astype(np.float32) if n else np.zeros((0, 3), np.float32)
         bad_goal = ~np.isfinite(self.goal).all(1)
         self.goal[bad_goal] = (0.0, 1.0, 0.0)
-        self.weight = sel["weight"].fill_null(0.0).to_numpy().astype(np.float32)
+        self.weight = (sel["weight"].fill_null(0.0).to_numpy().astype(np.float32) if c.sample_weights == "catalog"
+                       else np.ones(n, np.float32))
         self.meta = [{"sample_id": f"{Path(r['log']).stem}_{int(r['t_ns'])}", "log": r["log"], "t_ns": int(r["t_ns"]),
                       "frame": int(r["frame"]), "split": r["split"], "subset": "regular", "behavior": r["behavior"]}
                      for r in sel.select("log", "t_ns", "frame", "split", "behavior").iter_rows(named=True)]
@@ -464,7 +469,8 @@ class PolicyDataset(Dataset):
         path = self.expansions / r["path"]
         meta = {"sample_id": r["id"], "log": r["log"], "t_ns": int(r["t_ns"]), "frame": int(r["frame"]),
                 "split": r["split"], "subset": "recovery", "behavior": r["behavior"]}
-        return self.corrective_item(load_sample(path), meta, float(r["weight"] or 0.0), where=path)
+        weight = float(r["weight"] or 0.0) if self.cfg.sample_weights == "catalog" else 1.0
+        return self.corrective_item(load_sample(path), meta, weight, where=path)
 
     def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample") -> dict:
         """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).

@@ -70,6 +70,8 @@ class TrainConfig:
     expansions: str | None = None
     corrective_ratio: float = 0.25
     relight: bool = False
+    #: loss weight of a sample: ``catalog`` (its catalog weight) or ``uniform``
+    sample_weights: str = "catalog"
     logs: tuple[str, ...] | None = None
     cache_dir: str | None = None
     anchors: str | None = None
@@ -423,7 +425,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     # data: the catalog's training and validation splits, frames from the per-log cache
     data_cfg = DataConfig.for_model(model_cfg.history, model_cfg.image_size, model_cfg.future_steps,
                                     corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
-                                    relight=cfg.relight)
+                                    relight=cfg.relight, sample_weights=cfg.sample_weights)
     common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
     train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
     val_ds = PolicyDataset(cfg.catalog, "val", replace(data_cfg, relight=False, corrective_ratio=0.0),

@@ -12,6 +12,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from mimic_core.curation.motion import estimate_motion
+from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2
 from mimic_core.io import open_log
 from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler, camera_vector, collate
@@ -157,6 +158,15 @@ def test_loader_is_deterministic_whatever_the_workers(sim_catalog):
     assert not all(torch.equal(x["images"], y["images"]) for x, y in zip(a, c))
     s = StepSampler(ds.n_regular, 0, 4, seed=5)
     assert s.batch(4) == StepSampler(ds.n_regular, 0, 4, seed=5, start_step=4).batch(4)
+
+
+def test_uniform_sample_weights(sim_catalog, train_ds):
+    uni = PolicyDataset(sim_catalog, "train", DataConfig.for_model(4, 32, sample_weights="uniform"))
+    np.testing.assert_allclose(train_ds.weight, train_ds.selected["weight"].to_numpy(), rtol=1e-6)
+    assert np.all(uni.weight == 1.0) and not np.all(train_ds.weight == 1.0)
+    np.testing.assert_array_equal(uni.future, train_ds.future)
+    with pytest.raises(ConfigError, match="sample_weights must be catalog or uniform, got 'equal'"):
+        DataConfig(sample_weights="equal")
 
 
 def test_errors_name_the_problem(sim_catalog, tmp_path):
