@@ -7,7 +7,7 @@ catalog's validation split (the effective split: time blocks on small
 catalogs), plus L2 at 1 s of the policy's best-scoring mode. Also the run's
 validation curve from its metrics.csv. One JSON object per line.
 
-    python benchmarks/bench_policy_vs_cv.py RUN_DIR CATALOG [--split val]
+    python benchmarks/bench_policy_vs_cv.py RUN_DIR CATALOG [--split val] [--logs DIR] [--cache-dir DIR]
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ def main() -> None:
     ap.add_argument("run", type=Path, help="run directory (its newest checkpoint) or a checkpoint")
     ap.add_argument("catalog", type=Path)
     ap.add_argument("--split", default="val")
+    ap.add_argument("--logs", type=Path, action="append", help="where the catalog's logs are (default: its folder)")
+    ap.add_argument("--cache-dir", type=Path, help="frame cache folder (default: cache/ beside the catalog)")
     ap.add_argument("--batch-size", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
@@ -47,7 +49,8 @@ def main() -> None:
     ckpt = resolve_checkpoint(args.run)
     policy, _anchors, extra = load_checkpoint(ckpt)
     cfg = policy.config
-    ds = PolicyDataset(args.catalog, args.split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps))
+    ds = PolicyDataset(args.catalog, args.split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
+                       logs=args.logs, cache_dir=args.cache_dir)
     t = time.perf_counter()
     modes = []
     with torch.no_grad():
