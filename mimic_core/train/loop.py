@@ -414,7 +414,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
         if previous is None:
             raise TrainError(f"{run_dir}: nothing to resume (no complete checkpoint)")
         saved = TrainConfig.from_dict(json.loads((run_dir / "run.json").read_text())["train_config"])
-        cfg = replace(saved, **{f: getattr(cfg, f) for f in RUNTIME_FIELDS})  # a resumed run keeps its settings
+        # a resumed run keeps its settings; where it lives is where it was asked to resume
+        cfg = replace(saved, out=cfg.out, **{f: getattr(cfg, f) for f in RUNTIME_FIELDS})
     elif previous is not None:
         raise TrainError(f"{run_dir}: already holds a run (pass --resume to continue it, or another --out)")
     if cfg.threads:
