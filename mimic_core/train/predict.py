@@ -46,9 +46,12 @@ valid      list<bool>                       40 flags, False where the log has en
 
 File-level key-value metadata of both files: ``config_hash`` (the
 checkpoint's model config hash), ``catalog_hash`` (sha256 of the catalog file,
-16 hex digits), ``checkpoint``, ``split``, ``split_scheme``, ``format``
-(``mimic-predictions/1`` or ``mimic-samples/1``). Read it with
-``polars.read_parquet_metadata(path)``.
+16 hex digits), ``checkpoint``, ``split``, ``split_scheme``
+(written by :mod:`mimic_core.eval.contract`, which checks both files against
+the contract and stores the keys with a ``mimic.`` prefix). Read it with
+:func:`mimic_core.eval.contract.read_metadata`. SAMPLES also holds ``v``, ``w``
+(the current frame's speed and yaw rate) and ``goal_d``, ``goal_cos``,
+``goal_sin`` (the goal in the ego frame), which the analytic baselines read.
 
 ``recovery=True`` adds, for every test sample whose window can be perturbed
 (the expansion's skip rules: parked, sharp turn, ...), the sample with a
@@ -60,7 +63,6 @@ analogue; the regular samples stay in the files too.
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -74,6 +76,8 @@ from mimic_core.train.errors import TrainError
 
 PREDICTION_COLUMNS = ("sample_id", "log", "t_ns", "head", "mode", "anchor", "score", "traj")
 SAMPLE_COLUMNS = ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior", "gt", "valid")
+#: SAMPLES columns the analytic baselines read (mimic_core.eval.contract.SAMPLES_OPTIONAL_SCHEMA).
+BASELINE_COLUMNS = ("v", "w", "goal_d", "goal_cos", "goal_sin")
 
 
 def resolve_checkpoint(source: str | os.PathLike) -> Path:
@@ -108,7 +112,7 @@ class _Rows:
     def __init__(self, heads: dict[str, int]):
         self.heads = heads
         self.pred = {c: [] for c in PREDICTION_COLUMNS}
-        self.samples = {c: [] for c in SAMPLE_COLUMNS}
+        self.samples = {c: [] for c in SAMPLE_COLUMNS + BASELINE_COLUMNS}
 
     def add(self, policy, batch: dict[str, torch.Tensor], meta: list[dict]) -> None:
         out = policy(batch, mask_tokens=False)
@@ -118,6 +122,7 @@ class _Rows:
         qf = last.qf.cpu().numpy()
         modes, mode_scores = modes.cpu().numpy(), mode_scores.cpu().numpy()
         gt, valid = batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()
+        ego, goal = batch["ego"].cpu().numpy(), batch["goal"].cpu().numpy()
         for b, m in enumerate(meta):
             for h, (scores, trajs) in per_head.items():
                 order = np.argsort(-scores[b], kind="stable")
@@ -130,6 +135,9 @@ class _Rows:
                 self.samples[c].append(m[c])
             self.samples["gt"].append(gt[b])
             self.samples["valid"].append(valid[b].tolist())
+            # the current frame's speed and yaw rate and the goal, for the analytic baselines
+            for c, value in zip(BASELINE_COLUMNS, (ego[b, -1, 0], ego[b, -1, 1], *goal[b])):
+                self.samples[c].append(float(value))
 
     def _pred(self, m, head, mode, anchor, score, traj) -> None:
         p = self.pred
@@ -158,6 +166,7 @@ class _Rows:
             "behavior": pl.Series(s["behavior"], dtype=pl.Utf8),
             "gt": pl.from_arrow(_traj_array(s["gt"])).cast(pl.List(pl.Array(pl.Float32, 3))).alias("gt"),
             "valid": pl.Series(s["valid"], dtype=pl.List(pl.Boolean)),
+            **{c: pl.Series(s[c], dtype=pl.Float64) for c in BASELINE_COLUMNS},
         })
         return pred, samples
 
@@ -204,18 +213,6 @@ def _batches(items: Iterable[dict], batch_size: int):
         yield collate(buf)
 
 
-def write_parquet_atomic(df: pl.DataFrame, path: Path, metadata: dict[str, str]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".parquet")
-    os.close(fd)
-    try:
-        df.write_parquet(tmp, metadata=metadata)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass
 class PredictResult:
     predictions: Path
@@ -234,6 +231,7 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
 
     progress(stage, done, total) with stage ``regular`` or ``recovery``.
     """
+    from mimic_core.eval.contract import write_predictions, write_samples
     from mimic_core.model import load_checkpoint
     from mimic_core.train.data import DataConfig, PolicyDataset, catalog_hash
 
@@ -274,8 +272,8 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     samples_path = out.with_name("SAMPLES.parquet")
     if samples_path == out:
         raise TrainError(f"{out}: the predictions file cannot be named SAMPLES.parquet (SAMPLES.parquet goes beside it)")
-    write_parquet_atomic(samples, samples_path, {**meta, "format": "mimic-samples/1"})
-    write_parquet_atomic(pred, out, {**meta, "format": "mimic-predictions/1"})
+    write_samples(samples_path, samples, meta)
+    write_predictions(out, pred, meta)
     return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
 
 

@@ -10,6 +10,7 @@ import polars as pl
 import pytest
 import torch
 
+from mimic_core.eval.contract import read_metadata
 from mimic_core.model import load_checkpoint
 from mimic_core.train.data import DataConfig, PolicyDataset, collate
 from mimic_core.train.errors import TrainError
@@ -71,10 +72,13 @@ def test_contract(sim_catalog, run_dir, tmp_path):
     assert samples["gt"].list.len().unique().to_list() == [40] and samples["valid"].list.len().unique().to_list() == [40]
     # file-level metadata
     digest = hashlib.sha256(sim_catalog.read_bytes()).hexdigest()[:16]
-    for path, fmt in ((res.predictions, "mimic-predictions/1"), (res.samples, "mimic-samples/1")):
-        meta = pl.read_parquet_metadata(path)
+    for path in (res.predictions, res.samples):
+        meta = read_metadata(path)
         assert meta["config_hash"] == policy.config.config_hash() and meta["catalog_hash"] == digest
-        assert meta["format"] == fmt and meta["split"] == "test" and meta["split_scheme"] == "time_blocks"
+        assert meta["split"] == "test" and meta["split_scheme"] == "time_blocks"
+    # the baselines' inputs: the current speed and yaw rate and the goal, as the batch held them
+    assert samples.select("v", "w", "goal_d", "goal_cos", "goal_sin").null_count().sum_horizontal().item() == 0
+    assert (samples["goal_cos"] ** 2 + samples["goal_sin"] ** 2 - 1).abs().max() < 1e-5
 
 
 def test_values_are_the_models_outputs(sim_catalog, run_dir, tmp_path):
