@@ -34,3 +34,30 @@ def cli_catalog(cli_log):
         res = curate([cli_log], cli_log.parent / "catalog.parquet")
     assert res.rows == 80 and not res.failed, res  # 16 s at 5 Hz
     return res.catalog
+
+
+@pytest.fixture(scope="session")
+def policy_catalog(tmp_path_factory):
+    """Two 60 s simulated logs (64x36) and their catalog: enough samples for every split of the policy."""
+    from mimic_core.curation import curate
+    from mimic_core.sim.simulate import simulate_logs
+
+    d = tmp_path_factory.mktemp("cli_policy")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate_logs(d / "logs", 2, 60.0, seed=2, size=(64, 36))
+        curate([d / "logs"], d / "catalog.parquet")
+    return d / "catalog.parquet"
+
+
+@pytest.fixture(scope="session")
+def policy_run(policy_catalog, tmp_path_factory):
+    """A `tiny` policy trained for 4 steps on ``policy_catalog`` through `mimic train` (a run folder)."""
+    from mimic_viz.cli import main
+
+    run_dir = tmp_path_factory.mktemp("cli_policy_run") / "run"
+    rc = main(["train", "--preset", "tiny", "--catalog", str(policy_catalog), "--out", str(run_dir),
+               "--max-steps", "4", "--batch-size", "4", "--eval-interval", "2", "--ckpt-interval", "2",
+               "--workers", "0", "--threads", "1"])
+    assert rc == 0
+    return run_dir

@@ -176,8 +176,10 @@ def test_errors_name_the_problem(sim_catalog, tmp_path):
     pl.DataFrame({"log": ["a"], "t_ns": [1]}).write_parquet(bad)
     with pytest.raises(DataError, match=r"cat\.parquet: not a curation catalog"):
         PolicyDataset(bad, "train", CFG)
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "other.mcap").write_bytes(b"")  # a folder of logs, but not the catalog's
     with pytest.raises(DataError, match="log_000.mcap: log of the catalog not found"):
-        PolicyDataset(sim_catalog, "train", CFG, logs=[tmp_path])
+        PolicyDataset(sim_catalog, "train", CFG, logs=[tmp_path / "elsewhere"])
     with pytest.raises(DataError, match="no expansion index"):
         PolicyDataset(sim_catalog, "train", CFG, expansions=tmp_path)
 

@@ -15,7 +15,7 @@ from mimic_core.model import load_checkpoint
 from mimic_core.train.data import DataConfig, PolicyDataset, collate
 from mimic_core.train.errors import TrainError
 from mimic_core.train.loop import TrainConfig, train
-from mimic_core.train.predict import PREDICTION_COLUMNS, SAMPLE_COLUMNS, predict
+from mimic_core.train.predict import BASELINE_COLUMNS, PREDICTION_COLUMNS, SAMPLE_COLUMNS, predict
 
 TRAJ = pl.List(pl.Array(pl.Float32, 3))
 
@@ -44,10 +44,10 @@ def test_contract(sim_catalog, run_dir, tmp_path):
     assert pred.columns == list(PREDICTION_COLUMNS)
     assert dict(pred.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "head": pl.Utf8,
                                  "mode": pl.Int32, "anchor": pl.Int32, "score": pl.Float32, "traj": TRAJ}
-    assert samples.columns == list(SAMPLE_COLUMNS)
+    assert samples.columns == list(SAMPLE_COLUMNS + BASELINE_COLUMNS)
     assert dict(samples.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64,
                                     "split": pl.Utf8, "subset": pl.Utf8, "behavior": pl.Utf8, "gt": TRAJ,
-                                    "valid": pl.List(pl.Boolean)}
+                                    "valid": pl.List(pl.Boolean), **{c: pl.Float64 for c in BASELINE_COLUMNS}}
     policy, anchors, _ = load_checkpoint(res.checkpoint)
     K, M = anchors.k, policy.config.final_modes
     # per sample: K modes of each head, one QF, M final modes; each head at its own length
