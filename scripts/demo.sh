@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # The main job on built-in synthetic data (sets up .venv on first use):
 # simulate two 60 s sidewalk logs, describe them, curate them into a catalog
-# (audited against the simulator's truth), print the dataset statistics, and
-# make a Rerun recording and presenter figures of them.
+# (audited against the simulator's truth), print the dataset statistics, make
+# Rerun recordings, figures and a clip; then train a short cpu-small policy,
+# predict the test split (regular and recovery), score it against the
+# constant-velocity and goal-line baselines, and show its worst failures.
 source "$(dirname "${BASH_SOURCE[0]}")/_env.sh"
 OUT="${1:-recordings/sample}"
+STEPS="${MIMIC_DEMO_STEPS:-300}"
 mimic simulate "$OUT" --logs 2 --seconds 60 --seed 0
 for f in "$OUT"/*.mcap; do
   mimic info "$f"
@@ -15,7 +18,36 @@ mimic view "$OUT" --catalog "$OUT/catalog.parquet" --save "$OUT/rrd"
 mimic figure "$OUT/log_000.mcap" --frames 200,500,800,1100 --catalog "$OUT/catalog.parquet" \
   --out "$OUT/figures/log_000.png"
 mimic clip "$OUT/log_000.mcap" --start 10 --end 25 --catalog "$OUT/catalog.parquet" --out "$OUT/figures/log_000.mp4"
+
+# The policy: a short cpu-small run (two logs: the splits are time blocks within each log).
+RUN="$OUT/run"
+EVAL="$OUT/eval"
+if [[ -f "$RUN/run.json" ]]; then
+  mimic train --catalog "$OUT/catalog.parquet" --out "$RUN" --max-steps "$STEPS" --threads 1 --resume
+else
+  mimic train --preset cpu-small --catalog "$OUT/catalog.parquet" --out "$RUN" --max-steps "$STEPS" --threads 1 \
+    --lr 1e-3 --sample-weights uniform --eval-interval 100 --ckpt-interval 100
+fi
+mimic predict "$RUN" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/PREDICTIONS.parquet"
+mimic baseline cv "$EVAL/SAMPLES.parquet" --out "$EVAL/CV.parquet"
+mimic baseline goal-line "$EVAL/SAMPLES.parquet" --out "$EVAL/GOAL_LINE.parquet"
+for p in CV GOAL_LINE; do
+  echo "== baseline $p"
+  mimic eval "$EVAL/$p.parquet" --samples "$EVAL/SAMPLES.parquet"
+done
+echo "== MIMIC (cpu-small, $STEPS steps)"
+mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet"
+mimic failures "$EVAL/errors.parquet" --top 3 --predictions "$EVAL/PREDICTIONS.parquet" \
+  --samples "$EVAL/SAMPLES.parquet" --anchors "$RUN" --logs "$OUT" --out "$OUT/figures/failures"
+mimic view "$OUT/log_000.mcap" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
+  --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
+  --save "$OUT/rrd/log_000_policy.rrd"
+mimic export "$RUN" --onnx "$RUN/onnx"
 echo
-echo "Made in $OUT/: the logs, catalog.parquet, Rerun recordings in rrd/, figures and a clip in figures/."
+echo "Made in $OUT/: the logs, catalog.parquet, Rerun recordings in rrd/, figures and a clip in figures/,"
+echo "  a trained policy in run/ (checkpoints, metrics.csv, tb/, onnx/), its predictions and errors in eval/,"
+echo "  and its worst failures (figure + recording each) in figures/failures/."
 echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
+echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/log_000_policy.rrd"
+echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
