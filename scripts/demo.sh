@@ -39,15 +39,16 @@ echo "== MIMIC (cpu-small, $STEPS steps)"
 mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet"
 mimic failures "$EVAL/errors.parquet" --top 3 --predictions "$EVAL/PREDICTIONS.parquet" \
   --samples "$EVAL/SAMPLES.parquet" --anchors "$RUN" --logs "$OUT" --out "$OUT/figures/failures"
-mimic view "$OUT/log_000.mcap" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
+mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
   --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
-  --save "$OUT/rrd/log_000_policy.rrd"
+  --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
 echo
 echo "Made in $OUT/: the logs, catalog.parquet, Rerun recordings in rrd/, figures and a clip in figures/,"
 echo "  a trained policy in run/ (checkpoints, metrics.csv, tb/, onnx/), its predictions and errors in eval/,"
 echo "  and its worst failures (figure + recording each) in figures/failures/."
 echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
-echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/log_000_policy.rrd"
+echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each failure's window)"
+echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
