@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 from mimic_core.errors import ConfigError
+from mimic_core.io.atomic import atomic_write_text
 from mimic_core.train.errors import TrainError
 
 #: settings a resumed run may change (how it runs, not what it computes; another device or thread
@@ -220,13 +221,6 @@ def estimate_loss(policy, loader, anchors, model_cfg, device) -> dict[str, float
             "val_minade_1s": float(np.nanmean(ade)) if np.isfinite(ade).any() else float("nan")}
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def optimizer_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
     """The optimizer's state as flat tensors ``state.<param>.<key>`` + its JSON-able param groups."""
     sd = opt.state_dict()
@@ -274,7 +268,7 @@ def save_state(ckpt_root: Path, step: int, policy, anchors, opt, mask_gen: torch
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    _atomic_text(ckpt_root / "latest", final.name + "\n")
+    atomic_write_text(ckpt_root / "latest", final.name + "\n")
     done = sorted(p for p in ckpt_root.glob("step_*") if p.is_dir())
     for old in done[:-keep]:
         shutil.rmtree(old, ignore_errors=True)
@@ -324,7 +318,7 @@ class MetricsLog:
         w = csv.DictWriter(buf, CSV_COLUMNS)
         w.writeheader()
         w.writerows(rows)
-        _atomic_text(self.path, buf.getvalue())
+        atomic_write_text(self.path, buf.getvalue())
         self._file = open(self.path, "a", newline="")
         self._csv = csv.DictWriter(self._file, CSV_COLUMNS)
         self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=start_step if start_step > 0 else None)
@@ -457,7 +451,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     run_dir.mkdir(parents=True, exist_ok=True)
     if not resume:
         anchors.save(run_dir / "anchors.safetensors")
-        _atomic_text(run_dir / "run.json", json.dumps({
+        atomic_write_text(run_dir / "run.json", json.dumps({
             "train_config": cfg.to_dict(), "model_config": model_cfg.to_dict(),
             "config_hash": model_cfg.config_hash(), "train_data": train_ds.describe(),
             "val_data": val_ds.describe(), "backbone_features_cached": features}, indent=1, default=str))
