@@ -37,17 +37,9 @@ def cli_catalog(cli_log):
 
 
 @pytest.fixture(scope="session")
-def policy_catalog(tmp_path_factory):
+def policy_catalog(two_log_catalog):
     """Two 60 s simulated logs (64x36) and their catalog: enough samples for every split of the policy."""
-    from mimic_core.curation import curate
-    from mimic_core.sim.simulate import simulate_logs
-
-    d = tmp_path_factory.mktemp("cli_policy")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        simulate_logs(d / "logs", 2, 60.0, seed=2, size=(64, 36))
-        curate([d / "logs"], d / "catalog.parquet")
-    return d / "catalog.parquet"
+    return two_log_catalog
 
 
 @pytest.fixture(scope="session")

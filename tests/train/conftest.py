@@ -8,17 +8,9 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def sim_catalog(tmp_path_factory):
+def sim_catalog(two_log_catalog):
     """catalog.parquet over logs/log_000.mcap and logs/log_001.mcap (the main job's two-log case)."""
-    from mimic_core.curation import curate
-    from mimic_core.sim.simulate import simulate_logs
-
-    d = tmp_path_factory.mktemp("train")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        simulate_logs(d / "logs", 2, 60.0, seed=2, size=(64, 36))
-        curate([d / "logs"], d / "catalog.parquet")
-    return d / "catalog.parquet"
+    return two_log_catalog
 
 
 @pytest.fixture(scope="session")

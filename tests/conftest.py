@@ -1,0 +1,22 @@
+"""Fixtures shared across test folders."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def two_log_catalog(tmp_path_factory):
+    """catalog.parquet over logs/log_000.mcap and logs/log_001.mcap: two 60 s simulated logs (64x36), the main
+    job's two-log case, with enough samples for every split of the policy (time blocks within each log)."""
+    from mimic_core.curation import curate
+    from mimic_core.sim.simulate import simulate_logs
+
+    d = tmp_path_factory.mktemp("two_logs")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate_logs(d / "logs", 2, 60.0, seed=2, size=(64, 36))
+        curate([d / "logs"], d / "catalog.parquet")
+    return d / "catalog.parquet"
