@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,6 +135,38 @@ def _modes_of(policy, sample_id: str):
     return Modes(*policy.final_modes_of(int(where[0]))) if len(where) else None
 
 
+def _shifted_view(log, row: dict, policy) -> tuple[np.ndarray, np.ndarray] | None:
+    """For a corrective (recovery) sample: the current view synthesised from its shifted pose, at the
+    camera's own size, and its label (40, 2) in the shifted ego frame; None for a regular sample.
+
+    The modes were predicted from that view, in that frame: drawing them over the recorded frame
+    would put them alpha metres off."""
+    from mimic_core.expansion.dataset import parse_variant
+
+    variant = parse_variant(row["sample_id"])
+    if variant is None or policy is None:
+        return None
+    from mimic_core.errors import MimicError
+    from mimic_core.expansion.errors import WindowSkipped
+    from mimic_core.expansion.perturb import PerturbConfig
+    from mimic_core.expansion.synth import SynthConfig, WindowSynth
+
+    alpha, profile, _style = variant
+    where = np.flatnonzero(policy.samples.sample_id == row["sample_id"])
+    if not len(where):
+        return None
+    cam = log.camera
+    synth = WindowSynth(log, SynthConfig(size=(cam.width, cam.height)))
+    try:
+        window = synth.render_history(synth.perturb(int(row["t_ns"]), PerturbConfig(alpha=alpha, profile=profile)))
+    except (MimicError, WindowSkipped) as e:
+        warnings.warn(f"{row['sample_id']}: the shifted view cannot be synthesised ({e}); drawn over the "
+                      "recorded frame", stacklevel=2)
+        return None
+    i = int(where[0])
+    return window.views[-1].image, policy.samples.gt[i][policy.samples.valid[i], :2]
+
+
 def _title(row: dict, metric: str) -> str:
     parts = [f"#{row['rank']} {row['sample_id']}", f"{metric} {row[metric]:.2f} m"]
     parts += [f"{c} {row[c]:.2f} m" for c in ("minADE_1s", "minFDE_1s") if c != metric and row.get(c) is not None]
@@ -173,10 +206,14 @@ def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, wi
             warnings.simplefilter("ignore")
             with open_log(row["log_path"]) as log:
                 frame = _frame_of(log, row)
+                shifted = _shifted_view(log, row, policy)
         modes = _modes_of(policy, row["sample_id"])
+        title = _title(row, metric) + ("  \u00b7  view synthesised from the shifted pose" if shifted else "")
         figure = frame_figure(row["log_path"], [frame], out_dir / f"{stem}.png",
-                              modes=None if modes is None else {frame: modes}, title=_title(row, metric),
-                              panel_width_in=FIGURE_WIDTH_IN)
+                              modes=None if modes is None else {frame: modes}, title=title,
+                              panel_width_in=FIGURE_WIDTH_IN,
+                              images=None if shifted is None else {frame: shifted[0]},
+                              truths=None if shifted is None else {frame: shifted[1]})
         t = float(row["time_s"])
         (res,) = view_logs([row["log_path"]], Output(save=out_dir / f"{stem}.rrd"), layers=layers,
                            start_s=max(0.0, t - window_s), end_s=t + window_s, policy=policy)

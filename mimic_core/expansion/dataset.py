@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -104,6 +105,15 @@ def variant_name(alpha: float, profile: str, style: str) -> str:
 
 def sample_id(log_name: str, t_ns: int, alpha: float, profile: str, style: str) -> str:
     return f"{Path(log_name).stem}_{int(t_ns)}_{variant_name(alpha, profile, style)}"
+
+
+_VARIANT = re.compile(r"_a([+-]\d+\.\d{2})_(" + "|".join(PROFILES) + r")_([^_]+)$")
+
+
+def parse_variant(sample_id_: str) -> tuple[float, str, str] | None:
+    """(alpha m, profile, style) of a corrective sample's id (:func:`sample_id`), or None for a regular one."""
+    m = _VARIANT.search(str(sample_id_))
+    return None if m is None else (float(m.group(1)), m.group(2), m.group(3))
 
 
 def camera_vector(camera, mount) -> np.ndarray:

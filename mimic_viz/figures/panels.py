@@ -19,8 +19,11 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz import style
-from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
+from mimic_viz.excerpt import FUTURE_MARKS_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.style import PANEL
+
+#: Waypoint spacing of the policy's trajectories and labels (5 Hz).
+SAMPLE_STEP_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -101,8 +104,12 @@ def caption_parts(excerpt: LogExcerpt, i: int) -> tuple[list[str], list[str]]:
 
 
 def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, inset: bool = True,
-               caption: bool = True, image: np.ndarray | None = None) -> None:
-    """Draw panel i (index within the excerpt's range) into ``ax``."""
+               caption: bool = True, image: np.ndarray | None = None, truth_xy: np.ndarray | None = None) -> None:
+    """Draw panel i (index within the excerpt's range) into ``ax``.
+
+    ``image`` replaces the recorded frame (e.g. a view synthesised from a shifted pose) and ``truth_xy``
+    (N, 2) ego-frame metres at 5 Hz from 0.2 s replaces the recorded future, so a corrective sample is
+    drawn in its own (shifted) ego frame like its modes."""
     k = int(excerpt.frame_numbers[i])
     img = excerpt.frames.image(k) if image is None else image
     h, w = img.shape[:2]
@@ -119,14 +126,22 @@ def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, i
             _draw_projected(ax, excerpt, modes.xy[j], style.OTHER_MODES.hex, lw * PANEL.other_mode_factor, 3,
                             alpha=min(1.0, a))
         _draw_projected(ax, excerpt, modes.xy[best], style.BEST_MODE.hex, lw * PANEL.best_mode_factor, 5)
-    fut = _ego_future(excerpt, i)
+    if truth_xy is None:
+        fut = _ego_future(excerpt, i)
+        ov = excerpt.overlay(i)
+        marks_uv, goal_uv = ov.marks_uv, ov.goal_uv
+    else:  # the sample's own label: marks at 1, 2, 4, 8 s (steps 5, 10, 20, 40); no recorded goal
+        fut = np.vstack([np.zeros((1, 2)), np.asarray(truth_xy, float)[:, :2]])
+        steps = [round(s / SAMPLE_STEP_S) for s in FUTURE_MARKS_S]  # 1, 2, 4, 8 s at 5 Hz
+        marks = fut[[k for k in steps if k < len(fut)]]
+        uv, seen = project_ego_ground(excerpt.camera, excerpt.mount, marks)
+        marks_uv, goal_uv = uv[seen], None
     _draw_projected(ax, excerpt, fut, style.TRUTH.hex, lw, 4)
-    ov = excerpt.overlay(i)
-    if len(ov.marks_uv):
-        ax.scatter(ov.marks_uv[:, 0], ov.marks_uv[:, 1], s=(lw * 1.9) ** 2, c=style.TRUTH.hex,
+    if len(marks_uv):
+        ax.scatter(marks_uv[:, 0], marks_uv[:, 1], s=(lw * 1.9) ** 2, c=style.TRUTH.hex,
                    edgecolors=style.BLACK.hex, linewidths=PANEL.marker_edge, zorder=6)
-    if ov.goal_uv is not None:
-        ax.scatter([ov.goal_uv[0]], [ov.goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=style.GOAL.hex,
+    if goal_uv is not None:
+        ax.scatter([goal_uv[0]], [goal_uv[1]], marker="*", s=(lw * 4.2) ** 2, c=style.GOAL.hex,
                    edgecolors=style.BLACK.hex, linewidths=PANEL.marker_edge, zorder=7)
     if inset:
         _draw_inset(ax, excerpt, i, fut, modes)
@@ -189,11 +204,13 @@ def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes |
 
 def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, catalog=None, cols: int | None = None,
                  modes: dict[int, Modes] | None = None, inset: bool = True, panel_width_in: float = 3.4,
-                 title: str | None = None) -> Path:
+                 title: str | None = None, images: dict[int, np.ndarray] | None = None,
+                 truths: dict[int, np.ndarray] | None = None) -> Path:
     """A grid of panels for camera frames ``frames`` of a log, saved to ``out`` (.png, .pdf or .svg).
 
     ``modes``: predicted modes per frame number (drawn by score, the best green); ``title``: a line
-    above the panels.
+    above the panels; ``images`` / ``truths``: per frame number, an image and an ego-frame label that
+    replace the recorded ones (see :func:`draw_frame`).
     """
     import matplotlib
 
@@ -217,7 +234,8 @@ def frame_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *,
                                                       (panel_width_in * aspect + 0.22) * rows + 0.25), squeeze=False)
         for ax, f in zip(axes.ravel(), frames):
             i = excerpt.index_of_frame(f)
-            draw_frame(ax, excerpt, i, modes=(modes or {}).get(f), inset=inset)
+            draw_frame(ax, excerpt, i, modes=(modes or {}).get(f), inset=inset, image=(images or {}).get(f),
+                       truth_xy=(truths or {}).get(f))
         for ax in axes.ravel()[n:]:
             ax.set_axis_off()
         _legend(fig, has_modes=bool(modes), has_goal=excerpt.catalog is not None)

@@ -88,3 +88,56 @@ def test_a_log_not_found_is_one_error_line(capsys, tmp_path, policy_dir):
     assert rc == 1
     assert_one_line_error(err, "log_000.mcap")
     assert "--logs DIR" in err
+
+
+def test_sample_ids_of_corrective_samples_parse_back():
+    from mimic_core.expansion.dataset import parse_variant, sample_id
+
+    assert parse_variant(sample_id("log_001.mcap", 123, -0.5, "raised_cosine", "dusk")) == (-0.5, "raised_cosine",
+                                                                                           "dusk")
+    assert parse_variant(sample_id("a_b.mcap", 5, 0.25, "sin", "none")) == (0.25, "sin", "none")
+    assert parse_variant("log_001_123") is None
+
+
+def test_a_recovery_sample_is_drawn_from_its_shifted_view(cli_log, tmp_path):
+    """A corrective sample's modes live in its shifted ego frame: its figure shows the view synthesised
+    from that pose and its own label, not the recorded frame and future."""
+    import warnings
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from mimic_core.eval.contract import read_samples, write_samples
+    from mimic_core.expansion.dataset import sample_id
+    from mimic_core.expansion.errors import WindowSkipped
+    from mimic_core.expansion.perturb import PerturbConfig
+    from mimic_core.expansion.synth import WindowSynth
+    from mimic_core.io import open_log
+    from mimic_viz.failures import _shifted_view
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(cli_log) as log:
+            synth, t = WindowSynth(log), None
+            for k in range(0, len(log.frames), 4):  # the first frame whose window can be shifted
+                try:
+                    synth.perturb(int(log.frames.t_ns[k]), PerturbConfig(alpha=0.5))
+                except WindowSkipped:
+                    continue
+                t, frame = int(log.frames.t_ns[k]), k
+                break
+            assert t is not None
+            steps = np.arange(1, 41, dtype=np.float32) * 0.2
+            gt = np.stack([steps, 0.1 * steps, np.zeros(40, np.float32)], -1)[None]
+            sid = sample_id(cli_log.name, t, 0.5, "sin", "none")
+            path = write_samples(tmp_path / "SAMPLES.parquet", {
+                "sample_id": [sid], "log": [cli_log.name], "t_ns": [t], "frame": [frame], "split": ["test"],
+                "subset": ["recovery"], "behavior": ["straight"], "gt": gt, "valid": np.ones((1, 40), bool)},
+                {"catalog_hash": "c"})
+            policy = SimpleNamespace(samples=read_samples(path))
+            row = {"sample_id": sid, "t_ns": t}
+            image, label = _shifted_view(log, row, policy)
+            recorded = log.frames.image(frame)
+            assert _shifted_view(log, {"sample_id": "log_000_1", "t_ns": t}, policy) is None  # a regular sample
+    assert image.shape == recorded.shape and np.abs(image.astype(int) - recorded.astype(int)).mean() > 2
+    np.testing.assert_allclose(label, gt[0, :, :2])
