@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import Issue, LogError, NotMcapError, UnsupportedCompressionError
-from mimic_core.io.mcap_index import ChannelIndex, IndexParts, build_indexes, scan_chunk_records
+from mimic_core.io.mcap_index import ChannelIndex, IndexParts, add_parts, build_indexes, count, scan_chunk_records
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
     MAGIC,
@@ -166,6 +166,16 @@ class McapFile:
         else:
             return False
         return True
+
+    def index_chunk_by_scan(self, i: int, parts: IndexParts) -> None:
+        """Index chunk ``i`` by walking its records (no usable message index); damage is reported."""
+        data = self.chunk_data(i, verify=True)
+        if data is None:
+            return
+        found, problem = scan_chunk_records(data, self.schemas, self.channels)
+        add_parts(parts, found, i)
+        if problem:
+            self.report_damaged_chunk_records(self.chunks[i], problem, count(found))
 
     def record_at(self, pos: int, limit: int | None = None) -> tuple[int, int, int] | None:
         """(opcode, content start, content end) of the file's record at ``pos``, or None if it is cut off."""

@@ -140,10 +140,4 @@ def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -
         return
     if comp not in KNOWN_COMPRESSIONS:  # judged with the other chunks, once all are found
         return
-    data = f.chunk_data(i, verify=True)
-    if data is None:
-        return
-    found, problem = scan_chunk_records(data, f.schemas, f.channels)
-    add_parts(parts, found, i)
-    if problem:
-        f.report_damaged_chunk_records(ch, problem, count(found))
+    f.index_chunk_by_scan(i, parts)

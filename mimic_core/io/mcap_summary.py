@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import Issue
-from mimic_core.io.mcap_index import IndexParts, add_parts, count, scan_chunk_records
+from mimic_core.io.mcap_index import IndexParts
 from mimic_core.io.mcap_records import (
     MAGIC,
     MAX_CHUNK_BYTES,
@@ -197,7 +197,7 @@ def _index_from_message_indexes(f: McapFile) -> None:
         if ch.bad:
             continue
         if ch.message_index_length == 0:
-            _index_chunk_by_scan(f, i, parts)
+            f.index_chunk_by_scan(i, parts)
             continue
         found, problem = _read_message_indexes(f, ch)
         if problem is None:
@@ -206,7 +206,7 @@ def _index_from_message_indexes(f: McapFile) -> None:
             continue
         f.report_issue(Issue("bad_index", f"{f.path}: the message index of the chunk at byte {ch.offset} is damaged "
                                           f"({problem}); indexed the chunk by walking its records"))
-        _index_chunk_by_scan(f, i, parts)
+        f.index_chunk_by_scan(i, parts)
     f.set_index(parts)
 
 
@@ -247,13 +247,3 @@ def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]
         return out, f"it indexes channels {sorted(seen)}, the chunk index lists {sorted(ch.message_index_channels)}"
     return out, None
 
-
-def _index_chunk_by_scan(f: McapFile, i: int, parts: IndexParts) -> None:
-    """Index chunk ``i`` by walking its records."""
-    data = f.chunk_data(i, verify=True)
-    if data is None:
-        return
-    found, problem = scan_chunk_records(data, f.schemas, f.channels)
-    add_parts(parts, found, i)
-    if problem:
-        f.report_damaged_chunk_records(f.chunks[i], problem, count(found))
