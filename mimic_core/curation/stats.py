@@ -64,8 +64,8 @@ def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) 
 
 
 def _split_scheme(lf: pl.LazyFrame) -> dict:
-    """The split training uses (mimic_core.train.splits: whole logs, or time blocks on few logs)."""
-    from mimic_core.train.splits import assign_splits
+    """The split training uses (:mod:`.splits`: whole logs, or time blocks on few logs)."""
+    from mimic_core.curation.splits import assign_splits
 
     cols = [c for c in ("log", "t_ns", "split", "keep") if c in lf.collect_schema().names()]
     _, info = assign_splits(lf.select(cols))

@@ -84,8 +84,10 @@ def _print(d: dict) -> None:
     p = Table(title="per log")
     for c in ("log", "split", "duration_s", "distance_m", "samples", "kept", "abnormal"):
         p.add_column(c, justify="left" if c in ("log", "split") else "right")
+    # under time blocks every log holds all three splits: its catalog split is not the one training uses
+    blocks = sc["scheme"] == "time_blocks"
     for r in d["per_log"]:
-        p.add_row(r["log"], r["split"], f"{r['duration_s']:.1f}", f"{r['distance_m']:.1f}", str(r["samples"]),
+        p.add_row(r["log"], "blocks" if blocks else r["split"], f"{r['duration_s']:.1f}", f"{r['distance_m']:.1f}", str(r["samples"]),
                   str(r["kept"]), str(r["abnormal"]))
     con.print(p)
     if d["logs_with_issues"]:

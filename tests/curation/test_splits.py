@@ -8,7 +8,7 @@ import pytest
 
 from mimic_core.curation.stats import catalog_stats
 from mimic_core.errors import ConfigError
-from mimic_core.train.splits import GAP, SplitConfig, assign_splits, choose_scheme, time_blocks
+from mimic_core.curation.splits import GAP, SplitConfig, assign_splits, choose_scheme, time_blocks
 
 P = 200_000_000  # 5 Hz
 
@@ -36,8 +36,8 @@ def _windows_disjoint(df: pl.DataFrame, cfg: SplitConfig) -> None:
             assert spans[a][1] < spans[b][0], (log, a, b, spans)
 
 
-def test_two_log_catalog_gets_every_split_by_time_blocks(sim_catalog):
-    cat = pl.read_parquet(sim_catalog)
+def test_two_log_catalog_gets_every_split_by_time_blocks(two_log_catalog):
+    cat = pl.read_parquet(two_log_catalog)
     # the motivation: the log-name hash puts both sample logs in one split
     assert cat["split"].n_unique() == 1
     df, info = assign_splits(cat)
@@ -95,7 +95,7 @@ def test_split_config_is_validated():
         SplitConfig(fractions=(0.5, 0.1, 0.1))
 
 
-def test_stats_say_which_scheme(sim_catalog):
-    d = catalog_stats(pl.scan_parquet(sim_catalog))
+def test_stats_say_which_scheme(two_log_catalog):
+    d = catalog_stats(pl.scan_parquet(two_log_catalog))
     assert d["split_scheme"]["scheme"] == "time_blocks"
     assert d["split_scheme"]["kept"]["val"] > 0
