@@ -19,17 +19,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
+# the future and its projection live in mimic_core (the Foxglove export draws them too); re-exported here
+from mimic_core.io.futures import (  # noqa: F401
+    FUTURE_HORIZON_S,
+    FUTURE_MARKS_S,
+    FUTURE_STEP_S,
+    future_world,
+    project_ego_ground,
+    true_runs,
+    world_to_ego_xy,
+)
 from mimic_core.io.truth import has_truth, read_truth
 
 if TYPE_CHECKING:
     import polars as pl
-
-#: Longest horizon of the method: T = 40 frames at 5 Hz.
-FUTURE_HORIZON_S = 8.0
-#: The future line is sampled this often (finer than 5 Hz so it bends smoothly in the fisheye).
-FUTURE_STEP_S = 0.1
-#: Horizons marked on the future line (the paper's L2 horizons).
-FUTURE_MARKS_S = (1.0, 2.0, 4.0, 8.0)
 
 CATALOG_DEFAULTS = {"behavior": None, "abnormal": False, "abnormal_kind": None, "keep": True, "weight": 1.0,
                     "frame": None, "goal_x": None, "goal_y": None, "split": None}
@@ -89,55 +92,6 @@ def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: in
     if end_ns is not None:
         rows = rows.filter(pl.col("t_ns") < end_ns)
     return rows.sort("t_ns")
-
-
-# -- geometry helpers (numpy) ------------------------------------------------------------
-
-
-def future_world(trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S,
-                 step_s: float = FUTURE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
-    """The recorded path ahead of each time: ``xy`` (F, H, 2) world metres, ``valid`` (F, H) bool.
-
-    H = horizon_s / step_s + 1 samples from t (offset 0) to t + horizon_s.
-    A sample is valid while it lies inside the trajectory and in the same
-    segment (no time gap) as t; after the first invalid one all are invalid.
-    """
-    t_ns = np.asarray(t_ns, np.int64)
-    offs = np.round(np.arange(0.0, horizon_s + 1e-9, step_s) * 1e9).astype(np.int64)
-    tq = (t_ns[:, None] + offs[None, :]).reshape(-1)
-    st = trajectory.states_at(tq)
-    F, H = len(t_ns), len(offs)
-    xy = np.stack([st["x"], st["y"]], axis=-1).reshape(F, H, 2)
-    valid = st["valid"].reshape(F, H)
-    if len(trajectory):
-        seg = trajectory.segment[np.clip(np.searchsorted(trajectory.t_ns, tq, "right") - 1, 0, len(trajectory) - 1)]
-        seg = seg.reshape(F, H)
-        valid &= seg == seg[:, :1]
-    valid = np.cumprod(valid, axis=1).astype(bool)
-    return xy, valid
-
-
-def world_to_ego_xy(xy: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """World points (F, H, 2) into the ego frames of F poses (x, y, yaw each (F,)) -> (F, H, 2)."""
-    from mimic_core.geometry import SE2
-
-    ego = SE2(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], np.asarray(yaw, float)[:, None])
-    return ego.inverse().apply(xy)
-
-
-def project_ego_ground(camera, mount, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground points in the ego frame (..., 2) (z = 0) -> pixels (..., 2) and seen-mask (...)."""
-    pts = np.concatenate([ego_xy, np.zeros(ego_xy.shape[:-1] + (1,))], axis=-1)
-    cam = mount.T_cam_ego.apply(pts.reshape(-1, 3))
-    uv, ok = camera.project_with_mask(cam)
-    return uv.reshape(ego_xy.shape), ok.reshape(ego_xy.shape[:-1])
-
-
-def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Contiguous True runs of a 1-D mask as (start, stop) index pairs."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
 @dataclass(frozen=True)

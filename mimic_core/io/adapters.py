@@ -31,6 +31,31 @@ def stamp_ns(msg) -> int | None:
     return None
 
 
+def frame_id(msg) -> str | None:
+    """The message's own frame id (foxglove ``frame_id`` or ROS ``header.frame_id``), if it names one."""
+    fid = _get(msg, "frame_id")
+    if not fid:
+        header = _get(msg, "header")
+        fid = _get(header, "frame_id") if header is not None else None
+    return str(fid) if fid else None
+
+
+def pose_frame_ids(schema_name: str, msg) -> tuple[str | None, str | None]:
+    """(world frame, body frame) a pose-like message names, each None where it names none."""
+    if schema_name == "foxglove.Odometry":
+        return frame_id(msg), _get(msg, "body_frame_id") or None
+    if schema_name.startswith("nav_msgs"):
+        return frame_id(msg), _get(msg, "child_frame_id") or None
+    if schema_name in ("foxglove.FrameTransform", "foxglove.FrameTransforms", "tf2_msgs/msg/TFMessage"):
+        items = [msg] if schema_name == "foxglove.FrameTransform" else list(_get(msg, "transforms", []))
+        for t in items:
+            child = _get(t, "child_frame_id")
+            if str(child) in BODY_FRAMES:
+                return (_get(t, "parent_frame_id") or frame_id(t) or None), str(child)
+        return None, None
+    return frame_id(msg), None
+
+
 def _xyz(v) -> tuple[float, float, float]:
     return float(_get(v, "x", 0.0)), float(_get(v, "y", 0.0)), float(_get(v, "z", 0.0))
 

@@ -2,4 +2,10 @@
 
 # Import order is the order shown by `mimic --help`.
 COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "baseline", "eval", "failures"]
+            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures"]
+
+
+def module_name(command: str) -> str:
+    """The module of a command in this package: its name with ``-`` written ``_`` (``export-foxglove`` lives in
+    ``export_foxglove.py``); its tests are ``tests/cli/test_cli_<module name>.py``."""
+    return command.replace("-", "_")

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from mimic_core.io.futures import DENSIFY, densify, ego_to_world, with_origin  # noqa: F401
 from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs
 from mimic_viz.rerun import entities
@@ -27,8 +28,6 @@ from mimic_viz.style import RERUN
 
 #: how long a sample's modes stay drawn when no next sample follows sooner, s
 HOLD_S = 0.5
-#: points per waypoint interval of a line projected into the fisheye (so it bends with the lens)
-DENSIFY = 4
 #: heights of the policy's lines above the ground in 3-D (m): above the ground truth (0.03), below the goal
 MODES_Z = 0.05
 HEADS_Z = 0.04
@@ -36,28 +35,6 @@ ANCHORS_Z = 0.02
 
 
 # -- geometry ---------------------------------------------------------------------------------------
-
-
-def with_origin(xy: np.ndarray) -> np.ndarray:
-    """Ego-frame waypoints (..., T, 2) with the robot's position (0, 0) prepended -> (..., T + 1, 2)."""
-    zero = np.zeros(xy.shape[:-2] + (1, 2), xy.dtype)
-    return np.concatenate([zero, xy], axis=-2)
-
-
-def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
-    """Ego-frame points (..., 2) of one pose -> world (..., 2)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    px, py = xy[..., 0], xy[..., 1]
-    return np.stack([c * px - s * py + x, s * px + c * py + y], axis=-1)
-
-
-def densify(xy: np.ndarray, n: int = DENSIFY) -> np.ndarray:
-    """A polyline (T, 2) with ``n - 1`` points inserted, evenly, in every interval -> ((T - 1) n + 1, 2)."""
-    if len(xy) < 2:
-        return xy
-    s = np.linspace(0, len(xy) - 1, (len(xy) - 1) * n + 1)
-    k = np.arange(len(xy))
-    return np.column_stack([np.interp(s, k, xy[:, 0]), np.interp(s, k, xy[:, 1])])
 
 
 def projected_pieces(excerpt: LogExcerpt, ego_xy: np.ndarray) -> list[np.ndarray]:

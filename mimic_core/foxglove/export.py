@@ -1,0 +1,422 @@
+"""Build a log's companion MCAP: what the toolkit knows about a log, time-aligned, in Foxglove's schemas.
+
+Every message is stamped on the log's own clock: the transforms, the future
+and its image annotations at each camera frame's time (the annotations carry
+the image's own header stamp, which Foxglove's Image panel pairs them by),
+the curation rows and the policy's modes at their samples' times (which are
+camera frame times). A sample's goal and modes are drawn on the frames from
+its time until the next sample, for at most :data:`HOLD_S`.
+
+Geometry is the toolkit's own: the recorded future of each frame
+(:func:`~mimic_core.io.futures.future_world`) in that frame's ego frame, and
+its pixels from :func:`~mimic_core.io.futures.project_ego_ground` (the log's
+camera model and mount), as the Rerun recordings and the figures draw them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.errors import ConfigError, LogError
+from mimic_core.foxglove import messages as fm
+from mimic_core.foxglove.palette import DEFAULT_PALETTE, CompanionPalette
+from mimic_core.foxglove.topics import (
+    CURATION_FIELDS,
+    DEFAULT_CAMERA_FRAME,
+    DEFAULT_EGO_FRAME,
+    DEFAULT_WORLD_FRAME,
+    TOPICS,
+)
+from mimic_core.foxglove.writer import write_companion
+from mimic_core.io import adapters
+from mimic_core.io.futures import (
+    FUTURE_MARKS_S,
+    FUTURE_STEP_S,
+    densify,
+    ego_to_world,
+    future_world,
+    project_ego_ground,
+    true_runs,
+    with_origin,
+    world_to_ego_xy,
+)
+
+#: how long a sample's goal and modes stay drawn when no next sample follows sooner (s); also the lifetime
+#: of every 3-D entity, so that nothing stale is drawn where a log has a gap
+HOLD_S = 0.5
+#: the final modes drawn per sample (the highest-scoring six, as ``mimic eval`` scores them)
+MODES_SHOWN = 6
+#: half-size of the diamond drawn around the goal in 3-D (m)
+GOAL_MARK_M = 0.3
+#: where the label text sits in the image (pixels from the top-left corner)
+LABEL_AT_PX = (6.0, 16.0)
+EVENTS_NAME = "mimic.curation"
+
+
+@dataclass
+class CompanionResult:
+    """What :func:`export_companion` wrote: the file, the log's range (ns), counts per topic."""
+
+    path: Path
+    log: Path
+    start_ns: int
+    end_ns: int
+    frames: int
+    catalog_rows: int = 0
+    samples: int = 0
+    counts: dict[str, int] = field(default_factory=dict)
+    frame_ids: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class _Frames:
+    """The camera frames of a log with what the companion needs of each. F frames."""
+
+    t_ns: np.ndarray  # (F,) int64, log time
+    stamp_ns: np.ndarray  # (F,) int64, the image messages' own header stamps
+    states: dict  # EgoTrajectory.states_at at t_ns: (F,) arrays
+    world: str
+    ego: str
+    camera: str
+
+
+def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, catalog=None, predictions=(),
+                     samples=(), palette: CompanionPalette = DEFAULT_PALETTE,
+                     roles: dict[str, str] | None = None) -> CompanionResult:
+    """Write the companion MCAP of one log; returns a :class:`CompanionResult`.
+
+    ``catalog``: a curation catalog (parquet path) for the labels, abnormal
+    flags and goals; ``predictions``: PREDICTIONS file(s) for the policy's
+    final modes, read with ``samples`` (SAMPLES file(s); default: the
+    SAMPLES.parquet beside each PREDICTIONS file). A catalog or SAMPLES with no
+    row of this log is a warning (their topics are then empty). The output is
+    written atomically.
+    """
+    import warnings
+
+    from mimic_core.errors import LogWarning
+    from mimic_core.io import open_log
+
+    log_path, out = Path(log_path), Path(out)
+    _check_out(log_path, out)
+    predictions = _as_paths(predictions)
+    samples = _as_paths(samples) or _samples_beside(predictions)
+    with open_log(log_path, roles=roles) as log:
+        frames = _frames(log)
+        rows = _catalog_rows(catalog, log.name) if catalog is not None else None
+        if rows is not None and not len(rows["t_ns"]):
+            warnings.warn(LogWarning(f"{catalog}: no catalog rows of {log.name}; the companion has no labels or goals"))
+        policy = _policy(predictions, samples, log) if predictions else None
+        if policy is not None and not len(policy["t_ns"]):
+            warnings.warn(LogWarning(f"{samples[0]}: no samples of {log.name}; the companion has no modes"))
+        streams = _streams(log, frames, rows, policy, palette)
+        start, end = int(log.start_ns), int(log.end_ns)
+        meta = {"log": log.name, "log_start_ns": str(start), "log_end_ns": str(end),
+                "camera_topic": log.roles["camera"], "world_frame": frames.world, "ego_frame": frames.ego,
+                "camera_frame": frames.camera, "catalog": str(catalog or ""),
+                "predictions": ",".join(map(str, predictions))}
+    write_companion(out, streams, meta)
+    return CompanionResult(out, log_path, start, end, len(frames.t_ns),
+                           catalog_rows=0 if rows is None else len(rows["t_ns"]),
+                           samples=0 if policy is None else len(policy["t_ns"]),
+                           counts={t: len(v) for t, v in streams.items()},
+                           frame_ids={"world": frames.world, "ego": frames.ego, "camera": frames.camera})
+
+
+# -- inputs ------------------------------------------------------------------------------------------
+
+
+def _as_paths(v) -> list[Path]:
+    if v is None:
+        return []
+    if isinstance(v, (str, os.PathLike)):
+        return [Path(v)]
+    return [Path(p) for p in v]
+
+
+def _samples_beside(predictions: list[Path]) -> list[Path]:
+    """The SAMPLES.parquet that ``mimic predict`` writes beside each PREDICTIONS file."""
+    from mimic_core.eval.contract import ContractError
+
+    out = []
+    for p in predictions:
+        s = p.with_name("SAMPLES.parquet")
+        if not s.is_file():
+            raise ContractError(p, "no --samples given and no SAMPLES.parquet beside it")
+        if s not in out:
+            out.append(s)
+    return out
+
+
+def _check_out(log_path: Path, out: Path) -> None:
+    if out.suffix.lower() != ".mcap":
+        raise ConfigError(f"{out}: the companion is an MCAP file; name it *.mcap")
+    if out.is_dir():
+        raise ConfigError(f"{out}: is a folder; give the companion's file name")
+    if out.exists() and log_path.exists() and out.resolve() == log_path.resolve():
+        raise ConfigError(f"{out}: is the log itself; the companion goes in a file of its own")
+
+
+def _frames(log) -> _Frames:
+    frames = log.frames  # NoCameraError when the log has no camera topic
+    if not len(frames):
+        raise LogError(log.path, "the camera topic has no frames")
+    if not len(log.trajectory):
+        raise LogError(log.path, "has no pose or GPS messages to place the robot with")
+    topic = log.roles["camera"]
+    t_ns = frames.t_ns.astype(np.int64)
+    first = next(iter(log.messages(topic)), None)
+    camera = (adapters.frame_id(first[1]) if first else None) or DEFAULT_CAMERA_FRAME
+    stamps = t_ns
+    first_stamp = adapters.stamp_ns(first[1]) if first else None
+    if first is not None and first_stamp is not None and first_stamp != first[0]:
+        # header stamps differ from log times (not the toolkit's layout): read every frame's own
+        by_time = {t: adapters.stamp_ns(m) for t, m in log.messages(topic)}
+        stamps = np.array([by_time.get(int(t)) or int(t) for t in t_ns], np.int64)
+    world, ego = None, None
+    odo = log.role_channel("odometry")
+    if odo is not None:
+        msg = next(iter(log.messages(odo.topic)), None)
+        if msg is not None:
+            world, ego = adapters.pose_frame_ids(odo.schema_name, msg[1])
+    return _Frames(t_ns, stamps, frames.states, world or DEFAULT_WORLD_FRAME, ego or DEFAULT_EGO_FRAME, camera)
+
+
+def _same_log(values, name: str) -> np.ndarray:
+    """(N,) bool: which ``log`` values name the log file ``name`` (by file name, or its stem), as the catalog does."""
+    stem = Path(name).stem
+    base = np.array([str(v).replace("\\", "/").rsplit("/", 1)[-1] for v in values], dtype=object)
+    return (base == name) | (base == stem)
+
+
+def _catalog_rows(catalog, log_name: str) -> dict[str, np.ndarray]:
+    """This log's catalog rows sorted by time: {column: (R,) array} of ``t_ns`` and :data:`CURATION_FIELDS`."""
+    import polars as pl
+
+    from mimic_core.curation import scan_catalog
+
+    lf = scan_catalog(catalog)
+    cols = lf.collect_schema().names()
+    missing = [c for c in ("log", "t_ns") if c not in cols]
+    if missing:
+        raise LogError(catalog, f"not a curation catalog: lacks column(s) {', '.join(missing)}")
+    keep = [c for c in CURATION_FIELDS if c in cols]
+    df = lf.select("log", *keep).collect()
+    df = df.filter(pl.Series(_same_log(df["log"].to_list(), log_name))).sort("t_ns")
+    return {c: df[c].to_numpy() for c in keep}
+
+
+def _policy(predictions: list[Path], samples: list[Path], log) -> dict[str, np.ndarray]:
+    """This log's samples with their final modes, sorted by time: ``t_ns`` (S,), ``traj`` (S, M, T, 2) ego
+    frame at t_ns, ``score`` (S, M), ``mask`` (S, M)."""
+    from mimic_core.eval.contract import read_predictions, read_samples
+
+    s = read_samples(samples)
+    final = read_predictions(predictions, s, heads=["final"], max_modes=MODES_SHOWN).heads["final"]
+    table = s.table
+    rows = np.flatnonzero(_same_log(table["log"].to_list(), log.name))
+    t = table["t_ns"].to_numpy().astype(np.int64)[rows]
+    order = np.argsort(t, kind="stable")
+    rows, t = rows[order], t[order]
+    return {"t_ns": t, "traj": np.asarray(final.traj[rows, :, :, :2], np.float64),
+            "score": np.asarray(final.score[rows], np.float64), "mask": np.asarray(final.mask[rows], bool)}
+
+
+def in_effect(row_t: np.ndarray, t_ns: np.ndarray, hold_s: float = HOLD_S) -> np.ndarray:
+    """(F,) int64: the row whose sample is drawn at each time (the latest at or before it, no more than
+    ``hold_s`` earlier), -1 where none."""
+    row_t = np.asarray(row_t, np.int64)
+    t_ns = np.asarray(t_ns, np.int64)
+    if not len(row_t):
+        return np.full(len(t_ns), -1, np.int64)
+    j = np.searchsorted(row_t, t_ns, "right") - 1
+    ok = (j >= 0) & (t_ns - row_t[np.clip(j, 0, None)] <= int(round(hold_s * 1e9)))
+    return np.where(ok, j, -1)
+
+
+def _finite(v) -> bool:
+    return v is not None and isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))
+
+
+# -- the streams -------------------------------------------------------------------------------------
+
+
+def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str, list[tuple[int, bytes]]]:
+    """{topic: [(log time ns, serialised message)], time-sorted} of every topic the inputs allow."""
+    camera, mount = log.camera, log.mount
+    st = fr.states
+    ok = st["valid"]
+    xy, valid = future_world(log.trajectory, fr.t_ns)
+    ego_future = world_to_ego_xy(xy, st["x"], st["y"], st["yaw"])
+    uv, seen = project_ego_ground(camera, mount, ego_future)
+    seen &= valid
+    marks = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
+    marks = marks[marks < xy.shape[1]]
+
+    goal_at = in_effect(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
+    mode_at = in_effect(policy["t_ns"], fr.t_ns) if policy is not None else np.full(len(fr.t_ns), -1)
+    modes_world = _modes_world(log, policy) if policy is not None else []
+
+    T_ego_cam = mount.T_ego_cam
+    cam_tf = (T_ego_cam.translation, T_ego_cam.as_quat())
+    from mimic_core.geometry import quat_from_yaw
+
+    out: dict[str, list] = {t: [] for t in TOPICS}
+    for i, t in enumerate(fr.t_ns.tolist()):
+        if ok[i]:
+            out["/mimic/tf"].append((t, fm.frame_transforms([
+                fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]),
+                                   quat_from_yaw(st["yaw"][i])),
+                fm.frame_transform(t, fr.ego, fr.camera, *cam_tf)]).SerializeToString()))
+            pts = ego_future[i][valid[i]]
+            if len(pts) >= 2:
+                line = fm.line(_lift(pts, pal.lift_m), pal.truth, pal.line_m)
+                out["/mimic/future"].append((t, fm.scene_update([fm.entity(
+                    t, fr.ego, "future", [line], HOLD_S, {"horizon_s": f"{(len(pts) - 1) * FUTURE_STEP_S:g}"})]
+                ).SerializeToString()))
+        points = [fm.polyline_2d(uv[i, a:b], pal.truth, pal.line_px) for a, b in true_runs(seen[i]) if b - a >= 2]
+        circles = [fm.circle_2d(uv[i, k], pal.truth, pal.mark_px) for k in marks if seen[i, k]]
+        texts = []
+        g = int(goal_at[i])
+        if g >= 0 and ok[i]:
+            goal_uv = _goal_pixel(rows, g, st, i, camera, mount)
+            if goal_uv is not None:
+                circles.append(fm.circle_2d(goal_uv, pal.goal, pal.mark_px * 1.5))
+            texts.append(fm.text_2d(LABEL_AT_PX, _label_text(rows, g), pal.text, pal.text_background, pal.text_px))
+        out["/mimic/image/future"].append((t, fm.image_annotations(int(fr.stamp_ns[i]), points, circles, texts)
+                                          .SerializeToString()))
+        m = int(mode_at[i])
+        if policy is not None and ok[i]:
+            out["/mimic/image/modes"].append((t, _mode_annotations(
+                modes_world[m] if m >= 0 else None, st, i, camera, mount, pal, int(fr.stamp_ns[i]))))
+    if rows is not None:
+        _catalog_streams(out, log, rows, fr, pal)
+    if policy is not None:
+        _mode_scenes(out, log, policy, fr, pal)
+    return {t: v for t, v in out.items() if v or t not in _optional(rows, policy)}
+
+
+def _optional(rows, policy) -> set[str]:
+    """Topics not written at all without their input."""
+    from mimic_core.foxglove.topics import CATALOG_TOPICS, PREDICTION_TOPICS
+
+    return (set(CATALOG_TOPICS) if rows is None else set()) | (set(PREDICTION_TOPICS) if policy is None else set())
+
+
+def _lift(xy: np.ndarray, z: float) -> np.ndarray:
+    return np.column_stack([xy, np.full(len(xy), z)])
+
+
+def _goal_pixel(rows, g: int, st, i: int, camera, mount):
+    gx, gy = rows.get("goal_x"), rows.get("goal_y")
+    if gx is None or gy is None or not (_finite(gx[g]) and _finite(gy[g])):
+        return None
+    ego = world_to_ego_xy(np.array([[[gx[g], gy[g]]]]), st["x"][i:i + 1], st["y"][i:i + 1], st["yaw"][i:i + 1])
+    px, seen = project_ego_ground(camera, mount, ego)
+    return px[0, 0] if seen[0, 0] else None
+
+
+def _value(rows, col: str, j: int):
+    if col not in rows:
+        return None
+    v = rows[col][j]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _label_text(rows, j: int) -> str:
+    parts = [str(_value(rows, "behavior", j) or "?")]
+    if _value(rows, "abnormal", j):
+        parts.append(f"abnormal: {_value(rows, 'abnormal_kind', j) or '?'}")
+    if _value(rows, "keep", j) is False:
+        parts.append("dropped")
+    return " | ".join(parts)
+
+
+def _catalog_streams(out, log, rows, fr: _Frames, pal: CompanionPalette) -> None:
+    """/mimic/curation (every row, JSON), /mimic/events (behaviour and abnormal changes), /mimic/goal."""
+    t_rows = rows["t_ns"].astype(np.int64)
+    st = log.trajectory.states_at(t_rows)
+    prev_behavior, prev_abnormal = None, False
+    for j, t in enumerate(t_rows.tolist()):
+        record = {c: _value(rows, c, j) for c in CURATION_FIELDS if c in rows}
+        out["/mimic/curation"].append((t, json.dumps(record, allow_nan=False).encode()))
+        behavior, abnormal = _value(rows, "behavior", j), bool(_value(rows, "abnormal", j))
+        if behavior != prev_behavior:
+            out["/mimic/events"].append((t, fm.log_line(t, "info", f"behavior: {behavior}", EVENTS_NAME)
+                                         .SerializeToString()))
+        if abnormal != prev_abnormal:
+            text = f"abnormal: {_value(rows, 'abnormal_kind', j) or '?'}" if abnormal else "abnormal segment ends"
+            out["/mimic/events"].append((t, fm.log_line(t, "warning" if abnormal else "info", text, EVENTS_NAME)
+                                         .SerializeToString()))
+        prev_behavior, prev_abnormal = behavior, abnormal
+        gx, gy = _value(rows, "goal_x", j), _value(rows, "goal_y", j)
+        if not (st["valid"][j] and _finite(gx) and _finite(gy)):
+            continue
+        goal = world_to_ego_xy(np.array([[[gx, gy]]]), st["x"][j:j + 1], st["y"][j:j + 1], st["yaw"][j:j + 1])[0, 0]
+        d = GOAL_MARK_M
+        diamond = goal + np.array([[d, 0.0], [0.0, d], [-d, 0.0], [0.0, -d]])
+        lines = [fm.line(_lift(np.array([[0.0, 0.0], goal]), pal.lift_m), pal.goal, pal.line_m),
+                 fm.line(_lift(diamond, pal.lift_m), pal.goal, pal.line_m, loop=True)]
+        out["/mimic/goal"].append((t, fm.scene_update([fm.entity(t, fr.ego, "goal", lines, HOLD_S)])
+                                   .SerializeToString()))
+
+
+def _modes_world(log, policy) -> list:
+    """Per sample: (its modes as world polylines, each (D, 2) densified from the robot on, their scores (M,)),
+    or None where the sample has no pose or no mode."""
+    st = log.trajectory.states_at(policy["t_ns"])
+    out = []
+    for s in range(len(policy["t_ns"])):
+        slots = np.flatnonzero(policy["mask"][s])
+        if not st["valid"][s] or not len(slots):
+            out.append(None)
+            continue
+        paths = with_origin(policy["traj"][s, slots])
+        world = [ego_to_world(densify(p), st["x"][s], st["y"][s], st["yaw"][s]) for p in paths]
+        out.append((world, policy["score"][s, slots]))
+    return out
+
+
+def _ordered(scores, pal: CompanionPalette) -> list[tuple[int, tuple, bool]]:
+    """(mode index, colour, is best) of a sample's modes, the best last (drawn on top)."""
+    colors = pal.mode_colors(scores)
+    best = max(range(len(scores)), key=lambda k: (float(scores[k]), -k))
+    return [(k, colors[k], False) for k in range(len(scores)) if k != best] + [(best, colors[best], True)]
+
+
+def _mode_annotations(sample, st, i: int, camera, mount, pal: CompanionPalette, stamp_ns: int) -> bytes:
+    """The modes of the sample in effect at frame i, projected from that frame's pose (empty: none in effect)."""
+    points = []
+    if sample is not None:
+        world, scores = sample
+        for k, rgba, best in _ordered(scores, pal):
+            ego = world_to_ego_xy(world[k][None], st["x"][i:i + 1], st["y"][i:i + 1], st["yaw"][i:i + 1])[0]
+            px, seen = project_ego_ground(camera, mount, ego)
+            points += [fm.polyline_2d(px[a:b], rgba, pal.best_line_px if best else pal.line_px)
+                       for a, b in true_runs(seen) if b - a >= 2]
+    return fm.image_annotations(stamp_ns, points).SerializeToString()
+
+
+def _mode_scenes(out, log, policy, fr: _Frames, pal: CompanionPalette) -> None:
+    st = log.trajectory.states_at(policy["t_ns"])
+    for s, t in enumerate(policy["t_ns"].tolist()):
+        slots = np.flatnonzero(policy["mask"][s])
+        if not st["valid"][s] or not len(slots):
+            continue
+        paths = with_origin(policy["traj"][s, slots])
+        scores = policy["score"][s, slots]
+        lines = [fm.line(_lift(paths[k], pal.lift_m * 1.5), rgba, pal.best_line_m if best else pal.line_m)
+                 for k, rgba, best in _ordered(scores, pal)]
+        meta = {f"mode {k}": f"{float(scores[k]):.4g}" for k in range(len(slots))}
+        out["/mimic/modes"].append((t, fm.scene_update([fm.entity(t, fr.ego, "modes", lines, HOLD_S, meta)])
+                                    .SerializeToString()))
