@@ -43,6 +43,8 @@ mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTI
   --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
+mimic export-foxglove "$OUT/log_000.mcap" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
+  --out "$OUT/log_000.companion.mcap"
 echo
 echo "Made in $OUT/: the logs, catalog.parquet, Rerun recordings in rrd/, figures and a clip in figures/,"
 echo "  a trained policy in run/ (checkpoints, metrics.csv, tb/, onnx/), its predictions and errors in eval/,"
@@ -52,3 +54,4 @@ echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each fa
 echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
+echo "In Foxglove/Lichtblick: open $OUT/log_000.mcap and $OUT/log_000.companion.mcap together (docs/foxglove.md)"

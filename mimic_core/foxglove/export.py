@@ -260,8 +260,9 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
     marks = marks[marks < xy.shape[1]]
 
     goal_at = in_effect(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
-    mode_at = in_effect(policy["t_ns"], fr.t_ns) if policy is not None else np.full(len(fr.t_ns), -1)
-    modes_world = _modes_world(log, policy) if policy is not None else []
+    goal_uv, goal_seen = _goal_pixels(rows, goal_at, st, camera, mount)
+    modes_uv = _mode_pixels(_modes_world(log, policy), in_effect(policy["t_ns"], fr.t_ns), st, camera, mount) \
+        if policy is not None else None
 
     T_ego_cam = mount.T_ego_cam
     cam_tf = (T_ego_cam.translation, T_ego_cam.as_quat())
@@ -285,16 +286,13 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
         texts = []
         g = int(goal_at[i])
         if g >= 0 and ok[i]:
-            goal_uv = _goal_pixel(rows, g, st, i, camera, mount)
-            if goal_uv is not None:
-                circles.append(fm.circle_2d(goal_uv, pal.goal, pal.mark_px * 1.5))
+            if goal_seen[i]:
+                circles.append(fm.circle_2d(goal_uv[i], pal.goal, pal.mark_px * 1.5))
             texts.append(fm.text_2d(LABEL_AT_PX, _label_text(rows, g), pal.text, pal.text_background, pal.text_px))
         out["/mimic/image/future"].append((t, fm.image_annotations(int(fr.stamp_ns[i]), points, circles, texts)
                                           .SerializeToString()))
-        m = int(mode_at[i])
-        if policy is not None and ok[i]:
-            out["/mimic/image/modes"].append((t, _mode_annotations(
-                modes_world[m] if m >= 0 else None, st, i, camera, mount, pal, int(fr.stamp_ns[i]))))
+        if modes_uv is not None and ok[i]:
+            out["/mimic/image/modes"].append((t, _mode_annotations(modes_uv[i], pal, int(fr.stamp_ns[i]))))
     if rows is not None:
         _catalog_streams(out, log, rows, fr, pal)
     if policy is not None:
@@ -313,13 +311,20 @@ def _lift(xy: np.ndarray, z: float) -> np.ndarray:
     return np.column_stack([xy, np.full(len(xy), z)])
 
 
-def _goal_pixel(rows, g: int, st, i: int, camera, mount):
-    gx, gy = rows.get("goal_x"), rows.get("goal_y")
-    if gx is None or gy is None or not (_finite(gx[g]) and _finite(gy[g])):
-        return None
-    ego = world_to_ego_xy(np.array([[[gx[g], gy[g]]]]), st["x"][i:i + 1], st["y"][i:i + 1], st["yaw"][i:i + 1])
-    px, seen = project_ego_ground(camera, mount, ego)
-    return px[0, 0] if seen[0, 0] else None
+def _goal_pixels(rows, goal_at: np.ndarray, st, camera, mount) -> tuple[np.ndarray, np.ndarray]:
+    """The goal in effect at each frame in the image: pixels (F, 2) and seen (F,) (False without a goal)."""
+    F = len(goal_at)
+    gx = np.full(F, np.nan)
+    gy = np.full(F, np.nan)
+    if rows is not None and "goal_x" in rows and "goal_y" in rows:
+        have = goal_at >= 0
+        gx[have] = np.asarray(rows["goal_x"], np.float64)[goal_at[have]]
+        gy[have] = np.asarray(rows["goal_y"], np.float64)[goal_at[have]]
+    known = np.isfinite(gx) & np.isfinite(gy) & st["valid"]
+    ego = world_to_ego_xy(np.column_stack([np.where(known, gx, 0.0), np.where(known, gy, 0.0)])[:, None, :],
+                          st["x"], st["y"], st["yaw"])
+    uv, seen = project_ego_ground(camera, mount, ego)
+    return uv[:, 0], seen[:, 0] & known
 
 
 def _value(rows, col: str, j: int):
@@ -372,7 +377,7 @@ def _catalog_streams(out, log, rows, fr: _Frames, pal: CompanionPalette) -> None
 
 
 def _modes_world(log, policy) -> list:
-    """Per sample: (its modes as world polylines, each (D, 2) densified from the robot on, their scores (M,)),
+    """Per sample: (its M modes as world polylines (M, D, 2), densified from the robot on, their scores (M,)),
     or None where the sample has no pose or no mode."""
     st = log.trajectory.states_at(policy["t_ns"])
     out = []
@@ -382,7 +387,7 @@ def _modes_world(log, policy) -> list:
             out.append(None)
             continue
         paths = with_origin(policy["traj"][s, slots])
-        world = [ego_to_world(densify(p), st["x"][s], st["y"][s], st["yaw"][s]) for p in paths]
+        world = np.stack([ego_to_world(densify(p), st["x"][s], st["y"][s], st["yaw"][s]) for p in paths])
         out.append((world, policy["score"][s, slots]))
     return out
 
@@ -394,16 +399,32 @@ def _ordered(scores, pal: CompanionPalette) -> list[tuple[int, tuple, bool]]:
     return [(k, colors[k], False) for k in range(len(scores)) if k != best] + [(best, colors[best], True)]
 
 
-def _mode_annotations(sample, st, i: int, camera, mount, pal: CompanionPalette, stamp_ns: int) -> bytes:
-    """The modes of the sample in effect at frame i, projected from that frame's pose (empty: none in effect)."""
+def _mode_pixels(modes_world: list, mode_at: np.ndarray, st, camera, mount) -> list:
+    """Per frame: the modes of the sample in effect, seen from that frame's pose: (pixels (M, D, 2), seen (M, D),
+    scores (M,)), or None (no sample in effect, or it has no modes). The frames of one sample in one projection."""
+    out: list = [None] * len(mode_at)
+    for s in np.unique(mode_at[mode_at >= 0]).tolist():
+        if modes_world[s] is None:
+            continue
+        world, scores = modes_world[s]
+        idx = np.flatnonzero(mode_at == s)
+        M, D = world.shape[:2]
+        flat = np.broadcast_to(world.reshape(1, M * D, 2), (len(idx), M * D, 2))
+        ego = world_to_ego_xy(flat, st["x"][idx], st["y"][idx], st["yaw"][idx]).reshape(len(idx), M, D, 2)
+        px, seen = project_ego_ground(camera, mount, ego)
+        for n, i in enumerate(idx.tolist()):
+            out[i] = (px[n], seen[n], scores)
+    return out
+
+
+def _mode_annotations(modes, pal: CompanionPalette, stamp_ns: int) -> bytes:
+    """Image annotations of one frame's modes (:func:`_mode_pixels`); empty where none are in effect."""
     points = []
-    if sample is not None:
-        world, scores = sample
+    if modes is not None:
+        px, seen, scores = modes
         for k, rgba, best in _ordered(scores, pal):
-            ego = world_to_ego_xy(world[k][None], st["x"][i:i + 1], st["y"][i:i + 1], st["yaw"][i:i + 1])[0]
-            px, seen = project_ego_ground(camera, mount, ego)
-            points += [fm.polyline_2d(px[a:b], rgba, pal.best_line_px if best else pal.line_px)
-                       for a, b in true_runs(seen) if b - a >= 2]
+            points += [fm.polyline_2d(px[k, a:b], rgba, pal.best_line_px if best else pal.line_px)
+                       for a, b in true_runs(seen[k]) if b - a >= 2]
     return fm.image_annotations(stamp_ns, points).SerializeToString()
 
 

@@ -64,7 +64,7 @@ def line(points_xyz: np.ndarray, rgba, thickness_m: float, loop: bool = False) -
     """A line strip (or closed loop) through (N, 3) points; thickness in metres (it scales with distance)."""
     kind = LinePrimitive.Type.LINE_LOOP if loop else LinePrimitive.Type.LINE_STRIP
     return LinePrimitive(type=kind, thickness=float(thickness_m), scale_invariant=False, color=color(rgba),
-                         points=[Point3(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points_xyz])
+                         points=[Point3(x=x, y=y, z=z) for x, y, z in np.asarray(points_xyz, np.float64).tolist()])
 
 
 def entity(t_ns: int, frame_id: str, entity_id: str, lines, lifetime_s: float, metadata=None) -> SceneEntity:
@@ -83,7 +83,7 @@ def polyline_2d(points_uv: np.ndarray, rgba, thickness_px: float) -> PointsAnnot
     """An image polyline through (N, 2) pixels."""
     return PointsAnnotation(type=PointsAnnotation.Type.LINE_STRIP, thickness=float(thickness_px),
                             outline_color=color(rgba),
-                            points=[Point2(x=float(u), y=float(v)) for u, v in points_uv])
+                            points=[Point2(x=u, y=v) for u, v in np.asarray(points_uv, np.float64).tolist()])
 
 
 def circle_2d(center_uv, rgba, diameter_px: float) -> CircleAnnotation:

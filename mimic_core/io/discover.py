@@ -7,6 +7,9 @@
 - Hidden entries are skipped: names starting with ``.``, which covers the
   temporaries of unfinished atomic writes (:mod:`mimic_core.io.atomic`) and
   anything inside a hidden folder.
+- Companion files (names ending in ``.companion.mcap``, what
+  ``mimic export-foxglove`` writes beside a log) are not logs and are skipped
+  in folders too.
 - A path named twice (or reached twice, e.g. a file and its folder) is kept once,
   at its first place.
 - A missing path, or a folder without logs, is a :class:`~mimic_core.errors.LogError`
@@ -23,11 +26,13 @@ from mimic_core.errors import LogError
 from mimic_core.io.atomic import is_temp_path
 
 LOG_SUFFIX = ".mcap"
+#: a Foxglove companion of a log (mimic_core.foxglove), which a folder's logs leave out
+COMPANION_SUFFIX = ".companion.mcap"
 
 
 def _hidden(path: Path, root: Path) -> bool:
     rel = path.relative_to(root).parts
-    return any(part.startswith(".") for part in rel) or is_temp_path(path)
+    return any(part.startswith(".") for part in rel) or is_temp_path(path) or path.name.endswith(COMPANION_SUFFIX)
 
 
 def logs_in_folder(folder: str | os.PathLike, *, recursive: bool = True) -> list[Path]:
@@ -62,4 +67,4 @@ def find_logs(paths: Iterable[str | os.PathLike], *, recursive: bool = True) -> 
     return out
 
 
-__all__ = ["LOG_SUFFIX", "find_logs", "logs_in_folder"]
+__all__ = ["COMPANION_SUFFIX", "LOG_SUFFIX", "find_logs", "logs_in_folder"]

@@ -244,6 +244,24 @@ def test_a_catalog_adds_labels_abnormal_flags_and_goals(full, cli_catalog, opene
     # the label over the image at that frame
     ann = dict(full["messages"]["/mimic/image/future"])[row["t_ns"]]
     assert ann.texts and ann.texts[0].text.startswith(row["behavior"])
+    # the goal's marker, where the camera projects the goal of the sample in effect (the same frame's here)
+    from mimic_viz import style
+
+    seen = 0
+    for j in range(0, cat.height, 7):
+        r = cat.row(j, named=True)
+        msg = dict(full["messages"]["/mimic/image/future"])[r["t_ns"]]
+        marks = [c for c in msg.circles if (c.fill_color.r, c.fill_color.g, c.fill_color.b) ==
+                 pytest.approx((style.GOAL.red, style.GOAL.green, style.GOAL.blue))]
+        st = opened.trajectory.states_at(np.array([r["t_ns"]]))
+        c, s = np.cos(st["yaw"][0]), np.sin(st["yaw"][0])
+        dx, dy = r["goal_x"] - st["x"][0], r["goal_y"] - st["y"][0]
+        uv, ok = project_ground(opened, np.array([[c * dx + s * dy, -s * dx + c * dy]]))
+        assert len(marks) == int(ok[0])
+        if ok[0]:
+            assert np.allclose([marks[0].position.x, marks[0].position.y], uv[0], atol=1e-6)
+            seen += 1
+    assert seen
 
 
 def test_predictions_add_the_modes_coloured_by_score(full, policy, opened):
@@ -330,3 +348,29 @@ def test_bad_input_is_one_line(capsys, cli_log, tmp_path, policy):
         assert rc == 1, (argv, err)
         assert_one_line_error(err, where)
     assert not (tmp_path / "o.mcap").exists() and not list(tmp_path.glob(".tmp-*"))
+
+
+def test_abnormal_segments_are_warnings_in_the_events_and_the_image_label(capsys, cli_log, cli_catalog, tmp_path):
+    import polars as pl
+
+    cat = pl.read_parquet(cli_catalog).sort("t_ns").with_row_index("i")
+    flagged = (pl.col("i") >= 10) & (pl.col("i") < 20)
+    cat = cat.with_columns(abnormal=flagged, abnormal_kind=pl.when(flagged).then(pl.lit("spin_in_place"))).drop("i")
+    path = tmp_path / "flagged.parquet"
+    cat.write_parquet(path)
+    out = tmp_path / "c.mcap"
+    rc, _stdout, err = run(capsys, "export-foxglove", cli_log, "--catalog", path, "--out", out)
+    assert rc == 0, err
+    back = read_companion(out)
+    from foxglove_schemas_protobuf.Log_pb2 import Log
+
+    t = cat["t_ns"].to_list()
+    events = [(tt, m.level, m.message) for tt, m in back["messages"]["/mimic/events"] if "abnormal" in m.message]
+    assert events == [(t[10], Log.Level.WARNING, "abnormal: spin_in_place"),
+                      (t[20], Log.Level.INFO, "abnormal segment ends")]
+    rows = dict(back["messages"]["/mimic/curation"])
+    assert rows[t[12]]["abnormal"] is True and rows[t[12]]["abnormal_kind"] == "spin_in_place"
+    assert rows[t[25]]["abnormal"] is False and rows[t[25]]["abnormal_kind"] is None
+    labels = dict(back["messages"]["/mimic/image/future"])
+    assert "abnormal: spin_in_place" in labels[t[12]].texts[0].text
+    assert "abnormal" not in labels[t[25]].texts[0].text

@@ -20,12 +20,14 @@ def one_log(tmp_path_factory):
 
 @pytest.fixture
 def tree(tmp_path, one_log):
-    """root/{b, a, .hidden}.mcap, notes.txt, <temporary of c.mcap>, sub/{z.mcap, deeper/y.mcap}, .cache/x.mcap"""
+    """root/{b, a, .hidden}.mcap, notes.txt, <temporary of c.mcap>, sub/{z.mcap, z.companion.mcap, deeper/y.mcap},
+    .cache/x.mcap"""
     root = tmp_path / "root"
     for rel in ("b.mcap", "a.mcap", ".hidden.mcap", "sub/z.mcap", "sub/deeper/y.mcap", ".cache/x.mcap"):
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(one_log, root / rel)
     shutil.copy(one_log, temp_path_for(root / "c.mcap"))  # an unfinished atomic write
+    shutil.copy(one_log, root / "sub" / "z.companion.mcap")  # what mimic export-foxglove writes beside a log
     (root / "notes.txt").write_text("not a log")
     return root
 
@@ -43,6 +45,7 @@ def test_files_named_directly_keep_their_place_and_duplicates_go(tree):
     got = find_logs([tree / "sub" / "z.mcap", tree, tree / "notes.txt", str(tree / "a.mcap")])
     assert _rel(got, tree) == ["sub/z.mcap", "a.mcap", "b.mcap", "sub/deeper/y.mcap", "notes.txt"]
     assert _rel(find_logs(tree / "sub"), tree / "sub") == ["deeper/y.mcap", "z.mcap"]  # one path is fine too
+    assert _rel(find_logs(tree / "sub" / "z.companion.mcap"), tree) == ["sub/z.companion.mcap"]  # named: taken
 
 
 def test_missing_paths_and_empty_folders_are_one_line_errors(tmp_path, tree):
