@@ -5,7 +5,9 @@ and its image annotations at each camera frame's time (the annotations carry
 the image's own header stamp, which Foxglove's Image panel pairs them by),
 the curation rows and the policy's modes at their samples' times (which are
 camera frame times). A sample's goal and modes are drawn on the frames from
-its time until the next sample, for at most :data:`HOLD_S`.
+its time until the next sample, for at most :data:`HOLD_S`. A log without a
+camera gets everything but the image annotations, drawn at its trajectory's
+samples (at most 20 Hz) instead of at camera frames.
 
 Geometry is the toolkit's own: the recorded future of each frame
 (:func:`~mimic_core.io.futures.future_world`) in that frame's ego frame, and
@@ -31,6 +33,8 @@ from mimic_core.foxglove.topics import (
     DEFAULT_CAMERA_FRAME,
     DEFAULT_EGO_FRAME,
     DEFAULT_WORLD_FRAME,
+    IMAGE_TOPICS,
+    NO_CAMERA_RATE_HZ,
     TOPICS,
 )
 from mimic_core.foxglove.writer import write_companion
@@ -76,14 +80,15 @@ class CompanionResult:
 
 @dataclass
 class _Frames:
-    """The camera frames of a log with what the companion needs of each. F frames."""
+    """The times the companion draws at, F of them: the camera frames, or (a log without a camera) the
+    trajectory's samples at most :data:`~mimic_core.foxglove.topics.NO_CAMERA_RATE_HZ` apart."""
 
     t_ns: np.ndarray  # (F,) int64, log time
     stamp_ns: np.ndarray  # (F,) int64, the image messages' own header stamps
     states: dict  # EgoTrajectory.states_at at t_ns: (F,) arrays
     world: str
     ego: str
-    camera: str
+    camera: str | None  # the camera's frame id; None without a camera
 
 
 def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, catalog=None, predictions=(),
@@ -118,15 +123,15 @@ def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, cat
         streams = _streams(log, frames, rows, policy, palette)
         start, end = int(log.start_ns), int(log.end_ns)
         meta = {"log": log.name, "log_start_ns": str(start), "log_end_ns": str(end),
-                "camera_topic": log.roles["camera"], "world_frame": frames.world, "ego_frame": frames.ego,
-                "camera_frame": frames.camera, "catalog": str(catalog or ""),
+                "camera_topic": log.roles.get("camera", ""), "world_frame": frames.world, "ego_frame": frames.ego,
+                "camera_frame": frames.camera or "", "catalog": str(catalog or ""),
                 "predictions": ",".join(map(str, predictions))}
     write_companion(out, streams, meta)
     return CompanionResult(out, log_path, start, end, len(frames.t_ns),
                            catalog_rows=0 if rows is None else len(rows["t_ns"]),
                            samples=0 if policy is None else len(policy["t_ns"]),
                            counts={t: len(v) for t, v in streams.items()},
-                           frame_ids={"world": frames.world, "ego": frames.ego, "camera": frames.camera})
+                           frame_ids={"world": frames.world, "ego": frames.ego, "camera": frames.camera or ""})
 
 
 # -- inputs ------------------------------------------------------------------------------------------
@@ -164,11 +169,21 @@ def _check_out(log_path: Path, out: Path) -> None:
 
 
 def _frames(log) -> _Frames:
-    frames = log.frames  # NoCameraError when the log has no camera topic
-    if not len(frames):
-        raise LogError(log.path, "the camera topic has no frames")
     if not len(log.trajectory):
         raise LogError(log.path, "has no pose or GPS messages to place the robot with")
+    world, ego = None, None
+    odo = log.role_channel("odometry")
+    if odo is not None:
+        msg = next(iter(log.messages(odo.topic)), None)
+        if msg is not None:
+            world, ego = adapters.pose_frame_ids(odo.schema_name, msg[1])
+    world, ego = world or DEFAULT_WORLD_FRAME, ego or DEFAULT_EGO_FRAME
+    if not log.has_camera:
+        t_ns = _thinned(log.trajectory.t_ns, NO_CAMERA_RATE_HZ)
+        return _Frames(t_ns, t_ns, log.trajectory.states_at(t_ns), world, ego, None)
+    frames = log.frames
+    if not len(frames):
+        raise LogError(log.path, "the camera topic has no frames")
     topic = log.roles["camera"]
     t_ns = frames.t_ns.astype(np.int64)
     first = next(iter(log.messages(topic)), None)
@@ -179,13 +194,18 @@ def _frames(log) -> _Frames:
         # header stamps differ from log times (not the toolkit's layout): read every frame's own
         by_time = {t: adapters.stamp_ns(m) for t, m in log.messages(topic)}
         stamps = np.array([by_time.get(int(t)) or int(t) for t in t_ns], np.int64)
-    world, ego = None, None
-    odo = log.role_channel("odometry")
-    if odo is not None:
-        msg = next(iter(log.messages(odo.topic)), None)
-        if msg is not None:
-            world, ego = adapters.pose_frame_ids(odo.schema_name, msg[1])
-    return _Frames(t_ns, stamps, frames.states, world or DEFAULT_WORLD_FRAME, ego or DEFAULT_EGO_FRAME, camera)
+    return _Frames(t_ns, stamps, frames.states, world, ego, camera)
+
+
+def _thinned(t_ns: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The times (sorted int64 ns) kept so that each is at least 1 / rate_hz after the previous kept one."""
+    gap = int(round(1e9 / rate_hz))
+    keep, last = [], None
+    for t in np.asarray(t_ns, np.int64).tolist():
+        if last is None or t - last >= gap:
+            keep.append(t)
+            last = t
+    return np.array(keep, np.int64)
 
 
 def _same_log(values, name: str) -> np.ndarray:
@@ -249,38 +269,58 @@ def _finite(v) -> bool:
 
 def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str, list[tuple[int, bytes]]]:
     """{topic: [(log time ns, serialised message)], time-sorted} of every topic the inputs allow."""
-    camera, mount = log.camera, log.mount
+    from mimic_core.geometry import quat_from_yaw
+
     st = fr.states
     ok = st["valid"]
     xy, valid = future_world(log.trajectory, fr.t_ns)
     ego_future = world_to_ego_xy(xy, st["x"], st["y"], st["yaw"])
-    uv, seen = project_ego_ground(camera, mount, ego_future)
-    seen &= valid
-    marks = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
-    marks = marks[marks < xy.shape[1]]
-
     goal_at = in_effect(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
-    goal_uv, goal_seen = _goal_pixels(rows, goal_at, st, camera, mount)
-    modes_uv = _mode_pixels(_modes_world(log, policy), in_effect(policy["t_ns"], fr.t_ns), st, camera, mount) \
-        if policy is not None else None
-
-    T_ego_cam = mount.T_ego_cam
-    cam_tf = (T_ego_cam.translation, T_ego_cam.as_quat())
-    from mimic_core.geometry import quat_from_yaw
+    images = _image_streams(log, fr, ego_future, valid, goal_at, rows, policy, pal) if fr.camera else {}
+    cam_tf = None
+    if fr.camera:
+        T_ego_cam = log.mount.T_ego_cam
+        cam_tf = (T_ego_cam.translation, T_ego_cam.as_quat())
 
     out: dict[str, list] = {t: [] for t in TOPICS}
     for i, t in enumerate(fr.t_ns.tolist()):
-        if ok[i]:
-            out["/mimic/tf"].append((t, fm.frame_transforms([
-                fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]),
-                                   quat_from_yaw(st["yaw"][i])),
-                fm.frame_transform(t, fr.ego, fr.camera, *cam_tf)]).SerializeToString()))
-            pts = ego_future[i][valid[i]]
-            if len(pts) >= 2:
-                line = fm.line(_lift(pts, pal.lift_m), pal.truth, pal.line_m)
-                out["/mimic/future"].append((t, fm.scene_update([fm.entity(
-                    t, fr.ego, "future", [line], HOLD_S, {"horizon_s": f"{(len(pts) - 1) * FUTURE_STEP_S:g}"})]
-                ).SerializeToString()))
+        if not ok[i]:
+            continue
+        tfs = [fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]),
+                                  quat_from_yaw(st["yaw"][i]))]
+        if cam_tf is not None:
+            tfs.append(fm.frame_transform(t, fr.ego, fr.camera, *cam_tf))
+        out["/mimic/tf"].append((t, fm.frame_transforms(tfs).SerializeToString()))
+        pts = ego_future[i][valid[i]]
+        if len(pts) >= 2:
+            line = fm.line(_lift(pts, pal.lift_m), pal.truth, pal.line_m)
+            out["/mimic/future"].append((t, fm.scene_update([fm.entity(
+                t, fr.ego, "future", [line], HOLD_S, {"horizon_s": f"{(len(pts) - 1) * FUTURE_STEP_S:g}"})]
+            ).SerializeToString()))
+    out.update(images)
+    if rows is not None:
+        _catalog_streams(out, log, rows, fr, pal)
+    if policy is not None:
+        _mode_scenes(out, log, policy, fr, pal)
+    skip = _optional(rows, policy) | (set() if fr.camera else set(IMAGE_TOPICS))
+    return {t: v for t, v in out.items() if v or t not in skip}
+
+
+def _image_streams(log, fr: _Frames, ego_future, valid, goal_at, rows, policy, pal: CompanionPalette) -> dict:
+    """The image annotation topics, one message per camera frame: the future (marks, goal, label) and the modes."""
+    camera, mount = log.camera, log.mount
+    st = fr.states
+    ok = st["valid"]
+    uv, seen = project_ego_ground(camera, mount, ego_future)
+    seen &= valid
+    marks = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
+    marks = marks[marks < uv.shape[1]]
+    goal_uv, goal_seen = _goal_pixels(rows, goal_at, st, camera, mount)
+    modes_uv = _mode_pixels(_modes_world(log, policy), in_effect(policy["t_ns"], fr.t_ns), st, camera, mount) \
+        if policy is not None else None
+    future, modes = [], []
+    for i, t in enumerate(fr.t_ns.tolist()):
+        stamp_ns = int(fr.stamp_ns[i])
         points = [fm.polyline_2d(uv[i, a:b], pal.truth, pal.line_px) for a, b in true_runs(seen[i]) if b - a >= 2]
         circles = [fm.circle_2d(uv[i, k], pal.truth, pal.mark_px) for k in marks if seen[i, k]]
         texts = []
@@ -289,15 +329,13 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
             if goal_seen[i]:
                 circles.append(fm.circle_2d(goal_uv[i], pal.goal, pal.mark_px * 1.5))
             texts.append(fm.text_2d(LABEL_AT_PX, _label_text(rows, g), pal.text, pal.text_background, pal.text_px))
-        out["/mimic/image/future"].append((t, fm.image_annotations(int(fr.stamp_ns[i]), points, circles, texts)
-                                          .SerializeToString()))
+        future.append((t, fm.image_annotations(stamp_ns, points, circles, texts).SerializeToString()))
         if modes_uv is not None and ok[i]:
-            out["/mimic/image/modes"].append((t, _mode_annotations(modes_uv[i], pal, int(fr.stamp_ns[i]))))
-    if rows is not None:
-        _catalog_streams(out, log, rows, fr, pal)
+            modes.append((t, _mode_annotations(modes_uv[i], pal, stamp_ns)))
+    out = {"/mimic/image/future": future}
     if policy is not None:
-        _mode_scenes(out, log, policy, fr, pal)
-    return {t: v for t, v in out.items() if v or t not in _optional(rows, policy)}
+        out["/mimic/image/modes"] = modes
+    return out
 
 
 def _optional(rows, policy) -> set[str]:

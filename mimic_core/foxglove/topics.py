@@ -18,6 +18,10 @@ TOPICS: dict[str, str] = {
 #: the topics written with a catalog / with predictions only
 CATALOG_TOPICS = ("/mimic/goal", "/mimic/curation", "/mimic/events")
 PREDICTION_TOPICS = ("/mimic/modes", "/mimic/image/modes")
+#: the topics written only for a log with a camera
+IMAGE_TOPICS = ("/mimic/image/future", "/mimic/image/modes")
+#: the time base of a log without a camera: its trajectory's samples, at most this often (Hz)
+NO_CAMERA_RATE_HZ = 20.0
 
 #: the JSON topic's schema (jsonschema): one message per catalog sample
 CURATION_SCHEMA = {

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ from clihelpers import assert_one_line_error, check_help_and_example, run, viz_h
 
 from mimic_core.foxglove import TOPICS
 
+EXTERNAL = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "external-mcap").resolve()
+EXTERNAL_FILES = sorted(EXTERNAL.glob("*.mcap")) if EXTERNAL.is_dir() else []
 BASE_TOPICS = {"/mimic/tf", "/mimic/future", "/mimic/image/future"}
 CATALOG_TOPICS = {"/mimic/goal", "/mimic/curation", "/mimic/events"}
 MODE_TOPICS = {"/mimic/modes", "/mimic/image/modes"}
@@ -374,3 +377,34 @@ def test_abnormal_segments_are_warnings_in_the_events_and_the_image_label(capsys
     labels = dict(back["messages"]["/mimic/image/future"])
     assert "abnormal: spin_in_place" in labels[t[12]].texts[0].text
     assert "abnormal" not in labels[t[25]].texts[0].text
+
+
+def test_a_log_without_a_camera_gets_transforms_and_the_future_at_its_poses(capsys, tmp_path):
+    from mimic_core.io import LogWriter
+
+    log = tmp_path / "poses.mcap"
+    t0, n = 1_700_000_000_000_000_000, 150  # 3 s of odometry at 50 Hz, driving along x at 1 m/s
+    with LogWriter(log) as w:
+        for k in range(n):
+            w.write_odometry(t0 + k * 20_000_000, x=0.02 * k, y=0.0, yaw=0.0, v=1.0, w=0.0)
+    out = tmp_path / "poses.companion.mcap"
+    rc, stdout, err = run(capsys, "export-foxglove", log, "--out", out, "--json")
+    assert rc == 0, err
+    assert "Traceback" not in err
+    back = read_companion(out)
+    assert set(back["channels"]) == {"/mimic/tf", "/mimic/future"}  # nothing to annotate without a camera
+    t = np.array([m[0] for m in back["messages"]["/mimic/tf"]])
+    assert t[0] == t0 and t[-1] <= t0 + (n - 1) * 20_000_000 and np.all(np.diff(t) == 60_000_000)  # <= 20 Hz
+    (only,) = back["messages"]["/mimic/tf"][0][1].transforms
+    assert (only.parent_frame_id, only.child_frame_id) == ("world", "base_link")
+    assert json.loads(stdout)["frame_ids"]["camera"] == ""
+
+
+@pytest.mark.skipif(not EXTERNAL_FILES, reason=f"no external MCAP files in {EXTERNAL}")
+@pytest.mark.parametrize("path", EXTERNAL_FILES, ids=lambda p: p.name)
+def test_other_writers_logs_without_poses_are_one_line_errors(capsys, path, tmp_path):
+    out = tmp_path / "x.companion.mcap"
+    rc, _out, err = run(capsys, "export-foxglove", path, "--out", out)
+    assert rc == 1
+    assert_one_line_error(err, path)
+    assert "no pose or GPS" in err and not out.exists()
