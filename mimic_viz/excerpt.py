@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
+
 # the future and its projection live in mimic_core (the Foxglove export draws them too); re-exported here
 from mimic_core.io.futures import (  # noqa: F401
     FUTURE_HORIZON_S,

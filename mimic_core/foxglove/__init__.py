@@ -15,4 +15,4 @@ from mimic_core.foxglove.export import CompanionResult, export_companion
 from mimic_core.foxglove.palette import DEFAULT_PALETTE, CompanionPalette
 from mimic_core.foxglove.topics import TOPICS
 
-__all__ = ["CompanionPalette", "CompanionResult", "DEFAULT_PALETTE", "TOPICS", "export_companion"]
+__all__ = ["DEFAULT_PALETTE", "TOPICS", "CompanionPalette", "CompanionResult", "export_companion"]

@@ -146,7 +146,7 @@ def test_a_log_alone_gives_transforms_the_future_and_its_annotations(capsys, cli
 
 
 def test_times_lie_in_the_log_and_annotations_pair_with_the_camera_frames(plain, cli_log, opened):
-    frame_t, frame_stamp, camera_ids = camera_truth(cli_log)
+    frame_t, frame_stamp, _ids = camera_truth(cli_log)
     assert len(frame_t) == 320
     for topic, msgs in plain["messages"].items():
         t = np.array([m[0] for m in msgs])
@@ -159,7 +159,7 @@ def test_times_lie_in_the_log_and_annotations_pair_with_the_camera_frames(plain,
 
 def test_transforms_place_the_robot_and_the_camera_in_the_logs_frames(plain, cli_log, opened):
     _t, _s, camera_ids = camera_truth(cli_log)
-    assert camera_ids == {"camera_front"}
+    assert camera_ids == {"camera_front"}  # the log's own camera frame, which the transform's child names
     tf = plain["messages"]["/mimic/tf"]
     assert len(tf) == 320
     st = opened.frames.states
@@ -271,7 +271,7 @@ def test_predictions_add_the_modes_coloured_by_score(full, policy, opened):
     from mimic_core.eval.contract import read_predictions, read_samples
     from mimic_viz import style
 
-    files, frames = policy
+    files, _frames = policy
     assert MODE_TOPICS <= set(full["channels"])
     samples = read_samples(files.samples)
     final = read_predictions(files.predictions, samples, heads=["final"], max_modes=6).heads["final"]
