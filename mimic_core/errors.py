@@ -53,6 +53,10 @@ class ShapeError(MimicError, ValueError):
     """An array has the wrong shape or dtype at a public boundary."""
 
 
+class MissingDependencyError(MimicError):
+    """A feature asked for needs an optional extra that is not installed; the message says which."""
+
+
 class LogWarning(UserWarning):
     """Damage or oddity in a log that the reader recovered from."""
 

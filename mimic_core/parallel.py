@@ -14,7 +14,9 @@ a caller sees them wherever the work ran.
 Where the work runs is a :class:`Backend`: ``serial`` (this process) and
 ``process`` (spawned worker processes, so no state leaks in from the
 parent) are built in; :func:`register_backend` adds others (a cluster
-scheduler, say) under a name that ``map_logs(..., backend=NAME)`` selects.
+scheduler, say) under a name that ``map_logs(..., backend=NAME)`` selects;
+``ray`` (:mod:`mimic_core.parallel_ray`, the optional extra) registers itself
+when first named.
 
 Example::
 
@@ -25,10 +27,17 @@ Example::
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib
 import multiprocessing as mp
 import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Generic, Iterable, Iterator, Protocol, Sequence, TypeVar
+from typing import (
+    Any,
+    Generic,
+    Protocol,
+    TypeVar,
+)
 
 from mimic_core.errors import ConfigError, MimicError
 
@@ -130,6 +139,8 @@ class ProcessBackend:
 
 
 _BACKENDS: dict[str, Callable[[], Backend]] = {"serial": SerialBackend, "process": ProcessBackend}
+#: backends of optional extras: their module is imported (and registers itself) when first named
+_LAZY_BACKENDS = {"ray": "mimic_core.parallel_ray"}
 
 
 def register_backend(name: str, factory: Callable[[], Backend]) -> None:
@@ -142,9 +153,12 @@ def _backend(spec: str | Backend | None, workers: int, n: int) -> Backend:
         spec = "process" if workers > 1 and n > 1 else "serial"
     if not isinstance(spec, str):
         return spec
+    if spec not in _BACKENDS and spec in _LAZY_BACKENDS:
+        importlib.import_module(_LAZY_BACKENDS[spec])
     factory = _BACKENDS.get(spec)
     if factory is None:
-        raise ConfigError(f"worker backend must be one of {sorted(_BACKENDS)}, got {spec!r}")
+        raise ConfigError(f"worker backend must be one of {sorted(set(_BACKENDS) | set(_LAZY_BACKENDS))}, "
+                          f"got {spec!r}")
     return factory()
 
 

@@ -40,8 +40,9 @@ for _name in COMMANDS:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from mimic_viz.commands._common import run_app
+    from mimic_viz.commands._ray import fill_optional_ray_address
 
-    return run_app(app, sys.argv[1:] if argv is None else argv)
+    return run_app(app, fill_optional_ray_address(sys.argv[1:] if argv is None else list(argv)))
 
 
 if __name__ == "__main__":  # pragma: no cover

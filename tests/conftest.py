@@ -20,3 +20,13 @@ def two_log_catalog(tmp_path_factory):
         simulate_logs(d / "logs", 2, 60.0, seed=2, size=(64, 36))
         curate([d / "logs"], d / "catalog.parquet")
     return d / "catalog.parquet"
+
+
+@pytest.fixture(scope="session")
+def local_ray():
+    """A local Ray with 2 CPUs for the whole session (starting one costs seconds), shut down at its end;
+    `--ray` without an address, and ``backend="ray"``, use it instead of starting their own."""
+    from mimic_core.parallel_ray import ray_session
+
+    with ray_session(num_cpus=2) as backend:
+        yield backend

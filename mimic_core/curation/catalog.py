@@ -168,8 +168,12 @@ def _curate_one(args) -> pl.DataFrame:
 
 
 def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
-           workers: int = 1, progress: Callable[[str], None] | None = None) -> CurateResult:
-    """Curate many logs into ``out`` (parquet); see module docstring."""
+           workers: int = 1, progress: Callable[[str], None] | None = None, backend=None) -> CurateResult:
+    """Curate many logs into ``out`` (parquet); see module docstring.
+
+    backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`: ``process``, ``ray``, a
+    :class:`~mimic_core.parallel.Backend`; default: worker processes when ``workers > 1``).
+    """
     from mimic_core.io.hashing import content_hash
 
     cfg = cfg or CurationConfig()
@@ -211,7 +215,7 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         else:
             todo.append((p, cfg, h))
     frames: list[pl.DataFrame] = []
-    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0])):
+    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0]), backend=backend):
         name = str(o.item[0])
         if o.ok:
             res.processed.append(name)

@@ -287,10 +287,11 @@ def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> 
 
 def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str | os.PathLike] | None = None,
            workers: int = 1, limit: int | None = None,
-           progress: Callable[[str, int], None] | None = None) -> ExpandResult:
+           progress: Callable[[str, int], None] | None = None, backend=None) -> ExpandResult:
     """Expand a catalog into ``out`` (resumable; atomic outputs; per-window failures reported and skipped).
 
     logs: where to find the catalog's logs (default: the catalog's folder);
+    backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`; e.g. ``ray``);
     progress(log name, windows done in it) after each log.
     """
     cfg = cfg or ExpandConfig()
@@ -318,7 +319,7 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
         if progress is not None:
             progress(name, len({r["t_ns"] for r in rws}))
 
-    for o in map_logs(_expand_log, tasks, workers, name=lambda task: str(task[0])):
+    for o in map_logs(_expand_log, tasks, workers, name=lambda task: str(task[0]), backend=backend):
         if o.ok:
             collect(o.value)
         else:  # the log's worker failed outside any one window

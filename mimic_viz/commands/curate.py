@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP
 
 
 def register(app: typer.Typer) -> None:
@@ -22,25 +23,34 @@ def curate_cmd(
     inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...",
                                       help="MCAP files or folders of them (searched recursively)."),
     out: Path = typer.Option(..., "--out", help="Catalog to write (parquet)."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
+    workers: int = typer.Option(None, "--workers", min=1, help=WORKERS_HELP),
+    ray: str = typer.Option(None, "--ray", metavar="[ADDRESS]", help=RAY_HELP),
     straight_keep: float = typer.Option(0.35, "--straight-keep", help="Fraction of straight samples kept."),
     seed: int = typer.Option(0, "--seed", help="Seed of goals, balancing and splits."),
     audit: bool = typer.Option(False, "--audit", help="Score labels against the simulator's /sim/truth."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
     from mimic_core.errors import MimicError
     from mimic_core.io.discover import find_logs
+    from mimic_viz.commands._ray import per_log_backend
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))
-    with Progress(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+    with per_log_backend(ray, workers) as (backend, n_workers), \
+            Progress(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                     TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
         task = prog.add_task("", total=total)
-        res = curate(inputs, out, cfg, workers=workers,
+        res = curate(inputs, out, cfg, workers=n_workers, backend=backend,
                      progress=lambda name: prog.update(task, advance=1, description=name))
     if res.failed and not res.processed and not res.skipped:  # nothing could be curated: an error, exit 1
         if len(res.failed) == 1:

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP
 
 
 def register(app: typer.Typer) -> None:
@@ -37,14 +38,22 @@ def expand_cmd(
     limit: int = typer.Option(None, "--limit", min=1, help="At most this many windows."),
     size: str = typer.Option("256x256", "--size", help="Output image size WxH."),
     no_fuse: bool = typer.Option(False, "--no-fuse", help="Do not fuse neighbour frames into disocclusions."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes (one log each)."),
+    workers: int = typer.Option(None, "--workers", min=1, help=WORKERS_HELP + " One log each."),
+    ray: str = typer.Option(None, "--ray", metavar="[ADDRESS]", help=RAY_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     from mimic_core.expansion.dataset import ExpandConfig, eligible_rows, expand
     from mimic_core.expansion.synth import SynthConfig
     from mimic_core.parsing import parse_list, parse_size
+    from mimic_viz.commands._ray import per_log_backend
 
     synth = SynthConfig(size=parse_size(size, what="--size"), depth=depth, **({"fuse": ()} if no_fuse else {}))
     cfg = ExpandConfig(alphas=parse_list(alpha, float, what="--alpha"), styles=parse_list(relight, what="--relight"),
@@ -53,10 +62,11 @@ def expand_cmd(
     if limit is not None:
         rows = rows.head(int(limit))
     n_logs = rows["log"].n_unique() if len(rows) else 0
-    with Progress(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+    with per_log_backend(ray, workers) as (backend, n_workers), \
+            Progress(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                     TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
         task = prog.add_task("", total=n_logs)
-        res = expand(catalog, out, cfg, logs=logs or None, workers=workers, limit=limit,
+        res = expand(catalog, out, cfg, logs=logs or None, workers=n_workers, limit=limit, backend=backend,
                      progress=lambda name, n: prog.update(task, advance=1, description=f"{name} ({n} windows)"))
     for name, t, why in res.failed:
         warn(f"{name} t={t}: {why}")

@@ -60,3 +60,50 @@ def test_the_audit_is_printed_as_a_confusion_table(capsys, tmp_path, cli_log):
     assert rc == 0, err
     assert "audit over 1 logs, 80 samples: behaviour accuracy" in out
     assert "confusion (rows: truth, columns: curated)" in out and "turn_left" in out
+
+
+def test_on_ray_the_catalog_is_the_process_pools_and_a_damaged_log_is_listed_and_skipped(capsys, tmp_path, cli_log,
+                                                                                         local_ray):
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    data = cli_log.read_bytes()
+    (logs / "log_000.mcap").write_bytes(data)
+    (logs / "log_001.mcap").write_bytes(data)
+    (logs / "log_002.mcap").write_bytes(data[: len(data) // 20])  # cut at 5%: no camera frame left
+    pool, on_ray = tmp_path / "pool.parquet", tmp_path / "ray.parquet"
+    rc, out, err = run(capsys, "curate", logs, "--out", pool, "--workers", "2", "--json")
+    assert rc == 0, err
+    rc, out, err = run(capsys, "curate", logs, "--ray", "--out", on_ray, "--json")  # --ray without an address
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["processed"] == 2 and [f["log"] for f in d["failed"]] == ["log_002.mcap"]
+    assert "no camera" in d["failed"][0]["error"]
+    # the damage the Ray task met is shown here, once, and so is the skipped log
+    assert sum("log_002.mcap: file is truncated" in ln for ln in err.splitlines()) == 1, err
+    assert any(ln.startswith("warning: skipped log_002.mcap: ") for ln in err.splitlines()), err
+    assert pl.read_parquet(on_ray).equals(pl.read_parquet(pool))
+    rc, out, err = run(capsys, "curate", logs, "--out", on_ray, "--ray", "--workers", "1", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["processed"] == 0 and d["skipped_unchanged"] == 2 and len(d["failed"]) == 1
+
+
+def test_ray_not_installed_is_one_error_line(capsys, tmp_path, cli_log, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # what `import ray` meets without the extra
+    rc, out, err = run(capsys, "curate", cli_log, "--out", tmp_path / "c.parquet", "--ray", "head:6379")
+    assert rc == 1 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --ray needs Ray") and "mimic-toolkit[ray]" in lines[0], err
+    assert not (tmp_path / "c.parquet").exists()
+
+
+def test_a_bare_ray_flag_never_takes_a_log_path_as_its_address():
+    from mimic_viz.commands._ray import fill_optional_ray_address as fill
+
+    assert fill(["curate", "--ray", "logs", "--out", "c"]) == ["curate", "--ray", "local", "logs", "--out", "c"]
+    assert fill(["curate", "logs", "--out", "c", "--ray"]) == ["curate", "logs", "--out", "c", "--ray", "local"]
+    assert fill(["curate", "--ray", "--workers", "2"]) == ["curate", "--ray", "local", "--workers", "2"]
+    for address in ("10.0.0.5:6379", "ray://head.example:10001", "auto"):
+        assert fill(["curate", "--ray", address, "logs"]) == ["curate", "--ray", address, "logs"]

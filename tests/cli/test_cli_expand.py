@@ -63,3 +63,31 @@ def test_text_output_is_one_summary_line(capsys, tmp_path, cli_catalog):
                           "--alpha", "0.2", "--limit", "1")
     assert rc == 0, err
     assert stdout.strip() == f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed"
+
+
+def test_on_ray_the_index_and_samples_are_the_process_pools(capsys, tmp_path, cli_log, local_ray):
+    from mimic_core.curation import curate
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    data = cli_log.read_bytes()
+    for name in ("log_000.mcap", "log_001.mcap", "log_002.mcap"):
+        (logs / name).write_bytes(data)
+    catalog = tmp_path / "catalog.parquet"
+    assert not curate([logs], catalog).failed
+    (logs / "log_002.mcap").write_bytes(data[: len(data) // 20])  # damaged after curation: no frame left
+    args = ("expand", catalog, "--size", "32x32", "--no-fuse", "--alpha", "0.2", "--every", "4", "--json")
+    rc, out, err = run(capsys, *args, "--out", tmp_path / "pool", "--workers", "2")
+    assert rc == 0, err
+    pool = json.loads(out)
+    rc, out, err = run(capsys, *args, "--out", tmp_path / "ray", "--ray")
+    assert rc == 0, err
+    on_ray = json.loads(out)
+    assert on_ray["ok"] == pool["ok"] > 0 and on_ray["skip_reasons"] == pool["skip_reasons"]
+    assert {f["log"] for f in on_ray["failed"]} == {"log_002.mcap"} and on_ray["failed"] == pool["failed"]
+    a = pl.read_parquet(tmp_path / "ray" / "index.parquet").drop("path").sort("id")
+    b = pl.read_parquet(tmp_path / "pool" / "index.parquet").drop("path").sort("id")
+    assert a.equals(b)
+    for rel in pl.read_parquet(tmp_path / "pool" / "index.parquet").drop_nulls("path")["path"]:
+        x, y = np.load(tmp_path / "pool" / rel), np.load(tmp_path / "ray" / rel)
+        assert set(x.files) == set(y.files) and all(np.array_equal(x[k], y[k]) for k in x.files)
