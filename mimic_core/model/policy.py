@@ -76,9 +76,12 @@ class MimicPolicy(nn.Module):
     # -- the model ---------------------------------------------------------------------------------
 
     def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
-                mask_tokens: bool | None = None, all_layers: bool = True) -> PolicyOutput:
+                mask_tokens: bool | None = None, all_layers: bool = True,
+                token_mask: torch.Tensor | None = None) -> PolicyOutput:
         """Batch -> :class:`PolicyOutput`. Tokens are masked when ``mask_tokens`` (default: in
-        training mode), drawn from ``generator`` (default: torch's global RNG).
+        training mode), drawn from ``generator`` (default: torch's global RNG), unless the caller
+        hands the ``token_mask`` (B, N) bool itself (a distributed run draws the whole batch's on
+        every rank and gives each rank its rows, so the masks are a single process's).
 
         With a frozen backbone the batch may carry the backbone's outputs instead of images
         (``backbone_global`` (B, T_h, Dg) and ``backbone_patches`` (B, Dp, h, w) of the current
@@ -91,8 +94,7 @@ class MimicPolicy(nn.Module):
             coarse, fine = self.encode_history(batch["images"])
         if mask_tokens is None:
             mask_tokens = self.training
-        token_mask = None
-        if mask_tokens and (self.config.goal_mask_p > 0 or self.config.token_mask_p > 0):
+        if token_mask is None and mask_tokens and (self.config.goal_mask_p > 0 or self.config.token_mask_p > 0):
             token_mask = draw_token_mask(coarse.shape[0], self.config, generator, device=coarse.device)
         return self.decode(coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"],
                            token_mask, all_layers=all_layers)

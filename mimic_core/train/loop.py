@@ -28,6 +28,12 @@ With a frozen backbone (``cpu-small``) and images that never change (no
 relighting, no expansions) the run trains on the backbone's cached per-frame
 outputs (:mod:`.feature_cache`, computed once per log): the same outputs, about
 25x faster steps on a CPU.
+
+Under torchrun (``torchrun --nproc-per-node N -m mimic_core.train``) the same
+loop trains data-parallel (:mod:`.distributed`): each process takes its share
+of every global batch, gradients are averaged by DistributedDataParallel,
+only rank 0 writes the run directory, and the weights match a single
+process's for the same global batch (``batch_size`` is the global batch).
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ import torch
 
 from mimic_core.errors import ConfigError
 from mimic_core.io.atomic import atomic_write_text
+from mimic_core.train import distributed as dist_
 from mimic_core.train.errors import TrainError
 
 #: settings a resumed run may change (how it runs, not what it computes; another device or thread
@@ -415,6 +422,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     device = resolve_device(cfg.device)
+    ctx = dist_.setup(device.type)  # a single process outside torchrun
+    device = dist_.device_of(ctx, device)
+    dist_.check_batch_size(ctx, cfg.batch_size)
     model_cfg = cfg.model_config()
 
     # data: the catalog's training and validation splits, frames from the per-log cache
@@ -422,10 +432,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
                                     corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
                                     relight=cfg.relight, sample_weights=cfg.sample_weights)
     common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
-    train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
-    val_ds = PolicyDataset(cfg.catalog, "val", replace(data_cfg, relight=False, corrective_ratio=0.0),
-                           rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed)
-                           .sort("log", "t_ns"), **common)
+    with dist_.main_first(ctx):  # rank 0 builds the frame caches, the others then read them
+        train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
+        val_ds = PolicyDataset(cfg.catalog, "val", replace(data_cfg, relight=False, corrective_ratio=0.0),
+                               rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed)
+                               .sort("log", "t_ns"), **common)
     if train_ds.n_regular == 0:
         raise TrainError(f"{cfg.catalog}: the train split has no kept samples")
 
@@ -436,6 +447,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
         anchors = Anchors.load(cfg.anchors)
     else:
         anchors = training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
+    dist_.broadcast_anchors(ctx, anchors)
 
     # model and optimizer, seeded
     torch.manual_seed(cfg.seed)
@@ -446,23 +458,27 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     step, (window_loss, window_n) = load_state(previous, policy, opt, mask_gen) if resume else (0, (0.0, 0))
     features = use_backbone_cache(cfg, model_cfg, train_ds)
     if features:
-        attach_backbone_features(policy, (train_ds, val_ds), cache_progress)
+        with dist_.main_first(ctx):
+            attach_backbone_features(policy, (train_ds, val_ds), cache_progress)
+    model = dist_.wrap_model(ctx, policy, device)  # DDP under torchrun; ``policy`` is what is saved
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    if not resume:
+    if not resume and ctx.is_main:
         anchors.save(run_dir / "anchors.safetensors")
         atomic_write_text(run_dir / "run.json", json.dumps({
             "train_config": cfg.to_dict(), "model_config": model_cfg.to_dict(),
             "config_hash": model_cfg.config_hash(), "train_data": train_ds.describe(),
-            "val_data": val_ds.describe(), "backbone_features_cached": features}, indent=1, default=str))
-    log = MetricsLog(run_dir, step)
+            "val_data": val_ds.describe(), "backbone_features_cached": features, "processes": ctx.world},
+            indent=1, default=str))
+    log = MetricsLog(run_dir, step) if ctx.is_main else None
     extra = {"split_info": train_ds.split_info.to_dict(), "catalog_hash": train_ds.catalog_hash,
              "data_config": data_cfg.to_dict(), "train_config": cfg.to_dict()}
 
     sampler = StepSampler(train_ds.n_regular, train_ds.n_corrective, cfg.batch_size,
                           corrective_ratio=data_cfg.corrective_ratio, seed=cfg.seed, start_step=step,
                           steps=cfg.max_steps - step)
-    loader = iter(DataLoader(train_ds, batch_sampler=sampler, collate_fn=collate, num_workers=cfg.workers,
+    batches = dist_.DistributedStepSampler(sampler, ctx) if ctx.enabled else sampler
+    loader = iter(DataLoader(train_ds, batch_sampler=batches, collate_fn=collate, num_workers=cfg.workers,
                              persistent_workers=cfg.workers > 0, generator=torch.Generator().manual_seed(0)))
     val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, shuffle=False, collate_fn=collate, num_workers=0)
 
@@ -474,7 +490,12 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
             lr = get_lr(step, cfg)
             for group in opt.param_groups:
                 group["lr"] = lr
-            loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen, cfg.grad_clip)
+            if ctx.enabled:
+                loss = dist_.ddp_train_step(ctx, model, policy, get_batch(loader, device), anchors, model_cfg, opt,
+                                            mask_gen, cfg.grad_clip, step, cfg.seed, cfg.batch_size)
+            else:
+                loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen,
+                                  cfg.grad_clip)
             step += 1
 
             window_loss += loss
@@ -489,15 +510,17 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
                        "train_loss": window_loss / window_n, "samples_per_s": sps}
                 metrics["samples_per_s"] = sps
                 window_loss, window_n, window_t, speed_n = 0.0, 0, now, 0
-            if len(val_ds) and (step % cfg.eval_interval == 0 or step == cfg.max_steps):
+            if ctx.is_main and len(val_ds) and (step % cfg.eval_interval == 0 or step == cfg.max_steps):
                 val = estimate_loss(policy, val_loader, anchors, model_cfg, device)
                 metrics.update(val)
                 row = {**(row or {"step": step, "elapsed_s": round(time.perf_counter() - t_start, 3), "lr": lr}),
                        **val}
                 window_t, speed_n = time.perf_counter(), 0  # validation time is not training throughput
-            if row is not None:
+            if row is not None and log is not None:
                 log.write(row)
-            if step % cfg.ckpt_interval == 0 or step == cfg.max_steps:
+            if (step % cfg.ckpt_interval == 0 or step == cfg.max_steps) and not ctx.is_main:
+                last_ckpt = ckpt_root / f"step_{step:06d}"  # written by rank 0
+            elif step % cfg.ckpt_interval == 0 or step == cfg.max_steps:
                 last_ckpt = save_state(ckpt_root, step, policy, anchors, opt, mask_gen,
                                        {**extra, "step": step, "metrics": _finite(metrics)}, cfg.keep_checkpoints,
                                        (window_loss, window_n))
@@ -506,7 +529,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
             if on_step is not None:
                 on_step(step)
     finally:
-        log.close()
+        if log is not None:
+            log.close()
+    dist_.barrier(ctx)  # every rank returns once rank 0's last checkpoint is complete
     return TrainResult(run_dir, step, last_ckpt, _finite(metrics), time.perf_counter() - t_start)
 
 

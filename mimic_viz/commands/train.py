@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, state, warn
 
 
 def register(app: typer.Typer) -> None:
@@ -14,7 +15,8 @@ def register(app: typer.Typer) -> None:
         "train",
         help="Train the policy on a catalog's train split (validation on its val split): AdamW, cosine "
         "schedule, TensorBoard + CSV scalars, safetensors checkpoints; --resume continues an interrupted "
-        "run from its last checkpoint. Frames come from a per-log cache built on first use.\n\n"
+        "run from its last checkpoint. Frames come from a per-log cache built on first use. --ddp N trains "
+        "data-parallel in N processes (torchrun; --batch-size is the global batch).\n\n"
         "Example: mimic train --preset cpu-small --catalog recordings/catalog.parquet --out runs/cpu "
         "--max-steps 1500",
     )(train_cmd)
@@ -48,6 +50,10 @@ def train_cmd(
     threads: int = typer.Option(None, "--threads", min=1, help="torch CPU threads (default: torch's)."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of weights, batches and masking."),
+    ddp: int = typer.Option(None, "--ddp", min=1, metavar="N",
+                            help="Train in N processes on this machine with DistributedDataParallel (launched "
+                            "by torchrun; gloo on a CPU, nccl with --device cuda); the same results as one "
+                            "process for the same --batch-size, which must divide by N."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in RUN_DIR with its saved settings "
                                 "(only --max-steps, --workers, --threads, --device may change)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end (no progress bar)."),
@@ -76,6 +82,10 @@ def train_cmd(
                       eval_interval=eval_interval, ckpt_interval=ckpt_interval, seed=seed, workers=workers,
                       threads=threads, device=device)
     cfg.model_config()  # a bad preset fails before any work
+    if ddp is not None:
+        from mimic_core.train.launch import check_ddp
+
+        check_ddp(cfg, ddp)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
                   transient=True, disable=as_json) as bar:
@@ -97,16 +107,25 @@ def train_cmd(
                 info += f"  {m['samples_per_s']:.1f} samples/s"
             bar.update(tasks["train"], completed=m["step"], info=info)
 
-        res = train(cfg, resume=resume, progress=on_progress, cache_progress=on_cache)
-    summary = {"run_dir": str(res.run_dir), "step": res.step, "checkpoint": str(res.checkpoint),
-               "wall_s": round(res.wall_s, 1), **{k: v for k, v in res.metrics.items() if k not in ("max_steps",)}}
+        if ddp is not None:
+            from mimic_core.train.launch import launch_ddp
+
+            echo = (lambda line: print(line, file=sys.stderr)) if state.debug else None
+            summary = launch_ddp(cfg, ddp, resume=resume, progress=on_progress, cache_progress=on_cache,
+                                 warn=warn, echo=echo)
+        else:
+            res = train(cfg, resume=resume, progress=on_progress, cache_progress=on_cache)
+            summary = {"run_dir": str(res.run_dir), "step": res.step, "checkpoint": str(res.checkpoint),
+                       "wall_s": round(res.wall_s, 1),
+                       **{k: v for k, v in res.metrics.items() if k not in ("max_steps",)}}
     if as_json:
         print_json(summary)
         return
     val = (f", val loss {summary['val_loss']:.4f}, val minADE_1s {summary['val_minade_1s']:.3f} m"
            if summary.get("val_loss") is not None else "")
-    print(f"{res.run_dir}: step {res.step}, train loss {summary.get('loss', float('nan')):.4f}{val}; "
-          f"checkpoint {res.checkpoint} ({res.wall_s:.0f} s)")
+    procs = f", {ddp} processes" if ddp is not None else ""
+    print(f"{summary['run_dir']}: step {summary['step']}, train loss {summary.get('loss', float('nan')):.4f}{val}; "
+          f"checkpoint {summary['checkpoint']} ({summary['wall_s']:.0f} s{procs})")
 
 
 def _overrides(pairs: list[str]) -> dict:
