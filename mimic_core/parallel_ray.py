@@ -35,6 +35,7 @@ import importlib
 import io
 import logging
 import os
+import socket
 from collections.abc import Iterator, Sequence
 from typing import Any
 
@@ -192,6 +193,19 @@ def _ray_cause(e: BaseException) -> BaseException:
     return cause if isinstance(cause, BaseException) else e
 
 
+def check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """ConfigError at once when a ``HOST:PORT`` head does not answer (Ray itself retries for minutes)."""
+    from mimic_core.errors import ConfigError
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "://" in address:
+        return  # auto, ray://...: Ray resolves those itself
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise ConfigError(f"--ray {address}: no Ray head answers there ({e.strerror or e})") from None
+
+
 @contextlib.contextmanager
 def ray_session(address: str | None = None, *, num_cpus: int | None = None) -> Iterator[RayBackend]:
     """Connect to Ray for a block, yielding a :class:`RayBackend`.
@@ -208,6 +222,7 @@ def ray_session(address: str | None = None, *, num_cpus: int | None = None) -> I
         if address is None:
             kw.update(address="local", num_cpus=num_cpus or os.cpu_count() or 1)
         else:
+            check_reachable(address)
             kw.update(address=address)
         try:
             ray.init(**kw)
@@ -226,4 +241,4 @@ def ray_session(address: str | None = None, *, num_cpus: int | None = None) -> I
 
 register_backend("ray", RayBackend)
 
-__all__ = ["RayBackend", "decode_outcome", "encode_value", "import_ray", "ray_session", "run_job"]
+__all__ = ["RayBackend", "check_reachable", "decode_outcome", "encode_value", "import_ray", "ray_session", "run_job"]

@@ -70,3 +70,17 @@ def test_without_ray_installed_the_error_is_one_line(monkeypatch):
         import_ray()
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith("--ray needs Ray") and "pip install 'mimic-toolkit[ray]'" in msg
+
+
+def test_an_address_where_no_head_answers_is_one_line():
+    import socket
+
+    from mimic_core.errors import ConfigError
+    from mimic_core.parallel_ray import check_reachable
+
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ConfigError, match=rf"^--ray 127.0.0.1:{port}: no Ray head answers there"):
+        check_reachable(f"127.0.0.1:{port}")  # refused at once, where ray.init would retry for minutes
+    check_reachable("auto")  # resolved by Ray itself
