@@ -38,7 +38,6 @@ from pathlib import Path
 
 from _common import figure, timer
 
-
 #: logs in the paper's dataset (CoS): 3,040 logs, about 50 hours, so about a minute each
 COS_LOGS = 3040
 
