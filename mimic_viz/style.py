@@ -162,6 +162,8 @@ MUTED_TEXT = _h("#616161")  # counts over the curation plot's bars
 ALL_SAMPLES = _h("#90A4AE")  # curation plot: every sample
 KEPT_SAMPLES = _h("#1E88E5")  # curation plot: the samples balancing kept
 LANE_BACKGROUND = _h("#E0E0E0")  # curation plot: a log's timeline lane
+WEB_GRID = _c(62, 66, 74)  # the web UI's ground grid: cells
+WEB_GRID_SECTION = _c(96, 102, 112)  # ... and every 5 m
 
 # -- line widths -------------------------------------------------------------------------------------
 
@@ -239,7 +241,23 @@ class ClipWidths:
         return max(self.min_thickness, int(round(2 * scale)))
 
 
+@dataclass(frozen=True)
+class WebWidths:
+    """Sizes in the web UI's 3-D scene (viser), metres: line thicknesses, point sizes, the goal's radius."""
+
+    path_m: float = 0.05
+    future_m: float = 0.08
+    mode_m: float = 0.04
+    best_mode_m: float = 0.09
+    anchor_m: float = 0.015
+    whatif_m: float = 0.07
+    cloud_point_m: float = 0.035
+    goal_radius_m: float = 0.18
+    frustum_m: float = 0.015
+
+
 RERUN = RerunWidths()
+WEB = WebWidths()
 PANEL = PanelWidths()
 CLIP = ClipWidths()
 

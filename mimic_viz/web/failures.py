@@ -1,0 +1,148 @@
+"""The failure browser: the policy's samples sorted by any error, filtered, one click from their frame.
+
+:class:`FailureTable` is the table logic (no viser): the per-sample errors
+(``--per-sample``, else computed from ``--predictions``), sorted by one of
+:data:`~mimic_core.eval.per_sample.RANKABLE_METRICS` (worst first, or best
+first), filtered by behaviour class, subset and split, each row placed in
+the served folder's log of its name (or marked not served).
+:class:`FailureBrowser` shows a page of rows as buttons; a click opens the
+row's log at its frame (:meth:`~mimic_viz.web.app.WebApp.jump_to`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.eval.per_sample import RANKABLE_METRICS
+from mimic_viz import style
+
+#: rows shown per page
+PAGE_ROWS = 8
+#: the filter value that keeps every row
+ALL = "all"
+FILTER_COLUMNS = ("behavior", "subset", "split")
+
+
+class FailureTable:
+    """The per-sample errors (polars, :data:`~mimic_core.eval.metrics.PER_SAMPLE_COLUMNS`) over a served folder.
+
+    ``served``: the served logs (paths relative to the folder); a row's
+    ``served_log`` is the one whose file name or stem is the row's ``log``
+    (None when the folder has no such log).
+    """
+
+    def __init__(self, errors, served: list[str]):
+        import polars as pl
+
+        by_name: dict[str, str] = {}
+        for rel in served:
+            p = Path(rel)
+            by_name.setdefault(p.name, rel)
+            by_name.setdefault(p.stem, rel)
+        names = errors["log"].to_list()
+        placed = [by_name.get(str(n).replace("\\", "/").rsplit("/", 1)[-1]) for n in names]
+        self.table = errors.with_columns(pl.Series("served_log", placed, dtype=pl.String))
+
+    def options(self, column: str) -> list[str]:
+        """The filter choices of ``column``: :data:`ALL` and its values, sorted (nulls left out)."""
+        values = self.table[column].drop_nulls().unique().sort().to_list()
+        return [ALL] + [str(v) for v in values]
+
+    def select(self, metric: str = "minFDE_1s", worst_first: bool = True, **filters: str):
+        """The rows with ``metric``, filtered (``behavior=``, ``subset=``, ``split=``; :data:`ALL` keeps
+        all), sorted by it (worst = largest first), with ``rank`` 1.. in that order."""
+        import polars as pl
+
+        from mimic_core.eval.contract import ContractError
+
+        if metric not in RANKABLE_METRICS:
+            raise ContractError("--metric", f"unknown metric {metric!r} (choose from {', '.join(RANKABLE_METRICS)})")
+        df = self.table.filter(pl.col(metric).is_not_null() & pl.col(metric).is_not_nan())
+        for column, value in filters.items():
+            if column not in FILTER_COLUMNS:
+                raise ContractError("filter", f"unknown column {column!r} (filters: {', '.join(FILTER_COLUMNS)})")
+            if value not in (None, ALL):
+                df = df.filter(pl.col(column) == value)
+        df = df.sort(metric, descending=worst_first, maintain_order=True)
+        return df.with_row_index("rank", offset=1)
+
+
+def row_label(row: dict, metric: str) -> str:
+    """A row's button text: rank, log, time, the metric."""
+    name = Path(str(row["log"])).stem
+    where = f"frame {row['frame']}" if row.get("frame") is not None else f"{int(row['t_ns'])} ns"
+    return f"#{row['rank']}  {name} · {where} · {metric} {row[metric]:.2f} m"
+
+
+class FailureBrowser:
+    """The "Failures" folder of the control panel (see the module docstring)."""
+
+    def __init__(self, app):
+        self.app = app
+        self.table = FailureTable(app.policy.errors, app.root.logs)
+        self.page = 0
+        self.rows: list[dict] = []
+        gui = app.server.gui
+        with gui.add_folder("Failures", order=2, expand_by_default=False):
+            self.metric = gui.add_dropdown("Sort by", RANKABLE_METRICS, initial_value="minFDE_1s")
+            self.order = gui.add_dropdown("Order", ("worst first", "best first"))
+            self.filters = {c: gui.add_dropdown(c.capitalize(), self.table.options(c)) for c in FILTER_COLUMNS}
+            self.summary = gui.add_html("")
+            self.buttons = [gui.add_button("", visible=False) for _ in range(PAGE_ROWS)]
+            self.pager = gui.add_button_group("Page", ("\u25c0 previous", "next \u25b6"))
+        for b, button in enumerate(self.buttons):
+            button.on_click(self._jump(b))
+        for handle in (self.metric, self.order, *self.filters.values()):
+            handle.on_update(lambda _e: self.refresh(reset_page=True))
+
+        @self.pager.on_click
+        def _(_event) -> None:
+            self.page += -1 if self.pager.value.startswith("\u25c0") else 1
+            self.refresh()
+
+        self.refresh(reset_page=True)
+
+    def current(self):
+        """The selected rows for the controls' values (a polars frame)."""
+        return self.table.select(self.metric.value, self.order.value == "worst first",
+                                 **{c: h.value for c, h in self.filters.items()})
+
+    def refresh(self, reset_page: bool = False) -> None:
+        df = self.current()
+        pages = max(1, -(-df.height // PAGE_ROWS))
+        self.page = 0 if reset_page else int(np.clip(self.page, 0, pages - 1))
+        start = self.page * PAGE_ROWS
+        self.rows = df.slice(start, PAGE_ROWS).to_dicts()
+        metric = self.metric.value
+        for button, row in zip(self.buttons, self.rows + [None] * PAGE_ROWS):
+            if row is None:
+                button.visible = False
+                continue
+            button.label = row_label(row, metric)
+            served = row["served_log"] is not None
+            button.disabled = not served
+            button.hint = f"open {row['served_log']} at this sample" if served else \
+                f"{row['log']} is not under the served folder"
+            button.visible = True
+        shown = f"{start + 1}\u2013{start + len(self.rows)}" if self.rows else "none"
+        self.summary.content = (f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
+                                f"{df.height} of {self.table.table.height} samples match · showing {shown} · "
+                                f"page {self.page + 1} / {pages}</div>")
+
+    def _jump(self, b: int):
+        def cb(_event) -> None:
+            self.open_row(b)
+
+        return cb
+
+    def open_row(self, b: int) -> None:
+        """Open row ``b`` of the current page at its frame."""
+        row = self.rows[b]
+        if row["served_log"] is None:
+            return
+        self.app.jump_to(row["served_log"], int(row["t_ns"]), None if row.get("frame") is None else int(row["frame"]))
+
+
+__all__ = ["ALL", "FILTER_COLUMNS", "PAGE_ROWS", "FailureBrowser", "FailureTable", "row_label"]

@@ -1,0 +1,195 @@
+"""The control panel: the log picker, the camera image, what the frame is, playback, the layers.
+
+:class:`ControlPanel` builds the GUI once per server and calls the
+:class:`~mimic_viz.web.app.WebApp`'s methods from its callbacks; the app
+calls back :meth:`log_opened`, :meth:`show_frame`, :meth:`show_playing` and
+:meth:`show_layer` so the controls always say what is shown (whoever changed
+it: a click, playback, a test, the failure browser). :func:`frame_info_html`
+is the frame's summary (time, behaviour, abnormal flags, the sample's
+errors), plain HTML coloured from :mod:`mimic_viz.style`.
+"""
+
+from __future__ import annotations
+
+import html
+
+from mimic_viz import style
+from mimic_viz.web.layers import LAYERS
+
+#: playback speeds offered (times the log's own rate)
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
+#: a box around the summary, in the panel's dark theme
+_BOX = "font-size:0.85em;line-height:1.5;padding:0.4em 0.6em;border-radius:6px;background:{bg}"
+
+
+def _chip(text: str, color) -> str:
+    """A small label with a coloured dot (``color`` a :class:`~mimic_viz.style.Color`)."""
+    return (f'<span style="white-space:nowrap"><span style="color:{color.hex}">&#9679;</span> '
+            f"{html.escape(text)}</span>")
+
+
+def _abnormal(lab: dict) -> tuple[str, object]:
+    kind = lab.get("abnormal_kind")
+    if kind:
+        return str(kind), style.label_color(style.ABNORMAL_COLORS, str(kind))
+    if lab.get("abnormal"):
+        return "abnormal", style.UNKNOWN_LABEL
+    return "normal", style.ABNORMAL_COLORS["normal"]
+
+
+def frame_info_html(scene, i: int) -> str:
+    """The summary of frame ``i`` of a :class:`~mimic_viz.web.logscene.LogScene` as HTML.
+
+    Always the time and frame; the behaviour and abnormal flags where the
+    catalog or the simulator's truth has them; the kept flag of the
+    catalog; the current sample's errors where the policy's are given.
+    """
+    t = scene.seconds(i)
+    n = len(scene)
+    v = scene.speed(i)
+    head = f"<b>{t:7.2f} s</b> &nbsp;·&nbsp; frame {i + 1} / {n}"
+    if scene.has_camera:
+        head += f" (camera frame {scene.frame_number(i)})"
+    if v == v:  # not NaN
+        head += f" &nbsp;·&nbsp; {v:.2f} m/s"
+    rows = [head]
+    labels = scene.labels(i)
+    for src, title in (("curated", "catalog"), ("truth", "truth")):
+        lab = labels.get(src)
+        if not lab:
+            continue
+        beh = lab.get("behavior") or "unknown"
+        kind, kcolor = _abnormal(lab)
+        parts = [_chip(beh, style.label_color(style.BEHAVIOR_COLORS, beh)), _chip(kind, kcolor)]
+        if src == "curated" and lab.get("keep") is not None:
+            keep = "kept" if lab["keep"] else "dropped"
+            parts.append(_chip(keep, style.KEEP_COLORS[keep]))
+        rows.append(f"{title}: " + " &nbsp; ".join(parts))
+    if not labels:
+        rows.append('<span style="opacity:0.7">no labels: serve with --catalog for the curation\'s</span>')
+    err = scene.errors(i)
+    if err is not None:
+        bits = [f"{m} {err[m]:.2f} m" for m in ("minADE_1s", "minFDE_1s") if err.get(m) is not None]
+        if err.get("tp_1s") is not None:
+            bits.append("TP at 1 s" if err["tp_1s"] else "no TP at 1 s")
+        rows.append(f"sample {html.escape(str(err['sample_id']))}: " + " · ".join(bits))
+    elif scene.modes(i) is not None:
+        rows.append(f"sample {html.escape(scene.modes(i).sample_id)}")
+    return f'<div style="{_BOX.format(bg=style.INSET_BACKGROUND.hex)}">' + "<br>".join(rows) + "</div>"
+
+
+def legend_html(scene) -> str:
+    """What the colours in the scene mean (only the layers this log can show)."""
+    items = [("driven path", style.ODOMETRY), ("ground truth (8 s)", style.TRUTH), ("robot", style.EGO)]
+    if scene.excerpt.has_catalog:
+        items.append(("goal", style.GOAL))
+    if scene.policy is not None and scene.policy.final is not None:
+        items += [("best mode", style.BEST_MODE), ("other modes", style.MODE_RAMP_LOW)]
+    items += [("what-if history", style.PERTURBED_HISTORY), ("recovery label", style.RECOVERY)]
+    return '<div style="font-size:0.8em;line-height:1.6">' + " &nbsp; ".join(_chip(t, c) for t, c in items) + "</div>"
+
+
+class ControlPanel:
+    """The GUI of one :class:`~mimic_viz.web.app.WebApp` (see the module docstring)."""
+
+    def __init__(self, app):
+        self.app = app
+        gui = app.server.gui
+        self._muted = False
+        with gui.add_folder("Log", order=0):
+            self.log_picker = gui.add_dropdown("Log", app.root.logs, initial_value=app.root.initial,
+                                               hint="the .mcap files under the served folder")
+            self.image = gui.add_image(blank_image(), label="camera", format="jpeg", jpeg_quality=85)
+            self.info = gui.add_html("")
+            self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
+            buttons = gui.add_button_group("Playback", ("\u25c0 back", "play", "pause", "fwd \u25b6"))
+            self.playback = buttons
+            self.speed = gui.add_dropdown("Speed", [f"{s:g}x" for s in SPEEDS], initial_value="1x")
+            self.follow = gui.add_checkbox("Follow the robot", True,
+                                           hint="the world moves under the robot (off: the world stays)")
+            self.legend = gui.add_html("")
+        with gui.add_folder("Layers", order=1, expand_by_default=False):
+            self.layer_boxes = {spec.key: gui.add_checkbox(spec.label, app.visible[spec.key], hint=spec.hint)
+                                for spec in LAYERS}
+
+        @self.log_picker.on_update
+        def _(_event) -> None:
+            if not self._muted and self.log_picker.value != app.log_name:
+                app.open_log(self.log_picker.value)
+
+        @self.slider.on_update
+        def _(_event) -> None:
+            if not self._muted:
+                app.pause()
+                app.set_frame(int(self.slider.value))
+
+        @buttons.on_click
+        def _(_event) -> None:
+            which = buttons.value
+            if which.startswith("\u25c0"):
+                app.step(-1)
+            elif which.startswith("fwd"):
+                app.step(+1)
+            elif which == "play":
+                app.play()
+            else:
+                app.pause()
+
+        @self.speed.on_update
+        def _(_event) -> None:
+            app.set_speed(float(self.speed.value.rstrip("x")))
+
+        @self.follow.on_update
+        def _(_event) -> None:
+            app.set_follow(bool(self.follow.value))
+
+        for key, box in self.layer_boxes.items():
+            box.on_update(self._toggle(key, box))
+
+    def _toggle(self, key: str, box):
+        def cb(_event) -> None:
+            if not self._muted:
+                self.app.set_layer(key, bool(box.value))
+
+        return cb
+
+    # -- the app tells the panel what is shown -------------------------------------------------------
+    def _quiet(self, handle, attr: str, value) -> None:
+        """Set a control's value without its callback acting on it (the app already did)."""
+        self._muted = True
+        try:
+            setattr(handle, attr, value)
+        finally:
+            self._muted = False
+
+    def log_opened(self, scene, name: str) -> None:
+        self._quiet(self.log_picker, "value", name)
+        self.slider.max = max(1, len(scene) - 1)
+        self.slider.disabled = len(scene) < 2
+        self.legend.content = legend_html(scene)
+        self.image.visible = scene.has_camera
+
+    def show_frame(self, i: int) -> None:
+        scene = self.app.scene
+        self._quiet(self.slider, "value", i)
+        img = scene.panel_image(i)
+        if img is not None:
+            self.image.image = img
+        self.info.content = frame_info_html(scene, i)
+
+    def show_playing(self, playing: bool) -> None:
+        self.slider.label = "Frame (playing)" if playing else "Frame"
+
+    def show_layer(self, key: str, on: bool) -> None:
+        self._quiet(self.layer_boxes[key], "value", on)
+
+
+def blank_image():
+    """A small black image: what an image control shows before its first frame."""
+    import numpy as np
+
+    height, width = 9, 16
+    return np.zeros((height, width, 3), np.uint8)
+
+
+__all__ = ["SPEEDS", "ControlPanel", "frame_info_html", "legend_html"]

@@ -1,0 +1,223 @@
+""""What if": the current window shifted sideways, its views re-synthesised, and the policy asked.
+
+:class:`WhatIf` holds one log's :class:`~mimic_core.expansion.synth.WindowSynth`
+(its per-frame clouds cached, so moving the alpha slider re-renders from
+memory). ``what_if.run(t_ns, alpha, profile)`` perturbs the (T_h + T) window
+at ``t_ns`` as the expansion does (:meth:`WindowSynth.perturb`: the same
+profiles and skip rules, a skipped window raises
+:class:`~mimic_core.expansion.errors.WindowSkipped`), re-renders the views
+the answer needs with the expansion's warp (the current frame; with a policy,
+the model's history frames too) and returns a :class:`WhatIfResult`: the
+original and the perturbed current view side by side (the recorded future
+drawn over the first, the recovery label over the second), the paths in the
+web UI's local frame and, with a policy (:class:`PolicyRunner`, from
+``--checkpoint``), the final modes it predicts from the perturbed history.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimic_viz import style
+from mimic_viz.web.logscene import Modes, draw_ground_line
+
+#: the views are synthesised at the camera's size, at most this wide (pixels)
+MAX_SYNTH_WIDTH = 480
+#: the images in the panel are this wide (small simulated logs are upscaled)
+PANEL_WIDTH = 480
+
+
+@dataclass
+class WhatIfResult:
+    """One "what if" answer.
+
+    original, perturbed: (H, W, 3) uint8 current views (panel size) with the
+    recorded future / the recovery label (and the policy's modes) drawn;
+    recorded_xy (M, 2), history_xy (T_h, 2), label_xy (T + 1, 2): the
+    recorded window, the shifted history and the recovery label (from the
+    shifted current pose) in the local frame; modes: the policy's final
+    modes on the perturbed history (local frame), or None without a policy;
+    hole_fraction: of the perturbed view's pixels the warp left empty;
+    synth_s / policy_s: seconds spent re-rendering / running the policy.
+    """
+
+    t_ns: int
+    frame: int
+    alpha: float
+    profile: str
+    original: np.ndarray
+    perturbed: np.ndarray
+    recorded_xy: np.ndarray
+    history_xy: np.ndarray
+    label_xy: np.ndarray
+    modes: Modes | None
+    hole_fraction: float
+    synth_s: float
+    policy_s: float
+    views_rendered: int
+
+
+class PolicyRunner:
+    """A trained policy from ``--checkpoint`` (a run folder or a checkpoint folder), run on one window at a time."""
+
+    def __init__(self, checkpoint, device: str = "cpu"):
+        from mimic_core.model import load_checkpoint
+        from mimic_core.train.predict import resolve_checkpoint
+
+        self.path = resolve_checkpoint(checkpoint)
+        self.policy, self.anchors, _extra = load_checkpoint(self.path, map_location=device)
+        self.config = self.policy.config
+        self.device = device
+
+    @property
+    def history(self) -> int:
+        return int(self.config.history)
+
+    def final_modes(self, batch: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """One sample's arrays (no batch axis; see :mod:`mimic_core.train.data`) -> final modes (M, T, 3), scores (M,)."""
+        import torch
+
+        b = {k: torch.from_numpy(np.ascontiguousarray(v)[None]).to(self.device) for k, v in batch.items()}
+        with torch.no_grad():
+            out = self.policy(b, mask_tokens=False, all_layers=False)
+            trajs, scores, _ = self.policy.final_modes(out)
+        return trajs[0].cpu().numpy().astype(np.float64), scores[0].cpu().numpy().astype(np.float64)
+
+
+class WhatIf:
+    """Perturbed windows of one open log (see the module docstring).
+
+    ``scene``: the log's :class:`~mimic_viz.web.logscene.LogScene` (its
+    catalog's goals and its local frame); ``runner``: a :class:`PolicyRunner` or None.
+    """
+
+    def __init__(self, scene, runner: PolicyRunner | None = None, depth="auto"):
+        from mimic_core.expansion.synth import SynthConfig, WindowSynth
+
+        self.scene = scene
+        self.log = scene.log
+        self.runner = runner
+        cam = self.log.camera
+        w = min(int(cam.width), MAX_SYNTH_WIDTH)
+        h = max(1, int(round(cam.height * w / cam.width)))
+        self.synth = WindowSynth(self.log, SynthConfig(size=(w, h), depth=depth))
+
+    def run(self, t_ns: int, alpha: float, profile: str = "sin") -> WhatIfResult:
+        """The window at ``t_ns`` shifted by ``alpha`` metres (+ = left) with ``profile`` (``sin``, ``raised_cosine``)."""
+        from mimic_core.expansion.perturb import PerturbConfig
+
+        t0 = time.perf_counter()
+        p = self.synth.perturb(int(t_ns), PerturbConfig(alpha=float(alpha), profile=profile))
+        c = p.current
+        need = 1 if self.runner is None else max(1, min(self.runner.history, c + 1))
+        idx = list(range(c + 1 - need, c + 1))
+        frames = self.synth.history_frames(p.t_ns[idx])  # type: ignore[attr-defined]
+        views = [self._render(int(k), p, j) for j, k in zip(idx, frames)]
+        synth_s = time.perf_counter() - t0
+        current = views[-1]
+        k_now = int(frames[-1])
+        original = self._original(k_now)
+
+        modes, policy_s = None, 0.0
+        if self.runner is not None:
+            t1 = time.perf_counter()
+            trajs, scores = self.runner.final_modes(self._batch(p, idx, frames, views))
+            policy_s = time.perf_counter() - t1
+            from mimic_viz.rerun.policy import ego_to_world, with_origin
+
+            world = ego_to_world(with_origin(trajs[:, :, :2]), *p.poses[c])
+            best = max(range(len(scores)), key=lambda k: (scores[k], -k))
+            modes = Modes(self.scene.local(world), scores, best, "what-if")
+            ego_modes = with_origin(trajs[:, :, :2])
+        cam, mount = self.synth.target_camera, self.synth.mount
+        left = self._panel(original)
+        right = self._panel(current.image)
+        scale = left.shape[1] / original.shape[1]
+        width = max(2, int(round(left.shape[1] / 200)))
+        from mimic_core.expansion.perturb import in_frame
+
+        recorded_future = in_frame(p.recorded[c:], p.recorded[c])[:, :2]
+        draw_ground_line(left, cam, mount, recorded_future, scale, style.TRUTH.rgb, width)
+        if modes is not None:
+            colors = style.mode_colors(modes.scores)
+            for k in [k for k in range(len(scores)) if k != best] + [best]:
+                draw_ground_line(right, cam, mount, ego_modes[k], scale, colors[k].rgb, width)
+        label = np.vstack([[0.0, 0.0], p.label()[:, :2]])
+        draw_ground_line(right, cam, mount, label, scale, style.RECOVERY.rgb, width + 1)
+        return WhatIfResult(
+            t_ns=int(t_ns), frame=k_now, alpha=float(alpha), profile=profile, original=left, perturbed=right,
+            recorded_xy=self.scene.local(p.recorded[:, :2]), history_xy=self.scene.local(p.poses[: c + 1, :2]),
+            label_xy=self.scene.local(p.poses[c:, :2]), modes=modes,
+            hole_fraction=float(current.unfilled.mean()) if current.unfilled.size else 0.0,
+            synth_s=synth_s, policy_s=policy_s, views_rendered=len(views))
+
+    # -- pieces ------------------------------------------------------------------------------------
+    def _render(self, k: int, p, j: int):
+        """Frame ``k`` from window pose ``j``'s offsets (an unshifted pose gives the original view)."""
+        lat, lon, dyaw = float(p.lateral[j]), float(p.longitudinal[j]), float(p.yaw_offset[j])
+        if abs(lat) < 1e-4 and abs(lon) < 1e-4 and abs(dyaw) < 1e-6:
+            return self.synth.original(k)
+        return self.synth.render_frame(k, lat, lon, dyaw)
+
+    def _original(self, k: int) -> np.ndarray:
+        from mimic_core.expansion.synth import resize_image
+
+        return resize_image(self.log.frames.image(k), self.synth.cfg.size)
+
+    @staticmethod
+    def _panel(img: np.ndarray) -> np.ndarray:
+        import cv2
+
+        scale = PANEL_WIDTH / img.shape[1]
+        size = (PANEL_WIDTH, max(1, int(round(img.shape[0] * scale))))
+        return cv2.resize(img, size, interpolation=cv2.INTER_LINEAR if scale > 1 else cv2.INTER_AREA)
+
+    def _goal(self, p) -> np.ndarray:
+        """(d, cos phi, sin phi) of the goal in the shifted current ego frame: the catalog's goal of this
+        sample, else the recorded pose at the window's end (where the robot was going)."""
+        from mimic_core.expansion.perturb import in_frame
+
+        c = p.current
+        lab = self.scene.excerpt.labels_at(int(p.t_ns[c])).get("curated", {})
+        gx, gy = lab.get("goal_x"), lab.get("goal_y")
+        if gx is None or gy is None or not (math.isfinite(gx) and math.isfinite(gy)):
+            gx, gy = p.recorded[-1, 0], p.recorded[-1, 1]
+        g = in_frame(np.array([[gx, gy, 0.0]]), p.poses[c])[0]
+        d = float(math.hypot(g[0], g[1]))
+        if d < 1e-6:
+            return np.array([0.0, 1.0, 0.0], np.float32)
+        phi = math.atan2(g[1], g[0])
+        return np.array([d, math.cos(phi), math.sin(phi)], np.float32)
+
+    def _batch(self, p, idx: list[int], frames: np.ndarray, views) -> dict[str, np.ndarray]:
+        """The model's inputs for the perturbed history, built as the dataset builds a corrective sample
+        (:meth:`mimic_core.train.data.PolicyDataset.corrective_item`)."""
+        import cv2
+
+        from mimic_core.train.data import camera_vector
+
+        cfg = self.runner.config
+        S, Th = int(cfg.image_size), int(cfg.history)
+        imgs = [cv2.resize(v.image, (S, S), interpolation=cv2.INTER_AREA) for v in views]
+        while len(imgs) < Th:  # a window shorter than the model's history: the oldest frame repeats
+            imgs.insert(0, imgs[0])
+            idx = [idx[0]] + idx
+            frames = np.concatenate([frames[:1], frames])
+        t_fr = self.log.frames.t_ns[frames].astype(np.int64)
+        st = self.log.trajectory.states_at(t_fr)
+        v = np.where(np.isfinite(st["v"]), st["v"], 0.0)
+        w = np.where(np.isfinite(st["w"]), st["w"], 0.0)
+        dyaw = np.gradient(np.unwrap(p.yaw_offset), 1.0 / self.synth.cfg.curation.sample_hz)[idx]
+        hist = p.history()[idx]
+        ego = np.stack([v, w + dyaw, hist[:, 0], hist[:, 1]], -1).astype(np.float32)
+        ego[-1, 2:] = 0.0
+        return {"images": np.stack(imgs).transpose(0, 3, 1, 2).astype(np.uint8),
+                "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego, "goal": self._goal(p),
+                "camera": camera_vector(self.log.camera, self.log.mount)}
+
+
+__all__ = ["MAX_SYNTH_WIDTH", "PolicyRunner", "WhatIf", "WhatIfResult"]
