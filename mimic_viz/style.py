@@ -251,7 +251,7 @@ class WebWidths:
     best_mode_m: float = 0.09
     anchor_m: float = 0.015
     whatif_m: float = 0.07
-    cloud_point_m: float = 0.035
+    cloud_point_m: float = 0.05
     goal_radius_m: float = 0.18
     frustum_m: float = 0.015
 

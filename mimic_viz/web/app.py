@@ -104,8 +104,8 @@ class WebApp:
                                         verbose=False)
         self.server.gui.configure_theme(dark_mode=True, brand_color=style.EGO.rgb, show_share_button=False,
                                         control_width="large")
-        self.server.initial_camera.position = (-6.5, -2.5, 4.5)
-        self.server.initial_camera.look_at = (4.0, 0.0, 0.0)
+        self.server.initial_camera.position = (-4.0, -2.2, 2.8)  # behind the robot, to its right, looking ahead
+        self.server.initial_camera.look_at = (3.5, 0.0, 0.4)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
 
         from mimic_viz.web.failures import FailureBrowser

@@ -1,0 +1,97 @@
+"""The web UI in a real browser: Debian's chromium driven by playwright, WebGL in software (SwiftShader).
+
+Loads the page, waits for the scene, moves the frame slider, and checks
+that the 3-D canvas shows something and that what it shows changed. The
+screenshots before and after are kept in ``recordings/web/`` (git-ignored)
+for a person to look at.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import quiet_sim
+
+CHROMIUM = shutil.which("chromium")
+ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox", "--disable-background-networking",
+        "--disable-component-update", "--no-first-run", "--disable-sync",
+        # software compositing: the first screenshot of a WebGL page is several times faster than through the GPU path
+        "--disable-gpu-compositing"]
+OUT = Path(__file__).resolve().parents[2] / "recordings" / "web"
+
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (apt install chromium; .ci/run "
+                                                          "installs it)")
+
+
+@pytest.fixture(scope="module")
+def browser_log(tmp_path_factory):
+    """A 6 s simulated log at 160x90: enough pixels for a cloud a screenshot can tell apart."""
+    from mimic_core.sim.simulate import simulate_log
+
+    path = tmp_path_factory.mktemp("browser") / "log_000.mcap"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate_log(path, quiet_sim(6.0, seed=2, width=160, height=90))
+    return path
+
+
+def canvas_pixels(page) -> np.ndarray:
+    """The 3-D canvas as it is drawn now: (H, W, 3) uint8."""
+    from PIL import Image
+
+    png = page.locator("canvas").first.screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+
+def wait_for_scene(page, timeout_s: float = 25.0) -> np.ndarray:
+    """The canvas once it shows more than a flat background (software WebGL is slow to start)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        px = canvas_pixels(page)
+        if px.std() > 12 or time.monotonic() > deadline:
+            return px
+        time.sleep(0.5)
+
+
+def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
+    from playwright.sync_api import sync_playwright
+
+    from mimic_viz.web import ServeOptions, WebApp
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    with WebApp(browser_log, ServeOptions(port=0)) as app, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 960, "height": 600})
+            page.goto(app.url)
+            page.get_by_text(f"frame 1 / {len(app.scene)}").wait_for(timeout=30_000)
+            close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice: known here
+            if close.count():
+                close.first.click()
+            before = wait_for_scene(page)
+            page.screenshot(path=OUT / "serve_before.png")
+            assert before.std() > 12, "the 3-D canvas is blank"
+
+            # click the frame slider's track three quarters of the way along
+            track = page.locator(".mantine-Slider-root").first
+            box = track.bounding_box()
+            page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
+            deadline = time.monotonic() + 15
+            while app.frame < len(app.scene) // 2 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert app.frame >= len(app.scene) // 2, f"the server did not follow the slider (frame {app.frame})"
+            page.get_by_text(f"frame {app.frame + 1} / {len(app.scene)}").wait_for(timeout=15_000)
+            time.sleep(1.0)  # the new cloud and image reach the GPU
+            after = wait_for_scene(page)
+            page.screenshot(path=OUT / "serve_after.png")
+        finally:
+            browser.close()
+    assert after.std() > 12, "the 3-D canvas is blank after the frame change"
+    changed = np.abs(after.astype(int) - before.astype(int)).max(axis=2) > 30
+    assert changed.mean() > 0.02, f"the scene did not change ({changed.mean():.3%} of the pixels)"
