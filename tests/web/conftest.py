@@ -8,38 +8,10 @@ files live beside the root, not in it.
 
 from __future__ import annotations
 
-import importlib.util
-import socket
-import sys
 import warnings
-from pathlib import Path
 
 import pytest
-
-
-def viz_helpers():
-    """tests/viz/vizhelpers.py (hand-made PREDICTIONS, SAMPLES, errors and anchors), imported by path."""
-    if "vizhelpers" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("vizhelpers", Path(__file__).parents[1] / "viz" / "vizhelpers.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["vizhelpers"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["vizhelpers"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def quiet_sim(seconds: float, seed: int, width: int = 64, height: int = 36):
-    from mimic_core.sim.driver import QuirkConfig
-    from mimic_core.sim.simulate import SimConfig
-
-    quiet = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0,
-                        spin_rate_per_min=0.0, heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
-    return SimConfig(seconds=seconds, seed=seed, width=width, height=height, quirks=quiet)
+from webhelpers import SPIKE, quiet_sim, viz_helpers
 
 
 @pytest.fixture(scope="session")
@@ -65,10 +37,6 @@ def web_root(web_dir):
 @pytest.fixture(scope="session")
 def web_catalog(web_dir):
     return web_dir / "catalog.parquet"
-
-
-#: the sample (of every 4th frame) whose final modes all drift 2 m further: the worst by far (frame 120, 6 s)
-SPIKE = 30
 
 
 @pytest.fixture(scope="session")

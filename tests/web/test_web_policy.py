@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SPIKE
+from webhelpers import SPIKE
 
 from mimic_core.expansion.errors import WindowSkipped
 from mimic_viz import style

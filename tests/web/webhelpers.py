@@ -1,0 +1,29 @@
+"""Helpers of the web UI's tests (a module of its own: ``conftest`` is a name every test folder has)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+#: the sample (of every 4th frame) whose final modes all drift 2 m further: the worst by far (frame 120, 6 s)
+SPIKE = 30
+
+
+def viz_helpers():
+    """tests/viz/vizhelpers.py (hand-made PREDICTIONS, SAMPLES, errors and anchors), imported by path."""
+    if "vizhelpers" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("vizhelpers", Path(__file__).parents[1] / "viz" / "vizhelpers.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["vizhelpers"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["vizhelpers"]
+
+
+def quiet_sim(seconds: float, seed: int, width: int = 64, height: int = 36):
+    from mimic_core.sim.driver import QuirkConfig
+    from mimic_core.sim.simulate import SimConfig
+
+    quiet = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0,
+                        spin_rate_per_min=0.0, heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    return SimConfig(seconds=seconds, seed=seed, width=width, height=height, quirks=quiet)
