@@ -38,8 +38,6 @@ PATH_Z, FUTURE_Z, MODES_Z, ANCHORS_Z, WHATIF_Z = 0.04, 0.08, 0.1, 0.03, 0.12
 BODY = (0.72, 0.56, 0.6)
 #: the frustum's size (distance to its image plane), m
 FRUSTUM_SCALE = 0.6
-#: widest frustum image sent, pixels (the panel shows the full image)
-FRUSTUM_IMAGE_WIDTH = 320
 
 
 @dataclass(frozen=True)
@@ -200,9 +198,9 @@ class SceneLayers:
         self.ego.wxyz = yaw_wxyz(pose.yaw)
         self.set_follow(self.follow, pose)
         if sc.has_camera:
-            img = sc.image(i)
+            img = sc.display_image(i)
             if img is not None and "frustum" in self.nodes:
-                self.nodes["frustum"].image = _shrink(img, FRUSTUM_IMAGE_WIDTH)
+                self.nodes["frustum"].image = img
             if self.visible.get("cloud", True):
                 pts, cols = sc.cloud(i)
                 if len(pts):
@@ -280,16 +278,6 @@ class SceneLayers:
         for part in ("recorded", "history", "label", "modes"):
             if self._has_data.get(f"whatif/{part}"):
                 self._set_data(f"whatif/{part}", False)
-
-
-def _shrink(rgb: np.ndarray, width: int) -> np.ndarray:
-    """``rgb`` scaled down to ``width`` pixels wide (kept when it is not wider)."""
-    if rgb.shape[1] <= width:
-        return rgb
-    import cv2
-
-    h = int(round(rgb.shape[0] * width / rgb.shape[1]))
-    return cv2.resize(rgb, (width, h), interpolation=cv2.INTER_AREA)
 
 
 __all__ = ["LAYERS", "LAYER_KEYS", "LayerSpec", "SceneLayers", "many_segments", "polyline_segments", "yaw_wxyz"]

@@ -28,7 +28,7 @@ from functools import cached_property
 import numpy as np
 
 from mimic_viz import style
-from mimic_viz.excerpt import LogExcerpt, project_ego_ground, world_to_ego_xy
+from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
 POSE_STEP_S = 0.2
@@ -63,6 +63,34 @@ class Modes:
     sample_id: str
 
 
+def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """Ego-frame points (..., 2) of the pose (x, y, yaw) -> world (..., 2)."""
+    from mimic_core.geometry import SE2
+
+    return SE2(float(x), float(y), float(yaw)).apply(np.asarray(xy, np.float64))
+
+
+def with_origin(xy: np.ndarray) -> np.ndarray:
+    """Waypoints (..., T, 2) from the robot: the origin (0, 0) prepended -> (..., T + 1, 2)."""
+    return np.concatenate([np.zeros(xy.shape[:-2] + (1, 2), xy.dtype), xy], axis=-2)
+
+
+def densify(xy: np.ndarray, n: int = 4) -> np.ndarray:
+    """A polyline (T, 2) with n - 1 points inserted in every interval, so it bends with a fisheye lens."""
+    if len(xy) < 2:
+        return xy
+    s = np.linspace(0, len(xy) - 1, (len(xy) - 1) * n + 1)
+    k = np.arange(len(xy))
+    return np.column_stack([np.interp(s, k, xy[:, 0]), np.interp(s, k, xy[:, 1])])
+
+
+def project_ground(camera, T_cam_ego, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground points in the ego frame (N, 2) (z = 0) -> pixels (N, 2) and seen (N,), through a mount's
+    T_cam_ego (the mount's transform, computed once by the caller)."""
+    pts = np.column_stack([np.asarray(ego_xy, np.float64), np.zeros(len(ego_xy))])
+    return camera.project_with_mask(T_cam_ego.apply(pts))
+
+
 def _lru_get(cache: OrderedDict, key, make, size: int = CACHE_FRAMES):
     hit = cache.get(key)
     if hit is not None:
@@ -95,6 +123,8 @@ class LogScene:
         self._images: OrderedDict[int, np.ndarray] = OrderedDict()
         self._clouds: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._panel_images: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._display: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._labels: OrderedDict[int, dict] = OrderedDict()
         tr = self.excerpt.trajectory
         ok = np.isfinite(tr.x) & np.isfinite(tr.y) if len(tr) else np.zeros(0, bool)
         #: the local frame's origin in the log's world frame (the first valid pose), metres
@@ -190,7 +220,7 @@ class LogScene:
     # -- labels ----------------------------------------------------------------------------------
     def labels(self, i: int) -> dict:
         """The curated and true labels nearest frame ``i`` ({"curated": {...}, "truth": {...}}, keys where known)."""
-        return self.excerpt.labels_at(int(self.t_ns[i]))
+        return _lru_get(self._labels, i, lambda: self.excerpt.labels_at(int(self.t_ns[i])), size=4096)
 
     def goal(self, i: int) -> np.ndarray | None:
         """(2,) the catalog's goal of the sample nearest frame ``i``, local frame, or None."""
@@ -230,8 +260,6 @@ class LogScene:
         st = self.excerpt.trajectory.states_at(np.array([lp.t_ns[j]], np.int64))
         if not st["valid"][0]:
             return None
-        from mimic_viz.rerun.policy import ego_to_world, with_origin
-
         ego = with_origin(f.traj[j, slots, :, :2].astype(np.float64))
         world = ego_to_world(ego, float(st["x"][0]), float(st["y"][0]), float(st["yaw"][0]))
         scores = f.score[j, slots].astype(np.float64)
@@ -240,12 +268,17 @@ class LogScene:
 
     def errors(self, i: int) -> dict | None:
         """The per-sample errors of the sample shown at frame ``i`` (a row of the errors table), or None."""
-        lp = self.policy
         j = self.sample_row(i)
-        if j is None or lp.errors is None or not lp.errors.height:
+        if j is None:
             return None
-        hit = lp.errors.filter(lp.errors["sample_id"] == str(lp.sample_id[j]))
-        return hit.row(0, named=True) if hit.height else None
+        return self._errors_by_sample.get(str(self.policy.sample_id[j]))
+
+    @cached_property
+    def _errors_by_sample(self) -> dict[str, dict]:
+        lp = self.policy
+        if lp is None or lp.errors is None:
+            return {}
+        return {str(r["sample_id"]): r for r in lp.errors.iter_rows(named=True)}
 
     @property
     def anchors(self) -> dict | None:
@@ -323,58 +356,84 @@ class LogScene:
 
         return _lru_get(self._clouds, i, make)
 
-    def panel_image(self, i: int) -> np.ndarray | None:
-        """Frame ``i`` scaled to :data:`PANEL_IMAGE_WIDTH` with the future (amber, horizon marks), the goal
-        (cyan) and the predicted modes drawn over it; None without an image."""
+    @cached_property
+    def T_cam_ego(self):
+        """The mount's ego -> camera transform (computed once)."""
+        return self.excerpt.mount.T_cam_ego
+
+    def display_image(self, i: int) -> np.ndarray | None:
+        """Frame ``i`` scaled to :data:`PANEL_IMAGE_WIDTH` (small simulated logs are upscaled), or None."""
         rgb = self.image(i)
         if rgb is None:
             return None
-        return _lru_get(self._panel_images, i, lambda: self._draw_panel(i, rgb))
 
-    def _draw_panel(self, i: int, rgb: np.ndarray) -> np.ndarray:
+        def make():
+            import cv2
+
+            scale = PANEL_IMAGE_WIDTH / rgb.shape[1]
+            size = (PANEL_IMAGE_WIDTH, int(round(rgb.shape[0] * scale)))
+            return cv2.resize(rgb, size, interpolation=cv2.INTER_LINEAR if scale > 1 else cv2.INTER_AREA)
+
+        return _lru_get(self._display, i, make)
+
+    def panel_image(self, i: int) -> np.ndarray | None:
+        """:meth:`display_image` with the future (amber, horizon marks), the goal (cyan) and the predicted
+        modes drawn over it; None without an image."""
+        shown = self.display_image(i)
+        if shown is None:
+            return None
+        return _lru_get(self._panel_images, i, lambda: self._draw_panel(i, shown.copy()))
+
+    def _draw_panel(self, i: int, out: np.ndarray) -> np.ndarray:
         import cv2
 
-        scale = PANEL_IMAGE_WIDTH / rgb.shape[1]
-        out = cv2.resize(rgb, (PANEL_IMAGE_WIDTH, int(round(rgb.shape[0] * scale))),
-                         interpolation=cv2.INTER_LINEAR if scale > 1 else cv2.INTER_AREA)
-        width = max(2, int(round(PANEL_IMAGE_WIDTH / 240)))
+        from mimic_viz.excerpt import true_runs
+
+        cam, T = self.excerpt.camera, self.T_cam_ego
+        scale = out.shape[1] / cam.width
+        width = max(2, int(round(out.shape[1] / 240)))
+        s = self._states
+        pose = (float(s["x"][i]), float(s["y"][i]), float(s["yaw"][i]))
         modes = self.modes(i)
         if modes is not None:
-            s = self._states
-            st = (s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])
             colors = style.mode_colors(modes.scores)
             order = [k for k in range(len(modes.scores)) if k != modes.best] + [modes.best]
             for k in order:
-                world = modes.paths[k] + np.asarray(self.origin)
-                ego = world_to_ego_xy(world[None], *st)[0]
-                draw_ground_line(out, self.excerpt.camera, self.excerpt.mount, ego, scale, colors[k].rgb,
-                                 width + (1 if k == modes.best else 0))
-        ov = self.excerpt.overlay(i)
-        for piece in ov.future_uv:
-            pts = np.round(piece * scale).astype(np.int32)
-            cv2.polylines(out, [pts], False, style.BLACK.rgb, width + 2, cv2.LINE_AA)
-            cv2.polylines(out, [pts], False, style.TRUTH.rgb, width, cv2.LINE_AA)
-        for uv, s in zip(ov.marks_uv, ov.marks_s):
-            c = tuple(int(v) for v in np.round(uv * scale))
-            cv2.circle(out, c, width + 2, style.TRUTH.rgb, -1, cv2.LINE_AA)
-            cv2.putText(out, f"{s:g}s", (c[0] + 6, c[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, style.WHITE.rgb, 1,
-                        cv2.LINE_AA)
-        if ov.goal_uv is not None:
-            c = tuple(int(v) for v in np.round(ov.goal_uv * scale))
-            cv2.circle(out, c, width + 4, style.BLACK.rgb, -1, cv2.LINE_AA)
-            cv2.circle(out, c, width + 3, style.GOAL.rgb, -1, cv2.LINE_AA)
+                ego = world_to_ego_xy((modes.paths[k] + np.asarray(self.origin))[None],
+                                      *(np.array([v]) for v in pose))[0]
+                draw_ground_line(out, cam, T, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
+        uv, seen = self.excerpt.futures_uv  # every frame's, computed once
+        for a, b in true_runs(seen[i]):
+            if b - a >= 2:
+                pts = np.round(uv[i, a:b] * scale).astype(np.int32)
+                cv2.polylines(out, [pts], False, style.BLACK.rgb, width + 2, cv2.LINE_AA)
+                cv2.polylines(out, [pts], False, style.TRUTH.rgb, width, cv2.LINE_AA)
+        for m in FUTURE_MARKS_S:
+            j = int(round(m / FUTURE_STEP_S))
+            if j < seen.shape[1] and seen[i, j]:
+                c = tuple(int(v) for v in np.round(uv[i, j] * scale))
+                cv2.circle(out, c, width + 2, style.TRUTH.rgb, -1, cv2.LINE_AA)
+                cv2.putText(out, f"{m:g}s", (c[0] + 6, c[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, style.WHITE.rgb, 1,
+                            cv2.LINE_AA)
+        goal = self.goal(i)
+        if goal is not None:
+            ego = world_to_ego_xy((goal + np.asarray(self.origin))[None, None], *(np.array([v]) for v in pose))[0]
+            g, ok = project_ground(cam, T, ego)
+            if ok[0]:
+                c = tuple(int(v) for v in np.round(g[0] * scale))
+                cv2.circle(out, c, width + 4, style.BLACK.rgb, -1, cv2.LINE_AA)
+                cv2.circle(out, c, width + 3, style.GOAL.rgb, -1, cv2.LINE_AA)
         return out
 
 
-def draw_ground_line(out: np.ndarray, camera, mount, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
+def draw_ground_line(out: np.ndarray, camera, T_cam_ego, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
     """Draw an ego-frame ground polyline (T, 2) into ``out``, an image of ``camera`` scaled by ``scale``
     (a dark outline under it, so it reads on any background)."""
     import cv2
 
     from mimic_viz.excerpt import true_runs
-    from mimic_viz.rerun.policy import densify
 
-    uv, ok = project_ego_ground(camera, mount, densify(np.asarray(ego_xy, np.float64)))
+    uv, ok = project_ground(camera, T_cam_ego, densify(np.asarray(ego_xy, np.float64)))
     for a, b in true_runs(ok):
         if b - a >= 2:
             pts = np.round(uv[a:b] * scale).astype(np.int32)
@@ -382,4 +441,5 @@ def draw_ground_line(out: np.ndarray, camera, mount, ego_xy: np.ndarray, scale: 
             cv2.polylines(out, [pts], False, tuple(int(v) for v in rgb), width, cv2.LINE_AA)
 
 
-__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "draw_ground_line"]
+__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "densify", "draw_ground_line",
+           "ego_to_world", "project_ground", "with_origin"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimic_viz import style
-from mimic_viz.web.logscene import Modes, draw_ground_line
+from mimic_viz.web.logscene import Modes, draw_ground_line, ego_to_world, with_origin
 
 #: the views are synthesised at the camera's size, at most this wide (pixels)
 MAX_SYNTH_WIDTH = 480
@@ -127,13 +127,11 @@ class WhatIf:
             t1 = time.perf_counter()
             trajs, scores = self.runner.final_modes(self._batch(p, idx, frames, views))
             policy_s = time.perf_counter() - t1
-            from mimic_viz.rerun.policy import ego_to_world, with_origin
-
             world = ego_to_world(with_origin(trajs[:, :, :2]), *p.poses[c])
             best = max(range(len(scores)), key=lambda k: (scores[k], -k))
             modes = Modes(self.scene.local(world), scores, best, "what-if")
             ego_modes = with_origin(trajs[:, :, :2])
-        cam, mount = self.synth.target_camera, self.synth.mount
+        cam, T = self.synth.target_camera, self.scene.T_cam_ego
         left = self._panel(original)
         right = self._panel(current.image)
         scale = left.shape[1] / original.shape[1]
@@ -141,13 +139,13 @@ class WhatIf:
         from mimic_core.expansion.perturb import in_frame
 
         recorded_future = in_frame(p.recorded[c:], p.recorded[c])[:, :2]
-        draw_ground_line(left, cam, mount, recorded_future, scale, style.TRUTH.rgb, width)
+        draw_ground_line(left, cam, T, recorded_future, scale, style.TRUTH.rgb, width)
         if modes is not None:
             colors = style.mode_colors(modes.scores)
             for k in [k for k in range(len(scores)) if k != best] + [best]:
-                draw_ground_line(right, cam, mount, ego_modes[k], scale, colors[k].rgb, width)
+                draw_ground_line(right, cam, T, ego_modes[k], scale, colors[k].rgb, width)
         label = np.vstack([[0.0, 0.0], p.label()[:, :2]])
-        draw_ground_line(right, cam, mount, label, scale, style.RECOVERY.rgb, width + 1)
+        draw_ground_line(right, cam, T, label, scale, style.RECOVERY.rgb, width + 1)
         return WhatIfResult(
             t_ns=int(t_ns), frame=k_now, alpha=float(alpha), profile=profile, original=left, perturbed=right,
             recorded_xy=self.scene.local(p.recorded[:, :2]), history_xy=self.scene.local(p.poses[: c + 1, :2]),
