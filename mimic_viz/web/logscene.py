@@ -267,18 +267,23 @@ class LogScene:
         return Modes(self.local(world), scores, best, str(lp.sample_id[j]))
 
     def errors(self, i: int) -> dict | None:
-        """The per-sample errors of the sample shown at frame ``i`` (a row of the errors table), or None."""
-        j = self.sample_row(i)
-        if j is None:
+        """The per-sample errors of the sample shown at frame ``i`` (the latest at or before it, held
+        :data:`HOLD_S`; a row of the errors table, with or without predictions), or None."""
+        t, rows = self._error_rows
+        if not len(t):
             return None
-        return self._errors_by_sample.get(str(self.policy.sample_id[j]))
+        j = int(np.searchsorted(t, int(self.t_ns[i]), "right")) - 1
+        if j < 0 or int(self.t_ns[i]) - int(t[j]) > HOLD_S * 1e9:
+            return None
+        return rows[j]
 
     @cached_property
-    def _errors_by_sample(self) -> dict[str, dict]:
+    def _error_rows(self) -> tuple[np.ndarray, list[dict]]:
+        """This log's per-sample errors: times (E,) int64 sorted, and the rows."""
         lp = self.policy
-        if lp is None or lp.errors is None:
-            return {}
-        return {str(r["sample_id"]): r for r in lp.errors.iter_rows(named=True)}
+        if lp is None or lp.errors is None or not lp.errors.height:
+            return np.zeros(0, np.int64), []
+        return lp.errors["t_ns"].to_numpy().astype(np.int64), lp.errors.to_dicts()
 
     @property
     def anchors(self) -> dict | None:

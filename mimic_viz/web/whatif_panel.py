@@ -81,6 +81,12 @@ class WhatIfPanel:
             return None
 
     def show(self, result) -> None:
+        live, self.live = self.live, False  # the controls say what is shown (also when asked through the API)
+        try:
+            self.alpha.value = float(np.clip(round(result.alpha, 2), *ALPHA_RANGE))
+            self.profile.value = result.profile
+        finally:
+            self.live = live
         self.original.image = result.original
         self.perturbed.image = result.perturbed
         self.perturbed.label = f"shifted {result.alpha:+.2f} m: recovery label in green"
