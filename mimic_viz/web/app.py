@@ -150,8 +150,13 @@ class WebApp:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # damage the reader recovered from does not stop the UI
                 log = open_log(path)
-                scene = LogScene(log, catalog=self.options.catalog, policy=self.policy, depth=self.options.depth,
-                                 max_points=self.options.max_points)
+                try:
+                    scene = LogScene(log, catalog=self.options.catalog, policy=self.policy,
+                                     depth=self.options.depth, max_points=self.options.max_points)
+                    len(scene)  # its frame times: a log whose index cannot be read fails here, not in the scene
+                except BaseException:
+                    log.close()
+                    raise
             if self.layers is not None:
                 self.layers.remove()
             if self.log is not None:

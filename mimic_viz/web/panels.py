@@ -65,6 +65,10 @@ def frame_info_html(scene, i: int) -> str:
             keep = "kept" if lab["keep"] else "dropped"
             parts.append(_chip(keep, style.KEEP_COLORS[keep]))
         rows.append(f"{title}: " + " &nbsp; ".join(parts))
+    missing = [what for what, has in (("camera", scene.has_camera), ("pose", len(scene.excerpt.trajectory) > 0))
+               if not has]
+    if missing:
+        rows.append(f'<span style="opacity:0.7">this log has no {" and no ".join(missing)} topic</span>')
     if not labels:
         rows.append('<span style="opacity:0.7">no labels: serve with --catalog for the curation\'s</span>')
     err = scene.errors(i)
@@ -115,7 +119,14 @@ class ControlPanel:
         @self.log_picker.on_update
         def _(_event) -> None:
             if not self._muted and self.log_picker.value != app.log_name:
-                app.open_log(self.log_picker.value)
+                from mimic_core.errors import MimicError
+
+                try:
+                    app.open_log(self.log_picker.value)
+                except (MimicError, OSError) as e:  # a damaged log: say so, keep the one that was open
+                    self._quiet(self.log_picker, "value", app.log_name)
+                    self.info.content = (f'<div style="font-size:0.85em;color:{style.GPS.hex}">'
+                                         f"cannot open it: {html.escape(str(e))}</div>")
 
         @self.slider.on_update
         def _(_event) -> None:

@@ -116,6 +116,20 @@ def test_the_served_folder_confines_what_can_be_opened(web_root, tmp_path):
         outside.unlink()
 
 
+def test_a_log_that_cannot_be_opened_is_said_in_the_panel(web_root, tmp_path):
+    import shutil
+
+    shutil.copy(web_root / "short" / "log_001.mcap", tmp_path / "good.mcap")
+    (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
+    with WebApp(tmp_path / "good.mcap", ServeOptions(port=0)) as a:
+        assert a.root.logs == ["bad.mcap", "good.mcap"] and a.log_name == "good.mcap"
+        a.panel.log_picker.value = "bad.mcap"  # what picking it in the browser does
+        assert a.log_name == "good.mcap" and a.panel.log_picker.value == "good.mcap"
+        assert "cannot open it" in a.panel.info.content and "bad.mcap" in a.panel.info.content
+        a.set_frame(5)
+        assert a.frame == 5
+
+
 def test_shutdown_frees_the_port(web_root):
     a = WebApp(web_root / "short" / "log_001.mcap", ServeOptions(port=0))
     port = a.port
