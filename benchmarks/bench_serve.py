@@ -195,30 +195,35 @@ def main() -> None:
             app.what_if(0.5)  # the first in a process also imports the expansion and compiles its kernels
             figure("serve.whatif.first.seconds", timer() - t0, "s", what="the first what-if of a process "
                    "(imports, kernel compilation, then one window; not a goal)")
+            cpu_w = []
             for i in chosen:
                 app.set_frame(i)
-                t0 = timer()
+                t0, c0 = timer(), time.thread_time()
                 app.what_if(0.5)
                 times.append(timer() - t0)
+                cpu_w.append(time.thread_time() - c0)
             for i in chosen:
                 synth = app._whatif.synth
                 t0 = timer()
                 synth.render_history(synth.perturb(int(scene.t_ns[i]), PerturbConfig(alpha=-0.5)))
                 full.append(timer() - t0)
             figure("serve.whatif.seconds.median", float(np.median(times)), "s", goal_s=1.0, windows=len(chosen),
+                   cpu_s=round(float(np.median(cpu_w)), 3),
                    what="perturb the window, re-render the current view, draw both panel images (clouds not cached)",
                    size=f"{app._whatif.synth.cfg.size[0]}x{app._whatif.synth.cfg.size[1]}")
             figure("serve.whatif.seconds.median.reference", float(np.median(full)), "s",
                    what="WindowSynth.render_history of the same windows: all 16 history views (clouds cached)")
         ckpt = _tiny_checkpoint(tmp / "ckpt")
         with WebApp(log, ServeOptions(checkpoint=ckpt, port=0)) as app:
-            ptimes = []
+            ptimes, pcpu = [], []
             for i in chosen:
                 app.set_frame(i)
-                t0 = timer()
+                t0, c0 = timer(), time.thread_time()
                 res = app.what_if(0.5)
                 ptimes.append(timer() - t0)
+                pcpu.append(time.thread_time() - c0)
             figure("serve.whatif_policy.seconds.median", float(np.median(ptimes)), "s", goal_s=1.0,
+                   cpu_s=round(float(np.median(pcpu)), 3),
                    what=f"the same with the tiny policy: {res.views_rendered} views re-rendered, then the model")
 
 
