@@ -41,7 +41,8 @@ class WhatIfResult:
     recorded window, the shifted history and the recovery label (from the
     shifted current pose) in the local frame; modes: the policy's final
     modes on the perturbed history (local frame), or None without a policy;
-    hole_fraction: of the perturbed view's pixels the warp left empty;
+    hole_fraction: of the perturbed view's pixels the warp left empty (before filling); unfilled_fraction:
+    those still empty after the hole filling;
     synth_s / policy_s: seconds spent re-rendering / running the policy.
     """
 
@@ -56,6 +57,7 @@ class WhatIfResult:
     label_xy: np.ndarray
     modes: Modes | None
     hole_fraction: float
+    unfilled_fraction: float
     synth_s: float
     policy_s: float
     views_rendered: int
@@ -150,7 +152,8 @@ class WhatIf:
             t_ns=int(t_ns), frame=k_now, alpha=float(alpha), profile=profile, original=left, perturbed=right,
             recorded_xy=self.scene.local(p.recorded[:, :2]), history_xy=self.scene.local(p.poses[: c + 1, :2]),
             label_xy=self.scene.local(p.poses[c:, :2]), modes=modes,
-            hole_fraction=float(current.unfilled.mean()) if current.unfilled.size else 0.0,
+            hole_fraction=float(current.hole.mean()) if current.hole.size else 0.0,
+            unfilled_fraction=float(current.unfilled.mean()) if current.unfilled.size else 0.0,
             synth_s=synth_s, policy_s=policy_s, views_rendered=len(views))
 
     # -- pieces ------------------------------------------------------------------------------------

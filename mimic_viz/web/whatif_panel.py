@@ -25,7 +25,8 @@ ALPHA_RANGE = (-1.5, 1.5)
 def summary_html(result) -> str:
     """What one :class:`~mimic_viz.web.whatif.WhatIfResult` says, as HTML."""
     parts = [f"shift {result.alpha:+.2f} m ({html.escape(result.profile)}), frame {result.frame}",
-             f"{100 * result.hole_fraction:.1f}% of the view left empty by the warp",
+             f"{100 * result.hole_fraction:.1f}% of the view filled in where the warp left holes, "
+             f"{100 * result.unfilled_fraction:.1f}% still empty",
              f"{result.views_rendered} view(s) re-rendered in {result.synth_s:.2f} s"]
     if result.modes is not None:
         best = result.modes.paths[result.modes.best]
