@@ -2,7 +2,8 @@
 
 # Import order is the order shown by `mimic --help`.
 COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures"]
+            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures",
+            "serve"]
 
 
 def module_name(command: str) -> str:
