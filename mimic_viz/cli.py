@@ -13,7 +13,7 @@ import sys
 
 import typer
 
-from mimic_viz.commands import COMMANDS
+from mimic_viz.commands import COMMANDS, module_name
 from mimic_viz.commands._common import state
 
 app = typer.Typer(
@@ -34,7 +34,7 @@ def _root(
 
 
 for _name in COMMANDS:
-    importlib.import_module(f"mimic_viz.commands.{_name}").register(app)
+    importlib.import_module(f"mimic_viz.commands.{module_name(_name)}").register(app)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -104,8 +104,8 @@ def test_the_docstring_advertises_only_what_exists(name):
 
 def test_every_cli_command_module_registers_itself():
     """mimic_viz.commands advertises one module per command, each with ``register(app)``."""
-    from mimic_viz.commands import COMMANDS
+    from mimic_viz.commands import COMMANDS, module_name
 
     for command in COMMANDS:
-        mod = importlib.import_module(f"mimic_viz.commands.{command}")
+        mod = importlib.import_module(f"mimic_viz.commands.{module_name(command)}")
         assert callable(getattr(mod, "register", None)), command

@@ -1,5 +1,13 @@
-"""CLI commands, one module each; every module has ``register(app)``."""
+"""CLI commands, one module each; every module has ``register(app)``.
+
+A command's module is its name with ``-`` as ``_`` (``closed-loop``: ``closed_loop.py``), and so is
+its test file (``tests/cli/test_cli_closed_loop.py``): see module_name()."""
 
 # Import order is the order shown by `mimic --help`.
 COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "baseline", "eval", "failures"]
+            "cache", "anchors", "train", "predict", "export", "baseline", "eval", "failures", "closed-loop"]
+
+
+def module_name(command: str) -> str:
+    """The module (under mimic_viz.commands) of a command name."""
+    return command.replace("-", "_")

@@ -14,7 +14,7 @@ from clihelpers import assert_one_line_error, check_help_and_example, run
 
 from mimic_core.io.synthetic import write_synthetic_log
 from mimic_viz.cli import app
-from mimic_viz.commands import COMMANDS
+from mimic_viz.commands import COMMANDS, module_name
 
 EXTERNAL = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "external-mcap").resolve()
 EXTERNAL_FILES = sorted(EXTERNAL.glob("*.mcap")) if EXTERNAL.is_dir() else []
@@ -136,7 +136,7 @@ def test_info_help_shows_a_valid_example(capsys):
 def test_every_command_has_its_own_cli_tests():
     """A command added to the CLI comes with tests/cli/test_cli_<command>.py."""
     here = Path(__file__).resolve().parent
-    assert [n for n in COMMANDS if not (here / f"test_cli_{n}.py").is_file()] == []
+    assert [n for n in COMMANDS if not (here / f"test_cli_{module_name(n)}.py").is_file()] == []
 
 
 def test_no_arguments_shows_help_not_a_traceback(capsys):

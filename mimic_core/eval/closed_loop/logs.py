@@ -1,0 +1,121 @@
+"""A closed-loop route as an MCAP log in the toolkit's layout (``--save-logs``): :class:`RouteLog`.
+
+What it holds (protobuf layout, see docs/log-layout.md for the standard topics):
+
+- ``/camera/front/image`` at 5 Hz: the frames the policy saw, as rendered from
+  the robot's actual pose (JPEG); ``/camera/front/calibration`` at 1 Hz;
+- ``/robot/odometry`` at 20 Hz: the robot's true pose, speed and yaw rate,
+  where the controller put it (an intervention shows as a jump);
+- ``/sim/scene`` once: the route's world with its people, so the log re-renders;
+- ``/closed_loop/step`` (JSON) per policy step: ``step``, ``t_ns``, ``pose``
+  ``[x, y, yaw]``, ``ego`` (the 5 inputs), ``goal`` (``[d, cos phi, sin phi]``
+  in the ego frame) and ``goal_xy`` (world), ``modes`` (M, T, 3) every final
+  mode in that step's ego frame, ``scores`` (M,), ``chosen`` (the mode followed);
+- ``/closed_loop/event`` (JSON): each intervention;
+- ``/closed_loop/outcome`` (JSON) once at the end: the route's results entry;
+- metadata ``mimic.closed_loop`` (policy, route as JSON), ``mimic.closed_loop.outcome``
+  (outcome, time, distance, SPL, interventions) and ``camera_mount``.
+
+The file is written atomically; a route that fails midway leaves no file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+STEP_TOPIC = "/closed_loop/step"
+EVENT_TOPIC = "/closed_loop/event"
+OUTCOME_TOPIC = "/closed_loop/outcome"
+STEP_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "step": {"type": "integer"}, "t_ns": {"type": "integer"},
+        "pose": {"type": "array", "items": {"type": "number"}},
+        "ego": {"type": "array", "items": {"type": "number"}},
+        "goal": {"type": "array", "items": {"type": "number"}},
+        "goal_xy": {"type": "array", "items": {"type": "number"}},
+        "modes": {"type": "array"}, "scores": {"type": "array", "items": {"type": "number"}},
+        "chosen": {"type": "integer"},
+    },
+}
+
+
+def _r(a, nd: int = 4):
+    return np.round(np.asarray(a, np.float64), nd).tolist()
+
+
+class RouteLog:
+    """Records one route into ``path`` (see the module docstring); the runner calls it."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._w = None
+        self._last_calib = None
+
+    def begin(self, route, policy, camera, st, t0_ns: int) -> None:
+        from mimic_core.io.writer import LogWriter
+        from mimic_core.sim.simulate import SCENE_TOPIC
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._camera = camera
+        self._scene = route.scene
+        self._w = LogWriter(self.path, layout="protobuf")
+        self._w.add_metadata("mimic.closed_loop", {
+            "generator": "mimic_core.eval.closed_loop", "policy": str(policy.name),
+            "route": json.dumps(route.describe()), "fps": "5", "odometry_hz": "20"})
+        self._w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in camera.mount.to_dict().items()})
+        self._w.write_json(SCENE_TOPIC, int(t0_ns), route.scene.to_dict(), "mimic.sim.Scene")
+        self.tick(int(t0_ns), st)
+
+    def step(self, t_ns: int, k: int, jpeg: bytes, st, goal, goal_xy, trajs, scores, chosen: int) -> None:
+        w = self._w
+        if self._last_calib is None or t_ns - self._last_calib >= 1_000_000_000:
+            w.write_calibration(t_ns, self._camera.camera)
+            self._last_calib = t_ns
+        w.write_image(t_ns, jpeg)
+        w.write_json(STEP_TOPIC, t_ns, {
+            "step": int(k), "t_ns": int(t_ns), "pose": _r([st.x, st.y, st.yaw], 5), "ego": _r(st.ego(), 5),
+            "goal": _r(goal), "goal_xy": _r(goal_xy), "modes": _r(trajs), "scores": _r(scores, 5),
+            "chosen": int(chosen)}, "mimic.closed_loop.Step", STEP_SCHEMA)
+
+    def tick(self, t_ns: int, st) -> None:
+        z = float(self._scene.ground_height(st.x, st.y))
+        self._w.write_odometry(int(t_ns), st.x, st.y, st.yaw, st.v, st.w, z=z)
+
+    def event(self, t_ns: int, obj: dict) -> None:
+        self._w.write_json(EVENT_TOPIC, int(t_ns), obj, "mimic.closed_loop.Event")
+
+    def finish(self, result, t_end_ns: int) -> None:
+        d = result.describe()
+        self._w.write_json(OUTCOME_TOPIC, int(t_end_ns), d, "mimic.closed_loop.Outcome")
+        self._w.add_metadata("mimic.closed_loop.outcome", {
+            "outcome": result.outcome, "detail": str(result.detail), "time_s": repr(round(result.time_s, 3)),
+            "distance_m": repr(round(result.distance_m, 3)), "spl": repr(round(result.spl, 4)),
+            "interventions": str(len(result.interventions))})
+        self._w.close()
+        self._w = None
+
+    def abort(self) -> None:
+        if self._w is not None:
+            self._w.abort()
+            self._w = None
+
+
+def read_steps(log) -> list[dict]:
+    """The ``/closed_loop/step`` messages of an open :class:`~mimic_core.io.Log`, in time order."""
+    ids = [c.id for c in log.channels if c.topic == STEP_TOPIC]
+    return [json.loads(bytes(m.data)) for m in log.file.iter_messages(ids)]
+
+
+def read_outcome(log) -> dict | None:
+    """The ``/closed_loop/outcome`` message of an open log (None if the log has none)."""
+    ids = [c.id for c in log.channels if c.topic == OUTCOME_TOPIC]
+    for m in log.file.iter_messages(ids):
+        return json.loads(bytes(m.data))
+    return None
+
+
+__all__ = ["EVENT_TOPIC", "OUTCOME_TOPIC", "RouteLog", "STEP_TOPIC", "read_outcome", "read_steps"]

@@ -1,0 +1,167 @@
+"""One per-step policy interface for the closed loop, and its adapters.
+
+A closed-loop policy has ``name``, ``needs_image`` and ``image_size`` (the
+square size S of the camera image it reads; None if it reads none) and:
+
+- ``reset(route)``: a new route begins (or an intervention moved the robot):
+  forget the history. Learned and analytic policies ignore ``route``; the test
+  policies below read it (they are scripted, not learned).
+- ``step(image, t_ns, ego, goal, camera) -> (trajs (M, T, 3), scores (M,))``:
+  the inputs exactly as :class:`~mimic_core.model.streaming.StreamingPolicy`
+  takes them (image (3, S, S) uint8 or None; ego (5,) ``[v, w, x, y, yaw]``;
+  goal (3,) ``[d, cos phi, sin phi]`` in the ego frame; camera (16,)); the
+  modes are ``[x, y, psi]`` at 0.2 s steps in the current ego frame, and the
+  controller follows the one with the highest score.
+
+Adapters (:func:`make_policy`): a run or checkpoint directory (anything
+:func:`~mimic_core.model.checkpoint.load_checkpoint` loads, stepped through
+``StreamingPolicy``); the analytic baselines ``cv`` and ``goal-line``
+(:mod:`mimic_core.eval.baselines`, from the robot's own speed and yaw rate);
+and the test policies ``oracle`` (follows the route's safe path at the
+nominal speed), ``straight`` (straight ahead at the nominal speed whatever the
+route) and ``stationary`` (stays put).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.eval.baselines import constant_velocity, goal_line
+from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
+from mimic_core.eval.closed_loop.routes import Route
+
+STEPS = 40
+STEP_S = 0.2
+BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "straight", "stationary")
+
+
+class CheckpointPolicy:
+    """A trained policy (run or checkpoint directory) stepped through ``StreamingPolicy``."""
+
+    needs_image = True
+
+    def __init__(self, source: str | os.PathLike, threads: int | None = None):
+        import torch
+
+        from mimic_core.model.checkpoint import load_checkpoint
+        from mimic_core.model.streaming import StreamingPolicy
+        from mimic_core.train.predict import resolve_checkpoint
+
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        self.checkpoint = resolve_checkpoint(source)
+        policy, _anchors, extra = load_checkpoint(self.checkpoint)
+        self.stream = StreamingPolicy(policy)
+        self.image_size = int(policy.config.image_size)
+        self.name = str(Path(source))
+        self.config_hash = policy.config.config_hash()
+        self.step_count = int(extra.get("step", -1)) if isinstance(extra.get("step"), int) else None
+
+    def reset(self, route: Route | None = None) -> None:
+        self.stream.reset()
+
+    def step(self, image, t_ns: int, ego, goal, camera) -> tuple[np.ndarray, np.ndarray]:
+        trajs, scores, _idx = self.stream.step(image, int(t_ns), ego, goal, camera)
+        return trajs.cpu().numpy().astype(np.float64), scores.cpu().numpy().astype(np.float64)
+
+
+class _NoImage:
+    needs_image = False
+    image_size = None
+
+    def reset(self, route: Route | None = None) -> None:
+        self.route = route
+
+
+class ConstantVelocityPolicy(_NoImage):
+    """The unicycle arc at the robot's current speed and yaw rate."""
+
+    name = "cv"
+
+    def step(self, image, t_ns, ego, goal, camera):
+        ego = np.asarray(ego, np.float64)
+        return constant_velocity(ego[:1], ego[1:2]), np.ones(1)
+
+
+class GoalLinePolicy(_NoImage):
+    """A straight line to the current goal at the nominal speed, stopping at the goal.
+
+    Open loop, the goal line runs at the recorded speed; here the robot's speed
+    is the policy's own doing (the controller slows in turns), and feeding it
+    back would slow the line a little more at every turn until it stalls. So it
+    runs at the routes' cruise speed, or faster if the robot is faster.
+    """
+
+    name = "goal-line"
+
+    def step(self, image, t_ns, ego, goal, camera):
+        ego, goal = np.asarray(ego, np.float64), np.asarray(goal, np.float64)
+        v = np.maximum(np.abs(ego[:1]), NOMINAL_SPEED)
+        return goal_line(v, goal[:1], goal[1:2], goal[2:3]), np.ones(1)
+
+
+class StraightPolicy(_NoImage):
+    """Straight ahead at the nominal speed, whatever the route does (fails every turn)."""
+
+    name = "straight"
+
+    def step(self, image, t_ns, ego, goal, camera):
+        t = STEP_S * np.arange(1, STEPS + 1)
+        return np.stack([NOMINAL_SPEED * t, 0 * t, 0 * t], -1)[None], np.ones(1)
+
+
+class StationaryPolicy(_NoImage):
+    """Stays where it is."""
+
+    name = "stationary"
+
+    def step(self, image, t_ns, ego, goal, camera):
+        return np.zeros((1, STEPS, 3)), np.ones(1)
+
+
+class OraclePolicy(_NoImage):
+    """Scripted: the route's safe path ahead of the robot at the nominal speed, stopping at the goal.
+
+    It sees the route (not the camera or the people), so it succeeds wherever
+    the route is drivable and people keep out of its way.
+    """
+
+    name = "oracle"
+
+    def __init__(self, speed: float = NOMINAL_SPEED):
+        self.speed = float(speed)
+        self.route = None
+        self._near = None
+
+    def reset(self, route: Route | None = None) -> None:
+        self.route = route
+        self._near = None
+
+    def step(self, image, t_ns, ego, goal, camera):
+        path = self.route.path
+        x, y, yaw = (float(v) for v in np.asarray(ego, np.float64)[2:5])
+        self._near = path.project(x, y, self._near)
+        s = path.s[self._near] + self.speed * STEP_S * np.arange(1, STEPS + 1)
+        pts = path.at_s(s)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        dx, dy = pts[:, 0] - x, pts[:, 1] - y
+        psi = np.interp(np.clip(s, 0, path.length), path.s, np.unwrap(path.yaw)) - yaw
+        psi = (psi + math.pi) % (2 * math.pi) - math.pi
+        return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1)[None], np.ones(1)
+
+
+def make_policy(spec: str | os.PathLike, threads: int | None = None):
+    """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory."""
+    table = {"cv": ConstantVelocityPolicy, "goal-line": GoalLinePolicy, "oracle": OraclePolicy,
+             "straight": StraightPolicy, "stationary": StationaryPolicy}
+    if str(spec) in table:
+        return table[str(spec)]()
+    return CheckpointPolicy(spec, threads=threads)
+
+
+__all__ = ["BUILTIN_POLICIES", "CheckpointPolicy", "ConstantVelocityPolicy", "GoalLinePolicy", "OraclePolicy",
+           "StationaryPolicy", "StraightPolicy", "make_policy"]

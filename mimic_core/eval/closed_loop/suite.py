@@ -1,0 +1,72 @@
+"""A closed-loop evaluation end to end: N seeded routes, one policy, DIR/table.md and DIR/results.json.
+
+:func:`evaluate` makes routes ``0 .. N-1`` of ``seed`` (:func:`~.routes.make_route`,
+with their people if ``pedestrians``), drives each with the policy
+(:func:`~.runner.run_route`), optionally writes each drive as
+``DIR/logs/route_NNN.mcap``, and writes the metrics (:mod:`.metrics`).
+results.json: ``{"format": "mimic.closed_loop/1", "policy", "settings",
+"summary", "routes": [per-route entries]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Callable
+
+from mimic_core.errors import ConfigError
+from mimic_core.eval.closed_loop.logs import RouteLog
+from mimic_core.eval.closed_loop.metrics import summarize, table_markdown
+from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
+from mimic_core.eval.closed_loop.policies import make_policy
+from mimic_core.eval.closed_loop.routes import LENGTHS, make_route
+from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
+from mimic_core.io.atomic import atomic_write_text
+
+RESULTS_FORMAT = "mimic.closed_loop/1"
+
+
+def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: int = 20, length: str = "short",
+             seed: int = 0, pedestrians: bool = False, save_logs: bool = False,
+             size: tuple[int, int] = DEFAULT_RENDER_SIZE, threads: int | None = None,
+             progress: Callable[[int, int, object], None] | None = None, policy=None) -> dict:
+    """Run the suite and write ``out``/table.md and results.json; returns the results document.
+
+    policy_spec: ``cv``, ``goal-line``, ``oracle``, ``straight``, ``stationary`` or a run /
+    checkpoint directory (``policy``: an already built policy object instead).
+    progress(done, total, last RouteResult or None).
+    """
+    if not isinstance(routes, int) or routes < 1:
+        raise ConfigError(f"closed loop: --routes must be an integer >= 1, got {routes!r}")
+    if length not in LENGTHS:
+        raise ConfigError(f"closed loop: --length must be short or long, got {length!r}")
+    if not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"closed loop: --seed must be an integer >= 0, got {seed!r}")
+    out = Path(out)
+    policy = make_policy(policy_spec, threads=threads) if policy is None else policy
+    camera = RobotCamera(size)
+    results = []
+    if progress is not None:
+        progress(0, routes, None)
+    for i in range(routes):
+        route = make_route(seed, i, length)
+        if pedestrians:
+            add_pedestrians(route, seed)
+        log = RouteLog(out / "logs" / f"route_{i:03d}.mcap") if save_logs else None
+        res = run_route(policy, route, camera=camera, log=log)
+        results.append(res)
+        if progress is not None:
+            progress(i + 1, routes, res)
+    summary = summarize(results)
+    settings = {"routes": routes, "length": length, "seed": seed, "pedestrians": bool(pedestrians),
+                "render_size": f"{size[0]}x{size[1]}", "policy_image_size": policy.image_size}
+    doc = {"format": RESULTS_FORMAT, "policy": str(policy.name), "settings": settings, "summary": summary,
+           "routes": [r.describe() for r in results]}
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "results.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(out / "table.md", table_markdown(str(policy.name), length, summary, settings))
+    return doc
+
+
+__all__ = ["RESULTS_FORMAT", "evaluate"]
