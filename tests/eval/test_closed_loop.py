@@ -153,7 +153,9 @@ def test_collider_kinds_and_walkable_area(short_routes):
     pole = np.flatnonzero(col.circle_kind == "pole")[0]
     cx, cy, _r = col.circles[pole]
     assert col.static_hit(cx + 0.3, cy, 0.0) == "pole"  # the footprint's front half reaches it
-    assert col.static_hit(cx + 1.0, cy, 0.0) is None or col.static_hit(cx + 1.0, cy, 0.0) != "pole"
+    # the safe path is clear of every static solid
+    path = short_routes[0].path
+    assert col.static_hits(np.concatenate([path.xy, path.yaw[:, None]], axis=1)) == [None] * len(path.xy)
     p = short_routes[0].path.xy[0]
     assert col.walkable(*p)
     assert not col.walkable(scene.layout["origin"][0] - 3.0, scene.layout["origin"][1] - 3.0)  # a road
