@@ -6,7 +6,8 @@ With ``--pedestrians`` a route's world gets, from a seed of its own:
   ``LONG_CROSSING_EVERY_M`` metres of a long route): someone who walks along
   the yard side of the sidewalk, turns and crosses the robot's path to the
   curb, and back (and, much later, again), timed to be on the route's centre line
-  when a robot cruising at ``NOMINAL_SPEED`` would get there;
+  when a robot cruising at ``NOMINAL_SPEED`` would get there, never in the
+  route's first ``MIN_NOTICE_M`` metres;
 - ``along`` walkers on the route's sidewalks, towards or away from the robot,
   at the side of the sidewalk (a robot on the centre line passes them).
 
@@ -26,6 +27,8 @@ from mimic_core.sim.scene import Pedestrian
 NOMINAL_SPEED = 1.2
 """m/s: the cruise speed the crossings are timed for (the routes start at it)."""
 LONG_CROSSING_EVERY_M = 60.0
+MIN_NOTICE_M = 6.0
+"""No one crosses the route in its first metres (at 1.2 m/s: 5 s to see them and yield)."""
 _SHIRTS = [(0.55, 0.08, 0.08), (0.08, 0.15, 0.45), (0.75, 0.75, 0.72), (0.15, 0.40, 0.20), (0.70, 0.55, 0.10)]
 _PANTS = [(0.08, 0.10, 0.22), (0.06, 0.06, 0.06), (0.35, 0.30, 0.22), (0.25, 0.25, 0.27)]
 _SKINS = [(0.75, 0.55, 0.42), (0.55, 0.38, 0.26), (0.36, 0.24, 0.16), (0.80, 0.62, 0.50)]
@@ -111,8 +114,10 @@ def add_pedestrians(route: Route, seed: int) -> None:
             targets = [float(rng.uniform(0.35, 0.75)) * route.length] if rng.random() < 0.5 else []
         else:
             targets = list(np.arange(LONG_CROSSING_EVERY_M / 2, route.length - 10.0, LONG_CROSSING_EVERY_M))
-        for s_target in targets:
-            s0, s1, k = min(spans, key=lambda sp: 0.0 if sp[0] <= s_target <= sp[1]
+        # not in the first MIN_NOTICE_M: a robot must have room to see the person and yield
+        later = [(max(s0, MIN_NOTICE_M), s1, k) for s0, s1, k in spans if s1 > MIN_NOTICE_M]
+        for s_target in targets if later else []:
+            s0, s1, k = min(later, key=lambda sp: 0.0 if sp[0] <= s_target <= sp[1]
                             else min(abs(sp[0] - s_target), abs(sp[1] - s_target)))
             s_c = float(np.clip(s_target, s0, s1))
             crossing.append((len(peds), s_c))
@@ -132,5 +137,5 @@ def crosses_path(route: Route, ped_index: int, t_ns: int) -> bool:
     return bool(d < 1.0 and math.isfinite(d))
 
 
-__all__ = ["LONG_CROSSING_EVERY_M", "NOMINAL_SPEED", "add_pedestrians", "along_pedestrian", "crossing_pedestrian",
+__all__ = ["LONG_CROSSING_EVERY_M", "MIN_NOTICE_M", "NOMINAL_SPEED", "add_pedestrians", "along_pedestrian", "crossing_pedestrian",
            "crosses_path"]
