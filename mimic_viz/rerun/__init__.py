@@ -7,7 +7,7 @@ lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
 - :data:`LAYERS`: one :class:`Layer` record per layer, :func:`available_layers` (:mod:`.registry`, no Rerun).
 - :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`); the policy's ``log_modes``,
   ``log_heads``, ``log_anchors``, ``log_errors`` (:mod:`.policy`).
-- :func:`time_columns`, :func:`set_time`: the frame-number and log-time timelines, :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
+- :func:`time_columns`, :func:`set_time`, :func:`use_log_clock`: the frame-number and log-time timelines, :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
 
@@ -29,7 +29,7 @@ _EXPORTS = {
     "log_gps": "layers", "log_future": "layers", "log_cloud": "layers", "log_series": "layers",
     "log_labels": "layers", "log_goal": "layers", "log_map": "layers", "log_expansion": "expansion",
     "time_columns": "timeline", "set_time": "timeline", "FRAME_TIMELINE": "timeline",
-    "LOG_TIME_TIMELINE": "timeline",
+    "LOG_TIME_TIMELINE": "timeline", "use_log_clock": "timeline",
     "make_blueprint": "blueprint",
     "Output": "recording", "RecordResult": "recording", "record_log": "recording", "view_logs": "recording",
     "parse_layers": "recording", "serve_web": "recording", "policy_data": "recording",

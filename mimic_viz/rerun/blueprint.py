@@ -25,9 +25,16 @@ COLUMN_SHARES = {"left": 5, "right": 4}
 FIRST_ROW_SHARES = {"left": 3, "right": 4}
 ROW_SHARE = 2
 
-#: The 3-D view's eye, relative to the robot it follows (metres, ENU).
+#: The 3-D view's eye looks along EYE_TARGET - EYE_POSITION (metres, ENU: from the west, down at ~42 degrees).
+#: Rerun takes only this direction from them while it tracks an entity: each frame it puts the orbit centre on
+#: the tracked entity's bounding box and the eye at the orbit radius set when tracking began (1.5 times that
+#: box's bounding sphere). It tracks an entity that draws something (the ring of the pose layer, which sets the
+#: radius); an entity holding only a transform has no box, and the eye then stays at these world coordinates.
 EYE_POSITION = [-6.0, 0.0, 9.0]
 EYE_TARGET = [4.0, 0.0, 0.0]
+#: The layer whose entity the 3-D eye follows, and that entity.
+TRACKED_LAYER = "pose"
+TRACKED_ENTITY = f"/{entities.EGO_RING}"
 
 #: Rerun's view class for each :data:`~.registry.VIEW_KINDS` entry.
 VIEW_CLASSES = {
@@ -40,20 +47,22 @@ VIEW_CLASSES = {
 }
 
 
-def make_view(view: View):
-    """The Rerun view of one :class:`~.registry.View`; 3-D views follow the robot."""
+def make_view(view: View, follow: bool = True):
+    """The Rerun view of one :class:`~.registry.View`; 3-D views follow the robot when ``follow``
+    (the recording holds :data:`TRACKED_LAYER`), else their eye frames the whole scene."""
     kwargs = {"name": view.title, "origin": view.origin}
     if view.contents is not None:
         kwargs["contents"] = list(view.contents)
     if view.kind == "3d":
-        kwargs["eye_controls"] = rrb.EyeControls3D(tracking_entity=f"/{entities.EGO}", position=EYE_POSITION,
-                                                   look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0])
+        if follow:
+            kwargs["eye_controls"] = rrb.EyeControls3D(tracking_entity=TRACKED_ENTITY, position=EYE_POSITION,
+                                                       look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0])
         kwargs["background"] = rrb.Background(color=style.VIEWER_BACKGROUND.rgb)
     return VIEW_CLASSES[view.kind](**kwargs)
 
 
-def _row(views: list[View]):
-    shown = [make_view(v) for v in sorted(views, key=lambda v: v.position)]
+def _row(views: list[View], follow: bool):
+    shown = [make_view(v, follow) for v in sorted(views, key=lambda v: v.position)]
     if any(v.tabs for v in views):
         return rrb.Tabs(*shown)
     return rrb.Horizontal(*shown) if len(shown) > 1 else shown[0]
@@ -62,10 +71,11 @@ def _row(views: list[View]):
 def make_blueprint(layers) -> rrb.Blueprint:
     """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`)."""
     views = views_of(layers)
+    follow = TRACKED_LAYER in layers
     cols, shares = [], []
     for column in COLUMNS:
         in_column = sorted((v for v in views if v.column == column), key=lambda v: v.row)
-        rows = [_row(list(group)) for _, group in groupby(in_column, key=lambda v: v.row)]
+        rows = [_row(list(group), follow) for _, group in groupby(in_column, key=lambda v: v.row)]
         if not rows:
             continue
         row_shares = [FIRST_ROW_SHARES[column]] + [ROW_SHARE] * (len(rows) - 1)
@@ -75,3 +85,29 @@ def make_blueprint(layers) -> rrb.Blueprint:
         cols = [rrb.TextLogView(name="Empty", origin="/")]
     root = rrb.Horizontal(*cols, column_shares=shares) if len(cols) > 1 else cols[0]
     return rrb.Blueprint(root, rrb.TimePanel(timeline=FRAME_TIMELINE), collapse_panels=False)
+
+
+def view_regions(layers) -> dict[str, tuple[float, float, float, float]]:
+    """Where each view of :func:`make_blueprint` lies in the viewport, as fractions (x0, y0, x1, y1) of its
+    width and height (title bars included). Of a row of tabs only the first (the one shown) is given.
+
+    The same shares as the blueprint, so a screenshot of the viewer can be checked view by view.
+    """
+    views = views_of(layers)
+    columns = [c for c in COLUMNS if any(v.column == c for v in views)]
+    total = sum(COLUMN_SHARES[c] for c in columns) if len(columns) > 1 else 1
+    out, x = {}, 0.0
+    for column in columns:
+        width = COLUMN_SHARES[column] / total if len(columns) > 1 else 1.0
+        in_column = sorted((v for v in views if v.column == column), key=lambda v: v.row)
+        rows = [sorted(group, key=lambda v: v.position) for _, group in groupby(in_column, key=lambda v: v.row)]
+        shares = [FIRST_ROW_SHARES[column]] + [ROW_SHARE] * (len(rows) - 1)
+        y = 0.0
+        for row, share in zip(rows, shares):
+            height = share / sum(shares)
+            shown = row[:1] if any(v.tabs for v in row) else row
+            for i, v in enumerate(shown):
+                out[v.title] = (x + width * i / len(shown), y, x + width * (i + 1) / len(shown), y + height)
+            y += height
+        x += width
+    return out

@@ -21,6 +21,8 @@ SEMANTIC = "camera/semantic"  # SegmentationImage (+ static AnnotationContext)
 WORLD = "world"
 EGO = "world/ego"  # Transform3D per pose sample
 EGO_BODY = "world/ego/body"  # Boxes3D, static
+#: LineStrips3D, static: a ring on the ground around the robot (scale); the 3-D view's eye tracks it
+EGO_RING = "world/ego/ring"
 EGO_CAMERA = "world/ego/camera"  # Transform3D (mount) + Pinhole frustum, static
 PATH_ODOMETRY = "world/path/odometry"  # LineStrips3D, static
 PATH_GPS = "world/path/gps"  # LineStrips3D, static

@@ -42,6 +42,10 @@ class LayerOptions:
 #: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
 IMAGE_BATCH = 64
 
+#: Radius of the ring on the ground around the robot (m). Rerun's 3-D eye, tracking it, orbits at
+#: 1.5 times the ring's bounding sphere (about 2.1 radii), which frames the robot, its path and its future.
+EGO_RING_RADIUS_M = 5.0
+
 
 def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
     h = np.asarray(yaw, np.float64) / 2.0
@@ -143,7 +147,7 @@ def log_semantic(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
 
 
 def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """Robot pose over time, the robot body and camera frustum (static), the odometry path."""
+    """Robot pose over time, the robot body, a ring around it and the camera frustum (static), the odometry path."""
     tr = excerpt.trajectory
     idx = excerpt.trajectory_rows
     if not len(idx):
@@ -154,6 +158,12 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
                                              labels=["odometry"]), static=True)
     rec.log(entities.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
                                    colors=[style.EGO.rgb], fill_mode="solid"), static=True)
+    ring = np.linspace(0.0, 2.0 * np.pi, 73)
+    rec.log(entities.EGO_RING, rr.LineStrips3D([np.column_stack([EGO_RING_RADIUS_M * np.cos(ring),
+                                                                 EGO_RING_RADIUS_M * np.sin(ring),
+                                                                 np.full(len(ring), 0.01)])],
+                                               colors=[style.EGO_RING.rgb], radii=[RERUN.ego_ring_m],
+                                               labels=[f"{EGO_RING_RADIUS_M:g} m"]), static=True)
     if excerpt.has_camera:
         T = excerpt.mount.T_ego_cam
         q = T.as_quat()  # wxyz

@@ -78,8 +78,10 @@ def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
     import rerun as rr
 
     from mimic_viz.rerun.layers import LayerOptions
+    from mimic_viz.rerun.timeline import use_log_clock
 
     opts = opts or LayerOptions()
+    use_log_clock(rec)
     t0 = time.perf_counter()
     res = RecordResult(excerpt.name)
     use, res.skipped = available_layers(excerpt, layers)

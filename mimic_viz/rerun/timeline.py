@@ -15,6 +15,18 @@ FRAME_TIMELINE = "frame"
 LOG_TIME_TIMELINE = "log_time"
 
 
+def use_log_clock(rec) -> None:
+    """Make ``rec`` stamp rows with the log's clock only.
+
+    The SDK injects its own ``log_time`` (the wall clock when a row is logged)
+    into every ``rec.log`` call, overriding :func:`set_time`'s: such rows land
+    at today's date, months or years from the log's own times, and the
+    recording's time range (Duration in the viewer) spans the gap.
+    """
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+
+
 def time_columns(excerpt, t_ns: np.ndarray, frame: np.ndarray | None = None) -> list:
     """Both timelines for rows at times ``t_ns`` (N,) int64 ns, for ``rec.send_columns``.
 

@@ -47,3 +47,20 @@ def rrd_rows(path, entity: str, column: str) -> list[tuple[int | None, object]]:
         rows += [(t, f, v) for t, f, v in zip(times, frames, rb.column(column).to_pylist())]
     rows.sort(key=lambda r: r[0])
     return [(f, v) for _, f, v in rows]
+
+
+def rrd_index_ranges(path) -> dict[str, tuple[int, int]]:
+    """timeline -> (min, max) over every temporal row of every entity (timestamps as int64 ns)."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, tuple[int, int]] = {}
+    for ch in RrdReader(str(path)).stream().collect().stream():
+        if ch.is_static:
+            continue
+        rb = ch.to_record_batch()
+        for name in ch.timeline_names:
+            values = [v for v in rb.column(name).cast("int64").to_pylist() if v is not None]
+            if values:
+                lo, hi = out.get(name, (min(values), max(values)))
+                out[name] = (min(lo, *values), max(hi, *values))
+    return out

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import polars as pl
 import pytest
-from rrd import rrd_summary, rrd_verify
+from rrd import rrd_index_ranges, rrd_summary, rrd_verify
 
 from mimic_core.errors import ConfigError
 from mimic_viz.rerun import entities
@@ -58,6 +58,25 @@ def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
     assert "AnnotationContext:context" in s[f"/{entities.SEMANTIC}"]["columns"]
     assert set(res.rows) == {"image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels",
                              "goal", "map"}
+
+
+def test_every_index_value_lies_in_the_logs_time_range(full_rrd, sim_log, tmp_path):
+    """No row lands at the wall-clock time of logging (the SDK's own log_time): a viewer's time range,
+    its Duration, is the log's. Also for a time range cut from the log."""
+    from mimic_core.io import open_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(sim_log) as log:
+            start, end, frames = int(log.start_ns), int(log.end_ns), len(log.frames)
+    out, _ = full_rrd
+    cut = tmp_path / "cut.rrd"
+    view_logs([sim_log], Output(save=cut), start_s=1.0, end_s=2.5)
+    for path, lo, hi in ((out, start, end), (cut, start + 1_000_000_000, start + 2_500_000_000)):
+        ranges = rrd_index_ranges(path)
+        assert set(ranges) == {"frame", "log_time"}, ranges
+        assert lo <= ranges["log_time"][0] <= ranges["log_time"][1] <= hi, (path.name, ranges, lo, hi)
+        assert 0 <= ranges["frame"][0] <= ranges["frame"][1] < frames, (path.name, ranges)
 
 
 def test_future_is_projected_into_the_image(tmp_path):
