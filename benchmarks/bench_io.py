@@ -67,7 +67,13 @@ def main() -> None:
     n = len(frames)
     figure("io.open.seconds", t1 - t0, "s", what="open_log: summary, channels, message indexes")
     figure("io.open_and_index.seconds", t2 - t0, "s",
-           what="open_log + frame index (decodes the whole trajectory, CRC-checks every chunk)", frames=n)
+           what="open_log + frame index (no chunk decompressed: each is CRC-checked when first read; goal < 0.2)",
+           frames=n)
+    t0 = timer()
+    with open_log(path) as checked:
+        checked.file.verify()
+    figure("io.full_check.seconds", timer() - t0, "s",
+           what="open_log + decompress and CRC-check every chunk (mimic info --check)")
     fh = open(path, "rb")
     t0 = timer()
     reader = make_reader(fh)

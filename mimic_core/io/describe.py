@@ -8,6 +8,17 @@ import numpy as np
 STATIONARY_MPS = 0.05
 
 
+def check_chunks(log) -> dict:
+    """Decompress and CRC-check every chunk of ``log`` not read yet (damaged ones are reported and dropped).
+
+    Returns ``{"chunks": n, "with_crc": chunks that carry a CRC, "bad": chunks found damaged (now or before)}``.
+    """
+    f = log.file
+    f.verify()
+    return {"chunks": len(f.chunks), "with_crc": sum(1 for ch in f.chunks if ch.uncompressed_crc),
+            "bad": sum(1 for ch in f.chunks if ch.bad)}
+
+
 def describe_log(log) -> dict:
     """Everything `mimic info` shows, as a JSON-ready dict."""
     traj = log.trajectory

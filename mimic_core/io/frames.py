@@ -2,13 +2,16 @@
 
 Frame k reads only its own chunk (found through the message index) and keeps
 recently decompressed chunks in a small cache, so scrubbing back and forth
-never rescans the file. The ego state of every frame is interpolated once from
-the trajectory at the image timestamps.
+never rescans the file. Building the index decompresses nothing (a chunk's CRC
+is checked when it is first read); the ego state of every frame is
+interpolated once from the trajectory at the image timestamps, when first
+asked for.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -69,16 +72,25 @@ class FrameIndex:
         self._file = log.file
         self.channel = channel
         self._schema = channel.schema_name
-        trajectory = log.trajectory  # decodes state (and CRC-checks those chunks) first
-        self._file.verify([channel.id])  # drops chunks that fail their CRC before frames are served
-        ix = self._file.channel_index(channel.id)
-        self._ix = ix
+        # Only the message index: nothing is decompressed here. A frame's chunk is CRC-checked when first
+        # read; a frame in a chunk that fails it is never served (FrameIndexError; iteration skips it).
+        # Frame numbers come from the index as opened, so they do not depend on which chunks were read
+        # (and found bad) before: frame k is the same message in every run.
+        ix = self._file.opened_channel_index(channel.id)
         self.t_ns = ix.log_time.copy()
-        self.states = trajectory.states_at(self.t_ns)
-        if len(self.t_ns) and len(trajectory) and not self.states["valid"].all():
-            bad = int((~self.states["valid"]).sum())
+        self._chunk, self._offset = ix.chunk.copy(), ix.offset.copy()
+
+    @cached_property
+    def states(self) -> dict[str, np.ndarray]:
+        """The ego state of every frame (columns of :class:`EgoState`, each (F,)), interpolated from the
+        trajectory at the image times. Computed on first use: the trajectory decodes every state message."""
+        log, trajectory = self._log, self._log.trajectory
+        states = trajectory.states_at(self.t_ns)
+        if len(self.t_ns) and len(trajectory) and not states["valid"].all():
+            bad = int((~states["valid"]).sum())
             log._report(Issue("state_unsynced", f"{log.path}: {bad} of {len(self.t_ns)} camera frames have no "
                               "ego state (outside the trajectory or in a time gap); their state is flagged invalid"))
+        return states
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -112,7 +124,8 @@ class FrameIndex:
 
     # -- content ------------------------------------------------------------------
     def _decoded(self, k: int):
-        m = self._file.read_message(self.channel.id, k)
+        m = self._file.read_at(int(self._chunk[k]), int(self._offset[k]), channel_id=self.channel.id,
+                               log_time=int(self.t_ns[k]))
         if m is None:
             raise FrameIndexError(f"{self._log.path}: frame {k} is in a damaged chunk")
         msg = self._log.decode(self.channel, m.data)
@@ -193,7 +206,7 @@ class FrameIndex:
             j -= 1
         if abs(int(times[j]) - t) > AUX_MATCH_NS:
             return None
-        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), verify=True, channel_id=ch.id,
+        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), channel_id=ch.id,
                                log_time=int(times[j]))
         if m is None:
             return None

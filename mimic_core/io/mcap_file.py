@@ -13,10 +13,11 @@ Damage is recovered, never raised past what is lost, and always reported:
   does not match an intact data section: a linear scan keeps every complete
   record before the damage (and the complete messages of an uncompressed
   chunk the end cuts through) and reports where it stopped;
-* a chunk that fails its CRC, does not decompress or names an unknown
-  compression among known ones: skipped and reported with its byte offset
-  and time range, the rest of the file still reads; a damaged record inside a
-  chunk keeps the messages before it;
+* a chunk that fails its CRC (checked when the chunk is first decompressed,
+  so opening costs only the summary), does not decompress or names an
+  unknown compression among known ones: skipped and reported with its byte
+  offset and time range, never served, the rest of the file still reads; a
+  damaged record inside a chunk keeps the messages before it;
 * a damaged message index (no CRC covers it): the chunk is walked instead,
   and an entry that does not point at its channel's message is looked up by
   walking the chunk;
@@ -99,6 +100,7 @@ class McapFile:
         self.recovered_by_scan = False
         self.has_footer = False  # the file ends with a footer record and the magic
         self._index: dict[int, ChannelIndex] = {}
+        self._opened_index: dict[int, ChannelIndex] = {}  # as opening built it, before chunks read bad dropped out
         self._cache: OrderedDict[int, bytes] = OrderedDict()
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
         self._walked: dict[int, dict[tuple[int, int], int]] = {}  # chunk -> (channel, log time) -> offset
@@ -169,7 +171,7 @@ class McapFile:
 
     def index_chunk_by_scan(self, i: int, parts: IndexParts) -> None:
         """Index chunk ``i`` by walking its records (no usable message index); damage is reported."""
-        data = self.chunk_data(i, verify=True)
+        data = self.chunk_data(i)
         if data is None:
             return
         found, problem = scan_chunk_records(data, self.schemas, self.channels)
@@ -184,6 +186,7 @@ class McapFile:
     def set_index(self, parts: IndexParts) -> None:
         """Replace the message index by one built from ``parts``; report channels stored out of order."""
         self._index, out_of_order, bad_times = build_indexes(parts)
+        self._opened_index = dict(self._index)
         for cid, n in bad_times:
             many = "messages have" if n > 1 else "message has"
             self.report_issue(Issue("bad_time", f"{self.path}: {n} {many} on {self._topic(cid)} a log time past the "
@@ -238,14 +241,16 @@ class McapFile:
             f"{self.path}: the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}) is damaged "
             f"({problem}); kept the {kept} messages before it"))
 
-    def chunk_data(self, i: int, verify: bool = False):
+    def chunk_data(self, i: int):
         """Decompressed records of chunk ``i`` (cached), or None if the chunk is bad.
 
-        ``verify`` checks the chunk's CRC the first time it is decompressed.
+        The chunk's CRC is checked the first time it is decompressed (not again when it is decompressed
+        after leaving the cache): a chunk that fails it is reported, dropped from the index and never served.
+        Opening a file checks nothing, so it costs the summary alone; :meth:`verify` checks every chunk.
         """
         data = self._cache.get(i)
         ch = self.chunks[i]
-        if data is not None and (ch.verified or not verify):
+        if data is not None:
             self._cache.move_to_end(i)
             return data
         if ch.bad:
@@ -258,7 +263,7 @@ class McapFile:
             ch.bad = str(e)
         except Exception as e:  # zstd/lz4 raise their own types on corrupt input
             ch.bad = f"does not decompress ({type(e).__name__}: {e})"
-        if not ch.bad and verify and not ch.verified:
+        if not ch.bad and not ch.verified:
             if ch.uncompressed_crc and zlib.crc32(data) != ch.uncompressed_crc:
                 ch.bad = "fails its CRC"
             else:
@@ -281,7 +286,8 @@ class McapFile:
                 self._index[cid] = ChannelIndex(ix.log_time[keep], ix.chunk[keep], ix.offset[keep])
 
     def verify(self, channel_ids=None) -> None:
-        """Decompress and CRC-check every chunk (that holds one of ``channel_ids``); bad ones are dropped."""
+        """Decompress and CRC-check every chunk not read yet (that holds one of ``channel_ids``); bad ones are
+        reported and dropped (``mimic info --check``)."""
         want = None
         if channel_ids is not None:
             want = set()
@@ -292,7 +298,7 @@ class McapFile:
         for i, ch in enumerate(self.chunks):
             if ch.bad or ch.verified or (want is not None and i not in want):
                 continue
-            self.chunk_data(i, verify=True)
+            self.chunk_data(i)
 
     # -- messages -------------------------------------------------------------------
     def channel_index(self, channel_id: int) -> ChannelIndex:
@@ -302,16 +308,22 @@ class McapFile:
             return ChannelIndex(empty, np.zeros(0, np.int32), empty)
         return ix
 
+    def opened_channel_index(self, channel_id: int) -> ChannelIndex:
+        """A channel's index as the file was opened with it: the same whichever chunks were read (and found
+        bad) since, so positions in it are stable. Reading a message in a chunk found bad gives None."""
+        ix = self._opened_index.get(channel_id)
+        return ix if ix is not None else self.channel_index(channel_id)
+
     def message_count(self, channel_id: int) -> int:
         return len(self.channel_index(channel_id).log_time)
 
-    def read_message(self, channel_id: int, k: int, verify: bool = False) -> RawMessage | None:
+    def read_message(self, channel_id: int, k: int) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), verify=verify, channel_id=channel_id,
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), channel_id=channel_id,
                             log_time=int(ix.log_time[k]))
 
-    def read_at(self, chunk: int, offset: int, verify: bool = False, channel_id: int | None = None,
+    def read_at(self, chunk: int, offset: int, channel_id: int | None = None,
                 log_time: int | None = None) -> RawMessage | None:
         """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
 
@@ -322,7 +334,7 @@ class McapFile:
         if chunk < 0:
             m = message_at(self.buf, offset, self.size)
         else:
-            data = self.chunk_data(chunk, verify=verify)
+            data = self.chunk_data(chunk)
             if data is None:
                 return None
             m = message_at(data, offset, len(data))
@@ -368,8 +380,7 @@ class McapFile:
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
-    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None,
-                      verify: bool = True):
+    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None):
         """Yield RawMessages of ``channel_ids`` in log-time order within [start_ns, end_ns)."""
         parts = []
         for cid in channel_ids:
@@ -388,7 +399,7 @@ class McapFile:
         owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
         for j in order:
-            m = self.read_at(int(chunks[j]), int(offsets[j]), verify=verify, channel_id=int(owners[j]),
+            m = self.read_at(int(chunks[j]), int(offsets[j]), channel_id=int(owners[j]),
                              log_time=int(t[j]))
             if m is not None:
                 yield m

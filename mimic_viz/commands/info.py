@@ -15,8 +15,9 @@ def register(app: typer.Typer) -> None:
     app.command(
         "info",
         help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, duration, "
-        "distance travelled, speed statistics and warnings.\n\n"
-        "Example: mimic info recordings/sample/log_000.mcap --json",
+        "distance travelled, speed statistics and warnings. Chunks are CRC-checked as they are read; --check "
+        "reads and checks every chunk first.\n\n"
+        "Example: mimic info recordings/sample/log_000.mcap --check --json",
     )(info)
 
 
@@ -24,12 +25,17 @@ def info(
     log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
+    check: bool = typer.Option(False, "--check", help="Decompress and CRC-check every chunk (the whole file) "
+                               "before describing it; damaged chunks are warnings and left out."),
 ) -> None:
     from mimic_core.io import open_log
-    from mimic_core.io.describe import describe_log
+    from mimic_core.io.describe import check_chunks, describe_log
 
     with open_log(log_path, roles=parse_roles(role)) as log:
+        checked = check_chunks(log) if check else None
         d = describe_log(log)
+    if checked is not None:
+        d["check"] = checked
     if as_json:
         print_json(d)
     else:
@@ -90,4 +96,8 @@ def _print_tables(d: dict) -> None:
         con.print("Trajectory: none - the log has no pose, odometry or GPS topic")
     if d["metadata"]:
         con.print("Metadata: " + ", ".join(sorted(d["metadata"])))
+    if "check" in d:
+        c = d["check"]
+        verdict = "all pass" if not c["bad"] else f"[red]{c['bad']} damaged[/red] (see the warnings)"
+        con.print(f"Check: {c['chunks']} chunks decompressed and CRC-checked ({c['with_crc']} carry a CRC): {verdict}")
     # Warnings were already printed on stderr as they happened.

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from clihelpers import assert_one_line_error, check_help_and_example, run
 
@@ -215,3 +216,51 @@ def test_console_script_end_to_end(tmp_path, good_log):
     assert bad.returncode == 1
     assert bad.stdout == ""
     assert_one_line_error(bad.stderr, missing)
+
+
+def _flip_a_chunk(src, dst) -> int:
+    """Copy ``src`` to ``dst`` with 16 bytes flipped in the records of its middle chunk; returns that chunk's number."""
+    from mimic_core.io.mcap_file import McapFile
+
+    with McapFile(src) as f:
+        i = len(f.chunks) // 2
+        ch = f.chunks[i]
+        mid = ch.records_offset + ch.records_size // 2
+    data = bytearray(Path(src).read_bytes())
+    for k in range(mid, mid + 16):
+        data[k] ^= 0xFF
+    Path(dst).write_bytes(bytes(data))
+    return i
+
+
+def test_chunks_are_crc_checked_when_first_read_and_all_with_check(capsys, tmp_path):
+    import warnings
+
+    from mimic_core.errors import FrameIndexError
+    from mimic_core.io import open_log
+
+    src = tmp_path / "src.mcap"
+    write_synthetic_log(src, 3.0, chunk_size=8 * 1024, compression="none")
+    bad = tmp_path / "bad.mcap"
+    i = _flip_a_chunk(src, bad)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(bad) as log:
+            frames = log.frames
+            assert not any(ch.verified or ch.bad for ch in log.file.chunks)  # opening and indexing read no chunk
+            assert len(frames) == 60
+            in_bad = np.flatnonzero(log.file.opened_channel_index(frames.channel.id).chunk == i)
+            assert len(in_bad)
+            with pytest.raises(FrameIndexError, match="damaged chunk"):
+                frames.encoded(int(in_bad[0]))
+            assert [x.kind for x in log.issues] == ["bad_chunk"]
+            assert frames.encoded(0).data  # the others still read
+    rc, out, err = run(capsys, "info", bad, "--check", "--json")
+    assert rc == 0
+    assert f"warning: {bad}: skipped the chunk at byte" in err and "fails its CRC" in err
+    d = json.loads(out)
+    assert d["check"] == {"chunks": d["chunks"], "with_crc": d["chunks"], "bad": 1}
+    assert d["camera"]["frames"] == 60
+    rc, out, err = run(capsys, "info", src, "--check")
+    assert rc == 0 and err == ""
+    assert "CRC-checked" in out and "all pass" in out

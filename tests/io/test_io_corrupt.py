@@ -27,6 +27,7 @@ from iohelpers import (
 
 from mimic_core.errors import (
     CorruptLogError,
+    FrameIndexError,
     LogError,
     MimicError,
     NoCameraError,
@@ -241,15 +242,24 @@ def test_flipped_bytes_in_a_chunk_skip_only_that_chunk(tmp_path, compression, wi
         assert as_multiset(got) == expected
         (issue,) = issues_of(log, "bad_chunk")
         assert str(p) in issue.message and f"byte {victim.offset}" in issue.message
-        # the frames of the other chunks all read, and the bad chunk's frames are simply absent
+        # the frames of the other chunks all read; the bad chunk's frames keep their numbers (frame k is the
+        # same message whichever chunks were read first) and are never served
         lost_t = {t for topic, t, _ in lost if topic == log.roles["camera"]}
         assert lost_t
         jpegs = {int(t): j for t, j in zip(w["t_ns"], w["jpeg"])}
         fr = log.frames
-        assert len(fr) == len(w["jpeg"]) - len(lost_t)
+        assert len(fr) == len(w["jpeg"]) - (0 if with_summary else len(lost_t))  # the scan drops it at open
+        served = set()
         for k in range(len(fr)):
-            e = fr.encoded(k)
+            try:
+                e = fr.encoded(k)
+            except FrameIndexError:
+                assert int(fr.t_ns[k]) in lost_t
+                continue
             assert e.t_ns not in lost_t and e.data == jpegs[e.t_ns]
+            served.add(e.t_ns)
+        assert served == set(jpegs) - lost_t
+        assert sum(1 for _ in fr) == len(served)
         assert len(log.trajectory) == len(w["t_ns"]) - len({t for topic, t, _ in lost if topic == "/robot/odometry"})
 
 
