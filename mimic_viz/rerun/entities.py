@@ -14,7 +14,7 @@ IMAGE = "camera/image"  # EncodedImage, the JPEG as stored
 IMAGE_FUTURE = "camera/image/future"  # LineStrips2D, ground-truth future projected
 IMAGE_FUTURE_MARKS = "camera/image/future_marks"  # Points2D at 1, 2, 4, 8 s
 IMAGE_GOAL = "camera/image/goal"  # Points2D, the catalog's goal projected
-DEPTH = "camera/depth"  # DepthImage
+DEPTH = "camera/depth"  # EncodedDepthImage: 16-bit PNG, millimetres
 SEMANTIC = "camera/semantic"  # SegmentationImage (+ static AnnotationContext)
 
 # -- world (3-D, ENU, z up) -------------------------------------------------------

@@ -110,19 +110,53 @@ def _log_raw_images(rec, excerpt: LogExcerpt) -> int:
     return n
 
 
+#: zlib level of the 16-bit PNG depth frames. On the simulator's 480x270 depth a frame takes 59 kB at level 1,
+#: 50 kB at 3 (the log's zstd raw 16UC1: 120 kB); 3 keeps a recording of the default layers under its log's size.
+DEPTH_PNG_LEVEL = 3
+
+
+def depth_png(depth_m: np.ndarray) -> bytes:
+    """Metric depth (H, W) float metres (0 or NaN: unknown) as a 16-bit single-channel PNG of millimetres
+    (lossless to the log's 16UC1; depths past 65.535 m saturate)."""
+    import cv2
+
+    mm = np.clip(np.nan_to_num(depth_m, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
+    ok, buf = cv2.imencode(".png", mm, [cv2.IMWRITE_PNG_COMPRESSION, DEPTH_PNG_LEVEL])
+    if not ok:  # pragma: no cover - cv2 encodes any uint16 image
+        raise ValueError("depth frame does not encode as PNG")
+    return buf.tobytes()
+
+
 def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """Metric depth per frame (uint16 millimetres; 0 = unknown)."""
+    """Metric depth per frame, as 16-bit PNG millimetres (rr.EncodedDepthImage; raw depth would make the
+    recording larger than the log). Frames are encoded on two threads (cv2 releases the GIL) while the
+    next are read, and sent in batches of ``IMAGE_BATCH``."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None:
         return 0
+    from concurrent.futures import ThreadPoolExecutor
+
+    rec.log(entities.DEPTH, rr.EncodedDepthImage.from_fields(colormap="turbo"), static=True)
     n = 0
-    for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
-        d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
-        if d is None:
-            continue
-        mm = np.clip(np.nan_to_num(d, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
-        set_time(rec, excerpt, int(excerpt.frame_t_ns[i]), int(excerpt.frame_numbers[i]))
-        rec.log(entities.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
-        n += 1
+    pending: list[tuple[int, object]] = []
+
+    def flush() -> None:
+        sel = np.asarray([i for i, _ in pending])
+        blobs = [f.result() for _, f in pending]
+        rec.send_columns(entities.DEPTH, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
+                         columns=rr.EncodedDepthImage.columns(blob=blobs, media_type=["image/png"] * len(blobs)))
+        pending.clear()
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+            d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
+            if d is None:
+                continue
+            pending.append((i, pool.submit(depth_png, d)))
+            n += 1
+            if len(pending) >= IMAGE_BATCH:
+                flush()
+        if pending:
+            flush()
     return n
 
 

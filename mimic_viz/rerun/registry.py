@@ -194,7 +194,7 @@ _POLICY = "mimic_viz.rerun.policy"
 LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
     Layer("image", "the camera stream (encoded JPEG, passed through)", True, (CAMERA,),
           f"{_LAYERS}:log_image", (entities.IMAGE,), (CAMERA_VIEW,)),
-    Layer("depth", "metric depth per frame", True, (DEPTH,),
+    Layer("depth", "metric depth per frame (16-bit PNG millimetres)", True, (DEPTH,),
           f"{_LAYERS}:log_depth", (entities.DEPTH,), (DEPTH_VIEW,)),
     Layer("semantic", "semantic classes per frame", True, (SEMANTIC,),
           f"{_LAYERS}:log_semantic", (entities.SEMANTIC,), (SEMANTIC_VIEW,)),

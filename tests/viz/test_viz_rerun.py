@@ -106,6 +106,39 @@ def test_image_is_passed_through_as_stored(full_rrd, sim_log):
     assert blobs[:3] == jpegs  # byte for byte: no decode / re-encode
 
 
+def test_depth_is_lossless_png(full_rrd, sim_log, tmp_path):
+    """Depth goes in as 16-bit PNG millimetres that decode to the log's depth exactly, well under the raw
+    size (bench_view.py reports the bytes per log minute of every layer against the log's)."""
+    import cv2
+    from rerun.chunk import RrdReader
+
+    from mimic_core.io import open_log
+
+    out, _ = full_rrd
+    pngs = {}
+    for ch in RrdReader(str(out)).stream().collect().stream():
+        if ch.entity_path == f"/{entities.DEPTH}" and not ch.is_static:
+            rb = ch.to_record_batch()
+            kinds = rb.column(rb.schema.names.index("EncodedDepthImage:media_type")).to_pylist()
+            blobs = rb.column(rb.schema.names.index("EncodedDepthImage:blob"))
+            for frame, kind, row in zip(rb.column("frame").to_pylist(), kinds, blobs):
+                assert kind == ["image/png"]
+                pngs[frame] = np.asarray(row.values.flatten().to_numpy(zero_copy_only=False), np.uint8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(sim_log) as log:
+            assert sorted(pngs) == list(range(len(log.frames)))
+            for k in (0, len(pngs) // 2, len(pngs) - 1):
+                mm = cv2.imdecode(pngs[k], cv2.IMREAD_UNCHANGED)
+                assert mm.dtype == np.uint16
+                want = np.clip(np.nan_to_num(log.frames.depth(k)) * 1000.0, 0, 65535).astype(np.uint16)
+                assert np.array_equal(mm, want)
+            raw_bytes = len(pngs) * mm.nbytes
+    depth_only = tmp_path / "depth.rrd"
+    view_logs([sim_log], Output(save=depth_only), layers="depth")
+    assert depth_only.stat().st_size < 0.6 * raw_bytes, (depth_only.stat().st_size, raw_bytes)
+
+
 def test_curated_and_truth_disagreement_is_logged(full_rrd):
     from rerun.chunk import RrdReader
 
