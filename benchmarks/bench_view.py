@@ -1,16 +1,21 @@
-"""Viewer benchmark: `mimic view --save` against Rerun's own MCAP converter, whole command vs whole command.
+"""Viewer benchmark: `mimic view --save` against Rerun's own MCAP converter, and the recording's size per layer.
 
-On a 10-minute, 20 Hz, 480x270 log with depth and semantics (made once with
-mimic_core.io.synthetic into recordings/bench/, then reused), in one run:
+In one run:
 
-* ``view.image_pose_gps.seconds``: ``mimic view LOG --save OUT.rrd --layers image,pose,gps``
-  as a subprocess (Python start-up, imports, reading, writing the .rrd);
-  reference ``rerun mcap convert LOG -o OUT.rrd`` (the whole log, as a user
-  would run it), and a second reference restricted to the same topics
-  (camera, calibration, odometry, GPS) with ``-y``. Goal: ratio <= 2.
-* ``view.all_layers.seconds_per_log_minute``: the same command with ``--layers all``.
+* speed, on a 10-minute Foxglove-protobuf log with only camera (480x270 JPEG,
+  20 Hz), calibration, odometry and GPS, like a user's (mimic_core.io.synthetic,
+  the same file as bench_io.py's, made once in recordings/bench/):
+  ``view.image_pose_gps.seconds`` is ``mimic view LOG --save OUT.rrd --layers
+  image,pose,gps`` as a subprocess (Python start-up, imports, reading, writing
+  the .rrd); the reference is ``rerun mcap convert LOG -o OUT.rrd``, whole
+  command against whole command. Goal: ratio <= 1.5.
+* size, on a simulated log with depth and semantics (mimic_core.sim, 480x270,
+  ``--sim-seconds`` long, made once): bytes per log minute of each default
+  layer recorded alone, of the default recording, and of the log itself
+  (goal: the default recording no larger than the log); and the seconds per
+  log minute of the default layers.
 
-Usage: python benchmarks/bench_view.py [--minutes 10] [--repeat 1]
+Usage: python benchmarks/bench_view.py [--minutes 10] [--sim-seconds 30] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -19,20 +24,38 @@ import argparse
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 from _common import ROOT, figure, timer
 
+BENCH = ROOT / "recordings" / "bench"
+#: The layers a recording of the simulated log holds by default (the policy layers need its files).
+SIZE_LAYERS = ("image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels")
 
-def _make_log(minutes: float) -> Path:
+
+def _protobuf_log(minutes: float) -> Path:
     from mimic_core.io.synthetic import write_synthetic_log
 
-    path = ROOT / "recordings" / "bench" / f"view_{minutes:g}min_480x270.mcap"
+    path = BENCH / f"io_{minutes:g}min_480x270.mcap"  # the same log as bench_io.py's
     if not path.exists():
         t0 = timer()
-        write_synthetic_log(path, seconds=minutes * 60, width=480, height=270, fps=20.0, depth=True,
-                            semantic=True, jpeg_quality=90, seed=1)
-        figure("view.make_log.seconds", timer() - t0, "s", what="writing the benchmark log (not a goal)")
+        write_synthetic_log(path, seconds=minutes * 60, width=480, height=270, fps=20.0, jpeg_quality=90, seed=1)
+        figure("view.make_log.seconds", timer() - t0, "s", what="writing the speed log (not a goal)")
+    return path
+
+
+def _sim_log(seconds: float) -> Path:
+    from mimic_core.sim.simulate import simulate_logs
+
+    folder = BENCH / f"view_sim_{seconds:g}s"
+    path = folder / "log_000.mcap"
+    if not path.exists():
+        t0 = timer()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            simulate_logs(folder, 1, seconds, seed=3, size=(480, 270))
+        figure("view.make_sim_log.seconds", timer() - t0, "s", what="simulating the size log (not a goal)")
     return path
 
 
@@ -47,35 +70,42 @@ def _run(cmd: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--minutes", type=float, default=10.0, help="length of the speed log")
+    ap.add_argument("--sim-seconds", type=float, default=30.0, help="length of the simulated size log")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each command; the best is reported")
     args = ap.parse_args()
-    log = _make_log(args.minutes)
+    log = _protobuf_log(args.minutes)
+    sim = _sim_log(args.sim_seconds)
     rerun = str(Path(sys.executable).with_name("rerun"))
     mimic = [sys.executable, "-m", "mimic_viz.cli"]
-    with tempfile.TemporaryDirectory(dir=ROOT / "recordings" / "bench") as tmp:
+    with tempfile.TemporaryDirectory(dir=BENCH) as tmp:
         out = Path(tmp)
-        ours, ref_all, ref_same, every = [], [], [], []
-        for _ in range(args.repeat):
-            ref_all.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")]))
-            ref_same.append(_run([rerun, "mcap", "convert", str(log), "-y", "image$", "-y", "calibration$",
-                                  "-y", "odometry$", "-y", "^/gps", "-o", str(out / "ref_same.rrd")]))
-            ours.append(_run([*mimic, "view", str(log), "--save", str(out / "ours.rrd"),
-                              "--layers", "image,pose,gps"]))
-            every.append(_run([*mimic, "view", str(log), "--save", str(out / "all.rrd"), "--layers", "all"]))
-        mb = {p: (out / p).stat().st_size / 1e6 for p in ("ref.rrd", "ref_same.rrd", "ours.rrd", "all.rrd")}
-    o, ra, rs, ev = min(ours), min(ref_all), min(ref_same), min(every)
-    figure("view.image_pose_gps.seconds", o, "s", what="mimic view --save --layers image,pose,gps (subprocess)",
-           rrd_mb=round(mb["ours.rrd"], 1), log_minutes=args.minutes)
-    figure("view.image_pose_gps.seconds.reference", ra, "s", what="rerun mcap convert, whole log",
-           rrd_mb=round(mb["ref.rrd"], 1))
-    figure("view.image_pose_gps.seconds.reference_same_topics", rs, "s",
-           what="rerun mcap convert -y (camera, calibration, odometry, GPS only)", rrd_mb=round(mb["ref_same.rrd"], 1))
-    figure("view.image_pose_gps.ratio", o / ra, "x", what="ours / whole-log converter (goal <= 2)")
-    figure("view.image_pose_gps.ratio_same_topics", o / rs, "x", what="ours / converter on the same topics")
-    figure("view.all_layers.seconds", ev, "s", what="mimic view --save --layers all", rrd_mb=round(mb["all.rrd"], 1))
-    figure("view.all_layers.seconds_per_log_minute", ev / args.minutes, "s/min",
-           what="every layer on (depth + semantic every frame, cloud every 10th frame)")
+        ours, ref = [], []
+        for _ in range(args.repeat):  # alternated, so machine noise hits both alike
+            ref.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")]))
+            ours.append(_run([*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"]))
+        o, r = min(ours), min(ref)
+        figure("view.image_pose_gps.seconds", o, "s", what="mimic view --save --layers image,pose,gps (subprocess)",
+               rrd_mb=round((out / "ours.rrd").stat().st_size / 1e6, 1), log_minutes=args.minutes)
+        figure("view.image_pose_gps.seconds.reference", r, "s", what="rerun mcap convert LOG -o OUT.rrd",
+               rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1))
+        figure("view.image_pose_gps.ratio", o / r, "x", what="ours / rerun mcap convert, whole commands (goal <= 1.5)")
+
+        minutes = args.sim_seconds / 60.0
+        log_bytes = sim.stat().st_size
+        figure("view.size.log.bytes_per_log_minute", log_bytes / minutes, "B/min", what="the simulated log itself")
+        for layer in SIZE_LAYERS:
+            path = out / f"{layer}.rrd"
+            _run([*mimic, "view", str(sim), "--save", str(path), "--layers", layer])
+            figure(f"view.size.{layer}.bytes_per_log_minute", path.stat().st_size / minutes, "B/min",
+                   what=f"a recording of the {layer} layer alone")
+        t = _run([*mimic, "view", str(sim), "--save", str(out / "default.rrd")])
+        size = (out / "default.rrd").stat().st_size
+        figure("view.size.default.bytes_per_log_minute", size / minutes, "B/min",
+               what="a recording of the default layers (depth as 16-bit PNG, JPEG passed through)")
+        figure("view.size.default.ratio_to_log", size / log_bytes, "x", what="default recording / log (goal <= 1)")
+        figure("view.default_layers.seconds_per_log_minute", t / minutes, "s/min",
+               what="mimic view --save, default layers, on the simulated log (subprocess)")
 
 
 if __name__ == "__main__":

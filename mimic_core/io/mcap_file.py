@@ -324,20 +324,21 @@ class McapFile:
                             log_time=int(ix.log_time[k]))
 
     def read_at(self, chunk: int, offset: int, channel_id: int | None = None,
-                log_time: int | None = None) -> RawMessage | None:
+                log_time: int | None = None, view: bool = False) -> RawMessage | None:
         """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
 
         ``channel_id``, ``log_time``: what the index says is there. No CRC covers a message index:
         when the record there is not a message of that channel, the chunk is walked for the message
         of that channel and time, which is served if found (and the damaged index reported).
+        ``view``: the payload as a memoryview into the chunk (no copy).
         """
         if chunk < 0:
-            m = message_at(self.buf, offset, self.size)
+            m = message_at(self.buf, offset, self.size, view)
         else:
             data = self.chunk_data(chunk)
             if data is None:
                 return None
-            m = message_at(data, offset, len(data))
+            m = message_at(data, offset, len(data), view)
             if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
                 found = _likeliest(self._walk(chunk, data).get((channel_id, log_time), ()), offset,
                                    self._indexed_offsets(chunk, channel_id))
@@ -345,7 +346,7 @@ class McapFile:
                     self._report_bad_message(chunk, offset, "bad_index", lambda where: (
                         f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
                         "at that time); found the message by walking the chunk"))
-                    return message_at(data, found, len(data))
+                    return message_at(data, found, len(data), view)
         if m is None:
             self._report_bad_message(chunk, offset, "bad_record", lambda where: (
                 f"the message record at {where} is damaged (bad opcode or length); skipped"))
@@ -380,8 +381,11 @@ class McapFile:
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
-    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None):
-        """Yield RawMessages of ``channel_ids`` in log-time order within [start_ns, end_ns)."""
+    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None,
+                      view: bool = False):
+        """Yield RawMessages of ``channel_ids`` in log-time order within [start_ns, end_ns).
+
+        ``view``: payloads as memoryviews into the decompressed chunks (no copy; they keep a chunk alive)."""
         parts = []
         for cid in channel_ids:
             ix = self.channel_index(cid)
@@ -400,6 +404,6 @@ class McapFile:
         order = np.argsort(t, kind="stable")
         for j in order:
             m = self.read_at(int(chunks[j]), int(offsets[j]), channel_id=int(owners[j]),
-                             log_time=int(t[j]))
+                             log_time=int(t[j]), view=view)
             if m is not None:
                 yield m

@@ -227,15 +227,18 @@ def read_message_head(buf, content_start: int) -> tuple[int, int, int, int]:
     return MESSAGE_HEAD.unpack_from(buf, content_start)
 
 
-def message_at(data, off: int, limit: int) -> RawMessage | None:
-    """The message record at ``off`` of ``data``, or None if its opcode or length is wrong."""
+def message_at(data, off: int, limit: int, view: bool = False) -> RawMessage | None:
+    """The message record at ``off`` of ``data``, or None if its opcode or length is wrong.
+
+    ``view``: the payload is a memoryview into ``data`` (no copy) instead of bytes."""
     if off < 0 or off + 9 + MESSAGE_HEAD.size > limit:
         return None
     op, length = RECORD_HEAD.unpack_from(data, off)
     if op != OP_MESSAGE or length < MESSAGE_HEAD.size or off + 9 + length > limit:
         return None
     cid, seq, t, pt = MESSAGE_HEAD.unpack_from(data, off + 9)
-    return RawMessage(cid, seq, t, pt, data[off + 9 + MESSAGE_HEAD.size : off + 9 + length])
+    start, stop = off + 9 + MESSAGE_HEAD.size, off + 9 + length
+    return RawMessage(cid, seq, t, pt, memoryview(data)[start:stop] if view else data[start:stop])
 
 
 def decompress(raw, compression: str, uncompressed_size: int) -> bytes:

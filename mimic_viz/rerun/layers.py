@@ -47,6 +47,21 @@ IMAGE_BATCH = 64
 EGO_RING_RADIUS_M = 5.0
 
 
+def blob_column(blobs: list):
+    """Encoded payloads (JPEG, PNG; bytes or memoryviews) as one Arrow list<uint8> array of Rerun's Blob type,
+    built in one copy.
+
+    Rerun's own conversion of a list of bytes makes an Arrow array per item and concatenates them, which
+    costs more than reading the log."""
+    import pyarrow as pa
+
+    sizes = np.fromiter(map(len, blobs), np.int64, len(blobs))
+    offsets = np.zeros(len(blobs) + 1, np.int32)
+    np.cumsum(sizes, out=offsets[1:])
+    values = pa.array(np.frombuffer(b"".join(blobs), np.uint8))
+    return pa.ListArray.from_arrays(pa.array(offsets), values, type=rr.components.BlobBatch._ARROW_DATATYPE)
+
+
 def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
     h = np.asarray(yaw, np.float64) / 2.0
     z = np.zeros_like(h)
@@ -65,6 +80,7 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
     from mimic_core.io import adapters
+    from mimic_core.io.pbwire import compressed_image
 
     frames = excerpt.frames
     ch = frames.channel
@@ -77,20 +93,25 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     def flush() -> None:
         t = np.asarray(times, np.int64)
         rec.send_columns(entities.IMAGE, indexes=time_columns(excerpt, t),
-                         columns=rr.EncodedImage.columns(blob=blobs, media_type=[media] * len(blobs)))
+                         columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)))
         blobs.clear()
         times.clear()
 
-    for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1):
-        msg = excerpt.log.decode(ch, m.data)
-        if msg is None:
-            continue
-        kind, *payload = adapters.image_payload(ch.schema_name, msg)
-        if kind != "compressed":
-            return _log_raw_images(rec, excerpt)
+    # Foxglove protobuf: the JPEG is sliced out of the wire bytes, never decoded into a message (no copies).
+    wire = ch.message_encoding == "protobuf" and ch.schema_name == "foxglove.CompressedImage"
+    for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1, view=wire):
+        fields = compressed_image(m.data) if wire else None
+        if fields is None:  # another encoding, or damaged wire bytes: the decoder says what is wrong
+            msg = excerpt.log.decode(ch, bytes(m.data))
+            if msg is None:
+                continue
+            kind, *payload = adapters.image_payload(ch.schema_name, msg)
+            if kind != "compressed":
+                return _log_raw_images(rec, excerpt)
+            fields = payload[0], payload[1]
         if media is None:
-            media = "image/png" if "png" in (payload[0] or "").lower() else "image/jpeg"
-        blobs.append(bytes(payload[1]))
+            media = "image/png" if "png" in (fields[0] or "").lower() else "image/jpeg"
+        blobs.append(fields[1])
         times.append(m.log_time)
         n += 1
         if len(blobs) >= IMAGE_BATCH:
@@ -143,7 +164,7 @@ def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         sel = np.asarray([i for i, _ in pending])
         blobs = [f.result() for _, f in pending]
         rec.send_columns(entities.DEPTH, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
-                         columns=rr.EncodedDepthImage.columns(blob=blobs, media_type=["image/png"] * len(blobs)))
+                         columns=rr.EncodedDepthImage.columns(blob=blob_column(blobs), media_type=["image/png"] * len(blobs)))
         pending.clear()
 
     with ThreadPoolExecutor(max_workers=2) as pool:
