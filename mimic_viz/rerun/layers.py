@@ -132,7 +132,8 @@ def _log_raw_images(rec, excerpt: LogExcerpt) -> int:
 
 
 #: zlib level of the 16-bit PNG depth frames. On the simulator's 480x270 depth a frame takes 59 kB at level 1,
-#: 50 kB at 3 (the log's zstd raw 16UC1: 120 kB); 3 keeps a recording of the default layers under its log's size.
+#: 50 kB at 3 (one raw 16UC1 frame zstd-compressed alone: 120 kB); 3 keeps a recording of the default layers
+#: under its log's size (the log's zstd chunks also gain from neighbouring frames).
 DEPTH_PNG_LEVEL = 3
 
 
