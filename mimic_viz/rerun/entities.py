@@ -14,13 +14,15 @@ IMAGE = "camera/image"  # EncodedImage, the JPEG as stored
 IMAGE_FUTURE = "camera/image/future"  # LineStrips2D, ground-truth future projected
 IMAGE_FUTURE_MARKS = "camera/image/future_marks"  # Points2D at 1, 2, 4, 8 s
 IMAGE_GOAL = "camera/image/goal"  # Points2D, the catalog's goal projected
-DEPTH = "camera/depth"  # DepthImage
+DEPTH = "camera/depth"  # EncodedDepthImage: 16-bit PNG, millimetres
 SEMANTIC = "camera/semantic"  # SegmentationImage (+ static AnnotationContext)
 
 # -- world (3-D, ENU, z up) -------------------------------------------------------
 WORLD = "world"
 EGO = "world/ego"  # Transform3D per pose sample
 EGO_BODY = "world/ego/body"  # Boxes3D, static
+#: LineStrips3D, static: a ring on the ground around the robot (scale); the 3-D view's eye tracks it
+EGO_RING = "world/ego/ring"
 EGO_CAMERA = "world/ego/camera"  # Transform3D (mount) + Pinhole frustum, static
 PATH_ODOMETRY = "world/path/odometry"  # LineStrips3D, static
 PATH_GPS = "world/path/gps"  # LineStrips3D, static

@@ -42,6 +42,25 @@ class LayerOptions:
 #: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
 IMAGE_BATCH = 64
 
+#: Radius of the ring on the ground around the robot (m). Rerun's 3-D eye, tracking it, orbits at
+#: 1.5 times the ring's bounding sphere (about 2.1 radii), which frames the robot, its path and its future.
+EGO_RING_RADIUS_M = 5.0
+
+
+def blob_column(blobs: list):
+    """Encoded payloads (JPEG, PNG; bytes or memoryviews) as one Arrow list<uint8> array of Rerun's Blob type,
+    built in one copy.
+
+    Rerun's own conversion of a list of bytes makes an Arrow array per item and concatenates them, which
+    costs more than reading the log."""
+    import pyarrow as pa
+
+    sizes = np.fromiter(map(len, blobs), np.int64, len(blobs))
+    offsets = np.zeros(len(blobs) + 1, np.int32)
+    np.cumsum(sizes, out=offsets[1:])
+    values = pa.array(np.frombuffer(b"".join(blobs), np.uint8))
+    return pa.ListArray.from_arrays(pa.array(offsets), values, type=rr.components.BlobBatch._ARROW_DATATYPE)
+
 
 def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
     h = np.asarray(yaw, np.float64) / 2.0
@@ -61,6 +80,7 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
     from mimic_core.io import adapters
+    from mimic_core.io.pbwire import compressed_image
 
     frames = excerpt.frames
     ch = frames.channel
@@ -73,20 +93,25 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     def flush() -> None:
         t = np.asarray(times, np.int64)
         rec.send_columns(entities.IMAGE, indexes=time_columns(excerpt, t),
-                         columns=rr.EncodedImage.columns(blob=blobs, media_type=[media] * len(blobs)))
+                         columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)))
         blobs.clear()
         times.clear()
 
-    for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1):
-        msg = excerpt.log.decode(ch, m.data)
-        if msg is None:
-            continue
-        kind, *payload = adapters.image_payload(ch.schema_name, msg)
-        if kind != "compressed":
-            return _log_raw_images(rec, excerpt)
+    # Foxglove protobuf: the JPEG is sliced out of the wire bytes, never decoded into a message (no copies).
+    wire = ch.message_encoding == "protobuf" and ch.schema_name == "foxglove.CompressedImage"
+    for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1, view=wire):
+        fields = compressed_image(m.data) if wire else None
+        if fields is None:  # another encoding, or damaged wire bytes: the decoder says what is wrong
+            msg = excerpt.log.decode(ch, bytes(m.data))
+            if msg is None:
+                continue
+            kind, *payload = adapters.image_payload(ch.schema_name, msg)
+            if kind != "compressed":
+                return _log_raw_images(rec, excerpt)
+            fields = payload[0], payload[1]
         if media is None:
-            media = "image/png" if "png" in (payload[0] or "").lower() else "image/jpeg"
-        blobs.append(bytes(payload[1]))
+            media = "image/png" if "png" in (fields[0] or "").lower() else "image/jpeg"
+        blobs.append(fields[1])
         times.append(m.log_time)
         n += 1
         if len(blobs) >= IMAGE_BATCH:
@@ -106,19 +131,54 @@ def _log_raw_images(rec, excerpt: LogExcerpt) -> int:
     return n
 
 
+#: zlib level of the 16-bit PNG depth frames. On the simulator's 480x270 depth a frame takes 59 kB at level 1,
+#: 50 kB at 3 (one raw 16UC1 frame zstd-compressed alone: 120 kB); 3 keeps a recording of the default layers
+#: under its log's size (the log's zstd chunks also gain from neighbouring frames).
+DEPTH_PNG_LEVEL = 3
+
+
+def depth_png(depth_m: np.ndarray) -> bytes:
+    """Metric depth (H, W) float metres (0 or NaN: unknown) as a 16-bit single-channel PNG of millimetres
+    (lossless to the log's 16UC1; depths past 65.535 m saturate)."""
+    import cv2
+
+    mm = np.clip(np.nan_to_num(depth_m, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
+    ok, buf = cv2.imencode(".png", mm, [cv2.IMWRITE_PNG_COMPRESSION, DEPTH_PNG_LEVEL])
+    if not ok:  # pragma: no cover - cv2 encodes any uint16 image
+        raise ValueError("depth frame does not encode as PNG")
+    return buf.tobytes()
+
+
 def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """Metric depth per frame (uint16 millimetres; 0 = unknown)."""
+    """Metric depth per frame, as 16-bit PNG millimetres (rr.EncodedDepthImage; raw depth would make the
+    recording larger than the log). Frames are encoded on two threads (cv2 releases the GIL) while the
+    next are read, and sent in batches of ``IMAGE_BATCH``."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None:
         return 0
+    from concurrent.futures import ThreadPoolExecutor
+
+    rec.log(entities.DEPTH, rr.EncodedDepthImage.from_fields(colormap="turbo"), static=True)
     n = 0
-    for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
-        d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
-        if d is None:
-            continue
-        mm = np.clip(np.nan_to_num(d, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
-        set_time(rec, excerpt, int(excerpt.frame_t_ns[i]), int(excerpt.frame_numbers[i]))
-        rec.log(entities.DEPTH, rr.DepthImage(mm, meter=1000.0, colormap="turbo"))
-        n += 1
+    pending: list[tuple[int, object]] = []
+
+    def flush() -> None:
+        sel = np.asarray([i for i, _ in pending])
+        blobs = [f.result() for _, f in pending]
+        rec.send_columns(entities.DEPTH, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
+                         columns=rr.EncodedDepthImage.columns(blob=blob_column(blobs), media_type=["image/png"] * len(blobs)))
+        pending.clear()
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+            d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
+            if d is None:
+                continue
+            pending.append((i, pool.submit(depth_png, d)))
+            n += 1
+            if len(pending) >= IMAGE_BATCH:
+                flush()
+        if pending:
+            flush()
     return n
 
 
@@ -143,7 +203,7 @@ def log_semantic(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
 
 
 def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """Robot pose over time, the robot body and camera frustum (static), the odometry path."""
+    """Robot pose over time, the robot body, a ring around it and the camera frustum (static), the odometry path."""
     tr = excerpt.trajectory
     idx = excerpt.trajectory_rows
     if not len(idx):
@@ -154,6 +214,12 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
                                              labels=["odometry"]), static=True)
     rec.log(entities.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
                                    colors=[style.EGO.rgb], fill_mode="solid"), static=True)
+    ring = np.linspace(0.0, 2.0 * np.pi, 73)
+    rec.log(entities.EGO_RING, rr.LineStrips3D([np.column_stack([EGO_RING_RADIUS_M * np.cos(ring),
+                                                                 EGO_RING_RADIUS_M * np.sin(ring),
+                                                                 np.full(len(ring), 0.01)])],
+                                               colors=[style.EGO_RING.rgb], radii=[RERUN.ego_ring_m],
+                                               labels=[f"{EGO_RING_RADIUS_M:g} m"]), static=True)
     if excerpt.has_camera:
         T = excerpt.mount.T_ego_cam
         q = T.as_quat()  # wxyz
