@@ -27,7 +27,7 @@ import numpy as np
 from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M, Progress, time_limit_s
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
-from mimic_core.eval.closed_loop.vehicle import CONTROL_DT, CONTROL_HZ, PurePursuit, RobotState, step_unicycle
+from mimic_core.eval.closed_loop.vehicle import CONTROL_HZ, PurePursuit, RobotState, step_unicycle
 
 POLICY_HZ = 5
 TICKS_PER_STEP = CONTROL_HZ // POLICY_HZ
