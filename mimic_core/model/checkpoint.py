@@ -1,7 +1,9 @@
 """Checkpoints: ``model.safetensors`` + ``config.json`` + ``anchors.safetensors`` in one directory.
 
 No pickle anywhere. ``config.json`` holds ``{"format": "mimic-policy",
-"model_config": {...}, "config_hash": "...", "extra": {...}}``; ``extra`` is
+"model_config": {...}, "config_hash": "...", "extra": {...}}``; the model
+config's ``architecture`` (absent for MIMIC, else ``vint`` or ``citywalker``)
+says which network the weights are for; ``extra`` is
 whatever JSON-serialisable dict the caller passes (training step, metrics, ...).
 Each file is written to a temporary name and renamed, the config last, so a
 directory with a ``config.json`` holds a complete checkpoint.
@@ -19,6 +21,7 @@ from ..errors import ConfigError, MimicError
 from ..io.atomic import atomic_write, atomic_write_text
 from .anchors import AnchorError, Anchors
 from .config import ModelConfig
+from .build import build_policy
 from .policy import MimicPolicy
 
 MODEL_FILE = "model.safetensors"
@@ -69,7 +72,8 @@ def read_checkpoint_config(directory: str | Path) -> tuple[ModelConfig, dict[str
 
 def load_checkpoint(directory: str | Path, map_location: str | torch.device = "cpu"
                     ) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
-    """``(policy in eval mode, anchors, extra)``; strict: every weight must be present and used."""
+    """``(policy in eval mode, anchors, extra)``; the policy is the class of the config's
+    architecture (:func:`~mimic_core.model.build.build_policy`); strict: every weight must be present and used."""
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
@@ -87,7 +91,7 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
     except (SafetensorError, OSError, ValueError) as e:
         raise CheckpointError(f"{model_path}: not a safetensors weights file ({str(e).splitlines()[0]})") from None
     try:
-        policy = MimicPolicy(config, anchors, load_pretrained=False)
+        policy = build_policy(config, anchors, load_pretrained=False)
     except ConfigError as e:
         raise CheckpointError(f"{directory}: {e}") from None
     try:

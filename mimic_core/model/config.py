@@ -40,6 +40,13 @@ from ..errors import ConfigError
 
 BACKBONES = ("dinov3", "efficientnet-lite0", "small-cnn")
 HEAD_NAMES = ("I", "S", "M", "L")  # horizons T/8, T/4, T/2, T
+LOSS_HEADS = HEAD_NAMES + ("QF",)
+#: ``mimic``: the anchor policy; ``vint`` and ``citywalker``: the single-mode regression baselines
+#: (:mod:`mimic_core.model.regression`)
+ARCHITECTURES = ("mimic", "vint", "citywalker")
+#: fields left out of ``to_dict`` (and so of the hash) at their default, so configs written before they
+#: existed keep their hash
+OPTIONAL_DEFAULTS = {"architecture": "mimic", "loss_heads": LOSS_HEADS}
 
 
 def _fail(where: str, name: str, value: Any, problem: str) -> None:
@@ -107,6 +114,12 @@ class ModelConfig:
     ``score_loss_weight`` 0.1 puts it on the scale of the per-horizon regression (smooth L1
     in metres, ~0.05-0.5 early on). ``smooth_l1_beta`` 0.1 m: quadratic only within 10 cm,
     so small errors keep a useful gradient.
+
+    ``architecture``: ``mimic`` (this policy) or a regression baseline (``vint``,
+    ``citywalker``), which reads the backbone, history, image size, ``hidden``,
+    ``heads``, ``ffn_mult``, ``dropout`` and ``horizons`` (T) fields and uses
+    ``decoder_layers`` as its transformer encoder's depth. ``loss_heads``: the
+    heads the loss trains (the head ablation; default all of I, S, M, L and QF).
     """
 
     backbone: str = "dinov3"
@@ -131,11 +144,13 @@ class ModelConfig:
     smooth_l1_beta: float = 0.1
     nms_threshold_m: float = 2.0
     final_modes: int = 6
+    architecture: str = "mimic"
+    loss_heads: tuple[str, ...] = LOSS_HEADS
 
     def __post_init__(self) -> None:
         w = "model config"
         # JSON gives lists; the config keeps tuples so it stays hashable and frozen.
-        for name in ("cnn_channels", "horizons"):
+        for name in ("cnn_channels", "horizons", "loss_heads"):
             value = getattr(self, name)
             if isinstance(value, list):
                 object.__setattr__(self, name, tuple(value))
@@ -143,6 +158,11 @@ class ModelConfig:
             object.__setattr__(self, "vit", ViTConfig(**self.vit))
         if self.backbone not in BACKBONES:
             _fail(w, "backbone", self.backbone, f"is not one of {', '.join(BACKBONES)}")
+        if self.architecture not in ARCHITECTURES:
+            _fail(w, "architecture", self.architecture, f"is not one of {', '.join(ARCHITECTURES)}")
+        if (not isinstance(self.loss_heads, tuple) or not self.loss_heads
+                or any(h not in LOSS_HEADS for h in self.loss_heads) or len(set(self.loss_heads)) != len(self.loss_heads)):
+            _fail(w, "loss_heads", self.loss_heads, f"must be a non-empty list of distinct heads among {', '.join(LOSS_HEADS)}")
         for name in ("pretrained", "freeze_backbone"):
             if not isinstance(getattr(self, name), bool):
                 _fail(w, name, getattr(self, name), "must be true or false")
@@ -224,6 +244,11 @@ class ModelConfig:
         d = dataclasses.asdict(self)
         d["cnn_channels"] = list(self.cnn_channels)
         d["horizons"] = list(self.horizons)
+        for name, default in OPTIONAL_DEFAULTS.items():
+            if getattr(self, name) == default:
+                del d[name]
+            elif isinstance(d[name], tuple):
+                d[name] = list(d[name])
         return d
 
     def to_json(self) -> str:

@@ -16,9 +16,15 @@ Per decoder layer, for each horizon h (I, S, M, L of T_h steps):
   (lambda).
 
 Plus the query-free regression (same smooth L1 over the first ``qf_steps``).
+Only the heads in ``config.loss_heads`` enter the loss (all five by default;
+the head ablation trains a subset).
 Per-sample terms are averaged with the catalog's sample weights over the
 samples included; the layer total is ``sum_h (reg_h + lambda * bce_h) + qf``,
 and the loss is the mean of the layer totals.
+
+The regression baselines (``config.architecture`` ``vint`` or ``citywalker``)
+have their own loss, :func:`mimic_core.model.regression.regression_loss`;
+:func:`policy_loss` hands their outputs to it.
 
 A perfect prediction (trajectories equal to the ground truth, logits at +inf
 for the positive and -inf elsewhere, in practice +/-1e4) gives exactly 0.
@@ -85,6 +91,10 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
                 config: ModelConfig) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss scalar, parts)``; parts: ``reg_<h>``, ``bce_<h>`` per head, ``qf``, ``loss``, each
     averaged over layers, and ``loss_last`` (the last layer's total) as floats."""
+    if config.architecture != "mimic":
+        from .regression import regression_loss
+
+        return regression_loss(output, batch, config)
     future = batch["future"]
     valid = batch["valid"].to(torch.bool)
     weight = batch.get("weight")
@@ -104,11 +114,12 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
     qf_valid = valid[:, :qf_steps]
     qf_included = qf_valid.any(dim=1)
 
+    trained = [h for h in HEAD_NAMES if h in config.loss_heads]
     layer_totals = []
     sums: dict[str, torch.Tensor] = {}
     for layer in output.layers:
         total = torch.zeros((), dtype=future.dtype, device=future.device)
-        for name in HEAD_NAMES:
+        for name in trained:
             steps = anchors[name].shape[1]
             pos, included = positives[name]
             pred = layer.trajs[name][rows, pos]
@@ -120,9 +131,10 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
             total = total + reg + lam * bce
             sums[f"reg_{name}"] = sums.get(f"reg_{name}", 0) + reg.detach()
             sums[f"bce_{name}"] = sums.get(f"bce_{name}", 0) + bce.detach()
-        qf = weighted_mean(trajectory_error(layer.qf, future[:, :qf_steps], qf_valid, beta), weight, qf_included)
-        total = total + qf
-        sums["qf"] = sums.get("qf", 0) + qf.detach()
+        if "QF" in config.loss_heads:
+            qf = weighted_mean(trajectory_error(layer.qf, future[:, :qf_steps], qf_valid, beta), weight, qf_included)
+            total = total + qf
+            sums["qf"] = sums.get("qf", 0) + qf.detach()
         layer_totals.append(total)
     n = len(layer_totals)
     loss = torch.stack(layer_totals).mean()

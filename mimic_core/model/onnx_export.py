@@ -112,8 +112,11 @@ def _describe(path: Path) -> dict:
 def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
     """Write ``frame_encoder.onnx``, ``decoder.onnx`` and ``onnx_io.json`` into ``out_dir``."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     config = policy.config
+    if config.architecture != "mimic":
+        raise OnnxExportError(f"{out_dir}: ONNX export covers the MIMIC policy only, not the "
+                              f"{config.architecture} baseline")
+    out_dir.mkdir(parents=True, exist_ok=True)
     was_training = policy.training
     policy.eval()
     ex = example_inputs(config)

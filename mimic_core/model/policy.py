@@ -27,7 +27,61 @@ INPUT_KEYS = ("images", "frame_dt", "ego", "goal", "camera")
 FEATURE_KEYS = ("backbone_global", "backbone_patches")  # a frozen backbone's cached outputs
 
 
-class MimicPolicy(nn.Module):
+class FrameInputs:
+    """What every policy over per-frame backbone features shares (the MIMIC policy and the
+    regression baselines): the frozen backbone's per-frame outputs for a feature cache and the
+    check of a batch's keys and shapes. Needs ``self.config`` and ``self.frame_encoder`` (with
+    ``backbone`` and ``run_backbone``)."""
+
+    @torch.no_grad()
+    def backbone_features(self, images: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
+        """``images (N, 3, H, W)`` uint8 -> the frozen backbone's ``global (N, Dg)``, ``patches
+        (N, Dp, h, w)`` float32, for a per-frame cache (see :meth:`forward`); ``chunk`` frames
+        at a time. Always in eval mode, as a frozen backbone runs in training too."""
+        if not self.config.freeze_backbone:
+            raise ConfigError("policy: backbone features can be cached only with freeze_backbone=true")
+        parts = [self.frame_encoder.run_backbone(images[i:i + chunk]) for i in range(0, images.shape[0], chunk)]
+        return torch.cat([g for g, _ in parts]), torch.cat([p for _, p in parts])
+
+    @property
+    def backbone_feature_shapes(self) -> tuple[tuple[int], tuple[int, int, int]]:
+        """Per-frame shapes of :meth:`backbone_features`: ``((Dg,), (Dp, h, w))``."""
+        bb = self.frame_encoder.backbone
+        g = self.config.image_size // self.config.patch_stride
+        return (bb.global_dim,), (bb.patch_dim, g, g)
+
+    def check_batch(self, batch: dict[str, torch.Tensor]) -> None:
+        c = self.config
+        cached = FEATURE_KEYS[0] in batch
+        keys = (FEATURE_KEYS + INPUT_KEYS[1:]) if cached else INPUT_KEYS
+        missing = [k for k in keys if k not in batch]
+        if missing:
+            raise ShapeError(f"policy batch: missing key(s) {', '.join(missing)}")
+        if cached:
+            if not c.freeze_backbone:
+                raise ConfigError("policy batch: backbone features given but freeze_backbone is false")
+            (dg,), (dp, h, w) = self.backbone_feature_shapes
+            b = batch[FEATURE_KEYS[0]].shape[0]
+            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: (b, dp, h, w)}
+        else:
+            images = batch["images"]
+            if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
+                raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, "
+                                 f"{c.image_size}), got {tuple(images.shape)}")
+            if images.dtype != torch.uint8:
+                raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
+            b = images.shape[0]
+            want = {}
+        want.update({"frame_dt": (b, c.history), "ego": (b, c.history, 4), "goal": (b, 3), "camera": (b, 16)})
+        for key, shape in want.items():
+            if tuple(batch[key].shape) != shape:
+                raise ShapeError(f"policy batch: {key} expected {shape}, got {tuple(batch[key].shape)}")
+
+    def num_parameters(self, trainable_only: bool = False) -> int:
+        return sum(p.numel() for p in self.parameters() if p.requires_grad or not trainable_only)
+
+
+class MimicPolicy(FrameInputs, nn.Module):
     """``MimicPolicy(config, anchors)``; ``load_pretrained=False`` skips reading pretrained
     backbone weights (used when a checkpoint's weights follow)."""
 
@@ -102,53 +156,6 @@ class MimicPolicy(nn.Module):
         sigmoid probabilities, anchor indices (B, M) long; best first."""
         return final_modes(output.last.scores["L"], output.last.trajs["L"], self.config.final_modes,
                            self.config.nms_threshold_m)
-
-    @torch.no_grad()
-    def backbone_features(self, images: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
-        """``images (N, 3, H, W)`` uint8 -> the frozen backbone's ``global (N, Dg)``, ``patches
-        (N, Dp, h, w)`` float32, for a per-frame cache (see :meth:`forward`); ``chunk`` frames
-        at a time. Always in eval mode, as a frozen backbone runs in training too."""
-        if not self.config.freeze_backbone:
-            raise ConfigError("policy: backbone features can be cached only with freeze_backbone=true")
-        parts = [self.frame_encoder.run_backbone(images[i:i + chunk]) for i in range(0, images.shape[0], chunk)]
-        return torch.cat([g for g, _ in parts]), torch.cat([p for _, p in parts])
-
-    @property
-    def backbone_feature_shapes(self) -> tuple[tuple[int], tuple[int, int, int]]:
-        """Per-frame shapes of :meth:`backbone_features`: ``((Dg,), (Dp, h, w))``."""
-        bb = self.frame_encoder.backbone
-        g = self.config.image_size // self.config.patch_stride
-        return (bb.global_dim,), (bb.patch_dim, g, g)
-
-    def check_batch(self, batch: dict[str, torch.Tensor]) -> None:
-        c = self.config
-        cached = FEATURE_KEYS[0] in batch
-        keys = (FEATURE_KEYS + INPUT_KEYS[1:]) if cached else INPUT_KEYS
-        missing = [k for k in keys if k not in batch]
-        if missing:
-            raise ShapeError(f"policy batch: missing key(s) {', '.join(missing)}")
-        if cached:
-            if not c.freeze_backbone:
-                raise ConfigError("policy batch: backbone features given but freeze_backbone is false")
-            (dg,), (dp, h, w) = self.backbone_feature_shapes
-            b = batch[FEATURE_KEYS[0]].shape[0]
-            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: (b, dp, h, w)}
-        else:
-            images = batch["images"]
-            if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
-                raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, "
-                                 f"{c.image_size}), got {tuple(images.shape)}")
-            if images.dtype != torch.uint8:
-                raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
-            b = images.shape[0]
-            want = {}
-        want.update({"frame_dt": (b, c.history), "ego": (b, c.history, 4), "goal": (b, 3), "camera": (b, 16)})
-        for key, shape in want.items():
-            if tuple(batch[key].shape) != shape:
-                raise ShapeError(f"policy batch: {key} expected {shape}, got {tuple(batch[key].shape)}")
-
-    def num_parameters(self, trainable_only: bool = False) -> int:
-        return sum(p.numel() for p in self.parameters() if p.requires_grad or not trainable_only)
 
     def parameter_counts(self) -> dict[str, int]:
         """Parameters per part: backbone, frame projections, context encoder, decoder, total."""

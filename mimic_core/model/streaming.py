@@ -11,6 +11,11 @@ the pose in any fixed odometry/world frame. The history rows the model needs,
 offsets are rebuilt every step from the cached poses and times
 (:func:`history_rows`).
 
+Any policy with the MIMIC policy's pieces streams: ``frame_encoder(image)`` ->
+(per-frame embedding, current-frame tokens or None), ``decode(...)`` and
+``final_modes(output)`` (the regression baselines of
+:mod:`mimic_core.model.regression` give one mode of score 1).
+
 Start-up: until ``T_h`` frames have been seen, the oldest frame fills the
 missing history slots (repeated with its own time and pose), as if the robot had
 stood still before the stream began.
@@ -26,7 +31,7 @@ import numpy as np
 import torch
 
 from ..errors import ShapeError
-from .policy import MimicPolicy, final_modes
+from .policy import MimicPolicy
 
 
 @dataclass
@@ -102,7 +107,7 @@ class StreamingPolicy:
     @torch.no_grad()
     def step(self, image, t_ns: int, ego, goal, camera) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         ego, goal, camera = check_step_inputs(image, ego, goal, camera, self.config.image_size)
-        device = self.policy.anchor_L.device
+        device = next(self.policy.parameters()).device
         image = torch.as_tensor(image, device=device).unsqueeze(0)
         coarse, fine = self.policy.frame_encoder(image)
         self.frames_encoded += 1
@@ -115,7 +120,6 @@ class StreamingPolicy:
 
         out = self.policy.decode(torch.stack([f.coarse for f in window]).unsqueeze(0), fine, t(frame_dt), t(rows),
                                  t(goal), t(camera), all_layers=False)
-        trajs, scores, idx = final_modes(out.last.scores["L"], out.last.trajs["L"], self.config.final_modes,
-                                         self.config.nms_threshold_m)
-        self.last_output = out  # the last decoder layer's outputs (out.last)
+        trajs, scores, idx = self.policy.final_modes(out)
+        self.last_output = out  # the step's full output (MIMIC: the last decoder layer's, out.last)
         return trajs[0], scores[0], idx[0]

@@ -397,7 +397,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     """
     from torch.utils.data import DataLoader
 
-    from mimic_core.model import Anchors, MimicPolicy
+    from mimic_core.model import Anchors, build_policy
     from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler, collate
 
     t_start = time.perf_counter()
@@ -439,7 +439,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
 
     # model and optimizer, seeded
     torch.manual_seed(cfg.seed)
-    policy = MimicPolicy(model_cfg, anchors).to(device)
+    policy = build_policy(model_cfg, anchors).to(device)  # MIMIC or a regression baseline
     policy.train()
     opt = make_optimizer(policy, cfg)
     mask_gen = torch.Generator().manual_seed(cfg.seed + 1)

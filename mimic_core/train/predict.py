@@ -26,6 +26,8 @@ traj       list<fixed_size_list<float32,3>> waypoints [x m, y m, psi rad], 5 Hz 
 =========  ===============================  ===================================================
 
 Only the last decoder layer's outputs are written (the layer inference uses).
+A regression baseline (config ``architecture`` ``vint`` or ``citywalker``)
+writes only ``final``: one mode of score 1.
 
 SAMPLES.parquet (written beside PREDICTIONS.parquet), one row per sample:
 
@@ -116,10 +118,11 @@ class _Rows:
 
     def add(self, policy, batch: dict[str, torch.Tensor], meta: list[dict]) -> None:
         out = policy(batch, mask_tokens=False)
-        last = out.last
         modes, mode_scores, _ = policy.final_modes(out)
-        per_head = {h: (torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy()) for h in self.heads}
-        qf = last.qf.cpu().numpy()
+        last = getattr(out, "last", None)  # None for a regression baseline: its one mode is all it has
+        per_head = {h: (torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy())
+                    for h in self.heads} if last is not None else {}
+        qf = last.qf.cpu().numpy() if last is not None else None
         modes, mode_scores = modes.cpu().numpy(), mode_scores.cpu().numpy()
         gt, valid = batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()
         ego, goal = batch["ego"].cpu().numpy(), batch["goal"].cpu().numpy()
@@ -128,7 +131,8 @@ class _Rows:
                 order = np.argsort(-scores[b], kind="stable")
                 for rank, k in enumerate(order):
                     self._pred(m, h, rank, int(k), float(scores[b, k]), trajs[b, k])
-            self._pred(m, "QF", 0, -1, 1.0, qf[b])
+            if qf is not None:
+                self._pred(m, "QF", 0, -1, 1.0, qf[b])
             for rank in range(modes.shape[1]):
                 self._pred(m, "final", rank, -1, float(mode_scores[b, rank]), modes[b, rank])
             for c in ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior"):

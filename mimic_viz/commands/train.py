@@ -15,6 +15,7 @@ def register(app: typer.Typer) -> None:
         help="Train the policy on a catalog's train split (validation on its val split): AdamW, cosine "
         "schedule, TensorBoard + CSV scalars, safetensors checkpoints; --resume continues an interrupted "
         "run from its last checkpoint. Frames come from a per-log cache built on first use.\n\n"
+        "--arch vint|citywalker trains the ViNT- or CityWalker-shaped regression baseline instead.\n\n"
         "Example: mimic train --preset cpu-small --catalog recordings/catalog.parquet --out runs/cpu "
         "--max-steps 1500",
     )(train_cmd)
@@ -24,6 +25,8 @@ def train_cmd(
     catalog: Path = typer.Option(..., "--catalog", help="Catalog parquet from `mimic curate`."),
     out: Path = typer.Option(..., "--out", metavar="RUN_DIR", help="Run directory (checkpoints, metrics, tb/)."),
     preset: str = typer.Option("cpu-small", "--preset", help="Model preset: paper, cpu-small or tiny."),
+    arch: str = typer.Option("mimic", "--arch", help="mimic, or a single-mode regression baseline on the preset's "
+                             "backbone and sizes: vint (ViNT-shaped) or citywalker (CityWalker-shaped)."),
     model: list[str] = typer.Option(None, "--model", metavar="FIELD=VALUE",
                                     help="Override a field of the preset's model config, e.g. --model dropout=0.3 "
                                     "(repeatable; values are JSON)."),
@@ -66,7 +69,10 @@ def train_cmd(
     def absolute(p: Path | None) -> str | None:  # run.json keeps paths that work from any folder on --resume
         return None if p is None else str(p.resolve())
 
-    cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset, model=_overrides(model or []),
+    overrides = _overrides(model or [])
+    if arch != "mimic":
+        overrides["architecture"] = arch
+    cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset, model=overrides,
                       weight_decay=weight_decay,
                       expansions=absolute(expansions), corrective_ratio=corrective_ratio,
                       relight=relight, sample_weights=sample_weights,

@@ -39,3 +39,31 @@ def test_train_then_resume(capsys, policy_catalog, tmp_path):
                        "--workers", "0", "--threads", "1", "--json")
     assert rc == 0, err
     assert json.loads(out)["step"] == 6
+
+
+def test_regression_baseline_trains_predicts_one_final_mode_and_is_scored(capsys, policy_catalog, tmp_path):
+    """--arch citywalker: the run's checkpoint records the architecture; mimic predict writes one `final`
+    mode per sample (no per-head rows) and mimic eval scores it."""
+    import polars as pl
+
+    run_dir = tmp_path / "cw"
+    rc, _, err = run(capsys, "train", "--preset", "tiny", "--arch", "citywalker", "--catalog", policy_catalog,
+                     "--out", run_dir, "--max-steps", "2", "--batch-size", "4", "--eval-interval", "2",
+                     "--ckpt-interval", "2", "--threads", "1", "--json")
+    assert rc == 0, err
+    ckpt = run_dir / "checkpoints" / "step_000002"
+    assert json.loads((ckpt / "config.json").read_text())["model_config"]["architecture"] == "citywalker"
+    preds = tmp_path / "eval" / "PREDICTIONS.parquet"
+    rc, _, err = run(capsys, "predict", run_dir, policy_catalog, "--split", "val", "--out", preds, "--json")
+    assert rc == 0, err
+    df = pl.read_parquet(preds)
+    samples = pl.read_parquet(preds.with_name("SAMPLES.parquet"))
+    assert df["head"].unique().to_list() == ["final"] and df.height == samples.height
+    assert (df["mode"] == 0).all() and (df["score"] == 1.0).all() and (df["traj"].list.len() == 40).all()
+    rc, out, err = run(capsys, "eval", preds, "--samples", preds.with_name("SAMPLES.parquet"), "--json")
+    assert rc == 0, err
+    assert json.loads(out)["regular"]["minADE_1s"] > 0
+    rc, _, err = run(capsys, "train", "--preset", "tiny", "--arch", "gnm", "--catalog", policy_catalog,
+                     "--out", tmp_path / "bad")
+    assert rc == 1 and "architecture='gnm'" in err
+    one_line_error(err, "model config")
