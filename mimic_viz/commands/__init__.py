@@ -2,4 +2,4 @@
 
 # Import order is the order shown by `mimic --help`.
 COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "baseline", "eval", "failures"]
+            "cache", "anchors", "train", "predict", "export", "baseline", "eval", "failures", "experiment"]

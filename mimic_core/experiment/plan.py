@@ -1,0 +1,173 @@
+"""What each experiment compares: its rows (variants), the head each is scored on, and the scales.
+
+An experiment is a list of :class:`Variant` rows. An analytic baseline (``cv``,
+``goal-line``) needs no training; every other row is a policy trained on the
+catalog's train split with one :class:`~mimic_core.train.loop.TrainConfig`
+built from the :class:`Scale` and the row's changes (architecture, trained
+heads, relighting, corrective expansions), predicted on the test split (regular
+and recovery samples) and scored on one head.
+
+- ``main`` (the paper's Tab. I on regular samples, Tab. II on recovery): CV,
+  goal line, ViNT*, CityWalker*, MIMIC, all trained on the same data without
+  expansion (the data rows show what expansion adds); plus the pretrained
+  GNM, ViNT, NoMaD, MBRA and CityWalker rows, which need weights this toolkit
+  does not have (:data:`PRETRAINED_ROWS`).
+- ``heads`` (Tab. III): MIMIC trained with the query-free head only (scored on
+  QF), head S only (scored on S), head L only (its final modes), I+S+M+L and
+  I+S+M+L+QF (the final modes).
+- ``data`` (Tab. IV): no expansion, sensor augmentation (relit history),
+  corrective expansion (``mimic expand`` samples mixed in), both.
+
+Rows with the same training settings share one run (the MIMIC row of ``main``
+is the I+S+M+L+QF row of ``heads`` and the no-expansion row of ``data``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+
+from mimic_core.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row. ``baseline``: an analytic baseline's name (no training); else ``model``: model
+    config overrides, ``relight``/``expansions``: the data changes; ``head``: the head scored."""
+
+    name: str
+    key: str
+    baseline: str | None = None
+    model: dict = field(default_factory=dict)
+    head: str = "final"
+    relight: bool = False
+    expansions: bool = False
+
+    @property
+    def trained(self) -> bool:
+        return self.baseline is None
+
+
+MIMIC = Variant("MIMIC", "mimic")
+EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
+    "main": (
+        Variant("CV", "cv", baseline="cv"),
+        Variant("Goal line", "goal-line", baseline="goal-line"),
+        Variant("ViNT*", "vint", model={"architecture": "vint"}),
+        Variant("CityWalker*", "citywalker", model={"architecture": "citywalker"}),
+        MIMIC,
+    ),
+    "heads": (
+        Variant("QF only", "heads-qf", model={"loss_heads": ["QF"]}, head="QF"),
+        Variant("S only", "heads-s", model={"loss_heads": ["S"]}, head="S"),
+        Variant("L only", "heads-l", model={"loss_heads": ["L"]}),
+        Variant("I+S+M+L", "heads-isml", model={"loss_heads": ["I", "S", "M", "L"]}),
+        Variant("I+S+M+L+QF", "mimic"),
+    ),
+    "data": (
+        Variant("No expansion", "mimic"),
+        Variant("Sensor augmentation", "relight", relight=True),
+        Variant("Corrective expansion", "corrective", expansions=True),
+        Variant("Both", "relight-corrective", relight=True, expansions=True),
+    ),
+}
+
+#: the paper's pretrained rows: their weights cannot be had here, so the table says so
+PRETRAINED_ROWS = ("GNM", "ViNT", "NoMaD", "MBRA", "CityWalker")
+PRETRAINED_NOTE = "pretrained weights not available here"
+
+#: subsets each experiment reports (the paper's tables: Tab. I regular, Tab. II recovery, ...)
+SUBSETS = ("regular", "recovery")
+#: table columns
+COLUMNS = ("minADE_1s", "minFDE_1s", "mAP", "L2_1s", "L2_2s")
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Data and training sizes of one scale.
+
+    Data: ``logs`` simulated logs of ``seconds`` each at ``size`` (w, h) pixels from ``sim_seed``
+    (or the user's logs). Training: ``preset`` with ``model`` overrides, ``max_steps`` of
+    ``batch_size``, peak ``lr``, uniform sample weights; predictions on the test split with
+    recovery samples shifted by +/- ``alpha`` m; the ``data`` experiment's expansion every
+    ``expand_every``-th training sample at lateral shifts ``expand_alphas`` m.
+    """
+
+    name: str
+    logs: int
+    seconds: float
+    size: tuple[int, int]
+    preset: str
+    max_steps: int
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 0.01
+    warmup_steps: int = 50
+    eval_interval: int = 100
+    seeds: int = 1
+    sim_seed: int = 0
+    model: dict = field(default_factory=dict)
+    sample_weights: str = "uniform"
+    alpha: float = 0.5
+    expand_alphas: tuple[float, ...] = (-0.5, 0.5)
+    expand_every: int = 2
+
+    def replace(self, **changes) -> Scale:
+        from dataclasses import replace
+
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["size"] = list(self.size)
+        d["expand_alphas"] = list(self.expand_alphas)
+        return d
+
+
+SCALES: dict[str, Scale] = {
+    # main with one seed in minutes on 2 CPU cores: frozen efficientnet features are cached per frame
+    "tiny": Scale("tiny", logs=4, seconds=60.0, size=(240, 135), preset="cpu-small", max_steps=300),
+    # the note's tables: 16 logs of 2 min (about 5 k training samples), 3 seeds
+    "small": Scale("small", logs=16, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=1500, seeds=3),
+    # the paper's model (DINOv3-S, 16 frames of 256 px, 4 decoder layers); not run on a CPU
+    "paper": Scale("paper", logs=200, seconds=600.0, size=(480, 270), preset="paper", max_steps=100_000,
+                   batch_size=64, lr=3e-4, warmup_steps=1000, eval_interval=2000, seeds=3),
+}
+
+
+def scale(name: str) -> Scale:
+    if name not in SCALES:
+        raise ConfigError(f"experiment: scale={name!r} is not one of {', '.join(SCALES)}")
+    return SCALES[name]
+
+
+def variants(experiment: str) -> tuple[Variant, ...]:
+    if experiment not in EXPERIMENTS:
+        raise ConfigError(f"experiment: {experiment!r} is not one of {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[experiment]
+
+
+def training_settings(variant: Variant, sc: Scale) -> dict:
+    """What a trained row's run depends on (not max_steps: a longer run resumes a shorter one)."""
+    return {"preset": sc.preset, "model": {**sc.model, **variant.model}, "relight": variant.relight,
+            "expansions": variant.expansions, "batch_size": sc.batch_size, "lr": sc.lr,
+            "weight_decay": sc.weight_decay, "warmup_steps": sc.warmup_steps, "sample_weights": sc.sample_weights,
+            "expand": [list(sc.expand_alphas), sc.expand_every] if variant.expansions else None}
+
+
+def run_name(variant: Variant, sc: Scale, data_key: dict | None = None) -> str:
+    """``<key>-<8 hex digits of its training settings and data>``: the folder of a row's runs. ``data_key``:
+    what the data are (the catalog's logs and curation; the expansions only for a row that uses them)."""
+    if not variant.trained:
+        return variant.key
+    data = dict(data_key or {})
+    if not variant.expansions:
+        data.pop("corrective", None)
+    settings = {**training_settings(variant, sc), "data": data}
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
+    return f"{variant.key}-{digest}"
+
+
+__all__ = ["COLUMNS", "EXPERIMENTS", "PRETRAINED_NOTE", "PRETRAINED_ROWS", "SCALES", "SUBSETS", "Scale", "Variant",
+           "run_name", "scale", "training_settings", "variants"]

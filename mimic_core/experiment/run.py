@@ -1,0 +1,273 @@
+"""Running an experiment end to end, resumably (``mimic experiment``).
+
+``run_experiment(name, out, scale)``:
+
+1. data (``OUT/data``): simulate ``scale.logs`` logs (:func:`~mimic_core.sim.simulate.simulate_logs`, which
+   skips complete ones) or take the user's, curate them (:func:`~mimic_core.curation.curate`, which skips
+   unchanged logs) and, for rows that need it, expand the train split
+   (:func:`~mimic_core.expansion.dataset.expand`, resumable);
+2. per trained row and seed (``OUT/runs/<row>-<hash>/seed<k>/``): train (:func:`~mimic_core.train.loop.train`;
+   a finished run is skipped, an interrupted one resumed), predict the test split with recovery samples
+   (:func:`~mimic_core.train.predict.predict`, skipped when its files name the same checkpoint), score the
+   row's head (:func:`~mimic_core.eval.metrics.evaluate`, kept in ``metrics.json``);
+3. the analytic baselines on the first run's SAMPLES (:mod:`mimic_core.eval.baselines`);
+4. ``OUT/table.md`` and ``OUT/results.json`` (:mod:`.table`).
+
+Seeds vary the training (weights, batches, masking); the data are the same for every seed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mimic_core.errors import ConfigError
+from mimic_core.io.atomic import atomic_write_text
+from mimic_core.experiment.plan import Scale, Variant, run_name, variants
+
+Progress = Callable[[str], None]
+
+
+@dataclass
+class DataFiles:
+    """Where an experiment's data are: log folders, the catalog, the frame cache, the expansions (or None)."""
+
+    logs: list[Path]
+    catalog: Path
+    cache: Path
+    expansions: Path | None = None
+    counts: dict = field(default_factory=dict)
+    simulated: bool = True
+    #: what the catalog holds (its logs' content hashes, the curation config) and the expansions made
+    key: dict = field(default_factory=dict)
+
+
+@dataclass
+class RunRecord:
+    """One trained row and seed: its folder, checkpoint, metrics {subset: {metric: value}}, what ran now."""
+
+    variant: Variant
+    seed: int
+    folder: Path
+    metrics: dict
+    trained: bool
+    predicted: bool
+    train_s: float = 0.0
+    predict_s: float = 0.0
+
+
+@dataclass
+class ExperimentResult:
+    experiment: str
+    out: Path
+    table: Path
+    results: Path
+    runs: list[RunRecord]
+    wall_s: float
+
+    @property
+    def trained(self) -> list[str]:
+        """``<row>/seed<k>`` of the runs that trained in this invocation."""
+        return [f"{r.folder.parent.name}/{r.folder.name}" for r in self.runs if r.trained]
+
+
+def _say(progress: Progress | None, text: str) -> None:
+    if progress is not None:
+        progress(text)
+
+
+def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | None, need_expansions: bool,
+                 progress: Progress | None = None, timings: dict | None = None) -> DataFiles:
+    """Simulate (or take ``logs``), curate and, when ``need_expansions``, expand the train split."""
+    import polars as pl
+
+    from mimic_core.curation import curate
+    from mimic_core.curation.catalog import scan_catalog
+    from mimic_core.curation.splits import assign_splits
+    from mimic_core.expansion.dataset import ExpandConfig, expand
+    from mimic_core.io.discover import find_logs
+    from mimic_core.sim.simulate import simulate_logs
+
+    timings = {} if timings is None else timings
+    t = time.perf_counter()
+    if logs:
+        roots = [Path(p) for p in logs]
+        if not find_logs(roots):
+            raise ConfigError(f"{', '.join(map(str, roots))}: no logs found")
+    folder.mkdir(parents=True, exist_ok=True)
+    if not logs:
+        roots = [folder / "logs"]
+        _say(progress, f"simulating {sc.logs} logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            simulate_logs(roots[0], sc.logs, sc.seconds, seed=sc.sim_seed, size=tuple(sc.size))
+    timings["simulate_s"] = round(time.perf_counter() - t, 1)
+    t = time.perf_counter()
+    catalog = folder / "catalog.parquet"
+    _say(progress, f"curating into {catalog}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = curate(roots, catalog)
+    if res.failed:
+        name, why = res.failed[0]
+        raise ConfigError(f"{name}: curation failed ({why})")
+    timings["curate_s"] = round(time.perf_counter() - t, 1)
+    data = DataFiles(roots, catalog, folder / "cache", counts=split_counts(catalog), simulated=not logs,
+                     key={"catalog": catalog_content(catalog)})
+    if need_expansions:
+        t = time.perf_counter()
+        data.expansions = folder / "expansions"
+        _say(progress, f"expanding the train split into {data.expansions}")
+        # the effective train split (time blocks on few logs), not the catalog's own column
+        train_rows = assign_splits(scan_catalog(catalog))[0].filter(pl.col("split") == "train")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = expand(train_rows, data.expansions,
+                         ExpandConfig(alphas=tuple(sc.expand_alphas), every=sc.expand_every), logs=roots)
+        data.counts["corrective"] = res.ok
+        data.key["corrective"] = [res.ok, list(sc.expand_alphas), sc.expand_every]
+        timings["expand_s"] = round(time.perf_counter() - t, 1)
+    return data
+
+
+def catalog_content(catalog: Path) -> list:
+    """``[[log, log content hash, curation config hash], ...]``: what a catalog was made from (its file's
+    bytes may change when it is rewritten unchanged)."""
+    from mimic_core.curation.catalog import scan_catalog
+
+    df = scan_catalog(catalog).select("log", "log_hash", "config_hash").unique().sort("log").collect()
+    return [list(r) for r in df.iter_rows()]
+
+
+def split_counts(catalog: Path) -> dict:
+    """Kept samples per effective split of the catalog (:func:`~mimic_core.curation.splits.assign_splits`)
+    and the split scheme."""
+    from mimic_core.curation.catalog import scan_catalog
+    from mimic_core.curation.splits import assign_splits
+
+    _, info = assign_splits(scan_catalog(catalog))
+    return {**info.kept, "scheme": info.scheme}
+
+
+def train_config(variant: Variant, sc: Scale, data: DataFiles, run_dir: Path, seed: int, threads: int | None,
+                 device: str):
+    from mimic_core.train.loop import TrainConfig
+
+    return TrainConfig(
+        catalog=str(data.catalog.resolve()), out=str(run_dir), preset=sc.preset, model={**sc.model, **variant.model},
+        expansions=str(data.expansions.resolve()) if variant.expansions else None, relight=variant.relight,
+        sample_weights=sc.sample_weights, logs=tuple(str(p.resolve()) for p in data.logs),
+        cache_dir=str(data.cache.resolve()), max_steps=sc.max_steps, batch_size=sc.batch_size, lr=sc.lr,
+        weight_decay=sc.weight_decay, warmup_steps=min(sc.warmup_steps, sc.max_steps - 1),
+        eval_interval=min(sc.eval_interval, sc.max_steps), ckpt_interval=min(sc.eval_interval, sc.max_steps),
+        seed=seed, threads=threads, device=device)
+
+
+def checkpoint_step(run_dir: Path) -> tuple[Path | None, int]:
+    """The newest complete checkpoint of a run and its step (None, 0 without one)."""
+    from mimic_core.train.loop import latest_checkpoint
+
+    ckpt = latest_checkpoint(run_dir)
+    if ckpt is None:
+        return None, 0
+    return ckpt, int(json.loads((ckpt / "train_state.json").read_text())["step"])
+
+
+def run_trained(variant: Variant, sc: Scale, data: DataFiles, folder: Path, seed: int, *, threads: int | None = 1,
+                device: str = "cpu", progress: Progress | None = None) -> RunRecord:
+    """Train (or resume, or skip), predict (or skip) and score one row and seed; see the module docstring."""
+    from mimic_core.train.loop import train
+    from mimic_core.train.predict import predict
+
+    run_dir = folder / "run"
+    ckpt, step = checkpoint_step(run_dir)
+    trained = step < sc.max_steps
+    t = time.perf_counter()
+    if trained:
+        what = "resuming" if ckpt is not None else "training"
+        _say(progress, f"{what} {variant.name} (seed {seed}) for {sc.max_steps} steps in {run_dir}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            train(train_config(variant, sc, data, run_dir, seed, threads, device), resume=ckpt is not None)
+        ckpt, step = checkpoint_step(run_dir)
+    train_s = time.perf_counter() - t
+    eval_dir = folder / "eval"
+    preds = eval_dir / "PREDICTIONS.parquet"
+    done = folder / "metrics.json"
+    previous = json.loads(done.read_text()) if done.is_file() else {}
+    predicted = previous.get("checkpoint") != ckpt.name or previous.get("head") != variant.head
+    t = time.perf_counter()
+    if predicted:
+        _say(progress, f"predicting {variant.name} (seed {seed}) on the test split, regular and recovery")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            predict(run_dir, data.catalog, preds, split="test", recovery=True, alpha=sc.alpha, logs=data.logs,
+                    cache_dir=data.cache, device=device)
+        metrics = score(preds, eval_dir / "SAMPLES.parquet", variant.head)
+        atomic_write_text(done, json.dumps({"checkpoint": ckpt.name, "step": step, "head": variant.head,
+                                            "metrics": metrics}, indent=1, allow_nan=True) + "\n")
+    else:
+        metrics = previous["metrics"]
+    return RunRecord(variant, seed, folder, metrics, trained, predicted, round(train_s, 1),
+                     round(time.perf_counter() - t, 1))
+
+
+def score(predictions: Path, samples: Path, head: str) -> dict:
+    """{subset: {metric: value}} of one head of a PREDICTIONS file (the 6 best modes, as mimic eval)."""
+    from mimic_core.eval.contract import read_predictions, read_samples
+    from mimic_core.eval.metrics import evaluate
+
+    s = read_samples(samples)
+    p = read_predictions(predictions, s, heads=[head], max_modes=6)
+    return {subset: by_head[head] for subset, by_head in evaluate(s, p, heads=[head]).items()}
+
+
+def run_baseline(variant: Variant, samples: Path, folder: Path) -> RunRecord:
+    """An analytic baseline's predictions for ``samples`` and their scores (recomputed: they take a moment)."""
+    from mimic_core.eval.baselines import write_baseline
+
+    t = time.perf_counter()
+    preds = write_baseline(variant.baseline, samples, folder / "PREDICTIONS.parquet")
+    metrics = score(preds, samples, "final")
+    atomic_write_text(folder / "metrics.json", json.dumps({"samples": str(samples), "head": "final",
+                                                           "metrics": metrics}, indent=1) + "\n")
+    return RunRecord(variant, 0, folder, metrics, False, True, 0.0, round(time.perf_counter() - t, 1))
+
+
+def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds: int | None = None,
+                   logs: Sequence[str | os.PathLike] | None = None, threads: int | None = 1, device: str = "cpu",
+                   command: str | None = None, progress: Progress | None = None) -> ExperimentResult:
+    """Run ``experiment`` (``main``, ``heads``, ``data``) at scale ``sc`` into ``out``; see the module docstring."""
+    from mimic_core.experiment.table import write_outputs
+
+    rows = variants(experiment)
+    seeds = sc.seeds if seeds is None else seeds
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ConfigError(f"experiment: seeds={seeds!r} must be an integer >= 1")
+    t0 = time.perf_counter()
+    out = Path(out)
+    timings: dict = {}
+    data = prepare_data(out / "data", sc, logs, any(v.expansions for v in rows), progress, timings)
+    records: list[RunRecord] = []
+    for seed in range(seeds):
+        for v in rows:
+            if v.trained:
+                records.append(run_trained(v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed,
+                                           threads=threads, device=device, progress=progress))
+    first = next(r for r in records if r.variant.trained)
+    samples = first.folder / "eval" / "SAMPLES.parquet"
+    for v in rows:
+        if not v.trained:
+            _say(progress, f"baseline {v.name} on {samples}")
+            records.append(run_baseline(v, samples, out / "runs" / run_name(v, sc, data.key)))
+    timings["total_s"] = round(time.perf_counter() - t0, 1)
+    table, results = write_outputs(experiment, out, sc, seeds, rows, records, data, timings, command)
+    return ExperimentResult(experiment, out, table, results, records, timings["total_s"])
+
+
+__all__ = ["DataFiles", "ExperimentResult", "RunRecord", "prepare_data", "run_experiment", "run_trained", "score"]

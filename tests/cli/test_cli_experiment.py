@@ -1,0 +1,71 @@
+"""`mimic experiment`: --help, one-line errors, a reduced tiny `main` end to end, resuming it."""
+
+from __future__ import annotations
+
+import json
+
+from policyhelpers import help_has_example, one_line_error, run
+
+REDUCED = ("--preset", "tiny", "--max-steps", "2", "--batch-size", "4", "--threads", "1")
+
+
+def test_help_has_an_example(capsys):
+    help_has_example(capsys, "experiment")
+
+
+def test_bad_experiment_scale_and_logs_are_one_line(capsys, tmp_path):
+    rc, _, err = run(capsys, "experiment", "tables", "--out", tmp_path / "x")
+    assert rc == 1
+    one_line_error(err, "experiment: 'tables'")
+    rc, _, err = run(capsys, "experiment", "main", "--scale", "huge", "--out", tmp_path / "x")
+    assert rc == 1
+    one_line_error(err, "experiment: scale='huge'")
+    missing = tmp_path / "no-logs"
+    rc, _, err = run(capsys, "experiment", "main", "--logs", missing, "--out", tmp_path / "x")
+    assert rc == 1
+    one_line_error(err, str(missing))
+    assert not (tmp_path / "x").exists()
+
+
+def test_reduced_tiny_main_end_to_end_then_resumed_without_training(capsys, policy_catalog, tmp_path):
+    """Two 60 s logs, the tiny model for 2 steps: every row of Tab. I/II is filled (the pretrained rows say
+    their weights are missing), the CV row equals `mimic baseline cv` + `mimic eval` on the same samples, and
+    a second invocation trains nothing and writes the same table."""
+    out = tmp_path / "exp"
+    logs = policy_catalog.parent / "logs"
+    rc, stdout, err = run(capsys, "experiment", "main", "--logs", logs, "--out", out, *REDUCED, "--json")
+    assert rc == 0, err
+    first = json.loads(stdout)
+    assert sorted(r.split("-")[0] for r in first["trained"]) == ["citywalker", "mimic", "vint"]
+    table = (out / "table.md").read_text()
+    for row in ("| CV |", "| Goal line |", "| ViNT* |", "| CityWalker* |", "| MIMIC |", "Tab. I:", "Tab. II:"):
+        assert row in table, row
+    assert table.count("pretrained weights not available here") == 10  # 5 rows x 2 tables
+    res = json.loads((out / "results.json").read_text())
+    rows = {r["name"]: r for r in res["rows"]}
+    assert list(rows) == ["CV", "Goal line", "ViNT*", "CityWalker*", "MIMIC"]
+    for name, r in rows.items():
+        for subset in ("regular", "recovery"):
+            m = r["subsets"][subset]["metrics"]["minADE_1s"]
+            assert m["mean"] is not None and m["mean"] >= 0 and m["std"] == 0.0, (name, subset)
+    assert rows["MIMIC"]["subsets"]["regular"]["samples"] == res["data"]["kept_per_split"]["test"]
+
+    samples = next(out.glob("runs/mimic-*/seed0/eval/SAMPLES.parquet"))
+    rc, _, err = run(capsys, "baseline", "cv", samples, "--out", tmp_path / "cv.parquet")
+    assert rc == 0, err
+    rc, stdout, err = run(capsys, "eval", tmp_path / "cv.parquet", "--samples", samples, "--json")
+    assert rc == 0, err
+    direct = json.loads(stdout)
+    for subset in ("regular", "recovery"):
+        got = rows["CV"]["subsets"][subset]["metrics"]
+        assert got["minADE_1s"]["mean"] == direct[subset]["minADE_1s"]
+        assert got["L2_2s"]["mean"] == direct[subset]["L2_2s"]
+
+    def body(text):  # the table without the invocation's own lines (command, wall time)
+        return [line for line in text.splitlines() if not line.startswith(("Command:", "Wall time"))]
+
+    rc, stdout, err = run(capsys, "experiment", "main", "--logs", logs, "--out", out, *REDUCED, "--json")
+    assert rc == 0, err
+    assert json.loads(stdout)["trained"] == []
+    assert body((out / "table.md").read_text()) == body(table)
+    assert (out / "tables" / "main.md").is_file()

@@ -1,0 +1,55 @@
+"""The experiments' rows and scales are valid configs; run folders and table cells behave as documented."""
+
+import math
+
+import pytest
+
+from mimic_core.experiment.plan import EXPERIMENTS, SCALES, Variant, run_name
+from mimic_core.experiment.run import RunRecord
+from mimic_core.experiment.table import cell, summarize_row
+from mimic_core.model import preset
+
+
+@pytest.mark.parametrize("scale", sorted(SCALES))
+def test_every_trained_row_is_a_valid_model_config_at_every_scale(scale):
+    sc = SCALES[scale]
+    for rows in EXPERIMENTS.values():
+        for v in rows:
+            if v.trained:
+                cfg = preset(sc.preset).replace(**{**sc.model, **{k: tuple(x) if isinstance(x, list) else x
+                                                                   for k, x in v.model.items()}})
+                assert cfg.architecture in ("mimic", "vint", "citywalker")
+    heads = {v.name: (v.model.get("loss_heads"), v.head) for v in EXPERIMENTS["heads"]}
+    assert heads["QF only"] == (["QF"], "QF") and heads["S only"] == (["S"], "S")
+
+
+def test_run_folders_follow_settings_and_data_but_not_the_step_count():
+    sc = SCALES["tiny"]
+    mimic = EXPERIMENTS["main"][-1]
+    data = {"catalog": [["log_000.mcap", "abc", "def"]], "corrective": [10, [-0.5, 0.5], 2]}
+    name = run_name(mimic, sc, data)
+    assert name == run_name(EXPERIMENTS["heads"][-1], sc, data) == run_name(EXPERIMENTS["data"][0], sc, data)
+    assert name == run_name(mimic, sc.replace(max_steps=10), data)  # a longer run resumes a shorter one
+    assert name == run_name(mimic, sc, {"catalog": data["catalog"]})  # no expansion: its count does not matter
+    assert name != run_name(mimic, sc.replace(lr=1e-4), data)
+    assert name != run_name(mimic, sc, {"catalog": [["log_000.mcap", "abd", "def"]]})
+    corrective = EXPERIMENTS["data"][2]
+    assert run_name(corrective, sc, data) != run_name(corrective, sc, {**data, "corrective": [11, [-0.5, 0.5], 2]})
+
+
+def test_mean_and_sample_std_over_seeds_and_nan_left_out():
+    v = Variant("X", "x")
+
+    def rec(seed, ade):
+        return RunRecord(v, seed, None, {"regular": {"samples": 7, "minADE_1s": ade, "mAP": float("nan")}},
+                         False, False)
+
+    s = summarize_row([rec(0, 0.10), rec(1, 0.14), rec(2, float("nan"))])["regular"]
+    assert s["samples"] == 7
+    ade = s["metrics"]["minADE_1s"]
+    assert ade["mean"] == pytest.approx(0.12) and ade["std"] == pytest.approx(math.sqrt(0.0008))
+    assert ade["values"] == [0.10, 0.14, None]
+    assert cell(ade, seeds=3) == "0.120 ± 0.028"
+    assert cell(s["metrics"]["mAP"], seeds=3) == "n/a"
+    one = summarize_row([rec(0, 0.1)])["regular"]["metrics"]["minADE_1s"]
+    assert one["std"] == 0.0 and cell(one, seeds=1) == "0.100"
