@@ -135,9 +135,11 @@ def _modes_of(policy, sample_id: str):
     return Modes(*policy.final_modes_of(int(where[0]))) if len(where) else None
 
 
-def _shifted_view(log, row: dict, policy) -> tuple[np.ndarray, np.ndarray] | None:
-    """For a corrective (recovery) sample: the current view synthesised from its shifted pose, at the
-    camera's own size, and its label (40, 2) in the shifted ego frame; None for a regular sample.
+def shifted_view(log, row: dict, policy) -> tuple[np.ndarray, np.ndarray] | None:
+    """For a corrective (recovery) sample (``row``: its ``sample_id`` and ``t_ns``; ``policy``: a
+    :class:`~mimic_viz.predictions.PolicyData` whose SAMPLES hold it): the current view synthesised
+    from its shifted pose, at the camera's own size, and its label (N, 2) (the valid steps) in the
+    shifted ego frame; None for a regular sample. ``mimic figure`` draws recovery samples with it too.
 
     The modes were predicted from that view, in that frame: drawing them over the recorded frame
     would put them alpha metres off."""
@@ -206,7 +208,7 @@ def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, wi
             warnings.simplefilter("ignore")
             with open_log(row["log_path"]) as log:
                 frame = _frame_of(log, row)
-                shifted = _shifted_view(log, row, policy)
+                shifted = shifted_view(log, row, policy)
         modes = _modes_of(policy, row["sample_id"])
         title = _title(row, metric) + ("  \u00b7  view synthesised from the shifted pose" if shifted else "")
         figure = frame_figure(row["log_path"], [frame], out_dir / f"{stem}.png",
@@ -226,4 +228,4 @@ def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, wi
 
 
 __all__ = ["ERROR_COLUMNS", "FIGURE_WIDTH_IN", "WINDOW_S", "FailureFiles", "check_logs_found", "locate_logs",
-           "log_starts", "safe_name", "worst_failures", "write_failures"]
+           "log_starts", "safe_name", "shifted_view", "worst_failures", "write_failures"]

@@ -226,10 +226,14 @@ class PolicyData:
         df = self.error_rows(log_name)
         return df is not None and df.height > 0
 
-    def sample_at_frame(self, log_name: str, frame: int) -> int | None:
-        """The row in :attr:`samples` of this log's sample at camera frame ``frame`` (SAMPLES' ``frame``), or None."""
+    def sample_at_frame(self, log_name: str, frame: int, subset: str | None = None) -> int | None:
+        """The row in :attr:`samples` of this log's sample at camera frame ``frame`` (SAMPLES' ``frame``), or
+        None; with ``subset`` (``regular``, ``recovery``) the first of that subset if there is one."""
         rows = self.sample_rows(log_name)
         hit = rows[self.samples.table["frame"].to_numpy()[rows] == int(frame)]
+        if subset is not None and len(hit):
+            preferred = hit[self.samples.subset[hit] == subset]
+            hit = preferred if len(preferred) else hit
         return int(hit[0]) if len(hit) else None
 
     def final_modes_of(self, row: int) -> tuple[np.ndarray, np.ndarray]:

@@ -99,7 +99,7 @@ def test_sample_ids_of_corrective_samples_parse_back():
     assert parse_variant("log_001_123") is None
 
 
-def test_a_recovery_sample_is_drawn_from_its_shifted_view(cli_log, tmp_path):
+def test_a_recovery_sample_is_drawn_from_itsshifted_view(cli_log, tmp_path):
     """A corrective sample's modes live in its shifted ego frame: its figure shows the view synthesised
     from that pose and its own label, not the recorded frame and future."""
     import warnings
@@ -113,7 +113,7 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(cli_log, tmp_path):
     from mimic_core.expansion.perturb import PerturbConfig
     from mimic_core.expansion.synth import WindowSynth
     from mimic_core.io import open_log
-    from mimic_viz.failures import _shifted_view
+    from mimic_viz.failures import shifted_view
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -136,8 +136,8 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(cli_log, tmp_path):
                 {"catalog_hash": "c"})
             policy = SimpleNamespace(samples=read_samples(path))
             row = {"sample_id": sid, "t_ns": t}
-            image, label = _shifted_view(log, row, policy)
+            image, label = shifted_view(log, row, policy)
             recorded = log.frames.image(frame)
-            assert _shifted_view(log, {"sample_id": "log_000_1", "t_ns": t}, policy) is None  # a regular sample
+            assert shifted_view(log, {"sample_id": "log_000_1", "t_ns": t}, policy) is None  # a regular sample
     assert image.shape == recorded.shape and np.abs(image.astype(int) - recorded.astype(int)).mean() > 2
     np.testing.assert_allclose(label, gt[0, :, :2])

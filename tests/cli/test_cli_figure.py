@@ -56,3 +56,62 @@ def test_panels_with_a_policys_modes(capsys, tmp_path, cli_log):
     assert err.strip() == (f"warning: {cli_log}: frame 121 is no sample in {policy.samples[0]}; "
                            f"its panel shows no modes")
     assert best_mode_pixels(plain) == 0 and best_mode_pixels(with_modes) > 100  # the best mode, in green
+
+
+def test_a_recovery_sample_is_drawn_from_its_shifted_view(capsys, tmp_path, cli_log):
+    """Two samples at one frame, the recorded one and a recovery one: --subset recovery draws the
+    recovery sample over the view synthesised from its shifted pose with its own label (as mimic
+    failures does, through the same shifted_view), --subset regular the recorded frame."""
+    import warnings
+
+    import numpy as np
+
+    from mimic_core.eval.contract import prediction_rows, write_predictions, write_samples
+    from mimic_core.expansion.dataset import sample_id
+    from mimic_core.expansion.errors import WindowSkipped
+    from mimic_core.expansion.perturb import PerturbConfig
+    from mimic_core.expansion.synth import WindowSynth
+    from mimic_core.io import open_log
+    from mimic_viz.commands.figure import policy_panels
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(cli_log) as log:
+            synth, frame = WindowSynth(log), None
+            for k in range(0, len(log.frames), 4):  # the first frame whose window can be shifted
+                try:
+                    synth.perturb(int(log.frames.t_ns[k]), PerturbConfig(alpha=0.5))
+                except WindowSkipped:
+                    continue
+                frame, t = k, int(log.frames.t_ns[k])
+                recorded = log.frames.image(k)
+                break
+    assert frame is not None
+    steps = np.arange(1, 41, dtype=np.float32) * 0.2
+    gt = np.stack([np.stack([steps, dy * steps, np.zeros(40, np.float32)], -1) for dy in (0.0, -0.3)])
+    ids = [f"{cli_log.stem}_{t}", sample_id(cli_log.name, t, 0.5, "sin", "none")]
+    common = {"log": [cli_log.name] * 2, "t_ns": [t, t]}
+    samples = write_samples(tmp_path / "SAMPLES.parquet", {
+        "sample_id": ids, **common, "frame": [frame, frame], "split": ["test"] * 2,
+        "subset": ["regular", "recovery"], "behavior": ["straight"] * 2, "gt": gt,
+        "valid": np.ones((2, 40), bool)}, {"catalog_hash": "c"})
+    preds = write_predictions(tmp_path / "PREDICTIONS.parquet", prediction_rows(
+        "final", np.array(ids, object), np.array(common["log"], object), np.array([t, t]), gt[:, None],
+        np.ones((2, 1), np.float32)), {"config_hash": "h", "catalog_hash": "c"})
+
+    regular = policy_panels(cli_log, [frame], [preds], [samples], "regular")
+    assert frame in regular.modes and not regular.images and regular.title() is None
+    recovery = policy_panels(cli_log, [frame], [preds], [samples], "recovery")
+    image = recovery.images[frame]
+    assert image.shape == recorded.shape and np.abs(image.astype(int) - recorded.astype(int)).mean() > 2
+    np.testing.assert_allclose(recovery.truths[frame], gt[1, :, :2])
+    assert ids[1] in recovery.title()
+
+    pngs = {}
+    for subset in ("regular", "recovery"):
+        pngs[subset] = tmp_path / f"{subset}.png"
+        rc, out, err = run(capsys, "figure", cli_log, "--frames", frame, "--predictions", preds, "--samples", samples,
+                           "--subset", subset, "--out", pngs[subset])
+        assert rc == 0 and err == "", err
+    a, b = cv2.imread(str(pngs["regular"])), cv2.imread(str(pngs["recovery"]))
+    assert a.shape != b.shape or np.abs(a.astype(int) - b.astype(int)).mean() > 1
