@@ -88,7 +88,8 @@ class Scale:
     """Data and training sizes of one scale.
 
     Data: ``logs`` simulated logs of ``seconds`` each at ``size`` (w, h) pixels from ``sim_seed``
-    (or the user's logs). Training: ``preset`` with ``model`` overrides, ``max_steps`` of
+    (or the user's logs), curated keeping ``straight_keep`` of the straight samples (the paper's
+    balancing keeps 0.35; on a few minutes of log every sample counts). Training: ``preset`` with ``model`` overrides, ``max_steps`` of
     ``batch_size``, peak ``lr``, uniform sample weights; predictions on the test split with
     recovery samples shifted by +/- ``alpha`` m; the ``data`` experiment's expansion every
     ``expand_every``-th training sample at lateral shifts ``expand_alphas`` m.
@@ -107,6 +108,7 @@ class Scale:
     eval_interval: int = 100
     seeds: int = 1
     sim_seed: int = 0
+    straight_keep: float = 0.35
     model: dict = field(default_factory=dict)
     sample_weights: str = "uniform"
     alpha: float = 0.5
@@ -126,10 +128,13 @@ class Scale:
 
 
 SCALES: dict[str, Scale] = {
-    # main with one seed in minutes on 2 CPU cores: frozen efficientnet features are cached per frame
-    "tiny": Scale("tiny", logs=4, seconds=60.0, size=(240, 135), preset="cpu-small", max_steps=300),
+    # main with one seed in minutes on 2 CPU cores: frozen efficientnet features are cached per frame; two
+    # longer logs rather than more short ones, as the time-block splits leave a gap between blocks in every log
+    "tiny": Scale("tiny", logs=2, seconds=150.0, size=(240, 135), preset="cpu-small", max_steps=300,
+                  straight_keep=1.0),
     # the note's tables: 16 logs of 2 min (about 5 k training samples), 3 seeds
-    "small": Scale("small", logs=16, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=1500, seeds=3),
+    "small": Scale("small", logs=16, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=1500, seeds=3,
+                   straight_keep=1.0),
     # the paper's model (DINOv3-S, 16 frames of 256 px, 4 decoder layers); not run on a CPU
     "paper": Scale("paper", logs=200, seconds=600.0, size=(480, 270), preset="paper", max_steps=100_000,
                    batch_size=64, lr=3e-4, warmup_steps=1000, eval_interval=2000, seeds=3),

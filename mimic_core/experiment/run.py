@@ -88,6 +88,7 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
 
     from mimic_core.curation import curate
     from mimic_core.curation.catalog import scan_catalog
+    from mimic_core.curation.config import CurationConfig
     from mimic_core.curation.splits import assign_splits
     from mimic_core.expansion.dataset import ExpandConfig, expand
     from mimic_core.io.discover import find_logs
@@ -112,7 +113,7 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
     _say(progress, f"curating into {catalog}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = curate(roots, catalog)
+        res = curate(roots, catalog, CurationConfig(straight_keep=sc.straight_keep))
     if res.failed:
         name, why = res.failed[0]
         raise ConfigError(f"{name}: curation failed ({why})")

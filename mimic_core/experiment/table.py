@@ -71,7 +71,8 @@ def markdown(experiment: str, sc: Scale, seeds: int, rows: list[dict], data, com
     split = ", ".join(f"{k} {v}" for k, v in counts.items())
     made = (f"{sc.logs} simulated logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]} (sim seed {sc.sim_seed})"
             if data.simulated else "the logs under " + ", ".join(map(str, data.logs)))
-    lines += [f"Data: {made}; kept samples per split ({scheme}): {split}.",
+    lines += [f"Data: {made}, curated keeping {sc.straight_keep:g} of the straight samples; kept samples per "
+              f"split ({scheme}): {split}.",
               f"Training: preset {sc.preset}{' ' + json.dumps(sc.model) if sc.model else ''}, {sc.max_steps} steps of "
               f"{sc.batch_size}, lr {sc.lr:g}, {sc.sample_weights} sample weights, the same loader for every "
               "trained row; seeds vary the training only. Recovery samples: the test samples with the observations "
