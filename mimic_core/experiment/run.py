@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError
-from mimic_core.io.atomic import atomic_write_text
 from mimic_core.experiment.plan import Scale, Variant, run_name, variants
+from mimic_core.io.atomic import atomic_write_text
 
 Progress = Callable[[str], None]
 

@@ -112,6 +112,6 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(capsys, tmp_path, cli_
         pngs[subset] = tmp_path / f"{subset}.png"
         rc, out, err = run(capsys, "figure", cli_log, "--frames", frame, "--predictions", preds, "--samples", samples,
                            "--subset", subset, "--out", pngs[subset])
-        assert rc == 0 and err == "", err
+        assert rc == 0 and err == "" and out.strip() == f"wrote {pngs[subset]}", err
     a, b = cv2.imread(str(pngs["regular"])), cv2.imread(str(pngs["recovery"]))
     assert a.shape != b.shape or np.abs(a.astype(int) - b.astype(int)).mean() > 1

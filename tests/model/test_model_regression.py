@@ -4,15 +4,20 @@ import json
 
 import pytest
 import torch
+from test_model_streaming import drive, recompute_batch
 
 from mimic_core.model import (
-    PRESETS, CityWalkerPolicy, ViNTPolicy, build_policy, load_checkpoint, policy_loss, save_checkpoint,
+    PRESETS,
+    CityWalkerPolicy,
+    ViNTPolicy,
+    build_policy,
+    load_checkpoint,
+    policy_loss,
+    save_checkpoint,
 )
 from mimic_core.model.regression import ARRIVAL_RADIUS_M, RegressionOutput, arrival_targets, polar_features
 from mimic_core.model.streaming import StreamingPolicy
 from mimic_core.model.synthetic import synthetic_anchors, synthetic_batch
-
-from test_model_streaming import drive, recompute_batch
 
 ARCHS = {"vint": ViNTPolicy, "citywalker": CityWalkerPolicy}
 
@@ -93,7 +98,7 @@ def test_checkpoint_round_trip_keeps_the_architecture(arch, tmp_path):
     save_checkpoint(tmp_path, policy, policy.anchors, {"step": 3})
     doc = json.loads((tmp_path / "config.json").read_text())
     assert doc["model_config"]["architecture"] == arch
-    loaded, anchors, extra = load_checkpoint(tmp_path)
+    loaded, _anchors, extra = load_checkpoint(tmp_path)
     assert type(loaded) is ARCHS[arch] and extra == {"step": 3}
     batch = synthetic_batch(policy.config, batch_size=2, seed=5)
     with torch.no_grad():
