@@ -4,7 +4,8 @@
 # (audited against the simulator's truth), print the dataset statistics, make
 # Rerun recordings, figures and a clip; then train a short cpu-small policy,
 # predict the test split (regular and recovery), score it against the
-# constant-velocity and goal-line baselines, and show its worst failures.
+# constant-velocity and goal-line baselines, show its worst failures, and let it
+# drive the simulated robot in closed loop.
 source "$(dirname "${BASH_SOURCE[0]}")/_env.sh"
 OUT="${1:-recordings/sample}"
 STEPS="${MIMIC_DEMO_STEPS:-300}"
@@ -43,6 +44,14 @@ mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTI
   --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
+# Closed loop: the policy drives the simulated robot on a few seeded short routes (the same routes for CV).
+# Beside $OUT, not in it: its drives are logs, and the commands above take every log under $OUT.
+CL="${OUT%/}-closed-loop"
+for p in "$RUN" cv; do
+  name="$(basename "$p")"
+  mimic closed-loop "$p" --routes 3 --length short --seed 0 --pedestrians --threads 1 \
+    --out "$CL/$name" $([[ "$p" == "$RUN" ]] && echo --save-logs)
+done
 mimic export-foxglove "$OUT/log_000.mcap" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
   --out "$OUT/log_000.companion.mcap"
 echo
@@ -53,6 +62,9 @@ echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
 echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each failure's window)"
 echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
-echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
+echo "Closed loop:           $CL/{run,cv}/table.md; the policy's drives as logs: .venv/bin/mimic serve $CL/run/logs"
+echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --predictions $EVAL/PREDICTIONS.parquet \\"
+echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
+echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
 echo "In Foxglove/Lichtblick: open $OUT/log_000.mcap and $OUT/log_000.companion.mcap together (docs/foxglove.md)"
