@@ -7,10 +7,17 @@ Layout of ``OUT``::
     OUT/manifests/<log>.jsonl     rows as they are made (what a re-run resumes from)
 
 A variant is one lateral amplitude ``alpha`` (signed metres; 0 = the
-recorded window) with one relighting style (``none`` = unlit). A sample's
-arrays (read with ``np.load(path)``; every array is plain numpy, no pickle):
+recorded window) with one relighting style (``none`` = unlit); a window whose
+path cannot take ``alpha`` is shifted by the largest amplitude it can take
+(``alpha_used`` in the index and the meta). A sample's arrays, as
+:func:`load_sample` gives them (every array in the file is plain numpy, no
+pickle):
 
 - ``images`` (T_h, H, W, 3) uint8: the history views (re-rendered, relit);
+  in the file as JPEG, ``images_jpeg`` (B,) uint8 (the frames' JPEG files one
+  after the other) and ``images_jpeg_offsets`` (T_h + 1,) int64 (frame i is
+  bytes offsets[i]:offsets[i + 1]), as the logs store their camera frames
+  (``ExpandConfig.jpeg_quality = None`` stores the raw array instead);
 - ``hole`` (T_h, H, W) bool: pixels with no source point (filled or not);
   ``unfilled`` (T_h, H, W) bool: still empty after filling (black);
 - ``future`` (T, 3) float32: label x, y, yaw in the (shifted) current ego
@@ -52,8 +59,11 @@ from mimic_core.parallel import map_logs
 
 SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
                "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
-INDEX_COLUMNS = ("id", "log", "t_ns", "frame", "alpha", "profile", "longitudinal", "style", "status", "reason",
-                 "path", "hole_fraction", "unfilled_fraction", "split", "behavior", "weight")
+INDEX_COLUMNS = ("id", "log", "t_ns", "frame", "alpha", "alpha_used", "profile", "longitudinal", "style", "status",
+                 "reason", "path", "hole_fraction", "unfilled_fraction", "split", "behavior", "weight")
+#: skip reasons that say the window itself is unusable (not that the shift does not fit it): coverage
+#: is counted over the other windows
+UNUSABLE_REASONS = ("incomplete", "parked", "heading_corrupt", "against_travel")
 
 
 @dataclass(frozen=True)
@@ -63,7 +73,10 @@ class ExpandConfig:
     alphas: lateral amplitudes, metres (+ left; 0 = recorded); styles:
     relighting styles (``none`` = unlit); profile: ``sin`` or
     ``raised_cosine``; every: take every Nth eligible catalog sample;
-    split: only this split (None: all).
+    split: only this split (None: all); limit_amplitude, min_alpha: see
+    :class:`~mimic_core.expansion.perturb.PerturbConfig` (``limit``,
+    ``min_alpha``); jpeg_quality: the history views stored as JPEG of this
+    quality (None: raw arrays).
     """
 
     alphas: tuple[float, ...] = (-0.5, 0.5)
@@ -74,6 +87,9 @@ class ExpandConfig:
     max_yaw_offset_deg: float = 20.0
     every: int = 1
     split: str | None = None
+    limit_amplitude: bool = True
+    min_alpha: float = 0.1
+    jpeg_quality: int | None = 92
     synth: SynthConfig = field(default_factory=SynthConfig)
     relight: RelightConfig = field(default_factory=RelightConfig)
 
@@ -88,10 +104,14 @@ class ExpandConfig:
             get_style(s)
         if not isinstance(self.every, int) or self.every < 1:
             raise ConfigError(f"ExpandConfig: every must be an integer >= 1, got {self.every!r}")
+        if self.jpeg_quality is not None and not (isinstance(self.jpeg_quality, int) and 1 <= self.jpeg_quality <= 100):
+            raise ConfigError(f"ExpandConfig: jpeg_quality must be an integer in [1, 100] or None, got {self.jpeg_quality!r}")
+        self.perturb_config(self.alphas[0])  # validates min_alpha and the rest
 
     def perturb_config(self, alpha: float) -> PerturbConfig:
         return PerturbConfig(alpha=float(alpha), profile=self.profile, longitudinal=self.longitudinal,
-                             min_speed_mps=self.min_speed_mps, max_yaw_offset_deg=self.max_yaw_offset_deg)
+                             min_speed_mps=self.min_speed_mps, max_yaw_offset_deg=self.max_yaw_offset_deg,
+                             limit=self.limit_amplitude, min_alpha=self.min_alpha)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -128,6 +148,44 @@ def write_npz_atomic(path: Path, arrays: dict) -> None:
         np.savez_compressed(f, **arrays)
 
 
+def encode_images(images: np.ndarray, quality: int) -> dict[str, np.ndarray]:
+    """(T, H, W, 3) uint8 RGB -> ``images_jpeg`` (B,) uint8 and ``images_jpeg_offsets`` (T + 1,) int64."""
+    import cv2
+
+    parts = []
+    for im in images:
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(im, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+        if not ok:
+            raise MimicError(f"cannot encode a {im.shape} view as JPEG")
+        parts.append(buf.reshape(-1))
+    offsets = np.zeros(len(parts) + 1, np.int64)
+    offsets[1:] = np.cumsum([len(p) for p in parts])
+    data = np.concatenate(parts) if parts else np.zeros(0, np.uint8)
+    return {"images_jpeg": data, "images_jpeg_offsets": offsets}
+
+
+def decode_images(data: np.ndarray, offsets: np.ndarray, where: object = "sample") -> np.ndarray:
+    """The inverse of :func:`encode_images`: (T, H, W, 3) uint8 RGB."""
+    import cv2
+
+    out = []
+    for a, b in zip(offsets[:-1], offsets[1:]):
+        im = cv2.imdecode(data[int(a):int(b)], cv2.IMREAD_COLOR_RGB)
+        if im is None:
+            raise MimicError(f"{where}: a history view's JPEG bytes do not decode")
+        out.append(im)
+    if not out:
+        raise MimicError(f"{where}: no history views")
+    return np.stack(out)
+
+
+def write_sample(path: Path, arrays: dict, jpeg_quality: int | None) -> None:
+    """One sample's arrays (as :func:`expand_window` gives them) to ``path``, the views as JPEG unless None."""
+    if jpeg_quality is not None:
+        arrays = {k: v for k, v in arrays.items() if k != "images"} | encode_images(arrays["images"], jpeg_quality)
+    write_npz_atomic(path, arrays)
+
+
 def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
     gx, gy = row.get("goal_x"), row.get("goal_y")
     if gx is None or gy is None or not (math.isfinite(gx) and math.isfinite(gy)):
@@ -151,8 +209,8 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
     for alpha in cfg.alphas:
         pcfg = cfg.perturb_config(alpha)
         base = {"log": row["log"], "t_ns": t_ns, "frame": int(row.get("frame", -1)), "alpha": float(alpha),
-                "profile": cfg.profile, "longitudinal": float(cfg.longitudinal), "split": row.get("split"),
-                "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)}
+                "alpha_used": None, "profile": cfg.profile, "longitudinal": float(cfg.longitudinal),
+                "split": row.get("split"), "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)}
         try:
             p = synth.perturb(t_ns, pcfg)
         except WindowSkipped as e:
@@ -160,6 +218,7 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
                 out.append(({**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
                              "status": "skipped", "reason": e.reason}, {}))
             continue
+        base["alpha_used"] = float(p.alpha)
         sw = synth.render_history(p)
         fut = p.label()
         sm = smooth_window(p.poses[:, 0], p.poses[:, 1], p.poses[:, 2])
@@ -171,7 +230,7 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
             meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
                     "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
                     "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
-                    "mount": synth.mount.to_dict()}
+                    "mount": synth.mount.to_dict(), "longitudinal_used": float(p.longitudinal_amp)}
             arrays = {
                 "images": imgs, "hole": hole, "unfilled": unfilled, "future": fut.astype(np.float32),
                 "future_smoothed": fut_s.astype(np.float32), "history": p.history().astype(np.float32),
@@ -237,14 +296,15 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                     for i, a, s in [(sample_id(name, row["t_ns"], a, cfg.profile, s), a, s)
                                     for a in cfg.alphas for s in cfg.styles]:
                         results.append({"id": i, "log": name, "t_ns": int(row["t_ns"]), "frame": int(row.get("frame", -1)),
-                                        "alpha": float(a), "profile": cfg.profile, "longitudinal": cfg.longitudinal,
+                                        "alpha": float(a), "alpha_used": None, "profile": cfg.profile,
+                                        "longitudinal": cfg.longitudinal,
                                         "style": s, "status": "failed", "reason": msg, "split": row.get("split"),
                                         "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)})
                     continue
                 for idx, arrays in made:
                     if idx["status"] == "ok":
                         rel = Path("samples") / Path(name).stem / f"{idx['id']}.npz"
-                        write_npz_atomic(out / rel, arrays)
+                        write_sample(out / rel, arrays, cfg.jpeg_quality)
                         idx["path"] = str(rel)
                     mf.write(json.dumps(idx, default=str) + "\n")
                     mf.flush()
@@ -254,11 +314,48 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
 
 @dataclass
 class ExpandResult:
+    """index: the index parquet; ok, skipped: samples; failed: (log, t_ns, error); reasons: skip reason -> count.
+
+    coverage: ok samples over the samples whose window is usable (not skipped for one of
+    UNUSABLE_REASONS, nor failed), NaN if none; amplitudes: :func:`amplitude_summary`.
+    """
+
     index: Path
     ok: int
     skipped: int
     failed: list[tuple[str, int, str]]
     reasons: dict[str, int]
+    coverage: float = math.nan
+    amplitudes: dict = field(default_factory=dict)
+
+
+def coverage(rows: list[dict]) -> float:
+    """ok rows over the rows neither failed nor skipped for an unusable window (NaN if there are none)."""
+    usable = [r for r in rows if r["status"] == "ok" or (r["status"] == "skipped"
+                                                         and r["reason"] not in UNUSABLE_REASONS)]
+    return sum(r["status"] == "ok" for r in usable) / len(usable) if usable else math.nan
+
+
+def amplitude_summary(rows: list[dict]) -> dict:
+    """The amplitudes the ok rows used: per asked alpha, ``{"full": n, "limited": n, "min_m", "median_m"}``
+    (|alpha_used| over the limited ones; None when none were limited)."""
+    out: dict = {}
+    for r in rows:
+        if r["status"] != "ok":
+            continue
+        a, used = float(r["alpha"]), r.get("alpha_used")
+        used = a if used is None else float(used)
+        d = out.setdefault(f"{a:+.2f}", {"full": 0, "limited": 0, "_lim": []})
+        if abs(used) < abs(a) - 1e-6:
+            d["limited"] += 1
+            d["_lim"].append(abs(used))
+        else:
+            d["full"] += 1
+    for d in out.values():
+        lim = d.pop("_lim")
+        d["min_m"] = round(float(min(lim)), 3) if lim else None
+        d["median_m"] = round(float(np.median(lim)), 3) if lim else None
+    return out
 
 
 def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
@@ -332,7 +429,8 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
     for r in all_rows:
         if r["status"] == "skipped":
             reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
-    return ExpandResult(index, ok, sum(r["status"] == "skipped" for r in all_rows), failed, reasons)
+    return ExpandResult(index, ok, sum(r["status"] == "skipped" for r in all_rows), failed, reasons,
+                        coverage(all_rows), amplitude_summary(all_rows))
 
 
 def write_index(out: Path, rows: list[dict]) -> Path:
@@ -345,14 +443,19 @@ def write_index(out: Path, rows: list[dict]) -> Path:
     by_id = {r["id"]: r for r in rows}
     cols = {c: [r.get(c) for r in by_id.values()] for c in INDEX_COLUMNS}
     schema = {"id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64, "alpha": pl.Float64,
-              "profile": pl.Utf8, "longitudinal": pl.Float64, "style": pl.Utf8, "status": pl.Utf8, "reason": pl.Utf8,
+              "alpha_used": pl.Float64, "profile": pl.Utf8, "longitudinal": pl.Float64, "style": pl.Utf8,
+              "status": pl.Utf8, "reason": pl.Utf8,
               "path": pl.Utf8, "hole_fraction": pl.Float64, "unfilled_fraction": pl.Float64, "split": pl.Utf8,
               "behavior": pl.Utf8, "weight": pl.Float64}
     df = pl.DataFrame(cols, schema=schema)
     path = out / "index.parquet"
     if path.is_file():
         try:
-            earlier = pl.read_parquet(path).select(list(schema)).cast(schema)
+            earlier = pl.read_parquet(path)
+            if "alpha_used" not in earlier.columns:  # an index written before amplitudes were limited
+                earlier = earlier.with_columns(pl.when(pl.col("status") == "ok").then(pl.col("alpha"))
+                                               .otherwise(None).alias("alpha_used"))
+            earlier = earlier.select(list(schema)).cast(schema)
         except Exception:  # noqa: BLE001 - an unreadable old index is rebuilt from this run
             earlier = None
         if earlier is not None:
@@ -364,12 +467,15 @@ def write_index(out: Path, rows: list[dict]) -> Path:
 
 
 def load_sample(path) -> dict:
-    """One sample as a dict of arrays (``meta`` decoded to a dict)."""
+    """One sample as a dict of arrays (SAMPLE_KEYS; JPEG views decoded to ``images``, ``meta`` to a dict)."""
     with np.load(path, allow_pickle=False) as z:
         d = {k: z[k] for k in z.files}
+    if "images_jpeg" in d:
+        d["images"] = decode_images(d.pop("images_jpeg"), d.pop("images_jpeg_offsets"), where=path)
     d["meta"] = json.loads(str(d["meta"]))
     return d
 
 
-__all__ = ["ExpandConfig", "ExpandResult", "INDEX_COLUMNS", "SAMPLE_KEYS", "camera_vector", "eligible_rows", "expand",
-           "expand_window", "find_log_paths", "load_sample", "sample_id", "write_index"]
+__all__ = ["ExpandConfig", "ExpandResult", "INDEX_COLUMNS", "SAMPLE_KEYS", "UNUSABLE_REASONS", "amplitude_summary",
+           "camera_vector", "coverage", "decode_images", "eligible_rows", "encode_images", "expand", "expand_window",
+           "find_log_paths", "load_sample", "parse_variant", "sample_id", "write_index", "write_sample"]

@@ -21,12 +21,19 @@ travel (reversing, or a flip not caught) inside the window, an incomplete
 window, or a heading change from the
 perturbation above ``max_yaw_offset_deg`` (slow windows: the shift would turn
 the robot more than the views can show).
+
+Amplitude limiting (:func:`perturb_within_limits`, on by default): a window
+whose path cannot take the full amplitude within ``max_yaw_offset_deg`` (slow
+or turning windows) is shifted by the largest amplitude it can take instead
+(the lateral and longitudinal amplitudes scaled together, the amplitude used
+recorded in :attr:`Perturbed.alpha`); only a window that cannot take even
+``min_alpha`` (or the asked amplitude, if smaller) is skipped as ``sharp_turn``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -42,6 +49,8 @@ class PerturbConfig:
     """One perturbation: lateral amplitude ``alpha`` (m, + = left), ``profile``, optional ``longitudinal`` (m).
 
     Skip rules: ``min_speed_mps`` (mean speed over the window), ``max_yaw_offset_deg``.
+    limit: shift a window that cannot take ``alpha`` within ``max_yaw_offset_deg`` by the largest
+    amplitude it can take, down to ``min_alpha`` m (below: skipped as ``sharp_turn``); False: skip it.
     """
 
     alpha: float = 0.5
@@ -49,6 +58,8 @@ class PerturbConfig:
     longitudinal: float = 0.0
     min_speed_mps: float = 0.2
     max_yaw_offset_deg: float = 20.0
+    limit: bool = True
+    min_alpha: float = 0.1
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -61,6 +72,8 @@ class PerturbConfig:
             raise ConfigError(f"PerturbConfig: min_speed_mps must be >= 0, got {self.min_speed_mps!r}")
         if not 0 < self.max_yaw_offset_deg <= 90:
             raise ConfigError(f"PerturbConfig: max_yaw_offset_deg must be in (0, 90], got {self.max_yaw_offset_deg!r}")
+        if not (isinstance(self.min_alpha, (int, float)) and 0 <= self.min_alpha <= 5.0):
+            raise ConfigError(f"PerturbConfig: min_alpha must be in [0, 5] m, got {self.min_alpha!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -94,7 +107,8 @@ class Perturbed:
 
     poses (M, 3) and recorded (M, 3): x, y, yaw world; lateral (M,) and
     longitudinal (M,) offsets (m); yaw_offset (M,) rad; current: index of
-    the current frame (T_h - 1).
+    the current frame (T_h - 1); alpha, longitudinal_amp: the amplitudes used
+    (m, signed; smaller than asked where the window's path limited them).
     """
 
     poses: np.ndarray
@@ -103,6 +117,8 @@ class Perturbed:
     longitudinal: np.ndarray
     yaw_offset: np.ndarray
     current: int
+    alpha: float = math.nan
+    longitudinal_amp: float = math.nan
 
     def label(self) -> np.ndarray:
         """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
@@ -143,7 +159,45 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
     lat_s, lon_s = cfg.alpha * dprof * du_ds, cfg.longitudinal * dprof * du_ds
     dyaw = np.arctan2(lat_s + k * lon, 1.0 - k * lat + lon_s)
     return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
-                     history_frames - 1)
+                     history_frames - 1, float(cfg.alpha), float(cfg.longitudinal))
+
+
+def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbConfig) -> Perturbed:
+    """:func:`perturb_window` at the largest amplitude (up to ``cfg``'s) whose heading change stays within
+    ``cfg.max_yaw_offset_deg``; raises :class:`WindowSkipped` (``sharp_turn``) below ``cfg.min_alpha``.
+
+    The lateral and longitudinal amplitudes are scaled by one factor, found by bisection (the heading
+    change grows with the factor; the result is checked, never assumed).
+    """
+    limit = math.radians(cfg.max_yaw_offset_deg)
+
+    def at(f: float) -> Perturbed:
+        return perturb_window(window, history_frames, replace(cfg, alpha=cfg.alpha * f,
+                                                              longitudinal=cfg.longitudinal * f))
+
+    def fits(p: Perturbed) -> bool:
+        return float(np.max(np.abs(p.yaw_offset))) <= limit
+
+    full = at(1.0)
+    if fits(full) or not cfg.limit:
+        return full
+    amp = max(abs(cfg.alpha), abs(cfg.longitudinal))
+    lo, hi = 0.0, 1.0
+    best = None
+    for _ in range(24):  # 2^-24 of the amplitude: far below a millimetre
+        mid = 0.5 * (lo + hi)
+        p = at(mid)
+        if fits(p):
+            lo, best = mid, p
+        else:
+            hi = mid
+        if (hi - lo) * amp < 1e-4:
+            break
+    floor = min(cfg.min_alpha, amp)
+    if best is None or lo * amp < floor - 1e-9:
+        raise WindowSkipped("sharp_turn", f"even a {floor:.2f} m shift turns the heading more than "
+                                          f"{cfg.max_yaw_offset_deg} deg")
+    return best
 
 
 def skip_reason(window: np.ndarray, speed: np.ndarray, flip: np.ndarray, valid: np.ndarray,

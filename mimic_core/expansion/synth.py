@@ -24,7 +24,7 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
-from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_window, require_expandable
+from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
 from mimic_core.expansion.warp import View, forward_warp
 from mimic_core.geometry import SE2, SE3
 
@@ -102,6 +102,7 @@ class WindowSynth:
         self.traj = log.trajectory
         self.motion = estimate_motion(self.traj)
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._cache_n = cache_frames
 
     # -- poses --------------------------------------------------------------------
@@ -162,9 +163,11 @@ class WindowSynth:
 
     # -- windows ------------------------------------------------------------------
     def perturb(self, t_ns: int, pcfg: PerturbConfig) -> Perturbed:
+        """The window at ``t_ns`` shifted by ``pcfg`` (the amplitude limited to what its path allows, see
+        :func:`~mimic_core.expansion.perturb.perturb_within_limits`; ``p.alpha`` is the one used)."""
         w = self.window(t_ns)
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg)
-        p = perturb_window(w.poses, self.cfg.curation.history_frames, pcfg)
+        p = perturb_within_limits(w.poses, self.cfg.curation.history_frames, pcfg)
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg, p)
         p.t_ns = w.t_ns  # type: ignore[attr-defined]
         return p
@@ -172,11 +175,29 @@ class WindowSynth:
     def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
         return np.array([self.log.frames.index_at(int(t)) for t in t_ns], np.int64)
 
+    def source(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``k`` as the output camera sees it: (image (H, W, 3) uint8, depth (H, W) camera z, 0 = unknown).
+
+        The image is the resized original; the depth the provider's (what the cloud was made from),
+        nearest-resized. What re-rendered pixels take their colour from (``forward_warp``'s ``source``).
+        """
+        s = self._sources.get(k)
+        if s is not None:
+            self._sources.move_to_end(k)
+            return s
+        rgb = self.log.frames.image(k)
+        s = (resize_image(rgb, self.cfg.size), resize_labels(self.provider(self.log, k, rgb).depth, self.cfg.size))
+        self._sources[k] = s
+        while len(self._sources) > self._cache_n:
+            self._sources.popitem(last=False)
+        return s
+
     def render_frame(self, k: int, lat: float, lon: float, dyaw: float) -> View:
         """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame."""
         T = ego_offset_transform(self.mount, lat, lon, dyaw)
         sec = self.secondary(k) if self.cfg.fuse else None
-        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius)
+        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
+                            source=self.source(k), source_camera=self.target_camera)
 
     def original(self, k: int) -> View:
         """Frame ``k`` resized to the output size, as a view with no holes."""

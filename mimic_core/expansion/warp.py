@@ -317,6 +317,62 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
                 filled[h] = True
 
 
+@njit(fastmath=True, cache=True)
+def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
+    """Backward colour lookup: every known target pixel takes the depth-consistent bilinear colour of the
+    source image where its surface point projects (``_project`` of the target pixels' points into the
+    source camera: q0, pt); pixels with no consistent tap keep their splatted colour.
+
+    src (Hs + 2, Ws + 2, 3) float32 and src_z (Hs + 2, Ws + 2) float32 (0 = unknown depth: far) are
+    padded by one pixel (edge-replicated), as ``_project``'s padded indices expect; rgb (H W, 3),
+    known, r (H W,) flat views of the target. A tap shows the same surface when the inverse depths
+    differ by at most tol_abs (1/m) + tol (relative).
+    """
+    n = known.shape[0]
+    Wp = Ws + 2
+    for p in range(n):
+        if not known[p]:
+            continue
+        q = q0[p]
+        if q < 0:
+            continue
+        a, b, zi = pt[4 * p], pt[4 * p + 1], pt[4 * p + 3]
+        # compared in inverse depth (far = 0): lenient far away, where one pixel spans metres of
+        # ground, strict near, where foreground and background differ most
+        di_ = _F0 if (r[p] >= far_r or zi <= _F0) else _F1 / zi
+        lim = tol_abs + tol * di_
+        j0 = q // Wp
+        i0 = q - j0 * Wp
+        s0 = np.float32(0.0)
+        s1 = np.float32(0.0)
+        s2 = np.float32(0.0)
+        ws = np.float32(0.0)
+        for dj in range(2):
+            for di in range(2):
+                w = (a if di else _F1 - a) * (b if dj else _F1 - b)
+                zt = src_z[j0 + dj, i0 + di]
+                dt = _F1 / zt if zt > _F0 else _F0
+                same = abs(dt - di_) <= lim  # the tap shows the same surface
+                if same and w > _F0:
+                    s0 += w * src[j0 + dj, i0 + di, 0]
+                    s1 += w * src[j0 + dj, i0 + di, 1]
+                    s2 += w * src[j0 + dj, i0 + di, 2]
+                    ws += w
+        if ws <= np.float32(0.05):  # no tap of the same surface: a pixel that mixes two surfaces, as the
+            # source's own edge pixels do: the plain bilinear colour
+            s0 = s1 = s2 = ws = np.float32(0.0)
+            for dj in range(2):
+                for di in range(2):
+                    w = (a if di else _F1 - a) * (b if dj else _F1 - b)
+                    s0 += w * src[j0 + dj, i0 + di, 0]
+                    s1 += w * src[j0 + dj, i0 + di, 1]
+                    s2 += w * src[j0 + dj, i0 + di, 2]
+                    ws += w
+        rgb[p, 0] = s0 / ws
+        rgb[p, 1] = s1 / ws
+        rgb[p, 2] = s2 / ws
+
+
 def _camera_args(camera):
     """(model, (fx, fy, cx, cy, limit) float32, distortion (5,) float32) for ``_project``."""
     if isinstance(camera, KannalaBrandtCamera):
@@ -423,16 +479,60 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     return rgb, z, r, known, labels
 
 
+def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
+                    source: tuple[np.ndarray, np.ndarray], source_camera, tol: float = 0.1,
+                    tol_inv_m: float = 0.01) -> None:
+    """Replace, in place, the splatted colour of every known target pixel by a bilinear lookup in the source image.
+
+    rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
+    source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``.
+    Splatting averages points into a tent two pixels wide, a blur the true view does not have;
+    forward depth with a backward colour lookup keeps the source's sharpness. A lookup only uses
+    taps of the same surface (inverse depths within ``tol_inv_m`` 1/m plus ``tol`` relative), so
+    edges do not mix foreground and background; where no tap fits the splatted colour stays.
+    """
+    import cv2
+
+    from mimic_core.expansion.depth import pixel_rays
+
+    img, dep = source
+    Hs, Ws = int(source_camera.height), int(source_camera.width)
+    if img.shape[:2] != (Hs, Ws) or dep.shape != (Hs, Ws):
+        raise ConfigError(f"forward_warp: source image {img.shape[:2]} / depth {dep.shape} do not match the "
+                          f"source camera ({Hs}, {Ws})")
+    T_src_tgt = None if T_tgt_src is None else T_tgt_src.inverse()
+    R, t = _relative(T_src_tgt)
+    model, cam, d = _camera_args(source_camera)
+    rays = pixel_rays(camera)
+    far_r = np.float32(0.5 * FAR_M)
+    far = (r >= far_r).reshape(-1)
+    pts = (rays * np.where(far.reshape(r.shape), 1.0, r)[..., None]).astype(np.float32).reshape(-1)
+    n = far.shape[0]
+    q0 = np.empty(n, np.int32)
+    pt = np.empty(4 * n, np.float32)
+    _project(pts, far, R, t, model, cam, d, Ws, Hs, q0, pt)
+    src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
+    src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    _resample(q0, pt, src, src_z, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
+              np.float32(tol_inv_m))
+
+
 def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
                  fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
-                 sharp: float = 1.0) -> View:
+                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | None = None,
+                 source_camera=None) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
 
     cloud / secondary: source-camera-frame clouds; ``secondary`` (e.g. fused
     neighbour frames) only fills pixels the primary cloud leaves empty.
     T_tgt_src maps source camera coordinates to target camera coordinates.
+    source, source_camera: the source frame's image and depth (camera z) as
+    that camera sees them; when given, the primary cloud's pixels take their
+    colour from it (:func:`resample_source`) instead of the splat's average.
     """
     rgb, z, r, known, labels = splat(cloud, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp)
+    if source is not None:
+        resample_source(rgb, r, known, T_tgt_src, camera, source, source_camera or camera)
     if secondary is not None and len(secondary):
         rgb2, z2, r2, known2, labels2 = splat(secondary, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp)
         take = ~known & known2

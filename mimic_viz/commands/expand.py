@@ -61,9 +61,16 @@ def expand_cmd(
     for name, t, why in res.failed:
         warn(f"{name} t={t}: {why}")
     summary = {"index": str(res.index), "ok": res.ok, "skipped": res.skipped, "skip_reasons": res.reasons,
-               "failed": [{"log": n, "t_ns": t, "error": e} for n, t, e in res.failed]}
+               "failed": [{"log": n, "t_ns": t, "error": e} for n, t, e in res.failed],
+               "coverage": None if res.coverage != res.coverage else round(res.coverage, 4),
+               "amplitudes": res.amplitudes}
     if as_json:
         print_json(summary)
         return
     reasons = ", ".join(f"{k} {v}" for k, v in sorted(res.reasons.items())) or "none"
     print(f"index {res.index}: {res.ok} samples written, {res.skipped} skipped ({reasons}), {len(res.failed)} failed")
+    if res.coverage == res.coverage:  # not NaN: some window was usable
+        amps = "; ".join(f"{a} m: {d['full']} full" + (f", {d['limited']} limited (min {d['min_m']:.2f} m, median "
+                                                        f"{d['median_m']:.2f} m)" if d["limited"] else "")
+                         for a, d in res.amplitudes.items()) or "none"
+        print(f"coverage {100 * res.coverage:.1f}% of the usable windows' variants; amplitudes {amps}")

@@ -36,9 +36,10 @@ def test_writes_samples_and_an_index_then_resumes(capsys, tmp_path, cli_catalog)
     rc, stdout, err = run(capsys, *args)
     assert rc == 0, err
     d = json.loads(stdout)
-    assert d == {"index": str(out / "index.parquet"), "ok": 4, "skipped": 0, "skip_reasons": {}, "failed": []}
+    assert d == {"index": str(out / "index.parquet"), "ok": 4, "skipped": 0, "skip_reasons": {}, "failed": [],
+                 "coverage": 1.0, "amplitudes": {"+0.20": {"full": 4, "limited": 0, "min_m": None, "median_m": None}}}
     idx = pl.read_parquet(out / "index.parquet")
-    assert tuple(idx.columns) == INDEX_COLUMNS and idx.height == 4
+    assert tuple(idx.columns) == INDEX_COLUMNS and idx.height == 4 and idx["alpha_used"].to_list() == [0.2] * 4
     assert idx["status"].to_list() == ["ok"] * 4 and sorted(set(idx["style"])) == ["dusk", "none"]
     samples = {r["style"]: load_sample(out / r["path"]) for r in idx.head(2).to_dicts()}
     for s in samples.values():
@@ -48,6 +49,8 @@ def test_writes_samples_and_an_index_then_resumes(capsys, tmp_path, cli_catalog)
         assert s["meta"]["perturb"]["alpha"] == 0.2 and s["lateral"].max() > 0.19
     assert not np.array_equal(samples["none"]["images"], samples["dusk"]["images"])  # relit
     np.testing.assert_array_equal(samples["none"]["future"], samples["dusk"]["future"])  # same window
+    with np.load(out / idx["path"][0]) as z:  # the views are stored as JPEG, as the logs store theirs
+        assert "images_jpeg" in z.files and "images" not in z.files
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}
     assert len(stamps) == 4 and not list(out.rglob(".tmp-*"))
 
@@ -62,4 +65,5 @@ def test_text_output_is_one_summary_line(capsys, tmp_path, cli_catalog):
     rc, stdout, err = run(capsys, "expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse",
                           "--alpha", "0.2", "--limit", "1")
     assert rc == 0, err
-    assert stdout.strip() == f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed"
+    assert stdout.strip().splitlines() == [f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed",
+                                           "coverage 100.0% of the usable windows' variants; amplitudes +0.20 m: 1 full"]

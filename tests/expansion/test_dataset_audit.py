@@ -155,3 +155,37 @@ def test_combine_pools_relit_metrics_with_missing_values():
     out = combine([a, b])
     d = out["relit"]["dusk"]
     assert d["edge_similarity"] == pytest.approx(0.8) and d["psnr_db"] == pytest.approx(30.0)
+
+
+def test_limited_amplitudes_are_recorded_and_views_stored_as_jpeg(tmp_path, tiny_log):
+    from mimic_core.expansion.dataset import amplitude_summary, coverage, decode_images, encode_images
+
+    cat = catalog_for(tiny_log)
+    # a 10 deg heading limit: the 0.3 m shift does not fit the 2 s windows, smaller ones do
+    cfg = ExpandConfig(synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=()), min_speed_mps=0.05,
+                       max_yaw_offset_deg=10.0, min_alpha=0.02, alphas=(0.3,))
+    res = expand(cat, tmp_path / "o", cfg, logs=[tiny_log.parent])
+    idx = pl.read_parquet(res.index)
+    ok = idx.filter(pl.col("status") == "ok")
+    assert ok.height > 0 and (ok["alpha_used"] < 0.3).all() and (ok["alpha_used"] >= 0.02).all()
+    turns = idx.filter(pl.col("reason") == "sharp_turn").height
+    assert res.coverage == coverage(idx.to_dicts()) == ok.height / (ok.height + turns)
+    assert res.amplitudes == amplitude_summary(idx.to_dicts()) and res.amplitudes["+0.30"]["limited"] == ok.height
+    s = load_sample(tmp_path / "o" / ok["path"][0])
+    assert s["meta"]["alpha_used"] == ok["alpha_used"][0] and abs(s["lateral"]).max() <= ok["alpha_used"][0] + 1e-9
+    assert s["images"].shape == (SHORT.history_frames, 32, 32, 3)
+    # JPEG round trip: shape kept, close to the raw views
+    raw = np.stack([np.roll(np.tile(np.linspace(0, 255, 64, dtype=np.uint8)[None, :, None], (48, 1, 3)), i, 1)
+                    for i in range(3)])
+    enc = encode_images(raw, 92)
+    back = decode_images(enc["images_jpeg"], enc["images_jpeg_offsets"])
+    assert back.shape == raw.shape and np.abs(back.astype(int) - raw).mean() < 2
+    # with limiting off, the same windows are skipped as sharp_turn
+    res_off = expand(cat, tmp_path / "off", replace_cfg(cfg, limit_amplitude=False), logs=[tiny_log.parent])
+    assert res_off.reasons.get("sharp_turn", 0) >= ok.height and res_off.ok == 0
+
+
+def replace_cfg(cfg, **kw):
+    from dataclasses import replace
+
+    return replace(cfg, **kw)

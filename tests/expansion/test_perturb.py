@@ -100,3 +100,26 @@ def test_config_validation_quotes_value():
         PerturbConfig(alpha=float("nan"))
     with pytest.raises(ConfigError):
         perturb_window(straight(5), 5, PerturbConfig())
+
+
+def test_amplitude_is_limited_to_what_a_slow_path_allows():
+    from mimic_core.expansion.perturb import perturb_within_limits
+
+    slow = straight(speed=0.25)  # 2.75 m of path: a 0.5 m sine shift turns the heading ~30 deg
+    cfg = PerturbConfig(alpha=-0.5)
+    p = perturb_within_limits(slow, 16, cfg)
+    limit = math.radians(cfg.max_yaw_offset_deg)
+    assert -0.5 < p.alpha < -cfg.min_alpha and p.longitudinal_amp == 0.0
+    assert np.max(np.abs(p.yaw_offset)) <= limit
+    assert np.max(np.abs(p.yaw_offset)) > 0.99 * limit  # the largest amplitude that fits, not just any
+    assert np.allclose(p.lateral, p.alpha * profile_values("sin", len(slow)))
+    assert skip_reason(slow, np.full(len(slow), 0.25), np.zeros(len(slow), bool), np.ones(len(slow), bool), cfg,
+                       p) is None
+    # a path that takes the full amplitude keeps it; limiting off skips as before
+    full = perturb_within_limits(straight(), 16, cfg)
+    assert full.alpha == -0.5
+    unlimited = perturb_within_limits(slow, 16, PerturbConfig(alpha=0.5, limit=False))
+    assert unlimited.alpha == 0.5 and np.max(np.abs(unlimited.yaw_offset)) > limit  # skip_reason says sharp_turn
+    # nearly standing: not even min_alpha fits
+    with pytest.raises(WindowSkipped, match="sharp_turn"):
+        perturb_within_limits(straight(speed=0.02), 16, PerturbConfig(alpha=0.5, min_speed_mps=0.0))

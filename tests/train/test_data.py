@@ -120,6 +120,15 @@ def test_corrective_samples_and_mixing_ratio(sim_catalog, sim_expansions):
     z = np.load(sim_expansions / r["path"])
     np.testing.assert_allclose(it["future"], z["future"], atol=1e-6)
     assert it["images"].shape == (4, 3, 32, 32)
+    # the views are read back from the sample's JPEG frames
+    import cv2
+
+    from mimic_core.expansion.dataset import load_sample
+
+    assert "images_jpeg" in z.files
+    views = load_sample(sim_expansions / r["path"])["images"][-4:]
+    want = np.stack([cv2.resize(v, (32, 32), interpolation=cv2.INTER_AREA) for v in views]).transpose(0, 3, 1, 2)
+    np.testing.assert_array_equal(it["images"], want)
     np.testing.assert_allclose(it["ego"][:-1, 2:], z["history"][-4:-1, :2], atol=1e-6)
     assert it["ego"][-1, 2:].tolist() == [0.0, 0.0]
     sampler = StepSampler(ds.n_regular, ds.n_corrective, 8, corrective_ratio=0.25, seed=1, steps=20)
