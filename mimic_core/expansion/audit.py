@@ -94,7 +94,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
         scfg = replace(scfg, curation=curation)
     if fuse is not None:
         scfg = replace(scfg, fuse=tuple(fuse))
-    pcfg = PerturbConfig(alpha=alpha, profile=profile)
+    # the full amplitude only: windows whose path would limit it (smaller, easier shifts) are left out
+    pcfg = PerturbConfig(alpha=alpha, profile=profile, limit=False)
     relighting = Relighting()
     with open_log(path) as log:
         truth = _truth_poses(log)

@@ -47,11 +47,11 @@ class PointCloud:
 
     def transformed(self, T: SE3) -> PointCloud:
         """The same cloud with every point mapped through ``T`` (far points keep their direction)."""
-        R = np.asarray(T.rotation, np.float64)
-        t = np.asarray(T.translation, np.float64)
-        p = self.points.astype(np.float64) @ R.T
-        p[~self.far] += t
-        return PointCloud(p.astype(np.float32), self.colors, self.far, self.labels)
+        R = np.asarray(T.rotation, np.float32)
+        t = np.asarray(T.translation, np.float32)
+        p = self.points @ R.T  # float32: metres at robot scale, far points 1e4 m out keep 1e-3 relative
+        p += np.where(self.far, np.float32(0.0), np.float32(1.0))[:, None] * t
+        return PointCloud(p, self.colors, self.far, self.labels)
 
     def select(self, mask: np.ndarray) -> PointCloud:
         return PointCloud(self.points[mask], self.colors[mask], self.far[mask],

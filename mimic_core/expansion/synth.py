@@ -103,6 +103,7 @@ class WindowSynth:
         self.motion = estimate_motion(self.traj)
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
         self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
 
     # -- poses --------------------------------------------------------------------
@@ -154,12 +155,21 @@ class WindowSynth:
         return c
 
     def secondary(self, k: int) -> PointCloud | None:
+        """The neighbour frames' clouds in frame ``k``'s camera frame (cached: it depends on ``k`` only, and
+        consecutive windows and both signs of a shift re-render the same frames)."""
+        if k in self._secondary:
+            self._secondary.move_to_end(k)
+            return self._secondary[k]
         n = len(self.log.frames)
         ks = [k + o for o in self.cfg.fuse if 0 <= k + o < n]
-        if not ks:
-            return None
-        T = camera_poses(self.frame_pose(k), self.mount)
-        return fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+        sec = None
+        if ks:
+            T = camera_poses(self.frame_pose(k), self.mount)
+            sec = fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+        self._secondary[k] = sec
+        while len(self._secondary) > self._cache_n:
+            self._secondary.popitem(last=False)
+        return sec
 
     # -- windows ------------------------------------------------------------------
     def perturb(self, t_ns: int, pcfg: PerturbConfig) -> Perturbed:
@@ -225,9 +235,10 @@ class WindowSynth:
             lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
             if abs(lat) < 1e-4 and abs(lon) < 1e-4 and abs(dyaw) < 1e-6:
                 views.append(self.original(int(k)))
+                originals.append(views[-1].image)
             else:
                 views.append(self.render_frame(int(k), lat, lon, dyaw))
-            originals.append(resize_image(self.log.frames.image(int(k)), self.cfg.size))
+                originals.append(self.source(int(k))[0])  # cached by render_frame
         return SynthWindow(p, frames, views, originals)
 
 

@@ -482,14 +482,16 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
 def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
                     source: tuple[np.ndarray, np.ndarray], source_camera, tol: float = 0.1,
                     tol_inv_m: float = 0.01) -> None:
-    """Replace, in place, the splatted colour of every known target pixel by a bilinear lookup in the source image.
+    """Replace, in place, the splatted colour of every known target pixel by a lookup in the source image.
 
     rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
     source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``.
     Splatting averages points into a tent two pixels wide, a blur the true view does not have;
-    forward depth with a backward colour lookup keeps the source's sharpness. A lookup only uses
-    taps of the same surface (inverse depths within ``tol_inv_m`` 1/m plus ``tol`` relative), so
-    edges do not mix foreground and background; where no tap fits the splatted colour stays.
+    forward depth with a backward bilinear colour lookup (the pixel's surface point, at its range,
+    projected into the source) keeps the source's sharpness. A lookup only uses taps of the same
+    surface (inverse depths within ``tol_inv_m`` 1/m plus ``tol`` relative), so edges do not mix
+    foreground and background. On the audit's simulated logs a source at the output size did
+    better than the full-resolution frame (its area averaging matches how the true view is made).
     """
     import cv2
 
@@ -503,10 +505,9 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     T_src_tgt = None if T_tgt_src is None else T_tgt_src.inverse()
     R, t = _relative(T_src_tgt)
     model, cam, d = _camera_args(source_camera)
-    rays = pixel_rays(camera)
     far_r = np.float32(0.5 * FAR_M)
     far = (r >= far_r).reshape(-1)
-    pts = (rays * np.where(far.reshape(r.shape), 1.0, r)[..., None]).astype(np.float32).reshape(-1)
+    pts = (pixel_rays(camera) * np.where(far.reshape(r.shape), 1.0, r)[..., None]).astype(np.float32).reshape(-1)
     n = far.shape[0]
     q0 = np.empty(n, np.int32)
     pt = np.empty(4 * n, np.float32)
