@@ -13,7 +13,18 @@ it is re-rendered 0.4 m to the left into the 256x256 output camera:
 - ``expand.warp_native_fused.median``: what ``mimic expand`` does per frame by
   default: native-resolution cloud (130k points) plus 3 fused neighbours, with filling.
 
-JIT compilation happens before timing (``warm_up``). Run: ``python benchmarks/bench_expand.py``.
+Whole expansions (``--whole``, the issue's reference case): ``mimic expand CATALOG --out EXP --workers 2``
+on the demo's two sample logs (``recordings/sample/catalog.parquet`` from ``scripts/demo.sh``; made in
+a temporary folder with the demo's simulate + curate steps when it is missing):
+
+- ``expand.whole.s_per_sample``: wall seconds per written sample (goal <= 0.2 s);
+- ``expand.whole.s_per_sample.reference``: decoding, from the same logs in the same run, the camera
+  frames those samples' histories use (one JPEG decode per distinct frame, one process): the least
+  any expansion reading these logs must do;
+- ``expand.whole.mb_per_sample`` (goal <= 0.5 MB), ``expand.whole.coverage`` (goal >= 0.9) and
+  the counts of written and skipped samples.
+
+JIT compilation happens before timing (``warm_up``). Run: ``python benchmarks/bench_expand.py [--whole]``.
 """
 
 from __future__ import annotations
@@ -82,5 +93,65 @@ def main(repeats: int = 30) -> None:
         print(json.dumps(r))
 
 
+def whole(catalog: Path | None = None, workers: int = 2) -> None:
+    """Time ``mimic expand`` on the sample logs (see the module docstring)."""
+    import subprocess
+    import sys
+
+    import numpy as np
+    import polars as pl
+
+    from mimic_core.expansion.warp import warm_up
+    from mimic_core.io import open_log
+
+    root = Path(__file__).resolve().parent.parent
+    catalog = catalog or root / "recordings" / "sample" / "catalog.parquet"
+    with tempfile.TemporaryDirectory() as d:
+        if not catalog.is_file():
+            sample = Path(d) / "sample"
+            subprocess.run([sys.executable, "-m", "mimic_viz.cli", "simulate", str(sample), "--logs", "2",
+                            "--seconds", "60", "--seed", "0"], check=True, capture_output=True)
+            catalog = sample / "catalog.parquet"
+            subprocess.run([sys.executable, "-m", "mimic_viz.cli", "curate", str(sample), "--out", str(catalog)],
+                           check=True, capture_output=True)
+        warm_up()
+        out = Path(d) / "EXP"
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "expand", str(catalog), "--out", str(out),
+                               "--workers", str(workers), "--json"], check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        res = json.loads(proc.stdout)
+        idx = pl.read_parquet(out / "index.parquet").filter(pl.col("status") == "ok")
+        size = sum((out / p).stat().st_size for p in idx["path"])
+        # the reference: decode each distinct history frame of the written samples once
+        t0 = time.perf_counter()
+        for (log_name,), grp in idx.group_by("log"):
+            frames = set()
+            for p in grp["path"]:
+                with np.load(out / p) as z:
+                    frames.update(int(f) for f in z["frames"])
+            with open_log(catalog.parent / log_name) as log:
+                for k in sorted(frames):
+                    log.frames.image(k)
+        ref = time.perf_counter() - t0
+    n = max(res["ok"], 1)
+    rows = [
+        {"figure": "expand.whole.s_per_sample", "value": round(wall / n, 4), "unit": "s", "workers": workers,
+         "wall_s": round(wall, 2), "written": res["ok"], "skipped": res["skipped"], "skip_reasons": res["skip_reasons"]},
+        {"figure": "expand.whole.s_per_sample.reference", "value": round(ref / n, 4), "unit": "s",
+         "what": "decoding the written samples' distinct history frames from the logs, one process"},
+        {"figure": "expand.whole.mb_per_sample", "value": round(size / n / 1e6, 4), "unit": "MB"},
+        {"figure": "expand.whole.coverage", "value": res["coverage"], "unit": "fraction",
+         "amplitudes": res["amplitudes"]},
+    ]
+    for r in rows:
+        print(json.dumps(r))
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if "--whole" in sys.argv[1:]:
+        whole()
+    else:
+        main()

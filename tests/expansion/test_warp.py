@@ -159,3 +159,26 @@ def test_branch_free_projection_matches_the_camera_model(cam):
     got = np.stack([q0 % (W + 2) - 1 + pt[:, 0], q0 // (W + 2) - 1 + pt[:, 1]], -1) + 0.5
     assert np.abs(got[seen] - want[seen]).max() < 0.01
     assert np.allclose(pt[seen, 2], np.linalg.norm(pts[seen], axis=1), rtol=1e-5)
+
+
+def test_source_lookup_keeps_the_source_sharp_and_edges_unmixed():
+    cam = coco_front_camera(64, 36)
+    img, dm = wall(cam)
+    cloud = frame_cloud(img, dm, cam)
+    # identity: the lookup lands on the pixel centres, so the source comes back exactly
+    v = forward_warp(cloud, None, cam, source=(img, dm.depth))
+    known = ~v.hole
+    assert np.abs(v.image[known].astype(int) - img[known]).max() <= 1
+    # a near square in front of the wall: after a sideways move no background pixel takes its colour
+    depth = dm.depth.copy()
+    depth[12:24, 26:38] = 1.0
+    fg = np.repeat(img[..., :1], 3, -1)  # a grey wall: magenta can only come from the square
+    fg[12:24, 26:38] = (255, 0, 255)
+    c2 = frame_cloud(fg, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([0.05, 0.0, 0.0]))  # camera moves 5 cm to its left (points shift right)
+    w = forward_warp(c2, T, cam, source=(fg, depth), fill_radius=0)
+    far = (w.depth > 2.0) & ~w.hole
+    tint = w.image[..., 0].astype(int) - w.image[..., 1]  # 0 on the grey wall, 255 on the square
+    assert far.sum() > 1000 and np.abs(tint[far]).max() <= 2 and (tint > 250).sum() > 100
+    with pytest.raises(ConfigError, match="do not match"):
+        forward_warp(cloud, None, cam, source=(img[:10], dm.depth))
