@@ -1,8 +1,10 @@
 """Corrective perturbation of a (T_h + T) window: shifted poses, skip rules, recovery labels.
 
 A window is M = T_h + T poses at ``sample_hz`` (x, y, yaw in the world frame),
-history first, the current frame at index ``T_h - 1``. With u = i / (M - 1)
-running from 0 at the first history pose to 1 at the last future pose:
+history first, the current frame at index ``T_h - 1``. With u = s / L, the
+distance travelled since the first history pose over the window's path length,
+running from 0 at the first pose to 1 at the last (u = i / (M - 1) at constant
+speed; a window that does not move at all uses that):
 
 - ``sin``: Delta(u) = alpha * sin(pi u) (the paper's Delta(tau) =
   alpha sin(pi tau / (T_h + T)), zero at both ends);
@@ -12,7 +14,10 @@ running from 0 at the first history pose to 1 at the last future pose:
 Each pose moves by Delta(u) along the left normal of its recorded heading (and
 optionally by ``longitudinal`` * profile along it); the heading turns with the
 shifted path's tangent (the recorded heading plus the tangent's change), so
-the robot looks where it goes. The label is the shifted future expressed in
+the robot looks where it goes. The profile follows the distance travelled, not
+the time: a robot that stops inside the window keeps its offset while it stands
+(it cannot step sideways), and its heading change while standing is held from
+the moving poses around it. The label is the shifted future expressed in
 the shifted current ego frame: it leads back onto the recorded path.
 
 Skip rules (:func:`skip_reason`): parked (mean speed under ``min_speed_mps``),
@@ -79,11 +84,11 @@ class PerturbConfig:
         return asdict(self)
 
 
-def profile_values(profile: str, m: int) -> np.ndarray:
-    """The unit profile (M,) over the window: 0 at both ends, peak 1."""
-    if m < 2:
-        raise ConfigError(f"profile_values: a window needs at least 2 poses, got {m}")
-    u = np.linspace(0.0, 1.0, m)
+#: a pose moving less than this per sample (m; 1 cm/s at 5 Hz) stands: its curvature is not used
+STILL_M = 0.002
+
+
+def _profile_at(profile: str, u: np.ndarray) -> np.ndarray:
     if profile == "sin":
         return np.sin(np.pi * u)
     if profile == "raised_cosine":
@@ -91,14 +96,24 @@ def profile_values(profile: str, m: int) -> np.ndarray:
     raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
 
 
-def profile_slope(profile: str, m: int) -> np.ndarray:
-    """d(profile)/du (M,) of :func:`profile_values`."""
-    u = np.linspace(0.0, 1.0, m)
+def _slope_at(profile: str, u: np.ndarray) -> np.ndarray:
     if profile == "sin":
         return np.pi * np.cos(np.pi * u)
     if profile == "raised_cosine":
         return np.pi * np.sin(2.0 * np.pi * u)
     raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
+
+
+def profile_values(profile: str, m: int) -> np.ndarray:
+    """The unit profile (M,) over M evenly spaced poses: 0 at both ends, peak 1."""
+    if m < 2:
+        raise ConfigError(f"profile_values: a window needs at least 2 poses, got {m}")
+    return _profile_at(profile, np.linspace(0.0, 1.0, m))
+
+
+def profile_slope(profile: str, m: int) -> np.ndarray:
+    """d(profile)/du (M,) of :func:`profile_values`."""
+    return _slope_at(profile, np.linspace(0.0, 1.0, m))
 
 
 @dataclass
@@ -142,22 +157,33 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
     m = len(w)
     if not 1 <= history_frames < m:
         raise ConfigError(f"perturb_window: history_frames must be in [1, {m - 1}], got {history_frames}")
-    prof = profile_values(cfg.profile, m)
-    dprof = profile_slope(cfg.profile, m)  # d(profile)/du, exact
+    x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    length = float(arc[-1])
+    if length > 1e-3:
+        u, du_ds = arc / length, np.full(m, 1.0 / length)
+    else:  # a window that does not move: over its samples
+        u, du_ds = np.linspace(0.0, 1.0, m), None
+    prof = _profile_at(cfg.profile, u)
+    dprof = _slope_at(cfg.profile, u)  # d(profile)/du, exact
     lat = cfg.alpha * prof
     lon = cfg.longitudinal * prof
-    x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
     c, s = np.cos(yaw), np.sin(yaw)
     xs = x + c * lon - s * lat
     ys = y + s * lon + c * lat
     # the shifted path p + lon t + lat n has tangent (1 - k lat + lon') t + (lat' + k lon) n, with ' = d/ds
     # and k the path's curvature: its angle to t is the heading change (exact profile slopes, so the
     # raised cosine's zero slope at the ends gives no heading change there)
-    ds_di = np.maximum(np.hypot(np.gradient(x), np.gradient(y)), 1e-6)
-    du_ds = 1.0 / ((m - 1) * ds_di)
-    k = np.gradient(yaw) / ds_di
-    lat_s, lon_s = cfg.alpha * dprof * du_ds, cfg.longitudinal * dprof * du_ds
-    dyaw = np.arctan2(lat_s + k * lon, 1.0 - k * lat + lon_s)
+    ds_di = np.hypot(np.gradient(x), np.gradient(y))
+    moving = ds_di > STILL_M
+    dyaw = np.zeros(m)
+    if du_ds is not None and moving.any():
+        k = np.gradient(yaw)[moving] / ds_di[moving]
+        lat_s, lon_s = cfg.alpha * dprof[moving] * du_ds[moving], cfg.longitudinal * dprof[moving] * du_ds[moving]
+        dyaw[moving] = np.arctan2(lat_s + k * lon[moving], 1.0 - k * lat[moving] + lon_s)
+        # standing poses: the heading offset of the moving poses around them (their own curvature is noise)
+        i = np.arange(m)
+        dyaw[~moving] = np.interp(i[~moving], i[moving], dyaw[moving])
     return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
                      history_frames - 1, float(cfg.alpha), float(cfg.longitudinal))
 

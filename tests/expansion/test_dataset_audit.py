@@ -64,7 +64,7 @@ def test_expand_reports_missing_logs_and_skips(tmp_path, tiny_log):
     # the paper's 16 + 40 window (11 s) hardly fits a 12 s log: windows are skipped, most as incomplete
     res = expand(catalog_for(tiny_log), tmp_path / "o2", ExpandConfig(synth=SynthConfig(size=(32, 32))),
                  logs=[tiny_log.parent])
-    assert res.ok == 0 and res.reasons["incomplete"] > res.skipped / 2
+    assert res.ok < res.skipped and res.reasons["incomplete"] > res.skipped / 2
 
 
 def test_synthesised_views_against_truth(tmp_path, tiny_log):
@@ -96,9 +96,10 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
                "--size", "32x32", "--alpha", "0.5", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["ok"] == 0 and out["skip_reasons"]["incomplete"] > 0
-    rc = main(["audit", str(tiny_log), "--windows", "1", "--size", "32x32", "--alpha", "0.1", "--json"])
-    # the paper's 16 + 40 window hardly fits the 12 s log: --json still gives the object, with no figures
+    assert out["ok"] < out["skipped"] and out["skip_reasons"]["incomplete"] > 0
+    rc = main(["audit", str(tiny_log), "--windows", "1", "--size", "32x32", "--alpha", "2.0", "--json"])
+    # the paper's 16 + 40 window hardly fits the 12 s log, and the one that does cannot take a full 2 m
+    # shift (the audit does not limit amplitudes): --json still gives the object, with no figures
     got = json.loads(capsys.readouterr().out)
     assert rc == 0 and got["windows"] == got["frames"] == 0 and got["psnr_db"] is None
     assert got["goals"] == {"psnr_db>=25": False, "unfilled<=0.05": False}
@@ -106,10 +107,13 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
     assert "--alpha" in capsys.readouterr().err
 
 
-def test_viewer_expansion_layer_without_a_full_window_is_reported_skipped(tmp_path, tiny_log, capsys):
+def test_viewer_expansion_layer_without_a_full_window_is_reported_skipped(tmp_path, capsys):
     # (the layer's content, on a log long enough, is tested with `mimic view` in tests/cli)
+    from mimic_core.sim.simulate import SimConfig, simulate_log
+
+    short = simulate_log(tmp_path / "short.mcap", SimConfig(seconds=6.0, seed=4, width=64, height=36)).path
     rrd = tmp_path / "x.rrd"
-    assert main(["view", str(tiny_log), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
+    assert main(["view", str(short), "--layers", "pose,expansion", "--save", str(rrd), "--json"]) == 0
     (res,) = json.loads(capsys.readouterr().out)
     assert "expansion" not in res["rows"] and res["skipped"] == {"expansion": "nothing in range"}
     assert res["rows"]["pose"] > 0 and rrd.is_file()

@@ -123,3 +123,18 @@ def test_amplitude_is_limited_to_what_a_slow_path_allows():
     # nearly standing: not even min_alpha fits
     with pytest.raises(WindowSkipped, match="sharp_turn"):
         perturb_within_limits(straight(speed=0.02), 16, PerturbConfig(alpha=0.5, min_speed_mps=0.0))
+
+
+def test_a_stop_inside_the_window_keeps_the_offset_and_the_heading():
+    # drive 4 m, stand for 3 s (15 samples), drive on: the shift follows the distance travelled
+    v = np.concatenate([np.full(20, 1.0), np.zeros(15), np.full(21, 1.0)])
+    s = np.concatenate([[0.0], np.cumsum(v[:-1] / 5.0)])
+    w = np.column_stack([s, np.zeros_like(s), np.zeros_like(s)])
+    p = perturb_window(w, 16, PerturbConfig(alpha=0.5))
+    still = slice(21, 34)
+    assert np.ptp(p.lateral[still]) < 1e-9  # no sideways step while standing
+    assert np.max(np.abs(p.yaw_offset)) < math.radians(20)  # a time profile needs ~90 deg here
+    assert np.ptp(p.yaw_offset[still]) < 1e-9
+    assert p.lateral.max() == pytest.approx(0.5, abs=0.01) and abs(p.lateral[-1]) < 1e-9
+    # time profile would make the robot slide sideways at a standstill: the sample grid shows it
+    assert not np.allclose(p.lateral, 0.5 * profile_values("sin", len(w)))
