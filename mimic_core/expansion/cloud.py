@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from mimic_core.errors import ShapeError, check_shape
 from mimic_core.expansion.depth import DepthMap, pixel_rays
@@ -45,13 +46,16 @@ class PointCloud:
     def __len__(self) -> int:
         return self.points.shape[0]
 
-    def transformed(self, T: SE3) -> PointCloud:
-        """The same cloud with every point mapped through ``T`` (far points keep their direction)."""
-        R = np.asarray(T.rotation, np.float32)
-        t = np.asarray(T.translation, np.float32)
-        p = self.points @ R.T  # float32: metres at robot scale, far points 1e4 m out keep 1e-3 relative
-        p += np.where(self.far, np.float32(0.0), np.float32(1.0))[:, None] * t
-        return PointCloud(p, self.colors, self.far, self.labels)
+    def transformed(self, T: SE3, mask: np.ndarray | None = None) -> PointCloud:
+        """The same cloud with every point mapped through ``T`` (far points keep their direction);
+        with ``mask`` (N,) bool, only the points it selects (one pass: the neighbour fusion's hot path)."""
+        R = np.ascontiguousarray(T.rotation, np.float64)
+        t = np.ascontiguousarray(T.translation, np.float64)
+        keep = np.ones(len(self), bool) if mask is None else np.asarray(mask, bool)
+        n = int(keep.sum())
+        pts = np.empty((n, 3), np.float32)
+        _transform_selected(self.points, self.far, keep, R, t, pts)
+        return PointCloud(pts, self.colors[keep], self.far[keep], None if self.labels is None else self.labels[keep])
 
     def select(self, mask: np.ndarray) -> PointCloud:
         return PointCloud(self.points[mask], self.colors[mask], self.far[mask],
@@ -67,6 +71,21 @@ class PointCloud:
             labels = np.concatenate([c.labels for c in clouds])
         return PointCloud(np.concatenate([c.points for c in clouds]), np.concatenate([c.colors for c in clouds]),
                           np.concatenate([c.far for c in clouds]), labels)
+
+
+@njit(cache=True)
+def _transform_selected(points, far, keep, R, t, out):  # pragma: no cover - numba
+    """out (K, 3) float32 = R points[keep] + t (t only for points not far), K = keep.sum()."""
+    j = 0
+    for i in range(points.shape[0]):
+        if not keep[i]:
+            continue
+        x, y, z = np.float64(points[i, 0]), np.float64(points[i, 1]), np.float64(points[i, 2])
+        nf = 0.0 if far[i] else 1.0
+        out[j, 0] = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + nf * t[0]
+        out[j, 1] = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + nf * t[1]
+        out[j, 2] = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + nf * t[2]
+        j += 1
 
 
 def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, unknown: str = "far",
@@ -110,6 +129,8 @@ def fuse_neighbours(primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud,
     for cloud, T in neighbours:
         keep = ~cloud.far
         if cloud.labels is not None and dynamic_classes:
-            keep &= ~np.isin(cloud.labels, dynamic_classes)
-        out.append(cloud.select(keep).transformed(inv @ T))
+            dyn = np.zeros(256, bool)
+            dyn[np.asarray(dynamic_classes, np.int64)] = True
+            keep &= ~dyn[cloud.labels]
+        out.append(cloud.transformed(inv @ T, keep))
     return PointCloud.concat(out)

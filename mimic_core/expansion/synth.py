@@ -25,7 +25,7 @@ from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fu
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
-from mimic_core.expansion.warp import View, forward_warp
+from mimic_core.expansion.warp import View, already_seen, forward_warp
 from mimic_core.geometry import SE2, SE3
 
 
@@ -102,6 +102,7 @@ class WindowSynth:
         self.traj = log.trajectory
         self.motion = estimate_motion(self.traj)
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._cloud_depth: dict[int, np.ndarray] = {}
         self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
@@ -150,9 +151,16 @@ class WindowSynth:
             raise DepthError(f"{self.log.path}: frame {k} depth is {dm.depth.shape}, image {rgb.shape[:2]}")
         c = frame_cloud(rgb, dm, self.camera, semantic=sem)
         self._clouds[k] = c
+        self._cloud_depth[k] = dm.depth  # what the frame sees, for pruning its neighbours' clouds
         while len(self._clouds) > self._cache_n:
-            self._clouds.popitem(last=False)
+            old, _ = self._clouds.popitem(last=False)
+            self._cloud_depth.pop(old, None)
         return c
+
+    def _depth(self, k: int) -> np.ndarray | None:
+        """Frame ``k``'s depth as its cloud was made (camera z, log size), or None."""
+        self.cloud(k)
+        return self._cloud_depth.get(k)
 
     def secondary(self, k: int) -> PointCloud | None:
         """The neighbour frames' clouds in frame ``k``'s camera frame (cached: it depends on ``k`` only, and
@@ -166,6 +174,9 @@ class WindowSynth:
         if ks:
             T = camera_poses(self.frame_pose(k), self.mount)
             sec = fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+            depth = self._depth(k)
+            if depth is not None:
+                sec = sec.select(~already_seen(sec, depth, self.camera))
         self._secondary[k] = sec
         while len(self._secondary) > self._cache_n:
             self._secondary.popitem(last=False)

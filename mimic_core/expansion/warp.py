@@ -518,6 +518,34 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
               np.float32(tol_inv_m))
 
 
+def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05) -> np.ndarray:
+    """Which points of ``cloud`` (in ``camera``'s frame) that camera already sees: (N,) bool.
+
+    depth: (H, W) camera z of the camera's own frame (0 = unknown). A point is seen when it
+    projects into the image onto a pixel whose depth is within ``tol`` (relative) of its own;
+    points outside the view or hidden behind what the camera sees are not. Neighbour clouds keep
+    only the unseen points: the rest would land where the frame's own points already do, and
+    splatting them into every view was most of the re-rendering time.
+    """
+    H, W = int(camera.height), int(camera.width)
+    check = np.asarray(depth, np.float32)
+    if check.shape != (H, W):
+        raise ConfigError(f"already_seen: depth {check.shape} does not match the camera ({H}, {W})")
+    model, cam, d = _camera_args(camera)
+    n = len(cloud)
+    q0 = np.empty(n, np.int32)
+    pt = np.empty((n, 4), np.float32)
+    R, t = _relative(None)
+    _project(cloud.points.reshape(-1), cloud.far, R, t, model, cam, d, W, H, q0, pt.reshape(-1))
+    ok = q0 >= 0
+    q = np.where(ok, q0, 0)
+    j0, i0 = q // (W + 2) - 1, q % (W + 2) - 1  # the padded grid's top-left pixel of the footprint
+    i = np.clip(i0 + (pt[:, 0] >= 0.5), 0, W - 1)
+    j = np.clip(j0 + (pt[:, 1] >= 0.5), 0, H - 1)
+    zt = check[j, i]
+    return ok & (zt > 0) & (np.abs(pt[:, 3] - zt) <= tol * zt)
+
+
 def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
                  fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
                  sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | None = None,

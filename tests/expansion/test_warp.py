@@ -182,3 +182,17 @@ def test_source_lookup_keeps_the_source_sharp_and_edges_unmixed():
     assert far.sum() > 1000 and np.abs(tint[far]).max() <= 2 and (tint > 250).sum() > 100
     with pytest.raises(ConfigError, match="do not match"):
         forward_warp(cloud, None, cam, source=(img[:10], dm.depth))
+
+
+def test_already_seen_keeps_only_what_the_frame_cannot_see():
+    from mimic_core.expansion.warp import already_seen
+
+    cam = coco_front_camera(64, 36)
+    img, dm = wall(cam)
+    own = frame_cloud(img, dm, cam)
+    assert already_seen(own, dm.depth, cam).all()  # its own points: all seen
+    behind = PointCloud(own.points * np.float32(1.5), own.colors, own.far)  # hidden behind the wall
+    assert not already_seen(behind, dm.depth, cam).any()
+    side = PointCloud(own.points + np.float32([40.0, 0.0, 0.0]), own.colors, own.far)  # mostly out of view
+    seen = already_seen(side, dm.depth, cam)
+    assert seen.mean() < 0.5 and not seen[own.points[:, 0] > -10].any()
