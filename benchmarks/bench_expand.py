@@ -24,7 +24,7 @@ a temporary folder with the demo's simulate + curate steps when it is missing):
 - ``expand.whole.mb_per_sample`` (goal <= 0.5 MB), ``expand.whole.coverage`` (goal >= 0.9) and
   the counts of written and skipped samples.
 
-JIT compilation happens before timing (``warm_up``). Run: ``python benchmarks/bench_expand.py [--whole]``.
+JIT compilation happens before timing (``warm_up``). Run: ``python benchmarks/bench_expand.py [--whole [CATALOG]]``.
 """
 
 from __future__ import annotations
@@ -151,7 +151,9 @@ def whole(catalog: Path | None = None, workers: int = 2) -> None:
 if __name__ == "__main__":
     import sys
 
-    if "--whole" in sys.argv[1:]:
-        whole()
+    args = sys.argv[1:]
+    if "--whole" in args:
+        rest = args[args.index("--whole") + 1:]
+        whole(Path(rest[0]) if rest and not rest[0].startswith("-") else None)
     else:
         main()

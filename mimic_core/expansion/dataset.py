@@ -35,6 +35,7 @@ pickle):
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -169,7 +170,7 @@ def decode_images(data: np.ndarray, offsets: np.ndarray, where: object = "sample
     import cv2
 
     out = []
-    for a, b in zip(offsets[:-1], offsets[1:]):
+    for a, b in itertools.pairwise(offsets):
         im = cv2.imdecode(data[int(a):int(b)], cv2.IMREAD_COLOR_RGB)
         if im is None:
             raise MimicError(f"{where}: a history view's JPEG bytes do not decode")
