@@ -1,8 +1,10 @@
 """Corrective perturbation of a (T_h + T) window: shifted poses, skip rules, recovery labels.
 
 A window is M = T_h + T poses at ``sample_hz`` (x, y, yaw in the world frame),
-history first, the current frame at index ``T_h - 1``. With u = i / (M - 1)
-running from 0 at the first history pose to 1 at the last future pose:
+history first, the current frame at index ``T_h - 1``. With u = s / L, the
+distance travelled since the first history pose over the window's path length,
+running from 0 at the first pose to 1 at the last (u = i / (M - 1) at constant
+speed; a window that does not move at all uses that):
 
 - ``sin``: Delta(u) = alpha * sin(pi u) (the paper's Delta(tau) =
   alpha sin(pi tau / (T_h + T)), zero at both ends);
@@ -12,7 +14,10 @@ running from 0 at the first history pose to 1 at the last future pose:
 Each pose moves by Delta(u) along the left normal of its recorded heading (and
 optionally by ``longitudinal`` * profile along it); the heading turns with the
 shifted path's tangent (the recorded heading plus the tangent's change), so
-the robot looks where it goes. The label is the shifted future expressed in
+the robot looks where it goes. The profile follows the distance travelled, not
+the time: a robot that stops inside the window keeps its offset while it stands
+(it cannot step sideways), and its heading change while standing is held from
+the moving poses around it. The label is the shifted future expressed in
 the shifted current ego frame: it leads back onto the recorded path.
 
 Skip rules (:func:`skip_reason`): parked (mean speed under ``min_speed_mps``),
@@ -21,12 +26,19 @@ travel (reversing, or a flip not caught) inside the window, an incomplete
 window, or a heading change from the
 perturbation above ``max_yaw_offset_deg`` (slow windows: the shift would turn
 the robot more than the views can show).
+
+Amplitude limiting (:func:`perturb_within_limits`, on by default): a window
+whose path cannot take the full amplitude within ``max_yaw_offset_deg`` (slow
+or turning windows) is shifted by the largest amplitude it can take instead
+(the lateral and longitudinal amplitudes scaled together, the amplitude used
+recorded in :attr:`Perturbed.alpha`); only a window that cannot take even
+``min_alpha`` (or the asked amplitude, if smaller) is skipped as ``sharp_turn``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -42,6 +54,8 @@ class PerturbConfig:
     """One perturbation: lateral amplitude ``alpha`` (m, + = left), ``profile``, optional ``longitudinal`` (m).
 
     Skip rules: ``min_speed_mps`` (mean speed over the window), ``max_yaw_offset_deg``.
+    limit: shift a window that cannot take ``alpha`` within ``max_yaw_offset_deg`` by the largest
+    amplitude it can take, down to ``min_alpha`` m (below: skipped as ``sharp_turn``); False: skip it.
     """
 
     alpha: float = 0.5
@@ -49,6 +63,8 @@ class PerturbConfig:
     longitudinal: float = 0.0
     min_speed_mps: float = 0.2
     max_yaw_offset_deg: float = 20.0
+    limit: bool = True
+    min_alpha: float = 0.1
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -61,16 +77,18 @@ class PerturbConfig:
             raise ConfigError(f"PerturbConfig: min_speed_mps must be >= 0, got {self.min_speed_mps!r}")
         if not 0 < self.max_yaw_offset_deg <= 90:
             raise ConfigError(f"PerturbConfig: max_yaw_offset_deg must be in (0, 90], got {self.max_yaw_offset_deg!r}")
+        if not (isinstance(self.min_alpha, (int, float)) and 0 <= self.min_alpha <= 5.0):
+            raise ConfigError(f"PerturbConfig: min_alpha must be in [0, 5] m, got {self.min_alpha!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def profile_values(profile: str, m: int) -> np.ndarray:
-    """The unit profile (M,) over the window: 0 at both ends, peak 1."""
-    if m < 2:
-        raise ConfigError(f"profile_values: a window needs at least 2 poses, got {m}")
-    u = np.linspace(0.0, 1.0, m)
+#: a pose moving less than this per sample (m; 1 cm/s at 5 Hz) stands: its curvature is not used
+STILL_M = 0.002
+
+
+def _profile_at(profile: str, u: np.ndarray) -> np.ndarray:
     if profile == "sin":
         return np.sin(np.pi * u)
     if profile == "raised_cosine":
@@ -78,14 +96,24 @@ def profile_values(profile: str, m: int) -> np.ndarray:
     raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
 
 
-def profile_slope(profile: str, m: int) -> np.ndarray:
-    """d(profile)/du (M,) of :func:`profile_values`."""
-    u = np.linspace(0.0, 1.0, m)
+def _slope_at(profile: str, u: np.ndarray) -> np.ndarray:
     if profile == "sin":
         return np.pi * np.cos(np.pi * u)
     if profile == "raised_cosine":
         return np.pi * np.sin(2.0 * np.pi * u)
     raise ConfigError(f"profile must be one of {PROFILES}, got {profile!r}")
+
+
+def profile_values(profile: str, m: int) -> np.ndarray:
+    """The unit profile (M,) over M evenly spaced poses: 0 at both ends, peak 1."""
+    if m < 2:
+        raise ConfigError(f"profile_values: a window needs at least 2 poses, got {m}")
+    return _profile_at(profile, np.linspace(0.0, 1.0, m))
+
+
+def profile_slope(profile: str, m: int) -> np.ndarray:
+    """d(profile)/du (M,) of :func:`profile_values`."""
+    return _slope_at(profile, np.linspace(0.0, 1.0, m))
 
 
 @dataclass
@@ -94,7 +122,8 @@ class Perturbed:
 
     poses (M, 3) and recorded (M, 3): x, y, yaw world; lateral (M,) and
     longitudinal (M,) offsets (m); yaw_offset (M,) rad; current: index of
-    the current frame (T_h - 1).
+    the current frame (T_h - 1); alpha, longitudinal_amp: the amplitudes used
+    (m, signed; smaller than asked where the window's path limited them).
     """
 
     poses: np.ndarray
@@ -103,6 +132,8 @@ class Perturbed:
     longitudinal: np.ndarray
     yaw_offset: np.ndarray
     current: int
+    alpha: float = math.nan
+    longitudinal_amp: float = math.nan
 
     def label(self) -> np.ndarray:
         """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
@@ -126,24 +157,73 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
     m = len(w)
     if not 1 <= history_frames < m:
         raise ConfigError(f"perturb_window: history_frames must be in [1, {m - 1}], got {history_frames}")
-    prof = profile_values(cfg.profile, m)
-    dprof = profile_slope(cfg.profile, m)  # d(profile)/du, exact
+    x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    length = float(arc[-1])
+    if length > 1e-3:
+        u, du_ds = arc / length, np.full(m, 1.0 / length)
+    else:  # a window that does not move: over its samples
+        u, du_ds = np.linspace(0.0, 1.0, m), None
+    prof = _profile_at(cfg.profile, u)
+    dprof = _slope_at(cfg.profile, u)  # d(profile)/du, exact
     lat = cfg.alpha * prof
     lon = cfg.longitudinal * prof
-    x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
     c, s = np.cos(yaw), np.sin(yaw)
     xs = x + c * lon - s * lat
     ys = y + s * lon + c * lat
     # the shifted path p + lon t + lat n has tangent (1 - k lat + lon') t + (lat' + k lon) n, with ' = d/ds
     # and k the path's curvature: its angle to t is the heading change (exact profile slopes, so the
     # raised cosine's zero slope at the ends gives no heading change there)
-    ds_di = np.maximum(np.hypot(np.gradient(x), np.gradient(y)), 1e-6)
-    du_ds = 1.0 / ((m - 1) * ds_di)
-    k = np.gradient(yaw) / ds_di
-    lat_s, lon_s = cfg.alpha * dprof * du_ds, cfg.longitudinal * dprof * du_ds
-    dyaw = np.arctan2(lat_s + k * lon, 1.0 - k * lat + lon_s)
+    ds_di = np.hypot(np.gradient(x), np.gradient(y))
+    moving = ds_di > STILL_M
+    dyaw = np.zeros(m)
+    if du_ds is not None and moving.any():
+        k = np.gradient(yaw)[moving] / ds_di[moving]
+        lat_s, lon_s = cfg.alpha * dprof[moving] * du_ds[moving], cfg.longitudinal * dprof[moving] * du_ds[moving]
+        dyaw[moving] = np.arctan2(lat_s + k * lon[moving], 1.0 - k * lat[moving] + lon_s)
+        # standing poses: the heading offset of the moving poses around them (their own curvature is noise)
+        i = np.arange(m)
+        dyaw[~moving] = np.interp(i[~moving], i[moving], dyaw[moving])
     return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
-                     history_frames - 1)
+                     history_frames - 1, float(cfg.alpha), float(cfg.longitudinal))
+
+
+def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbConfig) -> Perturbed:
+    """:func:`perturb_window` at the largest amplitude (up to ``cfg``'s) whose heading change stays within
+    ``cfg.max_yaw_offset_deg``; raises :class:`WindowSkipped` (``sharp_turn``) below ``cfg.min_alpha``.
+
+    The lateral and longitudinal amplitudes are scaled by one factor, found by bisection (the heading
+    change grows with the factor; the result is checked, never assumed).
+    """
+    limit = math.radians(cfg.max_yaw_offset_deg)
+
+    def at(f: float) -> Perturbed:
+        return perturb_window(window, history_frames, replace(cfg, alpha=cfg.alpha * f,
+                                                              longitudinal=cfg.longitudinal * f))
+
+    def fits(p: Perturbed) -> bool:
+        return float(np.max(np.abs(p.yaw_offset))) <= limit
+
+    full = at(1.0)
+    if fits(full) or not cfg.limit:
+        return full
+    amp = max(abs(cfg.alpha), abs(cfg.longitudinal))
+    lo, hi = 0.0, 1.0
+    best = None
+    for _ in range(24):  # 2^-24 of the amplitude: far below a millimetre
+        mid = 0.5 * (lo + hi)
+        p = at(mid)
+        if fits(p):
+            lo, best = mid, p
+        else:
+            hi = mid
+        if (hi - lo) * amp < 1e-4:
+            break
+    floor = min(cfg.min_alpha, amp)
+    if best is None or lo * amp < floor - 1e-9:
+        raise WindowSkipped("sharp_turn", f"even a {floor:.2f} m shift turns the heading more than "
+                                          f"{cfg.max_yaw_offset_deg} deg")
+    return best
 
 
 def skip_reason(window: np.ndarray, speed: np.ndarray, flip: np.ndarray, valid: np.ndarray,

@@ -24,8 +24,8 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
-from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_window, require_expandable
-from mimic_core.expansion.warp import View, forward_warp
+from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
+from mimic_core.expansion.warp import View, already_seen, forward_warp
 from mimic_core.geometry import SE2, SE3
 
 
@@ -102,6 +102,9 @@ class WindowSynth:
         self.traj = log.trajectory
         self.motion = estimate_motion(self.traj)
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._cloud_depth: dict[int, np.ndarray] = {}
+        self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
 
     # -- poses --------------------------------------------------------------------
@@ -148,23 +151,44 @@ class WindowSynth:
             raise DepthError(f"{self.log.path}: frame {k} depth is {dm.depth.shape}, image {rgb.shape[:2]}")
         c = frame_cloud(rgb, dm, self.camera, semantic=sem)
         self._clouds[k] = c
+        self._cloud_depth[k] = dm.depth  # what the frame sees, for pruning its neighbours' clouds
         while len(self._clouds) > self._cache_n:
-            self._clouds.popitem(last=False)
+            old, _ = self._clouds.popitem(last=False)
+            self._cloud_depth.pop(old, None)
         return c
 
+    def _depth(self, k: int) -> np.ndarray | None:
+        """Frame ``k``'s depth as its cloud was made (camera z, log size), or None."""
+        self.cloud(k)
+        return self._cloud_depth.get(k)
+
     def secondary(self, k: int) -> PointCloud | None:
+        """The neighbour frames' clouds in frame ``k``'s camera frame (cached: it depends on ``k`` only, and
+        consecutive windows and both signs of a shift re-render the same frames)."""
+        if k in self._secondary:
+            self._secondary.move_to_end(k)
+            return self._secondary[k]
         n = len(self.log.frames)
         ks = [k + o for o in self.cfg.fuse if 0 <= k + o < n]
-        if not ks:
-            return None
-        T = camera_poses(self.frame_pose(k), self.mount)
-        return fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+        sec = None
+        if ks:
+            T = camera_poses(self.frame_pose(k), self.mount)
+            sec = fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+            depth = self._depth(k)
+            if depth is not None:
+                sec = sec.select(~already_seen(sec, depth, self.camera))
+        self._secondary[k] = sec
+        while len(self._secondary) > self._cache_n:
+            self._secondary.popitem(last=False)
+        return sec
 
     # -- windows ------------------------------------------------------------------
     def perturb(self, t_ns: int, pcfg: PerturbConfig) -> Perturbed:
+        """The window at ``t_ns`` shifted by ``pcfg`` (the amplitude limited to what its path allows, see
+        :func:`~mimic_core.expansion.perturb.perturb_within_limits`; ``p.alpha`` is the one used)."""
         w = self.window(t_ns)
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg)
-        p = perturb_window(w.poses, self.cfg.curation.history_frames, pcfg)
+        p = perturb_within_limits(w.poses, self.cfg.curation.history_frames, pcfg)
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg, p)
         p.t_ns = w.t_ns  # type: ignore[attr-defined]
         return p
@@ -172,11 +196,29 @@ class WindowSynth:
     def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
         return np.array([self.log.frames.index_at(int(t)) for t in t_ns], np.int64)
 
+    def source(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``k`` as the output camera sees it: (image (H, W, 3) uint8, depth (H, W) camera z, 0 = unknown).
+
+        The image is the resized original; the depth the provider's (what the cloud was made from),
+        nearest-resized. What re-rendered pixels take their colour from (``forward_warp``'s ``source``).
+        """
+        s = self._sources.get(k)
+        if s is not None:
+            self._sources.move_to_end(k)
+            return s
+        rgb = self.log.frames.image(k)
+        s = (resize_image(rgb, self.cfg.size), resize_labels(self.provider(self.log, k, rgb).depth, self.cfg.size))
+        self._sources[k] = s
+        while len(self._sources) > self._cache_n:
+            self._sources.popitem(last=False)
+        return s
+
     def render_frame(self, k: int, lat: float, lon: float, dyaw: float) -> View:
         """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame."""
         T = ego_offset_transform(self.mount, lat, lon, dyaw)
         sec = self.secondary(k) if self.cfg.fuse else None
-        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius)
+        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
+                            source=self.source(k), source_camera=self.target_camera)
 
     def original(self, k: int) -> View:
         """Frame ``k`` resized to the output size, as a view with no holes."""
@@ -204,9 +246,10 @@ class WindowSynth:
             lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
             if abs(lat) < 1e-4 and abs(lon) < 1e-4 and abs(dyaw) < 1e-6:
                 views.append(self.original(int(k)))
+                originals.append(views[-1].image)
             else:
                 views.append(self.render_frame(int(k), lat, lon, dyaw))
-            originals.append(resize_image(self.log.frames.image(int(k)), self.cfg.size))
+                originals.append(self.source(int(k))[0])  # cached by render_frame
         return SynthWindow(p, frames, views, originals)
 
 
