@@ -138,8 +138,12 @@ def _box_span(ax, bx, ay, by, az_, bz, inv_dx, inv_dy, inv_dz, tt, gid, kid):
         tn = lo if lo > tn else tn
         tf = hi if hi < tf else tf
         cur = tt[i]
-        hit = (tn <= tf) & (tn > 1e-3) & (tn < cur)
-        tt[i] = np.float32(tn) if hit else cur
+        # compared as stored (float32): two boxes sharing a face give the same entry distance, and
+        # comparing the float64 one against the other's rounded copy let the rounding direction pick
+        # the winner pixel by pixel (salt-and-pepper z-fighting); now the first box keeps the tie
+        tn32 = np.float32(tn)
+        hit = (tn <= tf) & (tn > 1e-3) & (tn32 < cur)
+        tt[i] = tn32 if hit else cur
         gid[i] = kid if hit else gid[i]
 
 

@@ -39,7 +39,7 @@ from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "4"
+SIM_VERSION = "5"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the

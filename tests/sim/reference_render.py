@@ -235,7 +235,7 @@ def _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid) -> None:
                     np.maximum(tn, np.minimum(ta, tb), out=tn)
                     np.minimum(tf, np.maximum(ta, tb), out=tf)
                     zs = tt[sl]
-                    hit = (tn <= tf) & (tn > 1e-3) & (tn < zs)
+                    hit = (tn <= tf) & (tn > 1e-3) & (tn.astype(np.float32) < zs)  # ties: the first box
                     np.copyto(zs, tn, where=hit)
                     np.copyto(gid[sl], np.int32(k), where=hit)
         cand = _cylinder_candidates(cyls, ox, oy, az)
