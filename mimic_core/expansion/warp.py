@@ -321,7 +321,9 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
 def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
     """Backward colour lookup: every known target pixel takes the depth-consistent bilinear colour of the
     source image where its surface point projects (``_project`` of the target pixels' points into the
-    source camera: q0, pt); pixels with no consistent tap keep their splatted colour.
+    source camera: q0, pt). A pixel with no consistent tap keeps its splatted colour where a nearer
+    surface covers its point in the source (uncovered by the move: the source shows the occluder there)
+    and takes the plain bilinear colour otherwise (a pixel mixing two surfaces).
 
     src (Hs + 2, Ws + 2, 3) float32 and src_z (Hs + 2, Ws + 2) float32 (0 = unknown depth: far) are
     padded by one pixel (edge-replicated), as ``_project``'s padded indices expect; rgb (H W, 3),
@@ -358,16 +360,25 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
                     s1 += w * src[j0 + dj, i0 + di, 1]
                     s2 += w * src[j0 + dj, i0 + di, 2]
                     ws += w
-        if ws <= np.float32(0.05):  # no tap of the same surface: a pixel that mixes two surfaces, as the
-            # source's own edge pixels do: the plain bilinear colour
+        if ws <= np.float32(0.05):
+            # no tap of the same surface. If a nearer surface covers the point in the source (an
+            # occluder: this pixel was uncovered by the move), the source shows the occluder's colour
+            # there, not this surface's: keep the splatted colour of the point itself. Otherwise (a
+            # pixel mixing two surfaces, as the source's own edge pixels do) the plain bilinear colour.
+            nearer = np.float32(0.0)
             s0 = s1 = s2 = ws = np.float32(0.0)
             for dj in range(2):
                 for di in range(2):
                     w = (a if di else _F1 - a) * (b if dj else _F1 - b)
+                    zt = src_z[j0 + dj, i0 + di]
+                    dt = _F1 / zt if zt > _F0 else _F0
+                    nearer += w if dt > di_ + lim else _F0
                     s0 += w * src[j0 + dj, i0 + di, 0]
                     s1 += w * src[j0 + dj, i0 + di, 1]
                     s2 += w * src[j0 + dj, i0 + di, 2]
                     ws += w
+            if nearer >= _HALF * ws:
+                continue
         rgb[p, 0] = s0 / ws
         rgb[p, 1] = s1 / ws
         rgb[p, 2] = s2 / ws
