@@ -112,6 +112,20 @@ def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, un
     return PointCloud(pts[keep].astype(np.float32), rgb[sl][keep], ~ok[keep], lab)
 
 
+def depth_edges(depth: np.ndarray, ratio: float = 1.15) -> np.ndarray:
+    """Pixels at a depth discontinuity: (H, W) bool, from depth (H, W) camera z (0 = unknown, taken as far).
+
+    A pixel is an edge when the farthest and nearest depths of its 3 x 3 neighbourhood differ by more
+    than ``ratio``. Silhouette pixels mix the colours of both surfaces (and their depth is either's):
+    seen from elsewhere they draw a dark or light outline where the other view shows only one surface.
+    """
+    import cv2
+
+    d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
+    k = np.ones((3, 3), np.uint8)
+    return cv2.dilate(d, k) > ratio * cv2.erode(d, k)
+
+
 def camera_poses(ego_poses: SE3, mount) -> SE3:
     """T_world_cam for ego poses T_world_ego (batched)."""
     return ego_poses @ mount.T_ego_cam

@@ -21,7 +21,7 @@ import numpy as np
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.smoothing import window_times
 from mimic_core.curation.motion import estimate_motion
-from mimic_core.expansion.cloud import PointCloud, camera_poses, frame_cloud, fuse_neighbours
+from mimic_core.expansion.cloud import PointCloud, camera_poses, depth_edges, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
@@ -173,7 +173,8 @@ class WindowSynth:
         sec = None
         if ks:
             T = camera_poses(self.frame_pose(k), self.mount)
-            sec = fuse_neighbours(T, [(self.cloud(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks])
+            sec = fuse_neighbours(T, [(self._without_edges(j), camera_poses(self.frame_pose(j), self.mount))
+                                      for j in ks])
             depth = self._depth(k)
             if depth is not None:
                 sec = sec.select(~already_seen(sec, depth, self.camera))
@@ -181,6 +182,14 @@ class WindowSynth:
         while len(self._secondary) > self._cache_n:
             self._secondary.popitem(last=False)
         return sec
+
+    def _without_edges(self, k: int) -> PointCloud:
+        """Frame ``k``'s cloud less its depth-edge pixels (:func:`depth_edges`), for fusing into a neighbour."""
+        c = self.cloud(k)
+        depth = self._depth(k)
+        if depth is None or len(c) != depth.size:  # not one point per pixel: nothing to match the mask to
+            return c
+        return c.select(~depth_edges(depth).reshape(-1))
 
     # -- windows ------------------------------------------------------------------
     def perturb(self, t_ns: int, pcfg: PerturbConfig) -> Perturbed:
