@@ -10,6 +10,7 @@ parse. The file-level logic (summary, recovery scan, random access) lives in
 from __future__ import annotations
 
 import struct
+import threading
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
@@ -333,13 +334,13 @@ def fmt_span(start_ns: int, end_ns: int) -> str:
     return f"{iso(start_ns)} to {iso(end_ns)}, {(end_ns - start_ns) / 1e9:.3f} s"
 
 
-_ZSTD = None
+_ZSTD = threading.local()  # a ZstdDecompressor is not safe to share between threads (chunks are read ahead)
 
 
 def _zstd():
-    global _ZSTD
-    if _ZSTD is None:
+    d = getattr(_ZSTD, "decompressor", None)
+    if d is None:
         import zstandard
 
-        _ZSTD = zstandard.ZstdDecompressor()
-    return _ZSTD
+        d = _ZSTD.decompressor = zstandard.ZstdDecompressor()
+    return d
