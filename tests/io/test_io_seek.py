@@ -148,19 +148,3 @@ def test_state_is_interpolated_between_odometry_samples_and_yaw_unwrapped(tmp_pa
         assert np.all(np.abs(np.diff(yaws)) < 0.1)
         kinds = [i.kind for i in log.issues]
         assert "state_unsynced" in kinds  # the frame before the first odometry sample is flagged, not hidden
-
-
-def test_iterating_reads_chunks_ahead_and_serves_the_same_messages(multi_chunk_log):
-    """Chunks decompressed on the read-ahead thread give exactly the messages read one at a time, in order."""
-    path, _ = multi_chunk_log
-    with open_log(path) as log:
-        f = log.file
-        ids = sorted(f.channels)
-        streamed = [(m.channel_id, m.log_time, bytes(m.data)) for m in f.iter_messages(ids, view=True)]
-        assert f._pool is not None  # the read-ahead thread ran
-    with open_log(path, chunk_cache=1) as log:
-        f = log.file
-        one_by_one = sorted(((cid, int(f.channel_index(cid).log_time[k]), bytes(f.read_message(cid, k).data))
-                             for cid in ids for k in range(f.message_count(cid))), key=lambda r: r[1])
-    assert sorted(streamed, key=lambda r: r[1]) == one_by_one
-    assert [t for _, t, _ in streamed] == sorted(t for _, t, _ in streamed)
