@@ -80,10 +80,6 @@ def _likeliest(candidates, damaged: int, indexed: set[int]) -> int | None:
     return min(one_byte or others, key=lambda c: abs(c - damaged))
 
 
-#: Chunks decompressed ahead of the one being read when messages are iterated.
-READ_AHEAD = 2
-
-
 class McapFile:
     """An open MCAP file: schemas, channels, metadata, and indexed messages.
 
@@ -109,8 +105,6 @@ class McapFile:
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
         self._walked: dict[int, dict[tuple[int, int], int]] = {}  # chunk -> (channel, log time) -> offset
         self._cache_size = max(1, int(chunk_cache))
-        self._ahead: dict = {}  # chunk -> Future of _decode_chunk, started by _read_ahead
-        self._pool = None  # the read-ahead thread, made when first needed
         self._open()
 
     def report_issue(self, issue: Issue) -> None:
@@ -146,10 +140,6 @@ class McapFile:
             raise
 
     def close(self) -> None:
-        if getattr(self, "_pool", None) is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)  # before the mapping it reads goes
-            self._pool = None
-            self._ahead.clear()
         buf = getattr(self, "buf", None)
         if buf is not None:
             try:
@@ -265,15 +255,19 @@ class McapFile:
             return data
         if ch.bad:
             return None
-        ahead = self._ahead.pop(i, None)
-        data, bad, crc_ok = ahead.result() if ahead is not None else self._decode_chunk(i, not ch.verified)
-        if bad:
-            ch.bad = bad
-        elif not ch.verified:
-            if crc_ok:
-                ch.verified = True
-            else:
+        # A view, not a copy: zstd/lz4 read the mapped bytes directly.
+        raw = memoryview(self.buf)[ch.records_offset : ch.records_offset + ch.records_size]
+        try:
+            data = decompress(raw, ch.compression, ch.uncompressed_size)
+        except BadRecord as e:
+            ch.bad = str(e)
+        except Exception as e:  # zstd/lz4 raise their own types on corrupt input
+            ch.bad = f"does not decompress ({type(e).__name__}: {e})"
+        if not ch.bad and not ch.verified:
+            if ch.uncompressed_crc and zlib.crc32(data) != ch.uncompressed_crc:
                 ch.bad = "fails its CRC"
+            else:
+                ch.verified = True
         if ch.bad:
             self._cache.pop(i, None)
             self.report_bad_chunk(ch)
@@ -284,33 +278,6 @@ class McapFile:
         while len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
         return data
-
-    def _decode_chunk(self, i: int, check: bool = True):
-        """Chunk ``i`` decompressed and CRC-checked, touching no state (so it can run on the read-ahead thread;
-        zstd, lz4 and crc32 release the GIL): (records or None, why it is bad or "", CRC agrees or not ``check``ed)."""
-        ch = self.chunks[i]
-        # A view, not a copy: zstd/lz4 read the mapped bytes directly.
-        raw = memoryview(self.buf)[ch.records_offset : ch.records_offset + ch.records_size]
-        try:
-            data = decompress(raw, ch.compression, ch.uncompressed_size)
-        except BadRecord as e:
-            return None, str(e), False
-        except Exception as e:  # zstd/lz4 raise their own types on corrupt input
-            return None, f"does not decompress ({type(e).__name__}: {e})", False
-        finally:
-            raw.release()
-        return data, "", not check or not ch.uncompressed_crc or zlib.crc32(data) == ch.uncompressed_crc
-
-    def _read_ahead(self, chunks) -> None:
-        """Start decompressing ``chunks`` (in order) on the read-ahead thread, unless cached or started."""
-        for i in chunks:
-            if i in self._cache or i in self._ahead or self.chunks[i].bad:
-                continue
-            if self._pool is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-read-ahead")
-            self._ahead[i] = self._pool.submit(self._decode_chunk, i, not self.chunks[i].verified)
 
     def _drop_chunk_from_index(self, i: int) -> None:
         for cid, ix in list(self._index.items()):
@@ -435,16 +402,7 @@ class McapFile:
         offsets = np.concatenate([p[2] for p in parts])
         owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
-        # The chunks in the order they are first needed: the next READ_AHEAD are decompressed on a thread
-        # while this one's messages are used.
-        seq = chunks[order]
-        firsts = np.flatnonzero(np.r_[True, seq[1:] != seq[:-1]])
-        ahead_at = dict.fromkeys(firsts.tolist())
-        nxt = 0
-        for n, j in enumerate(order):
-            if n in ahead_at and len(firsts) > 1:
-                nxt += 1
-                self._read_ahead(int(c) for c in seq[firsts[nxt:nxt + READ_AHEAD]])
+        for j in order:
             m = self.read_at(int(chunks[j]), int(offsets[j]), channel_id=int(owners[j]),
                              log_time=int(t[j]), view=view)
             if m is not None:

@@ -10,7 +10,6 @@ parse. The file-level logic (summary, recovery scan, random access) lives in
 from __future__ import annotations
 
 import struct
-import threading
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
@@ -334,13 +333,13 @@ def fmt_span(start_ns: int, end_ns: int) -> str:
     return f"{iso(start_ns)} to {iso(end_ns)}, {(end_ns - start_ns) / 1e9:.3f} s"
 
 
-_ZSTD = threading.local()  # a ZstdDecompressor is not safe to share between threads (chunks are read ahead)
+_ZSTD = None
 
 
 def _zstd():
-    d = getattr(_ZSTD, "decompressor", None)
-    if d is None:
+    global _ZSTD
+    if _ZSTD is None:
         import zstandard
 
-        d = _ZSTD.decompressor = zstandard.ZstdDecompressor()
-    return d
+        _ZSTD = zstandard.ZstdDecompressor()
+    return _ZSTD
