@@ -39,8 +39,11 @@ class LayerOptions:
     aux_every: int = 1
 
 
-#: Camera frames per send_columns call (large single chunks make Rerun's writer slow).
+#: Encoded frames per send_columns call: at most IMAGE_BATCH frames and about IMAGE_BATCH_BYTES of payload.
+#: Rerun's file writer spends about twice the CPU on chunks of 3 MB as on chunks of 1 MB (measured with 50 kB
+#: JPEGs: batches of 64 against 16 to 32), and it is the slowest stage of a recording of the camera.
 IMAGE_BATCH = 64
+IMAGE_BATCH_BYTES = 1 << 20
 
 #: Radius of the ring on the ground around the robot (m). Rerun's 3-D eye, tracking it, orbits at
 #: 1.5 times the ring's bounding sphere (about 2.1 radii), which frames the robot, its path and its future.
@@ -74,8 +77,8 @@ def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
 def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The camera stream, passed through as stored (JPEG bytes, no decoding or re-encoding).
 
-    One sequential pass over the camera channel; sent in batches of
-    ``IMAGE_BATCH`` frames so Rerun writes while the log is still being read.
+    One sequential pass over the camera channel; sent in batches of at most
+    ``IMAGE_BATCH`` frames and about ``IMAGE_BATCH_BYTES`` so Rerun writes while the log is still being read.
     """
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
@@ -88,7 +91,7 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     blobs: list[bytes] = []
     times: list[int] = []
     media = None
-    n = 0
+    n = size = 0
 
     def flush() -> None:
         t = np.asarray(times, np.int64)
@@ -114,8 +117,10 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         blobs.append(fields[1])
         times.append(m.log_time)
         n += 1
-        if len(blobs) >= IMAGE_BATCH:
+        size += len(fields[1])
+        if len(blobs) >= IMAGE_BATCH or size >= IMAGE_BATCH_BYTES:
             flush()
+            size = 0
     if blobs:
         flush()
     return n
