@@ -246,3 +246,29 @@ def test_rerun_draws_the_palettes_colours(full_rrd):
                 seen.setdefault(ch.entity_path, set()).update(
                     v for row in rb.column(col[0]).to_pylist() if row for v in row)
     assert seen == {path: {packed(c)} for path, c in want.items()}
+
+
+def test_camera_frames_go_out_in_chunks_of_bounded_bytes(sim_log, tmp_path, monkeypatch):
+    """Frames are sent in chunks of about IMAGE_BATCH_BYTES (Rerun's writer is slow on large chunks), every frame
+    once, in log-time order, the JPEG bytes as stored."""
+    from rerun.chunk import RrdReader
+
+    from mimic_viz.rerun import layers
+
+    n, t, jpegs = _frames(sim_log)
+    per_frame = len(jpegs[0])
+    monkeypatch.setattr(layers, "IMAGE_BATCH_BYTES", 3 * per_frame)
+    out = tmp_path / "image.rrd"
+    view_logs([sim_log], Output(save=out), layers="image")
+    rows, times, first = [], [], None
+    for ch in RrdReader(str(out)).stream():  # the chunks as written (collect() would compact them)
+        if ch.entity_path != f"/{entities.IMAGE}" or ch.is_static:
+            continue
+        rb = ch.to_record_batch()
+        rows.append(rb.num_rows)
+        times += rb.column("log_time").cast("int64").to_pylist()
+        if first is None:
+            first = bytes(rb.column("EncodedImage:blob").to_pylist()[0][0])
+    assert sum(rows) == n and sorted(times) == [int(x) for x in t]
+    assert len(rows) > 1 and max(rows) <= layers.IMAGE_BATCH and max(rows) <= 6  # ~3 frames' bytes per chunk
+    assert first == jpegs[0]
