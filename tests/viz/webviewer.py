@@ -8,7 +8,9 @@ shares put them relative to it (:func:`mimic_viz.rerun.blueprint.view_regions`).
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -48,18 +50,35 @@ def served(rrd: Path):
     """``rerun --serve-web`` of ``rrd`` bound to 127.0.0.1; yields the URL that opens it in a browser."""
     web, grpc = free_port(), free_port()
     rerun = str(Path(sys.executable).with_name("rerun"))
+    # Its own process group: the `rerun` entry point runs the viewer binary as a child, which a signal to the
+    # entry point alone leaves running (busy, holding its ports) after the test.
     proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
-                             "--port", str(grpc), str(rrd)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--port", str(grpc), str(rrd)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
     try:
         _wait_for_port(web, 30)
         _wait_for_port(grpc, 30)
         yield f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
     finally:
-        proc.terminate()
+        _stop_group(proc)
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to the server's whole process group, SIGKILL to what is left after 10 s."""
+    for sig, wait_s in ((signal.SIGTERM, 10), (signal.SIGKILL, 5)):
         try:
-            proc.wait(10)
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait_s)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            continue
+        try:  # the entry point is gone; its child may still be exiting
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.5)
 
 
 def chromium_path() -> str | None:
