@@ -52,8 +52,12 @@ for p in "$RUN" cv; do
   mimic closed-loop "$p" --routes 3 --length short --seed 0 --pedestrians --threads 1 \
     --out "$CL/$name" $([[ "$p" == "$RUN" ]] && echo --save-logs)
 done
-mimic export-foxglove "$OUT/log_000.mcap" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
-  --out "$OUT/log_000.companion.mcap"
+# A Foxglove companion per log (the test split's modes live in whichever logs hold test blocks).
+for f in "$OUT"/log_*.mcap; do
+  [[ "$f" == *.companion.mcap ]] && continue
+  mimic export-foxglove "$f" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
+    --out "${f%.mcap}.companion.mcap"
+done
 echo
 echo "Made in $OUT/: the logs, catalog.parquet, Rerun recordings in rrd/, figures and a clip in figures/,"
 echo "  a trained policy in run/ (checkpoints, metrics.csv, tb/, onnx/), its predictions and errors in eval/,"
@@ -67,4 +71,4 @@ echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.p
 echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
 echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
-echo "In Foxglove/Lichtblick: open $OUT/log_000.mcap and $OUT/log_000.companion.mcap together (docs/foxglove.md)"
+echo "In Foxglove/Lichtblick: open a log and its .companion.mcap together, e.g. $OUT/log_001.mcap + $OUT/log_001.companion.mcap (docs/foxglove.md)"
