@@ -44,21 +44,19 @@ def mlp(d_in: int, d_hidden: int, d_out: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(d_in, d_hidden), nn.GELU(), nn.Linear(d_hidden, d_out))
 
 
-class FrameEncoder(nn.Module):
-    """``images (N, 3, H, W) uint8 -> coarse (N, D), fine (N, G*G, D)`` float32."""
+class BackboneModule(nn.Module):
+    """The config's backbone (``self.backbone``), frozen when the config says so: then it keeps its
+    BatchNorm statistics, skips dropout and runs without gradients. The frame encoders of MIMIC and of
+    the regression baselines build their projections on it."""
 
     def __init__(self, config: ModelConfig, load_pretrained: bool = True):
         super().__init__()
-        self.config = config
         self.backbone = build_backbone(config, load_pretrained=load_pretrained)
         self.frozen = config.freeze_backbone
         if self.frozen:
             self.backbone.requires_grad_(False)
-        d = config.hidden
-        self.coarse_proj = nn.Sequential(nn.LayerNorm(self.backbone.global_dim), nn.Linear(self.backbone.global_dim, d))
-        self.fine_proj = nn.Sequential(nn.LayerNorm(self.backbone.patch_dim), nn.Linear(self.backbone.patch_dim, d))
 
-    def train(self, mode: bool = True) -> FrameEncoder:
+    def train(self, mode: bool = True):
         super().train(mode)
         if self.frozen:  # a frozen backbone keeps its BatchNorm statistics and skips dropout
             self.backbone.eval()
@@ -69,6 +67,17 @@ class FrameEncoder(nn.Module):
             with torch.no_grad():
                 return self.backbone(images)
         return self.backbone(images)
+
+
+class FrameEncoder(BackboneModule):
+    """``images (N, 3, H, W) uint8 -> coarse (N, D), fine (N, G*G, D)`` float32."""
+
+    def __init__(self, config: ModelConfig, load_pretrained: bool = True):
+        super().__init__(config, load_pretrained=load_pretrained)
+        self.config = config
+        d = config.hidden
+        self.coarse_proj = nn.Sequential(nn.LayerNorm(self.backbone.global_dim), nn.Linear(self.backbone.global_dim, d))
+        self.fine_proj = nn.Sequential(nn.LayerNorm(self.backbone.patch_dim), nn.Linear(self.backbone.patch_dim, d))
 
     def forward(self, images: torch.Tensor, fine: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
         glob, patches = self.run_backbone(images)

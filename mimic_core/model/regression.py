@@ -39,9 +39,8 @@ from torch.nn import functional as F
 
 from ..errors import ConfigError
 from .anchors import Anchors
-from .backbones import build_backbone
 from .config import ModelConfig
-from .encoder import GOAL_SCALE, mlp
+from .encoder import GOAL_SCALE, BackboneModule, mlp
 from .loss import trajectory_error, weighted_mean
 from .policy import FEATURE_KEYS, FrameInputs
 
@@ -62,30 +61,14 @@ class RegressionOutput:
     arrival: torch.Tensor | None = None
 
 
-class RegressionFrameEncoder(nn.Module):
+class RegressionFrameEncoder(BackboneModule):
     """``images (N, 3, H, W) uint8 -> frame tokens (N, D), None``: the backbone's global feature,
     LayerNorm, linear (the second output keeps the MIMIC frame encoder's shape for streaming)."""
 
     def __init__(self, config: ModelConfig, load_pretrained: bool = True):
-        super().__init__()
-        self.backbone = build_backbone(config, load_pretrained=load_pretrained)
-        self.frozen = config.freeze_backbone
-        if self.frozen:
-            self.backbone.requires_grad_(False)
+        super().__init__(config, load_pretrained=load_pretrained)
         dg = self.backbone.global_dim
         self.coarse_proj = nn.Sequential(nn.LayerNorm(dg), nn.Linear(dg, config.hidden))
-
-    def train(self, mode: bool = True) -> RegressionFrameEncoder:
-        super().train(mode)
-        if self.frozen:  # a frozen backbone keeps its BatchNorm statistics and skips dropout
-            self.backbone.eval()
-        return self
-
-    def run_backbone(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.frozen:
-            with torch.no_grad():
-                return self.backbone(images)
-        return self.backbone(images)
 
     def forward(self, images: torch.Tensor, fine: bool = True) -> tuple[torch.Tensor, None]:
         glob, _patches = self.run_backbone(images)
