@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mimic_core.eval.mode_rank import mode_ramp
+
 
 @dataclass(frozen=True)
 class Color:
@@ -136,14 +138,7 @@ def mode_colors(scores) -> list[Color]:
     """One colour per mode of a sample: the highest score :data:`BEST_MODE`, the others on the ramp
     :data:`MODE_RAMP_LOW` -> :data:`MODE_RAMP_HIGH` by score (min-max over the sample; ties with the best:
     the lower index is the best)."""
-    scores = [float(s) for s in scores]
-    if not scores:
-        return []
-    best = max(range(len(scores)), key=lambda i: (scores[i], -i))
-    lo, hi = min(scores), scores[best]
-    span = hi - lo
-    return [BEST_MODE if i == best else mix(MODE_RAMP_LOW, MODE_RAMP_HIGH, (s - lo) / span if span > 0 else 1.0)
-            for i, s in enumerate(scores)]
+    return [BEST_MODE if t is None else mix(MODE_RAMP_LOW, MODE_RAMP_HIGH, t) for t in mode_ramp(scores)]
 
 
 def label_color(table: dict[str, Color], value: str | None) -> Color:

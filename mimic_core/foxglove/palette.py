@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mimic_core.eval.mode_rank import mode_ramp
+
 RGBA = tuple[float, float, float, float]
 
 
@@ -48,14 +50,7 @@ class CompanionPalette:
     def mode_colors(self, scores) -> list[RGBA]:
         """One colour per mode of a sample: the highest score ``best_mode``, the others on the ramp by score
         (min-max over the sample; ties with the best: the lower index is the best)."""
-        scores = [float(s) for s in scores]
-        if not scores:
-            return []
-        best = max(range(len(scores)), key=lambda i: (scores[i], -i))
-        lo, hi = min(scores), scores[best]
-        span = hi - lo
-        return [self.best_mode if i == best else _mix(self.mode_low, self.mode_high, (s - lo) / span if span > 0 else 1.0)
-                for i, s in enumerate(scores)]
+        return [self.best_mode if t is None else _mix(self.mode_low, self.mode_high, t) for t in mode_ramp(scores)]
 
 
 DEFAULT_PALETTE = CompanionPalette()
