@@ -61,18 +61,25 @@ def read_per_sample(path: str | os.PathLike) -> pl.DataFrame:
     return out.sort("log", "t_ns", maintain_order=True)
 
 
-def worst_samples(table: pl.DataFrame, metric: str = "minFDE_1s", top: int = 20) -> pl.DataFrame:
-    """The ``top`` samples with the largest ``metric``, worst first (ties: file order); samples without it left out.
-
-    ``metric``: one of :data:`RANKABLE_METRICS`. Adds ``rank`` (1 = worst).
-    """
+def rank_samples(table: pl.DataFrame, metric: str = "minFDE_1s", worst_first: bool = True,
+                 top: int | None = None) -> pl.DataFrame:
+    """The samples sorted by ``metric`` (worst = largest first, or best first; ties: file order), samples
+    without it left out, the first ``top`` only when given. ``metric``: one of :data:`RANKABLE_METRICS`.
+    Adds ``rank`` (Int32, 1 = first)."""
     if metric not in RANKABLE_METRICS:
         raise ContractError("--metric", f"unknown metric {metric!r} (choose from {', '.join(RANKABLE_METRICS)})")
-    if top < 1:
+    if top is not None and top < 1:
         raise ContractError("--top", f"must be at least 1, got {top}")
     ranked = table.filter(pl.col(metric).is_not_null() & pl.col(metric).is_not_nan())
-    ranked = ranked.sort(metric, descending=True, maintain_order=True).head(top)
+    ranked = ranked.sort(metric, descending=worst_first, maintain_order=True)
+    if top is not None:
+        ranked = ranked.head(top)
     return ranked.with_row_index("rank", offset=1).with_columns(pl.col("rank").cast(pl.Int32))
 
 
-__all__ = ["RANKABLE_METRICS", "REQUIRED_COLUMNS", "read_per_sample", "worst_samples"]
+def worst_samples(table: pl.DataFrame, metric: str = "minFDE_1s", top: int = 20) -> pl.DataFrame:
+    """The ``top`` samples with the largest ``metric``, worst first (:func:`rank_samples`)."""
+    return rank_samples(table, metric, worst_first=True, top=top)
+
+
+__all__ = ["RANKABLE_METRICS", "REQUIRED_COLUMNS", "rank_samples", "read_per_sample", "worst_samples"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.eval.per_sample import RANKABLE_METRICS
+from mimic_core.eval.per_sample import RANKABLE_METRICS, rank_samples
 from mimic_viz import style
 
 #: rows shown per page
@@ -57,16 +57,13 @@ class FailureTable:
 
         from mimic_core.eval.contract import ContractError
 
-        if metric not in RANKABLE_METRICS:
-            raise ContractError("--metric", f"unknown metric {metric!r} (choose from {', '.join(RANKABLE_METRICS)})")
-        df = self.table.filter(pl.col(metric).is_not_null() & pl.col(metric).is_not_nan())
+        df = self.table
         for column, value in filters.items():
             if column not in FILTER_COLUMNS:
                 raise ContractError("filter", f"unknown column {column!r} (filters: {', '.join(FILTER_COLUMNS)})")
             if value not in (None, ALL):
                 df = df.filter(pl.col(column) == value)
-        df = df.sort(metric, descending=worst_first, maintain_order=True)
-        return df.with_row_index("rank", offset=1)
+        return rank_samples(df, metric, worst_first=worst_first)
 
 
 def row_label(row: dict, metric: str) -> str:
