@@ -468,12 +468,21 @@ def write_index(out: Path, rows: list[dict]) -> Path:
     return path
 
 
-def load_sample(path) -> dict:
-    """One sample as a dict of arrays (SAMPLE_KEYS; JPEG views decoded to ``images``, ``meta`` to a dict)."""
-    with np.load(path, allow_pickle=False) as z:
-        d = {k: z[k] for k in z.files}
-    if "images_jpeg" in d:
-        d["images"] = decode_images(d.pop("images_jpeg"), d.pop("images_jpeg_offsets"), where=path)
+def load_sample(path, views: bool = True) -> dict:
+    """One sample as a dict of arrays (SAMPLE_KEYS; JPEG views decoded to ``images``, ``meta`` to a dict).
+
+    ``views=False`` reads everything but the views (``n_views`` says how many there are), e.g. when their
+    backbone features are cached.
+    """
+    with np.load(path, allow_pickle=False) as z:  # raw views (older samples) cost no decoding: always read
+        d = {k: z[k] for k in z.files if views or k != "images_jpeg"}
+    if "images_jpeg_offsets" in d:
+        offsets = d.pop("images_jpeg_offsets")
+        d["n_views"] = len(offsets) - 1
+        if views:
+            d["images"] = decode_images(d.pop("images_jpeg"), offsets, where=path)
+    else:
+        d["n_views"] = int(d["images"].shape[0])
     d["meta"] = json.loads(str(d["meta"]))
     return d
 

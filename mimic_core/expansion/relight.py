@@ -321,6 +321,27 @@ class Relighting:
             fg = self.foreground(rgb, semantic, depth)
         return self.relighter(rgb, fg, style, self.cfg.alpha_f, self.cfg.alpha_b)
 
+    def frames(self, images: np.ndarray, fg: np.ndarray | None, style: str) -> np.ndarray:
+        """Frames (N, H, W, 3) uint8 relit with one ``style``; ``fg`` (N, H, W) uint8 masks (255 = foreground,
+        e.g. a frame cache's) or None (all background)."""
+        if style == "none":
+            return images
+        out = np.empty_like(images)
+        zero = np.zeros(images.shape[1:3], np.float32)
+        for k in range(len(images)):
+            m = zero if fg is None else fg[k].astype(np.float32) / 255.0
+            out[k] = self.relighter(images[k], m, style, self.cfg.alpha_f, self.cfg.alpha_b)
+        return out
+
+    def describe(self, style: str) -> dict:
+        """What a relit image depends on besides its source (to key caches of relit data)."""
+        from dataclasses import asdict
+
+        rl = self.relighter
+        return {"style": style, "params": asdict(get_style(style)), "alpha_f": self.cfg.alpha_f,
+                "alpha_b": self.cfg.alpha_b, "relighter": self.cfg.relighter,
+                "relighter_settings": asdict(rl) if hasattr(rl, "__dataclass_fields__") else repr(rl)}
+
 
 def relight(rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None, depth: np.ndarray | None = None,
             cfg: RelightConfig | None = None, relighter: Relighter | None = None) -> np.ndarray:

@@ -292,6 +292,8 @@ class PolicyDataset(Dataset):
         self._build_regular(sel)
         self._caches: dict = {}
         self._features: dict[int, Path] | None = None
+        self._relit_features: dict[str, dict[int, Path]] = {}
+        self._corrective_features: Path | None = None
         self._feature_maps: dict = {}
         self._relighter = None
 
@@ -409,58 +411,74 @@ class PolicyDataset(Dataset):
             return self._regular(index, aug_seed)
         return self._corrective(index - self.n_regular)
 
-    def attach_features(self, sidecars: dict[str, Path]) -> None:
-        """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`), per log name.
+    def attach_features(self, sidecars: dict[str, Path], relit: dict[str, dict[str, Path]] | None = None,
+                        corrective: Path | None = None) -> None:
+        """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`).
 
-        Regular items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of
-        the current frame; images that change per draw (relighting, corrective samples) cannot.
+        sidecars: per log name, the features of its cached frames; relit: per relighting style, the same
+        for the frames relit with it (needed with ``relight``: a draw then takes its style's features);
+        corrective: the features of this dataset's corrective samples' views (needed with expansions).
+        Items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of the current
+        frame in place of ``images``, and the model gives the outputs it would give on the images.
         """
-        if self.cfg.relight or self.n_corrective:
-            raise DataError("cached backbone features need unchanging images: no relighting, no expansions")
+        if self.cfg.relight:
+            missing = [st for st in self.cfg.relight_styles if st not in (relit or {})]
+            if missing:
+                raise DataError(f"cached backbone features with relighting need every style's; {missing[0]!r} is missing")
+        if self.n_corrective and corrective is None:
+            raise DataError("cached backbone features with expansions need the corrective samples' features")
         self._features = {self._log_names.index(name): Path(p) for name, p in sidecars.items()}
+        self._relit_features = {st: {self._log_names.index(name): Path(p) for name, p in by_log.items()}
+                                for st, by_log in (relit or {}).items()}
+        self._corrective_features = None if corrective is None else Path(corrective)
         self._feature_maps = {}
 
+    def _feature_map(self, li: int, style: str | None):
+        from mimic_core.train.feature_cache import open_features
+
+        f = self._feature_maps.get((li, style))
+        if f is None:
+            side = self._features[li] if style is None else self._relit_features[style][li]
+            f = self._feature_maps[(li, style)] = open_features(side)
+        return f
+
     def _regular(self, i: int, aug_seed: int | None) -> dict:
+        style = self._draw_style(aug_seed) if self.cfg.relight and aug_seed is not None else None
         if self._features is not None:
-            return self._regular_features(i)
+            return self._regular_features(i, style)
         cache = self._cache(int(self.log_of[i]))
         rows = self.rows[i]
         images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
-        if self.cfg.relight and aug_seed is not None:
-            images = self._augment(images, None if cache.fg is None else np.asarray(cache.fg[rows]), aug_seed)
+        if style is not None:
+            images = self._relighting().frames(images, None if cache.fg is None else np.asarray(cache.fg[rows]),
+                                               style)
         return {"images": np.ascontiguousarray(images.transpose(0, 3, 1, 2)), "frame_dt": self.frame_dt[i],
                 "ego": self.ego[i], "goal": self.goal[i], "camera": self.logs[self._log_names[self.log_of[i]]].camera,
                 "future": self.future[i], "valid": self.valid[i], "weight": np.float32(self.weight[i]),
                 "meta": self.meta[i]}
 
-    def _regular_features(self, i: int) -> dict:
-        from mimic_core.train.feature_cache import open_features
-
+    def _regular_features(self, i: int, style: str | None) -> dict:
         li = int(self.log_of[i])
-        f = self._feature_maps.get(li)
-        if f is None:
-            f = self._feature_maps[li] = open_features(self._features[li])
+        f = self._feature_map(li, style)
         rows = self.rows[i]
         return {"backbone_global": np.asarray(f.glob[rows]), "backbone_patches": np.asarray(f.patches[rows[-1]]),
                 "frame_dt": self.frame_dt[i], "ego": self.ego[i], "goal": self.goal[i],
                 "camera": self.logs[self._log_names[li]].camera, "future": self.future[i], "valid": self.valid[i],
                 "weight": np.float32(self.weight[i]), "meta": self.meta[i]}
 
-    def _augment(self, images: np.ndarray, fg: np.ndarray | None, seed: int) -> np.ndarray:
-        from mimic_core.expansion.relight import ClassicRelighter, RelightConfig
-
+    def _draw_style(self, seed: int) -> str | None:
+        """The sensor augmentation's draw for one item: a relighting style, or None (left as recorded)."""
         rng = np.random.default_rng(seed)
         if rng.random() >= self.cfg.relight_p:
-            return images
-        style = self.cfg.relight_styles[int(rng.integers(len(self.cfg.relight_styles)))]
+            return None
+        return self.cfg.relight_styles[int(rng.integers(len(self.cfg.relight_styles)))]
+
+    def _relighting(self):
+        from mimic_core.expansion.relight import Relighting
+
         if self._relighter is None:
-            self._relighter = ClassicRelighter()
-        rc = RelightConfig()
-        out = np.empty_like(images)
-        for k in range(len(images)):
-            m = np.zeros(images.shape[1:3], np.float32) if fg is None else fg[k].astype(np.float32) / 255.0
-            out[k] = self._relighter(images[k], m, style, rc.alpha_f, rc.alpha_b)
-        return out
+            self._relighter = Relighting()
+        return self._relighter
 
     def _corrective(self, j: int) -> dict:
         from mimic_core.expansion.dataset import load_sample
@@ -470,14 +488,27 @@ class PolicyDataset(Dataset):
         meta = {"sample_id": r["id"], "log": r["log"], "t_ns": int(r["t_ns"]), "frame": int(r["frame"]),
                 "split": r["split"], "subset": "recovery", "behavior": r["behavior"]}
         weight = float(r["weight"] or 0.0) if self.cfg.sample_weights == "catalog" else 1.0
-        return self.corrective_item(load_sample(path), meta, weight, where=path)
+        if self._corrective_features is None:
+            return self.corrective_item(load_sample(path), meta, weight, where=path)
+        s = load_sample(path, views=False)
+        from mimic_core.train.feature_cache import open_features
 
-    def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample") -> dict:
-        """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).
+        f = self._feature_maps.get("corrective")
+        if f is None:
+            f = self._feature_maps["corrective"] = open_features(self._corrective_features)
+        item = self.corrective_item(s, meta, weight, where=path, images=False)
+        item["backbone_global"] = np.asarray(f.glob[j])
+        item["backbone_patches"] = np.asarray(f.patches[j])
+        return item
 
-        The last T_h views, resized to S; ego x, y from the shifted history, v and w from the log at
-        the history frames (w plus the perturbation's heading rate); the label is the shifted future.
-        """
+    def corrective_views(self, j: int) -> np.ndarray:
+        """Corrective sample ``j``'s last T_h views as the model reads them, (T_h, S, S, 3) uint8."""
+        from mimic_core.expansion.dataset import load_sample
+
+        path = self.expansions / self.corrective.row(j, named=True)["path"]
+        return self._views(load_sample(path), path)
+
+    def _views(self, s: dict, where: object) -> np.ndarray:
         import cv2
 
         c = self.cfg
@@ -488,6 +519,20 @@ class PolicyDataset(Dataset):
         if imgs.shape[1] != c.image_size or imgs.shape[2] != c.image_size:
             imgs = np.stack([cv2.resize(im, (c.image_size, c.image_size), interpolation=cv2.INTER_AREA)
                              for im in imgs])
+        return imgs
+
+    def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample",
+                        images: bool = True) -> dict:
+        """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).
+
+        The last T_h views, resized to S (left out with ``images=False``); ego x, y from the shifted
+        history, v and w from the log at the history frames (w plus the perturbation's heading rate);
+        the label is the shifted future.
+        """
+        c = self.cfg
+        th = s["images"].shape[0] if images else int(s["n_views"])
+        if th < c.history:
+            raise DataError(f"{where}: {th} history frames, the model needs {c.history}")
         ld = self.logs[meta["log"]]
         frames = s["frames"][th - c.history:]
         t_fr = ld.frame_t_ns[np.clip(frames, 0, len(ld.frame_t_ns) - 1)]
@@ -499,11 +544,13 @@ class PolicyDataset(Dataset):
         fut = s["future_smoothed"] if c.smooth_future else s["future"]
         if fut.shape[0] < c.future:
             raise DataError(f"{where}: {fut.shape[0]} future steps, the model needs {c.future}")
-        return {"images": np.ascontiguousarray(imgs.transpose(0, 3, 1, 2)),
-                "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego,
+        item = {"frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego,
                 "goal": np.asarray(s["goal"], np.float32), "camera": ld.camera,
                 "future": np.asarray(fut[: c.future], np.float32), "valid": np.ones(c.future, bool),
                 "weight": np.float32(weight), "meta": meta}
+        if images:
+            item["images"] = np.ascontiguousarray(self._views(s, where).transpose(0, 3, 1, 2))
+        return item
 
     # -- whole-split arrays -----------------------------------------------------------
     def regular_futures(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
-"""Per-log cache of a frozen backbone's outputs for every cached frame, so training skips the backbone.
+"""Caches of a frozen backbone's outputs, so training skips the backbone.
 
 With a frozen backbone (``cpu-small``: efficientnet-lite0 in eval mode) the
-backbone's outputs for a frame never change, and they are ~95 % of a training
+backbone's outputs for an image never change, and they are ~95 % of a training
 step's time on a CPU. For each frame cache (:mod:`.frame_cache`) this stores,
 beside it::
 
@@ -14,8 +14,19 @@ another backbone (or other weights) gets its own files; a rebuilt frame cache
 (another images file) makes the features stale and they are recomputed. The
 batch then carries ``backbone_global`` / ``backbone_patches`` instead of
 ``images`` (:meth:`mimic_core.model.MimicPolicy.forward`), which gives the
-same outputs. Images that change per draw (relighting, expanded views) cannot
-use it.
+same outputs.
+
+The two kinds of images that are not the recorded frames get caches of their own, so that
+they train at the same speed:
+
+- sensor augmentation relights a sample's history with one style drawn per item; the
+  relighter is deterministic for a style, so each style's relit frames have one set of
+  outputs (``<log stem>-<S>-feat-<key>-<style>-<digest>``, the digest over the style's
+  parameters and the blend strengths), and a draw takes its style's rows;
+- corrective samples' views are fixed once ``mimic expand`` wrote them
+  (``expansion-<digest>-<S>-feat-<key>``, the digest over the expansion index and the
+  dataset's corrective rows): global outputs (Nc, T_h, Dg) of every history view and the
+  patch grid (Nc, Dp, h, w) of the current one.
 """
 
 from __future__ import annotations
@@ -58,8 +69,11 @@ class FeatureCache:
     patches: np.ndarray
 
 
-def _sidecar(frame_sidecar: Path, key: str) -> Path:
-    return frame_sidecar.with_name(f"{frame_sidecar.stem}-feat-{key}.json")
+def _sidecar(frame_sidecar: Path, key: str, style: str | None = None, relight: dict | None = None) -> Path:
+    if style is None:
+        return frame_sidecar.with_name(f"{frame_sidecar.stem}-feat-{key}.json")
+    digest = hashlib.sha256(json.dumps(relight, sort_keys=True).encode()).hexdigest()[:8]
+    return frame_sidecar.with_name(f"{frame_sidecar.stem}-feat-{key}-{style.replace(':', '_')}-{digest}.json")
 
 
 def open_features(sidecar: Path) -> FeatureCache:
@@ -72,42 +86,52 @@ def open_features(sidecar: Path) -> FeatureCache:
     return FeatureCache(sidecar, glob, patches)
 
 
-def ensure_features(frame_sidecar: str | os.PathLike, policy, key: str | None = None, batch: int = 64,
-                    progress: Callable[[int, int], None] | None = None) -> tuple[Path, bool]:
-    """The feature cache of one frame cache for ``policy``'s frozen backbone: (its sidecar, built now)."""
-    frame_sidecar = Path(frame_sidecar)
-    frames = open_cache(frame_sidecar)
-    images_name = json.loads(frame_sidecar.read_text())["images"]
-    key = key or backbone_key(policy)
-    side = _sidecar(frame_sidecar, key)
+def _fresh(side: Path, meta: dict) -> bool:
+    """Whether ``side`` holds features made from what ``meta`` describes (and its arrays open)."""
     try:
         d = json.loads(side.read_text())
-        if d.get("version") == FEATURE_VERSION and d.get("images") == images_name and d.get("rows") == len(frames):
+        if d.get("version") == FEATURE_VERSION and all(d.get(k) == v for k, v in meta.items()):
             open_features(side)
-            return side, False
+            return True
     except (OSError, ValueError, CacheError):
         pass
+    return False
+
+
+def _build(side: Path, policy, n: int, images: Callable[[int, int], np.ndarray], views: int | None, meta: dict,
+           batch: int, progress: Callable[[int, int], None] | None) -> None:
+    """Compute and publish the features of ``n`` items; ``images(a, b)`` gives items a..b-1's images,
+    (b - a, S, S, 3) uint8 (``views`` None) or (b - a, views, S, S, 3) (``views`` per item: global
+    outputs of each, the patch grid of the last)."""
     (dg,), pshape = policy.backbone_feature_shapes
-    folder = side.parent
-    stem = side.stem
+    gshape = (n, dg) if views is None else (n, views, dg)
+    folder, stem = side.parent, side.stem
     tmps = []
     try:
         arrays = []
-        for shape in ((len(frames), dg), (len(frames), *pshape)):
+        for shape in (gshape, (n, *pshape)):
             fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npy")
             os.close(fd)
             tmps.append(Path(tmp))
             arrays.append(np.lib.format.open_memmap(tmp, mode="w+", dtype=np.float32, shape=shape))
         was_training = policy.training
         policy.eval()
+        per = 1 if views is None else views
+        step = max(1, batch // per)
         with torch.no_grad():
-            for a in range(0, len(frames), batch):
-                imgs = torch.from_numpy(np.ascontiguousarray(frames.images[a:a + batch].transpose(0, 3, 1, 2)))
-                g, p = policy.backbone_features(imgs)
-                arrays[0][a:a + len(imgs)] = g.cpu().numpy()
-                arrays[1][a:a + len(imgs)] = p.cpu().numpy()
+            for a in range(0, n, step):
+                b = min(a + step, n)
+                imgs = np.asarray(images(a, b))
+                flat = imgs.reshape(-1, *imgs.shape[-3:])
+                g, p = policy.backbone_features(torch.from_numpy(np.ascontiguousarray(flat.transpose(0, 3, 1, 2))))
+                g, p = g.cpu().numpy(), p.cpu().numpy()
+                if views is None:
+                    arrays[0][a:b], arrays[1][a:b] = g, p
+                else:
+                    arrays[0][a:b] = g.reshape(b - a, views, dg)
+                    arrays[1][a:b] = p.reshape(b - a, views, *pshape)[:, -1]
                 if progress is not None:
-                    progress(min(a + batch, len(frames)), len(frames))
+                    progress(b, n)
         policy.train(was_training)
         for arr in arrays:
             arr.flush()
@@ -118,14 +142,68 @@ def ensure_features(frame_sidecar: str | os.PathLike, policy, key: str | None = 
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
         tmps.append(Path(tmp))
         with os.fdopen(fd, "w") as f:
-            json.dump({"version": FEATURE_VERSION, "images": images_name, "rows": len(frames), "key": key,
-                       "glob": names[0], "patches": names[1], "glob_shape": [dg], "patch_shape": list(pshape)}, f)
+            json.dump({"version": FEATURE_VERSION, **meta, "glob": names[0], "patches": names[1],
+                       "glob_shape": list(gshape[1:]), "patch_shape": list(pshape)}, f)
         _publish(tmp, side)
         tmps.clear()
     finally:
         for t in tmps:
             t.unlink(missing_ok=True)
+
+
+def ensure_features(frame_sidecar: str | os.PathLike, policy, key: str | None = None, batch: int = 64,
+                    progress: Callable[[int, int], None] | None = None, style: str | None = None,
+                    relighting=None) -> tuple[Path, bool]:
+    """The feature cache of one frame cache for ``policy``'s frozen backbone: (its sidecar, built now).
+
+    style: the features of the frames relit with this style (foreground from the frame cache's
+    masks) by ``relighting`` (a :class:`~mimic_core.expansion.relight.Relighting`, default settings
+    if None), as the dataset's sensor augmentation relights them.
+    """
+    frame_sidecar = Path(frame_sidecar)
+    frames = open_cache(frame_sidecar)
+    images_name = json.loads(frame_sidecar.read_text())["images"]
+    key = key or backbone_key(policy)
+    meta = {"images": images_name, "rows": len(frames), "key": key}
+    if style is not None:
+        from mimic_core.expansion.relight import Relighting
+
+        relighting = relighting or Relighting()
+        meta["relight"] = relighting.describe(style)
+    side = _sidecar(frame_sidecar, key, style, meta.get("relight"))
+    if _fresh(side, meta):
+        return side, False
+
+    def images(a: int, b: int) -> np.ndarray:
+        imgs = np.asarray(frames.images[a:b])
+        if style is None:
+            return imgs
+        return relighting.frames(imgs, None if frames.fg is None else np.asarray(frames.fg[a:b]), style)
+
+    _build(side, policy, len(frames), images, None, meta, batch, progress)
     return side, True
 
 
-__all__ = ["FeatureCache", "backbone_key", "ensure_features", "open_features"]
+def ensure_corrective_features(dataset, policy, key: str | None = None, batch: int = 64,
+                               progress: Callable[[int, int], None] | None = None) -> tuple[Path, bool]:
+    """The features of a :class:`~mimic_core.train.data.PolicyDataset`'s corrective samples' views (as
+    the dataset gives them: the last T_h, resized to S), in its cache folder: (the sidecar, built now)."""
+    from mimic_core.train.data import catalog_hash
+
+    key = key or backbone_key(policy)
+    rows = dataset.corrective["path"].to_list()
+    index = dataset.expansions / "index.parquet"
+    c = dataset.cfg
+    meta = {"index": catalog_hash(index), "samples": hashlib.sha256("\n".join(rows).encode()).hexdigest()[:16],
+            "rows": len(rows), "key": key, "history": c.history, "image_size": c.image_size}
+    digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
+    dataset.cache_dir.mkdir(parents=True, exist_ok=True)
+    side = dataset.cache_dir / f"expansion-{digest}-{c.image_size}-feat-{key}.json"
+    if _fresh(side, meta):
+        return side, False
+    _build(side, policy, len(rows), lambda a, b: np.stack([dataset.corrective_views(j) for j in range(a, b)]),
+           c.history, meta, batch, progress)
+    return side, True
+
+
+__all__ = ["FeatureCache", "backbone_key", "ensure_corrective_features", "ensure_features", "open_features"]

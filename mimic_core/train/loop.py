@@ -24,10 +24,10 @@ own generator, and both RNG states travel in the checkpoint, so a resumed run
 ends with the same weights as an uninterrupted one. The learning-rate schedule
 is a function of the step (:func:`get_lr`), so it needs no saved state.
 
-With a frozen backbone (``cpu-small``) and images that never change (no
-relighting, no expansions) the run trains on the backbone's cached per-frame
-outputs (:mod:`.feature_cache`, computed once per log): the same outputs, about
-25x faster steps on a CPU.
+With a frozen backbone (``cpu-small``) the run trains on the backbone's cached
+outputs (:mod:`.feature_cache`, computed once per log, per relighting style
+when relighting, and once for the corrective samples' views): the same
+outputs, about 25x faster steps on a CPU.
 
 Under torchrun (``torchrun --nproc-per-node N -m mimic_core.train``) the same
 loop trains data-parallel (:mod:`.distributed`): each process takes its share
@@ -100,7 +100,7 @@ class TrainConfig:
     workers: int = 0
     threads: int | None = None
     device: str = "cpu"
-    #: with a frozen backbone and unchanging images, train on its cached per-frame outputs (:mod:`.feature_cache`)
+    #: with a frozen backbone, train on its cached outputs (:mod:`.feature_cache`)
     backbone_cache: bool = True
 
     def __post_init__(self) -> None:
@@ -355,21 +355,35 @@ def training_anchors(train_ds, k: int, horizons: tuple[int, ...], seed: int = 0)
 
 
 def use_backbone_cache(cfg: TrainConfig, model_cfg, train_ds) -> bool:
-    """Whether the run trains on cached backbone outputs: a frozen backbone and images that never change."""
-    return bool(cfg.backbone_cache and model_cfg.freeze_backbone and not cfg.relight and not train_ds.n_corrective)
+    """Whether the run trains on cached backbone outputs: a frozen backbone (relit frames and corrective
+    views get caches of their own, :mod:`.feature_cache`)."""
+    return bool(cfg.backbone_cache and model_cfg.freeze_backbone)
 
 
 def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int], None] | None = None) -> None:
-    """Compute (or reuse) each log's cached backbone outputs and let the datasets serve them."""
-    from mimic_core.train.feature_cache import backbone_key, ensure_features
+    """Compute (or reuse) the cached backbone outputs each dataset serves: every log's frames, each
+    relighting style's relit frames when the dataset relights, and its corrective samples' views."""
+    from mimic_core.expansion.relight import Relighting
+    from mimic_core.train.feature_cache import backbone_key, ensure_corrective_features, ensure_features
 
     key = backbone_key(policy)
+    relighting = Relighting()
+
+    def report(what: str):
+        return None if progress is None else (lambda d, t: progress(what, d, t))
+
     for ds in datasets:
-        sidecars = {}
+        sidecars, relit = {}, {}
         for name, ld in ds.logs.items():
-            cb = None if progress is None else (lambda d, t, name=name: progress(f"{name} features", d, t))
-            sidecars[name] = ensure_features(ld.sidecar, policy, key, progress=cb)[0]
-        ds.attach_features(sidecars)
+            sidecars[name] = ensure_features(ld.sidecar, policy, key, progress=report(f"{name} features"))[0]
+            if ds.cfg.relight:
+                for style in ds.cfg.relight_styles:
+                    relit.setdefault(style, {})[name] = ensure_features(
+                        ld.sidecar, policy, key, progress=report(f"{name} features, {style}"), style=style,
+                        relighting=relighting)[0]
+        corrective = (ensure_corrective_features(ds, policy, key, progress=report("corrective features"))[0]
+                      if ds.n_corrective else None)
+        ds.attach_features(sidecars, relit or None, corrective)
 
 
 def resolve_device(name: str) -> torch.device:

@@ -175,9 +175,15 @@ class _Rows:
         return pred, samples
 
 
-def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None) -> Iterable[dict]:
+#: bump when the re-rendering or the choice of recovery samples changes: cached recovery sets are then remade
+RECOVERY_VERSION = 1
+
+
+def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None,
+                   arrays_out: list | None = None) -> Iterable[dict]:
     """The dataset's regular samples with a lateral perturbation of +alpha / -alpha (alternating), items
-    as :meth:`PolicyDataset.corrective_item` gives; windows the expansion skips are left out."""
+    as :meth:`PolicyDataset.corrective_item` gives; windows the expansion skips are left out.
+    ``arrays_out``: a list that receives each (expansion index row, sample arrays) made."""
     from mimic_core.expansion.dataset import ExpandConfig, expand_window
     from mimic_core.expansion.synth import SynthConfig, WindowSynth
     from mimic_core.io import open_log
@@ -198,10 +204,58 @@ def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = No
                     for idx, arrays in made:
                         if idx["status"] != "ok":
                             continue
+                        if arrays_out is not None:
+                            arrays_out.append((idx, arrays))
                         meta = {"sample_id": idx["id"], "log": name, "t_ns": int(row["t_ns"]),
                                 "frame": int(row["frame"]), "split": row["split"], "subset": "recovery",
                                 "behavior": row["behavior"]}
                         yield ds.corrective_item(arrays, meta, float(row["weight"] or 0.0), where=idx["id"])
+
+
+def ensure_recovery_set(ds, alpha: float, root: Path,
+                        progress: Callable[[int], None] | None = None) -> tuple[Path, bool]:
+    """:func:`recovery_items`' samples written once, as a ``mimic expand`` folder (raw views, so the items
+    read back are the ones made), under ``root/recovery-<digest>``: (the folder, made now).
+
+    The digest covers the catalog, the split, alpha, the model's T_h and S and :data:`RECOVERY_VERSION`,
+    so every policy scored on the same data reads the same recovery samples and none re-renders them.
+    """
+    import hashlib
+    import json
+    import shutil
+
+    from mimic_core.expansion.dataset import write_index, write_sample
+    from mimic_core.io.atomic import atomic_write_text
+
+    c = ds.cfg
+    key = {"version": RECOVERY_VERSION, "catalog": ds.catalog_hash, "split": ds.split, "alpha": float(alpha),
+           "history": c.history, "image_size": c.image_size, "future": c.future,
+           "samples": hashlib.sha256("\n".join(m["sample_id"] for m in ds.meta).encode()).hexdigest()[:16]}
+    folder = Path(root) / f"recovery-{hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]}"
+    done = folder / "recovery.json"
+    try:
+        if json.loads(done.read_text()) == key and (folder / "index.parquet").is_file():
+            return folder, False
+    except (OSError, ValueError):
+        pass
+    tmp = folder.with_name(f".tmp-{folder.name}-{os.getpid()}")  # built aside, then moved in whole
+    shutil.rmtree(tmp, ignore_errors=True)
+    rows, made = [], []
+    try:
+        for _ in recovery_items(ds, alpha, progress, arrays_out=made):
+            for idx, arrays in made:
+                rel = Path("samples") / Path(idx["log"]).stem / f"{idx['id']}.npz"
+                write_sample(tmp / rel, arrays, None)
+                rows.append({**idx, "path": str(rel)})
+            made.clear()
+        tmp.mkdir(parents=True, exist_ok=True)
+        write_index(tmp, rows)
+        atomic_write_text(tmp / "recovery.json", json.dumps(key, sort_keys=True) + "\n")
+        shutil.rmtree(folder, ignore_errors=True)
+        os.replace(tmp, folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder, True
 
 
 def _batches(items: Iterable[dict], batch_size: int):
@@ -230,10 +284,14 @@ class PredictResult:
 def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os.PathLike, *, split: str = "test",
             recovery: bool = False, alpha: float = 0.5, logs: Iterable[str | os.PathLike] | None = None,
             cache_dir: str | os.PathLike | None = None, batch_size: int = 32, device: str = "cpu",
+            cached_features: bool = True,
             progress: Callable[[str, int, int], None] | None = None) -> PredictResult:
     """Write PREDICTIONS (``out``) and SAMPLES (beside it) for one split; see the module docstring.
 
-    progress(stage, done, total) with stage ``regular`` or ``recovery``.
+    The recovery samples are made once and kept in the cache folder (:func:`ensure_recovery_set`);
+    with a frozen backbone and ``cached_features`` the model reads its cached outputs
+    (:mod:`.feature_cache`), which gives the same predictions. progress(stage, done, total) with
+    stage ``regular`` or ``recovery``.
     """
     from mimic_core.eval.contract import write_predictions, write_samples
     from mimic_core.model import load_checkpoint
@@ -247,8 +305,22 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     ckpt = resolve_checkpoint(source)
     policy, _anchors, _extra = load_checkpoint(ckpt, map_location=device)
     cfg = policy.config
-    ds = PolicyDataset(catalog, split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
-                       logs=logs, cache_dir=cache_dir)
+    data_cfg = DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps)
+    ds = PolicyDataset(catalog, split, data_cfg, logs=logs, cache_dir=cache_dir)
+    if recovery:  # the recovery samples, made once per data and model shape, become the dataset's corrective rows
+        seen = [0]
+
+        def tick(n):
+            seen[0] += n
+            if progress is not None:
+                progress("recovery", seen[0], ds.n_regular)
+
+        folder, _ = ensure_recovery_set(ds, alpha, ds.cache_dir, tick)
+        ds = PolicyDataset(catalog, split, data_cfg, logs=logs, cache_dir=cache_dir, expansions=folder)
+    if cached_features and getattr(cfg, "freeze_backbone", False):
+        from mimic_core.train.loop import attach_backbone_features
+
+        attach_backbone_features(policy, [ds])
     rows = _Rows(cfg.head_steps)
     dev = torch.device(device)
     done = 0
@@ -258,18 +330,9 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
             done += len(meta)
             if progress is not None:
                 progress("regular", done, ds.n_regular)
-        n_rec = 0
-        if recovery:
-            seen = [0]
-
-            def tick(n):
-                seen[0] += n
-                if progress is not None:
-                    progress("recovery", seen[0], ds.n_regular)
-
-            for batch, meta in _batches(recovery_items(ds, alpha, tick), batch_size):
-                rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
-                n_rec += len(meta)
+        n_rec = ds.n_corrective
+        for batch, meta in _batches((ds[ds.n_regular + j] for j in range(n_rec)), batch_size):
+            rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
     pred, samples = rows.frames()
     meta = {"config_hash": cfg.config_hash(), "catalog_hash": catalog_hash(catalog), "checkpoint": str(ckpt),
             "split": split, "split_scheme": ds.split_info.scheme}
@@ -281,4 +344,5 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
 
 
-__all__ = ["PREDICTION_COLUMNS", "SAMPLE_COLUMNS", "PredictResult", "predict", "recovery_items", "resolve_checkpoint"]
+__all__ = ["PREDICTION_COLUMNS", "RECOVERY_VERSION", "SAMPLE_COLUMNS", "PredictResult", "ensure_recovery_set", "predict",
+           "recovery_items", "resolve_checkpoint"]

@@ -67,5 +67,57 @@ def test_dataset_serves_features_for_the_model(sim_catalog, frozen_policy):
         oi, of = frozen_policy(bi), frozen_policy(bf)
     torch.testing.assert_close(of.last.trajs["L"], oi.last.trajs["L"], atol=1e-5, rtol=1e-5)
     lit = PolicyDataset(sim_catalog, "val", DataConfig.for_model(4, 64, relight=True))
-    with pytest.raises(DataError, match="unchanging images"):
+    with pytest.raises(DataError, match="every style"):
         lit.attach_features({})
+
+
+def _outputs(policy, items):
+    batch, _ = collate(items)
+    policy.eval()
+    with torch.no_grad():
+        return policy(batch).last.trajs["L"]
+
+
+def test_relit_features_equal_the_backbone_on_the_relit_frames(sim_catalog, frozen_policy):
+    """Each style's relit frames have their own features; an item's draw takes its style's rows, so the
+    model's outputs equal those on the relit images for the same augmentation seed."""
+    from mimic_core.train.loop import attach_backbone_features
+
+    cfg = DataConfig.for_model(4, 64, relight=True, relight_p=1.0, relight_styles=("night", "dusk"))
+    images = PolicyDataset(sim_catalog, "val", cfg)
+    feats = PolicyDataset(sim_catalog, "val", cfg)
+    attach_backbone_features(frozen_policy, [feats])
+    by_style = {}
+    for seed in range(100):  # augmentation seeds that draw each style twice
+        by_style.setdefault(feats._draw_style(seed), []).append(seed)
+    seeds = by_style["night"][:2] + by_style["dusk"][:2]
+    keys = [(i, seed) for i, seed in enumerate(seeds)]
+    torch.testing.assert_close(_outputs(frozen_policy, [feats[k] for k in keys]),
+                               _outputs(frozen_policy, [images[k] for k in keys]), atol=1e-5, rtol=1e-5)
+    # the relit features differ from the recorded frames' (the draw is not ignored)
+    plain = _outputs(frozen_policy, [feats[i] for i, _ in keys])
+    assert not torch.allclose(plain, _outputs(frozen_policy, [feats[k] for k in keys]), atol=1e-3)
+    side = feats._relit_features["night"][0]
+    assert "night" in side.name and open_features(side).glob.shape[0] == open_features(feats._features[0]).glob.shape[0]
+
+
+def test_corrective_features_equal_the_backbone_on_the_views(sim_catalog, sim_expansions, frozen_policy):
+    from mimic_core.train.feature_cache import ensure_corrective_features
+    from mimic_core.train.loop import attach_backbone_features
+
+    cfg = DataConfig.for_model(4, 64, corrective_ratio=0.5)
+    images = PolicyDataset(sim_catalog, "train", cfg, expansions=sim_expansions)
+    feats = PolicyDataset(sim_catalog, "train", cfg, expansions=sim_expansions)
+    assert feats.n_corrective > 0
+    with pytest.raises(DataError, match="corrective samples' features"):
+        feats.attach_features({name: None for name in feats.logs})
+    attach_backbone_features(frozen_policy, [feats])
+    idx = [feats.n_regular + j for j in range(min(3, feats.n_corrective))] + [0]
+    got, want = [feats[i] for i in idx], [images[i] for i in idx]
+    assert "images" not in got[0] and got[0]["backbone_global"].shape[0] == 4
+    for g, w in zip(got, want):  # everything but the images is the same item
+        for k in ("ego", "frame_dt", "future", "goal", "valid"):
+            np.testing.assert_array_equal(g[k], w[k])
+    torch.testing.assert_close(_outputs(frozen_policy, got), _outputs(frozen_policy, want), atol=1e-5, rtol=1e-5)
+    side, built = ensure_corrective_features(feats, frozen_policy)
+    assert not built and side.parent == feats.cache_dir

@@ -109,3 +109,56 @@ def test_bad_inputs(sim_catalog, run_dir, tmp_path):
         predict(tmp_path / "nope", sim_catalog, tmp_path / "P.parquet")
     with pytest.raises(TrainError, match="cannot be named SAMPLES.parquet"):
         predict(run_dir, sim_catalog, tmp_path / "SAMPLES.parquet", split="val")
+
+
+@pytest.fixture(scope="module")
+def frozen_run(sim_catalog, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pred_frozen") / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        train(TrainConfig(catalog=str(sim_catalog), out=str(out), preset="tiny", model={"freeze_backbone": True},
+                          max_steps=2, batch_size=4, eval_interval=2, eval_samples=4, ckpt_interval=2, workers=0,
+                          threads=1))
+    return out
+
+
+def _sorted(path):
+    return pl.read_parquet(path).sort("sample_id", "head", "mode")
+
+
+def test_recovery_set_is_made_once_and_gives_the_fresh_samples(sim_catalog, frozen_run, tmp_path):
+    """The recovery samples are rendered once per data and model shape; read back they are the items
+    rendered afresh, and a second predict (another policy of that shape) reuses them."""
+    from mimic_core.train.predict import ensure_recovery_set, recovery_items
+
+    from mimic_core.train.predict import resolve_checkpoint
+
+    policy, _, _ = load_checkpoint(resolve_checkpoint(frozen_run))
+    cfg = DataConfig.for_model(policy.config.history, policy.config.image_size)
+    ds = PolicyDataset(sim_catalog, "test", cfg)
+    folder, made = ensure_recovery_set(ds, 0.3, tmp_path / "cache")
+    assert made and (folder / "index.parquet").is_file()
+    assert ensure_recovery_set(ds, 0.3, tmp_path / "cache") == (folder, False)
+    assert ensure_recovery_set(ds, 0.4, tmp_path / "cache")[0] != folder  # another alpha, another set
+    fresh = {it["meta"]["sample_id"]: it for it in recovery_items(ds, 0.3)}
+    back = PolicyDataset(sim_catalog, "test", cfg, expansions=folder)
+    assert back.n_corrective == len(fresh) > 0
+    for j in range(back.n_corrective):
+        it = back[back.n_regular + j]
+        want = fresh[it["meta"]["sample_id"]]
+        for k in ("images", "ego", "frame_dt", "goal", "future", "valid"):
+            np.testing.assert_array_equal(it[k], want[k])
+        assert it["meta"] == want["meta"]
+
+
+def test_cached_features_give_the_same_predictions(sim_catalog, frozen_run, tmp_path):
+    fast = predict(frozen_run, sim_catalog, tmp_path / "a" / "P.parquet", split="test", recovery=True, alpha=0.3)
+    slow = predict(frozen_run, sim_catalog, tmp_path / "b" / "P.parquet", split="test", recovery=True, alpha=0.3,
+                   cached_features=False)
+    assert fast.n_recovery == slow.n_recovery > 0
+    a, b = _sorted(fast.predictions), _sorted(slow.predictions)
+    assert a.select("sample_id", "head", "mode").equals(b.select("sample_id", "head", "mode"))
+    flat = [np.concatenate([np.asarray(t) for t in df["traj"].to_list()]) for df in (a, b)]
+    np.testing.assert_allclose(flat[0], flat[1], atol=1e-5)
+    np.testing.assert_allclose(a["score"].to_numpy(), b["score"].to_numpy(), atol=1e-5)
+    assert pl.read_parquet(fast.samples).sort("sample_id").equals(pl.read_parquet(slow.samples).sort("sample_id"))
