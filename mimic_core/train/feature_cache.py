@@ -88,6 +88,7 @@ def open_features(sidecar: Path) -> FeatureCache:
 
 def _fresh(side: Path, meta: dict) -> bool:
     """Whether ``side`` holds features made from what ``meta`` describes (and its arrays open)."""
+    meta = json.loads(json.dumps(meta))  # as the sidecar stores it (tuples become lists)
     try:
         d = json.loads(side.read_text())
         if d.get("version") == FEATURE_VERSION and all(d.get(k) == v for k, v in meta.items()):

@@ -98,6 +98,8 @@ def test_relit_features_equal_the_backbone_on_the_relit_frames(sim_catalog, froz
     plain = _outputs(frozen_policy, [feats[i] for i, _ in keys])
     assert not torch.allclose(plain, _outputs(frozen_policy, [feats[k] for k in keys]), atol=1e-3)
     side = feats._relit_features["night"][0]
+    log = feats.logs[feats._log_names[0]]
+    assert ensure_features(log.sidecar, frozen_policy, style="night") == (side, False)  # reused, not rebuilt
     assert "night" in side.name and open_features(side).glob.shape[0] == open_features(feats._features[0]).glob.shape[0]
 
 
