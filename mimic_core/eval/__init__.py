@@ -12,17 +12,29 @@
   :func:`find_anchors`)
 """
 
-from mimic_core.eval.baselines import (
-    BASELINES, baseline_predictions, baseline_trajectories, constant_velocity, goal_line, write_baseline,
-)
-from mimic_core.eval.contract import (
-    HEAD_STEPS, HEADS, PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA, ContractError, HeadModes,
-    Predictions, Samples, check_predictions, check_samples, prediction_rows, read_eval_inputs, read_metadata,
-    read_predictions, read_samples, write_predictions, write_samples,
-)
-from mimic_core.eval.anchors_file import AnchorsFileError, find_anchors, read_anchors
-from mimic_core.eval.metrics import METRICS, evaluate, per_sample_table, sample_errors, summarize
-from mimic_core.eval.per_sample import read_per_sample, worst_samples
+import importlib
+
+# Names -> their module, imported on first use: the viewers' colours need mode_rank alone, and importing
+# every module here (polars, the contract's schemas) would cost each `mimic` command a tenth of a second.
+_EXPORTS = {
+    **dict.fromkeys(("BASELINES", "baseline_predictions", "baseline_trajectories", "constant_velocity", "goal_line",
+                     "write_baseline"), "baselines"),
+    **dict.fromkeys(("HEAD_STEPS", "HEADS", "PREDICTIONS_SCHEMA", "SAMPLES_OPTIONAL_SCHEMA", "SAMPLES_SCHEMA",
+                     "ContractError", "HeadModes", "Predictions", "Samples", "check_predictions", "check_samples",
+                     "prediction_rows", "read_eval_inputs", "read_metadata", "read_predictions", "read_samples",
+                     "write_predictions", "write_samples"), "contract"),
+    **dict.fromkeys(("AnchorsFileError", "find_anchors", "read_anchors"), "anchors_file"),
+    **dict.fromkeys(("METRICS", "evaluate", "per_sample_table", "sample_errors", "summarize"), "metrics"),
+    **dict.fromkeys(("read_per_sample", "worst_samples"), "per_sample"),
+}
+
+
+def __getattr__(name: str):
+    mod = _EXPORTS.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+
 
 __all__ = [
     "BASELINES", "HEAD_STEPS", "HEADS", "METRICS", "PREDICTIONS_SCHEMA", "SAMPLES_OPTIONAL_SCHEMA", "SAMPLES_SCHEMA",

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-import cv2
 import numpy as np
 
 from mimic_core.errors import FrameIndexError, Issue
@@ -150,6 +149,8 @@ class FrameIndex:
     def _to_rgb(self, payload, k: int) -> np.ndarray:
         kind, *rest = payload
         if kind == "compressed":
+            import cv2  # here, not at the top: reading a log without decoding frames does not need OpenCV
+
             buf = np.frombuffer(rest[1], np.uint8)
             img = cv2.imdecode(buf, cv2.IMREAD_COLOR_RGB)
             if img is None:
@@ -215,6 +216,8 @@ class FrameIndex:
             return None
         kind, *rest = adapters.image_payload(ch.schema_name, msg)
         if kind == "compressed":
+            import cv2
+
             return cv2.imdecode(np.frombuffer(rest[1], np.uint8), cv2.IMREAD_UNCHANGED)
         w, h, enc, step, data = rest[0]
         arr = adapters.raw_to_array(w, h, enc, step, data)

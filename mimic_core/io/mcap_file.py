@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import mmap
 import os
-import zlib
 from collections import OrderedDict
 from pathlib import Path
 
@@ -58,6 +57,7 @@ from mimic_core.io.mcap_records import (
     RawMessage,
     SchemaRecord,
     decompress,
+    crc32,
     fmt_span,
     message_at,
     read_channel,
@@ -264,7 +264,7 @@ class McapFile:
         except Exception as e:  # zstd/lz4 raise their own types on corrupt input
             ch.bad = f"does not decompress ({type(e).__name__}: {e})"
         if not ch.bad and not ch.verified:
-            if ch.uncompressed_crc and zlib.crc32(data) != ch.uncompressed_crc:
+            if ch.uncompressed_crc and crc32(data) != ch.uncompressed_crc:
                 ch.bad = "fails its CRC"
             else:
                 ch.verified = True
@@ -402,8 +402,18 @@ class McapFile:
         offsets = np.concatenate([p[2] for p in parts])
         owners = np.concatenate([np.full(len(p[0]), p[3]) for p in parts])
         order = np.argsort(t, kind="stable")
-        for j in order:
-            m = self.read_at(int(chunks[j]), int(offsets[j]), channel_id=int(owners[j]),
-                             log_time=int(t[j]), view=view)
+        # Python ints, and each chunk's records fetched once for the run of messages in it: the per-message
+        # work is one record parse. Anything unexpected (a bad chunk, a record that is not the indexed
+        # channel's message) goes through read_at, which recovers and reports.
+        cur, data = None, None
+        for c, off, cid, lt in zip(chunks[order].tolist(), offsets[order].tolist(), owners[order].tolist(),
+                                   t[order].tolist()):
+            if c != cur:
+                cur, data = c, (self.chunk_data(c) if c >= 0 else None)
+            m = message_at(data, off, len(data), view) if data is not None else None
+            if m is None or m.channel_id != cid:
+                if c >= 0 and data is None and self.chunks[c].bad:
+                    continue  # a bad chunk: reported once when it was read, its messages are gone
+                m = self.read_at(c, off, channel_id=cid, log_time=lt, view=view)
             if m is not None:
                 yield m

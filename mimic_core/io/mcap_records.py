@@ -13,6 +13,11 @@ import struct
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
+try:  # ISA-L's CRC-32: the same checksum as zlib's, computed about 15 times as fast (carry-less multiply)
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - isal is a dependency; zlib gives the same values, slower
+    from zlib import crc32  # noqa: F401 - used by the file and summary readers
+
 MAGIC = b"\x89MCAP0\r\n"
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06

@@ -10,7 +10,6 @@ the caller then recovers by the linear scan (:mod:`~mimic_core.io.mcap_recovery`
 
 from __future__ import annotations
 
-import zlib
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,6 +35,7 @@ from mimic_core.io.mcap_records import (
     BadRecord,
     ChunkInfo,
     Cursor,
+    crc32,
     read_attachment,
     read_chunk_head,
     read_chunk_index,
@@ -68,7 +68,7 @@ def read_summary(f: McapFile) -> bool:
                                             f"({f.size} bytes); rebuilt the index by scanning the file"))
         return False
     if summary_crc:
-        crc = zlib.crc32(f.buf[summary_start : foot_pos + 9 + 16])
+        crc = crc32(f.buf[summary_start : foot_pos + 9 + 16])
         if crc != summary_crc:
             f.report_issue(Issue("bad_summary", f"{f.path}: summary section fails its CRC; "
                                                 "rebuilt the index by scanning the file"))
