@@ -74,6 +74,10 @@ def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
     """Zero or more pose rows (see POSE_FIELDS) from one pose-like message."""
     nan = math.nan
     if schema_name == "foxglove.Odometry":
+        if hasattr(msg, "DESCRIPTOR"):  # protobuf: every field is an attribute (unset ones read 0), no _get needed
+            p, q, lin = msg.pose.position, msg.pose.orientation, msg.linear_velocity
+            return [(float(p.x), float(p.y), float(p.z), float(q.w), float(q.x), float(q.y), float(q.z),
+                     float(lin.x), float(lin.y), float(msg.angular_velocity.z))]
         p = _get(msg, "pose")
         lin, ang = _get(msg, "linear_velocity"), _get(msg, "angular_velocity")
         vx, vy, _ = _xyz(lin)
