@@ -36,21 +36,25 @@ def length_fields(buf: memoryview, wanted: tuple[int, ...]) -> dict[int, memoryv
     pos, end = 0, len(buf)
     try:
         while pos < end:
-            key, pos = _varint(buf, pos, end)
+            key = buf[pos]  # a one-byte key (field numbers below 16) without the varint call
+            if key < 0x80:
+                pos += 1
+            else:
+                key, pos = _varint(buf, pos, end)
             number, kind = key >> 3, key & 7
-            if kind == _VARINT:
-                _, pos = _varint(buf, pos, end)
-            elif kind == _I64:
-                pos += 8
-            elif kind == _I32:
-                pos += 4
-            elif kind == _LEN:
+            if kind == _LEN:
                 n, pos = _varint(buf, pos, end)
                 if pos + n > end:
                     return None
                 if number in wanted:
                     out[number] = buf[pos:pos + n]
                 pos += n
+            elif kind == _VARINT:
+                _, pos = _varint(buf, pos, end)
+            elif kind == _I64:
+                pos += 8
+            elif kind == _I32:
+                pos += 4
             else:  # groups (deprecated) or damage
                 return None
             if number == 0 or pos > end:
