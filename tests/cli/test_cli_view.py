@@ -84,3 +84,18 @@ def test_the_policy_layers_with_predictions(capsys, tmp_path, cli_log):
     assert "heads" not in res["rows"] and "heads" not in res["skipped"]
     entities = {ch.entity_path for ch in RrdReader(str(rrd)).stream().collect().stream()}
     assert {"/world/modes", "/camera/image/modes", "/series/errors/minADE_1s", "/world/anchors/S"} <= entities
+
+
+def test_recording_the_camera_pose_and_gps_loads_no_tables_or_image_decoders(tmp_path, cli_log):
+    # The command's start-up is most of its time on a short log: it loads what these layers use, not polars
+    # (catalogs, policy files) or OpenCV (decoding frames), which other layers and commands import when needed.
+    import subprocess
+    import sys
+
+    code = ("import sys; from mimic_viz.cli import main; "
+            f"rc = main(['view', {str(cli_log)!r}, '--save', {str(tmp_path / 'x.rrd')!r}, '--layers', 'image,pose,gps']); "
+            "print(rc, sorted({'polars', 'cv2', 'torch', 'scipy', 'matplotlib'} & set(sys.modules)))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[-2] == "0 []", r.stdout + r.stderr
+    assert (tmp_path / "x.rrd").stat().st_size > 0
