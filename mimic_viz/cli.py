@@ -8,6 +8,7 @@ recovers from is a warning on stderr and the command exits 0.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 
@@ -38,11 +39,20 @@ for _name in COMMANDS:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit code."""
+    """Entry point of the console script; returns the exit code.
+
+    ``argv`` None: the process's own command line, and the process ends with the command.
+    """
     from mimic_viz.commands._common import run_app
     from mimic_viz.commands._ray import fill_optional_ray_address
 
-    return run_app(app, fill_optional_ray_address(sys.argv[1:] if argv is None else list(argv)))
+    rc = run_app(app, fill_optional_ray_address(sys.argv[1:] if argv is None else list(argv)))
+    if argv is None:
+        # The interpreter's exit would walk every object left (Rerun's SDK alone holds hundreds of thousands) in
+        # its garbage collections, a tenth of a second. Frozen, they are not walked: the command has closed its
+        # outputs, and what is left is freed with the process.
+        gc.freeze()
+    return rc
 
 
 if __name__ == "__main__":  # pragma: no cover
