@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from datetime import datetime, timezone
+from typing import NamedTuple
 
 try:  # ISA-L's CRC-32: the same checksum as zlib's, computed about 15 times as fast (carry-less multiply)
     from isal.isal_zlib import crc32
@@ -127,8 +128,10 @@ class ChunkInfo:
     bad: str | None = None  # why the chunk is unreadable, once known
 
 
-@dataclass(frozen=True)
-class RawMessage:
+class RawMessage(NamedTuple):
+    """One message record: a named tuple, made several times as fast as a frozen dataclass (a pass over a
+    log makes one per message)."""
+
     channel_id: int
     sequence: int
     log_time: int
