@@ -21,6 +21,7 @@ Usage: python benchmarks/bench_view.py [--minutes 10] [--sim-seconds 30] [--repe
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -59,12 +60,17 @@ def _sim_log(seconds: float) -> Path:
     return path
 
 
-def _run(cmd: list[str]) -> float:
+def _run(cmd: list[str], cpu: list | None = None) -> float:
+    """Wall seconds of ``cmd``; its CPU seconds (user + system, every thread) appended to ``cpu`` if given."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = timer()
     r = subprocess.run(cmd, capture_output=True, text=True)
     dt = timer() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{r.stderr[-2000:]}")
+    if cpu is not None:
+        cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
     return dt
 
 
@@ -80,16 +86,21 @@ def main() -> None:
     mimic = [sys.executable, "-m", "mimic_viz.cli"]
     with tempfile.TemporaryDirectory(dir=BENCH) as tmp:
         out = Path(tmp)
-        ours, ref = [], []
+        ours, ref, ours_cpu, ref_cpu = [], [], [], []
         for _ in range(args.repeat):  # alternated, so machine noise hits both alike
-            ref.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")]))
-            ours.append(_run([*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"]))
+            ref.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")], ref_cpu))
+            ours.append(_run([*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"],
+                             ours_cpu))
         o, r = min(ours), min(ref)
+        # CPU seconds beside the wall time: on a shared machine they vary less, and say how much of the wall
+        # time ran on a second core (both commands write the .rrd on a thread of their own)
         figure("view.image_pose_gps.seconds", o, "s", what="mimic view --save --layers image,pose,gps (subprocess)",
-               rrd_mb=round((out / "ours.rrd").stat().st_size / 1e6, 1), log_minutes=args.minutes)
+               rrd_mb=round((out / "ours.rrd").stat().st_size / 1e6, 1), log_minutes=args.minutes,
+               cpu_s=round(min(ours_cpu), 3))
         figure("view.image_pose_gps.seconds.reference", r, "s", what="rerun mcap convert LOG -o OUT.rrd",
-               rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1))
-        figure("view.image_pose_gps.ratio", o / r, "x", what="ours / rerun mcap convert, whole commands (goal <= 1.5)")
+               rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1), cpu_s=round(min(ref_cpu), 3))
+        figure("view.image_pose_gps.ratio", o / r, "x", what="ours / rerun mcap convert, whole commands (goal <= 1.5)",
+               cpu_ratio=round(min(ours_cpu) / min(ref_cpu), 3))
 
         minutes = args.sim_seconds / 60.0
         log_bytes = sim.stat().st_size
