@@ -227,7 +227,8 @@ class WindowSynth:
         T = ego_offset_transform(self.mount, lat, lon, dyaw)
         sec = self.secondary(k) if self.cfg.fuse else None
         return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
-                            source=self.source(k), source_camera=self.target_camera)
+                            source=self.source(k), source_camera=self.target_camera,
+                            grid=(int(self.camera.height), int(self.camera.width)))
 
     def original(self, k: int) -> View:
         """Frame ``k`` resized to the output size, as a view with no holes."""

@@ -50,6 +50,15 @@ _HALF_PI = np.float32(math.pi / 2)
 _PI = np.float32(math.pi)
 _W_EPS = np.float32(1e-4)
 _CRACK = np.float32(0.85)
+#: positions of projected points beside the view are clamped to +-this many pixels
+_OUT = np.float32(1e5)
+#: neighbouring source pixels whose ranges differ by more than this ratio are a depth edge: no mesh
+#: triangle spans them (:func:`_mesh_fill`)
+MESH_RATIO = 1.15
+#: a mesh triangle spanning more target pixels than this (either way) is left out (a fold or a wrap)
+MESH_MAX_PX = 32
+#: mesh blocks spanning fewer target pixels than this both ways are left to the splat's footprints
+MESH_MIN_PX = 1.5
 #: camera models of ``_project``
 KANNALA_BRANDT, PINHOLE = 0, 1
 
@@ -92,17 +101,20 @@ def _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt):  # pragma: no cover - numba
     # fu, fv >= -0.5: truncating them + 1 floors them
     i0 = np.int32(fu + _F1) - 1
     j0 = np.int32(fv + _F1) - 1
-    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else -1
-    pt[4 * i] = fu - np.float32(i0)
-    pt[4 * i + 1] = fv - np.float32(j0)
+    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else (-2 if ok else -1)
+    # beside the view: the position itself (clamped), for mesh blocks that reach into the view
+    pt[4 * i] = fu - np.float32(i0) if seen else min(max(u - _HALF, -_OUT), _OUT)
+    pt[4 * i + 1] = fv - np.float32(j0) if seen else min(max(v - _HALF, -_OUT), _OUT)
     pt[4 * i + 2] = math.sqrt(x * x + y * y + z * z)
     pt[4 * i + 3] = z * nf
 
 
 @njit(parallel=PARALLEL, fastmath=True, cache=True)
 def _project(pts, far, R, t, model, cam, d, W, H, q0, pt):  # pragma: no cover - numba
-    """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid (-1: not seen) and
-    pt = (bilinear fractions a, b, range, camera z (0 for far points)) in the target camera.
+    """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid and pt = (bilinear
+    fractions a, b, range, camera z (0 for far points)) in the target camera. Points the model
+    projects beside the image get q0 = -2 and their position (u - 0.5, v - 0.5, clamped) in place of
+    the fractions; points it cannot project (behind the camera) q0 = -1.
 
     One loop per model, straight-line float32 code with selects instead of branches: LLVM
     vectorises it (8-16 points per instruction; the scalar loop was 7x slower).
@@ -249,6 +261,125 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
                 b_ = bad_row[u]
                 kn_row[u] = kn_row[u] and not b_
                 r_row[u] = BIG if b_ else r_row[u]
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _tri(xa, ya, xb, yb, xc, yc, pa, pb, pc, pt, colors, W, H, known, out_rgb, out_z, out_r, win, max_px, near,
+         meshed):  # pragma: no cover - numba
+    """Rasterise the triangle of source grid points pa, pb, pc (target positions (x, y), pixel x centred
+    at x) into the target, z-tested on range: into holes, and over splatted pixels farther than
+    ``1 / near`` times its range. Range, camera z and colour are interpolated barycentrically; ``win``
+    takes the corner of the largest weight (its label).
+    """
+    lx, hx = min(xa, xb, xc), max(xa, xb, xc)
+    ly, hy = min(ya, yb, yc), max(ya, yb, yc)
+    if hx - lx > max_px or hy - ly > max_px:
+        return
+    x0 = max(np.int32(math.ceil(lx)), 0)  # positions are within +-_OUT: no int overflow
+    x1 = min(np.int32(math.floor(hx)), W - 1)
+    y0 = max(np.int32(math.ceil(ly)), 0)
+    y1 = min(np.int32(math.floor(hy)), H - 1)
+    if x1 < x0 or y1 < y0:
+        return
+    area = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+    if abs(area) < np.float32(1e-6):
+        return
+    inv = _F1 / area
+    eps = np.float32(-1e-4)
+    for y in range(y0, y1 + 1):
+        fy = np.float32(y)
+        for x in range(x0, x1 + 1):
+            p = y * W + x
+            fx = np.float32(x)
+            wb = ((fx - xa) * (yc - ya) - (xc - xa) * (fy - ya)) * inv
+            wc = ((xb - xa) * (fy - ya) - (fx - xa) * (yb - ya)) * inv
+            wa = _F1 - wb - wc
+            if wa < eps or wb < eps or wc < eps:
+                continue
+            r = wa * pt[4 * pa + 2] + wb * pt[4 * pb + 2] + wc * pt[4 * pc + 2]
+            # a splatted pixel is kept unless the surface is clearly nearer (background between points)
+            if r >= (out_r[p] * near if known[p] and not meshed[p] else out_r[p]):
+                continue
+            meshed[p] = True
+            out_r[p] = r
+            out_z[p] = wa * pt[4 * pa + 3] + wb * pt[4 * pb + 3] + wc * pt[4 * pc + 3]
+            for ch in range(3):
+                out_rgb[3 * p + ch] = (wa * np.float32(colors[3 * pa + ch]) + wb * np.float32(colors[3 * pb + ch])
+                                       + wc * np.float32(colors[3 * pc + ch]))
+            win[p] = pa if (wa >= wb and wa >= wc) else (pb if wb >= wc else pc)
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _grid_row(q0, pt, far, j, Ws, Wp, xs, ys, ok):  # pragma: no cover - numba
+    """Target positions (pixel x centred at x) of source grid row j's points, and whether each is usable."""
+    for i in range(Ws):
+        p = j * Ws + i
+        q = q0[p]
+        inside = q >= 0
+        qq = q if inside else 0
+        jj = qq // Wp
+        # beside the view (q0 = -2) pt holds the position itself
+        xs[i] = np.float32(qq - jj * Wp - 1) + pt[4 * p] if inside else pt[4 * p]
+        ys[i] = np.float32(jj - 1) + pt[4 * p + 1] if inside else pt[4 * p + 1]
+        ok[i] = q != -1 and not far[p]
+
+
+@njit(fastmath=True, cache=True)
+def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, out_rgb, out_z, out_r, win,
+               meshed):  # pragma: no cover - numba
+    """Fill the splat's gaps with the source grid's surface: every 2 x 2 block of neighbouring source
+    pixels on one surface (all projected, none far, ranges within ``ratio`` of each other) is two triangles
+    rasterised into the target (:func:`_tri`). Where the new view magnifies a surface (a near object,
+    a move toward it), one point per source pixel leaves gaps between the points that background
+    would otherwise show through, or hole filling smear. A block across a depth edge is left out, so
+    disocclusions stay holes. Blocks spanning less than ``MESH_MIN_PX`` target pixels either way are
+    skipped: the splat's two-pixel footprints already cover them (most blocks, most of the time).
+
+    q0, pt: ``_project`` of the grid's Ws x Hs points (row-major); far (N,); colors (3 N,) uint8;
+    known (H W,) as the splat left it; out_rgb (3 H W,), out_z, out_r (H W,) and win (H W,) are
+    written where a triangle lands, which ``meshed`` (H W,) bool marks; those pixels become known.
+    Returns the number of meshed pixels.
+    """
+    Wp = W + 2
+    meshed[:] = False
+    xa = np.empty(Ws, np.float32)
+    ya = np.empty(Ws, np.float32)
+    oka = np.empty(Ws, np.bool_)
+    xb = np.empty(Ws, np.float32)
+    yb = np.empty(Ws, np.float32)
+    okb = np.empty(Ws, np.bool_)
+    _grid_row(q0, pt, far, 0, Ws, Wp, xa, ya, oka)
+    lo = np.float32(MESH_MIN_PX)
+    for j in range(Hs - 1):
+        _grid_row(q0, pt, far, j + 1, Ws, Wp, xb, yb, okb)
+        for i in range(Ws - 1):
+            if not (oka[i] and oka[i + 1] and okb[i] and okb[i + 1]):
+                continue
+            x00, x01, x10, x11 = xa[i], xa[i + 1], xb[i], xb[i + 1]
+            y00, y01, y10, y11 = ya[i], ya[i + 1], yb[i], yb[i + 1]
+            if (max(x00, x01, x10, x11) - min(x00, x01, x10, x11) < lo
+                    and max(y00, y01, y10, y11) - min(y00, y01, y10, y11) < lo):
+                continue
+            p00 = j * Ws + i
+            p01 = p00 + 1
+            p10 = p00 + Ws
+            p11 = p10 + 1
+            r00, r01, r10, r11 = pt[4 * p00 + 2], pt[4 * p01 + 2], pt[4 * p10 + 2], pt[4 * p11 + 2]
+            if max(r00, r01, r10, r11) > ratio * min(r00, r01, r10, r11):
+                continue
+            _tri(x00, y00, x01, y01, x11, y11, p00, p01, p11, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
+                 max_px, near, meshed)
+            _tri(x00, y00, x11, y11, x10, y10, p00, p11, p10, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
+                 max_px, near, meshed)
+        xa, xb = xb, xa
+        ya, yb = yb, ya
+        oka, okb = okb, oka
+    n = 0
+    for p in range(W * H):
+        if meshed[p]:
+            known[p] = True
+            n += 1
+    return n
 
 
 @njit(fastmath=True, cache=True)
@@ -464,8 +595,13 @@ def _relative(T_tgt_src: SE3 | None):
 
 
 def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03, crack: bool = True,
-          sharp: float = 1.0):
+          sharp: float = 1.0, grid: tuple[int, int] | None = None, mesh_ratio: float = MESH_RATIO):
     """Forward-warp ``cloud`` (in the source camera frame) into ``camera`` at ``T_tgt_src``.
+
+    grid: (Hs, Ws) when the cloud is one point per source pixel in row-major order (what
+    :func:`~mimic_core.expansion.cloud.frame_cloud` makes): the pixels the points leave empty
+    are then filled with the grid's surface where it is continuous (:func:`_mesh_fill`, blocks
+    whose ranges differ by at most ``mesh_ratio``), so a magnified surface has no cracks.
 
     Returns (rgb (H, W, 3) float32, z (H, W) float32, range (H, W) float32
     (:data:`BIG` where empty), known (H, W) bool, labels (H, W) uint8 or None:
@@ -484,6 +620,10 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     known = np.empty((H, W), np.bool_)
     _splat(q0, pt.reshape(-1), cloud.colors.reshape(-1), W, H, float(tol), bool(crack), float(sharp),
            zN, zB, wn, acc, bad, rgb.reshape(-1), z.reshape(-1), r.reshape(-1), known.reshape(-1), win)
+    if grid is not None and int(grid[0]) * int(grid[1]) == len(cloud) and int(grid[0]) > 1 and int(grid[1]) > 1:
+        _mesh_fill(q0, pt.reshape(-1), cloud.far, cloud.colors.reshape(-1), int(grid[1]), int(grid[0]), W, H,
+                   np.float32(mesh_ratio), MESH_MAX_PX, np.float32(1.0 / (1.0 + tol)), known.reshape(-1), rgb.reshape(-1), z.reshape(-1),
+                   r.reshape(-1), win, bad)
     labels = None
     if cloud.labels is not None:
         labels = np.where(win >= 0, cloud.labels[np.maximum(win, 0)], 0).astype(np.uint8).reshape(H, W)
@@ -560,7 +700,7 @@ def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05
 def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
                  fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
                  sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | None = None,
-                 source_camera=None) -> View:
+                 source_camera=None, grid: tuple[int, int] | None = None) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
 
     cloud / secondary: source-camera-frame clouds; ``secondary`` (e.g. fused
@@ -569,8 +709,10 @@ def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary:
     source, source_camera: the source frame's image and depth (camera z) as
     that camera sees them; when given, the primary cloud's pixels take their
     colour from it (:func:`resample_source`) instead of the splat's average.
+    grid: (Hs, Ws) of a one-point-per-pixel primary cloud (:func:`splat`): its continuous surfaces
+    also fill the pixels its points leave empty (counted as warped, not as holes).
     """
-    rgb, z, r, known, labels = splat(cloud, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp)
+    rgb, z, r, known, labels = splat(cloud, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp, grid=grid)
     if source is not None:
         resample_source(rgb, r, known, T_tgt_src, camera, source, source_camera or camera)
     if secondary is not None and len(secondary):

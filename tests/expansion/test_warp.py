@@ -196,3 +196,34 @@ def test_already_seen_keeps_only_what_the_frame_cannot_see():
     side = PointCloud(own.points + np.float32([40.0, 0.0, 0.0]), own.colors, own.far)  # mostly out of view
     seen = already_seen(side, dm.depth, cam)
     assert seen.mean() < 0.5 and not seen[own.points[:, 0] > -10].any()
+
+
+def test_mesh_closes_the_gaps_of_a_magnified_surface_and_keeps_disocclusions_open():
+    """Moving 1.2 m toward a wall 2 m away magnifies it 2.5x: one point per source pixel leaves gaps
+    (holes, or background showing through); the grid's mesh closes them with the wall's own colours,
+    while the gap a sideways move opens beside a near box stays a hole."""
+    cam = PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0)
+    H, W = 32, 48
+    img = np.zeros((H, W, 3), np.uint8)
+    img[..., 0] = (np.arange(W) * 5)[None, :]  # a horizontal and a vertical ramp
+    img[..., 1] = (np.arange(H) * 7)[:, None]
+    depth = np.full((H, W), 2.0, np.float32)
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([0.0, 0.0, -1.2]))
+    plain = forward_warp(c, T, cam, fill_radius=0)
+    meshed = forward_warp(c, T, cam, fill_radius=0, grid=(H, W))
+    assert plain.hole.mean() > 0.2 and not meshed.hole.any()
+    # pixel x of the target sees the wall where source pixel 24 + (x + 0.5 - 24) / 2.5 - 0.5 did
+    xs = 24 + (np.arange(W) + 0.5 - 24) * 0.4 - 0.5
+    ys = 16 + (np.arange(H) + 0.5 - 16) * 0.4 - 0.5
+    assert np.abs(meshed.image[..., 0].astype(float) - 5 * xs[None, :]).max() <= 2.5
+    assert np.abs(meshed.image[..., 1].astype(float) - 7 * ys[:, None]).max() <= 2.5
+    assert np.allclose(meshed.depth, 0.8, atol=1e-3)
+    # a near box in front of a far wall: no triangle bridges the depth edge
+    depth2 = np.full((H, W), 8.0, np.float32)
+    depth2[8:24, 16:32] = 1.0
+    c2 = frame_cloud(img, DepthMap.from_depth(depth2, "test"), cam)
+    side = SE3(np.eye(3), np.array([0.2, 0.0, 0.0]))  # the box shifts 6 px right, the wall under 1
+    v = forward_warp(c2, side, cam, fill_radius=0, grid=(H, W))
+    assert v.hole[10:22, 17:21].all()  # uncovered wall: nothing of the source shows it
+    assert not v.hole[10:22, 24:36].any() and np.allclose(v.depth[10:22, 24:36], 1.0, atol=1e-3)
