@@ -383,7 +383,16 @@ def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, ou
 
 
 @njit(fastmath=True, cache=True)
-def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numba
+def _fill(rgb, z, r, known, radius, bg_ratio, far_r, r_bg):  # pragma: no cover - numba
+    """Hole filling, ring by ring, from known 8-neighbours at least ``bg_ratio`` of a reference range.
+
+    Up to ``radius`` rings. The reference is the farthest known range ``r_bg`` (H, W) within
+    ``radius`` pixels along the hole's row: a hole a move opens beside a near object (the uncovered
+    background, on the row of the motion) is filled from its background side only, not half with the
+    occluder's colour from the side next to it. Its pixels next to the occluder wait for the
+    background to arrive; in the last ring those still waiting take their farthest neighbours. Far
+    points (sky, beyond the depth's reach) are the farthest of all.
+    """
     H, W = known.shape
     holes = np.empty((H * W, 2), np.int32)
     n = 0
@@ -394,28 +403,26 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
                 holes[n, 1] = u
                 n += 1
     filled = np.zeros(n, np.bool_)
-    for _ in range(radius):
-        newly = np.zeros(n, np.bool_)
+    newly = np.zeros(n, np.bool_)
+    ring = 0
+    while ring < radius:
+        use_bg = ring < radius - 1
         any_new = False
         for h in range(n):
+            newly[h] = False
             if filled[h]:
                 continue
             v, u = holes[h, 0], holes[h, 1]
-            # farthest known neighbour, points of unknown depth (far) only if there is nothing else
             rmax = -1.0
-            rfar = -1.0
             for dv in range(-1, 2):
                 for du in range(-1, 2):
                     vv, uu = v + dv, u + du
-                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu]:
-                        if r[vv, uu] >= far_r:
-                            rfar = r[vv, uu]
-                        elif r[vv, uu] > rmax:
-                            rmax = r[vv, uu]
+                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] > rmax:
+                        rmax = r[vv, uu]
             if rmax < 0.0:
-                if rfar < 0.0:
-                    continue
-                rmax = far_r
+                continue
+            ref = max(rmax, r_bg[v, u]) if use_bg else rmax
+            lim = bg_ratio * (far_r if ref >= far_r else ref)
             s0 = 0.0
             s1 = 0.0
             s2 = 0.0
@@ -425,14 +432,15 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
             for dv in range(-1, 2):
                 for du in range(-1, 2):
                     vv, uu = v + dv, u + du
-                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] >= bg_ratio * rmax \
-                            and (r[vv, uu] < far_r or rmax >= far_r):
+                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] >= lim:
                         s0 += rgb[vv, uu, 0]
                         s1 += rgb[vv, uu, 1]
                         s2 += rgb[vv, uu, 2]
                         sz += z[vv, uu]
                         sr += r[vv, uu]
                         w += 1.0
+            if w == 0.0:
+                continue  # only the occluder next to it so far: the background may still come
             rgb[v, u, 0] = s0 / w
             rgb[v, u, 1] = s1 / w
             rgb[v, u, 2] = s2 / w
@@ -441,11 +449,15 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
             newly[h] = True
             any_new = True
         if not any_new:
+            if use_bg:  # nothing moved: neither would the next rings but the last
+                ring = radius - 1
+                continue
             break
         for h in range(n):
             if newly[h]:
                 known[holes[h, 0], holes[h, 1]] = True
                 filled[h] = True
+        ring += 1
 
 
 @njit(fastmath=True, cache=True)
@@ -513,6 +525,14 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
         rgb[p, 0] = s0 / ws
         rgb[p, 1] = s1 / ws
         rgb[p, 2] = s2 / ws
+
+
+def _row_background(r: np.ndarray, known: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) float32: the farthest known range within ``radius`` pixels along each row (-1: none)."""
+    import cv2
+
+    rk = np.where(known, r, -1.0).astype(np.float32)
+    return cv2.dilate(rk, np.ones((1, 2 * radius + 1), np.uint8))
 
 
 def _camera_args(camera):
@@ -724,7 +744,8 @@ def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary:
         known |= take
     hole = ~known
     if fill_radius > 0 and hole.any():
-        _fill(rgb, z, r, known, int(fill_radius), float(bg_ratio), float(0.5 * FAR_M))
+        _fill(rgb, z, r, known, int(fill_radius), float(bg_ratio), float(0.5 * FAR_M),
+              _row_background(r, known, int(fill_radius)))
     unfilled = ~known
     rgb[unfilled] = 0.0
     z[unfilled] = 0.0

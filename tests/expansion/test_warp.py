@@ -227,3 +227,24 @@ def test_mesh_closes_the_gaps_of_a_magnified_surface_and_keeps_disocclusions_ope
     v = forward_warp(c2, side, cam, fill_radius=0, grid=(H, W))
     assert v.hole[10:22, 17:21].all()  # uncovered wall: nothing of the source shows it
     assert not v.hole[10:22, 24:36].any() and np.allclose(v.depth[10:22, 24:36], 1.0, atol=1e-3)
+
+
+@pytest.mark.parametrize("sky", [False, True])
+def test_disocclusion_is_filled_from_the_background_not_the_occluder(sky):
+    """A red box 1 m away in front of a grey wall 10 m away (or the sky: no depth), camera 0.2 m to
+    the right: the box moves about 6 px left and uncovers a gap at its right. The filling takes the
+    gap's colour from the background side only; the old rule painted its half next to the box red."""
+    cam = PinholeCamera(64, 32, 30.0, 30.0, 32.0, 16.0)
+    img = np.full((32, 64, 3), 120, np.uint8)
+    depth = np.full((32, 64), 0.0 if sky else 10.0, np.float32)
+    depth[8:24, 20:40] = 1.0
+    img[8:24, 20:40] = (250, 0, 0)
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([-0.2, 0.0, 0.0]))
+    raw = forward_warp(c, T, cam, fill_radius=0)
+    v = forward_warp(c, T, cam, fill_radius=8)
+    gap = raw.hole[10:22]
+    assert gap.sum() > 40 and not v.unfilled.any()
+    filled = v.image[10:22][gap].astype(int)
+    assert np.abs(filled - 120).max() <= 2  # grey, not red
+    assert ((v.image[..., 0] > 200) & (v.image[..., 1] < 50)).sum() == (raw.image[..., 0] > 200).sum()
