@@ -57,6 +57,9 @@ _OUT = np.float32(1e5)
 MESH_RATIO = 1.15
 #: a mesh triangle spanning more target pixels than this (either way) is left out (a fold or a wrap)
 MESH_MAX_PX = 32
+#: source pixels with a neighbour this many times nearer are a silhouette's background side, of
+#: mixed colour (:func:`background_edges`)
+MIXED_RATIO = 2.0
 #: mesh blocks spanning fewer target pixels than this both ways are left to the splat's footprints
 MESH_MIN_PX = 1.5
 #: camera models of ``_project``
@@ -461,7 +464,7 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r, r_bg):  # pragma: no cover 
 
 
 @njit(fastmath=True, cache=True)
-def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
+def _resample(q0, pt, src, src_z, src_mixed, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
     """Backward colour lookup: every known target pixel takes the depth-consistent bilinear colour of the
     source image where its surface point projects (``_project`` of the target pixels' points into the
     source camera: q0, pt). A pixel with no consistent tap keeps its splatted colour where a nearer
@@ -492,6 +495,7 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
         s1 = np.float32(0.0)
         s2 = np.float32(0.0)
         ws = np.float32(0.0)
+        wm = np.float32(0.0)
         for dj in range(2):
             for di in range(2):
                 w = (a if di else _F1 - a) * (b if dj else _F1 - b)
@@ -499,10 +503,19 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
                 dt = _F1 / zt if zt > _F0 else _F0
                 same = abs(dt - di_) <= lim  # the tap shows the same surface
                 if same and w > _F0:
-                    s0 += w * src[j0 + dj, i0 + di, 0]
-                    s1 += w * src[j0 + dj, i0 + di, 1]
-                    s2 += w * src[j0 + dj, i0 + di, 2]
-                    ws += w
+                    if src_mixed[j0 + dj, i0 + di]:
+                        wm += w
+                    else:
+                        s0 += w * src[j0 + dj, i0 + di, 0]
+                        s1 += w * src[j0 + dj, i0 + di, 1]
+                        s2 += w * src[j0 + dj, i0 + di, 2]
+                        ws += w
+        if ws <= np.float32(0.05) and wm > np.float32(0.05):
+            # the surface shows only in background pixels at a silhouette, whose colour is part the
+            # occluder's: left to the hole filling (from the background), or they outline the occluder
+            known[p] = False
+            r[p] = BIG
+            continue
         if ws <= np.float32(0.05):
             # no tap of the same surface. If a nearer surface covers the point in the source (an
             # occluder: this pixel was uncovered by the move), the source shows the occluder's colour
@@ -533,6 +546,16 @@ def _row_background(r: np.ndarray, known: np.ndarray, radius: int) -> np.ndarray
 
     rk = np.where(known, r, -1.0).astype(np.float32)
     return cv2.dilate(rk, np.ones((1, 2 * radius + 1), np.uint8))
+
+
+def background_edges(depth: np.ndarray, ratio: float = MIXED_RATIO) -> np.ndarray:
+    """(H, W) bool: the background side of depth edges, pixels with a neighbour (3 x 3) more than
+    ``ratio`` times nearer; depth (H, W) camera z, 0 = unknown (farthest of all). Their colour mixes
+    in the occluder's (a silhouette's anti-aliasing, the resize to the output size)."""
+    import cv2
+
+    d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
+    return np.ascontiguousarray(d > ratio * cv2.erode(d, np.ones((3, 3), np.uint8)))
 
 
 def _camera_args(camera):
@@ -652,7 +675,7 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
 
 def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
                     source: tuple[np.ndarray, np.ndarray], source_camera, tol: float = 0.1,
-                    tol_inv_m: float = 0.01) -> None:
+                    tol_inv_m: float = 0.01, mixed_ratio: float = MIXED_RATIO) -> None:
     """Replace, in place, the splatted colour of every known target pixel by a lookup in the source image.
 
     rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
@@ -685,7 +708,9 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     _project(pts, far, R, t, model, cam, d, Ws, Hs, q0, pt)
     src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
     src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
-    _resample(q0, pt, src, src_z, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
+    src_mixed = cv2.copyMakeBorder(background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1,
+                                   cv2.BORDER_REPLICATE).view(np.bool_)
+    _resample(q0, pt, src, src_z, src_mixed, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
               np.float32(tol_inv_m))
 
 

@@ -248,3 +248,26 @@ def test_disocclusion_is_filled_from_the_background_not_the_occluder(sky):
     filled = v.image[10:22][gap].astype(int)
     assert np.abs(filled - 120).max() <= 2  # grey, not red
     assert ((v.image[..., 0] > 200) & (v.image[..., 1] < 50)).sum() == (raw.image[..., 0] > 200).sum()
+
+
+def test_silhouette_background_pixels_leave_no_outline_where_the_occluder_was():
+    """The wall's pixels next to a near box carry part of the box's colour (as a resized or anti-aliased
+    image has them) and the wall's depth: after a move they would stay with the wall, an outline of
+    the box where it no longer is. Looked up from the source they become holes, filled from the wall."""
+    from mimic_core.expansion.warp import background_edges
+
+    cam = PinholeCamera(64, 32, 30.0, 30.0, 32.0, 16.0)
+    img = np.full((32, 64, 3), 120, np.uint8)
+    depth = np.full((32, 64), 10.0, np.float32)
+    depth[8:24, 20:40] = 1.0
+    img[8:24, 20:40] = (250, 0, 0)
+    img[8:24, 19] = img[8:24, 40] = (185, 60, 60)  # the mixed silhouette columns, wall depth
+    edges = background_edges(depth)
+    assert edges[8:24, 19].all() and edges[8:24, 40].all() and not edges[8:24, 21:39].any()
+    assert not edges[:, :18].any()  # the wall itself: no edge
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([-0.2, 0.0, 0.0]))  # the box moves ~6 px left, the wall under 1
+    v = forward_warp(c, T, cam, source=(img, depth))
+    mixed = (v.image[..., 0] > 160) & (v.image[..., 0] < 215) & (v.image[..., 1] > 40)
+    box = np.flatnonzero(((v.image[..., 0] > 240) & (v.image[..., 1] < 10)).any(0))
+    assert not mixed[:, box.max() + 2:].any()  # right of the moved box: the wall only, no outline
