@@ -1,6 +1,6 @@
 """Re-rendering a point cloud from a new camera pose: forward warping with a z-buffer, then hole filling.
 
-The fast path is three numba kernels (compiled once, cached on disk):
+The fast path is numba kernels (compiled once, cached on disk):
 
 1. ``_project``: every point through the relative pose and the camera model
    (Kannala-Brandt or pinhole) -> target pixel and range; branch-free float32
@@ -11,10 +11,14 @@ The fast path is three numba kernels (compiled once, cached on disk):
    *bleed-through* is removed: a pixel much farther than most of its 8
    neighbours is background seen through a crack in a foreground surface,
    and becomes a hole. Its buffers are per-thread scratch kept between calls.
-3. ``_fill``: holes are filled from their known neighbours, background first
-   (only neighbours at least ``bg_ratio`` of the farthest neighbour's range
-   contribute), ring by ring, up to ``fill_radius`` pixels; what is still
-   empty stays a reported hole.
+   ``_mesh_fill`` then draws a one-point-per-pixel cloud's grid as triangles
+   (2 x 2 blocks on one surface) into the gaps a magnified surface leaves.
+3. ``_resample`` (when the source image is given): each pixel's colour looked
+   up in the source where its surface point projects (same surface only).
+4. ``_fill``: holes are filled from their known neighbours, from the background
+   side (only neighbours at least ``bg_ratio`` of the farthest range along the
+   row within reach contribute), ring by ring, up to ``fill_radius`` pixels;
+   what is still empty stays a reported hole.
 
 :func:`warp_reference_torch` is a straightforward torch scatter z-buffer
 (``scatter_reduce`` amin, then a gather): the reference the benchmark times.
@@ -607,7 +611,8 @@ class View:
     """A re-rendered view.
 
     image (H, W, 3) uint8; depth (H, W) float32 camera z (0 = unknown or far);
-    hole (H, W) bool: no point landed there (before filling); unfilled (H, W)
+    hole (H, W) bool: no point or mesh triangle landed there, or the source shows its surface only
+    in a silhouette's mixed pixels (before filling); unfilled (H, W)
     bool: still empty after filling (black in ``image``). ``hole & ~unfilled``
     are the filled pixels. semantic (H, W) uint8: the label of each pixel's
     nearest point (0 in holes) when the cloud is labelled.
