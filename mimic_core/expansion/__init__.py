@@ -4,6 +4,7 @@
 - :mod:`.cloud`: coloured point clouds through the camera model; multi-frame fusion.
 - :mod:`.perturb`: sin / raised-cosine lateral shifts of a (T_h + T) window, skip rules, recovery labels.
 - :mod:`.warp`: forward warping with a z-buffer (numba), hole filling with a reported mask; torch reference.
+- :mod:`.vignette`: the lens's radial darkening, estimated from a log's frames; undone / re-applied.
 - :mod:`.synth`: history views of a perturbed window from one log.
 - :mod:`.relight`: relighting with foreground / background strengths, named styles, learned plug-in point.
 - :mod:`.dataset`: :func:`expand` (catalog, out, :class:`ExpandConfig`): samples (.npz) + parquet index, resumable.

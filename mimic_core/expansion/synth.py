@@ -19,12 +19,14 @@ import cv2
 import numpy as np
 
 from mimic_core.curation.config import CurationConfig
+from mimic_core.errors import ConfigError
 from mimic_core.curation.smoothing import window_times
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.expansion.cloud import PointCloud, camera_poses, depth_edges, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
+from mimic_core.expansion.vignette import Vignetting, estimate_vignetting
 from mimic_core.expansion.warp import View, already_seen, forward_warp
 from mimic_core.geometry import SE2, SE3
 
@@ -36,13 +38,16 @@ class SynthConfig:
     size: output (width, height) (the model's 256 x 256); fuse: neighbour
     camera-frame offsets whose clouds fill disocclusions (() = off);
     fill_radius: hole filling reach, output pixels; depth: provider spec
-    (``auto``, ``log``, ``ground``, ``mono:PATH``).
+    (``auto``, ``log``, ``ground``, ``mono:PATH``); vignetting: ``auto`` (the lens's radial
+    darkening, estimated from the log's own frames, :mod:`.vignette`, is undone in the sources
+    and put back in each re-rendered view) or ``none``.
     """
 
     size: tuple[int, int] = (256, 256)
     fuse: tuple[int, ...] = (-8, -4, 4)
     fill_radius: int = 8
     depth: str = "auto"
+    vignetting: str = "auto"
     curation: CurationConfig = field(default_factory=CurationConfig)
 
 
@@ -106,6 +111,20 @@ class WindowSynth:
         self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
+        self._vignetting: Vignetting | None = None
+        if self.cfg.vignetting not in ("auto", "none"):
+            raise ConfigError(f"SynthConfig: vignetting must be 'auto' or 'none', got {self.cfg.vignetting!r}")
+
+    @property
+    def vignetting(self) -> Vignetting:
+        """The log's lens vignetting (estimated once, on first use; none when ``cfg.vignetting`` is none)."""
+        if self._vignetting is None:
+            if self.cfg.vignetting == "none":
+                self._vignetting = Vignetting.none()
+            else:
+                w = self.states(np.asarray(self.log.frames.t_ns, np.int64))
+                self._vignetting = estimate_vignetting(self.log, self.provider, w.poses, w.z, w.valid & ~w.flip)
+        return self._vignetting
 
     # -- poses --------------------------------------------------------------------
     def states(self, t_ns: np.ndarray) -> Window:
@@ -149,7 +168,7 @@ class WindowSynth:
                 sem = None
         if dm.depth.shape != rgb.shape[:2]:
             raise DepthError(f"{self.log.path}: frame {k} depth is {dm.depth.shape}, image {rgb.shape[:2]}")
-        c = frame_cloud(rgb, dm, self.camera, semantic=sem)
+        c = frame_cloud(self.vignetting.undo(rgb, self.camera), dm, self.camera, semantic=sem)
         self._clouds[k] = c
         self._cloud_depth[k] = dm.depth  # what the frame sees, for pruning its neighbours' clouds
         while len(self._clouds) > self._cache_n:
@@ -205,30 +224,43 @@ class WindowSynth:
     def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
         return np.array([self.log.frames.index_at(int(t)) for t in t_ns], np.int64)
 
-    def source(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Frame ``k`` as the output camera sees it: (image (H, W, 3) uint8, depth (H, W) camera z, 0 = unknown).
-
-        The image is the resized original; the depth the provider's (what the cloud was made from),
-        nearest-resized. What re-rendered pixels take their colour from (``forward_warp``'s ``source``).
-        """
+    def _source_entry(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = self._sources.get(k)
         if s is not None:
             self._sources.move_to_end(k)
             return s
         rgb = self.log.frames.image(k)
-        s = (resize_image(rgb, self.cfg.size), resize_labels(self.provider(self.log, k, rgb).depth, self.cfg.size))
+        img = resize_image(rgb, self.cfg.size)
+        s = (self.vignetting.undo(img, self.target_camera), resize_labels(self.provider(self.log, k, rgb).depth,
+                                                                           self.cfg.size), img)
         self._sources[k] = s
         while len(self._sources) > self._cache_n:
             self._sources.popitem(last=False)
         return s
 
+    def source(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``k`` as the output camera sees it: (image (H, W, 3) uint8, depth (H, W) camera z, 0 = unknown).
+
+        The image is the resized original with the lens's vignetting undone; the depth the
+        provider's (what the cloud was made from), nearest-resized. What re-rendered pixels take
+        their colour from (``forward_warp``'s ``source``).
+        """
+        img, dep, _ = self._source_entry(k)
+        return img, dep
+
+    def resized_original(self, k: int) -> np.ndarray:
+        """Frame ``k``'s image resized to the output size, as recorded: (H, W, 3) uint8 (cached)."""
+        return self._source_entry(k)[2]
+
     def render_frame(self, k: int, lat: float, lon: float, dyaw: float) -> View:
         """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame."""
         T = ego_offset_transform(self.mount, lat, lon, dyaw)
         sec = self.secondary(k) if self.cfg.fuse else None
-        return forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
-                            source=self.source(k), source_camera=self.target_camera,
-                            grid=(int(self.camera.height), int(self.camera.width)))
+        v = forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
+                         source=self.source(k), source_camera=self.target_camera,
+                         grid=(int(self.camera.height), int(self.camera.width)))
+        v.image = self.vignetting.apply(v.image, self.target_camera)  # unfilled pixels stay black
+        return v
 
     def original(self, k: int) -> View:
         """Frame ``k`` resized to the output size, as a view with no holes."""
@@ -259,7 +291,7 @@ class WindowSynth:
                 originals.append(views[-1].image)
             else:
                 views.append(self.render_frame(int(k), lat, lon, dyaw))
-                originals.append(self.source(int(k))[0])  # cached by render_frame
+                originals.append(self.resized_original(int(k)))  # cached by render_frame
         return SynthWindow(p, frames, views, originals)
 
 
