@@ -170,7 +170,7 @@ def estimate_vignetting(log, provider, poses: np.ndarray, z: np.ndarray, valid: 
     provider: a depth provider (:mod:`.depth`); poses (n, 3) x, y, yaw, z (n,) and valid (n,): the
     ego pose at each of the log's n camera frames.
     """
-    from mimic_core.expansion.errors import DepthError
+    from mimic_core.errors import MimicError
     from mimic_core.geometry import SE2, SE3
     from mimic_core.semantics import DYNAMIC_IDS
 
@@ -193,14 +193,14 @@ def estimate_vignetting(log, provider, poses: np.ndarray, z: np.ndarray, valid: 
     rows, n_pairs = [], 0
     for k in np.unique(ks):
         j = int(k) + step
-        try:
+        try:  # a frame without depth or a damaged one only costs its pair
             dep_s, dep_d = provider(log, int(k)).depth, provider(log, j).depth
-        except DepthError:
+            img_s, img_d = log.frames.image(int(k)), log.frames.image(j)
+            sem_s = log.frames.semantic(int(k)) if has_sem else None
+        except MimicError:
             continue
-        img_s, img_d = log.frames.image(int(k)), log.frames.image(j)
         if img_s.shape[:2] != dep_s.shape or img_d.shape[:2] != dep_d.shape:
             continue
-        sem_s = log.frames.semantic(int(k)) if has_sem else None
         if sem_s is not None and sem_s.shape != dep_s.shape:
             sem_s = None
         T_w_s = SE3.from_se2(SE2(xy[k, 0], xy[k, 1], yaw[k]), z[k]) @ mount.T_ego_cam
