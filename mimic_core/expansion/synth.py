@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -49,6 +50,19 @@ class SynthConfig:
     depth: str = "auto"
     vignetting: str = "auto"
     curation: CurationConfig = field(default_factory=CurationConfig)
+
+
+#: vignetting estimates per log file (and depth provider): viewers make a WindowSynth per request
+_VIGNETTING: dict[tuple, Vignetting] = {}
+
+
+def _log_key(log, provider_key) -> tuple | None:
+    """(path, size, mtime, provider_key) of an open log's file, or None when it has no file."""
+    try:
+        st = Path(log.path).stat()
+    except (OSError, TypeError, AttributeError):
+        return None
+    return (str(Path(log.path).resolve()), st.st_size, st.st_mtime_ns, provider_key)
 
 
 def ego_offset_transform(mount, lat: float, lon: float, dyaw: float) -> SE3:
@@ -101,6 +115,8 @@ class WindowSynth:
         self.log = log
         self.cfg = cfg or SynthConfig()
         self.provider = provider if provider is not None else make_provider(self.cfg.depth)
+        # what the depth comes from, for the per-log caches (a given provider: that object)
+        self._provider_key = self.cfg.depth if provider is None else ("provider", id(provider))
         self.camera = log.camera
         self.mount = log.mount
         self.target_camera = self.camera.scaled(*self.cfg.size)
@@ -122,8 +138,16 @@ class WindowSynth:
             if self.cfg.vignetting == "none":
                 self._vignetting = Vignetting.none()
             else:
-                w = self.states(np.asarray(self.log.frames.t_ns, np.int64))
-                self._vignetting = estimate_vignetting(self.log, self.provider, w.poses, w.z, w.valid & ~w.flip)
+                key = _log_key(self.log, self._provider_key)
+                v = _VIGNETTING.get(key) if key is not None else None
+                if v is None:
+                    w = self.states(np.asarray(self.log.frames.t_ns, np.int64))
+                    v = estimate_vignetting(self.log, self.provider, w.poses, w.z, w.valid & ~w.flip)
+                    if key is not None:
+                        if len(_VIGNETTING) > 64:
+                            _VIGNETTING.clear()
+                        _VIGNETTING[key] = v
+                self._vignetting = v
         return self._vignetting
 
     # -- poses --------------------------------------------------------------------

@@ -77,3 +77,17 @@ def test_synth_undoes_the_lens_in_sources_and_puts_it_back_in_views(moving_log):
         assert np.abs(a.image.astype(int) - b.image)[ok].mean() < 1.5
     with pytest.raises(ConfigError, match="vignetting"):
         WindowSynth(log, SynthConfig(vignetting="maybe"))
+
+
+def test_the_estimate_is_made_once_per_log_file(moving_log, monkeypatch):
+    import mimic_core.expansion.synth as synth_mod
+
+    calls = []
+    real = synth_mod.estimate_vignetting
+    monkeypatch.setattr(synth_mod, "estimate_vignetting", lambda *a, **k: calls.append(1) or real(*a, **k))
+    synth_mod._VIGNETTING.clear()
+    with open_log(moving_log) as log:
+        first = WindowSynth(log, SynthConfig(depth="log")).vignetting
+        again = WindowSynth(log, SynthConfig(depth="log")).vignetting  # a viewer's next request
+        WindowSynth(log, SynthConfig(depth="ground")).vignetting  # other depth: its own estimate
+    assert first == again and len(calls) == 2
