@@ -56,6 +56,8 @@ _W_EPS = np.float32(1e-4)
 _CRACK = np.float32(0.85)
 #: positions of projected points beside the view are clamped to +-this many pixels
 _OUT = np.float32(1e5)
+#: ``_project``'s q0 for a point beside the image and for one the model cannot project
+_BESIDE, _UNSEEN = np.int32(-2), np.int32(-1)
 #: neighbouring source pixels whose ranges differ by more than this ratio are a depth edge: no mesh
 #: triangle spans them (:func:`_mesh_fill`)
 MESH_RATIO = 1.15
@@ -108,10 +110,12 @@ def _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt):  # pragma: no cover - numba
     # fu, fv >= -0.5: truncating them + 1 floors them
     i0 = np.int32(fu + _F1) - 1
     j0 = np.int32(fv + _F1) - 1
-    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else (-2 if ok else -1)
-    # beside the view: the position itself (clamped), for mesh blocks that reach into the view
-    pt[4 * i] = fu - np.float32(i0) if seen else min(max(u - _HALF, -_OUT), _OUT)
-    pt[4 * i + 1] = fv - np.float32(j0) if seen else min(max(v - _HALF, -_OUT), _OUT)
+    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else (_BESIDE if ok else _UNSEEN)
+    # beside the view: the position itself (clamped), for mesh blocks that reach into the view;
+    # ok is False for NaN / inf positions, which the clamp must not see
+    # beside the view: the position itself (finite where ok), for mesh blocks reaching into the view
+    pt[4 * i] = fu - np.float32(i0) if seen else u - _HALF
+    pt[4 * i + 1] = fv - np.float32(j0) if seen else v - _HALF
     pt[4 * i + 2] = math.sqrt(x * x + y * y + z * z)
     pt[4 * i + 3] = z * nf
 
@@ -120,8 +124,8 @@ def _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt):  # pragma: no cover - numba
 def _project(pts, far, R, t, model, cam, d, W, H, q0, pt):  # pragma: no cover - numba
     """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid and pt = (bilinear
     fractions a, b, range, camera z (0 for far points)) in the target camera. Points the model
-    projects beside the image get q0 = -2 and their position (u - 0.5, v - 0.5, clamped) in place of
-    the fractions; points it cannot project (behind the camera) q0 = -1.
+    projects beside the image get q0 = -2 and their position (u - 0.5, v - 0.5, possibly huge) in
+    place of the fractions; points it cannot project (behind the camera) q0 = -1.
 
     One loop per model, straight-line float32 code with selects instead of branches: LLVM
     vectorises it (8-16 points per instruction; the scalar loop was 7x slower).
@@ -325,10 +329,11 @@ def _grid_row(q0, pt, far, j, Ws, Wp, xs, ys, ok):  # pragma: no cover - numba
         inside = q >= 0
         qq = q if inside else 0
         jj = qq // Wp
-        # beside the view (q0 = -2) pt holds the position itself
-        xs[i] = np.float32(qq - jj * Wp - 1) + pt[4 * p] if inside else pt[4 * p]
-        ys[i] = np.float32(jj - 1) + pt[4 * p + 1] if inside else pt[4 * p + 1]
-        ok[i] = q != -1 and not far[p]
+        # beside the view (q0 = -2) pt holds the position itself, clamped here (not in _project: its
+        # loop stops vectorising) so that the rasteriser's float -> int conversions stay in range
+        xs[i] = np.float32(qq - jj * Wp - 1) + pt[4 * p] if inside else min(max(pt[4 * p], -_OUT), _OUT)
+        ys[i] = np.float32(jj - 1) + pt[4 * p + 1] if inside else min(max(pt[4 * p + 1], -_OUT), _OUT)
+        ok[i] = q != -1 and not far[p]  # projected points are finite: the models bound theta / radius
 
 
 @njit(fastmath=True, cache=True)
