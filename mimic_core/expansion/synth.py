@@ -28,7 +28,7 @@ from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
 from mimic_core.expansion.vignette import Vignetting, estimate_vignetting
-from mimic_core.expansion.warp import View, already_seen, forward_warp
+from mimic_core.expansion.warp import PaddedSource, View, already_seen, forward_warp, pad_source
 from mimic_core.geometry import SE2, SE3
 
 
@@ -248,15 +248,16 @@ class WindowSynth:
     def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
         return np.array([self.log.frames.index_at(int(t)) for t in t_ns], np.int64)
 
-    def _source_entry(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _source_entry(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, PaddedSource]:
         s = self._sources.get(k)
         if s is not None:
             self._sources.move_to_end(k)
             return s
         rgb = self.log.frames.image(k)
         img = resize_image(rgb, self.cfg.size)
-        s = (self.vignetting.undo(img, self.target_camera), resize_labels(self.provider(self.log, k, rgb).depth,
-                                                                           self.cfg.size), img)
+        flat = self.vignetting.undo(img, self.target_camera)
+        dep = resize_labels(self.provider(self.log, k, rgb).depth, self.cfg.size)
+        s = (flat, dep, img, pad_source(flat, dep))
         self._sources[k] = s
         while len(self._sources) > self._cache_n:
             self._sources.popitem(last=False)
@@ -269,7 +270,7 @@ class WindowSynth:
         provider's (what the cloud was made from), nearest-resized. What re-rendered pixels take
         their colour from (``forward_warp``'s ``source``).
         """
-        img, dep, _ = self._source_entry(k)
+        img, dep, _, _ = self._source_entry(k)
         return img, dep
 
     def resized_original(self, k: int) -> np.ndarray:
@@ -281,7 +282,7 @@ class WindowSynth:
         T = ego_offset_transform(self.mount, lat, lon, dyaw)
         sec = self.secondary(k) if self.cfg.fuse else None
         v = forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
-                         source=self.source(k), source_camera=self.target_camera,
+                         source=self._source_entry(k)[3], source_camera=self.target_camera,
                          grid=(int(self.camera.height), int(self.camera.width)))
         v.image = self.vignetting.apply(v.image, self.target_camera)  # unfilled pixels stay black
         return v

@@ -414,16 +414,13 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r, r_bg):  # pragma: no cover 
                 holes[n, 0] = v
                 holes[n, 1] = u
                 n += 1
-    filled = np.zeros(n, np.bool_)
     newly = np.zeros(n, np.bool_)
     ring = 0
-    while ring < radius:
+    while ring < radius and n > 0:
         use_bg = ring < radius - 1
         any_new = False
         for h in range(n):
             newly[h] = False
-            if filled[h]:
-                continue
             v, u = holes[h, 0], holes[h, 1]
             rmax = -1.0
             for dv in range(-1, 2):
@@ -465,10 +462,15 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r, r_bg):  # pragma: no cover 
                 ring = radius - 1
                 continue
             break
+        m = 0  # the filled ones become known and leave the list
         for h in range(n):
             if newly[h]:
                 known[holes[h, 0], holes[h, 1]] = True
-                filled[h] = True
+            else:
+                holes[m, 0] = holes[h, 0]
+                holes[m, 1] = holes[h, 1]
+                m += 1
+        n = m
         ring += 1
 
 
@@ -683,13 +685,40 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     return rgb, z, r, known, labels
 
 
+@dataclass(frozen=True)
+class PaddedSource:
+    """A source frame as the colour lookup reads it, padded by one pixel (edge-replicated): rgb
+    (Hs + 2, Ws + 2, 3) float32, depth (Hs + 2, Ws + 2) float32 camera z (0 = unknown), mixed
+    (Hs + 2, Ws + 2) bool (:func:`background_edges`); shape (Hs, Ws). Made once per frame by
+    :func:`pad_source` when several views are rendered from it."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    mixed: np.ndarray
+    shape: tuple[int, int]
+
+
+def pad_source(img: np.ndarray, dep: np.ndarray, mixed_ratio: float = MIXED_RATIO) -> PaddedSource:
+    """img (Hs, Ws, 3) uint8 and dep (Hs, Ws) camera z -> :class:`PaddedSource`."""
+    import cv2
+
+    if img.shape[:2] != dep.shape:
+        raise ConfigError(f"forward_warp: source image {img.shape[:2]} and depth {dep.shape} do not match in size")
+    src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
+    src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    mixed = cv2.copyMakeBorder(background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1,
+                               cv2.BORDER_REPLICATE).view(np.bool_)
+    return PaddedSource(src, src_z, mixed, (int(dep.shape[0]), int(dep.shape[1])))
+
+
 def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
-                    source: tuple[np.ndarray, np.ndarray], source_camera, tol: float = 0.1,
+                    source: tuple[np.ndarray, np.ndarray] | PaddedSource, source_camera, tol: float = 0.1,
                     tol_inv_m: float = 0.01, mixed_ratio: float = MIXED_RATIO) -> None:
     """Replace, in place, the splatted colour of every known target pixel by a lookup in the source image.
 
     rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
-    source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``.
+    source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``,
+    or the same as a :class:`PaddedSource` (made once for many views).
     Splatting averages points into a tent two pixels wide, a blur the true view does not have;
     forward depth with a backward bilinear colour lookup (the pixel's surface point, at its range,
     projected into the source) keeps the source's sharpness. A lookup only uses taps of the same
@@ -701,10 +730,10 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
 
     from mimic_core.expansion.depth import pixel_rays
 
-    img, dep = source
+    ps = source if isinstance(source, PaddedSource) else pad_source(*source, mixed_ratio=mixed_ratio)
     Hs, Ws = int(source_camera.height), int(source_camera.width)
-    if img.shape[:2] != (Hs, Ws) or dep.shape != (Hs, Ws):
-        raise ConfigError(f"forward_warp: source image {img.shape[:2]} / depth {dep.shape} do not match the "
+    if ps.shape != (Hs, Ws):
+        raise ConfigError(f"forward_warp: source image / depth {ps.shape} do not match the "
                           f"source camera ({Hs}, {Ws})")
     T_src_tgt = None if T_tgt_src is None else T_tgt_src.inverse()
     R, t = _relative(T_src_tgt)
@@ -716,11 +745,7 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     q0 = np.empty(n, np.int32)
     pt = np.empty(4 * n, np.float32)
     _project(pts, far, R, t, model, cam, d, Ws, Hs, q0, pt)
-    src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
-    src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
-    src_mixed = cv2.copyMakeBorder(background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1,
-                                   cv2.BORDER_REPLICATE).view(np.bool_)
-    _resample(q0, pt, src, src_z, src_mixed, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
+    _resample(q0, pt, ps.rgb, ps.depth, ps.mixed, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
               np.float32(tol_inv_m))
 
 
@@ -754,7 +779,7 @@ def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05
 
 def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
                  fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
-                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | None = None,
+                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | PaddedSource | None = None,
                  source_camera=None, grid: tuple[int, int] | None = None) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
 
