@@ -851,3 +851,6 @@ def warm_up() -> None:
     c = PointCloud(pts, np.zeros((2, 3), np.uint8), np.zeros(2, bool))
     forward_warp(c, None, cam, secondary=c)
     forward_warp(c, None, PinholeCamera(16, 9, 10.0, 10.0, 8.0, 4.5))
+    g = PointCloud(np.array([[-0.1, -0.1, 1.0], [0.1, -0.1, 1.0], [-0.1, 0.1, 1.0], [0.1, 0.1, 1.0]], np.float32),
+                   np.zeros((4, 3), np.uint8), np.zeros(4, bool))
+    forward_warp(g, None, cam, grid=(2, 2))  # the mesh kernel
