@@ -1,6 +1,6 @@
 """Re-rendering a point cloud from a new camera pose: forward warping with a z-buffer, then hole filling.
 
-The fast path is three numba kernels (compiled once, cached on disk):
+The fast path is numba kernels (compiled once, cached on disk):
 
 1. ``_project``: every point through the relative pose and the camera model
    (Kannala-Brandt or pinhole) -> target pixel and range; branch-free float32
@@ -11,10 +11,14 @@ The fast path is three numba kernels (compiled once, cached on disk):
    *bleed-through* is removed: a pixel much farther than most of its 8
    neighbours is background seen through a crack in a foreground surface,
    and becomes a hole. Its buffers are per-thread scratch kept between calls.
-3. ``_fill``: holes are filled from their known neighbours, background first
-   (only neighbours at least ``bg_ratio`` of the farthest neighbour's range
-   contribute), ring by ring, up to ``fill_radius`` pixels; what is still
-   empty stays a reported hole.
+   ``_mesh_fill`` then draws a one-point-per-pixel cloud's grid as triangles
+   (2 x 2 blocks on one surface) into the gaps a magnified surface leaves.
+3. ``_resample`` (when the source image is given): each pixel's colour looked
+   up in the source where its surface point projects (same surface only).
+4. ``_fill``: holes are filled from their known neighbours, from the background
+   side (only neighbours at least ``bg_ratio`` of the farthest range along the
+   row within reach contribute), ring by ring, up to ``fill_radius`` pixels;
+   what is still empty stays a reported hole.
 
 :func:`warp_reference_torch` is a straightforward torch scatter z-buffer
 (``scatter_reduce`` amin, then a gather): the reference the benchmark times.
@@ -50,6 +54,20 @@ _HALF_PI = np.float32(math.pi / 2)
 _PI = np.float32(math.pi)
 _W_EPS = np.float32(1e-4)
 _CRACK = np.float32(0.85)
+#: positions of projected points beside the view are clamped to +-this many pixels
+_OUT = np.float32(1e5)
+#: ``_project``'s q0 for a point beside the image and for one the model cannot project
+_BESIDE, _UNSEEN = np.int32(-2), np.int32(-1)
+#: neighbouring source pixels whose ranges differ by more than this ratio are a depth edge: no mesh
+#: triangle spans them (:func:`_mesh_fill`)
+MESH_RATIO = 1.15
+#: a mesh triangle spanning more target pixels than this (either way) is left out (a fold or a wrap)
+MESH_MAX_PX = 32
+#: source pixels with a neighbour this many times nearer are a silhouette's background side, of
+#: mixed colour (:func:`background_edges`)
+MIXED_RATIO = 2.0
+#: mesh blocks spanning fewer target pixels than this both ways are left to the splat's footprints
+MESH_MIN_PX = 1.5
 #: camera models of ``_project``
 KANNALA_BRANDT, PINHOLE = 0, 1
 
@@ -92,17 +110,22 @@ def _store(i, ok, u, v, x, y, z, nf, W, H, q0, pt):  # pragma: no cover - numba
     # fu, fv >= -0.5: truncating them + 1 floors them
     i0 = np.int32(fu + _F1) - 1
     j0 = np.int32(fv + _F1) - 1
-    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else -1
-    pt[4 * i] = fu - np.float32(i0)
-    pt[4 * i + 1] = fv - np.float32(j0)
+    q0[i] = (j0 + 1) * (W + 2) + (i0 + 1) if seen else (_BESIDE if ok else _UNSEEN)
+    # beside the view: the position itself (clamped), for mesh blocks that reach into the view;
+    # ok is False for NaN / inf positions, which the clamp must not see
+    # beside the view: the position itself (finite where ok), for mesh blocks reaching into the view
+    pt[4 * i] = fu - np.float32(i0) if seen else u - _HALF
+    pt[4 * i + 1] = fv - np.float32(j0) if seen else v - _HALF
     pt[4 * i + 2] = math.sqrt(x * x + y * y + z * z)
     pt[4 * i + 3] = z * nf
 
 
 @njit(parallel=PARALLEL, fastmath=True, cache=True)
 def _project(pts, far, R, t, model, cam, d, W, H, q0, pt):  # pragma: no cover - numba
-    """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid (-1: not seen) and
-    pt = (bilinear fractions a, b, range, camera z (0 for far points)) in the target camera.
+    """Per point: top-left bilinear pixel q0 in the padded (H+2, W+2) grid and pt = (bilinear
+    fractions a, b, range, camera z (0 for far points)) in the target camera. Points the model
+    projects beside the image get q0 = -2 and their position (u - 0.5, v - 0.5, possibly huge) in
+    place of the fractions; points it cannot project (behind the camera) q0 = -1.
 
     One loop per model, straight-line float32 code with selects instead of branches: LLVM
     vectorises it (8-16 points per instruction; the scalar loop was 7x slower).
@@ -251,8 +274,137 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
                 r_row[u] = BIG if b_ else r_row[u]
 
 
+@njit(fastmath=True, cache=True, inline="always")
+def _tri(xa, ya, xb, yb, xc, yc, pa, pb, pc, pt, colors, W, H, known, out_rgb, out_z, out_r, win, max_px, near,
+         meshed):  # pragma: no cover - numba
+    """Rasterise the triangle of source grid points pa, pb, pc (target positions (x, y), pixel x centred
+    at x) into the target, z-tested on range: into holes, and over splatted pixels farther than
+    ``1 / near`` times its range. Range, camera z and colour are interpolated barycentrically; ``win``
+    takes the corner of the largest weight (its label).
+    """
+    lx, hx = min(xa, xb, xc), max(xa, xb, xc)
+    ly, hy = min(ya, yb, yc), max(ya, yb, yc)
+    if hx - lx > max_px or hy - ly > max_px:
+        return
+    x0 = max(np.int32(math.ceil(lx)), 0)  # positions are within +-_OUT: no int overflow
+    x1 = min(np.int32(math.floor(hx)), W - 1)
+    y0 = max(np.int32(math.ceil(ly)), 0)
+    y1 = min(np.int32(math.floor(hy)), H - 1)
+    if x1 < x0 or y1 < y0:
+        return
+    area = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+    if abs(area) < np.float32(1e-6):
+        return
+    inv = _F1 / area
+    eps = np.float32(-1e-4)
+    for y in range(y0, y1 + 1):
+        fy = np.float32(y)
+        for x in range(x0, x1 + 1):
+            p = y * W + x
+            fx = np.float32(x)
+            wb = ((fx - xa) * (yc - ya) - (xc - xa) * (fy - ya)) * inv
+            wc = ((xb - xa) * (fy - ya) - (fx - xa) * (yb - ya)) * inv
+            wa = _F1 - wb - wc
+            if wa < eps or wb < eps or wc < eps:
+                continue
+            r = wa * pt[4 * pa + 2] + wb * pt[4 * pb + 2] + wc * pt[4 * pc + 2]
+            # a splatted pixel is kept unless the surface is clearly nearer (background between points)
+            if r >= (out_r[p] * near if known[p] and not meshed[p] else out_r[p]):
+                continue
+            meshed[p] = True
+            out_r[p] = r
+            out_z[p] = wa * pt[4 * pa + 3] + wb * pt[4 * pb + 3] + wc * pt[4 * pc + 3]
+            for ch in range(3):
+                out_rgb[3 * p + ch] = (wa * np.float32(colors[3 * pa + ch]) + wb * np.float32(colors[3 * pb + ch])
+                                       + wc * np.float32(colors[3 * pc + ch]))
+            win[p] = pa if (wa >= wb and wa >= wc) else (pb if wb >= wc else pc)
+
+
+@njit(fastmath=True, cache=True, inline="always")
+def _grid_row(q0, pt, far, j, Ws, Wp, xs, ys, ok):  # pragma: no cover - numba
+    """Target positions (pixel x centred at x) of source grid row j's points, and whether each is usable."""
+    for i in range(Ws):
+        p = j * Ws + i
+        q = q0[p]
+        inside = q >= 0
+        qq = q if inside else 0
+        jj = qq // Wp
+        # beside the view (q0 = -2) pt holds the position itself, clamped here (not in _project: its
+        # loop stops vectorising) so that the rasteriser's float -> int conversions stay in range
+        xs[i] = np.float32(qq - jj * Wp - 1) + pt[4 * p] if inside else min(max(pt[4 * p], -_OUT), _OUT)
+        ys[i] = np.float32(jj - 1) + pt[4 * p + 1] if inside else min(max(pt[4 * p + 1], -_OUT), _OUT)
+        ok[i] = q != -1 and not far[p]  # projected points are finite: the models bound theta / radius
+
+
 @njit(fastmath=True, cache=True)
-def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numba
+def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, out_rgb, out_z, out_r, win,
+               meshed):  # pragma: no cover - numba
+    """Fill the splat's gaps with the source grid's surface: every 2 x 2 block of neighbouring source
+    pixels on one surface (all projected, none far, ranges within ``ratio`` of each other) is two triangles
+    rasterised into the target (:func:`_tri`). Where the new view magnifies a surface (a near object,
+    a move toward it), one point per source pixel leaves gaps between the points that background
+    would otherwise show through, or hole filling smear. A block across a depth edge is left out, so
+    disocclusions stay holes. Blocks spanning less than ``MESH_MIN_PX`` target pixels either way are
+    skipped: the splat's two-pixel footprints already cover them (most blocks, most of the time).
+
+    q0, pt: ``_project`` of the grid's Ws x Hs points (row-major); far (N,); colors (3 N,) uint8;
+    known (H W,) as the splat left it; out_rgb (3 H W,), out_z, out_r (H W,) and win (H W,) are
+    written where a triangle lands, which ``meshed`` (H W,) bool marks; those pixels become known.
+    Returns the number of meshed pixels.
+    """
+    Wp = W + 2
+    meshed[:] = False
+    xa = np.empty(Ws, np.float32)
+    ya = np.empty(Ws, np.float32)
+    oka = np.empty(Ws, np.bool_)
+    xb = np.empty(Ws, np.float32)
+    yb = np.empty(Ws, np.float32)
+    okb = np.empty(Ws, np.bool_)
+    _grid_row(q0, pt, far, 0, Ws, Wp, xa, ya, oka)
+    lo = np.float32(MESH_MIN_PX)
+    for j in range(Hs - 1):
+        _grid_row(q0, pt, far, j + 1, Ws, Wp, xb, yb, okb)
+        for i in range(Ws - 1):
+            if not (oka[i] and oka[i + 1] and okb[i] and okb[i + 1]):
+                continue
+            x00, x01, x10, x11 = xa[i], xa[i + 1], xb[i], xb[i + 1]
+            y00, y01, y10, y11 = ya[i], ya[i + 1], yb[i], yb[i + 1]
+            if (max(x00, x01, x10, x11) - min(x00, x01, x10, x11) < lo
+                    and max(y00, y01, y10, y11) - min(y00, y01, y10, y11) < lo):
+                continue
+            p00 = j * Ws + i
+            p01 = p00 + 1
+            p10 = p00 + Ws
+            p11 = p10 + 1
+            r00, r01, r10, r11 = pt[4 * p00 + 2], pt[4 * p01 + 2], pt[4 * p10 + 2], pt[4 * p11 + 2]
+            if max(r00, r01, r10, r11) > ratio * min(r00, r01, r10, r11):
+                continue
+            _tri(x00, y00, x01, y01, x11, y11, p00, p01, p11, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
+                 max_px, near, meshed)
+            _tri(x00, y00, x11, y11, x10, y10, p00, p11, p10, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
+                 max_px, near, meshed)
+        xa, xb = xb, xa
+        ya, yb = yb, ya
+        oka, okb = okb, oka
+    n = 0
+    for p in range(W * H):
+        if meshed[p]:
+            known[p] = True
+            n += 1
+    return n
+
+
+@njit(fastmath=True, cache=True)
+def _fill(rgb, z, r, known, radius, bg_ratio, far_r, r_bg):  # pragma: no cover - numba
+    """Hole filling, ring by ring, from known 8-neighbours at least ``bg_ratio`` of a reference range.
+
+    Up to ``radius`` rings. The reference is the farthest known range ``r_bg`` (H, W) within
+    ``radius`` pixels along the hole's row: a hole a move opens beside a near object (the uncovered
+    background, on the row of the motion) is filled from its background side only, not half with the
+    occluder's colour from the side next to it. Its pixels next to the occluder wait for the
+    background to arrive; in the last ring those still waiting take their farthest neighbours. Far
+    points (sky, beyond the depth's reach) are the farthest of all.
+    """
     H, W = known.shape
     holes = np.empty((H * W, 2), np.int32)
     n = 0
@@ -262,29 +414,24 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
                 holes[n, 0] = v
                 holes[n, 1] = u
                 n += 1
-    filled = np.zeros(n, np.bool_)
-    for _ in range(radius):
-        newly = np.zeros(n, np.bool_)
+    newly = np.zeros(n, np.bool_)
+    ring = 0
+    while ring < radius and n > 0:
+        use_bg = ring < radius - 1
         any_new = False
         for h in range(n):
-            if filled[h]:
-                continue
+            newly[h] = False
             v, u = holes[h, 0], holes[h, 1]
-            # farthest known neighbour, points of unknown depth (far) only if there is nothing else
             rmax = -1.0
-            rfar = -1.0
             for dv in range(-1, 2):
                 for du in range(-1, 2):
                     vv, uu = v + dv, u + du
-                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu]:
-                        if r[vv, uu] >= far_r:
-                            rfar = r[vv, uu]
-                        elif r[vv, uu] > rmax:
-                            rmax = r[vv, uu]
+                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] > rmax:
+                        rmax = r[vv, uu]
             if rmax < 0.0:
-                if rfar < 0.0:
-                    continue
-                rmax = far_r
+                continue
+            ref = max(rmax, r_bg[v, u]) if use_bg else rmax
+            lim = bg_ratio * (far_r if ref >= far_r else ref)
             s0 = 0.0
             s1 = 0.0
             s2 = 0.0
@@ -294,14 +441,15 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
             for dv in range(-1, 2):
                 for du in range(-1, 2):
                     vv, uu = v + dv, u + du
-                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] >= bg_ratio * rmax \
-                            and (r[vv, uu] < far_r or rmax >= far_r):
+                    if vv >= 0 and vv < H and uu >= 0 and uu < W and known[vv, uu] and r[vv, uu] >= lim:
                         s0 += rgb[vv, uu, 0]
                         s1 += rgb[vv, uu, 1]
                         s2 += rgb[vv, uu, 2]
                         sz += z[vv, uu]
                         sr += r[vv, uu]
                         w += 1.0
+            if w == 0.0:
+                continue  # only the occluder next to it so far: the background may still come
             rgb[v, u, 0] = s0 / w
             rgb[v, u, 1] = s1 / w
             rgb[v, u, 2] = s2 / w
@@ -310,15 +458,24 @@ def _fill(rgb, z, r, known, radius, bg_ratio, far_r):  # pragma: no cover - numb
             newly[h] = True
             any_new = True
         if not any_new:
+            if use_bg:  # nothing moved: neither would the next rings but the last
+                ring = radius - 1
+                continue
             break
+        m = 0  # the filled ones become known and leave the list
         for h in range(n):
             if newly[h]:
                 known[holes[h, 0], holes[h, 1]] = True
-                filled[h] = True
+            else:
+                holes[m, 0] = holes[h, 0]
+                holes[m, 1] = holes[h, 1]
+                m += 1
+        n = m
+        ring += 1
 
 
 @njit(fastmath=True, cache=True)
-def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
+def _resample(q0, pt, src, src_z, src_mixed, Ws, rgb, known, far_r, r, tol, tol_abs):  # pragma: no cover - numba
     """Backward colour lookup: every known target pixel takes the depth-consistent bilinear colour of the
     source image where its surface point projects (``_project`` of the target pixels' points into the
     source camera: q0, pt). A pixel with no consistent tap keeps its splatted colour where a nearer
@@ -349,6 +506,7 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
         s1 = np.float32(0.0)
         s2 = np.float32(0.0)
         ws = np.float32(0.0)
+        wm = np.float32(0.0)
         for dj in range(2):
             for di in range(2):
                 w = (a if di else _F1 - a) * (b if dj else _F1 - b)
@@ -356,10 +514,19 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
                 dt = _F1 / zt if zt > _F0 else _F0
                 same = abs(dt - di_) <= lim  # the tap shows the same surface
                 if same and w > _F0:
-                    s0 += w * src[j0 + dj, i0 + di, 0]
-                    s1 += w * src[j0 + dj, i0 + di, 1]
-                    s2 += w * src[j0 + dj, i0 + di, 2]
-                    ws += w
+                    if src_mixed[j0 + dj, i0 + di]:
+                        wm += w
+                    else:
+                        s0 += w * src[j0 + dj, i0 + di, 0]
+                        s1 += w * src[j0 + dj, i0 + di, 1]
+                        s2 += w * src[j0 + dj, i0 + di, 2]
+                        ws += w
+        if ws <= np.float32(0.05) and wm > np.float32(0.05):
+            # the surface shows only in background pixels at a silhouette, whose colour is part the
+            # occluder's: left to the hole filling (from the background), or they outline the occluder
+            known[p] = False
+            r[p] = BIG
+            continue
         if ws <= np.float32(0.05):
             # no tap of the same surface. If a nearer surface covers the point in the source (an
             # occluder: this pixel was uncovered by the move), the source shows the occluder's colour
@@ -382,6 +549,24 @@ def _resample(q0, pt, src, src_z, Ws, rgb, known, far_r, r, tol, tol_abs):  # pr
         rgb[p, 0] = s0 / ws
         rgb[p, 1] = s1 / ws
         rgb[p, 2] = s2 / ws
+
+
+def _row_background(r: np.ndarray, known: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) float32: the farthest known range within ``radius`` pixels along each row (-1: none)."""
+    import cv2
+
+    rk = np.where(known, r, -1.0).astype(np.float32)
+    return cv2.dilate(rk, np.ones((1, 2 * radius + 1), np.uint8))
+
+
+def background_edges(depth: np.ndarray, ratio: float = MIXED_RATIO) -> np.ndarray:
+    """(H, W) bool: the background side of depth edges, pixels with a neighbour (3 x 3) more than
+    ``ratio`` times nearer; depth (H, W) camera z, 0 = unknown (farthest of all). Their colour mixes
+    in the occluder's (a silhouette's anti-aliasing, the resize to the output size)."""
+    import cv2
+
+    d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
+    return np.ascontiguousarray(d > ratio * cv2.erode(d, np.ones((3, 3), np.uint8)))
 
 
 def _camera_args(camera):
@@ -433,7 +618,8 @@ class View:
     """A re-rendered view.
 
     image (H, W, 3) uint8; depth (H, W) float32 camera z (0 = unknown or far);
-    hole (H, W) bool: no point landed there (before filling); unfilled (H, W)
+    hole (H, W) bool: no point or mesh triangle landed there, or the source shows its surface only
+    in a silhouette's mixed pixels (before filling); unfilled (H, W)
     bool: still empty after filling (black in ``image``). ``hole & ~unfilled``
     are the filled pixels. semantic (H, W) uint8: the label of each pixel's
     nearest point (0 in holes) when the cloud is labelled.
@@ -464,8 +650,13 @@ def _relative(T_tgt_src: SE3 | None):
 
 
 def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03, crack: bool = True,
-          sharp: float = 1.0):
+          sharp: float = 1.0, grid: tuple[int, int] | None = None, mesh_ratio: float = MESH_RATIO):
     """Forward-warp ``cloud`` (in the source camera frame) into ``camera`` at ``T_tgt_src``.
+
+    grid: (Hs, Ws) when the cloud is one point per source pixel in row-major order (what
+    :func:`~mimic_core.expansion.cloud.frame_cloud` makes): the pixels the points leave empty
+    are then filled with the grid's surface where it is continuous (:func:`_mesh_fill`, blocks
+    whose ranges differ by at most ``mesh_ratio``), so a magnified surface has no cracks.
 
     Returns (rgb (H, W, 3) float32, z (H, W) float32, range (H, W) float32
     (:data:`BIG` where empty), known (H, W) bool, labels (H, W) uint8 or None:
@@ -484,19 +675,50 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     known = np.empty((H, W), np.bool_)
     _splat(q0, pt.reshape(-1), cloud.colors.reshape(-1), W, H, float(tol), bool(crack), float(sharp),
            zN, zB, wn, acc, bad, rgb.reshape(-1), z.reshape(-1), r.reshape(-1), known.reshape(-1), win)
+    if grid is not None and int(grid[0]) * int(grid[1]) == len(cloud) and int(grid[0]) > 1 and int(grid[1]) > 1:
+        _mesh_fill(q0, pt.reshape(-1), cloud.far, cloud.colors.reshape(-1), int(grid[1]), int(grid[0]), W, H,
+                   np.float32(mesh_ratio), MESH_MAX_PX, np.float32(1.0 / (1.0 + tol)), known.reshape(-1), rgb.reshape(-1), z.reshape(-1),
+                   r.reshape(-1), win, bad)
     labels = None
     if cloud.labels is not None:
         labels = np.where(win >= 0, cloud.labels[np.maximum(win, 0)], 0).astype(np.uint8).reshape(H, W)
     return rgb, z, r, known, labels
 
 
+@dataclass(frozen=True)
+class PaddedSource:
+    """A source frame as the colour lookup reads it, padded by one pixel (edge-replicated): rgb
+    (Hs + 2, Ws + 2, 3) float32, depth (Hs + 2, Ws + 2) float32 camera z (0 = unknown), mixed
+    (Hs + 2, Ws + 2) bool (:func:`background_edges`); shape (Hs, Ws). Made once per frame by
+    :func:`pad_source` when several views are rendered from it."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    mixed: np.ndarray
+    shape: tuple[int, int]
+
+
+def pad_source(img: np.ndarray, dep: np.ndarray, mixed_ratio: float = MIXED_RATIO) -> PaddedSource:
+    """img (Hs, Ws, 3) uint8 and dep (Hs, Ws) camera z -> :class:`PaddedSource`."""
+    import cv2
+
+    if img.shape[:2] != dep.shape:
+        raise ConfigError(f"forward_warp: source image {img.shape[:2]} and depth {dep.shape} do not match in size")
+    src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
+    src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    mixed = cv2.copyMakeBorder(background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1,
+                               cv2.BORDER_REPLICATE).view(np.bool_)
+    return PaddedSource(src, src_z, mixed, (int(dep.shape[0]), int(dep.shape[1])))
+
+
 def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
-                    source: tuple[np.ndarray, np.ndarray], source_camera, tol: float = 0.1,
-                    tol_inv_m: float = 0.01) -> None:
+                    source: tuple[np.ndarray, np.ndarray] | PaddedSource, source_camera, tol: float = 0.1,
+                    tol_inv_m: float = 0.01, mixed_ratio: float = MIXED_RATIO) -> None:
     """Replace, in place, the splatted colour of every known target pixel by a lookup in the source image.
 
     rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
-    source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``.
+    source: (image (Hs, Ws, 3) uint8, depth (Hs, Ws) camera z, 0 = unknown) seen by ``source_camera``,
+    or the same as a :class:`PaddedSource` (made once for many views).
     Splatting averages points into a tent two pixels wide, a blur the true view does not have;
     forward depth with a backward bilinear colour lookup (the pixel's surface point, at its range,
     projected into the source) keeps the source's sharpness. A lookup only uses taps of the same
@@ -508,10 +730,10 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
 
     from mimic_core.expansion.depth import pixel_rays
 
-    img, dep = source
+    ps = source if isinstance(source, PaddedSource) else pad_source(*source, mixed_ratio=mixed_ratio)
     Hs, Ws = int(source_camera.height), int(source_camera.width)
-    if img.shape[:2] != (Hs, Ws) or dep.shape != (Hs, Ws):
-        raise ConfigError(f"forward_warp: source image {img.shape[:2]} / depth {dep.shape} do not match the "
+    if ps.shape != (Hs, Ws):
+        raise ConfigError(f"forward_warp: source image / depth {ps.shape} do not match the "
                           f"source camera ({Hs}, {Ws})")
     T_src_tgt = None if T_tgt_src is None else T_tgt_src.inverse()
     R, t = _relative(T_src_tgt)
@@ -523,9 +745,7 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     q0 = np.empty(n, np.int32)
     pt = np.empty(4 * n, np.float32)
     _project(pts, far, R, t, model, cam, d, Ws, Hs, q0, pt)
-    src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
-    src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
-    _resample(q0, pt, src, src_z, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
+    _resample(q0, pt, ps.rgb, ps.depth, ps.mixed, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
               np.float32(tol_inv_m))
 
 
@@ -559,8 +779,8 @@ def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05
 
 def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
                  fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
-                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | None = None,
-                 source_camera=None) -> View:
+                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | PaddedSource | None = None,
+                 source_camera=None, grid: tuple[int, int] | None = None) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
 
     cloud / secondary: source-camera-frame clouds; ``secondary`` (e.g. fused
@@ -569,8 +789,10 @@ def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary:
     source, source_camera: the source frame's image and depth (camera z) as
     that camera sees them; when given, the primary cloud's pixels take their
     colour from it (:func:`resample_source`) instead of the splat's average.
+    grid: (Hs, Ws) of a one-point-per-pixel primary cloud (:func:`splat`): its continuous surfaces
+    also fill the pixels its points leave empty (counted as warped, not as holes).
     """
-    rgb, z, r, known, labels = splat(cloud, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp)
+    rgb, z, r, known, labels = splat(cloud, T_tgt_src, camera, tol=tol, crack=crack, sharp=sharp, grid=grid)
     if source is not None:
         resample_source(rgb, r, known, T_tgt_src, camera, source, source_camera or camera)
     if secondary is not None and len(secondary):
@@ -582,7 +804,8 @@ def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary:
         known |= take
     hole = ~known
     if fill_radius > 0 and hole.any():
-        _fill(rgb, z, r, known, int(fill_radius), float(bg_ratio), float(0.5 * FAR_M))
+        _fill(rgb, z, r, known, int(fill_radius), float(bg_ratio), float(0.5 * FAR_M),
+              _row_background(r, known, int(fill_radius)))
     unfilled = ~known
     rgb[unfilled] = 0.0
     z[unfilled] = 0.0
@@ -628,3 +851,6 @@ def warm_up() -> None:
     c = PointCloud(pts, np.zeros((2, 3), np.uint8), np.zeros(2, bool))
     forward_warp(c, None, cam, secondary=c)
     forward_warp(c, None, PinholeCamera(16, 9, 10.0, 10.0, 8.0, 4.5))
+    g = PointCloud(np.array([[-0.1, -0.1, 1.0], [0.1, -0.1, 1.0], [-0.1, 0.1, 1.0], [0.1, 0.1, 1.0]], np.float32),
+                   np.zeros((4, 3), np.uint8), np.zeros(4, bool))
+    forward_warp(g, None, cam, grid=(2, 2))  # the mesh kernel

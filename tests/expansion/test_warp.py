@@ -196,3 +196,78 @@ def test_already_seen_keeps_only_what_the_frame_cannot_see():
     side = PointCloud(own.points + np.float32([40.0, 0.0, 0.0]), own.colors, own.far)  # mostly out of view
     seen = already_seen(side, dm.depth, cam)
     assert seen.mean() < 0.5 and not seen[own.points[:, 0] > -10].any()
+
+
+def test_mesh_closes_the_gaps_of_a_magnified_surface_and_keeps_disocclusions_open():
+    """Moving 1.2 m toward a wall 2 m away magnifies it 2.5x: one point per source pixel leaves gaps
+    (holes, or background showing through); the grid's mesh closes them with the wall's own colours,
+    while the gap a sideways move opens beside a near box stays a hole."""
+    cam = PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0)
+    H, W = 32, 48
+    img = np.zeros((H, W, 3), np.uint8)
+    img[..., 0] = (np.arange(W) * 5)[None, :]  # a horizontal and a vertical ramp
+    img[..., 1] = (np.arange(H) * 7)[:, None]
+    depth = np.full((H, W), 2.0, np.float32)
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([0.0, 0.0, -1.2]))
+    plain = forward_warp(c, T, cam, fill_radius=0)
+    meshed = forward_warp(c, T, cam, fill_radius=0, grid=(H, W))
+    assert plain.hole.mean() > 0.2 and not meshed.hole.any()
+    # pixel x of the target sees the wall where source pixel 24 + (x + 0.5 - 24) / 2.5 - 0.5 did
+    xs = 24 + (np.arange(W) + 0.5 - 24) * 0.4 - 0.5
+    ys = 16 + (np.arange(H) + 0.5 - 16) * 0.4 - 0.5
+    assert np.abs(meshed.image[..., 0].astype(float) - 5 * xs[None, :]).max() <= 2.5
+    assert np.abs(meshed.image[..., 1].astype(float) - 7 * ys[:, None]).max() <= 2.5
+    assert np.allclose(meshed.depth, 0.8, atol=1e-3)
+    # a near box in front of a far wall: no triangle bridges the depth edge
+    depth2 = np.full((H, W), 8.0, np.float32)
+    depth2[8:24, 16:32] = 1.0
+    c2 = frame_cloud(img, DepthMap.from_depth(depth2, "test"), cam)
+    side = SE3(np.eye(3), np.array([0.2, 0.0, 0.0]))  # the box shifts 6 px right, the wall under 1
+    v = forward_warp(c2, side, cam, fill_radius=0, grid=(H, W))
+    assert v.hole[10:22, 17:21].all()  # uncovered wall: nothing of the source shows it
+    assert not v.hole[10:22, 24:36].any() and np.allclose(v.depth[10:22, 24:36], 1.0, atol=1e-3)
+
+
+@pytest.mark.parametrize("sky", [False, True])
+def test_disocclusion_is_filled_from_the_background_not_the_occluder(sky):
+    """A red box 1 m away in front of a grey wall 10 m away (or the sky: no depth), camera 0.2 m to
+    the right: the box moves about 6 px left and uncovers a gap at its right. The filling takes the
+    gap's colour from the background side only; the old rule painted its half next to the box red."""
+    cam = PinholeCamera(64, 32, 30.0, 30.0, 32.0, 16.0)
+    img = np.full((32, 64, 3), 120, np.uint8)
+    depth = np.full((32, 64), 0.0 if sky else 10.0, np.float32)
+    depth[8:24, 20:40] = 1.0
+    img[8:24, 20:40] = (250, 0, 0)
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([-0.2, 0.0, 0.0]))
+    raw = forward_warp(c, T, cam, fill_radius=0)
+    v = forward_warp(c, T, cam, fill_radius=8)
+    gap = raw.hole[10:22]
+    assert gap.sum() > 40 and not v.unfilled.any()
+    filled = v.image[10:22][gap].astype(int)
+    assert np.abs(filled - 120).max() <= 2  # grey, not red
+    assert ((v.image[..., 0] > 200) & (v.image[..., 1] < 50)).sum() == (raw.image[..., 0] > 200).sum()
+
+
+def test_silhouette_background_pixels_leave_no_outline_where_the_occluder_was():
+    """The wall's pixels next to a near box carry part of the box's colour (as a resized or anti-aliased
+    image has them) and the wall's depth: after a move they would stay with the wall, an outline of
+    the box where it no longer is. Looked up from the source they become holes, filled from the wall."""
+    from mimic_core.expansion.warp import background_edges
+
+    cam = PinholeCamera(64, 32, 30.0, 30.0, 32.0, 16.0)
+    img = np.full((32, 64, 3), 120, np.uint8)
+    depth = np.full((32, 64), 10.0, np.float32)
+    depth[8:24, 20:40] = 1.0
+    img[8:24, 20:40] = (250, 0, 0)
+    img[8:24, 19] = img[8:24, 40] = (185, 60, 60)  # the mixed silhouette columns, wall depth
+    edges = background_edges(depth)
+    assert edges[8:24, 19].all() and edges[8:24, 40].all() and not edges[8:24, 21:39].any()
+    assert not edges[:, :18].any()  # the wall itself: no edge
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([-0.2, 0.0, 0.0]))  # the box moves ~6 px left, the wall under 1
+    v = forward_warp(c, T, cam, source=(img, depth))
+    mixed = (v.image[..., 0] > 160) & (v.image[..., 0] < 215) & (v.image[..., 1] > 40)
+    box = np.flatnonzero(((v.image[..., 0] > 240) & (v.image[..., 1] < 10)).any(0))
+    assert not mixed[:, box.max() + 2:].any()  # right of the moved box: the wall only, no outline
