@@ -176,7 +176,7 @@ class _Rows:
 
 
 #: bump when the re-rendering or the choice of recovery samples changes: cached recovery sets are then remade
-RECOVERY_VERSION = 1
+RECOVERY_VERSION = 2
 
 
 def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None,
