@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -64,7 +65,7 @@ class CameraMount:
                 raise ConfigError(f"CameraMount: {f.name} must be finite, got {v!r}")
             object.__setattr__(self, f.name, fv)
 
-    @property
+    @cached_property  # the mount is frozen; re-rendering asks for this per view
     def T_ego_cam(self) -> SE3:
         """Maps camera-frame points to the ego frame."""
         R_mount = quat_to_matrix(quat_from_euler(self.roll, self.pitch, self.yaw))
