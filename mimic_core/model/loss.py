@@ -87,6 +87,16 @@ def weighted_mean(values: torch.Tensor, weight: torch.Tensor, included: torch.Te
     return (values * w).sum() / total.clamp(min=1e-12)
 
 
+def loss_targets(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A batch's ``future`` (B, T, 3), ``valid`` (B, T) bool and per-sample ``weight`` (B,) in the
+    future's dtype (1 where the batch carries none)."""
+    future = batch["future"]
+    weight = batch.get("weight")
+    if weight is None:
+        weight = torch.ones(future.shape[0], dtype=future.dtype, device=future.device)
+    return future, batch["valid"].to(torch.bool), weight.to(future.dtype)
+
+
 def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: Anchors,
                 config: ModelConfig) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss scalar, parts)``; parts: ``reg_<h>``, ``bce_<h>`` per head, ``qf``, ``loss``, each
@@ -95,12 +105,7 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
         from .regression import regression_loss
 
         return regression_loss(output, batch, config)
-    future = batch["future"]
-    valid = batch["valid"].to(torch.bool)
-    weight = batch.get("weight")
-    if weight is None:
-        weight = torch.ones(future.shape[0], dtype=future.dtype, device=future.device)
-    weight = weight.to(future.dtype)
+    future, valid, weight = loss_targets(batch)
     lam = config.score_loss_weight
     beta = config.smooth_l1_beta
     b = future.shape[0]

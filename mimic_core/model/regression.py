@@ -41,7 +41,7 @@ from ..errors import ConfigError
 from .anchors import Anchors
 from .config import ModelConfig
 from .encoder import GOAL_SCALE, BackboneModule, mlp
-from .loss import trajectory_error, weighted_mean
+from .loss import loss_targets, trajectory_error, weighted_mean
 from .policy import FEATURE_KEYS, FrameInputs
 
 STEP_S = 0.2
@@ -228,12 +228,7 @@ def regression_loss(output: RegressionOutput, batch: dict[str, torch.Tensor], co
                     ) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss, parts)``: the sample-weighted smooth L1 over the valid steps (``reg``), plus for
     CityWalker ``ARRIVAL_LOSS_WEIGHT`` x the arrival BCE (``arrival``); ``loss`` and ``loss_last``."""
-    future = batch["future"]
-    valid = batch["valid"].to(torch.bool)
-    weight = batch.get("weight")
-    if weight is None:
-        weight = torch.ones(future.shape[0], dtype=future.dtype, device=future.device)
-    weight = weight.to(future.dtype)
+    future, valid, weight = loss_targets(batch)
     steps = output.trajs.shape[1]
     reg = weighted_mean(trajectory_error(output.trajs, future[:, :steps], valid[:, :steps], config.smooth_l1_beta),
                         weight, valid[:, :steps].any(dim=1))
