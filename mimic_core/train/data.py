@@ -297,6 +297,17 @@ class PolicyDataset(Dataset):
         self._feature_maps: dict = {}
         self._relighter = None
 
+    def attach_expansions(self, expansions: str | os.PathLike) -> None:
+        """Take a ``mimic expand`` folder's samples of this dataset's rows as its corrective samples (as
+        ``expansions=`` at construction does, without reopening the logs); they must be of its logs."""
+        rows = self._corrective_rows(expansions, self.selected)
+        foreign = sorted(set(rows["log"].unique().to_list()) - set(self.logs))
+        if foreign:
+            raise DataError(f"{expansions}: samples of {foreign[0]}, which this dataset does not hold")
+        self.corrective, self.expansions = rows, Path(expansions)
+        self._corrective_features = None
+        self._feature_maps.pop("corrective", None)
+
     # -- construction ---------------------------------------------------------------
     def _corrective_rows(self, expansions, sel: pl.DataFrame) -> pl.DataFrame:
         idx_path = Path(expansions) / "index.parquet"

@@ -315,8 +315,7 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
             if progress is not None:
                 progress("recovery", seen[0], ds.n_regular)
 
-        folder, _ = ensure_recovery_set(ds, alpha, ds.cache_dir, tick)
-        ds = PolicyDataset(catalog, split, data_cfg, logs=logs, cache_dir=cache_dir, expansions=folder)
+        ds.attach_expansions(ensure_recovery_set(ds, alpha, ds.cache_dir, tick)[0])
     if cached_features and getattr(cfg, "freeze_backbone", False):
         from mimic_core.train.loop import attach_backbone_features
 

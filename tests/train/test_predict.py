@@ -143,6 +143,8 @@ def test_recovery_set_is_made_once_and_gives_the_fresh_samples(sim_catalog, froz
     fresh = {it["meta"]["sample_id"]: it for it in recovery_items(ds, 0.3)}
     back = PolicyDataset(sim_catalog, "test", cfg, expansions=folder)
     assert back.n_corrective == len(fresh) > 0
+    ds.attach_expansions(folder)  # the same samples, attached to the dataset already open
+    assert ds.corrective.equals(back.corrective) and ds.n_corrective == back.n_corrective
     for j in range(back.n_corrective):
         it = back[back.n_regular + j]
         want = fresh[it["meta"]["sample_id"]]
