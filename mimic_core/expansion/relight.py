@@ -338,9 +338,10 @@ class Relighting:
         from dataclasses import asdict
 
         rl = self.relighter
+        # a learned relighter is named by its spec (its model's path); a repr would hold a memory address
+        settings = asdict(rl) if hasattr(rl, "__dataclass_fields__") else type(rl).__qualname__
         return {"style": style, "params": asdict(get_style(style)), "alpha_f": self.cfg.alpha_f,
-                "alpha_b": self.cfg.alpha_b, "relighter": self.cfg.relighter,
-                "relighter_settings": asdict(rl) if hasattr(rl, "__dataclass_fields__") else repr(rl)}
+                "alpha_b": self.cfg.alpha_b, "relighter": self.cfg.relighter, "relighter_settings": settings}
 
 
 def relight(rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None, depth: np.ndarray | None = None,
