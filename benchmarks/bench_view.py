@@ -8,7 +8,11 @@ In one run:
   ``view.image_pose_gps.seconds`` is ``mimic view LOG --save OUT.rrd --layers
   image,pose,gps`` as a subprocess (Python start-up, imports, reading, writing
   the .rrd); the reference is ``rerun mcap convert LOG -o OUT.rrd``, whole
-  command against whole command. Goal: ratio <= 1.5.
+  command against whole command. Goal: ratio <= 1.5. The same two commands on a
+  6-second log of the same kind give each one's fixed start-up cost (``mimic``:
+  Python, NumPy and Rerun's SDK imported; ``rerun``: a native binary), and
+  ``view.image_pose_gps.marginal_ratio`` compares what is left, the cost of the
+  log's data itself.
 * size, on a simulated log with depth and semantics (mimic_core.sim, 480x270,
   ``--sim-seconds`` long, made once): bytes per log minute of each default
   layer recorded alone, of the default recording, and of the log itself
@@ -21,6 +25,7 @@ Usage: python benchmarks/bench_view.py [--minutes 10] [--sim-seconds 30] [--repe
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import subprocess
 import sys
@@ -38,7 +43,7 @@ SIZE_LAYERS = ("image", "depth", "semantic", "pose", "gps", "future", "cloud", "
 def _protobuf_log(minutes: float) -> Path:
     from mimic_core.io.synthetic import write_synthetic_log
 
-    path = BENCH / f"io_{minutes:g}min_480x270.mcap"  # the same log as bench_io.py's
+    path = BENCH / f"io_{minutes:g}min_480x270.mcap"  # for 10 minutes, the same log as bench_io.py's
     if not path.exists():
         t0 = timer()
         write_synthetic_log(path, seconds=minutes * 60, width=480, height=270, fps=20.0, jpeg_quality=90, seed=1)
@@ -62,6 +67,8 @@ def _sim_log(seconds: float) -> Path:
 
 def _run(cmd: list[str], cpu: list | None = None) -> float:
     """Wall seconds of ``cmd``; its CPU seconds (user + system, every thread) appended to ``cpu`` if given."""
+    # Both commands write hundreds of MB: the previous one's dirty pages are flushed first, not during this one.
+    os.sync()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = timer()
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -81,6 +88,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="runs of each command; the best is reported")
     args = ap.parse_args()
     log = _protobuf_log(args.minutes)
+    short = _protobuf_log(0.1)
     sim = _sim_log(args.sim_seconds)
     rerun = str(Path(sys.executable).with_name("rerun"))
     mimic = [sys.executable, "-m", "mimic_viz.cli"]
@@ -101,6 +109,15 @@ def main() -> None:
                rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1), cpu_s=round(min(ref_cpu), 3))
         figure("view.image_pose_gps.ratio", o / r, "x", what="ours / rerun mcap convert, whole commands (goal <= 1.5)",
                cpu_ratio=round(min(ours_cpu) / min(ref_cpu), 3))
+        ours0, ref0 = [], []
+        for _ in range(max(3, args.repeat)):
+            ref0.append(_run([rerun, "mcap", "convert", str(short), "-o", str(out / "ref0.rrd")]))
+            ours0.append(_run([*mimic, "view", str(short), "--save", str(out / "ours0.rrd"), "--layers", "image,pose,gps"]))
+        o0, r0 = min(ours0), min(ref0)
+        figure("view.image_pose_gps.fixed_seconds", o0, "s", what="mimic view --save on a 6 s log: start-up and imports")
+        figure("view.image_pose_gps.fixed_seconds.reference", r0, "s", what="rerun mcap convert on the 6 s log")
+        figure("view.image_pose_gps.marginal_ratio", (o - o0) / (r - r0), "x",
+               what="ours / rerun mcap convert, each less its 6 s-log time: the cost of the log's data")
 
         minutes = args.sim_seconds / 60.0
         log_bytes = sim.stat().st_size
