@@ -67,12 +67,23 @@ MATERIAL_CLASS = np.array(
 LIGHTINGS = ("day", "dusk", "night")
 
 
+def _smoothstep(x):
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
 @dataclass
 class Pedestrian:
     """A person walking back and forth along a polyline (``speed`` 0: standing).
 
     path: (K, 2) world metres; speed m/s; phase: metres along the ping-pong
     cycle (length 2 x path length) at scene time 0; height metres; colours rgb.
+
+    detours: sidesteps off the path, each ``[t0_s, t1_s, ramp_s, dx, dy]``: the
+    person is displaced by the world vector (dx, dy) metres from scene time
+    ``t0_s`` to ``t1_s``, easing in over the ``ramp_s`` seconds before and out
+    over those after (smoothstep); overlapping detours add. Recorded logs use
+    them to keep people clear of the robot (:mod:`mimic_core.sim.clearance`).
     """
 
     path: np.ndarray
@@ -83,9 +94,14 @@ class Pedestrian:
     pants: tuple = (0.1, 0.1, 0.2)
     skin: tuple = (0.6, 0.45, 0.35)
     kind: str = "along"
+    detours: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.path = np.asarray(self.path, np.float64).reshape(-1, 2)
+        self.detours = [[float(v) for v in d] for d in self.detours]
+        for d in self.detours:
+            if len(d) != 5 or not (d[0] <= d[1] and d[2] > 0 and all(math.isfinite(v) for v in d)):
+                raise ConfigError(f"Pedestrian: a detour is [t0_s, t1_s, ramp_s > 0, dx, dy] with t0 <= t1, got {d!r}")
         seg = np.linalg.norm(np.diff(self.path, axis=0), axis=1)
         self._cum = np.concatenate([[0.0], np.cumsum(seg)])
 
@@ -93,8 +109,26 @@ class Pedestrian:
     def length(self) -> float:
         return float(self._cum[-1])
 
+    def offset(self, t_s: float) -> tuple[float, float]:
+        """The sidestep (dx, dy) metres off the path at scene time ``t_s`` (the sum of the detours)."""
+        dx = dy = 0.0
+        for t0, t1, ramp, ox, oy in self.detours:
+            if t0 - ramp < t_s < t1 + ramp:
+                w = _smoothstep((t_s - (t0 - ramp)) / ramp) if t_s < t0 else _smoothstep(((t1 + ramp) - t_s) / ramp)
+                dx += w * ox
+                dy += w * oy
+        return dx, dy
+
     def state(self, t_s: float) -> tuple[float, float, float, float]:
-        """(x, y, heading, distance walked) at scene time ``t_s`` seconds."""
+        """(x, y, heading, distance walked) at scene time ``t_s`` seconds (detours included)."""
+        x, y, hd, walked = self.path_state(t_s)
+        if self.detours:
+            dx, dy = self.offset(t_s)
+            x, y = x + dx, y + dy
+        return x, y, hd, walked
+
+    def path_state(self, t_s: float) -> tuple[float, float, float, float]:
+        """(x, y, heading, distance walked) on the path at scene time ``t_s`` seconds, without detours."""
         L = self.length
         walked = self.phase + self.speed * t_s
         if L < 1e-6:
@@ -115,6 +149,7 @@ class Pedestrian:
             "path": self.path.tolist(), "speed": float(self.speed), "phase": float(self.phase),
             "height": float(self.height), "shirt": [float(v) for v in self.shirt],
             "pants": [float(v) for v in self.pants], "skin": [float(v) for v in self.skin], "kind": self.kind,
+            **({"detours": [list(d) for d in self.detours]} if self.detours else {}),
         }
 
     @classmethod
@@ -122,6 +157,7 @@ class Pedestrian:
         return cls(
             path=np.array(d["path"]), speed=d["speed"], phase=d["phase"], height=d["height"],
             shirt=tuple(d["shirt"]), pants=tuple(d["pants"]), skin=tuple(d["skin"]), kind=d.get("kind", "along"),
+            detours=d.get("detours", []),
         )
 
 

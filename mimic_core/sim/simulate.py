@@ -1,7 +1,8 @@
 """Synthetic teleoperation logs: :func:`simulate_log` and :func:`simulate_logs`.
 
 One log = one scene (:func:`~mimic_core.sim.world.generate_scene`), one drive
-(:func:`~mimic_core.sim.driver.drive`) and one render per camera frame, written
+(:func:`~mimic_core.sim.driver.drive`), the pedestrians' sidesteps round the
+driven robot (:func:`~mimic_core.sim.clearance.keep_clear`) and one render per camera frame, written
 with :class:`~mimic_core.io.writer.LogWriter`:
 
 - fisheye JPEG 20 Hz and its calibration (1 Hz), depth and semantic images
@@ -34,16 +35,18 @@ from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.parsing import parse_size
 from mimic_core.semantics import CLASS_NAMES
+from mimic_core.sim.clearance import keep_clear
 from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
 from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "5"
+SIM_VERSION = "6"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
-reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped."""
+reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped; 6: pedestrians
+step aside to keep clear of the robot (:mod:`~mimic_core.sim.clearance`)."""
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
@@ -137,6 +140,7 @@ def build(config: SimConfig) -> tuple[Scene, SimulatedDrive]:
     scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
                            t0_ns=config.t0_ns)
     traj = drive(scene, config.seconds, config.seed, config.quirks)
+    keep_clear(scene, traj)  # the people step round the robot as it was driven
     return scene, traj
 
 
