@@ -231,7 +231,8 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
             meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
                     "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
                     "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
-                    "mount": synth.mount.to_dict(), "longitudinal_used": float(p.longitudinal_amp)}
+                    "mount": synth.mount.to_dict(), "longitudinal_used": float(p.longitudinal_amp),
+                    "start_phase": float(p.start_phase)}
             arrays = {
                 "images": imgs, "hole": hole, "unfilled": unfilled, "future": fut.astype(np.float32),
                 "future_smoothed": fut_s.astype(np.float32), "history": p.history().astype(np.float32),

@@ -20,6 +20,21 @@ the time: a robot that stops inside the window keeps its offset while it stands
 the moving poses around it. The label is the shifted future expressed in
 the shifted current ego frame: it leads back onto the recorded path.
 
+A window whose robot stands through most of its history (waiting at a curb,
+starting from a stop) has travelled almost nothing by its current frame, so
+over the distance its current frame would sit at u = 0: on the recorded path,
+turned on the spot by the profile's starting slope (up to the 20 degree limit),
+with a label that swerves out to the full amplitude before it comes back, a
+swerve, not a correction, and history views that show only the turn. Such a
+window starts further along the profile instead (:func:`start_phase`): where
+the history has travelled less than half of the share of the path it would at
+constant speed, u runs from u0 to 1, with u0 rising to 0.5 (the profile's peak,
+zero slope) for a history that has not moved at all, and the profile is scaled
+so that a history that has not moved stands at the offset a constant-speed
+window has at its current frame (sin: 0.76 alpha), not at the full amplitude.
+The robot then stands off the path at the offset it reached before the window,
+parallel to it, and the label leads back.
+
 Skip rules (:func:`skip_reason`): parked (mean speed under ``min_speed_mps``),
 a corrupt heading (a detected flip) or a heading against the direction of
 travel (reversing, or a flip not caught) inside the window, an incomplete
@@ -86,6 +101,23 @@ class PerturbConfig:
 
 #: a pose moving less than this per sample (m; 1 cm/s at 5 Hz) stands: its curvature is not used
 STILL_M = 0.002
+#: a history that has travelled less than this share of what it would at constant speed starts
+#: further along the profile (:func:`start_phase`)
+STANDING_SHARE = 0.5
+
+
+def start_phase(travelled_share: float, constant_share: float) -> float:
+    """Where on the profile a window starts, u0 in [0, 0.5].
+
+    travelled_share: the share of the window's path travelled by its current frame (s_c / L);
+    constant_share: the same at constant speed ((T_h - 1) / (M - 1)). 0 (the paper's start, on the
+    recorded path) for a history that travelled at least ``STANDING_SHARE`` of ``constant_share``,
+    rising linearly to 0.5 (the peak: standing off the path, parallel to it) for one that did not move.
+    """
+    ref = STANDING_SHARE * constant_share
+    if ref <= 0:
+        return 0.0
+    return 0.5 * float(np.clip(1.0 - travelled_share / ref, 0.0, 1.0))
 
 
 def _profile_at(profile: str, u: np.ndarray) -> np.ndarray:
@@ -123,7 +155,8 @@ class Perturbed:
     poses (M, 3) and recorded (M, 3): x, y, yaw world; lateral (M,) and
     longitudinal (M,) offsets (m); yaw_offset (M,) rad; current: index of
     the current frame (T_h - 1); alpha, longitudinal_amp: the amplitudes used
-    (m, signed; smaller than asked where the window's path limited them).
+    (m, signed; smaller than asked where the window's path limited them);
+    start_phase: u0, where on the profile the window starts (0 but for standing histories).
     """
 
     poses: np.ndarray
@@ -134,6 +167,7 @@ class Perturbed:
     current: int
     alpha: float = math.nan
     longitudinal_amp: float = math.nan
+    start_phase: float = 0.0
 
     def label(self) -> np.ndarray:
         """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
@@ -160,12 +194,18 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
     x, y, yaw = w[:, 0], w[:, 1], np.unwrap(w[:, 2])
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     length = float(arc[-1])
+    u0 = 0.0
     if length > 1e-3:
-        u, du_ds = arc / length, np.full(m, 1.0 / length)
+        u0 = start_phase(arc[history_frames - 1] / length, (history_frames - 1) / (m - 1))
+        u, du_ds = u0 + (1.0 - u0) * arc / length, np.full(m, (1.0 - u0) / length)
     else:  # a window that does not move: over its samples
         u, du_ds = np.linspace(0.0, 1.0, m), None
-    prof = _profile_at(cfg.profile, u)
-    dprof = _slope_at(cfg.profile, u)  # d(profile)/du, exact
+    # a standing history stands at the offset a constant-speed window reaches by its current frame,
+    # not at the full amplitude: the same corrective states as moving windows (blended with u0)
+    u_c = (history_frames - 1) / (m - 1)
+    gain = 1.0 - 2.0 * u0 * (1.0 - float(_profile_at(cfg.profile, np.array([u_c]))[0]))
+    prof = gain * _profile_at(cfg.profile, u)
+    dprof = gain * _slope_at(cfg.profile, u)  # d(profile)/du, exact
     lat = cfg.alpha * prof
     lon = cfg.longitudinal * prof
     c, s = np.cos(yaw), np.sin(yaw)
@@ -185,7 +225,7 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
         i = np.arange(m)
         dyaw[~moving] = np.interp(i[~moving], i[moving], dyaw[moving])
     return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
-                     history_frames - 1, float(cfg.alpha), float(cfg.longitudinal))
+                     history_frames - 1, float(cfg.alpha), float(cfg.longitudinal), u0)
 
 
 def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbConfig) -> Perturbed:

@@ -48,8 +48,10 @@ def test_expand_writes_samples_an_index_and_resumes(tmp_path, tiny_log):
     assert s["camera"].shape == (16,) and s["goal"].shape == (3,)
     meta = s["meta"]
     assert meta["perturb"]["alpha"] in (-0.3, 0.3) and meta["style"] in ("none", "dusk")
-    # the shift is recorded and returns to zero; the label ends on the recorded path
-    assert s["lateral"][0] == 0 and abs(s["lateral"][-1]) < 1e-9
+    # the shift is recorded and returns to zero; it starts at zero unless the history stands (it then
+    # starts further along the profile, off the path); the label ends on the recorded path
+    assert 0.0 <= meta["start_phase"] <= 0.5
+    assert (s["lateral"][0] == 0) == (meta["start_phase"] == 0) and abs(s["lateral"][-1]) < 1e-9
     assert np.allclose(s["poses"][-1, :2], s["recorded"][-1, :2])
     assert not list(out.rglob(".tmp-*"))
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}

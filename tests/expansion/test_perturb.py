@@ -138,3 +138,44 @@ def test_a_stop_inside_the_window_keeps_the_offset_and_the_heading():
     assert p.lateral.max() == pytest.approx(0.5, abs=0.01) and abs(p.lateral[-1]) < 1e-9
     # time profile would make the robot slide sideways at a standstill: the sample grid shows it
     assert not np.allclose(p.lateral, 0.5 * profile_values("sin", len(w)))
+
+
+def _stand_then_drive(standing: int, m: int = 56, speed: float = 1.2, hz: float = 5.0) -> np.ndarray:
+    v = np.concatenate([np.zeros(standing), np.full(m - standing, speed)])
+    s = np.concatenate([[0.0], np.cumsum(v[:-1] / hz)])
+    return np.column_stack([s, np.zeros_like(s), np.zeros_like(s)])
+
+
+@pytest.mark.parametrize("profile", ["sin", "raised_cosine"])
+def test_a_history_standing_still_stands_off_the_path_parallel_to_it(profile):
+    # the robot waits through its whole history (16 samples) and 3 more, then drives off
+    w = _stand_then_drive(19)
+    p = perturb_window(w, 16, PerturbConfig(alpha=0.5, profile=profile))
+    assert p.start_phase == pytest.approx(0.5)
+    hist = slice(0, 16)
+    # standing: no sideways step and no turn on the spot, at the profile's peak offset ...
+    # (the offset a constant-speed window has at its current frame: the same corrective states)
+    at_current = 0.5 * profile_values(profile, 56)[15]
+    assert np.ptp(p.lateral[hist]) < 1e-9 and p.lateral[15] == pytest.approx(at_current)
+    assert np.max(np.abs(p.yaw_offset[hist])) < math.radians(1.0)
+    # ... and the label leads straight back onto the recorded path: never further out than now
+    assert np.all(np.diff(p.lateral[15:]) <= 1e-9) and abs(p.lateral[-1]) < 1e-9
+    assert np.all(p.yaw_offset[19:-1] <= 1e-9)  # turning back in, not away
+    lab = p.label()
+    assert lab[-1, 1] == pytest.approx(-at_current, abs=1e-6)
+
+
+def test_the_start_phase_blends_from_the_paper_profile_to_the_peak():
+    from mimic_core.expansion.perturb import start_phase
+
+    u_c = 15 / 55
+    assert start_phase(u_c, u_c) == 0.0 and start_phase(0.5 * u_c, u_c) == 0.0  # enough travelled: the paper's
+    assert start_phase(0.0, u_c) == 0.5
+    assert 0.0 < start_phase(0.2 * u_c, u_c) < 0.5
+    # moving windows are untouched; partly standing ones start off the path with a small heading change
+    assert perturb_window(straight(), 16, PerturbConfig()).start_phase == 0.0
+    p = perturb_window(_stand_then_drive(12), 16, PerturbConfig(alpha=0.5))
+    assert 0.0 < p.start_phase < 0.5
+    assert 0.0 < p.lateral[0] < p.lateral[15] and np.max(np.abs(p.yaw_offset[:16])) < math.radians(8.0)
+    # half the history standing still travels enough: the paper's start
+    assert perturb_window(_stand_then_drive(8), 16, PerturbConfig(alpha=0.5)).start_phase == 0.0
