@@ -11,7 +11,9 @@ detour) perpendicular to where it walks (a standing person: to the robot's
 heading), away from the robot, large enough to keep the clearance, eased in
 and out at a walking person's lateral pace. The detours are part of the scene,
 so re-rendering from any pose at any time (the audit, recovery samples) sees
-the same people.
+the same people. The drive is not re-run: the robot slowed and sidestepped for
+the people on their paths, and they step aside as well, as both do on a real
+sidewalk.
 
 Recorded logs only: in the closed-loop simulator the robot's path is the
 policy's, unknown in advance, and a pedestrian on the path is the test of
