@@ -9,8 +9,10 @@ The fast path is numba kernels (compiled once, cached on disk):
    the nearest at its pixel is averaged into it (a soft z-buffer: sources
    denser than the target are anti-aliased instead of picked at random), then
    *bleed-through* is removed: a pixel much farther than most of its 8
-   neighbours is background seen through a crack in a foreground surface,
-   and becomes a hole. Its buffers are per-thread scratch kept between calls.
+   neighbours is background seen through a crack in a foreground surface:
+   it takes the nearer surface when that surface's footprints cover it (a
+   magnified surface's points, about a pixel apart, leave some pixels to a
+   point behind them) and becomes a hole otherwise. Its buffers are per-thread scratch kept between calls.
    ``_mesh_fill`` then draws a one-point-per-pixel cloud's grid as triangles
    (2 x 2 blocks on one surface) into the gaps a magnified surface leaves.
 3. ``_resample`` (when the source image is given): each pixel's colour looked
@@ -208,12 +210,39 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
         zB[q + 1] = min(zB[q + 1], r)
         zB[q + Wp] = min(zB[q + Wp], r)
         zB[q + Wp + 1] = min(zB[q + Wp + 1], r)
-    # pixels no point calls its own take the nearest footprint; points up to tol farther are averaged
+    # pixels no point calls its own take the nearest footprint
+    for j in range(Pp):
+        zN[j] = zN[j] if zN[j] < BIG else zB[j]
+    if crack:
+        # a magnified surface's points can leave pixels to a farther point (background seen between
+        # them) that its footprints still cover: a pixel much farther than most (5 of 8) of its
+        # neighbours and covered by a footprint as near as they are takes that surface (its label
+        # from its nearest neighbour). Own pixels elsewhere keep a silhouette from fattening.
+        for v in range(1, H - 1):
+            j0 = (v + 1) * Wp + 1
+            r0, r1, r2 = zN[j0 - Wp:j0 - Wp + W], zN[j0:j0 + W], zN[j0 + Wp:j0 + Wp + W]
+            b_row, bad_row = zB[j0:j0 + W], bad[v * W:(v + 1) * W]
+            for u in range(1, W - 1):
+                lim = _CRACK * r1[u]
+                near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
+                        + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+                bad_row[u] = near >= 5 and b_row[u] < lim
+        for v in range(1, H - 1):
+            j0 = (v + 1) * Wp + 1
+            bad_row = bad[v * W:(v + 1) * W]
+            for u in range(1, W - 1):
+                if bad_row[u]:
+                    j = j0 + u
+                    best, zb = -1, BIG
+                    for dj in (j - Wp - 1, j - Wp, j - Wp + 1, j - 1, j + 1, j + Wp - 1, j + Wp, j + Wp + 1):
+                        if wn[dj] >= 0 and zN[dj] < zb:
+                            best, zb = dj, zN[dj]
+                    zN[j] = zB[j]
+                    wn[j] = wn[best] if best >= 0 else -1
+    # points up to tol farther than a pixel's range are averaged into it
     tol1 = np.float32(1.0 + tol)
     for j in range(Pp):
-        zj = zN[j] if zN[j] < BIG else zB[j]
-        zN[j] = zj
-        zB[j] = zj * tol1
+        zB[j] = zN[j] * tol1
     acc[:] = 0.0
     sh = np.float32(sharp)
     for i in range(N):
