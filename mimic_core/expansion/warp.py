@@ -178,6 +178,40 @@ def _add(acc, j, w, c0, c1, c2, zi):  # pragma: no cover - numba
     acc[k + 4] += w * zi
 
 
+@njit(fastmath=True, cache=True, inline="always")
+def _mend_cracks(zN, zB, wn, bad, W, H):  # pragma: no cover - numba
+    """One pass of ``_splat``'s crack mending on the padded grid: zN (Pp,) each pixel's range (own
+    point, or nearest footprint), zB (Pp,) the nearest footprint's, wn (Pp,) the own point; bad (H W,)
+    scratch. A pixel whose range is over 1 / ``_CRACK`` times that of 5 of its 8 neighbours and whose
+    nearest footprint is within it takes that footprint's range and its nearest neighbour's point.
+    Returns the number of pixels mended."""
+    Wp = W + 2
+    n = 0
+    for v in range(1, H - 1):
+        j0 = (v + 1) * Wp + 1
+        r0, r1, r2 = zN[j0 - Wp:j0 - Wp + W], zN[j0:j0 + W], zN[j0 + Wp:j0 + Wp + W]
+        b_row, bad_row = zB[j0:j0 + W], bad[v * W:(v + 1) * W]
+        for u in range(1, W - 1):
+            lim = _CRACK * r1[u]
+            near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
+                    + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+            bad_row[u] = near >= 5 and b_row[u] < lim
+    for v in range(1, H - 1):
+        j0 = (v + 1) * Wp + 1
+        bad_row = bad[v * W:(v + 1) * W]
+        for u in range(1, W - 1):
+            if bad_row[u]:
+                j = j0 + u
+                best, zb = -1, BIG
+                for dj in (j - Wp - 1, j - Wp, j - Wp + 1, j - 1, j + 1, j + Wp - 1, j + Wp, j + Wp + 1):
+                    if wn[dj] >= 0 and zN[dj] < zb:
+                        best, zb = dj, zN[dj]
+                zN[j] = zB[j]
+                wn[j] = wn[best] if best >= 0 else -1
+                n += 1
+    return n
+
+
 @njit(fastmath=True, cache=True)
 def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
            out_rgb, out_z, out_r, known, win):  # pragma: no cover - numba
@@ -217,28 +251,12 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
         # a magnified surface's points can leave pixels to a farther point (background seen between
         # them) that its footprints still cover: a pixel much farther than most (5 of 8) of its
         # neighbours and covered by a footprint as near as they are takes that surface (its label
-        # from its nearest neighbour). Own pixels elsewhere keep a silhouette from fattening.
-        for v in range(1, H - 1):
-            j0 = (v + 1) * Wp + 1
-            r0, r1, r2 = zN[j0 - Wp:j0 - Wp + W], zN[j0:j0 + W], zN[j0 + Wp:j0 + Wp + W]
-            b_row, bad_row = zB[j0:j0 + W], bad[v * W:(v + 1) * W]
-            for u in range(1, W - 1):
-                lim = _CRACK * r1[u]
-                near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
-                        + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
-                bad_row[u] = near >= 5 and b_row[u] < lim
-        for v in range(1, H - 1):
-            j0 = (v + 1) * Wp + 1
-            bad_row = bad[v * W:(v + 1) * W]
-            for u in range(1, W - 1):
-                if bad_row[u]:
-                    j = j0 + u
-                    best, zb = -1, BIG
-                    for dj in (j - Wp - 1, j - Wp, j - Wp + 1, j - 1, j + 1, j + Wp - 1, j + Wp, j + Wp + 1):
-                        if wn[dj] >= 0 and zN[dj] < zb:
-                            best, zb = dj, zN[dj]
-                    zN[j] = zB[j]
-                    wn[j] = wn[best] if best >= 0 else -1
+        # from its nearest neighbour). Own pixels elsewhere keep a silhouette from fattening. Up to
+        # three passes: where a row and a column between the points were background, their pixels
+        # have too few nearer neighbours until those beside them are mended (gaps are under 2 px).
+        for _ in range(3):
+            if _mend_cracks(zN, zB, wn, bad, W, H) == 0:
+                break
     # points up to tol farther than a pixel's range are averaged into it
     tol1 = np.float32(1.0 + tol)
     for j in range(Pp):

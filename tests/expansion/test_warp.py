@@ -229,6 +229,28 @@ def test_mesh_closes_the_gaps_of_a_magnified_surface_and_keeps_disocclusions_ope
     assert not v.hole[10:22, 24:36].any() and np.allclose(v.depth[10:22, 24:36], 1.0, atol=1e-3)
 
 
+def test_background_between_a_magnified_surfaces_points_takes_that_surface():
+    """A red pole 1.3 m away before the sky (no depth); the camera moves 0.3 m toward it and 0.3 m
+    right: the pole, magnified 1.3x, moves 12 px left over sky pixels the source sees beside it (far:
+    they do not move). Its points land about 1.3 px apart, too close for the mesh (left to their
+    footprints), so some pixels are the own pixels of those sky points: background seen through a
+    crack that the pole's footprints cover. They take the pole (they were holes filled with the sky)."""
+    cam = PinholeCamera(64, 48, 40.0, 40.0, 32.0, 24.0)
+    img = np.full((48, 64, 3), 200, np.uint8)
+    depth = np.zeros((48, 64), np.float32)
+    depth[4:44, 24:40] = 1.3
+    img[4:44, 24:40] = (250, 0, 0)
+    c = frame_cloud(img, DepthMap.from_depth(depth, "test"), cam)
+    T = SE3(np.eye(3), np.array([-0.3, 0.0, -0.3]))
+    rgb, z, r, known, _ = splat(c, T, cam, crack=False, grid=(48, 64))
+    inner = np.s_[6:42, 12:29]  # within the moved pole (x 10 - 30, y 0 - 48)
+    assert (r[inner] > 100).any()  # without the crack test the sky shows through
+    rgb, z, r, known, _ = splat(c, T, cam, grid=(48, 64))
+    assert known[inner].all() and np.allclose(z[inner], 1.0, atol=1e-3)
+    v = forward_warp(c, T, cam, grid=(48, 64))
+    assert not v.hole[inner].any() and (v.image[inner] == (250, 0, 0)).all()
+
+
 @pytest.mark.parametrize("sky", [False, True])
 def test_disocclusion_is_filled_from_the_background_not_the_occluder(sky):
     """A red box 1 m away in front of a grey wall 10 m away (or the sky: no depth), camera 0.2 m to
