@@ -9,8 +9,10 @@ The fast path is numba kernels (compiled once, cached on disk):
    the nearest at its pixel is averaged into it (a soft z-buffer: sources
    denser than the target are anti-aliased instead of picked at random), then
    *bleed-through* is removed: a pixel much farther than most of its 8
-   neighbours is background seen through a crack in a foreground surface,
-   and becomes a hole. Its buffers are per-thread scratch kept between calls.
+   neighbours is background seen through a crack in a foreground surface:
+   it takes the nearer surface when that surface's footprints cover it (a
+   magnified surface's points, about a pixel apart, leave some pixels to a
+   point behind them) and becomes a hole otherwise. Its buffers are per-thread scratch kept between calls.
    ``_mesh_fill`` then draws a one-point-per-pixel cloud's grid as triangles
    (2 x 2 blocks on one surface) into the gaps a magnified surface leaves.
 3. ``_resample`` (when the source image is given): each pixel's colour looked
@@ -176,6 +178,40 @@ def _add(acc, j, w, c0, c1, c2, zi):  # pragma: no cover - numba
     acc[k + 4] += w * zi
 
 
+@njit(fastmath=True, cache=True, inline="always")
+def _mend_cracks(zN, zB, wn, bad, W, H):  # pragma: no cover - numba
+    """One pass of ``_splat``'s crack mending on the padded grid: zN (Pp,) each pixel's range (own
+    point, or nearest footprint), zB (Pp,) the nearest footprint's, wn (Pp,) the own point; bad (H W,)
+    scratch. A pixel whose range is over 1 / ``_CRACK`` times that of 5 of its 8 neighbours and whose
+    nearest footprint is within it takes that footprint's range and its nearest neighbour's point.
+    Returns the number of pixels mended."""
+    Wp = W + 2
+    n = 0
+    for v in range(1, H - 1):
+        j0 = (v + 1) * Wp + 1
+        r0, r1, r2 = zN[j0 - Wp:j0 - Wp + W], zN[j0:j0 + W], zN[j0 + Wp:j0 + Wp + W]
+        b_row, bad_row = zB[j0:j0 + W], bad[v * W:(v + 1) * W]
+        for u in range(1, W - 1):
+            lim = _CRACK * r1[u]
+            near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
+                    + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+            bad_row[u] = near >= 5 and b_row[u] < lim
+    for v in range(1, H - 1):
+        j0 = (v + 1) * Wp + 1
+        bad_row = bad[v * W:(v + 1) * W]
+        for u in range(1, W - 1):
+            if bad_row[u]:
+                j = j0 + u
+                best, zb = -1, BIG
+                for dj in (j - Wp - 1, j - Wp, j - Wp + 1, j - 1, j + 1, j + Wp - 1, j + Wp, j + Wp + 1):
+                    if wn[dj] >= 0 and zN[dj] < zb:
+                        best, zb = dj, zN[dj]
+                zN[j] = zB[j]
+                wn[j] = wn[best] if best >= 0 else -1
+                n += 1
+    return n
+
+
 @njit(fastmath=True, cache=True)
 def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
            out_rgb, out_z, out_r, known, win):  # pragma: no cover - numba
@@ -208,12 +244,23 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
         zB[q + 1] = min(zB[q + 1], r)
         zB[q + Wp] = min(zB[q + Wp], r)
         zB[q + Wp + 1] = min(zB[q + Wp + 1], r)
-    # pixels no point calls its own take the nearest footprint; points up to tol farther are averaged
+    # pixels no point calls its own take the nearest footprint
+    for j in range(Pp):
+        zN[j] = zN[j] if zN[j] < BIG else zB[j]
+    if crack:
+        # a magnified surface's points can leave pixels to a farther point (background seen between
+        # them) that its footprints still cover: a pixel much farther than most (5 of 8) of its
+        # neighbours and covered by a footprint as near as they are takes that surface (its label
+        # from its nearest neighbour). Own pixels elsewhere keep a silhouette from fattening. Up to
+        # three passes: where a row and a column between the points were background, their pixels
+        # have too few nearer neighbours until those beside them are mended (gaps are under 2 px).
+        for _ in range(3):
+            if _mend_cracks(zN, zB, wn, bad, W, H) == 0:
+                break
+    # points up to tol farther than a pixel's range are averaged into it
     tol1 = np.float32(1.0 + tol)
     for j in range(Pp):
-        zj = zN[j] if zN[j] < BIG else zB[j]
-        zN[j] = zj
-        zB[j] = zj * tol1
+        zB[j] = zN[j] * tol1
     acc[:] = 0.0
     sh = np.float32(sharp)
     for i in range(N):
