@@ -6,7 +6,8 @@ benchmark's reference; the tests check that both agree.
 
 - :func:`frame_rays_kernel`: the ego ray directions rotated by the frame's yaw.
 - :func:`ground_kernel`: per ray, the hit on the two ground planes (raised and
-  road level) through the ground raster, and the curb faces between them.
+  road level) through the ground raster, and the curb faces between them (a
+  walk over the raster cells the ray crosses below the raised plane).
 - :func:`boxes_kernel`, :func:`cyls_kernel`, :func:`spheres_kernel`: for every
   candidate solid, the contiguous slice(s) of azimuth-sorted rays that can hit
   it; keeps the nearest hit in ``tt`` / ``gid`` (in place).
@@ -59,14 +60,114 @@ def _lookup(raster, nx, x0, y0, xmax, ymax, inv_res, x, y):
 
 
 @_njit
-def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, x0, y0, xmax, ymax, inv_res, raised,
-                  box_ox, box_oy, pitch_x, pitch_y, bw, bh, curb_code,
+def _axis_span(lo, hi, o, inv, d):
+    """The ray parameters (t_in, t_out) float32 between which o + t d lies in [lo, hi] (one axis)."""
+    if d == _F0:
+        if lo <= o and o <= hi:
+            return -_INF32, _INF32
+        return _INF32, -_INF32
+    ta, tb = (lo - o) * inv, (hi - o) * inv
+    return min(ta, tb), max(ta, tb)
+
+
+@_njit
+def _next_line(o, inv, d, k, base, step):
+    """The ray parameter float32 at which o + t d crosses the next grid line base + m * step beyond cell k."""
+    if d == _F0:
+        return _INF32
+    m = k + 1 if d > _F0 else k
+    return (base + np.float32(m) * step - o) * inv
+
+
+@_njit
+def _cell_walk(oxf, oyf, ddx, ddy, idx, idy, ts, te, ci0, ci1, cj0, cj1, entry_x,
+               raster, nx, x0, y0, xmax, ymax, inv_res, res, raised):
+    """The first raised raster cell of one block box along a ray, between the ray parameters ts and te.
+
+    ts: where the ray enters the box (entry_x: through an x face) or the start of the search;
+    ci0..ci1 x cj0..cj1: the box's raster cells. Returns (t, entered through an x face); t = inf
+    where every cell on the way is at road level (a ramp, the road beyond a corner).
+    """
+    px, py = oxf + ts * ddx, oyf + ts * ddy
+    i = min(max(np.int64(np.int32((min(max(px, x0), xmax) - x0) * inv_res)), ci0), ci1)
+    j = min(max(np.int64(np.int32((min(max(py, y0), ymax) - y0) * inv_res)), cj0), cj1)
+    si = 1 if ddx > _F0 else -1
+    sj = 1 if ddy > _F0 else -1
+    t, ax = ts, entry_x
+    while True:
+        if raised[raster[j * nx + i]] != 0:
+            return t, ax
+        tnx = _next_line(oxf, idx, ddx, i, x0, res)
+        tny = _next_line(oyf, idy, ddy, j, y0, res)
+        if tnx <= tny:
+            t, ax = tnx, True
+            i += si
+            out = i < ci0 or i > ci1
+        else:
+            t, ax = tny, False
+            j += sj
+            out = j < cj0 or j > cj1
+        if out or t > te:
+            return _INF32, False
+        t = max(t, ts)
+
+
+@_njit
+def _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb,
+              raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised):
+    """Where a ray below the raised plane (between t1 and t0) first enters raised ground: (t, x face).
+
+    Raised ground only lies inside the block boxes (box_o + k * pitch, size bw x bh, nb x nb of
+    them), so the ray steps from block cell to block cell and walks the raster cells only inside
+    the boxes; a box can have road-level cells (curb ramps) that the ray crosses before it meets a
+    raised cell, whose face is then the hit. t = inf where the ray reaches t0 on road-level cells.
+    """
+    idx, idy = _F1 / ddx, _F1 / ddy
+    bi = math.floor((oxf + t1 * ddx - box_ox) / pitch_x)
+    bj = math.floor((oyf + t1 * ddy - box_oy) / pitch_y)
+    t = t1
+    for _ in range(64):
+        bx0, by0 = box_ox + np.float32(bi) * pitch_x, box_oy + np.float32(bj) * pitch_y
+        if 0 <= bi and bi < nb and 0 <= bj and bj < nb:
+            bx1, by1 = bx0 + bw, by0 + bh
+            txi, txo = _axis_span(bx0, bx1, oxf, idx, ddx)
+            tyi, tyo = _axis_span(by0, by1, oyf, idy, ddy)
+            ts = max(max(txi, tyi), t)
+            te = min(min(txo, tyo), t0)
+            if ts <= te:
+                ci0 = max(np.int64(math.floor((bx0 - x0) * inv_res + _F05)), 0)
+                ci1 = min(np.int64(math.floor((bx1 - x0) * inv_res + _F05)) - 1, nx - 1)
+                cj0 = max(np.int64(math.floor((by0 - y0) * inv_res + _F05)), 0)
+                cj1 = min(np.int64(math.floor((by1 - y0) * inv_res + _F05)) - 1, ny - 1)
+                th, ax = _cell_walk(oxf, oyf, ddx, ddy, idx, idy, ts, te, ci0, ci1, cj0, cj1, txi >= tyi,
+                                    raster, nx, x0, y0, xmax, ymax, inv_res, res, raised)
+                if th <= te:
+                    return th, ax
+        tcx = _next_line(oxf, idx, ddx, bi, box_ox, pitch_x)
+        tcy = _next_line(oyf, idy, ddy, bj, box_oy, pitch_y)
+        if tcx <= tcy:
+            t = tcx
+            bi += 1 if ddx > _F0 else -1
+        else:
+            t = tcy
+            bj += 1 if ddy > _F0 else -1
+        if t > t0:
+            break
+    return _INF32, False
+
+
+@_njit
+def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised,
+                  box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb, curb_code,
                   tt, code, gid, fnx, fny, inv_dx, inv_dy, inv_dz):
     """Ground hits of every ray: tt (float32 t), code (ground code), gid (-1 ground, -2 curb face),
     fnx/fny (curb-face normal), inv_d* (float64 reciprocals for the solid kernels).
 
-    All float scalars are float32 (oxf, oyf: camera x, y; h1 = RAISED_H - oz, h0 = -oz), mirroring
-    the numpy reference's float32 arithmetic.
+    A ray that is not on raised ground where it crosses the raised plane (t1) hits the first
+    raised cell it enters below that plane (a curb face: :func:`_face_hit`), else the road (t0).
+    All float scalars are float32 (oxf, oyf: camera x, y; h1 = RAISED_H - oz, h0 = -oz; res, inv_res:
+    the raster cell size and its inverse; box_*, pitch_*, bw, bh: the block grid), mirroring the
+    numpy reference's float32 arithmetic.
     """
     down_lim = np.float32(-1e-5)
     tmax = np.float32(2000.0)
@@ -95,24 +196,17 @@ def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, x0, y0, xmax, ymax, 
             tt[i], code[i] = t1, c1
         else:
             tt[i], code[i] = t0, c0
-            if down and raised[c0] != 0 and t0 < face_lim:
-                px0, py0 = oxf + t0 * ddx, oyf + t0 * ddy
-                bi = math.floor((px0 - box_ox) / pitch_x)
-                bj = math.floor((py0 - box_oy) / pitch_y)
-                bx0, by0 = box_ox + np.float32(bi) * pitch_x, box_oy + np.float32(bj) * pitch_y
-                bx1, by1 = bx0 + bw, by0 + bh
-                idx, idy = _F1 / ddx, _F1 / ddy
-                ta, tb = (bx0 - oxf) * idx, (bx1 - oxf) * idx
-                tc, td = (by0 - oyf) * idy, (by1 - oyf) * idy
-                tx, ty = min(ta, tb), min(tc, td)
-                tf = min(max(max(tx, ty), t1), t0)
-                tt[i] = tf
-                code[i] = curb_code
-                gid[i] = -2
-                if tx >= ty:
-                    fnx[i] = -np.float32(np.sign(ddx))
-                else:
-                    fny[i] = -np.float32(np.sign(ddy))
+            if down and t1 < t0 and t0 < face_lim:
+                tf, xface = _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb,
+                                      raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised)
+                if tf <= t0:
+                    tt[i] = tf
+                    code[i] = curb_code
+                    gid[i] = -2
+                    if xface:
+                        fnx[i] = -np.float32(np.sign(ddx))
+                    else:
+                        fny[i] = -np.float32(np.sign(ddy))
 
 
 # -- solids (nearest hit, in place) ------------------------------------------------

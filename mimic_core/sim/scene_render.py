@@ -11,9 +11,11 @@ cylinders) or spheres, so a solid can only be hit by rays whose azimuth lies
 in the angular interval its footprint subtends from the camera; with the rays
 sorted, those are one contiguous slice, and each solid costs work in
 proportion to the image columns it covers. The ground is two planes (road
-level and raised level) resolved through a 2-D raster of ground codes, with
-the vertical curb faces found exactly where a ray passes from above the road
-into a raised block. Textures are procedural, sampled at world coordinates.
+level and raised level) resolved through a 2-D raster of ground codes; a ray
+that is over road-level ground where it crosses the raised plane walks the
+raster cells it passes below that plane (only inside the block boxes, where
+raised ground lies) and meets the vertical face of the first raised cell: a
+block's outer curb, or a side or back wall of a curb ramp cut into it. Textures are procedural, sampled at world coordinates.
 The per-pixel work (ground, solids, shading and the camera's vignette, grain
 and gamma, written straight into the output images) is done by the numba
 kernels of :mod:`mimic_core.sim._kernels`; this module prepares their inputs
@@ -302,9 +304,10 @@ class SceneRenderer:
         b = self._scratch()
         tt, code, gid, fnx, fny, inv = b["tt"], b["code"], b["gid"], b["fnx"], b["fny"], b["inv"]
         _kernels.ground_kernel(f32(ox), f32(oy), f32(RAISED_H - oz), f32(-oz), dx, dy, dz, st.raster_flat, st.nx,
-                        f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / RASTER_RES),
-                        GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x), f32(st.pitch_y), f32(st.bw),
-                        f32(st.bh), G_CURB, tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
+                               st.ny, f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / RASTER_RES),
+                               f32(RASTER_RES), GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x),
+                               f32(st.pitch_y), f32(st.bw), f32(st.bh), st.nb, G_CURB,
+                               tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
         solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
         nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
         light, mode, win_tints, win_p = _light_vector(scene.lighting, R)

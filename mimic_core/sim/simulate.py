@@ -41,12 +41,14 @@ from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "6"
+SIM_VERSION = "7"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
 reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped; 6: pedestrians
-step aside to keep clear of the robot (:mod:`~mimic_core.sim.clearance`)."""
+step aside to keep clear of the robot (:mod:`~mimic_core.sim.clearance`); 7: a ray that meets raised
+ground below the raised plane is drawn on the face it enters (a curb ramp's side and back walls
+included, found by walking the ground raster), not where it crosses that plane."""
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9

@@ -158,6 +158,109 @@ def _lookup(st: _Static, x, y):
     return st.raster_flat[j * st.nx + i]
 
 
+_F32 = np.float32
+_INF = np.float32(np.inf)
+
+
+def _axis_span(lo, hi, o, inv, d):
+    """(t_in, t_out) float32 between which o + t d lies in [lo, hi] along one axis (per ray)."""
+    ta, tb = (lo - o) * inv, (hi - o) * inv
+    inside = (lo <= o) & (o <= hi)
+    zero = d == 0
+    t_in = np.where(zero, np.where(inside, -_INF, _INF), np.minimum(ta, tb))
+    t_out = np.where(zero, np.where(inside, _INF, -_INF), np.maximum(ta, tb))
+    return t_in, t_out
+
+
+def _next_line(o, inv, d, k, base, step):
+    """The ray parameter float32 at which o + t d crosses the next grid line base + m * step beyond cell k."""
+    m = np.where(d > 0, k + 1, k)
+    return np.where(d == 0, _INF, (base + m.astype(np.float32) * step - o) * inv)
+
+
+def _cell_walk(st: _Static, ox, oy, dx, dy, idx, idy, ts, te, ci0, ci1, cj0, cj1, entry_x):
+    """The first raised raster cell of one block box along each ray between ts and te: (t, x face).
+
+    t = inf where every cell on the way is at road level. Arrays (n,).
+    """
+    x0, y0, xmax, ymax = _F32(st.x0), _F32(st.y0), _F32(st.xmax), _F32(st.ymax)
+    inv_res, res = _F32(1.0 / RASTER_RES), _F32(RASTER_RES)
+    px, py = ox + ts * dx, oy + ts * dy
+    i = np.clip(((np.clip(px, x0, xmax) - x0) * inv_res).astype(np.int32).astype(np.int64), ci0, ci1)
+    j = np.clip(((np.clip(py, y0, ymax) - y0) * inv_res).astype(np.int32).astype(np.int64), cj0, cj1)
+    si = np.where(dx > 0, 1, -1)
+    sj = np.where(dy > 0, 1, -1)
+    t, ax = ts.copy(), entry_x.copy()
+    t_hit, x_hit = np.full(len(ts), _INF), np.zeros(len(ts), bool)
+    act = np.arange(len(ts))
+    while act.size:
+        up = GROUND_RAISED[st.raster_flat[j[act] * st.nx + i[act]]] != 0
+        h = act[up]
+        t_hit[h], x_hit[h] = t[h], ax[h]
+        a = act[~up]
+        tnx = _next_line(ox, idx[a], dx[a], i[a], x0, res)
+        tny = _next_line(oy, idy[a], dy[a], j[a], y0, res)
+        stx = tnx <= tny
+        t[a] = np.where(stx, tnx, tny)
+        ax[a] = stx
+        i[a] += np.where(stx, si[a], 0)
+        j[a] += np.where(stx, 0, sj[a])
+        out = np.where(stx, (i[a] < ci0[a]) | (i[a] > ci1[a]), (j[a] < cj0[a]) | (j[a] > cj1[a]))
+        a = a[~out & ~(t[a] > te[a])]
+        t[a] = np.maximum(t[a], ts[a])
+        act = a
+    return t_hit, x_hit
+
+
+def _face_hit(st: _Static, ox, oy, dx, dy, t1, t0):
+    """Where each ray, below the raised plane between t1 and t0, first enters raised ground: (t, x face).
+
+    Steps from block cell to block cell and walks the raster cells inside the block boxes (the
+    kernels' ``_face_hit``, ray by ray in lockstep). t = inf where a ray reaches t0 on road-level cells.
+    """
+    n = len(dx)
+    box_ox, box_oy = _F32(st.ox), _F32(st.oy)
+    pitch_x, pitch_y, bw, bh = _F32(st.pitch_x), _F32(st.pitch_y), _F32(st.bw), _F32(st.bh)
+    x0, y0, inv_res, half = _F32(st.x0), _F32(st.y0), _F32(1.0 / RASTER_RES), _F32(0.5)
+    idx, idy = _F32(1.0) / dx, _F32(1.0) / dy
+    bi = np.floor((ox + t1 * dx - box_ox) / pitch_x).astype(np.int64)
+    bj = np.floor((oy + t1 * dy - box_oy) / pitch_y).astype(np.int64)
+    t = t1.copy()
+    t_hit, x_hit = np.full(n, _INF), np.zeros(n, bool)
+    act = np.arange(n)
+    for _ in range(64):
+        if not act.size:
+            break
+        a = act
+        bx0, by0 = box_ox + bi[a].astype(np.float32) * pitch_x, box_oy + bj[a].astype(np.float32) * pitch_y
+        bx1, by1 = bx0 + bw, by0 + bh
+        txi, txo = _axis_span(bx0, bx1, ox, idx[a], dx[a])
+        tyi, tyo = _axis_span(by0, by1, oy, idy[a], dy[a])
+        ts = np.maximum(np.maximum(txi, tyi), t[a])
+        te = np.minimum(np.minimum(txo, tyo), t0[a])
+        w = (bi[a] >= 0) & (bi[a] < st.nb) & (bj[a] >= 0) & (bj[a] < st.nb) & (ts <= te)
+        found = np.zeros(a.size, bool)
+        if w.any():
+            ci0 = np.maximum(np.floor((bx0[w] - x0) * inv_res + half).astype(np.int64), 0)
+            ci1 = np.minimum(np.floor((bx1[w] - x0) * inv_res + half).astype(np.int64) - 1, st.nx - 1)
+            cj0 = np.maximum(np.floor((by0[w] - y0) * inv_res + half).astype(np.int64), 0)
+            cj1 = np.minimum(np.floor((by1[w] - y0) * inv_res + half).astype(np.int64) - 1, st.ny - 1)
+            aw = a[w]
+            th, xf = _cell_walk(st, ox, oy, dx[aw], dy[aw], idx[aw], idy[aw], ts[w], te[w], ci0, ci1, cj0, cj1,
+                                txi[w] >= tyi[w])
+            ok = th <= te[w]
+            t_hit[aw[ok]], x_hit[aw[ok]] = th[ok], xf[ok]
+            found[np.nonzero(w)[0][ok]] = True
+        tcx = _next_line(ox, idx[a], dx[a], bi[a], box_ox, pitch_x)
+        tcy = _next_line(oy, idy[a], dy[a], bj[a], box_oy, pitch_y)
+        stx = tcx <= tcy
+        t[a] = np.where(stx, tcx, tcy)
+        bi[a] += np.where(stx, np.where(dx[a] > 0, 1, -1), 0)
+        bj[a] += np.where(stx, 0, np.where(dy[a] > 0, 1, -1))
+        act = a[~found & ~(t[a] > t0[a])]
+    return t_hit, x_hit
+
+
 def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
     P = dx.shape[0]
     ox, oy, oz = (float(v) for v in o)
@@ -174,29 +277,21 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
         c1 = _lookup(st, ox + t1c * dx, oy + t1c * dy)
         c0 = _lookup(st, ox + t0c * dx, oy + t0c * dy)
         r1 = GROUND_RAISED[c1].astype(bool)
-        r0 = GROUND_RAISED[c0].astype(bool)
         tt = np.where(r1, t1, t0)
         code = np.where(r1, c1, c0)
         gid = np.full(P, -1, np.int32)
         fnorm = None
-        face = down & ~r1 & r0 & (t0 < 1000.0)
+        face = down & ~r1 & (t1 < t0) & (t0 < 1000.0)
         if face.any():
             fi = np.nonzero(face)[0]
-            px0, py0 = ox + t0[fi] * dx[fi], oy + t0[fi] * dy[fi]
-            bi = np.floor((px0 - st.ox) / st.pitch_x)
-            bj = np.floor((py0 - st.oy) / st.pitch_y)
-            bx0, by0 = st.ox + bi * st.pitch_x, st.oy + bj * st.pitch_y
-            bx1, by1 = bx0 + st.bw, by0 + st.bh
-            ta, tb = (bx0 - ox) * inv_dx[fi], (bx1 - ox) * inv_dx[fi]
-            tc, td = (by0 - oy) * inv_dy[fi], (by1 - oy) * inv_dy[fi]
-            tx, ty = np.minimum(ta, tb), np.minimum(tc, td)
-            tf = np.clip(np.maximum(tx, ty), t1[fi], t0[fi])
-            tt[fi] = tf
+            tf, xface = _face_hit(st, np.float32(ox), np.float32(oy), dx[fi], dy[fi], t1[fi], t0[fi])
+            hit = tf <= t0[fi]
+            fi, xface = fi[hit], xface[hit]
+            tt[fi] = tf[hit]
             code[fi] = G_CURB
             gid[fi] = -2
-            xn = tx >= ty  # entered through an x face
-            fnorm = (fi, np.where(xn, -np.sign(dx[fi]), 0.0).astype(np.float32),
-                     np.where(xn, 0.0, -np.sign(dy[fi])).astype(np.float32))
+            fnorm = (fi, np.where(xface, -np.sign(dx[fi]), 0.0).astype(np.float32),
+                     np.where(xface, 0.0, -np.sign(dy[fi])).astype(np.float32))
         tt = tt.astype(np.float32)
 
     _solids(scene, o, dx, dy, dz, (inv_dx, inv_dy, inv_dz), az, dyn, tt, gid)
