@@ -3,8 +3,11 @@
 For perturbed windows of a simulated log, every history frame whose pose is
 shifted is synthesised as training would see it and compared with the view
 the simulator renders from the same shifted pose at the same time (the true
-pose from ``/sim/truth`` moved by the frame's offset in its ego frame, on the
-recorded height), resized to the output size the same way originals are:
+pose from ``/sim/truth`` moved by the frame's offset in its ego frame, standing
+on the ground under the shifted position: :func:`shifted_contact_heights`, the
+driver's ground contact height along the shifted path, so a shift off a curb
+drops the true camera by the curb's height), resized to the output size the
+same way originals are:
 
 - PSNR and SSIM over the valid pixels (everything but the holes left after
   filling), PSNR over the directly warped pixels only, the hole fraction
@@ -34,6 +37,7 @@ from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, r
 from mimic_core.geometry import SE2, SE3
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
+from mimic_core.sim.driver import ground_contact_height
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
 PSNR_GOAL_DB = 25.0
@@ -50,6 +54,38 @@ def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
         if k is not None and all(v is not None and math.isfinite(v) for v in pose):
             out[int(k)] = tuple(pose)  # a later message of the same frame wins
     return out
+
+
+#: frames of the shifted path driven before the first audited frame, so that the contact height's
+#: low-pass (the driver's, 0.35 per frame) has forgotten where it started (0.65^20 < 2e-4)
+CONTACT_LEAD_FRAMES = 20
+
+
+def shifted_contact_heights(scene, truth: dict, frame_t_ns: np.ndarray, p, frames) -> dict[int, float]:
+    """Camera frame -> the true ground contact height (m) of the robot shifted as window ``p`` shifts it.
+
+    The driver's rule (:func:`mimic_core.sim.driver.ground_contact_height`) along the shifted path:
+    the scene's ground height under the shifted centre, low-passed frame by frame, from ``CONTACT_LEAD_FRAMES`` frames before the first of ``frames`` to the last. Each
+    frame's shift is the window's lateral and longitudinal offsets interpolated at its time (held at
+    the window's first offset before it), applied in its true ego frame like the audited view's.
+
+    truth: frame -> (x, y, z, yaw) (:func:`_truth_poses`); frame_t_ns: (N,) the log's camera-frame times;
+    p: a :class:`~mimic_core.expansion.perturb.Perturbed` with ``t_ns`` (M,); frames: the audited frames.
+    """
+    frames = [int(k) for k in frames]
+    if not frames:
+        return {}
+    ks = [j for j in range(max(min(frames) - CONTACT_LEAD_FRAMES, 0), max(frames) + 1) if j in truth]
+    if not ks:
+        return {}
+    pose = np.array([truth[j] for j in ks], np.float64)
+    tt = np.asarray(frame_t_ns, np.int64)[ks].astype(np.float64)
+    wt = np.asarray(p.t_ns, np.int64).astype(np.float64)
+    lat, lon = np.interp(tt, wt, p.lateral), np.interp(tt, wt, p.longitudinal)
+    c, s = np.cos(pose[:, 3]), np.sin(pose[:, 3])
+    xs, ys = pose[:, 0] + c * lon - s * lat, pose[:, 1] + s * lon + c * lat
+    out = dict(zip(ks, ground_contact_height(scene, xs, ys).tolist()))
+    return {k: out[k] for k in frames if k in out}
 
 
 def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: float = 3.0) -> list[int]:
@@ -112,6 +148,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
         for wi, t_ns in enumerate(times):
             p = synth.perturb(t_ns, pcfg)
             frames = synth.history_frames(p.t_ns[: p.current + 1])
+            z_shift = shifted_contact_heights(scene, truth, log.frames.t_ns, p, frames)
             for i, k in enumerate(frames):
                 k = int(k)
                 lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
@@ -120,7 +157,8 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                     continue
                 x, y, z, yaw = tr
                 T_true = SE3.from_se2(SE2(x, y, yaw), z)
-                T_pert = T_true @ SE3.from_se2(SE2(lon, lat, dyaw))
+                zs = z_shift.get(k, z)
+                T_pert = SE3.from_se2(SE2(x, y, yaw), zs) @ SE3.from_se2(SE2(lon, lat, dyaw))
                 t_frame = int(log.frames.t_ns[k])
                 true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
                 view = synth.render_frame(k, lat, lon, dyaw)
@@ -128,6 +166,7 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 e = metrics.mse(view.image, true, valid)
                 per_frame.append({
                     "window": wi, "frame": k, "lateral_m": lat, "yaw_offset_deg": math.degrees(dyaw),
+                    "truth_dz_m": zs - z,
                     "mse": e, "psnr": metrics.psnr_from_mse(e), "ssim": metrics.ssim(view.image, true, valid),
                     "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
                     "hole_fraction": view.hole_fraction, "unfilled_fraction": view.unfilled_fraction,

@@ -217,7 +217,7 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
     schedule = _schedule_quirks(rng, q, seconds, events)
     X, Y, YAW, V, W, manoeuvres = _true_motion(scene, path, rng, schedule, N, sidewalk_w, flags["parked"], events)
     _reversing_events(V, manoeuvres, flags["reversing"], events)
-    Z = _ground_contact_height(scene, X, Y)
+    Z = ground_contact_height(scene, X, Y)
     yaw_rec = _wrap(YAW + _spin_in_place(rng, V, schedule.spin_times, flags["spin_in_place"], events))
     _heading_flips(rng, YAW, yaw_rec, q.heading_flip_rate_per_min, flags["heading_flip"], events)
     w_rec = _recorded_yaw_rate(yaw_rec, W, flags["heading_flip"])
@@ -431,8 +431,9 @@ def _step_pose(path: _Path, st: _DriverState) -> None:
         st.v = 0.0
 
 
-def _ground_contact_height(scene: Scene, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """(N,) ground contact height (m), low-passed at the curb ramps."""
+def ground_contact_height(scene: Scene, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """(N,) ground contact height (m) along a 20 Hz path (N,) x, (N,) y: the scene's ground height under
+    the centre, low-passed at the curb ramps (starting on the ground under the first point)."""
     zg = scene.ground_height(X, Y).astype(np.float64)
     Z = np.empty(len(X))
     zf = zg[0]
