@@ -8,6 +8,10 @@ pose. Each history frame's target camera is its recorded camera moved by the
 frame's offset in its own ego frame (lateral, longitudinal, heading), so the
 re-rendering depends only on the offsets, never on the absolute pose
 accuracy; neighbour frames fused for disocclusions do use the recorded poses.
+The shifted camera stands on the ground under the shifted position: it moves
+up or down by the step in the ground there (a curb), estimated from the depth
+of the frames before it (:mod:`.ground`; the recorded height where they did
+not see that ground).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.expansion.cloud import PointCloud, camera_poses, depth_edges, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped
+from mimic_core.expansion.ground import GroundSamples
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
 from mimic_core.expansion.vignette import Vignetting, estimate_vignetting
 from mimic_core.expansion.warp import PaddedSource, View, already_seen, forward_warp, pad_source
@@ -41,7 +46,9 @@ class SynthConfig:
     fill_radius: hole filling reach, output pixels; depth: provider spec
     (``auto``, ``log``, ``ground``, ``mono:PATH``); vignetting: ``auto`` (the lens's radial
     darkening, estimated from the log's own frames, :mod:`.vignette`, is undone in the sources
-    and put back in each re-rendered view) or ``none``.
+    and put back in each re-rendered view) or ``none``; ground: ``depth`` (a shifted camera
+    stands on the ground under its shifted position, estimated from earlier frames' depth,
+    :mod:`.ground`) or ``recorded`` (at the recorded height).
     """
 
     size: tuple[int, int] = (256, 256)
@@ -49,6 +56,7 @@ class SynthConfig:
     fill_radius: int = 8
     depth: str = "auto"
     vignetting: str = "auto"
+    ground: str = "depth"
     curation: CurationConfig = field(default_factory=CurationConfig)
 
 
@@ -65,10 +73,11 @@ def _log_key(log, provider_key) -> tuple | None:
     return (str(Path(log.path).resolve()), st.st_size, st.st_mtime_ns, provider_key)
 
 
-def ego_offset_transform(mount, lat: float, lon: float, dyaw: float) -> SE3:
-    """T_tgtcam_srccam for a camera whose robot moved by (lon, lat, dyaw) in its own ego frame."""
+def ego_offset_transform(mount, lat: float, lon: float, dyaw: float, dz: float = 0.0) -> SE3:
+    """T_tgtcam_srccam for a camera whose robot moved by (lon, lat, dyaw) in its own ego frame and
+    ``dz`` up (m)."""
     T_e_c = mount.T_ego_cam
-    D = SE3.from_se2(SE2(lon, lat, dyaw))
+    D = SE3.from_se2(SE2(lon, lat, dyaw), dz)
     return (D @ T_e_c).inverse() @ T_e_c
 
 
@@ -125,11 +134,15 @@ class WindowSynth:
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
         self._cloud_depth: dict[int, np.ndarray] = {}
         self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._footprints: OrderedDict[int, tuple] = OrderedDict()
         self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
         self._vignetting: Vignetting | None = None
         if self.cfg.vignetting not in ("auto", "none"):
             raise ConfigError(f"SynthConfig: vignetting must be 'auto' or 'none', got {self.cfg.vignetting!r}")
+        if self.cfg.ground not in ("depth", "recorded"):
+            raise ConfigError(f"SynthConfig: ground must be 'depth' or 'recorded', got {self.cfg.ground!r}")
+        self.ground = GroundSamples(self.camera, self.mount, self._depth_only, self._valid_pose, self._labels_only)
 
     @property
     def vignetting(self) -> Vignetting:
@@ -173,6 +186,81 @@ class WindowSynth:
     def frame_pose(self, k: int) -> SE3:
         w = self.states(np.array([self.log.frames.t_ns[k]]))
         return SE3.from_se2(SE2(*w.poses[0]), w.z[0])
+
+    def _valid_pose(self, k: int) -> SE3 | None:
+        """Frame ``k``'s T_world_ego, or None where its state is invalid or its heading corrupt."""
+        w = self.states(np.array([self.log.frames.t_ns[k]]))
+        if not w.valid[0] or w.flip[0]:
+            return None
+        return SE3.from_se2(SE2(*w.poses[0]), w.z[0])
+
+    # -- ground under shifted poses ---------------------------------------------
+    def _depth_only(self, k: int) -> np.ndarray | None:
+        """Frame ``k``'s depth (camera z, log size): its cloud's where made, else the provider's; None if none."""
+        d = self._cloud_depth.get(k)
+        if d is not None:
+            return d
+        try:
+            return self.provider(self.log, k, None).depth
+        except DepthError:
+            return None
+
+    def _labels_only(self, k: int) -> np.ndarray | None:
+        """Frame ``k``'s semantic labels (H, W) where the log has them (as :meth:`cloud` uses them), else None."""
+        if self.log.role_channel("semantic") is None:
+            return None
+        try:
+            return self.log.frames.semantic(k)
+        except Exception:  # noqa: BLE001 - semantics are optional
+            return None
+
+    def ground_step(self, k: int, lat: float, lon: float) -> float:
+        """How far (m) the ground under frame ``k``'s robot moved by (lon, lat) in its ego frame lies above the
+        ground under it, as the frames of the lookback before it saw it (:mod:`.ground`); 0 where they did
+        not see it, and with ``cfg.ground == 'recorded'``."""
+        if self.cfg.ground == "recorded" or (abs(lat) < 1e-4 and abs(lon) < 1e-4):
+            return 0.0
+        f = self._footprints.get(k)
+        if f is None:
+            T = self._valid_pose(k)
+            if T is None:
+                f = (None, 0.0, 0.0, 0.0, 0.0)
+            else:
+                R, (x, y) = np.asarray(T.rotation), np.asarray(T.translation)[:2]
+                # the ground up to a metre around (the shifts' reach): every window re-rendering frame k uses it
+                f = (self.ground.footprint(self._ground_sources(k, x, y), (x, y), float(T.translation[2]), 1.0),
+                     float(x), float(y), float(R[0, 0]), float(R[1, 0]))
+            self._footprints[k] = f
+            while len(self._footprints) > 4 * self._cache_n:
+                self._footprints.popitem(last=False)
+        else:
+            self._footprints.move_to_end(k)
+        fp, x, y, c, s = f
+        if fp is None:
+            return 0.0
+        return fp.step((x + c * lon - s * lat, y + s * lon + c * lat))
+
+    def _ground_sources(self, k: int, x: float, y: float) -> list[int]:
+        """The earlier frames that saw the ground around frame ``k``'s robot at (x, y): the latest
+        ``frames`` of those every ``step_s`` back whose robot stood ``min_dist_m`` to ``max_dist_m`` away."""
+        g = self.ground.cfg
+        t0 = int(self.log.frames.t_ns[0])
+        n = int(round(g.lookback_s / g.step_s))
+        t = int(self.log.frames.t_ns[k]) - np.round(np.arange(1, n + 1) * g.step_s * 1e9).astype(np.int64)
+        t = t[t >= t0]
+        if not t.size:
+            return []
+        w = self.states(t)
+        d = np.hypot(w.poses[:, 0] - x, w.poses[:, 1] - y)
+        ok = w.valid & ~w.flip & (d >= g.min_dist_m) & (d <= g.max_dist_m)
+        src: list[int] = []
+        for tt in t[ok]:
+            j = self.log.frames.index_at(int(tt))
+            if j < k and j not in src:
+                src.append(j)
+                if len(src) == g.frames:
+                    break
+        return src
 
     # -- clouds -------------------------------------------------------------------
     def cloud(self, k: int) -> PointCloud:
@@ -277,9 +365,12 @@ class WindowSynth:
         """Frame ``k``'s image resized to the output size, as recorded: (H, W, 3) uint8 (cached)."""
         return self._source_entry(k)[2]
 
-    def render_frame(self, k: int, lat: float, lon: float, dyaw: float) -> View:
-        """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame."""
-        T = ego_offset_transform(self.mount, lat, lon, dyaw)
+    def render_frame(self, k: int, lat: float, lon: float, dyaw: float, dz: float | None = None) -> View:
+        """Camera frame ``k`` re-rendered with its robot moved by (lon, lat, dyaw) in its ego frame and
+        ``dz`` up (m; None: onto the ground under the shifted position, :meth:`ground_step`)."""
+        if dz is None:
+            dz = self.ground_step(k, lat, lon)
+        T = ego_offset_transform(self.mount, lat, lon, dyaw, dz)
         sec = self.secondary(k) if self.cfg.fuse else None
         v = forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
                          source=self._source_entry(k)[3], source_camera=self.target_camera,

@@ -176,7 +176,7 @@ class _Rows:
 
 
 #: bump when the re-rendering or the choice of recovery samples changes: cached recovery sets are then remade
-RECOVERY_VERSION = 4  # 4: background between a magnified surface's points takes that surface (warp cracks)
+RECOVERY_VERSION = 5  # 5: a shifted camera stands on the ground under its shifted position (curbs)
 
 
 def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None,
