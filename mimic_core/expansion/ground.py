@@ -151,6 +151,8 @@ def footprint_height(points: np.ndarray, xy, cfg: GroundConfig, views=(), camera
         return math.nan
     if not views or camera is None:
         return cands[0] if len(cands) == 1 else math.nan
+    if len(cands) == 1 and prior is not None and abs(cands[0] - prior) < cfg.bin_m:
+        return cands[0]  # one level, the expected one (flat ground, the common case): nothing to decide
     pts = np.array([[xy[0], xy[1], h] for h in cands], np.float64)
     seen, through = visibility_votes(pts, views, camera)
     ok = through <= seen
