@@ -270,14 +270,9 @@ class WindowSynth:
             return c
         rgb = self.log.frames.image(k)
         dm = self.provider(self.log, k, rgb)
-        sem = None
-        if self.log.role_channel("semantic") is not None:
-            try:
-                sem = self.log.frames.semantic(k)
-            except Exception:  # noqa: BLE001 - semantics are optional
-                sem = None
-            if sem is not None and sem.shape != dm.depth.shape:
-                sem = None
+        sem = self._labels_only(k)
+        if sem is not None and sem.shape != dm.depth.shape:
+            sem = None
         if dm.depth.shape != rgb.shape[:2]:
             raise DepthError(f"{self.log.path}: frame {k} depth is {dm.depth.shape}, image {rgb.shape[:2]}")
         c = frame_cloud(self.vignetting.undo(rgb, self.camera), dm, self.camera, semantic=sem)
