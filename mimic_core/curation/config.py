@@ -28,12 +28,20 @@ class CurationConfig:
     future_frames: int = 40
     #: fraction of straight samples kept by balancing
     straight_keep: float = 0.35
-    #: goal strategies: a point 5-20 frames ahead, or the nearest endpoint of N in [3, 7] route segments
+    #: goal strategies: the route's current waypoint (``waypoint``: the closed loop's and a deployed
+    #: robot's goal, with probability ``goal_waypoint_probability``), else the paper's two: a point 5-20
+    #: frames ahead (``ahead``, with probability ``goal_ahead_probability``) or the nearest endpoint of
+    #: N in [3, 7] route segments (``segment``)
     goal_ahead_min: int = 5
     goal_ahead_max: int = 20
     goal_segments_min: int = 3
     goal_segments_max: int = 7
     goal_ahead_probability: float = 0.5
+    goal_waypoint_probability: float = 0.5
+    #: ``ahead`` goals as far along the path as 5-20 samples cover at cruise speed (True), or the pose
+    #: 5-20 samples later (False, the paper: a parked robot's goal lies under it, and near goals come to
+    #: mean "stop", which the closed loop's waypoints never do)
+    goal_ahead_by_distance: bool = True
     #: a sample is abnormal if a detected quirk lies within this of it
     abnormal_margin_s: float = 0.5
     #: split fractions (train, val, test), assigned by log name
@@ -55,8 +63,9 @@ class CurationConfig:
             bad("goal_ahead_min", f"must be >= 1 and <= goal_ahead_max={self.goal_ahead_max}")
         if not 1 <= self.goal_segments_min <= self.goal_segments_max:
             bad("goal_segments_min", f"must be >= 1 and <= goal_segments_max={self.goal_segments_max}")
-        if not 0.0 <= self.goal_ahead_probability <= 1.0:
-            bad("goal_ahead_probability", "must be in [0, 1]")
+        for name in ("goal_ahead_probability", "goal_waypoint_probability"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                bad(name, "must be in [0, 1]")
         if self.history_frames < 1 or self.future_frames < 1:
             bad("history_frames", "and future_frames must be >= 1")
         if len(self.split) != 3 or min(self.split) < 0 or abs(sum(self.split) - 1.0) > 1e-6:

@@ -102,35 +102,53 @@ def abnormal_kinds(t_q: np.ndarray, motion: Motion, gaps_s: list[tuple[float, fl
 
 def goals(sample_idx: np.ndarray, seg_of_sample: np.ndarray, xs: np.ndarray, ys: np.ndarray, yaws: np.ndarray,
           cfg: CurationConfig, rng: np.random.Generator):
-    """Goal per sample by the paper's two strategies, chosen at random per sample.
+    """Goal per sample by one of three strategies, chosen at random per sample.
 
-    ``xs, ys, yaws``: the 5 Hz sample poses (S,). Strategy ``ahead``: the pose
-    5-20 samples ahead (clamped to the segment's end). Strategy ``segment``:
-    the route (each contiguous segment) split into N in [3, 7] equal-length
-    pieces; the goal is the nearest piece endpoint ahead of the robot.
+    ``xs, ys, yaws``: the 5 Hz sample poses (S,). Strategy ``waypoint``
+    (probability ``goal_waypoint_probability``): the current waypoint of the
+    route through the segment's corners, by the closed loop's own rule
+    (:func:`~mimic_core.curation.route_goals.route_goals_along`). Otherwise one
+    of the paper's two: ``ahead`` (probability ``goal_ahead_probability``), the
+    pose 5-20 samples ahead (clamped to the segment's end), or with
+    ``goal_ahead_by_distance`` the point as far along the path as 5-20 samples
+    cover at the segment's median moving speed (a parked robot's goal is then
+    where it will drive, not under it); ``segment``, the
+    route (each contiguous segment) split into N in [3, 7] equal-length pieces,
+    the goal the nearest piece endpoint ahead of the robot.
     Returns dict of (S,) arrays: strategy, goal_x, goal_y, goal_d, goal_cos, goal_sin.
     """
+    from mimic_core.curation.route_goals import route_goals_along
+
     S = len(sample_idx)
     gx, gy = np.empty(S), np.empty(S)
     strategy = np.where(rng.random(S) < cfg.goal_ahead_probability, "ahead", "segment").astype(object)
+    if cfg.goal_waypoint_probability > 0:  # without waypoint goals, the random draws are the paper-only ones
+        strategy[rng.random(S) < cfg.goal_waypoint_probability] = "waypoint"
     ahead = rng.integers(cfg.goal_ahead_min, cfg.goal_ahead_max + 1, S)
     for s in np.unique(seg_of_sample):
         idx = np.flatnonzero(seg_of_sample == s)
         px, py = xs[idx], ys[idx]
         step = np.hypot(np.diff(px), np.diff(py))
         arc = np.concatenate([[0.0], np.cumsum(step)])
-        # ahead
-        j = np.minimum(np.arange(len(idx)) + ahead[idx], len(idx) - 1)
-        ax, ay = px[j], py[j]
+        # ahead: by time (the paper), or by the distance that time covers at the segment's cruise speed
+        if cfg.goal_ahead_by_distance:
+            moving = step[step > 0.02 / cfg.sample_hz]
+            cruise = float(np.median(moving)) if len(moving) else 0.0  # metres per sample
+            s_goal = np.minimum(arc + ahead[idx] * cruise, arc[-1])
+            ax, ay = np.interp(s_goal, arc, px), np.interp(s_goal, arc, py)
+        else:
+            j = np.minimum(np.arange(len(idx)) + ahead[idx], len(idx) - 1)
+            ax, ay = px[j], py[j]
         # segment endpoints
         n_seg = int(rng.integers(cfg.goal_segments_min, cfg.goal_segments_max + 1))
         ends = np.linspace(0, arc[-1], n_seg + 1)[1:]
         k = np.clip(np.searchsorted(ends, arc + 1e-6, "right"), 0, n_seg - 1)
         end_s = ends[k]
         ex, ey = np.interp(end_s, arc, px), np.interp(end_s, arc, py)
-        use_ahead = strategy[idx] == "ahead"
-        gx[idx] = np.where(use_ahead, ax, ex)
-        gy[idx] = np.where(use_ahead, ay, ey)
+        route = route_goals_along(np.stack([px, py], -1))
+        use_ahead, use_route = strategy[idx] == "ahead", strategy[idx] == "waypoint"
+        gx[idx] = np.where(use_route, route[:, 0], np.where(use_ahead, ax, ex))
+        gy[idx] = np.where(use_route, route[:, 1], np.where(use_ahead, ay, ey))
     ego = SE2(xs, ys, yaws).inverse().apply(np.stack([gx, gy], axis=-1))  # goal in each sample's ego frame
     d = np.hypot(ego[:, 0], ego[:, 1])
     phi = np.arctan2(ego[:, 1], ego[:, 0])

@@ -19,9 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from mimic_core.curation.route_goals import WAYPOINT_REACHED_M
 from mimic_core.eval.closed_loop.safe_path import SafePath
 
-GOAL_RADIUS_M = 1.5
+GOAL_RADIUS_M = WAYPOINT_REACHED_M
 STALL_S = 10.0
 PROGRESS_M = 0.5
 OUTCOMES = ("reached", "collision", "left_walkable", "stalled", "time_out")

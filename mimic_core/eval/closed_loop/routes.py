@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mimic_core.curation.route_goals import WAYPOINT_SPACING_M, waypoints_of
 from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.collision import Collider
 from mimic_core.eval.closed_loop.network import NetworkPoint, SidewalkNetwork, _dedupe, polyline_length
@@ -37,7 +38,6 @@ from mimic_core.sim.world import generate_scene
 LENGTHS = ("short", "long")
 SHORT_M = 20.0
 LONG_M = 400.0
-WAYPOINT_SPACING_M = 12.0
 START_NS = 1_750_000_000 * 10**9
 """Wall-clock time of every route's start (the scene's time zero)."""
 _TRIES = 60
@@ -124,19 +124,6 @@ def make_route(seed: int, index: int, length: str = "short", lighting: str = "da
         return Route(index=index, length_class=length, kind=kind, world_seed=ws, scene=scene, polyline=poly,
                      path=path, waypoints=wps, waypoint_s=wps_s, collider=collider)
     raise ConfigError(f"closed loop: no drivable {length} route found in world {ws} after {_TRIES} tries")
-
-
-def waypoints_of(poly: np.ndarray, spacing: float = WAYPOINT_SPACING_M) -> tuple[np.ndarray, np.ndarray]:
-    """The route's goals in turn: its corners (and end), each leg split evenly to at most ``spacing`` m."""
-    out, out_s, s0 = [], [], 0.0
-    for a, b in zip(poly[:-1], poly[1:]):
-        L = float(np.linalg.norm(b - a))
-        n = max(int(math.ceil(L / spacing - 1e-9)), 1)
-        for k in range(1, n + 1):
-            out.append(a + (b - a) * (k / n))
-            out_s.append(s0 + L * k / n)
-        s0 += L
-    return np.array(out), np.array(out_s)
 
 
 def _on_sidewalk(net: SidewalkNetwork, a, b) -> bool:

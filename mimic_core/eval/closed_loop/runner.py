@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from mimic_core.curation.route_goals import current_waypoint
 from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M, Progress, time_limit_s
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
@@ -231,12 +232,8 @@ def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool)
 
 
 def _current_waypoint(route: Route, progress: Progress, st: RobotState, wp: int) -> int:
-    """The waypoint to head for: the first one not yet reached (within 1.5 m, or passed along the route)."""
-    last = len(route.waypoints) - 1
-    while wp < last and (progress.s >= route.waypoint_s[wp] - 1.0
-                         or math.hypot(route.waypoints[wp][0] - st.x, route.waypoints[wp][1] - st.y) < GOAL_RADIUS_M):
-        wp += 1
-    return wp
+    """The waypoint to head for (:func:`~mimic_core.curation.route_goals.current_waypoint`)."""
+    return current_waypoint(progress.s, st.x, st.y, route.waypoints, route.waypoint_s, wp)
 
 
 def _event(route: Route, st: RobotState, t_ns: int, progress: Progress, t_s: float):
