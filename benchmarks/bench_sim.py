@@ -9,7 +9,13 @@ load average alongside, since the machine is shared):
   (``tests/sim/reference_render.py``), measured in the same run (fewer frames);
 - ``sim.render.fps.night``: the default path at night (street lights, headlight);
 - ``sim.log.seconds_per_60s``: wall seconds to write a 60 s log end to end
-  (protobuf layout, depth and semantics on), extrapolated from ``--log-seconds``.
+  (protobuf layout, depth and semantics on), extrapolated from ``--log-seconds``;
+- ``sim.log.seconds_per_60s.training``: the same for the logs a training run
+  needs (``--camera-hz 5``, the policy's rate; 240x135, the training size),
+  with ``ratio`` = the 20 Hz 480x270 figure of the same run over it;
+- ``sim.logs.seconds_per_60s.workers2``: per 60 s of log when two logs are written at
+  once (``simulate_logs(workers=2)``) at the training settings, and its ``ratio`` to
+  the 20 Hz 480x270 one-at-a-time figure.
 
 Usage: python benchmarks/bench_sim.py [--frames 100] [--log-seconds 15] [--repeat 3]
 """
@@ -64,13 +70,23 @@ def bench_render(frames: int, lighting: str, reference: bool = False) -> float:
     return frames / (time.perf_counter() - t)
 
 
-def bench_log(seconds: float) -> float:
+def bench_log(seconds: float, camera_hz: int = 20, size: tuple[int, int] = (480, 270)) -> float:
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
-        simulate_log(Path(d) / "b.mcap", SimConfig(seconds=seconds, seed=4))
+        simulate_log(Path(d) / "b.mcap", SimConfig(seconds=seconds, seed=4, camera_hz=camera_hz, width=size[0],
+                                                     height=size[1]))
         return (time.perf_counter() - t) * 60.0 / seconds
+
+
+def bench_logs_parallel(seconds: float, workers: int = 2) -> float:
+    from mimic_core.sim.simulate import simulate_logs
+
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        simulate_logs(d, workers, seconds, seed=4, size=(240, 135), camera_hz=5, workers=workers)
+        return (time.perf_counter() - t) * 60.0 / (seconds * workers)
 
 
 def main() -> None:
@@ -88,9 +104,17 @@ def main() -> None:
           load_avg=_load())
     _emit("sim.render.fps.night", [bench_render(a.frames, "night") for _ in range(n)], "frames/s", size="480x270",
           load_avg=_load())
-    _emit("sim.log.seconds_per_60s", [bench_log(a.log_seconds) for _ in range(n)], "s", goal="<= 60",
+    full = [bench_log(a.log_seconds) for _ in range(n)]
+    _emit("sim.log.seconds_per_60s", full, "s", goal="<= 60",
           what=f"simulate_log, protobuf, depth+semantic, extrapolated from {a.log_seconds:g} s",
           load_avg_start=load0, load_avg=_load())
+    training = [bench_log(a.log_seconds, camera_hz=5, size=(240, 135)) for _ in range(n)]
+    _emit("sim.log.seconds_per_60s.training", training, "s", size="240x135", camera_hz=5,
+          ratio=round(statistics.median(full) / statistics.median(training), 2), goal="ratio >= 2",
+          load_avg=_load())
+    par = [bench_logs_parallel(a.log_seconds) for _ in range(n)]
+    _emit("sim.logs.seconds_per_60s.workers2", par, "s", size="240x135", camera_hz=5, workers=2,
+          ratio=round(statistics.median(full) / statistics.median(par), 2), load_avg=_load())
 
 
 if __name__ == "__main__":

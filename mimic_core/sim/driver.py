@@ -281,6 +281,7 @@ class _DriverState:
     w_noise: float = 0.0
     v_noise: float = 0.0
     dodge: float = 0.0  # lateral offset (m, left +) stepping round pedestrians
+    yield_cap: float = math.inf  # speed cap (m/s) for the people about to cross the path, renewed at 5 Hz
     waited: dict[int, float] = field(default_factory=dict)  # crossing -> seconds waited so far
     rev_state: list | None = None  # [frames_left, peak, start frame] of the reversing manoeuvre under way
 
@@ -383,7 +384,34 @@ def _yield_to_pedestrians(scene: Scene, st: _DriverState, k: int, lat_lim: float
                 room = abs(want - dodge_target) < 0.2
                 v_target = min(v_target, max(0.25 if room else 0.0, 0.5 * (fx - 1.2)))
     st.dodge += (dodge_target - st.dodge) * min(1.0, DT / 0.6)
-    return v_target
+    return _anticipate_crossers(scene, st, k, v_target)
+
+
+#: look-ahead times (s) at which the driver checks where people will be: someone walking towards the
+#: robot's path is yielded to before they step into it (a person crossing at 1.2 m/s needs 1.6 s to cross
+#: the corridor, less than the robot needs to stop from cruise after it first sees them in it)
+ANTICIPATE_S = (0.75, 1.5, 2.25)
+
+
+def _anticipate_crossers(scene: Scene, st: _DriverState, k: int, v_target: float) -> float:
+    """Slow down, or stop 1.3 m short, for anyone who will be in the corridor ahead when the robot gets there."""
+    if not scene.pedestrians or st.v < -0.05:
+        return v_target
+    if k % 4 == 0:  # a look ahead at 5 Hz is enough for people walking at 1-1.5 m/s
+        c, sn = math.cos(st.yaw), math.sin(st.yaw)
+        v = max(st.v, 0.0)
+        st.yield_cap = math.inf
+        now = scene.pedestrian_states(scene.t0_ns + k * DT_NS)
+        # only people outside the corridor now: those already in it, or walking along it, are met by the dodge
+        outside = np.abs(-sn * (now[:, 0] - st.x) + c * (now[:, 1] - st.y)) >= 0.65
+        for tau in ANTICIPATE_S:
+            peds = scene.pedestrian_states(scene.t0_ns + k * DT_NS + int(tau * 1e9))
+            fx = c * (peds[:, 0] - st.x) + sn * (peds[:, 1] - st.y)
+            fy = -sn * (peds[:, 0] - st.x) + c * (peds[:, 1] - st.y)
+            hit = outside & (np.abs(fy) < 0.65) & (fx - v * tau > 0.0) & (fx - v * tau < 2.5) & (fx < 6.0)
+            if hit.any():
+                st.yield_cap = min(st.yield_cap, max(0.0, 0.45 * (float(fx[hit].min()) - 1.3)))
+    return min(v_target, st.yield_cap)
 
 
 def _control_speed(st: _DriverState, k: int, v_target: float, manoeuvres: list) -> None:

@@ -41,14 +41,16 @@ from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "7"
+SIM_VERSION = "8"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
 reported GPS 1-sigma inflates during jumps, lit windows at night are tone-mapped; 6: pedestrians
 step aside to keep clear of the robot (:mod:`~mimic_core.sim.clearance`); 7: a ray that meets raised
 ground below the raised plane is drawn on the face it enters (a curb ramp's side and back walls
-included, found by walking the ground raster), not where it crosses that plane."""
+included, found by walking the ground raster), not where it crosses that plane; 8: two to four people per
+world walk to and fro across a route leg's sidewalk (yard side to curb), so drives yield to people crossing
+their path as the closed loop's routes ask."""
 SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
@@ -67,7 +69,10 @@ class SimConfig:
     seconds: log length; seed: everything random; encoding: ``protobuf``
     (Foxglove) or ``ros2``; width x height: image size (Coco fisheye scaled);
     lighting: ``day``, ``dusk`` or ``night``; depth: also write depth and
-    semantic images; quirks: rates of the real-log quirks.
+    semantic images; quirks: rates of the real-log quirks; camera_hz: the
+    camera's (and depth's, semantics') rate, a divisor of 20 (the state is
+    always written at 20 Hz): 5 renders only what the policy's 5 Hz samples
+    read, a quarter of the work of the Coco camera's 20.
     """
 
     seconds: float = 60.0
@@ -80,6 +85,7 @@ class SimConfig:
     quirks: QuirkConfig = field(default_factory=QuirkConfig)
     mount: CameraMount = field(default_factory=default_mount)
     jpeg_quality: int = 85
+    camera_hz: int = 20
 
     def __post_init__(self) -> None:
         if not (isinstance(self.seconds, (int, float)) and math.isfinite(self.seconds) and 0 < self.seconds <= 3600):
@@ -94,12 +100,22 @@ class SimConfig:
                 raise ConfigError(f"SimConfig: {name} must be an integer in [16, 4096], got {v!r}")
         if self.lighting not in LIGHTINGS:
             raise ConfigError(f"SimConfig: lighting must be one of {LIGHTINGS}, got {self.lighting!r}")
+        if isinstance(self.camera_hz, bool) or not isinstance(self.camera_hz, int) or self.camera_hz < 1 \
+                or 20 % self.camera_hz:
+            raise ConfigError(f"SimConfig: camera_hz must divide 20 (1, 2, 4, 5, 10 or 20), got {self.camera_hz!r}")
         if not 1 <= int(self.jpeg_quality) <= 100:
             raise ConfigError(f"SimConfig: jpeg_quality must be in [1, 100], got {self.jpeg_quality!r}")
 
     @property
     def n_frames(self) -> int:
+        """State frames (20 Hz)."""
         return int(round(self.seconds * 1e9 / DT_NS))
+
+    @property
+    def camera_frames(self) -> int:
+        """Camera frames (``camera_hz``)."""
+        every = 20 // self.camera_hz
+        return (self.n_frames + every - 1) // every
 
     @property
     def t0_ns(self) -> int:
@@ -110,7 +126,8 @@ class SimConfig:
         return {"sim_version": SIM_VERSION, "seed": str(self.seed), "seconds": repr(float(self.seconds)),
                 "encoding": self.encoding, "size": f"{self.width}x{self.height}", "lighting": self.lighting,
                 "depth": str(bool(self.depth)).lower(), "quirks": json.dumps(self.quirks.to_dict(), sort_keys=True),
-                "mount": json.dumps(self.mount.to_dict(), sort_keys=True), "jpeg_quality": str(int(self.jpeg_quality))}
+                "mount": json.dumps(self.mount.to_dict(), sort_keys=True), "jpeg_quality": str(int(self.jpeg_quality)),
+                **({"camera_hz": str(self.camera_hz)} if self.camera_hz != 20 else {})}
 
 
 @dataclass
@@ -179,7 +196,9 @@ def _is_complete(path: Path, config: SimConfig) -> bool:
             for md in make_reader(f).iter_metadata():
                 if md.name == "mimic.sim":
                     want = config.fingerprint()
-                    return all(md.metadata.get(k) == v for k, v in want.items())
+                    # the camera rate sits in the fingerprint only when it is not 20 Hz
+                    got_hz = md.metadata.get("camera_hz", "20")
+                    return got_hz == str(config.camera_hz) and all(md.metadata.get(k) == v for k, v in want.items())
     except Exception:
         return False
     return False
@@ -195,7 +214,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
 
     path = Path(path)
     if not overwrite and _is_complete(path, config):
-        return SimResult(path, config.n_frames, True)
+        return SimResult(path, config.camera_frames, True)
     path.parent.mkdir(parents=True, exist_ok=True)
     scene, traj = build(config)
     camera = coco_front_camera(config.width, config.height)
@@ -208,13 +227,14 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     meta = {
         "robot": "coco-sim", "generator": "mimic_core.sim", "camera_model": "kannala_brandt",
         "camera": json.dumps(camera.to_dict(), sort_keys=True), "camera_height_m": repr(config.mount.z),
-        "fps": "20", "world": json.dumps(scene.layout, sort_keys=True), "geo_origin": json.dumps(list(scene.geo_origin)),
+        "fps": str(config.camera_hz), "world": json.dumps(scene.layout, sort_keys=True), "geo_origin": json.dumps(list(scene.geo_origin)),
         "classes": json.dumps(CLASS_NAMES, sort_keys=True), "depth_kind": "camera_z_m",
         "events": json.dumps(traj.events), "origin_lat": repr(scene.geo_origin[0]),
         "origin_lon": repr(scene.geo_origin[1]), "origin_alt": repr(scene.geo_origin[2]), "pedestrians": str(len(scene.pedestrians)),
         **config.fingerprint(),
     }
     gps_at = {int(k): i for i, k in enumerate(traj.gps_idx)}
+    every = 20 // config.camera_hz
     with LogWriter(path, layout=config.encoding) as w:
         w.add_metadata("mimic.sim", meta)
         # the reader takes the mounting from "camera_mount"; without it a sim log read as the Coco default mount
@@ -224,11 +244,12 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             t = int(traj.t_ns[k])
             if k % 20 == 0:
                 w.write_calibration(t, camera)
-            rgb, depth, sem = renderer.render_images(scene, true_pose(traj, k), t)
-            w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
-            if config.depth:
-                w.write_depth(t, depth)
-                w.write_semantic(t, sem)
+            if k % every == 0:
+                rgb, depth, sem = renderer.render_images(scene, true_pose(traj, k), t)
+                w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
+                if config.depth:
+                    w.write_depth(t, depth)
+                    w.write_semantic(t, sem)
             w.write_odometry(t, float(traj.x[k]), float(traj.y[k]), float(traj.yaw_rec[k]), float(traj.v[k]),
                              float(traj.w_rec[k]), z=float(traj.z[k]))
             i = gps_at.get(k)
@@ -237,7 +258,7 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
             w.write_json(TRUTH_TOPIC, t, truth[k], "mimic.sim.Truth", TRUTH_SCHEMA)
             if progress is not None:
                 progress(k + 1, N)
-    return SimResult(path, N, False, scene, traj)
+    return SimResult(path, config.camera_frames, False, scene, traj)
 
 
 def log_seed(seed: int, index: int) -> int:
@@ -245,14 +266,24 @@ def log_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 1_000_000_007)
 
 
+def _simulate_one(job: tuple[str, SimConfig]) -> SimResult:
+    """One log in a worker process (the scene and drive stay there: the caller gets the path and count)."""
+    res = simulate_log(job[0], job[1])
+    return SimResult(res.path, res.frames, res.skipped)
+
+
 def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
                   size: str | tuple[int, int] = (480, 270), lighting: str = "day", depth: bool = True,
                   quirks: QuirkConfig | None = None,
-                  progress: Callable[[int, int, int], None] | None = None) -> list[SimResult]:
+                  progress: Callable[[int, int, int], None] | None = None, camera_hz: int = 20,
+                  workers: int = 1) -> list[SimResult]:
     """Write ``n`` logs ``out_dir/log_000.mcap`` ... (deterministic in ``seed``).
 
     lighting: ``day``, ``dusk``, ``night`` or ``mixed`` (a seeded mix). Logs
-    already complete with the same settings are skipped.
+    already complete with the same settings are skipped. camera_hz: see
+    :class:`SimConfig`. workers: logs rendered at once in worker processes (each
+    log is the same whatever the number; with several, progress is reported per
+    finished log).
     progress(log_index, frames_done, frames_total).
     """
     if not isinstance(n, int) or n < 1:
@@ -263,11 +294,26 @@ def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     mix = np.random.default_rng(np.random.SeedSequence([int(seed), 0x11A7]))
-    results = []
+    configs = []
     for i in range(n):
         light = lighting if lighting != "mixed" else str(mix.choice(LIGHTINGS, p=[0.5, 0.25, 0.25]))
-        cfg = SimConfig(seconds=seconds, seed=log_seed(seed, i), encoding=encoding, width=w, height=h,
-                        lighting=light, depth=depth, quirks=quirks if quirks is not None else QuirkConfig())
+        configs.append(SimConfig(seconds=seconds, seed=log_seed(seed, i), encoding=encoding, width=w, height=h,
+                                 lighting=light, depth=depth, quirks=quirks if quirks is not None else QuirkConfig(),
+                                 camera_hz=camera_hz))
+    if workers > 1 and n > 1:
+        from mimic_core.parallel import map_logs
+
+        results: list = [None] * n
+        jobs = [(str(out / f"log_{i:03d}.mcap"), cfg) for i, cfg in enumerate(configs)]
+        for o in map_logs(_simulate_one, jobs, workers=int(workers), name=lambda j: j[0]):
+            if not o.ok:
+                raise ConfigError(o.error)
+            results[o.index] = o.value
+            if progress is not None:
+                progress(o.index, o.value.frames, o.value.frames)
+        return results
+    results = []
+    for i, cfg in enumerate(configs):
         cb = None if progress is None else (lambda d, t, i=i: progress(i, d, t))
         results.append(simulate_log(out / f"log_{i:03d}.mcap", cfg, cb))
     return results

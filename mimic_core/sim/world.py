@@ -336,6 +336,7 @@ def _route(rng, X, Y, length_m) -> np.ndarray:
 
 def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None) -> list:
     peds = []
+    n_default = n is None
     n = int(rng.integers(10, 22)) if n is None else n
     seg = np.diff(route, axis=0)
     seglen = np.linalg.norm(seg, axis=1)
@@ -375,4 +376,38 @@ def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None)
             off = rng.choice([-1, 1]) * (sw / 2 + 0.1)
             p = route[k] + dvec * rng.uniform(3, seglen[k] - 3) + nrm * off
             peds.append(Pedestrian(path=[p], speed=0.0, phase=0.0, kind="standing", **look()))
+    if n_default and walkable:
+        peds += _path_crossers(rng, scene, route, sw, walkable, look)
     return peds
+
+
+def _path_crossers(rng, scene: Scene, route: np.ndarray, sw: float, walkable: list, look) -> list:
+    """People who walk to and fro across the sidewalk of a route leg, between the yard side and the curb
+    (one per 30 m on average, up to 6 per world, on the first half of the route, which a log's drive
+    covers): the robot meets them crossing its path and must yield, as in the closed loop."""
+    seg = np.diff(route, axis=0)
+    seglen = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seglen)])
+    out = []
+    span = max(0.5 * cum[-1] - 10.0, 0.0)
+    for s in np.sort(rng.uniform(10.0, 10.0 + span, min(int(rng.poisson(span / 30.0)), 6))):
+        k = int(np.clip(np.searchsorted(cum, s, "right") - 1, 0, len(seg) - 1))
+        if k not in walkable or not 3.0 < s - cum[k] < seglen[k] - 3.0:
+            continue
+        dvec = seg[k] / seglen[k]
+        nrm = np.array([-dvec[1], dvec[0]])
+        p = route[k] + dvec * (s - cum[k])
+        probe = sw / 2 + 2.5
+        left = scene.ground_height(*(p + nrm * probe)) > 0
+        right = scene.ground_height(*(p - nrm * probe)) > 0
+        side = 1.0 if left and not right else -1.0 if right and not left else (1.0 if left else -1.0)
+        yard, curb = p + nrm * side * (sw / 2 + 0.4), p - nrm * side * (sw / 2 + 0.5)
+        # along the yard side first (the way with more room), then across to the curb and back
+        room_ahead, room_behind = seglen[k] - (s - cum[k]), s - cum[k]
+        lead = float(np.clip(rng.uniform(5.0, 15.0), 2.0, max(room_ahead, room_behind) - 1.0))
+        start = yard + dvec * (lead if room_ahead >= room_behind else -lead)
+        path = [start, yard, curb]
+        out.append(Pedestrian(path=path, speed=float(rng.uniform(0.9, 1.4)),
+                              phase=float(rng.uniform(0, 2 * (lead + np.linalg.norm(yard - curb)))),
+                              kind="across_path", **look()))
+    return out

@@ -14,7 +14,8 @@ def register(app: typer.Typer) -> None:
         "simulate",
         help="Write synthetic sidewalk-robot logs (fisheye JPEG 20 Hz, calibration, depth, semantics, odometry, "
         "GPS, /sim/truth) as OUT_DIR/log_000.mcap ...; deterministic for a seed; logs already complete are "
-        "skipped.\n\n"
+        "skipped. --camera-hz 5 renders the camera only at the policy's 5 Hz (4x less rendering; the state "
+        "stays 20 Hz); --workers renders several logs at once.\n\n"
         "Example: mimic simulate recordings/sample --logs 2 --seconds 60 --seed 0",
     )(simulate)
 
@@ -28,6 +29,8 @@ def simulate(
     size: str = typer.Option("480x270", "--size", help="Image size WIDTHxHEIGHT (the Coco fisheye, scaled)."),
     lighting: str = typer.Option("day", "--lighting", help="day, dusk, night or mixed."),
     no_depth: bool = typer.Option(False, "--no-depth", help="Do not write depth and semantic images."),
+    camera_hz: int = typer.Option(20, "--camera-hz", help="Camera rate, a divisor of 20 (5: the policy's rate)."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Logs rendered at once (processes)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the logs written) at the end."),
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -46,7 +49,8 @@ def simulate(
 
         results = simulate_logs(out_dir, logs, seconds, seed=seed, encoding=encoding,
                                 size=parse_size(size, what="--size"),
-                                lighting=lighting, depth=not no_depth, progress=progress)
+                                lighting=lighting, depth=not no_depth, progress=progress, camera_hz=camera_hz,
+                                workers=workers)
     if as_json:
         print_json({"logs": [{"path": str(r.path), "frames": r.frames, "skipped": r.skipped} for r in results]})
     else:

@@ -189,7 +189,8 @@ def test_the_future_lines_are_the_recorded_path_in_the_ego_frame(plain, opened):
 
     by_time = dict(plain["messages"]["/mimic/future"])
     tr = opened.trajectory
-    for i in (10, 200):
+    moving = np.flatnonzero(tr.states_at(opened.frames.t_ns)["v"] > 0.8)
+    for i in (10, int(moving[moving > 100][0])):  # while it starts, and once it cruises
         t = int(opened.frames.t_ns[i])
         (ln,) = by_time[t].entities[0].lines
         pts = np.array([[p.x, p.y] for p in ln.points])

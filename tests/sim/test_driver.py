@@ -123,3 +123,21 @@ def test_config_validates():
         QuirkConfig(reverse_rate_per_min=-1)
     with pytest.raises(ConfigError, match="park_s"):
         QuirkConfig(park_s=(5.0, 1.0))
+
+
+def test_the_driver_yields_to_people_crossing_its_path():
+    """Worlds have people who walk across a route leg's sidewalk; the driver sees them coming (it looks
+    ahead in time) and keeps them clear of its footprint (contact: 0.35 m half length + 0.25 m person
+    radius = 0.6 m between centres) by a margin, before any sidestep of theirs."""
+    met = 0
+    for seed in (0, 1, 2):
+        sc = generate_scene(seed, route_length_m=260)
+        crossers = [i for i, p in enumerate(sc.pedestrians) if p.kind == "across_path"]
+        assert crossers
+        d = drive(sc, 90, seed, QuirkConfig.none())
+        for k in range(0, len(d.t_ns), 2):
+            ped = sc.pedestrian_states(int(d.t_ns[k]))[crossers]
+            dist = np.hypot(ped[:, 0] - d.x[k], ped[:, 1] - d.y[k])
+            assert dist.min() > 0.7, (seed, k, dist.min())
+            met += int((dist < 3.0).any())
+    assert met > 0  # the drives do meet them

@@ -134,3 +134,27 @@ def test_viewer_and_curation_see_the_same_truth(tiny_logs, tmp_path):
     cat = pl.read_parquet(curate([r.path], tmp_path / "c.parquet").catalog)
     beh, _, _ = truth_at(cat["t_ns"].to_numpy(), df, 0.5)
     assert cat["truth_behavior"].to_list() == list(beh)
+
+
+def test_camera_at_the_policy_rate_keeps_the_state_at_20_hz(tmp_path):
+    cfg = SimConfig(seconds=2.0, seed=5, width=96, height=54, camera_hz=5)
+    res = simulate_log(tmp_path / "five.mcap", cfg)
+    assert res.frames == 10 and cfg.n_frames == 40
+    with open_log(res.path) as log:
+        assert len(log.frames) == 10 and len(log.trajectory) == 40
+        assert np.allclose(np.diff(log.frames.t_ns), 200_000_000)
+    assert len(_topic(res.path, "/camera/front/depth")) == 10
+    assert simulate_log(tmp_path / "five.mcap", cfg).skipped
+    # another rate is another log: not taken for complete
+    assert not simulate_log(tmp_path / "five.mcap", SimConfig(seconds=2.0, seed=5, width=96, height=54)).skipped
+    with pytest.raises(ConfigError, match="camera_hz"):
+        SimConfig(camera_hz=3)
+
+
+def test_logs_written_by_two_workers_are_the_ones_one_writes(tmp_path):
+    from mimic_core.io.hashing import content_hash
+
+    one = simulate_logs(tmp_path / "one", 2, 1.0, seed=3, size=(64, 36), camera_hz=5)
+    two = simulate_logs(tmp_path / "two", 2, 1.0, seed=3, size=(64, 36), camera_hz=5, workers=2)
+    assert [r.frames for r in two] == [r.frames for r in one] == [5, 5]
+    assert [content_hash(r.path) for r in two] == [content_hash(r.path) for r in one]
