@@ -39,7 +39,7 @@ from torch.nn import functional as F
 
 from .anchors import Anchors
 from .config import HEAD_NAMES, ModelConfig
-from .decoder import PolicyOutput
+from .decoder import PolicyOutput, anchor_trajectories
 
 
 def wrap_angle(a: torch.Tensor) -> torch.Tensor:
@@ -71,20 +71,22 @@ def positive_modes(anchors: torch.Tensor, future: torch.Tensor, valid: torch.Ten
 
 
 def trajectory_error(pred: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, beta: float) -> torch.Tensor:
-    """Smooth L1 per sample: pred, gt (B, T_i, 3), valid (B, T_i) -> (B,) mean over valid x, y, psi.
+    """Smooth L1 per sample: pred (..., B, T_i, 3), gt (B, T_i, 3), valid (B, T_i) -> (..., B) mean over
+    valid x, y, psi (leading dims of ``pred``, e.g. decoder layers, share the ground truth).
     Samples with no valid step get 0."""
     diff = torch.cat([pred[..., :2] - gt[..., :2], wrap_angle(pred[..., 2:] - gt[..., 2:])], dim=-1)
     per = F.smooth_l1_loss(diff, torch.zeros_like(diff), reduction="none", beta=beta) if beta > 0 \
         else diff.abs()
     mask = valid.unsqueeze(-1).to(per.dtype)
-    return (per * mask).sum(dim=(1, 2)) / (3.0 * valid.sum(dim=1).clamp(min=1).to(per.dtype))
+    return (per * mask).sum(dim=(-2, -1)) / (3.0 * valid.sum(dim=1).clamp(min=1).to(per.dtype))
 
 
 def weighted_mean(values: torch.Tensor, weight: torch.Tensor, included: torch.Tensor) -> torch.Tensor:
-    """Sum(w * v) / sum(w) over included samples; 0 (with a gradient path) when none is."""
+    """Sum(w * v) / sum(w) over included samples: values (..., B), weight and included (B,) -> (...);
+    0 (with a gradient path) when none is included."""
     w = weight * included.to(weight.dtype)
     total = w.sum()
-    return (values * w).sum() / total.clamp(min=1e-12)
+    return (values * w).sum(dim=-1) / total.clamp(min=1e-12)
 
 
 def loss_targets(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -97,10 +99,27 @@ def loss_targets(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Te
     return future, batch["valid"].to(torch.bool), weight.to(future.dtype)
 
 
+def head_terms(output: PolicyOutput, name: str, anchors: torch.Tensor, future: torch.Tensor, valid: torch.Tensor,
+               weight: torch.Tensor, beta: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """One anchor head's regression and score terms, every decoder layer at once: anchors (K, T_i, 3),
+    future (B, T, 3), valid (B, T), weight (B,) -> (reg (L,), bce (L,)) for the L layers."""
+    steps = anchors.shape[1]
+    pos, included = positive_modes(anchors, future, valid)
+    pred = torch.stack([anchor_trajectories(layer, name, pos) for layer in output.layers])  # (L, B, T_i, 3)
+    reg = weighted_mean(trajectory_error(pred, future[:, :steps], valid[:, :steps], beta), weight, included)
+    logits = torch.stack([layer.scores[name] for layer in output.layers])  # (L, B, K)
+    target = F.one_hot(pos, logits.shape[-1]).to(logits.dtype).expand_as(logits)
+    bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=-1)  # (L, B)
+    return reg, weighted_mean(bce, weight, included)
+
+
 def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: Anchors,
                 config: ModelConfig) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss scalar, parts)``; parts: ``reg_<h>``, ``bce_<h>`` per head, ``qf``, ``loss``, each
-    averaged over layers, and ``loss_last`` (the last layer's total) as floats."""
+    averaged over layers, and ``loss_last`` (the last layer's total) as floats.
+
+    Each head's terms are computed for all layers at once (:func:`head_terms`); where the layers'
+    trajectories are :class:`~.decoder.HeadTrajectories` only the positive anchors' are computed."""
     if config.architecture != "mimic":
         from .regression import regression_loss
 
@@ -108,42 +127,26 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
     future, valid, weight = loss_targets(batch)
     lam = config.score_loss_weight
     beta = config.smooth_l1_beta
-    b = future.shape[0]
-    rows = torch.arange(b, device=future.device)
+    n = len(output.layers)
 
-    positives = {}
-    for name in HEAD_NAMES:
-        a = anchors[name].to(future.device)
-        positives[name] = positive_modes(a, future, valid)
-    qf_steps = config.qf_steps
-    qf_valid = valid[:, :qf_steps]
-    qf_included = qf_valid.any(dim=1)
-
-    trained = [h for h in HEAD_NAMES if h in config.loss_heads]
-    layer_totals = []
-    sums: dict[str, torch.Tensor] = {}
-    for layer in output.layers:
-        total = torch.zeros((), dtype=future.dtype, device=future.device)
-        for name in trained:
-            steps = anchors[name].shape[1]
-            pos, included = positives[name]
-            pred = layer.trajs[name][rows, pos]
-            reg = weighted_mean(trajectory_error(pred, future[:, :steps], valid[:, :steps], beta), weight, included)
-            logits = layer.scores[name]
-            target = F.one_hot(pos, logits.shape[1]).to(logits.dtype)
-            bce_per = F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=1)
-            bce = weighted_mean(bce_per, weight, included)
-            total = total + reg + lam * bce
-            sums[f"reg_{name}"] = sums.get(f"reg_{name}", 0) + reg.detach()
-            sums[f"bce_{name}"] = sums.get(f"bce_{name}", 0) + bce.detach()
-        if "QF" in config.loss_heads:
-            qf = weighted_mean(trajectory_error(layer.qf, future[:, :qf_steps], qf_valid, beta), weight, qf_included)
-            total = total + qf
-            sums["qf"] = sums.get("qf", 0) + qf.detach()
-        layer_totals.append(total)
-    n = len(layer_totals)
-    loss = torch.stack(layer_totals).mean()
-    parts = {k: float(v) / n for k, v in sums.items()}
-    parts["loss"] = float(loss.detach())
-    parts["loss_last"] = float(layer_totals[-1].detach())
+    totals = torch.zeros(n, dtype=future.dtype, device=future.device)  # (L,) per-layer totals
+    terms: dict[str, torch.Tensor] = {}  # (L,) per-layer terms, for the parts
+    for name in (h for h in HEAD_NAMES if h in config.loss_heads):
+        reg, bce = head_terms(output, name, anchors[name].to(future.device), future, valid, weight, beta)
+        totals = totals + reg + lam * bce
+        terms[f"reg_{name}"], terms[f"bce_{name}"] = reg, bce
+    if "QF" in config.loss_heads:
+        qf_steps = config.qf_steps
+        qf_valid = valid[:, :qf_steps]
+        qf_pred = torch.stack([layer.qf for layer in output.layers])  # (L, B, qf_steps, 3)
+        qf = weighted_mean(trajectory_error(qf_pred, future[:, :qf_steps], qf_valid, beta), weight,
+                           qf_valid.any(dim=1))
+        totals = totals + qf
+        terms["qf"] = qf
+    loss = totals.mean()
+    # one conversion to floats for every part
+    names = list(terms)
+    values = torch.stack([*(terms[k].detach().mean() for k in names), loss.detach(), totals[-1].detach()]).tolist()
+    parts = dict(zip(names, values[:len(names)]))
+    parts["loss"], parts["loss_last"] = values[-2], values[-1]
     return loss, parts

@@ -121,17 +121,19 @@ class MimicPolicy(FrameInputs, nn.Module):
 
     def decode(self, coarse: torch.Tensor, fine: torch.Tensor, frame_dt: torch.Tensor, ego: torch.Tensor,
                goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None,
-               all_layers: bool = True) -> PolicyOutput:
+               all_layers: bool = True, lazy_trajectories: bool = False) -> PolicyOutput:
         """Per-frame features + state -> outputs of every decoder layer (shapes: see ContextEncoder);
-        ``all_layers=False``: the last layer's only (what inference needs)."""
+        ``all_layers=False``: the last layer's only (what inference needs); ``lazy_trajectories``:
+        see :meth:`forward`."""
         context = self.context_encoder(coarse, fine, frame_dt, ego, goal, camera, token_mask)
-        return PolicyOutput(self.decoder(context, self.anchor_tensors(), all_layers=all_layers))
+        return PolicyOutput(self.decoder(context, self.anchor_tensors(), all_layers=all_layers,
+                                         lazy_trajectories=lazy_trajectories))
 
     # -- the model ---------------------------------------------------------------------------------
 
     def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
                 mask_tokens: bool | None = None, all_layers: bool = True,
-                token_mask: torch.Tensor | None = None) -> PolicyOutput:
+                token_mask: torch.Tensor | None = None, lazy_trajectories: bool = False) -> PolicyOutput:
         """Batch -> :class:`PolicyOutput`. Tokens are masked when ``mask_tokens`` (default: in
         training mode), drawn from ``generator`` (default: torch's global RNG), unless the caller
         hands the ``token_mask`` (B, N) bool itself (a distributed run draws the whole batch's on
@@ -140,7 +142,11 @@ class MimicPolicy(FrameInputs, nn.Module):
         With a frozen backbone the batch may carry the backbone's outputs instead of images
         (``backbone_global`` (B, T_h, Dg) and ``backbone_patches`` (B, Dp, h, w) of the current
         frame, from :meth:`backbone_features`), so a training loop can cache them per frame.
-        ``all_layers=False``: only the last decoder layer's heads run (inference)."""
+        ``all_layers=False``: only the last decoder layer's heads run (inference).
+        ``lazy_trajectories``: each layer's ``trajs`` are computed when read
+        (:class:`~mimic_core.model.decoder.HeadTrajectories`), so a training step, whose loss reads
+        only the positive anchors' (1 of K per head), computes only those; read them before an
+        optimizer step changes the weights."""
         self.check_batch(batch)
         if FEATURE_KEYS[0] in batch:
             coarse, fine = self.encode_backbone_features(batch[FEATURE_KEYS[0]], batch[FEATURE_KEYS[1]])
@@ -151,7 +157,7 @@ class MimicPolicy(FrameInputs, nn.Module):
         if token_mask is None and mask_tokens and (self.config.goal_mask_p > 0 or self.config.token_mask_p > 0):
             token_mask = draw_token_mask(coarse.shape[0], self.config, generator, device=coarse.device)
         return self.decode(coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"],
-                           token_mask, all_layers=all_layers)
+                           token_mask, all_layers=all_layers, lazy_trajectories=lazy_trajectories)
 
     def final_modes(self, output: PolicyOutput) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Last layer, head L, greedy NMS on endpoints -> trajs (B, M, T, 3), scores (B, M)

@@ -181,10 +181,14 @@ def get_batch(loader, device: torch.device) -> dict[str, torch.Tensor]:
 
 
 def train_step(policy, batch, anchors, model_cfg, opt, mask_gen: torch.Generator, grad_clip: float) -> float:
-    """Forward (tokens masked from ``mask_gen``), loss, backward, clip, AdamW step; returns the loss."""
-    from mimic_core.model import policy_loss
+    """Forward (tokens masked from ``mask_gen``), loss, backward, clip, AdamW step; returns the loss.
 
-    out = policy(batch, generator=mask_gen)
+    The MIMIC policy computes only the trajectories the loss reads (the positive anchors', see
+    :meth:`~mimic_core.model.MimicPolicy.forward`): the same loss and gradients."""
+    from mimic_core.model import MimicPolicy, policy_loss
+
+    lazy = {"lazy_trajectories": True} if isinstance(policy, MimicPolicy) else {}
+    out = policy(batch, generator=mask_gen, **lazy)
     loss, _parts = policy_loss(out, batch, anchors, model_cfg)
     opt.zero_grad(set_to_none=True)
     loss.backward()
@@ -195,12 +199,18 @@ def train_step(policy, batch, anchors, model_cfg, opt, mask_gen: torch.Generator
 
 
 def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.AdamW:
-    """AdamW over the trainable parameters; no weight decay on biases, norms and embeddings (1-D)."""
+    """AdamW over the trainable parameters; no weight decay on biases, norms and embeddings (1-D).
+
+    The fused implementation where the parameters' device has one (CPU, CUDA): the same update as
+    the default per-parameter loop (to float rounding), in one kernel instead of ~10 small ops per
+    parameter tensor."""
     params = [p for p in policy.parameters() if p.requires_grad]
     decay = [p for p in params if p.ndim >= 2]
     no_decay = [p for p in params if p.ndim < 2]
+    fused = bool(params) and all(p.device.type in ("cpu", "cuda") for p in params)
     return torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
-                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.95))
+                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.95),
+                             fused=fused or None)
 
 
 @torch.no_grad()

@@ -109,3 +109,87 @@ def test_loss_gradients_reach_the_model(tiny_policy, tiny_batch, tiny_anchors, t
     grads = {n: p.grad for n, p in tiny_policy.named_parameters()}
     assert all(g is not None for g in grads.values()), [n for n, g in grads.items() if g is None]
     assert grads["frame_encoder.backbone.features.0.weight"].abs().sum() > 0
+
+
+def loop_policy_loss(output, batch, anchors, config):
+    """The loss as it was first written, one layer and one head at a time (the reference of
+    :func:`policy_loss`, which computes each head's terms for every layer at once)."""
+    from torch.nn import functional as F
+
+    from mimic_core.model.loss import loss_targets, trajectory_error, weighted_mean
+
+    future, valid, weight = loss_targets(batch)
+    lam, beta = config.score_loss_weight, config.smooth_l1_beta
+    rows = torch.arange(future.shape[0])
+    positives = {name: positive_modes(anchors[name], future, valid) for name in HEAD_NAMES}
+    qf_valid = valid[:, :config.qf_steps]
+    layer_totals, sums = [], {}
+    for layer in output.layers:
+        total = torch.zeros(())
+        for name in [h for h in HEAD_NAMES if h in config.loss_heads]:
+            steps = anchors[name].shape[1]
+            pos, included = positives[name]
+            reg = weighted_mean(trajectory_error(layer.trajs[name][rows, pos], future[:, :steps], valid[:, :steps],
+                                                 beta), weight, included)
+            logits = layer.scores[name]
+            target = F.one_hot(pos, logits.shape[1]).to(logits.dtype)
+            bce = weighted_mean(F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=1),
+                                weight, included)
+            total = total + reg + lam * bce
+            sums[f"reg_{name}"] = sums.get(f"reg_{name}", 0) + reg.detach()
+            sums[f"bce_{name}"] = sums.get(f"bce_{name}", 0) + bce.detach()
+        if "QF" in config.loss_heads:
+            qf = weighted_mean(trajectory_error(layer.qf, future[:, :config.qf_steps], qf_valid, beta), weight,
+                               qf_valid.any(dim=1))
+            total = total + qf
+            sums["qf"] = sums.get("qf", 0) + qf.detach()
+        layer_totals.append(total)
+    loss = torch.stack(layer_totals).mean()
+    parts = {k: float(v) / len(layer_totals) for k, v in sums.items()}
+    parts["loss"], parts["loss_last"] = float(loss.detach()), float(layer_totals[-1].detach())
+    return loss, parts
+
+
+def random_output(config, anchors, b, layers, seed):
+    """Random scores, trajectories and query-free trajectories (leaf tensors, for gradients)."""
+    g = torch.Generator().manual_seed(seed)
+    outs = []
+    for _ in range(layers):
+        scores = {n: torch.randn(b, anchors[n].shape[0], generator=g).requires_grad_() for n in HEAD_NAMES}
+        trajs = {n: (anchors[n] + torch.randn(b, *anchors[n].shape, generator=g)).requires_grad_()
+                 for n in HEAD_NAMES}
+        outs.append(LayerOutput(scores, trajs, torch.randn(b, config.qf_steps, 3, generator=g).requires_grad_()))
+    return PolicyOutput(outs)
+
+
+def _leaves(output):
+    return [t for layer in output.layers for t in (*layer.scores.values(), *layer.trajs.values(), layer.qf)]
+
+
+@pytest.mark.parametrize("layers, heads", [(2, None), (3, ("I", "L")), (1, ("QF",)), (2, ("S", "M", "QF"))])
+def test_vectorised_loss_equals_the_loop_version(tiny_anchors, tiny_config, layers, heads):
+    config = tiny_config if heads is None else tiny_config.replace(loss_heads=heads)
+    g = torch.Generator().manual_seed(layers)
+    b = 5
+    batch = {"future": torch.randn(b, config.future_steps, 3, generator=g) * 3,
+             "valid": torch.ones(b, config.future_steps, dtype=torch.bool),
+             "weight": torch.rand(b, generator=g) + 0.5}
+    batch["valid"][1, 12:] = False   # ends inside head M
+    batch["valid"][2, 3:] = False    # ends inside head I
+    batch["valid"][3] = False        # no valid step: left out of every term
+    batch["weight"][4] = 0.0
+    for seed in range(3):
+        want_out, got_out = random_output(config, tiny_anchors, b, layers, seed), \
+            random_output(config, tiny_anchors, b, layers, seed)
+        want, want_parts = loop_policy_loss(want_out, batch, tiny_anchors, config)
+        got, got_parts = policy_loss(got_out, batch, tiny_anchors, config)
+        torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-6)
+        assert got_parts.keys() == want_parts.keys()
+        assert got_parts == pytest.approx(want_parts, rel=1e-6, abs=1e-7)
+        want.backward()
+        got.backward()
+        for w, t in zip(_leaves(want_out), _leaves(got_out)):
+            if w.grad is None:
+                assert t.grad is None or not t.grad.any()
+            else:
+                torch.testing.assert_close(t.grad, w.grad, atol=1e-7, rtol=1e-5)

@@ -145,3 +145,31 @@ def test_cached_backbone_features_train_like_images(sim_catalog, tmp_path):
     wf, wi = _weights(fast.checkpoint), _weights(slow.checkpoint)
     assert all(torch.allclose(wf[k], wi[k], atol=1e-5) for k in wf)
     assert fast.metrics["val_loss"] == pytest.approx(slow.metrics["val_loss"], rel=1e-4)
+
+
+def test_fused_adamw_matches_the_per_parameter_loop():
+    """make_optimizer's fused AdamW takes the steps the default per-parameter AdamW takes."""
+    from mimic_core.model import MimicPolicy, preset
+    from mimic_core.model.synthetic import synthetic_anchors
+    from mimic_core.train.loop import make_optimizer
+
+    torch.manual_seed(0)
+    config = preset("tiny")
+    policies = [MimicPolicy(config, synthetic_anchors(config, n=100)) for _ in range(2)]
+    policies[1].load_state_dict(policies[0].state_dict())
+    cfg = TrainConfig(catalog="c", out="o", lr=1e-2, weight_decay=0.1)
+    fused = make_optimizer(policies[0], cfg)
+    assert fused.defaults["fused"] is True
+    groups = [{"params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim >= 2],
+               "weight_decay": cfg.weight_decay},
+              {"params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim < 2], "weight_decay": 0.0}]
+    plain = torch.optim.AdamW(groups, lr=cfg.lr, betas=(0.9, 0.95), foreach=False)
+    g = torch.Generator().manual_seed(1)
+    for _ in range(5):
+        grads = [torch.randn(p.shape, generator=g) for p in policies[0].parameters() if p.requires_grad]
+        for policy, opt in zip(policies, (fused, plain)):
+            for p, grad in zip((p for p in policy.parameters() if p.requires_grad), grads):
+                p.grad = grad.clone()
+            opt.step()
+    for (name, a), b in zip(policies[0].named_parameters(), policies[1].parameters()):
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-5, msg=name)
