@@ -6,6 +6,11 @@ and places each failure in its log (found by name with
 each, a panel of its camera frame with the predicted final modes
 (:func:`~mimic_viz.figures.panels.frame_figure`) and a Rerun recording of the
 window around it with the policy layers (:func:`~mimic_viz.rerun.recording.view_logs`).
+
+``closed_loop_failures`` does the same for a closed-loop run (``mimic closed-loop --out DIR``): for each
+route that did not reach its goal, a bird's-eye figure of the drive
+(:func:`~mimic_viz.figures.closed_loop.drive_figure`) and a recording of its saved log with the
+closed-loop layer (:func:`~mimic_viz.rerun.closed_loop.drive_recording`).
 """
 
 from __future__ import annotations
@@ -227,5 +232,55 @@ def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, wi
     return written
 
 
-__all__ = ["ERROR_COLUMNS", "FIGURE_WIDTH_IN", "WINDOW_S", "FailureFiles", "check_logs_found", "locate_logs",
-           "log_starts", "safe_name", "shifted_view", "worst_failures", "write_failures"]
+# -- a closed-loop run's failures ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ClosedLoopFailureFiles:
+    """What was written for one failed route."""
+
+    index: int
+    kind: str
+    outcome: str
+    text: str
+    log: Path
+    figure: Path
+    recording: Path
+
+
+def closed_loop_failures(results_dir: str | os.PathLike, out_dir: str | os.PathLike, *, logs_dir=None,
+                         progress=None) -> list[ClosedLoopFailureFiles]:
+    """For every route of the closed-loop run in ``results_dir`` whose outcome is not ``reached``:
+    ``out_dir/route_NNN.png`` (:func:`~mimic_viz.figures.closed_loop.drive_figure`) and
+    ``out_dir/route_NNN.rrd`` (:func:`~mimic_viz.rerun.closed_loop.drive_recording`), from its log
+    under ``logs_dir`` (default ``results_dir/logs``). A failed route without a log is a
+    :class:`LogError` before anything is written. ``progress(files)`` after each route."""
+    from mimic_viz.closed_loop import failed_routes, read_drive, route_log_name
+    from mimic_viz.figures.closed_loop import drive_figure
+    from mimic_viz.rerun.closed_loop import drive_recording
+
+    failed = failed_routes(results_dir, logs_dir)
+    missing = [f for f in failed if f["log"] is None]
+    if missing:
+        where = Path(results_dir) / "logs" if logs_dir is None else Path(logs_dir)
+        raise LogError(where / route_log_name(missing[0]["index"]),
+                       "no saved log of this failed route (run mimic closed-loop with --save-logs or --failures)")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for f in failed:
+        stem = Path(route_log_name(f["index"])).stem
+        drive = read_drive(f["log"])
+        figure = drive_figure(drive, out_dir / f"{stem}.png")
+        recording = drive_recording(f["log"], out_dir / f"{stem}.rrd")
+        files = ClosedLoopFailureFiles(f["index"], str(f["kind"]), str(f["outcome"]), f["text"], f["log"], figure,
+                                       recording)
+        written.append(files)
+        if progress:
+            progress(files)
+    return written
+
+
+__all__ = ["ERROR_COLUMNS", "FIGURE_WIDTH_IN", "WINDOW_S", "ClosedLoopFailureFiles", "FailureFiles",
+           "check_logs_found", "closed_loop_failures", "locate_logs", "log_starts", "safe_name", "shifted_view",
+           "worst_failures", "write_failures"]

@@ -157,9 +157,28 @@ TITLE_TEXT = _h("#212121")  # figure panel titles
 MUTED_TEXT = _h("#616161")  # counts over the curation plot's bars
 ALL_SAMPLES = _h("#90A4AE")  # curation plot: every sample
 KEPT_SAMPLES = _h("#1E88E5")  # curation plot: the samples balancing kept
+CLOSED_LOOP_SIDE = _h("#F4511E")  # distributions figure: what the closed loop hands the policy
 LANE_BACKGROUND = _h("#E0E0E0")  # curation plot: a log's timeline lane
 WEB_GRID = _c(62, 66, 74)  # the web UI's ground grid: cells
 WEB_GRID_SECTION = _c(96, 102, 112)  # ... and every 5 m
+
+# -- closed-loop drives (mimic closed-loop --failures, the closed_loop layers) ------------------------
+ROUTE = _h("#263238")  # the route's polyline (dashed) and its waypoints' edges, over the figure's ground
+ROUTE_ON_DARK = _h("#EA80FC")  # ... in the viewers' dark 3-D scenes (Rerun, the web UI)
+WAYPOINT = _h("#FFFFFF")  # the route's waypoints
+SAFE_PATH = _h("#AB47BC")  # the route shifted round the obstacles in the lane
+DRIVEN_COLORMAP = "viridis"  # the driven path, coloured by time (a matplotlib colormap)
+OUTCOME_FAILED = _h("#E53935")  # where a route ended without reaching its goal
+OUTCOME_REACHED = _h("#43A047")  # ... where it reached it
+PERSON = _h("#FF8A65")  # a person walking along the route
+PERSON_CROSSING = _h("#D81B60")  # a person crossing it
+OBSTACLE_COLORS = {  # the world's solids by collision kind (bird's-eye figure)
+    "building": _h("#5D4037"),
+    "vehicle": _h("#37474F"),
+    "pole": _h("#212121"),
+    "obstacle": _h("#FB8C00"),
+}
+
 
 # -- line widths -------------------------------------------------------------------------------------
 
@@ -251,6 +270,8 @@ class WebWidths:
     cloud_point_m: float = 0.05
     goal_radius_m: float = 0.18
     frustum_m: float = 0.015
+    waypoint_m: float = 0.25  # a closed-loop route's waypoints
+    end_radius_m: float = 0.35  # where a closed-loop drive ended
 
 
 RERUN = RerunWidths()

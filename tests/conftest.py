@@ -30,3 +30,15 @@ def local_ray():
 
     with ray_session(num_cpus=2) as backend:
         yield backend
+
+
+@pytest.fixture()
+def one_torch_thread():
+    """Tiny models run fastest on one thread, and do not fight the machine's other jobs for cores
+    (use it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -5,8 +5,8 @@ its test file (``tests/cli/test_cli_closed_loop.py``): see module_name()."""
 
 # Import order is the order shown by `mimic --help`.
 COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures",
-            "experiment", "closed-loop", "serve"]
+            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures", "probe",
+            "experiment", "closed-loop", "distributions", "serve"]
 
 
 def module_name(command: str) -> str:

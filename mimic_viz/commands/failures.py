@@ -18,15 +18,18 @@ def register(app: typer.Typer) -> None:
         "sample, log, time, behaviour, subset and its errors, worst first. With --out, for each a figure of its "
         "camera frame with the ground truth and the predicted final modes (best green; needs --predictions and "
         "--samples) and a Rerun recording of the log 4 s either side with the policy layers. Logs are found by "
-        "name under --logs (default: the folders of the per-sample and SAMPLES files).\n\n"
+        "name under --logs (default: the folders of the per-sample and SAMPLES files). Given a mimic closed-loop "
+        "folder instead (its results.json), the routes that did not reach their goal, and with --out a bird's-eye "
+        "figure route_NNN.png and a recording route_NNN.rrd of each from its saved log (OUT/logs/).\n\n"
         "Example: mimic failures runs/errors.parquet --metric minFDE_1s --top 10 --predictions "
         "runs/PREDICTIONS.parquet --samples runs/SAMPLES.parquet --logs recordings/sample --out runs/failures",
     )(failures)
 
 
 def failures(
-    per_sample: Path = typer.Argument(..., metavar="PER_SAMPLE.parquet",
-                                      help="Per-sample errors, as mimic eval --per-sample writes them."),
+    per_sample: Path = typer.Argument(..., metavar="PER_SAMPLE.parquet|CLOSED_LOOP_DIR",
+                                      help="Per-sample errors, as mimic eval --per-sample writes them; or a "
+                                      "mimic closed-loop --out folder (with --save-logs or --failures logs)."),
     metric: str = typer.Option("minFDE_1s", "--metric", help="Rank by this error: minADE_1s, minFDE_1s, "
                                "L2_1s, L2_2s, L2_4s or L2_8s (larger is worse)."),
     top: int = typer.Option(20, "--top", min=1, help="How many failures."),
@@ -38,6 +41,9 @@ def failures(
     window: float = typer.Option(4.0, "--window", min=0.5, help="Seconds of log either side of a failure (--out)."),
     as_json: bool = typer.Option(False, "--json", help="Print the failures (and files written) as JSON."),
 ) -> None:
+    if per_sample.is_dir():
+        _closed_loop(per_sample, out, as_json)
+        return
     from mimic_core.eval.per_sample import read_per_sample
     from mimic_viz.failures import check_logs_found, worst_failures
     from mimic_viz.predictions import PolicyData, PolicyInputs
@@ -79,6 +85,50 @@ def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) ->
             if not f.modes:
                 warn(f"{f.sample_id}: not in the SAMPLES given; its figure shows no modes")
     return files
+
+
+def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
+    """A closed-loop run's failed routes: a table, and with ``out`` a figure and a recording of each."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from mimic_viz.closed_loop import failed_routes, read_results
+    from mimic_viz.failures import closed_loop_failures
+
+    doc = read_results(folder)  # a folder that is not a closed-loop run: one line
+    failed = failed_routes(folder)
+    written = {}
+    if out is not None and failed:
+        with Progress(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      transient=True, disable=as_json) as prog:
+            task = prog.add_task("failures", total=len(failed))
+            written = {f.index: f for f in closed_loop_failures(folder, out,
+                                                                 progress=lambda f: prog.update(task, advance=1))}
+    if as_json:
+        print_json([{"route": f["index"], "kind": f["kind"], "outcome": f["outcome"], "detail": f["detail"],
+                     "time_s": f["time_s"], "text": f["text"], "log": f["log"],
+                     **({"figure": written[f["index"]].figure, "recording": written[f["index"]].recording}
+                        if f["index"] in written else {})} for f in failed])
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{folder}: {len(failed)} of {len(doc.get('routes', []))} routes not reached "
+                        f"(policy {doc.get('policy')})")
+    for c in ("route", "kind", "outcome", "detail", "time s", "log"):
+        table.add_column(c, justify="right" if c in ("route", "time s") else "left", no_wrap=True)
+    for f in failed:
+        table.add_row(f"{f['index']:03d}", str(f["kind"]), str(f["outcome"]), str(f["detail"] or ""),
+                      _fmt(f["time_s"], 1), f["log"].name if f["log"] else "not saved")
+    con = Console()
+    need = 40 + max((len(str(f["kind"])) + len(str(f["outcome"])) + len(str(f["detail"] or "")) for f in failed),
+                    default=0) + 16
+    if con.width < need:
+        con = Console(width=need)
+    con.print(table)
+    if failed and any(f["log"] is None for f in failed):
+        con.print("log not saved: rerun mimic closed-loop with --save-logs or --failures to draw those routes")
+    for f in written.values():
+        print(f"wrote {f.figure} and {f.recording}")
 
 
 def _clean(v):

@@ -3,6 +3,9 @@
 - :func:`frame_figure` (:mod:`.panels`): camera panels with projected trajectories, bird's-eye inset, caption.
 - :func:`render_clip` (:mod:`.clip`): the camera stream with the same overlays, as MP4.
 - :func:`plot_curation_stats` (:mod:`.stats`): curation plots from a catalog (``mimic stats --plot``).
+- :func:`drive_figure` (:mod:`.closed_loop`): a closed-loop drive from above (``mimic closed-loop --failures``).
+- :func:`distributions_figure` (:mod:`.distributions`): training goals vs closed-loop goals (``mimic distributions``).
+- :func:`goal_sweep_figure` (:mod:`.probe`): a policy's modes against swept goal bearings (``mimic probe``).
 """
 
 from __future__ import annotations
@@ -38,7 +41,9 @@ def check_figure_path(out):
 
 
 _EXPORTS = {"frame_figure": "panels", "draw_frame": "panels", "Modes": "panels", "caption_text": "panels",
-            "render_clip": "clip", "render_frame": "clip", "plot_curation_stats": "stats"}
+            "render_clip": "clip", "render_frame": "clip", "plot_curation_stats": "stats",
+            "distributions_figure": "distributions", "drive_figure": "closed_loop", "draw_drive": "closed_loop",
+            "goal_sweep_figure": "probe"}
 __all__ = sorted(_EXPORTS)
 
 

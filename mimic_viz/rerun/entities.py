@@ -75,5 +75,18 @@ ERROR_MIN_ADE = "series/errors/minADE_1s"  # Scalars per sample, m
 ERROR_MIN_FDE = "series/errors/minFDE_1s"  # Scalars per sample, m
 ERROR_TP = "series/errors/tp_1s"  # Scalars per sample: 1 a true positive within 1 m at 1 s, 0 none
 
+# -- a closed-loop drive (mimic closed-loop --save-logs): the policy's steps, the route, the outcome ------------
+CLOSED_LOOP = "world/closed_loop"
+CLOSED_LOOP_MODES = "world/closed_loop/modes"  # LineStrips3D per step: every final mode, the one followed green
+CLOSED_LOOP_GOAL = "world/closed_loop/goal"  # Points3D per step: the waypoint the policy headed for
+CLOSED_LOOP_ROUTE = "world/closed_loop/route"  # LineStrips3D, static: the route's polyline
+CLOSED_LOOP_WAYPOINTS = "world/closed_loop/waypoints"  # Points3D, static
+CLOSED_LOOP_SAFE_PATH = "world/closed_loop/safe_path"  # LineStrips3D, static: the route round the obstacles
+CLOSED_LOOP_PEOPLE = "world/closed_loop/people"  # Points3D per step: the world's people
+CLOSED_LOOP_END = "world/closed_loop/end"  # Points3D at the route's end, labelled with the outcome
+IMAGE_CLOSED_LOOP_MODES = "camera/image/closed_loop/modes"  # LineStrips2D per step: the modes projected
+IMAGE_CLOSED_LOOP_GOAL = "camera/image/closed_loop/goal"  # Points2D per step: the goal projected
+CLOSED_LOOP_LOG = "text/closed_loop"  # TextLog: interventions and the outcome
+
 #: Coco semantic classes: id -> (name, RGB), from the one class table.
 SEMANTIC_CLASSES = {c.id: (c.name, c.color) for c in CLASSES}

@@ -86,6 +86,12 @@ def _anchors(ex) -> str | None:
     return None if p is not None and p.has_anchors else "no --anchors given"
 
 
+def _closed_loop(ex) -> str | None:
+    from mimic_viz.closed_loop import is_closed_loop_log
+
+    return None if is_closed_loop_log(ex.log) else "the log is not a closed-loop drive (no /closed_loop/step)"
+
+
 CAMERA = Need("camera", _camera)
 DEPTH = Need("depth", _role("depth", "depth topic", camera=True))
 SEMANTIC = Need("semantic", _role("semantic", "semantic topic", camera=True))
@@ -97,6 +103,7 @@ PREDICTIONS = Need("predictions", _predictions)
 HORIZON_HEADS = Need("horizon heads", _horizon_heads)
 ERRORS = Need("errors", _errors)
 ANCHORS = Need("anchors", _anchors)
+CLOSED_LOOP = Need("closed-loop steps", _closed_loop)
 
 #: The policy's inputs a layer can be on by default with (see :attr:`Layer.default_with`), and their options.
 INPUT_OPTIONS = {"predictions": "--predictions", "per_sample": "--per-sample", "anchors": "--anchors"}
@@ -141,6 +148,8 @@ GPS_SERIES_VIEW = View("GPS - odometry (m)", "time_series", f"{entities.SERIES}/
 LABELS_VIEW = View("Labels: curated vs truth", "state_timeline", entities.LABELS, "right", 2, 0, tabs=True)
 LABEL_LOG_VIEW = View("Label log", "text_log", entities.LABEL_LOG, "right", 2, 1, tabs=True)
 MAP_VIEW = View("Map", "map", entities.MAP, "right", 3)
+CLOSED_LOOP_LOG_VIEW = View("Closed loop: outcome and interventions", "text_log", entities.CLOSED_LOOP_LOG, "right",
+                            2, 2, tabs=True)
 ERRORS_VIEW = View("Policy errors per sample (minADE/minFDE_1s m; TP 1 = hit)", "time_series", entities.ERRORS,
                    "left", 3)
 
@@ -234,6 +243,14 @@ LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
     Layer("errors", "minADE_1s, minFDE_1s and the mAP true positive of every sample as time series", False,
           (ERRORS,), f"{_POLICY}:log_errors", (entities.ERROR_MIN_ADE, entities.ERROR_MIN_FDE, entities.ERROR_TP),
           (ERRORS_VIEW,), default_with=("predictions", "per_sample")),
+    Layer("closed_loop", "a closed-loop drive's policy steps (mimic closed-loop --save-logs): every step's final "
+          "modes in 3-D and in the fisheye (the one followed green), the goal, the route, its waypoints and safe "
+          "path, the people, and the outcome as text", True, (CLOSED_LOOP, TRAJECTORY),
+          "mimic_viz.rerun.closed_loop:log_closed_loop",
+          (entities.CLOSED_LOOP_MODES, entities.CLOSED_LOOP_GOAL, entities.CLOSED_LOOP_ROUTE,
+           entities.CLOSED_LOOP_WAYPOINTS, entities.CLOSED_LOOP_SAFE_PATH, entities.CLOSED_LOOP_PEOPLE,
+           entities.CLOSED_LOOP_END, entities.IMAGE_CLOSED_LOOP_MODES, entities.IMAGE_CLOSED_LOOP_GOAL,
+           entities.CLOSED_LOOP_LOG), (CAMERA_VIEW, WORLD_VIEW, CLOSED_LOOP_LOG_VIEW)),
 )}
 
 

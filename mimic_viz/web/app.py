@@ -7,7 +7,7 @@ is the open log (a :class:`~mimic_viz.web.logscene.LogScene` drawn by
 (playing, speed), the layers shown, and the last "what if" answer. Every
 change goes through its methods (:meth:`open_log`, :meth:`set_frame`,
 :meth:`step`, :meth:`play`, :meth:`pause`, :meth:`set_layer`,
-:meth:`set_follow`, :meth:`what_if`, :meth:`jump_to`), which the GUI
+:meth:`set_follow`, :meth:`what_if`, :meth:`what_if_goal`, :meth:`jump_to`), which the GUI
 callbacks call and the tests call directly; they hold one lock, since viser
 runs callbacks on a thread pool. A frame change is sent as one atomic
 update. :meth:`stop` ends playback, stops the server (freeing the port) and
@@ -95,6 +95,7 @@ class WebApp:
         self.scene: LogScene | None = None
         self.layers: SceneLayers | None = None
         self.last_whatif = None
+        self.last_goal_whatif = None
         self.last_update_s = 0.0
         self._whatif = None
         self._stopped = threading.Event()
@@ -163,7 +164,7 @@ class WebApp:
                 self.log.close()
             self.log, self.scene, self.log_name = log, scene, self.root.relative(path)
             self._whatif = None
-            self.last_whatif = None
+            self.last_whatif = self.last_goal_whatif = None
             with self.server.atomic():
                 self.layers = SceneLayers(self.server, scene, self.visible)
                 self.layers.follow = self.follow
@@ -183,7 +184,7 @@ class WebApp:
             with self.server.atomic():
                 self.layers.show_frame(i)
                 self.panel.show_frame(i)
-                self.last_whatif = None
+                self.last_whatif = self.last_goal_whatif = None
                 self.whatif_panel.frame_changed()
             self.last_update_s = time.perf_counter() - t0
             return self.last_update_s
@@ -281,6 +282,26 @@ class WebApp:
             with self.server.atomic():
                 self.layers.show_whatif(result)
                 self.whatif_panel.show(result)
+            return result
+
+    def what_if_goal(self, x: float, y: float):
+        """Ask the policy (``--checkpoint``) for its final modes at the current frame with the goal moved to
+        (x, y) in the local frame (:meth:`WhatIf.run_goal`: the frame's recorded history, only the goal
+        changed) and draw them; a frame with too little history raises
+        :class:`~mimic_core.eval.probe.ProbeFrameError`, no policy :class:`~mimic_core.eval.probe.ProbeError`."""
+        from mimic_viz.web.whatif import WhatIf
+
+        with self._lock:
+            if not self.scene.has_camera:
+                from mimic_core.errors import NoCameraError
+
+                raise NoCameraError(self.log_name, "no camera: no frame to ask the policy about")
+            if self._whatif is None:
+                self._whatif = WhatIf(self.scene, self.runner, depth=self.options.depth)
+            result = self._whatif.run_goal(self.scene.frame_number(self.frame), (float(x), float(y)))
+            self.last_goal_whatif = result
+            with self.server.atomic():
+                self.whatif_panel.show_goal(result)
             return result
 
     # -- lifetime ------------------------------------------------------------------------------

@@ -6,7 +6,9 @@ Node tree (names as viser takes them)::
       grid                 the ground grid
       path                 the driven (odometry) path                        static per log
       future               the recorded 8 s ahead of the current frame
-      goal                 the catalog's goal
+      goal                 the catalog's goal (a closed-loop drive: the policy step's goal)
+      route, waypoints     a closed-loop drive's route and its waypoints     static per log
+      end                  where a closed-loop drive ended (red: not reached)  static per log
       modes/others, best   the policy's final modes, coloured by score, best in green
       whatif/...           the "what if" window: recorded, shifted history, recovery label, the policy's modes
       ego                  the robot's pose at the current frame
@@ -33,7 +35,7 @@ from mimic_viz import style
 from mimic_viz.style import WEB
 
 #: heights of the lines above the ground, m
-PATH_Z, FUTURE_Z, MODES_Z, ANCHORS_Z, WHATIF_Z = 0.04, 0.08, 0.1, 0.03, 0.12
+PATH_Z, FUTURE_Z, MODES_Z, ANCHORS_Z, WHATIF_Z, ROUTE_Z = 0.04, 0.08, 0.1, 0.03, 0.12, 0.02
 #: the robot's box (length, width, height), m
 BODY = (0.72, 0.56, 0.6)
 #: the frustum's size (distance to its image plane), m
@@ -55,8 +57,9 @@ LAYERS: tuple[LayerSpec, ...] = (
     LayerSpec("robot", "Robot and camera", "the robot's body and the camera frustum with the current image"),
     LayerSpec("path", "Driven path", "the odometry path of the whole log"),
     LayerSpec("future", "Ground-truth future", "the recorded path over the next 8 s"),
-    LayerSpec("goal", "Goal", "the catalog's goal of the current sample"),
-    LayerSpec("modes", "Predicted modes", "the policy's final modes, best in green"),
+    LayerSpec("goal", "Goal", "the catalog's goal of the current sample (closed loop: the step's waypoint)"),
+    LayerSpec("modes", "Predicted modes", "the policy's final modes, best in green (closed loop: the one followed)"),
+    LayerSpec("route", "Closed-loop route", "a closed-loop drive's route, its waypoints and where it ended"),
     LayerSpec("anchors_I", "Anchors I (1 s)", "the 1 s head's anchors at the current pose", False),
     LayerSpec("anchors_S", "Anchors S (2 s)", "the 2 s head's anchors at the current pose", False),
     LayerSpec("anchors_M", "Anchors M (4 s)", "the 4 s head's anchors at the current pose", False),
@@ -136,6 +139,7 @@ class SceneLayers:
                                                             thickness=WEB.future_m), has_data=False)
         self._add("goal", "goal", api.add_icosphere("/world/goal", radius=WEB.goal_radius_m, color=style.GOAL.rgb),
                   has_data=False)
+        self._build_route(api)
         self._add("modes/others", "modes", api.add_line_segments(
             "/world/modes/others", empty_segs, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m), has_data=False)
         self._add("modes/best", "modes", api.add_line_segments(
@@ -170,6 +174,27 @@ class SceneLayers:
                 "/world/ego/camera/cloud", np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8),
                 point_size=WEB.cloud_point_m, precision="float32", point_shape="square", point_shading="flat"),
                 has_data=False)
+
+    def _build_route(self, api) -> None:
+        """A closed-loop drive's route (polyline and waypoints) and its end, static (nothing for other logs)."""
+        sc = self.scene
+        route = sc.route
+        drive = sc.closed_loop
+        if route is None or drive is None:
+            return
+        line, wps = route
+        self._add("route", "route", api.add_line_segments("/world/route", polyline_segments(line, ROUTE_Z),
+                                                          style.ROUTE_ON_DARK.rgb, thickness=WEB.path_m))
+        pts = np.column_stack([wps, np.full(len(wps), ROUTE_Z)]).astype(np.float32)
+        self._add("waypoints", "route", api.add_point_cloud(
+            "/world/waypoints", pts, np.tile(np.array(style.WAYPOINT.rgb, np.uint8), (len(pts), 1)),
+            point_size=WEB.waypoint_m, point_shape="circle", precision="float32"))
+        if drive.outcome is not None:
+            ex, ey, _ = drive.end_pose()
+            lx, ly = sc.local(np.array([ex, ey]))
+            color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
+            self._add("end", "route", api.add_icosphere("/world/end", radius=WEB.end_radius_m, color=color.rgb,
+                                                        opacity=0.6, position=(float(lx), float(ly), 0.0)))
 
     def remove(self) -> None:
         """Take this log's nodes out of the scene."""

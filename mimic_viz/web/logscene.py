@@ -11,7 +11,9 @@ camera steps through its pose samples at :data:`POSE_STEP_S`):
   at most ``max_points`` pixels on a fixed pixel subset chosen once;
 - the camera image with the ground-truth future and the goal drawn over it;
 - the ground-truth future, the goal, the predicted final modes (held
-  :data:`HOLD_S` after their sample) and the labels, in the local frame.
+  :data:`HOLD_S` after their sample) and the labels, in the local frame;
+- in a saved closed-loop drive (``/closed_loop/step``, :attr:`LogScene.closed_loop`): each policy
+  step's final modes (the one followed as the best), its goal, the route and the outcome.
 
 Decoded images and clouds are kept for the last :data:`CACHE_FRAMES` frames,
 so scrubbing back and forth re-sends without recomputing.
@@ -223,12 +225,48 @@ class LogScene:
         return _lru_get(self._labels, i, lambda: self.excerpt.labels_at(int(self.t_ns[i])), size=4096)
 
     def goal(self, i: int) -> np.ndarray | None:
-        """(2,) the catalog's goal of the sample nearest frame ``i``, local frame, or None."""
+        """(2,) the catalog's goal of the sample nearest frame ``i``, local frame, or None; in a closed-loop
+        drive without one, the goal the policy step had (its current waypoint)."""
         lab = self.labels(i).get("curated", {})
         gx, gy = lab.get("goal_x"), lab.get("goal_y")
         if gx is None or gy is None or not (math.isfinite(gx) and math.isfinite(gy)):
-            return None
+            k = self.closed_loop_step(i)
+            return None if k is None else self.local(self.closed_loop.goal_xy[k])
         return self.local(np.array([gx, gy]))
+
+    # -- a closed-loop drive ---------------------------------------------------------------------
+    @cached_property
+    def closed_loop(self):
+        """The log's :class:`~mimic_viz.closed_loop.ClosedLoopDrive` (its policy steps, route and outcome) when it
+        is a saved closed-loop drive (``mimic closed-loop --save-logs``), else None."""
+        from mimic_viz.closed_loop import is_closed_loop_log, read_drive
+
+        if not is_closed_loop_log(self.log):
+            return None
+        return read_drive(self.log, scene=False)
+
+    def closed_loop_step(self, i: int) -> int | None:
+        """The closed-loop step shown at frame ``i`` (held :data:`HOLD_S`), or None."""
+        drive = self.closed_loop
+        return None if drive is None else drive.step_at(int(self.t_ns[i]), HOLD_S)
+
+    def _closed_loop_modes(self, i: int) -> Modes | None:
+        k = self.closed_loop_step(i)
+        if k is None:
+            return None
+        drive = self.closed_loop
+        paths = drive.modes_world(k)
+        if not len(paths):
+            return None
+        return Modes(self.local(paths), np.asarray(drive.scores[k], np.float64), int(drive.chosen[k]), f"step {k}")
+
+    @cached_property
+    def route(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """A closed-loop drive's route: its polyline (K, 2) and waypoints (W, 2), local frame; else None."""
+        drive = self.closed_loop
+        if drive is None or len(drive.polyline) < 2:
+            return None
+        return self.local(drive.polyline), self.local(drive.waypoints)
 
     # -- the policy ------------------------------------------------------------------------------
     @property
@@ -248,8 +286,13 @@ class LogScene:
         return j
 
     def modes(self, i: int) -> Modes | None:
-        """The final modes shown at frame ``i`` (from the robot at the sample's time, local frame), or None."""
+        """The final modes shown at frame ``i`` (from the robot at the sample's time, local frame), or None.
+
+        From the policy's predictions where they are given, else, in a closed-loop drive, the policy step's
+        (``best``: the mode the controller followed)."""
         lp = self.policy
+        if (lp is None or lp.final is None) and self.closed_loop is not None:
+            return self._closed_loop_modes(i)
         j = self.sample_row(i)
         if j is None or lp.final is None:
             return None

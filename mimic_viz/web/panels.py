@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import html
 
+import numpy as np
+
 from mimic_viz import style
 from mimic_viz.web.layers import LAYERS
 
@@ -69,26 +71,53 @@ def frame_info_html(scene, i: int) -> str:
                if not has]
     if missing:
         rows.append(f'<span style="opacity:0.7">this log has no {" and no ".join(missing)} topic</span>')
-    if not labels:
+    if not labels and scene.closed_loop is None:
         rows.append('<span style="opacity:0.7">no labels: serve with --catalog for the curation\'s</span>')
+    rows += closed_loop_rows(scene, i)
     err = scene.errors(i)
     if err is not None:
         bits = [f"{m} {err[m]:.2f} m" for m in ("minADE_1s", "minFDE_1s") if err.get(m) is not None]
         if err.get("tp_1s") is not None:
             bits.append("TP at 1 s" if err["tp_1s"] else "no TP at 1 s")
         rows.append(f"sample {html.escape(str(err['sample_id']))}: " + " · ".join(bits))
-    elif scene.modes(i) is not None:
+    elif scene.modes(i) is not None and scene.closed_loop is None:
         rows.append(f"sample {html.escape(scene.modes(i).sample_id)}")
     return f'<div style="{_BOX.format(bg=style.INSET_BACKGROUND.hex)}">' + "<br>".join(rows) + "</div>"
+
+
+def closed_loop_rows(scene, i: int) -> list[str]:
+    """The summary rows of a closed-loop drive at frame ``i``: the route and its outcome, the policy step
+    (the mode followed and its score, the goal's distance); none for other logs."""
+    drive = scene.closed_loop
+    if drive is None:
+        return []
+    color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
+    rows = [f"closed loop: route {drive.index:03d} ({html.escape(drive.kind)}, "
+            f"{float(drive.route.get('length_m', 0)):.1f} m) &nbsp; "
+            + _chip(drive.outcome_text(), color)]
+    k = scene.closed_loop_step(i)
+    if k is not None:
+        chosen, scores = int(drive.chosen[k]), drive.scores[k]
+        score = f" (score {float(scores[chosen]):.3g})" if chosen < len(scores) else ""
+        goal = drive.goal_xy[k] - drive.pose[k, :2]
+        rows.append(f"step {k + 1} / {len(drive)}: mode {chosen} of {len(scores)} followed{score}"
+                    f" &nbsp;·&nbsp; goal {float(np.hypot(*goal)):.1f} m")
+    if int(scene.t_ns[i]) >= drive.end_ns - 200_000_000 and drive.outcome is not None:
+        rows.append(f'<b style="color:{color.hex}">ended here: {html.escape(drive.outcome_text())}</b>')
+    return rows
 
 
 def legend_html(scene) -> str:
     """What the colours in the scene mean (only the layers this log can show)."""
     items = [("driven path", style.ODOMETRY), ("ground truth (8 s)", style.TRUTH), ("robot", style.EGO)]
-    if scene.excerpt.has_catalog:
+    if scene.excerpt.has_catalog or scene.closed_loop is not None:
         items.append(("goal", style.GOAL))
     if scene.policy is not None and scene.policy.final is not None:
         items += [("best mode", style.BEST_MODE), ("other modes", style.MODE_RAMP_LOW)]
+    elif scene.closed_loop is not None:
+        items += [("mode followed", style.BEST_MODE), ("other modes", style.MODE_RAMP_LOW),
+                  ("route", style.ROUTE_ON_DARK), ("end", style.OUTCOME_FAILED if scene.closed_loop.failed
+                                          else style.OUTCOME_REACHED)]
     items += [("what-if history", style.PERTURBED_HISTORY), ("recovery label", style.RECOVERY)]
     return '<div style="font-size:0.8em;line-height:1.6">' + " &nbsp; ".join(_chip(t, c) for t, c in items) + "</div>"
 
@@ -203,4 +232,4 @@ def blank_image():
     return np.zeros((height, width, 3), np.uint8)
 
 
-__all__ = ["SPEEDS", "ControlPanel", "frame_info_html", "legend_html"]
+__all__ = ["SPEEDS", "ControlPanel", "closed_loop_rows", "frame_info_html", "legend_html"]

@@ -12,6 +12,12 @@ original and the perturbed current view side by side (the recorded future
 drawn over the first, the recovery label over the second), the paths in the
 web UI's local frame and, with a policy (:class:`PolicyRunner`, from
 ``--checkpoint``), the final modes it predicts from the perturbed history.
+
+``what_if.run_goal(frame, goal_xy)`` asks the policy the other question: the
+frame's recorded inputs (built as training builds a sample,
+:func:`mimic_core.eval.probe.frame_inputs`, kept for the last few frames so a
+dragged goal re-runs only the model) with the goal moved to ``goal_xy`` (the
+local frame); a :class:`GoalWhatIfResult` holds the modes it predicts.
 """
 
 from __future__ import annotations
@@ -29,6 +35,10 @@ from mimic_viz.web.logscene import Modes, draw_ground_line, ego_to_world, with_o
 MAX_SYNTH_WIDTH = 480
 #: the images in the panel are this wide (small simulated logs are upscaled)
 PANEL_WIDTH = 480
+#: without a catalog goal, the goal gizmo starts this far ahead of the robot, m
+DEFAULT_GOAL_AHEAD_M = 6.0
+#: frames whose model inputs the goal what-if keeps
+INPUTS_KEPT = 4
 
 
 @dataclass
@@ -61,6 +71,44 @@ class WhatIfResult:
     synth_s: float
     policy_s: float
     views_rendered: int
+
+
+@dataclass
+class GoalWhatIfResult:
+    """One "what if the goal were here" answer.
+
+    frame: the camera frame; goal_xy (2,): the goal in the local frame; goal (3,): the model's goal input
+    (d m, cos phi, sin phi) in the current ego frame; modes: the final modes for it (local frame);
+    ego_modes (M, T, 3): the same in the ego frame; best_bearing_deg: the best mode's endpoint bearing
+    (None for a mode that does not move); policy_s: seconds spent running the policy.
+    """
+
+    t_ns: int
+    frame: int
+    goal_xy: np.ndarray
+    goal: np.ndarray
+    modes: Modes
+    ego_modes: np.ndarray
+    best_bearing_deg: float | None
+    policy_s: float
+
+    @property
+    def distance_m(self) -> float:
+        return float(self.goal[0])
+
+    @property
+    def bearing_deg(self) -> float:
+        return math.degrees(math.atan2(float(self.goal[2]), float(self.goal[1])))
+
+
+def default_goal(scene, i: int) -> np.ndarray:
+    """Where the goal what-if starts at frame ``i`` of a :class:`~mimic_viz.web.logscene.LogScene` (local frame):
+    the catalog's goal of the sample, else :data:`DEFAULT_GOAL_AHEAD_M` ahead of the robot."""
+    g = scene.goal(i)
+    if g is not None:
+        return np.asarray(g, np.float64)
+    p = scene.pose(i)
+    return np.array([p.x + DEFAULT_GOAL_AHEAD_M * math.cos(p.yaw), p.y + DEFAULT_GOAL_AHEAD_M * math.sin(p.yaw)])
 
 
 class PolicyRunner:
@@ -103,6 +151,7 @@ class WhatIf:
         self.scene = scene
         self.log = scene.log
         self.runner = runner
+        self._inputs: dict = {}  # camera frame -> its FrameInputs (the last few)
         cam = self.log.camera
         w = min(int(cam.width), MAX_SYNTH_WIDTH)
         h = max(1, int(round(cam.height * w / cam.width)))
@@ -155,6 +204,42 @@ class WhatIf:
             hole_fraction=float(current.hole.mean()) if current.hole.size else 0.0,
             unfilled_fraction=float(current.unfilled.mean()) if current.unfilled.size else 0.0,
             synth_s=synth_s, policy_s=policy_s, views_rendered=len(views))
+
+    def frame_inputs(self, frame: int):
+        """Camera frame ``frame``'s model inputs (:func:`mimic_core.eval.probe.frame_inputs`; the catalog's
+        frames of the log join the history's, as in training); a frame with too little history raises
+        :class:`~mimic_core.eval.probe.ProbeFrameError`."""
+        from mimic_core.eval.probe import frame_inputs
+
+        hit = self._inputs.get(int(frame))
+        if hit is None:
+            cfg = self.runner.config
+            hit = frame_inputs(self.log.path, int(frame), history=int(cfg.history), image_size=int(cfg.image_size),
+                               catalog_rows=self.scene.excerpt.catalog)
+            self._inputs[int(frame)] = hit
+            while len(self._inputs) > INPUTS_KEPT:
+                self._inputs.pop(next(iter(self._inputs)))
+        return hit
+
+    def run_goal(self, frame: int, goal_xy) -> GoalWhatIfResult:
+        """The policy's final modes at camera frame ``frame`` with the goal at ``goal_xy`` (local frame, metres)
+        instead of the sample's own: the frame's recorded history, the model's goal input ``(d, cos phi,
+        sin phi)`` of that point from the current pose."""
+        from mimic_core.eval.probe import ProbeError, best_mode, mode_bearings
+
+        if self.runner is None:
+            raise ProbeError(f"{self.log.path}: frame {int(frame)}: no policy to ask (serve with --checkpoint RUN_DIR)")
+        inputs = self.frame_inputs(frame)
+        gxy = np.asarray(goal_xy, np.float64).reshape(2)
+        goal = inputs.goal_of_world(*(gxy + np.asarray(self.scene.origin)))
+        t0 = time.perf_counter()
+        trajs, scores = self.runner.final_modes(inputs.batch(goal))
+        policy_s = time.perf_counter() - t0
+        best = best_mode(scores)
+        paths = self.scene.local(inputs.to_world(with_origin(trajs[:, :, :2])))
+        return GoalWhatIfResult(t_ns=inputs.t_ns, frame=int(frame), goal_xy=gxy, goal=goal,
+                                modes=Modes(paths, scores, best, "goal what-if"), ego_modes=trajs,
+                                best_bearing_deg=mode_bearings(trajs[best])["endpoint_bearing_deg"], policy_s=policy_s)
 
     # -- pieces ------------------------------------------------------------------------------------
     def _render(self, k: int, p, j: int):
@@ -221,4 +306,5 @@ class WhatIf:
                 "camera": camera_vector(self.log.camera, self.log.mount)}
 
 
-__all__ = ["MAX_SYNTH_WIDTH", "PolicyRunner", "WhatIf", "WhatIfResult"]
+__all__ = ["DEFAULT_GOAL_AHEAD_M", "MAX_SYNTH_WIDTH", "GoalWhatIfResult", "PolicyRunner", "WhatIf", "WhatIfResult",
+           "default_goal"]

@@ -50,6 +50,20 @@ def drive_log(tmp_path_factory):
                             SimConfig(seconds=16.0, seed=2, width=96, height=54, quirks=q)).path
 
 
+@pytest.fixture(scope="module")
+def closed_loop_log(tmp_path_factory):
+    """A saved closed-loop drive (the closed_loop layer draws only these): straight ahead past a turn, with people."""
+    from mimic_core.eval.closed_loop import RobotCamera, make_policy, make_route, run_route
+    from mimic_core.eval.closed_loop.logs import RouteLog
+    from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
+
+    route = make_route(0, 1, "short")
+    add_pedestrians(route, 0)
+    path = tmp_path_factory.mktemp("registry_closed_loop") / "route_001.mcap"
+    run_route(make_policy("straight"), route, camera=RobotCamera((64, 36)), log=RouteLog(path))
+    return path
+
+
 # -- the records agree with each other and with the blueprint --------------------------------------
 
 
@@ -117,14 +131,15 @@ def test_cli_help_does_not_import_rerun(argv):
 # -- what is logged is what is declared -----------------------------------------------------------
 
 
-def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, tmp_path):
+def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, closed_loop_log, tmp_path):
     from mimic_viz.rerun import Output, view_logs
 
     catalog = make_catalog(drive_log)
     policy, _ = write_policy_files(drive_log, tmp_path / "policy")
     logged: set[str] = set()
     for name, layer in LAYERS.items():
-        (res,) = view_logs([drive_log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog,
+        log = closed_loop_log if name == "closed_loop" else drive_log  # a closed-loop drive's own layer
+        (res,) = view_logs([log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog,
                            policy=policy)
         assert res.rows.get(name, 0) > 0, f"{name}: {res.skipped}"
         paths = {p.lstrip("/") for p in rrd_summary(res.path) if not p.startswith("/__")}

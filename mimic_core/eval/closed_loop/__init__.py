@@ -10,6 +10,7 @@
 - :mod:`.policies`: the per-step policy interface and its adapters (checkpoints, cv, goal-line, test policies);
 - :mod:`.runner`: one route driven at 5 Hz (:func:`run_route`); :mod:`.outcomes`: how a route ends;
 - :mod:`.metrics`: goal reaching, pedestrian avoidance, SPL, interventions; :mod:`.logs`: a drive as an MCAP log;
+- :mod:`.route_stats`: the goals and motion a policy is handed along seeded routes (``mimic distributions``);
 - :mod:`.suite`: the whole evaluation (:func:`evaluate`, what ``mimic closed-loop`` runs).
 """
 

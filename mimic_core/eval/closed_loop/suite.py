@@ -27,6 +27,16 @@ from mimic_core.io.atomic import atomic_write_text
 RESULTS_FORMAT = "mimic.closed_loop/1"
 
 
+def check_suite(routes, length, seed, what: str) -> None:
+    """A suite's route count, length class and seed, or a one-line :class:`ConfigError` naming ``what``."""
+    if not isinstance(routes, int) or routes < 1:
+        raise ConfigError(f"{what}: --routes must be an integer >= 1, got {routes!r}")
+    if length not in LENGTHS:
+        raise ConfigError(f"{what}: --length must be short or long, got {length!r}")
+    if not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{what}: --seed must be an integer >= 0, got {seed!r}")
+
+
 def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: int = 20, length: str = "short",
              seed: int = 0, pedestrians: bool = False, save_logs: bool = False,
              size: tuple[int, int] = DEFAULT_RENDER_SIZE, threads: int | None = None,
@@ -37,12 +47,7 @@ def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: 
     checkpoint directory (``policy``: an already built policy object instead).
     progress(done, total, last RouteResult or None).
     """
-    if not isinstance(routes, int) or routes < 1:
-        raise ConfigError(f"closed loop: --routes must be an integer >= 1, got {routes!r}")
-    if length not in LENGTHS:
-        raise ConfigError(f"closed loop: --length must be short or long, got {length!r}")
-    if not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"closed loop: --seed must be an integer >= 0, got {seed!r}")
+    check_suite(routes, length, seed, "closed loop")
     out = Path(out)
     policy = make_policy(policy_spec, threads=threads) if policy is None else policy
     camera = RobotCamera(size)
@@ -69,4 +74,4 @@ def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: 
     return doc
 
 
-__all__ = ["RESULTS_FORMAT", "evaluate"]
+__all__ = ["RESULTS_FORMAT", "check_suite", "evaluate"]
