@@ -71,6 +71,17 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         Variant("Corrective expansion", "corrective", expansions=True),
         Variant("Both", "relight-corrective", relight=True, expansions=True),
     ),
+    # Tab. V: the same rows drive the closed-loop simulator's routes (:mod:`.closed_loop`)
+    "closed-loop": (
+        Variant("CV", "cv", baseline="cv"),
+        Variant("Goal line", "goal-line", baseline="goal-line"),
+        Variant("ViNT*", "vint", model={"architecture": "vint"}),
+        Variant("CityWalker*", "citywalker", model={"architecture": "citywalker"}),
+        Variant("MIMIC, no expansion", "mimic"),
+        Variant("MIMIC + sensor augmentation", "relight", relight=True),
+        Variant("MIMIC + corrective expansion", "corrective", expansions=True),
+        Variant("MIMIC + both", "relight-corrective", relight=True, expansions=True),
+    ),
 }
 
 #: the paper's pretrained rows: their weights cannot be had here, so the table says so
@@ -101,6 +112,8 @@ class Scale:
     size: tuple[int, int]
     preset: str
     max_steps: int
+    #: simulated camera rate (a divisor of 20: 5 renders only the frames the 5 Hz samples read)
+    camera_hz: int = 20
     batch_size: int = 32
     lr: float = 1e-3
     weight_decay: float = 0.01
@@ -114,6 +127,16 @@ class Scale:
     alpha: float = 0.5
     expand_alphas: tuple[float, ...] = (-0.5, 0.5)
     expand_every: int = 2
+    #: closed loop (``closed-loop`` experiment): per route seed, short routes with pedestrians and long
+    #: routes; the report's route seeds (their worlds are never those of the training logs); worker processes
+    short_routes: int = 20
+    long_routes: int = 3
+    route_seeds: tuple[int, ...] = (0, 1)
+    drive_workers: int = 2
+    #: trained rows run this many at once (processes; each with the experiment's torch threads), and
+    #: logs simulated at once
+    train_workers: int = 1
+    sim_workers: int = 2
 
     def replace(self, **changes) -> Scale:
         from dataclasses import replace
@@ -124,6 +147,7 @@ class Scale:
         d = asdict(self)
         d["size"] = list(self.size)
         d["expand_alphas"] = list(self.expand_alphas)
+        d["route_seeds"] = list(self.route_seeds)
         return d
 
 
@@ -132,9 +156,13 @@ SCALES: dict[str, Scale] = {
     # longer logs rather than more short ones, as the time-block splits leave a gap between blocks in every log
     "tiny": Scale("tiny", logs=2, seconds=150.0, size=(240, 135), preset="cpu-small", max_steps=300,
                   straight_keep=1.0),
-    # the note's tables: 16 logs of 2 min (about 5 k training samples), 3 seeds
-    "small": Scale("small", logs=16, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=1500, seeds=3,
-                   straight_keep=1.0),
+    # the closed-loop table's scale: 40 logs of 2 min (80 min of driving) with the camera at the policy's 5 Hz;
+    # every sample kept (16 logs overfit after 3 epochs: docs/closed-loop.md) but weighted by inverse class
+    # frequency (turns at corners are what the routes ask for), the goal masked less often than the paper's
+    # 0.5 (a closed loop always has its goal), every 16th training window expanded, two rows trained at once
+    "small": Scale("small", logs=40, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=2000, seeds=3,
+                   camera_hz=5, sim_seed=1000, straight_keep=1.0, sample_weights="catalog",
+                   model={"goal_mask_p": 0.2}, expand_every=16, train_workers=2),
     # the paper's model (DINOv3-S, 16 frames of 256 px, 4 decoder layers); not run on a CPU
     "paper": Scale("paper", logs=200, seconds=600.0, size=(480, 270), preset="paper", max_steps=100_000,
                    batch_size=64, lr=3e-4, warmup_steps=1000, eval_interval=2000, seeds=3),

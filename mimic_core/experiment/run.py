@@ -106,7 +106,8 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
         _say(progress, f"simulating {sc.logs} logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            simulate_logs(roots[0], sc.logs, sc.seconds, seed=sc.sim_seed, size=tuple(sc.size))
+            simulate_logs(roots[0], sc.logs, sc.seconds, seed=sc.sim_seed, size=tuple(sc.size),
+                          camera_hz=sc.camera_hz, workers=max(1, int(sc.sim_workers)))
     timings["simulate_s"] = round(time.perf_counter() - t, 1)
     t = time.perf_counter()
     catalog = folder / "catalog.parquet"
@@ -129,7 +130,8 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = expand(train_rows, data.expansions,
-                         ExpandConfig(alphas=tuple(sc.expand_alphas), every=sc.expand_every), logs=roots)
+                         ExpandConfig(alphas=tuple(sc.expand_alphas), every=sc.expand_every), logs=roots,
+                         workers=max(1, int(sc.sim_workers)))
         data.counts["corrective"] = res.ok
         data.key["corrective"] = [res.ok, list(sc.expand_alphas), sc.expand_every]
         timings["expand_s"] = round(time.perf_counter() - t, 1)
@@ -218,6 +220,32 @@ def run_trained(variant: Variant, sc: Scale, data: DataFiles, folder: Path, seed
                      round(time.perf_counter() - t, 1))
 
 
+def _train_job(job: tuple) -> RunRecord:
+    v, sc, data, folder, seed, threads, device = job
+    return run_trained(v, sc, data, folder, seed, threads=threads, device=device)
+
+
+def train_all(jobs: list[tuple], workers: int, progress: Progress | None = None) -> list[RunRecord]:
+    """Every (row, seed) run of ``jobs`` in order, ``workers`` at once (worker processes, one torch thread
+    each as the rows ask); the records keep the callers' own :class:`Variant` objects."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [run_trained(v, sc, data, folder, seed, threads=threads, device=device, progress=progress)
+                for v, sc, data, folder, seed, threads, device in jobs]
+    from mimic_core.parallel import map_logs
+
+    records: list = [None] * len(jobs)
+    _say(progress, f"training {len(jobs)} runs, {workers} at once")
+    for o in map_logs(_train_job, jobs, workers=workers, name=lambda j: f"{j[0].name} (seed {j[4]})"):
+        if not o.ok:
+            raise ConfigError(o.error)
+        rec = o.value
+        rec.variant = jobs[o.index][0]  # the same object the table groups by
+        records[o.index] = rec
+        _say(progress, f"{'trained' if rec.trained else 'reused'} {rec.variant.name} (seed {rec.seed}) "
+                       f"in {rec.folder}")
+    return records
+
+
 def score(predictions: Path, samples: Path, head: str) -> dict:
     """{subset: {metric: value}} of one head of a PREDICTIONS file (the 6 best modes, as mimic eval)."""
     from mimic_core.eval.contract import read_predictions, read_samples
@@ -242,11 +270,22 @@ def run_baseline(variant: Variant, samples: Path, folder: Path) -> RunRecord:
 
 def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds: int | None = None,
                    logs: Sequence[str | os.PathLike] | None = None, threads: int | None = 1, device: str = "cpu",
-                   command: str | None = None, progress: Progress | None = None) -> ExperimentResult:
-    """Run ``experiment`` (``main``, ``heads``, ``data``) at scale ``sc`` into ``out``; see the module docstring."""
+                   command: str | None = None, progress: Progress | None = None,
+                   only: Sequence[str] | None = None) -> ExperimentResult:
+    """Run ``experiment`` (``main``, ``heads``, ``data``, ``closed-loop``) at scale ``sc`` into ``out``; see the
+    module docstring (and :mod:`.closed_loop` for the drives of ``closed-loop``). ``only``: the keys of the
+    rows to run (default all; the table lists the others as not run)."""
     from mimic_core.experiment.table import write_outputs
 
     rows = variants(experiment)
+    if only:
+        unknown = sorted(set(only) - {v.key for v in rows})
+        if unknown:
+            raise ConfigError(f"experiment: row(s) {', '.join(map(repr, unknown))} not in {experiment} "
+                              f"({', '.join(v.key for v in rows)})")
+        rows = tuple(v for v in rows if v.key in set(only))
+        if not any(v.trained for v in rows):
+            raise ConfigError("experiment: --rows needs at least one trained row (the baselines score its test split)")
     seeds = sc.seeds if seeds is None else seeds
     if not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"experiment: seeds={seeds!r} must be an integer >= 1")
@@ -254,18 +293,26 @@ def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds:
     out = Path(out)
     timings: dict = {}
     data = prepare_data(out / "data", sc, logs, any(v.expansions for v in rows), progress, timings)
-    records: list[RunRecord] = []
-    for seed in range(seeds):
-        for v in rows:
-            if v.trained:
-                records.append(run_trained(v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed,
-                                           threads=threads, device=device, progress=progress))
+    jobs = [(v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed, threads, device)
+            for seed in range(seeds) for v in rows if v.trained]
+    records = train_all(jobs, max(1, int(getattr(sc, "train_workers", 1))), progress)
     first = next(r for r in records if r.variant.trained)
     samples = first.folder / "eval" / "SAMPLES.parquet"
     for v in rows:
         if not v.trained:
             _say(progress, f"baseline {v.name} on {samples}")
             records.append(run_baseline(v, samples, out / "runs" / run_name(v, sc, data.key)))
+    if experiment == "closed-loop":
+        from mimic_core.experiment.closed_loop import drive_rows, write_closed_loop
+
+        t = time.perf_counter()
+        drives = drive_rows(rows, records, out, sc, progress)
+        timings["closed_loop_s"] = round(time.perf_counter() - t, 1)
+        timings["total_s"] = round(time.perf_counter() - t0, 1)
+        skipped = [v.name for v in variants(experiment) if v not in rows]
+        table, results = write_closed_loop(out, sc, seeds, rows, records, drives, data, timings, command,
+                                           not_run=skipped)
+        return ExperimentResult(experiment, out, table, results, records, timings["total_s"])
     timings["total_s"] = round(time.perf_counter() - t0, 1)
     table, results = write_outputs(experiment, out, sc, seeds, rows, records, data, timings, command)
     return ExperimentResult(experiment, out, table, results, records, timings["total_s"])

@@ -29,6 +29,8 @@ TITLES = {
     ("heads", "recovery"): "Tab. III (recovery): trained heads, recovery test samples",
     ("data", "regular"): "Tab. IV: training data, regular test samples",
     ("data", "recovery"): "Tab. IV (recovery): training data, recovery test samples",
+    ("closed-loop", "regular"): "Open loop, regular test samples (the closed-loop rows)",
+    ("closed-loop", "recovery"): "Open loop, recovery test samples (the closed-loop rows)",
 }
 
 

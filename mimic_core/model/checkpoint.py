@@ -33,9 +33,37 @@ class CheckpointError(MimicError):
     """A checkpoint directory cannot be read; the message names the file."""
 
 
+#: state-dict prefix of the backbone's own weights
+BACKBONE_PREFIX = "frame_encoder.backbone."
+
+
+def backbone_digest(policy: MimicPolicy) -> str:
+    """16 hex digits over the backbone's weights (names and values)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name, t in sorted(policy.state_dict().items()):
+        if name.startswith(BACKBONE_PREFIX):
+            h.update(name.encode())
+            h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def _package_backbone(config: ModelConfig) -> bool:
+    """Whether the backbone's weights ship in an installed package and stay frozen (so a checkpoint may
+    leave them out)."""
+    return (config.architecture == "mimic" and config.backbone == "efficientnet-lite0" and config.pretrained
+            and config.freeze_backbone)
+
+
 def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors | None = None,
-                    extra: dict[str, Any] | None = None) -> Path:
-    """Write the checkpoint into ``directory`` (created if needed); returns it."""
+                    extra: dict[str, Any] | None = None, omit_package_backbone: bool = False) -> Path:
+    """Write the checkpoint into ``directory`` (created if needed); returns it.
+
+    omit_package_backbone: leave out the frozen backbone's weights when they ship in an installed package
+    (``cpu-small``'s efficientnet-lite0: the bulk of the file); ``config.json`` then records their digest
+    and :func:`load_checkpoint` takes them from the package, refusing weights that differ.
+    """
     from safetensors.torch import save_file
 
     directory = Path(directory)
@@ -44,6 +72,12 @@ def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors
     state = {k: v.detach().cpu().contiguous().clone() for k, v in policy.state_dict().items()}
     doc = {"format": "mimic-policy", "model_config": policy.config.to_dict(),
            "config_hash": policy.config.config_hash(), "extra": extra or {}}
+    if omit_package_backbone:
+        if not _package_backbone(policy.config):
+            raise ConfigError(f"{directory}: only a frozen pretrained efficientnet-lite0 MIMIC backbone can be "
+                              "left out of a checkpoint (its weights ship in a package)")
+        state = {k: v for k, v in state.items() if not k.startswith(BACKBONE_PREFIX)}
+        doc["backbone_weights"] = {"source": "package", "digest": backbone_digest(policy)}
     try:
         text = json.dumps(doc, indent=2, sort_keys=True)
     except TypeError as e:
@@ -57,6 +91,11 @@ def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors
 
 def read_checkpoint_config(directory: str | Path) -> tuple[ModelConfig, dict[str, Any]]:
     """``(config, extra)`` from ``directory/config.json`` without loading weights."""
+    config, extra, _doc = _read_config(directory)
+    return config, extra
+
+
+def _read_config(directory: str | Path) -> tuple[ModelConfig, dict[str, Any], dict]:
     path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint config")
@@ -67,7 +106,7 @@ def read_checkpoint_config(directory: str | Path) -> tuple[ModelConfig, dict[str
     if not isinstance(doc, dict) or doc.get("format") != "mimic-policy" or "model_config" not in doc:
         raise CheckpointError(f"{path}: not a mimic policy checkpoint config")
     config = ModelConfig.from_dict(doc["model_config"], where=str(path))
-    return config, dict(doc.get("extra") or {})
+    return config, dict(doc.get("extra") or {}), doc
 
 
 def load_checkpoint(directory: str | Path, map_location: str | torch.device = "cpu"
@@ -78,7 +117,8 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
     from safetensors.torch import load_file
 
     directory = Path(directory)
-    config, extra = read_checkpoint_config(directory)
+    config, extra, doc = _read_config(directory)
+    package = (doc.get("backbone_weights") or {}).get("source") == "package"
     try:
         anchors = Anchors.load(directory / ANCHORS_FILE)
     except AnchorError as e:
@@ -91,7 +131,7 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
     except (SafetensorError, OSError, ValueError) as e:
         raise CheckpointError(f"{model_path}: not a safetensors weights file ({str(e).splitlines()[0]})") from None
     try:
-        policy = build_policy(config, anchors, load_pretrained=False)
+        policy = build_policy(config, anchors, load_pretrained=package)
     except ConfigError as e:
         raise CheckpointError(f"{directory}: {e}") from None
     try:
@@ -99,8 +139,12 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
     except RuntimeError as e:  # a tensor of the wrong shape for this config
         detail = next((line.strip() for line in str(e).splitlines() if "size mismatch" in line), str(e))
         raise CheckpointError(f"{model_path}: weights do not fit {CONFIG_FILE} ({detail})") from None
-    if result.missing_keys or result.unexpected_keys:
-        what = ("missing", result.missing_keys) if result.missing_keys else ("unexpected", result.unexpected_keys)
+    missing = [k for k in result.missing_keys if not (package and k.startswith(BACKBONE_PREFIX))]
+    if missing or result.unexpected_keys:
+        what = ("missing", missing) if missing else ("unexpected", result.unexpected_keys)
         raise CheckpointError(f"{model_path}: {len(what[1])} {what[0]} weight(s), e.g. {what[1][0]!r}")
+    if package and backbone_digest(policy) != doc["backbone_weights"].get("digest"):
+        raise CheckpointError(f"{directory / CONFIG_FILE}: the installed {config.backbone} weights differ from "
+                              "those this policy was trained with (another package version?)")
     policy.to(map_location).eval()
     return policy, anchors, extra
