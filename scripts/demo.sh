@@ -4,8 +4,9 @@
 # (audited against the simulator's truth), print the dataset statistics, make
 # Rerun recordings, figures and a clip; then train a short cpu-small policy,
 # predict the test split (regular and recovery), score it against the
-# constant-velocity and goal-line baselines, show its worst failures, and let it
-# drive the simulated robot in closed loop.
+# constant-velocity and goal-line baselines, show its worst failures, let it
+# drive the simulated robot in closed loop beside the baselines (a figure and
+# a recording of every failed drive), and say where a baseline beats it.
 source "$(dirname "${BASH_SOURCE[0]}")/_env.sh"
 OUT="${1:-recordings/sample}"
 STEPS="${MIMIC_DEMO_STEPS:-300}"
@@ -29,7 +30,8 @@ else
   mimic train --preset cpu-small --catalog "$OUT/catalog.parquet" --out "$RUN" --max-steps "$STEPS" --threads 1 \
     --lr 1e-3 --sample-weights uniform --eval-interval 100 --ckpt-interval 100
 fi
-mimic predict "$RUN" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/PREDICTIONS.parquet"
+POLICY="$RUN"
+mimic predict "$POLICY" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/PREDICTIONS.parquet"
 mimic baseline cv "$EVAL/SAMPLES.parquet" --out "$EVAL/CV.parquet"
 mimic baseline goal-line "$EVAL/SAMPLES.parquet" --out "$EVAL/GOAL_LINE.parquet"
 for p in CV GOAL_LINE; do
@@ -39,19 +41,45 @@ done
 echo "== MIMIC (cpu-small, $STEPS steps)"
 mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet"
 mimic failures "$EVAL/errors.parquet" --top 3 --predictions "$EVAL/PREDICTIONS.parquet" \
-  --samples "$EVAL/SAMPLES.parquet" --anchors "$RUN" --logs "$OUT" --out "$OUT/figures/failures"
+  --samples "$EVAL/SAMPLES.parquet" --anchors "$POLICY" --logs "$OUT" --out "$OUT/figures/failures"
 mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
-  --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
+  --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$POLICY" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
-# Closed loop: the policy drives the simulated robot on a few seeded short routes (the same routes for CV).
+# Closed loop: the policy drives the simulated robot on seeded short routes with people, and so do the
+# baselines on the same routes; failed drives get a figure and a recording each.
 # Beside $OUT, not in it: its drives are logs, and the commands above take every log under $OUT.
 CL="${OUT%/}-closed-loop"
-for p in "$RUN" cv; do
+ROUTES="${MIMIC_DEMO_ROUTES:-6}"
+for p in "$POLICY" goal-line cv; do
   name="$(basename "$p")"
-  mimic closed-loop "$p" --routes 3 --length short --seed 0 --pedestrians --threads 1 \
-    --out "$CL/$name" $([[ "$p" == "$RUN" ]] && echo --save-logs)
+  echo "== closed loop: $name on $ROUTES short routes with pedestrians (route seed 0)"
+  mimic closed-loop "$p" --routes "$ROUTES" --length short --seed 0 --pedestrians --threads 1 \
+    --out "$CL/$name" $([[ "$p" == "$POLICY" ]] && echo --save-logs --failures "$CL/$name/failures")
 done
+# Where a baseline beats the policy, say so here, not only in the tables above.
+for p in CV GOAL_LINE; do mimic eval "$EVAL/$p.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/$p.json"; done
+mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/MIMIC.json"
+python - "$EVAL" "$CL" "$(basename "$POLICY")" <<'PY'
+import json, sys
+from pathlib import Path
+ev, cl, name = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
+print("== the policy against the baselines")
+m = json.loads((ev / "MIMIC.json").read_text())
+for base in ("CV", "GOAL_LINE"):
+    b = json.loads((ev / f"{base}.json").read_text())
+    for subset in ("regular", "recovery"):
+        for metric in ("minADE_1s", "minFDE_1s"):
+            mv, bv = m.get(subset, {}).get(metric), b.get(subset, {}).get(metric)
+            if mv is not None and bv is not None and bv < mv:
+                print(f"   open loop: {base} beats MIMIC on {subset} {metric} ({bv:.3f} m against {mv:.3f} m)")
+reach = {p: json.loads((cl / p / "results.json").read_text())["summary"] for p in (name, "goal-line", "cv")}
+line = ", ".join(f"{p} {s['outcomes']['reached']}/{s['routes']}" for p, s in reach.items())
+print(f"   closed loop, goals reached: {line}")
+for p in ("goal-line", "cv"):
+    if reach[p]["goal_reaching"] >= reach[name]["goal_reaching"]:
+        print(f"   closed loop: {p} reaches as many goals as MIMIC or more on these routes")
+PY
 # A Foxglove companion per log (the test split's modes live in whichever logs hold test blocks).
 for f in "$OUT"/log_*.mcap; do
   [[ "$f" == *.companion.mcap ]] && continue
@@ -66,9 +94,10 @@ echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
 echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each failure's window)"
 echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
-echo "Closed loop:           $CL/{run,cv}/table.md; the policy's drives as logs: .venv/bin/mimic serve $CL/run/logs"
+echo "Closed loop:           $CL/{$(basename "$POLICY"),goal-line,cv}/table.md; failed drives: $CL/$(basename "$POLICY")/failures/"
+echo "                       the policy's drives as logs: .venv/bin/mimic serve $CL/$(basename "$POLICY")/logs"
 echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --predictions $EVAL/PREDICTIONS.parquet \\"
-echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
+echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $POLICY"
 echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
 echo "In Foxglove/Lichtblick: open a log and its .companion.mcap together, e.g. $OUT/log_001.mcap + $OUT/log_001.companion.mcap (docs/foxglove.md)"
