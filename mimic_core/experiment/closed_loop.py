@@ -180,29 +180,46 @@ def row_stats(rows, drives: dict, route_seed: int) -> list[dict]:
     return out
 
 
+#: the trained MIMIC rows, and which of them add expansion to the no-expansion row
+MIMIC_ROWS = ("mimic", "relight", "corrective", "relight-corrective")
+
+
 def verdicts(table: list[dict]) -> list[str]:
-    """Plain sentences a reader needs: where a baseline beats MIMIC, and whether expansion helps."""
-    by = {r["key"]: r for r in table}
+    """Plain sentences a reader needs: where a baseline is as good as the best MIMIC row or better (goal
+    reaching, interventions), and whether each expansion beats no expansion beyond the seeds' std."""
+    def mean(r, c):
+        return r["columns"][c]["mean"]
+
+    mimic = [r for r in table if r["key"] in MIMIC_ROWS and mean(r, "goal_reaching") is not None]
+    if not mimic:
+        return []
     lines = []
-    best = by.get("relight-corrective") or by.get("mimic")
-    if best is None:
-        return lines
-    g = best["columns"]["goal_reaching"]
+    best = max(mimic, key=lambda r: mean(r, "goal_reaching"))
+    calm = [r for r in mimic if mean(r, "interventions_per_400m") is not None]
+    fewest = min(calm, key=lambda r: mean(r, "interventions_per_400m")) if calm else None
     for r in table:
-        if r["key"] in ("mimic", "relight", "corrective", "relight-corrective"):
+        if r["key"] in MIMIC_ROWS:
             continue
-        o = r["columns"]["goal_reaching"]
-        if g["mean"] is not None and o["mean"] is not None and o["mean"] >= g["mean"]:
-            lines.append(f"**{r['name']} reaches as many goals as {best['name']} or more** "
-                         f"({100 * o['mean']:.0f}% against {100 * g['mean']:.0f}%).")
-    none = by.get("mimic")
-    if none is not None and best is not none:
-        a, b = best["columns"]["goal_reaching"], none["columns"]["goal_reaching"]
-        if a["mean"] is not None and b["mean"] is not None:
+        g = mean(r, "goal_reaching")
+        if g is not None and g >= mean(best, "goal_reaching"):
+            lines.append(f"**{r['name']} reaches as many goals as every MIMIC row or more** ({100 * g:.0f}% against "
+                         f"at most {100 * mean(best, 'goal_reaching'):.0f}%, {best['name']}).")
+        i = mean(r, "interventions_per_400m")
+        if fewest is not None and i is not None and i <= mean(fewest, "interventions_per_400m"):
+            lines.append(f"**{r['name']} needs as few interventions as every MIMIC row or fewer** ({i:.1f} per 400 m "
+                         f"against at least {mean(fewest, 'interventions_per_400m'):.1f}, {fewest['name']}).")
+    none = next((r for r in mimic if r["key"] == "mimic"), None)
+    for r in mimic:
+        if none is None or r is none:
+            continue
+        a, b = r["columns"]["goal_reaching"], none["columns"]["goal_reaching"]
+        if len(a.get("values") or []) < 2 or len(b.get("values") or []) < 2:
+            judged = "one training seed: no std to judge it by"
+        else:
             margin = (a["std"] or 0.0) + (b["std"] or 0.0)
-            word = "beyond" if a["mean"] - b["mean"] > margin else "not beyond"
-            lines.append(f"{best['name']} against no expansion on goal reaching: {100 * a['mean']:.0f}% vs "
-                         f"{100 * b['mean']:.0f}% ({word} the seeds' std).")
+            judged = ("beyond" if a["mean"] - b["mean"] > margin else "not beyond") + " the seeds' std"
+        lines.append(f"{r['name']} against no expansion on goal reaching: {100 * a['mean']:.0f}% vs "
+                     f"{100 * b['mean']:.0f}% ({judged}).")
     return lines
 
 
@@ -251,7 +268,7 @@ def write_closed_loop(out: Path, sc, seeds: int, rows, records, drives: dict, da
     open_rows = [{"name": v.name, "key": run_name(v, sc, data.key), "head": v.head,
                   "subsets": summarize_row([r for r in records if r.variant is v])} for v in rows]
     text = (markdown_closed_loop(sc, seeds, table_by_seed, command, timings, not_run) + "\n"
-            + markdown("closed-loop", sc, seeds, open_rows, data, None, timings).split("\n", 2)[2])
+            + markdown("closed-loop", sc, seeds, open_rows, data, None, None).split("\n", 2)[2])
     doc = {"experiment": "closed-loop", "scale": sc.to_dict(), "seeds": seeds, "command": command,
            "not_run": list(not_run or []),
            "data": {"logs": [str(p) for p in data.logs], "catalog": str(data.catalog),

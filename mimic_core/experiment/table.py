@@ -64,7 +64,7 @@ def cell(stat: dict | None, seeds: int) -> str:
 
 
 def markdown(experiment: str, sc: Scale, seeds: int, rows: list[dict], data, command: str | None,
-             timings: dict) -> str:
+             timings: dict | None) -> str:
     lines = [f"# mimic experiment {experiment} (scale {sc.name}, {seeds} seed{'s' if seeds > 1 else ''})", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
@@ -73,14 +73,17 @@ def markdown(experiment: str, sc: Scale, seeds: int, rows: list[dict], data, com
     split = ", ".join(f"{k} {v}" for k, v in counts.items())
     made = (f"{sc.logs} simulated logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]} (sim seed {sc.sim_seed})"
             if data.simulated else "the logs under " + ", ".join(map(str, data.logs)))
-    lines += [f"Data: {made}, curated keeping {sc.straight_keep:g} of the straight samples; kept samples per "
+    kept = "every straight sample" if sc.straight_keep >= 1.0 else f"{sc.straight_keep:g} of the straight samples"
+    lines += [f"Data: {made}, curated keeping {kept}; kept samples per "
               f"split ({scheme}): {split}.",
               f"Training: preset {sc.preset}{' ' + json.dumps(sc.model) if sc.model else ''}, {sc.max_steps} steps of "
               f"{sc.batch_size}, lr {sc.lr:g}, {sc.sample_weights} sample weights, the same loader for every "
               "trained row; seeds vary the training only. Recovery samples: the test samples with the observations "
-              f"shifted by +/-{sc.alpha:g} m (alternating) and the label the shifted future.",
-              f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
-              "(finished runs it reused not counted).", ""]
+              f"shifted by +/-{sc.alpha:g} m (alternating) and the label the shifted future."]
+    if timings is not None:  # None: the caller states the wall time itself
+        lines.append(f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
+                     "(finished runs it reused not counted).")
+    lines.append("")
     for subset in SUBSETS:
         present = [r for r in rows if subset in r["subsets"]]
         if not present:
