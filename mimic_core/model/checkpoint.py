@@ -109,6 +109,30 @@ def _read_config(directory: str | Path) -> tuple[ModelConfig, dict[str, Any], di
     return config, dict(doc.get("extra") or {}), doc
 
 
+def _some(keys: list[str], n: int = 4) -> str:
+    shown = ", ".join(repr(k) for k in keys[:n])
+    return shown + (f", ... ({len(keys) - n} more)" if len(keys) > n else "")
+
+
+def load_weights(policy: torch.nn.Module, state: dict[str, torch.Tensor], model_path: str | Path,
+                 omitted_prefix: str | None = None, against: str = CONFIG_FILE) -> None:
+    """Load ``state`` (read from ``model_path``) into ``policy``, strictly: every weight of the policy present
+    at its shape, every weight of the file used; only the names starting with ``omitted_prefix`` may be
+    missing (a backbone the checkpoint leaves out, its weights from a package). Else a
+    :class:`CheckpointError` naming the file and the keys; ``against`` names what the weights must fit."""
+    try:
+        result = policy.load_state_dict(state, strict=False)
+    except RuntimeError as e:  # a tensor of the wrong shape for this config
+        detail = next((line.strip() for line in str(e).splitlines() if "size mismatch" in line), str(e))
+        raise CheckpointError(f"{model_path}: weights do not fit {against} ({detail})") from None
+    missing = [k for k in result.missing_keys if not (omitted_prefix and k.startswith(omitted_prefix))]
+    unexpected = list(result.unexpected_keys)
+    if missing or unexpected:
+        parts = ([f"{len(missing)} missing weight(s) {_some(missing)}"] if missing else []) + \
+                ([f"{len(unexpected)} unexpected weight(s) {_some(unexpected)}"] if unexpected else [])
+        raise CheckpointError(f"{model_path}: weights do not fit {against}: {'; '.join(parts)}")
+
+
 def load_checkpoint(directory: str | Path, map_location: str | torch.device = "cpu"
                     ) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
     """``(policy in eval mode, anchors, extra)``; the policy is the class of the config's
@@ -134,15 +158,7 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
         policy = build_policy(config, anchors, load_pretrained=package)
     except ConfigError as e:
         raise CheckpointError(f"{directory}: {e}") from None
-    try:
-        result = policy.load_state_dict(state, strict=False)
-    except RuntimeError as e:  # a tensor of the wrong shape for this config
-        detail = next((line.strip() for line in str(e).splitlines() if "size mismatch" in line), str(e))
-        raise CheckpointError(f"{model_path}: weights do not fit {CONFIG_FILE} ({detail})") from None
-    missing = [k for k in result.missing_keys if not (package and k.startswith(BACKBONE_PREFIX))]
-    if missing or result.unexpected_keys:
-        what = ("missing", missing) if missing else ("unexpected", result.unexpected_keys)
-        raise CheckpointError(f"{model_path}: {len(what[1])} {what[0]} weight(s), e.g. {what[1][0]!r}")
+    load_weights(policy, state, model_path, omitted_prefix=BACKBONE_PREFIX if package else None)
     if package and backbone_digest(policy) != doc["backbone_weights"].get("digest"):
         raise CheckpointError(f"{directory / CONFIG_FILE}: the installed {config.backbone} weights differ from "
                               "those this policy was trained with (another package version?)")

@@ -307,10 +307,11 @@ def load_state(ckpt: Path, policy, opt, mask_gen: torch.Generator) -> tuple[int,
     """Restore weights, optimizer and RNG states from a checkpoint; returns (its step, its log window)."""
     from safetensors.torch import load_file
 
-    from mimic_core.model.checkpoint import MODEL_FILE
+    from mimic_core.model.checkpoint import MODEL_FILE, load_weights
 
     state = load_file(str(ckpt / MODEL_FILE))
-    policy.load_state_dict(state, strict=False)
+    # strict: a renamed layer must not resume from random weights
+    load_weights(policy, state, ckpt / MODEL_FILE, against="the run's model")
     tensors = load_file(str(ckpt / STATE_TENSORS))
     meta = json.loads((ckpt / STATE_JSON).read_text())
     load_optimizer_tensors(opt, tensors, meta["optimizer"])

@@ -173,3 +173,29 @@ def test_fused_adamw_matches_the_per_parameter_loop():
             opt.step()
     for (name, a), b in zip(policies[0].named_parameters(), policies[1].parameters()):
         torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-5, msg=name)
+
+
+def test_resume_refuses_weights_that_do_not_match_the_model(tmp_path):
+    """A checkpoint whose layer names differ from the model's (a renamed layer) stops the resume with one line
+    naming the file and the keys, instead of resuming from the model's random initial weights."""
+    from safetensors.torch import save_file
+
+    from mimic_core.model import PRESETS, CheckpointError, build_policy
+    from mimic_core.model.synthetic import synthetic_anchors
+    from mimic_core.train.loop import load_state, make_optimizer, save_state
+
+    config = PRESETS["tiny"]
+    anchors = synthetic_anchors(config, seed=0, n=400)
+    policy = build_policy(config, anchors)
+    opt = make_optimizer(policy, TrainConfig(catalog="c", out="o"))
+    ckpt = save_state(tmp_path / "checkpoints", 3, policy, anchors, opt, torch.Generator().manual_seed(1), {}, keep=2)
+    assert load_state(ckpt, build_policy(config, anchors), opt, torch.Generator())[0] == 3  # the same names: fine
+    state = _weights(ckpt)
+    renamed = next(k for k in state if k.startswith("decoder."))
+    state["renamed." + renamed] = state.pop(renamed)
+    save_file(state, str(ckpt / "model.safetensors"))
+    with pytest.raises(CheckpointError) as e:
+        load_state(ckpt, build_policy(config, anchors), opt, torch.Generator())
+    line = str(e.value)
+    assert "\n" not in line and line.startswith(f"{ckpt / 'model.safetensors'}: weights do not fit the run's model")
+    assert f"1 missing weight(s) {renamed!r}" in line and f"1 unexpected weight(s) {'renamed.' + renamed!r}" in line
