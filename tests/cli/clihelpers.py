@@ -7,6 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
+import typer
 import typer.main
 
 from mimic_viz.cli import app, main
@@ -27,25 +28,38 @@ def assert_one_line_error(err: str, path) -> None:
     assert "Traceback" not in err
 
 
-def example_of(name: str) -> list[str]:
-    """The argv of the ``Example: mimic NAME ...`` line in the command's help text (without ``mimic``)."""
-    command = typer.main.get_command(app).commands[name]
-    lines = [ln for ln in (command.help or "").splitlines() if ln.strip().startswith("Example:")]
+def example_argv(help_text: str | None, name: str) -> list[str]:
+    """The argv of the one ``Example: mimic NAME ...`` line of a help text (without ``mimic``)."""
+    lines = [ln for ln in (help_text or "").splitlines() if ln.strip().startswith("Example:")]
     assert len(lines) == 1, f"{name}: expected one 'Example:' line in its help, got {lines}"
     argv = shlex.split(lines[0].split("Example:", 1)[1])
     assert argv[:2] == ["mimic", name], f"{name}: the example runs {argv[:2]}"
     return argv[1:]
 
 
+def example_of(name: str) -> list[str]:
+    """The argv of the ``Example: mimic NAME ...`` line in the command's help text (without ``mimic``)."""
+    return example_argv(typer.main.get_command(app).commands[name].help, name)
+
+
+#: the usage error of the click that typer runs on (its own copy of click since typer 0.28, not ``click``'s)
+UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
+def parse_example(command, name: str):
+    """Parse the example of ``command``'s help as its arguments, without running it: every option name, type
+    and range, the required arguments and their count (a broken example raises :data:`UsageError`).
+    Returns the click context."""
+    argv = example_argv(command.help, name)
+    return command.make_context(name, argv[1:])
+
+
 def check_help_and_example(capsys, name: str) -> None:
     """``mimic NAME --help`` exits 0 and shows the example, and the example parses as NAME's arguments."""
     rc, out, err = run(capsys, name, "--help")
     assert rc == 0, err
-    assert f"Example: mimic {name}" in out
-    argv = example_of(name)
-    command = typer.main.get_command(app).commands[name]
-    # parsing checks every option name, type and range, without running the command
-    command.make_context(name, argv[1:])
+    assert f"Example: mimic {name}" in " ".join(out.split())  # rich may wrap the line
+    parse_example(typer.main.get_command(app).commands[name], name)
 
 
 def viz_helpers():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from clihelpers import check_help_and_example
 from mimic_viz.cli import main
 
 
@@ -18,5 +19,5 @@ def one_line_error(err: str, start: str) -> None:
 
 
 def help_has_example(capsys, name: str) -> None:
-    rc, out, _ = run(capsys, name, "--help")
-    assert rc == 0 and "Example: mimic " + name in " ".join(out.split())
+    """The help shows an example, and the example parses as the command's arguments."""
+    check_help_and_example(capsys, name)

@@ -7,6 +7,7 @@ import json
 import polars as pl
 import pytest
 
+from clihelpers import check_help_and_example
 from evalhelpers import _one_error_line, make_files, run
 
 
@@ -16,9 +17,7 @@ def files(tmp_path):
 
 
 def test_help_has_an_example(capsys):
-    rc, out, err = run(capsys, "baseline", "--help")
-    assert rc == 0, err
-    assert "Example" in out
+    check_help_and_example(capsys, "baseline")
 
 
 @pytest.mark.parametrize("kind", ["cv", "goal-line"])

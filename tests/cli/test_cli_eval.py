@@ -7,6 +7,7 @@ import json
 import polars as pl
 import pytest
 
+from clihelpers import check_help_and_example
 from evalhelpers import _one_error_line, make_files, run
 
 
@@ -17,9 +18,8 @@ def files(tmp_path):
 
 @pytest.mark.parametrize("cmd", ["eval"])
 def test_help_has_an_example(capsys, cmd):
+    check_help_and_example(capsys, cmd)
     rc, out, err = run(capsys, cmd, "--help")
-    assert rc == 0, err
-    assert "Example" in out
     assert ("--json" if cmd == "eval" else "--out") in out
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import assert_one_line_error, check_help_and_example, run
+from clihelpers import UsageError, assert_one_line_error, check_help_and_example, example_argv, parse_example, run
 
 from mimic_core.io.synthetic import write_synthetic_log
 from mimic_viz.cli import app
@@ -122,12 +122,39 @@ def _help_text(capsys, *argv):
     return out
 
 
-def test_every_command_help_has_an_example(capsys):
-    assert "Example" in _help_text(capsys)
+def test_every_command_help_has_an_example_that_parses(capsys):
+    """Each command's help shows an example, and it parses as the command's arguments (not run); so does the
+    top-level help's."""
+    import typer.main
+
+    assert "Example: mimic info" in " ".join(_help_text(capsys).split())
+    commands = typer.main.get_command(app).commands
+    root = example_argv(typer.main.get_command(app).help, "info")
+    commands["info"].make_context("info", root[1:])
     names = [c.name or c.callback.__name__ for c in app.registered_commands]
     assert set(COMMANDS) <= set(names)
     for name in names:
-        assert "Example" in _help_text(capsys, name), name
+        check_help_and_example(capsys, name)
+
+
+def test_a_broken_example_fails_the_check():
+    """The example check parses: an unknown option, a bad value or a missing argument in an example fails it."""
+    import typer
+    import typer.main
+
+    def command_with(example: str):
+        demo = typer.Typer()
+
+        @demo.command(help=f"Demo.\n\nExample: mimic demo {example}")
+        def demo_cmd(path: str, k: int = typer.Option(1, "--k", min=1)) -> None:
+            raise AssertionError("the example must not run")
+
+        return typer.main.get_command(demo)
+
+    parse_example(command_with("a.parquet --k 3"), "demo")
+    for broken in ["a.parquet --kk 3", "a.parquet --k three", "a.parquet --k 0", "--k 3"]:
+        with pytest.raises(UsageError):
+            parse_example(command_with(broken), "demo")
 
 
 def test_info_help_shows_a_valid_example(capsys):
