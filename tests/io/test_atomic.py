@@ -90,3 +90,16 @@ def test_figures_are_written_in_the_format_of_their_suffix(tmp_path):
         save_figure(fig, tmp_path / f"f{suffix}")
         assert (tmp_path / f"f{suffix}").read_bytes().startswith(magic)
     assert not _leftovers(tmp_path)
+
+
+def test_conventions_doc_says_what_the_writers_do():
+    """docs/conventions.md names the temporary files this module makes, and lists no output as written directly
+    (the audit pictures of `mimic audit --dump` go through atomic_write too: mimic_core/expansion/audit.py)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    doc = (root / "docs" / "conventions.md").read_text()
+    section = " ".join(doc.split("## Outputs: atomic writes and re-runs", 1)[1].split("\n## ", 1)[0].split())
+    assert f"`{TEMP_PREFIX}<random>-<name>`" in section
+    assert "written directly" not in section and "| audit pictures (`mimic audit --dump`) |" in section
+    assert "atomic_write(dump_dir" in (root / "mimic_core" / "expansion" / "audit.py").read_text()
