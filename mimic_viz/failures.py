@@ -60,6 +60,23 @@ def locate_logs(names, folders) -> dict[str, Path]:
     return out
 
 
+def default_log_folders(per_sample, samples=(), predictions=()) -> list[Path]:
+    """Where ``mimic failures`` looks for the logs without ``--logs``: the folders the files' metadata name (those
+    ``mimic predict`` found the catalog's logs in, then the catalog's folder:
+    :func:`~mimic_core.eval.contract.log_dirs_of`), then the folders of the per-sample and SAMPLES files; each
+    folder once."""
+    from mimic_core.eval.contract import ContractError, log_dirs_of, read_metadata
+
+    own = [Path(per_sample), *map(Path, samples)]
+    named: list[Path] = []
+    for f in [*own, *map(Path, predictions)]:
+        try:
+            named += log_dirs_of(read_metadata(f))
+        except ContractError:  # a bad file is reported when it is read
+            continue
+    return list(dict.fromkeys([*named, *(f.parent for f in own)]))
+
+
 def log_starts(paths: dict[str, Path]) -> dict[str, int]:
     """{name: the log's first message time, ns} (each log opened once)."""
     import warnings
@@ -282,5 +299,5 @@ def closed_loop_failures(results_dir: str | os.PathLike, out_dir: str | os.PathL
 
 
 __all__ = ["ERROR_COLUMNS", "FIGURE_WIDTH_IN", "WINDOW_S", "ClosedLoopFailureFiles", "FailureFiles",
-           "check_logs_found", "closed_loop_failures", "locate_logs", "log_starts", "safe_name", "shifted_view",
-           "worst_failures", "write_failures"]
+           "check_logs_found", "closed_loop_failures", "default_log_folders", "locate_logs", "log_starts", "safe_name",
+           "shifted_view", "worst_failures", "write_failures"]

@@ -17,7 +17,7 @@ import numpy as np
 import polars as pl
 
 from mimic_core.eval.contract import (
-    GT_STEPS, STEP_S, ContractError, Samples, prediction_rows, read_samples, write_predictions,
+    GT_STEPS, STEP_S, ContractError, Samples, copied_provenance, prediction_rows, read_samples, write_predictions,
 )
 
 #: baseline name -> the optional SAMPLES columns it needs
@@ -106,5 +106,6 @@ def write_baseline(kind: str, samples_path: str | os.PathLike, out: str | os.Pat
     """
     samples = read_samples(samples_path)
     meta = {"config_hash": baseline_config_hash(kind),
-            "catalog_hash": samples.metadata[0].get("catalog_hash") or "unknown", "baseline": kind}
+            "catalog_hash": samples.metadata[0].get("catalog_hash") or "unknown", "baseline": kind,
+            **copied_provenance(samples.metadata)}
     return write_predictions(out, baseline_predictions(kind, samples), meta)

@@ -23,7 +23,11 @@ traj     List(Array(Float32, 3)) [x, y, psi] per step, 5 Hz from 0.2 s, in the
 
 File-level parquet metadata (key-value): ``mimic.config_hash`` (the
 checkpoint's configuration, or the baseline's) and ``mimic.catalog_hash``
-(the catalog the samples came from).
+(the catalog the samples came from); optionally where the samples' logs are
+(:data:`PROVENANCE_KEYS`: ``mimic.catalog``, the catalog's absolute path, and
+``mimic.log_dirs``, a JSON list of the absolute folders its logs were found
+in), which ``mimic predict`` writes and the baselines and ``mimic eval
+--per-sample`` copy, so that ``mimic failures`` finds the logs.
 
 SAMPLES.parquet, one row per sample: ``sample_id``, ``log``, ``t_ns``,
 ``frame`` (Int64, the camera frame), ``split``, ``subset`` (``regular`` or
@@ -79,6 +83,8 @@ SAMPLES_OPTIONAL_SCHEMA = pl.Schema({
 })
 PREDICTIONS_METADATA_KEYS = ("config_hash", "catalog_hash")
 SAMPLES_METADATA_KEYS = ("catalog_hash",)
+#: optional metadata saying where the samples' logs are: the catalog and the folders its logs were found in
+PROVENANCE_KEYS = ("catalog", "log_dirs")
 _META_PREFIX = "mimic."
 
 
@@ -451,6 +457,40 @@ def read_metadata(path: str | os.PathLike) -> dict[str, str]:
     except Exception as e:  # noqa: BLE001
         raise ContractError(p, f"not a parquet file ({type(e).__name__}: {_first_line(e)})") from None
     return {k[len(_META_PREFIX):]: v for k, v in raw.items() if k.startswith(_META_PREFIX)}
+
+
+def provenance_metadata(catalog: str | os.PathLike, log_files: Sequence[str | os.PathLike]) -> dict[str, str]:
+    """The :data:`PROVENANCE_KEYS` metadata of files made from ``catalog`` and its logs ``log_files``
+    (absolute paths; the folders sorted, each once)."""
+    import json
+
+    dirs = sorted({str(Path(f).resolve().parent) for f in log_files})
+    return {"catalog": str(Path(catalog).resolve()), "log_dirs": json.dumps(dirs)}
+
+
+def copied_provenance(metadata: Sequence[Mapping[str, str]]) -> dict[str, str]:
+    """The :data:`PROVENANCE_KEYS` of the first of ``metadata`` (files' metadata, in order) that has them."""
+    for meta in metadata:
+        if any(meta.get(k) for k in PROVENANCE_KEYS):
+            return {k: meta[k] for k in PROVENANCE_KEYS if meta.get(k)}
+    return {}
+
+
+def log_dirs_of(metadata: Mapping[str, str]) -> list[Path]:
+    """The folders a file's metadata says its logs are in: ``log_dirs``, then the catalog's folder (where
+    ``mimic predict`` looks by default); [] when it says neither (or ``log_dirs`` is not a JSON list)."""
+    import json
+
+    dirs: list[Path] = []
+    try:
+        listed = json.loads(metadata.get("log_dirs") or "[]")
+    except ValueError:
+        listed = []
+    if isinstance(listed, list):
+        dirs += [Path(d) for d in listed if isinstance(d, str) and d]
+    if metadata.get("catalog"):
+        dirs.append(Path(metadata["catalog"]).parent)
+    return list(dict.fromkeys(dirs))
 
 
 def _first_line(e: Exception) -> str:

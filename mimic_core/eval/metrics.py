@@ -44,7 +44,7 @@ import numpy as np
 import polars as pl
 
 from mimic_core.eval.contract import (
-    STEP_S, SUBSETS, ContractError, HeadModes, Predictions, Samples, write_parquet_atomic,
+    STEP_S, SUBSETS, ContractError, HeadModes, Predictions, Samples, copied_provenance, write_parquet_atomic,
 )
 
 #: the L2 horizons, seconds
@@ -327,4 +327,5 @@ def write_per_sample(path, samples: Samples, predictions: Predictions, head: str
         vals = sorted({m[k] for m in predictions.metadata if m.get(k)})
         if vals:
             meta[k] = ",".join(vals)
+    meta.update(copied_provenance([*predictions.metadata, *samples.metadata]))  # where the logs are
     return write_parquet_atomic(path, per_sample_table(samples, predictions, head), meta)

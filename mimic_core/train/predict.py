@@ -48,9 +48,11 @@ valid      list<bool>                       40 flags, False where the log has en
 
 File-level key-value metadata of both files: ``config_hash`` (the
 checkpoint's model config hash), ``catalog_hash`` (sha256 of the catalog file,
-16 hex digits), ``checkpoint``, ``split``, ``split_scheme``
-(written by :mod:`mimic_core.eval.contract`, which checks both files against
-the contract and stores the keys with a ``mimic.`` prefix). Read it with
+16 hex digits), ``checkpoint``, ``split``, ``split_scheme``, ``catalog`` and
+``log_dirs`` (the catalog's absolute path and a JSON list of the folders its
+logs were found in: where ``mimic failures`` looks for them); written by
+:mod:`mimic_core.eval.contract`, which checks both files against the contract
+and stores the keys with a ``mimic.`` prefix. Read it with
 :func:`mimic_core.eval.contract.read_metadata`. SAMPLES also holds ``v``, ``w``
 (the current frame's speed and yaw rate) and ``goal_d``, ``goal_cos``,
 ``goal_sin`` (the goal in the ego frame), which the analytic baselines read.
@@ -293,7 +295,7 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     (:mod:`.feature_cache`), which gives the same predictions. progress(stage, done, total) with
     stage ``regular`` or ``recovery``.
     """
-    from mimic_core.eval.contract import write_predictions, write_samples
+    from mimic_core.eval.contract import provenance_metadata, write_predictions, write_samples
     from mimic_core.model import load_checkpoint
     from mimic_core.train.data import DataConfig, PolicyDataset, catalog_hash
 
@@ -334,7 +336,8 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
             rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
     pred, samples = rows.frames()
     meta = {"config_hash": cfg.config_hash(), "catalog_hash": catalog_hash(catalog), "checkpoint": str(ckpt),
-            "split": split, "split_scheme": ds.split_info.scheme}
+            "split": split, "split_scheme": ds.split_info.scheme,
+            **provenance_metadata(catalog, [ld.path for ld in ds.logs.values()])}
     samples_path = out.with_name("SAMPLES.parquet")
     if samples_path == out:
         raise TrainError(f"{out}: the predictions file cannot be named SAMPLES.parquet (SAMPLES.parquet goes beside it)")

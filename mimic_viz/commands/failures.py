@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
         "sample, log, time, behaviour, subset and its errors, worst first. With --out, for each a figure of its "
         "camera frame with the ground truth and the predicted final modes (best green; needs --predictions and "
         "--samples) and a Rerun recording of the log 4 s either side with the policy layers. Logs are found by "
-        "name under --logs (default: the folders of the per-sample and SAMPLES files). Given a mimic closed-loop "
+        "name under --logs (default: the folders mimic predict found the catalog's logs in, as the files record, "
+        "then the folders of the per-sample and SAMPLES files). Given a mimic closed-loop "
         "folder instead (its results.json), the routes that did not reach their goal, and with --out a bird's-eye "
         "figure route_NNN.png and a recording route_NNN.rrd of each from its saved log (OUT/logs/).\n\n"
         "Example: mimic failures runs/errors.parquet --metric minFDE_1s --top 10 --predictions "
@@ -45,12 +46,13 @@ def failures(
         _closed_loop(per_sample, out, as_json)
         return
     from mimic_core.eval.per_sample import read_per_sample
-    from mimic_viz.failures import check_logs_found, worst_failures
+    from mimic_viz.failures import check_logs_found, default_log_folders, worst_failures
     from mimic_viz.predictions import PolicyData, PolicyInputs
 
     inputs = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     table = read_per_sample(per_sample)
-    folders = list(logs) if logs else [per_sample.parent, *(p.parent for p in inputs.samples)]
+    folders = list(dict.fromkeys(logs)) if logs else default_log_folders(per_sample, inputs.samples,
+                                                                          inputs.predictions)
     worst = worst_failures(table, metric, top, folders)
     written = []
     if out is not None and worst.height:

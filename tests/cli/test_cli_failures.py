@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import cv2
 import pytest
@@ -84,10 +85,39 @@ def test_a_log_not_found_is_one_error_line(capsys, tmp_path, policy_dir):
     rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1")
     assert rc == 0, err
     assert "n/a" in out and "log not found under" in out.replace("\n", " ")
-    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1", "--out", tmp_path / "f")
+    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1", "--predictions",
+                       policy_dir.predictions[0], "--samples", policy_dir.samples[0], "--out", tmp_path / "f")
     assert rc == 1
     assert_one_line_error(err, "log_000.mcap")
-    assert "--logs DIR" in err
+    # the per-sample and SAMPLES files share a folder: it is named once
+    assert f"log not found under {tmp_path} (" in err and "--logs DIR" in err
+
+
+def test_the_logs_are_found_where_predict_found_them(capsys, tmp_path, policy_catalog, policy_run):
+    """mimic predict records the catalog and the folders of its logs in its files, mimic eval --per-sample and
+    the baselines copy them: mimic failures on files in a folder of their own finds the logs without --logs."""
+    from mimic_core.eval.contract import read_metadata
+
+    ev = tmp_path / "eval"
+    pred, samples, errors = ev / "PREDICTIONS.parquet", ev / "SAMPLES.parquet", ev / "errors.parquet"
+    rc, _, err = run(capsys, "predict", policy_run, policy_catalog, "--split", "test", "--out", pred)
+    assert rc == 0, err
+    rc, _, err = run(capsys, "eval", pred, "--samples", samples, "--per-sample", errors)
+    assert rc == 0, err
+    rc, _, err = run(capsys, "baseline", "cv", samples, "--out", ev / "CV.parquet")
+    assert rc == 0, err
+    log_dir = str(policy_catalog.parent.resolve() / "logs")
+    for f in (pred, samples, errors, ev / "CV.parquet"):
+        meta = read_metadata(f)
+        assert meta["catalog"] == str(policy_catalog.resolve()) and json.loads(meta["log_dirs"]) == [log_dir], f
+    rc, out, err = run(capsys, "failures", errors, "--top", "1", "--json")
+    assert rc == 0, err
+    (row,) = json.loads(out)
+    assert row["log_path"].startswith(log_dir) and row["time_s"] is not None
+    rc, out, err = run(capsys, "failures", errors, "--top", "1", "--predictions", pred, "--samples", samples,
+                       "--out", tmp_path / "figs", "--json")
+    assert rc == 0, err
+    assert (tmp_path / "figs" / Path(json.loads(out)[0]["figure"]).name).is_file()
 
 
 def test_sample_ids_of_corrective_samples_parse_back():

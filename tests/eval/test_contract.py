@@ -202,3 +202,19 @@ def test_write_samples_from_arrays_keeps_optional_columns(tmp_path):
     assert s.column("v").tolist() == [1.0, 2.0, 3.0] and np.isnan(s.column("w")[2])
     with pytest.raises(ContractError, match="no column 'goal_d'"):
         s.column("goal_d")
+
+
+def test_provenance_metadata_says_where_the_logs_are(tmp_path):
+    """What mimic predict records of the catalog and its logs, what the copies take, and the folders read back."""
+    import json
+
+    from mimic_core.eval.contract import copied_provenance, log_dirs_of, provenance_metadata
+
+    meta = provenance_metadata(tmp_path / "catalog.parquet", [tmp_path / "b" / "x.mcap", tmp_path / "a" / "y.mcap",
+                                                              tmp_path / "a" / "z.mcap"])
+    assert meta == {"catalog": str(tmp_path / "catalog.parquet"),
+                    "log_dirs": json.dumps([str(tmp_path / "a"), str(tmp_path / "b")])}
+    assert log_dirs_of(meta) == [tmp_path / "a", tmp_path / "b", tmp_path]  # then the catalog's folder
+    assert copied_provenance([{"catalog_hash": "h"}, {**meta, "split": "test"}, {"catalog": "other"}]) == meta
+    assert copied_provenance([{"catalog_hash": "h"}]) == {}
+    assert log_dirs_of({}) == [] and log_dirs_of({"log_dirs": "not json"}) == []
