@@ -3,7 +3,8 @@
 ``curate_log`` runs the pipeline on one log; ``curate`` runs it over many
 (optionally in worker processes), skips logs already in the catalog with the
 same content hash and settings, reports and skips logs that fail to read, and
-writes the catalog atomically. What the reader recovered from in a log
+writes the catalog atomically (nothing when every log failed, so a catalog
+already there is kept). What the reader recovered from in a log
 (``log.issues``: truncation, bad chunks, ...) is issued as a
 :class:`~mimic_core.errors.LogWarning` while it is curated, wherever it runs,
 and kept in the catalog's ``log_issues`` column. Reading the catalog back is a lazy polars scan,
@@ -39,7 +40,7 @@ CATALOG_COLUMNS = (
     "log_duration_s", "log_distance_m", "log_issues", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
 )
 
-#: column dtypes (what ``curate_log`` produces); an empty catalog is written with these, so that
+#: column dtypes (what ``curate_log`` produces); a catalog without rows is written with these, so that
 #: reading it (stats, audit) and adding logs to it later work as on any other catalog
 _STR, _I64, _F64, _BOOL = pl.Utf8, pl.Int64, pl.Float64, pl.Boolean
 CATALOG_SCHEMA = {
@@ -155,6 +156,14 @@ class CurateResult:
     failed: list[tuple[str, str]] = field(default_factory=list)  # (log, one-line reason)
     rows: int = 0
     issues: dict[str, list[str]] = field(default_factory=dict)  # log curated now -> what was recovered in it
+    #: whether ``catalog`` was written: not when every log failed (:attr:`nothing_curated`)
+    written: bool = False
+
+    @property
+    def nothing_curated(self) -> bool:
+        """Every log failed (none curated, none unchanged): the run wrote nothing, and a catalog already at
+        ``catalog`` was left as it was."""
+        return bool(self.failed) and not self.processed and not self.skipped
 
 
 def _curate_one(args) -> pl.DataFrame:
@@ -226,6 +235,8 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
             res.failed.append((Path(name).name, o.error))
         if progress:
             progress(Path(name).name)
+    if res.nothing_curated:  # a failed run writes nothing: no empty catalog, and an earlier one is kept whole
+        return res
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
     # Lazily: the old catalog is streamed through, never loaded whole.
     drop = sorted({Path(n).name for n in res.processed} | {n for n, _ in res.failed})
@@ -237,6 +248,7 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         catalog = pl.LazyFrame(schema=CATALOG_SCHEMA)
     with atomic_write(out) as tmp:
         catalog.sink_parquet(tmp)
+    res.written = True
     res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
 

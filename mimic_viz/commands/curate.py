@@ -40,7 +40,6 @@ def curate_cmd(
 
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
-    from mimic_core.errors import MimicError
     from mimic_core.io.discover import find_logs
     from mimic_viz.commands._ray import per_log_backend
 
@@ -52,12 +51,7 @@ def curate_cmd(
         task = prog.add_task("", total=total)
         res = curate(inputs, out, cfg, workers=n_workers, backend=backend,
                      progress=lambda name: prog.update(task, advance=1, description=name))
-    if res.failed and not res.processed and not res.skipped:  # nothing could be curated: an error, exit 1
-        if len(res.failed) == 1:
-            raise MimicError(res.failed[0][1])  # one line that names the log
-        for name, why in res.failed:
-            warn(f"skipped {name}: {why}")
-        raise MimicError(f"{out}: none of the {len(res.failed)} logs could be curated (see the warnings above)")
+    fail_if_nothing_curated(res, out)
     for name, why in res.failed:
         warn(f"skipped {name}: {why}")
     summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
@@ -72,6 +66,20 @@ def curate_cmd(
           f"{len(res.skipped)} unchanged, {len(res.failed)} failed")
     if audit:
         _print_audit(summary["audit"])
+
+
+def fail_if_nothing_curated(res, where) -> None:
+    """Every log failed (``res``: a :class:`~mimic_core.curation.CurateResult`; curate() then wrote nothing): an
+    error, exit 1; the one log's own line, or a warning per log and one line naming ``where``."""
+    from mimic_core.errors import MimicError
+
+    if not res.nothing_curated:
+        return
+    if len(res.failed) == 1:
+        raise MimicError(res.failed[0][1])  # one line that names the log
+    for name, why in res.failed:
+        warn(f"skipped {name}: {why}")
+    raise MimicError(f"{where}: none of the {len(res.failed)} logs could be curated (see the warnings above)")
 
 
 def _print_audit(a: dict) -> None:

@@ -34,6 +34,9 @@ def stats_cmd(
         with tempfile.TemporaryDirectory() as tmp:
             cat = Path(tmp) / "catalog.parquet"
             res = curate(inputs, cat)
+            from mimic_viz.commands.curate import fail_if_nothing_curated
+
+            fail_if_nothing_curated(res, " ".join(map(str, inputs)))
             for name, why in res.failed:
                 from mimic_viz.commands._common import warn
 

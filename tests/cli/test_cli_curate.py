@@ -22,6 +22,26 @@ def test_a_missing_log_is_one_error_line_and_no_catalog(capsys, tmp_path):
     assert not (tmp_path / "catalog.parquet").exists()
 
 
+def test_a_file_that_is_not_mcap_fails_and_writes_no_catalog(capsys, tmp_path, cli_log):
+    """A failed curate writes nothing: no empty catalog (which mimic stats would report as all zeros, exit 0), and
+    an earlier catalog stays as it was."""
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("not an mcap file")
+    cat = tmp_path / "catalog.parquet"
+    rc, out, err = run(capsys, "curate", bad, "--out", cat)
+    assert rc == 1 and out.strip() == ""
+    assert_one_line_error(err, bad)
+    assert "not an MCAP file" in err and not cat.exists()
+    rc, _out, err = run(capsys, "stats", cat)
+    assert rc == 1
+    assert_one_line_error(err, cat)
+    rc, _out, err = run(capsys, "curate", cli_log, "--out", cat)
+    assert rc == 0, err
+    before = cat.read_bytes()
+    rc, _out, _err = run(capsys, "curate", bad, "--out", cat)
+    assert rc == 1 and cat.read_bytes() == before
+
+
 def test_a_log_that_cannot_be_read_is_skipped_with_a_warning(capsys, tmp_path, cli_log):
     bad = tmp_path / "bad.mcap"
     bad.write_text("not an mcap file")

@@ -30,6 +30,15 @@ def test_a_file_that_is_not_parquet_is_one_error_line(capsys, tmp_path):
     assert "not a parquet catalog" in err
 
 
+def test_statistics_of_logs_none_of_which_can_be_read_is_an_error_not_zeros(capsys, tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("not an mcap file")
+    rc, out, err = run(capsys, "stats", bad, "--json")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, bad)
+    assert "not an MCAP file" in err
+
+
 def test_statistics_of_a_catalog_with_a_plot(capsys, tmp_path, cli_catalog):
     png = tmp_path / "plots" / "curation.png"
     rc, out, err = run(capsys, "stats", cli_catalog, "--json", "--plot", png)

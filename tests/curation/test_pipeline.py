@@ -183,18 +183,27 @@ def test_bad_log_is_reported_and_others_processed(tmp_path, workers):
     assert "no camera" in failed["nocam.mcap"] and failed["nocam.mcap"].startswith(str(tmp_path / "nocam.mcap"))
 
 
-def test_empty_catalog_has_the_catalog_dtypes_and_can_be_added_to(tmp_path):
-    # A run where no log curates still writes a catalog; stats must read it and a later run extend it.
+def test_a_run_where_no_log_curates_writes_nothing_and_keeps_the_catalog(tmp_path):
+    # No empty catalog that stats would report as all zeros; an earlier catalog is not touched, not even the
+    # rows of a log that now fails to read.
+    from mimic_core.curation.catalog import CATALOG_SCHEMA
+
     (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
     cat = tmp_path / "cat.parquet"
     res = curate([tmp_path / "bad.mcap"], cat)
-    assert res.rows == 0 and len(res.failed) == 1
-    ref = curate_log(_log(tmp_path, "ref.mcap", np.full(20 * HZ, 1.0), np.zeros(20 * HZ))[0])
-    assert pl.read_parquet(cat).schema == ref.schema
-    assert catalog_stats(scan_catalog(cat))["samples"] == 0
-    (tmp_path / "bad.mcap").unlink()
-    res = curate([tmp_path], cat)
-    assert res.rows == ref.height and catalog_stats(scan_catalog(cat))["logs"] == 1
+    assert res.rows == 0 and len(res.failed) == 1 and res.nothing_curated and not res.written
+    assert not cat.exists()
+    ref_log = _log(tmp_path, "ref.mcap", np.full(20 * HZ, 1.0), np.zeros(20 * HZ))[0]
+    ref = curate_log(ref_log)
+    assert pl.DataFrame(schema=CATALOG_SCHEMA).schema == ref.schema  # what a catalog without rows holds
+    res = curate([ref_log], cat)
+    assert res.written and res.rows == ref.height and catalog_stats(scan_catalog(cat))["logs"] == 1
+    before = cat.read_bytes()
+    for inputs in ([tmp_path / "bad.mcap"], [ref_log]):
+        if inputs == [ref_log]:
+            ref_log.write_bytes(b"damaged since")  # a log of the catalog that now fails to read
+        res = curate(inputs, cat)
+        assert res.nothing_curated and not res.written and cat.read_bytes() == before
 
 
 def test_two_logs_with_one_name_are_refused(tmp_path):
