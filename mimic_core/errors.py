@@ -11,6 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: The problem of a path that does not exist, in every message that says so (the toolkit's errors, and the OS
+#: errors the command line prints: ``mimic_viz.commands._common``): one wording, the OS's own, lower-case.
+NO_SUCH_FILE = "no such file or directory"
+
 
 class MimicError(Exception):
     """Base class of every error the toolkit raises on bad input or use."""

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import ConfigError
+from mimic_core.errors import NO_SUCH_FILE, ConfigError
 
 #: the final modes shown and scored: each sample's highest-scoring six, as ``mimic eval`` counts them
 MODES_SHOWN = 6
@@ -132,7 +132,7 @@ class PolicyData:
         present: set[str] = set()
         for p in self.inputs.predictions:
             if not Path(p).is_file():
-                raise ContractError(p, "no such file")
+                raise ContractError(p, NO_SUCH_FILE if not Path(p).exists() else "is a directory, not a parquet file")
             try:
                 present |= set(pl.scan_parquet(p).select(pl.col("head").unique()).collect()["head"].to_list())
             except Exception as e:  # noqa: BLE001 - polars raises several types on a bad file

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import LogError
+from mimic_core.errors import NO_SUCH_FILE, LogError
 from mimic_core.eval.contract import HEAD_STEPS
 
 ANCHORS_FILE = "anchors.safetensors"
@@ -42,7 +42,7 @@ def find_anchors(path: str | os.PathLike) -> Path:
     if p.is_file():
         return p
     if not p.exists():
-        raise AnchorsFileError(p, "no such file or directory")
+        raise AnchorsFileError(p, NO_SUCH_FILE)
     direct = p / ANCHORS_FILE
     if direct.is_file():
         return direct

@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from mimic_core.errors import LogError
+from mimic_core.errors import NO_SUCH_FILE, LogError
 
 #: steps (5 Hz, from 0.2 s) of each head's trajectories
 HEAD_STEPS: dict[str, int] = {"I": 5, "S": 10, "M": 20, "L": 40, "QF": 10, "final": 40}
@@ -500,7 +500,7 @@ def _first_line(e: Exception) -> str:
 def _existing(path: str | os.PathLike) -> Path:
     p = Path(path)
     if not p.exists():
-        raise ContractError(p, "no such file")
+        raise ContractError(p, NO_SUCH_FILE)
     if p.is_dir():
         raise ContractError(p, "is a directory, not a parquet file")
     return p

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import polars as pl
 
+from mimic_core.errors import NO_SUCH_FILE
 from mimic_core.eval.contract import ContractError
 from mimic_core.eval.metrics import PER_SAMPLE_COLUMNS
 
@@ -30,7 +31,7 @@ def read_per_sample(path: str | os.PathLike) -> pl.DataFrame:
     """
     p = Path(path)
     if not p.is_file():
-        raise ContractError(p, "no such file" if not p.exists() else "is a directory, not a parquet file")
+        raise ContractError(p, NO_SUCH_FILE if not p.exists() else "is a directory, not a parquet file")
     try:
         df = pl.read_parquet(p)
     except Exception as e:  # noqa: BLE001 - polars raises several types on a bad file

@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 from typing import Iterable
 
-from mimic_core.errors import LogError
+from mimic_core.errors import NO_SUCH_FILE, LogError
 from mimic_core.io.atomic import is_temp_path
 
 LOG_SUFFIX = ".mcap"
@@ -58,7 +58,7 @@ def find_logs(paths: Iterable[str | os.PathLike], *, recursive: bool = True) -> 
         elif p.exists():
             found = [p]
         else:
-            raise LogError(p, "no such file or directory")
+            raise LogError(p, NO_SUCH_FILE)
         for q in found:
             r = q.resolve()
             if r not in seen:

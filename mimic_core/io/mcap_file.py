@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import Issue, LogError, NotMcapError, UnsupportedCompressionError
+from mimic_core.errors import NO_SUCH_FILE, Issue, LogError, NotMcapError, UnsupportedCompressionError
 from mimic_core.io.mcap_index import ChannelIndex, IndexParts, add_parts, build_indexes, count, scan_chunk_records
 from mimic_core.io.mcap_records import (
     KNOWN_COMPRESSIONS,
@@ -118,7 +118,7 @@ class McapFile:
         try:
             self._fh = open(self.path, "rb")
         except FileNotFoundError:
-            raise LogError(self.path, "no such file") from None
+            raise LogError(self.path, NO_SUCH_FILE) from None
         except IsADirectoryError:
             raise LogError(self.path, "is a directory, not an MCAP file") from None
         except OSError as e:

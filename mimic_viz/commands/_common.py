@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import typer
 
-from mimic_core.errors import LogWarning, MimicError
+from mimic_core.errors import NO_SUCH_FILE, LogWarning, MimicError
 
 
 @dataclass
@@ -98,15 +98,17 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
 def _os_error_line(e: OSError) -> str:
     """``<file>: <problem>`` for an OS error about a file, as the toolkit's own errors read; else its text.
 
-    ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted.
+    ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted. A path that does not
+    exist reads as the toolkit's own errors say it (:data:`~mimic_core.errors.NO_SUCH_FILE`).
     """
+    import errno
     import os
 
     if isinstance(e.filename, (str, bytes, os.PathLike)) and e.strerror:
         where = os.fsdecode(e.filename)
         if isinstance(e.filename2, (str, bytes, os.PathLike)):
             where += f" -> {os.fsdecode(e.filename2)}"
-        return f"{where}: {e.strerror}"
+        return f"{where}: {NO_SUCH_FILE if e.errno == errno.ENOENT else e.strerror}"
     return str(e)
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mimic_core.errors import LogError
+from mimic_core.errors import NO_SUCH_FILE, LogError
 
 
 class RootError(LogError):
@@ -33,7 +33,7 @@ class ServedRoot:
 
         p = Path(path)
         if not p.exists():
-            raise LogError(p, "no such file or directory")
+            raise LogError(p, NO_SUCH_FILE)
         given_file = p.is_file()
         self.folder = (p.parent if given_file else p).resolve()
         if given_file and p.suffix != LOG_SUFFIX:

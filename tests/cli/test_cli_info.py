@@ -70,6 +70,31 @@ def test_unreadable_input_is_exit_1_and_one_line(capsys, tmp_path, kind):
         assert "no such file" in err
 
 
+@pytest.mark.parametrize("argv", [
+    ("info", "{missing}.mcap"),  # the MCAP reader
+    ("curate", "{missing}", "--out", "{tmp}/catalog.parquet"),  # the search for logs
+    ("eval", "{missing}.parquet", "--samples", "{missing}.parquet"),  # the PREDICTIONS/SAMPLES contract
+    ("failures", "{missing}.parquet"),  # the per-sample errors file
+    ("view", "{missing}", "--save", "{tmp}/out.rrd"),  # a folder of logs
+    ("serve", "{missing}"),  # the web UI's root
+], ids=lambda a: a[0])
+def test_a_missing_path_reads_the_same_in_every_command(capsys, tmp_path, argv):
+    from mimic_core.errors import NO_SUCH_FILE
+
+    args = [a.format(missing=tmp_path / "missing", tmp=tmp_path) for a in argv]
+    rc, out, err = run(capsys, *args)
+    assert rc == 1 and out == ""
+    assert err.strip() == f"error: {args[1]}: {NO_SUCH_FILE}", err
+
+
+def test_an_os_error_about_a_missing_path_reads_as_the_toolkits_own():
+    from mimic_core.errors import NO_SUCH_FILE
+    from mimic_viz.commands._common import _os_error_line
+
+    assert _os_error_line(FileNotFoundError(2, "No such file or directory", "out/x.png")) == f"out/x.png: {NO_SUCH_FILE}"
+    assert _os_error_line(FileExistsError(17, "File exists", "out")) == "out: File exists"
+
+
 def test_json_error_is_also_one_line_on_stderr(capsys, tmp_path):
     path = tmp_path / "missing.mcap"
     rc, out, err = run(capsys, "info", path, "--json")
