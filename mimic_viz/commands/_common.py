@@ -26,6 +26,22 @@ def warn(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 
 
+def progress_display(*columns, **kwargs):
+    """A :class:`rich.progress.Progress` (same arguments) for a command's progress on stdout.
+
+    A transient one (cleared when done) is shown only on an interactive terminal: on a pipe, a file or a dumb
+    terminal it shows nothing, and rich would still print a blank line on stdout when it stops, a stray line
+    in the command's output. A lasting one (``transient=False``) still leaves its last frame there.
+    """
+    import rich
+    from rich.progress import Progress
+
+    console = kwargs.pop("console", None) or rich.get_console()
+    if kwargs.get("transient") and not console.is_interactive:
+        kwargs["disable"] = True
+    return Progress(*columns, console=console, **kwargs)
+
+
 def print_json(obj) -> None:
     """Print one JSON object on stdout (numpy scalars and paths allowed)."""
     print(json.dumps(obj, default=_json_default, allow_nan=False))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, progress_display
 
 
 def register(app: typer.Typer) -> None:
@@ -26,14 +26,14 @@ def cache_cmd(
     logs: list[Path] = typer.Option(None, "--logs", help="Where a catalog's logs are (default: its folder)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from mimic_core.train.frame_cache import default_cache_dir, ensure_cache
 
     jobs = _jobs(inputs, logs, cache_dir, default_cache_dir)
     done = []
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  transient=True, disable=as_json) as bar:
+    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TimeElapsedColumn(), transient=True, disable=as_json) as bar:
         for path, folder, frames in jobs:
             task = bar.add_task(path.name, total=None)
             cache, built = ensure_cache(path, size, folder, frames=frames,

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from mimic_viz.commands._common import progress_display
+
 from mimic_viz.rerun.options import CatalogOpt, EndOpt, StartOpt
 
 
@@ -26,11 +28,9 @@ def clip(
     catalog: CatalogOpt = None,
     scale: float = typer.Option(2.0, "--scale", help="Upscale the camera image by this factor."),
 ) -> None:
-    from rich.progress import Progress
-
     from mimic_viz.figures.clip import render_clip
 
-    with Progress(transient=True) as bar:
+    with progress_display(transient=True) as bar:
         task = bar.add_task("clip", total=None)
         path = render_clip(log_path, out, start_s=start, end_s=end, catalog=catalog, scale=scale,
                            progress=lambda i, n: bar.update(task, completed=i, total=n))

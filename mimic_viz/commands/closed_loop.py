@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, progress_display
 
 
 def register(app: typer.Typer) -> None:
@@ -40,7 +40,7 @@ def closed_loop(
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads for a trained policy."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from mimic_core.eval.closed_loop import evaluate
     from mimic_core.parsing import parse_size
@@ -48,8 +48,8 @@ def closed_loop(
     if length not in ("short", "long"):
         raise typer.BadParameter(f"expected short or long, got {length!r}", param_hint="--length")
     wh = parse_size(size, what="--size")
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  transient=True) as bar:
+    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TimeRemainingColumn(), transient=True) as bar:
         task = bar.add_task("routes", total=routes)
 
         def progress(done: int, total: int, last) -> None:

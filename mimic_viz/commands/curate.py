@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, progress_display, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP
 
 
@@ -33,7 +33,6 @@ def curate_cmd(
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
     )
@@ -46,8 +45,8 @@ def curate_cmd(
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))
     with per_log_backend(ray, workers) as (backend, n_workers), \
-            Progress(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                     TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+            progress_display(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                             TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
         task = prog.add_task("", total=total)
         res = curate(inputs, out, cfg, workers=n_workers, backend=backend,
                      progress=lambda name: prog.update(task, advance=1, description=name))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, progress_display
 
 FORMAT = "mimic.distributions/1"
 
@@ -36,7 +36,7 @@ def distributions_cmd(
                              "goes beside it."),
     as_json: bool = typer.Option(False, "--json", help="Print the summaries as one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from mimic_core.curation.goal_stats import training_goal_summary, training_goals
     from mimic_core.errors import LogError
@@ -51,8 +51,8 @@ def distributions_cmd(
     train, info = training_goals(catalog, "train", with_info=True)
     if not train.height:
         raise LogError(catalog, f"no kept samples in the train split ({info.reason}): nothing to compare")
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  transient=True) as bar:
+    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TimeRemainingColumn(), transient=True) as bar:
         task = bar.add_task("routes", total=routes)
 
         def progress(done: int, total: int, last) -> None:

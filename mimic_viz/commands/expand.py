@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, progress_display, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP
 
 
@@ -45,7 +45,6 @@ def expand_cmd(
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
     )
@@ -63,8 +62,8 @@ def expand_cmd(
         rows = rows.head(int(limit))
     n_logs = rows["log"].n_unique() if len(rows) else 0
     with per_log_backend(ray, workers) as (backend, n_workers), \
-            Progress(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                     TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+            progress_display(TextColumn("expanding"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                             TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
         task = prog.add_task("", total=n_logs)
         res = expand(catalog, out, cfg, logs=logs or None, workers=n_workers, limit=limit, backend=backend,
                      progress=lambda name, n: prog.update(task, advance=1, description=f"{name} ({n} windows)"))

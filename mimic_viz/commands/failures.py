@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, progress_display, warn
 from mimic_viz.rerun.options import AnchorsOpt, PredictionsOpt, SamplesOpt
 
 
@@ -71,14 +71,14 @@ def failures(
 
 
 def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) -> list:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from mimic_viz.failures import write_failures
 
     if not policy.has_predictions:
         warn("no --predictions and --samples: the figures show the ground truth only, the recordings no modes")
-    with Progress(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True,
-                  disable=quiet) as prog:
+    with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                          transient=True, disable=quiet) as prog:
         task = prog.add_task("failures", total=worst.height)
         files = write_failures(worst, out, metric=metric, policy=policy, window_s=window,
                                progress=lambda f: prog.update(task, advance=1))
@@ -91,7 +91,7 @@ def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) ->
 
 def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
     """A closed-loop run's failed routes: a table, and with ``out`` a figure and a recording of each."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from mimic_viz.closed_loop import failed_routes, read_results
     from mimic_viz.failures import closed_loop_failures
@@ -100,8 +100,8 @@ def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
     failed = failed_routes(folder)
     written = {}
     if out is not None and failed:
-        with Progress(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      transient=True, disable=as_json) as prog:
+        with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                              transient=True, disable=as_json) as prog:
             task = prog.add_task("failures", total=len(failed))
             written = {f.index: f for f in closed_loop_failures(folder, out,
                                                                  progress=lambda f: prog.update(task, advance=1))}

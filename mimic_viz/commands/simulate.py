@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, progress_display
 
 
 def register(app: typer.Typer) -> None:
@@ -33,13 +33,13 @@ def simulate(
     workers: int = typer.Option(1, "--workers", min=1, help="Logs rendered at once (processes)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the logs written) at the end."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from mimic_core.parsing import parse_size
     from mimic_core.sim.simulate import simulate_logs
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  transient=as_json) as bar:
+    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TimeRemainingColumn(), transient=as_json) as bar:
         tasks: dict[int, int] = {}
 
         def progress(i: int, done: int, total: int) -> None:

@@ -64,8 +64,9 @@ def _print(d: dict) -> None:
     con.print(f"[bold]{d['logs']} logs[/bold], {d['hours']:.3f} h, {d['km']:.3f} km; {d['samples']} samples "
               f"(5 Hz), {d['kept']} kept, {d['abnormal']} abnormal")
     sc = d["split_scheme"]
-    con.print(f"splits: [bold]{sc['scheme']}[/bold] ({sc['reason']}); kept samples "
-              + ", ".join(f"{k} {v}" for k, v in sc["kept"].items()))
+    # two lines: the reason is long, and a line wrapped after its "; " would end in the separator
+    con.print(f"splits: [bold]{sc['scheme']}[/bold] ({sc['reason']})")
+    con.print("kept samples " + ", ".join(f"{k} {v}" for k, v in sc["kept"].items()))
     s = d["speed_mps"]
     con.print(f"speed: mean {s['mean']:.2f}, median {s['median']:.2f}, p95 {s['p95']:.2f} m/s")
     h = Table(title="speed distribution")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, state, warn
+from mimic_viz.commands._common import print_json, progress_display, state, warn
 
 
 def register(app: typer.Typer) -> None:
@@ -64,7 +64,6 @@ def train_cmd(
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
@@ -92,9 +91,9 @@ def train_cmd(
         from mimic_core.train.launch import check_ddp
 
         check_ddp(cfg, ddp)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
-                  transient=True, disable=as_json) as bar:
+    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                          transient=True, disable=as_json) as bar:
         tasks: dict[str, int] = {}
 
         def on_cache(name: str, done: int, total: int) -> None:

@@ -29,7 +29,7 @@ def test_a_file_that_is_not_mcap_fails_and_writes_no_catalog(capsys, tmp_path, c
     bad.write_text("not an mcap file")
     cat = tmp_path / "catalog.parquet"
     rc, out, err = run(capsys, "curate", bad, "--out", cat)
-    assert rc == 1 and out.strip() == ""
+    assert rc == 1 and out == ""
     assert_one_line_error(err, bad)
     assert "not an MCAP file" in err and not cat.exists()
     rc, _out, err = run(capsys, "stats", cat)

@@ -95,6 +95,26 @@ def test_an_os_error_about_a_missing_path_reads_as_the_toolkits_own():
     assert _os_error_line(FileExistsError(17, "File exists", "out")) == "out: File exists"
 
 
+def test_stdout_has_no_stray_blank_lines_or_dangling_separators(capsys, tmp_path, cli_log, cli_catalog):
+    """Off a terminal (here, a pipe) a progress bar shows nothing; rich used to print a blank line on stdout when
+    one stopped. And no printed line ends in a separator (stats' split line wrapped after its "; ")."""
+    cases = [
+        ("simulate", tmp_path / "sim", "--logs", "1", "--seconds", "4", "--size", "64x36", "--json"),
+        ("curate", cli_log, "--out", tmp_path / "catalog.parquet"),
+        ("stats", cli_catalog),
+        ("clip", cli_log, "--start", "1", "--end", "2", "--out", tmp_path / "clip.mp4"),
+        ("figure", cli_log, "--frames", "10,100", "--out", tmp_path / "figure.png"),
+    ]
+    for argv in cases:
+        rc, out, err = run(capsys, *argv)
+        assert rc == 0, err
+        lines = out.splitlines()
+        assert lines and all(ln.strip() for ln in lines), (argv[0], out)
+        assert not any(ln.rstrip().endswith((";", ",")) for ln in lines), (argv[0], out)
+        if argv[0] == "stats":
+            assert any(ln.startswith("kept samples train ") for ln in lines), out
+
+
 def test_json_error_is_also_one_line_on_stderr(capsys, tmp_path):
     path = tmp_path / "missing.mcap"
     rc, out, err = run(capsys, "info", path, "--json")
