@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import FrameIndexError, MimicError
+from mimic_core.eval.mode_rank import best_mode
 
 PROBE_VERSION = 1
 DEFAULT_DISTANCES_M = (3.0, 6.0, 12.0)
@@ -278,12 +279,6 @@ def run_goals(policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, de
             trajs.append(tr.cpu().numpy().astype(np.float64))
             scores.append(sc.cpu().numpy().astype(np.float64))
     return np.concatenate(trajs), np.concatenate(scores)
-
-
-def best_mode(scores) -> int:
-    """The best mode's index: the highest score (ties: the lower index), as the viewers and the controller pick."""
-    s = [float(v) for v in scores]
-    return max(range(len(s)), key=lambda k: (s[k], -k))
 
 
 def _r(v: float | None, nd: int = 3) -> float | None:

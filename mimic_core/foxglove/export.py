@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, LogError
+from mimic_core.eval.mode_rank import best_last
 from mimic_core.foxglove import messages as fm
 from mimic_core.foxglove.palette import DEFAULT_PALETTE, CompanionPalette
 from mimic_core.foxglove.topics import (
@@ -433,8 +434,8 @@ def _modes_world(log, policy) -> list:
 def _ordered(scores, pal: CompanionPalette) -> list[tuple[int, tuple, bool]]:
     """(mode index, colour, is best) of a sample's modes, the best last (drawn on top)."""
     colors = pal.mode_colors(scores)
-    best = max(range(len(scores)), key=lambda k: (float(scores[k]), -k))
-    return [(k, colors[k], False) for k in range(len(scores)) if k != best] + [(best, colors[best], True)]
+    order = best_last(scores)
+    return [(k, colors[k], k == order[-1]) for k in order]
 
 
 def _mode_pixels(modes_world: list, mode_at: np.ndarray, st, camera, mount) -> list:

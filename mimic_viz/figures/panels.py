@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError
+from mimic_core.eval.mode_rank import best_mode
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
@@ -103,6 +104,13 @@ def caption_parts(excerpt: LogExcerpt, i: int) -> tuple[list[str], list[str]]:
     return parts[:3], parts[3:]
 
 
+def _drawing_order(scores) -> list[int]:
+    """A sample's modes in drawing order: the others by ascending score (the higher on top), the best
+    (:func:`~mimic_core.eval.mode_rank.best_mode`: ties, the lower index) last."""
+    best = best_mode(scores)
+    return [int(j) for j in np.argsort(np.asarray(scores, np.float64), kind="stable") if j != best] + [best]
+
+
 def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, inset: bool = True,
                caption: bool = True, image: np.ndarray | None = None, truth_xy: np.ndarray | None = None) -> None:
     """Draw panel i (index within the excerpt's range) into ``ax``.
@@ -119,9 +127,8 @@ def draw_frame(ax, excerpt: LogExcerpt, i: int, *, modes: Modes | None = None, i
     ax.set_axis_off()
     lw = PANEL.over_image(w)
     if modes is not None:
-        order = np.argsort(modes.scores)
-        best = order[-1]
-        for j in order[:-1]:
+        *others, best = _drawing_order(modes.scores)
+        for j in others:
             a = 0.35 + 0.5 * float(modes.scores[j] / max(modes.scores[best], 1e-9))
             _draw_projected(ax, excerpt, modes.xy[j], style.OTHER_MODES.hex, lw * PANEL.other_mode_factor, 3,
                             alpha=min(1.0, a))
@@ -179,7 +186,7 @@ def _draw_inset(ax, excerpt: LogExcerpt, i: int, fut: np.ndarray, modes: Modes |
     if len(past) >= 2:
         ins.plot(-past[:, 1], past[:, 0], color=style.PAST.hex, lw=PANEL.inset_past)
     if modes is not None:
-        order = np.argsort(modes.scores)
+        order = _drawing_order(modes.scores)
         for j in order[:-1]:
             ins.plot(-modes.xy[j, :, 1], modes.xy[j, :, 0], color=style.OTHER_MODES.hex, lw=PANEL.inset_other_mode,
                      alpha=0.7)

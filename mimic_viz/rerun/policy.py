@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from mimic_core.eval.mode_rank import best_last
 from mimic_core.io.futures import DENSIFY, densify, ego_to_world, with_origin  # noqa: F401
 from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs
@@ -98,8 +99,8 @@ def log_modes(rec, excerpt: LogExcerpt, opts) -> int:
         slots = np.flatnonzero(final.mask[i])
         scores = final.score[i, slots]
         colors = style.mode_colors(scores)
-        best = colors.index(style.BEST_MODE)
-        order = [j for j in range(len(slots)) if j != best] + [best]  # the best on top
+        order = best_last(scores)  # the best on top
+        best = order[-1]
         paths = with_origin(final.traj[i, slots, :, :2].astype(np.float64))
         world = ego_to_world(paths, pose["x"][i], pose["y"][i], pose["yaw"][i])
         pieces_row = 0
@@ -157,10 +158,11 @@ def log_heads(rec, excerpt: LogExcerpt, opts) -> int:
             scores = modes.score[i, slots].astype(np.float64)
             span = scores.max() - scores.min()
             strength = (scores - scores.min()) / span if span > 0 else np.ones(len(scores))
-            best = int(np.argmax(scores))  # ties: the lower slot, as the metrics break them
+            order = best_last(scores)
+            best = order[-1]
             world = ego_to_world(with_origin(modes.traj[i, slots, :, :2].astype(np.float64)),
                                  pose["x"][i], pose["y"][i], pose["yaw"][i])
-            for j in [j for j in range(len(slots)) if j != best] + [best]:
+            for j in order:
                 strips.append(np.column_stack([world[j], np.full(len(world[j]), HEADS_Z)]))
                 colors.append(color.rgba(0.25 + 0.75 * float(strength[j])))
                 radii.append(RERUN.head_best_m if j == best else RERUN.head_mode_m)

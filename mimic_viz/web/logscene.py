@@ -29,6 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
+from mimic_core.eval.mode_rank import best_mode
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
@@ -306,8 +307,7 @@ class LogScene:
         ego = with_origin(f.traj[j, slots, :, :2].astype(np.float64))
         world = ego_to_world(ego, float(st["x"][0]), float(st["y"][0]), float(st["yaw"][0]))
         scores = f.score[j, slots].astype(np.float64)
-        best = max(range(len(scores)), key=lambda k: (scores[k], -k))
-        return Modes(self.local(world), scores, best, str(lp.sample_id[j]))
+        return Modes(self.local(world), scores, best_mode(scores), str(lp.sample_id[j]))
 
     def errors(self, i: int) -> dict | None:
         """The per-sample errors of the sample shown at frame ``i`` (the latest at or before it, held

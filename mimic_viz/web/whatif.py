@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mimic_core.eval.mode_rank import best_last, best_mode
 from mimic_viz import style
 from mimic_viz.web.logscene import Modes, draw_ground_line, ego_to_world, with_origin
 
@@ -179,8 +180,7 @@ class WhatIf:
             trajs, scores = self.runner.final_modes(self._batch(p, idx, frames, views))
             policy_s = time.perf_counter() - t1
             world = ego_to_world(with_origin(trajs[:, :, :2]), *p.poses[c])
-            best = max(range(len(scores)), key=lambda k: (scores[k], -k))
-            modes = Modes(self.scene.local(world), scores, best, "what-if")
+            modes = Modes(self.scene.local(world), scores, best_mode(scores), "what-if")
             ego_modes = with_origin(trajs[:, :, :2])
         cam, T = self.synth.target_camera, self.scene.T_cam_ego
         left = self._panel(original)
@@ -193,7 +193,7 @@ class WhatIf:
         draw_ground_line(left, cam, T, recorded_future, scale, style.TRUTH.rgb, width)
         if modes is not None:
             colors = style.mode_colors(modes.scores)
-            for k in [k for k in range(len(scores)) if k != best] + [best]:
+            for k in best_last(scores):
                 draw_ground_line(right, cam, T, ego_modes[k], scale, colors[k].rgb, width)
         label = np.vstack([[0.0, 0.0], p.label()[:, :2]])
         draw_ground_line(right, cam, T, label, scale, style.RECOVERY.rgb, width + 1)
@@ -225,7 +225,7 @@ class WhatIf:
         """The policy's final modes at camera frame ``frame`` with the goal at ``goal_xy`` (local frame, metres)
         instead of the sample's own: the frame's recorded history, the model's goal input ``(d, cos phi,
         sin phi)`` of that point from the current pose."""
-        from mimic_core.eval.probe import ProbeError, best_mode, mode_bearings
+        from mimic_core.eval.probe import ProbeError, mode_bearings
 
         if self.runner is None:
             raise ProbeError(f"{self.log.path}: frame {int(frame)}: no policy to ask (serve with --checkpoint RUN_DIR)")
