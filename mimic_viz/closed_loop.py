@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, LogError
+from mimic_core.eval.hold import shown_one
 
 #: the results.json format of a closed-loop run
 RESULTS_FORMAT = "mimic.closed_loop/1"
@@ -174,11 +175,8 @@ class ClosedLoopDrive:
     # -- the steps ----------------------------------------------------------------------------
     def step_at(self, t_ns: int, hold_s: float | None = None) -> int | None:
         """The step shown at ``t_ns`` (the latest at or before it; None before the first, or more than
-        ``hold_s`` after it)."""
-        k = int(np.searchsorted(self.t_ns, int(t_ns), "right")) - 1
-        if k < 0 or (hold_s is not None and int(t_ns) - int(self.t_ns[k]) > hold_s * 1e9):
-            return None
-        return k
+        ``hold_s`` after it: :func:`~mimic_core.eval.hold.shown_at`)."""
+        return shown_one(self.t_ns, int(t_ns), hold_s)
 
     def modes_world(self, k: int) -> np.ndarray:
         """(M, T + 1, 2) step ``k``'s final modes from the robot (the origin prepended), world metres."""

@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import NO_SUCH_FILE, ConfigError
+from mimic_core.eval.mode_rank import MODES_SHOWN  # the final modes shown and scored, as in every viewer
 
-#: the final modes shown and scored: each sample's highest-scoring six, as ``mimic eval`` counts them
-MODES_SHOWN = 6
 #: the horizon heads, in horizon order (QF last: it has no anchors)
 HORIZON_HEADS = ("I", "S", "M", "L", "QF")
 

@@ -10,6 +10,8 @@
   its worst samples (:func:`worst_samples`)
 - :mod:`mimic_core.eval.anchors_file`: the policy's ``anchors.safetensors`` as arrays (:func:`read_anchors`,
   :func:`find_anchors`)
+- :mod:`mimic_core.eval.mode_rank` and :mod:`mimic_core.eval.hold`: what every viewer shows of the predictions
+  (the best mode and the others by score; the sample shown at a time, held 0.5 s)
 """
 
 import importlib

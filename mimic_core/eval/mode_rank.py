@@ -2,10 +2,14 @@
 
 Every viewer (Rerun, figures, the web UI, the Foxglove companion) picks the
 best mode with :func:`best_mode` and colours the others by :func:`mode_ramp`,
-each with its own colours.
+each with its own colours, among the :data:`MODES_SHOWN` it reads.
 """
 
 from __future__ import annotations
+
+#: the final modes a viewer draws per sample: the highest-scoring six, as ``mimic eval`` scores them
+#: (``read_predictions(max_modes=MODES_SHOWN)``)
+MODES_SHOWN = 6
 
 
 def best_mode(scores) -> int:

@@ -5,7 +5,8 @@ and its image annotations at each camera frame's time (the annotations carry
 the image's own header stamp, which Foxglove's Image panel pairs them by),
 the curation rows and the policy's modes at their samples' times (which are
 camera frame times). A sample's goal and modes are drawn on the frames from
-its time until the next sample, for at most :data:`HOLD_S`. A log without a
+its time until the next sample, for at most :data:`~mimic_core.eval.hold.HOLD_S`
+(:func:`~mimic_core.eval.hold.shown_at`, as in every viewer). A log without a
 camera gets everything but the image annotations, drawn at its trajectory's
 samples (at most 20 Hz) instead of at camera frames.
 
@@ -26,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import ConfigError, LogError
-from mimic_core.eval.mode_rank import best_last
+from mimic_core.eval.hold import HOLD_S, shown_at
+from mimic_core.eval.mode_rank import MODES_SHOWN, best_last
 from mimic_core.foxglove import messages as fm
 from mimic_core.foxglove.palette import DEFAULT_PALETTE, CompanionPalette
 from mimic_core.foxglove.topics import (
@@ -52,11 +54,10 @@ from mimic_core.io.futures import (
     world_to_ego_xy,
 )
 
-#: how long a sample's goal and modes stay drawn when no next sample follows sooner (s); also the lifetime
-#: of every 3-D entity, so that nothing stale is drawn where a log has a gap
-HOLD_S = 0.5
-#: the final modes drawn per sample (the highest-scoring six, as ``mimic eval`` scores them)
-MODES_SHOWN = 6
+# HOLD_S (mimic_core.eval.hold): how long a sample's goal and modes stay drawn when no next sample follows
+# sooner, as in every viewer; also the lifetime of every 3-D entity, so that nothing stale is drawn in a gap.
+# MODES_SHOWN (mimic_core.eval.mode_rank): the final modes drawn per sample.
+
 #: half-size of the diamond drawn around the goal in 3-D (m)
 GOAL_MARK_M = 0.3
 #: where the label text sits in the image (pixels from the top-left corner)
@@ -249,18 +250,6 @@ def _policy(predictions: list[Path], samples: list[Path], log) -> dict[str, np.n
             "score": np.asarray(final.score[rows], np.float64), "mask": np.asarray(final.mask[rows], bool)}
 
 
-def in_effect(row_t: np.ndarray, t_ns: np.ndarray, hold_s: float = HOLD_S) -> np.ndarray:
-    """(F,) int64: the row whose sample is drawn at each time (the latest at or before it, no more than
-    ``hold_s`` earlier), -1 where none."""
-    row_t = np.asarray(row_t, np.int64)
-    t_ns = np.asarray(t_ns, np.int64)
-    if not len(row_t):
-        return np.full(len(t_ns), -1, np.int64)
-    j = np.searchsorted(row_t, t_ns, "right") - 1
-    ok = (j >= 0) & (t_ns - row_t[np.clip(j, 0, None)] <= int(round(hold_s * 1e9)))
-    return np.where(ok, j, -1)
-
-
 def _finite(v) -> bool:
     return v is not None and isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))
 
@@ -276,7 +265,7 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
     ok = st["valid"]
     xy, valid = future_world(log.trajectory, fr.t_ns)
     ego_future = world_to_ego_xy(xy, st["x"], st["y"], st["yaw"])
-    goal_at = in_effect(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
+    goal_at = shown_at(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
     images = _image_streams(log, fr, ego_future, valid, goal_at, rows, policy, pal) if fr.camera else {}
     cam_tf = None
     if fr.camera:
@@ -317,7 +306,7 @@ def _image_streams(log, fr: _Frames, ego_future, valid, goal_at, rows, policy, p
     marks = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
     marks = marks[marks < uv.shape[1]]
     goal_uv, goal_seen = _goal_pixels(rows, goal_at, st, camera, mount)
-    modes_uv = _mode_pixels(_modes_world(log, policy), in_effect(policy["t_ns"], fr.t_ns), st, camera, mount) \
+    modes_uv = _mode_pixels(_modes_world(log, policy), shown_at(policy["t_ns"], fr.t_ns), st, camera, mount) \
         if policy is not None else None
     future, modes = [], []
     for i, t in enumerate(fr.t_ns.tolist()):

@@ -8,10 +8,12 @@ robot's pose at ``t_ns``, or projected into the fisheye through the log's
 camera model and mount as the ``future`` layer projects the ground truth
 (:func:`~mimic_viz.excerpt.project_ego_ground`). A sample's modes are logged
 at its time; frames after it show them (Rerun's latest-at) until the next
-sample, or for :data:`HOLD_S` when the next one is further away (samples
-curation dropped), after which an empty row clears them, so a stale
-prediction is never drawn where the robot no longer is. Declared, with their
-needs, entities and views, in :mod:`.registry`.
+sample, or for :data:`~mimic_core.eval.hold.HOLD_S` when the next one is
+further away (samples curation dropped), after which an empty row clears
+them (:func:`~mimic_core.eval.hold.hold_rows`), so a stale prediction is
+never drawn where the robot no longer is: the sample every viewer shows at
+that time (:func:`~mimic_core.eval.hold.shown_at`), on both timelines.
+Declared, with their needs, entities and views, in :mod:`.registry`.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from mimic_core.eval.hold import HOLD_S, hold_rows  # noqa: F401 - HOLD_S: this layer's hold, for callers
 from mimic_core.eval.mode_rank import best_last
 from mimic_core.io.futures import DENSIFY, densify, ego_to_world, with_origin  # noqa: F401
 from mimic_viz import style
@@ -27,8 +30,6 @@ from mimic_viz.rerun import entities
 from mimic_viz.rerun.timeline import time_columns
 from mimic_viz.style import RERUN
 
-#: how long a sample's modes stay drawn when no next sample follows sooner, s
-HOLD_S = 0.5
 #: heights of the policy's lines above the ground in 3-D (m): above the ground truth (0.03), below the goal
 MODES_Z = 0.05
 HEADS_Z = 0.04
@@ -47,21 +48,18 @@ def projected_pieces(excerpt: LogExcerpt, ego_xy: np.ndarray) -> list[np.ndarray
 # -- rows over time ----------------------------------------------------------------------------------
 
 
-def hold_rows(t_ns: np.ndarray, end_ns: int, hold_s: float = HOLD_S) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of a per-sample entity: (times (R,) int64, sample index (R,) int64, -1 for a clearing row).
+def hold_index(excerpt: LogExcerpt, times: np.ndarray, which: np.ndarray) -> list:
+    """Both timelines of the rows of :func:`~mimic_core.eval.hold.hold_rows` (``which`` -1: a clearing row).
 
-    ``t_ns``: (S,) sorted sample times. After a sample whose next one is more
-    than ``hold_s`` later (or that is the last) comes an empty row at
-    t + hold_s, when that is before ``end_ns``.
-    """
-    t_ns = np.asarray(t_ns, np.int64)
-    hold = int(round(hold_s * 1e9))
-    nxt = np.r_[t_ns[1:], np.iinfo(np.int64).max]
-    clear = (nxt - t_ns > hold) & (t_ns + hold < end_ns)
-    times = np.r_[t_ns, t_ns[clear] + hold]
-    which = np.r_[np.arange(len(t_ns)), np.full(int(clear.sum()), -1)]
-    order = np.argsort(times, kind="stable")
-    return times[order], which[order]
+    A sample's row goes on the frame shown at its time; a clearing row (at the first instant past the hold)
+    on the first frame after the hold, so that on the frame timeline too every frame within the hold
+    shows the sample (the frame shown at the clearing row's time is still within it)."""
+    times = np.asarray(times, np.int64)
+    frame = excerpt.frame_number_at(times)
+    clear = np.asarray(which) < 0
+    if excerpt.has_camera and len(excerpt.frames) and clear.any():
+        frame[clear] = np.searchsorted(excerpt.frames.t_ns, times[clear], "left")
+    return time_columns(excerpt, times, frame)
 
 
 def _sample_poses(excerpt: LogExcerpt, t_ns: np.ndarray) -> dict[str, np.ndarray]:
@@ -118,7 +116,7 @@ def log_modes(rec, excerpt: LogExcerpt, opts) -> int:
                     pieces_row += 1
         n3.append(len(order))
         n2.append(pieces_row)
-    index = time_columns(excerpt, times)
+    index = hold_index(excerpt, times, which)
     rec.send_columns(entities.MODES, indexes=index, columns=rr.LineStrips3D.columns(
         strips=strips3, colors=colors3, radii=radii3, labels=labels3, show_labels=[False] * len(strips3),
     ).partition(n3))
@@ -167,7 +165,7 @@ def log_heads(rec, excerpt: LogExcerpt, opts) -> int:
                 colors.append(color.rgba(0.25 + 0.75 * float(strength[j])))
                 radii.append(RERUN.head_best_m if j == best else RERUN.head_mode_m)
             counts.append(len(slots))
-        rec.send_columns(entities.HEAD_MODES[head], indexes=time_columns(excerpt, times),
+        rec.send_columns(entities.HEAD_MODES[head], indexes=hold_index(excerpt, times, which),
                          columns=rr.LineStrips3D.columns(strips=strips, colors=colors, radii=radii).partition(counts))
         total += len(times)
     return total

@@ -11,7 +11,8 @@ camera steps through its pose samples at :data:`POSE_STEP_S`):
   at most ``max_points`` pixels on a fixed pixel subset chosen once;
 - the camera image with the ground-truth future and the goal drawn over it;
 - the ground-truth future, the goal, the predicted final modes (held
-  :data:`HOLD_S` after their sample) and the labels, in the local frame;
+  :data:`~mimic_core.eval.hold.HOLD_S` after their sample, the viewers' one rule) and the labels, in the
+  local frame;
 - in a saved closed-loop drive (``/closed_loop/step``, :attr:`LogScene.closed_loop`): each policy
   step's final modes (the one followed as the best), its goal, the route and the outcome.
 
@@ -29,14 +30,13 @@ from functools import cached_property
 
 import numpy as np
 
+from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
 POSE_STEP_S = 0.2
-#: how long a sample's predicted modes stay drawn after its time, s (as in the Rerun layers)
-HOLD_S = 0.5
 #: frames whose decoded image and cloud are kept
 CACHE_FRAMES = 48
 #: points of the cloud at most (the benchmark's 65k)
@@ -247,7 +247,7 @@ class LogScene:
         return read_drive(self.log, scene=False)
 
     def closed_loop_step(self, i: int) -> int | None:
-        """The closed-loop step shown at frame ``i`` (held :data:`HOLD_S`), or None."""
+        """The closed-loop step shown at frame ``i`` (held :data:`~mimic_core.eval.hold.HOLD_S`), or None."""
         drive = self.closed_loop
         return None if drive is None else drive.step_at(int(self.t_ns[i]), HOLD_S)
 
@@ -276,15 +276,10 @@ class LogScene:
         return self.excerpt.policy
 
     def sample_row(self, i: int) -> int | None:
-        """The index into :attr:`policy`'s samples of the sample shown at frame ``i`` (held :data:`HOLD_S`), or None."""
+        """The index into :attr:`policy`'s samples of the sample shown at frame ``i`` (held
+        :data:`~mimic_core.eval.hold.HOLD_S`: :func:`~mimic_core.eval.hold.shown_at`), or None."""
         lp = self.policy
-        if lp is None or not len(lp.t_ns):
-            return None
-        t = int(self.t_ns[i])
-        j = int(np.searchsorted(lp.t_ns, t, "right")) - 1
-        if j < 0 or t - int(lp.t_ns[j]) > HOLD_S * 1e9:
-            return None
-        return j
+        return None if lp is None else shown_one(lp.t_ns, int(self.t_ns[i]))
 
     def modes(self, i: int) -> Modes | None:
         """The final modes shown at frame ``i`` (from the robot at the sample's time, local frame), or None.
@@ -311,14 +306,10 @@ class LogScene:
 
     def errors(self, i: int) -> dict | None:
         """The per-sample errors of the sample shown at frame ``i`` (the latest at or before it, held
-        :data:`HOLD_S`; a row of the errors table, with or without predictions), or None."""
+        :data:`~mimic_core.eval.hold.HOLD_S`; a row of the errors table, with or without predictions), or None."""
         t, rows = self._error_rows
-        if not len(t):
-            return None
-        j = int(np.searchsorted(t, int(self.t_ns[i]), "right")) - 1
-        if j < 0 or int(self.t_ns[i]) - int(t[j]) > HOLD_S * 1e9:
-            return None
-        return rows[j]
+        j = shown_one(t, int(self.t_ns[i]))
+        return None if j is None else rows[j]
 
     @cached_property
     def _error_rows(self) -> tuple[np.ndarray, list[dict]]:

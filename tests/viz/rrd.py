@@ -33,6 +33,12 @@ def rrd_verify(path) -> subprocess.CompletedProcess:
 
 def rrd_rows(path, entity: str, column: str) -> list[tuple[int | None, object]]:
     """Every row of one entity's component column: (frame, value as Python), in frame order (static: frame None)."""
+    return [(f, v) for _, f, v in rrd_timed_rows(path, entity, column)]
+
+
+def rrd_timed_rows(path, entity: str, column: str) -> list[tuple[int, int | None, object]]:
+    """Every row of one entity's component column: (log_time ns, frame, value as Python), in log time order
+    (static: time 0, frame None)."""
     from rerun.chunk import RrdReader
 
     rows = []
@@ -46,7 +52,7 @@ def rrd_rows(path, entity: str, column: str) -> list[tuple[int | None, object]]:
         times = [0] * rb.num_rows if ch.is_static else rb.column("log_time").cast("int64").to_pylist()
         rows += [(t, f, v) for t, f, v in zip(times, frames, rb.column(column).to_pylist())]
     rows.sort(key=lambda r: r[0])
-    return [(f, v) for _, f, v in rows]
+    return rows
 
 
 def rrd_index_ranges(path) -> dict[str, tuple[int, int]]:

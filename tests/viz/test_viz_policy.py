@@ -11,14 +11,14 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 import pytest
-from rrd import rrd_rows, rrd_summary, rrd_verify
+from rrd import rrd_rows, rrd_summary, rrd_timed_rows, rrd_verify
 from vizhelpers import ANCHOR_K, FINAL_MODES, HEAD_K, write_policy_files
 
 from mimic_core.errors import ConfigError
+from mimic_core.eval.hold import HOLD_S
 from mimic_viz import style
 from mimic_viz.predictions import PolicyInputs
 from mimic_viz.rerun import Output, entities, parse_layers, view_logs
-from mimic_viz.rerun.policy import HOLD_S, hold_rows
 
 pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
 
@@ -70,14 +70,14 @@ def test_policy_layers_hold_the_right_entities_and_counts(recording, drive_log, 
     s = rrd_summary(out)
     end_ns, frame_t = _log_end_ns(drive_log)
     assert frame_t[FRAMES[-1]] + HOLD_S * 1e9 > end_ns  # the last sample's modes run to the log's end: no clearing row
-    # 16 samples drawn; one empty row clears the modes 0.5 s into the 1 s gap
+    # 16 samples drawn; one empty row clears the modes just past 0.5 s into the 1 s gap
     assert res.rows["modes"] == 16
     for ent in (entities.MODES, entities.IMAGE_MODES, *entities.HEAD_MODES.values()):
         assert s[f"/{ent}"]["rows"] == 17, ent
         assert {"frame", "log_time"} <= s[f"/{ent}"]["timelines"], ent
     rows = rrd_rows(out, f"/{entities.MODES}", "LineStrips3D:strips")
     assert [len(v) for _, v in rows] == [3] * 8 + [0] + [3] * 8
-    assert [f for f, _ in rows] == [*FRAMES[:8], 38, *FRAMES[8:]]  # 28 + 0.5 s at 20 Hz = frame 38
+    assert [f for f, _ in rows] == [*FRAMES[:8], 39, *FRAMES[8:]]  # 28 + 0.5 s at 20 Hz = frame 38: still shown
     assert all(len(strip) == 41 for _, v in rows for strip in v)  # the robot, then 40 waypoints
     for head, ent in entities.HEAD_MODES.items():
         counts = [len(v) for _, v in rrd_rows(out, f"/{ent}", "LineStrips3D:strips")]
@@ -145,13 +145,69 @@ def test_mode_colours_rank_by_score():
     assert style.mode_colors([0.5, 0.5]) == [style.BEST_MODE, style.MODE_RAMP_HIGH]  # ties: the first is the best
 
 
-def test_hold_rows_clear_only_after_gaps():
-    s = 1_000_000_000
-    times, which = hold_rows(np.array([0, s // 5, 2 * s // 5, 2 * s]), end_ns=10 * s)
-    assert which.tolist() == [0, 1, 2, -1, 3, -1]
-    assert times.tolist() == [0, s // 5, 2 * s // 5, 2 * s // 5 + s // 2, 2 * s, 2 * s + s // 2]
-    times, which = hold_rows(np.array([0]), end_ns=s // 4)  # the log ends before the modes would clear
-    assert which.tolist() == [0]
+#: final-mode scores with ties, cycled over the samples (the modes keep their offsets: 0.3, -1.5, 2.5 m)
+TIED_SCORES = np.array([[0.4, 0.4, 0.2], [0.2, 0.5, 0.5], [0.3, 0.3, 0.3], [0.1, 0.3, 0.6]], np.float32)
+
+
+@pytest.fixture(scope="module")
+def tied_policy(drive_log, tmp_path_factory):
+    scores = TIED_SCORES[np.arange(len(FRAMES)) % len(TIED_SCORES)]
+    inputs, _ = write_policy_files(drive_log, tmp_path_factory.mktemp("tied"), frames=FRAMES, final_scores=scores)
+    return inputs
+
+
+def _latest_at(row_keys, row_values, keys) -> np.ndarray:
+    """What a latest-at viewer shows at each key: the value of the last row at or before it, -1 before the first."""
+    k = np.searchsorted(np.asarray(row_keys, np.int64), np.asarray(keys, np.int64), "right") - 1
+    return np.where(k >= 0, np.asarray(row_values, np.int64)[np.clip(k, 0, None)], -1)
+
+
+def test_the_viewers_show_the_same_sample_and_best_mode_at_every_frame(drive_log, tied_policy, tmp_path):
+    """Rerun (its recording, on both timelines), the web UI (LogScene) and the Foxglove companion (the selection
+    its image annotations are drawn by) show the same sample and the same best mode at every camera frame: over
+    the 1 s gap, at the frame exactly HOLD_S after a sample, and where scores tie."""
+    from mimic_core.foxglove import export
+    from mimic_core.foxglove.palette import DEFAULT_PALETTE
+    from mimic_core.io import open_log
+    from mimic_viz.predictions import PolicyData
+    from mimic_viz.web.logscene import LogScene
+
+    (res,) = view_logs([drive_log], Output(save=tmp_path / "tied.rrd"), layers="modes", policy=tied_policy)
+    with open_log(drive_log) as log:
+        scene = LogScene(log, policy=PolicyData(tied_policy))
+        lp, F = scene.policy, len(scene)
+        frames = np.array([scene.frame_number(i) for i in range(F)])
+        slot_modes = [lp.final.mode[j, np.flatnonzero(lp.final.mask[j])].tolist() for j in range(len(lp.t_ns))]
+        # the web UI
+        web = np.array([-1 if scene.sample_row(i) is None else scene.sample_row(i) for i in range(F)])
+        web_best = [None if scene.modes(i) is None else scene.modes(i).best for i in range(F)]
+        # the Foxglove companion
+        policy = export._policy(list(tied_policy.predictions), list(tied_policy.samples), log)
+        fox = export.shown_at(policy["t_ns"], scene.t_ns)
+        fox_best = [None if s < 0 else next(k for k, _, best in export._ordered(
+            policy["score"][s, np.flatnonzero(policy["mask"][s])], DEFAULT_PALETTE) if best) for s in fox]
+    # Rerun: the k-th row with modes is the k-th sample; its best is the mode labelled so
+    rows = rrd_timed_rows(res.path, f"/{entities.MODES}", "LineStrips3D:labels")
+    sample_of_row = np.cumsum([bool(labels) for _, _, labels in rows]) - 1
+    sample_of_row[[not labels for _, _, labels in rows]] = -1
+    assert sample_of_row.max() == len(lp.t_ns) - 1
+    by_time = _latest_at([t for t, _, _ in rows], sample_of_row, scene.t_ns)
+    by_frame = _latest_at([f for _, f, _ in rows], sample_of_row, frames)
+    best_of_row = [None if not labels else slot_modes[s].index(int(next(x for x in labels if x.startswith("best "))
+                                                                   .split(":")[0].rsplit(" ", 1)[1]))
+                   for (_, _, labels), s in zip(rows, sample_of_row)]
+    rerun_best = [None if s < 0 else best_of_row[list(sample_of_row).index(s)] for s in by_frame]
+
+    assert web.tolist() == fox.tolist() == by_time.tolist() == by_frame.tolist()
+    assert web_best == fox_best == rerun_best
+    # what the comparison covers: the frame exactly 0.5 s after the sample of frame 28 shows it, the next does
+    # not; the gap shows nothing until frame 48; ties go to the lower slot
+    assert np.isclose(scene.t_ns[38] - scene.t_ns[28], HOLD_S * 1e9)
+    assert web[38] == web[28] == 7 and (web[39:48] == -1).all() and web[48] == 8
+    for i in np.flatnonzero(web >= 0):
+        sc = lp.final.score[web[i], np.flatnonzero(lp.final.mask[web[i]])]
+        assert web_best[i] == int(np.flatnonzero(sc == sc.max())[0])
+    assert {len(np.flatnonzero(sc == sc.max())) for sc in lp.final.score} >= {2, 3}
 
 
 def test_defaults_follow_the_inputs_given():

@@ -102,15 +102,17 @@ def write_anchors(path, anchors: dict[str, np.ndarray]):
     return path
 
 
-def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None, spike_m: float = 2.0):
+def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None, spike_m: float = 2.0,
+                       final_scores=None):
     """PREDICTIONS (final + I, S, M, L, QF), SAMPLES, per-sample errors and anchors for one log.
 
     ``frames``: the camera frames that are samples (default every 4th, 5 Hz).
     The final modes are the recorded future drifting sideways by
     :data:`FINAL_MODES`' offsets (:func:`shifted`: the best is 0.3 m off at
     1 s); at the sample of index ``spike`` every final mode drifts ``spike_m``
-    further (a failure). Each anchor head has :data:`HEAD_K` such modes, QF
-    one. Returns ``(PolicyInputs, sample frame numbers)``.
+    further (a failure); ``final_scores`` (N, 3) replaces their scores (ties,
+    say). Each anchor head has :data:`HEAD_K` such modes, QF one. Returns
+    ``(PolicyInputs, sample frame numbers)``.
     """
     from pathlib import Path
 
@@ -140,8 +142,8 @@ def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None,
     if spike is not None:
         extra[spike] = spike_m
     final = np.stack([shifted(gt, dy + np.sign(dy) * extra) for _, dy in FINAL_MODES], 1)
-    frames_.append(prediction_rows("final", ids, logs, t, final,
-                                   np.tile([s for s, _ in FINAL_MODES], (n, 1))))
+    scores = np.tile([s for s, _ in FINAL_MODES], (n, 1)) if final_scores is None else final_scores
+    frames_.append(prediction_rows("final", ids, logs, t, final, scores))
     for head in ("I", "S", "M", "L"):
         traj = np.stack([shifted(gt, dy)[:, :HEAD_STEPS[head]] for dy in (0.0, 0.8, -0.8)], 1)
         frames_.append(prediction_rows(head, ids, logs, t, traj, np.tile([0.7, 0.2, 0.1], (n, 1)),
