@@ -15,16 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic_core.io.futures import project_ego_ground
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.style import BLACK, HOLE_UNFILLED, PANEL, PERTURBED_HISTORY, RECOVERY, TRUTH
 
 
 def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
     """Ego ground points (K, 2) -> pixels (K', 2) of the points in front of the camera and in the image."""
-    pts = np.column_stack([ego_xy, np.zeros(len(ego_xy))])
-    cam = mount.T_cam_ego.apply(pts)
-    uv, ok = camera.project_with_mask(cam)
-    return np.asarray(uv)[np.asarray(ok)]
+    uv, ok = project_ego_ground(camera, mount, np.asarray(ego_xy, np.float64))
+    return uv[ok]
 
 
 def _usable_window(log, synth, k: int, pcfg, WindowSkipped, ConfigError, search_s: float = 3.0):

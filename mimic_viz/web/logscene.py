@@ -33,6 +33,7 @@ import numpy as np
 from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
 from mimic_viz import style
+from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
@@ -64,34 +65,6 @@ class Modes:
     scores: np.ndarray
     best: int
     sample_id: str
-
-
-def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
-    """Ego-frame points (..., 2) of the pose (x, y, yaw) -> world (..., 2)."""
-    from mimic_core.geometry import SE2
-
-    return SE2(float(x), float(y), float(yaw)).apply(np.asarray(xy, np.float64))
-
-
-def with_origin(xy: np.ndarray) -> np.ndarray:
-    """Waypoints (..., T, 2) from the robot: the origin (0, 0) prepended -> (..., T + 1, 2)."""
-    return np.concatenate([np.zeros(xy.shape[:-2] + (1, 2), xy.dtype), xy], axis=-2)
-
-
-def densify(xy: np.ndarray, n: int = 4) -> np.ndarray:
-    """A polyline (T, 2) with n - 1 points inserted in every interval, so it bends with a fisheye lens."""
-    if len(xy) < 2:
-        return xy
-    s = np.linspace(0, len(xy) - 1, (len(xy) - 1) * n + 1)
-    k = np.arange(len(xy))
-    return np.column_stack([np.interp(s, k, xy[:, 0]), np.interp(s, k, xy[:, 1])])
-
-
-def project_ground(camera, T_cam_ego, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground points in the ego frame (N, 2) (z = 0) -> pixels (N, 2) and seen (N,), through a mount's
-    T_cam_ego (the mount's transform, computed once by the caller)."""
-    pts = np.column_stack([np.asarray(ego_xy, np.float64), np.zeros(len(ego_xy))])
-    return camera.project_with_mask(T_cam_ego.apply(pts))
 
 
 def _lru_get(cache: OrderedDict, key, make, size: int = CACHE_FRAMES):
@@ -395,11 +368,6 @@ class LogScene:
 
         return _lru_get(self._clouds, i, make)
 
-    @cached_property
-    def T_cam_ego(self):
-        """The mount's ego -> camera transform (computed once)."""
-        return self.excerpt.mount.T_cam_ego
-
     def display_image(self, i: int) -> np.ndarray | None:
         """Frame ``i`` scaled to :data:`PANEL_IMAGE_WIDTH` (small simulated logs are upscaled), or None."""
         rgb = self.image(i)
@@ -426,9 +394,7 @@ class LogScene:
     def _draw_panel(self, i: int, out: np.ndarray) -> np.ndarray:
         import cv2
 
-        from mimic_viz.excerpt import true_runs
-
-        cam, T = self.excerpt.camera, self.T_cam_ego
+        cam, mount = self.excerpt.camera, self.excerpt.mount
         scale = out.shape[1] / cam.width
         width = max(2, int(round(out.shape[1] / 240)))
         s = self._states
@@ -440,7 +406,7 @@ class LogScene:
             for k in order:
                 ego = world_to_ego_xy((modes.paths[k] + np.asarray(self.origin))[None],
                                       *(np.array([v]) for v in pose))[0]
-                draw_ground_line(out, cam, T, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
+                draw_ground_line(out, cam, mount, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
         uv, seen = self.excerpt.futures_uv  # every frame's, computed once
         for a, b in true_runs(seen[i]):
             if b - a >= 2:
@@ -457,7 +423,7 @@ class LogScene:
         goal = self.goal(i)
         if goal is not None:
             ego = world_to_ego_xy((goal + np.asarray(self.origin))[None, None], *(np.array([v]) for v in pose))[0]
-            g, ok = project_ground(cam, T, ego)
+            g, ok = project_ego_ground(cam, mount, ego)
             if ok[0]:
                 c = tuple(int(v) for v in np.round(g[0] * scale))
                 cv2.circle(out, c, width + 4, style.BLACK.rgb, -1, cv2.LINE_AA)
@@ -465,14 +431,12 @@ class LogScene:
         return out
 
 
-def draw_ground_line(out: np.ndarray, camera, T_cam_ego, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
-    """Draw an ego-frame ground polyline (T, 2) into ``out``, an image of ``camera`` scaled by ``scale``
-    (a dark outline under it, so it reads on any background)."""
+def draw_ground_line(out: np.ndarray, camera, mount, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
+    """Draw an ego-frame ground polyline (T, 2) into ``out``, an image of ``camera`` (on ``mount``) scaled by
+    ``scale`` (a dark outline under it, so it reads on any background)."""
     import cv2
 
-    from mimic_viz.excerpt import true_runs
-
-    uv, ok = project_ground(camera, T_cam_ego, densify(np.asarray(ego_xy, np.float64)))
+    uv, ok = project_ego_ground(camera, mount, densify(np.asarray(ego_xy, np.float64)))
     for a, b in true_runs(ok):
         if b - a >= 2:
             pts = np.round(uv[a:b] * scale).astype(np.int32)
@@ -480,5 +444,4 @@ def draw_ground_line(out: np.ndarray, camera, T_cam_ego, ego_xy: np.ndarray, sca
             cv2.polylines(out, [pts], False, tuple(int(v) for v in rgb), width, cv2.LINE_AA)
 
 
-__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "densify", "draw_ground_line",
-           "ego_to_world", "project_ground", "with_origin"]
+__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "draw_ground_line"]

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimic_core.eval.mode_rank import best_last, best_mode
+from mimic_core.io.futures import ego_to_world, with_origin
 from mimic_viz import style
-from mimic_viz.web.logscene import Modes, draw_ground_line, ego_to_world, with_origin
+from mimic_viz.web.logscene import Modes, draw_ground_line
 
 #: the views are synthesised at the camera's size, at most this wide (pixels)
 MAX_SYNTH_WIDTH = 480
@@ -182,7 +183,7 @@ class WhatIf:
             world = ego_to_world(with_origin(trajs[:, :, :2]), *p.poses[c])
             modes = Modes(self.scene.local(world), scores, best_mode(scores), "what-if")
             ego_modes = with_origin(trajs[:, :, :2])
-        cam, T = self.synth.target_camera, self.scene.T_cam_ego
+        cam, mount = self.synth.target_camera, self.synth.mount
         left = self._panel(original)
         right = self._panel(current.image)
         scale = left.shape[1] / original.shape[1]
@@ -190,13 +191,13 @@ class WhatIf:
         from mimic_core.expansion.perturb import in_frame
 
         recorded_future = in_frame(p.recorded[c:], p.recorded[c])[:, :2]
-        draw_ground_line(left, cam, T, recorded_future, scale, style.TRUTH.rgb, width)
+        draw_ground_line(left, cam, mount, recorded_future, scale, style.TRUTH.rgb, width)
         if modes is not None:
             colors = style.mode_colors(modes.scores)
             for k in best_last(scores):
-                draw_ground_line(right, cam, T, ego_modes[k], scale, colors[k].rgb, width)
+                draw_ground_line(right, cam, mount, ego_modes[k], scale, colors[k].rgb, width)
         label = np.vstack([[0.0, 0.0], p.label()[:, :2]])
-        draw_ground_line(right, cam, T, label, scale, style.RECOVERY.rgb, width + 1)
+        draw_ground_line(right, cam, mount, label, scale, style.RECOVERY.rgb, width + 1)
         return WhatIfResult(
             t_ns=int(t_ns), frame=k_now, alpha=float(alpha), profile=profile, original=left, perturbed=right,
             recorded_xy=self.scene.local(p.recorded[:, :2]), history_xy=self.scene.local(p.poses[: c + 1, :2]),
