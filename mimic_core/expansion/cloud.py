@@ -5,10 +5,17 @@ source camera's), their colours (N, 3) uint8, optional semantic labels (N,)
 uint8 and a ``far`` flag (N,) for pixels whose depth is unknown: those are
 placed :data:`FAR_M` along their ray, so that re-rendering moves them by the
 rotation alone (the sky, distant facades) and any real point hides them.
+
+Depth becomes points in one place, :func:`ray_points` (camera-z depth along
+the pixels' rays): :func:`frame_cloud`, the expansion's cloud of every pixel,
+and :func:`depth_points`, the cloud a viewer draws (the Rerun ``cloud``
+layer, the web UI), which keeps only known depth within a range on rays
+that look forward.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +28,9 @@ from mimic_core.semantics import DYNAMIC_IDS
 
 #: Distance (m) at which points of unknown depth are placed (parallax-free at robot scale).
 FAR_M = 1.0e4
+#: A viewer's cloud leaves out the pixels whose unit ray has a smaller z (more than ~87 deg off the optical axis,
+#: or behind the lens: a fisheye sees past 180 deg), where a z-depth says little about the distance.
+MIN_RAY_Z = 0.05
 
 
 @dataclass
@@ -88,6 +98,36 @@ def _transform_selected(points, far, keep, R, t, out):  # pragma: no cover - num
         j += 1
 
 
+def ray_points(rays: np.ndarray, z: np.ndarray, known: np.ndarray | bool = True) -> np.ndarray:
+    """Points (..., 3) float64 along unit rays (..., 3) at camera-z depth ``z`` (...,) where ``known``, and
+    :data:`FAR_M` along the ray elsewhere (a ray's z is floored at 1e-6 in magnitude)."""
+    rz = np.where(np.abs(rays[..., 2]) > 1e-6, rays[..., 2], 1e-6)
+    return rays * np.where(known, z / rz, FAR_M)[..., None]
+
+
+def depth_points(depth: np.ndarray, camera, pixels: np.ndarray | None = None, *, max_m: float = math.inf,
+                 min_ray_z: float = MIN_RAY_Z) -> tuple[np.ndarray, np.ndarray]:
+    """The points a viewer draws of a depth image: (N, 3) float64 in the camera frame (OpenCV, metres) and the
+    flat pixel indices (N,) they come from, to colour them.
+
+    ``depth``: (H, W) camera-z metres, 0 or NaN where unknown (a depth image of another size is resized to the
+    camera's, nearest); ``pixels``: the flat indices into (H, W) to look at (default every pixel). Kept:
+    finite depth in (0, ``max_m``) on rays with z above ``min_ray_z`` (:data:`MIN_RAY_Z`)."""
+    H, W = int(camera.height), int(camera.width)
+    d = np.asarray(depth)
+    if d.shape != (H, W):
+        import cv2
+
+        d = cv2.resize(d, (W, H), interpolation=cv2.INTER_NEAREST)
+    rays = pixel_rays(camera).reshape(-1, 3)
+    pix = np.arange(H * W) if pixels is None else np.asarray(pixels, np.int64)
+    r = rays[pix]
+    z = d.reshape(-1)[pix].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (r[:, 2] > min_ray_z) & np.isfinite(z) & (z > 0) & (z < max_m)
+    return ray_points(r[ok], z[ok]), pix[ok]
+
+
 def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, unknown: str = "far",
                 semantic: np.ndarray | None = None) -> PointCloud:
     """One frame's cloud in its camera frame.
@@ -103,9 +143,7 @@ def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, un
     rays = pixel_rays(camera)
     sl = (slice(None, None, stride), slice(None, None, stride))
     r, z, ok = rays[sl], depth.depth[sl].astype(np.float64), depth.valid[sl]
-    rz = np.where(np.abs(r[..., 2]) > 1e-6, r[..., 2], 1e-6)
-    dist = np.where(ok, z / rz, FAR_M)
-    pts = r * dist[..., None]
+    pts = ray_points(r, z, ok)
     keep = np.ones(ok.shape, bool) if unknown == "far" else ok
     keep &= np.isfinite(pts).all(-1)
     lab = None if semantic is None else np.asarray(semantic)[sl][keep]

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mimic_core.expansion.depth import pixel_rays
+from mimic_core.expansion.cloud import depth_points
 from mimic_core.geometry import SE3
 from mimic_core.semantics import GROUND_IDS
 
@@ -81,13 +81,11 @@ def world_samples(depth: np.ndarray, camera, T_world_cam: SE3, ground_z: float, 
     """(N, 3) float32 world points of depth (H, W) camera z (0 = unknown), every ``cfg.stride``-th pixel,
     nearer than ``cfg.max_range_m`` and within ``cfg.band_m`` of ``ground_z`` (the frame's ground, m);
     with labels (H, W) class ids, only pixels of :data:`~mimic_core.semantics.GROUND_IDS`."""
-    s = int(cfg.stride)
-    rays = pixel_rays(camera)[::s, ::s].reshape(-1, 3)
-    z = np.asarray(depth, np.float64)[::s, ::s].reshape(-1)
-    ok = (z > 0) & (rays[:, 2] > 1e-3)
+    s, W = int(cfg.stride), int(camera.width)
+    pix = (np.arange(0, int(camera.height), s)[:, None] * W + np.arange(0, W, s)[None, :]).reshape(-1)
     if labels is not None and labels.shape == depth.shape:
-        ok &= _GROUND[np.asarray(labels)[::s, ::s].reshape(-1)]
-    p = rays[ok] * (z[ok] / rays[ok, 2])[:, None]
+        pix = pix[_GROUND[np.asarray(labels).reshape(-1)[pix]]]
+    p, _ = depth_points(depth, camera, pix, min_ray_z=1e-3)
     p = p[np.einsum("ij,ij->i", p, p) < cfg.max_range_m**2]
     w = p @ np.asarray(T_world_cam.rotation, np.float64).T + np.asarray(T_world_cam.translation, np.float64)
     return w[np.abs(w[:, 2] - ground_z) < cfg.band_m].astype(np.float32)

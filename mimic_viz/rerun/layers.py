@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 
+from mimic_core.io.futures import ego_to_world
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
 from mimic_viz.rerun import entities
@@ -314,10 +315,11 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """The frame's coloured point cloud from metric depth, in the world frame, every few frames."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None or not len(excerpt.frame_numbers):
         return 0
+    from mimic_core.expansion.cloud import depth_points
+
     cam, stride = excerpt.camera, max(1, opts.cloud_stride)
-    vv, uu = np.mgrid[stride // 2:cam.height:stride, stride // 2:cam.width:stride]
-    rays = cam.unproject(np.stack([uu.ravel() + 0.5, vv.ravel() + 0.5], axis=-1).astype(np.float64))
-    front = rays[:, 2] > 0.05
+    vv, uu = np.mgrid[stride // 2:cam.height:stride, stride // 2:cam.width:stride]  # the middle of each block
+    pixels = (vv * cam.width + uu).ravel()
     T_ego_cam = excerpt.mount.T_ego_cam
     st = excerpt.frame_states
     pos, col, lengths, sel = [], [], [], []
@@ -326,21 +328,13 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         d = excerpt.frames.depth(k)
         if d is None:
             continue
-        if d.shape != (cam.height, cam.width):
-            import cv2
-
-            d = cv2.resize(d, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
-        z = d[vv, uu].ravel().astype(np.float64)
-        ok = front & (z > 0) & (z < opts.cloud_max_m) & np.isfinite(z)
-        p_cam = rays[ok] * (z[ok] / rays[ok, 2])[:, None]
+        p_cam, kept = depth_points(d, cam, pixels, max_m=opts.cloud_max_m)
         p_ego = T_ego_cam.apply(p_cam)
-        c, s = np.cos(st["yaw"][i]), np.sin(st["yaw"][i])
-        p_w = np.column_stack([c * p_ego[:, 0] - s * p_ego[:, 1] + st["x"][i],
-                               s * p_ego[:, 0] + c * p_ego[:, 1] + st["y"][i], p_ego[:, 2]])
+        p_w = np.column_stack([ego_to_world(p_ego[:, :2], st["x"][i], st["y"][i], st["yaw"][i]), p_ego[:, 2]])
         try:
-            rgb = excerpt.frames.image(k)[vv, uu].reshape(-1, 3)[ok]
+            rgb = excerpt.frames.image(k)[kept // cam.width, kept % cam.width]
         except Exception:  # noqa: BLE001 - a frame that does not decode gets a flat colour
-            rgb = np.tile(np.array(style.UNDECODED_POINT.rgb, np.uint8), (int(ok.sum()), 1))
+            rgb = np.tile(np.array(style.UNDECODED_POINT.rgb, np.uint8), (len(kept), 1))
         pos.append(p_w.astype(np.float32))
         col.append(rgb)
         lengths.append(len(p_w))

@@ -8,7 +8,8 @@ camera steps through its pose samples at :data:`POSE_STEP_S`):
   (the log's own world coordinates can be far from zero);
 - the coloured point cloud in the *camera* frame (OpenCV, metres, float32),
   from the log's depth topic or a depth provider (:mod:`mimic_core.expansion.depth`),
-  at most ``max_points`` pixels on a fixed pixel subset chosen once;
+  at most ``max_points`` pixels on a fixed pixel subset chosen once, made as the Rerun
+  ``cloud`` layer makes it (:func:`~mimic_core.expansion.cloud.depth_points`);
 - the camera image with the ground-truth future and the goal drawn over it;
 - the ground-truth future, the goal, the predicted final modes (held
   :data:`~mimic_core.eval.hold.HOLD_S` after their sample, the viewers' one rule) and the labels, in the
@@ -322,18 +323,11 @@ class LogScene:
         return img if img.size else None
 
     @cached_property
-    def _cloud_pixels(self) -> tuple[np.ndarray, np.ndarray]:
-        """The pixel subset of the cloud: flat indices (P,) and their unit rays (P, 3) scaled to z = 1."""
-        from mimic_core.expansion.depth import pixel_rays
-
+    def _cloud_pixels(self) -> np.ndarray:
+        """The pixel subset of the cloud: flat indices (P,), every step-th pixel for at most ``max_points``."""
         cam = self.excerpt.camera
-        rays = pixel_rays(cam).reshape(-1, 3)
-        step = max(1, math.ceil(len(rays) / max(1, self.max_points)))
-        pix = np.arange(0, len(rays), step)
-        r = rays[pix]
-        front = r[:, 2] > 0.05  # rays behind the lens (a fisheye sees past 180 deg) have no z-depth
-        pix, r = pix[front], r[front]
-        return pix, (r / r[:, 2:3]).astype(np.float32)
+        n = int(cam.width) * int(cam.height)
+        return np.arange(0, n, max(1, math.ceil(n / max(1, self.max_points))))
 
     def cloud(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame ``i``'s coloured cloud in the camera frame: points (N, 3) float32 metres, colours (N, 3) uint8.
@@ -345,6 +339,7 @@ class LogScene:
 
         def make():
             from mimic_core.errors import MimicError
+            from mimic_core.expansion.cloud import depth_points
 
             rgb = self.image(i)
             if rgb is None:
@@ -355,16 +350,8 @@ class LogScene:
                     dm = self.provider(self.log, self.frame_number(i), rgb)
             except MimicError:
                 return empty
-            depth = dm.depth
-            if depth.shape != rgb.shape[:2]:
-                import cv2
-
-                depth = cv2.resize(depth, (rgb.shape[1], rgb.shape[0]), interpolation=cv2.INTER_NEAREST)
-            pix, rays = self._cloud_pixels
-            z = depth.reshape(-1)[pix]
-            ok = (z > 0) & (z < CLOUD_MAX_M) & np.isfinite(z)
-            pts = rays[ok] * z[ok, None]
-            return pts.astype(np.float32, copy=False), rgb.reshape(-1, 3)[pix[ok]]
+            pts, kept = depth_points(dm.depth, self.excerpt.camera, self._cloud_pixels, max_m=CLOUD_MAX_M)
+            return pts.astype(np.float32), rgb.reshape(-1, 3)[kept]
 
         return _lru_get(self._clouds, i, make)
 

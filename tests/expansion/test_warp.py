@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mimic_core.errors import ConfigError, ShapeError
-from mimic_core.expansion.cloud import FAR_M, PointCloud, frame_cloud, fuse_neighbours
+from mimic_core.expansion.cloud import FAR_M, MIN_RAY_Z, PointCloud, depth_points, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthMap, pixel_rays
 from mimic_core.expansion.metrics import psnr
 from mimic_core.expansion.warp import forward_warp, splat, warp_reference_torch
@@ -38,6 +38,32 @@ def test_cloud_points_project_back_to_their_pixels():
     assert np.allclose(c.points[:, 2], 3.0, atol=1e-4)
     with pytest.raises(ShapeError):
         frame_cloud(img[:5], dm, cam)
+
+
+def test_a_viewers_cloud_is_the_known_depth_ahead_within_range():
+    """depth_points (the Rerun and web UI clouds): frame_cloud's points where the depth is known, nearer than max_m
+    and on a ray that looks forward enough; the flat pixels it keeps; a depth image of another size is resized."""
+    cam = coco_front_camera(64, 36)
+    H, W = 36, 64
+    depth = np.full((H, W), 4.0, np.float32)
+    depth[:, :8] = 0.0  # unknown
+    depth[:5] = np.nan
+    depth[-4:, -8:] = 50.0  # beyond max_m
+    z = depth.reshape(-1)
+    rz = pixel_rays(cam).reshape(-1, 3)[:, 2]
+    for min_ray_z in (MIN_RAY_Z, 0.5):
+        pts, kept = depth_points(depth, cam, max_m=30.0, min_ray_z=min_ray_z)
+        assert kept.tolist() == np.flatnonzero((rz > min_ray_z) & (z > 0) & (z < 30)).tolist()  # NaN fails both
+    pts, kept = depth_points(depth, cam, max_m=30.0)
+    assert 0 < len(kept) < (rz > MIN_RAY_Z).sum() and pts.dtype == np.float64
+    full = frame_cloud(np.zeros((H, W, 3), np.uint8), DepthMap.from_depth(depth, "test"), cam, unknown="drop")
+    known = np.flatnonzero(np.isfinite(z) & (z > 0))  # frame_cloud's points, in pixel order
+    np.testing.assert_allclose(pts, full.points[np.searchsorted(known, kept)], rtol=1e-6)
+    np.testing.assert_allclose(pts[:, 2], z[kept], rtol=1e-6)
+    sub, kept7 = depth_points(depth, cam, np.arange(0, H * W, 7), max_m=30.0)
+    assert kept7.tolist() == [k for k in kept.tolist() if k % 7 == 0] and np.array_equal(sub, pts[kept % 7 == 0])
+    again, kept2 = depth_points(np.kron(depth, np.ones((2, 2), np.float32)), cam, max_m=30.0)
+    assert kept2.tolist() == kept.tolist() and np.array_equal(again, pts)
 
 
 def test_near_point_hides_far_and_matches_the_torch_reference():
