@@ -455,27 +455,21 @@ class PolicyDataset(Dataset):
 
     def _regular(self, i: int, aug_seed: int | None) -> dict:
         style = self._draw_style(aug_seed) if self.cfg.relight and aug_seed is not None else None
-        if self._features is not None:
-            return self._regular_features(i, style)
-        cache = self._cache(int(self.log_of[i]))
-        rows = self.rows[i]
-        images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
-        if style is not None:
-            images = self._relighting().frames(images, None if cache.fg is None else np.asarray(cache.fg[rows]),
-                                               style)
-        return {"images": np.ascontiguousarray(images.transpose(0, 3, 1, 2)), "frame_dt": self.frame_dt[i],
-                "ego": self.ego[i], "goal": self.goal[i], "camera": self.logs[self._log_names[self.log_of[i]]].camera,
-                "future": self.future[i], "valid": self.valid[i], "weight": np.float32(self.weight[i]),
-                "meta": self.meta[i]}
-
-    def _regular_features(self, i: int, style: str | None) -> dict:
         li = int(self.log_of[i])
-        f = self._feature_map(li, style)
         rows = self.rows[i]
-        return {"backbone_global": np.asarray(f.glob[rows]), "backbone_patches": np.asarray(f.patches[rows[-1]]),
-                "frame_dt": self.frame_dt[i], "ego": self.ego[i], "goal": self.goal[i],
-                "camera": self.logs[self._log_names[li]].camera, "future": self.future[i], "valid": self.valid[i],
-                "weight": np.float32(self.weight[i]), "meta": self.meta[i]}
+        if self._features is not None:
+            f = self._feature_map(li, style)
+            view = {"backbone_global": f.glob[rows], "backbone_patches": f.patches[rows[-1]]}
+        else:
+            cache = self._cache(li)
+            images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
+            if style is not None:
+                images = self._relighting().frames(images, None if cache.fg is None else np.asarray(cache.fg[rows]),
+                                                   style)
+            view = {"images": images.transpose(0, 3, 1, 2)}
+        return make_item({"frame_dt": self.frame_dt[i], "ego": self.ego[i], "goal": self.goal[i],
+                          "camera": self.logs[self._log_names[li]].camera, "future": self.future[i],
+                          "valid": self.valid[i], "weight": self.weight[i], **view}, self.meta[i])
 
     def _draw_style(self, seed: int) -> str | None:
         """The sensor augmentation's draw for one item: a relighting style, or None (left as recorded)."""
@@ -501,16 +495,13 @@ class PolicyDataset(Dataset):
         weight = float(r["weight"] or 0.0) if self.cfg.sample_weights == "catalog" else 1.0
         if self._corrective_features is None:
             return self.corrective_item(load_sample(path), meta, weight, where=path)
-        s = load_sample(path, views=False)
         from mimic_core.train.feature_cache import open_features
 
         f = self._feature_maps.get("corrective")
         if f is None:
             f = self._feature_maps["corrective"] = open_features(self._corrective_features)
-        item = self.corrective_item(s, meta, weight, where=path, images=False)
-        item["backbone_global"] = np.asarray(f.glob[j])
-        item["backbone_patches"] = np.asarray(f.patches[j])
-        return item
+        return self.corrective_item(load_sample(path, views=False), meta, weight, where=path,
+                                    view={"backbone_global": f.glob[j], "backbone_patches": f.patches[j]})
 
     def corrective_views(self, j: int) -> np.ndarray:
         """Corrective sample ``j``'s last T_h views as the model reads them, (T_h, S, S, 3) uint8."""
@@ -533,14 +524,15 @@ class PolicyDataset(Dataset):
         return imgs
 
     def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample",
-                        images: bool = True) -> dict:
+                        images: bool = True, view: dict | None = None) -> dict:
         """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).
 
-        The last T_h views, resized to S (left out with ``images=False``); ego x, y from the shifted
-        history, v and w from the log at the history frames (w plus the perturbation's heading rate);
-        the label is the shifted future.
+        The last T_h views, resized to S (left out with ``images=False``, or replaced by ``view``: e.g. a
+        frozen backbone's cached outputs); ego x, y from the shifted history, v and w from the log at the
+        history frames (w plus the perturbation's heading rate); the label is the shifted future.
         """
         c = self.cfg
+        images = images and view is None
         th = s["images"].shape[0] if images else int(s["n_views"])
         if th < c.history:
             raise DataError(f"{where}: {th} history frames, the model needs {c.history}")
@@ -550,18 +542,16 @@ class PolicyDataset(Dataset):
         st = ld.states(t_fr)
         dyaw = np.gradient(np.unwrap(s["yaw_offset"]), 1.0 / c.sample_hz)[:th][th - c.history:]
         hist = s["history"][th - c.history:]
-        ego = np.stack([st["v"], st["w"] + dyaw, hist[:, 0], hist[:, 1]], -1).astype(np.float32)
+        ego = np.stack([st["v"], st["w"] + dyaw, hist[:, 0], hist[:, 1]], -1)
         ego[-1, 2:] = 0.0
         fut = s["future_smoothed"] if c.smooth_future else s["future"]
         if fut.shape[0] < c.future:
             raise DataError(f"{where}: {fut.shape[0]} future steps, the model needs {c.future}")
-        item = {"frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego,
-                "goal": np.asarray(s["goal"], np.float32), "camera": ld.camera,
-                "future": np.asarray(fut[: c.future], np.float32), "valid": np.ones(c.future, bool),
-                "weight": np.float32(weight), "meta": meta}
         if images:
-            item["images"] = np.ascontiguousarray(self._views(s, where).transpose(0, 3, 1, 2))
-        return item
+            view = {"images": self._views(s, where).transpose(0, 3, 1, 2)}
+        return make_item({"frame_dt": (t_fr - t_fr[-1]) / 1e9, "ego": ego, "goal": s["goal"], "camera": ld.camera,
+                          "future": fut[: c.future], "valid": np.ones(c.future, bool), "weight": weight,
+                          **(view or {})}, meta)
 
     # -- whole-split arrays -----------------------------------------------------------
     def regular_futures(self) -> tuple[np.ndarray, np.ndarray]:
@@ -575,10 +565,37 @@ class PolicyDataset(Dataset):
                 "data_config": self.cfg.to_dict()}
 
 
-#: batch keys and their dtypes (``images`` or, with cached backbone outputs, the two ``backbone_*`` keys)
+#: batch keys and their dtypes: every item carries each of them, but for the view keys
+#: (``images`` or, with cached backbone outputs, the two ``backbone_*`` keys; see VIEW_KEYS).
+#: An item is built by :func:`make_item` only, so a new batch key is an entry here (and its value
+#: where items are made: make_item refuses an item without it).
 BATCH_DTYPES = {"images": np.uint8, "backbone_global": np.float32, "backbone_patches": np.float32,
                 "frame_dt": np.float32, "ego": np.float32, "goal": np.float32, "camera": np.float32,
                 "future": np.float32, "valid": bool, "weight": np.float32}
+#: the alternative views of the history an item carries (at most one of them)
+VIEW_KEYS = (("images",), ("backbone_global", "backbone_patches"))
+
+
+def make_item(arrays: dict, meta: dict) -> dict:
+    """A dataset item: ``arrays`` (the BATCH_DTYPES keys, at most one VIEW_KEYS group of the view keys)
+    as contiguous arrays of their dtypes (``weight`` a numpy scalar), plus ``meta``."""
+    view_keys = {k for group in VIEW_KEYS for k in group}
+    unknown = set(arrays) - set(BATCH_DTYPES)
+    if unknown:
+        raise KeyError(f"item keys not in BATCH_DTYPES: {sorted(unknown)}")
+    missing = [k for k in BATCH_DTYPES if k not in view_keys and k not in arrays]
+    if missing:
+        raise KeyError(f"item without {missing}")
+    views = [g for g in VIEW_KEYS if any(k in arrays for k in g)]
+    if len(views) > 1 or (views and not all(k in arrays for k in views[0])):
+        raise KeyError(f"an item carries one whole view of {VIEW_KEYS}, got {sorted(set(arrays) & view_keys)}")
+    item = {}
+    for k, dt in BATCH_DTYPES.items():
+        if k in arrays:
+            v = arrays[k]
+            item[k] = np.dtype(dt).type(v) if np.ndim(v) == 0 else np.ascontiguousarray(v, dtype=dt)
+    item["meta"] = meta
+    return item
 
 
 def collate(items: list[dict]):
@@ -633,5 +650,5 @@ class StepSampler(Sampler):
         return self.steps
 
 
-__all__ = ["AUGMENT_STYLES", "DataConfig", "LogData", "PolicyDataset", "SplitInfo", "StepSampler", "camera_vector",
-           "catalog_hash", "collate", "read_catalog", "to_ego"]
+__all__ = ["AUGMENT_STYLES", "BATCH_DTYPES", "DataConfig", "LogData", "PolicyDataset", "SplitInfo", "StepSampler", "camera_vector",
+           "catalog_hash", "collate", "make_item", "read_catalog", "to_ego"]

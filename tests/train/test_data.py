@@ -201,3 +201,23 @@ def test_camera_vector_of_a_pinhole():
     assert v.shape == (16,) and v.dtype == np.float32
     np.testing.assert_allclose(v[:4], [cam.fx / 480, cam.fy / 270, 0.5, 0.5], rtol=1e-6)
     np.testing.assert_allclose(v[8:], [0.1, -0.2, 0.5, 0.03, 0.02, 0.01, 0.0, 0.0], rtol=1e-6)
+
+
+def test_items_are_built_by_one_builder(sim_catalog, sim_expansions):
+    from mimic_core.train.data import BATCH_DTYPES, VIEW_KEYS, make_item
+
+    ds = PolicyDataset(sim_catalog, "train", CFG, expansions=sim_expansions)
+    views = {k for g in VIEW_KEYS for k in g}
+    for it in (ds[0], ds[ds.n_regular]):  # a regular and a corrective item carry the same keys and dtypes
+        assert set(it) == (set(BATCH_DTYPES) - views) | {"images", "meta"}
+        for k, v in it.items():
+            if k != "meta":
+                assert np.asarray(v).dtype == np.dtype(BATCH_DTYPES[k]), k
+    assert isinstance(ds[0]["weight"], np.float32)
+    arrays = {k: v for k, v in ds[0].items() if k != "meta"}
+    with pytest.raises(KeyError, match="goal"):
+        make_item({k: v for k, v in arrays.items() if k != "goal"}, {})
+    with pytest.raises(KeyError, match="not in BATCH_DTYPES"):
+        make_item({**arrays, "extra": np.zeros(1)}, {})
+    with pytest.raises(KeyError, match="one whole view"):
+        make_item({**arrays, "backbone_global": np.zeros(1)}, {})
