@@ -29,6 +29,7 @@ import json
 from dataclasses import asdict, dataclass, field
 
 from mimic_core.errors import ConfigError
+from mimic_core.train.config import TRAIN_DEFAULTS
 
 
 @dataclass(frozen=True)
@@ -114,15 +115,18 @@ class Scale:
     max_steps: int
     #: simulated camera rate (a divisor of 20: 5 renders only the frames the 5 Hz samples read)
     camera_hz: int = 20
-    batch_size: int = 32
+    #: the training fields of the same name take TrainConfig's defaults, but for those a scale states
+    batch_size: int = TRAIN_DEFAULTS["batch_size"]
+    #: the scales' own peak learning rate (TrainConfig's default is 5e-4)
     lr: float = 1e-3
-    weight_decay: float = 0.01
-    warmup_steps: int = 50
-    eval_interval: int = 100
+    weight_decay: float = TRAIN_DEFAULTS["weight_decay"]
+    warmup_steps: int = TRAIN_DEFAULTS["warmup_steps"]
+    eval_interval: int = TRAIN_DEFAULTS["eval_interval"]
     seeds: int = 1
     sim_seed: int = 0
     straight_keep: float = 0.35
     model: dict = field(default_factory=dict)
+    #: the scales' own (TrainConfig's default is ``catalog``); a scale may ask for ``catalog``
     sample_weights: str = "uniform"
     alpha: float = 0.5
     expand_alphas: tuple[float, ...] = (-0.5, 0.5)

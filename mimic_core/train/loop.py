@@ -47,7 +47,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +56,7 @@ import torch
 from mimic_core.errors import ConfigError
 from mimic_core.io.atomic import atomic_write_text
 from mimic_core.train import distributed as dist_
+from mimic_core.train.config import TrainConfig
 from mimic_core.train.errors import TrainError
 
 #: settings a resumed run may change (how it runs, not what it computes; another device or thread
@@ -64,97 +65,6 @@ RUNTIME_FIELDS = ("max_steps", "workers", "threads", "device")
 CSV_COLUMNS = ("step", "elapsed_s", "lr", "train_loss", "val_loss", "val_minade_1s", "samples_per_s")
 STATE_TENSORS = "train_state.safetensors"
 STATE_JSON = "train_state.json"
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """One training run. lr is the peak learning rate (after ``warmup_steps``), decayed by a cosine
-    to ``lr * min_lr_ratio`` at ``max_steps``; intervals in steps; ``model`` overrides fields of the preset."""
-
-    catalog: str
-    out: str
-    preset: str = "cpu-small"
-    model: dict = field(default_factory=dict)
-    expansions: str | None = None
-    corrective_ratio: float = 0.25
-    relight: bool = False
-    #: loss weight of a sample: ``catalog`` (its catalog weight) or ``uniform``
-    sample_weights: str = "catalog"
-    logs: tuple[str, ...] | None = None
-    cache_dir: str | None = None
-    anchors: str | None = None
-    max_steps: int = 1000
-    batch_size: int = 32
-    lr: float = 5e-4
-    min_lr_ratio: float = 0.1
-    warmup_steps: int = 50
-    weight_decay: float = 0.01
-    grad_clip: float = 1.0
-    eval_interval: int = 100
-    eval_samples: int = 256
-    ckpt_interval: int = 100
-    keep_checkpoints: int = 2
-    log_interval: int = 10
-    seed: int = 0
-    #: loader worker processes; 0 keeps up on a CPU (benchmarks/bench_loader.py), raise it for a fast GPU step
-    workers: int = 0
-    threads: int | None = None
-    device: str = "cpu"
-    #: with a frozen backbone, train on its cached outputs (:mod:`.feature_cache`)
-    backbone_cache: bool = True
-
-    def __post_init__(self) -> None:
-        def bad(name, why):
-            raise ConfigError(f"train config: {name}={getattr(self, name)!r} {why}")
-
-        for name in ("max_steps", "batch_size", "eval_interval", "eval_samples", "ckpt_interval",
-                     "keep_checkpoints", "log_interval"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                bad(name, "must be an integer >= 1")
-        if isinstance(self.warmup_steps, bool) or not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
-            bad("warmup_steps", "must be an integer >= 0")
-        if not (isinstance(self.lr, (int, float)) and 0 < self.lr < 1):
-            bad("lr", "must be a number in (0, 1)")
-        if not 0 <= self.min_lr_ratio <= 1:
-            bad("min_lr_ratio", "must be in [0, 1]")
-        if not self.weight_decay >= 0:
-            bad("weight_decay", "must be >= 0")
-        if not self.grad_clip >= 0:
-            bad("grad_clip", "must be >= 0 (0 = no clipping)")
-        if not 0 <= self.corrective_ratio <= 1:
-            bad("corrective_ratio", "must be in [0, 1]")
-        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
-            bad("workers", "must be an integer >= 0")
-        if self.device not in ("cpu", "cuda", "auto"):
-            bad("device", "must be cpu, cuda or auto")
-        if self.logs is not None and not isinstance(self.logs, tuple):
-            object.__setattr__(self, "logs", tuple(str(p) for p in self.logs))
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["logs"] = list(self.logs) if self.logs is not None else None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ConfigError(f"train config: unknown field(s) {', '.join(map(repr, unknown))}")
-        d = dict(d)
-        if d.get("logs") is not None:
-            d["logs"] = tuple(d["logs"])
-        return cls(**d)
-
-    def model_config(self):
-        from mimic_core.model import preset
-
-        try:
-            return preset(self.preset).replace(**self.model)
-        except TypeError as e:
-            raise ConfigError(f"train config: model overrides {self.model!r} do not fit the model config ({e})") \
-                from None
 
 
 # -- small named helpers -------------------------------------------------------------------------

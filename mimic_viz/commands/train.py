@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.train.config import TRAIN_DEFAULTS, TrainConfig
 from mimic_viz.commands._common import print_json, progress_display, state, warn
 
 
@@ -23,36 +24,59 @@ def register(app: typer.Typer) -> None:
     )(train_cmd)
 
 
+#: the defaults of TrainConfig's fields, the defaults of the options below (tests/cli/test_cli_train.py checks
+#: every field has an option of its name and default)
+D = TRAIN_DEFAULTS
+
+
 def train_cmd(
     catalog: Path = typer.Option(..., "--catalog", help="Catalog parquet from `mimic curate`."),
     out: Path = typer.Option(..., "--out", metavar="RUN_DIR", help="Run directory (checkpoints, metrics, tb/)."),
-    preset: str = typer.Option("cpu-small", "--preset", help="Model preset: paper, cpu-small or tiny."),
+    preset: str = typer.Option(D["preset"], "--preset", help="Model preset: paper, cpu-small or tiny."),
     arch: str = typer.Option("mimic", "--arch", help="mimic, or a single-mode regression baseline on the preset's "
                              "backbone and sizes: vint (ViNT-shaped) or citywalker (CityWalker-shaped)."),
     model: list[str] = typer.Option(None, "--model", metavar="FIELD=VALUE",
                                     help="Override a field of the preset's model config, e.g. --model dropout=0.3 "
                                     "(repeatable; values are JSON)."),
-    expansions: Path = typer.Option(None, "--expansions", metavar="DIR", help="`mimic expand` output to mix in."),
-    corrective_ratio: float = typer.Option(0.25, "--corrective-ratio",
+    expansions: Path = typer.Option(D["expansions"], "--expansions", metavar="DIR",
+                                    help="`mimic expand` output to mix in."),
+    corrective_ratio: float = typer.Option(D["corrective_ratio"], "--corrective-ratio",
                                            help="Share of corrective samples per batch (with --expansions)."),
-    relight: bool = typer.Option(False, "--relight", help="Sensor augmentation: relight history frames."),
-    sample_weights: str = typer.Option("catalog", "--sample-weights",
+    relight: bool = typer.Option(D["relight"], "--relight", help="Sensor augmentation: relight history frames."),
+    sample_weights: str = typer.Option(D["sample_weights"], "--sample-weights",
                                        help="Loss weight per sample: catalog (its class-balancing weight) or uniform."),
-    max_steps: int = typer.Option(1000, "--max-steps", min=1, help="Training steps."),
-    batch_size: int = typer.Option(32, "--batch-size", min=1, help="Samples per step."),
-    lr: float = typer.Option(5e-4, "--lr", help="Peak learning rate (cosine decay to 0.1x)."),
-    weight_decay: float = typer.Option(0.01, "--weight-decay", min=0.0, help="AdamW weight decay (weights only)."),
-    warmup: int = typer.Option(50, "--warmup", min=0, help="Linear warmup steps."),
-    eval_interval: int = typer.Option(100, "--eval-interval", min=1, help="Validate every N steps."),
-    ckpt_interval: int = typer.Option(100, "--ckpt-interval", min=1, help="Checkpoint every N steps."),
-    anchors: Path = typer.Option(None, "--anchors", help="Anchors file (default: computed from the train split)."),
-    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
-    cache_dir: Path = typer.Option(None, "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."),
-    workers: int = typer.Option(0, "--workers", min=0,
+    max_steps: int = typer.Option(D["max_steps"], "--max-steps", min=1, help="Training steps."),
+    batch_size: int = typer.Option(D["batch_size"], "--batch-size", min=1, help="Samples per step."),
+    lr: float = typer.Option(D["lr"], "--lr", help="Peak learning rate (cosine decay to --min-lr-ratio times it)."),
+    min_lr_ratio: float = typer.Option(D["min_lr_ratio"], "--min-lr-ratio", min=0.0, max=1.0,
+                                       help="Learning rate at --max-steps, as a share of --lr."),
+    weight_decay: float = typer.Option(D["weight_decay"], "--weight-decay", min=0.0,
+                                       help="AdamW weight decay (weights only)."),
+    grad_clip: float = typer.Option(D["grad_clip"], "--grad-clip", min=0.0,
+                                    help="Clip the gradient norm to this (0: no clipping)."),
+    warmup_steps: int = typer.Option(D["warmup_steps"], "--warmup-steps", "--warmup", min=0,
+                                     help="Linear warmup steps."),
+    eval_interval: int = typer.Option(D["eval_interval"], "--eval-interval", min=1, help="Validate every N steps."),
+    eval_samples: int = typer.Option(D["eval_samples"], "--eval-samples", min=1,
+                                     help="Validation samples (drawn once from the val split)."),
+    ckpt_interval: int = typer.Option(D["ckpt_interval"], "--ckpt-interval", min=1, help="Checkpoint every N steps."),
+    keep_checkpoints: int = typer.Option(D["keep_checkpoints"], "--keep-checkpoints", min=1,
+                                         help="Checkpoints kept (the newest)."),
+    log_interval: int = typer.Option(D["log_interval"], "--log-interval", min=1,
+                                     help="Write the training loss to the metrics every N steps."),
+    anchors: Path = typer.Option(D["anchors"], "--anchors",
+                                 help="Anchors file (default: computed from the train split)."),
+    logs: list[Path] = typer.Option(D["logs"], "--logs", help="Where the catalog's logs are (default: its folder)."),
+    cache_dir: Path = typer.Option(D["cache_dir"], "--cache-dir",
+                                   help="Frame cache folder (default: cache/ beside the catalog)."),
+    backbone_cache: bool = typer.Option(D["backbone_cache"], "--backbone-cache/--no-backbone-cache",
+                                        help="With a frozen backbone, train on its cached outputs (the same "
+                                        "outputs, much faster steps)."),
+    workers: int = typer.Option(D["workers"], "--workers", min=0,
                                  help="Data loader worker processes (0 keeps up on a CPU; more for a GPU)."),
-    threads: int = typer.Option(None, "--threads", min=1, help="torch CPU threads (default: torch's)."),
-    device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed of weights, batches and masking."),
+    threads: int = typer.Option(D["threads"], "--threads", min=1, help="torch CPU threads (default: torch's)."),
+    device: str = typer.Option(D["device"], "--device", help="cpu, cuda or auto."),
+    seed: int = typer.Option(D["seed"], "--seed", min=0, help="Seed of weights, batches and masking."),
     ddp: int = typer.Option(None, "--ddp", min=1, metavar="N",
                             help="Train in N processes on this machine with DistributedDataParallel (launched "
                             "by torchrun; gloo on a CPU, nccl with --device cuda); the same results as one "
@@ -69,7 +93,7 @@ def train_cmd(
         TimeRemainingColumn,
     )
 
-    from mimic_core.train.loop import TrainConfig, train
+    from mimic_core.train.loop import train
 
     def absolute(p: Path | None) -> str | None:  # run.json keeps paths that work from any folder on --resume
         return None if p is None else str(p.resolve())
@@ -78,14 +102,15 @@ def train_cmd(
     if arch != "mimic":
         overrides["architecture"] = arch
     cfg = TrainConfig(catalog=absolute(catalog), out=str(out), preset=preset, model=overrides,
-                      weight_decay=weight_decay,
                       expansions=absolute(expansions), corrective_ratio=corrective_ratio,
                       relight=relight, sample_weights=sample_weights,
                       logs=tuple(absolute(p) for p in logs) if logs else None,
                       cache_dir=absolute(cache_dir), anchors=absolute(anchors),
-                      max_steps=max_steps, batch_size=batch_size, lr=lr, warmup_steps=warmup,
-                      eval_interval=eval_interval, ckpt_interval=ckpt_interval, seed=seed, workers=workers,
-                      threads=threads, device=device)
+                      max_steps=max_steps, batch_size=batch_size, lr=lr, min_lr_ratio=min_lr_ratio,
+                      warmup_steps=warmup_steps, weight_decay=weight_decay, grad_clip=grad_clip,
+                      eval_interval=eval_interval, eval_samples=eval_samples, ckpt_interval=ckpt_interval,
+                      keep_checkpoints=keep_checkpoints, log_interval=log_interval, seed=seed, workers=workers,
+                      threads=threads, device=device, backbone_cache=backbone_cache)
     cfg.model_config()  # a bad preset fails before any work
     if ddp is not None:
         from mimic_core.train.launch import check_ddp

@@ -144,3 +144,28 @@ def test_regression_baseline_trains_predicts_one_final_mode_and_is_scored(capsys
                      "--out", tmp_path / "bad")
     assert rc == 1 and "architecture='gnm'" in err
     one_line_error(err, "model config")
+
+
+#: TrainConfig fields with no `mimic train` option of their name: ``model`` is given field by field
+#: (``--model FIELD=VALUE``, plus ``--arch`` for its architecture)
+NO_OPTION = {"model"}
+
+
+def test_every_train_config_field_is_an_option_with_its_default():
+    import inspect
+    from dataclasses import MISSING, fields
+
+    from mimic_core.train.config import TrainConfig
+    from mimic_viz.commands.train import train_cmd
+
+    params = inspect.signature(train_cmd).parameters
+    for f in fields(TrainConfig):
+        if f.name in NO_OPTION:
+            continue
+        assert f.name in params, f"TrainConfig.{f.name} has no `mimic train` option"
+        default = params[f.name].default.default
+        if f.default is MISSING:
+            assert default is ..., f"--{f.name} must be required (TrainConfig.{f.name} has no default)"
+        else:
+            assert default == f.default and type(default) is type(f.default), \
+                f"--{f.name} defaults to {default!r}, TrainConfig.{f.name} to {f.default!r}"

@@ -53,3 +53,23 @@ def test_mean_and_sample_std_over_seeds_and_nan_left_out():
     assert cell(s["metrics"]["mAP"], seeds=3) == "n/a"
     one = summarize_row([rec(0, 0.1)])["regular"]["metrics"]["minADE_1s"]
     assert one["std"] == 0.0 and cell(one, seeds=1) == "0.100"
+
+
+#: Scale fields named as TrainConfig fields whose default deliberately differs from TrainConfig's
+#: (each commented in Scale); preset, max_steps and model have no default a scale could take
+SCALE_OWN_DEFAULTS = {"lr", "sample_weights"}
+
+
+def test_scale_training_fields_take_train_config_defaults():
+    from dataclasses import MISSING, fields
+
+    from mimic_core.experiment.plan import Scale
+    from mimic_core.train.config import TRAIN_DEFAULTS
+
+    shared = {f.name: f.default for f in fields(Scale) if f.name in TRAIN_DEFAULTS and f.default is not MISSING}
+    assert {"batch_size", "weight_decay", "warmup_steps", "eval_interval"} <= set(shared)
+    for name, default in shared.items():
+        if name in SCALE_OWN_DEFAULTS:
+            assert default != TRAIN_DEFAULTS[name], f"{name}: the same as TrainConfig's, drop it from the allow-list"
+        else:
+            assert default == TRAIN_DEFAULTS[name], name
