@@ -14,7 +14,7 @@
   (the best mode and the others by score; the sample shown at a time, held 0.5 s)
 """
 
-import importlib
+from mimic_core._lazy import lazy_getattr
 
 # Names -> their module, imported on first use: the viewers' colours need mode_rank alone, and importing
 # every module here (polars, the contract's schemas) would cost each `mimic` command a tenth of a second.
@@ -31,11 +31,7 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [

@@ -10,7 +10,8 @@
 
 from __future__ import annotations
 
-import importlib
+from mimic_core._lazy import lazy_getattr
+
 
 def save_figure(fig, out) -> None:
     """Save a matplotlib figure atomically (temporary file, then rename) and close it."""
@@ -47,8 +48,4 @@ _EXPORTS = {"frame_figure": "panels", "draw_frame": "panels", "Modes": "panels",
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+__getattr__ = lazy_getattr(__name__, _EXPORTS)

@@ -20,7 +20,7 @@ Example::
 
 from __future__ import annotations
 
-import importlib
+from mimic_core._lazy import lazy_getattr
 
 _EXPORTS = {
     "LAYERS": "registry", "Layer": "registry", "View": "registry", "Need": "registry",
@@ -39,8 +39,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
