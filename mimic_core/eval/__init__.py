@@ -10,9 +10,11 @@
   its worst samples (:func:`worst_samples`)
 - :mod:`mimic_core.eval.anchors_file`: the policy's ``anchors.safetensors`` as arrays (:func:`read_anchors`,
   :func:`find_anchors`)
+- :mod:`mimic_core.eval.mode_rank` and :mod:`mimic_core.eval.hold`: what every viewer shows of the predictions
+  (the best mode and the others by score; the sample shown at a time, held 0.5 s)
 """
 
-import importlib
+from mimic_core._lazy import lazy_getattr
 
 # Names -> their module, imported on first use: the viewers' colours need mode_rank alone, and importing
 # every module here (polars, the contract's schemas) would cost each `mimic` command a tenth of a second.
@@ -29,11 +31,7 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import typer
 
-from mimic_core.errors import LogWarning, MimicError
+from mimic_core.errors import NO_SUCH_FILE, LogWarning, MimicError
 
 
 @dataclass
@@ -24,6 +24,22 @@ state = _State()
 def warn(message: str) -> None:
     """Print a recovered problem as one line on stderr."""
     print(f"warning: {message}", file=sys.stderr)
+
+
+def progress_display(*columns, **kwargs):
+    """A :class:`rich.progress.Progress` (same arguments) for a command's progress on stdout.
+
+    A transient one (cleared when done) is shown only on an interactive terminal: on a pipe, a file or a dumb
+    terminal it shows nothing, and rich would still print a blank line on stdout when it stops, a stray line
+    in the command's output. A lasting one (``transient=False``) still leaves its last frame there.
+    """
+    import rich
+    from rich.progress import Progress
+
+    console = kwargs.pop("console", None) or rich.get_console()
+    if kwargs.get("transient") and not console.is_interactive:
+        kwargs["disable"] = True
+    return Progress(*columns, console=console, **kwargs)
 
 
 def print_json(obj) -> None:
@@ -98,15 +114,17 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
 def _os_error_line(e: OSError) -> str:
     """``<file>: <problem>`` for an OS error about a file, as the toolkit's own errors read; else its text.
 
-    ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted.
+    ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted. A path that does not
+    exist reads as the toolkit's own errors say it (:data:`~mimic_core.errors.NO_SUCH_FILE`).
     """
+    import errno
     import os
 
     if isinstance(e.filename, (str, bytes, os.PathLike)) and e.strerror:
         where = os.fsdecode(e.filename)
         if isinstance(e.filename2, (str, bytes, os.PathLike)):
             where += f" -> {os.fsdecode(e.filename2)}"
-        return f"{where}: {e.strerror}"
+        return f"{where}: {NO_SUCH_FILE if e.errno == errno.ENOENT else e.strerror}"
     return str(e)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, progress_display, warn
 from mimic_viz.rerun.options import AnchorsOpt, PredictionsOpt, SamplesOpt
 
 
@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
         "sample, log, time, behaviour, subset and its errors, worst first. With --out, for each a figure of its "
         "camera frame with the ground truth and the predicted final modes (best green; needs --predictions and "
         "--samples) and a Rerun recording of the log 4 s either side with the policy layers. Logs are found by "
-        "name under --logs (default: the folders of the per-sample and SAMPLES files). Given a mimic closed-loop "
+        "name under --logs (default: the folders mimic predict found the catalog's logs in, as the files record, "
+        "then the folders of the per-sample and SAMPLES files). Given a mimic closed-loop "
         "folder instead (its results.json), the routes that did not reach their goal, and with --out a bird's-eye "
         "figure route_NNN.png and a recording route_NNN.rrd of each from its saved log (OUT/logs/).\n\n"
         "Example: mimic failures runs/errors.parquet --metric minFDE_1s --top 10 --predictions "
@@ -45,12 +46,13 @@ def failures(
         _closed_loop(per_sample, out, as_json)
         return
     from mimic_core.eval.per_sample import read_per_sample
-    from mimic_viz.failures import check_logs_found, worst_failures
+    from mimic_viz.failures import check_logs_found, default_log_folders, worst_failures
     from mimic_viz.predictions import PolicyData, PolicyInputs
 
     inputs = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     table = read_per_sample(per_sample)
-    folders = list(logs) if logs else [per_sample.parent, *(p.parent for p in inputs.samples)]
+    folders = list(dict.fromkeys(logs)) if logs else default_log_folders(per_sample, inputs.samples,
+                                                                          inputs.predictions)
     worst = worst_failures(table, metric, top, folders)
     written = []
     if out is not None and worst.height:
@@ -69,14 +71,14 @@ def failures(
 
 
 def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) -> list:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from mimic_viz.failures import write_failures
 
     if not policy.has_predictions:
         warn("no --predictions and --samples: the figures show the ground truth only, the recordings no modes")
-    with Progress(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True,
-                  disable=quiet) as prog:
+    with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                          transient=True, disable=quiet) as prog:
         task = prog.add_task("failures", total=worst.height)
         files = write_failures(worst, out, metric=metric, policy=policy, window_s=window,
                                progress=lambda f: prog.update(task, advance=1))
@@ -89,7 +91,7 @@ def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) ->
 
 def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
     """A closed-loop run's failed routes: a table, and with ``out`` a figure and a recording of each."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from mimic_viz.closed_loop import failed_routes, read_results
     from mimic_viz.failures import closed_loop_failures
@@ -98,8 +100,8 @@ def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
     failed = failed_routes(folder)
     written = {}
     if out is not None and failed:
-        with Progress(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      transient=True, disable=as_json) as prog:
+        with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                              transient=True, disable=as_json) as prog:
             task = prog.add_task("failures", total=len(failed))
             written = {f.index: f for f in closed_loop_failures(folder, out,
                                                                  progress=lambda f: prog.update(task, advance=1))}

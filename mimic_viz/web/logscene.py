@@ -8,10 +8,12 @@ camera steps through its pose samples at :data:`POSE_STEP_S`):
   (the log's own world coordinates can be far from zero);
 - the coloured point cloud in the *camera* frame (OpenCV, metres, float32),
   from the log's depth topic or a depth provider (:mod:`mimic_core.expansion.depth`),
-  at most ``max_points`` pixels on a fixed pixel subset chosen once;
+  at most ``max_points`` pixels on a fixed pixel subset chosen once, made as the Rerun
+  ``cloud`` layer makes it (:func:`~mimic_core.expansion.cloud.depth_points`);
 - the camera image with the ground-truth future and the goal drawn over it;
 - the ground-truth future, the goal, the predicted final modes (held
-  :data:`HOLD_S` after their sample) and the labels, in the local frame;
+  :data:`~mimic_core.eval.hold.HOLD_S` after their sample, the viewers' one rule) and the labels, in the
+  local frame;
 - in a saved closed-loop drive (``/closed_loop/step``, :attr:`LogScene.closed_loop`): each policy
   step's final modes (the one followed as the best), its goal, the route and the outcome.
 
@@ -29,13 +31,14 @@ from functools import cached_property
 
 import numpy as np
 
+from mimic_core.eval.hold import HOLD_S, shown_one
+from mimic_core.eval.mode_rank import best_mode
 from mimic_viz import style
+from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
 POSE_STEP_S = 0.2
-#: how long a sample's predicted modes stay drawn after its time, s (as in the Rerun layers)
-HOLD_S = 0.5
 #: frames whose decoded image and cloud are kept
 CACHE_FRAMES = 48
 #: points of the cloud at most (the benchmark's 65k)
@@ -63,34 +66,6 @@ class Modes:
     scores: np.ndarray
     best: int
     sample_id: str
-
-
-def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
-    """Ego-frame points (..., 2) of the pose (x, y, yaw) -> world (..., 2)."""
-    from mimic_core.geometry import SE2
-
-    return SE2(float(x), float(y), float(yaw)).apply(np.asarray(xy, np.float64))
-
-
-def with_origin(xy: np.ndarray) -> np.ndarray:
-    """Waypoints (..., T, 2) from the robot: the origin (0, 0) prepended -> (..., T + 1, 2)."""
-    return np.concatenate([np.zeros(xy.shape[:-2] + (1, 2), xy.dtype), xy], axis=-2)
-
-
-def densify(xy: np.ndarray, n: int = 4) -> np.ndarray:
-    """A polyline (T, 2) with n - 1 points inserted in every interval, so it bends with a fisheye lens."""
-    if len(xy) < 2:
-        return xy
-    s = np.linspace(0, len(xy) - 1, (len(xy) - 1) * n + 1)
-    k = np.arange(len(xy))
-    return np.column_stack([np.interp(s, k, xy[:, 0]), np.interp(s, k, xy[:, 1])])
-
-
-def project_ground(camera, T_cam_ego, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground points in the ego frame (N, 2) (z = 0) -> pixels (N, 2) and seen (N,), through a mount's
-    T_cam_ego (the mount's transform, computed once by the caller)."""
-    pts = np.column_stack([np.asarray(ego_xy, np.float64), np.zeros(len(ego_xy))])
-    return camera.project_with_mask(T_cam_ego.apply(pts))
 
 
 def _lru_get(cache: OrderedDict, key, make, size: int = CACHE_FRAMES):
@@ -246,7 +221,7 @@ class LogScene:
         return read_drive(self.log, scene=False)
 
     def closed_loop_step(self, i: int) -> int | None:
-        """The closed-loop step shown at frame ``i`` (held :data:`HOLD_S`), or None."""
+        """The closed-loop step shown at frame ``i`` (held :data:`~mimic_core.eval.hold.HOLD_S`), or None."""
         drive = self.closed_loop
         return None if drive is None else drive.step_at(int(self.t_ns[i]), HOLD_S)
 
@@ -275,15 +250,10 @@ class LogScene:
         return self.excerpt.policy
 
     def sample_row(self, i: int) -> int | None:
-        """The index into :attr:`policy`'s samples of the sample shown at frame ``i`` (held :data:`HOLD_S`), or None."""
+        """The index into :attr:`policy`'s samples of the sample shown at frame ``i`` (held
+        :data:`~mimic_core.eval.hold.HOLD_S`: :func:`~mimic_core.eval.hold.shown_at`), or None."""
         lp = self.policy
-        if lp is None or not len(lp.t_ns):
-            return None
-        t = int(self.t_ns[i])
-        j = int(np.searchsorted(lp.t_ns, t, "right")) - 1
-        if j < 0 or t - int(lp.t_ns[j]) > HOLD_S * 1e9:
-            return None
-        return j
+        return None if lp is None else shown_one(lp.t_ns, int(self.t_ns[i]))
 
     def modes(self, i: int) -> Modes | None:
         """The final modes shown at frame ``i`` (from the robot at the sample's time, local frame), or None.
@@ -306,19 +276,14 @@ class LogScene:
         ego = with_origin(f.traj[j, slots, :, :2].astype(np.float64))
         world = ego_to_world(ego, float(st["x"][0]), float(st["y"][0]), float(st["yaw"][0]))
         scores = f.score[j, slots].astype(np.float64)
-        best = max(range(len(scores)), key=lambda k: (scores[k], -k))
-        return Modes(self.local(world), scores, best, str(lp.sample_id[j]))
+        return Modes(self.local(world), scores, best_mode(scores), str(lp.sample_id[j]))
 
     def errors(self, i: int) -> dict | None:
         """The per-sample errors of the sample shown at frame ``i`` (the latest at or before it, held
-        :data:`HOLD_S`; a row of the errors table, with or without predictions), or None."""
+        :data:`~mimic_core.eval.hold.HOLD_S`; a row of the errors table, with or without predictions), or None."""
         t, rows = self._error_rows
-        if not len(t):
-            return None
-        j = int(np.searchsorted(t, int(self.t_ns[i]), "right")) - 1
-        if j < 0 or int(self.t_ns[i]) - int(t[j]) > HOLD_S * 1e9:
-            return None
-        return rows[j]
+        j = shown_one(t, int(self.t_ns[i]))
+        return None if j is None else rows[j]
 
     @cached_property
     def _error_rows(self) -> tuple[np.ndarray, list[dict]]:
@@ -358,18 +323,11 @@ class LogScene:
         return img if img.size else None
 
     @cached_property
-    def _cloud_pixels(self) -> tuple[np.ndarray, np.ndarray]:
-        """The pixel subset of the cloud: flat indices (P,) and their unit rays (P, 3) scaled to z = 1."""
-        from mimic_core.expansion.depth import pixel_rays
-
+    def _cloud_pixels(self) -> np.ndarray:
+        """The pixel subset of the cloud: flat indices (P,), every step-th pixel for at most ``max_points``."""
         cam = self.excerpt.camera
-        rays = pixel_rays(cam).reshape(-1, 3)
-        step = max(1, math.ceil(len(rays) / max(1, self.max_points)))
-        pix = np.arange(0, len(rays), step)
-        r = rays[pix]
-        front = r[:, 2] > 0.05  # rays behind the lens (a fisheye sees past 180 deg) have no z-depth
-        pix, r = pix[front], r[front]
-        return pix, (r / r[:, 2:3]).astype(np.float32)
+        n = int(cam.width) * int(cam.height)
+        return np.arange(0, n, max(1, math.ceil(n / max(1, self.max_points))))
 
     def cloud(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame ``i``'s coloured cloud in the camera frame: points (N, 3) float32 metres, colours (N, 3) uint8.
@@ -381,6 +339,7 @@ class LogScene:
 
         def make():
             from mimic_core.errors import MimicError
+            from mimic_core.expansion.cloud import depth_points
 
             rgb = self.image(i)
             if rgb is None:
@@ -391,23 +350,10 @@ class LogScene:
                     dm = self.provider(self.log, self.frame_number(i), rgb)
             except MimicError:
                 return empty
-            depth = dm.depth
-            if depth.shape != rgb.shape[:2]:
-                import cv2
-
-                depth = cv2.resize(depth, (rgb.shape[1], rgb.shape[0]), interpolation=cv2.INTER_NEAREST)
-            pix, rays = self._cloud_pixels
-            z = depth.reshape(-1)[pix]
-            ok = (z > 0) & (z < CLOUD_MAX_M) & np.isfinite(z)
-            pts = rays[ok] * z[ok, None]
-            return pts.astype(np.float32, copy=False), rgb.reshape(-1, 3)[pix[ok]]
+            pts, kept = depth_points(dm.depth, self.excerpt.camera, self._cloud_pixels, max_m=CLOUD_MAX_M)
+            return pts.astype(np.float32), rgb.reshape(-1, 3)[kept]
 
         return _lru_get(self._clouds, i, make)
-
-    @cached_property
-    def T_cam_ego(self):
-        """The mount's ego -> camera transform (computed once)."""
-        return self.excerpt.mount.T_cam_ego
 
     def display_image(self, i: int) -> np.ndarray | None:
         """Frame ``i`` scaled to :data:`PANEL_IMAGE_WIDTH` (small simulated logs are upscaled), or None."""
@@ -435,9 +381,7 @@ class LogScene:
     def _draw_panel(self, i: int, out: np.ndarray) -> np.ndarray:
         import cv2
 
-        from mimic_viz.excerpt import true_runs
-
-        cam, T = self.excerpt.camera, self.T_cam_ego
+        cam, mount = self.excerpt.camera, self.excerpt.mount
         scale = out.shape[1] / cam.width
         width = max(2, int(round(out.shape[1] / 240)))
         s = self._states
@@ -449,7 +393,7 @@ class LogScene:
             for k in order:
                 ego = world_to_ego_xy((modes.paths[k] + np.asarray(self.origin))[None],
                                       *(np.array([v]) for v in pose))[0]
-                draw_ground_line(out, cam, T, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
+                draw_ground_line(out, cam, mount, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
         uv, seen = self.excerpt.futures_uv  # every frame's, computed once
         for a, b in true_runs(seen[i]):
             if b - a >= 2:
@@ -466,7 +410,7 @@ class LogScene:
         goal = self.goal(i)
         if goal is not None:
             ego = world_to_ego_xy((goal + np.asarray(self.origin))[None, None], *(np.array([v]) for v in pose))[0]
-            g, ok = project_ground(cam, T, ego)
+            g, ok = project_ego_ground(cam, mount, ego)
             if ok[0]:
                 c = tuple(int(v) for v in np.round(g[0] * scale))
                 cv2.circle(out, c, width + 4, style.BLACK.rgb, -1, cv2.LINE_AA)
@@ -474,14 +418,12 @@ class LogScene:
         return out
 
 
-def draw_ground_line(out: np.ndarray, camera, T_cam_ego, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
-    """Draw an ego-frame ground polyline (T, 2) into ``out``, an image of ``camera`` scaled by ``scale``
-    (a dark outline under it, so it reads on any background)."""
+def draw_ground_line(out: np.ndarray, camera, mount, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:
+    """Draw an ego-frame ground polyline (T, 2) into ``out``, an image of ``camera`` (on ``mount``) scaled by
+    ``scale`` (a dark outline under it, so it reads on any background)."""
     import cv2
 
-    from mimic_viz.excerpt import true_runs
-
-    uv, ok = project_ground(camera, T_cam_ego, densify(np.asarray(ego_xy, np.float64)))
+    uv, ok = project_ego_ground(camera, mount, densify(np.asarray(ego_xy, np.float64)))
     for a, b in true_runs(ok):
         if b - a >= 2:
             pts = np.round(uv[a:b] * scale).astype(np.int32)
@@ -489,5 +431,4 @@ def draw_ground_line(out: np.ndarray, camera, T_cam_ego, ego_xy: np.ndarray, sca
             cv2.polylines(out, [pts], False, tuple(int(v) for v in rgb), width, cv2.LINE_AA)
 
 
-__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "densify", "draw_ground_line",
-           "ego_to_world", "project_ground", "with_origin"]
+__all__ = ["CACHE_FRAMES", "HOLD_S", "MAX_POINTS", "LogScene", "Modes", "Pose", "draw_ground_line"]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import assert_one_line_error, check_help_and_example, run
+from clihelpers import UsageError, assert_one_line_error, check_help_and_example, example_argv, parse_example, run
 
 from mimic_core.io.synthetic import write_synthetic_log
 from mimic_viz.cli import app
@@ -70,6 +70,51 @@ def test_unreadable_input_is_exit_1_and_one_line(capsys, tmp_path, kind):
         assert "no such file" in err
 
 
+@pytest.mark.parametrize("argv", [
+    ("info", "{missing}.mcap"),  # the MCAP reader
+    ("curate", "{missing}", "--out", "{tmp}/catalog.parquet"),  # the search for logs
+    ("eval", "{missing}.parquet", "--samples", "{missing}.parquet"),  # the PREDICTIONS/SAMPLES contract
+    ("failures", "{missing}.parquet"),  # the per-sample errors file
+    ("view", "{missing}", "--save", "{tmp}/out.rrd"),  # a folder of logs
+    ("serve", "{missing}"),  # the web UI's root
+], ids=lambda a: a[0])
+def test_a_missing_path_reads_the_same_in_every_command(capsys, tmp_path, argv):
+    from mimic_core.errors import NO_SUCH_FILE
+
+    args = [a.format(missing=tmp_path / "missing", tmp=tmp_path) for a in argv]
+    rc, out, err = run(capsys, *args)
+    assert rc == 1 and out == ""
+    assert err.strip() == f"error: {args[1]}: {NO_SUCH_FILE}", err
+
+
+def test_an_os_error_about_a_missing_path_reads_as_the_toolkits_own():
+    from mimic_core.errors import NO_SUCH_FILE
+    from mimic_viz.commands._common import _os_error_line
+
+    assert _os_error_line(FileNotFoundError(2, "No such file or directory", "out/x.png")) == f"out/x.png: {NO_SUCH_FILE}"
+    assert _os_error_line(FileExistsError(17, "File exists", "out")) == "out: File exists"
+
+
+def test_stdout_has_no_stray_blank_lines_or_dangling_separators(capsys, tmp_path, cli_log, cli_catalog):
+    """Off a terminal (here, a pipe) a progress bar shows nothing; rich used to print a blank line on stdout when
+    one stopped. And no printed line ends in a separator (stats' split line wrapped after its "; ")."""
+    cases = [
+        ("simulate", tmp_path / "sim", "--logs", "1", "--seconds", "4", "--size", "64x36", "--json"),
+        ("curate", cli_log, "--out", tmp_path / "catalog.parquet"),
+        ("stats", cli_catalog),
+        ("clip", cli_log, "--start", "1", "--end", "2", "--out", tmp_path / "clip.mp4"),
+        ("figure", cli_log, "--frames", "10,100", "--out", tmp_path / "figure.png"),
+    ]
+    for argv in cases:
+        rc, out, err = run(capsys, *argv)
+        assert rc == 0, err
+        lines = out.splitlines()
+        assert lines and all(ln.strip() for ln in lines), (argv[0], out)
+        assert not any(ln.rstrip().endswith((";", ",")) for ln in lines), (argv[0], out)
+        if argv[0] == "stats":
+            assert any(ln.startswith("kept samples train ") for ln in lines), out
+
+
 def test_json_error_is_also_one_line_on_stderr(capsys, tmp_path):
     path = tmp_path / "missing.mcap"
     rc, out, err = run(capsys, "info", path, "--json")
@@ -122,12 +167,39 @@ def _help_text(capsys, *argv):
     return out
 
 
-def test_every_command_help_has_an_example(capsys):
-    assert "Example" in _help_text(capsys)
+def test_every_command_help_has_an_example_that_parses(capsys):
+    """Each command's help shows an example, and it parses as the command's arguments (not run); so does the
+    top-level help's."""
+    import typer.main
+
+    assert "Example: mimic info" in " ".join(_help_text(capsys).split())
+    commands = typer.main.get_command(app).commands
+    root = example_argv(typer.main.get_command(app).help, "info")
+    commands["info"].make_context("info", root[1:])
     names = [c.name or c.callback.__name__ for c in app.registered_commands]
     assert set(COMMANDS) <= set(names)
     for name in names:
-        assert "Example" in _help_text(capsys, name), name
+        check_help_and_example(capsys, name)
+
+
+def test_a_broken_example_fails_the_check():
+    """The example check parses: an unknown option, a bad value or a missing argument in an example fails it."""
+    import typer
+    import typer.main
+
+    def command_with(example: str):
+        demo = typer.Typer()
+
+        @demo.command(help=f"Demo.\n\nExample: mimic demo {example}")
+        def demo_cmd(path: str, k: int = typer.Option(1, "--k", min=1)) -> None:
+            raise AssertionError("the example must not run")
+
+        return typer.main.get_command(demo)
+
+    parse_example(command_with("a.parquet --k 3"), "demo")
+    for broken in ["a.parquet --kk 3", "a.parquet --k three", "a.parquet --k 0", "--k 3"]:
+        with pytest.raises(UsageError):
+            parse_example(command_with(broken), "demo")
 
 
 def test_info_help_shows_a_valid_example(capsys):
