@@ -122,6 +122,7 @@ def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, cat
         policy = _policy(predictions, samples, log) if predictions else None
         if policy is not None and not len(policy["t_ns"]):
             warnings.warn(LogWarning(f"{samples[0]}: no samples of {log.name}; the companion has no modes"))
+            policy = None  # no mode topics at all (an empty annotation per frame would read as 1200 modes)
         streams = _streams(log, frames, rows, policy, palette)
         start, end = int(log.start_ns), int(log.end_ns)
         meta = {"log": log.name, "log_start_ns": str(start), "log_end_ns": str(end),

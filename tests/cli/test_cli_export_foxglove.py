@@ -329,6 +329,22 @@ def test_a_catalog_without_this_log_is_a_warning(capsys, cli_log, tmp_path):
     assert "/mimic/curation 0" in stdout
 
 
+def test_predictions_without_this_log_are_a_warning_and_no_mode_topics(capsys, cli_log, tmp_path, policy):
+    import polars as pl
+
+    files, _frames = policy
+    moved = {}
+    for src in (files.predictions[0], files.predictions[0].parent / "SAMPLES.parquet"):
+        moved[src.name] = tmp_path / src.name
+        pl.read_parquet(src).with_columns(pl.lit("elsewhere.mcap").alias("log")).write_parquet(moved[src.name])
+    rc, stdout, err = run(capsys, "export-foxglove", cli_log, "--predictions", moved[files.predictions[0].name],
+                          "--out", tmp_path / "c.mcap")
+    assert rc == 0, err
+    assert "no samples of log_000.mcap; the companion has no modes" in err
+    assert "/mimic/modes" not in stdout and "/mimic/image/modes" not in stdout  # not "1200 mode messages"
+    assert "/mimic/image/future" in stdout
+
+
 def test_bad_input_is_one_line(capsys, cli_log, tmp_path, policy):
     files, _ = policy
     not_mcap = tmp_path / "notes.mcap"
