@@ -1,7 +1,7 @@
 """Open-loop evaluation: the PREDICTIONS/SAMPLES contract, metrics, analytic baselines.
 
 - :mod:`mimic_core.eval.contract`: schemas, :func:`write_predictions`, :func:`write_samples`,
-  :func:`prediction_rows`, :func:`read_samples`, :func:`read_predictions` (validated dense arrays)
+  :func:`prediction_rows`, :func:`sample_rows`, :func:`read_samples`, :func:`read_predictions` (validated dense arrays)
 - :mod:`mimic_core.eval.metrics`: minADE/minFDE at 1 s, L2 at 1/2/4/8 s, mAP; :func:`evaluate`,
   :func:`per_sample_table` (the definitions are in that module's docstring)
 - :mod:`mimic_core.eval.baselines`: constant velocity and a straight line to the goal
@@ -24,7 +24,7 @@ _EXPORTS = {
     **dict.fromkeys(("HEAD_STEPS", "HEADS", "PREDICTIONS_SCHEMA", "SAMPLES_OPTIONAL_SCHEMA", "SAMPLES_SCHEMA",
                      "ContractError", "HeadModes", "Predictions", "Samples", "check_predictions", "check_samples",
                      "prediction_rows", "read_eval_inputs", "read_metadata", "read_predictions", "read_samples",
-                     "write_predictions", "write_samples"), "contract"),
+                     "sample_rows", "write_predictions", "write_samples"), "contract"),
     **dict.fromkeys(("AnchorsFileError", "find_anchors", "read_anchors"), "anchors_file"),
     **dict.fromkeys(("METRICS", "evaluate", "per_sample_table", "sample_errors", "summarize"), "metrics"),
     **dict.fromkeys(("read_per_sample", "worst_samples"), "per_sample"),
@@ -39,6 +39,6 @@ __all__ = [
     "AnchorsFileError", "ContractError", "HeadModes", "Predictions", "Samples", "baseline_predictions",
     "baseline_trajectories", "check_predictions", "check_samples", "constant_velocity", "evaluate", "find_anchors",
     "goal_line", "per_sample_table", "prediction_rows", "read_anchors", "read_eval_inputs", "read_metadata",
-    "read_per_sample", "read_predictions", "read_samples", "sample_errors", "summarize", "worst_samples",
+    "read_per_sample", "read_predictions", "read_samples", "sample_errors", "sample_rows", "summarize", "worst_samples",
     "write_baseline", "write_predictions", "write_samples",
 ]

@@ -1,44 +1,32 @@
-"""The PREDICTIONS / SAMPLES file contract: schemas, writers, validated dense readers.
+"""The PREDICTIONS / SAMPLES file contract: schemas, builders, writers, validated dense readers.
 
 A policy's predictions and the samples they were made for travel as two
 parquet files; evaluation, the baselines and the viewers meet only here.
 
-PREDICTIONS.parquet, one row per (sample, head, mode):
+The columns and their dtypes are defined once, by :data:`PREDICTIONS_SCHEMA`
+(one row per (sample, head, mode)), :data:`SAMPLES_SCHEMA` (one row per
+sample) and :data:`SAMPLES_OPTIONAL_SCHEMA` (SAMPLES columns read when
+present: the ego state and goal the analytic baselines need); the builders
+(:func:`prediction_rows`, :func:`sample_rows`) make frames with exactly those
+dtypes. What each column means is in ``docs/eval.md``, whose column tables
+``tests/eval/test_contract_docs.py`` checks against these schemas.
 
-======== ======================= ==============================================
-column   dtype                   meaning
-======== ======================= ==============================================
-sample_id String                 the sample (a row of SAMPLES)
-log      String                  the log file's name, as in the catalog
-t_ns     Int64                   the sample's time (the current frame), ns
-head     String                  ``I``, ``S``, ``M``, ``L``, ``QF``, or ``final``
-                                 (the top modes after NMS)
-mode     Int32                   the mode's number within (sample, head)
-anchor   Int32                   the anchor it came from; -1 for ``QF``/``final``
-score    Float32                 the mode's score (higher is more likely)
-traj     List(Array(Float32, 3)) [x, y, psi] per step, 5 Hz from 0.2 s, in the
-                                 ego frame at t_ns (m, m, rad); the head's own
-                                 horizon: I 5, S 10, M 20, L 40, QF 10, final 40
-======== ======================= ==============================================
+Rules beyond the dtypes: ``head`` is one of :data:`HEADS`, each with its own
+trajectory length (:data:`HEAD_STEPS`: I 5, S 10, M 20, L 40, QF 10, final 40
+steps); ``anchor`` is -1 exactly for :data:`ANCHORLESS_HEADS` (QF, final) and
+>= 0 otherwise; trajectories and ground truth are [x, y, psi] per step, 5 Hz
+from 0.2 s, in the ego frame at ``t_ns`` (m, m, rad); ``gt`` and ``valid``
+have :data:`GT_STEPS` (40) steps, ``gt`` may be NaN where ``valid`` is False;
+``subset`` is one of :data:`SUBSETS`.
 
-File-level parquet metadata (key-value): ``mimic.config_hash`` (the
-checkpoint's configuration, or the baseline's) and ``mimic.catalog_hash``
-(the catalog the samples came from); optionally where the samples' logs are
-(:data:`PROVENANCE_KEYS`: ``mimic.catalog``, the catalog's absolute path, and
-``mimic.log_dirs``, a JSON list of the absolute folders its logs were found
-in), which ``mimic predict`` writes and the baselines and ``mimic eval
---per-sample`` copy, so that ``mimic failures`` finds the logs.
-
-SAMPLES.parquet, one row per sample: ``sample_id``, ``log``, ``t_ns``,
-``frame`` (Int64, the camera frame), ``split``, ``subset`` (``regular`` or
-``recovery``), ``behavior`` (the curated class), ``gt`` (List(Array(Float32,
-3)), 40 steps of [x, y, psi] like ``traj``), ``valid`` (List(Boolean), 40:
-False where the ground truth of a step is unknown, e.g. past the log's end;
-its ``gt`` may then be NaN). Optional columns (Float64, read when present,
-written by ``mimic predict``; the analytic baselines need them): ``v`` (m/s,
-signed forward speed at t_ns), ``w`` (rad/s, yaw rate at t_ns), ``goal_d``
-(m), ``goal_cos``, ``goal_sin`` (the goal's distance and bearing in the ego
-frame at t_ns, as in the catalog). Metadata: ``mimic.catalog_hash``.
+File-level parquet metadata (key-value, stored with a ``mimic.`` prefix):
+PREDICTIONS needs :data:`PREDICTIONS_METADATA_KEYS` (``config_hash``,
+``catalog_hash``), SAMPLES :data:`SAMPLES_METADATA_KEYS` (``catalog_hash``);
+optionally where the samples' logs are (:data:`PROVENANCE_KEYS`: ``catalog``,
+the catalog's absolute path, and ``log_dirs``, a JSON list of the absolute
+folders its logs were found in), which ``mimic predict`` writes and the
+baselines and ``mimic eval --per-sample`` copy, so that ``mimic failures``
+finds the logs.
 
 Readers return dense numpy arrays aligned to the samples' order, with modes
 padded by NaN and a mode mask. Every problem is a :class:`ContractError`
@@ -190,18 +178,48 @@ def prediction_rows(head: str, sample_id, log, t_ns, traj: np.ndarray, score: np
         anchor = np.full((n, k), -1, np.int32)
     mask = np.ones((n, k), bool) if mask is None else np.asarray(mask, bool)
     si, ki = np.nonzero(mask)
-    per_sample = {name: np.asarray(col)[si] for name, col in (("sample_id", sample_id), ("log", log),
-                                                             ("t_ns", t_ns))}
-    return pl.DataFrame({
-        "sample_id": pl.Series(per_sample["sample_id"], dtype=pl.String),
-        "log": pl.Series(per_sample["log"], dtype=pl.String),
-        "t_ns": pl.Series(per_sample["t_ns"], dtype=pl.Int64),
-        "head": pl.Series([head] * len(si), dtype=pl.String),
-        "mode": pl.Series(ki, dtype=pl.Int32),
-        "anchor": pl.Series(np.asarray(anchor)[si, ki], dtype=pl.Int32),
-        "score": pl.Series(score[si, ki], dtype=pl.Float32),
-        "traj": _pose_lists(traj[si, ki], steps),
-    })
+    return _typed_frame({"sample_id": np.asarray(sample_id)[si], "log": np.asarray(log)[si],
+                         "t_ns": np.asarray(t_ns)[si], "head": [head] * len(si), "mode": ki,
+                         "anchor": np.asarray(anchor)[si, ki], "score": score[si, ki], "traj": traj[si, ki]},
+                        PREDICTIONS_SCHEMA)
+
+
+def sample_rows(columns: Mapping[str, Any]) -> pl.DataFrame:
+    """SAMPLES rows from columns (vectorised): every column of SAMPLES_SCHEMA and any of SAMPLES_OPTIONAL_SCHEMA.
+
+    Scalar columns: (N,) sequences or arrays; ``gt``: (N, 40, 3) array;
+    ``valid``: (N, 40) bool array. Returns a frame with SAMPLES_SCHEMA then
+    the optional columns given, in schema order (not yet checked: the writers
+    check).
+    """
+    missing = [c for c in SAMPLES_SCHEMA.names() if c not in columns]
+    unknown = [c for c in columns if c not in SAMPLES_SCHEMA and c not in SAMPLES_OPTIONAL_SCHEMA]
+    if missing or unknown:
+        raise ContractError("<samples>", f"columns: missing {', '.join(missing) or 'none'}, "
+                                         f"unknown {', '.join(unknown) or 'none'}")
+    optional = pl.Schema({k: v for k, v in SAMPLES_OPTIONAL_SCHEMA.items() if k in columns})
+    return _typed_frame(columns, pl.Schema({**SAMPLES_SCHEMA, **optional}))
+
+
+def _typed_frame(columns: Mapping[str, Any], schema: pl.Schema) -> pl.DataFrame:
+    """The frame of ``schema``'s columns, each made with its dtype there (the one definition of the dtypes).
+
+    Pose columns (List(Array(Float32, 3))) take (R, T, 3) arrays; other list columns (R, T) arrays.
+    """
+    out = []
+    for name, dtype in schema.items():
+        values = columns[name]
+        if isinstance(dtype, pl.List):
+            pose = dtype == pl.List(POSE)
+            arr = np.asarray(values, np.float32 if pose else dtype.inner.to_python())
+            if arr.ndim != (3 if pose else 2):
+                want = "(R, T, 3)" if pose else "(R, T)"
+                raise ContractError("<frame>", f"column {name!r}: expected a {want} array, got shape {arr.shape}")
+            out.append(_pose_lists(arr, arr.shape[1]).alias(name) if pose
+                       else pl.Series(name, np.ascontiguousarray(arr)).cast(dtype))
+        else:
+            out.append(pl.Series(name, values, dtype=dtype))
+    return pl.DataFrame(out)
 
 
 def _pose_lists(arr: np.ndarray, steps: int) -> pl.Series:

@@ -1,61 +1,36 @@
 """Open-loop predictions of a trained policy over a catalog split (``mimic predict``).
 
-Two parquet files, the contract that evaluation and the viewers read.
+Two parquet files, PREDICTIONS (``out``) and SAMPLES.parquet beside it, in the
+contract that evaluation and the viewers read: their columns, dtypes and
+rules are :mod:`mimic_core.eval.contract`'s (and ``docs/eval.md``'s), and
+they are built and written by its :func:`~mimic_core.eval.contract.prediction_rows`,
+:func:`~mimic_core.eval.contract.sample_rows` and writers. What this module puts in them:
 
-PREDICTIONS.parquet, one row per (sample, head, mode):
-
-=========  ===============================  ===================================================
-column     type                             meaning
-=========  ===============================  ===================================================
-sample_id  str                              the sample (as in SAMPLES.parquet)
-log        str                              the log file's name, as in the catalog
-t_ns       int64                            the sample's (current frame's) time
-head       str                              ``I``, ``S``, ``M``, ``L`` (horizons T/8, T/4, T/2, T),
-                                            ``QF`` (query-free, T/4) or ``final`` (top modes
-                                            after NMS over head L, best first)
-mode       int32                            rank within the head by score (0 = best); 0 for QF;
-                                            for final the NMS order (the modes that survive
-                                            suppression by score, then the best suppressed ones
-                                            if fewer than 6 survive)
-anchor     int32                            the anchor a head mode refines; -1 for QF and final
-score      float32                          sigmoid probability of the mode (1.0 for QF, which
-                                            has no score)
-traj       list<fixed_size_list<float32,3>> waypoints [x m, y m, psi rad], 5 Hz from 0.2 s, ego
-                                            frame at t_ns (x forward, y left); the head's own
-                                            length (5, 10, 20, 40 steps; QF 10; final 40)
-=========  ===============================  ===================================================
-
-Only the last decoder layer's outputs are written (the layer inference uses).
-A regression baseline (config ``architecture`` ``vint`` or ``citywalker``)
-writes only ``final``: one mode of score 1.
-
-SAMPLES.parquet (written beside PREDICTIONS.parquet), one row per sample:
-
-=========  ===============================  ===================================================
-sample_id  str                              ``<log stem>_<t_ns>`` (regular) or the expansion
-                                            id ``<log stem>_<t_ns>_a+0.50_sin_none`` (recovery)
-log        str                              the log file's name
-t_ns       int64                            the current frame's time
-frame      int64                            the current camera frame
-split      str                              ``train``, ``val`` or ``test`` (the effective split)
-subset     str                              ``regular``, or ``recovery``: the observations
-                                            perturbed (history re-rendered from laterally
-                                            shifted poses), the label the shifted future
-behavior   str                              the catalog's behaviour class
-gt         list<fixed_size_list<float32,3>> ground truth, 40 steps, as ``traj``
-valid      list<bool>                       40 flags, False where the log has ended
-=========  ===============================  ===================================================
+- PREDICTIONS: only the last decoder layer's outputs (the layer inference
+  uses). Heads ``I``, ``S``, ``M``, ``L`` (horizons T/8, T/4, T/2, T): every
+  anchor's mode, ``mode`` its rank within the head by score (0 = best),
+  ``anchor`` the anchor it refines, ``score`` the sigmoid probability; ``QF``
+  (query-free, T/4): one mode 0 of score 1.0 (it has no score); ``final``: the
+  top modes after NMS over head L, ``mode`` the NMS order (the modes that
+  survive suppression by score, then the best suppressed ones if fewer than 6
+  survive). A regression baseline (config ``architecture`` ``vint`` or
+  ``citywalker``) writes only ``final``: one mode of score 1. One sample's
+  rows are together, its heads in that order.
+- SAMPLES: ``sample_id`` is ``<log stem>_<t_ns>`` (regular) or the expansion
+  id ``<log stem>_<t_ns>_a+0.50_sin_none`` (recovery); ``split`` the effective
+  split; ``subset`` ``regular``, or ``recovery``: the observations perturbed
+  (history re-rendered from laterally shifted poses), the label the shifted
+  future; ``valid`` False where the log has ended; and the optional columns
+  ``v``, ``w`` (the current frame's speed and yaw rate) and ``goal_d``,
+  ``goal_cos``, ``goal_sin`` (the goal in the ego frame), which the analytic
+  baselines read.
 
 File-level key-value metadata of both files: ``config_hash`` (the
 checkpoint's model config hash), ``catalog_hash`` (sha256 of the catalog file,
 16 hex digits), ``checkpoint``, ``split``, ``split_scheme``, ``catalog`` and
 ``log_dirs`` (the catalog's absolute path and a JSON list of the folders its
-logs were found in: where ``mimic failures`` looks for them); written by
-:mod:`mimic_core.eval.contract`, which checks both files against the contract
-and stores the keys with a ``mimic.`` prefix. Read it with
-:func:`mimic_core.eval.contract.read_metadata`. SAMPLES also holds ``v``, ``w``
-(the current frame's speed and yaw rate) and ``goal_d``, ``goal_cos``,
-``goal_sin`` (the goal in the ego frame), which the analytic baselines read.
+logs were found in: where ``mimic failures`` looks for them). Read it with
+:func:`mimic_core.eval.contract.read_metadata`.
 
 ``recovery=True`` adds, for every test sample whose window can be perturbed
 (the expansion's skip rules: parked, sharp turn, ...), the sample with a
@@ -78,12 +53,6 @@ import torch
 
 from mimic_core.train.errors import TrainError
 
-PREDICTION_COLUMNS = ("sample_id", "log", "t_ns", "head", "mode", "anchor", "score", "traj")
-SAMPLE_COLUMNS = ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior", "gt", "valid")
-#: SAMPLES columns the analytic baselines read (mimic_core.eval.contract.SAMPLES_OPTIONAL_SCHEMA).
-BASELINE_COLUMNS = ("v", "w", "goal_d", "goal_cos", "goal_sin")
-
-
 def resolve_checkpoint(source: str | os.PathLike) -> Path:
     """A run directory (its newest checkpoint) or a checkpoint directory (holding config.json)."""
     from mimic_core.train.loop import latest_checkpoint
@@ -99,82 +68,53 @@ def resolve_checkpoint(source: str | os.PathLike) -> Path:
     raise TrainError(f"{p}: neither a checkpoint (no config.json) nor a run directory with a checkpoint")
 
 
-def _traj_array(trajs: list[np.ndarray]):
-    """A list of (T_i, 3) float32 arrays -> pyarrow list<fixed_size_list<float32, 3>>."""
-    import pyarrow as pa
-
-    lengths = np.array([len(t) for t in trajs], np.int32)
-    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
-    flat = np.concatenate([np.asarray(t, np.float32).reshape(-1) for t in trajs]) if trajs else np.zeros(0, np.float32)
-    inner = pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), 3)
-    return pa.ListArray.from_arrays(pa.array(offsets), inner)
-
-
 class _Rows:
-    """Accumulates prediction and sample rows batch by batch."""
+    """Accumulates prediction and sample frames batch by batch, built by the contract's
+    :func:`~mimic_core.eval.contract.prediction_rows` and :func:`~mimic_core.eval.contract.sample_rows`."""
 
     def __init__(self, heads: dict[str, int]):
         self.heads = heads
-        self.pred = {c: [] for c in PREDICTION_COLUMNS}
-        self.samples = {c: [] for c in SAMPLE_COLUMNS + BASELINE_COLUMNS}
+        self.pred: list[pl.DataFrame] = []
+        self.samples: list[pl.DataFrame] = []
 
     def add(self, policy, batch: dict[str, torch.Tensor], meta: list[dict]) -> None:
+        from mimic_core.eval.contract import SAMPLES_SCHEMA, prediction_rows, sample_rows
+
         out = policy(batch, mask_tokens=False)
         modes, mode_scores, _ = policy.final_modes(out)
         last = getattr(out, "last", None)  # None for a regression baseline: its one mode is all it has
-        per_head = {h: (torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy())
-                    for h in self.heads} if last is not None else {}
-        qf = last.qf.cpu().numpy() if last is not None else None
-        modes, mode_scores = modes.cpu().numpy(), mode_scores.cpu().numpy()
-        gt, valid = batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()
+        n = len(meta)
+        ids, logs, t_ns = ([m[c] for m in meta] for c in ("sample_id", "log", "t_ns"))
+        heads = []  # (rows, modes per sample) per head, each head's rows sample by sample
+        if last is not None:
+            for h in self.heads:
+                scores, trajs = torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy()
+                order = np.argsort(-scores, axis=1, kind="stable")  # mode = rank by score, anchor = the slot
+                ranked = np.take_along_axis(trajs, order[:, :, None, None], 1)
+                heads.append((prediction_rows(h, ids, logs, t_ns, ranked, np.take_along_axis(scores, order, 1),
+                                              anchor=order), order.shape[1]))
+            heads.append((prediction_rows("QF", ids, logs, t_ns, last.qf.cpu().numpy()[:, None], np.ones((n, 1))), 1))
+        modes = modes.cpu().numpy()
+        heads.append((prediction_rows("final", ids, logs, t_ns, modes, mode_scores.cpu().numpy()), modes.shape[1]))
+        # one sample's rows together (its heads in order), as the file has always had them
+        sample = np.concatenate([np.repeat(np.arange(n), k) for _, k in heads])
+        self.pred.append(pl.concat([f for f, _ in heads]).with_columns(pl.Series("_sample", sample))
+                         .sort("_sample", maintain_order=True).drop("_sample"))
         ego, goal = batch["ego"].cpu().numpy(), batch["goal"].cpu().numpy()
-        for b, m in enumerate(meta):
-            for h, (scores, trajs) in per_head.items():
-                order = np.argsort(-scores[b], kind="stable")
-                for rank, k in enumerate(order):
-                    self._pred(m, h, rank, int(k), float(scores[b, k]), trajs[b, k])
-            if qf is not None:
-                self._pred(m, "QF", 0, -1, 1.0, qf[b])
-            for rank in range(modes.shape[1]):
-                self._pred(m, "final", rank, -1, float(mode_scores[b, rank]), modes[b, rank])
-            for c in ("sample_id", "log", "t_ns", "frame", "split", "subset", "behavior"):
-                self.samples[c].append(m[c])
-            self.samples["gt"].append(gt[b])
-            self.samples["valid"].append(valid[b].tolist())
+        self.samples.append(sample_rows({
+            **{c: [m[c] for m in meta] for c in SAMPLES_SCHEMA.names() if c not in ("gt", "valid")},
+            "gt": batch["future"].cpu().numpy(), "valid": batch["valid"].cpu().numpy(),
             # the current frame's speed and yaw rate and the goal, for the analytic baselines
-            for c, value in zip(BASELINE_COLUMNS, (ego[b, -1, 0], ego[b, -1, 1], *goal[b])):
-                self.samples[c].append(float(value))
-
-    def _pred(self, m, head, mode, anchor, score, traj) -> None:
-        p = self.pred
-        p["sample_id"].append(m["sample_id"])
-        p["log"].append(m["log"])
-        p["t_ns"].append(m["t_ns"])
-        p["head"].append(head)
-        p["mode"].append(mode)
-        p["anchor"].append(anchor)
-        p["score"].append(score)
-        p["traj"].append(traj)
+            "v": ego[:, -1, 0], "w": ego[:, -1, 1],
+            "goal_d": goal[:, 0], "goal_cos": goal[:, 1], "goal_sin": goal[:, 2],
+        }))
 
     def frames(self) -> tuple[pl.DataFrame, pl.DataFrame]:
-        p, s = self.pred, self.samples
-        pred = pl.DataFrame({
-            "sample_id": pl.Series(p["sample_id"], dtype=pl.Utf8), "log": pl.Series(p["log"], dtype=pl.Utf8),
-            "t_ns": pl.Series(p["t_ns"], dtype=pl.Int64), "head": pl.Series(p["head"], dtype=pl.Utf8),
-            "mode": pl.Series(p["mode"], dtype=pl.Int32), "anchor": pl.Series(p["anchor"], dtype=pl.Int32),
-            "score": pl.Series(p["score"], dtype=pl.Float32),
-            "traj": pl.from_arrow(_traj_array(p["traj"])).cast(pl.List(pl.Array(pl.Float32, 3))).alias("traj"),
-        })
-        samples = pl.DataFrame({
-            "sample_id": pl.Series(s["sample_id"], dtype=pl.Utf8), "log": pl.Series(s["log"], dtype=pl.Utf8),
-            "t_ns": pl.Series(s["t_ns"], dtype=pl.Int64), "frame": pl.Series(s["frame"], dtype=pl.Int64),
-            "split": pl.Series(s["split"], dtype=pl.Utf8), "subset": pl.Series(s["subset"], dtype=pl.Utf8),
-            "behavior": pl.Series(s["behavior"], dtype=pl.Utf8),
-            "gt": pl.from_arrow(_traj_array(s["gt"])).cast(pl.List(pl.Array(pl.Float32, 3))).alias("gt"),
-            "valid": pl.Series(s["valid"], dtype=pl.List(pl.Boolean)),
-            **{c: pl.Series(s[c], dtype=pl.Float64) for c in BASELINE_COLUMNS},
-        })
-        return pred, samples
+        from mimic_core.eval.contract import PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA
+
+        return (pl.concat(self.pred) if self.pred else pl.DataFrame(schema=PREDICTIONS_SCHEMA),
+                pl.concat(self.samples) if self.samples else
+                pl.DataFrame(schema={**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA}))
 
 
 #: bump when the re-rendering or the choice of recovery samples changes: cached recovery sets are then remade
@@ -346,5 +286,5 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
     return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
 
 
-__all__ = ["PREDICTION_COLUMNS", "RECOVERY_VERSION", "SAMPLE_COLUMNS", "PredictResult", "ensure_recovery_set", "predict",
-           "recovery_items", "resolve_checkpoint"]
+__all__ = ["RECOVERY_VERSION", "PredictResult", "ensure_recovery_set", "predict", "recovery_items",
+           "resolve_checkpoint"]

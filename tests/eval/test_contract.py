@@ -8,8 +8,8 @@ import pytest
 from evalfiles import GT, offset_traj, write_pair
 
 from mimic_core.eval.contract import (
-    PREDICTIONS_SCHEMA, ContractError, prediction_rows, read_eval_inputs, read_metadata, read_predictions,
-    read_samples, write_predictions, write_samples,
+    PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA, ContractError, prediction_rows, read_eval_inputs,
+    read_metadata, read_predictions, read_samples, sample_rows, write_predictions, write_samples,
 )
 from mimic_core.errors import MimicError
 
@@ -66,6 +66,28 @@ def test_prediction_rows_from_dense_arrays(tmp_path, pair):
     fin = read_predictions(path, samples).heads["final"]
     assert fin.mode[1].tolist() == [0, 2, -1]
     np.testing.assert_allclose(fin.traj[1, 1], offset_traj(0.3))
+
+
+def test_sample_rows_from_dense_arrays(tmp_path):
+    n = 2
+    gt = np.stack([offset_traj(0.1), offset_traj(0.2)])
+    valid = np.ones((n, 40), bool)
+    valid[1, 30:] = False
+    cols = {"sample_id": ["a", "b"], "log": np.array(["hand.mcap"] * n), "t_ns": np.array([0, 200_000_000]),
+            "frame": [0, 1], "split": ["test"] * n, "subset": ["regular", "recovery"], "behavior": ["straight"] * n,
+            "gt": gt, "valid": valid, "w": np.array([0.1, 0.2], np.float32), "v": [1.0, 1.5]}
+    df = sample_rows(cols)
+    # SAMPLES_SCHEMA, then the optional columns given in the schema's order
+    assert df.schema == pl.Schema({**SAMPLES_SCHEMA, "v": pl.Float64, "w": pl.Float64})
+    path = write_samples(tmp_path / "S.parquet", df, {"catalog_hash": "hand"})
+    s = read_samples(path)
+    np.testing.assert_allclose(s.gt, gt)
+    assert s.valid.tolist() == valid.tolist() and s.column("w").tolist() == pytest.approx([0.1, 0.2])
+    empty = sample_rows({c: np.zeros((0, 40, 3)) if c == "gt" else np.zeros((0, 40), bool) if c == "valid" else []
+                         for c in (*SAMPLES_SCHEMA.names(), *SAMPLES_OPTIONAL_SCHEMA.names())})
+    assert empty.height == 0 and empty.schema == pl.Schema({**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA})
+    with pytest.raises(ContractError, match="missing valid, unknown extra"):
+        sample_rows({**{k: v for k, v in cols.items() if k != "valid"}, "extra": [1, 2]})
 
 
 def test_nested_lists_are_accepted(tmp_path, pair):

@@ -10,12 +10,12 @@ import polars as pl
 import pytest
 import torch
 
-from mimic_core.eval.contract import read_metadata
+from mimic_core.eval.contract import PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA, read_metadata
 from mimic_core.model import load_checkpoint
 from mimic_core.train.data import DataConfig, PolicyDataset, collate
 from mimic_core.train.errors import TrainError
 from mimic_core.train.loop import TrainConfig, train
-from mimic_core.train.predict import BASELINE_COLUMNS, PREDICTION_COLUMNS, SAMPLE_COLUMNS, predict
+from mimic_core.train.predict import predict
 
 TRAJ = pl.List(pl.Array(pl.Float32, 3))
 
@@ -41,13 +41,14 @@ def test_contract(sim_catalog, run_dir, tmp_path):
     res = predict(run_dir, sim_catalog, tmp_path / "PREDICTIONS.parquet", split="test", recovery=True, alpha=0.3)
     assert res.samples == tmp_path / "SAMPLES.parquet"
     pred, samples = pl.read_parquet(res.predictions), pl.read_parquet(res.samples)
-    assert pred.columns == list(PREDICTION_COLUMNS)
+    assert pred.schema == PREDICTIONS_SCHEMA
     assert dict(pred.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "head": pl.Utf8,
                                  "mode": pl.Int32, "anchor": pl.Int32, "score": pl.Float32, "traj": TRAJ}
-    assert samples.columns == list(SAMPLE_COLUMNS + BASELINE_COLUMNS)
+    assert samples.schema == pl.Schema({**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA})
     assert dict(samples.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64,
                                     "split": pl.Utf8, "subset": pl.Utf8, "behavior": pl.Utf8, "gt": TRAJ,
-                                    "valid": pl.List(pl.Boolean), **{c: pl.Float64 for c in BASELINE_COLUMNS}}
+                                    "valid": pl.List(pl.Boolean),
+                                    **{c: pl.Float64 for c in ("v", "w", "goal_d", "goal_cos", "goal_sin")}}
     policy, anchors, _ = load_checkpoint(res.checkpoint)
     K, M = anchors.k, policy.config.final_modes
     # per sample: K modes of each head, one QF, M final modes; each head at its own length
