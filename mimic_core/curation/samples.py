@@ -1,7 +1,7 @@
 """The per-log pipeline: 5 Hz samples, behaviour classes, abnormal flags, goals, balancing.
 
 All steps are vectorised over the samples of one log; the result is a polars
-DataFrame with one row per sample (see :data:`SAMPLE_COLUMNS`).
+DataFrame with one row per sample (its columns: :data:`~mimic_core.curation.catalog.CATALOG_COLUMNS`).
 """
 
 from __future__ import annotations
