@@ -87,16 +87,44 @@ def main() -> None:
     n = sum(steps)
     mean = {k: sum(v) / n for k, v in parts.items()}
     load = [round(v, 2) for v in os.getloadavg()]
-    figure("closed_loop.step_ms", sum(mean.values()), "ms", "mean render + policy + control per 5 Hz step, "
-           "cpu-small, 1 thread", render_ms=round(mean["render"], 3), policy_ms=round(mean["policy"], 3),
-           control_ms=round(mean["control"], 3), steps=n, size=args.size, goal_ms=100.0, load=load)
-    figure("closed_loop.step_ms.reference", statistics.fmean(render_alone), "ms",
-           "rendering alone (render, JPEG, resize) from the same poses", median=round(statistics.median(render_alone), 3),
-           steps=len(render_alone), size=args.size, load=load)
-    figure("closed_loop.step_cpu_ms", cpu * 1e3 / n, "ms", "process CPU time per 5 Hz step (the runner's "
-           "whole loop), cpu-small, 1 thread", steps=n, goal_ms=100.0)
-    figure("closed_loop.step_cpu_ms.reference", cpu_ref * 1e3 / len(render_alone), "ms",
-           "process CPU time of rendering alone per step", steps=len(render_alone))
+    figure(
+        "closed_loop.step_ms",
+        sum(mean.values()),
+        "ms",
+        "mean render + policy + control per 5 Hz step, cpu-small, 1 thread",
+        render_ms=round(mean["render"], 3),
+        policy_ms=round(mean["policy"], 3),
+        control_ms=round(mean["control"], 3),
+        steps=n,
+        size=args.size,
+        goal_ms=100.0,
+        load=load,
+    )
+    figure(
+        "closed_loop.step_ms.reference",
+        statistics.fmean(render_alone),
+        "ms",
+        "rendering alone (render, JPEG, resize) from the same poses",
+        median=round(statistics.median(render_alone), 3),
+        steps=len(render_alone),
+        size=args.size,
+        load=load,
+    )
+    figure(
+        "closed_loop.step_cpu_ms",
+        cpu * 1e3 / n,
+        "ms",
+        "process CPU time per 5 Hz step (the runner's whole loop), cpu-small, 1 thread",
+        steps=n,
+        goal_ms=100.0,
+    )
+    figure(
+        "closed_loop.step_cpu_ms.reference",
+        cpu_ref * 1e3 / len(render_alone),
+        "ms",
+        "process CPU time of rendering alone per step",
+        steps=len(render_alone),
+    )
 
 
 if __name__ == "__main__":

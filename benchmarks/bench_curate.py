@@ -51,12 +51,19 @@ def main() -> None:
             res = curate([logs], out, workers=workers)
             dt = timer() - t0
             assert len(res.processed) == args.copies, res.failed
-            figure(f"curate.hours_per_minute.workers{workers}", hours / (dt / 60.0), "h/min",
-                   what=f"{args.copies} x {hours_each * 60:.0f} min logs of 20 Hz state + 480x270 JPEG, "
-                   f"{workers} process(es); goal >= 10", seconds=round(dt, 3))
+            figure(
+                f"curate.hours_per_minute.workers{workers}",
+                hours / (dt / 60.0),
+                "h/min",
+                what=f"{args.copies} x {hours_each * 60:.0f} min logs of 20 Hz state + 480x270 JPEG, "
+                f"{workers} process(es); goal >= 10",
+                seconds=round(dt, 3),
+            )
         t0 = timer()
         res = curate([logs], tmp / "catalog_1.parquet", workers=1)
-        figure("curate.rerun_unchanged.seconds", timer() - t0, "s", what="re-running: every log skipped by content hash")
+        figure(
+            "curate.rerun_unchanged.seconds", timer() - t0, "s", what="re-running: every log skipped by content hash"
+        )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -41,8 +41,9 @@ def synthetic(n: int, k: int, seed: int = 0):
     v = rng.uniform(0.0, 2.0, n)[:, None]
     w = rng.normal(0.0, 0.3, n)[:, None]
     theta = w * t
-    gt = np.stack([v * t * np.sinc(theta / np.pi), 0.5 * v * w * t * t * np.sinc(theta / (2 * np.pi)) ** 2, theta],
-                  axis=-1).astype(np.float32)
+    gt = np.stack(
+        [v * t * np.sinc(theta / np.pi), 0.5 * v * w * t * t * np.sinc(theta / (2 * np.pi)) ** 2, theta], axis=-1
+    ).astype(np.float32)
     valid = np.ones((n, 40), bool)
     cut = rng.random(n) < 0.1  # a tenth of the samples lose their ground truth from a random step on
     first_bad = rng.integers(0, 40, n)
@@ -61,8 +62,14 @@ def vectorised(traj, score, gt, valid, behavior, subset) -> dict:
     from mimic_core.eval.metrics import sample_errors, summarize
 
     n, k = score.shape
-    modes = HeadModes("final", traj, score, np.ones((n, k), bool), np.tile(np.arange(k, dtype=np.int32), (n, 1)),
-                      np.full((n, k), -1, np.int32))
+    modes = HeadModes(
+        "final",
+        traj,
+        score,
+        np.ones((n, k), bool),
+        np.tile(np.arange(k, dtype=np.int32), (n, 1)),
+        np.full((n, k), -1, np.int32),
+    )
     e = sample_errors(modes, gt, valid)
     out = {name: summarize(e, behavior, subset == name) for name in ("regular", "recovery")}
     out["all"] = summarize(e, behavior)
@@ -70,15 +77,24 @@ def vectorised(traj, score, gt, valid, behavior, subset) -> dict:
 
 
 def as_lists(traj, score, gt, valid, behavior):
-    return [{"modes": [(float(score[i, j]), traj[i, j].tolist()) for j in range(score.shape[1])],
-             "gt": gt[i].tolist(), "valid": valid[i].tolist(), "behavior": str(behavior[i])} for i in range(len(gt))]
+    return [
+        {
+            "modes": [(float(score[i, j]), traj[i, j].tolist()) for j in range(score.shape[1])],
+            "gt": gt[i].tolist(),
+            "valid": valid[i].tolist(),
+            "behavior": str(behavior[i]),
+        }
+        for i in range(len(gt))
+    ]
 
 
 def loop(samples: list[dict], subset) -> dict:
     from mimic_core.eval import reference
 
-    out = {name: reference.evaluate([s for s, sub in zip(samples, subset) if sub == name])
-           for name in ("regular", "recovery")}
+    out = {
+        name: reference.evaluate([s for s, sub in zip(samples, subset) if sub == name])
+        for name in ("regular", "recovery")
+    }
     out["all"] = reference.evaluate(samples)
     return out
 
@@ -101,12 +117,26 @@ def write_files(tmp: Path, traj, score, gt, valid, behavior, subset) -> tuple[Pa
     ids = np.array([f"s{i:06d}" for i in range(n)], dtype=object)
     logs = np.array([f"log_{i // 1000:03d}.mcap" for i in range(n)], dtype=object)
     t_ns = (np.arange(n) % 1000) * 200_000_000
-    samples = write_samples(tmp / "SAMPLES.parquet", {
-        "sample_id": ids, "log": logs, "t_ns": t_ns, "frame": (np.arange(n) % 1000) * 4, "split": ["test"] * n,
-        "subset": subset, "behavior": behavior, "gt": gt, "valid": valid,
-    }, {"catalog_hash": "bench"})
-    preds = write_predictions(tmp / "PREDICTIONS.parquet", prediction_rows("final", ids, logs, t_ns, traj, score),
-                              {"config_hash": "bench", "catalog_hash": "bench"})
+    samples = write_samples(
+        tmp / "SAMPLES.parquet",
+        {
+            "sample_id": ids,
+            "log": logs,
+            "t_ns": t_ns,
+            "frame": (np.arange(n) % 1000) * 4,
+            "split": ["test"] * n,
+            "subset": subset,
+            "behavior": behavior,
+            "gt": gt,
+            "valid": valid,
+        },
+        {"catalog_hash": "bench"},
+    )
+    preds = write_predictions(
+        tmp / "PREDICTIONS.parquet",
+        prediction_rows("final", ids, logs, t_ns, traj, score),
+        {"config_hash": "bench", "catalog_hash": "bench"},
+    )
     return preds, samples
 
 
@@ -140,9 +170,13 @@ def main() -> None:
 
     size = f"{n} samples x {args.modes} modes"
     figure("eval.metrics", vec_s, "s", what=f"vectorised numpy, {size}; goal < 5 s", goal_met=vec_s < 5.0)
-    figure("eval.metrics.reference", ref_s, "s",
-           what=f"plain-Python loop (mimic_core.eval.reference) over {m} of the samples, extrapolated linearly "
-                f"to {n}; inputs as Python lists, converted before timing")
+    figure(
+        "eval.metrics.reference",
+        ref_s,
+        "s",
+        what=f"plain-Python loop (mimic_core.eval.reference) over {m} of the samples, extrapolated linearly "
+        f"to {n}; inputs as Python lists, converted before timing",
+    )
     figure("eval.metrics.speedup", ref_s / vec_s, "x", what="reference time / vectorised time")
 
     with tempfile.TemporaryDirectory(prefix="bench_eval_") as tmp:
@@ -155,9 +189,15 @@ def main() -> None:
         total_s = timer() - t0
         mb = preds_path.stat().st_size / 1e6
     assert _same({k: v["final"] for k, v in res.items()}, full)  # the files carry the arrays exactly
-    figure("eval.read_and_metrics", total_s, "s",
-           what=f"mimic eval's work: read + check PREDICTIONS ({mb:.0f} MB) and SAMPLES, then the metrics; {size}; "
-                f"goal < 5 s", read_s=round(read_s, 3), goal_met=total_s < 5.0)
+    figure(
+        "eval.read_and_metrics",
+        total_s,
+        "s",
+        what=f"mimic eval's work: read + check PREDICTIONS ({mb:.0f} MB) and SAMPLES, then the metrics; {size}; "
+        f"goal < 5 s",
+        read_s=round(read_s, 3),
+        goal_met=total_s < 5.0,
+    )
 
 
 if __name__ == "__main__":

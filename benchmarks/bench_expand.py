@@ -82,12 +82,20 @@ def main(repeats: int = 30) -> None:
             fused = _time(lambda: synth.render_frame(k, 0.4, 0.0, 0.03), max(5, repeats // 3))
     rows = [
         {"figure": "expand.warp_256.median", "value": round(ours, 3), "unit": "ms", "points": len(c256)},
-        {"figure": "expand.warp_256.median.reference", "value": round(ref, 3), "unit": "ms",
-         "what": "torch scatter_reduce(amin) z-buffer + gather, same cloud, 1 thread"},
+        {
+            "figure": "expand.warp_256.median.reference",
+            "value": round(ref, 3),
+            "unit": "ms",
+            "what": "torch scatter_reduce(amin) z-buffer + gather, same cloud, 1 thread",
+        },
         {"figure": "expand.warp_256.speedup", "value": round(ref / ours, 2), "unit": "x"},
         {"figure": "expand.warp_256_filled.median", "value": round(filled, 3), "unit": "ms"},
-        {"figure": "expand.warp_native_fused.median", "value": round(fused, 3), "unit": "ms",
-         "what": "480x270 cloud + 3 fused neighbour clouds (cached) -> 256x256, filled"},
+        {
+            "figure": "expand.warp_native_fused.median",
+            "value": round(fused, 3),
+            "unit": "ms",
+            "what": "480x270 cloud + 3 fused neighbour clouds (cached) -> 256x256, filled",
+        },
     ]
     for r in rows:
         print(json.dumps(r))
@@ -109,16 +117,49 @@ def whole(catalog: Path | None = None, workers: int = 2) -> None:
     with tempfile.TemporaryDirectory() as d:
         if not catalog.is_file():
             sample = Path(d) / "sample"
-            subprocess.run([sys.executable, "-m", "mimic_viz.cli", "simulate", str(sample), "--logs", "2",
-                            "--seconds", "60", "--seed", "0"], check=True, capture_output=True)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "mimic_viz.cli",
+                    "simulate",
+                    str(sample),
+                    "--logs",
+                    "2",
+                    "--seconds",
+                    "60",
+                    "--seed",
+                    "0",
+                ],
+                check=True,
+                capture_output=True,
+            )
             catalog = sample / "catalog.parquet"
-            subprocess.run([sys.executable, "-m", "mimic_viz.cli", "curate", str(sample), "--out", str(catalog)],
-                           check=True, capture_output=True)
+            subprocess.run(
+                [sys.executable, "-m", "mimic_viz.cli", "curate", str(sample), "--out", str(catalog)],
+                check=True,
+                capture_output=True,
+            )
         warm_up()
         out = Path(d) / "EXP"
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "expand", str(catalog), "--out", str(out),
-                               "--workers", str(workers), "--json"], check=True, capture_output=True, text=True)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "mimic_viz.cli",
+                "expand",
+                str(catalog),
+                "--out",
+                str(out),
+                "--workers",
+                str(workers),
+                "--json",
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
         res = json.loads(proc.stdout)
         idx = pl.read_parquet(out / "index.parquet").filter(pl.col("status") == "ok")
@@ -136,13 +177,29 @@ def whole(catalog: Path | None = None, workers: int = 2) -> None:
         ref = time.perf_counter() - t0
     n = max(res["ok"], 1)
     rows = [
-        {"figure": "expand.whole.s_per_sample", "value": round(wall / n, 4), "unit": "s", "workers": workers,
-         "wall_s": round(wall, 2), "written": res["ok"], "skipped": res["skipped"], "skip_reasons": res["skip_reasons"]},
-        {"figure": "expand.whole.s_per_sample.reference", "value": round(ref / n, 4), "unit": "s",
-         "what": "decoding the written samples' distinct history frames from the logs, one process"},
+        {
+            "figure": "expand.whole.s_per_sample",
+            "value": round(wall / n, 4),
+            "unit": "s",
+            "workers": workers,
+            "wall_s": round(wall, 2),
+            "written": res["ok"],
+            "skipped": res["skipped"],
+            "skip_reasons": res["skip_reasons"],
+        },
+        {
+            "figure": "expand.whole.s_per_sample.reference",
+            "value": round(ref / n, 4),
+            "unit": "s",
+            "what": "decoding the written samples' distinct history frames from the logs, one process",
+        },
         {"figure": "expand.whole.mb_per_sample", "value": round(size / n / 1e6, 4), "unit": "MB"},
-        {"figure": "expand.whole.coverage", "value": res["coverage"], "unit": "fraction",
-         "amplitudes": res["amplitudes"]},
+        {
+            "figure": "expand.whole.coverage",
+            "value": res["coverage"],
+            "unit": "fraction",
+            "amplitudes": res["amplitudes"],
+        },
     ]
     for r in rows:
         print(json.dumps(r))
@@ -153,7 +210,7 @@ if __name__ == "__main__":
 
     args = sys.argv[1:]
     if "--whole" in args:
-        rest = args[args.index("--whole") + 1:]
+        rest = args[args.index("--whole") + 1 :]
         whole(Path(rest[0]) if rest and not rest[0].startswith("-") else None)
     else:
         main()

@@ -55,7 +55,9 @@ def time_recompute(policy, config, repeats: int) -> tuple[float, float]:
     batch = {
         "images": torch.from_numpy(rng.integers(0, 256, (1, th, 3, s, s), dtype=np.uint8)),
         "frame_dt": -0.2 * torch.arange(th - 1, -1, -1, dtype=torch.float32)[None],
-        "ego": torch.zeros(1, th, 4), "goal": torch.tensor([[8.0, 1.0, 0.0]]), "camera": torch.zeros(1, 16),
+        "ego": torch.zeros(1, th, 4),
+        "goal": torch.tensor([[8.0, 1.0, 0.0]]),
+        "camera": torch.zeros(1, 16),
     }
     times = []
     with torch.no_grad():
@@ -81,20 +83,36 @@ def main() -> None:
         warnings.simplefilter("ignore")  # the random-weights warning: expected here
         policy = MimicPolicy(config, synthetic_anchors(config, n=max(1300, 20 * config.anchors_per_horizon))).eval()
     counts = policy.parameter_counts()
-    figure(f"infer.{args.preset}.parameters", counts["total"] / 1e6, "M", what="all parameters",
-           backbone_m=round(counts["backbone"] / 1e6, 3), decoder_m=round(counts["decoder"] / 1e6, 3))
+    figure(
+        f"infer.{args.preset}.parameters",
+        counts["total"] / 1e6,
+        "M",
+        what="all parameters",
+        backbone_m=round(counts["backbone"] / 1e6, 3),
+        decoder_m=round(counts["decoder"] / 1e6, 3),
+    )
     threads = [int(t) for t in args.threads.split(",")]
     for n in threads:
         torch.set_num_threads(n)
         stream = StreamingPolicy(policy)
         ms, best = time_streaming(stream.step, config, args.steps)
         ref, ref_best = time_recompute(policy, config, args.recompute_repeats)
-        figure(f"infer.{args.preset}.stream_step.threads{n}", ms, "ms",
-               what="PyTorch streaming step (median): 1 new frame + decoder + NMS", goal_ms=200,
-               min_ms=round(best, 1))
-        figure(f"infer.{args.preset}.stream_step.threads{n}.reference", ref, "ms",
-               what=f"PyTorch recompute of all {config.history} frames + decoder + NMS (median)",
-               ratio=round(ref / ms, 2), min_ms=round(ref_best, 1))
+        figure(
+            f"infer.{args.preset}.stream_step.threads{n}",
+            ms,
+            "ms",
+            what="PyTorch streaming step (median): 1 new frame + decoder + NMS",
+            goal_ms=200,
+            min_ms=round(best, 1),
+        )
+        figure(
+            f"infer.{args.preset}.stream_step.threads{n}.reference",
+            ref,
+            "ms",
+            what=f"PyTorch recompute of all {config.history} frames + decoder + NMS (median)",
+            ratio=round(ref / ms, 2),
+            min_ms=round(ref_best, 1),
+        )
     if args.no_onnx:
         return
     from mimic_core.model.onnx_export import OnnxStreamingPolicy, export_onnx
@@ -106,9 +124,14 @@ def main() -> None:
         for n in threads:
             ort_stream = OnnxStreamingPolicy(tmp, threads=n)
             ms, best = time_streaming(ort_stream.step, config, args.steps)
-            figure(f"infer.{args.preset}.onnx_stream_step.threads{n}", ms, "ms",
-                   what="onnxruntime streaming step (median; frame encoder + decoder graphs)", goal_ms=200,
-                   min_ms=round(best, 1))
+            figure(
+                f"infer.{args.preset}.onnx_stream_step.threads{n}",
+                ms,
+                "ms",
+                what="onnxruntime streaming step (median; frame encoder + decoder graphs)",
+                goal_ms=200,
+                min_ms=round(best, 1),
+            )
 
 
 if __name__ == "__main__":

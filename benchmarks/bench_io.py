@@ -66,14 +66,22 @@ def main() -> None:
     t2 = timer()
     n = len(frames)
     figure("io.open.seconds", t1 - t0, "s", what="open_log: summary, channels, message indexes")
-    figure("io.open_and_index.seconds", t2 - t0, "s",
-           what="open_log + frame index (no chunk decompressed: each is CRC-checked when first read; goal < 0.2)",
-           frames=n)
+    figure(
+        "io.open_and_index.seconds",
+        t2 - t0,
+        "s",
+        what="open_log + frame index (no chunk decompressed: each is CRC-checked when first read; goal < 0.2)",
+        frames=n,
+    )
     t0 = timer()
     with open_log(path) as checked:
         checked.file.verify()
-    figure("io.full_check.seconds", timer() - t0, "s",
-           what="open_log + decompress and CRC-check every chunk (mimic info --check)")
+    figure(
+        "io.full_check.seconds",
+        timer() - t0,
+        "s",
+        what="open_log + decompress and CRC-check every chunk (mimic info --check)",
+    )
     fh = open(path, "rb")
     t0 = timer()
     reader = make_reader(fh)
@@ -112,8 +120,12 @@ def main() -> None:
     # Interleave ours and reference per position bucket so machine noise hits both alike.
     ours_ms, ref_ms = measure(ours, ks), measure(reference, ks)
     figure("io.random_access.median", statistics.median(ours_ms), "ms", what="log.frames[k]: RGB image + ego state")
-    figure("io.random_access.median.reference", statistics.median(ref_ms), "ms",
-           what="mcap iter_messages(start_time, end_time) + protobuf parse + cv2.imdecode")
+    figure(
+        "io.random_access.median.reference",
+        statistics.median(ref_ms),
+        "ms",
+        what="mcap iter_messages(start_time, end_time) + protobuf parse + cv2.imdecode",
+    )
     figure("io.random_access.p95", _pct(ours_ms, 95), "ms")
     figure("io.random_access.p95.reference", _pct(ref_ms, 95), "ms")
     # Position dependence: median per tenth of the log, worst ratio to the reference.
@@ -123,16 +135,24 @@ def main() -> None:
         sel = buckets == b
         if sel.sum() >= 5:
             ratios.append(statistics.median(np.asarray(ours_ms)[sel]) / statistics.median(np.asarray(ref_ms)[sel]))
-    figure("io.random_access.worst_decile_ratio", max(ratios), "x",
-           what="max over tenths of the log of median(ours)/median(reference); goal <= 1")
+    figure(
+        "io.random_access.worst_decile_ratio",
+        max(ratios),
+        "x",
+        what="max over tenths of the log of median(ours)/median(reference); goal <= 1",
+    )
 
     # Neighbouring frames: short forward runs from random starts.
     starts = [rng.randrange(n - 20) for _ in range(max(10, args.samples // 20))]
     neigh = [s + i for s in starts for i in range(20)]
     ours_n, ref_n = measure(ours, neigh), measure(reference, neigh)
     figure("io.neighbour_access.median", statistics.median(ours_n), "ms", what="frames k, k+1, ... (chunk cache)")
-    figure("io.neighbour_access.median.reference", statistics.median(ref_n), "ms",
-           what="mcap iter_messages seek per frame + parse + cv2.imdecode")
+    figure(
+        "io.neighbour_access.median.reference",
+        statistics.median(ref_n),
+        "ms",
+        what="mcap iter_messages seek per frame + parse + cv2.imdecode",
+    )
 
     # Sequential decoded throughput over the whole log.
     t0 = timer()
@@ -149,8 +169,12 @@ def main() -> None:
         img = cv2.imdecode(np.frombuffer(CompressedImage.FromString(m.data).data, np.uint8), cv2.IMREAD_COLOR)
         count += img.shape[0] > 0
     dt_ref = timer() - t0
-    figure("io.sequential.fps.reference", count / dt_ref, "frames/s",
-           what="mcap iter_messages full scan + protobuf parse + cv2.imdecode")
+    figure(
+        "io.sequential.fps.reference",
+        count / dt_ref,
+        "frames/s",
+        what="mcap iter_messages full scan + protobuf parse + cv2.imdecode",
+    )
     figure("io.sequential.ratio", (n / dt) / (count / dt_ref), "x", what="ours / reference; goal >= 0.9")
     log.close()
     fh.close()

@@ -52,8 +52,15 @@ def loader_rate(ds, batch_size: int, workers: int, batches: int, seed: int = 0) 
     from mimic_core.train.data import StepSampler, collate
 
     sampler = StepSampler(ds.n_regular, ds.n_corrective, batch_size, seed=seed, steps=batches + 1)
-    it = iter(DataLoader(ds, batch_sampler=sampler, collate_fn=collate, num_workers=workers,
-                         generator=torch.Generator().manual_seed(0)))
+    it = iter(
+        DataLoader(
+            ds,
+            batch_sampler=sampler,
+            collate_fn=collate,
+            num_workers=workers,
+            generator=torch.Generator().manual_seed(0),
+        )
+    )
     next(it)
     t = time.perf_counter()
     n = sum(len(meta) for _batch, meta in it)
@@ -116,39 +123,74 @@ def main() -> None:
     cfg = preset("cpu-small")
     with tempfile.TemporaryDirectory() as tmp:
         catalog = args.catalog or sample_catalog(Path(tmp))
-        data = {relight: PolicyDataset(catalog, "train", DataConfig.for_model(cfg.history, cfg.image_size,
-                                                                                relight=relight, relight_p=0.5))
-                for relight in (False, True)}
+        data = {
+            relight: PolicyDataset(
+                catalog, "train", DataConfig.for_model(cfg.history, cfg.image_size, relight=relight, relight_p=0.5)
+            )
+            for relight in (False, True)
+        }
         ds = data[False]
-        emit(figure="train.loader.setup", catalog=str(catalog), train_samples=ds.n_regular,
-             history=cfg.history, image_size=cfg.image_size, batch_size=args.batch_size, threads=args.threads)
+        emit(
+            figure="train.loader.setup",
+            catalog=str(catalog),
+            train_samples=ds.n_regular,
+            history=cfg.history,
+            image_size=cfg.image_size,
+            batch_size=args.batch_size,
+            threads=args.threads,
+        )
         policy = make_policy(ds)
         ref, med = step_rate(policy, ds, args.batch_size, args.steps)
-        emit(figure="train.loader.samples_per_s.reference", value=round(ref, 2), unit="samples/s",
-             what=f"one cpu-small training step on images (forward + backward + AdamW) at batch "
-                  f"{args.batch_size}, {args.threads} torch thread(s); median {med * 1000:.0f} ms per step")
+        emit(
+            figure="train.loader.samples_per_s.reference",
+            value=round(ref, 2),
+            unit="samples/s",
+            what=f"one cpu-small training step on images (forward + backward + AdamW) at batch "
+            f"{args.batch_size}, {args.threads} torch thread(s); median {med * 1000:.0f} ms per step",
+        )
         for relight in (False, True):
             for workers in (0, 2):
                 rate = loader_rate(data[relight], args.batch_size, workers, args.batches)
-                emit(figure="train.loader.samples_per_s", value=round(rate, 1), unit="samples/s", workers=workers,
-                     relight=relight, ratio_to_step=round(rate / ref, 1), goal_ratio=5.0)
+                emit(
+                    figure="train.loader.samples_per_s",
+                    value=round(rate, 1),
+                    unit="samples/s",
+                    workers=workers,
+                    relight=relight,
+                    ratio_to_step=round(rate / ref, 1),
+                    goal_ratio=5.0,
+                )
         # the cached-backbone path (what mimic train uses for cpu-small without relighting/expansions)
         from mimic_core.train.loop import attach_backbone_features
 
         feats = PolicyDataset(catalog, "train", DataConfig.for_model(cfg.history, cfg.image_size))
         t = time.perf_counter()
         attach_backbone_features(policy, [feats])
-        emit(figure="train.loader.backbone_cache_build_s", value=round(time.perf_counter() - t, 1), unit="s",
-             frames=sum(len(open_cache(ld.sidecar)) for ld in feats.logs.values()),
-             what="one-off: the frozen backbone over every cached frame (0 when already cached)")
+        emit(
+            figure="train.loader.backbone_cache_build_s",
+            value=round(time.perf_counter() - t, 1),
+            unit="s",
+            frames=sum(len(open_cache(ld.sidecar)) for ld in feats.logs.values()),
+            what="one-off: the frozen backbone over every cached frame (0 when already cached)",
+        )
         ref_f, med_f = step_rate(policy, feats, args.batch_size, max(args.steps, 10))
-        emit(figure="train.loader.features.samples_per_s.reference", value=round(ref_f, 2), unit="samples/s",
-             what=f"one cpu-small training step on cached backbone outputs at batch {args.batch_size}, "
-                  f"{args.threads} torch thread(s); median {med_f * 1000:.0f} ms per step")
+        emit(
+            figure="train.loader.features.samples_per_s.reference",
+            value=round(ref_f, 2),
+            unit="samples/s",
+            what=f"one cpu-small training step on cached backbone outputs at batch {args.batch_size}, "
+            f"{args.threads} torch thread(s); median {med_f * 1000:.0f} ms per step",
+        )
         for workers in (0, 2):
             rate = loader_rate(feats, args.batch_size, workers, args.batches)
-            emit(figure="train.loader.features.samples_per_s", value=round(rate, 1), unit="samples/s",
-                 workers=workers, ratio_to_step=round(rate / ref_f, 1), goal_ratio=5.0)
+            emit(
+                figure="train.loader.features.samples_per_s",
+                value=round(rate, 1),
+                unit="samples/s",
+                workers=workers,
+                ratio_to_step=round(rate / ref_f, 1),
+                goal_ratio=5.0,
+            )
 
 
 if __name__ == "__main__":

@@ -49,8 +49,13 @@ def main() -> None:
     ckpt = resolve_checkpoint(args.run)
     policy, _anchors, extra = load_checkpoint(ckpt)
     cfg = policy.config
-    ds = PolicyDataset(args.catalog, args.split, DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
-                       logs=args.logs, cache_dir=args.cache_dir)
+    ds = PolicyDataset(
+        args.catalog,
+        args.split,
+        DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
+        logs=args.logs,
+        cache_dir=args.cache_dir,
+    )
     t = time.perf_counter()
     modes = []
     with torch.no_grad():
@@ -69,29 +74,61 @@ def main() -> None:
 
     ade_model, ade_cv = min_ade(modes, gt, valid), min_ade(cv, gt, valid)
     l2_best = np.linalg.norm(modes[:, 0, s1 - 1, :2] - gt[:, s1 - 1, :2], axis=-1)[valid[:, s1 - 1]]
-    emit(figure="policy.setup", checkpoint=str(ckpt), step=extra.get("step"), split=args.split, samples=len(ds),
-         split_scheme=ds.split_info.scheme, modes=int(modes.shape[1]), eval_s=round(time.perf_counter() - t, 1))
-    emit(figure="policy.minade_1s", value=round(float(np.nanmean(ade_model)), 4), unit="m",
-         what=f"policy, min over {modes.shape[1]} final modes")
-    emit(figure="policy.minade_1s.reference", value=round(float(np.nanmean(ade_cv)), 4), unit="m",
-         what="constant velocity (x = v t, psi = w t) on the same samples")
+    emit(
+        figure="policy.setup",
+        checkpoint=str(ckpt),
+        step=extra.get("step"),
+        split=args.split,
+        samples=len(ds),
+        split_scheme=ds.split_info.scheme,
+        modes=int(modes.shape[1]),
+        eval_s=round(time.perf_counter() - t, 1),
+    )
+    emit(
+        figure="policy.minade_1s",
+        value=round(float(np.nanmean(ade_model)), 4),
+        unit="m",
+        what=f"policy, min over {modes.shape[1]} final modes",
+    )
+    emit(
+        figure="policy.minade_1s.reference",
+        value=round(float(np.nanmean(ade_cv)), 4),
+        unit="m",
+        what="constant velocity (x = v t, psi = w t) on the same samples",
+    )
     emit(figure="policy.minfde_1s", value=round(fde(modes), 4), unit="m")
     emit(figure="policy.minfde_1s.reference", value=round(fde(cv), 4), unit="m", what="constant velocity")
-    emit(figure="policy.l2_1s_top1", value=round(float(l2_best.mean()), 4), unit="m",
-         what="the first final mode (best after NMS)")
+    emit(
+        figure="policy.l2_1s_top1",
+        value=round(float(l2_best.mean()), 4),
+        unit="m",
+        what="the first final mode (best after NMS)",
+    )
     emit(figure="policy.minade_1s.ratio_to_cv", value=round(float(np.nanmean(ade_model) / np.nanmean(ade_cv)), 3))
     behaviours = np.array([m["behavior"] for m in ds.meta])
     for b in sorted(set(behaviours)):
         k = behaviours == b
-        emit(figure="policy.minade_1s.by_behavior", behavior=str(b), samples=int(k.sum()),
-             policy=round(float(np.nanmean(ade_model[k])), 4), cv=round(float(np.nanmean(ade_cv[k])), 4))
+        emit(
+            figure="policy.minade_1s.by_behavior",
+            behavior=str(b),
+            samples=int(k.sum()),
+            policy=round(float(np.nanmean(ade_model[k])), 4),
+            cv=round(float(np.nanmean(ade_cv[k])), 4),
+        )
     metrics = Path(args.run) / "metrics.csv"
     if metrics.is_file():
         with open(metrics) as f:
-            curve = [(int(r["step"]), float(r["val_loss"]), float(r["val_minade_1s"]))
-                     for r in csv.DictReader(f) if r["val_loss"]]
-        emit(figure="policy.validation_curve", steps=[c[0] for c in curve],
-             val_loss=[round(c[1], 4) for c in curve], val_minade_1s=[round(c[2], 4) for c in curve])
+            curve = [
+                (int(r["step"]), float(r["val_loss"]), float(r["val_minade_1s"]))
+                for r in csv.DictReader(f)
+                if r["val_loss"]
+            ]
+        emit(
+            figure="policy.validation_curve",
+            steps=[c[0] for c in curve],
+            val_loss=[round(c[1], 4) for c in curve],
+            val_minade_1s=[round(c[2], 4) for c in curve],
+        )
 
 
 if __name__ == "__main__":

@@ -52,8 +52,9 @@ def bench_curate(logs: Path, tmp: Path, backend, n_logs: int, hours: float) -> f
     ray_s = {}
     for workers in (1, 2):
         t0 = timer()
-        res = curate([logs], tmp / f"pool{workers}.parquet", workers=workers,
-                     backend="process" if workers > 1 else "serial")
+        res = curate(
+            [logs], tmp / f"pool{workers}.parquet", workers=workers, backend="process" if workers > 1 else "serial"
+        )
         pool = timer() - t0
         assert len(res.processed) == n_logs, res.failed
         t0 = timer()
@@ -61,19 +62,31 @@ def bench_curate(logs: Path, tmp: Path, backend, n_logs: int, hours: float) -> f
         ray_s[workers] = timer() - t0
         assert len(res.processed) == n_logs, res.failed
         what = f"{n_logs} simulated logs, {hours * 60 / n_logs:.0f} min each"
-        figure(f"scale.curate.logs_per_min.ray{workers}", _rate(n_logs, ray_s[workers]), "logs/min",
-               what=f"{what}; Ray tasks, {workers} at once", seconds=round(ray_s[workers], 3))
-        figure(f"scale.curate.logs_per_min.ray{workers}.reference", _rate(n_logs, pool), "logs/min",
-               what=f"{what}; local {'process pool, 2 workers' if workers > 1 else 'serial (one process)'}",
-               seconds=round(pool, 3))
-    figure("scale.curate.cpu_s_per_log_hour", ray_s[2] * 2 / hours, "s", what="2-worker Ray time x 2 CPUs / hours of log")
+        figure(
+            f"scale.curate.logs_per_min.ray{workers}",
+            _rate(n_logs, ray_s[workers]),
+            "logs/min",
+            what=f"{what}; Ray tasks, {workers} at once",
+            seconds=round(ray_s[workers], 3),
+        )
+        figure(
+            f"scale.curate.logs_per_min.ray{workers}.reference",
+            _rate(n_logs, pool),
+            "logs/min",
+            what=f"{what}; local {'process pool, 2 workers' if workers > 1 else 'serial (one process)'}",
+            seconds=round(pool, 3),
+        )
+    figure(
+        "scale.curate.cpu_s_per_log_hour", ray_s[2] * 2 / hours, "s", what="2-worker Ray time x 2 CPUs / hours of log"
+    )
     cost = ray_s[2] * 2 / n_logs
     figure("scale.curate.cpu_s_per_log", cost, "s", what="2-worker Ray time x 2 CPUs / logs (task overhead included)")
     return cost
 
 
-def bench_expand(catalog: Path, logs: Path, tmp: Path, backend, every: int, n_logs: int, size: int,
-                 fuse: bool) -> float:
+def bench_expand(
+    catalog: Path, logs: Path, tmp: Path, backend, every: int, n_logs: int, size: int, fuse: bool
+) -> float:
     from mimic_core.expansion.dataset import ExpandConfig, expand
     from mimic_core.expansion.synth import SynthConfig
 
@@ -82,8 +95,14 @@ def bench_expand(catalog: Path, logs: Path, tmp: Path, backend, every: int, n_lo
     ray_s, n = {}, 0
     for workers in (1, 2):
         t0 = timer()
-        ref = expand(catalog, tmp / f"xpool{workers}", cfg, logs=[logs], workers=workers,
-                     backend="process" if workers > 1 else "serial")
+        ref = expand(
+            catalog,
+            tmp / f"xpool{workers}",
+            cfg,
+            logs=[logs],
+            workers=workers,
+            backend="process" if workers > 1 else "serial",
+        )
         pool = timer() - t0
         t0 = timer()
         res = expand(catalog, tmp / f"xray{workers}", cfg, logs=[logs], workers=workers, backend=backend)
@@ -91,11 +110,20 @@ def bench_expand(catalog: Path, logs: Path, tmp: Path, backend, every: int, n_lo
         n = res.ok + res.skipped
         assert n == ref.ok + ref.skipped and not res.failed, res.failed
         what = f"{n} windows (every {every}th eligible), 1 variant, {size}x{size}, {'fused' if fuse else 'no fusing'}"
-        figure(f"scale.expand.windows_per_min.ray{workers}", _rate(n, ray_s[workers]), "windows/min",
-               what=f"{what}; Ray tasks, {workers} at once", seconds=round(ray_s[workers], 3))
-        figure(f"scale.expand.windows_per_min.ray{workers}.reference", _rate(n, pool), "windows/min",
-               what=f"{what}; local {'process pool, 2 workers' if workers > 1 else 'serial (one process)'}",
-               seconds=round(pool, 3))
+        figure(
+            f"scale.expand.windows_per_min.ray{workers}",
+            _rate(n, ray_s[workers]),
+            "windows/min",
+            what=f"{what}; Ray tasks, {workers} at once",
+            seconds=round(ray_s[workers], 3),
+        )
+        figure(
+            f"scale.expand.windows_per_min.ray{workers}.reference",
+            _rate(n, pool),
+            "windows/min",
+            what=f"{what}; local {'process pool, 2 workers' if workers > 1 else 'serial (one process)'}",
+            seconds=round(pool, 3),
+        )
     figure("scale.expand.cpu_s_per_window", ray_s[2] * 2 / max(n, 1), "s", what="2-worker Ray time x 2 CPUs / windows")
     cost = ray_s[2] * 2 / n_logs
     figure("scale.expand.cpu_s_per_log", cost, "s", what=f"the same per log (every {every}th eligible window)")
@@ -116,9 +144,18 @@ def bench_train(catalog: Path, tmp: Path, steps: int) -> None:
     batch = 16
     sps = {}
     for n in (1, 2):
-        cfg = TrainConfig(catalog=str(catalog), out=str(tmp / f"run{n}"), preset="tiny", max_steps=steps,
-                          batch_size=batch, eval_interval=10 * steps, ckpt_interval=10 * steps,
-                          log_interval=max(1, steps // 5), threads=1, seed=0)
+        cfg = TrainConfig(
+            catalog=str(catalog),
+            out=str(tmp / f"run{n}"),
+            preset="tiny",
+            max_steps=steps,
+            batch_size=batch,
+            eval_interval=10 * steps,
+            ckpt_interval=10 * steps,
+            log_interval=max(1, steps // 5),
+            threads=1,
+            seed=0,
+        )
         launch_ddp(cfg, n)
         sps[n] = _samples_per_s(tmp / f"run{n}", batch)
     what = f"tiny preset, global batch {batch}, gloo, 1 torch thread per process"
@@ -154,16 +191,28 @@ def main() -> None:
         t0 = timer()
         with ray_session(num_cpus=2) as backend:
             curate([logs], tmp / "warm.parquet", workers=2, backend=backend)  # workers start and import
-            figure("scale.ray.start_seconds", timer() - t0, "s",
-                   what="local Ray start (2 CPUs) + a first curation that starts its workers")
+            figure(
+                "scale.ray.start_seconds",
+                timer() - t0,
+                "s",
+                what="local Ray start (2 CPUs) + a first curation that starts its workers",
+            )
             if "curate" in parts:
                 cost = bench_curate(logs, tmp, backend, args.logs, hours)
-                figure(f"scale.projection.cos_curate_hours.cpus{args.cluster_cpus}", COS_LOGS * cost / args.cluster_cpus
-                       / 3600, "h", what=f"{COS_LOGS} logs (CoS, ~1 min each) at the measured cost per log")
+                figure(
+                    f"scale.projection.cos_curate_hours.cpus{args.cluster_cpus}",
+                    COS_LOGS * cost / args.cluster_cpus / 3600,
+                    "h",
+                    what=f"{COS_LOGS} logs (CoS, ~1 min each) at the measured cost per log",
+                )
             if "expand" in parts:
                 cost = bench_expand(catalog, logs, tmp, backend, args.every, args.logs, args.size, args.fuse)
-                figure(f"scale.projection.cos_expand_hours.cpus{args.cluster_cpus}", COS_LOGS * cost / args.cluster_cpus
-                       / 3600, "h", what=f"{COS_LOGS} logs at the measured cost per log (settings above)")
+                figure(
+                    f"scale.projection.cos_expand_hours.cpus{args.cluster_cpus}",
+                    COS_LOGS * cost / args.cluster_cpus / 3600,
+                    "h",
+                    what=f"{COS_LOGS} logs at the measured cost per log (settings above)",
+                )
         if "train" in parts:
             bench_train(catalog, tmp, args.steps)
     finally:

@@ -52,8 +52,14 @@ def _make_log() -> Path:
     path = ROOT / "recordings" / "bench" / f"serve_16s_{WIDTH}x{HEIGHT}.mcap"
     if not path.exists():
         t0 = timer()
-        quiet = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0,
-                            spin_rate_per_min=0.0, heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+        quiet = QuirkConfig(
+            park_start_prob=0.0,
+            park_rate_per_min=0.0,
+            reverse_rate_per_min=0.0,
+            spin_rate_per_min=0.0,
+            heading_flip_rate_per_min=0.0,
+            gps_jump_rate_per_min=0.0,
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             simulate_log(path, SimConfig(seconds=16.0, seed=2, width=WIDTH, height=HEIGHT, quirks=quiet))
@@ -78,8 +84,9 @@ class Listener:
         import viser
         from websockets.sync.client import connect
 
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
-                          max_size=None, compression=None)
+        self.ws = connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None, compression=None
+        )
         self.arrivals: list[tuple[float, int]] = []
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
@@ -136,8 +143,7 @@ def bench_reference(app, listener: Listener, frames: list[int]) -> list[float]:
         t0 = timer()
         with app.server.atomic():
             app.server.scene.add_point_cloud("/reference/cloud", pts, cols, point_size=0.05, precision="float32")
-            app.server.scene.add_camera_frustum("/reference/frustum", fov=fov, aspect=aspect, image=img,
-                                                format="jpeg")
+            app.server.scene.add_camera_frustum("/reference/frustum", fov=fov, aspect=aspect, image=img, format="jpeg")
         listener.settle()
         out.append(listener.last_arrival_after(start, t0)[0])
     app.server.scene.remove_by_name("/reference")
@@ -174,16 +180,35 @@ def main() -> None:
                 reference = bench_reference(app, listener, frames)
             finally:
                 listener.close()
-            figure("serve.frame_change.median", 1e3 * float(np.median(delivered)), "ms",
-                   what="set_frame to the last byte at a loopback websocket client, every layer on, nothing cached",
-                   goal_ms=50, points=points, bytes=nbytes, frames=len(frames), p90_ms=round(
-                       1e3 * float(np.percentile(delivered, 90)), 2))
-            figure("serve.frame_change.median.reference", 1e3 * float(np.median(reference)), "ms",
-                   what="viser add_point_cloud + add_camera_frustum of the same cloud and image, made beforehand")
-            figure("serve.frame_change.build.median", 1e3 * float(np.median(built)), "ms",
-                   what="building and queuing the update inside set_frame (not a goal)")
-            figure("serve.frame_change.build.cpu_median", 1e3 * float(np.median(cpu)), "ms",
-                   what="CPU time of the calling thread in set_frame: the build without waiting for a shared CPU")
+            figure(
+                "serve.frame_change.median",
+                1e3 * float(np.median(delivered)),
+                "ms",
+                what="set_frame to the last byte at a loopback websocket client, every layer on, nothing cached",
+                goal_ms=50,
+                points=points,
+                bytes=nbytes,
+                frames=len(frames),
+                p90_ms=round(1e3 * float(np.percentile(delivered, 90)), 2),
+            )
+            figure(
+                "serve.frame_change.median.reference",
+                1e3 * float(np.median(reference)),
+                "ms",
+                what="viser add_point_cloud + add_camera_frustum of the same cloud and image, made beforehand",
+            )
+            figure(
+                "serve.frame_change.build.median",
+                1e3 * float(np.median(built)),
+                "ms",
+                what="building and queuing the update inside set_frame (not a goal)",
+            )
+            figure(
+                "serve.frame_change.build.cpu_median",
+                1e3 * float(np.median(cpu)),
+                "ms",
+                what="CPU time of the calling thread in set_frame: the build without waiting for a shared CPU",
+            )
 
             # what if: windows the expansion perturbs, none seen before
             scene = app.scene
@@ -193,8 +218,12 @@ def main() -> None:
             app.set_frame(chosen[-1] + 5)
             t0 = timer()
             app.what_if(0.5)  # the first in a process also imports the expansion and compiles its kernels
-            figure("serve.whatif.first.seconds", timer() - t0, "s", what="the first what-if of a process "
-                   "(imports, kernel compilation, then one window; not a goal)")
+            figure(
+                "serve.whatif.first.seconds",
+                timer() - t0,
+                "s",
+                what="the first what-if of a process (imports, kernel compilation, then one window; not a goal)",
+            )
             cpu_w = []
             for i in chosen:
                 app.set_frame(i)
@@ -207,12 +236,22 @@ def main() -> None:
                 t0 = timer()
                 synth.render_history(synth.perturb(int(scene.t_ns[i]), PerturbConfig(alpha=-0.5)))
                 full.append(timer() - t0)
-            figure("serve.whatif.seconds.median", float(np.median(times)), "s", goal_s=1.0, windows=len(chosen),
-                   cpu_s=round(float(np.median(cpu_w)), 3),
-                   what="perturb the window, re-render the current view, draw both panel images (clouds not cached)",
-                   size=f"{app._whatif.synth.cfg.size[0]}x{app._whatif.synth.cfg.size[1]}")
-            figure("serve.whatif.seconds.median.reference", float(np.median(full)), "s",
-                   what="WindowSynth.render_history of the same windows: all 16 history views (clouds cached)")
+            figure(
+                "serve.whatif.seconds.median",
+                float(np.median(times)),
+                "s",
+                goal_s=1.0,
+                windows=len(chosen),
+                cpu_s=round(float(np.median(cpu_w)), 3),
+                what="perturb the window, re-render the current view, draw both panel images (clouds not cached)",
+                size=f"{app._whatif.synth.cfg.size[0]}x{app._whatif.synth.cfg.size[1]}",
+            )
+            figure(
+                "serve.whatif.seconds.median.reference",
+                float(np.median(full)),
+                "s",
+                what="WindowSynth.render_history of the same windows: all 16 history views (clouds cached)",
+            )
         ckpt = _tiny_checkpoint(tmp / "ckpt")
         with WebApp(log, ServeOptions(checkpoint=ckpt, port=0)) as app:
             ptimes, pcpu = [], []
@@ -222,9 +261,14 @@ def main() -> None:
                 res = app.what_if(0.5)
                 ptimes.append(timer() - t0)
                 pcpu.append(time.thread_time() - c0)
-            figure("serve.whatif_policy.seconds.median", float(np.median(ptimes)), "s", goal_s=1.0,
-                   cpu_s=round(float(np.median(pcpu)), 3),
-                   what=f"the same with the tiny policy: {res.views_rendered} views re-rendered, then the model")
+            figure(
+                "serve.whatif_policy.seconds.median",
+                float(np.median(ptimes)),
+                "s",
+                goal_s=1.0,
+                cpu_s=round(float(np.median(pcpu)), 3),
+                what=f"the same with the tiny policy: {res.views_rendered} views re-rendered, then the model",
+            )
 
 
 def _expandable(app, i: int, pcfg) -> bool:

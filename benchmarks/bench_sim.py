@@ -37,8 +37,13 @@ sys.path.insert(0, str(ROOT / "tests" / "sim"))  # reference_render: the numpy r
 
 
 def _emit(figure: str, runs: list[float], unit: str, **extra) -> None:
-    rec = {"figure": figure, "value": round(statistics.median(runs), 3), "unit": unit,
-           "runs": [round(r, 3) for r in runs], **extra}
+    rec = {
+        "figure": figure,
+        "value": round(statistics.median(runs), 3),
+        "unit": unit,
+        "runs": [round(r, 3) for r in runs],
+        **extra,
+    }
     print(json.dumps(rec), flush=True)
 
 
@@ -75,8 +80,9 @@ def bench_log(seconds: float, camera_hz: int = 20, size: tuple[int, int] = (480,
 
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
-        simulate_log(Path(d) / "b.mcap", SimConfig(seconds=seconds, seed=4, camera_hz=camera_hz, width=size[0],
-                                                     height=size[1]))
+        simulate_log(
+            Path(d) / "b.mcap", SimConfig(seconds=seconds, seed=4, camera_hz=camera_hz, width=size[0], height=size[1])
+        )
         return (time.perf_counter() - t) * 60.0 / seconds
 
 
@@ -97,24 +103,61 @@ def main() -> None:
     a = ap.parse_args()
     n = max(1, a.repeat)
     load0 = _load()
-    _emit("sim.render.fps", [bench_render(a.frames, "day") for _ in range(n)], "frames/s", size="480x270",
-          goal=">= 20", load_avg=_load())
-    _emit("sim.render.fps.reference", [bench_render(max(a.frames // 4, 10), "day", reference=True) for _ in range(n)],
-          "frames/s", size="480x270", what="the same frames through the numpy reference renderer",
-          load_avg=_load())
-    _emit("sim.render.fps.night", [bench_render(a.frames, "night") for _ in range(n)], "frames/s", size="480x270",
-          load_avg=_load())
+    _emit(
+        "sim.render.fps",
+        [bench_render(a.frames, "day") for _ in range(n)],
+        "frames/s",
+        size="480x270",
+        goal=">= 20",
+        load_avg=_load(),
+    )
+    _emit(
+        "sim.render.fps.reference",
+        [bench_render(max(a.frames // 4, 10), "day", reference=True) for _ in range(n)],
+        "frames/s",
+        size="480x270",
+        what="the same frames through the numpy reference renderer",
+        load_avg=_load(),
+    )
+    _emit(
+        "sim.render.fps.night",
+        [bench_render(a.frames, "night") for _ in range(n)],
+        "frames/s",
+        size="480x270",
+        load_avg=_load(),
+    )
     full = [bench_log(a.log_seconds) for _ in range(n)]
-    _emit("sim.log.seconds_per_60s", full, "s", goal="<= 60",
-          what=f"simulate_log, protobuf, depth+semantic, extrapolated from {a.log_seconds:g} s",
-          load_avg_start=load0, load_avg=_load())
+    _emit(
+        "sim.log.seconds_per_60s",
+        full,
+        "s",
+        goal="<= 60",
+        what=f"simulate_log, protobuf, depth+semantic, extrapolated from {a.log_seconds:g} s",
+        load_avg_start=load0,
+        load_avg=_load(),
+    )
     training = [bench_log(a.log_seconds, camera_hz=5, size=(240, 135)) for _ in range(n)]
-    _emit("sim.log.seconds_per_60s.training", training, "s", size="240x135", camera_hz=5,
-          ratio=round(statistics.median(full) / statistics.median(training), 2), goal="ratio >= 2",
-          load_avg=_load())
+    _emit(
+        "sim.log.seconds_per_60s.training",
+        training,
+        "s",
+        size="240x135",
+        camera_hz=5,
+        ratio=round(statistics.median(full) / statistics.median(training), 2),
+        goal="ratio >= 2",
+        load_avg=_load(),
+    )
     par = [bench_logs_parallel(a.log_seconds) for _ in range(n)]
-    _emit("sim.logs.seconds_per_60s.workers2", par, "s", size="240x135", camera_hz=5, workers=2,
-          ratio=round(statistics.median(full) / statistics.median(par), 2), load_avg=_load())
+    _emit(
+        "sim.logs.seconds_per_60s.workers2",
+        par,
+        "s",
+        size="240x135",
+        camera_hz=5,
+        workers=2,
+        ratio=round(statistics.median(full) / statistics.median(par), 2),
+        load_avg=_load(),
+    )
 
 
 if __name__ == "__main__":

@@ -62,8 +62,9 @@ def setup(catalog: Path):
 
     cfg = TrainConfig(catalog=str(catalog), out="-")
     model_cfg = cfg.model_config()
-    ds = PolicyDataset(catalog, "train", DataConfig.for_model(model_cfg.history, model_cfg.image_size,
-                                                                model_cfg.future_steps))
+    ds = PolicyDataset(
+        catalog, "train", DataConfig.for_model(model_cfg.history, model_cfg.image_size, model_cfg.future_steps)
+    )
     anchors = training_anchors(ds, model_cfg.anchors_per_horizon, model_cfg.horizons)
     torch.manual_seed(0)
     policy = build_policy(model_cfg, anchors)
@@ -107,10 +108,15 @@ def bare_inputs(config, batch_size: int, seed: int = 0):
 
     g = torch.Generator().manual_seed(seed)
     b, th, d = batch_size, config.history, config.hidden
-    return (torch.randn(b, th, d, generator=g), torch.randn(b, config.fine_tokens, d, generator=g),
-            -0.2 * torch.arange(th - 1, -1, -1, dtype=torch.float32).expand(b, th).contiguous(),
-            torch.randn(b, th, 4, generator=g), torch.randn(b, 3, generator=g), torch.randn(b, 16, generator=g),
-            draw_token_mask(b, config, g))
+    return (
+        torch.randn(b, th, d, generator=g),
+        torch.randn(b, config.fine_tokens, d, generator=g),
+        -0.2 * torch.arange(th - 1, -1, -1, dtype=torch.float32).expand(b, th).contiguous(),
+        torch.randn(b, th, 4, generator=g),
+        torch.randn(b, 3, generator=g),
+        torch.randn(b, 16, generator=g),
+        draw_token_mask(b, config, g),
+    )
 
 
 def bare_step_fn(policy, batch_size: int):
@@ -201,33 +207,72 @@ def main() -> None:
         t = timer()
         catalog = args.catalog or sample_catalog(Path(tmp), args.logs, args.seconds)
         cfg, policy, ds = setup(catalog)
-        figure("train.step.setup_s", timer() - t, "s", what="simulate + curate + frame and feature caches (one-off)",
-               train_samples=ds.n_regular, batch_size=args.batch_size, load_avg_1min=round(load, 2))
+        figure(
+            "train.step.setup_s",
+            timer() - t,
+            "s",
+            what="simulate + curate + frame and feature caches (one-off)",
+            train_samples=ds.n_regular,
+            batch_size=args.batch_size,
+            load_avg_1min=round(load, 2),
+        )
         for threads in args.threads:
             torch.set_num_threads(threads)
-            timed = interleaved({"bare": bare_step_fn(policy, args.batch_size),
-                                 "full": full_step_fn(cfg, policy, ds, args.batch_size, args.warmup + args.steps)},
-                                args.steps, args.warmup)
+            timed = interleaved(
+                {
+                    "bare": bare_step_fn(policy, args.batch_size),
+                    "full": full_step_fn(cfg, policy, ds, args.batch_size, args.warmup + args.steps),
+                },
+                args.steps,
+                args.warmup,
+            )
             (bare, bare_cpu), (full, full_cpu) = timed["bare"], timed["full"]
             ref_ms, step_ms = statistics.median(bare) * 1e3, statistics.median(full) * 1e3
-            common = {"threads": threads, "batch_size": args.batch_size, "steps": args.steps,
-                      "load_avg_1min": round(os.getloadavg()[0], 2)}
-            figure("train.step.ms", step_ms, "ms", min_ms=round(min(full) * 1e3, 2),
-                   cpu_ms=round(statistics.median(full_cpu) * 1e3, 2),
-                   ratio_to_reference=round(step_ms / ref_ms, 2), goal_ms=100.0, **common)
-            figure("train.step.ms.reference", ref_ms, "ms", min_ms=round(min(bare) * 1e3, 2),
-                   cpu_ms=round(statistics.median(bare_cpu) * 1e3, 2),
-                   what="forward + backward of the context encoder and decoder alone on random tensors "
-                        "of the same shapes (sum of outputs as loss), timed in turn with the full steps",
-                   **common)
+            common = {
+                "threads": threads,
+                "batch_size": args.batch_size,
+                "steps": args.steps,
+                "load_avg_1min": round(os.getloadavg()[0], 2),
+            }
+            figure(
+                "train.step.ms",
+                step_ms,
+                "ms",
+                min_ms=round(min(full) * 1e3, 2),
+                cpu_ms=round(statistics.median(full_cpu) * 1e3, 2),
+                ratio_to_reference=round(step_ms / ref_ms, 2),
+                goal_ms=100.0,
+                **common,
+            )
+            figure(
+                "train.step.ms.reference",
+                ref_ms,
+                "ms",
+                min_ms=round(min(bare) * 1e3, 2),
+                cpu_ms=round(statistics.median(bare_cpu) * 1e3, 2),
+                what="forward + backward of the context encoder and decoder alone on random tensors "
+                "of the same shapes (sum of outputs as loss), timed in turn with the full steps",
+                **common,
+            )
             gflop, rate = step_gflop(cfg, policy, ds, args.batch_size), sgemm_gflops()
-            figure("train.step.matmul_floor_ms", gflop / rate * 1e3, "ms", gflop=round(gflop, 2),
-                   sgemm_gflops=round(rate, 1),
-                   what="the step's matrix-product FLOPs at this machine's best float32 matmul rate, "
-                        "measured now: no step at this thread count can be faster", **common)
+            figure(
+                "train.step.matmul_floor_ms",
+                gflop / rate * 1e3,
+                "ms",
+                gflop=round(gflop, 2),
+                sgemm_gflops=round(rate, 1),
+                what="the step's matrix-product FLOPs at this machine's best float32 matmul rate, "
+                "measured now: no step at this thread count can be faster",
+                **common,
+            )
             figure("train.step.samples_per_s", args.batch_size / (step_ms / 1e3), "samples/s", **common)
-            figure("train.step.samples_per_s.reference", args.batch_size / (ref_ms / 1e3), "samples/s",
-                   what="the bare modules' forward + backward, as train.step.ms.reference", **common)
+            figure(
+                "train.step.samples_per_s.reference",
+                args.batch_size / (ref_ms / 1e3),
+                "samples/s",
+                what="the bare modules' forward + backward, as train.step.ms.reference",
+                **common,
+            )
         if args.profile:
             torch.set_num_threads(1)
             profile_steps(cfg, policy, ds, args.batch_size, min(args.steps, 10))

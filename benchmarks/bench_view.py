@@ -97,27 +97,55 @@ def main() -> None:
         ours, ref, ours_cpu, ref_cpu = [], [], [], []
         for _ in range(args.repeat):  # alternated, so machine noise hits both alike
             ref.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")], ref_cpu))
-            ours.append(_run([*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"],
-                             ours_cpu))
+            ours.append(
+                _run(
+                    [*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"], ours_cpu
+                )
+            )
         o, r = min(ours), min(ref)
         # CPU seconds beside the wall time: on a shared machine they vary less, and say how much of the wall
         # time ran on a second core (both commands write the .rrd on a thread of their own)
-        figure("view.image_pose_gps.seconds", o, "s", what="mimic view --save --layers image,pose,gps (subprocess)",
-               rrd_mb=round((out / "ours.rrd").stat().st_size / 1e6, 1), log_minutes=args.minutes,
-               cpu_s=round(min(ours_cpu), 3))
-        figure("view.image_pose_gps.seconds.reference", r, "s", what="rerun mcap convert LOG -o OUT.rrd",
-               rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1), cpu_s=round(min(ref_cpu), 3))
-        figure("view.image_pose_gps.ratio", o / r, "x", what="ours / rerun mcap convert, whole commands (goal <= 1.5)",
-               cpu_ratio=round(min(ours_cpu) / min(ref_cpu), 3))
+        figure(
+            "view.image_pose_gps.seconds",
+            o,
+            "s",
+            what="mimic view --save --layers image,pose,gps (subprocess)",
+            rrd_mb=round((out / "ours.rrd").stat().st_size / 1e6, 1),
+            log_minutes=args.minutes,
+            cpu_s=round(min(ours_cpu), 3),
+        )
+        figure(
+            "view.image_pose_gps.seconds.reference",
+            r,
+            "s",
+            what="rerun mcap convert LOG -o OUT.rrd",
+            rrd_mb=round((out / "ref.rrd").stat().st_size / 1e6, 1),
+            cpu_s=round(min(ref_cpu), 3),
+        )
+        figure(
+            "view.image_pose_gps.ratio",
+            o / r,
+            "x",
+            what="ours / rerun mcap convert, whole commands (goal <= 1.5)",
+            cpu_ratio=round(min(ours_cpu) / min(ref_cpu), 3),
+        )
         ours0, ref0 = [], []
         for _ in range(max(3, args.repeat)):
             ref0.append(_run([rerun, "mcap", "convert", str(short), "-o", str(out / "ref0.rrd")]))
-            ours0.append(_run([*mimic, "view", str(short), "--save", str(out / "ours0.rrd"), "--layers", "image,pose,gps"]))
+            ours0.append(
+                _run([*mimic, "view", str(short), "--save", str(out / "ours0.rrd"), "--layers", "image,pose,gps"])
+            )
         o0, r0 = min(ours0), min(ref0)
-        figure("view.image_pose_gps.fixed_seconds", o0, "s", what="mimic view --save on a 6 s log: start-up and imports")
+        figure(
+            "view.image_pose_gps.fixed_seconds", o0, "s", what="mimic view --save on a 6 s log: start-up and imports"
+        )
         figure("view.image_pose_gps.fixed_seconds.reference", r0, "s", what="rerun mcap convert on the 6 s log")
-        figure("view.image_pose_gps.marginal_ratio", (o - o0) / (r - r0), "x",
-               what="ours / rerun mcap convert, each less its 6 s-log time: the cost of the log's data")
+        figure(
+            "view.image_pose_gps.marginal_ratio",
+            (o - o0) / (r - r0),
+            "x",
+            what="ours / rerun mcap convert, each less its 6 s-log time: the cost of the log's data",
+        )
 
         minutes = args.sim_seconds / 60.0
         log_bytes = sim.stat().st_size
@@ -125,15 +153,27 @@ def main() -> None:
         for layer in SIZE_LAYERS:
             path = out / f"{layer}.rrd"
             _run([*mimic, "view", str(sim), "--save", str(path), "--layers", layer])
-            figure(f"view.size.{layer}.bytes_per_log_minute", path.stat().st_size / minutes, "B/min",
-                   what=f"a recording of the {layer} layer alone")
+            figure(
+                f"view.size.{layer}.bytes_per_log_minute",
+                path.stat().st_size / minutes,
+                "B/min",
+                what=f"a recording of the {layer} layer alone",
+            )
         t = _run([*mimic, "view", str(sim), "--save", str(out / "default.rrd")])
         size = (out / "default.rrd").stat().st_size
-        figure("view.size.default.bytes_per_log_minute", size / minutes, "B/min",
-               what="a recording of the default layers (depth as 16-bit PNG, JPEG passed through)")
+        figure(
+            "view.size.default.bytes_per_log_minute",
+            size / minutes,
+            "B/min",
+            what="a recording of the default layers (depth as 16-bit PNG, JPEG passed through)",
+        )
         figure("view.size.default.ratio_to_log", size / log_bytes, "x", what="default recording / log (goal <= 1)")
-        figure("view.default_layers.seconds_per_log_minute", t / minutes, "s/min",
-               what="mimic view --save, default layers, on the simulated log (subprocess)")
+        figure(
+            "view.default_layers.seconds_per_log_minute",
+            t / minutes,
+            "s/min",
+            what="mimic view --save, default layers, on the simulated log (subprocess)",
+        )
 
 
 if __name__ == "__main__":

@@ -94,8 +94,9 @@ class Task:
                 value, error = self.fn(item), None
             except Exception as e:  # noqa: BLE001 - one item's failure is reported, the others go on
                 value, error = None, describe_failure(label, e)
-        return Outcome(index, item, value=value, error=error,
-                       warnings=tuple((w.category, str(w.message)) for w in caught))
+        return Outcome(
+            index, item, value=value, error=error, warnings=tuple((w.category, str(w.message)) for w in caught)
+        )
 
     @staticmethod
     def lost(job: Job, exc: BaseException) -> Outcome:
@@ -157,14 +158,19 @@ def _backend(spec: str | Backend | None, workers: int, n: int) -> Backend:
         importlib.import_module(_LAZY_BACKENDS[spec])
     factory = _BACKENDS.get(spec)
     if factory is None:
-        raise ConfigError(f"worker backend must be one of {sorted(set(_BACKENDS) | set(_LAZY_BACKENDS))}, "
-                          f"got {spec!r}")
+        raise ConfigError(f"worker backend must be one of {sorted(set(_BACKENDS) | set(_LAZY_BACKENDS))}, got {spec!r}")
     return factory()
 
 
-def map_logs(fn: Callable[[Any], T], items: Iterable[Any], workers: int = 1, *,
-             name: Callable[[Any], str] = str, progress: Callable[[Outcome[T]], None] | None = None,
-             backend: str | Backend | None = None) -> Iterator[Outcome[T]]:
+def map_logs(
+    fn: Callable[[Any], T],
+    items: Iterable[Any],
+    workers: int = 1,
+    *,
+    name: Callable[[Any], str] = str,
+    progress: Callable[[Outcome[T]], None] | None = None,
+    backend: str | Backend | None = None,
+) -> Iterator[Outcome[T]]:
     """Run ``fn(item)`` for every item; yield each item's :class:`Outcome` as it finishes.
 
     fn: a module-level function (process workers import it by name);
@@ -192,5 +198,14 @@ def _outcomes(runner: Backend, task: Task, jobs: list[Job], workers: int, progre
         yield outcome
 
 
-__all__ = ["Backend", "Job", "Outcome", "ProcessBackend", "SerialBackend", "Task", "describe_failure", "map_logs",
-           "register_backend"]
+__all__ = [
+    "Backend",
+    "Job",
+    "Outcome",
+    "ProcessBackend",
+    "SerialBackend",
+    "Task",
+    "describe_failure",
+    "map_logs",
+    "register_backend",
+]

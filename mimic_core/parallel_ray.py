@@ -115,8 +115,12 @@ def _category(name: str) -> type[Warning]:
 def run_job(task: Task, job: Job) -> dict:
     """Body of one Ray task: ``task(job)`` as a dict of plain values (see the module docstring)."""
     outcome = task(job)
-    result: dict[str, Any] = {"error": outcome.error, "kind": "plain", "value": None,
-                              "warnings": [(_category_name(c), m) for c, m in outcome.warnings]}
+    result: dict[str, Any] = {
+        "error": outcome.error,
+        "kind": "plain",
+        "value": None,
+        "warnings": [(_category_name(c), m) for c, m in outcome.warnings],
+    }
     if outcome.ok:
         try:
             result["kind"], result["value"] = encode_value(outcome.value)
@@ -128,8 +132,13 @@ def run_job(task: Task, job: Job) -> dict:
 def decode_outcome(job: Job, result: dict) -> Outcome:
     index, item, _label = job
     value = decode_value(result["kind"], result["value"]) if result["error"] is None else None
-    return Outcome(index, item, value=value, error=result["error"],
-                   warnings=tuple((_category(c), m) for c, m in result["warnings"]))
+    return Outcome(
+        index,
+        item,
+        value=value,
+        error=result["error"],
+        warnings=tuple((_category(c), m) for c, m in result["warnings"]),
+    )
 
 
 # -- the backend -----------------------------------------------------------------------------------
@@ -217,8 +226,12 @@ def ray_session(address: str | None = None, *, num_cpus: int | None = None) -> I
     ray = import_ray()
     started = False
     if not ray.is_initialized():
-        kw: dict[str, Any] = {"include_dashboard": False, "logging_level": logging.WARNING, "log_to_driver": False,
-                              "configure_logging": True}
+        kw: dict[str, Any] = {
+            "include_dashboard": False,
+            "logging_level": logging.WARNING,
+            "log_to_driver": False,
+            "configure_logging": True,
+        }
         if address is None:
             kw.update(address="local", num_cpus=num_cpus or os.cpu_count() or 1)
         else:

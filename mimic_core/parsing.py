@@ -18,8 +18,9 @@ T = TypeVar("T")
 _KIND = {int: "integers", float: "numbers"}
 
 
-def parse_list(spec: str | Iterable[str] | None, item: Callable[[str], T] = str, *,
-               what: str = "the list") -> tuple[T, ...]:
+def parse_list(
+    spec: str | Iterable[str] | None, item: Callable[[str], T] = str, *, what: str = "the list"
+) -> tuple[T, ...]:
     """``"1, 2,3"`` -> ``(1, 2, 3)`` with ``item=int``.
 
     spec: one string, or several (a repeated option), each split on commas;

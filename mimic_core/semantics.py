@@ -106,5 +106,16 @@ GROUND_IDS: tuple[int, ...] = ids_in("ground")
 DYNAMIC_IDS: tuple[int, ...] = ids_in("actor")
 FOREGROUND_IDS: tuple[int, ...] = tuple(c.id for c in CLASSES if c.foreground)
 
-__all__ = ["CLASSES", "CLASS_BY_ID", "CLASS_COLORS", "CLASS_NAMES", "DYNAMIC_IDS", "FOREGROUND_IDS", "GROUND_IDS",
-           "GROUPS", "CocoClass", "SemanticClass", "ids_in"]
+__all__ = [
+    "CLASSES",
+    "CLASS_BY_ID",
+    "CLASS_COLORS",
+    "CLASS_NAMES",
+    "DYNAMIC_IDS",
+    "FOREGROUND_IDS",
+    "GROUND_IDS",
+    "GROUPS",
+    "CocoClass",
+    "SemanticClass",
+    "ids_in",
+]

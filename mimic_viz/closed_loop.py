@@ -224,8 +224,9 @@ def read_drive(log, scene: bool = True) -> ClosedLoopDrive:
     from mimic_core.eval.closed_loop.logs import STEP_TOPIC, read_outcome, read_steps
 
     if not is_closed_loop_log(log):
-        raise LogError(log.path, f"not a closed-loop drive (no {STEP_TOPIC} messages; mimic closed-loop "
-                       "--save-logs writes them)")
+        raise LogError(
+            log.path, f"not a closed-loop drive (no {STEP_TOPIC} messages; mimic closed-loop --save-logs writes them)"
+        )
     steps = read_steps(log)
     outcome = read_outcome(log)
     meta = log.metadata.get("mimic.closed_loop", {})
@@ -247,15 +248,21 @@ def read_drive(log, scene: bool = True) -> ClosedLoopDrive:
     odo = np.column_stack([tr.x, tr.y, tr.yaw]).astype(np.float64) if len(tr) else np.zeros((0, 3))
     start = int(world.t0_ns) if world is not None else int(steps[0]["t_ns"]) if steps else int(log.start_ns)
     return ClosedLoopDrive(
-        path=Path(log.path), policy=str(meta.get("policy", "")), route=route or {}, outcome=outcome,
+        path=Path(log.path),
+        policy=str(meta.get("policy", "")),
+        route=route or {},
+        outcome=outcome,
         t_ns=np.array([s["t_ns"] for s in steps], np.int64),
         pose=np.array([s["pose"] for s in steps], np.float64).reshape(-1, 3),
         goal_xy=np.array([s["goal_xy"] for s in steps], np.float64).reshape(-1, 2),
         modes=[np.asarray(s["modes"], np.float64) for s in steps],
         scores=[np.asarray(s["scores"], np.float64).reshape(-1) for s in steps],
         chosen=np.array([s["chosen"] for s in steps], np.int64),
-        start_ns=start, odometry_t_ns=np.asarray(tr.t_ns, np.int64) if len(tr) else np.zeros(0, np.int64),
-        odometry=odo, scene=world)
+        start_ns=start,
+        odometry_t_ns=np.asarray(tr.t_ns, np.int64) if len(tr) else np.zeros(0, np.int64),
+        odometry=odo,
+        scene=world,
+    )
 
 
 # -- a run's failures ---------------------------------------------------------------------------
@@ -299,10 +306,17 @@ def failed_routes(results_dir, logs_dir=None) -> list[dict]:
             continue
         index = int(entry["route"]["index"])
         log = logs_dir / route_log_name(index)
-        out.append({"index": index, "kind": entry["route"].get("kind"), "outcome": entry.get("outcome"),
-                    "detail": entry.get("detail"), "time_s": entry.get("time_s"),
-                    "text": outcome_text(entry.get("outcome"), entry.get("detail"), entry.get("time_s")),
-                    "log": log if log.is_file() else None})
+        out.append(
+            {
+                "index": index,
+                "kind": entry["route"].get("kind"),
+                "outcome": entry.get("outcome"),
+                "detail": entry.get("detail"),
+                "time_s": entry.get("time_s"),
+                "text": outcome_text(entry.get("outcome"), entry.get("detail"), entry.get("time_s")),
+                "log": log if log.is_file() else None,
+            }
+        )
     return out
 
 
@@ -323,6 +337,17 @@ def keep_failed_logs(doc: dict, logs_dir) -> list[Path]:
     return kept
 
 
-__all__ = ["REACHED", "RESULTS_FORMAT", "ClosedLoopDrive", "failed_routes", "is_closed_loop_log",
-           "is_closed_loop_results", "keep_failed_logs", "mode_colors", "outcome_text", "read_drive", "read_results",
-           "route_log_name"]
+__all__ = [
+    "REACHED",
+    "RESULTS_FORMAT",
+    "ClosedLoopDrive",
+    "failed_routes",
+    "is_closed_loop_log",
+    "is_closed_loop_results",
+    "keep_failed_logs",
+    "mode_colors",
+    "outcome_text",
+    "read_drive",
+    "read_results",
+    "route_log_name",
+]

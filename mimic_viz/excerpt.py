@@ -35,8 +35,17 @@ from mimic_core.io.truth import has_truth, read_truth
 if TYPE_CHECKING:
     import polars as pl
 
-CATALOG_DEFAULTS = {"behavior": None, "abnormal": False, "abnormal_kind": None, "keep": True, "weight": 1.0,
-                    "frame": None, "goal_x": None, "goal_y": None, "split": None}
+CATALOG_DEFAULTS = {
+    "behavior": None,
+    "abnormal": False,
+    "abnormal_kind": None,
+    "keep": True,
+    "weight": 1.0,
+    "frame": None,
+    "goal_x": None,
+    "goal_y": None,
+    "split": None,
+}
 
 
 # -- catalog and truth ------------------------------------------------------------------
@@ -119,8 +128,15 @@ class LogExcerpt:
     a frame *number* is the frame's index in the whole log.
     """
 
-    def __init__(self, log, start_s: float | None = None, end_s: float | None = None, catalog=None,
-                 truth: bool = True, policy=None):
+    def __init__(
+        self,
+        log,
+        start_s: float | None = None,
+        end_s: float | None = None,
+        catalog=None,
+        truth: bool = True,
+        policy=None,
+    ):
         self.log = log
         if log.start_ns is None:
             raise MimicError(f"{log.path}: the log has no messages")
@@ -189,8 +205,11 @@ class LogExcerpt:
     @cached_property
     def frame_states(self) -> dict[str, np.ndarray]:
         """Ego state at each frame in range: dict of (F,) arrays (see EgoTrajectory.states_at)."""
-        return {c: v[self.frame_numbers] for c, v in self.frames.states.items()} if self.has_camera else \
-            self.trajectory.states_at(self.frame_t_ns)
+        return (
+            {c: v[self.frame_numbers] for c, v in self.frames.states.items()}
+            if self.has_camera
+            else self.trajectory.states_at(self.frame_t_ns)
+        )
 
     @cached_property
     def trajectory_rows(self) -> np.ndarray:
@@ -246,8 +265,11 @@ class LogExcerpt:
             if j > 0 and abs(t[j - 1] - t_ns) < abs(t[j] - t_ns):
                 j -= 1
             row = df.row(j, named=True)
-            out[src] = {c: row.get(c) for c in ("behavior", "abnormal", "abnormal_kind", "keep", "weight",
-                                                "goal_x", "goal_y") if c in row}
+            out[src] = {
+                c: row.get(c)
+                for c in ("behavior", "abnormal", "abnormal_kind", "keep", "weight", "goal_x", "goal_y")
+                if c in row
+            }
         return out
 
     # -- futures and overlays --------------------------------------------------------------
@@ -278,19 +300,27 @@ class LogExcerpt:
         gx, gy = lab.get("goal_x"), lab.get("goal_y")
         if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
             s = self.frame_states
-            ego = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])
+            ego = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i : i + 1], s["y"][i : i + 1], s["yaw"][i : i + 1])
             g, gok = project_ego_ground(self.camera, self.mount, ego)
             if gok[0, 0]:
                 goal_uv = g[0, 0]
-        return FrameOverlay(int(self.frame_numbers[i]), t, pieces, uv[i, mark_idx][ok],
-                            np.asarray(FUTURE_MARKS_S)[: len(mark_idx)][ok], goal_uv)
+        return FrameOverlay(
+            int(self.frame_numbers[i]),
+            t,
+            pieces,
+            uv[i, mark_idx][ok],
+            np.asarray(FUTURE_MARKS_S)[: len(mark_idx)][ok],
+            goal_uv,
+        )
 
     def index_of_frame(self, frame_number: int) -> int:
         """Index ``i`` within the excerpt of camera frame ``frame_number`` (ConfigError when outside)."""
         numbers = self.frame_numbers
         j = int(np.searchsorted(numbers, frame_number))
         if j >= len(numbers) or numbers[j] != frame_number:
-            raise ConfigError(f"{self.log.path}: frame {frame_number} is not in the log's range "
-                              f"(frames {int(numbers[0]) if len(numbers) else 0}.."
-                              f"{int(numbers[-1]) if len(numbers) else -1})")
+            raise ConfigError(
+                f"{self.log.path}: frame {frame_number} is not in the log's range "
+                f"(frames {int(numbers[0]) if len(numbers) else 0}.."
+                f"{int(numbers[-1]) if len(numbers) else -1})"
+            )
         return j

@@ -110,8 +110,9 @@ def worst_failures(per_sample, metric: str = "minFDE_1s", top: int = 20, logs=()
     names = worst["log"].to_list()
     t = worst["t_ns"].to_list()
     return worst.with_columns(
-        pl.Series("time_s", [(ti - starts[n]) / 1e9 if n in starts else None for n, ti in zip(names, t)],
-                  dtype=pl.Float64),
+        pl.Series(
+            "time_s", [(ti - starts[n]) / 1e9 if n in starts else None for n, ti in zip(names, t)], dtype=pl.Float64
+        ),
         pl.Series("log_path", [str(paths[n]) if n in paths else None for n in names], dtype=pl.String),
     )
 
@@ -184,8 +185,10 @@ def shifted_view(log, row: dict, policy) -> tuple[np.ndarray, np.ndarray] | None
     try:
         window = synth.render_history(synth.perturb(int(row["t_ns"]), PerturbConfig(alpha=alpha, profile=profile)))
     except (MimicError, WindowSkipped) as e:
-        warnings.warn(f"{row['sample_id']}: the shifted view cannot be synthesised ({e}); drawn over the "
-                      "recorded frame", stacklevel=2)
+        warnings.warn(
+            f"{row['sample_id']}: the shifted view cannot be synthesised ({e}); drawn over the recorded frame",
+            stacklevel=2,
+        )
         return None
     i = int(where[0])
     return window.views[-1].image, policy.samples.gt[i][policy.samples.valid[i], :2]
@@ -199,8 +202,9 @@ def _title(row: dict, metric: str) -> str:
     return "  \u00b7  ".join(parts)
 
 
-def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, window_s: float = WINDOW_S,
-                   progress=None) -> list[FailureFiles]:
+def write_failures(
+    worst, out_dir, *, metric: str = "minFDE_1s", policy=None, window_s: float = WINDOW_S, progress=None
+) -> list[FailureFiles]:
     """For each row of :func:`worst_failures`: ``OUT/<rank>_<sample>.png`` and ``OUT/<rank>_<sample>.rrd``.
 
     The figure is the sample's camera frame with the ground truth and (with
@@ -233,16 +237,28 @@ def write_failures(worst, out_dir, *, metric: str = "minFDE_1s", policy=None, wi
                 shifted = shifted_view(log, row, policy)
         modes = _modes_of(policy, row["sample_id"])
         title = _title(row, metric) + ("  \u00b7  view synthesised from the shifted pose" if shifted else "")
-        figure = frame_figure(row["log_path"], [frame], out_dir / f"{stem}.png",
-                              modes=None if modes is None else {frame: modes}, title=title,
-                              panel_width_in=FIGURE_WIDTH_IN,
-                              images=None if shifted is None else {frame: shifted[0]},
-                              truths=None if shifted is None else {frame: shifted[1]})
+        figure = frame_figure(
+            row["log_path"],
+            [frame],
+            out_dir / f"{stem}.png",
+            modes=None if modes is None else {frame: modes},
+            title=title,
+            panel_width_in=FIGURE_WIDTH_IN,
+            images=None if shifted is None else {frame: shifted[0]},
+            truths=None if shifted is None else {frame: shifted[1]},
+        )
         t = float(row["time_s"])
-        (res,) = view_logs([row["log_path"]], Output(save=out_dir / f"{stem}.rrd"), layers=layers,
-                           start_s=max(0.0, t - window_s), end_s=t + window_s, policy=policy)
-        files = FailureFiles(int(row["rank"]), str(row["sample_id"]), figure, res.path,
-                             0 if modes is None else len(modes.scores))
+        (res,) = view_logs(
+            [row["log_path"]],
+            Output(save=out_dir / f"{stem}.rrd"),
+            layers=layers,
+            start_s=max(0.0, t - window_s),
+            end_s=t + window_s,
+            policy=policy,
+        )
+        files = FailureFiles(
+            int(row["rank"]), str(row["sample_id"]), figure, res.path, 0 if modes is None else len(modes.scores)
+        )
         written.append(files)
         if progress:
             progress(files)
@@ -265,8 +281,9 @@ class ClosedLoopFailureFiles:
     recording: Path
 
 
-def closed_loop_failures(results_dir: str | os.PathLike, out_dir: str | os.PathLike, *, logs_dir=None,
-                         progress=None) -> list[ClosedLoopFailureFiles]:
+def closed_loop_failures(
+    results_dir: str | os.PathLike, out_dir: str | os.PathLike, *, logs_dir=None, progress=None
+) -> list[ClosedLoopFailureFiles]:
     """For every route of the closed-loop run in ``results_dir`` whose outcome is not ``reached``:
     ``out_dir/route_NNN.png`` (:func:`~mimic_viz.figures.closed_loop.drive_figure`) and
     ``out_dir/route_NNN.rrd`` (:func:`~mimic_viz.rerun.closed_loop.drive_recording`), from its log
@@ -280,8 +297,10 @@ def closed_loop_failures(results_dir: str | os.PathLike, out_dir: str | os.PathL
     missing = [f for f in failed if f["log"] is None]
     if missing:
         where = Path(results_dir) / "logs" if logs_dir is None else Path(logs_dir)
-        raise LogError(where / route_log_name(missing[0]["index"]),
-                       "no saved log of this failed route (run mimic closed-loop with --save-logs or --failures)")
+        raise LogError(
+            where / route_log_name(missing[0]["index"]),
+            "no saved log of this failed route (run mimic closed-loop with --save-logs or --failures)",
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -290,14 +309,28 @@ def closed_loop_failures(results_dir: str | os.PathLike, out_dir: str | os.PathL
         drive = read_drive(f["log"])
         figure = drive_figure(drive, out_dir / f"{stem}.png")
         recording = drive_recording(f["log"], out_dir / f"{stem}.rrd")
-        files = ClosedLoopFailureFiles(f["index"], str(f["kind"]), str(f["outcome"]), f["text"], f["log"], figure,
-                                       recording)
+        files = ClosedLoopFailureFiles(
+            f["index"], str(f["kind"]), str(f["outcome"]), f["text"], f["log"], figure, recording
+        )
         written.append(files)
         if progress:
             progress(files)
     return written
 
 
-__all__ = ["ERROR_COLUMNS", "FIGURE_WIDTH_IN", "WINDOW_S", "ClosedLoopFailureFiles", "FailureFiles",
-           "check_logs_found", "closed_loop_failures", "default_log_folders", "locate_logs", "log_starts", "safe_name",
-           "shifted_view", "worst_failures", "write_failures"]
+__all__ = [
+    "ERROR_COLUMNS",
+    "FIGURE_WIDTH_IN",
+    "WINDOW_S",
+    "ClosedLoopFailureFiles",
+    "FailureFiles",
+    "check_logs_found",
+    "closed_loop_failures",
+    "default_log_folders",
+    "locate_logs",
+    "log_starts",
+    "safe_name",
+    "shifted_view",
+    "worst_failures",
+    "write_failures",
+]

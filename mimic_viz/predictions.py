@@ -52,17 +52,28 @@ class PolicyInputs:
         if self.anchors is not None:
             object.__setattr__(self, "anchors", Path(self.anchors))
         if self.predictions and not self.samples:
-            raise ConfigError(f"{self.predictions[0]}: --predictions needs --samples SAMPLES.parquet "
-                              f"(the samples the predictions were made for)")
+            raise ConfigError(
+                f"{self.predictions[0]}: --predictions needs --samples SAMPLES.parquet "
+                f"(the samples the predictions were made for)"
+            )
         if self.samples and not self.predictions:
-            raise ConfigError(f"{self.samples[0]}: --samples is read with --predictions; give the "
-                              f"PREDICTIONS.parquet made for these samples too")
+            raise ConfigError(
+                f"{self.samples[0]}: --samples is read with --predictions; give the "
+                f"PREDICTIONS.parquet made for these samples too"
+            )
 
     @property
     def given(self) -> frozenset[str]:
         """Which inputs are given: a subset of {"predictions", "per_sample", "anchors"}."""
-        return frozenset(name for name, v in (("predictions", self.predictions), ("per_sample", self.per_sample),
-                                              ("anchors", self.anchors)) if v)
+        return frozenset(
+            name
+            for name, v in (
+                ("predictions", self.predictions),
+                ("per_sample", self.per_sample),
+                ("anchors", self.anchors),
+            )
+            if v
+        )
 
     def __bool__(self) -> bool:
         return bool(self.given)
@@ -78,8 +89,7 @@ def log_matches(logs: np.ndarray, name: str) -> np.ndarray:
 def _take(modes, idx: np.ndarray):
     from mimic_core.eval.contract import HeadModes
 
-    return HeadModes(modes.head, modes.traj[idx], modes.score[idx], modes.mask[idx], modes.mode[idx],
-                     modes.anchor[idx])
+    return HeadModes(modes.head, modes.traj[idx], modes.score[idx], modes.mask[idx], modes.mode[idx], modes.anchor[idx])
 
 
 class PolicyData:
@@ -118,8 +128,9 @@ class PolicyData:
     def final(self):
         from mimic_core.eval.contract import read_predictions
 
-        return read_predictions(self.inputs.predictions, self.samples, heads=["final"],
-                                max_modes=MODES_SHOWN).heads["final"]
+        return read_predictions(self.inputs.predictions, self.samples, heads=["final"], max_modes=MODES_SHOWN).heads[
+            "final"
+        ]
 
     @cached_property
     def horizon_head_names(self) -> tuple[str, ...]:
@@ -291,8 +302,7 @@ class LogPolicy:
 
     @cached_property
     def heads(self) -> dict:
-        return {h: _take(m, self.rows) for h, m in self.data.horizon_heads.items()} if self.data.has_predictions \
-            else {}
+        return {h: _take(m, self.rows) for h, m in self.data.horizon_heads.items()} if self.data.has_predictions else {}
 
     @cached_property
     def errors(self):

@@ -23,15 +23,18 @@ with open_log(log_path) as log:
     i = len(excerpt.frame_numbers) // 2
     state = log.frames.state(int(excerpt.frame_numbers[i]))
     ov = excerpt.overlay(i)
-    print(f"{log.name}: {len(excerpt.frame_numbers)} frames; frame {ov.frame_number} at "
-          f"{excerpt.seconds_from_start(ov.t_ns):.2f} s, "
-          f"v = {state.v:.2f} m/s, yaw = {state.yaw:.2f} rad")
+    print(
+        f"{log.name}: {len(excerpt.frame_numbers)} frames; frame {ov.frame_number} at "
+        f"{excerpt.seconds_from_start(ov.t_ns):.2f} s, "
+        f"v = {state.v:.2f} m/s, yaw = {state.yaw:.2f} rad"
+    )
     print("future pixels (first piece):", ov.future_uv[0][:3].round(1) if ov.future_uv else "none in view")
     print("labels:", excerpt.labels_at(ov.t_ns))
 
 # %% a recording with every layer, over the middle half of the log
 start, end = 0.25 * log.duration_s, 0.75 * log.duration_s
-(res,) = view_logs([log_path], Output(save=out / "scrub.rrd"), layers="all", start_s=start, end_s=end,
-                   catalog=catalog_path(logs))
+(res,) = view_logs(
+    [log_path], Output(save=out / "scrub.rrd"), layers="all", start_s=start, end_s=end, catalog=catalog_path(logs)
+)
 print({k: v for k, v in res.rows.items()}, "->", res.path)
 assert res.rows["image"] > 0 and res.path.exists()

@@ -22,8 +22,11 @@ frames = [int(n * f) for f in (0.3, 0.5, 0.7, 0.9)]
 
 # %% modes: (M, T, 2) ego-frame waypoints and scores
 t = np.linspace(0, 1, 41)
-modes = {frames[1]: Modes(np.stack([np.column_stack([8 * t, a * t ** 2]) for a in (0.0, 1.5, -1.5)]),
-                          np.array([0.6, 0.25, 0.15]))}
+modes = {
+    frames[1]: Modes(
+        np.stack([np.column_stack([8 * t, a * t**2]) for a in (0.0, 1.5, -1.5)]), np.array([0.6, 0.25, 0.15])
+    )
+}
 fig = frame_figure(log_path, frames, out / "qualitative.pdf", catalog=catalog_path(logs), modes=modes)
 png = frame_figure(log_path, frames, out / "qualitative.png", catalog=catalog_path(logs), modes=modes)
 print("wrote", fig, png)

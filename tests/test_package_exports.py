@@ -54,8 +54,16 @@ def _resolve(dotted: str):
 
 
 def test_the_packages_are_found():
-    assert {"mimic_core.io", "mimic_core.sim", "mimic_core.curation", "mimic_core.expansion", "mimic_core.geometry",
-            "mimic_viz.rerun", "mimic_viz.figures", "mimic_viz.commands"} <= set(PACKAGES)
+    assert {
+        "mimic_core.io",
+        "mimic_core.sim",
+        "mimic_core.curation",
+        "mimic_core.expansion",
+        "mimic_core.geometry",
+        "mimic_viz.rerun",
+        "mimic_viz.figures",
+        "mimic_viz.commands",
+    } <= set(PACKAGES)
 
 
 @pytest.mark.parametrize("name", MODULES_WITH_ALL)

@@ -102,7 +102,8 @@ def test_warnings_of_an_item_travel_back_and_are_issued_in_the_caller(workers):
     assert out[1].warnings == ((LogWarning, "log1.mcap: file is truncated"),)
     assert not out[2].ok and out[2].warnings == ((LogWarning, "log2.mcap: file is truncated"),)
     assert sorted(str(w.message) for w in caught if w.category is LogWarning) == [
-        f"log{x}.mcap: file is truncated" for x in (1, 2, 3)]
+        f"log{x}.mcap: file is truncated" for x in (1, 2, 3)
+    ]
 
 
 def test_warnings_the_caller_ignores_are_not_collected():

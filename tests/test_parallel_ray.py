@@ -37,8 +37,12 @@ def test_a_task_result_is_plain_data_and_comes_back_as_the_outcome():
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         result = run_job(Task(warn_and_fail), job)
-    assert result == {"error": "log_7.mcap: ValueError: no usable trajectory", "kind": "plain", "value": None,
-                      "warnings": [("mimic_core.errors:LogWarning", "log_7.mcap: file is truncated")]}
+    assert result == {
+        "error": "log_7.mcap: ValueError: no usable trajectory",
+        "kind": "plain",
+        "value": None,
+        "warnings": [("mimic_core.errors:LogWarning", "log_7.mcap: file is truncated")],
+    }
     o = decode_outcome(job, result)
     assert (o.index, o.item, o.ok) == (3, "log_7.mcap", False)
     assert o.warnings == ((LogWarning, "log_7.mcap: file is truncated"),)  # the category itself, not UserWarning

@@ -32,14 +32,20 @@ def test_sizes():
         parse_size("0x270")
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["figure", "{log}", "--frames", "1,x", "--out", "{tmp}/f.png"], "--frames must be comma-separated integers"),
-    (["expand", "{tmp}/c.parquet", "--out", "{tmp}/o", "--alpha", "0.5,abc"], "--alpha must be comma-separated numbers"),
-    (["expand", "{tmp}/c.parquet", "--out", "{tmp}/o", "--size", "big"], "--size must look like 480x270"),
-    (["audit", "{log}", "--size", "256"], "--size must look like 480x270"),
-    (["simulate", "{tmp}/sim", "--size", "0x10"], "--size must be at least 1x1"),
-    (["view", "{log}", "--save", "{tmp}/x.rrd", "--layers", "image,bogus"], "unknown layer(s) ['bogus']"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["figure", "{log}", "--frames", "1,x", "--out", "{tmp}/f.png"], "--frames must be comma-separated integers"),
+        (
+            ["expand", "{tmp}/c.parquet", "--out", "{tmp}/o", "--alpha", "0.5,abc"],
+            "--alpha must be comma-separated numbers",
+        ),
+        (["expand", "{tmp}/c.parquet", "--out", "{tmp}/o", "--size", "big"], "--size must look like 480x270"),
+        (["audit", "{log}", "--size", "256"], "--size must look like 480x270"),
+        (["simulate", "{tmp}/sim", "--size", "0x10"], "--size must be at least 1x1"),
+        (["view", "{log}", "--save", "{tmp}/x.rrd", "--layers", "image,bogus"], "unknown layer(s) ['bogus']"),
+    ],
+)
 def test_every_command_reads_its_lists_and_sizes_the_same_way(argv, message, tmp_path, capsys):
     from mimic_core.io.synthetic import write_synthetic_log
     from mimic_viz.cli import main

@@ -13,5 +13,16 @@ from mimic_core.curation.config import ABNORMAL_KINDS, BEHAVIORS, CurationConfig
 from mimic_core.curation.smoothing import sample_window
 from mimic_core.curation.stats import catalog_stats
 
-__all__ = ["ABNORMAL_KINDS", "BEHAVIORS", "CATALOG_COLUMNS", "CurateResult", "CurationConfig", "audit_labels",
-           "catalog_stats", "curate", "curate_log", "sample_window", "scan_catalog"]
+__all__ = [
+    "ABNORMAL_KINDS",
+    "BEHAVIORS",
+    "CATALOG_COLUMNS",
+    "CurateResult",
+    "CurationConfig",
+    "audit_labels",
+    "catalog_stats",
+    "curate",
+    "curate_log",
+    "sample_window",
+    "scan_catalog",
+]

@@ -34,8 +34,10 @@ def audit_labels(catalog: pl.DataFrame | pl.LazyFrame, horizon_s: float = 4.0) -
     for kind in ABNORMAL_KINDS:
         truth_k = df.filter(pl.col("truth_abnormal_kind") == kind)
         if truth_k.height:
-            per_kind[kind] = {"truth_samples": truth_k.height,
-                              "recall": round(truth_k.filter(pl.col("abnormal")).height / truth_k.height, 4)}
+            per_kind[kind] = {
+                "truth_samples": truth_k.height,
+                "recall": round(truth_k.filter(pl.col("abnormal")).height / truth_k.height, 4),
+            }
     return {
         "logs": df["log"].n_unique(),
         "samples": df.height,

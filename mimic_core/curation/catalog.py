@@ -34,23 +34,74 @@ from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 from mimic_core.parallel import map_logs
 
 CATALOG_COLUMNS = (
-    "log", "log_hash", "config_hash", "t_ns", "frame", "segment", "x", "y", "yaw", "v", "w",
-    "behavior", "abnormal", "abnormal_kind", "window_abnormal", "full_window", "keep", "weight",
-    "goal_strategy", "goal_x", "goal_y", "goal_d", "goal_cos", "goal_sin", "split",
-    "log_duration_s", "log_distance_m", "log_issues", "truth_behavior", "truth_abnormal", "truth_abnormal_kind",
+    "log",
+    "log_hash",
+    "config_hash",
+    "t_ns",
+    "frame",
+    "segment",
+    "x",
+    "y",
+    "yaw",
+    "v",
+    "w",
+    "behavior",
+    "abnormal",
+    "abnormal_kind",
+    "window_abnormal",
+    "full_window",
+    "keep",
+    "weight",
+    "goal_strategy",
+    "goal_x",
+    "goal_y",
+    "goal_d",
+    "goal_cos",
+    "goal_sin",
+    "split",
+    "log_duration_s",
+    "log_distance_m",
+    "log_issues",
+    "truth_behavior",
+    "truth_abnormal",
+    "truth_abnormal_kind",
 )
 
 #: column dtypes (what ``curate_log`` produces); a catalog without rows is written with these, so that
 #: reading it (stats, audit) and adding logs to it later work as on any other catalog
 _STR, _I64, _F64, _BOOL = pl.Utf8, pl.Int64, pl.Float64, pl.Boolean
 CATALOG_SCHEMA = {
-    "log": _STR, "log_hash": _STR, "config_hash": _STR, "t_ns": _I64, "frame": _I64, "segment": pl.Int32,
-    "x": _F64, "y": _F64, "yaw": _F64, "v": _F64, "w": _F64, "behavior": _STR, "abnormal": _BOOL,
-    "abnormal_kind": _STR, "window_abnormal": _BOOL, "full_window": _BOOL, "keep": _BOOL, "weight": _F64,
-    "goal_strategy": _STR, "goal_x": _F64, "goal_y": _F64, "goal_d": _F64, "goal_cos": _F64, "goal_sin": _F64,
-    "split": _STR, "log_duration_s": _F64, "log_distance_m": _F64, "log_issues": pl.List(pl.Utf8),
+    "log": _STR,
+    "log_hash": _STR,
+    "config_hash": _STR,
+    "t_ns": _I64,
+    "frame": _I64,
+    "segment": pl.Int32,
+    "x": _F64,
+    "y": _F64,
+    "yaw": _F64,
+    "v": _F64,
+    "w": _F64,
+    "behavior": _STR,
+    "abnormal": _BOOL,
+    "abnormal_kind": _STR,
+    "window_abnormal": _BOOL,
+    "full_window": _BOOL,
+    "keep": _BOOL,
+    "weight": _F64,
+    "goal_strategy": _STR,
+    "goal_x": _F64,
+    "goal_y": _F64,
+    "goal_d": _F64,
+    "goal_cos": _F64,
+    "goal_sin": _F64,
+    "split": _STR,
+    "log_duration_s": _F64,
+    "log_distance_m": _F64,
+    "log_issues": pl.List(pl.Utf8),
     "truth_behavior": _STR,
-    "truth_abnormal": _BOOL, "truth_abnormal_kind": _STR,
+    "truth_abnormal": _BOOL,
+    "truth_abnormal_kind": _STR,
 }
 
 
@@ -69,8 +120,13 @@ def _seed_for(log_hash: str, cfg: CurationConfig) -> int:
     return int(hashlib.sha256(f"{cfg.seed}:{log_hash}".encode()).hexdigest()[:15], 16)
 
 
-def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, log_hash: str | None = None,
-               roles: dict | None = None) -> pl.DataFrame:
+def curate_log(
+    path: str | os.PathLike,
+    cfg: CurationConfig | None = None,
+    *,
+    log_hash: str | None = None,
+    roles: dict | None = None,
+) -> pl.DataFrame:
     """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
     from mimic_core.io import open_log
     from mimic_core.io.hashing import content_hash
@@ -108,12 +164,24 @@ def curate_log(path: str | os.PathLike, cfg: CurationConfig | None = None, *, lo
     keep = samples.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
     n = len(fidx)
     cols = {
-        "log": [path.name] * n, "log_hash": [log_hash] * n, "config_hash": [config_hash(cfg)] * n,
-        "t_ns": t_ns.astype(np.int64), "frame": fidx.astype(np.int64), "segment": seg.astype(np.int32),
-        "x": st["x"], "y": st["y"], "yaw": yaw_clean, "v": st["v"], "w": st["w"],
-        "behavior": behavior.astype(str), "abnormal": abnormal,
-        "abnormal_kind": pl.Series(list(kinds), dtype=pl.Utf8), "window_abnormal": window_abn,
-        "full_window": full, "keep": keep, "weight": np.zeros(n),
+        "log": [path.name] * n,
+        "log_hash": [log_hash] * n,
+        "config_hash": [config_hash(cfg)] * n,
+        "t_ns": t_ns.astype(np.int64),
+        "frame": fidx.astype(np.int64),
+        "segment": seg.astype(np.int32),
+        "x": st["x"],
+        "y": st["y"],
+        "yaw": yaw_clean,
+        "v": st["v"],
+        "w": st["w"],
+        "behavior": behavior.astype(str),
+        "abnormal": abnormal,
+        "abnormal_kind": pl.Series(list(kinds), dtype=pl.Utf8),
+        "window_abnormal": window_abn,
+        "full_window": full,
+        "keep": keep,
+        "weight": np.zeros(n),
         **{k: (v_.astype(str) if k == "goal_strategy" else v_) for k, v_ in goal.items()},
         "split": [split_of(path.name, cfg)] * n,
         "log_duration_s": np.full(n, (traj.t_ns[-1] - traj.t_ns[0]) / 1e9),
@@ -140,11 +208,19 @@ def assign_weights(df: pl.DataFrame | pl.LazyFrame):
     lf = df.lazy()
     counts = lf.filter(pl.col("keep")).group_by("behavior").agg(pl.len().alias("_n"))
     total = counts.select(pl.col("_n").sum().alias("_total"), pl.len().alias("_classes"))
-    out = (lf.drop("weight").join(counts, on="behavior", how="left").join(total, how="cross")
-           .with_columns(pl.when(pl.col("keep"))
-                         .then(pl.col("_total") / (pl.col("_classes") * pl.col("_n")))
-                         .otherwise(0.0).cast(pl.Float64).alias("weight"))
-           .select(CATALOG_COLUMNS))
+    out = (
+        lf.drop("weight")
+        .join(counts, on="behavior", how="left")
+        .join(total, how="cross")
+        .with_columns(
+            pl.when(pl.col("keep"))
+            .then(pl.col("_total") / (pl.col("_classes") * pl.col("_n")))
+            .otherwise(0.0)
+            .cast(pl.Float64)
+            .alias("weight")
+        )
+        .select(CATALOG_COLUMNS)
+    )
     return out.collect() if isinstance(df, pl.DataFrame) else out
 
 
@@ -176,8 +252,15 @@ def _curate_one(args) -> pl.DataFrame:
     return curate_log(path, cfg, log_hash=log_hash)
 
 
-def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: CurationConfig | None = None, *,
-           workers: int = 1, progress: Callable[[str], None] | None = None, backend=None) -> CurateResult:
+def curate(
+    inputs: Iterable[str | os.PathLike],
+    out: str | os.PathLike,
+    cfg: CurationConfig | None = None,
+    *,
+    workers: int = 1,
+    progress: Callable[[str], None] | None = None,
+    backend=None,
+) -> CurateResult:
     """Curate many logs into ``out`` (parquet); see module docstring.
 
     backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`: ``process``, ``ray``, a
@@ -194,8 +277,10 @@ def curate(inputs: Iterable[str | os.PathLike], out: str | os.PathLike, cfg: Cur
         if p.name in by_name:
             from mimic_core.errors import ConfigError
 
-            raise ConfigError(f"two logs are named {p.name} ({by_name[p.name]} and {p}); the catalog keys logs "
-                              "by file name, so curate them into separate catalogs or rename one")
+            raise ConfigError(
+                f"two logs are named {p.name} ({by_name[p.name]} and {p}); the catalog keys logs "
+                "by file name, so curate them into separate catalogs or rename one"
+            )
         by_name[p.name] = p
     res = CurateResult(out)
     chash = config_hash(cfg)

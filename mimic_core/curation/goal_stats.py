@@ -93,8 +93,15 @@ def future_turn(df: pl.DataFrame, horizon_s: float = TURN_HORIZON_S, tolerance_s
     return out
 
 
-def training_goals(catalog, split: str = "train", *, kept_only: bool = True, split_cfg=None,
-                   horizon_s: float = TURN_HORIZON_S, with_info: bool = False):
+def training_goals(
+    catalog,
+    split: str = "train",
+    *,
+    kept_only: bool = True,
+    split_cfg=None,
+    horizon_s: float = TURN_HORIZON_S,
+    with_info: bool = False,
+):
     """One row per (kept) sample of ``split``: :data:`QUANTITIES` and the sample's log, time, strategy, class.
 
     catalog: parquet path, DataFrame or LazyFrame; split: train, val or test
@@ -114,17 +121,20 @@ def training_goals(catalog, split: str = "train", *, kept_only: bool = True, spl
     sel = df.filter(pl.col("split") == split)
     if kept_only:
         sel = sel.filter(pl.col("keep"))
-    extra = [pl.col(c) if c in sel.columns else pl.lit(None, pl.Utf8).alias(c)
-             for c in ("goal_strategy", "behavior")]
+    extra = [pl.col(c) if c in sel.columns else pl.lit(None, pl.Utf8).alias(c) for c in ("goal_strategy", "behavior")]
     weight = pl.col("weight") if "weight" in sel.columns else pl.lit(1.0).alias("weight")
     out = sel.select(
-        "log", "t_ns", *extra, weight,
+        "log",
+        "t_ns",
+        *extra,
+        weight,
         pl.col("goal_d").cast(pl.Float64).alias("goal_d_m"),
         (pl.arctan2(pl.col("goal_sin"), pl.col("goal_cos")) * (180.0 / math.pi)).alias("goal_bearing_deg"),
         pl.col("v").cast(pl.Float64).fill_nan(None).alias("speed_mps"),
         (pl.col("w").cast(pl.Float64).fill_nan(None) * (180.0 / math.pi)).alias("yaw_rate_dps"),
         "turn_8s_deg",
-        "goal_cos", "goal_sin",
+        "goal_cos",
+        "goal_sin",
     )
     return (out, info) if with_info else out
 
@@ -153,8 +163,10 @@ def distribution_summary(df: pl.DataFrame) -> dict:
     over 20 deg/s and |8 s heading change| over 30 and 60 degrees. Each share
     is over the samples where the quantity is known.
     """
-    col = {c: (df[c].cast(pl.Float64).fill_null(np.nan).to_numpy() if c in df.columns and df.height
-               else np.zeros(0)) for c in QUANTITIES}
+    col = {
+        c: (df[c].cast(pl.Float64).fill_null(np.nan).to_numpy() if c in df.columns and df.height else np.zeros(0))
+        for c in QUANTITIES
+    }
     out: dict = {"samples": int(df.height)}
     for c in QUANTITIES:
         out[c] = _quantiles(col[c])
@@ -187,14 +199,24 @@ def training_goal_summary(goals: pl.DataFrame, split_info=None) -> dict:
     if goals.height and "goal_strategy" in goals.columns:
         for name in sorted(goals["goal_strategy"].drop_nulls().unique().to_list()):
             part = goals.filter(pl.col("goal_strategy") == name)
-            strategies[name] = {"share": round(part.height / goals.height, 4),
-                                "goal_d_m": _quantiles(part["goal_d_m"].to_numpy().astype(np.float64)),
-                                "abs_goal_bearing_deg": _quantiles(np.abs(part["goal_bearing_deg"].to_numpy()))}
+            strategies[name] = {
+                "share": round(part.height / goals.height, 4),
+                "goal_d_m": _quantiles(part["goal_d_m"].to_numpy().astype(np.float64)),
+                "abs_goal_bearing_deg": _quantiles(np.abs(part["goal_bearing_deg"].to_numpy())),
+            }
     out["goal_strategies"] = strategies
     if split_info is not None:
         out["split_scheme"] = split_info.to_dict()
     return out
 
 
-__all__ = ["LABELS", "QUANTITIES", "TURN_HORIZON_S", "distribution_summary", "future_turn", "read_goal_catalog",
-           "training_goal_summary", "training_goals"]
+__all__ = [
+    "LABELS",
+    "QUANTITIES",
+    "TURN_HORIZON_S",
+    "distribution_summary",
+    "future_turn",
+    "read_goal_catalog",
+    "training_goal_summary",
+    "training_goals",
+]

@@ -122,7 +122,7 @@ def gps_jump_fixes(fix_t_s, res_e, res_n, step_m: float = GPS_JUMP_MIN_M, max_s:
             continue
         before = np.array([res_e[a - 1], res_n[a - 1]])
         end = None
-        for b in steps[a_i + 1:]:
+        for b in steps[a_i + 1 :]:
             if fix_t_s[b] - fix_t_s[a] > max_s:
                 break
             back = d[b - 1] + d[a - 1]

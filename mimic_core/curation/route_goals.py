@@ -46,14 +46,17 @@ def waypoints_of(poly: np.ndarray, spacing: float = WAYPOINT_SPACING_M) -> tuple
     return np.array(out, np.float64).reshape(-1, 2), np.array(out_s, np.float64)
 
 
-def current_waypoint(s: float, x: float, y: float, waypoints: np.ndarray, waypoint_s: np.ndarray,
-                     start: int = 0) -> int:
+def current_waypoint(
+    s: float, x: float, y: float, waypoints: np.ndarray, waypoint_s: np.ndarray, start: int = 0
+) -> int:
     """Index of the first waypoint from ``start`` on that the robot at arc length ``s`` (m) and position
     (x, y) has neither reached nor passed; the last waypoint if it has done both to every other."""
     last = len(waypoints) - 1
     wp = int(start)
-    while wp < last and (s >= waypoint_s[wp] - WAYPOINT_PASS_M
-                         or math.hypot(waypoints[wp][0] - x, waypoints[wp][1] - y) < WAYPOINT_REACHED_M):
+    while wp < last and (
+        s >= waypoint_s[wp] - WAYPOINT_PASS_M
+        or math.hypot(waypoints[wp][0] - x, waypoints[wp][1] - y) < WAYPOINT_REACHED_M
+    ):
         wp += 1
     return wp
 
@@ -73,7 +76,7 @@ def path_corners(xy: np.ndarray, tolerance: float = CORNER_TOLERANCE_M) -> np.nd
         p, q = xy[a], xy[b]
         d = q - p
         L = float(np.hypot(*d))
-        seg = xy[a + 1:b] - p
+        seg = xy[a + 1 : b] - p
         dist = np.abs(d[0] * seg[:, 1] - d[1] * seg[:, 0]) / L if L > 1e-9 else np.hypot(seg[:, 0], seg[:, 1])
         k = int(np.argmax(dist))
         if dist[k] > tolerance:
@@ -83,8 +86,9 @@ def path_corners(xy: np.ndarray, tolerance: float = CORNER_TOLERANCE_M) -> np.nd
     return np.flatnonzero(keep)
 
 
-def route_goals_along(xy: np.ndarray, spacing: float = WAYPOINT_SPACING_M,
-                      tolerance: float = CORNER_TOLERANCE_M) -> np.ndarray:
+def route_goals_along(
+    xy: np.ndarray, spacing: float = WAYPOINT_SPACING_M, tolerance: float = CORNER_TOLERANCE_M
+) -> np.ndarray:
     """For every pose of a recorded path ``xy`` (N, 2) m (in driving order), the (N, 2) route goal the
     closed loop would hand the robot there: the current waypoint of the route through the path's corners.
 
@@ -120,5 +124,13 @@ def route_goals_along(xy: np.ndarray, spacing: float = WAYPOINT_SPACING_M,
     return out
 
 
-__all__ = ["CORNER_TOLERANCE_M", "WAYPOINT_PASS_M", "WAYPOINT_REACHED_M", "WAYPOINT_SPACING_M", "current_waypoint",
-           "path_corners", "route_goals_along", "waypoints_of"]
+__all__ = [
+    "CORNER_TOLERANCE_M",
+    "WAYPOINT_PASS_M",
+    "WAYPOINT_REACHED_M",
+    "WAYPOINT_SPACING_M",
+    "current_waypoint",
+    "path_corners",
+    "route_goals_along",
+    "waypoints_of",
+]

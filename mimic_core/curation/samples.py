@@ -100,8 +100,15 @@ def abnormal_kinds(t_q: np.ndarray, motion: Motion, gaps_s: list[tuple[float, fl
     return out
 
 
-def goals(sample_idx: np.ndarray, seg_of_sample: np.ndarray, xs: np.ndarray, ys: np.ndarray, yaws: np.ndarray,
-          cfg: CurationConfig, rng: np.random.Generator):
+def goals(
+    sample_idx: np.ndarray,
+    seg_of_sample: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    yaws: np.ndarray,
+    cfg: CurationConfig,
+    rng: np.random.Generator,
+):
     """Goal per sample by one of three strategies, chosen at random per sample.
 
     ``xs, ys, yaws``: the 5 Hz sample poses (S,). Strategy ``waypoint``
@@ -152,8 +159,14 @@ def goals(sample_idx: np.ndarray, seg_of_sample: np.ndarray, xs: np.ndarray, ys:
     ego = SE2(xs, ys, yaws).inverse().apply(np.stack([gx, gy], axis=-1))  # goal in each sample's ego frame
     d = np.hypot(ego[:, 0], ego[:, 1])
     phi = np.arctan2(ego[:, 1], ego[:, 0])
-    return {"goal_strategy": strategy, "goal_x": gx, "goal_y": gy, "goal_d": d,
-            "goal_cos": np.where(d > 1e-6, np.cos(phi), 1.0), "goal_sin": np.where(d > 1e-6, np.sin(phi), 0.0)}
+    return {
+        "goal_strategy": strategy,
+        "goal_x": gx,
+        "goal_y": gy,
+        "goal_d": d,
+        "goal_cos": np.where(d > 1e-6, np.cos(phi), 1.0),
+        "goal_sin": np.where(d > 1e-6, np.sin(phi), 0.0),
+    }
 
 
 def full_window(seg_of_sample: np.ndarray, cfg: CurationConfig) -> np.ndarray:

@@ -59,11 +59,15 @@ class SplitConfig:
             raise ConfigError(f"split config: min_logs must be an integer >= 1, got {self.min_logs!r}")
         f = tuple(float(v) for v in self.fractions)
         if len(f) != 3 or min(f) < 0 or abs(sum(f) - 1.0) > 1e-6 or f[0] <= 0:
-            raise ConfigError(f"split config: fractions must be three non-negative numbers summing to 1 with "
-                              f"train > 0, got {self.fractions!r}")
+            raise ConfigError(
+                f"split config: fractions must be three non-negative numbers summing to 1 with "
+                f"train > 0, got {self.fractions!r}"
+            )
         if self.history_frames < 1 or self.future_frames < 1:
-            raise ConfigError(f"split config: history_frames={self.history_frames!r} and "
-                              f"future_frames={self.future_frames!r} must be >= 1")
+            raise ConfigError(
+                f"split config: history_frames={self.history_frames!r} and "
+                f"future_frames={self.future_frames!r} must be >= 1"
+            )
         if not self.sample_hz > 0:
             raise ConfigError(f"split config: sample_hz must be > 0, got {self.sample_hz!r}")
 
@@ -105,8 +109,10 @@ def choose_scheme(catalog: pl.DataFrame | pl.LazyFrame, cfg: SplitConfig | None 
     have = set(per_log["split"].to_list())
     missing = [s for s, f in zip(SPLITS, cfg.fractions) if f > 0 and s not in have]
     if missing:
-        return "time_blocks", (f"{n} logs, but the log-name hash gives no log to {', '.join(missing)}: "
-                               "contiguous time blocks within each log")
+        return "time_blocks", (
+            f"{n} logs, but the log-name hash gives no log to {', '.join(missing)}: "
+            "contiguous time blocks within each log"
+        )
     return "log_hash", f"{n} logs: whole logs by a hash of the log name (the catalog's split column)"
 
 
@@ -159,7 +165,9 @@ def fits_blocks(t_ns: np.ndarray, cfg: SplitConfig | None = None) -> bool:
     return _block_layout(np.asarray(t_ns, np.int64), cfg or SplitConfig())[1] > 0
 
 
-def assign_splits(catalog: pl.DataFrame | pl.LazyFrame, cfg: SplitConfig | None = None) -> tuple[pl.DataFrame, SplitInfo]:
+def assign_splits(
+    catalog: pl.DataFrame | pl.LazyFrame, cfg: SplitConfig | None = None
+) -> tuple[pl.DataFrame, SplitInfo]:
     """The catalog with its ``split`` column replaced by the effective split, and the :class:`SplitInfo`.
 
     Under ``log_hash`` the column is unchanged; under ``time_blocks`` every
@@ -180,8 +188,7 @@ def assign_splits(catalog: pl.DataFrame | pl.LazyFrame, cfg: SplitConfig | None 
         df = df.with_columns(pl.Series("split", split.astype(str), dtype=pl.Utf8))
         if short:
             need = (cfg.history_frames - 1 + cfg.future_frames + 2 * cfg.gap_frames) / cfg.sample_hz
-            reason += (f"; {short} log(s) too short for three blocks (need well over {need:.0f} s) "
-                       "went wholly to train")
+            reason += f"; {short} log(s) too short for three blocks (need well over {need:.0f} s) went wholly to train"
     kept = {s: 0 for s in SPLITS}
     if df.height and "keep" in df.columns:
         for s, n in df.filter(pl.col("keep")).group_by("split").len().iter_rows():
@@ -192,4 +199,14 @@ def assign_splits(catalog: pl.DataFrame | pl.LazyFrame, cfg: SplitConfig | None 
     return df, info
 
 
-__all__ = ["GAP", "SCHEMES", "SPLITS", "SplitConfig", "SplitInfo", "assign_splits", "choose_scheme", "fits_blocks", "time_blocks"]
+__all__ = [
+    "GAP",
+    "SCHEMES",
+    "SPLITS",
+    "SplitConfig",
+    "SplitInfo",
+    "assign_splits",
+    "choose_scheme",
+    "fits_blocks",
+    "time_blocks",
+]

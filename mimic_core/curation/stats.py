@@ -19,27 +19,37 @@ def catalog_stats(catalog: pl.DataFrame | pl.LazyFrame, sample_hz: float = 5.0) 
         issues = pl.col("log_issues").first().fill_null([]).alias("issues")
     else:
         issues = pl.lit([], dtype=pl.List(pl.Utf8)).alias("issues")
-    per_log = (lf.group_by("log").agg(
-        pl.col("log_duration_s").first().alias("duration_s"),
-        pl.col("log_distance_m").first().alias("distance_m"),
-        pl.len().alias("samples"),
-        pl.col("keep").sum().alias("kept"),
-        pl.col("abnormal").sum().alias("abnormal"),
-        pl.col("split").first().alias("split"),
-        pl.col("v").abs().mean().alias("mean_speed_mps"),
-        issues,
-    ).sort("log").collect())
-    before = (lf.filter(pl.col("full_window")).group_by("behavior").len().collect())
-    after = (lf.filter(pl.col("keep")).group_by("behavior").len().collect())
-    kinds = (lf.filter(pl.col("abnormal")).group_by("abnormal_kind").len().collect())
+    per_log = (
+        lf.group_by("log")
+        .agg(
+            pl.col("log_duration_s").first().alias("duration_s"),
+            pl.col("log_distance_m").first().alias("distance_m"),
+            pl.len().alias("samples"),
+            pl.col("keep").sum().alias("kept"),
+            pl.col("abnormal").sum().alias("abnormal"),
+            pl.col("split").first().alias("split"),
+            pl.col("v").abs().mean().alias("mean_speed_mps"),
+            issues,
+        )
+        .sort("log")
+        .collect()
+    )
+    before = lf.filter(pl.col("full_window")).group_by("behavior").len().collect()
+    after = lf.filter(pl.col("keep")).group_by("behavior").len().collect()
+    kinds = lf.filter(pl.col("abnormal")).group_by("abnormal_kind").len().collect()
     speed = lf.select(pl.col("v").abs().alias("s")).collect()["s"]
     edges = (0.0,) + SPEED_BINS + (float("inf"),)
     hist = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         n = int(((speed >= lo) & (speed < hi)).sum())
         hist.append({"from_mps": lo, "to_mps": None if hi == float("inf") else hi, "samples": n})
-    totals = lf.select(pl.len().alias("samples"), pl.col("keep").sum().alias("kept"),
-                       pl.col("abnormal").sum().alias("abnormal")).collect().row(0, named=True)
+    totals = (
+        lf.select(
+            pl.len().alias("samples"), pl.col("keep").sum().alias("kept"), pl.col("abnormal").sum().alias("abnormal")
+        )
+        .collect()
+        .row(0, named=True)
+    )
     return {
         "logs": per_log.height,
         "hours": round(float(per_log["duration_s"].sum()) / 3600.0, 4) if per_log.height else 0.0,

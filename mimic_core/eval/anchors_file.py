@@ -55,8 +55,11 @@ def find_anchors(path: str | os.PathLike) -> Path:
     found = sorted(ckpts.glob(f"*/{ANCHORS_FILE}")) if ckpts.is_dir() else []
     if len(found) == 1:
         return found[0]
-    raise AnchorsFileError(p, f"no {ANCHORS_FILE} here nor in a checkpoint below it"
-                              + (f" ({len(found)} checkpoints and no checkpoints/latest)" if found else ""))
+    raise AnchorsFileError(
+        p,
+        f"no {ANCHORS_FILE} here nor in a checkpoint below it"
+        + (f" ({len(found)} checkpoints and no checkpoints/latest)" if found else ""),
+    )
 
 
 def read_anchors(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -99,8 +102,9 @@ def read_anchors(path: str | os.PathLike) -> dict[str, np.ndarray]:
         except (ValueError, TypeError):
             raise AnchorsFileError(p, f"metadata horizons {meta['horizons']!r} is not a list of integers") from None
         if horizons != [HEAD_STEPS[h] for h in ANCHOR_HEADS]:
-            raise AnchorsFileError(p, f"metadata horizons {horizons} differ from the heads' "
-                                      f"{[HEAD_STEPS[h] for h in ANCHOR_HEADS]}")
+            raise AnchorsFileError(
+                p, f"metadata horizons {horizons} differ from the heads' {[HEAD_STEPS[h] for h in ANCHOR_HEADS]}"
+            )
     return out
 
 

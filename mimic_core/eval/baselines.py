@@ -17,7 +17,14 @@ import numpy as np
 import polars as pl
 
 from mimic_core.eval.contract import (
-    GT_STEPS, STEP_S, ContractError, Samples, copied_provenance, prediction_rows, read_samples, write_predictions,
+    GT_STEPS,
+    STEP_S,
+    ContractError,
+    Samples,
+    copied_provenance,
+    prediction_rows,
+    read_samples,
+    write_predictions,
 )
 
 #: baseline name -> the optional SAMPLES columns it needs
@@ -46,8 +53,14 @@ def constant_velocity(v: np.ndarray, w: np.ndarray, steps: int = GT_STEPS, dt: f
     return np.stack([x, y, wt], axis=-1)
 
 
-def goal_line(v: np.ndarray, goal_d: np.ndarray, goal_cos: np.ndarray, goal_sin: np.ndarray, steps: int = GT_STEPS,
-              dt: float = STEP_S) -> np.ndarray:
+def goal_line(
+    v: np.ndarray,
+    goal_d: np.ndarray,
+    goal_cos: np.ndarray,
+    goal_sin: np.ndarray,
+    steps: int = GT_STEPS,
+    dt: float = STEP_S,
+) -> np.ndarray:
     """A straight line towards the goal at the recorded speed, stopping at the goal.
 
     ``v``: (N,) m/s (its magnitude is the speed); ``goal_d``: (N,) m;
@@ -69,8 +82,10 @@ def baseline_trajectories(kind: str, samples: Samples) -> np.ndarray:
     need = BASELINE_INPUTS[kind]
     missing = [c for c in need if c not in samples.table.columns]
     if missing:
-        raise ContractError(where, f"baseline {kind} needs the optional SAMPLES column(s) {', '.join(missing)} "
-                                   f"(written by mimic predict)")
+        raise ContractError(
+            where,
+            f"baseline {kind} needs the optional SAMPLES column(s) {', '.join(missing)} (written by mimic predict)",
+        )
     cols = {c: samples.column(c).astype(np.float64) for c in need}
     bad = np.zeros(len(samples), bool)
     for c in need:
@@ -78,8 +93,11 @@ def baseline_trajectories(kind: str, samples: Samples) -> np.ndarray:
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         c = next(c for c in need if not np.isfinite(cols[c][row]))
-        raise ContractError(where, f"row {row} (sample_id {samples.table['sample_id'][row]!r}): {c} is "
-                                   f"{cols[c][row]} (baseline {kind} needs a finite value)")
+        raise ContractError(
+            where,
+            f"row {row} (sample_id {samples.table['sample_id'][row]!r}): {c} is "
+            f"{cols[c][row]} (baseline {kind} needs a finite value)",
+        )
     if kind == "cv":
         return constant_velocity(cols["v"], cols["w"])
     return goal_line(cols["v"], cols["goal_d"], cols["goal_cos"], cols["goal_sin"])
@@ -90,8 +108,14 @@ def baseline_predictions(kind: str, samples: Samples) -> pl.DataFrame:
     traj = baseline_trajectories(kind, samples)
     n = len(samples)
     t = samples.table
-    return prediction_rows("final", t["sample_id"].to_numpy(), t["log"].to_numpy(), t["t_ns"].to_numpy(),
-                           traj[:, None], np.ones((n, 1), np.float32))
+    return prediction_rows(
+        "final",
+        t["sample_id"].to_numpy(),
+        t["log"].to_numpy(),
+        t["t_ns"].to_numpy(),
+        traj[:, None],
+        np.ones((n, 1), np.float32),
+    )
 
 
 def baseline_config_hash(kind: str) -> str:
@@ -105,7 +129,10 @@ def write_baseline(kind: str, samples_path: str | os.PathLike, out: str | os.Pat
     The catalog hash is copied from the SAMPLES file (``unknown`` if it has none).
     """
     samples = read_samples(samples_path)
-    meta = {"config_hash": baseline_config_hash(kind),
-            "catalog_hash": samples.metadata[0].get("catalog_hash") or "unknown", "baseline": kind,
-            **copied_provenance(samples.metadata)}
+    meta = {
+        "config_hash": baseline_config_hash(kind),
+        "catalog_hash": samples.metadata[0].get("catalog_hash") or "unknown",
+        "baseline": kind,
+        **copied_provenance(samples.metadata),
+    }
     return write_predictions(out, baseline_predictions(kind, samples), meta)

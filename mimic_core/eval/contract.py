@@ -57,18 +57,41 @@ STEP_S = 0.2
 SUBSETS: tuple[str, ...] = ("regular", "recovery")
 
 POSE = pl.Array(pl.Float32, 3)
-PREDICTIONS_SCHEMA = pl.Schema({
-    "sample_id": pl.String, "log": pl.String, "t_ns": pl.Int64, "head": pl.String, "mode": pl.Int32,
-    "anchor": pl.Int32, "score": pl.Float32, "traj": pl.List(POSE),
-})
-SAMPLES_SCHEMA = pl.Schema({
-    "sample_id": pl.String, "log": pl.String, "t_ns": pl.Int64, "frame": pl.Int64, "split": pl.String,
-    "subset": pl.String, "behavior": pl.String, "gt": pl.List(POSE), "valid": pl.List(pl.Boolean),
-})
+PREDICTIONS_SCHEMA = pl.Schema(
+    {
+        "sample_id": pl.String,
+        "log": pl.String,
+        "t_ns": pl.Int64,
+        "head": pl.String,
+        "mode": pl.Int32,
+        "anchor": pl.Int32,
+        "score": pl.Float32,
+        "traj": pl.List(POSE),
+    }
+)
+SAMPLES_SCHEMA = pl.Schema(
+    {
+        "sample_id": pl.String,
+        "log": pl.String,
+        "t_ns": pl.Int64,
+        "frame": pl.Int64,
+        "split": pl.String,
+        "subset": pl.String,
+        "behavior": pl.String,
+        "gt": pl.List(POSE),
+        "valid": pl.List(pl.Boolean),
+    }
+)
 #: optional SAMPLES columns: ego state and goal at t_ns (what the analytic baselines need)
-SAMPLES_OPTIONAL_SCHEMA = pl.Schema({
-    "v": pl.Float64, "w": pl.Float64, "goal_d": pl.Float64, "goal_cos": pl.Float64, "goal_sin": pl.Float64,
-})
+SAMPLES_OPTIONAL_SCHEMA = pl.Schema(
+    {
+        "v": pl.Float64,
+        "w": pl.Float64,
+        "goal_d": pl.Float64,
+        "goal_cos": pl.Float64,
+        "goal_sin": pl.Float64,
+    }
+)
 PREDICTIONS_METADATA_KEYS = ("config_hash", "catalog_hash")
 SAMPLES_METADATA_KEYS = ("catalog_hash",)
 #: optional metadata saying where the samples' logs are: the catalog and the folders its logs were found in
@@ -105,8 +128,9 @@ class Samples:
         """One scalar column as a numpy array (strings: object array; optional columns: float64, NaN for null)."""
         if name not in self.table.columns:
             where = ", ".join(self.paths) or "<samples>"
-            raise ContractError(where, f"no column {name!r} (optional columns: "
-                                       f"{', '.join(SAMPLES_OPTIONAL_SCHEMA.names())})")
+            raise ContractError(
+                where, f"no column {name!r} (optional columns: {', '.join(SAMPLES_OPTIONAL_SCHEMA.names())})"
+            )
         s = self.table[name]
         return s.fill_null(float("nan")).to_numpy() if s.dtype == pl.Float64 else s.to_numpy()
 
@@ -157,8 +181,16 @@ class Predictions:
 # ----------------------------------------------------------------------------------------------- building frames
 
 
-def prediction_rows(head: str, sample_id, log, t_ns, traj: np.ndarray, score: np.ndarray,
-                    anchor: np.ndarray | None = None, mask: np.ndarray | None = None) -> pl.DataFrame:
+def prediction_rows(
+    head: str,
+    sample_id,
+    log,
+    t_ns,
+    traj: np.ndarray,
+    score: np.ndarray,
+    anchor: np.ndarray | None = None,
+    mask: np.ndarray | None = None,
+) -> pl.DataFrame:
     """PREDICTIONS rows of one head from dense arrays (vectorised).
 
     ``sample_id``, ``log``, ``t_ns``: (N,); ``traj``: (N, K, T, 3) with T =
@@ -171,17 +203,28 @@ def prediction_rows(head: str, sample_id, log, t_ns, traj: np.ndarray, score: np
     traj = np.asarray(traj, np.float32)
     score = np.asarray(score, np.float32)
     if traj.ndim != 4 or traj.shape[3] != 3 or score.shape != traj.shape[:2]:
-        raise ContractError("<predictions>", f"head {head}: traj must be (N, K, T, 3) and score (N, K), "
-                                             f"got {traj.shape} and {score.shape}")
+        raise ContractError(
+            "<predictions>",
+            f"head {head}: traj must be (N, K, T, 3) and score (N, K), got {traj.shape} and {score.shape}",
+        )
     n, k, steps, _ = traj.shape
     if anchor is None:
         anchor = np.full((n, k), -1, np.int32)
     mask = np.ones((n, k), bool) if mask is None else np.asarray(mask, bool)
     si, ki = np.nonzero(mask)
-    return _typed_frame({"sample_id": np.asarray(sample_id)[si], "log": np.asarray(log)[si],
-                         "t_ns": np.asarray(t_ns)[si], "head": [head] * len(si), "mode": ki,
-                         "anchor": np.asarray(anchor)[si, ki], "score": score[si, ki], "traj": traj[si, ki]},
-                        PREDICTIONS_SCHEMA)
+    return _typed_frame(
+        {
+            "sample_id": np.asarray(sample_id)[si],
+            "log": np.asarray(log)[si],
+            "t_ns": np.asarray(t_ns)[si],
+            "head": [head] * len(si),
+            "mode": ki,
+            "anchor": np.asarray(anchor)[si, ki],
+            "score": score[si, ki],
+            "traj": traj[si, ki],
+        },
+        PREDICTIONS_SCHEMA,
+    )
 
 
 def sample_rows(columns: Mapping[str, Any]) -> pl.DataFrame:
@@ -195,8 +238,9 @@ def sample_rows(columns: Mapping[str, Any]) -> pl.DataFrame:
     missing = [c for c in SAMPLES_SCHEMA.names() if c not in columns]
     unknown = [c for c in columns if c not in SAMPLES_SCHEMA and c not in SAMPLES_OPTIONAL_SCHEMA]
     if missing or unknown:
-        raise ContractError("<samples>", f"columns: missing {', '.join(missing) or 'none'}, "
-                                         f"unknown {', '.join(unknown) or 'none'}")
+        raise ContractError(
+            "<samples>", f"columns: missing {', '.join(missing) or 'none'}, unknown {', '.join(unknown) or 'none'}"
+        )
     optional = pl.Schema({k: v for k, v in SAMPLES_OPTIONAL_SCHEMA.items() if k in columns})
     return _typed_frame(columns, pl.Schema({**SAMPLES_SCHEMA, **optional}))
 
@@ -215,8 +259,11 @@ def _typed_frame(columns: Mapping[str, Any], schema: pl.Schema) -> pl.DataFrame:
             if arr.ndim != (3 if pose else 2):
                 want = "(R, T, 3)" if pose else "(R, T)"
                 raise ContractError("<frame>", f"column {name!r}: expected a {want} array, got shape {arr.shape}")
-            out.append(_pose_lists(arr, arr.shape[1]).alias(name) if pose
-                       else pl.Series(name, np.ascontiguousarray(arr)).cast(dtype))
+            out.append(
+                _pose_lists(arr, arr.shape[1]).alias(name)
+                if pose
+                else pl.Series(name, np.ascontiguousarray(arr)).cast(dtype)
+            )
         else:
             out.append(pl.Series(name, values, dtype=dtype))
     return pl.DataFrame(out)
@@ -240,8 +287,7 @@ def _to_frame(data: Any, schema: pl.Schema, optional: pl.Schema, where: str) -> 
                 want = schema.get(name) or optional.get(name)
                 cols[name] = s.cast(want) if want is not None else s
             else:
-                cols[name] = pl.Series(name, list(col) if isinstance(col, np.ndarray) and col.dtype == object
-                                       else col)
+                cols[name] = pl.Series(name, list(col) if isinstance(col, np.ndarray) and col.dtype == object else col)
         return pl.DataFrame(cols)
     if isinstance(data, Sequence):
         rows = list(data)
@@ -254,10 +300,12 @@ def _to_frame(data: Any, schema: pl.Schema, optional: pl.Schema, where: str) -> 
             if vals and isinstance(vals[0], np.ndarray):
                 vals = [v.tolist() for v in vals]
             cols[name] = vals
-        return pl.DataFrame(cols, schema_overrides={k: v for k, v in {**schema, **optional}.items() if k in cols},
-                            strict=False)
-    raise ContractError(where, f"expected a polars DataFrame, a mapping of columns or a list of rows, "
-                               f"got {type(data).__name__}")
+        return pl.DataFrame(
+            cols, schema_overrides={k: v for k, v in {**schema, **optional}.items() if k in cols}, strict=False
+        )
+    raise ContractError(
+        where, f"expected a polars DataFrame, a mapping of columns or a list of rows, got {type(data).__name__}"
+    )
 
 
 # ----------------------------------------------------------------------------------------------- checks
@@ -273,8 +321,7 @@ def _conform(df: pl.DataFrame, schema: pl.Schema, optional: pl.Schema, where: st
     """Required columns present, every known column cast to its dtype, no nulls in required columns."""
     missing = [c for c in schema.names() if c not in df.columns]
     if missing:
-        raise ContractError(where, f"missing column(s) {', '.join(missing)} ({what} needs "
-                                   f"{', '.join(schema.names())})")
+        raise ContractError(where, f"missing column(s) {', '.join(missing)} ({what} needs {', '.join(schema.names())})")
     casts = []
     for name, dtype in (*schema.items(), *((k, v) for k, v in optional.items() if k in df.columns)):
         got = df.schema[name]
@@ -299,8 +346,7 @@ def _check_pose_width(df: pl.DataFrame, name: str, where: str) -> None:
     """A list-of-lists pose column: every pose must have exactly 3 numbers."""
     inner = df.schema[name].inner
     if isinstance(inner, (pl.List, pl.Array)):
-        lens = df[name].list.eval(pl.element().list.len() if isinstance(inner, pl.List)
-                                  else pl.element().arr.len())
+        lens = df[name].list.eval(pl.element().list.len() if isinstance(inner, pl.List) else pl.element().arr.len())
         row = _first(lens.list.eval(pl.element() != 3).list.any().fill_null(False))
         if row is not None:
             raise ContractError(where, f"row {row}{_who(df, row)}: {name} has a pose that is not [x, y, psi]")
@@ -340,19 +386,24 @@ def _check_prediction_columns(df: pl.DataFrame, where: str) -> pl.DataFrame:
     df = _conform(df, PREDICTIONS_SCHEMA, pl.Schema(), where, "PREDICTIONS")
     row = _first(~df["head"].is_in(HEADS))
     if row is not None:
-        raise ContractError(where, f"row {row}{_who(df, row)}: unknown head {df['head'][row]!r} "
-                                   f"(expected {', '.join(HEADS)})")
+        raise ContractError(
+            where, f"row {row}{_who(df, row)}: unknown head {df['head'][row]!r} (expected {', '.join(HEADS)})"
+        )
     anchorless = df["head"].is_in(ANCHORLESS_HEADS)
     row = _first((anchorless & (df["anchor"] != -1)) | (~anchorless & (df["anchor"] < 0)))
     if row is not None:
-        raise ContractError(where, f"row {row}{_who(df, row)}: anchor {df['anchor'][row]} (QF and final rows "
-                                   f"carry -1, the anchor heads an anchor index >= 0)")
+        raise ContractError(
+            where,
+            f"row {row}{_who(df, row)}: anchor {df['anchor'][row]} (QF and final rows "
+            f"carry -1, the anchor heads an anchor index >= 0)",
+        )
     want = df["head"].replace_strict(HEAD_STEPS, return_dtype=pl.UInt32)
     got = df["traj"].list.len()
     row = _first(got != want)
     if row is not None:
-        raise ContractError(where, f"row {row}{_who(df, row)}: traj has {got[row]} steps, head "
-                                   f"{df['head'][row]} has {want[row]}")
+        raise ContractError(
+            where, f"row {row}{_who(df, row)}: traj has {got[row]} steps, head {df['head'][row]} has {want[row]}"
+        )
     row = _first(~np.isfinite(df["score"].to_numpy()))
     if row is not None:
         raise ContractError(where, f"row {row}{_who(df, row)}: score is {df['score'][row]}")
@@ -392,8 +443,9 @@ def _checked_samples(df: pl.DataFrame, where: str) -> tuple[pl.DataFrame, np.nda
     df = _conform(df, SAMPLES_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, where, "SAMPLES")
     row = _first(~df["subset"].is_in(SUBSETS))
     if row is not None:
-        raise ContractError(where, f"row {row}{_who(df, row)}: unknown subset {df['subset'][row]!r} "
-                                   f"(expected {', '.join(SUBSETS)})")
+        raise ContractError(
+            where, f"row {row}{_who(df, row)}: unknown subset {df['subset'][row]!r} (expected {', '.join(SUBSETS)})"
+        )
     for name in ("gt", "valid"):
         got = df[name].list.len()
         row = _first(got != GT_STEPS)
@@ -417,8 +469,9 @@ def _checked_samples(df: pl.DataFrame, where: str) -> tuple[pl.DataFrame, np.nda
 # ----------------------------------------------------------------------------------------------- writing
 
 
-def _write(path: str | os.PathLike, df: pl.DataFrame, metadata: Mapping[str, str], required: Sequence[str],
-           kind: str) -> Path:
+def _write(
+    path: str | os.PathLike, df: pl.DataFrame, metadata: Mapping[str, str], required: Sequence[str], kind: str
+) -> Path:
     out = Path(path)
     missing = [k for k in required if not metadata.get(k)]
     if missing:
@@ -474,7 +527,7 @@ def read_metadata(path: str | os.PathLike) -> dict[str, str]:
         raw = pl.read_parquet_metadata(p)
     except Exception as e:  # noqa: BLE001
         raise ContractError(p, f"not a parquet file ({type(e).__name__}: {_first_line(e)})") from None
-    return {k[len(_META_PREFIX):]: v for k, v in raw.items() if k.startswith(_META_PREFIX)}
+    return {k[len(_META_PREFIX) :]: v for k, v in raw.items() if k.startswith(_META_PREFIX)}
 
 
 def provenance_metadata(catalog: str | os.PathLike, log_files: Sequence[str | os.PathLike]) -> dict[str, str]:
@@ -553,13 +606,18 @@ def read_samples(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> Samp
         raise ContractError("<samples>", "no SAMPLES file given")
     scalars = [c for c in SAMPLES_SCHEMA.names() if c not in ("gt", "valid")]
     optional = [c for c in SAMPLES_OPTIONAL_SCHEMA.names() if all(c in f.columns for f in frames)]
-    table = pl.concat([f.select(*scalars, *optional) for f in frames]) if len(frames) > 1 else \
-        frames[0].select(*scalars, *optional)
+    table = (
+        pl.concat([f.select(*scalars, *optional) for f in frames])
+        if len(frames) > 1
+        else frames[0].select(*scalars, *optional)
+    )
     dup = _first(~table["sample_id"].is_first_distinct())
     if dup is not None:
         fi, row = _locate(dup, [f.height for f in frames])
-        raise ContractError(names[fi], f"row {row} (sample_id {table['sample_id'][dup]!r}): sample_id is also in "
-                                       f"an earlier SAMPLES file")
+        raise ContractError(
+            names[fi],
+            f"row {row} (sample_id {table['sample_id'][dup]!r}): sample_id is also in an earlier SAMPLES file",
+        )
     gt = np.concatenate(gts) if len(gts) > 1 else gts[0]
     valid = np.concatenate(valids) if len(valids) > 1 else valids[0]
     return Samples(tuple(names), table, gt, valid, tuple(metas))
@@ -587,8 +645,12 @@ class _Rows:
         return self.names[int(self.file[i])], f"row {int(self.row[i])}{_who(self.df, i)}"
 
 
-def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], samples: Samples,
-                     heads: Sequence[str] | None = None, max_modes: int | None = None) -> Predictions:
+def read_predictions(
+    paths: str | os.PathLike | Sequence[str | os.PathLike],
+    samples: Samples,
+    heads: Sequence[str] | None = None,
+    max_modes: int | None = None,
+) -> Predictions:
     """Read and check PREDICTIONS file(s) against ``samples``; dense arrays per head.
 
     ``heads``: the heads to read (default: all present); rows of other heads
@@ -611,8 +673,9 @@ def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], sam
         cols = lf.collect_schema().names()
         missing = [c for c in PREDICTIONS_SCHEMA.names() if c not in cols]
         if missing:
-            raise ContractError(p, f"missing column(s) {', '.join(missing)} (PREDICTIONS needs "
-                                   f"{', '.join(PREDICTIONS_SCHEMA.names())})")
+            raise ContractError(
+                p, f"missing column(s) {', '.join(missing)} (PREDICTIONS needs {', '.join(PREDICTIONS_SCHEMA.names())})"
+            )
         lf = lf.with_row_index("_row")
         if heads is not None:
             lf = lf.filter(pl.col("head").cast(pl.String).is_in(list(heads)))
@@ -628,8 +691,13 @@ def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], sam
         names.append(str(p))
     if not frames:
         raise ContractError("<predictions>", "no PREDICTIONS file given")
-    rows = _Rows(pl.concat(frames) if len(frames) > 1 else frames[0], np.concatenate(sidxs), np.concatenate(rowss),
-                 np.repeat(np.arange(len(frames)), [f.height for f in frames]), names)
+    rows = _Rows(
+        pl.concat(frames) if len(frames) > 1 else frames[0],
+        np.concatenate(sidxs),
+        np.concatenate(rowss),
+        np.repeat(np.arange(len(frames)), [f.height for f in frames]),
+        names,
+    )
     flat, lens = _flat_poses(rows.df["traj"])
     bad = _first_nonfinite_row(flat, lens)
     if bad is not None:
@@ -649,8 +717,9 @@ def read_predictions(paths: str | os.PathLike | Sequence[str | os.PathLike], sam
     out = {}
     for h in present if heads is None else list(heads):
         sel = np.flatnonzero(head_code == HEADS.index(h))
-        out[h] = _pack_head(h, rows.sidx[sel], mode[sel], score[sel], anchor[sel], starts[sel], flat, samples,
-                            max_modes, names)
+        out[h] = _pack_head(
+            h, rows.sidx[sel], mode[sel], score[sel], anchor[sel], starts[sel], flat, samples, max_modes, names
+        )
     return Predictions(tuple(names), out, tuple(metas))
 
 
@@ -659,22 +728,28 @@ def _check_catalog(p: Path, meta: dict[str, str], samples: Samples) -> None:
     for sp, sm in zip(samples.paths, samples.metadata):
         theirs = sm.get("catalog_hash")
         if mine and theirs and "unknown" not in (mine, theirs) and mine != theirs:
-            raise ContractError(p, f"catalog hash {mine} differs from {sp}'s {theirs} "
-                                   f"(predictions for another dataset?)")
+            raise ContractError(
+                p, f"catalog hash {mine} differs from {sp}'s {theirs} (predictions for another dataset?)"
+            )
 
 
 def _sample_index(df: pl.DataFrame, rows: np.ndarray, key: pl.DataFrame, p: Path, samples: Samples) -> np.ndarray:
     """(R,) int64: each row's sample in ``samples``; the row's log and t_ns must be the sample's."""
-    j = df.select("sample_id", "log", "t_ns").join(key, on="sample_id", how="left", suffix="_samples",
-                                                   maintain_order="left")
+    j = df.select("sample_id", "log", "t_ns").join(
+        key, on="sample_id", how="left", suffix="_samples", maintain_order="left"
+    )
     row = _first(j["_sidx"].is_null())
     if row is not None:
-        raise ContractError(p, f"row {rows[row]}{_who(df, row)}: sample_id is not in SAMPLES "
-                               f"({', '.join(samples.paths)})")
+        raise ContractError(
+            p, f"row {rows[row]}{_who(df, row)}: sample_id is not in SAMPLES ({', '.join(samples.paths)})"
+        )
     row = _first((j["log"] != j["log_samples"]) | (j["t_ns"] != j["t_ns_samples"]))
     if row is not None:
-        raise ContractError(p, f"row {rows[row]}{_who(df, row)}: log {j['log'][row]!r} / t_ns {j['t_ns'][row]} "
-                               f"differ from SAMPLES's {j['log_samples'][row]!r} / {j['t_ns_samples'][row]}")
+        raise ContractError(
+            p,
+            f"row {rows[row]}{_who(df, row)}: log {j['log'][row]!r} / t_ns {j['t_ns'][row]} "
+            f"differ from SAMPLES's {j['log_samples'][row]!r} / {j['t_ns_samples'][row]}",
+        )
     return j["_sidx"].to_numpy().astype(np.int64)
 
 
@@ -689,9 +764,18 @@ def _check_repeats(rows: _Rows, head_code: np.ndarray, mode: np.ndarray) -> None
         raise ContractError(f, f"{r}: repeats an earlier row's (sample_id, head, mode)")
 
 
-def _pack_head(head: str, sidx: np.ndarray, mode: np.ndarray, score: np.ndarray, anchor: np.ndarray,
-               starts: np.ndarray, flat: np.ndarray, samples: Samples, max_modes: int | None,
-               names: list[str]) -> HeadModes:
+def _pack_head(
+    head: str,
+    sidx: np.ndarray,
+    mode: np.ndarray,
+    score: np.ndarray,
+    anchor: np.ndarray,
+    starts: np.ndarray,
+    flat: np.ndarray,
+    samples: Samples,
+    max_modes: int | None,
+    names: list[str],
+) -> HeadModes:
     """One head's rows -> (N, K, ...) arrays, slots in mode order.
 
     ``sidx``, ``mode``, ``score``, ``anchor``, ``starts`` (first pose of the
@@ -701,8 +785,10 @@ def _pack_head(head: str, sidx: np.ndarray, mode: np.ndarray, score: np.ndarray,
     count = np.bincount(sidx, minlength=n)
     miss = _first(count == 0)
     if miss is not None:
-        raise ContractError(", ".join(names), f"head {head} has no row for sample_id "
-                                              f"{samples.table['sample_id'][miss]!r} (SAMPLES row {miss})")
+        raise ContractError(
+            ", ".join(names),
+            f"head {head} has no row for sample_id {samples.table['sample_id'][miss]!r} (SAMPLES row {miss})",
+        )
     if max_modes is not None and count.max() > max_modes:
         # rank within the sample by score (descending; ties: lower mode first); keep the first max_modes
         order = np.lexsort((mode, -score.astype(np.float64), sidx))
@@ -715,11 +801,17 @@ def _pack_head(head: str, sidx: np.ndarray, mode: np.ndarray, score: np.ndarray,
     if (count == k).all():
         # every sample has k modes: the sorted rows are the (N, K) grid itself
         if np.array_equal(first, first[0] + steps * np.arange(len(first))):
-            traj = flat[first[0]:first[0] + len(first) * steps].reshape(n, k, steps, 3)  # a view, no copy
+            traj = flat[first[0] : first[0] + len(first) * steps].reshape(n, k, steps, 3)  # a view, no copy
         else:
             traj = flat[(first[:, None] + np.arange(steps)).ravel()].reshape(n, k, steps, 3)
-        return HeadModes(head, traj, score[order].reshape(n, k).astype(np.float32), np.ones((n, k), bool),
-                         mode[order].reshape(n, k).astype(np.int32), anchor[order].reshape(n, k).astype(np.int32))
+        return HeadModes(
+            head,
+            traj,
+            score[order].reshape(n, k).astype(np.float32),
+            np.ones((n, k), bool),
+            mode[order].reshape(n, k).astype(np.int32),
+            anchor[order].reshape(n, k).astype(np.int32),
+        )
     slot = _slots(s_sorted)
     traj = np.full((n, k, steps, 3), np.nan, np.float32)
     traj[s_sorted, slot] = flat[(first[:, None] + np.arange(steps)).ravel()].reshape(-1, steps, 3)
@@ -744,8 +836,9 @@ def _slots(sorted_group: np.ndarray) -> np.ndarray:
     return np.arange(m) - np.repeat(starts, counts)
 
 
-def read_eval_inputs(predictions, samples, heads: Sequence[str] | None = None,
-                     max_modes: int | None = None) -> tuple[Samples, Predictions]:
+def read_eval_inputs(
+    predictions, samples, heads: Sequence[str] | None = None, max_modes: int | None = None
+) -> tuple[Samples, Predictions]:
     """:func:`read_samples` then :func:`read_predictions` (paths, or lists of paths)."""
     s = read_samples(samples)
     return s, read_predictions(predictions, s, heads=heads, max_modes=max_modes)

@@ -44,7 +44,14 @@ import numpy as np
 import polars as pl
 
 from mimic_core.eval.contract import (
-    STEP_S, SUBSETS, ContractError, HeadModes, Predictions, Samples, copied_provenance, write_parquet_atomic,
+    STEP_S,
+    SUBSETS,
+    ContractError,
+    HeadModes,
+    Predictions,
+    Samples,
+    copied_provenance,
+    write_parquet_atomic,
 )
 
 #: the L2 horizons, seconds
@@ -81,8 +88,9 @@ def xy_error(traj: np.ndarray, gt: np.ndarray, steps: int | None = None) -> np.n
     return np.sqrt(np.einsum("nkti,nkti->nkt", d, d))
 
 
-def min_ade(traj: np.ndarray, mask: np.ndarray, gt: np.ndarray, valid: np.ndarray,
-            steps: int = ONE_S + 1) -> np.ndarray:
+def min_ade(
+    traj: np.ndarray, mask: np.ndarray, gt: np.ndarray, valid: np.ndarray, steps: int = ONE_S + 1
+) -> np.ndarray:
     """minADE over the first ``steps`` steps (default 1 s); (N,) float64, NaN where left out.
 
     ``traj``: (N, K, T, 3); ``mask``: (N, K) bool; ``gt``: (N, T_gt, 3);
@@ -98,8 +106,8 @@ def min_ade(traj: np.ndarray, mask: np.ndarray, gt: np.ndarray, valid: np.ndarra
 
 def min_fde(traj: np.ndarray, mask: np.ndarray, gt: np.ndarray, valid: np.ndarray, step: int = ONE_S) -> np.ndarray:
     """minFDE at step index ``step`` (default 1 s); (N,) float64, NaN where left out."""
-    err = xy_error(traj[:, :, step:step + 1], gt[:, step:step + 1])[:, :, 0]
-    err = np.where(mask & valid[:, step:step + 1], err, np.inf)
+    err = xy_error(traj[:, :, step : step + 1], gt[:, step : step + 1])[:, :, 0]
+    err = np.where(mask & valid[:, step : step + 1], err, np.inf)
     return _min_or_nan(err)
 
 
@@ -134,16 +142,23 @@ def score_order(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.argsort(s, axis=1, kind="stable")
 
 
-def first_true_positives(traj: np.ndarray, score: np.ndarray, mask: np.ndarray, gt: np.ndarray, valid: np.ndarray,
-                         step: int = ONE_S, radius_m: float = TP_RADIUS_M) -> np.ndarray:
+def first_true_positives(
+    traj: np.ndarray,
+    score: np.ndarray,
+    mask: np.ndarray,
+    gt: np.ndarray,
+    valid: np.ndarray,
+    step: int = ONE_S,
+    radius_m: float = TP_RADIUS_M,
+) -> np.ndarray:
     """(N, K) bool: True at the slot of each sample's true positive (its first hit in score order).
 
     A hit: a mode whose endpoint at ``step`` is within ``radius_m`` of the
     ground truth's; samples whose ground truth at ``step`` is invalid have none.
     """
     n, k = mask.shape
-    err = xy_error(traj[:, :, step:step + 1], gt[:, step:step + 1])[:, :, 0]
-    hit = mask & (err <= radius_m) & valid[:, step:step + 1]
+    err = xy_error(traj[:, :, step : step + 1], gt[:, step : step + 1])[:, :, 0]
+    hit = mask & (err <= radius_m) & valid[:, step : step + 1]
     order = score_order(score, mask)
     hit_sorted = np.take_along_axis(hit, order, axis=1)
     any_hit = hit_sorted.any(axis=1)
@@ -178,8 +193,9 @@ def average_precision(score: np.ndarray, tp: np.ndarray, n_positives: int) -> fl
     return float(np.sum(np.diff(recall, prepend=0.0) * envelope))
 
 
-def mean_average_precision(score: np.ndarray, mask: np.ndarray, tp: np.ndarray, behavior: np.ndarray,
-                           eligible: np.ndarray) -> tuple[float, dict[str, float]]:
+def mean_average_precision(
+    score: np.ndarray, mask: np.ndarray, tp: np.ndarray, behavior: np.ndarray, eligible: np.ndarray
+) -> tuple[float, dict[str, float]]:
     """mAP over behaviour classes and the AP of each class present.
 
     ``score``, ``mask``, ``tp``: (N, K); ``behavior``: (N,) str; ``eligible``:
@@ -227,8 +243,7 @@ def sample_errors(modes: HeadModes, gt: np.ndarray, valid: np.ndarray) -> Sample
     """Every per-sample metric of one head. ``gt``: (N, 40, 3); ``valid``: (N, 40) bool."""
     traj, mask, score = modes.traj, modes.mask, modes.score
     best = best_mode(score, mask)
-    l2 = {f"L2_{t}s": l2_at(traj, best, gt, valid, step_index(t))
-          for t in L2_HORIZONS_S if step_index(t) < modes.steps}
+    l2 = {f"L2_{t}s": l2_at(traj, best, gt, valid, step_index(t)) for t in L2_HORIZONS_S if step_index(t) < modes.steps}
     return SampleErrors(
         head=modes.head,
         minADE_1s=min_ade(traj, mask, gt, valid),
@@ -254,8 +269,9 @@ def summarize(errors: SampleErrors, behavior: np.ndarray, select: np.ndarray | N
         if not errors.covers(name):
             continue
         if name == "mAP":
-            out[name] = mean_average_precision(errors.score[sel], errors.mask[sel], errors.tp[sel], behavior[sel],
-                                               errors.eligible[sel])[0]
+            out[name] = mean_average_precision(
+                errors.score[sel], errors.mask[sel], errors.tp[sel], behavior[sel], errors.eligible[sel]
+            )[0]
         else:
             vals = (errors.l2[name] if name.startswith("L2_") else getattr(errors, name))[sel]
             vals = vals[np.isfinite(vals)]
@@ -271,8 +287,9 @@ def subset_masks(samples: Samples) -> dict[str, np.ndarray]:
     return out
 
 
-def evaluate(samples: Samples, predictions: Predictions,
-             heads: list[str] | tuple[str, ...] | None = None) -> dict[str, dict[str, dict[str, float]]]:
+def evaluate(
+    samples: Samples, predictions: Predictions, heads: list[str] | tuple[str, ...] | None = None
+) -> dict[str, dict[str, dict[str, float]]]:
     """{subset: {head: {metric: value}}} over the heads read (default: all in ``predictions``).
 
     Metric names as in METRICS plus "samples" (the subset's size); a head has
@@ -285,13 +302,29 @@ def evaluate(samples: Samples, predictions: Predictions,
         raise ContractError(", ".join(predictions.paths) or "<predictions>", f"no rows of head(s) {', '.join(absent)}")
     behavior = samples.behavior
     errs = {h: sample_errors(predictions.heads[h], samples.gt, samples.valid) for h in heads}
-    return {name: {h: summarize(e, behavior, sel) for h, e in errs.items()}
-            for name, sel in subset_masks(samples).items()}
+    return {
+        name: {h: summarize(e, behavior, sel) for h, e in errs.items()} for name, sel in subset_masks(samples).items()
+    }
 
 
 #: columns of the per-sample errors table
-PER_SAMPLE_COLUMNS = ("sample_id", "log", "t_ns", "frame", "subset", "split", "behavior", "minADE_1s", "minFDE_1s",
-                      "L2_1s", "L2_2s", "L2_4s", "L2_8s", "tp_1s", "best_mode")
+PER_SAMPLE_COLUMNS = (
+    "sample_id",
+    "log",
+    "t_ns",
+    "frame",
+    "subset",
+    "split",
+    "behavior",
+    "minADE_1s",
+    "minFDE_1s",
+    "L2_1s",
+    "L2_2s",
+    "L2_4s",
+    "L2_8s",
+    "tp_1s",
+    "best_mode",
+)
 
 
 def per_sample_table(samples: Samples, predictions: Predictions, head: str = "final") -> pl.DataFrame:
@@ -303,10 +336,12 @@ def per_sample_table(samples: Samples, predictions: Predictions, head: str = "fi
     modes = predictions.heads[head]
     e = sample_errors(modes, samples.gt, samples.valid)
     n = len(samples)
-    best_mode_no = np.where(e.best >= 0, modes.mode[np.arange(n), np.maximum(e.best, 0)] if modes.mode.shape[1]
-                            else -1, -1)
+    best_mode_no = np.where(
+        e.best >= 0, modes.mode[np.arange(n), np.maximum(e.best, 0)] if modes.mode.shape[1] else -1, -1
+    )
     cols = {
-        "minADE_1s": e.minADE_1s, "minFDE_1s": e.minFDE_1s,
+        "minADE_1s": e.minADE_1s,
+        "minFDE_1s": e.minFDE_1s,
         **{f"L2_{t}s": e.l2.get(f"L2_{t}s", np.full(n, np.nan)) for t in L2_HORIZONS_S},
     }
     df = samples.table.select("sample_id", "log", "t_ns", "frame", "subset", "split", "behavior").with_columns(

@@ -39,11 +39,23 @@ def read_per_sample(path: str | os.PathLike) -> pl.DataFrame:
         raise ContractError(p, f"not a parquet file ({type(e).__name__}: {first})") from None
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
-        raise ContractError(p, f"missing column(s) {', '.join(missing)} (a per-sample errors file, as "
-                               f"mimic eval --per-sample writes, has {', '.join(PER_SAMPLE_COLUMNS)})")
-    dtypes = {"sample_id": pl.String, "log": pl.String, "t_ns": pl.Int64, "frame": pl.Int64, "subset": pl.String,
-              "split": pl.String, "behavior": pl.String, "tp_1s": pl.Boolean, "best_mode": pl.Int32,
-              **{m: pl.Float64 for m in RANKABLE_METRICS}}
+        raise ContractError(
+            p,
+            f"missing column(s) {', '.join(missing)} (a per-sample errors file, as "
+            f"mimic eval --per-sample writes, has {', '.join(PER_SAMPLE_COLUMNS)})",
+        )
+    dtypes = {
+        "sample_id": pl.String,
+        "log": pl.String,
+        "t_ns": pl.Int64,
+        "frame": pl.Int64,
+        "subset": pl.String,
+        "split": pl.String,
+        "behavior": pl.String,
+        "tp_1s": pl.Boolean,
+        "best_mode": pl.Int32,
+        **{m: pl.Float64 for m in RANKABLE_METRICS},
+    }
     cols = []
     for name in PER_SAMPLE_COLUMNS:
         want = dtypes[name]
@@ -62,8 +74,9 @@ def read_per_sample(path: str | os.PathLike) -> pl.DataFrame:
     return out.sort("log", "t_ns", maintain_order=True)
 
 
-def rank_samples(table: pl.DataFrame, metric: str = "minFDE_1s", worst_first: bool = True,
-                 top: int | None = None) -> pl.DataFrame:
+def rank_samples(
+    table: pl.DataFrame, metric: str = "minFDE_1s", worst_first: bool = True, top: int | None = None
+) -> pl.DataFrame:
     """The samples sorted by ``metric`` (worst = largest first, or best first; ties: file order), samples
     without it left out, the first ``top`` only when given. ``metric``: one of :data:`RANKABLE_METRICS`.
     Adds ``rank`` (Int32, 1 = first)."""

@@ -108,9 +108,11 @@ def mode_bearings(traj: np.ndarray, at_m: float = PATH_BEARING_AT_M) -> dict:
     total = float(s[-1])
     at = min(float(at_m), total)
     px, py = float(np.interp(at, s, xy[:, 0])), float(np.interp(at, s, xy[:, 1]))
-    return {"endpoint_bearing_deg": _bearing_deg(float(xy[-1, 0]), float(xy[-1, 1])),
-            "bearing_2m_deg": _bearing_deg(px, py) if total >= MIN_TRAVEL_M else None,
-            "path_length_m": total}
+    return {
+        "endpoint_bearing_deg": _bearing_deg(float(xy[-1, 0]), float(xy[-1, 1])),
+        "bearing_2m_deg": _bearing_deg(px, py) if total >= MIN_TRAVEL_M else None,
+        "path_length_m": total,
+    }
 
 
 def _wrap_deg(a: float) -> float:
@@ -174,8 +176,16 @@ def _catalog_rows(catalog, log_name: str):
     return lf.filter(pl.col("log") == log_name).sort("t_ns").collect()
 
 
-def frame_inputs(log_path: str | os.PathLike, frame: int, *, history: int, image_size: int, hz: float = 5.0,
-                 catalog=None, catalog_rows=None) -> FrameInputs:
+def frame_inputs(
+    log_path: str | os.PathLike,
+    frame: int,
+    *,
+    history: int,
+    image_size: int,
+    hz: float = 5.0,
+    catalog=None,
+    catalog_rows=None,
+) -> FrameInputs:
     """The model inputs of camera frame ``frame`` of a log (see the module docstring).
 
     ``catalog``: a catalog (path or DataFrame) whose frames of this log join the frames the history is
@@ -210,8 +220,10 @@ def frame_inputs(log_path: str | os.PathLike, frame: int, *, history: int, image
             if oldest < int(frame_t[0]) - HISTORY_SLACK_NS:
                 need = (history - 1) / hz
                 first = int(np.searchsorted(frame_t, int(frame_t[0]) + (history - 1) * p - HISTORY_SLACK_NS))
-                raise ProbeFrameError(f"{path}: frame {frame} has {(t_now - int(frame_t[0])) / 1e9:.2f} s of "
-                                      f"history, the policy needs {need:.1f} s (frame {first} or later)")
+                raise ProbeFrameError(
+                    f"{path}: frame {frame} has {(t_now - int(frame_t[0])) / 1e9:.2f} s of "
+                    f"history, the policy needs {need:.1f} s (frame {first} or later)"
+                )
             grid = t_now + np.arange(-(history - 1), 1, dtype=np.int64) * p
             r = nearest_rows(table, grid)
             r[-1] = int(np.searchsorted(table_frames, frame))  # the current frame itself (it is in the table)
@@ -227,8 +239,12 @@ def frame_inputs(log_path: str | os.PathLike, frame: int, *, history: int, image
     hx, hy, _ = to_ego(h["x"], h["y"], h["yaw"], x0, y0, yaw0)
     ego = np.stack([h["v"], h["w"], hx, hy], -1).astype(np.float32)
     ego[-1, 2:] = 0.0
-    arrays = {"images": np.ascontiguousarray(images.transpose(0, 3, 1, 2)),
-              "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego, "camera": ld.camera}
+    arrays = {
+        "images": np.ascontiguousarray(images.transpose(0, 3, 1, 2)),
+        "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32),
+        "ego": ego,
+        "camera": ld.camera,
+    }
     return FrameInputs(str(path), frame, t_now, hist_frames, arrays, (x0, y0, yaw0))
 
 
@@ -238,8 +254,9 @@ def can_mask_goal(policy) -> bool:
     return hasattr(policy, "context_encoder") and hasattr(policy.context_encoder, "mask_embed")
 
 
-def run_goals(policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, device: str = "cpu",
-              chunk: int = CHUNK) -> tuple[np.ndarray, np.ndarray]:
+def run_goals(
+    policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, device: str = "cpu", chunk: int = CHUNK
+) -> tuple[np.ndarray, np.ndarray]:
     """The policy's final modes on one frame for each goal: trajs (G, M, T, 3), scores (G, M) float64.
 
     ``goals`` (G, 3); ``masked`` (G,) bool: those runs have the goal token masked (their goal is not
@@ -252,8 +269,9 @@ def run_goals(policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, de
     g = len(goals)
     masked = np.zeros(g, bool) if masked is None else np.asarray(masked, bool).reshape(g)
     if masked.any() and not can_mask_goal(policy):
-        raise ProbeError(f"{inputs.log}: frame {inputs.frame}: the {policy.config.architecture} policy has no "
-                         "goal mask")
+        raise ProbeError(
+            f"{inputs.log}: frame {inputs.frame}: the {policy.config.architecture} policy has no goal mask"
+        )
     dev = torch.device(device)
     one = {k: torch.from_numpy(np.ascontiguousarray(v)[None]).to(dev) for k, v in inputs.batch(goals[0]).items()}
     policy.check_batch(one)
@@ -269,12 +287,19 @@ def run_goals(policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, de
             k = min(chunk, g - a)
             rep = lambda x: None if x is None else x.expand(k, *x.shape[1:])  # noqa: E731
             token_mask = None
-            if masked[a:a + k].any():
+            if masked[a : a + k].any():
                 token_mask = torch.zeros((k, policy.config.context_tokens), dtype=torch.bool, device=dev)
-                token_mask[:, goal_index(policy.config)] = torch.from_numpy(masked[a:a + k]).to(dev)
-            out = policy.decode(rep(coarse), rep(fine), rep(one["frame_dt"]), rep(one["ego"]),
-                                torch.from_numpy(goals[a:a + k]).to(dev), rep(one["camera"]), token_mask,
-                                all_layers=False)
+                token_mask[:, goal_index(policy.config)] = torch.from_numpy(masked[a : a + k]).to(dev)
+            out = policy.decode(
+                rep(coarse),
+                rep(fine),
+                rep(one["frame_dt"]),
+                rep(one["ego"]),
+                torch.from_numpy(goals[a : a + k]).to(dev),
+                rep(one["camera"]),
+                token_mask,
+                all_layers=False,
+            )
             tr, sc, _ = policy.final_modes(out)
             trajs.append(tr.cpu().numpy().astype(np.float64))
             scores.append(sc.cpu().numpy().astype(np.float64))
@@ -299,13 +324,24 @@ def modes_record(trajs: np.ndarray, scores: np.ndarray) -> dict:
     modes = []
     for k in range(len(scores)):
         b = mode_bearings(trajs[k])
-        modes.append({"rank": k, "score": _r(scores[k], 5), "endpoint": [_r(v) for v in trajs[k, -1, :2]],
-                      "endpoint_bearing_deg": _r(b["endpoint_bearing_deg"]), "bearing_2m_deg": _r(b["bearing_2m_deg"]),
-                      "path_length_m": _r(b["path_length_m"]),
-                      "traj": _rounded(trajs[k])})
+        modes.append(
+            {
+                "rank": k,
+                "score": _r(scores[k], 5),
+                "endpoint": [_r(v) for v in trajs[k, -1, :2]],
+                "endpoint_bearing_deg": _r(b["endpoint_bearing_deg"]),
+                "bearing_2m_deg": _r(b["bearing_2m_deg"]),
+                "path_length_m": _r(b["path_length_m"]),
+                "traj": _rounded(trajs[k]),
+            }
+        )
     best = best_mode(scores)
-    return {"best": best, "best_endpoint_bearing_deg": modes[best]["endpoint_bearing_deg"],
-            "best_bearing_2m_deg": modes[best]["bearing_2m_deg"], "modes": modes}
+    return {
+        "best": best,
+        "best_endpoint_bearing_deg": modes[best]["endpoint_bearing_deg"],
+        "best_bearing_2m_deg": modes[best]["bearing_2m_deg"],
+        "modes": modes,
+    }
 
 
 # -- the summary ----------------------------------------------------------------------------------------
@@ -316,9 +352,15 @@ def fit_stats(goal_deg, best_deg, front_deg: float = FRONT_DEG) -> dict:
     pairs = [(float(g), float(b)) for g, b in zip(goal_deg, best_deg) if b is not None]
     err = [abs(_wrap_deg(b - g)) for g, b in pairs]
     front = [(g, b) for g, b in pairs if abs(g) <= front_deg + 1e-9]
-    out = {"n": len(pairs), "n_front": len(front), "mae_deg": _r(float(np.mean(err))) if err else None,
-           "mae_front_deg": _r(float(np.mean([abs(_wrap_deg(b - g)) for g, b in front]))) if front else None,
-           "slope": None, "intercept_deg": None, "corr": None}
+    out = {
+        "n": len(pairs),
+        "n_front": len(front),
+        "mae_deg": _r(float(np.mean(err))) if err else None,
+        "mae_front_deg": _r(float(np.mean([abs(_wrap_deg(b - g)) for g, b in front]))) if front else None,
+        "slope": None,
+        "intercept_deg": None,
+        "corr": None,
+    }
     if len(front) >= 2:
         x, y = np.array(front).T
         if np.ptp(x) > 0:
@@ -351,14 +393,25 @@ def summarize(sweep: list[dict], distances_m, masked: dict | None) -> dict:
         end = fit_stats(goal, [r["best_endpoint_bearing_deg"] for r in runs])
         at2 = fit_stats(goal, [r["best_bearing_2m_deg"] for r in runs])
         per.append({"distance_m": d, "endpoint": end, "at_2m": at2, "reading": reading(end)})
-    return {"per_distance": per,
-            "masked_best_endpoint_bearing_deg": None if masked is None else masked["best_endpoint_bearing_deg"],
-            "masked_best_bearing_2m_deg": None if masked is None else masked["best_bearing_2m_deg"]}
+    return {
+        "per_distance": per,
+        "masked_best_endpoint_bearing_deg": None if masked is None else masked["best_endpoint_bearing_deg"],
+        "masked_best_bearing_2m_deg": None if masked is None else masked["best_bearing_2m_deg"],
+    }
 
 
 # -- the probe -------------------------------------------------------------------------------------------
-def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *, bearings_deg=None,
-               distances_m=None, catalog=None, device: str = "cpu", policy=None) -> dict:
+def goal_sweep(
+    source: str | os.PathLike,
+    log: str | os.PathLike,
+    frame: int,
+    *,
+    bearings_deg=None,
+    distances_m=None,
+    catalog=None,
+    device: str = "cpu",
+    policy=None,
+) -> dict:
     """Run the policy of ``source`` (a run or checkpoint folder) on camera frame ``frame`` of ``log`` with a
     sweep of synthetic goals (see the module docstring); returns the JSON-ready result.
 
@@ -395,8 +448,7 @@ def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *,
     cfg = net.config
     log_path = Path(log)
     rows = _catalog_rows(catalog, log_path.name)
-    inputs = frame_inputs(log_path, frame, history=int(cfg.history), image_size=int(cfg.image_size),
-                          catalog_rows=rows)
+    inputs = frame_inputs(log_path, frame, history=int(cfg.history), image_size=int(cfg.image_size), catalog_rows=rows)
     actual = None
     if rows is not None and rows.height:
         hit = rows.filter(rows["frame"] == int(frame))
@@ -406,9 +458,15 @@ def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *,
             finite = bool(np.isfinite(g).all())
             if not finite:
                 g = np.array([0.0, 1.0, 0.0])  # the dataset's stand-in for a missing goal
-            actual = {"distance_m": _r(g[0]), "bearing_deg": _r(math.degrees(math.atan2(g[2], g[1]))),
-                      "goal": [_r(v, 6) for v in g], "finite": finite, "t_ns": int(r["t_ns"]),
-                      "keep": r.get("keep"), "behavior": r.get("behavior")}
+            actual = {
+                "distance_m": _r(g[0]),
+                "bearing_deg": _r(math.degrees(math.atan2(g[2], g[1]))),
+                "goal": [_r(v, 6) for v in g],
+                "finite": finite,
+                "t_ns": int(r["t_ns"]),
+                "keep": r.get("keep"),
+                "behavior": r.get("behavior"),
+            }
 
     grid = [(d, b) for d in distances for b in bearings]
     goals = [goal_vector(d, b) for d, b in grid]
@@ -419,8 +477,14 @@ def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *,
 
     sweep = []
     for j, (d, b) in enumerate(grid):
-        sweep.append({"distance_m": d, "bearing_deg": b, "goal": [_r(v, 6) for v in goals[j]],
-                      **modes_record(trajs[j], scores[j])})
+        sweep.append(
+            {
+                "distance_m": d,
+                "bearing_deg": b,
+                "goal": [_r(v, 6) for v in goals[j]],
+                **modes_record(trajs[j], scores[j]),
+            }
+        )
     j = len(grid)
     if actual is not None:
         actual.update(modes_record(trajs[j], scores[j]))
@@ -430,18 +494,35 @@ def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *,
     masked_rec = modes_record(trajs[j], scores[j]) if has_mask else None
     st = inputs.arrays["ego"][-1]
     return {
-        "probe": "goal_sweep", "version": PROBE_VERSION, "log": str(log_path), "frame": int(frame),
-        "t_ns": inputs.t_ns, "checkpoint": str(ckpt),
-        "settings": {"bearings_deg": list(bearings), "distances_m": list(distances),
-                     "architecture": cfg.architecture, "config_hash": cfg.config_hash(),
-                     "history": int(cfg.history), "image_size": int(cfg.image_size),
-                     "final_modes": int(trajs.shape[1]), "future_steps": int(trajs.shape[2]), "step_s": 0.2,
-                     "goal_mask_p": float(getattr(cfg, "goal_mask_p", 0.0)), "path_bearing_at_m": PATH_BEARING_AT_M,
-                     "front_deg": FRONT_DEG, "min_travel_m": MIN_TRAVEL_M, "device": str(device)},
-        "inputs": {"history_frames": [int(k) for k in inputs.history_frames],
-                   "frame_dt_s": [_r(v, 4) for v in inputs.arrays["frame_dt"]],
-                   "speed_mps": _r(float(st[0])), "yaw_rate_rps": _r(float(st[1])),
-                   "catalog_rows": None if rows is None else int(rows.height)},
+        "probe": "goal_sweep",
+        "version": PROBE_VERSION,
+        "log": str(log_path),
+        "frame": int(frame),
+        "t_ns": inputs.t_ns,
+        "checkpoint": str(ckpt),
+        "settings": {
+            "bearings_deg": list(bearings),
+            "distances_m": list(distances),
+            "architecture": cfg.architecture,
+            "config_hash": cfg.config_hash(),
+            "history": int(cfg.history),
+            "image_size": int(cfg.image_size),
+            "final_modes": int(trajs.shape[1]),
+            "future_steps": int(trajs.shape[2]),
+            "step_s": 0.2,
+            "goal_mask_p": float(getattr(cfg, "goal_mask_p", 0.0)),
+            "path_bearing_at_m": PATH_BEARING_AT_M,
+            "front_deg": FRONT_DEG,
+            "min_travel_m": MIN_TRAVEL_M,
+            "device": str(device),
+        },
+        "inputs": {
+            "history_frames": [int(k) for k in inputs.history_frames],
+            "frame_dt_s": [_r(v, 4) for v in inputs.arrays["frame_dt"]],
+            "speed_mps": _r(float(st[0])),
+            "yaw_rate_rps": _r(float(st[1])),
+            "catalog_rows": None if rows is None else int(rows.height),
+        },
         "actual_goal": actual,
         "masked": masked_rec,
         "sweep": sweep,
@@ -449,7 +530,28 @@ def goal_sweep(source: str | os.PathLike, log: str | os.PathLike, frame: int, *,
     }
 
 
-__all__ = ["DEFAULT_BEARING_STEP_DEG", "DEFAULT_DISTANCES_M", "FRONT_DEG", "HISTORY_SLACK_NS", "MIN_SPREAD_DEG",
-           "MIN_TRAVEL_M", "PATH_BEARING_AT_M", "PROBE_VERSION", "FrameInputs", "ProbeError", "ProbeFrameError",
-           "best_mode", "can_mask_goal", "fit_stats", "frame_inputs", "goal_sweep", "goal_vector", "mode_bearings",
-           "modes_record", "reading", "run_goals", "summarize", "sweep_bearings"]
+__all__ = [
+    "DEFAULT_BEARING_STEP_DEG",
+    "DEFAULT_DISTANCES_M",
+    "FRONT_DEG",
+    "HISTORY_SLACK_NS",
+    "MIN_SPREAD_DEG",
+    "MIN_TRAVEL_M",
+    "PATH_BEARING_AT_M",
+    "PROBE_VERSION",
+    "FrameInputs",
+    "ProbeError",
+    "ProbeFrameError",
+    "best_mode",
+    "can_mask_goal",
+    "fit_stats",
+    "frame_inputs",
+    "goal_sweep",
+    "goal_vector",
+    "mode_bearings",
+    "modes_record",
+    "reading",
+    "run_goals",
+    "summarize",
+    "sweep_bearings",
+]

@@ -109,10 +109,20 @@ def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: 
     return [ok[i] for i in pick]
 
 
-def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "log", windows: int = 6,
-              size: tuple[int, int] = (256, 256), fuse: tuple[int, ...] | None = None,
-              styles: tuple[str, ...] = AUDIT_STYLES, dump: str | Path | None = None, progress=None,
-              curation=None) -> dict:
+def audit_log(
+    path,
+    *,
+    alpha: float = 0.5,
+    profile: str = "sin",
+    depth: str = "log",
+    windows: int = 6,
+    size: tuple[int, int] = (256, 256),
+    fuse: tuple[int, ...] | None = None,
+    styles: tuple[str, ...] = AUDIT_STYLES,
+    dump: str | Path | None = None,
+    progress=None,
+    curation=None,
+) -> dict:
     """Audit one simulated log; returns a JSON-ready dict (see the module docstring).
 
     curation: a :class:`~mimic_core.curation.config.CurationConfig` for the window
@@ -164,13 +174,21 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                 view = synth.render_frame(k, lat, lon, dyaw)
                 valid = ~view.unfilled
                 e = metrics.mse(view.image, true, valid)
-                per_frame.append({
-                    "window": wi, "frame": k, "lateral_m": lat, "yaw_offset_deg": math.degrees(dyaw),
-                    "truth_dz_m": zs - z,
-                    "mse": e, "psnr": metrics.psnr_from_mse(e), "ssim": metrics.ssim(view.image, true, valid),
-                    "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
-                    "hole_fraction": view.hole_fraction, "unfilled_fraction": view.unfilled_fraction,
-                })
+                per_frame.append(
+                    {
+                        "window": wi,
+                        "frame": k,
+                        "lateral_m": lat,
+                        "yaw_offset_deg": math.degrees(dyaw),
+                        "truth_dz_m": zs - z,
+                        "mse": e,
+                        "psnr": metrics.psnr_from_mse(e),
+                        "ssim": metrics.ssim(view.image, true, valid),
+                        "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
+                        "hole_fraction": view.hole_fraction,
+                        "unfilled_fraction": view.unfilled_fraction,
+                    }
+                )
                 if i == p.current:
                     orig = resize_image(log.frames.image(k), scfg.size)
                     true0 = resize_image(renderer.render_images(scene, T_true, t_frame)[0], scfg.size)
@@ -182,8 +200,9 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                     fg = relighting.foreground(orig, sem, dep)
                     for s in styles:
                         r = relighting(orig, s, fg=fg)
-                        relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r),
-                                         metrics.psnr(orig, r)))
+                        relit[s].append(
+                            (metrics.edge_similarity(orig, r), metrics.ssim(orig, r), metrics.psnr(orig, r))
+                        )
                     if dump_dir:
                         diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)
                         hole = np.zeros_like(view.image)
@@ -191,15 +210,32 @@ def audit_log(path, *, alpha: float = 0.5, profile: str = "sin", depth: str = "l
                         hole[view.unfilled] = (255, 0, 0)
                         stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
                         panel = np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)
-                        for name, img in (("synth", view.image), ("true", true), ("diff", diff.astype(np.uint8)),
-                                          ("holes", hole), ("original", orig), ("panel", panel)):
+                        for name, img in (
+                            ("synth", view.image),
+                            ("true", true),
+                            ("diff", diff.astype(np.uint8)),
+                            ("holes", hole),
+                            ("original", orig),
+                            ("panel", panel),
+                        ):
                             with atomic_write(dump_dir / f"{stem}_{name}.png") as tmp:
                                 cv2.imwrite(str(tmp), img[..., ::-1])
             if progress is not None:
                 progress(wi + 1, len(times))
-    return summarize(str(path), per_frame, floor_mse, relit,
-                     {"alpha": alpha, "profile": profile, "depth": depth, "size": list(scfg.size),
-                      "fuse": list(scfg.fuse), "windows": len(times)})
+    return summarize(
+        str(path),
+        per_frame,
+        floor_mse,
+        relit,
+        {
+            "alpha": alpha,
+            "profile": profile,
+            "depth": depth,
+            "size": list(scfg.size),
+            "fuse": list(scfg.fuse),
+            "windows": len(times),
+        },
+    )
 
 
 def _finite_mean(values) -> float:
@@ -217,21 +253,38 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
     per_frame = [{k: (v if v is not None else float("nan")) for k, v in f.items()} for f in per_frame]
     frames = len(per_frame)
     pooled = float(np.mean([f["mse"] for f in per_frame])) if frames else float("nan")
-    cur = [f for f in per_frame if abs(f["lateral_m"]) == max((abs(g["lateral_m"]) for g in per_frame
-                                                                if g["window"] == f["window"]), default=0)]
+    cur = [
+        f
+        for f in per_frame
+        if abs(f["lateral_m"]) == max((abs(g["lateral_m"]) for g in per_frame if g["window"] == f["window"]), default=0)
+    ]
     out = {
-        "log": log, **params, "frames": frames,
+        "log": log,
+        **params,
+        "frames": frames,
         "psnr_db": metrics.psnr_from_mse(pooled) if frames else float("nan"),
-        "psnr_db_mean": agg("psnr"), "psnr_warped_db": agg("psnr_warped"), "ssim": agg("ssim"),
-        "hole_fraction": agg("hole_fraction"), "unfilled_fraction": agg("unfilled_fraction"),
+        "psnr_db_mean": agg("psnr"),
+        "psnr_warped_db": agg("psnr_warped"),
+        "ssim": agg("ssim"),
+        "hole_fraction": agg("hole_fraction"),
+        "unfilled_fraction": agg("unfilled_fraction"),
         "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
         "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
         "noise_floor_psnr_db": metrics.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
-        "relit": {s: {"edge_similarity": _finite_mean([a for a, _, _ in v]), "ssim": _finite_mean([b for _, b, _ in v]),
-                      "psnr_db": _finite_mean([c for _, _, c in v])} for s, v in relit.items() if v},
+        "relit": {
+            s: {
+                "edge_similarity": _finite_mean([a for a, _, _ in v]),
+                "ssim": _finite_mean([b for _, b, _ in v]),
+                "psnr_db": _finite_mean([c for _, _, c in v]),
+            }
+            for s, v in relit.items()
+            if v
+        },
     }
-    out["goals"] = {"psnr_db>=25": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
-                    "unfilled<=0.05": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL)}
+    out["goals"] = {
+        "psnr_db>=25": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
+        "unfilled<=0.05": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL),
+    }
     out["per_frame"] = per_frame
     return json_ready(out)
 

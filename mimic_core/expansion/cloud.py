@@ -68,8 +68,9 @@ class PointCloud:
         return PointCloud(pts, self.colors[keep], self.far[keep], None if self.labels is None else self.labels[keep])
 
     def select(self, mask: np.ndarray) -> PointCloud:
-        return PointCloud(self.points[mask], self.colors[mask], self.far[mask],
-                          None if self.labels is None else self.labels[mask])
+        return PointCloud(
+            self.points[mask], self.colors[mask], self.far[mask], None if self.labels is None else self.labels[mask]
+        )
 
     @staticmethod
     def concat(clouds: list[PointCloud]) -> PointCloud:
@@ -79,8 +80,12 @@ class PointCloud:
         labels = None
         if all(c.labels is not None for c in clouds):
             labels = np.concatenate([c.labels for c in clouds])
-        return PointCloud(np.concatenate([c.points for c in clouds]), np.concatenate([c.colors for c in clouds]),
-                          np.concatenate([c.far for c in clouds]), labels)
+        return PointCloud(
+            np.concatenate([c.points for c in clouds]),
+            np.concatenate([c.colors for c in clouds]),
+            np.concatenate([c.far for c in clouds]),
+            labels,
+        )
 
 
 @njit(cache=True)
@@ -105,8 +110,14 @@ def ray_points(rays: np.ndarray, z: np.ndarray, known: np.ndarray | bool = True)
     return rays * np.where(known, z / rz, FAR_M)[..., None]
 
 
-def depth_points(depth: np.ndarray, camera, pixels: np.ndarray | None = None, *, max_m: float = math.inf,
-                 min_ray_z: float = MIN_RAY_Z) -> tuple[np.ndarray, np.ndarray]:
+def depth_points(
+    depth: np.ndarray,
+    camera,
+    pixels: np.ndarray | None = None,
+    *,
+    max_m: float = math.inf,
+    min_ray_z: float = MIN_RAY_Z,
+) -> tuple[np.ndarray, np.ndarray]:
     """The points a viewer draws of a depth image: (N, 3) float64 in the camera frame (OpenCV, metres) and the
     flat pixel indices (N,) they come from, to colour them.
 
@@ -128,8 +139,15 @@ def depth_points(depth: np.ndarray, camera, pixels: np.ndarray | None = None, *,
     return ray_points(r[ok], z[ok]), pix[ok]
 
 
-def frame_cloud(rgb: np.ndarray, depth: DepthMap, camera, *, stride: int = 1, unknown: str = "far",
-                semantic: np.ndarray | None = None) -> PointCloud:
+def frame_cloud(
+    rgb: np.ndarray,
+    depth: DepthMap,
+    camera,
+    *,
+    stride: int = 1,
+    unknown: str = "far",
+    semantic: np.ndarray | None = None,
+) -> PointCloud:
     """One frame's cloud in its camera frame.
 
     rgb: (H, W, 3) uint8; depth: a :class:`DepthMap` of the same size (camera
@@ -169,8 +187,9 @@ def camera_poses(ego_poses: SE3, mount) -> SE3:
     return ego_poses @ mount.T_ego_cam
 
 
-def fuse_neighbours(primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]],
-                    dynamic_classes=DYNAMIC_IDS) -> PointCloud:
+def fuse_neighbours(
+    primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]], dynamic_classes=DYNAMIC_IDS
+) -> PointCloud:
     """Neighbour frames' clouds (each with its T_world_cam) brought into the primary camera frame.
 
     Far points and points of moving classes (when labelled) are left out: the

@@ -58,10 +58,44 @@ from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.parallel import map_logs
 
-SAMPLE_KEYS = ("images", "hole", "unfilled", "future", "future_smoothed", "history", "goal", "speed", "frames",
-               "t_ns", "poses", "recorded", "lateral", "longitudinal", "yaw_offset", "camera", "meta")
-INDEX_COLUMNS = ("id", "log", "t_ns", "frame", "alpha", "alpha_used", "profile", "longitudinal", "style", "status",
-                 "reason", "path", "hole_fraction", "unfilled_fraction", "split", "behavior", "weight")
+SAMPLE_KEYS = (
+    "images",
+    "hole",
+    "unfilled",
+    "future",
+    "future_smoothed",
+    "history",
+    "goal",
+    "speed",
+    "frames",
+    "t_ns",
+    "poses",
+    "recorded",
+    "lateral",
+    "longitudinal",
+    "yaw_offset",
+    "camera",
+    "meta",
+)
+INDEX_COLUMNS = (
+    "id",
+    "log",
+    "t_ns",
+    "frame",
+    "alpha",
+    "alpha_used",
+    "profile",
+    "longitudinal",
+    "style",
+    "status",
+    "reason",
+    "path",
+    "hole_fraction",
+    "unfilled_fraction",
+    "split",
+    "behavior",
+    "weight",
+)
 #: skip reasons that say the window itself is unusable (not that the shift does not fit it): coverage
 #: is counted over the other windows
 UNUSABLE_REASONS = ("incomplete", "parked", "heading_corrupt", "against_travel")
@@ -106,13 +140,21 @@ class ExpandConfig:
         if not isinstance(self.every, int) or self.every < 1:
             raise ConfigError(f"ExpandConfig: every must be an integer >= 1, got {self.every!r}")
         if self.jpeg_quality is not None and not (isinstance(self.jpeg_quality, int) and 1 <= self.jpeg_quality <= 100):
-            raise ConfigError(f"ExpandConfig: jpeg_quality must be an integer in [1, 100] or None, got {self.jpeg_quality!r}")
+            raise ConfigError(
+                f"ExpandConfig: jpeg_quality must be an integer in [1, 100] or None, got {self.jpeg_quality!r}"
+            )
         self.perturb_config(self.alphas[0])  # validates min_alpha and the rest
 
     def perturb_config(self, alpha: float) -> PerturbConfig:
-        return PerturbConfig(alpha=float(alpha), profile=self.profile, longitudinal=self.longitudinal,
-                             min_speed_mps=self.min_speed_mps, max_yaw_offset_deg=self.max_yaw_offset_deg,
-                             limit=self.limit_amplitude, min_alpha=self.min_alpha)
+        return PerturbConfig(
+            alpha=float(alpha),
+            profile=self.profile,
+            longitudinal=self.longitudinal,
+            min_speed_mps=self.min_speed_mps,
+            max_yaw_offset_deg=self.max_yaw_offset_deg,
+            limit=self.limit_amplitude,
+            min_alpha=self.min_alpha,
+        )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -140,8 +182,24 @@ def parse_variant(sample_id_: str) -> tuple[float, str, str] | None:
 def camera_vector(camera, mount) -> np.ndarray:
     d = [getattr(camera, n, 0.0) for n in ("k1", "k2", "k3", "k4")]
     m = mount.to_dict()
-    return np.array([camera.fx, camera.fy, camera.cx, camera.cy, *d,
-                     m["x"], m["y"], m["z"], m["roll"], m["pitch"], m["yaw"], 0.0, 0.0], np.float32)
+    return np.array(
+        [
+            camera.fx,
+            camera.fy,
+            camera.cx,
+            camera.cy,
+            *d,
+            m["x"],
+            m["y"],
+            m["z"],
+            m["roll"],
+            m["pitch"],
+            m["yaw"],
+            0.0,
+            0.0,
+        ],
+        np.float32,
+    )
 
 
 def write_npz_atomic(path: Path, arrays: dict) -> None:
@@ -171,7 +229,7 @@ def decode_images(data: np.ndarray, offsets: np.ndarray, where: object = "sample
 
     out = []
     for a, b in itertools.pairwise(offsets):
-        im = cv2.imdecode(data[int(a):int(b)], cv2.IMREAD_COLOR_RGB)
+        im = cv2.imdecode(data[int(a) : int(b)], cv2.IMREAD_COLOR_RGB)
         if im is None:
             raise MimicError(f"{where}: a history view's JPEG bytes do not decode")
         out.append(im)
@@ -197,8 +255,9 @@ def _goal(row: dict, origin: np.ndarray) -> np.ndarray:
     return np.array([d, math.cos(phi) if d > 1e-6 else 1.0, math.sin(phi) if d > 1e-6 else 0.0], np.float32)
 
 
-def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
-                  relighting: Relighting | None = None) -> list[tuple[dict, dict]]:
+def expand_window(
+    synth: WindowSynth, row: dict, cfg: ExpandConfig, relighting: Relighting | None = None
+) -> list[tuple[dict, dict]]:
     """All variants of one catalog row: a list of (index row, arrays) (arrays empty for skipped variants).
 
     relighting: built from ``cfg.relight`` when not given (pass one to reuse it over windows).
@@ -209,42 +268,85 @@ def expand_window(synth: WindowSynth, row: dict, cfg: ExpandConfig,
     cam_vec = camera_vector(synth.target_camera, synth.mount)
     for alpha in cfg.alphas:
         pcfg = cfg.perturb_config(alpha)
-        base = {"log": row["log"], "t_ns": t_ns, "frame": int(row.get("frame", -1)), "alpha": float(alpha),
-                "alpha_used": None, "profile": cfg.profile, "longitudinal": float(cfg.longitudinal),
-                "split": row.get("split"), "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)}
+        base = {
+            "log": row["log"],
+            "t_ns": t_ns,
+            "frame": int(row.get("frame", -1)),
+            "alpha": float(alpha),
+            "alpha_used": None,
+            "profile": cfg.profile,
+            "longitudinal": float(cfg.longitudinal),
+            "split": row.get("split"),
+            "behavior": row.get("behavior"),
+            "weight": float(row.get("weight") or 0.0),
+        }
         try:
             p = synth.perturb(t_ns, pcfg)
         except WindowSkipped as e:
             for style in cfg.styles:
-                out.append(({**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
-                             "status": "skipped", "reason": e.reason}, {}))
+                out.append(
+                    (
+                        {
+                            **base,
+                            "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style),
+                            "style": style,
+                            "status": "skipped",
+                            "reason": e.reason,
+                        },
+                        {},
+                    )
+                )
             continue
         base["alpha_used"] = float(p.alpha)
         sw = synth.render_history(p)
         fut = p.label()
         sm = smooth_window(p.poses[:, 0], p.poses[:, 1], p.poses[:, 2])
-        fut_s = in_frame(sm[p.current + 1:], sm[p.current])
+        fut_s = in_frame(sm[p.current + 1 :], sm[p.current])
         hole = np.stack([v.hole for v in sw.views])
         unfilled = np.stack([v.unfilled for v in sw.views])
         for style in cfg.styles:
             imgs = np.stack([relighting(v.image, style, semantic=v.semantic, depth=v.depth) for v in sw.views])
-            meta = {**base, "style": style, "perturb": pcfg.to_dict(), "relight": asdict(cfg.relight),
-                    "size": list(cfg.synth.size), "depth": getattr(synth.provider, "name", "custom"),
-                    "fuse": list(cfg.synth.fuse), "camera": synth.target_camera.to_dict(),
-                    "mount": synth.mount.to_dict(), "longitudinal_used": float(p.longitudinal_amp),
-                    "start_phase": float(p.start_phase)}
+            meta = {
+                **base,
+                "style": style,
+                "perturb": pcfg.to_dict(),
+                "relight": asdict(cfg.relight),
+                "size": list(cfg.synth.size),
+                "depth": getattr(synth.provider, "name", "custom"),
+                "fuse": list(cfg.synth.fuse),
+                "camera": synth.target_camera.to_dict(),
+                "mount": synth.mount.to_dict(),
+                "longitudinal_used": float(p.longitudinal_amp),
+                "start_phase": float(p.start_phase),
+            }
             arrays = {
-                "images": imgs, "hole": hole, "unfilled": unfilled, "future": fut.astype(np.float32),
-                "future_smoothed": fut_s.astype(np.float32), "history": p.history().astype(np.float32),
+                "images": imgs,
+                "hole": hole,
+                "unfilled": unfilled,
+                "future": fut.astype(np.float32),
+                "future_smoothed": fut_s.astype(np.float32),
+                "history": p.history().astype(np.float32),
                 "goal": _goal(row, p.poses[p.current]),
                 "speed": synth.window(t_ns).speed[: p.current + 1].astype(np.float32),
-                "frames": sw.frames.astype(np.int64), "t_ns": np.asarray(p.t_ns, np.int64),
-                "poses": p.poses, "recorded": p.recorded, "lateral": p.lateral, "longitudinal": p.longitudinal,
-                "yaw_offset": p.yaw_offset, "camera": cam_vec, "meta": np.array(json.dumps(meta, default=str)),
+                "frames": sw.frames.astype(np.int64),
+                "t_ns": np.asarray(p.t_ns, np.int64),
+                "poses": p.poses,
+                "recorded": p.recorded,
+                "lateral": p.lateral,
+                "longitudinal": p.longitudinal,
+                "yaw_offset": p.yaw_offset,
+                "camera": cam_vec,
+                "meta": np.array(json.dumps(meta, default=str)),
             }
-            idx = {**base, "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style), "style": style,
-                   "status": "ok", "reason": None, "hole_fraction": float(hole.mean()),
-                   "unfilled_fraction": float(unfilled.mean())}
+            idx = {
+                **base,
+                "id": sample_id(row["log"], t_ns, alpha, cfg.profile, style),
+                "style": style,
+                "status": "ok",
+                "reason": None,
+                "hole_fraction": float(hole.mean()),
+                "unfilled_fraction": float(unfilled.mean()),
+            }
             out.append((idx, arrays))
     return out
 
@@ -282,8 +384,11 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
             for row in rows:
                 ids = [sample_id(name, row["t_ns"], a, cfg.profile, s) for a in cfg.alphas for s in cfg.styles]
                 prev = [done.get(i) for i in ids]
-                if all(r is not None and (r["status"] == "skipped" or
-                                          (r["status"] == "ok" and (out / r["path"]).is_file())) for r in prev):
+                if all(
+                    r is not None
+                    and (r["status"] == "skipped" or (r["status"] == "ok" and (out / r["path"]).is_file()))
+                    for r in prev
+                ):
                     results.extend(prev)
                     continue
                 try:
@@ -295,13 +400,27 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                     if not isinstance(e, MimicError):
                         msg += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-1]
                     failures.append((int(row["t_ns"]), msg))
-                    for i, a, s in [(sample_id(name, row["t_ns"], a, cfg.profile, s), a, s)
-                                    for a in cfg.alphas for s in cfg.styles]:
-                        results.append({"id": i, "log": name, "t_ns": int(row["t_ns"]), "frame": int(row.get("frame", -1)),
-                                        "alpha": float(a), "alpha_used": None, "profile": cfg.profile,
-                                        "longitudinal": cfg.longitudinal,
-                                        "style": s, "status": "failed", "reason": msg, "split": row.get("split"),
-                                        "behavior": row.get("behavior"), "weight": float(row.get("weight") or 0.0)})
+                    for i, a, s in [
+                        (sample_id(name, row["t_ns"], a, cfg.profile, s), a, s) for a in cfg.alphas for s in cfg.styles
+                    ]:
+                        results.append(
+                            {
+                                "id": i,
+                                "log": name,
+                                "t_ns": int(row["t_ns"]),
+                                "frame": int(row.get("frame", -1)),
+                                "alpha": float(a),
+                                "alpha_used": None,
+                                "profile": cfg.profile,
+                                "longitudinal": cfg.longitudinal,
+                                "style": s,
+                                "status": "failed",
+                                "reason": msg,
+                                "split": row.get("split"),
+                                "behavior": row.get("behavior"),
+                                "weight": float(row.get("weight") or 0.0),
+                            }
+                        )
                     continue
                 for idx, arrays in made:
                     if idx["status"] == "ok":
@@ -333,8 +452,9 @@ class ExpandResult:
 
 def coverage(rows: list[dict]) -> float:
     """ok rows over the rows neither failed nor skipped for an unusable window (NaN if there are none)."""
-    usable = [r for r in rows if r["status"] == "ok" or (r["status"] == "skipped"
-                                                         and r["reason"] not in UNUSABLE_REASONS)]
+    usable = [
+        r for r in rows if r["status"] == "ok" or (r["status"] == "skipped" and r["reason"] not in UNUSABLE_REASONS)
+    ]
     return sum(r["status"] == "ok" for r in usable) / len(usable) if usable else math.nan
 
 
@@ -384,9 +504,17 @@ def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> 
     return found
 
 
-def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str | os.PathLike] | None = None,
-           workers: int = 1, limit: int | None = None,
-           progress: Callable[[str, int], None] | None = None, backend=None) -> ExpandResult:
+def expand(
+    catalog,
+    out,
+    cfg: ExpandConfig | None = None,
+    *,
+    logs: Iterable[str | os.PathLike] | None = None,
+    workers: int = 1,
+    limit: int | None = None,
+    progress: Callable[[str, int], None] | None = None,
+    backend=None,
+) -> ExpandResult:
     """Expand a catalog into ``out`` (resumable; atomic outputs; per-window failures reported and skipped).
 
     logs: where to find the catalog's logs (default: the catalog's folder);
@@ -432,8 +560,15 @@ def expand(catalog, out, cfg: ExpandConfig | None = None, *, logs: Iterable[str 
     for r in all_rows:
         if r["status"] == "skipped":
             reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
-    return ExpandResult(index, ok, sum(r["status"] == "skipped" for r in all_rows), failed, reasons,
-                        coverage(all_rows), amplitude_summary(all_rows))
+    return ExpandResult(
+        index,
+        ok,
+        sum(r["status"] == "skipped" for r in all_rows),
+        failed,
+        reasons,
+        coverage(all_rows),
+        amplitude_summary(all_rows),
+    )
 
 
 def write_index(out: Path, rows: list[dict]) -> Path:
@@ -445,19 +580,34 @@ def write_index(out: Path, rows: list[dict]) -> Path:
     """
     by_id = {r["id"]: r for r in rows}
     cols = {c: [r.get(c) for r in by_id.values()] for c in INDEX_COLUMNS}
-    schema = {"id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64, "alpha": pl.Float64,
-              "alpha_used": pl.Float64, "profile": pl.Utf8, "longitudinal": pl.Float64, "style": pl.Utf8,
-              "status": pl.Utf8, "reason": pl.Utf8,
-              "path": pl.Utf8, "hole_fraction": pl.Float64, "unfilled_fraction": pl.Float64, "split": pl.Utf8,
-              "behavior": pl.Utf8, "weight": pl.Float64}
+    schema = {
+        "id": pl.Utf8,
+        "log": pl.Utf8,
+        "t_ns": pl.Int64,
+        "frame": pl.Int64,
+        "alpha": pl.Float64,
+        "alpha_used": pl.Float64,
+        "profile": pl.Utf8,
+        "longitudinal": pl.Float64,
+        "style": pl.Utf8,
+        "status": pl.Utf8,
+        "reason": pl.Utf8,
+        "path": pl.Utf8,
+        "hole_fraction": pl.Float64,
+        "unfilled_fraction": pl.Float64,
+        "split": pl.Utf8,
+        "behavior": pl.Utf8,
+        "weight": pl.Float64,
+    }
     df = pl.DataFrame(cols, schema=schema)
     path = out / "index.parquet"
     if path.is_file():
         try:
             earlier = pl.read_parquet(path)
             if "alpha_used" not in earlier.columns:  # an index written before amplitudes were limited
-                earlier = earlier.with_columns(pl.when(pl.col("status") == "ok").then(pl.col("alpha"))
-                                               .otherwise(None).alias("alpha_used"))
+                earlier = earlier.with_columns(
+                    pl.when(pl.col("status") == "ok").then(pl.col("alpha")).otherwise(None).alias("alpha_used")
+                )
             earlier = earlier.select(list(schema)).cast(schema)
         except Exception:  # noqa: BLE001 - an unreadable old index is rebuilt from this run
             earlier = None
@@ -488,6 +638,24 @@ def load_sample(path, views: bool = True) -> dict:
     return d
 
 
-__all__ = ["ExpandConfig", "ExpandResult", "INDEX_COLUMNS", "SAMPLE_KEYS", "UNUSABLE_REASONS", "amplitude_summary",
-           "camera_vector", "coverage", "decode_images", "eligible_rows", "encode_images", "expand", "expand_window",
-           "find_log_paths", "load_sample", "parse_variant", "sample_id", "write_index", "write_sample"]
+__all__ = [
+    "ExpandConfig",
+    "ExpandResult",
+    "INDEX_COLUMNS",
+    "SAMPLE_KEYS",
+    "UNUSABLE_REASONS",
+    "amplitude_summary",
+    "camera_vector",
+    "coverage",
+    "decode_images",
+    "eligible_rows",
+    "encode_images",
+    "expand",
+    "expand_window",
+    "find_log_paths",
+    "load_sample",
+    "parse_variant",
+    "sample_id",
+    "write_index",
+    "write_sample",
+]

@@ -139,9 +139,17 @@ class MonocularDepth:
 
     name = "mono"
 
-    def __init__(self, model, kind: str = "relative", input_size: int = 518, max_m: float = 80.0,
-                 mean=(0.485, 0.456, 0.406), std=(0.229, 0.224, 0.225), patch: int = 14,
-                 ground: GroundPlaneDepth | None = None):
+    def __init__(
+        self,
+        model,
+        kind: str = "relative",
+        input_size: int = 518,
+        max_m: float = 80.0,
+        mean=(0.485, 0.456, 0.406),
+        std=(0.229, 0.224, 0.225),
+        patch: int = 14,
+        ground: GroundPlaneDepth | None = None,
+    ):
         if kind not in ("metric", "relative"):
             raise ConfigError(f"MonocularDepth: kind must be 'metric' or 'relative', got {kind!r}")
         self.model = model.eval()
@@ -166,10 +174,13 @@ class MonocularDepth:
         try:
             model = AutoModelForDepthEstimation.from_pretrained(str(p), local_files_only=True)
         except Exception as e:  # noqa: BLE001 - any loader failure is one line
-            raise DepthError(f"{p}: cannot load the depth model ({type(e).__name__}: {str(e).splitlines()[0]})") from None
+            raise DepthError(
+                f"{p}: cannot load the depth model ({type(e).__name__}: {str(e).splitlines()[0]})"
+            ) from None
         cfg = model.config
-        kind = kw.pop("kind", None) or ("metric" if getattr(cfg, "depth_estimation_type", "relative") == "metric"
-                                         else "relative")
+        kind = kw.pop("kind", None) or (
+            "metric" if getattr(cfg, "depth_estimation_type", "relative") == "metric" else "relative"
+        )
         if kind == "metric" and "max_m" not in kw and getattr(cfg, "max_depth", None):
             kw["max_m"] = float(cfg.max_depth)
         patch = getattr(getattr(cfg, "backbone_config", None), "patch_size", 14) or 14
@@ -204,8 +215,9 @@ class MonocularDepth:
             if (sel & g).sum() >= 50:
                 sel &= g
         if sel.sum() < 50:
-            raise DepthError("MonocularDepth: too few ground pixels to scale a relative depth model "
-                             f"({int(sel.sum())} < 50)")
+            raise DepthError(
+                f"MonocularDepth: too few ground pixels to scale a relative depth model ({int(sel.sum())} < 50)"
+            )
         A = np.stack([1.0 / prior.depth[sel], np.ones(int(sel.sum()))], -1)
         (a, b), *_ = np.linalg.lstsq(A, pred[sel].astype(np.float64), rcond=None)
         if not a > 0:

@@ -76,8 +76,9 @@ class GroundConfig:
     max_step_m: float = 0.3
 
 
-def world_samples(depth: np.ndarray, camera, T_world_cam: SE3, ground_z: float, cfg: GroundConfig,
-                  labels: np.ndarray | None = None) -> np.ndarray:
+def world_samples(
+    depth: np.ndarray, camera, T_world_cam: SE3, ground_z: float, cfg: GroundConfig, labels: np.ndarray | None = None
+) -> np.ndarray:
     """(N, 3) float32 world points of depth (H, W) camera z (0 = unknown), every ``cfg.stride``-th pixel,
     nearer than ``cfg.max_range_m`` and within ``cfg.band_m`` of ``ground_z`` (the frame's ground, m);
     with labels (H, W) class ids, only pixels of :data:`~mimic_core.semantics.GROUND_IDS`."""
@@ -136,8 +137,9 @@ def visibility_votes(points: np.ndarray, views, camera) -> tuple[np.ndarray, np.
     return seen, through
 
 
-def footprint_height(points: np.ndarray, xy, cfg: GroundConfig, views=(), camera=None,
-                     prior: float | None = None) -> float:
+def footprint_height(
+    points: np.ndarray, xy, cfg: GroundConfig, views=(), camera=None, prior: float | None = None
+) -> float:
     """The ground height (m) at ``xy`` (2,): of the candidate levels (:func:`height_candidates`) not looked
     through more often than seen (:func:`visibility_votes`), the one nearest ``prior`` (m) among those some
     view saw, else the one the views saw most (with no views: the only candidate); NaN where none stands.
@@ -177,8 +179,16 @@ class Footprint:
     camera: object = None
 
     @classmethod
-    def around(cls, points: np.ndarray, xy, cfg: GroundConfig, views=(), camera=None,
-               recorded_z: float | None = None, reach: float = 1.0) -> Footprint:
+    def around(
+        cls,
+        points: np.ndarray,
+        xy,
+        cfg: GroundConfig,
+        views=(),
+        camera=None,
+        recorded_z: float | None = None,
+        reach: float = 1.0,
+    ) -> Footprint:
         """From the samples (N, 3) near ``xy``; its height is the level nearest the recorded height
         ``recorded_z`` (m) where given (:func:`footprint_height`: the robot stands there, and a curb's edge
         beside it shows both levels)."""
@@ -201,8 +211,15 @@ class Footprint:
         return h_s - self.height
 
 
-def ground_step(points: np.ndarray, recorded_xy, shifted_xy, cfg: GroundConfig, views=(), camera=None,
-                recorded_z: float | None = None) -> float:
+def ground_step(
+    points: np.ndarray,
+    recorded_xy,
+    shifted_xy,
+    cfg: GroundConfig,
+    views=(),
+    camera=None,
+    recorded_z: float | None = None,
+) -> float:
     """How far (m) the ground under ``shifted_xy`` (2,) lies above that under ``recorded_xy`` (2,), from the
     samples (N, 3) and the views that made them (:meth:`Footprint.step`)."""
     reach = math.dist(recorded_xy, shifted_xy)
@@ -216,8 +233,9 @@ class GroundSamples:
     where unknown); labels_of(k) -> (H, W) class ids or None (no semantics).
     """
 
-    def __init__(self, camera, mount, depth_of, pose_of, labels_of=None, cfg: GroundConfig | None = None,
-                 cache_frames: int = 48):
+    def __init__(
+        self, camera, mount, depth_of, pose_of, labels_of=None, cfg: GroundConfig | None = None, cache_frames: int = 48
+    ):
         self.camera, self.mount = camera, mount
         self.depth_of, self.pose_of, self.labels_of = depth_of, pose_of, labels_of
         self.cfg = cfg or GroundConfig()
@@ -237,8 +255,11 @@ class GroundSamples:
         else:
             T_wc = T_we @ self.mount.T_ego_cam
             labels = self.labels_of(k) if self.labels_of is not None else None
-            e = (world_samples(depth, self.camera, T_wc, float(T_we.translation[2]), self.cfg, labels), depth,
-                 T_wc.inverse())
+            e = (
+                world_samples(depth, self.camera, T_wc, float(T_we.translation[2]), self.cfg, labels),
+                depth,
+                T_wc.inverse(),
+            )
         self._cache[k] = e
         while len(self._cache) > self._n:
             self._cache.popitem(last=False)
@@ -256,5 +277,13 @@ class GroundSamples:
         return Footprint.around(pts, xy, self.cfg, views, self.camera, recorded_z, reach)
 
 
-__all__ = ["Footprint", "GroundConfig", "GroundSamples", "footprint_height", "ground_step", "height_candidates",
-           "visibility_votes", "world_samples"]
+__all__ = [
+    "Footprint",
+    "GroundConfig",
+    "GroundSamples",
+    "footprint_height",
+    "ground_step",
+    "height_candidates",
+    "visibility_votes",
+    "world_samples",
+]

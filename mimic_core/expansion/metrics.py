@@ -58,6 +58,7 @@ def edge_similarity(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None
     Invariant to a global gain and offset, so a relit image with the same
     geometry scores near 1 while moved or lost edges lower it.
     """
+
     def grad(z):
         z = cv2.GaussianBlur(_gray(z), (3, 3), 0.8)
         return np.hypot(cv2.Sobel(z, cv2.CV_64F, 1, 0, ksize=3), cv2.Sobel(z, cv2.CV_64F, 0, 1, ksize=3))

@@ -171,7 +171,7 @@ class Perturbed:
 
     def label(self) -> np.ndarray:
         """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
-        return in_frame(self.poses[self.current + 1:], self.poses[self.current])
+        return in_frame(self.poses[self.current + 1 :], self.poses[self.current])
 
     def history(self) -> np.ndarray:
         """The shifted history (T_h, 3) in the shifted current ego frame (last row = 0)."""
@@ -224,8 +224,17 @@ def perturb_window(window: np.ndarray, history_frames: int, cfg: PerturbConfig) 
         # standing poses: the heading offset of the moving poses around them (their own curvature is noise)
         i = np.arange(m)
         dyaw[~moving] = np.interp(i[~moving], i[moving], dyaw[moving])
-    return Perturbed(np.column_stack([xs, ys, yaw + dyaw]), np.column_stack([x, y, yaw]), lat, lon, dyaw,
-                     history_frames - 1, float(cfg.alpha), float(cfg.longitudinal), u0)
+    return Perturbed(
+        np.column_stack([xs, ys, yaw + dyaw]),
+        np.column_stack([x, y, yaw]),
+        lat,
+        lon,
+        dyaw,
+        history_frames - 1,
+        float(cfg.alpha),
+        float(cfg.longitudinal),
+        u0,
+    )
 
 
 def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbConfig) -> Perturbed:
@@ -238,8 +247,9 @@ def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbC
     limit = math.radians(cfg.max_yaw_offset_deg)
 
     def at(f: float) -> Perturbed:
-        return perturb_window(window, history_frames, replace(cfg, alpha=cfg.alpha * f,
-                                                              longitudinal=cfg.longitudinal * f))
+        return perturb_window(
+            window, history_frames, replace(cfg, alpha=cfg.alpha * f, longitudinal=cfg.longitudinal * f)
+        )
 
     def fits(p: Perturbed) -> bool:
         return float(np.max(np.abs(p.yaw_offset))) <= limit
@@ -261,13 +271,20 @@ def perturb_within_limits(window: np.ndarray, history_frames: int, cfg: PerturbC
             break
     floor = min(cfg.min_alpha, amp)
     if best is None or lo * amp < floor - 1e-9:
-        raise WindowSkipped("sharp_turn", f"even a {floor:.2f} m shift turns the heading more than "
-                                          f"{cfg.max_yaw_offset_deg} deg")
+        raise WindowSkipped(
+            "sharp_turn", f"even a {floor:.2f} m shift turns the heading more than {cfg.max_yaw_offset_deg} deg"
+        )
     return best
 
 
-def skip_reason(window: np.ndarray, speed: np.ndarray, flip: np.ndarray, valid: np.ndarray,
-                cfg: PerturbConfig, perturbed: Perturbed | None = None) -> str | None:
+def skip_reason(
+    window: np.ndarray,
+    speed: np.ndarray,
+    flip: np.ndarray,
+    valid: np.ndarray,
+    cfg: PerturbConfig,
+    perturbed: Perturbed | None = None,
+) -> str | None:
     """Why a window must not be expanded, or None.
 
     Reasons: ``incomplete``, ``parked``, ``heading_corrupt``, ``against_travel``, ``sharp_turn``.
@@ -297,8 +314,11 @@ def require_expandable(window, speed, flip, valid, cfg: PerturbConfig, perturbed
     """Raise :class:`WindowSkipped` if :func:`skip_reason` gives a reason."""
     why = skip_reason(window, speed, flip, valid, cfg, perturbed)
     if why is not None:
-        detail = {"parked": f"mean speed under {cfg.min_speed_mps} m/s", "heading_corrupt": "heading flip in the window",
-                  "incomplete": "window leaves the trajectory or crosses a gap",
-                  "against_travel": "heading against the direction of travel (reversing, or a flip not caught)",
-                  "sharp_turn": f"perturbation turns the heading more than {cfg.max_yaw_offset_deg} deg"}[why]
+        detail = {
+            "parked": f"mean speed under {cfg.min_speed_mps} m/s",
+            "heading_corrupt": "heading flip in the window",
+            "incomplete": "window leaves the trajectory or crosses a gap",
+            "against_travel": "heading against the direction of travel (reversing, or a flip not caught)",
+            "sharp_turn": f"perturbation turns the heading more than {cfg.max_yaw_offset_deg} deg",
+        }[why]
         raise WindowSkipped(why, detail)

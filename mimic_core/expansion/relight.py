@@ -103,8 +103,13 @@ def get_style(name: str) -> Style:
     return STYLES[name]
 
 
-def foreground_mask(shape: tuple[int, int], semantic: np.ndarray | None = None, depth: np.ndarray | None = None,
-                    near_m: float = 4.0, feather_px: float = 2.0) -> np.ndarray:
+def foreground_mask(
+    shape: tuple[int, int],
+    semantic: np.ndarray | None = None,
+    depth: np.ndarray | None = None,
+    near_m: float = 4.0,
+    feather_px: float = 2.0,
+) -> np.ndarray:
     """(H, W) float32 in [0, 1]: foreground classes and/or valid depth under ``near_m``, feathered."""
     fg = np.zeros(shape, bool)
     if semantic is not None:
@@ -132,7 +137,7 @@ def _apply_style(base: np.ndarray, st: Style) -> np.ndarray:
         H, W = b.shape[:2]
         a = math.radians(st.gradient[1])
         yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
-        ramp = ((xx / max(W - 1, 1) - 0.5) * math.cos(a) + (yy / max(H - 1, 1) - 0.5) * math.sin(a))
+        ramp = (xx / max(W - 1, 1) - 0.5) * math.cos(a) + (yy / max(H - 1, 1) - 0.5) * math.sin(a)
         b = b * (1.0 + st.gradient[0] * ramp)[..., None]
     if st.contrast != 1.0:
         mean = b.mean(axis=(0, 1), keepdims=True)
@@ -164,8 +169,9 @@ class ClassicRelighter:
         detail = (img + 1e-3) / base
         return np.clip(_apply_style(base, st) * detail - 1e-3, 0.0, 1.0)
 
-    def __call__(self, rgb: np.ndarray, fg: np.ndarray, style: str, alpha_f: float = 0.1,
-                 alpha_b: float = 0.5) -> np.ndarray:
+    def __call__(
+        self, rgb: np.ndarray, fg: np.ndarray, style: str, alpha_f: float = 0.1, alpha_b: float = 0.5
+    ) -> np.ndarray:
         if style == "none":
             return rgb
         return blend(rgb, self.styled(rgb, style), fg, alpha_f, alpha_b)
@@ -192,9 +198,13 @@ def _relight_net(cfg: dict):
             super().__init__()
             self.styles = list(styles)
             c = 3 + 1 + len(self.styles)
-            self.net = nn.Sequential(nn.Conv2d(c, width, 3, padding=1), nn.ReLU(),
-                                     nn.Conv2d(width, width, 3, padding=2, dilation=2), nn.ReLU(),
-                                     nn.Conv2d(width, 3, 3, padding=1))
+            self.net = nn.Sequential(
+                nn.Conv2d(c, width, 3, padding=1),
+                nn.ReLU(),
+                nn.Conv2d(width, width, 3, padding=2, dilation=2),
+                nn.ReLU(),
+                nn.Conv2d(width, 3, 3, padding=1),
+            )
 
         def forward(self, rgb, fg, style_idx):
             B, _, H, W = rgb.shape
@@ -229,7 +239,9 @@ class LearnedRelighter:
         arch = cfg.get("architecture")
         factory = _ARCHITECTURES.get(arch)
         if factory is None:
-            raise ExpansionError(f"{cfg_path}: unknown relighting architecture {arch!r} (known: {sorted(_ARCHITECTURES)})")
+            raise ExpansionError(
+                f"{cfg_path}: unknown relighting architecture {arch!r} (known: {sorted(_ARCHITECTURES)})"
+            )
         try:
             from safetensors.torch import load_file
         except ImportError:
@@ -238,11 +250,14 @@ class LearnedRelighter:
         try:
             model.load_state_dict(load_file(str(w_path)))
         except Exception as e:  # noqa: BLE001 - one line for any mismatch
-            raise ExpansionError(f"{w_path}: weights do not fit {arch} ({type(e).__name__}: {str(e).splitlines()[0]})") from None
+            raise ExpansionError(
+                f"{w_path}: weights do not fit {arch} ({type(e).__name__}: {str(e).splitlines()[0]})"
+            ) from None
         return cls(model, cfg["styles"])
 
-    def __call__(self, rgb: np.ndarray, fg: np.ndarray, style: str, alpha_f: float = 0.1,
-                 alpha_b: float = 0.5) -> np.ndarray:
+    def __call__(
+        self, rgb: np.ndarray, fg: np.ndarray, style: str, alpha_f: float = 0.1, alpha_b: float = 0.5
+    ) -> np.ndarray:
         import torch
 
         if style == "none":
@@ -307,13 +322,21 @@ class Relighting:
         self.cfg = cfg or RelightConfig()
         self.relighter = relighter or make_relighter(self.cfg.relighter)
 
-    def foreground(self, rgb: np.ndarray, semantic: np.ndarray | None = None,
-                   depth: np.ndarray | None = None) -> np.ndarray:
+    def foreground(
+        self, rgb: np.ndarray, semantic: np.ndarray | None = None, depth: np.ndarray | None = None
+    ) -> np.ndarray:
         """(H, W) float32 in [0, 1]: the foreground mask of ``rgb`` (compute once to relight in several styles)."""
         return foreground_mask(rgb.shape[:2], semantic, depth, self.cfg.near_m)
 
-    def __call__(self, rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None,
-                 depth: np.ndarray | None = None, fg: np.ndarray | None = None) -> np.ndarray:
+    def __call__(
+        self,
+        rgb: np.ndarray,
+        style: str,
+        *,
+        semantic: np.ndarray | None = None,
+        depth: np.ndarray | None = None,
+        fg: np.ndarray | None = None,
+    ) -> np.ndarray:
         """``rgb`` relit with ``style`` (``none``: ``rgb`` itself); ``fg`` replaces the mask from semantic / depth."""
         if style == "none":
             return rgb
@@ -340,12 +363,25 @@ class Relighting:
         rl = self.relighter
         # a learned relighter is named by its spec (its model's path); a repr would hold a memory address
         settings = asdict(rl) if hasattr(rl, "__dataclass_fields__") else type(rl).__qualname__
-        return {"style": style, "params": asdict(get_style(style)), "alpha_f": self.cfg.alpha_f,
-                "alpha_b": self.cfg.alpha_b, "relighter": self.cfg.relighter, "relighter_settings": settings}
+        return {
+            "style": style,
+            "params": asdict(get_style(style)),
+            "alpha_f": self.cfg.alpha_f,
+            "alpha_b": self.cfg.alpha_b,
+            "relighter": self.cfg.relighter,
+            "relighter_settings": settings,
+        }
 
 
-def relight(rgb: np.ndarray, style: str, *, semantic: np.ndarray | None = None, depth: np.ndarray | None = None,
-            cfg: RelightConfig | None = None, relighter: Relighter | None = None) -> np.ndarray:
+def relight(
+    rgb: np.ndarray,
+    style: str,
+    *,
+    semantic: np.ndarray | None = None,
+    depth: np.ndarray | None = None,
+    cfg: RelightConfig | None = None,
+    relighter: Relighter | None = None,
+) -> np.ndarray:
     """Relight one image (H, W, 3) uint8 with ``style``; foreground from ``semantic`` and/or ``depth``.
 
     For many images build one :class:`Relighting` and call it (a learned relighter loads once).

@@ -119,8 +119,9 @@ class SynthWindow:
 class WindowSynth:
     """Synthesis over one open log (see the module docstring)."""
 
-    def __init__(self, log, cfg: SynthConfig | None = None, provider: DepthProvider | None = None,
-                 cache_frames: int = 24):
+    def __init__(
+        self, log, cfg: SynthConfig | None = None, provider: DepthProvider | None = None, cache_frames: int = 24
+    ):
         self.log = log
         self.cfg = cfg or SynthConfig()
         self.provider = provider if provider is not None else make_provider(self.cfg.depth)
@@ -175,8 +176,10 @@ class WindowSynth:
         flip = np.zeros(len(ts), bool)
         if flip_t.size:
             j = np.searchsorted(flip_t, ts)
-            near = np.minimum(np.abs(flip_t[np.clip(j, 0, flip_t.size - 1)] - ts),
-                              np.abs(flip_t[np.clip(j - 1, 0, flip_t.size - 1)] - ts))
+            near = np.minimum(
+                np.abs(flip_t[np.clip(j, 0, flip_t.size - 1)] - ts),
+                np.abs(flip_t[np.clip(j - 1, 0, flip_t.size - 1)] - ts),
+            )
             flip = near < 0.15
         return Window(t_ns, np.column_stack([st["x"], st["y"], yaw]), st["z"], speed, flip, st["valid"])
 
@@ -228,8 +231,13 @@ class WindowSynth:
             else:
                 R, (x, y) = np.asarray(T.rotation), np.asarray(T.translation)[:2]
                 # the ground up to a metre around (the shifts' reach): every window re-rendering frame k uses it
-                f = (self.ground.footprint(self._ground_sources(k, x, y), (x, y), float(T.translation[2]), 1.0),
-                     float(x), float(y), float(R[0, 0]), float(R[1, 0]))
+                f = (
+                    self.ground.footprint(self._ground_sources(k, x, y), (x, y), float(T.translation[2]), 1.0),
+                    float(x),
+                    float(y),
+                    float(R[0, 0]),
+                    float(R[1, 0]),
+                )
             self._footprints[k] = f
             while len(self._footprints) > 4 * self._cache_n:
                 self._footprints.popitem(last=False)
@@ -299,8 +307,9 @@ class WindowSynth:
         sec = None
         if ks:
             T = camera_poses(self.frame_pose(k), self.mount)
-            sec = fuse_neighbours(T, [(self._without_edges(j), camera_poses(self.frame_pose(j), self.mount))
-                                      for j in ks])
+            sec = fuse_neighbours(
+                T, [(self._without_edges(j), camera_poses(self.frame_pose(j), self.mount)) for j in ks]
+            )
             depth = self._depth(k)
             if depth is not None:
                 sec = sec.select(~already_seen(sec, depth, self.camera))
@@ -367,9 +376,16 @@ class WindowSynth:
             dz = self.ground_step(k, lat, lon)
         T = ego_offset_transform(self.mount, lat, lon, dyaw, dz)
         sec = self.secondary(k) if self.cfg.fuse else None
-        v = forward_warp(self.cloud(k), T, self.target_camera, secondary=sec, fill_radius=self.cfg.fill_radius,
-                         source=self._source_entry(k)[3], source_camera=self.target_camera,
-                         grid=(int(self.camera.height), int(self.camera.width)))
+        v = forward_warp(
+            self.cloud(k),
+            T,
+            self.target_camera,
+            secondary=sec,
+            fill_radius=self.cfg.fill_radius,
+            source=self._source_entry(k)[3],
+            source_camera=self.target_camera,
+            grid=(int(self.camera.height), int(self.camera.width)),
+        )
         v.image = self.vignetting.apply(v.image, self.target_camera)  # unfilled pixels stay black
         return v
 
@@ -406,5 +422,13 @@ class WindowSynth:
         return SynthWindow(p, frames, views, originals)
 
 
-__all__ = ["SynthConfig", "SynthWindow", "Window", "WindowSynth", "WindowSkipped", "ego_offset_transform",
-           "resize_image", "resize_labels"]
+__all__ = [
+    "SynthConfig",
+    "SynthWindow",
+    "Window",
+    "WindowSynth",
+    "WindowSkipped",
+    "ego_offset_transform",
+    "resize_image",
+    "resize_labels",
+]

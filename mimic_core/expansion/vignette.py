@@ -26,12 +26,22 @@ from mimic_core.expansion.cloud import depth_edges
 from mimic_core.expansion.depth import pixel_rays
 
 #: sRGB (8-bit) -> linear intensity
-_TO_LIN = np.where(np.arange(256) / 255.0 < 0.04045, np.arange(256) / 255.0 / 12.92,
-                   ((np.arange(256) / 255.0 + 0.055) / 1.055) ** 2.4).astype(np.float32)
+_TO_LIN = np.where(
+    np.arange(256) / 255.0 < 0.04045, np.arange(256) / 255.0 / 12.92, ((np.arange(256) / 255.0 + 0.055) / 1.055) ** 2.4
+).astype(np.float32)
 #: linear intensity in [0, 1] on 4096 steps -> sRGB (8-bit, rounded)
-_TO_SRGB = np.clip(np.round(255.0 * np.where(np.linspace(0, 1, 4096) < 0.0031308, 12.92 * np.linspace(0, 1, 4096),
-                                             1.055 * np.linspace(0, 1, 4096) ** (1 / 2.4) - 0.055)), 0, 255
-                   ).astype(np.uint8)
+_TO_SRGB = np.clip(
+    np.round(
+        255.0
+        * np.where(
+            np.linspace(0, 1, 4096) < 0.0031308,
+            12.92 * np.linspace(0, 1, 4096),
+            1.055 * np.linspace(0, 1, 4096) ** (1 / 2.4) - 0.055,
+        )
+    ),
+    0,
+    255,
+).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,7 @@ class Vignetting:
         W, H = int(camera.width), int(camera.height)
         u = (np.arange(W) + 0.5 - camera.cx) * (self.width / W)
         v = (np.arange(H) + 0.5 - camera.cy) * (self.height / H)
-        rho2 = (u[None, :] ** 2 + v[:, None] ** 2) / ((self.width ** 2 + self.height ** 2) / 4.0)
+        rho2 = (u[None, :] ** 2 + v[:, None] ** 2) / ((self.width**2 + self.height**2) / 4.0)
         g = np.exp(_basis(rho2) @ np.array([self.a, self.b, self.c])).astype(np.float32)
         g.setflags(write=False)
         if len(_GAINS) > 16:
@@ -103,14 +113,19 @@ _GAINS: dict = {}
 
 def _basis(rho2: np.ndarray) -> np.ndarray:
     """(..., 3): rho^2, rho^4, rho^6."""
-    return np.stack([rho2, rho2 ** 2, rho2 ** 3], -1)
+    return np.stack([rho2, rho2**2, rho2**3], -1)
 
 
 def _scale(rgb: np.ndarray, g: np.ndarray) -> np.ndarray:
     """rgb (H, W, 3) uint8 with every pixel's linear intensity times g (H, W)."""
     out = np.empty_like(rgb)
-    _scale_kernel(np.ascontiguousarray(rgb).reshape(-1), np.ascontiguousarray(g, np.float32).reshape(-1),
-                  _TO_LIN, _TO_SRGB, out.reshape(-1))
+    _scale_kernel(
+        np.ascontiguousarray(rgb).reshape(-1),
+        np.ascontiguousarray(g, np.float32).reshape(-1),
+        _TO_LIN,
+        _TO_SRGB,
+        out.reshape(-1),
+    )
     return out
 
 
@@ -156,14 +171,24 @@ def _pair_samples(img_s, dep_s, sem_s, img_d, dep_d, T_d_s, camera, dynamic, str
     if same.sum() < 50:
         return None
     cx, cy = camera.cx, camera.cy
-    half2 = (W ** 2 + H ** 2) / 4.0
+    half2 = (W**2 + H**2) / 4.0
     rho2_s = ((us[same] + 0.5 - cx) ** 2 + (vs[same] + 0.5 - cy) ** 2) / half2
     rho2_d = ((uv[same, 0] - cx) ** 2 + (uv[same, 1] - cy) ** 2) / half2
     return rho2_s, rho2_d, np.log(lum_d[same]) - np.log(lum_s[vs[same], us[same]])
 
 
-def estimate_vignetting(log, provider, poses: np.ndarray, z: np.ndarray, valid: np.ndarray, *, pairs: int = 12,
-                        step: int = 4, stride: int = 4, min_move_m: float = 0.15) -> Vignetting:
+def estimate_vignetting(
+    log,
+    provider,
+    poses: np.ndarray,
+    z: np.ndarray,
+    valid: np.ndarray,
+    *,
+    pairs: int = 12,
+    step: int = 4,
+    stride: int = 4,
+    min_move_m: float = 0.15,
+) -> Vignetting:
     """Fit the log's vignetting on up to ``pairs`` frame pairs ``step`` frames apart (see the module
     docstring); :meth:`Vignetting.none` when too little moves or the fit is implausible.
 

@@ -78,8 +78,18 @@ KANNALA_BRANDT, PINHOLE = 0, 1
 def _atan_unit(x):  # pragma: no cover - numba
     """atan(x) for 0 <= x <= 1 (float32), |error| < 1e-5 rad (minimax polynomial)."""
     x2 = x * x
-    return x * (np.float32(0.99997726) + x2 * (np.float32(-0.33262347) + x2 * (np.float32(0.19354346) + x2 * (
-        np.float32(-0.11643287) + x2 * (np.float32(0.05265332) + x2 * np.float32(-0.01172120))))))
+    return x * (
+        np.float32(0.99997726)
+        + x2
+        * (
+            np.float32(-0.33262347)
+            + x2
+            * (
+                np.float32(0.19354346)
+                + x2 * (np.float32(-0.11643287) + x2 * (np.float32(0.05265332) + x2 * np.float32(-0.01172120)))
+            )
+        )
+    )
 
 
 @njit(fastmath=True, cache=True, inline="always")
@@ -189,16 +199,24 @@ def _mend_cracks(zN, zB, wn, bad, W, H):  # pragma: no cover - numba
     n = 0
     for v in range(1, H - 1):
         j0 = (v + 1) * Wp + 1
-        r0, r1, r2 = zN[j0 - Wp:j0 - Wp + W], zN[j0:j0 + W], zN[j0 + Wp:j0 + Wp + W]
-        b_row, bad_row = zB[j0:j0 + W], bad[v * W:(v + 1) * W]
+        r0, r1, r2 = zN[j0 - Wp : j0 - Wp + W], zN[j0 : j0 + W], zN[j0 + Wp : j0 + Wp + W]
+        b_row, bad_row = zB[j0 : j0 + W], bad[v * W : (v + 1) * W]
         for u in range(1, W - 1):
             lim = _CRACK * r1[u]
-            near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
-                    + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+            near = (
+                (r0[u - 1] < lim)
+                + (r0[u] < lim)
+                + (r0[u + 1] < lim)
+                + (r1[u - 1] < lim)
+                + (r1[u + 1] < lim)
+                + (r2[u - 1] < lim)
+                + (r2[u] < lim)
+                + (r2[u + 1] < lim)
+            )
             bad_row[u] = near >= 5 and b_row[u] < lim
     for v in range(1, H - 1):
         j0 = (v + 1) * Wp + 1
-        bad_row = bad[v * W:(v + 1) * W]
+        bad_row = bad[v * W : (v + 1) * W]
         for u in range(1, W - 1):
             if bad_row[u]:
                 j = j0 + u
@@ -213,8 +231,9 @@ def _mend_cracks(zN, zB, wn, bad, W, H):  # pragma: no cover - numba
 
 
 @njit(fastmath=True, cache=True)
-def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
-           out_rgb, out_z, out_r, known, win):  # pragma: no cover - numba
+def _splat(
+    q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad, out_rgb, out_z, out_r, known, win
+):  # pragma: no cover - numba
     """Soft z-buffer into the padded grid (no bounds checks in the point loops), then crack removal.
 
     All arrays flat (1-D: constant strides let LLVM vectorise the pixel loops): q0 (N,), pt (4 N,)
@@ -287,9 +306,9 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
     # wraparound out of the loop, and LLVM vectorises them (10x faster than flat p +- W indexing)
     for v in range(H):
         j0, p0 = (v + 1) * Wp + 1, v * W
-        a_row, zn_row, wn_row = acc[5 * j0:5 * (j0 + W)], zN[j0:j0 + W], wn[j0:j0 + W]
-        rgb_row, z_row, r_row = out_rgb[3 * p0:3 * (p0 + W)], out_z[p0:p0 + W], out_r[p0:p0 + W]
-        kn_row, win_row = known[p0:p0 + W], win[p0:p0 + W]
+        a_row, zn_row, wn_row = acc[5 * j0 : 5 * (j0 + W)], zN[j0 : j0 + W], wn[j0 : j0 + W]
+        rgb_row, z_row, r_row = out_rgb[3 * p0 : 3 * (p0 + W)], out_z[p0 : p0 + W], out_r[p0 : p0 + W]
+        kn_row, win_row = known[p0 : p0 + W], win[p0 : p0 + W]
         for u in range(W):
             wsum = a_row[5 * u + 3]
             has = wsum > _F0
@@ -306,15 +325,23 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
         # background seen through a crack: most (5 of 8) known neighbours are much nearer
         # (unknown pixels are BIG: never nearer). Flags first, then applied: the test reads the ranges
         for v in range(1, H - 1):
-            r0, r1, r2 = out_r[(v - 1) * W:v * W], out_r[v * W:(v + 1) * W], out_r[(v + 1) * W:(v + 2) * W]
-            kn_row, bad_row = known[v * W:(v + 1) * W], bad[v * W:(v + 1) * W]
+            r0, r1, r2 = out_r[(v - 1) * W : v * W], out_r[v * W : (v + 1) * W], out_r[(v + 1) * W : (v + 2) * W]
+            kn_row, bad_row = known[v * W : (v + 1) * W], bad[v * W : (v + 1) * W]
             for u in range(1, W - 1):
                 lim = _CRACK * r1[u]
-                near = ((r0[u - 1] < lim) + (r0[u] < lim) + (r0[u + 1] < lim) + (r1[u - 1] < lim)
-                        + (r1[u + 1] < lim) + (r2[u - 1] < lim) + (r2[u] < lim) + (r2[u + 1] < lim))
+                near = (
+                    (r0[u - 1] < lim)
+                    + (r0[u] < lim)
+                    + (r0[u + 1] < lim)
+                    + (r1[u - 1] < lim)
+                    + (r1[u + 1] < lim)
+                    + (r2[u - 1] < lim)
+                    + (r2[u] < lim)
+                    + (r2[u + 1] < lim)
+                )
                 bad_row[u] = kn_row[u] and near >= 5
         for v in range(1, H - 1):
-            r_row, kn_row, bad_row = out_r[v * W:(v + 1) * W], known[v * W:(v + 1) * W], bad[v * W:(v + 1) * W]
+            r_row, kn_row, bad_row = out_r[v * W : (v + 1) * W], known[v * W : (v + 1) * W], bad[v * W : (v + 1) * W]
             for u in range(1, W - 1):
                 b_ = bad_row[u]
                 kn_row[u] = kn_row[u] and not b_
@@ -322,8 +349,9 @@ def _splat(q0, pt, colors, W, H, tol, crack, sharp, zN, zB, wn, acc, bad,
 
 
 @njit(fastmath=True, cache=True, inline="always")
-def _tri(xa, ya, xb, yb, xc, yc, pa, pb, pc, pt, colors, W, H, known, out_rgb, out_z, out_r, win, max_px, near,
-         meshed):  # pragma: no cover - numba
+def _tri(
+    xa, ya, xb, yb, xc, yc, pa, pb, pc, pt, colors, W, H, known, out_rgb, out_z, out_r, win, max_px, near, meshed
+):  # pragma: no cover - numba
     """Rasterise the triangle of source grid points pa, pb, pc (target positions (x, y), pixel x centred
     at x) into the target, z-tested on range: into holes, and over splatted pixels farther than
     ``1 / near`` times its range. Range, camera z and colour are interpolated barycentrically; ``win``
@@ -362,8 +390,11 @@ def _tri(xa, ya, xb, yb, xc, yc, pa, pb, pc, pt, colors, W, H, known, out_rgb, o
             out_r[p] = r
             out_z[p] = wa * pt[4 * pa + 3] + wb * pt[4 * pb + 3] + wc * pt[4 * pc + 3]
             for ch in range(3):
-                out_rgb[3 * p + ch] = (wa * np.float32(colors[3 * pa + ch]) + wb * np.float32(colors[3 * pb + ch])
-                                       + wc * np.float32(colors[3 * pc + ch]))
+                out_rgb[3 * p + ch] = (
+                    wa * np.float32(colors[3 * pa + ch])
+                    + wb * np.float32(colors[3 * pb + ch])
+                    + wc * np.float32(colors[3 * pc + ch])
+                )
             win[p] = pa if (wa >= wb and wa >= wc) else (pb if wb >= wc else pc)
 
 
@@ -384,8 +415,9 @@ def _grid_row(q0, pt, far, j, Ws, Wp, xs, ys, ok):  # pragma: no cover - numba
 
 
 @njit(fastmath=True, cache=True)
-def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, out_rgb, out_z, out_r, win,
-               meshed):  # pragma: no cover - numba
+def _mesh_fill(
+    q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, out_rgb, out_z, out_r, win, meshed
+):  # pragma: no cover - numba
     """Fill the splat's gaps with the source grid's surface: every 2 x 2 block of neighbouring source
     pixels on one surface (all projected, none far, ranges within ``ratio`` of each other) is two triangles
     rasterised into the target (:func:`_tri`). Where the new view magnifies a surface (a near object,
@@ -416,8 +448,10 @@ def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, ou
                 continue
             x00, x01, x10, x11 = xa[i], xa[i + 1], xb[i], xb[i + 1]
             y00, y01, y10, y11 = ya[i], ya[i + 1], yb[i], yb[i + 1]
-            if (max(x00, x01, x10, x11) - min(x00, x01, x10, x11) < lo
-                    and max(y00, y01, y10, y11) - min(y00, y01, y10, y11) < lo):
+            if (
+                max(x00, x01, x10, x11) - min(x00, x01, x10, x11) < lo
+                and max(y00, y01, y10, y11) - min(y00, y01, y10, y11) < lo
+            ):
                 continue
             p00 = j * Ws + i
             p01 = p00 + 1
@@ -426,10 +460,52 @@ def _mesh_fill(q0, pt, far, colors, Ws, Hs, W, H, ratio, max_px, near, known, ou
             r00, r01, r10, r11 = pt[4 * p00 + 2], pt[4 * p01 + 2], pt[4 * p10 + 2], pt[4 * p11 + 2]
             if max(r00, r01, r10, r11) > ratio * min(r00, r01, r10, r11):
                 continue
-            _tri(x00, y00, x01, y01, x11, y11, p00, p01, p11, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
-                 max_px, near, meshed)
-            _tri(x00, y00, x11, y11, x10, y10, p00, p11, p10, pt, colors, W, H, known, out_rgb, out_z, out_r, win,
-                 max_px, near, meshed)
+            _tri(
+                x00,
+                y00,
+                x01,
+                y01,
+                x11,
+                y11,
+                p00,
+                p01,
+                p11,
+                pt,
+                colors,
+                W,
+                H,
+                known,
+                out_rgb,
+                out_z,
+                out_r,
+                win,
+                max_px,
+                near,
+                meshed,
+            )
+            _tri(
+                x00,
+                y00,
+                x11,
+                y11,
+                x10,
+                y10,
+                p00,
+                p11,
+                p10,
+                pt,
+                colors,
+                W,
+                H,
+                known,
+                out_rgb,
+                out_z,
+                out_r,
+                win,
+                max_px,
+                near,
+                meshed,
+            )
         xa, xb = xb, xa
         ya, yb = yb, ya
         oka, okb = okb, oka
@@ -692,12 +768,23 @@ def _relative(T_tgt_src: SE3 | None):
         return np.eye(3, dtype=np.float32), np.zeros(3, np.float32)
     if not isinstance(T_tgt_src, SE3) or T_tgt_src.shape != ():
         raise ConfigError("forward_warp: T_tgt_src must be one SE3")
-    return (np.ascontiguousarray(T_tgt_src.rotation, np.float32),
-            np.ascontiguousarray(T_tgt_src.translation, np.float32))
+    return (
+        np.ascontiguousarray(T_tgt_src.rotation, np.float32),
+        np.ascontiguousarray(T_tgt_src.translation, np.float32),
+    )
 
 
-def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03, crack: bool = True,
-          sharp: float = 1.0, grid: tuple[int, int] | None = None, mesh_ratio: float = MESH_RATIO):
+def splat(
+    cloud: PointCloud,
+    T_tgt_src: SE3 | None,
+    camera,
+    *,
+    tol: float = 0.03,
+    crack: bool = True,
+    sharp: float = 1.0,
+    grid: tuple[int, int] | None = None,
+    mesh_ratio: float = MESH_RATIO,
+):
     """Forward-warp ``cloud`` (in the source camera frame) into ``camera`` at ``T_tgt_src``.
 
     grid: (Hs, Ws) when the cloud is one point per source pixel in row-major order (what
@@ -720,12 +807,46 @@ def splat(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, tol: float = 0.03
     z = np.empty((H, W), np.float32)
     r = np.empty((H, W), np.float32)
     known = np.empty((H, W), np.bool_)
-    _splat(q0, pt.reshape(-1), cloud.colors.reshape(-1), W, H, float(tol), bool(crack), float(sharp),
-           zN, zB, wn, acc, bad, rgb.reshape(-1), z.reshape(-1), r.reshape(-1), known.reshape(-1), win)
+    _splat(
+        q0,
+        pt.reshape(-1),
+        cloud.colors.reshape(-1),
+        W,
+        H,
+        float(tol),
+        bool(crack),
+        float(sharp),
+        zN,
+        zB,
+        wn,
+        acc,
+        bad,
+        rgb.reshape(-1),
+        z.reshape(-1),
+        r.reshape(-1),
+        known.reshape(-1),
+        win,
+    )
     if grid is not None and int(grid[0]) * int(grid[1]) == len(cloud) and int(grid[0]) > 1 and int(grid[1]) > 1:
-        _mesh_fill(q0, pt.reshape(-1), cloud.far, cloud.colors.reshape(-1), int(grid[1]), int(grid[0]), W, H,
-                   np.float32(mesh_ratio), MESH_MAX_PX, np.float32(1.0 / (1.0 + tol)), known.reshape(-1), rgb.reshape(-1), z.reshape(-1),
-                   r.reshape(-1), win, bad)
+        _mesh_fill(
+            q0,
+            pt.reshape(-1),
+            cloud.far,
+            cloud.colors.reshape(-1),
+            int(grid[1]),
+            int(grid[0]),
+            W,
+            H,
+            np.float32(mesh_ratio),
+            MESH_MAX_PX,
+            np.float32(1.0 / (1.0 + tol)),
+            known.reshape(-1),
+            rgb.reshape(-1),
+            z.reshape(-1),
+            r.reshape(-1),
+            win,
+            bad,
+        )
     labels = None
     if cloud.labels is not None:
         labels = np.where(win >= 0, cloud.labels[np.maximum(win, 0)], 0).astype(np.uint8).reshape(H, W)
@@ -753,14 +874,24 @@ def pad_source(img: np.ndarray, dep: np.ndarray, mixed_ratio: float = MIXED_RATI
         raise ConfigError(f"forward_warp: source image {img.shape[:2]} and depth {dep.shape} do not match in size")
     src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
     src_z = cv2.copyMakeBorder(np.asarray(dep, np.float32), 1, 1, 1, 1, cv2.BORDER_REPLICATE)
-    mixed = cv2.copyMakeBorder(background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1,
-                               cv2.BORDER_REPLICATE).view(np.bool_)
+    mixed = cv2.copyMakeBorder(
+        background_edges(dep, mixed_ratio).view(np.uint8), 1, 1, 1, 1, cv2.BORDER_REPLICATE
+    ).view(np.bool_)
     return PaddedSource(src, src_z, mixed, (int(dep.shape[0]), int(dep.shape[1])))
 
 
-def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src: SE3 | None, camera,
-                    source: tuple[np.ndarray, np.ndarray] | PaddedSource, source_camera, tol: float = 0.1,
-                    tol_inv_m: float = 0.01, mixed_ratio: float = MIXED_RATIO) -> None:
+def resample_source(
+    rgb: np.ndarray,
+    r: np.ndarray,
+    known: np.ndarray,
+    T_tgt_src: SE3 | None,
+    camera,
+    source: tuple[np.ndarray, np.ndarray] | PaddedSource,
+    source_camera,
+    tol: float = 0.1,
+    tol_inv_m: float = 0.01,
+    mixed_ratio: float = MIXED_RATIO,
+) -> None:
     """Replace, in place, the splatted colour of every known target pixel by a lookup in the source image.
 
     rgb (H, W, 3) float32, r (H, W) range, known (H, W): a :func:`splat` of the target ``camera``;
@@ -780,8 +911,7 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     ps = source if isinstance(source, PaddedSource) else pad_source(*source, mixed_ratio=mixed_ratio)
     Hs, Ws = int(source_camera.height), int(source_camera.width)
     if ps.shape != (Hs, Ws):
-        raise ConfigError(f"forward_warp: source image / depth {ps.shape} do not match the "
-                          f"source camera ({Hs}, {Ws})")
+        raise ConfigError(f"forward_warp: source image / depth {ps.shape} do not match the source camera ({Hs}, {Ws})")
     T_src_tgt = None if T_tgt_src is None else T_tgt_src.inverse()
     R, t = _relative(T_src_tgt)
     model, cam, d = _camera_args(source_camera)
@@ -792,8 +922,20 @@ def resample_source(rgb: np.ndarray, r: np.ndarray, known: np.ndarray, T_tgt_src
     q0 = np.empty(n, np.int32)
     pt = np.empty(4 * n, np.float32)
     _project(pts, far, R, t, model, cam, d, Ws, Hs, q0, pt)
-    _resample(q0, pt, ps.rgb, ps.depth, ps.mixed, Ws, rgb.reshape(-1, 3), known.reshape(-1), far_r, r.reshape(-1), np.float32(tol),
-              np.float32(tol_inv_m))
+    _resample(
+        q0,
+        pt,
+        ps.rgb,
+        ps.depth,
+        ps.mixed,
+        Ws,
+        rgb.reshape(-1, 3),
+        known.reshape(-1),
+        far_r,
+        r.reshape(-1),
+        np.float32(tol),
+        np.float32(tol_inv_m),
+    )
 
 
 def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05) -> np.ndarray:
@@ -824,10 +966,21 @@ def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05
     return ok & (zt > 0) & (np.abs(pt[:, 3] - zt) <= tol * zt)
 
 
-def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary: PointCloud | None = None,
-                 fill_radius: int = 8, bg_ratio: float = 0.8, tol: float = 0.03, crack: bool = True,
-                 sharp: float = 1.0, source: tuple[np.ndarray, np.ndarray] | PaddedSource | None = None,
-                 source_camera=None, grid: tuple[int, int] | None = None) -> View:
+def forward_warp(
+    cloud: PointCloud,
+    T_tgt_src: SE3 | None,
+    camera,
+    *,
+    secondary: PointCloud | None = None,
+    fill_radius: int = 8,
+    bg_ratio: float = 0.8,
+    tol: float = 0.03,
+    crack: bool = True,
+    sharp: float = 1.0,
+    source: tuple[np.ndarray, np.ndarray] | PaddedSource | None = None,
+    source_camera=None,
+    grid: tuple[int, int] | None = None,
+) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
 
     cloud / secondary: source-camera-frame clouds; ``secondary`` (e.g. fused
@@ -851,8 +1004,16 @@ def forward_warp(cloud: PointCloud, T_tgt_src: SE3 | None, camera, *, secondary:
         known |= take
     hole = ~known
     if fill_radius > 0 and hole.any():
-        _fill(rgb, z, r, known, int(fill_radius), float(bg_ratio), float(0.5 * FAR_M),
-              _row_background(r, known, int(fill_radius)))
+        _fill(
+            rgb,
+            z,
+            r,
+            known,
+            int(fill_radius),
+            float(bg_ratio),
+            float(0.5 * FAR_M),
+            _row_background(r, known, int(fill_radius)),
+        )
     unfilled = ~known
     rgb[unfilled] = 0.0
     z[unfilled] = 0.0
@@ -879,7 +1040,7 @@ def warp_reference_torch(cloud: PointCloud, T_tgt_src: SE3 | None, camera):
     uv = camera.project(q)
     rng = torch.linalg.norm(q, dim=1)
     ok = camera._in_front(q) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
-    idx = (uv[:, 1].clamp(0, H - 1).long() * W + uv[:, 0].clamp(0, W - 1).long())
+    idx = uv[:, 1].clamp(0, H - 1).long() * W + uv[:, 0].clamp(0, W - 1).long()
     key = torch.where(ok, rng, torch.full_like(rng, float("inf")))
     zbuf = torch.full((W * H,), float("inf"), dtype=key.dtype).scatter_reduce(0, idx, key, "amin")
     win = ok & (key == zbuf[idx])
@@ -898,6 +1059,9 @@ def warm_up() -> None:
     c = PointCloud(pts, np.zeros((2, 3), np.uint8), np.zeros(2, bool))
     forward_warp(c, None, cam, secondary=c)
     forward_warp(c, None, PinholeCamera(16, 9, 10.0, 10.0, 8.0, 4.5))
-    g = PointCloud(np.array([[-0.1, -0.1, 1.0], [0.1, -0.1, 1.0], [-0.1, 0.1, 1.0], [0.1, 0.1, 1.0]], np.float32),
-                   np.zeros((4, 3), np.uint8), np.zeros(4, bool))
+    g = PointCloud(
+        np.array([[-0.1, -0.1, 1.0], [0.1, -0.1, 1.0], [-0.1, 0.1, 1.0], [0.1, 0.1, 1.0]], np.float32),
+        np.zeros((4, 3), np.uint8),
+        np.zeros(4, bool),
+    )
     forward_warp(g, None, cam, grid=(2, 2))  # the mesh kernel

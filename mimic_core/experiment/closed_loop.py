@@ -43,8 +43,14 @@ class DriveJob:
     folder: str
 
     def settings(self) -> dict:
-        return {"policy": self.policy, "checkpoint": self.checkpoint, "route_seed": self.route_seed,
-                "length": self.length, "routes": self.routes, "size": list(self.size)}
+        return {
+            "policy": self.policy,
+            "checkpoint": self.checkpoint,
+            "route_seed": self.route_seed,
+            "length": self.length,
+            "routes": self.routes,
+            "size": list(self.size),
+        }
 
 
 def drive_job(job: DriveJob) -> dict:
@@ -61,8 +67,16 @@ def drive_job(job: DriveJob) -> dict:
             return json.loads((folder / "results.json").read_text())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        doc = evaluate(job.policy, folder, routes=job.routes, length=job.length, seed=job.route_seed,
-                       pedestrians=True, size=tuple(job.size), threads=1)
+        doc = evaluate(
+            job.policy,
+            folder,
+            routes=job.routes,
+            length=job.length,
+            seed=job.route_seed,
+            pedestrians=True,
+            size=tuple(job.size),
+            threads=1,
+        )
     atomic_write_text(done, json.dumps({"settings": job.settings()}) + "\n")
     return doc
 
@@ -78,8 +92,10 @@ def drive_all(jobs: list[DriveJob], workers: int, progress=None) -> dict[str, di
             raise MimicError(f"closed loop {o.item.folder}: {o.error}")
         out[o.item.folder] = o.value
         if progress is not None:
-            progress(f"drove {o.item.row} (seed {o.item.seed}) on {o.item.routes} {o.item.length} routes of seed "
-                     f"{o.item.route_seed}: goal reaching {o.value['summary']['goal_reaching']:.0%}")
+            progress(
+                f"drove {o.item.row} (seed {o.item.seed}) on {o.item.routes} {o.item.length} routes of seed "
+                f"{o.item.route_seed}: goal reaching {o.value['summary']['goal_reaching']:.0%}"
+            )
     return out
 
 
@@ -89,26 +105,36 @@ def suite_metrics(short: dict | None, long: dict | None) -> dict:
     m: dict = {}
     if short is not None:
         s = short["summary"]
-        m.update(goal_reaching=s["goal_reaching"], pedestrian_avoidance=s["pedestrian_avoidance"],
-                 pedestrians_met=s["pedestrians_met"], spl=s["spl"], outcomes=s["outcomes"],
-                 collisions=s["collisions"])
+        m.update(
+            goal_reaching=s["goal_reaching"],
+            pedestrian_avoidance=s["pedestrian_avoidance"],
+            pedestrians_met=s["pedestrians_met"],
+            spl=s["spl"],
+            outcomes=s["outcomes"],
+            collisions=s["collisions"],
+        )
     if long is not None:
         routes = long["routes"]
         metres = sum(r["shortest_m"] for r in routes)
         n_iv = sum(len(r["interventions"]) for r in routes)
-        m.update(interventions_per_400m=(INTERVENTION_UNIT_M * n_iv / metres) if metres > 0 else None,
-                 long_goal_reaching=long["summary"]["goal_reaching"], long_m=round(metres, 1),
-                 long_pedestrian_avoidance=long["summary"]["pedestrian_avoidance"],
-                 long_pedestrians_met=long["summary"]["pedestrians_met"])
+        m.update(
+            interventions_per_400m=(INTERVENTION_UNIT_M * n_iv / metres) if metres > 0 else None,
+            long_goal_reaching=long["summary"]["goal_reaching"],
+            long_m=round(metres, 1),
+            long_pedestrian_avoidance=long["summary"]["pedestrian_avoidance"],
+            long_pedestrians_met=long["summary"]["pedestrians_met"],
+        )
     return m
 
 
 def stat(values: list) -> dict:
     """mean, std (ddof 1; 0 for one value) and the values, over the seeds that have one."""
     vals = np.array([v for v in values if v is not None], float)
-    return {"mean": float(vals.mean()) if vals.size else None,
-            "std": float(vals.std(ddof=1)) if vals.size > 1 else (0.0 if vals.size else None),
-            "values": list(values)}
+    return {
+        "mean": float(vals.mean()) if vals.size else None,
+        "std": float(vals.std(ddof=1)) if vals.size > 1 else (0.0 if vals.size else None),
+        "values": list(values),
+    }
 
 
 __all__ = ["INTERVENTION_UNIT_M", "DriveJob", "drive_all", "drive_job", "stat", "suite_metrics"]
@@ -136,8 +162,19 @@ def drive_rows(rows, records, out: Path, sc, progress=None) -> dict:
                     if n < 1:
                         continue
                     folder = out / "closed_loop" / v.key / f"seed{seed}" / f"routes{rs}-{length}"
-                    jobs.append(DriveJob(v.name, seed, policy, ckpt.name if ckpt is not None else None, int(rs),
-                                         length, int(n), size, str(folder)))
+                    jobs.append(
+                        DriveJob(
+                            v.name,
+                            seed,
+                            policy,
+                            ckpt.name if ckpt is not None else None,
+                            int(rs),
+                            length,
+                            int(n),
+                            size,
+                            str(folder),
+                        )
+                    )
                 keys.append((v.key, seed, int(rs)))
     docs = drive_all(jobs, max(1, int(sc.drive_workers)), progress)
     out_m = {}
@@ -149,8 +186,12 @@ def drive_rows(rows, records, out: Path, sc, progress=None) -> dict:
 
 
 #: Tab. V's columns: (key in suite_metrics, header, format)
-COLUMNS = (("goal_reaching", "Goal reaching", "pct"), ("pedestrian_avoidance", "Pedestrian avoidance", "pct"),
-           ("spl", "SPL", "f3"), ("interventions_per_400m", "Interventions / 400 m", "f2"))
+COLUMNS = (
+    ("goal_reaching", "Goal reaching", "pct"),
+    ("pedestrian_avoidance", "Pedestrian avoidance", "pct"),
+    ("spl", "SPL", "f3"),
+    ("interventions_per_400m", "Interventions / 400 m", "f2"),
+)
 
 
 def _fmt(st: dict, kind: str, seeds: int) -> str:
@@ -167,16 +208,28 @@ def row_stats(rows, drives: dict, route_seed: int) -> list[dict]:
 
     out = []
     for v in rows:
-        ms = [m for (k, _seed, rs), m in sorted(drives.items(), key=lambda kv: kv[0][1])
-              if k == v.key and rs == route_seed]
+        ms = [
+            m
+            for (k, _seed, rs), m in sorted(drives.items(), key=lambda kv: kv[0][1])
+            if k == v.key and rs == route_seed
+        ]
         if not ms:
             continue
         cols = {c: stat([m.get(c) for m in ms]) for c, _h, _f in COLUMNS}
         met = [m.get("pedestrians_met", 0) for m in ms]
         outcomes = {o: sum(m.get("outcomes", {}).get(o, 0) for m in ms) for o in OUTCOMES}
-        out.append({"name": v.name, "key": v.key, "seeds": len(ms), "columns": cols, "pedestrians_met": met,
-                    "outcomes": outcomes, "long_m": ms[0].get("long_m"),
-                    "per_seed": ms})
+        out.append(
+            {
+                "name": v.name,
+                "key": v.key,
+                "seeds": len(ms),
+                "columns": cols,
+                "pedestrians_met": met,
+                "outcomes": outcomes,
+                "long_m": ms[0].get("long_m"),
+                "per_seed": ms,
+            }
+        )
     return out
 
 
@@ -187,6 +240,7 @@ MIMIC_ROWS = ("mimic", "relight", "corrective", "relight-corrective")
 def verdicts(table: list[dict]) -> list[str]:
     """Plain sentences a reader needs: where a baseline is as good as the best MIMIC row or better (goal
     reaching, interventions), and whether each expansion beats no expansion beyond the seeds' std."""
+
     def mean(r, c):
         return r["columns"][c]["mean"]
 
@@ -202,12 +256,16 @@ def verdicts(table: list[dict]) -> list[str]:
             continue
         g = mean(r, "goal_reaching")
         if g is not None and g >= mean(best, "goal_reaching"):
-            lines.append(f"**{r['name']} reaches as many goals as every MIMIC row or more** ({100 * g:.0f}% against "
-                         f"at most {100 * mean(best, 'goal_reaching'):.0f}%, {best['name']}).")
+            lines.append(
+                f"**{r['name']} reaches as many goals as every MIMIC row or more** ({100 * g:.0f}% against "
+                f"at most {100 * mean(best, 'goal_reaching'):.0f}%, {best['name']})."
+            )
         i = mean(r, "interventions_per_400m")
         if fewest is not None and i is not None and i <= mean(fewest, "interventions_per_400m"):
-            lines.append(f"**{r['name']} needs as few interventions as every MIMIC row or fewer** ({i:.1f} per 400 m "
-                         f"against at least {mean(fewest, 'interventions_per_400m'):.1f}, {fewest['name']}).")
+            lines.append(
+                f"**{r['name']} needs as few interventions as every MIMIC row or fewer** ({i:.1f} per 400 m "
+                f"against at least {mean(fewest, 'interventions_per_400m'):.1f}, {fewest['name']})."
+            )
     none = next((r for r in mimic if r["key"] == "mimic"), None)
     for r in mimic:
         if none is None or r is none:
@@ -218,67 +276,124 @@ def verdicts(table: list[dict]) -> list[str]:
         else:
             margin = (a["std"] or 0.0) + (b["std"] or 0.0)
             judged = ("beyond" if a["mean"] - b["mean"] > margin else "not beyond") + " the seeds' std"
-        lines.append(f"{r['name']} against no expansion on goal reaching: {100 * a['mean']:.0f}% vs "
-                     f"{100 * b['mean']:.0f}% ({judged}).")
+        lines.append(
+            f"{r['name']} against no expansion on goal reaching: {100 * a['mean']:.0f}% vs "
+            f"{100 * b['mean']:.0f}% ({judged})."
+        )
     return lines
 
 
-def markdown_closed_loop(sc, seeds: int, table_by_seed: dict, command: str | None, timings: dict,
-                         not_run: list[str] | None = None) -> str:
+def markdown_closed_loop(
+    sc, seeds: int, table_by_seed: dict, command: str | None, timings: dict, not_run: list[str] | None = None
+) -> str:
     from mimic_core.eval.closed_loop.outcomes import OUTCOMES
 
-    lines = [f"# mimic experiment closed-loop (scale {sc.name}, {seeds} training seed{'s' if seeds > 1 else ''})",
-             ""]
+    lines = [f"# mimic experiment closed-loop (scale {sc.name}, {seeds} training seed{'s' if seeds > 1 else ''})", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
-    lines += [f"Every row drives {sc.short_routes} short routes with pedestrians and {sc.long_routes} long routes "
-              f"per route seed, rendered at {sc.size[0]}x{sc.size[1]}; route worlds come from the route seed, never "
-              "from the training logs' worlds. Cells: mean ± std over training seeds (baselines: one run). Goal "
-              "reaching, pedestrian avoidance (of the crossing pedestrians met) and SPL on the short routes; "
-              "interventions per 400 m on the long routes (`docs/closed-loop.md`).", ""]
+    lines += [
+        f"Every row drives {sc.short_routes} short routes with pedestrians and {sc.long_routes} long routes "
+        f"per route seed, rendered at {sc.size[0]}x{sc.size[1]}; route worlds come from the route seed, never "
+        "from the training logs' worlds. Cells: mean ± std over training seeds (baselines: one run). Goal "
+        "reaching, pedestrian avoidance (of the crossing pedestrians met) and SPL on the short routes; "
+        "interventions per 400 m on the long routes (`docs/closed-loop.md`).",
+        "",
+    ]
     for rs, table in table_by_seed.items():
         lines += [f"## Tab. V: closed loop, route seed {rs}", ""]
-        head = "| Method | " + " | ".join(h for _c, h, _f in COLUMNS) + " | pedestrians met | " + " | ".join(
-            OUTCOMES) + " |"
+        head = (
+            "| Method | "
+            + " | ".join(h for _c, h, _f in COLUMNS)
+            + " | pedestrians met | "
+            + " | ".join(OUTCOMES)
+            + " |"
+        )
         lines += [head, "|---|" + "---:|" * (len(COLUMNS) + 1 + len(OUTCOMES))]
         for r in table:
             met = "/".join(str(m) for m in r["pedestrians_met"])
-            lines.append(f"| {r['name']} | " + " | ".join(_fmt(r["columns"][c], f, seeds) for c, _h, f in COLUMNS)
-                         + f" | {met} | " + " | ".join(str(r["outcomes"][o]) for o in OUTCOMES) + " |")
+            lines.append(
+                f"| {r['name']} | "
+                + " | ".join(_fmt(r["columns"][c], f, seeds) for c, _h, f in COLUMNS)
+                + f" | {met} | "
+                + " | ".join(str(r["outcomes"][o]) for o in OUTCOMES)
+                + " |"
+            )
         lines.append("")
         lines += [f"- {t}" for t in verdicts(table)]
         lines.append("")
     if not_run:
         lines += [f"Rows not run in this invocation (`--rows`): {', '.join(not_run)}.", ""]
-    lines += ["The paper's robot (its Tab. V): 90% goal reaching, 76% pedestrian avoidance, SPL 0.69, "
-              "4 interventions per 400 m.", "",
-              f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
-              f"(closed loop {timings.get('closed_loop_s', 0):.0f} s; finished runs it reused not counted).", ""]
+    lines += [
+        "The paper's robot (its Tab. V): 90% goal reaching, 76% pedestrian avoidance, SPL 0.69, "
+        "4 interventions per 400 m.",
+        "",
+        f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
+        f"(closed loop {timings.get('closed_loop_s', 0):.0f} s; finished runs it reused not counted).",
+        "",
+    ]
     return "\n".join(lines)
 
 
-def write_closed_loop(out: Path, sc, seeds: int, rows, records, drives: dict, data, timings: dict,
-                      command: str | None, not_run: list[str] | None = None) -> tuple[Path, Path]:
+def write_closed_loop(
+    out: Path,
+    sc,
+    seeds: int,
+    rows,
+    records,
+    drives: dict,
+    data,
+    timings: dict,
+    command: str | None,
+    not_run: list[str] | None = None,
+) -> tuple[Path, Path]:
     """OUT/table.md (Tab. V per route seed, then the same rows open loop) and OUT/results.json."""
     from mimic_core.experiment.plan import run_name
     from mimic_core.experiment.table import _clean, markdown, summarize_row
     from mimic_core.io.atomic import atomic_write_text
 
     table_by_seed = {rs: row_stats(rows, drives, int(rs)) for rs in sc.route_seeds}
-    open_rows = [{"name": v.name, "key": run_name(v, sc, data.key), "head": v.head,
-                  "subsets": summarize_row([r for r in records if r.variant is v])} for v in rows]
-    text = (markdown_closed_loop(sc, seeds, table_by_seed, command, timings, not_run) + "\n"
-            + markdown("closed-loop", sc, seeds, open_rows, data, None, None).split("\n", 2)[2])
-    doc = {"experiment": "closed-loop", "scale": sc.to_dict(), "seeds": seeds, "command": command,
-           "not_run": list(not_run or []),
-           "data": {"logs": [str(p) for p in data.logs], "catalog": str(data.catalog),
-                    "kept_per_split": data.counts, "key": data.key,
-                    "expansions": str(data.expansions) if data.expansions else None},
-           "timings": timings,
-           "closed_loop": {str(rs): t for rs, t in table_by_seed.items()},
-           "open_loop": open_rows,
-           "runs": [{"row": r.variant.name, "seed": r.seed, "folder": str(r.folder), "trained_now": r.trained,
-                     "train_s": r.train_s, "predict_s": r.predict_s} for r in records]}
+    open_rows = [
+        {
+            "name": v.name,
+            "key": run_name(v, sc, data.key),
+            "head": v.head,
+            "subsets": summarize_row([r for r in records if r.variant is v]),
+        }
+        for v in rows
+    ]
+    text = (
+        markdown_closed_loop(sc, seeds, table_by_seed, command, timings, not_run)
+        + "\n"
+        + markdown("closed-loop", sc, seeds, open_rows, data, None, None).split("\n", 2)[2]
+    )
+    doc = {
+        "experiment": "closed-loop",
+        "scale": sc.to_dict(),
+        "seeds": seeds,
+        "command": command,
+        "not_run": list(not_run or []),
+        "data": {
+            "logs": [str(p) for p in data.logs],
+            "catalog": str(data.catalog),
+            "kept_per_split": data.counts,
+            "key": data.key,
+            "expansions": str(data.expansions) if data.expansions else None,
+        },
+        "timings": timings,
+        "closed_loop": {str(rs): t for rs, t in table_by_seed.items()},
+        "open_loop": open_rows,
+        "runs": [
+            {
+                "row": r.variant.name,
+                "seed": r.seed,
+                "folder": str(r.folder),
+                "trained_now": r.trained,
+                "train_s": r.train_s,
+                "predict_s": r.predict_s,
+            }
+            for r in records
+        ],
+    }
     blob = json.dumps(_clean(doc), indent=1, allow_nan=False) + "\n"
     atomic_write_text(out / "tables" / "closed-loop.md", text)
     atomic_write_text(out / "tables" / "closed-loop.json", blob)

@@ -158,18 +158,41 @@ class Scale:
 SCALES: dict[str, Scale] = {
     # main with one seed in minutes on 2 CPU cores: frozen efficientnet features are cached per frame; two
     # longer logs rather than more short ones, as the time-block splits leave a gap between blocks in every log
-    "tiny": Scale("tiny", logs=2, seconds=150.0, size=(240, 135), preset="cpu-small", max_steps=300,
-                  straight_keep=1.0),
+    "tiny": Scale("tiny", logs=2, seconds=150.0, size=(240, 135), preset="cpu-small", max_steps=300, straight_keep=1.0),
     # the closed-loop table's scale: 40 logs of 2 min (80 min of driving) with the camera at the policy's 5 Hz;
     # every sample kept (16 logs overfit after 3 epochs: docs/closed-loop.md) but weighted by inverse class
     # frequency (turns at corners are what the routes ask for), the goal masked less often than the paper's
     # 0.5 (a closed loop always has its goal), every 16th training window expanded, two rows trained at once
-    "small": Scale("small", logs=40, seconds=120.0, size=(240, 135), preset="cpu-small", max_steps=2000, seeds=3,
-                   camera_hz=5, sim_seed=1000, straight_keep=1.0, sample_weights="catalog",
-                   model={"goal_mask_p": 0.2}, expand_every=16, train_workers=2),
+    "small": Scale(
+        "small",
+        logs=40,
+        seconds=120.0,
+        size=(240, 135),
+        preset="cpu-small",
+        max_steps=2000,
+        seeds=3,
+        camera_hz=5,
+        sim_seed=1000,
+        straight_keep=1.0,
+        sample_weights="catalog",
+        model={"goal_mask_p": 0.2},
+        expand_every=16,
+        train_workers=2,
+    ),
     # the paper's model (DINOv3-S, 16 frames of 256 px, 4 decoder layers); not run on a CPU
-    "paper": Scale("paper", logs=200, seconds=600.0, size=(480, 270), preset="paper", max_steps=100_000,
-                   batch_size=64, lr=3e-4, warmup_steps=1000, eval_interval=2000, seeds=3),
+    "paper": Scale(
+        "paper",
+        logs=200,
+        seconds=600.0,
+        size=(480, 270),
+        preset="paper",
+        max_steps=100_000,
+        batch_size=64,
+        lr=3e-4,
+        warmup_steps=1000,
+        eval_interval=2000,
+        seeds=3,
+    ),
 }
 
 
@@ -187,10 +210,18 @@ def variants(experiment: str) -> tuple[Variant, ...]:
 
 def training_settings(variant: Variant, sc: Scale) -> dict:
     """What a trained row's run depends on (not max_steps: a longer run resumes a shorter one)."""
-    return {"preset": sc.preset, "model": {**sc.model, **variant.model}, "relight": variant.relight,
-            "expansions": variant.expansions, "batch_size": sc.batch_size, "lr": sc.lr,
-            "weight_decay": sc.weight_decay, "warmup_steps": sc.warmup_steps, "sample_weights": sc.sample_weights,
-            "expand": [list(sc.expand_alphas), sc.expand_every] if variant.expansions else None}
+    return {
+        "preset": sc.preset,
+        "model": {**sc.model, **variant.model},
+        "relight": variant.relight,
+        "expansions": variant.expansions,
+        "batch_size": sc.batch_size,
+        "lr": sc.lr,
+        "weight_decay": sc.weight_decay,
+        "warmup_steps": sc.warmup_steps,
+        "sample_weights": sc.sample_weights,
+        "expand": [list(sc.expand_alphas), sc.expand_every] if variant.expansions else None,
+    }
 
 
 def run_name(variant: Variant, sc: Scale, data_key: dict | None = None) -> str:
@@ -206,5 +237,17 @@ def run_name(variant: Variant, sc: Scale, data_key: dict | None = None) -> str:
     return f"{variant.key}-{digest}"
 
 
-__all__ = ["COLUMNS", "EXPERIMENTS", "PRETRAINED_NOTE", "PRETRAINED_ROWS", "SCALES", "SUBSETS", "Scale", "Variant",
-           "run_name", "scale", "training_settings", "variants"]
+__all__ = [
+    "COLUMNS",
+    "EXPERIMENTS",
+    "PRETRAINED_NOTE",
+    "PRETRAINED_ROWS",
+    "SCALES",
+    "SUBSETS",
+    "Scale",
+    "Variant",
+    "run_name",
+    "scale",
+    "training_settings",
+    "variants",
+]

@@ -81,8 +81,14 @@ def _say(progress: Progress | None, text: str) -> None:
         progress(text)
 
 
-def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | None, need_expansions: bool,
-                 progress: Progress | None = None, timings: dict | None = None) -> DataFiles:
+def prepare_data(
+    folder: Path,
+    sc: Scale,
+    logs: Sequence[str | os.PathLike] | None,
+    need_expansions: bool,
+    progress: Progress | None = None,
+    timings: dict | None = None,
+) -> DataFiles:
     """Simulate (or take ``logs``), curate and, when ``need_expansions``, expand the train split."""
     import polars as pl
 
@@ -106,8 +112,15 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
         _say(progress, f"simulating {sc.logs} logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            simulate_logs(roots[0], sc.logs, sc.seconds, seed=sc.sim_seed, size=tuple(sc.size),
-                          camera_hz=sc.camera_hz, workers=max(1, int(sc.sim_workers)))
+            simulate_logs(
+                roots[0],
+                sc.logs,
+                sc.seconds,
+                seed=sc.sim_seed,
+                size=tuple(sc.size),
+                camera_hz=sc.camera_hz,
+                workers=max(1, int(sc.sim_workers)),
+            )
     timings["simulate_s"] = round(time.perf_counter() - t, 1)
     t = time.perf_counter()
     catalog = folder / "catalog.parquet"
@@ -119,8 +132,14 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
         name, why = res.failed[0]
         raise ConfigError(f"{name}: curation failed ({why})")
     timings["curate_s"] = round(time.perf_counter() - t, 1)
-    data = DataFiles(roots, catalog, folder / "cache", counts=split_counts(catalog), simulated=not logs,
-                     key={"catalog": catalog_content(catalog)})
+    data = DataFiles(
+        roots,
+        catalog,
+        folder / "cache",
+        counts=split_counts(catalog),
+        simulated=not logs,
+        key={"catalog": catalog_content(catalog)},
+    )
     if need_expansions:
         t = time.perf_counter()
         data.expansions = folder / "expansions"
@@ -129,9 +148,13 @@ def prepare_data(folder: Path, sc: Scale, logs: Sequence[str | os.PathLike] | No
         train_rows = assign_splits(scan_catalog(catalog))[0].filter(pl.col("split") == "train")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = expand(train_rows, data.expansions,
-                         ExpandConfig(alphas=tuple(sc.expand_alphas), every=sc.expand_every), logs=roots,
-                         workers=max(1, int(sc.sim_workers)))
+            res = expand(
+                train_rows,
+                data.expansions,
+                ExpandConfig(alphas=tuple(sc.expand_alphas), every=sc.expand_every),
+                logs=roots,
+                workers=max(1, int(sc.sim_workers)),
+            )
         data.counts["corrective"] = res.ok
         data.key["corrective"] = [res.ok, list(sc.expand_alphas), sc.expand_every]
         timings["expand_s"] = round(time.perf_counter() - t, 1)
@@ -157,18 +180,32 @@ def split_counts(catalog: Path) -> dict:
     return {**info.kept, "scheme": info.scheme}
 
 
-def train_config(variant: Variant, sc: Scale, data: DataFiles, run_dir: Path, seed: int, threads: int | None,
-                 device: str):
+def train_config(
+    variant: Variant, sc: Scale, data: DataFiles, run_dir: Path, seed: int, threads: int | None, device: str
+):
     from mimic_core.train.loop import TrainConfig
 
     return TrainConfig(
-        catalog=str(data.catalog.resolve()), out=str(run_dir), preset=sc.preset, model={**sc.model, **variant.model},
-        expansions=str(data.expansions.resolve()) if variant.expansions else None, relight=variant.relight,
-        sample_weights=sc.sample_weights, logs=tuple(str(p.resolve()) for p in data.logs),
-        cache_dir=str(data.cache.resolve()), max_steps=sc.max_steps, batch_size=sc.batch_size, lr=sc.lr,
-        weight_decay=sc.weight_decay, warmup_steps=min(sc.warmup_steps, sc.max_steps - 1),
-        eval_interval=min(sc.eval_interval, sc.max_steps), ckpt_interval=min(sc.eval_interval, sc.max_steps),
-        seed=seed, threads=threads, device=device)
+        catalog=str(data.catalog.resolve()),
+        out=str(run_dir),
+        preset=sc.preset,
+        model={**sc.model, **variant.model},
+        expansions=str(data.expansions.resolve()) if variant.expansions else None,
+        relight=variant.relight,
+        sample_weights=sc.sample_weights,
+        logs=tuple(str(p.resolve()) for p in data.logs),
+        cache_dir=str(data.cache.resolve()),
+        max_steps=sc.max_steps,
+        batch_size=sc.batch_size,
+        lr=sc.lr,
+        weight_decay=sc.weight_decay,
+        warmup_steps=min(sc.warmup_steps, sc.max_steps - 1),
+        eval_interval=min(sc.eval_interval, sc.max_steps),
+        ckpt_interval=min(sc.eval_interval, sc.max_steps),
+        seed=seed,
+        threads=threads,
+        device=device,
+    )
 
 
 def checkpoint_step(run_dir: Path) -> tuple[Path | None, int]:
@@ -181,8 +218,17 @@ def checkpoint_step(run_dir: Path) -> tuple[Path | None, int]:
     return ckpt, int(json.loads((ckpt / "train_state.json").read_text())["step"])
 
 
-def run_trained(variant: Variant, sc: Scale, data: DataFiles, folder: Path, seed: int, *, threads: int | None = 1,
-                device: str = "cpu", progress: Progress | None = None) -> RunRecord:
+def run_trained(
+    variant: Variant,
+    sc: Scale,
+    data: DataFiles,
+    folder: Path,
+    seed: int,
+    *,
+    threads: int | None = 1,
+    device: str = "cpu",
+    progress: Progress | None = None,
+) -> RunRecord:
     """Train (or resume, or skip), predict (or skip) and score one row and seed; see the module docstring."""
     from mimic_core.train.loop import train
     from mimic_core.train.predict import predict
@@ -209,15 +255,32 @@ def run_trained(variant: Variant, sc: Scale, data: DataFiles, folder: Path, seed
         _say(progress, f"predicting {variant.name} (seed {seed}) on the test split, regular and recovery")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            predict(run_dir, data.catalog, preds, split="test", recovery=True, alpha=sc.alpha, logs=data.logs,
-                    cache_dir=data.cache, device=device)
+            predict(
+                run_dir,
+                data.catalog,
+                preds,
+                split="test",
+                recovery=True,
+                alpha=sc.alpha,
+                logs=data.logs,
+                cache_dir=data.cache,
+                device=device,
+            )
         metrics = score(preds, eval_dir / "SAMPLES.parquet", variant.head)
-        atomic_write_text(done, json.dumps({"checkpoint": ckpt.name, "step": step, "head": variant.head,
-                                            "metrics": metrics}, indent=1, allow_nan=True) + "\n")
+        atomic_write_text(
+            done,
+            json.dumps(
+                {"checkpoint": ckpt.name, "step": step, "head": variant.head, "metrics": metrics},
+                indent=1,
+                allow_nan=True,
+            )
+            + "\n",
+        )
     else:
         metrics = previous["metrics"]
-    return RunRecord(variant, seed, folder, metrics, trained, predicted, round(train_s, 1),
-                     round(time.perf_counter() - t, 1))
+    return RunRecord(
+        variant, seed, folder, metrics, trained, predicted, round(train_s, 1), round(time.perf_counter() - t, 1)
+    )
 
 
 def _train_job(job: tuple) -> RunRecord:
@@ -229,8 +292,10 @@ def train_all(jobs: list[tuple], workers: int, progress: Progress | None = None)
     """Every (row, seed) run of ``jobs`` in order, ``workers`` at once (worker processes, one torch thread
     each as the rows ask); the records keep the callers' own :class:`Variant` objects."""
     if workers <= 1 or len(jobs) <= 1:
-        return [run_trained(v, sc, data, folder, seed, threads=threads, device=device, progress=progress)
-                for v, sc, data, folder, seed, threads, device in jobs]
+        return [
+            run_trained(v, sc, data, folder, seed, threads=threads, device=device, progress=progress)
+            for v, sc, data, folder, seed, threads, device in jobs
+        ]
     from mimic_core.parallel import map_logs
 
     records: list = [None] * len(jobs)
@@ -241,8 +306,7 @@ def train_all(jobs: list[tuple], workers: int, progress: Progress | None = None)
         rec = o.value
         rec.variant = jobs[o.index][0]  # the same object the table groups by
         records[o.index] = rec
-        _say(progress, f"{'trained' if rec.trained else 'reused'} {rec.variant.name} (seed {rec.seed}) "
-                       f"in {rec.folder}")
+        _say(progress, f"{'trained' if rec.trained else 'reused'} {rec.variant.name} (seed {rec.seed}) in {rec.folder}")
     return records
 
 
@@ -263,15 +327,26 @@ def run_baseline(variant: Variant, samples: Path, folder: Path) -> RunRecord:
     t = time.perf_counter()
     preds = write_baseline(variant.baseline, samples, folder / "PREDICTIONS.parquet")
     metrics = score(preds, samples, "final")
-    atomic_write_text(folder / "metrics.json", json.dumps({"samples": str(samples), "head": "final",
-                                                           "metrics": metrics}, indent=1) + "\n")
+    atomic_write_text(
+        folder / "metrics.json",
+        json.dumps({"samples": str(samples), "head": "final", "metrics": metrics}, indent=1) + "\n",
+    )
     return RunRecord(variant, 0, folder, metrics, False, True, 0.0, round(time.perf_counter() - t, 1))
 
 
-def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds: int | None = None,
-                   logs: Sequence[str | os.PathLike] | None = None, threads: int | None = 1, device: str = "cpu",
-                   command: str | None = None, progress: Progress | None = None,
-                   only: Sequence[str] | None = None) -> ExperimentResult:
+def run_experiment(
+    experiment: str,
+    out: str | os.PathLike,
+    sc: Scale,
+    *,
+    seeds: int | None = None,
+    logs: Sequence[str | os.PathLike] | None = None,
+    threads: int | None = 1,
+    device: str = "cpu",
+    command: str | None = None,
+    progress: Progress | None = None,
+    only: Sequence[str] | None = None,
+) -> ExperimentResult:
     """Run ``experiment`` (``main``, ``heads``, ``data``, ``closed-loop``) at scale ``sc`` into ``out``; see the
     module docstring (and :mod:`.closed_loop` for the drives of ``closed-loop``). ``only``: the keys of the
     rows to run (default all; the table lists the others as not run)."""
@@ -281,8 +356,10 @@ def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds:
     if only:
         unknown = sorted(set(only) - {v.key for v in rows})
         if unknown:
-            raise ConfigError(f"experiment: row(s) {', '.join(map(repr, unknown))} not in {experiment} "
-                              f"({', '.join(v.key for v in rows)})")
+            raise ConfigError(
+                f"experiment: row(s) {', '.join(map(repr, unknown))} not in {experiment} "
+                f"({', '.join(v.key for v in rows)})"
+            )
         rows = tuple(v for v in rows if v.key in set(only))
         if not any(v.trained for v in rows):
             raise ConfigError("experiment: --rows needs at least one trained row (the baselines score its test split)")
@@ -293,8 +370,12 @@ def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds:
     out = Path(out)
     timings: dict = {}
     data = prepare_data(out / "data", sc, logs, any(v.expansions for v in rows), progress, timings)
-    jobs = [(v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed, threads, device)
-            for seed in range(seeds) for v in rows if v.trained]
+    jobs = [
+        (v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed, threads, device)
+        for seed in range(seeds)
+        for v in rows
+        if v.trained
+    ]
     records = train_all(jobs, max(1, int(getattr(sc, "train_workers", 1))), progress)
     first = next(r for r in records if r.variant.trained)
     samples = first.folder / "eval" / "SAMPLES.parquet"
@@ -310,8 +391,9 @@ def run_experiment(experiment: str, out: str | os.PathLike, sc: Scale, *, seeds:
         timings["closed_loop_s"] = round(time.perf_counter() - t, 1)
         timings["total_s"] = round(time.perf_counter() - t0, 1)
         skipped = [v.name for v in variants(experiment) if v not in rows]
-        table, results = write_closed_loop(out, sc, seeds, rows, records, drives, data, timings, command,
-                                           not_run=skipped)
+        table, results = write_closed_loop(
+            out, sc, seeds, rows, records, drives, data, timings, command, not_run=skipped
+        )
         return ExperimentResult(experiment, out, table, results, records, timings["total_s"])
     timings["total_s"] = round(time.perf_counter() - t0, 1)
     table, results = write_outputs(experiment, out, sc, seeds, rows, records, data, timings, command)

@@ -63,26 +63,33 @@ def cell(stat: dict | None, seeds: int) -> str:
     return f"{stat['mean']:.3f}" if n <= 1 and seeds <= 1 else f"{stat['mean']:.3f} ± {stat['std']:.3f}"
 
 
-def markdown(experiment: str, sc: Scale, seeds: int, rows: list[dict], data, command: str | None,
-             timings: dict | None) -> str:
+def markdown(
+    experiment: str, sc: Scale, seeds: int, rows: list[dict], data, command: str | None, timings: dict | None
+) -> str:
     lines = [f"# mimic experiment {experiment} (scale {sc.name}, {seeds} seed{'s' if seeds > 1 else ''})", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
     counts = dict(data.counts)
     scheme = counts.pop("scheme", "?")
     split = ", ".join(f"{k} {v}" for k, v in counts.items())
-    made = (f"{sc.logs} simulated logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]} (sim seed {sc.sim_seed})"
-            if data.simulated else "the logs under " + ", ".join(map(str, data.logs)))
+    made = (
+        f"{sc.logs} simulated logs of {sc.seconds:g} s at {sc.size[0]}x{sc.size[1]} (sim seed {sc.sim_seed})"
+        if data.simulated
+        else "the logs under " + ", ".join(map(str, data.logs))
+    )
     kept = "every straight sample" if sc.straight_keep >= 1.0 else f"{sc.straight_keep:g} of the straight samples"
-    lines += [f"Data: {made}, curated keeping {kept}; kept samples per "
-              f"split ({scheme}): {split}.",
-              f"Training: preset {sc.preset}{' ' + json.dumps(sc.model) if sc.model else ''}, {sc.max_steps} steps of "
-              f"{sc.batch_size}, lr {sc.lr:g}, {sc.sample_weights} sample weights, the same loader for every "
-              "trained row; seeds vary the training only. Recovery samples: the test samples with the observations "
-              f"shifted by +/-{sc.alpha:g} m (alternating) and the label the shifted future."]
+    lines += [
+        f"Data: {made}, curated keeping {kept}; kept samples per split ({scheme}): {split}.",
+        f"Training: preset {sc.preset}{' ' + json.dumps(sc.model) if sc.model else ''}, {sc.max_steps} steps of "
+        f"{sc.batch_size}, lr {sc.lr:g}, {sc.sample_weights} sample weights, the same loader for every "
+        "trained row; seeds vary the training only. Recovery samples: the test samples with the observations "
+        f"shifted by +/-{sc.alpha:g} m (alternating) and the label the shifted future.",
+    ]
     if timings is not None:  # None: the caller states the wall time itself
-        lines.append(f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
-                     "(finished runs it reused not counted).")
+        lines.append(
+            f"Wall time of the invocation that wrote this table: {timings.get('total_s', 0):.0f} s "
+            "(finished runs it reused not counted)."
+        )
     lines.append("")
     for subset in SUBSETS:
         present = [r for r in rows if subset in r["subsets"]]
@@ -99,9 +106,12 @@ def markdown(experiment: str, sc: Scale, seeds: int, rows: list[dict], data, com
             label = r["name"] + (f" (head {r['head']})" if r["head"] != "final" else "")
             lines.append(f"| {label} | " + " | ".join(cell(stats.get(m), seeds) for m in COLUMNS) + " |")
         lines.append("")
-    lines += ["Metres; mAP in [0, 1]; minADE/minFDE over the 6 best final modes (single-mode rows: their one "
-              "trajectory); L2 of the highest-scoring mode; definitions in docs/eval.md. `*`: the architecture "
-              "re-trained here on this data.", ""]
+    lines += [
+        "Metres; mAP in [0, 1]; minADE/minFDE over the 6 best final modes (single-mode rows: their one "
+        "trajectory); L2 of the highest-scoring mode; definitions in docs/eval.md. `*`: the architecture "
+        "re-trained here on this data.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -115,20 +125,48 @@ def _clean(obj):
     return obj
 
 
-def write_outputs(experiment: str, out: Path, sc: Scale, seeds: int, variants: tuple[Variant, ...], records,
-                  data, timings: dict, command: str | None) -> tuple[Path, Path]:
+def write_outputs(
+    experiment: str,
+    out: Path,
+    sc: Scale,
+    seeds: int,
+    variants: tuple[Variant, ...],
+    records,
+    data,
+    timings: dict,
+    command: str | None,
+) -> tuple[Path, Path]:
     rows = []
     for v in variants:
         mine = [r for r in records if r.variant is v]
         rows.append({"name": v.name, "key": run_name(v, sc, data.key), "head": v.head, "subsets": summarize_row(mine)})
-    doc = {"experiment": experiment, "scale": sc.to_dict(), "seeds": seeds, "command": command,
-           "data": {"logs": [str(p) for p in data.logs], "catalog": str(data.catalog), "kept_per_split": data.counts,
-                    "expansions": str(data.expansions) if data.expansions else None},
-           "timings": timings, "rows": rows,
-           "pretrained": {"rows": list(PRETRAINED_ROWS) if experiment == "main" else [], "note": PRETRAINED_NOTE},
-           "runs": [{"row": r.variant.name, "seed": r.seed, "folder": str(r.folder), "trained_now": r.trained,
-                     "predicted_now": r.predicted, "train_s": r.train_s, "predict_s": r.predict_s}
-                    for r in records]}
+    doc = {
+        "experiment": experiment,
+        "scale": sc.to_dict(),
+        "seeds": seeds,
+        "command": command,
+        "data": {
+            "logs": [str(p) for p in data.logs],
+            "catalog": str(data.catalog),
+            "kept_per_split": data.counts,
+            "expansions": str(data.expansions) if data.expansions else None,
+        },
+        "timings": timings,
+        "rows": rows,
+        "pretrained": {"rows": list(PRETRAINED_ROWS) if experiment == "main" else [], "note": PRETRAINED_NOTE},
+        "runs": [
+            {
+                "row": r.variant.name,
+                "seed": r.seed,
+                "folder": str(r.folder),
+                "trained_now": r.trained,
+                "predicted_now": r.predicted,
+                "train_s": r.train_s,
+                "predict_s": r.predict_s,
+            }
+            for r in records
+        ],
+    }
     text = markdown(experiment, sc, seeds, rows, data, command, timings)
     blob = json.dumps(_clean(doc), indent=1, allow_nan=False) + "\n"
     # one folder may hold all three experiments (they share data and runs): each keeps its own copy

@@ -93,9 +93,16 @@ class _Frames:
     camera: str | None  # the camera's frame id; None without a camera
 
 
-def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, catalog=None, predictions=(),
-                     samples=(), palette: CompanionPalette = DEFAULT_PALETTE,
-                     roles: dict[str, str] | None = None) -> CompanionResult:
+def export_companion(
+    log_path: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    catalog=None,
+    predictions=(),
+    samples=(),
+    palette: CompanionPalette = DEFAULT_PALETTE,
+    roles: dict[str, str] | None = None,
+) -> CompanionResult:
     """Write the companion MCAP of one log; returns a :class:`CompanionResult`.
 
     ``catalog``: a curation catalog (parquet path) for the labels, abnormal
@@ -125,16 +132,29 @@ def export_companion(log_path: str | os.PathLike, out: str | os.PathLike, *, cat
             policy = None  # no mode topics at all (an empty annotation per frame would read as 1200 modes)
         streams = _streams(log, frames, rows, policy, palette)
         start, end = int(log.start_ns), int(log.end_ns)
-        meta = {"log": log.name, "log_start_ns": str(start), "log_end_ns": str(end),
-                "camera_topic": log.roles.get("camera", ""), "world_frame": frames.world, "ego_frame": frames.ego,
-                "camera_frame": frames.camera or "", "catalog": str(catalog or ""),
-                "predictions": ",".join(map(str, predictions))}
+        meta = {
+            "log": log.name,
+            "log_start_ns": str(start),
+            "log_end_ns": str(end),
+            "camera_topic": log.roles.get("camera", ""),
+            "world_frame": frames.world,
+            "ego_frame": frames.ego,
+            "camera_frame": frames.camera or "",
+            "catalog": str(catalog or ""),
+            "predictions": ",".join(map(str, predictions)),
+        }
     write_companion(out, streams, meta)
-    return CompanionResult(out, log_path, start, end, len(frames.t_ns),
-                           catalog_rows=0 if rows is None else len(rows["t_ns"]),
-                           samples=0 if policy is None else len(policy["t_ns"]),
-                           counts={t: len(v) for t, v in streams.items()},
-                           frame_ids={"world": frames.world, "ego": frames.ego, "camera": frames.camera or ""})
+    return CompanionResult(
+        out,
+        log_path,
+        start,
+        end,
+        len(frames.t_ns),
+        catalog_rows=0 if rows is None else len(rows["t_ns"]),
+        samples=0 if policy is None else len(policy["t_ns"]),
+        counts={t: len(v) for t, v in streams.items()},
+        frame_ids={"world": frames.world, "ego": frames.ego, "camera": frames.camera or ""},
+    )
 
 
 # -- inputs ------------------------------------------------------------------------------------------
@@ -247,8 +267,12 @@ def _policy(predictions: list[Path], samples: list[Path], log) -> dict[str, np.n
     t = table["t_ns"].to_numpy().astype(np.int64)[rows]
     order = np.argsort(t, kind="stable")
     rows, t = rows[order], t[order]
-    return {"t_ns": t, "traj": np.asarray(final.traj[rows, :, :, :2], np.float64),
-            "score": np.asarray(final.score[rows], np.float64), "mask": np.asarray(final.mask[rows], bool)}
+    return {
+        "t_ns": t,
+        "traj": np.asarray(final.traj[rows, :, :, :2], np.float64),
+        "score": np.asarray(final.score[rows], np.float64),
+        "mask": np.asarray(final.mask[rows], bool),
+    }
 
 
 def _finite(v) -> bool:
@@ -277,17 +301,32 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
     for i, t in enumerate(fr.t_ns.tolist()):
         if not ok[i]:
             continue
-        tfs = [fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]),
-                                  quat_from_yaw(st["yaw"][i]))]
+        tfs = [
+            fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]), quat_from_yaw(st["yaw"][i]))
+        ]
         if cam_tf is not None:
             tfs.append(fm.frame_transform(t, fr.ego, fr.camera, *cam_tf))
         out["/mimic/tf"].append((t, fm.frame_transforms(tfs).SerializeToString()))
         pts = ego_future[i][valid[i]]
         if len(pts) >= 2:
             line = fm.line(_lift(pts, pal.lift_m), pal.truth, pal.line_m)
-            out["/mimic/future"].append((t, fm.scene_update([fm.entity(
-                t, fr.ego, "future", [line], HOLD_S, {"horizon_s": f"{(len(pts) - 1) * FUTURE_STEP_S:g}"})]
-            ).SerializeToString()))
+            out["/mimic/future"].append(
+                (
+                    t,
+                    fm.scene_update(
+                        [
+                            fm.entity(
+                                t,
+                                fr.ego,
+                                "future",
+                                [line],
+                                HOLD_S,
+                                {"horizon_s": f"{(len(pts) - 1) * FUTURE_STEP_S:g}"},
+                            )
+                        ]
+                    ).SerializeToString(),
+                )
+            )
     out.update(images)
     if rows is not None:
         _catalog_streams(out, log, rows, fr, pal)
@@ -307,8 +346,11 @@ def _image_streams(log, fr: _Frames, ego_future, valid, goal_at, rows, policy, p
     marks = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
     marks = marks[marks < uv.shape[1]]
     goal_uv, goal_seen = _goal_pixels(rows, goal_at, st, camera, mount)
-    modes_uv = _mode_pixels(_modes_world(log, policy), shown_at(policy["t_ns"], fr.t_ns), st, camera, mount) \
-        if policy is not None else None
+    modes_uv = (
+        _mode_pixels(_modes_world(log, policy), shown_at(policy["t_ns"], fr.t_ns), st, camera, mount)
+        if policy is not None
+        else None
+    )
     future, modes = [], []
     for i, t in enumerate(fr.t_ns.tolist()):
         stamp_ns = int(fr.stamp_ns[i])
@@ -350,8 +392,9 @@ def _goal_pixels(rows, goal_at: np.ndarray, st, camera, mount) -> tuple[np.ndarr
         gx[have] = np.asarray(rows["goal_x"], np.float64)[goal_at[have]]
         gy[have] = np.asarray(rows["goal_y"], np.float64)[goal_at[have]]
     known = np.isfinite(gx) & np.isfinite(gy) & st["valid"]
-    ego = world_to_ego_xy(np.column_stack([np.where(known, gx, 0.0), np.where(known, gy, 0.0)])[:, None, :],
-                          st["x"], st["y"], st["yaw"])
+    ego = world_to_ego_xy(
+        np.column_stack([np.where(known, gx, 0.0), np.where(known, gy, 0.0)])[:, None, :], st["x"], st["y"], st["yaw"]
+    )
     uv, seen = project_ego_ground(camera, mount, ego)
     return uv[:, 0], seen[:, 0] & known
 
@@ -386,23 +429,30 @@ def _catalog_streams(out, log, rows, fr: _Frames, pal: CompanionPalette) -> None
         out["/mimic/curation"].append((t, json.dumps(record, allow_nan=False).encode()))
         behavior, abnormal = _value(rows, "behavior", j), bool(_value(rows, "abnormal", j))
         if behavior != prev_behavior:
-            out["/mimic/events"].append((t, fm.log_line(t, "info", f"behavior: {behavior}", EVENTS_NAME)
-                                         .SerializeToString()))
+            out["/mimic/events"].append(
+                (t, fm.log_line(t, "info", f"behavior: {behavior}", EVENTS_NAME).SerializeToString())
+            )
         if abnormal != prev_abnormal:
             text = f"abnormal: {_value(rows, 'abnormal_kind', j) or '?'}" if abnormal else "abnormal segment ends"
-            out["/mimic/events"].append((t, fm.log_line(t, "warning" if abnormal else "info", text, EVENTS_NAME)
-                                         .SerializeToString()))
+            out["/mimic/events"].append(
+                (t, fm.log_line(t, "warning" if abnormal else "info", text, EVENTS_NAME).SerializeToString())
+            )
         prev_behavior, prev_abnormal = behavior, abnormal
         gx, gy = _value(rows, "goal_x", j), _value(rows, "goal_y", j)
         if not (st["valid"][j] and _finite(gx) and _finite(gy)):
             continue
-        goal = world_to_ego_xy(np.array([[[gx, gy]]]), st["x"][j:j + 1], st["y"][j:j + 1], st["yaw"][j:j + 1])[0, 0]
+        goal = world_to_ego_xy(np.array([[[gx, gy]]]), st["x"][j : j + 1], st["y"][j : j + 1], st["yaw"][j : j + 1])[
+            0, 0
+        ]
         d = GOAL_MARK_M
         diamond = goal + np.array([[d, 0.0], [0.0, d], [-d, 0.0], [0.0, -d]])
-        lines = [fm.line(_lift(np.array([[0.0, 0.0], goal]), pal.lift_m), pal.goal, pal.line_m),
-                 fm.line(_lift(diamond, pal.lift_m), pal.goal, pal.line_m, loop=True)]
-        out["/mimic/goal"].append((t, fm.scene_update([fm.entity(t, fr.ego, "goal", lines, HOLD_S)])
-                                   .SerializeToString()))
+        lines = [
+            fm.line(_lift(np.array([[0.0, 0.0], goal]), pal.lift_m), pal.goal, pal.line_m),
+            fm.line(_lift(diamond, pal.lift_m), pal.goal, pal.line_m, loop=True),
+        ]
+        out["/mimic/goal"].append(
+            (t, fm.scene_update([fm.entity(t, fr.ego, "goal", lines, HOLD_S)]).SerializeToString())
+        )
 
 
 def _modes_world(log, policy) -> list:
@@ -452,8 +502,11 @@ def _mode_annotations(modes, pal: CompanionPalette, stamp_ns: int) -> bytes:
     if modes is not None:
         px, seen, scores = modes
         for k, rgba, best in _ordered(scores, pal):
-            points += [fm.polyline_2d(px[k, a:b], rgba, pal.best_line_px if best else pal.line_px)
-                       for a, b in true_runs(seen[k]) if b - a >= 2]
+            points += [
+                fm.polyline_2d(px[k, a:b], rgba, pal.best_line_px if best else pal.line_px)
+                for a, b in true_runs(seen[k])
+                if b - a >= 2
+            ]
     return fm.image_annotations(stamp_ns, points).SerializeToString()
 
 
@@ -465,8 +518,11 @@ def _mode_scenes(out, log, policy, fr: _Frames, pal: CompanionPalette) -> None:
             continue
         paths = with_origin(policy["traj"][s, slots])
         scores = policy["score"][s, slots]
-        lines = [fm.line(_lift(paths[k], pal.lift_m * 1.5), rgba, pal.best_line_m if best else pal.line_m)
-                 for k, rgba, best in _ordered(scores, pal)]
+        lines = [
+            fm.line(_lift(paths[k], pal.lift_m * 1.5), rgba, pal.best_line_m if best else pal.line_m)
+            for k, rgba, best in _ordered(scores, pal)
+        ]
         meta = {f"mode {k}": f"{float(scores[k]):.4g}" for k in range(len(slots))}
-        out["/mimic/modes"].append((t, fm.scene_update([fm.entity(t, fr.ego, "modes", lines, HOLD_S, meta)])
-                                    .SerializeToString()))
+        out["/mimic/modes"].append(
+            (t, fm.scene_update([fm.entity(t, fr.ego, "modes", lines, HOLD_S, meta)]).SerializeToString())
+        )

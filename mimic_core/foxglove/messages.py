@@ -29,8 +29,12 @@ from google.protobuf.duration_pb2 import Duration
 from google.protobuf.timestamp_pb2 import Timestamp
 
 #: every schema the companion writes, by name
-MESSAGE_CLASSES = {"foxglove.FrameTransforms": FrameTransforms, "foxglove.SceneUpdate": SceneUpdate,
-                   "foxglove.ImageAnnotations": ImageAnnotations, "foxglove.Log": Log}
+MESSAGE_CLASSES = {
+    "foxglove.FrameTransforms": FrameTransforms,
+    "foxglove.SceneUpdate": SceneUpdate,
+    "foxglove.ImageAnnotations": ImageAnnotations,
+    "foxglove.Log": Log,
+}
 LOG_LEVELS = {"info": Log.Level.INFO, "warning": Log.Level.WARNING}
 
 
@@ -52,8 +56,13 @@ def frame_transform(t_ns: int, parent: str, child: str, translation, quat_wxyz) 
     """The pose of ``child`` in ``parent``: translation (3,) metres, rotation as a (w, x, y, z) quaternion."""
     w, x, y, z = (float(v) for v in quat_wxyz)
     tx, ty, tz = (float(v) for v in translation)
-    return FrameTransform(timestamp=stamp(t_ns), parent_frame_id=parent, child_frame_id=child,
-                          translation=Vector3(x=tx, y=ty, z=tz), rotation=Quaternion(x=x, y=y, z=z, w=w))
+    return FrameTransform(
+        timestamp=stamp(t_ns),
+        parent_frame_id=parent,
+        child_frame_id=child,
+        translation=Vector3(x=tx, y=ty, z=tz),
+        rotation=Quaternion(x=x, y=y, z=z, w=w),
+    )
 
 
 def frame_transforms(transforms) -> FrameTransforms:
@@ -63,16 +72,28 @@ def frame_transforms(transforms) -> FrameTransforms:
 def line(points_xyz: np.ndarray, rgba, thickness_m: float, loop: bool = False) -> LinePrimitive:
     """A line strip (or closed loop) through (N, 3) points; thickness in metres (it scales with distance)."""
     kind = LinePrimitive.Type.LINE_LOOP if loop else LinePrimitive.Type.LINE_STRIP
-    return LinePrimitive(type=kind, thickness=float(thickness_m), scale_invariant=False, color=color(rgba),
-                         points=[Point3(x=x, y=y, z=z) for x, y, z in np.asarray(points_xyz, np.float64).tolist()])
+    return LinePrimitive(
+        type=kind,
+        thickness=float(thickness_m),
+        scale_invariant=False,
+        color=color(rgba),
+        points=[Point3(x=x, y=y, z=z) for x, y, z in np.asarray(points_xyz, np.float64).tolist()],
+    )
 
 
 def entity(t_ns: int, frame_id: str, entity_id: str, lines, lifetime_s: float, metadata=None) -> SceneEntity:
     """One scene entity of lines in ``frame_id`` at ``t_ns``; fixed in the world frame from then on (not
     frame-locked: a path ahead of the robot at t stays where it was), gone after ``lifetime_s``."""
     meta = [KeyValuePair(key=str(k), value=str(v)) for k, v in (metadata or {}).items()]
-    return SceneEntity(timestamp=stamp(t_ns), frame_id=frame_id, id=entity_id, lifetime=duration(lifetime_s),
-                       frame_locked=False, lines=list(lines), metadata=meta)
+    return SceneEntity(
+        timestamp=stamp(t_ns),
+        frame_id=frame_id,
+        id=entity_id,
+        lifetime=duration(lifetime_s),
+        frame_locked=False,
+        lines=list(lines),
+        metadata=meta,
+    )
 
 
 def scene_update(entities) -> SceneUpdate:
@@ -81,21 +102,33 @@ def scene_update(entities) -> SceneUpdate:
 
 def polyline_2d(points_uv: np.ndarray, rgba, thickness_px: float) -> PointsAnnotation:
     """An image polyline through (N, 2) pixels."""
-    return PointsAnnotation(type=PointsAnnotation.Type.LINE_STRIP, thickness=float(thickness_px),
-                            outline_color=color(rgba),
-                            points=[Point2(x=u, y=v) for u, v in np.asarray(points_uv, np.float64).tolist()])
+    return PointsAnnotation(
+        type=PointsAnnotation.Type.LINE_STRIP,
+        thickness=float(thickness_px),
+        outline_color=color(rgba),
+        points=[Point2(x=u, y=v) for u, v in np.asarray(points_uv, np.float64).tolist()],
+    )
 
 
 def circle_2d(center_uv, rgba, diameter_px: float) -> CircleAnnotation:
     """A filled marker centred on one pixel position (2,)."""
-    return CircleAnnotation(position=Point2(x=float(center_uv[0]), y=float(center_uv[1])),
-                            diameter=float(diameter_px), thickness=1.0, fill_color=color(rgba),
-                            outline_color=color(rgba))
+    return CircleAnnotation(
+        position=Point2(x=float(center_uv[0]), y=float(center_uv[1])),
+        diameter=float(diameter_px),
+        thickness=1.0,
+        fill_color=color(rgba),
+        outline_color=color(rgba),
+    )
 
 
 def text_2d(position_uv, text: str, rgba, background_rgba, font_px: float) -> TextAnnotation:
-    return TextAnnotation(position=Point2(x=float(position_uv[0]), y=float(position_uv[1])), text=text,
-                          font_size=float(font_px), text_color=color(rgba), background_color=color(background_rgba))
+    return TextAnnotation(
+        position=Point2(x=float(position_uv[0]), y=float(position_uv[1])),
+        text=text,
+        font_size=float(font_px),
+        text_color=color(rgba),
+        background_color=color(background_rgba),
+    )
 
 
 def image_annotations(t_ns: int, points=(), circles=(), texts=()) -> ImageAnnotations:

@@ -22,7 +22,9 @@ from mimic_core.io.atomic import atomic_write
 METADATA_NAME = "mimic.companion"
 
 
-def write_companion(out: str | os.PathLike, streams: dict[str, list[tuple[int, bytes]]], metadata: dict[str, str]) -> Path:
+def write_companion(
+    out: str | os.PathLike, streams: dict[str, list[tuple[int, bytes]]], metadata: dict[str, str]
+) -> Path:
     """``streams``: {topic of :data:`~mimic_core.foxglove.topics.TOPICS`: [(log time ns, message bytes)], each
     sorted by time}; every topic given gets a channel, even an empty one. Returns ``out``."""
     from mcap_protobuf.schema import build_file_descriptor_set
@@ -40,14 +42,17 @@ def write_companion(out: str | os.PathLike, streams: dict[str, list[tuple[int, b
                     data = build_file_descriptor_set(MESSAGE_CLASSES[name]).SerializeToString()
                     schemas[name] = w.register_schema(name=name, encoding="protobuf", data=data)
                 else:
-                    schemas[name] = w.register_schema(name=name, encoding="jsonschema",
-                                                      data=json.dumps(CURATION_SCHEMA).encode())
+                    schemas[name] = w.register_schema(
+                        name=name, encoding="jsonschema", data=json.dumps(CURATION_SCHEMA).encode()
+                    )
             encoding = "protobuf" if name in MESSAGE_CLASSES else "json"
             channels[topic] = w.register_channel(topic=topic, message_encoding=encoding, schema_id=schemas[name])
         w.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
         # ties in time: the channel order (transforms before what is drawn in their frames)
-        merged = heapq.merge(*[[(t, rank, data) for t, data in streams[topic]] for rank, topic in enumerate(order)],
-                             key=lambda m: (m[0], m[1]))
+        merged = heapq.merge(
+            *[[(t, rank, data) for t, data in streams[topic]] for rank, topic in enumerate(order)],
+            key=lambda m: (m[0], m[1]),
+        )
         seq: dict[int, int] = {}
         for t, rank, data in merged:
             cid = channels[order[rank]]

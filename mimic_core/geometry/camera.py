@@ -99,9 +99,7 @@ class _Camera:
     @property
     def K(self) -> np.ndarray:
         """Camera matrix, (3, 3) float64."""
-        return np.array(
-            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]], dtype=np.float64
-        )
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]], dtype=np.float64)
 
     @property
     def distortion(self) -> np.ndarray:
@@ -137,9 +135,7 @@ class _Camera:
         """
         sx, sy = width / self.width, height / self.height
         d = {n: getattr(self, n) for n in self._DIST_FIELDS}
-        return type(self)(
-            width, height, self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, **d
-        )
+        return type(self)(width, height, self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, **d)
 
     def fov_deg(self) -> float:
         """Horizontal field of view in degrees, along the principal row."""
@@ -363,9 +359,7 @@ _COCO_W, _COCO_H = 480, 270
 
 def coco_front_camera(width: int = _COCO_W, height: int = _COCO_H) -> KannalaBrandtCamera:
     """The Coco front fisheye, calibrated at 480x270 and scaled to ``width x height``."""
-    cam = KannalaBrandtCamera(
-        _COCO_W, _COCO_H, 200.75, 200.75, 240.0, 135.0, k1=-0.027864114, k2=0.002959364
-    )
+    cam = KannalaBrandtCamera(_COCO_W, _COCO_H, 200.75, 200.75, 240.0, 135.0, k1=-0.027864114, k2=0.002959364)
     return cam if (width, height) == (_COCO_W, _COCO_H) else cam.scaled(width, height)
 
 

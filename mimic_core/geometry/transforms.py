@@ -212,13 +212,10 @@ class SE2:
 
     def __post_init__(self) -> None:
         try:
-            x, y, yaw = np.broadcast_arrays(
-                _as_float("x", self.x), _as_float("y", self.y), _as_float("yaw", self.yaw)
-            )
+            x, y, yaw = np.broadcast_arrays(_as_float("x", self.x), _as_float("y", self.y), _as_float("yaw", self.yaw))
         except ValueError:
             raise ShapeError(
-                f"SE2: x, y, yaw shapes do not broadcast: "
-                f"{np.shape(self.x)}, {np.shape(self.y)}, {np.shape(self.yaw)}"
+                f"SE2: x, y, yaw shapes do not broadcast: {np.shape(self.x)}, {np.shape(self.y)}, {np.shape(self.yaw)}"
             ) from None
         for name, v in (("x", x), ("y", y), ("yaw", yaw)):
             object.__setattr__(self, name, np.array(v, dtype=np.float64))  # own copy

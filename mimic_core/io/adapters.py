@@ -76,8 +76,20 @@ def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
     if schema_name == "foxglove.Odometry":
         if hasattr(msg, "DESCRIPTOR"):  # protobuf: every field is an attribute (unset ones read 0), no _get needed
             p, q, lin = msg.pose.position, msg.pose.orientation, msg.linear_velocity
-            return [(float(p.x), float(p.y), float(p.z), float(q.w), float(q.x), float(q.y), float(q.z),
-                     float(lin.x), float(lin.y), float(msg.angular_velocity.z))]
+            return [
+                (
+                    float(p.x),
+                    float(p.y),
+                    float(p.z),
+                    float(q.w),
+                    float(q.x),
+                    float(q.y),
+                    float(q.z),
+                    float(lin.x),
+                    float(lin.y),
+                    float(msg.angular_velocity.z),
+                )
+            ]
         p = _get(msg, "pose")
         lin, ang = _get(msg, "linear_velocity"), _get(msg, "angular_velocity")
         vx, vy, _ = _xyz(lin)
@@ -96,13 +108,20 @@ def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
     if schema_name == "foxglove.FrameTransform":
         transforms = [(_get(msg, "child_frame_id"), _get(msg, "translation"), _get(msg, "rotation"))]
     elif schema_name == "foxglove.FrameTransforms":
-        transforms = [(_get(t, "child_frame_id"), _get(t, "translation"), _get(t, "rotation"))
-                      for t in _get(msg, "transforms", [])]
+        transforms = [
+            (_get(t, "child_frame_id"), _get(t, "translation"), _get(t, "rotation"))
+            for t in _get(msg, "transforms", [])
+        ]
     elif schema_name == "tf2_msgs/msg/TFMessage":
-        transforms = [(_get(t, "child_frame_id"), _get(_get(t, "transform"), "translation"),
-                       _get(_get(t, "transform"), "rotation")) for t in _get(msg, "transforms", [])]
-    return [(*_xyz(tr), *_quat_wxyz(rot), nan, nan, nan)
-            for child, tr, rot in transforms if str(child) in BODY_FRAMES]
+        transforms = [
+            (
+                _get(t, "child_frame_id"),
+                _get(_get(t, "transform"), "translation"),
+                _get(_get(t, "transform"), "rotation"),
+            )
+            for t in _get(msg, "transforms", [])
+        ]
+    return [(*_xyz(tr), *_quat_wxyz(rot), nan, nan, nan) for child, tr, rot in transforms if str(child) in BODY_FRAMES]
 
 
 def gps_row(schema_name: str, msg) -> tuple[float, float, float, float] | None:
@@ -142,13 +161,27 @@ def image_payload(schema_name: str, msg):
     """('compressed', format, bytes) or ('raw', (width, height, encoding, step, bytes))."""
     if schema_name.endswith("CompressedImage"):
         return "compressed", str(_get(msg, "format", "")), _get(msg, "data")
-    return "raw", (int(_get(msg, "width")), int(_get(msg, "height")), str(_get(msg, "encoding")),
-                   int(_get(msg, "step")), _get(msg, "data"))
+    return "raw", (
+        int(_get(msg, "width")),
+        int(_get(msg, "height")),
+        str(_get(msg, "encoding")),
+        int(_get(msg, "step")),
+        _get(msg, "data"),
+    )
 
 
-_RAW_DTYPES = {"rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4),
-               "mono8": (np.uint8, 1), "8uc1": (np.uint8, 1), "8uc3": (np.uint8, 3), "mono16": ("<u2", 1),
-               "16uc1": ("<u2", 1), "32fc1": ("<f4", 1)}
+_RAW_DTYPES = {
+    "rgb8": (np.uint8, 3),
+    "bgr8": (np.uint8, 3),
+    "rgba8": (np.uint8, 4),
+    "bgra8": (np.uint8, 4),
+    "mono8": (np.uint8, 1),
+    "8uc1": (np.uint8, 1),
+    "8uc3": (np.uint8, 3),
+    "mono16": ("<u2", 1),
+    "16uc1": ("<u2", 1),
+    "32fc1": ("<f4", 1),
+}
 
 
 def raw_to_array(width: int, height: int, encoding: str, step: int, data) -> np.ndarray:
@@ -164,8 +197,11 @@ def raw_to_array(width: int, height: int, encoding: str, step: int, data) -> np.
     if len(buf) < step * (height - 1) + row:
         raise ValueError(f"raw image has {len(buf)} bytes, too few for {width}x{height} {encoding}")
     rows = np.lib.stride_tricks.as_strided(buf, (height, row), (step, 1))
-    arr = np.ascontiguousarray(rows).view(dt).reshape(height, width, ch) if ch > 1 else \
-        np.ascontiguousarray(rows).view(dt).reshape(height, width)
+    arr = (
+        np.ascontiguousarray(rows).view(dt).reshape(height, width, ch)
+        if ch > 1
+        else np.ascontiguousarray(rows).view(dt).reshape(height, width)
+    )
     if enc.startswith("bgr"):
         arr = arr[..., [2, 1, 0] + ([3] if ch == 4 else [])]
     return arr

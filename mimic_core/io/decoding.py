@@ -66,7 +66,8 @@ class Decoders:
             return self._by_channel[channel_id]
         decoder = None
         reason = f"no decoder for message encoding {message_encoding!r}" + (
-            f" with schema encoding {schema.encoding!r}" if schema is not None else " without a schema")
+            f" with schema encoding {schema.encoding!r}" if schema is not None else " without a schema"
+        )
         for f in self._factories:
             try:
                 # The ROS 2 definition parser prints its own lines on stderr before it raises; the

@@ -15,8 +15,11 @@ def check_chunks(log) -> dict:
     """
     f = log.file
     f.verify()
-    return {"chunks": len(f.chunks), "with_crc": sum(1 for ch in f.chunks if ch.uncompressed_crc),
-            "bad": sum(1 for ch in f.chunks if ch.bad)}
+    return {
+        "chunks": len(f.chunks),
+        "with_crc": sum(1 for ch in f.chunks if ch.uncompressed_crc),
+        "bad": sum(1 for ch in f.chunks if ch.bad),
+    }
 
 
 def describe_log(log) -> dict:
@@ -33,9 +36,16 @@ def describe_log(log) -> dict:
         "chunks": len(log.file.chunks),
         "recovered_by_scan": log.file.recovered_by_scan,
         "channels": [
-            {"topic": c.topic, "schema": c.schema_name, "schema_encoding": c.schema_encoding,
-             "message_encoding": c.message_encoding, "count": c.message_count, "rate_hz": round(c.rate_hz, 3),
-             "decodable": c.decodable, "problem": c.problem}
+            {
+                "topic": c.topic,
+                "schema": c.schema_name,
+                "schema_encoding": c.schema_encoding,
+                "message_encoding": c.message_encoding,
+                "count": c.message_count,
+                "rate_hz": round(c.rate_hz, 3),
+                "decodable": c.decodable,
+                "problem": c.problem,
+            }
             for c in log.channels
         ],
         "roles": dict(log.roles),
@@ -45,10 +55,18 @@ def describe_log(log) -> dict:
     if log.has_camera:
         frames = log.frames
         cam = log.camera
-        out["camera"] = {"topic": log.roles["camera"], "frames": len(frames),
-                         "model": cam.model, "width": cam.width, "height": cam.height,
-                         "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
-                         "distortion": [float(d) for d in cam.distortion]}
+        out["camera"] = {
+            "topic": log.roles["camera"],
+            "frames": len(frames),
+            "model": cam.model,
+            "width": cam.width,
+            "height": cam.height,
+            "fx": cam.fx,
+            "fy": cam.fy,
+            "cx": cam.cx,
+            "cy": cam.cy,
+            "distortion": [float(d) for d in cam.distortion],
+        }
     else:
         out["camera"] = None
     out["trajectory"] = _trajectory_summary(traj)
@@ -70,14 +88,18 @@ def _trajectory_summary(traj) -> dict:
     }
     if len(speed):
         summary["speed_mps"] = {
-            "mean": round(float(speed.mean()), 3), "median": round(float(np.median(speed)), 3),
-            "p95": round(float(np.percentile(speed, 95)), 3), "max": round(float(speed.max()), 3),
+            "mean": round(float(speed.mean()), 3),
+            "median": round(float(np.median(speed)), 3),
+            "p95": round(float(np.percentile(speed, 95)), 3),
+            "max": round(float(speed.max()), 3),
         }
         summary["stationary_fraction"] = round(float(np.mean(speed < STATIONARY_MPS)), 4)
         summary["reversing_fraction"] = round(float(np.mean(traj.v < -0.1)), 4)
     ok = np.isfinite(traj.gps_e) & traj.gps_valid
     if ok.any() and not bool(traj.pose_from_gps[0]):
         d = np.hypot(traj.gps_e[ok] - traj.x[ok], traj.gps_n[ok] - traj.y[ok])
-        summary["gps_odometry_disagreement_m"] = {"median": round(float(np.median(d)), 3),
-                                                 "max": round(float(d.max()), 3)}
+        summary["gps_odometry_disagreement_m"] = {
+            "median": round(float(np.median(d)), 3),
+            "max": round(float(d.max()), 3),
+        }
     return summary

@@ -87,8 +87,13 @@ class FrameIndex:
         states = trajectory.states_at(self.t_ns)
         if len(self.t_ns) and len(trajectory) and not states["valid"].all():
             bad = int((~states["valid"]).sum())
-            log._report(Issue("state_unsynced", f"{log.path}: {bad} of {len(self.t_ns)} camera frames have no "
-                              "ego state (outside the trajectory or in a time gap); their state is flagged invalid"))
+            log._report(
+                Issue(
+                    "state_unsynced",
+                    f"{log.path}: {bad} of {len(self.t_ns)} camera frames have no "
+                    "ego state (outside the trajectory or in a time gap); their state is flagged invalid",
+                )
+            )
         return states
 
     def __len__(self) -> int:
@@ -123,8 +128,9 @@ class FrameIndex:
 
     # -- content ------------------------------------------------------------------
     def _decoded(self, k: int):
-        m = self._file.read_at(int(self._chunk[k]), int(self._offset[k]), channel_id=self.channel.id,
-                               log_time=int(self.t_ns[k]))
+        m = self._file.read_at(
+            int(self._chunk[k]), int(self._offset[k]), channel_id=self.channel.id, log_time=int(self.t_ns[k])
+        )
         if m is None:
             raise FrameIndexError(f"{self._log.path}: frame {k} is in a damaged chunk")
         msg = self._log.decode(self.channel, m.data)
@@ -166,8 +172,11 @@ class FrameIndex:
         """The ego state synchronised to frame k's timestamp."""
         k = self._k(k)
         s = self.states
-        return EgoState(int(self.t_ns[k]), *(float(s[c][k]) for c in
-                        ("x", "y", "z", "yaw", "v", "w", "lat", "lon", "gps_e", "gps_n")), bool(s["valid"][k]))
+        return EgoState(
+            int(self.t_ns[k]),
+            *(float(s[c][k]) for c in ("x", "y", "z", "yaw", "v", "w", "lat", "lon", "gps_e", "gps_n")),
+            bool(s["valid"][k]),
+        )
 
     def __getitem__(self, k: int) -> Frame:
         k = self._k(k)
@@ -207,8 +216,7 @@ class FrameIndex:
             j -= 1
         if abs(int(times[j]) - t) > AUX_MATCH_NS:
             return None
-        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), channel_id=ch.id,
-                               log_time=int(times[j]))
+        m = self._file.read_at(int(ix.chunk[j]), int(ix.offset[j]), channel_id=ch.id, log_time=int(times[j]))
         if m is None:
             return None
         msg = self._log.decode(ch, m.data)

@@ -22,8 +22,9 @@ FUTURE_MARKS_S = (1.0, 2.0, 4.0, 8.0)
 DENSIFY = 4
 
 
-def future_world(trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S,
-                 step_s: float = FUTURE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+def future_world(
+    trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S, step_s: float = FUTURE_STEP_S
+) -> tuple[np.ndarray, np.ndarray]:
     """The recorded path ahead of each time: ``xy`` (F, H, 2) world metres, ``valid`` (F, H) bool.
 
     ``trajectory``: an :class:`~mimic_core.io.trajectory.EgoTrajectory`.

@@ -34,7 +34,7 @@ def content_hash(path: str | os.PathLike) -> str:
         h.update(struct.pack("<Q", f.size))
         # The tail: summary section + footer (chunk indexes, statistics, schemas, channels).
         tail = min(f.size, 1 << 20)
-        h.update(f.buf[f.size - tail:])
+        h.update(f.buf[f.size - tail :])
         for c in f.chunks:
             h.update(struct.pack("<QQI", c.offset, c.length, c.uncompressed_crc))
         return "mcap-summary:" + h.hexdigest()

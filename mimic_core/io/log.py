@@ -70,17 +70,29 @@ class Log:
             ix = self.file.channel_index(ch.id)
             n = len(ix.log_time)
             info = ChannelInfo(
-                id=ch.id, topic=ch.topic, schema_name=sch.name if sch else "", schema_encoding=sch.encoding if sch else "",
-                message_encoding=ch.message_encoding, message_count=n,
-                start_ns=int(ix.log_time[0]) if n else None, end_ns=int(ix.log_time[-1]) if n else None,
-                decodable=decoder is not None, problem=self._decoders.problems.get(ch.id))
+                id=ch.id,
+                topic=ch.topic,
+                schema_name=sch.name if sch else "",
+                schema_encoding=sch.encoding if sch else "",
+                message_encoding=ch.message_encoding,
+                message_count=n,
+                start_ns=int(ix.log_time[0]) if n else None,
+                end_ns=int(ix.log_time[-1]) if n else None,
+                decodable=decoder is not None,
+                problem=self._decoders.problems.get(ch.id),
+            )
             self.channels.append(info)
             if decoder is None:
-                self._report(Issue("undecodable_topic", f"{self.path}: topic {ch.topic} cannot be decoded "
-                                   f"({info.problem}); listed, not read"))
+                self._report(
+                    Issue(
+                        "undecodable_topic",
+                        f"{self.path}: topic {ch.topic} cannot be decoded ({info.problem}); listed, not read",
+                    )
+                )
         self._by_topic = {c.topic: c for c in self.channels}
-        self.roles = detect_roles([TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable)
-                                   for c in self.channels], roles)
+        self.roles = detect_roles(
+            [TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable) for c in self.channels], roles
+        )
         self._decode_failures: dict[str, int] = {}
         self._prefetch: set[str] = set()
         self._stash: dict[str, list] = {}
@@ -160,8 +172,13 @@ class Log:
             n = self._decode_failures.get(ch.topic, 0)
             self._decode_failures[ch.topic] = n + 1
             if n == 0:
-                self._report(Issue("bad_message", f"{self.path}: a message on {ch.topic} does not decode "
-                                   f"({type(e).__name__}: {e}); such messages are skipped"))
+                self._report(
+                    Issue(
+                        "bad_message",
+                        f"{self.path}: a message on {ch.topic} does not decode "
+                        f"({type(e).__name__}: {e}); such messages are skipped",
+                    )
+                )
             return None
 
     def prefetch(self, *topics: str) -> None:
@@ -213,8 +230,13 @@ class Log:
                     rows = adapters.pose_rows(odo.schema_name, msg)
                 except (TypeError, ValueError, AttributeError) as e:  # a field that is not a number: damage
                     if not pose_failures:
-                        self._report(Issue("bad_message", f"{self.path}: a message on {odo.topic} is not a usable "
-                                           f"pose ({type(e).__name__}: {e}); such messages are skipped"))
+                        self._report(
+                            Issue(
+                                "bad_message",
+                                f"{self.path}: a message on {odo.topic} is not a usable "
+                                f"pose ({type(e).__name__}: {e}); such messages are skipped",
+                            )
+                        )
                     pose_failures += 1
                     rows = []
                 for row in rows:
@@ -225,8 +247,13 @@ class Log:
                     row = adapters.gps_row(gps.schema_name, msg)
                 except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
                     if not gps_failures:
-                        self._report(Issue("bad_message", f"{self.path}: a message on {gps.topic} is not a GPS fix "
-                                           f"({type(e).__name__}: {e}); such messages are skipped"))
+                        self._report(
+                            Issue(
+                                "bad_message",
+                                f"{self.path}: a message on {gps.topic} is not a GPS fix "
+                                f"({type(e).__name__}: {e}); such messages are skipped",
+                            )
+                        )
                     gps_failures += 1
                     continue
                 if row is not None:
@@ -234,9 +261,15 @@ class Log:
                     gps_rows.append(row)
         self._stash.update(stash)
         issues: list[Issue] = []
-        traj = build_trajectory(np.array(pose_t, np.int64), np.array(pose_rows, np.float64).reshape(-1, 10),
-                                np.array(gps_t, np.int64), np.array(gps_rows, np.float64).reshape(-1, 4),
-                                source=str(self.path), enu_origin=self.enu_origin, issues=issues)
+        traj = build_trajectory(
+            np.array(pose_t, np.int64),
+            np.array(pose_rows, np.float64).reshape(-1, 10),
+            np.array(gps_t, np.int64),
+            np.array(gps_rows, np.float64).reshape(-1, 4),
+            source=str(self.path),
+            enu_origin=self.enu_origin,
+            issues=issues,
+        )
         for issue in issues:
             self._report(issue)
         return traj
@@ -275,8 +308,13 @@ class Log:
                 problem = f"calibration topic {cal.topic} has no readable message"
         width, height = self._image_size()
         cam = coco_front_camera(width, height)
-        self._report(Issue("default_calibration", f"{self.path}: {problem}; using the default Coco fisheye "
-                           f"(Kannala-Brandt, fx=fy={cam.fx:.2f} at {width}x{height})"))
+        self._report(
+            Issue(
+                "default_calibration",
+                f"{self.path}: {problem}; using the default Coco fisheye "
+                f"(Kannala-Brandt, fx=fy={cam.fx:.2f} at {width}x{height})",
+            )
+        )
         return cam
 
     def _image_size(self) -> tuple[int, int]:
@@ -296,8 +334,9 @@ class Log:
         rec = self.metadata.get("camera_mount")
         if rec:
             try:
-                return CameraMount(**{k: float(v) for k, v in rec.items()
-                                      if k in ("x", "y", "z", "roll", "pitch", "yaw")})
+                return CameraMount(
+                    **{k: float(v) for k, v in rec.items() if k in ("x", "y", "z", "roll", "pitch", "yaw")}
+                )
             except (ValueError, TypeError):
                 pass
         return CameraMount()

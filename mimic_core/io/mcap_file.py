@@ -72,8 +72,7 @@ def _likeliest(candidates, damaged: int, indexed: set[int]) -> int | None:
     """Of the offsets where a message of the asked channel and time lies, the one a damaged index entry most
     likely meant: one no other entry of the channel gives (several messages may share a time), then one
     differing from it in a single byte (one flipped byte), then the nearest."""
-    others = [c for c in candidates if c != damaged and c not in indexed] or \
-        [c for c in candidates if c != damaged]
+    others = [c for c in candidates if c != damaged and c not in indexed] or [c for c in candidates if c != damaged]
     if not others:
         return None
     one_byte = [c for c in others if sum(((c ^ damaged) >> (8 * k)) & 0xFF != 0 for k in range(8)) == 1]
@@ -189,11 +188,20 @@ class McapFile:
         self._opened_index = dict(self._index)
         for cid, n in bad_times:
             many = "messages have" if n > 1 else "message has"
-            self.report_issue(Issue("bad_time", f"{self.path}: {n} {many} on {self._topic(cid)} a log time past the "
-                                                "year 2262 (damaged); skipped"))
+            self.report_issue(
+                Issue(
+                    "bad_time",
+                    f"{self.path}: {n} {many} on {self._topic(cid)} a log time past the year 2262 (damaged); skipped",
+                )
+            )
         for cid, n_back in out_of_order:
-            self.report_issue(Issue("out_of_order", f"{self.path}: {n_back} messages on {self._topic(cid)} are stored "
-                                                    "out of log-time order; they are read sorted by log time"))
+            self.report_issue(
+                Issue(
+                    "out_of_order",
+                    f"{self.path}: {n_back} messages on {self._topic(cid)} are stored "
+                    "out of log-time order; they are read sorted by log time",
+                )
+            )
 
     def _topic(self, channel_id: int) -> str:
         ch = self.channels.get(channel_id)
@@ -221,25 +229,32 @@ class McapFile:
         unknown = [ch for ch in self.chunks if ch.compression not in KNOWN_COMPRESSIONS]
         if unknown and len(unknown) == len(self.chunks):
             raise UnsupportedCompressionError(
-                self.path, f"chunk at byte {unknown[0].offset} uses unknown compression {unknown[0].compression!r}"
-                f" (known: zstd, lz4, none)")
+                self.path,
+                f"chunk at byte {unknown[0].offset} uses unknown compression {unknown[0].compression!r}"
+                f" (known: zstd, lz4, none)",
+            )
         for ch in unknown:
             if ch.bad is None:
                 ch.bad = f"uses unknown compression {ch.compression!r} (known: zstd, lz4, none)"
                 self.report_bad_chunk(ch)
 
     def report_bad_chunk(self, ch: ChunkInfo) -> None:
-        self.report_issue(Issue(
-            "bad_chunk",
-            f"{self.path}: skipped the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}): "
-            f"{ch.bad}"))
+        self.report_issue(
+            Issue(
+                "bad_chunk",
+                f"{self.path}: skipped the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}): {ch.bad}",
+            )
+        )
 
     def report_damaged_chunk_records(self, ch: ChunkInfo, problem: str, kept: int) -> None:
         """A chunk walked record by record stopped at a damaged record: the messages before it are kept."""
-        self.report_issue(Issue(
-            "bad_record",
-            f"{self.path}: the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}) is damaged "
-            f"({problem}); kept the {kept} messages before it"))
+        self.report_issue(
+            Issue(
+                "bad_record",
+                f"{self.path}: the chunk at byte {ch.offset} ({fmt_span(ch.start_ns, ch.end_ns)}) is damaged "
+                f"({problem}); kept the {kept} messages before it",
+            )
+        )
 
     def chunk_data(self, i: int):
         """Decompressed records of chunk ``i`` (cached), or None if the chunk is bad.
@@ -320,11 +335,11 @@ class McapFile:
     def read_message(self, channel_id: int, k: int) -> RawMessage | None:
         """The k-th message of a channel (by log time), or None if its chunk is bad."""
         ix = self.channel_index(channel_id)
-        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), channel_id=channel_id,
-                            log_time=int(ix.log_time[k]))
+        return self.read_at(int(ix.chunk[k]), int(ix.offset[k]), channel_id=channel_id, log_time=int(ix.log_time[k]))
 
-    def read_at(self, chunk: int, offset: int, channel_id: int | None = None,
-                log_time: int | None = None, view: bool = False) -> RawMessage | None:
+    def read_at(
+        self, chunk: int, offset: int, channel_id: int | None = None, log_time: int | None = None, view: bool = False
+    ) -> RawMessage | None:
         """The message record at ``offset`` of chunk ``chunk`` (-1: of the file), or None if it is damaged.
 
         ``channel_id``, ``log_time``: what the index says is there. No CRC covers a message index:
@@ -340,20 +355,39 @@ class McapFile:
                 return None
             m = message_at(data, offset, len(data), view)
             if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
-                found = _likeliest(self._walk(chunk, data).get((channel_id, log_time), ()), offset,
-                                   self._indexed_offsets(chunk, channel_id))
+                found = _likeliest(
+                    self._walk(chunk, data).get((channel_id, log_time), ()),
+                    offset,
+                    self._indexed_offsets(chunk, channel_id),
+                )
                 if found is not None:
-                    self._report_bad_message(chunk, offset, "bad_index", lambda where: (
-                        f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
-                        "at that time); found the message by walking the chunk"))
+                    self._report_bad_message(
+                        chunk,
+                        offset,
+                        "bad_index",
+                        lambda where: (
+                            f"the message index of {self._topic(channel_id)} is damaged ({where} is not its message "
+                            "at that time); found the message by walking the chunk"
+                        ),
+                    )
                     return message_at(data, found, len(data), view)
         if m is None:
-            self._report_bad_message(chunk, offset, "bad_record", lambda where: (
-                f"the message record at {where} is damaged (bad opcode or length); skipped"))
+            self._report_bad_message(
+                chunk,
+                offset,
+                "bad_record",
+                lambda where: f"the message record at {where} is damaged (bad opcode or length); skipped",
+            )
         elif channel_id is not None and m.channel_id != channel_id:
-            self._report_bad_message(chunk, offset, "bad_index", lambda where: (
-                f"the index of {self._topic(channel_id)} points at a message of {self._topic(m.channel_id)} "
-                f"({where}): its message index is damaged; skipped"))
+            self._report_bad_message(
+                chunk,
+                offset,
+                "bad_index",
+                lambda where: (
+                    f"the index of {self._topic(channel_id)} points at a message of {self._topic(m.channel_id)} "
+                    f"({where}): its message index is damaged; skipped"
+                ),
+            )
             return None
         return m
 
@@ -381,8 +415,7 @@ class McapFile:
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
-    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None,
-                      view: bool = False):
+    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None, view: bool = False):
         """Yield RawMessages of ``channel_ids`` in log-time order within [start_ns, end_ns).
 
         ``view``: payloads as memoryviews into the decompressed chunks (no copy; they keep a chunk alive)."""
@@ -406,8 +439,9 @@ class McapFile:
         # work is one record parse. Anything unexpected (a bad chunk, a record that is not the indexed
         # channel's message) goes through read_at, which recovers and reports.
         cur, data = None, None
-        for c, off, cid, lt in zip(chunks[order].tolist(), offsets[order].tolist(), owners[order].tolist(),
-                                   t[order].tolist()):
+        for c, off, cid, lt in zip(
+            chunks[order].tolist(), offsets[order].tolist(), owners[order].tolist(), t[order].tolist()
+        ):
             if c != cur:
                 cur, data = c, (self.chunk_data(c) if c >= 0 else None)
             m = message_at(data, off, len(data), view) if data is not None else None

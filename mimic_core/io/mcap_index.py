@@ -61,11 +61,13 @@ def add_parts(parts: IndexParts, found: dict[int, MessageLocations], chunk_no: i
     """Append what was found in chunk ``chunk_no`` (-1: outside chunks) to ``parts``."""
     for cid, loc in found.items():
         parts.setdefault(cid, []).append(
-            (np.asarray(loc.times, np.uint64), chunk_no, np.asarray(loc.offsets, np.int64)))
+            (np.asarray(loc.times, np.uint64), chunk_no, np.asarray(loc.offsets, np.int64))
+        )
 
 
-def scan_chunk_records(data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
-                       ) -> tuple[dict[int, MessageLocations], str | None]:
+def scan_chunk_records(
+    data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
+) -> tuple[dict[int, MessageLocations], str | None]:
     """Message locations per channel inside one chunk's records; schemas and channels met are registered.
 
     Returns the locations and why the walk stopped early: None when every record parsed, else a

@@ -213,11 +213,20 @@ def read_chunk_index(c: Cursor) -> ChunkInfo:
     compressed_size, uncompressed_size = c.u64(), c.u64()
     # Chunk record: opcode, length, then 8+8+8+4 bytes, compression string, u64 size, records.
     records_offset = offset + 9 + 28 + 4 + len(compression.encode()) + 8
-    return ChunkInfo(offset=offset, length=length, start_ns=start, end_ns=end, compression=compression,
-                     uncompressed_size=uncompressed_size, uncompressed_crc=0,
-                     records_offset=records_offset, records_size=compressed_size,
-                     message_index_offset=min(mi_offsets) if mi_offsets else offset + length,
-                     message_index_length=mi_length, message_index_channels=tuple(mi_channels))
+    return ChunkInfo(
+        offset=offset,
+        length=length,
+        start_ns=start,
+        end_ns=end,
+        compression=compression,
+        uncompressed_size=uncompressed_size,
+        uncompressed_crc=0,
+        records_offset=records_offset,
+        records_size=compressed_size,
+        message_index_offset=min(mi_offsets) if mi_offsets else offset + length,
+        message_index_length=mi_length,
+        message_index_channels=tuple(mi_channels),
+    )
 
 
 def read_chunk_head(c: Cursor) -> tuple[int, int, int, int, str, int]:

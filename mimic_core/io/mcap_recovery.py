@@ -74,8 +74,11 @@ def scan_file(f: McapFile) -> None:
                 clean_end = True
                 break
         except BadRecord as err:
-            f.report_issue(Issue("bad_record", f"{f.path}: record (opcode 0x{op:02x}) at byte "
-                                               f"{pos} does not parse ({err}); skipped"))
+            f.report_issue(
+                Issue(
+                    "bad_record", f"{f.path}: record (opcode 0x{op:02x}) at byte {pos} does not parse ({err}); skipped"
+                )
+            )
         pos = e
     f.check_compressions()
     add_parts(parts, loose, -1)
@@ -84,17 +87,26 @@ def scan_file(f: McapFile) -> None:
     span = time_span(f.channel_indexes)
     rng = fmt_span(*span) if span else "no messages"
     if not clean_end:
-        cut = (f", {from_cut_chunk} of them from the uncompressed chunk cut off there (not CRC-checked)"
-               if from_cut_chunk else "")
-        f.report_issue(Issue(
-            "truncated",
-            f"{f.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
-            f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}{cut}"))
+        cut = (
+            f", {from_cut_chunk} of them from the uncompressed chunk cut off there (not CRC-checked)"
+            if from_cut_chunk
+            else ""
+        )
+        f.report_issue(
+            Issue(
+                "truncated",
+                f"{f.path}: file is truncated (no summary or footer); recovered {n_msgs} messages "
+                f"({rng}) by a linear scan that stopped at byte {pos} of {f.size}{cut}",
+            )
+        )
     elif not f.has_footer:  # cut after the data section: nothing lost, but still damaged
-        f.report_issue(Issue(
-            "truncated",
-            f"{f.path}: file is truncated after its data section (no footer at byte {f.size}); "
-            f"recovered all {n_msgs} messages ({rng}) by a linear scan"))
+        f.report_issue(
+            Issue(
+                "truncated",
+                f"{f.path}: file is truncated after its data section (no footer at byte {f.size}); "
+                f"recovered all {n_msgs} messages ({rng}) by a linear scan",
+            )
+        )
     if not f.channels and not f.chunks and not loose and pos <= len(MAGIC) + 9 and f.size > 64:
         raise CorruptLogError(f.path, f"no readable MCAP record after the magic (byte {len(MAGIC)})")
 
@@ -115,8 +127,17 @@ def _scan_cut_chunk(f: McapFile, pos: int, parts: IndexParts) -> int:
     if comp != "":  # a compressed chunk cut short does not decompress
         return 0
     avail = min(size, f.size - c.pos)
-    ch = ChunkInfo(offset=pos, length=f.size - pos, start_ns=start, end_ns=stop, compression="",
-                   uncompressed_size=avail, uncompressed_crc=0, records_offset=c.pos, records_size=avail)
+    ch = ChunkInfo(
+        offset=pos,
+        length=f.size - pos,
+        start_ns=start,
+        end_ns=stop,
+        compression="",
+        uncompressed_size=avail,
+        uncompressed_crc=0,
+        records_offset=c.pos,
+        records_size=avail,
+    )
     f.chunks.append(ch)
     data = f.chunk_data(len(f.chunks) - 1)
     found, _cut = scan_chunk_records(data, f.schemas, f.channels)  # stops at the record the cut runs through
@@ -127,8 +148,17 @@ def _scan_cut_chunk(f: McapFile, pos: int, parts: IndexParts) -> int:
 def _scan_chunk(f: McapFile, pos: int, c: Cursor, end: int, parts: IndexParts) -> None:
     """Register the chunk record at ``pos`` (content cursor ``c``) and index its messages."""
     start, stop, usize, crc, comp, size = read_chunk_head(c)
-    ch = ChunkInfo(offset=pos, length=end - pos, start_ns=start, end_ns=stop, compression=comp,
-                   uncompressed_size=usize, uncompressed_crc=crc, records_offset=c.pos, records_size=size)
+    ch = ChunkInfo(
+        offset=pos,
+        length=end - pos,
+        start_ns=start,
+        end_ns=stop,
+        compression=comp,
+        uncompressed_size=usize,
+        uncompressed_crc=crc,
+        records_offset=c.pos,
+        records_size=size,
+    )
     if c.pos + size > end:
         ch.bad = "records run past the chunk"
     elif usize > MAX_CHUNK_BYTES:

@@ -53,7 +53,7 @@ if TYPE_CHECKING:
 def read_summary(f: McapFile) -> bool:
     """Fill ``f`` from the footer's summary section; False when it is missing or unusable."""
     foot_pos = f.size - len(MAGIC) - 29
-    if foot_pos < len(MAGIC) or f.buf[f.size - len(MAGIC):] != MAGIC:
+    if foot_pos < len(MAGIC) or f.buf[f.size - len(MAGIC) :] != MAGIC:
         return False
     rec = f.record_at(foot_pos)
     if rec is None or rec[0] != OP_FOOTER or rec[2] - rec[1] != 20:
@@ -64,14 +64,20 @@ def read_summary(f: McapFile) -> bool:
         return False
     if not len(MAGIC) < summary_start < foot_pos:
         where = "past the end of the file" if summary_start >= f.size else "where no summary can be"
-        f.report_issue(Issue("bad_summary", f"{f.path}: the footer puts the summary at byte {summary_start}, {where} "
-                                            f"({f.size} bytes); rebuilt the index by scanning the file"))
+        f.report_issue(
+            Issue(
+                "bad_summary",
+                f"{f.path}: the footer puts the summary at byte {summary_start}, {where} "
+                f"({f.size} bytes); rebuilt the index by scanning the file",
+            )
+        )
         return False
     if summary_crc:
         crc = crc32(f.buf[summary_start : foot_pos + 9 + 16])
         if crc != summary_crc:
-            f.report_issue(Issue("bad_summary", f"{f.path}: summary section fails its CRC; "
-                                                "rebuilt the index by scanning the file"))
+            f.report_issue(
+                Issue("bad_summary", f"{f.path}: summary section fails its CRC; rebuilt the index by scanning the file")
+            )
             return False
     _read_header(f)
     stats_chunks = None
@@ -204,8 +210,13 @@ def _index_from_message_indexes(f: McapFile) -> None:
             for cid, times, offsets in found:
                 parts.setdefault(cid, []).append((times, i, offsets))
             continue
-        f.report_issue(Issue("bad_index", f"{f.path}: the message index of the chunk at byte {ch.offset} is damaged "
-                                          f"({problem}); indexed the chunk by walking its records"))
+        f.report_issue(
+            Issue(
+                "bad_index",
+                f"{f.path}: the message index of the chunk at byte {ch.offset} is damaged "
+                f"({problem}); indexed the chunk by walking its records",
+            )
+        )
         f.index_chunk_by_scan(i, parts)
     f.set_index(parts)
 
@@ -246,4 +257,3 @@ def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]
     if ch.message_index_channels and seen != set(ch.message_index_channels):
         return out, f"it indexes channels {sorted(seen)}, the chunk index lists {sorted(ch.message_index_channels)}"
     return out, None
-

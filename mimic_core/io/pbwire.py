@@ -47,7 +47,7 @@ def length_fields(buf: memoryview, wanted: tuple[int, ...]) -> dict[int, memoryv
                 if pos + n > end:
                     return None
                 if number in wanted:
-                    out[number] = buf[pos:pos + n]
+                    out[number] = buf[pos : pos + n]
                 pos += n
             elif kind == _VARINT:
                 _, pos = _varint(buf, pos, end)

@@ -16,8 +16,12 @@ CALIBRATION = {"foxglove.CameraCalibration", "sensor_msgs/msg/CameraInfo", "sens
 # Best first: odometry carries velocities; poses and transforms only positions.
 POSE_SCHEMAS = [
     {"nav_msgs/msg/Odometry", "nav_msgs/Odometry", "foxglove.Odometry"},
-    {"foxglove.PoseInFrame", "geometry_msgs/msg/PoseStamped", "geometry_msgs/PoseStamped",
-     "geometry_msgs/msg/PoseWithCovarianceStamped"},
+    {
+        "foxglove.PoseInFrame",
+        "geometry_msgs/msg/PoseStamped",
+        "geometry_msgs/PoseStamped",
+        "geometry_msgs/msg/PoseWithCovarianceStamped",
+    },
     {"foxglove.FrameTransform", "foxglove.FrameTransforms", "tf2_msgs/msg/TFMessage"},
 ]
 GPS = {"foxglove.LocationFix", "sensor_msgs/msg/NavSatFix", "sensor_msgs/NavSatFix"}
@@ -62,8 +66,9 @@ def detect_roles(topics: list[TopicInfo], overrides: dict[str, str] | None = Non
         "camera": _pick(compressed) or _pick(camera),
         "depth": _pick(depth),
         "semantic": _pick(semantic),
-        "calibration": _pick([t for t in topics if t.schema_name in CALIBRATION
-                              and not _has_word(t.topic, _DEPTH_WORDS)]),
+        "calibration": _pick(
+            [t for t in topics if t.schema_name in CALIBRATION and not _has_word(t.topic, _DEPTH_WORDS)]
+        ),
         "gps": _pick([t for t in topics if t.schema_name in GPS]),
         "odometry": None,
     }

@@ -23,16 +23,36 @@ def frame_pattern(k: int, width: int, height: int, rng_texture: np.ndarray) -> n
     """A (H, W, 3) uint8 RGB frame: a scrolling texture with ``k`` written on it."""
     shift = (k * 3) % rng_texture.shape[1]
     img = np.roll(rng_texture, -shift, axis=1)[:height, :width].copy()
-    cv2.putText(img, str(k), (8, max(20, height // 3)), cv2.FONT_HERSHEY_SIMPLEX, max(0.4, height / 200),
-                (255, 255, 255), 2, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        str(k),
+        (8, max(20, height // 3)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        max(0.4, height / 200),
+        (255, 255, 255),
+        2,
+        cv2.LINE_AA,
+    )
     return img
 
 
-def write_synthetic_log(path: str | os.PathLike, seconds: float = 5.0, *, layout: str = "protobuf",
-                        width: int = 96, height: int = 54, fps: float = 20.0, gps_hz: float = 5.0,
-                        depth: bool = False, semantic: bool = False, calibration: bool = True,
-                        jpeg_quality: int = 85, seed: int = 0, chunk_size: int = 1024 * 1024,
-                        compression: str = "zstd") -> dict:
+def write_synthetic_log(
+    path: str | os.PathLike,
+    seconds: float = 5.0,
+    *,
+    layout: str = "protobuf",
+    width: int = 96,
+    height: int = 54,
+    fps: float = 20.0,
+    gps_hz: float = 5.0,
+    depth: bool = False,
+    semantic: bool = False,
+    calibration: bool = True,
+    jpeg_quality: int = 85,
+    seed: int = 0,
+    chunk_size: int = 1024 * 1024,
+    compression: str = "zstd",
+) -> dict:
     """Write a synthetic log; returns what was written (times, poses) for tests to compare against."""
     from mimic_core.geometry import LocalENU, coco_front_camera
 
@@ -59,8 +79,9 @@ def write_synthetic_log(path: str | os.PathLike, seconds: float = 5.0, *, layout
             wr.write_calibration(int(t[0]), cam)
         for k in range(n):
             img = frame_pattern(k, width, height, tex)
-            ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR),
-                                   [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+            ok, jpg = cv2.imencode(
+                ".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+            )
             jpeg = jpg.tobytes()
             written["jpeg"].append(jpeg)
             wr.write_odometry(int(t[k]), x[k], y[k], yaw[k], v[k], w[k])
@@ -71,16 +92,27 @@ def write_synthetic_log(path: str | os.PathLike, seconds: float = 5.0, *, layout
                 wr.write_semantic(int(t[k]), np.full((height, width), k % 21, np.uint8))
             if k % gps_every == 0:
                 lat, lon, alt = enu.to_geodetic(x[k] + rng.normal(0, 0.5), y[k] + rng.normal(0, 0.5), 0.0)
-                wr.write_gps(int(t[k]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]),
-                             float(np.ravel(alt)[0]), 0.5)
+                wr.write_gps(int(t[k]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]), float(np.ravel(alt)[0]), 0.5)
                 written["gps_t_ns"].append(int(t[k]))
     return written
 
 
-def write_state_log(path: str | os.PathLike, t_ns: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray,
-                    v: np.ndarray, w: np.ndarray, *, gps_t_ns: np.ndarray | None = None,
-                    gps_en: np.ndarray | None = None, width: int = 32, height: int = 18,
-                    layout: str = "protobuf", truth: list[dict] | None = None) -> None:
+def write_state_log(
+    path: str | os.PathLike,
+    t_ns: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    yaw: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    *,
+    gps_t_ns: np.ndarray | None = None,
+    gps_en: np.ndarray | None = None,
+    width: int = 32,
+    height: int = 18,
+    layout: str = "protobuf",
+    truth: list[dict] | None = None,
+) -> None:
     """A log of given states (N,) with a tiny camera frame at every state time.
 
     ``gps_en`` (M, 2) east/north metres relative to :data:`ORIGIN` at
@@ -103,6 +135,7 @@ def write_state_log(path: str | os.PathLike, t_ns: np.ndarray, x: np.ndarray, y:
                 wr.write_json(TRUTH_TOPIC, int(t_ns[k]), truth[k], "mimic.sim.Truth", TRUTH_SCHEMA)
             while gps_t_ns is not None and gi < len(gps_t_ns) and gps_t_ns[gi] <= t_ns[k]:
                 lat, lon, alt = enu.to_geodetic(gps_en[gi, 0], gps_en[gi, 1], 0.0)
-                wr.write_gps(int(gps_t_ns[gi]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]),
-                             float(np.ravel(alt)[0]), 1.0)
+                wr.write_gps(
+                    int(gps_t_ns[gi]), float(np.ravel(lat)[0]), float(np.ravel(lon)[0]), float(np.ravel(alt)[0]), 1.0
+                )
                 gi += 1

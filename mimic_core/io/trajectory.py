@@ -18,8 +18,23 @@ GAP_MIN_S = 0.5
 #: GPS is interpolated only between fixes closer than this.
 GPS_MAX_GAP_S = 2.0
 
-TRAJECTORY_COLUMNS = ("t_ns", "x", "y", "z", "yaw", "v", "w", "lat", "lon", "gps_e", "gps_n",
-                      "segment", "twist_measured", "gps_valid", "pose_from_gps")
+TRAJECTORY_COLUMNS = (
+    "t_ns",
+    "x",
+    "y",
+    "z",
+    "yaw",
+    "v",
+    "w",
+    "lat",
+    "lon",
+    "gps_e",
+    "gps_n",
+    "segment",
+    "twist_measured",
+    "gps_valid",
+    "pose_from_gps",
+)
 
 
 @dataclass
@@ -97,8 +112,9 @@ class EgoTrajectory:
         return out
 
 
-def _clean_times(t: np.ndarray, values: np.ndarray, what: str, source: str, issues: list[Issue],
-                 check: slice = slice(None)):
+def _clean_times(
+    t: np.ndarray, values: np.ndarray, what: str, source: str, issues: list[Issue], check: slice = slice(None)
+):
     """Sort by time, drop rows non-finite in columns ``check`` and duplicate timestamps; report each."""
     finite = np.all(np.isfinite(values[:, check]), axis=1)
     n_bad = int((~finite).sum())
@@ -113,8 +129,9 @@ def _clean_times(t: np.ndarray, values: np.ndarray, what: str, source: str, issu
     if len(t) > 1:
         dup = np.concatenate([[False], np.diff(t) == 0])
         if dup.any():
-            issues.append(Issue("duplicate_time",
-                                f"{source}: dropped {int(dup.sum())} {what} samples with duplicate timestamps"))
+            issues.append(
+                Issue("duplicate_time", f"{source}: dropped {int(dup.sum())} {what} samples with duplicate timestamps")
+            )
             t, values = t[~dup], values[~dup]
     return t, values
 
@@ -130,9 +147,15 @@ def yaw_from_quaternions(q_wxyz: np.ndarray) -> np.ndarray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gps: np.ndarray,
-                     source: str, enu_origin: tuple[float, float, float] | None = None,
-                     issues: list[Issue] | None = None) -> EgoTrajectory:
+def build_trajectory(
+    pose_t: np.ndarray,
+    pose: np.ndarray,
+    gps_t: np.ndarray,
+    gps: np.ndarray,
+    source: str,
+    enu_origin: tuple[float, float, float] | None = None,
+    issues: list[Issue] | None = None,
+) -> EgoTrajectory:
     """Clean and assemble the trajectory.
 
     pose_t: (N,) int64 ns; pose: (N, 10) rows of adapters.POSE_FIELDS (velocity
@@ -164,8 +187,13 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
         # NaN velocities mean "not measured" (pose-only schemas); infinities are bad values.
         n_inf = int(np.any(np.isinf(twist_cols), axis=1).sum())
         if n_inf:
-            issues.append(Issue("bad_values", f"{source}: {n_inf} pose samples have infinite velocities; "
-                                "speed and yaw rate there are derived from the positions instead"))
+            issues.append(
+                Issue(
+                    "bad_values",
+                    f"{source}: {n_inf} pose samples have infinite velocities; "
+                    "speed and yaw rate there are derived from the positions instead",
+                )
+            )
         # Only position and orientation must be finite; missing velocities are derived.
         rows = np.column_stack([pose[:, :7], np.where(measured[:, None], twist_cols, 0.0), measured])
         pose_t, vals_clean = _clean_times(pose_t, rows, "pose", source, issues)
@@ -184,8 +212,15 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
         v, w = np.zeros(len(x)), np.zeros(len(x))
     else:
         empty = np.zeros(0)
-        return EgoTrajectory(np.zeros(0, np.int64), *(empty,) * 10, np.zeros(0, np.int32), np.zeros(0, bool),
-                             np.zeros(0, bool), np.zeros(0, bool), [])
+        return EgoTrajectory(
+            np.zeros(0, np.int64),
+            *(empty,) * 10,
+            np.zeros(0, np.int32),
+            np.zeros(0, bool),
+            np.zeros(0, bool),
+            np.zeros(0, bool),
+            [],
+        )
 
     yaw = np.unwrap(yaw)
     segment, gaps = _segments(pose_t, source, issues)
@@ -205,8 +240,25 @@ def build_trajectory(pose_t: np.ndarray, pose: np.ndarray, gps_t: np.ndarray, gp
     fixes = {}
     if len(gps_t):
         fixes = {"fix_t_ns": gps_t, "fix_e": gps_en[:, 0], "fix_n": gps_en[:, 1], "fix_std": gps[:, 3]}
-    return EgoTrajectory(pose_t, x, y, z, yaw, v, w, lat, lon, ge, gn, segment, measured, gvalid,
-                         np.full(n, pose_from_gps), gaps, **fixes)
+    return EgoTrajectory(
+        pose_t,
+        x,
+        y,
+        z,
+        yaw,
+        v,
+        w,
+        lat,
+        lon,
+        ge,
+        gn,
+        segment,
+        measured,
+        gvalid,
+        np.full(n, pose_from_gps),
+        gaps,
+        **fixes,
+    )
 
 
 def _segments(t: np.ndarray, source: str, issues: list[Issue]):
@@ -219,8 +271,13 @@ def _segments(t: np.ndarray, source: str, issues: list[Issue]):
     if gaps:
         longest = max(b - a for a, b in gaps) / 1e9
         first = (gaps[0][0] - t[0]) / 1e9
-        issues.append(Issue("time_gap", f"{source}: {len(gaps)} time gap(s) in the pose stream "
-                            f"(longest {longest:.2f} s, first at {first:.2f} s); the trajectory is split there"))
+        issues.append(
+            Issue(
+                "time_gap",
+                f"{source}: {len(gaps)} time gap(s) in the pose stream "
+                f"(longest {longest:.2f} s, first at {first:.2f} s); the trajectory is split there",
+            )
+        )
     return np.concatenate([[0], np.cumsum(gap)]).astype(np.int32), gaps
 
 

@@ -25,13 +25,18 @@ TRUTH_TOPIC = "/sim/truth"
 TRUTH_SCHEMA = {
     "type": "object",
     "properties": {
-        "t_ns": {"type": "integer"}, "frame": {"type": "integer"},
+        "t_ns": {"type": "integer"},
+        "frame": {"type": "integer"},
         "behavior": {"type": "string", "enum": ["stopped", "reversing", "turn_left", "turn_right", "straight"]},
         "abnormal": {"type": "boolean"},
-        "abnormal_kind": {"type": ["string", "null"],
-                          "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None]},
+        "abnormal_kind": {
+            "type": ["string", "null"],
+            "enum": ["spin_in_place", "reversing", "heading_flip", "gps_jump", None],
+        },
         "quirks": {"type": "array", "items": {"type": "string"}},
-        "pose": {"type": "object"}, "v": {"type": "number"}, "w": {"type": "number"},
+        "pose": {"type": "object"},
+        "v": {"type": "number"},
+        "w": {"type": "number"},
         "scene_topic": {"type": "string"},
     },
 }
@@ -43,9 +48,19 @@ TRUTH_COLUMNS = ("t_ns", "frame", "behavior", "abnormal", "abnormal_kind", "x", 
 def _schema():
     import polars as pl
 
-    return {"t_ns": pl.Int64, "frame": pl.Int64, "behavior": pl.Utf8, "abnormal": pl.Boolean,
-            "abnormal_kind": pl.Utf8, "x": pl.Float64, "y": pl.Float64, "z": pl.Float64, "yaw": pl.Float64,
-            "v": pl.Float64, "w": pl.Float64}
+    return {
+        "t_ns": pl.Int64,
+        "frame": pl.Int64,
+        "behavior": pl.Utf8,
+        "abnormal": pl.Boolean,
+        "abnormal_kind": pl.Utf8,
+        "x": pl.Float64,
+        "y": pl.Float64,
+        "z": pl.Float64,
+        "yaw": pl.Float64,
+        "v": pl.Float64,
+        "w": pl.Float64,
+    }
 
 
 def has_truth(log) -> bool:
@@ -74,10 +89,18 @@ def read_truth(log):
             continue
         pose = msg.get("pose") if isinstance(msg.get("pose"), dict) else {}
         kind = msg.get("abnormal_kind")
-        rows.append((int(msg.get("t_ns", ts)), None if msg.get("frame") is None else int(msg["frame"]),
-                     msg.get("behavior"), bool(msg.get("abnormal", False)), str(kind) if kind else None,
-                     *(_number(pose.get(k)) for k in ("x", "y", "z", "yaw")), _number(msg.get("v")),
-                     _number(msg.get("w"))))
+        rows.append(
+            (
+                int(msg.get("t_ns", ts)),
+                None if msg.get("frame") is None else int(msg["frame"]),
+                msg.get("behavior"),
+                bool(msg.get("abnormal", False)),
+                str(kind) if kind else None,
+                *(_number(pose.get(k)) for k in ("x", "y", "z", "yaw")),
+                _number(msg.get("v")),
+                _number(msg.get("w")),
+            )
+        )
     if not rows:
         return None
     order = np.argsort(np.array([r[0] for r in rows], np.int64), kind="stable")

@@ -96,8 +96,9 @@ class LogWriter:
         self._out = AtomicPath(self.path)
         self._file = open(self._out.tmp, "wb")
         self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
-        self._mcap.start(profile=profile if profile is not None else ("ros2" if layout == "ros2" else ""),
-                         library="mimic-toolkit")
+        self._mcap.start(
+            profile=profile if profile is not None else ("ros2" if layout == "ros2" else ""), library="mimic-toolkit"
+        )
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._encoders: dict[str, Any] = {}
@@ -182,30 +183,42 @@ class LogWriter:
 
     @staticmethod
     def _header_ros(t_ns: int, frame_id: str) -> dict:
-        return {"stamp": {"sec": int(t_ns) // 1_000_000_000, "nanosec": int(t_ns) % 1_000_000_000},
-                "frame_id": frame_id}
+        return {
+            "stamp": {"sec": int(t_ns) // 1_000_000_000, "nanosec": int(t_ns) % 1_000_000_000},
+            "frame_id": frame_id,
+        }
 
     # -- content ------------------------------------------------------------
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """A metadata record (string to string map), e.g. robot and camera mounting."""
         self._mcap.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
-    def add_attachment(self, name: str, data: bytes, media_type: str = "application/octet-stream",
-                       t_ns: int = 0) -> None:
+    def add_attachment(
+        self, name: str, data: bytes, media_type: str = "application/octet-stream", t_ns: int = 0
+    ) -> None:
         """An attachment (e.g. a serialised scene description)."""
-        self._mcap.add_attachment(create_time=int(t_ns), log_time=int(t_ns), name=name,
-                                  media_type=media_type, data=bytes(data))
+        self._mcap.add_attachment(
+            create_time=int(t_ns), log_time=int(t_ns), name=name, media_type=media_type, data=bytes(data)
+        )
 
     def write_image(self, t_ns: int, jpeg: bytes, fmt: str = "jpeg") -> None:
         """One compressed camera frame (JPEG bytes as encoded, not re-encoded)."""
         topic = self.topics["camera"]
         if self.layout == "ros2":
-            self._write(topic, "sensor_msgs/msg/CompressedImage", t_ns,
-                        {"header": self._header_ros(t_ns, CAMERA_FRAME_ID), "format": fmt, "data": bytes(jpeg)})
+            self._write(
+                topic,
+                "sensor_msgs/msg/CompressedImage",
+                t_ns,
+                {"header": self._header_ros(t_ns, CAMERA_FRAME_ID), "format": fmt, "data": bytes(jpeg)},
+            )
         else:
             cls = _foxglove_class("foxglove.CompressedImage")
-            self._write(topic, "foxglove.CompressedImage", t_ns,
-                        cls(timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, data=bytes(jpeg), format=fmt))
+            self._write(
+                topic,
+                "foxglove.CompressedImage",
+                t_ns,
+                cls(timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, data=bytes(jpeg), format=fmt),
+            )
 
     def write_calibration(self, t_ns: int, camera) -> None:
         """The camera calibration (Kannala-Brandt fisheye or plumb-bob pinhole)."""
@@ -213,17 +226,42 @@ class LogWriter:
         topic = self.topics["calibration"]
         if self.layout == "ros2":
             ros_name = "equidistant" if name == "kannala_brandt" else "plumb_bob"
-            self._write(topic, "sensor_msgs/msg/CameraInfo", t_ns, {
-                "header": self._header_ros(t_ns, CAMERA_FRAME_ID), "height": int(camera.height),
-                "width": int(camera.width), "distortion_model": ros_name, "d": D, "k": K, "r": R, "p": P,
-                "binning_x": 0, "binning_y": 0,
-                "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False},
-            })
+            self._write(
+                topic,
+                "sensor_msgs/msg/CameraInfo",
+                t_ns,
+                {
+                    "header": self._header_ros(t_ns, CAMERA_FRAME_ID),
+                    "height": int(camera.height),
+                    "width": int(camera.width),
+                    "distortion_model": ros_name,
+                    "d": D,
+                    "k": K,
+                    "r": R,
+                    "p": P,
+                    "binning_x": 0,
+                    "binning_y": 0,
+                    "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False},
+                },
+            )
         else:
             cls = _foxglove_class("foxglove.CameraCalibration")
-            self._write(topic, "foxglove.CameraCalibration", t_ns, cls(
-                timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, width=int(camera.width),
-                height=int(camera.height), distortion_model=name, D=D, K=K, R=R, P=P))
+            self._write(
+                topic,
+                "foxglove.CameraCalibration",
+                t_ns,
+                cls(
+                    timestamp=self._stamp_pb(t_ns),
+                    frame_id=CAMERA_FRAME_ID,
+                    width=int(camera.width),
+                    height=int(camera.height),
+                    distortion_model=name,
+                    D=D,
+                    K=K,
+                    R=R,
+                    P=P,
+                ),
+            )
 
     def _write_raw_image(self, role: str, t_ns: int, array: np.ndarray, encoding: str) -> None:
         array = np.ascontiguousarray(array)
@@ -231,14 +269,36 @@ class LogWriter:
         step = w * array.dtype.itemsize
         topic = self.topics[role]
         if self.layout == "ros2":
-            self._write(topic, "sensor_msgs/msg/Image", t_ns, {
-                "header": self._header_ros(t_ns, CAMERA_FRAME_ID), "height": h, "width": w,
-                "encoding": encoding, "is_bigendian": 0, "step": step, "data": array.tobytes()})
+            self._write(
+                topic,
+                "sensor_msgs/msg/Image",
+                t_ns,
+                {
+                    "header": self._header_ros(t_ns, CAMERA_FRAME_ID),
+                    "height": h,
+                    "width": w,
+                    "encoding": encoding,
+                    "is_bigendian": 0,
+                    "step": step,
+                    "data": array.tobytes(),
+                },
+            )
         else:
             cls = _foxglove_class("foxglove.RawImage")
-            self._write(topic, "foxglove.RawImage", t_ns, cls(
-                timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, width=w, height=h,
-                encoding=encoding, step=step, data=array.tobytes()))
+            self._write(
+                topic,
+                "foxglove.RawImage",
+                t_ns,
+                cls(
+                    timestamp=self._stamp_pb(t_ns),
+                    frame_id=CAMERA_FRAME_ID,
+                    width=w,
+                    height=h,
+                    encoding=encoding,
+                    step=step,
+                    data=array.tobytes(),
+                ),
+            )
 
     def write_depth(self, t_ns: int, depth_m: np.ndarray, encoding: str = "16UC1") -> None:
         """Metric depth along the optical axis: (H, W) float metres, 0 = unknown.
@@ -262,29 +322,52 @@ class LogWriter:
         check_shape("labels", labels, (None, None))
         self._write_raw_image("semantic", t_ns, np.asarray(labels, dtype=np.uint8), "mono8")
 
-    def write_odometry(self, t_ns: int, x: float, y: float, yaw: float, v: float, w: float,
-                       z: float = 0.0) -> None:
+    def write_odometry(self, t_ns: int, x: float, y: float, yaw: float, v: float, w: float, z: float = 0.0) -> None:
         """Planar robot state: position (m, world), yaw (rad), forward speed v (m/s), yaw rate w (rad/s)."""
         qx, qy, qz, qw = _yaw_quat_xyzw(float(yaw))
         topic = self.topics["odometry"]
         if self.layout == "ros2":
-            self._write(topic, "nav_msgs/msg/Odometry", t_ns, {
-                "header": self._header_ros(t_ns, WORLD_FRAME_ID), "child_frame_id": BODY_FRAME_ID,
-                "pose": {"pose": {"position": {"x": float(x), "y": float(y), "z": float(z)},
-                                  "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
-                         "covariance": [0.0] * 36},
-                "twist": {"twist": {"linear": {"x": float(v), "y": 0.0, "z": 0.0},
-                                    "angular": {"x": 0.0, "y": 0.0, "z": float(w)}},
-                          "covariance": [0.0] * 36},
-            })
+            self._write(
+                topic,
+                "nav_msgs/msg/Odometry",
+                t_ns,
+                {
+                    "header": self._header_ros(t_ns, WORLD_FRAME_ID),
+                    "child_frame_id": BODY_FRAME_ID,
+                    "pose": {
+                        "pose": {
+                            "position": {"x": float(x), "y": float(y), "z": float(z)},
+                            "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+                        },
+                        "covariance": [0.0] * 36,
+                    },
+                    "twist": {
+                        "twist": {
+                            "linear": {"x": float(v), "y": 0.0, "z": 0.0},
+                            "angular": {"x": 0.0, "y": 0.0, "z": float(w)},
+                        },
+                        "covariance": [0.0] * 36,
+                    },
+                },
+            )
         else:
             Odometry = _foxglove_class("foxglove.Odometry")
-            self._write(topic, "foxglove.Odometry", t_ns, Odometry(
-                timestamp=self._stamp_pb(t_ns), frame_id=WORLD_FRAME_ID, body_frame_id=BODY_FRAME_ID,
-                pose={"position": {"x": float(x), "y": float(y), "z": float(z)},
-                      "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
-                linear_velocity={"x": float(v), "y": 0.0, "z": 0.0},
-                angular_velocity={"x": 0.0, "y": 0.0, "z": float(w)}))
+            self._write(
+                topic,
+                "foxglove.Odometry",
+                t_ns,
+                Odometry(
+                    timestamp=self._stamp_pb(t_ns),
+                    frame_id=WORLD_FRAME_ID,
+                    body_frame_id=BODY_FRAME_ID,
+                    pose={
+                        "position": {"x": float(x), "y": float(y), "z": float(z)},
+                        "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+                    },
+                    linear_velocity={"x": float(v), "y": 0.0, "z": 0.0},
+                    angular_velocity={"x": 0.0, "y": 0.0, "z": float(w)},
+                ),
+            )
 
     def write_gps(self, t_ns: int, lat_deg: float, lon_deg: float, alt_m: float, std_m: float) -> None:
         """A GPS fix (WGS84 degrees, metres) with its horizontal standard deviation (m)."""
@@ -292,19 +375,38 @@ class LogWriter:
         cov = [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4.0 * var]
         topic = self.topics["gps"]
         if self.layout == "ros2":
-            self._write(topic, "sensor_msgs/msg/NavSatFix", t_ns, {
-                "header": self._header_ros(t_ns, "gps"), "status": {"status": 0, "service": 1},
-                "latitude": float(lat_deg), "longitude": float(lon_deg), "altitude": float(alt_m),
-                "position_covariance": cov, "position_covariance_type": 2})
+            self._write(
+                topic,
+                "sensor_msgs/msg/NavSatFix",
+                t_ns,
+                {
+                    "header": self._header_ros(t_ns, "gps"),
+                    "status": {"status": 0, "service": 1},
+                    "latitude": float(lat_deg),
+                    "longitude": float(lon_deg),
+                    "altitude": float(alt_m),
+                    "position_covariance": cov,
+                    "position_covariance_type": 2,
+                },
+            )
         else:
             cls = _foxglove_class("foxglove.LocationFix")
-            self._write(topic, "foxglove.LocationFix", t_ns, cls(
-                timestamp=self._stamp_pb(t_ns), frame_id="gps", latitude=float(lat_deg),
-                longitude=float(lon_deg), altitude=float(alt_m), position_covariance=cov,
-                position_covariance_type=2))
+            self._write(
+                topic,
+                "foxglove.LocationFix",
+                t_ns,
+                cls(
+                    timestamp=self._stamp_pb(t_ns),
+                    frame_id="gps",
+                    latitude=float(lat_deg),
+                    longitude=float(lon_deg),
+                    altitude=float(alt_m),
+                    position_covariance=cov,
+                    position_covariance_type=2,
+                ),
+            )
 
-    def write_json(self, topic: str, t_ns: int, obj: dict, schema_name: str,
-                   schema: dict | None = None) -> None:
+    def write_json(self, topic: str, t_ns: int, obj: dict, schema_name: str, schema: dict | None = None) -> None:
         """A JSON message (``json`` encoding, ``jsonschema`` schema) on any topic."""
         cid = self._channels.get(topic)
         if cid is None:

@@ -55,8 +55,11 @@ class Anchors(Mapping):
         self.counts: dict[str, torch.Tensor] = {}
         for name in HEAD_NAMES:
             c = None if counts is None else counts.get(name)
-            self.counts[name] = (torch.zeros(self.k, dtype=torch.int64) if c is None
-                                 else torch.as_tensor(c, dtype=torch.int64).reshape(self.k))
+            self.counts[name] = (
+                torch.zeros(self.k, dtype=torch.int64)
+                if c is None
+                else torch.as_tensor(c, dtype=torch.int64).reshape(self.k)
+            )
 
     def __getitem__(self, name: str) -> torch.Tensor:
         return self._trajs[name]
@@ -101,8 +104,7 @@ class Anchors(Mapping):
         if missing:
             raise AnchorError(f"{path}: anchors file lacks head(s) {', '.join(missing)}")
         try:
-            return cls({h: tensors[h] for h in HEAD_NAMES},
-                       {h: tensors.get(f"{h}.count") for h in HEAD_NAMES})
+            return cls({h: tensors[h] for h in HEAD_NAMES}, {h: tensors.get(f"{h}.count") for h in HEAD_NAMES})
         except (AnchorError, ShapeError) as e:
             raise AnchorError(f"{path}: {e}") from None
 
@@ -146,8 +148,14 @@ def cluster_horizon(futures: np.ndarray, k: int, seed: int = 0, n_init: int = 10
     return centres[order].astype(np.float32), counts[order].astype(np.int64)
 
 
-def compute_anchors(futures: np.ndarray, valid: np.ndarray, k: int = 64, seed: int = 0,
-                    horizons: tuple[int, ...] = (5, 10, 20, 40), n_init: int = 10) -> Anchors:
+def compute_anchors(
+    futures: np.ndarray,
+    valid: np.ndarray,
+    k: int = 64,
+    seed: int = 0,
+    horizons: tuple[int, ...] = (5, 10, 20, 40),
+    n_init: int = 10,
+) -> Anchors:
     """K-means anchors per horizon from training futures.
 
     ``futures``: (N, T, 3) float32 waypoints (x, y, psi) in the ego frame, 5 Hz;

@@ -158,19 +158,27 @@ class EfficientNetLite0(Backbone):
 
 # --- DINOv3 ------------------------------------------------------------------------------------
 
+
 def dinov3_hf_config(vit: ViTConfig, image_size: int):
     from transformers import DINOv3ViTConfig
 
     return DINOv3ViTConfig(
-        hidden_size=vit.hidden_size, num_hidden_layers=vit.num_layers, num_attention_heads=vit.num_heads,
-        intermediate_size=vit.intermediate_size, patch_size=vit.patch_size,
-        num_register_tokens=vit.num_register_tokens, image_size=image_size,
+        hidden_size=vit.hidden_size,
+        num_hidden_layers=vit.num_layers,
+        num_attention_heads=vit.num_heads,
+        intermediate_size=vit.intermediate_size,
+        patch_size=vit.patch_size,
+        num_register_tokens=vit.num_register_tokens,
+        image_size=image_size,
     )
 
 
 _DINO_ARCH_FIELDS = {  # ViTConfig field -> transformers config attribute
-    "hidden_size": "hidden_size", "num_layers": "num_hidden_layers", "num_heads": "num_attention_heads",
-    "intermediate_size": "intermediate_size", "patch_size": "patch_size",
+    "hidden_size": "hidden_size",
+    "num_layers": "num_hidden_layers",
+    "num_heads": "num_attention_heads",
+    "intermediate_size": "intermediate_size",
+    "patch_size": "patch_size",
     "num_register_tokens": "num_register_tokens",
 }
 
@@ -194,7 +202,7 @@ class DINOv3(Backbone):
         out = self.vit(pixel_values=self.normalize(images))
         tokens = out.last_hidden_state  # (N, 1 + R + h*w, D), after the final LayerNorm
         gh, gw = h // self.patch_size, w // self.patch_size
-        patches = tokens[:, self.num_prefix:, :].transpose(1, 2).reshape(n, self.patch_dim, gh, gw)
+        patches = tokens[:, self.num_prefix :, :].transpose(1, 2).reshape(n, self.patch_dim, gh, gw)
         return out.pooler_output, patches
 
 
@@ -211,8 +219,9 @@ def load_dinov3_dir(vit: ViTConfig):
         raise BackboneError(f"{path}: cannot read the DINOv3 config ({str(e).splitlines()[0]})") from None
     for ours, theirs in _DINO_ARCH_FIELDS.items():
         if getattr(hf, theirs) != getattr(vit, ours):
-            raise BackboneError(f"{path}: {theirs}={getattr(hf, theirs)!r} but the model config "
-                                f"has vit.{ours}={getattr(vit, ours)!r}")
+            raise BackboneError(
+                f"{path}: {theirs}={getattr(hf, theirs)!r} but the model config has vit.{ours}={getattr(vit, ours)!r}"
+            )
     try:
         model, info = DINOv3ViTModel.from_pretrained(str(path), local_files_only=True, output_loading_info=True)
     except (OSError, ValueError) as e:
@@ -232,13 +241,20 @@ def build_backbone(config: ModelConfig, load_pretrained: bool = True) -> Backbon
         return SmallCNN(config.cnn_channels)
     if config.backbone == "efficientnet-lite0":
         if load_pretrained and not config.pretrained:
-            warnings.warn("efficientnet-lite0 backbone is randomly initialised (pretrained=false)",
-                          RandomWeightsWarning, stacklevel=2)
+            warnings.warn(
+                "efficientnet-lite0 backbone is randomly initialised (pretrained=false)",
+                RandomWeightsWarning,
+                stacklevel=2,
+            )
         return EfficientNetLite0(config.image_size, pretrained)
     if config.backbone == "dinov3":
         if load_pretrained and not config.pretrained:
-            warnings.warn("dinov3 backbone is randomly initialised: no vit.weights_dir given "
-                          "(DINOv3 weights cannot be downloaded here)", RandomWeightsWarning, stacklevel=2)
+            warnings.warn(
+                "dinov3 backbone is randomly initialised: no vit.weights_dir given "
+                "(DINOv3 weights cannot be downloaded here)",
+                RandomWeightsWarning,
+                stacklevel=2,
+            )
         return DINOv3(config.vit, config.image_size, pretrained)
     raise ConfigError(f"model config: backbone={config.backbone!r} is unknown")  # pragma: no cover
 

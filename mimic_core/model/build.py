@@ -9,8 +9,7 @@ from .config import ModelConfig
 from .policy import MimicPolicy
 from .regression import CityWalkerPolicy, ViNTPolicy
 
-POLICY_CLASSES: dict[str, type[nn.Module]] = {"mimic": MimicPolicy, "vint": ViNTPolicy,
-                                               "citywalker": CityWalkerPolicy}
+POLICY_CLASSES: dict[str, type[nn.Module]] = {"mimic": MimicPolicy, "vint": ViNTPolicy, "citywalker": CityWalkerPolicy}
 
 
 def build_policy(config: ModelConfig, anchors: Anchors, load_pretrained: bool = True) -> nn.Module:

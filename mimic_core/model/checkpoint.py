@@ -52,12 +52,21 @@ def backbone_digest(policy: MimicPolicy) -> str:
 def _package_backbone(config: ModelConfig) -> bool:
     """Whether the backbone's weights ship in an installed package and stay frozen (so a checkpoint may
     leave them out)."""
-    return (config.architecture == "mimic" and config.backbone == "efficientnet-lite0" and config.pretrained
-            and config.freeze_backbone)
+    return (
+        config.architecture == "mimic"
+        and config.backbone == "efficientnet-lite0"
+        and config.pretrained
+        and config.freeze_backbone
+    )
 
 
-def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors | None = None,
-                    extra: dict[str, Any] | None = None, omit_package_backbone: bool = False) -> Path:
+def save_checkpoint(
+    directory: str | Path,
+    policy: MimicPolicy,
+    anchors: Anchors | None = None,
+    extra: dict[str, Any] | None = None,
+    omit_package_backbone: bool = False,
+) -> Path:
     """Write the checkpoint into ``directory`` (created if needed); returns it.
 
     omit_package_backbone: leave out the frozen backbone's weights when they ship in an installed package
@@ -70,12 +79,18 @@ def save_checkpoint(directory: str | Path, policy: MimicPolicy, anchors: Anchors
     directory.mkdir(parents=True, exist_ok=True)
     anchors = policy.anchors if anchors is None else anchors
     state = {k: v.detach().cpu().contiguous().clone() for k, v in policy.state_dict().items()}
-    doc = {"format": "mimic-policy", "model_config": policy.config.to_dict(),
-           "config_hash": policy.config.config_hash(), "extra": extra or {}}
+    doc = {
+        "format": "mimic-policy",
+        "model_config": policy.config.to_dict(),
+        "config_hash": policy.config.config_hash(),
+        "extra": extra or {},
+    }
     if omit_package_backbone:
         if not _package_backbone(policy.config):
-            raise ConfigError(f"{directory}: only a frozen pretrained efficientnet-lite0 MIMIC backbone can be "
-                              "left out of a checkpoint (its weights ship in a package)")
+            raise ConfigError(
+                f"{directory}: only a frozen pretrained efficientnet-lite0 MIMIC backbone can be "
+                "left out of a checkpoint (its weights ship in a package)"
+            )
         state = {k: v for k, v in state.items() if not k.startswith(BACKBONE_PREFIX)}
         doc["backbone_weights"] = {"source": "package", "digest": backbone_digest(policy)}
     try:
@@ -114,8 +129,13 @@ def _some(keys: list[str], n: int = 4) -> str:
     return shown + (f", ... ({len(keys) - n} more)" if len(keys) > n else "")
 
 
-def load_weights(policy: torch.nn.Module, state: dict[str, torch.Tensor], model_path: str | Path,
-                 omitted_prefix: str | None = None, against: str = CONFIG_FILE) -> None:
+def load_weights(
+    policy: torch.nn.Module,
+    state: dict[str, torch.Tensor],
+    model_path: str | Path,
+    omitted_prefix: str | None = None,
+    against: str = CONFIG_FILE,
+) -> None:
     """Load ``state`` (read from ``model_path``) into ``policy``, strictly: every weight of the policy present
     at its shape, every weight of the file used; only the names starting with ``omitted_prefix`` may be
     missing (a backbone the checkpoint leaves out, its weights from a package). Else a
@@ -128,13 +148,15 @@ def load_weights(policy: torch.nn.Module, state: dict[str, torch.Tensor], model_
     missing = [k for k in result.missing_keys if not (omitted_prefix and k.startswith(omitted_prefix))]
     unexpected = list(result.unexpected_keys)
     if missing or unexpected:
-        parts = ([f"{len(missing)} missing weight(s) {_some(missing)}"] if missing else []) + \
-                ([f"{len(unexpected)} unexpected weight(s) {_some(unexpected)}"] if unexpected else [])
+        parts = ([f"{len(missing)} missing weight(s) {_some(missing)}"] if missing else []) + (
+            [f"{len(unexpected)} unexpected weight(s) {_some(unexpected)}"] if unexpected else []
+        )
         raise CheckpointError(f"{model_path}: weights do not fit {against}: {'; '.join(parts)}")
 
 
-def load_checkpoint(directory: str | Path, map_location: str | torch.device = "cpu"
-                    ) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
+def load_checkpoint(
+    directory: str | Path, map_location: str | torch.device = "cpu"
+) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
     """``(policy in eval mode, anchors, extra)``; the policy is the class of the config's
     architecture (:func:`~mimic_core.model.build.build_policy`); strict: every weight must be present and used."""
     from safetensors import SafetensorError
@@ -160,7 +182,9 @@ def load_checkpoint(directory: str | Path, map_location: str | torch.device = "c
         raise CheckpointError(f"{directory}: {e}") from None
     load_weights(policy, state, model_path, omitted_prefix=BACKBONE_PREFIX if package else None)
     if package and backbone_digest(policy) != doc["backbone_weights"].get("digest"):
-        raise CheckpointError(f"{directory / CONFIG_FILE}: the installed {config.backbone} weights differ from "
-                              "those this policy was trained with (another package version?)")
+        raise CheckpointError(
+            f"{directory / CONFIG_FILE}: the installed {config.backbone} weights differ from "
+            "those this policy was trained with (another package version?)"
+        )
     policy.to(map_location).eval()
     return policy, anchors, extra

@@ -160,9 +160,18 @@ class ModelConfig:
             _fail(w, "backbone", self.backbone, f"is not one of {', '.join(BACKBONES)}")
         if self.architecture not in ARCHITECTURES:
             _fail(w, "architecture", self.architecture, f"is not one of {', '.join(ARCHITECTURES)}")
-        if (not isinstance(self.loss_heads, tuple) or not self.loss_heads
-                or any(h not in LOSS_HEADS for h in self.loss_heads) or len(set(self.loss_heads)) != len(self.loss_heads)):
-            _fail(w, "loss_heads", self.loss_heads, f"must be a non-empty list of distinct heads among {', '.join(LOSS_HEADS)}")
+        if (
+            not isinstance(self.loss_heads, tuple)
+            or not self.loss_heads
+            or any(h not in LOSS_HEADS for h in self.loss_heads)
+            or len(set(self.loss_heads)) != len(self.loss_heads)
+        ):
+            _fail(
+                w,
+                "loss_heads",
+                self.loss_heads,
+                f"must be a non-empty list of distinct heads among {', '.join(LOSS_HEADS)}",
+            )
         for name in ("pretrained", "freeze_backbone"):
             if not isinstance(getattr(self, name), bool):
                 _fail(w, name, getattr(self, name), "must be true or false")
@@ -172,28 +181,45 @@ class ModelConfig:
             _fail(w, "cnn_channels", self.cnn_channels, "must be a non-empty list of integers")
         for c in self.cnn_channels:
             _check_int(w, "cnn_channels", c)
-        for name in ("history", "image_size", "hidden", "decoder_layers", "heads", "ffn_mult",
-                     "fine_grid", "anchors_per_horizon", "qf_steps", "final_modes"):
+        for name in (
+            "history",
+            "image_size",
+            "hidden",
+            "decoder_layers",
+            "heads",
+            "ffn_mult",
+            "fine_grid",
+            "anchors_per_horizon",
+            "qf_steps",
+            "final_modes",
+        ):
             _check_int(w, name, getattr(self, name))
         if self.hidden % self.heads:
             _fail(w, "hidden", self.hidden, f"must be divisible by heads={self.heads!r}")
         multiple = self.image_multiple
         if self.image_size % multiple:
-            _fail(w, "image_size", self.image_size,
-                  f"must be a multiple of {multiple} for the {self.backbone} backbone")
+            _fail(
+                w, "image_size", self.image_size, f"must be a multiple of {multiple} for the {self.backbone} backbone"
+            )
         grid = self.image_size // self.patch_stride
         if grid < self.fine_grid:
-            _fail(w, "fine_grid", self.fine_grid,
-                  f"is larger than the backbone's {grid}x{grid} patch grid at image_size={self.image_size!r}")
-        if (not isinstance(self.horizons, tuple) or len(self.horizons) != len(HEAD_NAMES)
-                or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.horizons)
-                or list(self.horizons) != sorted(set(self.horizons))):
+            _fail(
+                w,
+                "fine_grid",
+                self.fine_grid,
+                f"is larger than the backbone's {grid}x{grid} patch grid at image_size={self.image_size!r}",
+            )
+        if (
+            not isinstance(self.horizons, tuple)
+            or len(self.horizons) != len(HEAD_NAMES)
+            or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.horizons)
+            or list(self.horizons) != sorted(set(self.horizons))
+        ):
             _fail(w, "horizons", self.horizons, "must be 4 strictly increasing positive step counts (I, S, M, L)")
         if self.qf_steps > self.horizons[-1]:
             _fail(w, "qf_steps", self.qf_steps, f"must be <= the longest horizon {self.horizons[-1]}")
         if self.final_modes > self.anchors_per_horizon:
-            _fail(w, "final_modes", self.final_modes,
-                  f"must be <= anchors_per_horizon={self.anchors_per_horizon!r}")
+            _fail(w, "final_modes", self.final_modes, f"must be <= anchors_per_horizon={self.anchors_per_horizon!r}")
         for name in ("dropout", "goal_mask_p", "token_mask_p"):
             _check_prob(w, name, getattr(self, name))
         for name in ("score_loss_weight", "smooth_l1_beta", "nms_threshold_m"):
@@ -276,8 +302,9 @@ class ModelConfig:
         """Parse JSON text, or read it from a path (a ``Path`` or a string naming a file)."""
         where = "model config"
         text = text_or_path
-        if isinstance(text_or_path, Path) or (isinstance(text_or_path, str)
-                                              and not text_or_path.lstrip().startswith("{")):
+        if isinstance(text_or_path, Path) or (
+            isinstance(text_or_path, str) and not text_or_path.lstrip().startswith("{")
+        ):
             path = Path(text_or_path)
             where = str(path)
             try:
@@ -306,13 +333,29 @@ def config_hash(config: ModelConfig) -> str:
 PRESETS: dict[str, ModelConfig] = {
     "paper": ModelConfig(),
     "cpu-small": ModelConfig(
-        backbone="efficientnet-lite0", pretrained=True, freeze_backbone=True,
-        history=8, image_size=128, hidden=128, decoder_layers=2, heads=4, ffn_mult=2,
-        dropout=0.1, anchors_per_horizon=32,
+        backbone="efficientnet-lite0",
+        pretrained=True,
+        freeze_backbone=True,
+        history=8,
+        image_size=128,
+        hidden=128,
+        decoder_layers=2,
+        heads=4,
+        ffn_mult=2,
+        dropout=0.1,
+        anchors_per_horizon=32,
     ),
     "tiny": ModelConfig(
-        backbone="small-cnn", cnn_channels=(8, 16, 32), history=4, image_size=64,
-        hidden=32, decoder_layers=2, heads=2, ffn_mult=2, dropout=0.0, anchors_per_horizon=8,
+        backbone="small-cnn",
+        cnn_channels=(8, 16, 32),
+        history=4,
+        image_size=64,
+        hidden=32,
+        decoder_layers=2,
+        heads=2,
+        ffn_mult=2,
+        dropout=0.0,
+        anchors_per_horizon=8,
     ),
 }
 

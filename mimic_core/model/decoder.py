@@ -137,8 +137,9 @@ class Attention(nn.Module):
         if self.training and self.dropout > 0 and query.device.type == "cpu":
             out = attention_with_dropout(q, k, v, self.dropout)
         else:
-            out = F.scaled_dot_product_attention(q.expand(b, -1, -1, -1), k, v,
-                                                 dropout_p=self.dropout if self.training else 0.0)
+            out = F.scaled_dot_product_attention(
+                q.expand(b, -1, -1, -1), k, v, dropout_p=self.dropout if self.training else 0.0
+            )
         return self.out(out.transpose(1, 2).reshape(b, nq, d))
 
 
@@ -257,8 +258,9 @@ class HeadTrajectories(Mapping):
             return gather_anchor(self._done[name], index)
         y = self._features[name]
         with torch.set_grad_enabled(self._grad):
-            return self._heads[name].trajectories(y[torch.arange(y.shape[0], device=y.device), index],
-                                                  self._anchors[name][index])
+            return self._heads[name].trajectories(
+                y[torch.arange(y.shape[0], device=y.device), index], self._anchors[name][index]
+            )
 
 
 def gather_anchor(trajs: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -317,8 +319,13 @@ class Decoder(nn.Module):
             parts.append(self.anchor_embed[name](scaled) + self.horizon_embed[i])
         return torch.cat(parts, dim=0)
 
-    def forward(self, context: torch.Tensor, anchors: dict[str, torch.Tensor], all_layers: bool = True,
-                lazy_trajectories: bool = False) -> list[LayerOutput]:
+    def forward(
+        self,
+        context: torch.Tensor,
+        anchors: dict[str, torch.Tensor],
+        all_layers: bool = True,
+        lazy_trajectories: bool = False,
+    ) -> list[LayerOutput]:
         """``all_layers=False`` runs the heads of the last layer only (inference: the earlier
         layers' outputs exist for deep supervision) and returns a one-element list.
         ``lazy_trajectories``: each layer's ``trajs`` are :class:`HeadTrajectories`, computed when
@@ -337,11 +344,16 @@ class Decoder(nn.Module):
         return outputs
 
     @staticmethod
-    def layer_output(layer: DecoderLayer, q: torch.Tensor, context: torch.Tensor, anchors: dict[str, torch.Tensor],
-                     lazy_trajectories: bool) -> LayerOutput:
+    def layer_output(
+        layer: DecoderLayer,
+        q: torch.Tensor,
+        context: torch.Tensor,
+        anchors: dict[str, torch.Tensor],
+        lazy_trajectories: bool,
+    ) -> LayerOutput:
         """A layer's heads on its queries ``q (B, 4K, D)`` (heads in I, S, M, L order) and context."""
         k = anchors[HEAD_NAMES[0]].shape[0]
-        features = {name: layer.heads[name].norm(q[:, i * k:(i + 1) * k]) for i, name in enumerate(HEAD_NAMES)}
+        features = {name: layer.heads[name].norm(q[:, i * k : (i + 1) * k]) for i, name in enumerate(HEAD_NAMES)}
         scores = {name: layer.heads[name].scores(y) for name, y in features.items()}
         if lazy_trajectories:
             trajs = HeadTrajectories(layer.heads, features, anchors)

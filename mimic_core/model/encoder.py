@@ -92,8 +92,9 @@ class FrameEncoder(BackboneModule):
         return self.fine_proj(pool_patch_grid(patches, c.fine_grid, c.image_size // c.patch_stride))
 
 
-def draw_token_mask(batch: int, config: ModelConfig, generator: torch.Generator | None = None,
-                    device: torch.device | str = "cpu") -> torch.Tensor:
+def draw_token_mask(
+    batch: int, config: ModelConfig, generator: torch.Generator | None = None, device: torch.device | str = "cpu"
+) -> torch.Tensor:
     """``(B, N)`` bool, True = masked: goal with ``goal_mask_p``, others with ``token_mask_p``."""
     n = config.context_tokens
     u = torch.rand((batch, n), generator=generator, device=device)
@@ -124,12 +125,20 @@ class ContextEncoder(nn.Module):
         self.mask_embed = nn.Parameter(torch.randn(d) * 0.02)
         self.register_buffer("ego_scale", torch.tensor(EGO_SCALE), persistent=False)
         self.register_buffer("goal_scale", torch.tensor(GOAL_SCALE), persistent=False)
-        types = ([0] * config.history + [1] * config.fine_tokens + [2, 3, 4])
+        types = [0] * config.history + [1] * config.fine_tokens + [2, 3, 4]
         self.register_buffer("token_types", torch.tensor(types), persistent=False)
         self.time_scale = 1.0 / (FRAME_PERIOD_S * config.history)
 
-    def forward(self, coarse: torch.Tensor, fine: torch.Tensor, frame_dt: torch.Tensor, ego: torch.Tensor,
-                goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+        token_mask: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """coarse (B, T_h, D), fine (B, G*G, D), frame_dt (B, T_h) s, ego (B, T_h, 4), goal (B, 3),
         camera (B, 16), token_mask (B, N) bool or None -> context (B, N, D)."""
         b = coarse.shape[0]

@@ -64,14 +64,19 @@ def golden_outputs() -> tuple[dict[str, torch.Tensor], dict]:
         out = policy(batch)
         loss, parts = policy_loss(out, batch, anchors, config)
         trajs, scores, idx = policy.final_modes(out)
-    tensors = {"final_trajs": trajs, "final_scores": scores, "final_anchor": idx,
-               "trajs_L": out.last.trajs["L"]}
+    tensors = {"final_trajs": trajs, "final_scores": scores, "final_anchor": idx, "trajs_L": out.last.trajs["L"]}
     for name in HEAD_NAMES:
         tensors[f"scores_{name}"] = out.last.scores[name]
     for i, layer in enumerate(out.layers):
         tensors[f"qf_layer{i}"] = layer.qf
-    meta = {"preset": PRESET, "config_hash": config.config_hash(), "torch": torch.__version__,
-            "tolerance": TOLERANCE, "loss": float(loss), "parts": parts}
+    meta = {
+        "preset": PRESET,
+        "config_hash": config.config_hash(),
+        "torch": torch.__version__,
+        "tolerance": TOLERANCE,
+        "loss": float(loss),
+        "parts": parts,
+    }
     return {k: v.contiguous() for k, v in tensors.items()}, meta
 
 

@@ -55,7 +55,9 @@ def reference_steps(valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return last.clamp(min=0), last >= 0
 
 
-def positive_modes(anchors: torch.Tensor, future: torch.Tensor, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def positive_modes(
+    anchors: torch.Tensor, future: torch.Tensor, valid: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The positive anchor per sample for one horizon.
 
     anchors (K, T_i, 3); future (B, >=T_i, 3); valid (B, >=T_i) bool ->
@@ -75,8 +77,7 @@ def trajectory_error(pred: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, 
     valid x, y, psi (leading dims of ``pred``, e.g. decoder layers, share the ground truth).
     Samples with no valid step get 0."""
     diff = torch.cat([pred[..., :2] - gt[..., :2], wrap_angle(pred[..., 2:] - gt[..., 2:])], dim=-1)
-    per = F.smooth_l1_loss(diff, torch.zeros_like(diff), reduction="none", beta=beta) if beta > 0 \
-        else diff.abs()
+    per = F.smooth_l1_loss(diff, torch.zeros_like(diff), reduction="none", beta=beta) if beta > 0 else diff.abs()
     mask = valid.unsqueeze(-1).to(per.dtype)
     return (per * mask).sum(dim=(-2, -1)) / (3.0 * valid.sum(dim=1).clamp(min=1).to(per.dtype))
 
@@ -99,8 +100,15 @@ def loss_targets(batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Te
     return future, batch["valid"].to(torch.bool), weight.to(future.dtype)
 
 
-def head_terms(output: PolicyOutput, name: str, anchors: torch.Tensor, future: torch.Tensor, valid: torch.Tensor,
-               weight: torch.Tensor, beta: float) -> tuple[torch.Tensor, torch.Tensor]:
+def head_terms(
+    output: PolicyOutput,
+    name: str,
+    anchors: torch.Tensor,
+    future: torch.Tensor,
+    valid: torch.Tensor,
+    weight: torch.Tensor,
+    beta: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """One anchor head's regression and score terms, every decoder layer at once: anchors (K, T_i, 3),
     future (B, T, 3), valid (B, T), weight (B,) -> (reg (L,), bce (L,)) for the L layers."""
     steps = anchors.shape[1]
@@ -113,8 +121,9 @@ def head_terms(output: PolicyOutput, name: str, anchors: torch.Tensor, future: t
     return reg, weighted_mean(bce, weight, included)
 
 
-def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: Anchors,
-                config: ModelConfig) -> tuple[torch.Tensor, dict[str, float]]:
+def policy_loss(
+    output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: Anchors, config: ModelConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss scalar, parts)``; parts: ``reg_<h>``, ``bce_<h>`` per head, ``qf``, ``loss``, each
     averaged over layers, and ``loss_last`` (the last layer's total) as floats.
 
@@ -139,14 +148,13 @@ def policy_loss(output: PolicyOutput, batch: dict[str, torch.Tensor], anchors: A
         qf_steps = config.qf_steps
         qf_valid = valid[:, :qf_steps]
         qf_pred = torch.stack([layer.qf for layer in output.layers])  # (L, B, qf_steps, 3)
-        qf = weighted_mean(trajectory_error(qf_pred, future[:, :qf_steps], qf_valid, beta), weight,
-                           qf_valid.any(dim=1))
+        qf = weighted_mean(trajectory_error(qf_pred, future[:, :qf_steps], qf_valid, beta), weight, qf_valid.any(dim=1))
         totals = totals + qf
         terms["qf"] = qf
     loss = totals.mean()
     # one conversion to floats for every part
     names = list(terms)
     values = torch.stack([*(terms[k].detach().mean() for k in names), loss.detach(), totals[-1].detach()]).tolist()
-    parts = dict(zip(names, values[:len(names)]))
+    parts = dict(zip(names, values[: len(names)]))
     parts["loss"], parts["loss_last"] = values[-2], values[-1]
     return loss, parts

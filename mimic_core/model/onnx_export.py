@@ -42,8 +42,12 @@ DECODER_FILE = "decoder.onnx"
 IO_FILE = "onnx_io.json"
 OPSET = 17
 DECODER_INPUTS = ("coarse", "fine", "frame_dt", "ego", "goal", "camera")
-DECODER_OUTPUTS = (("modes_traj", "modes_score", "modes_anchor")
-                   + tuple(f"scores_{h}" for h in HEAD_NAMES) + tuple(f"trajs_{h}" for h in HEAD_NAMES) + ("qf",))
+DECODER_OUTPUTS = (
+    ("modes_traj", "modes_score", "modes_anchor")
+    + tuple(f"scores_{h}" for h in HEAD_NAMES)
+    + tuple(f"trajs_{h}" for h in HEAD_NAMES)
+    + ("qf",)
+)
 
 
 class OnnxExportError(MimicError):
@@ -67,18 +71,24 @@ class DecoderGraph(nn.Module):
     def forward(self, coarse, fine, frame_dt, ego, goal, camera):
         p = self.policy
         last = p.decode(coarse, fine, frame_dt, ego, goal, camera, all_layers=False).last
-        trajs, scores, idx = final_modes(last.scores["L"], last.trajs["L"], p.config.final_modes,
-                                         p.config.nms_threshold_m)
-        return ((trajs, scores, idx) + tuple(last.scores[h] for h in HEAD_NAMES)
-                + tuple(last.trajs[h] for h in HEAD_NAMES) + (last.qf,))
+        trajs, scores, idx = final_modes(
+            last.scores["L"], last.trajs["L"], p.config.final_modes, p.config.nms_threshold_m
+        )
+        return (
+            (trajs, scores, idx)
+            + tuple(last.scores[h] for h in HEAD_NAMES)
+            + tuple(last.trajs[h] for h in HEAD_NAMES)
+            + (last.qf,)
+        )
 
 
 def example_inputs(config: ModelConfig, batch: int = 1) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(0)
     th, d = config.history, config.hidden
     return {
-        "image": torch.randint(0, 256, (batch, 3, config.image_size, config.image_size), dtype=torch.uint8,
-                               generator=g),
+        "image": torch.randint(
+            0, 256, (batch, 3, config.image_size, config.image_size), dtype=torch.uint8, generator=g
+        ),
         "coarse": torch.randn(batch, th, d, generator=g),
         "fine": torch.randn(batch, config.fine_tokens, d, generator=g),
         "frame_dt": -0.2 * torch.arange(th - 1, -1, -1, dtype=torch.float32).expand(batch, th).contiguous(),
@@ -88,12 +98,27 @@ def example_inputs(config: ModelConfig, batch: int = 1) -> dict[str, torch.Tenso
     }
 
 
-def _export(module: nn.Module, args: tuple, path: Path, inputs: list[str], outputs: list[str],
-            dynamic: dict[str, dict[int, str]]) -> None:
+def _export(
+    module: nn.Module,
+    args: tuple,
+    path: Path,
+    inputs: list[str],
+    outputs: list[str],
+    dynamic: dict[str, dict[int, str]],
+) -> None:
     with atomic_write(path) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the exporter's deprecation and tracer notes
-        torch.onnx.export(module, args, tmp, input_names=inputs, output_names=outputs, dynamic_axes=dynamic,
-                          opset_version=OPSET, dynamo=False, do_constant_folding=True)
+        torch.onnx.export(
+            module,
+            args,
+            tmp,
+            input_names=inputs,
+            output_names=outputs,
+            dynamic_axes=dynamic,
+            opset_version=OPSET,
+            dynamo=False,
+            do_constant_folding=True,
+        )
 
 
 def _describe(path: Path) -> dict:
@@ -114,8 +139,9 @@ def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
     out_dir = Path(out_dir)
     config = policy.config
     if config.architecture != "mimic":
-        raise OnnxExportError(f"{out_dir}: ONNX export covers the MIMIC policy only, not the "
-                              f"{config.architecture} baseline")
+        raise OnnxExportError(
+            f"{out_dir}: ONNX export covers the MIMIC policy only, not the {config.architecture} baseline"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     was_training = policy.training
     policy.eval()
@@ -123,25 +149,41 @@ def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
     batch_axis = {0: "batch"}
     try:
         with torch.no_grad():
-            _export(FrameEncoderGraph(policy), (ex["image"],), out_dir / FRAME_ENCODER_FILE, ["image"],
-                    ["coarse", "fine"], {"image": {0: "frames"}, "coarse": {0: "frames"}, "fine": {0: "frames"}})
-            _export(DecoderGraph(policy), tuple(ex[k] for k in DECODER_INPUTS), out_dir / DECODER_FILE,
-                    list(DECODER_INPUTS), list(DECODER_OUTPUTS),
-                    {name: batch_axis for name in DECODER_INPUTS + DECODER_OUTPUTS})
+            _export(
+                FrameEncoderGraph(policy),
+                (ex["image"],),
+                out_dir / FRAME_ENCODER_FILE,
+                ["image"],
+                ["coarse", "fine"],
+                {"image": {0: "frames"}, "coarse": {0: "frames"}, "fine": {0: "frames"}},
+            )
+            _export(
+                DecoderGraph(policy),
+                tuple(ex[k] for k in DECODER_INPUTS),
+                out_dir / DECODER_FILE,
+                list(DECODER_INPUTS),
+                list(DECODER_OUTPUTS),
+                {name: batch_axis for name in DECODER_INPUTS + DECODER_OUTPUTS},
+            )
     except MimicError:
         raise
     except Exception as e:
-        raise OnnxExportError(f"{out_dir}: ONNX export of the {config.backbone} policy failed "
-                              f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from e
+        raise OnnxExportError(
+            f"{out_dir}: ONNX export of the {config.backbone} policy failed "
+            f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+        ) from e
     finally:
         policy.train(was_training)
-    io = {"format": "mimic-policy-onnx", "opset": OPSET, "config_hash": config.config_hash(),
-          "model_config": config.to_dict(),
-          "frame_encoder": {"file": FRAME_ENCODER_FILE, **_describe(out_dir / FRAME_ENCODER_FILE)},
-          "decoder": {"file": DECODER_FILE, **_describe(out_dir / DECODER_FILE)}}
+    io = {
+        "format": "mimic-policy-onnx",
+        "opset": OPSET,
+        "config_hash": config.config_hash(),
+        "model_config": config.to_dict(),
+        "frame_encoder": {"file": FRAME_ENCODER_FILE, **_describe(out_dir / FRAME_ENCODER_FILE)},
+        "decoder": {"file": DECODER_FILE, **_describe(out_dir / DECODER_FILE)},
+    }
     atomic_write_text(out_dir / IO_FILE, json.dumps(io, indent=2))
-    return {"frame_encoder": out_dir / FRAME_ENCODER_FILE, "decoder": out_dir / DECODER_FILE,
-            "io": out_dir / IO_FILE}
+    return {"frame_encoder": out_dir / FRAME_ENCODER_FILE, "decoder": out_dir / DECODER_FILE, "io": out_dir / IO_FILE}
 
 
 def onnx_session(path: Path, threads: int = 1):
@@ -190,8 +232,15 @@ class OnnxStreamingPolicy:
         self.stream.push(CachedFrame(int(t_ns), coarse, ego))
         window = self.stream.window()
         frame_dt, rows = history_rows([f.t_ns for f in window], [f.ego for f in window])
-        out = self.decode({"coarse": np.stack([f.coarse for f in window])[None], "fine": fine,
-                           "frame_dt": frame_dt[None], "ego": rows[None], "goal": goal[None],
-                           "camera": camera[None]})
+        out = self.decode(
+            {
+                "coarse": np.stack([f.coarse for f in window])[None],
+                "fine": fine,
+                "frame_dt": frame_dt[None],
+                "ego": rows[None],
+                "goal": goal[None],
+                "camera": camera[None],
+            }
+        )
         self.last_output = out
         return out["modes_traj"][0], out["modes_score"][0], out["modes_anchor"][0]

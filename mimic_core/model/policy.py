@@ -40,7 +40,7 @@ class FrameInputs:
         at a time. Always in eval mode, as a frozen backbone runs in training too."""
         if not self.config.freeze_backbone:
             raise ConfigError("policy: backbone features can be cached only with freeze_backbone=true")
-        parts = [self.frame_encoder.run_backbone(images[i:i + chunk]) for i in range(0, images.shape[0], chunk)]
+        parts = [self.frame_encoder.run_backbone(images[i : i + chunk]) for i in range(0, images.shape[0], chunk)]
         return torch.cat([g for g, _ in parts]), torch.cat([p for _, p in parts])
 
     @property
@@ -66,8 +66,10 @@ class FrameInputs:
         else:
             images = batch["images"]
             if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
-                raise ShapeError(f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, "
-                                 f"{c.image_size}), got {tuple(images.shape)}")
+                raise ShapeError(
+                    f"policy batch: images expected (B, {c.history}, 3, {c.image_size}, "
+                    f"{c.image_size}), got {tuple(images.shape)}"
+                )
             if images.dtype != torch.uint8:
                 raise ShapeError(f"policy batch: images expected uint8, got {images.dtype}")
             b = images.shape[0]
@@ -90,9 +92,11 @@ class MimicPolicy(FrameInputs, nn.Module):
         if not isinstance(config, ModelConfig):
             raise ConfigError(f"MimicPolicy: config must be a ModelConfig, got {type(config).__name__}")
         if not anchors.matches(config.anchors_per_horizon, config.horizons):
-            raise ConfigError(f"MimicPolicy: anchors have k={anchors.k}, horizons={anchors.horizons} but the "
-                              f"config has anchors_per_horizon={config.anchors_per_horizon!r}, "
-                              f"horizons={config.horizons!r}")
+            raise ConfigError(
+                f"MimicPolicy: anchors have k={anchors.k}, horizons={anchors.horizons} but the "
+                f"config has anchors_per_horizon={config.anchors_per_horizon!r}, "
+                f"horizons={config.horizons!r}"
+            )
         self.config = config
         self.anchors = anchors
         for name in HEAD_NAMES:  # buffers so they follow .to(device); saved in anchors.safetensors
@@ -119,21 +123,37 @@ class MimicPolicy(FrameInputs, nn.Module):
         fe = self.frame_encoder
         return fe.coarse_proj(glob), fe.pool_fine(patches)
 
-    def decode(self, coarse: torch.Tensor, fine: torch.Tensor, frame_dt: torch.Tensor, ego: torch.Tensor,
-               goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None,
-               all_layers: bool = True, lazy_trajectories: bool = False) -> PolicyOutput:
+    def decode(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+        token_mask: torch.Tensor | None = None,
+        all_layers: bool = True,
+        lazy_trajectories: bool = False,
+    ) -> PolicyOutput:
         """Per-frame features + state -> outputs of every decoder layer (shapes: see ContextEncoder);
         ``all_layers=False``: the last layer's only (what inference needs); ``lazy_trajectories``:
         see :meth:`forward`."""
         context = self.context_encoder(coarse, fine, frame_dt, ego, goal, camera, token_mask)
-        return PolicyOutput(self.decoder(context, self.anchor_tensors(), all_layers=all_layers,
-                                         lazy_trajectories=lazy_trajectories))
+        return PolicyOutput(
+            self.decoder(context, self.anchor_tensors(), all_layers=all_layers, lazy_trajectories=lazy_trajectories)
+        )
 
     # -- the model ---------------------------------------------------------------------------------
 
-    def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
-                mask_tokens: bool | None = None, all_layers: bool = True,
-                token_mask: torch.Tensor | None = None, lazy_trajectories: bool = False) -> PolicyOutput:
+    def forward(
+        self,
+        batch: dict[str, torch.Tensor],
+        generator: torch.Generator | None = None,
+        mask_tokens: bool | None = None,
+        all_layers: bool = True,
+        token_mask: torch.Tensor | None = None,
+        lazy_trajectories: bool = False,
+    ) -> PolicyOutput:
         """Batch -> :class:`PolicyOutput`. Tokens are masked when ``mask_tokens`` (default: in
         training mode), drawn from ``generator`` (default: torch's global RNG), unless the caller
         hands the ``token_mask`` (B, N) bool itself (a distributed run draws the whole batch's on
@@ -156,14 +176,24 @@ class MimicPolicy(FrameInputs, nn.Module):
             mask_tokens = self.training
         if token_mask is None and mask_tokens and (self.config.goal_mask_p > 0 or self.config.token_mask_p > 0):
             token_mask = draw_token_mask(coarse.shape[0], self.config, generator, device=coarse.device)
-        return self.decode(coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"],
-                           token_mask, all_layers=all_layers, lazy_trajectories=lazy_trajectories)
+        return self.decode(
+            coarse,
+            fine,
+            batch["frame_dt"],
+            batch["ego"],
+            batch["goal"],
+            batch["camera"],
+            token_mask,
+            all_layers=all_layers,
+            lazy_trajectories=lazy_trajectories,
+        )
 
     def final_modes(self, output: PolicyOutput) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Last layer, head L, greedy NMS on endpoints -> trajs (B, M, T, 3), scores (B, M)
         sigmoid probabilities, anchor indices (B, M) long; best first."""
-        return final_modes(output.last.scores["L"], output.last.trajs["L"], self.config.final_modes,
-                           self.config.nms_threshold_m)
+        return final_modes(
+            output.last.scores["L"], output.last.trajs["L"], self.config.final_modes, self.config.nms_threshold_m
+        )
 
     def parameter_counts(self) -> dict[str, int]:
         """Parameters per part: backbone, frame projections, context encoder, decoder, total."""
@@ -179,8 +209,9 @@ class MimicPolicy(FrameInputs, nn.Module):
         }
 
 
-def final_modes(scores_l: torch.Tensor, trajs_l: torch.Tensor, m: int, threshold_m: float
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def final_modes(
+    scores_l: torch.Tensor, trajs_l: torch.Tensor, m: int, threshold_m: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """scores (B, K) logits, trajs (B, K, T, 3) -> (trajs (B, m, T, 3), probs (B, m), idx (B, m))."""
     probs = torch.sigmoid(scores_l)
     idx = greedy_nms(trajs_l[:, :, -1, :2], probs, m, threshold_m)

@@ -77,8 +77,15 @@ class RegressionFrameEncoder(BackboneModule):
 
 def transformer_encoder(config: ModelConfig) -> nn.TransformerEncoder:
     d = config.hidden
-    layer = nn.TransformerEncoderLayer(d, config.heads, dim_feedforward=config.ffn_mult * d, dropout=config.dropout,
-                                       activation="gelu", batch_first=True, norm_first=True)
+    layer = nn.TransformerEncoderLayer(
+        d,
+        config.heads,
+        dim_feedforward=config.ffn_mult * d,
+        dropout=config.dropout,
+        activation="gelu",
+        batch_first=True,
+        norm_first=True,
+    )
     return nn.TransformerEncoder(layer, config.decoder_layers, norm=nn.LayerNorm(d), enable_nested_tensor=False)
 
 
@@ -113,8 +120,9 @@ class RegressionPolicy(FrameInputs, nn.Module):
         if not isinstance(config, ModelConfig):
             raise ConfigError(f"{type(self).__name__}: config must be a ModelConfig, got {type(config).__name__}")
         if config.architecture != self.architecture:
-            raise ConfigError(f"{type(self).__name__}: config architecture={config.architecture!r}, "
-                              f"expected {self.architecture!r}")
+            raise ConfigError(
+                f"{type(self).__name__}: config architecture={config.architecture!r}, expected {self.architecture!r}"
+            )
         self.config = config
         self.anchors = anchors
         self.frame_encoder = RegressionFrameEncoder(config, load_pretrained=load_pretrained)
@@ -127,9 +135,14 @@ class RegressionPolicy(FrameInputs, nn.Module):
     def goal_input(self, goal: torch.Tensor) -> torch.Tensor:
         return goal * torch.tensor(GOAL_SCALE, device=goal.device, dtype=goal.dtype)
 
-    def forward(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
-                mask_tokens: bool | None = None, all_layers: bool = True,
-                token_mask: torch.Tensor | None = None) -> RegressionOutput:
+    def forward(
+        self,
+        batch: dict[str, torch.Tensor],
+        generator: torch.Generator | None = None,
+        mask_tokens: bool | None = None,
+        all_layers: bool = True,
+        token_mask: torch.Tensor | None = None,
+    ) -> RegressionOutput:
         """Batch -> :class:`RegressionOutput`. ``generator``, ``mask_tokens``, ``all_layers`` and
         ``token_mask`` are accepted for the MIMIC policy's signature (no token masking, one output),
         so a distributed run steps either kind alike."""
@@ -142,22 +155,36 @@ class RegressionPolicy(FrameInputs, nn.Module):
             coarse = self.frame_encoder(images.reshape(b * t, *images.shape[2:]))[0].reshape(b, t, -1)
         return self.decode(coarse, None, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"])
 
-    def decode(self, coarse: torch.Tensor, fine: torch.Tensor | None, frame_dt: torch.Tensor, ego: torch.Tensor,
-               goal: torch.Tensor, camera: torch.Tensor, token_mask: torch.Tensor | None = None,
-               all_layers: bool = True) -> RegressionOutput:  # pragma: no cover - each baseline has its own
+    def decode(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor | None,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+        token_mask: torch.Tensor | None = None,
+        all_layers: bool = True,
+    ) -> RegressionOutput:  # pragma: no cover - each baseline has its own
         raise NotImplementedError
 
     def final_modes(self, output: RegressionOutput) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The one trajectory as the final mode: trajs (B, 1, T, 3), scores (B, 1) = 1, idx (B, 1) = -1."""
         trajs = output.trajs.unsqueeze(1)
         b = trajs.shape[0]
-        return (trajs, torch.ones((b, 1), dtype=trajs.dtype, device=trajs.device),
-                torch.full((b, 1), -1, dtype=torch.long, device=trajs.device))
+        return (
+            trajs,
+            torch.ones((b, 1), dtype=trajs.dtype, device=trajs.device),
+            torch.full((b, 1), -1, dtype=torch.long, device=trajs.device),
+        )
 
     def parameter_counts(self) -> dict[str, int]:
         backbone = sum(p.numel() for p in self.frame_encoder.backbone.parameters())
-        return {"backbone": backbone, "total": self.num_parameters(),
-                "trainable": self.num_parameters(trainable_only=True)}
+        return {
+            "backbone": backbone,
+            "total": self.num_parameters(),
+            "trainable": self.num_parameters(trainable_only=True),
+        }
 
 
 class ViNTPolicy(RegressionPolicy):
@@ -170,8 +197,9 @@ class ViNTPolicy(RegressionPolicy):
         d, t = config.hidden, config.future_steps
         self.goal_pos = nn.Parameter(torch.randn(d) * 0.02)
         self.head = mlp((config.history + 1) * d, 2 * d, 3 * t)
-        self.register_buffer("step_scale", STEP_SCALE_M * torch.arange(1, t + 1, dtype=torch.float32).unsqueeze(-1),
-                             persistent=False)
+        self.register_buffer(
+            "step_scale", STEP_SCALE_M * torch.arange(1, t + 1, dtype=torch.float32).unsqueeze(-1), persistent=False
+        )
 
     def decode(self, coarse, fine, frame_dt, ego, goal, camera, token_mask=None, all_layers=True) -> RegressionOutput:
         """coarse (B, T_h, D) frame tokens, goal (B, 3) -> trajs (B, T, 3); the rest unused."""
@@ -224,14 +252,18 @@ def arrival_targets(future: torch.Tensor, valid: torch.Tensor, goal: torch.Tenso
     return ((near & valid).any(dim=1) | (goal[:, 0] < ARRIVAL_RADIUS_M)).to(future.dtype)
 
 
-def regression_loss(output: RegressionOutput, batch: dict[str, torch.Tensor], config: ModelConfig
-                    ) -> tuple[torch.Tensor, dict[str, float]]:
+def regression_loss(
+    output: RegressionOutput, batch: dict[str, torch.Tensor], config: ModelConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
     """``(loss, parts)``: the sample-weighted smooth L1 over the valid steps (``reg``), plus for
     CityWalker ``ARRIVAL_LOSS_WEIGHT`` x the arrival BCE (``arrival``); ``loss`` and ``loss_last``."""
     future, valid, weight = loss_targets(batch)
     steps = output.trajs.shape[1]
-    reg = weighted_mean(trajectory_error(output.trajs, future[:, :steps], valid[:, :steps], config.smooth_l1_beta),
-                        weight, valid[:, :steps].any(dim=1))
+    reg = weighted_mean(
+        trajectory_error(output.trajs, future[:, :steps], valid[:, :steps], config.smooth_l1_beta),
+        weight,
+        valid[:, :steps].any(dim=1),
+    )
     loss = reg
     parts = {"reg": float(reg.detach())}
     if output.arrival is not None:
@@ -249,5 +281,14 @@ def arrival_probability(output: RegressionOutput) -> torch.Tensor | None:
     return None if output.arrival is None else torch.sigmoid(output.arrival)
 
 
-__all__ = ["ARRIVAL_RADIUS_M", "CityWalkerPolicy", "RegressionOutput", "RegressionPolicy", "ViNTPolicy",
-           "arrival_probability", "arrival_targets", "polar_features", "regression_loss"]
+__all__ = [
+    "ARRIVAL_RADIUS_M",
+    "CityWalkerPolicy",
+    "RegressionOutput",
+    "RegressionPolicy",
+    "ViNTPolicy",
+    "arrival_probability",
+    "arrival_targets",
+    "polar_features",
+    "regression_loss",
+]

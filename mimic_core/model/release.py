@@ -46,8 +46,12 @@ def golden_outputs(policy) -> dict:
     policy.eval()
     with torch.no_grad():
         trajs, scores, _idx = policy.final_modes(policy(batch, mask_tokens=False, all_layers=False))
-    return {"seed": GOLDEN_SEED, "batch": GOLDEN_BATCH, "trajs": np.round(trajs.numpy().astype(float), 6).tolist(),
-            "scores": np.round(scores.numpy().astype(float), 6).tolist()}
+    return {
+        "seed": GOLDEN_SEED,
+        "batch": GOLDEN_BATCH,
+        "trajs": np.round(trajs.numpy().astype(float), 6).tolist(),
+        "scores": np.round(scores.numpy().astype(float), 6).tolist(),
+    }
 
 
 #: the closed-loop check a release records and its test repeats: the first routes of a route seed
@@ -81,20 +85,29 @@ def _data_record(run_dir: Path | None) -> dict:
     run = json.loads((run_dir / "run.json").read_text())
     cfg = run.get("train_config") or {}
     catalog = cfg.get("catalog")
-    out = {"catalog": catalog, "expansions": cfg.get("expansions"), "relight": cfg.get("relight"),
-           "train_samples": run.get("train_data")}
+    out = {
+        "catalog": catalog,
+        "expansions": cfg.get("expansions"),
+        "relight": cfg.get("relight"),
+        "train_samples": run.get("train_data"),
+    }
     if catalog and Path(catalog).is_file():
         import polars as pl
 
-        logs = (pl.scan_parquet(catalog).select("log", "log_hash", "config_hash").unique().sort("log").collect()
-                .rows())
+        logs = pl.scan_parquet(catalog).select("log", "log_hash", "config_hash").unique().sort("log").collect().rows()
         out["logs"] = [list(r) for r in logs]
         out["data_hash"] = hashlib.sha256(json.dumps(out["logs"]).encode()).hexdigest()[:16]
     return out
 
 
-def write_release(source: str | os.PathLike, out: str | os.PathLike, *, experiment: str | os.PathLike | None = None,
-                  name: str | None = None, check_routes: int = CHECK_ROUTES) -> Path:
+def write_release(
+    source: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    experiment: str | os.PathLike | None = None,
+    name: str | None = None,
+    check_routes: int = CHECK_ROUTES,
+) -> Path:
     """Pack ``source`` (a run directory's newest checkpoint, or a checkpoint) into ``out``; returns ``out``.
     ``check_routes``: the closed-loop check's routes recorded in ``golden.json`` (0: none)."""
     from mimic_core.model.checkpoint import load_checkpoint, save_checkpoint
@@ -108,8 +121,14 @@ def write_release(source: str | os.PathLike, out: str | os.PathLike, *, experime
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, policy, anchors, extra={**extra, "released_from": str(ckpt)}, omit_package_backbone=True)
     run_dir = Path(source) if (Path(source) / "run.json").is_file() else None
-    record = {"format": "mimic.release/1", "name": name or out.name, "checkpoint": str(ckpt),
-              "step": extra.get("step"), "config_hash": policy.config.config_hash(), "data": _data_record(run_dir)}
+    record = {
+        "format": "mimic.release/1",
+        "name": name or out.name,
+        "checkpoint": str(ckpt),
+        "step": extra.get("step"),
+        "config_hash": policy.config.config_hash(),
+        "data": _data_record(run_dir),
+    }
     if run_dir is not None:
         record["train_config"] = json.loads((run_dir / "run.json").read_text()).get("train_config")
     if experiment is not None:
@@ -121,12 +140,23 @@ def write_release(source: str | os.PathLike, out: str | os.PathLike, *, experime
         record["experiment"] = {"folder": str(exp), "command": res.get("command"), "scale": res.get("scale")}
     golden = golden_outputs(policy)
     if check_routes > 0:
-        golden["closed_loop"] = {"seed": CHECK_SEED, "size": list(CHECK_SIZE),
-                                 "routes": closed_loop_check(out, routes=check_routes)}
+        golden["closed_loop"] = {
+            "seed": CHECK_SEED,
+            "size": list(CHECK_SIZE),
+            "routes": closed_loop_check(out, routes=check_routes),
+        }
     atomic_write_text(out / GOLDEN_FILE, json.dumps(golden) + "\n")
     atomic_write_text(out / RELEASE_FILE, json.dumps(record, indent=1, default=str) + "\n")
     return out
 
 
-__all__ = ["CHECK_ROUTES", "CHECK_SEED", "GOLDEN_FILE", "GOLDEN_TOLERANCE", "RELEASE_FILE", "closed_loop_check",
-           "golden_outputs", "write_release"]
+__all__ = [
+    "CHECK_ROUTES",
+    "CHECK_SEED",
+    "GOLDEN_FILE",
+    "GOLDEN_TOLERANCE",
+    "RELEASE_FILE",
+    "closed_loop_check",
+    "golden_outputs",
+    "write_release",
+]

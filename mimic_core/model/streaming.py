@@ -76,8 +76,9 @@ class FrameStream:
 
 def check_step_inputs(image, ego, goal, camera, image_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if tuple(image.shape) != (3, image_size, image_size) or image.dtype not in (torch.uint8, np.uint8):
-        raise ShapeError(f"streaming: image expected (3, {image_size}, {image_size}) uint8, "
-                         f"got {tuple(image.shape)} {image.dtype}")
+        raise ShapeError(
+            f"streaming: image expected (3, {image_size}, {image_size}) uint8, got {tuple(image.shape)} {image.dtype}"
+        )
     ego = np.asarray(ego, np.float64).reshape(-1)
     goal = np.asarray(goal, np.float32).reshape(-1)
     camera = np.asarray(camera, np.float32).reshape(-1)
@@ -118,8 +119,15 @@ class StreamingPolicy:
         def t(x):
             return torch.as_tensor(x, dtype=torch.float32, device=device).unsqueeze(0)
 
-        out = self.policy.decode(torch.stack([f.coarse for f in window]).unsqueeze(0), fine, t(frame_dt), t(rows),
-                                 t(goal), t(camera), all_layers=False)
+        out = self.policy.decode(
+            torch.stack([f.coarse for f in window]).unsqueeze(0),
+            fine,
+            t(frame_dt),
+            t(rows),
+            t(goal),
+            t(camera),
+            all_layers=False,
+        )
         trajs, scores, idx = self.policy.final_modes(out)
         self.last_output = out  # the step's full output (MIMIC: the last decoder layer's, out.last)
         return trajs[0], scores[0], idx[0]

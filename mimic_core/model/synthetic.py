@@ -34,8 +34,9 @@ def synthetic_anchors(config: ModelConfig, seed: int = 0, n: int | None = None) 
     """K-means anchors over ``n`` synthetic arcs (default 20 K)."""
     n = n or max(20 * config.anchors_per_horizon, 200)
     fut = arc_futures(n, config.future_steps, seed)
-    return compute_anchors(fut, np.ones(fut.shape[:2], bool), k=config.anchors_per_horizon, seed=seed,
-                           horizons=config.horizons, n_init=2)
+    return compute_anchors(
+        fut, np.ones(fut.shape[:2], bool), k=config.anchors_per_horizon, seed=seed, horizons=config.horizons, n_init=2
+    )
 
 
 def synthetic_batch(config: ModelConfig, batch_size: int = 2, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -60,7 +61,7 @@ def synthetic_batch(config: ModelConfig, batch_size: int = 2, seed: int = 0) -> 
     camera[:, 14] = 1.0
     valid = np.ones((b, config.future_steps), bool)
     if b > 1:
-        valid[-1, config.future_steps - 7:] = False
+        valid[-1, config.future_steps - 7 :] = False
     return {
         "images": torch.from_numpy(images),
         "frame_dt": torch.from_numpy(frame_dt),

@@ -15,5 +15,15 @@ from mimic_core.sim.scene_render import SceneRenderer, render_scene_images
 from mimic_core.sim.simulate import SimConfig, simulate_log
 from mimic_core.sim.world import generate_scene
 
-__all__ = ["Pedestrian", "QuirkConfig", "Scene", "SceneRenderer", "SimConfig",
-           "SimulatedDrive", "drive", "generate_scene", "render_scene_images", "simulate_log"]
+__all__ = [
+    "Pedestrian",
+    "QuirkConfig",
+    "Scene",
+    "SceneRenderer",
+    "SimConfig",
+    "SimulatedDrive",
+    "drive",
+    "generate_scene",
+    "render_scene_images",
+    "simulate_log",
+]

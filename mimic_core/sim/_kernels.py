@@ -39,6 +39,7 @@ _MASK = _NOISE_N - 1
 
 # -- rays of one frame ---------------------------------------------------------------
 
+
 @_njit
 def frame_rays_kernel(de0, de1, de2, c, s, dx, dy, dz):
     """dx, dy, dz (P,) float32 = the ego rays (float64 columns) turned by yaw (c = cos, s = sin)."""
@@ -49,6 +50,7 @@ def frame_rays_kernel(de0, de1, de2, c, s, dx, dy, dz):
 
 
 # -- ground ----------------------------------------------------------------------------
+
 
 @_njit
 def _lookup(raster, nx, x0, y0, xmax, ymax, inv_res, x, y):
@@ -80,8 +82,30 @@ def _next_line(o, inv, d, k, base, step):
 
 
 @_njit
-def _cell_walk(oxf, oyf, ddx, ddy, idx, idy, ts, te, ci0, ci1, cj0, cj1, entry_x,
-               raster, nx, x0, y0, xmax, ymax, inv_res, res, raised):
+def _cell_walk(
+    oxf,
+    oyf,
+    ddx,
+    ddy,
+    idx,
+    idy,
+    ts,
+    te,
+    ci0,
+    ci1,
+    cj0,
+    cj1,
+    entry_x,
+    raster,
+    nx,
+    x0,
+    y0,
+    xmax,
+    ymax,
+    inv_res,
+    res,
+    raised,
+):
     """The first raised raster cell of one block box along a ray, between the ray parameters ts and te.
 
     ts: where the ray enters the box (entry_x: through an x face) or the start of the search;
@@ -113,8 +137,31 @@ def _cell_walk(oxf, oyf, ddx, ddy, idx, idy, ts, te, ci0, ci1, cj0, cj1, entry_x
 
 
 @_njit
-def _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb,
-              raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised):
+def _face_hit(
+    oxf,
+    oyf,
+    ddx,
+    ddy,
+    t1,
+    t0,
+    box_ox,
+    box_oy,
+    pitch_x,
+    pitch_y,
+    bw,
+    bh,
+    nb,
+    raster,
+    nx,
+    ny,
+    x0,
+    y0,
+    xmax,
+    ymax,
+    inv_res,
+    res,
+    raised,
+):
     """Where a ray below the raised plane (between t1 and t0) first enters raised ground: (t, x face).
 
     Raised ground only lies inside the block boxes (box_o + k * pitch, size bw x bh, nb x nb of
@@ -139,8 +186,30 @@ def _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, 
                 ci1 = min(np.int64(math.floor((bx1 - x0) * inv_res + _F05)) - 1, nx - 1)
                 cj0 = max(np.int64(math.floor((by0 - y0) * inv_res + _F05)), 0)
                 cj1 = min(np.int64(math.floor((by1 - y0) * inv_res + _F05)) - 1, ny - 1)
-                th, ax = _cell_walk(oxf, oyf, ddx, ddy, idx, idy, ts, te, ci0, ci1, cj0, cj1, txi >= tyi,
-                                    raster, nx, x0, y0, xmax, ymax, inv_res, res, raised)
+                th, ax = _cell_walk(
+                    oxf,
+                    oyf,
+                    ddx,
+                    ddy,
+                    idx,
+                    idy,
+                    ts,
+                    te,
+                    ci0,
+                    ci1,
+                    cj0,
+                    cj1,
+                    txi >= tyi,
+                    raster,
+                    nx,
+                    x0,
+                    y0,
+                    xmax,
+                    ymax,
+                    inv_res,
+                    res,
+                    raised,
+                )
                 if th <= te:
                     return th, ax
         tcx = _next_line(oxf, idx, ddx, bi, box_ox, pitch_x)
@@ -157,9 +226,41 @@ def _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, 
 
 
 @_njit
-def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised,
-                  box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb, curb_code,
-                  tt, code, gid, fnx, fny, inv_dx, inv_dy, inv_dz):
+def ground_kernel(
+    oxf,
+    oyf,
+    h1,
+    h0,
+    dx,
+    dy,
+    dz,
+    raster,
+    nx,
+    ny,
+    x0,
+    y0,
+    xmax,
+    ymax,
+    inv_res,
+    res,
+    raised,
+    box_ox,
+    box_oy,
+    pitch_x,
+    pitch_y,
+    bw,
+    bh,
+    nb,
+    curb_code,
+    tt,
+    code,
+    gid,
+    fnx,
+    fny,
+    inv_dx,
+    inv_dy,
+    inv_dz,
+):
     """Ground hits of every ray: tt (float32 t), code (ground code), gid (-1 ground, -2 curb face),
     fnx/fny (curb-face normal), inv_d* (float64 reciprocals for the solid kernels).
 
@@ -197,8 +298,31 @@ def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, ny, x0, y0, xmax, ym
         else:
             tt[i], code[i] = t0, c0
             if down and t1 < t0 and t0 < face_lim:
-                tf, xface = _face_hit(oxf, oyf, ddx, ddy, t1, t0, box_ox, box_oy, pitch_x, pitch_y, bw, bh, nb,
-                                      raster, nx, ny, x0, y0, xmax, ymax, inv_res, res, raised)
+                tf, xface = _face_hit(
+                    oxf,
+                    oyf,
+                    ddx,
+                    ddy,
+                    t1,
+                    t0,
+                    box_ox,
+                    box_oy,
+                    pitch_x,
+                    pitch_y,
+                    bw,
+                    bh,
+                    nb,
+                    raster,
+                    nx,
+                    ny,
+                    x0,
+                    y0,
+                    xmax,
+                    ymax,
+                    inv_res,
+                    res,
+                    raised,
+                )
                 if tf <= t0:
                     tt[i] = tf
                     code[i] = curb_code
@@ -213,6 +337,7 @@ def ground_kernel(oxf, oyf, h1, h0, dx, dy, dz, raster, nx, ny, x0, y0, xmax, ym
 # The inner loops run over one contiguous span of rays and are written without
 # branches (selects only), so that LLVM vectorises them; each ray still gets
 # exactly the scalar IEEE result.
+
 
 @_njit
 def _box_span(ax, bx, ay, by, az_, bz, inv_dx, inv_dy, inv_dz, tt, gid, kid):
@@ -327,6 +452,7 @@ def spheres_kernel(sph, ids, ra, rb, rw, ox, oy, oz, dx, dy, dz, tt, gid, id_off
 
 # -- shading -----------------------------------------------------------------------
 
+
 @_njit
 def _tex(noise, x, y, scale):
     i = np.int32(x * scale) & _MASK
@@ -354,13 +480,64 @@ def _cloud(cloud, u, v):
 
 
 @_njit
-def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
-                 g_albedo, g_class, g_coarse, g_fine, g_slab, g_inv_slab,
-                 nb, nc, mats, rgbs, boxes32, cyls32, sph32, mat_class, mat_tex,
-                 noise, cloud, light, mode, win_tints, win_p, win_base, win_spread, inv_expo,
-                 light_map, lm_w, lm_h, lm_x0, lm_y0, lm_inv,
-                 vign, grain, shift, gamma, zcam, valid, out_idx, rgb_out, depth_out, sem_out,
-                 m_facade, m_lamp, m_car_glass, sky_class, raised_h):
+def shade_kernel(
+    oxf,
+    oyf,
+    ozf,
+    dx,
+    dy,
+    dz,
+    tt,
+    code,
+    gid,
+    fnx,
+    fny,
+    g_albedo,
+    g_class,
+    g_coarse,
+    g_fine,
+    g_slab,
+    g_inv_slab,
+    nb,
+    nc,
+    mats,
+    rgbs,
+    boxes32,
+    cyls32,
+    sph32,
+    mat_class,
+    mat_tex,
+    noise,
+    cloud,
+    light,
+    mode,
+    win_tints,
+    win_p,
+    win_base,
+    win_spread,
+    inv_expo,
+    light_map,
+    lm_w,
+    lm_h,
+    lm_x0,
+    lm_y0,
+    lm_inv,
+    vign,
+    grain,
+    shift,
+    gamma,
+    zcam,
+    valid,
+    out_idx,
+    rgb_out,
+    depth_out,
+    sem_out,
+    m_facade,
+    m_lamp,
+    m_car_glass,
+    sky_class,
+    raised_h,
+):
     """Colour, depth and class of every ray, written into the (flat) output images.
 
     light (27,) float32, see ``scene_render._light_vector``: sun direction (3), sun rgb (3), ambient (3),
@@ -382,13 +559,23 @@ def shade_kernel(oxf, oyf, ozf, dx, dy, dz, tt, code, gid, fnx, fny,
     rh = np.float32(raised_h)
     f0_22, f0_74, f0_28, f0_82 = np.float32(0.22), np.float32(0.74), np.float32(0.28), np.float32(0.82)
     f0_19, f0_77, f0_25, f0_85 = np.float32(0.19), np.float32(0.77), np.float32(0.25), np.float32(0.85)
-    f0_6, f0_35, f1_35, f0_05, f0_75 = (np.float32(0.6), np.float32(0.35), np.float32(1.35),
-                                         np.float32(0.05), np.float32(0.75))
+    f0_6, f0_35, f1_35, f0_05, f0_75 = (
+        np.float32(0.6),
+        np.float32(0.35),
+        np.float32(1.35),
+        np.float32(0.05),
+        np.float32(0.75),
+    )
     glass0, glass1, glass2 = np.float32(0.05), np.float32(0.06), np.float32(0.08)
     f0_08, f0_8, f1_054 = np.float32(0.08), np.float32(0.8), np.float32(1.0 / 0.54)
     f0_62, f0_38, f0_55, f0_45 = np.float32(0.62), np.float32(0.38), np.float32(0.55), np.float32(0.45)
-    f1500, f4095, f0_03, f100, f50 = (np.float32(1500.0), np.float32(4095.0), np.float32(0.03),
-                                      np.float32(100.0), np.float32(50.0))
+    f1500, f4095, f0_03, f100, f50 = (
+        np.float32(1500.0),
+        np.float32(4095.0),
+        np.float32(0.03),
+        np.float32(100.0),
+        np.float32(50.0),
+    )
     f1_05, f0_85 = np.float32(1.05), np.float32(0.85)
     s0, s1, s2 = light[0], light[1], light[2]
     fog_inv, expo = light[15], light[16]

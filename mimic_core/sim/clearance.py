@@ -88,8 +88,9 @@ def _runs(mask: np.ndarray, merge: int) -> list[tuple[int, int]]:
     return [tuple(r) for r in runs]
 
 
-def _sidestep(p: Pedestrian, t_s: np.ndarray, robot: np.ndarray, robot_yaw: np.ndarray, a: int, b: int,
-              clearance: float) -> list[float]:
+def _sidestep(
+    p: Pedestrian, t_s: np.ndarray, robot: np.ndarray, robot_yaw: np.ndarray, a: int, b: int, clearance: float
+) -> list[float]:
     """One detour [t0, t1, ramp, dx, dy] that keeps ``p`` ``clearance`` m from the robot over samples [a, b)."""
     xy, heading = path_positions(p, t_s[a:b])
     pos = xy + offsets(p, t_s[a:b])

@@ -74,8 +74,15 @@ class QuirkConfig:
     @classmethod
     def none(cls) -> QuirkConfig:
         """No quirks at all (and perfect GPS)."""
-        return cls(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0, spin_rate_per_min=0.0,
-                   heading_flip_rate_per_min=0.0, gps_noise_m=0.0, gps_jump_rate_per_min=0.0)
+        return cls(
+            park_start_prob=0.0,
+            park_rate_per_min=0.0,
+            reverse_rate_per_min=0.0,
+            spin_rate_per_min=0.0,
+            heading_flip_rate_per_min=0.0,
+            gps_noise_m=0.0,
+            gps_jump_rate_per_min=0.0,
+        )
 
 
 @dataclass
@@ -147,8 +154,7 @@ class _Path:
         self.n = np.stack([-self.t[:, 1], self.t[:, 0]], 1)
         seg_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes, axis=0), axis=1))])
         mids = (nodes[:-1] + nodes[1:]) / 2
-        self.crossings = [(seg_s[k], seg_s[k + 1]) for k in range(len(nodes) - 1)
-                          if scene.ground_height(*mids[k]) == 0]
+        self.crossings = [(seg_s[k], seg_s[k + 1]) for k in range(len(nodes) - 1) if scene.ground_height(*mids[k]) == 0]
         # node s-values where the route turns (for corner slow-down)
         dirs = np.diff(nodes, axis=0)
         ang = np.arctan2(dirs[:, 1], dirs[:, 0])
@@ -221,16 +227,32 @@ def drive(scene: Scene, seconds: float, seed: int, quirks: QuirkConfig | None = 
     yaw_rec = _wrap(YAW + _spin_in_place(rng, V, schedule.spin_times, flags["spin_in_place"], events))
     _heading_flips(rng, YAW, yaw_rec, q.heading_flip_rate_per_min, flags["heading_flip"], events)
     w_rec = _recorded_yaw_rate(yaw_rec, W, flags["heading_flip"])
-    gps_idx, gps_enu, gps_std = _gps_fixes(rng, seed, q.gps_noise_m, X, Y, schedule.jump_times, flags["gps_jump"],
-                                           events)
+    gps_idx, gps_enu, gps_std = _gps_fixes(
+        rng, seed, q.gps_noise_m, X, Y, schedule.jump_times, flags["gps_jump"], events
+    )
 
     t_ns = scene.t0_ns + np.arange(N, dtype=np.int64) * DT_NS
     events.sort(key=lambda e: (e["start"], e["kind"]))
-    return SimulatedDrive(t_ns=t_ns, x=X, y=Y, z=Z, yaw=_wrap(YAW), v=V, w=W, yaw_rec=yaw_rec, w_rec=w_rec,
-                          gps_idx=gps_idx, gps_enu=gps_enu, gps_std=gps_std, flags=flags, events=events)
+    return SimulatedDrive(
+        t_ns=t_ns,
+        x=X,
+        y=Y,
+        z=Z,
+        yaw=_wrap(YAW),
+        v=V,
+        w=W,
+        yaw_rec=yaw_rec,
+        w_rec=w_rec,
+        gps_idx=gps_idx,
+        gps_enu=gps_enu,
+        gps_std=gps_std,
+        flags=flags,
+        events=events,
+    )
 
 
 # -- true-motion quirk schedule ------------------------------------------------------
+
 
 @dataclass
 class _QuirkSchedule:
@@ -254,14 +276,17 @@ def _schedule_quirks(rng, q: QuirkConfig, seconds: float, events: list) -> _Quir
     park_starts = [int(t / DT) for t in _poisson_times(rng, q.park_rate_per_min, seconds)]
     park_durs = [int(rng.uniform(*q.park_s) / DT) for _ in park_starts]
     rev_starts = [int(t / DT) for t in _poisson_times(rng, q.reverse_rate_per_min, seconds)]
-    rev_params = [(rng.uniform(0.5, q.reverse_max_mps) if q.reverse_max_mps > 0.5 else q.reverse_max_mps,
-                   rng.uniform(1.0, 2.5)) for _ in rev_starts]
+    rev_params = [
+        (rng.uniform(0.5, q.reverse_max_mps) if q.reverse_max_mps > 0.5 else q.reverse_max_mps, rng.uniform(1.0, 2.5))
+        for _ in rev_starts
+    ]
     spin_times = [int(t / DT) for t in _poisson_times(rng, q.spin_rate_per_min, seconds)]
     jump_times = [int(t / DT) for t in _poisson_times(rng, q.gps_jump_rate_per_min, seconds)]
     return _QuirkSchedule(park_until, park_starts, park_durs, rev_starts, rev_params, spin_times, jump_times)
 
 
 # -- the 20 Hz control loop ----------------------------------------------------------
+
 
 @dataclass
 class _DriverState:
@@ -286,8 +311,16 @@ class _DriverState:
     rev_state: list | None = None  # [frames_left, peak, start frame] of the reversing manoeuvre under way
 
 
-def _true_motion(scene: Scene, path: _Path, rng, schedule: _QuirkSchedule, N: int, sidewalk_w: float,
-                 parked_flag: np.ndarray, events: list):
+def _true_motion(
+    scene: Scene,
+    path: _Path,
+    rng,
+    schedule: _QuirkSchedule,
+    N: int,
+    sidewalk_w: float,
+    parked_flag: np.ndarray,
+    events: list,
+):
     """Run the control loop for N frames: (X, Y, YAW, V, W) (N,) each, and the reversing manoeuvres.
 
     Manoeuvres: (start frame, frame the reverse command ended, peak m/s). Fills
@@ -295,11 +328,15 @@ def _true_motion(scene: Scene, path: _Path, rng, schedule: _QuirkSchedule, N: in
     """
     p0 = path.p[0]
     cruise_mean = rng.uniform(1.15, 1.45)
-    st = _DriverState(x=float(p0[0]), y=float(p0[1]), yaw=float(math.atan2(path.t[0, 1], path.t[0, 0])),
-                      cruise_mean=cruise_mean, cruise=cruise_mean,
-                      crossing_wait={k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0))
-                                     for k in range(len(path.crossings))},
-                      park_state=schedule.park_until)
+    st = _DriverState(
+        x=float(p0[0]),
+        y=float(p0[1]),
+        yaw=float(math.atan2(path.t[0, 1], path.t[0, 0])),
+        cruise_mean=cruise_mean,
+        cruise=cruise_mean,
+        crossing_wait={k: (0.0 if rng.random() < 0.3 else rng.uniform(1.0, 5.0)) for k in range(len(path.crossings))},
+        park_state=schedule.park_until,
+    )
     st.waited = {k: 0.0 for k in st.crossing_wait}
     lat_lim = max(sidewalk_w / 2 - 0.3, 0.1)
     manoeuvres: list[tuple[int, int, float]] = []
@@ -473,6 +510,7 @@ def ground_contact_height(scene: Scene, X: np.ndarray, Y: np.ndarray) -> np.ndar
 
 # -- recorded-only quirks ------------------------------------------------------------
 
+
 def _spin_in_place(rng, V: np.ndarray, spin_times: list[int], flag: np.ndarray, events: list) -> np.ndarray:
     """(N,) offset (rad) of the recorded heading: it turns while the robot stands still.
 
@@ -497,14 +535,15 @@ def _spin_in_place(rng, V: np.ndarray, spin_times: list[int], flag: np.ndarray, 
         rate = rng.choice([-1, 1]) * rng.uniform(0.5, 1.4)
         half = dur / 2.0
         tt = np.arange(dur)
-        yaw_off[k:k + dur] += rate * DT * np.where(tt < half, tt, dur - tt)
-        flag[k:k + dur] = True
+        yaw_off[k : k + dur] += rate * DT * np.where(tt < half, tt, dur - tt)
+        flag[k : k + dur] = True
         events.append({"kind": "spin_in_place", "start": k, "end": k + dur, "rate_radps": round(float(rate), 3)})
     return yaw_off
 
 
-def _heading_flips(rng, YAW: np.ndarray, yaw_rec: np.ndarray, rate_per_min: float, flag: np.ndarray,
-                   events: list) -> None:
+def _heading_flips(
+    rng, YAW: np.ndarray, yaw_rec: np.ndarray, rate_per_min: float, flag: np.ndarray, events: list
+) -> None:
     """Flip the recorded heading (in place) by 180 degrees for short spells near the yaw wrap."""
     N = len(YAW)
     near = np.abs(_wrap(YAW)) > math.pi - 0.3
@@ -530,8 +569,16 @@ def _recorded_yaw_rate(yaw_rec: np.ndarray, W: np.ndarray, flip: np.ndarray) -> 
     return np.where(flip | np.roll(flip, 1), W, w_rec)
 
 
-def _gps_fixes(rng, seed: int, gps_noise_m: float, X: np.ndarray, Y: np.ndarray, jump_times: list[int],
-               flag: np.ndarray, events: list):
+def _gps_fixes(
+    rng,
+    seed: int,
+    gps_noise_m: float,
+    X: np.ndarray,
+    Y: np.ndarray,
+    jump_times: list[int],
+    flag: np.ndarray,
+    events: list,
+):
     """GPS at 5 Hz, correlated noise plus jumps: (frame indices (n,), ENU (n, 2) m, reported 1-sigma (n,) m)."""
     N = len(X)
     gps_idx = np.arange(0, N, 4)
@@ -548,7 +595,7 @@ def _gps_fixes(rng, seed: int, gps_noise_m: float, X: np.ndarray, Y: np.ndarray,
     for jt in jump_times:
         dur = int(rng.uniform(1.0, 5.0) / DT)
         mag, ang = rng.uniform(5.0, 20.0), rng.uniform(-math.pi, math.pi)
-        flag[jt:jt + dur] = True
+        flag[jt : jt + dur] = True
         sel = (gps_idx >= jt) & (gps_idx < jt + dur)
         err[sel] += (mag * math.cos(ang), mag * math.sin(ang))
         std = np.maximum(std, _jump_std(gps_idx, jt, dur, mag, rng_cov))
@@ -615,8 +662,15 @@ def _reversing_events(V: np.ndarray, manoeuvres: list, flag: np.ndarray, events:
             runs.append([s, e, peak])
     for s, e, peak in runs:
         flag[s:e] = True
-        events.append({"kind": "reversing", "start": int(s), "end": int(e), "peak_mps": round(float(peak), 3),
-                       "max_mps": round(float(-V[s:e].min()), 3)})
+        events.append(
+            {
+                "kind": "reversing",
+                "start": int(s),
+                "end": int(e),
+                "peak_mps": round(float(peak), 3),
+                "max_mps": round(float(-V[s:e].min()), 3),
+            }
+        )
 
 
 def behavior_labels(traj: SimulatedDrive, horizon: int = HORIZON_FRAMES) -> list[str]:

@@ -53,15 +53,44 @@ GROUND_RAISED = np.array([r[1] for r in GROUND_TABLE], np.uint8)
 GROUND_ALBEDO = np.array([r[2] for r in GROUND_TABLE], np.float32)
 
 # -- materials of solid primitives ------------------------------------------------
-(M_FACADE, M_TRUNK, M_FOLIAGE, M_POLE, M_HYDRANT, M_BENCH, M_BIN, M_SCOOTER, M_FOD, M_CAR, M_CAR_GLASS,
- M_TRAFFIC_LIGHT, M_LAMP, M_PED_LEGS, M_PED_TORSO, M_PED_HEAD) = range(16)
+(
+    M_FACADE,
+    M_TRUNK,
+    M_FOLIAGE,
+    M_POLE,
+    M_HYDRANT,
+    M_BENCH,
+    M_BIN,
+    M_SCOOTER,
+    M_FOD,
+    M_CAR,
+    M_CAR_GLASS,
+    M_TRAFFIC_LIGHT,
+    M_LAMP,
+    M_PED_LEGS,
+    M_PED_TORSO,
+    M_PED_HEAD,
+) = range(16)
 N_MATERIALS = 16
 MATERIAL_CLASS = np.array(
-    [CocoClass.STATIC_STRUCTURE, CocoClass.VEGETATION_OBSTACLE, CocoClass.VEGETATION_OBSTACLE,
-     CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_OBSTACLE,
-     CocoClass.OBJECT_OBSTACLE, CocoClass.OBJECT_FOD, CocoClass.ACTOR_VEHICLE, CocoClass.ACTOR_VEHICLE,
-     CocoClass.OBJECT_TRAFFIC_LIGHT, CocoClass.OBJECT_OBSTACLE, CocoClass.ACTOR_PERSON, CocoClass.ACTOR_PERSON,
-     CocoClass.ACTOR_PERSON],
+    [
+        CocoClass.STATIC_STRUCTURE,
+        CocoClass.VEGETATION_OBSTACLE,
+        CocoClass.VEGETATION_OBSTACLE,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.OBJECT_FOD,
+        CocoClass.ACTOR_VEHICLE,
+        CocoClass.ACTOR_VEHICLE,
+        CocoClass.OBJECT_TRAFFIC_LIGHT,
+        CocoClass.OBJECT_OBSTACLE,
+        CocoClass.ACTOR_PERSON,
+        CocoClass.ACTOR_PERSON,
+        CocoClass.ACTOR_PERSON,
+    ],
     np.uint8,
 )
 LIGHTINGS = ("day", "dusk", "night")
@@ -146,27 +175,45 @@ class Pedestrian:
 
     def to_dict(self) -> dict:
         return {
-            "path": self.path.tolist(), "speed": float(self.speed), "phase": float(self.phase),
-            "height": float(self.height), "shirt": [float(v) for v in self.shirt],
-            "pants": [float(v) for v in self.pants], "skin": [float(v) for v in self.skin], "kind": self.kind,
+            "path": self.path.tolist(),
+            "speed": float(self.speed),
+            "phase": float(self.phase),
+            "height": float(self.height),
+            "shirt": [float(v) for v in self.shirt],
+            "pants": [float(v) for v in self.pants],
+            "skin": [float(v) for v in self.skin],
+            "kind": self.kind,
             **({"detours": [list(d) for d in self.detours]} if self.detours else {}),
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> Pedestrian:
         return cls(
-            path=np.array(d["path"]), speed=d["speed"], phase=d["phase"], height=d["height"],
-            shirt=tuple(d["shirt"]), pants=tuple(d["pants"]), skin=tuple(d["skin"]), kind=d.get("kind", "along"),
+            path=np.array(d["path"]),
+            speed=d["speed"],
+            phase=d["phase"],
+            height=d["height"],
+            shirt=tuple(d["shirt"]),
+            pants=tuple(d["pants"]),
+            skin=tuple(d["skin"]),
+            kind=d.get("kind", "along"),
             detours=d.get("detours", []),
         )
 
 
 _ARRAYS = {  # name -> (columns, dtype)
     "ground_rects": (5, np.float64),
-    "boxes": (6, np.float64), "box_mat": (None, np.int32), "box_rgb": (3, np.float32),
-    "cyls": (5, np.float64), "cyl_mat": (None, np.int32), "cyl_rgb": (3, np.float32),
-    "spheres": (4, np.float64), "sph_mat": (None, np.int32), "sph_rgb": (3, np.float32),
-    "lights": (3, np.float64), "route": (2, np.float64),
+    "boxes": (6, np.float64),
+    "box_mat": (None, np.int32),
+    "box_rgb": (3, np.float32),
+    "cyls": (5, np.float64),
+    "cyl_mat": (None, np.int32),
+    "cyl_rgb": (3, np.float32),
+    "spheres": (4, np.float64),
+    "sph_mat": (None, np.int32),
+    "sph_rgb": (3, np.float32),
+    "lights": (3, np.float64),
+    "route": (2, np.float64),
 }
 
 
@@ -220,9 +267,15 @@ class Scene:
 
     # -- serialisation -------------------------------------------------------
     def to_dict(self) -> dict:
-        d = {"format": "mimic.sim.Scene/1", "seed": int(self.seed), "lighting": self.lighting,
-             "t0_ns": int(self.t0_ns), "bounds": list(self.bounds), "layout": self.layout,
-             "geo_origin": list(self.geo_origin)}
+        d = {
+            "format": "mimic.sim.Scene/1",
+            "seed": int(self.seed),
+            "lighting": self.lighting,
+            "t0_ns": int(self.t0_ns),
+            "bounds": list(self.bounds),
+            "layout": self.layout,
+            "geo_origin": list(self.geo_origin),
+        }
         for name in _ARRAYS:
             a = getattr(self, name)
             d[name] = a.tolist()  # lossless: re-rendering from the JSON gives the same pixels
@@ -235,11 +288,20 @@ class Scene:
     @classmethod
     def from_dict(cls, d: dict) -> Scene:
         if not isinstance(d, dict) or d.get("format") != "mimic.sim.Scene/1":
-            raise ConfigError(f"Scene.from_dict: not a mimic.sim.Scene/1 description (format={d.get('format') if isinstance(d, dict) else None!r})")
+            raise ConfigError(
+                f"Scene.from_dict: not a mimic.sim.Scene/1 description (format={d.get('format') if isinstance(d, dict) else None!r})"
+            )
         kw = {name: np.array(d[name]) for name in _ARRAYS}
-        return cls(seed=d["seed"], lighting=d["lighting"], t0_ns=d["t0_ns"], bounds=tuple(d["bounds"]),
-                   layout=d["layout"], geo_origin=tuple(d["geo_origin"]),
-                   pedestrians=[Pedestrian.from_dict(p) for p in d["pedestrians"]], **kw)
+        return cls(
+            seed=d["seed"],
+            lighting=d["lighting"],
+            t0_ns=d["t0_ns"],
+            bounds=tuple(d["bounds"]),
+            layout=d["layout"],
+            geo_origin=tuple(d["geo_origin"]),
+            pedestrians=[Pedestrian.from_dict(p) for p in d["pedestrians"]],
+            **kw,
+        )
 
     @classmethod
     def from_json(cls, text: str) -> Scene:
@@ -263,7 +325,7 @@ class Scene:
             for code, a0, b0, a1, b1 in self.ground_rects:
                 i0, i1 = (int(round((v - x0) / RASTER_RES)) for v in (a0, a1))
                 j0, j1 = (int(round((v - y0) / RASTER_RES)) for v in (b0, b1))
-                r[max(j0, 0):max(j1, 0), max(i0, 0):max(i1, 0)] = int(code)
+                r[max(j0, 0) : max(j1, 0), max(i0, 0) : max(i1, 0)] = int(code)
             self._cache["raster"] = r
         return r
 
@@ -311,5 +373,11 @@ class Scene:
             sph.append((x, y, z0 + 0.91 * h, 0.11))
             smat.append(M_PED_HEAD)
             srgb.append(p.skin)
-        return (np.array(cyls, np.float64).reshape(-1, 5), np.array(cmat, np.int32), np.array(crgb, np.float32).reshape(-1, 3),
-                np.array(sph, np.float64).reshape(-1, 4), np.array(smat, np.int32), np.array(srgb, np.float32).reshape(-1, 3))
+        return (
+            np.array(cyls, np.float64).reshape(-1, 5),
+            np.array(cmat, np.int32),
+            np.array(crgb, np.float32).reshape(-1, 3),
+            np.array(sph, np.float64).reshape(-1, 4),
+            np.array(smat, np.int32),
+            np.array(srgb, np.float32).reshape(-1, 3),
+        )

@@ -78,23 +78,40 @@ _G_COARSE = np.zeros(N_GROUND, np.float32)
 _G_FINE = np.zeros(N_GROUND, np.float32)
 _G_SLAB = np.zeros(N_GROUND, np.float32)
 for _c, (_a, _f, _s) in {
-    G_ROAD: (0.35, 0.45, 0.0), G_MARK_WHITE: (0.2, 0.2, 0.0), G_MARK_YELLOW: (0.3, 0.3, 0.0),
-    G_GUTTER: (0.3, 0.3, 1.8), G_XWALK_STRIPE: (0.25, 0.3, 0.0), G_XWALK_GAP: (0.35, 0.45, 0.0),
-    G_CURB: (0.2, 0.25, 2.0), G_SIDEWALK: (0.3, 0.3, 1.5), G_GRASS: (0.9, 0.8, 0.0),
-    G_DRIVEWAY: (0.3, 0.3, 3.0), G_RAMP: (0.25, 0.3, 1.5), G_TACTILE: (0.2, 0.5, 0.3),
-    G_PLAZA: (0.25, 0.3, 0.6), G_FLOOR: (0.2, 0.2, 0.0),
+    G_ROAD: (0.35, 0.45, 0.0),
+    G_MARK_WHITE: (0.2, 0.2, 0.0),
+    G_MARK_YELLOW: (0.3, 0.3, 0.0),
+    G_GUTTER: (0.3, 0.3, 1.8),
+    G_XWALK_STRIPE: (0.25, 0.3, 0.0),
+    G_XWALK_GAP: (0.35, 0.45, 0.0),
+    G_CURB: (0.2, 0.25, 2.0),
+    G_SIDEWALK: (0.3, 0.3, 1.5),
+    G_GRASS: (0.9, 0.8, 0.0),
+    G_DRIVEWAY: (0.3, 0.3, 3.0),
+    G_RAMP: (0.25, 0.3, 1.5),
+    G_TACTILE: (0.2, 0.5, 0.3),
+    G_PLAZA: (0.25, 0.3, 0.6),
+    G_FLOOR: (0.2, 0.2, 0.0),
 }.items():
     _G_COARSE[_c], _G_FINE[_c], _G_SLAB[_c] = _a, _f, _s
 _G_INV_SLAB = np.where(_G_SLAB > 0, 1.0 / np.maximum(_G_SLAB, 1e-6), 0.0).astype(np.float32)
 
-_MAT_TEX = np.array([0.25, 0.35, 0.9, 0.1, 0.15, 0.3, 0.15, 0.1, 0.3, 0.08, 0.1, 0.1, 0.1, 0.25, 0.25, 0.1],
-                    np.float32)
+_MAT_TEX = np.array([0.25, 0.35, 0.9, 0.1, 0.15, 0.3, 0.15, 0.1, 0.3, 0.08, 0.1, 0.1, 0.1, 0.25, 0.25, 0.1], np.float32)
 
 _LIGHT = {
     #          sun azimuth, elevation (deg), sun rgb, ambient rgb, sky horizon, sky zenith, fog dist, exposure
     "day": (35.0, 48.0, (1.25, 1.18, 1.05), (0.42, 0.48, 0.58), (0.78, 0.84, 0.92), (0.32, 0.52, 0.86), 260.0, 1.0),
     "dusk": (200.0, 7.0, (1.10, 0.62, 0.32), (0.26, 0.24, 0.32), (0.98, 0.58, 0.32), (0.20, 0.24, 0.45), 170.0, 1.35),
-    "night": (120.0, 35.0, (0.03, 0.035, 0.05), (0.018, 0.02, 0.03), (0.06, 0.06, 0.09), (0.01, 0.012, 0.03), 70.0, 2.2),
+    "night": (
+        120.0,
+        35.0,
+        (0.03, 0.035, 0.05),
+        (0.018, 0.02, 0.03),
+        (0.06, 0.06, 0.09),
+        (0.01, 0.012, 0.03),
+        70.0,
+        2.2,
+    ),
 }
 
 
@@ -168,7 +185,7 @@ def _light_map(scene: Scene, res: float = 0.5):
         sj, si = max(0, -j0), max(0, -i0)
         ej, ei = min(2 * k + 1, ny - j0), min(2 * k + 1, nx - i0)
         if ej > sj and ei > si:
-            lm[j0 + sj:j0 + ej, i0 + si:i0 + ei] += val[sj:ej, si:ei]
+            lm[j0 + sj : j0 + ej, i0 + si : i0 + ei] += val[sj:ej, si:ei]
     return lm, res
 
 
@@ -190,11 +207,20 @@ def _light_vector(lighting: str, R: np.ndarray):
     sun = (math.cos(sel) * math.cos(saz), math.cos(sel) * math.sin(saz), math.sin(sel))
     lamp = np.array([1.0, 0.78, 0.5], np.float32) * (0.5 if lighting == "dusk" else 1.0)
     fwd = R[:, 0]
-    v = np.concatenate([np.array(sun, np.float64).astype(np.float32), np.array(L[2], np.float32),
-                        np.array(L[3], np.float32), np.array(L[4], np.float32), np.array(L[5], np.float32),
-                        np.array([1.0 / L[6], L[7]]).astype(np.float32), lamp,
-                        np.array([1.6 if lighting == "night" else 0.5], np.float32),
-                        np.array([float(f) for f in fwd]).astype(np.float32), _LAMP_EMIT]).astype(np.float32)
+    v = np.concatenate(
+        [
+            np.array(sun, np.float64).astype(np.float32),
+            np.array(L[2], np.float32),
+            np.array(L[3], np.float32),
+            np.array(L[4], np.float32),
+            np.array(L[5], np.float32),
+            np.array([1.0 / L[6], L[7]]).astype(np.float32),
+            lamp,
+            np.array([1.6 if lighting == "night" else 0.5], np.float32),
+            np.array([float(f) for f in fwd]).astype(np.float32),
+            _LAMP_EMIT,
+        ]
+    ).astype(np.float32)
     mode = {"day": 0, "dusk": 1, "night": 2}[lighting]
     return v, mode, _WINDOW_TINTS, np.float32(0.45 if lighting == "night" else 0.25)
 
@@ -264,10 +290,17 @@ class SceneRenderer:
         if b is None:
             P = self.W * self.H
             b = self._local.buf = {
-                "dx": np.empty(P, np.float32), "dy": np.empty(P, np.float32), "dz": np.empty(P, np.float32),
-                "az": np.empty(P, np.float64), "tt": np.empty(P, np.float32), "code": np.empty(P, np.uint8),
-                "gid": np.empty(P, np.int32), "fnx": np.empty(P, np.float32), "fny": np.empty(P, np.float32),
-                "inv": np.empty((3, P), np.float64)}
+                "dx": np.empty(P, np.float32),
+                "dy": np.empty(P, np.float32),
+                "dz": np.empty(P, np.float32),
+                "az": np.empty(P, np.float64),
+                "tt": np.empty(P, np.float32),
+                "code": np.empty(P, np.uint8),
+                "gid": np.empty(P, np.int32),
+                "fnx": np.empty(P, np.float32),
+                "fny": np.empty(P, np.float32),
+                "inv": np.empty((3, P), np.float64),
+            }
         return b
 
     # -- rays of one frame ---------------------------------------------------------
@@ -285,8 +318,17 @@ class SceneRenderer:
         az = np.arctan2(d[:, 1], d[:, 0])
         perm = np.argsort(az, kind="stable")
         d = d[perm]
-        return (o, d[:, 0].astype(np.float32), d[:, 1].astype(np.float32), d[:, 2].astype(np.float32), az[perm],
-                self.order[perm], self.zcam[perm], self.vignette[perm], self.valid_sorted[perm])
+        return (
+            o,
+            d[:, 0].astype(np.float32),
+            d[:, 1].astype(np.float32),
+            d[:, 2].astype(np.float32),
+            az[perm],
+            self.order[perm],
+            self.zcam[perm],
+            self.vignette[perm],
+            self.valid_sorted[perm],
+        )
 
     def render_images(self, scene: Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rgb (H, W, 3) uint8, depth (H, W) float32 m, semantic (H, W) uint8) at ``pose``, ``t_ns``.
@@ -303,26 +345,105 @@ class SceneRenderer:
         ox, oy, oz = (float(v) for v in o)
         b = self._scratch()
         tt, code, gid, fnx, fny, inv = b["tt"], b["code"], b["gid"], b["fnx"], b["fny"], b["inv"]
-        _kernels.ground_kernel(f32(ox), f32(oy), f32(RAISED_H - oz), f32(-oz), dx, dy, dz, st.raster_flat, st.nx,
-                               st.ny, f32(st.x0), f32(st.y0), f32(st.xmax), f32(st.ymax), f32(1.0 / RASTER_RES),
-                               f32(RASTER_RES), GROUND_RAISED, f32(st.ox), f32(st.oy), f32(st.pitch_x),
-                               f32(st.pitch_y), f32(st.bw), f32(st.bh), st.nb, G_CURB,
-                               tt, code, gid, fnx, fny, inv[0], inv[1], inv[2])
+        _kernels.ground_kernel(
+            f32(ox),
+            f32(oy),
+            f32(RAISED_H - oz),
+            f32(-oz),
+            dx,
+            dy,
+            dz,
+            st.raster_flat,
+            st.nx,
+            st.ny,
+            f32(st.x0),
+            f32(st.y0),
+            f32(st.xmax),
+            f32(st.ymax),
+            f32(1.0 / RASTER_RES),
+            f32(RASTER_RES),
+            GROUND_RAISED,
+            f32(st.ox),
+            f32(st.oy),
+            f32(st.pitch_x),
+            f32(st.pitch_y),
+            f32(st.bw),
+            f32(st.bh),
+            st.nb,
+            G_CURB,
+            tt,
+            code,
+            gid,
+            fnx,
+            fny,
+            inv[0],
+            inv[1],
+            inv[2],
+        )
         solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
         nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
         light, mode, win_tints, win_p = _light_vector(scene.lighting, R)
         rgb = np.empty((self.H, self.W, 3), np.uint8)
         depth = np.empty((self.H, self.W), np.float32)
         sem = np.empty((self.H, self.W), np.uint8)
-        _kernels.shade_kernel(f32(ox), f32(oy), f32(oz), dx, dy, dz, tt, code, gid, fnx, fny,
-                       GROUND_ALBEDO, GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB,
-                       nb, nc, mats, rgbs, box32, cyl32, sph32, MATERIAL_CLASS, _MAT_TEX,
-                       _NOISE_FLAT, _CLOUD_FLAT, light, mode, win_tints, win_p, f32(_WINDOW_LEVEL[0]),
-                       f32(_WINDOW_LEVEL[1]), f32(1.0 / _LIGHT[scene.lighting][7]), st.light_map_flat,
-                       st.light_map.shape[1], st.light_map.shape[0], f32(st.x0), f32(st.y0), f32(1.0 / st.lm_res),
-                       vign, self.grain, shift, _GAMMA, zcam, valid, out_idx,
-                       rgb.reshape(-1), depth.reshape(-1), sem.reshape(-1),
-                       M_FACADE, M_LAMP, M_CAR_GLASS, int(CocoClass.SKY), RAISED_H)
+        _kernels.shade_kernel(
+            f32(ox),
+            f32(oy),
+            f32(oz),
+            dx,
+            dy,
+            dz,
+            tt,
+            code,
+            gid,
+            fnx,
+            fny,
+            GROUND_ALBEDO,
+            GROUND_CLASS,
+            _G_COARSE,
+            _G_FINE,
+            _G_SLAB,
+            _G_INV_SLAB,
+            nb,
+            nc,
+            mats,
+            rgbs,
+            box32,
+            cyl32,
+            sph32,
+            MATERIAL_CLASS,
+            _MAT_TEX,
+            _NOISE_FLAT,
+            _CLOUD_FLAT,
+            light,
+            mode,
+            win_tints,
+            win_p,
+            f32(_WINDOW_LEVEL[0]),
+            f32(_WINDOW_LEVEL[1]),
+            f32(1.0 / _LIGHT[scene.lighting][7]),
+            st.light_map_flat,
+            st.light_map.shape[1],
+            st.light_map.shape[0],
+            f32(st.x0),
+            f32(st.y0),
+            f32(1.0 / st.lm_res),
+            vign,
+            self.grain,
+            shift,
+            _GAMMA,
+            zcam,
+            valid,
+            out_idx,
+            rgb.reshape(-1),
+            depth.reshape(-1),
+            sem.reshape(-1),
+            M_FACADE,
+            M_LAMP,
+            M_CAR_GLASS,
+            int(CocoClass.SKY),
+            RAISED_H,
+        )
         return rgb, depth, sem
 
 
@@ -345,6 +466,7 @@ def render_scene_images(scene: Scene, pose, t_ns: int, camera, mount: CameraMoun
 
 
 # -- candidate solids and their ray slices -------------------------------------------
+
 
 def _intervals(az_lo: float, a0: np.ndarray, a1: np.ndarray, az: np.ndarray):
     """Contiguous index ranges of the sorted azimuths ``az`` inside [a0, a1] (mod 2 pi)."""
@@ -410,8 +532,14 @@ def _sphere_candidates(sph: np.ndarray, ox: float, oy: float, oz: float, az: np.
         if not keep.size:
             return None
         ac = np.arctan2(fy[keep], fx[keep])
-        half = np.where(dist[keep] > sph[keep, 3],
-                        np.arcsin(np.minimum(sph[keep, 3] / np.maximum(dist[keep], 1e-9), 1.0)), math.pi) + 1e-4
+        half = (
+            np.where(
+                dist[keep] > sph[keep, 3],
+                np.arcsin(np.minimum(sph[keep, 3] / np.maximum(dist[keep], 1e-9), 1.0)),
+                math.pi,
+            )
+            + 1e-4
+        )
         return (keep, *_intervals(float(az[0]), ac - half, ac + half, az))
 
 

@@ -100,8 +100,12 @@ class SimConfig:
                 raise ConfigError(f"SimConfig: {name} must be an integer in [16, 4096], got {v!r}")
         if self.lighting not in LIGHTINGS:
             raise ConfigError(f"SimConfig: lighting must be one of {LIGHTINGS}, got {self.lighting!r}")
-        if isinstance(self.camera_hz, bool) or not isinstance(self.camera_hz, int) or self.camera_hz < 1 \
-                or 20 % self.camera_hz:
+        if (
+            isinstance(self.camera_hz, bool)
+            or not isinstance(self.camera_hz, int)
+            or self.camera_hz < 1
+            or 20 % self.camera_hz
+        ):
             raise ConfigError(f"SimConfig: camera_hz must divide 20 (1, 2, 4, 5, 10 or 20), got {self.camera_hz!r}")
         if not 1 <= int(self.jpeg_quality) <= 100:
             raise ConfigError(f"SimConfig: jpeg_quality must be in [1, 100], got {self.jpeg_quality!r}")
@@ -123,11 +127,19 @@ class SimConfig:
 
     def fingerprint(self) -> dict[str, str]:
         """What identifies the log's content (kept in its metadata; used to skip complete logs)."""
-        return {"sim_version": SIM_VERSION, "seed": str(self.seed), "seconds": repr(float(self.seconds)),
-                "encoding": self.encoding, "size": f"{self.width}x{self.height}", "lighting": self.lighting,
-                "depth": str(bool(self.depth)).lower(), "quirks": json.dumps(self.quirks.to_dict(), sort_keys=True),
-                "mount": json.dumps(self.mount.to_dict(), sort_keys=True), "jpeg_quality": str(int(self.jpeg_quality)),
-                **({"camera_hz": str(self.camera_hz)} if self.camera_hz != 20 else {})}
+        return {
+            "sim_version": SIM_VERSION,
+            "seed": str(self.seed),
+            "seconds": repr(float(self.seconds)),
+            "encoding": self.encoding,
+            "size": f"{self.width}x{self.height}",
+            "lighting": self.lighting,
+            "depth": str(bool(self.depth)).lower(),
+            "quirks": json.dumps(self.quirks.to_dict(), sort_keys=True),
+            "mount": json.dumps(self.mount.to_dict(), sort_keys=True),
+            "jpeg_quality": str(int(self.jpeg_quality)),
+            **({"camera_hz": str(self.camera_hz)} if self.camera_hz != 20 else {}),
+        }
 
 
 @dataclass
@@ -156,8 +168,9 @@ def encode_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
 
 def build(config: SimConfig) -> tuple[Scene, SimulatedDrive]:
     """The scene and the drive of a config, without rendering (cheap)."""
-    scene = generate_scene(config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0,
-                           t0_ns=config.t0_ns)
+    scene = generate_scene(
+        config.seed, lighting=config.lighting, route_length_m=config.seconds * 1.7 + 60.0, t0_ns=config.t0_ns
+    )
     traj = drive(scene, config.seconds, config.seed, config.quirks)
     keep_clear(scene, traj)  # the people step round the robot as it was driven
     return scene, traj
@@ -170,13 +183,27 @@ def truth_messages(scene: Scene, traj: SimulatedDrive) -> list[dict]:
     names = list(traj.flags)
     for k in range(len(traj)):
         kind = traj.abnormal_kind(k)
-        out.append({
-            "t_ns": int(traj.t_ns[k]), "frame": k, "behavior": labels[k], "abnormal": kind is not None,
-            "abnormal_kind": kind, "quirks": [n for n in names if traj.flags[n][k]],
-            "pose": {"x": round(float(traj.x[k]), 5), "y": round(float(traj.y[k]), 5), "z": round(float(traj.z[k]), 5),
-                     "yaw": round(float(traj.yaw[k]), 6), "roll": 0.0, "pitch": 0.0},
-            "v": round(float(traj.v[k]), 5), "w": round(float(traj.w[k]), 5), "scene_topic": SCENE_TOPIC,
-        })
+        out.append(
+            {
+                "t_ns": int(traj.t_ns[k]),
+                "frame": k,
+                "behavior": labels[k],
+                "abnormal": kind is not None,
+                "abnormal_kind": kind,
+                "quirks": [n for n in names if traj.flags[n][k]],
+                "pose": {
+                    "x": round(float(traj.x[k]), 5),
+                    "y": round(float(traj.y[k]), 5),
+                    "z": round(float(traj.z[k]), 5),
+                    "yaw": round(float(traj.yaw[k]), 6),
+                    "roll": 0.0,
+                    "pitch": 0.0,
+                },
+                "v": round(float(traj.v[k]), 5),
+                "w": round(float(traj.w[k]), 5),
+                "scene_topic": SCENE_TOPIC,
+            }
+        )
     return out
 
 
@@ -204,8 +231,9 @@ def _is_complete(path: Path, config: SimConfig) -> bool:
     return False
 
 
-def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] | None = None,
-                 overwrite: bool = False) -> SimResult:
+def simulate_log(
+    path, config: SimConfig, progress: Callable[[int, int], None] | None = None, overwrite: bool = False
+) -> SimResult:
     """Write one synthetic log to ``path`` (atomically); skip it if already complete.
 
     progress(frames_done, frames_total) is called as frames are written.
@@ -225,12 +253,21 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
     lat, lon, alt = enu.to_geodetic(traj.gps_enu[:, 0], traj.gps_enu[:, 1], traj.z[traj.gps_idx])
     N = len(traj)
     meta = {
-        "robot": "coco-sim", "generator": "mimic_core.sim", "camera_model": "kannala_brandt",
-        "camera": json.dumps(camera.to_dict(), sort_keys=True), "camera_height_m": repr(config.mount.z),
-        "fps": str(config.camera_hz), "world": json.dumps(scene.layout, sort_keys=True), "geo_origin": json.dumps(list(scene.geo_origin)),
-        "classes": json.dumps(CLASS_NAMES, sort_keys=True), "depth_kind": "camera_z_m",
-        "events": json.dumps(traj.events), "origin_lat": repr(scene.geo_origin[0]),
-        "origin_lon": repr(scene.geo_origin[1]), "origin_alt": repr(scene.geo_origin[2]), "pedestrians": str(len(scene.pedestrians)),
+        "robot": "coco-sim",
+        "generator": "mimic_core.sim",
+        "camera_model": "kannala_brandt",
+        "camera": json.dumps(camera.to_dict(), sort_keys=True),
+        "camera_height_m": repr(config.mount.z),
+        "fps": str(config.camera_hz),
+        "world": json.dumps(scene.layout, sort_keys=True),
+        "geo_origin": json.dumps(list(scene.geo_origin)),
+        "classes": json.dumps(CLASS_NAMES, sort_keys=True),
+        "depth_kind": "camera_z_m",
+        "events": json.dumps(traj.events),
+        "origin_lat": repr(scene.geo_origin[0]),
+        "origin_lon": repr(scene.geo_origin[1]),
+        "origin_alt": repr(scene.geo_origin[2]),
+        "pedestrians": str(len(scene.pedestrians)),
         **config.fingerprint(),
     }
     gps_at = {int(k): i for i, k in enumerate(traj.gps_idx)}
@@ -250,8 +287,15 @@ def simulate_log(path, config: SimConfig, progress: Callable[[int, int], None] |
                 if config.depth:
                     w.write_depth(t, depth)
                     w.write_semantic(t, sem)
-            w.write_odometry(t, float(traj.x[k]), float(traj.y[k]), float(traj.yaw_rec[k]), float(traj.v[k]),
-                             float(traj.w_rec[k]), z=float(traj.z[k]))
+            w.write_odometry(
+                t,
+                float(traj.x[k]),
+                float(traj.y[k]),
+                float(traj.yaw_rec[k]),
+                float(traj.v[k]),
+                float(traj.w_rec[k]),
+                z=float(traj.z[k]),
+            )
             i = gps_at.get(k)
             if i is not None:
                 w.write_gps(t, float(lat[i]), float(lon[i]), float(alt[i]), float(traj.gps_std[i]))
@@ -272,11 +316,20 @@ def _simulate_one(job: tuple[str, SimConfig]) -> SimResult:
     return SimResult(res.path, res.frames, res.skipped)
 
 
-def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str = "protobuf",
-                  size: str | tuple[int, int] = (480, 270), lighting: str = "day", depth: bool = True,
-                  quirks: QuirkConfig | None = None,
-                  progress: Callable[[int, int, int], None] | None = None, camera_hz: int = 20,
-                  workers: int = 1) -> list[SimResult]:
+def simulate_logs(
+    out_dir,
+    n: int,
+    seconds: float,
+    seed: int = 0,
+    encoding: str = "protobuf",
+    size: str | tuple[int, int] = (480, 270),
+    lighting: str = "day",
+    depth: bool = True,
+    quirks: QuirkConfig | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+    camera_hz: int = 20,
+    workers: int = 1,
+) -> list[SimResult]:
     """Write ``n`` logs ``out_dir/log_000.mcap`` ... (deterministic in ``seed``).
 
     lighting: ``day``, ``dusk``, ``night`` or ``mixed`` (a seeded mix). Logs
@@ -297,9 +350,19 @@ def simulate_logs(out_dir, n: int, seconds: float, seed: int = 0, encoding: str 
     configs = []
     for i in range(n):
         light = lighting if lighting != "mixed" else str(mix.choice(LIGHTINGS, p=[0.5, 0.25, 0.25]))
-        configs.append(SimConfig(seconds=seconds, seed=log_seed(seed, i), encoding=encoding, width=w, height=h,
-                                 lighting=light, depth=depth, quirks=quirks if quirks is not None else QuirkConfig(),
-                                 camera_hz=camera_hz))
+        configs.append(
+            SimConfig(
+                seconds=seconds,
+                seed=log_seed(seed, i),
+                encoding=encoding,
+                width=w,
+                height=h,
+                lighting=light,
+                depth=depth,
+                quirks=quirks if quirks is not None else QuirkConfig(),
+                camera_hz=camera_hz,
+            )
+        )
     if workers > 1 and n > 1:
         from mimic_core.parallel import map_logs
 
@@ -339,5 +402,17 @@ def load_scene(source) -> Scene:
     raise ConfigError(f"{source.path}: no readable {SCENE_TOPIC} message (not a simulated log?)")
 
 
-__all__ = ["SimConfig", "SimResult", "build", "default_mount", "encode_jpeg", "load_scene", "log_seed",
-           "simulate_log", "simulate_logs", "true_pose", "truth_messages", "SCENE_TOPIC"]
+__all__ = [
+    "SimConfig",
+    "SimResult",
+    "build",
+    "default_mount",
+    "encode_jpeg",
+    "load_scene",
+    "log_seed",
+    "simulate_log",
+    "simulate_logs",
+    "true_pose",
+    "truth_messages",
+    "SCENE_TOPIC",
+]

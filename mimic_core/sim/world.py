@@ -50,12 +50,37 @@ from mimic_core.sim.scene import (
     Scene,
 )
 
-_FACADES = [(0.45, 0.22, 0.16), (0.55, 0.30, 0.20), (0.62, 0.56, 0.46), (0.70, 0.66, 0.58), (0.50, 0.50, 0.50),
-            (0.80, 0.78, 0.72), (0.45, 0.50, 0.55), (0.62, 0.52, 0.38), (0.36, 0.30, 0.28), (0.70, 0.60, 0.50)]
-_CARS = [(0.55, 0.05, 0.05), (0.05, 0.10, 0.35), (0.75, 0.75, 0.75), (0.08, 0.08, 0.08), (0.85, 0.85, 0.82),
-         (0.30, 0.32, 0.35), (0.10, 0.25, 0.12)]
-_SHIRTS = [(0.55, 0.08, 0.08), (0.08, 0.15, 0.45), (0.75, 0.75, 0.72), (0.08, 0.08, 0.08), (0.15, 0.40, 0.20),
-           (0.70, 0.55, 0.10), (0.45, 0.25, 0.50), (0.35, 0.35, 0.38)]
+_FACADES = [
+    (0.45, 0.22, 0.16),
+    (0.55, 0.30, 0.20),
+    (0.62, 0.56, 0.46),
+    (0.70, 0.66, 0.58),
+    (0.50, 0.50, 0.50),
+    (0.80, 0.78, 0.72),
+    (0.45, 0.50, 0.55),
+    (0.62, 0.52, 0.38),
+    (0.36, 0.30, 0.28),
+    (0.70, 0.60, 0.50),
+]
+_CARS = [
+    (0.55, 0.05, 0.05),
+    (0.05, 0.10, 0.35),
+    (0.75, 0.75, 0.75),
+    (0.08, 0.08, 0.08),
+    (0.85, 0.85, 0.82),
+    (0.30, 0.32, 0.35),
+    (0.10, 0.25, 0.12),
+]
+_SHIRTS = [
+    (0.55, 0.08, 0.08),
+    (0.08, 0.15, 0.45),
+    (0.75, 0.75, 0.72),
+    (0.08, 0.08, 0.08),
+    (0.15, 0.40, 0.20),
+    (0.70, 0.55, 0.10),
+    (0.45, 0.25, 0.50),
+    (0.35, 0.35, 0.38),
+]
 _PANTS = [(0.08, 0.10, 0.22), (0.06, 0.06, 0.06), (0.35, 0.30, 0.22), (0.25, 0.25, 0.27), (0.15, 0.18, 0.35)]
 _SKINS = [(0.75, 0.55, 0.42), (0.55, 0.38, 0.26), (0.36, 0.24, 0.16), (0.80, 0.62, 0.50), (0.10, 0.08, 0.06)]
 
@@ -89,8 +114,14 @@ def _jitter(rgb, rng, amount=0.08):
     return tuple(float(np.clip(c * (1.0 + rng.uniform(-amount, amount)), 0.0, 1.0)) for c in rgb)
 
 
-def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400.0, t0_ns: int = 0,
-                   n_blocks: int = 5, n_pedestrians: int | None = None) -> Scene:
+def generate_scene(
+    seed: int,
+    lighting: str = "day",
+    route_length_m: float = 400.0,
+    t0_ns: int = 0,
+    n_blocks: int = 5,
+    n_pedestrians: int | None = None,
+) -> Scene:
     """Build a neighbourhood and a route through it, deterministically from ``seed``.
 
     n_blocks: blocks per side (>= 3; the outer ring is scenery). route_length_m:
@@ -130,7 +161,7 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
     for i in range(n_blocks):
         for j in range(n_blocks):
             blocks.append((i, j, bx0[i], by0[j], bx0[i] + BW, by0[j] + BH))
-    for (_, _, x0, y0, x1, y1) in blocks:
+    for _, _, x0, y0, x1, y1 in blocks:
         b.rect(G_GUTTER, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)
 
     # crosswalks on the continuation of every ring line across the roads
@@ -150,7 +181,7 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
                 for y in np.arange(ya + 0.3, yb - 0.5, 1.0):
                     b.rect(G_XWALK_STRIPE, xl - xw / 2, y, xl + xw / 2, y + 0.5)
 
-    for (bi, bj, x0, y0, x1, y1) in blocks:
+    for bi, bj, x0, y0, x1, y1 in blocks:
         _block(b, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, n_blocks, xw)
 
     # the route: a walk on the lattice of ring-line corners of the inner blocks
@@ -159,18 +190,35 @@ def generate_scene(seed: int, lighting: str = "day", route_length_m: float = 400
     route = _route(rng, X, Y, route_length_m)
 
     scene = Scene(
-        seed=int(seed), lighting=lighting, t0_ns=int(t0_ns), bounds=bounds,
-        layout={"block_w": BW, "block_h": BH, "road_w": RW, "n_blocks": n_blocks, "origin": [ox, oy],
-                "curb_w": curb_w, "grass_w": grass_w, "sidewalk_w": sw, "ring_offset": s_off,
-                "raised_h": RAISED_H, "crosswalk_w": xw},
+        seed=int(seed),
+        lighting=lighting,
+        t0_ns=int(t0_ns),
+        bounds=bounds,
+        layout={
+            "block_w": BW,
+            "block_h": BH,
+            "road_w": RW,
+            "n_blocks": n_blocks,
+            "origin": [ox, oy],
+            "curb_w": curb_w,
+            "grass_w": grass_w,
+            "sidewalk_w": sw,
+            "ring_offset": s_off,
+            "raised_h": RAISED_H,
+            "crosswalk_w": xw,
+        },
         ground_rects=np.array(b.rects, np.float64).reshape(-1, 5),
-        boxes=np.array([r[0] for r in b.boxes]).reshape(-1, 6), box_mat=np.array([r[1] for r in b.boxes], np.int32),
+        boxes=np.array([r[0] for r in b.boxes]).reshape(-1, 6),
+        box_mat=np.array([r[1] for r in b.boxes], np.int32),
         box_rgb=np.array([r[2] for r in b.boxes], np.float32).reshape(-1, 3),
-        cyls=np.array([r[0] for r in b.cyls]).reshape(-1, 5), cyl_mat=np.array([r[1] for r in b.cyls], np.int32),
+        cyls=np.array([r[0] for r in b.cyls]).reshape(-1, 5),
+        cyl_mat=np.array([r[1] for r in b.cyls], np.int32),
         cyl_rgb=np.array([r[2] for r in b.cyls], np.float32).reshape(-1, 3),
-        spheres=np.array([r[0] for r in b.sph]).reshape(-1, 4), sph_mat=np.array([r[1] for r in b.sph], np.int32),
+        spheres=np.array([r[0] for r in b.sph]).reshape(-1, 4),
+        sph_mat=np.array([r[1] for r in b.sph], np.int32),
         sph_rgb=np.array([r[2] for r in b.sph], np.float32).reshape(-1, 3),
-        lights=np.array(b.lights).reshape(-1, 3), route=route,
+        lights=np.array(b.lights).reshape(-1, 3),
+        route=route,
         geo_origin=(round(34.05 + rng.uniform(-0.05, 0.05), 6), round(-118.25 + rng.uniform(-0.05, 0.05), 6), 90.0),
     )
     scene.pedestrians = _pedestrians(rng, scene, route, sw, n_pedestrians)
@@ -259,11 +307,34 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
             b.cyl(x, y, 0.13, H, H + 0.6, M_HYDRANT, (0.60, 0.06, 0.04))
             b.sphere(x, y, H + 0.6, 0.11, M_HYDRANT, (0.60, 0.06, 0.04))
         if rng.random() < 0.4:
-            fbox(ax, rng.uniform(lo, hi), c, n, inner - 0.35, 1.6, 0.5, H + 0.2, H + 0.5, M_BENCH, _jitter((0.35, 0.20, 0.10), rng))
+            fbox(
+                ax,
+                rng.uniform(lo, hi),
+                c,
+                n,
+                inner - 0.35,
+                1.6,
+                0.5,
+                H + 0.2,
+                H + 0.5,
+                M_BENCH,
+                _jitter((0.35, 0.20, 0.10), rng),
+            )
         for _ in range(rng.integers(0, 3)):
             d = inner - 0.35 if rng.random() < 0.6 else curb_w + 0.45
-            fbox(ax, rng.uniform(lo, hi), c, n, d, 0.55, 0.55, H, H + 1.0, M_BIN,
-                 [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)])
+            fbox(
+                ax,
+                rng.uniform(lo, hi),
+                c,
+                n,
+                d,
+                0.55,
+                0.55,
+                H,
+                H + 1.0,
+                M_BIN,
+                [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)],
+            )
         for _ in range(rng.integers(0, 3)):  # parked scooters, some in the robot's lane
             us = rng.uniform(lo, hi)
             d = s_off + rng.choice([-1, 1]) * rng.uniform(0.2, sw / 2 - 0.3)
@@ -275,8 +346,19 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
         for _ in range(rng.integers(0, 2)):  # debris
             d = s_off + rng.uniform(-sw / 2 + 0.2, sw / 2 - 0.2)
             sz = rng.uniform(0.15, 0.4)
-            fbox(ax, rng.uniform(lo, hi), c, n, d, sz, sz * rng.uniform(0.6, 1.2), H, H + sz * 0.6, M_FOD,
-                 [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)])
+            fbox(
+                ax,
+                rng.uniform(lo, hi),
+                c,
+                n,
+                d,
+                sz,
+                sz * rng.uniform(0.6, 1.2),
+                H,
+                H + sz * 0.6,
+                M_FOD,
+                [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)],
+            )
         # parked cars along the curb
         uc = u0 + 9.0 + rng.uniform(0, 4)
         while uc < u1 - 11.0:
@@ -291,7 +373,16 @@ def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off,
             if rng.random() < 0.5:
                 px_, py_ = cx + sx * (curb_w + 0.3), cy + sy * (curb_w + 0.3)
                 b.cyl(px_, py_, 0.1, H, H + 3.3, M_POLE, (0.2, 0.2, 0.18))
-                b.box(px_ - 0.16, py_ - 0.16, H + 2.5, px_ + 0.16, py_ + 0.16, H + 3.4, M_TRAFFIC_LIGHT, (0.12, 0.12, 0.05))
+                b.box(
+                    px_ - 0.16,
+                    py_ - 0.16,
+                    H + 2.5,
+                    px_ + 0.16,
+                    py_ + 0.16,
+                    H + 3.4,
+                    M_TRAFFIC_LIGHT,
+                    (0.12, 0.12, 0.05),
+                )
 
 
 def _route(rng, X, Y, length_m) -> np.ndarray:
@@ -346,8 +437,12 @@ def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None)
     wlen = seglen[walkable] / seglen[walkable].sum() if walkable else None
 
     def look():
-        return dict(height=float(rng.uniform(1.5, 1.9)), shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
-                    pants=_PANTS[rng.integers(len(_PANTS))], skin=_SKINS[rng.integers(len(_SKINS))])
+        return dict(
+            height=float(rng.uniform(1.5, 1.9)),
+            shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
+            pants=_PANTS[rng.integers(len(_PANTS))],
+            skin=_SKINS[rng.integers(len(_SKINS))],
+        )
 
     for _ in range(n):
         r = rng.random()
@@ -359,16 +454,30 @@ def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None)
             a = rng.uniform(0, seglen[k] * 0.5)
             bnd = min(seglen[k], a + rng.uniform(8, 40))
             path = [route[k] + dvec * a + nrm * off, route[k] + dvec * bnd + nrm * off]
-            peds.append(Pedestrian(path=path, speed=float(rng.uniform(0.9, 1.5)), phase=float(rng.uniform(0, 80)),
-                                   kind="along", **look()))
+            peds.append(
+                Pedestrian(
+                    path=path,
+                    speed=float(rng.uniform(0.9, 1.5)),
+                    phase=float(rng.uniform(0, 80)),
+                    kind="along",
+                    **look(),
+                )
+            )
         elif r < 0.8 and crossings:
             k = crossings[int(rng.integers(len(crossings)))]
             dvec = seg[k] / seglen[k]
             nrm = np.array([-dvec[1], dvec[0]])
             off = rng.uniform(-1.0, 1.0)
             path = [route[k] - dvec * 1.0 + nrm * off, route[k + 1] + dvec * 1.0 + nrm * off]
-            peds.append(Pedestrian(path=path, speed=float(rng.uniform(1.1, 1.6)), phase=float(rng.uniform(0, 60)),
-                                   kind="across", **look()))
+            peds.append(
+                Pedestrian(
+                    path=path,
+                    speed=float(rng.uniform(1.1, 1.6)),
+                    phase=float(rng.uniform(0, 60)),
+                    kind="across",
+                    **look(),
+                )
+            )
         elif walkable:
             k = walkable[int(rng.integers(len(walkable)))]
             dvec = seg[k] / seglen[k]
@@ -407,7 +516,13 @@ def _path_crossers(rng, scene: Scene, route: np.ndarray, sw: float, walkable: li
         lead = float(np.clip(rng.uniform(5.0, 15.0), 2.0, max(room_ahead, room_behind) - 1.0))
         start = yard + dvec * (lead if room_ahead >= room_behind else -lead)
         path = [start, yard, curb]
-        out.append(Pedestrian(path=path, speed=float(rng.uniform(0.9, 1.4)),
-                              phase=float(rng.uniform(0, 2 * (lead + np.linalg.norm(yard - curb)))),
-                              kind="across_path", **look()))
+        out.append(
+            Pedestrian(
+                path=path,
+                speed=float(rng.uniform(0.9, 1.4)),
+                phase=float(rng.uniform(0, 2 * (lead + np.linalg.norm(yard - curb)))),
+                kind="across_path",
+                **look(),
+            )
+        )
     return out

@@ -44,13 +44,20 @@ def _bool(text: str) -> bool:
 def build_parser() -> argparse.ArgumentParser:
     from mimic_core.train.loop import TrainConfig
 
-    ap = argparse.ArgumentParser(prog="python -m mimic_core.train", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m mimic_core.train",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--config", metavar="RUN.json", help="A TrainConfig as JSON (options given override it).")
     ap.add_argument("--resume", action="store_true", help="Continue the run in --out from its last checkpoint.")
     ap.add_argument("--json", action="store_true", help="Print one JSON object at the end (rank 0).")
-    ap.add_argument("--progress", choices=("text", "jsonl", "none"), default="text",
-                    help="Progress on stderr (rank 0): text lines, JSON lines or none.")
+    ap.add_argument(
+        "--progress",
+        choices=("text", "jsonl", "none"),
+        default="text",
+        help="Progress on stderr (rank 0): text lines, JSON lines or none.",
+    )
     for f in dataclasses.fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
         kind = str(f.type)
@@ -138,14 +145,21 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         dist_.teardown(ctx)
     if ctx.is_main:
-        summary = {"run_dir": str(res.run_dir), "step": res.step, "checkpoint": str(res.checkpoint),
-                   "wall_s": round(res.wall_s, 1), "processes": ctx.world,
-                   **{k: v for k, v in res.metrics.items() if k != "max_steps"}}
+        summary = {
+            "run_dir": str(res.run_dir),
+            "step": res.step,
+            "checkpoint": str(res.checkpoint),
+            "wall_s": round(res.wall_s, 1),
+            "processes": ctx.world,
+            **{k: v for k, v in res.metrics.items() if k != "max_steps"},
+        }
         if args.json:
             print(json.dumps(summary), flush=True)
         else:
-            print(f"{res.run_dir}: step {res.step}, train loss {summary.get('loss', float('nan')):.4f}; "
-                  f"checkpoint {res.checkpoint} ({res.wall_s:.0f} s, {ctx.world} processes)")
+            print(
+                f"{res.run_dir}: step {res.step}, train loss {summary.get('loss', float('nan')):.4f}; "
+                f"checkpoint {res.checkpoint} ({res.wall_s:.0f} s, {ctx.world} processes)"
+            )
     return 0
 
 

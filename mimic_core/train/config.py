@@ -53,8 +53,15 @@ class TrainConfig:
         def bad(name, why):
             raise ConfigError(f"train config: {name}={getattr(self, name)!r} {why}")
 
-        for name in ("max_steps", "batch_size", "eval_interval", "eval_samples", "ckpt_interval",
-                     "keep_checkpoints", "log_interval"):
+        for name in (
+            "max_steps",
+            "batch_size",
+            "eval_interval",
+            "eval_samples",
+            "ckpt_interval",
+            "keep_checkpoints",
+            "log_interval",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 bad(name, "must be an integer >= 1")
@@ -99,8 +106,9 @@ class TrainConfig:
         try:
             return preset(self.preset).replace(**self.model)
         except TypeError as e:
-            raise ConfigError(f"train config: model overrides {self.model!r} do not fit the model config ({e})") \
-                from None
+            raise ConfigError(
+                f"train config: model overrides {self.model!r} do not fit the model config ({e})"
+            ) from None
 
 
 #: each TrainConfig field's plain default (left out: ``catalog`` and ``out``, which have none, and ``model``, an

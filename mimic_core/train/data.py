@@ -78,11 +78,29 @@ def camera_vector(calibration, mount) -> np.ndarray:
     """
     W, H = float(calibration.width), float(calibration.height)
     fisheye = getattr(calibration, "model", "") == "kannala_brandt"
-    d = [calibration.k1, calibration.k2, calibration.k3, calibration.k4] if fisheye else \
-        [calibration.k1, calibration.k2, calibration.k3, 0.0]
-    return np.array([calibration.fx / W, calibration.fy / H, calibration.cx / W, calibration.cy / H, *d,
-                     mount.x, mount.y, mount.z, mount.yaw, mount.pitch, mount.roll, 1.0 if fisheye else 0.0, 0.0],
-                    np.float32)
+    d = (
+        [calibration.k1, calibration.k2, calibration.k3, calibration.k4]
+        if fisheye
+        else [calibration.k1, calibration.k2, calibration.k3, 0.0]
+    )
+    return np.array(
+        [
+            calibration.fx / W,
+            calibration.fy / H,
+            calibration.cx / W,
+            calibration.cy / H,
+            *d,
+            mount.x,
+            mount.y,
+            mount.z,
+            mount.yaw,
+            mount.pitch,
+            mount.roll,
+            1.0 if fisheye else 0.0,
+            0.0,
+        ],
+        np.float32,
+    )
 
 
 @dataclass(frozen=True)
@@ -125,8 +143,10 @@ class DataConfig:
         for s in self.relight_styles:
             get_style(s)
         if self.split.history_frames < self.history or self.split.future_frames < self.future:
-            raise ConfigError(f"data config: the split gap ({self.split.history_frames} + {self.split.future_frames} "
-                              f"frames) must cover a window of history={self.history} + future={self.future}")
+            raise ConfigError(
+                f"data config: the split gap ({self.split.history_frames} + {self.split.future_frames} "
+                f"frames) must cover a window of history={self.history} + future={self.future}"
+            )
 
     @property
     def period_ns(self) -> int:
@@ -165,8 +185,14 @@ class LogData:
         t = np.asarray(t_ns, np.int64)
         st = self.traj.states_at(t.ravel())
         yaw = np.interp((t.ravel() - self.traj.t_ns[0]) / 1e9, self.motion_t_s, self.motion_yaw)
-        out = {"x": st["x"], "y": st["y"], "yaw": yaw, "v": np.where(np.isfinite(st["v"]), st["v"], 0.0),
-               "w": np.where(np.isfinite(st["w"]), st["w"], 0.0), "valid": st["valid"]}
+        out = {
+            "x": st["x"],
+            "y": st["y"],
+            "yaw": yaw,
+            "v": np.where(np.isfinite(st["v"]), st["v"], 0.0),
+            "w": np.where(np.isfinite(st["w"]), st["w"], 0.0),
+            "valid": st["valid"],
+        }
         return {k: v.reshape(t.shape) for k, v in out.items()}
 
 
@@ -179,8 +205,14 @@ def to_ego(x, y, yaw, x0, y0, yaw0):
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - yaw0)
 
 
-def open_log_data(path: Path, size: int, cache_dir: Path | None, frames: Iterable[int] | None, hz: float,
-                  progress: Callable[[int, int], None] | None = None) -> LogData:
+def open_log_data(
+    path: Path,
+    size: int,
+    cache_dir: Path | None,
+    frames: Iterable[int] | None,
+    hz: float,
+    progress: Callable[[int, int], None] | None = None,
+) -> LogData:
     """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None)."""
     from mimic_core.curation.motion import estimate_motion
     from mimic_core.io import open_log
@@ -237,11 +269,20 @@ class PolicyDataset(Dataset):
     only, e.g. for anchors).
     """
 
-    def __init__(self, catalog, split: str = "train", cfg: DataConfig | None = None, *,
-                 logs: Iterable[str | os.PathLike] | None = None, cache_dir: str | os.PathLike | None = None,
-                 expansions: str | os.PathLike | None = None, keep_only: bool = True,
-                 rows: Callable[[pl.DataFrame], pl.DataFrame] | None = None, with_images: bool = True,
-                 progress: Callable[[str, int, int], None] | None = None):
+    def __init__(
+        self,
+        catalog,
+        split: str = "train",
+        cfg: DataConfig | None = None,
+        *,
+        logs: Iterable[str | os.PathLike] | None = None,
+        cache_dir: str | os.PathLike | None = None,
+        expansions: str | os.PathLike | None = None,
+        keep_only: bool = True,
+        rows: Callable[[pl.DataFrame], pl.DataFrame] | None = None,
+        with_images: bool = True,
+        progress: Callable[[str, int, int], None] | None = None,
+    ):
         from mimic_core.expansion.dataset import find_log_paths
         from mimic_core.train.frame_cache import default_cache_dir
 
@@ -283,8 +324,14 @@ class PolicyDataset(Dataset):
         for name in names:
             frames = full.filter(pl.col("log") == name)["frame"].to_numpy()
             cb = None if progress is None else (lambda d, t, name=name: progress(name, d, t))
-            self.logs[name] = open_log_data(paths[name], self.cfg.image_size,
-                                            self.cache_dir if with_images else None, frames, self.cfg.sample_hz, cb)
+            self.logs[name] = open_log_data(
+                paths[name],
+                self.cfg.image_size,
+                self.cache_dir if with_images else None,
+                frames,
+                self.cfg.sample_hz,
+                cb,
+            )
         self.with_images = with_images
         self._log_names = list(self.logs)
         #: the selected catalog rows (one per regular sample, in sample order)
@@ -332,15 +379,32 @@ class PolicyDataset(Dataset):
         self.ego = np.zeros((n, Th, 4), np.float32)
         self.future = np.zeros((n, T, 3), np.float32)
         self.valid = np.zeros((n, T), bool)
-        self.goal = np.stack([sel["goal_d"].to_numpy(), sel["goal_cos"].to_numpy(), sel["goal_sin"].to_numpy()],
-                             1).astype(np.float32) if n else np.zeros((0, 3), np.float32)
+        self.goal = (
+            np.stack([sel["goal_d"].to_numpy(), sel["goal_cos"].to_numpy(), sel["goal_sin"].to_numpy()], 1).astype(
+                np.float32
+            )
+            if n
+            else np.zeros((0, 3), np.float32)
+        )
         bad_goal = ~np.isfinite(self.goal).all(1)
         self.goal[bad_goal] = (0.0, 1.0, 0.0)
-        self.weight = (sel["weight"].fill_null(0.0).to_numpy().astype(np.float32) if c.sample_weights == "catalog"
-                       else np.ones(n, np.float32))
-        self.meta = [{"sample_id": f"{Path(r['log']).stem}_{int(r['t_ns'])}", "log": r["log"], "t_ns": int(r["t_ns"]),
-                      "frame": int(r["frame"]), "split": r["split"], "subset": "regular", "behavior": r["behavior"]}
-                     for r in sel.select("log", "t_ns", "frame", "split", "behavior").iter_rows(named=True)]
+        self.weight = (
+            sel["weight"].fill_null(0.0).to_numpy().astype(np.float32)
+            if c.sample_weights == "catalog"
+            else np.ones(n, np.float32)
+        )
+        self.meta = [
+            {
+                "sample_id": f"{Path(r['log']).stem}_{int(r['t_ns'])}",
+                "log": r["log"],
+                "t_ns": int(r["t_ns"]),
+                "frame": int(r["frame"]),
+                "split": r["split"],
+                "subset": "regular",
+                "behavior": r["behavior"],
+            }
+            for r in sel.select("log", "t_ns", "frame", "split", "behavior").iter_rows(named=True)
+        ]
         logs = sel["log"].to_numpy()
         t_all = sel["t_ns"].to_numpy().astype(np.int64)
         from mimic_core.train.frame_cache import open_cache
@@ -385,7 +449,7 @@ class PolicyDataset(Dataset):
             w = ld.states(t + ks * c.period_ns)
             sm = smooth_window(w["x"], w["y"], w["yaw"])
             cur = sm[c.history - 1]
-            out[j] = np.stack(to_ego(sm[c.history:, 0], sm[c.history:, 1], sm[c.history:, 2], *cur), -1)
+            out[j] = np.stack(to_ego(sm[c.history :, 0], sm[c.history :, 1], sm[c.history :, 2], *cur), -1)
         return out
 
     # -- access -------------------------------------------------------------------
@@ -414,7 +478,7 @@ class PolicyDataset(Dataset):
         return c
 
     def __getitem__(self, key):
-        index, aug_seed = (key if isinstance(key, tuple) else (key, None))
+        index, aug_seed = key if isinstance(key, tuple) else (key, None)
         index = int(index)
         if not 0 <= index < len(self):
             raise IndexError(f"sample {index} out of range ({len(self)} samples)")
@@ -422,8 +486,9 @@ class PolicyDataset(Dataset):
             return self._regular(index, aug_seed)
         return self._corrective(index - self.n_regular)
 
-    def attach_features(self, sidecars: dict[str, Path], relit: dict[str, dict[str, Path]] | None = None,
-                        corrective: Path | None = None) -> None:
+    def attach_features(
+        self, sidecars: dict[str, Path], relit: dict[str, dict[str, Path]] | None = None, corrective: Path | None = None
+    ) -> None:
         """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`).
 
         sidecars: per log name, the features of its cached frames; relit: per relighting style, the same
@@ -435,12 +500,16 @@ class PolicyDataset(Dataset):
         if self.cfg.relight:
             missing = [st for st in self.cfg.relight_styles if st not in (relit or {})]
             if missing:
-                raise DataError(f"cached backbone features with relighting need every style's; {missing[0]!r} is missing")
+                raise DataError(
+                    f"cached backbone features with relighting need every style's; {missing[0]!r} is missing"
+                )
         if self.n_corrective and corrective is None:
             raise DataError("cached backbone features with expansions need the corrective samples' features")
         self._features = {self._log_names.index(name): Path(p) for name, p in sidecars.items()}
-        self._relit_features = {st: {self._log_names.index(name): Path(p) for name, p in by_log.items()}
-                                for st, by_log in (relit or {}).items()}
+        self._relit_features = {
+            st: {self._log_names.index(name): Path(p) for name, p in by_log.items()}
+            for st, by_log in (relit or {}).items()
+        }
         self._corrective_features = None if corrective is None else Path(corrective)
         self._feature_maps = {}
 
@@ -464,12 +533,23 @@ class PolicyDataset(Dataset):
             cache = self._cache(li)
             images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
             if style is not None:
-                images = self._relighting().frames(images, None if cache.fg is None else np.asarray(cache.fg[rows]),
-                                                   style)
+                images = self._relighting().frames(
+                    images, None if cache.fg is None else np.asarray(cache.fg[rows]), style
+                )
             view = {"images": images.transpose(0, 3, 1, 2)}
-        return make_item({"frame_dt": self.frame_dt[i], "ego": self.ego[i], "goal": self.goal[i],
-                          "camera": self.logs[self._log_names[li]].camera, "future": self.future[i],
-                          "valid": self.valid[i], "weight": self.weight[i], **view}, self.meta[i])
+        return make_item(
+            {
+                "frame_dt": self.frame_dt[i],
+                "ego": self.ego[i],
+                "goal": self.goal[i],
+                "camera": self.logs[self._log_names[li]].camera,
+                "future": self.future[i],
+                "valid": self.valid[i],
+                "weight": self.weight[i],
+                **view,
+            },
+            self.meta[i],
+        )
 
     def _draw_style(self, seed: int) -> str | None:
         """The sensor augmentation's draw for one item: a relighting style, or None (left as recorded)."""
@@ -490,8 +570,15 @@ class PolicyDataset(Dataset):
 
         r = self.corrective.row(j, named=True)
         path = self.expansions / r["path"]
-        meta = {"sample_id": r["id"], "log": r["log"], "t_ns": int(r["t_ns"]), "frame": int(r["frame"]),
-                "split": r["split"], "subset": "recovery", "behavior": r["behavior"]}
+        meta = {
+            "sample_id": r["id"],
+            "log": r["log"],
+            "t_ns": int(r["t_ns"]),
+            "frame": int(r["frame"]),
+            "split": r["split"],
+            "subset": "recovery",
+            "behavior": r["behavior"],
+        }
         weight = float(r["weight"] or 0.0) if self.cfg.sample_weights == "catalog" else 1.0
         if self._corrective_features is None:
             return self.corrective_item(load_sample(path), meta, weight, where=path)
@@ -500,8 +587,13 @@ class PolicyDataset(Dataset):
         f = self._feature_maps.get("corrective")
         if f is None:
             f = self._feature_maps["corrective"] = open_features(self._corrective_features)
-        return self.corrective_item(load_sample(path, views=False), meta, weight, where=path,
-                                    view={"backbone_global": f.glob[j], "backbone_patches": f.patches[j]})
+        return self.corrective_item(
+            load_sample(path, views=False),
+            meta,
+            weight,
+            where=path,
+            view={"backbone_global": f.glob[j], "backbone_patches": f.patches[j]},
+        )
 
     def corrective_views(self, j: int) -> np.ndarray:
         """Corrective sample ``j``'s last T_h views as the model reads them, (T_h, S, S, 3) uint8."""
@@ -517,14 +609,20 @@ class PolicyDataset(Dataset):
         th = s["images"].shape[0]
         if th < c.history:
             raise DataError(f"{where}: {th} history frames, the model needs {c.history}")
-        imgs = s["images"][th - c.history:]
+        imgs = s["images"][th - c.history :]
         if imgs.shape[1] != c.image_size or imgs.shape[2] != c.image_size:
-            imgs = np.stack([cv2.resize(im, (c.image_size, c.image_size), interpolation=cv2.INTER_AREA)
-                             for im in imgs])
+            imgs = np.stack([cv2.resize(im, (c.image_size, c.image_size), interpolation=cv2.INTER_AREA) for im in imgs])
         return imgs
 
-    def corrective_item(self, s: dict, meta: dict, weight: float, where: object = "expanded sample",
-                        images: bool = True, view: dict | None = None) -> dict:
+    def corrective_item(
+        self,
+        s: dict,
+        meta: dict,
+        weight: float,
+        where: object = "expanded sample",
+        images: bool = True,
+        view: dict | None = None,
+    ) -> dict:
         """An item from an expanded sample's arrays (see :mod:`mimic_core.expansion.dataset`, SAMPLE_KEYS).
 
         The last T_h views, resized to S (left out with ``images=False``, or replaced by ``view``: e.g. a
@@ -537,11 +635,11 @@ class PolicyDataset(Dataset):
         if th < c.history:
             raise DataError(f"{where}: {th} history frames, the model needs {c.history}")
         ld = self.logs[meta["log"]]
-        frames = s["frames"][th - c.history:]
+        frames = s["frames"][th - c.history :]
         t_fr = ld.frame_t_ns[np.clip(frames, 0, len(ld.frame_t_ns) - 1)]
         st = ld.states(t_fr)
-        dyaw = np.gradient(np.unwrap(s["yaw_offset"]), 1.0 / c.sample_hz)[:th][th - c.history:]
-        hist = s["history"][th - c.history:]
+        dyaw = np.gradient(np.unwrap(s["yaw_offset"]), 1.0 / c.sample_hz)[:th][th - c.history :]
+        hist = s["history"][th - c.history :]
         ego = np.stack([st["v"], st["w"] + dyaw, hist[:, 0], hist[:, 1]], -1)
         ego[-1, 2:] = 0.0
         fut = s["future_smoothed"] if c.smooth_future else s["future"]
@@ -549,9 +647,19 @@ class PolicyDataset(Dataset):
             raise DataError(f"{where}: {fut.shape[0]} future steps, the model needs {c.future}")
         if images:
             view = {"images": self._views(s, where).transpose(0, 3, 1, 2)}
-        return make_item({"frame_dt": (t_fr - t_fr[-1]) / 1e9, "ego": ego, "goal": s["goal"], "camera": ld.camera,
-                          "future": fut[: c.future], "valid": np.ones(c.future, bool), "weight": weight,
-                          **(view or {})}, meta)
+        return make_item(
+            {
+                "frame_dt": (t_fr - t_fr[-1]) / 1e9,
+                "ego": ego,
+                "goal": s["goal"],
+                "camera": ld.camera,
+                "future": fut[: c.future],
+                "valid": np.ones(c.future, bool),
+                "weight": weight,
+                **(view or {}),
+            },
+            meta,
+        )
 
     # -- whole-split arrays -----------------------------------------------------------
     def regular_futures(self) -> tuple[np.ndarray, np.ndarray]:
@@ -560,18 +668,33 @@ class PolicyDataset(Dataset):
 
     def describe(self) -> dict:
         """Counts and the split scheme, for run metadata."""
-        return {"split": self.split, "regular": self.n_regular, "corrective": self.n_corrective,
-                "logs": len(self.logs), "split_info": self.split_info.to_dict(), "catalog_hash": self.catalog_hash,
-                "data_config": self.cfg.to_dict()}
+        return {
+            "split": self.split,
+            "regular": self.n_regular,
+            "corrective": self.n_corrective,
+            "logs": len(self.logs),
+            "split_info": self.split_info.to_dict(),
+            "catalog_hash": self.catalog_hash,
+            "data_config": self.cfg.to_dict(),
+        }
 
 
 #: batch keys and their dtypes: every item carries each of them, but for the view keys
 #: (``images`` or, with cached backbone outputs, the two ``backbone_*`` keys; see VIEW_KEYS).
 #: An item is built by :func:`make_item` only, so a new batch key is an entry here (and its value
 #: where items are made: make_item refuses an item without it).
-BATCH_DTYPES = {"images": np.uint8, "backbone_global": np.float32, "backbone_patches": np.float32,
-                "frame_dt": np.float32, "ego": np.float32, "goal": np.float32, "camera": np.float32,
-                "future": np.float32, "valid": bool, "weight": np.float32}
+BATCH_DTYPES = {
+    "images": np.uint8,
+    "backbone_global": np.float32,
+    "backbone_patches": np.float32,
+    "frame_dt": np.float32,
+    "ego": np.float32,
+    "goal": np.float32,
+    "camera": np.float32,
+    "future": np.float32,
+    "valid": bool,
+    "weight": np.float32,
+}
 #: the alternative views of the history an item carries (at most one of them)
 VIEW_KEYS = (("images",), ("backbone_global", "backbone_patches"))
 
@@ -600,8 +723,11 @@ def make_item(arrays: dict, meta: dict) -> dict:
 
 def collate(items: list[dict]):
     """Items -> (batch dict of torch tensors as the model reads them, list of metadata dicts)."""
-    batch = {k: torch.from_numpy(np.stack([it[k] for it in items]).astype(dt, copy=False))
-             for k, dt in BATCH_DTYPES.items() if k in items[0]}
+    batch = {
+        k: torch.from_numpy(np.stack([it[k] for it in items]).astype(dt, copy=False))
+        for k, dt in BATCH_DTYPES.items()
+        if k in items[0]
+    }
     return batch, [it["meta"] for it in items]
 
 
@@ -615,8 +741,17 @@ class StepSampler(Sampler):
     uninterrupted run would have had.
     """
 
-    def __init__(self, n_regular: int, n_corrective: int, batch_size: int, *, corrective_ratio: float = 0.0,
-                 seed: int = 0, start_step: int = 0, steps: int | None = None):
+    def __init__(
+        self,
+        n_regular: int,
+        n_corrective: int,
+        batch_size: int,
+        *,
+        corrective_ratio: float = 0.0,
+        seed: int = 0,
+        start_step: int = 0,
+        steps: int | None = None,
+    ):
         if n_regular + n_corrective <= 0:
             raise DataError("no samples to draw batches from (the split has no kept rows)")
         self.n_regular, self.n_corrective = n_regular, n_corrective
@@ -631,8 +766,11 @@ class StepSampler(Sampler):
             n_corr = B
         n_reg = B - n_corr
         reg = rng.choice(self.n_regular, n_reg, replace=self.n_regular < n_reg) if n_reg else np.zeros(0, int)
-        cor = (self.n_regular + rng.choice(self.n_corrective, n_corr, replace=self.n_corrective < n_corr)
-               if n_corr else np.zeros(0, int))
+        cor = (
+            self.n_regular + rng.choice(self.n_corrective, n_corr, replace=self.n_corrective < n_corr)
+            if n_corr
+            else np.zeros(0, int)
+        )
         idx = np.concatenate([reg, cor])
         idx = idx[rng.permutation(len(idx))]
         seeds = rng.integers(0, 2**62, len(idx))
@@ -650,5 +788,18 @@ class StepSampler(Sampler):
         return self.steps
 
 
-__all__ = ["AUGMENT_STYLES", "BATCH_DTYPES", "DataConfig", "LogData", "PolicyDataset", "SplitInfo", "StepSampler", "camera_vector",
-           "catalog_hash", "collate", "make_item", "read_catalog", "to_ego"]
+__all__ = [
+    "AUGMENT_STYLES",
+    "BATCH_DTYPES",
+    "DataConfig",
+    "LogData",
+    "PolicyDataset",
+    "SplitInfo",
+    "StepSampler",
+    "camera_vector",
+    "catalog_hash",
+    "collate",
+    "make_item",
+    "read_catalog",
+    "to_ego",
+]

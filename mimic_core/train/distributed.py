@@ -145,8 +145,10 @@ def broadcast_anchors(ctx: DistContext, anchors) -> None:
 
 def check_batch_size(ctx: DistContext, batch_size: int) -> None:
     if ctx.enabled and batch_size % ctx.world:
-        raise ConfigError(f"train config: batch_size={batch_size} must divide by the {ctx.world} processes "
-                          "(each takes an equal share of the global batch)")
+        raise ConfigError(
+            f"train config: batch_size={batch_size} must divide by the {ctx.world} processes "
+            "(each takes an equal share of the global batch)"
+        )
 
 
 class DistributedStepSampler(Sampler):
@@ -157,7 +159,7 @@ class DistributedStepSampler(Sampler):
 
     def __iter__(self):
         for batch in self.steps:
-            yield batch[self.ctx.rank::self.ctx.world]
+            yield batch[self.ctx.rank :: self.ctx.world]
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -177,8 +179,9 @@ def wrap_model(ctx: DistContext, policy: torch.nn.Module, device: torch.device) 
         policy = torch.nn.SyncBatchNorm.convert_sync_batchnorm(policy)
     # find_unused_parameters: a parameter may sit out a step (the mask embedding when no token is masked);
     # static_graph would assume the same set every step, and gave different weights from one process's
-    return DistributedDataParallel(policy, device_ids=[device.index] if device.type == "cuda" else None,
-                                   find_unused_parameters=True)
+    return DistributedDataParallel(
+        policy, device_ids=[device.index] if device.type == "cuda" else None, find_unused_parameters=True
+    )
 
 
 def step_seed(seed: int, step: int, rank: int) -> int:
@@ -186,8 +189,20 @@ def step_seed(seed: int, step: int, rank: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(step), int(rank), 0xDD9]).generate_state(1)[0])
 
 
-def ddp_train_step(ctx: DistContext, model, policy, batch, anchors, model_cfg, opt, mask_gen: torch.Generator,
-                   grad_clip: float, step: int, seed: int, global_batch: int) -> float:
+def ddp_train_step(
+    ctx: DistContext,
+    model,
+    policy,
+    batch,
+    anchors,
+    model_cfg,
+    opt,
+    mask_gen: torch.Generator,
+    grad_clip: float,
+    step: int,
+    seed: int,
+    global_batch: int,
+) -> float:
     """:func:`~mimic_core.train.loop.train_step` on this rank's share of the global batch; returns the
     global batch's loss (the same on every rank). ``model``: the DDP wrapper of ``policy``."""
     from mimic_core.model import policy_loss
@@ -198,12 +213,15 @@ def ddp_train_step(ctx: DistContext, model, policy, batch, anchors, model_cfg, o
     mask = None
     if policy.training and (model_cfg.goal_mask_p > 0 or model_cfg.token_mask_p > 0):
         mask = draw_token_mask(global_batch, model_cfg, mask_gen, device=mask_gen.device)
-        mask = mask[ctx.rank::ctx.world].to(device)
+        mask = mask[ctx.rank :: ctx.world].to(device)
     out = model(batch, token_mask=mask)
     loss, _parts = policy_loss(out, batch, anchors, model_cfg)
     weight = batch.get("weight")
-    local = (weight.to(torch.float64).sum() if weight is not None
-             else torch.tensor(float(batch["future"].shape[0]), dtype=torch.float64)).to(device)
+    local = (
+        weight.to(torch.float64).sum()
+        if weight is not None
+        else torch.tensor(float(batch["future"].shape[0]), dtype=torch.float64)
+    ).to(device)
     total = all_reduce_sum(ctx, local.clone())
     share = (local / total.clamp(min=1e-12)).to(loss.dtype)
     opt.zero_grad(set_to_none=True)
@@ -214,6 +232,20 @@ def ddp_train_step(ctx: DistContext, model, policy, batch, anchors, model_cfg, o
     return float(all_reduce_sum(ctx, (loss.detach() * share).to(torch.float64)))
 
 
-__all__ = ["SINGLE", "DistContext", "DistributedStepSampler", "all_reduce_sum", "barrier", "broadcast_anchors",
-           "check_batch_size", "ddp_train_step", "device_of", "env_context", "main_first", "setup", "step_seed",
-           "teardown", "wrap_model"]
+__all__ = [
+    "SINGLE",
+    "DistContext",
+    "DistributedStepSampler",
+    "all_reduce_sum",
+    "barrier",
+    "broadcast_anchors",
+    "check_batch_size",
+    "ddp_train_step",
+    "device_of",
+    "env_context",
+    "main_first",
+    "setup",
+    "step_seed",
+    "teardown",
+    "wrap_model",
+]

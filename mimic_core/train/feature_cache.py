@@ -51,9 +51,19 @@ FEATURE_VERSION = 1
 def backbone_key(policy) -> str:
     """12 hex digits over the backbone settings, the image size and the backbone's weights."""
     c = policy.config
-    h = hashlib.sha256(json.dumps({"v": FEATURE_VERSION, "backbone": c.backbone, "pretrained": c.pretrained,
-                                   "image_size": c.image_size, "cnn": list(c.cnn_channels),
-                                   "vit": c.to_dict()["vit"]}, sort_keys=True).encode())
+    h = hashlib.sha256(
+        json.dumps(
+            {
+                "v": FEATURE_VERSION,
+                "backbone": c.backbone,
+                "pretrained": c.pretrained,
+                "image_size": c.image_size,
+                "cnn": list(c.cnn_channels),
+                "vit": c.to_dict()["vit"],
+            },
+            sort_keys=True,
+        ).encode()
+    )
     for name, t in sorted(policy.frame_encoder.backbone.state_dict().items()):
         h.update(name.encode())
         h.update(t.detach().cpu().contiguous().numpy().tobytes())
@@ -99,8 +109,16 @@ def _fresh(side: Path, meta: dict) -> bool:
     return False
 
 
-def _build(side: Path, policy, n: int, images: Callable[[int, int], np.ndarray], views: int | None, meta: dict,
-           batch: int, progress: Callable[[int, int], None] | None) -> None:
+def _build(
+    side: Path,
+    policy,
+    n: int,
+    images: Callable[[int, int], np.ndarray],
+    views: int | None,
+    meta: dict,
+    batch: int,
+    progress: Callable[[int, int], None] | None,
+) -> None:
     """Compute and publish the features of ``n`` items; ``images(a, b)`` gives items a..b-1's images,
     (b - a, S, S, 3) uint8 (``views`` None) or (b - a, views, S, S, 3) (``views`` per item: global
     outputs of each, the patch grid of the last)."""
@@ -143,8 +161,17 @@ def _build(side: Path, policy, n: int, images: Callable[[int, int], np.ndarray],
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
         tmps.append(Path(tmp))
         with os.fdopen(fd, "w") as f:
-            json.dump({"version": FEATURE_VERSION, **meta, "glob": names[0], "patches": names[1],
-                       "glob_shape": list(gshape[1:]), "patch_shape": list(pshape)}, f)
+            json.dump(
+                {
+                    "version": FEATURE_VERSION,
+                    **meta,
+                    "glob": names[0],
+                    "patches": names[1],
+                    "glob_shape": list(gshape[1:]),
+                    "patch_shape": list(pshape),
+                },
+                f,
+            )
         _publish(tmp, side)
         tmps.clear()
     finally:
@@ -152,9 +179,15 @@ def _build(side: Path, policy, n: int, images: Callable[[int, int], np.ndarray],
             t.unlink(missing_ok=True)
 
 
-def ensure_features(frame_sidecar: str | os.PathLike, policy, key: str | None = None, batch: int = 64,
-                    progress: Callable[[int, int], None] | None = None, style: str | None = None,
-                    relighting=None) -> tuple[Path, bool]:
+def ensure_features(
+    frame_sidecar: str | os.PathLike,
+    policy,
+    key: str | None = None,
+    batch: int = 64,
+    progress: Callable[[int, int], None] | None = None,
+    style: str | None = None,
+    relighting=None,
+) -> tuple[Path, bool]:
     """The feature cache of one frame cache for ``policy``'s frozen backbone: (its sidecar, built now).
 
     style: the features of the frames relit with this style (foreground from the frame cache's
@@ -185,8 +218,9 @@ def ensure_features(frame_sidecar: str | os.PathLike, policy, key: str | None = 
     return side, True
 
 
-def ensure_corrective_features(dataset, policy, key: str | None = None, batch: int = 64,
-                               progress: Callable[[int, int], None] | None = None) -> tuple[Path, bool]:
+def ensure_corrective_features(
+    dataset, policy, key: str | None = None, batch: int = 64, progress: Callable[[int, int], None] | None = None
+) -> tuple[Path, bool]:
     """The features of a :class:`~mimic_core.train.data.PolicyDataset`'s corrective samples' views (as
     the dataset gives them: the last T_h, resized to S), in its cache folder: (the sidecar, built now)."""
     from mimic_core.train.data import catalog_hash
@@ -195,15 +229,29 @@ def ensure_corrective_features(dataset, policy, key: str | None = None, batch: i
     rows = dataset.corrective["path"].to_list()
     index = dataset.expansions / "index.parquet"
     c = dataset.cfg
-    meta = {"index": catalog_hash(index), "samples": hashlib.sha256("\n".join(rows).encode()).hexdigest()[:16],
-            "rows": len(rows), "key": key, "history": c.history, "image_size": c.image_size}
+    meta = {
+        "index": catalog_hash(index),
+        "samples": hashlib.sha256("\n".join(rows).encode()).hexdigest()[:16],
+        "rows": len(rows),
+        "key": key,
+        "history": c.history,
+        "image_size": c.image_size,
+    }
     digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
     dataset.cache_dir.mkdir(parents=True, exist_ok=True)
     side = dataset.cache_dir / f"expansion-{digest}-{c.image_size}-feat-{key}.json"
     if _fresh(side, meta):
         return side, False
-    _build(side, policy, len(rows), lambda a, b: np.stack([dataset.corrective_views(j) for j in range(a, b)]),
-           c.history, meta, batch, progress)
+    _build(
+        side,
+        policy,
+        len(rows),
+        lambda a, b: np.stack([dataset.corrective_views(j) for j in range(a, b)]),
+        c.history,
+        meta,
+        batch,
+        progress,
+    )
     return side, True
 
 

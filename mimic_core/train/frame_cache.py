@@ -119,7 +119,9 @@ def open_cache(sidecar: str | os.PathLike) -> FrameCache:
     frames = np.asarray(d["frames"], np.int64)
     s = int(d["size"])
     if images.shape != (len(frames), s, s, 3) or images.dtype != np.uint8:
-        raise CacheError(f"{sidecar}: images are {images.shape} {images.dtype}, expected ({len(frames)}, {s}, {s}, 3) uint8")
+        raise CacheError(
+            f"{sidecar}: images are {images.shape} {images.dtype}, expected ({len(frames)}, {s}, {s}, 3) uint8"
+        )
     return FrameCache(sidecar, d["log"], d["log_hash"], s, frames, np.asarray(d["t_ns"], np.int64), images, fg)
 
 
@@ -133,9 +135,16 @@ def _usable(d: dict | None, sidecar: Path, log_hash: str, size: int, want: np.nd
     return bool(np.isin(want, np.asarray(d.get("frames", []), np.int64)).all())
 
 
-def ensure_cache(log_path: str | os.PathLike, size: int, cache_dir: str | os.PathLike, *,
-                 frames: Iterable[int] | None = None, hz: float = 5.0, log_hash: str | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> tuple[FrameCache, bool]:
+def ensure_cache(
+    log_path: str | os.PathLike,
+    size: int,
+    cache_dir: str | os.PathLike,
+    *,
+    frames: Iterable[int] | None = None,
+    hz: float = 5.0,
+    log_hash: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[FrameCache, bool]:
     """The cache of one log at ``size`` x ``size``, built if missing or stale: (cache, built now).
 
     frames: camera frames it must hold besides the ``hz`` grid (e.g. a
@@ -226,9 +235,16 @@ def _write_arrays(log_path: Path, size: int, cache_dir: Path, frames, hz: float,
             return idx, log.frames.t_ns[idx].astype(np.int64), has_fg
 
 
-def build_cache(log_path: str | os.PathLike, size: int, cache_dir: str | os.PathLike, *,
-                frames: Iterable[int] | None = None, hz: float = 5.0, log_hash: str | None = None,
-                progress: Callable[[int, int], None] | None = None) -> Path:
+def build_cache(
+    log_path: str | os.PathLike,
+    size: int,
+    cache_dir: str | os.PathLike,
+    *,
+    frames: Iterable[int] | None = None,
+    hz: float = 5.0,
+    log_hash: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
     """(Re)build one log's cache (see the module docstring); returns the sidecar path."""
     from mimic_core.errors import MimicError
     from mimic_core.io.hashing import content_hash
@@ -254,9 +270,18 @@ def build_cache(log_path: str | os.PathLike, size: int, cache_dir: str | os.Path
             _publish(tmps[1], cache_dir / fg_name)
         tmps.clear()
         sidecar = sidecar_path(cache_dir, log_path.name, size)
-        meta = {"version": CACHE_VERSION, "log": log_path.name, "log_hash": log_hash, "size": size,
-                "images": img_name, "fg": fg_name, "resize": "cv2.INTER_AREA", "hz": hz,
-                "frames": idx.tolist(), "t_ns": t_ns.tolist()}
+        meta = {
+            "version": CACHE_VERSION,
+            "log": log_path.name,
+            "log_hash": log_hash,
+            "size": size,
+            "images": img_name,
+            "fg": fg_name,
+            "resize": "cv2.INTER_AREA",
+            "hz": hz,
+            "frames": idx.tolist(),
+            "t_ns": t_ns.tolist(),
+        }
         fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix=".tmp-", suffix=".json")
         tmps.append(Path(tmp))
         with os.fdopen(fd, "w") as f:
@@ -273,5 +298,14 @@ def build_cache(log_path: str | os.PathLike, size: int, cache_dir: str | os.Path
     return sidecar
 
 
-__all__ = ["CACHE_VERSION", "FrameCache", "build_cache", "default_cache_dir", "ensure_cache", "grid_frames",
-           "nearest_rows", "open_cache", "sidecar_path"]
+__all__ = [
+    "CACHE_VERSION",
+    "FrameCache",
+    "build_cache",
+    "default_cache_dir",
+    "ensure_cache",
+    "grid_frames",
+    "nearest_rows",
+    "open_cache",
+    "sidecar_path",
+]

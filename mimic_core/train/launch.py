@@ -27,8 +27,20 @@ from mimic_core.train.errors import TrainError
 
 def torchrun_command(config_file: str, nproc: int, resume: bool = False) -> list[str]:
     """The launcher's argv (this interpreter, one machine, a free rendezvous port)."""
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={int(nproc)}",
-           "-m", "mimic_core.train", "--config", config_file, "--json", "--progress", "jsonl"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        f"--nproc-per-node={int(nproc)}",
+        "-m",
+        "mimic_core.train",
+        "--config",
+        config_file,
+        "--json",
+        "--progress",
+        "jsonl",
+    ]
     return cmd + (["--resume"] if resume else [])
 
 
@@ -45,13 +57,22 @@ def check_ddp(cfg, nproc: int) -> None:
     if isinstance(nproc, bool) or not isinstance(nproc, int) or nproc < 1:
         raise ConfigError(f"--ddp must be an integer >= 1, got {nproc!r}")
     if cfg.batch_size % nproc:
-        raise ConfigError(f"train config: batch_size={cfg.batch_size} must divide by the {nproc} processes "
-                          "(each takes an equal share of the global batch)")
+        raise ConfigError(
+            f"train config: batch_size={cfg.batch_size} must divide by the {nproc} processes "
+            "(each takes an equal share of the global batch)"
+        )
 
 
-def launch_ddp(cfg, nproc: int, *, resume: bool = False, progress: Callable[[dict], None] | None = None,
-               cache_progress: Callable[[str, int, int], None] | None = None,
-               warn: Callable[[str], None] | None = None, echo: Callable[[str], None] | None = None) -> dict:
+def launch_ddp(
+    cfg,
+    nproc: int,
+    *,
+    resume: bool = False,
+    progress: Callable[[dict], None] | None = None,
+    cache_progress: Callable[[str, int, int], None] | None = None,
+    warn: Callable[[str], None] | None = None,
+    echo: Callable[[str], None] | None = None,
+) -> dict:
     """Train ``cfg`` in ``nproc`` processes on this machine; returns rank 0's summary (see module docstring).
 
     echo(line): every other line the launcher and the processes print on stderr (default: dropped,
@@ -61,8 +82,13 @@ def launch_ddp(cfg, nproc: int, *, resume: bool = False, progress: Callable[[dic
     with tempfile.TemporaryDirectory(prefix="mimic-ddp-") as tmp:
         config_file = str(Path(tmp) / "train_config.json")
         Path(config_file).write_text(json.dumps(cfg.to_dict()))
-        proc = subprocess.Popen(torchrun_command(config_file, nproc, resume), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=child_env(nproc, cfg.threads))
+        proc = subprocess.Popen(
+            torchrun_command(config_file, nproc, resume),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=child_env(nproc, cfg.threads),
+        )
         errors: list[str] = []
         other: list[str] = []
 
@@ -72,9 +98,9 @@ def launch_ddp(cfg, nproc: int, *, resume: bool = False, progress: Callable[[dic
                 if _dispatch(line, progress, cache_progress):
                     continue
                 if line.startswith("error: "):
-                    errors.append(line[len("error: "):])
+                    errors.append(line[len("error: ") :])
                 elif line.startswith("warning: ") and warn is not None:
-                    warn(line[len("warning: "):])
+                    warn(line[len("warning: ") :])
                 else:
                     other.append(line)
                     if echo is not None:

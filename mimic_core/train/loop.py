@@ -118,9 +118,12 @@ def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Ada
     decay = [p for p in params if p.ndim >= 2]
     no_decay = [p for p in params if p.ndim < 2]
     fused = bool(params) and all(p.device.type in ("cpu", "cuda") for p in params)
-    return torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
-                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.95),
-                             fused=fused or None)
+    return torch.optim.AdamW(
+        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+        lr=cfg.lr,
+        betas=(0.9, 0.95),
+        fused=fused or None,
+    )
 
 
 @torch.no_grad()
@@ -144,8 +147,10 @@ def estimate_loss(policy, loader, anchors, model_cfg, device) -> dict[str, float
             ades.append(min_ade(modes.cpu().numpy(), batch["future"].cpu().numpy(), batch["valid"].cpu().numpy()))
     policy.train(was_training)
     ade = np.concatenate(ades) if ades else np.zeros(0)
-    return {"val_loss": total / weight if weight > 0 else float("nan"),
-            "val_minade_1s": float(np.nanmean(ade)) if np.isfinite(ade).any() else float("nan")}
+    return {
+        "val_loss": total / weight if weight > 0 else float("nan"),
+        "val_minade_1s": float(np.nanmean(ade)) if np.isfinite(ade).any() else float("nan"),
+    }
 
 
 def optimizer_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
@@ -169,8 +174,17 @@ def load_optimizer_tensors(opt: torch.optim.Optimizer, tensors: dict[str, torch.
     opt.load_state_dict({"state": state, "param_groups": groups["param_groups"]})
 
 
-def save_state(ckpt_root: Path, step: int, policy, anchors, opt, mask_gen: torch.Generator, extra: dict,
-               keep: int, log_window: tuple[float, int] = (0.0, 0)) -> Path:
+def save_state(
+    ckpt_root: Path,
+    step: int,
+    policy,
+    anchors,
+    opt,
+    mask_gen: torch.Generator,
+    extra: dict,
+    keep: int,
+    log_window: tuple[float, int] = (0.0, 0),
+) -> Path:
     """Checkpoint of step ``step``: the model (``save_checkpoint``) + optimizer and RNG states (and the
     running train-loss sum and count since the last metrics row), written into a temporary folder
     renamed into place, then ``latest`` updated; older ones beyond ``keep`` removed."""
@@ -187,8 +201,9 @@ def save_state(ckpt_root: Path, step: int, policy, anchors, opt, mask_gen: torch
         tensors["rng.torch"] = torch.get_rng_state()
         tensors["rng.mask"] = mask_gen.get_state()
         save_file(tensors, str(tmp / STATE_TENSORS))
-        (tmp / STATE_JSON).write_text(json.dumps({"step": step, "optimizer": groups,
-                                                  "log_window": list(log_window)}, indent=1))
+        (tmp / STATE_JSON).write_text(
+            json.dumps({"step": step, "optimizer": groups, "log_window": list(log_window)}, indent=1)
+        )
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)
@@ -300,10 +315,18 @@ def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int
             if ds.cfg.relight:
                 for style in ds.cfg.relight_styles:
                     relit.setdefault(style, {})[name] = ensure_features(
-                        ld.sidecar, policy, key, progress=report(f"{name} features, {style}"), style=style,
-                        relighting=relighting)[0]
-        corrective = (ensure_corrective_features(ds, policy, key, progress=report("corrective features"))[0]
-                      if ds.n_corrective else None)
+                        ld.sidecar,
+                        policy,
+                        key,
+                        progress=report(f"{name} features, {style}"),
+                        style=style,
+                        relighting=relighting,
+                    )[0]
+        corrective = (
+            ensure_corrective_features(ds, policy, key, progress=report("corrective features"))[0]
+            if ds.n_corrective
+            else None
+        )
         ds.attach_features(sidecars, relit or None, corrective)
 
 
@@ -327,9 +350,14 @@ class TrainResult:
 # -- the loop ---------------------------------------------------------------------------------------
 
 
-def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], None] | None = None,
-          on_step: Callable[[int], None] | None = None,
-          cache_progress: Callable[[str, int, int], None] | None = None) -> TrainResult:
+def train(
+    cfg: TrainConfig,
+    *,
+    resume: bool = False,
+    progress: Callable[[dict], None] | None = None,
+    on_step: Callable[[int], None] | None = None,
+    cache_progress: Callable[[str, int, int], None] | None = None,
+) -> TrainResult:
     """Run (or resume) training; see the module docstring. A resumed run keeps the settings saved in
     ``run.json`` except :data:`RUNTIME_FIELDS`, taken from ``cfg``.
 
@@ -363,15 +391,24 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     model_cfg = cfg.model_config()
 
     # data: the catalog's training and validation splits, frames from the per-log cache
-    data_cfg = DataConfig.for_model(model_cfg.history, model_cfg.image_size, model_cfg.future_steps,
-                                    corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
-                                    relight=cfg.relight, sample_weights=cfg.sample_weights)
+    data_cfg = DataConfig.for_model(
+        model_cfg.history,
+        model_cfg.image_size,
+        model_cfg.future_steps,
+        corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
+        relight=cfg.relight,
+        sample_weights=cfg.sample_weights,
+    )
     common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
     with dist_.main_first(ctx):  # rank 0 builds the frame caches, the others then read them
         train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
-        val_ds = PolicyDataset(cfg.catalog, "val", replace(data_cfg, relight=False, corrective_ratio=0.0),
-                               rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed)
-                               .sort("log", "t_ns"), **common)
+        val_ds = PolicyDataset(
+            cfg.catalog,
+            "val",
+            replace(data_cfg, relight=False, corrective_ratio=0.0),
+            rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed).sort("log", "t_ns"),
+            **common,
+        )
     if train_ds.n_regular == 0:
         raise TrainError(f"{cfg.catalog}: the train split has no kept samples")
 
@@ -400,21 +437,50 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
     run_dir.mkdir(parents=True, exist_ok=True)
     if not resume and ctx.is_main:
         anchors.save(run_dir / "anchors.safetensors")
-        atomic_write_text(run_dir / "run.json", json.dumps({
-            "train_config": cfg.to_dict(), "model_config": model_cfg.to_dict(),
-            "config_hash": model_cfg.config_hash(), "train_data": train_ds.describe(),
-            "val_data": val_ds.describe(), "backbone_features_cached": features, "processes": ctx.world},
-            indent=1, default=str))
+        atomic_write_text(
+            run_dir / "run.json",
+            json.dumps(
+                {
+                    "train_config": cfg.to_dict(),
+                    "model_config": model_cfg.to_dict(),
+                    "config_hash": model_cfg.config_hash(),
+                    "train_data": train_ds.describe(),
+                    "val_data": val_ds.describe(),
+                    "backbone_features_cached": features,
+                    "processes": ctx.world,
+                },
+                indent=1,
+                default=str,
+            ),
+        )
     log = MetricsLog(run_dir, step) if ctx.is_main else None
-    extra = {"split_info": train_ds.split_info.to_dict(), "catalog_hash": train_ds.catalog_hash,
-             "data_config": data_cfg.to_dict(), "train_config": cfg.to_dict()}
+    extra = {
+        "split_info": train_ds.split_info.to_dict(),
+        "catalog_hash": train_ds.catalog_hash,
+        "data_config": data_cfg.to_dict(),
+        "train_config": cfg.to_dict(),
+    }
 
-    sampler = StepSampler(train_ds.n_regular, train_ds.n_corrective, cfg.batch_size,
-                          corrective_ratio=data_cfg.corrective_ratio, seed=cfg.seed, start_step=step,
-                          steps=cfg.max_steps - step)
+    sampler = StepSampler(
+        train_ds.n_regular,
+        train_ds.n_corrective,
+        cfg.batch_size,
+        corrective_ratio=data_cfg.corrective_ratio,
+        seed=cfg.seed,
+        start_step=step,
+        steps=cfg.max_steps - step,
+    )
     batches = dist_.DistributedStepSampler(sampler, ctx) if ctx.enabled else sampler
-    loader = iter(DataLoader(train_ds, batch_sampler=batches, collate_fn=collate, num_workers=cfg.workers,
-                             persistent_workers=cfg.workers > 0, generator=torch.Generator().manual_seed(0)))
+    loader = iter(
+        DataLoader(
+            train_ds,
+            batch_sampler=batches,
+            collate_fn=collate,
+            num_workers=cfg.workers,
+            persistent_workers=cfg.workers > 0,
+            generator=torch.Generator().manual_seed(0),
+        )
+    )
     val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, shuffle=False, collate_fn=collate, num_workers=0)
 
     last_ckpt = previous
@@ -426,11 +492,22 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
             for group in opt.param_groups:
                 group["lr"] = lr
             if ctx.enabled:
-                loss = dist_.ddp_train_step(ctx, model, policy, get_batch(loader, device), anchors, model_cfg, opt,
-                                            mask_gen, cfg.grad_clip, step, cfg.seed, cfg.batch_size)
+                loss = dist_.ddp_train_step(
+                    ctx,
+                    model,
+                    policy,
+                    get_batch(loader, device),
+                    anchors,
+                    model_cfg,
+                    opt,
+                    mask_gen,
+                    cfg.grad_clip,
+                    step,
+                    cfg.seed,
+                    cfg.batch_size,
+                )
             else:
-                loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen,
-                                  cfg.grad_clip)
+                loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen, cfg.grad_clip)
             step += 1
 
             window_loss += loss
@@ -441,24 +518,36 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: Callable[[dict], 
             if step % cfg.log_interval == 0 or step == cfg.max_steps:
                 now = time.perf_counter()
                 sps = speed_n * cfg.batch_size / max(now - window_t, 1e-9)
-                row = {"step": step, "elapsed_s": round(now - t_start, 3), "lr": lr,
-                       "train_loss": window_loss / window_n, "samples_per_s": sps}
+                row = {
+                    "step": step,
+                    "elapsed_s": round(now - t_start, 3),
+                    "lr": lr,
+                    "train_loss": window_loss / window_n,
+                    "samples_per_s": sps,
+                }
                 metrics["samples_per_s"] = sps
                 window_loss, window_n, window_t, speed_n = 0.0, 0, now, 0
             if ctx.is_main and len(val_ds) and (step % cfg.eval_interval == 0 or step == cfg.max_steps):
                 val = estimate_loss(policy, val_loader, anchors, model_cfg, device)
                 metrics.update(val)
-                row = {**(row or {"step": step, "elapsed_s": round(time.perf_counter() - t_start, 3), "lr": lr}),
-                       **val}
+                row = {**(row or {"step": step, "elapsed_s": round(time.perf_counter() - t_start, 3), "lr": lr}), **val}
                 window_t, speed_n = time.perf_counter(), 0  # validation time is not training throughput
             if row is not None and log is not None:
                 log.write(row)
             if (step % cfg.ckpt_interval == 0 or step == cfg.max_steps) and not ctx.is_main:
                 last_ckpt = ckpt_root / f"step_{step:06d}"  # written by rank 0
             elif step % cfg.ckpt_interval == 0 or step == cfg.max_steps:
-                last_ckpt = save_state(ckpt_root, step, policy, anchors, opt, mask_gen,
-                                       {**extra, "step": step, "metrics": _finite(metrics)}, cfg.keep_checkpoints,
-                                       (window_loss, window_n))
+                last_ckpt = save_state(
+                    ckpt_root,
+                    step,
+                    policy,
+                    anchors,
+                    opt,
+                    mask_gen,
+                    {**extra, "step": step, "metrics": _finite(metrics)},
+                    cfg.keep_checkpoints,
+                    (window_loss, window_n),
+                )
             if progress is not None:
                 progress(dict(metrics))
             if on_step is not None:

@@ -53,6 +53,7 @@ import torch
 
 from mimic_core.train.errors import TrainError
 
+
 def resolve_checkpoint(source: str | os.PathLike) -> Path:
     """A run directory (its newest checkpoint) or a checkpoint directory (holding config.json)."""
     from mimic_core.train.loop import latest_checkpoint
@@ -91,38 +92,58 @@ class _Rows:
                 scores, trajs = torch.sigmoid(last.scores[h]).cpu().numpy(), last.trajs[h].cpu().numpy()
                 order = np.argsort(-scores, axis=1, kind="stable")  # mode = rank by score, anchor = the slot
                 ranked = np.take_along_axis(trajs, order[:, :, None, None], 1)
-                heads.append((prediction_rows(h, ids, logs, t_ns, ranked, np.take_along_axis(scores, order, 1),
-                                              anchor=order), order.shape[1]))
+                heads.append(
+                    (
+                        prediction_rows(h, ids, logs, t_ns, ranked, np.take_along_axis(scores, order, 1), anchor=order),
+                        order.shape[1],
+                    )
+                )
             heads.append((prediction_rows("QF", ids, logs, t_ns, last.qf.cpu().numpy()[:, None], np.ones((n, 1))), 1))
         modes = modes.cpu().numpy()
         heads.append((prediction_rows("final", ids, logs, t_ns, modes, mode_scores.cpu().numpy()), modes.shape[1]))
         # one sample's rows together (its heads in order), as the file has always had them
         sample = np.concatenate([np.repeat(np.arange(n), k) for _, k in heads])
-        self.pred.append(pl.concat([f for f, _ in heads]).with_columns(pl.Series("_sample", sample))
-                         .sort("_sample", maintain_order=True).drop("_sample"))
+        self.pred.append(
+            pl.concat([f for f, _ in heads])
+            .with_columns(pl.Series("_sample", sample))
+            .sort("_sample", maintain_order=True)
+            .drop("_sample")
+        )
         ego, goal = batch["ego"].cpu().numpy(), batch["goal"].cpu().numpy()
-        self.samples.append(sample_rows({
-            **{c: [m[c] for m in meta] for c in SAMPLES_SCHEMA.names() if c not in ("gt", "valid")},
-            "gt": batch["future"].cpu().numpy(), "valid": batch["valid"].cpu().numpy(),
-            # the current frame's speed and yaw rate and the goal, for the analytic baselines
-            "v": ego[:, -1, 0], "w": ego[:, -1, 1],
-            "goal_d": goal[:, 0], "goal_cos": goal[:, 1], "goal_sin": goal[:, 2],
-        }))
+        self.samples.append(
+            sample_rows(
+                {
+                    **{c: [m[c] for m in meta] for c in SAMPLES_SCHEMA.names() if c not in ("gt", "valid")},
+                    "gt": batch["future"].cpu().numpy(),
+                    "valid": batch["valid"].cpu().numpy(),
+                    # the current frame's speed and yaw rate and the goal, for the analytic baselines
+                    "v": ego[:, -1, 0],
+                    "w": ego[:, -1, 1],
+                    "goal_d": goal[:, 0],
+                    "goal_cos": goal[:, 1],
+                    "goal_sin": goal[:, 2],
+                }
+            )
+        )
 
     def frames(self) -> tuple[pl.DataFrame, pl.DataFrame]:
         from mimic_core.eval.contract import PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA
 
-        return (pl.concat(self.pred) if self.pred else pl.DataFrame(schema=PREDICTIONS_SCHEMA),
-                pl.concat(self.samples) if self.samples else
-                pl.DataFrame(schema={**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA}))
+        return (
+            pl.concat(self.pred) if self.pred else pl.DataFrame(schema=PREDICTIONS_SCHEMA),
+            pl.concat(self.samples)
+            if self.samples
+            else pl.DataFrame(schema={**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA}),
+        )
 
 
 #: bump when the re-rendering or the choice of recovery samples changes: cached recovery sets are then remade
 RECOVERY_VERSION = 5  # 5: a shifted camera stands on the ground under its shifted position (curbs)
 
 
-def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = None,
-                   arrays_out: list | None = None) -> Iterable[dict]:
+def recovery_items(
+    ds, alpha: float, progress: Callable[[int], None] | None = None, arrays_out: list | None = None
+) -> Iterable[dict]:
     """The dataset's regular samples with a lateral perturbation of +alpha / -alpha (alternating), items
     as :meth:`PolicyDataset.corrective_item` gives; windows the expansion skips are left out.
     ``arrays_out``: a list that receives each (expansion index row, sample arrays) made."""
@@ -139,8 +160,9 @@ def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = No
                 synth = WindowSynth(log, SynthConfig(size=size))
                 for row in grp.iter_rows(named=True):
                     a = alpha if row["_i"] % 2 == 0 else -alpha
-                    made = expand_window(synth, row, ExpandConfig(alphas=(a,), styles=("none",),
-                                                                  synth=SynthConfig(size=size)))
+                    made = expand_window(
+                        synth, row, ExpandConfig(alphas=(a,), styles=("none",), synth=SynthConfig(size=size))
+                    )
                     if progress is not None:
                         progress(1)
                     for idx, arrays in made:
@@ -148,14 +170,21 @@ def recovery_items(ds, alpha: float, progress: Callable[[int], None] | None = No
                             continue
                         if arrays_out is not None:
                             arrays_out.append((idx, arrays))
-                        meta = {"sample_id": idx["id"], "log": name, "t_ns": int(row["t_ns"]),
-                                "frame": int(row["frame"]), "split": row["split"], "subset": "recovery",
-                                "behavior": row["behavior"]}
+                        meta = {
+                            "sample_id": idx["id"],
+                            "log": name,
+                            "t_ns": int(row["t_ns"]),
+                            "frame": int(row["frame"]),
+                            "split": row["split"],
+                            "subset": "recovery",
+                            "behavior": row["behavior"],
+                        }
                         yield ds.corrective_item(arrays, meta, float(row["weight"] or 0.0), where=idx["id"])
 
 
-def ensure_recovery_set(ds, alpha: float, root: Path,
-                        progress: Callable[[int], None] | None = None) -> tuple[Path, bool]:
+def ensure_recovery_set(
+    ds, alpha: float, root: Path, progress: Callable[[int], None] | None = None
+) -> tuple[Path, bool]:
     """:func:`recovery_items`' samples written once, as a ``mimic expand`` folder (raw views, so the items
     read back are the ones made), under ``root/recovery-<digest>``: (the folder, made now).
 
@@ -170,9 +199,16 @@ def ensure_recovery_set(ds, alpha: float, root: Path,
     from mimic_core.io.atomic import atomic_write_text
 
     c = ds.cfg
-    key = {"version": RECOVERY_VERSION, "catalog": ds.catalog_hash, "split": ds.split, "alpha": float(alpha),
-           "history": c.history, "image_size": c.image_size, "future": c.future,
-           "samples": hashlib.sha256("\n".join(m["sample_id"] for m in ds.meta).encode()).hexdigest()[:16]}
+    key = {
+        "version": RECOVERY_VERSION,
+        "catalog": ds.catalog_hash,
+        "split": ds.split,
+        "alpha": float(alpha),
+        "history": c.history,
+        "image_size": c.image_size,
+        "future": c.future,
+        "samples": hashlib.sha256("\n".join(m["sample_id"] for m in ds.meta).encode()).hexdigest()[:16],
+    }
     folder = Path(root) / f"recovery-{hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]}"
     done = folder / "recovery.json"
     try:
@@ -223,11 +259,21 @@ class PredictResult:
     checkpoint: Path
 
 
-def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os.PathLike, *, split: str = "test",
-            recovery: bool = False, alpha: float = 0.5, logs: Iterable[str | os.PathLike] | None = None,
-            cache_dir: str | os.PathLike | None = None, batch_size: int = 32, device: str = "cpu",
-            cached_features: bool = True,
-            progress: Callable[[str, int, int], None] | None = None) -> PredictResult:
+def predict(
+    source: str | os.PathLike,
+    catalog: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    split: str = "test",
+    recovery: bool = False,
+    alpha: float = 0.5,
+    logs: Iterable[str | os.PathLike] | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    batch_size: int = 32,
+    device: str = "cpu",
+    cached_features: bool = True,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> PredictResult:
     """Write PREDICTIONS (``out``) and SAMPLES (beside it) for one split; see the module docstring.
 
     The recovery samples are made once and kept in the cache folder (:func:`ensure_recovery_set`);
@@ -275,16 +321,29 @@ def predict(source: str | os.PathLike, catalog: str | os.PathLike, out: str | os
         for batch, meta in _batches((ds[ds.n_regular + j] for j in range(n_rec)), batch_size):
             rows.add(policy, {k: v.to(dev) for k, v in batch.items()}, meta)
     pred, samples = rows.frames()
-    meta = {"config_hash": cfg.config_hash(), "catalog_hash": catalog_hash(catalog), "checkpoint": str(ckpt),
-            "split": split, "split_scheme": ds.split_info.scheme,
-            **provenance_metadata(catalog, [ld.path for ld in ds.logs.values()])}
+    meta = {
+        "config_hash": cfg.config_hash(),
+        "catalog_hash": catalog_hash(catalog),
+        "checkpoint": str(ckpt),
+        "split": split,
+        "split_scheme": ds.split_info.scheme,
+        **provenance_metadata(catalog, [ld.path for ld in ds.logs.values()]),
+    }
     samples_path = out.with_name("SAMPLES.parquet")
     if samples_path == out:
-        raise TrainError(f"{out}: the predictions file cannot be named SAMPLES.parquet (SAMPLES.parquet goes beside it)")
+        raise TrainError(
+            f"{out}: the predictions file cannot be named SAMPLES.parquet (SAMPLES.parquet goes beside it)"
+        )
     write_samples(samples_path, samples, meta)
     write_predictions(out, pred, meta)
     return PredictResult(out, samples_path, samples.height, n_rec, pred.height, ckpt)
 
 
-__all__ = ["RECOVERY_VERSION", "PredictResult", "ensure_recovery_set", "predict", "recovery_items",
-           "resolve_checkpoint"]
+__all__ = [
+    "RECOVERY_VERSION",
+    "PredictResult",
+    "ensure_recovery_set",
+    "predict",
+    "recovery_items",
+    "resolve_checkpoint",
+]

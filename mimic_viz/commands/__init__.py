@@ -4,9 +4,31 @@ A command's module is its name with ``-`` as ``_`` (``closed-loop``: ``closed_lo
 its test file (``tests/cli/test_cli_closed_loop.py``): see module_name()."""
 
 # Import order is the order shown by `mimic --help`.
-COMMANDS = ["info", "simulate", "curate", "stats", "view", "figure", "clip", "expand", "audit",
-            "cache", "anchors", "train", "predict", "export", "export-foxglove", "baseline", "eval", "failures", "probe",
-            "experiment", "closed-loop", "distributions", "serve"]
+COMMANDS = [
+    "info",
+    "simulate",
+    "curate",
+    "stats",
+    "view",
+    "figure",
+    "clip",
+    "expand",
+    "audit",
+    "cache",
+    "anchors",
+    "train",
+    "predict",
+    "export",
+    "export-foxglove",
+    "baseline",
+    "eval",
+    "failures",
+    "probe",
+    "experiment",
+    "closed-loop",
+    "distributions",
+    "serve",
+]
 
 
 def module_name(command: str) -> str:

@@ -106,8 +106,10 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
         if debug:
             traceback.print_exc()
         first = (str(e).strip().splitlines() or [""])[0]  # e.g. polars appends its query plan
-        print(f"error: internal error ({type(e).__name__}: {first}); rerun with --debug for the traceback",
-              file=sys.stderr)
+        print(
+            f"error: internal error ({type(e).__name__}: {first}); rerun with --debug for the traceback",
+            file=sys.stderr,
+        )
         return 2
 
 

@@ -18,9 +18,11 @@ from collections.abc import Iterator
 LOCAL = "local"
 _ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-]+:\d+)$")
 
-RAY_HELP = ("Run each log as a Ray task: on the Ray cluster at ADDRESS (HOST:PORT of its head, ray://HOST:10001 "
-            "or auto), or without ADDRESS on a local Ray started for the run. Logs are opened by path, so they "
-            "must be on storage every node sees. Needs the extra: pip install 'mimic-toolkit[ray]'.")
+RAY_HELP = (
+    "Run each log as a Ray task: on the Ray cluster at ADDRESS (HOST:PORT of its head, ray://HOST:10001 "
+    "or auto), or without ADDRESS on a local Ray started for the run. Logs are opened by path, so they "
+    "must be on storage every node sees. Needs the extra: pip install 'mimic-toolkit[ray]'."
+)
 WORKERS_HELP = "Worker processes (default 1); with --ray, Ray tasks at once (default: all the cluster's CPUs)."
 
 

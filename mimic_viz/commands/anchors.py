@@ -36,14 +36,26 @@ def anchors_cmd(
         raise ConfigError(f"{out}: the anchors file must end in .safetensors")
     cfg = get_preset(preset)
     k = k or cfg.anchors_per_horizon
-    ds = PolicyDataset(catalog, "train", DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
-                       logs=logs or None, with_images=False)
+    ds = PolicyDataset(
+        catalog,
+        "train",
+        DataConfig.for_model(cfg.history, cfg.image_size, cfg.future_steps),
+        logs=logs or None,
+        with_images=False,
+    )
     anchors = training_anchors(ds, k, cfg.horizons, seed)
     anchors.save(out)
-    summary = {"anchors": str(out), "k": anchors.k, "horizons": list(anchors.horizons), "train_samples": ds.n_regular,
-               "split_scheme": ds.split_info.scheme}
+    summary = {
+        "anchors": str(out),
+        "k": anchors.k,
+        "horizons": list(anchors.horizons),
+        "train_samples": ds.n_regular,
+        "split_scheme": ds.split_info.scheme,
+    }
     if as_json:
         print_json(summary)
     else:
-        print(f"{out}: {anchors.k} anchors per horizon {list(anchors.horizons)} from {ds.n_regular} training "
-              f"futures ({ds.split_info.scheme} split)")
+        print(
+            f"{out}: {anchors.k} anchors per horizon {list(anchors.horizons)} from {ds.n_regular} training "
+            f"futures ({ds.split_info.scheme} split)"
+        )

@@ -20,8 +20,9 @@ def register(app: typer.Typer) -> None:
 
 
 def audit_cmd(
-    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...",
-                                      help="Simulated MCAP logs (with /sim/scene) or folders of them."),
+    logs: list[Path] = typer.Argument(
+        ..., metavar="LOG_OR_DIR...", help="Simulated MCAP logs (with /sim/scene) or folders of them."
+    ),
     alpha: float = typer.Option(0.5, "--alpha", help="Lateral amplitude, metres."),
     profile: str = typer.Option("sin", "--profile", help="sin or raised_cosine."),
     depth: str = typer.Option("log", "--depth", help="Depth: log, ground, auto or mono:PATH."),
@@ -36,8 +37,19 @@ def audit_cmd(
     from mimic_core.parsing import parse_size
 
     wh = parse_size(size, what="--size")
-    res = [audit_log(p, alpha=alpha, profile=profile, depth=depth, windows=windows, size=wh,
-                     fuse=() if no_fuse else None, dump=dump) for p in find_logs(logs)]
+    res = [
+        audit_log(
+            p,
+            alpha=alpha,
+            profile=profile,
+            depth=depth,
+            windows=windows,
+            size=wh,
+            fuse=() if no_fuse else None,
+            dump=dump,
+        )
+        for p in find_logs(logs)
+    ]
     out = combine(res) if len(res) > 1 else res[0]
     if as_json:
         print_json(out)
@@ -46,14 +58,24 @@ def audit_cmd(
     if not out["frames"]:
         from mimic_core.expansion.errors import ExpansionError
 
-        raise ExpansionError(f"audit: no window of {', '.join(map(str, logs))} can be perturbed "
-                             f"(parked, turning or too short for alpha {alpha} m)")
-    print(f"{len(res)} log(s), {out['windows']} windows, {out['frames']} frames, alpha {alpha} m ({profile}), "
-          f"depth {depth}")
-    print(f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 25: {'met' if g['psnr_db>=25'] else 'NOT met'}); "
-          f"warped pixels only {out['psnr_warped_db']:.2f} dB; SSIM {out['ssim']:.3f}; noise floor "
-          f"{out['noise_floor_psnr_db']:.2f} dB")
-    print(f"  holes {100 * out['hole_fraction']:.2f}% before filling, {100 * out['unfilled_fraction']:.2f}% after "
-          f"(goal <= 5%: {'met' if g['unfilled<=0.05'] else 'NOT met'})")
+        raise ExpansionError(
+            f"audit: no window of {', '.join(map(str, logs))} can be perturbed "
+            f"(parked, turning or too short for alpha {alpha} m)"
+        )
+    print(
+        f"{len(res)} log(s), {out['windows']} windows, {out['frames']} frames, alpha {alpha} m ({profile}), "
+        f"depth {depth}"
+    )
+    print(
+        f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 25: {'met' if g['psnr_db>=25'] else 'NOT met'}); "
+        f"warped pixels only {out['psnr_warped_db']:.2f} dB; SSIM {out['ssim']:.3f}; noise floor "
+        f"{out['noise_floor_psnr_db']:.2f} dB"
+    )
+    print(
+        f"  holes {100 * out['hole_fraction']:.2f}% before filling, {100 * out['unfilled_fraction']:.2f}% after "
+        f"(goal <= 5%: {'met' if g['unfilled<=0.05'] else 'NOT met'})"
+    )
     for s, d in out["relit"].items():
-        print(f"  relit {s:9s} edge similarity {d['edge_similarity']:.3f}  SSIM {d['ssim']:.3f}  PSNR {d['psnr_db']:.1f} dB")
+        print(
+            f"  relit {s:9s} edge similarity {d['edge_similarity']:.3f}  SSIM {d['ssim']:.3f}  PSNR {d['psnr_db']:.1f} dB"
+        )

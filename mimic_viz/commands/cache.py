@@ -21,8 +21,9 @@ def register(app: typer.Typer) -> None:
 def cache_cmd(
     inputs: list[Path] = typer.Argument(..., metavar="CATALOG_OR_LOGS...", help="A catalog .parquet, or logs/dirs."),
     size: int = typer.Option(256, "--size", help="Square image size in pixels (the model's image_size)."),
-    cache_dir: Path = typer.Option(None, "--cache-dir",
-                                   help="Cache folder (default: cache/ beside the catalog, or beside each log)."),
+    cache_dir: Path = typer.Option(
+        None, "--cache-dir", help="Cache folder (default: cache/ beside the catalog, or beside each log)."
+    ),
     logs: list[Path] = typer.Option(None, "--logs", help="Where a catalog's logs are (default: its folder)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
@@ -32,21 +33,41 @@ def cache_cmd(
 
     jobs = _jobs(inputs, logs, cache_dir, default_cache_dir)
     done = []
-    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                          TimeElapsedColumn(), transient=True, disable=as_json) as bar:
+    with progress_display(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        transient=True,
+        disable=as_json,
+    ) as bar:
         for path, folder, frames in jobs:
             task = bar.add_task(path.name, total=None)
-            cache, built = ensure_cache(path, size, folder, frames=frames,
-                                        progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
+            cache, built = ensure_cache(
+                path,
+                size,
+                folder,
+                frames=frames,
+                progress=lambda d, t, task=task: bar.update(task, completed=d, total=t),
+            )
             bar.remove_task(task)
-            done.append({"log": path.name, "frames": len(cache), "built": built, "sidecar": str(cache.sidecar),
-                         "foreground": cache.fg is not None})
+            done.append(
+                {
+                    "log": path.name,
+                    "frames": len(cache),
+                    "built": built,
+                    "sidecar": str(cache.sidecar),
+                    "foreground": cache.fg is not None,
+                }
+            )
     if as_json:
         print_json({"size": size, "logs": done})
         return
     for d in done:
-        print(f"{d['log']}: {d['frames']} frames at {size}x{size} {'built' if d['built'] else 'up to date'} "
-              f"({d['sidecar']})")
+        print(
+            f"{d['log']}: {d['frames']} frames at {size}x{size} {'built' if d['built'] else 'up to date'} "
+            f"({d['sidecar']})"
+        )
 
 
 def _jobs(inputs, logs, cache_dir, default_cache_dir):

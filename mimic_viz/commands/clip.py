@@ -32,6 +32,13 @@ def clip(
 
     with progress_display(transient=True) as bar:
         task = bar.add_task("clip", total=None)
-        path = render_clip(log_path, out, start_s=start, end_s=end, catalog=catalog, scale=scale,
-                           progress=lambda i, n: bar.update(task, completed=i, total=n))
+        path = render_clip(
+            log_path,
+            out,
+            start_s=start,
+            end_s=end,
+            catalog=catalog,
+            scale=scale,
+            progress=lambda i, n: bar.update(task, completed=i, total=n),
+        )
     print(f"wrote {path}")

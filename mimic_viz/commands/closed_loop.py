@@ -24,19 +24,28 @@ def register(app: typer.Typer) -> None:
 
 
 def closed_loop(
-    policy: str = typer.Argument(..., metavar="RUN_DIR_OR_BASELINE",
-                                 help="A run or checkpoint directory, or cv, goal-line, oracle, straight, stationary."),
+    policy: str = typer.Argument(
+        ...,
+        metavar="RUN_DIR_OR_BASELINE",
+        help="A run or checkpoint directory, or cv, goal-line, oracle, straight, stationary.",
+    ),
     routes: int = typer.Option(20, "--routes", min=1, help="Number of routes."),
     length: str = typer.Option("short", "--length", help="short (~20 m, a turn or a crossing) or long (~400 m)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the routes and their worlds (same seed, same routes)."),
     pedestrians: bool = typer.Option(False, "--pedestrians", help="People walking along and across the routes."),
     out: Path = typer.Option(..., "--out", metavar="DIR", help="Where table.md, results.json (and logs/) go."),
     save_logs: bool = typer.Option(False, "--save-logs", help="Write every drive as an MCAP log under DIR/logs/."),
-    failures: Path = typer.Option(None, "--failures", metavar="DIR", help="For every route not reached: "
-                                  "DIR/route_NNN.png (bird's-eye figure) and DIR/route_NNN.rrd (Rerun recording); "
-                                  "keeps the logs of the failed routes under OUT/logs/."),
-    size: str = typer.Option("480x270", "--size", help="Rendered camera size WIDTHxHEIGHT (then resized to the "
-                             "policy's input)."),
+    failures: Path = typer.Option(
+        None,
+        "--failures",
+        metavar="DIR",
+        help="For every route not reached: "
+        "DIR/route_NNN.png (bird's-eye figure) and DIR/route_NNN.rrd (Rerun recording); "
+        "keeps the logs of the failed routes under OUT/logs/.",
+    ),
+    size: str = typer.Option(
+        "480x270", "--size", help="Rendered camera size WIDTHxHEIGHT (then resized to the policy's input)."
+    ),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads for a trained policy."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
@@ -48,15 +57,26 @@ def closed_loop(
     if length not in ("short", "long"):
         raise typer.BadParameter(f"expected short or long, got {length!r}", param_hint="--length")
     wh = parse_size(size, what="--size")
-    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                          TimeRemainingColumn(), transient=True) as bar:
+    with progress_display(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True
+    ) as bar:
         task = bar.add_task("routes", total=routes)
 
         def progress(done: int, total: int, last) -> None:
             bar.update(task, completed=done, description=f"routes ({last.outcome})" if last is not None else "routes")
 
-        doc = evaluate(policy, out, routes=routes, length=length, seed=seed, pedestrians=pedestrians,
-                       save_logs=save_logs or failures is not None, size=wh, threads=threads, progress=progress)
+        doc = evaluate(
+            policy,
+            out,
+            routes=routes,
+            length=length,
+            seed=seed,
+            pedestrians=pedestrians,
+            save_logs=save_logs or failures is not None,
+            size=wh,
+            threads=threads,
+            progress=progress,
+        )
         written = []
         if failures is not None:
             from mimic_viz.closed_loop import keep_failed_logs
@@ -66,22 +86,48 @@ def closed_loop(
                 keep_failed_logs(doc, out / "logs")  # --failures alone keeps the logs it draws from
             n_failed = sum(r["outcome"] != "reached" for r in doc["routes"])
             task = bar.add_task("failures", total=n_failed)
-            written = closed_loop_failures(out, failures,
-                                           progress=lambda f: bar.update(task, advance=1,
-                                                                         description=f"failures (route {f.index:03d})"))
+            written = closed_loop_failures(
+                out,
+                failures,
+                progress=lambda f: bar.update(task, advance=1, description=f"failures (route {f.index:03d})"),
+            )
     if as_json:
-        print_json({"policy": doc["policy"], "settings": doc["settings"], "summary": doc["summary"],
-                    "table": str(out / "table.md"), "results": str(out / "results.json"),
-                    **({"failures": [{"route": f.index, "kind": f.kind, "outcome": f.outcome, "detail": f.text,
-                                      "log": f.log, "figure": f.figure, "recording": f.recording} for f in written]}
-                       if failures is not None else {})})
+        print_json(
+            {
+                "policy": doc["policy"],
+                "settings": doc["settings"],
+                "summary": doc["summary"],
+                "table": str(out / "table.md"),
+                "results": str(out / "results.json"),
+                **(
+                    {
+                        "failures": [
+                            {
+                                "route": f.index,
+                                "kind": f.kind,
+                                "outcome": f.outcome,
+                                "detail": f.text,
+                                "log": f.log,
+                                "figure": f.figure,
+                                "recording": f.recording,
+                            }
+                            for f in written
+                        ]
+                    }
+                    if failures is not None
+                    else {}
+                ),
+            }
+        )
         return
     print((out / "table.md").read_text().split("\n\n")[1])
-    print(f"wrote {out / 'table.md'} and {out / 'results.json'}"
-          + (f"; logs in {out / 'logs'}" if save_logs else ""))
+    print(f"wrote {out / 'table.md'} and {out / 'results.json'}" + (f"; logs in {out / 'logs'}" if save_logs else ""))
     if failures is not None:
         kept = "" if save_logs else f" (their logs in {out / 'logs'})"
-        print(f"{len(written)} failed route(s): figures and recordings in {failures}{kept}"
-              if written else f"no failed route: nothing written to {failures}")
+        print(
+            f"{len(written)} failed route(s): figures and recordings in {failures}{kept}"
+            if written
+            else f"no failed route: nothing written to {failures}"
+        )
         for f in written:
             print(f"  route {f.index:03d} ({f.kind}): {f.text} -> {f.figure.name}, {f.recording.name}")

@@ -20,8 +20,9 @@ def register(app: typer.Typer) -> None:
 
 
 def curate_cmd(
-    inputs: list[Path] = typer.Argument(..., metavar="LOGS_OR_DIRS...",
-                                      help="MCAP files or folders of them (searched recursively)."),
+    inputs: list[Path] = typer.Argument(
+        ..., metavar="LOGS_OR_DIRS...", help="MCAP files or folders of them (searched recursively)."
+    ),
     out: Path = typer.Option(..., "--out", help="Catalog to write (parquet)."),
     workers: int = typer.Option(None, "--workers", min=1, help=WORKERS_HELP),
     ray: str = typer.Option(None, "--ray", metavar="[ADDRESS]", help=RAY_HELP),
@@ -44,25 +45,47 @@ def curate_cmd(
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))
-    with per_log_backend(ray, workers) as (backend, n_workers), \
-            progress_display(TextColumn("curating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                             TextColumn("{task.description}"), transient=True, disable=as_json) as prog:
+    with (
+        per_log_backend(ray, workers) as (backend, n_workers),
+        progress_display(
+            TextColumn("curating"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.description}"),
+            transient=True,
+            disable=as_json,
+        ) as prog,
+    ):
         task = prog.add_task("", total=total)
-        res = curate(inputs, out, cfg, workers=n_workers, backend=backend,
-                     progress=lambda name: prog.update(task, advance=1, description=name))
+        res = curate(
+            inputs,
+            out,
+            cfg,
+            workers=n_workers,
+            backend=backend,
+            progress=lambda name: prog.update(task, advance=1, description=name),
+        )
     fail_if_nothing_curated(res, out)
     for name, why in res.failed:
         warn(f"skipped {name}: {why}")
-    summary = {"catalog": str(res.catalog), "rows": res.rows, "processed": len(res.processed),
-               "skipped_unchanged": len(res.skipped), "failed": [{"log": n, "error": e} for n, e in res.failed],
-               "issues": res.issues}
+    summary = {
+        "catalog": str(res.catalog),
+        "rows": res.rows,
+        "processed": len(res.processed),
+        "skipped_unchanged": len(res.skipped),
+        "failed": [{"log": n, "error": e} for n, e in res.failed],
+        "issues": res.issues,
+    }
     if audit:
         summary["audit"] = audit_labels(scan_catalog(out))
     if as_json:
         print_json(summary)
         return
-    print(f"catalog {res.catalog}: {res.rows} samples; {len(res.processed)} logs curated, "
-          f"{len(res.skipped)} unchanged, {len(res.failed)} failed")
+    print(
+        f"catalog {res.catalog}: {res.rows} samples; {len(res.processed)} logs curated, "
+        f"{len(res.skipped)} unchanged, {len(res.failed)} failed"
+    )
     if audit:
         _print_audit(summary["audit"])
 
@@ -89,10 +112,12 @@ def _print_audit(a: dict) -> None:
     if not a.get("samples"):
         con.print("audit: no simulator truth in these logs")
         return
-    con.print(f"audit over {a['logs']} logs, {a['samples']} samples: behaviour accuracy "
-              f"[bold]{a['behavior_accuracy']:.3f}[/bold] ({a['behavior_samples']} samples), abnormal recall "
-              f"[bold]{a['abnormal_recall']:.3f}[/bold], precision [bold]{a['abnormal_precision']:.3f}[/bold] "
-              f"({a['abnormal_truth_samples']} truly abnormal samples)")
+    con.print(
+        f"audit over {a['logs']} logs, {a['samples']} samples: behaviour accuracy "
+        f"[bold]{a['behavior_accuracy']:.3f}[/bold] ({a['behavior_samples']} samples), abnormal recall "
+        f"[bold]{a['abnormal_recall']:.3f}[/bold], precision [bold]{a['abnormal_precision']:.3f}[/bold] "
+        f"({a['abnormal_truth_samples']} truly abnormal samples)"
+    )
     t = Table(title="confusion (rows: truth, columns: curated)")
     classes = list(a["confusion"])
     t.add_column("truth")

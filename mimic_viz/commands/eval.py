@@ -31,8 +31,9 @@ def eval_cmd(
     long: bool = typer.Option(False, "--long", help="Also L2_4s and L2_8s."),
     heads: bool = typer.Option(False, "--heads", help="Also each horizon head (I, S, M, L, QF) present."),
     modes: int = typer.Option(6, "--modes", min=1, help="Highest-scoring modes per sample and head that count."),
-    per_sample: Path = typer.Option(None, "--per-sample", metavar="OUT.parquet",
-                                    help="Write every sample's errors under the final modes."),
+    per_sample: Path = typer.Option(
+        None, "--per-sample", metavar="OUT.parquet", help="Write every sample's errors under the final modes."
+    ),
 ) -> None:
     from mimic_core.eval.contract import read_predictions, read_samples
     from mimic_core.eval.metrics import evaluate, write_per_sample
@@ -91,9 +92,11 @@ def _print(res: dict, preds, columns: tuple[str, ...], heads: bool, per_sample: 
     if con.width < need:
         con = Console(width=need)
     con.print(table)
-    con.print("metres; mAP in [0, 1]; n/a: no sample with a valid ground truth at that step; "
-              "-: beyond the head's horizon" if heads else "metres; mAP in [0, 1]; n/a: no sample with a valid "
-              "ground truth at that step")
+    con.print(
+        "metres; mAP in [0, 1]; n/a: no sample with a valid ground truth at that step; -: beyond the head's horizon"
+        if heads
+        else "metres; mAP in [0, 1]; n/a: no sample with a valid ground truth at that step"
+    )
     if per_sample is not None:
         con.print(f"per-sample errors: {per_sample}")
 

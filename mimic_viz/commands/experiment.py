@@ -37,15 +37,21 @@ def experiment_cmd(
     preset: str = typer.Option(None, "--preset", help="Override the scale's model preset (paper, cpu-small, tiny)."),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Override the scale's training steps."),
     batch_size: int = typer.Option(None, "--batch-size", min=1, help="Override the scale's batch size."),
-    route_seeds: str = typer.Option(None, "--route-seeds", metavar="S,S",
-                                    help="closed-loop: the route seeds to report (default: the scale's, 0,1)."),
+    route_seeds: str = typer.Option(
+        None, "--route-seeds", metavar="S,S", help="closed-loop: the route seeds to report (default: the scale's, 0,1)."
+    ),
     short_routes: int = typer.Option(None, "--short-routes", min=0, help="closed-loop: short routes per seed."),
     long_routes: int = typer.Option(None, "--long-routes", min=0, help="closed-loop: long routes per seed."),
-    drive_workers: int = typer.Option(None, "--drive-workers", min=1,
-                                      help="closed-loop: processes that drive routes at once (default 2)."),
-    only: str = typer.Option(None, "--rows", metavar="KEY,KEY",
-                             help="Run only these rows (keys as in the run folders: cv, goal-line, vint, "
-                             "citywalker, mimic, relight, corrective, relight-corrective, ...)."),
+    drive_workers: int = typer.Option(
+        None, "--drive-workers", min=1, help="closed-loop: processes that drive routes at once (default 2)."
+    ),
+    only: str = typer.Option(
+        None,
+        "--rows",
+        metavar="KEY,KEY",
+        help="Run only these rows (keys as in the run folders: cv, goal-line, vint, "
+        "citywalker, mimic, relight, corrective, relight-corrective, ...).",
+    ),
     threads: int = typer.Option(1, "--threads", min=1, help="torch CPU threads."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end (no progress lines)."),
@@ -59,15 +65,25 @@ def experiment_cmd(
         try:
             seeds_t = tuple(int(x) for x in route_seeds.split(",") if x.strip())
         except ValueError:
-            raise typer.BadParameter(f"expected integers separated by commas, got {route_seeds!r}",
-                                     param_hint="--route-seeds") from None
+            raise typer.BadParameter(
+                f"expected integers separated by commas, got {route_seeds!r}", param_hint="--route-seeds"
+            ) from None
         if not seeds_t or min(seeds_t) < 0:
             raise typer.BadParameter(f"expected seeds >= 0, got {route_seeds!r}", param_hint="--route-seeds")
         route_seeds = seeds_t
-    changes = {k: v for k, v in (("preset", preset), ("max_steps", max_steps), ("batch_size", batch_size),
-                                 ("route_seeds", route_seeds), ("short_routes", short_routes),
-                                 ("long_routes", long_routes), ("drive_workers", drive_workers))
-               if v is not None}
+    changes = {
+        k: v
+        for k, v in (
+            ("preset", preset),
+            ("max_steps", max_steps),
+            ("batch_size", batch_size),
+            ("route_seeds", route_seeds),
+            ("short_routes", short_routes),
+            ("long_routes", long_routes),
+            ("drive_workers", drive_workers),
+        )
+        if v is not None
+    }
     if preset is not None:
         model_preset(preset)
     sc = sc.replace(**changes)
@@ -77,12 +93,28 @@ def experiment_cmd(
         if not as_json:
             print(text, flush=True)
 
-    res = run_experiment(name, out, sc, seeds=seeds, logs=logs or None, threads=threads, device=device,
-                         command=command, progress=say,
-                         only=[k.strip() for k in only.split(",") if k.strip()] if only else None)
+    res = run_experiment(
+        name,
+        out,
+        sc,
+        seeds=seeds,
+        logs=logs or None,
+        threads=threads,
+        device=device,
+        command=command,
+        progress=say,
+        only=[k.strip() for k in only.split(",") if k.strip()] if only else None,
+    )
     if as_json:
-        print_json({"experiment": name, "table": str(res.table), "results": str(res.results),
-                    "trained": res.trained, "wall_s": res.wall_s})
+        print_json(
+            {
+                "experiment": name,
+                "table": str(res.table),
+                "results": str(res.results),
+                "trained": res.trained,
+                "wall_s": res.wall_s,
+            }
+        )
         return
     print(res.table.read_text())
     print(f"wrote {res.table} and {res.results} ({res.wall_s:.0f} s; trained now: {len(res.trained)} run(s))")

@@ -24,10 +24,15 @@ def register(app: typer.Typer) -> None:
 def export_cmd(
     source: Path = typer.Argument(..., metavar="RUN_DIR", help="A run directory or a checkpoint."),
     onnx: Path = typer.Option(None, "--onnx", metavar="OUT_DIR", help="Folder for the ONNX graphs."),
-    release: Path = typer.Option(None, "--release", metavar="OUT_DIR",
-                                 help="Pack the checkpoint as a released policy into this folder."),
-    experiment: Path = typer.Option(None, "--experiment", metavar="DIR",
-                                    help="With --release: the mimic experiment folder whose table goes beside it."),
+    release: Path = typer.Option(
+        None, "--release", metavar="OUT_DIR", help="Pack the checkpoint as a released policy into this folder."
+    ),
+    experiment: Path = typer.Option(
+        None,
+        "--experiment",
+        metavar="DIR",
+        help="With --release: the mimic experiment folder whose table goes beside it.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     from mimic_core.model import load_checkpoint
@@ -49,6 +54,7 @@ def export_cmd(
     ckpt = resolve_checkpoint(source)
     policy, _anchors, _extra = load_checkpoint(ckpt)
     from mimic_core.model.onnx_export import export_onnx
+
     result = export_onnx(policy, onnx)
     files = sorted(str(p) for p in Path(onnx).iterdir() if p.is_file())
     if as_json:

@@ -31,11 +31,18 @@ def export_foxglove(
     out: Path = typer.Option(..., "--out", metavar="COMPANION.mcap", help="The companion MCAP to write."),
     catalog: CatalogOpt = None,
     predictions: Optional[list[Path]] = typer.Option(
-        None, "--predictions", metavar="PREDICTIONS.parquet", help="A policy's predictions (repeatable): its "
-        "final modes."),
+        None,
+        "--predictions",
+        metavar="PREDICTIONS.parquet",
+        help="A policy's predictions (repeatable): its final modes.",
+    ),
     samples: Optional[list[Path]] = typer.Option(
-        None, "--samples", metavar="SAMPLES.parquet", help="The samples the predictions were made for (repeatable; "
-        "default: the SAMPLES.parquet beside each PREDICTIONS file)."),
+        None,
+        "--samples",
+        metavar="SAMPLES.parquet",
+        help="The samples the predictions were made for (repeatable; "
+        "default: the SAMPLES.parquet beside each PREDICTIONS file).",
+    ),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as one JSON object."),
 ) -> None:
@@ -43,14 +50,33 @@ def export_foxglove(
     from mimic_core.foxglove import export_companion
 
     if samples and not predictions:
-        raise ConfigError(f"{samples[0]}: --samples is read with --predictions; give the PREDICTIONS.parquet "
-                          f"made for these samples too")
-    res = export_companion(log_path, out, catalog=catalog, predictions=predictions or (), samples=samples or (),
-                           palette=palette(), roles=parse_roles(role))
+        raise ConfigError(
+            f"{samples[0]}: --samples is read with --predictions; give the PREDICTIONS.parquet "
+            f"made for these samples too"
+        )
+    res = export_companion(
+        log_path,
+        out,
+        catalog=catalog,
+        predictions=predictions or (),
+        samples=samples or (),
+        palette=palette(),
+        roles=parse_roles(role),
+    )
     if json_out:
-        print_json({"companion": str(res.path), "log": str(res.log), "start_ns": res.start_ns, "end_ns": res.end_ns,
-                    "frames": res.frames, "catalog_rows": res.catalog_rows, "samples": res.samples,
-                    "frame_ids": res.frame_ids, "messages": res.counts})
+        print_json(
+            {
+                "companion": str(res.path),
+                "log": str(res.log),
+                "start_ns": res.start_ns,
+                "end_ns": res.end_ns,
+                "frames": res.frames,
+                "catalog_rows": res.catalog_rows,
+                "samples": res.samples,
+                "frame_ids": res.frame_ids,
+                "messages": res.counts,
+            }
+        )
         return
     topics = ", ".join(f"{t} {n}" for t, n in res.counts.items())
     print(f"wrote {res.path}: {res.frames} frames of {res.log.name}; {topics}")
@@ -64,6 +90,12 @@ def palette():
     def rgba(c, alpha: float = 1.0):
         return (c.red, c.green, c.blue, alpha)
 
-    return CompanionPalette(truth=rgba(style.TRUTH), goal=rgba(style.GOAL), best_mode=rgba(style.BEST_MODE),
-                            mode_low=rgba(style.MODE_RAMP_LOW), mode_high=rgba(style.MODE_RAMP_HIGH),
-                            text=rgba(style.WHITE), text_background=rgba(style.BLACK, 0.6))
+    return CompanionPalette(
+        truth=rgba(style.TRUTH),
+        goal=rgba(style.GOAL),
+        best_mode=rgba(style.BEST_MODE),
+        mode_low=rgba(style.MODE_RAMP_LOW),
+        mode_high=rgba(style.MODE_RAMP_HIGH),
+        text=rgba(style.WHITE),
+        text_background=rgba(style.BLACK, 0.6),
+    )

@@ -28,11 +28,17 @@ def register(app: typer.Typer) -> None:
 
 
 def failures(
-    per_sample: Path = typer.Argument(..., metavar="PER_SAMPLE.parquet|CLOSED_LOOP_DIR",
-                                      help="Per-sample errors, as mimic eval --per-sample writes them; or a "
-                                      "mimic closed-loop --out folder (with --save-logs or --failures logs)."),
-    metric: str = typer.Option("minFDE_1s", "--metric", help="Rank by this error: minADE_1s, minFDE_1s, "
-                               "L2_1s, L2_2s, L2_4s or L2_8s (larger is worse)."),
+    per_sample: Path = typer.Argument(
+        ...,
+        metavar="PER_SAMPLE.parquet|CLOSED_LOOP_DIR",
+        help="Per-sample errors, as mimic eval --per-sample writes them; or a "
+        "mimic closed-loop --out folder (with --save-logs or --failures logs).",
+    ),
+    metric: str = typer.Option(
+        "minFDE_1s",
+        "--metric",
+        help="Rank by this error: minADE_1s, minFDE_1s, L2_1s, L2_2s, L2_4s or L2_8s (larger is worse).",
+    ),
     top: int = typer.Option(20, "--top", min=1, help="How many failures."),
     out: Path = typer.Option(None, "--out", metavar="DIR", help="Write <rank>_<sample>.png and .rrd per failure."),
     predictions: PredictionsOpt = None,
@@ -51,8 +57,7 @@ def failures(
 
     inputs = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     table = read_per_sample(per_sample)
-    folders = list(dict.fromkeys(logs)) if logs else default_log_folders(per_sample, inputs.samples,
-                                                                          inputs.predictions)
+    folders = list(dict.fromkeys(logs)) if logs else default_log_folders(per_sample, inputs.samples, inputs.predictions)
     worst = worst_failures(table, metric, top, folders)
     written = []
     if out is not None and worst.height:
@@ -60,10 +65,19 @@ def failures(
         written = _write(worst, out, metric, PolicyData(inputs), window, quiet=as_json)
     if as_json:
         files = {f.rank: f for f in written}
-        print_json([{**{k: _clean(v) for k, v in row.items()},
-                     **({"figure": files[row["rank"]].figure, "recording": files[row["rank"]].recording}
-                        if row["rank"] in files else {})}
-                    for row in worst.iter_rows(named=True)])
+        print_json(
+            [
+                {
+                    **{k: _clean(v) for k, v in row.items()},
+                    **(
+                        {"figure": files[row["rank"]].figure, "recording": files[row["rank"]].recording}
+                        if row["rank"] in files
+                        else {}
+                    ),
+                }
+                for row in worst.iter_rows(named=True)
+            ]
+        )
         return
     _print(worst, metric, per_sample, folders)
     for f in written:
@@ -77,11 +91,13 @@ def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) ->
 
     if not policy.has_predictions:
         warn("no --predictions and --samples: the figures show the ground truth only, the recordings no modes")
-    with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                          transient=True, disable=quiet) as prog:
+    with progress_display(
+        TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True, disable=quiet
+    ) as prog:
         task = prog.add_task("failures", total=worst.height)
-        files = write_failures(worst, out, metric=metric, policy=policy, window_s=window,
-                               progress=lambda f: prog.update(task, advance=1))
+        files = write_failures(
+            worst, out, metric=metric, policy=policy, window_s=window, progress=lambda f: prog.update(task, advance=1)
+        )
     if policy.has_predictions:
         for f in files:
             if not f.modes:
@@ -100,30 +116,62 @@ def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
     failed = failed_routes(folder)
     written = {}
     if out is not None and failed:
-        with progress_display(TextColumn("failures"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                              transient=True, disable=as_json) as prog:
+        with progress_display(
+            TextColumn("failures"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            transient=True,
+            disable=as_json,
+        ) as prog:
             task = prog.add_task("failures", total=len(failed))
-            written = {f.index: f for f in closed_loop_failures(folder, out,
-                                                                 progress=lambda f: prog.update(task, advance=1))}
+            written = {
+                f.index: f for f in closed_loop_failures(folder, out, progress=lambda f: prog.update(task, advance=1))
+            }
     if as_json:
-        print_json([{"route": f["index"], "kind": f["kind"], "outcome": f["outcome"], "detail": f["detail"],
-                     "time_s": f["time_s"], "text": f["text"], "log": f["log"],
-                     **({"figure": written[f["index"]].figure, "recording": written[f["index"]].recording}
-                        if f["index"] in written else {})} for f in failed])
+        print_json(
+            [
+                {
+                    "route": f["index"],
+                    "kind": f["kind"],
+                    "outcome": f["outcome"],
+                    "detail": f["detail"],
+                    "time_s": f["time_s"],
+                    "text": f["text"],
+                    "log": f["log"],
+                    **(
+                        {"figure": written[f["index"]].figure, "recording": written[f["index"]].recording}
+                        if f["index"] in written
+                        else {}
+                    ),
+                }
+                for f in failed
+            ]
+        )
         return
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{folder}: {len(failed)} of {len(doc.get('routes', []))} routes not reached "
-                        f"(policy {doc.get('policy')})")
+    table = Table(
+        title=f"{folder}: {len(failed)} of {len(doc.get('routes', []))} routes not reached (policy {doc.get('policy')})"
+    )
     for c in ("route", "kind", "outcome", "detail", "time s", "log"):
         table.add_column(c, justify="right" if c in ("route", "time s") else "left", no_wrap=True)
     for f in failed:
-        table.add_row(f"{f['index']:03d}", str(f["kind"]), str(f["outcome"]), str(f["detail"] or ""),
-                      _fmt(f["time_s"], 1), f["log"].name if f["log"] else "not saved")
+        table.add_row(
+            f"{f['index']:03d}",
+            str(f["kind"]),
+            str(f["outcome"]),
+            str(f["detail"] or ""),
+            _fmt(f["time_s"], 1),
+            f["log"].name if f["log"] else "not saved",
+        )
     con = Console()
-    need = 40 + max((len(str(f["kind"])) + len(str(f["outcome"])) + len(str(f["detail"] or "")) for f in failed),
-                    default=0) + 16
+    need = (
+        40
+        + max((len(str(f["kind"])) + len(str(f["outcome"])) + len(str(f["detail"] or "")) for f in failed), default=0)
+        + 16
+    )
     if con.width < need:
         con = Console(width=need)
     con.print(table)
@@ -155,12 +203,23 @@ def _print(worst, metric: str, per_sample: Path, folders) -> None:
     others = [c for c in ERROR_COLUMNS if c != metric]
     names = ["rank", "sample_id", "log", "time s", "behavior", "subset", metric, *others]
     for c in names:
-        table.add_column(c, justify="left" if c in ("sample_id", "log", "behavior", "subset") else "right",
-                         no_wrap=True, style="bold" if c == metric else None)
+        table.add_column(
+            c,
+            justify="left" if c in ("sample_id", "log", "behavior", "subset") else "right",
+            no_wrap=True,
+            style="bold" if c == metric else None,
+        )
     for row in worst.iter_rows(named=True):
-        table.add_row(str(row["rank"]), str(row["sample_id"]), str(row["log"]), _fmt(row["time_s"], 1),
-                      str(row["behavior"] or ""), str(row["subset"] or ""), _fmt(row[metric]),
-                      *(_fmt(row[c]) for c in others))
+        table.add_row(
+            str(row["rank"]),
+            str(row["sample_id"]),
+            str(row["log"]),
+            _fmt(row["time_s"], 1),
+            str(row["behavior"] or ""),
+            str(row["subset"] or ""),
+            _fmt(row[metric]),
+            *(_fmt(row[c]) for c in others),
+        )
     con = Console()
     need = 4 + sum(max(len(c), 8) + 3 for c in names) + max((len(str(s)) for s in worst["sample_id"]), default=0)
     if con.width < need:

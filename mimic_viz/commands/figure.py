@@ -31,12 +31,19 @@ def figure(
     catalog: CatalogOpt = None,
     predictions: PredictionsOpt = None,
     samples: SamplesOpt = None,
-    subset: str = typer.Option("regular", "--subset", help="With --predictions: which sample of a frame that has "
-                               "several (regular, or recovery: the shifted one)."),
+    subset: str = typer.Option(
+        "regular",
+        "--subset",
+        help="With --predictions: which sample of a frame that has several (regular, or recovery: the shifted one).",
+    ),
     cols: int = typer.Option(0, "--cols", help="Panels per row (0: automatic)."),
     no_inset: bool = typer.Option(False, "--no-inset", help="Leave out the bird's-eye inset."),
-    augmentation: bool = typer.Option(False, "--augmentation", help="The augmentation comparison instead: original, "
-                                      "perturbed view, relit view, with trajectories (see mimic expand)."),
+    augmentation: bool = typer.Option(
+        False,
+        "--augmentation",
+        help="The augmentation comparison instead: original, "
+        "perturbed view, relit view, with trajectories (see mimic expand).",
+    ),
     alpha: float = typer.Option(0.5, "--alpha", help="With --augmentation: lateral shift, metres."),
     style: str = typer.Option("dusk", "--style", help="With --augmentation: relighting style."),
 ) -> None:
@@ -54,9 +61,18 @@ def figure(
     panels = PolicyPanels()
     if predictions or samples:
         panels = policy_panels(log_path, ks, predictions, samples, subset)
-    path = frame_figure(log_path, ks, out, catalog=catalog, cols=cols or None, inset=not no_inset,
-                        modes=panels.modes or None, images=panels.images or None, truths=panels.truths or None,
-                        title=panels.title())
+    path = frame_figure(
+        log_path,
+        ks,
+        out,
+        catalog=catalog,
+        cols=cols or None,
+        inset=not no_inset,
+        modes=panels.modes or None,
+        images=panels.images or None,
+        truths=panels.truths or None,
+        title=panels.title(),
+    )
     print(f"wrote {path}")
 
 
@@ -91,8 +107,10 @@ def policy_panels(log_path: Path, frames: list[int], predictions, samples, subse
     for k in frames:
         row = policy.sample_at_frame(log_path.name, k, subset)
         if row is None:
-            warn(f"{log_path}: frame {k} is no sample in {', '.join(map(str, policy.inputs.samples))}; "
-                 f"its panel shows no modes")
+            warn(
+                f"{log_path}: frame {k} is no sample in {', '.join(map(str, policy.inputs.samples))}; "
+                f"its panel shows no modes"
+            )
             continue
         out.modes[k] = Modes(*policy.final_modes_of(row))
         sample = {"sample_id": table["sample_id"][row], "t_ns": int(table["t_ns"][row])}

@@ -25,8 +25,12 @@ def info(
     log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
-    check: bool = typer.Option(False, "--check", help="Decompress and CRC-check every chunk (the whole file) "
-                               "before describing it; damaged chunks are warnings and left out."),
+    check: bool = typer.Option(
+        False,
+        "--check",
+        help="Decompress and CRC-check every chunk (the whole file) "
+        "before describing it; damaged chunks are warnings and left out.",
+    ),
 ) -> None:
     from mimic_core.io import open_log
     from mimic_core.io.describe import check_chunks, describe_log
@@ -60,23 +64,41 @@ def _print_tables(d: dict) -> None:
     from rich.table import Table
 
     con = Console(width=None if sys.stdout.isatty() else 200)  # never truncate topic names in pipes
-    con.print(f"[bold]{d['path']}[/bold]  ({d['library'] or 'unknown writer'}"
-              f"{', profile ' + d['profile'] if d['profile'] else ''})")
-    con.print(f"  {d['message_count']} messages in {d['chunks']} chunks, duration {_fmt_duration(d)} "
-              f"({_fmt_time(d['start_ns'])} to {_fmt_time(d['end_ns'])})")
+    con.print(
+        f"[bold]{d['path']}[/bold]  ({d['library'] or 'unknown writer'}"
+        f"{', profile ' + d['profile'] if d['profile'] else ''})"
+    )
+    con.print(
+        f"  {d['message_count']} messages in {d['chunks']} chunks, duration {_fmt_duration(d)} "
+        f"({_fmt_time(d['start_ns'])} to {_fmt_time(d['end_ns'])})"
+    )
     t = Table(title="Channels", show_lines=False)
-    for col, just in (("topic", "left"), ("schema", "left"), ("encoding", "left"), ("count", "right"),
-                      ("rate Hz", "right"), ("role", "left")):
+    for col, just in (
+        ("topic", "left"),
+        ("schema", "left"),
+        ("encoding", "left"),
+        ("count", "right"),
+        ("rate Hz", "right"),
+        ("role", "left"),
+    ):
         t.add_column(col, justify=just)
     role_of = {v: k for k, v in d["roles"].items()}
     for c in d["channels"]:
-        t.add_row(c["topic"], c["schema"] or "-", c["message_encoding"], str(c["count"]), f"{c['rate_hz']:.2f}",
-                  role_of.get(c["topic"], "") if c["decodable"] else "[red]undecodable[/red]")
+        t.add_row(
+            c["topic"],
+            c["schema"] or "-",
+            c["message_encoding"],
+            str(c["count"]),
+            f"{c['rate_hz']:.2f}",
+            role_of.get(c["topic"], "") if c["decodable"] else "[red]undecodable[/red]",
+        )
     con.print(t)
     if d["camera"]:
         cam = d["camera"]
-        con.print(f"Camera: {cam['topic']}, {cam['frames']} frames, {cam['model']} {cam['width']}x{cam['height']}, "
-                  f"fx={cam['fx']:.3f} fy={cam['fy']:.3f} cx={cam['cx']:.1f} cy={cam['cy']:.1f}")
+        con.print(
+            f"Camera: {cam['topic']}, {cam['frames']} frames, {cam['model']} {cam['width']}x{cam['height']}, "
+            f"fx={cam['fx']:.3f} fy={cam['fy']:.3f} cx={cam['cx']:.1f} cy={cam['cy']:.1f}"
+        )
     else:
         con.print("Camera: [yellow]none[/yellow] - this log has no camera image topic")
     tr = d["trajectory"]
@@ -84,14 +106,18 @@ def _print_tables(d: dict) -> None:
         line = f"Trajectory ({tr['source']}): {tr['samples']} samples, {tr['distance_m']:.1f} m travelled"
         if "speed_mps" in tr:
             s = tr["speed_mps"]
-            line += (f", speed mean {s['mean']:.2f} / median {s['median']:.2f} / p95 {s['p95']:.2f} / max "
-                     f"{s['max']:.2f} m/s, stationary {100 * tr['stationary_fraction']:.0f}%, reversing "
-                     f"{100 * tr['reversing_fraction']:.0f}%")
+            line += (
+                f", speed mean {s['mean']:.2f} / median {s['median']:.2f} / p95 {s['p95']:.2f} / max "
+                f"{s['max']:.2f} m/s, stationary {100 * tr['stationary_fraction']:.0f}%, reversing "
+                f"{100 * tr['reversing_fraction']:.0f}%"
+            )
         con.print(line)
         if "gps_odometry_disagreement_m" in tr:
             g = tr["gps_odometry_disagreement_m"]
-            con.print(f"GPS vs odometry: median {g['median']:.2f} m, max {g['max']:.2f} m "
-                      f"(GPS coverage {100 * tr['gps_coverage']:.0f}%)")
+            con.print(
+                f"GPS vs odometry: median {g['median']:.2f} m, max {g['max']:.2f} m "
+                f"(GPS coverage {100 * tr['gps_coverage']:.0f}%)"
+            )
     else:
         con.print("Trajectory: none - the log has no pose, odometry or GPS topic")
     if d["metadata"]:

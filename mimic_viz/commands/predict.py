@@ -25,9 +25,13 @@ def predict_cmd(
     out: Path = typer.Option(..., "--out", help="PREDICTIONS.parquet to write (SAMPLES.parquet goes beside it)."),
     split: str = typer.Option("test", "--split", help="train, val or test."),
     recovery: bool = typer.Option(False, "--recovery", help="Also the perturbed (recovery) samples."),
-    alpha: float = typer.Option(0.5, "--alpha", help="Lateral shift of the recovery samples, metres (+/- alternating)."),
+    alpha: float = typer.Option(
+        0.5, "--alpha", help="Lateral shift of the recovery samples, metres (+/- alternating)."
+    ),
     logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
-    cache_dir: Path = typer.Option(None, "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."),
+    cache_dir: Path = typer.Option(
+        None, "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."
+    ),
     batch_size: int = typer.Option(32, "--batch-size", min=1, help="Samples per forward pass."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -36,8 +40,14 @@ def predict_cmd(
 
     from mimic_core.train.predict import predict
 
-    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                          TimeElapsedColumn(), transient=True, disable=as_json) as bar:
+    with progress_display(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        transient=True,
+        disable=as_json,
+    ) as bar:
         tasks: dict[str, int] = {}
 
         def on_progress(stage: str, done: int, total: int) -> None:
@@ -45,10 +55,27 @@ def predict_cmd(
                 tasks[stage] = bar.add_task(stage, total=total)
             bar.update(tasks[stage], completed=done)
 
-        res = predict(source, catalog, out, split=split, recovery=recovery, alpha=alpha, logs=logs or None,
-                      cache_dir=cache_dir, batch_size=batch_size, device=device, progress=on_progress)
-    summary = {"predictions": str(res.predictions), "samples": str(res.samples), "n_samples": res.n_samples,
-               "n_recovery": res.n_recovery, "rows": res.rows, "checkpoint": str(res.checkpoint)}
+        res = predict(
+            source,
+            catalog,
+            out,
+            split=split,
+            recovery=recovery,
+            alpha=alpha,
+            logs=logs or None,
+            cache_dir=cache_dir,
+            batch_size=batch_size,
+            device=device,
+            progress=on_progress,
+        )
+    summary = {
+        "predictions": str(res.predictions),
+        "samples": str(res.samples),
+        "n_samples": res.n_samples,
+        "n_recovery": res.n_recovery,
+        "rows": res.rows,
+        "checkpoint": str(res.checkpoint),
+    }
     if as_json:
         print_json(summary)
         return

@@ -35,12 +35,21 @@ def serve(
     per_sample: PerSampleOpt = None,
     anchors: AnchorsOpt = None,
     checkpoint: Optional[Path] = typer.Option(
-        None, "--checkpoint", metavar="RUN_DIR", help="A trained policy (run or checkpoint folder): the 'What if' "
-        "panel runs it on the shifted history; its anchors are shown unless --anchors names others."),
+        None,
+        "--checkpoint",
+        metavar="RUN_DIR",
+        help="A trained policy (run or checkpoint folder): the 'What if' "
+        "panel runs it on the shifted history; its anchors are shown unless --anchors names others.",
+    ),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (a warning when it is not loopback)."),
     port: int = typer.Option(8080, "--port", min=0, max=65535, help="Port to bind (the next free one if taken)."),
-    depth: str = typer.Option("auto", "--depth", metavar="PROVIDER", help="Depth for the point cloud and the "
-                              "'What if' views: auto (the log's depth, else flat ground), log, ground, mono:PATH."),
+    depth: str = typer.Option(
+        "auto",
+        "--depth",
+        metavar="PROVIDER",
+        help="Depth for the point cloud and the "
+        "'What if' views: auto (the log's depth, else flat ground), log, ground, mono:PATH.",
+    ),
 ) -> None:
     import sys
 
@@ -49,16 +58,21 @@ def serve(
     from mimic_viz.web.app import ServeOptions, WebApp, is_loopback
 
     if not is_loopback(host):
-        warn(f"--host {host} is not a loopback address: anyone who can reach this machine on port {port} can "
-             f"browse the served logs")
+        warn(
+            f"--host {host} is not a loopback address: anyone who can reach this machine on port {port} can "
+            f"browse the served logs"
+        )
     policy = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     options = ServeOptions(catalog=catalog, policy=policy, checkpoint=checkpoint, host=host, port=port, depth=depth)
     web = WebApp(log_or_dir, options)
     try:
         if port and web.port != port:
             warn(f"port {port} is taken: serving on {web.port}")
-        print(f"serving {web.root.folder} ({len(web.root.logs)} log(s)) at {web.url} - Ctrl-C to stop",
-              file=sys.stderr, flush=True)
+        print(
+            f"serving {web.root.folder} ({len(web.root.logs)} log(s)) at {web.url} - Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
         _wait_for_interrupt()
     finally:
         web.stop()

@@ -38,8 +38,9 @@ def simulate(
     from mimic_core.parsing import parse_size
     from mimic_core.sim.simulate import simulate_logs
 
-    with progress_display(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                          TimeRemainingColumn(), transient=as_json) as bar:
+    with progress_display(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=as_json
+    ) as bar:
         tasks: dict[int, int] = {}
 
         def progress(i: int, done: int, total: int) -> None:
@@ -47,10 +48,19 @@ def simulate(
                 tasks[i] = bar.add_task(f"log_{i:03d}", total=total)
             bar.update(tasks[i], completed=done)
 
-        results = simulate_logs(out_dir, logs, seconds, seed=seed, encoding=encoding,
-                                size=parse_size(size, what="--size"),
-                                lighting=lighting, depth=not no_depth, progress=progress, camera_hz=camera_hz,
-                                workers=workers)
+        results = simulate_logs(
+            out_dir,
+            logs,
+            seconds,
+            seed=seed,
+            encoding=encoding,
+            size=parse_size(size, what="--size"),
+            lighting=lighting,
+            depth=not no_depth,
+            progress=progress,
+            camera_hz=camera_hz,
+            workers=workers,
+        )
     if as_json:
         print_json({"logs": [{"path": str(r.path), "frames": r.frames, "skipped": r.skipped} for r in results]})
     else:

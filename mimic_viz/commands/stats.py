@@ -61,8 +61,10 @@ def _print(d: dict) -> None:
     from rich.table import Table
 
     con = Console()
-    con.print(f"[bold]{d['logs']} logs[/bold], {d['hours']:.3f} h, {d['km']:.3f} km; {d['samples']} samples "
-              f"(5 Hz), {d['kept']} kept, {d['abnormal']} abnormal")
+    con.print(
+        f"[bold]{d['logs']} logs[/bold], {d['hours']:.3f} h, {d['km']:.3f} km; {d['samples']} samples "
+        f"(5 Hz), {d['kept']} kept, {d['abnormal']} abnormal"
+    )
     sc = d["split_scheme"]
     # two lines: the reason is long, and a line wrapped after its "; " would end in the separator
     con.print(f"splits: [bold]{sc['scheme']}[/bold] ({sc['reason']})")
@@ -73,8 +75,10 @@ def _print(d: dict) -> None:
     h.add_column("m/s")
     h.add_column("samples", justify="right")
     for b in s["histogram"]:
-        h.add_row(f"{b['from_mps']:.2f}-{b['to_mps']:.2f}" if b["to_mps"] is not None else f">= {b['from_mps']:.2f}",
-                  str(b["samples"]))
+        h.add_row(
+            f"{b['from_mps']:.2f}-{b['to_mps']:.2f}" if b["to_mps"] is not None else f">= {b['from_mps']:.2f}",
+            str(b["samples"]),
+        )
     con.print(h)
     t = Table(title="behaviour classes")
     t.add_column("class")
@@ -91,8 +95,15 @@ def _print(d: dict) -> None:
     # under time blocks every log holds all three splits: its catalog split is not the one training uses
     blocks = sc["scheme"] == "time_blocks"
     for r in d["per_log"]:
-        p.add_row(r["log"], "blocks" if blocks else r["split"], f"{r['duration_s']:.1f}", f"{r['distance_m']:.1f}", str(r["samples"]),
-                  str(r["kept"]), str(r["abnormal"]))
+        p.add_row(
+            r["log"],
+            "blocks" if blocks else r["split"],
+            f"{r['duration_s']:.1f}",
+            f"{r['distance_m']:.1f}",
+            str(r["samples"]),
+            str(r["kept"]),
+            str(r["abnormal"]),
+        )
     con.print(p)
     if d["logs_with_issues"]:
         con.print(f"recovered issues (as read when curated) in {d['logs_with_issues']} of {d['logs']} logs:")

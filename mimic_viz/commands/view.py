@@ -41,8 +41,9 @@ def register(app: typer.Typer) -> None:
 
 
 def view(
-    logs: list[Path] = typer.Argument(..., metavar="LOG_OR_DIR...",
-                                      help="MCAP logs or folders of them (searched recursively)."),
+    logs: list[Path] = typer.Argument(
+        ..., metavar="LOG_OR_DIR...", help="MCAP logs or folders of them (searched recursively)."
+    ),
     save: SaveOpt = None,
     spawn: SpawnOpt = False,
     serve_web: ServeWebOpt = False,
@@ -84,12 +85,24 @@ def view(
             if k in named or why == "nothing in range":
                 print(f"  skipped {k}: {why}", file=sys.stderr)
 
-    results = view_logs(logs, out, layers=layers, start_s=start, end_s=end, catalog=catalog,
-                        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every), progress=report,
-                        policy=policy)
+    results = view_logs(
+        logs,
+        out,
+        layers=layers,
+        start_s=start,
+        end_s=end,
+        catalog=catalog,
+        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every),
+        progress=report,
+        policy=policy,
+    )
     if as_json:
-        print_json([{"log": r.log, "path": r.path, "rows": r.rows, "skipped": r.skipped, "seconds": r.seconds}
-                    for r in results])
+        print_json(
+            [
+                {"log": r.log, "path": r.path, "rows": r.rows, "skipped": r.skipped, "seconds": r.seconds}
+                for r in results
+            ]
+        )
     elif save and not serve_web:
         paths = " ".join(str(r.path) for r in results)
         print(f"open with: rerun {paths}")

@@ -41,10 +41,19 @@ def check_figure_path(out):
     return out
 
 
-_EXPORTS = {"frame_figure": "panels", "draw_frame": "panels", "Modes": "panels", "caption_text": "panels",
-            "render_clip": "clip", "render_frame": "clip", "plot_curation_stats": "stats",
-            "distributions_figure": "distributions", "drive_figure": "closed_loop", "draw_drive": "closed_loop",
-            "goal_sweep_figure": "probe"}
+_EXPORTS = {
+    "frame_figure": "panels",
+    "draw_frame": "panels",
+    "Modes": "panels",
+    "caption_text": "panels",
+    "render_clip": "clip",
+    "render_frame": "clip",
+    "plot_curation_stats": "stats",
+    "distributions_figure": "distributions",
+    "drive_figure": "closed_loop",
+    "draw_drive": "closed_loop",
+    "goal_sweep_figure": "probe",
+}
 __all__ = sorted(_EXPORTS)
 
 

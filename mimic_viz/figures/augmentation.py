@@ -48,16 +48,24 @@ def _usable_window(log, synth, k: int, pcfg, WindowSkipped, ConfigError, search_
             first_reason = first_reason or str(e)
             continue
         if kk != k:
-            warnings.warn(LogWarning(f"{log.path}: frame {k}: {first_reason}; "
-                                     f"showing frame {kk} instead"), stacklevel=2)
+            warnings.warn(
+                LogWarning(f"{log.path}: frame {k}: {first_reason}; showing frame {kk} instead"), stacklevel=2
+            )
         return kk, p
-    raise ConfigError(f"{log.path}: frame {k}: {first_reason}, and so are all windows "
-                      f"within {search_s:g} s of it")
+    raise ConfigError(f"{log.path}: frame {k}: {first_reason}, and so are all windows within {search_s:g} s of it")
 
 
-def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathLike, *, alpha: float = 0.5,
-                        style: str = "dusk", profile: str = "sin", depth: str = "auto",
-                        show_holes: bool = True) -> Path:
+def augmentation_figure(
+    log_path: str | os.PathLike,
+    frames,
+    out: str | os.PathLike,
+    *,
+    alpha: float = 0.5,
+    style: str = "dusk",
+    profile: str = "sin",
+    depth: str = "auto",
+    show_holes: bool = True,
+) -> Path:
     """Write the figure for windows ending at camera ``frames`` of a log; returns ``out``."""
     import matplotlib
 
@@ -79,25 +87,32 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
     with open_log(log_path) as log:
         synth = WindowSynth(log, SynthConfig(depth=depth))
         cam, mount = synth.target_camera, synth.mount
-        fig, axes = plt.subplots(len(frames), 4, figsize=(12, 3.1 * len(frames)), squeeze=False,
-                                 gridspec_kw={"width_ratios": [1, 1, 1, 0.8]})
+        fig, axes = plt.subplots(
+            len(frames), 4, figsize=(12, 3.1 * len(frames)), squeeze=False, gridspec_kw={"width_ratios": [1, 1, 1, 0.8]}
+        )
         pcfg = PerturbConfig(alpha=alpha, profile=profile)
         for row, k in zip(axes, frames):
             k, p = _usable_window(log, synth, int(k), pcfg, WindowSkipped, ConfigError)
             i = p.current
-            view = synth.render_frame(int(synth.history_frames(p.t_ns[i:i + 1])[0]), float(p.lateral[i]),
-                                      float(p.longitudinal[i]), float(p.yaw_offset[i]))
+            view = synth.render_frame(
+                int(synth.history_frames(p.t_ns[i : i + 1])[0]),
+                float(p.lateral[i]),
+                float(p.longitudinal[i]),
+                float(p.yaw_offset[i]),
+            )
             orig = resize_image(log.frames.image(int(k)), synth.cfg.size)
             lit = relighting(view.image, style, semantic=view.semantic, depth=view.depth)
-            rec_ego = in_frame(p.recorded[i + 1:], p.recorded[i])[:, :2]
+            rec_ego = in_frame(p.recorded[i + 1 :], p.recorded[i])[:, :2]
             label = p.label()[:, :2]
-            rec_from_shift = in_frame(p.recorded[i + 1:], p.poses[i])[:, :2]
+            rec_from_shift = in_frame(p.recorded[i + 1 :], p.poses[i])[:, :2]
             shown = view.image.copy()
             if show_holes:
                 shown[view.unfilled] = HOLE_UNFILLED.rgb
-            for ax, img, title in ((row[0], orig, "original"),
-                                   (row[1], shown, f"perturbed ({alpha:+.2f} m, {profile})"),
-                                   (row[2], lit, f"perturbed + relit ({style})")):
+            for ax, img, title in (
+                (row[0], orig, "original"),
+                (row[1], shown, f"perturbed ({alpha:+.2f} m, {profile})"),
+                (row[2], lit, f"perturbed + relit ({style})"),
+            ):
                 ax.imshow(img)
                 ax.set_title(title, fontsize=9)
                 ax.set_axis_off()
@@ -111,12 +126,18 @@ def augmentation_figure(log_path: str | os.PathLike, frames, out: str | os.PathL
             bev = row[3]
             rec_all = in_frame(p.recorded, p.recorded[i])
             pert_all = in_frame(p.poses, p.recorded[i])
-            bev.plot(-rec_all[:, 1], rec_all[:, 0], "-", color=TRUTH.hex, lw=PANEL.augmentation_path,
-                     label="recorded")
-            bev.plot(-pert_all[:, 1], pert_all[:, 0], "-", color=RECOVERY.hex, lw=PANEL.augmentation_path,
-                     label="perturbed")
-            bev.plot(-pert_all[: i + 1, 1], pert_all[: i + 1, 0], "-", color=PERTURBED_HISTORY.hex,
-                     lw=PANEL.augmentation_history, label="history")
+            bev.plot(-rec_all[:, 1], rec_all[:, 0], "-", color=TRUTH.hex, lw=PANEL.augmentation_path, label="recorded")
+            bev.plot(
+                -pert_all[:, 1], pert_all[:, 0], "-", color=RECOVERY.hex, lw=PANEL.augmentation_path, label="perturbed"
+            )
+            bev.plot(
+                -pert_all[: i + 1, 1],
+                pert_all[: i + 1, 0],
+                "-",
+                color=PERTURBED_HISTORY.hex,
+                lw=PANEL.augmentation_history,
+                label="history",
+            )
             bev.plot([0, -pert_all[i, 1]], [0, pert_all[i, 0]], "o", color=BLACK.hex, ms=3)
             bev.set_aspect("equal", adjustable="datalim")
             bev.set_title(f"frame {k}: bird's-eye (m)", fontsize=9)

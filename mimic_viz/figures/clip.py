@@ -32,8 +32,9 @@ def render_frame(excerpt: LogExcerpt, i: int, scale: float = 2.0, image: np.ndar
     """Frame i of the excerpt with overlays: (H*scale, W*scale, 3) uint8 BGR."""
     rgb = excerpt.frames.image(int(excerpt.frame_numbers[i])) if image is None else image
     h, w = rgb.shape[:2]
-    img = cv2.resize(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), (int(w * scale), int(h * scale)),
-                     interpolation=cv2.INTER_CUBIC)
+    img = cv2.resize(
+        cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), (int(w * scale), int(h * scale)), interpolation=cv2.INTER_CUBIC
+    )
     thick = CLIP.over_image(scale)
     fut = _ego_future(excerpt, i)
     if len(fut) >= 2:
@@ -61,7 +62,7 @@ def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
     H, W = img.shape[:2]
     size = int(min(H, W) * 0.42)
     x0, y0 = W - size - 8, 8
-    roi = img[y0:y0 + size, x0:x0 + size]
+    roi = img[y0 : y0 + size, x0 : x0 + size]
     roi[:] = (roi * 0.25 + np.array(style.INSET_BACKGROUND.bgr) * 0.75).astype(np.uint8)
     cv2.rectangle(img, (x0, y0), (x0 + size - 1, y0 + size - 1), _WHITE, CLIP.inset_frame, cv2.LINE_AA)
     span = max(10.0, float(np.max(fut[:, 0])) + 2.0 if len(fut) else 10.0)
@@ -71,8 +72,17 @@ def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
         return np.column_stack([x0 + size / 2 - xy[:, 1] * px, y0 + size - 3.0 * px - xy[:, 0] * px])
 
     for r in range(5, int(span) + 5, 5):  # range rings, drawn into the inset only (clipped there)
-        cv2.ellipse(roi, (int(size / 2), int(size - 3.0 * px)), (int(r * px), int(r * px)), 0, 180, 360,
-                    style.INSET_RING.bgr, CLIP.inset_ring, cv2.LINE_AA)
+        cv2.ellipse(
+            roi,
+            (int(size / 2), int(size - 3.0 * px)),
+            (int(r * px), int(r * px)),
+            0,
+            180,
+            360,
+            style.INSET_RING.bgr,
+            CLIP.inset_ring,
+            cv2.LINE_AA,
+        )
     past = _ego_past(excerpt, i)
     if len(past) >= 2:
         _poly(img, to_px(past), style.PAST.bgr, CLIP.inset_path, 1.0)
@@ -82,26 +92,42 @@ def _inset(img, excerpt: LogExcerpt, i: int, fut: np.ndarray) -> None:
     gx, gy = lab.get("goal_x"), lab.get("goal_y")
     if gx is not None and gy is not None and np.isfinite(gx) and np.isfinite(gy):
         s = excerpt.frame_states
-        g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i:i + 1], s["y"][i:i + 1], s["yaw"][i:i + 1])[0]
+        g = world_to_ego_xy(np.array([[[gx, gy]]]), s["x"][i : i + 1], s["y"][i : i + 1], s["yaw"][i : i + 1])[0]
         c = tuple(int(v) for v in to_px(g)[0])
         cv2.drawMarker(img, c, style.GOAL.bgr, cv2.MARKER_STAR, 12, CLIP.inset_path, cv2.LINE_AA)
     tri = to_px(np.array([[0.45, 0.0], [-0.35, 0.28], [-0.35, -0.28]])).astype(np.int32)
     cv2.fillConvexPoly(img, tri, _WHITE, cv2.LINE_AA)
-    cv2.putText(img, f"{int(round(span + 3))} m", (x0 + 5, y0 + size - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                style.INSET_TEXT.bgr, CLIP.text, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        f"{int(round(span + 3))} m",
+        (x0 + 5, y0 + size - 6),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.4,
+        style.INSET_TEXT.bgr,
+        CLIP.text,
+        cv2.LINE_AA,
+    )
 
 
 def _caption(img, text: str) -> None:
     text = text.replace("\u00b7", "|")
     H, W = img.shape[:2]
     bar = 26
-    img[H - bar:] = (img[H - bar:] * 0.35).astype(np.uint8)
+    img[H - bar :] = (img[H - bar :] * 0.35).astype(np.uint8)
     cv2.putText(img, text, (10, H - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, _WHITE, CLIP.text, cv2.LINE_AA)
 
 
-def render_clip(log_path: str | os.PathLike, out: str | os.PathLike, *, start_s: float | None = None,
-                end_s: float | None = None, catalog=None, scale: float = 2.0, fps: float | None = None,
-                progress=None) -> Path:
+def render_clip(
+    log_path: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    catalog=None,
+    scale: float = 2.0,
+    fps: float | None = None,
+    progress=None,
+) -> Path:
     """Write frames [start_s, end_s) of a log with overlays to ``out`` (.mp4); returns the path."""
     from mimic_core.io import open_log
     from mimic_core.io.atomic import atomic_write

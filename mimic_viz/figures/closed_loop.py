@@ -82,8 +82,13 @@ def _draw_ground(ax, scene, extent) -> None:
         return
     rgb = np.clip(GROUND_ALBEDO, 0.0, 1.0) ** (1 / 2.2)  # linear albedo -> display
     img = rgb[r[j0:j1, i0:i1]]
-    ax.imshow(img, origin="lower", interpolation="nearest", zorder=0,
-              extent=(bx0 + i0 * RASTER_RES, bx0 + i1 * RASTER_RES, by0 + j0 * RASTER_RES, by0 + j1 * RASTER_RES))
+    ax.imshow(
+        img,
+        origin="lower",
+        interpolation="nearest",
+        zorder=0,
+        extent=(bx0 + i0 * RASTER_RES, bx0 + i1 * RASTER_RES, by0 + j0 * RASTER_RES, by0 + j1 * RASTER_RES),
+    )
 
 
 def _draw_solids(ax, collider, extent) -> None:
@@ -164,19 +169,42 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
     # the route, its waypoints and its safe path
     safe = drive.safe_path
     if safe is not None:
-        ax.plot(safe[:, 0], safe[:, 1], color=style.SAFE_PATH.hex, lw=SAFE_LW, zorder=3, solid_capstyle="round",
-                label="safe path")
+        ax.plot(
+            safe[:, 0],
+            safe[:, 1],
+            color=style.SAFE_PATH.hex,
+            lw=SAFE_LW,
+            zorder=3,
+            solid_capstyle="round",
+            label="safe path",
+        )
     if len(drive.polyline):
-        ax.plot(drive.polyline[:, 0], drive.polyline[:, 1], color=style.ROUTE.hex, lw=ROUTE_LW, ls=(0, (4, 3)),
-                zorder=3, label="route")
+        ax.plot(
+            drive.polyline[:, 0],
+            drive.polyline[:, 1],
+            color=style.ROUTE.hex,
+            lw=ROUTE_LW,
+            ls=(0, (4, 3)),
+            zorder=3,
+            label="route",
+        )
         wp = drive.waypoints
-        ax.scatter(wp[:, 0], wp[:, 1], s=16, color=style.WAYPOINT.hex, edgecolors=style.ROUTE.hex,
-                   linewidths=0.8, zorder=4, label="waypoints")
+        ax.scatter(
+            wp[:, 0],
+            wp[:, 1],
+            s=16,
+            color=style.WAYPOINT.hex,
+            edgecolors=style.ROUTE.hex,
+            linewidths=0.8,
+            zorder=4,
+            label="waypoints",
+        )
         from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M
         from matplotlib.patches import Circle
 
-        ax.add_patch(Circle(tuple(wp[-1]), GOAL_RADIUS_M, fill=False, ec=style.ROUTE.hex, lw=0.8, ls=(0, (2, 2)),
-                            zorder=3))
+        ax.add_patch(
+            Circle(tuple(wp[-1]), GOAL_RADIUS_M, fill=False, ec=style.ROUTE.hex, lw=0.8, ls=(0, (2, 2)), zorder=3)
+        )
     # the driven path, coloured by time
     lc = None
     if len(drive.odometry) >= 2:
@@ -184,21 +212,41 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
         xy = drive.odometry[:, :2]
         jump = np.hypot(*np.diff(xy, axis=0).T) > 0.5  # interventions put the robot back: no line across
         segs = np.stack([xy[:-1], xy[1:]], axis=1)[~jump]
-        lc = LineCollection(segs, cmap=style.DRIVEN_COLORMAP, linewidths=DRIVEN_LW, zorder=5, capstyle="round",
-                            path_effects=_outline(DRIVEN_LW, 0.4))
+        lc = LineCollection(
+            segs,
+            cmap=style.DRIVEN_COLORMAP,
+            linewidths=DRIVEN_LW,
+            zorder=5,
+            capstyle="round",
+            path_effects=_outline(DRIVEN_LW, 0.4),
+        )
         lc.set_array(((t[:-1] + t[1:]) / 2)[~jump])
         lc.set_clim(0.0, max(float(t[-1]), 1e-3))
         ax.add_collection(lc)
         sx, sy, syaw = drive.odometry[0]
         ax.plot(*_footprint(sx, sy, syaw).T, color=style.ROUTE.hex, lw=0.8, zorder=6)
-        ax.annotate("start", (sx, sy), xytext=(-4, -10), textcoords="offset points", fontsize=7,
-                    color=style.TITLE_TEXT.hex, ha="right", zorder=9)
+        ax.annotate(
+            "start",
+            (sx, sy),
+            xytext=(-4, -10),
+            textcoords="offset points",
+            fontsize=7,
+            color=style.TITLE_TEXT.hex,
+            ha="right",
+            zorder=9,
+        )
     for iv in drive.interventions:
-        j = int(np.clip(np.searchsorted(drive.odometry_t_ns, drive.start_ns + int(iv["t_s"] * 1e9)) - 1, 0,
-                        max(len(drive.odometry) - 1, 0)))
+        j = int(
+            np.clip(
+                np.searchsorted(drive.odometry_t_ns, drive.start_ns + int(iv["t_s"] * 1e9)) - 1,
+                0,
+                max(len(drive.odometry) - 1, 0),
+            )
+        )
         if len(drive.odometry):
-            ax.scatter(*drive.odometry[j, :2], marker="x", s=28, color=style.OUTCOME_FAILED.hex, linewidths=1.2,
-                       zorder=7)
+            ax.scatter(
+                *drive.odometry[j, :2], marker="x", s=28, color=style.OUTCOME_FAILED.hex, linewidths=1.2, zorder=7
+            )
     # the final modes of the last steps: older ones fainter, the mode followed green and on top
     for age, k in enumerate(reversed(last)):
         alpha = 1.0 if age == 0 else max(0.2, 0.75 - 0.15 * age)
@@ -209,14 +257,29 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
             is_chosen = j == chosen
             lw = CHOSEN_LW if is_chosen else MODE_LW
             color = style.BEST_MODE if is_chosen else style.OTHER_MODES
-            ax.plot(paths[j, :, 0], paths[j, :, 1], color=color.hex, lw=lw, alpha=alpha,
-                    zorder=(8 if is_chosen else 7) + (0.5 if age == 0 else 0), solid_capstyle="round",
-                    path_effects=_outline(lw, 0.5 * alpha) if age == 0 else None)
+            ax.plot(
+                paths[j, :, 0],
+                paths[j, :, 1],
+                color=color.hex,
+                lw=lw,
+                alpha=alpha,
+                zorder=(8 if is_chosen else 7) + (0.5 if age == 0 else 0),
+                solid_capstyle="round",
+                path_effects=_outline(lw, 0.5 * alpha) if age == 0 else None,
+            )
     # the goal the policy had last
     if S:
         g = drive.goal_xy[-1]
-        ax.scatter([g[0]], [g[1]], marker="*", s=130, color=style.GOAL.hex, edgecolors=style.BLACK.hex,
-                   linewidths=PANEL.marker_edge, zorder=10)
+        ax.scatter(
+            [g[0]],
+            [g[1]],
+            marker="*",
+            s=130,
+            color=style.GOAL.hex,
+            edgecolors=style.BLACK.hex,
+            linewidths=PANEL.marker_edge,
+            zorder=10,
+        )
     # the people where they were at the end
     people, kinds = drive.people_at(drive.end_ns)
     if len(people):
@@ -231,8 +294,16 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
     ex, ey, eyaw = drive.end_pose()
     end_color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
     ax.fill(*_footprint(ex, ey, eyaw).T, fc=end_color.mpl_rgba(0.35), ec=end_color.hex, lw=1.2, zorder=11)
-    ax.scatter([ex], [ey], marker="X", s=60, color=end_color.hex, edgecolors=style.BLACK.hex,
-               linewidths=PANEL.marker_edge, zorder=12)
+    ax.scatter(
+        [ex],
+        [ey],
+        marker="X",
+        s=60,
+        color=end_color.hex,
+        edgecolors=style.BLACK.hex,
+        linewidths=PANEL.marker_edge,
+        zorder=12,
+    )
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
@@ -240,10 +311,19 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
     avoid = [drive.polyline, drive.odometry[:, :2], drive.goal_xy[-1:]] + ([safe] if safe is not None else [])
     avoid += [drive.modes_world(k)[int(drive.chosen[k])] for k in last[-1:] if len(drive.modes[k])]
     dx, dy = _label_offset(ax, (ex, ey), text, np.concatenate([a for a in avoid if len(a)]))
-    ax.annotate(text, (ex, ey), xytext=(dx, dy), textcoords="offset points", ha="center", va="center",
-                fontsize=8, color=style.WHITE.hex, zorder=13,
-                bbox=dict(boxstyle="round,pad=0.3", fc=end_color.mpl_rgba(0.9), ec="none"),
-                arrowprops=dict(arrowstyle="-", color=end_color.hex, lw=1.0, shrinkA=0, shrinkB=4))
+    ax.annotate(
+        text,
+        (ex, ey),
+        xytext=(dx, dy),
+        textcoords="offset points",
+        ha="center",
+        va="center",
+        fontsize=8,
+        color=style.WHITE.hex,
+        zorder=13,
+        bbox=dict(boxstyle="round,pad=0.3", fc=end_color.mpl_rgba(0.9), ec="none"),
+        arrowprops=dict(arrowstyle="-", color=end_color.hex, lw=1.0, shrinkA=0, shrinkB=4),
+    )
     ax.tick_params(labelsize=7)
     ax.set_xlabel("x (m, east)", fontsize=7)
     ax.set_ylabel("y (m, north)", fontsize=7)
@@ -253,27 +333,58 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
 def _legend(fig, ax, drive) -> None:
     from matplotlib.lines import Line2D
 
-    items = [Line2D([], [], color=style.ROUTE.hex, lw=ROUTE_LW, ls=(0, (4, 3)), marker="o", markersize=4,
-                    markerfacecolor=style.WAYPOINT.hex, label="route, waypoints"),
-             Line2D([], [], color=style.SAFE_PATH.hex, lw=SAFE_LW, label="safe path"),
-             Line2D([], [], color=style.BEST_MODE.hex, lw=CHOSEN_LW, label="mode followed"),
-             Line2D([], [], color=style.OTHER_MODES.hex, lw=MODE_LW, label="other modes"),
-             Line2D([], [], color=style.GOAL.hex, marker="*", lw=0, markersize=9, markeredgecolor=style.BLACK.hex,
-                    label="goal")]
+    items = [
+        Line2D(
+            [],
+            [],
+            color=style.ROUTE.hex,
+            lw=ROUTE_LW,
+            ls=(0, (4, 3)),
+            marker="o",
+            markersize=4,
+            markerfacecolor=style.WAYPOINT.hex,
+            label="route, waypoints",
+        ),
+        Line2D([], [], color=style.SAFE_PATH.hex, lw=SAFE_LW, label="safe path"),
+        Line2D([], [], color=style.BEST_MODE.hex, lw=CHOSEN_LW, label="mode followed"),
+        Line2D([], [], color=style.OTHER_MODES.hex, lw=MODE_LW, label="other modes"),
+        Line2D(
+            [], [], color=style.GOAL.hex, marker="*", lw=0, markersize=9, markeredgecolor=style.BLACK.hex, label="goal"
+        ),
+    ]
     if drive.scene is not None and drive.scene.pedestrians:
-        items.append(Line2D([], [], color=style.PERSON_CROSSING.hex, marker="o", lw=0, markersize=6,
-                            markeredgecolor=style.BLACK.hex, label="people (crossing darker)"))
+        items.append(
+            Line2D(
+                [],
+                [],
+                color=style.PERSON_CROSSING.hex,
+                marker="o",
+                lw=0,
+                markersize=6,
+                markeredgecolor=style.BLACK.hex,
+                label="people (crossing darker)",
+            )
+        )
     from matplotlib.transforms import offset_copy
 
     # under the axes' x label, whatever the axes' size
     wide = ax.get_position().width * fig.get_figwidth() > 4.5  # inches: room for one row
-    ax.legend(handles=items, loc="upper center", ncol=min(len(items), 6 if wide else 3), frameon=False, fontsize=7, bbox_to_anchor=(0.5, 0.0),
-              bbox_transform=offset_copy(ax.transAxes, fig=fig, y=-LEGEND_BELOW_PT, units="points"),
-              handlelength=1.8, columnspacing=1.1)
+    ax.legend(
+        handles=items,
+        loc="upper center",
+        ncol=min(len(items), 6 if wide else 3),
+        frameon=False,
+        fontsize=7,
+        bbox_to_anchor=(0.5, 0.0),
+        bbox_transform=offset_copy(ax.transAxes, fig=fig, y=-LEGEND_BELOW_PT, units="points"),
+        handlelength=1.8,
+        columnspacing=1.1,
+    )
 
 
-def drive_figure(drive, out: str | os.PathLike, *, last_steps: int = LAST_STEPS,
-                 width_in: float = FIGURE_WIDTH_IN) -> Path:
+def drive_figure(
+    drive, out: str | os.PathLike, *, last_steps: int = LAST_STEPS, width_in: float = FIGURE_WIDTH_IN
+) -> Path:
     """The bird's-eye figure of a closed-loop drive (a :class:`~mimic_viz.closed_loop.ClosedLoopDrive`,
     or the path of its saved log), saved to ``out`` (.png, .pdf or .svg); returns ``out``.
 
@@ -299,16 +410,20 @@ def drive_figure(drive, out: str | os.PathLike, *, last_steps: int = LAST_STEPS,
         zoom = max(x1 - x0, y1 - y0) > ZOOM_ABOVE_M
         if zoom:
             over_w = width_in * 1.6
-            fig, (ax, zax) = plt.subplots(1, 2, figsize=(over_w + width_in * 0.75, max(over_w * aspect,
-                                                                                        width_in * 0.75)),
-                                          gridspec_kw={"width_ratios": [1.6, 0.75]})
+            fig, (ax, zax) = plt.subplots(
+                1,
+                2,
+                figsize=(over_w + width_in * 0.75, max(over_w * aspect, width_in * 0.75)),
+                gridspec_kw={"width_ratios": [1.6, 0.75]},
+            )
         else:
             fig, ax = plt.subplots(figsize=(width_in, width_in * aspect))
         lc = draw_drive(ax, drive, last_steps=last_steps)
         if zoom:
             draw_drive(zax, drive, last_steps=last_steps, extent=end_extent(drive))
-            zax.set_title(f"where it ended ({2 * ZOOM_HALF_M:g} m across)", fontsize=8,
-                          color=style.TITLE_TEXT.hex, loc="left")
+            zax.set_title(
+                f"where it ended ({2 * ZOOM_HALF_M:g} m across)", fontsize=8, color=style.TITLE_TEXT.hex, loc="left"
+            )
         if lc is not None:  # a colour bar as tall as the map (the map's box shrinks to its aspect)
             cax = make_axes_locatable(ax).append_axes("right", size="2.5%", pad=0.08)
             bar = fig.colorbar(lc, cax=cax)
@@ -316,12 +431,20 @@ def drive_figure(drive, out: str | os.PathLike, *, last_steps: int = LAST_STEPS,
             bar.ax.tick_params(labelsize=6.5)
         o = drive.outcome or {}
         policy = drive.policy if len(drive.policy) <= 40 else "…" + drive.policy[-39:]
-        facts = [f"policy {policy}" if drive.policy else None,
-                 f"route {drive.route.get('length_m', 0):.1f} m", f"driven {o.get('distance_m', 0):.1f} m",
-                 f"{len(drive)} steps", f"SPL {o.get('spl', 0):.2f}",
-                 f"{len(drive.interventions)} interventions" if drive.interventions else None]
-        ax.set_title(drive.title() + "\n" + "  \u00b7  ".join(f for f in facts if f), fontsize=9,
-                     color=style.TITLE_TEXT.hex, loc="left")
+        facts = [
+            f"policy {policy}" if drive.policy else None,
+            f"route {drive.route.get('length_m', 0):.1f} m",
+            f"driven {o.get('distance_m', 0):.1f} m",
+            f"{len(drive)} steps",
+            f"SPL {o.get('spl', 0):.2f}",
+            f"{len(drive.interventions)} interventions" if drive.interventions else None,
+        ]
+        ax.set_title(
+            drive.title() + "\n" + "  \u00b7  ".join(f for f in facts if f),
+            fontsize=9,
+            color=style.TITLE_TEXT.hex,
+            loc="left",
+        )
         _legend(fig, ax, drive)
         save_figure(fig, out)
     return out

@@ -102,12 +102,32 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
                     cs.append(dot.mpl_rgba(0.12 + 0.88 * float(m["score"] or 0.0) / top_score))
             ax.scatter(xs, ys, s=11, c=cs, edgecolors="none", zorder=3)
             bx, by = _broken(bearings, [runs[(d, b)]["best_endpoint_bearing_deg"] for b in bearings])
-            ax.plot(bx, by, "-o", color=style.BEST_MODE.hex, lw=1.5, ms=3.2, mec=style.BLACK.hex,
-                    mew=style.PANEL.marker_edge, zorder=4)
-            if actual is not None and actual.get("best_endpoint_bearing_deg") is not None and \
-                    min(distances, key=lambda x: abs(x - actual["distance_m"])) == d:
-                ax.plot([actual["bearing_deg"]], [actual["best_endpoint_bearing_deg"]], "*", ms=11,
-                        color=style.GOAL.hex, mec=style.BLACK.hex, mew=0.6, zorder=5)
+            ax.plot(
+                bx,
+                by,
+                "-o",
+                color=style.BEST_MODE.hex,
+                lw=1.5,
+                ms=3.2,
+                mec=style.BLACK.hex,
+                mew=style.PANEL.marker_edge,
+                zorder=4,
+            )
+            if (
+                actual is not None
+                and actual.get("best_endpoint_bearing_deg") is not None
+                and min(distances, key=lambda x: abs(x - actual["distance_m"])) == d
+            ):
+                ax.plot(
+                    [actual["bearing_deg"]],
+                    [actual["best_endpoint_bearing_deg"]],
+                    "*",
+                    ms=11,
+                    color=style.GOAL.hex,
+                    mec=style.BLACK.hex,
+                    mew=0.6,
+                    zorder=5,
+                )
             ax.set_xlim(lim)
             ax.set_ylim(lim)
             ticks = [-180, -90, 0, 90, 180]
@@ -117,8 +137,11 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
             ax.set_aspect("equal")
             ax.grid(color=style.LANE_BACKGROUND.hex, lw=0.5, zorder=0)
             s = per[d]["endpoint"]
-            ax.set_title(f"goal at {d:g} m: {per[d]['reading']}\nMAE {_fmt(s['mae_deg'])}\u00b0, "
-                         f"slope {_fmt(s['slope'], '.2f')} (|bearing| \u2264 {st['front_deg']:g}\u00b0)", fontsize=8)
+            ax.set_title(
+                f"goal at {d:g} m: {per[d]['reading']}\nMAE {_fmt(s['mae_deg'])}\u00b0, "
+                f"slope {_fmt(s['slope'], '.2f')} (|bearing| \u2264 {st['front_deg']:g}\u00b0)",
+                fontsize=8,
+            )
             ax.set_xlabel("goal bearing (\u00b0, + left)", fontsize=8)
             if j == 0:
                 ax.set_ylabel("mode endpoint bearing (\u00b0)", fontsize=8)
@@ -131,8 +154,9 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
             phi = math.radians(b)
             if masked is not None:
                 t = np.vstack([[0.0, 0.0], np.asarray(masked["modes"][masked["best"]]["traj"], float)[:, :2]])
-                ax.plot(-t[:, 1], t[:, 0], "-", color=style.PAST.hex, lw=4.0, alpha=0.6, zorder=2,
-                        solid_capstyle="round")
+                ax.plot(
+                    -t[:, 1], t[:, 0], "-", color=style.PAST.hex, lw=4.0, alpha=0.6, zorder=2, solid_capstyle="round"
+                )
                 pts.append(t)
             for d, c in zip(distances, colors):
                 r = runs[(d, b)]
@@ -140,8 +164,14 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
                 ax.plot(-t[:, 1], t[:, 0], "-", color=c.hex, lw=1.6, zorder=3, solid_capstyle="round")
                 gx, gy = d * math.cos(phi), d * math.sin(phi)
                 ax.plot([-gy], [gx], "*", ms=10, color=style.GOAL.hex, mec=c.hex, mew=1.0, zorder=4)
-                ax.annotate(f"{d:g} m", (-gy, gx), xytext=(4, 3), textcoords="offset points", fontsize=6,
-                            color=style.TITLE_TEXT.hex)
+                ax.annotate(
+                    f"{d:g} m",
+                    (-gy, gx),
+                    xytext=(4, 3),
+                    textcoords="offset points",
+                    fontsize=6,
+                    color=style.TITLE_TEXT.hex,
+                )
                 pts += [t, np.array([[gx, gy]])]
             ax.plot([0], [0], "^", ms=6, color=style.EGO.hex, mec=style.BLACK.hex, mew=0.5, zorder=5)
             ax.set_title(f"goal bearing {b:+g}\u00b0", fontsize=8)
@@ -160,22 +190,43 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
             ax.set_aspect("equal")
 
         lw = style.PANEL.legend_line
-        handles = [Line2D([], [], color=style.BEST_MODE.hex, marker="o", ms=4, lw=lw, label="best mode"),
-                   Line2D([], [], color=dot.hex, marker="o", ls="none", ms=4, label="final modes (opacity: score)"),
-                   Line2D([], [], color=style.MUTED_TEXT.hex, ls="--", lw=1, label="goal bearing (follows the goal)"),
-                   Line2D([], [], color=style.PAST.hex, lw=4.0, alpha=0.7, label="goal masked: best mode")]
+        handles = [
+            Line2D([], [], color=style.BEST_MODE.hex, marker="o", ms=4, lw=lw, label="best mode"),
+            Line2D([], [], color=dot.hex, marker="o", ls="none", ms=4, label="final modes (opacity: score)"),
+            Line2D([], [], color=style.MUTED_TEXT.hex, ls="--", lw=1, label="goal bearing (follows the goal)"),
+            Line2D([], [], color=style.PAST.hex, lw=4.0, alpha=0.7, label="goal masked: best mode"),
+        ]
         if actual is not None:
-            handles.append(Line2D([], [], color=style.GOAL.hex, marker="*", ls="none", ms=8, mec=style.BLACK.hex,
-                                  label=f"catalog goal ({actual['distance_m']:.1f} m, "
-                                        f"{actual['bearing_deg']:+.0f}\u00b0): best mode"))
-        handles += [Line2D([], [], color=c.hex, lw=lw, label=f"best mode, goal at {d:g} m")
-                    for d, c in zip(distances, colors)]
-        fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=7, frameon=False,
-                   bbox_to_anchor=(0.5, 0.0))
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    color=style.GOAL.hex,
+                    marker="*",
+                    ls="none",
+                    ms=8,
+                    mec=style.BLACK.hex,
+                    label=f"catalog goal ({actual['distance_m']:.1f} m, {actual['bearing_deg']:+.0f}\u00b0): best mode",
+                )
+            )
+        handles += [
+            Line2D([], [], color=c.hex, lw=lw, label=f"best mode, goal at {d:g} m") for d, c in zip(distances, colors)
+        ]
+        fig.legend(
+            handles=handles,
+            loc="lower center",
+            ncol=min(4, len(handles)),
+            fontsize=7,
+            frameon=False,
+            bbox_to_anchor=(0.5, 0.0),
+        )
         ck = Path(str(result.get("checkpoint", ""))).name
-        fig.suptitle(f"goal sweep: {Path(result['log']).name} frame {result['frame']}, policy {ck} "
-                     f"({st['architecture']}); {len(bearings)} bearings x {len(distances)} distances",
-                     fontsize=9, color=style.TITLE_TEXT.hex)
+        fig.suptitle(
+            f"goal sweep: {Path(result['log']).name} frame {result['frame']}, policy {ck} "
+            f"({st['architecture']}); {len(bearings)} bearings x {len(distances)} distances",
+            fontsize=9,
+            color=style.TITLE_TEXT.hex,
+        )
         save_figure(fig, out)
     return out
 

@@ -65,8 +65,9 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
         if "v" in df.columns:
             v = df["v"].cast(pl.Float64).to_numpy()
             ok = np.isfinite(v)
-            bins = np.linspace(min(-2.5, np.nanmin(v[ok]) if ok.any() else 0), max(2.5, np.nanmax(v[ok]) if ok.any()
-                                                                                     else 1), 46)
+            bins = np.linspace(
+                min(-2.5, np.nanmin(v[ok]) if ok.any() else 0), max(2.5, np.nanmax(v[ok]) if ok.any() else 1), 46
+            )
             b.hist(v[ok], bins=bins, color=style.ALL_SAMPLES.hex, label="all")
             b.hist(v[ok & keep], bins=bins, color=style.KEPT_SAMPLES.hex, alpha=0.85, label="kept")
             b.axvline(0, color=style.BLACK.hex, lw=PANEL.stats_zero_line)
@@ -109,8 +110,13 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
             secs = secs[order]
             fl = flagged[m][order]
             kk = np.array(klist, dtype=object)[m][order]
-            d.plot([secs[0], secs[-1]], [row, row], color=style.LANE_BACKGROUND.hex, lw=PANEL.stats_lane,
-                   solid_capstyle="butt")
+            d.plot(
+                [secs[0], secs[-1]],
+                [row, row],
+                color=style.LANE_BACKGROUND.hex,
+                lw=PANEL.stats_lane,
+                solid_capstyle="butt",
+            )
             dt = np.median(np.diff(secs)) if len(secs) > 1 else 0.2
             i = 0
             while i < len(secs):
@@ -118,8 +124,13 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
                     j = i
                     while j + 1 < len(secs) and fl[j + 1] and kk[j + 1] == kk[i]:
                         j += 1
-                    d.plot([secs[i], secs[j] + dt], [row, row], lw=PANEL.stats_lane, solid_capstyle="butt",
-                           color=label_color(ABNORMAL_COLORS, kk[i]).hex)
+                    d.plot(
+                        [secs[i], secs[j] + dt],
+                        [row, row],
+                        lw=PANEL.stats_lane,
+                        solid_capstyle="butt",
+                        color=label_color(ABNORMAL_COLORS, kk[i]).hex,
+                    )
                     i = j + 1
                 else:
                     i += 1
@@ -131,17 +142,36 @@ def plot_curation_stats(catalog_df, out_path: str | os.PathLike, *, max_logs: in
 
         shown = [u for u in uniq if u in ABNORMAL_COLORS or u == "unspecified"]
         if shown:
-            d.legend(handles=[Line2D([], [], color=label_color(ABNORMAL_COLORS, u).hex, lw=PANEL.stats_legend,
-                                     label=u.replace("_", " ")) for u in shown],
-                     frameon=False, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=len(shown))
+            d.legend(
+                handles=[
+                    Line2D(
+                        [],
+                        [],
+                        color=label_color(ABNORMAL_COLORS, u).hex,
+                        lw=PANEL.stats_legend,
+                        label=u.replace("_", " "),
+                    )
+                    for u in shown
+                ],
+                frameon=False,
+                fontsize=7,
+                loc="upper center",
+                bbox_to_anchor=(0.5, -0.18),
+                ncol=len(shown),
+            )
         for ax in (a, b, c, d):
             ax.spines[["top", "right"]].set_visible(False)
         hours = 0.0
         for name in df["log"].unique().to_list():
             tt = df.filter(pl.col("log") == name)["t_ns"]
             hours += (tt.max() - tt.min()) / 3.6e12
-        fig.suptitle(f"Curation: {len(df)} samples from {df['log'].n_unique()} log(s), {hours * 60:.1f} min; "
-                     f"{int(keep.sum())} kept", x=0.01, ha="left", fontsize=10)
+        fig.suptitle(
+            f"Curation: {len(df)} samples from {df['log'].n_unique()} log(s), {hours * 60:.1f} min; "
+            f"{int(keep.sum())} kept",
+            x=0.01,
+            ha="left",
+            fontsize=10,
+        )
         fig.tight_layout()
         save_figure(fig, out)
     return out

@@ -55,8 +55,9 @@ def make_view(view: View, follow: bool = True):
         kwargs["contents"] = list(view.contents)
     if view.kind == "3d":
         if follow:
-            kwargs["eye_controls"] = rrb.EyeControls3D(tracking_entity=TRACKED_ENTITY, position=EYE_POSITION,
-                                                       look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0])
+            kwargs["eye_controls"] = rrb.EyeControls3D(
+                tracking_entity=TRACKED_ENTITY, position=EYE_POSITION, look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0]
+            )
         kwargs["background"] = rrb.Background(color=style.VIEWER_BACKGROUND.rgb)
     return VIEW_CLASSES[view.kind](**kwargs)
 

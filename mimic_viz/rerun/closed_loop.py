@@ -53,20 +53,42 @@ def log_closed_loop(rec, excerpt: LogExcerpt, opts) -> int:
     in_range = np.flatnonzero((drive.t_ns >= excerpt.start_ns) & (drive.t_ns < excerpt.end_ns))
     # the route, static
     if len(drive.polyline):
-        rec.log(entities.CLOSED_LOOP_ROUTE, rr.LineStrips3D(
-            [np.column_stack([drive.polyline, np.full(len(drive.polyline), ROUTE_Z)])],
-            colors=[style.ROUTE_ON_DARK.rgb], radii=[ROUTE_M], show_labels=False,
-            labels=[f"route {drive.index:03d} ({drive.kind}, {drive.route.get('length_m', 0):.1f} m)"]), static=True)
+        rec.log(
+            entities.CLOSED_LOOP_ROUTE,
+            rr.LineStrips3D(
+                [np.column_stack([drive.polyline, np.full(len(drive.polyline), ROUTE_Z)])],
+                colors=[style.ROUTE_ON_DARK.rgb],
+                radii=[ROUTE_M],
+                show_labels=False,
+                labels=[f"route {drive.index:03d} ({drive.kind}, {drive.route.get('length_m', 0):.1f} m)"],
+            ),
+            static=True,
+        )
         wp = drive.waypoints
-        rec.log(entities.CLOSED_LOOP_WAYPOINTS, rr.Points3D(
-            np.column_stack([wp, np.full(len(wp), ROUTE_Z)]), colors=[style.WAYPOINT.rgb] * len(wp),
-            radii=[WAYPOINT_M] * len(wp), labels=[f"waypoint {k}" + (" (goal)" if k == len(wp) - 1 else "")
-                                                  for k in range(len(wp))], show_labels=False), static=True)
+        rec.log(
+            entities.CLOSED_LOOP_WAYPOINTS,
+            rr.Points3D(
+                np.column_stack([wp, np.full(len(wp), ROUTE_Z)]),
+                colors=[style.WAYPOINT.rgb] * len(wp),
+                radii=[WAYPOINT_M] * len(wp),
+                labels=[f"waypoint {k}" + (" (goal)" if k == len(wp) - 1 else "") for k in range(len(wp))],
+                show_labels=False,
+            ),
+            static=True,
+        )
         safe = drive.safe_path
         if safe is not None:
-            rec.log(entities.CLOSED_LOOP_SAFE_PATH, rr.LineStrips3D(
-                [np.column_stack([safe, np.full(len(safe), SAFE_PATH_Z)])], colors=[style.SAFE_PATH.rgb],
-                radii=[SAFE_PATH_M], labels=["safe path"], show_labels=False), static=True)
+            rec.log(
+                entities.CLOSED_LOOP_SAFE_PATH,
+                rr.LineStrips3D(
+                    [np.column_stack([safe, np.full(len(safe), SAFE_PATH_Z)])],
+                    colors=[style.SAFE_PATH.rgb],
+                    radii=[SAFE_PATH_M],
+                    labels=["safe path"],
+                    show_labels=False,
+                ),
+                static=True,
+            )
     if len(in_range):
         _log_steps(rec, excerpt, drive, in_range)
         people_t = drive.t_ns[in_range]
@@ -77,35 +99,57 @@ def log_closed_loop(rec, excerpt: LogExcerpt, opts) -> int:
                 pos.append(np.column_stack([xy, np.full(len(xy), PEOPLE_Z)]))
             colors = [(style.PERSON_CROSSING if k == "across" else style.PERSON).rgb for k in kinds]
             n = len(kinds)
-            rec.send_columns(entities.CLOSED_LOOP_PEOPLE, indexes=time_columns(excerpt, people_t),
-                             columns=rr.Points3D.columns(
-                                 positions=np.concatenate(pos),
-                                 colors=np.tile(np.array(colors, np.uint8), (len(pos), 1)),
-                                 radii=np.full(n * len(pos), PERSON_RADIUS),
-                                 labels=[f"person ({k})" for k in kinds] * len(pos)).partition([n] * len(pos)))
+            rec.send_columns(
+                entities.CLOSED_LOOP_PEOPLE,
+                indexes=time_columns(excerpt, people_t),
+                columns=rr.Points3D.columns(
+                    positions=np.concatenate(pos),
+                    colors=np.tile(np.array(colors, np.uint8), (len(pos), 1)),
+                    radii=np.full(n * len(pos), PERSON_RADIUS),
+                    labels=[f"person ({k})" for k in kinds] * len(pos),
+                ).partition([n] * len(pos)),
+            )
     # interventions and the outcome, as text; a marker where it ended
-    texts = [(drive.start_ns + int(round(float(iv["t_s"]) * 1e9)), "WARN",
-              f"intervention: {iv.get('cause')}" + (f" ({iv['detail']})" if iv.get("detail") else "")
-              + f" at {float(iv['t_s']):.1f} s, {float(iv.get('s', 0)):.1f} m along the route")
-             for iv in drive.interventions]
+    texts = [
+        (
+            drive.start_ns + int(round(float(iv["t_s"]) * 1e9)),
+            "WARN",
+            f"intervention: {iv.get('cause')}"
+            + (f" ({iv['detail']})" if iv.get("detail") else "")
+            + f" at {float(iv['t_s']):.1f} s, {float(iv.get('s', 0)):.1f} m along the route",
+        )
+        for iv in drive.interventions
+    ]
     if drive.outcome is not None:
         o = drive.outcome
-        texts.append((drive.end_ns, _levels(drive.outcome_name),
-                      f"route {drive.index:03d} ({drive.kind}): {drive.outcome_text()}; "
-                      f"drove {float(o.get('distance_m', 0)):.1f} m of {float(o.get('shortest_m', 0)):.1f} m, "
-                      f"SPL {float(o.get('spl', 0)):.2f}, "
-                      f"{len(drive.interventions)} interventions, policy {drive.policy}"))
+        texts.append(
+            (
+                drive.end_ns,
+                _levels(drive.outcome_name),
+                f"route {drive.index:03d} ({drive.kind}): {drive.outcome_text()}; "
+                f"drove {float(o.get('distance_m', 0)):.1f} m of {float(o.get('shortest_m', 0)):.1f} m, "
+                f"SPL {float(o.get('spl', 0)):.2f}, "
+                f"{len(drive.interventions)} interventions, policy {drive.policy}",
+            )
+        )
     texts = [x for x in texts if excerpt.start_ns <= x[0] < excerpt.end_ns]
     if texts:
         t = np.array([x[0] for x in texts], np.int64)
-        rec.send_columns(entities.CLOSED_LOOP_LOG, indexes=time_columns(excerpt, t),
-                         columns=rr.TextLog.columns(text=[x[2] for x in texts], level=[x[1] for x in texts]))
+        rec.send_columns(
+            entities.CLOSED_LOOP_LOG,
+            indexes=time_columns(excerpt, t),
+            columns=rr.TextLog.columns(text=[x[2] for x in texts], level=[x[1] for x in texts]),
+        )
     if drive.outcome is not None and excerpt.start_ns <= drive.end_ns < excerpt.end_ns:
         ex, ey, _ = drive.end_pose()
         color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
         set_time(rec, excerpt, drive.end_ns)
-        rec.log(entities.CLOSED_LOOP_END, rr.Points3D([[ex, ey, GOAL_Z]], colors=[color.rgb], radii=[END_M],
-                                                      labels=[drive.outcome_text()], show_labels=True))
+        rec.log(
+            entities.CLOSED_LOOP_END,
+            rr.Points3D(
+                [[ex, ey, GOAL_Z]], colors=[color.rgb], radii=[END_M], labels=[drive.outcome_text()], show_labels=True
+            ),
+        )
     return len(in_range)
 
 
@@ -138,17 +182,35 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
         n2.append(pieces)
     t = drive.t_ns[steps]
     index = time_columns(excerpt, t)
-    rec.send_columns(entities.CLOSED_LOOP_MODES, indexes=index, columns=rr.LineStrips3D.columns(
-        strips=strips3, colors=colors3, radii=radii3, labels=labels3, show_labels=[False] * len(strips3),
-    ).partition(n3))
+    rec.send_columns(
+        entities.CLOSED_LOOP_MODES,
+        indexes=index,
+        columns=rr.LineStrips3D.columns(
+            strips=strips3,
+            colors=colors3,
+            radii=radii3,
+            labels=labels3,
+            show_labels=[False] * len(strips3),
+        ).partition(n3),
+    )
     goals = drive.goal_xy[steps]
-    rec.send_columns(entities.CLOSED_LOOP_GOAL, indexes=index, columns=rr.Points3D.columns(
-        positions=np.column_stack([goals, np.full(len(goals), GOAL_Z)]),
-        colors=np.tile(style.GOAL.rgb, (len(t), 1)), radii=np.full(len(t), RERUN.goal_m), labels=["goal"] * len(t)))
+    rec.send_columns(
+        entities.CLOSED_LOOP_GOAL,
+        indexes=index,
+        columns=rr.Points3D.columns(
+            positions=np.column_stack([goals, np.full(len(goals), GOAL_Z)]),
+            colors=np.tile(style.GOAL.rgb, (len(t), 1)),
+            radii=np.full(len(t), RERUN.goal_m),
+            labels=["goal"] * len(t),
+        ),
+    )
     if not camera:
         return
-    rec.send_columns(entities.IMAGE_CLOSED_LOOP_MODES, indexes=index, columns=rr.LineStrips2D.columns(
-        strips=strips2, colors=colors2, radii=radii2).partition(n2))
+    rec.send_columns(
+        entities.IMAGE_CLOSED_LOOP_MODES,
+        indexes=index,
+        columns=rr.LineStrips2D.columns(strips=strips2, colors=colors2, radii=radii2).partition(n2),
+    )
     from mimic_viz.excerpt import world_to_ego_xy
 
     pose = drive.pose[steps]
@@ -156,9 +218,16 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
     uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, ego_goal)
     seen = ok[:, 0]
     pts = uv[seen, 0]
-    rec.send_columns(entities.IMAGE_CLOSED_LOOP_GOAL, indexes=index, columns=rr.Points2D.columns(
-        positions=pts, colors=np.tile(style.GOAL.rgb, (len(pts), 1)), radii=np.full(len(pts), RERUN.goal_px),
-        labels=["goal"] * len(pts)).partition(seen.astype(int)))
+    rec.send_columns(
+        entities.IMAGE_CLOSED_LOOP_GOAL,
+        indexes=index,
+        columns=rr.Points2D.columns(
+            positions=pts,
+            colors=np.tile(style.GOAL.rgb, (len(pts), 1)),
+            radii=np.full(len(pts), RERUN.goal_px),
+            labels=["goal"] * len(pts),
+        ).partition(seen.astype(int)),
+    )
 
 
 def drive_recording(log_path: str | os.PathLike, out: str | os.PathLike, *, layers=None) -> Path:

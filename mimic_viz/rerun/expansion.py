@@ -43,8 +43,11 @@ def log_expansion(rec, excerpt, opts) -> int:
     synth = WindowSynth(excerpt.log)
     relighting = Relighting()
     pcfg = PerturbConfig(alpha=ALPHA)
-    rec.log(entities.EXPANSION_HOLES, rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb),
-                                                     (2, "empty", style.HOLE_UNFILLED.rgb)]), static=True)
+    rec.log(
+        entities.EXPANSION_HOLES,
+        rr.AnnotationContext([(1, "filled", style.HOLE_FILLED.rgb), (2, "empty", style.HOLE_UNFILLED.rgb)]),
+        static=True,
+    )
     t_all = excerpt.frame_t_ns
     n, next_t = 0, int(t_all[0])
     for i, t in enumerate(t_all):
@@ -53,7 +56,7 @@ def log_expansion(rec, excerpt, opts) -> int:
         try:
             p = synth.perturb(int(t), pcfg)
             c = p.current
-            k = int(synth.history_frames(p.t_ns[c:c + 1])[0])
+            k = int(synth.history_frames(p.t_ns[c : c + 1])[0])
             view = synth.render_frame(k, float(p.lateral[c]), float(p.longitudinal[c]), float(p.yaw_offset[c]))
         except (WindowSkipped, DepthError):
             continue
@@ -63,20 +66,33 @@ def log_expansion(rec, excerpt, opts) -> int:
         recorded = np.hstack([p.recorded[:, :2], z])
         history = np.hstack([p.poses[: c + 1, :2], z[: c + 1]])
         label = np.hstack([p.poses[c:, :2], z[c:]])
-        rec.log(entities.EXPANSION_RECORDED_PATH, rr.LineStrips3D([recorded], colors=[style.TRUTH.rgb],
-                                                           radii=[RERUN.expansion_recorded_m]))
-        rec.log(entities.EXPANSION_PERTURBED_PATH, rr.LineStrips3D([history], colors=[style.PERTURBED_HISTORY.rgb],
-                                                            radii=[RERUN.expansion_path_m],
-                                                            labels=[f"history {ALPHA:+.2f} m"]))
-        rec.log(entities.EXPANSION_LABEL_PATH, rr.LineStrips3D([label], colors=[style.RECOVERY.rgb],
-                                                        radii=[RERUN.expansion_path_m], labels=["recovery label"]))
+        rec.log(
+            entities.EXPANSION_RECORDED_PATH,
+            rr.LineStrips3D([recorded], colors=[style.TRUTH.rgb], radii=[RERUN.expansion_recorded_m]),
+        )
+        rec.log(
+            entities.EXPANSION_PERTURBED_PATH,
+            rr.LineStrips3D(
+                [history],
+                colors=[style.PERTURBED_HISTORY.rgb],
+                radii=[RERUN.expansion_path_m],
+                labels=[f"history {ALPHA:+.2f} m"],
+            ),
+        )
+        rec.log(
+            entities.EXPANSION_LABEL_PATH,
+            rr.LineStrips3D(
+                [label], colors=[style.RECOVERY.rgb], radii=[RERUN.expansion_path_m], labels=["recovery label"]
+            ),
+        )
         rec.log(entities.EXPANSION_ORIGINAL, rr.Image(resize_image(excerpt.frames.image(k), synth.cfg.size)))
         rec.log(entities.EXPANSION_PERTURBED, rr.Image(view.image))
         seg = np.zeros(view.hole.shape, np.uint8)
         seg[view.hole] = 1
         seg[view.unfilled] = 2
         rec.log(entities.EXPANSION_HOLES, rr.SegmentationImage(seg, opacity=0.4))
-        rec.log(entities.EXPANSION_RELIT, rr.Image(relighting(view.image, STYLE, semantic=view.semantic,
-                                                              depth=view.depth)))
+        rec.log(
+            entities.EXPANSION_RELIT, rr.Image(relighting(view.image, STYLE, semantic=view.semantic, depth=view.depth))
+        )
         n += 1
     return n

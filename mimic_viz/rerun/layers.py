@@ -96,8 +96,11 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
 
     def flush() -> None:
         t = np.asarray(times, np.int64)
-        rec.send_columns(entities.IMAGE, indexes=time_columns(excerpt, t),
-                         columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)))
+        rec.send_columns(
+            entities.IMAGE,
+            indexes=time_columns(excerpt, t),
+            columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)),
+        )
         blobs.clear()
         times.clear()
 
@@ -170,8 +173,11 @@ def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     def flush() -> None:
         sel = np.asarray([i for i, _ in pending])
         blobs = [f.result() for _, f in pending]
-        rec.send_columns(entities.DEPTH, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
-                         columns=rr.EncodedDepthImage.columns(blob=blob_column(blobs), media_type=["image/png"] * len(blobs)))
+        rec.send_columns(
+            entities.DEPTH,
+            indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
+            columns=rr.EncodedDepthImage.columns(blob=blob_column(blobs), media_type=["image/png"] * len(blobs)),
+        )
         pending.clear()
 
     with ThreadPoolExecutor(max_workers=2) as pool:
@@ -192,8 +198,11 @@ def log_semantic(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """Coco semantic classes per frame, with the class table (names, colours) logged once."""
     if not excerpt.has_camera or excerpt.log.role_channel("semantic") is None:
         return 0
-    rec.log(entities.SEMANTIC, rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in entities.SEMANTIC_CLASSES.items()]),
-            static=True)
+    rec.log(
+        entities.SEMANTIC,
+        rr.AnnotationContext([(i, name, rgb) for i, (name, rgb) in entities.SEMANTIC_CLASSES.items()]),
+        static=True,
+    )
     n = 0
     for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
         s = excerpt.frames.semantic(int(excerpt.frame_numbers[i]))
@@ -215,22 +224,46 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if not len(idx):
         return 0
     rec.log(entities.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log(entities.PATH_ODOMETRY, rr.LineStrips3D([np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
-                                             colors=[style.ODOMETRY.rgb], radii=[RERUN.odometry_m],
-                                             labels=["odometry"]), static=True)
-    rec.log(entities.EGO_BODY, rr.Boxes3D(centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]],
-                                   colors=[style.EGO.rgb], fill_mode="solid"), static=True)
+    rec.log(
+        entities.PATH_ODOMETRY,
+        rr.LineStrips3D(
+            [np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))])],
+            colors=[style.ODOMETRY.rgb],
+            radii=[RERUN.odometry_m],
+            labels=["odometry"],
+        ),
+        static=True,
+    )
+    rec.log(
+        entities.EGO_BODY,
+        rr.Boxes3D(
+            centers=[[0.0, 0.0, 0.3]], half_sizes=[[0.36, 0.28, 0.3]], colors=[style.EGO.rgb], fill_mode="solid"
+        ),
+        static=True,
+    )
     ring = np.linspace(0.0, 2.0 * np.pi, 73)
-    rec.log(entities.EGO_RING, rr.LineStrips3D([np.column_stack([EGO_RING_RADIUS_M * np.cos(ring),
-                                                                 EGO_RING_RADIUS_M * np.sin(ring),
-                                                                 np.full(len(ring), 0.01)])],
-                                               colors=[style.EGO_RING.rgb], radii=[RERUN.ego_ring_m],
-                                               labels=[f"{EGO_RING_RADIUS_M:g} m"]), static=True)
+    rec.log(
+        entities.EGO_RING,
+        rr.LineStrips3D(
+            [
+                np.column_stack(
+                    [EGO_RING_RADIUS_M * np.cos(ring), EGO_RING_RADIUS_M * np.sin(ring), np.full(len(ring), 0.01)]
+                )
+            ],
+            colors=[style.EGO_RING.rgb],
+            radii=[RERUN.ego_ring_m],
+            labels=[f"{EGO_RING_RADIUS_M:g} m"],
+        ),
+        static=True,
+    )
     if excerpt.has_camera:
         T = excerpt.mount.T_ego_cam
         q = T.as_quat()  # wxyz
-        rec.log(entities.EGO_CAMERA, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
-                static=True)
+        rec.log(
+            entities.EGO_CAMERA,
+            rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
+            static=True,
+        )
         cam = excerpt.camera
         # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
         half_w = np.radians(cam.fov_deg() / 2.0)
@@ -238,14 +271,27 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         half_h = float(np.arctan2(abs(rays[0, 1]), rays[0, 2]))
         fx = (cam.width / 2.0) / np.tan(min(half_w, np.radians(80)))
         fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
-        rec.log(entities.EGO_CAMERA, rr.Pinhole(focal_length=[fx, fy], width=cam.width, height=cam.height,
-                                         camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.6,
-                                         color=style.EGO.rgb), static=True)
+        rec.log(
+            entities.EGO_CAMERA,
+            rr.Pinhole(
+                focal_length=[fx, fy],
+                width=cam.width,
+                height=cam.height,
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.6,
+                color=style.EGO.rgb,
+            ),
+            static=True,
+        )
     t = tr.t_ns[idx]
-    rec.send_columns(entities.EGO, indexes=time_columns(excerpt, t),
-                     columns=rr.Transform3D.columns(
-                         translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
-                         quaternion=_quat_xyzw_yaw(tr.yaw[idx])))
+    rec.send_columns(
+        entities.EGO,
+        indexes=time_columns(excerpt, t),
+        columns=rr.Transform3D.columns(
+            translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
+            quaternion=_quat_xyzw_yaw(tr.yaw[idx]),
+        ),
+    )
     return len(idx)
 
 
@@ -261,15 +307,31 @@ def log_gps(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         return 0
     rec.log(entities.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     ge, gn = tr.gps_e[ok], tr.gps_n[ok]
-    strips = [np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
-              for a, b in true_runs(np.diff(ok, prepend=ok[0]) <= 1) if b - a >= 2]
-    rec.log(entities.PATH_GPS, rr.LineStrips3D(strips, colors=[style.GPS.rgb] * len(strips),
-                                        radii=[RERUN.gps_path_m] * len(strips),
-                                        labels=["GPS"] * len(strips)), static=True)
+    strips = [
+        np.column_stack([ge[a:b], gn[a:b], np.full(b - a, 0.02)])
+        for a, b in true_runs(np.diff(ok, prepend=ok[0]) <= 1)
+        if b - a >= 2
+    ]
+    rec.log(
+        entities.PATH_GPS,
+        rr.LineStrips3D(
+            strips,
+            colors=[style.GPS.rgb] * len(strips),
+            radii=[RERUN.gps_path_m] * len(strips),
+            labels=["GPS"] * len(strips),
+        ),
+        static=True,
+    )
     idxc = time_columns(excerpt, tr.t_ns[ok])
-    rec.send_columns(entities.GPS_FIX, indexes=idxc, columns=rr.Points3D.columns(
-        positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]), colors=np.tile(style.GPS.rgb, (len(ge), 1)),
-        radii=np.full(len(ge), RERUN.gps_fix_m)))
+    rec.send_columns(
+        entities.GPS_FIX,
+        indexes=idxc,
+        columns=rr.Points3D.columns(
+            positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]),
+            colors=np.tile(style.GPS.rgb, (len(ge), 1)),
+            radii=np.full(len(ge), RERUN.gps_fix_m),
+        ),
+    )
     err = np.hypot(tr.x[ok] - ge, tr.y[ok] - gn)
     rec.log(entities.GPS_ERROR, rr.SeriesLines(colors=[style.GPS.rgb], names=["|GPS - odometry| (m)"]), static=True)
     rec.send_columns(entities.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
@@ -296,18 +358,33 @@ def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         marks.append(uv[i, mark_idx][ok])
         mark_lengths.append(int(ok.sum()))
     idx = time_columns(excerpt, excerpt.frame_t_ns, excerpt.frame_numbers)
-    rec.send_columns(entities.FUTURE, indexes=idx, columns=rr.LineStrips3D.columns(
-        strips=strips3, colors=np.tile(style.TRUTH.rgb, (F, 1)), radii=np.full(F, RERUN.future_m)))
+    rec.send_columns(
+        entities.FUTURE,
+        indexes=idx,
+        columns=rr.LineStrips3D.columns(
+            strips=strips3, colors=np.tile(style.TRUTH.rgb, (F, 1)), radii=np.full(F, RERUN.future_m)
+        ),
+    )
     if strips2:
-        cols = rr.LineStrips2D.columns(strips=strips2, colors=np.tile(style.TRUTH.rgb, (len(strips2), 1)),
-                                       radii=np.full(len(strips2), RERUN.future_px))
+        cols = rr.LineStrips2D.columns(
+            strips=strips2,
+            colors=np.tile(style.TRUTH.rgb, (len(strips2), 1)),
+            radii=np.full(len(strips2), RERUN.future_px),
+        )
         rec.send_columns(entities.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
     allm = np.concatenate(marks) if any(mark_lengths) else np.zeros((0, 2))
     if len(allm):
         lbl = [f"{m:g}s" for i in range(F) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
-        rec.send_columns(entities.IMAGE_FUTURE_MARKS, indexes=idx, columns=rr.Points2D.columns(
-            positions=allm, colors=np.tile(style.TRUTH.rgb, (len(allm), 1)),
-            radii=np.full(len(allm), RERUN.future_mark_px), labels=lbl).partition(mark_lengths))
+        rec.send_columns(
+            entities.IMAGE_FUTURE_MARKS,
+            indexes=idx,
+            columns=rr.Points2D.columns(
+                positions=allm,
+                colors=np.tile(style.TRUTH.rgb, (len(allm), 1)),
+                radii=np.full(len(allm), RERUN.future_mark_px),
+                labels=lbl,
+            ).partition(mark_lengths),
+        )
     return F
 
 
@@ -318,7 +395,7 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     from mimic_core.expansion.cloud import depth_points
 
     cam, stride = excerpt.camera, max(1, opts.cloud_stride)
-    vv, uu = np.mgrid[stride // 2:cam.height:stride, stride // 2:cam.width:stride]  # the middle of each block
+    vv, uu = np.mgrid[stride // 2 : cam.height : stride, stride // 2 : cam.width : stride]  # the middle of each block
     pixels = (vv * cam.width + uu).ravel()
     T_ego_cam = excerpt.mount.T_ego_cam
     st = excerpt.frame_states
@@ -343,9 +420,13 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         return 0
     sel = np.asarray(sel)
     radii = np.full(sum(lengths), RERUN.cloud_point_m, np.float32)
-    rec.send_columns(entities.CLOUD, indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
-                     columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col),
-                                                 radii=radii).partition(lengths))
+    rec.send_columns(
+        entities.CLOUD,
+        indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
+        columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col), radii=radii).partition(
+            lengths
+        ),
+    )
     return len(sel)
 
 
@@ -362,9 +443,16 @@ def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     t = cat["t_ns"].to_numpy().astype(np.int64)
     gx, gy = cat["goal_x"].to_numpy().astype(float), cat["goal_y"].to_numpy().astype(float)
     frame = excerpt.frame_number_at(t)
-    rec.send_columns(entities.GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points3D.columns(
-        positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]), colors=np.tile(style.GOAL.rgb, (len(t), 1)),
-        radii=np.full(len(t), RERUN.goal_m), labels=["goal"] * len(t)))
+    rec.send_columns(
+        entities.GOAL,
+        indexes=time_columns(excerpt, t, frame),
+        columns=rr.Points3D.columns(
+            positions=np.column_stack([gx, gy, np.full(len(t), 0.1)]),
+            colors=np.tile(style.GOAL.rgb, (len(t), 1)),
+            radii=np.full(len(t), RERUN.goal_m),
+            labels=["goal"] * len(t),
+        ),
+    )
     if excerpt.has_camera:
         from mimic_viz.excerpt import project_ego_ground, world_to_ego_xy
 
@@ -373,9 +461,16 @@ def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, ego)
         lengths = ok[:, 0].astype(int)
         pts = uv[ok[:, 0], 0]
-        rec.send_columns(entities.IMAGE_GOAL, indexes=time_columns(excerpt, t, frame), columns=rr.Points2D.columns(
-            positions=pts, colors=np.tile(style.GOAL.rgb, (len(pts), 1)), radii=np.full(len(pts), RERUN.goal_px),
-            labels=["goal"] * len(pts)).partition(lengths))
+        rec.send_columns(
+            entities.IMAGE_GOAL,
+            indexes=time_columns(excerpt, t, frame),
+            columns=rr.Points2D.columns(
+                positions=pts,
+                colors=np.tile(style.GOAL.rgb, (len(pts), 1)),
+                radii=np.full(len(pts), RERUN.goal_px),
+                labels=["goal"] * len(pts),
+            ).partition(lengths),
+        )
     return len(t)
 
 
@@ -386,10 +481,22 @@ def log_map(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     ok = idx[tr.gps_valid[idx] & np.isfinite(tr.lat[idx])]
     if not len(ok):
         return 0
-    rec.log(entities.MAP_PATH, rr.GeoLineStrings(lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])], colors=[style.GPS.rgb],
-                                          radii=rr.Radius.ui_points(RERUN.map_path_ui)), static=True)
-    rec.send_columns(entities.MAP_EGO, indexes=time_columns(excerpt, tr.t_ns[ok]), columns=rr.GeoPoints.columns(
-        positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(style.EGO.rgb, (len(ok), 1))))
+    rec.log(
+        entities.MAP_PATH,
+        rr.GeoLineStrings(
+            lat_lon=[np.column_stack([tr.lat[ok], tr.lon[ok]])],
+            colors=[style.GPS.rgb],
+            radii=rr.Radius.ui_points(RERUN.map_path_ui),
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        entities.MAP_EGO,
+        indexes=time_columns(excerpt, tr.t_ns[ok]),
+        columns=rr.GeoPoints.columns(
+            positions=np.column_stack([tr.lat[ok], tr.lon[ok]]), colors=np.tile(style.EGO.rgb, (len(ok), 1))
+        ),
+    )
     return len(ok)
 
 
@@ -421,11 +528,13 @@ def _state_lane(rec, excerpt: LogExcerpt, path: str, t_ns: np.ndarray, values: l
     if not len(values):
         return 0
     names = list(dict.fromkeys(list(colors) + sorted(set(values) - set(colors))))
-    rec.log(path, rr.StateConfiguration(values=names, colors=[label_color(colors, v).rgba() for v in names]),
-            static=True)
+    rec.log(
+        path, rr.StateConfiguration(values=names, colors=[label_color(colors, v).rgba() for v in names]), static=True
+    )
     ch = _changes(values)
-    rec.send_columns(path, indexes=time_columns(excerpt, t_ns[ch]),
-                     columns=rr.StateChange.columns(state=[values[i] for i in ch]))
+    rec.send_columns(
+        path, indexes=time_columns(excerpt, t_ns[ch]), columns=rr.StateChange.columns(state=[values[i] for i in ch])
+    )
     return len(ch)
 
 
@@ -480,8 +589,11 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     if texts:
         texts.sort(key=lambda x: x[0])
         tx = np.asarray([x[0] for x in texts], np.int64)
-        rec.send_columns(entities.LABEL_LOG, indexes=time_columns(excerpt, tx), columns=rr.TextLog.columns(
-            text=[x[2] for x in texts], level=[x[1] for x in texts]))
+        rec.send_columns(
+            entities.LABEL_LOG,
+            indexes=time_columns(excerpt, tx),
+            columns=rr.TextLog.columns(text=[x[2] for x in texts], level=[x[1] for x in texts]),
+        )
         n += len(texts)
     return n
 

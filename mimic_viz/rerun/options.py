@@ -13,27 +13,56 @@ from typing import Annotated, Optional
 
 import typer
 
-SaveOpt = Annotated[Optional[Path], typer.Option(
-    "--save", metavar="OUT.rrd", help="Write the recording to this .rrd file (a folder for several logs).")]
+SaveOpt = Annotated[
+    Optional[Path],
+    typer.Option(
+        "--save", metavar="OUT.rrd", help="Write the recording to this .rrd file (a folder for several logs)."
+    ),
+]
 SpawnOpt = Annotated[bool, typer.Option("--spawn", help="Open the native Rerun viewer and stream to it.")]
-ServeWebOpt = Annotated[bool, typer.Option(
-    "--serve-web", help="Serve a web viewer (binds --bind, 127.0.0.1 by default); blocks until Ctrl-C.")]
+ServeWebOpt = Annotated[
+    bool,
+    typer.Option("--serve-web", help="Serve a web viewer (binds --bind, 127.0.0.1 by default); blocks until Ctrl-C."),
+]
 StartOpt = Annotated[Optional[float], typer.Option("--start", metavar="S", help="Seconds from the log's start.")]
 EndOpt = Annotated[Optional[float], typer.Option("--end", metavar="E", help="Seconds from the log's start.")]
-LayersOpt = Annotated[Optional[str], typer.Option(
-    "--layers", metavar="L1,L2", help="Comma-separated layers, or 'all' (default: every default layer).")]
-CatalogOpt = Annotated[Optional[Path], typer.Option(
-    "--catalog", metavar="CATALOG.parquet", help="Curation catalog (labels, kept/dropped, goals).")]
-PredictionsOpt = Annotated[Optional[list[Path]], typer.Option(
-    "--predictions", metavar="PREDICTIONS.parquet", help="A policy's predictions (repeatable; needs --samples): "
-    "the modes, heads and errors layers.")]
-SamplesOpt = Annotated[Optional[list[Path]], typer.Option(
-    "--samples", metavar="SAMPLES.parquet", help="The samples the predictions were made for (repeatable).")]
-PerSampleOpt = Annotated[Optional[Path], typer.Option(
-    "--per-sample", metavar="ERRORS.parquet", help="Per-sample errors (mimic eval --per-sample) for the errors "
-    "layer; without it the errors are computed from --predictions.")]
-AnchorsOpt = Annotated[Optional[Path], typer.Option(
-    "--anchors", metavar="PATH", help="The policy's anchors.safetensors, or a run or checkpoint folder holding it.")]
+LayersOpt = Annotated[
+    Optional[str],
+    typer.Option("--layers", metavar="L1,L2", help="Comma-separated layers, or 'all' (default: every default layer)."),
+]
+CatalogOpt = Annotated[
+    Optional[Path],
+    typer.Option("--catalog", metavar="CATALOG.parquet", help="Curation catalog (labels, kept/dropped, goals)."),
+]
+PredictionsOpt = Annotated[
+    Optional[list[Path]],
+    typer.Option(
+        "--predictions",
+        metavar="PREDICTIONS.parquet",
+        help="A policy's predictions (repeatable; needs --samples): the modes, heads and errors layers.",
+    ),
+]
+SamplesOpt = Annotated[
+    Optional[list[Path]],
+    typer.Option(
+        "--samples", metavar="SAMPLES.parquet", help="The samples the predictions were made for (repeatable)."
+    ),
+]
+PerSampleOpt = Annotated[
+    Optional[Path],
+    typer.Option(
+        "--per-sample",
+        metavar="ERRORS.parquet",
+        help="Per-sample errors (mimic eval --per-sample) for the errors "
+        "layer; without it the errors are computed from --predictions.",
+    ),
+]
+AnchorsOpt = Annotated[
+    Optional[Path],
+    typer.Option(
+        "--anchors", metavar="PATH", help="The policy's anchors.safetensors, or a run or checkpoint folder holding it."
+    ),
+]
 WebPortOpt = Annotated[int, typer.Option("--web-port", help="Port of the web viewer (--serve-web).")]
 BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer binds (--serve-web).")]
 

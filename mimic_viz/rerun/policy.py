@@ -117,12 +117,23 @@ def log_modes(rec, excerpt: LogExcerpt, opts) -> int:
         n3.append(len(order))
         n2.append(pieces_row)
     index = hold_index(excerpt, times, which)
-    rec.send_columns(entities.MODES, indexes=index, columns=rr.LineStrips3D.columns(
-        strips=strips3, colors=colors3, radii=radii3, labels=labels3, show_labels=[False] * len(strips3),
-    ).partition(n3))
+    rec.send_columns(
+        entities.MODES,
+        indexes=index,
+        columns=rr.LineStrips3D.columns(
+            strips=strips3,
+            colors=colors3,
+            radii=radii3,
+            labels=labels3,
+            show_labels=[False] * len(strips3),
+        ).partition(n3),
+    )
     if camera:
-        rec.send_columns(entities.IMAGE_MODES, indexes=index, columns=rr.LineStrips2D.columns(
-            strips=strips2, colors=colors2, radii=radii2).partition(n2))
+        rec.send_columns(
+            entities.IMAGE_MODES,
+            indexes=index,
+            columns=rr.LineStrips2D.columns(strips=strips2, colors=colors2, radii=radii2).partition(n2),
+        )
     return len(drawn)
 
 
@@ -158,15 +169,19 @@ def log_heads(rec, excerpt: LogExcerpt, opts) -> int:
             strength = (scores - scores.min()) / span if span > 0 else np.ones(len(scores))
             order = best_last(scores)
             best = order[-1]
-            world = ego_to_world(with_origin(modes.traj[i, slots, :, :2].astype(np.float64)),
-                                 pose["x"][i], pose["y"][i], pose["yaw"][i])
+            world = ego_to_world(
+                with_origin(modes.traj[i, slots, :, :2].astype(np.float64)), pose["x"][i], pose["y"][i], pose["yaw"][i]
+            )
             for j in order:
                 strips.append(np.column_stack([world[j], np.full(len(world[j]), HEADS_Z)]))
                 colors.append(color.rgba(0.25 + 0.75 * float(strength[j])))
                 radii.append(RERUN.head_best_m if j == best else RERUN.head_mode_m)
             counts.append(len(slots))
-        rec.send_columns(entities.HEAD_MODES[head], indexes=hold_index(excerpt, times, which),
-                         columns=rr.LineStrips3D.columns(strips=strips, colors=colors, radii=radii).partition(counts))
+        rec.send_columns(
+            entities.HEAD_MODES[head],
+            indexes=hold_index(excerpt, times, which),
+            columns=rr.LineStrips3D.columns(strips=strips, colors=colors, radii=radii).partition(counts),
+        )
         total += len(times)
     return total
 
@@ -191,15 +206,27 @@ def log_anchors(rec, excerpt: LogExcerpt, opts) -> int:
     for head, entity in entities.HEAD_ANCHORS.items():
         a = with_origin(np.asarray(anchors[head][:, :, :2], np.float64))
         strips = [np.column_stack([p, np.full(len(p), ANCHORS_Z)]) for p in a]
-        rec.log(entity, rr.LineStrips3D(strips, colors=[style.HEAD_COLORS[head].rgba(0.55)] * len(strips),
-                                        radii=[RERUN.anchor_m] * len(strips),
-                                        labels=[f"{head} anchor {k}" for k in range(len(strips))],
-                                        show_labels=False), static=True)
+        rec.log(
+            entity,
+            rr.LineStrips3D(
+                strips,
+                colors=[style.HEAD_COLORS[head].rgba(0.55)] * len(strips),
+                radii=[RERUN.anchor_m] * len(strips),
+                labels=[f"{head} anchor {k}" for k in range(len(strips))],
+                show_labels=False,
+            ),
+            static=True,
+        )
     h = tr.yaw[idx] / 2.0
     z = np.zeros(len(idx))
-    rec.send_columns(entities.ANCHORS, indexes=time_columns(excerpt, tr.t_ns[idx]), columns=rr.Transform3D.columns(
-        translation=np.column_stack([tr.x[idx], tr.y[idx], z]),
-        quaternion=np.column_stack([z, z, np.sin(h), np.cos(h)])))
+    rec.send_columns(
+        entities.ANCHORS,
+        indexes=time_columns(excerpt, tr.t_ns[idx]),
+        columns=rr.Transform3D.columns(
+            translation=np.column_stack([tr.x[idx], tr.y[idx], z]),
+            quaternion=np.column_stack([z, z, np.sin(h), np.cos(h)]),
+        ),
+    )
     return len(idx)
 
 
@@ -229,8 +256,11 @@ def log_errors(rec, excerpt: LogExcerpt, opts) -> int:
         ok = np.isfinite(values)
         if not ok.any():
             continue
-        kind = rr.SeriesPoints(colors=[color.rgb], names=[name], markers=["circle"], marker_sizes=[3.0]) if points \
+        kind = (
+            rr.SeriesPoints(colors=[color.rgb], names=[name], markers=["circle"], marker_sizes=[3.0])
+            if points
             else rr.SeriesLines(colors=[color.rgb], names=[name])
+        )
         rec.log(entity, kind, static=True)
         rec.send_columns(entity, indexes=time_columns(excerpt, t[ok]), columns=rr.Scalars.columns(scalars=values[ok]))
         n += int(ok.sum())

@@ -87,8 +87,9 @@ def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
     use, res.skipped = available_layers(excerpt, layers)
     rec.send_recording_name(excerpt.name)
     rec.send_recording_start_time_nanos(int(excerpt.log_start_ns))
-    rec.send_property("log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s),
-                                          layers=",".join(use)))
+    rec.send_property(
+        "log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s), layers=",".join(use))
+    )
     for name in use:
         n = LAYERS[name].log_function()(rec, excerpt, opts)
         if n:
@@ -137,8 +138,18 @@ def policy_data(policy):
     return PolicyData(policy) if policy else None
 
 
-def view_logs(paths, output: Output, *, layers=None, start_s: float | None = None, end_s: float | None = None,
-              catalog=None, opts=None, progress=None, policy=None) -> list[RecordResult]:
+def view_logs(
+    paths,
+    output: Output,
+    *,
+    layers=None,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    catalog=None,
+    opts=None,
+    progress=None,
+    policy=None,
+) -> list[RecordResult]:
     """``mimic view`` as a function: one recording per log, sent to ``output``.
 
     ``policy``: the policy's files (:class:`~mimic_viz.predictions.PolicyInputs`, or a
@@ -170,8 +181,9 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
             excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog, policy=policy)
             use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use)
-            rec = rr.RecordingStream(APPLICATION_ID, recording_id=path.stem, make_default=False,
-                                     make_thread_default=False)
+            rec = rr.RecordingStream(
+                APPLICATION_ID, recording_id=path.stem, make_default=False, make_thread_default=False
+            )
             with atomic_write(targets[i]) if targets else nullcontext() as tmp:
                 if tmp is not None:
                     rec.save(tmp, default_blueprint=bp)
@@ -196,8 +208,15 @@ def view_logs(paths, output: Output, *, layers=None, start_s: float | None = Non
 
 def serve_web(rrd_paths, *, bind: str = "127.0.0.1", web_port: int = 9090) -> None:
     """Serve .rrd recordings to a browser (blocks until interrupted); binds ``bind`` only."""
-    cmd = [_rerun_executable(), "--web-viewer", "--bind", bind, "--web-viewer-port", str(web_port),
-           *[str(p) for p in rrd_paths]]
+    cmd = [
+        _rerun_executable(),
+        "--web-viewer",
+        "--bind",
+        bind,
+        "--web-viewer-port",
+        str(web_port),
+        *[str(p) for p in rrd_paths],
+    ]
     print(f"serving {len(rrd_paths)} recording(s) at http://{bind}:{web_port} (Ctrl-C to stop)", file=sys.stderr)
     try:
         subprocess.run(cmd, check=False)

@@ -40,6 +40,7 @@ def _role(role: str, what: str, camera: bool = False) -> Callable[[object], str 
     def missing(ex) -> str | None:
         ok = role in ex.log.roles and (ex.log.has_camera or not camera)
         return None if ok else f"the log has no {what}"
+
     return missing
 
 
@@ -136,7 +137,9 @@ class View:
     contents: tuple[str, ...] | None = None
 
 
-CAMERA_VIEW = View("Camera (fisheye)", "2d", entities.IMAGE, "left", 0, contents=(f"/{entities.IMAGE}", f"/{entities.IMAGE}/**"))
+CAMERA_VIEW = View(
+    "Camera (fisheye)", "2d", entities.IMAGE, "left", 0, contents=(f"/{entities.IMAGE}", f"/{entities.IMAGE}/**")
+)
 DEPTH_VIEW = View("Depth", "2d", entities.DEPTH, "left", 1, 0)
 SEMANTIC_VIEW = View("Semantics", "2d", entities.SEMANTIC, "left", 1, 1)
 EXPANSION_ORIGINAL_VIEW = View("Original", "2d", entities.EXPANSION_ORIGINAL, "left", 2, 0)
@@ -148,10 +151,12 @@ GPS_SERIES_VIEW = View("GPS - odometry (m)", "time_series", f"{entities.SERIES}/
 LABELS_VIEW = View("Labels: curated vs truth", "state_timeline", entities.LABELS, "right", 2, 0, tabs=True)
 LABEL_LOG_VIEW = View("Label log", "text_log", entities.LABEL_LOG, "right", 2, 1, tabs=True)
 MAP_VIEW = View("Map", "map", entities.MAP, "right", 3)
-CLOSED_LOOP_LOG_VIEW = View("Closed loop: outcome and interventions", "text_log", entities.CLOSED_LOOP_LOG, "right",
-                            2, 2, tabs=True)
-ERRORS_VIEW = View("Policy errors per sample (minADE/minFDE_1s m; TP 1 = hit)", "time_series", entities.ERRORS,
-                   "left", 3)
+CLOSED_LOOP_LOG_VIEW = View(
+    "Closed loop: outcome and interventions", "text_log", entities.CLOSED_LOOP_LOG, "right", 2, 2, tabs=True
+)
+ERRORS_VIEW = View(
+    "Policy errors per sample (minADE/minFDE_1s m; TP 1 = hit)", "time_series", entities.ERRORS, "left", 3
+)
 
 # -- the layers ---------------------------------------------------------------------------------
 
@@ -200,58 +205,205 @@ class Layer:
 _LAYERS = "mimic_viz.rerun.layers"
 _POLICY = "mimic_viz.rerun.policy"
 
-LAYERS: dict[str, Layer] = {layer.name: layer for layer in (
-    Layer("image", "the camera stream (encoded JPEG, passed through)", True, (CAMERA,),
-          f"{_LAYERS}:log_image", (entities.IMAGE,), (CAMERA_VIEW,)),
-    Layer("depth", "metric depth per frame (16-bit PNG millimetres)", True, (DEPTH,),
-          f"{_LAYERS}:log_depth", (entities.DEPTH,), (DEPTH_VIEW,)),
-    Layer("semantic", "semantic classes per frame", True, (SEMANTIC,),
-          f"{_LAYERS}:log_semantic", (entities.SEMANTIC,), (SEMANTIC_VIEW,)),
-    Layer("pose", "robot pose, body, camera frustum and odometry path (3-D)", True, (TRAJECTORY,),
-          f"{_LAYERS}:log_pose", (entities.WORLD, entities.EGO, entities.EGO_BODY, entities.EGO_RING, entities.EGO_CAMERA,
-           entities.PATH_ODOMETRY), (WORLD_VIEW,)),
-    Layer("gps", "GPS path and fixes, GPS-odometry disagreement", True, (GPS,),
-          f"{_LAYERS}:log_gps", (entities.WORLD, entities.PATH_GPS, entities.GPS_FIX, entities.GPS_ERROR), (WORLD_VIEW, GPS_SERIES_VIEW)),
-    Layer("future", "ground-truth future (8 s) in 3-D and projected into the fisheye", True, (CAMERA, TRAJECTORY),
-          f"{_LAYERS}:log_future", (entities.FUTURE, entities.IMAGE_FUTURE, entities.IMAGE_FUTURE_MARKS), (CAMERA_VIEW, WORLD_VIEW)),
-    Layer("cloud", "coloured point cloud from depth, every few frames", True, (DEPTH,),
-          f"{_LAYERS}:log_cloud", (entities.CLOUD,), (WORLD_VIEW,)),
-    Layer("series", "speed and yaw rate", True, (TRAJECTORY,),
-          f"{_LAYERS}:log_series", (entities.SPEED, entities.YAW_RATE), (MOTION_VIEW,)),
-    Layer("labels", "curation labels and simulator truth as lanes and text", True, (CATALOG_OR_TRUTH,),
-          f"{_LAYERS}:log_labels",
-          (entities.CURATED_BEHAVIOR, entities.CURATED_ABNORMAL, entities.CURATED_KEEP, entities.TRUTH_BEHAVIOR, entities.TRUTH_ABNORMAL,
-           entities.CHECK_BEHAVIOR, entities.CHECK_ABNORMAL, entities.LABEL_LOG), (LABELS_VIEW, LABEL_LOG_VIEW)),
-    Layer("goal", "the catalog's goal point, in 3-D and in the image", True, (CATALOG,),
-          f"{_LAYERS}:log_goal", (entities.GOAL, entities.IMAGE_GOAL), (CAMERA_VIEW, WORLD_VIEW)),
-    Layer("map", "GPS on a map (the viewer needs internet map tiles)", False, (GPS,),
-          f"{_LAYERS}:log_map", (entities.MAP_PATH, entities.MAP_EGO), (MAP_VIEW,)),
-    Layer("expansion", "perturbed windows: shifted paths, recovery labels, synthesised views with holes, relit (slow)",
-          False, (CAMERA,), "mimic_viz.rerun.expansion:log_expansion",
-          (entities.EXPANSION_ORIGINAL, entities.EXPANSION_PERTURBED, entities.EXPANSION_HOLES, entities.EXPANSION_RELIT,
-           entities.EXPANSION_RECORDED_PATH, entities.EXPANSION_PERTURBED_PATH, entities.EXPANSION_LABEL_PATH),
-          (EXPANSION_ORIGINAL_VIEW, EXPANSION_PERTURBED_VIEW, EXPANSION_RELIT_VIEW, WORLD_VIEW)),
-    Layer("modes", "the policy's final modes at each sample, in 3-D and projected into the fisheye (best green, "
-          "the others by score)", False, (PREDICTIONS, TRAJECTORY), f"{_POLICY}:log_modes",
-          (entities.MODES, entities.IMAGE_MODES), (CAMERA_VIEW, WORLD_VIEW), default_with=("predictions",)),
-    Layer("heads", "each horizon head's modes (I, S, M, L, QF), one entity per head", False,
-          (PREDICTIONS, HORIZON_HEADS, TRAJECTORY), f"{_POLICY}:log_heads", tuple(entities.HEAD_MODES.values()),
-          (WORLD_VIEW,)),
-    Layer("anchors", "each horizon's anchor set (ego frame), drawn at the current pose, one entity per head", False,
-          (ANCHORS, TRAJECTORY), f"{_POLICY}:log_anchors", (entities.ANCHORS, *entities.HEAD_ANCHORS.values()),
-          (WORLD_VIEW,), default_with=("anchors",)),
-    Layer("errors", "minADE_1s, minFDE_1s and the mAP true positive of every sample as time series", False,
-          (ERRORS,), f"{_POLICY}:log_errors", (entities.ERROR_MIN_ADE, entities.ERROR_MIN_FDE, entities.ERROR_TP),
-          (ERRORS_VIEW,), default_with=("predictions", "per_sample")),
-    Layer("closed_loop", "a closed-loop drive's policy steps (mimic closed-loop --save-logs): every step's final "
-          "modes in 3-D and in the fisheye (the one followed green), the goal, the route, its waypoints and safe "
-          "path, the people, and the outcome as text", True, (CLOSED_LOOP, TRAJECTORY),
-          "mimic_viz.rerun.closed_loop:log_closed_loop",
-          (entities.CLOSED_LOOP_MODES, entities.CLOSED_LOOP_GOAL, entities.CLOSED_LOOP_ROUTE,
-           entities.CLOSED_LOOP_WAYPOINTS, entities.CLOSED_LOOP_SAFE_PATH, entities.CLOSED_LOOP_PEOPLE,
-           entities.CLOSED_LOOP_END, entities.IMAGE_CLOSED_LOOP_MODES, entities.IMAGE_CLOSED_LOOP_GOAL,
-           entities.CLOSED_LOOP_LOG), (CAMERA_VIEW, WORLD_VIEW, CLOSED_LOOP_LOG_VIEW)),
-)}
+LAYERS: dict[str, Layer] = {
+    layer.name: layer
+    for layer in (
+        Layer(
+            "image",
+            "the camera stream (encoded JPEG, passed through)",
+            True,
+            (CAMERA,),
+            f"{_LAYERS}:log_image",
+            (entities.IMAGE,),
+            (CAMERA_VIEW,),
+        ),
+        Layer(
+            "depth",
+            "metric depth per frame (16-bit PNG millimetres)",
+            True,
+            (DEPTH,),
+            f"{_LAYERS}:log_depth",
+            (entities.DEPTH,),
+            (DEPTH_VIEW,),
+        ),
+        Layer(
+            "semantic",
+            "semantic classes per frame",
+            True,
+            (SEMANTIC,),
+            f"{_LAYERS}:log_semantic",
+            (entities.SEMANTIC,),
+            (SEMANTIC_VIEW,),
+        ),
+        Layer(
+            "pose",
+            "robot pose, body, camera frustum and odometry path (3-D)",
+            True,
+            (TRAJECTORY,),
+            f"{_LAYERS}:log_pose",
+            (
+                entities.WORLD,
+                entities.EGO,
+                entities.EGO_BODY,
+                entities.EGO_RING,
+                entities.EGO_CAMERA,
+                entities.PATH_ODOMETRY,
+            ),
+            (WORLD_VIEW,),
+        ),
+        Layer(
+            "gps",
+            "GPS path and fixes, GPS-odometry disagreement",
+            True,
+            (GPS,),
+            f"{_LAYERS}:log_gps",
+            (entities.WORLD, entities.PATH_GPS, entities.GPS_FIX, entities.GPS_ERROR),
+            (WORLD_VIEW, GPS_SERIES_VIEW),
+        ),
+        Layer(
+            "future",
+            "ground-truth future (8 s) in 3-D and projected into the fisheye",
+            True,
+            (CAMERA, TRAJECTORY),
+            f"{_LAYERS}:log_future",
+            (entities.FUTURE, entities.IMAGE_FUTURE, entities.IMAGE_FUTURE_MARKS),
+            (CAMERA_VIEW, WORLD_VIEW),
+        ),
+        Layer(
+            "cloud",
+            "coloured point cloud from depth, every few frames",
+            True,
+            (DEPTH,),
+            f"{_LAYERS}:log_cloud",
+            (entities.CLOUD,),
+            (WORLD_VIEW,),
+        ),
+        Layer(
+            "series",
+            "speed and yaw rate",
+            True,
+            (TRAJECTORY,),
+            f"{_LAYERS}:log_series",
+            (entities.SPEED, entities.YAW_RATE),
+            (MOTION_VIEW,),
+        ),
+        Layer(
+            "labels",
+            "curation labels and simulator truth as lanes and text",
+            True,
+            (CATALOG_OR_TRUTH,),
+            f"{_LAYERS}:log_labels",
+            (
+                entities.CURATED_BEHAVIOR,
+                entities.CURATED_ABNORMAL,
+                entities.CURATED_KEEP,
+                entities.TRUTH_BEHAVIOR,
+                entities.TRUTH_ABNORMAL,
+                entities.CHECK_BEHAVIOR,
+                entities.CHECK_ABNORMAL,
+                entities.LABEL_LOG,
+            ),
+            (LABELS_VIEW, LABEL_LOG_VIEW),
+        ),
+        Layer(
+            "goal",
+            "the catalog's goal point, in 3-D and in the image",
+            True,
+            (CATALOG,),
+            f"{_LAYERS}:log_goal",
+            (entities.GOAL, entities.IMAGE_GOAL),
+            (CAMERA_VIEW, WORLD_VIEW),
+        ),
+        Layer(
+            "map",
+            "GPS on a map (the viewer needs internet map tiles)",
+            False,
+            (GPS,),
+            f"{_LAYERS}:log_map",
+            (entities.MAP_PATH, entities.MAP_EGO),
+            (MAP_VIEW,),
+        ),
+        Layer(
+            "expansion",
+            "perturbed windows: shifted paths, recovery labels, synthesised views with holes, relit (slow)",
+            False,
+            (CAMERA,),
+            "mimic_viz.rerun.expansion:log_expansion",
+            (
+                entities.EXPANSION_ORIGINAL,
+                entities.EXPANSION_PERTURBED,
+                entities.EXPANSION_HOLES,
+                entities.EXPANSION_RELIT,
+                entities.EXPANSION_RECORDED_PATH,
+                entities.EXPANSION_PERTURBED_PATH,
+                entities.EXPANSION_LABEL_PATH,
+            ),
+            (EXPANSION_ORIGINAL_VIEW, EXPANSION_PERTURBED_VIEW, EXPANSION_RELIT_VIEW, WORLD_VIEW),
+        ),
+        Layer(
+            "modes",
+            "the policy's final modes at each sample, in 3-D and projected into the fisheye (best green, "
+            "the others by score)",
+            False,
+            (PREDICTIONS, TRAJECTORY),
+            f"{_POLICY}:log_modes",
+            (entities.MODES, entities.IMAGE_MODES),
+            (CAMERA_VIEW, WORLD_VIEW),
+            default_with=("predictions",),
+        ),
+        Layer(
+            "heads",
+            "each horizon head's modes (I, S, M, L, QF), one entity per head",
+            False,
+            (PREDICTIONS, HORIZON_HEADS, TRAJECTORY),
+            f"{_POLICY}:log_heads",
+            tuple(entities.HEAD_MODES.values()),
+            (WORLD_VIEW,),
+        ),
+        Layer(
+            "anchors",
+            "each horizon's anchor set (ego frame), drawn at the current pose, one entity per head",
+            False,
+            (ANCHORS, TRAJECTORY),
+            f"{_POLICY}:log_anchors",
+            (entities.ANCHORS, *entities.HEAD_ANCHORS.values()),
+            (WORLD_VIEW,),
+            default_with=("anchors",),
+        ),
+        Layer(
+            "errors",
+            "minADE_1s, minFDE_1s and the mAP true positive of every sample as time series",
+            False,
+            (ERRORS,),
+            f"{_POLICY}:log_errors",
+            (entities.ERROR_MIN_ADE, entities.ERROR_MIN_FDE, entities.ERROR_TP),
+            (ERRORS_VIEW,),
+            default_with=("predictions", "per_sample"),
+        ),
+        Layer(
+            "closed_loop",
+            "a closed-loop drive's policy steps (mimic closed-loop --save-logs): every step's final "
+            "modes in 3-D and in the fisheye (the one followed green), the goal, the route, its waypoints and safe "
+            "path, the people, and the outcome as text",
+            True,
+            (CLOSED_LOOP, TRAJECTORY),
+            "mimic_viz.rerun.closed_loop:log_closed_loop",
+            (
+                entities.CLOSED_LOOP_MODES,
+                entities.CLOSED_LOOP_GOAL,
+                entities.CLOSED_LOOP_ROUTE,
+                entities.CLOSED_LOOP_WAYPOINTS,
+                entities.CLOSED_LOOP_SAFE_PATH,
+                entities.CLOSED_LOOP_PEOPLE,
+                entities.CLOSED_LOOP_END,
+                entities.IMAGE_CLOSED_LOOP_MODES,
+                entities.IMAGE_CLOSED_LOOP_GOAL,
+                entities.CLOSED_LOOP_LOG,
+            ),
+            (CAMERA_VIEW, WORLD_VIEW, CLOSED_LOOP_LOG_VIEW),
+        ),
+    )
+}
 
 
 def default_layers(given=frozenset()) -> tuple[str, ...]:

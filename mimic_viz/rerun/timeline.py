@@ -35,8 +35,10 @@ def time_columns(excerpt, t_ns: np.ndarray, frame: np.ndarray | None = None) -> 
     """
     t_ns = np.asarray(t_ns, np.int64)
     frame = excerpt.frame_number_at(t_ns) if frame is None else np.asarray(frame, np.int64)
-    return [rr.TimeColumn(FRAME_TIMELINE, sequence=frame),
-            rr.TimeColumn(LOG_TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]"))]
+    return [
+        rr.TimeColumn(FRAME_TIMELINE, sequence=frame),
+        rr.TimeColumn(LOG_TIME_TIMELINE, timestamp=t_ns.astype("datetime64[ns]")),
+    ]
 
 
 def set_time(rec, excerpt, t_ns: int, frame: int | None = None) -> None:

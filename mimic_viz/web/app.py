@@ -29,6 +29,7 @@ from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
 from mimic_viz.web.logscene import MAX_POINTS, LogScene
 from mimic_viz.web.root import ServedRoot
 
+
 def is_loopback(host: str) -> bool:
     """Whether ``host`` only accepts connections from this machine (``localhost`` or a loopback address)."""
     if host.strip().lower() == "localhost":
@@ -101,10 +102,10 @@ class WebApp:
         self._stopped = threading.Event()
         self._wake = threading.Event()
 
-        self.server = viser.ViserServer(host=self.options.host, port=self.options.port, label="MIMIC",
-                                        verbose=False)
-        self.server.gui.configure_theme(dark_mode=True, brand_color=style.EGO.rgb, show_share_button=False,
-                                        control_width="large")
+        self.server = viser.ViserServer(host=self.options.host, port=self.options.port, label="MIMIC", verbose=False)
+        self.server.gui.configure_theme(
+            dark_mode=True, brand_color=style.EGO.rgb, show_share_button=False, control_width="large"
+        )
         self.server.initial_camera.position = (-4.0, -2.2, 2.8)  # behind the robot, to its right, looking ahead
         self.server.initial_camera.look_at = (3.5, 0.0, 0.4)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
@@ -152,8 +153,13 @@ class WebApp:
                 warnings.simplefilter("ignore")  # damage the reader recovered from does not stop the UI
                 log = open_log(path)
                 try:
-                    scene = LogScene(log, catalog=self.options.catalog, policy=self.policy,
-                                     depth=self.options.depth, max_points=self.options.max_points)
+                    scene = LogScene(
+                        log,
+                        catalog=self.options.catalog,
+                        policy=self.policy,
+                        depth=self.options.depth,
+                        max_points=self.options.max_points,
+                    )
                     len(scene)  # its frame times: a log whose index cannot be read fails here, not in the scene
                 except BaseException:
                     log.close()
@@ -201,8 +207,11 @@ class WebApp:
         with self._lock:
             if log_name != self.log_name:
                 self.open_log(log_name)
-            i = self.scene.index_of_frame_number(frame_number) if frame_number is not None and frame_number >= 0 \
+            i = (
+                self.scene.index_of_frame_number(frame_number)
+                if frame_number is not None and frame_number >= 0
                 else self.scene.index_at(t_ns)
+            )
             self.pause()
             self.set_frame(i)
 

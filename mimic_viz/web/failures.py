@@ -103,8 +103,9 @@ class FailureBrowser:
 
     def current(self):
         """The selected rows for the controls' values (a polars frame)."""
-        return self.table.select(self.metric.value, self.order.value == "worst first",
-                                 **{c: h.value for c, h in self.filters.items()})
+        return self.table.select(
+            self.metric.value, self.order.value == "worst first", **{c: h.value for c, h in self.filters.items()}
+        )
 
     def refresh(self, reset_page: bool = False) -> None:
         df = self.current()
@@ -120,13 +121,16 @@ class FailureBrowser:
             button.label = row_label(row, metric)
             served = row["served_log"] is not None
             button.disabled = not served
-            button.hint = f"open {row['served_log']} at this sample" if served else \
-                f"{row['log']} is not under the served folder"
+            button.hint = (
+                f"open {row['served_log']} at this sample" if served else f"{row['log']} is not under the served folder"
+            )
             button.visible = True
         shown = f"{start + 1}\u2013{start + len(self.rows)}" if self.rows else "none"
-        self.summary.content = (f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
-                                f"{df.height} of {self.table.table.height} samples match · showing {shown} · "
-                                f"page {self.page + 1} / {pages}</div>")
+        self.summary.content = (
+            f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
+            f"{df.height} of {self.table.table.height} samples match · showing {shown} · "
+            f"page {self.page + 1} / {pages}</div>"
+        )
 
     def _jump(self, b: int):
         def cb(_event) -> None:

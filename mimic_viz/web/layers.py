@@ -128,52 +128,130 @@ class SceneLayers:
         sc = self.scene
         empty_segs = np.zeros((0, 2, 3), np.float32)
         self.world = api.add_frame("/world", show_axes=False)
-        self._add("grid", "grid", api.add_grid(
-            "/world/grid", width=200.0, height=200.0, cell_size=1.0, section_size=5.0, infinite_grid=True,
-            cell_color=style.WEB_GRID.rgb, section_color=style.WEB_GRID_SECTION.rgb, fade_distance=60.0,
-            position=(0.0, 0.0, -0.005)))
+        self._add(
+            "grid",
+            "grid",
+            api.add_grid(
+                "/world/grid",
+                width=200.0,
+                height=200.0,
+                cell_size=1.0,
+                section_size=5.0,
+                infinite_grid=True,
+                cell_color=style.WEB_GRID.rgb,
+                section_color=style.WEB_GRID_SECTION.rgb,
+                fade_distance=60.0,
+                position=(0.0, 0.0, -0.005),
+            ),
+        )
         path = polyline_segments(sc.driven_path, PATH_Z)
-        self._add("path", "path", api.add_line_segments("/world/path", path, style.ODOMETRY.rgb,
-                                                        thickness=WEB.path_m), has_data=len(path) > 0)
-        self._add("future", "future", api.add_line_segments("/world/future", empty_segs, style.TRUTH.rgb,
-                                                            thickness=WEB.future_m), has_data=False)
-        self._add("goal", "goal", api.add_icosphere("/world/goal", radius=WEB.goal_radius_m, color=style.GOAL.rgb),
-                  has_data=False)
+        self._add(
+            "path",
+            "path",
+            api.add_line_segments("/world/path", path, style.ODOMETRY.rgb, thickness=WEB.path_m),
+            has_data=len(path) > 0,
+        )
+        self._add(
+            "future",
+            "future",
+            api.add_line_segments("/world/future", empty_segs, style.TRUTH.rgb, thickness=WEB.future_m),
+            has_data=False,
+        )
+        self._add(
+            "goal",
+            "goal",
+            api.add_icosphere("/world/goal", radius=WEB.goal_radius_m, color=style.GOAL.rgb),
+            has_data=False,
+        )
         self._build_route(api)
-        self._add("modes/others", "modes", api.add_line_segments(
-            "/world/modes/others", empty_segs, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m), has_data=False)
-        self._add("modes/best", "modes", api.add_line_segments(
-            "/world/modes/best", empty_segs, style.BEST_MODE.rgb, thickness=WEB.best_mode_m), has_data=False)
-        for part, color in (("recorded", style.TRUTH), ("history", style.PERTURBED_HISTORY),
-                            ("label", style.RECOVERY)):
-            self._add(f"whatif/{part}", "whatif", api.add_line_segments(
-                f"/world/whatif/{part}", empty_segs, color.rgb, thickness=WEB.whatif_m), has_data=False)
-        self._add("whatif/modes", "whatif", api.add_line_segments(
-            "/world/whatif/modes", empty_segs, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m), has_data=False)
+        self._add(
+            "modes/others",
+            "modes",
+            api.add_line_segments(
+                "/world/modes/others", empty_segs, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m
+            ),
+            has_data=False,
+        )
+        self._add(
+            "modes/best",
+            "modes",
+            api.add_line_segments("/world/modes/best", empty_segs, style.BEST_MODE.rgb, thickness=WEB.best_mode_m),
+            has_data=False,
+        )
+        for part, color in (("recorded", style.TRUTH), ("history", style.PERTURBED_HISTORY), ("label", style.RECOVERY)):
+            self._add(
+                f"whatif/{part}",
+                "whatif",
+                api.add_line_segments(f"/world/whatif/{part}", empty_segs, color.rgb, thickness=WEB.whatif_m),
+                has_data=False,
+            )
+        self._add(
+            "whatif/modes",
+            "whatif",
+            api.add_line_segments(
+                "/world/whatif/modes", empty_segs, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m
+            ),
+            has_data=False,
+        )
         self.ego = api.add_frame("/world/ego", show_axes=False)
-        self._add("body", "robot", api.add_box("/world/ego/body", color=style.EGO.rgb, dimensions=BODY,
-                                               opacity=0.85, position=(0.0, 0.0, BODY[2] / 2)))
+        self._add(
+            "body",
+            "robot",
+            api.add_box(
+                "/world/ego/body", color=style.EGO.rgb, dimensions=BODY, opacity=0.85, position=(0.0, 0.0, BODY[2] / 2)
+            ),
+        )
         anchors = sc.anchors or {}
         for head in ANCHOR_HEADS:
             a = anchors.get(head)
             lines = [] if a is None else [np.vstack([[0.0, 0.0], k[:, :2]]) for k in a]
             segs, _ = many_segments(lines, [style.HEAD_COLORS[head].rgb] * len(lines), ANCHORS_Z)
-            self._add(f"anchors/{head}", f"anchors_{head}", api.add_line_segments(
-                f"/world/ego/anchors/{head}", segs, style.HEAD_COLORS[head].rgb, thickness=WEB.anchor_m),
-                has_data=len(segs) > 0)
+            self._add(
+                f"anchors/{head}",
+                f"anchors_{head}",
+                api.add_line_segments(
+                    f"/world/ego/anchors/{head}", segs, style.HEAD_COLORS[head].rgb, thickness=WEB.anchor_m
+                ),
+                has_data=len(segs) > 0,
+            )
         self.camera = None
         if sc.has_camera:
             T = sc.excerpt.mount.T_ego_cam
-            self.camera = api.add_frame("/world/ego/camera", show_axes=False, wxyz=np.asarray(T.as_quat()),
-                                        position=np.asarray(T.translation, np.float64))
+            self.camera = api.add_frame(
+                "/world/ego/camera",
+                show_axes=False,
+                wxyz=np.asarray(T.as_quat()),
+                position=np.asarray(T.translation, np.float64),
+            )
             fov, aspect = sc.camera_fov
-            self._add("frustum", "robot", api.add_camera_frustum(
-                "/world/ego/camera/frustum", fov=fov, aspect=aspect, scale=FRUSTUM_SCALE, color=style.EGO.rgb,
-                thickness=WEB.frustum_m, format="jpeg", jpeg_quality=85))
-            self._add("cloud", "cloud", api.add_point_cloud(
-                "/world/ego/camera/cloud", np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8),
-                point_size=WEB.cloud_point_m, precision="float32", point_shape="square", point_shading="flat"),
-                has_data=False)
+            self._add(
+                "frustum",
+                "robot",
+                api.add_camera_frustum(
+                    "/world/ego/camera/frustum",
+                    fov=fov,
+                    aspect=aspect,
+                    scale=FRUSTUM_SCALE,
+                    color=style.EGO.rgb,
+                    thickness=WEB.frustum_m,
+                    format="jpeg",
+                    jpeg_quality=85,
+                ),
+            )
+            self._add(
+                "cloud",
+                "cloud",
+                api.add_point_cloud(
+                    "/world/ego/camera/cloud",
+                    np.zeros((1, 3), np.float32),
+                    np.zeros((1, 3), np.uint8),
+                    point_size=WEB.cloud_point_m,
+                    precision="float32",
+                    point_shape="square",
+                    point_shading="flat",
+                ),
+                has_data=False,
+            )
 
     def _build_route(self, api) -> None:
         """A closed-loop drive's route (polyline and waypoints) and its end, static (nothing for other logs)."""
@@ -183,18 +261,41 @@ class SceneLayers:
         if route is None or drive is None:
             return
         line, wps = route
-        self._add("route", "route", api.add_line_segments("/world/route", polyline_segments(line, ROUTE_Z),
-                                                          style.ROUTE_ON_DARK.rgb, thickness=WEB.path_m))
+        self._add(
+            "route",
+            "route",
+            api.add_line_segments(
+                "/world/route", polyline_segments(line, ROUTE_Z), style.ROUTE_ON_DARK.rgb, thickness=WEB.path_m
+            ),
+        )
         pts = np.column_stack([wps, np.full(len(wps), ROUTE_Z)]).astype(np.float32)
-        self._add("waypoints", "route", api.add_point_cloud(
-            "/world/waypoints", pts, np.tile(np.array(style.WAYPOINT.rgb, np.uint8), (len(pts), 1)),
-            point_size=WEB.waypoint_m, point_shape="circle", precision="float32"))
+        self._add(
+            "waypoints",
+            "route",
+            api.add_point_cloud(
+                "/world/waypoints",
+                pts,
+                np.tile(np.array(style.WAYPOINT.rgb, np.uint8), (len(pts), 1)),
+                point_size=WEB.waypoint_m,
+                point_shape="circle",
+                precision="float32",
+            ),
+        )
         if drive.outcome is not None:
             ex, ey, _ = drive.end_pose()
             lx, ly = sc.local(np.array([ex, ey]))
             color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
-            self._add("end", "route", api.add_icosphere("/world/end", radius=WEB.end_radius_m, color=color.rgb,
-                                                        opacity=0.6, position=(float(lx), float(ly), 0.0)))
+            self._add(
+                "end",
+                "route",
+                api.add_icosphere(
+                    "/world/end",
+                    radius=WEB.end_radius_m,
+                    color=color.rgb,
+                    opacity=0.6,
+                    position=(float(lx), float(ly), 0.0),
+                ),
+            )
 
     def remove(self) -> None:
         """Take this log's nodes out of the scene."""

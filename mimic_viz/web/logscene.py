@@ -191,7 +191,7 @@ class LogScene:
             return self.local(xy[i][valid[i]])
         from mimic_viz.excerpt import future_world
 
-        xy, valid = future_world(self.excerpt.trajectory, self.t_ns[i:i + 1])
+        xy, valid = future_world(self.excerpt.trajectory, self.t_ns[i : i + 1])
         return self.local(xy[0][valid[0]])
 
     # -- labels ----------------------------------------------------------------------------------
@@ -391,8 +391,9 @@ class LogScene:
             colors = style.mode_colors(modes.scores)
             order = [k for k in range(len(modes.scores)) if k != modes.best] + [modes.best]
             for k in order:
-                ego = world_to_ego_xy((modes.paths[k] + np.asarray(self.origin))[None],
-                                      *(np.array([v]) for v in pose))[0]
+                ego = world_to_ego_xy((modes.paths[k] + np.asarray(self.origin))[None], *(np.array([v]) for v in pose))[
+                    0
+                ]
                 draw_ground_line(out, cam, mount, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
         uv, seen = self.excerpt.futures_uv  # every frame's, computed once
         for a, b in true_runs(seen[i]):
@@ -405,8 +406,9 @@ class LogScene:
             if j < seen.shape[1] and seen[i, j]:
                 c = tuple(int(v) for v in np.round(uv[i, j] * scale))
                 cv2.circle(out, c, width + 2, style.TRUTH.rgb, -1, cv2.LINE_AA)
-                cv2.putText(out, f"{m:g}s", (c[0] + 6, c[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, style.WHITE.rgb, 1,
-                            cv2.LINE_AA)
+                cv2.putText(
+                    out, f"{m:g}s", (c[0] + 6, c[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, style.WHITE.rgb, 1, cv2.LINE_AA
+                )
         goal = self.goal(i)
         if goal is not None:
             ego = world_to_ego_xy((goal + np.asarray(self.origin))[None, None], *(np.array([v]) for v in pose))[0]

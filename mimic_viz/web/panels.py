@@ -26,8 +26,7 @@ _BOX = "font-size:0.85em;line-height:1.5;padding:0.4em 0.6em;border-radius:6px;b
 
 def _chip(text: str, color) -> str:
     """A small label with a coloured dot (``color`` a :class:`~mimic_viz.style.Color`)."""
-    return (f'<span style="white-space:nowrap"><span style="color:{color.hex}">&#9679;</span> '
-            f"{html.escape(text)}</span>")
+    return f'<span style="white-space:nowrap"><span style="color:{color.hex}">&#9679;</span> {html.escape(text)}</span>'
 
 
 def _abnormal(lab: dict) -> tuple[str, object]:
@@ -67,8 +66,9 @@ def frame_info_html(scene, i: int) -> str:
             keep = "kept" if lab["keep"] else "dropped"
             parts.append(_chip(keep, style.KEEP_COLORS[keep]))
         rows.append(f"{title}: " + " &nbsp; ".join(parts))
-    missing = [what for what, has in (("camera", scene.has_camera), ("pose", len(scene.excerpt.trajectory) > 0))
-               if not has]
+    missing = [
+        what for what, has in (("camera", scene.has_camera), ("pose", len(scene.excerpt.trajectory) > 0)) if not has
+    ]
     if missing:
         rows.append(f'<span style="opacity:0.7">this log has no {" and no ".join(missing)} topic</span>')
     if not labels and scene.closed_loop is None:
@@ -92,16 +92,19 @@ def closed_loop_rows(scene, i: int) -> list[str]:
     if drive is None:
         return []
     color = style.OUTCOME_FAILED if drive.failed else style.OUTCOME_REACHED
-    rows = [f"closed loop: route {drive.index:03d} ({html.escape(drive.kind)}, "
-            f"{float(drive.route.get('length_m', 0)):.1f} m) &nbsp; "
-            + _chip(drive.outcome_text(), color)]
+    rows = [
+        f"closed loop: route {drive.index:03d} ({html.escape(drive.kind)}, "
+        f"{float(drive.route.get('length_m', 0)):.1f} m) &nbsp; " + _chip(drive.outcome_text(), color)
+    ]
     k = scene.closed_loop_step(i)
     if k is not None:
         chosen, scores = int(drive.chosen[k]), drive.scores[k]
         score = f" (score {float(scores[chosen]):.3g})" if chosen < len(scores) else ""
         goal = drive.goal_xy[k] - drive.pose[k, :2]
-        rows.append(f"step {k + 1} / {len(drive)}: mode {chosen} of {len(scores)} followed{score}"
-                    f" &nbsp;·&nbsp; goal {float(np.hypot(*goal)):.1f} m")
+        rows.append(
+            f"step {k + 1} / {len(drive)}: mode {chosen} of {len(scores)} followed{score}"
+            f" &nbsp;·&nbsp; goal {float(np.hypot(*goal)):.1f} m"
+        )
     if int(scene.t_ns[i]) >= drive.end_ns - 200_000_000 and drive.outcome is not None:
         rows.append(f'<b style="color:{color.hex}">ended here: {html.escape(drive.outcome_text())}</b>')
     return rows
@@ -115,9 +118,12 @@ def legend_html(scene) -> str:
     if scene.policy is not None and scene.policy.final is not None:
         items += [("best mode", style.BEST_MODE), ("other modes", style.MODE_RAMP_LOW)]
     elif scene.closed_loop is not None:
-        items += [("mode followed", style.BEST_MODE), ("other modes", style.MODE_RAMP_LOW),
-                  ("route", style.ROUTE_ON_DARK), ("end", style.OUTCOME_FAILED if scene.closed_loop.failed
-                                          else style.OUTCOME_REACHED)]
+        items += [
+            ("mode followed", style.BEST_MODE),
+            ("other modes", style.MODE_RAMP_LOW),
+            ("route", style.ROUTE_ON_DARK),
+            ("end", style.OUTCOME_FAILED if scene.closed_loop.failed else style.OUTCOME_REACHED),
+        ]
     items += [("what-if history", style.PERTURBED_HISTORY), ("recovery label", style.RECOVERY)]
     return '<div style="font-size:0.8em;line-height:1.6">' + " &nbsp; ".join(_chip(t, c) for t, c in items) + "</div>"
 
@@ -130,20 +136,23 @@ class ControlPanel:
         gui = app.server.gui
         self._muted = False
         with gui.add_folder("Log", order=0):
-            self.log_picker = gui.add_dropdown("Log", app.root.logs, initial_value=app.root.initial,
-                                               hint="the .mcap files under the served folder")
+            self.log_picker = gui.add_dropdown(
+                "Log", app.root.logs, initial_value=app.root.initial, hint="the .mcap files under the served folder"
+            )
             self.image = gui.add_image(blank_image(), label="camera", format="jpeg", jpeg_quality=85)
             self.info = gui.add_html("")
             self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
             buttons = gui.add_button_group("Playback", ("\u25c0 back", "play", "pause", "fwd \u25b6"))
             self.playback = buttons
             self.speed = gui.add_dropdown("Speed", [f"{s:g}x" for s in SPEEDS], initial_value="1x")
-            self.follow = gui.add_checkbox("Follow the robot", True,
-                                           hint="the world moves under the robot (off: the world stays)")
+            self.follow = gui.add_checkbox(
+                "Follow the robot", True, hint="the world moves under the robot (off: the world stays)"
+            )
             self.legend = gui.add_html("")
         with gui.add_folder("Layers", order=1, expand_by_default=False):
-            self.layer_boxes = {spec.key: gui.add_checkbox(spec.label, app.visible[spec.key], hint=spec.hint)
-                                for spec in LAYERS}
+            self.layer_boxes = {
+                spec.key: gui.add_checkbox(spec.label, app.visible[spec.key], hint=spec.hint) for spec in LAYERS
+            }
 
         @self.log_picker.on_update
         def _(_event) -> None:
@@ -154,8 +163,10 @@ class ControlPanel:
                     app.open_log(self.log_picker.value)
                 except (MimicError, OSError) as e:  # a damaged log: say so, keep the one that was open
                     self._quiet(self.log_picker, "value", app.log_name)
-                    self.info.content = (f'<div style="font-size:0.85em;color:{style.GPS.hex}">'
-                                         f"cannot open it: {html.escape(str(e))}</div>")
+                    self.info.content = (
+                        f'<div style="font-size:0.85em;color:{style.GPS.hex}">'
+                        f"cannot open it: {html.escape(str(e))}</div>"
+                    )
 
         @self.slider.on_update
         def _(_event) -> None:

@@ -1,4 +1,4 @@
-""""What if": the current window shifted sideways, its views re-synthesised, and the policy asked.
+""" "What if": the current window shifted sideways, its views re-synthesised, and the policy asked.
 
 :class:`WhatIf` holds one log's :class:`~mimic_core.expansion.synth.WindowSynth`
 (its per-frame clouds cached, so moving the alpha slider re-renders from
@@ -199,12 +199,22 @@ class WhatIf:
         label = np.vstack([[0.0, 0.0], p.label()[:, :2]])
         draw_ground_line(right, cam, mount, label, scale, style.RECOVERY.rgb, width + 1)
         return WhatIfResult(
-            t_ns=int(t_ns), frame=k_now, alpha=float(alpha), profile=profile, original=left, perturbed=right,
-            recorded_xy=self.scene.local(p.recorded[:, :2]), history_xy=self.scene.local(p.poses[: c + 1, :2]),
-            label_xy=self.scene.local(p.poses[c:, :2]), modes=modes,
+            t_ns=int(t_ns),
+            frame=k_now,
+            alpha=float(alpha),
+            profile=profile,
+            original=left,
+            perturbed=right,
+            recorded_xy=self.scene.local(p.recorded[:, :2]),
+            history_xy=self.scene.local(p.poses[: c + 1, :2]),
+            label_xy=self.scene.local(p.poses[c:, :2]),
+            modes=modes,
             hole_fraction=float(current.hole.mean()) if current.hole.size else 0.0,
             unfilled_fraction=float(current.unfilled.mean()) if current.unfilled.size else 0.0,
-            synth_s=synth_s, policy_s=policy_s, views_rendered=len(views))
+            synth_s=synth_s,
+            policy_s=policy_s,
+            views_rendered=len(views),
+        )
 
     def frame_inputs(self, frame: int):
         """Camera frame ``frame``'s model inputs (:func:`mimic_core.eval.probe.frame_inputs`; the catalog's
@@ -215,8 +225,13 @@ class WhatIf:
         hit = self._inputs.get(int(frame))
         if hit is None:
             cfg = self.runner.config
-            hit = frame_inputs(self.log.path, int(frame), history=int(cfg.history), image_size=int(cfg.image_size),
-                               catalog_rows=self.scene.excerpt.catalog)
+            hit = frame_inputs(
+                self.log.path,
+                int(frame),
+                history=int(cfg.history),
+                image_size=int(cfg.image_size),
+                catalog_rows=self.scene.excerpt.catalog,
+            )
             self._inputs[int(frame)] = hit
             while len(self._inputs) > INPUTS_KEPT:
                 self._inputs.pop(next(iter(self._inputs)))
@@ -238,9 +253,16 @@ class WhatIf:
         policy_s = time.perf_counter() - t0
         best = best_mode(scores)
         paths = self.scene.local(inputs.to_world(with_origin(trajs[:, :, :2])))
-        return GoalWhatIfResult(t_ns=inputs.t_ns, frame=int(frame), goal_xy=gxy, goal=goal,
-                                modes=Modes(paths, scores, best, "goal what-if"), ego_modes=trajs,
-                                best_bearing_deg=mode_bearings(trajs[best])["endpoint_bearing_deg"], policy_s=policy_s)
+        return GoalWhatIfResult(
+            t_ns=inputs.t_ns,
+            frame=int(frame),
+            goal_xy=gxy,
+            goal=goal,
+            modes=Modes(paths, scores, best, "goal what-if"),
+            ego_modes=trajs,
+            best_bearing_deg=mode_bearings(trajs[best])["endpoint_bearing_deg"],
+            policy_s=policy_s,
+        )
 
     # -- pieces ------------------------------------------------------------------------------------
     def _render(self, k: int, p, j: int):
@@ -302,10 +324,21 @@ class WhatIf:
         hist = p.history()[idx]
         ego = np.stack([v, w + dyaw, hist[:, 0], hist[:, 1]], -1).astype(np.float32)
         ego[-1, 2:] = 0.0
-        return {"images": np.stack(imgs).transpose(0, 3, 1, 2).astype(np.uint8),
-                "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32), "ego": ego, "goal": self._goal(p),
-                "camera": camera_vector(self.log.camera, self.log.mount)}
+        return {
+            "images": np.stack(imgs).transpose(0, 3, 1, 2).astype(np.uint8),
+            "frame_dt": ((t_fr - t_fr[-1]) / 1e9).astype(np.float32),
+            "ego": ego,
+            "goal": self._goal(p),
+            "camera": camera_vector(self.log.camera, self.log.mount),
+        }
 
 
-__all__ = ["DEFAULT_GOAL_AHEAD_M", "MAX_SYNTH_WIDTH", "GoalWhatIfResult", "PolicyRunner", "WhatIf", "WhatIfResult",
-           "default_goal"]
+__all__ = [
+    "DEFAULT_GOAL_AHEAD_M",
+    "MAX_SYNTH_WIDTH",
+    "GoalWhatIfResult",
+    "PolicyRunner",
+    "WhatIf",
+    "WhatIfResult",
+    "default_goal",
+]

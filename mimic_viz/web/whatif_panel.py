@@ -38,17 +38,21 @@ def goal_summary_html(result) -> str:
     best = result.best_bearing_deg
     went = "does not move" if best is None else f"ends at bearing {best:+.0f}\u00b0"
     off = "" if best is None else f" ({abs((best - result.bearing_deg + 180) % 360 - 180):.0f}\u00b0 off the goal's)"
-    return (f'<div style="font-size:0.85em;line-height:1.5;color:{style.INSET_TEXT.hex}">'
-            f"goal {result.distance_m:.1f} m at bearing {result.bearing_deg:+.0f}\u00b0 (+ = left), frame "
-            f"{result.frame}<br>policy ({result.policy_s:.2f} s): best mode {went}{html.escape(off)}</div>")
+    return (
+        f'<div style="font-size:0.85em;line-height:1.5;color:{style.INSET_TEXT.hex}">'
+        f"goal {result.distance_m:.1f} m at bearing {result.bearing_deg:+.0f}\u00b0 (+ = left), frame "
+        f"{result.frame}<br>policy ({result.policy_s:.2f} s): best mode {went}{html.escape(off)}</div>"
+    )
 
 
 def summary_html(result) -> str:
     """What one :class:`~mimic_viz.web.whatif.WhatIfResult` says, as HTML."""
-    parts = [f"shift {result.alpha:+.2f} m ({html.escape(result.profile)}), frame {result.frame}",
-             f"{100 * result.hole_fraction:.1f}% of the view filled in where the warp left holes, "
-             f"{100 * result.unfilled_fraction:.1f}% still empty",
-             f"{result.views_rendered} view(s) re-rendered in {result.synth_s:.2f} s"]
+    parts = [
+        f"shift {result.alpha:+.2f} m ({html.escape(result.profile)}), frame {result.frame}",
+        f"{100 * result.hole_fraction:.1f}% of the view filled in where the warp left holes, "
+        f"{100 * result.unfilled_fraction:.1f}% still empty",
+        f"{result.views_rendered} view(s) re-rendered in {result.synth_s:.2f} s",
+    ]
     if result.modes is not None:
         best = result.modes.paths[result.modes.best]
         label = result.label_xy
@@ -56,12 +60,15 @@ def summary_html(result) -> str:
         d1 = float(np.hypot(*(best[min(5, n - 1)] - label[min(5, n - 1)])))
         d8 = float(np.hypot(*(best[n - 1] - label[n - 1])))
         verdict = "recovers" if d1 < 1.0 else "does not recover"
-        parts.append(f"policy ({result.policy_s:.2f} s): best mode {d1:.2f} m from the recovery label at 1 s, "
-                     f"{d8:.2f} m at {0.2 * (n - 1):.0f} s: it <b>{verdict}</b> (within 1 m at 1 s)")
+        parts.append(
+            f"policy ({result.policy_s:.2f} s): best mode {d1:.2f} m from the recovery label at 1 s, "
+            f"{d8:.2f} m at {0.2 * (n - 1):.0f} s: it <b>{verdict}</b> (within 1 m at 1 s)"
+        )
     else:
         parts.append("serve with --checkpoint RUN_DIR to see what the policy does from here")
-    return (f'<div style="font-size:0.85em;line-height:1.5;color:{style.INSET_TEXT.hex}">'
-            + "<br>".join(parts) + "</div>")
+    return (
+        f'<div style="font-size:0.85em;line-height:1.5;color:{style.INSET_TEXT.hex}">' + "<br>".join(parts) + "</div>"
+    )
 
 
 class WhatIfPanel:
@@ -72,17 +79,26 @@ class WhatIfPanel:
         gui = app.server.gui
         self.live = False
         with gui.add_folder("What if", order=3, expand_by_default=False):
-            self.alpha = gui.add_slider("Shift (m)", min=ALPHA_RANGE[0], max=ALPHA_RANGE[1], step=0.05,
-                                        initial_value=0.5, hint="lateral shift of the window, + = left")
+            self.alpha = gui.add_slider(
+                "Shift (m)",
+                min=ALPHA_RANGE[0],
+                max=ALPHA_RANGE[1],
+                step=0.05,
+                initial_value=0.5,
+                hint="lateral shift of the window, + = left",
+            )
             self.profile = gui.add_dropdown("Profile", ("sin", "raised_cosine"))
             self.run = gui.add_button("Re-synthesise this window")
             self.status = gui.add_html("")
             blank = blank_image()
             self.original = gui.add_image(blank, label="recorded view", format="jpeg", visible=False)
             self.perturbed = gui.add_image(blank, label="shifted view", format="jpeg", visible=False)
-            self.drag_goal = gui.add_checkbox("Drag the goal", initial_value=False,
-                                              hint="a goal gizmo in the 3-D view: drop it anywhere and the policy "
-                                              "is asked again with that goal (needs --checkpoint)")
+            self.drag_goal = gui.add_checkbox(
+                "Drag the goal",
+                initial_value=False,
+                hint="a goal gizmo in the 3-D view: drop it anywhere and the policy "
+                "is asked again with that goal (needs --checkpoint)",
+            )
             self.goal_status = gui.add_html("")
         self._gizmo = self._goal_root = None
         self._goal_nodes: dict = {}
@@ -114,8 +130,7 @@ class WhatIfPanel:
             return self.app.what_if(float(self.alpha.value), str(self.profile.value))
         except MimicError as e:
             self.original.visible = self.perturbed.visible = False
-            self.status.content = (f'<div style="font-size:0.85em;color:{style.GPS.hex}">'
-                                   f"{html.escape(str(e))}</div>")
+            self.status.content = f'<div style="font-size:0.85em;color:{style.GPS.hex}">{html.escape(str(e))}</div>'
             return None
 
     def show(self, result) -> None:
@@ -142,8 +157,9 @@ class WhatIfPanel:
         if self._gizmo is not None:
             self._hide_goal_modes()
             self._place_gizmo()
-            self.goal_status.content = ('<div style="font-size:0.85em">drag the goal gizmo to ask the policy '
-                                        "at this frame</div>")
+            self.goal_status.content = (
+                '<div style="font-size:0.85em">drag the goal gizmo to ask the policy at this frame</div>'
+            )
 
     def clear(self) -> None:
         """A new log: its scene was rebuilt (the gizmo went with it); the gizmo comes back if it was on, and
@@ -165,15 +181,18 @@ class WhatIfPanel:
         scene = self.app.server.scene
         self._goal_root = scene.add_frame(GOAL_ROOT, show_axes=False)
         self._gizmo = scene.add_transform_controls(
-            f"{GOAL_ROOT}/gizmo", scale=1.2, active_axes=(True, True, False), disable_rotations=True,
-            depth_test=False)
+            f"{GOAL_ROOT}/gizmo", scale=1.2, active_axes=(True, True, False), disable_rotations=True, depth_test=False
+        )
         scene.add_icosphere(f"{GOAL_ROOT}/gizmo/marker", radius=WEB.goal_radius_m, color=style.GOAL.rgb)
         empty = np.zeros((0, 2, 3), np.float32)
         self._goal_nodes = {
-            "others": scene.add_line_segments(f"{GOAL_ROOT}/others", empty, np.zeros((0, 2, 3), np.uint8),
-                                              thickness=WEB.mode_m, visible=False),
-            "best": scene.add_line_segments(f"{GOAL_ROOT}/best", empty, style.BEST_MODE.rgb,
-                                            thickness=WEB.best_mode_m, visible=False)}
+            "others": scene.add_line_segments(
+                f"{GOAL_ROOT}/others", empty, np.zeros((0, 2, 3), np.uint8), thickness=WEB.mode_m, visible=False
+            ),
+            "best": scene.add_line_segments(
+                f"{GOAL_ROOT}/best", empty, style.BEST_MODE.rgb, thickness=WEB.best_mode_m, visible=False
+            ),
+        }
 
         @self._gizmo.on_update
         def _(event) -> None:
@@ -184,8 +203,10 @@ class WhatIfPanel:
     def start_goal(self) -> None:
         """Show the goal gizmo at the current frame's goal and ask the policy with it."""
         if self.app.runner is None:
-            self.goal_status.content = (f'<div style="font-size:0.85em;color:{style.GPS.hex}">serve with '
-                                        "--checkpoint RUN_DIR to ask the policy</div>")
+            self.goal_status.content = (
+                f'<div style="font-size:0.85em;color:{style.GPS.hex}">serve with '
+                "--checkpoint RUN_DIR to ask the policy</div>"
+            )
             return
         self._ensure_goal_nodes()
         g = self._place_gizmo()
@@ -213,8 +234,9 @@ class WhatIfPanel:
             return self.app.what_if_goal(x, y)
         except MimicError as e:
             self._hide_goal_modes()
-            self.goal_status.content = (f'<div style="font-size:0.85em;color:{style.GPS.hex}">'
-                                        f"{html.escape(str(e))}</div>")
+            self.goal_status.content = (
+                f'<div style="font-size:0.85em;color:{style.GPS.hex}">{html.escape(str(e))}</div>'
+            )
             return None
 
     def show_goal(self, result) -> None:

@@ -18,8 +18,14 @@ def cli_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    quiet = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0,
-                        spin_rate_per_min=0.0, heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    quiet = QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
     cfg = SimConfig(seconds=16.0, seed=0, width=64, height=36, quirks=quiet)
     return simulate_log(tmp_path_factory.mktemp("cli_log") / "log_000.mcap", cfg).path
 
@@ -48,8 +54,28 @@ def policy_run(policy_catalog, tmp_path_factory):
     from mimic_viz.cli import main
 
     run_dir = tmp_path_factory.mktemp("cli_policy_run") / "run"
-    rc = main(["train", "--preset", "tiny", "--catalog", str(policy_catalog), "--out", str(run_dir),
-               "--max-steps", "4", "--batch-size", "4", "--eval-interval", "2", "--ckpt-interval", "2",
-               "--workers", "0", "--threads", "1"])
+    rc = main(
+        [
+            "train",
+            "--preset",
+            "tiny",
+            "--catalog",
+            str(policy_catalog),
+            "--out",
+            str(run_dir),
+            "--max-steps",
+            "4",
+            "--batch-size",
+            "4",
+            "--eval-interval",
+            "2",
+            "--ckpt-interval",
+            "2",
+            "--workers",
+            "0",
+            "--threads",
+            "1",
+        ]
+    )
     assert rc == 0
     return run_dir

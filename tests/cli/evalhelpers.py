@@ -18,19 +18,53 @@ def _path(dy: float, steps: int = 40) -> list[list[float]]:
 def make_files(tmp_path):
     """Two samples (regular, recovery), two final modes each and a QF mode; v, w for the baselines."""
     gt = np.stack([np.stack([STEPS, np.zeros(40), np.zeros(40)], -1)] * 2)
-    samples = write_samples(tmp_path / "SAMPLES.parquet", {
-        "sample_id": ["a", "b"], "log": ["x.mcap"] * 2, "t_ns": [0, 10**9], "frame": [0, 20],
-        "split": ["test"] * 2, "subset": ["regular", "recovery"], "behavior": ["straight", "straight"],
-        "gt": gt, "valid": np.ones((2, 40), bool), "v": [5.0, 5.0], "w": [0.0, 0.0],
-        "goal_d": [100.0, 100.0], "goal_cos": [1.0, 1.0], "goal_sin": [0.0, 0.0],
-    }, {"catalog_hash": "c1"})
+    samples = write_samples(
+        tmp_path / "SAMPLES.parquet",
+        {
+            "sample_id": ["a", "b"],
+            "log": ["x.mcap"] * 2,
+            "t_ns": [0, 10**9],
+            "frame": [0, 20],
+            "split": ["test"] * 2,
+            "subset": ["regular", "recovery"],
+            "behavior": ["straight", "straight"],
+            "gt": gt,
+            "valid": np.ones((2, 40), bool),
+            "v": [5.0, 5.0],
+            "w": [0.0, 0.0],
+            "goal_d": [100.0, 100.0],
+            "goal_cos": [1.0, 1.0],
+            "goal_sin": [0.0, 0.0],
+        },
+        {"catalog_hash": "c1"},
+    )
     rows = []
     for sid, t, modes in (("a", 0, [(0.9, 0.2), (0.1, 3.0)]), ("b", 10**9, [(0.8, 2.0), (0.7, 0.5)])):
         for m, (score, dy) in enumerate(modes):
-            rows.append({"sample_id": sid, "log": "x.mcap", "t_ns": t, "head": "final", "mode": m, "anchor": -1,
-                         "score": score, "traj": _path(dy)})
-        rows.append({"sample_id": sid, "log": "x.mcap", "t_ns": t, "head": "QF", "mode": 0, "anchor": -1,
-                     "score": 1.0, "traj": _path(0.4, 10)})
+            rows.append(
+                {
+                    "sample_id": sid,
+                    "log": "x.mcap",
+                    "t_ns": t,
+                    "head": "final",
+                    "mode": m,
+                    "anchor": -1,
+                    "score": score,
+                    "traj": _path(dy),
+                }
+            )
+        rows.append(
+            {
+                "sample_id": sid,
+                "log": "x.mcap",
+                "t_ns": t,
+                "head": "QF",
+                "mode": 0,
+                "anchor": -1,
+                "score": 1.0,
+                "traj": _path(0.4, 10),
+            }
+        )
     preds = write_predictions(tmp_path / "PREDICTIONS.parquet", rows, {"config_hash": "m1", "catalog_hash": "c1"})
     return preds, samples
 

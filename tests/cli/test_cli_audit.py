@@ -40,8 +40,21 @@ def test_a_log_too_short_for_a_window_is_one_error_line(capsys, tmp_path):
 
 def test_audits_synthesised_views_against_the_simulator(capsys, tmp_path, cli_log):
     dump = tmp_path / "dump"
-    rc, out, err = run(capsys, "audit", cli_log, "--windows", "1", "--size", "32x32", "--alpha", "0.2",
-                       "--no-fuse", "--dump", dump, "--json")
+    rc, out, err = run(
+        capsys,
+        "audit",
+        cli_log,
+        "--windows",
+        "1",
+        "--size",
+        "32x32",
+        "--alpha",
+        "0.2",
+        "--no-fuse",
+        "--dump",
+        dump,
+        "--json",
+    )
     assert rc == 0, err
     d = json.loads(out)
     assert d["log"] == str(cli_log) and d["alpha"] == 0.2 and d["size"] == [32, 32] and d["windows"] == 1

@@ -20,8 +20,9 @@ def test_a_missing_log_is_one_error_line(capsys, tmp_path):
 
 def test_an_mp4_of_the_time_range(capsys, tmp_path, cli_log, cli_catalog):
     mp4 = tmp_path / "clips" / "c.mp4"
-    rc, out, err = run(capsys, "clip", cli_log, "--start", "2", "--end", "3", "--catalog", cli_catalog,
-                       "--out", mp4, "--scale", "2")
+    rc, out, err = run(
+        capsys, "clip", cli_log, "--start", "2", "--end", "3", "--catalog", cli_catalog, "--out", mp4, "--scale", "2"
+    )
     assert rc == 0, err
     assert out.strip() == f"wrote {mp4}"
     cap = cv2.VideoCapture(str(mp4))

@@ -17,8 +17,9 @@ def test_oracle_table_results_and_logs(capsys, tmp_path):
     from mimic_core.io import open_log
 
     out = tmp_path / "cl"
-    rc, stdout, err = run(capsys, "closed-loop", "oracle", "--routes", "2", "--seed", "0", "--out", out,
-                          "--save-logs", "--size", "64x36")
+    rc, stdout, err = run(
+        capsys, "closed-loop", "oracle", "--routes", "2", "--seed", "0", "--out", out, "--save-logs", "--size", "64x36"
+    )
     assert rc == 0, err
     assert "| oracle | 2 | 100% |" in stdout
     table = (out / "table.md").read_text()
@@ -38,8 +39,9 @@ def test_oracle_table_results_and_logs(capsys, tmp_path):
 def test_same_seed_same_results_json(capsys, tmp_path):
     docs = []
     for name in ("a", "b"):
-        rc, out, err = run(capsys, "closed-loop", "goal-line", "--routes", "2", "--pedestrians", "--json",
-                           "--out", tmp_path / name)
+        rc, out, err = run(
+            capsys, "closed-loop", "goal-line", "--routes", "2", "--pedestrians", "--json", "--out", tmp_path / name
+        )
         assert rc == 0, err
         assert json.loads(out)["summary"]["routes"] == 2
         doc = json.loads((tmp_path / name / "results.json").read_text())
@@ -51,8 +53,9 @@ def test_same_seed_same_results_json(capsys, tmp_path):
 
 
 def test_trained_run_dir(capsys, tmp_path, policy_run):
-    rc, out, err = run(capsys, "closed-loop", policy_run, "--routes", "1", "--size", "64x36", "--json",
-                       "--out", tmp_path / "cl")
+    rc, out, err = run(
+        capsys, "closed-loop", policy_run, "--routes", "1", "--size", "64x36", "--json", "--out", tmp_path / "cl"
+    )
     assert rc == 0, err
     doc = json.loads((tmp_path / "cl" / "results.json").read_text())
     assert doc["settings"]["policy_image_size"] == 64  # the tiny preset's input

@@ -82,8 +82,9 @@ def test_the_audit_is_printed_as_a_confusion_table(capsys, tmp_path, cli_log):
     assert "confusion (rows: truth, columns: curated)" in out and "turn_left" in out
 
 
-def test_on_ray_the_catalog_is_the_process_pools_and_a_damaged_log_is_listed_and_skipped(capsys, tmp_path, cli_log,
-                                                                                         local_ray):
+def test_on_ray_the_catalog_is_the_process_pools_and_a_damaged_log_is_listed_and_skipped(
+    capsys, tmp_path, cli_log, local_ray
+):
     logs = tmp_path / "logs"
     logs.mkdir()
     data = cli_log.read_bytes()

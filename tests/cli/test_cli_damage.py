@@ -64,14 +64,29 @@ def _command(name, d, logs, catalog, tmp):
         "view_a_folder": (["view", d, "--save", tmp / "rrd", "--layers", "image,pose"], logs),
         "figure": (["figure", a, "--frames", "5,40", "--out", tmp / "fig.png", "--catalog", catalog], [a]),
         "clip": (["clip", a, "--start", "1", "--end", "2", "--out", tmp / "clip.mp4", "--scale", "1"], [a]),
-        "expand_in_workers": (["expand", catalog, "--out", tmp / "exp", "--size", "32x32", "--no-fuse",
-                               "--alpha", "0.2", "--workers", "2"], logs),
+        "expand_in_workers": (
+            [
+                "expand",
+                catalog,
+                "--out",
+                tmp / "exp",
+                "--size",
+                "32x32",
+                "--no-fuse",
+                "--alpha",
+                "0.2",
+                "--workers",
+                "2",
+            ],
+            logs,
+        ),
         "audit": (["audit", a, "--windows", "1", "--size", "32x32", "--no-fuse"], [a]),
     }[name]
 
 
-@pytest.mark.parametrize("command", ["curate_in_workers", "stats_of_logs", "view_a_folder", "figure", "clip",
-                                     "expand_in_workers", "audit"])
+@pytest.mark.parametrize(
+    "command", ["curate_in_workers", "stats_of_logs", "view_a_folder", "figure", "clip", "expand_in_workers", "audit"]
+)
 def test_every_command_that_reads_a_log_shows_its_warnings_once(capsys, tmp_path, damaged, command):
     d, logs, catalog = damaged
     argv, read = _command(command, d, logs, catalog, tmp_path)
@@ -137,6 +152,9 @@ def test_curate_exits_1_with_one_line_when_no_log_could_be_curated(capsys, tmp_p
     rc, out, err = run(capsys, "curate", bad, other, "--out", tmp_path / "c.parquet")
     assert rc == 1
     lines = err.strip().splitlines()
-    assert len(lines) == 3 and lines[0].startswith("warning: skipped bad.mcap: ") and lines[1].startswith(
-        "warning: skipped other.mcap: "), err
+    assert (
+        len(lines) == 3
+        and lines[0].startswith("warning: skipped bad.mcap: ")
+        and lines[1].startswith("warning: skipped other.mcap: ")
+    ), err
     assert lines[2] == f"error: {tmp_path / 'c.parquet'}: none of the 2 logs could be curated (see the warnings above)"

@@ -50,8 +50,15 @@ def test_the_figure_and_its_json(capsys, tmp_path, cli_catalog):
     doc = json.loads(out)
     assert doc == json.loads((tmp_path / "figs" / "dist.json").read_text())
     assert doc["format"] == "mimic.distributions/1" and doc["figure"] == str(png)
-    assert doc["settings"] == {"split": "train", "kept_only": True, "routes": 2, "length": "short", "seed": 0,
-                               "pedestrians": False, "policy": "oracle"}
+    assert doc["settings"] == {
+        "split": "train",
+        "kept_only": True,
+        "routes": 2,
+        "length": "short",
+        "seed": 0,
+        "pedestrians": False,
+        "policy": "oracle",
+    }
     eff, _ = assign_splits(pl.read_parquet(cli_catalog))
     kept = eff.filter(pl.col("keep") & (pl.col("split") == "train")).sort("t_ns")
     t, r = doc["training"], doc["routes"]
@@ -73,11 +80,17 @@ def test_the_figure_and_its_json(capsys, tmp_path, cli_catalog):
 
 def test_the_side_by_side_table(capsys, tmp_path, cli_catalog):
     png = tmp_path / "dist.png"
-    rc, out, err = run(capsys, "distributions", cli_catalog, "--routes", 2, "--seed", 1, "--pedestrians",
-                       "--out", png)
+    rc, out, err = run(capsys, "distributions", cli_catalog, "--routes", 2, "--seed", 1, "--pedestrians", "--out", png)
     assert rc == 0, err
-    for text in ("training", "closed loop", "goal distance p05/p50/p95 (m)", "goals |bearing| > 45 deg",
-                 "goals farther than 6 m", "route corners", f"wrote {png}"):
+    for text in (
+        "training",
+        "closed loop",
+        "goal distance p05/p50/p95 (m)",
+        "goals |bearing| > 45 deg",
+        "goals farther than 6 m",
+        "route corners",
+        f"wrote {png}",
+    ):
         assert text in out, text
     doc = json.loads(png.with_suffix(".json").read_text())
     assert doc["settings"]["pedestrians"] is True and doc["settings"]["seed"] == 1

@@ -68,8 +68,9 @@ def test_eval_json_and_per_sample(capsys, tmp_path, files):
 def test_eval_bad_input_names_the_first_bad_row(capsys, tmp_path, files):
     df = pl.read_parquet(files[0])
     bad = tmp_path / "bad.parquet"
-    df.with_columns(pl.when(pl.int_range(pl.len()) == 4).then(pl.lit("nobody")).otherwise(pl.col("sample_id"))
-                    .alias("sample_id")).write_parquet(bad)
+    df.with_columns(
+        pl.when(pl.int_range(pl.len()) == 4).then(pl.lit("nobody")).otherwise(pl.col("sample_id")).alias("sample_id")
+    ).write_parquet(bad)
     rc, out, err = run(capsys, "eval", bad, "--samples", files[1])
     assert rc == 1 and out == ""
     line = _one_error_line(err, bad)

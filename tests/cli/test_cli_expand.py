@@ -31,13 +31,34 @@ def test_a_bad_amplitude_is_one_error_line(capsys, tmp_path, cli_catalog):
 
 def test_writes_samples_and_an_index_then_resumes(capsys, tmp_path, cli_catalog):
     out = tmp_path / "expanded"
-    args = ("expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse", "--alpha", "0.2",
-            "--relight", "none,dusk", "--limit", "2", "--json")
+    args = (
+        "expand",
+        cli_catalog,
+        "--out",
+        out,
+        "--size",
+        "32x32",
+        "--no-fuse",
+        "--alpha",
+        "0.2",
+        "--relight",
+        "none,dusk",
+        "--limit",
+        "2",
+        "--json",
+    )
     rc, stdout, err = run(capsys, *args)
     assert rc == 0, err
     d = json.loads(stdout)
-    assert d == {"index": str(out / "index.parquet"), "ok": 4, "skipped": 0, "skip_reasons": {}, "failed": [],
-                 "coverage": 1.0, "amplitudes": {"+0.20": {"full": 4, "limited": 0, "min_m": None, "median_m": None}}}
+    assert d == {
+        "index": str(out / "index.parquet"),
+        "ok": 4,
+        "skipped": 0,
+        "skip_reasons": {},
+        "failed": [],
+        "coverage": 1.0,
+        "amplitudes": {"+0.20": {"full": 4, "limited": 0, "min_m": None, "median_m": None}},
+    }
     idx = pl.read_parquet(out / "index.parquet")
     assert tuple(idx.columns) == INDEX_COLUMNS and idx.height == 4 and idx["alpha_used"].to_list() == [0.2] * 4
     assert idx["status"].to_list() == ["ok"] * 4 and sorted(set(idx["style"])) == ["dusk", "none"]
@@ -62,11 +83,14 @@ def test_writes_samples_and_an_index_then_resumes(capsys, tmp_path, cli_catalog)
 
 def test_text_output_is_a_summary_line_and_the_coverage(capsys, tmp_path, cli_catalog):
     out = tmp_path / "e"
-    rc, stdout, err = run(capsys, "expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse",
-                          "--alpha", "0.2", "--limit", "1")
+    rc, stdout, err = run(
+        capsys, "expand", cli_catalog, "--out", out, "--size", "32x32", "--no-fuse", "--alpha", "0.2", "--limit", "1"
+    )
     assert rc == 0, err
-    assert stdout.strip().splitlines() == [f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed",
-                                           "coverage 100.0% of the usable windows' variants; amplitudes +0.20 m: 1 full"]
+    assert stdout.strip().splitlines() == [
+        f"index {out / 'index.parquet'}: 1 samples written, 0 skipped (none), 0 failed",
+        "coverage 100.0% of the usable windows' variants; amplitudes +0.20 m: 1 full",
+    ]
 
 
 def test_on_ray_the_index_and_samples_are_the_process_pools(capsys, tmp_path, cli_log, local_ray):

@@ -77,16 +77,43 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
     invocation trains and drives nothing new."""
     out = tmp_path / "exp"
     logs = policy_catalog.parent / "logs"
-    args = ("experiment", "closed-loop", "--logs", logs, "--out", out, *REDUCED, "--route-seeds", "3,4",
-            "--short-routes", "1", "--long-routes", "0", "--drive-workers", "1", "--json")
+    args = (
+        "experiment",
+        "closed-loop",
+        "--logs",
+        logs,
+        "--out",
+        out,
+        *REDUCED,
+        "--route-seeds",
+        "3,4",
+        "--short-routes",
+        "1",
+        "--long-routes",
+        "0",
+        "--drive-workers",
+        "1",
+        "--json",
+    )
     rc, stdout, err = run(capsys, *args)
     assert rc == 0, err
     first = json.loads(stdout)
-    assert sorted(r.split("-")[0] for r in first["trained"]) == ["citywalker", "corrective", "mimic", "relight",
-                                                                "relight", "vint"]
+    assert sorted(r.split("-")[0] for r in first["trained"]) == [
+        "citywalker",
+        "corrective",
+        "mimic",
+        "relight",
+        "relight",
+        "vint",
+    ]
     table = (out / "table.md").read_text()
-    for text in ("Tab. V: closed loop, route seed 3", "Tab. V: closed loop, route seed 4", "| Goal line |",
-                 "| MIMIC + both |", "Open loop, regular test samples"):
+    for text in (
+        "Tab. V: closed loop, route seed 3",
+        "Tab. V: closed loop, route seed 4",
+        "| Goal line |",
+        "| MIMIC + both |",
+        "Open loop, regular test samples",
+    ):
         assert text in table, text
     res = json.loads((out / "results.json").read_text())
     rows = {r["name"]: r for r in res["closed_loop"]["3"]}
@@ -94,8 +121,21 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
     for r in rows.values():
         assert r["outcomes"] and sum(r["outcomes"].values()) == 1
         assert r["columns"]["goal_reaching"]["mean"] in (0.0, 1.0)
-    rc, stdout, err = run(capsys, "closed-loop", "goal-line", "--routes", "1", "--seed", "3", "--pedestrians",
-                          "--size", "240x135", "--out", tmp_path / "gl", "--json")
+    rc, stdout, err = run(
+        capsys,
+        "closed-loop",
+        "goal-line",
+        "--routes",
+        "1",
+        "--seed",
+        "3",
+        "--pedestrians",
+        "--size",
+        "240x135",
+        "--out",
+        tmp_path / "gl",
+        "--json",
+    )
     assert rc == 0, err
     direct = json.loads(stdout)["summary"]
     assert rows["Goal line"]["outcomes"] == direct["outcomes"]

@@ -36,8 +36,10 @@ def read_companion(path):
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        channels = {c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding,
-                              c.message_encoding) for c in summary.channels.values()}
+        channels = {
+            c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding, c.message_encoding)
+            for c in summary.channels.values()
+        }
         messages = {t: [] for t in channels}
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             if channel.message_encoding == "json":
@@ -62,8 +64,10 @@ def camera_truth(log_path):
 
     with open(log_path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        rows = [(m.log_time, ns(msg.timestamp), msg.frame_id)
-                for _s, _c, m, msg in reader.iter_decoded_messages(topics=["/camera/front/image"])]
+        rows = [
+            (m.log_time, ns(msg.timestamp), msg.frame_id)
+            for _s, _c, m, msg in reader.iter_decoded_messages(topics=["/camera/front/image"])
+        ]
     return np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), {r[2] for r in rows}
 
 
@@ -121,8 +125,21 @@ def full(cli_log, cli_catalog, policy, tmp_path_factory):
 
     files, _frames = policy
     out = tmp_path_factory.mktemp("fox_full") / "companion.mcap"
-    assert main(["export-foxglove", str(cli_log), "--catalog", str(cli_catalog), "--predictions",
-                 str(files.predictions[0]), "--out", str(out)]) == 0  # SAMPLES.parquet found beside PREDICTIONS
+    assert (
+        main(
+            [
+                "export-foxglove",
+                str(cli_log),
+                "--catalog",
+                str(cli_catalog),
+                "--predictions",
+                str(files.predictions[0]),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )  # SAMPLES.parquet found beside PREDICTIONS
     return read_companion(out)
 
 
@@ -170,8 +187,9 @@ def test_transforms_place_the_robot_and_the_camera_in_the_logs_frames(plain, cli
         assert (world.parent_frame_id, world.child_frame_id) == ("world", "base_link")
         assert (cam.parent_frame_id, cam.child_frame_id) == ("base_link", "camera_front")
         assert ns(world.timestamp) == t == opened.frames.t_ns[i]
-        assert np.allclose([world.translation.x, world.translation.y, world.translation.z],
-                           [st["x"][i], st["y"][i], st["z"][i]])
+        assert np.allclose(
+            [world.translation.x, world.translation.y, world.translation.z], [st["x"][i], st["y"][i], st["z"][i]]
+        )
         yaw = 2 * np.arctan2(world.rotation.z, world.rotation.w)
         assert np.isclose(np.angle(np.exp(1j * (yaw - st["yaw"][i]))), 0, atol=1e-9)
         assert np.allclose([cam.translation.x, cam.translation.y, cam.translation.z], mount.translation)
@@ -255,8 +273,12 @@ def test_a_catalog_adds_labels_abnormal_flags_and_goals(full, cli_catalog, opene
     for j in range(0, cat.height, 7):
         r = cat.row(j, named=True)
         msg = dict(full["messages"]["/mimic/image/future"])[r["t_ns"]]
-        marks = [c for c in msg.circles if (c.fill_color.r, c.fill_color.g, c.fill_color.b) ==
-                 pytest.approx((style.GOAL.red, style.GOAL.green, style.GOAL.blue))]
+        marks = [
+            c
+            for c in msg.circles
+            if (c.fill_color.r, c.fill_color.g, c.fill_color.b)
+            == pytest.approx((style.GOAL.red, style.GOAL.green, style.GOAL.blue))
+        ]
         st = opened.trajectory.states_at(np.array([r["t_ns"]]))
         c, s = np.cos(st["yaw"][0]), np.sin(st["yaw"][0])
         dx, dy = r["goal_x"] - st["x"][0], r["goal_y"] - st["y"][0]
@@ -287,7 +309,8 @@ def test_predictions_add_the_modes_coloured_by_score(full, policy, opened):
     assert len(e.lines) == len(slots)
     best = e.lines[-1]  # drawn last, on top, wider
     assert (best.color.r, best.color.g, best.color.b) == pytest.approx(
-        (style.BEST_MODE.red, style.BEST_MODE.green, style.BEST_MODE.blue))
+        (style.BEST_MODE.red, style.BEST_MODE.green, style.BEST_MODE.blue)
+    )
     assert best.thickness > e.lines[0].thickness
     pts = np.array([[p.x, p.y] for p in best.points])
     assert np.allclose(pts[1:], final.traj[j, slots[np.argmax(scores)], :, :2], atol=1e-6)
@@ -298,18 +321,18 @@ def test_predictions_add_the_modes_coloured_by_score(full, policy, opened):
     k = int(slots[np.argmax(scores)])
     path = np.concatenate([[[0.0, 0.0]], final.traj[j, k, :, :2].astype(np.float64)])
     s = np.linspace(0, len(path) - 1, (len(path) - 1) * 4 + 1)
-    dense = np.column_stack([np.interp(s, np.arange(len(path)), path[:, 0]),
-                             np.interp(s, np.arange(len(path)), path[:, 1])])
+    dense = np.column_stack(
+        [np.interp(s, np.arange(len(path)), path[:, 0]), np.interp(s, np.arange(len(path)), path[:, 1])]
+    )
     uv, seen = project_ground(opened, dense)
-    assert np.allclose(points_of(ann.points[-1]), uv[seen][:len(points_of(ann.points[-1]))], atol=1e-6)
+    assert np.allclose(points_of(ann.points[-1]), uv[seen][: len(points_of(ann.points[-1]))], atol=1e-6)
     assert len(points_of(ann.points[-1])) >= 2
 
 
 def test_a_ros2_log_keeps_its_own_frame_ids(capsys, tmp_path):
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    log = simulate_log(tmp_path / "ros.mcap", SimConfig(seconds=3.0, seed=1, width=48, height=27,
-                                                        encoding="ros2")).path
+    log = simulate_log(tmp_path / "ros.mcap", SimConfig(seconds=3.0, seed=1, width=48, height=27, encoding="ros2")).path
     out = tmp_path / "ros.companion.mcap"
     rc, stdout, err = run(capsys, "export-foxglove", log, "--out", out, "--json")
     assert rc == 0, err
@@ -337,8 +360,15 @@ def test_predictions_without_this_log_are_a_warning_and_no_mode_topics(capsys, c
     for src in (files.predictions[0], files.predictions[0].parent / "SAMPLES.parquet"):
         moved[src.name] = tmp_path / src.name
         pl.read_parquet(src).with_columns(pl.lit("elsewhere.mcap").alias("log")).write_parquet(moved[src.name])
-    rc, stdout, err = run(capsys, "export-foxglove", cli_log, "--predictions", moved[files.predictions[0].name],
-                          "--out", tmp_path / "c.mcap")
+    rc, stdout, err = run(
+        capsys,
+        "export-foxglove",
+        cli_log,
+        "--predictions",
+        moved[files.predictions[0].name],
+        "--out",
+        tmp_path / "c.mcap",
+    )
     assert rc == 0, err
     assert "no samples of log_000.mcap; the companion has no modes" in err
     assert "/mimic/modes" not in stdout and "/mimic/image/modes" not in stdout  # not "1200 mode messages"
@@ -360,8 +390,7 @@ def test_bad_input_is_one_line(capsys, cli_log, tmp_path, policy):
         (["export-foxglove", cli_log, "--out", tmp_path], tmp_path),
         (["export-foxglove", cli_log, "--catalog", not_mcap, "--out", tmp_path / "o.mcap"], not_mcap),
         (["export-foxglove", cli_log, "--predictions", lone, "--out", tmp_path / "o.mcap"], lone),
-        (["export-foxglove", cli_log, "--samples", files.samples[0], "--out", tmp_path / "o.mcap"],
-         files.samples[0]),
+        (["export-foxglove", cli_log, "--samples", files.samples[0], "--out", tmp_path / "o.mcap"], files.samples[0]),
     ]
     for argv, where in cases:
         rc, _out, err = run(capsys, *argv)
@@ -386,8 +415,10 @@ def test_abnormal_segments_are_warnings_in_the_events_and_the_image_label(capsys
 
     t = cat["t_ns"].to_list()
     events = [(tt, m.level, m.message) for tt, m in back["messages"]["/mimic/events"] if "abnormal" in m.message]
-    assert events == [(t[10], Log.Level.WARNING, "abnormal: spin_in_place"),
-                      (t[20], Log.Level.INFO, "abnormal segment ends")]
+    assert events == [
+        (t[10], Log.Level.WARNING, "abnormal: spin_in_place"),
+        (t[20], Log.Level.INFO, "abnormal segment ends"),
+    ]
     rows = dict(back["messages"]["/mimic/curation"])
     assert rows[t[12]]["abnormal"] is True and rows[t[12]]["abnormal_kind"] == "spin_in_place"
     assert rows[t[25]]["abnormal"] is False and rows[t[25]]["abnormal_kind"] is None

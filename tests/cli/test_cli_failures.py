@@ -54,9 +54,22 @@ def test_the_worst_samples_as_a_table(capsys, policy_dir):
 
 def test_figures_and_recordings_of_each_failure(capsys, tmp_path, policy_dir):
     out_dir = tmp_path / "failures"
-    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "2", "--predictions",
-                       policy_dir.predictions[0], "--samples", policy_dir.samples[0], "--anchors",
-                       policy_dir.anchors, "--out", out_dir, "--json")
+    rc, out, err = run(
+        capsys,
+        "failures",
+        policy_dir.per_sample,
+        "--top",
+        "2",
+        "--predictions",
+        policy_dir.predictions[0],
+        "--samples",
+        policy_dir.samples[0],
+        "--anchors",
+        policy_dir.anchors,
+        "--out",
+        out_dir,
+        "--json",
+    )
     assert rc == 0, err
     rows = json.loads(out)
     assert [r["sample_id"] for r in rows][0] == "log_000:120" and [r["rank"] for r in rows] == [1, 2]
@@ -75,9 +88,12 @@ def test_figures_and_recordings_of_each_failure(capsys, tmp_path, policy_dir):
     for head in ("I", "S", "M", "L", "QF"):
         assert rows_of[f"/world/heads/{head}"] == rows_of["/world/modes"], head
     assert rows_of["/series/errors/minFDE_1s"] > 0 and "/world/anchors/L" in rows_of
-    assert sorted(p.name for p in out_dir.iterdir()) == ["01_log_000_120.png", "01_log_000_120.rrd",
-                                                         "02_" + rows[1]["sample_id"].replace(":", "_") + ".png",
-                                                         "02_" + rows[1]["sample_id"].replace(":", "_") + ".rrd"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [
+        "01_log_000_120.png",
+        "01_log_000_120.rrd",
+        "02_" + rows[1]["sample_id"].replace(":", "_") + ".png",
+        "02_" + rows[1]["sample_id"].replace(":", "_") + ".rrd",
+    ]
 
 
 def test_a_log_not_found_is_one_error_line(capsys, tmp_path, policy_dir):
@@ -85,8 +101,19 @@ def test_a_log_not_found_is_one_error_line(capsys, tmp_path, policy_dir):
     rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1")
     assert rc == 0, err
     assert "n/a" in out and "log not found under" in out.replace("\n", " ")
-    rc, out, err = run(capsys, "failures", policy_dir.per_sample, "--top", "1", "--predictions",
-                       policy_dir.predictions[0], "--samples", policy_dir.samples[0], "--out", tmp_path / "f")
+    rc, out, err = run(
+        capsys,
+        "failures",
+        policy_dir.per_sample,
+        "--top",
+        "1",
+        "--predictions",
+        policy_dir.predictions[0],
+        "--samples",
+        policy_dir.samples[0],
+        "--out",
+        tmp_path / "f",
+    )
     assert rc == 1
     assert_one_line_error(err, "log_000.mcap")
     # the per-sample and SAMPLES files share a folder: it is named once
@@ -114,8 +141,20 @@ def test_the_logs_are_found_where_predict_found_them(capsys, tmp_path, policy_ca
     assert rc == 0, err
     (row,) = json.loads(out)
     assert row["log_path"].startswith(log_dir) and row["time_s"] is not None
-    rc, out, err = run(capsys, "failures", errors, "--top", "1", "--predictions", pred, "--samples", samples,
-                       "--out", tmp_path / "figs", "--json")
+    rc, out, err = run(
+        capsys,
+        "failures",
+        errors,
+        "--top",
+        "1",
+        "--predictions",
+        pred,
+        "--samples",
+        samples,
+        "--out",
+        tmp_path / "figs",
+        "--json",
+    )
     assert rc == 0, err
     assert (tmp_path / "figs" / Path(json.loads(out)[0]["figure"]).name).is_file()
 
@@ -123,8 +162,11 @@ def test_the_logs_are_found_where_predict_found_them(capsys, tmp_path, policy_ca
 def test_sample_ids_of_corrective_samples_parse_back():
     from mimic_core.expansion.dataset import parse_variant, sample_id
 
-    assert parse_variant(sample_id("log_001.mcap", 123, -0.5, "raised_cosine", "dusk")) == (-0.5, "raised_cosine",
-                                                                                           "dusk")
+    assert parse_variant(sample_id("log_001.mcap", 123, -0.5, "raised_cosine", "dusk")) == (
+        -0.5,
+        "raised_cosine",
+        "dusk",
+    )
     assert parse_variant(sample_id("a_b.mcap", 5, 0.25, "sin", "none")) == (0.25, "sin", "none")
     assert parse_variant("log_001_123") is None
 
@@ -160,10 +202,21 @@ def test_a_recovery_sample_is_drawn_from_itsshifted_view(cli_log, tmp_path):
             steps = np.arange(1, 41, dtype=np.float32) * 0.2
             gt = np.stack([steps, 0.1 * steps, np.zeros(40, np.float32)], -1)[None]
             sid = sample_id(cli_log.name, t, 0.5, "sin", "none")
-            path = write_samples(tmp_path / "SAMPLES.parquet", {
-                "sample_id": [sid], "log": [cli_log.name], "t_ns": [t], "frame": [frame], "split": ["test"],
-                "subset": ["recovery"], "behavior": ["straight"], "gt": gt, "valid": np.ones((1, 40), bool)},
-                {"catalog_hash": "c"})
+            path = write_samples(
+                tmp_path / "SAMPLES.parquet",
+                {
+                    "sample_id": [sid],
+                    "log": [cli_log.name],
+                    "t_ns": [t],
+                    "frame": [frame],
+                    "split": ["test"],
+                    "subset": ["recovery"],
+                    "behavior": ["straight"],
+                    "gt": gt,
+                    "valid": np.ones((1, 40), bool),
+                },
+                {"catalog_hash": "c"},
+            )
             policy = SimpleNamespace(samples=read_samples(path))
             row = {"sample_id": sid, "t_ns": t}
             image, label = shifted_view(log, row, policy)

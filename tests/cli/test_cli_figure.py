@@ -49,12 +49,24 @@ def test_panels_with_a_policys_modes(capsys, tmp_path, cli_log):
     plain, with_modes = tmp_path / "plain.png", tmp_path / "modes.png"
     rc, _out, err = run(capsys, "figure", cli_log, "--frames", "120", "--out", plain)
     assert rc == 0, err
-    rc, out, err = run(capsys, "figure", cli_log, "--frames", "120,121", "--predictions", policy.predictions[0],
-                       "--samples", policy.samples[0], "--out", with_modes)
+    rc, out, err = run(
+        capsys,
+        "figure",
+        cli_log,
+        "--frames",
+        "120,121",
+        "--predictions",
+        policy.predictions[0],
+        "--samples",
+        policy.samples[0],
+        "--out",
+        with_modes,
+    )
     assert rc == 0, err
     assert out.strip() == f"wrote {with_modes}"
-    assert err.strip() == (f"warning: {cli_log}: frame 121 is no sample in {policy.samples[0]}; "
-                           f"its panel shows no modes")
+    assert err.strip() == (
+        f"warning: {cli_log}: frame 121 is no sample in {policy.samples[0]}; its panel shows no modes"
+    )
     assert best_mode_pixels(plain) == 0 and best_mode_pixels(with_modes) > 100  # the best mode, in green
 
 
@@ -91,13 +103,32 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(capsys, tmp_path, cli_
     gt = np.stack([np.stack([steps, dy * steps, np.zeros(40, np.float32)], -1) for dy in (0.0, -0.3)])
     ids = [f"{cli_log.stem}_{t}", sample_id(cli_log.name, t, 0.5, "sin", "none")]
     common = {"log": [cli_log.name] * 2, "t_ns": [t, t]}
-    samples = write_samples(tmp_path / "SAMPLES.parquet", {
-        "sample_id": ids, **common, "frame": [frame, frame], "split": ["test"] * 2,
-        "subset": ["regular", "recovery"], "behavior": ["straight"] * 2, "gt": gt,
-        "valid": np.ones((2, 40), bool)}, {"catalog_hash": "c"})
-    preds = write_predictions(tmp_path / "PREDICTIONS.parquet", prediction_rows(
-        "final", np.array(ids, object), np.array(common["log"], object), np.array([t, t]), gt[:, None],
-        np.ones((2, 1), np.float32)), {"config_hash": "h", "catalog_hash": "c"})
+    samples = write_samples(
+        tmp_path / "SAMPLES.parquet",
+        {
+            "sample_id": ids,
+            **common,
+            "frame": [frame, frame],
+            "split": ["test"] * 2,
+            "subset": ["regular", "recovery"],
+            "behavior": ["straight"] * 2,
+            "gt": gt,
+            "valid": np.ones((2, 40), bool),
+        },
+        {"catalog_hash": "c"},
+    )
+    preds = write_predictions(
+        tmp_path / "PREDICTIONS.parquet",
+        prediction_rows(
+            "final",
+            np.array(ids, object),
+            np.array(common["log"], object),
+            np.array([t, t]),
+            gt[:, None],
+            np.ones((2, 1), np.float32),
+        ),
+        {"config_hash": "h", "catalog_hash": "c"},
+    )
 
     regular = policy_panels(cli_log, [frame], [preds], [samples], "regular")
     assert frame in regular.modes and not regular.images and regular.title() is None
@@ -110,8 +141,21 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(capsys, tmp_path, cli_
     pngs = {}
     for subset in ("regular", "recovery"):
         pngs[subset] = tmp_path / f"{subset}.png"
-        rc, out, err = run(capsys, "figure", cli_log, "--frames", frame, "--predictions", preds, "--samples", samples,
-                           "--subset", subset, "--out", pngs[subset])
+        rc, out, err = run(
+            capsys,
+            "figure",
+            cli_log,
+            "--frames",
+            frame,
+            "--predictions",
+            preds,
+            "--samples",
+            samples,
+            "--subset",
+            subset,
+            "--out",
+            pngs[subset],
+        )
         assert rc == 0 and err == "" and out.strip() == f"wrote {pngs[subset]}", err
     a, b = cv2.imread(str(pngs["regular"])), cv2.imread(str(pngs["recovery"]))
     assert a.shape != b.shape or np.abs(a.astype(int) - b.astype(int)).mean() > 1

@@ -32,8 +32,15 @@ def test_info_on_a_good_log(capsys, good_log):
     rc, out, err = run(capsys, "info", good_log)
     assert rc == 0, err
     assert err == ""
-    for text in ("/camera/front/image", "foxglove.CompressedImage", "/robot/odometry", "Camera:", "60 frames",
-                 "kannala_brandt", "Trajectory (odometry)"):
+    for text in (
+        "/camera/front/image",
+        "foxglove.CompressedImage",
+        "/robot/odometry",
+        "Camera:",
+        "60 frames",
+        "kannala_brandt",
+        "Trajectory (odometry)",
+    ):
         assert text in out, text
     assert "error" not in out.lower()
 
@@ -70,14 +77,18 @@ def test_unreadable_input_is_exit_1_and_one_line(capsys, tmp_path, kind):
         assert "no such file" in err
 
 
-@pytest.mark.parametrize("argv", [
-    ("info", "{missing}.mcap"),  # the MCAP reader
-    ("curate", "{missing}", "--out", "{tmp}/catalog.parquet"),  # the search for logs
-    ("eval", "{missing}.parquet", "--samples", "{missing}.parquet"),  # the PREDICTIONS/SAMPLES contract
-    ("failures", "{missing}.parquet"),  # the per-sample errors file
-    ("view", "{missing}", "--save", "{tmp}/out.rrd"),  # a folder of logs
-    ("serve", "{missing}"),  # the web UI's root
-], ids=lambda a: a[0])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("info", "{missing}.mcap"),  # the MCAP reader
+        ("curate", "{missing}", "--out", "{tmp}/catalog.parquet"),  # the search for logs
+        ("eval", "{missing}.parquet", "--samples", "{missing}.parquet"),  # the PREDICTIONS/SAMPLES contract
+        ("failures", "{missing}.parquet"),  # the per-sample errors file
+        ("view", "{missing}", "--save", "{tmp}/out.rrd"),  # a folder of logs
+        ("serve", "{missing}"),  # the web UI's root
+    ],
+    ids=lambda a: a[0],
+)
 def test_a_missing_path_reads_the_same_in_every_command(capsys, tmp_path, argv):
     from mimic_core.errors import NO_SUCH_FILE
 
@@ -91,7 +102,9 @@ def test_an_os_error_about_a_missing_path_reads_as_the_toolkits_own():
     from mimic_core.errors import NO_SUCH_FILE
     from mimic_viz.commands._common import _os_error_line
 
-    assert _os_error_line(FileNotFoundError(2, "No such file or directory", "out/x.png")) == f"out/x.png: {NO_SUCH_FILE}"
+    assert (
+        _os_error_line(FileNotFoundError(2, "No such file or directory", "out/x.png")) == f"out/x.png: {NO_SUCH_FILE}"
+    )
     assert _os_error_line(FileExistsError(17, "File exists", "out")) == "out: File exists"
 
 
@@ -227,8 +240,9 @@ def test_malformed_role_is_a_usage_error(capsys, good_log, bad):
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("pair, words", [("wheels=/robot/odometry", "unknown topic role"),
-                                         ("camera=/no/such/topic", "not in the log")])
+@pytest.mark.parametrize(
+    "pair, words", [("wheels=/robot/odometry", "unknown topic role"), ("camera=/no/such/topic", "not in the log")]
+)
 def test_bad_role_value_is_a_one_line_error(capsys, good_log, pair, words):
     rc, _out, err = run(capsys, "info", good_log, "--role", pair)
     assert rc == 1
@@ -279,8 +293,7 @@ def _console_script() -> str | None:
 def test_console_script_end_to_end(tmp_path, good_log):
     exe = _console_script()
     env = {**os.environ, "COLUMNS": "200"}
-    ok = subprocess.run([exe, "info", str(good_log), "--json"], capture_output=True, text=True, env=env,
-                        timeout=120)
+    ok = subprocess.run([exe, "info", str(good_log), "--json"], capture_output=True, text=True, env=env, timeout=120)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["camera"]["frames"] == 60
     missing = tmp_path / "missing.mcap"

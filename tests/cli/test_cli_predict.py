@@ -14,8 +14,9 @@ def test_help_has_an_example(capsys):
 
 
 def test_bad_path_is_one_line(capsys, tmp_path):
-    rc, _, err = run(capsys, "predict", tmp_path / "no_run", tmp_path / "missing.parquet", "--out",
-                     tmp_path / "P.parquet")
+    rc, _, err = run(
+        capsys, "predict", tmp_path / "no_run", tmp_path / "missing.parquet", "--out", tmp_path / "P.parquet"
+    )
     assert rc == 1
     one_line_error(err, str(tmp_path / "no_run"))
 

@@ -32,8 +32,19 @@ def test_help_shows_a_valid_example(capsys):
 
 def test_the_goal_sweep_writes_the_figure_and_its_json(capsys, tmp_path, cli_log, cli_catalog, probe_checkpoint):
     png = tmp_path / "figs" / "probe.png"
-    rc, out, err = run(capsys, "probe", probe_checkpoint, cli_log, "--frame", 120, "--goal-sweep",
-                       "--catalog", cli_catalog, "--out", png)
+    rc, out, err = run(
+        capsys,
+        "probe",
+        probe_checkpoint,
+        cli_log,
+        "--frame",
+        120,
+        "--goal-sweep",
+        "--catalog",
+        cli_catalog,
+        "--out",
+        png,
+    )
     assert rc == 0, err
     lines = out.strip().splitlines()
     assert lines[-1] == f"wrote {png}, {png.with_suffix('.json')}"
@@ -49,8 +60,22 @@ def test_the_goal_sweep_writes_the_figure_and_its_json(capsys, tmp_path, cli_log
 
 def test_json_prints_one_object(capsys, tmp_path, cli_log, probe_checkpoint):
     png = tmp_path / "p.png"
-    rc, out, err = run(capsys, "probe", probe_checkpoint, cli_log, "--frame", 100, "--goal-sweep", "--distances", "4,8",
-                       "--bearing-step", "45", "--out", png, "--json")
+    rc, out, err = run(
+        capsys,
+        "probe",
+        probe_checkpoint,
+        cli_log,
+        "--frame",
+        100,
+        "--goal-sweep",
+        "--distances",
+        "4,8",
+        "--bearing-step",
+        "45",
+        "--out",
+        png,
+        "--json",
+    )
     assert rc == 0, err
     doc = json.loads(out)
     assert doc["outputs"] == {"figure": str(png), "json": str(png.with_suffix(".json"))}
@@ -68,8 +93,9 @@ def test_without_goal_sweep_is_a_usage_error(capsys, tmp_path, cli_log, probe_ch
 
 @pytest.mark.parametrize("frame, words", [(2, "the policy needs 0.6 s"), (5000, "out of range")])
 def test_a_bad_frame_is_one_error_line(capsys, tmp_path, cli_log, probe_checkpoint, frame, words):
-    rc, out, err = run(capsys, "probe", probe_checkpoint, cli_log, "--frame", frame, "--goal-sweep",
-                       "--out", tmp_path / "p.png")
+    rc, out, err = run(
+        capsys, "probe", probe_checkpoint, cli_log, "--frame", frame, "--goal-sweep", "--out", tmp_path / "p.png"
+    )
     assert rc == 1 and out == ""
     assert_one_line_error(err, cli_log)
     assert f"frame {frame}" in err and words in err
@@ -77,13 +103,27 @@ def test_a_bad_frame_is_one_error_line(capsys, tmp_path, cli_log, probe_checkpoi
 
 
 def test_bad_options_are_one_error_line(capsys, tmp_path, cli_log, probe_checkpoint):
-    for extra, words in ((["--distances", "3,x"], "--distances"), (["--bearing-step", "0"], "bearing step"),
-                         (["--distances", "-1"], "positive metres")):
-        rc, _out, err = run(capsys, "probe", probe_checkpoint, cli_log, "--frame", 100, "--goal-sweep", *extra,
-                            "--out", tmp_path / "p.png")
+    for extra, words in (
+        (["--distances", "3,x"], "--distances"),
+        (["--bearing-step", "0"], "bearing step"),
+        (["--distances", "-1"], "positive metres"),
+    ):
+        rc, _out, err = run(
+            capsys,
+            "probe",
+            probe_checkpoint,
+            cli_log,
+            "--frame",
+            100,
+            "--goal-sweep",
+            *extra,
+            "--out",
+            tmp_path / "p.png",
+        )
         assert rc == 1 and len(err.strip().splitlines()) == 1 and words in err and "Traceback" not in err, err
-    rc, _out, err = run(capsys, "probe", probe_checkpoint, cli_log, "--frame", 100, "--goal-sweep",
-                        "--out", tmp_path / "p.txt")
+    rc, _out, err = run(
+        capsys, "probe", probe_checkpoint, cli_log, "--frame", 100, "--goal-sweep", "--out", tmp_path / "p.txt"
+    )
     assert rc == 1
     assert_one_line_error(err, tmp_path / "p.txt")
     missing = tmp_path / "no_run"

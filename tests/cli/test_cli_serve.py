@@ -53,8 +53,14 @@ def test_a_host_that_is_not_loopback_is_warned_about(capsys, tmp_path):
 
 def test_serves_the_page_and_stops_on_ctrl_c(cli_log):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.Popen([sys.executable, "-m", "mimic_viz.cli", "serve", str(cli_log), "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mimic_viz.cli", "serve", str(cli_log), "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=REPO,
+    )
     try:
         url = None
         deadline = time.monotonic() + 60

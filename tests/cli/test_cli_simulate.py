@@ -55,12 +55,15 @@ def test_writes_logs_then_skips_them_when_complete(capsys, tmp_path):
     # the human output says the same, one line per log
     rc, stdout, _err = run(capsys, *args[:-1])
     assert rc == 0 and stdout.strip().splitlines()[-2:] == [
-        f"{out / 'log_000.mcap'}: already complete, skipped", f"{out / 'log_001.mcap'}: already complete, skipped"]
+        f"{out / 'log_000.mcap'}: already complete, skipped",
+        f"{out / 'log_001.mcap'}: already complete, skipped",
+    ]
 
 
 def test_ros2_encoding_without_depth(capsys, tmp_path):
-    rc, stdout, err = run(capsys, "simulate", tmp_path, "--seconds", "0.5", "--size", "32x18", "--encoding", "ros2",
-                          "--no-depth")
+    rc, stdout, err = run(
+        capsys, "simulate", tmp_path, "--seconds", "0.5", "--size", "32x18", "--encoding", "ros2", "--no-depth"
+    )
     assert rc == 0, err
     assert stdout.strip().endswith(f"{tmp_path / 'log_000.mcap'}: 10 frames written")
     with open_log(tmp_path / "log_000.mcap") as log:

@@ -13,8 +13,9 @@ def test_help_has_an_example(capsys):
 
 def test_bad_path_and_preset_are_one_line(capsys, policy_catalog, tmp_path):
     missing = tmp_path / "missing.parquet"
-    rc, _, err = run(capsys, "train", "--preset", "tiny", "--catalog", missing, "--out", tmp_path / "run",
-                     "--max-steps", "1")
+    rc, _, err = run(
+        capsys, "train", "--preset", "tiny", "--catalog", missing, "--out", tmp_path / "run", "--max-steps", "1"
+    )
     assert rc == 1
     one_line_error(err, str(missing))
     rc, _, err = run(capsys, "train", "--preset", "huge", "--catalog", policy_catalog, "--out", tmp_path / "r")
@@ -27,16 +28,52 @@ def test_train_then_resume(capsys, policy_catalog, tmp_path):
     rc, _, err = run(capsys, "anchors", policy_catalog, "--out", anchors, "--preset", "tiny")
     assert rc == 0, err
     run_dir = tmp_path / "run"
-    rc, out, err = run(capsys, "train", "--preset", "tiny", "--catalog", policy_catalog, "--out", run_dir,
-                       "--max-steps", "4", "--batch-size", "4", "--eval-interval", "2", "--ckpt-interval", "2",
-                       "--workers", "0", "--threads", "1", "--anchors", anchors, "--json")
+    rc, out, err = run(
+        capsys,
+        "train",
+        "--preset",
+        "tiny",
+        "--catalog",
+        policy_catalog,
+        "--out",
+        run_dir,
+        "--max-steps",
+        "4",
+        "--batch-size",
+        "4",
+        "--eval-interval",
+        "2",
+        "--ckpt-interval",
+        "2",
+        "--workers",
+        "0",
+        "--threads",
+        "1",
+        "--anchors",
+        anchors,
+        "--json",
+    )
     assert rc == 0, err
     d = json.loads(out)
     assert d["step"] == 4 and d["val_loss"] > 0 and (run_dir / "checkpoints" / "latest").is_file()
     rc, _, err = run(capsys, "train", "--preset", "tiny", "--catalog", policy_catalog, "--out", run_dir)
     assert rc == 1 and "--resume" in err
-    rc, out, err = run(capsys, "train", "--catalog", policy_catalog, "--out", run_dir, "--max-steps", "6", "--resume",
-                       "--workers", "0", "--threads", "1", "--json")
+    rc, out, err = run(
+        capsys,
+        "train",
+        "--catalog",
+        policy_catalog,
+        "--out",
+        run_dir,
+        "--max-steps",
+        "6",
+        "--resume",
+        "--workers",
+        "0",
+        "--threads",
+        "1",
+        "--json",
+    )
     assert rc == 0, err
     assert json.loads(out)["step"] == 6
 
@@ -69,24 +106,77 @@ def test_ddp_two_gloo_processes_train_what_one_process_trains_and_resume(capsys,
     from mimic_core.train.loop import TrainConfig, train
 
     one = tmp_path / "one"
-    cfg = TrainConfig(catalog=str(policy_catalog), out=str(one), preset="tiny", max_steps=3, batch_size=4,
-                      eval_interval=3, ckpt_interval=3, warmup_steps=2, threads=1, seed=3)
+    cfg = TrainConfig(
+        catalog=str(policy_catalog),
+        out=str(one),
+        preset="tiny",
+        max_steps=3,
+        batch_size=4,
+        eval_interval=3,
+        ckpt_interval=3,
+        warmup_steps=2,
+        threads=1,
+        seed=3,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         train(cfg)
         train(TrainConfig(catalog=cfg.catalog, out=cfg.out, max_steps=6), resume=True)
     ddp = tmp_path / "ddp"
-    rc, out, err = run(capsys, "train", "--ddp", "2", "--preset", "tiny", "--catalog", policy_catalog, "--out", ddp,
-                       "--max-steps", "3", "--batch-size", "4", "--eval-interval", "3", "--ckpt-interval", "3",
-                       "--warmup", "2", "--threads", "1", "--seed", "3", "--json")
+    rc, out, err = run(
+        capsys,
+        "train",
+        "--ddp",
+        "2",
+        "--preset",
+        "tiny",
+        "--catalog",
+        policy_catalog,
+        "--out",
+        ddp,
+        "--max-steps",
+        "3",
+        "--batch-size",
+        "4",
+        "--eval-interval",
+        "3",
+        "--ckpt-interval",
+        "3",
+        "--warmup",
+        "2",
+        "--threads",
+        "1",
+        "--seed",
+        "3",
+        "--json",
+    )
     assert rc == 0, err
     d = json.loads(out)
     assert d["step"] == 3 and d["processes"] == 2 and d["val_loss"] > 0
     assert json.loads((ddp / "run.json").read_text())["processes"] == 2
-    done = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node=2",
-                           "-m", "mimic_core.train", "--out", str(ddp), "--resume", "--max-steps", "6", "--json",
-                           "--progress", "none"], capture_output=True, text=True,
-                          env={**os.environ, "OMP_NUM_THREADS": "1"}, check=False)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--standalone",
+            "--nproc-per-node=2",
+            "-m",
+            "mimic_core.train",
+            "--out",
+            str(ddp),
+            "--resume",
+            "--max-steps",
+            "6",
+            "--json",
+            "--progress",
+            "none",
+        ],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        check=False,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     assert json.loads(done.stdout.strip().splitlines()[-1])["step"] == 6
 
@@ -103,8 +193,20 @@ def test_ddp_two_gloo_processes_train_what_one_process_trains_and_resume(capsys,
 
 
 def test_ddp_needs_a_batch_that_divides_by_the_processes(capsys, policy_catalog, tmp_path):
-    rc, out, err = run(capsys, "train", "--ddp", "2", "--preset", "tiny", "--catalog", policy_catalog,
-                       "--out", tmp_path / "run", "--batch-size", "3")
+    rc, out, err = run(
+        capsys,
+        "train",
+        "--ddp",
+        "2",
+        "--preset",
+        "tiny",
+        "--catalog",
+        policy_catalog,
+        "--out",
+        tmp_path / "run",
+        "--batch-size",
+        "3",
+    )
     assert rc == 1 and out == ""
     one_line_error(err, "train config")
     assert "batch_size=3 must divide by the 2 processes" in err and not (tmp_path / "run").exists()
@@ -112,8 +214,20 @@ def test_ddp_needs_a_batch_that_divides_by_the_processes(capsys, policy_catalog,
 
 def test_ddp_a_failing_run_is_the_processes_one_error_line(capsys, tmp_path):
     missing = tmp_path / "missing.parquet"
-    rc, _out, err = run(capsys, "train", "--ddp", "1", "--preset", "tiny", "--catalog", missing,
-                       "--out", tmp_path / "run", "--max-steps", "1")
+    rc, _out, err = run(
+        capsys,
+        "train",
+        "--ddp",
+        "1",
+        "--preset",
+        "tiny",
+        "--catalog",
+        missing,
+        "--out",
+        tmp_path / "run",
+        "--max-steps",
+        "1",
+    )
     assert rc == 1
     one_line_error(err, str(missing))  # the launcher's own failure report stays out of the way
 
@@ -124,9 +238,29 @@ def test_regression_baseline_trains_predicts_one_final_mode_and_is_scored(capsys
     import polars as pl
 
     run_dir = tmp_path / "cw"
-    rc, _, err = run(capsys, "train", "--preset", "tiny", "--arch", "citywalker", "--catalog", policy_catalog,
-                     "--out", run_dir, "--max-steps", "2", "--batch-size", "4", "--eval-interval", "2",
-                     "--ckpt-interval", "2", "--threads", "1", "--json")
+    rc, _, err = run(
+        capsys,
+        "train",
+        "--preset",
+        "tiny",
+        "--arch",
+        "citywalker",
+        "--catalog",
+        policy_catalog,
+        "--out",
+        run_dir,
+        "--max-steps",
+        "2",
+        "--batch-size",
+        "4",
+        "--eval-interval",
+        "2",
+        "--ckpt-interval",
+        "2",
+        "--threads",
+        "1",
+        "--json",
+    )
     assert rc == 0, err
     ckpt = run_dir / "checkpoints" / "step_000002"
     assert json.loads((ckpt / "config.json").read_text())["model_config"]["architecture"] == "citywalker"
@@ -140,8 +274,9 @@ def test_regression_baseline_trains_predicts_one_final_mode_and_is_scored(capsys
     rc, out, err = run(capsys, "eval", preds, "--samples", preds.with_name("SAMPLES.parquet"), "--json")
     assert rc == 0, err
     assert json.loads(out)["regular"]["minADE_1s"] > 0
-    rc, _, err = run(capsys, "train", "--preset", "tiny", "--arch", "gnm", "--catalog", policy_catalog,
-                     "--out", tmp_path / "bad")
+    rc, _, err = run(
+        capsys, "train", "--preset", "tiny", "--arch", "gnm", "--catalog", policy_catalog, "--out", tmp_path / "bad"
+    )
     assert rc == 1 and "architecture='gnm'" in err
     one_line_error(err, "model config")
 
@@ -167,5 +302,6 @@ def test_every_train_config_field_is_an_option_with_its_default():
         if f.default is MISSING:
             assert default is ..., f"--{f.name} must be required (TrainConfig.{f.name} has no default)"
         else:
-            assert default == f.default and type(default) is type(f.default), \
+            assert default == f.default and type(default) is type(f.default), (
                 f"--{f.name} defaults to {default!r}, TrainConfig.{f.name} to {f.default!r}"
+            )

@@ -29,8 +29,22 @@ def test_no_output_is_one_error_line(capsys, cli_log):
 
 def test_saves_a_recording_of_the_layers_asked_for(capsys, tmp_path, cli_log, cli_catalog):
     rrd = tmp_path / "rec" / "log_000.rrd"
-    rc, out, err = run(capsys, "view", cli_log, "--catalog", cli_catalog, "--layers", "image,pose,labels",
-                       "--start", "2", "--end", "4", "--save", rrd, "--json")
+    rc, out, err = run(
+        capsys,
+        "view",
+        cli_log,
+        "--catalog",
+        cli_catalog,
+        "--layers",
+        "image,pose,labels",
+        "--start",
+        "2",
+        "--end",
+        "4",
+        "--save",
+        rrd,
+        "--json",
+    )
     assert rc == 0, err
     (res,) = json.loads(out)
     assert res["log"] == "log_000.mcap" and res["path"] == str(rrd)
@@ -74,9 +88,24 @@ def test_predictions_without_samples_is_one_error_line(capsys, tmp_path, cli_log
 def test_the_policy_layers_with_predictions(capsys, tmp_path, cli_log):
     policy, frames = viz_helpers().write_policy_files(cli_log, tmp_path / "policy")
     rrd = tmp_path / "policy.rrd"
-    rc, out, err = run(capsys, "view", cli_log, "--predictions", policy.predictions[0], "--samples",
-                       policy.samples[0], "--anchors", policy.anchors.parent, "--start", "2", "--end", "4",
-                       "--save", rrd, "--json")
+    rc, out, err = run(
+        capsys,
+        "view",
+        cli_log,
+        "--predictions",
+        policy.predictions[0],
+        "--samples",
+        policy.samples[0],
+        "--anchors",
+        policy.anchors.parent,
+        "--start",
+        "2",
+        "--end",
+        "4",
+        "--save",
+        rrd,
+        "--json",
+    )
     assert rc == 0, err
     (res,) = json.loads(out)
     # on by default with their inputs: the final modes (2 s of 5 Hz samples), the errors, the anchors; not the heads
@@ -92,9 +121,11 @@ def test_recording_the_camera_pose_and_gps_loads_no_tables_or_image_decoders(tmp
     import subprocess
     import sys
 
-    code = ("import sys; from mimic_viz.cli import main; "
-            f"rc = main(['view', {str(cli_log)!r}, '--save', {str(tmp_path / 'x.rrd')!r}, '--layers', 'image,pose,gps']); "
-            "print(rc, sorted({'polars', 'cv2', 'torch', 'scipy', 'matplotlib'} & set(sys.modules)))")
+    code = (
+        "import sys; from mimic_viz.cli import main; "
+        f"rc = main(['view', {str(cli_log)!r}, '--save', {str(tmp_path / 'x.rrd')!r}, '--layers', 'image,pose,gps']); "
+        "print(rc, sorted({'polars', 'cv2', 'torch', 'scipy', 'matplotlib'} & set(sys.modules)))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split("\n")[-2] == "0 []", r.stdout + r.stderr

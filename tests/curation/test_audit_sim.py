@@ -16,8 +16,13 @@ from mimic_core.sim.simulate import simulate_logs
 def catalog(tmp_path_factory):
     out = tmp_path_factory.mktemp("audit")
     # Quirks more frequent than the defaults so a few short logs hold every kind.
-    quirks = QuirkConfig(park_rate_per_min=1.5, reverse_rate_per_min=1.5, spin_rate_per_min=1.5,
-                         heading_flip_rate_per_min=6.0, gps_jump_rate_per_min=1.5)
+    quirks = QuirkConfig(
+        park_rate_per_min=1.5,
+        reverse_rate_per_min=1.5,
+        spin_rate_per_min=1.5,
+        heading_flip_rate_per_min=6.0,
+        gps_jump_rate_per_min=1.5,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         simulate_logs(out / "logs", 4, 45.0, seed=7, size=(32, 18), depth=False, quirks=quirks)

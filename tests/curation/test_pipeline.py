@@ -37,8 +37,9 @@ def _log(tmp_path, name, v, w, *, yaw_rec=None, gps_offset=None, w_rec=None, yaw
     if gps_offset is not None:
         gps += gps_offset[gi]
     path = tmp_path / name
-    write_state_log(path, t, x, y, yaw if yaw_rec is None else yaw_rec, v, w if w_rec is None else w_rec,
-                    gps_t_ns=t[gi], gps_en=gps)
+    write_state_log(
+        path, t, x, y, yaw if yaw_rec is None else yaw_rec, v, w if w_rec is None else w_rec, gps_t_ns=t[gi], gps_en=gps
+    )
     return path, t, x, y, yaw
 
 
@@ -57,10 +58,10 @@ def test_classes_straight_turn_stop_reverse(tmp_path):
     n = 60 * HZ
     v = np.full(n, 1.2)
     w = np.zeros(n)
-    w[10 * HZ:14 * HZ] = 0.5   # ~115 deg left turn over 4 s
-    w[25 * HZ:29 * HZ] = -0.5  # right turn
-    v[38 * HZ:46 * HZ] = 0.0   # stop 8 s
-    v[50 * HZ:55 * HZ] = -0.8  # reverse 5 s
+    w[10 * HZ : 14 * HZ] = 0.5  # ~115 deg left turn over 4 s
+    w[25 * HZ : 29 * HZ] = -0.5  # right turn
+    v[38 * HZ : 46 * HZ] = 0.0  # stop 8 s
+    v[50 * HZ : 55 * HZ] = -0.8  # reverse 5 s
     path, t, *_ = _log(tmp_path, "classes.mcap", v, w)
     df = curate_log(path)
     assert df.height == pytest.approx(60 * 5, abs=2)
@@ -80,7 +81,7 @@ def test_heading_flip_does_not_flip_the_class_and_is_flagged(tmp_path):
     w = np.zeros(n)
     x, y, yaw = _integrate(v, w, yaw0=np.pi - 0.05)
     yaw_rec = yaw.copy()
-    yaw_rec[10 * HZ:10 * HZ + 12] += np.pi  # 0.6 s flipped
+    yaw_rec[10 * HZ : 10 * HZ + 12] += np.pi  # 0.6 s flipped
     path, t, *_ = _log(tmp_path, "flip.mcap", v, w, yaw_rec=yaw_rec, yaw0=np.pi - 0.05)
     df = curate_log(path)
     near = df.filter((pl.col("t_ns") > t[8 * HZ]) & (pl.col("t_ns") < t[12 * HZ]))
@@ -94,21 +95,24 @@ def test_heading_flip_does_not_flip_the_class_and_is_flagged(tmp_path):
 def test_spin_while_stationary_is_flagged_and_not_a_turn(tmp_path):
     n = 40 * HZ
     v = np.full(n, 1.2)
-    v[15 * HZ:25 * HZ] = 0.0
+    v[15 * HZ : 25 * HZ] = 0.0
     w = np.zeros(n)
     x, y, yaw = _integrate(v, w)
     yaw_rec, w_rec = yaw.copy(), w.copy()
     k = np.arange(3 * HZ)
     tri = 1.0 * DT * np.where(k < 1.5 * HZ, k, 3 * HZ - k)  # up 1.5 s, back down
-    yaw_rec[17 * HZ:20 * HZ] += tri
-    w_rec[17 * HZ:20 * HZ] = np.where(k < 1.5 * HZ, 1.0, -1.0)
+    yaw_rec[17 * HZ : 20 * HZ] += tri
+    w_rec[17 * HZ : 20 * HZ] = np.where(k < 1.5 * HZ, 1.0, -1.0)
     path, t, *_ = _log(tmp_path, "spin.mcap", v, w, yaw_rec=yaw_rec, w_rec=w_rec)
     df = curate_log(path)
     spin = df.filter(pl.col("abnormal_kind") == "spin_in_place")["t_ns"].to_numpy()
     assert len(spin) >= 10
     assert spin.min() >= t[17 * HZ] - 0.6e9 and spin.max() <= t[20 * HZ] + 0.6e9
-    assert not df.filter((pl.col("t_ns") > t[11 * HZ]) & (pl.col("t_ns") < t[13 * HZ]))["behavior"].is_in(
-        ["turn_left", "turn_right"]).any()
+    assert (
+        not df.filter((pl.col("t_ns") > t[11 * HZ]) & (pl.col("t_ns") < t[13 * HZ]))["behavior"]
+        .is_in(["turn_left", "turn_right"])
+        .any()
+    )
 
 
 def test_gps_jump_flagged_and_noise_is_not(tmp_path):
@@ -116,7 +120,7 @@ def test_gps_jump_flagged_and_noise_is_not(tmp_path):
     v = np.full(n, 1.2)
     w = np.zeros(n)
     off = np.zeros((n, 2))
-    off[30 * HZ:33 * HZ] = (6.0, -4.0)
+    off[30 * HZ : 33 * HZ] = (6.0, -4.0)
     path, t, *_ = _log(tmp_path, "gps.mcap", v, w, gps_offset=off)
     df = curate_log(path)
     jump = df.filter(pl.col("abnormal_kind") == "gps_jump")["t_ns"].to_numpy()
@@ -219,7 +223,7 @@ def test_two_logs_with_one_name_are_refused(tmp_path):
 
 def test_smoothing_constant_speed_same_ends():
     x = np.concatenate([np.linspace(0, 4, 20), np.full(16, 4.0), np.linspace(4, 8, 20)])
-    y = 0.1 * x ** 2
+    y = 0.1 * x**2
     yaw = np.arctan(0.2 * x)
     s = smooth_window(x, y, yaw)
     steps = np.hypot(np.diff(s[:, 0]), np.diff(s[:, 1]))
@@ -240,14 +244,17 @@ def test_sample_window_shapes(tmp_path):
 
 
 def test_audit_counts(tmp_path):
-    df = pl.DataFrame({
-        "log": ["a"] * 6, "t_ns": [0, 1, 2, 3, 4, 50 * 10**9],
-        "behavior": ["straight", "stopped", "straight", "turn_left", "straight", "straight"],
-        "truth_behavior": ["straight", "stopped", "turn_left", "turn_left", "straight", "straight"],
-        "abnormal": [True, True, False, False, False, False],
-        "truth_abnormal": [True, False, True, False, False, False],
-        "truth_abnormal_kind": ["gps_jump", None, "spin_in_place", None, None, None],
-    })
+    df = pl.DataFrame(
+        {
+            "log": ["a"] * 6,
+            "t_ns": [0, 1, 2, 3, 4, 50 * 10**9],
+            "behavior": ["straight", "stopped", "straight", "turn_left", "straight", "straight"],
+            "truth_behavior": ["straight", "stopped", "turn_left", "turn_left", "straight", "straight"],
+            "abnormal": [True, True, False, False, False, False],
+            "truth_abnormal": [True, False, True, False, False, False],
+            "truth_abnormal_kind": ["gps_jump", None, "spin_in_place", None, None, None],
+        }
+    )
     a = audit_labels(df)
     assert a["behavior_samples"] == 5 and a["behavior_accuracy"] == pytest.approx(4 / 5)
     assert a["abnormal_recall"] == pytest.approx(0.5) and a["abnormal_precision"] == pytest.approx(0.5)

@@ -17,9 +17,16 @@ def _fake_catalog(n_logs: int, seconds: float, splits: list[str] | None = None) 
     n = int(seconds * 5)
     parts = []
     for i in range(n_logs):
-        parts.append(pl.DataFrame({
-            "log": [f"log_{i:03d}.mcap"] * n, "t_ns": (10**18 + i * 10**13 + np.arange(n) * P).astype(np.int64),
-            "split": [(splits[i] if splits else "train")] * n, "keep": [True] * n}))
+        parts.append(
+            pl.DataFrame(
+                {
+                    "log": [f"log_{i:03d}.mcap"] * n,
+                    "t_ns": (10**18 + i * 10**13 + np.arange(n) * P).astype(np.int64),
+                    "split": [(splits[i] if splits else "train")] * n,
+                    "keep": [True] * n,
+                }
+            )
+        )
     return pl.concat(parts)
 
 

@@ -49,22 +49,43 @@ def test_a_run_or_checkpoint_folder_is_searched(tmp_path):
     assert set(read_anchors(run)) == {"I", "S", "M", "L"}
 
 
-@pytest.mark.parametrize("problem, make, message", [
-    ("missing", lambda p: p / "nothing.safetensors", "no such file or directory"),
-    ("empty folder", lambda p: p, f"no {ANCHORS_FILE} here"),
-    ("not safetensors", lambda p: (p / "a.safetensors").write_bytes(b"not a file") and p / "a.safetensors",
-     "not a safetensors anchors file"),
-    ("a head missing", lambda p: _write(p / "a.safetensors", {h: a for h, a in _anchors().items() if h != "M"}),
-     r"lacks head\(s\) M"),
-    ("wrong steps", lambda p: _write(p / "a.safetensors", {**_anchors(), "S": np.zeros((4, 9, 3), np.float32)}),
-     r"head S has shape \(4, 9, 3\), expected \(K, 10, 3\)"),
-    ("NaN", lambda p: _write(p / "a.safetensors", {**_anchors(), "L": np.full((4, 40, 3), np.nan, np.float32)}),
-     "head L has NaN"),
-    ("different K", lambda p: _write(p / "a.safetensors", {**_anchors(), "I": np.zeros((3, 5, 3), np.float32)}),
-     r"different numbers of anchors \[3, 4\]"),
-    ("another format", lambda p: _write(p / "a.safetensors", metadata={"format": "mimic-policy"}),
-     "metadata format is 'mimic-policy'"),
-])
+@pytest.mark.parametrize(
+    "problem, make, message",
+    [
+        ("missing", lambda p: p / "nothing.safetensors", "no such file or directory"),
+        ("empty folder", lambda p: p, f"no {ANCHORS_FILE} here"),
+        (
+            "not safetensors",
+            lambda p: (p / "a.safetensors").write_bytes(b"not a file") and p / "a.safetensors",
+            "not a safetensors anchors file",
+        ),
+        (
+            "a head missing",
+            lambda p: _write(p / "a.safetensors", {h: a for h, a in _anchors().items() if h != "M"}),
+            r"lacks head\(s\) M",
+        ),
+        (
+            "wrong steps",
+            lambda p: _write(p / "a.safetensors", {**_anchors(), "S": np.zeros((4, 9, 3), np.float32)}),
+            r"head S has shape \(4, 9, 3\), expected \(K, 10, 3\)",
+        ),
+        (
+            "NaN",
+            lambda p: _write(p / "a.safetensors", {**_anchors(), "L": np.full((4, 40, 3), np.nan, np.float32)}),
+            "head L has NaN",
+        ),
+        (
+            "different K",
+            lambda p: _write(p / "a.safetensors", {**_anchors(), "I": np.zeros((3, 5, 3), np.float32)}),
+            r"different numbers of anchors \[3, 4\]",
+        ),
+        (
+            "another format",
+            lambda p: _write(p / "a.safetensors", metadata={"format": "mimic-policy"}),
+            "metadata format is 'mimic-policy'",
+        ),
+    ],
+)
 def test_a_bad_file_is_one_line_naming_it(tmp_path, problem, make, message):
     path = make(tmp_path)
     with pytest.raises(AnchorsFileError, match=message) as e:

@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from mimic_core.eval.baselines import (
-    baseline_config_hash, baseline_trajectories, constant_velocity, goal_line, write_baseline,
+    baseline_config_hash,
+    baseline_trajectories,
+    constant_velocity,
+    goal_line,
+    write_baseline,
 )
 from mimic_core.eval.contract import ContractError, read_eval_inputs, read_metadata, read_samples, write_samples
 from mimic_core.eval.metrics import evaluate
@@ -36,8 +40,12 @@ def test_constant_velocity_straight_and_arcs():
 
 
 def test_goal_line_at_the_recorded_speed_stops_at_the_goal():
-    got = goal_line(np.array([1.3, -1.0, 1.0]), np.array([50.0, 50.0, 2.0]),
-                    np.array([np.cos(0.5), 1.0, 0.0]), np.array([np.sin(0.5), 0.0, 1.0]))
+    got = goal_line(
+        np.array([1.3, -1.0, 1.0]),
+        np.array([50.0, 50.0, 2.0]),
+        np.array([np.cos(0.5), 1.0, 0.0]),
+        np.array([np.sin(0.5), 0.0, 1.0]),
+    )
     np.testing.assert_allclose(got[0], _line(1.3, 0.5), atol=1e-12)
     np.testing.assert_allclose(got[1], _line(1.0, 0.0), atol=1e-12)  # reversing: speed is |v|
     np.testing.assert_allclose(got[2], _line(1.0, np.pi / 2, stop_at=2.0), atol=1e-12)
@@ -46,11 +54,22 @@ def test_goal_line_at_the_recorded_speed_stops_at_the_goal():
 
 def _write_samples(path, gts, extra):
     n = len(gts)
-    return write_samples(path, {
-        "sample_id": [f"s{i}" for i in range(n)], "log": ["analytic.mcap"] * n, "t_ns": np.arange(n) * 10**8,
-        "frame": np.arange(n), "split": ["test"] * n, "subset": ["regular"] * n, "behavior": ["straight"] * n,
-        "gt": np.stack(gts), "valid": np.ones((n, 40), bool), **extra,
-    }, {"catalog_hash": "analytic"})
+    return write_samples(
+        path,
+        {
+            "sample_id": [f"s{i}" for i in range(n)],
+            "log": ["analytic.mcap"] * n,
+            "t_ns": np.arange(n) * 10**8,
+            "frame": np.arange(n),
+            "split": ["test"] * n,
+            "subset": ["regular"] * n,
+            "behavior": ["straight"] * n,
+            "gt": np.stack(gts),
+            "valid": np.ones((n, 40), bool),
+            **extra,
+        },
+        {"catalog_hash": "analytic"},
+    )
 
 
 @pytest.mark.parametrize("kind", ["cv", "goal-line"])
@@ -60,8 +79,12 @@ def test_baselines_score_zero_on_their_own_analytic_paths(tmp_path, kind):
         extra = {"v": [1.3, 1.1, 0.9], "w": [0.0, 0.35, -0.6]}
     else:
         gts = [_line(1.3, 0.0), _line(0.7, -0.4)]
-        extra = {"v": [1.3, 0.7], "goal_d": [30.0, 12.0], "goal_cos": [1.0, np.cos(-0.4)],
-                 "goal_sin": [0.0, np.sin(-0.4)]}
+        extra = {
+            "v": [1.3, 0.7],
+            "goal_d": [30.0, 12.0],
+            "goal_cos": [1.0, np.cos(-0.4)],
+            "goal_sin": [0.0, np.sin(-0.4)],
+        }
     samples = _write_samples(tmp_path / "S.parquet", gts, extra)
     out = write_baseline(kind, samples, tmp_path / "P.parquet")
     meta = read_metadata(out)

@@ -20,7 +20,13 @@ from mimic_core.eval.closed_loop.network import NetworkPoint, SidewalkNetwork
 from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
 from mimic_core.eval.closed_loop.runner import RobotCamera, RouteResult
 from mimic_core.eval.closed_loop.vehicle import (
-    A_MAX, CONTROL_DT, V_MAX, W_MAX, PurePursuit, RobotState, step_unicycle,
+    A_MAX,
+    CONTROL_DT,
+    V_MAX,
+    W_MAX,
+    PurePursuit,
+    RobotState,
+    step_unicycle,
 )
 from mimic_core.sim.scene import Pedestrian
 
@@ -203,12 +209,24 @@ def test_pedestrians_cross_the_path_on_some_routes():
 
 def test_metrics_spl_and_avoidance():
     def res(outcome, dist, shortest, enc=(), iv=0):
-        return RouteResult(route={}, outcome=outcome, detail=None, time_s=10.0, distance_m=dist,
-                           shortest_m=shortest, steps=5, interventions=[{"cause": "stalled"}] * iv,
-                           encounters=list(enc))
-    rs = [res("reached", 25.0, 20.0, [{"met": True, "hit": False}]), res("reached", 19.0, 20.0),
-          res("collision", 5.0, 20.0, [{"met": True, "hit": True}]), res("time_out", 30.0, 20.0,
-                                                                         [{"met": False, "hit": False}], iv=3)]
+        return RouteResult(
+            route={},
+            outcome=outcome,
+            detail=None,
+            time_s=10.0,
+            distance_m=dist,
+            shortest_m=shortest,
+            steps=5,
+            interventions=[{"cause": "stalled"}] * iv,
+            encounters=list(enc),
+        )
+
+    rs = [
+        res("reached", 25.0, 20.0, [{"met": True, "hit": False}]),
+        res("reached", 19.0, 20.0),
+        res("collision", 5.0, 20.0, [{"met": True, "hit": True}]),
+        res("time_out", 30.0, 20.0, [{"met": False, "hit": False}], iv=3),
+    ]
     s = summarize(rs)
     assert s["goal_reaching"] == 0.5
     assert s["spl"] == pytest.approx((20 / 25 + 1.0) / 4)

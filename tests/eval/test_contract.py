@@ -8,15 +8,31 @@ import pytest
 from evalfiles import GT, offset_traj, write_pair
 
 from mimic_core.eval.contract import (
-    PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA, ContractError, prediction_rows, read_eval_inputs,
-    read_metadata, read_predictions, read_samples, sample_rows, write_predictions, write_samples,
+    PREDICTIONS_SCHEMA,
+    SAMPLES_OPTIONAL_SCHEMA,
+    SAMPLES_SCHEMA,
+    ContractError,
+    prediction_rows,
+    read_eval_inputs,
+    read_metadata,
+    read_predictions,
+    read_samples,
+    sample_rows,
+    write_predictions,
+    write_samples,
 )
 from mimic_core.errors import MimicError
 
 SPECS = [
     {"id": "a", "behavior": "straight", "modes": [(0.9, 0.5), (0.1, 0.2)], "heads": {"I": [(0.3, 0.0)]}},
-    {"id": "b", "behavior": "stopped", "subset": "recovery", "valid": 12, "modes": [(0.4, 1.0)],
-     "heads": {"I": [(0.7, 0.1), (0.2, 0.4), (0.5, 0.3)]}},
+    {
+        "id": "b",
+        "behavior": "stopped",
+        "subset": "recovery",
+        "valid": 12,
+        "modes": [(0.4, 1.0)],
+        "heads": {"I": [(0.7, 0.1), (0.2, 0.4), (0.5, 0.3)]},
+    },
 ]
 
 
@@ -59,8 +75,15 @@ def test_prediction_rows_from_dense_arrays(tmp_path, pair):
     samples = read_samples(samples_path)
     traj = np.stack([np.stack([offset_traj(0.1 * (k + 1)) for k in range(3)])] * 2)
     mask = np.array([[True, True, True], [True, False, True]])
-    df = prediction_rows("final", np.array(["a", "b"]), np.array(["hand.mcap"] * 2),
-                         np.array([0, 200_000_000]), traj, np.array([[0.1, 0.2, 0.3]] * 2), mask=mask)
+    df = prediction_rows(
+        "final",
+        np.array(["a", "b"]),
+        np.array(["hand.mcap"] * 2),
+        np.array([0, 200_000_000]),
+        traj,
+        np.array([[0.1, 0.2, 0.3]] * 2),
+        mask=mask,
+    )
     assert df.schema == PREDICTIONS_SCHEMA and df.height == 5
     path = write_predictions(tmp_path / "P.parquet", df, {"config_hash": "x", "catalog_hash": "hand"})
     fin = read_predictions(path, samples).heads["final"]
@@ -73,9 +96,19 @@ def test_sample_rows_from_dense_arrays(tmp_path):
     gt = np.stack([offset_traj(0.1), offset_traj(0.2)])
     valid = np.ones((n, 40), bool)
     valid[1, 30:] = False
-    cols = {"sample_id": ["a", "b"], "log": np.array(["hand.mcap"] * n), "t_ns": np.array([0, 200_000_000]),
-            "frame": [0, 1], "split": ["test"] * n, "subset": ["regular", "recovery"], "behavior": ["straight"] * n,
-            "gt": gt, "valid": valid, "w": np.array([0.1, 0.2], np.float32), "v": [1.0, 1.5]}
+    cols = {
+        "sample_id": ["a", "b"],
+        "log": np.array(["hand.mcap"] * n),
+        "t_ns": np.array([0, 200_000_000]),
+        "frame": [0, 1],
+        "split": ["test"] * n,
+        "subset": ["regular", "recovery"],
+        "behavior": ["straight"] * n,
+        "gt": gt,
+        "valid": valid,
+        "w": np.array([0.1, 0.2], np.float32),
+        "v": [1.0, 1.5],
+    }
     df = sample_rows(cols)
     # SAMPLES_SCHEMA, then the optional columns given in the schema's order
     assert df.schema == pl.Schema({**SAMPLES_SCHEMA, "v": pl.Float64, "w": pl.Float64})
@@ -83,8 +116,12 @@ def test_sample_rows_from_dense_arrays(tmp_path):
     s = read_samples(path)
     np.testing.assert_allclose(s.gt, gt)
     assert s.valid.tolist() == valid.tolist() and s.column("w").tolist() == pytest.approx([0.1, 0.2])
-    empty = sample_rows({c: np.zeros((0, 40, 3)) if c == "gt" else np.zeros((0, 40), bool) if c == "valid" else []
-                         for c in (*SAMPLES_SCHEMA.names(), *SAMPLES_OPTIONAL_SCHEMA.names())})
+    empty = sample_rows(
+        {
+            c: np.zeros((0, 40, 3)) if c == "gt" else np.zeros((0, 40), bool) if c == "valid" else []
+            for c in (*SAMPLES_SCHEMA.names(), *SAMPLES_OPTIONAL_SCHEMA.names())
+        }
+    )
     assert empty.height == 0 and empty.schema == pl.Schema({**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA})
     with pytest.raises(ContractError, match="missing valid, unknown extra"):
         sample_rows({**{k: v for k, v in cols.items() if k != "valid"}, "extra": [1, 2]})
@@ -92,9 +129,19 @@ def test_sample_rows_from_dense_arrays(tmp_path):
 
 def test_nested_lists_are_accepted(tmp_path, pair):
     _, samples_path = pair
-    rows = [{"sample_id": s, "log": "hand.mcap", "t_ns": t, "head": "final", "mode": 0, "anchor": -1,
-             "score": 1.0, "traj": [[float(k), 0.0, 0.0] for k in range(40)]}
-            for s, t in (("a", 0), ("b", 200_000_000))]
+    rows = [
+        {
+            "sample_id": s,
+            "log": "hand.mcap",
+            "t_ns": t,
+            "head": "final",
+            "mode": 0,
+            "anchor": -1,
+            "score": 1.0,
+            "traj": [[float(k), 0.0, 0.0] for k in range(40)],
+        }
+        for s, t in (("a", 0), ("b", 200_000_000))
+    ]
     path = write_predictions(tmp_path / "P.parquet", rows, {"config_hash": "x", "catalog_hash": "hand"})
     fin = read_predictions(path, read_samples(samples_path)).heads["final"]
     assert fin.traj[1, 0, 39, 0] == 39.0
@@ -125,27 +172,47 @@ def _row(df: pl.DataFrame, i: int, col: str, value) -> pl.DataFrame:
     return df.with_columns(pl.when(pl.int_range(pl.len()) == i).then(value).otherwise(pl.col(col)).alias(col))
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda df: df.drop("score", "anchor"), "missing column(s) anchor, score"),
-    (lambda df: _row(df, 3, "sample_id", pl.lit("zz")), "row 3 (sample_id 'zz', head 'final', mode 0): "
-                                                        "sample_id is not in SAMPLES"),
-    (lambda df: _row(df, 4, "traj", pl.lit([[np.nan, 0.0, 0.0]] * 5, pl.List(pl.Array(pl.Float32, 3)))),
-     "row 4 (sample_id 'b', head 'I', mode 0): traj has NaN or infinite values"),
-    (lambda df: _row(df, 1, "traj", pl.lit([[0.0, 0.0, 0.0]] * 39, pl.List(pl.Array(pl.Float32, 3)))),
-     "row 1 (sample_id 'a', head 'final', mode 1): traj has 39 steps, head final has 40"),
-    (lambda df: _row(df, 2, "head", pl.lit("X")), "row 2 (sample_id 'a', head 'X', mode 0): unknown head 'X'"),
-    (lambda df: _row(df, 5, "mode", pl.lit(0, pl.Int32)), "row 5 (sample_id 'b', head 'I', mode 0): repeats"),
-    (lambda df: _row(df, 3, "t_ns", pl.lit(7, pl.Int64)), "row 3 (sample_id 'b', head 'final', mode 0): log "
-                                                          "'hand.mcap' / t_ns 7 differ from SAMPLES's"),
-    (lambda df: _row(df, 2, "score", pl.lit(float("nan"), pl.Float32)), "row 2 (sample_id 'a', head 'I', "
-                                                                        "mode 0): score is nan"),
-    (lambda df: _row(df, 0, "anchor", pl.lit(3, pl.Int32)), "row 0 (sample_id 'a', head 'final', mode 0): anchor 3"),
-    (lambda df: _row(df, 0, "log", pl.lit(None, pl.String)),
-     "row 0 (sample_id 'a', head 'final', mode 0): log is null"),
-    (lambda df: df.with_columns(pl.col("t_ns").cast(pl.String) + "x"), "column 't_ns' has dtype String"),
-    (lambda df: df.filter(~((pl.col("sample_id") == "b") & (pl.col("head") == "I"))),
-     "head I has no row for sample_id 'b' (SAMPLES row 1)"),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda df: df.drop("score", "anchor"), "missing column(s) anchor, score"),
+        (
+            lambda df: _row(df, 3, "sample_id", pl.lit("zz")),
+            "row 3 (sample_id 'zz', head 'final', mode 0): sample_id is not in SAMPLES",
+        ),
+        (
+            lambda df: _row(df, 4, "traj", pl.lit([[np.nan, 0.0, 0.0]] * 5, pl.List(pl.Array(pl.Float32, 3)))),
+            "row 4 (sample_id 'b', head 'I', mode 0): traj has NaN or infinite values",
+        ),
+        (
+            lambda df: _row(df, 1, "traj", pl.lit([[0.0, 0.0, 0.0]] * 39, pl.List(pl.Array(pl.Float32, 3)))),
+            "row 1 (sample_id 'a', head 'final', mode 1): traj has 39 steps, head final has 40",
+        ),
+        (lambda df: _row(df, 2, "head", pl.lit("X")), "row 2 (sample_id 'a', head 'X', mode 0): unknown head 'X'"),
+        (lambda df: _row(df, 5, "mode", pl.lit(0, pl.Int32)), "row 5 (sample_id 'b', head 'I', mode 0): repeats"),
+        (
+            lambda df: _row(df, 3, "t_ns", pl.lit(7, pl.Int64)),
+            "row 3 (sample_id 'b', head 'final', mode 0): log 'hand.mcap' / t_ns 7 differ from SAMPLES's",
+        ),
+        (
+            lambda df: _row(df, 2, "score", pl.lit(float("nan"), pl.Float32)),
+            "row 2 (sample_id 'a', head 'I', mode 0): score is nan",
+        ),
+        (
+            lambda df: _row(df, 0, "anchor", pl.lit(3, pl.Int32)),
+            "row 0 (sample_id 'a', head 'final', mode 0): anchor 3",
+        ),
+        (
+            lambda df: _row(df, 0, "log", pl.lit(None, pl.String)),
+            "row 0 (sample_id 'a', head 'final', mode 0): log is null",
+        ),
+        (lambda df: df.with_columns(pl.col("t_ns").cast(pl.String) + "x"), "column 't_ns' has dtype String"),
+        (
+            lambda df: df.filter(~((pl.col("sample_id") == "b") & (pl.col("head") == "I"))),
+            "head I has no row for sample_id 'b' (SAMPLES row 1)",
+        ),
+    ],
+)
 def test_bad_predictions_name_the_first_bad_row(tmp_path, pair, edit, words):
     bad, samples_path = _bad_predictions(tmp_path, pair, edit)
     with pytest.raises(ContractError) as e:
@@ -160,15 +227,23 @@ def _bad_samples(tmp_path, pair, edit):
     return preds_path, bad
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda df: df.drop("gt"), "missing column(s) gt"),
-    (lambda df: _row(df, 1, "gt", pl.col("gt").list.head(39)), "row 1 (sample_id 'b'): gt has 39 steps, expected 40"),
-    (lambda df: _row(df, 0, "valid", pl.col("valid").list.head(30)), "row 0 (sample_id 'a'): valid has 30 steps"),
-    (lambda df: _row(df, 1, "subset", pl.lit("test")), "row 1 (sample_id 'b'): unknown subset 'test'"),
-    (lambda df: _row(df, 1, "sample_id", pl.lit("a")), "row 1 (sample_id 'a'): repeats an earlier row's sample_id"),
-    (lambda df: _row(df, 0, "gt", pl.lit([[np.nan, 0.0, 0.0]] * 40, pl.List(pl.Array(pl.Float32, 3)))),
-     "row 0 (sample_id 'a'): gt has NaN or infinite values at a valid step"),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda df: df.drop("gt"), "missing column(s) gt"),
+        (
+            lambda df: _row(df, 1, "gt", pl.col("gt").list.head(39)),
+            "row 1 (sample_id 'b'): gt has 39 steps, expected 40",
+        ),
+        (lambda df: _row(df, 0, "valid", pl.col("valid").list.head(30)), "row 0 (sample_id 'a'): valid has 30 steps"),
+        (lambda df: _row(df, 1, "subset", pl.lit("test")), "row 1 (sample_id 'b'): unknown subset 'test'"),
+        (lambda df: _row(df, 1, "sample_id", pl.lit("a")), "row 1 (sample_id 'a'): repeats an earlier row's sample_id"),
+        (
+            lambda df: _row(df, 0, "gt", pl.lit([[np.nan, 0.0, 0.0]] * 40, pl.List(pl.Array(pl.Float32, 3)))),
+            "row 0 (sample_id 'a'): gt has NaN or infinite values at a valid step",
+        ),
+    ],
+)
 def test_bad_samples_name_the_first_bad_row(tmp_path, pair, edit, words):
     _, bad = _bad_samples(tmp_path, pair, edit)
     with pytest.raises(ContractError) as e:
@@ -213,12 +288,24 @@ def test_several_files_concatenate_and_ids_stay_unique(tmp_path):
 
 def test_write_samples_from_arrays_keeps_optional_columns(tmp_path):
     n = 3
-    path = write_samples(tmp_path / "S.parquet", {
-        "sample_id": np.array(["x", "y", "z"]), "log": ["l"] * n, "t_ns": np.arange(n), "frame": np.arange(n),
-        "split": ["test"] * n, "subset": ["regular"] * n, "behavior": ["straight"] * n,
-        "gt": np.zeros((n, 40, 3)), "valid": np.ones((n, 40), bool), "v": np.array([1.0, 2.0, 3.0]),
-        "w": [0.0, 0.1, None], "junk": [1, 2, 3],
-    }, {"catalog_hash": "c"})
+    path = write_samples(
+        tmp_path / "S.parquet",
+        {
+            "sample_id": np.array(["x", "y", "z"]),
+            "log": ["l"] * n,
+            "t_ns": np.arange(n),
+            "frame": np.arange(n),
+            "split": ["test"] * n,
+            "subset": ["regular"] * n,
+            "behavior": ["straight"] * n,
+            "gt": np.zeros((n, 40, 3)),
+            "valid": np.ones((n, 40), bool),
+            "v": np.array([1.0, 2.0, 3.0]),
+            "w": [0.0, 0.1, None],
+            "junk": [1, 2, 3],
+        },
+        {"catalog_hash": "c"},
+    )
     s = read_samples(path)
     assert "junk" not in s.table.columns
     assert s.column("v").tolist() == [1.0, 2.0, 3.0] and np.isnan(s.column("w")[2])
@@ -232,10 +319,13 @@ def test_provenance_metadata_says_where_the_logs_are(tmp_path):
 
     from mimic_core.eval.contract import copied_provenance, log_dirs_of, provenance_metadata
 
-    meta = provenance_metadata(tmp_path / "catalog.parquet", [tmp_path / "b" / "x.mcap", tmp_path / "a" / "y.mcap",
-                                                              tmp_path / "a" / "z.mcap"])
-    assert meta == {"catalog": str(tmp_path / "catalog.parquet"),
-                    "log_dirs": json.dumps([str(tmp_path / "a"), str(tmp_path / "b")])}
+    meta = provenance_metadata(
+        tmp_path / "catalog.parquet", [tmp_path / "b" / "x.mcap", tmp_path / "a" / "y.mcap", tmp_path / "a" / "z.mcap"]
+    )
+    assert meta == {
+        "catalog": str(tmp_path / "catalog.parquet"),
+        "log_dirs": json.dumps([str(tmp_path / "a"), str(tmp_path / "b")]),
+    }
     assert log_dirs_of(meta) == [tmp_path / "a", tmp_path / "b", tmp_path]  # then the catalog's folder
     assert copied_provenance([{"catalog_hash": "h"}, {**meta, "split": "test"}, {"catalog": "other"}]) == meta
     assert copied_provenance([{"catalog_hash": "h"}]) == {}

@@ -16,8 +16,9 @@ from mimic_core.eval.contract import PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 #: the polars names a doc's dtype may use, e.g. ``List(Array(Float32, 3))``
-_DTYPES = {name: getattr(pl, name) for name in ("String", "Int32", "Int64", "Float32", "Float64", "Boolean", "List",
-                                                 "Array")}
+_DTYPES = {
+    name: getattr(pl, name) for name in ("String", "Int32", "Int64", "Float32", "Float64", "Boolean", "List", "Array")
+}
 
 
 def _section(text: str, heading: str) -> str:
@@ -77,15 +78,21 @@ def _eval_md_tables() -> dict[str, dict[str, pl.DataType]]:
     text = (DOCS / "eval.md").read_text()
     pred = [t for t in _tables(_section(text, "PREDICTIONS.parquet")) if "dtype" in [h.lower() for h in t[0]]]
     samples = [t for t in _tables(_section(text, "SAMPLES.parquet")) if "dtype" in [h.lower() for h in t[0]]]
-    assert len(pred) == 1 and len(samples) == 2, "eval.md: one PREDICTIONS table, two SAMPLES tables (required, " \
-                                                 "optional) with a dtype column"
-    return {"PREDICTIONS_SCHEMA": doc_columns(pred[0], "eval.md PREDICTIONS"),
-            "SAMPLES_SCHEMA": doc_columns(samples[0], "eval.md SAMPLES"),
-            "SAMPLES_OPTIONAL_SCHEMA": doc_columns(samples[1], "eval.md SAMPLES (optional)")}
+    assert len(pred) == 1 and len(samples) == 2, (
+        "eval.md: one PREDICTIONS table, two SAMPLES tables (required, optional) with a dtype column"
+    )
+    return {
+        "PREDICTIONS_SCHEMA": doc_columns(pred[0], "eval.md PREDICTIONS"),
+        "SAMPLES_SCHEMA": doc_columns(samples[0], "eval.md SAMPLES"),
+        "SAMPLES_OPTIONAL_SCHEMA": doc_columns(samples[1], "eval.md SAMPLES (optional)"),
+    }
 
 
-SCHEMAS = {"PREDICTIONS_SCHEMA": PREDICTIONS_SCHEMA, "SAMPLES_SCHEMA": SAMPLES_SCHEMA,
-           "SAMPLES_OPTIONAL_SCHEMA": SAMPLES_OPTIONAL_SCHEMA}
+SCHEMAS = {
+    "PREDICTIONS_SCHEMA": PREDICTIONS_SCHEMA,
+    "SAMPLES_SCHEMA": SAMPLES_SCHEMA,
+    "SAMPLES_OPTIONAL_SCHEMA": SAMPLES_OPTIONAL_SCHEMA,
+}
 
 
 @pytest.mark.parametrize("name", list(SCHEMAS))

@@ -9,8 +9,14 @@ from evalfiles import write_pair
 from mimic_core.eval import reference
 from mimic_core.eval.contract import read_eval_inputs
 from mimic_core.eval.metrics import (
-    average_precision, evaluate, first_true_positives, mean_average_precision, per_sample_table, sample_errors,
-    step_index, summarize,
+    average_precision,
+    evaluate,
+    first_true_positives,
+    mean_average_precision,
+    per_sample_table,
+    sample_errors,
+    step_index,
+    summarize,
 )
 
 # Every ground truth runs straight ahead, 1 m per step; a mode "dy" is the ground truth shifted sideways by dy,
@@ -52,12 +58,36 @@ WORKED = [
 # recovery (D, E): minADE (0.3 + 0) / 2 = 0.15, minFDE 0 (E only), L2_1s 0, L2_8s NaN (no sample), mAP 1 (stopped;
 #   turn_left is not present: D takes no part)
 EXPECTED = {
-    "all": {"samples": 5, "minADE_1s": 0.28, "minFDE_1s": 0.275, "mAP": 2.2 / 3, "L2_1s": 1.0, "L2_2s": 1.0,
-            "L2_4s": 1.0, "L2_8s": 4 / 3},
-    "regular": {"samples": 3, "minADE_1s": 1.1 / 3, "minFDE_1s": 1.1 / 3, "mAP": 0.6, "L2_1s": 4 / 3,
-                "L2_2s": 4 / 3, "L2_4s": 4 / 3, "L2_8s": 4 / 3},
-    "recovery": {"samples": 2, "minADE_1s": 0.15, "minFDE_1s": 0.0, "mAP": 1.0, "L2_1s": 0.0, "L2_2s": 0.0,
-                 "L2_4s": 0.0, "L2_8s": float("nan")},
+    "all": {
+        "samples": 5,
+        "minADE_1s": 0.28,
+        "minFDE_1s": 0.275,
+        "mAP": 2.2 / 3,
+        "L2_1s": 1.0,
+        "L2_2s": 1.0,
+        "L2_4s": 1.0,
+        "L2_8s": 4 / 3,
+    },
+    "regular": {
+        "samples": 3,
+        "minADE_1s": 1.1 / 3,
+        "minFDE_1s": 1.1 / 3,
+        "mAP": 0.6,
+        "L2_1s": 4 / 3,
+        "L2_2s": 4 / 3,
+        "L2_4s": 4 / 3,
+        "L2_8s": 4 / 3,
+    },
+    "recovery": {
+        "samples": 2,
+        "minADE_1s": 0.15,
+        "minFDE_1s": 0.0,
+        "mAP": 1.0,
+        "L2_1s": 0.0,
+        "L2_2s": 0.0,
+        "L2_4s": 0.0,
+        "L2_8s": float("nan"),
+    },
 }
 
 
@@ -82,8 +112,13 @@ def test_worked_example_true_positives_and_per_class_ap(worked):
     samples, preds = worked
     e = sample_errors(preds.heads["final"], samples.gt, samples.valid)
     # TP slots: A mode 0, B mode 2, C mode 1, D none (invalid at 1 s), E mode 0
-    assert e.tp.tolist() == [[True, False, False], [False, False, True], [False, True, False],
-                             [False, False, False], [True, False, False]]
+    assert e.tp.tolist() == [
+        [True, False, False],
+        [False, False, True],
+        [False, True, False],
+        [False, False, False],
+        [True, False, False],
+    ]
     assert e.eligible.tolist() == [True, True, True, False, True]
     _, aps = mean_average_precision(e.score, e.mask, e.tp, samples.behavior, e.eligible)
     assert aps == _approx({"straight": 0.7, "turn_left": 0.5, "stopped": 1.0})
@@ -104,10 +139,13 @@ def test_per_sample_table(worked):
 def test_per_head_metrics_only_where_the_horizon_covers_them(tmp_path):
     specs = [
         # I (1 s): two modes; QF (2 s): one mode; both scored like the final head
-        {"id": "A", "behavior": "straight", "modes": [(0.9, 0.5)],
-         "heads": {"I": [(0.2, 0.3), (0.8, 1.2)], "QF": [(1.0, 0.6)]}},
-        {"id": "B", "behavior": "straight", "modes": [(0.9, 0.5)],
-         "heads": {"I": [(0.5, 0.1)], "QF": [(1.0, 2.0)]}},
+        {
+            "id": "A",
+            "behavior": "straight",
+            "modes": [(0.9, 0.5)],
+            "heads": {"I": [(0.2, 0.3), (0.8, 1.2)], "QF": [(1.0, 0.6)]},
+        },
+        {"id": "B", "behavior": "straight", "modes": [(0.9, 0.5)], "heads": {"I": [(0.5, 0.1)], "QF": [(1.0, 2.0)]}},
     ]
     samples, preds = read_eval_inputs(*write_pair(tmp_path, specs))
     got = evaluate(samples, preds, heads=["I", "QF"])["all"]
@@ -118,8 +156,9 @@ def test_per_head_metrics_only_where_the_horizon_covers_them(tmp_path):
     #   0.8 FP (r 0, p 0), 0.5 TP (r 0.5, p 0.5), 0.2 TP (r 1, p 2/3) -> envelope 2/3 on both steps -> AP 2/3
     assert got["I"] == _approx({"samples": 2, "minADE_1s": 0.2, "minFDE_1s": 0.2, "mAP": 2 / 3, "L2_1s": 0.65})
     # QF: single mode; A hits (0.6), B misses (2.0): 1.0 TP, 1.0 FP tied -> (r 0.5, p 0.5) -> AP 0.25
-    assert got["QF"] == _approx({"samples": 2, "minADE_1s": 1.3, "minFDE_1s": 1.3, "mAP": 0.25, "L2_1s": 1.3,
-                                 "L2_2s": 1.3})
+    assert got["QF"] == _approx(
+        {"samples": 2, "minADE_1s": 1.3, "minFDE_1s": 1.3, "mAP": 0.25, "L2_1s": 1.3, "L2_2s": 1.3}
+    )
 
 
 def test_ties_enter_together_whatever_their_order():
@@ -152,19 +191,34 @@ def _random_specs(rng, n):
         k = int(rng.integers(1, 7))
         # scores on a coarse grid so that ties within and across samples occur
         modes = [(float(rng.integers(0, 8)) / 8, rng.normal(0, 1.0, 40) * rng.random()) for _ in range(k)]
-        specs.append({"id": f"r{i}", "behavior": str(rng.choice(["straight", "turn_left", "stopped"])),
-                      "subset": str(rng.choice(["regular", "recovery"])),
-                      "valid": int(rng.choice([40, 40, 40, 20, 7, 3, 0])), "modes": modes})
+        specs.append(
+            {
+                "id": f"r{i}",
+                "behavior": str(rng.choice(["straight", "turn_left", "stopped"])),
+                "subset": str(rng.choice(["regular", "recovery"])),
+                "valid": int(rng.choice([40, 40, 40, 20, 7, 3, 0])),
+                "modes": modes,
+            }
+        )
     return specs
 
 
 def _reference_samples(samples, modes, sel):
     out = []
     for i in np.flatnonzero(sel):
-        m = [(float(modes.score[i, k]), modes.traj[i, k].tolist()) for k in range(modes.mask.shape[1])
-             if modes.mask[i, k]]
-        out.append({"modes": m, "gt": samples.gt[i].tolist(), "valid": samples.valid[i].tolist(),
-                    "behavior": samples.behavior[i]})
+        m = [
+            (float(modes.score[i, k]), modes.traj[i, k].tolist())
+            for k in range(modes.mask.shape[1])
+            if modes.mask[i, k]
+        ]
+        out.append(
+            {
+                "modes": m,
+                "gt": samples.gt[i].tolist(),
+                "valid": samples.valid[i].tolist(),
+                "behavior": samples.behavior[i],
+            }
+        )
     return out
 
 

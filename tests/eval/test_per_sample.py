@@ -14,10 +14,12 @@ from mimic_core.eval.per_sample import read_per_sample, worst_samples
 @pytest.fixture
 def errors(tmp_path):
     # best modes 0.2, 1.5, 0.7 m off; the last sample has no valid ground truth at 1 s
-    specs = [{"id": "a", "behavior": "straight", "modes": [(0.9, 0.2), (0.1, 3.0)]},
-             {"id": "b", "behavior": "turn_left", "modes": [(0.5, 1.5)]},
-             {"id": "c", "behavior": "straight", "subset": "recovery", "modes": [(0.8, 0.7), (0.2, 2.0)]},
-             {"id": "d", "behavior": "straight", "valid": 3, "modes": [(0.8, 9.0)]}]
+    specs = [
+        {"id": "a", "behavior": "straight", "modes": [(0.9, 0.2), (0.1, 3.0)]},
+        {"id": "b", "behavior": "turn_left", "modes": [(0.5, 1.5)]},
+        {"id": "c", "behavior": "straight", "subset": "recovery", "modes": [(0.8, 0.7), (0.2, 2.0)]},
+        {"id": "d", "behavior": "straight", "valid": 3, "modes": [(0.8, 9.0)]},
+    ]
     preds, samples = write_pair(tmp_path, specs)
     s, p = read_eval_inputs(preds, samples, heads=["final"])
     return write_per_sample(tmp_path / "errors.parquet", s, p)

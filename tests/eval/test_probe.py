@@ -11,8 +11,18 @@ import pytest
 import torch
 
 from mimic_core.errors import FrameIndexError, MimicError
-from mimic_core.eval.probe import (ProbeFrameError, best_mode, fit_stats, frame_inputs, goal_sweep, goal_vector,
-                                   mode_bearings, reading, run_goals, sweep_bearings)
+from mimic_core.eval.probe import (
+    ProbeFrameError,
+    best_mode,
+    fit_stats,
+    frame_inputs,
+    goal_sweep,
+    goal_vector,
+    mode_bearings,
+    reading,
+    run_goals,
+    sweep_bearings,
+)
 
 FRAME = 40  # 2 s into a 20 Hz log: more than the tiny model's 0.6 s of history
 
@@ -32,8 +42,14 @@ def probe_files(tmp_path_factory):
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
     d = tmp_path_factory.mktemp("probe")
-    quiet = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0,
-                        spin_rate_per_min=0.0, heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    quiet = QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         log = simulate_log(d / "log_000.mcap", SimConfig(seconds=3.0, seed=0, width=64, height=36, quirks=quiet)).path
@@ -179,8 +195,10 @@ def test_frame_inputs_are_the_training_samples(probe_files, tmp_path):
     assert checked >= 2
 
 
-@pytest.mark.parametrize("frame, words", [(3, "of history, the policy needs 0.6 s (frame 12 or later)"),
-                                          (-1, "out of range"), (10_000, "out of range")])
+@pytest.mark.parametrize(
+    "frame, words",
+    [(3, "of history, the policy needs 0.6 s (frame 12 or later)"), (-1, "out of range"), (10_000, "out of range")],
+)
 def test_a_bad_frame_is_a_one_line_error_naming_log_and_frame(probe_files, frame, words):
     log, _catalog, ckpt = probe_files
     with pytest.raises(ProbeFrameError) as e:
@@ -192,8 +210,12 @@ def test_a_bad_frame_is_a_one_line_error_naming_log_and_frame(probe_files, frame
 
 def test_bad_sweeps_are_config_errors(probe_files):
     log, _catalog, ckpt = probe_files
-    for kw in ({"distances_m": [0.0]}, {"distances_m": [3.0, 3.0]}, {"bearings_deg": [float("nan")]},
-               {"bearings_deg": []}):
+    for kw in (
+        {"distances_m": [0.0]},
+        {"distances_m": [3.0, 3.0]},
+        {"bearings_deg": [float("nan")]},
+        {"bearings_deg": []},
+    ):
         with pytest.raises(MimicError, match="goal sweep"):
             goal_sweep(ckpt, log, FRAME, **kw)
 
@@ -207,8 +229,9 @@ def test_a_regression_baseline_has_no_masked_reference(probe_files, tmp_path):
     log, _catalog, _ckpt = probe_files
     cfg = PRESETS["tiny"].replace(architecture="vint")
     torch.manual_seed(0)
-    ckpt = save_checkpoint(tmp_path / "vint", build_policy(cfg, synthetic_anchors(cfg, seed=0, n=50),
-                                                           load_pretrained=False).eval())
+    ckpt = save_checkpoint(
+        tmp_path / "vint", build_policy(cfg, synthetic_anchors(cfg, seed=0, n=50), load_pretrained=False).eval()
+    )
     r = goal_sweep(ckpt, log, FRAME, bearings_deg=[-45.0, 0.0, 45.0], distances_m=[6.0])
     assert r["masked"] is None and r["summary"]["masked_best_endpoint_bearing_deg"] is None
     assert r["actual_goal"] is None  # no catalog given

@@ -15,13 +15,21 @@ import polars as pl
 import pytest
 
 from mimic_core.curation.goal_stats import (
-    QUANTITIES, distribution_summary, future_turn, training_goal_summary, training_goals,
+    QUANTITIES,
+    distribution_summary,
+    future_turn,
+    training_goal_summary,
+    training_goals,
 )
 from mimic_core.errors import ConfigError, LogError
 from mimic_core.eval.closed_loop import make_policy, make_route, run_route
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.route_stats import (
-    RecordingPolicy, _future_turn, corner_turns, drive_routes, route_goal_summary,
+    RecordingPolicy,
+    _future_turn,
+    corner_turns,
+    drive_routes,
+    route_goal_summary,
 )
 from mimic_core.eval.closed_loop.routes import WAYPOINT_SPACING_M
 from mimic_core.eval.closed_loop.vehicle import V_MAX, W_MAX

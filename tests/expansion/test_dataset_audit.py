@@ -21,15 +21,27 @@ def catalog_for(log_path, every_s=0.6):
         t = log.frames.t_ns
     ts = np.arange(int(t[0]) + int(1.0e9), int(t[-1]) - int(1.5e9), int(every_s * 1e9))
     n = len(ts)
-    return pl.DataFrame({"log": [log_path.name] * n, "t_ns": ts, "frame": np.arange(n), "keep": [True] * n,
-                         "full_window": [True] * n, "window_abnormal": [False] * n, "split": ["train"] * n,
-                         "behavior": ["straight"] * n, "weight": [1.0] * n, "goal_x": [np.nan] * n,
-                         "goal_y": [np.nan] * n})
+    return pl.DataFrame(
+        {
+            "log": [log_path.name] * n,
+            "t_ns": ts,
+            "frame": np.arange(n),
+            "keep": [True] * n,
+            "full_window": [True] * n,
+            "window_abnormal": [False] * n,
+            "split": ["train"] * n,
+            "behavior": ["straight"] * n,
+            "weight": [1.0] * n,
+            "goal_x": [np.nan] * n,
+            "goal_y": [np.nan] * n,
+        }
+    )
 
 
 def small_cfg(**kw):
-    return ExpandConfig(synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=(-4,)), min_speed_mps=0.05,
-                        max_yaw_offset_deg=60.0, **kw)
+    return ExpandConfig(
+        synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=(-4,)), min_speed_mps=0.05, max_yaw_offset_deg=60.0, **kw
+    )
 
 
 def test_expand_writes_samples_an_index_and_resumes(tmp_path, tiny_log):
@@ -64,14 +76,16 @@ def test_expand_reports_missing_logs_and_skips(tmp_path, tiny_log):
     res = expand(cat, tmp_path / "o", small_cfg(), logs=[tiny_log.parent])
     assert res.failed and "not found" in res.failed[0][2]
     # the paper's 16 + 40 window (11 s) hardly fits a 12 s log: windows are skipped, most as incomplete
-    res = expand(catalog_for(tiny_log), tmp_path / "o2", ExpandConfig(synth=SynthConfig(size=(32, 32))),
-                 logs=[tiny_log.parent])
+    res = expand(
+        catalog_for(tiny_log), tmp_path / "o2", ExpandConfig(synth=SynthConfig(size=(32, 32))), logs=[tiny_log.parent]
+    )
     assert res.ok < res.skipped and res.reasons["incomplete"] > res.skipped / 2
 
 
 def test_synthesised_views_against_truth(tmp_path, tiny_log):
-    r = audit_log(tiny_log, alpha=0.2, windows=2, size=(48, 48), curation=SHORT, dump=tmp_path / "dump",
-                  styles=("night",))
+    r = audit_log(
+        tiny_log, alpha=0.2, windows=2, size=(48, 48), curation=SHORT, dump=tmp_path / "dump", styles=("night",)
+    )
     assert r["frames"] > 0 and r["windows"] >= 1
     assert r["psnr_db"] > 18 and 0 <= r["unfilled_fraction"] <= r["hole_fraction"] <= 1
     assert r["ssim"] > 0.4 and r["relit"]["night"]["edge_similarity"] > 0.8
@@ -81,8 +95,10 @@ def test_synthesised_views_against_truth(tmp_path, tiny_log):
 def test_window_synth_zero_offset_frames_are_originals(tiny_log):
     with open_log(tiny_log) as log:
         s = WindowSynth(log, SynthConfig(size=(32, 32), curation=SHORT, fuse=()))
-        p = s.perturb(int(log.frames.t_ns[180]), PerturbConfig(alpha=0.3, profile="raised_cosine",
-                                                                   min_speed_mps=0.05, max_yaw_offset_deg=60))
+        p = s.perturb(
+            int(log.frames.t_ns[180]),
+            PerturbConfig(alpha=0.3, profile="raised_cosine", min_speed_mps=0.05, max_yaw_offset_deg=60),
+        )
         w = s.render_history(p)
         assert len(w.views) == SHORT.history_frames
         # raised cosine: no offset and no heading change at u = 0, so the first view is the original
@@ -94,8 +110,21 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
     cat = catalog_for(tiny_log)
     cat_path = tmp_path / "catalog.parquet"
     cat.write_parquet(cat_path)
-    rc = main(["expand", str(cat_path), "--out", str(tmp_path / "x"), "--logs", str(tiny_log.parent),
-               "--size", "32x32", "--alpha", "0.5", "--json"])
+    rc = main(
+        [
+            "expand",
+            str(cat_path),
+            "--out",
+            str(tmp_path / "x"),
+            "--logs",
+            str(tiny_log.parent),
+            "--size",
+            "32x32",
+            "--alpha",
+            "0.5",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] < out["skipped"] and out["skip_reasons"]["incomplete"] > 0
@@ -125,8 +154,18 @@ def test_audit_max_lateral_psnr_uses_the_largest_shift_for_negative_alpha():
     from mimic_core.expansion.audit import summarize
 
     def row(lat, psnr):
-        return {"window": 0, "frame": 0, "lateral_m": lat, "yaw_offset_deg": 0.0, "mse": 1.0, "psnr": psnr,
-                "ssim": 1.0, "psnr_warped": psnr, "hole_fraction": 0.0, "unfilled_fraction": 0.0}
+        return {
+            "window": 0,
+            "frame": 0,
+            "lateral_m": lat,
+            "yaw_offset_deg": 0.0,
+            "mse": 1.0,
+            "psnr": psnr,
+            "ssim": 1.0,
+            "psnr_warped": psnr,
+            "hole_fraction": 0.0,
+            "unfilled_fraction": 0.0,
+        }
 
     for sign in (1.0, -1.0):
         out = summarize("x", [row(sign * 0.1, 40.0), row(sign * 0.5, 20.0)], [], {}, {})
@@ -154,8 +193,16 @@ def test_index_keeps_samples_of_earlier_runs(tmp_path, tiny_log):
 def test_combine_pools_relit_metrics_with_missing_values():
     from mimic_core.expansion.audit import combine
 
-    base = {"per_frame": [], "noise_floor_psnr_db": None, "alpha": 0.5, "profile": "sin", "depth": "log",
-            "size": [32, 32], "fuse": [], "windows": 1}
+    base = {
+        "per_frame": [],
+        "noise_floor_psnr_db": None,
+        "alpha": 0.5,
+        "profile": "sin",
+        "depth": "log",
+        "size": [32, 32],
+        "fuse": [],
+        "windows": 1,
+    }
     a = dict(base, log="a", relit={"dusk": {"edge_similarity": 0.9, "ssim": 0.8, "psnr_db": None}})
     b = dict(base, log="b", relit={"dusk": {"edge_similarity": 0.7, "ssim": 0.6, "psnr_db": 30.0}})
     out = combine([a, b])
@@ -168,8 +215,13 @@ def test_limited_amplitudes_are_recorded_and_views_stored_as_jpeg(tmp_path, tiny
 
     cat = catalog_for(tiny_log)
     # a 10 deg heading limit: the 0.3 m shift does not fit the 2 s windows, smaller ones do
-    cfg = ExpandConfig(synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=()), min_speed_mps=0.05,
-                       max_yaw_offset_deg=10.0, min_alpha=0.02, alphas=(0.3,))
+    cfg = ExpandConfig(
+        synth=SynthConfig(size=(32, 32), curation=SHORT, fuse=()),
+        min_speed_mps=0.05,
+        max_yaw_offset_deg=10.0,
+        min_alpha=0.02,
+        alphas=(0.3,),
+    )
     res = expand(cat, tmp_path / "o", cfg, logs=[tiny_log.parent])
     idx = pl.read_parquet(res.index)
     ok = idx.filter(pl.col("status") == "ok")
@@ -181,8 +233,9 @@ def test_limited_amplitudes_are_recorded_and_views_stored_as_jpeg(tmp_path, tiny
     assert s["meta"]["alpha_used"] == ok["alpha_used"][0] and abs(s["lateral"]).max() <= ok["alpha_used"][0] + 1e-9
     assert s["images"].shape == (SHORT.history_frames, 32, 32, 3)
     # JPEG round trip: shape kept, close to the raw views
-    raw = np.stack([np.roll(np.tile(np.linspace(0, 255, 64, dtype=np.uint8)[None, :, None], (48, 1, 3)), i, 1)
-                    for i in range(3)])
+    raw = np.stack(
+        [np.roll(np.tile(np.linspace(0, 255, 64, dtype=np.uint8)[None, :, None], (48, 1, 3)), i, 1) for i in range(3)]
+    )
     enc = encode_images(raw, 92)
     back = decode_images(enc["images_jpeg"], enc["images_jpeg_offsets"])
     assert back.shape == raw.shape and np.abs(back.astype(int) - raw).mean() < 2

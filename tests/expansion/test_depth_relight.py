@@ -5,12 +5,28 @@ import numpy as np
 import pytest
 
 from mimic_core.errors import ConfigError
-from mimic_core.expansion.depth import (AutoDepth, DepthMap, GroundPlaneDepth, LogDepth, MonocularDepth,
-                                        make_provider, pixel_rays)
+from mimic_core.expansion.depth import (
+    AutoDepth,
+    DepthMap,
+    GroundPlaneDepth,
+    LogDepth,
+    MonocularDepth,
+    make_provider,
+    pixel_rays,
+)
 from mimic_core.expansion.errors import DepthError, ExpansionError
 from mimic_core.expansion.metrics import edge_similarity, psnr, ssim
-from mimic_core.expansion.relight import (STYLES, ClassicRelighter, LearnedRelighter, foreground_mask, get_style,
-                                          make_relighter, register_relighter, relight, temperature_gain)
+from mimic_core.expansion.relight import (
+    STYLES,
+    ClassicRelighter,
+    LearnedRelighter,
+    foreground_mask,
+    get_style,
+    make_relighter,
+    register_relighter,
+    relight,
+    temperature_gain,
+)
 from mimic_core.geometry import CameraMount, coco_front_camera
 from mimic_core.io import open_log
 
@@ -44,11 +60,25 @@ def tiny_depth_anything(tmp_path, kind="relative"):
     from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation
 
     cfg = DepthAnythingConfig(
-        backbone_config={"model_type": "dinov2", "hidden_size": 32, "num_hidden_layers": 2, "num_attention_heads": 2,
-                         "intermediate_size": 64, "patch_size": 14, "image_size": 56,
-                         "out_indices": [1, 2], "reshape_hidden_states": False},
-        reassemble_hidden_size=32, neck_hidden_sizes=[16, 32], reassemble_factors=[2, 1], fusion_hidden_size=16, head_hidden_size=8,
-        depth_estimation_type=kind, max_depth=20)
+        backbone_config={
+            "model_type": "dinov2",
+            "hidden_size": 32,
+            "num_hidden_layers": 2,
+            "num_attention_heads": 2,
+            "intermediate_size": 64,
+            "patch_size": 14,
+            "image_size": 56,
+            "out_indices": [1, 2],
+            "reshape_hidden_states": False,
+        },
+        reassemble_hidden_size=32,
+        neck_hidden_sizes=[16, 32],
+        reassemble_factors=[2, 1],
+        fusion_hidden_size=16,
+        head_hidden_size=8,
+        depth_estimation_type=kind,
+        max_depth=20,
+    )
     import torch
 
     torch.manual_seed(0)

@@ -5,8 +5,14 @@ import pytest
 
 from mimic_core.errors import ConfigError
 from mimic_core.expansion.errors import WindowSkipped
-from mimic_core.expansion.perturb import (PerturbConfig, in_frame, perturb_window, profile_values,
-                                          require_expandable, skip_reason)
+from mimic_core.expansion.perturb import (
+    PerturbConfig,
+    in_frame,
+    perturb_window,
+    profile_values,
+    require_expandable,
+    skip_reason,
+)
 
 
 def straight(m=56, speed=1.0, hz=5.0, yaw=0.3):
@@ -33,7 +39,7 @@ def test_lateral_shift_heading_and_label_return():
     w = straight()
     p = perturb_window(w, 16, PerturbConfig(alpha=0.5))
     # offsets along the left normal of the recorded heading
-    rel = np.array([in_frame(p.poses[i:i + 1], w[i])[0] for i in range(len(w))])
+    rel = np.array([in_frame(p.poses[i : i + 1], w[i])[0] for i in range(len(w))])
     assert np.allclose(rel[:, 0], 0, atol=1e-9)
     assert np.allclose(rel[:, 1], p.lateral, atol=1e-9)
     assert p.lateral[15] == pytest.approx(0.5 * math.sin(math.pi * 15 / 55))
@@ -113,8 +119,9 @@ def test_amplitude_is_limited_to_what_a_slow_path_allows():
     assert np.max(np.abs(p.yaw_offset)) <= limit
     assert np.max(np.abs(p.yaw_offset)) > 0.99 * limit  # the largest amplitude that fits, not just any
     assert np.allclose(p.lateral, p.alpha * profile_values("sin", len(slow)))
-    assert skip_reason(slow, np.full(len(slow), 0.25), np.zeros(len(slow), bool), np.ones(len(slow), bool), cfg,
-                       p) is None
+    assert (
+        skip_reason(slow, np.full(len(slow), 0.25), np.zeros(len(slow), bool), np.ones(len(slow), bool), cfg, p) is None
+    )
     # a path that takes the full amplitude keeps it; limiting off skips as before
     full = perturb_within_limits(straight(), 16, cfg)
     assert full.alpha == -0.5

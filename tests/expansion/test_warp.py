@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 
@@ -155,11 +154,14 @@ def test_pixel_rays_are_unit_and_cached():
     assert pixel_rays(cam) is r
 
 
-@pytest.mark.parametrize("cam", [
-    coco_front_camera(256, 256),
-    KannalaBrandtCamera(64, 64, 10.0, 10.0, 32.0, 32.0, k1=0.01),  # about 200 deg: rays behind the camera
-    PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0, k1=-0.05, p1=0.001, p2=-0.002),
-])
+@pytest.mark.parametrize(
+    "cam",
+    [
+        coco_front_camera(256, 256),
+        KannalaBrandtCamera(64, 64, 10.0, 10.0, 32.0, 32.0, k1=0.01),  # about 200 deg: rays behind the camera
+        PinholeCamera(48, 32, 30.0, 30.0, 24.0, 16.0, k1=-0.05, p1=0.001, p2=-0.002),
+    ],
+)
 def test_branch_free_projection_matches_the_camera_model(cam):
     """The kernel's float32 projection (polynomial atan2, selects) is within 0.01 px of ``camera.project``."""
     from mimic_core.expansion import warp
@@ -176,8 +178,19 @@ def test_branch_free_projection_matches_the_camera_model(cam):
     model, args, d = warp._camera_args(cam)
     q0 = np.empty(len(pts), np.int32)
     pt = np.empty((len(pts), 4), np.float32)
-    warp._project(pts.reshape(-1), np.zeros(len(pts), bool), np.eye(3, dtype=np.float32), np.zeros(3, np.float32),
-                  model, args, d, W, H, q0, pt.reshape(-1))
+    warp._project(
+        pts.reshape(-1),
+        np.zeros(len(pts), bool),
+        np.eye(3, dtype=np.float32),
+        np.zeros(3, np.float32),
+        model,
+        args,
+        d,
+        W,
+        H,
+        q0,
+        pt.reshape(-1),
+    )
     want = np.asarray(cam.project(pts.astype(np.float64)))
     seen = q0 >= 0
     inside = (want[:, 0] > 0.01) & (want[:, 0] < W - 0.01) & (want[:, 1] > 0.01) & (want[:, 1] < H - 0.01)
@@ -318,4 +331,4 @@ def test_silhouette_background_pixels_leave_no_outline_where_the_occluder_was():
     v = forward_warp(c, T, cam, source=(img, depth))
     mixed = (v.image[..., 0] > 160) & (v.image[..., 0] < 215) & (v.image[..., 1] > 40)
     box = np.flatnonzero(((v.image[..., 0] > 240) & (v.image[..., 1] < 10)).any(0))
-    assert not mixed[:, box.max() + 2:].any()  # right of the moved box: the wall only, no outline
+    assert not mixed[:, box.max() + 2 :].any()  # right of the moved box: the wall only, no outline

@@ -5,17 +5,25 @@ from mimic_core.experiment.closed_loop import verdicts
 
 def row(key, name, goal, iv, std=None):
     """A table row as row_stats makes it: std 0 and one value for one training seed, three values else."""
+
     def cell(m):
         return {"mean": m, "std": std or 0.0, "values": [m] if std is None else [m - std, m, m + std]}
+
     return {"key": key, "name": name, "columns": {"goal_reaching": cell(goal), "interventions_per_400m": cell(iv)}}
 
 
 def test_a_baseline_ahead_of_every_mimic_row_is_named_and_expansion_is_judged_by_the_std():
-    table = [row("cv", "CV", 0.25, 12.0), row("goal-line", "Goal line", 0.10, 30.0),
-             row("mimic", "MIMIC", 0.05, 35.0, 0.02), row("corrective", "MIMIC + corrective", 0.20, 20.0, 0.02)]
+    table = [
+        row("cv", "CV", 0.25, 12.0),
+        row("goal-line", "Goal line", 0.10, 30.0),
+        row("mimic", "MIMIC", 0.05, 35.0, 0.02),
+        row("corrective", "MIMIC + corrective", 0.20, 20.0, 0.02),
+    ]
     lines = verdicts(table)
-    assert any(line.startswith("**CV reaches as many goals as every MIMIC row") and "MIMIC + corrective" in line
-               for line in lines)
+    assert any(
+        line.startswith("**CV reaches as many goals as every MIMIC row") and "MIMIC + corrective" in line
+        for line in lines
+    )
     assert any(line.startswith("**CV needs as few interventions") for line in lines)
     assert not any(line.startswith("**Goal line") for line in lines)  # behind the best MIMIC row on both
     assert any("corrective against no expansion" in line and "(beyond the seeds' std)" in line for line in lines)
@@ -23,5 +31,7 @@ def test_a_baseline_ahead_of_every_mimic_row_is_named_and_expansion_is_judged_by
 
 def test_one_training_seed_is_not_judged_beyond_a_std_it_does_not_have():
     lines = verdicts([row("mimic", "MIMIC", 0.05, 30.0), row("corrective", "MIMIC + corrective", 0.10, 20.0)])
-    assert lines == ["MIMIC + corrective against no expansion on goal reaching: 10% vs 5% "
-                     "(one training seed: no std to judge it by)."]
+    assert lines == [
+        "MIMIC + corrective against no expansion on goal reaching: 10% vs 5% "
+        "(one training seed: no std to judge it by)."
+    ]

@@ -16,8 +16,9 @@ def test_every_trained_row_is_a_valid_model_config_at_every_scale(scale):
     for rows in EXPERIMENTS.values():
         for v in rows:
             if v.trained:
-                cfg = preset(sc.preset).replace(**{**sc.model, **{k: tuple(x) if isinstance(x, list) else x
-                                                                   for k, x in v.model.items()}})
+                cfg = preset(sc.preset).replace(
+                    **{**sc.model, **{k: tuple(x) if isinstance(x, list) else x for k, x in v.model.items()}}
+                )
                 assert cfg.architecture in ("mimic", "vint", "citywalker")
     heads = {v.name: (v.model.get("loss_heads"), v.head) for v in EXPERIMENTS["heads"]}
     assert heads["QF only"] == (["QF"], "QF") and heads["S only"] == (["S"], "S")
@@ -41,8 +42,9 @@ def test_mean_and_sample_std_over_seeds_and_nan_left_out():
     v = Variant("X", "x")
 
     def rec(seed, ade):
-        return RunRecord(v, seed, None, {"regular": {"samples": 7, "minADE_1s": ade, "mAP": float("nan")}},
-                         False, False)
+        return RunRecord(
+            v, seed, None, {"regular": {"samples": 7, "minADE_1s": ade, "mAP": float("nan")}}, False, False
+        )
 
     s = summarize_row([rec(0, 0.10), rec(1, 0.14), rec(2, float("nan"))])["regular"]
     assert s["samples"] == 7

@@ -164,7 +164,9 @@ def test_coco_matches_cv2():
 # -- torch path ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("cam", [coco_front_camera(), PinholeCamera(480, 270, 300, 310, 241, 133, -0.1, 0.01, 1e-3, -1e-3, 1e-3)])
+@pytest.mark.parametrize(
+    "cam", [coco_front_camera(), PinholeCamera(480, 270, 300, 310, 241, 133, -0.1, 0.01, 1e-3, -1e-3, 1e-3)]
+)
 def test_torch_equals_numpy_and_keeps_dtype(cam):
     pts = _points(300, 60, 2)
     pts[0] = [0.0, 0.0, 2.0]  # on the optical axis: the safe-division branch
@@ -181,7 +183,9 @@ def test_torch_equals_numpy_and_keeps_dtype(cam):
         assert isinstance(mask_t, torch.Tensor) and mask_t.dtype == torch.bool
 
 
-@pytest.mark.parametrize("cam", [coco_front_camera(), PinholeCamera(480, 270, 300, 300, 240, 135, -0.1, 0.01, 1e-3, -1e-3)])
+@pytest.mark.parametrize(
+    "cam", [coco_front_camera(), PinholeCamera(480, 270, 300, 300, 240, 135, -0.1, 0.01, 1e-3, -1e-3)]
+)
 def test_torch_autograd(cam):
     pts = torch.tensor(np.r_[[[0.0, 0.0, 2.0]], _points(6, 60, 3)], dtype=torch.float64, requires_grad=True)
     uv = cam.project(pts)
@@ -211,13 +215,20 @@ def test_scaled_camera_is_consistent(cam, w, h):
     assert back.model == cam.model
     for k, v in cam.to_dict().items():
         if k != "model":
-                assert back.to_dict()[k] == pytest.approx(v, rel=1e-12, abs=1e-12)
+            assert back.to_dict()[k] == pytest.approx(v, rel=1e-12, abs=1e-12)
 
 
 def test_coco_cameras():
     kb = coco_front_camera()
     assert (kb.fx, kb.fy, kb.cx, kb.cy, kb.k1, kb.k2, kb.k3, kb.k4) == (
-        200.75, 200.75, 240.0, 135.0, -0.027864114, 0.002959364, 0.0, 0.0
+        200.75,
+        200.75,
+        240.0,
+        135.0,
+        -0.027864114,
+        0.002959364,
+        0.0,
+        0.0,
     )
     assert kb.model == "kannala_brandt" and kb.distortion.shape == (4,) and kb.K.shape == (3, 3)
     big = coco_front_camera(1920, 1080)

@@ -76,9 +76,7 @@ def test_mount_angle_signs():
 )
 def test_world_camera_roundtrip(m, pose, pts):
     np.testing.assert_allclose(camera_to_world(world_to_camera(pts, pose, m), pose, m), pts, atol=1e-9)
-    np.testing.assert_allclose(
-        (m.T_ego_cam @ m.T_cam_ego).as_matrix(), np.eye(4), atol=1e-12
-    )
+    np.testing.assert_allclose((m.T_ego_cam @ m.T_cam_ego).as_matrix(), np.eye(4), atol=1e-12)
     via_se3 = world_to_camera(pts, SE3.from_se2(pose), m)
     np.testing.assert_allclose(via_se3, world_to_camera(pts, pose, m), atol=1e-12)
 

@@ -124,9 +124,7 @@ def test_yaw_quat_roundtrip(yaw):
 
 
 @SETTINGS
-@given(
-    roll=st.floats(-3.1, 3.1), pitch=st.floats(-1.5, 1.5), yaw=st.floats(-3.1, 3.1)
-)
+@given(roll=st.floats(-3.1, 3.1), pitch=st.floats(-1.5, 1.5), yaw=st.floats(-3.1, 3.1))
 def test_euler_roundtrip_and_zyx_order(roll, pitch, yaw):
     q = quat_from_euler(roll, pitch, yaw)
     r2, p2, y2 = euler_from_quat(q)
@@ -139,8 +137,12 @@ def test_euler_roundtrip_and_zyx_order(roll, pitch, yaw):
 
 def test_euler_axes():
     # positive pitch about +y tips the +x axis down (-z), positive roll lifts +y to +z
-    np.testing.assert_allclose(quat_to_matrix(quat_from_euler(0, 0.3, 0))[:, 0], [np.cos(0.3), 0, -np.sin(0.3)], atol=1e-12)
-    np.testing.assert_allclose(quat_to_matrix(quat_from_euler(0.3, 0, 0))[:, 1], [0, np.cos(0.3), np.sin(0.3)], atol=1e-12)
+    np.testing.assert_allclose(
+        quat_to_matrix(quat_from_euler(0, 0.3, 0))[:, 0], [np.cos(0.3), 0, -np.sin(0.3)], atol=1e-12
+    )
+    np.testing.assert_allclose(
+        quat_to_matrix(quat_from_euler(0.3, 0, 0))[:, 1], [0, np.cos(0.3), np.sin(0.3)], atol=1e-12
+    )
 
 
 @SETTINGS

@@ -108,8 +108,7 @@ def messages_by_top_record(path) -> list[tuple[TopRecord, list[tuple[str, int, b
 def recovered_messages(log) -> list[tuple[str, int, bytes]]:
     """(topic, log_time, data) of every message the toolkit's reader still yields."""
     f = log.file
-    return [(f.channels[m.channel_id].topic, m.log_time, bytes(m.data))
-            for m in f.iter_messages(list(f.channels))]
+    return [(f.channels[m.channel_id].topic, m.log_time, bytes(m.data)) for m in f.iter_messages(list(f.channels))]
 
 
 def as_multiset(msgs) -> Counter:
@@ -128,8 +127,13 @@ def rewrite_plain(src, out, chunk_size: int = 8 * 1024) -> None:
     with open(src, "rb") as f, open(out, "wb") as o:
         reader = make_reader(f)
         summary = reader.get_summary()
-        w = Writer(o, chunk_size=chunk_size, compression=CompressionType.NONE,
-                   index_types=IndexType.ALL & ~IndexType.MESSAGE, enable_crcs=False)
+        w = Writer(
+            o,
+            chunk_size=chunk_size,
+            compression=CompressionType.NONE,
+            index_types=IndexType.ALL & ~IndexType.MESSAGE,
+            enable_crcs=False,
+        )
         w.start(profile="", library="iohelpers.rewrite_plain")
         for sch in summary.schemas.values():
             w.register_schema(sch.name, sch.encoding, sch.data)

@@ -74,8 +74,9 @@ def test_curate_and_view_find_the_same_logs_in_a_nested_folder(tree, tmp_path, c
     assert cur["processed"] + len(cur["failed"]) == len(want)
     import polars as pl
 
-    curated = sorted(set(pl.read_parquet(tmp_path / "cat.parquet")["log"].to_list()) |
-                     {f["log"] for f in cur["failed"]})
+    curated = sorted(
+        set(pl.read_parquet(tmp_path / "cat.parquet")["log"].to_list()) | {f["log"] for f in cur["failed"]}
+    )
     rc = main(["view", str(tree), "--save", str(tmp_path / "rrd"), "--layers", "image", "--json"])
     out, err = capsys.readouterr()
     assert rc == 0, err

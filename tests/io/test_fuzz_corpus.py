@@ -154,8 +154,12 @@ def _cases(src: Source) -> list[Case]:
     """Every damaged copy of ``src`` (see the module docstring), seeded by :data:`SEED` and the source's name."""
     rng = np.random.default_rng([SEED, zlib.crc32(src.name.encode())])
     full = src.name == "sim"  # the source whose every kind of case also goes through curate and view
-    return (_truncations(src, full) + _chunk_damage(src, rng, full) + _summary_damage(src, rng, full)
-            + _huge_lengths(src, full))
+    return (
+        _truncations(src, full)
+        + _chunk_damage(src, rng, full)
+        + _summary_damage(src, rng, full)
+        + _huge_lengths(src, full)
+    )
 
 
 def _layout(data: bytes):
@@ -168,8 +172,15 @@ def _layout(data: bytes):
 
 def _truncations(src: Source, full: bool) -> list[Case]:
     n = len(src.data)
-    return [Case(f"cut_{pct}pct", src.data[: n * pct // 100], n * pct // 100,
-                 curate_and_view=(full and pct % 20 == 10) or pct == 50) for pct in range(5, 100, 5)]
+    return [
+        Case(
+            f"cut_{pct}pct",
+            src.data[: n * pct // 100],
+            n * pct // 100,
+            curate_and_view=(full and pct % 20 == 10) or pct == 50,
+        )
+        for pct in range(5, 100, 5)
+    ]
 
 
 def _chunk_damage(src: Source, rng, full: bool) -> list[Case]:
@@ -181,17 +192,32 @@ def _chunk_damage(src: Source, rng, full: bool) -> list[Case]:
         crc = struct.unpack_from("<I", data, ch.crc_offset)[0]
         header = [p for p in range(ch.offset, ch.records_offset) if not ch.crc_offset <= p < ch.crc_offset + 4]
         following = chunks[i + 1].offset if i + 1 < len(chunks) else data_end.offset
-        indexes = [p for r in recs if ch.end <= r.offset < following and r.opcode == OP_MESSAGE_INDEX
-                   for p in range(r.offset, r.end)]  # no CRC covers a message index
-        regions = {"header": header, "crc": range(ch.crc_offset, ch.crc_offset + 4),
-                   "data": range(ch.records_offset, ch.records_offset + ch.records_size), "message_index": indexes}
+        indexes = [
+            p
+            for r in recs
+            if ch.end <= r.offset < following and r.opcode == OP_MESSAGE_INDEX
+            for p in range(r.offset, r.end)
+        ]  # no CRC covers a message index
+        regions = {
+            "header": header,
+            "crc": range(ch.crc_offset, ch.crc_offset + 4),
+            "data": range(ch.records_offset, ch.records_offset + ch.records_size),
+            "message_index": indexes,
+        }
         for region, positions in regions.items():
             for k in range(FLIPS_PER_REGION if len(positions) else 0):
                 pos = int(positions[int(rng.integers(0, len(positions)))])
-                out.append(Case(f"chunk{i}_{region}_flip{k}@{pos}", _flip(data, pos, rng), pos,
-                                undetectable=region == "data" and crc == 0,
-                                curate_and_view=k == 0 and region != "message_index"
-                                and (full or (i == 0 and region == "data"))))
+                out.append(
+                    Case(
+                        f"chunk{i}_{region}_flip{k}@{pos}",
+                        _flip(data, pos, rng),
+                        pos,
+                        undetectable=region == "data" and crc == 0,
+                        curate_and_view=k == 0
+                        and region != "message_index"
+                        and (full or (i == 0 and region == "data")),
+                    )
+                )
         if ch.compression:  # the name of the compression, and the compressed frame's own header
             pos = ch.compression_offset + int(rng.integers(0, len(ch.compression)))
             out.append(Case(f"chunk{i}_compression_name_flip@{pos}", _flip(data, pos, rng), pos, curate_and_view=full))
@@ -200,8 +226,15 @@ def _chunk_damage(src: Source, rng, full: bool) -> list[Case]:
         else:  # an inner record is plain bytes here: give the first message a huge length
             pos = _first_inner_message(data, ch)
             if pos is not None:
-                out.append(Case(f"chunk{i}_inner_message_huge_length", _with_u64(data, pos + 1, 2**62), pos + 1,
-                                undetectable=crc == 0, curate_and_view=full))
+                out.append(
+                    Case(
+                        f"chunk{i}_inner_message_huge_length",
+                        _with_u64(data, pos + 1, 2**62),
+                        pos + 1,
+                        undetectable=crc == 0,
+                        curate_and_view=full,
+                    )
+                )
     return out
 
 
@@ -209,8 +242,10 @@ def _summary_damage(src: Source, rng, full: bool) -> list[Case]:
     data = src.data
     recs, footer, data_end, summary_start = _layout(data)
     no_summary = data[: data_end.offset]
-    out = [Case("summary_removed", no_summary, data_end.offset, curate_and_view=full),
-           Case("summary_cut_after_data_end", data[: data_end.end], data_end.end, curate_and_view=full)]
+    out = [
+        Case("summary_removed", no_summary, data_end.offset, curate_and_view=full),
+        Case("summary_cut_after_data_end", data[: data_end.end], data_end.end, curate_and_view=full),
+    ]
     schema = _first_schema_in_data(data, recs, data_end.offset)
     if schema is not None:  # read from the data section only when the summary is gone
         pos = int(rng.integers(*schema))
@@ -234,12 +269,17 @@ def _summary_damage(src: Source, rng, full: bool) -> list[Case]:
 
 def _huge_lengths(src: Source, full: bool) -> list[Case]:
     recs, footer, _data_end, summary_start = _layout(src.data)
-    targets = {"first_record": recs[1],
-               "first_chunk": next(r for r in recs if r.opcode == OP_CHUNK),
-               "first_message_index": next((r for r in recs if r.opcode == OP_MESSAGE_INDEX), None),
-               "first_summary_record": next((r for r in recs if summary_start <= r.offset < footer.offset), None)}
-    return [Case(f"huge_length_{what}", _with_u64(src.data, rec.offset + 1, 2**62), rec.offset + 1,
-                 curate_and_view=full) for what, rec in targets.items() if rec is not None]
+    targets = {
+        "first_record": recs[1],
+        "first_chunk": next(r for r in recs if r.opcode == OP_CHUNK),
+        "first_message_index": next((r for r in recs if r.opcode == OP_MESSAGE_INDEX), None),
+        "first_summary_record": next((r for r in recs if summary_start <= r.offset < footer.offset), None),
+    }
+    return [
+        Case(f"huge_length_{what}", _with_u64(src.data, rec.offset + 1, 2**62), rec.offset + 1, curate_and_view=full)
+        for what, rec in targets.items()
+        if rec is not None
+    ]
 
 
 def _first_schema_in_data(data: bytes, recs, data_end: int) -> tuple[int, int] | None:
@@ -270,8 +310,12 @@ def _first_inner_message(data: bytes, ch) -> int | None:
 NOT_LOGS = [
     Case("zero_length", b"", 0, curate_and_view=True),
     Case("magic_only", MAGIC, len(MAGIC), curate_and_view=True),
-    Case("not_mcap_renamed", b"# A README, renamed .mcap\n\n" + b"Some notes about a log.\n" * 200, 0,
-         curate_and_view=True),
+    Case(
+        "not_mcap_renamed",
+        b"# A README, renamed .mcap\n\n" + b"Some notes about a log.\n" * 200,
+        0,
+        curate_and_view=True,
+    ),
 ]
 
 
@@ -286,8 +330,7 @@ def sources(tmp_path_factory) -> dict[str, Source]:
     write_synthetic_log(lz4, 2.0, width=32, height=18, compression="lz4", chunk_size=16 * 1024)
     plain = d / "plain.mcap"
     rewrite_plain(lz4, plain)
-    paths = {"sim": sim, "synthetic_lz4": lz4, "plain_no_index_no_crc": plain,
-             **{p.stem: p for p in EXTERNAL_FILES}}
+    paths = {"sim": sim, "synthetic_lz4": lz4, "plain_no_index_no_crc": plain, **{p.stem: p for p in EXTERNAL_FILES}}
     return {name: _source(name, p) for name, p in paths.items()}
 
 
@@ -297,9 +340,12 @@ def _source(name: str, path: Path) -> Source:
     data = path.read_bytes()
     with open(path, "rb") as f:
         topics = {cid: c.topic for cid, c in make_reader(f).get_summary().channels.items()}
-    inner = [m for ch in chunk_layouts(data)
-             if ch.compression == "" and struct.unpack_from("<I", data, ch.crc_offset)[0] == 0
-             for m in inner_messages(data, ch, topics)]
+    inner = [
+        m
+        for ch in chunk_layouts(data)
+        if ch.compression == "" and struct.unpack_from("<I", data, ch.crc_offset)[0] == 0
+        for m in inner_messages(data, ch, topics)
+    ]
     return Source(name, data, messages_by_top_record(path), inner)
 
 
@@ -342,8 +388,9 @@ def _read_everything(path: Path):
                 opened = list(log.issues)  # what `mimic info` must show; chunks are checked as they are read
                 f = log.file
                 topics = {cid: ch.topic for cid, ch in f.channels.items()}
-                got = _digest((topics.get(m.channel_id, "?"), m.log_time, m.data)
-                              for m in f.iter_messages(list(f.channels)))
+                got = _digest(
+                    (topics.get(m.channel_id, "?"), m.log_time, m.data) for m in f.iter_messages(list(f.channels))
+                )
                 issues = list(log.issues)
                 if f.recovered_by_scan and not issues:
                     issues = None  # a file that needed the recovery scan but reports nothing: silent
@@ -357,8 +404,9 @@ def _cli(capsys, *argv) -> tuple[int, str]:
     return rc, capsys.readouterr().err
 
 
-def _check_cli(what: str, rc: int, err: str, path: Path, *, must_warn: bool = False,
-               report_lines: bool = False) -> list[str]:
+def _check_cli(
+    what: str, rc: int, err: str, path: Path, *, must_warn: bool = False, report_lines: bool = False
+) -> list[str]:
     """No traceback; exit 0 with warnings (and, with ``report_lines``, the command's own progress lines),
     or exit 1 with one last ``error: <file>: ...`` line after the warnings met on the way."""
     lines = err.strip().splitlines()
@@ -392,15 +440,18 @@ def _check_case(capsys, case: Case, src: Source | None, path: Path, tmp: Path) -
         if str(path) not in str(error) or "\n" in str(error):
             problems.append(f"the error does not name the file in one line: {error}")
         if expected:
-            problems.append(f"{type(error).__name__} ({error}) although {sum(expected.values())} messages lie "
-                            "before the damage")
+            problems.append(
+                f"{type(error).__name__} ({error}) although {sum(expected.values())} messages lie before the damage"
+            )
     else:
         if issues is None:
             problems.append("silent: the file was recovered by a linear scan, but no issue was reported")
             issues = []
         if missing := expected - got:
-            problems.append(f"lost {sum(missing.values())} of the {sum(expected.values())} messages before the "
-                            f"damage at byte {case.first_damage}; issues: {[i.message[-90:] for i in issues]}")
+            problems.append(
+                f"lost {sum(missing.values())} of the {sum(expected.values())} messages before the "
+                f"damage at byte {case.first_damage}; issues: {[i.message[-90:] for i in issues]}"
+            )
         if src is not None and not case.undetectable and (made_up := got - _digest(src.messages)):
             problems.append(f"{sum(made_up.values())} messages read that the undamaged file does not hold")
         if not issues and src is not None and not case.undetectable and got != _digest(src.messages):
@@ -451,8 +502,13 @@ def test_the_corpus_is_what_the_docstring_says(sources):
         for region in ("header", "crc", "data"):
             flips = [n for n in names if re.match(rf"chunk\d+_{region}_flip", n)]
             assert len(flips) == FLIPS_PER_REGION * len(chunks), (name, region)
-        for kind in ("summary_removed", "summary_flip", "footer_points_past_the_end", "huge_length_first_chunk",
-                     "huge_length_first_record"):
+        for kind in (
+            "summary_removed",
+            "summary_flip",
+            "footer_points_past_the_end",
+            "huge_length_first_chunk",
+            "huge_length_first_record",
+        ):
             assert any(n.startswith(kind) for n in names), (name, kind)
         total += len(cases)
     assert total >= 300, total

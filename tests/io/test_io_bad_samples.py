@@ -171,8 +171,9 @@ def test_undecodable_message_on_a_good_topic_is_skipped_and_reported(tmp_path):
         cid = wr._channels["/camera/front/image"]
         wr._mcap.add_message(channel_id=cid, log_time=T0_NS + 10 * DT + 1, publish_time=0, data=b"\xff\xff\xff\xff")
 
-    path = _write(tmp_path / "garbage_msg.mcap", _clean_rows(20), frames=[T0_NS + k * DT for k in range(20)],
-                  extra=garbage_frame)
+    path = _write(
+        tmp_path / "garbage_msg.mcap", _clean_rows(20), frames=[T0_NS + k * DT for k in range(20)], extra=garbage_frame
+    )
     with open_log(path) as log:
         fr = log.frames
         assert len(fr) == 21
@@ -227,8 +228,11 @@ def test_a_pose_whose_fields_are_not_numbers_is_skipped_and_reported(tmp_path):
         cid = w.register_channel("/odom", "json", sid)
         for k in range(20):
             x = "" if k == 7 else 0.1 * k  # the damaged one
-            msg = {"pose": {"position": {"x": x, "y": 0.0, "z": 0.0}, "orientation": {"w": 1.0}},
-                   "linear_velocity": {"x": 1.0}, "angular_velocity": {"z": 0.0}}
+            msg = {
+                "pose": {"position": {"x": x, "y": 0.0, "z": 0.0}, "orientation": {"w": 1.0}},
+                "linear_velocity": {"x": 1.0},
+                "angular_velocity": {"z": 0.0},
+            }
             w.add_message(cid, T0_NS + k * DT, json.dumps(msg).encode(), T0_NS + k * DT)
         w.finish()
     with open_log(path) as log:

@@ -66,8 +66,7 @@ def exercise(path):
 @pytest.fixture(scope="module")
 def intact(tmp_path_factory):
     """A 3 s log in ~40 small chunks, with depth (so chunks are not all alike), and what each top record holds."""
-    path, written = make_log(tmp_path_factory.mktemp("intact"), seconds=3.0, chunk_size=8 * 1024,
-                             compression="lz4")
+    path, written = make_log(tmp_path_factory.mktemp("intact"), seconds=3.0, chunk_size=8 * 1024, compression="lz4")
     return path, written, path.read_bytes(), messages_by_top_record(path)
 
 
@@ -515,7 +514,10 @@ def test_a_cut_through_an_uncompressed_chunk_keeps_its_complete_messages(tmp_pat
             kept = [m for s, e, m in inner if e <= cut]
             assert as_multiset(got) == as_multiset(before + kept), cut
             (t,) = issues_of(log, "truncated")
-            assert f"stopped at byte {victim.offset} of {cut}, {len(kept)} of them from the uncompressed chunk" in t.message
+            assert (
+                f"stopped at byte {victim.offset} of {cut}, {len(kept)} of them from the uncompressed chunk"
+                in t.message
+            )
 
 
 @pytest.mark.parametrize("compression", ["zstd_without_size", "zstd", "lz4", "lz4_without_size"])
@@ -530,10 +532,12 @@ def test_a_chunk_claiming_a_huge_size_allocates_no_more_than_it_holds(compressio
     from mimic_core.io.mcap_records import BadRecord, decompress
 
     content = np.random.default_rng(0).integers(0, 4, 300_000, dtype=np.uint8).tobytes()
-    raw = {"zstd_without_size": lambda: zstandard.ZstdCompressor(write_content_size=False).compress(content),
-           "zstd": lambda: zstandard.ZstdCompressor().compress(content),
-           "lz4": lambda: lz4.frame.compress(content),
-           "lz4_without_size": lambda: lz4.frame.compress(content, store_size=False)}[compression]()
+    raw = {
+        "zstd_without_size": lambda: zstandard.ZstdCompressor(write_content_size=False).compress(content),
+        "zstd": lambda: zstandard.ZstdCompressor().compress(content),
+        "lz4": lambda: lz4.frame.compress(content),
+        "lz4_without_size": lambda: lz4.frame.compress(content, store_size=False),
+    }[compression]()
     codec = compression.split("_")[0]
     assert decompress(memoryview(raw), codec, len(content)) == content
     for claimed in (2**29, len(content) - 1):
@@ -612,8 +616,11 @@ def test_a_message_index_pointing_at_another_topics_record_finds_the_right_one(i
     walked for the message of that channel and time instead."""
     path, _w, data, by_record = intact
     recs = [r for r, _ in by_record]
-    chunk_i = next(i for i, r in enumerate(recs) if r.opcode == OP_CHUNK and recs[i + 1].opcode == 0x07
-                   and recs[i + 2].opcode == 0x07)
+    chunk_i = next(
+        i
+        for i, r in enumerate(recs)
+        if r.opcode == OP_CHUNK and recs[i + 1].opcode == 0x07 and recs[i + 2].opcode == 0x07
+    )
     a, b = recs[chunk_i + 1], recs[chunk_i + 2]  # the message indexes of two channels of one chunk
     topics = _topics(path)
     channel_a = topics[struct.unpack_from("<H", data, a.offset + 9)[0]]
@@ -637,8 +644,13 @@ def test_a_damaged_message_index_is_reported_and_the_chunk_walked(intact, tmp_pa
     path, _w, data, by_record = intact
     recs = [r for r, _ in by_record]
     index = next(r for i, r in enumerate(recs) if r.opcode == 0x07 and recs[i - 1].opcode == OP_CHUNK and i > 10)
-    at = {"opcode": index.offset, "channel_id": index.offset + 9, "time_high_byte": index.offset + 9 + 6 + 7,
-          "entries_length": index.offset + 9 + 2, "fewer_entries": index.offset + 9 + 2}[damage]
+    at = {
+        "opcode": index.offset,
+        "channel_id": index.offset + 9,
+        "time_high_byte": index.offset + 9 + 6 + 7,
+        "entries_length": index.offset + 9 + 2,
+        "fewer_entries": index.offset + 9 + 2,
+    }[damage]
     bad = bytearray(data)
     if damage == "fewer_entries":  # still a whole number of entries, inside the record: the last ones dropped
         assert struct.unpack_from("<I", data, at)[0] >= 32

@@ -23,8 +23,9 @@ LAYOUTS = ("protobuf", "ros2")
 def written_log(request, tmp_path_factory):
     """A 3 s log of each layout with depth and semantics, several chunks."""
     tmp = tmp_path_factory.mktemp(request.param)
-    path, written = make_log(tmp, f"{request.param}.mcap", layout=request.param, depth=True, semantic=True,
-                             chunk_size=64 * 1024)
+    path, written = make_log(
+        tmp, f"{request.param}.mcap", layout=request.param, depth=True, semantic=True, chunk_size=64 * 1024
+    )
     return request.param, path, written
 
 
@@ -50,8 +51,9 @@ def test_decoded_images_are_rgb_uint8_of_the_written_size(written_log):
             img = log.frames.image(k)
             assert img.shape == (54, 96, 3) and img.dtype == np.uint8
             # RGB, not BGR: same pixels as decoding the written JPEG and swapping channels.
-            ref = cv2.cvtColor(cv2.imdecode(np.frombuffer(written["jpeg"][k], np.uint8), cv2.IMREAD_COLOR),
-                               cv2.COLOR_BGR2RGB)
+            ref = cv2.cvtColor(
+                cv2.imdecode(np.frombuffer(written["jpeg"][k], np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
+            )
             np.testing.assert_array_equal(img, ref)
 
 
@@ -75,8 +77,10 @@ def test_gps_in_enu_is_close_to_the_truth(written_log):
         assert log.enu_origin == pytest.approx(ORIGIN)
     at_fix = np.isin(traj.t_ns, w["gps_t_ns"])
     assert at_fix.sum() == len(w["gps_t_ns"]) == 15
-    err = np.hypot(traj.gps_e[at_fix] - w["x"][np.isin(w["t_ns"], w["gps_t_ns"])],
-                   traj.gps_n[at_fix] - w["y"][np.isin(w["t_ns"], w["gps_t_ns"])])
+    err = np.hypot(
+        traj.gps_e[at_fix] - w["x"][np.isin(w["t_ns"], w["gps_t_ns"])],
+        traj.gps_n[at_fix] - w["y"][np.isin(w["t_ns"], w["gps_t_ns"])],
+    )
     assert np.all(err < 2.5), err  # 0.5 m noise per axis: 5 sigma
     assert np.median(err) < 1.2
     # valid exactly between the first and the last fix (no extrapolation past them)
@@ -105,8 +109,11 @@ def test_kannala_brandt_calibration_round_trips(written_log):
 def _stored_distortion_models(path) -> list[str]:
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[PbDecoderFactory(), Ros2DecoderFactory()])
-        return [m.distortion_model for _s, c, _m, m in reader.iter_decoded_messages()
-                if "calib" in c.topic or "camera_info" in c.topic]
+        return [
+            m.distortion_model
+            for _s, c, _m, m in reader.iter_decoded_messages()
+            if "calib" in c.topic or "camera_info" in c.topic
+        ]
 
 
 @pytest.mark.parametrize("layout", LAYOUTS)

@@ -21,8 +21,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
 
 @pytest.fixture(scope="module", params=["protobuf", "ros2"])
 def multi_chunk_log(request, tmp_path_factory):
-    path, written = make_log(tmp_path_factory.mktemp("seek"), layout=request.param, seconds=3.0,
-                             chunk_size=4096)
+    path, written = make_log(tmp_path_factory.mktemp("seek"), layout=request.param, seconds=3.0, chunk_size=4096)
     assert len(chunk_layouts(path.read_bytes())) >= 20
     return path, written
 

@@ -24,8 +24,18 @@ def _truth_messages(t):
     msgs = []
     for k in range(N):
         kind = "gps_jump" if k == 2 else ("" if k == 4 else None)
-        msgs.append({"t_ns": int(t[k]), "frame": k, "behavior": "straight", "abnormal": k == 2, "abnormal_kind": kind,
-                     "pose": {"x": float(k), "y": 2.0 * k, "z": 0.1, "yaw": 0.5}, "v": 1.0, "w": 0.0})
+        msgs.append(
+            {
+                "t_ns": int(t[k]),
+                "frame": k,
+                "behavior": "straight",
+                "abnormal": k == 2,
+                "abnormal_kind": kind,
+                "pose": {"x": float(k), "y": 2.0 * k, "z": 0.1, "yaw": 0.5},
+                "v": 1.0,
+                "w": 0.0,
+            }
+        )
     # frame 5's message claims an earlier time than frame 4's: the reader sorts by t_ns
     msgs[5]["t_ns"] = int(t[3]) + 1
     # frame 1 lacks its pose and speeds; frame 3 lacks its frame number and abnormal flag
@@ -92,7 +102,9 @@ def test_curation_truth_at_uses_the_frame(truth_log):
 
 
 def test_importing_the_reader_loads_neither_simulator_nor_numba():
-    code = ("import sys, mimic_core.io.truth; "
-            "bad = [m for m in ('numba', 'mimic_core.sim') if m in sys.modules]; "
-            "assert not bad, bad")
+    code = (
+        "import sys, mimic_core.io.truth; "
+        "bad = [m for m in ('numba', 'mimic_core.sim') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)

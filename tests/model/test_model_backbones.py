@@ -34,7 +34,7 @@ def sample_photo(name: str, size: int = 224) -> torch.Tensor:
     im = cv2.imread(path)[:, :, ::-1]
     h, w = im.shape[:2]
     s = min(h, w)
-    im = im[(h - s) // 2:(h - s) // 2 + s, (w - s) // 2:(w - s) // 2 + s]
+    im = im[(h - s) // 2 : (h - s) // 2 + s, (w - s) // 2 : (w - s) // 2 + s]
     im = cv2.resize(np.ascontiguousarray(im), (size, size), interpolation=cv2.INTER_AREA)
     return torch.from_numpy(im).permute(2, 0, 1).unsqueeze(0).contiguous()
 
@@ -123,8 +123,9 @@ def test_small_cnn_interface():
     assert glob.shape == (2, 32) and patches.shape == (2, 32, 8, 8)
 
 
-TINY_VIT = ViTConfig(hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8,
-                     num_register_tokens=4)
+TINY_VIT = ViTConfig(
+    hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4
+)
 
 
 def test_dinov3_random_init_warns_and_has_the_grid():
@@ -153,7 +154,9 @@ def test_dinov3_loads_a_local_directory(tmp_path):
     ref_state = ref.state_dict()
     assert all(torch.equal(v, ref_state[k]) for k, v in bb.vit.state_dict().items())
     images = torch.randint(0, 256, (1, 3, 64, 64), dtype=torch.uint8)
-    x = (images.float() / 255 - torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)) / torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
+    x = (images.float() / 255 - torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)) / torch.tensor(IMAGENET_STD).view(
+        1, 3, 1, 1
+    )
     with torch.no_grad():
         glob, _ = bb(images)
         assert torch.allclose(glob, ref(pixel_values=x).pooler_output, atol=1e-6)

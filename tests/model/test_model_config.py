@@ -11,8 +11,13 @@ from mimic_core.model import PRESETS, ModelConfig, ViTConfig, config_hash, prese
 def test_presets_have_the_stated_sizes():
     paper = PRESETS["paper"]
     assert paper.backbone == "dinov3"
-    assert (paper.vit.hidden_size, paper.vit.num_heads, paper.vit.num_layers, paper.vit.num_register_tokens,
-            paper.vit.patch_size) == (384, 6, 12, 4, 16)
+    assert (
+        paper.vit.hidden_size,
+        paper.vit.num_heads,
+        paper.vit.num_layers,
+        paper.vit.num_register_tokens,
+        paper.vit.patch_size,
+    ) == (384, 6, 12, 4, 16)
     assert (paper.decoder_layers, paper.hidden, paper.anchors_per_horizon) == (4, 512, 64)
     assert (paper.history, paper.image_size, paper.horizons, paper.qf_steps) == (16, 256, (5, 10, 20, 40), 10)
     assert (paper.goal_mask_p, paper.token_mask_p, paper.final_modes) == (0.5, 0.2, 6)
@@ -39,20 +44,23 @@ def test_hash_changes_with_any_field():
     assert len({p.config_hash() for p in PRESETS.values()}) == len(PRESETS)
 
 
-@pytest.mark.parametrize("changes, quoted", [
-    ({"hidden": 100, "heads": 8}, "hidden=100"),
-    ({"backbone": "resnet"}, "backbone='resnet'"),
-    ({"goal_mask_p": 1.5}, "goal_mask_p=1.5"),
-    ({"image_size": 250}, "image_size=250"),
-    ({"horizons": (5, 10, 10, 40)}, "horizons=(5, 10, 10, 40)"),
-    ({"final_modes": 99}, "final_modes=99"),
-    ({"history": 0}, "history=0"),
-    ({"history": 2.5}, "history=2.5"),
-    ({"nms_threshold_m": -1.0}, "nms_threshold_m=-1.0"),
-    ({"qf_steps": 41}, "qf_steps=41"),
-    ({"fine_grid": 40}, "fine_grid=40"),
-    ({"pretrained": True}, "pretrained=True"),  # dinov3 without a weights_dir
-])
+@pytest.mark.parametrize(
+    "changes, quoted",
+    [
+        ({"hidden": 100, "heads": 8}, "hidden=100"),
+        ({"backbone": "resnet"}, "backbone='resnet'"),
+        ({"goal_mask_p": 1.5}, "goal_mask_p=1.5"),
+        ({"image_size": 250}, "image_size=250"),
+        ({"horizons": (5, 10, 10, 40)}, "horizons=(5, 10, 10, 40)"),
+        ({"final_modes": 99}, "final_modes=99"),
+        ({"history": 0}, "history=0"),
+        ({"history": 2.5}, "history=2.5"),
+        ({"nms_threshold_m": -1.0}, "nms_threshold_m=-1.0"),
+        ({"qf_steps": 41}, "qf_steps=41"),
+        ({"fine_grid": 40}, "fine_grid=40"),
+        ({"pretrained": True}, "pretrained=True"),  # dinov3 without a weights_dir
+    ],
+)
 def test_bad_values_are_quoted(changes, quoted):
     with pytest.raises(ConfigError) as err:
         PRESETS["paper"].replace(**changes)

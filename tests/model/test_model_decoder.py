@@ -8,8 +8,7 @@ import torch
 from torch.nn import functional as F
 
 from mimic_core.model import MimicPolicy, policy_loss
-from mimic_core.model.decoder import (Attention, HeadTrajectories, attention_with_dropout, dropout,
-                                      dropout_noise)
+from mimic_core.model.decoder import Attention, HeadTrajectories, attention_with_dropout, dropout, dropout_noise
 
 
 def test_dropout_keeps_each_element_with_probability_1_minus_p():
@@ -38,8 +37,9 @@ def test_dropout_keeps_each_element_with_probability_1_minus_p():
 def test_attention_with_dropout_is_scaled_dot_product_attention():
     g = torch.Generator().manual_seed(0)
     q, k, v = (torch.randn(2, 4, n, 8, generator=g) for n in (6, 5, 5))
-    torch.testing.assert_close(attention_with_dropout(q, k, v, 0.0), F.scaled_dot_product_attention(q, k, v),
-                               atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(
+        attention_with_dropout(q, k, v, 0.0), F.scaled_dot_product_attention(q, k, v), atol=1e-6, rtol=1e-5
+    )
     # with dropout: the weights times the same noise
     torch.manual_seed(3)
     out = attention_with_dropout(q, k, v, 0.25)

@@ -23,24 +23,26 @@ def perfect_output(batch, anchors, config, layers=2, logit=1e4):
             s = torch.full((b, a.shape[0]), -logit)
             s[torch.arange(b), pos] = logit
             scores[name] = s
-            trajs[name] = fut[:, None, :a.shape[1]].expand(b, a.shape[0], -1, -1).clone()
-        outs.append(LayerOutput(scores, trajs, fut[:, :config.qf_steps].clone()))
+            trajs[name] = fut[:, None, : a.shape[1]].expand(b, a.shape[0], -1, -1).clone()
+        outs.append(LayerOutput(scores, trajs, fut[:, : config.qf_steps].clone()))
     return PolicyOutput(outs)
 
 
 def test_positive_mode_hand_made_case():
     # three anchors of 4 steps ending at (4, 0), (3, 3), (3, -3)
     t = torch.arange(1, 5, dtype=torch.float32)
-    anchors = torch.stack([
-        torch.stack([t, 0 * t, 0 * t], -1),
-        torch.stack([0.75 * t, 0.75 * t, 0 * t], -1),
-        torch.stack([0.75 * t, -0.75 * t, 0 * t], -1),
-    ])
+    anchors = torch.stack(
+        [
+            torch.stack([t, 0 * t, 0 * t], -1),
+            torch.stack([0.75 * t, 0.75 * t, 0 * t], -1),
+            torch.stack([0.75 * t, -0.75 * t, 0 * t], -1),
+        ]
+    )
     fut = torch.zeros(3, 6, 3)
-    fut[0, 3, :2] = torch.tensor([3.9, 0.2])    # endpoint near anchor 0
-    fut[1, 3, :2] = torch.tensor([2.0, 2.5])    # near anchor 1
-    fut[2, 1, :2] = torch.tensor([1.4, -1.6])   # log ends after step 2: compare at step 2 -> anchor 2
-    fut[2, 3, :2] = torch.tensor([3.0, 3.0])    # (garbage past the end, would say anchor 1)
+    fut[0, 3, :2] = torch.tensor([3.9, 0.2])  # endpoint near anchor 0
+    fut[1, 3, :2] = torch.tensor([2.0, 2.5])  # near anchor 1
+    fut[2, 1, :2] = torch.tensor([1.4, -1.6])  # log ends after step 2: compare at step 2 -> anchor 2
+    fut[2, 3, :2] = torch.tensor([3.0, 3.0])  # (garbage past the end, would say anchor 1)
     valid = torch.ones(3, 6, dtype=torch.bool)
     valid[2, 2:] = False
     pos, included = positive_modes(anchors, fut, valid)
@@ -122,25 +124,30 @@ def loop_policy_loss(output, batch, anchors, config):
     lam, beta = config.score_loss_weight, config.smooth_l1_beta
     rows = torch.arange(future.shape[0])
     positives = {name: positive_modes(anchors[name], future, valid) for name in HEAD_NAMES}
-    qf_valid = valid[:, :config.qf_steps]
+    qf_valid = valid[:, : config.qf_steps]
     layer_totals, sums = [], {}
     for layer in output.layers:
         total = torch.zeros(())
         for name in [h for h in HEAD_NAMES if h in config.loss_heads]:
             steps = anchors[name].shape[1]
             pos, included = positives[name]
-            reg = weighted_mean(trajectory_error(layer.trajs[name][rows, pos], future[:, :steps], valid[:, :steps],
-                                                 beta), weight, included)
+            reg = weighted_mean(
+                trajectory_error(layer.trajs[name][rows, pos], future[:, :steps], valid[:, :steps], beta),
+                weight,
+                included,
+            )
             logits = layer.scores[name]
             target = F.one_hot(pos, logits.shape[1]).to(logits.dtype)
-            bce = weighted_mean(F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=1),
-                                weight, included)
+            bce = weighted_mean(
+                F.binary_cross_entropy_with_logits(logits, target, reduction="none").sum(dim=1), weight, included
+            )
             total = total + reg + lam * bce
             sums[f"reg_{name}"] = sums.get(f"reg_{name}", 0) + reg.detach()
             sums[f"bce_{name}"] = sums.get(f"bce_{name}", 0) + bce.detach()
         if "QF" in config.loss_heads:
-            qf = weighted_mean(trajectory_error(layer.qf, future[:, :config.qf_steps], qf_valid, beta), weight,
-                               qf_valid.any(dim=1))
+            qf = weighted_mean(
+                trajectory_error(layer.qf, future[:, : config.qf_steps], qf_valid, beta), weight, qf_valid.any(dim=1)
+            )
             total = total + qf
             sums["qf"] = sums.get("qf", 0) + qf.detach()
         layer_totals.append(total)
@@ -156,8 +163,7 @@ def random_output(config, anchors, b, layers, seed):
     outs = []
     for _ in range(layers):
         scores = {n: torch.randn(b, anchors[n].shape[0], generator=g).requires_grad_() for n in HEAD_NAMES}
-        trajs = {n: (anchors[n] + torch.randn(b, *anchors[n].shape, generator=g)).requires_grad_()
-                 for n in HEAD_NAMES}
+        trajs = {n: (anchors[n] + torch.randn(b, *anchors[n].shape, generator=g)).requires_grad_() for n in HEAD_NAMES}
         outs.append(LayerOutput(scores, trajs, torch.randn(b, config.qf_steps, 3, generator=g).requires_grad_()))
     return PolicyOutput(outs)
 
@@ -171,16 +177,20 @@ def test_vectorised_loss_equals_the_loop_version(tiny_anchors, tiny_config, laye
     config = tiny_config if heads is None else tiny_config.replace(loss_heads=heads)
     g = torch.Generator().manual_seed(layers)
     b = 5
-    batch = {"future": torch.randn(b, config.future_steps, 3, generator=g) * 3,
-             "valid": torch.ones(b, config.future_steps, dtype=torch.bool),
-             "weight": torch.rand(b, generator=g) + 0.5}
-    batch["valid"][1, 12:] = False   # ends inside head M
-    batch["valid"][2, 3:] = False    # ends inside head I
-    batch["valid"][3] = False        # no valid step: left out of every term
+    batch = {
+        "future": torch.randn(b, config.future_steps, 3, generator=g) * 3,
+        "valid": torch.ones(b, config.future_steps, dtype=torch.bool),
+        "weight": torch.rand(b, generator=g) + 0.5,
+    }
+    batch["valid"][1, 12:] = False  # ends inside head M
+    batch["valid"][2, 3:] = False  # ends inside head I
+    batch["valid"][3] = False  # no valid step: left out of every term
     batch["weight"][4] = 0.0
     for seed in range(3):
-        want_out, got_out = random_output(config, tiny_anchors, b, layers, seed), \
-            random_output(config, tiny_anchors, b, layers, seed)
+        want_out, got_out = (
+            random_output(config, tiny_anchors, b, layers, seed),
+            random_output(config, tiny_anchors, b, layers, seed),
+        )
         want, want_parts = loop_policy_loss(want_out, batch, tiny_anchors, config)
         got, got_parts = policy_loss(got_out, batch, tiny_anchors, config)
         torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-6)

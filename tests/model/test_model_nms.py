@@ -20,8 +20,7 @@ def test_greedy_nms_hand_made_case():
 
 
 def test_batched_rows_are_independent():
-    ends = torch.tensor([[[0.0, 0.0], [0.1, 0.0], [5.0, 0.0]],
-                         [[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]]])
+    ends = torch.tensor([[[0.0, 0.0], [0.1, 0.0], [5.0, 0.0]], [[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]]])
     scores = torch.tensor([[0.5, 0.6, 0.1], [0.5, 0.6, 0.1]])
     assert greedy_nms(ends, scores, 2, 1.0).tolist() == [[1, 2], [1, 0]]
 

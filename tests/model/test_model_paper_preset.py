@@ -24,8 +24,13 @@ def test_paper_preset_builds_with_the_stated_sizes():
         policy = MimicPolicy(config, synthetic_anchors(config, n=1300))
     assert any(issubclass(w.category, RandomWeightsWarning) for w in caught)
     vit = policy.frame_encoder.backbone.vit
-    assert (vit.config.hidden_size, vit.config.num_attention_heads, vit.config.num_hidden_layers,
-            vit.config.num_register_tokens, vit.config.patch_size) == (384, 6, 12, 4, 16)
+    assert (
+        vit.config.hidden_size,
+        vit.config.num_attention_heads,
+        vit.config.num_hidden_layers,
+        vit.config.num_register_tokens,
+        vit.config.patch_size,
+    ) == (384, 6, 12, 4, 16)
     assert vit.embeddings.register_tokens.shape == (1, 4, 384)
     assert len(policy.decoder.layers) == 4
     assert policy.decoder.layers[0].query_block.attn.q.in_features == 512

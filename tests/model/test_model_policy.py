@@ -44,7 +44,7 @@ def test_token_mask_rates_and_determinism(tiny_config):
     assert mask.shape == (20000, c.context_tokens)
     gi = goal_index(c)
     assert abs(mask[:, gi].float().mean() - 0.5) < 0.02
-    others = torch.cat([mask[:, :gi], mask[:, gi + 1:]], dim=1)
+    others = torch.cat([mask[:, :gi], mask[:, gi + 1 :]], dim=1)
     assert abs(others.float().mean() - 0.2) < 0.01
     again = draw_token_mask(20000, c, torch.Generator().manual_seed(0))
     assert torch.equal(mask, again)
@@ -75,8 +75,11 @@ def test_goal_masking_removes_the_goal(tiny_policy, tiny_batch, tiny_config):
         outs = []
         for batch in (tiny_batch, other):
             coarse, fine = tiny_policy.encode_history(batch["images"])
-            outs.append(tiny_policy.decode(coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"],
-                                           batch["camera"], token_mask=mask).last.scores["L"])
+            outs.append(
+                tiny_policy.decode(
+                    coarse, fine, batch["frame_dt"], batch["ego"], batch["goal"], batch["camera"], token_mask=mask
+                ).last.scores["L"]
+            )
         unmasked = tiny_policy(other).last.scores["L"]
     assert torch.equal(outs[0], outs[1])
     assert not torch.allclose(unmasked, outs[0])

@@ -72,8 +72,13 @@ def test_loss_is_zero_for_a_perfect_prediction_and_arrival_by_hand():
     # goals: sample 0 on its 3rd ground-truth step (reached), 1 far away, 2 within the radius already
     future = batch["future"]
     g0 = future[0, 2, :2]
-    batch["goal"] = torch.tensor([[float(g0.norm()), float(g0[0] / g0.norm()), float(g0[1] / g0.norm())],
-                                  [500.0, 1.0, 0.0], [0.5 * ARRIVAL_RADIUS_M, 0.0, 1.0]])
+    batch["goal"] = torch.tensor(
+        [
+            [float(g0.norm()), float(g0[0] / g0.norm()), float(g0[1] / g0.norm())],
+            [500.0, 1.0, 0.0],
+            [0.5 * ARRIVAL_RADIUS_M, 0.0, 1.0],
+        ]
+    )
     target = arrival_targets(future, batch["valid"], batch["goal"])
     assert target.tolist() == [1.0, 0.0, 1.0]
     logits = (target * 2 - 1) * 1e4

@@ -41,8 +41,9 @@ def recompute_batch(frames, k, config, goal, camera):
     for i in idx:
         _, t, e = frames[i]
         dx, dy = e[2] - now[2], e[3] - now[3]
-        rows.append([e[0], e[1], math.cos(now[4]) * dx + math.sin(now[4]) * dy,
-                     -math.sin(now[4]) * dx + math.cos(now[4]) * dy])
+        rows.append(
+            [e[0], e[1], math.cos(now[4]) * dx + math.sin(now[4]) * dy, -math.sin(now[4]) * dx + math.cos(now[4]) * dy]
+        )
         dts.append((t - frames[k][1]) * 1e-9)
     return {
         "images": torch.from_numpy(np.stack([frames[i][0] for i in idx]))[None],
@@ -53,8 +54,10 @@ def recompute_batch(frames, k, config, goal, camera):
     }
 
 
-TINY_DINO = PRESETS["tiny"].replace(backbone="dinov3", vit=ViTConfig(
-    hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4))
+TINY_DINO = PRESETS["tiny"].replace(
+    backbone="dinov3",
+    vit=ViTConfig(hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4),
+)
 CONFIGS = [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO]
 CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3"]
 

@@ -72,7 +72,7 @@ def reference_render_images(renderer, scene, pose, t_ns: int) -> tuple[np.ndarra
     col, cls = _shade(scene, st, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn)
     L = _LIGHT[scene.lighting]
     col *= vign * L[7]
-    col += renderer.grain[shift:shift + P]
+    col += renderer.grain[shift : shift + P]
     np.clip(col, 0.0, 1.0, out=col)
     idx = (col * 4095.0).astype(np.int32)
     planes = np.empty((3, P), np.uint8)
@@ -105,6 +105,7 @@ def _frame_rays(renderer, R: np.ndarray, t: np.ndarray):
 
 
 # -- textures -----------------------------------------------------------------------
+
 
 def _cloud(u, v):
     """Cloud cover at sky-plane coordinates (bilinear: clouds are magnified)."""
@@ -151,6 +152,7 @@ def _window_emission(wu, wz, rz, g, exposure: float) -> np.ndarray:
 
 
 # -- tracing ----------------------------------------------------------------------
+
 
 def _lookup(st: _Static, x, y):
     i = ((np.clip(x, st.x0, st.xmax) - st.x0) * (1.0 / RASTER_RES)).astype(np.int32)
@@ -246,8 +248,9 @@ def _face_hit(st: _Static, ox, oy, dx, dy, t1, t0):
             cj0 = np.maximum(np.floor((by0[w] - y0) * inv_res + half).astype(np.int64), 0)
             cj1 = np.minimum(np.floor((by1[w] - y0) * inv_res + half).astype(np.int64) - 1, st.ny - 1)
             aw = a[w]
-            th, xf = _cell_walk(st, ox, oy, dx[aw], dy[aw], idx[aw], idy[aw], ts[w], te[w], ci0, ci1, cj0, cj1,
-                                txi[w] >= tyi[w])
+            th, xf = _cell_walk(
+                st, ox, oy, dx[aw], dy[aw], idx[aw], idy[aw], ts[w], te[w], ci0, ci1, cj0, cj1, txi[w] >= tyi[w]
+            )
             ok = th <= te[w]
             t_hit[aw[ok]], x_hit[aw[ok]] = th[ok], xf[ok]
             found[np.nonzero(w)[0][ok]] = True
@@ -290,8 +293,11 @@ def _trace(scene, st: _Static, o, dx, dy, dz, az, dyn):
             tt[fi] = tf[hit]
             code[fi] = G_CURB
             gid[fi] = -2
-            fnorm = (fi, np.where(xface, -np.sign(dx[fi]), 0.0).astype(np.float32),
-                     np.where(xface, 0.0, -np.sign(dy[fi])).astype(np.float32))
+            fnorm = (
+                fi,
+                np.where(xface, -np.sign(dx[fi]), 0.0).astype(np.float32),
+                np.where(xface, 0.0, -np.sign(dy[fi])).astype(np.float32),
+            )
         tt = tt.astype(np.float32)
 
     _solids(scene, o, dx, dy, dz, (inv_dx, inv_dy, inv_dz), az, dyn, tt, gid)
@@ -383,6 +389,7 @@ def _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid) -> None:
 
 # -- shading ----------------------------------------------------------------------
 
+
 def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
     """Colour (3, P) float32 linear rgb and class (P,) uint8 of every traced ray."""
     P = dx.shape[0]
@@ -441,7 +448,9 @@ def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
         if isb.size:
             bb = scene.boxes[g[isb]].astype(np.float32)
             qx, qy, qz = spx[isb], spy[isb], spz[isb]
-            dd = np.abs(np.stack([qx - bb[:, 0], qx - bb[:, 3], qy - bb[:, 1], qy - bb[:, 4], qz - bb[:, 2], qz - bb[:, 5]]))
+            dd = np.abs(
+                np.stack([qx - bb[:, 0], qx - bb[:, 3], qy - bb[:, 1], qy - bb[:, 4], qz - bb[:, 2], qz - bb[:, 5]])
+            )
             k = np.argmin(dd, 0)
             nx[isb], ny[isb], nz[isb] = _BOX_NORMALS[k, 0], _BOX_NORMALS[k, 1], _BOX_NORMALS[k, 2]
         isc = np.nonzero((g >= nb) & (g < nb + nc))[0]
@@ -451,8 +460,11 @@ def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
         iss = np.nonzero(g >= nb + nc)[0]
         if iss.size:
             ss = sph_all[g[iss] - nb - nc].astype(np.float32)
-            nx[iss], ny[iss], nz[iss] = ((spx[iss] - ss[:, 0]) / ss[:, 3], (spy[iss] - ss[:, 1]) / ss[:, 3],
-                                         (spz[iss] - ss[:, 2]) / ss[:, 3])
+            nx[iss], ny[iss], nz[iss] = (
+                (spx[iss] - ss[:, 0]) / ss[:, 3],
+                (spy[iss] - ss[:, 1]) / ss[:, 3],
+                (spz[iss] - ss[:, 2]) / ss[:, 3],
+            )
         # texture: noise by material, windows on facades
         a *= 1.0 + _MAT_TEX[mt] * (_tex(spx + spy * 0.7, spz * 1.3 + spy * 0.3, 9.0) - 0.5) * 2.0
         fac = np.nonzero(mt == M_FACADE)[0]
@@ -475,7 +487,9 @@ def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
             af = np.where(win, glass, af)
             a[:, fac] = af
             if scene.lighting != "day":
-                lit = win & (_hash01(np.floor(wu) + g[fac] * 31, np.floor(wz)) < (0.45 if scene.lighting == "night" else 0.25))
+                lit = win & (
+                    _hash01(np.floor(wu) + g[fac] * 31, np.floor(wz)) < (0.45 if scene.lighting == "night" else 0.25)
+                )
                 semit = np.zeros((3, n), np.float32)
                 li = np.nonzero(lit)[0]
                 if li.size:

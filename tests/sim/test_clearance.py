@@ -16,8 +16,20 @@ def _straight_drive(n: int, v: float, t0_ns: int, y: float = 0.0) -> SimulatedDr
     t = t0_ns + np.arange(n, dtype=np.int64) * DT_NS
     x = v * np.arange(n) * DT_NS * 1e-9
     z = np.zeros(n)
-    return SimulatedDrive(t_ns=t, x=x, y=np.full(n, y), z=z, yaw=z, v=np.full(n, v), w=z, yaw_rec=z, w_rec=z,
-                          gps_idx=np.zeros(0, np.int64), gps_enu=np.zeros((0, 2)), gps_std=np.zeros(0))
+    return SimulatedDrive(
+        t_ns=t,
+        x=x,
+        y=np.full(n, y),
+        z=z,
+        yaw=z,
+        v=np.full(n, v),
+        w=z,
+        yaw_rec=z,
+        w_rec=z,
+        gps_idx=np.zeros(0, np.int64),
+        gps_enu=np.zeros((0, 2)),
+        gps_std=np.zeros(0),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +58,7 @@ def test_standing_person_on_the_path_steps_out_of_the_way(scene):
     traj = _straight_drive(600, 1.2, scene.t0_ns)
     keep_clear(scene, traj)
     assert closest_approach(scene, traj)[0] >= PED_CLEARANCE_M
-    (t0, t1, ramp, dx, dy), = scene.pedestrians[0].detours
+    ((t0, t1, ramp, dx, dy),) = scene.pedestrians[0].detours
     assert dx == pytest.approx(0.0, abs=1e-9) and dy < 0  # across the robot's heading, away from it
 
 
@@ -58,8 +70,12 @@ def test_people_clear_of_the_robot_need_no_detour(scene):
 
 
 def test_vectorised_positions_match_the_scalar_state():
-    p = Pedestrian(path=[(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)], speed=1.1, phase=2.5,
-                   detours=[[3.0, 5.0, 1.5, 0.2, -0.7], [4.0, 4.5, 1.0, -0.1, 0.3]])
+    p = Pedestrian(
+        path=[(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)],
+        speed=1.1,
+        phase=2.5,
+        detours=[[3.0, 5.0, 1.5, 0.2, -0.7], [4.0, 4.5, 1.0, -0.1, 0.3]],
+    )
     t = np.linspace(-2.0, 20.0, 301)
     xy, hd = path_positions(p, t)
     want = np.array([p.state(tt) for tt in t])

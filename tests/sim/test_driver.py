@@ -10,8 +10,13 @@ from mimic_core.sim.world import generate_scene
 
 @pytest.fixture(scope="module")
 def long_drive():
-    q = QuirkConfig(park_rate_per_min=1.0, reverse_rate_per_min=1.0, spin_rate_per_min=1.0,
-                    gps_jump_rate_per_min=2.0, heading_flip_rate_per_min=6.0)
+    q = QuirkConfig(
+        park_rate_per_min=1.0,
+        reverse_rate_per_min=1.0,
+        spin_rate_per_min=1.0,
+        gps_jump_rate_per_min=2.0,
+        heading_flip_rate_per_min=6.0,
+    )
     sc = generate_scene(21, route_length_m=8 * 60 * 1.7 + 60)
     return sc, drive(sc, 8 * 60, 21, q), q
 
@@ -107,8 +112,8 @@ def test_labels_follow_the_true_trajectory(long_drive):
     _, tr, _ = long_drive
     lab = behavior_labels(tr)
     k = np.arange(len(tr) - 80)
-    dist = np.array([np.hypot(np.diff(tr.x[i:i + 81]), np.diff(tr.y[i:i + 81])).sum() for i in k])
-    dyaw = np.array([np.unwrap(tr.yaw[i:i + 81])[-1] - tr.yaw[i] for i in k])
+    dist = np.array([np.hypot(np.diff(tr.x[i : i + 81]), np.diff(tr.y[i : i + 81])).sum() for i in k])
+    dyaw = np.array([np.unwrap(tr.yaw[i : i + 81])[-1] - tr.yaw[i] for i in k])
     lab = np.array(lab)[k]
     assert np.all(dist[lab == "stopped"] < 0.5)
     assert np.all(dyaw[lab == "turn_left"] > math.radians(30))

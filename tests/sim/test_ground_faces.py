@@ -80,8 +80,9 @@ def _outer(scene, p, tol=2e-3):
     ox, oy = L["origin"]
     px, py = L["block_w"] + L["road_w"], L["block_h"] + L["road_w"]
     lx, ly = (p[:, 0] - ox) % px, (p[:, 1] - oy) % py
-    return ((np.minimum(np.abs(lx), np.abs(lx - L["block_w"])) < tol)
-            | (np.minimum(np.abs(ly), np.abs(ly - L["block_h"])) < tol))
+    return (np.minimum(np.abs(lx), np.abs(lx - L["block_w"])) < tol) | (
+        np.minimum(np.abs(ly), np.abs(ly - L["block_h"])) < tol
+    )
 
 
 def _poses(scene):

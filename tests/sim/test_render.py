@@ -63,7 +63,11 @@ def test_rendered_point_lands_where_projection_says(scene):
         d_axis = math.hypot(pw[0] - cx, pw[1] - cy)
         if d_axis < r + 0.05:  # not occluded
             hits += 1
-            assert sem[v, u] in (CocoClass.OBJECT_OBSTACLE, CocoClass.VEGETATION_OBSTACLE, CocoClass.OBJECT_TRAFFIC_LIGHT)
+            assert sem[v, u] in (
+                CocoClass.OBJECT_OBSTACLE,
+                CocoClass.VEGETATION_OBSTACLE,
+                CocoClass.OBJECT_TRAFFIC_LIGHT,
+            )
     assert hits >= 1
 
 
@@ -108,22 +112,32 @@ def test_se3_pose_matches_se2(scene):
     np.testing.assert_array_equal(a[2], b[2])
     # a tilted pose takes the general path and still renders
     c, s = math.cos(0.05), math.sin(0.05)
-    tilt = SE3(SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), [float(pose.x), float(pose.y), z])
+    tilt = SE3(
+        SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), [float(pose.x), float(pose.y), z]
+    )
     rgb, depth, sem = render_scene_images(scene, tilt, scene.t0_ns, CAM, MOUNT)
     assert (sem == CocoClass.SKY).any()
 
 
-_GROUND_OR_SKY = [CocoClass.GROUND_CURB, CocoClass.GROUND_CROSSWALK, CocoClass.GROUND_DRIVEWAY,
-                  CocoClass.GROUND_NATURAL, CocoClass.GROUND_SIDEWALK, CocoClass.GROUND_ROAD,
-                  CocoClass.GROUND_ROAD_GUTTER, CocoClass.SKY]
+_GROUND_OR_SKY = [
+    CocoClass.GROUND_CURB,
+    CocoClass.GROUND_CROSSWALK,
+    CocoClass.GROUND_DRIVEWAY,
+    CocoClass.GROUND_NATURAL,
+    CocoClass.GROUND_SIDEWALK,
+    CocoClass.GROUND_ROAD,
+    CocoClass.GROUND_ROAD_GUTTER,
+    CocoClass.SKY,
+]
 
 
 def _tilted(scene):
     pose = _start(scene)
     z = float(scene.ground_height(pose.x, pose.y))
     c, s = math.cos(0.05), math.sin(0.05)
-    return SE3(SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-               [float(pose.x), float(pose.y), z])
+    return SE3(
+        SE3.from_se2(pose, z).rotation @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), [float(pose.x), float(pose.y), z]
+    )
 
 
 @pytest.mark.parametrize("light", ["day", "dusk", "night"])

@@ -66,8 +66,9 @@ def test_truth_topic(tiny_logs):
 def test_rerender_from_stored_scene(tiny_logs):
     r = tiny_logs["protobuf"]
     scene = load_scene(r.path)
-    _, _, sem = render_scene_images(scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54),
-                       default_mount())
+    _, _, sem = render_scene_images(
+        scene, true_pose(r.trajectory, 10), int(r.trajectory.t_ns[10]), coco_front_camera(96, 54), default_mount()
+    )
     with open_log(r.path) as log:
         np.testing.assert_array_equal(log.frames.semantic(10), sem)
 

@@ -22,7 +22,11 @@ def sim_expansions(sim_catalog):
     out = sim_catalog.parent / "expanded"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = expand(sim_catalog, out, ExpandConfig(alphas=(0.3, -0.3), every=5,
-                                                    synth=SynthConfig(size=(48, 48), fuse=())), limit=12)
+        res = expand(
+            sim_catalog,
+            out,
+            ExpandConfig(alphas=(0.3, -0.3), every=5, synth=SynthConfig(size=(48, 48), fuse=())),
+            limit=12,
+        )
     assert res.ok > 0, res.reasons
     return out

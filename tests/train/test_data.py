@@ -37,9 +37,16 @@ def test_batch_contract(train_ds):
     items = [train_ds[i] for i in range(3)]
     batch, meta = collate(items)
     B, Th, S, T = 3, 4, 32, 40
-    want = {"images": ((B, Th, 3, S, S), torch.uint8), "frame_dt": ((B, Th), torch.float32),
-            "ego": ((B, Th, 4), torch.float32), "goal": ((B, 3), torch.float32), "camera": ((B, 16), torch.float32),
-            "future": ((B, T, 3), torch.float32), "valid": ((B, T), torch.bool), "weight": ((B,), torch.float32)}
+    want = {
+        "images": ((B, Th, 3, S, S), torch.uint8),
+        "frame_dt": ((B, Th), torch.float32),
+        "ego": ((B, Th, 4), torch.float32),
+        "goal": ((B, 3), torch.float32),
+        "camera": ((B, 16), torch.float32),
+        "future": ((B, T, 3), torch.float32),
+        "valid": ((B, T), torch.bool),
+        "weight": ((B,), torch.float32),
+    }
     assert set(batch) == set(want)
     for k, (shape, dtype) in want.items():
         assert tuple(batch[k].shape) == shape and batch[k].dtype == dtype, k
@@ -71,8 +78,9 @@ def test_values_match_the_log(sim_catalog, train_ds):
         # camera vector from the calibration and mount
         cam = log.camera
         c = it["camera"]
-        np.testing.assert_allclose(c[:4], [cam.fx / cam.width, cam.fy / cam.height, cam.cx / cam.width,
-                                           cam.cy / cam.height], rtol=1e-6)
+        np.testing.assert_allclose(
+            c[:4], [cam.fx / cam.width, cam.fy / cam.height, cam.cx / cam.width, cam.cy / cam.height], rtol=1e-6
+        )
         np.testing.assert_allclose(c[4:8], [cam.k1, cam.k2, cam.k3, cam.k4], rtol=1e-6, atol=1e-9)
         np.testing.assert_allclose(c[8:14], [0.3, 0.0, 0.456, 0.0, math.radians(3.0), 0.0], atol=1e-6)
         assert c[14] == 1.0 and c[15] == 0.0
@@ -143,8 +151,9 @@ def test_corrective_samples_and_mixing_ratio(sim_catalog, sim_expansions):
 
 def test_relight_augmentation(sim_catalog):
     plain = PolicyDataset(sim_catalog, "train", CFG, rows=lambda df: df.head(4))
-    lit = PolicyDataset(sim_catalog, "train", DataConfig.for_model(4, 32, relight=True, relight_p=1.0),
-                        rows=lambda df: df.head(4))
+    lit = PolicyDataset(
+        sim_catalog, "train", DataConfig.for_model(4, 32, relight=True, relight_p=1.0), rows=lambda df: df.head(4)
+    )
     a, b, b2 = plain[(0, 7)], lit[(0, 7)], lit[(0, 7)]
     assert not np.array_equal(a["images"], b["images"])
     assert np.array_equal(b["images"], b2["images"])  # the draw comes from the seed

@@ -42,15 +42,35 @@ def test_torchrun_environment_and_dropout_seeds(monkeypatch):
 def test_entry_point_options_override_a_config_file_and_resume_reads_run_json(tmp_path):
     base = {"catalog": "c.parquet", "out": str(tmp_path / "run"), "preset": "tiny", "batch_size": 8}
     (tmp_path / "cfg.json").write_text(json.dumps(base))
-    args = build_parser().parse_args(["--config", str(tmp_path / "cfg.json"), "--batch-size", "16",
-                                      "--model", '{"dropout": 0.0}', "--logs", "a", "b", "--backbone-cache", "false"])
+    args = build_parser().parse_args(
+        [
+            "--config",
+            str(tmp_path / "cfg.json"),
+            "--batch-size",
+            "16",
+            "--model",
+            '{"dropout": 0.0}',
+            "--logs",
+            "a",
+            "b",
+            "--backbone-cache",
+            "false",
+        ]
+    )
     cfg = config_from_args(args)
-    assert (cfg.catalog, cfg.preset, cfg.batch_size, cfg.model, cfg.logs, cfg.backbone_cache) == \
-        ("c.parquet", "tiny", 16, {"dropout": 0.0}, ("a", "b"), False)
+    assert (cfg.catalog, cfg.preset, cfg.batch_size, cfg.model, cfg.logs, cfg.backbone_cache) == (
+        "c.parquet",
+        "tiny",
+        16,
+        {"dropout": 0.0},
+        ("a", "b"),
+        False,
+    )
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "run.json").write_text(json.dumps({"train_config": cfg.to_dict()}))
-    again = config_from_args(build_parser().parse_args(["--out", str(tmp_path / "run"), "--resume",
-                                                        "--max-steps", "9"]))
+    again = config_from_args(
+        build_parser().parse_args(["--out", str(tmp_path / "run"), "--resume", "--max-steps", "9"])
+    )
     assert again.batch_size == 16 and again.max_steps == 9
     with pytest.raises(ConfigError, match="--catalog, --out missing"):
         config_from_args(build_parser().parse_args([]))

@@ -92,8 +92,12 @@ def test_relit_features_equal_the_backbone_on_the_relit_frames(sim_catalog, froz
         by_style.setdefault(feats._draw_style(seed), []).append(seed)
     seeds = by_style["night"][:2] + by_style["dusk"][:2]
     keys = [(i, seed) for i, seed in enumerate(seeds)]
-    torch.testing.assert_close(_outputs(frozen_policy, [feats[k] for k in keys]),
-                               _outputs(frozen_policy, [images[k] for k in keys]), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(
+        _outputs(frozen_policy, [feats[k] for k in keys]),
+        _outputs(frozen_policy, [images[k] for k in keys]),
+        atol=1e-5,
+        rtol=1e-5,
+    )
     # the relit features differ from the recorded frames' (the draw is not ignored)
     plain = _outputs(frozen_policy, [feats[i] for i, _ in keys])
     assert not torch.allclose(plain, _outputs(frozen_policy, [feats[k] for k in keys]), atol=1e-3)

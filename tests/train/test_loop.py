@@ -32,8 +32,21 @@ def _quiet():
 
 
 def _cfg(catalog, out, **kw) -> TrainConfig:
-    base = dict(catalog=str(catalog), out=str(out), preset="tiny", max_steps=8, batch_size=4, eval_interval=4,
-                eval_samples=8, ckpt_interval=3, log_interval=2, warmup_steps=2, workers=0, threads=1, seed=3)
+    base = dict(
+        catalog=str(catalog),
+        out=str(out),
+        preset="tiny",
+        max_steps=8,
+        batch_size=4,
+        eval_interval=4,
+        eval_samples=8,
+        ckpt_interval=3,
+        log_interval=2,
+        warmup_steps=2,
+        workers=0,
+        threads=1,
+        seed=3,
+    )
     base.update(kw)
     return TrainConfig(**base)
 
@@ -67,8 +80,13 @@ def test_run_outputs_and_determinism(sim_catalog, tmp_path):
     # checkpoints: the model's own files plus the training state; only the newest two kept
     assert sorted(p.name for p in (run / "checkpoints").glob("step_*")) == ["step_000006", "step_000008"]
     assert latest_checkpoint(run) == run / "checkpoints" / "step_000008"
-    assert {p.name for p in a.checkpoint.iterdir()} == {"model.safetensors", "config.json", "anchors.safetensors",
-                                                          "train_state.safetensors", "train_state.json"}
+    assert {p.name for p in a.checkpoint.iterdir()} == {
+        "model.safetensors",
+        "config.json",
+        "anchors.safetensors",
+        "train_state.safetensors",
+        "train_state.json",
+    }
     _policy, anchors, extra = load_checkpoint(a.checkpoint)
     assert extra["step"] == 8 and extra["split_info"]["scheme"] == "time_blocks" and extra["catalog_hash"]
     assert anchors.k == 8 and torch.equal(anchors["L"], Anchors.load(run / "anchors.safetensors")["L"])
@@ -91,22 +109,36 @@ def test_resume_after_kill_equals_an_uninterrupted_run(sim_catalog, tmp_path):
     full = train(_cfg(sim_catalog, tmp_path / "full", max_steps=10))
     killed = tmp_path / "killed"
     # a real interruption: the training process SIGKILLs itself at step 5 (after the step-3 checkpoint)
-    script = textwrap.dedent(f"""
+    script = (
+        textwrap.dedent(f"""
         import os, signal, warnings
         warnings.simplefilter("ignore")
         from mimic_core.train.loop import TrainConfig, train
         cfg = TrainConfig(**{json.dumps(_cfg(sim_catalog, killed, max_steps=10).to_dict())!s})
         train(cfg, on_step=lambda s: os.kill(os.getpid(), signal.SIGKILL) if s == 5 else None)
-    """).replace(": null", ": None").replace(": true", ": True").replace(": false", ": False")
-    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600,
-                          env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    """)
+        .replace(": null", ": None")
+        .replace(": true", ": True")
+        .replace(": false", ": False")
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
+    )
     assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
     assert latest_checkpoint(killed).name == "step_000003"  # steps 4 and 5 are lost (less than one interval)
     res = train(TrainConfig(catalog=str(sim_catalog), out=str(killed), max_steps=10), resume=True)
     assert res.step == 10
     wf, wk = _weights(full.checkpoint), _weights(res.checkpoint)
     assert wf.keys() == wk.keys() and all(torch.equal(wf[k], wk[k]) for k in wf)
-    sf, sk = load_file(str(full.checkpoint / "train_state.safetensors")), load_file(str(res.checkpoint / "train_state.safetensors"))
+    sf, sk = (
+        load_file(str(full.checkpoint / "train_state.safetensors")),
+        load_file(str(res.checkpoint / "train_state.safetensors")),
+    )
     assert all(torch.equal(sf[k], sk[k]) for k in sf)
     with open(tmp_path / "full" / "metrics.csv") as f1, open(killed / "metrics.csv") as f2:
         r1, r2 = list(csv.DictReader(f1)), list(csv.DictReader(f2))
@@ -118,8 +150,11 @@ def test_resume_after_kill_equals_an_uninterrupted_run(sim_catalog, tmp_path):
 
 
 def test_corrective_and_relit_training_runs(sim_catalog, sim_expansions, tmp_path):
-    res = train(_cfg(sim_catalog, tmp_path / "r", max_steps=3, expansions=str(sim_expansions), relight=True,
-                     corrective_ratio=0.5))
+    res = train(
+        _cfg(
+            sim_catalog, tmp_path / "r", max_steps=3, expansions=str(sim_expansions), relight=True, corrective_ratio=0.5
+        )
+    )
     meta = json.loads((tmp_path / "r" / "run.json").read_text())
     assert meta["train_data"]["corrective"] > 0 and meta["train_config"]["relight"] is True
     assert res.step == 3
@@ -128,11 +163,17 @@ def test_corrective_and_relit_training_runs(sim_catalog, sim_expansions, tmp_pat
 def test_anchors_from_a_file_must_fit_the_preset(sim_catalog, tmp_path):
     first = train(_cfg(sim_catalog, tmp_path / "a", max_steps=2))
     again = train(_cfg(sim_catalog, tmp_path / "b", max_steps=2, anchors=str(tmp_path / "a" / "anchors.safetensors")))
-    assert torch.equal(Anchors.load(first.checkpoint / "anchors.safetensors")["M"],
-                       Anchors.load(again.checkpoint / "anchors.safetensors")["M"])
+    assert torch.equal(
+        Anchors.load(first.checkpoint / "anchors.safetensors")["M"],
+        Anchors.load(again.checkpoint / "anchors.safetensors")["M"],
+    )
     with pytest.raises(ConfigError, match="anchors have k=8"):
-        train(replace(_cfg(sim_catalog, tmp_path / "c", max_steps=2, anchors=str(tmp_path / "a" / "anchors.safetensors")),
-                      model={"anchors_per_horizon": 6}))
+        train(
+            replace(
+                _cfg(sim_catalog, tmp_path / "c", max_steps=2, anchors=str(tmp_path / "a" / "anchors.safetensors")),
+                model={"anchors_per_horizon": 6},
+            )
+        )
 
 
 def test_cached_backbone_features_train_like_images(sim_catalog, tmp_path):
@@ -160,9 +201,13 @@ def test_fused_adamw_matches_the_per_parameter_loop():
     cfg = TrainConfig(catalog="c", out="o", lr=1e-2, weight_decay=0.1)
     fused = make_optimizer(policies[0], cfg)
     assert fused.defaults["fused"] is True
-    groups = [{"params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim >= 2],
-               "weight_decay": cfg.weight_decay},
-              {"params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim < 2], "weight_decay": 0.0}]
+    groups = [
+        {
+            "params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim >= 2],
+            "weight_decay": cfg.weight_decay,
+        },
+        {"params": [p for p in policies[1].parameters() if p.requires_grad and p.ndim < 2], "weight_decay": 0.0},
+    ]
     plain = torch.optim.AdamW(groups, lr=cfg.lr, betas=(0.9, 0.95), foreach=False)
     g = torch.Generator().manual_seed(1)
     for _ in range(5):

@@ -32,8 +32,20 @@ def run_dir(sim_catalog, tmp_path_factory):
     out = tmp_path_factory.mktemp("pred") / "run"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        train(TrainConfig(catalog=str(sim_catalog), out=str(out), preset="tiny", max_steps=3, batch_size=4,
-                          eval_interval=3, eval_samples=4, ckpt_interval=3, workers=0, threads=1))
+        train(
+            TrainConfig(
+                catalog=str(sim_catalog),
+                out=str(out),
+                preset="tiny",
+                max_steps=3,
+                batch_size=4,
+                eval_interval=3,
+                eval_samples=4,
+                ckpt_interval=3,
+                workers=0,
+                threads=1,
+            )
+        )
     return out
 
 
@@ -42,13 +54,29 @@ def test_contract(sim_catalog, run_dir, tmp_path):
     assert res.samples == tmp_path / "SAMPLES.parquet"
     pred, samples = pl.read_parquet(res.predictions), pl.read_parquet(res.samples)
     assert pred.schema == PREDICTIONS_SCHEMA
-    assert dict(pred.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "head": pl.Utf8,
-                                 "mode": pl.Int32, "anchor": pl.Int32, "score": pl.Float32, "traj": TRAJ}
+    assert dict(pred.schema) == {
+        "sample_id": pl.Utf8,
+        "log": pl.Utf8,
+        "t_ns": pl.Int64,
+        "head": pl.Utf8,
+        "mode": pl.Int32,
+        "anchor": pl.Int32,
+        "score": pl.Float32,
+        "traj": TRAJ,
+    }
     assert samples.schema == pl.Schema({**SAMPLES_SCHEMA, **SAMPLES_OPTIONAL_SCHEMA})
-    assert dict(samples.schema) == {"sample_id": pl.Utf8, "log": pl.Utf8, "t_ns": pl.Int64, "frame": pl.Int64,
-                                    "split": pl.Utf8, "subset": pl.Utf8, "behavior": pl.Utf8, "gt": TRAJ,
-                                    "valid": pl.List(pl.Boolean),
-                                    **{c: pl.Float64 for c in ("v", "w", "goal_d", "goal_cos", "goal_sin")}}
+    assert dict(samples.schema) == {
+        "sample_id": pl.Utf8,
+        "log": pl.Utf8,
+        "t_ns": pl.Int64,
+        "frame": pl.Int64,
+        "split": pl.Utf8,
+        "subset": pl.Utf8,
+        "behavior": pl.Utf8,
+        "gt": TRAJ,
+        "valid": pl.List(pl.Boolean),
+        **{c: pl.Float64 for c in ("v", "w", "goal_d", "goal_cos", "goal_sin")},
+    }
     policy, anchors, _ = load_checkpoint(res.checkpoint)
     K, M = anchors.k, policy.config.final_modes
     # per sample: K modes of each head, one QF, M final modes; each head at its own length
@@ -60,8 +88,14 @@ def test_contract(sim_catalog, run_dir, tmp_path):
     assert all(want[h] == n for h, n in counts.select("head", "len").iter_rows())
     assert counts.height == 6 * samples.height
     lengths = pred.group_by("head").agg(pl.col("traj").list.len().unique())
-    assert {h: list(v) for h, v in lengths.iter_rows()} == {"I": [5], "S": [10], "M": [20], "L": [40], "QF": [10],
-                                                            "final": [40]}
+    assert {h: list(v) for h, v in lengths.iter_rows()} == {
+        "I": [5],
+        "S": [10],
+        "M": [20],
+        "L": [40],
+        "QF": [10],
+        "final": [40],
+    }
     assert (pred.filter(pl.col("head").is_in(["QF", "final"]))["anchor"] == -1).all()
     heads = pred.filter(pl.col("head").is_in(["I", "S", "M", "L"]))
     assert heads.group_by("sample_id", "head").agg(pl.col("anchor").sort())["anchor"].to_list()[0] == list(range(K))
@@ -70,7 +104,9 @@ def test_contract(sim_catalog, run_dir, tmp_path):
         assert modes == list(range(len(modes)))
         if head != "final":  # final modes are in NMS order (survivors by score, then the best suppressed)
             assert scores == sorted(scores, reverse=True)
-    assert samples["gt"].list.len().unique().to_list() == [40] and samples["valid"].list.len().unique().to_list() == [40]
+    assert samples["gt"].list.len().unique().to_list() == [40] and samples["valid"].list.len().unique().to_list() == [
+        40
+    ]
     # file-level metadata
     digest = hashlib.sha256(sim_catalog.read_bytes()).hexdigest()[:16]
     for path in (res.predictions, res.samples):
@@ -117,9 +153,21 @@ def frozen_run(sim_catalog, tmp_path_factory):
     out = tmp_path_factory.mktemp("pred_frozen") / "run"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        train(TrainConfig(catalog=str(sim_catalog), out=str(out), preset="tiny", model={"freeze_backbone": True},
-                          max_steps=2, batch_size=4, eval_interval=2, eval_samples=4, ckpt_interval=2, workers=0,
-                          threads=1))
+        train(
+            TrainConfig(
+                catalog=str(sim_catalog),
+                out=str(out),
+                preset="tiny",
+                model={"freeze_backbone": True},
+                max_steps=2,
+                batch_size=4,
+                eval_interval=2,
+                eval_samples=4,
+                ckpt_interval=2,
+                workers=0,
+                threads=1,
+            )
+        )
     return out
 
 
@@ -156,8 +204,15 @@ def test_recovery_set_is_made_once_and_gives_the_fresh_samples(sim_catalog, froz
 
 def test_cached_features_give_the_same_predictions(sim_catalog, frozen_run, tmp_path):
     fast = predict(frozen_run, sim_catalog, tmp_path / "a" / "P.parquet", split="test", recovery=True, alpha=0.3)
-    slow = predict(frozen_run, sim_catalog, tmp_path / "b" / "P.parquet", split="test", recovery=True, alpha=0.3,
-                   cached_features=False)
+    slow = predict(
+        frozen_run,
+        sim_catalog,
+        tmp_path / "b" / "P.parquet",
+        split="test",
+        recovery=True,
+        alpha=0.3,
+        cached_features=False,
+    )
     assert fast.n_recovery == slow.n_recovery > 0
     a, b = _sorted(fast.predictions), _sorted(slow.predictions)
     assert a.select("sample_id", "head", "mode").equals(b.select("sample_id", "head", "mode"))

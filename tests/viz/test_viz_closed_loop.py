@@ -42,8 +42,23 @@ def straight_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cl_straight") / "cl"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        rc = main(["closed-loop", "straight", "--routes", "2", "--seed", "0", "--size", SIZE, "--out", str(out),
-                   "--failures", str(out / "failures"), "--json"])
+        rc = main(
+            [
+                "closed-loop",
+                "straight",
+                "--routes",
+                "2",
+                "--seed",
+                "0",
+                "--size",
+                SIZE,
+                "--out",
+                str(out),
+                "--failures",
+                str(out / "failures"),
+                "--json",
+            ]
+        )
     assert rc == 0
     return out, json.loads(buf.getvalue())
 
@@ -244,5 +259,6 @@ def test_mimic_failures_on_a_closed_loop_folder(capsys, straight_run, tmp_path):
     assert row["route"] == 1 and row["figure"].endswith("route_001.png") and row["recording"].endswith(".rrd")
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == ["route_001.png", "route_001.rrd"]
     rc, _out, err = run(capsys, "failures", tmp_path, "--out", tmp_path / "g")
-    assert rc == 1 and err.strip().splitlines() == [f"error: {tmp_path}: no results.json (not a mimic closed-loop "
-                                                     "folder)"]
+    assert rc == 1 and err.strip().splitlines() == [
+        f"error: {tmp_path}: no results.json (not a mimic closed-loop folder)"
+    ]

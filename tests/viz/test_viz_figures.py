@@ -46,8 +46,9 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
         # the ego point really is the recorded pose 2 s later, seen from frame i
         later = log.trajectory.states_at(np.array([s.t_ns + 2_000_000_000]))
         dx, dy = later["x"][0] - s.x, later["y"][0] - s.y
-        assert np.allclose([np.cos(s.yaw) * dx + np.sin(s.yaw) * dy, -np.sin(s.yaw) * dx + np.cos(s.yaw) * dy],
-                           fut[j], atol=1e-6)
+        assert np.allclose(
+            [np.cos(s.yaw) * dx + np.sin(s.yaw) * dy, -np.sin(s.yaw) * dx + np.cos(s.yaw) * dy], fut[j], atol=1e-6
+        )
         fig, ax = plt.subplots()
         draw_frame(ax, excerpt, i, inset=False)
         gt_lines = [ln for ln in ax.lines if matplotlib.colors.to_hex(ln.get_color()) == TRUTH.hex]
@@ -64,8 +65,9 @@ def test_figure_formats_and_grid(sim_log, catalog, tmp_path):
     from mimic_viz.figures import Modes, frame_figure
 
     t = np.linspace(0, 1, 21)
-    modes = {60: Modes(np.stack([np.column_stack([6 * t, a * t ** 2]) for a in (0.0, 1.0, -1.0)]),
-                       np.array([0.5, 0.3, 0.2]))}
+    modes = {
+        60: Modes(np.stack([np.column_stack([6 * t, a * t**2]) for a in (0.0, 1.0, -1.0)]), np.array([0.5, 0.3, 0.2]))
+    }
     for suffix in (".png", ".pdf", ".svg"):
         out = frame_figure(sim_log, [10, 40, 60, 79], tmp_path / f"fig{suffix}", catalog=catalog, modes=modes)
         assert out.exists() and out.stat().st_size > 1000

@@ -28,8 +28,11 @@ def import_graph() -> dict[str, set[str]]:
                 deps.update(f"{node.module}.{a.name}" for a in node.names)
             elif isinstance(node, ast.Import):
                 deps.update(a.name for a in node.names)
-        graph[name] = {d for d in deps if d in modules and d != name and not name.startswith(d + ".")
-                       and not _is_package(d, modules)}
+        graph[name] = {
+            d
+            for d in deps
+            if d in modules and d != name and not name.startswith(d + ".") and not _is_package(d, modules)
+        }
     return graph
 
 
@@ -46,7 +49,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(n)
         for d in sorted(graph.get(n, ())):
             if state.get(d) == 1:
-                return stack[stack.index(d):] + [d]
+                return stack[stack.index(d) :] + [d]
             if d not in state and (found := visit(d)):
                 return found
         stack.pop()

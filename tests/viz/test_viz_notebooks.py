@@ -25,8 +25,10 @@ def _video_frames(path: Path) -> tuple[float, tuple[int, int], int]:
     cap = cv2.VideoCapture(str(path))
     try:
         assert cap.isOpened(), path
-        fps, size = cap.get(cv2.CAP_PROP_FPS), (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
-                                                 int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        fps, size = (
+            cap.get(cv2.CAP_PROP_FPS),
+            (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))),
+        )
         n = 0
         while cap.read()[0]:
             n += 1

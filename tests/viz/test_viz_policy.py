@@ -33,8 +33,14 @@ def drive_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    q = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0, spin_rate_per_min=0.0,
-                    heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    q = QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
     folder = tmp_path_factory.mktemp("drive")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -93,8 +99,11 @@ def test_policy_layers_hold_the_right_entities_and_counts(recording, drive_log, 
         assert len(row[1]) == ANCHOR_K and {len(a) for a in row[1]} == {HEAD_STEPS[head] + 1}, head
     # the errors: one point per sample with a value, as in the per-sample file
     errors = pl.read_parquet(policy.per_sample)
-    for ent, col in ((entities.ERROR_MIN_ADE, "minADE_1s"), (entities.ERROR_MIN_FDE, "minFDE_1s"),
-                     (entities.ERROR_TP, "tp_1s")):
+    for ent, col in (
+        (entities.ERROR_MIN_ADE, "minADE_1s"),
+        (entities.ERROR_MIN_FDE, "minFDE_1s"),
+        (entities.ERROR_TP, "tp_1s"),
+    ):
         assert s[f"/{ent}"]["rows"] == errors[col].drop_nulls().len() > 0, ent
     assert res.rows["errors"] == sum(errors[c].drop_nulls().len() for c in ("minADE_1s", "minFDE_1s", "tp_1s"))
 
@@ -132,7 +141,7 @@ def test_modes_lie_where_the_robot_goes_and_the_best_is_green(recording):
         is_best = np.asarray(colors) == green
         if is_best.any():  # the best mode's pieces come last (drawn on top), and lie on the ground ahead:
             with_best += 1  # below the image's centre row, the horizon of a forward-looking camera
-            assert is_best[np.argmax(is_best):].all()
+            assert is_best[np.argmax(is_best) :].all()
             assert all((np.asarray(p)[:, 1] > 45).all() for p, b in zip(strips, is_best) if b)
     assert with_best >= 8  # the robot starts from rest: at first its modes lie under the camera, out of view
 
@@ -184,8 +193,18 @@ def test_the_viewers_show_the_same_sample_and_best_mode_at_every_frame(drive_log
         # the Foxglove companion
         policy = export._policy(list(tied_policy.predictions), list(tied_policy.samples), log)
         fox = export.shown_at(policy["t_ns"], scene.t_ns)
-        fox_best = [None if s < 0 else next(k for k, _, best in export._ordered(
-            policy["score"][s, np.flatnonzero(policy["mask"][s])], DEFAULT_PALETTE) if best) for s in fox]
+        fox_best = [
+            None
+            if s < 0
+            else next(
+                k
+                for k, _, best in export._ordered(
+                    policy["score"][s, np.flatnonzero(policy["mask"][s])], DEFAULT_PALETTE
+                )
+                if best
+            )
+            for s in fox
+        ]
     # Rerun: the k-th row with modes is the k-th sample; its best is the mode labelled so
     rows = rrd_timed_rows(res.path, f"/{entities.MODES}", "LineStrips3D:labels")
     sample_of_row = np.cumsum([bool(labels) for _, _, labels in rows]) - 1
@@ -193,9 +212,12 @@ def test_the_viewers_show_the_same_sample_and_best_mode_at_every_frame(drive_log
     assert sample_of_row.max() == len(lp.t_ns) - 1
     by_time = _latest_at([t for t, _, _ in rows], sample_of_row, scene.t_ns)
     by_frame = _latest_at([f for _, f, _ in rows], sample_of_row, frames)
-    best_of_row = [None if not labels else slot_modes[s].index(int(next(x for x in labels if x.startswith("best "))
-                                                                   .split(":")[0].rsplit(" ", 1)[1]))
-                   for (_, _, labels), s in zip(rows, sample_of_row)]
+    best_of_row = [
+        None
+        if not labels
+        else slot_modes[s].index(int(next(x for x in labels if x.startswith("best ")).split(":")[0].rsplit(" ", 1)[1]))
+        for (_, _, labels), s in zip(rows, sample_of_row)
+    ]
     rerun_best = [None if s < 0 else best_of_row[list(sample_of_row).index(s)] for s in by_frame]
 
     assert web.tolist() == fox.tolist() == by_time.tolist() == by_frame.tolist()
@@ -229,8 +251,12 @@ def test_predictions_need_their_samples(policy):
 
 def test_skipped_layers_say_what_is_missing(drive_log, policy, tmp_path):
     (res,) = view_logs([drive_log], Output(save=tmp_path / "none.rrd"), layers="pose,modes,heads,anchors,errors")
-    assert res.skipped == {"modes": "no --predictions given", "heads": "no --predictions given",
-                           "anchors": "no --anchors given", "errors": "no --per-sample or --predictions given"}
+    assert res.skipped == {
+        "modes": "no --predictions given",
+        "heads": "no --predictions given",
+        "anchors": "no --anchors given",
+        "errors": "no --per-sample or --predictions given",
+    }
     # the other log of the folder has no sample in these files
     other = drive_log.parent / "log_001.mcap"
     (res,) = view_logs([other], Output(save=tmp_path / "other.rrd"), policy=policy)
@@ -252,6 +278,7 @@ def test_errors_without_a_per_sample_file_are_computed_from_the_final_modes(driv
 
 
 def test_a_range_cuts_the_samples(drive_log, policy, tmp_path):
-    (res,) = view_logs([drive_log], Output(save=tmp_path / "cut.rrd"), layers="modes", start_s=2.0, end_s=3.0,
-                       policy=policy)
+    (res,) = view_logs(
+        [drive_log], Output(save=tmp_path / "cut.rrd"), layers="modes", start_s=2.0, end_s=3.0, policy=policy
+    )
     assert res.rows["modes"] == 3  # frames 48, 52, 56: 2.4, 2.6, 2.8 s

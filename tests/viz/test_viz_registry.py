@@ -42,12 +42,20 @@ def drive_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    q = QuirkConfig(park_start_prob=0.0, park_rate_per_min=0.0, reverse_rate_per_min=0.0, spin_rate_per_min=0.0,
-                    heading_flip_rate_per_min=0.0, gps_jump_rate_per_min=0.0)
+    q = QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return simulate_log(tmp_path_factory.mktemp("registry") / "drive.mcap",
-                            SimConfig(seconds=16.0, seed=2, width=96, height=54, quirks=q)).path
+        return simulate_log(
+            tmp_path_factory.mktemp("registry") / "drive.mcap",
+            SimConfig(seconds=16.0, seed=2, width=96, height=54, quirks=q),
+        ).path
 
 
 @pytest.fixture(scope="module")
@@ -116,8 +124,10 @@ def test_help_lists_every_layer_from_its_record():
 
 @pytest.mark.parametrize("argv", [["--help"], ["view", "--help"]])
 def test_cli_help_does_not_import_rerun(argv):
-    code = ("import json, sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
-            "print(json.dumps({'rc': rc, 'modules': sorted(sys.modules)}), file=sys.stderr)")
+    code = (
+        "import json, sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
+        "print(json.dumps({'rc': rc, 'modules': sorted(sys.modules)}), file=sys.stderr)"
+    )
     r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=60)
     report = json.loads(r.stderr.strip().splitlines()[-1])
     assert report["rc"] == 0, r.stderr
@@ -139,8 +149,7 @@ def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, closed_l
     logged: set[str] = set()
     for name, layer in LAYERS.items():
         log = closed_loop_log if name == "closed_loop" else drive_log  # a closed-loop drive's own layer
-        (res,) = view_logs([log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog,
-                           policy=policy)
+        (res,) = view_logs([log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog, policy=policy)
         assert res.rows.get(name, 0) > 0, f"{name}: {res.skipped}"
         paths = {p.lstrip("/") for p in rrd_summary(res.path) if not p.startswith("/__")}
         assert paths <= set(layer.entities), f"{name} logs undeclared {sorted(paths - set(layer.entities))}"
@@ -175,8 +184,11 @@ def log_probe(rec, excerpt, opts) -> int:
     idx = excerpt.trajectory_rows
     dist = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(tr.x[idx]), np.diff(tr.y[idx])))])
     cols = time_columns(excerpt, tr.t_ns[idx])
-    rec.send_columns(PROBE_PATH, indexes=cols, columns=rr.Points3D.columns(
-        positions=np.column_stack([tr.x[idx], tr.y[idx], dist * 0.01])))
+    rec.send_columns(
+        PROBE_PATH,
+        indexes=cols,
+        columns=rr.Points3D.columns(positions=np.column_stack([tr.x[idx], tr.y[idx], dist * 0.01])),
+    )
     rec.send_columns("probe/distance", indexes=cols, columns=rr.Scalars.columns(scalars=dist))
     return len(idx)
 
@@ -185,8 +197,15 @@ def test_a_new_layer_is_one_record_and_one_function(monkeypatch, sim_log, tmp_pa
     from mimic_viz.rerun import Output, parse_layers, view_logs
     from mimic_viz.rerun.options import layers_help
 
-    probe = Layer("probe", "distance driven so far", False, (registry.TRAJECTORY,), f"{__name__}:log_probe",
-                  (PROBE_PATH, "probe/distance"), (registry.WORLD_VIEW, PROBE_VIEW))
+    probe = Layer(
+        "probe",
+        "distance driven so far",
+        False,
+        (registry.TRAJECTORY,),
+        f"{__name__}:log_probe",
+        (PROBE_PATH, "probe/distance"),
+        (registry.WORLD_VIEW, PROBE_VIEW),
+    )
     monkeypatch.setitem(LAYERS, "probe", probe)
 
     assert "probe (opt-in): distance driven so far" in layers_help()

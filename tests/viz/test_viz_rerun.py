@@ -41,9 +41,24 @@ def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
     assert v.returncode == 0, v.stderr
     s = rrd_summary(out)
     n, _, _ = _frames(sim_log)
-    temporal = [entities.IMAGE, entities.DEPTH, entities.SEMANTIC, entities.EGO, entities.GPS_FIX, entities.FUTURE, entities.CLOUD, entities.SPEED,
-                entities.YAW_RATE, entities.GPS_ERROR, entities.GOAL, entities.CURATED_BEHAVIOR, entities.TRUTH_BEHAVIOR, entities.CHECK_BEHAVIOR, entities.LABEL_LOG,
-                entities.MAP_EGO]
+    temporal = [
+        entities.IMAGE,
+        entities.DEPTH,
+        entities.SEMANTIC,
+        entities.EGO,
+        entities.GPS_FIX,
+        entities.FUTURE,
+        entities.CLOUD,
+        entities.SPEED,
+        entities.YAW_RATE,
+        entities.GPS_ERROR,
+        entities.GOAL,
+        entities.CURATED_BEHAVIOR,
+        entities.TRUTH_BEHAVIOR,
+        entities.CHECK_BEHAVIOR,
+        entities.LABEL_LOG,
+        entities.MAP_EGO,
+    ]
     for ent in temporal:
         assert f"/{ent}" in s, f"{ent} missing; have {sorted(s)}"
         assert {"frame", "log_time"} <= s[f"/{ent}"]["timelines"], ent
@@ -56,8 +71,19 @@ def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
         assert s[f"/{ent}"]["static"] and s[f"/{ent}"]["rows"] == 0, ent
     assert "Pinhole:image_from_camera" in s[f"/{entities.EGO_CAMERA}"]["columns"]
     assert "AnnotationContext:context" in s[f"/{entities.SEMANTIC}"]["columns"]
-    assert set(res.rows) == {"image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels",
-                             "goal", "map"}
+    assert set(res.rows) == {
+        "image",
+        "depth",
+        "semantic",
+        "pose",
+        "gps",
+        "future",
+        "cloud",
+        "series",
+        "labels",
+        "goal",
+        "map",
+    }
 
 
 def test_every_index_value_lies_in_the_logs_time_range(full_rrd, sim_log, tmp_path):
@@ -212,15 +238,25 @@ def test_catalog_tolerates_missing_optional_columns(sim_log):
 
 def test_cli_view_without_torch(sim_log, tmp_path):
     out = tmp_path / "cli.rrd"
-    code = ("import sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
-            "assert 'torch' not in sys.modules, 'mimic view imported torch'; sys.exit(rc)")
-    r = subprocess.run([sys.executable, "-c", code, "view", str(sim_log), "--save", str(out),
-                        "--layers", "image,pose,gps"], capture_output=True, text=True, timeout=120)
+    code = (
+        "import sys; from mimic_viz.cli import main; rc = main(sys.argv[1:]); "
+        "assert 'torch' not in sys.modules, 'mimic view imported torch'; sys.exit(rc)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, "view", str(sim_log), "--save", str(out), "--layers", "image,pose,gps"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "open with: rerun" in r.stdout
     assert rrd_verify(out).returncode == 0
-    r = subprocess.run([sys.executable, "-m", "mimic_viz.cli", "view", str(sim_log), "--save", str(out),
-                        "--layers", "nope"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "mimic_viz.cli", "view", str(sim_log), "--save", str(out), "--layers", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 1 and r.stderr.strip().startswith("error:") and len(r.stderr.strip().splitlines()) == 1
 
 
@@ -235,8 +271,12 @@ def test_rerun_draws_the_palettes_colours(full_rrd):
         return (r << 24) | (g << 16) | (b << 8) | a
 
     out, _ = full_rrd
-    want = {f"/{entities.FUTURE}": style.TRUTH, f"/{entities.GOAL}": style.GOAL,
-            f"/{entities.PATH_ODOMETRY}": style.ODOMETRY, f"/{entities.GPS_FIX}": style.GPS}
+    want = {
+        f"/{entities.FUTURE}": style.TRUTH,
+        f"/{entities.GOAL}": style.GOAL,
+        f"/{entities.PATH_ODOMETRY}": style.ODOMETRY,
+        f"/{entities.GPS_FIX}": style.GPS,
+    }
     seen = {}
     for ch in RrdReader(str(out)).stream().collect().stream():
         if ch.entity_path in want:
@@ -244,7 +284,8 @@ def test_rerun_draws_the_palettes_colours(full_rrd):
             col = [n for n in rb.schema.names if n.endswith(":colors")]
             if col:
                 seen.setdefault(ch.entity_path, set()).update(
-                    v for row in rb.column(col[0]).to_pylist() if row for v in row)
+                    v for row in rb.column(col[0]).to_pylist() if row for v in row
+                )
     assert seen == {path: {packed(c)} for path, c in want.items()}
 
 

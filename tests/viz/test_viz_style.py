@@ -48,8 +48,9 @@ def _colour_literals(source: str, rel: str) -> list[str]:
     tree = ast.parse(source)
     skip = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and (rel, t.id) in ALLOWED
-                                                for t in node.targets):
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and (rel, t.id) in ALLOWED for t in node.targets
+        ):
             skip.update(id(n) for n in ast.walk(node.value))
     found = []
     for node in ast.walk(tree):
@@ -57,11 +58,19 @@ def _colour_literals(source: str, rel: str) -> list[str]:
             continue
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and HEX.match(node.value):
             found.append(f"{rel}:{node.lineno} {node.value!r}")
-        if isinstance(node, ast.keyword) and node.arg and "color" in node.arg and isinstance(node.value, ast.Constant) \
-                and node.value.value in NAMED:
+        if (
+            isinstance(node, ast.keyword)
+            and node.arg
+            and "color" in node.arg
+            and isinstance(node.value, ast.Constant)
+            and node.value.value in NAMED
+        ):
             found.append(f"{rel}:{node.lineno} {node.arg}={node.value.value!r}")
-        if isinstance(node, (ast.Tuple, ast.List)) and len(node.elts) in (3, 4) and all(
-                isinstance(e, ast.Constant) and type(e.value) is int and 0 <= e.value <= 255 for e in node.elts):
+        if (
+            isinstance(node, (ast.Tuple, ast.List))
+            and len(node.elts) in (3, 4)
+            and all(isinstance(e, ast.Constant) and type(e.value) is int and 0 <= e.value <= 255 for e in node.elts)
+        ):
             values = [e.value for e in node.elts]
             if max(values) > 8 or not any(values):
                 found.append(f"{rel}:{node.lineno} {ast.unparse(node)}")
@@ -69,14 +78,22 @@ def _colour_literals(source: str, rel: str) -> list[str]:
 
 
 def test_no_colour_is_defined_outside_the_palette():
-    found = [hit for p in sorted(PACKAGE.rglob("*.py")) if p.name != "style.py"
-             for hit in _colour_literals(p.read_text(), p.relative_to(PACKAGE).as_posix())]
+    found = [
+        hit
+        for p in sorted(PACKAGE.rglob("*.py"))
+        if p.name != "style.py"
+        for hit in _colour_literals(p.read_text(), p.relative_to(PACKAGE).as_posix())
+    ]
     assert not found, "colours belong in mimic_viz/style.py: " + "; ".join(found)
 
 
 def test_the_scan_finds_colour_literals():
     source = 'A = "#FFC400"\nB = (0, 0, 0)\nC = [24, 26, 30]\nD = [3, 2, 2]\nf(color="white")\n'
     assert [h.split(" ", 1)[1] for h in _colour_literals(source, "probe.py")] == [
-        "'#FFC400'", "(0, 0, 0)", "[24, 26, 30]", "color='white'"]
+        "'#FFC400'",
+        "(0, 0, 0)",
+        "[24, 26, 30]",
+        "color='white'",
+    ]
     table = "SEMANTIC_CLASSES = {1: ('EGO_OCCLUSION', (60, 60, 60))}\n"
     assert _colour_literals(table, "rerun/entities.py") == [] and _colour_literals(table, "other.py")

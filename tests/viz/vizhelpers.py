@@ -28,14 +28,22 @@ def make_catalog(log_path, wrong_from_s: float = 1.0, wrong_to_s: float = 2.0) -
     s = (t - t0) / 1e9
     wrong = (s >= wrong_from_s) & (s < wrong_to_s)
     beh = ["turn_left" if w else b for b, w in zip(beh, wrong)]
-    return pl.DataFrame({
-        "log": [log_path.name] * len(k), "t_ns": t, "frame": k,
-        "behavior": beh, "abnormal": wrong, "abnormal_kind": ["gps_jump" if w else None for w in wrong],
-        "keep": ~wrong, "weight": np.where(wrong, 0.0, 1.0),
-        # the goal 6 m ahead of the robot along its heading
-        "goal_x": st["x"][k] + 6 * np.cos(st["yaw"][k]), "goal_y": st["y"][k] + 6 * np.sin(st["yaw"][k]),
-        "v": st["v"][k],
-    })
+    return pl.DataFrame(
+        {
+            "log": [log_path.name] * len(k),
+            "t_ns": t,
+            "frame": k,
+            "behavior": beh,
+            "abnormal": wrong,
+            "abnormal_kind": ["gps_jump" if w else None for w in wrong],
+            "keep": ~wrong,
+            "weight": np.where(wrong, 0.0, 1.0),
+            # the goal 6 m ahead of the robot along its heading
+            "goal_x": st["x"][k] + 6 * np.cos(st["yaw"][k]),
+            "goal_y": st["y"][k] + 6 * np.sin(st["yaw"][k]),
+            "v": st["v"][k],
+        }
+    )
 
 
 # -- a policy's files for a log: hand-made PREDICTIONS / SAMPLES / per-sample errors / anchors ---------------
@@ -57,7 +65,7 @@ def ego_future(log, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     xy = np.stack([ahead["x"], ahead["y"]], -1).reshape(len(t_ns), 40, 2)
     ego = SE2(now["x"][:, None], now["y"][:, None], now["yaw"][:, None]).inverse().apply(xy)
     psi = ahead["yaw"].reshape(len(t_ns), 40) - now["yaw"][:, None]
-    valid = ahead["valid"].reshape(len(t_ns), 40) & (((t_ns[:, None] + steps) <= tr.t_ns[-1]))
+    valid = ahead["valid"].reshape(len(t_ns), 40) & ((t_ns[:, None] + steps) <= tr.t_ns[-1])
     gt = np.concatenate([ego, psi[..., None]], -1).astype(np.float32)
     gt[~valid] = np.nan
     return gt, valid
@@ -86,8 +94,9 @@ def anchor_sets(k: int = ANCHOR_K) -> dict[str, np.ndarray]:
     for head in ("I", "S", "M", "L"):
         t = np.arange(1, HEAD_STEPS[head] + 1) * 0.2
         d = 1.2 * t
-        out[head] = np.stack([np.cos(bearings)[:, None] * d, np.sin(bearings)[:, None] * d,
-                              np.repeat(bearings[:, None], len(t), 1)], -1).astype(np.float32)
+        out[head] = np.stack(
+            [np.cos(bearings)[:, None] * d, np.sin(bearings)[:, None] * d, np.repeat(bearings[:, None], len(t), 1)], -1
+        ).astype(np.float32)
     return out
 
 
@@ -102,8 +111,9 @@ def write_anchors(path, anchors: dict[str, np.ndarray]):
     return path
 
 
-def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None, spike_m: float = 2.0,
-                       final_scores=None):
+def write_policy_files(
+    log_path, out_dir, frames=None, spike: int | None = None, spike_m: float = 2.0, final_scores=None
+):
     """PREDICTIONS (final + I, S, M, L, QF), SAMPLES, per-sample errors and anchors for one log.
 
     ``frames``: the camera frames that are samples (default every 4th, 5 Hz).
@@ -116,8 +126,7 @@ def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None,
     """
     from pathlib import Path
 
-    from mimic_core.eval.contract import HEAD_STEPS, prediction_rows, read_eval_inputs, write_predictions, \
-        write_samples
+    from mimic_core.eval.contract import HEAD_STEPS, prediction_rows, read_eval_inputs, write_predictions, write_samples
     from mimic_core.eval.metrics import write_per_sample
     from mimic_core.io import open_log
     from mimic_viz.predictions import PolicyInputs
@@ -133,10 +142,21 @@ def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None,
     n = len(k)
     ids = np.array([f"{Path(log_path).stem}:{int(f)}" for f in k], dtype=object)
     logs = np.array([Path(log_path).name] * n, dtype=object)
-    samples = write_samples(out_dir / "SAMPLES.parquet", {
-        "sample_id": ids, "log": logs, "t_ns": t, "frame": k, "split": ["test"] * n,
-        "subset": ["regular" if i % 3 else "recovery" for i in range(n)], "behavior": ["straight"] * n,
-        "gt": gt, "valid": valid}, {"catalog_hash": "viz"})
+    samples = write_samples(
+        out_dir / "SAMPLES.parquet",
+        {
+            "sample_id": ids,
+            "log": logs,
+            "t_ns": t,
+            "frame": k,
+            "split": ["test"] * n,
+            "subset": ["regular" if i % 3 else "recovery" for i in range(n)],
+            "behavior": ["straight"] * n,
+            "gt": gt,
+            "valid": valid,
+        },
+        {"catalog_hash": "viz"},
+    )
     frames_ = []
     extra = np.zeros(n, np.float32)
     if spike is not None:
@@ -145,14 +165,18 @@ def write_policy_files(log_path, out_dir, frames=None, spike: int | None = None,
     scores = np.tile([s for s, _ in FINAL_MODES], (n, 1)) if final_scores is None else final_scores
     frames_.append(prediction_rows("final", ids, logs, t, final, scores))
     for head in ("I", "S", "M", "L"):
-        traj = np.stack([shifted(gt, dy)[:, :HEAD_STEPS[head]] for dy in (0.0, 0.8, -0.8)], 1)
-        frames_.append(prediction_rows(head, ids, logs, t, traj, np.tile([0.7, 0.2, 0.1], (n, 1)),
-                                       anchor=np.tile(np.arange(HEAD_K), (n, 1))))
+        traj = np.stack([shifted(gt, dy)[:, : HEAD_STEPS[head]] for dy in (0.0, 0.8, -0.8)], 1)
+        frames_.append(
+            prediction_rows(
+                head, ids, logs, t, traj, np.tile([0.7, 0.2, 0.1], (n, 1)), anchor=np.tile(np.arange(HEAD_K), (n, 1))
+            )
+        )
     frames_.append(prediction_rows("QF", ids, logs, t, shifted(gt, 0.1)[:, None, :10], np.ones((n, 1))))
     import polars as pl
 
-    preds = write_predictions(out_dir / "PREDICTIONS.parquet", pl.concat(frames_),
-                              {"config_hash": "viz", "catalog_hash": "viz"})
+    preds = write_predictions(
+        out_dir / "PREDICTIONS.parquet", pl.concat(frames_), {"config_hash": "viz", "catalog_hash": "viz"}
+    )
     s, p = read_eval_inputs(preds, samples, heads=["final"], max_modes=6)
     errors = write_per_sample(out_dir / "errors.parquet", s, p)
     anchors = write_anchors(out_dir / "anchors.safetensors", anchor_sets())

@@ -20,8 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox",
-                 "--disable-background-networking", "--disable-component-update", "--no-first-run", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+]
 #: Height of a view's title bar in the viewer (CSS pixels at scale 1).
 TITLE_BAR_PX = 28
 #: A view counts as drawn when this share of its central pixels is coloured (saturation and value > 60/255):
@@ -52,9 +59,12 @@ def served(rrd: Path):
     rerun = str(Path(sys.executable).with_name("rerun"))
     # Its own process group: the `rerun` entry point runs the viewer binary as a child, which a signal to the
     # entry point alone leaves running (busy, holding its ports) after the test.
-    proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
-                             "--port", str(grpc), str(rrd)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc), str(rrd)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         _wait_for_port(web, 30)
         _wait_for_port(grpc, 30)
@@ -99,8 +109,9 @@ def view_boxes(rgb: np.ndarray, regions: dict, world_title: str, world_rgb) -> d
     fx0, fy0, fx1, fy1 = regions[world_title]
     w, h = (px1 - px0) / (fx1 - fx0), (py1 - py0) / (fy1 - fy0)
     x0, y0 = px0 - fx0 * w, py0 - fy0 * h
-    return {t: (int(x0 + a * w), int(y0 + b * h), int(x0 + c * w), int(y0 + d * h))
-            for t, (a, b, c, d) in regions.items()}
+    return {
+        t: (int(x0 + a * w), int(y0 + b * h), int(x0 + c * w), int(y0 + d * h)) for t, (a, b, c, d) in regions.items()
+    }
 
 
 def coloured_share(rgb: np.ndarray, box: tuple[int, int, int, int]) -> float:
@@ -109,7 +120,7 @@ def coloured_share(rgb: np.ndarray, box: tuple[int, int, int, int]) -> float:
 
     x0, y0, x1, y1 = box
     w, h = x1 - x0, y1 - y0
-    sub = rgb[int(y0 + 0.25 * h):int(y1 - 0.1 * h), int(x0 + 0.15 * w):int(x1 - 0.15 * w)]
+    sub = rgb[int(y0 + 0.25 * h) : int(y1 - 0.1 * h), int(x0 + 0.15 * w) : int(x1 - 0.15 * w)]
     if not sub.size:
         return 0.0
     hsv = cv2.cvtColor(np.ascontiguousarray(sub), cv2.COLOR_RGB2HSV)

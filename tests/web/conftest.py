@@ -42,8 +42,9 @@ def web_catalog(web_dir):
 @pytest.fixture(scope="session")
 def web_policy(web_dir, web_root):
     """PolicyInputs of hand-made predictions, samples, errors and anchors for drive/log_000.mcap."""
-    inputs, frames = viz_helpers().write_policy_files(web_root / "drive" / "log_000.mcap", web_dir / "policy",
-                                                      spike=SPIKE)
+    inputs, frames = viz_helpers().write_policy_files(
+        web_root / "drive" / "log_000.mcap", web_dir / "policy", spike=SPIKE
+    )
     assert frames[SPIKE] == 120
     return inputs
 

@@ -39,8 +39,14 @@ def test_state_after_a_frame_change(app):
     assert np.allclose(app.layers.ego.position[:2], [pose.x, pose.y])
     # following the robot: the world is moved so the robot sits at the origin facing +x
     c, s = np.cos(-pose.yaw), np.sin(-pose.yaw)
-    assert np.allclose([c * pose.x - s * pose.y + app.layers.world.position[0],
-                        s * pose.x + c * pose.y + app.layers.world.position[1]], 0.0, atol=1e-6)
+    assert np.allclose(
+        [
+            c * pose.x - s * pose.y + app.layers.world.position[0],
+            s * pose.x + c * pose.y + app.layers.world.position[1],
+        ],
+        0.0,
+        atol=1e-6,
+    )
     pts, cols = scene.cloud(80)
     cloud = app.layers.nodes["cloud"]
     assert cloud.points.dtype == np.float32 and len(cloud.points) == len(pts) > 1000
@@ -100,8 +106,14 @@ def test_the_served_folder_confines_what_can_be_opened(web_root, tmp_path):
     try:
         root = ServedRoot(web_root)
         assert root.logs == ["drive/log_000.mcap", "short/log_001.mcap"]  # the link out is not listed
-        for bad in ("../outside/elsewhere.mcap", str(outside), "short/link.mcap", "short/../../outside/elsewhere.mcap",
-                    "/etc/passwd", "drive/missing.mcap"):
+        for bad in (
+            "../outside/elsewhere.mcap",
+            str(outside),
+            "short/link.mcap",
+            "short/../../outside/elsewhere.mcap",
+            "/etc/passwd",
+            "drive/missing.mcap",
+        ):
             with pytest.raises(RootError):
                 root.resolve(bad)
         assert root.resolve("short/../drive/log_000.mcap") == (web_root / "drive" / "log_000.mcap").resolve()

@@ -19,14 +19,22 @@ import pytest
 from webhelpers import quiet_sim
 
 CHROMIUM = shutil.which("chromium")
-ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox", "--disable-background-networking",
-        "--disable-component-update", "--no-first-run", "--disable-sync",
-        # software compositing: the first screenshot of a WebGL page is several times faster than through the GPU path
-        "--disable-gpu-compositing"]
+ARGS = [
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+    # software compositing: the first screenshot of a WebGL page is several times faster than through the GPU path
+    "--disable-gpu-compositing",
+]
 OUT = Path(__file__).resolve().parents[2] / "recordings" / "web"
 
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (apt install chromium; .ci/run "
-                                                          "installs it)")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="needs Debian's chromium (apt install chromium; .ci/run installs it)"
+)
 
 
 @pytest.fixture(scope="module")

@@ -53,8 +53,13 @@ def test_a_dragged_goal_is_the_model_input_and_its_modes_are_drawn(goal_app):
 
     # the same answer as the probe's on the frame's recorded inputs with that goal
     runner = app.runner
-    inputs = frame_inputs(app.log.path, left.frame, history=runner.history, image_size=runner.config.image_size,
-                          catalog_rows=app.scene.excerpt.catalog)
+    inputs = frame_inputs(
+        app.log.path,
+        left.frame,
+        history=runner.history,
+        image_size=runner.config.image_size,
+        catalog_rows=app.scene.excerpt.catalog,
+    )
     trajs, scores = run_goals(runner.policy, inputs, left.goal[None])
     np.testing.assert_allclose(left.ego_modes, trajs[0], atol=1e-5)
     np.testing.assert_allclose(left.modes.scores, scores[0], atol=1e-6)

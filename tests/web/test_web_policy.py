@@ -103,5 +103,7 @@ def test_what_if_runs_the_policy_on_the_shifted_history(web_root, tiny_checkpoin
         assert res.modes is not None and res.modes.paths.shape[1:] == (41, 2) and len(res.modes.scores) >= 1
         assert np.allclose(res.modes.paths[:, 0], res.history_xy[-1])  # drawn from the shifted pose
         assert app.layers.shown("whatif/modes")
-        assert "policy (" in app.whatif_panel.status.content and "from the recovery label" in \
-            app.whatif_panel.status.content
+        assert (
+            "policy (" in app.whatif_panel.status.content
+            and "from the recovery label" in app.whatif_panel.status.content
+        )

@@ -19,5 +19,13 @@ from mimic_core.eval.closed_loop.routes import Route, make_route
 from mimic_core.eval.closed_loop.runner import RobotCamera, RouteResult, run_route
 from mimic_core.eval.closed_loop.suite import evaluate
 
-__all__ = ["BUILTIN_POLICIES", "RobotCamera", "Route", "RouteResult", "evaluate", "make_policy", "make_route",
-           "run_route"]
+__all__ = [
+    "BUILTIN_POLICIES",
+    "RobotCamera",
+    "Route",
+    "RouteResult",
+    "evaluate",
+    "make_policy",
+    "make_route",
+    "run_route",
+]

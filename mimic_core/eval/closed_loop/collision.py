@@ -24,8 +24,25 @@ import math
 import numpy as np
 
 from mimic_core.sim.scene import (
-    G_DRIVEWAY, G_FLOOR, G_PLAZA, G_RAMP, G_SIDEWALK, G_TACTILE, G_XWALK_GAP, G_XWALK_STRIPE, M_BENCH, M_BIN,
-    M_CAR, M_FACADE, M_FOD, M_HYDRANT, M_POLE, M_SCOOTER, M_TRAFFIC_LIGHT, M_TRUNK, Scene,
+    G_DRIVEWAY,
+    G_FLOOR,
+    G_PLAZA,
+    G_RAMP,
+    G_SIDEWALK,
+    G_TACTILE,
+    G_XWALK_GAP,
+    G_XWALK_STRIPE,
+    M_BENCH,
+    M_BIN,
+    M_CAR,
+    M_FACADE,
+    M_FOD,
+    M_HYDRANT,
+    M_POLE,
+    M_SCOOTER,
+    M_TRAFFIC_LIGHT,
+    M_TRUNK,
+    Scene,
 )
 
 FOOTPRINT_LENGTH = 0.7
@@ -33,9 +50,18 @@ FOOTPRINT_WIDTH = 0.5
 ROBOT_HEIGHT = 0.7
 PERSON_RADIUS = 0.25
 WALKABLE_CODES = np.array([G_SIDEWALK, G_RAMP, G_TACTILE, G_XWALK_STRIPE, G_XWALK_GAP, G_PLAZA, G_DRIVEWAY, G_FLOOR])
-_KIND_OF_MATERIAL = {M_FACADE: "building", M_CAR: "vehicle", M_POLE: "pole", M_TRUNK: "pole", M_TRAFFIC_LIGHT: "pole",
-                     M_HYDRANT: "obstacle", M_BENCH: "obstacle", M_BIN: "obstacle", M_SCOOTER: "obstacle",
-                     M_FOD: "obstacle"}
+_KIND_OF_MATERIAL = {
+    M_FACADE: "building",
+    M_CAR: "vehicle",
+    M_POLE: "pole",
+    M_TRUNK: "pole",
+    M_TRAFFIC_LIGHT: "pole",
+    M_HYDRANT: "obstacle",
+    M_BENCH: "obstacle",
+    M_BIN: "obstacle",
+    M_SCOOTER: "obstacle",
+    M_FOD: "obstacle",
+}
 COLLISION_KINDS = ("person", "vehicle", "building", "pole", "obstacle")
 
 
@@ -88,17 +114,24 @@ class Collider:
         reach = 0.5 * math.hypot(FOOTPRINT_LENGTH, FOOTPRINT_WIDTH) + m
         lo, hi = poses[:, :2].min(0) - reach, poses[:, :2].max(0) + reach
         x, y, yaw = poses[:, 0:1], poses[:, 1:2], poses[:, 2:3]
-        for table, kinds, test in ((self.circles, self.circle_kind, _rect_circles),
-                                   (self.boxes, self.box_kind, _rect_boxes)):
+        for table, kinds, test in (
+            (self.circles, self.circle_kind, _rect_circles),
+            (self.boxes, self.box_kind, _rect_boxes),
+        ):
             if not len(table):
                 continue
             if test is _rect_circles:
                 r = table[:, 2]
-                near = np.flatnonzero((table[:, 0] + r > lo[0]) & (table[:, 0] - r < hi[0])
-                                      & (table[:, 1] + r > lo[1]) & (table[:, 1] - r < hi[1]))
+                near = np.flatnonzero(
+                    (table[:, 0] + r > lo[0])
+                    & (table[:, 0] - r < hi[0])
+                    & (table[:, 1] + r > lo[1])
+                    & (table[:, 1] - r < hi[1])
+                )
             else:
-                near = np.flatnonzero((table[:, 2] > lo[0]) & (table[:, 0] < hi[0])
-                                      & (table[:, 3] > lo[1]) & (table[:, 1] < hi[1]))
+                near = np.flatnonzero(
+                    (table[:, 2] > lo[0]) & (table[:, 0] < hi[0]) & (table[:, 3] > lo[1]) & (table[:, 1] < hi[1])
+                )
             if not near.size:
                 continue
             hit = test(x, y, yaw, table[near], m)  # (P, n)
@@ -147,5 +180,12 @@ def _rect_boxes(x, y, yaw, boxes: np.ndarray, margin: float) -> np.ndarray:
     return ~sep
 
 
-__all__ = ["COLLISION_KINDS", "Collider", "FOOTPRINT_LENGTH", "FOOTPRINT_WIDTH", "PERSON_RADIUS", "ROBOT_HEIGHT",
-           "WALKABLE_CODES"]
+__all__ = [
+    "COLLISION_KINDS",
+    "Collider",
+    "FOOTPRINT_LENGTH",
+    "FOOTPRINT_WIDTH",
+    "PERSON_RADIUS",
+    "ROBOT_HEIGHT",
+    "WALKABLE_CODES",
+]

@@ -32,12 +32,14 @@ OUTCOME_TOPIC = "/closed_loop/outcome"
 STEP_SCHEMA = {
     "type": "object",
     "properties": {
-        "step": {"type": "integer"}, "t_ns": {"type": "integer"},
+        "step": {"type": "integer"},
+        "t_ns": {"type": "integer"},
         "pose": {"type": "array", "items": {"type": "number"}},
         "ego": {"type": "array", "items": {"type": "number"}},
         "goal": {"type": "array", "items": {"type": "number"}},
         "goal_xy": {"type": "array", "items": {"type": "number"}},
-        "modes": {"type": "array"}, "scores": {"type": "array", "items": {"type": "number"}},
+        "modes": {"type": "array"},
+        "scores": {"type": "array", "items": {"type": "number"}},
         "chosen": {"type": "integer"},
     },
 }
@@ -63,9 +65,16 @@ class RouteLog:
         self._camera = camera
         self._scene = route.scene
         self._w = LogWriter(self.path, layout="protobuf")
-        self._w.add_metadata("mimic.closed_loop", {
-            "generator": "mimic_core.eval.closed_loop", "policy": str(policy.name),
-            "route": json.dumps(route.describe()), "fps": "5", "odometry_hz": "20"})
+        self._w.add_metadata(
+            "mimic.closed_loop",
+            {
+                "generator": "mimic_core.eval.closed_loop",
+                "policy": str(policy.name),
+                "route": json.dumps(route.describe()),
+                "fps": "5",
+                "odometry_hz": "20",
+            },
+        )
         self._w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in camera.mount.to_dict().items()})
         self._w.write_json(SCENE_TOPIC, int(t0_ns), route.scene.to_dict(), "mimic.sim.Scene")
         self.tick(int(t0_ns), st)
@@ -76,10 +85,23 @@ class RouteLog:
             w.write_calibration(t_ns, self._camera.camera)
             self._last_calib = t_ns
         w.write_image(t_ns, jpeg)
-        w.write_json(STEP_TOPIC, t_ns, {
-            "step": int(k), "t_ns": int(t_ns), "pose": _r([st.x, st.y, st.yaw], 5), "ego": _r(st.ego(), 5),
-            "goal": _r(goal), "goal_xy": _r(goal_xy), "modes": _r(trajs), "scores": _r(scores, 5),
-            "chosen": int(chosen)}, "mimic.closed_loop.Step", STEP_SCHEMA)
+        w.write_json(
+            STEP_TOPIC,
+            t_ns,
+            {
+                "step": int(k),
+                "t_ns": int(t_ns),
+                "pose": _r([st.x, st.y, st.yaw], 5),
+                "ego": _r(st.ego(), 5),
+                "goal": _r(goal),
+                "goal_xy": _r(goal_xy),
+                "modes": _r(trajs),
+                "scores": _r(scores, 5),
+                "chosen": int(chosen),
+            },
+            "mimic.closed_loop.Step",
+            STEP_SCHEMA,
+        )
 
     def tick(self, t_ns: int, st) -> None:
         z = float(self._scene.ground_height(st.x, st.y))
@@ -91,10 +113,17 @@ class RouteLog:
     def finish(self, result, t_end_ns: int) -> None:
         d = result.describe()
         self._w.write_json(OUTCOME_TOPIC, int(t_end_ns), d, "mimic.closed_loop.Outcome")
-        self._w.add_metadata("mimic.closed_loop.outcome", {
-            "outcome": result.outcome, "detail": str(result.detail), "time_s": repr(round(result.time_s, 3)),
-            "distance_m": repr(round(result.distance_m, 3)), "spl": repr(round(result.spl, 4)),
-            "interventions": str(len(result.interventions))})
+        self._w.add_metadata(
+            "mimic.closed_loop.outcome",
+            {
+                "outcome": result.outcome,
+                "detail": str(result.detail),
+                "time_s": repr(round(result.time_s, 3)),
+                "distance_m": repr(round(result.distance_m, 3)),
+                "spl": repr(round(result.spl, 4)),
+                "interventions": str(len(result.interventions)),
+            },
+        )
         self._w.close()
         self._w = None
 

@@ -34,8 +34,10 @@ def summarize(results: list) -> dict:
             if iv["cause"] == "collision":
                 kinds[iv["detail"]] += 1
     steps = sum(r.steps for r in results)
-    timing = {k: round(sum(r.timing_ms.get(k, 0.0) * r.steps for r in results) / max(steps, 1), 3)
-              for k in ("render", "policy", "control")}
+    timing = {
+        k: round(sum(r.timing_ms.get(k, 0.0) * r.steps for r in results) / max(steps, 1), 3)
+        for k in ("render", "policy", "control")
+    }
     return {
         "routes": n,
         "goal_reaching": round(len(reached) / n, 4) if n else None,
@@ -57,20 +59,35 @@ def _pct(v) -> str:
 def table_markdown(policy: str, length: str, summary: dict, settings: dict) -> str:
     """DIR/table.md: one row of the metrics, the outcomes and what was run."""
     s = summary
-    head = ("| policy | routes | goal reaching | pedestrian avoidance | SPL | interventions / route | "
-            + " | ".join(OUTCOMES) + " |")
+    head = (
+        "| policy | routes | goal reaching | pedestrian avoidance | SPL | interventions / route | "
+        + " | ".join(OUTCOMES)
+        + " |"
+    )
     sep = "|" + " --- |" * (6 + len(OUTCOMES))
-    row = (f"| {policy} | {s['routes']} | {_pct(s['goal_reaching'])} | "
-           f"{_pct(s['pedestrian_avoidance'])} ({s['pedestrians_met']} met) | "
-           f"{'n/a' if s['spl'] is None else format(s['spl'], '.3f')} | "
-           f"{'n/a' if s['interventions_per_route'] is None else format(s['interventions_per_route'], '.2f')} | "
-           + " | ".join(str(s["outcomes"][o]) for o in OUTCOMES) + " |")
+    row = (
+        f"| {policy} | {s['routes']} | {_pct(s['goal_reaching'])} | "
+        f"{_pct(s['pedestrian_avoidance'])} ({s['pedestrians_met']} met) | "
+        f"{'n/a' if s['spl'] is None else format(s['spl'], '.3f')} | "
+        f"{'n/a' if s['interventions_per_route'] is None else format(s['interventions_per_route'], '.2f')} | "
+        + " | ".join(str(s["outcomes"][o]) for o in OUTCOMES)
+        + " |"
+    )
     coll = ", ".join(f"{k} {v}" for k, v in s["collisions"].items()) or "none"
-    lines = [f"# Closed loop: {policy} on {s['routes']} {length} routes", "", head, sep, row, "",
-             f"Collisions by kind (route ends and interventions): {coll}.", "",
-             "Settings: " + ", ".join(f"{k} {v}" for k, v in settings.items()) + ".", "",
-             f"Mean wall time per 5 Hz step: render {s['step_ms']['render']:.1f} ms, policy "
-             f"{s['step_ms']['policy']:.1f} ms, control and checks {s['step_ms']['control']:.1f} ms."]
+    lines = [
+        f"# Closed loop: {policy} on {s['routes']} {length} routes",
+        "",
+        head,
+        sep,
+        row,
+        "",
+        f"Collisions by kind (route ends and interventions): {coll}.",
+        "",
+        "Settings: " + ", ".join(f"{k} {v}" for k, v in settings.items()) + ".",
+        "",
+        f"Mean wall time per 5 Hz step: render {s['step_ms']['render']:.1f} ms, policy "
+        f"{s['step_ms']['policy']:.1f} ms, control and checks {s['step_ms']['control']:.1f} ms.",
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -45,8 +45,12 @@ class SidewalkNetwork:
             off = float(layout["ring_offset"])
         except (KeyError, TypeError, ValueError) as e:
             raise ConfigError(f"sidewalk network: the scene layout lacks {e}") from None
-        self.xs = np.array(sorted(v for i in range(n) for v in (ox + i * (bw + rw) + off, ox + i * (bw + rw) + bw - off)))
-        self.ys = np.array(sorted(v for j in range(n) for v in (oy + j * (bh + rw) + off, oy + j * (bh + rw) + bh - off)))
+        self.xs = np.array(
+            sorted(v for i in range(n) for v in (ox + i * (bw + rw) + off, ox + i * (bw + rw) + bw - off))
+        )
+        self.ys = np.array(
+            sorted(v for j in range(n) for v in (oy + j * (bh + rw) + off, oy + j * (bh + rw) + bh - off))
+        )
 
     @property
     def shape(self) -> tuple[int, int]:

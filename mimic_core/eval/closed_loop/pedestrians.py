@@ -35,8 +35,12 @@ _SKINS = [(0.75, 0.55, 0.42), (0.55, 0.38, 0.26), (0.36, 0.24, 0.16), (0.80, 0.6
 
 
 def _look(rng) -> dict:
-    return dict(height=float(rng.uniform(1.55, 1.9)), shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
-                pants=_PANTS[rng.integers(len(_PANTS))], skin=_SKINS[rng.integers(len(_SKINS))])
+    return dict(
+        height=float(rng.uniform(1.55, 1.9)),
+        shirt=_SHIRTS[rng.integers(len(_SHIRTS))],
+        pants=_PANTS[rng.integers(len(_PANTS))],
+        skin=_SKINS[rng.integers(len(_SKINS))],
+    )
 
 
 def _sidewalk_spans(route: Route, margin: float = 1.0) -> list[tuple[float, float, int]]:
@@ -69,8 +73,9 @@ def _yard_side(route: Route, p: np.ndarray, n: np.ndarray, sw: float) -> float:
     return 1.0 if left and not right else -1.0 if right and not left else (1.0 if left else -1.0)
 
 
-def crossing_pedestrian(route: Route, s_cross: float, k: int, span: tuple[float, float], rng,
-                        eta_s: float) -> Pedestrian:
+def crossing_pedestrian(
+    route: Route, s_cross: float, k: int, span: tuple[float, float], rng, eta_s: float
+) -> Pedestrian:
     """Someone walking along the yard side of the leg, then across the route at ``s_cross``,
     reaching the centre line ``eta_s`` seconds after the route's start.
 
@@ -98,8 +103,13 @@ def along_pedestrian(route: Route, s0: float, s1: float, k: int, rng) -> Pedestr
     b = a + t * (s1 - s0)
     off = rng.choice([-1.0, 1.0]) * min(0.8, sw / 2 - 0.15)
     path = np.stack([a + n * off, b + n * off])
-    return Pedestrian(path=path, speed=float(rng.uniform(0.9, 1.4)), phase=float(rng.uniform(0.0, 2 * (s1 - s0))),
-                      kind="along", **_look(rng))
+    return Pedestrian(
+        path=path,
+        speed=float(rng.uniform(0.9, 1.4)),
+        phase=float(rng.uniform(0.0, 2 * (s1 - s0))),
+        kind="along",
+        **_look(rng),
+    )
 
 
 def add_pedestrians(route: Route, seed: int) -> None:
@@ -117,8 +127,10 @@ def add_pedestrians(route: Route, seed: int) -> None:
         # not in the first MIN_NOTICE_M: a robot must have room to see the person and yield
         later = [(max(s0, MIN_NOTICE_M), s1, k) for s0, s1, k in spans if s1 > MIN_NOTICE_M]
         for s_target in targets if later else []:
-            s0, s1, k = min(later, key=lambda sp: 0.0 if sp[0] <= s_target <= sp[1]
-                            else min(abs(sp[0] - s_target), abs(sp[1] - s_target)))
+            s0, s1, k = min(
+                later,
+                key=lambda sp: 0.0 if sp[0] <= s_target <= sp[1] else min(abs(sp[0] - s_target), abs(sp[1] - s_target)),
+            )
             s_c = float(np.clip(s_target, s0, s1))
             crossing.append((len(peds), s_c))
             peds.append(crossing_pedestrian(route, s_c, k, (s0, s1), rng, eta_s=s_c / NOMINAL_SPEED))
@@ -137,5 +149,12 @@ def crosses_path(route: Route, ped_index: int, t_ns: int) -> bool:
     return bool(d < 1.0 and math.isfinite(d))
 
 
-__all__ = ["LONG_CROSSING_EVERY_M", "MIN_NOTICE_M", "NOMINAL_SPEED", "add_pedestrians", "along_pedestrian", "crossing_pedestrian",
-           "crosses_path"]
+__all__ = [
+    "LONG_CROSSING_EVERY_M",
+    "MIN_NOTICE_M",
+    "NOMINAL_SPEED",
+    "add_pedestrians",
+    "along_pedestrian",
+    "crossing_pedestrian",
+    "crosses_path",
+]

@@ -156,12 +156,25 @@ class OraclePolicy(_NoImage):
 
 def make_policy(spec: str | os.PathLike, threads: int | None = None):
     """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory."""
-    table = {"cv": ConstantVelocityPolicy, "goal-line": GoalLinePolicy, "oracle": OraclePolicy,
-             "straight": StraightPolicy, "stationary": StationaryPolicy}
+    table = {
+        "cv": ConstantVelocityPolicy,
+        "goal-line": GoalLinePolicy,
+        "oracle": OraclePolicy,
+        "straight": StraightPolicy,
+        "stationary": StationaryPolicy,
+    }
     if str(spec) in table:
         return table[str(spec)]()
     return CheckpointPolicy(spec, threads=threads)
 
 
-__all__ = ["BUILTIN_POLICIES", "CheckpointPolicy", "ConstantVelocityPolicy", "GoalLinePolicy", "OraclePolicy",
-           "StationaryPolicy", "StraightPolicy", "make_policy"]
+__all__ = [
+    "BUILTIN_POLICIES",
+    "CheckpointPolicy",
+    "ConstantVelocityPolicy",
+    "GoalLinePolicy",
+    "OraclePolicy",
+    "StationaryPolicy",
+    "StraightPolicy",
+    "make_policy",
+]

@@ -119,44 +119,73 @@ def route_steps(route: Route, rec: RecordingPolicy, result, horizon_s: float = T
     wp = dist.argmin(axis=1) if n else np.zeros(0, np.int64)
     breaks = [float(i["t_s"]) for i in result.interventions]
     turn = _future_turn(result.poses, t_s, breaks, horizon_s) if n else np.zeros(0)
-    return pl.DataFrame({
-        "route": np.full(n, route.index, np.int64),
-        "kind": [route.kind] * n,
-        "step": np.arange(n, dtype=np.int64),
-        "t_s": t_s,
-        "waypoint": wp.astype(np.int64),
-        "final_goal": wp == len(route.waypoints) - 1,
-        "goal_d_m": goal[:, 0],
-        "goal_bearing_deg": np.degrees(np.arctan2(goal[:, 2], goal[:, 1])),
-        "speed_mps": ego[:, 0],
-        "yaw_rate_dps": np.degrees(ego[:, 1]),
-        "turn_8s_deg": turn,
-        "x": ego[:, 2], "y": ego[:, 3], "yaw": ego[:, 4],
-    }, schema_overrides={"kind": pl.Utf8})
+    return pl.DataFrame(
+        {
+            "route": np.full(n, route.index, np.int64),
+            "kind": [route.kind] * n,
+            "step": np.arange(n, dtype=np.int64),
+            "t_s": t_s,
+            "waypoint": wp.astype(np.int64),
+            "final_goal": wp == len(route.waypoints) - 1,
+            "goal_d_m": goal[:, 0],
+            "goal_bearing_deg": np.degrees(np.arctan2(goal[:, 2], goal[:, 1])),
+            "speed_mps": ego[:, 0],
+            "yaw_rate_dps": np.degrees(ego[:, 1]),
+            "turn_8s_deg": turn,
+            "x": ego[:, 2],
+            "y": ego[:, 3],
+            "yaw": ego[:, 4],
+        },
+        schema_overrides={"kind": pl.Utf8},
+    )
 
 
 def route_row(route: Route, result) -> dict:
     """The routes frame's row of one driven route."""
     yaw = np.unwrap(result.poses[:, 3]) if result.poses is not None and len(result.poses) else np.zeros(1)
     spacing = np.diff(np.concatenate([[0.0], route.waypoint_s]))
-    return {"route": int(route.index), "kind": route.kind, "world_seed": int(route.world_seed),
-            "length_m": round(float(route.length), 3), "waypoints": int(len(route.waypoints)),
-            "waypoint_spacing_max_m": round(float(spacing.max()), 3),
-            "turns_deg": corner_turns(route.polyline),
-            "heading_change_deg": round(float(np.degrees(yaw[-1] - yaw[0])), 3),
-            "outcome": result.outcome, "steps": int(result.steps), "time_s": round(float(result.time_s), 3),
-            "interventions": len(result.interventions)}
+    return {
+        "route": int(route.index),
+        "kind": route.kind,
+        "world_seed": int(route.world_seed),
+        "length_m": round(float(route.length), 3),
+        "waypoints": int(len(route.waypoints)),
+        "waypoint_spacing_max_m": round(float(spacing.max()), 3),
+        "turns_deg": corner_turns(route.polyline),
+        "heading_change_deg": round(float(np.degrees(yaw[-1] - yaw[0])), 3),
+        "outcome": result.outcome,
+        "steps": int(result.steps),
+        "time_s": round(float(result.time_s), 3),
+        "interventions": len(result.interventions),
+    }
 
 
-ROUTE_SCHEMA = {"route": pl.Int64, "kind": pl.Utf8, "world_seed": pl.Int64, "length_m": pl.Float64,
-                "waypoints": pl.Int64, "waypoint_spacing_max_m": pl.Float64, "turns_deg": pl.List(pl.Float64),
-                "heading_change_deg": pl.Float64, "outcome": pl.Utf8, "steps": pl.Int64, "time_s": pl.Float64,
-                "interventions": pl.Int64}
+ROUTE_SCHEMA = {
+    "route": pl.Int64,
+    "kind": pl.Utf8,
+    "world_seed": pl.Int64,
+    "length_m": pl.Float64,
+    "waypoints": pl.Int64,
+    "waypoint_spacing_max_m": pl.Float64,
+    "turns_deg": pl.List(pl.Float64),
+    "heading_change_deg": pl.Float64,
+    "outcome": pl.Utf8,
+    "steps": pl.Int64,
+    "time_s": pl.Float64,
+    "interventions": pl.Int64,
+}
 
 
-def drive_routes(routes: int = 20, length: str = "short", seed: int = 0, *, pedestrians: bool = False,
-                 policy="oracle", horizon_s: float = TURN_HORIZON_S,
-                 progress: Callable[[int, int, object], None] | None = None) -> tuple[pl.DataFrame, pl.DataFrame]:
+def drive_routes(
+    routes: int = 20,
+    length: str = "short",
+    seed: int = 0,
+    *,
+    pedestrians: bool = False,
+    policy="oracle",
+    horizon_s: float = TURN_HORIZON_S,
+    progress: Callable[[int, int, object], None] | None = None,
+) -> tuple[pl.DataFrame, pl.DataFrame]:
     """Drive routes ``0 .. routes-1`` of ``seed`` and record every step: (steps, routes) frames.
 
     policy: a :data:`~.policies.BUILTIN_POLICIES` name, a run or checkpoint
@@ -194,20 +223,30 @@ def route_goal_summary(steps: pl.DataFrame, routes: pl.DataFrame | None = None) 
     """:func:`~mimic_core.curation.goal_stats.distribution_summary` of the steps, with the share of steps
     heading for the route's final goal and (given the routes frame) the routes' kinds, outcomes and turns."""
     out = distribution_summary(steps)
-    out["final_goal_share"] = (round(float(steps["final_goal"].mean()), 4)
-                               if steps.height and "final_goal" in steps.columns else None)
+    out["final_goal_share"] = (
+        round(float(steps["final_goal"].mean()), 4) if steps.height and "final_goal" in steps.columns else None
+    )
     if routes is not None and routes.height:
         turns = [t for ts in routes["turns_deg"].to_list() for t in ts]
         out["routes"] = int(routes.height)
         out["kinds"] = {k: int(n) for k, n in routes.group_by("kind").len().sort("kind").iter_rows()}
         out["outcomes"] = {k: int(n) for k, n in routes.group_by("outcome").len().sort("outcome").iter_rows()}
-        out["length_m"] = {"mean": round(float(routes["length_m"].mean()), 3),
-                           "max": round(float(routes["length_m"].max()), 3)}
+        out["length_m"] = {
+            "mean": round(float(routes["length_m"].mean()), 3),
+            "max": round(float(routes["length_m"].max()), 3),
+        }
         out["waypoint_spacing_max_m"] = round(float(routes["waypoint_spacing_max_m"].max()), 3)
         out["turns_deg"] = turns
         out["abs_turn_deg_mean"] = round(float(np.mean(np.abs(turns))), 3) if turns else None
     return out
 
 
-__all__ = ["ROUTE_SCHEMA", "RecordingPolicy", "corner_turns", "drive_routes", "route_goal_summary", "route_row",
-           "route_steps"]
+__all__ = [
+    "ROUTE_SCHEMA",
+    "RecordingPolicy",
+    "corner_turns",
+    "drive_routes",
+    "route_goal_summary",
+    "route_row",
+    "route_steps",
+]

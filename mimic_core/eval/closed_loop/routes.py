@@ -91,12 +91,20 @@ class Route:
 
     def describe(self) -> dict:
         """JSON-ready summary (results.json)."""
-        return {"index": self.index, "length_class": self.length_class, "kind": self.kind,
-                "world_seed": self.world_seed, "length_m": round(self.length, 3), "turns": self.n_turns,
-                "crossings": self.n_crossings, "start": [round(v, 4) for v in self.start_pose],
-                "goal": [round(float(v), 4) for v in self.goal], "waypoints": len(self.waypoints),
-                "crossing_pedestrians": len(self.crossing_pedestrians),
-                "polyline": np.round(self.polyline, 4).tolist()}
+        return {
+            "index": self.index,
+            "length_class": self.length_class,
+            "kind": self.kind,
+            "world_seed": self.world_seed,
+            "length_m": round(self.length, 3),
+            "turns": self.n_turns,
+            "crossings": self.n_crossings,
+            "start": [round(v, 4) for v in self.start_pose],
+            "goal": [round(float(v), 4) for v in self.goal],
+            "waypoints": len(self.waypoints),
+            "crossing_pedestrians": len(self.crossing_pedestrians),
+            "polyline": np.round(self.polyline, 4).tolist(),
+        }
 
 
 def world_seed(seed: int, index: int) -> int:
@@ -114,15 +122,25 @@ def make_route(seed: int, index: int, length: str = "short", lighting: str = "da
     collider = Collider(scene)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x20A7E, int(index), LENGTHS.index(length)]))
     for _ in range(_TRIES):
-        kind, poly = (_short_polyline(net, rng) if length == "short" else _long_polyline(net, rng, scene))
+        kind, poly = _short_polyline(net, rng) if length == "short" else _long_polyline(net, rng, scene)
         if poly is None:
             continue
         path = plan_safe_path(poly, collider)
         if path is None:
             continue
         wps, wps_s = waypoints_of(poly)
-        return Route(index=index, length_class=length, kind=kind, world_seed=ws, scene=scene, polyline=poly,
-                     path=path, waypoints=wps, waypoint_s=wps_s, collider=collider)
+        return Route(
+            index=index,
+            length_class=length,
+            kind=kind,
+            world_seed=ws,
+            scene=scene,
+            polyline=poly,
+            path=path,
+            waypoints=wps,
+            waypoint_s=wps_s,
+            collider=collider,
+        )
     raise ConfigError(f"closed loop: no drivable {length} route found in world {ws} after {_TRIES} tries")
 
 
@@ -203,10 +221,26 @@ def _long_polyline(net: SidewalkNetwork, rng, scene: Scene) -> tuple[str, np.nda
     f = (LONG_M - cum[k - 1]) / max(cum[k] - cum[k - 1], 1e-9)
     end = seg_a + (seg_b - seg_a) * f
     if scene.ground_height(*((seg_a + seg_b) / 2)) == 0:  # a crossing edge: end 3 m past it
-        return "walk", None if k + 1 >= len(poly) else _dedupe(np.concatenate(
-            [poly[:k + 1], [poly[k] + (poly[k + 1] - poly[k]) / max(np.linalg.norm(poly[k + 1] - poly[k]), 1e-9) * 3.0]]))
+        return "walk", None if k + 1 >= len(poly) else _dedupe(
+            np.concatenate(
+                [
+                    poly[: k + 1],
+                    [poly[k] + (poly[k + 1] - poly[k]) / max(np.linalg.norm(poly[k + 1] - poly[k]), 1e-9) * 3.0],
+                ]
+            )
+        )
     return "walk", _dedupe(np.concatenate([poly[:k], [end]]))
 
 
-__all__ = ["LENGTHS", "LONG_M", "Route", "SHORT_M", "START_NS", "WAYPOINT_SPACING_M", "make_route",
-           "polyline_length", "waypoints_of", "world_seed"]
+__all__ = [
+    "LENGTHS",
+    "LONG_M",
+    "Route",
+    "SHORT_M",
+    "START_NS",
+    "WAYPOINT_SPACING_M",
+    "make_route",
+    "polyline_length",
+    "waypoints_of",
+    "world_seed",
+]

@@ -102,11 +102,20 @@ class RouteResult:
         return float(self.shortest_m / max(self.distance_m, self.shortest_m)) if self.success else 0.0
 
     def describe(self) -> dict:
-        return {"route": self.route, "outcome": self.outcome, "detail": self.detail,
-                "time_s": round(self.time_s, 3), "distance_m": round(self.distance_m, 3),
-                "shortest_m": round(self.shortest_m, 3), "spl": round(self.spl, 4), "steps": self.steps,
-                "interventions": self.interventions, "encounters": self.encounters,
-                "person_collisions": self.person_collisions, "timing_ms": self.timing_ms}
+        return {
+            "route": self.route,
+            "outcome": self.outcome,
+            "detail": self.detail,
+            "time_s": round(self.time_s, 3),
+            "distance_m": round(self.distance_m, 3),
+            "shortest_m": round(self.shortest_m, 3),
+            "spl": round(self.spl, 4),
+            "steps": self.steps,
+            "interventions": self.interventions,
+            "encounters": self.encounters,
+            "person_collisions": self.person_collisions,
+            "timing_ms": self.timing_ms,
+        }
 
 
 class _Clock:
@@ -126,16 +135,18 @@ class _Clock:
         return {k: round(v / n, 3) for k, v in self.total.items()}
 
 
-def run_route(policy, route: Route, camera: RobotCamera | None = None, log=None,
-              interventions: bool | None = None) -> RouteResult:
+def run_route(
+    policy, route: Route, camera: RobotCamera | None = None, log=None, interventions: bool | None = None
+) -> RouteResult:
     """Drive ``route`` with ``policy``; ``log``: a :class:`~.logs.RouteLog` to record into, or None.
 
     interventions: put the robot back and go on after a failure (default: for
     long routes) instead of ending the route.
     """
     try:
-        return _run(policy, route, camera, log, route.length_class == "long" if interventions is None
-                    else bool(interventions))
+        return _run(
+            policy, route, camera, log, route.length_class == "long" if interventions is None else bool(interventions)
+        )
     except BaseException:
         if log is not None:
             log.abort()
@@ -156,8 +167,15 @@ def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool)
     clock = _Clock()
     distance = 0.0
     wp = 0
-    result = RouteResult(route=route.describe(), outcome="time_out", detail=None, time_s=limit_s, distance_m=0.0,
-                         shortest_m=route.length, steps=0)
+    result = RouteResult(
+        route=route.describe(),
+        outcome="time_out",
+        detail=None,
+        time_s=limit_s,
+        distance_m=0.0,
+        shortest_m=route.length,
+        steps=0,
+    )
     enc = {i: {"pedestrian": i, "s": round(s, 3), "met": False, "hit": False} for i, s in route.crossing_pedestrians}
     if log is not None:
         log.begin(route, policy, camera, st, t0_ns)
@@ -174,8 +192,9 @@ def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool)
             if policy.needs_image:
                 image = camera.policy_image(jpeg, policy.image_size)
         tic = clock.add("render", tic)
-        trajs, scores = policy.step(image, t_ns, st.ego(), goal,
-                                    camera.vector if camera is not None else np.zeros(16, np.float32))
+        trajs, scores = policy.step(
+            image, t_ns, st.ego(), goal, camera.vector if camera is not None else np.zeros(16, np.float32)
+        )
         tic = clock.add("policy", tic)
         best = int(np.argmax(scores))
         controller.set_plan(trajs[best], st)
@@ -207,8 +226,9 @@ def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool)
                 done = True
                 break
             st = _intervene(route, progress, st, t_tick)
-            result.interventions.append({"t_s": round(t_s, 3), "cause": event, "detail": detail,
-                                         "s": round(progress.s, 3)})
+            result.interventions.append(
+                {"t_s": round(t_s, 3), "cause": event, "detail": detail, "s": round(progress.s, 3)}
+            )
             progress.restart_clock(t_s)
             controller = PurePursuit()
             policy.reset(route)

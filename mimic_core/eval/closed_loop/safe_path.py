@@ -37,8 +37,7 @@ class SafePath:
     def length(self) -> float:
         return float(self.s[-1])
 
-    def project(self, x: float, y: float, near: int | None = None, back_m: float = 10.0,
-                ahead_m: float = 20.0) -> int:
+    def project(self, x: float, y: float, near: int | None = None, back_m: float = 10.0, ahead_m: float = 20.0) -> int:
         """Index of the nearest path point, searched around index ``near`` (whole path if None)."""
         if near is None:
             lo, hi = 0, len(self.xy)
@@ -111,16 +110,16 @@ def _points_near_solids(p: np.ndarray, collider: Collider, reach: float = MAX_OF
     if len(collider.circles):
         c = collider.circles
         for lo in range(0, len(p), 2048):
-            q = p[lo:lo + 2048]
+            q = p[lo : lo + 2048]
             d = np.hypot(q[:, None, 0] - c[None, :, 0], q[:, None, 1] - c[None, :, 1]) - c[None, :, 2]
-            near[lo:lo + 2048] |= (d < reach).any(axis=1)
+            near[lo : lo + 2048] |= (d < reach).any(axis=1)
     if len(collider.boxes):
         b = collider.boxes
         for lo in range(0, len(p), 2048):
-            q = p[lo:lo + 2048]
+            q = p[lo : lo + 2048]
             dx = np.maximum(np.maximum(b[None, :, 0] - q[:, None, 0], q[:, None, 0] - b[None, :, 2]), 0.0)
             dy = np.maximum(np.maximum(b[None, :, 1] - q[:, None, 1], q[:, None, 1] - b[None, :, 3]), 0.0)
-            near[lo:lo + 2048] |= (np.hypot(dx, dy) < reach).any(axis=1)
+            near[lo : lo + 2048] |= (np.hypot(dx, dy) < reach).any(axis=1)
     return np.flatnonzero(near)
 
 

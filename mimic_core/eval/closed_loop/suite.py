@@ -37,10 +37,20 @@ def check_suite(routes, length, seed, what: str) -> None:
         raise ConfigError(f"{what}: --seed must be an integer >= 0, got {seed!r}")
 
 
-def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: int = 20, length: str = "short",
-             seed: int = 0, pedestrians: bool = False, save_logs: bool = False,
-             size: tuple[int, int] = DEFAULT_RENDER_SIZE, threads: int | None = None,
-             progress: Callable[[int, int, object], None] | None = None, policy=None) -> dict:
+def evaluate(
+    policy_spec: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    routes: int = 20,
+    length: str = "short",
+    seed: int = 0,
+    pedestrians: bool = False,
+    save_logs: bool = False,
+    size: tuple[int, int] = DEFAULT_RENDER_SIZE,
+    threads: int | None = None,
+    progress: Callable[[int, int, object], None] | None = None,
+    policy=None,
+) -> dict:
     """Run the suite and write ``out``/table.md and results.json; returns the results document.
 
     policy_spec: ``cv``, ``goal-line``, ``oracle``, ``straight``, ``stationary`` or a run /
@@ -64,10 +74,21 @@ def evaluate(policy_spec: str | os.PathLike, out: str | os.PathLike, *, routes: 
         if progress is not None:
             progress(i + 1, routes, res)
     summary = summarize(results)
-    settings = {"routes": routes, "length": length, "seed": seed, "pedestrians": bool(pedestrians),
-                "render_size": f"{size[0]}x{size[1]}", "policy_image_size": policy.image_size}
-    doc = {"format": RESULTS_FORMAT, "policy": str(policy.name), "settings": settings, "summary": summary,
-           "routes": [r.describe() for r in results]}
+    settings = {
+        "routes": routes,
+        "length": length,
+        "seed": seed,
+        "pedestrians": bool(pedestrians),
+        "render_size": f"{size[0]}x{size[1]}",
+        "policy_image_size": policy.image_size,
+    }
+    doc = {
+        "format": RESULTS_FORMAT,
+        "policy": str(policy.name),
+        "settings": settings,
+        "summary": summary,
+        "routes": [r.describe() for r in results],
+    }
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "table.md", table_markdown(str(policy.name), length, summary, settings))

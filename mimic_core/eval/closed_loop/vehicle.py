@@ -59,8 +59,9 @@ def step_unicycle(st: RobotState, v_cmd: float, w_cmd: float, dt: float = CONTRO
     v = st.v + float(np.clip(v_cmd - st.v, -D_MAX * dt, A_MAX * dt))
     w = st.w + float(np.clip(w_cmd - st.w, -W_ACC * dt, W_ACC * dt))
     yaw_mid = st.yaw + 0.5 * w * dt
-    return RobotState(x=st.x + v * math.cos(yaw_mid) * dt, y=st.y + v * math.sin(yaw_mid) * dt,
-                      yaw=wrap(st.yaw + w * dt), v=v, w=w)
+    return RobotState(
+        x=st.x + v * math.cos(yaw_mid) * dt, y=st.y + v * math.sin(yaw_mid) * dt, yaw=wrap(st.yaw + w * dt), v=v, w=w
+    )
 
 
 class PurePursuit:
@@ -118,5 +119,16 @@ class PurePursuit:
         return float(self.world[-1, 0]), float(self.world[-1, 1])  # past the end: aim at the plan's end
 
 
-__all__ = ["A_MAX", "CONTROL_DT", "CONTROL_HZ", "D_MAX", "PurePursuit", "RobotState", "V_MAX", "W_ACC", "W_MAX",
-           "step_unicycle", "wrap"]
+__all__ = [
+    "A_MAX",
+    "CONTROL_DT",
+    "CONTROL_HZ",
+    "D_MAX",
+    "PurePursuit",
+    "RobotState",
+    "V_MAX",
+    "W_ACC",
+    "W_MAX",
+    "step_unicycle",
+    "wrap",
+]
