@@ -21,10 +21,9 @@ import random
 import statistics
 import warnings
 
-from _common import ROOT, figure, timer
-
 import cv2
 import numpy as np
+from _common import ROOT, figure, timer
 
 
 def _make_log(minutes: float) -> str:
@@ -82,7 +81,7 @@ def main() -> None:
         "s",
         what="open_log + decompress and CRC-check every chunk (mimic info --check)",
     )
-    fh = open(path, "rb")
+    fh = open(path, "rb")  # noqa: SIM115 - the reference reader reads from it below; closed after
     t0 = timer()
     reader = make_reader(fh)
     reader.get_summary()

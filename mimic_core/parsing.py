@@ -9,7 +9,8 @@ way: ``--frames 1,2,3``, ``--alpha -0.5,0.5``, ``--layers image,pose``,
 
 from __future__ import annotations
 
-from typing import Callable, Iterable, TypeVar
+from collections.abc import Callable, Iterable
+from typing import TypeVar
 
 from mimic_core.errors import ConfigError
 

@@ -51,7 +51,7 @@ CATALOG_DEFAULTS = {
 # -- catalog and truth ------------------------------------------------------------------
 
 
-def load_catalog(source) -> "pl.DataFrame":
+def load_catalog(source) -> pl.DataFrame:
     """A curation catalog as a polars DataFrame (a parquet path, a DataFrame or a LazyFrame).
 
     Needs ``log`` and ``t_ns``; the optional columns (``behavior``,

@@ -52,7 +52,7 @@ class Color:
     @property
     def hex(self) -> str:
         """``"#rrggbb"`` (lower case, as matplotlib's ``to_hex`` writes it)."""
-        return "#%02x%02x%02x" % self.rgb
+        return "#{:02x}{:02x}{:02x}".format(*self.rgb)
 
     @property
     def mpl(self) -> tuple[float, float, float]:

@@ -25,7 +25,7 @@ def die_on_three(x):
 
 
 def warn_then_maybe_fail(x):
-    warnings.warn(LogWarning(f"log{x}.mcap: file is truncated"))
+    warnings.warn(LogWarning(f"log{x}.mcap: file is truncated"), stacklevel=2)
     if x == 2:
         raise LogError(f"log{x}.mcap", "no usable trajectory")
     return x

@@ -28,7 +28,7 @@ def test_rows_travel_as_parquet_and_plain_values_as_they_are():
 
 
 def warn_and_fail(path):
-    warnings.warn(LogWarning(f"{path}: file is truncated"))
+    warnings.warn(LogWarning(f"{path}: file is truncated"), stacklevel=2)
     raise ValueError("no usable trajectory")
 
 

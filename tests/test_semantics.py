@@ -49,7 +49,7 @@ def test_relighting_and_fusion_select_by_the_table():
 def test_viewer_colours_come_from_the_table():
     from mimic_viz.rerun.entities import SEMANTIC_CLASSES
 
-    assert SEMANTIC_CLASSES == {c.id: (c.name, c.color) for c in CLASSES}
+    assert {c.id: (c.name, c.color) for c in CLASSES} == SEMANTIC_CLASSES
 
 
 def test_bad_group_is_refused():

@@ -285,7 +285,10 @@ def run_goals(
             coarse, fine = policy.frame_encoder(images.reshape(b * t, *images.shape[2:]))[0].reshape(b, t, -1), None
         for a in range(0, g, chunk):
             k = min(chunk, g - a)
-            rep = lambda x: None if x is None else x.expand(k, *x.shape[1:])  # noqa: E731
+
+            def rep(x, k=k):  # this chunk's k rows of the frame's one row
+                return None if x is None else x.expand(k, *x.shape[1:])
+
             token_mask = None
             if masked[a : a + k].any():
                 token_mask = torch.zeros((k, policy.config.context_tokens), dtype=torch.bool, device=dev)

@@ -65,7 +65,8 @@ def shifted_contact_heights(scene, truth: dict, frame_t_ns: np.ndarray, p, frame
     """Camera frame -> the true ground contact height (m) of the robot shifted as window ``p`` shifts it.
 
     The driver's rule (:func:`mimic_core.sim.driver.ground_contact_height`) along the shifted path:
-    the scene's ground height under the shifted centre, low-passed frame by frame, from ``CONTACT_LEAD_FRAMES`` frames before the first of ``frames`` to the last. Each
+    the scene's ground height under the shifted centre, low-passed frame by frame, from
+    ``CONTACT_LEAD_FRAMES`` frames before the first of ``frames`` to the last. Each
     frame's shift is the window's lateral and longitudinal offsets interpolated at its time (held at
     the window's first offset before it), applied in its true ego frame like the audited view's.
 

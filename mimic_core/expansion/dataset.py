@@ -41,9 +41,9 @@ import math
 import os
 import re
 import traceback
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 import polars as pl
@@ -495,7 +495,8 @@ def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
 
 
 def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
-    """Catalog log names (file names) -> paths, among the logs ``roots`` name (:func:`~mimic_core.io.discover.find_logs`)."""
+    """Catalog log names (file names) -> paths, among the logs ``roots`` name
+    (:func:`~mimic_core.io.discover.find_logs`)."""
     want = set(names)
     found: dict[str, Path] = {}
     for p in find_logs(roots):

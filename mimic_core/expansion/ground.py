@@ -47,7 +47,6 @@ from mimic_core.expansion.cloud import depth_points
 from mimic_core.geometry import SE3
 from mimic_core.semantics import GROUND_IDS
 
-
 _GROUND = np.zeros(256, bool)
 _GROUND[list(GROUND_IDS)] = True
 

@@ -24,9 +24,9 @@ import cv2
 import numpy as np
 
 from mimic_core.curation.config import CurationConfig
-from mimic_core.errors import ConfigError
-from mimic_core.curation.smoothing import window_times
 from mimic_core.curation.motion import estimate_motion
+from mimic_core.curation.smoothing import window_times
+from mimic_core.errors import ConfigError
 from mimic_core.expansion.cloud import PointCloud, camera_poses, depth_edges, frame_cloud, fuse_neighbours
 from mimic_core.expansion.depth import DepthProvider, make_provider
 from mimic_core.expansion.errors import DepthError, WindowSkipped

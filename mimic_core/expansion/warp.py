@@ -714,7 +714,7 @@ class _Scratch(threading.local):
         self.shape = None
 
     def points(self, N):
-        if N > self.n:
+        if self.n < N:
             self.n = N
             self.q0 = np.empty(N, np.int32)
             self.pt = np.empty((N, 4), np.float32)
@@ -904,7 +904,6 @@ def resample_source(
     foreground and background. On the audit's simulated logs a source at the output size did
     better than the full-resolution frame (its area averaging matches how the true view is made).
     """
-    import cv2
 
     from mimic_core.expansion.depth import pixel_rays
 

@@ -62,9 +62,12 @@ def drive_job(job: DriveJob) -> dict:
 
     folder = Path(job.folder)
     done = folder / "job.json"
-    if done.is_file() and (folder / "results.json").is_file():
-        if json.loads(done.read_text()).get("settings") == job.settings():
-            return json.loads((folder / "results.json").read_text())
+    if (
+        done.is_file()
+        and (folder / "results.json").is_file()
+        and json.loads(done.read_text()).get("settings") == job.settings()
+    ):
+        return json.loads((folder / "results.json").read_text())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         doc = evaluate(

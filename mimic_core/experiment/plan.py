@@ -101,7 +101,8 @@ class Scale:
 
     Data: ``logs`` simulated logs of ``seconds`` each at ``size`` (w, h) pixels from ``sim_seed``
     (or the user's logs), curated keeping ``straight_keep`` of the straight samples (the paper's
-    balancing keeps 0.35; on a few minutes of log every sample counts). Training: ``preset`` with ``model`` overrides, ``max_steps`` of
+    balancing keeps 0.35; on a few minutes of log every sample counts). Training: ``preset`` with
+    ``model`` overrides, ``max_steps`` of
     ``batch_size``, peak ``lr``, uniform sample weights; predictions on the test split with
     recovery samples shifted by +/- ``alpha`` m; the ``data`` experiment's expansion every
     ``expand_every``-th training sample at lateral shifts ``expand_alphas`` m.

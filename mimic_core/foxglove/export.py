@@ -125,10 +125,15 @@ def export_companion(
         frames = _frames(log)
         rows = _catalog_rows(catalog, log.name) if catalog is not None else None
         if rows is not None and not len(rows["t_ns"]):
-            warnings.warn(LogWarning(f"{catalog}: no catalog rows of {log.name}; the companion has no labels or goals"))
+            warnings.warn(
+                LogWarning(f"{catalog}: no catalog rows of {log.name}; the companion has no labels or goals"),
+                stacklevel=2,
+            )
         policy = _policy(predictions, samples, log) if predictions else None
         if policy is not None and not len(policy["t_ns"]):
-            warnings.warn(LogWarning(f"{samples[0]}: no samples of {log.name}; the companion has no modes"))
+            warnings.warn(
+                LogWarning(f"{samples[0]}: no samples of {log.name}; the companion has no modes"), stacklevel=2
+            )
             policy = None  # no mode topics at all (an empty annotation per frame would read as 1200 modes)
         streams = _streams(log, frames, rows, policy, palette)
         start, end = int(log.start_ns), int(log.end_ns)

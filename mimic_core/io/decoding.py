@@ -12,7 +12,8 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from mcap.decoder import DecoderFactory
 from mcap.records import Schema

@@ -19,8 +19,8 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from mimic_core.errors import NO_SUCH_FILE, LogError
 from mimic_core.io.atomic import is_temp_path

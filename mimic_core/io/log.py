@@ -49,7 +49,7 @@ class ChannelInfo:
         return (self.message_count - 1) / ((self.end_ns - self.start_ns) / 1e9)
 
 
-def open_log(path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> "Log":
+def open_log(path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> Log:
     """Open an MCAP log. ``roles`` overrides detected topic roles, e.g. ``{"camera": "/cam"}``."""
     return Log(path, roles=roles, chunk_cache=chunk_cache)
 
@@ -105,7 +105,7 @@ class Log:
     def close(self) -> None:
         self.file.close()
 
-    def __enter__(self) -> "Log":
+    def __enter__(self) -> Log:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -37,6 +37,7 @@ chunk cache and serves messages.
 
 from __future__ import annotations
 
+import contextlib
 import mmap
 import os
 from collections import OrderedDict
@@ -56,8 +57,8 @@ from mimic_core.io.mcap_records import (
     ChunkInfo,
     RawMessage,
     SchemaRecord,
-    decompress,
     crc32,
+    decompress,
     fmt_span,
     message_at,
     read_channel,
@@ -115,7 +116,7 @@ class McapFile:
     # -- opening ------------------------------------------------------------
     def _open(self) -> None:
         try:
-            self._fh = open(self.path, "rb")
+            self._fh = open(self.path, "rb")  # noqa: SIM115 - held open for the log's life; close() closes it
         except FileNotFoundError:
             raise LogError(self.path, NO_SUCH_FILE) from None
         except IsADirectoryError:
@@ -141,10 +142,8 @@ class McapFile:
     def close(self) -> None:
         buf = getattr(self, "buf", None)
         if buf is not None:
-            try:
+            with contextlib.suppress(BufferError):  # a message view is still alive; the GC closes it
                 buf.close()
-            except BufferError:  # a message view is still alive; the GC closes it
-                pass
         if getattr(self, "_fh", None) is not None:
             self._fh.close()
         self._cache.clear()

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import NamedTuple
 
 try:  # ISA-L's CRC-32: the same checksum as zlib's, computed about 15 times as fast (carry-less multiply)
@@ -345,7 +345,7 @@ def fmt_span(start_ns: int, end_ns: int) -> str:
     """'2026-01-01T00:00:00.000Z to ...T00:00:01.800Z (1.800 s)' for warnings."""
 
     def iso(t):
-        return datetime.fromtimestamp(t / 1e9, tz=timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
+        return datetime.fromtimestamp(t / 1e9, tz=UTC).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
 
     return f"{iso(start_ns)} to {iso(end_ns)}, {(end_ns - start_ns) / 1e9:.3f} s"
 

@@ -10,6 +10,7 @@ the caller then recovers by the linear scan (:mod:`~mimic_core.io.mcap_recovery`
 
 from __future__ import annotations
 
+import contextlib
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -149,10 +150,8 @@ def _data_section_walks(f: McapFile, summary_start: int) -> bool:
 def _read_header(f: McapFile) -> None:
     rec = f.record_at(len(MAGIC))
     if rec is not None and rec[0] == OP_HEADER:
-        try:
+        with contextlib.suppress(BadRecord):  # a damaged header: the profile stays unknown
             f.header_profile, f.header_library = read_header(Cursor(f.buf, rec[1], rec[2]))
-        except BadRecord:
-            pass
 
 
 def _check_chunk_record(f: McapFile, ch: ChunkInfo) -> bool:

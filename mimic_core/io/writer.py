@@ -94,7 +94,7 @@ class LogWriter:
         self.layout = layout
         self.topics = dict(TOPICS[layout])
         self._out = AtomicPath(self.path)
-        self._file = open(self._out.tmp, "wb")
+        self._file = open(self._out.tmp, "wb")  # noqa: SIM115 - written until close(), which closes it
         self._mcap = McapWriter(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._mcap.start(
             profile=profile if profile is not None else ("ros2" if layout == "ros2" else ""), library="mimic-toolkit"
@@ -439,7 +439,7 @@ class LogWriter:
         finally:
             self._out.discard()
 
-    def __enter__(self) -> "LogWriter":
+    def __enter__(self) -> LogWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -20,8 +20,8 @@ import torch
 from ..errors import ConfigError, MimicError
 from ..io.atomic import atomic_write, atomic_write_text
 from .anchors import AnchorError, Anchors
-from .config import ModelConfig
 from .build import build_policy
+from .config import ModelConfig
 from .policy import MimicPolicy
 
 MODEL_FILE = "model.safetensors"

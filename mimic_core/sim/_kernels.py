@@ -175,7 +175,7 @@ def _face_hit(
     t = t1
     for _ in range(64):
         bx0, by0 = box_ox + np.float32(bi) * pitch_x, box_oy + np.float32(bj) * pitch_y
-        if 0 <= bi and bi < nb and 0 <= bj and bj < nb:
+        if bi >= 0 and bi < nb and bj >= 0 and bj < nb:
             bx1, by1 = bx0 + bw, by0 + bh
             txi, txo = _axis_span(bx0, bx1, oxf, idx, ddx)
             tyi, tyo = _axis_span(by0, by1, oyf, idy, ddy)

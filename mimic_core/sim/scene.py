@@ -288,9 +288,8 @@ class Scene:
     @classmethod
     def from_dict(cls, d: dict) -> Scene:
         if not isinstance(d, dict) or d.get("format") != "mimic.sim.Scene/1":
-            raise ConfigError(
-                f"Scene.from_dict: not a mimic.sim.Scene/1 description (format={d.get('format') if isinstance(d, dict) else None!r})"
-            )
+            got = d.get("format") if isinstance(d, dict) else None
+            raise ConfigError(f"Scene.from_dict: not a mimic.sim.Scene/1 description (format={got!r})")
         kw = {name: np.array(d[name]) for name in _ARRAYS}
         return cls(
             seed=d["seed"],

@@ -15,7 +15,8 @@ level and raised level) resolved through a 2-D raster of ground codes; a ray
 that is over road-level ground where it crosses the raised plane walks the
 raster cells it passes below that plane (only inside the block boxes, where
 raised ground lies) and meets the vertical face of the first raised cell: a
-block's outer curb, or a side or back wall of a curb ramp cut into it. Textures are procedural, sampled at world coordinates.
+block's outer curb, or a side or back wall of a curb ramp cut into it. Textures are procedural,
+sampled at world coordinates.
 The per-pixel work (ground, solids, shading and the camera's vignette, grain
 and gamma, written straight into the output images) is done by the numba
 kernels of :mod:`mimic_core.sim._kernels`; this module prepares their inputs
@@ -40,11 +41,9 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2, SE3, CameraMount
+from mimic_core.semantics import CocoClass
 from mimic_core.sim import _kernels
 from mimic_core.sim.scene import (
-    GROUND_ALBEDO,
-    GROUND_CLASS,
-    GROUND_RAISED,
     G_CURB,
     G_DRIVEWAY,
     G_FLOOR,
@@ -59,16 +58,18 @@ from mimic_core.sim.scene import (
     G_TACTILE,
     G_XWALK_GAP,
     G_XWALK_STRIPE,
-    MATERIAL_CLASS,
+    GROUND_ALBEDO,
+    GROUND_CLASS,
+    GROUND_RAISED,
     M_CAR_GLASS,
     M_FACADE,
     M_LAMP,
+    MATERIAL_CLASS,
     N_GROUND,
     RAISED_H,
     RASTER_RES,
     Scene,
 )
-from mimic_core.semantics import CocoClass
 
 TWO_PI = 2.0 * math.pi
 _NOISE_N = 512

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -37,8 +37,8 @@ from mimic_core.parsing import parse_size
 from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.clearance import keep_clear
 from mimic_core.sim.driver import DT_NS, QuirkConfig, SimulatedDrive, behavior_labels, drive
-from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.scene import LIGHTINGS, Scene
+from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.world import generate_scene
 
 SIM_VERSION = "8"

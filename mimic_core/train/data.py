@@ -57,9 +57,9 @@ import polars as pl
 import torch
 from torch.utils.data import Dataset, Sampler
 
+from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
 from mimic_core.train.errors import DataError
 from mimic_core.train.frame_cache import nearest_rows
-from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
 
 #: relighting styles drawn by the sensor augmentation
 AUGMENT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")

@@ -262,7 +262,7 @@ class MetricsLog:
         w.writeheader()
         w.writerows(rows)
         atomic_write_text(self.path, buf.getvalue())
-        self._file = open(self.path, "a", newline="")
+        self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended to until close()
         self._csv = csv.DictWriter(self._file, CSV_COLUMNS)
         self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=start_step if start_step > 0 else None)
 

@@ -77,5 +77,6 @@ def audit_cmd(
     )
     for s, d in out["relit"].items():
         print(
-            f"  relit {s:9s} edge similarity {d['edge_similarity']:.3f}  SSIM {d['ssim']:.3f}  PSNR {d['psnr_db']:.1f} dB"
+            f"  relit {s:9s} edge similarity {d['edge_similarity']:.3f}  SSIM {d['ssim']:.3f}"
+            f"  PSNR {d['psnr_db']:.1f} dB"
         )

@@ -75,9 +75,9 @@ def _jobs(inputs, logs, cache_dir, default_cache_dir):
     import polars as pl
 
     from mimic_core.curation import scan_catalog
-    from mimic_core.io.discover import find_logs
     from mimic_core.errors import LogError
     from mimic_core.expansion.dataset import find_log_paths
+    from mimic_core.io.discover import find_logs
 
     if len(inputs) == 1 and inputs[0].suffix == ".parquet":
         catalog = inputs[0]

@@ -7,7 +7,6 @@ from pathlib import Path
 import typer
 
 from mimic_viz.commands._common import progress_display
-
 from mimic_viz.rerun.options import CatalogOpt, EndOpt, StartOpt
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -30,13 +29,13 @@ def export_foxglove(
     log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
     out: Path = typer.Option(..., "--out", metavar="COMPANION.mcap", help="The companion MCAP to write."),
     catalog: CatalogOpt = None,
-    predictions: Optional[list[Path]] = typer.Option(
+    predictions: list[Path] | None = typer.Option(
         None,
         "--predictions",
         metavar="PREDICTIONS.parquet",
         help="A policy's predictions (repeatable): its final modes.",
     ),
-    samples: Optional[list[Path]] = typer.Option(
+    samples: list[Path] | None = typer.Option(
         None,
         "--samples",
         metavar="SAMPLES.parquet",

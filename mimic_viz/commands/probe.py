@@ -44,7 +44,8 @@ def probe_cmd(
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the result, and the paths written)."),
 ) -> None:
-    from mimic_core.eval.probe import goal_sweep as run_goal_sweep, sweep_bearings
+    from mimic_core.eval.probe import goal_sweep as run_goal_sweep
+    from mimic_core.eval.probe import sweep_bearings
     from mimic_core.io.atomic import atomic_write_text
     from mimic_core.parsing import parse_list
     from mimic_viz.figures import check_figure_path

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -34,7 +33,7 @@ def serve(
     samples: SamplesOpt = None,
     per_sample: PerSampleOpt = None,
     anchors: AnchorsOpt = None,
-    checkpoint: Optional[Path] = typer.Option(
+    checkpoint: Path | None = typer.Option(
         None,
         "--checkpoint",
         metavar="RUN_DIR",

@@ -199,8 +199,9 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
             zorder=4,
             label="waypoints",
         )
-        from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M
         from matplotlib.patches import Circle
+
+        from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M
 
         ax.add_patch(
             Circle(tuple(wp[-1]), GOAL_RADIUS_M, fill=False, ec=style.ROUTE.hex, lw=0.8, ls=(0, (2, 2)), zorder=3)
@@ -283,8 +284,9 @@ def draw_drive(ax, drive, *, last_steps: int = LAST_STEPS, extent=None):
     # the people where they were at the end
     people, kinds = drive.people_at(drive.end_ns)
     if len(people):
-        from mimic_core.eval.closed_loop.collision import PERSON_RADIUS
         from matplotlib.patches import Circle
+
+        from mimic_core.eval.closed_loop.collision import PERSON_RADIUS
 
         for (px, py), kind in zip(people, kinds):
             if x0 - 1 <= px <= x1 + 1 and y0 - 1 <= py <= y1 + 1:

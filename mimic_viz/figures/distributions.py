@@ -45,7 +45,7 @@ def _median(x: np.ndarray) -> str:
 
 def _hist(ax, sides, bins, xlabel: str, unit: str, *, log: bool = False, note: str | None = None) -> None:
     """Normalised densities of each side, overlaid (filled, with its outline); the medians in the corner."""
-    for label, x, color in sides:
+    for _label, x, color in sides:
         if not len(x):
             continue
         ax.hist(x, bins=bins, density=True, color=color.mpl_rgba(0.30), histtype="stepfilled", edgecolor="none")
@@ -56,7 +56,7 @@ def _hist(ax, sides, bins, xlabel: str, unit: str, *, log: bool = False, note: s
     ax.set_ylabel(f"density (per {unit}" + (", log scale)" if log else ")"))
     ax.set_xlim(bins[0], bins[-1])
     lines = [f"median {_median(x)} {unit}" for _label, x, _color in sides]
-    for i, ((_label, x, color), text) in enumerate(zip(sides, lines)):
+    for i, ((_label, _x, color), text) in enumerate(zip(sides, lines)):
         ax.text(0.98, 0.98 - 0.075 * i, text, transform=ax.transAxes, ha="right", va="top", fontsize=7, color=color.hex)
     if note:
         ax.text(0.02, 0.98, note, transform=ax.transAxes, ha="left", va="top", fontsize=7, color=style.MUTED_TEXT.hex)

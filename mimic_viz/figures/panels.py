@@ -18,9 +18,9 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.eval.mode_rank import best_mode
-from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
+from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.style import PANEL
 
 #: Waypoint spacing of the policy's trajectories and labels (5 Hz).

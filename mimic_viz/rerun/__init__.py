@@ -7,7 +7,8 @@ lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
 - :data:`LAYERS`: one :class:`Layer` record per layer, :func:`available_layers` (:mod:`.registry`, no Rerun).
 - :class:`LayerOptions`, ``log_image``, ``log_pose``, ... (:mod:`.layers`); the policy's ``log_modes``,
   ``log_heads``, ``log_anchors``, ``log_errors`` (:mod:`.policy`).
-- :func:`time_columns`, :func:`set_time`, :func:`use_log_clock`: the frame-number and log-time timelines, :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
+- :func:`time_columns`, :func:`set_time`, :func:`use_log_clock`: the frame-number and log-time timelines,
+  :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
 

@@ -9,12 +9,12 @@ by annotating its parameters with these.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
 SaveOpt = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option(
         "--save", metavar="OUT.rrd", help="Write the recording to this .rrd file (a folder for several logs)."
     ),
@@ -24,18 +24,18 @@ ServeWebOpt = Annotated[
     bool,
     typer.Option("--serve-web", help="Serve a web viewer (binds --bind, 127.0.0.1 by default); blocks until Ctrl-C."),
 ]
-StartOpt = Annotated[Optional[float], typer.Option("--start", metavar="S", help="Seconds from the log's start.")]
-EndOpt = Annotated[Optional[float], typer.Option("--end", metavar="E", help="Seconds from the log's start.")]
+StartOpt = Annotated[float | None, typer.Option("--start", metavar="S", help="Seconds from the log's start.")]
+EndOpt = Annotated[float | None, typer.Option("--end", metavar="E", help="Seconds from the log's start.")]
 LayersOpt = Annotated[
-    Optional[str],
+    str | None,
     typer.Option("--layers", metavar="L1,L2", help="Comma-separated layers, or 'all' (default: every default layer)."),
 ]
 CatalogOpt = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option("--catalog", metavar="CATALOG.parquet", help="Curation catalog (labels, kept/dropped, goals)."),
 ]
 PredictionsOpt = Annotated[
-    Optional[list[Path]],
+    list[Path] | None,
     typer.Option(
         "--predictions",
         metavar="PREDICTIONS.parquet",
@@ -43,13 +43,13 @@ PredictionsOpt = Annotated[
     ),
 ]
 SamplesOpt = Annotated[
-    Optional[list[Path]],
+    list[Path] | None,
     typer.Option(
         "--samples", metavar="SAMPLES.parquet", help="The samples the predictions were made for (repeatable)."
     ),
 ]
 PerSampleOpt = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option(
         "--per-sample",
         metavar="ERRORS.parquet",
@@ -58,7 +58,7 @@ PerSampleOpt = Annotated[
     ),
 ]
 AnchorsOpt = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option(
         "--anchors", metavar="PATH", help="The policy's anchors.safetensors, or a run or checkpoint folder holding it."
     ),

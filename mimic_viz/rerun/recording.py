@@ -9,6 +9,7 @@ files, sent to a spawned native viewer, or served to a browser bound to
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import subprocess
 import sys
@@ -218,7 +219,5 @@ def serve_web(rrd_paths, *, bind: str = "127.0.0.1", web_port: int = 9090) -> No
         *[str(p) for p in rrd_paths],
     ]
     print(f"serving {len(rrd_paths)} recording(s) at http://{bind}:{web_port} (Ctrl-C to stop)", file=sys.stderr)
-    try:
+    with contextlib.suppress(KeyboardInterrupt):  # pragma: no cover - interactive
         subprocess.run(cmd, check=False)
-    except KeyboardInterrupt:  # pragma: no cover - interactive
-        pass

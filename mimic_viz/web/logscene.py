@@ -33,8 +33,8 @@ import numpy as np
 
 from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
-from mimic_viz import style
 from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
+from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)

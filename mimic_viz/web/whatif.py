@@ -130,7 +130,8 @@ class PolicyRunner:
         return int(self.config.history)
 
     def final_modes(self, batch: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """One sample's arrays (no batch axis; see :mod:`mimic_core.train.data`) -> final modes (M, T, 3), scores (M,)."""
+        """One sample's arrays (no batch axis; see :mod:`mimic_core.train.data`) -> final modes (M, T, 3),
+        scores (M,)."""
         import torch
 
         b = {k: torch.from_numpy(np.ascontiguousarray(v)[None]).to(self.device) for k, v in batch.items()}
@@ -160,7 +161,8 @@ class WhatIf:
         self.synth = WindowSynth(self.log, SynthConfig(size=(w, h), depth=depth))
 
     def run(self, t_ns: int, alpha: float, profile: str = "sin") -> WhatIfResult:
-        """The window at ``t_ns`` shifted by ``alpha`` metres (+ = left) with ``profile`` (``sin``, ``raised_cosine``)."""
+        """The window at ``t_ns`` shifted by ``alpha`` metres (+ = left) with ``profile`` (``sin``,
+        ``raised_cosine``)."""
         from mimic_core.expansion.perturb import PerturbConfig
 
         t0 = time.perf_counter()

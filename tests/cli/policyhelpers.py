@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from clihelpers import check_help_and_example
+
 from mimic_viz.cli import main
 
 

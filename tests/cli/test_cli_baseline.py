@@ -6,7 +6,6 @@ import json
 
 import polars as pl
 import pytest
-
 from clihelpers import check_help_and_example
 from evalhelpers import _one_error_line, make_files, run
 

@@ -241,7 +241,7 @@ def test_a_catalog_adds_labels_abnormal_flags_and_goals(full, cli_catalog, opene
     import polars as pl
 
     cat = pl.read_parquet(cli_catalog).sort("t_ns")
-    assert CATALOG_TOPICS <= set(full["channels"])
+    assert set(full["channels"]) >= CATALOG_TOPICS
     assert full["channels"]["/mimic/curation"] == ("mimic.CurationSample", "jsonschema", "json")
     assert full["channels"]["/mimic/events"][0] == "foxglove.Log"
     rows = full["messages"]["/mimic/curation"]
@@ -295,7 +295,7 @@ def test_predictions_add_the_modes_coloured_by_score(full, policy, opened):
     from mimic_viz import style
 
     files, _frames = policy
-    assert MODE_TOPICS <= set(full["channels"])
+    assert set(full["channels"]) >= MODE_TOPICS
     samples = read_samples(files.samples)
     final = read_predictions(files.predictions, samples, heads=["final"], max_modes=6).heads["final"]
     t_samples = samples.table["t_ns"].to_numpy()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import polars as pl
-
 from policyhelpers import help_has_example, one_line_error, run
 
 

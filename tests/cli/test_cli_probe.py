@@ -9,7 +9,6 @@ import pytest
 import torch
 from clihelpers import assert_one_line_error, best_mode_pixels, check_help_and_example, run
 
-
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import polars as pl
 import pytest
 
+from mimic_core.curation.splits import GAP, SplitConfig, assign_splits, choose_scheme, time_blocks
 from mimic_core.curation.stats import catalog_stats
 from mimic_core.errors import ConfigError
-from mimic_core.curation.splits import GAP, SplitConfig, assign_splits, choose_scheme, time_blocks
 
 P = 200_000_000  # 5 Hz
 

@@ -7,6 +7,7 @@ import polars as pl
 import pytest
 from evalfiles import GT, offset_traj, write_pair
 
+from mimic_core.errors import MimicError
 from mimic_core.eval.contract import (
     PREDICTIONS_SCHEMA,
     SAMPLES_OPTIONAL_SCHEMA,
@@ -21,7 +22,6 @@ from mimic_core.eval.contract import (
     write_predictions,
     write_samples,
 )
-from mimic_core.errors import MimicError
 
 SPECS = [
     {"id": "a", "behavior": "straight", "modes": [(0.9, 0.5), (0.1, 0.2)], "heads": {"I": [(0.3, 0.0)]}},

@@ -4,14 +4,13 @@ import numpy as np
 import polars as pl
 import pytest
 
+from mimic_core.curation.config import CurationConfig
 from mimic_core.expansion.audit import audit_log
 from mimic_core.expansion.dataset import SAMPLE_KEYS, ExpandConfig, expand, load_sample
-from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.expansion.perturb import PerturbConfig
+from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.io import open_log
 from mimic_viz.cli import main
-
-from mimic_core.curation.config import CurationConfig
 
 SHORT = CurationConfig(history_frames=4, future_frames=6)
 

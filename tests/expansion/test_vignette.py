@@ -96,5 +96,5 @@ def test_the_estimate_is_made_once_per_log_file(moving_log, monkeypatch):
     with open_log(moving_log) as log:
         first = WindowSynth(log, SynthConfig(depth="log")).vignetting
         again = WindowSynth(log, SynthConfig(depth="log")).vignetting  # a viewer's next request
-        WindowSynth(log, SynthConfig(depth="ground")).vignetting  # other depth: its own estimate
+        _ = WindowSynth(log, SynthConfig(depth="ground")).vignetting  # other depth: its own estimate
     assert first == again and len(calls) == 2

@@ -13,8 +13,8 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.reader import make_reader
 from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
@@ -144,7 +144,7 @@ def rewrite_plain(src, out, chunk_size: int = 8 * 1024) -> None:
         w.finish()
 
 
-def inner_messages(data: bytes, chunk: "ChunkLayout", topics: dict[int, str]):
+def inner_messages(data: bytes, chunk: ChunkLayout, topics: dict[int, str]):
     """(record offset, record end, (topic, log_time, data)) of the messages in an uncompressed chunk, by walking it."""
     out = []
     pos, end = chunk.records_offset, chunk.records_offset + chunk.records_size

@@ -23,10 +23,9 @@ def test_complete_write_appears_under_the_target_name(tmp_path):
 def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     out = tmp_path / "data.bin"
     out.write_bytes(b"old")
-    with pytest.raises(RuntimeError, match="boom"):
-        with atomic_write(out) as tmp:
-            tmp.write_bytes(b"half")
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError, match="boom"), atomic_write(out) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("boom")
     assert out.read_bytes() == b"old" and not _leftovers(tmp_path)
 
 
@@ -65,11 +64,10 @@ def test_log_writer_is_atomic(tmp_path):
     from mimic_core.io.writer import LogWriter
 
     path = tmp_path / "log.mcap"
-    with pytest.raises(ValueError):
-        with LogWriter(path) as w:
-            w.write_odometry(1, 0.0, 0.0, 0.0, 0.0, 0.0)
-            assert not path.exists() and len(_leftovers(tmp_path)) == 1
-            raise ValueError("stop")
+    with pytest.raises(ValueError), LogWriter(path) as w:
+        w.write_odometry(1, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert not path.exists() and len(_leftovers(tmp_path)) == 1
+        raise ValueError("stop")
     assert not path.exists() and not _leftovers(tmp_path)
     with LogWriter(path) as w:
         w.write_odometry(1, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -1,4 +1,5 @@
-"""Damaged files made in the tests: only the toolkit's own errors, nothing before the damage lost, warnings that say what happened."""
+"""Damaged files made in the tests: only the toolkit's own errors, nothing before the damage lost, warnings that
+say what happened."""
 
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ def exercise(path):
         assert str(path) in str(e), f"error does not name the file: {e}"
         return None, e
     try:
-        log.trajectory
+        _ = log.trajectory
         if log.has_camera:
             n = sum(1 for _ in log.frames)
             assert n <= len(log.frames)
@@ -354,7 +355,8 @@ def test_absurd_top_level_length_is_bounded(tmp_path, with_summary, target):
 
 @pytest.mark.parametrize("with_summary", [True, False])
 def test_absurd_length_inside_a_chunk_is_bounded(tmp_path, with_summary):
-    """A message record inside an (uncompressed) chunk declares 2**62 bytes; the chunk CRC is zeroed so only the length is wrong."""
+    """A message record inside an (uncompressed) chunk declares 2**62 bytes; the chunk CRC is zeroed so only the
+    length is wrong."""
     path, w = make_log(tmp_path, seconds=2.0, chunk_size=8 * 1024, compression="none")
     data = path.read_bytes()
     chunks = chunk_layouts(data)

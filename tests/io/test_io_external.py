@@ -54,7 +54,7 @@ def test_describe_matches_the_official_reader(path):
         assert d["has_camera"] is False and d["camera"] is None
         assert not log.has_camera
         with pytest.raises(NoCameraError):
-            log.frames
+            _ = log.frames
         assert d["trajectory"]["samples"] == 0
         assert not [i for i in log.issues if i.kind in ("truncated", "bad_chunk", "bad_summary")], log.issues
 

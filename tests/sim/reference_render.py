@@ -21,6 +21,18 @@ import math
 import numpy as np
 
 from mimic_core.semantics import CocoClass
+from mimic_core.sim.scene import (
+    G_CURB,
+    GROUND_ALBEDO,
+    GROUND_CLASS,
+    GROUND_RAISED,
+    M_CAR_GLASS,
+    M_FACADE,
+    M_LAMP,
+    MATERIAL_CLASS,
+    RAISED_H,
+    RASTER_RES,
+)
 from mimic_core.sim.scene_render import (
     _CLOUD_FLAT,
     _G_COARSE,
@@ -40,20 +52,8 @@ from mimic_core.sim.scene_render import (
     _frame_solids,
     _pose_Rt,
     _sphere_candidates,
-    _static,
     _Static,
-)
-from mimic_core.sim.scene import (
-    G_CURB,
-    GROUND_ALBEDO,
-    GROUND_CLASS,
-    GROUND_RAISED,
-    M_CAR_GLASS,
-    M_FACADE,
-    M_LAMP,
-    MATERIAL_CLASS,
-    RAISED_H,
-    RASTER_RES,
+    _static,
 )
 
 _BOX_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.float32)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mimic_core.errors import ConfigError
-from mimic_core.sim.driver import QuirkConfig, behavior_labels, drive, DT
+from mimic_core.sim.driver import DT, QuirkConfig, behavior_labels, drive
 from mimic_core.sim.world import generate_scene
 
 
@@ -33,7 +33,10 @@ def test_cruise_and_stays_on_walkable_ground(long_drive):
 def test_quirk_rates_as_configured(long_drive):
     _, tr, q = long_drive
     minutes = len(tr) * DT / 60
-    count = lambda k: sum(e["kind"] == k for e in tr.events)
+
+    def count(k):
+        return sum(e["kind"] == k for e in tr.events)
+
     # Poisson counts: within 3.5 sigma of the configured rate
     for kind, rate in (("gps_jump", q.gps_jump_rate_per_min), ("parked", q.park_rate_per_min)):
         lam = rate * minutes

@@ -2,14 +2,13 @@ import math
 
 import numpy as np
 import pytest
-
-from mimic_core.errors import ConfigError
 from reference_render import reference_render_images
 
+from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE2, SE3, camera_to_world, coco_front_camera, world_to_camera
 from mimic_core.semantics import CocoClass
 from mimic_core.sim import Scene, SceneRenderer, _kernels, generate_scene, render_scene_images
-from mimic_core.sim.simulate import build, SimConfig, default_mount, true_pose
+from mimic_core.sim.simulate import SimConfig, build, default_mount, true_pose
 
 CAM = coco_front_camera(96, 54)
 MOUNT = default_mount()

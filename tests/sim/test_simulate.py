@@ -5,12 +5,12 @@ import pytest
 from mcap.reader import make_reader
 
 from mimic_core.errors import ConfigError, LogWarning
+from mimic_core.geometry import coco_front_camera
 from mimic_core.io import open_log
 from mimic_core.io.synthetic import write_synthetic_log
 from mimic_core.sim import render_scene_images
 from mimic_core.sim.driver import ABNORMAL_KINDS
-from mimic_core.sim.simulate import SimConfig, load_scene, simulate_log, simulate_logs, true_pose, default_mount
-from mimic_core.geometry import coco_front_camera
+from mimic_core.sim.simulate import SimConfig, default_mount, load_scene, simulate_log, simulate_logs, true_pose
 
 
 def _topic(path, topic):

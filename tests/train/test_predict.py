@@ -178,9 +178,7 @@ def _sorted(path):
 def test_recovery_set_is_made_once_and_gives_the_fresh_samples(sim_catalog, frozen_run, tmp_path):
     """The recovery samples are rendered once per data and model shape; read back they are the items
     rendered afresh, and a second predict (another policy of that shape) reuses them."""
-    from mimic_core.train.predict import ensure_recovery_set, recovery_items
-
-    from mimic_core.train.predict import resolve_checkpoint
+    from mimic_core.train.predict import ensure_recovery_set, recovery_items, resolve_checkpoint
 
     policy, _, _ = load_checkpoint(resolve_checkpoint(frozen_run))
     cfg = DataConfig.for_model(policy.config.history, policy.config.image_size)

@@ -30,9 +30,9 @@ def test_projected_future_lands_where_the_camera_model_puts_it(loop_log):
     import matplotlib.pyplot as plt
 
     from mimic_core.io import open_log
+    from mimic_viz.excerpt import LogExcerpt
     from mimic_viz.figures.panels import _ego_future, draw_frame
     from mimic_viz.style import TRUTH
-    from mimic_viz.excerpt import LogExcerpt
 
     with open_log(loop_log) as log:
         excerpt = LogExcerpt(log)

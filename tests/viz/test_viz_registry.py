@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-from vizhelpers import make_catalog, write_policy_files
 from rrd import rrd_summary
+from vizhelpers import make_catalog, write_policy_files
 
 from mimic_viz.rerun import blueprint, registry
 from mimic_viz.rerun.registry import COLUMNS, LAYERS, VIEW_KINDS, Layer, View

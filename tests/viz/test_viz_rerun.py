@@ -12,9 +12,8 @@ import pytest
 from rrd import rrd_index_ranges, rrd_summary, rrd_verify
 
 from mimic_core.errors import ConfigError
-from mimic_viz.rerun import entities
 from mimic_viz.excerpt import LogExcerpt, load_catalog
-from mimic_viz.rerun import Output, parse_layers, view_logs
+from mimic_viz.rerun import Output, entities, parse_layers, view_logs
 
 pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")
 

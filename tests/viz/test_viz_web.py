@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from webviewer import MIN_COLOURED, CHROMIUM_ARGS, chromium_path, coloured_share, served, view_boxes
+from webviewer import CHROMIUM_ARGS, MIN_COLOURED, chromium_path, coloured_share, served, view_boxes
 
 from mimic_viz import style
 from mimic_viz.rerun import Output, view_logs

@@ -50,7 +50,7 @@ def _sidewalk_spans(route: Route, margin: float = 1.0) -> list[tuple[float, floa
     for k, (a, b) in enumerate(zip(poly[:-1], poly[1:])):
         L = float(np.linalg.norm(b - a))
         mid = (a + b) / 2
-        if route.scene.ground_height(*mid) > 0 and L > 2 * margin + 0.5:
+        if route.scene.ground_height(*mid) > 0 and 2 * margin + 0.5 < L:
             out.append((s + margin, s + L - margin, k))
         s += L
     return out

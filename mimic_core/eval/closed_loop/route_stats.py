@@ -28,7 +28,7 @@ routes' kinds, outcomes and turns.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import polars as pl
@@ -197,7 +197,6 @@ def drive_routes(
     from mimic_core.eval.closed_loop.policies import make_policy
     from mimic_core.eval.closed_loop.routes import make_route
     from mimic_core.eval.closed_loop.runner import run_route
-
     from mimic_core.eval.closed_loop.suite import check_suite
 
     check_suite(routes, length, seed, "route stats")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.logs import RouteLog
