@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Run the whole test suite (sets up .venv on first use). Extra args go to pytest;
-# without any, the lint and format checks run first (what CI runs).
+# without any, the lint, format and type checks run first (what CI runs).
 source "$(dirname "${BASH_SOURCE[0]}")/_env.sh"
 if [[ $# -eq 0 ]]; then
   ruff check --quiet . || { echo "error: ruff check found problems (ruff check --fix . fixes many)" >&2; exit 1; }
   ruff format --check --quiet . || { echo "error: files not formatted (run: ruff format .)" >&2; exit 1; }
+  python scripts/typecheck.py
 fi
 exec python -m pytest "$@"
