@@ -30,7 +30,7 @@ from mimic_core.io.futures import with_origin
 from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground
 from mimic_viz.rerun import entities
-from mimic_viz.rerun.policy import MODES_Z, projected_pieces
+from mimic_viz.rerun.policy import ModeRows
 from mimic_viz.rerun.timeline import set_time, time_columns
 from mimic_viz.style import RERUN
 
@@ -156,43 +156,18 @@ def log_closed_loop(rec, excerpt: LogExcerpt, opts) -> int:
 def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
     """Every step's modes and goal, in 3-D and in the image."""
     camera = excerpt.has_camera
-    strips3, colors3, radii3, labels3, n3 = [], [], [], [], []
-    strips2, colors2, radii2, n2 = [], [], [], []
+    rows = ModeRows(excerpt)
     for k in steps:
         paths = drive.modes_world(int(k))
         ego = with_origin(np.asarray(drive.modes[k], np.float64)[:, :, :2]) if len(paths) else np.zeros((0, 1, 2))
         chosen = int(drive.chosen[k])
-        colors = drive.colors(int(k))
         scores = drive.scores[k]
         order = [j for j in range(len(paths)) if j != chosen] + ([chosen] if chosen < len(paths) else [])
-        pieces = 0
-        for j in order:
-            followed = j == chosen
-            strips3.append(np.column_stack([paths[j], np.full(len(paths[j]), MODES_Z)]))
-            colors3.append(colors[j].rgb)
-            radii3.append(RERUN.best_mode_m if followed else RERUN.mode_m)
-            labels3.append(f"{'followed ' if followed else ''}mode {j}: {float(scores[j]):.3g}")
-            if camera:
-                for piece in projected_pieces(excerpt, ego[j]):
-                    strips2.append(piece)
-                    colors2.append(colors[j].rgb)
-                    radii2.append(RERUN.best_mode_px if followed else RERUN.mode_px)
-                    pieces += 1
-        n3.append(len(order))
-        n2.append(pieces)
+        labels = [f"{'followed ' if j == chosen else ''}mode {j}: {float(scores[j]):.3g}" for j in range(len(paths))]
+        rows.add(paths, ego, drive.colors(int(k)), order, chosen, labels)
     t = drive.t_ns[steps]
     index = time_columns(excerpt, t)
-    rec.send_columns(
-        entities.CLOSED_LOOP_MODES,
-        indexes=index,
-        columns=rr.LineStrips3D.columns(
-            strips=strips3,
-            colors=colors3,
-            radii=radii3,
-            labels=labels3,
-            show_labels=[False] * len(strips3),
-        ).partition(n3),
-    )
+    rows.send(rec, entities.CLOSED_LOOP_MODES, entities.IMAGE_CLOSED_LOOP_MODES, index)
     goals = drive.goal_xy[steps]
     rec.send_columns(
         entities.CLOSED_LOOP_GOAL,
@@ -206,11 +181,6 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
     )
     if not camera:
         return
-    rec.send_columns(
-        entities.IMAGE_CLOSED_LOOP_MODES,
-        indexes=index,
-        columns=rr.LineStrips2D.columns(strips=strips2, colors=colors2, radii=radii2).partition(n2),
-    )
     from mimic_viz.excerpt import world_to_ego_xy
 
     pose = drive.pose[steps]

@@ -45,6 +45,63 @@ def projected_pieces(excerpt: LogExcerpt, ego_xy: np.ndarray) -> list[np.ndarray
     return [uv[a:b] for a, b in true_runs(ok) if b - a >= 2]
 
 
+class ModeRows:
+    """Rows of mode lines for ``send_columns``, one row per time: each mode in 3-D (world frame, at
+    :data:`MODES_Z`) and its visible pieces in the fisheye; one highlighted mode per row drawn wider (the
+    best, or the one a controller followed)."""
+
+    def __init__(self, excerpt: LogExcerpt):
+        self.excerpt, self.camera = excerpt, excerpt.has_camera
+        self.strips3, self.colors3, self.radii3, self.labels3, self.n3 = [], [], [], [], []
+        self.strips2, self.colors2, self.radii2, self.n2 = [], [], [], []
+
+    def add(self, world, ego, colors, order, highlighted: int, labels) -> None:
+        """One row: modes ``world`` and ``ego`` (M, T, 2), drawn in ``order`` (the last on top), each with
+        its colour and label (indexed by mode)."""
+        pieces = 0
+        for j in order:
+            wide = j == highlighted
+            self.strips3.append(np.column_stack([world[j], np.full(len(world[j]), MODES_Z)]))
+            self.colors3.append(colors[j].rgb)
+            self.radii3.append(RERUN.best_mode_m if wide else RERUN.mode_m)
+            self.labels3.append(labels[j])
+            if self.camera:
+                for piece in projected_pieces(self.excerpt, ego[j]):
+                    self.strips2.append(piece)
+                    self.colors2.append(colors[j].rgb)
+                    self.radii2.append(RERUN.best_mode_px if wide else RERUN.mode_px)
+                    pieces += 1
+        self.n3.append(len(order))
+        self.n2.append(pieces)
+
+    def add_empty(self) -> None:
+        """A row that clears the modes."""
+        self.n3.append(0)
+        self.n2.append(0)
+
+    def send(self, rec, entity_3d: str, entity_image: str, index) -> None:
+        """The rows, on ``index`` (one time per row); the image's only with a camera."""
+        rec.send_columns(
+            entity_3d,
+            indexes=index,
+            columns=rr.LineStrips3D.columns(
+                strips=self.strips3,
+                colors=self.colors3,
+                radii=self.radii3,
+                labels=self.labels3,
+                show_labels=[False] * len(self.strips3),
+            ).partition(self.n3),
+        )
+        if self.camera:
+            rec.send_columns(
+                entity_image,
+                indexes=index,
+                columns=rr.LineStrips2D.columns(strips=self.strips2, colors=self.colors2, radii=self.radii2).partition(
+                    self.n2
+                ),
+            )
+
+
 # -- rows over time ----------------------------------------------------------------------------------
 
 
@@ -85,55 +142,24 @@ def log_modes(rec, excerpt: LogExcerpt, opts) -> int:
     if not len(drawn):
         return 0
     times, which = hold_rows(lp.t_ns[drawn], excerpt.end_ns)
-    camera = excerpt.has_camera
-    strips3, colors3, radii3, labels3, n3 = [], [], [], [], []
-    strips2, colors2, radii2, n2 = [], [], [], []
+    rows = ModeRows(excerpt)
     for w in which:
         if w < 0:
-            n3.append(0)
-            n2.append(0)
+            rows.add_empty()
             continue
         i = int(drawn[w])
         slots = np.flatnonzero(final.mask[i])
         scores = final.score[i, slots]
-        colors = style.mode_colors(scores)
         order = best_last(scores)  # the best on top
         best = order[-1]
         paths = with_origin(final.traj[i, slots, :, :2].astype(np.float64))
         world = ego_to_world(paths, pose["x"][i], pose["y"][i], pose["yaw"][i])
-        pieces_row = 0
-        for j in order:
-            is_best = j == best
-            strips3.append(np.column_stack([world[j], np.full(len(world[j]), MODES_Z)]))
-            colors3.append(colors[j].rgb)
-            radii3.append(RERUN.best_mode_m if is_best else RERUN.mode_m)
-            labels3.append(f"{'best ' if is_best else ''}mode {int(final.mode[i, slots[j]])}: {scores[j]:.3g}")
-            if camera:
-                for piece in projected_pieces(excerpt, paths[j]):
-                    strips2.append(piece)
-                    colors2.append(colors[j].rgb)
-                    radii2.append(RERUN.best_mode_px if is_best else RERUN.mode_px)
-                    pieces_row += 1
-        n3.append(len(order))
-        n2.append(pieces_row)
-    index = hold_index(excerpt, times, which)
-    rec.send_columns(
-        entities.MODES,
-        indexes=index,
-        columns=rr.LineStrips3D.columns(
-            strips=strips3,
-            colors=colors3,
-            radii=radii3,
-            labels=labels3,
-            show_labels=[False] * len(strips3),
-        ).partition(n3),
-    )
-    if camera:
-        rec.send_columns(
-            entities.IMAGE_MODES,
-            indexes=index,
-            columns=rr.LineStrips2D.columns(strips=strips2, colors=colors2, radii=radii2).partition(n2),
-        )
+        labels = [
+            f"{'best ' if j == best else ''}mode {int(final.mode[i, slots[j]])}: {scores[j]:.3g}"
+            for j in range(len(slots))
+        ]
+        rows.add(world, paths, style.mode_colors(scores), order, best, labels)
+    rows.send(rec, entities.MODES, entities.IMAGE_MODES, hold_index(excerpt, times, which))
     return len(drawn)
 
 
