@@ -63,16 +63,15 @@ CHECK_SIZE = (240, 135)
 def closed_loop_check(source: str | os.PathLike, routes: int = CHECK_ROUTES, seed: int = CHECK_SEED) -> list[dict]:
     """Drive ``routes`` short routes with pedestrians of route seed ``seed`` (rendered at ``CHECK_SIZE``)
     with the policy at ``source``: per route its index, kind and outcome."""
-    from mimic_core.eval.closed_loop import make_policy, make_route, run_route
-    from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
+    from mimic_core.eval.closed_loop import make_policy, run_route
     from mimic_core.eval.closed_loop.runner import RobotCamera
+    from mimic_core.eval.closed_loop.suite import suite_route
 
     policy = make_policy(str(source), threads=1)
     camera = RobotCamera(CHECK_SIZE)
     out = []
     for i in range(routes):
-        route = make_route(seed, i, "short")
-        add_pedestrians(route, seed)
+        route = suite_route(seed, i, "short", pedestrians=True)
         res = run_route(policy, route, camera=camera)
         out.append({"route": i, "kind": route.kind, "outcome": res.outcome, "detail": res.detail})
     return out

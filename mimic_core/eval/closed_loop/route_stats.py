@@ -193,11 +193,9 @@ def drive_routes(
     at the closed loop's default size, which is slow). progress(done, total,
     last RouteResult or None).
     """
-    from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
     from mimic_core.eval.closed_loop.policies import make_policy
-    from mimic_core.eval.closed_loop.routes import make_route
     from mimic_core.eval.closed_loop.runner import run_route
-    from mimic_core.eval.closed_loop.suite import check_suite
+    from mimic_core.eval.closed_loop.suite import check_suite, suite_route
 
     check_suite(routes, length, seed, "route stats")
     inner = make_policy(policy) if isinstance(policy, str) else policy
@@ -206,9 +204,7 @@ def drive_routes(
     if progress is not None:
         progress(0, routes, None)
     for i in range(routes):
-        route = make_route(seed, i, length)
-        if pedestrians:
-            add_pedestrians(route, seed)
+        route = suite_route(seed, i, length, pedestrians)
         rec.clear()
         res = run_route(rec, route)
         steps.append(route_steps(route, rec, res, horizon_s))

@@ -37,6 +37,15 @@ def check_suite(routes, length, seed, what: str) -> None:
         raise ConfigError(f"{what}: --seed must be an integer >= 0, got {seed!r}")
 
 
+def suite_route(seed: int, index: int, length: str, pedestrians: bool):
+    """Route ``index`` of a suite of ``seed``, with its people if ``pedestrians``: the one rule every
+    consumer of a suite (the evaluation, ``mimic distributions``, a release's check) builds routes by."""
+    route = make_route(seed, index, length)
+    if pedestrians:
+        add_pedestrians(route, seed)
+    return route
+
+
 def evaluate(
     policy_spec: str | os.PathLike,
     out: str | os.PathLike,
@@ -65,9 +74,7 @@ def evaluate(
     if progress is not None:
         progress(0, routes, None)
     for i in range(routes):
-        route = make_route(seed, i, length)
-        if pedestrians:
-            add_pedestrians(route, seed)
+        route = suite_route(seed, i, length, pedestrians)
         log = RouteLog(out / "logs" / f"route_{i:03d}.mcap") if save_logs else None
         res = run_route(policy, route, camera=camera, log=log)
         results.append(res)
