@@ -30,8 +30,7 @@ else
   mimic train --preset cpu-small --catalog "$OUT/catalog.parquet" --out "$RUN" --max-steps "$STEPS" --threads 1 \
     --lr 1e-3 --sample-weights uniform --eval-interval 100 --ckpt-interval 100
 fi
-POLICY="$RUN"
-mimic predict "$POLICY" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/PREDICTIONS.parquet"
+mimic predict "$RUN" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/PREDICTIONS.parquet"
 mimic baseline cv "$EVAL/SAMPLES.parquet" --out "$EVAL/CV.parquet"
 mimic baseline goal-line "$EVAL/SAMPLES.parquet" --out "$EVAL/GOAL_LINE.parquet"
 for p in CV GOAL_LINE; do
@@ -41,9 +40,9 @@ done
 echo "== MIMIC (cpu-small, $STEPS steps)"
 mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet"
 mimic failures "$EVAL/errors.parquet" --top 3 --predictions "$EVAL/PREDICTIONS.parquet" \
-  --samples "$EVAL/SAMPLES.parquet" --anchors "$POLICY" --logs "$OUT" --out "$OUT/figures/failures"
+  --samples "$EVAL/SAMPLES.parquet" --anchors "$RUN" --logs "$OUT" --out "$OUT/figures/failures"
 mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTIONS.parquet" \
-  --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$POLICY" \
+  --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
 # Closed loop: the policy drives the simulated robot on seeded short routes with people, and so do the
@@ -51,16 +50,16 @@ mimic export "$RUN" --onnx "$RUN/onnx"
 # Beside $OUT, not in it: its drives are logs, and the commands above take every log under $OUT.
 CL="${OUT%/}-closed-loop"
 ROUTES="${MIMIC_DEMO_ROUTES:-6}"
-for p in "$POLICY" goal-line cv; do
+for p in "$RUN" goal-line cv; do
   name="$(basename "$p")"
   echo "== closed loop: $name on $ROUTES short routes with pedestrians (route seed 0)"
   mimic closed-loop "$p" --routes "$ROUTES" --length short --seed 0 --pedestrians --threads 1 \
-    --out "$CL/$name" $([[ "$p" == "$POLICY" ]] && echo --save-logs --failures "$CL/$name/failures")
+    --out "$CL/$name" $([[ "$p" == "$RUN" ]] && echo --save-logs --failures "$CL/$name/failures")
 done
 # Where a baseline beats the policy, say so here, not only in the tables above.
 for p in CV GOAL_LINE; do mimic eval "$EVAL/$p.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/$p.json"; done
 mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/MIMIC.json"
-python - "$EVAL" "$CL" "$(basename "$POLICY")" <<'PY'
+python - "$EVAL" "$CL" "$(basename "$RUN")" <<'PY'
 import json, sys
 from pathlib import Path
 ev, cl, name = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
@@ -94,10 +93,10 @@ echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
 echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each failure's window)"
 echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
-echo "Closed loop:           $CL/{$(basename "$POLICY"),goal-line,cv}/table.md; failed drives: $CL/$(basename "$POLICY")/failures/"
-echo "                       the policy's drives as logs: .venv/bin/mimic serve $CL/$(basename "$POLICY")/logs"
+echo "Closed loop:           $CL/{$(basename "$RUN"),goal-line,cv}/table.md; failed drives: $CL/$(basename "$RUN")/failures/"
+echo "                       the policy's drives as logs: .venv/bin/mimic serve $CL/$(basename "$RUN")/logs"
 echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --predictions $EVAL/PREDICTIONS.parquet \\"
-echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $POLICY"
+echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
 echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
 echo "In Foxglove/Lichtblick: open a log and its .companion.mcap together, e.g. $OUT/log_001.mcap + $OUT/log_001.companion.mcap (docs/foxglove.md)"
