@@ -347,6 +347,153 @@ class TrainResult:
     wall_s: float
 
 
+# -- the loop's steps -------------------------------------------------------------------------------
+
+
+def _due(step: int, interval: int, max_steps: int) -> bool:
+    """Whether an every-``interval``-steps event (a metrics row, validation, a checkpoint) falls on
+    ``step``; the last step always has one."""
+    return step % interval == 0 or step == max_steps
+
+
+def resolve_run(cfg: TrainConfig, resume: bool) -> tuple[TrainConfig, Path | None]:
+    """The settings the run trains with and the checkpoint it resumes from (None for a new run).
+
+    A resumed run keeps the settings saved in ``run.json`` except :data:`RUNTIME_FIELDS`; a new run
+    refuses a directory that already holds one."""
+    run_dir = Path(cfg.out)
+    previous = latest_checkpoint(run_dir)
+    if resume:
+        if previous is None:
+            raise TrainError(f"{run_dir}: nothing to resume (no complete checkpoint)")
+        saved = TrainConfig.from_dict(json.loads((run_dir / "run.json").read_text())["train_config"])
+        # a resumed run keeps its settings; where it lives is where it was asked to resume
+        return replace(saved, out=cfg.out, **{f: getattr(cfg, f) for f in RUNTIME_FIELDS}), previous
+    if previous is not None:
+        raise TrainError(f"{run_dir}: already holds a run (pass --resume to continue it, or another --out)")
+    return cfg, None
+
+
+def build_datasets(cfg: TrainConfig, model_cfg, ctx, cache_progress=None):
+    """(data config, training dataset, validation dataset) over the catalog's train and val splits.
+
+    Rank 0 builds the per-log frame caches first, the other processes then read them. Validation takes
+    ``eval_samples`` regular samples (a seeded draw), never relit nor corrective."""
+    from mimic_core.train.data import DataConfig, PolicyDataset
+
+    data_cfg = DataConfig.for_model(
+        model_cfg.history,
+        model_cfg.image_size,
+        model_cfg.future_steps,
+        corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
+        relight=cfg.relight,
+        sample_weights=cfg.sample_weights,
+    )
+    common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
+    with dist_.main_first(ctx):
+        train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
+        val_ds = PolicyDataset(
+            cfg.catalog,
+            "val",
+            replace(data_cfg, relight=False, corrective_ratio=0.0),
+            rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed).sort("log", "t_ns"),
+            **common,
+        )
+    if train_ds.n_regular == 0:
+        raise TrainError(f"{cfg.catalog}: the train split has no kept samples")
+    return data_cfg, train_ds, val_ds
+
+
+def run_anchors(cfg: TrainConfig, model_cfg, train_ds, previous: Path | None):
+    """The run's anchors, fixed for the run: the resumed checkpoint's, ``cfg.anchors``, or K-means over
+    the training futures."""
+    from mimic_core.model import Anchors
+
+    if previous is not None:
+        return Anchors.load(previous / "anchors.safetensors")
+    if cfg.anchors:
+        return Anchors.load(cfg.anchors)
+    return training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
+
+
+def write_run_record(run_dir: Path, cfg: TrainConfig, model_cfg, train_ds, val_ds, anchors, features, ctx) -> None:
+    """A new run's ``anchors.safetensors`` and ``run.json`` (settings, model config, data, processes)."""
+    anchors.save(run_dir / "anchors.safetensors")
+    record = {
+        "train_config": cfg.to_dict(),
+        "model_config": model_cfg.to_dict(),
+        "config_hash": model_cfg.config_hash(),
+        "train_data": train_ds.describe(),
+        "val_data": val_ds.describe(),
+        "backbone_features_cached": features,
+        "processes": ctx.world,
+    }
+    atomic_write_text(run_dir / "run.json", json.dumps(record, indent=1, default=str))
+
+
+def train_batches(cfg: TrainConfig, train_ds, corrective_ratio: float, ctx, start_step: int):
+    """An iterator over the training batches of steps ``start_step .. max_steps - 1`` (this process's
+    share of each under torchrun), each (batch, meta)."""
+    from torch.utils.data import DataLoader
+
+    from mimic_core.train.data import StepSampler, collate
+
+    sampler = StepSampler(
+        train_ds.n_regular,
+        train_ds.n_corrective,
+        cfg.batch_size,
+        corrective_ratio=corrective_ratio,
+        seed=cfg.seed,
+        start_step=start_step,
+        steps=cfg.max_steps - start_step,
+    )
+    batches = dist_.DistributedStepSampler(sampler, ctx) if ctx.enabled else sampler
+    loader = DataLoader(
+        train_ds,
+        batch_sampler=batches,
+        collate_fn=collate,
+        num_workers=cfg.workers,
+        persistent_workers=cfg.workers > 0,
+        generator=torch.Generator().manual_seed(0),
+    )
+    return iter(loader)
+
+
+class _Window:
+    """What a metrics row reports since the last one: the mean train loss (its sum and count travel in a
+    checkpoint, so a resumed run's first row matches), and the throughput over the steps this process
+    timed (validation time excluded)."""
+
+    def __init__(self, loss_sum: float, n: int, batch_size: int, t_start: float):
+        self.loss_sum, self.n, self.batch_size, self.t_start = loss_sum, n, batch_size, t_start
+        self.restart_clock()
+
+    def restart_clock(self) -> None:
+        self.t, self.steps = time.perf_counter(), 0
+
+    def add(self, loss: float) -> None:
+        self.loss_sum += loss
+        self.n += 1
+        self.steps += 1
+
+    def head(self, step: int, lr: float) -> dict:
+        return {"step": step, "elapsed_s": round(time.perf_counter() - self.t_start, 3), "lr": lr}
+
+    def take_row(self, step: int, lr: float) -> dict:
+        """The training part of a metrics row; starts the next window."""
+        now = time.perf_counter()
+        row = {
+            "step": step,
+            "elapsed_s": round(now - self.t_start, 3),
+            "lr": lr,
+            "train_loss": self.loss_sum / self.n,
+            "samples_per_s": self.steps * self.batch_size / max(now - self.t, 1e-9),
+        }
+        self.loss_sum, self.n = 0.0, 0
+        self.t, self.steps = now, 0
+        return row
+
+
 # -- the loop ---------------------------------------------------------------------------------------
 
 
@@ -365,23 +512,11 @@ def train(
     val_minade_1s once known. on_step(step) after every step (after any checkpoint of that step).
     cache_progress(log name, frames done, total) while a frame cache is built.
     """
-    from torch.utils.data import DataLoader
-
-    from mimic_core.model import Anchors, build_policy
-    from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler, collate
+    from mimic_core.model import build_policy
 
     t_start = time.perf_counter()
-    run_dir = Path(cfg.out)
-    ckpt_root = run_dir / "checkpoints"
-    previous = latest_checkpoint(run_dir)
-    if resume:
-        if previous is None:
-            raise TrainError(f"{run_dir}: nothing to resume (no complete checkpoint)")
-        saved = TrainConfig.from_dict(json.loads((run_dir / "run.json").read_text())["train_config"])
-        # a resumed run keeps its settings; where it lives is where it was asked to resume
-        cfg = replace(saved, out=cfg.out, **{f: getattr(cfg, f) for f in RUNTIME_FIELDS})
-    elif previous is not None:
-        raise TrainError(f"{run_dir}: already holds a run (pass --resume to continue it, or another --out)")
+    cfg, previous = resolve_run(cfg, resume)
+    run_dir, ckpt_root = Path(cfg.out), Path(cfg.out) / "checkpoints"
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     device = resolve_device(cfg.device)
@@ -390,44 +525,17 @@ def train(
     dist_.check_batch_size(ctx, cfg.batch_size)
     model_cfg = cfg.model_config()
 
-    # data: the catalog's training and validation splits, frames from the per-log cache
-    data_cfg = DataConfig.for_model(
-        model_cfg.history,
-        model_cfg.image_size,
-        model_cfg.future_steps,
-        corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
-        relight=cfg.relight,
-        sample_weights=cfg.sample_weights,
-    )
-    common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
-    with dist_.main_first(ctx):  # rank 0 builds the frame caches, the others then read them
-        train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
-        val_ds = PolicyDataset(
-            cfg.catalog,
-            "val",
-            replace(data_cfg, relight=False, corrective_ratio=0.0),
-            rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed).sort("log", "t_ns"),
-            **common,
-        )
-    if train_ds.n_regular == 0:
-        raise TrainError(f"{cfg.catalog}: the train split has no kept samples")
-
-    # anchors: from the training futures (or a file), fixed for the run
-    if resume:
-        anchors = Anchors.load(previous / "anchors.safetensors")
-    elif cfg.anchors:
-        anchors = Anchors.load(cfg.anchors)
-    else:
-        anchors = training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
+    data_cfg, train_ds, val_ds = build_datasets(cfg, model_cfg, ctx, cache_progress)
+    anchors = run_anchors(cfg, model_cfg, train_ds, previous)
     dist_.broadcast_anchors(ctx, anchors)
 
-    # model and optimizer, seeded
+    # model and optimizer, seeded (a resumed run then loads its weights, moments and RNG states)
     torch.manual_seed(cfg.seed)
     policy = build_policy(model_cfg, anchors).to(device)  # MIMIC or a regression baseline
     policy.train()
     opt = make_optimizer(policy, cfg)
     mask_gen = torch.Generator().manual_seed(cfg.seed + 1)
-    step, (window_loss, window_n) = load_state(previous, policy, opt, mask_gen) if resume else (0, (0.0, 0))
+    step, (loss_sum, loss_n) = load_state(previous, policy, opt, mask_gen) if previous else (0, (0.0, 0))
     features = use_backbone_cache(cfg, model_cfg, train_ds)
     if features:
         with dist_.main_first(ctx):
@@ -435,24 +543,8 @@ def train(
     model = dist_.wrap_model(ctx, policy, device)  # DDP under torchrun; ``policy`` is what is saved
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    if not resume and ctx.is_main:
-        anchors.save(run_dir / "anchors.safetensors")
-        atomic_write_text(
-            run_dir / "run.json",
-            json.dumps(
-                {
-                    "train_config": cfg.to_dict(),
-                    "model_config": model_cfg.to_dict(),
-                    "config_hash": model_cfg.config_hash(),
-                    "train_data": train_ds.describe(),
-                    "val_data": val_ds.describe(),
-                    "backbone_features_cached": features,
-                    "processes": ctx.world,
-                },
-                indent=1,
-                default=str,
-            ),
-        )
+    if previous is None and ctx.is_main:
+        write_run_record(run_dir, cfg, model_cfg, train_ds, val_ds, anchors, features, ctx)
     log = MetricsLog(run_dir, step) if ctx.is_main else None
     extra = {
         "split_info": train_ds.split_info.to_dict(),
@@ -460,94 +552,48 @@ def train(
         "data_config": data_cfg.to_dict(),
         "train_config": cfg.to_dict(),
     }
+    loader = train_batches(cfg, train_ds, data_cfg.corrective_ratio, ctx, step)
+    val_loader = _val_loader(cfg, val_ds)
 
-    sampler = StepSampler(
-        train_ds.n_regular,
-        train_ds.n_corrective,
-        cfg.batch_size,
-        corrective_ratio=data_cfg.corrective_ratio,
-        seed=cfg.seed,
-        start_step=step,
-        steps=cfg.max_steps - step,
-    )
-    batches = dist_.DistributedStepSampler(sampler, ctx) if ctx.enabled else sampler
-    loader = iter(
-        DataLoader(
-            train_ds,
-            batch_sampler=batches,
-            collate_fn=collate,
-            num_workers=cfg.workers,
-            persistent_workers=cfg.workers > 0,
-            generator=torch.Generator().manual_seed(0),
-        )
-    )
-    val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, shuffle=False, collate_fn=collate, num_workers=0)
+    def one_step(batch: dict[str, torch.Tensor], step: int) -> float:
+        if not ctx.enabled:
+            return train_step(policy, batch, anchors, model_cfg, opt, mask_gen, cfg.grad_clip)
+        args = (anchors, model_cfg, opt, mask_gen, cfg.grad_clip, step, cfg.seed, cfg.batch_size)
+        return dist_.ddp_train_step(ctx, model, policy, batch, *args)
 
     last_ckpt = previous
     metrics: dict = {}
-    window_t, speed_n = time.perf_counter(), 0  # throughput over the steps timed in this process
+    window = _Window(loss_sum, loss_n, cfg.batch_size, t_start)
     try:
         while step < cfg.max_steps:
             lr = get_lr(step, cfg)
             for group in opt.param_groups:
                 group["lr"] = lr
-            if ctx.enabled:
-                loss = dist_.ddp_train_step(
-                    ctx,
-                    model,
-                    policy,
-                    get_batch(loader, device),
-                    anchors,
-                    model_cfg,
-                    opt,
-                    mask_gen,
-                    cfg.grad_clip,
-                    step,
-                    cfg.seed,
-                    cfg.batch_size,
-                )
-            else:
-                loss = train_step(policy, get_batch(loader, device), anchors, model_cfg, opt, mask_gen, cfg.grad_clip)
+            loss = one_step(get_batch(loader, device), step)
             step += 1
-
-            window_loss += loss
-            window_n += 1
-            speed_n += 1
+            window.add(loss)
             metrics.update(step=step, max_steps=cfg.max_steps, loss=loss, lr=lr)
-            row = None
-            if step % cfg.log_interval == 0 or step == cfg.max_steps:
-                now = time.perf_counter()
-                sps = speed_n * cfg.batch_size / max(now - window_t, 1e-9)
-                row = {
-                    "step": step,
-                    "elapsed_s": round(now - t_start, 3),
-                    "lr": lr,
-                    "train_loss": window_loss / window_n,
-                    "samples_per_s": sps,
-                }
-                metrics["samples_per_s"] = sps
-                window_loss, window_n, window_t, speed_n = 0.0, 0, now, 0
-            if ctx.is_main and len(val_ds) and (step % cfg.eval_interval == 0 or step == cfg.max_steps):
+
+            row = window.take_row(step, lr) if _due(step, cfg.log_interval, cfg.max_steps) else None
+            if row is not None:
+                metrics["samples_per_s"] = row["samples_per_s"]
+            if ctx.is_main and len(val_ds) and _due(step, cfg.eval_interval, cfg.max_steps):
                 val = estimate_loss(policy, val_loader, anchors, model_cfg, device)
                 metrics.update(val)
-                row = {**(row or {"step": step, "elapsed_s": round(time.perf_counter() - t_start, 3), "lr": lr}), **val}
-                window_t, speed_n = time.perf_counter(), 0  # validation time is not training throughput
+                row = {**(row or window.head(step, lr)), **val}
+                window.restart_clock()  # validation time is not training throughput
             if row is not None and log is not None:
                 log.write(row)
-            if (step % cfg.ckpt_interval == 0 or step == cfg.max_steps) and not ctx.is_main:
-                last_ckpt = ckpt_root / f"step_{step:06d}"  # written by rank 0
-            elif step % cfg.ckpt_interval == 0 or step == cfg.max_steps:
-                last_ckpt = save_state(
-                    ckpt_root,
-                    step,
-                    policy,
-                    anchors,
-                    opt,
-                    mask_gen,
-                    {**extra, "step": step, "metrics": _finite(metrics)},
-                    cfg.keep_checkpoints,
-                    (window_loss, window_n),
-                )
+
+            if _due(step, cfg.ckpt_interval, cfg.max_steps):
+                if ctx.is_main:
+                    state = {**extra, "step": step, "metrics": _finite(metrics)}
+                    window_state = (window.loss_sum, window.n)
+                    last_ckpt = save_state(
+                        ckpt_root, step, policy, anchors, opt, mask_gen, state, cfg.keep_checkpoints, window_state
+                    )
+                else:
+                    last_ckpt = ckpt_root / f"step_{step:06d}"  # written by rank 0
             if progress is not None:
                 progress(dict(metrics))
             if on_step is not None:
@@ -557,6 +603,14 @@ def train(
             log.close()
     dist_.barrier(ctx)  # every rank returns once rank 0's last checkpoint is complete
     return TrainResult(run_dir, step, last_ckpt, _finite(metrics), time.perf_counter() - t_start)
+
+
+def _val_loader(cfg: TrainConfig, val_ds):
+    from torch.utils.data import DataLoader
+
+    from mimic_core.train.data import collate
+
+    return DataLoader(val_ds, batch_size=cfg.batch_size, shuffle=False, collate_fn=collate, num_workers=0)
 
 
 def _finite(d: dict) -> dict:
