@@ -154,101 +154,137 @@ def run_route(
 
 
 def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool) -> RouteResult:
-    need_frames = policy.needs_image or log is not None
-    if need_frames and camera is None:
-        camera = RobotCamera()
-    t0_ns = int(route.scene.t0_ns)
-    st = RobotState(*route.start_pose, v=NOMINAL_SPEED)
-    progress = Progress(route.path)
-    controller = PurePursuit()
-    policy.reset(route)
-    limit_s = time_limit_s(route.length, NOMINAL_SPEED)
-    n_steps = int(math.ceil(limit_s * POLICY_HZ))
-    clock = _Clock()
-    distance = 0.0
-    wp = 0
-    result = RouteResult(
-        route=route.describe(),
-        outcome="time_out",
-        detail=None,
-        time_s=limit_s,
-        distance_m=0.0,
-        shortest_m=route.length,
-        steps=0,
-    )
-    enc = {i: {"pedestrian": i, "s": round(s, 3), "met": False, "hit": False} for i, s in route.crossing_pedestrians}
-    if log is not None:
-        log.begin(route, policy, camera, st, t0_ns)
-    poses = [(0.0, st.x, st.y, st.yaw)]
-    done = False
-    for k in range(n_steps):
-        t_ns = t0_ns + k * STEP_NS
-        tic = time.perf_counter()
-        wp = _current_waypoint(route, progress, st, wp)
-        goal = goal_in_ego(st, route.waypoints[wp])
-        image, jpeg = None, None
-        if need_frames:
-            jpeg = camera.capture(route.scene, st, t_ns)
-            if policy.needs_image:
-                image = camera.policy_image(jpeg, policy.image_size)
-        tic = clock.add("render", tic)
-        trajs, scores = policy.step(
-            image, t_ns, st.ego(), goal, camera.vector if camera is not None else np.zeros(16, np.float32)
+    """One drive: a policy step every 0.2 s until the route ends (reached, or failed without
+    interventions) or its time limit runs out."""
+    drive = _Drive(policy, route, camera, log, intervene)
+    for k in range(drive.n_steps):
+        t_ns = drive.t0_ns + k * STEP_NS
+        tic = drive.plan(k, t_ns)
+        ended = drive.follow_plan(t_ns)
+        drive.clock.add("control", tic)
+        drive.clock.steps += 1
+        drive.result.steps = k + 1
+        if ended:
+            break
+    return drive.finish()
+
+
+class _Drive:
+    """One route's drive in progress: the robot's state, its progress along the route, the controller,
+    the pedestrians met, and the :class:`RouteResult` being filled in (``log``: a RouteLog or None)."""
+
+    def __init__(self, policy, route: Route, camera: RobotCamera | None, log, intervene: bool):
+        self.need_frames = policy.needs_image or log is not None
+        if self.need_frames and camera is None:
+            camera = RobotCamera()
+        self.policy, self.route, self.camera, self.log, self.intervene = policy, route, camera, log, intervene
+        self.t0_ns = int(route.scene.t0_ns)
+        self.st = RobotState(*route.start_pose, v=NOMINAL_SPEED)
+        self.progress = Progress(route.path)
+        self.controller = PurePursuit()
+        policy.reset(route)
+        limit_s = time_limit_s(route.length, NOMINAL_SPEED)
+        self.n_steps = int(math.ceil(limit_s * POLICY_HZ))
+        self.clock = _Clock()
+        self.distance = 0.0
+        self.wp = 0
+        self.result = RouteResult(
+            route=route.describe(),
+            outcome="time_out",
+            detail=None,
+            time_s=limit_s,
+            distance_m=0.0,
+            shortest_m=route.length,
+            steps=0,
         )
-        tic = clock.add("policy", tic)
-        best = int(np.argmax(scores))
-        controller.set_plan(trajs[best], st)
+        self.encounters = {
+            i: {"pedestrian": i, "s": round(s, 3), "met": False, "hit": False} for i, s in route.crossing_pedestrians
+        }
+        self.poses = [(0.0, self.st.x, self.st.y, self.st.yaw)]
         if log is not None:
-            log.step(t_ns, k, jpeg, st, goal, route.waypoints[wp], trajs, scores, best)
+            log.begin(route, policy, camera, self.st, self.t0_ns)
+
+    def plan(self, k: int, t_ns: int) -> float:
+        """Step ``k`` of the policy at ``t_ns``: render, ask the policy, hand its best mode to the
+        controller; returns the clock's time after the policy (the control time is measured from it)."""
+        route, st, camera = self.route, self.st, self.camera
+        tic = time.perf_counter()
+        self.wp = _current_waypoint(route, self.progress, st, self.wp)
+        goal = goal_in_ego(st, route.waypoints[self.wp])
+        image, jpeg = None, None
+        if self.need_frames:
+            jpeg = camera.capture(route.scene, st, t_ns)
+            if self.policy.needs_image:
+                image = camera.policy_image(jpeg, self.policy.image_size)
+        tic = self.clock.add("render", tic)
+        camera_vector = camera.vector if camera is not None else np.zeros(16, np.float32)
+        trajs, scores = self.policy.step(image, t_ns, st.ego(), goal, camera_vector)
+        tic = self.clock.add("policy", tic)
+        best = int(np.argmax(scores))
+        self.controller.set_plan(trajs[best], st)
+        if self.log is not None:
+            self.log.step(t_ns, k, jpeg, st, goal, route.waypoints[self.wp], trajs, scores, best)
+        return tic
+
+    def follow_plan(self, t_ns: int) -> bool:
+        """The controller's ticks until the next policy step; True when the route ended. After an
+        intervention the remaining ticks are skipped: a fresh policy step from the new pose."""
         for j in range(TICKS_PER_STEP):
-            v_cmd, w_cmd = controller.command(st)
-            nxt = step_unicycle(st, v_cmd, w_cmd)
-            distance += math.hypot(nxt.x - st.x, nxt.y - st.y)
-            st = nxt
             t_tick = t_ns + (j + 1) * TICK_NS
-            t_s = (t_tick - t0_ns) * 1e-9
-            progress.update(st.x, st.y, t_s)
-            event, detail, ped = _event(route, st, t_tick, progress, t_s)
-            for i, s_c in route.crossing_pedestrians:
-                if progress.s >= s_c:
-                    enc[i]["met"] = True
-            if ped is not None:
-                result.person_collisions += 1
-                if ped in enc:
-                    enc[ped]["met"] = enc[ped]["hit"] = True
-            poses.append((t_s, st.x, st.y, st.yaw))
-            if log is not None:
-                log.tick(t_tick, st)
+            t_s = (t_tick - self.t0_ns) * 1e-9
+            event, detail = self._tick(t_tick, t_s)
             if event is None:
                 continue
-            if event == "reached" or not intervene:
-                result.outcome, result.detail, result.time_s = event, detail, t_s
-                done = True
-                break
-            st = _intervene(route, progress, st, t_tick)
-            result.interventions.append(
-                {"t_s": round(t_s, 3), "cause": event, "detail": detail, "s": round(progress.s, 3)}
-            )
-            progress.restart_clock(t_s)
-            controller = PurePursuit()
-            policy.reset(route)
-            poses.append((t_s + 1e-9, st.x, st.y, st.yaw))
-            if log is not None:
-                log.event(t_tick, {"intervention": event, "detail": detail, "t_s": round(t_s, 3)})
-                log.tick(t_tick + 1, st)
-            break  # a fresh policy step from the new pose
-        clock.add("control", tic)
-        clock.steps += 1
-        result.steps = k + 1
-        if done:
-            break
-    result.distance_m = distance
-    result.encounters = list(enc.values())
-    result.timing_ms = clock.means()
-    result.poses = np.array(poses, np.float64)
-    if log is not None:
-        log.finish(result, t0_ns + int(round(result.time_s * 1e9)) + 1)
-    return result
+            if event == "reached" or not self.intervene:
+                self.result.outcome, self.result.detail, self.result.time_s = event, detail, t_s
+                return True
+            self._intervention(event, detail, t_tick, t_s)
+            return False
+        return False
+
+    def _tick(self, t_tick: int, t_s: float) -> tuple[str | None, str | None]:
+        """One 20 Hz control tick: move, update progress and encounters; (outcome or None, detail)."""
+        v_cmd, w_cmd = self.controller.command(self.st)
+        nxt = step_unicycle(self.st, v_cmd, w_cmd)
+        self.distance += math.hypot(nxt.x - self.st.x, nxt.y - self.st.y)
+        st = self.st = nxt
+        self.progress.update(st.x, st.y, t_s)
+        event, detail, ped = _event(self.route, st, t_tick, self.progress, t_s)
+        for i, s_c in self.route.crossing_pedestrians:
+            if self.progress.s >= s_c:
+                self.encounters[i]["met"] = True
+        if ped is not None:
+            self.result.person_collisions += 1
+            if ped in self.encounters:
+                self.encounters[ped]["met"] = self.encounters[ped]["hit"] = True
+        self.poses.append((t_s, st.x, st.y, st.yaw))
+        if self.log is not None:
+            self.log.tick(t_tick, st)
+        return event, detail
+
+    def _intervention(self, event: str, detail: str | None, t_tick: int, t_s: float) -> None:
+        """Put the robot back on the safe path (:func:`_intervene`), record why, restart the policy."""
+        st = self.st = _intervene(self.route, self.progress, self.st, t_tick)
+        self.result.interventions.append(
+            {"t_s": round(t_s, 3), "cause": event, "detail": detail, "s": round(self.progress.s, 3)}
+        )
+        self.progress.restart_clock(t_s)
+        self.controller = PurePursuit()
+        self.policy.reset(self.route)
+        self.poses.append((t_s + 1e-9, st.x, st.y, st.yaw))
+        if self.log is not None:
+            self.log.event(t_tick, {"intervention": event, "detail": detail, "t_s": round(t_s, 3)})
+            self.log.tick(t_tick + 1, st)
+
+    def finish(self) -> RouteResult:
+        result = self.result
+        result.distance_m = self.distance
+        result.encounters = list(self.encounters.values())
+        result.timing_ms = self.clock.means()
+        result.poses = np.array(self.poses, np.float64)
+        if self.log is not None:
+            self.log.finish(result, self.t0_ns + int(round(result.time_s * 1e9)) + 1)
+        return result
 
 
 def _current_waypoint(route: Route, progress: Progress, st: RobotState, wp: int) -> int:
