@@ -129,11 +129,7 @@ def audit_log(
     curation: a :class:`~mimic_core.curation.config.CurationConfig` for the window
     length (default: the paper's 16 + 40 samples at 5 Hz).
     """
-    import cv2
-
     from mimic_core.io import open_log
-    from mimic_core.sim.scene_render import SceneRenderer
-    from mimic_core.sim.simulate import load_scene
 
     path = Path(path)
     scfg = SynthConfig(size=tuple(size), depth=depth)
@@ -143,100 +139,118 @@ def audit_log(
         scfg = replace(scfg, fuse=tuple(fuse))
     # the full amplitude only: windows whose path would limit it (smaller, easier shifts) are left out
     pcfg = PerturbConfig(alpha=alpha, profile=profile, limit=False)
-    relighting = Relighting()
+    dump_dir = Path(dump) if dump else None
+    if dump_dir:
+        dump_dir.mkdir(parents=True, exist_ok=True)
     with open_log(path) as log:
-        truth = _truth_poses(log)
-        scene = load_scene(log)
-        synth = WindowSynth(log, scfg)
-        renderer = SceneRenderer(log.camera, log.mount)
-        times = candidate_times(synth, pcfg, windows)
-        per_frame = []
-        floor_mse = []
-        relit: dict[str, list[tuple[float, float, float]]] = {s: [] for s in styles}
-        dump_dir = Path(dump) if dump else None
-        if dump_dir:
-            dump_dir.mkdir(parents=True, exist_ok=True)
+        auditor = _LogAudit(log, path.stem, scfg, styles)
+        times = candidate_times(auditor.synth, pcfg, windows)
         for wi, t_ns in enumerate(times):
-            p = synth.perturb(t_ns, pcfg)
-            frames = synth.history_frames(p.t_ns[: p.current + 1])
-            z_shift = shifted_contact_heights(scene, truth, log.frames.t_ns, p, frames)
-            for i, k in enumerate(frames):
-                k = int(k)
-                lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
-                tr = truth.get(k)
-                if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
-                    continue
-                x, y, z, yaw = tr
-                T_true = SE3.from_se2(SE2(x, y, yaw), z)
-                zs = z_shift.get(k, z)
-                T_pert = SE3.from_se2(SE2(x, y, yaw), zs) @ SE3.from_se2(SE2(lon, lat, dyaw))
-                t_frame = int(log.frames.t_ns[k])
-                true = resize_image(renderer.render_images(scene, T_pert, t_frame)[0], scfg.size)
-                view = synth.render_frame(k, lat, lon, dyaw)
-                valid = ~view.unfilled
-                e = metrics.mse(view.image, true, valid)
-                per_frame.append(
-                    {
-                        "window": wi,
-                        "frame": k,
-                        "lateral_m": lat,
-                        "yaw_offset_deg": math.degrees(dyaw),
-                        "truth_dz_m": zs - z,
-                        "mse": e,
-                        "psnr": metrics.psnr_from_mse(e),
-                        "ssim": metrics.ssim(view.image, true, valid),
-                        "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
-                        "hole_fraction": view.hole_fraction,
-                        "unfilled_fraction": view.unfilled_fraction,
-                    }
-                )
-                if i == p.current:
-                    orig = resize_image(log.frames.image(k), scfg.size)
-                    true0 = resize_image(renderer.render_images(scene, T_true, t_frame)[0], scfg.size)
-                    floor_mse.append(metrics.mse(orig, true0))
-                    sem = log.frames.semantic(k)
-                    sem = None if sem is None else resize_labels(sem, scfg.size)
-                    dep = log.frames.depth(k)
-                    dep = None if dep is None else resize_labels(dep, scfg.size)
-                    fg = relighting.foreground(orig, sem, dep)
-                    for s in styles:
-                        r = relighting(orig, s, fg=fg)
-                        relit[s].append(
-                            (metrics.edge_similarity(orig, r), metrics.ssim(orig, r), metrics.psnr(orig, r))
-                        )
-                    if dump_dir:
-                        diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255)
-                        hole = np.zeros_like(view.image)
-                        hole[view.hole] = (255, 160, 0)
-                        hole[view.unfilled] = (255, 0, 0)
-                        stem = f"{path.stem}_w{wi:02d}_f{k:05d}"
-                        panel = np.concatenate([orig, view.image, true, diff.astype(np.uint8), hole], 1)
-                        for name, img in (
-                            ("synth", view.image),
-                            ("true", true),
-                            ("diff", diff.astype(np.uint8)),
-                            ("holes", hole),
-                            ("original", orig),
-                            ("panel", panel),
-                        ):
-                            with atomic_write(dump_dir / f"{stem}_{name}.png") as tmp:
-                                cv2.imwrite(str(tmp), img[..., ::-1])
+            auditor.window(wi, t_ns, pcfg, dump_dir)
             if progress is not None:
                 progress(wi + 1, len(times))
-    return summarize(
-        str(path),
-        per_frame,
-        floor_mse,
-        relit,
-        {
-            "alpha": alpha,
-            "profile": profile,
-            "depth": depth,
-            "size": list(scfg.size),
-            "fuse": list(scfg.fuse),
-            "windows": len(times),
-        },
-    )
+    params = {
+        "alpha": alpha,
+        "profile": profile,
+        "depth": depth,
+        "size": list(scfg.size),
+        "fuse": list(scfg.fuse),
+        "windows": len(times),
+    }
+    return summarize(str(path), auditor.per_frame, auditor.floor_mse, auditor.relit, params)
+
+
+class _LogAudit:
+    """The audit of one open simulated log, window by window: the per-frame rows, the noise floor
+    (original against the true view at the recorded pose) and the relit originals' scores."""
+
+    def __init__(self, log, name: str, scfg: SynthConfig, styles: tuple[str, ...]):
+        from mimic_core.sim.scene_render import SceneRenderer
+        from mimic_core.sim.simulate import load_scene
+
+        self.log, self.name, self.size, self.styles = log, name, scfg.size, styles
+        self.truth = _truth_poses(log)
+        self.scene = load_scene(log)
+        self.synth = WindowSynth(log, scfg)
+        self.renderer = SceneRenderer(log.camera, log.mount)
+        self.relighting = Relighting()
+        self.per_frame: list[dict] = []
+        self.floor_mse: list[float] = []
+        self.relit: dict[str, list[tuple[float, float, float]]] = {s: [] for s in styles}
+
+    def true_view(self, T, k: int) -> np.ndarray:
+        """(H, W, 3) uint8: the simulator's view from pose ``T`` at frame ``k``'s time, at the output size."""
+        return resize_image(self.renderer.render_images(self.scene, T, int(self.log.frames.t_ns[k]))[0], self.size)
+
+    def window(self, wi: int, t_ns: int, pcfg: PerturbConfig, dump_dir: Path | None) -> None:
+        """Every shifted history frame of the window at ``t_ns``, its synthesised view against the
+        true one; the window's current frame also gives the noise floor, relighting and any dump."""
+        p = self.synth.perturb(t_ns, pcfg)
+        frames = self.synth.history_frames(p.t_ns[: p.current + 1])
+        z_shift = shifted_contact_heights(self.scene, self.truth, self.log.frames.t_ns, p, frames)
+        for i, k in enumerate(frames):
+            k = int(k)
+            lat, lon, dyaw = float(p.lateral[i]), float(p.longitudinal[i]), float(p.yaw_offset[i])
+            tr = self.truth.get(k)
+            if tr is None or (abs(lat) < 1e-3 and abs(dyaw) < 1e-5):
+                continue  # no truth, or not shifted: nothing to audit
+            x, y, z, yaw = tr
+            zs = z_shift.get(k, z)
+            true = self.true_view(SE3.from_se2(SE2(x, y, yaw), zs) @ SE3.from_se2(SE2(lon, lat, dyaw)), k)
+            view = self.synth.render_frame(k, lat, lon, dyaw)
+            self.per_frame.append(_frame_row(wi, k, lat, dyaw, zs - z, view, true))
+            if i == p.current:
+                orig = resize_image(self.log.frames.image(k), self.size)
+                self.floor_mse.append(metrics.mse(orig, self.true_view(SE3.from_se2(SE2(x, y, yaw), z), k)))
+                self._relight_scores(k, orig)
+                if dump_dir:
+                    _dump_frame(dump_dir / f"{self.name}_w{wi:02d}_f{k:05d}", orig, view, true)
+
+    def _relight_scores(self, k: int, orig: np.ndarray) -> None:
+        """Each style's relit original against the original: edge similarity, SSIM, PSNR."""
+        sem = self.log.frames.semantic(k)
+        dep = self.log.frames.depth(k)
+        sem = None if sem is None else resize_labels(sem, self.size)
+        dep = None if dep is None else resize_labels(dep, self.size)
+        fg = self.relighting.foreground(orig, sem, dep)
+        for s in self.styles:
+            r = self.relighting(orig, s, fg=fg)
+            self.relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r), metrics.psnr(orig, r)))
+
+
+def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: np.ndarray) -> dict:
+    """One audited frame's row: its shift and the synthesised view's scores against the true view."""
+    valid = ~view.unfilled
+    e = metrics.mse(view.image, true, valid)
+    return {
+        "window": wi,
+        "frame": k,
+        "lateral_m": lat,
+        "yaw_offset_deg": math.degrees(dyaw),
+        "truth_dz_m": dz,
+        "mse": e,
+        "psnr": metrics.psnr_from_mse(e),
+        "ssim": metrics.ssim(view.image, true, valid),
+        "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
+        "hole_fraction": view.hole_fraction,
+        "unfilled_fraction": view.unfilled_fraction,
+    }
+
+
+def _dump_frame(stem: Path, orig: np.ndarray, view, true: np.ndarray) -> None:
+    """``STEM_{synth,true,diff,holes,original,panel}.png``: the views, 4x their difference, the holes
+    (orange: filled, red: still unfilled) and all five side by side; each written atomically."""
+    import cv2
+
+    diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255).astype(np.uint8)
+    hole = np.zeros_like(view.image)
+    hole[view.hole] = (255, 160, 0)
+    hole[view.unfilled] = (255, 0, 0)
+    panel = np.concatenate([orig, view.image, true, diff, hole], 1)
+    images = {"synth": view.image, "true": true, "diff": diff, "holes": hole, "original": orig, "panel": panel}
+    for name, img in images.items():
+        with atomic_write(stem.parent / f"{stem.name}_{name}.png") as tmp:
+            cv2.imwrite(str(tmp), img[..., ::-1])
 
 
 def _finite_mean(values) -> float:
