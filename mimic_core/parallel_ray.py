@@ -39,7 +39,7 @@ import socket
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-from mimic_core.errors import MissingDependencyError
+from mimic_core.errors import ConfigError, MissingDependencyError
 from mimic_core.parallel import Job, Outcome, Task, register_backend
 
 #: the scalar types a task's value may hold (besides lists, tuples and dicts of them)
@@ -204,7 +204,6 @@ def _ray_cause(e: BaseException) -> BaseException:
 
 def check_reachable(address: str, timeout_s: float = 5.0) -> None:
     """ConfigError at once when a ``HOST:PORT`` head does not answer (Ray itself retries for minutes)."""
-    from mimic_core.errors import ConfigError
 
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit() or "://" in address:
@@ -240,8 +239,6 @@ def ray_session(address: str | None = None, *, num_cpus: int | None = None) -> I
         try:
             ray.init(**kw)
         except (ConnectionError, ValueError, RuntimeError) as e:
-            from mimic_core.errors import ConfigError
-
             first = (str(e).strip().splitlines() or [type(e).__name__])[0]
             raise ConfigError(f"--ray {address or 'local'}: cannot connect to Ray ({first})") from None
         started = True

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import LogError
+from mimic_core.errors import LogError, MimicError
 
 #: seconds of log before and after a failure in its recording
 WINDOW_S = 4.0
@@ -79,7 +79,6 @@ def default_log_folders(per_sample, samples=(), predictions=()) -> list[Path]:
 
 def log_starts(paths: dict[str, Path]) -> dict[str, int]:
     """{name: the log's first message time, ns} (each log opened once)."""
-    import warnings
 
     from mimic_core.io import open_log
 
@@ -171,7 +170,6 @@ def shifted_view(log, row: dict, policy) -> tuple[np.ndarray, np.ndarray] | None
     variant = parse_variant(row["sample_id"])
     if variant is None or policy is None:
         return None
-    from mimic_core.errors import MimicError
     from mimic_core.expansion.errors import WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig
     from mimic_core.expansion.synth import SynthConfig, WindowSynth
@@ -214,7 +212,6 @@ def write_failures(
     and the policy layers its inputs allow. A row whose log was not found is a
     :class:`LogError`. ``progress(files)`` is called after each failure.
     """
-    import warnings
 
     from mimic_core.io import open_log
     from mimic_viz.figures.panels import frame_figure

@@ -27,7 +27,8 @@ from mimic_core.curation import samples
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.truth import truth_at
-from mimic_core.errors import MimicError, NoCameraError
+from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
+from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
@@ -128,7 +129,6 @@ def curate_log(
     roles: dict | None = None,
 ) -> pl.DataFrame:
     """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
-    from mimic_core.io import open_log
     from mimic_core.io.hashing import content_hash
 
     cfg = cfg or CurationConfig()
@@ -275,8 +275,6 @@ def curate(
     by_name: dict[str, Path] = {}
     for p in logs:
         if p.name in by_name:
-            from mimic_core.errors import ConfigError
-
             raise ConfigError(
                 f"two logs are named {p.name} ({by_name[p.name]} and {p}); the catalog keys logs "
                 "by file name, so curate them into separate catalogs or rename one"
@@ -340,7 +338,6 @@ def curate(
 
 def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:
     """The catalog as a lazy polars scan (filters and aggregations push down)."""
-    from mimic_core.errors import LogError
 
     p = Path(path)
     if not p.exists():

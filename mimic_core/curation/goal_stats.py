@@ -30,6 +30,7 @@ import os
 import numpy as np
 import polars as pl
 
+from mimic_core.curation.catalog import scan_catalog
 from mimic_core.errors import ConfigError, LogError
 
 #: the columns both sides of the comparison share (training samples, closed-loop steps)
@@ -50,7 +51,6 @@ NEEDED_COLUMNS = ("log", "t_ns", "segment", "yaw", "v", "w", "keep", "split", "g
 
 def read_goal_catalog(catalog) -> pl.DataFrame:
     """The catalog (parquet path, DataFrame or LazyFrame) sorted by log and time, its needed columns checked."""
-    from mimic_core.curation.catalog import scan_catalog
 
     is_path = isinstance(catalog, (str, os.PathLike))
     if is_path:

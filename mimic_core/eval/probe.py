@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import FrameIndexError, MimicError
+from mimic_core.errors import ConfigError, FrameIndexError, MimicError, NoCameraError
 from mimic_core.eval.mode_rank import best_mode
 
 PROBE_VERSION = 1
@@ -77,7 +77,6 @@ class ProbeFrameError(ProbeError, FrameIndexError):
 # -- goals and bearings ----------------------------------------------------------------------------
 def sweep_bearings(step_deg: float = DEFAULT_BEARING_STEP_DEG) -> tuple[float, ...]:
     """Goal bearings -180, -180 + step, ... up to 180 (inclusive where the step divides 360), deg."""
-    from mimic_core.errors import ConfigError
 
     step = float(step_deg)
     if not (math.isfinite(step) and 0.0 < step <= 180.0):
@@ -193,7 +192,6 @@ def frame_inputs(
     log, or with less than ``(history - 1) / hz`` seconds of camera frames before it, raises
     :class:`ProbeFrameError`.
     """
-    from mimic_core.errors import NoCameraError
     from mimic_core.io import open_log
     from mimic_core.train.data import open_log_data, to_ego
     from mimic_core.train.frame_cache import _resize, grid_frames, nearest_rows
@@ -430,7 +428,6 @@ def goal_sweep(
     ``bearing_deg``, ``goal``, ``best``, ``best_endpoint_bearing_deg``, ``best_bearing_2m_deg``,
     ``modes``), ``summary`` (:func:`summarize`).
     """
-    from mimic_core.errors import ConfigError
 
     bearings = tuple(float(b) for b in (sweep_bearings() if bearings_deg is None else bearings_deg))
     distances = tuple(float(d) for d in (DEFAULT_DISTANCES_M if distances_m is None else distances_m))

@@ -27,6 +27,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from mimic_core.expansion import metrics
@@ -35,9 +36,12 @@ from mimic_core.expansion.perturb import PerturbConfig
 from mimic_core.expansion.relight import Relighting
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
+from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 from mimic_core.sim.driver import ground_contact_height
+from mimic_core.sim.scene_render import SceneRenderer
+from mimic_core.sim.simulate import load_scene
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
 PSNR_GOAL_DB = 25.0
@@ -129,7 +133,6 @@ def audit_log(
     curation: a :class:`~mimic_core.curation.config.CurationConfig` for the window
     length (default: the paper's 16 + 40 samples at 5 Hz).
     """
-    from mimic_core.io import open_log
 
     path = Path(path)
     scfg = SynthConfig(size=tuple(size), depth=depth)
@@ -165,8 +168,6 @@ class _LogAudit:
     (original against the true view at the recorded pose) and the relit originals' scores."""
 
     def __init__(self, log, name: str, scfg: SynthConfig, styles: tuple[str, ...]):
-        from mimic_core.sim.scene_render import SceneRenderer
-        from mimic_core.sim.simulate import load_scene
 
         self.log, self.name, self.size, self.styles = log, name, scfg.size, styles
         self.truth = _truth_poses(log)
@@ -240,7 +241,6 @@ def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: 
 def _dump_frame(stem: Path, orig: np.ndarray, view, true: np.ndarray) -> None:
     """``STEM_{synth,true,diff,holes,original,panel}.png``: the views, 4x their difference, the holes
     (orange: filled, red: still unfilled) and all five side by side; each written atomically."""
-    import cv2
 
     diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255).astype(np.uint8)
     hole = np.zeros_like(view.image)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numba import njit
 
@@ -127,8 +128,6 @@ def depth_points(
     H, W = int(camera.height), int(camera.width)
     d = np.asarray(depth)
     if d.shape != (H, W):
-        import cv2
-
         d = cv2.resize(d, (W, H), interpolation=cv2.INTER_NEAREST)
     rays = pixel_rays(camera).reshape(-1, 3)
     pix = np.arange(H * W) if pixels is None else np.asarray(pixels, np.int64)
@@ -175,7 +174,6 @@ def depth_edges(depth: np.ndarray, ratio: float = 1.15) -> np.ndarray:
     than ``ratio``. Silhouette pixels mix the colours of both surfaces (and their depth is either's):
     seen from elsewhere they draw a dark or light outline where the other view shows only one surface.
     """
-    import cv2
 
     d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
     k = np.ones((3, 3), np.uint8)

@@ -45,15 +45,18 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 import polars as pl
 
+from mimic_core.curation.catalog import scan_catalog
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.expansion.errors import WindowSkipped
 from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
 from mimic_core.expansion.relight import RelightConfig, Relighting, get_style
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
+from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.parallel import map_logs
@@ -209,7 +212,6 @@ def write_npz_atomic(path: Path, arrays: dict) -> None:
 
 def encode_images(images: np.ndarray, quality: int) -> dict[str, np.ndarray]:
     """(T, H, W, 3) uint8 RGB -> ``images_jpeg`` (B,) uint8 and ``images_jpeg_offsets`` (T + 1,) int64."""
-    import cv2
 
     parts = []
     for im in images:
@@ -225,7 +227,6 @@ def encode_images(images: np.ndarray, quality: int) -> dict[str, np.ndarray]:
 
 def decode_images(data: np.ndarray, offsets: np.ndarray, where: object = "sample") -> np.ndarray:
     """The inverse of :func:`encode_images`: (T, H, W, 3) uint8 RGB."""
-    import cv2
 
     out = []
     for a, b in itertools.pairwise(offsets):
@@ -365,7 +366,6 @@ def _read_manifest(path: Path) -> list[dict]:
 def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
     """Worker: every row of one log; returns (log, index rows, failures)."""
     log_path, rows, cfg, out = args
-    from mimic_core.io import open_log
 
     out = Path(out)
     name = Path(log_path).name
@@ -482,7 +482,6 @@ def amplitude_summary(rows: list[dict]) -> dict:
 
 def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
     """Catalog rows worth expanding: kept, full window, no abnormal sample in it (and the split asked)."""
-    from mimic_core.curation.catalog import scan_catalog
 
     lf = scan_catalog(catalog) if not isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else catalog.lazy()
     lf = lf.filter(pl.col("keep") & pl.col("full_window") & ~pl.col("window_abnormal"))

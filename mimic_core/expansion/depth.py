@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+import cv2
 import numpy as np
 
 from mimic_core.errors import ConfigError
@@ -188,7 +189,6 @@ class MonocularDepth:
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
         """Raw network output resized to the image: (H, W) float32."""
-        import cv2
         import torch
 
         H, W = rgb.shape[:2]

@@ -32,7 +32,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Protocol
 
@@ -359,7 +359,6 @@ class Relighting:
 
     def describe(self, style: str) -> dict:
         """What a relit image depends on besides its source (to key caches of relit data)."""
-        from dataclasses import asdict
 
         rl = self.relighter
         # a learned relighter is named by its spec (its model's path); a repr would hold a memory address

@@ -19,11 +19,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numba import njit
 
+from mimic_core.errors import MimicError
 from mimic_core.expansion.cloud import depth_edges
 from mimic_core.expansion.depth import pixel_rays
+from mimic_core.geometry import SE2, SE3
+from mimic_core.semantics import DYNAMIC_IDS
 
 #: sRGB (8-bit) -> linear intensity
 _TO_LIN = np.where(
@@ -140,7 +144,6 @@ def _scale_kernel(rgb, g, to_lin, to_srgb, out):  # pragma: no cover - numba
 
 def _pair_samples(img_s, dep_s, sem_s, img_d, dep_d, T_d_s, camera, dynamic, stride: int):
     """(rho2_src, rho2_dst, log ratio) of the usable pixels of one pair, each (n,)."""
-    import cv2
 
     H, W = dep_s.shape
     sl = (slice(stride // 2, None, stride), slice(stride // 2, None, stride))
@@ -195,9 +198,6 @@ def estimate_vignetting(
     provider: a depth provider (:mod:`.depth`); poses (n, 3) x, y, yaw, z (n,) and valid (n,): the
     ego pose at each of the log's n camera frames.
     """
-    from mimic_core.errors import MimicError
-    from mimic_core.geometry import SE2, SE3
-    from mimic_core.semantics import DYNAMIC_IDS
 
     cam, mount = log.camera, log.mount
     n = len(log.frames)

@@ -19,10 +19,15 @@ drives run in ``workers`` processes (:func:`~mimic_core.parallel.map_logs`).
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from mimic_core.errors import MimicError
+from mimic_core.experiment.plan import run_name
+from mimic_core.io.atomic import atomic_write_text
 
 #: interventions are reported per this many metres of long route (the paper's unit)
 INTERVENTION_UNIT_M = 400.0
@@ -55,10 +60,8 @@ class DriveJob:
 
 def drive_job(job: DriveJob) -> dict:
     """Run one suite (or reuse a finished one with the same settings): its results document."""
-    import warnings
 
     from mimic_core.eval.closed_loop import evaluate
-    from mimic_core.io.atomic import atomic_write_text
 
     folder = Path(job.folder)
     done = folder / "job.json"
@@ -86,7 +89,6 @@ def drive_job(job: DriveJob) -> dict:
 
 def drive_all(jobs: list[DriveJob], workers: int, progress=None) -> dict[str, dict]:
     """Every job's results document by folder; a failing job raises with its one-line reason."""
-    from mimic_core.errors import MimicError
     from mimic_core.parallel import map_logs
 
     out = {}
@@ -350,9 +352,7 @@ def write_closed_loop(
     not_run: list[str] | None = None,
 ) -> tuple[Path, Path]:
     """OUT/table.md (Tab. V per route seed, then the same rows open loop) and OUT/results.json."""
-    from mimic_core.experiment.plan import run_name
     from mimic_core.experiment.table import _clean, markdown, summarize_row
-    from mimic_core.io.atomic import atomic_write_text
 
     table_by_seed = {rs: row_stats(rows, drives, int(rs)) for rs in sc.route_seeds}
     open_rows = [

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from mimic_core.errors import ConfigError
 from mimic_core.train.config import TRAIN_DEFAULTS
@@ -144,7 +144,6 @@ class Scale:
     sim_workers: int = 2
 
     def replace(self, **changes) -> Scale:
-        from dataclasses import replace
 
         return replace(self, **changes)
 

@@ -21,12 +21,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from mimic_core.errors import ConfigError, LogError
+from mimic_core.errors import ConfigError, LogError, LogWarning
 from mimic_core.eval.hold import HOLD_S, shown_at
 from mimic_core.eval.mode_rank import MODES_SHOWN, best_last
 from mimic_core.foxglove import messages as fm
@@ -41,7 +42,7 @@ from mimic_core.foxglove.topics import (
     TOPICS,
 )
 from mimic_core.foxglove.writer import write_companion
-from mimic_core.io import adapters
+from mimic_core.io import adapters, open_log
 from mimic_core.io.futures import (
     FUTURE_MARKS_S,
     FUTURE_STEP_S,
@@ -112,10 +113,6 @@ def export_companion(
     row of this log is a warning (their topics are then empty). The output is
     written atomically.
     """
-    import warnings
-
-    from mimic_core.errors import LogWarning
-    from mimic_core.io import open_log
 
     log_path, out = Path(log_path), Path(out)
     _check_out(log_path, out)

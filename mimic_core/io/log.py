@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from mcap.records import Schema
 
-from mimic_core.errors import Issue, LogWarning, NoCameraError
+from mimic_core.errors import ConfigError, Issue, LogWarning, NoCameraError
 from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
@@ -144,7 +144,6 @@ class Log:
         return sum(c.message_count for c in self.channels)
 
     def channel(self, topic: str) -> ChannelInfo:
-        from mimic_core.errors import ConfigError
 
         try:
             return self._by_topic[topic]

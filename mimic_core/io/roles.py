@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mimic_core.errors import ConfigError
+
 ROLES = ("camera", "calibration", "odometry", "gps", "depth", "semantic")
 
 COMPRESSED_IMAGE = {"foxglove.CompressedImage", "sensor_msgs/msg/CompressedImage", "sensor_msgs/CompressedImage"}
@@ -55,7 +57,6 @@ def _pick(cands: list[TopicInfo]) -> str | None:
 
 def detect_roles(topics: list[TopicInfo], overrides: dict[str, str] | None = None) -> dict[str, str]:
     """role -> topic for every role found; ``overrides`` win (unknown role names are an error)."""
-    from mimic_core.errors import ConfigError
 
     images = [t for t in topics if t.schema_name in COMPRESSED_IMAGE | RAW_IMAGE]
     depth = [t for t in images if _has_word(t.topic, _DEPTH_WORDS)]

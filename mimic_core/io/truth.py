@@ -20,6 +20,8 @@ the simulator: importing ``mimic_core.sim`` loads the renderer and numba.
 
 from __future__ import annotations
 
+import numpy as np
+
 TRUTH_TOPIC = "/sim/truth"
 
 TRUTH_SCHEMA = {
@@ -78,7 +80,6 @@ def read_truth(log):
     ``log`` is an open :class:`~mimic_core.io.log.Log`. Messages that are not
     JSON objects are left out; a log whose truth topic holds none gives None.
     """
-    import numpy as np
     import polars as pl
 
     if not has_truth(log):

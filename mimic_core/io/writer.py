@@ -15,6 +15,7 @@ the index, this one and the official ones, returns messages in time order.)
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 from pathlib import Path
@@ -451,7 +452,6 @@ class LogWriter:
 
 def _foxglove_class(name: str):
     """The generated protobuf class of a ``foxglove.*`` schema name."""
-    import importlib
 
     short = name.split(".", 1)[1]
     module = importlib.import_module(f"foxglove_schemas_protobuf.{short}_pb2")

@@ -11,6 +11,7 @@ directory with a ``config.json`` holds a complete checkpoint.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,6 @@ BACKBONE_PREFIX = "frame_encoder.backbone."
 
 def backbone_digest(policy: MimicPolicy) -> str:
     """16 hex digits over the backbone's weights (names and values)."""
-    import hashlib
 
     h = hashlib.sha256()
     for name, t in sorted(policy.state_dict().items()):

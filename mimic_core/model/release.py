@@ -30,6 +30,7 @@ import torch
 
 from mimic_core.errors import MimicError
 from mimic_core.io.atomic import atomic_write_text
+from mimic_core.model.checkpoint import load_checkpoint, save_checkpoint
 
 RELEASE_FILE = "release.json"
 GOLDEN_FILE = "golden.json"
@@ -109,7 +110,6 @@ def write_release(
 ) -> Path:
     """Pack ``source`` (a run directory's newest checkpoint, or a checkpoint) into ``out``; returns ``out``.
     ``check_routes``: the closed-loop check's routes recorded in ``golden.json`` (0: none)."""
-    from mimic_core.model.checkpoint import load_checkpoint, save_checkpoint
     from mimic_core.train.predict import resolve_checkpoint
 
     ckpt = resolve_checkpoint(source)

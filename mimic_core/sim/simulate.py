@@ -32,6 +32,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
+from mimic_core.io import Log, open_log
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.parsing import parse_size
 from mimic_core.semantics import CLASS_NAMES
@@ -387,7 +388,6 @@ def load_scene(source) -> Scene:
 
     Read through the toolkit's reader, so a damaged log gives its scene if that message survived.
     """
-    from mimic_core.io import Log, open_log
 
     if not isinstance(source, Log):
         with open_log(source) as log:

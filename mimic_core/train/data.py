@@ -46,10 +46,11 @@ batch dict the model reads plus a list of per-sample metadata
 
 from __future__ import annotations
 
+import hashlib
 import os
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -57,9 +58,15 @@ import polars as pl
 import torch
 from torch.utils.data import Dataset, Sampler
 
+from mimic_core.curation.catalog import scan_catalog
+from mimic_core.curation.motion import estimate_motion
+from mimic_core.curation.smoothing import smooth_window
 from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
+from mimic_core.errors import ConfigError
+from mimic_core.geometry import wrap_angle
+from mimic_core.io import open_log
 from mimic_core.train.errors import DataError
-from mimic_core.train.frame_cache import nearest_rows
+from mimic_core.train.frame_cache import default_cache_dir, ensure_cache, nearest_rows, open_cache
 
 #: relighting styles drawn by the sensor augmentation
 AUGMENT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
@@ -124,7 +131,6 @@ class DataConfig:
     split: SplitConfig = field(default_factory=SplitConfig)
 
     def __post_init__(self) -> None:
-        from mimic_core.errors import ConfigError
 
         if not isinstance(self.history, int) or not 1 <= self.history <= 64:
             raise ConfigError(f"data config: history must be an integer in [1, 64], got {self.history!r}")
@@ -159,7 +165,6 @@ class DataConfig:
         return cls(history=history, image_size=image_size, future=future, split=split, **kw)
 
     def to_dict(self) -> dict:
-        from dataclasses import asdict
 
         d = asdict(self)
         d["relight_styles"] = list(self.relight_styles)
@@ -198,7 +203,6 @@ class LogData:
 
 def to_ego(x, y, yaw, x0, y0, yaw0):
     """World (x, y, yaw) (..., K) into the ego frames of (x0, y0, yaw0) (..., 1): (ex, ey, epsi) wrapped."""
-    from mimic_core.geometry import wrap_angle
 
     c, s = np.cos(yaw0), np.sin(yaw0)
     dx, dy = x - x0, y - y0
@@ -214,9 +218,6 @@ def open_log_data(
     progress: Callable[[int, int], None] | None = None,
 ) -> LogData:
     """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None)."""
-    from mimic_core.curation.motion import estimate_motion
-    from mimic_core.io import open_log
-    from mimic_core.train.frame_cache import ensure_cache
 
     sidecar = None
     if cache_dir is not None:
@@ -233,7 +234,6 @@ def open_log_data(
 
 def catalog_hash(path: str | os.PathLike) -> str:
     """sha256 (first 16 hex digits) of the catalog file's bytes."""
-    import hashlib
 
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -244,7 +244,6 @@ def catalog_hash(path: str | os.PathLike) -> str:
 
 def read_catalog(catalog) -> pl.DataFrame:
     """A catalog (path, DataFrame or LazyFrame) with the columns the dataset needs, checked."""
-    from mimic_core.curation.catalog import scan_catalog
 
     lf = catalog.lazy() if isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else scan_catalog(catalog)
     names = lf.collect_schema().names()
@@ -284,7 +283,6 @@ class PolicyDataset(Dataset):
         progress: Callable[[str, int, int], None] | None = None,
     ):
         from mimic_core.expansion.dataset import find_log_paths
-        from mimic_core.train.frame_cache import default_cache_dir
 
         self.cfg = cfg or DataConfig()
         self.split = split
@@ -407,7 +405,6 @@ class PolicyDataset(Dataset):
         ]
         logs = sel["log"].to_numpy()
         t_all = sel["t_ns"].to_numpy().astype(np.int64)
-        from mimic_core.train.frame_cache import open_cache
 
         for li, name in enumerate(self._log_names):
             i = np.flatnonzero(logs == name)
@@ -440,7 +437,6 @@ class PolicyDataset(Dataset):
             self.valid[i] = f["valid"]
 
     def _smoothed_future(self, ld: LogData, t_now: np.ndarray) -> np.ndarray:
-        from mimic_core.curation.smoothing import smooth_window
 
         c = self.cfg
         ks = np.arange(-(c.history - 1), c.future + 1, dtype=np.int64)
@@ -468,7 +464,6 @@ class PolicyDataset(Dataset):
         return d
 
     def _cache(self, li: int):
-        from mimic_core.train.frame_cache import open_cache
 
         if not self.with_images:
             raise DataError("this dataset was opened with_images=False: it serves futures only")

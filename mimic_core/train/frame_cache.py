@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic_core.errors import MimicError
 from mimic_core.train.errors import CacheError
 
 CACHE_VERSION = 1
@@ -246,7 +247,6 @@ def build_cache(
     progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """(Re)build one log's cache (see the module docstring); returns the sidecar path."""
-    from mimic_core.errors import MimicError
     from mimic_core.io.hashing import content_hash
 
     log_path = Path(log_path)

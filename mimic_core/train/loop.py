@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch.utils.data import DataLoader
 
 from mimic_core.errors import ConfigError
 from mimic_core.io.atomic import atomic_write_text
@@ -434,7 +435,6 @@ def write_run_record(run_dir: Path, cfg: TrainConfig, model_cfg, train_ds, val_d
 def train_batches(cfg: TrainConfig, train_ds, corrective_ratio: float, ctx, start_step: int):
     """An iterator over the training batches of steps ``start_step .. max_steps - 1`` (this process's
     share of each under torchrun), each (batch, meta)."""
-    from torch.utils.data import DataLoader
 
     from mimic_core.train.data import StepSampler, collate
 
@@ -606,7 +606,6 @@ def train(
 
 
 def _val_loader(cfg: TrainConfig, val_ds):
-    from torch.utils.data import DataLoader
 
     from mimic_core.train.data import collate
 

@@ -41,7 +41,10 @@ analogue; the regular samples stay in the files too.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
+import shutil
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -191,9 +194,6 @@ def ensure_recovery_set(
     The digest covers the catalog, the split, alpha, the model's T_h and S and :data:`RECOVERY_VERSION`,
     so every policy scored on the same data reads the same recovery samples and none re-renders them.
     """
-    import hashlib
-    import json
-    import shutil
 
     from mimic_core.expansion.dataset import write_index, write_sample
     from mimic_core.io.atomic import atomic_write_text

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import sys
 import traceback
 import warnings
@@ -119,8 +121,6 @@ def _os_error_line(e: OSError) -> str:
     ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted. A path that does not
     exist reads as the toolkit's own errors say it (:data:`~mimic_core.errors.NO_SUCH_FILE`).
     """
-    import errno
-    import os
 
     if isinstance(e.filename, (str, bytes, os.PathLike)) and e.strerror:
         where = os.fsdecode(e.filename)

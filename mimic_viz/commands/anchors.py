@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import ConfigError
 from mimic_viz.commands._common import print_json
 
 
@@ -27,7 +28,6 @@ def anchors_cmd(
     seed: int = typer.Option(0, "--seed", min=0, help="K-means seed."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from mimic_core.errors import ConfigError
     from mimic_core.model import preset as get_preset
     from mimic_core.train.data import DataConfig, PolicyDataset
     from mimic_core.train.loop import training_anchors

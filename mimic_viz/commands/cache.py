@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import LogError
 from mimic_viz.commands._common import print_json, progress_display
 
 
@@ -75,7 +76,6 @@ def _jobs(inputs, logs, cache_dir, default_cache_dir):
     import polars as pl
 
     from mimic_core.curation import scan_catalog
-    from mimic_core.errors import LogError
     from mimic_core.expansion.dataset import find_log_paths
     from mimic_core.io.discover import find_logs
 

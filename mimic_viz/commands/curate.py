@@ -6,8 +6,9 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import MimicError
 from mimic_viz.commands._common import print_json, progress_display, warn
-from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP
+from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
 def register(app: typer.Typer) -> None:
@@ -41,7 +42,6 @@ def curate_cmd(
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
     from mimic_core.io.discover import find_logs
-    from mimic_viz.commands._ray import per_log_backend
 
     cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
     total = len(find_logs(inputs))
@@ -93,7 +93,6 @@ def curate_cmd(
 def fail_if_nothing_curated(res, where) -> None:
     """Every log failed (``res``: a :class:`~mimic_core.curation.CurateResult`; curate() then wrote nothing): an
     error, exit 1; the one log's own line, or a warning per log and one line naming ``where``."""
-    from mimic_core.errors import MimicError
 
     if not res.nothing_curated:
         return

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import LogError
 from mimic_viz.commands._common import print_json, progress_display
 
 FORMAT = "mimic.distributions/1"
@@ -44,7 +45,6 @@ def distributions_cmd(
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from mimic_core.curation.goal_stats import training_goal_summary, training_goals
-    from mimic_core.errors import LogError
     from mimic_core.eval.closed_loop.route_stats import drive_routes, route_goal_summary
     from mimic_core.io.atomic import atomic_write_text
     from mimic_viz.figures import check_figure_path

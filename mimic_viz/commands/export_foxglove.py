@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import ConfigError
 from mimic_viz.commands._common import parse_roles, print_json
 from mimic_viz.rerun.options import CatalogOpt
 
@@ -45,7 +46,6 @@ def export_foxglove(
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as one JSON object."),
 ) -> None:
-    from mimic_core.errors import ConfigError
     from mimic_core.foxglove import export_companion
 
     if samples and not predictions:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import signal
+import sys
+import threading
+import time
 from pathlib import Path
 
 import typer
@@ -50,7 +54,6 @@ def serve(
         "'What if' views: auto (the log's depth, else flat ground), log, ground, mono:PATH.",
     ),
 ) -> None:
-    import sys
 
     from mimic_viz.commands._common import warn
     from mimic_viz.predictions import PolicyInputs
@@ -80,9 +83,6 @@ def serve(
 
 def _wait_for_interrupt() -> None:
     """Sleep until Ctrl-C (SIGINT) or, in the main thread, SIGTERM."""
-    import signal
-    import threading
-    import time
 
     def on_term(signum, frame):
         raise KeyboardInterrupt

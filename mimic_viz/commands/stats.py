@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, warn
 
 
 def register(app: typer.Typer) -> None:
@@ -38,8 +38,6 @@ def stats_cmd(
 
             fail_if_nothing_curated(res, " ".join(map(str, inputs)))
             for name, why in res.failed:
-                from mimic_viz.commands._common import warn
-
                 warn(f"skipped {name}: {why}")
             import polars as pl
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -230,7 +231,6 @@ def train_cmd(
 
 def _overrides(pairs: list[str]) -> dict:
     """``["dropout=0.3", ...]`` -> ``{"dropout": 0.3}`` (values parsed as JSON, else kept as text)."""
-    import json
 
     out = {}
     for p in pairs:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import typer
@@ -61,7 +62,6 @@ def view(
     aux_every: int = typer.Option(1, "--aux-every", help="Depth and semantic images every N frames."),
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
-    import sys
 
     from mimic_core.parsing import parse_list
     from mimic_viz.predictions import PolicyInputs

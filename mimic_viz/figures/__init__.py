@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from mimic_core._lazy import lazy_getattr
 
 
@@ -31,7 +33,6 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def check_figure_path(out):
     """``out`` as a Path; ConfigError unless it ends in .png, .pdf or .svg (checked before any work)."""
-    from pathlib import Path
 
     from mimic_core.errors import ConfigError
 

@@ -11,10 +11,13 @@ through the output-size camera on the log's mount.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from mimic_core.errors import ConfigError, LogWarning
+from mimic_core.io import open_log
 from mimic_core.io.futures import project_ego_ground
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.style import BLACK, HOLE_UNFILLED, PANEL, PERTURBED_HISTORY, RECOVERY, TRUTH
@@ -29,9 +32,6 @@ def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
 def _usable_window(log, synth, k: int, pcfg, WindowSkipped, ConfigError, search_s: float = 3.0):
     """(frame, perturbed window) for frame ``k``, or for the nearest frame within ``search_s`` whose window
     is not skipped (parked, corrupt heading, ...), with a warning saying which frame is shown instead."""
-    import warnings
-
-    from mimic_core.errors import LogWarning
 
     n = len(log.frames)
     if not 0 <= k < n:
@@ -72,12 +72,10 @@ def augmentation_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mimic_core.errors import ConfigError
     from mimic_core.expansion.errors import WindowSkipped
     from mimic_core.expansion.perturb import PerturbConfig, in_frame
     from mimic_core.expansion.relight import Relighting
     from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image
-    from mimic_core.io import open_log
 
     out = check_figure_path(out)
     frames = list(frames)

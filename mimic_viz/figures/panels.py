@@ -18,6 +18,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.eval.mode_rank import best_mode
+from mimic_core.io import open_log
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.figures import check_figure_path, save_figure
@@ -294,8 +295,6 @@ def frame_figure(
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-
-    from mimic_core.io import open_log
 
     out = check_figure_path(out)
     frames = [int(f) for f in frames]

@@ -28,7 +28,7 @@ import rerun as rr
 
 from mimic_core.io.futures import with_origin
 from mimic_viz import style
-from mimic_viz.excerpt import LogExcerpt, project_ego_ground
+from mimic_viz.excerpt import LogExcerpt, project_ego_ground, world_to_ego_xy
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.policy import ModeRows
 from mimic_viz.rerun.timeline import set_time, time_columns
@@ -181,7 +181,6 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
     )
     if not camera:
         return
-    from mimic_viz.excerpt import world_to_ego_xy
 
     pose = drive.pose[steps]
     ego_goal = world_to_ego_xy(goals[:, None, :], pose[:, 0], pose[:, 1], pose[:, 2])

@@ -12,14 +12,16 @@ declared, with its needs, entities and views, by one record in
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
+from mimic_core.io import adapters
 from mimic_core.io.futures import ego_to_world
 from mimic_viz import style
-from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, true_runs
+from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.timeline import set_time, time_columns
 from mimic_viz.style import RERUN, label_color
@@ -83,7 +85,6 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
-    from mimic_core.io import adapters
     from mimic_core.io.pbwire import compressed_image
 
     frames = excerpt.frames
@@ -164,7 +165,6 @@ def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     next are read, and sent in batches of ``IMAGE_BATCH``."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None:
         return 0
-    from concurrent.futures import ThreadPoolExecutor
 
     rec.log(entities.DEPTH, rr.EncodedDepthImage.from_fields(colormap="turbo"), static=True)
     n = 0
@@ -454,8 +454,6 @@ def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         ),
     )
     if excerpt.has_camera:
-        from mimic_viz.excerpt import project_ego_ground, world_to_ego_xy
-
         st = excerpt.trajectory.states_at(t)
         ego = world_to_ego_xy(np.column_stack([gx, gy])[:, None, :], st["x"], st["y"], st["yaw"])
         uv, ok = project_ego_ground(excerpt.camera, excerpt.mount, ego)

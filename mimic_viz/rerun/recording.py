@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_viz.excerpt import LogExcerpt
+from mimic_core.io import open_log
+from mimic_viz.excerpt import LogExcerpt, load_catalog
 from mimic_viz.rerun.registry import LAYERS, available_layers, default_layers
 
 APPLICATION_ID = "mimic"
@@ -158,10 +159,8 @@ def view_logs(
     """
     import rerun as rr
 
-    from mimic_core.io import open_log
     from mimic_core.io.atomic import atomic_write
     from mimic_core.io.discover import find_logs
-    from mimic_viz.excerpt import load_catalog
     from mimic_viz.rerun.blueprint import make_blueprint
 
     logs = find_logs(paths)

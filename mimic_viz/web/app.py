@@ -23,8 +23,10 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mimic_core.errors import ConfigError, NoCameraError
+from mimic_core.io import open_log
 from mimic_viz import style
-from mimic_viz.predictions import PolicyInputs
+from mimic_viz.predictions import PolicyData, PolicyInputs
 from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
 from mimic_viz.web.logscene import MAX_POINTS, LogScene
 from mimic_viz.web.root import ServedRoot
@@ -68,8 +70,6 @@ class WebApp:
 
     def __init__(self, root, options: ServeOptions | None = None):
         import viser
-
-        from mimic_viz.predictions import PolicyData
 
         self.options = options or ServeOptions()
         self.root = ServedRoot(root)
@@ -144,7 +144,6 @@ class WebApp:
     def open_log(self, name: str) -> None:
         """Open the log ``name`` (relative to the served folder) at its first frame; a name outside the
         folder, or not one of its logs, is a :class:`~mimic_viz.web.root.RootError`."""
-        from mimic_core.io import open_log
 
         path = self.root.resolve(name)
         with self._lock:
@@ -255,7 +254,6 @@ class WebApp:
     # -- layers --------------------------------------------------------------------------------
     def set_layer(self, key: str, on: bool) -> None:
         """Show or hide a layer (one of :data:`~mimic_viz.web.layers.LAYER_KEYS`)."""
-        from mimic_core.errors import ConfigError
 
         if key not in LAYER_KEYS:
             raise ConfigError(f"unknown layer {key!r} (layers: {', '.join(LAYER_KEYS)})")
@@ -281,8 +279,6 @@ class WebApp:
 
         with self._lock:
             if not self.scene.has_camera:
-                from mimic_core.errors import NoCameraError
-
                 raise NoCameraError(self.log_name, "no camera: nothing to re-synthesise")
             if self._whatif is None:
                 self._whatif = WhatIf(self.scene, self.runner, depth=self.options.depth)
@@ -302,8 +298,6 @@ class WebApp:
 
         with self._lock:
             if not self.scene.has_camera:
-                from mimic_core.errors import NoCameraError
-
                 raise NoCameraError(self.log_name, "no camera: no frame to ask the policy about")
             if self._whatif is None:
                 self._whatif = WhatIf(self.scene, self.runner, depth=self.options.depth)

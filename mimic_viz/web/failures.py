@@ -14,7 +14,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import polars as pl
 
+from mimic_core.eval.contract import ContractError
 from mimic_core.eval.per_sample import RANKABLE_METRICS, rank_samples
 from mimic_viz import style
 
@@ -34,7 +36,6 @@ class FailureTable:
     """
 
     def __init__(self, errors, served: list[str]):
-        import polars as pl
 
         by_name: dict[str, str] = {}
         for rel in served:
@@ -53,9 +54,6 @@ class FailureTable:
     def select(self, metric: str = "minFDE_1s", worst_first: bool = True, **filters: str):
         """The rows with ``metric``, filtered (``behavior=``, ``subset=``, ``split=``; :data:`ALL` keeps
         all), sorted by it (worst = largest first), with ``rank`` 1.. in that order."""
-        import polars as pl
-
-        from mimic_core.eval.contract import ContractError
 
         df = self.table
         for column, value in filters.items():

@@ -31,11 +31,12 @@ from functools import cached_property
 
 import numpy as np
 
+from mimic_core.errors import MimicError
 from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
 from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
 from mimic_viz import style
-from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, world_to_ego_xy
+from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, future_world, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
 POSE_STEP_S = 0.2
@@ -189,7 +190,6 @@ class LogScene:
         if self.has_camera:
             xy, valid = self.excerpt.futures_xy
             return self.local(xy[i][valid[i]])
-        from mimic_viz.excerpt import future_world
 
         xy, valid = future_world(self.excerpt.trajectory, self.t_ns[i : i + 1])
         return self.local(xy[0][valid[0]])
@@ -338,7 +338,6 @@ class LogScene:
             return empty
 
         def make():
-            from mimic_core.errors import MimicError
             from mimic_core.expansion.cloud import depth_points
 
             rgb = self.image(i)

@@ -15,6 +15,7 @@ import html
 
 import numpy as np
 
+from mimic_core.errors import MimicError
 from mimic_viz import style
 from mimic_viz.web.layers import LAYERS
 
@@ -157,8 +158,6 @@ class ControlPanel:
         @self.log_picker.on_update
         def _(_event) -> None:
             if not self._muted and self.log_picker.value != app.log_name:
-                from mimic_core.errors import MimicError
-
                 try:
                     app.open_log(self.log_picker.value)
                 except (MimicError, OSError) as e:  # a damaged log: say so, keep the one that was open
@@ -237,7 +236,6 @@ class ControlPanel:
 
 def blank_image():
     """A small black image: what an image control shows before its first frame."""
-    import numpy as np
 
     height, width = 9, 16
     return np.zeros((height, width, 3), np.uint8)

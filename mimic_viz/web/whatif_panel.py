@@ -21,8 +21,10 @@ import html
 
 import numpy as np
 
+from mimic_core.errors import MimicError
 from mimic_viz import style
 from mimic_viz.style import WEB
+from mimic_viz.web.layers import many_segments, polyline_segments
 from mimic_viz.web.panels import blank_image
 
 #: the slider's range, metres (the expansion's PerturbConfig allows up to 5)
@@ -123,7 +125,6 @@ class WhatIfPanel:
 
     def refresh(self):
         """Run the what-if for the controls' values; a skipped window is said in the status line."""
-        from mimic_core.errors import MimicError
 
         self.status.content = '<div style="font-size:0.85em">re-synthesising\u2026</div>'
         try:
@@ -227,7 +228,6 @@ class WhatIfPanel:
 
     def ask_goal(self, x: float, y: float):
         """Ask the policy with the goal at (x, y) (local frame); a problem is said in the goal's status line."""
-        from mimic_core.errors import MimicError
 
         self.goal_status.content = '<div style="font-size:0.85em">asking the policy\u2026</div>'
         try:
@@ -241,7 +241,6 @@ class WhatIfPanel:
 
     def show_goal(self, result) -> None:
         """Draw a :class:`~mimic_viz.web.whatif.GoalWhatIfResult`: its modes from the robot, the gizmo on its goal."""
-        from mimic_viz.web.layers import many_segments, polyline_segments
 
         if not self.drag_goal.value:  # asked through the API: the checkbox says the gizmo is on
             self._quiet = True

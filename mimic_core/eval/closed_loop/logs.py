@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic_core.sim.simulate import SCENE_TOPIC
+
 STEP_TOPIC = "/closed_loop/step"
 EVENT_TOPIC = "/closed_loop/event"
 OUTCOME_TOPIC = "/closed_loop/outcome"
@@ -59,7 +61,6 @@ class RouteLog:
 
     def begin(self, route, policy, camera, st, t0_ns: int) -> None:
         from mimic_core.io.writer import LogWriter
-        from mimic_core.sim.simulate import SCENE_TOPIC
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._camera = camera

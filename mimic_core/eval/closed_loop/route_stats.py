@@ -34,7 +34,10 @@ import numpy as np
 import polars as pl
 
 from mimic_core.curation.goal_stats import TURN_HORIZON_S, distribution_summary
+from mimic_core.eval.closed_loop.policies import make_policy
 from mimic_core.eval.closed_loop.routes import Route
+from mimic_core.eval.closed_loop.runner import run_route
+from mimic_core.eval.closed_loop.suite import check_suite, suite_route
 
 #: a polyline corner counts as a turn above this heading change (rad), as Route.n_turns counts it
 TURN_MIN_RAD = 0.3
@@ -193,9 +196,6 @@ def drive_routes(
     at the closed loop's default size, which is slow). progress(done, total,
     last RouteResult or None).
     """
-    from mimic_core.eval.closed_loop.policies import make_policy
-    from mimic_core.eval.closed_loop.runner import run_route
-    from mimic_core.eval.closed_loop.suite import check_suite, suite_route
 
     check_suite(routes, length, seed, "route stats")
     inner = make_policy(policy) if isinstance(policy, str) else policy

@@ -29,6 +29,10 @@ from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M, Progress, time_l
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.vehicle import CONTROL_HZ, PurePursuit, RobotState, step_unicycle
+from mimic_core.geometry import coco_front_camera
+from mimic_core.semantics import CLASS_NAMES
+from mimic_core.sim.scene_render import SceneRenderer
+from mimic_core.sim.simulate import default_mount, encode_jpeg
 
 POLICY_HZ = 5
 TICKS_PER_STEP = CONTROL_HZ // POLICY_HZ
@@ -41,9 +45,6 @@ class RobotCamera:
     """The simulator's front camera on its mount: renders, encodes and prepares the policy's image."""
 
     def __init__(self, size: tuple[int, int] = DEFAULT_RENDER_SIZE, jpeg_quality: int = 85):
-        from mimic_core.geometry import coco_front_camera
-        from mimic_core.sim.scene_render import SceneRenderer
-        from mimic_core.sim.simulate import default_mount
         from mimic_core.train.data import camera_vector
 
         self.camera = coco_front_camera(int(size[0]), int(size[1]))
@@ -54,7 +55,6 @@ class RobotCamera:
 
     def capture(self, scene, st: RobotState, t_ns: int) -> bytes:
         """JPEG bytes of the view from the robot's pose at ``t_ns``."""
-        from mimic_core.sim.simulate import encode_jpeg
 
         rgb, _depth, _sem = self.renderer.render_images(scene, (st.x, st.y, st.yaw), int(t_ns))
         return encode_jpeg(rgb, self.jpeg_quality)
@@ -298,8 +298,6 @@ def _event(route: Route, st: RobotState, t_ns: int, progress: Progress, t_s: flo
     if kind is not None:
         return "collision", kind, ped
     if not bool(route.collider.walkable(st.x, st.y)):
-        from mimic_core.semantics import CLASS_NAMES
-
         cls = int(route.scene.ground_class(st.x, st.y))
         return "left_walkable", CLASS_NAMES.get(cls, str(cls)).lower(), None
     goal = route.goal
