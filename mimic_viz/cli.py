@@ -16,6 +16,7 @@ import typer
 
 from mimic_viz.commands import COMMANDS, module_name
 from mimic_viz.commands._common import run_app, state
+from mimic_viz.commands._ray import fill_optional_ray_address
 
 app = typer.Typer(
     name="mimic",
@@ -43,7 +44,6 @@ def main(argv: list[str] | None = None) -> int:
 
     ``argv`` None: the process's own command line, and the process ends with the command.
     """
-    from mimic_viz.commands._ray import fill_optional_ray_address
 
     rc = run_app(app, fill_optional_ray_address(sys.argv[1:] if argv is None else list(argv)))
     if argv is None:

@@ -28,6 +28,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError, LogError
 from mimic_core.eval.hold import shown_one
+from mimic_viz import style
 
 #: the results.json format of a closed-loop run
 RESULTS_FORMAT = "mimic.closed_loop/1"
@@ -58,7 +59,6 @@ def outcome_text(outcome: str | None, detail: str | None = None, time_s: float |
 def mode_colors(scores, chosen: int) -> list:
     """One :class:`~mimic_viz.style.Color` per mode of a step: the mode followed ``chosen`` in
     :data:`~mimic_viz.style.BEST_MODE`, the others on the score ramp (:func:`~mimic_viz.style.mode_colors`)."""
-    from mimic_viz import style
 
     cols = style.mode_colors(scores)
     for k, c in enumerate(cols):

@@ -24,6 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from mimic_core.errors import LogError, MimicError
+from mimic_viz.closed_loop import failed_routes, read_drive, route_log_name
+from mimic_viz.figures.closed_loop import drive_figure
+from mimic_viz.rerun.registry import default_layers
 
 #: seconds of log before and after a failure in its recording
 WINDOW_S = 4.0
@@ -216,7 +219,6 @@ def write_failures(
     from mimic_core.io import open_log
     from mimic_viz.figures.panels import frame_figure
     from mimic_viz.rerun.recording import Output, policy_data, view_logs
-    from mimic_viz.rerun.registry import default_layers
 
     check_logs_found(worst)
     out_dir = Path(out_dir)
@@ -286,8 +288,6 @@ def closed_loop_failures(
     ``out_dir/route_NNN.rrd`` (:func:`~mimic_viz.rerun.closed_loop.drive_recording`), from its log
     under ``logs_dir`` (default ``results_dir/logs``). A failed route without a log is a
     :class:`LogError` before anything is written. ``progress(files)`` after each route."""
-    from mimic_viz.closed_loop import failed_routes, read_drive, route_log_name
-    from mimic_viz.figures.closed_loop import drive_figure
     from mimic_viz.rerun.closed_loop import drive_recording
 
     failed = failed_routes(results_dir, logs_dir)

@@ -6,5 +6,6 @@ if [[ $# -eq 0 ]]; then
   ruff check --quiet . || { echo "error: ruff check found problems (ruff check --fix . fixes many)" >&2; exit 1; }
   ruff format --check --quiet . || { echo "error: files not formatted (run: ruff format .)" >&2; exit 1; }
   python scripts/typecheck.py
+  python scripts/check_imports.py
 fi
 exec python -m pytest "$@"

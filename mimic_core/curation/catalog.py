@@ -31,6 +31,7 @@ from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
 from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
+from mimic_core.io.hashing import content_hash
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 from mimic_core.parallel import map_logs
 
@@ -129,7 +130,6 @@ def curate_log(
     roles: dict | None = None,
 ) -> pl.DataFrame:
     """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
-    from mimic_core.io.hashing import content_hash
 
     cfg = cfg or CurationConfig()
     path = Path(path)
@@ -266,7 +266,6 @@ def curate(
     backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`: ``process``, ``ray``, a
     :class:`~mimic_core.parallel.Backend`; default: worker processes when ``workers > 1``).
     """
-    from mimic_core.io.hashing import content_hash
 
     cfg = cfg or CurationConfig()
     out = Path(out)

@@ -31,6 +31,7 @@ import numpy as np
 import polars as pl
 
 from mimic_core.curation.catalog import scan_catalog
+from mimic_core.curation.splits import SPLITS, assign_splits
 from mimic_core.errors import ConfigError, LogError
 
 #: the columns both sides of the comparison share (training samples, closed-loop steps)
@@ -110,7 +111,6 @@ def training_goals(
     samples curation kept (the ones training uses). Returns the DataFrame, or
     with ``with_info`` (DataFrame, :class:`~mimic_core.curation.splits.SplitInfo`).
     """
-    from mimic_core.curation.splits import SPLITS, assign_splits
 
     if split not in SPLITS:
         raise ConfigError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")

@@ -45,6 +45,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError, FrameIndexError, MimicError, NoCameraError
 from mimic_core.eval.mode_rank import best_mode
+from mimic_core.train.frame_cache import _resize, grid_frames, nearest_rows
 
 PROBE_VERSION = 1
 DEFAULT_DISTANCES_M = (3.0, 6.0, 12.0)
@@ -194,7 +195,6 @@ def frame_inputs(
     """
     from mimic_core.io import open_log
     from mimic_core.train.data import open_log_data, to_ego
-    from mimic_core.train.frame_cache import _resize, grid_frames, nearest_rows
 
     path = Path(log_path)
     frame = int(frame)

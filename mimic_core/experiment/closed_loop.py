@@ -27,7 +27,9 @@ import numpy as np
 
 from mimic_core.errors import MimicError
 from mimic_core.experiment.plan import run_name
+from mimic_core.experiment.table import _clean, markdown, summarize_row
 from mimic_core.io.atomic import atomic_write_text
+from mimic_core.parallel import map_logs
 
 #: interventions are reported per this many metres of long route (the paper's unit)
 INTERVENTION_UNIT_M = 400.0
@@ -89,7 +91,6 @@ def drive_job(job: DriveJob) -> dict:
 
 def drive_all(jobs: list[DriveJob], workers: int, progress=None) -> dict[str, dict]:
     """Every job's results document by folder; a failing job raises with its one-line reason."""
-    from mimic_core.parallel import map_logs
 
     out = {}
     for o in map_logs(drive_job, jobs, workers=workers, name=lambda j: f"{j.row}/seed{j.seed}/{j.length}"):
@@ -352,7 +353,6 @@ def write_closed_loop(
     not_run: list[str] | None = None,
 ) -> tuple[Path, Path]:
     """OUT/table.md (Tab. V per route seed, then the same rows open loop) and OUT/results.json."""
-    from mimic_core.experiment.table import _clean, markdown, summarize_row
 
     table_by_seed = {rs: row_stats(rows, drives, int(rs)) for rs in sc.route_seeds}
     open_rows = [

@@ -29,6 +29,8 @@ from pathlib import Path
 from mimic_core.errors import ConfigError
 from mimic_core.experiment.plan import Scale, Variant, run_name, variants
 from mimic_core.io.atomic import atomic_write_text
+from mimic_core.io.discover import find_logs
+from mimic_core.parallel import map_logs
 
 Progress = Callable[[str], None]
 
@@ -97,7 +99,6 @@ def prepare_data(
     from mimic_core.curation.config import CurationConfig
     from mimic_core.curation.splits import assign_splits
     from mimic_core.expansion.dataset import ExpandConfig, expand
-    from mimic_core.io.discover import find_logs
     from mimic_core.sim.simulate import simulate_logs
 
     timings = {} if timings is None else timings
@@ -296,7 +297,6 @@ def train_all(jobs: list[tuple], workers: int, progress: Progress | None = None)
             run_trained(v, sc, data, folder, seed, threads=threads, device=device, progress=progress)
             for v, sc, data, folder, seed, threads, device in jobs
         ]
-    from mimic_core.parallel import map_logs
 
     records: list = [None] * len(jobs)
     _say(progress, f"training {len(jobs)} runs, {workers} at once")

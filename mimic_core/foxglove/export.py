@@ -42,6 +42,7 @@ from mimic_core.foxglove.topics import (
     TOPICS,
 )
 from mimic_core.foxglove.writer import write_companion
+from mimic_core.geometry import quat_from_yaw
 from mimic_core.io import adapters, open_log
 from mimic_core.io.futures import (
     FUTURE_MARKS_S,
@@ -286,7 +287,6 @@ def _finite(v) -> bool:
 
 def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str, list[tuple[int, bytes]]]:
     """{topic: [(log time ns, serialised message)], time-sorted} of every topic the inputs allow."""
-    from mimic_core.geometry import quat_from_yaw
 
     st = fr.states
     ok = st["valid"]

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from mimic_core.geometry import KannalaBrandtCamera, PinholeCamera
+
 
 def _get(obj, name, default=None):
     if isinstance(obj, dict):
@@ -139,7 +141,6 @@ def camera_from_calibration(msg):
 
     Raises ValueError on a distortion model the toolkit does not know.
     """
-    from mimic_core.geometry import KannalaBrandtCamera, PinholeCamera
 
     w, h = int(_get(msg, "width")), int(_get(msg, "height"))
     K = list(_get(msg, "K", None) or _get(msg, "k", None) or [])

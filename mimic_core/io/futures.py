@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mimic_core.geometry import SE2
+
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
 #: The future line is sampled this often (finer than 5 Hz so it bends smoothly in the fisheye).
@@ -49,7 +51,6 @@ def future_world(
 
 def world_to_ego_xy(xy: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """World points (F, H, 2) into the ego frames of F poses (x, y, yaw each (F,)) -> (F, H, 2)."""
-    from mimic_core.geometry import SE2
 
     ego = SE2(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], np.asarray(yaw, float)[:, None])
     return ego.inverse().apply(xy)

@@ -19,6 +19,7 @@ import numpy as np
 from mcap.records import Schema
 
 from mimic_core.errors import ConfigError, Issue, LogWarning, NoCameraError
+from mimic_core.geometry import CameraMount, coco_front_camera
 from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
@@ -292,7 +293,6 @@ class Log:
     @cached_property
     def camera(self):
         """The camera model from the calibration topic, else the Coco fisheye default (with a warning)."""
-        from mimic_core.geometry import coco_front_camera
 
         cal = self.role_channel("calibration")
         problem = "the log has no calibration topic"
@@ -328,7 +328,6 @@ class Log:
     @cached_property
     def mount(self):
         """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default."""
-        from mimic_core.geometry import CameraMount
 
         rec = self.metadata.get("camera_mount")
         if rec:

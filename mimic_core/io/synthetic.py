@@ -12,6 +12,7 @@ import os
 import cv2
 import numpy as np
 
+from mimic_core.geometry import LocalENU, coco_front_camera
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.io.writer import LogWriter
 
@@ -54,7 +55,6 @@ def write_synthetic_log(
     compression: str = "zstd",
 ) -> dict:
     """Write a synthetic log; returns what was written (times, poses) for tests to compare against."""
-    from mimic_core.geometry import LocalENU, coco_front_camera
 
     rng = np.random.default_rng(seed)
     tex = cv2.GaussianBlur(rng.integers(0, 256, (height, width * 2, 3), dtype=np.uint8), (5, 5), 0)
@@ -119,7 +119,6 @@ def write_state_log(
     ``gps_t_ns`` (M,); ``truth`` (N dicts) is written to ``/sim/truth``.
     For tests that need exact control of the recorded state.
     """
-    from mimic_core.geometry import LocalENU, coco_front_camera
 
     ok, jpg = cv2.imencode(".jpg", np.full((height, width, 3), 128, np.uint8))
     jpeg = jpg.tobytes()

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mimic_core.errors import Issue
+from mimic_core.geometry import LocalENU
 
 #: A gap in the pose stream longer than this (and than 5 median periods) splits the log.
 GAP_MIN_S = 0.5
@@ -162,7 +163,6 @@ def build_trajectory(
     columns NaN when not measured); gps_t: (M,) int64; gps: (M, 4) lat, lon,
     alt, std. ``enu_origin`` (lat, lon, alt) defaults to the first fix.
     """
-    from mimic_core.geometry import LocalENU
 
     issues = issues if issues is not None else []
     pose_t = np.asarray(pose_t, np.int64)

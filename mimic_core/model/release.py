@@ -31,6 +31,7 @@ import torch
 from mimic_core.errors import MimicError
 from mimic_core.io.atomic import atomic_write_text
 from mimic_core.model.checkpoint import load_checkpoint, save_checkpoint
+from mimic_core.model.synthetic import synthetic_batch
 
 RELEASE_FILE = "release.json"
 GOLDEN_FILE = "golden.json"
@@ -41,7 +42,6 @@ GOLDEN_TOLERANCE = 1e-4
 
 def golden_outputs(policy) -> dict:
     """The policy's final modes and scores on the seeded synthetic batch (JSON-ready lists)."""
-    from mimic_core.model.synthetic import synthetic_batch
 
     batch = synthetic_batch(policy.config, GOLDEN_BATCH, seed=GOLDEN_SEED)
     policy.eval()

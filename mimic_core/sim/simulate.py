@@ -34,6 +34,7 @@ from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.io import Log, open_log
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
+from mimic_core.parallel import map_logs
 from mimic_core.parsing import parse_size
 from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.clearance import keep_clear
@@ -365,8 +366,6 @@ def simulate_logs(
             )
         )
     if workers > 1 and n > 1:
-        from mimic_core.parallel import map_logs
-
         results: list = [None] * n
         jobs = [(str(out / f"log_{i:03d}.mcap"), cfg) for i, cfg in enumerate(configs)]
         for o in map_logs(_simulate_one, jobs, workers=int(workers), name=lambda j: j[0]):

@@ -28,6 +28,8 @@ import os
 import sys
 import warnings
 
+from mimic_core.errors import ConfigError, LogWarning, MimicError
+
 #: how each TrainConfig field's annotation is read from the command line
 _PARSERS = {"str": str, "str | None": str, "int": int, "int | None": int, "float": float}
 
@@ -74,7 +76,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def config_from_args(args: argparse.Namespace):
     """The TrainConfig of ``--config`` (if any) with every option given on top."""
-    from mimic_core.errors import ConfigError
     from mimic_core.train.loop import TrainConfig
 
     base: dict = {}
@@ -123,7 +124,6 @@ def _progress_printer(mode: str, every: int):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from mimic_core.errors import LogWarning, MimicError
     from mimic_core.train import distributed as dist_
 
     args = build_parser().parse_args(argv)

@@ -66,6 +66,7 @@ from mimic_core.errors import ConfigError
 from mimic_core.geometry import wrap_angle
 from mimic_core.io import open_log
 from mimic_core.train.errors import DataError
+from mimic_core.train.feature_cache import open_features
 from mimic_core.train.frame_cache import default_cache_dir, ensure_cache, nearest_rows, open_cache
 
 #: relighting styles drawn by the sensor augmentation
@@ -509,7 +510,6 @@ class PolicyDataset(Dataset):
         self._feature_maps = {}
 
     def _feature_map(self, li: int, style: str | None):
-        from mimic_core.train.feature_cache import open_features
 
         f = self._feature_maps.get((li, style))
         if f is None:
@@ -577,7 +577,6 @@ class PolicyDataset(Dataset):
         weight = float(r["weight"] or 0.0) if self.cfg.sample_weights == "catalog" else 1.0
         if self._corrective_features is None:
             return self.corrective_item(load_sample(path), meta, weight, where=path)
-        from mimic_core.train.feature_cache import open_features
 
         f = self._feature_maps.get("corrective")
         if f is None:

@@ -59,6 +59,8 @@ from mimic_core.io.atomic import atomic_write_text
 from mimic_core.train import distributed as dist_
 from mimic_core.train.config import TrainConfig
 from mimic_core.train.errors import TrainError
+from mimic_core.train.feature_cache import backbone_key, ensure_corrective_features, ensure_features
+from mimic_core.train.metrics import min_ade
 
 #: settings a resumed run may change (how it runs, not what it computes; another device or thread
 #: count can change the floating-point results, so determinism holds only when they are kept)
@@ -131,7 +133,6 @@ def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Ada
 def estimate_loss(policy, loader, anchors, model_cfg, device) -> dict[str, float]:
     """Validation loss (sample-weighted) and minADE_1s of the final modes, in eval mode; RNG untouched."""
     from mimic_core.model import policy_loss
-    from mimic_core.train.metrics import min_ade
 
     was_training = policy.training
     policy.eval()
@@ -301,7 +302,6 @@ def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int
     """Compute (or reuse) the cached backbone outputs each dataset serves: every log's frames, each
     relighting style's relit frames when the dataset relights, and its corrective samples' views."""
     from mimic_core.expansion.relight import Relighting
-    from mimic_core.train.feature_cache import backbone_key, ensure_corrective_features, ensure_features
 
     key = backbone_key(policy)
     relighting = Relighting()

@@ -54,6 +54,16 @@ import numpy as np
 import polars as pl
 import torch
 
+from mimic_core.eval.contract import (
+    PREDICTIONS_SCHEMA,
+    SAMPLES_OPTIONAL_SCHEMA,
+    SAMPLES_SCHEMA,
+    prediction_rows,
+    provenance_metadata,
+    sample_rows,
+    write_predictions,
+    write_samples,
+)
 from mimic_core.train.errors import TrainError
 
 
@@ -82,7 +92,6 @@ class _Rows:
         self.samples: list[pl.DataFrame] = []
 
     def add(self, policy, batch: dict[str, torch.Tensor], meta: list[dict]) -> None:
-        from mimic_core.eval.contract import SAMPLES_SCHEMA, prediction_rows, sample_rows
 
         out = policy(batch, mask_tokens=False)
         modes, mode_scores, _ = policy.final_modes(out)
@@ -130,7 +139,6 @@ class _Rows:
         )
 
     def frames(self) -> tuple[pl.DataFrame, pl.DataFrame]:
-        from mimic_core.eval.contract import PREDICTIONS_SCHEMA, SAMPLES_OPTIONAL_SCHEMA, SAMPLES_SCHEMA
 
         return (
             pl.concat(self.pred) if self.pred else pl.DataFrame(schema=PREDICTIONS_SCHEMA),
@@ -281,7 +289,6 @@ def predict(
     (:mod:`.feature_cache`), which gives the same predictions. progress(stage, done, total) with
     stage ``regular`` or ``recovery``.
     """
-    from mimic_core.eval.contract import provenance_metadata, write_predictions, write_samples
     from mimic_core.model import load_checkpoint
     from mimic_core.train.data import DataConfig, PolicyDataset, catalog_hash
 

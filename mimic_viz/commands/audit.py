@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_size
 from mimic_viz.commands._common import print_json
 
 
@@ -34,7 +35,6 @@ def audit_cmd(
 ) -> None:
     from mimic_core.expansion.audit import audit_log, combine
     from mimic_core.io.discover import find_logs
-    from mimic_core.parsing import parse_size
 
     wh = parse_size(size, what="--size")
     res = [

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_size
 from mimic_viz.commands._common import print_json, progress_display
 
 
@@ -52,7 +53,6 @@ def closed_loop(
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from mimic_core.eval.closed_loop import evaluate
-    from mimic_core.parsing import parse_size
 
     if length not in ("short", "long"):
         raise typer.BadParameter(f"expected short or long, got {length!r}", param_hint="--length")

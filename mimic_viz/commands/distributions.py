@@ -9,6 +9,7 @@ import typer
 
 from mimic_core.errors import LogError
 from mimic_viz.commands._common import print_json, progress_display
+from mimic_viz.figures import check_figure_path
 
 FORMAT = "mimic.distributions/1"
 
@@ -47,7 +48,6 @@ def distributions_cmd(
     from mimic_core.curation.goal_stats import training_goal_summary, training_goals
     from mimic_core.eval.closed_loop.route_stats import drive_routes, route_goal_summary
     from mimic_core.io.atomic import atomic_write_text
-    from mimic_viz.figures import check_figure_path
     from mimic_viz.figures.distributions import distributions_figure
 
     if length not in ("short", "long"):

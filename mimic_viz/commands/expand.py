@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_list, parse_size
 from mimic_viz.commands._common import print_json, progress_display, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
@@ -59,7 +60,6 @@ def expand_cmd(
 
     from mimic_core.expansion.dataset import ExpandConfig, eligible_rows, expand
     from mimic_core.expansion.synth import SynthConfig
-    from mimic_core.parsing import parse_list, parse_size
 
     synth = SynthConfig(size=parse_size(size, what="--size"), depth=depth, **({"fuse": ()} if no_fuse else {}))
     cfg = ExpandConfig(

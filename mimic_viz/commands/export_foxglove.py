@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.errors import ConfigError
+from mimic_viz import style
 from mimic_viz.commands._common import parse_roles, print_json
 from mimic_viz.rerun.options import CatalogOpt
 
@@ -84,7 +85,6 @@ def export_foxglove(
 def palette():
     """The companion's colours and widths, from the viewers' palette (:mod:`mimic_viz.style`)."""
     from mimic_core.foxglove import CompanionPalette
-    from mimic_viz import style
 
     def rgba(c, alpha: float = 1.0):
         return (c.red, c.green, c.blue, alpha)

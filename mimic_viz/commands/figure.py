@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_list
 from mimic_viz.commands._common import warn
 from mimic_viz.rerun.options import CatalogOpt, PredictionsOpt, SamplesOpt
 
@@ -48,7 +49,6 @@ def figure(
     alpha: float = typer.Option(0.5, "--alpha", help="With --augmentation: lateral shift, metres."),
     style: str = typer.Option("dusk", "--style", help="With --augmentation: relighting style."),
 ) -> None:
-    from mimic_core.parsing import parse_list
     from mimic_viz.figures.panels import frame_figure
 
     ks = list(parse_list(frames, int, what="--frames"))

@@ -7,7 +7,9 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_list
 from mimic_viz.commands._common import print_json
+from mimic_viz.figures import check_figure_path
 
 
 def register(app: typer.Typer) -> None:
@@ -47,8 +49,6 @@ def probe_cmd(
     from mimic_core.eval.probe import goal_sweep as run_goal_sweep
     from mimic_core.eval.probe import sweep_bearings
     from mimic_core.io.atomic import atomic_write_text
-    from mimic_core.parsing import parse_list
-    from mimic_viz.figures import check_figure_path
     from mimic_viz.figures.probe import goal_sweep_figure
 
     if not goal_sweep:

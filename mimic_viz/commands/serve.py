@@ -10,6 +10,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_viz.commands._common import warn
 from mimic_viz.rerun.options import AnchorsOpt, CatalogOpt, PerSampleOpt, PredictionsOpt, SamplesOpt
 
 
@@ -55,7 +56,6 @@ def serve(
     ),
 ) -> None:
 
-    from mimic_viz.commands._common import warn
     from mimic_viz.predictions import PolicyInputs
     from mimic_viz.web.app import ServeOptions, WebApp, is_loopback
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_size
 from mimic_viz.commands._common import print_json, progress_display
 
 
@@ -35,7 +36,6 @@ def simulate(
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-    from mimic_core.parsing import parse_size
     from mimic_core.sim.simulate import simulate_logs
 
     with progress_display(

@@ -8,6 +8,8 @@ from pathlib import Path
 import typer
 
 from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands.curate import fail_if_nothing_curated
+from mimic_viz.figures import plot_curation_stats
 
 
 def register(app: typer.Typer) -> None:
@@ -34,7 +36,6 @@ def stats_cmd(
         with tempfile.TemporaryDirectory() as tmp:
             cat = Path(tmp) / "catalog.parquet"
             res = curate(inputs, cat)
-            from mimic_viz.commands.curate import fail_if_nothing_curated
 
             fail_if_nothing_curated(res, " ".join(map(str, inputs)))
             for name, why in res.failed:
@@ -44,8 +45,6 @@ def stats_cmd(
             lf = pl.read_parquet(cat).lazy()
             d = catalog_stats(lf)
     if plot is not None:
-        from mimic_viz.figures import plot_curation_stats
-
         plot_curation_stats(lf.collect(), plot)
         d["plot"] = str(plot)
     if as_json:

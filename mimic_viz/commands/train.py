@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.train.config import TRAIN_DEFAULTS, TrainConfig
+from mimic_core.train.launch import check_ddp, launch_ddp
 from mimic_viz.commands._common import print_json, progress_display, state, warn
 
 
@@ -167,8 +168,6 @@ def train_cmd(
     )
     cfg.model_config()  # a bad preset fails before any work
     if ddp is not None:
-        from mimic_core.train.launch import check_ddp
-
         check_ddp(cfg, ddp)
     with progress_display(
         TextColumn("{task.description}"),
@@ -199,8 +198,6 @@ def train_cmd(
             bar.update(tasks["train"], completed=m["step"], info=info)
 
         if ddp is not None:
-            from mimic_core.train.launch import launch_ddp
-
             echo = (lambda line: print(line, file=sys.stderr)) if state.debug else None
             summary = launch_ddp(
                 cfg, ddp, resume=resume, progress=on_progress, cache_progress=on_cache, warn=warn, echo=echo

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.parsing import parse_list
 from mimic_viz.commands._common import print_json
 from mimic_viz.rerun.options import (
     AnchorsOpt,
@@ -22,8 +23,8 @@ from mimic_viz.rerun.options import (
     SpawnOpt,
     StartOpt,
     WebPortOpt,
-    layers_help,
 )
+from mimic_viz.rerun.registry import LAYERS, layers_help
 
 
 def register(app: typer.Typer) -> None:
@@ -63,11 +64,9 @@ def view(
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
 
-    from mimic_core.parsing import parse_list
     from mimic_viz.predictions import PolicyInputs
     from mimic_viz.rerun.layers import LayerOptions
     from mimic_viz.rerun.recording import Output, view_logs
-    from mimic_viz.rerun.registry import LAYERS
 
     policy = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     out = Output(save=save, spawn=spawn, serve_web=serve_web, web_port=web_port, bind=bind)

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mimic_core._lazy import lazy_getattr
+from mimic_core.errors import ConfigError
 
 
 def save_figure(fig, out) -> None:
@@ -33,8 +34,6 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def check_figure_path(out):
     """``out`` as a Path; ConfigError unless it ends in .png, .pdf or .svg (checked before any work)."""
-
-    from mimic_core.errors import ConfigError
 
     out = Path(out)
     if out.suffix.lower() not in FIGURE_SUFFIXES:

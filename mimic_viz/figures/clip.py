@@ -14,6 +14,7 @@ import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.io import open_log
+from mimic_core.io.atomic import atomic_write
 from mimic_viz import style
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.figures.panels import _ego_future, _ego_past, caption_text
@@ -130,7 +131,6 @@ def render_clip(
     progress=None,
 ) -> Path:
     """Write frames [start_s, end_s) of a log with overlays to ``out`` (.mp4); returns the path."""
-    from mimic_core.io.atomic import atomic_write
 
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".avi"):

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from mimic_viz import style
+from mimic_viz.closed_loop import ClosedLoopDrive, read_drive
 from mimic_viz.figures import check_figure_path, save_figure
 from mimic_viz.style import PANEL
 
@@ -399,8 +400,6 @@ def drive_figure(
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from mpl_toolkits.axes_grid1 import make_axes_locatable
-
-    from mimic_viz.closed_loop import ClosedLoopDrive, read_drive
 
     out = check_figure_path(out)
     if not isinstance(drive, ClosedLoopDrive):

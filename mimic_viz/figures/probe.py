@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic_core.errors import ConfigError
 from mimic_viz import style
 from mimic_viz.figures import check_figure_path, save_figure
 
@@ -64,8 +65,6 @@ def goal_sweep_figure(result: dict, out_png: str | os.PathLike) -> Path:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-
-    from mimic_core.errors import ConfigError
 
     out = check_figure_path(out_png)
     if not isinstance(result, dict) or result.get("probe") != "goal_sweep" or not result.get("sweep"):

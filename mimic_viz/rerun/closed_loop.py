@@ -28,9 +28,11 @@ import rerun as rr
 
 from mimic_core.io.futures import with_origin
 from mimic_viz import style
+from mimic_viz.closed_loop import read_drive
 from mimic_viz.excerpt import LogExcerpt, project_ego_ground, world_to_ego_xy
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.policy import ModeRows
+from mimic_viz.rerun.recording import Output, parse_layers, view_logs
 from mimic_viz.rerun.timeline import set_time, time_columns
 from mimic_viz.style import RERUN
 
@@ -47,7 +49,6 @@ def _levels(outcome: str | None) -> str:
 def log_closed_loop(rec, excerpt: LogExcerpt, opts) -> int:
     """The closed-loop layer (see the module docstring); returns the number of steps drawn."""
     from mimic_core.eval.closed_loop.collision import PERSON_RADIUS
-    from mimic_viz.closed_loop import read_drive
 
     drive = read_drive(excerpt.log)
     in_range = np.flatnonzero((drive.t_ns >= excerpt.start_ns) & (drive.t_ns < excerpt.end_ns))
@@ -202,7 +203,6 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
 def drive_recording(log_path: str | os.PathLike, out: str | os.PathLike, *, layers=None) -> Path:
     """A saved closed-loop drive as a Rerun recording ``out`` (.rrd), with the default layers (``layers``: others,
     as ``mimic view --layers`` takes them; ``closed_loop`` is added); returns ``out``."""
-    from mimic_viz.rerun.recording import Output, parse_layers, view_logs
 
     use = tuple(dict.fromkeys([*parse_layers(layers), "closed_loop"]))
     (res,) = view_logs([Path(log_path)], Output(save=Path(out)), layers=list(use))

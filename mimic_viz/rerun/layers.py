@@ -20,6 +20,7 @@ import rerun as rr
 
 from mimic_core.io import adapters
 from mimic_core.io.futures import ego_to_world
+from mimic_core.io.pbwire import compressed_image
 from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.rerun import entities
@@ -85,7 +86,6 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     """
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
-    from mimic_core.io.pbwire import compressed_image
 
     frames = excerpt.frames
     ch = frames.channel

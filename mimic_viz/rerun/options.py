@@ -65,10 +65,3 @@ AnchorsOpt = Annotated[
 ]
 WebPortOpt = Annotated[int, typer.Option("--web-port", help="Port of the web viewer (--serve-web).")]
 BindOpt = Annotated[str, typer.Option("--bind", help="Address the web viewer binds (--serve-web).")]
-
-
-def layers_help() -> str:
-    """The layers paragraph of ``--help``, from the layer records (which import no Rerun)."""
-    from mimic_viz.rerun.registry import layers_help
-
-    return layers_help()

@@ -21,7 +21,11 @@ from pathlib import Path
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.io import open_log
+from mimic_core.io.atomic import atomic_write
+from mimic_core.io.discover import find_logs
+from mimic_core.parsing import parse_list
 from mimic_viz.excerpt import LogExcerpt, load_catalog
+from mimic_viz.predictions import PolicyData, PolicyInputs
 from mimic_viz.rerun.registry import LAYERS, available_layers, default_layers
 
 APPLICATION_ID = "mimic"
@@ -62,7 +66,6 @@ def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
     ``given``: the policy's inputs given (``{"predictions", "per_sample", "anchors"}``), which add the
     layers that are on by default with them.
     """
-    from mimic_core.parsing import parse_list
 
     items = list(parse_list(spec, what="--layers"))
     if not items or items == ["default"]:
@@ -131,7 +134,6 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
 
 def policy_data(policy):
     """A :class:`~mimic_viz.predictions.PolicyData` from PolicyInputs, PolicyData or None (None: nothing given)."""
-    from mimic_viz.predictions import PolicyData, PolicyInputs
 
     if policy is None or isinstance(policy, PolicyData):
         return policy
@@ -159,8 +161,6 @@ def view_logs(
     """
     import rerun as rr
 
-    from mimic_core.io.atomic import atomic_write
-    from mimic_core.io.discover import find_logs
     from mimic_viz.rerun.blueprint import make_blueprint
 
     logs = find_logs(paths)

@@ -36,6 +36,7 @@ from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
 from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
 from mimic_viz import style
+from mimic_viz.closed_loop import is_closed_loop_log, read_drive
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, future_world, world_to_ego_xy
 
 #: the time step of a log without a camera (its poses are shown at 5 Hz)
@@ -214,7 +215,6 @@ class LogScene:
     def closed_loop(self):
         """The log's :class:`~mimic_viz.closed_loop.ClosedLoopDrive` (its policy steps, route and outcome) when it
         is a saved closed-loop drive (``mimic closed-loop --save-logs``), else None."""
-        from mimic_viz.closed_loop import is_closed_loop_log, read_drive
 
         if not is_closed_loop_log(self.log):
             return None

@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 from mimic_core.errors import NO_SUCH_FILE, LogError
+from mimic_core.io.discover import LOG_SUFFIX, logs_in_folder
 
 
 class RootError(LogError):
@@ -29,7 +30,6 @@ class ServedRoot:
     """
 
     def __init__(self, path: str | os.PathLike):
-        from mimic_core.io.discover import LOG_SUFFIX
 
         p = Path(path)
         if not p.exists():
@@ -45,7 +45,6 @@ class ServedRoot:
 
     def scan(self) -> list[str]:
         """The logs under the root, as POSIX paths relative to it, sorted (read again on each call)."""
-        from mimic_core.io.discover import logs_in_folder
 
         out = []
         for f in logs_in_folder(self.folder):

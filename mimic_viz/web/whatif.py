@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimic_core.eval.mode_rank import best_last, best_mode
+from mimic_core.eval.probe import ProbeError, frame_inputs, mode_bearings
 from mimic_core.io.futures import ego_to_world, with_origin
 from mimic_viz import style
 from mimic_viz.web.logscene import Modes, draw_ground_line
@@ -222,7 +223,6 @@ class WhatIf:
         """Camera frame ``frame``'s model inputs (:func:`mimic_core.eval.probe.frame_inputs`; the catalog's
         frames of the log join the history's, as in training); a frame with too little history raises
         :class:`~mimic_core.eval.probe.ProbeFrameError`."""
-        from mimic_core.eval.probe import frame_inputs
 
         hit = self._inputs.get(int(frame))
         if hit is None:
@@ -243,7 +243,6 @@ class WhatIf:
         """The policy's final modes at camera frame ``frame`` with the goal at ``goal_xy`` (local frame, metres)
         instead of the sample's own: the frame's recorded history, the model's goal input ``(d, cos phi,
         sin phi)`` of that point from the current pose."""
-        from mimic_core.eval.probe import ProbeError, mode_bearings
 
         if self.runner is None:
             raise ProbeError(f"{self.log.path}: frame {int(frame)}: no policy to ask (serve with --checkpoint RUN_DIR)")

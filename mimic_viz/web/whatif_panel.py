@@ -26,6 +26,7 @@ from mimic_viz import style
 from mimic_viz.style import WEB
 from mimic_viz.web.layers import many_segments, polyline_segments
 from mimic_viz.web.panels import blank_image
+from mimic_viz.web.whatif import default_goal
 
 #: the slider's range, metres (the expansion's PerturbConfig allows up to 5)
 ALPHA_RANGE = (-1.5, 1.5)
@@ -217,7 +218,6 @@ class WhatIfPanel:
     def _place_gizmo(self):
         """Put the gizmo on the current frame's default goal (:func:`~mimic_viz.web.whatif.default_goal`: the
         catalog's, else ahead of the robot); returns it (local frame), or None without a gizmo."""
-        from mimic_viz.web.whatif import default_goal
 
         app = self.app
         if self._gizmo is None or app.scene is None or not 0 <= app.frame < len(app.scene):
