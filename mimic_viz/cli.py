@@ -27,9 +27,20 @@ app = typer.Typer(
 )
 
 
+def _show_version(value: bool) -> None:
+    if value:
+        from mimic_core import __version__  # the one place the version is stated; imports nothing else
+
+        print(f"mimic-toolkit {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="Show the full traceback when a command fails."),
+    version: bool = typer.Option(
+        False, "--version", is_eager=True, callback=_show_version, help="Show the toolkit's version and exit."
+    ),
 ) -> None:
     state.debug = debug
 

@@ -232,6 +232,20 @@ def test_no_arguments_shows_help_not_a_traceback(capsys):
     assert rc in (0, 2)
 
 
+def test_version_is_the_one_the_package_states(capsys):
+    """`mimic --version` prints mimic_core.__version__ (the one place it is stated) and imports no heavy library."""
+    import mimic_core
+
+    rc, out, err = run(capsys, "--version")
+    assert (rc, out, err) == (0, f"mimic-toolkit {mimic_core.__version__}\n", "")
+    code = (
+        "import sys; from mimic_viz.cli import main; main(['--version']); "
+        "print(sorted({'torch', 'rerun'} & set(sys.modules)))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.splitlines()[-1] == "[]", r.stdout + r.stderr
+
+
 @pytest.mark.parametrize("bad", ["camera", "=/camera/front/image", "camera="])
 def test_malformed_role_is_a_usage_error(capsys, good_log, bad):
     rc, _out, err = run(capsys, "info", good_log, "--role", bad)
