@@ -204,7 +204,6 @@ def _ray_cause(e: BaseException) -> BaseException:
 
 def check_reachable(address: str, timeout_s: float = 5.0) -> None:
     """ConfigError at once when a ``HOST:PORT`` head does not answer (Ray itself retries for minutes)."""
-
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit() or "://" in address:
         return  # auto, ray://...: Ray resolves those itself

@@ -14,6 +14,7 @@ import sys
 
 import typer
 
+from mimic_core import __version__  # the one place the version is stated
 from mimic_viz.commands import COMMANDS, module_name
 from mimic_viz.commands._common import run_app, state
 from mimic_viz.commands._ray import fill_optional_ray_address
@@ -30,8 +31,6 @@ app = typer.Typer(
 
 def _show_version(value: bool) -> None:
     if value:
-        from mimic_core import __version__  # the one place the version is stated; imports nothing else
-
         print(f"mimic-toolkit {__version__}")
         raise typer.Exit()
 
@@ -55,7 +54,6 @@ def main(argv: list[str] | None = None) -> int:
 
     ``argv`` None: the process's own command line, and the process ends with the command.
     """
-
     rc = run_app(app, fill_optional_ray_address(sys.argv[1:] if argv is None else list(argv)))
     if argv is None:
         # The interpreter's exit would walk every object left (Rerun's SDK alone holds hundreds of thousands) in

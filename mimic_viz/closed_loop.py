@@ -59,7 +59,6 @@ def outcome_text(outcome: str | None, detail: str | None = None, time_s: float |
 def mode_colors(scores, chosen: int) -> list:
     """One :class:`~mimic_viz.style.Color` per mode of a step: the mode followed ``chosen`` in
     :data:`~mimic_viz.style.BEST_MODE`, the others on the score ramp (:func:`~mimic_viz.style.mode_colors`)."""
-
     cols = style.mode_colors(scores)
     for k, c in enumerate(cols):
         if c == style.BEST_MODE and k != chosen:

@@ -82,7 +82,6 @@ def default_log_folders(per_sample, samples=(), predictions=()) -> list[Path]:
 
 def log_starts(paths: dict[str, Path]) -> dict[str, int]:
     """{name: the log's first message time, ns} (each log opened once)."""
-
     from mimic_core.io import open_log
 
     out = {}
@@ -215,7 +214,6 @@ def write_failures(
     and the policy layers its inputs allow. A row whose log was not found is a
     :class:`LogError`. ``progress(files)`` is called after each failure.
     """
-
     from mimic_core.io import open_log
     from mimic_viz.figures.panels import frame_figure
     from mimic_viz.rerun.recording import Output, policy_data, view_logs

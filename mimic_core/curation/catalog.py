@@ -130,7 +130,6 @@ def curate_log(
     roles: dict | None = None,
 ) -> pl.DataFrame:
     """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
-
     cfg = cfg or CurationConfig()
     path = Path(path)
     log_hash = log_hash or content_hash(path)
@@ -266,7 +265,6 @@ def curate(
     backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`: ``process``, ``ray``, a
     :class:`~mimic_core.parallel.Backend`; default: worker processes when ``workers > 1``).
     """
-
     cfg = cfg or CurationConfig()
     out = Path(out)
     logs = find_logs(inputs)
@@ -337,7 +335,6 @@ def curate(
 
 def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:
     """The catalog as a lazy polars scan (filters and aggregations push down)."""
-
     p = Path(path)
     if not p.exists():
         raise LogError(p, "no such catalog")

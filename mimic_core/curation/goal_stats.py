@@ -52,7 +52,6 @@ NEEDED_COLUMNS = ("log", "t_ns", "segment", "yaw", "v", "w", "keep", "split", "g
 
 def read_goal_catalog(catalog) -> pl.DataFrame:
     """The catalog (parquet path, DataFrame or LazyFrame) sorted by log and time, its needed columns checked."""
-
     is_path = isinstance(catalog, (str, os.PathLike))
     if is_path:
         lf = scan_catalog(catalog)
@@ -111,7 +110,6 @@ def training_goals(
     samples curation kept (the ones training uses). Returns the DataFrame, or
     with ``with_info`` (DataFrame, :class:`~mimic_core.curation.splits.SplitInfo`).
     """
-
     if split not in SPLITS:
         raise ConfigError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
     df, info = assign_splits(read_goal_catalog(catalog), split_cfg)

@@ -534,7 +534,6 @@ def read_metadata(path: str | os.PathLike) -> dict[str, str]:
 def provenance_metadata(catalog: str | os.PathLike, log_files: Sequence[str | os.PathLike]) -> dict[str, str]:
     """The :data:`PROVENANCE_KEYS` metadata of files made from ``catalog`` and its logs ``log_files``
     (absolute paths; the folders sorted, each once)."""
-
     dirs = sorted({str(Path(f).resolve().parent) for f in log_files})
     return {"catalog": str(Path(catalog).resolve()), "log_dirs": json.dumps(dirs)}
 
@@ -550,7 +549,6 @@ def copied_provenance(metadata: Sequence[Mapping[str, str]]) -> dict[str, str]:
 def log_dirs_of(metadata: Mapping[str, str]) -> list[Path]:
     """The folders a file's metadata says its logs are in: ``log_dirs``, then the catalog's folder (where
     ``mimic predict`` looks by default); [] when it says neither (or ``log_dirs`` is not a JSON list)."""
-
     dirs: list[Path] = []
     try:
         listed = json.loads(metadata.get("log_dirs") or "[]")

@@ -78,7 +78,6 @@ class ProbeFrameError(ProbeError, FrameIndexError):
 # -- goals and bearings ----------------------------------------------------------------------------
 def sweep_bearings(step_deg: float = DEFAULT_BEARING_STEP_DEG) -> tuple[float, ...]:
     """Goal bearings -180, -180 + step, ... up to 180 (inclusive where the step divides 360), deg."""
-
     step = float(step_deg)
     if not (math.isfinite(step) and 0.0 < step <= 180.0):
         raise ConfigError(f"goal sweep: the bearing step must be in (0, 180] degrees, got {step_deg!r}")
@@ -428,7 +427,6 @@ def goal_sweep(
     ``bearing_deg``, ``goal``, ``best``, ``best_endpoint_bearing_deg``, ``best_bearing_2m_deg``,
     ``modes``), ``summary`` (:func:`summarize`).
     """
-
     bearings = tuple(float(b) for b in (sweep_bearings() if bearings_deg is None else bearings_deg))
     distances = tuple(float(d) for d in (DEFAULT_DISTANCES_M if distances_m is None else distances_m))
     if not bearings or not all(math.isfinite(b) for b in bearings):

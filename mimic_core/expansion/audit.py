@@ -133,7 +133,6 @@ def audit_log(
     curation: a :class:`~mimic_core.curation.config.CurationConfig` for the window
     length (default: the paper's 16 + 40 samples at 5 Hz).
     """
-
     path = Path(path)
     scfg = SynthConfig(size=tuple(size), depth=depth)
     if curation is not None:
@@ -241,7 +240,6 @@ def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: 
 def _dump_frame(stem: Path, orig: np.ndarray, view, true: np.ndarray) -> None:
     """``STEM_{synth,true,diff,holes,original,panel}.png``: the views, 4x their difference, the holes
     (orange: filled, red: still unfilled) and all five side by side; each written atomically."""
-
     diff = np.clip(np.abs(view.image.astype(np.int16) - true.astype(np.int16)) * 4, 0, 255).astype(np.uint8)
     hole = np.zeros_like(view.image)
     hole[view.hole] = (255, 160, 0)

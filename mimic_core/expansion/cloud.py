@@ -174,7 +174,6 @@ def depth_edges(depth: np.ndarray, ratio: float = 1.15) -> np.ndarray:
     than ``ratio``. Silhouette pixels mix the colours of both surfaces (and their depth is either's):
     seen from elsewhere they draw a dark or light outline where the other view shows only one surface.
     """
-
     d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
     k = np.ones((3, 3), np.uint8)
     return cv2.dilate(d, k) > ratio * cv2.erode(d, k)

@@ -212,7 +212,6 @@ def write_npz_atomic(path: Path, arrays: dict) -> None:
 
 def encode_images(images: np.ndarray, quality: int) -> dict[str, np.ndarray]:
     """(T, H, W, 3) uint8 RGB -> ``images_jpeg`` (B,) uint8 and ``images_jpeg_offsets`` (T + 1,) int64."""
-
     parts = []
     for im in images:
         ok, buf = cv2.imencode(".jpg", cv2.cvtColor(im, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
@@ -227,7 +226,6 @@ def encode_images(images: np.ndarray, quality: int) -> dict[str, np.ndarray]:
 
 def decode_images(data: np.ndarray, offsets: np.ndarray, where: object = "sample") -> np.ndarray:
     """The inverse of :func:`encode_images`: (T, H, W, 3) uint8 RGB."""
-
     out = []
     for a, b in itertools.pairwise(offsets):
         im = cv2.imdecode(data[int(a) : int(b)], cv2.IMREAD_COLOR_RGB)
@@ -482,7 +480,6 @@ def amplitude_summary(rows: list[dict]) -> dict:
 
 def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
     """Catalog rows worth expanding: kept, full window, no abnormal sample in it (and the split asked)."""
-
     lf = scan_catalog(catalog) if not isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else catalog.lazy()
     lf = lf.filter(pl.col("keep") & pl.col("full_window") & ~pl.col("window_abnormal"))
     if cfg.split is not None:

@@ -359,7 +359,6 @@ class Relighting:
 
     def describe(self, style: str) -> dict:
         """What a relit image depends on besides its source (to key caches of relit data)."""
-
         rl = self.relighter
         # a learned relighter is named by its spec (its model's path); a repr would hold a memory address
         settings = asdict(rl) if hasattr(rl, "__dataclass_fields__") else type(rl).__qualname__

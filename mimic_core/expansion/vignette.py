@@ -144,7 +144,6 @@ def _scale_kernel(rgb, g, to_lin, to_srgb, out):  # pragma: no cover - numba
 
 def _pair_samples(img_s, dep_s, sem_s, img_d, dep_d, T_d_s, camera, dynamic, stride: int):
     """(rho2_src, rho2_dst, log ratio) of the usable pixels of one pair, each (n,)."""
-
     H, W = dep_s.shape
     sl = (slice(stride // 2, None, stride), slice(stride // 2, None, stride))
     ok = (dep_s > 0) & ~depth_edges(dep_s)
@@ -198,7 +197,6 @@ def estimate_vignetting(
     provider: a depth provider (:mod:`.depth`); poses (n, 3) x, y, yaw, z (n,) and valid (n,): the
     ego pose at each of the log's n camera frames.
     """
-
     cam, mount = log.camera, log.mount
     n = len(log.frames)
     if n <= step:

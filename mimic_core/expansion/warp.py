@@ -677,7 +677,6 @@ def _resample(q0, pt, src, src_z, src_mixed, Ws, rgb, known, far_r, r, tol, tol_
 
 def _row_background(r: np.ndarray, known: np.ndarray, radius: int) -> np.ndarray:
     """(H, W) float32: the farthest known range within ``radius`` pixels along each row (-1: none)."""
-
     rk = np.where(known, r, -1.0).astype(np.float32)
     return cv2.dilate(rk, np.ones((1, 2 * radius + 1), np.uint8))
 
@@ -686,7 +685,6 @@ def background_edges(depth: np.ndarray, ratio: float = MIXED_RATIO) -> np.ndarra
     """(H, W) bool: the background side of depth edges, pixels with a neighbour (3 x 3) more than
     ``ratio`` times nearer; depth (H, W) camera z, 0 = unknown (farthest of all). Their colour mixes
     in the occluder's (a silhouette's anti-aliasing, the resize to the output size)."""
-
     d = np.where(np.asarray(depth, np.float32) > 0, depth, FAR_M).astype(np.float32)
     return np.ascontiguousarray(d > ratio * cv2.erode(d, np.ones((3, 3), np.uint8)))
 
@@ -867,7 +865,6 @@ class PaddedSource:
 
 def pad_source(img: np.ndarray, dep: np.ndarray, mixed_ratio: float = MIXED_RATIO) -> PaddedSource:
     """img (Hs, Ws, 3) uint8 and dep (Hs, Ws) camera z -> :class:`PaddedSource`."""
-
     if img.shape[:2] != dep.shape:
         raise ConfigError(f"forward_warp: source image {img.shape[:2]} and depth {dep.shape} do not match in size")
     src = cv2.copyMakeBorder(img, 1, 1, 1, 1, cv2.BORDER_REPLICATE).astype(np.float32)
@@ -902,7 +899,6 @@ def resample_source(
     foreground and background. On the audit's simulated logs a source at the output size did
     better than the full-resolution frame (its area averaging matches how the true view is made).
     """
-
     from mimic_core.expansion.depth import pixel_rays
 
     ps = source if isinstance(source, PaddedSource) else pad_source(*source, mixed_ratio=mixed_ratio)
@@ -1049,7 +1045,6 @@ def warp_reference_torch(cloud: PointCloud, T_tgt_src: SE3 | None, camera):
 
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels on a tiny input."""
-
     cam = coco_front_camera(16, 9)
     pts = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 2.0]], np.float32)
     c = PointCloud(pts, np.zeros((2, 3), np.uint8), np.zeros(2, bool))

@@ -62,7 +62,6 @@ class DriveJob:
 
 def drive_job(job: DriveJob) -> dict:
     """Run one suite (or reuse a finished one with the same settings): its results document."""
-
     from mimic_core.eval.closed_loop import evaluate
 
     folder = Path(job.folder)
@@ -91,7 +90,6 @@ def drive_job(job: DriveJob) -> dict:
 
 def drive_all(jobs: list[DriveJob], workers: int, progress=None) -> dict[str, dict]:
     """Every job's results document by folder; a failing job raises with its one-line reason."""
-
     out = {}
     for o in map_logs(drive_job, jobs, workers=workers, name=lambda j: f"{j.row}/seed{j.seed}/{j.length}"):
         if not o.ok:
@@ -353,7 +351,6 @@ def write_closed_loop(
     not_run: list[str] | None = None,
 ) -> tuple[Path, Path]:
     """OUT/table.md (Tab. V per route seed, then the same rows open loop) and OUT/results.json."""
-
     table_by_seed = {rs: row_stats(rows, drives, int(rs)) for rs in sc.route_seeds}
     open_rows = [
         {

@@ -114,7 +114,6 @@ def export_companion(
     row of this log is a warning (their topics are then empty). The output is
     written atomically.
     """
-
     log_path, out = Path(log_path), Path(out)
     _check_out(log_path, out)
     predictions = _as_paths(predictions)
@@ -287,7 +286,6 @@ def _finite(v) -> bool:
 
 def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str, list[tuple[int, bytes]]]:
     """{topic: [(log time ns, serialised message)], time-sorted} of every topic the inputs allow."""
-
     st = fr.states
     ok = st["valid"]
     xy, valid = future_world(log.trajectory, fr.t_ns)

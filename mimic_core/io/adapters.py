@@ -141,7 +141,6 @@ def camera_from_calibration(msg):
 
     Raises ValueError on a distortion model the toolkit does not know.
     """
-
     w, h = int(_get(msg, "width")), int(_get(msg, "height"))
     K = list(_get(msg, "K", None) or _get(msg, "k", None) or [])
     D = [float(v) for v in (_get(msg, "D", None) or _get(msg, "d", None) or [])]

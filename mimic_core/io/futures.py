@@ -51,7 +51,6 @@ def future_world(
 
 def world_to_ego_xy(xy: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """World points (F, H, 2) into the ego frames of F poses (x, y, yaw each (F,)) -> (F, H, 2)."""
-
     ego = SE2(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], np.asarray(yaw, float)[:, None])
     return ego.inverse().apply(xy)
 

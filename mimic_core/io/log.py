@@ -293,7 +293,6 @@ class Log:
     @cached_property
     def camera(self):
         """The camera model from the calibration topic, else the Coco fisheye default (with a warning)."""
-
         cal = self.role_channel("calibration")
         problem = "the log has no calibration topic"
         if cal is not None:
@@ -328,7 +327,6 @@ class Log:
     @cached_property
     def mount(self):
         """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default."""
-
         rec = self.metadata.get("camera_mount")
         if rec:
             try:

@@ -57,7 +57,6 @@ def _pick(cands: list[TopicInfo]) -> str | None:
 
 def detect_roles(topics: list[TopicInfo], overrides: dict[str, str] | None = None) -> dict[str, str]:
     """role -> topic for every role found; ``overrides`` win (unknown role names are an error)."""
-
     images = [t for t in topics if t.schema_name in COMPRESSED_IMAGE | RAW_IMAGE]
     depth = [t for t in images if _has_word(t.topic, _DEPTH_WORDS)]
     semantic = [t for t in images if t not in depth and _has_word(t.topic, _SEMANTIC_WORDS)]

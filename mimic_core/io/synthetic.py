@@ -55,7 +55,6 @@ def write_synthetic_log(
     compression: str = "zstd",
 ) -> dict:
     """Write a synthetic log; returns what was written (times, poses) for tests to compare against."""
-
     rng = np.random.default_rng(seed)
     tex = cv2.GaussianBlur(rng.integers(0, 256, (height, width * 2, 3), dtype=np.uint8), (5, 5), 0)
     n = int(round(seconds * fps))
@@ -119,7 +118,6 @@ def write_state_log(
     ``gps_t_ns`` (M,); ``truth`` (N dicts) is written to ``/sim/truth``.
     For tests that need exact control of the recorded state.
     """
-
     ok, jpg = cv2.imencode(".jpg", np.full((height, width, 3), 128, np.uint8))
     jpeg = jpg.tobytes()
     enu = LocalENU(*ORIGIN)

@@ -163,7 +163,6 @@ def build_trajectory(
     columns NaN when not measured); gps_t: (M,) int64; gps: (M, 4) lat, lon,
     alt, std. ``enu_origin`` (lat, lon, alt) defaults to the first fix.
     """
-
     issues = issues if issues is not None else []
     pose_t = np.asarray(pose_t, np.int64)
     pose = np.asarray(pose, np.float64).reshape(-1, 10)

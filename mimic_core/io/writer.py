@@ -452,7 +452,6 @@ class LogWriter:
 
 def _foxglove_class(name: str):
     """The generated protobuf class of a ``foxglove.*`` schema name."""
-
     short = name.split(".", 1)[1]
     module = importlib.import_module(f"foxglove_schemas_protobuf.{short}_pb2")
     return getattr(module, short)

@@ -40,7 +40,6 @@ BACKBONE_PREFIX = "frame_encoder.backbone."
 
 def backbone_digest(policy: MimicPolicy) -> str:
     """16 hex digits over the backbone's weights (names and values)."""
-
     h = hashlib.sha256()
     for name, t in sorted(policy.state_dict().items()):
         if name.startswith(BACKBONE_PREFIX):

@@ -42,7 +42,6 @@ GOLDEN_TOLERANCE = 1e-4
 
 def golden_outputs(policy) -> dict:
     """The policy's final modes and scores on the seeded synthetic batch (JSON-ready lists)."""
-
     batch = synthetic_batch(policy.config, GOLDEN_BATCH, seed=GOLDEN_SEED)
     policy.eval()
     with torch.no_grad():

@@ -387,7 +387,6 @@ def load_scene(source) -> Scene:
 
     Read through the toolkit's reader, so a damaged log gives its scene if that message survived.
     """
-
     if not isinstance(source, Log):
         with open_log(source) as log:
             return load_scene(log)

@@ -204,7 +204,6 @@ class LogData:
 
 def to_ego(x, y, yaw, x0, y0, yaw0):
     """World (x, y, yaw) (..., K) into the ego frames of (x0, y0, yaw0) (..., 1): (ex, ey, epsi) wrapped."""
-
     c, s = np.cos(yaw0), np.sin(yaw0)
     dx, dy = x - x0, y - y0
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - yaw0)
@@ -219,7 +218,6 @@ def open_log_data(
     progress: Callable[[int, int], None] | None = None,
 ) -> LogData:
     """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None)."""
-
     sidecar = None
     if cache_dir is not None:
         sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress)[0].sidecar
@@ -235,7 +233,6 @@ def open_log_data(
 
 def catalog_hash(path: str | os.PathLike) -> str:
     """sha256 (first 16 hex digits) of the catalog file's bytes."""
-
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 22), b""):
@@ -245,7 +242,6 @@ def catalog_hash(path: str | os.PathLike) -> str:
 
 def read_catalog(catalog) -> pl.DataFrame:
     """A catalog (path, DataFrame or LazyFrame) with the columns the dataset needs, checked."""
-
     lf = catalog.lazy() if isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else scan_catalog(catalog)
     names = lf.collect_schema().names()
     missing = [c for c in NEEDED_COLUMNS if c not in names]

@@ -435,7 +435,6 @@ def write_run_record(run_dir: Path, cfg: TrainConfig, model_cfg, train_ds, val_d
 def train_batches(cfg: TrainConfig, train_ds, corrective_ratio: float, ctx, start_step: int):
     """An iterator over the training batches of steps ``start_step .. max_steps - 1`` (this process's
     share of each under torchrun), each (batch, meta)."""
-
     from mimic_core.train.data import StepSampler, collate
 
     sampler = StepSampler(

@@ -202,7 +202,6 @@ def ensure_recovery_set(
     The digest covers the catalog, the split, alpha, the model's T_h and S and :data:`RECOVERY_VERSION`,
     so every policy scored on the same data reads the same recovery samples and none re-renders them.
     """
-
     from mimic_core.expansion.dataset import write_index, write_sample
     from mimic_core.io.atomic import atomic_write_text
 

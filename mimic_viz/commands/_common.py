@@ -121,7 +121,6 @@ def _os_error_line(e: OSError) -> str:
     ``str(e)`` would give ``[Errno 17] File exists: 'out'``: the file last and quoted. A path that does not
     exist reads as the toolkit's own errors say it (:data:`~mimic_core.errors.NO_SUCH_FILE`).
     """
-
     if isinstance(e.filename, (str, bytes, os.PathLike)) and e.strerror:
         where = os.fsdecode(e.filename)
         if isinstance(e.filename2, (str, bytes, os.PathLike)):

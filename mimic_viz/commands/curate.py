@@ -93,7 +93,6 @@ def curate_cmd(
 def fail_if_nothing_curated(res, where) -> None:
     """Every log failed (``res``: a :class:`~mimic_core.curation.CurateResult`; curate() then wrote nothing): an
     error, exit 1; the one log's own line, or a warning per log and one line naming ``where``."""
-
     if not res.nothing_curated:
         return
     if len(res.failed) == 1:

@@ -95,7 +95,6 @@ class PolicyPanels:
 def policy_panels(log_path: Path, frames: list[int], predictions, samples, subset: str = "regular") -> PolicyPanels:
     """The modes of the frames that are samples of this log in SAMPLES (a warning for the others); a
     recovery sample's view and label from :func:`mimic_viz.failures.shifted_view` (its modes' frame)."""
-
     from mimic_core.io import open_log
     from mimic_viz.failures import shifted_view
     from mimic_viz.figures.panels import Modes

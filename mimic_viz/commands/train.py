@@ -228,7 +228,6 @@ def train_cmd(
 
 def _overrides(pairs: list[str]) -> dict:
     """``["dropout=0.3", ...]`` -> ``{"dropout": 0.3}`` (values parsed as JSON, else kept as text)."""
-
     out = {}
     for p in pairs:
         key, sep, value = p.partition("=")

@@ -34,7 +34,6 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def check_figure_path(out):
     """``out`` as a Path; ConfigError unless it ends in .png, .pdf or .svg (checked before any work)."""
-
     out = Path(out)
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise ConfigError(f"{out}: the figure must be .png, .pdf or .svg")

@@ -32,7 +32,6 @@ def _project(camera, mount, ego_xy: np.ndarray) -> np.ndarray:
 def _usable_window(log, synth, k: int, pcfg, WindowSkipped, ConfigError, search_s: float = 3.0):
     """(frame, perturbed window) for frame ``k``, or for the nearest frame within ``search_s`` whose window
     is not skipped (parked, corrupt heading, ...), with a warning saying which frame is shown instead."""
-
     n = len(log.frames)
     if not 0 <= k < n:
         raise ConfigError(f"{log.path}: frame {k} out of range (the log has {n} frames)")

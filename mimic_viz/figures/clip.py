@@ -131,7 +131,6 @@ def render_clip(
     progress=None,
 ) -> Path:
     """Write frames [start_s, end_s) of a log with overlays to ``out`` (.mp4); returns the path."""
-
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".avi"):
         raise ConfigError(f"{out}: the clip must be .mp4 (or .avi)")

@@ -203,7 +203,6 @@ def _log_steps(rec, excerpt: LogExcerpt, drive, steps: np.ndarray) -> None:
 def drive_recording(log_path: str | os.PathLike, out: str | os.PathLike, *, layers=None) -> Path:
     """A saved closed-loop drive as a Rerun recording ``out`` (.rrd), with the default layers (``layers``: others,
     as ``mimic view --layers`` takes them; ``closed_loop`` is added); returns ``out``."""
-
     use = tuple(dict.fromkeys([*parse_layers(layers), "closed_loop"]))
     (res,) = view_logs([Path(log_path)], Output(save=Path(out)), layers=list(use))
     return Path(res.path)

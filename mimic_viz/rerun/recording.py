@@ -66,7 +66,6 @@ def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
     ``given``: the policy's inputs given (``{"predictions", "per_sample", "anchors"}``), which add the
     layers that are on by default with them.
     """
-
     items = list(parse_list(spec, what="--layers"))
     if not items or items == ["default"]:
         return default_layers(given)
@@ -134,7 +133,6 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
 
 def policy_data(policy):
     """A :class:`~mimic_viz.predictions.PolicyData` from PolicyInputs, PolicyData or None (None: nothing given)."""
-
     if policy is None or isinstance(policy, PolicyData):
         return policy
     if not isinstance(policy, PolicyInputs):

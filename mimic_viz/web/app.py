@@ -144,7 +144,6 @@ class WebApp:
     def open_log(self, name: str) -> None:
         """Open the log ``name`` (relative to the served folder) at its first frame; a name outside the
         folder, or not one of its logs, is a :class:`~mimic_viz.web.root.RootError`."""
-
         path = self.root.resolve(name)
         with self._lock:
             self.pause()
@@ -254,7 +253,6 @@ class WebApp:
     # -- layers --------------------------------------------------------------------------------
     def set_layer(self, key: str, on: bool) -> None:
         """Show or hide a layer (one of :data:`~mimic_viz.web.layers.LAYER_KEYS`)."""
-
         if key not in LAYER_KEYS:
             raise ConfigError(f"unknown layer {key!r} (layers: {', '.join(LAYER_KEYS)})")
         with self._lock:

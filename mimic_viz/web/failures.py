@@ -54,7 +54,6 @@ class FailureTable:
     def select(self, metric: str = "minFDE_1s", worst_first: bool = True, **filters: str):
         """The rows with ``metric``, filtered (``behavior=``, ``subset=``, ``split=``; :data:`ALL` keeps
         all), sorted by it (worst = largest first), with ``rank`` 1.. in that order."""
-
         df = self.table
         for column, value in filters.items():
             if column not in FILTER_COLUMNS:

@@ -215,7 +215,6 @@ class LogScene:
     def closed_loop(self):
         """The log's :class:`~mimic_viz.closed_loop.ClosedLoopDrive` (its policy steps, route and outcome) when it
         is a saved closed-loop drive (``mimic closed-loop --save-logs``), else None."""
-
         if not is_closed_loop_log(self.log):
             return None
         return read_drive(self.log, scene=False)

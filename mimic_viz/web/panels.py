@@ -236,7 +236,6 @@ class ControlPanel:
 
 def blank_image():
     """A small black image: what an image control shows before its first frame."""
-
     height, width = 9, 16
     return np.zeros((height, width, 3), np.uint8)
 

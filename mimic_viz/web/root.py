@@ -45,7 +45,6 @@ class ServedRoot:
 
     def scan(self) -> list[str]:
         """The logs under the root, as POSIX paths relative to it, sorted (read again on each call)."""
-
         out = []
         for f in logs_in_folder(self.folder):
             try:

@@ -223,7 +223,6 @@ class WhatIf:
         """Camera frame ``frame``'s model inputs (:func:`mimic_core.eval.probe.frame_inputs`; the catalog's
         frames of the log join the history's, as in training); a frame with too little history raises
         :class:`~mimic_core.eval.probe.ProbeFrameError`."""
-
         hit = self._inputs.get(int(frame))
         if hit is None:
             cfg = self.runner.config
@@ -243,7 +242,6 @@ class WhatIf:
         """The policy's final modes at camera frame ``frame`` with the goal at ``goal_xy`` (local frame, metres)
         instead of the sample's own: the frame's recorded history, the model's goal input ``(d, cos phi,
         sin phi)`` of that point from the current pose."""
-
         if self.runner is None:
             raise ProbeError(f"{self.log.path}: frame {int(frame)}: no policy to ask (serve with --checkpoint RUN_DIR)")
         inputs = self.frame_inputs(frame)

@@ -126,7 +126,6 @@ class WhatIfPanel:
 
     def refresh(self):
         """Run the what-if for the controls' values; a skipped window is said in the status line."""
-
         self.status.content = '<div style="font-size:0.85em">re-synthesising\u2026</div>'
         try:
             return self.app.what_if(float(self.alpha.value), str(self.profile.value))
@@ -218,7 +217,6 @@ class WhatIfPanel:
     def _place_gizmo(self):
         """Put the gizmo on the current frame's default goal (:func:`~mimic_viz.web.whatif.default_goal`: the
         catalog's, else ahead of the robot); returns it (local frame), or None without a gizmo."""
-
         app = self.app
         if self._gizmo is None or app.scene is None or not 0 <= app.frame < len(app.scene):
             return None
@@ -228,7 +226,6 @@ class WhatIfPanel:
 
     def ask_goal(self, x: float, y: float):
         """Ask the policy with the goal at (x, y) (local frame); a problem is said in the goal's status line."""
-
         self.goal_status.content = '<div style="font-size:0.85em">asking the policy\u2026</div>'
         try:
             return self.app.what_if_goal(x, y)
@@ -241,7 +238,6 @@ class WhatIfPanel:
 
     def show_goal(self, result) -> None:
         """Draw a :class:`~mimic_viz.web.whatif.GoalWhatIfResult`: its modes from the robot, the gizmo on its goal."""
-
         if not self.drag_goal.value:  # asked through the API: the checkbox says the gizmo is on
             self._quiet = True
             try:

@@ -196,7 +196,6 @@ def drive_routes(
     at the closed loop's default size, which is slow). progress(done, total,
     last RouteResult or None).
     """
-
     check_suite(routes, length, seed, "route stats")
     inner = make_policy(policy) if isinstance(policy, str) else policy
     rec = RecordingPolicy(inner)

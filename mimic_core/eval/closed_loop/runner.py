@@ -55,7 +55,6 @@ class RobotCamera:
 
     def capture(self, scene, st: RobotState, t_ns: int) -> bytes:
         """JPEG bytes of the view from the robot's pose at ``t_ns``."""
-
         rgb, _depth, _sem = self.renderer.render_images(scene, (st.x, st.y, st.yaw), int(t_ns))
         return encode_jpeg(rgb, self.jpeg_quality)
 
