@@ -48,6 +48,8 @@ DEFERRED = {
     "numpy": "0.1 s; kept off mimic --help and --version",
     "rich": "0.1 s; only progress bars and tables",
     "typer": "only the CLI",
+    "multiprocessing": "process pools; kept off the CLI's start",
+    "concurrent": "concurrent.futures' pools; kept off the CLI's start",
     "numba": "compiles kernels; only the simulator and renderers",
     "scipy": "only where its solvers are used",
     "PIL": "only where images are written through it",
@@ -65,6 +67,7 @@ class Module:
     name: str
     path: Path
     is_package: bool
+    exports: dict[str, str]  # a package's lazily exported names -> their submodule (``_EXPORTS``)
 
 
 @dataclass(frozen=True)
@@ -83,8 +86,29 @@ def project_modules(root: Path = ROOT, packages: tuple[str, ...] = PACKAGES) -> 
             parts = list(path.relative_to(root).with_suffix("").parts)
             is_package = parts[-1] == "__init__"
             name = ".".join(parts[:-1] if is_package else parts)
-            modules[name] = Module(name, path, is_package)
+            modules[name] = Module(name, path, is_package, _lazy_exports(path) if is_package else {})
     return modules
+
+
+def _lazy_exports(path: Path) -> dict[str, str]:
+    """A package's lazily exported names -> their submodule: the mapping its ``__init__`` hands
+    :func:`mimic_core._lazy.lazy_getattr` (a dict display, or the ``_EXPORTS`` it names); {} if none."""
+    tree = ast.parse(path.read_text(), str(path))
+    named = {
+        t.id: node.value
+        for node in tree.body
+        if isinstance(node, ast.Assign)
+        for t in node.targets
+        if isinstance(t, ast.Name)
+    }
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_getattr" and len(node.args) == 2:
+            mapping = node.args[1]
+            mapping = named.get(mapping.id, mapping) if isinstance(mapping, ast.Name) else mapping
+            # a dict display, perhaps with **dict.fromkeys(names, module): evaluated with nothing else in reach
+            code = compile(ast.Expression(mapping), str(path), "eval")
+            return dict(eval(code, {"__builtins__": {}, "dict": dict}))
+    return {}
 
 
 def _absolute(mod: Module, node: ast.ImportFrom) -> str:
@@ -96,13 +120,15 @@ def _absolute(mod: Module, node: ast.ImportFrom) -> str:
 
 
 def _loads(mod: Module, node: ast.Import | ast.ImportFrom, modules: dict[str, Module]) -> tuple[str, ...]:
-    """Every module the statement loads: the dotted names and their parents, and the submodules a
-    ``from`` import names."""
+    """Every module the statement loads: the dotted names and their parents, the submodules a
+    ``from`` import names, and the submodule of each lazily exported name it takes."""
     if isinstance(node, ast.Import):
         names = [a.name for a in node.names]
     else:
         base = _absolute(mod, node)
+        exports = modules[base].exports if base in modules else {}
         names = [base] + [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in modules]
+        names += [f"{base}.{exports[a.name]}" for a in node.names if a.name in exports]
     out: list[str] = []
     for name in names:
         parts = name.split(".")

@@ -15,8 +15,6 @@ import contextlib
 import re
 from collections.abc import Iterator
 
-from mimic_core.parallel_ray import ray_session
-
 LOCAL = "local"
 _ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-]+:\d+)$")
 
@@ -45,6 +43,7 @@ def per_log_backend(ray: str | None, workers: int | None) -> Iterator[tuple[obje
     if ray is None:
         yield None, workers or 1
         return
+    from mimic_core.parallel_ray import ray_session  # process pools (multiprocessing), only with --ray
 
     with ray_session(None if ray == LOCAL else ray, num_cpus=workers) as backend:
         yield backend, workers or backend.cpus

@@ -9,7 +9,6 @@ import typer
 
 from mimic_viz.commands._common import print_json, warn
 from mimic_viz.commands.curate import fail_if_nothing_curated
-from mimic_viz.figures import plot_curation_stats
 
 
 def register(app: typer.Typer) -> None:
@@ -45,6 +44,8 @@ def stats_cmd(
             lf = pl.read_parquet(cat).lazy()
             d = catalog_stats(lf)
     if plot is not None:
+        from mimic_viz.figures import plot_curation_stats  # polars and matplotlib
+
         plot_curation_stats(lf.collect(), plot)
         d["plot"] = str(plot)
     if as_json:

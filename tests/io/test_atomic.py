@@ -90,14 +90,27 @@ def test_figures_are_written_in_the_format_of_their_suffix(tmp_path):
     assert not _leftovers(tmp_path)
 
 
-def test_conventions_doc_says_what_the_writers_do():
+def test_conventions_doc_says_what_the_writers_do(tmp_path, monkeypatch):
     """docs/conventions.md names the temporary files this module makes, and lists no output as written directly
-    (the audit pictures of `mimic audit --dump` go through atomic_write too: mimic_core/expansion/audit.py)."""
+    (the audit pictures of `mimic audit --dump` go through atomic_write too)."""
     from pathlib import Path
+    from types import SimpleNamespace
+
+    from mimic_core.expansion import audit
 
     root = Path(__file__).resolve().parents[2]
     doc = (root / "docs" / "conventions.md").read_text()
     section = " ".join(doc.split("## Outputs: atomic writes and re-runs", 1)[1].split("\n## ", 1)[0].split())
     assert f"`{TEMP_PREFIX}<random>-<name>`" in section
     assert "written directly" not in section and "| audit pictures (`mimic audit --dump`) |" in section
-    assert "atomic_write(dump_dir" in (root / "mimic_core" / "expansion" / "audit.py").read_text()
+    written = []
+
+    def recording_atomic_write(path, *a, **k):
+        written.append(Path(path).name)
+        return atomic_write(path, *a, **k)
+
+    monkeypatch.setattr(audit, "atomic_write", recording_atomic_write)
+    img = np.zeros((4, 6, 3), np.uint8)
+    view = SimpleNamespace(image=img, hole=np.zeros((4, 6), bool), unfilled=np.zeros((4, 6), bool))
+    audit._dump_frame(tmp_path / "log_w00_f00001", img, view, img)
+    assert sorted(written) == sorted(p.name for p in tmp_path.iterdir()) and len(written) == 6

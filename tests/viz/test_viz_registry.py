@@ -113,7 +113,7 @@ def test_blueprint_shows_exactly_the_views_of_its_layers():
 
 
 def test_help_lists_every_layer_from_its_record():
-    from mimic_viz.rerun.options import layers_help
+    from mimic_viz.rerun.registry import layers_help
 
     text = layers_help()
     for name, layer in LAYERS.items():
@@ -195,7 +195,7 @@ def log_probe(rec, excerpt, opts) -> int:
 
 def test_a_new_layer_is_one_record_and_one_function(monkeypatch, sim_log, tmp_path):
     from mimic_viz.rerun import Output, parse_layers, view_logs
-    from mimic_viz.rerun.options import layers_help
+    from mimic_viz.rerun.registry import layers_help
 
     probe = Layer(
         "probe",
