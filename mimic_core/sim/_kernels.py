@@ -13,6 +13,10 @@ benchmark's reference; the tests check that both agree.
   it; keeps the nearest hit in ``tt`` / ``gid`` (in place).
 - :func:`shade_kernel`: per ray, texture, lighting, fog, sky, vignette, grain
   and gamma, written straight into the output images (RGB, depth, semantics).
+  Its inputs come in the records defined with it (:class:`ShadeRays`,
+  :class:`GroundLook`, :class:`Solids`, :class:`Light`, :class:`LightMap`,
+  :class:`CameraTables`), which ``scene_render`` fills; its numbers are the
+  named constants of the shading section.
 
 Determinism: no ``fastmath`` (IEEE arithmetic in program order), and every
 parallel loop writes only its own pixels, so results are bit-identical from
@@ -25,11 +29,14 @@ bit except where a libm function (``exp``) rounds differently.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 _njit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+# the shading kernel's steps: inlined into it (numba IR), so splitting the maths costs no call per pixel
+_inline = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy", inline="always")
 
 _F0, _F1, _F05 = np.float32(0.0), np.float32(1.0), np.float32(0.5)
 _INF32 = np.float32(np.inf)
@@ -451,6 +458,245 @@ def spheres_kernel(sph, ids, ra, rb, rw, ox, oy, oz, dx, dy, dz, tt, gid, id_off
 
 
 # -- shading -----------------------------------------------------------------------
+# The numbers of the look, each a float32 (a global is frozen into the compiled kernel, so these cost
+# nothing at run time; the kernels are recompiled when this file changes). The numpy reference
+# (tests/sim/reference_render.py, ``_shade``) writes the same values inline.
+
+_f32 = np.float32
+MODE_DAY, MODE_DUSK, MODE_NIGHT = 0, 1, 2
+"""``Light.mode``: dusk and night light the street lamps, the windows and the headlight; night has no clouds."""
+
+FAR_PLANE = _f32(1500.0)
+"""Metres: a ray that hits nothing nearer is sky (so are inf and nan)."""
+GAMMA_TOP = _f32(4095.0)
+"""The last index of the gamma table (4096 entries over linear [0, 1])."""
+
+# sky
+SKY_SUN_GLOW = _f32(0.35)
+"""Strength of the glow round the sun (times the sun's colour and cos^24 of the angle to it)."""
+CLOUD_MIN_DZ = _f32(0.03)
+"""Lowest ray elevation (dz) used to project onto the cloud layer: keeps the horizon finite."""
+CLOUD_OFFSET_U, CLOUD_OFFSET_V = _f32(100.0), _f32(50.0)
+"""Offset of the cloud layer's coordinates (which part of the tiling cloud texture is overhead)."""
+CLOUD_CONTRAST = _f32(4.0)
+"""Cloud cover = clip((cloud texture - 0.5) x this, 0, 1): patches of cloud with clear sky between."""
+CLOUD_HORIZON_FADE = _f32(6.0)
+"""Clouds fade in over the lowest 1/6 of elevation (dz < 1/6): no hard cloud edge at the horizon."""
+CLOUD_MAX = _f32(0.85)
+"""Most a cloud covers the sky's gradient."""
+CLOUD_GAIN, CLOUD_LIFT = _f32(1.05), _f32(0.05)
+"""A cloud's colour: horizon colour x gain + lift (a little brighter than the horizon)."""
+
+# ground texture
+GROUND_COARSE_SCALE = _f32(4.0)
+"""Coarse ground noise: texture cells per metre."""
+GROUND_FINE_SCALE = _f32(41.0)
+"""Fine ground noise (grain of asphalt, concrete): texture cells per metre."""
+GROUND_FINE_DX, GROUND_FINE_DY = _f32(17.3), _f32(5.1)
+"""Metres the fine octave's samples are shifted by, so that the two octaves are not aligned."""
+GROUND_FINE_FADE = _f32(1.0 / 35.0)
+"""1 / metres over which the fine octave fades out with distance (it would only alias there)."""
+JOINT_FADE = _f32(1.0 / 30.0)
+"""1 / metres over which the slab joints fade out with distance."""
+JOINT_W0, JOINT_W1 = _f32(0.01), _f32(0.004)
+"""Width of a joint line in metres: W0 + W1 x distance (m), so that far joints still cover about a pixel."""
+SLAB_TONE = _f32(0.12)
+"""Brightness variation from slab to slab (+- half of this)."""
+JOINT_DARK = _f32(0.5)
+"""How much darker a joint line is than its slabs (a fraction)."""
+
+# solid texture
+SOLID_TEX_SCALE = _f32(9.0)
+"""Noise on solids: texture cells per metre."""
+SOLID_TEX_XY, SOLID_TEX_Z, SOLID_TEX_ZY = _f32(0.7), _f32(1.3), _f32(0.3)
+"""Texture coordinates of a point on a solid: (x + XY y, Z z + ZY y), so that every face gets some variation."""
+SOLID_TEX_GAIN = _f32(2.0)
+"""(noise - 0.5) x this spans [-1, 1]; times the material's amplitude (``mat_tex``)."""
+
+# facades: a grid of window cells, 3 m wide and one storey (3.2 m) high from the raised ground
+WIN_INV_CELL_W = _f32(1.0 / 3.0)
+"""1 / width of a window cell along the facade (m)."""
+WIN_INV_STOREY = _f32(1.0 / 3.2)
+"""1 / storey height (m)."""
+WIN_U0, WIN_U1, WIN_Z0, WIN_Z1 = _f32(0.22), _f32(0.74), _f32(0.28), _f32(0.82)
+"""The pane inside its cell, as fractions of the cell (across, up)."""
+FRAME_U0, FRAME_U1, FRAME_Z0, FRAME_Z1 = _f32(0.19), _f32(0.77), _f32(0.25), _f32(0.85)
+"""The window frame (the pane's surround) inside the cell, as fractions."""
+WIN_TOP_CLEAR = _f32(0.6)
+"""Metres below the roof without windows (the parapet)."""
+CORNICE_H = _f32(0.35)
+"""Metres of cornice (a darker band) at the top of a facade."""
+FRAME_GAIN, FRAME_LIFT = _f32(1.35), _f32(0.05)
+"""A frame's albedo: the wall's x gain + lift (lighter than the wall)."""
+CORNICE_GAIN = _f32(0.75)
+"""A cornice's albedo: the wall's x this."""
+GLASS_RGB0, GLASS_RGB1, GLASS_RGB2 = _f32(0.05), _f32(0.06), _f32(0.08)
+"""Albedo of an unlit pane (dark, slightly blue) ..."""
+GLASS_SKY = _f32(0.08)
+"""... plus this x the horizon colour (the sky reflected in it)."""
+WIN_LIT_SALT, WIN_TINT_SALT = 31, 17
+"""Multipliers of the solid id in the per-window hashes (which windows are lit, their colour and level)."""
+WIN_GRAD0, WIN_GRAD1 = _f32(0.8), _f32(0.3)
+"""A lit pane's brightness from bottom to top: GRAD0 + GRAD1 x (height in the pane, 0 to 1)."""
+WIN_INV_PANE_H = _f32(1.0 / 0.54)
+"""1 / the pane's height as a fraction of the cell (WIN_Z1 - WIN_Z0)."""
+CAR_GLASS_SKY = _f32(0.25)
+"""Car windows add this x the horizon colour x how much they face up (the sky reflected in them)."""
+
+# lighting
+HEMI_BASE, HEMI_UP = _f32(0.62), _f32(0.38)
+"""Ambient light on a surface with normal z nz: BASE + UP x nz (the sky lights tops more than sides)."""
+LAMP_BASE, LAMP_UP = _f32(0.55), _f32(0.45)
+"""Street-lamp light on a surface with normal z nz: the light map x (BASE + UP x nz)."""
+HEADLIGHT_R, HEADLIGHT_G, HEADLIGHT_B = _f32(0.95), _f32(0.95), _f32(1.0)
+"""Colour of the robot's headlight (slightly blue-white)."""
+HEADLIGHT_SOFT = _f32(0.3)
+"""Square metres added to distance^2 in the headlight's fall-off (no blow-up right in front of it)."""
+
+
+class ShadeRays(NamedTuple):
+    """One frame's rays (sorted by azimuth) and what the tracing kernels found along them, each (P,)."""
+
+    dx: np.ndarray
+    """float32 world direction, x (unit rays)."""
+    dy: np.ndarray
+    dz: np.ndarray
+    tt: np.ndarray
+    """float32 metres along the ray to the hit (inf, nan or beyond ``FAR_PLANE``: sky)."""
+    code: np.ndarray
+    """uint8 ground code of a ground hit."""
+    gid: np.ndarray
+    """int32 what was hit: -1 the ground, -2 a curb face, >= 0 a solid (boxes, then cylinders, then spheres)."""
+    fnx: np.ndarray
+    """float32 x of a curb face's normal."""
+    fny: np.ndarray
+    """float32 y of a curb face's normal."""
+
+
+class GroundLook(NamedTuple):
+    """Per ground code, each (N_GROUND,): what a ground hit looks like."""
+
+    albedo: np.ndarray
+    """(N_GROUND, 3) float32 linear rgb."""
+    cls: np.ndarray
+    """uint8 Coco class."""
+    coarse: np.ndarray
+    """float32 amplitude of the coarse noise."""
+    fine: np.ndarray
+    """float32 amplitude of the fine noise."""
+    slab: np.ndarray
+    """float32 slab size (m) of paving joints."""
+    inv_slab: np.ndarray
+    """float32 1 / slab size (1/m); 0: no joints."""
+
+
+class Solids(NamedTuple):
+    """The solids of one frame as the shading kernel reads them; indexed by ``ShadeRays.gid``."""
+
+    nb: int
+    """Boxes are ids [0, nb)."""
+    nc: int
+    """Cylinders are ids [nb, nb + nc), spheres the ids after them."""
+    mats: np.ndarray
+    """(n,) int32 material of every solid."""
+    rgbs: np.ndarray
+    """(n, 3) float32 base colour (linear rgb) of every solid."""
+    boxes: np.ndarray
+    """(nb, 6) float32 x0, y0, z0, x1, y1, z1 (m)."""
+    cyls: np.ndarray
+    """(nc, 5) float32 centre x, y, radius, z0, z1 (m)."""
+    spheres: np.ndarray
+    """(ns, 4) float32 centre x, y, z, radius (m)."""
+    mat_class: np.ndarray
+    """(M,) uint8 Coco class of every material."""
+    mat_tex: np.ndarray
+    """(M,) float32 texture amplitude of every material."""
+    m_facade: int
+    """Material ids with a look of their own (passed, not frozen: the disk cache would miss a change in scene.py)."""
+    m_lamp: int
+    m_car_glass: int
+    base_z: np.float32
+    """Height (m) of the raised ground, where facades and their storeys start."""
+
+
+class Light(NamedTuple):
+    """The lighting of one frame (``scene_render._light`` builds it): numbers only, each a float32, rgb linear.
+
+    Numbers only, no arrays: the shading steps get it per pixel, and a tuple holding an array would
+    cost numba reference counting there.
+    """
+
+    mode: int
+    """``MODE_DAY``, ``MODE_DUSK`` or ``MODE_NIGHT``."""
+    sun_dir: tuple
+    """(3,) unit vector towards the sun, world frame."""
+    sun_rgb: tuple
+    """(3,) sunlight."""
+    ambient_rgb: tuple
+    """(3,) skylight (ambient)."""
+    sky_horizon: tuple
+    """(3,) sky colour at the horizon; also the fog's colour."""
+    sky_zenith: tuple
+    """(3,) sky colour straight up."""
+    fog_inv: np.float32
+    """1 / fog distance (1/m): fog = 1 - exp(-t x this)."""
+    exposure: np.float32
+    """Camera exposure (a gain on linear colour)."""
+    inv_exposure: np.float32
+    """1 / exposure: lit windows are set after exposure (tone-mapped)."""
+    lamp_rgb: tuple
+    """(3,) street-lamp colour (times the light map)."""
+    headlight: np.float32
+    """Strength of the robot's headlight."""
+    forward: tuple
+    """(3,) the robot's forward unit vector: the headlight's axis."""
+    lamp_emit: tuple
+    """(3,) radiance of a street-lamp head seen from below."""
+    win_p: np.float32
+    """Share of windows that are lit (dusk and night)."""
+    win_base: np.float32
+    """A lit window's level after exposure: base + spread x (a per-window value in [0, 1)); colours: ``win_tints``."""
+    win_spread: np.float32
+
+
+class LightMap(NamedTuple):
+    """Street-lamp irradiance on the ground, a raster over the scene (``scene_render._light_map``)."""
+
+    irr: np.ndarray
+    """(h * w,) float32, row-major (y rows)."""
+    w: int
+    h: int
+    x0: np.float32
+    """World x, y (m) of the raster's corner."""
+    y0: np.float32
+    inv_res: np.float32
+    """1 / cell size (1/m)."""
+
+
+class CameraTables(NamedTuple):
+    """Per sorted ray of one frame: the camera's part of the shading and where the pixel goes."""
+
+    vignette: np.ndarray
+    """(P,) float32 gain."""
+    grain: np.ndarray
+    """(2P,) float32 sensor noise; a frame reads [grain_shift, grain_shift + P)."""
+    grain_shift: int
+    gamma: np.ndarray
+    """(4096,) uint8 sRGB of linear [0, 1]."""
+    zcam: np.ndarray
+    """(P,) float32 camera-frame z of the unit ray (depth = t x zcam)."""
+    valid: np.ndarray
+    """(P,) bool: the pixel has a ray (outside a fisheye's circle it does not)."""
+    out_idx: np.ndarray
+    """(P,) int64 pixel index (row-major) of each sorted ray."""
+    sky_class: int
+    """Coco class of sky pixels."""
+
+
+# The steps of the shading kernel, inlined into it by numba (``_inline``), except the two that read an
+# array on one path only (``_cloud_cover``, ``_lit_window``): numba does not prune the reference counting
+# of such an array in an inlined function (atomic operations per pixel), so those are plain functions,
+# which LLVM inlines.
 
 
 @_njit
@@ -479,160 +725,290 @@ def _cloud(cloud, u, v):
     return a * (_F1 - wv) + b * wv
 
 
+@_inline
+def _clip01(v):
+    return min(max(v, _F0), _F1)
+
+
+# -- sky --
+
+
+@_inline
+def _sky_channel(hor, zen, sun, el, glow, cover, clouds):
+    """One colour channel of the sky: horizon-to-zenith gradient, the sun's glow, then the clouds over them."""
+    v = hor + (zen - hor) * el
+    v += (sun * SKY_SUN_GLOW) * glow
+    if clouds:
+        v += ((hor * CLOUD_GAIN + CLOUD_LIFT) - v) * cover
+    return v
+
+
+@_njit
+def _cloud_cover(cloud, ddx, ddy, ddz):
+    """How much cloud (0 to 0.85) covers the sky along the ray d: the cloud texture on a plane above the camera."""
+    izz = _F1 / max(ddz, CLOUD_MIN_DZ)
+    cl = _cloud(cloud, ddx * izz + CLOUD_OFFSET_U, ddy * izz + CLOUD_OFFSET_V)
+    return _clip01((cl - _F05) * CLOUD_CONTRAST) * _clip01(ddz * CLOUD_HORIZON_FADE) * CLOUD_MAX
+
+
+@_inline
+def _sky(light, clouds, cover, ddx, ddy, ddz):
+    """Linear rgb of a ray that hits nothing (direction d), under cloud ``cover`` where ``clouds``."""
+    el = np.float32(math.sqrt(_clip01(ddz)))
+    s0, s1, s2 = light.sun_dir
+    sd = max(ddx * s0 + ddy * s1 + ddz * s2, _F0)
+    q2 = sd * sd
+    q8 = (q2 * q2) * (q2 * q2)
+    glow = (q8 * q8) * q8  # cos^24 of the angle to the sun
+    hor, zen, sun = light.sky_horizon, light.sky_zenith, light.sun_rgb
+    return (
+        _sky_channel(hor[0], zen[0], sun[0], el, glow, cover, clouds),
+        _sky_channel(hor[1], zen[1], sun[1], el, glow, cover, clouds),
+        _sky_channel(hor[2], zen[2], sun[2], el, glow, cover, clouds),
+    )
+
+
+# -- ground --
+
+
+@_inline
+def _paving(slab, inv_slab, px, py, t):
+    """Albedo factor of paving with slabs ``slab`` m wide at (px, py), t m away: a tone per slab, dark joints."""
+    ux, uy = px * inv_slab, py * inv_slab
+    jx, jy = abs(ux - np.float32(np.rint(ux))), abs(uy - np.float32(np.rint(uy)))
+    jd = min(jx, jy) * slab  # metres to the nearest joint
+    jw = JOINT_W0 + JOINT_W1 * t
+    joint = _clip01(_F1 - jd / jw) * _clip01(_F1 - t * JOINT_FADE)
+    tone = SLAB_TONE * (_hash01(math.floor(ux), math.floor(uy)) - _F05)
+    return (_F1 + tone) * (_F1 - JOINT_DARK * joint)
+
+
+@_inline
+def _ground_texture(noise, coarse, fine, slab, inv_slab, px, py, t):
+    """Albedo factor of the ground at (px, py), t m away: two octaves of noise (amplitudes coarse, fine), then
+    paving where the code has slabs (inv_slab > 0: 1 / slab size)."""
+    n1 = _tex(noise, px, py, GROUND_COARSE_SCALE) - _F05
+    n2 = _tex(noise, px + GROUND_FINE_DX, py + GROUND_FINE_DY, GROUND_FINE_SCALE) - _F05
+    fade = _clip01(_F1 - t * GROUND_FINE_FADE)
+    m = _F1 + coarse * n1 + fine * n2 * fade
+    if inv_slab > _F0:
+        m *= _paving(slab, inv_slab, px, py, t)
+    return m
+
+
+# -- solids --
+
+
+@_inline
+def _box_normal(boxes, g, px, py, pz):
+    """Outward normal of box ``g`` at a point (px, py, pz) on it: the face nearest the point."""
+    best = abs(px - boxes[g, 0])
+    kb = 0
+    for kk in range(1, 6):  # faces x0, x1, y0, y1, z0, z1
+        col_ = boxes[g, (kk >> 1) + 3 * (kk & 1)]
+        pv = px if kk < 2 else (py if kk < 4 else pz)
+        dd = abs(pv - col_)
+        if dd < best:
+            best, kb = dd, kk
+    nx = ny = nz = _F0
+    sg = _F1 if (kb & 1) else -_F1
+    if kb < 2:
+        nx = sg
+    elif kb < 4:
+        ny = sg
+    else:
+        nz = sg
+    return nx, ny, nz
+
+
+@_inline
+def _solid_normal(boxes, cyls, spheres, nb, nc, g, px, py, pz):
+    """Outward unit normal of solid ``g`` (box, vertical cylinder or sphere: ids as in ``Solids``) at a point on it."""
+    if g < nb:
+        return _box_normal(boxes, g, px, py, pz)
+    if g < nb + nc:
+        k = g - nb
+        return (px - cyls[k, 0]) / cyls[k, 2], (py - cyls[k, 1]) / cyls[k, 2], _F0
+    k = g - nb - nc
+    return (
+        (px - spheres[k, 0]) / spheres[k, 3],
+        (py - spheres[k, 1]) / spheres[k, 3],
+        (pz - spheres[k, 2]) / spheres[k, 3],
+    )
+
+
+@_inline
+def _solid_texture(noise, amp, px, py, pz):
+    """Albedo factor of a solid at (px, py, pz): noise of amplitude ``amp`` (the material's)."""
+    tx_ = _tex(noise, px + py * SOLID_TEX_XY, pz * SOLID_TEX_Z + py * SOLID_TEX_ZY, SOLID_TEX_SCALE)
+    return _F1 + amp * (tx_ - _F05) * SOLID_TEX_GAIN
+
+
+@_njit
+def _lit_window(light, win_tints, g, fwu, fwz, rz):
+    """Radiance (rgb, after exposure) of a lit pane: window cell (fwu, fwz) of facade ``g``, rz its height in the cell.
+
+    The reference's ``_window_emission``: a colour of win_tints (K, 3) and a level per window, brighter
+    towards the top.
+    """
+    kf = _hash01(np.float64(fwz) + g * WIN_TINT_SALT, fwu) * np.float32(win_tints.shape[0])
+    ki = np.int32(kf)
+    level = light.win_base + light.win_spread * (kf - np.float32(ki))
+    grad = WIN_GRAD0 + WIN_GRAD1 * ((rz - WIN_Z0) * WIN_INV_PANE_H)
+    kk = level * grad * light.inv_exposure
+    return win_tints[ki, 0] * kk, win_tints[ki, 1] * kk, win_tints[ki, 2] * kk
+
+
+@_inline
+def _facade(light, g, roof_z, base_z, a0, a1, a2, nx, nz, px, py, pz):
+    """Windows, frames and cornice at (px, py, pz) on facade box ``g`` (normal n, roof at roof_z, base at base_z).
+
+    Returns the albedo (rgb) there, from the wall's a, and whether it is a lit pane, with its window
+    cell (fwu, fwz) and height in the cell rz (for :func:`_lit_window`). The facade is a grid of
+    window cells one storey high from the base; a pane in each cell, a lighter frame round it, no
+    windows in the top ``WIN_TOP_CLEAR`` and a darker cornice.
+    """
+    lit = False
+    fu = py if abs(nx) > _F05 else px  # the coordinate along the facade
+    fz = pz - base_z
+    top = roof_z - base_z
+    wu, wz = fu * WIN_INV_CELL_W, fz * WIN_INV_STOREY
+    fwu, fwz = np.float32(math.floor(wu)), np.float32(math.floor(wz))
+    ru, rz = wu - fwu, wz - fwz
+    wall = (fz < top - WIN_TOP_CLEAR) and (nz < _F05)  # a side, not the roof
+    win = (ru > WIN_U0) and (ru < WIN_U1) and (rz > WIN_Z0) and (rz < WIN_Z1) and wall
+    frame = (ru > FRAME_U0) and (ru < FRAME_U1) and (rz > FRAME_Z0) and (rz < FRAME_Z1) and (not win) and wall
+    cornice = (fz > top - CORNICE_H) and (nz < _F05)
+    if frame:
+        a0, a1, a2 = a0 * FRAME_GAIN + FRAME_LIFT, a1 * FRAME_GAIN + FRAME_LIFT, a2 * FRAME_GAIN + FRAME_LIFT
+    if cornice:
+        a0, a1, a2 = a0 * CORNICE_GAIN, a1 * CORNICE_GAIN, a2 * CORNICE_GAIN
+    if win:
+        hor = light.sky_horizon
+        a0 = GLASS_RGB0 + GLASS_SKY * hor[0]
+        a1 = GLASS_RGB1 + GLASS_SKY * hor[1]
+        a2 = GLASS_RGB2 + GLASS_SKY * hor[2]
+        lit = light.mode != MODE_DAY and _hash01(np.float64(fwu) + g * WIN_LIT_SALT, fwz) < light.win_p
+    return a0, a1, a2, lit, fwu, fwz, rz
+
+
+@_inline
+def _car_glass(light, a0, a1, a2, nz):
+    """Albedo (rgb) of a car window with normal z nz: the sky reflected in it, the more the more it faces up."""
+    gk = _clip01(_F1 - nz)
+    hor = light.sky_horizon
+    a0 += CAR_GLASS_SKY * hor[0] * gk
+    a1 += CAR_GLASS_SKY * hor[1] * gk
+    a2 += CAR_GLASS_SKY * hor[2] * gk
+    return a0, a1, a2
+
+
+# -- light on a surface --
+
+
+@_inline
+def _sun_and_sky(light, nx, ny, nz):
+    """Daylight (rgb) on a surface with normal n: the sun (Lambert) and the sky's ambient (more from above)."""
+    s0, s1, s2 = light.sun_dir
+    ndl = max(nx * s0 + ny * s1 + nz * s2, _F0)
+    hemi = HEMI_BASE + HEMI_UP * nz
+    amb, sun = light.ambient_rgb, light.sun_rgb
+    return amb[0] * hemi + sun[0] * ndl, amb[1] * hemi + sun[1] * ndl, amb[2] * hemi + sun[2] * ndl
+
+
+@_inline
+def _street_lamps(irr, w, h, x0, y0, inv_res, px, py, nz):
+    """Street-lamp light at (px, py) on a surface with normal z nz, from the light map (``LightMap``'s fields)."""
+    li = min(max(np.int32((px - x0) * inv_res), 0), w - 1)
+    lj = min(max(np.int32((py - y0) * inv_res), 0), h - 1)
+    return irr[lj * w + li] * (LAMP_BASE + LAMP_UP * nz)
+
+
+@_inline
+def _headlight(light, nx, ny, nz, ddx, ddy, ddz, t):
+    """The robot's headlight on a surface (normal n) t m along the ray d: a cos^6 beam, Lambert, 1 / t^2."""
+    fw0, fw1, fw2 = light.forward
+    cosf = max(ddx * fw0 + ddy * fw1 + ddz * fw2, _F0)
+    c2 = cosf * cosf
+    lam = max(-(nx * ddx + ny * ddy + nz * ddz), _F0)
+    return light.headlight * ((c2 * c2) * c2) * lam / (t * t + HEADLIGHT_SOFT)
+
+
+@_inline
+def _fogged(light, c0, c1, c2, t):
+    """Colour (rgb) t m away seen through the fog (towards the horizon colour)."""
+    fog = _F1 - np.float32(math.exp(-t * light.fog_inv))
+    hor = light.sky_horizon
+    c0 += (hor[0] - c0) * fog
+    c1 += (hor[1] - c1) * fog
+    c2 += (hor[2] - c2) * fog
+    return c0, c1, c2
+
+
+# -- camera --
+
+
+@_inline
+def _gamma_index(c, gain, grain):
+    """Index into the gamma table of linear colour c after the gain (vignette x exposure) and grain, clipped."""
+    return np.int32(_clip01(c * gain + grain) * GAMMA_TOP)
+
+
 @_njit
 def shade_kernel(
-    oxf,
-    oyf,
-    ozf,
-    dx,
-    dy,
-    dz,
-    tt,
-    code,
-    gid,
-    fnx,
-    fny,
-    g_albedo,
-    g_class,
-    g_coarse,
-    g_fine,
-    g_slab,
-    g_inv_slab,
-    nb,
-    nc,
-    mats,
-    rgbs,
-    boxes32,
-    cyls32,
-    sph32,
-    mat_class,
-    mat_tex,
-    noise,
-    cloud,
-    light,
-    mode,
-    win_tints,
-    win_p,
-    win_base,
-    win_spread,
-    inv_expo,
-    light_map,
-    lm_w,
-    lm_h,
-    lm_x0,
-    lm_y0,
-    lm_inv,
-    vign,
-    grain,
-    shift,
-    gamma,
-    zcam,
-    valid,
-    out_idx,
-    rgb_out,
-    depth_out,
-    sem_out,
-    m_facade,
-    m_lamp,
-    m_car_glass,
-    sky_class,
-    raised_h,
+    origin, rays, ground, solids, noise, cloud, light, win_tints, light_map, camera, rgb_out, depth_out, sem_out
 ):
     """Colour, depth and class of every ray, written into the (flat) output images.
 
-    light (27,) float32, see ``scene_render._light_vector``: sun direction (3), sun rgb (3), ambient (3),
-    sky horizon (3), zenith (3), 1 / fog distance, exposure, street-lamp rgb (3), headlight
-    strength, robot forward (3), lamp-head emission (3). mode: 0 day, 1 dusk, 2 night.
-    win_tints (K, 3) float32: lit-window colours; win_p: share of lit windows; win_base, win_spread:
-    lit-window level after exposure (the reference's ``_window_emission``); inv_expo: 1 / exposure.
-    rgb_out (P*3,) uint8, depth_out (P,) float32, sem_out (P,) uint8 in image order
-    (``out_idx`` maps sorted ray -> pixel).
+    The spec is the numpy reference renderer, ``tests/sim/reference_render.py`` (``_shade`` and
+    ``reference_render_images``): the same maths as whole-array operations, in the same float32
+    order; change the two together (``tests/sim/test_render.py`` checks that they agree).
+
+    Per ray: the sky (:func:`_sky`), or the surface hit, ground (:func:`_ground_texture`) or solid
+    (normal, texture, facade windows, lamp heads, car glass), lit by the sun and the sky
+    (:func:`_sun_and_sky`) and after dark by the street lamps and the headlight, plus its own
+    emission, through the fog (:func:`_fogged`); then the camera: vignette, exposure, grain, gamma.
+
+    origin: camera position (3 x float32, m). rays: :class:`ShadeRays`; ground: :class:`GroundLook`;
+    solids: :class:`Solids`; noise, cloud: (512 * 512,) float32 textures in [0, 1]; light:
+    :class:`Light`; win_tints: (K, 3) float32 colours of lit windows; light_map: :class:`LightMap`;
+    camera: :class:`CameraTables`. Writes rgb_out (P*3,) uint8, depth_out (P,) float32 metres (camera
+    z, 0: sky or no ray), sem_out (P,) uint8, in image order (``camera.out_idx``: sorted ray -> pixel).
     """
-    f2, f4, f6 = np.float32(2.0), np.float32(4.0), np.float32(6.0)
-    c_fade, c_joint = np.float32(1.0 / 35.0), np.float32(1.0 / 30.0)
-    c_jw0, c_jw1 = np.float32(0.01), np.float32(0.004)
-    c_tone, c_joint_k = np.float32(0.12), np.float32(0.5)
-    c_t4, c_t41, c_t9 = np.float32(4.0), np.float32(41.0), np.float32(9.0)
-    o_x, o_y = np.float32(17.3), np.float32(5.1)
-    c07, c13, c03 = np.float32(0.7), np.float32(1.3), np.float32(0.3)
-    third, w32 = np.float32(1.0 / 3.0), np.float32(1.0 / 3.2)
-    rh = np.float32(raised_h)
-    f0_22, f0_74, f0_28, f0_82 = np.float32(0.22), np.float32(0.74), np.float32(0.28), np.float32(0.82)
-    f0_19, f0_77, f0_25, f0_85 = np.float32(0.19), np.float32(0.77), np.float32(0.25), np.float32(0.85)
-    f0_6, f0_35, f1_35, f0_05, f0_75 = (
-        np.float32(0.6),
-        np.float32(0.35),
-        np.float32(1.35),
-        np.float32(0.05),
-        np.float32(0.75),
-    )
-    glass0, glass1, glass2 = np.float32(0.05), np.float32(0.06), np.float32(0.08)
-    f0_08, f0_8, f1_054 = np.float32(0.08), np.float32(0.8), np.float32(1.0 / 0.54)
-    f0_62, f0_38, f0_55, f0_45 = np.float32(0.62), np.float32(0.38), np.float32(0.55), np.float32(0.45)
-    f1500, f4095, f0_03, f100, f50 = (
-        np.float32(1500.0),
-        np.float32(4095.0),
-        np.float32(0.03),
-        np.float32(100.0),
-        np.float32(50.0),
-    )
-    f1_05, f0_85 = np.float32(1.05), np.float32(0.85)
-    s0, s1, s2 = light[0], light[1], light[2]
-    fog_inv, expo = light[15], light[16]
-    hl_k, fw0, fw1, fw2 = light[20], light[21], light[22], light[23]
-    lamp_e0, lamp_e1, lamp_e2 = light[24], light[25], light[26]
+    # the groups' arrays taken out once, here: read through their tuples in the loop, they cost numba
+    # reference counting per pixel (twice the time)
+    ox, oy, oz = origin
+    dx, dy, dz, tt, gid = rays.dx, rays.dy, rays.dz, rays.tt, rays.gid
+    code, fnx, fny = rays.code, rays.fnx, rays.fny
+    g_albedo, g_class, g_slab, g_inv_slab = ground.albedo, ground.cls, ground.slab, ground.inv_slab
+    g_coarse, g_fine = ground.coarse, ground.fine
+    nb, nc, mats, rgbs = solids.nb, solids.nc, solids.mats, solids.rgbs
+    mat_class, mat_tex, base_z = solids.mat_class, solids.mat_tex, solids.base_z
+    boxes, cyls, spheres = solids.boxes, solids.cyls, solids.spheres
+    lm_irr, lm_w, lm_h = light_map.irr, light_map.w, light_map.h
+    lm_x0, lm_y0, lm_inv = light_map.x0, light_map.y0, light_map.inv_res
+    vign, grain, gamma = camera.vignette, camera.grain, camera.gamma
+    zcam, valid, out_idx = camera.zcam, camera.valid, camera.out_idx
+    after_dark = light.mode != MODE_DAY  # street lamps, lit windows, headlight
+    clouds = light.mode != MODE_NIGHT
     for i in range(dx.shape[0]):
         ddx, ddy, ddz = dx[i], dy[i], dz[i]
         ti = tt[i]
-        sky = not (ti <= f1500)  # inf, nan or beyond the far plane
-        t = _F0 if sky else ti
-        px, py, pz = oxf + t * ddx, oyf + t * ddy, ozf + t * ddz
-        g = gid[i]
-        e0 = e1 = e2 = _F0
+        sky = not (ti <= FAR_PLANE)  # inf, nan or beyond the far plane
         if sky:
-            cls = sky_class
-            el = np.float32(math.sqrt(min(max(ddz, _F0), _F1)))
-            sd = max(ddx * s0 + ddy * s1 + ddz * s2, _F0)
-            q2 = sd * sd
-            q8 = (q2 * q2) * (q2 * q2)
-            q24 = (q8 * q8) * q8
-            cl_k = _F0
-            if mode != 2:
-                izz = _F1 / max(ddz, f0_03)
-                cl = _cloud(cloud, ddx * izz + f100, ddy * izz + f50)
-                cl_k = min(max((cl - _F05) * f4, _F0), _F1) * min(max(ddz * f6, _F0), _F1) * f0_85
-            col0 = col1 = col2 = _F0
-            for c in range(3):
-                hor, zen, sunc = light[9 + c], light[12 + c], light[3 + c]
-                v = hor + (zen - hor) * el
-                v += (sunc * f0_35) * q24
-                if mode != 2:
-                    v += ((hor * f1_05 + f0_05) - v) * cl_k
-                if c == 0:
-                    col0 = v
-                elif c == 1:
-                    col1 = v
-                else:
-                    col2 = v
+            cls = camera.sky_class
+            cover = _cloud_cover(cloud, ddx, ddy, ddz) if clouds else _F0
+            c0, c1, c2 = _sky(light, clouds, cover, ddx, ddy, ddz)
         else:
-            if g < 0:
+            t = ti
+            px, py, pz = ox + t * ddx, oy + t * ddy, oz + t * ddz
+            g = gid[i]
+            e0 = e1 = e2 = _F0  # emission
+            if g < 0:  # the ground: a plane (normal up) or a curb face
                 cd = code[i]
                 cls = g_class[cd]
-                a0, a1, a2 = g_albedo[cd, 0], g_albedo[cd, 1], g_albedo[cd, 2]
-                n1 = _tex(noise, px, py, c_t4) - _F05
-                n2 = _tex(noise, px + o_x, py + o_y, c_t41) - _F05
-                fade = min(max(_F1 - t * c_fade, _F0), _F1)
-                m = _F1 + g_coarse[cd] * n1 + g_fine[cd] * n2 * fade
-                inv_slab = g_inv_slab[cd]
-                if inv_slab > _F0:
-                    ux, uy = px * inv_slab, py * inv_slab
-                    jx, jy = abs(ux - np.float32(np.rint(ux))), abs(uy - np.float32(np.rint(uy)))
-                    jd = min(jx, jy) * g_slab[cd]
-                    jw = c_jw0 + c_jw1 * t
-                    joint = min(max(_F1 - jd / jw, _F0), _F1) * min(max(_F1 - t * c_joint, _F0), _F1)
-                    tone = c_tone * (_hash01(math.floor(ux), math.floor(uy)) - _F05)
-                    m *= (_F1 + tone) * (_F1 - c_joint_k * joint)
-                a0, a1, a2 = a0 * m, a1 * m, a2 * m
+                m = _ground_texture(noise, g_coarse[cd], g_fine[cd], g_slab[cd], g_inv_slab[cd], px, py, t)
+                a0, a1, a2 = g_albedo[cd, 0] * m, g_albedo[cd, 1] * m, g_albedo[cd, 2] * m
                 if g == -2:
                     nx, ny, nz = fnx[i], fny[i], _F0
                 else:
@@ -640,103 +1016,35 @@ def shade_kernel(
             else:
                 mt = mats[g]
                 cls = mat_class[mt]
-                a0, a1, a2 = rgbs[g, 0], rgbs[g, 1], rgbs[g, 2]
-                if g < nb:
-                    best = abs(px - boxes32[g, 0])
-                    kb = 0
-                    for kk in range(1, 6):
-                        col_ = boxes32[g, (kk >> 1) + 3 * (kk & 1)]
-                        pv = px if kk < 2 else (py if kk < 4 else pz)
-                        dd = abs(pv - col_)
-                        if dd < best:
-                            best, kb = dd, kk
-                    nx = ny = nz = _F0
-                    sg = _F1 if (kb & 1) else -_F1
-                    if kb < 2:
-                        nx = sg
-                    elif kb < 4:
-                        ny = sg
-                    else:
-                        nz = sg
-                elif g < nb + nc:
-                    k = g - nb
-                    nx = (px - cyls32[k, 0]) / cyls32[k, 2]
-                    ny = (py - cyls32[k, 1]) / cyls32[k, 2]
-                    nz = _F0
-                else:
-                    k = g - nb - nc
-                    nx = (px - sph32[k, 0]) / sph32[k, 3]
-                    ny = (py - sph32[k, 1]) / sph32[k, 3]
-                    nz = (pz - sph32[k, 2]) / sph32[k, 3]
-                tx_ = _tex(noise, px + py * c07, pz * c13 + py * c03, c_t9)
-                mm = _F1 + mat_tex[mt] * (tx_ - _F05) * f2
-                a0, a1, a2 = a0 * mm, a1 * mm, a2 * mm
-                if mt == m_facade:
-                    fu = py if abs(nx) > _F05 else px
-                    fz = pz - rh
-                    top = boxes32[g, 5] - rh
-                    wu, wz = fu * third, fz * w32
-                    fwu, fwz = np.float32(math.floor(wu)), np.float32(math.floor(wz))
-                    ru, rz = wu - fwu, wz - fwz
-                    wall = (fz < top - f0_6) and (nz < _F05)
-                    win = (ru > f0_22) and (ru < f0_74) and (rz > f0_28) and (rz < f0_82) and wall
-                    frame = (ru > f0_19) and (ru < f0_77) and (rz > f0_25) and (rz < f0_85) and (not win) and wall
-                    cornice = (fz > top - f0_35) and (nz < _F05)
-                    if frame:
-                        a0, a1, a2 = a0 * f1_35 + f0_05, a1 * f1_35 + f0_05, a2 * f1_35 + f0_05
-                    if cornice:
-                        a0, a1, a2 = a0 * f0_75, a1 * f0_75, a2 * f0_75
-                    if win:
-                        a0 = glass0 + f0_08 * light[9]
-                        a1 = glass1 + f0_08 * light[10]
-                        a2 = glass2 + f0_08 * light[11]
-                        if mode != 0 and _hash01(np.float64(fwu) + g * 31, fwz) < win_p:
-                            # tone-mapped lit window: a colour and a level per window, brighter at the top
-                            kf = _hash01(np.float64(fwz) + g * 17, fwu) * np.float32(win_tints.shape[0])
-                            ki = np.int32(kf)
-                            level = win_base + win_spread * (kf - np.float32(ki))
-                            grad = f0_8 + c03 * ((rz - f0_28) * f1_054)
-                            kk = level * grad * inv_expo
-                            e0, e1, e2 = win_tints[ki, 0] * kk, win_tints[ki, 1] * kk, win_tints[ki, 2] * kk
-                if mode != 0 and mt == m_lamp and nz < -_F05:
-                    e0, e1, e2 = lamp_e0, lamp_e1, lamp_e2
-                if mt == m_car_glass:
-                    gk = min(max(_F1 - nz, _F0), _F1)
-                    a0 += np.float32(0.25) * light[9] * gk
-                    a1 += np.float32(0.25) * light[10] * gk
-                    a2 += np.float32(0.25) * light[11] * gk
-            # lighting
-            ndl = max(nx * s0 + ny * s1 + nz * s2, _F0)
-            hemi = f0_62 + f0_38 * nz
-            l0 = light[6] * hemi + light[3] * ndl
-            l1 = light[7] * hemi + light[4] * ndl
-            l2 = light[8] * hemi + light[5] * ndl
-            if mode != 0:
-                li = min(max(np.int32((px - lm_x0) * lm_inv), 0), lm_w - 1)
-                lj = min(max(np.int32((py - lm_y0) * lm_inv), 0), lm_h - 1)
-                lm = light_map[lj * lm_w + li] * (f0_55 + f0_45 * nz)
-                cosf = max(ddx * fw0 + ddy * fw1 + ddz * fw2, _F0)
-                c2 = cosf * cosf
-                lam = max(-(nx * ddx + ny * ddy + nz * ddz), _F0)
-                hl = hl_k * ((c2 * c2) * c2) * lam / (t * t + c03)
-                l0 += light[17] * lm + np.float32(0.95) * hl
-                l1 += light[18] * lm + np.float32(0.95) * hl
-                l2 += light[19] * lm + _F1 * hl
-            col0, col1, col2 = a0 * l0 + e0, a1 * l1 + e1, a2 * l2 + e2
-            fog = _F1 - np.float32(math.exp(-t * fog_inv))
-            col0 += (light[9] - col0) * fog
-            col1 += (light[10] - col1) * fog
-            col2 += (light[11] - col2) * fog
-        # camera: vignette and exposure, grain, clip, gamma
-        vm = vign[i] * expo
-        gr = grain[shift + i]
+                nx, ny, nz = _solid_normal(boxes, cyls, spheres, nb, nc, g, px, py, pz)
+                mm = _solid_texture(noise, mat_tex[mt], px, py, pz)
+                a0, a1, a2 = rgbs[g, 0] * mm, rgbs[g, 1] * mm, rgbs[g, 2] * mm
+                if mt == solids.m_facade:
+                    a0, a1, a2, lit, fwu, fwz, rz = _facade(
+                        light, g, boxes[g, 5], base_z, a0, a1, a2, nx, nz, px, py, pz
+                    )
+                    if lit:
+                        e0, e1, e2 = _lit_window(light, win_tints, g, fwu, fwz, rz)
+                if after_dark and mt == solids.m_lamp and nz < -_F05:  # a lamp head, seen from below
+                    e0, e1, e2 = light.lamp_emit
+                if mt == solids.m_car_glass:
+                    a0, a1, a2 = _car_glass(light, a0, a1, a2, nz)
+            l0, l1, l2 = _sun_and_sky(light, nx, ny, nz)
+            if after_dark:
+                lm = _street_lamps(lm_irr, lm_w, lm_h, lm_x0, lm_y0, lm_inv, px, py, nz)
+                hl = _headlight(light, nx, ny, nz, ddx, ddy, ddz, t)
+                lamp = light.lamp_rgb
+                l0 += lamp[0] * lm + HEADLIGHT_R * hl
+                l1 += lamp[1] * lm + HEADLIGHT_G * hl
+                l2 += lamp[2] * lm + HEADLIGHT_B * hl
+            c0, c1, c2 = _fogged(light, a0 * l0 + e0, a1 * l1 + e1, a2 * l2 + e2, t)
+        # the camera
+        gain = vign[i] * light.exposure
+        gr = grain[camera.grain_shift + i]
         o = out_idx[i]
-        v = min(max(col0 * vm + gr, _F0), _F1)
-        rgb_out[3 * o] = gamma[np.int32(v * f4095)]
-        v = min(max(col1 * vm + gr, _F0), _F1)
-        rgb_out[3 * o + 1] = gamma[np.int32(v * f4095)]
-        v = min(max(col2 * vm + gr, _F0), _F1)
-        rgb_out[3 * o + 2] = gamma[np.int32(v * f4095)]
+        rgb_out[3 * o] = gamma[_gamma_index(c0, gain, gr)]
+        rgb_out[3 * o + 1] = gamma[_gamma_index(c1, gain, gr)]
+        rgb_out[3 * o + 2] = gamma[_gamma_index(c2, gain, gr)]
         if valid[i]:
             depth_out[o] = _F0 if sky else ti * zcam[i]
             sem_out[o] = cls

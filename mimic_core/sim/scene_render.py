@@ -96,6 +96,7 @@ for _c, (_a, _f, _s) in {
 }.items():
     _G_COARSE[_c], _G_FINE[_c], _G_SLAB[_c] = _a, _f, _s
 _G_INV_SLAB = np.where(_G_SLAB > 0, 1.0 / np.maximum(_G_SLAB, 1e-6), 0.0).astype(np.float32)
+_GROUND_LOOK = _kernels.GroundLook(GROUND_ALBEDO, GROUND_CLASS, _G_COARSE, _G_FINE, _G_SLAB, _G_INV_SLAB)
 
 _MAT_TEX = np.array([0.25, 0.35, 0.9, 0.1, 0.15, 0.3, 0.15, 0.1, 0.3, 0.08, 0.1, 0.1, 0.1, 0.25, 0.25, 0.1], np.float32)
 
@@ -161,6 +162,15 @@ class _Static:
         self.bw, self.bh, self.nb = L["block_w"], L["block_h"], L["n_blocks"]
         self.light_map, self.lm_res = _light_map(scene)
         self.light_map_flat = self.light_map.ravel()
+        f32 = np.float32  # the shading kernel's view of it
+        self.lamp_map = _kernels.LightMap(
+            self.light_map_flat,
+            self.light_map.shape[1],
+            self.light_map.shape[0],
+            f32(x0),
+            f32(y0),
+            f32(1.0 / self.lm_res),
+        )
         # solid tables for the shading kernel (the pedestrians are appended per frame)
         self.box32 = np.ascontiguousarray(scene.boxes, np.float32).reshape(-1, 6)
         self.cyl32 = np.ascontiguousarray(scene.cyls, np.float32).reshape(-1, 5)
@@ -190,40 +200,64 @@ def _light_map(scene: Scene, res: float = 0.5):
     return lm, res
 
 
-def _solid_tables(scene: Scene, st: _Static, solids, dyn):
-    """(nb, nc, mats (n,) int32, rgbs (n, 3) float32, boxes, cylinders, spheres float32) for the shading kernel."""
+def _solid_tables(scene: Scene, st: _Static, solids, dyn) -> _kernels.Solids:
+    """The solids of this frame (the scene's and the pedestrians' of ``dyn``) for the shading kernel."""
     cyls, sph = solids
     dc, dcm, dcr, ds, dsm, dsr = dyn
     mats = np.concatenate([scene.box_mat, scene.cyl_mat, dcm, scene.sph_mat, dsm]).astype(np.int32)
     rgbs = np.ascontiguousarray(np.concatenate([scene.box_rgb, scene.cyl_rgb, dcr, scene.sph_rgb, dsr]), np.float32)
     cyl32 = np.concatenate([st.cyl32, dc.astype(np.float32)]) if len(dc) else st.cyl32
     sph32 = np.concatenate([st.sph32, ds.astype(np.float32)]) if len(ds) else st.sph32
-    return len(scene.boxes), len(cyls), mats, rgbs.reshape(-1, 3), st.box32, cyl32, sph32
+    return _kernels.Solids(
+        nb=len(scene.boxes),
+        nc=len(cyls),
+        mats=mats,
+        rgbs=rgbs.reshape(-1, 3),
+        boxes=st.box32,
+        cyls=cyl32,
+        spheres=sph32,
+        mat_class=MATERIAL_CLASS,
+        mat_tex=_MAT_TEX,
+        m_facade=M_FACADE,
+        m_lamp=M_LAMP,
+        m_car_glass=M_CAR_GLASS,
+        base_z=np.float32(RAISED_H),
+    )
 
 
-def _light_vector(lighting: str, R: np.ndarray):
-    """The lighting constants of the shading kernel: (light (27,) float32, mode, window tints, lit share)."""
+def _f32x3(v) -> tuple:
+    """Three numbers as a tuple of np.float32 (the kernel then does its arithmetic in float32)."""
+    return tuple(np.asarray(v, np.float32))
+
+
+_MODES = {"day": _kernels.MODE_DAY, "dusk": _kernels.MODE_DUSK, "night": _kernels.MODE_NIGHT}
+
+
+def _light(lighting: str, R: np.ndarray) -> _kernels.Light:
+    """The lighting of the shading kernel under ``lighting``, for the ego rotation R (3, 3) (headlight axis)."""
     L = _LIGHT[lighting]
     saz, sel = math.radians(L[0]), math.radians(L[1])
     sun = (math.cos(sel) * math.cos(saz), math.cos(sel) * math.sin(saz), math.sin(sel))
     lamp = np.array([1.0, 0.78, 0.5], np.float32) * (0.5 if lighting == "dusk" else 1.0)
-    fwd = R[:, 0]
-    v = np.concatenate(
-        [
-            np.array(sun, np.float64).astype(np.float32),
-            np.array(L[2], np.float32),
-            np.array(L[3], np.float32),
-            np.array(L[4], np.float32),
-            np.array(L[5], np.float32),
-            np.array([1.0 / L[6], L[7]]).astype(np.float32),
-            lamp,
-            np.array([1.6 if lighting == "night" else 0.5], np.float32),
-            np.array([float(f) for f in fwd]).astype(np.float32),
-            _LAMP_EMIT,
-        ]
-    ).astype(np.float32)
-    mode = {"day": 0, "dusk": 1, "night": 2}[lighting]
-    return v, mode, _WINDOW_TINTS, np.float32(0.45 if lighting == "night" else 0.25)
+    f32 = np.float32
+    return _kernels.Light(
+        mode=_MODES[lighting],
+        sun_dir=_f32x3(sun),
+        sun_rgb=_f32x3(L[2]),
+        ambient_rgb=_f32x3(L[3]),
+        sky_horizon=_f32x3(L[4]),
+        sky_zenith=_f32x3(L[5]),
+        fog_inv=f32(1.0 / L[6]),
+        exposure=f32(L[7]),
+        inv_exposure=f32(1.0 / L[7]),
+        lamp_rgb=_f32x3(lamp),
+        headlight=f32(1.6 if lighting == "night" else 0.5),
+        forward=_f32x3([float(f) for f in R[:, 0]]),
+        lamp_emit=_f32x3(_LAMP_EMIT),
+        win_p=f32(0.45 if lighting == "night" else 0.25),
+        win_base=f32(_WINDOW_LEVEL[0]),
+        win_spread=f32(_WINDOW_LEVEL[1]),
+    )
 
 
 def _static(scene: Scene) -> _Static:
@@ -382,68 +416,23 @@ class SceneRenderer:
             inv[2],
         )
         solids = _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid)
-        nb, nc, mats, rgbs, box32, cyl32, sph32 = _solid_tables(scene, st, solids, dyn)
-        light, mode, win_tints, win_p = _light_vector(scene.lighting, R)
         rgb = np.empty((self.H, self.W, 3), np.uint8)
         depth = np.empty((self.H, self.W), np.float32)
         sem = np.empty((self.H, self.W), np.uint8)
         _kernels.shade_kernel(
-            f32(ox),
-            f32(oy),
-            f32(oz),
-            dx,
-            dy,
-            dz,
-            tt,
-            code,
-            gid,
-            fnx,
-            fny,
-            GROUND_ALBEDO,
-            GROUND_CLASS,
-            _G_COARSE,
-            _G_FINE,
-            _G_SLAB,
-            _G_INV_SLAB,
-            nb,
-            nc,
-            mats,
-            rgbs,
-            box32,
-            cyl32,
-            sph32,
-            MATERIAL_CLASS,
-            _MAT_TEX,
+            (f32(ox), f32(oy), f32(oz)),
+            _kernels.ShadeRays(dx, dy, dz, tt, code, gid, fnx, fny),
+            _GROUND_LOOK,
+            _solid_tables(scene, st, solids, dyn),
             _NOISE_FLAT,
             _CLOUD_FLAT,
-            light,
-            mode,
-            win_tints,
-            win_p,
-            f32(_WINDOW_LEVEL[0]),
-            f32(_WINDOW_LEVEL[1]),
-            f32(1.0 / _LIGHT[scene.lighting][7]),
-            st.light_map_flat,
-            st.light_map.shape[1],
-            st.light_map.shape[0],
-            f32(st.x0),
-            f32(st.y0),
-            f32(1.0 / st.lm_res),
-            vign,
-            self.grain,
-            shift,
-            _GAMMA,
-            zcam,
-            valid,
-            out_idx,
+            _light(scene.lighting, R),
+            _WINDOW_TINTS,
+            st.lamp_map,
+            _kernels.CameraTables(vign, self.grain, shift, _GAMMA, zcam, valid, out_idx, int(CocoClass.SKY)),
             rgb.reshape(-1),
             depth.reshape(-1),
             sem.reshape(-1),
-            M_FACADE,
-            M_LAMP,
-            M_CAR_GLASS,
-            int(CocoClass.SKY),
-            RAISED_H,
         )
         return rgb, depth, sem
 

@@ -391,7 +391,11 @@ def _solids(scene, o, dx, dy, dz, inv, az, dyn, tt, gid) -> None:
 
 
 def _shade(scene, st: _Static, o, dx, dy, dz, tt, code, gid, fnorm, R, dyn):
-    """Colour (3, P) float32 linear rgb and class (P,) uint8 of every traced ray."""
+    """Colour (3, P) float32 linear rgb and class (P,) uint8 of every traced ray.
+
+    The spec of ``_kernels.shade_kernel``, which gives each number here a name (the constants of its
+    shading section) and each step a function; a change of the look goes in both.
+    """
     P = dx.shape[0]
     L = _LIGHT[scene.lighting]
     saz, sel = math.radians(L[0]), math.radians(L[1])
