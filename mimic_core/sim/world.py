@@ -13,6 +13,8 @@ robot), across the crosswalks, or stand at the edges.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -157,10 +159,7 @@ def generate_scene(
             for x in np.arange(bx0[i] + 2.0, bx0[i] + BW - 2.0, 6.0):
                 b.rect(G_MARK_YELLOW, x, yc - 0.05, min(x + 3.0, bx0[i] + BW - 2.0), yc + 0.05)
 
-    blocks = []
-    for i in range(n_blocks):
-        for j in range(n_blocks):
-            blocks.append((i, j, bx0[i], by0[j], bx0[i] + BW, by0[j] + BH))
+    blocks = [_Block(i, j, bx0[i], by0[j], bx0[i] + BW, by0[j] + BH) for i in range(n_blocks) for j in range(n_blocks)]
     for _, _, x0, y0, x1, y1 in blocks:
         b.rect(G_GUTTER, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)
 
@@ -181,8 +180,11 @@ def generate_scene(
                 for y in np.arange(ya + 0.3, yb - 0.5, 1.0):
                     b.rect(G_XWALK_STRIPE, xl - xw / 2, y, xl + xw / 2, y + 0.5)
 
-    for bi, bj, x0, y0, x1, y1 in blocks:
-        _block(b, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, n_blocks, xw)
+    street = _Street(
+        curb_w=curb_w, grass_w=grass_w, sidewalk_w=sw, ring_offset=s_off, crosswalk_w=xw, n_blocks=n_blocks
+    )
+    for blk in blocks:
+        _block(b, rng, street, blk)
 
     # the route: a walk on the lattice of ring-line corners of the inner blocks
     X = sorted(v for i in range(1, n_blocks - 1) for v in (bx0[i] + s_off, bx0[i] + BW - s_off))
@@ -225,151 +227,252 @@ def generate_scene(
     return scene
 
 
-def _block(b: _Builder, rng, bi, bj, x0, y0, x1, y1, curb_w, grass_w, sw, s_off, nb, xw) -> None:
-    H = RAISED_H
+@dataclass(frozen=True)
+class _Street:
+    """The cross-section of every block's edge (metres; the same for the whole world, ``Scene.layout``)."""
+
+    curb_w: float
+    """The curb, the outermost strip of a block."""
+    grass_w: float
+    """The grass strip between curb and sidewalk (0: none)."""
+    sidewalk_w: float
+    ring_offset: float
+    """From the block's edge to the middle of the sidewalk (the ring line the route follows)."""
+    crosswalk_w: float
+    n_blocks: int
+    """Blocks per side of the grid (the outer ring is scenery)."""
+
+    @property
+    def inner(self) -> float:
+        """From the block's edge to the inner edge of the sidewalk (where yards or plazas begin)."""
+        return self.curb_w + self.grass_w + self.sidewalk_w
+
+
+class _Block(NamedTuple):
+    """A block of the grid: its grid index (i, j) and its curb edge, the rectangle x0..x1, y0..y1 (m)."""
+
+    i: int
+    j: int
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+
+@dataclass(frozen=True)
+class _Side:
+    """One side of a block as a frame: u runs along the edge (world x or y, from u0 to u1), d is the inset
+    from the edge into the block (m; negative: out on the road)."""
+
+    along_x: bool
+    """The edge runs along world x (it is the block's bottom or top side)."""
+    u0: float
+    u1: float
+    c: float
+    """The edge's world coordinate across (y for a side along x)."""
+    n: int
+    """+1 or -1: the direction into the block, in world coordinates."""
+
+    def point(self, u, d) -> tuple:
+        """World (x, y) of side coordinate u, inset d."""
+        return (u, self.c + self.n * d) if self.along_x else (self.c + self.n * d, u)
+
+    def box(self, b: _Builder, u, d, along, across, z0, z1, mat, rgb) -> None:
+        """An axis-aligned box centred at side coordinates (u, d): ``along`` x ``across`` m, from z0 to z1."""
+        x, y = self.point(u, d)
+        hx, hy = (along / 2, across / 2) if self.along_x else (across / 2, along / 2)
+        b.box(x - hx, y - hy, z0, x + hx, y + hy, z1, mat, rgb)
+
+
+def _block(b: _Builder, rng: np.random.Generator, street: _Street, blk: _Block) -> None:
+    """Build one block of the grid into ``b``: its ground, and the solids and street lights on it.
+
+    From the curb edge (the rectangle of ``blk``, m) inwards: the ground layers (curb, grass strip,
+    sidewalk, yard or plaza; :func:`_block_ground`) and the curb ramps towards the crosswalks; along
+    each of its four sides buildings, street lamps, trees, street furniture, clutter on the sidewalk
+    and cars parked on the road; traffic lights at its corners. Appends ground rectangles (code,
+    x0, y0, x1, y1), boxes (x0, y0, z0, x1, y1, z1), cylinders (x, y, r, z0, z1), spheres (x, y, z, r)
+    and lamp positions (x, y, z): metres, z up from road level (raised ground at ``RAISED_H``).
+
+    Draws from ``rng`` in a fixed order (the world of a seed depends on it): keep the order of the
+    steps, and of the draws in each, when changing them.
+    """
+    commercial, d_b = _block_ground(b, rng, street, blk)
+    _curb_ramps(b, street, blk)
+    x0, y0, x1, y1 = blk.x0, blk.y0, blk.x1, blk.y1
+    for side in (
+        _Side(True, x0, x1, y0, +1),
+        _Side(True, x0, x1, y1, -1),
+        _Side(False, y0, y1, x0, +1),
+        _Side(False, y0, y1, x1, -1),
+    ):
+        _buildings(b, rng, street, side, commercial, d_b)
+        lo, hi = side.u0 + 6.0, side.u1 - 6.0  # the furnished stretch of the side, clear of the corners
+        if hi <= lo:
+            continue
+        _street_lamps(b, rng, street, side, lo, hi)
+        if street.grass_w > 0:
+            _trees(b, rng, street, side, lo, hi)
+        _street_furniture(b, rng, street, side, lo, hi)
+        _sidewalk_clutter(b, rng, street, side, lo, hi)
+        _parked_cars(b, rng, side)
+    _traffic_lights(b, rng, street, blk)
+
+
+def _block_ground(b: _Builder, rng: np.random.Generator, street: _Street, blk: _Block) -> tuple[bool, float]:
+    """The ground layers of a block, from its edge inwards: (commercial block, inset of its buildings (m)).
+
+    Curb, grass strip (if the world has one), sidewalk, then a plaza (commercial block, buildings at
+    the sidewalk) or a grass yard (residential, buildings set back 2-6 m).
+    """
+    x0, y0, x1, y1 = blk.x0, blk.y0, blk.x1, blk.y1
     b.rect(G_CURB, x0, y0, x1, y1)
-    has_grass = grass_w > 0
-    g = curb_w
-    if has_grass:
+    g = street.curb_w
+    if street.grass_w > 0:
         b.rect(G_GRASS, x0 + g, y0 + g, x1 - g, y1 - g)
-        g += grass_w
+        g += street.grass_w
     b.rect(G_SIDEWALK, x0 + g, y0 + g, x1 - g, y1 - g)
-    inner = curb_w + grass_w + sw
+    inner = street.inner
     commercial = rng.random() < 0.4
     setback = 0.0 if commercial else _snap(rng.uniform(2.0, 6.0))
     b.rect(G_PLAZA if commercial else G_GRASS, x0 + inner, y0 + inner, x1 - inner, y1 - inner)
-    d_b = inner + setback
-    # curb ramps where the ring lines leave the block (to the crosswalks)
+    return commercial, inner + setback
+
+
+def _curb_ramps(b: _Builder, street: _Street, blk: _Block) -> None:
+    """Lowered curb ramps, with a tactile pad at the road, where the ring lines leave the block (to the
+    crosswalks; none towards the world's edge)."""
+    x0, y0, x1, y1 = blk.x0, blk.y0, blk.x1, blk.y1
+    s_off, xw, nb = street.ring_offset, street.crosswalk_w, street.n_blocks
     for yl in (y0 + s_off, y1 - s_off):
-        if bi > 0:
+        if blk.i > 0:
             b.rect(G_RAMP, x0, yl - xw / 2, x0 + s_off, yl + xw / 2)
             b.rect(G_TACTILE, x0, yl - xw / 2, x0 + 0.6, yl + xw / 2)
-        if bi < nb - 1:
+        if blk.i < nb - 1:
             b.rect(G_RAMP, x1 - s_off, yl - xw / 2, x1, yl + xw / 2)
             b.rect(G_TACTILE, x1 - 0.6, yl - xw / 2, x1, yl + xw / 2)
     for xl in (x0 + s_off, x1 - s_off):
-        if bj > 0:
+        if blk.j > 0:
             b.rect(G_RAMP, xl - xw / 2, y0, xl + xw / 2, y0 + s_off)
             b.rect(G_TACTILE, xl - xw / 2, y0, xl + xw / 2, y0 + 0.6)
-        if bj < nb - 1:
+        if blk.j < nb - 1:
             b.rect(G_RAMP, xl - xw / 2, y1 - s_off, xl + xw / 2, y1)
             b.rect(G_TACTILE, xl - xw / 2, y1 - 0.6, xl + xw / 2, y1)
 
-    # sides: (axis along, u0, u1, edge coordinate, inward sign)
-    sides = [("x", x0, x1, y0, +1), ("x", x0, x1, y1, -1), ("y", y0, y1, x0, +1), ("y", y0, y1, x1, -1)]
 
-    def P(ax, u, c, n, d):  # side coordinate u, inset d -> world (x, y)
-        return (u, c + n * d) if ax == "x" else (c + n * d, u)
+def _buildings(
+    b: _Builder, rng: np.random.Generator, street: _Street, side: _Side, commercial: bool, d_b: float
+) -> None:
+    """A row of buildings along a side, inset d_b m (one depth for the row), and driveways in the wider gaps
+    between residential ones. Commercial: taller, nearly wall to wall."""
+    H = RAISED_H
+    u0, u1, inner = side.u0, side.u1, street.inner
+    u = u0 + d_b + rng.uniform(0, 4)
+    depth = rng.uniform(10, 16)
+    while u < u1 - d_b - 6:
+        w = min(rng.uniform(8, 24), u1 - d_b - u)
+        h = rng.uniform(6, 18) if commercial else rng.uniform(4.5, 9)
+        rgb = _jitter(_FACADES[rng.integers(len(_FACADES))], rng)
+        side.box(b, u + w / 2, d_b + depth / 2, w, depth, H, H + h, M_FACADE, rgb)
+        gap = rng.uniform(0.0, 1.5) if commercial else rng.uniform(2.0, 6.0)
+        gu = u + w + gap / 2
+        if not commercial and gap > 3.2 and u0 + inner + 6 < gu < u1 - inner - 6 and rng.random() < 0.7:
+            _driveway(b, street, side, gu, d_b)
+        u += w + gap
 
-    def fbox(ax, u, c, n, d, along, across, z0, z1, mat, rgb):
-        x, y = P(ax, u, c, n, d)
-        hx, hy = (along / 2, across / 2) if ax == "x" else (across / 2, along / 2)
-        b.box(x - hx, y - hy, z0, x + hx, y + hy, z1, mat, rgb)
 
-    for ax, u0, u1, c, n in sides:
-        # buildings
-        u = u0 + d_b + rng.uniform(0, 4)
-        depth = rng.uniform(10, 16)
-        while u < u1 - d_b - 6:
-            w = min(rng.uniform(8, 24), u1 - d_b - u)
-            h = rng.uniform(6, 18) if commercial else rng.uniform(4.5, 9)
-            rgb = _jitter(_FACADES[rng.integers(len(_FACADES))], rng)
-            fbox(ax, u + w / 2, c, n, d_b + depth / 2, w, depth, H, H + h, M_FACADE, rgb)
-            gap = rng.uniform(0.0, 1.5) if commercial else rng.uniform(2.0, 6.0)
-            gu = u + w + gap / 2
-            if not commercial and gap > 3.2 and u0 + inner + 6 < gu < u1 - inner - 6 and rng.random() < 0.7:
-                for d_a, d_b2 in ((0.0, curb_w + grass_w), (inner, d_b + 4)):
-                    xa, ya = P(ax, gu - 1.5, c, n, d_a)
-                    xb, yb = P(ax, gu + 1.5, c, n, d_b2)
-                    b.rect(G_DRIVEWAY, xa, ya, xb, yb)
-            u += w + gap
-        lo, hi = u0 + 6.0, u1 - 6.0
-        if hi <= lo:
+def _driveway(b: _Builder, street: _Street, side: _Side, gu: float, d_b: float) -> None:
+    """A 3 m driveway at side coordinate gu: across the curb, and from the sidewalk to 4 m past the buildings'
+    front (the sidewalk between stays sidewalk)."""
+    for d_a, d_b2 in ((0.0, street.curb_w + street.grass_w), (street.inner, d_b + 4)):
+        xa, ya = side.point(gu - 1.5, d_a)
+        xb, yb = side.point(gu + 1.5, d_b2)
+        b.rect(G_DRIVEWAY, xa, ya, xb, yb)
+
+
+def _street_lamps(b: _Builder, rng: np.random.Generator, street: _Street, side: _Side, lo: float, hi: float) -> None:
+    """Street lamps at the curb every 24-32 m of side coordinates lo..hi: a 5.5 m pole, a head over the
+    sidewalk, and the light (for the renderer's light map) just under it."""
+    H, curb_w = RAISED_H, street.curb_w
+    for ul in np.arange(lo + rng.uniform(0, 8), hi, rng.uniform(24, 32)):
+        x, y = side.point(ul, curb_w + 0.35)
+        b.cyl(x, y, 0.08, H, H + 5.5, M_POLE, (0.25, 0.26, 0.27))
+        side.box(b, ul, curb_w + 0.7, 0.35, 0.8, H + 5.35, H + 5.55, M_LAMP, (0.3, 0.3, 0.3))
+        lx, ly = side.point(ul, curb_w + 0.9)
+        b.lights.append((lx, ly, H + 5.3))
+
+
+def _trees(b: _Builder, rng: np.random.Generator, street: _Street, side: _Side, lo: float, hi: float) -> None:
+    """Trees in the grass strip every 8-14 m of lo..hi (a quarter of the places left empty): trunk and crown."""
+    H, curb_w, grass_w = RAISED_H, street.curb_w, street.grass_w
+    for ut in np.arange(lo + rng.uniform(2, 6), hi, rng.uniform(8, 14)):
+        if rng.random() < 0.25:
             continue
-        # street lamps
-        for ul in np.arange(lo + rng.uniform(0, 8), hi, rng.uniform(24, 32)):
-            x, y = P(ax, ul, c, n, curb_w + 0.35)
-            b.cyl(x, y, 0.08, H, H + 5.5, M_POLE, (0.25, 0.26, 0.27))
-            fbox(ax, ul, c, n, curb_w + 0.7, 0.35, 0.8, H + 5.35, H + 5.55, M_LAMP, (0.3, 0.3, 0.3))
-            lx, ly = P(ax, ul, c, n, curb_w + 0.9)
-            b.lights.append((lx, ly, H + 5.3))
-        # trees in the grass strip
-        if has_grass:
-            for ut in np.arange(lo + rng.uniform(2, 6), hi, rng.uniform(8, 14)):
-                if rng.random() < 0.25:
-                    continue
-                x, y = P(ax, ut, c, n, curb_w + grass_w / 2)
-                th, r = rng.uniform(2.0, 3.0), rng.uniform(1.3, 2.4)
-                b.cyl(x, y, rng.uniform(0.11, 0.18), H, H + th + r * 0.5, M_TRUNK, _jitter((0.22, 0.15, 0.09), rng))
-                b.sphere(x, y, H + th + r * 0.7, r, M_FOLIAGE, _jitter((0.10, 0.22, 0.06), rng, 0.25))
+        x, y = side.point(ut, curb_w + grass_w / 2)
+        th, r = rng.uniform(2.0, 3.0), rng.uniform(1.3, 2.4)  # trunk height, crown radius
+        b.cyl(x, y, rng.uniform(0.11, 0.18), H, H + th + r * 0.5, M_TRUNK, _jitter((0.22, 0.15, 0.09), rng))
+        b.sphere(x, y, H + th + r * 0.7, r, M_FOLIAGE, _jitter((0.10, 0.22, 0.06), rng, 0.25))
+
+
+def _street_furniture(
+    b: _Builder, rng: np.random.Generator, street: _Street, side: _Side, lo: float, hi: float
+) -> None:
+    """Somewhere in lo..hi: perhaps a hydrant at the curb and a bench at the sidewalk's inner edge, and up to
+    two bins (at the inner edge or the curb)."""
+    H, curb_w, inner = RAISED_H, street.curb_w, street.inner
+    if rng.random() < 0.5:
+        x, y = side.point(rng.uniform(lo, hi), curb_w + 0.4)
+        b.cyl(x, y, 0.13, H, H + 0.6, M_HYDRANT, (0.60, 0.06, 0.04))
+        b.sphere(x, y, H + 0.6, 0.11, M_HYDRANT, (0.60, 0.06, 0.04))
+    if rng.random() < 0.4:
+        u = rng.uniform(lo, hi)
+        side.box(b, u, inner - 0.35, 1.6, 0.5, H + 0.2, H + 0.5, M_BENCH, _jitter((0.35, 0.20, 0.10), rng))
+    for _ in range(rng.integers(0, 3)):
+        d = inner - 0.35 if rng.random() < 0.6 else curb_w + 0.45
+        u = rng.uniform(lo, hi)
+        rgb = [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)]
+        side.box(b, u, d, 0.55, 0.55, H, H + 1.0, M_BIN, rgb)
+
+
+def _sidewalk_clutter(
+    b: _Builder, rng: np.random.Generator, street: _Street, side: _Side, lo: float, hi: float
+) -> None:
+    """Obstacles on the sidewalk in lo..hi, some in the robot's lane: up to two parked scooters (deck, stem,
+    handlebar) and a piece of debris."""
+    H, sw, s_off = RAISED_H, street.sidewalk_w, street.ring_offset
+    for _ in range(rng.integers(0, 3)):  # parked scooters
+        us = rng.uniform(lo, hi)
+        d = s_off + rng.choice([-1, 1]) * rng.uniform(0.2, sw / 2 - 0.3)
+        rgb = [(0.1, 0.1, 0.1), (0.05, 0.45, 0.15), (0.85, 0.35, 0.05), (0.8, 0.8, 0.8)][rng.integers(4)]
+        side.box(b, us, d, 1.1, 0.18, H + 0.06, H + 0.18, M_SCOOTER, rgb)
+        x, y = side.point(us + 0.5, d)
+        b.cyl(x, y, 0.025, H + 0.1, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
+        side.box(b, us + 0.5, d, 0.05, 0.5, H + 1.05, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
+    for _ in range(rng.integers(0, 2)):  # debris
+        d = s_off + rng.uniform(-sw / 2 + 0.2, sw / 2 - 0.2)
+        sz = rng.uniform(0.15, 0.4)
+        u = rng.uniform(lo, hi)
+        across = sz * rng.uniform(0.6, 1.2)
+        rgb = [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)]
+        side.box(b, u, d, sz, across, H, H + sz * 0.6, M_FOD, rgb)
+
+
+def _parked_cars(b: _Builder, rng: np.random.Generator, side: _Side) -> None:
+    """Cars parked on the road along a side (half of the 5.5-9 m slots taken): body and glasshouse."""
+    uc = side.u0 + 9.0 + rng.uniform(0, 4)
+    while uc < side.u1 - 11.0:
         if rng.random() < 0.5:
-            x, y = P(ax, rng.uniform(lo, hi), c, n, curb_w + 0.4)
-            b.cyl(x, y, 0.13, H, H + 0.6, M_HYDRANT, (0.60, 0.06, 0.04))
-            b.sphere(x, y, H + 0.6, 0.11, M_HYDRANT, (0.60, 0.06, 0.04))
-        if rng.random() < 0.4:
-            fbox(
-                ax,
-                rng.uniform(lo, hi),
-                c,
-                n,
-                inner - 0.35,
-                1.6,
-                0.5,
-                H + 0.2,
-                H + 0.5,
-                M_BENCH,
-                _jitter((0.35, 0.20, 0.10), rng),
-            )
-        for _ in range(rng.integers(0, 3)):
-            d = inner - 0.35 if rng.random() < 0.6 else curb_w + 0.45
-            fbox(
-                ax,
-                rng.uniform(lo, hi),
-                c,
-                n,
-                d,
-                0.55,
-                0.55,
-                H,
-                H + 1.0,
-                M_BIN,
-                [(0.08, 0.25, 0.10), (0.1, 0.1, 0.1), (0.05, 0.12, 0.35)][rng.integers(3)],
-            )
-        for _ in range(rng.integers(0, 3)):  # parked scooters, some in the robot's lane
-            us = rng.uniform(lo, hi)
-            d = s_off + rng.choice([-1, 1]) * rng.uniform(0.2, sw / 2 - 0.3)
-            rgb = [(0.1, 0.1, 0.1), (0.05, 0.45, 0.15), (0.85, 0.35, 0.05), (0.8, 0.8, 0.8)][rng.integers(4)]
-            fbox(ax, us, c, n, d, 1.1, 0.18, H + 0.06, H + 0.18, M_SCOOTER, rgb)
-            x, y = P(ax, us + 0.5, c, n, d)
-            b.cyl(x, y, 0.025, H + 0.1, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
-            fbox(ax, us + 0.5, c, n, d, 0.05, 0.5, H + 1.05, H + 1.1, M_SCOOTER, (0.15, 0.15, 0.15))
-        for _ in range(rng.integers(0, 2)):  # debris
-            d = s_off + rng.uniform(-sw / 2 + 0.2, sw / 2 - 0.2)
-            sz = rng.uniform(0.15, 0.4)
-            fbox(
-                ax,
-                rng.uniform(lo, hi),
-                c,
-                n,
-                d,
-                sz,
-                sz * rng.uniform(0.6, 1.2),
-                H,
-                H + sz * 0.6,
-                M_FOD,
-                [(0.45, 0.33, 0.2), (0.05, 0.05, 0.05), (0.7, 0.7, 0.68)][rng.integers(3)],
-            )
-        # parked cars along the curb
-        uc = u0 + 9.0 + rng.uniform(0, 4)
-        while uc < u1 - 11.0:
-            if rng.random() < 0.5:
-                rgb = _jitter(_CARS[rng.integers(len(_CARS))], rng)
-                fbox(ax, uc, c, n, -1.45, 4.4, 1.8, 0.25, 1.0, M_CAR, rgb)
-                fbox(ax, uc - 0.2, c, n, -1.45, 2.4, 1.6, 1.0, 1.45, M_CAR_GLASS, (0.05, 0.06, 0.07))
-            uc += rng.uniform(5.5, 9.0)
-    # traffic lights at the corners
-    for cx, sx in ((x0, 1), (x1, -1)):
-        for cy, sy in ((y0, 1), (y1, -1)):
+            rgb = _jitter(_CARS[rng.integers(len(_CARS))], rng)
+            side.box(b, uc, -1.45, 4.4, 1.8, 0.25, 1.0, M_CAR, rgb)
+            side.box(b, uc - 0.2, -1.45, 2.4, 1.6, 1.0, 1.45, M_CAR_GLASS, (0.05, 0.06, 0.07))
+        uc += rng.uniform(5.5, 9.0)
+
+
+def _traffic_lights(b: _Builder, rng: np.random.Generator, street: _Street, blk: _Block) -> None:
+    """A traffic light (pole and signal head) on half of the block's corners, just inside the curb."""
+    H, curb_w = RAISED_H, street.curb_w
+    for cx, sx in ((blk.x0, 1), (blk.x1, -1)):
+        for cy, sy in ((blk.y0, 1), (blk.y1, -1)):
             if rng.random() < 0.5:
                 px_, py_ = cx + sx * (curb_w + 0.3), cy + sy * (curb_w + 0.3)
                 b.cyl(px_, py_, 0.1, H, H + 3.3, M_POLE, (0.2, 0.2, 0.18))
