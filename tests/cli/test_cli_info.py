@@ -240,7 +240,8 @@ def test_version_is_the_one_the_package_states(capsys):
     assert (rc, out, err) == (0, f"mimic-toolkit {mimic_core.__version__}\n", "")
     code = (
         "import sys; from mimic_viz.cli import main; main(['--version']); "
-        "print(sorted({'torch', 'rerun', 'polars', 'numpy', 'cv2', 'matplotlib', 'multiprocessing'} & set(sys.modules)))"
+        "heavy = {'torch', 'rerun', 'polars', 'numpy', 'cv2', 'matplotlib', 'multiprocessing'}; "
+        "print(sorted(heavy & set(sys.modules)))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.splitlines()[-1] == "[]", r.stdout + r.stderr
