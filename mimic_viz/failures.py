@@ -135,6 +135,7 @@ class FailureFiles:
     figure: Path
     recording: Path
     modes: int  # predicted modes drawn in the figure (0 without predictions)
+    frame: int  # the sample's camera frame: where to put the recording's time cursor
 
 
 def safe_name(text: str) -> str:
@@ -252,10 +253,10 @@ def write_failures(
             start_s=max(0.0, t - window_s),
             end_s=t + window_s,
             policy=policy,
+            marks=[(int(row["t_ns"]), f"failure {_title(row, metric)} (frame {frame})")],
         )
-        files = FailureFiles(
-            int(row["rank"]), str(row["sample_id"]), figure, res.path, 0 if modes is None else len(modes.scores)
-        )
+        n_modes = 0 if modes is None else len(modes.scores)
+        files = FailureFiles(int(row["rank"]), str(row["sample_id"]), figure, res.path, n_modes, frame)
         written.append(files)
         if progress:
             progress(files)

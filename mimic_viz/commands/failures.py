@@ -70,7 +70,11 @@ def failures(
                 {
                     **{k: _clean(v) for k, v in row.items()},
                     **(
-                        {"figure": files[row["rank"]].figure, "recording": files[row["rank"]].recording}
+                        {
+                            "figure": files[row["rank"]].figure,
+                            "recording": files[row["rank"]].recording,
+                            "frame": files[row["rank"]].frame,
+                        }
                         if row["rank"] in files
                         else {}
                     ),
@@ -81,7 +85,7 @@ def failures(
         return
     _print(worst, metric, per_sample, folders)
     for f in written:
-        print(f"wrote {f.figure} and {f.recording}")
+        print(f"wrote {f.figure} and {f.recording} (the failure: frame {f.frame}, marked on text/marks)")
 
 
 def _write(worst, out: Path, metric: str, policy, window: float, quiet: bool) -> list:

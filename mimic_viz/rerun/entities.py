@@ -50,6 +50,9 @@ TRUTH_ABNORMAL = "labels/truth/abnormal"
 CHECK_BEHAVIOR = "labels/check/behavior"
 CHECK_ABNORMAL = "labels/check/abnormal"
 LABEL_LOG = "text/labels"  # TextLog: label changes and disagreements
+#: TextLog: moments a recording was made for (a failure's frame, ``mimic failures --out``): one dot each on
+#: its row of the time panel, where the viewer cannot be told to open
+MARKS = "text/marks"
 
 # -- expansion: perturbed windows beside the recorded ones ---------------------------
 EXPANSION = "expansion"

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,7 @@ from mimic_core.io.discover import find_logs
 from mimic_core.parsing import parse_list
 from mimic_viz.excerpt import LogExcerpt, load_catalog
 from mimic_viz.predictions import PolicyData, PolicyInputs
+from mimic_viz.rerun import entities
 from mimic_viz.rerun.registry import LAYERS, available_layers, default_layers
 
 APPLICATION_ID = "mimic"
@@ -151,11 +153,15 @@ def view_logs(
     opts=None,
     progress=None,
     policy=None,
+    marks: Sequence[tuple[int, str]] = (),
 ) -> list[RecordResult]:
     """``mimic view`` as a function: one recording per log, sent to ``output``.
 
     ``policy``: the policy's files (:class:`~mimic_viz.predictions.PolicyInputs`, or a
     :class:`~mimic_viz.predictions.PolicyData` already read) for the policy layers.
+    ``marks``: ``(t_ns, text)`` moments to mark in every recording, as warnings on
+    :data:`~.entities.MARKS` at the frame shown then (Rerun cannot be told where to put
+    its time cursor, so a mark is how a reader finds the moment).
     """
     import rerun as rr
 
@@ -189,6 +195,7 @@ def view_logs(
                     rec.spawn(default_blueprint=bp)
                 try:
                     res = record_log(rec, excerpt, layers, opts)
+                    log_marks(rec, excerpt, marks)
                     rec.flush()
                 finally:
                     rec.disconnect()
@@ -202,6 +209,17 @@ def view_logs(
     if output.serve_web:
         serve_web(targets, bind=output.bind, web_port=output.web_port)
     return results
+
+
+def log_marks(rec, excerpt, marks: Sequence[tuple[int, str]]) -> None:
+    """Each ``(t_ns, text)`` as a warning on :data:`~.entities.MARKS` at ``t_ns`` (and the frame shown then)."""
+    import rerun as rr
+
+    from mimic_viz.rerun.timeline import set_time
+
+    for t_ns, text in marks:
+        set_time(rec, excerpt, int(t_ns))
+        rec.log(entities.MARKS, rr.TextLog(text, level=rr.TextLogLevel.WARN))
 
 
 def serve_web(rrd_paths, *, bind: str = "127.0.0.1", web_port: int = 9090) -> None:

@@ -62,15 +62,25 @@ def check_help_and_example(capsys, name: str) -> None:
     parse_example(typer.main.get_command(app).commands[name], name)
 
 
+def _viz_module(name: str):
+    """A helper module of tests/viz, imported by path, since only the test's own folder is on ``sys.path``."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "viz" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
 def viz_helpers():
     """tests/viz/vizhelpers.py, whose hand-made policy files (PREDICTIONS, SAMPLES, errors, anchors) the CLI
-    tests share; imported by path, since only the test's own folder is on ``sys.path``."""
-    if "vizhelpers" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("vizhelpers", Path(__file__).parents[1] / "viz" / "vizhelpers.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["vizhelpers"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["vizhelpers"]
+    tests share."""
+    return _viz_module("vizhelpers")
+
+
+def rrd_rows(path, entity: str, column: str) -> list:
+    """tests/viz/rrd.py's :func:`rrd_rows`: (frame, value) of every row of one entity's column."""
+    return _viz_module("rrd").rrd_rows(path, entity, column)
 
 
 def best_mode_pixels(png) -> int:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import cv2
 import pytest
-from clihelpers import assert_one_line_error, best_mode_pixels, check_help_and_example, run, viz_helpers
+from clihelpers import assert_one_line_error, best_mode_pixels, check_help_and_example, rrd_rows, run, viz_helpers
 from rerun.chunk import RrdReader
 
 SPIKE = 30  # the sample (frame 120, 6 s) whose final modes all drift 2 m further: the worst by far
@@ -88,6 +88,10 @@ def test_figures_and_recordings_of_each_failure(capsys, tmp_path, policy_dir):
     for head in ("I", "S", "M", "L", "QF"):
         assert rows_of[f"/world/heads/{head}"] == rows_of["/world/modes"], head
     assert rows_of["/series/errors/minFDE_1s"] > 0 and "/world/anchors/L" in rows_of
+    # the failure's moment is marked (the viewer opens where it likes): one warning at the sample's frame
+    assert rows[0]["frame"] == 120  # 6.0 s at 20 Hz
+    ((frame, (text,)),) = rrd_rows(rrd, "/text/marks", "TextLog:text")
+    assert frame == 120 and text.startswith("failure #1 log_000:120") and "(frame 120)" in text
     assert sorted(p.name for p in out_dir.iterdir()) == [
         "01_log_000_120.png",
         "01_log_000_120.rrd",
