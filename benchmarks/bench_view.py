@@ -16,8 +16,10 @@ In one run:
 * size, on a simulated log with depth and semantics (mimic_core.sim, 480x270,
   ``--sim-seconds`` long, made once): bytes per log minute of each default
   layer recorded alone, of the default recording, and of the log itself
-  (goal: the default recording no larger than the log); and the seconds per
-  log minute of the default layers.
+  (goal: the default recording at most 0.25x the log: the camera as H.264,
+  depth and semantics at 5 Hz, depth at half size), the same with every
+  frame and pixel and the JPEGs passed through; and the seconds per log
+  minute of the default layers.
 
 Usage: python benchmarks/bench_view.py [--minutes 10] [--sim-seconds 30] [--repeat 1]
 """
@@ -38,6 +40,10 @@ from _common import ROOT, figure, timer
 BENCH = ROOT / "recordings" / "bench"
 #: The layers a recording of the simulated log holds by default (the policy layers need its files).
 SIZE_LAYERS = ("image", "depth", "semantic", "pose", "gps", "future", "cloud", "series", "labels")
+#: The speed comparison passes the JPEGs through, as ``rerun mcap convert`` does (H.264 re-encodes each frame).
+JPEG = ("--video", "jpeg")
+EVERY_FRAME_AND_PIXEL = ("--aux-every", "1", "--depth-stride", "1")
+LAYERS_SPEED = "image,pose,gps"
 
 
 def _protobuf_log(minutes: float) -> Path:
@@ -99,7 +105,8 @@ def main() -> None:
             ref.append(_run([rerun, "mcap", "convert", str(log), "-o", str(out / "ref.rrd")], ref_cpu))
             ours.append(
                 _run(
-                    [*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps"], ours_cpu
+                    [*mimic, "view", str(log), "--save", str(out / "ours.rrd"), "--layers", "image,pose,gps", *JPEG],
+                    ours_cpu,
                 )
             )
         o, r = min(ours), min(ref)
@@ -133,7 +140,9 @@ def main() -> None:
         for _ in range(max(3, args.repeat)):
             ref0.append(_run([rerun, "mcap", "convert", str(short), "-o", str(out / "ref0.rrd")]))
             ours0.append(
-                _run([*mimic, "view", str(short), "--save", str(out / "ours0.rrd"), "--layers", "image,pose,gps"])
+                _run(
+                    [*mimic, "view", str(short), "--save", str(out / "ours0.rrd"), "--layers", "image,pose,gps", *JPEG]
+                )
             )
         o0, r0 = min(ours0), min(ref0)
         figure(
@@ -159,15 +168,45 @@ def main() -> None:
                 "B/min",
                 what=f"a recording of the {layer} layer alone",
             )
+        path = out / "image_jpeg.rrd"
+        _run([*mimic, "view", str(sim), "--save", str(path), "--layers", "image", *JPEG])
+        figure(
+            "view.size.image_jpeg.bytes_per_log_minute",
+            path.stat().st_size / minutes,
+            "B/min",
+            what="the image layer alone with --video jpeg (the log's JPEGs passed through)",
+        )
         t = _run([*mimic, "view", str(sim), "--save", str(out / "default.rrd")])
         size = (out / "default.rrd").stat().st_size
         figure(
             "view.size.default.bytes_per_log_minute",
             size / minutes,
             "B/min",
-            what="a recording of the default layers (depth as 16-bit PNG, JPEG passed through)",
+            what="a recording of the default layers (the camera as H.264, depth and semantics at 5 Hz, depth at "
+            "half size as 16-bit PNG)",
         )
-        figure("view.size.default.ratio_to_log", size / log_bytes, "x", what="default recording / log (goal <= 1)")
+        figure("view.size.default.ratio_to_log", size / log_bytes, "x", what="default recording / log (goal <= 0.25)")
+        t_full = _run(
+            [
+                *mimic,
+                "view",
+                str(sim),
+                "--save",
+                str(out / "full.rrd"),
+                *JPEG,
+                "--aux-every",
+                "1",
+                "--depth-stride",
+                "1",
+            ]
+        )
+        figure(
+            "view.size.every_frame_jpeg.ratio_to_log",
+            (out / "full.rrd").stat().st_size / log_bytes,
+            "x",
+            what="the default layers with every depth frame and pixel and the JPEGs passed through (before H.264)",
+            seconds_per_log_minute=round(t_full / minutes, 3),
+        )
         figure(
             "view.default_layers.seconds_per_log_minute",
             t / minutes,

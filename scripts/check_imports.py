@@ -53,6 +53,7 @@ DEFERRED = {
     "numba": "compiles kernels; only the simulator and renderers",
     "scipy": "only where its solvers are used",
     "PIL": "only where images are written through it",
+    "av": "PyAV (FFmpeg); only recordings of the camera as H.264",
     "mcap": "MCAP reading; kept off the CLI's start",
     "mcap_protobuf": "the protobuf decoder; only logs with protobuf channels",
     "mcap_ros2": "the ROS 2 decoder; only logs with CDR channels",

@@ -60,14 +60,26 @@ def view(
     web_port: WebPortOpt = 9090,
     bind: BindOpt = "127.0.0.1",
     cloud_every: int = typer.Option(10, "--cloud-every", help="A point cloud every N camera frames."),
-    aux_every: int = typer.Option(1, "--aux-every", help="Depth and semantic images every N frames."),
+    aux_every: int | None = typer.Option(
+        None, "--aux-every", help="Depth and semantic images every N frames (default: about 5 Hz)."
+    ),
+    depth_stride: int = typer.Option(2, "--depth-stride", help="Depth keeps every Nth pixel each way (1: all)."),
+    video: str | None = typer.Option(
+        None,
+        "--video",
+        metavar="h264|jpeg",
+        help="The camera as H.264 (a Rerun VideoStream, a tenth of the JPEGs' size; default where PyAV is "
+        "installed) or the log's JPEGs passed through.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
 
     from mimic_viz.predictions import PolicyInputs
     from mimic_viz.rerun.layers import LayerOptions
     from mimic_viz.rerun.recording import Output, view_logs
+    from mimic_viz.rerun.video import resolve_video  # numpy
 
+    video = resolve_video(video)  # a bad name or a missing PyAV: one line before anything is read
     policy = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
     out = Output(save=save, spawn=spawn, serve_web=serve_web, web_port=web_port, bind=bind)
     # a skipped layer is worth a line when it was named, or its policy input was given
@@ -91,7 +103,7 @@ def view(
         start_s=start,
         end_s=end,
         catalog=catalog,
-        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every),
+        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every, depth_stride=depth_stride, video=video),
         progress=report,
         policy=policy,
     )

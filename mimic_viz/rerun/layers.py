@@ -25,6 +25,7 @@ from mimic_viz import style
 from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.timeline import set_time, time_columns
+from mimic_viz.rerun.video import H264Encoder, resolve_video
 from mimic_viz.style import RERUN, label_color
 
 
@@ -34,13 +35,33 @@ class LayerOptions:
 
     cloud_every: a point cloud every N camera frames; cloud_stride: every Nth
     pixel in each direction; cloud_max_m: points farther than this are dropped;
-    aux_every: depth and semantic images every N frames.
+    aux_every: depth and semantic images every N frames (None: about
+    :data:`AUX_HZ`, whatever the camera's rate); depth_stride: depth keeps every
+    Nth pixel in each direction; video: the camera as ``"h264"`` (a
+    VideoStream, :mod:`.video`) or ``"jpeg"`` (the stored frames passed
+    through); None: h264 where PyAV is installed (:func:`~.video.resolve_video`).
     """
 
     cloud_every: int = 10
     cloud_stride: int = 4
     cloud_max_m: float = 30.0
-    aux_every: int = 1
+    aux_every: int | None = None
+    depth_stride: int = 2
+    video: str | None = None
+
+
+#: Depth and semantics by default: at the policy's 5 Hz, not the camera's 20. A person scrubbing reads
+#: depth as a coloured picture of what is near, in a view a quarter of the camera's; at 20 Hz and full size
+#: it was more than half of a recording (28 of 53 MB for 30 s at 480x270), at 5 Hz and half size it is
+#: 1.8 MB. Every frame and every pixel: ``--aux-every 1 --depth-stride 1``.
+AUX_HZ = 5.0
+
+
+def aux_step(excerpt: LogExcerpt, opts: LayerOptions) -> int:
+    """Frames between depth (and semantic) images: ``opts.aux_every``, or the camera's rate / AUX_HZ."""
+    if opts.aux_every is not None:
+        return max(1, int(opts.aux_every))
+    return max(1, int(round(_camera_fps(excerpt) / AUX_HZ)))
 
 
 #: Encoded frames per send_columns call: at most IMAGE_BATCH frames and about IMAGE_BATCH_BYTES of payload.
@@ -78,33 +99,13 @@ def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
 # -- camera -------------------------------------------------------------------------------
 
 
-def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """The camera stream, passed through as stored (JPEG bytes, no decoding or re-encoding).
-
-    One sequential pass over the camera channel; sent in batches of at most
-    ``IMAGE_BATCH`` frames and about ``IMAGE_BATCH_BYTES`` so Rerun writes while the log is still being read.
-    """
-    if not excerpt.has_camera or not len(excerpt.frame_numbers):
-        return 0
-
+def _camera_payloads(excerpt: LogExcerpt):
+    """(log time ns, media type, encoded bytes) of every camera frame in the excerpt, in one sequential pass;
+    None as the last item when the camera holds raw images (the caller falls back to decoding frames)."""
     frames = excerpt.frames
     ch = frames.channel
     lo, hi = int(excerpt.frame_numbers[0]), int(excerpt.frame_numbers[-1]) + 1
-    blobs: list[bytes] = []
-    times: list[int] = []
     media = None
-    n = size = 0
-
-    def flush() -> None:
-        t = np.asarray(times, np.int64)
-        rec.send_columns(
-            entities.IMAGE,
-            indexes=time_columns(excerpt, t),
-            columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)),
-        )
-        blobs.clear()
-        times.clear()
-
     # Foxglove protobuf: the JPEG is sliced out of the wire bytes, never decoded into a message (no copies).
     wire = ch.message_encoding == "protobuf" and ch.schema_name == "foxglove.CompressedImage"
     for m in excerpt.log.file.iter_messages([ch.id], int(frames.t_ns[lo]), int(frames.t_ns[hi - 1]) + 1, view=wire):
@@ -115,20 +116,112 @@ def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
                 continue
             kind, *payload = adapters.image_payload(ch.schema_name, msg)
             if kind != "compressed":
-                return _log_raw_images(rec, excerpt)
+                yield None
+                return
             fields = payload[0], payload[1]
         if media is None:
             media = "image/png" if "png" in (fields[0] or "").lower() else "image/jpeg"
-        blobs.append(fields[1])
-        times.append(m.log_time)
+        yield m.log_time, media, fields[1]
+
+
+def log_image(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
+    """The camera stream: as H.264 (``opts.video == "h264"``, :func:`log_video`) or passed through as stored
+    (JPEG bytes, no decoding or re-encoding).
+
+    One sequential pass over the camera channel; sent in batches of at most
+    ``IMAGE_BATCH`` frames and about ``IMAGE_BATCH_BYTES`` so Rerun writes while the log is still being read.
+    """
+    if not excerpt.has_camera or not len(excerpt.frame_numbers):
+        return 0
+    if resolve_video(opts.video) == "h264":
+        return log_video(rec, excerpt)
+    blobs: list[bytes] = []
+    times: list[int] = []
+    media = None
+    n = size = 0
+
+    def flush() -> None:
+        rec.send_columns(
+            entities.IMAGE,
+            indexes=time_columns(excerpt, np.asarray(times, np.int64)),
+            columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)),
+        )
+        blobs.clear()
+        times.clear()
+
+    for item in _camera_payloads(excerpt):
+        if item is None:
+            return _log_raw_images(rec, excerpt)
+        t, media, data = item
+        blobs.append(data)
+        times.append(t)
         n += 1
-        size += len(fields[1])
+        size += len(data)
         if len(blobs) >= IMAGE_BATCH or size >= IMAGE_BATCH_BYTES:
             flush()
             size = 0
     if blobs:
         flush()
     return n
+
+
+def _decoded_frames(excerpt: LogExcerpt):
+    """(log time ns, RGB (H, W, 3) uint8) of every camera frame: the stored JPEG/PNG decoded, or raw frames."""
+    import cv2
+
+    for item in _camera_payloads(excerpt):
+        if item is None:  # raw images: read frame by frame
+            for i, k in enumerate(excerpt.frame_numbers):
+                yield int(excerpt.frame_t_ns[i]), excerpt.frames.image(int(k))
+            return
+        t, _media, data = item
+        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if bgr is not None:
+            yield t, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def log_video(rec, excerpt: LogExcerpt) -> int:
+    """The camera as an H.264 ``VideoStream`` (:mod:`.video`): each frame decoded and re-encoded, a keyframe
+    every 2 s; one sample per frame at the frame's log time, sent in batches of ``IMAGE_BATCH``."""
+    rec.log(entities.IMAGE, rr.VideoStream(codec=rr.VideoCodec.H264), static=True)
+    fps = _camera_fps(excerpt)
+    encoder = None
+    samples: list[bytes] = []
+    times: list[int] = []
+    n = 0
+
+    def flush() -> None:
+        rec.send_columns(
+            entities.IMAGE,
+            indexes=time_columns(excerpt, np.asarray(times, np.int64)),
+            columns=rr.VideoStream.columns(sample=blob_column(samples)),  # the viewer finds the keyframes
+        )
+        samples.clear()
+        times.clear()
+
+    for t, rgb in _decoded_frames(excerpt):
+        if encoder is None:
+            encoder = H264Encoder(rgb.shape[1], rgb.shape[0], fps)
+        for packet in encoder.encode(rgb):  # zero latency: this frame's packet
+            samples.append(packet.data)
+            times.append(t)
+            n += 1
+        if len(samples) >= IMAGE_BATCH:
+            flush()
+    if encoder is not None:
+        for packet in encoder.flush():  # none with zero latency; stamped with the last frame's time if any
+            samples.append(packet.data)
+            times.append(times[-1] if times else t)
+    if samples:
+        flush()
+    return n
+
+
+def _camera_fps(excerpt: LogExcerpt) -> float:
+    """The camera's frame rate (median spacing of the excerpt's frames; 20 Hz with fewer than two)."""
+    t = np.asarray(excerpt.frame_t_ns, np.int64)
+    dt = np.diff(t)
+    return float(1e9 / np.median(dt)) if len(dt) and np.median(dt) > 0 else 20.0
 
 
 def _log_raw_images(rec, excerpt: LogExcerpt) -> int:
@@ -160,9 +253,10 @@ def depth_png(depth_m: np.ndarray) -> bytes:
 
 
 def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """Metric depth per frame, as 16-bit PNG millimetres (rr.EncodedDepthImage; raw depth would make the
-    recording larger than the log). Frames are encoded on two threads (cv2 releases the GIL) while the
-    next are read, and sent in batches of ``IMAGE_BATCH``."""
+    """Metric depth every :func:`aux_step` frames at 1 / ``opts.depth_stride`` of the camera's size, as
+    16-bit PNG millimetres (rr.EncodedDepthImage; raw depth would make the recording larger than the log).
+    Frames are encoded on two threads (cv2 releases the GIL) while the next are read, and sent in batches
+    of ``IMAGE_BATCH``."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None:
         return 0
 
@@ -181,11 +275,13 @@ def log_depth(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         pending.clear()
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+        stride = max(1, int(opts.depth_stride))
+        for i in range(0, len(excerpt.frame_numbers), aux_step(excerpt, opts)):
             d = excerpt.frames.depth(int(excerpt.frame_numbers[i]))
             if d is None:
                 continue
-            pending.append((i, pool.submit(depth_png, d)))
+            # every stride-th pixel (nearest, not averaged: no depth between a kerb and the road behind it)
+            pending.append((i, pool.submit(depth_png, d[::stride, ::stride])))
             n += 1
             if len(pending) >= IMAGE_BATCH:
                 flush()
@@ -204,7 +300,7 @@ def log_semantic(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         static=True,
     )
     n = 0
-    for i in range(0, len(excerpt.frame_numbers), max(1, opts.aux_every)):
+    for i in range(0, len(excerpt.frame_numbers), aux_step(excerpt, opts)):
         s = excerpt.frames.semantic(int(excerpt.frame_numbers[i]))
         if s is None:
             continue

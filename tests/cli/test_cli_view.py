@@ -121,12 +121,16 @@ def test_recording_the_camera_pose_and_gps_loads_no_tables_or_image_decoders(tmp
     import subprocess
     import sys
 
-    code = (
-        "import sys; from mimic_viz.cli import main; "
-        f"rc = main(['view', {str(cli_log)!r}, '--save', {str(tmp_path / 'x.rrd')!r}, '--layers', 'image,pose,gps']); "
-        "print(rc, sorted({'polars', 'cv2', 'torch', 'scipy', 'matplotlib'} & set(sys.modules)))"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.split("\n")[-2] == "0 []", r.stdout + r.stderr
-    assert (tmp_path / "x.rrd").stat().st_size > 0
+    # The JPEGs passed through (--video jpeg) decode nothing; H.264 decodes each frame (OpenCV) to encode it.
+    for video, decoders in (("jpeg", []), ("h264", ["cv2"])):
+        out = tmp_path / f"{video}.rrd"
+        code = (
+            "import sys; from mimic_viz.cli import main; "
+            f"rc = main(['view', {str(cli_log)!r}, '--save', {str(out)!r}, '--layers', 'image,pose,gps', "
+            f"'--video', {video!r}]); "
+            "print(rc, sorted({'polars', 'cv2', 'torch', 'scipy', 'matplotlib'} & set(sys.modules)))"
+        )
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.split("\n")[-2] == f"0 {decoders}", r.stdout + r.stderr
+        assert out.stat().st_size > 0

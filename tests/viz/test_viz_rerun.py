@@ -64,7 +64,8 @@ def test_saved_recording_verifies_and_holds_every_layer(full_rrd, sim_log):
         assert s[f"/{ent}"]["rows"] > 0, ent
     assert s[f"/{entities.IMAGE}"]["rows"] == n
     assert s[f"/{entities.FUTURE}"]["rows"] == n
-    assert s[f"/{entities.DEPTH}"]["rows"] == n
+    # depth and semantics at about 5 Hz (every 4th frame of the 20 Hz camera)
+    assert s[f"/{entities.DEPTH}"]["rows"] == s[f"/{entities.SEMANTIC}"]["rows"] == -(-n // 4)
     # static data logged once, never on a timeline
     for ent in (entities.EGO_CAMERA, entities.EGO_BODY, entities.PATH_ODOMETRY, entities.PATH_GPS, entities.WORLD):
         assert s[f"/{ent}"]["static"] and s[f"/{ent}"]["rows"] == 0, ent
@@ -131,9 +132,10 @@ def test_image_is_passed_through_as_stored(full_rrd, sim_log):
     assert blobs[:3] == jpegs  # byte for byte: no decode / re-encode
 
 
-def test_depth_is_lossless_png(full_rrd, sim_log, tmp_path):
-    """Depth goes in as 16-bit PNG millimetres that decode to the log's depth exactly, well under the raw
-    size (bench_view.py reports the bytes per log minute of every layer against the log's)."""
+def test_depth_is_lossless_png_of_the_kept_frames_and_pixels(full_rrd, sim_log):
+    """Depth goes in as 16-bit PNG millimetres at about 5 Hz and every other pixel, and those decode to the
+    log's depth there exactly, well under the raw size (bench_view.py reports the bytes per log minute of
+    every layer against the log's)."""
     import cv2
     from rerun.chunk import RrdReader
 
@@ -152,16 +154,15 @@ def test_depth_is_lossless_png(full_rrd, sim_log, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with open_log(sim_log) as log:
-            assert sorted(pngs) == list(range(len(log.frames)))
-            for k in (0, len(pngs) // 2, len(pngs) - 1):
+            assert sorted(pngs) == list(range(0, len(log.frames), 4))  # a 20 Hz camera: every 4th frame
+            for k in (0, sorted(pngs)[len(pngs) // 2], sorted(pngs)[-1]):
                 mm = cv2.imdecode(pngs[k], cv2.IMREAD_UNCHANGED)
                 assert mm.dtype == np.uint16
-                want = np.clip(np.nan_to_num(log.frames.depth(k)) * 1000.0, 0, 65535).astype(np.uint16)
-                assert np.array_equal(mm, want)
+                full = np.clip(np.nan_to_num(log.frames.depth(k)) * 1000.0, 0, 65535).astype(np.uint16)
+                assert np.array_equal(mm, full[::2, ::2])
             raw_bytes = len(pngs) * mm.nbytes
-    depth_only = tmp_path / "depth.rrd"
-    view_logs([sim_log], Output(save=depth_only), layers="depth")
-    assert depth_only.stat().st_size < 0.6 * raw_bytes, (depth_only.stat().st_size, raw_bytes)
+    png_bytes = sum(len(p) for p in pngs.values())
+    assert png_bytes < 0.6 * raw_bytes, (png_bytes, raw_bytes)
 
 
 def test_curated_and_truth_disagreement_is_logged(full_rrd):

@@ -63,3 +63,43 @@ def _read_rgb(path: Path) -> np.ndarray:
     import cv2
 
     return cv2.imread(str(path), cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+
+
+def test_an_h264_camera_shows_its_frame_in_the_web_viewer(sim_log, tmp_path):
+    """Rerun's web viewer decodes the H.264 camera (WebCodecs, in headless Chromium too) and shows the frame
+    the cursor is on: two recordings of different stretches open at their last frames, which differ."""
+    if chromium_path() is None:
+        pytest.skip("Debian's chromium is not installed (apt-get install chromium); CI installs it")
+    playwright = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
+    from mimic_viz.rerun.layers import LayerOptions
+
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    crops = []
+    for name, (start, end) in (("early", (0.0, 1.5)), ("late", (2.5, 4.0))):
+        rrd = tmp_path / f"{name}.rrd"
+        view_logs(
+            [sim_log], Output(save=rrd), layers="image", start_s=start, end_s=end, opts=LayerOptions(video="h264")
+        )
+        shot = SHOTS / f"h264_{name}.png"
+        with served(rrd) as url, playwright.sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+            try:
+                page = browser.new_page(viewport=VIEWPORT)
+                page.goto(url, timeout=60_000)
+                crop, t_end = None, time.monotonic() + LOAD_TIMEOUT_S
+                while time.monotonic() < t_end:
+                    time.sleep(5)
+                    page.screenshot(path=str(shot), timeout=120_000)
+                    rgb = _read_rgb(shot)
+                    # the camera is the only view: the middle of the viewport, between the side panels
+                    h, w = rgb.shape[:2]
+                    box = (int(0.3 * w), int(0.2 * h), int(0.7 * w), int(0.6 * h))
+                    sub = rgb[box[1] : box[3], box[0] : box[2]].astype(np.int16)
+                    if sub.std() > 25 and coloured_share(rgb, box) > 0.02:  # a street, not the loading dots
+                        crop = sub
+                        break
+            finally:
+                browser.close()
+        assert crop is not None, f"the H.264 camera never showed a frame after {LOAD_TIMEOUT_S:.0f} s; see {shot}"
+        crops.append(crop)
+    assert np.abs(crops[0] - crops[1]).mean() > 5, "the two recordings' last frames look the same"
