@@ -21,12 +21,21 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 from functools import cached_property
-from typing import ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, overload
 
 import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry._backend import namespace
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import numpy.typing as npt
+    import torch
+
+    #: what ``project`` / ``unproject`` take besides a torch tensor (computed and returned as float64)
+    _NumpyIn = np.ndarray | Sequence[Any]
 
 COCO_CAMERA_HEIGHT_M = 0.456
 """Height of the Coco front camera above the ground, metres."""
@@ -74,6 +83,22 @@ class _Camera:
     cx: float
     cy: float
 
+    if TYPE_CHECKING:  # each model defines these: numpy in, float64 numpy out; a torch tensor in, a tensor out
+
+        @overload
+        def project(self, points: _NumpyIn) -> npt.NDArray[np.float64]: ...
+        @overload
+        def project(self, points: torch.Tensor) -> torch.Tensor: ...
+        def project(self, points: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor: ...
+
+        @overload
+        def unproject(self, uv: _NumpyIn) -> npt.NDArray[np.float64]: ...
+        @overload
+        def unproject(self, uv: torch.Tensor) -> torch.Tensor: ...
+        def unproject(self, uv: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor: ...
+
+        def _in_front(self, points: Any) -> Any: ...
+
     def _validate(self) -> None:
         cls = type(self).__name__
         for name in ("width", "height"):
@@ -107,7 +132,11 @@ class _Camera:
         return np.array([getattr(self, n) for n in self._DIST_FIELDS], dtype=np.float64)
 
     # -- image membership ---------------------------------------------------
-    def in_image(self, uv):
+    @overload
+    def in_image(self, uv: _NumpyIn) -> npt.NDArray[np.bool_]: ...
+    @overload
+    def in_image(self, uv: torch.Tensor) -> torch.Tensor: ...
+    def in_image(self, uv: _NumpyIn | torch.Tensor) -> npt.NDArray[np.bool_] | torch.Tensor:
         """Mask of pixels inside ``[0, width) x [0, height)``.
 
         uv: (..., 2) pixels, numpy or torch -> (...) bool of the same kind.
@@ -116,7 +145,13 @@ class _Camera:
         u, v = uv[..., 0], uv[..., 1]
         return (u >= 0) & (u < self.width) & (v >= 0) & (v < self.height)
 
-    def project_with_mask(self, points):
+    @overload
+    def project_with_mask(self, points: _NumpyIn) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+    @overload
+    def project_with_mask(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
+    def project_with_mask(
+        self, points: _NumpyIn | torch.Tensor
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]] | tuple[torch.Tensor, torch.Tensor]:
         """Project and say which points are really seen.
 
         points: (..., 3) camera frame -> (uv (..., 2), valid (...) bool).
@@ -193,7 +228,11 @@ class KannalaBrandtCamera(_Camera):
         theta = xp.atan2(rho, z)  # atan2, not atan(rho/z): also right for z <= 0
         return x, y, z, rho, on_axis, theta
 
-    def project(self, points):
+    @overload
+    def project(self, points: _NumpyIn) -> npt.NDArray[np.float64]: ...
+    @overload
+    def project(self, points: torch.Tensor) -> torch.Tensor: ...
+    def project(self, points: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor:
         """points: (..., 3) camera frame, metres -> pixels (..., 2)."""
         xp, p = namespace("points", points, 3)
         x, y, z, rho, on_axis, theta = self._theta(xp, p)
@@ -207,7 +246,11 @@ class KannalaBrandtCamera(_Camera):
         _, _, z, _, on_axis, theta = self._theta(xp, p)
         return xp.where(on_axis, z > 0, theta < self.theta_max)
 
-    def unproject(self, uv):
+    @overload
+    def unproject(self, uv: _NumpyIn) -> npt.NDArray[np.float64]: ...
+    @overload
+    def unproject(self, uv: torch.Tensor) -> torch.Tensor: ...
+    def unproject(self, uv: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor:
         """pixels (..., 2) -> unit rays (..., 3) in the camera frame.
 
         Newton's method on theta_d(theta) = r_d, started at theta = r_d, a fixed
@@ -275,7 +318,11 @@ class PinholeCamera(_Camera):
         bd = b * radial + self.p1 * (r2 + 2.0 * b * b) + 2.0 * self.p2 * ab
         return ad, bd, r2, radial
 
-    def project(self, points):
+    @overload
+    def project(self, points: _NumpyIn) -> npt.NDArray[np.float64]: ...
+    @overload
+    def project(self, points: torch.Tensor) -> torch.Tensor: ...
+    def project(self, points: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor:
         """points: (..., 3) camera frame, metres -> pixels (..., 2).
 
         Points with z <= 0 get finite but meaningless pixels; use
@@ -294,7 +341,11 @@ class PinholeCamera(_Camera):
         r2 = (p[..., 0] ** 2 + p[..., 1] ** 2) / (z_safe * z_safe)
         return (z > 0) & (r2 < self.r_max**2)
 
-    def unproject(self, uv):
+    @overload
+    def unproject(self, uv: _NumpyIn) -> npt.NDArray[np.float64]: ...
+    @overload
+    def unproject(self, uv: torch.Tensor) -> torch.Tensor: ...
+    def unproject(self, uv: _NumpyIn | torch.Tensor) -> npt.NDArray[np.float64] | torch.Tensor:
         """pixels (..., 2) -> unit rays (..., 3) in the camera frame.
 
         Undistortion by Newton's method on the 2-D distortion map with its

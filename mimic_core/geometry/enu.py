@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import ConfigError, ShapeError
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 WGS84_A = 6378137.0  # semi-major axis, m
 WGS84_F = 1.0 / 298.257223563  # flattening
@@ -21,14 +25,14 @@ _E2 = WGS84_F * (2.0 - WGS84_F)  # first eccentricity squared
 _EP2 = _E2 / (1.0 - _E2)  # second eccentricity squared
 
 
-def _f64(name, v) -> np.ndarray:
+def _f64(name: str, v: npt.ArrayLike) -> npt.NDArray[np.float64]:
     a = np.asarray(v)
     if a.dtype.kind not in "fiu":
         raise ShapeError(f"{name}: expected real numbers, got dtype {a.dtype}")
     return a.astype(np.float64, copy=False)
 
 
-def geodetic_to_ecef(lat_deg, lon_deg, alt_m=0.0) -> np.ndarray:
+def geodetic_to_ecef(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, alt_m: npt.ArrayLike = 0.0) -> np.ndarray:
     """(lat, lon, alt) broadcast to shape S -> ECEF (S..., 3) metres."""
     lat, lon = np.radians(_f64("lat_deg", lat_deg)), np.radians(_f64("lon_deg", lon_deg))
     alt = _f64("alt_m", alt_m)
@@ -40,7 +44,7 @@ def geodetic_to_ecef(lat_deg, lon_deg, alt_m=0.0) -> np.ndarray:
     return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
 
 
-def ecef_to_geodetic(xyz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ecef_to_geodetic(xyz: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ECEF (..., 3) metres -> (lat_deg, lon_deg, alt_m), each (...).
 
     Bowring's iteration on the parametric latitude; 4 steps converge far
@@ -98,12 +102,14 @@ class LocalENU:
     def origin_ecef(self) -> np.ndarray:
         return geodetic_to_ecef(self.lat0_deg, self.lon0_deg, self.alt0_m)
 
-    def to_enu(self, lat_deg, lon_deg, alt_m=0.0) -> np.ndarray:
+    def to_enu(self, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, alt_m: npt.ArrayLike = 0.0) -> np.ndarray:
         """Geodetic (broadcast to shape S, e.g. (N,)) -> (S..., 3) east, north, up metres."""
         d = geodetic_to_ecef(lat_deg, lon_deg, alt_m) - self.origin_ecef
         return d @ self.R_enu_ecef.T
 
-    def to_geodetic(self, e, n=None, u=None):
+    def to_geodetic(
+        self, e: npt.ArrayLike, n: npt.ArrayLike | None = None, u: npt.ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """ENU metres -> (lat_deg, lon_deg, alt_m).
 
         Call as ``to_geodetic(e, n, u)`` (broadcast; ``u`` defaults to 0) or

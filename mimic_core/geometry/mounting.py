@@ -20,12 +20,16 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.geometry.camera import COCO_CAMERA_HEIGHT_M
 from mimic_core.geometry.transforms import SE2, SE3, quat_from_euler, quat_to_matrix
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 R_EGO_FROM_CAM = np.array(
     [
@@ -76,11 +80,11 @@ class CameraMount:
         """Maps ego-frame points to the camera frame."""
         return self.T_ego_cam.inverse()
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> CameraMount:
+    def from_dict(cls, d: dict[str, Any]) -> CameraMount:
         if not isinstance(d, dict):
             raise ConfigError(f"CameraMount: expected a dict, got {type(d).__name__}")
         extra = sorted(set(d) - {f.name for f in fields(cls)})
@@ -97,7 +101,7 @@ def _T_world_ego(ego_pose: SE2 | SE3) -> SE3:
     raise ConfigError(f"ego_pose must be an SE2 or SE3, got {type(ego_pose).__name__}")
 
 
-def world_to_camera(points_world, ego_pose: SE2 | SE3, mount: CameraMount) -> np.ndarray:
+def world_to_camera(points_world: npt.ArrayLike, ego_pose: SE2 | SE3, mount: CameraMount) -> np.ndarray:
     """World points (N, 3) -> camera-frame points (N, 3) for a robot at ``ego_pose``.
 
     ``ego_pose`` is T_world_ego: an SE2 (ground plane, z = 0) or SE3; a single
@@ -107,6 +111,6 @@ def world_to_camera(points_world, ego_pose: SE2 | SE3, mount: CameraMount) -> np
     return T_cam_world.apply(points_world)
 
 
-def camera_to_world(points_cam, ego_pose: SE2 | SE3, mount: CameraMount) -> np.ndarray:
+def camera_to_world(points_cam: npt.ArrayLike, ego_pose: SE2 | SE3, mount: CameraMount) -> np.ndarray:
     """Camera-frame points (N, 3) -> world points (N, 3); inverse of :func:`world_to_camera`."""
     return (_T_world_ego(ego_pose) @ mount.T_ego_cam).apply(points_cam)

@@ -11,36 +11,40 @@ leading axes with numpy broadcasting.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import ConfigError, ShapeError
 
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
 # -- angles -------------------------------------------------------------------
 
 
-def _as_float(name: str, a) -> np.ndarray:
+def _as_float(name: str, a: npt.ArrayLike) -> npt.NDArray[np.float64]:
     arr = np.asarray(a)
     if arr.dtype.kind not in "fiub":
         raise ShapeError(f"{name}: expected real numbers, got dtype {arr.dtype}")
     return arr.astype(np.float64, copy=False)
 
 
-def _last(name: str, a, n: int) -> np.ndarray:
+def _last(name: str, a: npt.ArrayLike, n: int) -> npt.NDArray[np.float64]:
     arr = _as_float(name, a)
     if arr.ndim < 1 or arr.shape[-1] != n:
         raise ShapeError(f"{name}: expected shape (..., {n}), got {arr.shape}")
     return arr
 
 
-def wrap_angle(a):
+def wrap_angle(a: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Wrap angles (any shape, rad) into [-pi, pi)."""
     w = np.mod(_as_float("angle", a) + np.pi, 2 * np.pi) - np.pi
     # np.mod of a tiny negative number rounds to exactly 2 pi -> +pi; fold it back
     return np.where(w >= np.pi, w - 2 * np.pi, w)
 
 
-def unwrap_angles(a):
+def unwrap_angles(a: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Remove 2 pi jumps along axis 0 (like ``np.unwrap``); (N, ...) rad."""
     return np.unwrap(_as_float("angles", a), axis=0)
 
@@ -48,7 +52,7 @@ def unwrap_angles(a):
 # -- quaternions (w, x, y, z) ---------------------------------------------------
 
 
-def quat_normalize(q):
+def quat_normalize(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(..., 4) -> unit quaternions (..., 4). Zero quaternions raise ConfigError."""
     q = _last("q", q, 4)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
@@ -57,13 +61,13 @@ def quat_normalize(q):
     return q / n
 
 
-def quat_conjugate(q):
+def quat_conjugate(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(..., 4) -> (..., 4): the inverse rotation of a unit quaternion."""
     q = _last("q", q, 4)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_multiply(q1, q2):
+def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Hamilton product ``q1 * q2`` (rotate by q2, then q1); (..., 4) each, broadcast."""
     q1, q2 = _last("q1", q1, 4), _last("q2", q2, 4)
     w1, x1, y1, z1 = np.moveaxis(q1, -1, 0)
@@ -79,20 +83,20 @@ def quat_multiply(q1, q2):
     )
 
 
-def quat_from_yaw(yaw):
+def quat_from_yaw(yaw: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Yaw about +z (any shape, rad) -> (..., 4) wxyz."""
     h = 0.5 * _as_float("yaw", yaw)
     z = np.zeros_like(h)
     return np.stack([np.cos(h), z, z, np.sin(h)], axis=-1)
 
 
-def yaw_from_quat(q):
+def yaw_from_quat(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(..., 4) wxyz -> yaw (...) rad in [-pi, pi]: heading of the rotated +x axis."""
     w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def quat_to_matrix(q):
+def quat_to_matrix(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(..., 4) wxyz (normalised here) -> rotation matrices (..., 3, 3)."""
     w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
     R = np.stack(
@@ -106,7 +110,7 @@ def quat_to_matrix(q):
     return R.reshape(R.shape[:-1] + (3, 3))
 
 
-def matrix_to_quat(R):
+def matrix_to_quat(R: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) wxyz with w >= 0.
 
     Shepperd's method: pick the largest of w, x, y, z to divide by, so it is
@@ -145,7 +149,7 @@ def matrix_to_quat(R):
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def quat_slerp(q0, q1, t):
+def quat_slerp(q0: npt.ArrayLike, q1: npt.ArrayLike, t: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Spherical interpolation along the shortest arc.
 
     q0, q1: (..., 4) wxyz; t: (...) in [0, 1] (broadcast) -> (..., 4) unit.
@@ -166,7 +170,7 @@ def quat_slerp(q0, q1, t):
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def quat_from_euler(roll, pitch, yaw):
+def quat_from_euler(roll: npt.ArrayLike, pitch: npt.ArrayLike, yaw: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(roll, pitch, yaw) rad (broadcast) -> (..., 4) wxyz, R = Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = (0.5 * _as_float(n, v) for n, v in (("roll", roll), ("pitch", pitch), ("yaw", yaw)))
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -181,7 +185,9 @@ def quat_from_euler(roll, pitch, yaw):
     )
 
 
-def euler_from_quat(q):
+def euler_from_quat(
+    q: npt.ArrayLike,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(..., 4) wxyz -> tuple (roll, pitch, yaw), each (...) rad, ZYX intrinsic.
 
     pitch in [-pi/2, pi/2]; at gimbal lock (pitch = +-pi/2) roll and yaw are
@@ -227,7 +233,7 @@ class SE2:
         return cls(z, z, z)
 
     @classmethod
-    def from_array(cls, a) -> SE2:
+    def from_array(cls, a: npt.ArrayLike) -> SE2:
         """(..., 3+) array whose first columns are x, y, yaw (e.g. the (N, 5) pose table)."""
         a = _as_float("a", a)
         if a.ndim < 1 or a.shape[-1] < 3:
@@ -239,7 +245,7 @@ class SE2:
         return np.stack([self.x, self.y, self.yaw], axis=-1)
 
     @classmethod
-    def from_matrix(cls, M) -> SE2:
+    def from_matrix(cls, M: npt.ArrayLike) -> SE2:
         """Homogeneous (..., 3, 3) -> SE2 (the rotation block is taken as given)."""
         M = _as_float("M", M)
         if M.ndim < 2 or M.shape[-2:] != (3, 3):
@@ -274,7 +280,7 @@ class SE2:
         c, s = np.cos(self.yaw), np.sin(self.yaw)
         return SE2(-(c * self.x + s * self.y), s * self.x - c * self.y, wrap_angle(-self.yaw))
 
-    def apply(self, points) -> np.ndarray:
+    def apply(self, points: npt.ArrayLike) -> np.ndarray:
         """Map points (..., 2) through the pose(s) -> (..., 2).
 
         The pose's shape broadcasts against ``points.shape[:-1]``: a single
@@ -347,12 +353,12 @@ class SE3:
         return cls(np.broadcast_to(np.eye(3), b + (3, 3)), np.zeros(b + (3,)))
 
     @classmethod
-    def from_quat_translation(cls, q_wxyz, t) -> SE3:
+    def from_quat_translation(cls, q_wxyz: npt.ArrayLike, t: npt.ArrayLike) -> SE3:
         """q: (..., 4) wxyz (normalised here), t: (..., 3) metres."""
-        return cls(quat_to_matrix(q_wxyz), t)
+        return cls(quat_to_matrix(q_wxyz), np.asarray(t))
 
     @classmethod
-    def from_matrix(cls, M) -> SE3:
+    def from_matrix(cls, M: npt.ArrayLike) -> SE3:
         """Homogeneous (..., 4, 4) -> SE3."""
         M = _as_float("M", M)
         if M.ndim < 2 or M.shape[-2:] != (4, 4):
@@ -360,7 +366,7 @@ class SE3:
         return cls(M[..., :3, :3], M[..., :3, 3])
 
     @classmethod
-    def from_se2(cls, se2: SE2, z=0.0) -> SE3:
+    def from_se2(cls, se2: SE2, z: npt.ArrayLike = 0.0) -> SE3:
         """Lift planar poses to 3-D: yaw about +z, height ``z`` metres."""
         c, s = np.cos(se2.yaw), np.sin(se2.yaw)
         R = np.zeros(se2.shape + (3, 3))
@@ -396,7 +402,7 @@ class SE3:
         Rt = np.swapaxes(self.rotation, -1, -2)
         return SE3(Rt, -np.einsum("...ij,...j->...i", Rt, self.translation))
 
-    def apply(self, points) -> np.ndarray:
+    def apply(self, points: npt.ArrayLike) -> np.ndarray:
         """Map points (..., 3) -> (..., 3); the batch broadcasts with ``points.shape[:-1]``."""
         p = _last("points", points, 3)
         return np.einsum("...ij,...j->...i", self.rotation, p) + self.translation
