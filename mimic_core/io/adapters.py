@@ -8,19 +8,28 @@ adapter, not one per encoding.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from mimic_core.geometry import KannalaBrandtCamera, PinholeCamera
+from mimic_core.geometry import Camera, KannalaBrandtCamera, PinholeCamera
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+#: a raw image: (width, height, encoding, step, pixel bytes)
+RawImage = tuple[int, int, str, int, bytes]
+#: what :func:`image_payload` gives: ``("compressed", format, bytes)`` or ``("raw", RawImage)``
+ImagePayload = tuple[Literal["compressed"], str, bytes] | tuple[Literal["raw"], RawImage]
 
 
-def _get(obj, name, default=None):
+def _get(obj: Any, name: str, default: Any = None) -> Any:
     if isinstance(obj, dict):
         return obj.get(name, default)
     return getattr(obj, name, default)
 
 
-def stamp_ns(msg) -> int | None:
+def stamp_ns(msg: Any) -> int | None:
     """The message's own timestamp (foxglove ``timestamp`` or ROS ``header.stamp``), if any."""
     ts = _get(msg, "timestamp")
     if ts is not None and hasattr(ts, "seconds"):
@@ -33,7 +42,7 @@ def stamp_ns(msg) -> int | None:
     return None
 
 
-def frame_id(msg) -> str | None:
+def frame_id(msg: Any) -> str | None:
     """The message's own frame id (foxglove ``frame_id`` or ROS ``header.frame_id``), if it names one."""
     fid = _get(msg, "frame_id")
     if not fid:
@@ -42,7 +51,7 @@ def frame_id(msg) -> str | None:
     return str(fid) if fid else None
 
 
-def pose_frame_ids(schema_name: str, msg) -> tuple[str | None, str | None]:
+def pose_frame_ids(schema_name: str, msg: Any) -> tuple[str | None, str | None]:
     """(world frame, body frame) a pose-like message names, each None where it names none."""
     if schema_name == "foxglove.Odometry":
         return frame_id(msg), _get(msg, "body_frame_id") or None
@@ -58,11 +67,11 @@ def pose_frame_ids(schema_name: str, msg) -> tuple[str | None, str | None]:
     return frame_id(msg), None
 
 
-def _xyz(v) -> tuple[float, float, float]:
+def _xyz(v: Any) -> tuple[float, float, float]:
     return float(_get(v, "x", 0.0)), float(_get(v, "y", 0.0)), float(_get(v, "z", 0.0))
 
 
-def _quat_wxyz(q) -> tuple[float, float, float, float]:
+def _quat_wxyz(q: Any) -> tuple[float, float, float, float]:
     return float(_get(q, "w", 1.0)), float(_get(q, "x", 0.0)), float(_get(q, "y", 0.0)), float(_get(q, "z", 0.0))
 
 
@@ -72,7 +81,7 @@ POSE_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "wz")
 BODY_FRAMES = ("base_link", "base_footprint", "body", "robot", "ego")
 
 
-def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
+def pose_rows(schema_name: str, msg: Any) -> list[tuple[float, ...]]:
     """Zero or more pose rows (see POSE_FIELDS) from one pose-like message."""
     nan = math.nan
     if schema_name == "foxglove.Odometry":
@@ -106,7 +115,7 @@ def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
         if _get(p, "pose") is not None:  # PoseWithCovariance
             p = _get(p, "pose")
         return [(*_xyz(_get(p, "position")), *_quat_wxyz(_get(p, "orientation")), nan, nan, nan)]
-    transforms = []
+    transforms: list[tuple[Any, Any, Any]] = []  # (child frame id, translation, rotation)
     if schema_name == "foxglove.FrameTransform":
         transforms = [(_get(msg, "child_frame_id"), _get(msg, "translation"), _get(msg, "rotation"))]
     elif schema_name == "foxglove.FrameTransforms":
@@ -126,7 +135,7 @@ def pose_rows(schema_name: str, msg) -> list[tuple[float, ...]]:
     return [(*_xyz(tr), *_quat_wxyz(rot), nan, nan, nan) for child, tr, rot in transforms if str(child) in BODY_FRAMES]
 
 
-def gps_row(schema_name: str, msg) -> tuple[float, float, float, float] | None:
+def gps_row(schema_name: str, msg: Any) -> tuple[float, float, float, float] | None:
     """(lat_deg, lon_deg, alt_m, horizontal std m) of a fix, or None when it has no fix."""
     status = _get(msg, "status")
     if status is not None and int(_get(status, "status", 0)) < 0:  # NavSatStatus.STATUS_NO_FIX
@@ -136,7 +145,7 @@ def gps_row(schema_name: str, msg) -> tuple[float, float, float, float] | None:
     return float(_get(msg, "latitude")), float(_get(msg, "longitude")), float(_get(msg, "altitude", 0.0)), std
 
 
-def camera_from_calibration(msg):
+def camera_from_calibration(msg: Any) -> Camera:
     """A geometry camera model from foxglove.CameraCalibration or sensor_msgs/CameraInfo.
 
     Raises ValueError on a distortion model the toolkit does not know.
@@ -157,7 +166,7 @@ def camera_from_calibration(msg):
     raise ValueError(f"unknown distortion model {model!r}")
 
 
-def image_payload(schema_name: str, msg):
+def image_payload(schema_name: str, msg: Any) -> ImagePayload:
     """('compressed', format, bytes) or ('raw', (width, height, encoding, step, bytes))."""
     if schema_name.endswith("CompressedImage"):
         return "compressed", str(_get(msg, "format", "")), _get(msg, "data")
@@ -170,7 +179,7 @@ def image_payload(schema_name: str, msg):
     )
 
 
-_RAW_DTYPES = {
+_RAW_DTYPES: dict[str, tuple[npt.DTypeLike, int]] = {
     "rgb8": (np.uint8, 3),
     "bgr8": (np.uint8, 3),
     "rgba8": (np.uint8, 4),
@@ -184,7 +193,7 @@ _RAW_DTYPES = {
 }
 
 
-def raw_to_array(width: int, height: int, encoding: str, step: int, data) -> np.ndarray:
+def raw_to_array(width: int, height: int, encoding: str, step: int, data: bytes | bytearray | memoryview) -> np.ndarray:
     """A raw image buffer as (H, W) or (H, W, C) array; colour images come back RGB."""
     enc = encoding.lower()
     if enc not in _RAW_DTYPES:

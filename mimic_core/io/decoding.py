@@ -57,11 +57,13 @@ class Decoders:
         self._by_channel: dict[int, Callable[[bytes], Any] | None] = {}
         self.problems: dict[int, str] = {}
 
-    def get(self, channel_id: int):
+    def get(self, channel_id: int) -> Callable[[bytes], Any] | None:
         """The decoder already built for a channel (None if it has none or was never asked for)."""
         return self._by_channel.get(channel_id)
 
-    def for_channel(self, channel_id: int, message_encoding: str, schema: Schema | None):
+    def for_channel(
+        self, channel_id: int, message_encoding: str, schema: Schema | None
+    ) -> Callable[[bytes], Any] | None:
         """The decoder for a channel, or None (then ``problems[channel_id]`` says why)."""
         if channel_id in self._by_channel:
             return self._by_channel[channel_id]

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
+    from mimic_core.io.trajectory import EgoTrajectory
 
 #: Below this speed (m/s) the robot counts as stationary.
 STATIONARY_MPS = 0.05
 
 
-def check_chunks(log) -> dict:
+def check_chunks(log: Log) -> dict[str, int]:
     """Decompress and CRC-check every chunk of ``log`` not read yet (damaged ones are reported and dropped).
 
     Returns ``{"chunks": n, "with_crc": chunks that carry a CRC, "bad": chunks found damaged (now or before)}``.
@@ -22,10 +28,10 @@ def check_chunks(log) -> dict:
     }
 
 
-def describe_log(log) -> dict:
+def describe_log(log: Log) -> dict[str, Any]:
     """Everything `mimic info` shows, as a JSON-ready dict."""
     traj = log.trajectory
-    out: dict = {
+    out: dict[str, Any] = {
         "path": str(log.path),
         "profile": log.file.header_profile,
         "library": log.file.header_library,
@@ -74,12 +80,12 @@ def describe_log(log) -> dict:
     return out
 
 
-def _trajectory_summary(traj) -> dict:
+def _trajectory_summary(traj: EgoTrajectory) -> dict[str, Any]:
     n = len(traj)
     if n == 0:
         return {"samples": 0, "distance_m": 0.0, "source": None}
     speed = np.abs(traj.v[np.isfinite(traj.v)])
-    summary = {
+    summary: dict[str, Any] = {
         "samples": n,
         "source": "gps" if bool(traj.pose_from_gps[0]) else "odometry",
         "distance_m": round(traj.distance_m(), 3),

@@ -42,14 +42,14 @@ def logs_in_folder(folder: str | os.PathLike, *, recursive: bool = True) -> list
     return sorted(p for p in found if p.is_file() and not _hidden(p, folder))
 
 
-def find_logs(paths: Iterable[str | os.PathLike], *, recursive: bool = True) -> list[Path]:
-    """The logs that ``paths`` (files and folders) name, by the rules of the module docstring."""
-    paths = [Path(p) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
-    if not paths:
+def find_logs(paths: str | os.PathLike | Iterable[str | os.PathLike], *, recursive: bool = True) -> list[Path]:
+    """The logs that ``paths`` (files and folders, or one of them) name, by the rules of the module docstring."""
+    given = [Path(p) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
+    if not given:
         raise LogError("(no paths)", "no logs given")
     out: list[Path] = []
     seen: set[Path] = set()
-    for p in paths:
+    for p in given:
         if p.is_dir():
             found = logs_in_folder(p, recursive=recursive)
             if not found:

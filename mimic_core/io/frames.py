@@ -10,13 +10,18 @@ asked for.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mimic_core.errors import FrameIndexError, Issue
 from mimic_core.io import adapters
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import ChannelInfo, Log
 
 #: An auxiliary image (depth, semantics) belongs to a frame if within this of its timestamp.
 AUX_MATCH_NS = 25_000_000
@@ -66,7 +71,7 @@ class Frame:
 class FrameIndex:
     """Random and sequential access to the camera frames of a :class:`~mimic_core.io.log.Log`."""
 
-    def __init__(self, log, channel):
+    def __init__(self, log: Log, channel: ChannelInfo) -> None:
         self._log = log
         self._file = log.file
         self.channel = channel
@@ -127,7 +132,7 @@ class FrameIndex:
         return np.arange(lo, max(lo, hi))
 
     # -- content ------------------------------------------------------------------
-    def _decoded(self, k: int):
+    def _decoded(self, k: int) -> Any:
         m = self._file.read_at(
             int(self._chunk[k]), int(self._offset[k]), channel_id=self.channel.id, log_time=int(self.t_ns[k])
         )
@@ -141,10 +146,10 @@ class FrameIndex:
     def encoded(self, k: int) -> EncodedImage:
         """Frame k's compressed bytes as stored (for pass-through, no re-encoding)."""
         k = self._k(k)
-        kind, *payload = adapters.image_payload(self._schema, self._decoded(k))
-        if kind != "compressed":
+        payload = adapters.image_payload(self._schema, self._decoded(k))
+        if payload[0] != "compressed":
             raise FrameIndexError(f"{self._log.path}: topic {self.channel.topic} holds raw images, not compressed")
-        fmt, data = payload
+        _, fmt, data = payload
         return EncodedImage(int(self.t_ns[k]), fmt, bytes(data))
 
     def image(self, k: int) -> np.ndarray:
@@ -152,17 +157,17 @@ class FrameIndex:
         k = self._k(k)
         return self._to_rgb(adapters.image_payload(self._schema, self._decoded(k)), k)
 
-    def _to_rgb(self, payload, k: int) -> np.ndarray:
-        kind, *rest = payload
-        if kind == "compressed":
+    def _to_rgb(self, payload: adapters.ImagePayload, k: int) -> np.ndarray:
+        if payload[0] == "compressed":
             import cv2  # here, not at the top: reading a log without decoding frames does not need OpenCV
 
-            buf = np.frombuffer(rest[1], np.uint8)
+            _, fmt, encoded = payload
+            buf = np.frombuffer(encoded, np.uint8)
             img = cv2.imdecode(buf, cv2.IMREAD_COLOR_RGB)
             if img is None:
-                raise FrameIndexError(f"{self._log.path}: frame {k} ({rest[0] or 'unknown format'}) does not decode")
+                raise FrameIndexError(f"{self._log.path}: frame {k} ({fmt or 'unknown format'}) does not decode")
             return img
-        w, h, enc, step, data = rest[0]
+        w, h, enc, step, data = payload[1]
         arr = adapters.raw_to_array(w, h, enc, step, data)
         if arr.ndim == 2:
             arr = np.repeat(arr[..., None], 3, axis=2) if arr.dtype == np.uint8 else arr
@@ -186,14 +191,14 @@ class FrameIndex:
         """The frame nearest to ``t_ns``."""
         return self[self.index_at(t_ns)]
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Frame]:
         for k in range(len(self)):
             try:
                 yield self[k]
             except FrameIndexError:
                 continue  # damaged frames were reported when their chunk was dropped
 
-    def between(self, start_ns: int | None, end_ns: int | None):
+    def between(self, start_ns: int | None, end_ns: int | None) -> Iterator[Frame]:
         """Yield the frames with start_ns <= t < end_ns, in order."""
         for k in self.indices_between(start_ns, end_ns):
             yield self[int(k)]
@@ -222,12 +227,12 @@ class FrameIndex:
         msg = self._log.decode(ch, m.data)
         if msg is None:
             return None
-        kind, *rest = adapters.image_payload(ch.schema_name, msg)
-        if kind == "compressed":
+        payload = adapters.image_payload(ch.schema_name, msg)
+        if payload[0] == "compressed":
             import cv2
 
-            return cv2.imdecode(np.frombuffer(rest[1], np.uint8), cv2.IMREAD_UNCHANGED)
-        w, h, enc, step, data = rest[0]
+            return cv2.imdecode(np.frombuffer(payload[2], np.uint8), cv2.IMREAD_UNCHANGED)
+        w, h, enc, step, data = payload[1]
         arr = adapters.raw_to_array(w, h, enc, step, data)
         if role == "depth" and arr.dtype == np.uint16:  # 16UC1 depth is millimetres by ROS convention
             arr = arr.astype(np.float32) / 1000.0

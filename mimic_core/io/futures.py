@@ -10,9 +10,14 @@ helpers the drawings share. Ego frame: x forward, y left, on the ground (see
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from mimic_core.geometry import SE2
+from mimic_core.geometry import SE2, Camera, CameraMount
+
+if TYPE_CHECKING:
+    from mimic_core.io.trajectory import EgoTrajectory
 
 #: Longest horizon of the method: T = 40 frames at 5 Hz.
 FUTURE_HORIZON_S = 8.0
@@ -25,7 +30,7 @@ DENSIFY = 4
 
 
 def future_world(
-    trajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S, step_s: float = FUTURE_STEP_S
+    trajectory: EgoTrajectory, t_ns: np.ndarray, horizon_s: float = FUTURE_HORIZON_S, step_s: float = FUTURE_STEP_S
 ) -> tuple[np.ndarray, np.ndarray]:
     """The recorded path ahead of each time: ``xy`` (F, H, 2) world metres, ``valid`` (F, H) bool.
 
@@ -62,7 +67,7 @@ def ego_to_world(xy: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
     return np.stack([c * px - s * py + x, s * px + c * py + y], axis=-1)
 
 
-def project_ego_ground(camera, mount, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def project_ego_ground(camera: Camera, mount: CameraMount, ego_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Ground points in the ego frame (..., 2) (z = 0) -> pixels (..., 2) and seen-mask (...)."""
     pts = np.concatenate([ego_xy, np.zeros(ego_xy.shape[:-1] + (1,))], axis=-1)
     cam = mount.T_cam_ego.apply(pts.reshape(-1, 3))

@@ -11,20 +11,27 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from mcap.records import Schema
 
 from mimic_core.errors import ConfigError, Issue, LogWarning, NoCameraError
-from mimic_core.geometry import CameraMount, coco_front_camera
+from mimic_core.geometry import Camera, CameraMount, coco_front_camera
 from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
 from mimic_core.io.roles import TopicInfo, detect_roles
 from mimic_core.io.trajectory import EgoTrajectory, build_trajectory
+
+if TYPE_CHECKING:
+    import polars as pl
+
+    from mimic_core.io.frames import FrameIndex
 
 
 @dataclass(frozen=True)
@@ -45,7 +52,7 @@ class ChannelInfo:
     @property
     def rate_hz(self) -> float:
         """Mean message rate over the channel's own time span (0 with fewer than 2 messages)."""
-        if self.message_count < 2 or not self.end_ns or self.end_ns <= self.start_ns:
+        if self.message_count < 2 or self.start_ns is None or not self.end_ns or self.end_ns <= self.start_ns:
             return 0.0
         return (self.message_count - 1) / ((self.end_ns - self.start_ns) / 1e9)
 
@@ -58,7 +65,7 @@ def open_log(path: str | os.PathLike, roles: dict[str, str] | None = None, *, ch
 class Log:
     """An open robot log (see module docstring). Use as a context manager or call ``close()``."""
 
-    def __init__(self, path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8):
+    def __init__(self, path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> None:
         self.path = Path(path)
         self.issues: list[Issue] = []
         self.file = McapFile(self.path, chunk_cache=chunk_cache, on_issue=self._report)
@@ -96,7 +103,7 @@ class Log:
         )
         self._decode_failures: dict[str, int] = {}
         self._prefetch: set[str] = set()
-        self._stash: dict[str, list] = {}
+        self._stash: dict[str, list[tuple[int, Any]]] = {}
 
     # -- plumbing ---------------------------------------------------------------
     def _report(self, issue: Issue) -> None:
@@ -109,7 +116,7 @@ class Log:
     def __enter__(self) -> Log:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def __repr__(self) -> str:
@@ -136,9 +143,10 @@ class Log:
 
     @property
     def duration_s(self) -> float:
-        if self.start_ns is None:
+        start, end = self.start_ns, self.end_ns
+        if start is None or end is None:
             return 0.0
-        return (self.end_ns - self.start_ns) / 1e9
+        return (end - start) / 1e9
 
     @property
     def message_count(self) -> int:
@@ -160,14 +168,16 @@ class Log:
         return "camera" in self.roles
 
     # -- messages -------------------------------------------------------------------
-    def _decoder(self, ch: ChannelInfo):
+    def _decoder(self, ch: ChannelInfo) -> Callable[[bytes], Any] | None:
         return self._decoders.get(ch.id)  # built for every channel when the log was opened
 
-    def decode(self, ch: ChannelInfo, data):
+    def decode(self, ch: ChannelInfo, data: bytes | memoryview) -> Any:
         """Decode one message's bytes; None (counted and reported once) when it does not decode."""
         dec = self._decoder(ch)
         try:
-            return dec(data)
+            if dec is None:  # a channel without a decoder (reported when the log was opened)
+                raise LookupError(self._decoders.problems.get(ch.id, "no decoder"))
+            return dec(data if isinstance(data, bytes) else bytes(data))  # the decoders take bytes
         except Exception as e:
             n = self._decode_failures.get(ch.topic, 0)
             self._decode_failures[ch.topic] = n + 1
@@ -190,7 +200,7 @@ class Log:
             if t in self._by_topic:
                 self._prefetch.add(t)
 
-    def messages(self, topic: str, start_ns: int | None = None, end_ns: int | None = None):
+    def messages(self, topic: str, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[tuple[int, Any]]:
         """Yield (log_time_ns, decoded message) of one topic within [start_ns, end_ns)."""
         ch = self.channel(topic)
         if not ch.decodable:
@@ -209,13 +219,15 @@ class Log:
     @cached_property
     def trajectory(self) -> EgoTrajectory:
         """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
-        pose_t, pose_rows = [], []
-        gps_t, gps_rows = [], []
+        pose_t: list[int] = []
+        pose_rows: list[tuple[float, ...]] = []
+        gps_t: list[int] = []
+        gps_rows: list[tuple[float, float, float, float]] = []
         odo = self.role_channel("odometry")
         gps = self.role_channel("gps")
         extra = [self._by_topic[t] for t in sorted(self._prefetch)]
         wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
-        stash: dict[str, list] = {c.topic: [] for c in extra if c.decodable}
+        stash: dict[str, list[tuple[int, Any]]] = {c.topic: [] for c in extra if c.decodable}
         gps_failures = pose_failures = 0
         # One pass over all these topics: their messages share chunks, each is decompressed once.
         for m in self.file.iter_messages(list(wanted)):
@@ -244,7 +256,7 @@ class Log:
                     pose_rows.append(row)
             if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)
                 try:
-                    row = adapters.gps_row(gps.schema_name, msg)
+                    fix = adapters.gps_row(gps.schema_name, msg)
                 except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
                     if not gps_failures:
                         self._report(
@@ -256,9 +268,9 @@ class Log:
                         )
                     gps_failures += 1
                     continue
-                if row is not None:
+                if fix is not None:
                     gps_t.append(m.log_time)
-                    gps_rows.append(row)
+                    gps_rows.append(fix)
         self._stash.update(stash)
         issues: list[Issue] = []
         traj = build_trajectory(
@@ -274,7 +286,7 @@ class Log:
             self._report(issue)
         return traj
 
-    def trajectory_df(self):
+    def trajectory_df(self) -> pl.DataFrame:
         """The ego trajectory as a polars DataFrame (columns: see ``TRAJECTORY_COLUMNS``)."""
         return self.trajectory.to_polars()
 
@@ -291,7 +303,7 @@ class Log:
 
     # -- camera -----------------------------------------------------------------------
     @cached_property
-    def camera(self):
+    def camera(self) -> Camera:
         """The camera model from the calibration topic, else the Coco fisheye default (with a warning)."""
         cal = self.role_channel("calibration")
         problem = "the log has no calibration topic"
@@ -325,7 +337,7 @@ class Log:
         return 480, 270
 
     @cached_property
-    def mount(self):
+    def mount(self) -> CameraMount:
         """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default."""
         rec = self.metadata.get("camera_mount")
         if rec:
@@ -338,10 +350,11 @@ class Log:
         return CameraMount()
 
     @cached_property
-    def frames(self):
+    def frames(self) -> FrameIndex:
         """The frame index over the camera stream; raises NoCameraError when the log has none."""
         from mimic_core.io.frames import FrameIndex
 
-        if not self.has_camera:
+        camera = self.role_channel("camera")
+        if camera is None:  # the log has no camera role
             raise NoCameraError(self.path, "has no camera image topic")
-        return FrameIndex(self, self.role_channel("camera"))
+        return FrameIndex(self, camera)

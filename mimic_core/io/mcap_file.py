@@ -41,6 +41,7 @@ import contextlib
 import mmap
 import os
 from collections import OrderedDict
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,7 @@ from mimic_core.io.mcap_records import (
     BadRecord,
     ChannelRecord,
     ChunkInfo,
+    Cursor,
     RawMessage,
     SchemaRecord,
     crc32,
@@ -69,7 +71,7 @@ from mimic_core.io.mcap_recovery import scan_file
 from mimic_core.io.mcap_summary import read_summary
 
 
-def _likeliest(candidates, damaged: int, indexed: set[int]) -> int | None:
+def _likeliest(candidates: Iterable[int], damaged: int, indexed: set[int]) -> int | None:
     """Of the offsets where a message of the asked channel and time lies, the one a damaged index entry most
     likely meant: one no other entry of the channel gives (several messages may share a time), then one
     differing from it in a single byte (one flipped byte), then the nearest."""
@@ -86,7 +88,9 @@ class McapFile:
     ``issues`` lists what was recovered from (truncation, bad chunks).
     """
 
-    def __init__(self, path: str | os.PathLike, *, chunk_cache: int = 8, on_issue=None):
+    def __init__(
+        self, path: str | os.PathLike, *, chunk_cache: int = 8, on_issue: Callable[[Issue], None] | None = None
+    ) -> None:
         self.path = Path(path)
         self.issues: list[Issue] = []
         self._on_issue = on_issue
@@ -103,7 +107,7 @@ class McapFile:
         self._opened_index: dict[int, ChannelIndex] = {}  # as opening built it, before chunks read bad dropped out
         self._cache: OrderedDict[int, bytes] = OrderedDict()
         self._bad_messages: set[tuple[int, int]] = set()  # (chunk, offset) already reported
-        self._walked: dict[int, dict[tuple[int, int], int]] = {}  # chunk -> (channel, log time) -> offset
+        self._walked: dict[int, dict[tuple[int, int], list[int]]] = {}  # chunk -> (channel, log time) -> offsets
         self._cache_size = max(1, int(chunk_cache))
         self._open()
 
@@ -148,13 +152,13 @@ class McapFile:
             self._fh.close()
         self._cache.clear()
 
-    def __enter__(self):
+    def __enter__(self) -> McapFile:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def add_definition(self, op: int, c) -> bool:
+    def add_definition(self, op: int, c: Cursor) -> bool:
         """Register the schema or channel record ``op`` at cursor ``c``; False for any other record."""
         if op == OP_SCHEMA:
             sch = read_schema(c)
@@ -255,7 +259,7 @@ class McapFile:
             )
         )
 
-    def chunk_data(self, i: int):
+    def chunk_data(self, i: int) -> bytes | None:
         """Decompressed records of chunk ``i`` (cached), or None if the chunk is bad.
 
         The chunk's CRC is checked the first time it is decompressed (not again when it is decompressed
@@ -277,12 +281,12 @@ class McapFile:
             ch.bad = str(e)
         except Exception as e:  # zstd/lz4 raise their own types on corrupt input
             ch.bad = f"does not decompress ({type(e).__name__}: {e})"
-        if not ch.bad and not ch.verified:
+        if data is not None and not ch.bad and not ch.verified:
             if ch.uncompressed_crc and crc32(data) != ch.uncompressed_crc:
                 ch.bad = "fails its CRC"
             else:
                 ch.verified = True
-        if ch.bad:
+        if ch.bad or data is None:  # data is None only when decompressing failed (then ch.bad says why)
             self._cache.pop(i, None)
             self.report_bad_chunk(ch)
             self._drop_chunk_from_index(i)
@@ -299,10 +303,10 @@ class McapFile:
             if not keep.all():
                 self._index[cid] = ChannelIndex(ix.log_time[keep], ix.chunk[keep], ix.offset[keep])
 
-    def verify(self, channel_ids=None) -> None:
+    def verify(self, channel_ids: Iterable[int] | None = None) -> None:
         """Decompress and CRC-check every chunk not read yet (that holds one of ``channel_ids``); bad ones are
         reported and dropped (``mimic info --check``)."""
-        want = None
+        want: set[int] | None = None
         if channel_ids is not None:
             want = set()
             for cid in channel_ids:
@@ -353,7 +357,7 @@ class McapFile:
             if data is None:
                 return None
             m = message_at(data, offset, len(data), view)
-            if (m is None or (channel_id is not None and m.channel_id != channel_id)) and log_time is not None:
+            if channel_id is not None and log_time is not None and (m is None or m.channel_id != channel_id):
                 found = _likeliest(
                     self._walk(chunk, data).get((channel_id, log_time), ()),
                     offset,
@@ -390,7 +394,7 @@ class McapFile:
             return None
         return m
 
-    def _walk(self, chunk: int, data) -> dict[tuple[int, int], list[int]]:
+    def _walk(self, chunk: int, data: bytes) -> dict[tuple[int, int], list[int]]:
         """(channel, log time) -> offsets of such messages in a chunk, by walking its records (cached)."""
         walked = self._walked.get(chunk)
         if walked is None:
@@ -406,7 +410,7 @@ class McapFile:
         ix = self.channel_index(channel_id)
         return set(ix.offset[ix.chunk == chunk].tolist())
 
-    def _report_bad_message(self, chunk: int, offset: int, kind: str, text) -> None:
+    def _report_bad_message(self, chunk: int, offset: int, kind: str, text: Callable[[str], str]) -> None:
         """Report a record once, however often it is asked for; ``text(where)`` says what is wrong there."""
         if (chunk, offset) in self._bad_messages:
             return
@@ -414,7 +418,9 @@ class McapFile:
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
-    def iter_messages(self, channel_ids, start_ns: int | None = None, end_ns: int | None = None, view: bool = False):
+    def iter_messages(
+        self, channel_ids: Iterable[int], start_ns: int | None = None, end_ns: int | None = None, view: bool = False
+    ) -> Iterator[RawMessage]:
         """Yield RawMessages of ``channel_ids`` in log-time order within [start_ns, end_ns).
 
         ``view``: payloads as memoryviews into the decompressed chunks (no copy; they keep a chunk alive)."""

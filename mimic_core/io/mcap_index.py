@@ -66,7 +66,7 @@ def add_parts(parts: IndexParts, found: dict[int, MessageLocations], chunk_no: i
 
 
 def scan_chunk_records(
-    data, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
+    data: bytes, schemas: dict[int, SchemaRecord], channels: dict[int, ChannelRecord]
 ) -> tuple[dict[int, MessageLocations], str | None]:
     """Message locations per channel inside one chunk's records; schemas and channels met are registered.
 

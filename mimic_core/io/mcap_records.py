@@ -9,10 +9,11 @@ parse. The file-level logic (summary, recovery scan, random access) lives in
 
 from __future__ import annotations
 
+import mmap
 import struct
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 try:  # ISA-L's CRC-32: the same checksum as zlib's, computed about 15 times as fast (carry-less multiply)
     from isal.isal_zlib import crc32
@@ -38,6 +39,9 @@ CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed_size, uncompress
 _CHUNK_INDEX_HEAD = struct.Struct("<QQQQ")  # start, end, chunk offset, chunk length
 _FOOTER = struct.Struct("<QQI")  # summary start, summary offset start, summary crc
 
+#: what records are read from: the memory-mapped file or a decompressed chunk (slices of either are bytes)
+RecordBuffer = bytes | mmap.mmap
+
 
 class BadRecord(Exception):
     """A record's content does not parse (the caller turns it into an Issue)."""
@@ -48,17 +52,17 @@ class Cursor:
 
     __slots__ = ("buf", "pos", "end")
 
-    def __init__(self, buf, pos: int, end: int):
+    def __init__(self, buf: RecordBuffer, pos: int, end: int) -> None:
         self.buf, self.pos, self.end = buf, pos, end
 
-    def take(self, n: int):
+    def take(self, n: int) -> bytes:
         if n < 0 or self.pos + n > self.end:
             raise BadRecord(f"field of {n} bytes runs past its record")
         p = self.pos
         self.pos = p + n
         return self.buf[p : p + n]
 
-    def unpack(self, st: struct.Struct):
+    def unpack(self, st: struct.Struct) -> tuple[Any, ...]:
         if self.pos + st.size > self.end:
             raise BadRecord("record too short")
         v = st.unpack_from(self.buf, self.pos)
@@ -84,7 +88,7 @@ class Cursor:
         end = self.pos + self.u32()
         if end > self.end:
             raise BadRecord("map runs past its record")
-        out = {}
+        out: dict[str, str] = {}
         while self.pos < end:
             k = self.string()
             out[k] = self.string()
@@ -105,7 +109,7 @@ class ChannelRecord:
     schema_id: int
     topic: str
     message_encoding: str
-    metadata: dict
+    metadata: dict[str, str]
 
 
 @dataclass
@@ -136,10 +140,10 @@ class RawMessage(NamedTuple):
     sequence: int
     log_time: int
     publish_time: int
-    data: bytes
+    data: bytes | memoryview  # a memoryview into the chunk when read with ``view``
 
 
-def record_at(buf, pos: int, limit: int) -> tuple[int, int, int] | None:
+def record_at(buf: RecordBuffer, pos: int, limit: int) -> tuple[int, int, int] | None:
     """(opcode, content start, content end) of the record at ``pos``, or None if it is cut off at ``limit``."""
     if pos + 9 > limit:
         return None
@@ -150,7 +154,7 @@ def record_at(buf, pos: int, limit: int) -> tuple[int, int, int] | None:
     return op, start, start + length
 
 
-def read_footer(buf, content_start: int) -> tuple[int, int, int]:
+def read_footer(buf: RecordBuffer, content_start: int) -> tuple[int, int, int]:
     """(summary start, summary offset start, summary CRC) of a footer record's content."""
     return _FOOTER.unpack_from(buf, content_start)
 
@@ -239,12 +243,12 @@ def read_chunk_head(c: Cursor) -> tuple[int, int, int, int, str, int]:
     return start, end, usize, crc, comp, c.u64()
 
 
-def read_message_head(buf, content_start: int) -> tuple[int, int, int, int]:
+def read_message_head(buf: RecordBuffer, content_start: int) -> tuple[int, int, int, int]:
     """(channel_id, sequence, log_time, publish_time) of a message record's content."""
     return MESSAGE_HEAD.unpack_from(buf, content_start)
 
 
-def message_at(data, off: int, limit: int, view: bool = False) -> RawMessage | None:
+def message_at(data: RecordBuffer, off: int, limit: int, view: bool = False) -> RawMessage | None:
     """The message record at ``off`` of ``data``, or None if its opcode or length is wrong.
 
     ``view``: the payload is a memoryview into ``data`` (no copy) instead of bytes."""
@@ -258,7 +262,7 @@ def message_at(data, off: int, limit: int, view: bool = False) -> RawMessage | N
     return RawMessage(cid, seq, t, pt, memoryview(data)[start:stop] if view else data[start:stop])
 
 
-def decompress(raw, compression: str, uncompressed_size: int) -> bytes:
+def decompress(raw: bytes | memoryview, compression: str, uncompressed_size: int) -> bytes:
     """A chunk's records from its compressed bytes ``raw`` (a memoryview of the mapped file).
 
     Never allocates much more than the chunk's real content: a size in the compressed frame's

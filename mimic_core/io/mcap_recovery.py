@@ -140,6 +140,8 @@ def _scan_cut_chunk(f: McapFile, pos: int, parts: IndexParts) -> int:
     )
     f.chunks.append(ch)
     data = f.chunk_data(len(f.chunks) - 1)
+    if data is None:  # not expected: an uncompressed chunk without a CRC is only ever its own bytes
+        return 0
     found, _cut = scan_chunk_records(data, f.schemas, f.channels)  # stops at the record the cut runs through
     add_parts(parts, found, len(f.chunks) - 1)
     return count(found)

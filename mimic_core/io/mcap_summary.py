@@ -125,7 +125,10 @@ def _unusable(f: McapFile, why: str | None = None) -> bool:
     """Forget what the summary gave (the scan rebuilds it); report ``why`` unless the summary is merely incomplete."""
     if why:
         f.report_issue(Issue("bad_summary", f"{f.path}: {why}; rebuilt the index by scanning the file"))
-    f.schemas.clear(), f.channels.clear(), f.metadata.clear(), f.attachments.clear()
+    f.schemas.clear()
+    f.channels.clear()
+    f.metadata.clear()
+    f.attachments.clear()
     f.chunks = []
     return False
 
@@ -220,12 +223,13 @@ def _index_from_message_indexes(f: McapFile) -> None:
     f.set_index(parts)
 
 
-def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list, str | None]:
+def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list[tuple[int, np.ndarray, np.ndarray]], str | None]:
     """[(channel id, log times (M,) uint64, offsets (M,) int64)] of the message indexes after ``ch``, and
     what is wrong with them (None: nothing seen). Checked against the file: only message index records,
     sizes, known channels, one index for each channel the chunk index lists, offsets inside the chunk,
     times inside the chunk's time range."""
-    out, seen = [], set()
+    out: list[tuple[int, np.ndarray, np.ndarray]] = []
+    seen: set[int] = set()
     pos, end = ch.offset + ch.length, min(ch.offset + ch.length + ch.message_index_length, f.size)
     start_ns, end_ns = np.uint64(ch.start_ns), np.uint64(ch.end_ns)
     while pos < end:

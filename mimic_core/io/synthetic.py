@@ -8,6 +8,7 @@ WGS84 with small noise. For realistic sidewalk logs use :mod:`mimic_core.sim`.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import cv2
 import numpy as np
@@ -53,7 +54,7 @@ def write_synthetic_log(
     seed: int = 0,
     chunk_size: int = 1024 * 1024,
     compression: str = "zstd",
-) -> dict:
+) -> dict[str, Any]:
     """Write a synthetic log; returns what was written (times, poses) for tests to compare against."""
     rng = np.random.default_rng(seed)
     tex = cv2.GaussianBlur(rng.integers(0, 256, (height, width * 2, 3), dtype=np.uint8), (5, 5), 0)
@@ -70,7 +71,7 @@ def write_synthetic_log(
     enu = LocalENU(*ORIGIN)
     cam = coco_front_camera(width, height)
     gps_every = max(1, int(round(fps / gps_hz)))
-    written = {"t_ns": t, "x": x, "y": y, "yaw": yaw, "v": v, "w": w, "gps_t_ns": [], "jpeg": []}
+    written: dict[str, Any] = {"t_ns": t, "x": x, "y": y, "yaw": yaw, "v": v, "w": w, "gps_t_ns": [], "jpeg": []}
     with LogWriter(path, layout=layout, chunk_size=chunk_size, compression=compression) as wr:
         wr.add_metadata("robot", {"name": "synthetic", "writer": "mimic_core.io.synthetic"})
         wr.add_metadata("world", {"origin_lat": ORIGIN[0], "origin_lon": ORIGIN[1], "origin_alt": ORIGIN[2]})

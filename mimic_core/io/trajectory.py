@@ -8,11 +8,15 @@ nothing downstream is fed them silently.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import Issue
 from mimic_core.geometry import LocalENU
+
+if TYPE_CHECKING:
+    import polars as pl
 
 #: A gap in the pose stream longer than this (and than 5 median periods) splits the log.
 GAP_MIN_S = 0.5
@@ -73,7 +77,8 @@ class EgoTrajectory:
     def __len__(self) -> int:
         return len(self.t_ns)
 
-    def to_polars(self):
+    def to_polars(self) -> pl.DataFrame:
+        """The trajectory as a polars DataFrame with :data:`TRAJECTORY_COLUMNS`."""
         import polars as pl
 
         return pl.DataFrame({c: getattr(self, c) for c in TRAJECTORY_COLUMNS})

@@ -20,7 +20,14 @@ the simulator: importing ``mimic_core.sim`` loads the renderer and numba.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    import polars as pl
+
+    from mimic_core.io.log import Log
 
 TRUTH_TOPIC = "/sim/truth"
 
@@ -65,16 +72,16 @@ def _schema():
     }
 
 
-def has_truth(log) -> bool:
+def has_truth(log: Log) -> bool:
     """Whether the log has a ``/sim/truth`` channel (without reading it)."""
     return TRUTH_TOPIC in {c.topic for c in log.channels}
 
 
-def _number(value):
+def _number(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-def read_truth(log):
+def read_truth(log: Log) -> pl.DataFrame | None:
     """The log's truth as a polars DataFrame (see the module docstring), or None when it has none.
 
     ``log`` is an open :class:`~mimic_core.io.log.Log`. Messages that are not
@@ -88,7 +95,9 @@ def read_truth(log):
     for ts, msg in log.messages(TRUTH_TOPIC):
         if not isinstance(msg, dict):
             continue
-        pose = msg.get("pose") if isinstance(msg.get("pose"), dict) else {}
+        pose = msg.get("pose")
+        if not isinstance(pose, dict):
+            pose = {}
         kind = msg.get("abnormal_kind")
         rows.append(
             (

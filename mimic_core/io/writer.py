@@ -18,8 +18,9 @@ from __future__ import annotations
 import importlib
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from mcap.writer import CompressionType
@@ -35,6 +36,9 @@ from mimic_core.io.layout import (
     TOPICS,
     WORLD_FRAME_ID,
 )
+
+if TYPE_CHECKING:
+    from mimic_core.geometry import Camera
 
 #: a chunk group is written out at least this often (log time)
 GROUP_SPAN_NS = 10_000_000_000
@@ -190,8 +194,9 @@ class LogWriter:
         }
 
     # -- content ------------------------------------------------------------
-    def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        """A metadata record (string to string map), e.g. robot and camera mounting."""
+    def add_metadata(self, name: str, data: Mapping[str, object]) -> None:
+        """A metadata record (string to string map: keys and values are written as ``str()`` of them), e.g. robot
+        and camera mounting."""
         self._mcap.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     def add_attachment(
@@ -221,7 +226,7 @@ class LogWriter:
                 cls(timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, data=bytes(jpeg), format=fmt),
             )
 
-    def write_calibration(self, t_ns: int, camera) -> None:
+    def write_calibration(self, t_ns: int, camera: Camera) -> None:
         """The camera calibration (Kannala-Brandt fisheye or plumb-bob pinhole)."""
         name, D, K, R, P = _calibration_arrays(camera)
         topic = self.topics["calibration"]
