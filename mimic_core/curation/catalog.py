@@ -19,6 +19,7 @@ import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 import polars as pl
@@ -33,7 +34,7 @@ from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.io.hashing import content_hash
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
-from mimic_core.parallel import map_logs
+from mimic_core.parallel import Backend, map_logs
 
 CATALOG_COLUMNS = (
     "log",
@@ -155,7 +156,7 @@ def curate_log(
     behavior = samples.classify(tq, t_s, v, motion, cfg)
     gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
     kinds = samples.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
-    abnormal = np.not_equal(kinds, None)
+    abnormal = np.array([k is not None for k in kinds], bool)
     full = samples.full_window(seg, cfg)
     window_abn = samples.window_touches(abnormal, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
@@ -199,7 +200,11 @@ def curate_log(
     return pl.DataFrame(cols).select(CATALOG_COLUMNS)
 
 
-def assign_weights(df: pl.DataFrame | pl.LazyFrame):
+@overload
+def assign_weights(df: pl.DataFrame) -> pl.DataFrame: ...
+@overload
+def assign_weights(df: pl.LazyFrame) -> pl.LazyFrame: ...
+def assign_weights(df: pl.DataFrame | pl.LazyFrame) -> pl.DataFrame | pl.LazyFrame:
     """Inverse class frequency among kept samples, normalised to mean 1; dropped samples weigh 0.
 
     Lazy in, lazy out (eager in, eager out).
@@ -258,7 +263,7 @@ def curate(
     *,
     workers: int = 1,
     progress: Callable[[str], None] | None = None,
-    backend=None,
+    backend: str | Backend | None = None,
 ) -> CurateResult:
     """Curate many logs into ``out`` (parquet); see module docstring.
 

@@ -26,12 +26,13 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any, Literal, overload
 
 import numpy as np
 import polars as pl
 
 from mimic_core.curation.catalog import scan_catalog
-from mimic_core.curation.splits import SPLITS, assign_splits
+from mimic_core.curation.splits import SPLITS, SplitConfig, SplitInfo, assign_splits
 from mimic_core.errors import ConfigError, LogError
 
 #: the columns both sides of the comparison share (training samples, closed-loop steps)
@@ -48,12 +49,14 @@ LABELS = {
 TURN_HORIZON_S = 8.0
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 NEEDED_COLUMNS = ("log", "t_ns", "segment", "yaw", "v", "w", "keep", "split", "goal_d", "goal_cos", "goal_sin")
+#: what the functions here read a catalog from: a parquet path, or the catalog as a polars frame
+CatalogSource = str | os.PathLike | pl.DataFrame | pl.LazyFrame
 
 
-def read_goal_catalog(catalog) -> pl.DataFrame:
+def read_goal_catalog(catalog: CatalogSource) -> pl.DataFrame:
     """The catalog (parquet path, DataFrame or LazyFrame) sorted by log and time, its needed columns checked."""
     is_path = isinstance(catalog, (str, os.PathLike))
-    if is_path:
+    if isinstance(catalog, (str, os.PathLike)):
         lf = scan_catalog(catalog)
     elif isinstance(catalog, (pl.DataFrame, pl.LazyFrame)):
         lf = catalog.lazy()
@@ -93,15 +96,45 @@ def future_turn(df: pl.DataFrame, horizon_s: float = TURN_HORIZON_S, tolerance_s
     return out
 
 
+@overload
 def training_goals(
-    catalog,
+    catalog: CatalogSource,
+    split: str = ...,
+    *,
+    kept_only: bool = ...,
+    split_cfg: SplitConfig | None = ...,
+    horizon_s: float = ...,
+    with_info: Literal[False] = ...,
+) -> pl.DataFrame: ...
+@overload
+def training_goals(
+    catalog: CatalogSource,
+    split: str = ...,
+    *,
+    kept_only: bool = ...,
+    split_cfg: SplitConfig | None = ...,
+    horizon_s: float = ...,
+    with_info: Literal[True],
+) -> tuple[pl.DataFrame, SplitInfo]: ...
+@overload
+def training_goals(
+    catalog: CatalogSource,
+    split: str = ...,
+    *,
+    kept_only: bool = ...,
+    split_cfg: SplitConfig | None = ...,
+    horizon_s: float = ...,
+    with_info: bool,
+) -> pl.DataFrame | tuple[pl.DataFrame, SplitInfo]: ...
+def training_goals(
+    catalog: CatalogSource,
     split: str = "train",
     *,
     kept_only: bool = True,
-    split_cfg=None,
+    split_cfg: SplitConfig | None = None,
     horizon_s: float = TURN_HORIZON_S,
     with_info: bool = False,
-):
+) -> pl.DataFrame | tuple[pl.DataFrame, SplitInfo]:
     """One row per (kept) sample of ``split``: :data:`QUANTITIES` and the sample's log, time, strategy, class.
 
     catalog: parquet path, DataFrame or LazyFrame; split: train, val or test
@@ -137,7 +170,7 @@ def training_goals(
     return (out, info) if with_info else out
 
 
-def _quantiles(x: np.ndarray) -> dict:
+def _quantiles(x: np.ndarray) -> dict[str, float]:
     x = x[np.isfinite(x)]
     if not len(x):
         return {"n": 0}
@@ -153,7 +186,7 @@ def _share(mask: np.ndarray, valid: np.ndarray) -> float | None:
     return round(float((mask & valid).sum()) / n, 4) if n else None
 
 
-def distribution_summary(df: pl.DataFrame) -> dict:
+def distribution_summary(df: pl.DataFrame) -> dict[str, Any]:
     """Quantiles of each of :data:`QUANTITIES` (and of the magnitudes of the signed ones) and key shares.
 
     shares: of goals with |bearing| over 45 and 90 degrees (to the side, behind),
@@ -165,7 +198,7 @@ def distribution_summary(df: pl.DataFrame) -> dict:
         c: (df[c].cast(pl.Float64).fill_null(np.nan).to_numpy() if c in df.columns and df.height else np.zeros(0))
         for c in QUANTITIES
     }
-    out: dict = {"samples": int(df.height)}
+    out: dict[str, Any] = {"samples": int(df.height)}
     for c in QUANTITIES:
         out[c] = _quantiles(col[c])
         if c != "goal_d_m" and c != "speed_mps":
@@ -187,7 +220,7 @@ def distribution_summary(df: pl.DataFrame) -> dict:
     return out
 
 
-def training_goal_summary(goals: pl.DataFrame, split_info=None) -> dict:
+def training_goal_summary(goals: pl.DataFrame, split_info: SplitInfo | None = None) -> dict[str, Any]:
     """:func:`distribution_summary` of :func:`training_goals`' frame, with the goal strategies' shares and
     goal distances, the samples' logs and (given its :class:`~mimic_core.curation.splits.SplitInfo`) the
     split scheme."""

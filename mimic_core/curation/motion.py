@@ -9,10 +9,14 @@ masks and cleaned signals that classification and filtering build on.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.geometry import wrap_angle
+
+if TYPE_CHECKING:
+    from mimic_core.io.trajectory import EgoTrajectory
 
 #: below this speed (m/s) the robot counts as standing still
 STATIONARY_MPS = 0.08
@@ -99,7 +103,9 @@ def _deflip(t_s, yaw_raw, v, travel_dir, speed, segment):
     return out, flipped
 
 
-def gps_jump_fixes(fix_t_s, res_e, res_n, step_m: float = GPS_JUMP_MIN_M, max_s: float = 10.0) -> np.ndarray:
+def gps_jump_fixes(
+    fix_t_s: np.ndarray, res_e: np.ndarray, res_n: np.ndarray, step_m: float = GPS_JUMP_MIN_M, max_s: float = 10.0
+) -> np.ndarray:
     """Which GPS fixes sit on a jump, from the GPS-minus-odometry residual at each fix (M,).
 
     GPS noise wanders slowly and odometry drifts slowly, so their residual
@@ -140,7 +146,7 @@ def gps_jump_fixes(fix_t_s, res_e, res_n, step_m: float = GPS_JUMP_MIN_M, max_s:
     return out
 
 
-def _gps_jumps(traj) -> np.ndarray:
+def _gps_jumps(traj: EgoTrajectory) -> np.ndarray:
     """Per trajectory sample: True while the GPS fix in force sits on a jump."""
     n = len(traj)
     out = np.zeros(n, bool)
@@ -159,7 +165,7 @@ def _gps_jumps(traj) -> np.ndarray:
     return out
 
 
-def estimate_motion(traj) -> Motion:
+def estimate_motion(traj: EgoTrajectory) -> Motion:
     """Cleaned motion of a :class:`~mimic_core.io.trajectory.EgoTrajectory`."""
     n = len(traj)
     t_s = (traj.t_ns - traj.t_ns[0]) / 1e9 if n else np.zeros(0)

@@ -16,7 +16,9 @@ from mimic_core.geometry import SE2
 KIND_PRIORITY = ("heading_flip", "spin_in_place", "reversing", "gps_jump", "time_gap")
 
 
-def sample_grid(frame_t_ns: np.ndarray, traj_t_ns: np.ndarray, segment: np.ndarray, hz: float):
+def sample_grid(
+    frame_t_ns: np.ndarray, traj_t_ns: np.ndarray, segment: np.ndarray, hz: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Pick camera frames on a ``hz`` grid inside each trajectory segment.
 
     Returns (frame indices (S,), segment of each sample (S,)). A grid point
@@ -74,7 +76,7 @@ def classify(t_q: np.ndarray, t_s: np.ndarray, v: np.ndarray, motion: Motion, cf
     return out
 
 
-def abnormal_kinds(t_q: np.ndarray, motion: Motion, gaps_s: list[tuple[float, float]], margin_s: float):
+def abnormal_kinds(t_q: np.ndarray, motion: Motion, gaps_s: list[tuple[float, float]], margin_s: float) -> np.ndarray:
     """Per query time: the kind of quirk detected within +-margin_s, else None (array of object)."""
     t_s = motion.t_s
     masks = {
@@ -108,7 +110,7 @@ def goals(
     yaws: np.ndarray,
     cfg: CurationConfig,
     rng: np.random.Generator,
-):
+) -> dict[str, np.ndarray]:
     """Goal per sample by one of three strategies, chosen at random per sample.
 
     ``xs, ys, yaws``: the 5 Hz sample poses (S,). Strategy ``waypoint``
@@ -194,7 +196,7 @@ def window_touches(flag: np.ndarray, cfg: CurationConfig) -> np.ndarray:
     return (c[hi] - c[lo]) > 0
 
 
-def balance(behavior: np.ndarray, eligible: np.ndarray, cfg: CurationConfig, rng: np.random.Generator):
+def balance(behavior: np.ndarray, eligible: np.ndarray, cfg: CurationConfig, rng: np.random.Generator) -> np.ndarray:
     """Downsample straight samples to ``straight_keep``; returns the selection mask (S,)."""
     u = rng.random(len(behavior))
     return eligible & ((behavior != "straight") | (u < cfg.straight_keep))

@@ -7,10 +7,15 @@ slerp between the recorded orientations around it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from mimic_core.curation.config import CurationConfig
 from mimic_core.geometry import quat_from_yaw, quat_slerp, yaw_from_quat
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
 
 
 def smooth_window(x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -44,7 +49,7 @@ def window_times(t_ns: int, cfg: CurationConfig) -> np.ndarray:
     return int(t_ns) + np.arange(-(cfg.history_frames - 1), cfg.future_frames + 1, dtype=np.int64) * period
 
 
-def sample_window(log, t_ns: int, cfg: CurationConfig | None = None) -> dict:
+def sample_window(log: Log, t_ns: int, cfg: CurationConfig | None = None) -> dict[str, np.ndarray]:
     """The raw and smoothed (T_h + T) window around sample time ``t_ns`` of an open log.
 
     Returns ``t_ns`` (M,), ``raw`` (M, 3) and ``smoothed`` (M, 3) as x, y, yaw

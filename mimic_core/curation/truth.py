@@ -5,10 +5,17 @@ The truth itself is read by :func:`mimic_core.io.truth.read_truth`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+if TYPE_CHECKING:
+    import polars as pl
 
-def truth_at(sample_t_ns: np.ndarray, truth, margin_s: float):
+
+def truth_at(
+    sample_t_ns: np.ndarray, truth: pl.DataFrame, margin_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Truth per sample: behavior at the sample's frame, abnormal if any truth frame within +-margin is.
 
     sample_t_ns (S,) int64; truth: the DataFrame of :func:`~mimic_core.io.truth.read_truth`.
