@@ -22,6 +22,7 @@ import json
 import math
 import os
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -99,9 +100,9 @@ def export_companion(
     log_path: str | os.PathLike,
     out: str | os.PathLike,
     *,
-    catalog=None,
-    predictions=(),
-    samples=(),
+    catalog: str | os.PathLike | None = None,
+    predictions: str | os.PathLike | Iterable[str | os.PathLike] = (),
+    samples: str | os.PathLike | Iterable[str | os.PathLike] = (),
     palette: CompanionPalette = DEFAULT_PALETTE,
     roles: dict[str, str] | None = None,
 ) -> CompanionResult:
@@ -304,7 +305,7 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
         tfs = [
             fm.frame_transform(t, fr.world, fr.ego, (st["x"][i], st["y"][i], st["z"][i]), quat_from_yaw(st["yaw"][i]))
         ]
-        if cam_tf is not None:
+        if cam_tf is not None and fr.camera:  # cam_tf is set exactly when there is a camera
             tfs.append(fm.frame_transform(t, fr.ego, fr.camera, *cam_tf))
         out["/mimic/tf"].append((t, fm.frame_transforms(tfs).SerializeToString()))
         pts = ego_future[i][valid[i]]
@@ -459,7 +460,7 @@ def _modes_world(log, policy) -> list:
     """Per sample: (its M modes as world polylines (M, D, 2), densified from the robot on, their scores (M,)),
     or None where the sample has no pose or no mode."""
     st = log.trajectory.states_at(policy["t_ns"])
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray] | None] = []
     for s in range(len(policy["t_ns"])):
         slots = np.flatnonzero(policy["mask"][s])
         if not st["valid"][s] or not len(slots):

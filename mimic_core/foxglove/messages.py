@@ -8,6 +8,8 @@ count them), colours RGBA floats.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
+
 import numpy as np
 from foxglove_schemas_protobuf.CircleAnnotation_pb2 import CircleAnnotation
 from foxglove_schemas_protobuf.Color_pb2 import Color
@@ -37,6 +39,11 @@ MESSAGE_CLASSES = {
 }
 LOG_LEVELS = {"info": Log.Level.INFO, "warning": Log.Level.WARNING}
 
+#: a colour: (r, g, b, a) floats in [0, 1] (a tuple, or any iterable of four numbers)
+RGBALike = Iterable[float]
+#: one 2-D point, e.g. a pixel position (u, v): a pair or a (2,) array
+Point2Like = Sequence[float] | np.ndarray
+
 
 def stamp(t_ns: int) -> Timestamp:
     return Timestamp(seconds=int(t_ns) // 1_000_000_000, nanos=int(t_ns) % 1_000_000_000)
@@ -47,12 +54,14 @@ def duration(seconds: float) -> Duration:
     return Duration(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
 
-def color(rgba) -> Color:
+def color(rgba: RGBALike) -> Color:
     r, g, b, a = (float(v) for v in rgba)
     return Color(r=r, g=g, b=b, a=a)
 
 
-def frame_transform(t_ns: int, parent: str, child: str, translation, quat_wxyz) -> FrameTransform:
+def frame_transform(
+    t_ns: int, parent: str, child: str, translation: Iterable[float], quat_wxyz: Iterable[float]
+) -> FrameTransform:
     """The pose of ``child`` in ``parent``: translation (3,) metres, rotation as a (w, x, y, z) quaternion."""
     w, x, y, z = (float(v) for v in quat_wxyz)
     tx, ty, tz = (float(v) for v in translation)
@@ -65,11 +74,11 @@ def frame_transform(t_ns: int, parent: str, child: str, translation, quat_wxyz) 
     )
 
 
-def frame_transforms(transforms) -> FrameTransforms:
+def frame_transforms(transforms: Iterable[FrameTransform]) -> FrameTransforms:
     return FrameTransforms(transforms=list(transforms))
 
 
-def line(points_xyz: np.ndarray, rgba, thickness_m: float, loop: bool = False) -> LinePrimitive:
+def line(points_xyz: np.ndarray, rgba: RGBALike, thickness_m: float, loop: bool = False) -> LinePrimitive:
     """A line strip (or closed loop) through (N, 3) points; thickness in metres (it scales with distance)."""
     kind = LinePrimitive.Type.LINE_LOOP if loop else LinePrimitive.Type.LINE_STRIP
     return LinePrimitive(
@@ -81,7 +90,14 @@ def line(points_xyz: np.ndarray, rgba, thickness_m: float, loop: bool = False) -
     )
 
 
-def entity(t_ns: int, frame_id: str, entity_id: str, lines, lifetime_s: float, metadata=None) -> SceneEntity:
+def entity(
+    t_ns: int,
+    frame_id: str,
+    entity_id: str,
+    lines: Iterable[LinePrimitive],
+    lifetime_s: float,
+    metadata: Mapping[str, object] | None = None,
+) -> SceneEntity:
     """One scene entity of lines in ``frame_id`` at ``t_ns``; fixed in the world frame from then on (not
     frame-locked: a path ahead of the robot at t stays where it was), gone after ``lifetime_s``."""
     meta = [KeyValuePair(key=str(k), value=str(v)) for k, v in (metadata or {}).items()]
@@ -96,11 +112,11 @@ def entity(t_ns: int, frame_id: str, entity_id: str, lines, lifetime_s: float, m
     )
 
 
-def scene_update(entities) -> SceneUpdate:
+def scene_update(entities: Iterable[SceneEntity]) -> SceneUpdate:
     return SceneUpdate(entities=list(entities))
 
 
-def polyline_2d(points_uv: np.ndarray, rgba, thickness_px: float) -> PointsAnnotation:
+def polyline_2d(points_uv: np.ndarray, rgba: RGBALike, thickness_px: float) -> PointsAnnotation:
     """An image polyline through (N, 2) pixels."""
     return PointsAnnotation(
         type=PointsAnnotation.Type.LINE_STRIP,
@@ -110,7 +126,7 @@ def polyline_2d(points_uv: np.ndarray, rgba, thickness_px: float) -> PointsAnnot
     )
 
 
-def circle_2d(center_uv, rgba, diameter_px: float) -> CircleAnnotation:
+def circle_2d(center_uv: Point2Like, rgba: RGBALike, diameter_px: float) -> CircleAnnotation:
     """A filled marker centred on one pixel position (2,)."""
     return CircleAnnotation(
         position=Point2(x=float(center_uv[0]), y=float(center_uv[1])),
@@ -121,7 +137,9 @@ def circle_2d(center_uv, rgba, diameter_px: float) -> CircleAnnotation:
     )
 
 
-def text_2d(position_uv, text: str, rgba, background_rgba, font_px: float) -> TextAnnotation:
+def text_2d(
+    position_uv: Point2Like, text: str, rgba: RGBALike, background_rgba: RGBALike, font_px: float
+) -> TextAnnotation:
     return TextAnnotation(
         position=Point2(x=float(position_uv[0]), y=float(position_uv[1])),
         text=text,
@@ -131,7 +149,12 @@ def text_2d(position_uv, text: str, rgba, background_rgba, font_px: float) -> Te
     )
 
 
-def image_annotations(t_ns: int, points=(), circles=(), texts=()) -> ImageAnnotations:
+def image_annotations(
+    t_ns: int,
+    points: Iterable[PointsAnnotation] = (),
+    circles: Iterable[CircleAnnotation] = (),
+    texts: Iterable[TextAnnotation] = (),
+) -> ImageAnnotations:
     """Annotations of the image stamped ``t_ns`` (the image's own header stamp: Foxglove pairs them by it)."""
     return ImageAnnotations(timestamp=stamp(t_ns), points=list(points), circles=list(circles), texts=list(texts))
 

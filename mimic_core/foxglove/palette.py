@@ -7,6 +7,7 @@ one from the viewer's colours, so a companion looks like a Rerun recording);
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from mimic_core.eval.mode_rank import mode_ramp
@@ -47,7 +48,7 @@ class CompanionPalette:
     text_px: float = 12.0
     lift_m: float = 0.03
 
-    def mode_colors(self, scores) -> list[RGBA]:
+    def mode_colors(self, scores: Iterable[float]) -> list[RGBA]:
         """One colour per mode of a sample: the highest score ``best_mode``, the others on the ramp by score
         (min-max over the sample; ties with the best: the lower index is the best)."""
         return [self.best_mode if t is None else _mix(self.mode_low, self.mode_high, t) for t in mode_ramp(scores)]
