@@ -10,6 +10,10 @@ through :mod:`warnings`), never silently.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 #: The problem of a path that does not exist, in every message that says so (the toolkit's errors, and the OS
 #: errors the command line prints: ``mimic_viz.commands._common``): one wording, the OS's own, lower-case.
@@ -81,7 +85,7 @@ class Issue:
         return self.message
 
 
-def check_shape(name: str, array, shape: tuple, dtype=None) -> None:
+def check_shape(name: str, array: object, shape: tuple[int | None, ...], dtype: npt.DTypeLike | None = None) -> None:
     """Raise :class:`ShapeError` unless ``array`` matches ``shape``.
 
     ``shape`` entries may be ``None`` (any size). ``dtype`` may be a numpy

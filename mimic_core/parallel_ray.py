@@ -36,6 +36,7 @@ import io
 import logging
 import os
 import socket
+import types
 from collections.abc import Iterator, Sequence
 from typing import Any
 
@@ -46,7 +47,7 @@ from mimic_core.parallel import Job, Outcome, Task, register_backend
 _PLAIN = (str, int, float, bool, type(None))
 
 
-def import_ray():
+def import_ray() -> types.ModuleType:
     """The ``ray`` module, or a one-line :class:`MissingDependencyError` that says how to install it."""
     try:
         import ray

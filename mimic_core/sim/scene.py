@@ -16,11 +16,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import ConfigError
 from mimic_core.semantics import CocoClass
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 RAISED_H = 0.15
 """Height of curbs, sidewalks and grass above the road surface (metres)."""
@@ -328,7 +332,7 @@ class Scene:
             self._cache["raster"] = r
         return r
 
-    def ground_code(self, x, y) -> np.ndarray:
+    def ground_code(self, x: npt.ArrayLike, y: npt.ArrayLike) -> np.ndarray:
         """Ground codes at world points (broadcast arrays)."""
         x0, y0, _, _ = self.bounds
         r = self.raster
@@ -336,11 +340,11 @@ class Scene:
         j = np.clip(((np.asarray(y) - y0) * (1.0 / RASTER_RES)).astype(np.int64), 0, r.shape[0] - 1)
         return r[j, i]
 
-    def ground_height(self, x, y) -> np.ndarray:
+    def ground_height(self, x: npt.ArrayLike, y: npt.ArrayLike) -> np.ndarray:
         """Ground surface height (metres) at world points: 0 (road level) or RAISED_H."""
         return GROUND_RAISED[self.ground_code(x, y)] * RAISED_H
 
-    def ground_class(self, x, y) -> np.ndarray:
+    def ground_class(self, x: npt.ArrayLike, y: npt.ArrayLike) -> np.ndarray:
         """Coco class id of the ground at world points."""
         return GROUND_CLASS[self.ground_code(x, y)]
 

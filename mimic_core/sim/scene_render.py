@@ -36,11 +36,12 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Sequence
 
 import numpy as np
 
 from mimic_core.errors import ConfigError
-from mimic_core.geometry import SE2, SE3, CameraMount
+from mimic_core.geometry import SE2, SE3, Camera, CameraMount
 from mimic_core.semantics import CocoClass
 from mimic_core.sim import _kernels
 from mimic_core.sim.scene import (
@@ -267,7 +268,11 @@ def _static(scene: Scene) -> _Static:
     return st
 
 
-def _pose_Rt(pose, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+#: a robot pose T_world_ego to render from: an SE3, or an SE2 / (x, y, yaw) standing on the scene's ground
+PoseLike = SE2 | SE3 | Sequence[float] | np.ndarray
+
+
+def _pose_Rt(pose: PoseLike, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """T_world_ego as (R (3,3), t (3,)); an SE2 (or (x, y, yaw)) stands on the scene's ground."""
     if isinstance(pose, (tuple, list, np.ndarray)) and np.shape(pose) == (3,):
         pose = SE2(*[float(v) for v in pose])
@@ -292,7 +297,7 @@ class SceneRenderer:
     ``height``); mount: :class:`~mimic_core.geometry.CameraMount`.
     """
 
-    def __init__(self, camera, mount: CameraMount | None = None):
+    def __init__(self, camera: Camera, mount: CameraMount | None = None) -> None:
         self.camera = camera
         self.mount = mount if mount is not None else CameraMount()
         W, H = int(camera.width), int(camera.height)
@@ -365,7 +370,7 @@ class SceneRenderer:
             self.valid_sorted[perm],
         )
 
-    def render_images(self, scene: Scene, pose, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render_images(self, scene: Scene, pose: PoseLike, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rgb (H, W, 3) uint8, depth (H, W) float32 m, semantic (H, W) uint8) at ``pose``, ``t_ns``.
 
         pose: T_world_ego as SE3, or SE2 / (x, y, yaw) standing on the ground.
@@ -437,7 +442,9 @@ class SceneRenderer:
         return rgb, depth, sem
 
 
-def render_scene_images(scene: Scene, pose, t_ns: int, camera, mount: CameraMount | None = None):
+def render_scene_images(
+    scene: Scene, pose: PoseLike, t_ns: int, camera: Camera, mount: CameraMount | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render ``scene`` from ``pose`` at ``t_ns`` through ``camera`` on ``mount``.
 
     Returns ``(rgb (H, W, 3) uint8, depth (H, W) float32 metres (camera z, 0 =

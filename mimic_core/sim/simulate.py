@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -234,7 +235,10 @@ def _is_complete(path: Path, config: SimConfig) -> bool:
 
 
 def simulate_log(
-    path, config: SimConfig, progress: Callable[[int, int], None] | None = None, overwrite: bool = False
+    path: str | os.PathLike,
+    config: SimConfig,
+    progress: Callable[[int, int], None] | None = None,
+    overwrite: bool = False,
 ) -> SimResult:
     """Write one synthetic log to ``path`` (atomically); skip it if already complete.
 
@@ -319,7 +323,7 @@ def _simulate_one(job: tuple[str, SimConfig]) -> SimResult:
 
 
 def simulate_logs(
-    out_dir,
+    out_dir: str | os.PathLike,
     n: int,
     seconds: float,
     seed: int = 0,
@@ -382,7 +386,7 @@ def simulate_logs(
     return results
 
 
-def load_scene(source) -> Scene:
+def load_scene(source: str | os.PathLike | Log) -> Scene:
     """The scene stored in a simulated log's ``/sim/scene`` topic; ``source``: a log's path or an open Log.
 
     Read through the toolkit's reader, so a damaged log gives its scene if that message survived.
