@@ -21,9 +21,8 @@ import torch
 from ..errors import ConfigError, MimicError
 from ..io.atomic import atomic_write, atomic_write_text
 from .anchors import AnchorError, Anchors
-from .build import build_policy
+from .build import PolicyNet, build_policy
 from .config import ModelConfig
-from .policy import MimicPolicy
 
 MODEL_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
@@ -38,7 +37,7 @@ class CheckpointError(MimicError):
 BACKBONE_PREFIX = "frame_encoder.backbone."
 
 
-def backbone_digest(policy: MimicPolicy) -> str:
+def backbone_digest(policy: PolicyNet) -> str:
     """16 hex digits over the backbone's weights (names and values)."""
     h = hashlib.sha256()
     for name, t in sorted(policy.state_dict().items()):
@@ -61,7 +60,7 @@ def _package_backbone(config: ModelConfig) -> bool:
 
 def save_checkpoint(
     directory: str | Path,
-    policy: MimicPolicy,
+    policy: PolicyNet,
     anchors: Anchors | None = None,
     extra: dict[str, Any] | None = None,
     omit_package_backbone: bool = False,
@@ -75,8 +74,10 @@ def save_checkpoint(
     from safetensors.torch import save_file
 
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     anchors = policy.anchors if anchors is None else anchors
+    if anchors is None:  # a regression baseline made without anchors: a checkpoint has an anchors file
+        raise ConfigError(f"{directory}: a checkpoint needs anchors, and neither the policy nor the call has any")
+    directory.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous().clone() for k, v in policy.state_dict().items()}
     doc = {
         "format": "mimic-policy",
@@ -155,7 +156,7 @@ def load_weights(
 
 def load_checkpoint(
     directory: str | Path, map_location: str | torch.device = "cpu"
-) -> tuple[MimicPolicy, Anchors, dict[str, Any]]:
+) -> tuple[PolicyNet, Anchors, dict[str, Any]]:
     """``(policy in eval mode, anchors, extra)``; the policy is the class of the config's
     architecture (:func:`~mimic_core.model.build.build_policy`); strict: every weight must be present and used."""
     from safetensors import SafetensorError
