@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import polars as pl
 
 from mimic_core.errors import NO_SUCH_FILE, LogError
@@ -184,9 +185,9 @@ class Predictions:
 
 def prediction_rows(
     head: str,
-    sample_id,
-    log,
-    t_ns,
+    sample_id: npt.ArrayLike,
+    log: npt.ArrayLike,
+    t_ns: npt.ArrayLike,
     traj: np.ndarray,
     score: np.ndarray,
     anchor: np.ndarray | None = None,
@@ -834,7 +835,10 @@ def _slots(sorted_group: np.ndarray) -> np.ndarray:
 
 
 def read_eval_inputs(
-    predictions, samples, heads: Sequence[str] | None = None, max_modes: int | None = None
+    predictions: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+    samples: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+    heads: Sequence[str] | None = None,
+    max_modes: int | None = None,
 ) -> tuple[Samples, Predictions]:
     """:func:`read_samples` then :func:`read_predictions` (paths, or lists of paths)."""
     s = read_samples(samples)

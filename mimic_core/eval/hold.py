@@ -15,6 +15,7 @@ both, so they show the same sample at the same time.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 #: how long a sample stays shown when no next sample follows sooner, s (inclusive: shown at exactly HOLD_S)
 HOLD_S = 0.5
@@ -25,7 +26,7 @@ def hold_ns(hold_s: float | None = HOLD_S) -> int:
     return np.iinfo(np.int64).max if hold_s is None else int(round(float(hold_s) * 1e9))
 
 
-def shown_at(sample_t_ns, t_ns, hold_s: float | None = HOLD_S) -> np.ndarray:
+def shown_at(sample_t_ns: npt.ArrayLike, t_ns: npt.ArrayLike, hold_s: float | None = HOLD_S) -> np.ndarray:
     """(F,) int64: the index of the sample shown at each of the times ``t_ns`` (F,), -1 where none.
 
     ``sample_t_ns``: (S,) sorted sample times. The latest sample at or before each time, no more than
@@ -41,13 +42,13 @@ def shown_at(sample_t_ns, t_ns, hold_s: float | None = HOLD_S) -> np.ndarray:
     return np.where(ok, j, -1).astype(np.int64)
 
 
-def shown_one(sample_t_ns, t_ns: int, hold_s: float | None = HOLD_S) -> int | None:
+def shown_one(sample_t_ns: npt.ArrayLike, t_ns: int, hold_s: float | None = HOLD_S) -> int | None:
     """:func:`shown_at` of one time: the sample's index, or None."""
     j = int(shown_at(sample_t_ns, np.array([int(t_ns)], np.int64), hold_s)[0])
     return None if j < 0 else j
 
 
-def hold_rows(sample_t_ns, end_ns: int, hold_s: float = HOLD_S) -> tuple[np.ndarray, np.ndarray]:
+def hold_rows(sample_t_ns: npt.ArrayLike, end_ns: int, hold_s: float = HOLD_S) -> tuple[np.ndarray, np.ndarray]:
     """:func:`shown_at` as the rows of a latest-at entity: (times (R,) int64, sample index (R,) int64, -1 for an
     empty row that clears it).
 

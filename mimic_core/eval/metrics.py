@@ -38,7 +38,9 @@ The definitions, each written once here (docs/eval.md repeats them):
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -355,7 +357,9 @@ def per_sample_table(samples: Samples, predictions: Predictions, head: str = "fi
     ).select(PER_SAMPLE_COLUMNS)
 
 
-def write_per_sample(path, samples: Samples, predictions: Predictions, head: str = "final"):
+def write_per_sample(
+    path: str | os.PathLike[str], samples: Samples, predictions: Predictions, head: str = "final"
+) -> Path:
     """Write :func:`per_sample_table` to ``path`` (parquet, atomically); return the path."""
     meta = {"per_sample_head": head}
     for k in ("config_hash", "catalog_hash"):

@@ -7,12 +7,18 @@ each with its own colours, among the :data:`MODES_SHOWN` it reads.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
 #: the final modes a viewer draws per sample: the highest-scoring six, as ``mimic eval`` scores them
 #: (``read_predictions(max_modes=MODES_SHOWN)``)
 MODES_SHOWN = 6
 
 
-def best_mode(scores) -> int:
+def best_mode(scores: Sequence[float] | np.ndarray) -> int:
     """The best mode's index among one sample's modes: the highest score (ties: the lower index).
 
     The one tie-break of every viewer and of ``mimic probe``; the metrics' vectorised
@@ -21,7 +27,7 @@ def best_mode(scores) -> int:
     return max(range(len(s)), key=lambda k: (s[k], -k))
 
 
-def mode_ramp(scores) -> list[float | None]:
+def mode_ramp(scores: Sequence[float] | np.ndarray) -> list[float | None]:
     """Per mode of one sample: ``None`` for the best (:func:`best_mode`), else its
     position in [0, 1] on the ramp from the lowest score (0) to the best score (1), min-max over the
     sample; every mode is at 1 when all scores are equal."""
@@ -34,7 +40,7 @@ def mode_ramp(scores) -> list[float | None]:
     return [None if i == best else ((s - lo) / span if span > 0 else 1.0) for i, s in enumerate(scores)]
 
 
-def best_last(scores) -> list[int]:
+def best_last(scores: Sequence[float] | np.ndarray) -> list[int]:
     """One sample's mode indices in drawing order: the others in index order, the best (:func:`best_mode`) last,
     so that it is drawn on top."""
     n = len(scores)

@@ -38,14 +38,22 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mimic_core.errors import ConfigError, FrameIndexError, MimicError, NoCameraError
 from mimic_core.eval.mode_rank import best_mode
 from mimic_core.train.frame_cache import _resize, grid_frames, nearest_rows
+
+if TYPE_CHECKING:
+    import polars as pl
+
+    from mimic_core.model.build import PolicyNet
 
 PROBE_VERSION = 1
 DEFAULT_DISTANCES_M = (3.0, 6.0, 12.0)
@@ -132,10 +140,10 @@ class FrameInputs:
     frame: int
     t_ns: int
     history_frames: np.ndarray
-    arrays: dict
+    arrays: dict[str, np.ndarray]
     pose: tuple[float, float, float]
 
-    def batch(self, goal) -> dict:
+    def batch(self, goal: npt.ArrayLike) -> dict[str, np.ndarray]:
         """The sample's arrays (no batch axis) with ``goal`` (3,) as the model reads them."""
         return {**self.arrays, "goal": np.asarray(goal, np.float32).reshape(3)}
 
@@ -158,7 +166,9 @@ class FrameInputs:
         return np.stack([x0 + c * p[..., 0] - s * p[..., 1], y0 + s * p[..., 0] + c * p[..., 1]], -1)
 
 
-def _catalog_rows(catalog, log_name: str):
+def _catalog_rows(
+    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame | None, log_name: str
+) -> pl.DataFrame | None:
     """The catalog's rows of one log (polars DataFrame), or None without a catalog."""
     if catalog is None:
         return None
@@ -182,8 +192,8 @@ def frame_inputs(
     history: int,
     image_size: int,
     hz: float = 5.0,
-    catalog=None,
-    catalog_rows=None,
+    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame | None = None,
+    catalog_rows: pl.DataFrame | None = None,
 ) -> FrameInputs:
     """The model inputs of camera frame ``frame`` of a log (see the module docstring).
 
@@ -246,13 +256,19 @@ def frame_inputs(
 
 
 # -- running the policy ------------------------------------------------------------------------------------
-def can_mask_goal(policy) -> bool:
+def can_mask_goal(policy: PolicyNet) -> bool:
     """Whether the policy has a goal mask embedding (the MIMIC policy; the regression baselines have none)."""
     return hasattr(policy, "context_encoder") and hasattr(policy.context_encoder, "mask_embed")
 
 
 def run_goals(
-    policy, inputs: FrameInputs, goals: np.ndarray, *, masked=None, device: str = "cpu", chunk: int = CHUNK
+    policy: PolicyNet,
+    inputs: FrameInputs,
+    goals: np.ndarray,
+    *,
+    masked: npt.ArrayLike | None = None,
+    device: str = "cpu",
+    chunk: int = CHUNK,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The policy's final modes on one frame for each goal: trajs (G, M, T, 3), scores (G, M) float64.
 
@@ -300,7 +316,7 @@ def run_goals(
                 token_mask,
                 all_layers=False,
             )
-            tr, sc, _ = policy.final_modes(out)
+            tr, sc, _ = policy.final_modes(out)  # type: ignore[arg-type]  # out is this policy's own output
             trajs.append(tr.cpu().numpy().astype(np.float64))
             scores.append(sc.cpu().numpy().astype(np.float64))
     return np.concatenate(trajs), np.concatenate(scores)
@@ -345,7 +361,9 @@ def modes_record(trajs: np.ndarray, scores: np.ndarray) -> dict:
 
 
 # -- the summary ----------------------------------------------------------------------------------------
-def fit_stats(goal_deg, best_deg, front_deg: float = FRONT_DEG) -> dict:
+def fit_stats(
+    goal_deg: Iterable[float], best_deg: Iterable[float | None], front_deg: float = FRONT_DEG
+) -> dict[str, Any]:
     """Best-mode bearings against goal bearings (deg; None where a mode has none) -> ``mae_deg`` (wrapped,
     every bearing), ``mae_front_deg``, and over ``|goal| <= front_deg``: ``slope``, ``intercept_deg``,
     ``corr`` (None where undefined), ``n`` and ``n_front`` (the bearings that count)."""
@@ -384,7 +402,7 @@ def reading(stats: dict) -> str:
     return "partly follows its goal"
 
 
-def summarize(sweep: list[dict], distances_m, masked: dict | None) -> dict:
+def summarize(sweep: list[dict], distances_m: Iterable[float], masked: dict | None) -> dict:
     """Per distance the endpoint and 2 m bearing fits and a reading (see :func:`fit_stats`, :func:`reading`)."""
     per = []
     for d in distances_m:
@@ -406,11 +424,11 @@ def goal_sweep(
     log: str | os.PathLike,
     frame: int,
     *,
-    bearings_deg=None,
-    distances_m=None,
-    catalog=None,
+    bearings_deg: Iterable[float] | None = None,
+    distances_m: Iterable[float] | None = None,
+    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame | None = None,
     device: str = "cpu",
-    policy=None,
+    policy: tuple[PolicyNet, str | os.PathLike[str]] | None = None,
 ) -> dict:
     """Run the policy of ``source`` (a run or checkpoint folder) on camera frame ``frame`` of ``log`` with a
     sweep of synthetic goals (see the module docstring); returns the JSON-ready result.
@@ -435,6 +453,7 @@ def goal_sweep(
         raise ConfigError(f"goal sweep: distances must be positive metres, got {list(distances)!r}")
     if len(set(distances)) != len(distances):
         raise ConfigError(f"goal sweep: distances repeat, got {list(distances)!r}")
+    ckpt: str | os.PathLike[str]
     if policy is None:
         from mimic_core.model import load_checkpoint
         from mimic_core.train.predict import resolve_checkpoint
@@ -447,7 +466,7 @@ def goal_sweep(
     log_path = Path(log)
     rows = _catalog_rows(catalog, log_path.name)
     inputs = frame_inputs(log_path, frame, history=int(cfg.history), image_size=int(cfg.image_size), catalog_rows=rows)
-    actual = None
+    actual: dict[str, Any] | None = None
     if rows is not None and rows.height:
         hit = rows.filter(rows["frame"] == int(frame))
         if hit.height:

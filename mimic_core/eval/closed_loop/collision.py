@@ -94,7 +94,7 @@ class Collider:
         self.circle_kind = np.array([_KIND_OF_MATERIAL[int(m)] for m in scene.cyl_mat[keep]], object)
 
     # -- the walkable area ---------------------------------------------------------
-    def walkable(self, x, y) -> np.ndarray:
+    def walkable(self, x: float | np.ndarray, y: float | np.ndarray) -> np.ndarray:
         """Whether world points (broadcast arrays) are on walkable ground."""
         return np.isin(self.scene.ground_code(x, y), WALKABLE_CODES)
 

@@ -23,10 +23,20 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mimic_core.sim.simulate import SCENE_TOPIC
+
+if TYPE_CHECKING:
+    from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy
+    from mimic_core.eval.closed_loop.routes import Route
+    from mimic_core.eval.closed_loop.runner import RobotCamera, RouteResult
+    from mimic_core.eval.closed_loop.vehicle import RobotState
+    from mimic_core.io.log import Log
+    from mimic_core.io.writer import LogWriter
 
 STEP_TOPIC = "/closed_loop/step"
 EVENT_TOPIC = "/closed_loop/event"
@@ -47,7 +57,7 @@ STEP_SCHEMA = {
 }
 
 
-def _r(a, nd: int = 4):
+def _r(a: npt.ArrayLike, nd: int = 4) -> Any:
     return np.round(np.asarray(a, np.float64), nd).tolist()
 
 
@@ -56,17 +66,22 @@ class RouteLog:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._w = None
-        self._last_calib = None
+        self._w: LogWriter | None = None
+        self._last_calib: int | None = None
 
-    def begin(self, route, policy, camera, st, t0_ns: int) -> None:
+    def _writer(self) -> LogWriter:
+        if self._w is None:
+            raise RuntimeError(f"{self.path}: the route log is not open (begin() first, and not after finish())")
+        return self._w
+
+    def begin(self, route: Route, policy: ClosedLoopPolicy, camera: RobotCamera, st: RobotState, t0_ns: int) -> None:
         from mimic_core.io.writer import LogWriter
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._camera = camera
         self._scene = route.scene
-        self._w = LogWriter(self.path, layout="protobuf")
-        self._w.add_metadata(
+        self._w = w = LogWriter(self.path, layout="protobuf")
+        w.add_metadata(
             "mimic.closed_loop",
             {
                 "generator": "mimic_core.eval.closed_loop",
@@ -76,12 +91,23 @@ class RouteLog:
                 "odometry_hz": "20",
             },
         )
-        self._w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in camera.mount.to_dict().items()})
-        self._w.write_json(SCENE_TOPIC, int(t0_ns), route.scene.to_dict(), "mimic.sim.Scene")
+        w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in camera.mount.to_dict().items()})
+        w.write_json(SCENE_TOPIC, int(t0_ns), route.scene.to_dict(), "mimic.sim.Scene")
         self.tick(int(t0_ns), st)
 
-    def step(self, t_ns: int, k: int, jpeg: bytes, st, goal, goal_xy, trajs, scores, chosen: int) -> None:
-        w = self._w
+    def step(
+        self,
+        t_ns: int,
+        k: int,
+        jpeg: bytes,
+        st: RobotState,
+        goal: np.ndarray,
+        goal_xy: np.ndarray,
+        trajs: np.ndarray,
+        scores: np.ndarray,
+        chosen: int,
+    ) -> None:
+        w = self._writer()
         if self._last_calib is None or t_ns - self._last_calib >= 1_000_000_000:
             w.write_calibration(t_ns, self._camera.camera)
             self._last_calib = t_ns
@@ -104,17 +130,19 @@ class RouteLog:
             STEP_SCHEMA,
         )
 
-    def tick(self, t_ns: int, st) -> None:
+    def tick(self, t_ns: int, st: RobotState) -> None:
+        w = self._writer()
         z = float(self._scene.ground_height(st.x, st.y))
-        self._w.write_odometry(int(t_ns), st.x, st.y, st.yaw, st.v, st.w, z=z)
+        w.write_odometry(int(t_ns), st.x, st.y, st.yaw, st.v, st.w, z=z)
 
-    def event(self, t_ns: int, obj: dict) -> None:
-        self._w.write_json(EVENT_TOPIC, int(t_ns), obj, "mimic.closed_loop.Event")
+    def event(self, t_ns: int, obj: dict[str, Any]) -> None:
+        self._writer().write_json(EVENT_TOPIC, int(t_ns), obj, "mimic.closed_loop.Event")
 
-    def finish(self, result, t_end_ns: int) -> None:
+    def finish(self, result: RouteResult, t_end_ns: int) -> None:
+        w = self._writer()
         d = result.describe()
-        self._w.write_json(OUTCOME_TOPIC, int(t_end_ns), d, "mimic.closed_loop.Outcome")
-        self._w.add_metadata(
+        w.write_json(OUTCOME_TOPIC, int(t_end_ns), d, "mimic.closed_loop.Outcome")
+        w.add_metadata(
             "mimic.closed_loop.outcome",
             {
                 "outcome": result.outcome,
@@ -125,7 +153,7 @@ class RouteLog:
                 "interventions": str(len(result.interventions)),
             },
         )
-        self._w.close()
+        w.close()
         self._w = None
 
     def abort(self) -> None:
@@ -134,13 +162,13 @@ class RouteLog:
             self._w = None
 
 
-def read_steps(log) -> list[dict]:
+def read_steps(log: Log) -> list[dict[str, Any]]:
     """The ``/closed_loop/step`` messages of an open :class:`~mimic_core.io.Log`, in time order."""
     ids = [c.id for c in log.channels if c.topic == STEP_TOPIC]
     return [json.loads(bytes(m.data)) for m in log.file.iter_messages(ids)]
 
 
-def read_outcome(log) -> dict | None:
+def read_outcome(log: Log) -> dict[str, Any] | None:
     """The ``/closed_loop/outcome`` message of an open log (None if the log has none)."""
     ids = [c.id for c in log.channels if c.topic == OUTCOME_TOPIC]
     for m in log.file.iter_messages(ids):

@@ -74,7 +74,7 @@ def _yard_side(route: Route, p: np.ndarray, n: np.ndarray, sw: float) -> float:
 
 
 def crossing_pedestrian(
-    route: Route, s_cross: float, k: int, span: tuple[float, float], rng, eta_s: float
+    route: Route, s_cross: float, k: int, span: tuple[float, float], rng: np.random.Generator, eta_s: float
 ) -> Pedestrian:
     """Someone walking along the yard side of the leg, then across the route at ``s_cross``,
     reaching the centre line ``eta_s`` seconds after the route's start.
@@ -96,7 +96,7 @@ def crossing_pedestrian(
     return Pedestrian(path=path, speed=speed, phase=float(phase), kind="across", **_look(rng))
 
 
-def along_pedestrian(route: Route, s0: float, s1: float, k: int, rng) -> Pedestrian:
+def along_pedestrian(route: Route, s0: float, s1: float, k: int, rng: np.random.Generator) -> Pedestrian:
     """Someone walking to and fro along a sidewalk leg of the route, at the side of the sidewalk."""
     sw = float(route.scene.layout["sidewalk_w"])
     a, t, n = _frame_at(route, s0, k)

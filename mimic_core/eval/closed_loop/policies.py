@@ -26,10 +26,13 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
+from mimic_core.errors import ShapeError
 from mimic_core.eval.baselines import constant_velocity, goal_line
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
@@ -39,12 +42,32 @@ STEP_S = 0.2
 BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "straight", "stationary")
 
 
+class ClosedLoopPolicy(Protocol):
+    """What the closed loop drives with (see the module docstring): :class:`CheckpointPolicy`, the analytic
+    and test policies here, or any object with the same attributes and methods."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def needs_image(self) -> bool: ...
+
+    @property
+    def image_size(self) -> int | None: ...
+
+    def reset(self, route: Route | None = None) -> None: ...
+
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 class CheckpointPolicy:
     """A trained policy (run or checkpoint directory) stepped through ``StreamingPolicy``."""
 
     needs_image = True
 
-    def __init__(self, source: str | os.PathLike, threads: int | None = None):
+    def __init__(self, source: str | os.PathLike[str], threads: int | None = None):
         import torch
 
         from mimic_core.model.checkpoint import load_checkpoint
@@ -64,7 +87,11 @@ class CheckpointPolicy:
     def reset(self, route: Route | None = None) -> None:
         self.stream.reset()
 
-    def step(self, image, t_ns: int, ego, goal, camera) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if image is None:
+            raise ShapeError(f"closed loop: {self.name} reads the camera image, and none was given")
         trajs, scores, _idx = self.stream.step(image, int(t_ns), ego, goal, camera)
         return trajs.cpu().numpy().astype(np.float64), scores.cpu().numpy().astype(np.float64)
 
@@ -82,7 +109,9 @@ class ConstantVelocityPolicy(_NoImage):
 
     name = "cv"
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         ego = np.asarray(ego, np.float64)
         return constant_velocity(ego[:1], ego[1:2]), np.ones(1)
 
@@ -98,7 +127,9 @@ class GoalLinePolicy(_NoImage):
 
     name = "goal-line"
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         ego, goal = np.asarray(ego, np.float64), np.asarray(goal, np.float64)
         v = np.maximum(np.abs(ego[:1]), NOMINAL_SPEED)
         return goal_line(v, goal[:1], goal[1:2], goal[2:3]), np.ones(1)
@@ -109,7 +140,9 @@ class StraightPolicy(_NoImage):
 
     name = "straight"
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         t = STEP_S * np.arange(1, STEPS + 1)
         return np.stack([NOMINAL_SPEED * t, 0 * t, 0 * t], -1)[None], np.ones(1)
 
@@ -119,7 +152,9 @@ class StationaryPolicy(_NoImage):
 
     name = "stationary"
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((1, STEPS, 3)), np.ones(1)
 
 
@@ -134,14 +169,18 @@ class OraclePolicy(_NoImage):
 
     def __init__(self, speed: float = NOMINAL_SPEED):
         self.speed = float(speed)
-        self.route = None
-        self._near = None
+        self.route: Route | None = None
+        self._near: int | None = None
 
     def reset(self, route: Route | None = None) -> None:
         self.route = route
         self._near = None
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if self.route is None:
+            raise RuntimeError("oracle: reset(route) before step()")
         path = self.route.path
         x, y, yaw = (float(v) for v in np.asarray(ego, np.float64)[2:5])
         self._near = path.project(x, y, self._near)
@@ -154,9 +193,9 @@ class OraclePolicy(_NoImage):
         return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1)[None], np.ones(1)
 
 
-def make_policy(spec: str | os.PathLike, threads: int | None = None):
+def make_policy(spec: str | os.PathLike[str], threads: int | None = None) -> ClosedLoopPolicy:
     """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory."""
-    table = {
+    table: dict[str, Callable[[], ClosedLoopPolicy]] = {
         "cv": ConstantVelocityPolicy,
         "goal-line": GoalLinePolicy,
         "oracle": OraclePolicy,
@@ -171,6 +210,7 @@ def make_policy(spec: str | os.PathLike, threads: int | None = None):
 __all__ = [
     "BUILTIN_POLICIES",
     "CheckpointPolicy",
+    "ClosedLoopPolicy",
     "ConstantVelocityPolicy",
     "GoalLinePolicy",
     "OraclePolicy",

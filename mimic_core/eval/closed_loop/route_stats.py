@@ -28,15 +28,16 @@ routes' kinds, outcomes and turns.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 
 import numpy as np
 import polars as pl
 
 from mimic_core.curation.goal_stats import TURN_HORIZON_S, distribution_summary
-from mimic_core.eval.closed_loop.policies import make_policy
+from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import Route
-from mimic_core.eval.closed_loop.runner import run_route
+from mimic_core.eval.closed_loop.runner import RouteResult, run_route
 from mimic_core.eval.closed_loop.suite import check_suite, suite_route
 
 #: a polyline corner counts as a turn above this heading change (rad), as Route.n_turns counts it
@@ -50,7 +51,7 @@ class RecordingPolicy:
     resets so far); the policy's answer is ``inner``'s, unchanged.
     """
 
-    def __init__(self, inner):
+    def __init__(self, inner: ClosedLoopPolicy):
         self.inner = inner
         self.records: list[tuple[int, np.ndarray, np.ndarray, int]] = []
         self.resets = 0
@@ -64,14 +65,16 @@ class RecordingPolicy:
         return self.inner.needs_image
 
     @property
-    def image_size(self):
+    def image_size(self) -> int | None:
         return self.inner.image_size
 
     def reset(self, route: Route | None = None) -> None:
         self.resets += 1
         self.inner.reset(route)
 
-    def step(self, image, t_ns, ego, goal, camera):
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         self.records.append((int(t_ns), np.array(ego, np.float64), np.array(goal, np.float64), self.resets))
         return self.inner.step(image, t_ns, ego, goal, camera)
 
@@ -107,7 +110,9 @@ def _future_turn(poses: np.ndarray, t_q: np.ndarray, breaks: list[float], horizo
     return out
 
 
-def route_steps(route: Route, rec: RecordingPolicy, result, horizon_s: float = TURN_HORIZON_S) -> pl.DataFrame:
+def route_steps(
+    route: Route, rec: RecordingPolicy, result: RouteResult, horizon_s: float = TURN_HORIZON_S
+) -> pl.DataFrame:
     """The steps frame (see the module docstring) of one driven route from its recorder and result."""
     t0 = int(route.scene.t0_ns)
     n = len(rec.records)
@@ -121,7 +126,11 @@ def route_steps(route: Route, rec: RecordingPolicy, result, horizon_s: float = T
     dist = np.hypot(gx[:, None] - route.waypoints[None, :, 0], gy[:, None] - route.waypoints[None, :, 1])
     wp = dist.argmin(axis=1) if n else np.zeros(0, np.int64)
     breaks = [float(i["t_s"]) for i in result.interventions]
-    turn = _future_turn(result.poses, t_s, breaks, horizon_s) if n else np.zeros(0)
+    turn = np.zeros(0)
+    if n:
+        if result.poses is None:
+            raise ValueError("route_steps: the result has no poses (run_route's results have)")
+        turn = _future_turn(result.poses, t_s, breaks, horizon_s)
     return pl.DataFrame(
         {
             "route": np.full(n, route.index, np.int64),
@@ -143,7 +152,7 @@ def route_steps(route: Route, rec: RecordingPolicy, result, horizon_s: float = T
     )
 
 
-def route_row(route: Route, result) -> dict:
+def route_row(route: Route, result: RouteResult) -> dict[str, object]:
     """The routes frame's row of one driven route."""
     yaw = np.unwrap(result.poses[:, 3]) if result.poses is not None and len(result.poses) else np.zeros(1)
     spacing = np.diff(np.concatenate([[0.0], route.waypoint_s]))
@@ -185,7 +194,7 @@ def drive_routes(
     seed: int = 0,
     *,
     pedestrians: bool = False,
-    policy="oracle",
+    policy: str | os.PathLike[str] | ClosedLoopPolicy = "oracle",
     horizon_s: float = TURN_HORIZON_S,
     progress: Callable[[int, int, object], None] | None = None,
 ) -> tuple[pl.DataFrame, pl.DataFrame]:
@@ -197,7 +206,7 @@ def drive_routes(
     last RouteResult or None).
     """
     check_suite(routes, length, seed, "route stats")
-    inner = make_policy(policy) if isinstance(policy, str) else policy
+    inner = make_policy(policy) if isinstance(policy, (str, os.PathLike)) else policy
     rec = RecordingPolicy(inner)
     steps, rows = [], []
     if progress is not None:

@@ -25,12 +25,16 @@ import cv2
 import numpy as np
 
 from mimic_core.curation.route_goals import current_waypoint
+from mimic_core.errors import ConfigError
+from mimic_core.eval.closed_loop.logs import RouteLog
 from mimic_core.eval.closed_loop.outcomes import GOAL_RADIUS_M, Progress, time_limit_s
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
+from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.vehicle import CONTROL_HZ, PurePursuit, RobotState, step_unicycle
 from mimic_core.geometry import coco_front_camera
 from mimic_core.semantics import CLASS_NAMES
+from mimic_core.sim.scene import Scene
 from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.simulate import default_mount, encode_jpeg
 
@@ -53,7 +57,7 @@ class RobotCamera:
         self.vector = camera_vector(self.camera, self.mount)
         self.jpeg_quality = int(jpeg_quality)
 
-    def capture(self, scene, st: RobotState, t_ns: int) -> bytes:
+    def capture(self, scene: Scene, st: RobotState, t_ns: int) -> bytes:
         """JPEG bytes of the view from the robot's pose at ``t_ns``."""
         rgb, _depth, _sem = self.renderer.render_images(scene, (st.x, st.y, st.yaw), int(t_ns))
         return encode_jpeg(rgb, self.jpeg_quality)
@@ -135,7 +139,11 @@ class _Clock:
 
 
 def run_route(
-    policy, route: Route, camera: RobotCamera | None = None, log=None, interventions: bool | None = None
+    policy: ClosedLoopPolicy,
+    route: Route,
+    camera: RobotCamera | None = None,
+    log: RouteLog | None = None,
+    interventions: bool | None = None,
 ) -> RouteResult:
     """Drive ``route`` with ``policy``; ``log``: a :class:`~.logs.RouteLog` to record into, or None.
 
@@ -152,7 +160,9 @@ def run_route(
         raise
 
 
-def _run(policy, route: Route, camera: RobotCamera | None, log, intervene: bool) -> RouteResult:
+def _run(
+    policy: ClosedLoopPolicy, route: Route, camera: RobotCamera | None, log: RouteLog | None, intervene: bool
+) -> RouteResult:
     """One drive: a policy step every 0.2 s until the route ends (reached, or failed without
     interventions) or its time limit runs out."""
     drive = _Drive(policy, route, camera, log, intervene)
@@ -172,7 +182,9 @@ class _Drive:
     """One route's drive in progress: the robot's state, its progress along the route, the controller,
     the pedestrians met, and the :class:`RouteResult` being filled in (``log``: a RouteLog or None)."""
 
-    def __init__(self, policy, route: Route, camera: RobotCamera | None, log, intervene: bool):
+    def __init__(
+        self, policy: ClosedLoopPolicy, route: Route, camera: RobotCamera | None, log: RouteLog | None, intervene: bool
+    ):
         self.need_frames = policy.needs_image or log is not None
         if self.need_frames and camera is None:
             camera = RobotCamera()
@@ -201,6 +213,7 @@ class _Drive:
         }
         self.poses = [(0.0, self.st.x, self.st.y, self.st.yaw)]
         if log is not None:
+            assert camera is not None  # made above: a log needs frames
             log.begin(route, policy, camera, self.st, self.t0_ns)
 
     def plan(self, k: int, t_ns: int) -> float:
@@ -210,11 +223,16 @@ class _Drive:
         tic = time.perf_counter()
         self.wp = _current_waypoint(route, self.progress, st, self.wp)
         goal = goal_in_ego(st, route.waypoints[self.wp])
-        image, jpeg = None, None
+        image: np.ndarray | None = None
+        jpeg: bytes | None = None
         if self.need_frames:
+            assert camera is not None  # __init__ makes one whenever frames are needed
             jpeg = camera.capture(route.scene, st, t_ns)
             if self.policy.needs_image:
-                image = camera.policy_image(jpeg, self.policy.image_size)
+                size = self.policy.image_size
+                if size is None:
+                    raise ConfigError(f"closed loop: policy {self.policy.name} reads images but has no image_size")
+                image = camera.policy_image(jpeg, size)
         tic = self.clock.add("render", tic)
         camera_vector = camera.vector if camera is not None else np.zeros(16, np.float32)
         trajs, scores = self.policy.step(image, t_ns, st.ego(), goal, camera_vector)
@@ -222,6 +240,7 @@ class _Drive:
         best = int(np.argmax(scores))
         self.controller.set_plan(trajs[best], st)
         if self.log is not None:
+            assert jpeg is not None  # a log needs frames (need_frames)
             self.log.step(t_ns, k, jpeg, st, goal, route.waypoints[self.wp], trajs, scores, best)
         return tic
 

@@ -19,15 +19,15 @@ from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.logs import RouteLog
 from mimic_core.eval.closed_loop.metrics import summarize, table_markdown
 from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
-from mimic_core.eval.closed_loop.policies import make_policy
-from mimic_core.eval.closed_loop.routes import LENGTHS, make_route
+from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
+from mimic_core.eval.closed_loop.routes import LENGTHS, Route, make_route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
 from mimic_core.io.atomic import atomic_write_text
 
 RESULTS_FORMAT = "mimic.closed_loop/1"
 
 
-def check_suite(routes, length, seed, what: str) -> None:
+def check_suite(routes: object, length: object, seed: object, what: str) -> None:
     """A suite's route count, length class and seed, or a one-line :class:`ConfigError` naming ``what``."""
     if not isinstance(routes, int) or routes < 1:
         raise ConfigError(f"{what}: --routes must be an integer >= 1, got {routes!r}")
@@ -37,7 +37,7 @@ def check_suite(routes, length, seed, what: str) -> None:
         raise ConfigError(f"{what}: --seed must be an integer >= 0, got {seed!r}")
 
 
-def suite_route(seed: int, index: int, length: str, pedestrians: bool):
+def suite_route(seed: int, index: int, length: str, pedestrians: bool) -> Route:
     """Route ``index`` of a suite of ``seed``, with its people if ``pedestrians``: the one rule every
     consumer of a suite (the evaluation, ``mimic distributions``, a release's check) builds routes by."""
     route = make_route(seed, index, length)
@@ -47,8 +47,8 @@ def suite_route(seed: int, index: int, length: str, pedestrians: bool):
 
 
 def evaluate(
-    policy_spec: str | os.PathLike,
-    out: str | os.PathLike,
+    policy_spec: str | os.PathLike[str],
+    out: str | os.PathLike[str],
     *,
     routes: int = 20,
     length: str = "short",
@@ -58,7 +58,7 @@ def evaluate(
     size: tuple[int, int] = DEFAULT_RENDER_SIZE,
     threads: int | None = None,
     progress: Callable[[int, int, object], None] | None = None,
-    policy=None,
+    policy: ClosedLoopPolicy | None = None,
 ) -> dict:
     """Run the suite and write ``out``/table.md and results.json; returns the results document.
 
