@@ -24,15 +24,19 @@ pixels, at most 5 % holes after filling.
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
+from mimic_core.curation.config import CurationConfig
 from mimic_core.expansion import metrics
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
-from mimic_core.expansion.perturb import PerturbConfig
+from mimic_core.expansion.perturb import PerturbConfig, Perturbed
 from mimic_core.expansion.relight import Relighting
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
@@ -40,6 +44,7 @@ from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.truth import TRUTH_TOPIC, read_truth
 from mimic_core.sim.driver import ground_contact_height
+from mimic_core.sim.scene import Scene
 from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.simulate import load_scene
 
@@ -65,7 +70,13 @@ def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
 CONTACT_LEAD_FRAMES = 20
 
 
-def shifted_contact_heights(scene, truth: dict, frame_t_ns: np.ndarray, p, frames) -> dict[int, float]:
+def shifted_contact_heights(
+    scene: Scene,
+    truth: dict[int, tuple[float, float, float, float]],
+    frame_t_ns: np.ndarray,
+    p: Perturbed,
+    frames: Iterable[int],
+) -> dict[int, float]:
     """Camera frame -> the true ground contact height (m) of the robot shifted as window ``p`` shifts it.
 
     The driver's rule (:func:`mimic_core.sim.driver.ground_contact_height`) along the shifted path:
@@ -77,10 +88,12 @@ def shifted_contact_heights(scene, truth: dict, frame_t_ns: np.ndarray, p, frame
     truth: frame -> (x, y, z, yaw) (:func:`_truth_poses`); frame_t_ns: (N,) the log's camera-frame times;
     p: a :class:`~mimic_core.expansion.perturb.Perturbed` with ``t_ns`` (M,); frames: the audited frames.
     """
-    frames = [int(k) for k in frames]
-    if not frames:
+    frame_list = [int(k) for k in frames]
+    if not frame_list:
         return {}
-    ks = [j for j in range(max(min(frames) - CONTACT_LEAD_FRAMES, 0), max(frames) + 1) if j in truth]
+    if p.t_ns is None:
+        raise ValueError("shifted_contact_heights: the window has no times (WindowSynth.perturb gives them)")
+    ks = [j for j in range(max(min(frame_list) - CONTACT_LEAD_FRAMES, 0), max(frame_list) + 1) if j in truth]
     if not ks:
         return {}
     pose = np.array([truth[j] for j in ks], np.float64)
@@ -90,7 +103,7 @@ def shifted_contact_heights(scene, truth: dict, frame_t_ns: np.ndarray, p, frame
     c, s = np.cos(pose[:, 3]), np.sin(pose[:, 3])
     xs, ys = pose[:, 0] + c * lon - s * lat, pose[:, 1] + s * lon + c * lat
     out = dict(zip(ks, ground_contact_height(scene, xs, ys).tolist()))
-    return {k: out[k] for k in frames if k in out}
+    return {k: out[k] for k in frame_list if k in out}
 
 
 def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: float = 3.0) -> list[int]:
@@ -100,7 +113,7 @@ def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: 
     period = int(round(1e9 / c.sample_hz))
     first = int(t[0]) + (c.history_frames - 1) * period
     last = int(t[-1]) - c.future_frames * period
-    ok = []
+    ok: list[int] = []
     for tt in range(first, last + 1, period):
         try:
             synth.perturb(tt, pcfg)
@@ -115,7 +128,7 @@ def candidate_times(synth: WindowSynth, pcfg: PerturbConfig, n: int, spacing_s: 
 
 
 def audit_log(
-    path,
+    path: str | os.PathLike[str],
     *,
     alpha: float = 0.5,
     profile: str = "sin",
@@ -125,8 +138,8 @@ def audit_log(
     fuse: tuple[int, ...] | None = None,
     styles: tuple[str, ...] = AUDIT_STYLES,
     dump: str | Path | None = None,
-    progress=None,
-    curation=None,
+    progress: Callable[[int, int], None] | None = None,
+    curation: CurationConfig | None = None,
 ) -> dict:
     """Audit one simulated log; returns a JSON-ready dict (see the module docstring).
 
@@ -186,6 +199,7 @@ class _LogAudit:
         """Every shifted history frame of the window at ``t_ns``, its synthesised view against the
         true one; the window's current frame also gives the noise floor, relighting and any dump."""
         p = self.synth.perturb(t_ns, pcfg)
+        assert p.t_ns is not None  # WindowSynth.perturb sets it
         frames = self.synth.history_frames(p.t_ns[: p.current + 1])
         z_shift = shifted_contact_heights(self.scene, self.truth, self.log.frames.t_ns, p, frames)
         for i, k in enumerate(frames):
@@ -302,7 +316,7 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
     return json_ready(out)
 
 
-def json_ready(o):
+def json_ready(o: Any) -> Any:
     """The same structure with non-finite floats (no frames, identical images) as None."""
     if isinstance(o, dict):
         return {k: json_ready(v) for k, v in o.items()}

@@ -16,6 +16,7 @@ that look forward.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import cv2
@@ -24,7 +25,7 @@ from numba import njit
 
 from mimic_core.errors import ShapeError, check_shape
 from mimic_core.expansion.depth import DepthMap, pixel_rays
-from mimic_core.geometry import SE3
+from mimic_core.geometry import SE3, Camera, CameraMount
 from mimic_core.semantics import DYNAMIC_IDS
 
 #: Distance (m) at which points of unknown depth are placed (parallax-free at robot scale).
@@ -113,7 +114,7 @@ def ray_points(rays: np.ndarray, z: np.ndarray, known: np.ndarray | bool = True)
 
 def depth_points(
     depth: np.ndarray,
-    camera,
+    camera: Camera,
     pixels: np.ndarray | None = None,
     *,
     max_m: float = math.inf,
@@ -141,7 +142,7 @@ def depth_points(
 def frame_cloud(
     rgb: np.ndarray,
     depth: DepthMap,
-    camera,
+    camera: Camera,
     *,
     stride: int = 1,
     unknown: str = "far",
@@ -179,13 +180,13 @@ def depth_edges(depth: np.ndarray, ratio: float = 1.15) -> np.ndarray:
     return cv2.dilate(d, k) > ratio * cv2.erode(d, k)
 
 
-def camera_poses(ego_poses: SE3, mount) -> SE3:
+def camera_poses(ego_poses: SE3, mount: CameraMount) -> SE3:
     """T_world_cam for ego poses T_world_ego (batched)."""
     return ego_poses @ mount.T_ego_cam
 
 
 def fuse_neighbours(
-    primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]], dynamic_classes=DYNAMIC_IDS
+    primary_T_world_cam: SE3, neighbours: list[tuple[PointCloud, SE3]], dynamic_classes: Collection[int] = DYNAMIC_IDS
 ) -> PointCloud:
     """Neighbour frames' clouds (each with its T_world_cam) brought into the primary camera frame.
 

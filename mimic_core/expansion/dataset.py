@@ -56,10 +56,11 @@ from mimic_core.expansion.errors import WindowSkipped
 from mimic_core.expansion.perturb import PROFILES, PerturbConfig, in_frame
 from mimic_core.expansion.relight import RelightConfig, Relighting, get_style
 from mimic_core.expansion.synth import SynthConfig, WindowSynth
+from mimic_core.geometry import Camera, CameraMount
 from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
-from mimic_core.parallel import map_logs
+from mimic_core.parallel import Backend, map_logs
 
 SAMPLE_KEYS = (
     "images",
@@ -182,7 +183,7 @@ def parse_variant(sample_id_: str) -> tuple[float, str, str] | None:
     return None if m is None else (float(m.group(1)), m.group(2), m.group(3))
 
 
-def camera_vector(camera, mount) -> np.ndarray:
+def camera_vector(camera: Camera, mount: CameraMount) -> np.ndarray:
     d = [getattr(camera, n, 0.0) for n in ("k1", "k2", "k3", "k4")]
     m = mount.to_dict()
     return np.array(
@@ -261,7 +262,7 @@ def expand_window(
 
     relighting: built from ``cfg.relight`` when not given (pass one to reuse it over windows).
     """
-    out = []
+    out: list[tuple[dict, dict]] = []
     t_ns = int(row["t_ns"])
     relighting = relighting or Relighting(cfg.relight)
     cam_vec = camera_vector(synth.target_camera, synth.mount)
@@ -369,7 +370,8 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
     name = Path(log_path).name
     man = out / "manifests" / f"{Path(name).stem}.jsonl"
     done = {r["id"]: r for r in _read_manifest(man)}
-    results, failures = [], []
+    results: list[dict] = []
+    failures: list[tuple[int, str]] = []
     try:
         log = open_log(log_path)
     except MimicError as e:
@@ -387,7 +389,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                     and (r["status"] == "skipped" or (r["status"] == "ok" and (out / r["path"]).is_file()))
                     for r in prev
                 ):
-                    results.extend(prev)
+                    results.extend(r for r in prev if r is not None)  # all are
                     continue
                 try:
                     if synth is None:
@@ -478,7 +480,7 @@ def amplitude_summary(rows: list[dict]) -> dict:
     return out
 
 
-def eligible_rows(catalog, cfg: ExpandConfig) -> pl.DataFrame:
+def eligible_rows(catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame, cfg: ExpandConfig) -> pl.DataFrame:
     """Catalog rows worth expanding: kept, full window, no abnormal sample in it (and the split asked)."""
     lf = scan_catalog(catalog) if not isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else catalog.lazy()
     lf = lf.filter(pl.col("keep") & pl.col("full_window") & ~pl.col("window_abnormal"))
@@ -502,15 +504,15 @@ def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> 
 
 
 def expand(
-    catalog,
-    out,
+    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame,
+    out: str | os.PathLike[str],
     cfg: ExpandConfig | None = None,
     *,
     logs: Iterable[str | os.PathLike] | None = None,
     workers: int = 1,
     limit: int | None = None,
     progress: Callable[[str, int], None] | None = None,
-    backend=None,
+    backend: str | Backend | None = None,
 ) -> ExpandResult:
     """Expand a catalog into ``out`` (resumable; atomic outputs; per-window failures reported and skipped).
 
@@ -524,12 +526,17 @@ def expand(
     rows = eligible_rows(catalog, cfg)
     if limit is not None:
         rows = rows.head(int(limit))
-    roots = list(logs) if logs else [Path(catalog).parent]
+    if logs:
+        roots = list(logs)
+    elif isinstance(catalog, (pl.DataFrame, pl.LazyFrame)):
+        raise ConfigError("expand: a catalog given as a table needs logs= (where to find its logs)")
+    else:
+        roots = [Path(catalog).parent]
     paths = find_log_paths(rows["log"].unique().to_list(), roots)
     failed: list[tuple[str, int, str]] = []
     tasks = []
-    for name, grp in rows.group_by("log", maintain_order=True):
-        name = name[0] if isinstance(name, tuple) else name
+    for key, grp in rows.group_by("log", maintain_order=True):
+        name = str(key[0]) if isinstance(key, tuple) else str(key)
         if name not in paths:
             failed.append((name, -1, f"log not found under {', '.join(map(str, roots))}"))
             continue
@@ -544,7 +551,7 @@ def expand(
             progress(name, len({r["t_ns"] for r in rws}))
 
     for o in map_logs(_expand_log, tasks, workers, name=lambda task: str(task[0]), backend=backend):
-        if o.ok:
+        if o.error is None:
             collect(o.value)
         else:  # the log's worker failed outside any one window
             name = Path(o.item[0]).name
@@ -616,7 +623,7 @@ def write_index(out: Path, rows: list[dict]) -> Path:
     return path
 
 
-def load_sample(path, views: bool = True) -> dict:
+def load_sample(path: str | os.PathLike[str], views: bool = True) -> dict:
     """One sample as a dict of arrays (SAMPLE_KEYS; JPEG views decoded to ``images``, ``meta`` to a dict).
 
     ``views=False`` reads everything but the views (``n_views`` says how many there are), e.g. when their

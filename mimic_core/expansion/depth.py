@@ -19,9 +19,11 @@ the logs' depth topic (metadata ``depth_kind = camera_z_m``); 0 where unknown.
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import cv2
 import numpy as np
@@ -29,6 +31,13 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_core.expansion.errors import DepthError
 from mimic_core.semantics import GROUND_IDS
+
+if TYPE_CHECKING:
+    import torch
+
+    from mimic_core.geometry.camera import Camera
+    from mimic_core.geometry.mounting import CameraMount
+    from mimic_core.io.log import Log
 
 
 @dataclass
@@ -55,10 +64,10 @@ class DepthProvider(Protocol):
 
     name: str
 
-    def __call__(self, log, k: int, rgb: np.ndarray | None = None) -> DepthMap: ...
+    def __call__(self, log: Log, k: int, rgb: np.ndarray | None = None) -> DepthMap: ...
 
 
-def pixel_rays(camera) -> np.ndarray:
+def pixel_rays(camera: Camera) -> np.ndarray:
     """Unit rays through the pixel centres: (H, W, 3) float64, camera frame (cached per camera)."""
     key = repr(camera)
     r = _RAYS.get(key)
@@ -84,7 +93,7 @@ class LogDepth:
     def __init__(self, max_m: float = 80.0):
         self.max_m = float(max_m)
 
-    def __call__(self, log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
+    def __call__(self, log: Log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
         d = log.frames.depth(k)
         if d is None:
             raise DepthError(f"{log.path}: no depth image for frame {k} (no depth topic, or none near its time)")
@@ -108,7 +117,7 @@ class GroundPlaneDepth:
         self.max_range_m = float(max_range_m)
         self.min_depression = math.radians(float(min_depression_deg))
 
-    def estimate(self, camera, mount) -> DepthMap:
+    def estimate(self, camera: Camera, mount: CameraMount) -> DepthMap:
         rays = pixel_rays(camera)
         T = mount.T_ego_cam
         d_ego = rays @ np.asarray(T.rotation).T
@@ -123,7 +132,7 @@ class GroundPlaneDepth:
         ok &= z > 0
         return DepthMap(np.where(ok, z, 0.0).astype(np.float32), ok, self.name)
 
-    def __call__(self, log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
+    def __call__(self, log: Log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
         return self.estimate(log.camera, log.mount)
 
 
@@ -142,12 +151,12 @@ class MonocularDepth:
 
     def __init__(
         self,
-        model,
+        model: torch.nn.Module,
         kind: str = "relative",
         input_size: int = 518,
         max_m: float = 80.0,
-        mean=(0.485, 0.456, 0.406),
-        std=(0.229, 0.224, 0.225),
+        mean: Sequence[float] = (0.485, 0.456, 0.406),
+        std: Sequence[float] = (0.229, 0.224, 0.225),
         patch: int = 14,
         ground: GroundPlaneDepth | None = None,
     ):
@@ -163,7 +172,7 @@ class MonocularDepth:
         self.ground = ground or GroundPlaneDepth()
 
     @classmethod
-    def from_pretrained(cls, path, **kw) -> MonocularDepth:
+    def from_pretrained(cls, path: str | os.PathLike[str], **kw: Any) -> MonocularDepth:
         """Load a checkpoint directory (``config.json`` + safetensors weights) with no network access."""
         p = Path(path)
         if not (p / "config.json").is_file():
@@ -204,7 +213,9 @@ class MonocularDepth:
         pred = pred.reshape(-1, *pred.shape[-2:])[0].float().numpy()
         return cv2.resize(pred, (W, H), interpolation=cv2.INTER_LINEAR)
 
-    def estimate(self, rgb: np.ndarray, camera, mount, semantic: np.ndarray | None = None) -> DepthMap:
+    def estimate(
+        self, rgb: np.ndarray, camera: Camera, mount: CameraMount, semantic: np.ndarray | None = None
+    ) -> DepthMap:
         pred = self.predict(rgb)
         if self.kind == "metric":
             return DepthMap.from_depth(pred, self.name, self.max_m)
@@ -227,7 +238,7 @@ class MonocularDepth:
             z = np.where(disp > 1e-6, 1.0 / disp, 0.0)
         return DepthMap.from_depth(z, self.name, self.max_m)
 
-    def __call__(self, log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
+    def __call__(self, log: Log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
         rgb = log.frames.image(k) if rgb is None else rgb
         sem = None
         try:
@@ -245,7 +256,7 @@ class AutoDepth:
     def __init__(self):
         self.log_depth, self.ground = LogDepth(), GroundPlaneDepth()
 
-    def __call__(self, log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
+    def __call__(self, log: Log, k: int, rgb: np.ndarray | None = None) -> DepthMap:
         if log.role_channel("depth") is not None:
             try:
                 return self.log_depth(log, k, rgb)

@@ -39,13 +39,22 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
 
 from mimic_core.expansion.cloud import depth_points
-from mimic_core.geometry import SE3
+from mimic_core.geometry import SE3, Camera, CameraMount
 from mimic_core.semantics import GROUND_IDS
+
+#: a ground position (x, y), world metres
+_XY: TypeAlias = Sequence[float] | np.ndarray
+#: a view of the ground: (depth (H, W) camera z, 0 = unknown; T_cam_world)
+_View: TypeAlias = tuple[np.ndarray, SE3]
+#: a frame's ground samples: (samples (N, 3) world, depth (H, W) or None, T_cam_world or None)
+_Entry: TypeAlias = tuple[np.ndarray, np.ndarray | None, SE3 | None]
 
 _GROUND = np.zeros(256, bool)
 _GROUND[list(GROUND_IDS)] = True
@@ -76,7 +85,12 @@ class GroundConfig:
 
 
 def world_samples(
-    depth: np.ndarray, camera, T_world_cam: SE3, ground_z: float, cfg: GroundConfig, labels: np.ndarray | None = None
+    depth: np.ndarray,
+    camera: Camera,
+    T_world_cam: SE3,
+    ground_z: float,
+    cfg: GroundConfig,
+    labels: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, 3) float32 world points of depth (H, W) camera z (0 = unknown), every ``cfg.stride``-th pixel,
     nearer than ``cfg.max_range_m`` and within ``cfg.band_m`` of ``ground_z`` (the frame's ground, m);
@@ -91,7 +105,7 @@ def world_samples(
     return w[np.abs(w[:, 2] - ground_z) < cfg.band_m].astype(np.float32)
 
 
-def height_candidates(points: np.ndarray, xy, cfg: GroundConfig) -> list[float]:
+def height_candidates(points: np.ndarray, xy: _XY, cfg: GroundConfig) -> list[float]:
     """The ground levels (m) the points (N, 3) within ``cfg.radius_m`` of ``xy`` (2,) show: the median z of
     each peak of their height histogram (``cfg.bin_m`` bins) holding ``cfg.min_points`` points at least."""
     if len(points) == 0:
@@ -107,7 +121,7 @@ def height_candidates(points: np.ndarray, xy, cfg: GroundConfig) -> list[float]:
     return [float(np.median(z[np.abs(b - i) <= 1])) for i in peaks]
 
 
-def visibility_votes(points: np.ndarray, views, camera) -> tuple[np.ndarray, np.ndarray]:
+def visibility_votes(points: np.ndarray, views: Sequence[_View], camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """(seen (C,), through (C,)) int: how many views saw each world point (C, 3) (their depth there within
     3 cm + 3 % of its own) and how many looked through it (their depth there farther).
 
@@ -137,7 +151,12 @@ def visibility_votes(points: np.ndarray, views, camera) -> tuple[np.ndarray, np.
 
 
 def footprint_height(
-    points: np.ndarray, xy, cfg: GroundConfig, views=(), camera=None, prior: float | None = None
+    points: np.ndarray,
+    xy: _XY,
+    cfg: GroundConfig,
+    views: Sequence[_View] = (),
+    camera: Camera | None = None,
+    prior: float | None = None,
 ) -> float:
     """The ground height (m) at ``xy`` (2,): of the candidate levels (:func:`height_candidates`) not looked
     through more often than seen (:func:`visibility_votes`), the one nearest ``prior`` (m) among those some
@@ -170,21 +189,21 @@ class Footprint:
     of its centre ``xy`` (2,), the views that made them, and the height under it (NaN: unknown)."""
 
     points: np.ndarray
-    views: list
+    views: list[_View]
     xy: tuple[float, float]
     reach: float
     height: float
     cfg: GroundConfig
-    camera: object = None
+    camera: Camera | None = None
 
     @classmethod
     def around(
         cls,
         points: np.ndarray,
-        xy,
+        xy: _XY,
         cfg: GroundConfig,
-        views=(),
-        camera=None,
+        views: Iterable[_View] = (),
+        camera: Camera | None = None,
         recorded_z: float | None = None,
         reach: float = 1.0,
     ) -> Footprint:
@@ -194,11 +213,11 @@ class Footprint:
         r = reach + cfg.radius_m
         m = (np.abs(points[:, 0] - xy[0]) <= r) & (np.abs(points[:, 1] - xy[1]) <= r)
         near = points[m]
-        views = list(views)
-        h = footprint_height(near, xy, cfg, views, camera, prior=recorded_z)
-        return cls(near, views, (float(xy[0]), float(xy[1])), float(reach), h, cfg, camera)
+        view_list = list(views)
+        h = footprint_height(near, xy, cfg, view_list, camera, prior=recorded_z)
+        return cls(near, view_list, (float(xy[0]), float(xy[1])), float(reach), h, cfg, camera)
 
-    def step(self, shifted_xy) -> float:
+    def step(self, shifted_xy: _XY) -> float:
         """How far (m) the ground under ``shifted_xy`` (2,) lies above the ground under the robot: the
         robot's level where the views saw it there, else the level they support; 0 where either is
         unknown, the step exceeds ``cfg.max_step_m`` or ``shifted_xy`` lies beyond ``reach``."""
@@ -212,11 +231,11 @@ class Footprint:
 
 def ground_step(
     points: np.ndarray,
-    recorded_xy,
-    shifted_xy,
+    recorded_xy: _XY,
+    shifted_xy: _XY,
     cfg: GroundConfig,
-    views=(),
-    camera=None,
+    views: Iterable[_View] = (),
+    camera: Camera | None = None,
     recorded_z: float | None = None,
 ) -> float:
     """How far (m) the ground under ``shifted_xy`` (2,) lies above that under ``recorded_xy`` (2,), from the
@@ -233,15 +252,22 @@ class GroundSamples:
     """
 
     def __init__(
-        self, camera, mount, depth_of, pose_of, labels_of=None, cfg: GroundConfig | None = None, cache_frames: int = 48
+        self,
+        camera: Camera,
+        mount: CameraMount,
+        depth_of: Callable[[int], np.ndarray | None],
+        pose_of: Callable[[int], SE3 | None],
+        labels_of: Callable[[int], np.ndarray | None] | None = None,
+        cfg: GroundConfig | None = None,
+        cache_frames: int = 48,
     ):
         self.camera, self.mount = camera, mount
         self.depth_of, self.pose_of, self.labels_of = depth_of, pose_of, labels_of
         self.cfg = cfg or GroundConfig()
-        self._cache: OrderedDict[int, tuple] = OrderedDict()
+        self._cache: OrderedDict[int, _Entry] = OrderedDict()
         self._n = cache_frames
 
-    def entry(self, k: int) -> tuple:
+    def entry(self, k: int) -> _Entry:
         """(samples (N, 3) world, depth (H, W) or None, T_cam_world or None) of frame ``k`` (cached)."""
         e = self._cache.get(k)
         if e is not None:
@@ -249,7 +275,7 @@ class GroundSamples:
             return e
         depth = self.depth_of(k)
         T_we = self.pose_of(k) if depth is not None else None
-        if T_we is None:
+        if depth is None or T_we is None:
             e = (np.zeros((0, 3), np.float32), None, None)
         else:
             T_wc = T_we @ self.mount.T_ego_cam
@@ -267,12 +293,14 @@ class GroundSamples:
     def samples(self, k: int) -> np.ndarray:
         return self.entry(k)[0]
 
-    def footprint(self, frames, xy, recorded_z: float | None = None, reach: float = 1.0) -> Footprint:
+    def footprint(
+        self, frames: Iterable[int], xy: _XY, recorded_z: float | None = None, reach: float = 1.0
+    ) -> Footprint:
         """:meth:`Footprint.around` from the samples and views of ``frames`` (the earlier frames that saw
         the ground)."""
         es = [self.entry(int(j)) for j in frames]
         pts = np.concatenate([e[0] for e in es]) if es else np.zeros((0, 3), np.float32)
-        views = [(e[1], e[2]) for e in es if e[1] is not None]
+        views = [(depth, T) for _, depth, T in es if depth is not None and T is not None]
         return Footprint.around(pts, xy, self.cfg, views, self.camera, recorded_z, reach)
 
 

@@ -156,7 +156,9 @@ class Perturbed:
     longitudinal (M,) offsets (m); yaw_offset (M,) rad; current: index of
     the current frame (T_h - 1); alpha, longitudinal_amp: the amplitudes used
     (m, signed; smaller than asked where the window's path limited them);
-    start_phase: u0, where on the profile the window starts (0 but for standing histories).
+    start_phase: u0, where on the profile the window starts (0 but for standing histories); t_ns (M,): the
+    window's times, ns (set by :meth:`~mimic_core.expansion.synth.WindowSynth.perturb`; None from
+    :func:`perturb_window` alone).
     """
 
     poses: np.ndarray
@@ -168,6 +170,7 @@ class Perturbed:
     alpha: float = math.nan
     longitudinal_amp: float = math.nan
     start_phase: float = 0.0
+    t_ns: np.ndarray | None = None
 
     def label(self) -> np.ndarray:
         """The shifted future (T, 3) x, y, yaw in the shifted current ego frame."""
@@ -310,7 +313,14 @@ def skip_reason(
     return None
 
 
-def require_expandable(window, speed, flip, valid, cfg: PerturbConfig, perturbed: Perturbed | None = None) -> None:
+def require_expandable(
+    window: np.ndarray,
+    speed: np.ndarray,
+    flip: np.ndarray,
+    valid: np.ndarray,
+    cfg: PerturbConfig,
+    perturbed: Perturbed | None = None,
+) -> None:
     """Raise :class:`WindowSkipped` if :func:`skip_reason` gives a reason."""
     why = skip_reason(window, speed, flip, valid, cfg, perturbed)
     if why is not None:

@@ -17,7 +17,7 @@ deterministic image-space relighter that keeps to the same contract:
   depth and is feathered.
 
 A learned relighter plugs in through the :class:`Relighter` protocol
-(``relighter(rgb, fg, style) -> rgb``); :class:`LearnedRelighter` loads a
+(``relighter(rgb, fg, style, alpha_f, alpha_b) -> rgb``); :class:`LearnedRelighter` loads a
 small convolutional model from a local directory (``config.json`` +
 ``model.safetensors``, no pickle, nothing downloaded) as the worked example
 of that plug-in point; :func:`register_relighter` adds others by name.
@@ -31,10 +31,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import cv2
 import numpy as np
@@ -42,6 +43,9 @@ import numpy as np
 from mimic_core.errors import ConfigError, check_shape
 from mimic_core.expansion.errors import ExpansionError
 from mimic_core.semantics import FOREGROUND_IDS
+
+if TYPE_CHECKING:
+    import torch
 
 
 @dataclass(frozen=True)
@@ -76,7 +80,7 @@ def temperature_gain(kelvin: float) -> tuple[float, float, float]:
 
     g = rgb(kelvin) / rgb(6500.0)
     g = g / g[1]
-    return tuple(float(v) for v in g)
+    return float(g[0]), float(g[1]), float(g[2])
 
 
 STYLES: dict[str, Style] = {
@@ -126,9 +130,13 @@ def foreground_mask(
 
 
 class Relighter(Protocol):
-    """``relighter(rgb (H, W, 3) uint8, fg (H, W) float32 in [0, 1], style name) -> (H, W, 3) uint8``."""
+    """``relighter(rgb (H, W, 3) uint8, fg (H, W) float32 in [0, 1], style name, alpha_f, alpha_b) -> (H, W, 3)
+    uint8``: the styled image blended in with strength ``alpha_f`` on the foreground, ``alpha_b`` on the
+    background (:func:`blend`), as :class:`Relighting` calls it."""
 
-    def __call__(self, rgb: np.ndarray, fg: np.ndarray, style: str) -> np.ndarray: ...
+    def __call__(
+        self, rgb: np.ndarray, fg: np.ndarray, style: str, alpha_f: float = 0.1, alpha_b: float = 0.5
+    ) -> np.ndarray: ...
 
 
 def _apply_style(base: np.ndarray, st: Style) -> np.ndarray:
@@ -188,7 +196,7 @@ def blend(rgb: np.ndarray, styled: np.ndarray, fg: np.ndarray, alpha_f: float, a
 # -- the learned plug-in point ------------------------------------------------------------------
 
 
-def _relight_net(cfg: dict):
+def _relight_net(cfg: dict) -> torch.nn.Module:
     import torch
     from torch import nn
 
@@ -223,12 +231,12 @@ class LearnedRelighter:
     background strengths are applied by :func:`blend` as for the classic one.
     """
 
-    def __init__(self, model, styles: list[str]):
+    def __init__(self, model: torch.nn.Module, styles: list[str]):
         self.model = model.eval()
         self.styles = list(styles)
 
     @classmethod
-    def from_pretrained(cls, path) -> LearnedRelighter:
+    def from_pretrained(cls, path: str | os.PathLike[str]) -> LearnedRelighter:
         p = Path(path)
         cfg_path, w_path = p / "config.json", p / "model.safetensors"
         if not cfg_path.is_file() or not w_path.is_file():
@@ -273,7 +281,7 @@ class LearnedRelighter:
         return blend(rgb, styled, fg, alpha_f, alpha_b)
 
 
-_ARCHITECTURES: dict[str, Callable[[dict], object]] = {"relight_net": _relight_net}
+_ARCHITECTURES: dict[str, Callable[[dict], torch.nn.Module]] = {"relight_net": _relight_net}
 _RELIGHTERS: dict[str, Callable[[], Relighter]] = {"classic": ClassicRelighter}
 
 
@@ -361,7 +369,7 @@ class Relighting:
         """What a relit image depends on besides its source (to key caches of relit data)."""
         rl = self.relighter
         # a learned relighter is named by its spec (its model's path); a repr would hold a memory address
-        settings = asdict(rl) if hasattr(rl, "__dataclass_fields__") else type(rl).__qualname__
+        settings = asdict(rl) if is_dataclass(rl) and not isinstance(rl, type) else type(rl).__qualname__
         return {
             "style": style,
             "params": asdict(get_style(style)),

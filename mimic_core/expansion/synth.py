@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -34,7 +35,10 @@ from mimic_core.expansion.ground import GroundSamples
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed, perturb_within_limits, require_expandable
 from mimic_core.expansion.vignette import Vignetting, estimate_vignetting
 from mimic_core.expansion.warp import PaddedSource, View, already_seen, forward_warp, pad_source
-from mimic_core.geometry import SE2, SE3
+from mimic_core.geometry import SE2, SE3, CameraMount
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
 
 
 @dataclass(frozen=True)
@@ -64,7 +68,7 @@ class SynthConfig:
 _VIGNETTING: dict[tuple, Vignetting] = {}
 
 
-def _log_key(log, provider_key) -> tuple | None:
+def _log_key(log: Log, provider_key: object) -> tuple | None:
     """(path, size, mtime, provider_key) of an open log's file, or None when it has no file."""
     try:
         st = Path(log.path).stat()
@@ -73,7 +77,7 @@ def _log_key(log, provider_key) -> tuple | None:
     return (str(Path(log.path).resolve()), st.st_size, st.st_mtime_ns, provider_key)
 
 
-def ego_offset_transform(mount, lat: float, lon: float, dyaw: float, dz: float = 0.0) -> SE3:
+def ego_offset_transform(mount: CameraMount, lat: float, lon: float, dyaw: float, dz: float = 0.0) -> SE3:
     """T_tgtcam_srccam for a camera whose robot moved by (lon, lat, dyaw) in its own ego frame and
     ``dz`` up (m)."""
     T_e_c = mount.T_ego_cam
@@ -120,7 +124,7 @@ class WindowSynth:
     """Synthesis over one open log (see the module docstring)."""
 
     def __init__(
-        self, log, cfg: SynthConfig | None = None, provider: DepthProvider | None = None, cache_frames: int = 24
+        self, log: Log, cfg: SynthConfig | None = None, provider: DepthProvider | None = None, cache_frames: int = 24
     ):
         self.log = log
         self.cfg = cfg or SynthConfig()
@@ -134,7 +138,7 @@ class WindowSynth:
         self.motion = estimate_motion(self.traj)
         self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
         self._cloud_depth: dict[int, np.ndarray] = {}
-        self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._sources: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray, PaddedSource]] = OrderedDict()
         self._footprints: OrderedDict[int, tuple] = OrderedDict()
         self._secondary: OrderedDict[int, PointCloud | None] = OrderedDict()
         self._cache_n = cache_frames
@@ -334,7 +338,7 @@ class WindowSynth:
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg)
         p = perturb_within_limits(w.poses, self.cfg.curation.history_frames, pcfg)
         require_expandable(w.poses, w.speed, w.flip, w.valid, pcfg, p)
-        p.t_ns = w.t_ns  # type: ignore[attr-defined]
+        p.t_ns = w.t_ns
         return p
 
     def history_frames(self, t_ns: np.ndarray) -> np.ndarray:
@@ -408,7 +412,9 @@ class WindowSynth:
 
     def render_history(self, p: Perturbed) -> SynthWindow:
         """Every history frame of ``p`` from its shifted pose (frames with zero offset are the originals)."""
-        t = p.t_ns[: p.current + 1]  # type: ignore[attr-defined]
+        if p.t_ns is None:
+            raise ValueError("render_history: the window has no times (WindowSynth.perturb gives them)")
+        t = p.t_ns[: p.current + 1]
         frames = self.history_frames(t)
         views, originals = [], []
         for i, k in enumerate(frames):

@@ -18,6 +18,7 @@ twice with the worst residuals (speculars, misregistration) left out.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -25,9 +26,12 @@ from numba import njit
 
 from mimic_core.errors import MimicError
 from mimic_core.expansion.cloud import depth_edges
-from mimic_core.expansion.depth import pixel_rays
-from mimic_core.geometry import SE2, SE3
+from mimic_core.expansion.depth import DepthProvider, pixel_rays
+from mimic_core.geometry import SE2, SE3, Camera
 from mimic_core.semantics import DYNAMIC_IDS
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
 
 #: sRGB (8-bit) -> linear intensity
 _TO_LIN = np.where(
@@ -71,7 +75,7 @@ class Vignetting:
     def is_none(self) -> bool:
         return self.a == 0.0 and self.b == 0.0 and self.c == 0.0
 
-    def gain(self, camera) -> np.ndarray:
+    def gain(self, camera: Camera) -> np.ndarray:
         """V at every pixel centre of ``camera`` (the sensor's camera, possibly scaled): (H, W) float32
         (cached per camera, read-only)."""
         key = (self, repr(camera))
@@ -94,7 +98,7 @@ class Vignetting:
         """The least V over the image (rho <= 1): :meth:`undo` scales to it, so nothing saturates."""
         return float(np.exp(_basis(np.linspace(0.0, 1.0, 101)) @ np.array([self.a, self.b, self.c])).min())
 
-    def _ratio(self, camera, inverse: bool) -> np.ndarray:
+    def _ratio(self, camera: Camera, inverse: bool) -> np.ndarray:
         key = (self, repr(camera), inverse)
         g = _GAINS.get(key)
         if g is None:
@@ -102,17 +106,17 @@ class Vignetting:
             g = _GAINS[key] = (1.0 / g if inverse else g).astype(np.float32)
         return g
 
-    def undo(self, rgb: np.ndarray, camera) -> np.ndarray:
+    def undo(self, rgb: np.ndarray, camera: Camera) -> np.ndarray:
         """The image as an even lens would record it, at the brightness of the image's darkest corner
         (headroom for the brighter centre): (H, W, 3) uint8 -> (H, W, 3) uint8."""
         return rgb if self.is_none else _scale(rgb, self._ratio(camera, True))
 
-    def apply(self, rgb: np.ndarray, camera) -> np.ndarray:
+    def apply(self, rgb: np.ndarray, camera: Camera) -> np.ndarray:
         """:meth:`undo` inverted, the lens's darkening put back: (H, W, 3) uint8 -> (H, W, 3) uint8."""
         return rgb if self.is_none else _scale(rgb, self._ratio(camera, False))
 
 
-_GAINS: dict = {}
+_GAINS: dict[tuple, np.ndarray] = {}
 
 
 def _basis(rho2: np.ndarray) -> np.ndarray:
@@ -180,8 +184,8 @@ def _pair_samples(img_s, dep_s, sem_s, img_d, dep_d, T_d_s, camera, dynamic, str
 
 
 def estimate_vignetting(
-    log,
-    provider,
+    log: Log,
+    provider: DepthProvider,
     poses: np.ndarray,
     z: np.ndarray,
     valid: np.ndarray,

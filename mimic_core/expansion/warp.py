@@ -39,7 +39,7 @@ from numba import njit, prange
 
 from mimic_core.errors import ConfigError
 from mimic_core.expansion.cloud import FAR_M, PointCloud
-from mimic_core.geometry import SE3, KannalaBrandtCamera, PinholeCamera, coco_front_camera
+from mimic_core.geometry import SE3, Camera, KannalaBrandtCamera, PinholeCamera, coco_front_camera
 
 #: project points on all cores (numba prange); off by default: on shared 2-core machines a
 #: parallel loop waits for its slowest thread, and the serial loop was faster there
@@ -689,7 +689,7 @@ def background_edges(depth: np.ndarray, ratio: float = MIXED_RATIO) -> np.ndarra
     return np.ascontiguousarray(d > ratio * cv2.erode(d, np.ones((3, 3), np.uint8)))
 
 
-def _camera_args(camera):
+def _camera_args(camera: Camera) -> tuple[int, np.ndarray, np.ndarray]:
     """(model, (fx, fy, cx, cy, limit) float32, distortion (5,) float32) for ``_project``."""
     if isinstance(camera, KannalaBrandtCamera):
         model, lim = KANNALA_BRANDT, float(camera.theta_max)
@@ -774,14 +774,14 @@ def _relative(T_tgt_src: SE3 | None):
 def splat(
     cloud: PointCloud,
     T_tgt_src: SE3 | None,
-    camera,
+    camera: Camera,
     *,
     tol: float = 0.03,
     crack: bool = True,
     sharp: float = 1.0,
     grid: tuple[int, int] | None = None,
     mesh_ratio: float = MESH_RATIO,
-):
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Forward-warp ``cloud`` (in the source camera frame) into ``camera`` at ``T_tgt_src``.
 
     grid: (Hs, Ws) when the cloud is one point per source pixel in row-major order (what
@@ -880,9 +880,9 @@ def resample_source(
     r: np.ndarray,
     known: np.ndarray,
     T_tgt_src: SE3 | None,
-    camera,
+    camera: Camera,
     source: tuple[np.ndarray, np.ndarray] | PaddedSource,
-    source_camera,
+    source_camera: Camera,
     tol: float = 0.1,
     tol_inv_m: float = 0.01,
     mixed_ratio: float = MIXED_RATIO,
@@ -931,7 +931,7 @@ def resample_source(
     )
 
 
-def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05) -> np.ndarray:
+def already_seen(cloud: PointCloud, depth: np.ndarray, camera: Camera, tol: float = 0.05) -> np.ndarray:
     """Which points of ``cloud`` (in ``camera``'s frame) that camera already sees: (N,) bool.
 
     depth: (H, W) camera z of the camera's own frame (0 = unknown). A point is seen when it
@@ -962,7 +962,7 @@ def already_seen(cloud: PointCloud, depth: np.ndarray, camera, tol: float = 0.05
 def forward_warp(
     cloud: PointCloud,
     T_tgt_src: SE3 | None,
-    camera,
+    camera: Camera,
     *,
     secondary: PointCloud | None = None,
     fill_radius: int = 8,
@@ -971,7 +971,7 @@ def forward_warp(
     crack: bool = True,
     sharp: float = 1.0,
     source: tuple[np.ndarray, np.ndarray] | PaddedSource | None = None,
-    source_camera=None,
+    source_camera: Camera | None = None,
     grid: tuple[int, int] | None = None,
 ) -> View:
     """Re-render ``cloud`` from the target camera; holes filled up to ``fill_radius`` pixels.
@@ -1017,7 +1017,7 @@ def forward_warp(
     return View(image, z, hole, unfilled, labels)
 
 
-def warp_reference_torch(cloud: PointCloud, T_tgt_src: SE3 | None, camera):
+def warp_reference_torch(cloud: PointCloud, T_tgt_src: SE3 | None, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """Straightforward torch z-buffer (the benchmark's reference): project, ``scatter_reduce`` amin, gather.
 
     Returns (image (H, W, 3) uint8, hole (H, W) bool); no filling, no averaging.
