@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
@@ -37,6 +38,9 @@ from torch.nn import functional as F
 
 from ..errors import ConfigError, MimicError
 from .config import ModelConfig, ViTConfig
+
+if TYPE_CHECKING:
+    from transformers import DINOv3ViTConfig, DINOv3ViTModel
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -159,7 +163,7 @@ class EfficientNetLite0(Backbone):
 # --- DINOv3 ------------------------------------------------------------------------------------
 
 
-def dinov3_hf_config(vit: ViTConfig, image_size: int):
+def dinov3_hf_config(vit: ViTConfig, image_size: int) -> DINOv3ViTConfig:
     from transformers import DINOv3ViTConfig
 
     return DINOv3ViTConfig(
@@ -206,10 +210,12 @@ class DINOv3(Backbone):
         return out.pooler_output, patches
 
 
-def load_dinov3_dir(vit: ViTConfig):
+def load_dinov3_dir(vit: ViTConfig) -> DINOv3ViTModel:
     """Load a transformers DINOv3 checkpoint from ``vit.weights_dir``; its architecture must match."""
     from transformers import DINOv3ViTConfig, DINOv3ViTModel
 
+    if vit.weights_dir is None:
+        raise BackboneError("DINOv3: no vit.weights_dir to load pretrained weights from (a local directory)")
     path = Path(vit.weights_dir)
     if not (path / "config.json").is_file():
         raise BackboneError(f"{path}: not a transformers model directory (no config.json)")

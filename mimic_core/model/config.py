@@ -301,7 +301,7 @@ class ModelConfig:
     def from_json(cls, text_or_path: str | Path) -> ModelConfig:
         """Parse JSON text, or read it from a path (a ``Path`` or a string naming a file)."""
         where = "model config"
-        text = text_or_path
+        text = str(text_or_path)
         if isinstance(text_or_path, Path) or (
             isinstance(text_or_path, str) and not text_or_path.lstrip().startswith("{")
         ):

@@ -25,6 +25,7 @@ independently with ``token_mask_p``.
 from __future__ import annotations
 
 import math
+from typing import Self
 
 import torch
 from torch import nn
@@ -56,7 +57,7 @@ class BackboneModule(nn.Module):
         if self.frozen:
             self.backbone.requires_grad_(False)
 
-    def train(self, mode: bool = True):
+    def train(self, mode: bool = True) -> Self:
         super().train(mode)
         if self.frozen:  # a frozen backbone keeps its BatchNorm statistics and skips dropout
             self.backbone.eval()

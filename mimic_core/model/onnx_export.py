@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -36,6 +37,10 @@ from ..io.atomic import atomic_write, atomic_write_text
 from .config import HEAD_NAMES, ModelConfig
 from .policy import MimicPolicy, final_modes
 from .streaming import CachedFrame, FrameStream, check_step_inputs, history_rows
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+    import onnxruntime as ort
 
 FRAME_ENCODER_FILE = "frame_encoder.onnx"
 DECODER_FILE = "decoder.onnx"
@@ -68,7 +73,15 @@ class DecoderGraph(nn.Module):
         super().__init__()
         self.policy = policy
 
-    def forward(self, coarse, fine, frame_dt, ego, goal, camera):
+    def forward(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+    ) -> tuple[torch.Tensor, ...]:
         p = self.policy
         last = p.decode(coarse, fine, frame_dt, ego, goal, camera, all_layers=False).last
         trajs, scores, idx = final_modes(
@@ -186,7 +199,7 @@ def export_onnx(policy: MimicPolicy, out_dir: str | Path) -> dict[str, Path]:
     return {"frame_encoder": out_dir / FRAME_ENCODER_FILE, "decoder": out_dir / DECODER_FILE, "io": out_dir / IO_FILE}
 
 
-def onnx_session(path: Path, threads: int = 1):
+def onnx_session(path: Path, threads: int = 1) -> ort.InferenceSession:
     import onnxruntime as ort
 
     if not path.is_file():
@@ -225,7 +238,14 @@ class OnnxStreamingPolicy:
     def decode(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return dict(zip(DECODER_OUTPUTS, self.decoder.run(None, inputs)))
 
-    def step(self, image, t_ns: int, ego, goal, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def step(
+        self,
+        image: np.ndarray | torch.Tensor,
+        t_ns: int,
+        ego: npt.ArrayLike,
+        goal: npt.ArrayLike,
+        camera: npt.ArrayLike,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         image = image.numpy() if isinstance(image, torch.Tensor) else np.asarray(image)
         ego, goal, camera = check_step_inputs(image, ego, goal, camera, self.config.image_size)
         coarse, fine = self.encode_frame(image)

@@ -13,6 +13,9 @@ modes after NMS.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
 
@@ -20,7 +23,7 @@ from ..errors import ConfigError, ShapeError
 from .anchors import Anchors
 from .config import HEAD_NAMES, ModelConfig
 from .decoder import Decoder, PolicyOutput
-from .encoder import ContextEncoder, FrameEncoder, draw_token_mask
+from .encoder import BackboneModule, ContextEncoder, FrameEncoder, draw_token_mask
 from .nms import greedy_nms
 
 INPUT_KEYS = ("images", "frame_dt", "ego", "goal", "camera")
@@ -32,6 +35,12 @@ class FrameInputs:
     regression baselines): the frozen backbone's per-frame outputs for a feature cache and the
     check of a batch's keys and shapes. Needs ``self.config`` and ``self.frame_encoder`` (with
     ``backbone`` and ``run_backbone``)."""
+
+    if TYPE_CHECKING:  # what the classes it is mixed into (with nn.Module) give it
+        config: ModelConfig
+        frame_encoder: BackboneModule
+
+        def parameters(self, recurse: bool = True) -> Iterator[nn.Parameter]: ...
 
     @torch.no_grad()
     def backbone_features(self, images: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:

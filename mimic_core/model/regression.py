@@ -201,7 +201,17 @@ class ViNTPolicy(RegressionPolicy):
             "step_scale", STEP_SCALE_M * torch.arange(1, t + 1, dtype=torch.float32).unsqueeze(-1), persistent=False
         )
 
-    def decode(self, coarse, fine, frame_dt, ego, goal, camera, token_mask=None, all_layers=True) -> RegressionOutput:
+    def decode(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor | None,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+        token_mask: torch.Tensor | None = None,
+        all_layers: bool = True,
+    ) -> RegressionOutput:
         """coarse (B, T_h, D) frame tokens, goal (B, 3) -> trajs (B, T, 3); the rest unused."""
         b = coarse.shape[0]
         goal_tok = (self.goal_mlp(self.goal_input(goal)) + self.goal_pos).unsqueeze(1)
@@ -230,7 +240,17 @@ class CityWalkerPolicy(RegressionPolicy):
     def goal_input(self, goal: torch.Tensor) -> torch.Tensor:
         return polar_features(goal[:, 0], goal[:, 1], goal[:, 2])
 
-    def decode(self, coarse, fine, frame_dt, ego, goal, camera, token_mask=None, all_layers=True) -> RegressionOutput:
+    def decode(
+        self,
+        coarse: torch.Tensor,
+        fine: torch.Tensor | None,
+        frame_dt: torch.Tensor,
+        ego: torch.Tensor,
+        goal: torch.Tensor,
+        camera: torch.Tensor,
+        token_mask: torch.Tensor | None = None,
+        all_layers: bool = True,
+    ) -> RegressionOutput:
         """coarse (B, T_h, D) frame tokens, ego (B, T_h, 4) (x, y of each history frame used),
         goal (B, 3) -> trajs (B, T, 3) (cumsum of the deltas), arrival (B,) logits."""
         b = coarse.shape[0]

@@ -30,6 +30,7 @@ import torch
 
 from mimic_core.errors import MimicError
 from mimic_core.io.atomic import atomic_write_text
+from mimic_core.model.build import PolicyNet
 from mimic_core.model.checkpoint import load_checkpoint, save_checkpoint
 from mimic_core.model.synthetic import synthetic_batch
 
@@ -40,7 +41,7 @@ GOLDEN_BATCH = 2
 GOLDEN_TOLERANCE = 1e-4
 
 
-def golden_outputs(policy) -> dict:
+def golden_outputs(policy: PolicyNet) -> dict:
     """The policy's final modes and scores on the seeded synthetic batch (JSON-ready lists)."""
     batch = synthetic_batch(policy.config, GOLDEN_BATCH, seed=GOLDEN_SEED)
     policy.eval()

@@ -28,10 +28,11 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
 from ..errors import ShapeError
-from .policy import MimicPolicy
+from .build import PolicyNet
 
 
 @dataclass
@@ -74,7 +75,9 @@ class FrameStream:
         return [frames[0]] * (self.history - len(frames)) + frames
 
 
-def check_step_inputs(image, ego, goal, camera, image_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def check_step_inputs(
+    image: np.ndarray | torch.Tensor, ego: npt.ArrayLike, goal: npt.ArrayLike, camera: npt.ArrayLike, image_size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if tuple(image.shape) != (3, image_size, image_size) or image.dtype not in (torch.uint8, np.uint8):
         raise ShapeError(
             f"streaming: image expected (3, {image_size}, {image_size}) uint8, got {tuple(image.shape)} {image.dtype}"
@@ -96,7 +99,7 @@ class StreamingPolicy:
     module docstring; ``goal`` (3,) [d m, cos phi, sin phi]; ``camera`` (16,).
     """
 
-    def __init__(self, policy: MimicPolicy):
+    def __init__(self, policy: PolicyNet):
         self.policy = policy.eval()
         self.config = policy.config
         self.stream = FrameStream(self.config.history)
@@ -106,7 +109,14 @@ class StreamingPolicy:
         self.stream.reset()
 
     @torch.no_grad()
-    def step(self, image, t_ns: int, ego, goal, camera) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def step(
+        self,
+        image: np.ndarray | torch.Tensor,
+        t_ns: int,
+        ego: npt.ArrayLike,
+        goal: npt.ArrayLike,
+        camera: npt.ArrayLike,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         ego, goal, camera = check_step_inputs(image, ego, goal, camera, self.config.image_size)
         device = next(self.policy.parameters()).device
         image = torch.as_tensor(image, device=device).unsqueeze(0)

@@ -16,7 +16,13 @@ from .config import ModelConfig
 STEP_S = 0.2
 
 
-def arc_futures(n: int, steps: int, seed: int = 0, speed=(0.3, 1.8), turn=(-0.6, 0.6)) -> np.ndarray:
+def arc_futures(
+    n: int,
+    steps: int,
+    seed: int = 0,
+    speed: tuple[float, float] = (0.3, 1.8),
+    turn: tuple[float, float] = (-0.6, 0.6),
+) -> np.ndarray:
     """``(n, steps, 3)`` float32 (x, y, psi) arcs from the origin heading +x, 5 Hz from 0.2 s;
     speed in m/s and turn rate in rad/s drawn uniformly from the given ranges."""
     rng = np.random.default_rng(seed)
