@@ -8,8 +8,12 @@ of the experiment scales' training sizes).
 from __future__ import annotations
 
 from dataclasses import MISSING, asdict, dataclass, field, fields
+from typing import TYPE_CHECKING
 
 from mimic_core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from mimic_core.model.config import ModelConfig
 
 
 @dataclass(frozen=True)
@@ -100,7 +104,7 @@ class TrainConfig:
             d["logs"] = tuple(d["logs"])
         return cls(**d)
 
-    def model_config(self):
+    def model_config(self) -> ModelConfig:
         from mimic_core.model import preset
 
         try:

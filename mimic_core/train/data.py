@@ -52,6 +52,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -63,8 +64,9 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
 from mimic_core.errors import ConfigError
-from mimic_core.geometry import wrap_angle
+from mimic_core.geometry import Camera, CameraMount, KannalaBrandtCamera, wrap_angle
 from mimic_core.io import open_log
+from mimic_core.io.trajectory import EgoTrajectory
 from mimic_core.train.errors import DataError
 from mimic_core.train.feature_cache import open_features
 from mimic_core.train.frame_cache import default_cache_dir, ensure_cache, nearest_rows, open_cache
@@ -74,7 +76,7 @@ AUGMENT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool"
 NEEDED_COLUMNS = ("log", "t_ns", "frame", "keep", "weight", "split", "behavior", "goal_d", "goal_cos", "goal_sin")
 
 
-def camera_vector(calibration, mount) -> np.ndarray:
+def camera_vector(calibration: Camera, mount: CameraMount) -> np.ndarray:
     """The camera vector c (16,) float32 the model reads.
 
     [fx/W, fy/H, cx/W, cy/H, k1, k2, k3, k4, x, y, z, yaw, pitch, roll, model, 0]:
@@ -85,10 +87,10 @@ def camera_vector(calibration, mount) -> np.ndarray:
     for a fisheye (Kannala-Brandt), 0 for a pinhole; one zero of padding.
     """
     W, H = float(calibration.width), float(calibration.height)
-    fisheye = getattr(calibration, "model", "") == "kannala_brandt"
+    fisheye = isinstance(calibration, KannalaBrandtCamera)  # model "kannala_brandt"
     d = (
         [calibration.k1, calibration.k2, calibration.k3, calibration.k4]
-        if fisheye
+        if isinstance(calibration, KannalaBrandtCamera)
         else [calibration.k1, calibration.k2, calibration.k3, 0.0]
     )
     return np.array(
@@ -160,7 +162,7 @@ class DataConfig:
         return int(round(1e9 / self.sample_hz))
 
     @classmethod
-    def for_model(cls, history: int, image_size: int, future: int = 40, **kw) -> DataConfig:
+    def for_model(cls, history: int, image_size: int, future: int = 40, **kw: Any) -> DataConfig:
         """A config for a model's T_h, S and T; the split gap covers the curation's window or the model's."""
         split = kw.pop("split", None) or SplitConfig(history_frames=max(16, history), future_frames=max(40, future))
         return cls(history=history, image_size=image_size, future=future, split=split, **kw)
@@ -179,7 +181,7 @@ class LogData:
 
     name: str
     path: Path
-    traj: object  # mimic_core.io.trajectory.Trajectory
+    traj: EgoTrajectory
     motion_t_s: np.ndarray
     motion_yaw: np.ndarray
     frame_t_ns: np.ndarray
@@ -202,7 +204,14 @@ class LogData:
         return {k: v.reshape(t.shape) for k, v in out.items()}
 
 
-def to_ego(x, y, yaw, x0, y0, yaw0):
+def to_ego(
+    x: np.ndarray | float,
+    y: np.ndarray | float,
+    yaw: np.ndarray | float,
+    x0: np.ndarray | float,
+    y0: np.ndarray | float,
+    yaw0: np.ndarray | float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World (x, y, yaw) (..., K) into the ego frames of (x0, y0, yaw0) (..., 1): (ex, ey, epsi) wrapped."""
     c, s = np.cos(yaw0), np.sin(yaw0)
     dx, dy = x - x0, y - y0
@@ -240,7 +249,7 @@ def catalog_hash(path: str | os.PathLike) -> str:
     return h.hexdigest()[:16]
 
 
-def read_catalog(catalog) -> pl.DataFrame:
+def read_catalog(catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame) -> pl.DataFrame:
     """A catalog (path, DataFrame or LazyFrame) with the columns the dataset needs, checked."""
     lf = catalog.lazy() if isinstance(catalog, (pl.DataFrame, pl.LazyFrame)) else scan_catalog(catalog)
     names = lf.collect_schema().names()
@@ -267,7 +276,7 @@ class PolicyDataset(Dataset):
 
     def __init__(
         self,
-        catalog,
+        catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame,
         split: str = "train",
         cfg: DataConfig | None = None,
         *,
@@ -285,19 +294,19 @@ class PolicyDataset(Dataset):
         self.split = split
         if split not in ("train", "val", "test"):
             raise DataError(f"split must be train, val or test, got {split!r}")
-        is_path = isinstance(catalog, (str, os.PathLike))
-        if is_path and cache_dir is None:
-            cache_dir = default_cache_dir(catalog)
+        catalog_path = catalog if isinstance(catalog, (str, os.PathLike)) else None
+        if catalog_path is not None and cache_dir is None:
+            cache_dir = default_cache_dir(catalog_path)
         if cache_dir is None:
             raise DataError("a catalog given as a DataFrame needs cache_dir")
         if logs is None:
-            if not is_path:
+            if catalog_path is None:
                 raise DataError("a catalog given as a DataFrame needs logs (where its logs are)")
-            logs = [Path(catalog).resolve().parent]
+            logs = [Path(catalog_path).resolve().parent]
         self.cache_dir = Path(cache_dir)
         df = read_catalog(catalog)
         full, self.split_info = assign_splits(df, self.cfg.split)
-        self.catalog_hash = catalog_hash(catalog) if is_path else None
+        self.catalog_hash = catalog_hash(catalog_path) if catalog_path is not None else None
         sel = full.filter(pl.col("split") == split)
         if keep_only:
             sel = sel.filter(pl.col("keep"))
@@ -711,7 +720,7 @@ def make_item(arrays: dict, meta: dict) -> dict:
     return item
 
 
-def collate(items: list[dict]):
+def collate(items: list[dict]) -> tuple[dict[str, torch.Tensor], list[dict]]:
     """Items -> (batch dict of torch tensors as the model reads them, list of metadata dicts)."""
     batch = {
         k: torch.from_numpy(np.stack([it[k] for it in items]).astype(dt, copy=False))

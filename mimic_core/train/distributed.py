@@ -37,12 +37,18 @@ import contextlib
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from torch.utils.data import Sampler
 
 from mimic_core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from mimic_core.model.anchors import Anchors
+    from mimic_core.model.build import PolicyNet
+    from mimic_core.model.config import ModelConfig
 
 
 @dataclass(frozen=True)
@@ -132,7 +138,7 @@ def all_reduce_sum(ctx: DistContext, t: torch.Tensor) -> torch.Tensor:
     return t
 
 
-def broadcast_anchors(ctx: DistContext, anchors) -> None:
+def broadcast_anchors(ctx: DistContext, anchors: Anchors) -> None:
     """Make every rank's anchors rank 0's (in place): they must agree bit for bit."""
     if not ctx.enabled:
         return
@@ -191,12 +197,12 @@ def step_seed(seed: int, step: int, rank: int) -> int:
 
 def ddp_train_step(
     ctx: DistContext,
-    model,
-    policy,
-    batch,
-    anchors,
-    model_cfg,
-    opt,
+    model: torch.nn.Module,
+    policy: PolicyNet,
+    batch: dict[str, torch.Tensor],
+    anchors: Anchors,
+    model_cfg: ModelConfig,
+    opt: torch.optim.Optimizer,
     mask_gen: torch.Generator,
     grad_clip: float,
     step: int,

@@ -38,6 +38,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -45,10 +46,15 @@ import torch
 from mimic_core.train.errors import CacheError
 from mimic_core.train.frame_cache import _publish, open_cache
 
+if TYPE_CHECKING:
+    from mimic_core.expansion.relight import Relighting
+    from mimic_core.model.build import PolicyNet
+    from mimic_core.train.data import PolicyDataset
+
 FEATURE_VERSION = 1
 
 
-def backbone_key(policy) -> str:
+def backbone_key(policy: PolicyNet) -> str:
     """12 hex digits over the backbone settings, the image size and the backbone's weights."""
     c = policy.config
     h = hashlib.sha256(
@@ -181,12 +187,12 @@ def _build(
 
 def ensure_features(
     frame_sidecar: str | os.PathLike,
-    policy,
+    policy: PolicyNet,
     key: str | None = None,
     batch: int = 64,
     progress: Callable[[int, int], None] | None = None,
     style: str | None = None,
-    relighting=None,
+    relighting: Relighting | None = None,
 ) -> tuple[Path, bool]:
     """The feature cache of one frame cache for ``policy``'s frozen backbone: (its sidecar, built now).
 
@@ -199,32 +205,39 @@ def ensure_features(
     images_name = json.loads(frame_sidecar.read_text())["images"]
     key = key or backbone_key(policy)
     meta = {"images": images_name, "rows": len(frames), "key": key}
+    relighter: Relighting | None = None  # with a style only
     if style is not None:
         from mimic_core.expansion.relight import Relighting
 
-        relighting = relighting or Relighting()
-        meta["relight"] = relighting.describe(style)
+        relighter = relighting or Relighting()
+        meta["relight"] = relighter.describe(style)
     side = _sidecar(frame_sidecar, key, style, meta.get("relight"))
     if _fresh(side, meta):
         return side, False
 
     def images(a: int, b: int) -> np.ndarray:
         imgs = np.asarray(frames.images[a:b])
-        if style is None:
+        if style is None or relighter is None:
             return imgs
-        return relighting.frames(imgs, None if frames.fg is None else np.asarray(frames.fg[a:b]), style)
+        return relighter.frames(imgs, None if frames.fg is None else np.asarray(frames.fg[a:b]), style)
 
     _build(side, policy, len(frames), images, None, meta, batch, progress)
     return side, True
 
 
 def ensure_corrective_features(
-    dataset, policy, key: str | None = None, batch: int = 64, progress: Callable[[int, int], None] | None = None
+    dataset: PolicyDataset,
+    policy: PolicyNet,
+    key: str | None = None,
+    batch: int = 64,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Path, bool]:
     """The features of a :class:`~mimic_core.train.data.PolicyDataset`'s corrective samples' views (as
     the dataset gives them: the last T_h, resized to S), in its cache folder: (the sidecar, built now)."""
     from mimic_core.train.data import catalog_hash
 
+    if dataset.corrective is None or dataset.expansions is None:
+        raise CacheError("corrective features: the dataset has no expansions")
     key = key or backbone_key(policy)
     rows = dataset.corrective["path"].to_list()
     index = dataset.expansions / "index.parquet"

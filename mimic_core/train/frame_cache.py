@@ -31,11 +31,15 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import MimicError
 from mimic_core.train.errors import CacheError
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
 
 CACHE_VERSION = 1
 #: foreground: nearer than this (m) in the depth image, as the expansion's relighting
@@ -89,7 +93,7 @@ def default_cache_dir(catalog: str | os.PathLike) -> Path:
     return Path(catalog).resolve().parent / "cache"
 
 
-def grid_frames(log, hz: float = 5.0) -> np.ndarray:
+def grid_frames(log: Log, hz: float = 5.0) -> np.ndarray:
     """The log's camera frames on the curation's ``hz`` sample grid (S,) int64."""
     from mimic_core.curation.samples import sample_grid
 

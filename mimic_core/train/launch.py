@@ -20,9 +20,13 @@ import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mimic_core.errors import ConfigError
 from mimic_core.train.errors import TrainError
+
+if TYPE_CHECKING:
+    from mimic_core.train.config import TrainConfig
 
 
 def torchrun_command(config_file: str, nproc: int, resume: bool = False) -> list[str]:
@@ -52,7 +56,7 @@ def child_env(nproc: int, threads: int | None) -> dict[str, str]:
     return env
 
 
-def check_ddp(cfg, nproc: int) -> None:
+def check_ddp(cfg: TrainConfig, nproc: int) -> None:
     """ConfigError unless ``cfg`` can train in ``nproc`` processes (checked before anything starts)."""
     if isinstance(nproc, bool) or not isinstance(nproc, int) or nproc < 1:
         raise ConfigError(f"--ddp must be an integer >= 1, got {nproc!r}")
@@ -64,7 +68,7 @@ def check_ddp(cfg, nproc: int) -> None:
 
 
 def launch_ddp(
-    cfg,
+    cfg: TrainConfig,
     nproc: int,
     *,
     resume: bool = False,

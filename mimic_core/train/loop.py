@@ -46,9 +46,10 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import torch
@@ -61,6 +62,15 @@ from mimic_core.train.config import TrainConfig
 from mimic_core.train.errors import TrainError
 from mimic_core.train.feature_cache import backbone_key, ensure_corrective_features, ensure_features
 from mimic_core.train.metrics import min_ade
+
+if TYPE_CHECKING:
+    from mimic_core.model.anchors import Anchors
+    from mimic_core.model.build import PolicyNet
+    from mimic_core.model.config import ModelConfig
+    from mimic_core.train.data import DataConfig, PolicyDataset
+
+#: what a loader yields: (batch of tensors as the model reads them, per-sample metadata) (:func:`~.data.collate`)
+Batch: TypeAlias = tuple[dict[str, torch.Tensor], list[dict]]
 
 #: settings a resumed run may change (how it runs, not what it computes; another device or thread
 #: count can change the floating-point results, so determinism holds only when they are kept)
@@ -87,13 +97,21 @@ def to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str,
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
 
 
-def get_batch(loader, device: torch.device) -> dict[str, torch.Tensor]:
+def get_batch(loader: Iterator[Batch], device: torch.device) -> dict[str, torch.Tensor]:
     """The next training batch (the loader's sampler fixes which samples step s gets)."""
     batch, _meta = next(loader)
     return to_device(batch, device)
 
 
-def train_step(policy, batch, anchors, model_cfg, opt, mask_gen: torch.Generator, grad_clip: float) -> float:
+def train_step(
+    policy: PolicyNet,
+    batch: dict[str, torch.Tensor],
+    anchors: Anchors,
+    model_cfg: ModelConfig,
+    opt: torch.optim.Optimizer,
+    mask_gen: torch.Generator,
+    grad_clip: float,
+) -> float:
     """Forward (tokens masked from ``mask_gen``), loss, backward, clip, AdamW step; returns the loss.
 
     The MIMIC policy computes only the trajectories the loss reads (the positive anchors', see
@@ -130,7 +148,9 @@ def make_optimizer(policy: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Ada
 
 
 @torch.no_grad()
-def estimate_loss(policy, loader, anchors, model_cfg, device) -> dict[str, float]:
+def estimate_loss(
+    policy: PolicyNet, loader: Iterable[Batch], anchors: Anchors, model_cfg: ModelConfig, device: torch.device
+) -> dict[str, float]:
     """Validation loss (sample-weighted) and minADE_1s of the final modes, in eval mode; RNG untouched."""
     from mimic_core.model import policy_loss
 
@@ -179,9 +199,9 @@ def load_optimizer_tensors(opt: torch.optim.Optimizer, tensors: dict[str, torch.
 def save_state(
     ckpt_root: Path,
     step: int,
-    policy,
-    anchors,
-    opt,
+    policy: PolicyNet,
+    anchors: Anchors,
+    opt: torch.optim.Optimizer,
     mask_gen: torch.Generator,
     extra: dict,
     keep: int,
@@ -230,7 +250,9 @@ def latest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
     return p if (p / "config.json").is_file() and (p / STATE_JSON).is_file() else None
 
 
-def load_state(ckpt: Path, policy, opt, mask_gen: torch.Generator) -> tuple[int, tuple[float, int]]:
+def load_state(
+    ckpt: Path, policy: torch.nn.Module, opt: torch.optim.Optimizer, mask_gen: torch.Generator
+) -> tuple[int, tuple[float, int]]:
     """Restore weights, optimizer and RNG states from a checkpoint; returns (its step, its log window)."""
     from safetensors.torch import load_file
 
@@ -281,7 +303,7 @@ class MetricsLog:
         self.tb.close()
 
 
-def training_anchors(train_ds, k: int, horizons: tuple[int, ...], seed: int = 0):
+def training_anchors(train_ds: PolicyDataset, k: int, horizons: tuple[int, ...], seed: int = 0) -> Anchors:
     """K-means anchors (``mimic_core.model.compute_anchors``) over a dataset's regular futures."""
     from mimic_core.model import AnchorError, compute_anchors
 
@@ -292,13 +314,15 @@ def training_anchors(train_ds, k: int, horizons: tuple[int, ...], seed: int = 0)
         raise TrainError(f"{train_ds.split} split of the catalog: {e}") from None
 
 
-def use_backbone_cache(cfg: TrainConfig, model_cfg, train_ds) -> bool:
+def use_backbone_cache(cfg: TrainConfig, model_cfg: ModelConfig, train_ds: PolicyDataset) -> bool:
     """Whether the run trains on cached backbone outputs: a frozen backbone (relit frames and corrective
     views get caches of their own, :mod:`.feature_cache`)."""
     return bool(cfg.backbone_cache and model_cfg.freeze_backbone)
 
 
-def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int], None] | None = None) -> None:
+def attach_backbone_features(
+    policy: PolicyNet, datasets: Iterable[PolicyDataset], progress: Callable[[str, int, int], None] | None = None
+) -> None:
     """Compute (or reuse) the cached backbone outputs each dataset serves: every log's frames, each
     relighting style's relit frames when the dataset relights, and its corrective samples' views."""
     from mimic_core.expansion.relight import Relighting
@@ -312,6 +336,8 @@ def attach_backbone_features(policy, datasets, progress: Callable[[str, int, int
     for ds in datasets:
         sidecars, relit = {}, {}
         for name, ld in ds.logs.items():
+            if ld.sidecar is None:
+                raise TrainError(f"{name}: opened without images, so it has no frames to cache features of")
             sidecars[name] = ensure_features(ld.sidecar, policy, key, progress=report(f"{name} features"))[0]
             if ds.cfg.relight:
                 for style in ds.cfg.relight_styles:
@@ -375,7 +401,12 @@ def resolve_run(cfg: TrainConfig, resume: bool) -> tuple[TrainConfig, Path | Non
     return cfg, None
 
 
-def build_datasets(cfg: TrainConfig, model_cfg, ctx, cache_progress=None):
+def build_datasets(
+    cfg: TrainConfig,
+    model_cfg: ModelConfig,
+    ctx: dist_.DistContext,
+    cache_progress: Callable[[str, int, int], None] | None = None,
+) -> tuple[DataConfig, PolicyDataset, PolicyDataset]:
     """(data config, training dataset, validation dataset) over the catalog's train and val splits.
 
     Rank 0 builds the per-log frame caches first, the other processes then read them. Validation takes
@@ -390,7 +421,7 @@ def build_datasets(cfg: TrainConfig, model_cfg, ctx, cache_progress=None):
         relight=cfg.relight,
         sample_weights=cfg.sample_weights,
     )
-    common = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
+    common: dict[str, Any] = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
     with dist_.main_first(ctx):
         train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
         val_ds = PolicyDataset(
@@ -405,7 +436,7 @@ def build_datasets(cfg: TrainConfig, model_cfg, ctx, cache_progress=None):
     return data_cfg, train_ds, val_ds
 
 
-def run_anchors(cfg: TrainConfig, model_cfg, train_ds, previous: Path | None):
+def run_anchors(cfg: TrainConfig, model_cfg: ModelConfig, train_ds: PolicyDataset, previous: Path | None) -> Anchors:
     """The run's anchors, fixed for the run: the resumed checkpoint's, ``cfg.anchors``, or K-means over
     the training futures."""
     from mimic_core.model import Anchors
@@ -417,7 +448,16 @@ def run_anchors(cfg: TrainConfig, model_cfg, train_ds, previous: Path | None):
     return training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
 
 
-def write_run_record(run_dir: Path, cfg: TrainConfig, model_cfg, train_ds, val_ds, anchors, features, ctx) -> None:
+def write_run_record(
+    run_dir: Path,
+    cfg: TrainConfig,
+    model_cfg: ModelConfig,
+    train_ds: PolicyDataset,
+    val_ds: PolicyDataset,
+    anchors: Anchors,
+    features: bool,
+    ctx: dist_.DistContext,
+) -> None:
     """A new run's ``anchors.safetensors`` and ``run.json`` (settings, model config, data, processes)."""
     anchors.save(run_dir / "anchors.safetensors")
     record = {
@@ -432,7 +472,9 @@ def write_run_record(run_dir: Path, cfg: TrainConfig, model_cfg, train_ds, val_d
     atomic_write_text(run_dir / "run.json", json.dumps(record, indent=1, default=str))
 
 
-def train_batches(cfg: TrainConfig, train_ds, corrective_ratio: float, ctx, start_step: int):
+def train_batches(
+    cfg: TrainConfig, train_ds: PolicyDataset, corrective_ratio: float, ctx: dist_.DistContext, start_step: int
+) -> Iterator[Batch]:
     """An iterator over the training batches of steps ``start_step .. max_steps - 1`` (this process's
     share of each under torchrun), each (batch, meta)."""
     from mimic_core.train.data import StepSampler, collate

@@ -49,6 +49,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import polars as pl
@@ -65,6 +66,9 @@ from mimic_core.eval.contract import (
     write_samples,
 )
 from mimic_core.train.errors import TrainError
+
+if TYPE_CHECKING:
+    from mimic_core.train.data import PolicyDataset
 
 
 def resolve_checkpoint(source: str | os.PathLike) -> Path:
@@ -153,7 +157,7 @@ RECOVERY_VERSION = 5  # 5: a shifted camera stands on the ground under its shift
 
 
 def recovery_items(
-    ds, alpha: float, progress: Callable[[int], None] | None = None, arrays_out: list | None = None
+    ds: PolicyDataset, alpha: float, progress: Callable[[int], None] | None = None, arrays_out: list | None = None
 ) -> Iterable[dict]:
     """The dataset's regular samples with a lateral perturbation of +alpha / -alpha (alternating), items
     as :meth:`PolicyDataset.corrective_item` gives; windows the expansion skips are left out.
@@ -194,7 +198,7 @@ def recovery_items(
 
 
 def ensure_recovery_set(
-    ds, alpha: float, root: Path, progress: Callable[[int], None] | None = None
+    ds: PolicyDataset, alpha: float, root: Path, progress: Callable[[int], None] | None = None
 ) -> tuple[Path, bool]:
     """:func:`recovery_items`' samples written once, as a ``mimic expand`` folder (raw views, so the items
     read back are the ones made), under ``root/recovery-<digest>``: (the folder, made now).
