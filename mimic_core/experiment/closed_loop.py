@@ -20,16 +20,21 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import MimicError
-from mimic_core.experiment.plan import run_name
+from mimic_core.experiment.plan import Scale, Variant, run_name
 from mimic_core.experiment.table import _clean, markdown, summarize_row
 from mimic_core.io.atomic import atomic_write_text
 from mimic_core.parallel import map_logs
+
+if TYPE_CHECKING:
+    from mimic_core.experiment.run import DataFiles, Progress, RunRecord
 
 #: interventions are reported per this many metres of long route (the paper's unit)
 INTERVENTION_UNIT_M = 400.0
@@ -88,7 +93,7 @@ def drive_job(job: DriveJob) -> dict:
     return doc
 
 
-def drive_all(jobs: list[DriveJob], workers: int, progress=None) -> dict[str, dict]:
+def drive_all(jobs: list[DriveJob], workers: int, progress: Progress | None = None) -> dict[str, dict]:
     """Every job's results document by folder; a failing job raises with its one-line reason."""
     out = {}
     for o in map_logs(drive_job, jobs, workers=workers, name=lambda j: f"{j.row}/seed{j.seed}/{j.length}"):
@@ -144,7 +149,9 @@ def stat(values: list) -> dict:
 __all__ = ["INTERVENTION_UNIT_M", "DriveJob", "drive_all", "drive_job", "stat", "suite_metrics"]
 
 
-def drive_rows(rows, records, out: Path, sc, progress=None) -> dict:
+def drive_rows(
+    rows: Iterable[Variant], records: Sequence[RunRecord], out: Path, sc: Scale, progress: Progress | None = None
+) -> dict:
     """Drive every row (each trained seed's newest checkpoint; a baseline once) on the scale's routes.
 
     Returns ``{(row key, seed, route seed): suite_metrics(...)}``."""
@@ -154,13 +161,13 @@ def drive_rows(rows, records, out: Path, sc, progress=None) -> dict:
     keys = []
     size = (int(sc.size[0]), int(sc.size[1]))
     for v in rows:
-        if v.trained:
-            runs = [(r.seed, r.folder / "run") for r in records if r.variant is v]
+        runs: list[tuple[int, Path | None, str]]  # (seed, run folder or None, the policy driven)
+        if v.baseline is None:  # a trained row
+            runs = [(r.seed, r.folder / "run", str(r.folder / "run")) for r in records if r.variant is v]
         else:
-            runs = [(0, None)]
-        for seed, run_dir in runs:
+            runs = [(0, None, v.baseline)]
+        for seed, run_dir, policy in runs:
             ckpt = latest_checkpoint(run_dir) if run_dir is not None else None
-            policy = str(run_dir) if run_dir is not None else v.baseline
             for rs in sc.route_seeds:
                 for length, n in (("short", sc.short_routes), ("long", sc.long_routes)):
                     if n < 1:
@@ -206,7 +213,7 @@ def _fmt(st: dict, kind: str, seeds: int) -> str:
     return f(st["mean"]) if n <= 1 else f"{f(st['mean'])} ± {f(st['std'])}"
 
 
-def row_stats(rows, drives: dict, route_seed: int) -> list[dict]:
+def row_stats(rows: Iterable[Variant], drives: dict, route_seed: int) -> list[dict]:
     """Per row: each Tab. V column's stat over the training seeds, the pedestrians met and outcome sums."""
     from mimic_core.eval.closed_loop.outcomes import OUTCOMES
 
@@ -288,7 +295,7 @@ def verdicts(table: list[dict]) -> list[str]:
 
 
 def markdown_closed_loop(
-    sc, seeds: int, table_by_seed: dict, command: str | None, timings: dict, not_run: list[str] | None = None
+    sc: Scale, seeds: int, table_by_seed: dict, command: str | None, timings: dict, not_run: list[str] | None = None
 ) -> str:
     from mimic_core.eval.closed_loop.outcomes import OUTCOMES
 
@@ -340,12 +347,12 @@ def markdown_closed_loop(
 
 def write_closed_loop(
     out: Path,
-    sc,
+    sc: Scale,
     seeds: int,
-    rows,
-    records,
+    rows: Sequence[Variant],
+    records: Sequence[RunRecord],
     drives: dict,
-    data,
+    data: DataFiles,
     timings: dict,
     command: str | None,
     not_run: list[str] | None = None,

@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 from mimic_core.errors import ConfigError
 from mimic_core.train.config import TRAIN_DEFAULTS
@@ -143,7 +144,7 @@ class Scale:
     train_workers: int = 1
     sim_workers: int = 2
 
-    def replace(self, **changes) -> Scale:
+    def replace(self, **changes: Any) -> Scale:
 
         return replace(self, **changes)
 

@@ -25,12 +25,16 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mimic_core.errors import ConfigError
 from mimic_core.experiment.plan import Scale, Variant, run_name, variants
 from mimic_core.io.atomic import atomic_write_text
 from mimic_core.io.discover import find_logs
 from mimic_core.parallel import map_logs
+
+if TYPE_CHECKING:
+    from mimic_core.train.config import TrainConfig
 
 Progress = Callable[[str], None]
 
@@ -183,7 +187,7 @@ def split_counts(catalog: Path) -> dict:
 
 def train_config(
     variant: Variant, sc: Scale, data: DataFiles, run_dir: Path, seed: int, threads: int | None, device: str
-):
+) -> TrainConfig:
     from mimic_core.train.loop import TrainConfig
 
     return TrainConfig(

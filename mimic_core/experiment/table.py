@@ -15,12 +15,17 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.experiment.plan import COLUMNS, PRETRAINED_NOTE, PRETRAINED_ROWS, SUBSETS, Scale, Variant, run_name
 from mimic_core.io.atomic import atomic_write_text
+
+if TYPE_CHECKING:
+    from mimic_core.experiment.run import DataFiles, RunRecord
 
 TITLES = {
     ("main", "regular"): "Tab. I: open loop, regular test samples",
@@ -38,11 +43,11 @@ def _finite(v) -> float | None:
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else float(v)
 
 
-def summarize_row(records) -> dict:
+def summarize_row(records: Sequence[RunRecord]) -> dict:
     """{subset: {"samples": n, "metrics": {metric: {mean, std, values}}}} over a row's seeds."""
     out = {}
     for subset in SUBSETS:
-        per = [r.metrics.get(subset) for r in records if r.metrics.get(subset)]
+        per = [m for r in records if (m := r.metrics.get(subset))]
         if not per:
             continue
         metrics = {}
@@ -64,7 +69,13 @@ def cell(stat: dict | None, seeds: int) -> str:
 
 
 def markdown(
-    experiment: str, sc: Scale, seeds: int, rows: list[dict], data, command: str | None, timings: dict | None
+    experiment: str,
+    sc: Scale,
+    seeds: int,
+    rows: list[dict],
+    data: DataFiles,
+    command: str | None,
+    timings: dict | None,
 ) -> str:
     lines = [f"# mimic experiment {experiment} (scale {sc.name}, {seeds} seed{'s' if seeds > 1 else ''})", ""]
     if command:
@@ -131,8 +142,8 @@ def write_outputs(
     sc: Scale,
     seeds: int,
     variants: tuple[Variant, ...],
-    records,
-    data,
+    records: Sequence[RunRecord],
+    data: DataFiles,
     timings: dict,
     command: str | None,
 ) -> tuple[Path, Path]:
