@@ -7,7 +7,7 @@ each with its own colours, among the :data:`MODES_SHOWN` it reads.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -27,7 +27,7 @@ def best_mode(scores: Sequence[float] | np.ndarray) -> int:
     return max(range(len(s)), key=lambda k: (s[k], -k))
 
 
-def mode_ramp(scores: Sequence[float] | np.ndarray) -> list[float | None]:
+def mode_ramp(scores: Iterable[float] | np.ndarray) -> list[float | None]:
     """Per mode of one sample: ``None`` for the best (:func:`best_mode`), else its
     position in [0, 1] on the ramp from the lowest score (0) to the best score (1), min-max over the
     sample; every mode is at 1 when all scores are equal."""
