@@ -80,14 +80,18 @@ def test_figures_and_recordings_of_each_failure(capsys, tmp_path, policy_dir):
     assert img is not None and img.shape[1] > img.shape[0] > 100 and img.std() > 10
     assert best_mode_pixels(png) > 100  # the predicted modes are drawn, the best in green
     rows_of: dict[str, int] = {}
+    static: set[str] = set()
     for ch in RrdReader(str(rrd)).stream().collect().stream():
-        rows_of[ch.entity_path] = rows_of.get(ch.entity_path, 0) + ch.num_rows
+        if ch.is_static:  # the video's codec, the anchors: no time
+            static.add(ch.entity_path)
+        else:
+            rows_of[ch.entity_path] = rows_of.get(ch.entity_path, 0) + ch.num_rows
     # the window: 4 s either side of 6 s, the camera at 20 Hz and the samples at 5 Hz
     assert rows_of["/camera/image"] == 160
     assert 40 <= rows_of["/world/modes"] <= 41 and rows_of["/camera/image/modes"] == rows_of["/world/modes"]
     for head in ("I", "S", "M", "L", "QF"):
         assert rows_of[f"/world/heads/{head}"] == rows_of["/world/modes"], head
-    assert rows_of["/series/errors/minFDE_1s"] > 0 and "/world/anchors/L" in rows_of
+    assert rows_of["/series/errors/minFDE_1s"] > 0 and "/world/anchors/L" in static
     # the failure's moment is marked (the viewer opens where it likes): one warning at the sample's frame
     assert rows[0]["frame"] == 120  # 6.0 s at 20 Hz
     ((frame, (text,)),) = rrd_rows(rrd, "/text/marks", "TextLog:text")

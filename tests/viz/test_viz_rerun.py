@@ -117,10 +117,13 @@ def test_future_is_projected_into_the_image(tmp_path):
     assert s[f"/{entities.IMAGE_FUTURE}"]["rows"] == 60 and s[f"/{entities.IMAGE_FUTURE_MARKS}"]["rows"] == 60
 
 
-def test_image_is_passed_through_as_stored(full_rrd, sim_log):
+def test_image_is_passed_through_as_stored_with_video_jpeg(sim_log, tmp_path):
     from rerun.chunk import RrdReader
 
-    out, _ = full_rrd
+    from mimic_viz.rerun.layers import LayerOptions
+
+    out = tmp_path / "jpeg.rrd"
+    view_logs([sim_log], Output(save=out), layers="image", opts=LayerOptions(video="jpeg"))
     _, _, jpegs = _frames(sim_log)
     blobs = []
     for ch in RrdReader(str(out)).stream().collect().stream():
@@ -300,7 +303,7 @@ def test_camera_frames_go_out_in_chunks_of_bounded_bytes(sim_log, tmp_path, monk
     per_frame = len(jpegs[0])
     monkeypatch.setattr(layers, "IMAGE_BATCH_BYTES", 3 * per_frame)
     out = tmp_path / "image.rrd"
-    view_logs([sim_log], Output(save=out), layers="image")
+    view_logs([sim_log], Output(save=out), layers="image", opts=layers.LayerOptions(video="jpeg"))
     rows, times, first = [], [], None
     for ch in RrdReader(str(out)).stream():  # the chunks as written (collect() would compact them)
         if ch.entity_path != f"/{entities.IMAGE}" or ch.is_static:
