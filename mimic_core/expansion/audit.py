@@ -17,8 +17,13 @@ same way originals are:
 - for each relighting style, the relit original against the original: edge-
   structure similarity (geometry kept), SSIM and PSNR.
 
-Goals (depth from the log, alpha = 0.5 m): PSNR >= 25 dB over valid
-pixels, at most 5 % holes after filling.
+- per frame, the share of pixels no recorded frame saw and the PSNR over the
+  pixels one did (:mod:`.seen`): what no method could know, told apart from
+  what the synthesis got wrong.
+
+Goals (depth from the log, alpha = 0.5 m): PSNR >= 26 dB over valid pixels,
+at most 2 % holes after filling, and the worst frame >= 20 dB over the seen
+pixels.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from mimic_core.expansion import metrics
 from mimic_core.expansion.errors import ExpansionError, WindowSkipped
 from mimic_core.expansion.perturb import PerturbConfig, Perturbed
 from mimic_core.expansion.relight import Relighting
+from mimic_core.expansion.seen import SeenMask
 from mimic_core.expansion.synth import SynthConfig, WindowSynth, resize_image, resize_labels
 from mimic_core.geometry import SE2, SE3
 from mimic_core.io import open_log
@@ -49,8 +55,10 @@ from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.simulate import load_scene
 
 AUDIT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
-PSNR_GOAL_DB = 25.0
-UNFILLED_GOAL = 0.05
+PSNR_GOAL_DB = 26.0
+UNFILLED_GOAL = 0.02
+#: The worst audited frame, over the pixels some recorded frame saw (:mod:`.seen`), in dB.
+WORST_SEEN_GOAL_DB = 20.0
 
 
 def _truth_poses(log) -> dict[int, tuple[float, float, float, float]]:
@@ -180,20 +188,22 @@ class _LogAudit:
     (original against the true view at the recorded pose) and the relit originals' scores."""
 
     def __init__(self, log, name: str, scfg: SynthConfig, styles: tuple[str, ...]):
-
         self.log, self.name, self.size, self.styles = log, name, scfg.size, styles
         self.truth = _truth_poses(log)
         self.scene = load_scene(log)
         self.synth = WindowSynth(log, scfg)
         self.renderer = SceneRenderer(log.camera, log.mount)
         self.relighting = Relighting()
+        self.seen = SeenMask(log, self.truth)
         self.per_frame: list[dict] = []
         self.floor_mse: list[float] = []
         self.relit: dict[str, list[tuple[float, float, float]]] = {s: [] for s in styles}
 
-    def true_view(self, T, k: int) -> np.ndarray:
-        """(H, W, 3) uint8: the simulator's view from pose ``T`` at frame ``k``'s time, at the output size."""
-        return resize_image(self.renderer.render_images(self.scene, T, int(self.log.frames.t_ns[k]))[0], self.size)
+    def true_view(self, T, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The simulator's view from pose ``T`` at frame ``k``'s time: RGB (h, w, 3) uint8 at the output size,
+        and its camera-z depth (H, W) metres at the camera's."""
+        rgb, depth, _sem = self.renderer.render_images(self.scene, T, int(self.log.frames.t_ns[k]))
+        return resize_image(rgb, self.size), depth
 
     def window(self, wi: int, t_ns: int, pcfg: PerturbConfig, dump_dir: Path | None) -> None:
         """Every shifted history frame of the window at ``t_ns``, its synthesised view against the
@@ -210,12 +220,14 @@ class _LogAudit:
                 continue  # no truth, or not shifted: nothing to audit
             x, y, z, yaw = tr
             zs = z_shift.get(k, z)
-            true = self.true_view(SE3.from_se2(SE2(x, y, yaw), zs) @ SE3.from_se2(SE2(lon, lat, dyaw)), k)
+            T = SE3.from_se2(SE2(x, y, yaw), zs) @ SE3.from_se2(SE2(lon, lat, dyaw))
+            true, true_depth = self.true_view(T, k)
             view = self.synth.render_frame(k, lat, lon, dyaw)
-            self.per_frame.append(_frame_row(wi, k, lat, dyaw, zs - z, view, true))
+            seen = self.seen.seen(T, true_depth, k, self.size)
+            self.per_frame.append(_frame_row(wi, k, lat, dyaw, zs - z, view, true, seen))
             if i == p.current:
                 orig = resize_image(self.log.frames.image(k), self.size)
-                self.floor_mse.append(metrics.mse(orig, self.true_view(SE3.from_se2(SE2(x, y, yaw), z), k)))
+                self.floor_mse.append(metrics.mse(orig, self.true_view(SE3.from_se2(SE2(x, y, yaw), z), k)[0]))
                 self._relight_scores(k, orig)
                 if dump_dir:
                     _dump_frame(dump_dir / f"{self.name}_w{wi:02d}_f{k:05d}", orig, view, true)
@@ -232,8 +244,9 @@ class _LogAudit:
             self.relit[s].append((metrics.edge_similarity(orig, r), metrics.ssim(orig, r), metrics.psnr(orig, r)))
 
 
-def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: np.ndarray) -> dict:
-    """One audited frame's row: its shift and the synthesised view's scores against the true view."""
+def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: np.ndarray, seen: np.ndarray) -> dict:
+    """One audited frame's row: its shift and the synthesised view's scores against the true view, over the
+    filled pixels and over those some recorded frame saw (``seen``, :mod:`.seen`)."""
     valid = ~view.unfilled
     e = metrics.mse(view.image, true, valid)
     return {
@@ -248,6 +261,10 @@ def _frame_row(wi: int, k: int, lat: float, dyaw: float, dz: float, view, true: 
         "psnr_warped": metrics.psnr(view.image, true, ~view.hole),
         "hole_fraction": view.hole_fraction,
         "unfilled_fraction": view.unfilled_fraction,
+        "psnr_all": metrics.psnr(view.image, true),  # every pixel, the unfilled ones as they are left
+        "unseen_fraction": float(1.0 - seen.mean()),
+        "mse_seen": metrics.mse(view.image, true, valid & seen),
+        "psnr_seen": metrics.psnr(view.image, true, valid & seen),
     }
 
 
@@ -272,6 +289,8 @@ def _finite_mean(values) -> float:
 
 
 def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: dict, params: dict) -> dict:
+    nan = float("nan")
+
     def agg(key):
         v = np.array([f[key] for f in per_frame], float)
         v = v[np.isfinite(v)]
@@ -296,6 +315,12 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
         "hole_fraction": agg("hole_fraction"),
         "unfilled_fraction": agg("unfilled_fraction"),
         "worst_frame_psnr_db": float(min((f["psnr"] for f in per_frame), default=float("nan"))),
+        "psnr_all_db_mean": agg("psnr_all"),
+        "unseen_fraction": agg("unseen_fraction"),
+        "psnr_seen_db": metrics.psnr_from_mse(_finite_mean([f["mse_seen"] for f in per_frame])) if frames else nan,
+        "worst_frame_psnr_seen_db": float(
+            min((f["psnr_seen"] for f in per_frame if f["psnr_seen"] == f["psnr_seen"]), default=nan)
+        ),
         "max_lateral_psnr_db": float(np.mean([f["psnr"] for f in cur])) if cur else float("nan"),
         "noise_floor_psnr_db": metrics.psnr_from_mse(float(np.mean(floor_mse))) if floor_mse else float("nan"),
         "relit": {
@@ -309,8 +334,9 @@ def summarize(log: str, per_frame: list[dict], floor_mse: list[float], relit: di
         },
     }
     out["goals"] = {
-        "psnr_db>=25": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
-        "unfilled<=0.05": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL),
+        "psnr_db>=26": bool(frames and out["psnr_db"] >= PSNR_GOAL_DB),
+        "unfilled<=0.02": bool(frames and out["unfilled_fraction"] <= UNFILLED_GOAL),
+        "worst_seen_psnr_db>=20": bool(frames and out["worst_frame_psnr_seen_db"] >= WORST_SEEN_GOAL_DB),
     }
     out["per_frame"] = per_frame
     return json_ready(out)

@@ -67,13 +67,20 @@ def audit_cmd(
         f"depth {depth}"
     )
     print(
-        f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 25: {'met' if g['psnr_db>=25'] else 'NOT met'}); "
+        f"  PSNR {out['psnr_db']:.2f} dB over valid pixels (goal >= 26: {'met' if g['psnr_db>=26'] else 'NOT met'}); "
         f"warped pixels only {out['psnr_warped_db']:.2f} dB; SSIM {out['ssim']:.3f}; noise floor "
         f"{out['noise_floor_psnr_db']:.2f} dB"
     )
     print(
         f"  holes {100 * out['hole_fraction']:.2f}% before filling, {100 * out['unfilled_fraction']:.2f}% after "
-        f"(goal <= 5%: {'met' if g['unfilled<=0.05'] else 'NOT met'})"
+        f"(goal <= 2%: {'met' if g['unfilled<=0.02'] else 'NOT met'})"
+    )
+    worst = out["worst_frame_psnr_seen_db"]
+    print(
+        f"  PSNR over every pixel (unfilled ones too) {out['psnr_all_db_mean']:.2f} dB per frame; "
+        f"{100 * out['unseen_fraction']:.2f}% of pixels seen by no recorded frame; over the seen ones PSNR "
+        f"{out['psnr_seen_db']:.2f} dB, worst frame {worst if worst is None else round(worst, 2)} dB "
+        f"(goal >= 20: {'met' if g['worst_seen_psnr_db>=20'] else 'NOT met'})"
     )
     for s, d in out["relit"].items():
         print(

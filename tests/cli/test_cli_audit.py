@@ -64,7 +64,7 @@ def test_audits_synthesised_views_against_the_simulator(capsys, tmp_path, cli_lo
     assert d["noise_floor_psnr_db"] > d["psnr_db"]  # the synthesised view is worse than JPEG alone
     assert set(d["relit"]) == {"night", "dusk", "overcast", "low_sun", "rain", "warm", "cool"}
     assert all(0 < r["edge_similarity"] <= 1 for r in d["relit"].values())
-    assert set(d["goals"]) == {"psnr_db>=25", "unfilled<=0.05"}
+    assert set(d["goals"]) == {"psnr_db>=26", "unfilled<=0.02", "worst_seen_psnr_db>=20"}
     kinds = sorted(p.name.rsplit("_", 1)[1] for p in dump.glob("*.png"))
     assert kinds == sorted(f"{k}.png" for k in ("synth", "true", "diff", "holes", "original", "panel"))
 

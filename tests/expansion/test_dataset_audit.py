@@ -132,7 +132,7 @@ def test_cli_expand_and_audit(tmp_path, tiny_log, capsys):
     # shift (the audit does not limit amplitudes): --json still gives the object, with no figures
     got = json.loads(capsys.readouterr().out)
     assert rc == 0 and got["windows"] == got["frames"] == 0 and got["psnr_db"] is None
-    assert got["goals"] == {"psnr_db>=25": False, "unfilled<=0.05": False}
+    assert got["goals"] == {"psnr_db>=26": False, "unfilled<=0.02": False, "worst_seen_psnr_db>=20": False}
     assert main(["expand", str(cat_path), "--out", str(tmp_path / "y"), "--alpha", "x"]) == 1
     assert "--alpha" in capsys.readouterr().err
 
@@ -164,11 +164,16 @@ def test_audit_max_lateral_psnr_uses_the_largest_shift_for_negative_alpha():
             "psnr_warped": psnr,
             "hole_fraction": 0.0,
             "unfilled_fraction": 0.0,
+            "psnr_all": psnr,
+            "unseen_fraction": 0.1,
+            "mse_seen": 1.0,
+            "psnr_seen": psnr + 1.0,
         }
 
     for sign in (1.0, -1.0):
         out = summarize("x", [row(sign * 0.1, 40.0), row(sign * 0.5, 20.0)], [], {}, {})
         assert out["max_lateral_psnr_db"] == 20.0
+        assert out["worst_frame_psnr_seen_db"] == 21.0 and out["unseen_fraction"] == 0.1
 
 
 def test_cli_augmentation_figure_rejects_a_bad_suffix_up_front(tmp_path, tiny_log, capsys):
