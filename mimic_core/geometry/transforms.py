@@ -203,7 +203,7 @@ def euler_from_quat(
 # -- SE(2) ----------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class SE2:
     """Planar poses ``(x, y, yaw)``: metres, metres, radians; scalar or batched (N,).
 
@@ -216,14 +216,15 @@ class SE2:
     y: np.ndarray
     yaw: np.ndarray
 
-    def __post_init__(self) -> None:
+    def __init__(self, x: npt.ArrayLike, y: npt.ArrayLike, yaw: npt.ArrayLike) -> None:
+        """Numbers or arrays (anything numpy takes); stored as float64 arrays of one broadcast shape."""
         try:
-            x, y, yaw = np.broadcast_arrays(_as_float("x", self.x), _as_float("y", self.y), _as_float("yaw", self.yaw))
+            bx, by, byaw = np.broadcast_arrays(_as_float("x", x), _as_float("y", y), _as_float("yaw", yaw))
         except ValueError:
             raise ShapeError(
-                f"SE2: x, y, yaw shapes do not broadcast: {np.shape(self.x)}, {np.shape(self.y)}, {np.shape(self.yaw)}"
+                f"SE2: x, y, yaw shapes do not broadcast: {np.shape(x)}, {np.shape(y)}, {np.shape(yaw)}"
             ) from None
-        for name, v in (("x", x), ("y", y), ("yaw", yaw)):
+        for name, v in (("x", bx), ("y", by), ("yaw", byaw)):
             object.__setattr__(self, name, np.array(v, dtype=np.float64))  # own copy
 
     @classmethod
