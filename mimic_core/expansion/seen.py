@@ -58,13 +58,15 @@ class SeenMask:
         hi = int(np.searchsorted(t, t[k] + SEEN_WINDOW_S * 1e9, "right"))
         return [j for j in range(lo, hi, SEEN_FRAME_STEP) if j in self.truth]
 
-    def _frame_depth(self, j: int) -> np.ndarray | None:
-        if j not in self._depth:
-            d = self.log.frames.depth(j)
-            self._depth[j] = None if d is None else np.asarray(d, np.float32)
-            if len(self._depth) > 4 * SEEN_WINDOW_S * 20:  # keep about the frames of two windows
-                self._depth.pop(next(iter(self._depth)))
-        return self._depth[j]
+    def _source_depths(self, sources: list[int]) -> dict[int, np.ndarray | None]:
+        """The source frames' depth images (H, W) metres, each read once while consecutive views share it:
+        frames no longer among the sources are dropped, so the cache holds one view's sources at most."""
+        keep = set(sources)
+        self._depth = {j: d for j, d in self._depth.items() if j in keep}
+        for j in sources:
+            if j not in self._depth:
+                self._depth[j] = self.log.frames.depth(j)
+        return self._depth
 
     def seen(self, T_world_ego: SE3, depth: np.ndarray, k: int, size: tuple[int, int]) -> np.ndarray:
         """(size[1], size[0]) bool: the pixels of the view from ``T_world_ego`` at frame ``k``'s time, whose
@@ -79,8 +81,10 @@ class SeenMask:
         if len(pix):
             world = (T_world_ego @ self.T_ego_cam).apply(cam_pts)
             hit = np.zeros(len(pix), bool)
-            for j in self.sources(k):
-                d = self._frame_depth(j)
+            sources = self.sources(k)
+            depths = self._source_depths(sources)
+            for j in sources:
+                d = depths[j]
                 if d is None:
                     continue
                 x, y, z, yaw = self.truth[j]

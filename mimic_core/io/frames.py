@@ -68,6 +68,14 @@ class Frame:
     state: EgoState
 
 
+def frame_rate_hz(t_ns: np.ndarray, default: float) -> float:
+    """Frames per second of timestamps ``t_ns`` (N,) ns: 1 / their median spacing (robust to dropped frames);
+    ``default`` with fewer than two, or no spacing."""
+    dt = np.diff(np.asarray(t_ns, np.int64))
+    step = float(np.median(dt)) if len(dt) else 0.0
+    return 1e9 / step if step > 0 else float(default)
+
+
 class FrameIndex:
     """Random and sequential access to the camera frames of a :class:`~mimic_core.io.log.Log`."""
 

@@ -19,6 +19,7 @@ import numpy as np
 import rerun as rr
 
 from mimic_core.io import adapters
+from mimic_core.io.frames import frame_rate_hz
 from mimic_core.io.futures import ego_to_world
 from mimic_core.io.pbwire import compressed_image
 from mimic_viz import style
@@ -175,9 +176,9 @@ def _decoded_frames(excerpt: LogExcerpt):
                 yield int(excerpt.frame_t_ns[i]), excerpt.frames.image(int(k))
             return
         t, _media, data = item
-        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-        if bgr is not None:
-            yield t, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        rgb = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR_RGB)
+        if rgb is not None:  # a frame that does not decode is left out of the video (the JPEG path keeps it)
+            yield t, rgb
 
 
 def log_video(rec, excerpt: LogExcerpt) -> int:
@@ -209,19 +210,17 @@ def log_video(rec, excerpt: LogExcerpt) -> int:
         if len(samples) >= IMAGE_BATCH:
             flush()
     if encoder is not None:
-        for packet in encoder.flush():  # none with zero latency; stamped with the last frame's time if any
+        for packet in encoder.flush():  # none with zero latency; stamped with the last frame's time
             samples.append(packet.data)
-            times.append(times[-1] if times else t)
+            times.append(t)
     if samples:
         flush()
     return n
 
 
 def _camera_fps(excerpt: LogExcerpt) -> float:
-    """The camera's frame rate (median spacing of the excerpt's frames; 20 Hz with fewer than two)."""
-    t = np.asarray(excerpt.frame_t_ns, np.int64)
-    dt = np.diff(t)
-    return float(1e9 / np.median(dt)) if len(dt) and np.median(dt) > 0 else 20.0
+    """The camera's frame rate over the excerpt's frames (20 Hz with fewer than two)."""
+    return frame_rate_hz(excerpt.frame_t_ns, 20.0)
 
 
 def _log_raw_images(rec, excerpt: LogExcerpt) -> int:

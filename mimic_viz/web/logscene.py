@@ -34,6 +34,7 @@ import numpy as np
 from mimic_core.errors import MimicError
 from mimic_core.eval.hold import HOLD_S, shown_one
 from mimic_core.eval.mode_rank import best_mode
+from mimic_core.io.frames import frame_rate_hz
 from mimic_core.io.futures import densify, ego_to_world, project_ego_ground, true_runs, with_origin
 from mimic_viz import style
 from mimic_viz.closed_loop import is_closed_loop_log, read_drive
@@ -134,9 +135,7 @@ class LogScene:
     @cached_property
     def frame_rate_hz(self) -> float:
         """Frames per second of the log's time (for playback at 1x)."""
-        if len(self.t_ns) < 2:
-            return 1.0 / POSE_STEP_S
-        return float(1e9 / np.median(np.diff(self.t_ns)))
+        return frame_rate_hz(self.t_ns, 1.0 / POSE_STEP_S)
 
     def frame_number(self, i: int) -> int:
         """The log's camera frame number of frame ``i`` (-1 without a camera)."""
