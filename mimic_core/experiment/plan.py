@@ -45,6 +45,9 @@ class Variant:
     head: str = "final"
     relight: bool = False
     expansions: bool = False
+    #: online corrections: the key of the row whose trained run drives the collection routes and is
+    #: fine-tuned on its own relabelled states (:mod:`mimic_core.eval.closed_loop.online`)
+    online_from: str | None = None
 
     @property
     def trained(self) -> bool:
@@ -83,6 +86,8 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         Variant("MIMIC + sensor augmentation", "relight", relight=True),
         Variant("MIMIC + corrective expansion", "corrective", expansions=True),
         Variant("MIMIC + both", "relight-corrective", relight=True, expansions=True),
+        # the reference the paper's method suggests: what the policy's own states, relabelled, would give
+        Variant("MIMIC + online corrections (privileged)", "online", expansions=True, online_from="corrective"),
     ),
 }
 
@@ -139,6 +144,14 @@ class Scale:
     long_routes: int = 3
     route_seeds: tuple[int, ...] = (0, 1)
     drive_workers: int = 2
+    #: online corrections (the ``online`` row): the base row's run drives ``online_routes`` short routes
+    #: with pedestrians per collection route seed (never a report seed), then is fine-tuned for
+    #: ``online_steps`` with ``online_ratio`` of each batch from those relabelled states, at ``online_lr``
+    online_routes: int = 40
+    online_route_seeds: tuple[int, ...] = (500,)
+    online_steps: int = 1000
+    online_ratio: float = 0.25
+    online_lr: float = 5e-4
     #: trained rows run this many at once (processes; each with the experiment's torch threads), and
     #: logs simulated at once
     train_workers: int = 1
@@ -153,6 +166,7 @@ class Scale:
         d["size"] = list(self.size)
         d["expand_alphas"] = list(self.expand_alphas)
         d["route_seeds"] = list(self.route_seeds)
+        d["online_route_seeds"] = list(self.online_route_seeds)
         return d
 
 
@@ -222,6 +236,21 @@ def training_settings(variant: Variant, sc: Scale) -> dict:
         "warmup_steps": sc.warmup_steps,
         "sample_weights": sc.sample_weights,
         "expand": [list(sc.expand_alphas), sc.expand_every] if variant.expansions else None,
+        **(
+            {
+                "online": {
+                    "from": variant.online_from,
+                    "routes": sc.online_routes,
+                    "route_seeds": list(sc.online_route_seeds),
+                    "steps": sc.online_steps,
+                    "ratio": sc.online_ratio,
+                    "lr": sc.online_lr,
+                    "size": list(sc.size),
+                }
+            }
+            if variant.online_from
+            else {}
+        ),
     }
 
 

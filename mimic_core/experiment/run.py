@@ -23,7 +23,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -186,11 +186,20 @@ def split_counts(catalog: Path) -> dict:
 
 
 def train_config(
-    variant: Variant, sc: Scale, data: DataFiles, run_dir: Path, seed: int, threads: int | None, device: str
+    variant: Variant,
+    sc: Scale,
+    data: DataFiles,
+    run_dir: Path,
+    seed: int,
+    threads: int | None,
+    device: str,
+    online: OnlineInputs | None = None,
 ) -> TrainConfig:
+    """The row's training run; with ``online`` (the online row), a fine-tuning run from the base row's
+    run on its relabelled drives, ``online_steps`` long at ``online_lr``."""
     from mimic_core.train.loop import TrainConfig
 
-    return TrainConfig(
+    cfg = TrainConfig(
         catalog=str(data.catalog.resolve()),
         out=str(run_dir),
         preset=sc.preset,
@@ -211,6 +220,66 @@ def train_config(
         threads=threads,
         device=device,
     )
+    if online is None:
+        return cfg
+    steps = sc.online_steps
+    return replace(
+        cfg,
+        online=tuple(str(p.resolve()) for p in online.collected),
+        online_ratio=sc.online_ratio,
+        init_from=str(online.base_run.resolve()),
+        max_steps=steps,
+        lr=sc.online_lr,
+        warmup_steps=min(sc.warmup_steps, steps - 1),
+        eval_interval=min(sc.eval_interval, steps),
+        ckpt_interval=min(sc.eval_interval, steps),
+    )
+
+
+@dataclass(frozen=True)
+class OnlineInputs:
+    """What the online row trains from: the base row's run and the drives collected with it."""
+
+    base_run: Path
+    collected: tuple[Path, ...]
+
+
+def target_steps(variant: Variant, sc: Scale) -> int:
+    """How many steps a row's run trains: the scale's, or the online row's fine-tuning steps."""
+    return sc.online_steps if variant.online_from else sc.max_steps
+
+
+def collect_for(base: RunRecord, sc: Scale, folder: Path, progress: Progress | None = None) -> OnlineInputs:
+    """The online row's drives for one seed: the base row's newest checkpoint drives ``online_routes``
+    short routes with pedestrians of each collection route seed into ``folder/collect/routes<S>``,
+    relabelled by the privileged expert (reused when collected with the same checkpoint and settings);
+    the fine-tuning run trains on all of them (one round of DAgger)."""
+    from mimic_core.eval.closed_loop.online import CollectConfig, collect_online
+
+    base_run = base.folder / "run"
+    ckpt, _step = checkpoint_step(base_run)
+    if ckpt is None:
+        raise ConfigError(f"{base_run}: the base row {base.variant.name} has no checkpoint to collect with")
+    out = []
+    for rs in sc.online_route_seeds:
+        cfg = CollectConfig(routes=sc.online_routes, seed=int(rs), size=tuple(sc.size), threads=1)
+        target = folder / "collect" / f"routes{rs}"
+        doc_path = target / "collect.json"
+        if doc_path.is_file():
+            doc = json.loads(doc_path.read_text())
+            if doc.get("checkpoint") == str(ckpt) and doc.get("settings") == cfg.to_dict():
+                out.append(target)
+                continue
+        _say(
+            progress,
+            f"collecting online corrections: {base.variant.name} (seed {base.seed}) on "
+            f"{sc.online_routes} routes of seed {rs}",
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            collect_online(base_run, target, cfg, workers=max(1, int(sc.drive_workers)))
+        out.append(target)
+    return OnlineInputs(base_run, tuple(out))
 
 
 def checkpoint_step(run_dir: Path) -> tuple[Path | None, int]:
@@ -233,21 +302,25 @@ def run_trained(
     threads: int | None = 1,
     device: str = "cpu",
     progress: Progress | None = None,
+    online: OnlineInputs | None = None,
 ) -> RunRecord:
-    """Train (or resume, or skip), predict (or skip) and score one row and seed; see the module docstring."""
+    """Train (or resume, or skip), predict (or skip) and score one row and seed; see the module docstring.
+    ``online``: the online row's inputs (:func:`collect_for`)."""
     from mimic_core.train.loop import train
     from mimic_core.train.predict import predict
 
     run_dir = folder / "run"
     ckpt, step = checkpoint_step(run_dir)
-    trained = step < sc.max_steps
+    steps = target_steps(variant, sc)
+    trained = step < steps
     t = time.perf_counter()
     if trained:
         what = "resuming" if ckpt is not None else "training"
-        _say(progress, f"{what} {variant.name} (seed {seed}) for {sc.max_steps} steps in {run_dir}")
+        _say(progress, f"{what} {variant.name} (seed {seed}) for {steps} steps in {run_dir}")
+        cfg = train_config(variant, sc, data, run_dir, seed, threads, device, online)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            train(train_config(variant, sc, data, run_dir, seed, threads, device), resume=ckpt is not None)
+            train(cfg, resume=ckpt is not None)
         ckpt, step = checkpoint_step(run_dir)
     train_s = time.perf_counter() - t
     eval_dir = folder / "eval"
@@ -338,6 +411,45 @@ def run_baseline(variant: Variant, samples: Path, folder: Path) -> RunRecord:
     return RunRecord(variant, 0, folder, metrics, False, True, 0.0, round(time.perf_counter() - t, 1))
 
 
+def check_online_rows(rows: Sequence[Variant], sc: Scale) -> None:
+    """An online row needs its base row in the same invocation, and collection seeds the table does not
+    report on."""
+    keys = {v.key for v in rows}
+    for v in rows:
+        if v.online_from and v.online_from not in keys:
+            raise ConfigError(f"experiment: row {v.key!r} fine-tunes row {v.online_from!r}: add it to --rows")
+    if any(v.online_from for v in rows):
+        shared = sorted(set(sc.online_route_seeds) & set(sc.route_seeds))
+        if shared:
+            raise ConfigError(f"experiment: route seed {shared[0]} would be collected on and reported: choose others")
+
+
+def train_online_rows(
+    rows: Sequence[Variant],
+    records: Sequence[RunRecord],
+    sc: Scale,
+    data: DataFiles,
+    out: Path,
+    threads: int | None,
+    device: str,
+    progress: Progress | None = None,
+) -> list[RunRecord]:
+    """The online rows, after the rows they start from: collect with each seed's base run, fine-tune it."""
+    done = []
+    for v in rows:
+        if not v.online_from:
+            continue
+        for base in [r for r in records if r.variant.key == v.online_from]:
+            folder = out / "runs" / run_name(v, sc, data.key) / f"seed{base.seed}"
+            inputs = collect_for(base, sc, folder, progress)
+            done.append(
+                run_trained(
+                    v, sc, data, folder, base.seed, threads=threads, device=device, progress=progress, online=inputs
+                )
+            )
+    return done
+
+
 def run_experiment(
     experiment: str,
     out: str | os.PathLike,
@@ -374,13 +486,15 @@ def run_experiment(
     out = Path(out)
     timings: dict = {}
     data = prepare_data(out / "data", sc, logs, any(v.expansions for v in rows), progress, timings)
+    check_online_rows(rows, sc)
     jobs = [
         (v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed, threads, device)
         for seed in range(seeds)
         for v in rows
-        if v.trained
+        if v.trained and not v.online_from
     ]
     records = train_all(jobs, max(1, int(getattr(sc, "train_workers", 1))), progress)
+    records += train_online_rows(rows, records, sc, data, out, threads, device, progress)
     first = next(r for r in records if r.variant.trained)
     samples = first.folder / "eval" / "SAMPLES.parquet"
     for v in rows:
@@ -404,4 +518,14 @@ def run_experiment(
     return ExperimentResult(experiment, out, table, results, records, timings["total_s"])
 
 
-__all__ = ["DataFiles", "ExperimentResult", "RunRecord", "prepare_data", "run_experiment", "run_trained", "score"]
+__all__ = [
+    "DataFiles",
+    "ExperimentResult",
+    "OnlineInputs",
+    "RunRecord",
+    "collect_for",
+    "prepare_data",
+    "run_experiment",
+    "run_trained",
+    "score",
+]

@@ -7,6 +7,7 @@ of the experiment scales' training sizes).
 
 from __future__ import annotations
 
+import os
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import TYPE_CHECKING
 
@@ -27,6 +28,12 @@ class TrainConfig:
     model: dict = field(default_factory=dict)
     expansions: str | None = None
     corrective_ratio: float = 0.25
+    #: ``mimic collect-online`` folders (DAgger's aggregate over rounds): the policy's own closed-loop
+    #: states, labelled by the privileged expert, mixed into every batch at ``online_ratio``
+    online: tuple[str, ...] | None = None
+    online_ratio: float = 0.25
+    #: a run or checkpoint directory whose weights and anchors a new run starts from (fine-tuning)
+    init_from: str | None = None
     relight: bool = False
     #: loss weight of a sample: ``catalog`` (its catalog weight) or ``uniform``
     sample_weights: str = "catalog"
@@ -81,16 +88,23 @@ class TrainConfig:
             bad("grad_clip", "must be >= 0 (0 = no clipping)")
         if not 0 <= self.corrective_ratio <= 1:
             bad("corrective_ratio", "must be in [0, 1]")
+        if not 0 <= self.online_ratio <= 1 or (self.expansions and self.corrective_ratio + self.online_ratio > 1):
+            bad("online_ratio", "must be in [0, 1] and, with expansions, at most 1 - corrective_ratio")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
             bad("workers", "must be an integer >= 0")
         if self.device not in ("cpu", "cuda", "auto"):
             bad("device", "must be cpu, cuda or auto")
-        if self.logs is not None and not isinstance(self.logs, tuple):
-            object.__setattr__(self, "logs", tuple(str(p) for p in self.logs))
+        for name in ("logs", "online"):
+            v = getattr(self, name)
+            if isinstance(v, (str, os.PathLike)):
+                object.__setattr__(self, name, (str(v),))
+            elif v is not None and not isinstance(v, tuple):
+                object.__setattr__(self, name, tuple(str(p) for p in v))
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["logs"] = list(self.logs) if self.logs is not None else None
+        d["online"] = list(self.online) if self.online is not None else None
         return d
 
     @classmethod
@@ -100,8 +114,9 @@ class TrainConfig:
         if unknown:
             raise ConfigError(f"train config: unknown field(s) {', '.join(map(repr, unknown))}")
         d = dict(d)
-        if d.get("logs") is not None:
-            d["logs"] = tuple(d["logs"])
+        for name in ("logs", "online"):
+            if d.get(name) is not None:
+                d[name] = tuple(d[name])
         return cls(**d)
 
     def model_config(self) -> ModelConfig:

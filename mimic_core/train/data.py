@@ -30,8 +30,11 @@ samples.
 Which rows: the catalog's ``keep`` rows of the asked split, with the split
 chosen by :mod:`.splits` (whole logs, or time blocks within logs on small
 catalogs). Corrective samples are the expansion index's ``ok`` rows whose
-(log, t_ns) is such a row. Mixing is done by :class:`StepSampler`: each batch
-has ``round(corrective_ratio * B)`` corrective samples. Sensor augmentation
+(log, t_ns) is such a row. Online-correction samples (``online=``: a ``mimic
+collect-online`` folder, :mod:`.online`) are a policy's own closed-loop states
+labelled by the privileged expert. Mixing is done by :class:`StepSampler`: each batch
+has ``round(corrective_ratio * B)`` corrective samples and ``round(online_ratio * B)``
+online ones. Sensor augmentation
 (``relight=True``) relights a regular sample's history frames with one
 random style (:mod:`mimic_core.expansion.relight`, foreground from the cache's
 masks kept at ``alpha_f``) with probability ``relight_p``; expanded samples
@@ -54,6 +57,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import polars as pl
 import torch
@@ -64,12 +68,15 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
 from mimic_core.errors import ConfigError
+from mimic_core.expansion.dataset import find_log_paths, load_sample
+from mimic_core.expansion.relight import Relighting, get_style
 from mimic_core.geometry import Camera, CameraMount, KannalaBrandtCamera, wrap_angle
 from mimic_core.io import open_log
 from mimic_core.io.trajectory import EgoTrajectory
 from mimic_core.train.errors import DataError
 from mimic_core.train.feature_cache import open_features
 from mimic_core.train.frame_cache import default_cache_dir, ensure_cache, nearest_rows, open_cache
+from mimic_core.train.online import OnlineSamples
 
 #: relighting styles drawn by the sensor augmentation
 AUGMENT_STYLES = ("night", "dusk", "overcast", "low_sun", "rain", "warm", "cool")
@@ -125,6 +132,8 @@ class DataConfig:
     future: int = 40
     sample_hz: float = 5.0
     corrective_ratio: float = 0.0
+    #: share of each batch drawn from online-correction samples (when the dataset has any)
+    online_ratio: float = 0.0
     relight: bool = False
     relight_p: float = 0.5
     relight_styles: tuple[str, ...] = AUGMENT_STYLES
@@ -143,12 +152,15 @@ class DataConfig:
             raise ConfigError(f"data config: future must be an integer >= 1, got {self.future!r}")
         if not 0.0 <= self.corrective_ratio <= 1.0:
             raise ConfigError(f"data config: corrective_ratio must be in [0, 1], got {self.corrective_ratio!r}")
+        if not 0.0 <= self.online_ratio <= 1.0 or self.corrective_ratio + self.online_ratio > 1.0:
+            raise ConfigError(
+                f"data config: online_ratio must be in [0, 1] and leave room for corrective_ratio, got "
+                f"{self.online_ratio!r}"
+            )
         if self.sample_weights not in ("catalog", "uniform"):
             raise ConfigError(f"data config: sample_weights must be catalog or uniform, got {self.sample_weights!r}")
         if not 0.0 <= self.relight_p <= 1.0:
             raise ConfigError(f"data config: relight_p must be in [0, 1], got {self.relight_p!r}")
-        from mimic_core.expansion.relight import get_style
-
         for s in self.relight_styles:
             get_style(s)
         if self.split.history_frames < self.history or self.split.future_frames < self.future:
@@ -283,13 +295,12 @@ class PolicyDataset(Dataset):
         logs: Iterable[str | os.PathLike] | None = None,
         cache_dir: str | os.PathLike | None = None,
         expansions: str | os.PathLike | None = None,
+        online: str | os.PathLike | Iterable[str | os.PathLike] | None = None,
         keep_only: bool = True,
         rows: Callable[[pl.DataFrame], pl.DataFrame] | None = None,
         with_images: bool = True,
         progress: Callable[[str, int, int], None] | None = None,
     ):
-        from mimic_core.expansion.dataset import find_log_paths
-
         self.cfg = cfg or DataConfig()
         self.split = split
         if split not in ("train", "val", "test"):
@@ -341,6 +352,13 @@ class PolicyDataset(Dataset):
         #: the selected catalog rows (one per regular sample, in sample order)
         self.selected = sel
         self._build_regular(sel)
+        c = self.cfg
+        self.online = (
+            OnlineSamples(online, c.history, c.image_size, c.future, balance=c.sample_weights == "catalog")
+            if online is not None
+            else None
+        )
+        self._online_features: Path | None = None
         self._caches: dict = {}
         self._features: dict[int, Path] | None = None
         self._relit_features: dict[str, dict[int, Path]] = {}
@@ -459,8 +477,12 @@ class PolicyDataset(Dataset):
     def n_corrective(self) -> int:
         return 0 if self.corrective is None else self.corrective.height
 
+    @property
+    def n_online(self) -> int:
+        return 0 if self.online is None else len(self.online)
+
     def __len__(self) -> int:
-        return self.n_regular + self.n_corrective
+        return self.n_regular + self.n_corrective + self.n_online
 
     def __getstate__(self):
         d = self.__dict__.copy()
@@ -485,16 +507,23 @@ class PolicyDataset(Dataset):
             raise IndexError(f"sample {index} out of range ({len(self)} samples)")
         if index < self.n_regular:
             return self._regular(index, aug_seed)
-        return self._corrective(index - self.n_regular)
+        if index < self.n_regular + self.n_corrective:
+            return self._corrective(index - self.n_regular)
+        return self._online(index - self.n_regular - self.n_corrective)
 
     def attach_features(
-        self, sidecars: dict[str, Path], relit: dict[str, dict[str, Path]] | None = None, corrective: Path | None = None
+        self,
+        sidecars: dict[str, Path],
+        relit: dict[str, dict[str, Path]] | None = None,
+        corrective: Path | None = None,
+        online: Path | None = None,
     ) -> None:
         """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`).
 
         sidecars: per log name, the features of its cached frames; relit: per relighting style, the same
         for the frames relit with it (needed with ``relight``: a draw then takes its style's features);
         corrective: the features of this dataset's corrective samples' views (needed with expansions).
+        online: the same for its online-correction samples (needed with ``online``).
         Items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of the current
         frame in place of ``images``, and the model gives the outputs it would give on the images.
         """
@@ -506,12 +535,15 @@ class PolicyDataset(Dataset):
                 )
         if self.n_corrective and corrective is None:
             raise DataError("cached backbone features with expansions need the corrective samples' features")
+        if self.n_online and online is None:
+            raise DataError("cached backbone features with online samples need the online samples' features")
         self._features = {self._log_names.index(name): Path(p) for name, p in sidecars.items()}
         self._relit_features = {
             st: {self._log_names.index(name): Path(p) for name, p in by_log.items()}
             for st, by_log in (relit or {}).items()
         }
         self._corrective_features = None if corrective is None else Path(corrective)
+        self._online_features = None if online is None else Path(online)
         self._feature_maps = {}
 
     def _feature_map(self, li: int, style: str | None):
@@ -559,15 +591,11 @@ class PolicyDataset(Dataset):
         return self.cfg.relight_styles[int(rng.integers(len(self.cfg.relight_styles)))]
 
     def _relighting(self):
-        from mimic_core.expansion.relight import Relighting
-
         if self._relighter is None:
             self._relighter = Relighting()
         return self._relighter
 
     def _corrective(self, j: int) -> dict:
-        from mimic_core.expansion.dataset import load_sample
-
         r = self.corrective.row(j, named=True)
         path = self.expansions / r["path"]
         meta = {
@@ -594,16 +622,24 @@ class PolicyDataset(Dataset):
             view={"backbone_global": f.glob[j], "backbone_patches": f.patches[j]},
         )
 
+    def _online(self, j: int) -> dict:
+        assert self.online is not None  # only indices past the corrective ones reach here
+        if self._online_features is None:
+            view = {"images": self.online.views(j).transpose(0, 3, 1, 2)}
+        else:
+            f = self._feature_maps.get("online")
+            if f is None:
+                f = self._feature_maps["online"] = open_features(self._online_features)
+            rows = self.online.window_rows(j)
+            view = {"backbone_global": f.glob[rows], "backbone_patches": f.patches[rows[-1]]}
+        return make_item({**self.online.arrays(j), **view}, self.online.meta(j))
+
     def corrective_views(self, j: int) -> np.ndarray:
         """Corrective sample ``j``'s last T_h views as the model reads them, (T_h, S, S, 3) uint8."""
-        from mimic_core.expansion.dataset import load_sample
-
         path = self.expansions / self.corrective.row(j, named=True)["path"]
         return self._views(load_sample(path), path)
 
     def _views(self, s: dict, where: object) -> np.ndarray:
-        import cv2
-
         c = self.cfg
         th = s["images"].shape[0]
         if th < c.history:
@@ -671,6 +707,7 @@ class PolicyDataset(Dataset):
             "split": self.split,
             "regular": self.n_regular,
             "corrective": self.n_corrective,
+            **({"online": self.online.describe()} if self.online is not None else {}),
             "logs": len(self.logs),
             "split_info": self.split_info.to_dict(),
             "catalog_hash": self.catalog_hash,
@@ -734,7 +771,8 @@ class StepSampler(Sampler):
     """Batches of (index, aug_seed) for steps ``start_step, start_step + 1, ...`` (a torch batch sampler).
 
     Step s's batch depends only on (seed, s): ``round(corrective_ratio * B)``
-    corrective samples (when there are any) and the rest regular, each drawn
+    corrective samples (when there are any), ``round(online_ratio * B)``
+    online-correction samples (when there are any) and the rest regular, each drawn
     uniformly without replacement within the batch (with replacement if the
     pool is smaller than the batch). Resuming at step s gives the batches an
     uninterrupted run would have had.
@@ -750,10 +788,13 @@ class StepSampler(Sampler):
         seed: int = 0,
         start_step: int = 0,
         steps: int | None = None,
+        n_online: int = 0,
+        online_ratio: float = 0.0,
     ):
         if n_regular + n_corrective <= 0:
             raise DataError("no samples to draw batches from (the split has no kept rows)")
-        self.n_regular, self.n_corrective = n_regular, n_corrective
+        self.n_regular, self.n_corrective, self.n_online = n_regular, n_corrective, int(n_online)
+        self.online_ratio = float(online_ratio)
         self.batch_size, self.ratio, self.seed = int(batch_size), float(corrective_ratio), int(seed)
         self.start_step, self.steps = int(start_step), steps
 
@@ -763,14 +804,19 @@ class StepSampler(Sampler):
         n_corr = int(round(self.ratio * B)) if self.n_corrective else 0
         if not self.n_regular:
             n_corr = B
-        n_reg = B - n_corr
+        n_onl = min(int(round(self.online_ratio * B)), B - n_corr) if self.n_online and self.n_regular else 0
+        n_reg = B - n_corr - n_onl
         reg = rng.choice(self.n_regular, n_reg, replace=self.n_regular < n_reg) if n_reg else np.zeros(0, int)
         cor = (
             self.n_regular + rng.choice(self.n_corrective, n_corr, replace=self.n_corrective < n_corr)
             if n_corr
             else np.zeros(0, int)
         )
-        idx = np.concatenate([reg, cor])
+        parts = [reg, cor]
+        if n_onl:  # drawn after the others, so a run without online samples keeps its batches
+            first = self.n_regular + self.n_corrective
+            parts.append(first + rng.choice(self.n_online, n_onl, replace=self.n_online < n_onl))
+        idx = np.concatenate(parts)
         idx = idx[rng.permutation(len(idx))]
         seeds = rng.integers(0, 2**62, len(idx))
         return [(int(i), int(s)) for i, s in zip(idx, seeds)]

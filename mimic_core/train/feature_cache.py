@@ -26,7 +26,9 @@ they train at the same speed:
 - corrective samples' views are fixed once ``mimic expand`` wrote them
   (``expansion-<digest>-<S>-feat-<key>``, the digest over the expansion index and the
   dataset's corrective rows): global outputs (Nc, T_h, Dg) of every history view and the
-  patch grid (Nc, Dp, h, w) of the current one.
+  patch grid (Nc, Dp, h, w) of the current one;
+- online-correction frames (``online-<digest>-<S>-feat-<key>``): one row per drive step, as a frame
+  cache's; a sample takes its history window's rows.
 """
 
 from __future__ import annotations
@@ -268,4 +270,44 @@ def ensure_corrective_features(
     return side, True
 
 
-__all__ = ["FeatureCache", "backbone_key", "ensure_corrective_features", "ensure_features", "open_features"]
+def ensure_online_features(
+    dataset: PolicyDataset,
+    policy: PolicyNet,
+    key: str | None = None,
+    batch: int = 64,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[Path, bool]:
+    """The features of a dataset's online-correction frames (:mod:`.online`: one per sample; a sample's
+    history takes its window's rows), in its cache folder (``online-<digest>-<S>-feat-<key>``, the digest
+    over the collection's index): (the sidecar, built now)."""
+    from mimic_core.train.data import catalog_hash
+
+    online = dataset.online
+    if online is None:
+        raise CacheError("online features: the dataset has no online samples")
+    key = key or backbone_key(policy)
+    c = dataset.cfg
+    meta = {
+        "index": [catalog_hash(f / "index.parquet") for f in online.folders],
+        "rows": len(online),
+        "key": key,
+        "history": c.history,
+        "image_size": c.image_size,
+    }
+    digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
+    dataset.cache_dir.mkdir(parents=True, exist_ok=True)
+    side = dataset.cache_dir / f"online-{digest}-{c.image_size}-feat-{key}.json"
+    if _fresh(side, meta):
+        return side, False
+    _build(side, policy, len(online), online.frame_images, None, meta, batch, progress)
+    return side, True
+
+
+__all__ = [
+    "FeatureCache",
+    "backbone_key",
+    "ensure_corrective_features",
+    "ensure_features",
+    "ensure_online_features",
+    "open_features",
+]

@@ -60,7 +60,12 @@ from mimic_core.io.atomic import atomic_write_text
 from mimic_core.train import distributed as dist_
 from mimic_core.train.config import TrainConfig
 from mimic_core.train.errors import TrainError
-from mimic_core.train.feature_cache import backbone_key, ensure_corrective_features, ensure_features
+from mimic_core.train.feature_cache import (
+    backbone_key,
+    ensure_corrective_features,
+    ensure_features,
+    ensure_online_features,
+)
 from mimic_core.train.metrics import min_ade
 
 if TYPE_CHECKING:
@@ -324,7 +329,8 @@ def attach_backbone_features(
     policy: PolicyNet, datasets: Iterable[PolicyDataset], progress: Callable[[str, int, int], None] | None = None
 ) -> None:
     """Compute (or reuse) the cached backbone outputs each dataset serves: every log's frames, each
-    relighting style's relit frames when the dataset relights, and its corrective samples' views."""
+    relighting style's relit frames when the dataset relights, its corrective samples' views and its
+    online samples' history images."""
     from mimic_core.expansion.relight import Relighting
 
     key = backbone_key(policy)
@@ -354,7 +360,20 @@ def attach_backbone_features(
             if ds.n_corrective
             else None
         )
-        ds.attach_features(sidecars, relit or None, corrective)
+        online = ensure_online_features(ds, policy, key, progress=report("online features"))[0] if ds.n_online else None
+        ds.attach_features(sidecars, relit or None, corrective, online)
+
+
+def init_weights(policy: PolicyNet, source: str | os.PathLike[str]) -> Path:
+    """Start ``policy`` from the weights of a run's newest checkpoint (or a checkpoint directory), strictly
+    (the same architecture); returns the checkpoint used."""
+    from mimic_core.model.checkpoint import load_checkpoint, load_weights
+    from mimic_core.train.predict import resolve_checkpoint
+
+    ckpt = resolve_checkpoint(source)
+    trained, _anchors, _extra = load_checkpoint(ckpt)
+    load_weights(policy, trained.state_dict(), ckpt, against="the run's model (init_from)")
+    return ckpt
 
 
 def resolve_device(name: str) -> torch.device:
@@ -410,7 +429,7 @@ def build_datasets(
     """(data config, training dataset, validation dataset) over the catalog's train and val splits.
 
     Rank 0 builds the per-log frame caches first, the other processes then read them. Validation takes
-    ``eval_samples`` regular samples (a seeded draw), never relit nor corrective."""
+    ``eval_samples`` regular samples (a seeded draw), never relit, corrective nor online."""
     from mimic_core.train.data import DataConfig, PolicyDataset
 
     data_cfg = DataConfig.for_model(
@@ -418,16 +437,17 @@ def build_datasets(
         model_cfg.image_size,
         model_cfg.future_steps,
         corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
+        online_ratio=cfg.online_ratio if cfg.online else 0.0,
         relight=cfg.relight,
         sample_weights=cfg.sample_weights,
     )
     common: dict[str, Any] = {"logs": cfg.logs, "cache_dir": cfg.cache_dir, "progress": cache_progress}
     with dist_.main_first(ctx):
-        train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, **common)
+        train_ds = PolicyDataset(cfg.catalog, "train", data_cfg, expansions=cfg.expansions, online=cfg.online, **common)
         val_ds = PolicyDataset(
             cfg.catalog,
             "val",
-            replace(data_cfg, relight=False, corrective_ratio=0.0),
+            replace(data_cfg, relight=False, corrective_ratio=0.0, online_ratio=0.0),
             rows=lambda df: df.sample(min(df.height, cfg.eval_samples), seed=cfg.seed).sort("log", "t_ns"),
             **common,
         )
@@ -437,12 +457,16 @@ def build_datasets(
 
 
 def run_anchors(cfg: TrainConfig, model_cfg: ModelConfig, train_ds: PolicyDataset, previous: Path | None) -> Anchors:
-    """The run's anchors, fixed for the run: the resumed checkpoint's, ``cfg.anchors``, or K-means over
-    the training futures."""
+    """The run's anchors, fixed for the run: the resumed checkpoint's, the ``init_from`` checkpoint's,
+    ``cfg.anchors``, or K-means over the training futures."""
     from mimic_core.model import Anchors
 
     if previous is not None:
         return Anchors.load(previous / "anchors.safetensors")
+    if cfg.init_from:
+        from mimic_core.train.predict import resolve_checkpoint
+
+        return Anchors.load(resolve_checkpoint(cfg.init_from) / "anchors.safetensors")
     if cfg.anchors:
         return Anchors.load(cfg.anchors)
     return training_anchors(train_ds, model_cfg.anchors_per_horizon, model_cfg.horizons, cfg.seed)
@@ -484,6 +508,8 @@ def train_batches(
         train_ds.n_corrective,
         cfg.batch_size,
         corrective_ratio=corrective_ratio,
+        n_online=train_ds.n_online,
+        online_ratio=train_ds.cfg.online_ratio,
         seed=cfg.seed,
         start_step=start_step,
         steps=cfg.max_steps - start_step,
@@ -577,6 +603,8 @@ def train(
     opt = make_optimizer(policy, cfg)
     mask_gen = torch.Generator().manual_seed(cfg.seed + 1)
     step, (loss_sum, loss_n) = load_state(previous, policy, opt, mask_gen) if previous else (0, (0.0, 0))
+    if previous is None and cfg.init_from:
+        init_weights(policy, cfg.init_from)
     features = use_backbone_cache(cfg, model_cfg, train_ds)
     if features:
         with dist_.main_first(ctx):
@@ -664,6 +692,7 @@ __all__ = [
     "estimate_loss",
     "get_batch",
     "get_lr",
+    "init_weights",
     "latest_checkpoint",
     "load_state",
     "make_optimizer",

@@ -26,6 +26,7 @@ COMMANDS = [
     "probe",
     "experiment",
     "closed-loop",
+    "collect-online",
     "distributions",
     "serve",
 ]

@@ -45,12 +45,21 @@ def experiment_cmd(
     drive_workers: int = typer.Option(
         None, "--drive-workers", min=1, help="closed-loop: processes that drive routes at once (default 2)."
     ),
+    online_routes: int = typer.Option(
+        None,
+        "--online-routes",
+        min=1,
+        help="closed-loop, row online: routes per collection seed the base row drives (default 40).",
+    ),
+    online_steps: int = typer.Option(
+        None, "--online-steps", min=1, help="closed-loop, row online: fine-tuning steps (default 1000)."
+    ),
     only: str = typer.Option(
         None,
         "--rows",
         metavar="KEY,KEY",
         help="Run only these rows (keys as in the run folders: cv, goal-line, vint, "
-        "citywalker, mimic, relight, corrective, relight-corrective, ...).",
+        "citywalker, mimic, relight, corrective, relight-corrective, online, ...).",
     ),
     threads: int = typer.Option(1, "--threads", min=1, help="torch CPU threads."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto."),
@@ -81,6 +90,8 @@ def experiment_cmd(
             ("short_routes", short_routes),
             ("long_routes", long_routes),
             ("drive_workers", drive_workers),
+            ("online_routes", online_routes),
+            ("online_steps", online_steps),
         )
         if v is not None
     }

@@ -53,6 +53,22 @@ def train_cmd(
     corrective_ratio: float = typer.Option(
         D["corrective_ratio"], "--corrective-ratio", help="Share of corrective samples per batch (with --expansions)."
     ),
+    online: list[Path] = typer.Option(
+        D["online"],
+        "--online",
+        metavar="DIR",
+        help="`mimic collect-online` output to mix in: the policy's own closed-loop states, labelled by the "
+        "privileged expert (DAgger-style; repeatable: the rounds' drives together).",
+    ),
+    online_ratio: float = typer.Option(
+        D["online_ratio"], "--online-ratio", help="Share of online-correction samples per batch (with --online)."
+    ),
+    init_from: Path = typer.Option(
+        D["init_from"],
+        "--init-from",
+        metavar="RUN_DIR",
+        help="Start from this run's newest checkpoint (or a checkpoint directory): its weights and anchors.",
+    ),
     relight: bool = typer.Option(D["relight"], "--relight", help="Sensor augmentation: relight history frames."),
     sample_weights: str = typer.Option(
         D["sample_weights"],
@@ -143,6 +159,9 @@ def train_cmd(
         model=overrides,
         expansions=absolute(expansions),
         corrective_ratio=corrective_ratio,
+        online=tuple(str(absolute(p)) for p in online) if online else None,
+        online_ratio=online_ratio,
+        init_from=absolute(init_from),
         relight=relight,
         sample_weights=sample_weights,
         logs=tuple(absolute(p) for p in logs) if logs else None,

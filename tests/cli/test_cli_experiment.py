@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from policyhelpers import help_has_example, one_line_error, run
 
@@ -93,6 +94,10 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
         "0",
         "--drive-workers",
         "1",
+        "--online-routes",
+        "1",
+        "--online-steps",
+        "2",
         "--json",
     )
     rc, stdout, err = run(capsys, *args)
@@ -102,6 +107,7 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
         "citywalker",
         "corrective",
         "mimic",
+        "online",
         "relight",
         "relight",
         "vint",
@@ -117,7 +123,15 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
         assert text in table, text
     res = json.loads((out / "results.json").read_text())
     rows = {r["name"]: r for r in res["closed_loop"]["3"]}
-    assert len(rows) == 8
+    assert len(rows) == 9
+    # the online row: the corrective run drove a collection route (seed 500, not reported) and was fine-tuned
+    online = next(r for r in res["runs"] if r["row"].startswith("MIMIC + online"))
+    collected = json.loads((Path(online["folder"]) / "collect" / "routes500" / "collect.json").read_text())
+    assert collected["settings"]["seed"] == 500 and collected["privileged"]
+    corrective = next(r for r in res["runs"] if r["row"] == "MIMIC + corrective expansion")
+    assert collected["policy"] == str(Path(corrective["folder"]) / "run")
+    run_json = json.loads((Path(online["folder"]) / "run" / "run.json").read_text())
+    assert run_json["train_config"]["init_from"] == str((Path(corrective["folder"]) / "run").resolve())
     for r in rows.values():
         assert r["outcomes"] and sum(r["outcomes"].values()) == 1
         assert r["columns"]["goal_reaching"]["mean"] in (0.0, 1.0)

@@ -18,7 +18,8 @@ Adapters (:func:`make_policy`): a run or checkpoint directory (anything
 ``StreamingPolicy``); the analytic baselines ``cv`` and ``goal-line``
 (:mod:`mimic_core.eval.baselines`, from the robot's own speed and yaw rate);
 and the test policies ``oracle`` (follows the route's safe path at the
-nominal speed), ``straight`` (straight ahead at the nominal speed whatever the
+nominal speed), ``expert`` (the privileged expert of :mod:`.expert`: the oracle's
+path, yielding to people it sees ahead in the scene), ``straight`` (straight ahead at the nominal speed whatever the
 route) and ``stationary`` (stays put).
 """
 
@@ -34,12 +35,14 @@ import numpy as np
 
 from mimic_core.errors import ShapeError
 from mimic_core.eval.baselines import constant_velocity, goal_line
+from mimic_core.eval.closed_loop.expert import ExpertDriver
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
+from mimic_core.eval.closed_loop.vehicle import RobotState
 
 STEPS = 40
 STEP_S = 0.2
-BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "straight", "stationary")
+BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "straight", "stationary")
 
 
 class ClosedLoopPolicy(Protocol):
@@ -193,12 +196,40 @@ class OraclePolicy(_NoImage):
         return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1)[None], np.ones(1)
 
 
+class ExpertPolicy(_NoImage):
+    """The privileged expert (:class:`~.expert.ExpertDriver`): the oracle's safe path, slowing and
+    stopping for people it reads from the scene; its plan is the label online corrections train on."""
+
+    name = "expert"
+
+    def __init__(self, speed: float = NOMINAL_SPEED):
+        self.speed = float(speed)
+        self.route: Route | None = None
+        self._expert: ExpertDriver | None = None
+        self._near: int | None = None
+
+    def reset(self, route: Route | None = None) -> None:
+        self.route = route
+        self._expert = None if route is None else ExpertDriver(route, self.speed)
+        self._near = None
+
+    def step(
+        self, image: np.ndarray | None, t_ns: int, ego: np.ndarray, goal: np.ndarray, camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if self._expert is None:
+            raise RuntimeError("expert: reset(route) before step()")
+        v, w, x, y, yaw = (float(e) for e in np.asarray(ego, np.float64))
+        plan, self._near = self._expert.plan(RobotState(x, y, yaw, v, w), int(t_ns), self._near)
+        return plan[None], np.ones(1)
+
+
 def make_policy(spec: str | os.PathLike[str], threads: int | None = None) -> ClosedLoopPolicy:
     """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory."""
     table: dict[str, Callable[[], ClosedLoopPolicy]] = {
         "cv": ConstantVelocityPolicy,
         "goal-line": GoalLinePolicy,
         "oracle": OraclePolicy,
+        "expert": ExpertPolicy,
         "straight": StraightPolicy,
         "stationary": StationaryPolicy,
     }
@@ -212,6 +243,7 @@ __all__ = [
     "CheckpointPolicy",
     "ClosedLoopPolicy",
     "ConstantVelocityPolicy",
+    "ExpertPolicy",
     "GoalLinePolicy",
     "OraclePolicy",
     "StationaryPolicy",

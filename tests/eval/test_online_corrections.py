@@ -1,0 +1,254 @@
+"""Online corrections: the privileged expert, the relabelled drives and the samples training reads.
+
+The expert is tested on real seeded routes with their people (no rendering);
+the collection drives the tiny random model at 64x36 over one short route.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mimic_core.eval.closed_loop import make_policy, make_route, run_route
+from mimic_core.eval.closed_loop.expert import LABEL_STEPS, ExpertDriver
+from mimic_core.eval.closed_loop.metrics import summarize
+from mimic_core.eval.closed_loop.suite import suite_route
+from mimic_core.eval.closed_loop.vehicle import RobotState
+from mimic_core.sim.scene import Pedestrian
+
+
+def test_expert_reaches_the_goals_the_blind_oracle_loses_to_crossing_people():
+    """Short routes of a seed with people: the oracle (blind to people) is hit by crossers on some; the
+    expert, yielding to them, reaches every goal without hitting anyone."""
+    routes = [suite_route(7, i, "short", pedestrians=True) for i in range(8)]
+    crossers = [r for r in routes if r.crossing_pedestrians]
+    assert len(crossers) >= 2
+    oracle = [run_route(make_policy("oracle"), r) for r in routes]
+    expert = [run_route(make_policy("expert"), r) for r in routes]
+    assert sum(r.outcome == "collision" for r in oracle) >= 1
+    assert all(r.outcome == "reached" for r in expert), [(r.outcome, r.detail) for r in expert]
+    s = summarize(expert)
+    assert s["pedestrians_met"] >= 2 and s["pedestrian_avoidance"] == 1.0
+
+
+def test_expert_stops_short_of_someone_standing_in_the_way():
+    r = make_route(0, 1, "short")
+    i = len(r.path.xy) // 2
+    r.scene.pedestrians = [Pedestrian(path=[r.path.xy[i]], speed=0.0, phase=0.0, kind="standing")]
+    res = run_route(make_policy("expert"), r)
+    assert res.outcome == "stalled"  # it waits for them, as long as they stand there
+    expert = ExpertDriver(r)
+    st = RobotState(*r.path.xy[i - 40], float(r.path.yaw[i - 40]), v=1.2)  # 4 m before them
+    label = expert.label(st, int(r.scene.t0_ns))
+    assert expert.last_yield and float(np.linalg.norm(label[-1, :2])) < 3.0
+    expert.label(RobotState(*r.path.xy[i + 20], float(r.path.yaw[i + 20]), v=1.2), int(r.scene.t0_ns))
+    assert not expert.last_yield  # past them: nobody ahead
+    x, y = res.poses[-1, 1:3]
+    gap = math.hypot(x - r.path.xy[i, 0], y - r.path.xy[i, 1])
+    assert 0.7 < gap < 2.5
+
+
+def test_label_from_a_drifted_state_leads_back_to_the_safe_path():
+    r = make_route(0, 2, "short")
+    i = 40  # 4 m along the route
+    x, y = r.path.xy[i]
+    yaw = float(r.path.yaw[i])
+    nx, ny = -math.sin(yaw), math.cos(yaw)
+    st = RobotState(x + 0.6 * nx, y + 0.6 * ny, yaw + 0.2, v=1.0, w=0.0)
+    label = ExpertDriver(r).label(st, int(r.scene.t0_ns))
+    assert label.shape == (LABEL_STEPS, 3) and label.dtype == np.float32
+    c, s = math.cos(st.yaw), math.sin(st.yaw)
+    world = np.stack([st.x + c * label[:, 0] - s * label[:, 1], st.y + s * label[:, 0] + c * label[:, 1]], 1)
+    offset = [float(np.min(np.linalg.norm(r.path.xy - p, axis=1))) for p in world]
+    assert offset[-1] < 0.1 and offset[4] < 0.6  # back on the path, already closer after 1 s
+    step = np.linalg.norm(np.diff(np.vstack([[0.0, 0.0], label[:, :2]]), axis=0), axis=1)
+    assert np.all(step <= 1.6 * 0.2 + 1e-3)  # the robot's speed limit
+    assert float(np.sum(step)) > 6.0  # it drives on at about the cruise speed
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    from mimic_core.model import PRESETS, MimicPolicy
+    from mimic_core.model.checkpoint import save_checkpoint
+    from mimic_core.model.synthetic import synthetic_anchors
+
+    cfg = PRESETS["tiny"]
+    torch.manual_seed(0)
+    policy = MimicPolicy(cfg, synthetic_anchors(cfg, seed=0, n=400)).eval()
+    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "step_000001", policy, extra={"step": 1})
+
+
+@pytest.fixture(scope="module")
+def collected(tiny_checkpoint, tmp_path_factory):
+    from mimic_core.eval.closed_loop.online import CollectConfig, collect_online
+
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("online")
+    doc = collect_online(tiny_checkpoint, out, CollectConfig(routes=1, seed=3, size=(64, 36)))
+    return out, doc
+
+
+def test_collect_online_writes_the_policys_states_with_the_experts_labels(collected):
+    from mimic_core.eval.closed_loop.runner import goal_in_ego
+    from mimic_core.train.online import OnlineSamples
+
+    out, doc = collected
+    assert json.loads((out / "collect.json").read_text()) == doc
+    assert doc["privileged"] and doc["samples"] > 10 and doc["settings"]["seed"] == 3
+    with np.load(out / "drives" / "route_000.npz") as z:
+        ego, goal, fut, seg = z["ego"], z["goal"], z["future"], z["segment"]
+    assert fut.shape == (doc["samples"], 40, 3) and ego.shape == (doc["samples"], 5)
+    route = suite_route(3, 0, "short", pedestrians=True)
+    # the label of a step is the expert's drive from the robot's state at that step
+    k = len(ego) // 2
+    v, w, x, y, yaw = ego[k]
+    t_ns = int(np.load(out / "drives" / "route_000.npz")["t_ns"][k])
+    expert = ExpertDriver(route)
+    again = expert.label(RobotState(x, y, yaw, v, w), t_ns)
+    assert np.allclose(fut[k], again, atol=1e-5)
+    with np.load(out / "drives" / "route_000.npz") as z:
+        assert bool(z["yielding"][k]) == expert.last_yield
+    # the goal the policy was handed is the route's waypoint seen from that state
+    d = goal[k, 0]
+    assert any(np.allclose(goal_in_ego(RobotState(x, y, yaw), wp), goal[k], atol=1e-4) for wp in route.waypoints), d
+    # a random tiny policy fails: interventions start new segments, and every route ends reached or timed out
+    assert doc["routes"][0]["interventions"] == seg.max()
+    samples = OnlineSamples(out, history=4, image_size=64, future=40)
+    assert len(samples) == doc["samples"]
+    a = samples.arrays(0)
+    assert a["ego"].shape == (4, 4) and np.all(a["frame_dt"] == 0.0)  # the first step: its own frame repeated
+    assert samples.views(0).shape == (4, 64, 64, 3)
+    a = samples.arrays(5)
+    if seg[5] == seg[0]:
+        assert np.allclose(a["frame_dt"], [-0.6, -0.4, -0.2, 0.0], atol=1e-6)
+        assert np.allclose(a["ego"][-1, 2:], 0.0)
+    # a segment's first sample does not reach into the segment before it
+    starts = np.flatnonzero(np.diff(seg)) + 1
+    for s in starts:
+        assert np.all(samples.arrays(int(s))["frame_dt"] == 0.0)
+    assert samples.meta(0)["subset"] == "online"
+
+
+def test_training_mixes_online_samples_and_starts_from_a_run(collected, two_log_catalog, tmp_path):
+    sim_catalog = two_log_catalog
+    from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler
+    from mimic_core.train.loop import TrainConfig, latest_checkpoint, train
+
+    out, doc = collected
+    cfg = DataConfig.for_model(4, 64, online_ratio=0.25)
+    ds = PolicyDataset(sim_catalog, "train", cfg, online=out)
+    assert ds.n_online == doc["samples"] and len(ds) == ds.n_regular + ds.n_online
+    sampler = StepSampler(ds.n_regular, 0, 8, n_online=ds.n_online, online_ratio=0.25, seed=0)
+    batch = sampler.batch(3)
+    online = [i for i, _ in batch if i >= ds.n_regular]
+    assert len(online) == 2
+    item = ds[online[0]]
+    assert item["images"].shape == (4, 3, 64, 64) and item["meta"]["subset"] == "online"
+    # without online samples the batches are those a run always had
+    plain = StepSampler(ds.n_regular, 0, 8, seed=0).batch(3)
+    assert plain == StepSampler(ds.n_regular, 0, 8, n_online=0, online_ratio=0.25, seed=0).batch(3)
+
+    first = TrainConfig(
+        catalog=str(sim_catalog),
+        out=str(tmp_path / "base"),
+        preset="tiny",
+        max_steps=2,
+        eval_interval=2,
+        ckpt_interval=2,
+        threads=1,
+    )
+    train(first)
+    tuned = TrainConfig(
+        catalog=str(sim_catalog),
+        out=str(tmp_path / "tuned"),
+        preset="tiny",
+        max_steps=2,
+        eval_interval=2,
+        ckpt_interval=2,
+        threads=1,
+        online=str(out),
+        online_ratio=0.5,
+        init_from=str(tmp_path / "base"),
+    )
+    res = train(tuned)
+    assert res.step == 2
+    record = json.loads((tmp_path / "tuned" / "run.json").read_text())
+    assert record["train_data"]["online"]["samples"] == doc["samples"]
+    from safetensors.torch import load_file
+
+    a = load_file(str(latest_checkpoint(tmp_path / "base") / "anchors.safetensors"))
+    b = load_file(str(latest_checkpoint(tmp_path / "tuned") / "anchors.safetensors"))
+    assert all(torch.equal(a[k], b[k]) for k in a)  # the anchors of the run it started from
+
+
+def test_online_features_give_the_outputs_of_the_images(collected, two_log_catalog):
+    """With a frozen backbone the online samples train on cached outputs, as the recorded frames do."""
+    from mimic_core.model import MimicPolicy, preset
+    from mimic_core.model.synthetic import synthetic_anchors
+    from mimic_core.train.data import DataConfig, PolicyDataset, collate
+    from mimic_core.train.errors import DataError
+    from mimic_core.train.feature_cache import ensure_online_features
+    from mimic_core.train.loop import attach_backbone_features, init_weights
+
+    out, _doc = collected
+    mcfg = preset("tiny").replace(freeze_backbone=True)
+    torch.manual_seed(0)
+    policy = MimicPolicy(mcfg, synthetic_anchors(mcfg)).eval()
+    cfg = DataConfig.for_model(4, 64, online_ratio=0.5)
+    images = PolicyDataset(two_log_catalog, "train", cfg, online=out)
+    feats = PolicyDataset(two_log_catalog, "train", cfg, online=out)
+    with pytest.raises(DataError, match="online samples' features"):
+        feats.attach_features({name: None for name in feats.logs})
+    attach_backbone_features(policy, [feats])
+    idx = [feats.n_regular + j for j in (0, 3, 7)]
+    got, want = [feats[i] for i in idx], [images[i] for i in idx]
+    assert "images" not in got[0] and got[0]["backbone_global"].shape[0] == 4
+
+    def outputs(items):
+        with torch.no_grad():
+            return policy(collate(items)[0]).last.trajs["L"]
+
+    torch.testing.assert_close(outputs(got), outputs(want), atol=1e-5, rtol=1e-5)
+    side, built = ensure_online_features(feats, policy)
+    assert not built and side.parent == feats.cache_dir
+    # a run started from a checkpoint has its weights
+    fresh = MimicPolicy(preset("tiny"), synthetic_anchors(preset("tiny"), seed=1))
+    with torch.no_grad():
+        for p in fresh.parameters():
+            p.add_(1.0)
+    from mimic_core.model.checkpoint import save_checkpoint
+
+    ckpt = save_checkpoint(out.parent / "init_ckpt", policy, extra={"step": 1})
+    init_weights(fresh, ckpt)
+    for (k, a), b in zip(policy.state_dict().items(), fresh.state_dict().values()):
+        assert torch.equal(a, b), k
+
+
+def test_yielding_samples_are_a_class_of_their_own_and_balanced(collected, tmp_path):
+    """The samples whose label slows for someone are behaviour ``yield``, weighted up to balance the
+    others (capped); without balancing every sample weighs 1."""
+    import shutil
+
+    import polars as pl
+
+    from mimic_core.train.online import YIELD_WEIGHT_MAX, OnlineSamples
+
+    out, doc = collected
+    copy = tmp_path / "online"
+    shutil.copytree(out, copy)
+    idx = pl.read_parquet(copy / "index.parquet")
+    n = idx.height
+    flags = np.zeros(n, bool)
+    flags[: max(1, n // 4)] = True  # a quarter yielding: weight 3 balances them
+    idx.with_columns(pl.Series("yielding", flags)).write_parquet(copy / "index.parquet")
+    s = OnlineSamples(copy, history=4, image_size=64, future=40)
+    w = np.array([s.arrays(j)["weight"] for j in range(n)])
+    share = flags.mean()
+    assert np.allclose(w[flags], min(YIELD_WEIGHT_MAX, (1 - share) / share)) and np.all(w[~flags] == 1.0)
+    assert s.meta(0)["behavior"] == "yield" and s.meta(n - 1)["behavior"] == "online"
+    flat = OnlineSamples(copy, history=4, image_size=64, future=40, balance=False)
+    assert all(flat.arrays(j)["weight"] == 1.0 for j in range(n))
