@@ -1,17 +1,28 @@
-"""The web UI's server and state: :class:`WebApp` (``mimic serve``).
+"""The web UI's server: :class:`WebApp` (``mimic serve``), its shared resources and one session per browser.
 
 One :class:`WebApp` serves one folder (:class:`~mimic_viz.web.root.ServedRoot`)
-over a viser server bound to ``127.0.0.1`` unless told otherwise. Its state
-is the open log (a :class:`~mimic_viz.web.logscene.LogScene` drawn by
-:class:`~mimic_viz.web.layers.SceneLayers`), the current frame, playback
-(playing, speed), the layers shown, and the last "what if" answer. Every
-change goes through its methods (:meth:`open_log`, :meth:`set_frame`,
-:meth:`step`, :meth:`play`, :meth:`pause`, :meth:`set_layer`,
-:meth:`set_follow`, :meth:`what_if`, :meth:`what_if_goal`, :meth:`jump_to`), which the GUI
-callbacks call and the tests call directly; they hold one lock, since viser
-runs callbacks on a thread pool. A frame change is sent as one atomic
-update. :meth:`stop` ends playback, stops the server (freeing the port) and
-closes the log; a :class:`WebApp` is also a context manager.
+over a viser server bound to ``127.0.0.1`` unless told otherwise. It holds
+what every viewer shares read-only: the served folder, the options, the
+policy's files (:class:`~mimic_viz.predictions.PolicyData`) and the policy
+runner (``--checkpoint``; one window at a time, behind its own lock). Each
+browser that connects gets a :class:`~mimic_viz.web.session.ClientSession`
+of its own (its open log, frame, playback, layers and what-if, drawn into
+that client's scene and GUI only), kept in :attr:`WebApp.sessions` by viser
+client id until it disconnects; a reload is a new client. A client that
+leaves is said in one line on stderr (what it was doing, if anything) and
+its session is closed: its log reader, frame cache and scene are freed.
+
+The Python API (the tests, notebooks) drives :attr:`WebApp.session`: the
+first connected browser's session, or, while no browser is connected, the
+API's own session drawn into the server's shared scope (made at start, so a
+log that cannot be opened stops the server before it serves; closed when
+the first browser arrives, made again when the API asks after the last one
+left). :meth:`open_log`, :meth:`set_frame`, :meth:`step`, :meth:`play`,
+:meth:`pause`, :meth:`set_layer`, :meth:`set_follow`, :meth:`what_if`,
+:meth:`what_if_goal`, :meth:`jump_to` and the state attributes (``frame``,
+``scene``, ``layers``, ``panel``, ...) are that session's. :meth:`stop`
+closes every session, stops the server (freeing the port) and closes the
+logs; a :class:`WebApp` is also a context manager.
 """
 
 from __future__ import annotations
@@ -22,14 +33,14 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from mimic_core.errors import ConfigError, NoCameraError
-from mimic_core.io import open_log
+from mimic_core.errors import MimicError
 from mimic_viz import style
 from mimic_viz.predictions import PolicyData, PolicyInputs
-from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
-from mimic_viz.web.logscene import MAX_POINTS, LogScene
+from mimic_viz.web.logscene import MAX_POINTS
 from mimic_viz.web.root import ServedRoot
+from mimic_viz.web.session import ClientSession, say
 
 
 def is_loopback(host: str) -> bool:
@@ -62,11 +73,39 @@ class ServeOptions:
     max_points: int = MAX_POINTS
 
 
+class _Shown:
+    """A state attribute of :attr:`WebApp.session` read through the app (``app.frame`` is its session's)."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, app, owner=None) -> Any:
+        if app is None:
+            return self
+        return getattr(app.session, self.name)
+
+
 class WebApp:
-    """The served folder, the viser server and the UI's state (see the module docstring).
+    """The served folder, the viser server, the shared resources and the sessions (see the module docstring).
 
     ``root``: a folder of logs or one log (its folder is served).
     """
+
+    frame = _Shown()
+    playing = _Shown()
+    speed = _Shown()
+    visible = _Shown()
+    follow = _Shown()
+    log = _Shown()
+    log_name = _Shown()
+    scene = _Shown()
+    layers = _Shown()
+    panel = _Shown()
+    whatif_panel = _Shown()
+    failures = _Shown()
+    last_whatif = _Shown()
+    last_goal_whatif = _Shown()
+    last_update_s = _Shown()
 
     def __init__(self, root, options: ServeOptions | None = None):
         import viser
@@ -85,22 +124,14 @@ class WebApp:
         if self.policy is not None:
             self.policy.load(["modes", "errors", "anchors"])  # a bad file stops here, before the server starts
 
-        self._lock = threading.RLock()
-        self.visible: dict[str, bool] = {spec.key: spec.default for spec in LAYERS}
-        self.follow = True
-        self.frame = 0
-        self.playing = False
-        self.speed = 1.0
-        self.log = None
-        self.log_name: str | None = None
-        self.scene: LogScene | None = None
-        self.layers: SceneLayers | None = None
-        self.last_whatif = None
-        self.last_goal_whatif = None
-        self.last_update_s = 0.0
-        self._whatif = None
+        #: the browsers' sessions by viser client id (the API's session is not one of them)
+        self.sessions: dict[int, ClientSession] = {}
+        self._sessions_lock = threading.Lock()  # held only to read or change the dict, never across a session's work
+        self._left: set[int] = set()  # clients that left while their session was being made
+        self._api: ClientSession | None = None
         self._stopped = threading.Event()
-        self._wake = threading.Event()
+        # a change racing a disconnect may still queue to the dead connection: harmless, the session is closing
+        warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
 
         self.server = viser.ViserServer(host=self.options.host, port=self.options.port, label="MIMIC", verbose=False)
         self.server.gui.configure_theme(
@@ -109,21 +140,13 @@ class WebApp:
         self.server.initial_camera.position = (-4.0, -2.2, 2.8)  # behind the robot, to its right, looking ahead
         self.server.initial_camera.look_at = (3.5, 0.0, 0.4)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
-
-        from mimic_viz.web.failures import FailureBrowser
-        from mimic_viz.web.panels import ControlPanel
-        from mimic_viz.web.whatif_panel import WhatIfPanel
-
-        self.panel = ControlPanel(self)
-        self.failures = FailureBrowser(self) if self.policy is not None and self.policy.has_errors else None
-        self.whatif_panel = WhatIfPanel(self)
         try:
-            self.open_log(self.root.initial)
+            self._api = ClientSession(self, self.server, None, self.root.initial)
         except BaseException:
             self.server.stop()
             raise
-        self._player = threading.Thread(target=self._play_loop, name="mimic-serve-player", daemon=True)
-        self._player.start()
+        self.server.on_client_connect(self._connected)
+        self.server.on_client_disconnect(self._disconnected)
 
     # -- where ---------------------------------------------------------------------------------
     @property
@@ -140,184 +163,118 @@ class WebApp:
         host = self.host
         return f"http://{'[' + host + ']' if ':' in host else host}:{self.port}"
 
-    # -- logs and frames ---------------------------------------------------------------------------
+    # -- sessions ------------------------------------------------------------------------------
+    @property
+    def session(self) -> ClientSession:
+        """The session the API drives: the first connected browser's, else the API's own (made again if the
+        last browser left)."""
+        with self._sessions_lock:
+            if self.sessions:
+                return self.sessions[min(self.sessions)]
+            if self._api is None:
+                if self._stopped.is_set():
+                    raise MimicError("the web UI was stopped")
+                self._api = ClientSession(self, self.server, None, self.root.initial)
+            return self._api
+
+    def wait_for_sessions(self, n: int, timeout_s: float = 30.0) -> list[ClientSession]:
+        """Wait until ``n`` browsers have a session (their pages built); their sessions, oldest first."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._sessions_lock:
+                got = [self.sessions[k] for k in sorted(self.sessions)]
+            if len(got) >= n or time.monotonic() > deadline:
+                return got
+            time.sleep(0.02)
+
+    def _connected(self, client) -> None:
+        """A browser connected (viser's thread pool): build its session, then retire the API's."""
+        if self._stopped.is_set():
+            return
+        cid = int(client.client_id)
+        try:
+            session = ClientSession(self, client, cid, self.root.initial)
+        except (MimicError, OSError) as e:
+            say(f"client {cid} connected, but {self.root.initial} cannot be opened: {e}")
+            return
+        with self._sessions_lock:
+            gone = cid in self._left or self._stopped.is_set()
+            self._left.discard(cid)
+            if not gone:
+                self.sessions[cid] = session
+            api, self._api = (self._api, None) if not gone else (None, self._api)
+        if gone:
+            session.close()
+            say(f"client {cid} left before its page was built; its session was closed")
+        if api is not None:
+            api.close(clear=True)  # its GUI lives on the shared scope every browser sees
+
+    def _disconnected(self, client) -> None:
+        """A browser left (closed, reloaded, lost its connection): close its session and say what it was doing."""
+        cid = int(client.client_id)
+        with self._sessions_lock:
+            session = self.sessions.pop(cid, None)
+            if session is None:
+                self._left.add(cid)
+                return
+            left = len(self.sessions)
+        busy = session.busy
+        where = f"{session.log_name} at frame {session.frame}"
+        session.close()
+        doing = f" during {busy} (its answer dropped)" if busy else ""
+        say(f"client {cid} left{doing}; its session ({where}) was closed, {left} client(s) still connected")
+
+    # -- what the API drives: the current session's -----------------------------------------------
     def open_log(self, name: str) -> None:
-        """Open the log ``name`` (relative to the served folder) at its first frame; a name outside the
-        folder, or not one of its logs, is a :class:`~mimic_viz.web.root.RootError`."""
-        path = self.root.resolve(name)
-        with self._lock:
-            self.pause()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # damage the reader recovered from does not stop the UI
-                log = open_log(path)
-                try:
-                    scene = LogScene(
-                        log,
-                        catalog=self.options.catalog,
-                        policy=self.policy,
-                        depth=self.options.depth,
-                        max_points=self.options.max_points,
-                    )
-                    len(scene)  # its frame times: a log whose index cannot be read fails here, not in the scene
-                except BaseException:
-                    log.close()
-                    raise
-            if self.layers is not None:
-                self.layers.remove()
-            if self.log is not None:
-                self.log.close()
-            self.log, self.scene, self.log_name = log, scene, self.root.relative(path)
-            self._whatif = None
-            self.last_whatif = self.last_goal_whatif = None
-            with self.server.atomic():
-                self.layers = SceneLayers(self.server, scene, self.visible)
-                self.layers.follow = self.follow
-                self.panel.log_opened(scene, self.log_name)
-                self.whatif_panel.clear()
-            self.frame = -1
-            self.set_frame(0)
+        """Open the log ``name`` in :attr:`session` (:meth:`ClientSession.open_log`)."""
+        self.session.open_log(name)
 
     def set_frame(self, i: int) -> float:
-        """Show frame ``i`` (clamped to the log); returns the seconds the update took to build and queue."""
-        with self._lock:
-            i = int(min(max(int(i), 0), len(self.scene) - 1))
-            if i == self.frame:
-                return 0.0
-            t0 = time.perf_counter()
-            self.frame = i
-            with self.server.atomic():
-                self.layers.show_frame(i)
-                self.panel.show_frame(i)
-                self.last_whatif = self.last_goal_whatif = None
-                self.whatif_panel.frame_changed()
-            self.last_update_s = time.perf_counter() - t0
-            return self.last_update_s
+        """Show frame ``i`` in :attr:`session`; the seconds the update took to build and queue."""
+        return self.session.set_frame(i)
 
     def step(self, delta: int) -> None:
-        """Move ``delta`` frames (pausing playback)."""
-        with self._lock:
-            self.pause()
-            self.set_frame(self.frame + int(delta))
+        self.session.step(delta)
 
     def jump_to(self, log_name: str, t_ns: int, frame_number: int | None = None) -> None:
-        """Open ``log_name`` (a log of the served folder) if it is not open, and show the frame of
-        camera frame ``frame_number`` (or the one at ``t_ns``)."""
-        with self._lock:
-            if log_name != self.log_name:
-                self.open_log(log_name)
-            i = (
-                self.scene.index_of_frame_number(frame_number)
-                if frame_number is not None and frame_number >= 0
-                else self.scene.index_at(t_ns)
-            )
-            self.pause()
-            self.set_frame(i)
+        self.session.jump_to(log_name, t_ns, frame_number)
 
-    # -- playback ------------------------------------------------------------------------------
     def play(self) -> None:
-        with self._lock:
-            if self.frame >= len(self.scene) - 1:
-                self.set_frame(0)
-            self.playing = True
-            self.panel.show_playing(True)
-        self._wake.set()
+        self.session.play()
 
     def pause(self) -> None:
-        with self._lock:
-            if self.playing:
-                self.playing = False
-                self.panel.show_playing(False)
+        self.session.pause()
 
     def set_speed(self, speed: float) -> None:
-        with self._lock:
-            self.speed = float(speed)
+        self.session.set_speed(speed)
 
-    def _play_loop(self) -> None:
-        while not self._stopped.is_set():
-            if not self.playing:
-                self._wake.wait(0.5)
-                self._wake.clear()
-                continue
-            t0 = time.perf_counter()
-            with self._lock:
-                if not self.playing or self.scene is None:
-                    continue
-                if self.frame >= len(self.scene) - 1:
-                    self.pause()
-                    continue
-                self.set_frame(self.frame + 1)
-                period = 1.0 / (self.scene.frame_rate_hz * self.speed)
-            # late frames are not made up: playback slows down rather than skipping
-            self._stopped.wait(max(0.0, period - (time.perf_counter() - t0)))
-
-    # -- layers --------------------------------------------------------------------------------
     def set_layer(self, key: str, on: bool) -> None:
-        """Show or hide a layer (one of :data:`~mimic_viz.web.layers.LAYER_KEYS`)."""
-        if key not in LAYER_KEYS:
-            raise ConfigError(f"unknown layer {key!r} (layers: {', '.join(LAYER_KEYS)})")
-        with self._lock:
-            self.visible[key] = bool(on)
-            with self.server.atomic():
-                if key == "cloud" and on:
-                    self.layers.refresh_cloud(self.frame)
-                self.layers.apply_visibility()
-                self.panel.show_layer(key, bool(on))
+        self.session.set_layer(key, on)
 
     def set_follow(self, follow: bool) -> None:
-        """Follow the robot (the world moves, the robot stays) or keep the world still."""
-        with self._lock:
-            self.follow = bool(follow)
-            self.layers.set_follow(self.follow, self.scene.pose(self.frame))
+        self.session.set_follow(follow)
 
-    # -- what if ---------------------------------------------------------------------------------
     def what_if(self, alpha: float, profile: str = "sin"):
-        """Re-synthesise the current frame's window shifted by ``alpha`` m (:meth:`WhatIf.run`) and show it;
-        a window the expansion skips raises :class:`~mimic_core.expansion.errors.WindowSkipped`."""
-        from mimic_viz.web.whatif import WhatIf
-
-        with self._lock:
-            if not self.scene.has_camera:
-                raise NoCameraError(self.log_name, "no camera: nothing to re-synthesise")
-            if self._whatif is None:
-                self._whatif = WhatIf(self.scene, self.runner, depth=self.options.depth)
-            result = self._whatif.run(int(self.scene.t_ns[self.frame]), alpha, profile)
-            self.last_whatif = result
-            with self.server.atomic():
-                self.layers.show_whatif(result)
-                self.whatif_panel.show(result)
-            return result
+        """:meth:`ClientSession.what_if` in :attr:`session`."""
+        return self.session.what_if(alpha, profile)
 
     def what_if_goal(self, x: float, y: float):
-        """Ask the policy (``--checkpoint``) for its final modes at the current frame with the goal moved to
-        (x, y) in the local frame (:meth:`WhatIf.run_goal`: the frame's recorded history, only the goal
-        changed) and draw them; a frame with too little history raises
-        :class:`~mimic_core.eval.probe.ProbeFrameError`, no policy :class:`~mimic_core.eval.probe.ProbeError`."""
-        from mimic_viz.web.whatif import WhatIf
-
-        with self._lock:
-            if not self.scene.has_camera:
-                raise NoCameraError(self.log_name, "no camera: no frame to ask the policy about")
-            if self._whatif is None:
-                self._whatif = WhatIf(self.scene, self.runner, depth=self.options.depth)
-            result = self._whatif.run_goal(self.scene.frame_number(self.frame), (float(x), float(y)))
-            self.last_goal_whatif = result
-            with self.server.atomic():
-                self.whatif_panel.show_goal(result)
-            return result
+        """:meth:`ClientSession.what_if_goal` in :attr:`session`."""
+        return self.session.what_if_goal(x, y)
 
     # -- lifetime ------------------------------------------------------------------------------
     def stop(self) -> None:
-        """End playback, stop the server (its port is free when this returns) and close the log."""
+        """Close every session (playback ends, logs close), stop the server (its port is free when this returns)."""
         if self._stopped.is_set():
             return
         self._stopped.set()
-        self._wake.set()
-        self._player.join(timeout=5.0)
+        with self._sessions_lock:
+            sessions = list(self.sessions.values()) + ([self._api] if self._api is not None else [])
+            self.sessions.clear()
+            self._api = None
+        for s in sessions:
+            s.close()
         self.server.stop()
-        with self._lock:
-            if self.log is not None:
-                self.log.close()
-                self.log = None
 
     def __enter__(self) -> WebApp:
         return self

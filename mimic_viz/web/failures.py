@@ -6,7 +6,8 @@
 first), filtered by behaviour class, subset and split, each row placed in
 the served folder's log of its name (or marked not served).
 :class:`FailureBrowser` shows a page of rows as buttons; a click opens the
-row's log at its frame (:meth:`~mimic_viz.web.app.WebApp.jump_to`).
+row's log at its frame (:meth:`~mimic_viz.web.session.ClientSession.jump_to`), in the
+session of the browser that clicked.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The control panel: the log picker, the camera image, what the frame is, playback, the layers.
 
-:class:`ControlPanel` builds the GUI once per server and calls the
-:class:`~mimic_viz.web.app.WebApp`'s methods from its callbacks; the app
-calls back :meth:`log_opened`, :meth:`show_frame`, :meth:`show_playing` and
+:class:`ControlPanel` builds the GUI once per session (one browser's, in
+its client scope) and calls the :class:`~mimic_viz.web.session.ClientSession`'s
+methods from its callbacks; the session calls back :meth:`log_opened`, :meth:`show_frame`, :meth:`show_playing` and
 :meth:`show_layer` so the controls always say what is shown (whoever changed
 it: a click, playback, a test, the failure browser). :func:`frame_info_html`
 is the frame's summary (time, behaviour, abnormal flags, the sample's
@@ -130,7 +130,7 @@ def legend_html(scene) -> str:
 
 
 class ControlPanel:
-    """The GUI of one :class:`~mimic_viz.web.app.WebApp` (see the module docstring)."""
+    """The GUI of one :class:`~mimic_viz.web.session.ClientSession` (see the module docstring)."""
 
     def __init__(self, app):
         self.app = app

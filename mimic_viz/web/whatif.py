@@ -23,6 +23,7 @@ local frame); a :class:`GoalWhatIfResult` holds the modes it predicts.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -115,7 +116,10 @@ def default_goal(scene, i: int) -> np.ndarray:
 
 
 class PolicyRunner:
-    """A trained policy from ``--checkpoint`` (a run folder or a checkpoint folder), run on one window at a time."""
+    """A trained policy from ``--checkpoint`` (a run folder or a checkpoint folder), run on one window at a time.
+
+    Shared by every session of a :class:`~mimic_viz.web.app.WebApp`: one forward pass at a time (its own
+    lock; scrubbing never takes it)."""
 
     def __init__(self, checkpoint, device: str = "cpu"):
         from mimic_core.model import load_checkpoint
@@ -125,6 +129,7 @@ class PolicyRunner:
         self.policy, self.anchors, _extra = load_checkpoint(self.path, map_location=device)
         self.config = self.policy.config
         self.device = device
+        self._lock = threading.Lock()
 
     @property
     def history(self) -> int:
@@ -136,7 +141,7 @@ class PolicyRunner:
         import torch
 
         b = {k: torch.from_numpy(np.ascontiguousarray(v)[None]).to(self.device) for k, v in batch.items()}
-        with torch.no_grad():
+        with self._lock, torch.no_grad():
             out = self.policy(b, mask_tokens=False, all_layers=False)
             trajs, scores, _ = self.policy.final_modes(out)
         return trajs[0].cpu().numpy().astype(np.float64), scores[0].cpu().numpy().astype(np.float64)

@@ -2,7 +2,7 @@
 
 An alpha slider (lateral shift, metres, + = left) and a profile choice;
 "Re-synthesise" (and every later change of either, until the frame changes)
-calls :meth:`~mimic_viz.web.app.WebApp.what_if`. The original and the
+calls :meth:`~mimic_viz.web.session.ClientSession.what_if`. The original and the
 perturbed current view are shown one above the other (the recorded future in
 amber over the first, the recovery label in green over the second, and with
 ``--checkpoint`` the policy's modes), with a line that says how the policy's
@@ -10,7 +10,7 @@ best mode compares with the recovery label.
 
 "Drag the goal" (with ``--checkpoint``) puts a goal gizmo in the 3-D view at
 the sample's goal: wherever it is dropped, the policy is asked again on the
-frame's recorded history with that goal (:meth:`~mimic_viz.web.app.WebApp.what_if_goal`),
+frame's recorded history with that goal (:meth:`~mimic_viz.web.session.ClientSession.what_if_goal`),
 and its final modes are drawn from the robot (best in green), with a line
 that says the goal's distance and bearing and where the best mode goes.
 """
@@ -75,7 +75,7 @@ def summary_html(result) -> str:
 
 
 class WhatIfPanel:
-    """The "What if" folder of one :class:`~mimic_viz.web.app.WebApp`."""
+    """The "What if" folder of one :class:`~mimic_viz.web.session.ClientSession`."""
 
     def __init__(self, app):
         self.app = app
