@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import mmap
 import struct
+import threading
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, NamedTuple
@@ -354,13 +355,15 @@ def fmt_span(start_ns: int, end_ns: int) -> str:
     return f"{iso(start_ns)} to {iso(end_ns)}, {(end_ns - start_ns) / 1e9:.3f} s"
 
 
-_ZSTD = None
+#: one decompressor per thread: a ZstdDecompressor is not safe to use from two threads at once (a web UI
+#: serving several browsers reads logs on several threads; sharing one corrupted chunks now and then)
+_ZSTD = threading.local()
 
 
 def _zstd():
-    global _ZSTD
-    if _ZSTD is None:
+    dctx = getattr(_ZSTD, "dctx", None)
+    if dctx is None:
         import zstandard
 
-        _ZSTD = zstandard.ZstdDecompressor()
-    return _ZSTD
+        dctx = _ZSTD.dctx = zstandard.ZstdDecompressor()
+    return dctx
