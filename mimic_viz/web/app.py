@@ -127,7 +127,8 @@ class WebApp:
         #: the browsers' sessions by viser client id (the API's session is not one of them)
         self.sessions: dict[int, ClientSession] = {}
         self._sessions_lock = threading.Lock()  # held only to read or change the dict, never across a session's work
-        self._left: set[int] = set()  # clients that left while their session was being made
+        self._connecting: set[int] = set()  # clients whose session is being made
+        self._left: set[int] = set()  # ... and those of them that left meanwhile
         self._api: ClientSession | None = None
         self._stopped = threading.Event()
         # a change racing a disconnect may still queue to the dead connection: harmless, the session is closing
@@ -192,13 +193,19 @@ class WebApp:
         if self._stopped.is_set():
             return
         cid = int(client.client_id)
+        with self._sessions_lock:
+            self._connecting.add(cid)
         try:
             session = ClientSession(self, client, cid, self.root.initial)
         except (MimicError, OSError) as e:
             say(f"client {cid} connected, but {self.root.initial} cannot be opened: {e}")
+            with self._sessions_lock:
+                self._connecting.discard(cid)
+                self._left.discard(cid)
             return
         with self._sessions_lock:
             gone = cid in self._left or self._stopped.is_set()
+            self._connecting.discard(cid)
             self._left.discard(cid)
             if not gone:
                 self.sessions[cid] = session
@@ -215,7 +222,8 @@ class WebApp:
         with self._sessions_lock:
             session = self.sessions.pop(cid, None)
             if session is None:
-                self._left.add(cid)
+                if cid in self._connecting:
+                    self._left.add(cid)
                 return
             left = len(self.sessions)
         busy = session.busy

@@ -227,6 +227,10 @@ class ControlPanel:
             self.image.image = img
         self.info.content = frame_info_html(scene, i)
 
+    def show_note(self, text: str) -> None:
+        """A line in place of the frame's summary (a problem with the log)."""
+        self.info.content = f'<div style="font-size:0.85em;color:{style.GPS.hex}">{html.escape(text)}</div>'
+
     def show_playing(self, playing: bool) -> None:
         self.slider.label = "Frame (playing)" if playing else "Frame"
 

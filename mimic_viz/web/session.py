@@ -21,8 +21,11 @@ nothing more: an answer still being computed is dropped.
 
 A log replaced on disk while a session has it open (its size, time or
 inode changed) is reopened at the next frame change, at the same time where
-the new file has it, and the session says so in one line; a file that
-cannot be read yet leaves the old reader in use.
+the new file has it, and the session says so in one line. A new file that
+cannot be read yet leaves the old one in use when it was put in its place
+(the old file lives on for its reader); when it was rewritten in place
+(the same inode, whose old mapping may now end early) the session reads
+nothing and keeps its frame until the file opens.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import threading
 import time
 import warnings
 
-from mimic_core.errors import ConfigError, MimicError, NoCameraError
+from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
 from mimic_core.io import open_log
 from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
 from mimic_viz.web.logscene import LogScene
@@ -98,7 +101,9 @@ class ClientSession:
         self.last_goal_whatif = None
         self.last_update_s = 0.0
         self._whatif = None
-        self._signature: tuple[int, int, int] | None = None
+        self._signature: tuple[int, int, int] | None = None  # the log's file as last seen
+        self._inode: int | None = None  # the inode the reader has open
+        self._frozen = False  # its file was rewritten in place and cannot be read yet: nothing is read
         self._player: threading.Thread | None = None
         self._wake = threading.Event()
 
@@ -115,6 +120,8 @@ class ClientSession:
     def _check_open(self) -> None:
         if self.closed.is_set():
             raise SessionClosed(f"{self.who} is closed")
+        if self._frozen and self.log is not None and not self._reopen_if_replaced():
+            raise LogError(self.log.path, "is being rewritten on disk; try again when it can be read")
 
     # -- logs and frames ---------------------------------------------------------------------------
     def _load(self, path):
@@ -156,6 +163,8 @@ class ClientSession:
         if self.log is not None:
             self.log.close()
         self.log, self.scene, self.log_name, self._signature = log, scene, name, signature
+        self._inode = None if signature is None else signature[0]
+        self._frozen = False
         self._whatif = None
         self.last_whatif = self.last_goal_whatif = None
         with self.server.atomic():
@@ -164,32 +173,44 @@ class ClientSession:
             self.panel.log_opened(scene, name)
             self.whatif_panel.clear()
 
-    def _reopen_if_replaced(self) -> None:
-        """Reopen the open log when its file changed on disk since it was opened (see the module docstring)."""
+    def _reopen_if_replaced(self) -> bool:
+        """Reopen the open log when its file changed on disk since it was read (see the module docstring);
+        whether the session may read its log now (False while a file rewritten in place cannot be read)."""
         path = self.log.path
         now = file_signature(path)
-        if now is None or now == self._signature:
-            return
+        if now == self._signature:
+            return not self._frozen
+        self._signature = now
+        if now is None:  # removed or moved away: the old file stays readable through the open reader
+            say(f"{self.log_name} is no longer on disk; {self.who} keeps the copy it had open")
+            return not self._frozen
         t_ns = int(self.scene.t_ns[max(self.frame, 0)])
         try:
             log, scene = self._load(path)
-        except (MimicError, OSError) as e:  # half written: keep reading the old file, try again next frame
-            say(f"{self.log_name} changed on disk and cannot be read yet ({e}); {self.who} keeps the copy it had")
-            self._signature = now
-            return
+        except (MimicError, OSError) as e:
+            # Rewritten in place (same inode): the reader maps the file, and reading a mapping past a
+            # truncated end kills the process, so nothing more is read until the file can be opened.
+            # Replaced by another file: the old one is still there for the reader; keep using it.
+            self._frozen = now[0] == self._inode
+            keeps = "keeps its frame until it can" if self._frozen else "keeps the copy it had"
+            say(f"{self.log_name} changed on disk and cannot be read yet ({e}); {self.who} {keeps}")
+            if self._frozen:
+                self.panel.show_note(f"{self.log_name} is being rewritten on disk: waiting until it can be read")
+            return not self._frozen
         self._show_log(log, scene, self.log_name, now)
         self.frame = -1
         i = scene.index_at(t_ns)
         say(f"{self.log_name} changed on disk: {self.who} reopened it ({len(scene)} frames) at frame {i}")
         self.set_frame(i)
+        return True
 
     def set_frame(self, i: int) -> float:
         """Show frame ``i`` (clamped to the log); returns the seconds the update took to build and queue."""
         with self.lock:
             if self.closed.is_set():
                 return 0.0
-            if self.frame >= 0:
-                self._reopen_if_replaced()
+            if self.frame >= 0 and not self._reopen_if_replaced():
+                return 0.0
             i = int(min(max(int(i), 0), len(self.scene) - 1))
             if i == self.frame:
                 return 0.0
@@ -283,7 +304,7 @@ class ClientSession:
             if self.closed.is_set():
                 return
             with self.server.atomic():
-                if key == "cloud" and on:
+                if key == "cloud" and on and not self._frozen:
                     self.layers.refresh_cloud(self.frame)
                 self.layers.apply_visibility()
                 self.panel.show_layer(key, bool(on))
