@@ -1,9 +1,10 @@
 """The web UI in a real browser: Debian's chromium driven by playwright, WebGL in software (SwiftShader).
 
 Loads the page, waits for the scene, moves the frame slider, and checks
-that the 3-D canvas shows something and that what it shows changed. The
-screenshots before and after are kept in ``recordings/web/`` (git-ignored)
-for a person to look at.
+that the 3-D canvas shows something and that what it shows changed. Two
+pages at once show two frames, each its own; one is reloaded while its
+what-if is being computed. The screenshots are kept in ``recordings/web/``
+(git-ignored) for a person to look at.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from webhelpers import quiet_sim
+from webhelpers import GatedWhatIf, quiet_sim
 
 CHROMIUM = shutil.which("chromium")
 ARGS = [
@@ -67,6 +68,17 @@ def wait_for_scene(page, timeout_s: float = 25.0) -> np.ndarray:
         time.sleep(0.5)
 
 
+def open_page(browser, url: str, frames: int):
+    """A page of the UI, loaded: its frame summary shown, the software-WebGL notice closed."""
+    page = browser.new_page(viewport={"width": 960, "height": 600})
+    page.goto(url)
+    page.get_by_text(f"frame 1 / {frames}").wait_for(timeout=30_000)
+    close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice: known here
+    if close.count():
+        close.first.click()
+    return page
+
+
 def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
     from playwright.sync_api import sync_playwright
 
@@ -91,7 +103,7 @@ def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
             box = track.bounding_box()
             page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
             deadline = time.monotonic() + 15
-            while app.frame < len(app.scene) // 2 and time.monotonic() < deadline:
+            while app.frame < len(app.scene) // 2 and time.monotonic() < deadline:  # app.frame: the page's session
                 time.sleep(0.1)
             assert app.frame >= len(app.scene) // 2, f"the server did not follow the slider (frame {app.frame})"
             page.get_by_text(f"frame {app.frame + 1} / {len(app.scene)}").wait_for(timeout=15_000)
@@ -103,3 +115,58 @@ def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
     assert after.std() > 12, "the 3-D canvas is blank after the frame change"
     changed = np.abs(after.astype(int) - before.astype(int)).max(axis=2) > 30
     assert changed.mean() > 0.02, f"the scene did not change ({changed.mean():.3%} of the pixels)"
+
+
+def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(browser_log, capfd):
+    from playwright.sync_api import sync_playwright
+
+    from mimic_viz.web import ServeOptions, WebApp
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    with WebApp(browser_log, ServeOptions(port=0)) as app, sync_playwright() as pw:
+        n = len(app.scene)
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            pages = [open_page(browser, app.url, n)]
+            pages.append(open_page(browser, app.url, n))
+            first, second = app.wait_for_sessions(2)
+            for session, page, i in ((first, pages[0], n // 5), (second, pages[1], 4 * n // 5)):
+                session.set_frame(i)
+                page.get_by_text(f"frame {i + 1} / {n}").wait_for(timeout=15_000)
+            assert (first.frame, second.frame) == (n // 5, 4 * n // 5)
+            time.sleep(1.0)  # the new clouds and images reach the GPU
+            shots = []
+            for k, page in enumerate(pages):
+                shots.append(wait_for_scene(page))
+                page.screenshot(path=OUT / f"serve_two_{k}.png")
+            assert all(px.std() > 12 for px in shots), "a page's 3-D canvas is blank"
+            differ = np.abs(shots[0].astype(int) - shots[1].astype(int)).max(axis=2) > 30
+            assert differ.mean() > 0.02, f"the two pages show the same scene ({differ.mean():.3%} differ)"
+
+            # the second page asks "what if" and is reloaded while the answer is computed
+            gated = GatedWhatIf(second._what_ifs())
+            second._whatif = gated
+            pages[1].get_by_text("What if", exact=True).click()
+            pages[1].get_by_role("button", name="Re-synthesise this window").click()
+            assert gated.run.waiting.wait(15), "the click did not reach the server"
+            pages[1].reload()
+            pages[1].get_by_text(f"frame 1 / {n}").wait_for(timeout=30_000)
+            deadline = time.monotonic() + 15
+            while (second.client_id in app.sessions or len(app.sessions) != 2) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert second.client_id not in app.sessions and len(app.sessions) == 2
+            fresh = app.sessions[max(app.sessions)]
+            assert fresh is not second and fresh.frame == 0
+            gated.run.open.set()  # the old page's answer comes now, to nobody
+            deadline = time.monotonic() + 20
+            while second.log is not None and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert second.log is None and fresh.last_whatif is None
+            fresh.set_frame(n // 2)  # the reloaded page works
+            pages[1].get_by_text(f"frame {n // 2 + 1} / {n}").wait_for(timeout=15_000)
+            assert first.frame == n // 5  # and the other page was left alone
+        finally:
+            browser.close()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert sum(f"client {second.client_id} left during a what-if" in line for line in err.splitlines()) == 1, err

@@ -14,36 +14,12 @@ import threading
 import weakref
 
 import pytest
+from webhelpers import Gate, GatedWhatIf
 
 from mimic_viz.web import ServeOptions, WebApp
 from mimic_viz.web.wsclient import ViserClient
 
 WHATIF_FRAME = 100  # 5 s into drive/log_000.mcap: a window the expansion perturbs
-
-
-class Gate:
-    """Holds a call until opened, and says when one is waiting at it."""
-
-    def __init__(self, inner):
-        self.inner = inner
-        self.waiting = threading.Event()
-        self.open = threading.Event()
-
-    def __call__(self, *args, **kwargs):
-        self.waiting.set()
-        assert self.open.wait(30), "the gate was never opened"
-        return self.inner(*args, **kwargs)
-
-
-class GatedWhatIf:
-    """A session's :class:`~mimic_viz.web.whatif.WhatIf` whose ``run`` waits at a :class:`Gate`."""
-
-    def __init__(self, whatif):
-        self.whatif = whatif
-        self.run = Gate(whatif.run)
-
-    def __getattr__(self, name):
-        return getattr(self.whatif, name)
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+import threading
 from pathlib import Path
 
 #: the sample (of every 4th frame) whose final modes all drift 2 m further: the worst by far (frame 120, 6 s)
@@ -33,3 +34,28 @@ def quiet_sim(seconds: float, seed: int, width: int = 64, height: int = 36):
         gps_jump_rate_per_min=0.0,
     )
     return SimConfig(seconds=seconds, seed=seed, width=width, height=height, quirks=quiet)
+
+
+class Gate:
+    """Holds a call until opened, and says when one is waiting at it."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.waiting = threading.Event()
+        self.open = threading.Event()
+
+    def __call__(self, *args, **kwargs):
+        self.waiting.set()
+        assert self.open.wait(30), "the gate was never opened"
+        return self.inner(*args, **kwargs)
+
+
+class GatedWhatIf:
+    """A session's :class:`~mimic_viz.web.whatif.WhatIf` whose ``run`` waits at a :class:`Gate`."""
+
+    def __init__(self, whatif):
+        self.whatif = whatif
+        self.run = Gate(whatif.run)
+
+    def __getattr__(self, name):
+        return getattr(self.whatif, name)
