@@ -22,7 +22,12 @@ connected over loopback the way a browser is:
   (``serve.whatif_policy.seconds.median``). Reference: the expansion's
   ``WindowSynth.render_history`` of the same window (all 16 history views).
 
+With ``--clients N``: N browsers scrubbing at once and one asking "what
+if" against one ``mimic serve`` (frame change p50 / p95, errors, the
+server's memory over the run; see ``benchmarks/_serve_clients.py``).
+
 Usage: python benchmarks/bench_serve.py [--frames 20] [--windows 4]
+       python benchmarks/bench_serve.py --clients 5 [--minutes 2] [--think-ms 100]
 """
 
 from __future__ import annotations
@@ -154,7 +159,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=20, help="frame changes timed")
     ap.add_argument("--windows", type=int, default=4, help="what-if windows timed")
+    ap.add_argument("--clients", type=int, default=0, help="scrubbing clients at once (and one what-if client)")
+    ap.add_argument("--minutes", type=float, default=2.0, help="with --clients: how long (10 for the goal)")
+    ap.add_argument("--think-ms", type=float, default=100.0, help="with --clients: pause after each frame change")
     args = ap.parse_args()
+    if args.clients:
+        from _serve_clients import run_clients
+
+        run_clients(args.clients, args.minutes, args.think_ms)
+        return
 
     from mimic_core.curation import curate
     from mimic_core.expansion.perturb import PerturbConfig

@@ -14,10 +14,11 @@ its session is closed: its log reader, frame cache and scene are freed.
 
 The Python API (the tests, notebooks) drives :attr:`WebApp.session`: the
 first connected browser's session, or, while no browser is connected, the
-API's own session drawn into the server's shared scope (made at start, so a
-log that cannot be opened stops the server before it serves; closed when
-the first browser arrives, made again when the API asks after the last one
-left). :meth:`open_log`, :meth:`set_frame`, :meth:`step`, :meth:`play`,
+API's own session drawn into the server's shared scope (made when the API
+first asks, closed when a browser arrives, made again when the API asks
+after the last one left; ``mimic serve`` never makes it, so no browser sees
+its GUI). The first log is opened once at start, so a log that cannot be
+opened stops the server before it serves. :meth:`open_log`, :meth:`set_frame`, :meth:`step`, :meth:`play`,
 :meth:`pause`, :meth:`set_layer`, :meth:`set_follow`, :meth:`what_if`,
 :meth:`what_if_goal`, :meth:`jump_to` and the state attributes (``frame``,
 ``scene``, ``layers``, ``panel``, ...) are that session's. :meth:`stop`
@@ -142,7 +143,7 @@ class WebApp:
         self.server.initial_camera.look_at = (3.5, 0.0, 0.4)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
         try:
-            self._api = ClientSession(self, self.server, None, self.root.initial)
+            self._check_initial()
         except BaseException:
             self.server.stop()
             raise
@@ -165,18 +166,36 @@ class WebApp:
         return f"http://{'[' + host + ']' if ':' in host else host}:{self.port}"
 
     # -- sessions ------------------------------------------------------------------------------
+    def _check_initial(self) -> None:
+        """Open the first log once, so a log that cannot be opened stops the server before it serves."""
+        from mimic_core.io import open_log
+        from mimic_viz.web.logscene import LogScene
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            log = open_log(self.root.resolve(self.root.initial))
+            try:
+                len(LogScene(log, catalog=self.options.catalog, policy=self.policy, depth=self.options.depth))
+            finally:
+                log.close()
+
     @property
     def session(self) -> ClientSession:
-        """The session the API drives: the first connected browser's, else the API's own (made again if the
-        last browser left)."""
-        with self._sessions_lock:
-            if self.sessions:
-                return self.sessions[min(self.sessions)]
-            if self._api is None:
-                if self._stopped.is_set():
-                    raise MimicError("the web UI was stopped")
-                self._api = ClientSession(self, self.server, None, self.root.initial)
-            return self._api
+        """The session the API drives: the first connected browser's (one being built is waited for, up to
+        30 s), else the API's own, made on first use (never while browsers are connected, so they never
+        see its GUI)."""
+        deadline = time.monotonic() + 30.0
+        while True:
+            with self._sessions_lock:
+                if self.sessions:
+                    return self.sessions[min(self.sessions)]
+                if not self._connecting or time.monotonic() > deadline:
+                    if self._api is None:
+                        if self._stopped.is_set():
+                            raise MimicError("the web UI was stopped")
+                        self._api = ClientSession(self, self.server, None, self.root.initial)
+                    return self._api
+            time.sleep(0.02)
 
     def wait_for_sessions(self, n: int, timeout_s: float = 30.0) -> list[ClientSession]:
         """Wait until ``n`` browsers have a session (their pages built); their sessions, oldest first."""

@@ -10,6 +10,7 @@ what-if is being computed. The screenshots are kept in ``recordings/web/``
 from __future__ import annotations
 
 import io
+import re
 import shutil
 import time
 import warnings
@@ -68,11 +69,11 @@ def wait_for_scene(page, timeout_s: float = 25.0) -> np.ndarray:
         time.sleep(0.5)
 
 
-def open_page(browser, url: str, frames: int):
+def open_page(browser, url: str):
     """A page of the UI, loaded: its frame summary shown, the software-WebGL notice closed."""
     page = browser.new_page(viewport={"width": 960, "height": 600})
     page.goto(url)
-    page.get_by_text(f"frame 1 / {frames}").wait_for(timeout=30_000)
+    page.get_by_text(re.compile(r"frame 1 / \d+")).wait_for(timeout=30_000)
     close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice: known here
     if close.count():
         close.first.click()
@@ -88,12 +89,8 @@ def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
     with WebApp(browser_log, ServeOptions(port=0)) as app, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = browser.new_page(viewport={"width": 960, "height": 600})
-            page.goto(app.url)
-            page.get_by_text(f"frame 1 / {len(app.scene)}").wait_for(timeout=30_000)
-            close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice: known here
-            if close.count():
-                close.first.click()
+            page = open_page(browser, app.url)
+            assert len(app.wait_for_sessions(1)) == 1 and app.session.client_id is not None  # the page's
             before = wait_for_scene(page)
             page.screenshot(path=OUT / "serve_before.png")
             assert before.std() > 12, "the 3-D canvas is blank"
@@ -124,12 +121,12 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
 
     OUT.mkdir(parents=True, exist_ok=True)
     with WebApp(browser_log, ServeOptions(port=0)) as app, sync_playwright() as pw:
-        n = len(app.scene)
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            pages = [open_page(browser, app.url, n)]
-            pages.append(open_page(browser, app.url, n))
+            pages = [open_page(browser, app.url)]
+            pages.append(open_page(browser, app.url))
             first, second = app.wait_for_sessions(2)
+            n = len(first.scene)
             for session, page, i in ((first, pages[0], n // 5), (second, pages[1], 4 * n // 5)):
                 session.set_frame(i)
                 page.get_by_text(f"frame {i + 1} / {n}").wait_for(timeout=15_000)

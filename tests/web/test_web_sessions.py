@@ -11,6 +11,7 @@ from __future__ import annotations
 import gc
 import shutil
 import threading
+import time
 import weakref
 
 import pytest
@@ -35,6 +36,15 @@ def _connect(app, n: int) -> tuple[list[ViserClient], list]:
     for c in clients:
         c.wait_element("Frame", "GuiSliderMessage")
     return clients, sessions
+
+
+def _until(predicate, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def _scrub(client: ViserClient, i: int, timeout_s: float = 10.0) -> None:
@@ -62,7 +72,7 @@ def test_each_browser_has_its_own_frame_and_layers(app):
     finally:
         for c in clients:
             c.close()
-    assert app.wait_for_sessions(0) == [] or not app.sessions
+    assert _until(lambda: not app.sessions), app.sessions
     assert app.session.client_id is None and app.session.frame == 0  # the API's session is back
 
 
@@ -110,7 +120,7 @@ def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
     del a, gated
     _scrub(clients[1], 78)
     clients[1].close()
-    assert app.wait_for_sessions(0) == [] or not app.sessions
+    assert _until(lambda: not app.sessions), app.sessions
     gc.collect()
     assert gone() is None, "something still holds the session of the client that left"
     err = capfd.readouterr().err
