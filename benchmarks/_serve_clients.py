@@ -112,7 +112,7 @@ class Server:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
         self.err_path = err_path
-        self._err = open(err_path, "w")
+        self._err = open(err_path, "w")  # noqa: SIM115 - open as long as the server runs; closed in stop()
         env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "2")}
         cmd = [sys.executable, "-m", "mimic_viz.cli", "serve", str(log), "--checkpoint", str(checkpoint)]
         self.proc = subprocess.Popen(
@@ -169,7 +169,7 @@ def _scrubber(port: int, frames: int, seed: int, think_s: float, stop: threading
         tally.error("connect")
         return
     try:
-        slider = client.wait_element("Frame", "GuiSliderMessage")
+        slider = client.wait_ready()
         current = 0
         while not stop.is_set():
             i = int(rng.integers(0, frames - 1))
@@ -205,7 +205,7 @@ def _whatif_client(port: int, windows: list[int], stop: threading.Event, tally: 
         tally.error("connect")
         return
     try:
-        slider = client.wait_element("Frame", "GuiSliderMessage")
+        slider = client.wait_ready()
         button = client.wait_element("Re-synthesise this window")
         k = 0
         while not stop.is_set():
@@ -283,7 +283,6 @@ def run_clients(clients: int, minutes: float, think_ms: float) -> None:
     tracebacks = err.count("Traceback")
     if tracebacks:
         tally.errors["server_traceback"] = tracebacks
-    left = len(re.findall(r"^mimic serve: client \d+ left", err, re.M))
     ms = np.asarray(tally.frame_ms) if tally.frame_ms else np.full(1, np.nan)
     common = {"clients": clients, "whatif_clients": 1, "minutes": minutes, "log": f"{WIDTH}x{HEIGHT} {SECONDS:g} s"}
     figure(
@@ -318,7 +317,6 @@ def run_clients(clients: int, minutes: float, think_ms: float) -> None:
         goal=0,
         what="updates that never came, failed what-ifs, lost connections, server tracebacks",
         kinds=tally.errors,
-        clients_left_lines=left,
     )
     figure(
         "serve.clients.rss_mb",

@@ -25,7 +25,8 @@ def register(app: typer.Typer) -> None:
         "--per-sample (or --predictions): a failure browser (sort by any error, filter by behaviour, subset, "
         "split; a click jumps to the frame). The 'What if' panel shifts the current window sideways, "
         "re-synthesises its views and shows the recovery label; with --checkpoint the policy runs on the "
-        "shifted history and its modes are drawn. Nothing outside the folder can be opened. Binds 127.0.0.1 "
+        "shifted history and its modes are drawn. Each browser tab has a session of its own (log, frame, "
+        "layers, what-if). Nothing outside the folder can be opened. Binds 127.0.0.1 "
         "unless --host says otherwise; Ctrl-C stops it and frees the port.\n\n"
         "Example: mimic serve recordings/sample --catalog recordings/catalog.parquet --port 8080",
     )(serve)

@@ -37,9 +37,10 @@ from pathlib import Path
 from typing import Any
 
 from mimic_core.errors import MimicError
+from mimic_core.io import open_log
 from mimic_viz import style
 from mimic_viz.predictions import PolicyData, PolicyInputs
-from mimic_viz.web.logscene import MAX_POINTS
+from mimic_viz.web.logscene import MAX_POINTS, LogScene
 from mimic_viz.web.root import ServedRoot
 from mimic_viz.web.session import ClientSession, say
 
@@ -168,9 +169,6 @@ class WebApp:
     # -- sessions ------------------------------------------------------------------------------
     def _check_initial(self) -> None:
         """Open the first log once, so a log that cannot be opened stops the server before it serves."""
-        from mimic_core.io import open_log
-        from mimic_viz.web.logscene import LogScene
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             log = open_log(self.root.resolve(self.root.initial))

@@ -22,6 +22,9 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+import msgspec
+from websockets.sync.client import connect
+
 #: the camera a browser reports first (the numbers do not matter to the web UI; viser needs one)
 CAMERA: dict[str, Any] = {
     "type": "ViewerCameraMessage",
@@ -46,7 +49,6 @@ def decode_batch(raw: bytes) -> list[dict]:
 
     The layout: 8 bytes the msgpack size, 8 bytes its zstd-compressed size, the compressed msgpack
     (``{"messages": [...], ...}``), then the raw buffers its arrays point to."""
-    import msgspec
     import zstandard
 
     n = int.from_bytes(raw[:8], "little")
@@ -59,9 +61,7 @@ class ViserClient:
     """One loopback client of the viser server on ``port`` (see the module docstring)."""
 
     def __init__(self, port: int, host: str = "127.0.0.1"):
-        import msgspec
         import viser
-        from websockets.sync.client import connect
 
         self._encode = msgspec.msgpack.encode
         self.ws = connect(
@@ -166,6 +166,13 @@ class ViserClient:
         if not self.wait(ready, timeout_s):
             raise TimeoutError(f"no {kind or 'element'} labelled {label!r} within {timeout_s:g} s")
         return found[-1]
+
+    def wait_ready(self, timeout_s: float = 60.0) -> str:
+        """Wait until the page is built (its frame slider and its first frame summary arrived, as a person
+        waits for the page to load); the slider's uuid."""
+        slider = self.wait_element("Frame", "GuiSliderMessage", timeout_s)
+        self.wait_html(FRAME_RE, timeout_s=timeout_s)
+        return slider
 
     def wait_html(self, pattern: str | re.Pattern, after: int = 0, timeout_s: float = 10.0) -> tuple[int, float, str]:
         """The first HTML content numbered after ``after`` that matches ``pattern``: (its number, its arrival

@@ -34,7 +34,7 @@ def _connect(app, n: int) -> tuple[list[ViserClient], list]:
     sessions = app.wait_for_sessions(n)
     assert len(sessions) == n
     for c in clients:
-        c.wait_element("Frame", "GuiSliderMessage")
+        c.wait_ready()
     return clients, sessions
 
 
@@ -115,7 +115,7 @@ def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
     assert clients[1].wait(lambda: len(app.sessions) == 1, 10) and list(app.sessions.values()) == [b]
     _scrub(clients[1], 77)  # the others are served meanwhile
     gated.run.open.set()
-    assert clients[1].wait(lambda: a.log is None, 20)  # the answer came, was dropped, the session closed
+    assert clients[1].wait(lambda s=a: s.log is None, 20)  # the answer came, was dropped, the session closed
     assert a.last_whatif is None and a.scene is None and a.layers is None
     del a, gated
     _scrub(clients[1], 78)
@@ -141,7 +141,7 @@ def test_a_browser_that_leaves_during_a_frame_change_is_freed(app, capfd):
     assert clients[1].wait(lambda: len(app.sessions) == 1, 10)
     _scrub(clients[1], 33)
     gate.open.set()
-    assert clients[1].wait(lambda: a.log is None, 20)
+    assert clients[1].wait(lambda s=a: s.log is None, 20)
     del a, gate
     _scrub(clients[1], 34)
     gc.collect()
@@ -165,7 +165,7 @@ def test_a_reload_during_a_what_if_gets_a_new_session(app, capfd):
         assert new.wait(lambda: len(app.sessions) == 1 and a.client_id not in app.sessions, 20)
         (fresh,) = app.wait_for_sessions(1)
         assert fresh is not a and fresh.frame == 0
-        new.wait_element("Frame", "GuiSliderMessage")
+        new.wait_ready()
         _scrub(new, 120)
         gated.run.open.set()
         assert new.wait(lambda: a.log is None, 20)
@@ -189,7 +189,9 @@ def test_two_readers_of_one_log_on_two_threads_read_it_intact(web_root, recwarn)
 
         def read(k: int) -> None:
             log = logs[k]
-            out[k] = sum(log.frames.image(n).size > 0 and log.frames.depth(n) is not None for n in range(len(log.frames)))
+            out[k] = sum(
+                log.frames.image(n).size > 0 and log.frames.depth(n) is not None for n in range(len(log.frames))
+            )
 
         threads = [threading.Thread(target=read, args=(k,)) for k in range(3)]
         for t in threads:
