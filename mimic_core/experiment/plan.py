@@ -144,11 +144,12 @@ class Scale:
     long_routes: int = 3
     route_seeds: tuple[int, ...] = (0, 1)
     drive_workers: int = 2
-    #: online corrections (the ``online`` row): the base row's run drives ``online_routes`` short routes
-    #: with pedestrians per collection route seed (never a report seed), then is fine-tuned for
-    #: ``online_steps`` with ``online_ratio`` of each batch from those relabelled states, at ``online_lr``
+    #: online corrections (the ``online`` row), DAgger rounds: one per collection route seed (never a report
+    #: seed), in each the current policy (first the base row's run) drives ``online_routes`` short routes
+    #: with pedestrians, and is fine-tuned for ``online_steps`` at ``online_lr`` with ``online_ratio`` of
+    #: each batch from every round's relabelled states so far
     online_routes: int = 40
-    online_route_seeds: tuple[int, ...] = (500,)
+    online_route_seeds: tuple[int, ...] = (500, 501)
     online_steps: int = 1000
     online_ratio: float = 0.25
     online_lr: float = 5e-4

@@ -249,37 +249,32 @@ def target_steps(variant: Variant, sc: Scale) -> int:
     return sc.online_steps if variant.online_from else sc.max_steps
 
 
-def collect_for(base: RunRecord, sc: Scale, folder: Path, progress: Progress | None = None) -> OnlineInputs:
-    """The online row's drives for one seed: the base row's newest checkpoint drives ``online_routes``
-    short routes with pedestrians of each collection route seed into ``folder/collect/routes<S>``,
-    relabelled by the privileged expert (reused when collected with the same checkpoint and settings);
-    the fine-tuning run trains on all of them (one round of DAgger)."""
+def collect_round(
+    run_dir: Path, name: str, seed: int, sc: Scale, route_seed: int, target: Path, progress: Progress | None = None
+) -> Path:
+    """One round's drives: ``run_dir``'s newest checkpoint drives ``online_routes`` short routes with
+    pedestrians of ``route_seed`` into ``target``, relabelled by the privileged expert (reused when
+    collected with the same checkpoint and settings)."""
     from mimic_core.eval.closed_loop.online import CollectConfig, collect_online
 
-    base_run = base.folder / "run"
-    ckpt, _step = checkpoint_step(base_run)
+    ckpt, _step = checkpoint_step(run_dir)
     if ckpt is None:
-        raise ConfigError(f"{base_run}: the base row {base.variant.name} has no checkpoint to collect with")
-    out = []
-    for rs in sc.online_route_seeds:
-        cfg = CollectConfig(routes=sc.online_routes, seed=int(rs), size=tuple(sc.size), threads=1)
-        target = folder / "collect" / f"routes{rs}"
-        doc_path = target / "collect.json"
-        if doc_path.is_file():
-            doc = json.loads(doc_path.read_text())
-            if doc.get("checkpoint") == str(ckpt) and doc.get("settings") == cfg.to_dict():
-                out.append(target)
-                continue
-        _say(
-            progress,
-            f"collecting online corrections: {base.variant.name} (seed {base.seed}) on "
-            f"{sc.online_routes} routes of seed {rs}",
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            collect_online(base_run, target, cfg, workers=max(1, int(sc.drive_workers)))
-        out.append(target)
-    return OnlineInputs(base_run, tuple(out))
+        raise ConfigError(f"{run_dir}: {name} has no checkpoint to collect with")
+    size = (int(sc.size[0]), int(sc.size[1]))
+    cfg = CollectConfig(routes=sc.online_routes, seed=int(route_seed), size=size, threads=1)
+    doc_path = target / "collect.json"
+    if doc_path.is_file():
+        doc = json.loads(doc_path.read_text())
+        if doc.get("checkpoint") == str(ckpt) and doc.get("settings") == cfg.to_dict():
+            return target
+    _say(
+        progress,
+        f"collecting online corrections: {name} (seed {seed}) on {sc.online_routes} routes of seed {route_seed}",
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        collect_online(run_dir, target, cfg, workers=max(1, int(sc.drive_workers)))
+    return target
 
 
 def checkpoint_step(run_dir: Path) -> tuple[Path | None, int]:
@@ -434,20 +429,67 @@ def train_online_rows(
     device: str,
     progress: Progress | None = None,
 ) -> list[RunRecord]:
-    """The online rows, after the rows they start from: collect with each seed's base run, fine-tune it."""
+    """The online rows, after the rows they start from: DAgger rounds, one per collection route seed
+    (``sc.online_route_seeds``). Round r's policy (round 0: the base row's run) drives that seed's routes
+    into ``<row>/seed<k>/collect/routes<S>``; the next policy is it fine-tuned on every round's drives so
+    far (``<row>/seed<k>/rounds/round<r>/run``; the last round's run is the row's, ``<row>/seed<k>/run``,
+    predicted and scored like any row)."""
     done = []
     for v in rows:
         if not v.online_from:
             continue
         for base in [r for r in records if r.variant.key == v.online_from]:
             folder = out / "runs" / run_name(v, sc, data.key) / f"seed{base.seed}"
-            inputs = collect_for(base, sc, folder, progress)
-            done.append(
-                run_trained(
-                    v, sc, data, folder, base.seed, threads=threads, device=device, progress=progress, online=inputs
+            policy, name, collected = base.folder / "run", base.variant.name, []
+            seeds = list(sc.online_route_seeds)
+            for r, rs in enumerate(seeds):
+                target = folder / "collect" / f"routes{rs}"
+                collected.append(collect_round(policy, name, base.seed, sc, int(rs), target, progress))
+                inputs = OnlineInputs(policy, tuple(collected))
+                if r == len(seeds) - 1:
+                    done.append(
+                        run_trained(
+                            v,
+                            sc,
+                            data,
+                            folder,
+                            base.seed,
+                            threads=threads,
+                            device=device,
+                            progress=progress,
+                            online=inputs,
+                        )
+                    )
+                    break
+                policy = train_round(
+                    v, sc, data, folder / "rounds" / f"round{r}" / "run", base.seed, threads, device, inputs, progress
                 )
-            )
+                name = f"{v.name}, round {r}"
     return done
+
+
+def train_round(
+    variant: Variant,
+    sc: Scale,
+    data: DataFiles,
+    run_dir: Path,
+    seed: int,
+    threads: int | None,
+    device: str,
+    online: OnlineInputs,
+    progress: Progress | None = None,
+) -> Path:
+    """An intermediate DAgger round's fine-tuning run (trained or resumed; not predicted): its folder."""
+    from mimic_core.train.loop import train
+
+    ckpt, step = checkpoint_step(run_dir)
+    if step < sc.online_steps:
+        _say(progress, f"fine-tuning {variant.name} (seed {seed}) on {len(online.collected)} round(s) in {run_dir}")
+        cfg = train_config(variant, sc, data, run_dir, seed, threads, device, online)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            train(cfg, resume=ckpt is not None)
+    return run_dir
 
 
 def run_experiment(
@@ -523,7 +565,7 @@ __all__ = [
     "ExperimentResult",
     "OnlineInputs",
     "RunRecord",
-    "collect_for",
+    "collect_round",
     "prepare_data",
     "run_experiment",
     "run_trained",

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -45,7 +45,7 @@ class OnlineSamples:
 
     def __init__(
         self,
-        folders: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+        folders: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
         history: int,
         image_size: int,
         future: int,

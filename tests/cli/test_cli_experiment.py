@@ -124,14 +124,21 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
     res = json.loads((out / "results.json").read_text())
     rows = {r["name"]: r for r in res["closed_loop"]["3"]}
     assert len(rows) == 9
-    # the online row: the corrective run drove a collection route (seed 500, not reported) and was fine-tuned
-    online = next(r for r in res["runs"] if r["row"].startswith("MIMIC + online"))
-    collected = json.loads((Path(online["folder"]) / "collect" / "routes500" / "collect.json").read_text())
-    assert collected["settings"]["seed"] == 500 and collected["privileged"]
-    corrective = next(r for r in res["runs"] if r["row"] == "MIMIC + corrective expansion")
-    assert collected["policy"] == str(Path(corrective["folder"]) / "run")
-    run_json = json.loads((Path(online["folder"]) / "run" / "run.json").read_text())
-    assert run_json["train_config"]["init_from"] == str((Path(corrective["folder"]) / "run").resolve())
+    # the online row, two DAgger rounds: the corrective run drove a route of seed 500 (not reported) and was
+    # fine-tuned on it; that run drove one of seed 501, and the row's run is it fine-tuned on both
+    online = Path(next(r for r in res["runs"] if r["row"].startswith("MIMIC + online"))["folder"])
+    corrective = Path(next(r for r in res["runs"] if r["row"] == "MIMIC + corrective expansion")["folder"])
+    first = json.loads((online / "collect" / "routes500" / "collect.json").read_text())
+    second = json.loads((online / "collect" / "routes501" / "collect.json").read_text())
+    assert first["settings"]["seed"] == 500 and first["privileged"]
+    assert first["policy"] == str(corrective / "run")
+    round0 = online / "rounds" / "round0" / "run"
+    assert second["policy"] == str(round0)
+    assert json.loads((round0 / "run.json").read_text())["train_config"]["init_from"] == str(
+        (corrective / "run").resolve()
+    )
+    final = json.loads((online / "run" / "run.json").read_text())["train_config"]
+    assert final["init_from"] == str(round0.resolve()) and len(final["online"]) == 2
     for r in rows.values():
         assert r["outcomes"] and sum(r["outcomes"].values()) == 1
         assert r["columns"]["goal_reaching"]["mean"] in (0.0, 1.0)

@@ -223,10 +223,12 @@ def collect_online(
     for o in map_logs(_collect_route, jobs, workers=workers, name=lambda j: f"route {j.index}"):
         if not o.ok:
             raise MimicError(f"collect-online {out}: {o.error}")
-        rows += o.value["rows"]
-        outcomes.append(o.value["outcome"])
+        got = o.value
+        assert got is not None  # an ok outcome has its value
+        rows += got["rows"]
+        outcomes.append(got["outcome"])
         if progress is not None:
-            progress(len(outcomes), cfg.routes, o.value["outcome"])
+            progress(len(outcomes), cfg.routes, got["outcome"])
     outcomes.sort(key=lambda r: r["route"])
     index = pl.DataFrame(rows).sort("route", "step")
     index.write_parquet(out / "index.parquet")
