@@ -149,9 +149,9 @@ class Scale:
     #: with pedestrians, and is fine-tuned for ``online_steps`` at ``online_lr`` with ``online_ratio`` of
     #: each batch from every round's relabelled states so far
     online_routes: int = 40
-    online_route_seeds: tuple[int, ...] = (500, 501)
+    online_route_seeds: tuple[int, ...] = (500, 501, 502)
     online_steps: int = 1000
-    online_ratio: float = 0.25
+    online_ratio: float = 0.4
     online_lr: float = 5e-4
     #: trained rows run this many at once (processes; each with the experiment's torch threads), and
     #: logs simulated at once
