@@ -124,21 +124,21 @@ def test_reduced_closed_loop_experiment_drives_every_row_then_resumes(capsys, po
     res = json.loads((out / "results.json").read_text())
     rows = {r["name"]: r for r in res["closed_loop"]["3"]}
     assert len(rows) == 9
-    # the online row, two DAgger rounds: the corrective run drove a route of seed 500 (not reported) and was
-    # fine-tuned on it; that run drove one of seed 501, and the row's run is it fine-tuned on both
+    # the online row, DAgger rounds: the corrective run drove a route of seed 500 (not reported) and was
+    # fine-tuned on it; that run drove one of seed 501 and was fine-tuned on both; ...; the row's run is the last
     online = Path(next(r for r in res["runs"] if r["row"].startswith("MIMIC + online"))["folder"])
     corrective = Path(next(r for r in res["runs"] if r["row"] == "MIMIC + corrective expansion")["folder"])
-    first = json.loads((online / "collect" / "routes500" / "collect.json").read_text())
-    second = json.loads((online / "collect" / "routes501" / "collect.json").read_text())
-    assert first["settings"]["seed"] == 500 and first["privileged"]
-    assert first["policy"] == str(corrective / "run")
-    round0 = online / "rounds" / "round0" / "run"
-    assert second["policy"] == str(round0)
-    assert json.loads((round0 / "run.json").read_text())["train_config"]["init_from"] == str(
-        (corrective / "run").resolve()
-    )
-    final = json.loads((online / "run" / "run.json").read_text())["train_config"]
-    assert final["init_from"] == str(round0.resolve()) and len(final["online"]) == 2
+    seeds = res["scale"]["online_route_seeds"]
+    assert seeds[0] == 500 and not set(seeds) & {3, 4}
+    driver = corrective / "run"
+    for r, rs in enumerate(seeds):
+        collected = json.loads((online / "collect" / f"routes{rs}" / "collect.json").read_text())
+        assert collected["settings"]["seed"] == rs and collected["privileged"]
+        assert collected["policy"] == str(driver)
+        tuned = online / "rounds" / f"round{r}" / "run" if r < len(seeds) - 1 else online / "run"
+        cfg = json.loads((tuned / "run.json").read_text())["train_config"]
+        assert cfg["init_from"] == str(driver.resolve()) and len(cfg["online"]) == r + 1
+        driver = tuned
     for r in rows.values():
         assert r["outcomes"] and sum(r["outcomes"].values()) == 1
         assert r["columns"]["goal_reaching"]["mean"] in (0.0, 1.0)
