@@ -45,39 +45,51 @@ mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTI
   --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
+# The released policy (models/cpu-small-online: cpu-small trained on 80 min of simulated driving, then
+# fine-tuned on its own closed-loop states relabelled by the privileged expert; its table is beside it).
+REL="$(dirname "${BASH_SOURCE[0]}")/../models/cpu-small-online"
+mimic predict "$REL" "$OUT/catalog.parquet" --split test --recovery --out "$EVAL/released/PREDICTIONS.parquet"
+echo "== the released policy ($REL) on the same test samples"
+mimic eval "$EVAL/released/PREDICTIONS.parquet" --samples "$EVAL/released/SAMPLES.parquet"
 # Closed loop: the policy drives the simulated robot on seeded short routes with people, and so do the
 # baselines on the same routes; failed drives get a figure and a recording each.
 # Beside $OUT, not in it: its drives are logs, and the commands above take every log under $OUT.
 CL="${OUT%/}-closed-loop"
 ROUTES="${MIMIC_DEMO_ROUTES:-6}"
-for p in "$RUN" goal-line cv; do
+for p in "$REL" "$RUN" goal-line cv; do
   name="$(basename "$p")"
   echo "== closed loop: $name on $ROUTES short routes with pedestrians (route seed 0)"
+  # the released policy sees frames rendered at the size it was trained on
   mimic closed-loop "$p" --routes "$ROUTES" --length short --seed 0 --pedestrians --threads 1 \
-    --out "$CL/$name" $([[ "$p" == "$RUN" ]] && echo --save-logs --failures "$CL/$name/failures")
+    $([[ "$p" == "$REL" ]] && echo --size 240x135) \
+    --out "$CL/$name" $([[ "$p" != goal-line && "$p" != cv ]] && echo --save-logs --failures "$CL/$name/failures")
 done
 # Where a baseline beats the policy, say so here, not only in the tables above.
 for p in CV GOAL_LINE; do mimic eval "$EVAL/$p.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/$p.json"; done
 mimic eval "$EVAL/PREDICTIONS.parquet" --samples "$EVAL/SAMPLES.parquet" --json > "$EVAL/MIMIC.json"
-python - "$EVAL" "$CL" "$(basename "$RUN")" <<'PY'
+mimic eval "$EVAL/released/PREDICTIONS.parquet" --samples "$EVAL/released/SAMPLES.parquet" --json \
+  > "$EVAL/RELEASED.json"
+python - "$EVAL" "$CL" "$(basename "$RUN")" "$(basename "$REL")" <<'PY'
 import json, sys
 from pathlib import Path
-ev, cl, name = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
-print("== the policy against the baselines")
-m = json.loads((ev / "MIMIC.json").read_text())
-for base in ("CV", "GOAL_LINE"):
-    b = json.loads((ev / f"{base}.json").read_text())
-    for subset in ("regular", "recovery"):
-        for metric in ("minADE_1s", "minFDE_1s"):
-            mv, bv = m.get(subset, {}).get(metric), b.get(subset, {}).get(metric)
-            if mv is not None and bv is not None and bv < mv:
-                print(f"   open loop: {base} beats MIMIC on {subset} {metric} ({bv:.3f} m against {mv:.3f} m)")
-reach = {p: json.loads((cl / p / "results.json").read_text())["summary"] for p in (name, "goal-line", "cv")}
+ev, cl, names = Path(sys.argv[1]), Path(sys.argv[2]), {"MIMIC": sys.argv[3], "RELEASED": sys.argv[4]}
+print("== the policies against the baselines")
+for who, name in names.items():
+    m = json.loads((ev / f"{who}.json").read_text())
+    for base in ("CV", "GOAL_LINE"):
+        b = json.loads((ev / f"{base}.json").read_text())
+        for subset in ("regular", "recovery"):
+            for metric in ("minADE_1s", "minFDE_1s"):
+                mv, bv = m.get(subset, {}).get(metric), b.get(subset, {}).get(metric)
+                if mv is not None and bv is not None and bv < mv:
+                    print(f"   open loop: {base} beats {name} on {subset} {metric} ({bv:.3f} m against {mv:.3f} m)")
+reach = {p: json.loads((cl / p / "results.json").read_text())["summary"] for p in (*names.values(), "goal-line", "cv")}
 line = ", ".join(f"{p} {s['outcomes']['reached']}/{s['routes']}" for p, s in reach.items())
 print(f"   closed loop, goals reached: {line}")
-for p in ("goal-line", "cv"):
-    if reach[p]["goal_reaching"] >= reach[name]["goal_reaching"]:
-        print(f"   closed loop: {p} reaches as many goals as MIMIC or more on these routes")
+for name in names.values():
+    for p in ("goal-line", "cv"):
+        if reach[p]["goal_reaching"] >= reach[name]["goal_reaching"]:
+            print(f"   closed loop: {p} reaches as many goals as {name} or more on these routes")
 PY
 # A Foxglove companion per log (the test split's modes live in whichever logs hold test blocks).
 for f in "$OUT"/log_*.mcap; do
@@ -93,8 +105,10 @@ echo "Open the recordings:   .venv/bin/rerun $OUT/rrd/*.rrd"
 echo "The failures:          $OUT/figures/failures/*.png (and an .rrd of each failure's window)"
 echo "The policy's modes:    .venv/bin/rerun $OUT/rrd/policy/*.rrd   (errors per sample: scrub to the spikes)"
 echo "Training curves:       .venv/bin/tensorboard --logdir $RUN/tb"
-echo "Closed loop:           $CL/{$(basename "$RUN"),goal-line,cv}/table.md; failed drives: $CL/$(basename "$RUN")/failures/"
-echo "                       the policy's drives as logs: .venv/bin/mimic serve $CL/$(basename "$RUN")/logs"
+echo "Closed loop:           $CL/{$(basename "$REL"),$(basename "$RUN"),goal-line,cv}/table.md; failed drives:"
+echo "                       $CL/$(basename "$REL")/failures/ and $CL/$(basename "$RUN")/failures/"
+echo "                       the released policy's drives as logs: .venv/bin/mimic serve $CL/$(basename "$REL")/logs"
+echo "The released policy:   $REL (its closed-loop table: $REL/table.md; predictions in $EVAL/released/)"
 echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --predictions $EVAL/PREDICTIONS.parquet \\"
 echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
 echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"

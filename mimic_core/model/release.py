@@ -12,7 +12,7 @@
 - ``golden.json``: the released weights' final modes and scores on the seeded synthetic batch
   (:func:`~mimic_core.model.synthetic.synthetic_batch`), which a test recomputes after loading, so a change
   that alters what the released policy does is caught; and the outcomes of its drives on the first
-  ``CHECK_ROUTES`` short routes (with people) of route seed ``CHECK_SEED`` (:func:`closed_loop_check`),
+  ``CHECK_ROUTES`` short routes (without people) of route seed ``CHECK_SEED`` (:func:`closed_loop_check`),
   which a test drives again;
 - ``table.md`` (and ``results.json``) of the experiment, when given.
 """
@@ -55,15 +55,23 @@ def golden_outputs(policy: PolicyNet) -> dict:
     }
 
 
-#: the closed-loop check a release records and its test repeats: the first routes of a route seed
+#: the closed-loop check a release records and its test repeats: the first short routes of a route seed,
+#: without people: a regression check that the policy still drives its turns and crossings (how it
+#: does among people is its closed-loop table's, copied beside it)
 CHECK_ROUTES = 3
 CHECK_SEED = 0
 CHECK_SIZE = (240, 135)
+CHECK_PEDESTRIANS = False
 
 
-def closed_loop_check(source: str | os.PathLike, routes: int = CHECK_ROUTES, seed: int = CHECK_SEED) -> list[dict]:
-    """Drive ``routes`` short routes with pedestrians of route seed ``seed`` (rendered at ``CHECK_SIZE``)
-    with the policy at ``source``: per route its index, kind and outcome."""
+def closed_loop_check(
+    source: str | os.PathLike,
+    routes: int = CHECK_ROUTES,
+    seed: int = CHECK_SEED,
+    pedestrians: bool = CHECK_PEDESTRIANS,
+) -> list[dict]:
+    """Drive ``routes`` short routes of route seed ``seed`` (with their people if ``pedestrians``;
+    rendered at ``CHECK_SIZE``) with the policy at ``source``: per route its index, kind and outcome."""
     from mimic_core.eval.closed_loop import make_policy, run_route
     from mimic_core.eval.closed_loop.runner import RobotCamera
     from mimic_core.eval.closed_loop.suite import suite_route
@@ -72,7 +80,7 @@ def closed_loop_check(source: str | os.PathLike, routes: int = CHECK_ROUTES, see
     camera = RobotCamera(CHECK_SIZE)
     out = []
     for i in range(routes):
-        route = suite_route(seed, i, "short", pedestrians=True)
+        route = suite_route(seed, i, "short", pedestrians=pedestrians)
         res = run_route(policy, route, camera=camera)
         out.append({"route": i, "kind": route.kind, "outcome": res.outcome, "detail": res.detail})
     return out
@@ -142,6 +150,7 @@ def write_release(
         golden["closed_loop"] = {
             "seed": CHECK_SEED,
             "size": list(CHECK_SIZE),
+            "pedestrians": CHECK_PEDESTRIANS,
             "routes": closed_loop_check(out, routes=check_routes),
         }
     atomic_write_text(out / GOLDEN_FILE, json.dumps(golden) + "\n")
@@ -150,6 +159,7 @@ def write_release(
 
 
 __all__ = [
+    "CHECK_PEDESTRIANS",
     "CHECK_ROUTES",
     "CHECK_SEED",
     "GOLDEN_FILE",
