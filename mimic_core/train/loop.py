@@ -330,7 +330,7 @@ def attach_backbone_features(
 ) -> None:
     """Compute (or reuse) the cached backbone outputs each dataset serves: every log's frames, each
     relighting style's relit frames when the dataset relights, its corrective samples' views and its
-    online samples' history images."""
+    online-correction frames."""
     from mimic_core.expansion.relight import Relighting
 
     key = backbone_key(policy)
