@@ -25,7 +25,7 @@ def _full_hash(path) -> str:
 
 def content_hash(path: str | os.PathLike) -> str:
     """A stable hex digest of a log's content (see module docstring)."""
-    f = McapFile(path)
+    f = McapFile(path, index_messages=False)  # the chunk index is enough: an hour's message index is not read
     try:
         chunks_ok = f.chunks and all(c.uncompressed_crc for c in f.chunks) and not f.recovered_by_scan
         if not chunks_ok:

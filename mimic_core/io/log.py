@@ -219,18 +219,26 @@ class Log:
     @cached_property
     def trajectory(self) -> EgoTrajectory:
         """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
-        pose_t: list[int] = []
-        pose_rows: list[tuple[float, ...]] = []
-        gps_t: list[int] = []
-        gps_rows: list[tuple[float, float, float, float]] = []
         odo = self.role_channel("odometry")
         gps = self.role_channel("gps")
         extra = [self._by_topic[t] for t in sorted(self._prefetch)]
         wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
         stash: dict[str, list[tuple[int, Any]]] = {c.topic: [] for c in extra if c.decodable}
-        gps_failures = pose_failures = 0
-        # One pass over all these topics: their messages share chunks, each is decompressed once.
-        for m in self.file.iter_messages(list(wanted)):
+        poses = _Rows(self, odo, "pose", 10)
+        fixes = _Rows(self, gps, "gps", 4)
+        # Odometry and GPS of the Foxglove protobuf schemas: a chunk's messages at a time, straight into
+        # columns (pbcolumns); the rest in one pass over the other topics, message by message.
+        bulk = {c.id: rows for c, rows in ((odo, poses), (gps, fixes)) if rows.spec is not None}
+        if odo is not None and gps is not None and odo.id == gps.id:
+            bulk = {}
+        bulk = {cid: rows for cid, rows in bulk.items() if wanted[cid].topic not in stash}
+        for cid, data, t, starts, ends, leftovers in self.file.payload_spans(list(bulk)):
+            bulk[cid].add_spans(data, t, starts, ends)
+            for m in leftovers:
+                msg = self.decode(wanted[cid], m.data)
+                if msg is not None:
+                    bulk[cid].add_decoded(m.log_time, msg)
+        for m in self.file.iter_messages([cid for cid in wanted if cid not in bulk], view=True):
             ch = wanted[m.channel_id]
             msg = self.decode(ch, m.data)
             if msg is None:
@@ -238,46 +246,18 @@ class Log:
             if ch.topic in stash:
                 stash[ch.topic].append((m.log_time, msg))
             if ch is odo:
-                try:
-                    rows = adapters.pose_rows(odo.schema_name, msg)
-                except (TypeError, ValueError, AttributeError) as e:  # a field that is not a number: damage
-                    if not pose_failures:
-                        self._report(
-                            Issue(
-                                "bad_message",
-                                f"{self.path}: a message on {odo.topic} is not a usable "
-                                f"pose ({type(e).__name__}: {e}); such messages are skipped",
-                            )
-                        )
-                    pose_failures += 1
-                    rows = []
-                for row in rows:
-                    pose_t.append(m.log_time)
-                    pose_rows.append(row)
+                poses.add_decoded(m.log_time, msg)
             if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)
-                try:
-                    fix = adapters.gps_row(gps.schema_name, msg)
-                except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
-                    if not gps_failures:
-                        self._report(
-                            Issue(
-                                "bad_message",
-                                f"{self.path}: a message on {gps.topic} is not a GPS fix "
-                                f"({type(e).__name__}: {e}); such messages are skipped",
-                            )
-                        )
-                    gps_failures += 1
-                    continue
-                if fix is not None:
-                    gps_t.append(m.log_time)
-                    gps_rows.append(fix)
+                fixes.add_decoded(m.log_time, msg)
         self._stash.update(stash)
+        pose_t, pose_rows = poses.arrays()
+        gps_t, gps_rows = fixes.arrays()
         issues: list[Issue] = []
         traj = build_trajectory(
-            np.array(pose_t, np.int64),
-            np.array(pose_rows, np.float64).reshape(-1, 10),
-            np.array(gps_t, np.int64),
-            np.array(gps_rows, np.float64).reshape(-1, 4),
+            pose_t,
+            pose_rows,
+            gps_t,
+            gps_rows,
             source=str(self.path),
             enu_origin=self.enu_origin,
             issues=issues,
@@ -358,3 +338,117 @@ class Log:
         if camera is None:  # the log has no camera role
             raise NoCameraError(self.path, "has no camera image topic")
         return FrameIndex(self, camera)
+
+
+#: Pose or GPS messages decoded together (:mod:`~mimic_core.io.pbcolumns`): about 1.5 MB of wire bytes held
+WIRE_BATCH = 8192
+
+
+class _Rows:
+    """The pose rows (10 columns, see :data:`~mimic_core.io.adapters.POSE_FIELDS`) or GPS fixes (lat, lon, alt,
+    std) of one channel: decoded messages one by one, Foxglove protobuf wire bytes a chunk at a time
+    into columns (those that do not fit a layout are decoded one by one); in log-time order."""
+
+    def __init__(self, log: Log, ch: ChannelInfo | None, kind: str, width: int) -> None:
+        from mimic_core.io import pbcolumns
+
+        self.log, self.ch, self.kind, self.width = log, ch, kind, width
+        self.t: list[np.ndarray] = []
+        self.rows: list[np.ndarray] = []
+        self._one_t: list[int] = []
+        self._one_rows: list[tuple[float, ...]] = []
+        self.failures = 0
+        self.spec = None
+        self._layouts: dict = {}  # the layouts of this channel's messages found so far (pbcolumns)
+        self._wire: list[np.ndarray] = []  # payloads waiting to be decoded, their lengths and log times
+        self._wire_lengths: list[np.ndarray] = []
+        self._wire_t: list[np.ndarray] = []
+        self._pending = 0
+        if ch is not None and ch.decodable and ch.message_encoding == "protobuf":
+            self.spec = pbcolumns.SPECS.get(ch.schema_name)
+
+    def add_spans(self, data: bytes, t: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> None:
+        """Take the messages ``data[starts[i]:ends[i]]`` logged at ``t`` (a chunk's, see
+        :meth:`~mimic_core.io.mcap_file.McapFile.payload_spans`); decoded :data:`WIRE_BATCH` at a time."""
+        lengths = np.asarray(ends, np.int64) - np.asarray(starts, np.int64)
+        total = int(lengths.sum())
+        first = np.cumsum(lengths) - lengths  # where each payload starts in the copy
+        gather = np.repeat(np.asarray(starts, np.int64) - first, lengths) + np.arange(total)
+        self._wire.append(np.frombuffer(data, np.uint8)[gather])  # the payloads, copied out of the chunk
+        self._wire_lengths.append(lengths)
+        self._wire_t.append(np.asarray(t, np.int64))
+        self._pending += len(lengths)
+        if self._pending >= WIRE_BATCH:
+            self._decode_wire()
+
+    def _decode_wire(self) -> None:
+        from mimic_core.io import pbcolumns
+
+        if not self._pending:
+            return
+        buf = np.concatenate(self._wire).tobytes()
+        lengths = np.concatenate(self._wire_lengths)
+        t = np.concatenate(self._wire_t)
+        self._wire, self._wire_lengths, self._wire_t, self._pending = [], [], [], 0
+        ends = np.cumsum(lengths)
+        starts = ends - lengths
+        cols, done = pbcolumns.decode_spans(buf, starts, ends, self.spec, self._layouts)
+        if self.kind == "pose":
+            rows = np.column_stack([cols[k] for k in adapters.POSE_FIELDS])
+        else:
+            std = np.sqrt(np.maximum(0.0, (cols["cov0"] + cols["cov4"]) / 2.0))  # NaN where there is none
+            rows = np.column_stack([cols["lat"], cols["lon"], cols["alt"], std])
+        self.t.append(t[done])
+        self.rows.append(rows[done])
+        for i in np.flatnonzero(~done).tolist():  # the ordinary way (and damage reported as before)
+            msg = self.log.decode(self.ch, buf[int(starts[i]) : int(ends[i])])
+            if msg is not None:
+                self.add_decoded(int(t[i]), msg)
+
+    def add_decoded(self, t: int, msg: Any) -> None:
+        ch, log = self.ch, self.log
+        if self.kind == "pose":
+            try:
+                rows = adapters.pose_rows(ch.schema_name, msg)
+            except (TypeError, ValueError, AttributeError) as e:  # a field that is not a number: damage
+                if not self.failures:
+                    log._report(
+                        Issue(
+                            "bad_message",
+                            f"{log.path}: a message on {ch.topic} is not a usable "
+                            f"pose ({type(e).__name__}: {e}); such messages are skipped",
+                        )
+                    )
+                self.failures += 1
+                return
+            for row in rows:
+                self._one_t.append(t)
+                self._one_rows.append(row)
+            return
+        try:
+            fix = adapters.gps_row(ch.schema_name, msg)
+        except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
+            if not self.failures:
+                log._report(
+                    Issue(
+                        "bad_message",
+                        f"{log.path}: a message on {ch.topic} is not a GPS fix "
+                        f"({type(e).__name__}: {e}); such messages are skipped",
+                    )
+                )
+            self.failures += 1
+            return
+        if fix is not None:
+            self._one_t.append(t)
+            self._one_rows.append(fix)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) int64 log times and (N, width) float64 rows, in log-time order."""
+        self._decode_wire()
+        t = [*self.t, np.asarray(self._one_t, np.int64)]
+        rows = [*self.rows, np.asarray(self._one_rows, np.float64).reshape(-1, self.width)]
+        tt, rr = np.concatenate(t), np.concatenate(rows)
+        if len(tt) and (np.diff(tt) < 0).any():  # decoded both ways, or chunks out of order: back in time order
+            order = np.argsort(tt, kind="stable")
+            tt, rr = tt[order], rr[order]
+        return tt, rr

@@ -70,6 +70,11 @@ from mimic_core.io.mcap_records import (
 from mimic_core.io.mcap_recovery import scan_file
 from mimic_core.io.mcap_summary import read_summary
 
+#: Bytes either side of a read that a page fault may map along with it: Linux maps the cached pages
+#: around a fault (fault-around, and the page cache's large folios); on a 1 GB log one byte read
+#: mapped up to 256 kB around it (kernel 6.x), so twice that is let go with what was read.
+FAULT_AROUND = 512 << 10
+
 
 def _likeliest(candidates: Iterable[int], damaged: int, indexed: set[int]) -> int | None:
     """Of the offsets where a message of the asked channel and time lies, the one a damaged index entry most
@@ -85,13 +90,22 @@ def _likeliest(candidates: Iterable[int], damaged: int, indexed: set[int]) -> in
 class McapFile:
     """An open MCAP file: schemas, channels, metadata, and indexed messages.
 
-    ``issues`` lists what was recovered from (truncation, bad chunks).
+    ``issues`` lists what was recovered from (truncation, bad chunks); ``index_messages=False`` opens
+    it for its summary alone.
     """
 
     def __init__(
-        self, path: str | os.PathLike, *, chunk_cache: int = 8, on_issue: Callable[[Issue], None] | None = None
+        self,
+        path: str | os.PathLike,
+        *,
+        chunk_cache: int = 8,
+        on_issue: Callable[[Issue], None] | None = None,
+        index_messages: bool = True,
     ) -> None:
         self.path = Path(path)
+        #: False: opened for its summary alone (chunks, channels, metadata); where the summary is usable the
+        #: message indexes are not read, and no message can be looked up (``content_hash``)
+        self.index_messages = index_messages
         self.issues: list[Issue] = []
         self._on_issue = on_issue
         self.schemas: dict[int, SchemaRecord] = {}
@@ -142,6 +156,7 @@ class McapFile:
         except LogError:
             self.close()
             raise
+        self.release_pages(0, self.size)  # the summary and the message indexes are read into arrays
 
     def close(self) -> None:
         buf = getattr(self, "buf", None)
@@ -281,6 +296,9 @@ class McapFile:
             ch.bad = str(e)
         except Exception as e:  # zstd/lz4 raise their own types on corrupt input
             ch.bad = f"does not decompress ({type(e).__name__}: {e})"
+        finally:
+            raw.release()
+            self.release_pages(ch.records_offset, ch.records_size)
         if data is not None and not ch.bad and not ch.verified:
             if ch.uncompressed_crc and crc32(data) != ch.uncompressed_crc:
                 ch.bad = "fails its CRC"
@@ -296,6 +314,24 @@ class McapFile:
         while len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
         return data
+
+    def release_pages(self, start: int, size: int) -> None:
+        """Take the mapped pages of bytes ``[start, start + size)`` out of this process's resident memory.
+
+        Read through the mapping, a file's pages stay resident in the process (they count in its RSS)
+        until it unmaps the file, so one pass over an hour-long log would hold all of it. A chunk's
+        compressed bytes are needed only while it is decompressed (the result is a copy), so they are
+        let go then; the kernel's page cache keeps them, and reading them again maps them back.
+        """
+        advice = getattr(mmap, "MADV_DONTNEED", None)
+        if advice is None or size <= 0:  # pragma: no cover - not on Linux / macOS
+            return
+        # A page fault also maps cached pages around it (see FAULT_AROUND): those go too.
+        lo = max(0, start - FAULT_AROUND)
+        lo -= lo % mmap.PAGESIZE
+        hi = min(self.size, start + size + FAULT_AROUND)
+        with contextlib.suppress(OSError, ValueError):
+            self.buf.madvise(advice, lo, hi - lo)
 
     def _drop_chunk_from_index(self, i: int) -> None:
         for cid, ix in list(self._index.items()):
@@ -417,6 +453,50 @@ class McapFile:
         self._bad_messages.add((chunk, offset))
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
+
+    def payload_spans(self, channel_ids: Iterable[int]) -> Iterator[tuple]:
+        """The message payloads of ``channel_ids``, one chunk at a time, found with numpy (no per-message
+        Python): tuples ``(channel id, chunk records, log times (M,), starts (M,), ends (M,), leftovers)``,
+        message ``i``'s payload being ``records[starts[i]:ends[i]]``, in log-time order within a channel.
+
+        A message whose record is not where and what the index says (damage) is read through
+        :meth:`read_at`, which recovers and reports, and comes as a RawMessage in ``leftovers``; so do
+        messages outside chunks. Chunk by chunk: a channel's spans come in log-time order where its
+        chunks do. For bulk decoding (:mod:`~mimic_core.io.pbcolumns`)."""
+        runs = []  # (chunk, channel, lo, hi): each channel's messages in one chunk
+        for cid in channel_ids:
+            ix = self.channel_index(cid)
+            cuts = np.flatnonzero(np.diff(ix.chunk)) + 1
+            for lo, hi in zip(np.r_[0, cuts].tolist(), np.r_[cuts, len(ix.chunk)].tolist()):
+                if hi > lo:
+                    runs.append((int(ix.chunk[lo]), cid, lo, hi, ix))
+        runs.sort(key=lambda r: r[0])  # the channels sharing a chunk one after the other: one decompression
+        for c, cid, lo, hi, ix in runs:
+            t = ix.log_time[lo:hi]
+            off = ix.offset[lo:hi]
+            data = self.chunk_data(c) if c >= 0 else None
+            if data is None:
+                if c >= 0 and self.chunks[c].bad:
+                    continue  # reported when it was read
+                left = [self.read_at(c, int(o), channel_id=cid, log_time=int(tt)) for o, tt in zip(off, t)]
+                yield cid, b"", t[:0], off[:0], off[:0], [m for m in left if m is not None]
+                continue
+            arr = np.frombuffer(data, np.uint8)
+            n = len(data)
+            ok = (off >= 0) & (off + 9 + 22 <= n)
+            safe = np.where(ok, off, 0)
+            head = arr[safe[:, None] + np.arange(11)]  # opcode, record length, channel id
+            length = head[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
+            stamp = arr[safe[:, None] + 15 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
+            ok &= (head[:, 0] == 0x05) & (length >= 22) & (safe + 9 + length <= n)
+            ok &= (head[:, 9].astype(np.int64) | (head[:, 10].astype(np.int64) << 8)) == cid
+            ok &= stamp == t
+            leftovers = []
+            for i in np.flatnonzero(~ok).tolist():
+                m = self.read_at(c, int(off[i]), channel_id=cid, log_time=int(t[i]))
+                if m is not None:
+                    leftovers.append(m)
+            yield cid, data, t[ok], (off + 31)[ok], (off + 9 + length)[ok], leftovers
 
     def iter_messages(
         self, channel_ids: Iterable[int], start_ns: int | None = None, end_ns: int | None = None, view: bool = False

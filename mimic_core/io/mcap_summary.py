@@ -109,7 +109,13 @@ def read_summary(f: McapFile) -> bool:
     if stats_chunks is None and not chunk_indexes:
         return _unusable(f)
     f.chunks = sorted(chunk_indexes, key=lambda ch: ch.offset)
-    mismatched = [ch for ch in f.chunks if _check_chunk_record(f, ch)]
+    mismatched = []
+    read = _ReadBehind(f)
+    for ch in f.chunks:
+        if _check_chunk_record(f, ch):
+            mismatched.append(ch)
+        read.upto(ch.offset + 64)  # its head is read
+    read.upto(f.size)
     if mismatched and _data_section_walks(f, summary_start):
         # The chunk records are all there and intact in their framing: the index is what is wrong.
         ch = mismatched[0]
@@ -117,7 +123,8 @@ def read_summary(f: McapFile) -> bool:
     for ch in mismatched:  # a damaged chunk record: its messages are left out, the summary finds the rest
         f.report_bad_chunk(ch)
     f.check_compressions()
-    _index_from_message_indexes(f)
+    if f.index_messages:
+        _index_from_message_indexes(f)
     return True
 
 
@@ -201,6 +208,7 @@ def _index_from_message_indexes(f: McapFile) -> None:
     CRC covers them) is walked too, and that is reported.
     """
     parts: IndexParts = {}
+    read = _ReadBehind(f)
     for i, ch in enumerate(f.chunks):
         if ch.bad:
             continue
@@ -208,6 +216,7 @@ def _index_from_message_indexes(f: McapFile) -> None:
             f.index_chunk_by_scan(i, parts)
             continue
         found, problem = _read_message_indexes(f, ch)
+        read.upto(ch.offset + ch.length + ch.message_index_length)
         if problem is None:
             for cid, times, offsets in found:
                 parts.setdefault(cid, []).append((times, i, offsets))
@@ -220,7 +229,26 @@ def _index_from_message_indexes(f: McapFile) -> None:
             )
         )
         f.index_chunk_by_scan(i, parts)
+    read.upto(f.size)
     f.set_index(parts)
+
+
+class _ReadBehind:
+    """Lets go of the mapped pages behind a walk through the file (:meth:`McapFile.release_pages`) every
+    :data:`RELEASE_EVERY` bytes: the chunk heads and message indexes of an hour-long log are spread over
+    all of it, and each page read would stay resident; one call per page range, not per record."""
+
+    def __init__(self, f: McapFile) -> None:
+        self.f, self.start = f, 0
+
+    def upto(self, pos: int) -> None:
+        if pos - self.start >= RELEASE_EVERY or pos >= self.f.size:
+            self.f.release_pages(self.start, pos - self.start)
+            self.start = pos
+
+
+#: bytes of the file walked between two releases of its pages (see :class:`_ReadBehind`)
+RELEASE_EVERY = 16 << 20
 
 
 def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list[tuple[int, np.ndarray, np.ndarray]], str | None]:
@@ -253,7 +281,7 @@ def _read_message_indexes(f: McapFile, ch: ChunkInfo) -> tuple[list[tuple[int, n
                 return out, f"the record at byte {pos} points past the chunk's records"
             if len(pairs) and start_ns <= end_ns and (times.min() < start_ns or times.max() > end_ns):
                 return out, f"the record at byte {pos} gives a log time outside the chunk's"
-            out.append((cid, times, offsets.astype(np.int64)))
+            out.append((cid, times.copy(), offsets.astype(np.int64)))  # copies: the mapped pages are let go
         else:  # only message indexes follow a chunk, up to the length its index gives
             return out, f"the record at byte {pos} is not a message index (opcode 0x{op:02x})"
         pos = e
