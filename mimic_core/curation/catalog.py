@@ -33,7 +33,7 @@ from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs
 from mimic_core.io.hashing import content_hash
-from mimic_core.io.truth import TRUTH_TOPIC, read_truth
+from mimic_core.io.truth import read_truth
 from mimic_core.parallel import Backend, map_logs
 
 CATALOG_COLUMNS = (
@@ -135,7 +135,9 @@ def curate_log(
     path = Path(path)
     log_hash = log_hash or content_hash(path)
     with open_log(path, roles=roles) as log:
-        log.prefetch(TRUTH_TOPIC)  # read with the state, in one pass over the chunks
+        # The truth is read after the state, in a pass of its own: its chunks are the state's, decompressed
+        # again (about 0.1 ms each), but the decoded truth is never held beside the state (prefetch would keep
+        # every message, some 100 MB for an hour-long log).
         traj = log.trajectory
         if not log.has_camera:
             raise NoCameraError(path, "has no camera image topic; curation needs camera frames")

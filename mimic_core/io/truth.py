@@ -81,18 +81,20 @@ def _number(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-def read_truth(log: Log) -> pl.DataFrame | None:
+def read_truth(log: Log, start_ns: int | None = None, end_ns: int | None = None) -> pl.DataFrame | None:
     """The log's truth as a polars DataFrame (see the module docstring), or None when it has none.
 
-    ``log`` is an open :class:`~mimic_core.io.log.Log`. Messages that are not
-    JSON objects are left out; a log whose truth topic holds none gives None.
+    ``log`` is an open :class:`~mimic_core.io.log.Log`; ``start_ns`` / ``end_ns``: only the messages
+    logged in ``[start_ns, end_ns)``. Messages that are not JSON objects are left out; a log whose truth
+    topic holds none (in range) gives None.
     """
     import polars as pl
 
     if not has_truth(log):
         return None
-    rows = []
-    for ts, msg in log.messages(TRUTH_TOPIC):
+    parts: list[pl.DataFrame] = []
+    rows: list[tuple] = []
+    for ts, msg in log.messages(TRUTH_TOPIC, start_ns, end_ns):
         if not isinstance(msg, dict):
             continue
         pose = msg.get("pose")
@@ -111,10 +113,22 @@ def read_truth(log: Log) -> pl.DataFrame | None:
                 _number(msg.get("w")),
             )
         )
-    if not rows:
+        if len(rows) >= ROWS_PER_PART:  # into columns as it goes: an hour's rows as tuples would be ~30 MB
+            parts.append(pl.DataFrame(rows, schema=_schema(), orient="row"))
+            rows = []
+    if rows or not parts:
+        parts.append(pl.DataFrame(rows, schema=_schema(), orient="row"))
+    df = pl.concat(parts, rechunk=True) if len(parts) > 1 else parts[0]
+    if not len(df):
         return None
-    order = np.argsort(np.array([r[0] for r in rows], np.int64), kind="stable")
-    return pl.DataFrame([rows[i] for i in order], schema=_schema(), orient="row")
+    t = df["t_ns"].to_numpy()
+    if len(t) > 1 and (np.diff(t) < 0).any():
+        df = df[np.argsort(t, kind="stable")]
+    return df
+
+
+#: truth messages gathered as Python rows before they become a DataFrame part
+ROWS_PER_PART = 8192
 
 
 __all__ = ["TRUTH_COLUMNS", "TRUTH_SCHEMA", "TRUTH_TOPIC", "has_truth", "read_truth"]
