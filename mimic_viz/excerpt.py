@@ -104,6 +104,46 @@ def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: in
     return rows.sort("t_ns")
 
 
+#: Seconds of truth read at a time around a frame whose labels are asked for (:meth:`LogExcerpt.labels_at`):
+#: 200 messages at 20 Hz, a few ms, so a jump anywhere in an hour-long log stays a frame change
+TRUTH_BLOCK_S = 10.0
+#: Seconds read either side of a truth block (a frame near its edge still finds its nearest row in it)
+TRUTH_MARGIN_S = 2.0
+
+
+def _nearest_row(df, t_ns: int) -> dict | None:
+    """The row of ``df`` (sorted by ``t_ns``) nearest to ``t_ns`` as a dict; None for no rows."""
+    if df is None or not len(df):
+        return None
+    t = df["t_ns"].to_numpy()
+    j = int(np.clip(np.searchsorted(t, t_ns), 0, len(t) - 1))
+    if j > 0 and abs(t[j - 1] - t_ns) < abs(t[j] - t_ns):
+        j -= 1
+    return df.row(j, named=True)
+
+
+#: Frames whose futures are made together when one of them is shown (5 s at 20 Hz: a jump anywhere in an
+#: hour-long log costs a few ms, playing makes one block every 100 frames)
+FUTURE_BLOCK = 100
+#: Blocks of futures an excerpt keeps (scrubbing across a block's edge does not remake them)
+FUTURE_BLOCKS_KEPT = 2
+
+
+@dataclass(frozen=True)
+class FutureBlock:
+    """The ground-truth futures of frames ``lo..lo + n - 1`` of an excerpt: ``xy`` (n, H, 2) world metres,
+    ``valid`` (n, H), ``uv`` (n, H, 2) pixels, ``seen`` (n, H) (valid and in the image)."""
+
+    lo: int
+    xy: np.ndarray
+    valid: np.ndarray
+    uv: np.ndarray
+    seen: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+
 @dataclass(frozen=True)
 class FrameOverlay:
     """What is drawn over one camera frame: the future (and goal) in pixels."""
@@ -154,6 +194,8 @@ class LogExcerpt:
         self.catalog_source = catalog
         self.reads_truth = truth
         self.policy_source = policy
+        self._future_blocks: dict[int, FutureBlock] = {}  # by first frame, oldest first (see future_of)
+        self._truth_blocks: dict[int, tuple] = {}  # by block number, oldest first (see _truth_near)
 
     # -- basics ------------------------------------------------------------------------
     @property
@@ -254,46 +296,126 @@ class LogExcerpt:
             return None
         return self.policy_source.for_log(self.name, self.start_ns, self.end_ns)
 
+    def truth_pieces(self, seconds: float = 300.0):
+        """The truth in range (:attr:`truth`'s rows, in order) as DataFrames of ``seconds`` of log each, read
+        one at a time: a pass over an hour's truth without holding it whole (or :attr:`truth`, once read)."""
+        if not self.reads_truth or not self.has_truth_topic:
+            return
+        if "truth" in self.__dict__:
+            if self.truth is not None:
+                yield self.truth
+            return
+        import polars as pl
+
+        step = int(seconds * 1e9)
+        slack = int(TRUTH_MARGIN_S * 1e9)  # a row's own t_ns may differ a little from its log time
+        for lo in range(self.start_ns, self.end_ns, step):
+            hi = min(self.end_ns, lo + step)
+            df = read_truth(self.log, lo - slack, hi + slack)
+            if df is not None:
+                df = df.filter((pl.col("t_ns") >= lo) & (pl.col("t_ns") < hi))
+                if len(df):
+                    yield df
+
+    def _truth_near(self, t_ns: int):
+        """The truth rows of the :data:`TRUTH_BLOCK_S` block that holds ``t_ns`` (and a margin either side),
+        read for that block only and kept (two blocks), and the range they cover: ``(rows, lo_ns, hi_ns)``."""
+        block, margin = int(TRUTH_BLOCK_S * 1e9), int(TRUTH_MARGIN_S * 1e9)
+        b = (int(t_ns) - self.log_start_ns) // block
+        hit = self._truth_blocks.pop(b, None)
+        if hit is None:
+            lo = max(self.start_ns, self.log_start_ns + b * block - margin)
+            hi = min(self.end_ns, self.log_start_ns + (b + 1) * block + margin)
+            df = read_truth(self.log, lo - margin, hi + margin)  # by log time; the rows by their own t_ns
+            if df is not None:
+                import polars as pl
+
+                df = df.filter((pl.col("t_ns") >= lo) & (pl.col("t_ns") < hi))
+            hit = (df, lo, hi)
+        self._truth_blocks[b] = hit
+        while len(self._truth_blocks) > 2:
+            del self._truth_blocks[next(iter(self._truth_blocks))]
+        return hit
+
+    def _truth_row_near(self, t_ns: int) -> dict | None:
+        if "truth" in self.__dict__:  # read whole already
+            return _nearest_row(self.truth, t_ns)
+        df, lo, hi = self._truth_near(t_ns)
+        row = _nearest_row(df, t_ns)
+        if row is None or abs(row["t_ns"] - t_ns) > min(t_ns - lo, hi - t_ns):  # a nearer one may lie outside
+            return _nearest_row(self.truth, t_ns)
+        return row
+
     def labels_at(self, t_ns: int) -> dict:
-        """Curated and true labels nearest to ``t_ns`` (keys present only where known)."""
+        """Curated and true labels nearest to ``t_ns`` (keys present only where known).
+
+        The truth is read around ``t_ns`` (:data:`TRUTH_BLOCK_S` at a time, not the whole log's: an hour of it
+        takes a second to decode); the whole of it only when the nearest row lies outside that block."""
         out: dict = {}
-        for src, df in (("curated", self.catalog), ("truth", self.truth)):
-            if df is None or not len(df):
-                continue
-            t = df["t_ns"].to_numpy()
-            j = int(np.clip(np.searchsorted(t, t_ns), 0, len(t) - 1))
-            if j > 0 and abs(t[j - 1] - t_ns) < abs(t[j] - t_ns):
-                j -= 1
-            row = df.row(j, named=True)
-            out[src] = {
-                c: row.get(c)
-                for c in ("behavior", "abnormal", "abnormal_kind", "keep", "weight", "goal_x", "goal_y")
-                if c in row
-            }
+        rows = {"curated": _nearest_row(self.catalog, t_ns)}
+        if self.reads_truth and self.has_truth_topic:
+            rows["truth"] = self._truth_row_near(int(t_ns))
+        for src, row in rows.items():
+            if row is not None:
+                out[src] = {
+                    c: row.get(c)
+                    for c in ("behavior", "abnormal", "abnormal_kind", "keep", "weight", "goal_x", "goal_y")
+                    if c in row
+                }
         return out
 
     # -- futures and overlays --------------------------------------------------------------
     @cached_property
     def futures_xy(self) -> tuple[np.ndarray, np.ndarray]:
-        """Ground-truth future of every frame in range: (F, H, 2) world xy metres and (F, H) valid."""
+        """Ground-truth future of every frame in range: (F, H, 2) world xy metres and (F, H) valid.
+
+        All at once, about 2.6 kB a frame (190 MB for an hour at 20 Hz); what shows one frame at a time
+        takes :meth:`future_of` (its block's), what goes through every frame :meth:`futures_block`."""
         return future_world(self.trajectory, self.frame_t_ns)
 
     @cached_property
     def futures_uv(self) -> tuple[np.ndarray, np.ndarray]:
-        """The futures projected into the camera: (F, H, 2) pixels, (F, H) seen."""
+        """The futures projected into the camera: (F, H, 2) pixels, (F, H) seen (all at once, as
+        :attr:`futures_xy`)."""
         xy, valid = self.futures_xy
+        return self._project_futures(xy, valid, slice(None))
+
+    def _project_futures(self, xy: np.ndarray, valid: np.ndarray, rows: slice) -> tuple[np.ndarray, np.ndarray]:
         s = self.frame_states
-        ego = world_to_ego_xy(xy, s["x"], s["y"], s["yaw"])
+        ego = world_to_ego_xy(xy, s["x"][rows], s["y"][rows], s["yaw"][rows])
         uv, seen = project_ego_ground(self.camera, self.mount, ego)
         return uv, seen & valid
 
+    def futures_block(self, lo: int, hi: int) -> FutureBlock:
+        """The futures of frames ``lo..hi - 1`` in range (not kept): world xy, valid, pixels, seen."""
+        rows = slice(int(lo), int(hi))
+        xy, valid = future_world(self.trajectory, self.frame_t_ns[rows])
+        uv, seen = self._project_futures(xy, valid, rows) if self.has_camera else (np.zeros_like(xy), valid & False)
+        return FutureBlock(int(lo), xy, valid, uv, seen)
+
+    def future_of(self, i: int) -> FutureBlock:
+        """The block of :data:`FUTURE_BLOCK` frames that holds frame ``i`` (index ``i - block.lo`` in it);
+        the last :data:`FUTURE_BLOCKS_KEPT` blocks are kept, so scrubbing a log never holds all of its
+        futures."""
+        lo = int(i) // FUTURE_BLOCK * FUTURE_BLOCK
+        blocks = self._future_blocks
+        block = blocks.pop(lo, None)
+        if block is None:
+            block = self.futures_block(lo, min(lo + FUTURE_BLOCK, len(self.frame_numbers)))
+        blocks[lo] = block  # the newest last
+        while len(blocks) > FUTURE_BLOCKS_KEPT:
+            del blocks[next(iter(blocks))]
+        return block
+
     def overlay(self, i: int) -> FrameOverlay:
         """Overlay of the i-th frame in range (pixels of the future, horizon marks, goal)."""
-        uv, seen = self.futures_uv
-        pieces = [uv[i, a:b] for a, b in true_runs(seen[i]) if b - a >= 2]
+        block = self.future_of(i)
+        j = i - block.lo
+        uv, seen = block.uv[j], block.seen[j]
+        pieces = [uv[a:b] for a, b in true_runs(seen) if b - a >= 2]
         mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
-        mark_idx = mark_idx[mark_idx < uv.shape[1]]
-        ok = seen[i, mark_idx]
+        mark_idx = mark_idx[mark_idx < uv.shape[0]]
+        ok = seen[mark_idx]
         goal_uv = None
         t = int(self.frame_t_ns[i])
         lab = self.labels_at(t).get("curated", {})
@@ -308,7 +430,7 @@ class LogExcerpt:
             int(self.frame_numbers[i]),
             t,
             pieces,
-            uv[i, mark_idx][ok],
+            uv[mark_idx][ok],
             np.asarray(FUTURE_MARKS_S)[: len(mark_idx)][ok],
             goal_uv,
         )

@@ -51,10 +51,11 @@ def _outline(lw: float):
 
 
 def _ego_future(excerpt: LogExcerpt, i: int) -> np.ndarray:
-    xy, valid = excerpt.futures_xy
+    block = excerpt.future_of(i)
+    j = i - block.lo
     s = excerpt.frame_states
-    ego = world_to_ego_xy(xy[i : i + 1], s["x"][i : i + 1], s["y"][i : i + 1], s["yaw"][i : i + 1])[0]
-    return ego[valid[i]]
+    ego = world_to_ego_xy(block.xy[j : j + 1], s["x"][i : i + 1], s["y"][i : i + 1], s["yaw"][i : i + 1])[0]
+    return ego[block.valid[j]]
 
 
 def _ego_past(excerpt: LogExcerpt, i: int, seconds: float = 4.0) -> np.ndarray:

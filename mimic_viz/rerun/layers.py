@@ -23,7 +23,14 @@ from mimic_core.io.frames import frame_rate_hz
 from mimic_core.io.futures import ego_to_world
 from mimic_core.io.pbwire import compressed_image
 from mimic_viz import style
-from mimic_viz.excerpt import FUTURE_MARKS_S, FUTURE_STEP_S, LogExcerpt, project_ego_ground, true_runs, world_to_ego_xy
+from mimic_viz.excerpt import (
+    FUTURE_MARKS_S,
+    FUTURE_STEP_S,
+    LogExcerpt,
+    project_ego_ground,
+    true_runs,
+    world_to_ego_xy,
+)
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.timeline import set_time, time_columns
 from mimic_viz.rerun.video import H264Encoder, resolve_video
@@ -378,16 +385,27 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
             ),
             static=True,
         )
-    t = tr.t_ns[idx]
-    rec.send_columns(
-        entities.EGO,
-        indexes=time_columns(excerpt, t),
-        columns=rr.Transform3D.columns(
-            translation=np.column_stack([tr.x[idx], tr.y[idx], np.zeros(len(idx))]),
-            quaternion=_quat_xyzw_yaw(tr.yaw[idx]),
-        ),
-    )
+    for rows in _batches(idx):
+        rec.send_columns(
+            entities.EGO,
+            indexes=time_columns(excerpt, tr.t_ns[rows]),
+            columns=rr.Transform3D.columns(
+                translation=np.column_stack([tr.x[rows], tr.y[rows], np.zeros(len(rows))]),
+                quaternion=_quat_xyzw_yaw(tr.yaw[rows]),
+            ),
+        )
     return len(idx)
+
+
+#: Rows of a time series (pose, GPS, speed) per send_columns call: what Rerun converts at once stays a
+#: batch's (an hour at 20 Hz is 72,000 rows), not the log's
+SERIES_BATCH = 6000
+
+
+def _batches(rows: np.ndarray):
+    """``rows`` in pieces of at most :data:`SERIES_BATCH`."""
+    for lo in range(0, len(rows), SERIES_BATCH):
+        yield rows[lo : lo + SERIES_BATCH]
 
 
 def log_gps(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
@@ -417,50 +435,70 @@ def log_gps(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         ),
         static=True,
     )
-    idxc = time_columns(excerpt, tr.t_ns[ok])
-    rec.send_columns(
-        entities.GPS_FIX,
-        indexes=idxc,
-        columns=rr.Points3D.columns(
-            positions=np.column_stack([ge, gn, np.full(len(ge), 0.05)]),
-            colors=np.tile(style.GPS.rgb, (len(ge), 1)),
-            radii=np.full(len(ge), RERUN.gps_fix_m),
-        ),
-    )
-    err = np.hypot(tr.x[ok] - ge, tr.y[ok] - gn)
     rec.log(entities.GPS_ERROR, rr.SeriesLines(colors=[style.GPS.rgb], names=["|GPS - odometry| (m)"]), static=True)
-    rec.send_columns(entities.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
+    for rows in _batches(ok):
+        idxc = time_columns(excerpt, tr.t_ns[rows])
+        e, n = tr.gps_e[rows], tr.gps_n[rows]
+        rec.send_columns(
+            entities.GPS_FIX,
+            indexes=idxc,
+            columns=rr.Points3D.columns(
+                positions=np.column_stack([e, n, np.full(len(rows), 0.05)]),
+                colors=np.tile(style.GPS.rgb, (len(rows), 1)),
+                radii=np.full(len(rows), RERUN.gps_fix_m),
+            ),
+        )
+        err = np.hypot(tr.x[rows] - e, tr.y[rows] - n)
+        rec.send_columns(entities.GPS_ERROR, indexes=idxc, columns=rr.Scalars.columns(scalars=err))
     return 2 * len(ok)
 
 
+#: Frames whose futures the future layer makes and sends at once (a minute at 20 Hz, some 3 MB)
+FUTURE_BATCH = 1200
+
+
 def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """The ground-truth future (8 s) of every frame: a line in 3-D and projected into the fisheye."""
+    """The ground-truth future (8 s) of every frame: a line in 3-D and projected into the fisheye.
+
+    Made and sent :data:`FUTURE_BATCH` frames at a time, so its memory is a batch's, whatever the log's
+    length."""
     if not excerpt.has_camera or not len(excerpt.frame_numbers):
         return 0
-    xy, valid = excerpt.futures_xy
     F = len(excerpt.frame_numbers)
+    sent: set[str] = set()
+    for lo in range(0, F, FUTURE_BATCH):
+        _log_future_block(rec, excerpt, excerpt.futures_block(lo, min(F, lo + FUTURE_BATCH)), sent)
+    return F
+
+
+def _log_future_block(rec, excerpt: LogExcerpt, block, sent: set[str]) -> None:
+    """One block's futures; ``sent``: the image entities sent before (a block with nothing in view sends
+    its empty rows to them, so an earlier block's lines do not stay on its frames)."""
+    xy, valid, uv, seen = block.xy, block.valid, block.uv, block.seen
+    n = len(block)
+    rows = slice(block.lo, block.lo + n)
     strips3, strips2, marks, mark_lengths, strip2_lengths = [], [], [], [], []
-    uv, seen = excerpt.futures_uv
     mark_idx = np.array([int(round(m / FUTURE_STEP_S)) for m in FUTURE_MARKS_S])
     mark_idx = mark_idx[mark_idx < xy.shape[1]]
-    for i in range(F):
-        n = int(valid[i].sum())
-        strips3.append(np.column_stack([xy[i, :n], np.full(n, 0.03)]))
+    for i in range(n):
+        k = int(valid[i].sum())
+        strips3.append(np.column_stack([xy[i, :k], np.full(k, 0.03)]))
         pieces = [uv[i, a:b] for a, b in true_runs(seen[i]) if b - a >= 2]
         strips2.extend(pieces)
         strip2_lengths.append(len(pieces))
         ok = seen[i, mark_idx]
         marks.append(uv[i, mark_idx][ok])
         mark_lengths.append(int(ok.sum()))
-    idx = time_columns(excerpt, excerpt.frame_t_ns, excerpt.frame_numbers)
+    idx = time_columns(excerpt, excerpt.frame_t_ns[rows], excerpt.frame_numbers[rows])
     rec.send_columns(
         entities.FUTURE,
         indexes=idx,
         columns=rr.LineStrips3D.columns(
-            strips=strips3, colors=np.tile(style.TRUTH.rgb, (F, 1)), radii=np.full(F, RERUN.future_m)
+            strips=strips3, colors=np.tile(style.TRUTH.rgb, (n, 1)), radii=np.full(n, RERUN.future_m)
         ),
     )
-    if strips2:
+    if strips2 or entities.IMAGE_FUTURE in sent:
+        sent.add(entities.IMAGE_FUTURE)
         cols = rr.LineStrips2D.columns(
             strips=strips2,
             colors=np.tile(style.TRUTH.rgb, (len(strips2), 1)),
@@ -468,8 +506,9 @@ def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         )
         rec.send_columns(entities.IMAGE_FUTURE, indexes=idx, columns=cols.partition(strip2_lengths))
     allm = np.concatenate(marks) if any(mark_lengths) else np.zeros((0, 2))
-    if len(allm):
-        lbl = [f"{m:g}s" for i in range(F) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
+    if len(allm) or entities.IMAGE_FUTURE_MARKS in sent:
+        sent.add(entities.IMAGE_FUTURE_MARKS)
+        lbl = [f"{m:g}s" for i in range(n) for m, o in zip(FUTURE_MARKS_S, seen[i, mark_idx]) if o]
         rec.send_columns(
             entities.IMAGE_FUTURE_MARKS,
             indexes=idx,
@@ -480,11 +519,15 @@ def log_future(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
                 labels=lbl,
             ).partition(mark_lengths),
         )
-    return F
+
+
+#: Point clouds per send_columns call: the cloud layer holds at most this many at once, whatever the log's length.
+CLOUD_BATCH = 32
 
 
 def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
-    """The frame's coloured point cloud from metric depth, in the world frame, every few frames."""
+    """The frame's coloured point cloud from metric depth, in the world frame, every few frames; sent
+    :data:`CLOUD_BATCH` clouds at a time."""
     if not excerpt.has_camera or excerpt.log.role_channel("depth") is None or not len(excerpt.frame_numbers):
         return 0
     from mimic_core.expansion.cloud import depth_points
@@ -495,6 +538,21 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     T_ego_cam = excerpt.mount.T_ego_cam
     st = excerpt.frame_states
     pos, col, lengths, sel = [], [], [], []
+    n = 0
+
+    def flush() -> None:
+        rows = np.asarray(sel)
+        radii = np.full(sum(lengths), RERUN.cloud_point_m, np.float32)
+        rec.send_columns(
+            entities.CLOUD,
+            indexes=time_columns(excerpt, excerpt.frame_t_ns[rows], excerpt.frame_numbers[rows]),
+            columns=rr.Points3D.columns(
+                positions=np.concatenate(pos), colors=np.concatenate(col), radii=radii
+            ).partition(lengths),
+        )
+        for part in (pos, col, lengths, sel):
+            part.clear()
+
     for i in range(0, len(excerpt.frame_numbers), max(1, opts.cloud_every)):
         k = int(excerpt.frame_numbers[i])
         d = excerpt.frames.depth(k)
@@ -511,18 +569,12 @@ def log_cloud(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         col.append(rgb)
         lengths.append(len(p_w))
         sel.append(i)
-    if not sel:
-        return 0
-    sel = np.asarray(sel)
-    radii = np.full(sum(lengths), RERUN.cloud_point_m, np.float32)
-    rec.send_columns(
-        entities.CLOUD,
-        indexes=time_columns(excerpt, excerpt.frame_t_ns[sel], excerpt.frame_numbers[sel]),
-        columns=rr.Points3D.columns(positions=np.concatenate(pos), colors=np.concatenate(col), radii=radii).partition(
-            lengths
-        ),
-    )
-    return len(sel)
+        n += 1
+        if len(sel) >= CLOUD_BATCH:
+            flush()
+    if sel:
+        flush()
+    return n
 
 
 def log_goal(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
@@ -602,11 +654,12 @@ def log_series(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     idx = excerpt.trajectory_rows
     if not len(idx):
         return 0
-    idxc = time_columns(excerpt, tr.t_ns[idx])
     rec.log(entities.SPEED, rr.SeriesLines(colors=[style.ODOMETRY.rgb], names=["speed (m/s)"]), static=True)
     rec.log(entities.YAW_RATE, rr.SeriesLines(colors=[style.YAW_RATE.rgb], names=["yaw rate (rad/s)"]), static=True)
-    rec.send_columns(entities.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[idx]))
-    rec.send_columns(entities.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[idx]))
+    for rows in _batches(idx):
+        idxc = time_columns(excerpt, tr.t_ns[rows])
+        rec.send_columns(entities.SPEED, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.v[rows]))
+        rec.send_columns(entities.YAW_RATE, indexes=idxc, columns=rr.Scalars.columns(scalars=tr.w[rows]))
     return 2 * len(idx)
 
 
@@ -641,7 +694,8 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
     Coloured lanes in a state-timeline view, a text log of every change and of
     every stretch where curation and truth disagree.
     """
-    cat, truth = excerpt.catalog, excerpt.truth
+    cat = excerpt.catalog
+    truth = _truth_lanes(excerpt)
     n = 0
     texts: list[tuple[int, str, str]] = []
     if cat is not None and len(cat):
@@ -656,10 +710,8 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         for i in _changes(list(zip(beh, abn, keep))):
             wt = "" if w[i] is None else f", weight {float(w[i]):.2f}"
             texts.append((int(t[i]), "INFO", f"curated: {beh[i]}, {abn[i]}, {keep[i]}{wt}"))
-    if truth is not None and len(truth):
-        tt = truth["t_ns"].to_numpy().astype(np.int64)
-        tb = _label_values(truth, "behavior", "unknown")
-        ta = _abnormal_values(truth)
+    if truth is not None:
+        tt, tb, ta = truth
         n += _state_lane(rec, excerpt, entities.TRUTH_BEHAVIOR, tt, tb, style.BEHAVIOR_COLORS)
         n += _state_lane(rec, excerpt, entities.TRUTH_ABNORMAL, tt, ta, style.ABNORMAL_COLORS)
         if cat is not None and len(cat):
@@ -689,6 +741,23 @@ def log_labels(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         )
         n += len(texts)
     return n
+
+
+def _truth_lanes(excerpt: LogExcerpt) -> tuple[np.ndarray, list[str], list[str]] | None:
+    """The truth's times, behaviours and abnormal kinds in range, read a few minutes at a time
+    (:meth:`~mimic_viz.excerpt.LogExcerpt.truth_pieces`; an hour's decoded truth is not held whole); None
+    without truth. The labels share one string object per value."""
+    times: list[np.ndarray] = []
+    behavior: list[str] = []
+    abnormal: list[str] = []
+    names: dict[str, str] = {}
+    for df in excerpt.truth_pieces():
+        times.append(df["t_ns"].to_numpy().astype(np.int64))
+        behavior.extend(names.setdefault(v, v) for v in _label_values(df, "behavior", "unknown"))
+        abnormal.extend(names.setdefault(v, v) for v in _abnormal_values(df))
+    if not times:
+        return None
+    return np.concatenate(times), behavior, abnormal
 
 
 def _abnormal_values(df) -> list[str]:

@@ -132,6 +132,8 @@ class WebApp:
         self._connecting: set[int] = set()  # clients whose session is being made
         self._left: set[int] = set()  # ... and those of them that left meanwhile
         self._api: ClientSession | None = None
+        self._initial = None  # the first log as opened at start: (path, file signature, log, scene)
+        self._initial_lock = threading.Lock()
         self._stopped = threading.Event()
         # a change racing a disconnect may still queue to the dead connection: harmless, the session is closing
         warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
@@ -168,14 +170,40 @@ class WebApp:
 
     # -- sessions ------------------------------------------------------------------------------
     def _check_initial(self) -> None:
-        """Open the first log once, so a log that cannot be opened stops the server before it serves."""
+        """Open the first log once, so a log that cannot be opened stops the server before it serves; kept for
+        the first session that opens it (:meth:`take_initial`): an hour-long log is not opened twice."""
+        from mimic_viz.web.session import file_signature
+
+        path = self.root.resolve(self.root.initial)
+        signature = file_signature(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            log = open_log(self.root.resolve(self.root.initial))
+            log = open_log(path)
             try:
-                len(LogScene(log, catalog=self.options.catalog, policy=self.policy, depth=self.options.depth))
-            finally:
+                scene = LogScene(
+                    log,
+                    catalog=self.options.catalog,
+                    policy=self.policy,
+                    depth=self.options.depth,
+                    max_points=self.options.max_points,
+                )
+                len(scene)
+            except BaseException:
                 log.close()
+                raise
+        self._initial = (path, signature, log, scene)
+
+    def take_initial(self, path, signature):
+        """The first log's ``(log, scene)`` opened at start, if ``path`` is that log and its file is as it was
+        then (the caller owns them from now on); else None."""
+        with self._initial_lock:  # not the sessions' lock: the API's session is made under that one
+            spare, self._initial = self._initial, None
+        if spare is None:
+            return None
+        if spare[0] == path and spare[1] == signature and signature is not None:
+            return spare[2], spare[3]
+        spare[2].close()
+        return None
 
     @property
     def session(self) -> ClientSession:
@@ -299,6 +327,10 @@ class WebApp:
             self._api = None
         for s in sessions:
             s.close()
+        with self._initial_lock:
+            spare, self._initial = self._initial, None
+        if spare is not None:
+            spare[2].close()
         self.server.stop()
 
     def __enter__(self) -> WebApp:

@@ -188,8 +188,9 @@ class LogScene:
     def future(self, i: int) -> np.ndarray:
         """(H, 2) the recorded path over the next 8 s from frame ``i``, local frame (its valid part)."""
         if self.has_camera:
-            xy, valid = self.excerpt.futures_xy
-            return self.local(xy[i][valid[i]])
+            block = self.excerpt.future_of(i)
+            j = i - block.lo
+            return self.local(block.xy[j][block.valid[j]])
 
         xy, valid = future_world(self.excerpt.trajectory, self.t_ns[i : i + 1])
         return self.local(xy[0][valid[0]])
@@ -392,16 +393,17 @@ class LogScene:
                     0
                 ]
                 draw_ground_line(out, cam, mount, ego, scale, colors[k].rgb, width + (1 if k == modes.best else 0))
-        uv, seen = self.excerpt.futures_uv  # every frame's, computed once
-        for a, b in true_runs(seen[i]):
+        block = self.excerpt.future_of(i)  # the futures of the frames around i, made once
+        uv, seen = block.uv[i - block.lo], block.seen[i - block.lo]
+        for a, b in true_runs(seen):
             if b - a >= 2:
-                pts = np.round(uv[i, a:b] * scale).astype(np.int32)
+                pts = np.round(uv[a:b] * scale).astype(np.int32)
                 cv2.polylines(out, [pts], False, style.BLACK.rgb, width + 2, cv2.LINE_AA)
                 cv2.polylines(out, [pts], False, style.TRUTH.rgb, width, cv2.LINE_AA)
         for m in FUTURE_MARKS_S:
             j = int(round(m / FUTURE_STEP_S))
-            if j < seen.shape[1] and seen[i, j]:
-                c = tuple(int(v) for v in np.round(uv[i, j] * scale))
+            if j < len(seen) and seen[j]:
+                c = tuple(int(v) for v in np.round(uv[j] * scale))
                 cv2.circle(out, c, width + 2, style.TRUTH.rgb, -1, cv2.LINE_AA)
                 cv2.putText(
                     out, f"{m:g}s", (c[0] + 6, c[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, style.WHITE.rgb, 1, cv2.LINE_AA

@@ -124,8 +124,13 @@ class ClientSession:
             raise LogError(self.log.path, "is being rewritten on disk; try again when it can be read")
 
     # -- logs and frames ---------------------------------------------------------------------------
-    def _load(self, path):
-        """Open the log at ``path`` and its scene (damage the reader recovered from does not stop the UI)."""
+    def _load(self, path, signature=None):
+        """Open the log at ``path`` and its scene (damage the reader recovered from does not stop the UI); the
+        first log as the server opened it at start, if it is that one and unchanged (``signature``)."""
+        take = getattr(self.app, "take_initial", None)
+        spare = take(path, signature) if take is not None and signature is not None else None
+        if spare is not None:
+            return spare
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             log = open_log(path)
@@ -151,7 +156,7 @@ class ClientSession:
             self._check_open()
             self.pause()
             signature = file_signature(path)
-            log, scene = self._load(path)
+            log, scene = self._load(path, signature)
             self._show_log(log, scene, self.root.relative(path), signature)
             self.frame = -1
             self.set_frame(0)

@@ -158,3 +158,14 @@ def test_shutdown_frees_the_port(web_root):
 def test_loopback_hosts():
     assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1") and is_loopback("127.0.1.1")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20") and not is_loopback("example.org")
+
+
+def test_the_log_opened_at_start_is_the_first_sessions(web_root):
+    """An hour-long log is not opened twice: the first session takes the reader and scene the server opened to
+    check it; a later session (or one after the file changed) opens its own."""
+    with WebApp(web_root, ServeOptions(port=0)) as a:
+        path, _signature, log, scene = a._initial
+        session = a.session
+        assert session.scene is scene and session.log is log
+        assert a._initial is None
+        assert a.take_initial(path, _signature) is None  # taken once
