@@ -228,7 +228,7 @@ class Log:
         fixes = _Rows(self, gps, "gps", 4)
         # Odometry and GPS of the Foxglove protobuf schemas: a chunk's messages at a time, straight into
         # columns (pbcolumns); the rest in one pass over the other topics, message by message.
-        bulk = {c.id: rows for c, rows in ((odo, poses), (gps, fixes)) if rows.spec is not None}
+        bulk = {rows.ch.id: rows for rows in (poses, fixes) if rows.ch is not None and rows.spec is not None}
         if odo is not None and gps is not None and odo.id == gps.id:
             bulk = {}
         bulk = {cid: rows for cid, rows in bulk.items() if wanted[cid].topic not in stash}
@@ -392,6 +392,7 @@ class _Rows:
         self._wire, self._wire_lengths, self._wire_t, self._pending = [], [], [], 0
         ends = np.cumsum(lengths)
         starts = ends - lengths
+        assert self.spec is not None and self.ch is not None  # only batched channels have wire bytes
         cols, done = pbcolumns.decode_spans(buf, starts, ends, self.spec, self._layouts)
         if self.kind == "pose":
             rows = np.column_stack([cols[k] for k in adapters.POSE_FIELDS])
@@ -407,6 +408,7 @@ class _Rows:
 
     def add_decoded(self, t: int, msg: Any) -> None:
         ch, log = self.ch, self.log
+        assert ch is not None  # messages come only from this channel
         if self.kind == "pose":
             try:
                 rows = adapters.pose_rows(ch.schema_name, msg)
