@@ -151,6 +151,8 @@ class Scale:
     online_routes: int = 40
     online_route_seeds: tuple[int, ...] = (500, 501, 502)
     online_steps: int = 1000
+    #: the scales' own (TrainConfig's default is 0.25): chosen on validation route seed 2 (0.4 with
+    #: balanced yielding samples reached 12 of 20 goals, 0.25 without 9)
     online_ratio: float = 0.4
     online_lr: float = 5e-4
     #: trained rows run this many at once (processes; each with the experiment's torch threads), and

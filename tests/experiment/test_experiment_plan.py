@@ -59,7 +59,7 @@ def test_mean_and_sample_std_over_seeds_and_nan_left_out():
 
 #: Scale fields named as TrainConfig fields whose default deliberately differs from TrainConfig's
 #: (each commented in Scale); preset, max_steps and model have no default a scale could take
-SCALE_OWN_DEFAULTS = {"lr", "sample_weights"}
+SCALE_OWN_DEFAULTS = {"lr", "sample_weights", "online_ratio"}
 
 
 def test_scale_training_fields_take_train_config_defaults():
