@@ -151,8 +151,9 @@ class Scale:
     online_routes: int = 40
     online_route_seeds: tuple[int, ...] = (500, 501, 502)
     online_steps: int = 1000
-    #: the scales' own (TrainConfig's default is 0.25): chosen on validation route seed 2 (0.4 with
-    #: balanced yielding samples reached 12 of 20 goals, 0.25 without 9)
+    #: the scales' own (TrainConfig's default is 0.25): the by-hand rounds on validation route seed 2 went
+    #: from 9 of 20 goals (round 1, 0.25) to 12 (round 2, 0.4 with yielding samples balanced); the two
+    #: ratios were not compared within one round (docs/closed-loop.md)
     online_ratio: float = 0.4
     online_lr: float = 5e-4
     #: trained rows run this many at once (processes; each with the experiment's torch threads), and
