@@ -37,7 +37,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from _common import ROOT, figure, timer
+from _common import ROOT, figure, quiet_log, timer
 
 WIDTH, HEIGHT, SECONDS = 320, 180, 30.0
 FRAME_TIMEOUT_S = 10.0
@@ -47,25 +47,9 @@ WARMUP_S = 20.0
 
 
 def _make_log() -> Path:
-    from mimic_core.sim.driver import QuirkConfig
-    from mimic_core.sim.simulate import SimConfig, simulate_log
-
-    path = ROOT / "recordings" / "bench" / f"serve_clients_{SECONDS:g}s_{WIDTH}x{HEIGHT}.mcap"
-    if not path.exists():
-        t0 = timer()
-        quiet = QuirkConfig(
-            park_start_prob=0.0,
-            park_rate_per_min=0.0,
-            reverse_rate_per_min=0.0,
-            spin_rate_per_min=0.0,
-            heading_flip_rate_per_min=0.0,
-            gps_jump_rate_per_min=0.0,
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            simulate_log(path, SimConfig(seconds=SECONDS, seed=3, width=WIDTH, height=HEIGHT, quirks=quiet))
-        figure("serve.clients.make_log.seconds", timer() - t0, "s", what="simulating the benchmark log (not a goal)")
-    return path
+    return quiet_log(
+        f"serve_clients_{SECONDS:g}s_{WIDTH}x{HEIGHT}", SECONDS, 3, WIDTH, HEIGHT, "serve.clients.make_log.seconds"
+    )
 
 
 def _whatif_frames(log: Path) -> tuple[int, list[int]]:

@@ -146,12 +146,18 @@ def bench_view_memory(logs: dict[str, Path], out: Path, minutes: float, short: f
         cpu_s=round(r["long"].cpu_s, 2),
         rrd_mb=round((out / "view_long.rrd").stat().st_size / 1e6, 1),
     )
+    _rss_ratio("view", "mimic view --save", r, minutes, short)
+
+
+def _rss_ratio(key: str, command: str, r: dict, minutes: float, short: float) -> None:
+    """``long.<key>.rss_ratio``: the long log's peak RSS over the short one's (goal <= 1.2: memory bounded
+    by a window, not by the log's length)."""
     ratio = r["long"].rss_mb / r["short"].rss_mb
     figure(
-        "long.view.rss_ratio",
+        f"long.{key}.rss_ratio",
         ratio,
         "x",
-        what=f"peak RSS of mimic view --save, {minutes:g}-minute log / {short:g}-minute log",
+        what=f"peak RSS of {command}, {minutes:g}-minute log / {short:g}-minute log",
         goal=1.2,
         ok=ratio <= 1.2,
         short_rss_mb=round(r["short"].rss_mb, 1),
@@ -300,7 +306,6 @@ def bench_curate(logs: dict[str, Path], out: Path, minutes: float, short: float)
     r = {
         k: run([*MIMIC, "curate", str(logs[k]), "--out", str(out / f"catalog_{k}.parquet")]) for k in ("long", "short")
     }
-    ratio = r["long"].rss_mb / r["short"].rss_mb
     figure(
         "long.curate.peak_rss_mb",
         r["long"].rss_mb,
@@ -309,16 +314,7 @@ def bench_curate(logs: dict[str, Path], out: Path, minutes: float, short: float)
         wall_s=round(r["long"].wall_s, 2),
         cpu_s=round(r["long"].cpu_s, 2),
     )
-    figure(
-        "long.curate.rss_ratio",
-        ratio,
-        "x",
-        what=f"peak RSS of mimic curate, {minutes:g}-minute log / {short:g}-minute log",
-        goal=1.2,
-        ok=ratio <= 1.2,
-        short_rss_mb=round(r["short"].rss_mb, 1),
-        short_wall_s=round(r["short"].wall_s, 2),
-    )
+    _rss_ratio("curate", "mimic curate", r, minutes, short)
 
 
 def main() -> None:

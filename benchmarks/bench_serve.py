@@ -42,7 +42,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from _common import ROOT, figure, timer
+from _common import ROOT, figure, quiet_log, timer
 
 WIDTH, HEIGHT = 640, 360
 #: pixels sampled for the cloud: every 3rd of 640 x 360; with the pixels without depth left out, about 65k points
@@ -51,25 +51,7 @@ IDLE_S = 0.15  # an update is over when nothing more arrives for this long
 
 
 def _make_log() -> Path:
-    from mimic_core.sim.driver import QuirkConfig
-    from mimic_core.sim.simulate import SimConfig, simulate_log
-
-    path = ROOT / "recordings" / "bench" / f"serve_16s_{WIDTH}x{HEIGHT}.mcap"
-    if not path.exists():
-        t0 = timer()
-        quiet = QuirkConfig(
-            park_start_prob=0.0,
-            park_rate_per_min=0.0,
-            reverse_rate_per_min=0.0,
-            spin_rate_per_min=0.0,
-            heading_flip_rate_per_min=0.0,
-            gps_jump_rate_per_min=0.0,
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            simulate_log(path, SimConfig(seconds=16.0, seed=2, width=WIDTH, height=HEIGHT, quirks=quiet))
-        figure("serve.make_log.seconds", timer() - t0, "s", what="simulating the benchmark log (not a goal)")
-    return path
+    return quiet_log(f"serve_16s_{WIDTH}x{HEIGHT}", 16.0, 2, WIDTH, HEIGHT, "serve.make_log.seconds")
 
 
 def _policy_files(log: Path, out: Path):

@@ -300,23 +300,14 @@ def run_trained(
     online: OnlineInputs | None = None,
 ) -> RunRecord:
     """Train (or resume, or skip), predict (or skip) and score one row and seed; see the module docstring.
-    ``online``: the online row's inputs (:func:`collect_for`)."""
-    from mimic_core.train.loop import train
+    ``online``: the online row's inputs (:func:`train_online_rows`)."""
     from mimic_core.train.predict import predict
 
     run_dir = folder / "run"
-    ckpt, step = checkpoint_step(run_dir)
-    steps = target_steps(variant, sc)
-    trained = step < steps
     t = time.perf_counter()
-    if trained:
-        what = "resuming" if ckpt is not None else "training"
-        _say(progress, f"{what} {variant.name} (seed {seed}) for {steps} steps in {run_dir}")
-        cfg = train_config(variant, sc, data, run_dir, seed, threads, device, online)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            train(cfg, resume=ckpt is not None)
-        ckpt, step = checkpoint_step(run_dir)
+    trained = train_to_end(variant, sc, data, run_dir, seed, threads, device, online, progress)
+    ckpt, step = checkpoint_step(run_dir)
+    assert ckpt is not None  # a finished run has its last checkpoint
     train_s = time.perf_counter() - t
     eval_dir = folder / "eval"
     preds = eval_dir / "PREDICTIONS.parquet"
@@ -480,16 +471,37 @@ def train_round(
     progress: Progress | None = None,
 ) -> Path:
     """An intermediate DAgger round's fine-tuning run (trained or resumed; not predicted): its folder."""
+    train_to_end(variant, sc, data, run_dir, seed, threads, device, online, progress)
+    return run_dir
+
+
+def train_to_end(
+    variant: Variant,
+    sc: Scale,
+    data: DataFiles,
+    run_dir: Path,
+    seed: int,
+    threads: int | None,
+    device: str,
+    online: OnlineInputs | None = None,
+    progress: Progress | None = None,
+) -> bool:
+    """Train the row's run in ``run_dir`` to its :func:`target_steps` (a new run, or resumed from its last
+    checkpoint); whether it trained now (False: it was finished)."""
     from mimic_core.train.loop import train
 
     ckpt, step = checkpoint_step(run_dir)
-    if step < sc.online_steps:
-        _say(progress, f"fine-tuning {variant.name} (seed {seed}) on {len(online.collected)} round(s) in {run_dir}")
-        cfg = train_config(variant, sc, data, run_dir, seed, threads, device, online)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            train(cfg, resume=ckpt is not None)
-    return run_dir
+    steps = target_steps(variant, sc)
+    if step >= steps:
+        return False
+    what = "resuming" if ckpt is not None else "training"
+    rounds = f" on {len(online.collected)} round(s) of online corrections" if online is not None else ""
+    _say(progress, f"{what} {variant.name} (seed {seed}) for {steps} steps{rounds} in {run_dir}")
+    cfg = train_config(variant, sc, data, run_dir, seed, threads, device, online)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        train(cfg, resume=ckpt is not None)
+    return True
 
 
 def run_experiment(

@@ -22,6 +22,8 @@ from typing import Union
 
 import numpy as np
 
+from mimic_core.io.pbwire import I32, I64, LEN, VARINT, read_varint
+
 Spec = dict[int, Union[str, tuple[str, int], "Spec"]]
 
 #: foxglove.Odometry: pose.position, pose.orientation (x, y, z, w), linear_velocity x, y, angular_velocity z
@@ -36,8 +38,6 @@ LOCATION_FIX: Spec = {1: "lat", 2: "lon", 3: "alt", 4: ("cov", 9)}
 SPECS: dict[str, Spec] = {"foxglove.Odometry": ODOMETRY, "foxglove.LocationFix": LOCATION_FIX}
 #: layouts tried per batch before the rest is left to the caller
 MAX_LAYOUTS = 4
-
-_VARINT, _I64, _LEN, _I32 = 0, 1, 2, 5
 
 
 class _Unusual(Exception):
@@ -64,49 +64,35 @@ class Layout:
         return ok
 
 
-def _varint(buf: bytes, pos: int, end: int) -> tuple[int, int]:
-    value = shift = 0
-    while pos < end:
-        b = buf[pos]
-        pos += 1
-        value |= (b & 0x7F) << shift
-        if b < 0x80:
-            return value, pos
-        shift += 7
-        if shift > 63:
-            break
-    raise _Unusual("bad varint")
-
-
 def _walk(buf: bytes, pos: int, end: int, spec: Spec, exact: list[int], cont: list[int], leaves: dict) -> None:
     seen_packed: set[int] = set()
     while pos < end:
         start = pos
-        key, pos = _varint(buf, pos, end)
+        key, pos = read_varint(buf, pos, end)
         exact.extend(range(start, pos))
         number, kind = key >> 3, key & 7
         want = spec.get(number)
         if number == 0:
             raise _Unusual("field number 0")
-        if kind == _VARINT:
+        if kind == VARINT:
             start = pos
-            _, pos = _varint(buf, pos, end)
+            _, pos = read_varint(buf, pos, end)
             cont.extend(range(start, pos))
             if want is not None:
                 raise _Unusual(f"field {number} is a varint")
-        elif kind == _I64:
+        elif kind == I64:
             if isinstance(want, str):
                 leaves[want] = pos
             elif want is not None:
                 raise _Unusual(f"field {number} is a double")
             pos += 8
-        elif kind == _I32:
+        elif kind == I32:
             if want is not None:
                 raise _Unusual(f"field {number} is 32-bit")
             pos += 4
-        elif kind == _LEN:
+        elif kind == LEN:
             start = pos
-            n, pos = _varint(buf, pos, end)
+            n, pos = read_varint(buf, pos, end)
             exact.extend(range(start, pos))
             if pos + n > end:
                 raise _Unusual("a field runs past the message")
@@ -135,7 +121,7 @@ def layout(message: bytes, spec: Spec) -> Layout | None:
     leaves: dict[str, int] = {}
     try:
         _walk(message, 0, len(message), spec, exact, cont, leaves)
-    except _Unusual:
+    except (_Unusual, ValueError):  # ValueError: a varint that does not end (read_varint)
         return None
     e = np.asarray(exact, np.intp)
     c = np.asarray(cont, np.intp)

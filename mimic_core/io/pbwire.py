@@ -12,10 +12,12 @@ from __future__ import annotations
 #: foxglove.CompressedImage: field numbers of ``data`` (bytes) and ``format`` (string).
 COMPRESSED_IMAGE_DATA, COMPRESSED_IMAGE_FORMAT = 2, 3
 
-_VARINT, _I64, _LEN, _I32 = 0, 1, 2, 5
+#: protobuf wire types
+VARINT, I64, LEN, I32 = 0, 1, 2, 5
 
 
-def _varint(buf, pos: int, end: int) -> tuple[int, int]:
+def read_varint(buf: bytes | memoryview, pos: int, end: int) -> tuple[int, int]:
+    """(value, position after it) of the varint at ``pos``; ValueError if it does not end before ``end``."""
     value = shift = 0
     while pos < end:
         b = buf[pos]
@@ -40,20 +42,20 @@ def length_fields(buf: memoryview, wanted: tuple[int, ...]) -> dict[int, memoryv
             if key < 0x80:
                 pos += 1
             else:
-                key, pos = _varint(buf, pos, end)
+                key, pos = read_varint(buf, pos, end)
             number, kind = key >> 3, key & 7
-            if kind == _LEN:
-                n, pos = _varint(buf, pos, end)
+            if kind == LEN:
+                n, pos = read_varint(buf, pos, end)
                 if pos + n > end:
                     return None
                 if number in wanted:
                     out[number] = buf[pos : pos + n]
                 pos += n
-            elif kind == _VARINT:
-                _, pos = _varint(buf, pos, end)
-            elif kind == _I64:
+            elif kind == VARINT:
+                _, pos = read_varint(buf, pos, end)
+            elif kind == I64:
                 pos += 8
-            elif kind == _I32:
+            elif kind == I32:
                 pos += 4
             else:  # groups (deprecated) or damage
                 return None

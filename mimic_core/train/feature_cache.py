@@ -252,22 +252,11 @@ def ensure_corrective_features(
         "history": c.history,
         "image_size": c.image_size,
     }
-    digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
-    dataset.cache_dir.mkdir(parents=True, exist_ok=True)
-    side = dataset.cache_dir / f"expansion-{digest}-{c.image_size}-feat-{key}.json"
-    if _fresh(side, meta):
-        return side, False
-    _build(
-        side,
-        policy,
-        len(rows),
-        lambda a, b: np.stack([dataset.corrective_views(j) for j in range(a, b)]),
-        c.history,
-        meta,
-        batch,
-        progress,
-    )
-    return side, True
+
+    def views(a: int, b: int) -> np.ndarray:
+        return np.stack([dataset.corrective_views(j) for j in range(a, b)])
+
+    return _dataset_features(dataset, "expansion", meta, policy, len(rows), views, c.history, batch, progress)
 
 
 def ensure_online_features(
@@ -294,12 +283,28 @@ def ensure_online_features(
         "history": c.history,
         "image_size": c.image_size,
     }
+    return _dataset_features(dataset, "online", meta, policy, len(online), online.frame_images, None, batch, progress)
+
+
+def _dataset_features(
+    dataset: PolicyDataset,
+    prefix: str,
+    meta: dict,
+    policy: PolicyNet,
+    n: int,
+    images: Callable[[int, int], np.ndarray],
+    views: int | None,
+    batch: int,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[Path, bool]:
+    """The features of ``n`` items a dataset makes (not a log's frames) in its cache folder, named
+    ``<prefix>-<digest of meta>-<S>-feat-<key>``: reused when fresh, else built (:func:`_build`)."""
     digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
     dataset.cache_dir.mkdir(parents=True, exist_ok=True)
-    side = dataset.cache_dir / f"online-{digest}-{c.image_size}-feat-{key}.json"
+    side = dataset.cache_dir / f"{prefix}-{digest}-{dataset.cfg.image_size}-feat-{meta['key']}.json"
     if _fresh(side, meta):
         return side, False
-    _build(side, policy, len(online), online.frame_images, None, meta, batch, progress)
+    _build(side, policy, n, images, views, meta, batch, progress)
     return side, True
 
 

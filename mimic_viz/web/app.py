@@ -37,10 +37,9 @@ from pathlib import Path
 from typing import Any
 
 from mimic_core.errors import MimicError
-from mimic_core.io import open_log
 from mimic_viz import style
 from mimic_viz.predictions import PolicyData, PolicyInputs
-from mimic_viz.web.logscene import MAX_POINTS, LogScene
+from mimic_viz.web.logscene import MAX_POINTS
 from mimic_viz.web.root import ServedRoot
 from mimic_viz.web.session import ClientSession, say
 
@@ -172,25 +171,11 @@ class WebApp:
     def _check_initial(self) -> None:
         """Open the first log once, so a log that cannot be opened stops the server before it serves; kept for
         the first session that opens it (:meth:`take_initial`): an hour-long log is not opened twice."""
-        from mimic_viz.web.session import file_signature
+        from mimic_viz.web.session import file_signature, open_log_scene
 
         path = self.root.resolve(self.root.initial)
         signature = file_signature(path)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            log = open_log(path)
-            try:
-                scene = LogScene(
-                    log,
-                    catalog=self.options.catalog,
-                    policy=self.policy,
-                    depth=self.options.depth,
-                    max_points=self.options.max_points,
-                )
-                len(scene)
-            except BaseException:
-                log.close()
-                raise
+        log, scene = open_log_scene(path, self.options, self.policy)
         self._initial = (path, signature, log, scene)
 
     def take_initial(self, path, signature):

@@ -51,6 +51,24 @@ def say(message: str) -> None:
     print(f"mimic serve: {message}", file=sys.stderr, flush=True)
 
 
+def open_log_scene(path: os.PathLike | str, options, policy) -> tuple:
+    """``(log, LogScene)`` of the log at ``path`` for the served ``options`` (a ``ServeOptions``) and
+    ``policy`` files; damage the reader recovered from does not stop the UI, a log whose index cannot be
+    read fails here (the log closed again)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = open_log(path)
+        try:
+            scene = LogScene(
+                log, catalog=options.catalog, policy=policy, depth=options.depth, max_points=options.max_points
+            )
+            len(scene)  # its frame times: a log whose index cannot be read fails here, not in the scene
+        except BaseException:
+            log.close()
+            raise
+    return log, scene
+
+
 def file_signature(path: os.PathLike | str) -> tuple[int, int, int] | None:
     """(inode, size bytes, modification time ns) of ``path``, or None when it cannot be read: what tells a
     replaced or rewritten log from the one opened."""
@@ -131,22 +149,7 @@ class ClientSession:
         spare = take(path, signature) if take is not None and signature is not None else None
         if spare is not None:
             return spare
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            log = open_log(path)
-            try:
-                scene = LogScene(
-                    log,
-                    catalog=self.options.catalog,
-                    policy=self.policy,
-                    depth=self.options.depth,
-                    max_points=self.options.max_points,
-                )
-                len(scene)  # its frame times: a log whose index cannot be read fails here, not in the scene
-            except BaseException:
-                log.close()
-                raise
-        return log, scene
+        return open_log_scene(path, self.options, self.policy)
 
     def open_log(self, name: str) -> None:
         """Open the log ``name`` (relative to the served folder) at its first frame; a name outside the

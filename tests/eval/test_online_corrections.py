@@ -122,10 +122,11 @@ def test_collect_online_writes_the_policys_states_with_the_experts_labels(collec
     a = samples.arrays(0)
     assert a["ego"].shape == (4, 4) and np.all(a["frame_dt"] == 0.0)  # the first step: its own frame repeated
     assert samples.views(0).shape == (4, 64, 64, 3)
-    a = samples.arrays(5)
-    if seg[5] == seg[0]:
-        assert np.allclose(a["frame_dt"], [-0.6, -0.4, -0.2, 0.0], atol=1e-6)
-        assert np.allclose(a["ego"][-1, 2:], 0.0)
+    # a step with three earlier steps of its own segment: its history is those four, 0.2 s apart
+    full = next(k for k in range(3, len(seg)) if len(set(seg[k - 3 : k + 1])) == 1)
+    a = samples.arrays(full)
+    assert np.allclose(a["frame_dt"], [-0.6, -0.4, -0.2, 0.0], atol=1e-6)
+    assert np.allclose(a["ego"][-1, 2:], 0.0) and not np.allclose(a["ego"][0, 2:], 0.0)
     # a segment's first sample does not reach into the segment before it
     starts = np.flatnonzero(np.diff(seg)) + 1
     for s in starts:

@@ -65,9 +65,6 @@ class ExpertDriver:
         self.last_cap = self.speed
         self.last_yield = False
 
-    def _near(self, x: float, y: float, near: int | None) -> int:
-        return self.path.project(x, y, near)
-
     def speed_cap(self, s: float, t_ns: int) -> float:
         """m/s the expert allows itself at route arc length ``s`` (m) at ``t_ns``: the nominal speed, or
         less where someone is or will be in the way ahead."""
@@ -98,17 +95,10 @@ class ExpertDriver:
         """One 5 Hz plan (LABEL_STEPS, 3) in the ego frame of ``st``: the safe path ahead of the robot's
         nearest point at the speed cap, as the oracle plans; and that nearest point's index. The cap is
         kept in ``last_cap``."""
-        path = self.path
-        i = self._near(st.x, st.y, near)
-        s0 = float(path.s[i])
+        i = self.path.project(st.x, st.y, near)
+        s0 = float(self.path.s[i])
         v = self.last_cap = self.speed_cap(s0, t_ns)
-        s = s0 + v * PLAN_DT * np.arange(1, LABEL_STEPS + 1)
-        pts = path.at_s(s)
-        c, sn = math.cos(st.yaw), math.sin(st.yaw)
-        dx, dy = pts[:, 0] - st.x, pts[:, 1] - st.y
-        psi = np.interp(np.clip(s, 0, path.length), path.s, np.unwrap(path.yaw)) - st.yaw
-        psi = (psi + math.pi) % (2 * math.pi) - math.pi
-        return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1), i
+        return self.path.plan_ahead(st.x, st.y, st.yaw, s0, v, LABEL_STEPS, PLAN_DT), i
 
     def label(self, st: RobotState, t_ns: int, near: int | None = None) -> np.ndarray:
         """(LABEL_STEPS, 3) float32 ``[x, y, psi]``: the expert's drive from ``st`` at ``t_ns``, its pose

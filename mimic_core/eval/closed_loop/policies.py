@@ -25,7 +25,6 @@ route) and ``stationary`` (stays put).
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -187,13 +186,8 @@ class OraclePolicy(_NoImage):
         path = self.route.path
         x, y, yaw = (float(v) for v in np.asarray(ego, np.float64)[2:5])
         self._near = path.project(x, y, self._near)
-        s = path.s[self._near] + self.speed * STEP_S * np.arange(1, STEPS + 1)
-        pts = path.at_s(s)
-        c, sn = math.cos(yaw), math.sin(yaw)
-        dx, dy = pts[:, 0] - x, pts[:, 1] - y
-        psi = np.interp(np.clip(s, 0, path.length), path.s, np.unwrap(path.yaw)) - yaw
-        psi = (psi + math.pi) % (2 * math.pi) - math.pi
-        return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1)[None], np.ones(1)
+        plan = path.plan_ahead(x, y, yaw, float(path.s[self._near]), self.speed, STEPS, STEP_S)
+        return plan[None], np.ones(1)
 
 
 class ExpertPolicy(_NoImage):

@@ -47,6 +47,17 @@ class SafePath:
         d = np.sum((self.xy[lo:hi] - (x, y)) ** 2, axis=1)
         return lo + int(np.argmin(d))
 
+    def plan_ahead(self, x: float, y: float, yaw: float, s0: float, speed: float, steps: int, dt: float) -> np.ndarray:
+        """(steps, 3) ``[x, y, psi]`` in the ego frame of pose (x, y, yaw): the path from arc length ``s0``
+        on at ``speed`` m/s, a point every ``dt`` s (clamped at the path's end, so it stops there)."""
+        s = s0 + speed * dt * np.arange(1, steps + 1)
+        pts = self.at_s(s)
+        c, sn = np.cos(yaw), np.sin(yaw)
+        dx, dy = pts[:, 0] - x, pts[:, 1] - y
+        psi = np.interp(np.clip(s, 0, self.length), self.s, np.unwrap(self.yaw)) - yaw
+        psi = (psi + np.pi) % (2 * np.pi) - np.pi
+        return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1)
+
     def at_s(self, s: np.ndarray) -> np.ndarray:
         """(..., 2) points at route arc lengths ``s`` (clamped to the path)."""
         s = np.clip(np.asarray(s, np.float64), 0.0, self.length)
