@@ -14,15 +14,24 @@
   at its first place.
 - A missing path, or a folder without logs, is a :class:`~mimic_core.errors.LogError`
   naming it; so is an empty list.
+
+Every file that names logs (a catalog, an index, samples, errors) names each
+by its **key**: its path relative to the root it was found under, with ``/``
+(:func:`find_logs_keyed`). A log named directly as a file is keyed by its file
+name; a fleet's ``robot1/2026-05-01/log_000.mcap`` found under the fleet's
+folder keeps its folders, so same-named logs of two robots stay apart. A key
+finds its log again under any root the tree was moved to
+(:func:`resolve_log_keys`); the bare file names of older catalogs are keys too.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Iterable
-from pathlib import Path
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
 
-from mimic_core.errors import NO_SUCH_FILE, LogError
+from mimic_core.errors import NO_SUCH_FILE, ConfigError, LogError
 from mimic_core.io.atomic import is_temp_path
 
 LOG_SUFFIX = ".mcap"
@@ -67,4 +76,87 @@ def find_logs(paths: str | os.PathLike | Iterable[str | os.PathLike], *, recursi
     return out
 
 
-__all__ = ["COMPANION_SUFFIX", "LOG_SUFFIX", "find_logs", "logs_in_folder"]
+@dataclass(frozen=True)
+class FoundLog:
+    """A log found by :func:`find_logs_keyed`: its ``path`` (as found), ``key`` (posix path relative to
+    ``root``) and ``root`` (the absolute folder it was found under)."""
+
+    path: Path
+    key: str
+    root: Path
+
+
+def find_logs_keyed(
+    paths: str | os.PathLike | Iterable[str | os.PathLike], *, recursive: bool = True
+) -> list[FoundLog]:
+    """The logs of :func:`find_logs`, each with its key and root (module docstring).
+
+    Two logs with one key (``a/log.mcap`` and ``b/log.mcap`` named as files, or two folders with the same
+    relative paths) are a :class:`~mimic_core.errors.ConfigError` naming both: name their common folder.
+    """
+    given = [Path(p) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
+    out: list[FoundLog] = []
+    seen_key: dict[str, Path] = {}
+    seen: set[Path] = set()
+    for g in given:
+        for p in find_logs([g], recursive=recursive):
+            r = p.resolve()
+            if r in seen:
+                continue
+            seen.add(r)
+            root = g.resolve() if g.is_dir() else r.parent
+            key = r.relative_to(root).as_posix() if g.is_dir() else p.name
+            if key in seen_key:
+                raise ConfigError(
+                    f"two logs have the key {key} ({seen_key[key]} and {p}); logs are keyed by their path "
+                    "under the folder they were found in, so name the folder that holds both"
+                )
+            seen_key[key] = p
+            out.append(FoundLog(p, key, root))
+    return out
+
+
+def key_matches(path: str | os.PathLike, key: str) -> bool:
+    """Whether the log at ``path`` is the one keyed ``key``: the path ends with the key's parts."""
+    want = PurePosixPath(str(key).replace("\\", "/")).parts
+    have = Path(path).parts
+    return len(want) <= len(have) and tuple(have[len(have) - len(want) :]) == want
+
+
+def resolve_log_keys(keys: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
+    """Log keys -> paths, under ``roots`` (folders or log files).
+
+    A key is looked for as ``root/key`` first (the tree where it was indexed or moved whole), then among the
+    logs the roots hold (:func:`find_logs`) as the longest path that ends with the key (a tree moved one
+    level down, or an old catalog's bare file name). Keys not found are left out.
+    """
+    want = list(dict.fromkeys(str(k) for k in keys))
+    root_list = [Path(r) for r in roots]
+    found: dict[str, Path] = {}
+    for k in want:
+        for r in root_list:
+            p = r / k
+            if r.is_dir() and p.is_file():
+                found[k] = p
+                break
+    rest = [k for k in want if k not in found]
+    if rest:
+        existing = [r for r in root_list if r.exists()]
+        logs = find_logs(existing) if existing else []
+        for k in rest:
+            hits = [p for p in logs if key_matches(p, k)]
+            if hits:
+                found[k] = min(hits, key=lambda p: (len(p.parts), str(p)))
+    return found
+
+
+__all__ = [
+    "COMPANION_SUFFIX",
+    "LOG_SUFFIX",
+    "FoundLog",
+    "find_logs",
+    "find_logs_keyed",
+    "key_matches",
+    "logs_in_folder",
+    "resolve_log_keys",
+]
