@@ -13,12 +13,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic_core.errors import ConfigError, MimicError
+from mimic_core.io.discover import naming_log
 
 # the future and its projection live in mimic_core (the Foxglove export draws them too); re-exported here
 from mimic_core.io.futures import (  # noqa: F401
@@ -87,16 +87,13 @@ def load_catalog(source) -> pl.DataFrame:
     return df.with_columns(pl.col("t_ns").cast(pl.Int64))
 
 
-def catalog_rows(catalog, log_name: str, start_ns: int | None = None, end_ns: int | None = None):
-    """The catalog rows of one log (matched by file name), sorted by time, within [start_ns, end_ns)."""
+def catalog_rows(catalog, log_name: str | os.PathLike, start_ns: int | None = None, end_ns: int | None = None):
+    """The catalog rows of the log at ``log_name`` (its path; matched by key,
+    :func:`~mimic_core.io.discover.naming_log`), sorted by time, within [start_ns, end_ns)."""
     import polars as pl
 
     df = load_catalog(catalog)
-    name = Path(log_name).name
-    stem = Path(name).stem
-    logs = pl.col("log").cast(pl.Utf8)
-    base = logs.str.split("/").list.last()
-    rows = df.filter((base == name) | (base == stem))
+    rows = df.filter(pl.Series(naming_log(df["log"].to_list(), log_name)))
     if start_ns is not None:
         rows = rows.filter(pl.col("t_ns") >= start_ns)
     if end_ns is not None:
@@ -275,7 +272,7 @@ class LogExcerpt:
         """This log's catalog rows in range (polars), or None without a catalog."""
         if self.catalog_source is None:
             return None
-        return catalog_rows(self.catalog_source, self.name, self.start_ns, self.end_ns)
+        return catalog_rows(self.catalog_source, self.log.path, self.start_ns, self.end_ns)
 
     @cached_property
     def truth(self):
@@ -294,7 +291,7 @@ class LogExcerpt:
         """This log's predictions, errors and anchors in range (:class:`~mimic_viz.predictions.LogPolicy`), or None."""
         if self.policy_source is None:
             return None
-        return self.policy_source.for_log(self.name, self.start_ns, self.end_ns)
+        return self.policy_source.for_log(str(self.log.path), self.start_ns, self.end_ns)
 
     def truth_pieces(self, seconds: float = 300.0):
         """The truth in range (:attr:`truth`'s rows, in order) as DataFrames of ``seconds`` of log each, read

@@ -22,6 +22,7 @@ import numpy as np
 
 from mimic_core.errors import NO_SUCH_FILE, ConfigError
 from mimic_core.eval.mode_rank import MODES_SHOWN  # the final modes shown and scored, as in every viewer
+from mimic_core.io.discover import naming_log
 
 #: the horizon heads, in horizon order (QF last: it has no anchors)
 HORIZON_HEADS = ("I", "S", "M", "L", "QF")
@@ -80,10 +81,9 @@ class PolicyInputs:
 
 
 def log_matches(logs: np.ndarray, name: str) -> np.ndarray:
-    """(N,) bool: which ``log`` values name the log file ``name`` (by file name, or its stem), as the catalog does."""
-    stem = Path(name).stem
-    base = np.array([str(v).replace("\\", "/").rsplit("/", 1)[-1] for v in logs], dtype=object)
-    return (base == Path(name).name) | (base == stem)
+    """(N,) bool: which ``log`` values name the log at ``name`` (its path; see
+    :func:`~mimic_core.io.discover.naming_log`)."""
+    return naming_log(logs, name)
 
 
 def _take(modes, idx: np.ndarray):

@@ -8,7 +8,14 @@
 """
 
 from mimic_core.curation.audit import audit_labels
-from mimic_core.curation.catalog import CATALOG_COLUMNS, CurateResult, curate, curate_log, scan_catalog
+from mimic_core.curation.catalog import (
+    CATALOG_COLUMNS,
+    CurateResult,
+    catalog_log_roots,
+    curate,
+    curate_log,
+    scan_catalog,
+)
 from mimic_core.curation.config import ABNORMAL_KINDS, BEHAVIORS, CurationConfig
 from mimic_core.curation.smoothing import sample_window
 from mimic_core.curation.stats import catalog_stats
@@ -20,6 +27,7 @@ __all__ = [
     "CurateResult",
     "CurationConfig",
     "audit_labels",
+    "catalog_log_roots",
     "catalog_stats",
     "curate",
     "curate_log",

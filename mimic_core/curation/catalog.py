@@ -28,16 +28,17 @@ from mimic_core.curation import samples
 from mimic_core.curation.config import CurationConfig
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.truth import truth_at
-from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
+from mimic_core.errors import LogError, MimicError, NoCameraError
 from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
-from mimic_core.io.discover import find_logs
+from mimic_core.io.discover import find_logs_keyed
 from mimic_core.io.hashing import content_hash
 from mimic_core.io.truth import read_truth
 from mimic_core.parallel import Backend, map_logs
 
 CATALOG_COLUMNS = (
     "log",
+    "log_root",
     "log_hash",
     "config_hash",
     "t_ns",
@@ -75,6 +76,7 @@ CATALOG_COLUMNS = (
 _STR, _I64, _F64, _BOOL = pl.Utf8, pl.Int64, pl.Float64, pl.Boolean
 CATALOG_SCHEMA = {
     "log": _STR,
+    "log_root": _STR,
     "log_hash": _STR,
     "config_hash": _STR,
     "t_ns": _I64,
@@ -112,8 +114,14 @@ def config_hash(cfg: CurationConfig) -> str:
     return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
 
+#: columns a catalog written before logs were keyed by their path (and their root recorded) lacks; reading
+#: and adding to such a catalog fill them with nulls
+LATER_COLUMNS = ("log_root",)
+
+
 def split_of(log_name: str, cfg: CurationConfig) -> str:
-    """train/val/test by a stable hash of the log's file name (same log, same split, everywhere)."""
+    """train/val/test by a stable hash of the log's key (same log, same split, everywhere; a flat folder's
+    keys are file names, so its splits are those of catalogs keyed by file name)."""
     u = int(hashlib.sha256(f"{cfg.seed}:{log_name}".encode()).hexdigest()[:12], 16) / float(1 << 48)
     a, b, _ = cfg.split
     return "train" if u < a else ("val" if u < a + b else "test")
@@ -129,10 +137,18 @@ def curate_log(
     *,
     log_hash: str | None = None,
     roles: dict | None = None,
+    key: str | None = None,
+    root: str | os.PathLike | None = None,
 ) -> pl.DataFrame:
-    """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``)."""
+    """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``).
+
+    key: the log's key (:func:`~mimic_core.io.discover.find_logs_keyed`; default its file name);
+    root: the folder it was found under (default its folder).
+    """
     cfg = cfg or CurationConfig()
     path = Path(path)
+    key = key or path.name
+    root = str(Path(root).resolve() if root is not None else path.resolve().parent)
     log_hash = log_hash or content_hash(path)
     with open_log(path, roles=roles) as log:
         # The truth is read after the state, in a pass of its own: its chunks are the state's, decompressed
@@ -166,7 +182,8 @@ def curate_log(
     keep = samples.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
     n = len(fidx)
     cols = {
-        "log": [path.name] * n,
+        "log": [key] * n,
+        "log_root": [root] * n,
         "log_hash": [log_hash] * n,
         "config_hash": [config_hash(cfg)] * n,
         "t_ns": t_ns.astype(np.int64),
@@ -185,7 +202,7 @@ def curate_log(
         "keep": keep,
         "weight": np.zeros(n),
         **{k: (v_.astype(str) if k == "goal_strategy" else v_) for k, v_ in goal.items()},
-        "split": [split_of(path.name, cfg)] * n,
+        "split": [split_of(key, cfg)] * n,
         "log_duration_s": np.full(n, (traj.t_ns[-1] - traj.t_ns[0]) / 1e9),
         "log_distance_m": np.full(n, traj.distance_m()),
         "log_issues": pl.Series([issues] * n, dtype=pl.List(pl.Utf8)),
@@ -232,6 +249,8 @@ def assign_weights(df: pl.DataFrame | pl.LazyFrame) -> pl.DataFrame | pl.LazyFra
 
 @dataclass
 class CurateResult:
+    """What :func:`curate` did; logs named by their keys (paths under the folders they were found in)."""
+
     catalog: Path
     processed: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
@@ -254,8 +273,8 @@ def _curate_one(args) -> pl.DataFrame:
     A failure is reported, and the log's warnings are brought back to the caller, by
     :func:`~mimic_core.parallel.map_logs`.
     """
-    path, cfg, log_hash = args
-    return curate_log(path, cfg, log_hash=log_hash)
+    found, cfg, log_hash = args
+    return curate_log(found.path, cfg, log_hash=log_hash, key=found.key, root=found.root)
 
 
 def curate(
@@ -274,59 +293,54 @@ def curate(
     """
     cfg = cfg or CurationConfig()
     out = Path(out)
-    logs = find_logs(inputs)
-    # The catalog names a log by its file name: two inputs with one name would overwrite each other.
-    by_name: dict[str, Path] = {}
-    for p in logs:
-        if p.name in by_name:
-            raise ConfigError(
-                f"two logs are named {p.name} ({by_name[p.name]} and {p}); the catalog keys logs "
-                "by file name, so curate them into separate catalogs or rename one"
-            )
-        by_name[p.name] = p
+    # Logs are keyed by their path under the folder they were found in: same-named logs of two robots
+    # stay apart, and two logs with one key are refused (find_logs_keyed).
+    logs = find_logs_keyed(inputs)
     res = CurateResult(out)
     chash = config_hash(cfg)
     existing = None
     known: dict[str, str] = {}
     if out.exists():
         existing = scan_catalog(out)
-        if set(CATALOG_COLUMNS) <= set(existing.collect_schema().names()):
+        names = set(existing.collect_schema().names())
+        if set(CATALOG_COLUMNS) - set(LATER_COLUMNS) <= names:
+            existing = with_later_columns(existing)
             seen = existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().collect()
             known = dict(seen.iter_rows())
         else:
             existing = None  # an older layout: rebuild
     todo = []
-    for p in logs:
+    for found in logs:
         try:
-            h = content_hash(p)
+            h = content_hash(found.path)
         except MimicError as e:
-            res.failed.append((p.name, str(e)))
+            res.failed.append((found.key, str(e)))
             if progress:
-                progress(p.name)
+                progress(found.key)
             continue
-        if known.get(p.name) == h:
-            res.skipped.append(p.name)
+        if known.get(found.key) == h:
+            res.skipped.append(found.key)
             if progress:
-                progress(p.name)
+                progress(found.key)
         else:
-            todo.append((p, cfg, h))
+            todo.append((found, cfg, h))
     frames: list[pl.DataFrame] = []
-    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0]), backend=backend):
-        name = str(o.item[0])
+    for o in map_logs(_curate_one, todo, workers, name=lambda job: str(job[0].path), backend=backend):
+        key = o.item[0].key
         if o.ok:
-            res.processed.append(name)
+            res.processed.append(key)
             frames.append(o.value)
             if o.value.height and o.value["log_issues"][0].len():
-                res.issues[Path(name).name] = o.value["log_issues"][0].to_list()
+                res.issues[key] = o.value["log_issues"][0].to_list()
         else:
-            res.failed.append((Path(name).name, o.error))
+            res.failed.append((key, o.error))
         if progress:
-            progress(Path(name).name)
+            progress(key)
     if res.nothing_curated:  # a failed run writes nothing: no empty catalog, and an earlier one is kept whole
         return res
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
     # Lazily: the old catalog is streamed through, never loaded whole.
-    drop = sorted({Path(n).name for n in res.processed} | {n for n, _ in res.failed})
+    drop = sorted(set(res.processed) | {n for n, _ in res.failed})
     parts = [existing.filter(~pl.col("log").is_in(drop))] if existing is not None else []
     parts.extend(df.lazy() for df in frames)
     if parts:
@@ -338,6 +352,29 @@ def curate(
     res.written = True
     res.rows = pl.scan_parquet(out).select(pl.len()).collect().item()
     return res
+
+
+def with_later_columns(lf: pl.LazyFrame) -> pl.LazyFrame:
+    """A catalog scan with the :data:`LATER_COLUMNS` an older catalog lacks, as nulls, in catalog order."""
+    names = lf.collect_schema().names()
+    missing = [pl.lit(None, dtype=CATALOG_SCHEMA[c]).alias(c) for c in LATER_COLUMNS if c not in names]
+    return (lf.with_columns(missing) if missing else lf).select(CATALOG_COLUMNS)
+
+
+def catalog_log_roots(catalog: str | os.PathLike) -> list[Path]:
+    """Where a catalog's logs were found when it was made (its ``log_root`` values, those still there),
+    then the catalog's own folder: the default roots to look for its logs under."""
+    p = Path(catalog)
+    roots: list[Path] = []
+    lf = scan_catalog(p)
+    if "log_root" in lf.collect_schema().names():
+        for r in lf.select(pl.col("log_root").drop_nulls().unique()).collect()["log_root"].sort().to_list():
+            if Path(r).is_dir():
+                roots.append(Path(r))
+    parent = p.resolve().parent
+    if parent not in roots:
+        roots.append(parent)
+    return roots
 
 
 def scan_catalog(path: str | os.PathLike) -> pl.LazyFrame:

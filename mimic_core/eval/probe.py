@@ -48,6 +48,8 @@ import numpy.typing as npt
 
 from mimic_core.errors import ConfigError, FrameIndexError, MimicError, NoCameraError
 from mimic_core.eval.mode_rank import best_mode
+from mimic_core.io import open_log
+from mimic_core.io.discover import naming_log
 from mimic_core.train.frame_cache import _resize, grid_frames, nearest_rows
 
 if TYPE_CHECKING:
@@ -167,9 +169,9 @@ class FrameInputs:
 
 
 def _catalog_rows(
-    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame | None, log_name: str
+    catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame | None, log_name: str | os.PathLike[str]
 ) -> pl.DataFrame | None:
-    """The catalog's rows of one log (polars DataFrame), or None without a catalog."""
+    """The catalog's rows of the log at path ``log_name`` (polars DataFrame), or None without a catalog."""
     if catalog is None:
         return None
     import polars as pl
@@ -182,7 +184,8 @@ def _catalog_rows(
     if missing:
         where = catalog if isinstance(catalog, (str, os.PathLike)) else "catalog"
         raise ProbeError(f"{where}: not a curation catalog (no column {missing[0]!r})")
-    return lf.filter(pl.col("log") == log_name).sort("t_ns").collect()
+    df = lf.collect()
+    return df.filter(pl.Series(naming_log(df["log"].to_list(), log_name))).sort("t_ns")
 
 
 def frame_inputs(
@@ -202,12 +205,11 @@ def frame_inputs(
     log, or with less than ``(history - 1) / hz`` seconds of camera frames before it, raises
     :class:`ProbeFrameError`.
     """
-    from mimic_core.io import open_log
     from mimic_core.train.data import open_log_data, to_ego
 
     path = Path(log_path)
     frame = int(frame)
-    rows = catalog_rows if catalog_rows is not None else _catalog_rows(catalog, path.name)
+    rows = catalog_rows if catalog_rows is not None else _catalog_rows(catalog, path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage is the reader's to report (mimic info)
         with open_log(path) as log:
@@ -464,7 +466,7 @@ def goal_sweep(
         net, ckpt = policy
     cfg = net.config
     log_path = Path(log)
-    rows = _catalog_rows(catalog, log_path.name)
+    rows = _catalog_rows(catalog, log_path)
     inputs = frame_inputs(log_path, frame, history=int(cfg.history), image_size=int(cfg.image_size), catalog_rows=rows)
     actual: dict[str, Any] | None = None
     if rows is not None and rows.height:

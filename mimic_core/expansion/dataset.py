@@ -49,7 +49,7 @@ import cv2
 import numpy as np
 import polars as pl
 
-from mimic_core.curation.catalog import scan_catalog
+from mimic_core.curation.catalog import catalog_log_roots, scan_catalog
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.expansion.errors import WindowSkipped
@@ -59,7 +59,7 @@ from mimic_core.expansion.synth import SynthConfig, WindowSynth
 from mimic_core.geometry import Camera, CameraMount
 from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
-from mimic_core.io.discover import find_logs
+from mimic_core.io.discover import key_slug, resolve_log_keys
 from mimic_core.parallel import Backend, map_logs
 
 SAMPLE_KEYS = (
@@ -171,7 +171,8 @@ def variant_name(alpha: float, profile: str, style: str) -> str:
 
 
 def sample_id(log_name: str, t_ns: int, alpha: float, profile: str, style: str) -> str:
-    return f"{Path(log_name).stem}_{int(t_ns)}_{variant_name(alpha, profile, style)}"
+    """The id of one corrective sample of the log keyed ``log_name`` (its :func:`key_slug`, time, variant)."""
+    return f"{key_slug(log_name)}_{int(t_ns)}_{variant_name(alpha, profile, style)}"
 
 
 _VARIANT = re.compile(r"_a([+-]\d+\.\d{2})_(" + "|".join(PROFILES) + r")_([^_]+)$")
@@ -364,11 +365,10 @@ def _read_manifest(path: Path) -> list[dict]:
 
 def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
     """Worker: every row of one log; returns (log, index rows, failures)."""
-    log_path, rows, cfg, out = args
+    log_path, rows, cfg, out, name = args
 
     out = Path(out)
-    name = Path(log_path).name
-    man = out / "manifests" / f"{Path(name).stem}.jsonl"
+    man = out / "manifests" / f"{key_slug(name)}.jsonl"
     done = {r["id"]: r for r in _read_manifest(man)}
     results: list[dict] = []
     failures: list[tuple[int, str]] = []
@@ -424,7 +424,7 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
                     continue
                 for idx, arrays in made:
                     if idx["status"] == "ok":
-                        rel = Path("samples") / Path(name).stem / f"{idx['id']}.npz"
+                        rel = Path("samples") / key_slug(name) / f"{idx['id']}.npz"
                         write_sample(out / rel, arrays, cfg.jpeg_quality)
                         idx["path"] = str(rel)
                     mf.write(json.dumps(idx, default=str) + "\n")
@@ -493,14 +493,8 @@ def eligible_rows(catalog: str | os.PathLike[str] | pl.DataFrame | pl.LazyFrame,
 
 
 def find_log_paths(names: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
-    """Catalog log names (file names) -> paths, among the logs ``roots`` name
-    (:func:`~mimic_core.io.discover.find_logs`)."""
-    want = set(names)
-    found: dict[str, Path] = {}
-    for p in find_logs(roots):
-        if p.name in want and p.name not in found:
-            found[p.name] = p
-    return found
+    """Catalog log keys -> paths under ``roots`` (:func:`~mimic_core.io.discover.resolve_log_keys`)."""
+    return resolve_log_keys(names, roots)
 
 
 def expand(
@@ -516,7 +510,7 @@ def expand(
 ) -> ExpandResult:
     """Expand a catalog into ``out`` (resumable; atomic outputs; per-window failures reported and skipped).
 
-    logs: where to find the catalog's logs (default: the catalog's folder);
+    logs: where to find the catalog's logs (default: where they were curated from, then the catalog's folder);
     backend: where the per-log work runs (:func:`~mimic_core.parallel.map_logs`; e.g. ``ray``);
     progress(log name, windows done in it) after each log.
     """
@@ -531,7 +525,7 @@ def expand(
     elif isinstance(catalog, (pl.DataFrame, pl.LazyFrame)):
         raise ConfigError("expand: a catalog given as a table needs logs= (where to find its logs)")
     else:
-        roots = [Path(catalog).parent]
+        roots = catalog_log_roots(catalog)
     paths = find_log_paths(rows["log"].unique().to_list(), roots)
     failed: list[tuple[str, int, str]] = []
     tasks = []
@@ -540,7 +534,7 @@ def expand(
         if name not in paths:
             failed.append((name, -1, f"log not found under {', '.join(map(str, roots))}"))
             continue
-        tasks.append((str(paths[name]), grp.to_dicts(), cfg, str(out)))
+        tasks.append((str(paths[name]), grp.to_dicts(), cfg, str(out), name))
     all_rows: list[dict] = []
 
     def collect(res):
@@ -554,7 +548,7 @@ def expand(
         if o.error is None:
             collect(o.value)
         else:  # the log's worker failed outside any one window
-            name = Path(o.item[0]).name
+            name = o.item[4]
             failed.append((name, -1, o.error))
             if progress is not None:
                 progress(name, 0)

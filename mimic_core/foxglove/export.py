@@ -45,6 +45,7 @@ from mimic_core.foxglove.topics import (
 from mimic_core.foxglove.writer import write_companion
 from mimic_core.geometry import quat_from_yaw
 from mimic_core.io import adapters, open_log
+from mimic_core.io.discover import naming_log
 from mimic_core.io.futures import (
     FUTURE_MARKS_S,
     FUTURE_STEP_S,
@@ -121,7 +122,7 @@ def export_companion(
     samples = _as_paths(samples) or _samples_beside(predictions)
     with open_log(log_path, roles=roles) as log:
         frames = _frames(log)
-        rows = _catalog_rows(catalog, log.name) if catalog is not None else None
+        rows = _catalog_rows(catalog, log.path) if catalog is not None else None
         if rows is not None and not len(rows["t_ns"]):
             warnings.warn(
                 LogWarning(f"{catalog}: no catalog rows of {log.name}; the companion has no labels or goals"),
@@ -234,13 +235,6 @@ def _thinned(t_ns: np.ndarray, rate_hz: float) -> np.ndarray:
     return np.array(keep, np.int64)
 
 
-def _same_log(values, name: str) -> np.ndarray:
-    """(N,) bool: which ``log`` values name the log file ``name`` (by file name, or its stem), as the catalog does."""
-    stem = Path(name).stem
-    base = np.array([str(v).replace("\\", "/").rsplit("/", 1)[-1] for v in values], dtype=object)
-    return (base == name) | (base == stem)
-
-
 def _catalog_rows(catalog, log_name: str) -> dict[str, np.ndarray]:
     """This log's catalog rows sorted by time: {column: (R,) array} of ``t_ns`` and :data:`CURATION_FIELDS`."""
     import polars as pl
@@ -254,7 +248,7 @@ def _catalog_rows(catalog, log_name: str) -> dict[str, np.ndarray]:
         raise LogError(catalog, f"not a curation catalog: lacks column(s) {', '.join(missing)}")
     keep = [c for c in CURATION_FIELDS if c in cols]
     df = lf.select("log", *keep).collect()
-    df = df.filter(pl.Series(_same_log(df["log"].to_list(), log_name))).sort("t_ns")
+    df = df.filter(pl.Series(naming_log(df["log"].to_list(), log_name))).sort("t_ns")
     return {c: df[c].to_numpy() for c in keep}
 
 
@@ -266,7 +260,7 @@ def _policy(predictions: list[Path], samples: list[Path], log) -> dict[str, np.n
     s = read_samples(samples)
     final = read_predictions(predictions, s, heads=["final"], max_modes=MODES_SHOWN).heads["final"]
     table = s.table
-    rows = np.flatnonzero(_same_log(table["log"].to_list(), log.name))
+    rows = np.flatnonzero(naming_log(table["log"].to_list(), log.path))
     t = table["t_ns"].to_numpy().astype(np.int64)[rows]
     order = np.argsort(t, kind="stable")
     rows, t = rows[order], t[order]

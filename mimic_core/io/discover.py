@@ -31,6 +31,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
+import numpy as np
+
 from mimic_core.errors import NO_SUCH_FILE, ConfigError, LogError
 from mimic_core.io.atomic import is_temp_path
 
@@ -123,6 +125,28 @@ def key_matches(path: str | os.PathLike, key: str) -> bool:
     return len(want) <= len(have) and tuple(have[len(have) - len(want) :]) == want
 
 
+def naming_log(values: Iterable[object], log: str | os.PathLike) -> np.ndarray:
+    """(N,) bool: which ``log`` values of a table (keys; an older file's bare file names or stems) name the log
+    at path ``log``.
+
+    A value names it when the path ends with the value's parts (:func:`key_matches`) or the value is the
+    path's stem. Give the log's whole path: with a bare file name, a fleet's keys of same-named logs
+    (``robot1/d/log_000.mcap``, ``robot2/d/log_000.mcap``) all name it.
+    """
+    p = Path(log)
+    vals = [str(v).replace("\\", "/") for v in values]
+    if len(p.parts) <= 1:  # only a name known: match by file name, as before logs had keys
+        return np.array([v.rsplit("/", 1)[-1] in (p.name, p.stem) for v in vals], bool)
+    return np.array([key_matches(p, v) or v == p.stem for v in vals], bool)
+
+
+def key_slug(key: str) -> str:
+    """A log key as one file-name part without the suffix (``robot1/d/log_000.mcap`` -> ``robot1__d__log_000``;
+    a file name's slug is its stem): what per-log files (caches, manifests) are named by."""
+    parts = PurePosixPath(str(key).replace("\\", "/")).parts
+    return "__".join([*parts[:-1], PurePosixPath(parts[-1]).stem]) if parts else ""
+
+
 def resolve_log_keys(keys: Iterable[str], roots: Iterable[str | os.PathLike]) -> dict[str, Path]:
     """Log keys -> paths, under ``roots`` (folders or log files).
 
@@ -157,6 +181,8 @@ __all__ = [
     "find_logs",
     "find_logs_keyed",
     "key_matches",
+    "key_slug",
     "logs_in_folder",
+    "naming_log",
     "resolve_log_keys",
 ]

@@ -63,7 +63,7 @@ import polars as pl
 import torch
 from torch.utils.data import Dataset, Sampler
 
-from mimic_core.curation.catalog import scan_catalog
+from mimic_core.curation.catalog import catalog_log_roots, scan_catalog
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
@@ -237,11 +237,15 @@ def open_log_data(
     frames: Iterable[int] | None,
     hz: float,
     progress: Callable[[int, int], None] | None = None,
+    key: str | None = None,
 ) -> LogData:
-    """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None)."""
+    """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None).
+
+    key: the log's key in the catalog (default its file name)."""
+    key = key or path.name
     sidecar = None
     if cache_dir is not None:
-        sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress)[0].sidecar
+        sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress, key=key)[0].sidecar
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
         with open_log(path) as log:
@@ -249,7 +253,7 @@ def open_log_data(
             motion = estimate_motion(traj)
             cam = camera_vector(log.camera, log.mount)
             frame_t = log.frames.t_ns.copy()
-    return LogData(path.name, path, traj, motion.t_s, motion.yaw, frame_t, cam, sidecar)
+    return LogData(key, path, traj, motion.t_s, motion.yaw, frame_t, cam, sidecar)
 
 
 def catalog_hash(path: str | os.PathLike) -> str:
@@ -313,7 +317,7 @@ class PolicyDataset(Dataset):
         if logs is None:
             if catalog_path is None:
                 raise DataError("a catalog given as a DataFrame needs logs (where its logs are)")
-            logs = [Path(catalog_path).resolve().parent]
+            logs = catalog_log_roots(catalog_path)
         self.cache_dir = Path(cache_dir)
         df = read_catalog(catalog)
         full, self.split_info = assign_splits(df, self.cfg.split)
@@ -346,6 +350,7 @@ class PolicyDataset(Dataset):
                 frames,
                 self.cfg.sample_hz,
                 cb,
+                key=name,
             )
         self.with_images = with_images
         self._log_names = list(self.logs)

@@ -36,6 +36,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import MimicError
+from mimic_core.io import open_log
+from mimic_core.io.discover import key_slug
+from mimic_core.io.hashing import content_hash
 from mimic_core.train.errors import CacheError
 
 if TYPE_CHECKING:
@@ -85,7 +88,8 @@ def nearest_rows(table: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
 
 
 def sidecar_path(cache_dir: str | os.PathLike, log_name: str, size: int) -> Path:
-    return Path(cache_dir) / f"{Path(log_name).stem}-{int(size)}.json"
+    """The sidecar of the log keyed ``log_name`` (a key or a file name) at ``size``."""
+    return Path(cache_dir) / f"{key_slug(log_name)}-{int(size)}.json"
 
 
 def default_cache_dir(catalog: str | os.PathLike) -> Path:
@@ -149,24 +153,25 @@ def ensure_cache(
     hz: float = 5.0,
     log_hash: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    key: str | None = None,
 ) -> tuple[FrameCache, bool]:
     """The cache of one log at ``size`` x ``size``, built if missing or stale: (cache, built now).
 
     frames: camera frames it must hold besides the ``hz`` grid (e.g. a
-    catalog's rows). progress(done, total) while building.
+    catalog's rows). progress(done, total) while building. key: the log's key in its catalog (default its
+    file name), which names its cache files, so that same-named logs of a fleet keep caches of their own.
     """
-    from mimic_core.io.hashing import content_hash
-
     log_path = Path(log_path)
     size = int(size)
     if not 8 <= size <= 4096:
         raise CacheError(f"{log_path}: cache size must be in [8, 4096] pixels, got {size}")
     want = np.unique(np.asarray(list(frames) if frames is not None else [], np.int64))
     log_hash = log_hash or content_hash(log_path)
-    sidecar = sidecar_path(cache_dir, log_path.name, size)
+    key = key or log_path.name
+    sidecar = sidecar_path(cache_dir, key, size)
     if _usable(_read_sidecar(sidecar), sidecar, log_hash, size, want):
         return open_cache(sidecar), False
-    build_cache(log_path, size, cache_dir, frames=want, hz=hz, log_hash=log_hash, progress=progress)
+    build_cache(log_path, size, cache_dir, frames=want, hz=hz, log_hash=log_hash, progress=progress, key=key)
     return open_cache(sidecar), True
 
 
@@ -208,8 +213,6 @@ def _write_arrays(log_path: Path, size: int, cache_dir: Path, frames, hz: float,
 
     Returns (camera frames (N,), their t_ns (N,), whether a foreground array was written).
     """
-    from mimic_core.io import open_log
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the log's recovered damage is reported by whoever curated it
         with open_log(log_path) as log:
@@ -249,11 +252,13 @@ def build_cache(
     hz: float = 5.0,
     log_hash: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    key: str | None = None,
 ) -> Path:
-    """(Re)build one log's cache (see the module docstring); returns the sidecar path."""
-    from mimic_core.io.hashing import content_hash
-
+    """(Re)build one log's cache (see the module docstring); returns the sidecar path (key: as for
+    :func:`ensure_cache`)."""
     log_path = Path(log_path)
+    key = key or log_path.name
+    slug = key_slug(key)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     log_hash = log_hash or content_hash(log_path)
@@ -267,16 +272,16 @@ def build_cache(
             first = str(e).splitlines()[0] if str(e) else ""
             raise CacheError(f"{log_path}: cache build failed ({type(e).__name__}: {first})") from None
         desc = json.dumps({"hash": log_hash, "size": size, "frames": idx.tolist(), "v": CACHE_VERSION})
-        stem = f"{log_path.stem}-{size}-{hashlib.sha256(desc.encode()).hexdigest()[:12]}"
+        stem = f"{slug}-{size}-{hashlib.sha256(desc.encode()).hexdigest()[:12]}"
         img_name, fg_name = f"{stem}.npy", (f"{stem}-fg.npy" if has_fg else None)
         _publish(tmps[0], cache_dir / img_name)
         if has_fg:
             _publish(tmps[1], cache_dir / fg_name)
         tmps.clear()
-        sidecar = sidecar_path(cache_dir, log_path.name, size)
+        sidecar = sidecar_path(cache_dir, key, size)
         meta = {
             "version": CACHE_VERSION,
-            "log": log_path.name,
+            "log": key,
             "log_hash": log_hash,
             "size": size,
             "images": img_name,
@@ -296,7 +301,7 @@ def build_cache(
         for t in tmps:
             t.unlink(missing_ok=True)
     # arrays of earlier builds of this log and size are no longer named by the sidecar
-    for old in cache_dir.glob(f"{log_path.stem}-{size}-*.npy"):
+    for old in cache_dir.glob(f"{slug}-{size}-*.npy"):
         if old.name not in (img_name, fg_name):
             old.unlink(missing_ok=True)
     return sidecar

@@ -42,19 +42,20 @@ def cache_cmd(
         transient=True,
         disable=as_json,
     ) as bar:
-        for path, folder, frames in jobs:
-            task = bar.add_task(path.name, total=None)
+        for path, folder, frames, key in jobs:
+            task = bar.add_task(key, total=None)
             cache, built = ensure_cache(
                 path,
                 size,
                 folder,
                 frames=frames,
                 progress=lambda d, t, task=task: bar.update(task, completed=d, total=t),
+                key=key,
             )
             bar.remove_task(task)
             done.append(
                 {
-                    "log": path.name,
+                    "log": key,
                     "frames": len(cache),
                     "built": built,
                     "sidecar": str(cache.sidecar),
@@ -75,7 +76,7 @@ def _jobs(inputs, logs, cache_dir, default_cache_dir):
     """(log path, cache folder, frames it must hold) for each log to cache."""
     import polars as pl
 
-    from mimic_core.curation import scan_catalog
+    from mimic_core.curation import catalog_log_roots, scan_catalog
     from mimic_core.expansion.dataset import find_log_paths
     from mimic_core.io.discover import find_logs
 
@@ -83,14 +84,14 @@ def _jobs(inputs, logs, cache_dir, default_cache_dir):
         catalog = inputs[0]
         df = scan_catalog(catalog).select("log", "frame").collect()
         names = df["log"].unique().sort().to_list()
-        roots = list(logs) if logs else [catalog.resolve().parent]
+        roots = list(logs) if logs else catalog_log_roots(catalog)
         paths = find_log_paths(names, roots)
         missing = [n for n in names if n not in paths]
         if missing:
             raise LogError(missing[0], f"log of {catalog} not found under {', '.join(map(str, roots))}")
         folder = Path(cache_dir) if cache_dir else default_cache_dir(catalog)
-        return [(paths[n], folder, df.filter(pl.col("log") == n)["frame"].to_numpy()) for n in names]
+        return [(paths[n], folder, df.filter(pl.col("log") == n)["frame"].to_numpy(), n) for n in names]
     found = find_logs(inputs)
     if not found:
         raise LogError(", ".join(map(str, inputs)), "no .mcap logs found")
-    return [(p, Path(cache_dir) if cache_dir else p.resolve().parent / "cache", None) for p in found]
+    return [(p, Path(cache_dir) if cache_dir else p.resolve().parent / "cache", None, p.name) for p in found]

@@ -104,7 +104,7 @@ def policy_panels(log_path: Path, frames: list[int], predictions, samples, subse
     out = PolicyPanels()
     table = policy.samples.table
     for k in frames:
-        row = policy.sample_at_frame(log_path.name, k, subset)
+        row = policy.sample_at_frame(str(log_path), k, subset)
         if row is None:
             warn(
                 f"{log_path}: frame {k} is no sample in {', '.join(map(str, policy.inputs.samples))}; "

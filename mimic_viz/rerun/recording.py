@@ -18,12 +18,12 @@ import time
 from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
-from mimic_core.io.discover import find_logs
+from mimic_core.io.discover import FoundLog, find_logs_keyed, key_slug
 from mimic_core.parsing import parse_list
 from mimic_viz.excerpt import LogExcerpt, load_catalog
 from mimic_viz.predictions import PolicyData, PolicyInputs
@@ -79,8 +79,10 @@ def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
     return tuple(dict.fromkeys(items))
 
 
-def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
-    """Log ``layers`` of ``excerpt`` into the recording ``rec``; returns rows per layer."""
+def record_log(rec, excerpt: LogExcerpt, layers, opts=None, *, name: str | None = None) -> RecordResult:
+    """Log ``layers`` of ``excerpt`` into the recording ``rec``; returns rows per layer.
+
+    name: the recording's name (default the log's file name; ``mimic view`` gives the log's key)."""
     import rerun as rr
 
     from mimic_viz.rerun.layers import LayerOptions
@@ -89,9 +91,9 @@ def record_log(rec, excerpt: LogExcerpt, layers, opts=None) -> RecordResult:
     opts = opts or LayerOptions()
     use_log_clock(rec)
     t0 = time.perf_counter()
-    res = RecordResult(excerpt.name)
+    res = RecordResult(name or excerpt.name)
     use, res.skipped = available_layers(excerpt, layers)
-    rec.send_recording_name(excerpt.name)
+    rec.send_recording_name(res.log)
     rec.send_recording_start_time_nanos(int(excerpt.log_start_ns))
     rec.send_property(
         "log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s), layers=",".join(use))
@@ -116,7 +118,9 @@ def _rerun_executable() -> str:
     return found
 
 
-def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
+def _save_targets(logs: list[FoundLog], save: Path | None) -> list[Path]:
+    """Where each log's recording is saved: ``save`` itself for one log and an ``.rrd`` path, else the log's
+    key under the folder ``save`` (``robot1/d/log_000.mcap`` -> ``save/robot1/d/log_000.rrd``)."""
     if save is None:
         return []
     save = Path(save)
@@ -124,13 +128,7 @@ def _save_targets(logs: list[Path], save: Path | None) -> list[Path]:
         return [save]
     if save.suffix == ".rrd":
         raise ConfigError(f"{save}: several logs give several recordings; --save a folder instead")
-    targets = [save / (p.stem + ".rrd") for p in logs]
-    by_name: dict[Path, Path] = {}
-    for p, t in zip(logs, targets):
-        if t in by_name:  # logs of one name in different folders
-            raise ConfigError(f"{t}: both {by_name[t]} and {p} would be saved here; save them separately")
-        by_name[t] = p
-    return targets
+    return [save / PurePosixPath(f.key).with_suffix(".rrd") for f in logs]
 
 
 def policy_data(policy):
@@ -167,18 +165,19 @@ def view_logs(
 
     from mimic_viz.rerun.blueprint import make_blueprint
 
-    logs = find_logs(paths)
+    found = find_logs_keyed(paths)  # two logs of one key are refused: they would share a recording
+    logs = [f.path for f in found]
     policy = policy_data(policy)
     layers = parse_layers(layers, policy.inputs.given if policy is not None else frozenset())
     if catalog is not None:
         catalog = load_catalog(catalog)
     if policy is not None:
         policy.load(layers)
-    targets = _save_targets(logs, output.save)
+    targets = _save_targets(found, output.save)
     tmpdir = None
     if output.serve_web and not targets:
         tmpdir = Path(tempfile.mkdtemp(prefix="mimic_view_"))
-        targets = [tmpdir / (p.stem + ".rrd") for p in logs]
+        targets = [tmpdir / f"{key_slug(f.key)}.rrd" for f in found]
     results = []
     for i, path in enumerate(logs):
         with open_log(path) as log:
@@ -186,7 +185,7 @@ def view_logs(
             use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use)
             rec = rr.RecordingStream(
-                APPLICATION_ID, recording_id=path.stem, make_default=False, make_thread_default=False
+                APPLICATION_ID, recording_id=key_slug(found[i].key), make_default=False, make_thread_default=False
             )
             with atomic_write(targets[i]) if targets else nullcontext() as tmp:
                 if tmp is not None:
@@ -194,7 +193,7 @@ def view_logs(
                 elif output.spawn:
                     rec.spawn(default_blueprint=bp)
                 try:
-                    res = record_log(rec, excerpt, layers, opts)
+                    res = record_log(rec, excerpt, layers, opts, name=found[i].key)
                     log_marks(rec, excerpt, marks)
                     rec.flush()
                 finally:

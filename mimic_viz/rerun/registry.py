@@ -65,7 +65,7 @@ def _predictions(ex) -> str | None:
     p = ex.policy_source
     if p is None or not p.has_predictions:
         return "no --predictions given"
-    return None if p.has_log(ex.name) else "the SAMPLES have no sample of this log"
+    return None if p.has_log(str(ex.log.path)) else "the SAMPLES have no sample of this log"
 
 
 def _horizon_heads(ex) -> str | None:
@@ -79,7 +79,7 @@ def _errors(ex) -> str | None:
     p = ex.policy_source
     if p is None or not p.has_errors:
         return "no --per-sample or --predictions given"
-    return None if p.errors_have_log(ex.name) else "the per-sample errors have no sample of this log"
+    return None if p.errors_have_log(str(ex.log.path)) else "the per-sample errors have no sample of this log"
 
 
 def _anchors(ex) -> str | None:

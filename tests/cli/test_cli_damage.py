@@ -31,7 +31,7 @@ def damaged(tmp_path_factory, cli_log):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = curate(logs, d / "catalog.parquet")
-    assert sorted(res.processed) == sorted(map(str, logs)) and res.rows > 0, res
+    assert sorted(res.processed) == sorted(p.name for p in logs) and res.rows > 0, res
     return d, logs, res.catalog
 
 

@@ -138,7 +138,7 @@ def test_goals_balancing_weights_and_catalog(tmp_path):
     cat = tmp_path / "cat.parquet"
     cfg = CurationConfig(straight_keep=0.3)
     res = curate([tmp_path], cat, cfg)
-    assert sorted(res.processed) == sorted([str(p1), str(p2)]) and not res.failed
+    assert sorted(res.processed) == ["a.mcap", "b.mcap"] and not res.failed  # keys: paths under the folder
     df = pl.read_parquet(cat)
     # goals: ego-frame unit direction, distance consistent with (x, y)
     assert np.allclose(df["goal_cos"] ** 2 + df["goal_sin"] ** 2, 1.0)

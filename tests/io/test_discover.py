@@ -66,7 +66,7 @@ def test_missing_paths_and_empty_folders_are_one_line_errors(tmp_path, tree):
 def test_curate_and_view_find_the_same_logs_in_a_nested_folder(tree, tmp_path, capsys):
     from mimic_viz.cli import main
 
-    want = ["a.mcap", "b.mcap", "y.mcap", "z.mcap"]
+    want = ["a.mcap", "b.mcap", "sub/deeper/y.mcap", "sub/z.mcap"]  # keys: paths under the folder
     rc = main(["curate", str(tree), "--out", str(tmp_path / "cat.parquet"), "--json"])
     out, err = capsys.readouterr()
     assert rc == 0, err
@@ -82,13 +82,19 @@ def test_curate_and_view_find_the_same_logs_in_a_nested_folder(tree, tmp_path, c
     assert rc == 0, err
     viewed = sorted(r["log"] for r in json.loads(out))
     assert curated == viewed == want
-    assert sorted(p.name for p in (tmp_path / "rrd").iterdir()) == [n.replace(".mcap", ".rrd") for n in want]
+    saved = sorted(p.relative_to(tmp_path / "rrd").as_posix() for p in (tmp_path / "rrd").rglob("*.rrd"))
+    assert saved == [n.replace(".mcap", ".rrd") for n in want]
 
 
-def test_view_refuses_two_logs_that_would_share_one_recording(tree, tmp_path, capsys):
+def test_view_keeps_same_named_logs_apart_and_refuses_two_of_one_key(tree, tmp_path, capsys):
     from mimic_viz.cli import main
 
     shutil.copy(tree / "a.mcap", tree / "sub" / "a.mcap")
     rc = main(["view", str(tree), "--save", str(tmp_path / "rrd"), "--layers", "image"])
     err = capsys.readouterr().err
-    assert rc == 1 and "a.rrd: both" in err and len(err.strip().splitlines()) == 1
+    assert rc == 0, err
+    assert (tmp_path / "rrd" / "a.rrd").is_file() and (tmp_path / "rrd" / "sub" / "a.rrd").is_file()
+    # named as files, both are keyed a.mcap: one recording each would collide
+    rc = main(["view", str(tree / "a.mcap"), str(tree / "sub" / "a.mcap"), "--save", str(tmp_path / "r2")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "two logs have the key a.mcap" in err and len(err.strip().splitlines()) == 1
