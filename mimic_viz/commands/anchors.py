@@ -24,7 +24,9 @@ def anchors_cmd(
     out: Path = typer.Option(..., "--out", help="Anchors file to write (.safetensors)."),
     k: int = typer.Option(None, "--k", min=1, help="Anchors per horizon (default: the preset's; paper 64)."),
     preset: str = typer.Option("paper", "--preset", help="Model preset whose horizons (and k) to use."),
-    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
+    logs: list[Path] = typer.Option(
+        None, "--logs", help="Where the catalog's logs are (default: where they were curated from, then its folder)."
+    ),
     seed: int = typer.Option(0, "--seed", min=0, help="K-means seed."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:

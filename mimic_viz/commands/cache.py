@@ -25,7 +25,9 @@ def cache_cmd(
     cache_dir: Path = typer.Option(
         None, "--cache-dir", help="Cache folder (default: cache/ beside the catalog, or beside each log)."
     ),
-    logs: list[Path] = typer.Option(None, "--logs", help="Where a catalog's logs are (default: its folder)."),
+    logs: list[Path] = typer.Option(
+        None, "--logs", help="Where a catalog's logs are (default: where they were curated from, then its folder)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn

@@ -41,7 +41,9 @@ def expand_cmd(
     profile: str = typer.Option("sin", "--profile", help="Shift profile: sin or raised_cosine."),
     longitudinal: float = typer.Option(0.0, "--longitudinal", help="Longitudinal amplitude, metres."),
     depth: str = typer.Option("auto", "--depth", help="Depth: auto, log, ground, or mono:PATH (local checkpoint)."),
-    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
+    logs: list[Path] = typer.Option(
+        None, "--logs", help="Where the catalog's logs are (default: where they were curated from, then its folder)."
+    ),
     split: str = typer.Option(None, "--split", help="Only this split (train, val, test)."),
     every: int = typer.Option(1, "--every", min=1, help="Every Nth eligible window."),
     limit: int = typer.Option(None, "--limit", min=1, help="At most this many windows."),

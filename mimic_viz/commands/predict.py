@@ -28,7 +28,9 @@ def predict_cmd(
     alpha: float = typer.Option(
         0.5, "--alpha", help="Lateral shift of the recovery samples, metres (+/- alternating)."
     ),
-    logs: list[Path] = typer.Option(None, "--logs", help="Where the catalog's logs are (default: its folder)."),
+    logs: list[Path] = typer.Option(
+        None, "--logs", help="Where the catalog's logs are (default: where they were curated from, then its folder)."
+    ),
     cache_dir: Path = typer.Option(
         None, "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."
     ),

@@ -104,7 +104,11 @@ def train_cmd(
     anchors: Path = typer.Option(
         D["anchors"], "--anchors", help="Anchors file (default: computed from the train split)."
     ),
-    logs: list[Path] = typer.Option(D["logs"], "--logs", help="Where the catalog's logs are (default: its folder)."),
+    logs: list[Path] = typer.Option(
+        D["logs"],
+        "--logs",
+        help="Where the catalog's logs are (default: where they were curated from, then its folder).",
+    ),
     cache_dir: Path = typer.Option(
         D["cache_dir"], "--cache-dir", help="Frame cache folder (default: cache/ beside the catalog)."
     ),

@@ -19,6 +19,7 @@ import polars as pl
 
 from mimic_core.eval.contract import ContractError
 from mimic_core.eval.per_sample import RANKABLE_METRICS, rank_samples
+from mimic_core.io.discover import naming_log
 from mimic_viz import style
 
 #: rows shown per page
@@ -31,20 +32,20 @@ FILTER_COLUMNS = ("behavior", "subset", "split")
 class FailureTable:
     """The per-sample errors (polars, :data:`~mimic_core.eval.metrics.PER_SAMPLE_COLUMNS`) over a served folder.
 
-    ``served``: the served logs (paths relative to the folder); a row's
-    ``served_log`` is the one whose file name or stem is the row's ``log``
+    ``served``: the served logs (paths relative to ``folder``, the served folder); a row's
+    ``served_log`` is the one its ``log`` (a key, :mod:`mimic_core.io.discover`) names: the log whose
+    path ends with the key, or, for an older file's bare name, the first of that file name or stem
     (None when the folder has no such log).
     """
 
-    def __init__(self, errors, served: list[str]):
-
-        by_name: dict[str, str] = {}
-        for rel in served:
-            p = Path(rel)
-            by_name.setdefault(p.name, rel)
-            by_name.setdefault(p.stem, rel)
-        names = errors["log"].to_list()
-        placed = [by_name.get(str(n).replace("\\", "/").rsplit("/", 1)[-1]) for n in names]
+    def __init__(self, errors, served: list[str], folder: str | Path | None = None):
+        base = Path(folder).resolve() if folder is not None else Path("/")
+        where = {rel: base / rel for rel in served}
+        placed_by_key: dict[str, str | None] = {}
+        for key in errors["log"].unique().to_list():
+            hits = [rel for rel in served if naming_log([str(key)], where[rel])[0]]
+            placed_by_key[key] = hits[0] if hits else None
+        placed = [placed_by_key[k] for k in errors["log"].to_list()]
         self.table = errors.with_columns(pl.Series("served_log", placed, dtype=pl.String))
 
     def options(self, column: str) -> list[str]:
@@ -76,7 +77,7 @@ class FailureBrowser:
 
     def __init__(self, app):
         self.app = app
-        self.table = FailureTable(app.policy.errors, app.root.logs)
+        self.table = FailureTable(app.policy.errors, app.root.logs, app.root.folder)
         self.page = 0
         self.rows: list[dict] = []
         gui = app.server.gui
