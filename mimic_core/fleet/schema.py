@@ -6,6 +6,9 @@ reader (``mimic query``, ``mimic report``, the web UI's hit browser) and the
 writer take the columns from :data:`FRAME_COLUMNS`; tag columns (one Boolean
 per scenario tag, named as the tag) follow them, see :mod:`mimic_core.fleet.tags`.
 
+Columns marked "added by the index" came with :mod:`mimic_core.fleet.measure`
+beyond the first contract; readers that do not know them can ignore them.
+
 Null means "not measured", never "no": a log without depth and semantics has
 null scene columns; a log indexed without a catalog has null curation columns.
 A scene column whose thing is absent (no person ahead) is null too, with
@@ -38,11 +41,13 @@ FRAME_COLUMNS: dict[str, tuple[pl.DataType | type[pl.DataType], str, str]] = {
     "accel": (_F, "m/s^2", "forward acceleration"),
     "curvature": (_F, "1/m", "yaw rate / speed (null below 0.2 m/s)"),
     "dist_m": (_F, "m", "distance driven since the log's start"),
+    "heading_change_deg": (_F, "deg", "heading change over the 4 s round the frame, left + (added by the index)"),
     # GPS
     "gps_std_m": (_F, "m", "reported horizontal 1-sigma of the nearest GPS fix (null without GPS)"),
     "gps_jump_m": (_F, "m", "GPS fix minus odometry-predicted position, change over 1 s (null without GPS)"),
     # image
     "brightness": (_F, "0..1", "mean luma of the camera image"),
+    "sky_brightness": (_F, "0..1", "mean luma of the image's top quarter, mostly sky (added by the index)"),
     # curation (from --catalog; null without)
     "behavior": (_S, "", "the catalog's behaviour class of the nearest sample"),
     "abnormal": (_B, "", "the catalog's abnormal flag of the nearest sample"),
@@ -52,6 +57,11 @@ FRAME_COLUMNS: dict[str, tuple[pl.DataType | type[pl.DataType], str, str]] = {
     "person_ahead_m": (_F, "m", "distance to the nearest person ahead (null: none seen)"),
     "person_bearing_deg": (_F, "deg", "bearing of that person, left positive"),
     "person_in_corridor": (_B, "", "that person is inside the robot's corridor"),
+    "person_cross_mps": (
+        _F,
+        "m/s",
+        "that person's walking speed across the robot's heading, left positive (added by the index)",
+    ),
     "people_within_5m": (pl.Int32, "", "people within 5 m"),
     "crosswalk_under": (_B, "", "crosswalk or road under the robot"),
     "crosswalk_ahead_m": (_F, "m", "distance to crosswalk ahead in the corridor (null: none)"),

@@ -1,0 +1,367 @@
+"""Score the index's tags against the simulator's truth: per tag, event-level precision and recall.
+
+For a simulated log, :func:`truth_frames` recomputes every quantity a
+checkable tag reads from what the simulator knows instead of what the log's
+sensors show: the true pose, speed and yaw rate and the quirks of ``/sim/truth``
+(:func:`~mimic_core.io.truth.read_truth`), the true positions of the people
+(``Scene.pedestrian_states``; a person counts where their torso is inside the
+camera's image, occlusion aside), the ground classes and heights of the scene's
+raster (``Scene.ground_class``, ``Scene.ground_height``), its obstacles'
+footprints and its lighting (``/sim/scene``). :func:`truth_conditions` applies
+each tag's thresholds to them, and the truth events are formed exactly as the
+tags' (same minimum duration and gap merge).
+
+How an analyst reads a tag is by its events ("the robot crossed a street from
+12:03:04 to 12:03:21"), so the score is event-level:
+
+- precision: the share of the index's events that overlap a truth event of
+  the same log (within :data:`TOLERANCE_S` either side);
+- recall: the share of truth events that overlap an index event.
+
+A threshold on a measured quantity cannot be scored sharply against the same
+threshold on the true one: a person at 1.49 m by the truth and 1.52 m by the
+depth image is neither a hit nor a miss worth counting. So each thresholded tag
+has a band (:data:`MARGINS`, in the threshold's unit): precision is scored
+against the truth with the band's loose edge (is the found event real within
+the band?), recall against the truth with its strict edge (is every clear truth
+event found?). Tags on quirks and lighting have no band.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from mimic_core.errors import MimicError
+from mimic_core.fleet.events import events
+from mimic_core.fleet.measure import OBSTACLE_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, _run_width
+from mimic_core.fleet.tags import TAGS, Tag
+from mimic_core.io import open_log
+from mimic_core.io.truth import TRUTH_TOPIC, has_truth, read_truth
+from mimic_core.sim.scene import MATERIAL_CLASS, Scene
+
+#: events within this of each other (s) overlap
+TOLERANCE_S = 1.0
+#: tag -> the half width of its threshold band (in the threshold's unit; see the module docstring)
+MARGINS = {
+    "turn_left_at_corner": 10.0,
+    "turn_right_at_corner": 10.0,
+    "pedestrian_crossing_ahead": 0.2,
+    "pedestrian_close": 0.3,
+    "passing_obstacle": 0.5,
+    "narrow_passage": 0.3,
+    "curb_ramp": 0.3,
+    "waiting": 0.7,
+    "crowded": 1.0,
+    "hard_brake": 0.2,
+}
+#: a person's body radius (m): the truth's distance to a person is to their centre less this
+BODY_RADIUS_M = 0.19
+
+
+def _quirks(log) -> pl.DataFrame:
+    """t_ns and one Boolean column per quirk of the truth messages."""
+    names = ("reversing", "spin_in_place", "gps_jump", "heading_flip", "parked")
+    rows = []
+    for ts, msg in log.messages(TRUTH_TOPIC):
+        if isinstance(msg, dict):
+            q = set(msg.get("quirks") or ())
+            rows.append((int(msg.get("t_ns", ts)), *(n in q for n in names)))
+    schema = {"t_ns": pl.Int64, **{n: pl.Boolean for n in names}}
+    return pl.DataFrame(rows, schema=schema, orient="row").sort("t_ns")
+
+
+def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (P, 2) on the outline of every static obstacle of the scene (objects, plants, structures:
+    the classes of :data:`~mimic_core.fleet.measure.OBSTACLE_IDS`, and vehicles apart), with their z range
+    (P,), (P,) (world m)."""
+    pts, z0s, z1s = [], [], []
+    vehicle = []
+    for b, mat in zip(scene.boxes, scene.box_mat):
+        x0, y0, z0, x1, y1, z1 = b
+        nx, ny = max(int((x1 - x0) / 0.05), 1), max(int((y1 - y0) / 0.05), 1)
+        xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
+        ring = np.concatenate(
+            [
+                np.c_[xs, np.full_like(xs, y0)],
+                np.c_[xs, np.full_like(xs, y1)],
+                np.c_[np.full_like(ys, x0), ys],
+                np.c_[np.full_like(ys, x1), ys],
+            ]
+        )
+        pts.append(ring)
+        z0s.append(np.full(len(ring), z0))
+        z1s.append(np.full(len(ring), z1))
+        vehicle.append(np.full(len(ring), int(MATERIAL_CLASS[mat]) not in OBSTACLE_IDS))
+    ang = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+    for (cx, cy, r, z0, z1), mat in zip(scene.cyls, scene.cyl_mat):
+        ring = np.c_[cx + r * np.cos(ang), cy + r * np.sin(ang)]
+        pts.append(ring)
+        z0s.append(np.full(len(ring), z0))
+        z1s.append(np.full(len(ring), z1))
+        vehicle.append(np.full(len(ring), int(MATERIAL_CLASS[mat]) not in OBSTACLE_IDS))
+    for (cx, cy, cz, r), mat in zip(scene.spheres, scene.sph_mat):
+        ring = np.c_[cx + r * np.cos(ang), cy + r * np.sin(ang)]
+        pts.append(ring)
+        z0s.append(np.full(len(ring), cz - r))
+        z1s.append(np.full(len(ring), cz + r))
+        vehicle.append(np.full(len(ring), int(MATERIAL_CLASS[mat]) not in OBSTACLE_IDS))
+    if not pts:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, bool)
+    return np.concatenate(pts), np.concatenate(z0s), np.concatenate(z1s), np.concatenate(vehicle)
+
+
+def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.DataFrame | None:
+    """The true quantities behind the checkable tags at the frame times ``t_ns`` (F,) of an open simulated
+    ``log``; None when the log has no truth or scene."""
+    from mimic_core.sim.simulate import SCENE_TOPIC, load_scene
+
+    cfg = cfg or MeasureConfig()
+    if not has_truth(log) or SCENE_TOPIC not in {c.topic for c in log.channels}:
+        return None
+    truth = read_truth(log)
+    if truth is None:
+        return None
+    scene = load_scene(log)
+    t_ns = np.asarray(t_ns, np.int64)
+    tr = truth.filter(pl.col("x").is_not_null())
+    tt = tr["t_ns"].to_numpy()
+    ts = (tt - tt[0]) / 1e9
+    tq = (t_ns - tt[0]) / 1e9
+    yaw_u = np.unwrap(tr["yaw"].to_numpy())
+    X, Y = np.interp(tq, ts, tr["x"].to_numpy()), np.interp(tq, ts, tr["y"].to_numpy())
+    Z = np.interp(tq, ts, tr["z"].fill_null(0.0).to_numpy())
+    YAW = np.interp(tq, ts, yaw_u)
+    V = np.interp(tq, ts, tr["v"].to_numpy())
+    vv = tr["v"].to_numpy()
+    acc = (np.interp(ts + 0.25, ts, vv) - np.interp(ts - 0.25, ts, vv)) / np.maximum(
+        np.interp(ts + 0.25, ts, ts) - np.interp(ts - 0.25, ts, ts), 1e-3
+    )
+    heading = np.degrees(np.interp(tq + 2.0, ts, yaw_u) - np.interp(tq - 2.0, ts, yaw_u))
+    q = _quirks(log)
+    qj = np.clip(np.searchsorted(q["t_ns"].to_numpy(), t_ns), 0, max(len(q) - 1, 0))
+    F = len(t_ns)
+    c, s = np.cos(YAW), np.sin(YAW)
+
+    def to_ego(px, py):  # world (F, K) -> ego (F, K)
+        dx, dy = px - X[:, None], py - Y[:, None]
+        return c[:, None] * dx + s[:, None] * dy, -s[:, None] * dx + c[:, None] * dy
+
+    def to_world(ex, ey):  # ego (..., K) -> world, per frame
+        return X[:, None] + c[:, None] * ex - s[:, None] * ey, Y[:, None] + s[:, None] * ex + c[:, None] * ey
+
+    # people: the nearest seen ahead, and how many are seen near
+    cam, mount = log.camera, log.mount
+    peds = np.stack([scene.pedestrian_states(int(t)) for t in t_ns]) if scene.pedestrians else np.zeros((F, 0, 4))
+    peds_next = np.stack([scene.pedestrian_states(int(t) + 100_000_000) for t in t_ns]) if scene.pedestrians else peds
+    K = peds.shape[1]
+    near_d = np.full(F, np.nan)
+    near_lat = np.full(F, np.nan)
+    near_cross = np.full(F, np.nan)
+    counts = {r: np.zeros(F, np.int64) for r in (4.0, 5.0, 6.0)}
+    if K:
+        ex, ey = to_ego(peds[..., 0], peds[..., 1])
+        height = np.array([p.height for p in scene.pedestrians])
+        gz = scene.ground_height(peds[..., 0], peds[..., 1]) - Z[:, None]
+        torso = np.stack([ex, ey, gz + 0.65 * height[None, :]], -1).reshape(-1, 3)
+        T = mount.T_cam_ego
+        pc = torso @ np.asarray(T.rotation).T + np.asarray(T.translation)
+        _, seen = cam.project_with_mask(pc)
+        seen = np.asarray(seen).reshape(F, K)
+        d = np.hypot(ex, ey) - BODY_RADIUS_M
+        for r in counts:
+            counts[r] = np.sum(seen & (d <= r), axis=1)
+        ahead = seen & (ex > 0)
+        dd = np.where(ahead, d, np.inf)
+        j = np.argmin(dd, axis=1)
+        has = np.isfinite(dd[np.arange(F), j])
+        near_d = np.where(has, dd[np.arange(F), j], np.nan)
+        near_lat = np.where(has, ey[np.arange(F), j], np.nan)
+        vx = (peds_next[..., 0] - peds[..., 0]) / 0.1
+        vy = (peds_next[..., 1] - peds[..., 1]) / 0.1
+        lat_v = -s[:, None] * vx + c[:, None] * vy
+        near_cross = np.where(has, lat_v[np.arange(F), j], np.nan)
+
+    # obstacles in the corridor ahead, and the ground's steps there
+    P, z0, z1, vehicle = _obstacle_points(scene)
+    obst = np.full(F, np.nan)
+    free = np.full(F, np.nan)
+    a_band, b_band = cfg.free_band_m
+    nbins = int(round(8.0 / 0.15))
+    for f in range(F):
+        sel = (np.abs(P[:, 0] - X[f]) < 7.0) & (np.abs(P[:, 1] - Y[f]) < 7.0)
+        if sel.any():
+            dx, dy = P[sel, 0] - X[f], P[sel, 1] - Y[f]
+            ox, oy = c[f] * dx + s[f] * dy, -s[f] * dx + c[f] * dy
+            low = (z0[sel] - Z[f] < cfg.body_height_m) & (z1[sel] - Z[f] > 0.0)
+            m = low & ~vehicle[sel] & (ox > 0) & (np.abs(oy) <= cfg.corridor_half_m) & (ox <= cfg.obstacle_max_m)
+            if m.any():
+                obst[f] = float(ox[m].min())
+            blk = low & (ox >= a_band) & (ox <= b_band) & (np.abs(oy) <= 4.0)
+        else:
+            blk = None
+        # free width: lateral bins of the band with walkable ground and nothing standing there
+        ys = -4.0 + (np.arange(nbins) + 0.5) * 0.15
+        xs = np.arange(a_band, b_band + 1e-9, 0.25)
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        wx, wy = X[f] + c[f] * gx - s[f] * gy, Y[f] + s[f] * gx + c[f] * gy
+        walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).any(axis=0)
+        blocked = np.zeros(nbins, bool)
+        if blk is not None and blk.any():
+            bi = np.clip(((oy[blk] + 4.0) / 0.15).astype(np.int64), 0, nbins - 1)
+            blocked[bi] = True
+        if K:
+            pk = seen[f] & (ex[f] >= a_band - 0.2) & (ex[f] <= b_band + 0.2) & (np.abs(ey[f]) <= 4.0)
+            for yk in ey[f][pk]:
+                lo, hi = int((yk - 0.25 + 4.0) / 0.15), int((yk + 0.25 + 4.0) / 0.15)
+                blocked[max(lo, 0) : min(hi + 1, nbins)] = True
+        free[f] = _run_width(walk & ~blocked, nbins // 2, 0.15)
+    # ground steps along the corridor, from 0.3 m behind the centre to 1.6 m ahead (nearest step's distance)
+    xs = np.arange(-0.3, 1.6 + 1e-9, 0.05)
+    lat = np.array([-0.2, 0.0, 0.2])
+    gx, gy = np.meshgrid(xs, lat, indexing="ij")
+    wx, wy = to_world(gx.reshape(1, -1).repeat(F, 0), gy.reshape(1, -1).repeat(F, 0))
+    h = scene.ground_height(wx, wy).reshape(F, len(xs), len(lat))
+    h_ref = scene.ground_height(X, Y)[:, None, None]
+    stepped = (np.abs(h - h_ref) > 0.05).any(axis=2)
+    first = np.argmax(stepped, axis=1)
+    curb = np.where(stepped.any(axis=1), xs[first], np.nan)
+    roadway = np.isin(scene.ground_class(X, Y), ROADWAY_IDS)
+    return pl.DataFrame(
+        {
+            "t_ns": t_ns,
+            "v": V,
+            "accel": np.interp(tq, ts, acc),
+            "heading_change_deg": heading,
+            "roadway_under": roadway,
+            "person_m": pl.Series(near_d, nan_to_null=True),
+            "person_lat_m": pl.Series(near_lat, nan_to_null=True),
+            "person_cross_mps": pl.Series(near_cross, nan_to_null=True),
+            "people_4m": counts[4.0],
+            "people_5m": counts[5.0],
+            "people_6m": counts[6.0],
+            "obstacle_m": pl.Series(obst, nan_to_null=True),
+            "curb_m": pl.Series(curb, nan_to_null=True),
+            "free_width_m": free,
+            "q_reversing": q["reversing"].to_numpy()[qj] if len(q) else np.zeros(F, bool),
+            "q_spin": q["spin_in_place"].to_numpy()[qj] if len(q) else np.zeros(F, bool),
+            "q_gps_jump": q["gps_jump"].to_numpy()[qj] if len(q) else np.zeros(F, bool),
+            "night": np.full(F, scene.lighting == "night"),
+        }
+    )
+
+
+def truth_conditions(tf: pl.DataFrame, edge: float) -> dict[str, pl.Expr]:
+    """Per checkable tag, its truth over :func:`truth_frames`' columns; ``edge`` +1 is the band's loose
+    edge (for precision), -1 its strict one (for recall), 0 the tag's own threshold."""
+    c = pl.col
+
+    def m(name: str) -> float:
+        return edge * MARGINS.get(name, 0.0)
+
+    lat = c("person_lat_m").abs()
+    return {
+        "turn_left_at_corner": (c("heading_change_deg") >= 45.0 - m("turn_left_at_corner")) & (c("v") >= 0.15),
+        "turn_right_at_corner": (c("heading_change_deg") <= -45.0 + m("turn_right_at_corner")) & (c("v") >= 0.15),
+        "crossing_street": c("roadway_under"),
+        "pedestrian_crossing_ahead": (c("person_m") <= 6.0 + 5 * m("pedestrian_crossing_ahead"))
+        & (c("person_cross_mps").abs() >= 0.5 - m("pedestrian_crossing_ahead"))
+        & (lat <= 2.5 + 2.5 * m("pedestrian_crossing_ahead")),
+        "pedestrian_close": c("person_m") < 1.5 + m("pedestrian_close"),
+        "passing_obstacle": (c("obstacle_m") <= 2.5 + m("passing_obstacle")) & (c("v") >= 0.2),
+        "narrow_passage": (c("free_width_m") < 1.2 + m("narrow_passage")) & (c("v") >= 0.2),
+        "curb_ramp": (c("curb_m") <= 1.0 + m("curb_ramp")) & (c("v").abs() >= 0.1),
+        "waiting": (c("v").abs() < 0.1) & (c("person_m") <= 4.0 + m("waiting")) & (lat <= 1.0 + 0.5 * m("waiting")),
+        "reversing": c("q_reversing"),
+        "spin_in_place": c("q_spin"),
+        "gps_jump": c("q_gps_jump"),
+        "night": c("night"),
+        "crowded": c("people_5m" if edge == 0 else ("people_6m" if edge > 0 else "people_4m")) >= 3,
+        "hard_brake": c("accel") <= -1.2 + m("hard_brake"),
+    }
+
+
+def _overlaps(a: pl.DataFrame, b: pl.DataFrame, tol_s: float) -> int:
+    """How many events of ``a`` overlap one of ``b`` (same log) within ``tol_s``."""
+    if a.is_empty() or b.is_empty():
+        return 0
+    tol = int(tol_s * 1e9)
+    bs = b.select("log", "start_ns", "end_ns").to_dict(as_series=False)
+    by_log: dict[str, list[tuple[int, int]]] = {}
+    for lg, s0, e0 in zip(bs["log"], bs["start_ns"], bs["end_ns"]):
+        by_log.setdefault(lg, []).append((s0, e0))
+    n = 0
+    for lg, s0, e0 in a.select("log", "start_ns", "end_ns").iter_rows():
+        if any(s0 <= e1 + tol and e0 >= s1 - tol for s1, e1 in by_log.get(lg, ())):
+            n += 1
+    return n
+
+
+def audit_frames(
+    frames: pl.DataFrame, truth: pl.DataFrame, tags: Iterable[Tag] = TAGS, *, tol_s: float = TOLERANCE_S
+) -> dict[str, dict[str, float | int | None]]:
+    """Per checkable tag: found events, truth events, matched counts, precision and recall.
+
+    frames: the index's frames (``log``, ``t_ns``, ``frame`` and the columns the tags read) of simulated logs;
+    truth: :func:`truth_frames` of the same frames with ``log`` and ``frame`` added.
+    """
+    out: dict[str, dict[str, float | int | None]] = {}
+    tf = truth.sort("log", "t_ns")
+    strict = truth_conditions(tf, -1.0)
+    loose = truth_conditions(tf, +1.0)
+    for t in tags:
+        if not t.sim_checkable or t.name not in strict:
+            continue
+        kw = dict(name=t.name, merge_gap_s=t.merge_gap_s, min_duration_s=t.min_duration_s)
+        found = events(frames, t.where, **kw)
+        t_strict = events(tf, strict[t.name], **kw)
+        t_loose = events(tf, loose[t.name], **kw)
+        tp_found = _overlaps(found, t_loose, tol_s)
+        tp_truth = _overlaps(t_strict, found, tol_s)
+        out[t.name] = {
+            "found": found.height,
+            "truth": t_strict.height,
+            "found_true": tp_found,
+            "truth_found": tp_truth,
+            "precision": tp_found / found.height if found.height else None,
+            "recall": tp_truth / t_strict.height if t_strict.height else None,
+        }
+    return out
+
+
+def audit_index(fleet_dir: str | os.PathLike, *, tol_s: float = TOLERANCE_S) -> dict:
+    """Audit an index's simulated logs (those whose log is still where it was indexed and has truth):
+    ``{"logs": n, "frames": n, "tags": {tag: audit_frames' row}}``."""
+    from mimic_core.fleet.store import part_path, read_manifest
+
+    doc = read_manifest(fleet_dir)
+    frames_parts, truth_parts = [], []
+    for key, e in sorted(doc.get("logs", {}).items()):
+        if not e.get("rows"):
+            continue
+        path = Path(e["root"]) / key
+        if not path.is_file():
+            continue
+        part = pl.read_parquet(part_path(fleet_dir, key))
+        try:
+            with open_log(path) as log:
+                tf = truth_frames(log, part["t_ns"].to_numpy())
+        except MimicError:
+            continue
+        if tf is None:
+            continue
+        frames_parts.append(part)
+        truth_parts.append(tf.with_columns(pl.lit(key).alias("log"), part["frame"]))
+    if not frames_parts:
+        return {"logs": 0, "frames": 0, "tags": {}}
+    frames = pl.concat(frames_parts, how="vertical_relaxed")
+    truth = pl.concat(truth_parts, how="vertical_relaxed")
+    return {"logs": len(frames_parts), "frames": frames.height, "tags": audit_frames(frames, truth, tol_s=tol_s)}
+
+
+__all__ = ["BODY_RADIUS_M", "MARGINS", "TOLERANCE_S", "audit_frames", "audit_index", "truth_conditions", "truth_frames"]

@@ -1,0 +1,638 @@
+"""Per-frame measurements of one log: motion, GPS, brightness and the scene seen in depth + semantics.
+
+:func:`measure_log` gives one row per camera frame with the measured columns of
+:data:`~mimic_core.fleet.schema.FRAME_COLUMNS` (everything but the log's
+identity, the catalog's columns, the reader's warnings and the tags, which
+:mod:`mimic_core.fleet.index` adds).
+
+- Motion (every frame): the trajectory interpolated at the image times, the
+  heading cleaned as curation cleans it (:func:`~mimic_core.curation.motion.estimate_motion`),
+  speed signed (odometry's forward speed), acceleration and heading change
+  from it, distance driven within segments.
+- GPS (every frame): the reported 1-sigma of the fix in force, and the change
+  over 1 s of the GPS-minus-odometry residual (a jump moves it by metres, the
+  slow drift of noise and odometry by decimetres).
+- Brightness (every frame): mean luma of the JPEG decoded at 1/8 scale
+  (libjpeg scales in the DCT, a few times cheaper than a full decode), and of
+  its top quarter (mostly sky: what tells night from dusk, when street lamps
+  and lit windows keep the whole image's mean up).
+- Scene (every ``1 / scene_hz`` seconds, where the log has depth and
+  semantic images): pixels become points in the robot's base frame through
+  the camera model's rays (:func:`~mimic_core.expansion.depth.pixel_rays`,
+  :func:`~mimic_core.expansion.cloud.ray_points`) and the mount; the frames in
+  between take the nearest measured frame's values; the static distances
+  (crosswalk, curb, obstacle ahead) are the latest measurement's, shortened by
+  the distance driven since, and a static thing no longer seen is carried the
+  same way while it would be within ``carry_m`` ahead (it has left the view
+  below the image: the camera sees the ground only from about 0.8 m ahead) and
+  the heading has not turned by 25 degrees.
+
+The corridor is the straight band ahead of the robot, ``|y| <= corridor_half_m``
+(0.45 m: the 0.7 m body plus a margin each side), from the robot's centre.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+import polars as pl
+
+from mimic_core.curation.motion import estimate_motion
+from mimic_core.errors import ConfigError, FrameIndexError
+from mimic_core.expansion.cloud import MIN_RAY_Z, ray_points
+from mimic_core.expansion.depth import pixel_rays
+from mimic_core.semantics import CocoClass
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
+
+_C = CocoClass
+PERSON_IDS = (int(_C.ACTOR_PERSON), int(_C.ACTOR_RIDER))
+GROUND_IDS = tuple(
+    int(c)
+    for c in (
+        _C.GROUND_CURB,
+        _C.GROUND_CROSSWALK,
+        _C.GROUND_DRIVEWAY,
+        _C.GROUND_NATURAL,
+        _C.GROUND_SIDEWALK,
+        _C.GROUND_ROAD,
+        _C.GROUND_ROAD_GUTTER,
+    )
+)
+#: ground a sidewalk robot may drive on
+WALKABLE_IDS = (int(_C.GROUND_SIDEWALK), int(_C.GROUND_CROSSWALK), int(_C.GROUND_DRIVEWAY))
+#: ground that means "in the street"
+ROADWAY_IDS = (int(_C.GROUND_CROSSWALK), int(_C.GROUND_ROAD), int(_C.GROUND_ROAD_GUTTER))
+#: what blocks the robot's way (besides people)
+OBSTACLE_IDS = tuple(
+    int(c)
+    for c in (_C.OBJECT_TRAFFIC_LIGHT, _C.OBJECT_OBSTACLE, _C.OBJECT_FOD, _C.VEGETATION_OBSTACLE, _C.STATIC_STRUCTURE)
+)
+
+#: the columns :func:`measure_log` gives, in order
+MEASURED_COLUMNS = (
+    "t_ns",
+    "frame",
+    "x",
+    "y",
+    "yaw",
+    "speed",
+    "yaw_rate",
+    "accel",
+    "curvature",
+    "dist_m",
+    "heading_change_deg",
+    "gps_std_m",
+    "gps_jump_m",
+    "brightness",
+    "sky_brightness",
+    "scene",
+    "person_ahead_m",
+    "person_bearing_deg",
+    "person_in_corridor",
+    "person_cross_mps",
+    "people_within_5m",
+    "crosswalk_under",
+    "crosswalk_ahead_m",
+    "curb_ahead_m",
+    "obstacle_ahead_m",
+    "free_width_m",
+)
+
+
+@dataclass(frozen=True)
+class MeasureConfig:
+    """How frames are measured (part of the index's settings: changing it re-indexes every log).
+
+    scene_hz: scene measurements per second (the frames between take the nearest one's values);
+    max_pixels: depth/semantic pixels used per frame (a larger image is strided to about this many);
+    corridor_half_m: half width of the corridor ahead; ahead_max_m: how far ahead crosswalks, curbs and
+    people are looked for; obstacle_max_m: how far ahead obstacles are; body_height_m: obstacle points
+    above this are overhead (branches, awnings), not in the way; step_m: a change of the ground's height
+    in the corridor by more than this is a curb or ramp edge; carry_m: a static thing no longer seen stays
+    measured (carried over the travel) while it would be within this ahead; near_people_m: the radius of
+    ``people_within_5m``; free_band_m: the band ahead whose walkable width is ``free_width_m``.
+    """
+
+    scene_hz: float = 5.0
+    max_pixels: int = 40_000
+    corridor_half_m: float = 0.45
+    ahead_max_m: float = 12.0
+    obstacle_max_m: float = 6.0
+    body_height_m: float = 1.2
+    step_m: float = 0.08
+    carry_m: float = 1.5
+    near_people_m: float = 5.0
+    free_band_m: tuple[float, float] = (2.0, 4.0)
+
+    def __post_init__(self) -> None:
+        if not (self.scene_hz > 0 and math.isfinite(self.scene_hz)):
+            raise ConfigError(f"MeasureConfig: scene_hz must be > 0, got {self.scene_hz!r}")
+        if self.max_pixels < 100:
+            raise ConfigError(f"MeasureConfig: max_pixels must be >= 100, got {self.max_pixels!r}")
+        a, b = self.free_band_m
+        if not 0 <= a < b:
+            raise ConfigError(f"MeasureConfig: free_band_m must be (near, far) with 0 <= near < far, got {(a, b)!r}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["free_band_m"] = list(self.free_band_m)
+        return d
+
+
+# -- one frame's scene --------------------------------------------------------------------------------------------
+
+#: scene values of one measured frame (NaN: nothing seen); internal columns start with "_"
+_SCENE_KEYS = (
+    "person_ahead_m",
+    "person_bearing_deg",
+    "person_in_corridor",
+    "_person_x",
+    "_person_y",
+    "people_within_5m",
+    "_road_strip",
+    "_strip_x",
+    "crosswalk_ahead_m",
+    "curb_ahead_m",
+    "obstacle_ahead_m",
+    "free_width_m",
+)
+
+
+def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0):
+    """People from their points' ground positions (M,) x, y: cells of ``cell`` m, 8-connected, are one
+    person. Returns per cluster (K,): nearest point's index, point count, centroid x, centroid y."""
+    keep = (np.abs(px) < reach) & (np.abs(py) < reach)
+    idx = np.flatnonzero(keep)
+    if not len(idx):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    n = int(2 * reach / cell) + 1
+    ix = ((px[idx] + reach) / cell).astype(np.int32)
+    iy = ((py[idx] + reach) / cell).astype(np.int32)
+    grid = np.zeros((n, n), np.uint8)
+    grid[iy, ix] = 1
+    _, lab = cv2.connectedComponents(grid, connectivity=8)
+    lbl = lab[iy, ix]
+    d = np.hypot(px[idx], py[idx])
+    order = np.lexsort((d, lbl))
+    lbl_s = lbl[order]
+    starts = np.flatnonzero(np.concatenate([[True], lbl_s[1:] != lbl_s[:-1]]))
+    counts = np.diff(np.concatenate([starts, [len(lbl_s)]]))
+    nearest = idx[order[starts]]
+    cx = np.add.reduceat(px[idx][order], starts) / counts
+    cy = np.add.reduceat(py[idx][order], starts) / counts
+    return nearest, counts, cx, cy
+
+
+def _run_width(ok: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> float:
+    """Width (m) of the run of ``ok`` bins (gaps of up to ``bridge`` unknown-free bins closed) holding
+    ``centre`` or the ok bin nearest it (within 3 bins); 0 if there is none."""
+    ok = ok.copy()
+    if bridge:
+        k = np.ones(2 * bridge + 1, np.uint8)
+        closed = cv2.erode(cv2.dilate(ok.astype(np.uint8)[None, :], k[None, :]), k[None, :])[0].astype(bool)
+        ok = closed
+    hits = np.flatnonzero(ok)
+    if not len(hits):
+        return 0.0
+    c = hits[np.argmin(np.abs(hits - centre))]
+    if abs(c - centre) > 3:
+        return 0.0
+    lo = c
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    hi = c
+    while hi < len(ok) - 1 and ok[hi + 1]:
+        hi += 1
+    return (hi - lo + 1) * bin_m
+
+
+def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | None = None) -> dict[str, float]:
+    """The scene values of one frame from its points in the robot's base frame.
+
+    points: (N, 3) float base-frame metres (x forward, y left, z up from the ground under the robot),
+    labels: (N,) uint8 class ids. Returns :data:`_SCENE_KEYS` -> value (NaN where nothing was seen).
+    """
+    cfg = cfg or MeasureConfig()
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    out = dict.fromkeys(_SCENE_KEYS, math.nan)
+    half = cfg.corridor_half_m
+    ahead = x > 0.0
+    corridor = ahead & (np.abs(y) <= half)
+
+    # people
+    is_p = np.isin(labels, PERSON_IDS)
+    pidx = np.flatnonzero(is_p)
+    out["people_within_5m"] = 0.0
+    out["person_in_corridor"] = 0.0
+    if len(pidx):
+        nearest, counts, cx, cy = _clusters(x[pidx], y[pidx])
+        real = counts >= 2
+        nearest, cx, cy = nearest[real], cx[real], cy[real]
+        if len(nearest):
+            dist = np.hypot(x[pidx][nearest], y[pidx][nearest])
+            out["people_within_5m"] = float(np.sum(dist <= cfg.near_people_m))
+            fwd = np.flatnonzero(cx > 0.0)
+            if len(fwd):
+                j = fwd[np.argmin(dist[fwd])]
+                if dist[j] <= cfg.ahead_max_m:
+                    p = pidx[nearest[j]]
+                    out["person_ahead_m"] = float(dist[j])
+                    out["person_bearing_deg"] = math.degrees(math.atan2(y[p], x[p]))
+                    out["_person_x"], out["_person_y"] = float(cx[j]), float(cy[j])
+                    # the cluster's own points: any inside the corridor?
+                    _, lab_pts = _member_mask(x[pidx], y[pidx], cx[j], cy[j])
+                    inside = lab_pts & (x[pidx] > 0) & (np.abs(y[pidx]) <= half)
+                    out["person_in_corridor"] = float(inside.any())
+
+    # ground
+    is_g = np.isin(labels, GROUND_IDS)
+    gc = corridor & is_g & (x <= cfg.ahead_max_m)
+    gi = np.flatnonzero(gc)
+    if len(gi):
+        lab_g = labels[gi]
+        xg, zg = x[gi], z[gi]
+        xw = xg[lab_g == int(_C.GROUND_CROSSWALK)]
+        if len(xw):
+            out["crosswalk_ahead_m"] = float(xw.min())
+        # the strip right ahead (the nearest 0.6 m of corridor ground seen): where the robot will be
+        near = xg.min()
+        strip = (xg <= near + 0.6) & (np.abs(y[gi]) <= 0.35)
+        if strip.any():
+            out["_road_strip"] = float(np.mean(np.isin(lab_g[strip], ROADWAY_IDS)))
+            out["_strip_x"] = float(np.median(xg[strip]))
+        # curbs and ramps: curb class, or a step in the ground's height along the corridor
+        cand = [math.inf]
+        xc = xg[lab_g == int(_C.GROUND_CURB)]
+        if len(xc):
+            cand.append(float(xc.min()))
+        bin_m = 0.2
+        b = ((xg - near) / bin_m).astype(np.int64)
+        nb = int(b.max()) + 1
+        cnt = np.bincount(b, minlength=nb)
+        zs = np.bincount(b, weights=zg, minlength=nb)
+        have = cnt > 0
+        zmean = np.where(have, zs / np.maximum(cnt, 1), np.nan)
+        hb = np.flatnonzero(have)
+        if len(hb) >= 2:
+            ref = zmean[hb[0]]
+            step = np.flatnonzero(np.abs(zmean[hb] - ref) > cfg.step_m)
+            if len(step):
+                cand.append(float(near + hb[step[0]] * bin_m))
+        if min(cand) < math.inf:
+            out["curb_ahead_m"] = min(cand)
+
+    # obstacles in the corridor
+    is_o = np.isin(labels, OBSTACLE_IDS) & corridor & (z < cfg.body_height_m) & (x <= cfg.obstacle_max_m)
+    if is_o.any():
+        out["obstacle_ahead_m"] = float(x[is_o].min())
+
+    # free walkable width in the band ahead: 0.15 m lateral bins that have walkable ground and nothing
+    # standing in them; the run round the robot's line
+    a, b2 = cfg.free_band_m
+    band = (x >= a) & (x <= b2) & (np.abs(y) <= 4.0)
+    if band.any():
+        bin_m = 0.15
+        nbins = int(round(8.0 / bin_m))
+        yb = np.clip(((y[band] + 4.0) / bin_m).astype(np.int64), 0, nbins - 1)
+        lb = labels[band]
+        walk = np.bincount(yb, weights=np.isin(lb, WALKABLE_IDS), minlength=nbins) > 0
+        block_pts = np.isin(lb, OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),)) & (z[band] < cfg.body_height_m)
+        other_ground = np.isin(lb, GROUND_IDS) & ~np.isin(lb, WALKABLE_IDS)
+        blocked = np.bincount(yb, weights=block_pts | other_ground, minlength=nbins) > 0
+        ok = walk & ~(np.bincount(yb, weights=block_pts, minlength=nbins) > 0)
+        ok &= ~(blocked & ~walk)
+        out["free_width_m"] = _run_width(ok, nbins // 2, bin_m)
+    return out
+
+
+def _member_mask(px: np.ndarray, py: np.ndarray, cx: float, cy: float, reach: float = 0.8):
+    """Points within ``reach`` of a cluster's centroid (the cluster's members, near enough)."""
+    d = np.hypot(px - cx, py - cy)
+    return d, d <= reach
+
+
+# -- the log ------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Geometry:
+    """The pixels used (flat indices into the camera-size image), their rays and the mount's transform."""
+
+    shape: tuple[int, int]
+    pix: np.ndarray
+    rays: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+
+
+def _geometry(log: Log, cfg: MeasureConfig) -> _Geometry:
+    cam = log.camera
+    H, W = int(cam.height), int(cam.width)
+    stride = max(1, math.ceil(math.sqrt(H * W / cfg.max_pixels)))
+    rays = pixel_rays(cam)
+    vv, uu = np.mgrid[0:H:stride, 0:W:stride]
+    pix = (vv * W + uu).reshape(-1)
+    r = rays.reshape(-1, 3)[pix]
+    ok = r[:, 2] > MIN_RAY_Z
+    T = log.mount.T_ego_cam
+    return _Geometry((H, W), pix[ok], r[ok], np.asarray(T.rotation, np.float64), np.asarray(T.translation, np.float64))
+
+
+def frame_points(depth: np.ndarray, semantic: np.ndarray, geo: _Geometry) -> tuple[np.ndarray, np.ndarray]:
+    """A frame's points in the base frame (N, 3) and their labels (N,) from depth (H, W) camera-z metres
+    (0 or NaN: unknown) and semantic (H, W) class ids, at the pixels of ``geo``."""
+    H, W = geo.shape
+    if depth.shape[:2] != (H, W):
+        depth = cv2.resize(np.ascontiguousarray(depth, np.float32), (W, H), interpolation=cv2.INTER_NEAREST)
+    if semantic.shape[:2] != (H, W):
+        semantic = cv2.resize(np.ascontiguousarray(semantic, np.uint8), (W, H), interpolation=cv2.INTER_NEAREST)
+    d = np.asarray(depth, np.float32).reshape(-1)[geo.pix]
+    s = np.asarray(semantic).reshape(-1)[geo.pix]
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(d) & (d > 0)
+    pts = ray_points(geo.rays[ok], d[ok].astype(np.float64)) @ geo.R.T + geo.t
+    return pts, s[ok].astype(np.uint8)
+
+
+def _brightness(log: Log, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) mean luma 0..1 of every frame and (n,) of its top quarter (the sky, mostly); NaN where a frame
+    does not read."""
+    fr = log.frames
+    out = np.full(n, np.nan)
+    sky = np.full(n, np.nan)
+    for k in range(n):
+        try:
+            enc = fr.encoded(k)
+            g = cv2.imdecode(np.frombuffer(enc.data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
+        except FrameIndexError:
+            try:  # raw images: decoded whole
+                g = cv2.cvtColor(fr.image(k), cv2.COLOR_RGB2GRAY)
+            except FrameIndexError:
+                continue
+        if g is not None and g.size:
+            out[k] = float(g.mean()) / 255.0
+            sky[k] = float(g[: max(1, g.shape[0] // 4)].mean()) / 255.0
+    return out, sky
+
+
+def _nearest_index(t_all: np.ndarray, t_sub: np.ndarray) -> np.ndarray:
+    """For each of ``t_all`` the index into (sorted) ``t_sub`` of the nearest time."""
+    j = np.clip(np.searchsorted(t_sub, t_all), 1, max(len(t_sub) - 1, 1))
+    if len(t_sub) == 1:
+        return np.zeros(len(t_all), np.int64)
+    left = t_sub[j - 1]
+    right = t_sub[np.minimum(j, len(t_sub) - 1)]
+    return np.where(np.abs(t_all - left) <= np.abs(right - t_all), j - 1, j)
+
+
+def _motion_columns(log: Log, t_ns: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Motion and GPS columns at the frame times, and the signed arc length (m) driven (for carrying)."""
+    traj = log.trajectory
+    n = len(t_ns)
+    nan = np.full(n, np.nan)
+    if len(traj) < 2:
+        cols = {c: nan.copy() for c in ("x", "y", "yaw", "speed", "yaw_rate", "accel", "curvature", "dist_m")}
+        cols |= {"heading_change_deg": nan.copy(), "gps_std_m": nan.copy(), "gps_jump_m": nan.copy()}
+        return cols, np.zeros(n)
+    mo = estimate_motion(traj)
+    base = traj.t_ns[0]
+    ts = (traj.t_ns - base) / 1e9
+    tq = (t_ns - base) / 1e9
+    x, y = np.interp(tq, ts, traj.x), np.interp(tq, ts, traj.y)
+    yaw = np.interp(tq, ts, mo.yaw)
+    v_tr = np.where(np.isfinite(traj.v), traj.v, np.where(mo.reversing, -mo.speed, mo.speed))
+    w_tr = np.where(np.isfinite(traj.w), traj.w, np.gradient(mo.yaw, ts) if len(ts) > 1 else 0.0)
+    speed = np.interp(tq, ts, v_tr)
+    yaw_rate = np.interp(tq, ts, w_tr)
+    # acceleration: speed's slope over +-0.25 s
+    v_lo, v_hi = np.interp(ts - 0.25, ts, v_tr), np.interp(ts + 0.25, ts, v_tr)
+    span = np.interp(ts + 0.25, ts, ts) - np.interp(ts - 0.25, ts, ts)
+    acc_tr = np.where(span > 1e-3, (v_hi - v_lo) / np.maximum(span, 1e-3), 0.0)
+    accel = np.interp(tq, ts, acc_tr)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        curvature = np.where(np.abs(speed) >= 0.2, yaw_rate / speed, np.nan)
+    step = np.hypot(np.diff(traj.x), np.diff(traj.y))
+    same = np.diff(traj.segment) == 0
+    cum = np.concatenate([[0.0], np.cumsum(np.where(same & np.isfinite(step), step, 0.0))])
+    dist = np.interp(tq, ts, cum)
+    # signed arc (reversing counts backwards): what static things ahead are carried along
+    sgn = np.sign(np.where(np.abs(v_tr[1:]) > 0.02, v_tr[1:], 1.0))
+    arc_tr = np.concatenate([[0.0], np.cumsum(np.where(same & np.isfinite(step), step, 0.0) * sgn)])
+    arc = np.interp(tq, ts, arc_tr)
+    # heading change over the 4 s round the frame (a yaw quirk while standing still is the cleaned heading's)
+    y_lo, y_hi = np.interp(tq - 2.0, ts, mo.yaw), np.interp(tq + 2.0, ts, mo.yaw)
+    heading_change = np.degrees(y_hi - y_lo)
+    cols = {
+        "x": x,
+        "y": y,
+        "yaw": yaw,
+        "speed": speed,
+        "yaw_rate": yaw_rate,
+        "accel": accel,
+        "curvature": curvature,
+        "dist_m": dist,
+        "heading_change_deg": heading_change,
+    }
+    # GPS: the fix in force (latest at or before the frame, within 1 s)
+    ft = traj.fix_t_ns
+    if len(ft) and not bool(traj.pose_from_gps[0]):
+        j = np.searchsorted(ft, t_ns, "right") - 1
+        ok = (j >= 0) & (t_ns - ft[np.maximum(j, 0)] <= 1_000_000_000)
+        std = np.where(ok, traj.fix_std[np.maximum(j, 0)], np.nan)
+        fts = (ft - base) / 1e9
+        rx = traj.fix_e - np.interp(fts, ts, traj.x)
+        ry = traj.fix_n - np.interp(fts, ts, traj.y)
+        prev = np.searchsorted(ft, ft - 1_000_000_000, "left")
+        jump = np.hypot(rx - rx[prev], ry - ry[prev])
+        cols["gps_std_m"] = std
+        cols["gps_jump_m"] = np.where(ok, jump[np.maximum(j, 0)], np.nan)
+    else:
+        cols["gps_std_m"] = nan.copy()
+        cols["gps_jump_m"] = nan.copy()
+    # a recorded heading that turns while the robot stands (spin quirk) is not the camera turning
+    hold = np.interp(tq, ts, mo.spin.astype(float)) > 0.5
+    return cols | {"_yaw_world": _hold_where(yaw, hold)}, arc
+
+
+def _hold_where(a: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """``a`` with each run where ``hold`` is true replaced by the value just before it."""
+    idx = np.where(hold, 0, np.arange(len(a)))
+    return a[np.maximum.accumulate(idx)]
+
+
+def _carry(
+    value: np.ndarray,
+    seen_arc: np.ndarray,
+    arc: np.ndarray,
+    yaw: np.ndarray,
+    seen_yaw: np.ndarray,
+    fresh: np.ndarray,
+    cfg: MeasureConfig,
+) -> np.ndarray:
+    """A static distance ahead (m) measured at arc ``seen_arc`` (NaN: not seen), carried to arc ``arc``:
+    shortened by the travel since. Kept where it was seen in the latest measurement (``fresh``), or where it
+    would now be within ``carry_m`` ahead (it left the view below the image), while the heading stayed within
+    25 degrees and the thing is not more than 0.5 m behind the robot's centre."""
+    out = value - (arc - seen_arc)
+    ok = np.isfinite(out) & (out >= -0.5) & (np.abs(yaw - seen_yaw) < math.radians(25.0))
+    ok &= fresh | (out <= cfg.carry_m)
+    return np.where(ok, out, np.nan)
+
+
+def measure_log(log: Log, cfg: MeasureConfig | None = None) -> pl.DataFrame:
+    """One row per camera frame of ``log`` with :data:`MEASURED_COLUMNS` (see the module docstring).
+
+    ``log``: an open :class:`~mimic_core.io.log.Log` with a camera (else
+    :class:`~mimic_core.errors.NoCameraError`).
+    """
+    cfg = cfg or MeasureConfig()
+    fr = log.frames
+    t_ns = np.asarray(fr.t_ns, np.int64)
+    n = len(t_ns)
+    cols, arc = _motion_columns(log, t_ns)
+    yaw_world = cols.pop("_yaw_world", cols["yaw"])
+    cols["brightness"], cols["sky_brightness"] = _brightness(log, n)
+    scene = _scene_columns(log, t_ns, arc, cols, yaw_world, cfg)
+    df = pl.DataFrame(
+        {
+            "t_ns": t_ns,
+            "frame": np.arange(n, dtype=np.int64),
+            **{k: pl.Series(k, v, dtype=pl.Float64, nan_to_null=True) for k, v in cols.items()},
+        }
+    )
+    return df.with_columns(**scene).select(MEASURED_COLUMNS)
+
+
+def _scene_columns(
+    log: Log, t_ns: np.ndarray, arc: np.ndarray, cols: dict, yaw_world: np.ndarray, cfg: MeasureConfig
+) -> dict[str, pl.Series]:
+    n = len(t_ns)
+    fr = log.frames
+    has = all(log.role_channel(r) is not None and log.role_channel(r).decodable for r in ("depth", "semantic"))
+    rows: list[dict] = []
+    picked: list[int] = []
+    if has and n:
+        step_ns = int(1e9 / cfg.scene_hz)
+        # one frame per scene period: the first at or after each period's start
+        slots = (t_ns - t_ns[0]) // step_ns
+        first = np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+        geo = _geometry(log, cfg)
+        for k in first:
+            d = fr.depth(int(k))
+            s = fr.semantic(int(k))
+            if d is None or s is None:
+                continue
+            if d.ndim == 3:
+                d = d[..., 0]
+            if s.ndim == 3:
+                s = s[..., 0]
+            pts, lab = frame_points(d, s, geo)
+            rows.append(measure_scene(pts, lab, cfg))
+            picked.append(int(k))
+    f64 = {k: pl.Series(k, [None] * n, dtype=pl.Float64) for k in ("person_ahead_m", "person_bearing_deg")}
+    if not picked:
+        out = {
+            "scene": pl.Series("scene", [False] * n, dtype=pl.Boolean),
+            **f64,
+            "person_in_corridor": pl.Series([None] * n, dtype=pl.Boolean),
+            "person_cross_mps": pl.Series([None] * n, dtype=pl.Float64),
+            "people_within_5m": pl.Series([None] * n, dtype=pl.Int32),
+            "crosswalk_under": pl.Series([None] * n, dtype=pl.Boolean),
+        }
+        for c in ("crosswalk_ahead_m", "curb_ahead_m", "obstacle_ahead_m", "free_width_m"):
+            out[c] = pl.Series([None] * n, dtype=pl.Float64)
+        return out
+    k_m = np.array(picked)
+    m = {key: np.array([r[key] for r in rows], np.float64) for key in _SCENE_KEYS}
+    near = _nearest_index(t_ns, t_ns[k_m])  # the measured frame each frame takes its values from
+    yaw = cols["yaw"]
+    # people: the nearest measurement's, and the nearest person's speed across the robot's heading
+    px_w, py_w = _to_world(m["_person_x"], m["_person_y"], cols["x"][k_m], cols["y"][k_m], yaw_world[k_m])
+    cross = _crossing_speed(t_ns[k_m], px_w, py_w, yaw_world[k_m])
+    # static things ahead: carried over the travel since they were seen
+    carried = {}
+    prev = np.clip(np.searchsorted(t_ns[k_m], t_ns, "right") - 1, 0, len(k_m) - 1)  # latest measurement
+    for key in ("crosswalk_ahead_m", "curb_ahead_m", "obstacle_ahead_m"):
+        lm = _last_seen(m[key])[prev]  # the latest sighting at or before each frame
+        v = np.where(lm >= 0, m[key][np.maximum(lm, 0)], np.nan)
+        at = k_m[np.maximum(lm, 0)]
+        c = _carry(v, arc[at], arc, yaw, yaw[at], lm == prev, cfg)
+        lim = cfg.obstacle_max_m if key == "obstacle_ahead_m" else cfg.ahead_max_m
+        carried[key] = np.where(c <= lim, c, np.nan)
+    # on the road: the strip right ahead, as seen when the robot was a strip's distance behind
+    under = _under(m["_road_strip"], m["_strip_x"], arc[k_m], arc)
+    ppl = m["people_within_5m"][near]
+    out = {
+        "scene": pl.Series("scene", np.ones(n, bool)),
+        "person_ahead_m": pl.Series(m["person_ahead_m"][near], nan_to_null=True),
+        "person_bearing_deg": pl.Series(m["person_bearing_deg"][near], nan_to_null=True),
+        "person_in_corridor": pl.Series(m["person_in_corridor"][near] > 0.5),
+        "person_cross_mps": pl.Series(cross[near], nan_to_null=True),
+        "people_within_5m": pl.Series(np.nan_to_num(ppl).astype(np.int32)),
+        "crosswalk_under": pl.Series(under),
+        "crosswalk_ahead_m": pl.Series(carried["crosswalk_ahead_m"], nan_to_null=True),
+        "curb_ahead_m": pl.Series(carried["curb_ahead_m"], nan_to_null=True),
+        "obstacle_ahead_m": pl.Series(carried["obstacle_ahead_m"], nan_to_null=True),
+        "free_width_m": pl.Series(m["free_width_m"][near], nan_to_null=True),
+    }
+    return out
+
+
+def _to_world(px, py, x, y, yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return x + c * px - s * py, y + s * px + c * py
+
+
+def _crossing_speed(t_ns: np.ndarray, px: np.ndarray, py: np.ndarray, yaw: np.ndarray, span_s: float = 0.8):
+    """(M,) speed (m/s, left positive) of the nearest person ahead across the robot's heading, from their
+    world position now and ``span_s`` before (NaN where either is missing or the person changed: a move
+    faster than 3 m/s)."""
+    t = t_ns / 1e9
+    j = np.searchsorted(t, t - span_s, "left")
+    dt = t - t[j]
+    dx, dy = px - px[j], py - py[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vx, vy = dx / dt, dy / dt
+        lat = -np.sin(yaw) * vx + np.cos(yaw) * vy
+        bad = ~(dt > 0.3) | (np.hypot(vx, vy) > 3.0)
+    return np.where(bad, np.nan, lat)
+
+
+def _last_seen(v: np.ndarray) -> np.ndarray:
+    """Index of the latest finite entry at or before each entry (-1: none yet)."""
+    idx = np.where(np.isfinite(v), np.arange(len(v)), -1)
+    return np.maximum.accumulate(idx) if len(idx) else idx
+
+
+def _under(strip: np.ndarray, strip_x: np.ndarray, arc_m: np.ndarray, arc: np.ndarray) -> np.ndarray:
+    """(N,) bool: the ground under the robot is roadway (crosswalk, road, gutter), from the strip ahead
+    of each measurement (roadway share ``strip`` at ``strip_x`` m ahead, measured at arc ``arc_m``) at the
+    robot's furthest arc so far (a reversing robot keeps the ground where it turned back)."""
+    ok = np.isfinite(strip) & np.isfinite(strip_x)
+    if not ok.any():
+        return np.zeros(len(arc), bool)
+    pos = np.maximum.accumulate(np.maximum.accumulate(arc_m[ok]) + strip_x[ok])
+    val = strip[ok] >= 0.5
+    run = np.maximum.accumulate(arc)
+    j = np.searchsorted(pos, run, "right") - 1
+    return val[np.clip(j, 0, len(val) - 1)]
+
+
+__all__ = [
+    "GROUND_IDS",
+    "MEASURED_COLUMNS",
+    "OBSTACLE_IDS",
+    "PERSON_IDS",
+    "ROADWAY_IDS",
+    "WALKABLE_IDS",
+    "MeasureConfig",
+    "frame_points",
+    "measure_log",
+    "measure_scene",
+]
