@@ -49,16 +49,16 @@ from mimic_core.sim.scene import MATERIAL_CLASS, Scene
 TOLERANCE_S = 1.0
 #: tag -> the half width of its threshold band (in the threshold's unit; see the module docstring)
 MARGINS = {
-    "turn_left_at_corner": 10.0,
-    "turn_right_at_corner": 10.0,
-    "pedestrian_crossing_ahead": 0.2,
-    "pedestrian_close": 0.3,
-    "passing_obstacle": 0.5,
-    "narrow_passage": 0.3,
-    "curb_ramp": 0.3,
-    "waiting": 0.7,
-    "crowded": 1.0,
-    "hard_brake": 0.2,
+    "turn_left_at_corner": 5.0,
+    "turn_right_at_corner": 5.0,
+    "pedestrian_crossing_ahead": 0.1,
+    "pedestrian_close": 0.15,
+    "passing_obstacle": 0.25,
+    "narrow_passage": 0.15,
+    "curb_ramp": 0.15,
+    "waiting": 0.35,
+    "crowded": 0.5,
+    "hard_brake": 0.1,
 }
 #: a person's body radius (m): the truth's distance to a person is to their centre less this
 BODY_RADIUS_M = 0.19
@@ -76,10 +76,10 @@ def _quirks(log) -> pl.DataFrame:
     return pl.DataFrame(rows, schema=schema, orient="row").sort("t_ns")
 
 
-def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points (P, 2) on the outline of every static obstacle of the scene (objects, plants, structures:
-    the classes of :data:`~mimic_core.fleet.measure.OBSTACLE_IDS`, and vehicles apart), with their z range
-    (P,), (P,) (world m)."""
+def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points (P, 2) on the outline of every static solid of the scene, with their z range (P,), (P,)
+    (world m) and whether they are a vehicle's (P,) (not an obstacle of
+    :data:`~mimic_core.fleet.measure.OBSTACLE_IDS`, but in the way of the free width)."""
     pts, z0s, z1s = [], [], []
     vehicle = []
     for b, mat in zip(scene.boxes, scene.box_mat):
@@ -163,7 +163,8 @@ def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.
     near_d = np.full(F, np.nan)
     near_lat = np.full(F, np.nan)
     near_cross = np.full(F, np.nan)
-    counts = {r: np.zeros(F, np.int64) for r in (4.0, 5.0, 6.0)}
+    near_bearing = np.full(F, np.nan)
+    counts = {r: np.zeros(F, np.int64) for r in (4.5, 5.0, 5.5)}
     if K:
         ex, ey = to_ego(peds[..., 0], peds[..., 1])
         height = np.array([p.height for p in scene.pedestrians])
@@ -182,45 +183,52 @@ def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.
         has = np.isfinite(dd[np.arange(F), j])
         near_d = np.where(has, dd[np.arange(F), j], np.nan)
         near_lat = np.where(has, ey[np.arange(F), j], np.nan)
+        near_bearing = np.where(has, np.degrees(np.arctan2(ey[np.arange(F), j], ex[np.arange(F), j])), np.nan)
         vx = (peds_next[..., 0] - peds[..., 0]) / 0.1
         vy = (peds_next[..., 1] - peds[..., 1]) / 0.1
         lat_v = -s[:, None] * vx + c[:, None] * vy
         near_cross = np.where(has, lat_v[np.arange(F), j], np.nan)
 
-    # obstacles in the corridor ahead, and the ground's steps there
+    # obstacles in the corridor ahead, and what stands in the free-width band (points sorted by x: each frame
+    # looks at the slice of them within 7 m in x)
     P, z0, z1, vehicle = _obstacle_points(scene)
+    order = np.argsort(P[:, 0], kind="stable")
+    P, z0, z1, vehicle = P[order], z0[order], z1[order], vehicle[order]
     obst = np.full(F, np.nan)
-    free = np.full(F, np.nan)
     a_band, b_band = cfg.free_band_m
-    nbins = int(round(8.0 / 0.15))
+    bin_m = 0.15
+    nbins = int(round(8.0 / bin_m))
+    blocked = np.zeros((F, nbins), bool)
+    lo_i = np.searchsorted(P[:, 0], X - 7.0)
+    hi_i = np.searchsorted(P[:, 0], X + 7.0)
     for f in range(F):
-        sel = (np.abs(P[:, 0] - X[f]) < 7.0) & (np.abs(P[:, 1] - Y[f]) < 7.0)
-        if sel.any():
-            dx, dy = P[sel, 0] - X[f], P[sel, 1] - Y[f]
-            ox, oy = c[f] * dx + s[f] * dy, -s[f] * dx + c[f] * dy
-            low = (z0[sel] - Z[f] < cfg.body_height_m) & (z1[sel] - Z[f] > 0.0)
-            m = low & ~vehicle[sel] & (ox > 0) & (np.abs(oy) <= cfg.corridor_half_m) & (ox <= cfg.obstacle_max_m)
-            if m.any():
-                obst[f] = float(ox[m].min())
-            blk = low & (ox >= a_band) & (ox <= b_band) & (np.abs(oy) <= 4.0)
-        else:
-            blk = None
-        # free width: lateral bins of the band with walkable ground and nothing standing there
-        ys = -4.0 + (np.arange(nbins) + 0.5) * 0.15
-        xs = np.arange(a_band, b_band + 1e-9, 0.25)
-        gx, gy = np.meshgrid(xs, ys, indexing="ij")
-        wx, wy = X[f] + c[f] * gx - s[f] * gy, Y[f] + s[f] * gx + c[f] * gy
-        walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).any(axis=0)
-        blocked = np.zeros(nbins, bool)
-        if blk is not None and blk.any():
-            bi = np.clip(((oy[blk] + 4.0) / 0.15).astype(np.int64), 0, nbins - 1)
-            blocked[bi] = True
-        if K:
-            pk = seen[f] & (ex[f] >= a_band - 0.2) & (ex[f] <= b_band + 0.2) & (np.abs(ey[f]) <= 4.0)
-            for yk in ey[f][pk]:
-                lo, hi = int((yk - 0.25 + 4.0) / 0.15), int((yk + 0.25 + 4.0) / 0.15)
-                blocked[max(lo, 0) : min(hi + 1, nbins)] = True
-        free[f] = _run_width(walk & ~blocked, nbins // 2, 0.15)
+        sl = slice(lo_i[f], hi_i[f])
+        dx, dy = P[sl, 0] - X[f], P[sl, 1] - Y[f]
+        near = np.abs(dy) < 7.0
+        if not near.any():
+            continue
+        dx, dy = dx[near], dy[near]
+        ox, oy = c[f] * dx + s[f] * dy, -s[f] * dx + c[f] * dy
+        low = (z0[sl][near] - Z[f] < cfg.body_height_m) & (z1[sl][near] - Z[f] > 0.0)
+        m = low & ~vehicle[sl][near] & (ox >= float(mount.x)) & (np.abs(oy) <= cfg.corridor_half_m)
+        m &= ox <= cfg.obstacle_max_m
+        if m.any():
+            obst[f] = float(ox[m].min())
+        blk = low & (ox >= a_band) & (ox <= b_band) & (np.abs(oy) <= 4.0)
+        if blk.any():
+            blocked[f, np.clip(((oy[blk] + 4.0) / bin_m).astype(np.int64), 0, nbins - 1)] = True
+    if K:  # people in the band block 0.25 m either side of them
+        yb = -4.0 + (np.arange(nbins) + 0.5) * bin_m
+        pk = seen & (ex >= a_band - 0.2) & (ex <= b_band + 0.2) & (np.abs(ey) <= 4.0)
+        blocked |= (pk[:, :, None] & (np.abs(yb[None, None, :] - ey[:, :, None]) <= 0.25 + bin_m / 2)).any(axis=1)
+    # free width: lateral bins of the band with walkable ground (the scene's raster) and nothing standing there
+    yb = -4.0 + (np.arange(nbins) + 0.5) * bin_m
+    xb = np.arange(a_band, b_band + 1e-9, 0.25)
+    gx, gy = np.meshgrid(xb, yb, indexing="ij")
+    gx, gy = gx.reshape(1, -1).repeat(F, 0), gy.reshape(1, -1).repeat(F, 0)
+    wx, wy = to_world(gx, gy)
+    walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).reshape(F, len(xb), nbins).any(axis=1)
+    free = np.array([_run_width(walk[f] & ~blocked[f], nbins // 2, bin_m) for f in range(F)])
     # ground steps along the corridor, from 0.3 m behind the centre to 1.6 m ahead (nearest step's distance)
     xs = np.arange(-0.3, 1.6 + 1e-9, 0.05)
     lat = np.array([-0.2, 0.0, 0.2])
@@ -241,10 +249,11 @@ def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.
             "roadway_under": roadway,
             "person_m": pl.Series(near_d, nan_to_null=True),
             "person_lat_m": pl.Series(near_lat, nan_to_null=True),
-            "person_cross_mps": pl.Series(near_cross, nan_to_null=True),
-            "people_4m": counts[4.0],
+            "person_bearing_deg": pl.Series(near_bearing, nan_to_null=True),
+            "person_lat_mps": pl.Series(near_cross, nan_to_null=True),
+            "people_4_5m": counts[4.5],
             "people_5m": counts[5.0],
-            "people_6m": counts[6.0],
+            "people_5_5m": counts[5.5],
             "obstacle_m": pl.Series(obst, nan_to_null=True),
             "curb_m": pl.Series(curb, nan_to_null=True),
             "free_width_m": free,
@@ -270,8 +279,9 @@ def truth_conditions(tf: pl.DataFrame, edge: float) -> dict[str, pl.Expr]:
         "turn_right_at_corner": (c("heading_change_deg") <= -45.0 + m("turn_right_at_corner")) & (c("v") >= 0.15),
         "crossing_street": c("roadway_under"),
         "pedestrian_crossing_ahead": (c("person_m") <= 6.0 + 5 * m("pedestrian_crossing_ahead"))
-        & (c("person_cross_mps").abs() >= 0.5 - m("pedestrian_crossing_ahead"))
-        & (lat <= 2.5 + 2.5 * m("pedestrian_crossing_ahead")),
+        & (c("person_lat_mps").abs() >= 0.5 - m("pedestrian_crossing_ahead"))
+        & (lat <= 2.5 + 2.5 * m("pedestrian_crossing_ahead"))
+        & (c("person_bearing_deg").abs() <= 50.0 + 50 * m("pedestrian_crossing_ahead")),
         "pedestrian_close": c("person_m") < 1.5 + m("pedestrian_close"),
         "passing_obstacle": (c("obstacle_m") <= 2.5 + m("passing_obstacle")) & (c("v") >= 0.2),
         "narrow_passage": (c("free_width_m") < 1.2 + m("narrow_passage")) & (c("v") >= 0.2),
@@ -281,7 +291,7 @@ def truth_conditions(tf: pl.DataFrame, edge: float) -> dict[str, pl.Expr]:
         "spin_in_place": c("q_spin"),
         "gps_jump": c("q_gps_jump"),
         "night": c("night"),
-        "crowded": c("people_5m" if edge == 0 else ("people_6m" if edge > 0 else "people_4m")) >= 3,
+        "crowded": c("people_5m" if edge == 0 else ("people_5_5m" if edge > 0 else "people_4_5m")) >= 3,
         "hard_brake": c("accel") <= -1.2 + m("hard_brake"),
     }
 

@@ -177,6 +177,19 @@ def index_log(
     cfg: MeasureConfig | None = None,
 ) -> pl.DataFrame:
     """One log's frames table: :data:`~mimic_core.fleet.schema.FRAME_COLUMNS` then one Boolean column per tag."""
+    return _index_log(path, key, root=root, log_hash=log_hash, catalogs=catalogs, cfg=cfg)[0]
+
+
+def _index_log(
+    path: str | os.PathLike,
+    key: str | None = None,
+    *,
+    root: str | os.PathLike | None = None,
+    log_hash: str | None = None,
+    catalogs: Iterable[str | os.PathLike] = (),
+    cfg: MeasureConfig | None = None,
+) -> tuple[pl.DataFrame, list[str]]:
+    """:func:`index_log`'s table and what the reader recovered from in the log."""
     path = Path(path)
     key = key or path.name
     root = Path(root) if root is not None else path.resolve().parent
@@ -195,7 +208,7 @@ def index_log(
     )
     df = _join_catalog(df, _catalog_rows(catalogs, key, log_hash))
     df = df.select(pl.col(c).cast(FRAME_SCHEMA[c]) for c in FRAME_COLUMNS).sort("t_ns")
-    return mark_tags(df)
+    return mark_tags(df), issues
 
 
 def _write_part(out: Path, key: str, df: pl.DataFrame) -> None:
@@ -215,9 +228,10 @@ def _index_one(job: tuple) -> dict:
         df = _join_catalog(df, cat).select(*FRAME_COLUMNS, *tags).sort("t_ns")
         df = df.with_columns(pl.col(c).cast(FRAME_SCHEMA[c]) for c in CATALOG_COLUMNS)
     else:
-        df = index_log(path, key, root=root, log_hash=log_hash, catalogs=catalogs, cfg=cfg)
+        df, warn = _index_log(path, key, root=root, log_hash=log_hash, catalogs=catalogs, cfg=cfg)
     _write_part(out, key, df)
-    warn = df["log_warnings"][0].to_list() if df.height else []
+    if rejoin_only:
+        warn = df["log_warnings"][0].to_list() if df.height else []
     t = df["t_ns"]
     return {
         "rows": df.height,

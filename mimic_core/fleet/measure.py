@@ -23,9 +23,9 @@ identity, the catalog's columns, the reader's warnings and the tags, which
   between take the nearest measured frame's values; the static distances
   (crosswalk, curb, obstacle ahead) are the latest measurement's, shortened by
   the distance driven since, and a static thing no longer seen is carried the
-  same way while it would be within ``carry_m`` ahead (it has left the view
-  below the image: the camera sees the ground only from about 0.8 m ahead) and
-  the heading has not turned by 25 degrees.
+  same way if it was within ``carry_m`` ahead when last seen (it has left the
+  view below the image: the camera sees the ground only from about 0.8 m
+  ahead) and the heading has not turned by 25 degrees.
 
 The corridor is the straight band ahead of the robot, ``|y| <= corridor_half_m``
 (0.45 m: the 0.7 m body plus a margin each side), from the robot's centre.
@@ -115,8 +115,9 @@ class MeasureConfig:
     people are looked for; obstacle_max_m: how far ahead obstacles are; body_height_m: obstacle points
     above this are overhead (branches, awnings), not in the way; step_m: a change of the ground's height
     in the corridor by more than this is a curb or ramp edge; carry_m: a static thing no longer seen stays
-    measured (carried over the travel) while it would be within this ahead; near_people_m: the radius of
-    ``people_within_5m``; free_band_m: the band ahead whose walkable width is ``free_width_m``.
+    measured (carried over the travel) if it was within this ahead when last seen; near_people_m: the radius of
+    ``people_within_5m``; free_band_m: the band ahead whose walkable width is ``free_width_m``. An obstacle
+    nearer than the camera (the mount's x: level with the camera, beside the robot) is no longer ahead.
     """
 
     scene_hz: float = 5.0
@@ -477,11 +478,12 @@ def _carry(
 ) -> np.ndarray:
     """A static distance ahead (m) measured at arc ``seen_arc`` (NaN: not seen), carried to arc ``arc``:
     shortened by the travel since. Kept where it was seen in the latest measurement (``fresh``), or where it
-    would now be within ``carry_m`` ahead (it left the view below the image), while the heading stayed within
-    25 degrees and the thing is not more than 0.5 m behind the robot's centre."""
+    was within ``carry_m`` ahead when last seen (so it left the view below the image; one lost farther away
+    left the corridor or was hidden), while the heading stayed within 25 degrees and the thing is not more
+    than 0.5 m behind the robot's centre."""
     out = value - (arc - seen_arc)
     ok = np.isfinite(out) & (out >= -0.5) & (np.abs(yaw - seen_yaw) < math.radians(25.0))
-    ok &= fresh | (out <= cfg.carry_m)
+    ok &= fresh | (value <= cfg.carry_m)
     return np.where(ok, out, np.nan)
 
 
@@ -564,7 +566,9 @@ def _scene_columns(
         at = k_m[np.maximum(lm, 0)]
         c = _carry(v, arc[at], arc, yaw, yaw[at], lm == prev, cfg)
         lim = cfg.obstacle_max_m if key == "obstacle_ahead_m" else cfg.ahead_max_m
-        carried[key] = np.where(c <= lim, c, np.nan)
+        # an obstacle counts until it is level with the camera (beside the robot it is being passed, not ahead)
+        low = float(log.mount.x) if key == "obstacle_ahead_m" else -math.inf
+        carried[key] = np.where((c <= lim) & (c >= low), c, np.nan)
     # on the road: the strip right ahead, as seen when the robot was a strip's distance behind
     under = _under(m["_road_strip"], m["_strip_x"], arc[k_m], arc)
     ppl = m["people_within_5m"][near]
@@ -589,19 +593,28 @@ def _to_world(px, py, x, y, yaw):
     return x + c * px - s * py, y + s * px + c * py
 
 
-def _crossing_speed(t_ns: np.ndarray, px: np.ndarray, py: np.ndarray, yaw: np.ndarray, span_s: float = 0.8):
+def _crossing_speed(t_ns: np.ndarray, px: np.ndarray, py: np.ndarray, yaw: np.ndarray, half_s: float = 0.4):
     """(M,) speed (m/s, left positive) of the nearest person ahead across the robot's heading, from their
-    world position now and ``span_s`` before (NaN where either is missing or the person changed: a move
-    faster than 3 m/s)."""
+    world positions ``half_s`` before, now and ``half_s`` after (the index is built offline, so the
+    estimate needs no lag): the mean of the two steps' speeds where both are below 2.2 m/s and agree within
+    0.8 m/s (else NaN: a missing position, or the nearest person changed)."""
     t = t_ns / 1e9
-    j = np.searchsorted(t, t - span_s, "left")
-    dt = t - t[j]
-    dx, dy = px - px[j], py - py[j]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        vx, vy = dx / dt, dy / dt
-        lat = -np.sin(yaw) * vx + np.cos(yaw) * vy
-        bad = ~(dt > 0.3) | (np.hypot(vx, vy) > 3.0)
-    return np.where(bad, np.nan, lat)
+    now = np.arange(len(t))
+    j2 = np.searchsorted(t, t - half_s + 0.05, "left")  # the measurement about half_s before
+    j1 = np.clip(np.searchsorted(t, t + half_s - 0.05, "right"), 0, len(t) - 1)  # about half_s after
+    c, s = -np.sin(yaw), np.cos(yaw)
+
+    def step(a, b):
+        dt = t[a] - t[b]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            vx, vy = (px[a] - px[b]) / dt, (py[a] - py[b]) / dt
+            return c * vx + s * vy, np.hypot(vx, vy), dt
+
+    lat1, sp1, dt1 = step(j1, now)
+    lat2, sp2, dt2 = step(now, j2)
+    with np.errstate(invalid="ignore"):
+        ok = (dt1 > 0.15) & (dt2 > 0.15) & (sp1 < 2.2) & (sp2 < 2.2) & (np.abs(lat1 - lat2) <= 0.8)
+    return np.where(ok, (lat1 + lat2) / 2, np.nan)
 
 
 def _last_seen(v: np.ndarray) -> np.ndarray:

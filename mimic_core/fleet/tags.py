@@ -81,11 +81,15 @@ TAGS: tuple[Tag, ...] = (
     ),
     Tag(
         "pedestrian_crossing_ahead",
-        "person_ahead_m <= 6 AND |person_cross_mps| >= 0.5 AND |person lateral offset| <= 2.5",
-        (_c("person_ahead_m") <= 6.0) & (_c("person_cross_mps").abs() >= 0.5) & (_lateral().abs() <= 2.5),
+        "person_ahead_m <= 6 AND |person_bearing_deg| <= 50 AND |person_cross_mps| >= 0.5 "
+        "AND |person lateral offset| <= 2.5",
+        (_c("person_ahead_m") <= 6.0)
+        & (_c("person_bearing_deg").abs() <= 50.0)
+        & (_c("person_cross_mps").abs() >= 0.5)
+        & (_lateral().abs() <= 2.5),
         0.5,
         1.0,
-        "the nearest person ahead, within 6 m, walks across the robot's heading at 0.5 m/s or more",
+        "the nearest person ahead (within 6 m and 50 degrees) walks across the robot's heading at 0.5 m/s or more",
         _c("person_ahead_m"),
     ),
     Tag(

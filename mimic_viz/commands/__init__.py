@@ -8,6 +8,7 @@ COMMANDS = [
     "info",
     "simulate",
     "curate",
+    "index",
     "stats",
     "view",
     "figure",
