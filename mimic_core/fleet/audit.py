@@ -40,10 +40,12 @@ import polars as pl
 from mimic_core.errors import MimicError
 from mimic_core.fleet.events import events
 from mimic_core.fleet.measure import OBSTACLE_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, _run_width
+from mimic_core.fleet.store import part_path, read_manifest
 from mimic_core.fleet.tags import TAGS, Tag
-from mimic_core.io import open_log
+from mimic_core.io import Log, open_log
 from mimic_core.io.truth import TRUTH_TOPIC, has_truth, read_truth
 from mimic_core.sim.scene import MATERIAL_CLASS, Scene
+from mimic_core.sim.simulate import SCENE_TOPIC, load_scene
 
 #: events within this of each other (s) overlap
 TOLERANCE_S = 1.0
@@ -64,7 +66,7 @@ MARGINS = {
 BODY_RADIUS_M = 0.19
 
 
-def _quirks(log) -> pl.DataFrame:
+def _quirks(log: Log) -> pl.DataFrame:
     """t_ns and one Boolean column per quirk of the truth messages."""
     names = ("reversing", "spin_in_place", "gps_jump", "heading_flip", "parked")
     rows = []
@@ -116,11 +118,9 @@ def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return np.concatenate(pts), np.concatenate(z0s), np.concatenate(z1s), np.concatenate(vehicle)
 
 
-def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.DataFrame | None:
+def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.DataFrame | None:
     """The true quantities behind the checkable tags at the frame times ``t_ns`` (F,) of an open simulated
     ``log``; None when the log has no truth or scene."""
-    from mimic_core.sim.simulate import SCENE_TOPIC, load_scene
-
     cfg = cfg or MeasureConfig()
     if not has_truth(log) or SCENE_TOPIC not in {c.topic for c in log.channels}:
         return None
@@ -172,8 +172,7 @@ def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.
         torso = np.stack([ex, ey, gz + 0.65 * height[None, :]], -1).reshape(-1, 3)
         T = mount.T_cam_ego
         pc = torso @ np.asarray(T.rotation).T + np.asarray(T.translation)
-        _, seen = cam.project_with_mask(pc)
-        seen = np.asarray(seen).reshape(F, K)
+        seen = np.asarray(cam.project_with_mask(pc)[1], bool).reshape(F, K)
         d = np.hypot(ex, ey) - BODY_RADIUS_M
         for r in counts:
             counts[r] = np.sum(seen & (d <= r), axis=1)
@@ -227,8 +226,9 @@ def truth_frames(log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.
     gx, gy = np.meshgrid(xb, yb, indexing="ij")
     gx, gy = gx.reshape(1, -1).repeat(F, 0), gy.reshape(1, -1).repeat(F, 0)
     wx, wy = to_world(gx, gy)
-    walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).reshape(F, len(xb), nbins).any(axis=1)
-    free = np.array([_run_width(walk[f] & ~blocked[f], nbins // 2, bin_m) for f in range(F)])
+    walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).reshape(F, len(xb), nbins)
+    ok: np.ndarray = np.any(walk, axis=1) & ~blocked
+    free = np.array([_run_width(ok[f], nbins // 2, bin_m) for f in range(F)])
     # ground steps along the corridor, from 0.3 m behind the centre to 1.6 m ahead (nearest step's distance)
     xs = np.arange(-0.3, 1.6 + 1e-9, 0.05)
     lat = np.array([-0.2, 0.0, 0.2])
@@ -327,10 +327,10 @@ def audit_frames(
     for t in tags:
         if not t.sim_checkable or t.name not in strict:
             continue
-        kw = dict(name=t.name, merge_gap_s=t.merge_gap_s, min_duration_s=t.min_duration_s)
-        found = events(frames, t.where, **kw)
-        t_strict = events(tf, strict[t.name], **kw)
-        t_loose = events(tf, loose[t.name], **kw)
+        found, t_strict, t_loose = (
+            events(df, where, name=t.name, merge_gap_s=t.merge_gap_s, min_duration_s=t.min_duration_s)
+            for df, where in ((frames, t.where), (tf, strict[t.name]), (tf, loose[t.name]))
+        )
         tp_found = _overlaps(found, t_loose, tol_s)
         tp_truth = _overlaps(t_strict, found, tol_s)
         out[t.name] = {
@@ -347,8 +347,6 @@ def audit_frames(
 def audit_index(fleet_dir: str | os.PathLike, *, tol_s: float = TOLERANCE_S) -> dict:
     """Audit an index's simulated logs (those whose log is still where it was indexed and has truth):
     ``{"logs": n, "frames": n, "tags": {tag: audit_frames' row}}``."""
-    from mimic_core.fleet.store import part_path, read_manifest
-
     doc = read_manifest(fleet_dir)
     frames_parts, truth_parts = [], []
     for key, e in sorted(doc.get("logs", {}).items()):

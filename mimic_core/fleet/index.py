@@ -116,7 +116,7 @@ def _catalog_rows(catalogs: Iterable[str | os.PathLike], key: str, log_hash: str
     want = PurePosixPath(key).parts
     parts = []
     for c in catalogs:
-        lf = pl.scan_parquet(c)
+        lf = pl.scan_parquet(Path(c))
         names = lf.collect_schema().names()
         if "log" not in names or "t_ns" not in names:
             raise LogError(c, "not a catalog (no log and t_ns columns)")
@@ -232,7 +232,7 @@ def _index_one(job: tuple) -> dict:
     _write_part(out, key, df)
     if rejoin_only:
         warn = df["log_warnings"][0].to_list() if df.height else []
-    t = df["t_ns"]
+    t = df["t_ns"].to_numpy()
     return {
         "rows": df.height,
         "warnings": warn,
@@ -296,8 +296,8 @@ def build_index(
             if progress:
                 progress(f.key)
             continue
-        prev = old_logs.get(f.key)
-        same = prev is not None and prev.get("hash") == h and not prev.get("error") and prev.get("rows")
+        prev: dict = old_logs.get(f.key) or {}
+        same = bool(prev) and prev.get("hash") == h and not prev.get("error") and bool(prev.get("rows"))
         same = same and part_path(out, f.key).is_file()
         if same and prev.get("catalogs") == cats_hash:
             res.skipped.append(f.key)
@@ -311,6 +311,7 @@ def build_index(
         if o.ok:
             (res.rejoined if rejoin_only else res.indexed).append(key)
             v = o.value
+            assert v is not None  # an outcome that is ok has its value
             entries[key] = {
                 "root": str(root),
                 "hash": h,
@@ -334,8 +335,8 @@ def build_index(
     res.removed = sorted(set(old.get("logs", {})) - set(entries))
     for key in res.removed:
         shutil.rmtree(part_path(out, key).parent, ignore_errors=True)
-    for key, e in entries.items():  # a failed log keeps no part from before
-        if e.get("error"):
+    for key, entry in entries.items():  # a failed log keeps no part from before
+        if entry.get("error"):
             shutil.rmtree(part_path(out, key).parent, ignore_errors=True)
     doc = {
         "format": INDEX_FORMAT,

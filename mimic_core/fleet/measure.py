@@ -74,6 +74,19 @@ OBSTACLE_IDS = tuple(
     for c in (_C.OBJECT_TRAFFIC_LIGHT, _C.OBJECT_OBSTACLE, _C.OBJECT_FOD, _C.VEGETATION_OBSTACLE, _C.STATIC_STRUCTURE)
 )
 
+
+def _lut(ids: tuple[int, ...]) -> np.ndarray:
+    """(256,) bool: which uint8 class ids are in ``ids`` (``lut[labels]`` is a fast ``isin``)."""
+    t = np.zeros(256, bool)
+    t[list(ids)] = True
+    return t
+
+
+_PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
+    _lut(i) for i in (PERSON_IDS, GROUND_IDS, WALKABLE_IDS, ROADWAY_IDS, OBSTACLE_IDS)
+)
+_BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
+
 #: the columns :func:`measure_log` gives, in order
 MEASURED_COLUMNS = (
     "t_ns",
@@ -227,7 +240,8 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
     corridor = ahead & (np.abs(y) <= half)
 
     # people
-    is_p = np.isin(labels, PERSON_IDS)
+    labels = np.asarray(labels, np.uint8)
+    is_p = _PERSON[labels]
     pidx = np.flatnonzero(is_p)
     out["people_within_5m"] = 0.0
     out["person_in_corridor"] = 0.0
@@ -252,7 +266,7 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
                     out["person_in_corridor"] = float(inside.any())
 
     # ground
-    is_g = np.isin(labels, GROUND_IDS)
+    is_g = _GROUND[labels]
     gc = corridor & is_g & (x <= cfg.ahead_max_m)
     gi = np.flatnonzero(gc)
     if len(gi):
@@ -265,7 +279,7 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
         near = xg.min()
         strip = (xg <= near + 0.6) & (np.abs(y[gi]) <= 0.35)
         if strip.any():
-            out["_road_strip"] = float(np.mean(np.isin(lab_g[strip], ROADWAY_IDS)))
+            out["_road_strip"] = float(np.mean(_ROADWAY[lab_g[strip]]))
             out["_strip_x"] = float(np.median(xg[strip]))
         # curbs and ramps: curb class, or a step in the ground's height along the corridor
         cand = [math.inf]
@@ -289,7 +303,7 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
             out["curb_ahead_m"] = min(cand)
 
     # obstacles in the corridor
-    is_o = np.isin(labels, OBSTACLE_IDS) & corridor & (z < cfg.body_height_m) & (x <= cfg.obstacle_max_m)
+    is_o = _OBST[labels] & corridor & (z < cfg.body_height_m) & (x <= cfg.obstacle_max_m)
     if is_o.any():
         out["obstacle_ahead_m"] = float(x[is_o].min())
 
@@ -302,12 +316,9 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
         nbins = int(round(8.0 / bin_m))
         yb = np.clip(((y[band] + 4.0) / bin_m).astype(np.int64), 0, nbins - 1)
         lb = labels[band]
-        walk = np.bincount(yb, weights=np.isin(lb, WALKABLE_IDS), minlength=nbins) > 0
-        block_pts = np.isin(lb, OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),)) & (z[band] < cfg.body_height_m)
-        other_ground = np.isin(lb, GROUND_IDS) & ~np.isin(lb, WALKABLE_IDS)
-        blocked = np.bincount(yb, weights=block_pts | other_ground, minlength=nbins) > 0
+        walk = np.bincount(yb, weights=_WALK[lb], minlength=nbins) > 0
+        block_pts = _BLOCK[lb] & (z[band] < cfg.body_height_m)
         ok = walk & ~(np.bincount(yb, weights=block_pts, minlength=nbins) > 0)
-        ok &= ~(blocked & ~walk)
         out["free_width_m"] = _run_width(ok, nbins // 2, bin_m)
     return out
 
@@ -516,7 +527,8 @@ def _scene_columns(
 ) -> dict[str, pl.Series]:
     n = len(t_ns)
     fr = log.frames
-    has = all(log.role_channel(r) is not None and log.role_channel(r).decodable for r in ("depth", "semantic"))
+    chans = [log.role_channel(r) for r in ("depth", "semantic")]
+    has = all(ch is not None and ch.decodable for ch in chans)
     rows: list[dict] = []
     picked: list[int] = []
     if has and n:
@@ -564,11 +576,11 @@ def _scene_columns(
         lm = _last_seen(m[key])[prev]  # the latest sighting at or before each frame
         v = np.where(lm >= 0, m[key][np.maximum(lm, 0)], np.nan)
         at = k_m[np.maximum(lm, 0)]
-        c = _carry(v, arc[at], arc, yaw, yaw[at], lm == prev, cfg)
+        dist = _carry(v, arc[at], arc, yaw, yaw[at], lm == prev, cfg)
         lim = cfg.obstacle_max_m if key == "obstacle_ahead_m" else cfg.ahead_max_m
         # an obstacle counts until it is level with the camera (beside the robot it is being passed, not ahead)
         low = float(log.mount.x) if key == "obstacle_ahead_m" else -math.inf
-        carried[key] = np.where((c <= lim) & (c >= low), c, np.nan)
+        carried[key] = np.where((dist <= lim) & (dist >= low), dist, np.nan)
     # on the road: the strip right ahead, as seen when the robot was a strip's distance behind
     under = _under(m["_road_strip"], m["_strip_x"], arc[k_m], arc)
     ppl = m["people_within_5m"][near]
