@@ -196,6 +196,9 @@ class LogExcerpt:
         self.policy_source = policy
         self._future_blocks: dict[int, FutureBlock] = {}  # by first frame, oldest first (see future_of)
         self._truth_blocks: dict[int, tuple] = {}  # by block number, oldest first (see _truth_near)
+        #: set by a recording of clips of several logs (:mod:`mimic_viz.rerun.hits`): rows are stamped on its
+        #: one timeline at their time plus this, instead of the log's frame and time
+        self.clip_shift_ns: int | None = None
 
     # -- basics ------------------------------------------------------------------------
     @property

@@ -442,6 +442,35 @@ def log_paths(
     return found
 
 
+def events_with_errors(ev: pl.DataFrame, placed: pl.DataFrame, metric: str) -> pl.DataFrame:
+    """``ev`` (events) with ``samples``, ``mean_<metric>`` and ``max_<metric>``: the placed samples
+    (:func:`errors_by_tag`'s second table) whose frame lies in the event, worst (largest max) first."""
+    spans = ev.with_row_index("_event").select("_event", "log", "start_ns", "end_ns").sort("log", "start_ns")
+    inside = (
+        placed.select("log", pl.col("frame_t_ns").alias("t"), metric)
+        .sort("log", "t")
+        .join_asof(spans, left_on="t", right_on="start_ns", by="log", strategy="backward", check_sortedness=False)
+        .filter(pl.col("_event").is_not_null() & (pl.col("t") <= pl.col("end_ns")))
+        .group_by("_event")
+        .agg(
+            pl.len().cast(pl.Int64).alias("samples"),
+            pl.col(metric).mean().alias(f"mean_{metric}"),
+            pl.col(metric).max().alias(f"max_{metric}"),
+        )
+    )
+    out = ev.with_row_index("_event").join(inside, on="_event", how="left").drop("_event")
+    out = out.with_columns(pl.col("samples").fill_null(0))
+    return out.sort(f"max_{metric}", descending=True, nulls_last=True, maintain_order=True)
+
+
+def log_first_frames(frames: pl.LazyFrame, keys: list[str]) -> dict[str, int]:
+    """The time of each log's first indexed frame (``keys`` only): what "seconds into the log" counts from."""
+    if not keys:
+        return {}
+    df = frames.filter(pl.col("log").is_in(keys)).group_by("log").agg(pl.col("t_ns").min()).collect()
+    return dict(zip(df["log"].to_list(), df["t_ns"].to_list()))
+
+
 __all__ = [
     "ALL_ROW",
     "MAX_FRAME_SPAN_S",
@@ -450,8 +479,10 @@ __all__ = [
     "QueryError",
     "collect_query",
     "errors_by_tag",
+    "events_with_errors",
     "is_sql",
     "join_errors",
+    "log_first_frames",
     "log_paths",
     "match_error_logs",
     "query_events",

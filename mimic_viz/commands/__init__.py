@@ -29,6 +29,7 @@ COMMANDS = [
     "collect-online",
     "distributions",
     "serve",
+    "query",
 ]
 
 

@@ -11,6 +11,8 @@ lives beside this package in :mod:`mimic_viz.excerpt`: figures use it too.
   :data:`FRAME_TIMELINE` and :data:`LOG_TIME_TIMELINE` (:mod:`.timeline`).
 - :func:`make_blueprint` (:mod:`.blueprint`).
 - :class:`Output`, :func:`record_log`, :func:`view_logs` (:mod:`.recording`).
+- :func:`record_hits`: one recording of a few seconds around each of a fleet query's hits, one after another
+  on :data:`HITS_TIMELINE` (:mod:`.hits`).
 
 Example::
 
@@ -47,6 +49,7 @@ _EXPORTS = {
     "set_time": "timeline",
     "FRAME_TIMELINE": "timeline",
     "LOG_TIME_TIMELINE": "timeline",
+    "HITS_TIMELINE": "timeline",
     "use_log_clock": "timeline",
     "make_blueprint": "blueprint",
     "Output": "recording",
@@ -56,6 +59,7 @@ _EXPORTS = {
     "parse_layers": "recording",
     "serve_web": "recording",
     "policy_data": "recording",
+    "record_hits": "hits",
     "log_modes": "policy",
     "log_heads": "policy",
     "log_anchors": "policy",

@@ -69,8 +69,9 @@ def _row(views: list[View], follow: bool):
     return rrb.Horizontal(*shown) if len(shown) > 1 else shown[0]
 
 
-def make_blueprint(layers) -> rrb.Blueprint:
-    """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`)."""
+def make_blueprint(layers, timeline: str = FRAME_TIMELINE, header=()) -> rrb.Blueprint:
+    """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`), its time
+    panel on ``timeline``; ``header``: views in a low row above the layers' (a recording of hits: which hit)."""
     views = views_of(layers)
     follow = TRACKED_LAYER in layers
     cols, shares = [], []
@@ -85,7 +86,9 @@ def make_blueprint(layers) -> rrb.Blueprint:
     if not cols:
         cols = [rrb.TextLogView(name="Empty", origin="/")]
     root = rrb.Horizontal(*cols, column_shares=shares) if len(cols) > 1 else cols[0]
-    return rrb.Blueprint(root, rrb.TimePanel(timeline=FRAME_TIMELINE), collapse_panels=False)
+    if header:
+        root = rrb.Vertical(rrb.Horizontal(*header) if len(header) > 1 else header[0], root, row_shares=[1, 8])
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=timeline), collapse_panels=False)
 
 
 def view_regions(layers) -> dict[str, tuple[float, float, float, float]]:

@@ -27,12 +27,17 @@ T0_NS = 1_700_000_000_000_000_000
 TAGS = ("crossing_street", "pedestrian_close", "waiting", "night")
 
 
-def log_frames(key: str, index: int, root: str, *, t0_ns: int = T0_NS, n: int = SECONDS * FPS) -> pl.DataFrame:
-    """One log's frames: every FRAME_COLUMNS column (nulls where not measured) and the tags."""
+def log_frames(
+    key: str, index: int, root: str, *, t0_ns: int = T0_NS, n: int = SECONDS * FPS, t_ns: np.ndarray | None = None
+) -> pl.DataFrame:
+    """One log's frames: every FRAME_COLUMNS column (nulls where not measured) and the tags. ``t_ns``: the
+    frames' times (a real log's), else ``n`` frames at FPS from ``t0_ns`` (plus ``index`` * 1000 s)."""
+    if t_ns is not None:
+        n = len(t_ns)
     i = np.arange(n)
-    t = t0_ns + index * 10**12 + i * (10**9 // FPS)
+    t = np.asarray(t_ns, np.int64) if t_ns is not None else t0_ns + index * 10**12 + i * (10**9 // FPS)
     speed = np.full(n, 1.2)
-    speed[300:350] = 0.0
+    speed[300:350] = 0.0  # (slices past a short log's end are empty)
     speed[500:520] = 0.8 + 0.05 * (i[500:520] - 500)
     yaw_rate = np.where((i >= 200) & (i < 230), 0.4, 0.0)
     yaw = np.cumsum(yaw_rate) / FPS
@@ -42,7 +47,7 @@ def log_frames(key: str, index: int, root: str, *, t0_ns: int = T0_NS, n: int = 
     person = np.full(n, np.nan)
     close = ((i >= 120) & (i <= 130)) | ((i >= 400) & (i <= 420))
     person[close] = 1.5
-    person[[125, 410]] = 1.0
+    person[[k for k in (125, 410) if k < n]] = 1.0
     night = key.startswith("robotB")
     abnormal = (i >= 560) & (i < 580)
     cols = {
@@ -131,3 +136,16 @@ def errors_table(*, bare_names: bool = False) -> pl.DataFrame:
         if c not in df.columns:
             df = df.with_columns(pl.lit(None).alias(c))
     return df.select(PER_SAMPLE_COLUMNS)
+
+
+def fleet_over_logs(fleet_dir: Path, root: Path, keys: list[str]) -> Path:
+    """A fleet index of the real logs ``root/<key>``: their camera frames' times, the tags painted on the
+    module's frame numbers (a stand-in for ``mimic index`` where only the logs' times matter)."""
+    from mimic_core.io import open_log
+
+    parts = {}
+    for j, key in enumerate(keys):
+        with open_log(root / key) as log:
+            t = np.asarray(log.frames.t_ns, np.int64)
+        parts[key] = log_frames(key, j, str(root.resolve()), t_ns=t)
+    return write_fleet(fleet_dir, parts)
