@@ -30,6 +30,7 @@ COMMANDS = [
     "distributions",
     "serve",
     "query",
+    "report",
 ]
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -167,13 +166,9 @@ def _view(fleet_dir, ev, save: Path, window: float, logs, layers, quiet: bool) -
     return record_hits(ev.to_dicts(), paths, save, window_s=window, layers=layers, progress=said)
 
 
-def view_command(path, peak_s: float, window: float) -> str:
-    """The ``mimic view`` command that opens a hit's log around its peak."""
-    start = max(0.0, peak_s - window)
-    return f"mimic view {shlex.quote(str(path))} --start {start:.1f} --end {peak_s + window:.1f} --spawn"
-
-
 def _json_rows(rows, kind: str, starts: dict, paths: dict, window: float) -> list[dict]:
+    from mimic_viz.fleet_report import view_command
+
     out = []
     for r in rows.iter_rows(named=True):
         r = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
@@ -206,6 +201,7 @@ def _print(rows, kind, text, starts, paths, window, metric, fail_above, info, fr
     from rich.table import Table
 
     from mimic_core.fleet.query import ALL_ROW, is_sql, tag_names
+    from mimic_viz.fleet_report import view_command
 
     con = Console(width=None if sys.stdout.isatty() else 200)
     shown = rows.head(SHOWN)
