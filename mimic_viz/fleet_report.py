@@ -181,7 +181,8 @@ def build_report(
         f"<p>{totals['logs']} logs, {totals['frames']:,} frames, {totals['hours']:.2f} hours, {totals['km']:.2f} km; "
         f"{len(tags)} tags: {html.escape(', '.join(tags) or 'none')}.</p>"
         f"<p class='note'>Written {datetime.now(UTC):%Y-%m-%d %H:%M} UTC. Lighting: night where the night tag "
-        f"holds, dusk where the image's mean luma is below {s.DUSK_BRIGHTNESS:g}, else day.</p>"
+        f"holds, dusk where the sky's mean luma (the image's top quarter) is below {s.DUSK_SKY_BRIGHTNESS:g} "
+        f"(the whole image's below {s.DUSK_BRIGHTNESS:g} in an index without it), else day.</p>"
     )
     amounts = s.amounts_by_tag(frames)
     parts.append("<h2>How much of each scenario</h2>")

@@ -31,6 +31,7 @@ from mimic_core.errors import MimicError
 from mimic_core.fleet.events import events
 from mimic_core.fleet.schema import FRAME_COLUMNS
 from mimic_core.fleet.store import read_manifest, scan_index
+from mimic_core.fleet.tags import TAGS
 from mimic_core.io.discover import key_matches, resolve_log_keys
 
 #: the one table a query reads
@@ -165,14 +166,15 @@ def query_events(
     name: str | None = None,
     merge_gap_s: float = 1.0,
     min_duration_s: float = 0.0,
-    peak: str | None = None,
+    peak: str | pl.Expr | None = None,
     top: int | None = None,
 ) -> pl.DataFrame:
     """The query's hit frames as events (:data:`~mimic_core.fleet.events.EVENT_COLUMNS`): runs of hit frames
     per log, merged over gaps up to ``merge_gap_s``, at least ``min_duration_s`` long. ``peak``: a SQL
-    expression over the frame's columns whose smallest value is the event's peak frame (``person_ahead_m``;
-    ``-speed`` for the fastest), else the run's middle frame. ``top``: the longest ``top`` events only
-    (longest first). ``name``: the events' ``name`` (default: the query's text).
+    expression (or polars expression) over the frame's columns whose smallest value is the event's peak frame
+    (``person_ahead_m``; ``-speed`` for the fastest); without it, a query that is one tag's name peaks where
+    the tag does (:data:`~mimic_core.fleet.tags.TAGS`), any other at the run's middle frame. ``top``: the
+    longest ``top`` events only (longest first). ``name``: the events' ``name`` (default: the query's text).
     """
     lf = run_query(fleet_dir, text)
     have = lf.collect_schema().names()
@@ -180,12 +182,17 @@ def query_events(
     if missing:
         raise QueryError(f"query {text.strip()!r}: events need the columns log, t_ns and frame; it lacks {missing}")
     cols = [pl.col("log"), pl.col("t_ns"), pl.col("frame")]
-    if peak is not None:
+    if peak is None:
+        tag = next((t for t in TAGS if t.name == text.strip()), None)
+        peak = tag.peak if tag is not None and tag.peak is not None and not is_sql(text) else None
+    if isinstance(peak, str):
         try:
             peak_expr = pl.sql_expr(peak)
         except pl.exceptions.PolarsError as e:
             raise QueryError(f"--peak {peak!r}: {_problem(_first_line(e))}") from None
         cols.append(peak_expr.alias("_peak"))
+    elif peak is not None:
+        cols.append(peak.alias("_peak"))
     schema = lf.collect_schema()
     lf = lf.select(cols)
     try:

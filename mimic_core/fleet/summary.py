@@ -4,9 +4,10 @@ The tables ``mimic report`` draws (:mod:`mimic_viz.fleet_report`), computed lazi
 columns each needs are read). A frame counts for the time to the next frame of its log and the distance
 driven meanwhile (:func:`~mimic_core.fleet.query.with_frame_spans`).
 
-Lighting is ``night`` where the ``night`` tag holds; otherwise ``dusk`` where the camera image's mean luma is
-below :data:`DUSK_BRIGHTNESS`, else ``day``. Without a ``night`` tag, luma below :data:`NIGHT_BRIGHTNESS`
-is night. A frame without brightness is ``unknown``.
+Lighting is ``night`` where the ``night`` tag holds; otherwise ``dusk`` where the sky is dim: the mean luma of
+the image's top quarter (``sky_brightness``, what the night tag reads) below :data:`DUSK_SKY_BRIGHTNESS`, or
+for an index without it the whole image's below :data:`DUSK_BRIGHTNESS`; else ``day``. Without a ``night``
+tag, luma below :data:`NIGHT_BRIGHTNESS` is night. A frame without brightness is ``unknown``.
 """
 
 from __future__ import annotations
@@ -15,9 +16,12 @@ import polars as pl
 
 from mimic_core.fleet.events import events
 from mimic_core.fleet.query import tag_names, with_frame_spans
+from mimic_core.fleet.tags import NIGHT_LUMA
 
-#: mean luma (0..1) below which a frame that is not tagged night is dusk
+#: mean luma (0..1) of the image below which a frame that is not tagged night is dusk
 DUSK_BRIGHTNESS = 0.30
+#: the sky's mean luma below which a frame that is not tagged night is dusk (the night tag's threshold + 25 %)
+DUSK_SKY_BRIGHTNESS = round(NIGHT_LUMA * 1.25, 3)
 #: mean luma below which a frame is night when the index has no night tag
 NIGHT_BRIGHTNESS = 0.15
 LIGHTING = ("day", "dusk", "night", "unknown")
@@ -28,12 +32,15 @@ def lighting_expr(schema: pl.Schema | dict) -> pl.Expr:
     names = dict(schema)
     b = pl.col("brightness")
     night = pl.col("night").fill_null(False) if "night" in names else b < NIGHT_BRIGHTNESS
+    sky = "sky_brightness" in names
+    dim = pl.col("sky_brightness") < DUSK_SKY_BRIGHTNESS if sky else b < DUSK_BRIGHTNESS
+    seen = pl.col("sky_brightness").is_not_null() if sky else b.is_not_null()
     return (
         pl.when(night)
         .then(pl.lit("night"))
-        .when(b.is_null())
+        .when(~seen)
         .then(pl.lit("unknown"))
-        .when(b < DUSK_BRIGHTNESS)
+        .when(dim)
         .then(pl.lit("dusk"))
         .otherwise(pl.lit("day"))
         .alias("lighting")
@@ -42,14 +49,8 @@ def lighting_expr(schema: pl.Schema | dict) -> pl.Expr:
 
 def _spans(frames: pl.LazyFrame, tags: list[str]) -> pl.LazyFrame:
     schema = frames.collect_schema()
-    cols = [
-        "log",
-        "t_ns",
-        "dist_m",
-        "brightness",
-        *tags,
-        *(["night"] if "night" in schema and "night" not in tags else []),
-    ]
+    light = [c for c in ("brightness", "sky_brightness", "night") if c in schema and c not in tags]
+    cols = ["log", "t_ns", "dist_m", *light, *tags]
     return with_frame_spans(frames.select(cols)).with_columns(lighting_expr(schema))
 
 
@@ -158,6 +159,7 @@ def fleet_totals(frames: pl.LazyFrame) -> dict:
 
 __all__ = [
     "DUSK_BRIGHTNESS",
+    "DUSK_SKY_BRIGHTNESS",
     "LIGHTING",
     "NIGHT_BRIGHTNESS",
     "abnormal_segments",

@@ -67,6 +67,7 @@ def log_frames(
         "gps_std_m": np.full(n, 0.8),
         "gps_jump_m": np.full(n, 0.1),
         "brightness": np.full(n, 0.1 if night else 0.6),
+        "sky_brightness": np.full(n, 0.1 if night else 0.6),
         "behavior": ["waiting" if 300 <= k < 350 else "cruise" for k in i],
         "abnormal": abnormal,
         "abnormal_kind": ["spin" if a else None for a in abnormal],
@@ -83,7 +84,8 @@ def log_frames(
         "log_warnings": [[] for _ in range(n)],
     }
     df = pl.DataFrame(cols).with_columns(pl.col(pl.Float64).fill_nan(None))
-    df = df.cast({k: v for k, v in FRAME_SCHEMA.items()})  # type: ignore[arg-type]
+    df = df.with_columns([pl.lit(None, dtype=t).alias(c) for c, t in FRAME_SCHEMA.items() if c not in cols])
+    df = df.select(list(FRAME_SCHEMA)).cast(dict(FRAME_SCHEMA))  # type: ignore[arg-type]
     return df.with_columns(
         pl.Series("crossing_street", (i >= 100) & (i < 150)),
         pl.Series("pedestrian_close", close),

@@ -29,6 +29,10 @@ def test_lighting_from_the_night_tag_and_brightness():
     assert df.select(lighting_expr(df.schema))["lighting"].to_list() == ["day", "dusk", "day", "unknown"]
     df = pl.DataFrame({"brightness": [0.1]})
     assert df.select(lighting_expr(df.schema))["lighting"].to_list() == ["night"]
+    df = pl.DataFrame(
+        {"night": [False, False, False], "brightness": [0.1, 0.1, 0.1], "sky_brightness": [0.5, 0.7, None]}
+    )
+    assert df.select(lighting_expr(df.schema))["lighting"].to_list() == ["dusk", "day", "unknown"]
 
 
 def test_amounts_per_tag_and_lighting(frames):
