@@ -24,7 +24,6 @@ import polars as pl
 
 from mimic_core.fleet import query as q
 from mimic_core.fleet import summary as s
-from mimic_core.fleet.store import scan_index
 from mimic_core.io.atomic import atomic_write_text
 from mimic_viz import style
 
@@ -170,7 +169,7 @@ def build_report(
 ) -> dict:
     """Write the report of the index at ``fleet_dir`` (with the errors ``per_sample``) to ``out``; returns
     what it holds (``figures``, ``tags``, totals)."""
-    frames = scan_index(fleet_dir)
+    frames = q.open_frames(fleet_dir)
     schema = frames.collect_schema()
     tags = q.tag_names(schema)
     totals = s.fleet_totals(frames)

@@ -21,6 +21,7 @@ time) and give the table of error and failure rate per tag.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import os
 import re
 from pathlib import Path
@@ -30,12 +31,15 @@ import polars as pl
 from mimic_core.errors import MimicError
 from mimic_core.fleet.events import events
 from mimic_core.fleet.schema import FRAME_COLUMNS
-from mimic_core.fleet.store import read_manifest, scan_index
+from mimic_core.fleet.store import INDEX_JSON, read_manifest, scan_index
 from mimic_core.fleet.tags import TAGS
+from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import key_matches, resolve_log_keys
 
 #: the one table a query reads
 TABLE = "frames"
+#: rows per row group of the consolidated copy (:func:`open_frames`): filters skip whole groups by their stats
+COMPACT_ROW_GROUP = 65_536
 #: a frame counts for at most this long (a longer gap between two frames of a log is not driving time)
 MAX_FRAME_SPAN_S = 1.0
 #: columns of :func:`errors_by_tag`'s table
@@ -72,6 +76,53 @@ def to_sql(text: str) -> str:
     if not text:
         raise QueryError("query: empty (give a condition such as 'night and crossing_street', or SQL)")
     return text if is_sql(text) else f"SELECT * FROM {TABLE} WHERE {text}"
+
+
+#: changes whenever the consolidated copy's layout does (its order, its row groups)
+COMPACT_VERSION = "s1"
+#: the folder of the index that holds :func:`open_frames`' consolidated copy of the parts
+COMPACT_DIR = ".query"
+
+
+def _index_digest(fleet_dir: Path) -> str:
+    """A digest of the index as it is now: its ``index.json`` (``mimic index`` rewrites it last, after the
+    parts, on every run), its bytes and time."""
+    p = fleet_dir / INDEX_JSON
+    st = p.stat()
+    h = hashlib.sha256(p.read_bytes())
+    h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()[:16]
+
+
+def open_frames(fleet_dir: str | os.PathLike, *, compact: bool = True) -> pl.LazyFrame:
+    """Every frame of the index, lazily, sorted by log and time: through a consolidated copy of its parts
+    when ``compact``.
+
+    One parquet part per log is what the index writes (:func:`~mimic_core.fleet.store.scan_index` reads
+    them); opening thousands of parts costs about a millisecond each on every query, more than the query.
+    So the first query after the index changed writes the parts once into one file,
+    ``FLEET_DIR/.query/frames-<version>-<digest>.parquet`` (digest: of ``index.json``, which every indexing run
+    rewrites after its parts), and every query reads that. A stale copy is removed when a new one is
+    written; an index folder that cannot be written to is read part by part.
+    """
+    d = Path(fleet_dir)
+    if not compact:
+        return scan_index(d).sort("log", "t_ns")
+    read_manifest(d)  # not an index: the one-line error
+    digest = _index_digest(d)
+    cache = d / COMPACT_DIR / f"frames-{COMPACT_VERSION}-{digest}.parquet"
+    if not cache.is_file():
+        parts = scan_index(d)  # no frames: the one-line error
+        try:
+            cache.parent.mkdir(exist_ok=True)
+            with atomic_write(cache) as tmp:
+                parts.sort("log", "t_ns").sink_parquet(tmp, row_group_size=COMPACT_ROW_GROUP)
+        except OSError:
+            return parts
+        for old in cache.parent.glob("frames-*.parquet"):
+            if old != cache:
+                old.unlink(missing_ok=True)
+    return pl.scan_parquet(cache)
 
 
 def tag_names(schema: pl.Schema | dict) -> list[str]:
@@ -115,7 +166,7 @@ def run_query(fleet_dir: str | os.PathLike, text: str, *, frames: pl.LazyFrame |
     Checked before it is returned: a :class:`QueryError` of one line if it does not parse (where), names a
     column the index lacks (the columns it has), or is not a query the SQL engine runs.
     """
-    lf = scan_index(fleet_dir) if frames is None else frames
+    lf = open_frames(fleet_dir) if frames is None else frames
     sql = to_sql(text)
     schema = lf.collect_schema()
     columns = list(schema.names())
@@ -148,9 +199,7 @@ def query_hits(
 ) -> pl.DataFrame:
     """The query's rows (of a condition: the hit frames, sorted by log and time), the first ``top`` only
     when given, ``columns`` only when given (those the result has)."""
-    lf = run_query(fleet_dir, text)
-    if not is_sql(text):
-        lf = lf.sort("log", "t_ns")
+    lf = run_query(fleet_dir, text)  # a condition keeps open_frames' order: by log and time
     if columns is not None:
         have = lf.collect_schema().names()
         lf = lf.select([c for c in columns if c in have])
@@ -215,19 +264,23 @@ def query_events(
     return ev
 
 
-def with_frame_spans(frames: pl.LazyFrame) -> pl.LazyFrame:
+def with_frame_spans(frames: pl.LazyFrame, *, presorted: bool = False) -> pl.LazyFrame:
     """``frames`` (``log``, ``t_ns``, ``dist_m``) with ``span_s``: the time each frame stands for (to the next
     frame of its log, the last one its previous interval, at most :data:`MAX_FRAME_SPAN_S`), and ``span_m``:
-    the distance driven meanwhile (same rule; 0 where ``dist_m`` is null). Sorted by log and time."""
-    lf = frames.sort("log", "t_ns")
-    nxt = pl.col("t_ns").shift(-1).over("log") - pl.col("t_ns")
-    prev = pl.col("t_ns") - pl.col("t_ns").shift(1).over("log")
-    span = (pl.coalesce(nxt, prev).fill_null(0) / 1e9).clip(0.0, MAX_FRAME_SPAN_S)
-    d_next = pl.col("dist_m").shift(-1).over("log") - pl.col("dist_m")
-    d_prev = pl.col("dist_m") - pl.col("dist_m").shift(1).over("log")
-    dist = pl.coalesce(d_next, d_prev).fill_null(0.0).abs()
-    dist = pl.when(span >= MAX_FRAME_SPAN_S).then(0.0).otherwise(dist)
-    return lf.with_columns(span.alias("span_s"), dist.alias("span_m"))
+    the distance driven meanwhile (same rule; 0 where ``dist_m`` is null or the span is a gap). Sorted by log
+    and time; ``presorted``: they are already (:func:`open_frames`' are), so no sort."""
+    lf = frames if presorted else frames.sort("log", "t_ns")
+    lf = lf.with_columns(pl.col("log").rle_id().alias("_lid"))  # a log's frames are one run: compare numbers
+    same_next = pl.col("_lid").shift(-1) == pl.col("_lid")
+    same_prev = pl.col("_lid").shift(1) == pl.col("_lid")
+    dt = pl.when(same_next).then(pl.col("t_ns").shift(-1) - pl.col("t_ns"))
+    dt = dt.when(same_prev).then(pl.col("t_ns") - pl.col("t_ns").shift(1)).otherwise(0)
+    dd = pl.when(same_next).then(pl.col("dist_m").shift(-1) - pl.col("dist_m"))
+    dd = dd.when(same_prev).then(pl.col("dist_m") - pl.col("dist_m").shift(1))
+    span = (dt / 1e9).clip(0.0, MAX_FRAME_SPAN_S)
+    lf = lf.with_columns(span.alias("span_s"), dd.fill_null(0.0).abs().alias("span_m"))
+    gap = pl.col("span_s") >= MAX_FRAME_SPAN_S
+    return lf.with_columns(pl.when(gap).then(0.0).otherwise(pl.col("span_m")).alias("span_m")).drop("_lid")
 
 
 def match_error_logs(error_logs: list[str], keys: list[str]) -> tuple[dict[str, list[str]], list[str]]:
@@ -269,43 +322,51 @@ def join_errors(
     keys: dict[str, list[str]],
     tolerance_s: float = 0.25,
     columns: list[str] | None = None,
+    presorted: bool = False,
 ) -> tuple[pl.DataFrame, int]:
     """Each per-sample error row (``errors``: ``log``, ``t_ns``, ...) with the columns of its nearest frame in
     ``frames`` (``log`` key, ``t_ns``, and ``columns``, default all) within ``tolerance_s``, among the logs
     its ``log`` may name (``keys``: :func:`match_error_logs`). Rows with no frame that near are left out, and
     so are rows that land in two logs at once (a bare file name, two logs of that name over the same time).
     The frame's time is ``frame_t_ns``; the row's log key is ``log``, the errors file's name for it
-    ``error_log``. Returns (the joined rows, how many were ambiguous)."""
+    ``error_log``. ``presorted``: ``frames`` are sorted by log and time already. Returns (the joined rows,
+    how many were ambiguous)."""
     lf = frames.lazy()
     if columns is not None:
         lf = lf.select(list(dict.fromkeys(["log", "t_ns", *columns])))
-    right = lf.with_columns(pl.col("t_ns").alias("frame_t_ns")).sort("log", "t_ns")
+    # the logs as integers (runs of the sorted frames), so that the as-of join groups by a number, not a string
+    right = (
+        (lf if presorted else lf.sort("log", "t_ns"))
+        .with_columns(pl.col("t_ns").alias("frame_t_ns"))
+        .with_columns(pl.col("log").rle_id().alias("_lid"))
+        .collect()
+    )
+    ids = right.filter(pl.col("_lid") != pl.col("_lid").shift(1).fill_null(-1)).select("log", "_lid")
     pairs = [(e, k) for e, ks in keys.items() for k in ks]
     mapping = pl.DataFrame(
         {"error_log": [e for e, _ in pairs], "log": [k for _, k in pairs]},
         schema={"error_log": pl.String, "log": pl.String},
-    )
+    ).join(ids, on="log", how="inner")
     left = (
         errors.lazy()
         .with_row_index("_row")
         .rename({"log": "error_log"})
         .join(mapping.lazy(), on="error_log", how="inner")
-        .sort("log", "t_ns")
+        .sort("_lid", "t_ns")
     )
-    drop = [c for c in right.collect_schema().names() if c not in ("log", "t_ns") and c in errors.columns]
-    if drop:
-        right = right.drop(drop)
+    drop = [c for c in right.columns if c not in ("log", "t_ns", "_lid") and c in errors.columns]
     joined = (
         left.join_asof(
-            right,
+            right.lazy().drop("log", *drop),
             on="t_ns",
-            by="log",
+            by="_lid",
             strategy="nearest",
             tolerance=int(tolerance_s * 1e9),
             check_sortedness=False,
         )
         .filter(pl.col("frame_t_ns").is_not_null())
         .with_columns(pl.len().over("_row").alias("_n"))
+        .drop("_lid")
         .collect()
     )
     ambiguous = joined.filter(pl.col("_n") > 1)["_row"].n_unique()
@@ -335,13 +396,20 @@ def errors_by_tag(
     """
     if metric not in errors.columns:
         raise QueryError(f"--metric {metric!r}: not a column of the errors file ({', '.join(errors.columns)})")
-    lf = scan_index(fleet_dir) if frames is None else frames
+    lf = open_frames(fleet_dir) if frames is None else frames
     schema = lf.collect_schema()
     tags = tag_names(schema)
-    keys = lf.select("log").unique().collect()["log"].to_list()
+    if frames is None:
+        keys = [k for k, e in read_manifest(fleet_dir).get("logs", {}).items() if e.get("rows")]
+    else:
+        keys = lf.select("log").unique().collect()["log"].to_list()
     matched, missing = match_error_logs(errors["log"].unique().to_list(), keys)
     base = lf.select(["log", "t_ns", "frame", "dist_m", *tags])
-    if query is not None:
+    if query is not None and not is_sql(query):  # a condition: marked on each frame as it is read
+        cond = query.strip().rstrip(";").strip()
+        cols = ", ".join(f'"{c}"' for c in ["log", "t_ns", "frame", "dist_m", *tags])
+        base = run_query(fleet_dir, f"SELECT {cols}, coalesce(({cond}), false) AS _hit FROM {TABLE}", frames=lf)
+    elif query is not None:
         hits = run_query(fleet_dir, query, frames=lf)
         have = hits.collect_schema().names()
         if "log" not in have or "t_ns" not in have:
@@ -350,13 +418,19 @@ def errors_by_tag(
             hits.select("log", "t_ns").unique().with_columns(pl.lit(True).alias("_hit")),
             on=["log", "t_ns"],
             how="left",
+            maintain_order="left",
         ).with_columns(pl.col("_hit").fill_null(False))
     else:
         base = base.with_columns(pl.lit(True).alias("_hit"))
-    spans = with_frame_spans(base).collect()
+    presorted = frames is None  # open_frames' are
+    spans = with_frame_spans(base, presorted=presorted).collect()
     err_cols = [c for c in ("sample_id", "log", "t_ns", metric) if c in errors.columns]
     joined, ambiguous = join_errors(
-        spans.lazy().drop("span_s", "span_m", "dist_m"), errors.select(err_cols), keys=matched, tolerance_s=tolerance_s
+        spans.lazy().drop("span_s", "span_m", "dist_m"),
+        errors.select(err_cols),
+        keys=matched,
+        tolerance_s=tolerance_s,
+        presorted=True,  # with_frame_spans sorted them
     )
     placed = joined.height
     joined = joined.filter(pl.col("_hit")).drop("_hit")
@@ -480,6 +554,8 @@ def log_first_frames(frames: pl.LazyFrame, keys: list[str]) -> dict[str, int]:
 
 __all__ = [
     "ALL_ROW",
+    "COMPACT_DIR",
+    "COMPACT_ROW_GROUP",
     "MAX_FRAME_SPAN_S",
     "TABLE",
     "TAG_ERROR_COLUMNS",
@@ -492,6 +568,7 @@ __all__ = [
     "log_first_frames",
     "log_paths",
     "match_error_logs",
+    "open_frames",
     "query_events",
     "query_hits",
     "run_query",

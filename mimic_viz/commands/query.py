@@ -68,9 +68,8 @@ def query(
     import polars as pl
 
     from mimic_core.fleet import query as q
-    from mimic_core.fleet.store import scan_index
 
-    frames = scan_index(fleet_dir)  # not an index: one line
+    frames = q.open_frames(fleet_dir)  # not an index: one line
     q.run_query(fleet_dir, text, frames=frames)  # a bad query: one line, before any file is read
     table_kind = "frames"
     info: dict = {}

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import ConfigError
 from mimic_viz.commands._common import warn
 from mimic_viz.rerun.options import AnchorsOpt, CatalogOpt, PerSampleOpt, PredictionsOpt, SamplesOpt
 
@@ -23,7 +24,9 @@ def register(app: typer.Typer) -> None:
         "robot and its camera frustum carrying the image, the driven path, the goal, the ground-truth future, "
         "the policy's final modes (best in green) and each horizon's anchors, every layer toggleable. With "
         "--per-sample (or --predictions): a failure browser (sort by any error, filter by behaviour, subset, "
-        "split; a click jumps to the frame). The 'What if' panel shifts the current window sideways, "
+        "split; a click jumps to the frame). Given a fleet index (mimic index) and --query: a hit browser of the "
+        "query's events (mimic query --events; a click opens the hit's log at its peak frame), over the folder "
+        "its logs were indexed under (or --logs DIR). The 'What if' panel shifts the current window sideways, "
         "re-synthesises its views and shows the recovery label; with --checkpoint the policy runs on the "
         "shifted history and its modes are drawn. Each browser tab has a session of its own (log, frame, "
         "layers, what-if). Nothing outside the folder can be opened. Binds 127.0.0.1 "
@@ -33,7 +36,9 @@ def register(app: typer.Typer) -> None:
 
 
 def serve(
-    log_or_dir: Path = typer.Argument(..., metavar="LOG_OR_DIR", help="A folder of .mcap logs, or one log."),
+    log_or_dir: Path = typer.Argument(
+        ..., metavar="LOG_OR_DIR|FLEET_DIR", help="A folder of .mcap logs, one log, or a fleet index (with --query)."
+    ),
     catalog: CatalogOpt = None,
     predictions: PredictionsOpt = None,
     samples: SamplesOpt = None,
@@ -48,6 +53,12 @@ def serve(
     ),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (a warning when it is not loopback)."),
     port: int = typer.Option(8080, "--port", min=0, max=65535, help="Port to bind (the next free one if taken)."),
+    query: str | None = typer.Option(
+        None, "--query", metavar="QUERY", help="With a fleet index: the hits to browse (mimic query's forms)."
+    ),
+    logs: list[Path] = typer.Option(
+        None, "--logs", metavar="DIR", help="With a fleet index: where its logs are now, if moved (repeatable)."
+    ),
     depth: str = typer.Option(
         "auto",
         "--depth",
@@ -66,11 +77,23 @@ def serve(
             f"browse the served logs"
         )
     policy = PolicyInputs(predictions or (), samples or (), per_sample, anchors)
-    options = ServeOptions(catalog=catalog, policy=policy, checkpoint=checkpoint, host=host, port=port, depth=depth)
+    hits = None
+    if (log_or_dir / "index.json").is_file():
+        from mimic_viz.web.hits import FleetHits
+
+        hits = FleetHits(log_or_dir, query or "true", list(logs) if logs else None)
+        log_or_dir = hits.folder
+    elif query is not None:
+        raise ConfigError(f"{log_or_dir}: --query needs a fleet index folder (mimic index --out), not a folder of logs")
+    options = ServeOptions(
+        catalog=catalog, policy=policy, checkpoint=checkpoint, host=host, port=port, depth=depth, hits=hits
+    )
     web = WebApp(log_or_dir, options)
     try:
         if port and web.port != port:
             warn(f"port {port} is taken: serving on {web.port}")
+        if hits is not None:
+            print(f"{hits.events.height} hit(s) of {hits.query!r} in the 'Hits' panel", file=sys.stderr, flush=True)
         print(
             f"serving {web.root.folder} ({len(web.root.logs)} log(s)) at {web.url} - Ctrl-C to stop",
             file=sys.stderr,

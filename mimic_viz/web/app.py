@@ -72,6 +72,7 @@ class ServeOptions:
     port: int = 8080
     depth: str = "auto"
     max_points: int = MAX_POINTS
+    hits: Any = None
 
 
 class _Shown:
@@ -104,6 +105,7 @@ class WebApp:
     panel = _Shown()
     whatif_panel = _Shown()
     failures = _Shown()
+    hits = _Shown()
     last_whatif = _Shown()
     last_goal_whatif = _Shown()
     last_update_s = _Shown()
@@ -113,6 +115,9 @@ class WebApp:
 
         self.options = options or ServeOptions()
         self.root = ServedRoot(root)
+        first_hit = getattr(self.options.hits, "initial", None)
+        if first_hit is not None and first_hit in self.root.logs:
+            self.root.initial = first_hit
         self.runner = None
         if self.options.checkpoint is not None:
             from mimic_viz.web.whatif import PolicyRunner

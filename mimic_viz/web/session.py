@@ -92,6 +92,7 @@ class ClientSession:
 
     def __init__(self, app, target, client_id: int | None, log_name: str):
         from mimic_viz.web.failures import FailureBrowser
+        from mimic_viz.web.hits import HitBrowser
         from mimic_viz.web.panels import ControlPanel
         from mimic_viz.web.whatif_panel import WhatIfPanel
 
@@ -127,6 +128,7 @@ class ClientSession:
 
         self.panel = ControlPanel(self)
         self.failures = FailureBrowser(self) if self.policy is not None and self.policy.has_errors else None
+        self.hits = HitBrowser(self, self.options.hits) if self.options.hits is not None else None
         self.whatif_panel = WhatIfPanel(self)
         self.open_log(log_name)
 
@@ -393,7 +395,7 @@ class ClientSession:
                 self.log.close()
             self.log = self.scene = self.layers = self._whatif = None
             self.last_whatif = self.last_goal_whatif = None
-            self.panel = self.whatif_panel = self.failures = None
+            self.panel = self.whatif_panel = self.failures = self.hits = None
 
 
 __all__ = ["ClientSession", "SessionClosed", "file_signature", "say"]

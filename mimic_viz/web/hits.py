@@ -1,0 +1,167 @@
+"""The hit browser: a fleet query's events listed, one click from their peak frame (``mimic serve FLEET --query``).
+
+:func:`fleet_hits` runs the query over the index (:func:`~mimic_core.fleet.query.query_events`) and places
+each event's log in the served folder (``served_log``: its path relative to the folder, None when the log is
+not under it). :class:`HitTable` orders them (by log and time, or longest first); :class:`HitBrowser`
+shows a page of them as buttons in the control panel, the same way as the failure browser
+(:mod:`mimic_viz.web.failures`); a click opens the hit's log at its peak frame, in the session of the
+browser that clicked.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from mimic_core.errors import ConfigError
+from mimic_core.fleet.query import log_first_frames, log_paths, open_frames, query_events
+from mimic_viz import style
+
+#: rows shown per page
+PAGE_ROWS = 8
+ORDERS = ("by log and time", "longest first")
+
+
+class FleetHits:
+    """A query's events over a fleet index and where their logs are: ``folder`` (the folder to serve: the
+    one ``--logs`` names, else the one most of the hits' logs were indexed under), ``events`` (with
+    ``served_log`` and ``peak_s``, seconds from the log's first indexed frame)."""
+
+    def __init__(self, fleet_dir: str | os.PathLike, query: str, logs: list[str | os.PathLike] | None = None):
+        self.fleet_dir = Path(fleet_dir)
+        self.query = query
+        ev = query_events(fleet_dir, query)
+        keys = ev["log"].unique().to_list()
+        paths = log_paths(fleet_dir, keys, logs)
+        if logs:
+            folder = Path(logs[0]).resolve()
+        else:
+            roots = open_frames(fleet_dir).filter(pl.col("log").is_in(keys)).select("log", "log_root").unique()
+            root_of = dict(roots.collect().iter_rows())
+            counts = Counter(root_of[k] for k in ev["log"].to_list() if k in paths and k in root_of)
+            if not counts:
+                raise ConfigError(
+                    f"{fleet_dir}: none of the {len(keys)} log(s) of the query's hits is where it was indexed "
+                    "(--logs DIR names where they are now)"
+                    if keys
+                    else f"{fleet_dir}: the query {query!r} has no hits"
+                )
+            folder = Path(counts.most_common(1)[0][0]).resolve()
+        served = {}
+        for k, p in paths.items():
+            try:
+                served[k] = Path(p).resolve().relative_to(folder).as_posix()
+            except ValueError:
+                continue
+        starts = log_first_frames(open_frames(fleet_dir), keys)
+        self.folder = folder
+        self.events = ev.with_columns(
+            pl.col("log").replace_strict(served, default=None, return_dtype=pl.String).alias("served_log"),
+            ((pl.col("peak_ns") - pl.col("log").replace_strict(starts, default=None)) / 1e9).alias("peak_s"),
+        )
+
+    @property
+    def initial(self) -> str | None:
+        """The first served hit's log (relative to the folder): what the UI opens first."""
+        served = self.events["served_log"].drop_nulls()
+        return served[0] if len(served) else None
+
+
+class HitTable:
+    """The events of a :class:`FleetHits`, in one of :data:`ORDERS`, numbered 1.. in that order."""
+
+    def __init__(self, events: pl.DataFrame):
+        self.table = events
+
+    def select(self, order: str = ORDERS[0]) -> pl.DataFrame:
+        if order not in ORDERS:
+            raise ConfigError(f"unknown order {order!r} (orders: {', '.join(ORDERS)})")
+        df = (
+            self.table.sort("log", "start_ns")
+            if order == ORDERS[0]
+            else self.table.sort("duration_s", descending=True, maintain_order=True)
+        )
+        return df.with_row_index("rank", offset=1)
+
+
+def hit_label(row: dict) -> str:
+    """A hit's button text: number, log, peak time and frame, duration."""
+    name = Path(str(row["log"])).stem
+    at = "" if row.get("peak_s") is None else f" at {row['peak_s']:.1f} s"
+    return f"#{row['rank']}  {name}{at} · frame {row['peak_frame']} · {row['duration_s']:.1f} s"
+
+
+class HitBrowser:
+    """The "Hits" folder of the control panel (see the module docstring)."""
+
+    def __init__(self, app, hits: FleetHits):
+        self.app = app
+        self.hits = hits
+        self.table = HitTable(hits.events)
+        self.page = 0
+        self.rows: list[dict] = []
+        gui = app.server.gui
+        with gui.add_folder("Hits", order=1, expand_by_default=True):
+            self.title = gui.add_html(
+                f'<div style="font-size:0.85em">query <code>{html.escape(hits.query)}</code></div>'
+            )
+            self.order = gui.add_dropdown("Order", ORDERS)
+            self.summary = gui.add_html("")
+            self.buttons = [gui.add_button("", visible=False) for _ in range(PAGE_ROWS)]
+            self.pager = gui.add_button_group("Page", ("\u25c0 previous", "next \u25b6"))
+        for b, button in enumerate(self.buttons):
+            button.on_click(self._jump(b))
+        self.order.on_update(lambda _e: self.refresh(reset_page=True))
+
+        @self.pager.on_click
+        def _(_event) -> None:
+            self.page += -1 if self.pager.value.startswith("\u25c0") else 1
+            self.refresh()
+
+        self.refresh(reset_page=True)
+
+    def refresh(self, reset_page: bool = False) -> None:
+        df = self.table.select(self.order.value)
+        pages = max(1, -(-df.height // PAGE_ROWS))
+        self.page = 0 if reset_page else int(np.clip(self.page, 0, pages - 1))
+        start = self.page * PAGE_ROWS
+        self.rows = df.slice(start, PAGE_ROWS).to_dicts()
+        for button, row in zip(self.buttons, self.rows + [None] * PAGE_ROWS):
+            if row is None:
+                button.visible = False
+                continue
+            button.label = hit_label(row)
+            served = row["served_log"] is not None
+            button.disabled = not served
+            button.hint = (
+                f"open {row['served_log']} at its peak" if served else f"{row['log']} is not under the served folder"
+            )
+            button.visible = True
+        shown = f"{start + 1}\u2013{start + len(self.rows)}" if self.rows else "none"
+        not_served = int(df["served_log"].is_null().sum())
+        more = f" · {not_served} not under the served folder" if not_served else ""
+        self.summary.content = (
+            f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
+            f"{df.height} hits · showing {shown} · page {self.page + 1} / {pages}{more}</div>"
+        )
+
+    def _jump(self, b: int):
+        def cb(_event) -> None:
+            self.open_row(b)
+
+        return cb
+
+    def open_row(self, b: int) -> None:
+        """Open row ``b`` of the current page at its peak frame."""
+        row = self.rows[b]
+        if row["served_log"] is None:
+            return
+        self.app.jump_to(row["served_log"], int(row["peak_ns"]), int(row["peak_frame"]))
+
+
+__all__ = ["ORDERS", "PAGE_ROWS", "FleetHits", "HitBrowser", "HitTable", "hit_label"]
