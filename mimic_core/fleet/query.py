@@ -273,10 +273,19 @@ def with_frame_spans(frames: pl.LazyFrame, *, presorted: bool = False) -> pl.Laz
     lf = lf.with_columns(pl.col("log").rle_id().alias("_lid"))  # a log's frames are one run: compare numbers
     same_next = pl.col("_lid").shift(-1) == pl.col("_lid")
     same_prev = pl.col("_lid").shift(1) == pl.col("_lid")
-    dt = pl.when(same_next).then(pl.col("t_ns").shift(-1) - pl.col("t_ns"))
-    dt = dt.when(same_prev).then(pl.col("t_ns") - pl.col("t_ns").shift(1)).otherwise(0)
-    dd = pl.when(same_next).then(pl.col("dist_m").shift(-1) - pl.col("dist_m"))
-    dd = dd.when(same_prev).then(pl.col("dist_m") - pl.col("dist_m").shift(1))
+    dt = (
+        pl.when(same_next)
+        .then(pl.col("t_ns").shift(-1) - pl.col("t_ns"))
+        .when(same_prev)
+        .then(pl.col("t_ns") - pl.col("t_ns").shift(1))
+        .otherwise(0)
+    )
+    dd = (
+        pl.when(same_next)
+        .then(pl.col("dist_m").shift(-1) - pl.col("dist_m"))
+        .when(same_prev)
+        .then(pl.col("dist_m") - pl.col("dist_m").shift(1))
+    )
     span = (dt / 1e9).clip(0.0, MAX_FRAME_SPAN_S)
     lf = lf.with_columns(span.alias("span_s"), dd.fill_null(0.0).abs().alias("span_m"))
     gap = pl.col("span_s") >= MAX_FRAME_SPAN_S
