@@ -30,6 +30,8 @@ COMMANDS = [
     "collect-online",
     "distributions",
     "serve",
+    "query",
+    "report",
 ]
 
 
