@@ -74,7 +74,7 @@ CATALOG_COLUMNS = (
 #: column dtypes (what ``curate_log`` produces); a catalog without rows is written with these, so that
 #: reading it (stats, audit) and adding logs to it later work as on any other catalog
 _STR, _I64, _F64, _BOOL = pl.Utf8, pl.Int64, pl.Float64, pl.Boolean
-CATALOG_SCHEMA = {
+CATALOG_SCHEMA: dict[str, pl.DataType | type[pl.DataType]] = {
     "log": _STR,
     "log_root": _STR,
     "log_hash": _STR,
@@ -333,7 +333,7 @@ def curate(
             if o.value.height and o.value["log_issues"][0].len():
                 res.issues[key] = o.value["log_issues"][0].to_list()
         else:
-            res.failed.append((key, o.error))
+            res.failed.append((key, o.error or "failed"))
         if progress:
             progress(key)
     if res.nothing_curated:  # a failed run writes nothing: no empty catalog, and an earlier one is kept whole

@@ -521,11 +521,11 @@ def expand(
     if limit is not None:
         rows = rows.head(int(limit))
     if logs:
-        roots = list(logs)
+        roots: list[str | os.PathLike] = list(logs)
     elif isinstance(catalog, (pl.DataFrame, pl.LazyFrame)):
         raise ConfigError("expand: a catalog given as a table needs logs= (where to find its logs)")
     else:
-        roots = catalog_log_roots(catalog)
+        roots = list(catalog_log_roots(catalog))
     paths = find_log_paths(rows["log"].unique().to_list(), roots)
     failed: list[tuple[str, int, str]] = []
     tasks = []

@@ -235,7 +235,7 @@ def _thinned(t_ns: np.ndarray, rate_hz: float) -> np.ndarray:
     return np.array(keep, np.int64)
 
 
-def _catalog_rows(catalog, log_name: str) -> dict[str, np.ndarray]:
+def _catalog_rows(catalog, log_name: str | os.PathLike) -> dict[str, np.ndarray]:
     """This log's catalog rows sorted by time: {column: (R,) array} of ``t_ns`` and :data:`CURATION_FIELDS`."""
     import polars as pl
 
