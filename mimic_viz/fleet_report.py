@@ -31,7 +31,6 @@ from mimic_viz import style
 VIEW_WINDOW_S = 4.0
 #: worst samples listed per tag
 WORST_PER_TAG = 5
-LIGHTING_COLORS = {"day": "#f2c14e", "dusk": "#c2724b", "night": "#2c3e73", "unknown": "#9aa0a6"}
 
 
 def view_command(path: str | os.PathLike, at_s: float, window_s: float = VIEW_WINDOW_S) -> str:
@@ -88,12 +87,12 @@ def _amount_bars(figs: _Figures, amounts: pl.DataFrame, value: str, unit: str) -
     fig = go.Figure()
     tags = amounts.filter(pl.col("tag") != "(all)")["tag"].unique().sort().to_list()
     order = ["(all)", *tags]
-    for light, color in LIGHTING_COLORS.items():
+    for light, color in style.LIGHTING_COLORS.items():
         part = amounts.filter(pl.col("lighting") == light)
         if part.is_empty():
             continue
         got = dict(zip(part["tag"].to_list(), part[value].to_list()))
-        fig.add_bar(name=light, x=order, y=[got.get(t, 0.0) for t in order], marker_color=color)
+        fig.add_bar(name=light, x=order, y=[got.get(t, 0.0) for t in order], marker_color=color.hex)
     fig.update_layout(barmode="stack", title=f"{unit} per tag and lighting", yaxis_title=unit, legend_title="lighting")
     return figs.div(fig)
 
@@ -138,7 +137,7 @@ def _errors_fig(figs: _Figures, table: pl.DataFrame, metric: str, fail_above: fl
         y=[100 * v for v in t["failure_rate"].to_list()],
         name=f"failure rate (% above {fail_above:g} m)",
         mode="markers+lines",
-        marker={"size": 10, "color": "#c0392b"},
+        marker={"size": 10, "color": style.FAILURE_RATE.hex},
         secondary_y=True,
     )
     fig.update_layout(title=f"{metric} and failure rate per tag")

@@ -124,6 +124,10 @@ ABNORMAL_COLORS = {
     "gps_jump": _c(33, 150, 243),
     "time_gap": _c(96, 125, 139),
 }
+#: the fleet report's lighting conditions
+LIGHTING_COLORS = {"day": _h("#F2C14E"), "dusk": _h("#C2724B"), "night": _h("#2C3E73"), "unknown": _h("#9AA0A6")}
+#: the fleet report's failure-rate line
+FAILURE_RATE = _h("#C0392B")
 KEEP_COLORS = {"kept": _c(67, 160, 71), "dropped": _c(189, 189, 189)}
 CHECK_COLORS = {"agree": _c(129, 199, 132), "disagree": _c(229, 57, 53)}
 

@@ -44,6 +44,21 @@ def progress_display(*columns, **kwargs):
     return Progress(*columns, console=console, **kwargs)
 
 
+#: the width a command's tables get when its output is not a terminal (a file, a pipe, a test's capture)
+PIPED_WIDTH = 200
+
+
+def stdout_console(width: int | None = None):
+    """A rich Console for a command's stdout: a terminal's own width, or, piped, :data:`PIPED_WIDTH` (at least
+    ``width``) with plain text never folded, so that a path or a sentence stays on one line for grep and for
+    whoever reads the file."""
+    from rich.console import Console
+
+    if sys.stdout.isatty():
+        return Console(width=width) if width else Console()
+    return Console(width=max(PIPED_WIDTH, width or 0), soft_wrap=True)
+
+
 def print_json(obj) -> None:
     """Print one JSON object on stdout (numpy scalars and paths allowed)."""
     print(json.dumps(obj, default=_json_default, allow_nan=False))

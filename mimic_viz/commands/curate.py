@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.errors import MimicError
-from mimic_viz.commands._common import print_json, progress_display, warn
+from mimic_viz.commands._common import print_json, progress_display, stdout_console, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -103,10 +103,9 @@ def fail_if_nothing_curated(res, where) -> None:
 
 
 def _print_audit(a: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = stdout_console()
     if not a.get("samples"):
         con.print("audit: no simulator truth in these logs")
         return

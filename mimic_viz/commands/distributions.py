@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.errors import LogError
-from mimic_viz.commands._common import print_json, progress_display
+from mimic_viz.commands._common import print_json, progress_display, stdout_console
 from mimic_viz.figures import check_figure_path
 
 FORMAT = "mimic.distributions/1"
@@ -111,11 +111,10 @@ def _fmt(v, spec: str = ".1f", pct: bool = False) -> str:
 
 
 def _print(doc: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     t, r = doc["training"], doc["routes"]
-    con = Console()
+    con = stdout_console()
     sc = t.get("split_scheme", {})
     con.print(
         f"training: {t['samples']} kept train samples from {t['logs']} log(s) (split {sc.get('scheme', '?')}); "

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import print_json, stdout_console
 
 SHORT = ("minADE_1s", "minFDE_1s", "mAP", "L2_1s", "L2_2s")
 LONG = SHORT + ("L2_4s", "L2_8s")
@@ -68,7 +68,6 @@ def _json(res: dict, heads: bool) -> dict:
 
 
 def _print(res: dict, preds, columns: tuple[str, ...], heads: bool, per_sample: Path | None) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     meta = preds.metadata[0] if preds.metadata else {}
@@ -88,9 +87,9 @@ def _print(res: dict, preds, columns: tuple[str, ...], heads: bool, per_sample: 
             table.add_row(*cells)
     # wide enough for every header and value: the table in the paper's layout is never wrapped or cut
     need = 4 + sum(max(len(c), 9) + 3 for c in names)
-    con = Console()
+    con = stdout_console()
     if con.width < need:
-        con = Console(width=need)
+        con = stdout_console(need)
     con.print(table)
     con.print(
         "metres; mAP in [0, 1]; n/a: no sample with a valid ground truth at that step; -: beyond the head's horizon"

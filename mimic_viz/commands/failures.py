@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, progress_display, warn
+from mimic_viz.commands._common import print_json, progress_display, stdout_console, warn
 from mimic_viz.rerun.options import AnchorsOpt, PredictionsOpt, SamplesOpt
 
 
@@ -153,12 +153,11 @@ def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
             ]
         )
         return
-    from rich.console import Console
     from rich.table import Table
 
-    table = Table(
-        title=f"{folder}: {len(failed)} of {len(doc.get('routes', []))} routes not reached (policy {doc.get('policy')})"
-    )
+    # the title is a line of its own: a table's title is folded to the table's width
+    title = f"{folder}: {len(failed)} of {len(doc.get('routes', []))} routes not reached (policy {doc.get('policy')})"
+    table = Table()
     for c in ("route", "kind", "outcome", "detail", "time s", "log"):
         table.add_column(c, justify="right" if c in ("route", "time s") else "left", no_wrap=True)
     for f in failed:
@@ -170,14 +169,15 @@ def _closed_loop(folder: Path, out: Path | None, as_json: bool) -> None:
             _fmt(f["time_s"], 1),
             f["log"].name if f["log"] else "not saved",
         )
-    con = Console()
+    con = stdout_console()
     need = (
         40
         + max((len(str(f["kind"])) + len(str(f["outcome"])) + len(str(f["detail"] or "")) for f in failed), default=0)
         + 16
     )
     if con.width < need:
-        con = Console(width=need)
+        con = stdout_console(need)
+    con.print(title)
     con.print(table)
     if failed and any(f["log"] is None for f in failed):
         con.print("log not saved: rerun mimic closed-loop with --save-logs or --failures to draw those routes")
@@ -198,12 +198,12 @@ def _fmt(v, digits: int = 3) -> str:
 
 
 def _print(worst, metric: str, per_sample: Path, folders) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     from mimic_viz.failures import ERROR_COLUMNS
 
-    table = Table(title=f"{per_sample}: the {worst.height} worst samples by {metric}")
+    title = f"{per_sample}: the {worst.height} worst samples by {metric}"  # a line of its own, never folded
+    table = Table()
     others = [c for c in ERROR_COLUMNS if c != metric]
     names = ["rank", "sample_id", "log", "time s", "behavior", "subset", metric, *others]
     for c in names:
@@ -224,10 +224,11 @@ def _print(worst, metric: str, per_sample: Path, folders) -> None:
             _fmt(row[metric]),
             *(_fmt(row[c]) for c in others),
         )
-    con = Console()
+    con = stdout_console()
     need = 4 + sum(max(len(c), 8) + 3 for c in names) + max((len(str(s)) for s in worst["sample_id"]), default=0)
     if con.width < need:
-        con = Console(width=need)
+        con = stdout_console(need)
+    con.print(title)
     con.print(table)
     note = "metres; tp_1s: a mode within 1 m of the ground truth at 1 s; n/a: no valid ground truth"
     if worst["time_s"].null_count():

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.errors import MimicError
-from mimic_viz.commands._common import print_json, progress_display, warn
+from mimic_viz.commands._common import print_json, progress_display, stdout_console, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -101,7 +101,6 @@ def index_cmd(
 
 
 def _print_tags(tags: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     t = Table(title="tags")
@@ -110,14 +109,13 @@ def _print_tags(tags: dict) -> None:
     t.add_column("hours", justify="right")
     for name, v in tags.items():
         t.add_row(name, str(v["events"]), f"{v['hours']:.3f}")
-    Console().print(t)
+    stdout_console().print(t)
 
 
 def _print_audit(a: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = stdout_console()
     if not a.get("logs"):
         con.print("audit: no simulator truth in these logs")
         return

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import parse_roles, print_json
+from mimic_viz.commands._common import parse_roles, print_json, stdout_console
 
 
 def register(app: typer.Typer) -> None:
@@ -60,10 +59,9 @@ def _fmt_duration(d: dict) -> str:
 
 
 def _print_tables(d: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    con = Console(width=None if sys.stdout.isatty() else 200)  # never truncate topic names in pipes
+    con = stdout_console()  # never truncate topic names in pipes
     con.print(
         f"[bold]{d['path']}[/bold]  ({d['library'] or 'unknown writer'}"
         f"{', profile ' + d['profile'] if d['profile'] else ''})"

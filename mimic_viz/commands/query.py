@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, stdout_console, warn
 
 #: rows a table shows without --top (--json and --out hold them all)
 SHOWN = 40
@@ -196,13 +196,12 @@ def _fmt(v, digits: int = 2) -> str:
 
 
 def _print(rows, kind, text, starts, paths, window, metric, fail_above, info, frames, pl) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     from mimic_core.fleet.query import ALL_ROW, is_sql, tag_names
     from mimic_viz.fleet_report import view_command
 
-    con = Console(width=None if sys.stdout.isatty() else 200)
+    con = stdout_console()
     shown = rows.head(SHOWN)
     if kind == "tags":
         t = Table(title=f"{metric} per tag over the hits of {text!r} (failure: above {fail_above:g} m)")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import print_json, warn
+from mimic_viz.commands._common import print_json, stdout_console, warn
 from mimic_viz.commands.curate import fail_if_nothing_curated
 
 
@@ -55,10 +55,9 @@ def stats_cmd(
 
 
 def _print(d: dict) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = stdout_console()
     con.print(
         f"[bold]{d['logs']} logs[/bold], {d['hours']:.3f} h, {d['km']:.3f} km; {d['samples']} samples "
         f"(5 Hz), {d['kept']} kept, {d['abnormal']} abnormal"
