@@ -45,6 +45,11 @@ mimic view "$OUT" --catalog "$OUT/catalog.parquet" --predictions "$EVAL/PREDICTI
   --samples "$EVAL/SAMPLES.parquet" --per-sample "$EVAL/errors.parquet" --anchors "$RUN" \
   --save "$OUT/rrd/policy"
 mimic export "$RUN" --onnx "$RUN/onnx"
+echo "== fleet analytics: every frame indexed and tagged (the tags checked against the simulator's truth)"
+mimic index "$OUT" --catalog "$OUT/catalog.parquet" --out "$OUT/fleet" --workers 2 --audit
+mimic query "$OUT/fleet" "pedestrian_close or waiting" --events --top 5 --view "$OUT/rrd/hits.rrd"
+mimic query "$OUT/fleet" "scene" --per-sample "$EVAL/errors.parquet"
+mimic report "$OUT/fleet" --per-sample "$EVAL/errors.parquet" --out "$OUT/figures/fleet_report.html"
 # The released policy (models/cpu-small-online: cpu-small trained on 80 min of simulated driving, then
 # fine-tuned on its own closed-loop states relabelled by the privileged expert; its table is beside it).
 REL="$(dirname "${BASH_SOURCE[0]}")/../models/cpu-small-online"
@@ -112,5 +117,8 @@ echo "The released policy:   $REL (its closed-loop table: $REL/table.md; predict
 echo "The web UI:            .venv/bin/mimic serve $OUT --catalog $OUT/catalog.parquet --predictions $EVAL/PREDICTIONS.parquet \\"
 echo "                         --samples $EVAL/SAMPLES.parquet --per-sample $EVAL/errors.parquet --checkpoint $RUN"
 echo "                       then open http://127.0.0.1:8080 (scrub, failures, 'what if')"
+echo "Fleet analytics:       $OUT/figures/fleet_report.html (open from disk); the hits: .venv/bin/rerun $OUT/rrd/hits.rrd"
+echo "                       .venv/bin/mimic query $OUT/fleet \"crossing_street and pedestrian_crossing_ahead\" --events"
+echo "                       .venv/bin/mimic serve $OUT/fleet --query \"pedestrian_close\"   (a hit browser; docs/fleet.md)"
 echo "Open a log directly:   .venv/bin/rerun $OUT/log_000.mcap   (Rerun's native MCAP support)"
 echo "In Foxglove/Lichtblick: open a log and its .companion.mcap together, e.g. $OUT/log_001.mcap + $OUT/log_001.companion.mcap (docs/foxglove.md)"

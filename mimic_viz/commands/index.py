@@ -103,7 +103,7 @@ def index_cmd(
 def _print_tags(tags: dict) -> None:
     from rich.table import Table
 
-    t = Table(title="tags")
+    t = Table(title="tags", title_justify="left")
     t.add_column("tag")
     t.add_column("events", justify="right")
     t.add_column("hours", justify="right")
@@ -123,8 +123,12 @@ def _print_audit(a: dict) -> None:
     def pct(x) -> str:
         return "-" if x is None else f"{x:.3f}"
 
-    t = Table(title=f"audit over {a['logs']} simulated logs, {a['frames']} frames (event level)")
-    for col in ("tag", "found", "true", "truth", "found", "precision", "recall"):
+    con.print(
+        f"audit over {a['logs']} simulated logs, {a['frames']} frames (event level): the tags' events against "
+        "the simulator's truth; found events that match a true one (precision), true events found (recall)"
+    )
+    t = Table()
+    for col in ("tag", "found", "of them true", "true", "of them found", "precision", "recall"):
         t.add_column(col, justify="left" if col == "tag" else "right")
     for name, r in a["tags"].items():
         t.add_row(
