@@ -115,8 +115,11 @@ def open_frames(fleet_dir: str | os.PathLike, *, compact: bool = True) -> pl.Laz
         parts = scan_index(d)  # no frames: the one-line error
         try:
             cache.parent.mkdir(exist_ok=True)
+            # streamed, not sorted in memory: scan_index reads the parts in key order (Python's and polars'
+            # string order are both by code point) and each part is sorted by time, so the copy is sorted by
+            # (log, t_ns) as it is written, in memory of a few row groups whatever the fleet's size
             with atomic_write(cache) as tmp:
-                parts.sort("log", "t_ns").sink_parquet(tmp, row_group_size=COMPACT_ROW_GROUP)
+                parts.sink_parquet(tmp, row_group_size=COMPACT_ROW_GROUP, maintain_order=True)
         except OSError:
             return parts
         for old in cache.parent.glob("frames-*.parquet"):

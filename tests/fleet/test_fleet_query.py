@@ -179,3 +179,18 @@ def test_two_logs_of_one_name_over_the_same_time_are_ambiguous(tmp_path):
 def test_an_unknown_metric_is_one_line(fleet):
     with pytest.raises(QueryError, match="--metric 'minADE_9s'"):
         errors_by_tag(fleet, errors_table(), metric="minADE_9s")
+
+
+def test_the_consolidated_copy_is_sorted_by_log_and_time_without_sorting(tmp_path):
+    from fleethelpers import log_frames, write_fleet
+
+    from mimic_core.fleet.query import open_frames
+
+    keys = ["b.mcap", "a/z.mcap", "B.mcap", "a.mcap", "a/b/c.mcap", "ä.mcap"]
+    parts = {k: log_frames(k, j, "/r", n=40) for j, k in enumerate(keys)}
+    fleet = write_fleet(tmp_path / "f", parts)
+    df = open_frames(fleet).collect()
+    assert (tmp_path / "f" / ".query").is_dir()
+    assert df.height == 40 * len(keys)
+    assert df.select("log", "t_ns").equals(df.select("log", "t_ns").sort("log", "t_ns"))
+    assert df["log"].unique(maintain_order=True).to_list() == sorted(keys)
