@@ -12,7 +12,7 @@ session of the browser that clicked.
 
 from __future__ import annotations
 
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 import polars as pl
@@ -67,7 +67,7 @@ class FailureTable:
 
 def row_label(row: dict, metric: str) -> str:
     """A row's button text: rank, log, time, the metric."""
-    name = Path(str(row["log"])).stem
+    name = str(PurePosixPath(str(row["log"]).replace("\\", "/")).with_suffix(""))  # the key: robots apart
     where = f"frame {row['frame']}" if row.get("frame") is not None else f"{int(row['t_ns'])} ns"
     return f"#{row['rank']}  {name} · {where} · {metric} {row[metric]:.2f} m"
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import html
 import os
 from collections import Counter
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 import polars as pl
@@ -91,7 +91,7 @@ class HitTable:
 
 def hit_label(row: dict) -> str:
     """A hit's button text: number, log, peak time and frame, duration."""
-    name = Path(str(row["log"])).stem
+    name = str(PurePosixPath(str(row["log"]).replace("\\", "/")).with_suffix(""))  # the key: robots apart
     at = "" if row.get("peak_s") is None else f" at {row['peak_s']:.1f} s"
     return f"#{row['rank']}  {name}{at} · frame {row['peak_frame']} · {row['duration_s']:.1f} s"
 

@@ -44,7 +44,7 @@ def test_hits_are_placed_in_the_folder_their_logs_were_indexed_under(fleet, web_
     assert ev["peak_s"].to_list() == pytest.approx([5.25, 12.8], abs=0.06)
     longest = HitTable(ev).select("longest first")
     assert longest["start_frame"].to_list() == [250, 100] and longest["rank"].to_list() == [1, 2]
-    assert hit_label(longest.row(0, named=True)).startswith("#1  log_000 at 12.8 s · frame 256 · 0.6 s")
+    assert hit_label(longest.row(0, named=True)).startswith("#1  drive/log_000 at 12.8 s · frame 256 · 0.6 s")
 
 
 def test_a_moved_tree_is_found_with_logs(fleet, web_root, tmp_path):
@@ -106,7 +106,8 @@ def test_the_hit_browser_in_a_real_browser(fleet):
                 close.first.click()
             assert len(app.wait_for_sessions(1)) == 1
             page.get_by_text("2 hits").wait_for(timeout=15_000)
-            page.get_by_role("button", name=re.compile(r"#2 +log_000 at 12\.8 s")).click()
+            # "drive/log_000": the "." stands for the "/", which playwright's selector parser refuses
+            page.get_by_role("button", name=re.compile(r"#2 +drive.log_000 at 12\.8 s")).click()
             deadline = time.monotonic() + 15
             while app.scene.frame_number(app.frame) != 256 and time.monotonic() < deadline:
                 time.sleep(0.1)
