@@ -1,5 +1,6 @@
 """A fleet's folders: same-named logs of two robots, keyed by their paths, through curate, train, predict,
-eval, view and the web UI's failure table; a catalog stored away from its logs, and a moved tree."""
+eval, index, query (and the errors joined per tag), view and the web UI's failure table; a catalog stored away
+from its logs, and a moved tree."""
 
 from __future__ import annotations
 
@@ -78,6 +79,18 @@ def test_train_predict_eval_find_the_logs_through_the_recorded_root(fleet, capsy
     assert rc == 0, err
     errors = pl.read_parquet(per_sample)
     assert set(errors["log"]) == set(samples["log"])
+    # the index keeps the robots apart, and each sample's error lands on its own robot's frames
+    fleet_dir = tmp_path / "index"
+    rc, out, err = run(capsys, "index", fleet / "fleet", "--catalog", cat, "--out", fleet_dir, "--json")
+    assert rc == 0, err
+    from mimic_core.fleet.query import errors_by_tag, query_hits
+
+    hits = query_hits(fleet_dir, "speed > 0.5")
+    assert sorted(hits["log"].unique()) == KEYS
+    assert set(hits.filter(pl.col("log") == KEYS[1])["log_root"]) == {str((fleet / "fleet").resolve())}
+    _table, placed, info = errors_by_tag(fleet_dir, errors)
+    assert info["placed"] == errors.height and not info["ambiguous"]
+    assert sorted(placed["log"].unique()) == sorted(errors["log"].unique())
     # the web UI's failure table places each row at its own robot's log
     from mimic_viz.web.failures import FailureTable
 
