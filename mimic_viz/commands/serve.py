@@ -10,7 +10,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_core.errors import ConfigError
+from mimic_core.errors import NO_SUCH_FILE, ConfigError, LogError
 from mimic_viz.commands._common import warn
 from mimic_viz.rerun.options import AnchorsOpt, CatalogOpt, PerSampleOpt, PredictionsOpt, SamplesOpt
 
@@ -84,6 +84,8 @@ def serve(
         hits = FleetHits(log_or_dir, query or "true", list(logs) if logs else None)
         log_or_dir = hits.folder
     elif query is not None:
+        if not log_or_dir.exists():
+            raise LogError(log_or_dir, NO_SUCH_FILE)
         raise ConfigError(f"{log_or_dir}: --query needs a fleet index folder (mimic index --out), not a folder of logs")
     options = ServeOptions(
         catalog=catalog, policy=policy, checkpoint=checkpoint, host=host, port=port, depth=depth, hits=hits
