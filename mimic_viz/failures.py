@@ -39,11 +39,11 @@ ERROR_COLUMNS = ("minADE_1s", "minFDE_1s", "L2_1s", "L2_2s", "L2_4s", "L2_8s", "
 def locate_logs(names, folders) -> dict[str, Path]:
     """{log name as the files write it: its MCAP file} for the names found under ``folders`` (searched recursively).
 
-    A name matches a file by file name or stem (``log_000.mcap`` or
-    ``log_000``); folders that do not exist or hold no log are passed over;
-    names not found are left out.
+    A name (a log's key, :mod:`mimic_core.io.discover`) matches a file whose path ends with it, or whose stem
+    it is (``robot1/day1/log_000.mcap``, ``log_000.mcap`` or ``log_000``), so same-named logs of two robots
+    find their own; folders that do not exist or hold no log are passed over; names not found are left out.
     """
-    from mimic_core.io.discover import find_logs
+    from mimic_core.io.discover import find_logs, naming_log
 
     files: list[Path] = []
     for folder in folders:
@@ -55,9 +55,8 @@ def locate_logs(names, folders) -> dict[str, Path]:
             continue
     out = {}
     for name in names:
-        base = str(name).replace("\\", "/").rsplit("/", 1)[-1]
         for f in files:
-            if base in (f.name, f.stem):
+            if naming_log([name], f.resolve())[0]:
                 out[name] = f
                 break
     return out

@@ -96,6 +96,11 @@ def test_train_predict_eval_find_the_logs_through_the_recorded_root(fleet, capsy
 
     table = FailureTable(errors, KEYS, fleet / "fleet").table
     assert (table["served_log"] == table["log"]).all()
+    # mimic failures finds each robot's own log under the folders the files name
+    from mimic_viz.failures import locate_logs
+
+    found = locate_logs(KEYS, [fleet / "fleet" / "robot1", fleet / "fleet" / "robot2"])
+    assert {k: p.resolve() for k, p in found.items()} == {k: (fleet / "fleet" / k).resolve() for k in KEYS}
 
 
 def test_view_saves_one_recording_per_key(fleet, capsys, tmp_path):
