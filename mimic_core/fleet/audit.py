@@ -64,6 +64,28 @@ MARGINS = {
 }
 #: a person's body radius (m): the truth's distance to a person is to their centre less this
 BODY_RADIUS_M = 0.19
+#: tag -> (the index's columns, the truth's columns) that :func:`audit_frames` shows for its missed and false
+#: events (the median over the event's frames)
+EVIDENCE: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "turn_left_at_corner": (("heading_change_deg", "speed"), ("heading_change_deg", "v")),
+    "turn_right_at_corner": (("heading_change_deg", "speed"), ("heading_change_deg", "v")),
+    "crossing_street": (("crosswalk_under",), ("roadway_under",)),
+    "pedestrian_crossing_ahead": (
+        ("person_ahead_m", "person_bearing_deg", "person_cross_mps"),
+        ("person_m", "person_bearing_deg", "person_lat_mps", "person_lat_m"),
+    ),
+    "pedestrian_close": (("person_ahead_m",), ("person_m",)),
+    "passing_obstacle": (("obstacle_ahead_m", "speed"), ("obstacle_m", "v")),
+    "narrow_passage": (("free_width_m", "speed"), ("free_width_m", "v")),
+    "curb_ramp": (("curb_ahead_m", "speed"), ("curb_m", "v")),
+    "waiting": (("speed", "person_ahead_m", "person_bearing_deg"), ("v", "person_m", "person_lat_m")),
+    "reversing": (("speed",), ("q_reversing",)),
+    "spin_in_place": (("yaw_rate", "speed"), ("q_spin",)),
+    "gps_jump": (("gps_jump_m",), ("q_gps_jump",)),
+    "night": (("sky_brightness",), ("night",)),
+    "crowded": (("people_within_5m",), ("people_5m",)),
+    "hard_brake": (("accel",), ("accel",)),
+}
 
 
 def _quirks(log: Log) -> pl.DataFrame:
@@ -116,6 +138,47 @@ def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     if not pts:
         return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, bool)
     return np.concatenate(pts), np.concatenate(z0s), np.concatenate(z1s), np.concatenate(vehicle)
+
+
+#: a body point is hidden where the rendered depth at its pixel is nearer than it by more than this (m)
+OCCLUSION_M = 0.45
+
+
+def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam) -> np.ndarray:
+    """(F, K) bool: the camera sees some of each person: of the body points ``probes`` (each: pixel (F, K, 2),
+    camera depth (F, K), in the image (F, K)), one in the image where the simulator's rendered depth (the
+    frame nearest each time) is not nearer than the point by more than :data:`OCCLUSION_M` (nothing stands in
+    front of it). All true where the log has no depth images."""
+    out = np.ones(seen.shape, bool)
+    ch = log.role_channel("depth")
+    if ch is None or not ch.decodable or not seen.any():
+        return out
+    fr = log.frames
+    ft = np.asarray(fr.t_ns, np.int64)
+    if not len(ft):
+        return out
+    k_of = np.clip(np.searchsorted(ft, t_ns), 0, len(ft) - 1)
+    prev = np.clip(k_of - 1, 0, len(ft) - 1)
+    k_of = np.where(np.abs(ft[prev] - t_ns) < np.abs(ft[k_of] - t_ns), prev, k_of)
+    for f in np.flatnonzero(seen.any(axis=1)):
+        try:
+            d = fr.depth(int(k_of[f]))
+        except MimicError:
+            continue
+        if d is None:
+            continue
+        d = np.asarray(d[..., 0] if d.ndim == 3 else d, np.float32)
+        h, w = d.shape
+        ks = np.flatnonzero(seen[f])
+        vis = np.zeros(len(ks), bool)
+        for uv, z, ok in probes:
+            u = np.clip((uv[f, ks, 0] * w / cam.width).astype(np.int64), 0, w - 1)
+            v = np.clip((uv[f, ks, 1] * h / cam.height).astype(np.int64), 0, h - 1)
+            dv = d[v, u]
+            with np.errstate(invalid="ignore"):
+                vis |= ok[f, ks] & (~np.isfinite(dv) | (dv <= 0) | (dv >= z[f, ks] - OCCLUSION_M))
+        out[f, ks] = vis
+    return out
 
 
 def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.DataFrame | None:
@@ -173,6 +236,18 @@ def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -
         T = mount.T_cam_ego
         pc = torso @ np.asarray(T.rotation).T + np.asarray(T.translation)
         seen = np.asarray(cam.project_with_mask(pc)[1], bool).reshape(F, K)
+        # probes of the body: torso centre, its two sides across the line of sight, head; one of them unhidden
+        r = np.hypot(ex, ey)
+        sx, sy = -ey / np.maximum(r, 1e-6), ex / np.maximum(r, 1e-6)
+        probes = []
+        for ox, oy, zf in ((0.0, 0.0, 0.65), (0.15, 0.15, 0.65), (-0.15, -0.15, 0.65), (0.0, 0.0, 0.91)):
+            bq = np.stack([ex + ox * sx, ey + oy * sy, gz + zf * height[None, :]], -1).reshape(-1, 3)
+            qc = bq @ np.asarray(T.rotation).T + np.asarray(T.translation)
+            uv, inimg = cam.project_with_mask(qc)
+            probes.append(
+                (np.asarray(uv).reshape(F, K, 2), qc[:, 2].reshape(F, K), np.asarray(inimg, bool).reshape(F, K))
+            )
+        seen &= _unoccluded(log, t_ns, probes, seen, cam)
         d = np.hypot(ex, ey) - BODY_RADIUS_M
         for r in counts:
             counts[r] = np.sum(seen & (d <= r), axis=1)
@@ -296,31 +371,66 @@ def truth_conditions(tf: pl.DataFrame, edge: float) -> dict[str, pl.Expr]:
     }
 
 
+def _overlap_counts(a: pl.DataFrame, b: pl.DataFrame, tol_s: float) -> list[int]:
+    """Per event of ``a``, how many events of ``b`` (same log) it overlaps within ``tol_s``."""
+    if a.is_empty():
+        return []
+    tol = int(tol_s * 1e9)
+    bs = b.select("log", "start_ns", "end_ns").to_dict(as_series=False) if not b.is_empty() else {}
+    by_log: dict[str, list[tuple[int, int]]] = {}
+    for lg, s0, e0 in zip(bs.get("log", ()), bs.get("start_ns", ()), bs.get("end_ns", ())):
+        by_log.setdefault(lg, []).append((s0, e0))
+    return [
+        sum(s0 <= e1 + tol and e0 >= s1 - tol for s1, e1 in by_log.get(lg, ()))
+        for lg, s0, e0 in a.select("log", "start_ns", "end_ns").iter_rows()
+    ]
+
+
 def _overlaps(a: pl.DataFrame, b: pl.DataFrame, tol_s: float) -> int:
     """How many events of ``a`` overlap one of ``b`` (same log) within ``tol_s``."""
-    if a.is_empty() or b.is_empty():
-        return 0
-    tol = int(tol_s * 1e9)
-    bs = b.select("log", "start_ns", "end_ns").to_dict(as_series=False)
-    by_log: dict[str, list[tuple[int, int]]] = {}
-    for lg, s0, e0 in zip(bs["log"], bs["start_ns"], bs["end_ns"]):
-        by_log.setdefault(lg, []).append((s0, e0))
-    n = 0
-    for lg, s0, e0 in a.select("log", "start_ns", "end_ns").iter_rows():
-        if any(s0 <= e1 + tol and e0 >= s1 - tol for s1, e1 in by_log.get(lg, ())):
-            n += 1
-    return n
+    return sum(n > 0 for n in _overlap_counts(a, b, tol_s))
+
+
+def _describe(
+    ev: pl.DataFrame, frames: pl.DataFrame, truth: pl.DataFrame, cols: tuple[tuple[str, ...], tuple[str, ...]]
+) -> list[dict]:
+    """Per event of ``ev``: its log, start and end (s from the log's first frame), and the median over its
+    frames of the index's columns ``cols[0]`` (``seen``) and the truth's ``cols[1]`` (``truth``)."""
+    out = []
+    for lg, s0, e0 in ev.select("log", "start_ns", "end_ns").iter_rows():
+        t0 = frames.filter(pl.col("log") == lg)["t_ns"].min()
+        row: dict = {"log": lg, "start_s": round((s0 - t0) / 1e9, 2), "end_s": round((e0 - t0) / 1e9, 2)}
+        for name, df, cs in (("seen", frames, cols[0]), ("truth", truth, cols[1])):
+            sub = df.filter((pl.col("log") == lg) & pl.col("t_ns").is_between(s0, e0))
+            vals = {}
+            for c in cs:
+                if c not in sub.columns:
+                    continue
+                v = sub[c].cast(pl.Float64).median() if sub.height else None
+                vals[c] = None if v is None else round(float(v), 3)  # type: ignore[arg-type]
+            row[name] = vals
+        out.append(row)
+    return out
 
 
 def audit_frames(
-    frames: pl.DataFrame, truth: pl.DataFrame, tags: Iterable[Tag] = TAGS, *, tol_s: float = TOLERANCE_S
-) -> dict[str, dict[str, float | int | None]]:
-    """Per checkable tag: found events, truth events, matched counts, precision and recall.
+    frames: pl.DataFrame,
+    truth: pl.DataFrame,
+    tags: Iterable[Tag] = TAGS,
+    *,
+    tol_s: float = TOLERANCE_S,
+    misses: bool = False,
+) -> dict[str, dict]:
+    """Per checkable tag: found events, truth events, matched counts, precision and recall, and
+    ``split``: how many found events the found truth events overlap, on average (1.0: each true event is
+    found as one event; more: found in pieces).
 
     frames: the index's frames (``log``, ``t_ns``, ``frame`` and the columns the tags read) of simulated logs;
-    truth: :func:`truth_frames` of the same frames with ``log`` and ``frame`` added.
+    truth: :func:`truth_frames` of the same frames with ``log`` and ``frame`` added. misses: also list the
+    truth events not found (``missed``) and the found events not true (``false``), each with its log, start
+    and end (s into the log) and the median of what the index and the truth saw (:data:`EVIDENCE`).
     """
-    out: dict[str, dict[str, float | int | None]] = {}
+    out: dict[str, dict] = {}
     tf = truth.sort("log", "t_ns")
     strict = truth_conditions(tf, -1.0)
     loose = truth_conditions(tf, +1.0)
@@ -331,22 +441,32 @@ def audit_frames(
             events(df, where, name=t.name, merge_gap_s=t.merge_gap_s, min_duration_s=t.min_duration_s)
             for df, where in ((frames, t.where), (tf, strict[t.name]), (tf, loose[t.name]))
         )
-        tp_found = _overlaps(found, t_loose, tol_s)
-        tp_truth = _overlaps(t_strict, found, tol_s)
-        out[t.name] = {
+        n_found = _overlap_counts(found, t_loose, tol_s)
+        n_truth = _overlap_counts(t_strict, found, tol_s)
+        tp_found = sum(n > 0 for n in n_found)
+        tp_truth = sum(n > 0 for n in n_truth)
+        row: dict = {
             "found": found.height,
             "truth": t_strict.height,
             "found_true": tp_found,
             "truth_found": tp_truth,
             "precision": tp_found / found.height if found.height else None,
             "recall": tp_truth / t_strict.height if t_strict.height else None,
+            "split": round(sum(n_truth) / tp_truth, 2) if tp_truth else None,
         }
+        if misses:
+            cols = EVIDENCE.get(t.name, ((), ()))
+            missed = t_strict.filter(pl.Series([n == 0 for n in n_truth], dtype=pl.Boolean))
+            false = found.filter(pl.Series([n == 0 for n in n_found], dtype=pl.Boolean))
+            row["missed"] = _describe(missed, frames, tf, cols)
+            row["false"] = _describe(false, frames, tf, cols)
+        out[t.name] = row
     return out
 
 
-def audit_index(fleet_dir: str | os.PathLike, *, tol_s: float = TOLERANCE_S) -> dict:
+def audit_index(fleet_dir: str | os.PathLike, *, tol_s: float = TOLERANCE_S, misses: bool = False) -> dict:
     """Audit an index's simulated logs (those whose log is still where it was indexed and has truth):
-    ``{"logs": n, "frames": n, "tags": {tag: audit_frames' row}}``."""
+    ``{"logs": n, "frames": n, "tags": {tag: audit_frames' row}}`` (``misses``: see :func:`audit_frames`)."""
     doc = read_manifest(fleet_dir)
     frames_parts, truth_parts = [], []
     for key, e in sorted(doc.get("logs", {}).items()):
@@ -369,7 +489,20 @@ def audit_index(fleet_dir: str | os.PathLike, *, tol_s: float = TOLERANCE_S) -> 
         return {"logs": 0, "frames": 0, "tags": {}}
     frames = pl.concat(frames_parts, how="vertical_relaxed")
     truth = pl.concat(truth_parts, how="vertical_relaxed")
-    return {"logs": len(frames_parts), "frames": frames.height, "tags": audit_frames(frames, truth, tol_s=tol_s)}
+    return {
+        "logs": len(frames_parts),
+        "frames": frames.height,
+        "tags": audit_frames(frames, truth, tol_s=tol_s, misses=misses),
+    }
 
 
-__all__ = ["BODY_RADIUS_M", "MARGINS", "TOLERANCE_S", "audit_frames", "audit_index", "truth_conditions", "truth_frames"]
+__all__ = [
+    "BODY_RADIUS_M",
+    "EVIDENCE",
+    "MARGINS",
+    "TOLERANCE_S",
+    "audit_frames",
+    "audit_index",
+    "truth_conditions",
+    "truth_frames",
+]

@@ -44,7 +44,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError, LogError, MimicError
 from mimic_core.fleet.events import events
-from mimic_core.fleet.measure import MeasureConfig, measure_log
+from mimic_core.fleet.measure import MEASURE_VERSION, MeasureConfig, measure_log
 from mimic_core.fleet.schema import FRAME_COLUMNS, FRAME_SCHEMA, INDEX_FORMAT
 from mimic_core.fleet.store import FRAMES_DIR, INDEX_JSON, PART_NAME, part_path
 from mimic_core.fleet.tags import TAGS, TAGS_VERSION, mark_tags
@@ -64,6 +64,7 @@ def index_settings(cfg: MeasureConfig | None = None) -> dict:
     cfg = cfg or MeasureConfig()
     return {
         "measure": cfg.to_dict(),
+        "measure_version": MEASURE_VERSION,
         "tags_version": TAGS_VERSION,
         "tags": [t.name for t in TAGS],
         "columns": list(FRAME_COLUMNS),

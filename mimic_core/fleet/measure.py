@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -86,6 +86,9 @@ _PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
     _lut(i) for i in (PERSON_IDS, GROUND_IDS, WALKABLE_IDS, ROADWAY_IDS, OBSTACLE_IDS)
 )
 _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
+
+#: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
+MEASURE_VERSION = "2"
 
 #: the columns :func:`measure_log` gives, in order
 MEASURED_COLUMNS = (
@@ -205,36 +208,74 @@ def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 
 
 def _run_width(ok: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> float:
     """Width (m) of the run of ``ok`` bins (gaps of up to ``bridge`` unknown-free bins closed) holding
-    ``centre`` or the ok bin nearest it (within 3 bins); 0 if there is none."""
+    ``centre``; where the centre is blocked (something on the robot's line), the wider of the runs beside it
+    (each starting within 3 bins of the centre: the way round it); 0 if there is none."""
     ok = ok.copy()
     if bridge:
         k = np.ones(2 * bridge + 1, np.uint8)
         closed = cv2.erode(cv2.dilate(ok.astype(np.uint8)[None, :], k[None, :]), k[None, :])[0].astype(bool)
         ok = closed
-    hits = np.flatnonzero(ok)
-    if not len(hits):
-        return 0.0
-    c = hits[np.argmin(np.abs(hits - centre))]
-    if abs(c - centre) > 3:
-        return 0.0
-    lo = c
-    while lo > 0 and ok[lo - 1]:
-        lo -= 1
-    hi = c
-    while hi < len(ok) - 1 and ok[hi + 1]:
-        hi += 1
-    return (hi - lo + 1) * bin_m
+
+    def run(c: int) -> int:
+        lo = hi = c
+        while lo > 0 and ok[lo - 1]:
+            lo -= 1
+        while hi < len(ok) - 1 and ok[hi + 1]:
+            hi += 1
+        return hi - lo + 1
+
+    if ok[centre]:
+        return run(centre) * bin_m
+    best = 0
+    for side in (-1, 1):
+        for d in range(1, 4):
+            c = centre + side * d
+            if 0 <= c < len(ok) and ok[c]:
+                best = max(best, run(c))
+                break
+    return best * bin_m
 
 
-def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | None = None) -> dict[str, float]:
+#: a person's points lie within this of their nearest point seen (m, on the ground): their body's width
+PERSON_REACH_M = 0.45
+#: a person whose centre is within this of the free-width band (m) stands in it (their body's radius)
+PERSON_BAND_REACH_M = 0.2
+#: a person's upper body (m above the robot's ground): where their position is taken from (the legs swing)
+PERSON_UPPER_Z_M = 0.8
+#: the centroid of a body's visible surface lies this much nearer the camera than its axis (m): a 0.19 m
+#: torso seen from one side, its points denser where it faces the camera (pi/4 of the radius)
+PERSON_SURFACE_OFFSET_M = 0.15
+
+
+def _person_centre(px: np.ndarray, py: np.ndarray, pz: np.ndarray, eye: tuple[float, float]) -> tuple[float, float]:
+    """A person's ground position from the points seen of them (M,): the centroid of the upper body (all
+    points where none is that high), moved away from the camera at ``eye`` by
+    :data:`PERSON_SURFACE_OFFSET_M` (the camera sees the near side only: the bare centroid lags a person
+    walking across by about that over their distance, 5-10 % of their speed at 2-3 m)."""
+    up = pz >= PERSON_UPPER_Z_M
+    if up.sum() >= 2:
+        px, py = px[up], py[up]
+    cx, cy = float(px.mean()), float(py.mean())
+    dx, dy = cx - eye[0], cy - eye[1]
+    r = math.hypot(dx, dy)
+    if r > 1e-6:
+        cx, cy = cx + PERSON_SURFACE_OFFSET_M * dx / r, cy + PERSON_SURFACE_OFFSET_M * dy / r
+    return cx, cy
+
+
+def measure_scene(
+    points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | None = None, eye: tuple[float, float] = (0.0, 0.0)
+) -> dict[str, Any]:
     """The scene values of one frame from its points in the robot's base frame.
 
     points: (N, 3) float base-frame metres (x forward, y left, z up from the ground under the robot),
-    labels: (N,) uint8 class ids. Returns :data:`_SCENE_KEYS` -> value (NaN where nothing was seen).
+    labels: (N,) uint8 class ids; eye: the camera's ground position (x, y) in the base frame. Returns
+    :data:`_SCENE_KEYS` -> value (NaN where nothing was seen), and ``_people``: (K, 2) every person's
+    position seen within ``ahead_max_m`` + 2 m.
     """
     cfg = cfg or MeasureConfig()
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    out = dict.fromkeys(_SCENE_KEYS, math.nan)
+    out: dict[str, Any] = dict.fromkeys(_SCENE_KEYS, math.nan)
     half = cfg.corridor_half_m
     ahead = x > 0.0
     corridor = ahead & (np.abs(y) <= half)
@@ -245,6 +286,7 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
     pidx = np.flatnonzero(is_p)
     out["people_within_5m"] = 0.0
     out["person_in_corridor"] = 0.0
+    out["_people"] = np.zeros((0, 2))
     if len(pidx):
         nearest, counts, cx, cy = _clusters(x[pidx], y[pidx])
         real = counts >= 2
@@ -252,6 +294,16 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
         if len(nearest):
             dist = np.hypot(x[pidx][nearest], y[pidx][nearest])
             out["people_within_5m"] = float(np.sum(dist <= cfg.near_people_m))
+            # every person's position (what the nearest one's walking speed is tracked through)
+            centres = np.c_[cx, cy]
+            for k in range(len(nearest)):
+                # the points within a body's reach of the cluster's nearest point: one person, where two
+                # walking close together make one cluster
+                q = pidx[nearest[k]]
+                mem = pidx[_member_mask(x[pidx], y[pidx], x[q], y[q], PERSON_REACH_M)[1]]
+                if len(mem):
+                    centres[k] = _person_centre(x[mem], y[mem], z[mem], eye)
+            out["_people"] = centres[dist <= cfg.ahead_max_m + 2.0]
             fwd = np.flatnonzero(cx > 0.0)
             if len(fwd):
                 j = fwd[np.argmin(dist[fwd])]
@@ -259,7 +311,7 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
                     p = pidx[nearest[j]]
                     out["person_ahead_m"] = float(dist[j])
                     out["person_bearing_deg"] = math.degrees(math.atan2(y[p], x[p]))
-                    out["_person_x"], out["_person_y"] = float(cx[j]), float(cy[j])
+                    out["_person_x"], out["_person_y"] = float(centres[j, 0]), float(centres[j, 1])
                     # the cluster's own points: any inside the corridor?
                     _, lab_pts = _member_mask(x[pidx], y[pidx], cx[j], cy[j])
                     inside = lab_pts & (x[pidx] > 0) & (np.abs(y[pidx]) <= half)
@@ -286,19 +338,24 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
         xc = xg[lab_g == int(_C.GROUND_CURB)]
         if len(xc):
             cand.append(float(xc.min()))
+        # per lane of the corridor (three of 0.3 m): a curb edge the robot meets at a slant crosses one
+        # wheel's lane well before the other's, and the corridor's mean height would smear its step
         bin_m = 0.2
         b = ((xg - near) / bin_m).astype(np.int64)
         nb = int(b.max()) + 1
-        cnt = np.bincount(b, minlength=nb)
-        zs = np.bincount(b, weights=zg, minlength=nb)
-        have = cnt > 0
-        zmean = np.where(have, zs / np.maximum(cnt, 1), np.nan)
-        hb = np.flatnonzero(have)
-        if len(hb) >= 2:
-            ref = zmean[hb[0]]
-            step = np.flatnonzero(np.abs(zmean[hb] - ref) > cfg.step_m)
-            if len(step):
-                cand.append(float(near + hb[step[0]] * bin_m))
+        lane = np.clip(((y[gi] + half) / (2 * half / 3)).astype(np.int64), 0, 2)
+        for ln in range(3):
+            inl = lane == ln
+            cnt = np.bincount(b[inl], minlength=nb)
+            zs = np.bincount(b[inl], weights=zg[inl], minlength=nb)
+            have = cnt >= 3
+            zmean = np.where(have, zs / np.maximum(cnt, 1), np.nan)
+            hb = np.flatnonzero(have)
+            if len(hb) >= 2:
+                ref = zmean[hb[0]]
+                step = np.flatnonzero(np.abs(zmean[hb] - ref) > cfg.step_m)
+                if len(step):
+                    cand.append(float(near + hb[step[0]] * bin_m))
         if min(cand) < math.inf:
             out["curb_ahead_m"] = min(cand)
 
@@ -319,6 +376,13 @@ def measure_scene(points: np.ndarray, labels: np.ndarray, cfg: MeasureConfig | N
         walk = np.bincount(yb, weights=_WALK[lb], minlength=nbins) > 0
         block_pts = _BLOCK[lb] & (z[band] < cfg.body_height_m)
         ok = walk & ~(np.bincount(yb, weights=block_pts, minlength=nbins) > 0)
+        # a person whose body reaches into the band blocks 0.25 m either side of their centre (the camera sees
+        # only their near side: one standing at the band's near edge has no points in it)
+        ppl = out["_people"]
+        inb = (ppl[:, 0] >= a - PERSON_BAND_REACH_M) & (ppl[:, 0] <= b2 + PERSON_BAND_REACH_M)
+        if inb.any():
+            centres_y = -4.0 + (np.arange(nbins) + 0.5) * bin_m
+            ok &= ~(np.abs(centres_y[None, :] - ppl[inb, 1][:, None]) <= 0.25 + bin_m / 2).any(axis=0)
         out["free_width_m"] = _run_width(ok, nbins // 2, bin_m)
     return out
 
@@ -547,7 +611,7 @@ def _scene_columns(
             if s.ndim == 3:
                 s = s[..., 0]
             pts, lab = frame_points(d, s, geo)
-            rows.append(measure_scene(pts, lab, cfg))
+            rows.append(measure_scene(pts, lab, cfg, eye=(float(geo.t[0]), float(geo.t[1]))))
             picked.append(int(k))
     f64 = {k: pl.Series(k, [None] * n, dtype=pl.Float64) for k in ("person_ahead_m", "person_bearing_deg")}
     if not picked:
@@ -568,7 +632,11 @@ def _scene_columns(
     yaw = cols["yaw"]
     # people: the nearest measurement's, and the nearest person's speed across the robot's heading
     px_w, py_w = _to_world(m["_person_x"], m["_person_y"], cols["x"][k_m], cols["y"][k_m], yaw_world[k_m])
-    cross = _crossing_speed(t_ns[k_m], px_w, py_w, yaw_world[k_m])
+    people_w = [
+        np.c_[_to_world(r["_people"][:, 0], r["_people"][:, 1], cols["x"][k], cols["y"][k], yaw_world[k])]
+        for r, k in zip(rows, k_m)
+    ]
+    cross = _crossing_speed(t_ns[k_m], px_w, py_w, yaw_world[k_m], people_w)
     # static things ahead: carried over the travel since they were seen
     carried = {}
     prev = np.clip(np.searchsorted(t_ns[k_m], t_ns, "right") - 1, 0, len(k_m) - 1)  # latest measurement
@@ -577,6 +645,11 @@ def _scene_columns(
         v = np.where(lm >= 0, m[key][np.maximum(lm, 0)], np.nan)
         at = k_m[np.maximum(lm, 0)]
         dist = _carry(v, arc[at], arc, yaw, yaw[at], lm == prev, cfg)
+        # a thing that left the view below the image stays carried while a farther one is seen
+        ln = _last_seen(np.where(m[key] <= cfg.carry_m, m[key], np.nan))[prev]
+        at_n = k_m[np.maximum(ln, 0)]
+        v_n = np.where(ln >= 0, m[key][np.maximum(ln, 0)], np.nan)
+        dist = np.fmin(dist, _carry(v_n, arc[at_n], arc, yaw, yaw[at_n], ln == prev, cfg))
         lim = cfg.obstacle_max_m if key == "obstacle_ahead_m" else cfg.ahead_max_m
         # an obstacle counts until it is level with the camera (beside the robot it is being passed, not ahead)
         low = float(log.mount.x) if key == "obstacle_ahead_m" else -math.inf
@@ -605,28 +678,63 @@ def _to_world(px, py, x, y, yaw):
     return x + c * px - s * py, y + s * px + c * py
 
 
-def _crossing_speed(t_ns: np.ndarray, px: np.ndarray, py: np.ndarray, yaw: np.ndarray, half_s: float = 0.4):
+def _track(people: list[np.ndarray], i: int, a: int, px: float, py: float, gate_m: float) -> tuple[float, float]:
+    """The position in measurement ``a`` of the person at (px, py) in measurement ``i``: the person of
+    ``people[a]`` nearest it, if within ``gate_m`` (NaN otherwise)."""
+    if a == i or not len(people[a]):
+        return math.nan, math.nan
+    d = np.hypot(people[a][:, 0] - px, people[a][:, 1] - py)
+    k = int(np.argmin(d))
+    return (float(people[a][k, 0]), float(people[a][k, 1])) if d[k] <= gate_m else (math.nan, math.nan)
+
+
+#: people walk slower than this (m/s): a faster step is another person
+MAX_WALK_MPS = 2.2
+
+
+def _crossing_speed(
+    t_ns: np.ndarray,
+    px: np.ndarray,
+    py: np.ndarray,
+    yaw: np.ndarray,
+    people: list[np.ndarray] | None = None,
+    half_s: float = 0.4,
+):
     """(M,) speed (m/s, left positive) of the nearest person ahead across the robot's heading, from their
     world positions ``half_s`` before, now and ``half_s`` after (the index is built offline, so the
-    estimate needs no lag): the mean of the two steps' speeds where both are below 2.2 m/s and agree within
-    0.8 m/s (else NaN: a missing position, or the nearest person changed)."""
+    estimate needs no lag). The person is followed through every person seen (``people``: per measurement
+    (K, 2) world positions; the nearest one then may change without losing the track): the one nearest
+    their position within a walk's reach (:data:`MAX_WALK_MPS`). The mean of the two steps' speeds where
+    both are found and agree within 0.8 m/s, the one step's where only one is found (the person just came
+    into view or is leaving it); else NaN. Without ``people`` the nearest person's positions are taken
+    as they are (a changed nearest person is caught by its step's speed)."""
     t = t_ns / 1e9
-    now = np.arange(len(t))
+    n = len(t)
     j2 = np.searchsorted(t, t - half_s + 0.05, "left")  # the measurement about half_s before
-    j1 = np.clip(np.searchsorted(t, t + half_s - 0.05, "right"), 0, len(t) - 1)  # about half_s after
+    j1 = np.clip(np.searchsorted(t, t + half_s - 0.05, "right"), 0, n - 1)  # about half_s after
     c, s = -np.sin(yaw), np.cos(yaw)
+    if people is None:
+        ax, ay, bx, by = px[j1], py[j1], px[j2], py[j2]
+    else:
+        ax, ay, bx, by = (np.full(n, np.nan) for _ in range(4))
+        for i in np.flatnonzero(np.isfinite(px) & np.isfinite(py)):
+            for a, ox, oy in ((j1[i], ax, ay), (j2[i], bx, by)):
+                ox[i], oy[i] = _track(people, int(i), int(a), px[i], py[i], MAX_WALK_MPS * abs(t[a] - t[i]) + 0.1)
 
-    def step(a, b):
-        dt = t[a] - t[b]
+    def step(qx, qy, rx, ry, dt):
         with np.errstate(invalid="ignore", divide="ignore"):
-            vx, vy = (px[a] - px[b]) / dt, (py[a] - py[b]) / dt
-            return c * vx + s * vy, np.hypot(vx, vy), dt
+            vx, vy = (qx - rx) / dt, (qy - ry) / dt
+            return c * vx + s * vy, np.hypot(vx, vy)
 
-    lat1, sp1, dt1 = step(j1, now)
-    lat2, sp2, dt2 = step(now, j2)
+    dt1, dt2 = t[j1] - t, t - t[j2]
+    lat1, sp1 = step(ax, ay, px, py, dt1)
+    lat2, sp2 = step(px, py, bx, by, dt2)
     with np.errstate(invalid="ignore"):
-        ok = (dt1 > 0.15) & (dt2 > 0.15) & (sp1 < 2.2) & (sp2 < 2.2) & (np.abs(lat1 - lat2) <= 0.8)
-    return np.where(ok, (lat1 + lat2) / 2, np.nan)
+        ok1 = (dt1 > 0.15) & (sp1 < MAX_WALK_MPS)
+        ok2 = (dt2 > 0.15) & (sp2 < MAX_WALK_MPS)
+        both = ok1 & ok2 & (np.abs(lat1 - lat2) <= 0.8)
+    one = np.where(ok1 & ~ok2, lat1, np.where(ok2 & ~ok1, lat2, np.nan)) if people is not None else np.nan
+    return np.where(both, (lat1 + lat2) / 2, one)
 
 
 def _last_seen(v: np.ndarray) -> np.ndarray:
@@ -652,6 +760,7 @@ def _under(strip: np.ndarray, strip_x: np.ndarray, arc_m: np.ndarray, arc: np.nd
 __all__ = [
     "GROUND_IDS",
     "MEASURED_COLUMNS",
+    "MEASURE_VERSION",
     "OBSTACLE_IDS",
     "PERSON_IDS",
     "ROADWAY_IDS",

@@ -86,7 +86,7 @@ def index_cmd(
     if audit:
         from mimic_core.fleet.audit import audit_index
 
-        summary["audit"] = audit_index(out)
+        summary["audit"] = audit_index(out, misses=as_json)
     if as_json:
         print_json(summary)
         return

@@ -51,7 +51,7 @@ def test_tag_columns_apply_min_duration_and_merge_gaps():
 
 
 def test_audit_reaches_090_on_every_checkable_tag_the_fleet_shows(fleet_index):
-    a = audit_index(fleet_index)
+    a = audit_index(fleet_index, misses=True)
     assert a["logs"] == 2 and a["frames"] == 1600
     checked = {t.name for t in TAGS if t.sim_checkable}
     assert set(a["tags"]) == checked
@@ -61,5 +61,9 @@ def test_audit_reaches_090_on_every_checkable_tag_the_fleet_shows(fleet_index):
         if (r["precision"] is not None and r["precision"] < 0.9) or (r["recall"] is not None and r["recall"] < 0.9)
     }
     assert low == {}, low
+    for r in a["tags"].values():  # the diagnostic lists: every missed or false event with what was seen
+        assert len(r["missed"]) == r["truth"] - r["truth_found"] and len(r["false"]) == r["found"] - r["found_true"]
+        assert all({"log", "start_s", "end_s", "seen", "truth"} <= set(m) for m in r["missed"] + r["false"])
+        assert r["split"] is None or r["split"] >= 1.0
     seen = [k for k, r in a["tags"].items() if r["truth"]]
     assert "night" in seen and len(seen) >= 6, a["tags"]
