@@ -106,8 +106,10 @@ def find_logs_keyed(
             if r in seen:
                 continue
             seen.add(r)
-            root = g.resolve() if g.is_dir() else r.parent
-            key = r.relative_to(root).as_posix() if g.is_dir() else p.name
+            # the key from the path as found under the folder (not the resolved one: a linked log keeps
+            # the name it has in the folder)
+            root = g.resolve() if g.is_dir() else p.absolute().parent
+            key = p.relative_to(g).as_posix() if g.is_dir() else p.name
             if key in seen_key:
                 raise ConfigError(
                     f"two logs have the key {key} ({seen_key[key]} and {p}); logs are keyed by their path "

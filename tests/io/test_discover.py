@@ -98,3 +98,15 @@ def test_view_keeps_same_named_logs_apart_and_refuses_two_of_one_key(tree, tmp_p
     rc = main(["view", str(tree / "a.mcap"), str(tree / "sub" / "a.mcap"), "--save", str(tmp_path / "r2")])
     err = capsys.readouterr().err
     assert rc == 1 and "two logs have the key a.mcap" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_linked_log_is_keyed_by_its_name_in_the_folder(tree, tmp_path):
+    from mimic_core.io.discover import find_logs_keyed
+
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / "robot").mkdir()
+    (linked / "robot" / "x.mcap").symlink_to(tree / "a.mcap")
+    (linked / "more").symlink_to(tree / "sub", target_is_directory=True)
+    found = {f.key: f for f in find_logs_keyed([linked])}
+    assert "robot/x.mcap" in found and found["robot/x.mcap"].root == linked.resolve()
