@@ -300,6 +300,8 @@ def curate(
     chash = config_hash(cfg)
     existing = None
     known: dict[str, str] = {}
+    #: (file name, hash) -> the bare-name key an older catalog gave a log now found under a longer key
+    bare: dict[tuple[str, str], str] = {}
     if out.exists():
         existing = scan_catalog(out)
         names = set(existing.collect_schema().names())
@@ -307,9 +309,12 @@ def curate(
             existing = with_later_columns(existing)
             seen = existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().collect()
             known = dict(seen.iter_rows())
+            every = existing.select("log", "log_hash").unique().collect()
+            bare = {(k, h): k for k, h in every.iter_rows() if k and "/" not in k}
         else:
             existing = None  # an older layout: rebuild
     todo = []
+    superseded: set[str] = set()  # rows keyed by a bare file name, of logs now keyed by their path
     for found in logs:
         try:
             h = content_hash(found.path)
@@ -318,6 +323,9 @@ def curate(
             if progress:
                 progress(found.key)
             continue
+        old = bare.get((found.path.name, h)) if found.key != found.path.name else None
+        if old is not None:  # curated before logs had keys: its rows go, the log is curated again under its key
+            superseded.add(old)
         if known.get(found.key) == h:
             res.skipped.append(found.key)
             if progress:
@@ -340,7 +348,7 @@ def curate(
         return res
     # Keep earlier rows of logs not redone now; rows of redone or now-failing logs are replaced/dropped.
     # Lazily: the old catalog is streamed through, never loaded whole.
-    drop = sorted(set(res.processed) | {n for n, _ in res.failed})
+    drop = sorted(set(res.processed) | {n for n, _ in res.failed} | superseded)
     parts = [existing.filter(~pl.col("log").is_in(drop))] if existing is not None else []
     parts.extend(df.lazy() for df in frames)
     if parts:

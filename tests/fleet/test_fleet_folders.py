@@ -138,3 +138,19 @@ def test_a_moved_tree_is_found_again_through_logs(fleet, capsys, tmp_path):
     rc, out, err = run(capsys, "cache", cat, "--logs", tmp_path / "archive", "--cache-dir", tmp_path / "c", "--json")
     assert rc == 0, err
     assert sorted(d["log"] for d in json.loads(out)["logs"]) == KEYS
+
+
+def test_a_catalog_keyed_by_file_names_is_rekeyed_not_doubled(fleet, tmp_path):
+    """A nested log curated before keys (its rows under its bare file name) is curated again under its key,
+    and its old rows go, so the catalog never holds one log twice."""
+    from mimic_core.curation import curate
+
+    cat = tmp_path / "catalog.parquet"
+    old = pl.read_parquet(fleet / "other" / "catalog.parquet").filter(pl.col("log") == KEYS[0])
+    old.drop("log_root").with_columns(pl.lit("log_000.mcap").alias("log")).write_parquet(cat)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = curate([fleet / "fleet"], cat)
+    assert sorted(res.processed) == KEYS
+    logs = pl.read_parquet(cat)["log"]
+    assert sorted(logs.unique()) == KEYS and logs.len() == pl.read_parquet(fleet / "other" / "catalog.parquet").height
