@@ -14,16 +14,13 @@ from __future__ import annotations
 
 from pathlib import Path, PurePosixPath
 
-import numpy as np
 import polars as pl
 
 from mimic_core.eval.contract import ContractError
 from mimic_core.eval.per_sample import RANKABLE_METRICS, rank_samples
 from mimic_core.io.discover import naming_log
-from mimic_viz import style
+from mimic_viz.web.pages import PAGE_ROWS, RowPages
 
-#: rows shown per page
-PAGE_ROWS = 8
 #: the filter value that keeps every row
 ALL = "all"
 FILTER_COLUMNS = ("behavior", "subset", "split")
@@ -72,32 +69,20 @@ def row_label(row: dict, metric: str) -> str:
     return f"#{row['rank']}  {name} · {where} · {metric} {row[metric]:.2f} m"
 
 
-class FailureBrowser:
+class FailureBrowser(RowPages):
     """The "Failures" folder of the control panel (see the module docstring)."""
 
     def __init__(self, app):
         self.app = app
         self.table = FailureTable(app.policy.errors, app.root.logs, app.root.folder)
-        self.page = 0
-        self.rows: list[dict] = []
         gui = app.server.gui
         with gui.add_folder("Failures", order=2, expand_by_default=False):
             self.metric = gui.add_dropdown("Sort by", RANKABLE_METRICS, initial_value="minFDE_1s")
             self.order = gui.add_dropdown("Order", ("worst first", "best first"))
             self.filters = {c: gui.add_dropdown(c.capitalize(), self.table.options(c)) for c in FILTER_COLUMNS}
-            self.summary = gui.add_html("")
-            self.buttons = [gui.add_button("", visible=False) for _ in range(PAGE_ROWS)]
-            self.pager = gui.add_button_group("Page", ("\u25c0 previous", "next \u25b6"))
-        for b, button in enumerate(self.buttons):
-            button.on_click(self._jump(b))
+            self.add_rows(gui)
         for handle in (self.metric, self.order, *self.filters.values()):
             handle.on_update(lambda _e: self.refresh(reset_page=True))
-
-        @self.pager.on_click
-        def _(_event) -> None:
-            self.page += -1 if self.pager.value.startswith("\u25c0") else 1
-            self.refresh()
-
         self.refresh(reset_page=True)
 
     def current(self):
@@ -106,43 +91,19 @@ class FailureBrowser:
             self.metric.value, self.order.value == "worst first", **{c: h.value for c, h in self.filters.items()}
         )
 
-    def refresh(self, reset_page: bool = False) -> None:
-        df = self.current()
-        pages = max(1, -(-df.height // PAGE_ROWS))
-        self.page = 0 if reset_page else int(np.clip(self.page, 0, pages - 1))
-        start = self.page * PAGE_ROWS
-        self.rows = df.slice(start, PAGE_ROWS).to_dicts()
-        metric = self.metric.value
-        for button, row in zip(self.buttons, self.rows + [None] * PAGE_ROWS):
-            if row is None:
-                button.visible = False
-                continue
-            button.label = row_label(row, metric)
-            served = row["served_log"] is not None
-            button.disabled = not served
-            button.hint = (
-                f"open {row['served_log']} at this sample" if served else f"{row['log']} is not under the served folder"
-            )
-            button.visible = True
-        shown = f"{start + 1}\u2013{start + len(self.rows)}" if self.rows else "none"
-        self.summary.content = (
-            f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
-            f"{df.height} of {self.table.table.height} samples match · showing {shown} · "
-            f"page {self.page + 1} / {pages}</div>"
+    def label(self, row: dict) -> str:
+        return row_label(row, self.metric.value)
+
+    def opens_at(self, row: dict) -> str:
+        return "at this sample"
+
+    def summary_text(self, df, shown: str, pages: int) -> str:
+        return (
+            f"{df.height} of {self.table.table.height} samples match · showing {shown} · page {self.page + 1} / {pages}"
         )
 
-    def _jump(self, b: int):
-        def cb(_event) -> None:
-            self.open_row(b)
-
-        return cb
-
-    def open_row(self, b: int) -> None:
-        """Open row ``b`` of the current page at its frame."""
-        row = self.rows[b]
-        if row["served_log"] is None:
-            return
-        self.app.jump_to(row["served_log"], int(row["t_ns"]), None if row.get("frame") is None else int(row["frame"]))
+    def target(self, row: dict) -> tuple[int, int | None]:
+        return int(row["t_ns"]), None if row.get("frame") is None else int(row["frame"])
 
 
 __all__ = ["ALL", "FILTER_COLUMNS", "PAGE_ROWS", "FailureBrowser", "FailureTable", "row_label"]

@@ -15,15 +15,12 @@ import os
 from collections import Counter
 from pathlib import Path, PurePosixPath
 
-import numpy as np
 import polars as pl
 
 from mimic_core.errors import ConfigError
 from mimic_core.fleet.query import log_first_frames, log_paths, open_frames, query_events
-from mimic_viz import style
+from mimic_viz.web.pages import PAGE_ROWS, RowPages
 
-#: rows shown per page
-PAGE_ROWS = 8
 ORDERS = ("by log and time", "longest first")
 
 
@@ -96,72 +93,39 @@ def hit_label(row: dict) -> str:
     return f"#{row['rank']}  {name}{at} · frame {row['peak_frame']} · {row['duration_s']:.1f} s"
 
 
-class HitBrowser:
+class HitBrowser(RowPages):
     """The "Hits" folder of the control panel (see the module docstring)."""
 
     def __init__(self, app, hits: FleetHits):
         self.app = app
         self.hits = hits
         self.table = HitTable(hits.events)
-        self.page = 0
-        self.rows: list[dict] = []
         gui = app.server.gui
         with gui.add_folder("Hits", order=1, expand_by_default=True):
             self.title = gui.add_html(
                 f'<div style="font-size:0.85em">query <code>{html.escape(hits.query)}</code></div>'
             )
             self.order = gui.add_dropdown("Order", ORDERS)
-            self.summary = gui.add_html("")
-            self.buttons = [gui.add_button("", visible=False) for _ in range(PAGE_ROWS)]
-            self.pager = gui.add_button_group("Page", ("\u25c0 previous", "next \u25b6"))
-        for b, button in enumerate(self.buttons):
-            button.on_click(self._jump(b))
+            self.add_rows(gui)
         self.order.on_update(lambda _e: self.refresh(reset_page=True))
-
-        @self.pager.on_click
-        def _(_event) -> None:
-            self.page += -1 if self.pager.value.startswith("\u25c0") else 1
-            self.refresh()
-
         self.refresh(reset_page=True)
 
-    def refresh(self, reset_page: bool = False) -> None:
-        df = self.table.select(self.order.value)
-        pages = max(1, -(-df.height // PAGE_ROWS))
-        self.page = 0 if reset_page else int(np.clip(self.page, 0, pages - 1))
-        start = self.page * PAGE_ROWS
-        self.rows = df.slice(start, PAGE_ROWS).to_dicts()
-        for button, row in zip(self.buttons, self.rows + [None] * PAGE_ROWS):
-            if row is None:
-                button.visible = False
-                continue
-            button.label = hit_label(row)
-            served = row["served_log"] is not None
-            button.disabled = not served
-            button.hint = (
-                f"open {row['served_log']} at its peak" if served else f"{row['log']} is not under the served folder"
-            )
-            button.visible = True
-        shown = f"{start + 1}\u2013{start + len(self.rows)}" if self.rows else "none"
+    def current(self):
+        return self.table.select(self.order.value)
+
+    def label(self, row: dict) -> str:
+        return hit_label(row)
+
+    def opens_at(self, row: dict) -> str:
+        return "at its peak"
+
+    def summary_text(self, df, shown: str, pages: int) -> str:
         not_served = int(df["served_log"].is_null().sum())
         more = f" · {not_served} not under the served folder" if not_served else ""
-        self.summary.content = (
-            f'<div style="font-size:0.85em;color:{style.INSET_TEXT.hex}">'
-            f"{df.height} hits · showing {shown} · page {self.page + 1} / {pages}{more}</div>"
-        )
+        return f"{df.height} hits · showing {shown} · page {self.page + 1} / {pages}{more}"
 
-    def _jump(self, b: int):
-        def cb(_event) -> None:
-            self.open_row(b)
-
-        return cb
-
-    def open_row(self, b: int) -> None:
-        """Open row ``b`` of the current page at its peak frame."""
-        row = self.rows[b]
-        if row["served_log"] is None:
-            return
-        self.app.jump_to(row["served_log"], int(row["peak_ns"]), int(row["peak_frame"]))
+    def target(self, row: dict) -> tuple[int, int | None]:
+        return int(row["peak_ns"]), int(row["peak_frame"])
 
 
 __all__ = ["ORDERS", "PAGE_ROWS", "FleetHits", "HitBrowser", "HitTable", "hit_label"]
