@@ -28,7 +28,7 @@ from mimic_core.io.atomic import atomic_write
 from mimic_viz.excerpt import LogExcerpt
 from mimic_viz.rerun import entities
 from mimic_viz.rerun.blueprint import make_blueprint
-from mimic_viz.rerun.recording import APPLICATION_ID, parse_layers
+from mimic_viz.rerun.recording import APPLICATION_ID, log_layers, parse_layers
 from mimic_viz.rerun.registry import LAYERS, available_layers
 from mimic_viz.rerun.timeline import HITS_TIMELINE, set_time, use_log_clock
 
@@ -141,12 +141,7 @@ def record_hits(
                     set_time(stream, excerpt, excerpt.start_ns)
                     stream.log(HIT_ENTITY, rr.TextDocument(label))
                     stream.log(entities.MARKS, rr.TextLog(f"{label}: start", level=rr.TextLogLevel.INFO))
-                    for name in use:
-                        n = LAYERS[name].log_function()(stream, excerpt, opts)
-                        if n:
-                            clip.rows[name] = n
-                        else:
-                            clip.skipped[name] = "nothing in range"
+                    log_layers(stream, excerpt, use, opts, clip.rows, clip.skipped)
                     set_time(stream, excerpt, int(hit["peak_ns"]))
                     stream.log(entities.MARKS, rr.TextLog(f"{label}: peak", level=rr.TextLogLevel.WARN))
                     at_ns += excerpt.end_ns - excerpt.start_ns + int(CLIP_GAP_S * 1e9)

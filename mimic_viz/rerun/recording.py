@@ -98,14 +98,20 @@ def record_log(rec, excerpt: LogExcerpt, layers, opts=None, *, name: str | None 
     rec.send_property(
         "log", rr.AnyValues(path=str(excerpt.log.path), duration_s=float(excerpt.log.duration_s), layers=",".join(use))
     )
+    log_layers(rec, excerpt, use, opts, res.rows, res.skipped)
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def log_layers(rec, excerpt: LogExcerpt, use, opts, rows: dict[str, int], skipped: dict[str, str]) -> None:
+    """Log the layers ``use`` of ``excerpt`` into ``rec``: the rows of each into ``rows``, a layer that had
+    nothing in range into ``skipped`` (what ``mimic view`` and the hits recording both report)."""
     for name in use:
         n = LAYERS[name].log_function()(rec, excerpt, opts)
         if n:
-            res.rows[name] = n
+            rows[name] = n
         else:
-            res.skipped[name] = "nothing in range"
-    res.seconds = time.perf_counter() - t0
-    return res
+            skipped[name] = "nothing in range"
 
 
 def _rerun_executable() -> str:
