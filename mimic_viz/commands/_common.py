@@ -44,6 +44,33 @@ def progress_display(*columns, **kwargs):
     return Progress(*columns, console=console, **kwargs)
 
 
+def per_log_progress(verb: str, *, disable: bool = False):
+    """The bar of the commands that work log by log (curate, expand, index): ``verb``, the bar, logs done of
+    all, the time, and the log in hand (the task's description); transient, as :func:`progress_display`."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+
+    return progress_display(
+        TextColumn(verb),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.description}"),
+        transient=True,
+        disable=disable,
+    )
+
+
+def fail_if_every_log_failed(failed: list[tuple[str, str]], where, verb: str) -> None:
+    """Every log failed (``failed``: (log, one-line reason) of each; the run then wrote nothing): an error,
+    exit 1; the one log's own line, or a warning per log and one line naming ``where`` ("none of the 3 logs
+    could be VERB")."""
+    if len(failed) == 1:
+        raise MimicError(failed[0][1])  # one line that names the log
+    for name, why in failed:
+        warn(f"skipped {name}: {why}")
+    raise MimicError(f"{where}: none of the {len(failed)} logs could be {verb} (see the warnings above)")
+
+
 #: the width a command's tables get when its output is not a terminal (a file, a pipe, a test's capture)
 PIPED_WIDTH = 200
 

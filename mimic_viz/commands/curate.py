@@ -6,8 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_core.errors import MimicError
-from mimic_viz.commands._common import print_json, progress_display, stdout_console, warn
+from mimic_viz.commands._common import fail_if_every_log_failed, per_log_progress, print_json, stdout_console, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -32,13 +31,6 @@ def curate_cmd(
     audit: bool = typer.Option(False, "--audit", help="Score labels against the simulator's /sim/truth."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        TextColumn,
-        TimeElapsedColumn,
-    )
-
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
     from mimic_core.io.discover import find_logs
@@ -47,15 +39,7 @@ def curate_cmd(
     total = len(find_logs(inputs))
     with (
         per_log_backend(ray, workers) as (backend, n_workers),
-        progress_display(
-            TextColumn("curating"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.description}"),
-            transient=True,
-            disable=as_json,
-        ) as prog,
+        per_log_progress("curating", disable=as_json) as prog,
     ):
         task = prog.add_task("", total=total)
         res = curate(
@@ -93,13 +77,8 @@ def curate_cmd(
 def fail_if_nothing_curated(res, where) -> None:
     """Every log failed (``res``: a :class:`~mimic_core.curation.CurateResult`; curate() then wrote nothing): an
     error, exit 1; the one log's own line, or a warning per log and one line naming ``where``."""
-    if not res.nothing_curated:
-        return
-    if len(res.failed) == 1:
-        raise MimicError(res.failed[0][1])  # one line that names the log
-    for name, why in res.failed:
-        warn(f"skipped {name}: {why}")
-    raise MimicError(f"{where}: none of the {len(res.failed)} logs could be curated (see the warnings above)")
+    if res.nothing_curated:
+        fail_if_every_log_failed(res.failed, where, "curated")
 
 
 def _print_audit(a: dict) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.parsing import parse_list, parse_size
-from mimic_viz.commands._common import print_json, progress_display, warn
+from mimic_viz.commands._common import per_log_progress, print_json, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -53,13 +53,6 @@ def expand_cmd(
     ray: str = typer.Option(None, "--ray", metavar="[ADDRESS]", help=RAY_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        TextColumn,
-        TimeElapsedColumn,
-    )
-
     from mimic_core.expansion.dataset import ExpandConfig, eligible_rows, expand
     from mimic_core.expansion.synth import SynthConfig
 
@@ -79,15 +72,7 @@ def expand_cmd(
     n_logs = rows["log"].n_unique() if len(rows) else 0
     with (
         per_log_backend(ray, workers) as (backend, n_workers),
-        progress_display(
-            TextColumn("expanding"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.description}"),
-            transient=True,
-            disable=as_json,
-        ) as prog,
+        per_log_progress("expanding", disable=as_json) as prog,
     ):
         task = prog.add_task("", total=n_logs)
         res = expand(

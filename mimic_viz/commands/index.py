@@ -6,8 +6,7 @@ from pathlib import Path
 
 import typer
 
-from mimic_core.errors import MimicError
-from mimic_viz.commands._common import print_json, progress_display, stdout_console, warn
+from mimic_viz.commands._common import fail_if_every_log_failed, per_log_progress, print_json, stdout_console, warn
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -36,23 +35,13 @@ def index_cmd(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
-
     from mimic_core.fleet.index import build_index
     from mimic_core.io.discover import find_logs
 
     total = len(find_logs(inputs))
     with (
         per_log_backend(ray, workers) as (backend, n_workers),
-        progress_display(
-            TextColumn("indexing"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.description}"),
-            transient=True,
-            disable=as_json,
-        ) as prog,
+        per_log_progress("indexing", disable=as_json) as prog,
     ):
         task = prog.add_task("", total=total)
         res = build_index(
@@ -64,11 +53,7 @@ def index_cmd(
             progress=lambda key: prog.update(task, advance=1, description=key),
         )
     if res.nothing_indexed:
-        if len(res.failed) == 1:
-            raise MimicError(res.failed[0][1])
-        for key, why in res.failed:
-            warn(f"skipped {key}: {why}")
-        raise MimicError(f"{out}: none of the {len(res.failed)} logs could be indexed (see the warnings above)")
+        fail_if_every_log_failed(res.failed, out, "indexed")
     for key, why in res.failed:
         warn(f"skipped {key}: {why}")
     summary = {
