@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
+from pathlib import Path
 
 import pytest
+
+# the fleet tests' hand-written index (tests/fleet/fleethelpers.py) serves the query, report and web tests too:
+# importable from every folder, whichever test files this run collects
+sys.path.insert(0, str(Path(__file__).parent / "fleet"))
 
 
 @pytest.fixture(scope="session")

@@ -2,36 +2,25 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 import warnings
 from pathlib import Path
 
+import fleethelpers
 import polars as pl
 import pytest
 from clihelpers import check_help_and_example, run
 
 
-def _fleethelpers():
-    if "fleethelpers" not in sys.modules:
-        path = Path(__file__).parents[1] / "fleet" / "fleethelpers.py"
-        spec = importlib.util.spec_from_file_location("fleethelpers", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["fleethelpers"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["fleethelpers"]
-
-
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
-    return _fleethelpers().small_fleet(tmp_path_factory.mktemp("q") / "fleet")
+    return fleethelpers.small_fleet(tmp_path_factory.mktemp("q") / "fleet")
 
 
 @pytest.fixture(scope="module")
 def errors_file(fleet):
     path = fleet.parent / "errors.parquet"
-    _fleethelpers().errors_table(bare_names=True).write_parquet(path)
+    fleethelpers.errors_table(bare_names=True).write_parquet(path)
     return path
 
 
@@ -48,7 +37,7 @@ def real_fleet(tmp_path_factory):
         simulate_log(
             d / "logs" / "day1" / "log_000.mcap", SimConfig(seconds=8.0, seed=3, width=64, height=36, quirks=quiet)
         )
-    return _fleethelpers().fleet_over_logs(d / "fleet", d / "logs", ["day1/log_000.mcap"])
+    return fleethelpers.fleet_over_logs(d / "fleet", d / "logs", ["day1/log_000.mcap"])
 
 
 def test_help_shows_a_valid_example(capsys):
@@ -116,7 +105,7 @@ def test_events_with_errors_worst_first(capsys, fleet, errors_file):
 
 
 def test_unplaced_samples_are_a_warning(capsys, fleet, tmp_path):
-    errors = _fleethelpers().errors_table().head(4).with_columns(pl.lit("gone.mcap").alias("log"))
+    errors = fleethelpers.errors_table().head(4).with_columns(pl.lit("gone.mcap").alias("log"))
     path = tmp_path / "e.parquet"
     errors.write_parquet(path)
     rc, _out, err = run(capsys, "query", fleet, "true", "--per-sample", path)

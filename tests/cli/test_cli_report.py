@@ -2,28 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
+import fleethelpers
 import pytest
 from clihelpers import check_help_and_example, run
 
 
-def _fleethelpers():
-    if "fleethelpers" not in sys.modules:
-        path = Path(__file__).parents[1] / "fleet" / "fleethelpers.py"
-        spec = importlib.util.spec_from_file_location("fleethelpers", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["fleethelpers"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["fleethelpers"]
-
-
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
-    return _fleethelpers().small_fleet(tmp_path_factory.mktemp("r") / "fleet")
+    return fleethelpers.small_fleet(tmp_path_factory.mktemp("r") / "fleet")
 
 
 def test_help_shows_a_valid_example(capsys):
@@ -38,7 +26,7 @@ def test_report_is_written(capsys, fleet, tmp_path):
     assert stdout.strip() == f"wrote {out}: 5 figures over 3 logs, 0.05 h, 0.20 km"
     assert out.stat().st_size > 1_000_000  # plotly.js inside
     errors = tmp_path / "errors.parquet"
-    _fleethelpers().errors_table().write_parquet(errors)
+    fleethelpers.errors_table().write_parquet(errors)
     rc, stdout, err = run(capsys, "report", fleet, "--per-sample", errors, "--out", out, "--json", "--fail-above", "2")
     assert rc == 0, err
     assert json.loads(stdout)["figures"] == 6
@@ -56,7 +44,7 @@ def test_bad_input_is_one_line_and_writes_nothing(capsys, fleet, tmp_path, what)
     }[what]
     if what == "metric":
         errors = tmp_path / "errors.parquet"
-        _fleethelpers().errors_table().write_parquet(errors)
+        fleethelpers.errors_table().write_parquet(errors)
         args = tuple(str(a).format(errors=errors) for a in args)
     rc, stdout, err = run(capsys, "report", *args)
     assert rc == 1 and stdout == ""

@@ -7,12 +7,11 @@ is kept in ``recordings/web/`` (git-ignored) for a person to look at.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
-import sys
 from pathlib import Path
 
+import fleethelpers
 import pytest
 
 CHROMIUM = shutil.which("chromium")
@@ -20,25 +19,14 @@ ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"
 OUT = Path(__file__).resolve().parents[2] / "recordings" / "web"
 
 
-def _fleethelpers():
-    if "fleethelpers" not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            "fleethelpers", Path(__file__).parents[1] / "fleet" / "fleethelpers.py"
-        )
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["fleethelpers"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["fleethelpers"]
-
-
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     from mimic_viz.cli import main
 
     d = tmp_path_factory.mktemp("report")
-    fleet = _fleethelpers().small_fleet(d / "fleet")
+    fleet = fleethelpers.small_fleet(d / "fleet")
     errors = d / "errors.parquet"
-    _fleethelpers().errors_table(bare_names=True).write_parquet(errors)
+    fleethelpers.errors_table(bare_names=True).write_parquet(errors)
     out = d / "report.html"
     assert main(["report", str(fleet), "--per-sample", str(errors), "--out", str(out), "--json"]) == 0
     return out
