@@ -10,6 +10,8 @@ and the moment a row opens at.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from mimic_viz import style
@@ -23,7 +25,7 @@ class RowPages:
     """The page, its buttons and pager (see the module docstring); call :meth:`add_rows` inside the browser's
     folder, after its own controls, then :meth:`refresh` on any change of them."""
 
-    app: object
+    app: Any  # the web app: jump_to(log, t_ns, frame) opens a row in the session that clicked
     page: int = 0
     rows: list[dict]
 
@@ -98,7 +100,7 @@ class RowPages:
         if row["served_log"] is None:
             return
         t_ns, frame = self.target(row)
-        self.app.jump_to(row["served_log"], t_ns, frame)  # type: ignore[attr-defined]
+        self.app.jump_to(row["served_log"], t_ns, frame)
 
 
 __all__ = ["PAGE_ROWS", "RowPages"]
