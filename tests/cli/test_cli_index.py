@@ -63,3 +63,31 @@ def test_audit_prints_the_per_tag_table(capsys, tmp_path, cli_log):
     d = json.loads(out)
     assert d["audit"]["logs"] == 1 and set(d["audit"]["tags"]) <= set(TAG_NAMES)
     assert pl.read_parquet(tmp_path / "idx" / "frames" / f"log={cli_log.name}" / "part.parquet").height == 320
+
+
+def test_on_ray_the_index_is_the_process_pools_and_a_bad_log_is_listed(capsys, tmp_path, cli_log, local_ray):
+    """`--ray` (a local Ray here) indexes through the same `map_logs` as the process pool: the same rows,
+    the same manifest entries, the bad log listed with its error, and unchanged logs skipped after."""
+    logs = tmp_path / "logs"
+    (logs / "robot1").mkdir(parents=True)
+    shutil.copy(cli_log, logs / "robot1" / "log_000.mcap")
+    shutil.copy(cli_log, logs / "log_000.mcap")
+    (logs / "bad.mcap").write_text("not an mcap file")
+    pool, on_ray = tmp_path / "pool", tmp_path / "ray"
+    rc, out, err = run(capsys, "index", logs, "--out", pool, "--workers", "2", "--json")
+    assert rc == 0, err
+    rc, out, err = run(capsys, "index", logs, "--out", on_ray, "--ray", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["indexed"] == 2 and [f["log"] for f in d["failed"]] == ["bad.mcap"]
+    a = scan_index(pool).collect().sort("log", "frame")
+    b = scan_index(on_ray).collect().sort("log", "frame")
+    assert sorted(b["log"].unique().to_list()) == ["log_000.mcap", "robot1/log_000.mcap"]
+    assert a.equals(b)
+    ma, mb = read_manifest(pool)["logs"], read_manifest(on_ray)["logs"]
+    assert {k: (v["hash"], v["rows"]) for k, v in ma.items() if not v.get("error")} == {
+        k: (v["hash"], v["rows"]) for k, v in mb.items() if not v.get("error")
+    }
+    rc, out, err = run(capsys, "index", logs, "--out", on_ray, "--ray", "--json")
+    assert rc == 0, err
+    assert json.loads(out)["indexed"] == 0
