@@ -32,6 +32,8 @@ class TrainConfig:
     #: states, labelled by the privileged expert, mixed into every batch at ``online_ratio``
     online: tuple[str, ...] | None = None
     online_ratio: float = 0.25
+    #: balanced online samples: a yielding one weighs at most this many times another online one
+    yield_weight_max: float = 5.0
     #: a run or checkpoint directory whose weights and anchors a new run starts from (fine-tuning)
     init_from: str | None = None
     relight: bool = False
@@ -90,6 +92,8 @@ class TrainConfig:
             bad("corrective_ratio", "must be in [0, 1]")
         if not 0 <= self.online_ratio <= 1 or (self.expansions and self.corrective_ratio + self.online_ratio > 1):
             bad("online_ratio", "must be in [0, 1] and, with expansions, at most 1 - corrective_ratio")
+        if not 1 <= self.yield_weight_max <= 100:
+            bad("yield_weight_max", "must be in [1, 100]")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
             bad("workers", "must be an integer >= 0")
         if self.device not in ("cpu", "cuda", "auto"):

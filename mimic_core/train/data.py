@@ -134,6 +134,8 @@ class DataConfig:
     corrective_ratio: float = 0.0
     #: share of each batch drawn from online-correction samples (when the dataset has any)
     online_ratio: float = 0.0
+    #: online samples: a yielding one weighs at most this many times another (:class:`OnlineSamples`)
+    yield_weight_max: float = 5.0
     relight: bool = False
     relight_p: float = 0.5
     relight_styles: tuple[str, ...] = AUGMENT_STYLES
@@ -359,7 +361,14 @@ class PolicyDataset(Dataset):
         self._build_regular(sel)
         c = self.cfg
         self.online = (
-            OnlineSamples(online, c.history, c.image_size, c.future, balance=c.sample_weights == "catalog")
+            OnlineSamples(
+                online,
+                c.history,
+                c.image_size,
+                c.future,
+                balance=c.sample_weights == "catalog",
+                yield_weight_max=c.yield_weight_max,
+            )
             if online is not None
             else None
         )

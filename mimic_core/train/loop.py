@@ -438,6 +438,7 @@ def build_datasets(
         model_cfg.future_steps,
         corrective_ratio=cfg.corrective_ratio if cfg.expansions else 0.0,
         online_ratio=cfg.online_ratio if cfg.online else 0.0,
+        yield_weight_max=cfg.yield_weight_max,
         relight=cfg.relight,
         sample_weights=cfg.sample_weights,
     )

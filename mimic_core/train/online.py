@@ -11,8 +11,8 @@ expert's 8 s from that state. Items have the keys of every other dataset item
 ``yield`` (the expert slows for someone within the label's first 2 s) or
 ``online``. With ``balance`` the ``yield`` samples together weigh as much in
 the loss as the others together (inverse class frequency, as the catalog
-balances behaviours), each at most ``YIELD_WEIGHT_MAX`` times an ``online``
-one (weight 1); without, every sample weighs 1.
+balances behaviours), each at most ``YIELD_WEIGHT_MAX`` (or the run's ``yield_weight_max``) times an
+``online`` one (weight 1); without, every sample weighs 1.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ class OnlineSamples:
     as JPEG (~8 kB a step), decoded when asked for.
 
     ``history``: T_h; ``image_size``: S (images of another size are resized with area averaging);
-    ``future``: T (the labels' first T steps)."""
+    ``future``: T (the labels' first T steps); ``yield_weight_max``: with ``balance``, the most a yielding
+    sample weighs against another online one."""
 
     def __init__(
         self,
@@ -50,6 +51,7 @@ class OnlineSamples:
         image_size: int,
         future: int,
         balance: bool = True,
+        yield_weight_max: float = YIELD_WEIGHT_MAX,
     ):
         many = [folders] if isinstance(folders, (str, os.PathLike)) else list(folders)
         if not many:
@@ -83,7 +85,7 @@ class OnlineSamples:
             else np.zeros(self.index.height, bool)
         )
         share = float(self.yielding.mean()) if len(self.yielding) else 0.0
-        w_yield = min(YIELD_WEIGHT_MAX, (1.0 - share) / share) if balance and share > 0 else 1.0
+        w_yield = min(float(yield_weight_max), (1.0 - share) / share) if balance and share > 0 else 1.0
         self.weights = np.where(self.yielding, w_yield, 1.0).astype(np.float32)
         for d in self._drives:
             if d["future"].shape[1] < self.future:

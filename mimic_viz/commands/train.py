@@ -63,6 +63,14 @@ def train_cmd(
     online_ratio: float = typer.Option(
         D["online_ratio"], "--online-ratio", help="Share of online-correction samples per batch (with --online)."
     ),
+    yield_weight_max: float = typer.Option(
+        D["yield_weight_max"],
+        "--yield-weight-max",
+        min=1.0,
+        max=100.0,
+        help="Online samples where the expert yields to someone weigh as much as the others together, "
+        "each at most this many times another online sample (with --online).",
+    ),
     init_from: Path = typer.Option(
         D["init_from"],
         "--init-from",
@@ -165,6 +173,7 @@ def train_cmd(
         corrective_ratio=corrective_ratio,
         online=tuple(str(absolute(p)) for p in online) if online else None,
         online_ratio=online_ratio,
+        yield_weight_max=yield_weight_max,
         init_from=absolute(init_from),
         relight=relight,
         sample_weights=sample_weights,

@@ -173,12 +173,17 @@ def test_training_mixes_online_samples_and_starts_from_a_run(collected, two_log_
         threads=1,
         online=str(out),
         online_ratio=0.5,
+        yield_weight_max=3.0,
         init_from=str(tmp_path / "base"),
     )
     res = train(tuned)
     assert res.step == 2
     record = json.loads((tmp_path / "tuned" / "run.json").read_text())
     assert record["train_data"]["online"]["samples"] == doc["samples"]
+    from mimic_core.model.checkpoint import load_checkpoint
+
+    extra = load_checkpoint(latest_checkpoint(tmp_path / "tuned"))[2]
+    assert record["train_config"]["yield_weight_max"] == extra["data_config"]["yield_weight_max"] == 3.0
     from safetensors.torch import load_file
 
     a = load_file(str(latest_checkpoint(tmp_path / "base") / "anchors.safetensors"))
@@ -253,3 +258,14 @@ def test_yielding_samples_are_a_class_of_their_own_and_balanced(collected, tmp_p
     assert s.meta(0)["behavior"] == "yield" and s.meta(n - 1)["behavior"] == "online"
     flat = OnlineSamples(copy, history=4, image_size=64, future=40, balance=False)
     assert all(flat.arrays(j)["weight"] == 1.0 for j in range(n))
+    capped = OnlineSamples(copy, history=4, image_size=64, future=40, yield_weight_max=1.5)
+    assert np.allclose([capped.arrays(j)["weight"] for j in np.flatnonzero(flags)], min(1.5, (1 - share) / share))
+
+
+def test_a_yield_weight_cap_below_one_is_refused():
+    """A yielding sample weighing less than another would undo the balancing: refused with its name."""
+    from mimic_core.errors import ConfigError
+    from mimic_core.train.config import TrainConfig
+
+    with pytest.raises(ConfigError, match="yield_weight_max"):
+        TrainConfig(catalog="c", out="o", yield_weight_max=0.5)
