@@ -26,6 +26,7 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
 import polars as pl
 
 from mimic_core.errors import MimicError
@@ -265,6 +266,30 @@ def query_events(
     if top is not None:
         ev = ev.sort("duration_s", "log", "start_ns", descending=[True, False, False]).head(top)
     return ev
+
+
+def event_tags(fleet_dir: str | os.PathLike, ev: pl.DataFrame, *, frames: pl.LazyFrame | None = None) -> pl.Series:
+    """Per event of ``ev`` (:data:`~mimic_core.fleet.events.EVENT_COLUMNS`), the tags true on at least one
+    of its frames (``start_ns`` .. ``end_ns`` of its log), in the index's column order (the tag table's):
+    a ``List(String)`` Series named ``tags``, one entry per row of ``ev``."""
+    lf = frames if frames is not None else open_frames(fleet_dir)
+    tags = tag_names(lf.collect_schema())
+    out: list[list[str]] = [[] for _ in range(ev.height)]
+    if ev.height and tags:
+        keys = ev["log"].unique().to_list()
+        df = lf.filter(pl.col("log").is_in(keys)).select("log", "t_ns", *tags).collect()
+        starts, ends = ev["start_ns"].to_list(), ev["end_ns"].to_list()
+        for (key,), part in df.partition_by("log", as_dict=True, maintain_order=False).items():
+            part = part.sort("t_ns")
+            t = part["t_ns"].to_numpy()
+            flags = part.select(tags).to_numpy().astype(bool)  # (F, n_tags); a null tag reads False
+            for j in np.flatnonzero((ev["log"] == key).to_numpy()).tolist():
+                a = int(np.searchsorted(t, starts[j], "left"))
+                b = int(np.searchsorted(t, ends[j], "right"))
+                if b > a:
+                    on = flags[a:b].any(axis=0)
+                    out[j] = [name for name, yes in zip(tags, on) if yes]
+    return pl.Series("tags", out, dtype=pl.List(pl.String))
 
 
 def with_frame_spans(frames: pl.LazyFrame, *, presorted: bool = False) -> pl.LazyFrame:
@@ -574,6 +599,7 @@ __all__ = [
     "QueryError",
     "collect_query",
     "errors_by_tag",
+    "event_tags",
     "events_with_errors",
     "is_sql",
     "join_errors",

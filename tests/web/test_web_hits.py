@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from mimic_viz.web import ServeOptions, WebApp
-from mimic_viz.web.hits import FleetHits, HitTable, hit_label
+from mimic_viz.web.hits import EVERY_HIT, FleetHits, HitTable, hit_label, tag_choice
 
 QUERY = "frame between 100 and 110 or frame between 250 and 262"
 CHROMIUM = shutil.which("chromium")
@@ -47,6 +47,48 @@ def test_hits_are_placed_in_the_folder_their_logs_were_indexed_under(fleet, web_
     assert hit_label(longest.row(0, named=True)).startswith("#1  drive/log_000 at 12.8 s · frame 256 · 0.6 s")
 
 
+def test_each_hit_knows_the_tags_true_during_it(fleet):
+    """``tags`` of an event: every tag true on one of its frames, as a plain filter over the frames says."""
+    import polars as pl
+
+    from mimic_core.fleet.query import event_tags, open_frames, tag_names
+
+    ev = FleetHits(fleet, QUERY).events
+    frames = open_frames(fleet).collect()
+    tags = tag_names(frames.schema)
+    for row in ev.iter_rows(named=True):
+        during = frames.filter(
+            (pl.col("log") == row["log"]) & pl.col("t_ns").is_between(row["start_ns"], row["end_ns"])
+        )
+        assert row["tags"] == [t for t in tags if during[t].any()]
+    assert any(row["tags"] for row in ev.iter_rows(named=True))  # the sidewalk drive is tagged somewhere
+    other = ev.head(1).with_columns(pl.lit("elsewhere/log_009.mcap").alias("log"))
+    assert event_tags(fleet, other).to_list() == [[]]  # a log the index does not hold: no tag
+
+
+def test_the_tag_filter_keeps_the_hits_during_a_tag_and_numbers_them_anew():
+    import polars as pl
+
+    from mimic_core.errors import ConfigError
+
+    ev = pl.DataFrame(
+        {
+            "log": ["a.mcap", "a.mcap", "b.mcap"],
+            "start_ns": [0, 10, 0],
+            "duration_s": [1.0, 3.0, 2.0],
+            "tags": [["night"], ["waiting", "night"], []],
+        }
+    )
+    table = HitTable(ev)
+    assert table.tag_counts() == {"night": 2, "waiting": 1}
+    waiting = table.select(tag="waiting")
+    assert waiting["start_ns"].to_list() == [10] and waiting["rank"].to_list() == [1]
+    assert table.select("longest first", tag="night")["duration_s"].to_list() == [3.0, 1.0]
+    assert table.select().height == 3
+    with pytest.raises(ConfigError, match="no hit has the tag 'crowded'"):
+        table.select(tag="crowded")
+
+
 def test_a_moved_tree_is_found_with_logs(fleet, web_root, tmp_path):
     moved = tmp_path / "moved"
     shutil.copytree(web_root, moved)
@@ -75,6 +117,14 @@ def test_a_hit_opens_its_log_at_its_peak(fleet, web_root):
         assert browser.rows[0]["start_frame"] == 250
         browser.open_row(1)
         assert app.scene.frame_number(app.frame) == 105
+        counts = browser.table.tag_counts()
+        assert browser.tag.options == (EVERY_HIT, *(tag_choice(t, n) for t, n in counts.items()))
+        tag, n = next(iter(counts.items()))
+        browser.tag.value = tag_choice(tag, n)  # only the hits during that tag, numbered anew
+        assert [b.visible for b in browser.buttons[:3]] == [True] * n + [False] * (3 - n)
+        assert f"{n} hits during {tag} (of 2)" in browser.summary.content
+        browser.tag.value = EVERY_HIT
+        assert "2 hits" in browser.summary.content and "during" not in browser.summary.content
 
 
 def test_serve_needs_a_fleet_index_for_query(capsys, web_root):
