@@ -287,8 +287,8 @@ def event_tags(fleet_dir: str | os.PathLike, ev: pl.DataFrame, *, frames: pl.Laz
                 a = int(np.searchsorted(t, starts[j], "left"))
                 b = int(np.searchsorted(t, ends[j], "right"))
                 if b > a:
-                    on = flags[a:b].any(axis=0)
-                    out[j] = [name for name, yes in zip(tags, on) if yes]
+                    on = np.flatnonzero(np.any(flags[a:b], axis=0))
+                    out[j] = [tags[k] for k in on.tolist()]
     return pl.Series("tags", out, dtype=pl.List(pl.String))
 
 
