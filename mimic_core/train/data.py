@@ -372,7 +372,7 @@ class PolicyDataset(Dataset):
             if online is not None
             else None
         )
-        self._online_features: Path | None = None
+        self._online_features: list[Path] | None = None
         self._caches: dict = {}
         self._features: dict[int, Path] | None = None
         self._relit_features: dict[str, dict[int, Path]] = {}
@@ -530,14 +530,15 @@ class PolicyDataset(Dataset):
         sidecars: dict[str, Path],
         relit: dict[str, dict[str, Path]] | None = None,
         corrective: Path | None = None,
-        online: Path | None = None,
+        online: list[Path] | None = None,
     ) -> None:
         """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`).
 
         sidecars: per log name, the features of its cached frames; relit: per relighting style, the same
         for the frames relit with it (needed with ``relight``: a draw then takes its style's features);
         corrective: the features of this dataset's corrective samples' views (needed with expansions).
-        online: the same for its online-correction samples (needed with ``online``).
+        online: the same for its online-correction samples, one per collect-online folder in the dataset's
+        order (needed with ``online``).
         Items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of the current
         frame in place of ``images``, and the model gives the outputs it would give on the images.
         """
@@ -557,7 +558,10 @@ class PolicyDataset(Dataset):
             for st, by_log in (relit or {}).items()
         }
         self._corrective_features = None if corrective is None else Path(corrective)
-        self._online_features = None if online is None else Path(online)
+        self._online_features = None if online is None else [Path(p) for p in online]
+        feats, folders = self._online_features, (self.online.folders if self.online is not None else None)
+        if feats is not None and folders is not None and len(feats) != len(folders):
+            raise DataError(f"online features: {len(feats)} caches for {len(folders)} collect-online folders")
         self._feature_maps = {}
 
     def _feature_map(self, li: int, style: str | None):
@@ -641,10 +645,11 @@ class PolicyDataset(Dataset):
         if self._online_features is None:
             view = {"images": self.online.views(j).transpose(0, 3, 1, 2)}
         else:
-            f = self._feature_maps.get("online")
+            i = self.online.folder_of(j)
+            f = self._feature_maps.get(("online", i))
             if f is None:
-                f = self._feature_maps["online"] = open_features(self._online_features)
-            rows = self.online.window_rows(j)
+                f = self._feature_maps[("online", i)] = open_features(self._online_features[i])
+            rows = self.online.window_rows(j) - self.online.folder_starts[i]  # a drive is in one folder
             view = {"backbone_global": f.glob[rows], "backbone_patches": f.patches[rows[-1]]}
         return make_item({**self.online.arrays(j), **view}, self.online.meta(j))
 

@@ -265,10 +265,11 @@ def ensure_online_features(
     key: str | None = None,
     batch: int = 64,
     progress: Callable[[int, int], None] | None = None,
-) -> tuple[Path, bool]:
+) -> tuple[list[Path], bool]:
     """The features of a dataset's online-correction frames (:mod:`.online`: one per sample; a sample's
-    history takes its window's rows), in its cache folder (``online-<digest>-<S>-feat-<key>``, the digest
-    over the collection's index): (the sidecar, built now)."""
+    history takes its window's rows), one cache per collect-online folder in the dataset's cache folder
+    (``online-<digest>-<S>-feat-<key>``, the digest over that folder's index), so a DAgger round computes
+    only its own new drives': (the sidecars in folder order, whether any was built now)."""
     from mimic_core.train.data import catalog_hash
 
     online = dataset.online
@@ -276,14 +277,24 @@ def ensure_online_features(
         raise CacheError("online features: the dataset has no online samples")
     key = key or backbone_key(policy)
     c = dataset.cfg
-    meta = {
-        "index": [catalog_hash(f / "index.parquet") for f in online.folders],
-        "rows": len(online),
-        "key": key,
-        "history": c.history,
-        "image_size": c.image_size,
-    }
-    return _dataset_features(dataset, "online", meta, policy, len(online), online.frame_images, None, batch, progress)
+    sides, built = [], False
+    for i, folder in enumerate(online.folders):
+        a, b = int(online.folder_starts[i]), int(online.folder_starts[i + 1])
+        meta = {
+            "index": [catalog_hash(folder / "index.parquet")],
+            "rows": b - a,
+            "key": key,
+            "history": c.history,
+            "image_size": c.image_size,
+        }
+
+        def images(x: int, y: int, a: int = a) -> np.ndarray:
+            return online.frame_images(a + x, a + y)
+
+        side, new = _dataset_features(dataset, "online", meta, policy, b - a, images, None, batch, progress)
+        sides.append(side)
+        built = built or new
+    return sides, built
 
 
 def _dataset_features(

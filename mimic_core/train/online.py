@@ -68,6 +68,9 @@ class OnlineSamples:
                 raise DataError(f"{idx}: not a parquet index ({type(e).__name__})") from None
             parts.append(part.with_columns(pl.lit(i, pl.Int32).alias("folder")))
         self.index = pl.concat(parts).sort("folder", "route", "step")
+        #: sample index of each folder's first sample, and the total last: folder i's are starts[i] .. starts[i + 1] - 1
+        counts = np.bincount(self.index["folder"].to_numpy(), minlength=len(self.folders))
+        self.folder_starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         paths = [str(self.folders[i] / p) for i, p in zip(self.index["folder"], self.index["path"])]
         self._drives: list[dict] = []
         self._drive_of = np.zeros(len(paths), np.int32)  # sample -> its drive
@@ -117,6 +120,10 @@ class OnlineSamples:
             first -= 1
         steps = np.concatenate([np.full(self.history - (k - first + 1), first), np.arange(first, k + 1)])
         return self._first[j] + steps
+
+    def folder_of(self, j: int) -> int:
+        """The folder (index into ``folders``) sample ``j`` comes from."""
+        return int(np.searchsorted(self.folder_starts, j, "right") - 1)
 
     def frame_images(self, a: int, b: int) -> np.ndarray:
         """Frames ``a .. b - 1`` as the policy read them, resized to S: (b - a, S, S, 3) uint8 RGB."""

@@ -219,8 +219,8 @@ def test_online_features_give_the_outputs_of_the_images(collected, two_log_catal
             return policy(collate(items)[0]).last.trajs["L"]
 
     torch.testing.assert_close(outputs(got), outputs(want), atol=1e-5, rtol=1e-5)
-    side, built = ensure_online_features(feats, policy)
-    assert not built and side.parent == feats.cache_dir
+    sides, built = ensure_online_features(feats, policy)
+    assert not built and [s.parent for s in sides] == [feats.cache_dir]
     # a run started from a checkpoint has its weights
     fresh = MimicPolicy(preset("tiny"), synthetic_anchors(preset("tiny"), seed=1))
     with torch.no_grad():
@@ -232,6 +232,49 @@ def test_online_features_give_the_outputs_of_the_images(collected, two_log_catal
     init_weights(fresh, ckpt)
     for (k, a), b in zip(policy.state_dict().items(), fresh.state_dict().values()):
         assert torch.equal(a, b), k
+
+
+def test_each_collect_online_folder_has_its_own_feature_cache(collected, two_log_catalog, tmp_path):
+    """A DAgger round adds a folder: its features are computed, the earlier rounds' are reused, and a
+    sample of the new folder gets the features of its own frames."""
+    import shutil
+
+    import polars as pl
+
+    from mimic_core.model import MimicPolicy, preset
+    from mimic_core.model.synthetic import synthetic_anchors
+    from mimic_core.train.data import DataConfig, PolicyDataset, collate
+    from mimic_core.train.feature_cache import ensure_online_features
+    from mimic_core.train.loop import attach_backbone_features
+
+    out, _doc = collected
+    later = tmp_path / "round2"
+    shutil.copytree(out, later)
+    idx = pl.read_parquet(later / "index.parquet")
+    idx.head(idx.height // 2).write_parquet(later / "index.parquet")  # the first half of the drives
+    mcfg = preset("tiny").replace(freeze_backbone=True)
+    torch.manual_seed(0)
+    policy = MimicPolicy(mcfg, synthetic_anchors(mcfg)).eval()
+    cfg = DataConfig.for_model(4, 64, online_ratio=0.5)
+    first = PolicyDataset(two_log_catalog, "train", cfg, online=out)
+    (side_a,), _ = ensure_online_features(first, policy)
+    before = side_a.stat().st_mtime_ns
+    both = PolicyDataset(two_log_catalog, "train", cfg, online=[out, later])
+    sides, built = ensure_online_features(both, policy)
+    assert built and sides[0] == side_a and side_a.stat().st_mtime_ns == before and sides[1] != side_a
+    assert ensure_online_features(both, policy)[1] is False
+    images = PolicyDataset(two_log_catalog, "train", cfg, online=[out, later])
+    attach_backbone_features(policy, [both])  # the log frames' features too; the online ones reused
+    assert both.online is not None and both.online.folder_of(len(both.online) - 1) == 1
+    picks = [both.n_regular + j for j in (0, len(both.online) - 3, len(both.online) - 1)]
+
+    def outputs(items):
+        with torch.no_grad():
+            return policy(collate(items)[0]).last.trajs["L"]
+
+    torch.testing.assert_close(
+        outputs([both[i] for i in picks]), outputs([images[i] for i in picks]), atol=1e-5, rtol=1e-5
+    )
 
 
 def test_yielding_samples_are_a_class_of_their_own_and_balanced(collected, tmp_path):
