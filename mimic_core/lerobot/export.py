@@ -190,7 +190,7 @@ def _check_args(out: Path, fps: int, camera: str, size, future: int, step_s: flo
     if not camera or not all(c.isalnum() or c in "_-" for c in camera):
         raise ConfigError(f"--camera {camera!r}: a camera name is letters, digits, _ and - (it names a feature)")
     if size is not None and (len(size) != 2 or min(size) < 2 or size[0] % 2 or size[1] % 2):
-        raise ConfigError(f"--size {size}: width and height must be even numbers >= 2 (H.264 in 4:2:0)")
+        raise ConfigError(f"--size {size[0]}x{size[1]}: width and height must be even numbers >= 2 (H.264 in 4:2:0)")
     if future < 1 or step_s <= 0:
         raise ConfigError(f"future {future} x {step_s} s: give at least one waypoint a positive step apart")
     if expansions is not None and fps != 5:

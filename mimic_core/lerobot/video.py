@@ -21,8 +21,8 @@ CODEC = "libx264"
 PIX_FMT = "yuv420p"
 #: frames between keyframes (LeRobot encodes with g=2)
 GOP = 2
-#: x264's constant rate factor: 20 keeps the frames close to the log's JPEGs (quality 92) at these sizes
-CRF = 20
+#: x264's constant rate factor: 18 keeps the frames close to the log's JPEGs (quality 92) at these sizes
+CRF = 18
 
 
 def encode_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: int, width: int, height: int) -> int:

@@ -21,6 +21,7 @@ COMMANDS = [
     "predict",
     "export",
     "export-foxglove",
+    "export-lerobot",
     "baseline",
     "eval",
     "failures",
