@@ -11,7 +11,7 @@ _EXPORTS = {
     "export_lerobot": "export",
     "LeRobotFolder": "read",
     "open_lerobot": "read",
-    "is_lerobot_folder": "read",
+    "is_lerobot_folder": "format",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__ = lazy_getattr(__name__, _EXPORTS)

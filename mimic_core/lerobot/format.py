@@ -16,6 +16,9 @@ the export with.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 #: the format version LeRobot 0.4.x reads (``meta/info.json`` ``codebase_version``)
 CODEBASE_VERSION = "v3.0"
 INFO_PATH = "meta/info.json"
@@ -76,3 +79,9 @@ def action_names(steps: int, step_s: float) -> list[str]:
 def video_key(camera: str) -> str:
     """The video feature of a camera name: ``observation.images.<camera>``."""
     return IMAGES_PREFIX + camera
+
+
+def is_lerobot_folder(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a folder holding ``meta/info.json`` (a LeRobot dataset's, by its layout)."""
+    p = Path(path)
+    return p.is_dir() and (p / INFO_PATH).is_file()

@@ -15,13 +15,16 @@ def register(app: typer.Typer) -> None:
         "info",
         help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, duration, "
         "distance travelled, speed statistics and warnings. Chunks are CRC-checked as they are read; --check "
-        "reads and checks every chunk first.\n\n"
+        "reads and checks every chunk first. A LeRobot dataset folder (meta/info.json, e.g. from mimic "
+        "export-lerobot) gets its fps, features, videos, tasks and episodes (index, length, duration, tasks).\n\n"
         "Example: mimic info recordings/sample/log_000.mcap --check --json",
     )(info)
 
 
 def info(
-    log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
+    log_path: Path = typer.Argument(
+        ..., metavar="LOG", help="An MCAP log file, or a LeRobot dataset folder (one with meta/info.json)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
     check: bool = typer.Option(
@@ -34,6 +37,11 @@ def info(
     from mimic_core.io import open_log
     from mimic_core.io.describe import check_chunks, describe_log
 
+    if log_path.is_dir():  # a LeRobot dataset: its episodes play the part of logs
+        from mimic_viz.commands._lerobot import info_dataset
+
+        info_dataset(log_path, as_json)
+        return
     with open_log(log_path, roles=parse_roles(role)) as log:
         checked = check_chunks(log) if check else None
         d = describe_log(log)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import typer
 
+from mimic_core.errors import ConfigError
+from mimic_core.lerobot.format import is_lerobot_folder
 from mimic_core.parsing import parse_list
 from mimic_viz.commands._common import print_json
 from mimic_viz.rerun.options import (
@@ -35,7 +37,10 @@ def register(app: typer.Typer) -> None:
         "image), the point cloud, speed / yaw rate / GPS-odometry series, and curation labels beside the "
         "simulator's truth. A folder gives one recording per log (the viewer's recording picker switches). "
         "With a policy's --predictions and --samples: its modes in 3-D and in the image, each head's modes, "
-        "the errors per sample over time; with --anchors, its anchor sets.\n\n"
+        "the errors per sample over time; with --anchors, its anchor sets. A LeRobot dataset folder "
+        "(meta/info.json, e.g. from mimic export-lerobot) gives one recording per episode (or --episode N): "
+        "its camera frames, the state as series and, for the toolkit's exports, the pose and each frame's future "
+        "in 3-D.\n\n"
         f"{layers_help()}\n\n"
         "Example: mimic view recordings/sample/log_000.mcap --catalog recordings/catalog.parquet "
         "--save recordings/log_000.rrd --start 10 --end 40",
@@ -71,6 +76,9 @@ def view(
         help="The camera as H.264 (a Rerun VideoStream, a tenth of the JPEGs' size; default where PyAV is "
         "installed) or the log's JPEGs passed through.",
     ),
+    episode: list[int] | None = typer.Option(
+        None, "--episode", metavar="N", help="A LeRobot dataset's episode to show (repeatable; default: all)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
 
@@ -96,17 +104,25 @@ def view(
             if k in named or why == "nothing in range":
                 print(f"  skipped {k}: {why}", file=sys.stderr)
 
-    results = view_logs(
-        logs,
-        out,
-        layers=layers,
-        start_s=start,
-        end_s=end,
-        catalog=catalog,
-        opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every, depth_stride=depth_stride, video=video),
-        progress=report,
-        policy=policy,
-    )
+    if any(is_lerobot_folder(p) for p in logs):  # a LeRobot dataset: its episodes play the part of logs
+        from mimic_viz.commands._lerobot import dataset_alone
+        from mimic_viz.rerun.lerobot import view_dataset
+
+        results = view_dataset(dataset_alone(logs), out, episode or None, progress=report)
+    else:
+        if episode:
+            raise ConfigError("--episode picks an episode of a LeRobot dataset folder; the paths given are logs")
+        results = view_logs(
+            logs,
+            out,
+            layers=layers,
+            start_s=start,
+            end_s=end,
+            catalog=catalog,
+            opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every, depth_stride=depth_stride, video=video),
+            progress=report,
+            policy=policy,
+        )
     if as_json:
         print_json(
             [

@@ -1,0 +1,206 @@
+"""``mimic view`` of a LeRobot dataset folder: one recording per episode, as a log gets one.
+
+Read without LeRobot (:mod:`mimic_core.lerobot.read`): each camera's frames from its video (PyAV), as JPEGs
+on ``camera/image`` (a second camera under ``camera/<key>``); every dimension of ``observation.state`` as a
+series (``series/state/<name>``); and, where the state is the toolkit's (v, w, x, y, yaw) and the action its
+flattened future waypoints (``mimic export-lerobot``), the robot's pose and path in 3-D with each frame's
+future drawn from the robot, as the log viewer draws the recorded future. The timeline is ``frame`` (the
+episode's frame_index), with ``log_time`` too where the rows carry the log's ``t_ns``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from contextlib import nullcontext
+from pathlib import Path
+
+import numpy as np
+
+from mimic_core.errors import ConfigError
+from mimic_core.io.atomic import atomic_write
+from mimic_core.lerobot import format as fmt
+from mimic_core.lerobot.read import LeRobotFolder
+from mimic_viz import style
+from mimic_viz.rerun import entities
+from mimic_viz.rerun.recording import APPLICATION_ID, Output, RecordResult, serve_web
+from mimic_viz.rerun.timeline import FRAME_TIMELINE, LOG_TIME_TIMELINE, use_log_clock
+
+#: JPEG quality of the frames sent to Rerun (the logs store theirs at 92)
+JPEG_QUALITY = 90
+STATE_SERIES = "series/state"
+
+
+def _columns(rows) -> list:
+    import rerun as rr
+
+    cols = [rr.TimeColumn(FRAME_TIMELINE, sequence=rows["frame_index"].to_numpy())]
+    if "t_ns" in rows.columns:
+        cols.append(rr.TimeColumn(LOG_TIME_TIMELINE, timestamp=rows["t_ns"].to_numpy().astype("datetime64[ns]")))
+    return cols
+
+
+def _jpeg(img: np.ndarray) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", img[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise ValueError("a frame did not encode as JPEG")
+    return buf.tobytes()
+
+
+def _vectors(rows, key: str) -> np.ndarray | None:
+    if key not in rows.columns:
+        return None
+    return np.asarray(rows[key].to_list(), np.float64)
+
+
+def record_episode(rec, folder: LeRobotFolder, index: int) -> RecordResult:
+    """Log episode ``index`` of ``folder`` into ``rec``; returns what it holds."""
+    import rerun as rr
+
+    use_log_clock(rec)
+    rows = folder.rows(index)
+    res = RecordResult(log=f"{folder.path.name} episode {index}")
+    n = rows.height
+    frame_of = dict(zip(rows["frame_index"].to_list(), range(n), strict=True))
+    t_ns = rows["t_ns"].to_numpy() if "t_ns" in rows.columns else None
+    for j, key in enumerate(folder.video_keys):
+        path = entities.IMAGE if j == 0 else f"{entities.CAMERA}/{key}"
+        sent = 0
+        for t, img in folder.images(index, key):
+            k = int(round(t * folder.fps))
+            if k not in frame_of:
+                continue
+            rec.set_time(FRAME_TIMELINE, sequence=k)
+            if t_ns is not None:
+                rec.set_time(LOG_TIME_TIMELINE, timestamp=np.datetime64(int(t_ns[frame_of[k]]), "ns"))
+            rec.log(path, rr.EncodedImage(contents=_jpeg(img), media_type="image/jpeg"))
+            sent += 1
+        res.rows[key] = sent
+    state = _vectors(rows, fmt.STATE_KEY)
+    if state is not None:
+        names = folder.features[fmt.STATE_KEY].get("names") or [str(i) for i in range(state.shape[1])]
+        if isinstance(names, dict):  # LeRobot's older {"motors": [...]} form
+            names = next(iter(names.values()))
+        for d, name in enumerate(names[: state.shape[1]]):
+            rec.send_columns(
+                f"{STATE_SERIES}/{name}", indexes=_columns(rows), columns=rr.Scalars.columns(scalars=state[:, d])
+            )
+        res.rows["state"] = n
+        if list(names) == list(fmt.STATE_NAMES):
+            res.rows["pose"] = _log_pose(rec, rows, state)
+            action = _vectors(rows, fmt.ACTION_KEY)
+            anames = folder.features.get(fmt.ACTION_KEY, {}).get("names") or []
+            if action is not None and len(anames) == action.shape[1] and anames[:3] == fmt.action_names(1, 0.2)[:3]:
+                res.rows["future"] = _log_future(rec, rows, action)
+            else:
+                res.skipped["future"] = "the action is not the toolkit's future waypoints"
+        else:
+            res.skipped["pose"] = "observation.state is not (v, w, x, y, yaw)"
+    else:
+        res.skipped["state"] = "no observation.state"
+    return res
+
+
+def _log_pose(rec, rows, state: np.ndarray) -> int:
+    import rerun as rr
+
+    x, y, yaw = state[:, 2], state[:, 3], state[:, 4]
+    rec.log(
+        entities.PATH_ODOMETRY,
+        rr.LineStrips3D([np.column_stack([x, y, np.zeros_like(x)])], colors=[style.ODOMETRY.rgb], radii=[0.04]),
+        static=True,
+    )
+    quat = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)], -1)
+    rec.send_columns(
+        entities.EGO,
+        indexes=_columns(rows),
+        columns=rr.Transform3D.columns(translation=np.column_stack([x, y, np.zeros_like(x)]), quaternion=quat),
+    )
+    rec.log(
+        entities.EGO_BODY,
+        rr.Boxes3D(half_sizes=[[0.35, 0.25, 0.2]], centers=[[0, 0, 0.2]], colors=[style.EGO.rgb]),
+        static=True,
+    )
+    rec.send_columns("series/motion/speed", indexes=_columns(rows), columns=rr.Scalars.columns(scalars=state[:, 0]))
+    return len(x)
+
+
+def _log_future(rec, rows, action: np.ndarray) -> int:
+    """Each frame's future, drawn from the robot (the waypoints are in its ego frame, so under EGO)."""
+    import rerun as rr
+
+    n = len(action)
+    way = action.reshape(n, -1, 3)
+    valid = (
+        np.asarray(rows[fmt.ACTION_VALID_KEY].to_list(), bool)
+        if fmt.ACTION_VALID_KEY in rows.columns
+        else np.ones(way.shape[:2], bool)
+    )
+    strips = []
+    for i in range(n):
+        k = len(valid[i]) if valid[i].all() else int(np.argmin(valid[i]))  # the waypoints up to the first gap
+        pts = np.vstack([[0.0, 0.0], way[i, :k, :2]])
+        strips.append(np.column_stack([pts, np.full(len(pts), 0.03)]))
+    rec.send_columns(
+        f"{entities.EGO}/future",
+        indexes=_columns(rows),
+        columns=rr.LineStrips3D.columns(strips=strips, colors=np.tile(style.TRUTH.rgb, (n, 1)), radii=np.full(n, 0.06)),
+    )
+    return n
+
+
+def _blueprint(folder: LeRobotFolder):
+    import rerun.blueprint as rrb
+
+    views = [rrb.Spatial2DView(name="camera", origin=entities.CAMERA)]
+    views.append(rrb.Spatial3DView(name="world", origin=entities.WORLD))
+    views.append(rrb.TimeSeriesView(name="series", origin=entities.SERIES))
+    return rrb.Blueprint(rrb.Horizontal(*views))
+
+
+def view_dataset(path: Path, output: Output, episodes: list[int] | None = None, progress=None) -> list[RecordResult]:
+    """``mimic view DATASET``: one recording per episode (``episodes``: those; default every one)."""
+    import rerun as rr
+
+    folder = LeRobotFolder(path)
+    wanted = episodes if episodes is not None else folder.episodes["episode_index"].to_list()
+    for e in wanted:
+        folder.episode(e)  # a missing episode is one line before anything is written
+    targets: list[Path] = []
+    if output.save is not None:
+        if len(wanted) == 1 and output.save.suffix == ".rrd":
+            targets = [output.save]
+        elif output.save.suffix == ".rrd":
+            raise ConfigError(f"{output.save}: {len(wanted)} episodes give several recordings; --save a folder instead")
+        else:
+            output.save.mkdir(parents=True, exist_ok=True)
+            targets = [output.save / f"episode_{e:06d}.rrd" for e in wanted]
+    elif output.serve_web:
+        tmp = Path(tempfile.mkdtemp(prefix="mimic_view_"))
+        targets = [tmp / f"episode_{e:06d}.rrd" for e in wanted]
+    bp = _blueprint(folder)
+    results = []
+    for i, e in enumerate(wanted):
+        rec = rr.RecordingStream(
+            APPLICATION_ID, recording_id=f"{path.name}_episode_{e:06d}", make_default=False, make_thread_default=False
+        )
+        with atomic_write(targets[i]) if targets else nullcontext() as tmp_path:
+            if tmp_path is not None:
+                rec.save(tmp_path, default_blueprint=bp)
+            elif output.spawn:
+                rec.spawn(default_blueprint=bp)
+            try:
+                res = record_episode(rec, folder, e)
+                res.seconds = folder.episode(e)["length"] / folder.fps
+                rec.flush()
+            finally:
+                rec.disconnect()
+        if targets:
+            res.path = targets[i]
+        results.append(res)
+        if progress:
+            progress(res)
+    if output.serve_web:
+        serve_web(targets, bind=output.bind, web_port=output.web_port)
+    return results
