@@ -37,6 +37,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 import polars as pl
 import pyarrow as pa
@@ -249,8 +250,6 @@ def _open_log(path: Path, key: str, roles: dict[str, str] | None) -> _Log:
 def _resize(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     if (img.shape[1], img.shape[0]) == tuple(size):
         return img
-    import cv2
-
     return cv2.resize(img, tuple(size), interpolation=cv2.INTER_AREA)
 
 

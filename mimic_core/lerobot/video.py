@@ -32,6 +32,7 @@ def encode_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: int
     n = 0
     with av.open(str(path), "w", format="mp4") as out:
         stream = out.add_stream(CODEC, rate=fps)
+        assert isinstance(stream, av.video.stream.VideoStream)  # a video codec gives a video stream
         stream.width, stream.height, stream.pix_fmt = width, height, PIX_FMT
         stream.time_base = Fraction(1, fps)
         stream.codec_context.gop_size = GOP
@@ -61,7 +62,7 @@ def video_info(path: str | os.PathLike) -> dict:
             "video.codec": s.codec_context.codec.canonical_name,
             "video.pix_fmt": s.pix_fmt,
             "video.is_depth_map": False,
-            "video.fps": int(s.base_rate or s.average_rate),
+            "video.fps": int(s.base_rate or s.average_rate or 0),
             "video.channels": 3,
             "has_audio": False,
         }
@@ -78,10 +79,13 @@ def decode_video(path: str | os.PathLike, start_s: float = 0.0) -> Iterator[tupl
     try:
         with av.open(str(path)) as f:
             s = f.streams.video[0]
-            if start_s > 0:
+            if start_s > 0 and s.time_base is not None:
                 f.seek(int(start_s / s.time_base), stream=s, backward=True, any_frame=False)
             for frame in f.decode(s):
-                t = float(frame.pts * frame.time_base) if frame.pts is not None else float(frame.time)
+                if frame.pts is not None and frame.time_base is not None:
+                    t = float(frame.pts * frame.time_base)
+                else:
+                    t = float(frame.time or 0.0)
                 if t + 1e-6 < start_s:
                     continue
                 yield t, frame.to_ndarray(format="rgb24")

@@ -39,8 +39,10 @@ def info_dataset(path: Path, as_json: bool) -> None:
         highlight=False,
     )
     t = Table(title="Features")
-    for col, just in (("feature", "left"), ("dtype", "left"), ("shape", "right"), ("names", "left")):
-        t.add_column(col, justify=just)
+    t.add_column("feature")
+    t.add_column("dtype")
+    t.add_column("shape", justify="right")
+    t.add_column("names")
     for f in d["features"]:
         names = f["names"]
         shown = ", ".join(map(str, names)) if isinstance(names, list) else ("-" if names is None else str(names))
@@ -55,14 +57,10 @@ def info_dataset(path: Path, as_json: bool) -> None:
             highlight=False,
         )
     t = Table(title="Episodes")
-    for col, just in (
-        ("episode", "right"),
-        ("length", "right"),
-        ("duration s", "right"),
-        ("source", "left"),
-        ("task", "left"),
-    ):
-        t.add_column(col, justify=just)
+    for col in ("episode", "length", "duration s"):
+        t.add_column(col, justify="right")
+    t.add_column("source")
+    t.add_column("task")
     for e in d["episodes"][:EPISODES_SHOWN]:
         src = " ".join(str(e[k]) for k in ("source", "log", "split") if k in e) or "-"
         t.add_row(str(e["index"]), str(e["length"]), f"{e['duration_s']:.1f}", src, "; ".join(e["tasks"]) or "-")

@@ -15,6 +15,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
+import rerun as rr
 
 from mimic_core.errors import ConfigError
 from mimic_core.io.atomic import atomic_write
@@ -31,8 +32,6 @@ STATE_SERIES = "series/state"
 
 
 def _columns(rows) -> list:
-    import rerun as rr
-
     cols = [rr.TimeColumn(FRAME_TIMELINE, sequence=rows["frame_index"].to_numpy())]
     if "t_ns" in rows.columns:
         cols.append(rr.TimeColumn(LOG_TIME_TIMELINE, timestamp=rows["t_ns"].to_numpy().astype("datetime64[ns]")))
@@ -56,8 +55,6 @@ def _vectors(rows, key: str) -> np.ndarray | None:
 
 def record_episode(rec, folder: LeRobotFolder, index: int) -> RecordResult:
     """Log episode ``index`` of ``folder`` into ``rec``; returns what it holds."""
-    import rerun as rr
-
     use_log_clock(rec)
     rows = folder.rows(index)
     res = RecordResult(log=f"{folder.path.name} episode {index}")
@@ -103,8 +100,6 @@ def record_episode(rec, folder: LeRobotFolder, index: int) -> RecordResult:
 
 
 def _log_pose(rec, rows, state: np.ndarray) -> int:
-    import rerun as rr
-
     x, y, yaw = state[:, 2], state[:, 3], state[:, 4]
     rec.log(
         entities.PATH_ODOMETRY,
@@ -128,8 +123,6 @@ def _log_pose(rec, rows, state: np.ndarray) -> int:
 
 def _log_future(rec, rows, action: np.ndarray) -> int:
     """Each frame's future, drawn from the robot (the waypoints are in its ego frame, so under EGO)."""
-    import rerun as rr
-
     n = len(action)
     way = action.reshape(n, -1, 3)
     valid = (
@@ -161,8 +154,6 @@ def _blueprint(folder: LeRobotFolder):
 
 def view_dataset(path: Path, output: Output, episodes: list[int] | None = None, progress=None) -> list[RecordResult]:
     """``mimic view DATASET``: one recording per episode (``episodes``: those; default every one)."""
-    import rerun as rr
-
     folder = LeRobotFolder(path)
     wanted = episodes if episodes is not None else folder.episodes["episode_index"].to_list()
     for e in wanted:
