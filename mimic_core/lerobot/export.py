@@ -21,8 +21,9 @@ views, the shifted poses as the state (v and w from the log, w plus the perturba
 policy's dataset takes them), the future from each view along the shifted path (at the last view, the
 sample's label) and the goal in each shifted frame; ``keep`` is True on its last frame, the sample itself.
 
-Episodes are ordered by split (train, val, test: ``info.json``'s ``splits`` are episode ranges), within a
-split the logs by key, then their corrective samples.
+Episodes are ordered by split (train, val, test: ``info.json``'s ``splits`` are episode ranges, a log's
+split the one most of its rows have), within a split the logs by key, each followed by its corrective
+samples.
 """
 
 from __future__ import annotations
@@ -139,12 +140,14 @@ def export_lerobot(
     split_of = {
         r["log"]: r["split"] for r in df.group_by("log").agg(pl.col("split").mode().first()).iter_rows(named=True)
     }
-    order = sorted(names, key=lambda n: (_split_rank(split_of[n]), n))
-    plan: list[tuple[str, str, str | dict]] = []  # (split, kind, what)
-    for sp in [*SPLITS, *sorted({s for s in split_of.values() if s not in SPLITS})]:
-        plan += [(sp, "log", n) for n in order if split_of[n] == sp]
-        if corrective is not None:
-            plan += [(sp, "corrective", r) for r in corrective.iter_rows(named=True) if r["split"] == sp]
+    order = sorted(names, key=lambda n: (_split_rank(split_of[n]), split_of[n], n))
+    samples_of: dict[str, list[dict]] = {}
+    for r in corrective.iter_rows(named=True) if corrective is not None else ():
+        samples_of.setdefault(r["log"], []).append(r)
+    plan: list[tuple[str, str, str | dict]] = []  # (split, kind, what): each log, then its corrective samples
+    for n in order:
+        plan.append((split_of[n], "log", n))
+        plan += [(split_of[n], "corrective", r) for r in samples_of.get(n, [])]
 
     tmp = temp_path_for(out)
     tmp.mkdir(parents=True)
@@ -162,7 +165,7 @@ def export_lerobot(
                 ep = _log_episode(lg, df.filter(pl.col("log") == name), fps, size, future, step_s, sp)
             else:
                 assert expansions is not None
-                ep = _corrective_episode(lg, row, Path(expansions), size, future, step_s, fps)
+                ep = _corrective_episode(lg, row, Path(expansions), size, future, step_s, fps, sp)
             w.add(ep, size)
             if progress is not None:
                 progress(i + 1, len(plan), name if kind == "log" else str(row["id"]))
@@ -333,7 +336,7 @@ def _goal_in(gx, gy, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarra
 
 
 def _corrective_episode(
-    lg: _Log, row: dict, expansions: Path, size: tuple[int, int], future: int, step_s: float, fps: int
+    lg: _Log, row: dict, expansions: Path, size: tuple[int, int], future: int, step_s: float, fps: int, split: str
 ) -> _Episode:
     ld = lg.data
     path = expansions / row["path"]
@@ -379,7 +382,7 @@ def _corrective_episode(
             "log": row["log"],
             "source": "corrective",
             "is_corrective": True,
-            "split": row["split"],
+            "split": split,  # its log's, whose episode it follows
             "sample_id": row["id"],
             "sample_t_ns": int(row["t_ns"]),
             "alpha_used": row.get("alpha_used"),

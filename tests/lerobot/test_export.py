@@ -177,6 +177,22 @@ def test_other_fps_camera_and_size(small_catalog, tmp_path):
     assert np.all(np.abs(np.diff(t) - 100_000_000) <= 50_000_000)  # the camera frame nearest each 0.1 s
 
 
+def test_episodes_are_ordered_by_split_then_log(two_log_catalog, tmp_path):
+    res = export_lerobot(two_log_catalog, tmp_path / "d", size=(32, 18), future=3)
+    info = json.loads((res.path / "meta/info.json").read_text())
+    eps = episodes(res.path).sort("episode_index")
+    cat = pl.read_parquet(two_log_catalog)
+    major = {r["log"]: r["split"] for r in cat.group_by("log").agg(pl.col("split").mode().first()).to_dicts()}
+    rank = {"train": 0, "val": 1, "test": 2}
+    assert eps["log"].to_list() == sorted(major, key=lambda n: (rank[major[n]], n))
+    assert eps["split"].to_list() == [major[n] for n in eps["log"].to_list()]
+    for sp, rng in info["splits"].items():
+        lo, hi = map(int, rng.split(":"))
+        assert eps["split"].to_list()[lo:hi] == [sp] * (hi - lo)
+    rows = data_rows(res.path)  # each frame keeps its own catalog row's split
+    assert sorted(rows["split"].to_list()) == sorted(cat["split"].to_list())
+
+
 @pytest.mark.parametrize(
     ("kwargs", "problem"),
     [
