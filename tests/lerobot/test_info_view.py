@@ -80,7 +80,7 @@ def test_view_records_an_episode(capsys, small_export, tmp_path):
 
 
 def test_bad_dataset_folders_are_one_line_errors(capsys, small_export, tmp_path):
-    res, _catalog, _exp = small_export
+    res, catalog, _exp = small_export
     empty = tmp_path / "empty"
     empty.mkdir()
     rc, _out, err = run(capsys, "info", empty)
@@ -114,3 +114,6 @@ def test_bad_dataset_folders_are_one_line_errors(capsys, small_export, tmp_path)
     rc, _out, err = run(capsys, "view", res.path, res.path, "--save", tmp_path / "z")
     assert rc == 1
     one_line(err, res.path)
+    log = catalog.parent / "log_000.mcap"
+    rc, _out, err = run(capsys, "view", log, "--episode", "0", "--save", tmp_path / "w.rrd")
+    assert rc == 1 and err.strip().startswith("error: --episode picks an episode of a LeRobot dataset"), err
