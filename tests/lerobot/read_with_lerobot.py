@@ -53,6 +53,14 @@ def main(root: str, out: str) -> None:
         images.append(np.round(img.numpy().transpose(1, 2, 0) * 255).astype(np.uint8))
         tasks.append(item["task"])
         behaviors.append(item["behavior"])
+    # a history window, as a policy reads one: the frames 0.4 and 0.2 s before each probed item, and padding
+    hist = LeRobotDataset("local/mimic", root=root, video_backend="pyav", delta_timestamps={keys[0]: [-0.4, -0.2, 0.0]})
+    probe = [0, 1, 5, len(ds) - 1]
+    hist_images, hist_pad = [], []
+    for i in probe:
+        item = hist[i]
+        hist_images.append(np.round(item[keys[0]].numpy().transpose(0, 2, 3, 1) * 255).astype(np.uint8))
+        hist_pad.append(item[f"{keys[0]}_is_pad"].numpy())
     summary = {
         "fps": ds.fps,
         "num_episodes": ds.num_episodes,
@@ -74,6 +82,9 @@ def main(root: str, out: str) -> None:
         task=np.array(tasks),
         behavior=np.array(behaviors),
         summary=np.array(json.dumps(summary)),
+        hist_probe=np.array(probe),
+        hist_images=np.stack(hist_images),
+        hist_pad=np.stack(hist_pad),
         **{k: np.stack(v) for k, v in rows.items()},
     )
 

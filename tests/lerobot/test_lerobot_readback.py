@@ -3,8 +3,9 @@
 LeRobot runs in its own environment (``lerobot_env.py``: the project's packages plus a pinned, --no-deps
 layer), made on first use (about 15 s with a warm pip cache) and kept in ``.venv-lerobot/``. A subprocess
 there opens the folder offline, reads every item (``ds[i]``: LeRobot's parquet loading, its episode index,
-its video decoding at the item's timestamp through its "pyav" backend) and dumps them; the test compares
-each frame with the export's rows, the catalog, the policy's own dataset and the log's camera frames.
+its video decoding at the item's timestamp through its "pyav" backend, and history windows through
+``delta_timestamps``) and dumps them; the test compares each frame with the export's rows, the catalog, the
+policy's own dataset and the log's camera frames.
 
 In CI the environment must be made (a failure fails the test); elsewhere, without network, it is skipped.
 """
@@ -65,6 +66,16 @@ def test_lerobot_reads_every_frame(lerobot, small_export, tmp_path):
     np.testing.assert_array_equal(got["action_valid"], np.stack(rows["action_valid"].to_list()))
     assert got["task"].tolist() == [TASKS[b] for b in rows["behavior"].to_list()]
     assert got["behavior"].tolist() == rows["behavior"].to_list()
+
+    # history windows (delta_timestamps): each probed item's frames 0.4 and 0.2 s back are the frames LeRobot
+    # gives for the items two and one before it in the episode, padded (repeating the first) before its start
+    frame_index = got["frame_index"].reshape(-1)
+    for j, i in enumerate(got["hist_probe"]):
+        for d, offset in enumerate((-2, -1, 0)):
+            pad = frame_index[i] + offset < 0
+            assert got["hist_pad"][j][d] == pad
+            want = got["images"][i + offset] if not pad else got["images"][i - frame_index[i]]
+            assert mean_abs_diff(got["hist_images"][j][d][None], want[None])[0] < 0.5, (i, offset)
 
     # the log's episode against the catalog, the policy's own futures and the log's camera
     cat = pl.read_parquet(catalog).sort("t_ns")
