@@ -29,6 +29,7 @@ COMMANDS = [
     "experiment",
     "closed-loop",
     "collect-online",
+    "yield-probe",
     "distributions",
     "serve",
     "query",

@@ -312,3 +312,54 @@ def test_a_yield_weight_cap_below_one_is_refused():
 
     with pytest.raises(ConfigError, match="yield_weight_max"):
         TrainConfig(catalog="c", out="o", yield_weight_max=0.5)
+
+
+def test_the_yield_probe_replays_every_step_with_the_experts_label(collected, tiny_checkpoint):
+    """Each step of a drive is replayed once, in order, its label's distances those of the drive's file,
+    and the modes' distances are the policy's own (the best mode the controller's choice)."""
+    from mimic_core.eval.yield_probe import AT_1S, AT_2S, COLUMNS, replay_drives, summarize_stops
+
+    out, _doc = collected
+    z = np.load(out / "drives" / "route_000.npz")
+    rows = replay_drives(tiny_checkpoint, out, only_yielding_routes=False)
+    assert [r["step"] for r in rows] == list(range(len(z["t_ns"]))) and set(rows[0]) == set(COLUMNS)
+    lab = z["future"]
+    assert [r["label_2s"] for r in rows] == pytest.approx(np.hypot(lab[:, AT_2S, 0], lab[:, AT_2S, 1]).tolist())
+    assert [r["label_1s"] for r in rows] == pytest.approx(np.hypot(lab[:, AT_1S, 0], lab[:, AT_1S, 1]).tolist())
+    assert all(r["slowest_2s"] <= r["best_2s"] + 1e-9 and 0 <= r["best_score"] <= 1 for r in rows)
+    assert all(r["head_I_1s"] is not None for r in rows)
+    s = summarize_stops(rows, stop_m=1e9)  # every step "stops": the counts are the rows'
+    assert s["stops"] == len(rows) and s["best_stops"] == s["any_stops"] == len(rows)
+    if not z["yielding"].any():
+        assert replay_drives(tiny_checkpoint, out) == []  # no one to yield to: nothing replayed
+
+
+def test_the_yield_probe_summary_tells_scores_from_learning():
+    from mimic_core.errors import ConfigError
+    from mimic_core.eval.yield_probe import reading, summarize_stops
+
+    def row(label, best, slowest):
+        return {
+            "yielding": True,
+            "label_1s": label / 2,
+            "label_2s": label,
+            "best_1s": best / 2,
+            "best_2s": best,
+            "slowest_2s": slowest,
+            "best_score": 0.5,
+            "slowest_score": 0.1,
+            "head_I_1s": 0.3,
+            "head_S_1s": 0.3,
+            "head_M_1s": 0.3,
+        }
+
+    scored_low = [row(0.2, 2.0, 0.3)] * 4 + [row(2.0, 2.0, 2.0)] * 3
+    s = summarize_stops(scored_low)
+    assert (s["steps"], s["stops"], s["best_stops"], s["any_stops"]) == (7, 4, 0, 4)
+    assert s["at_stops"]["label_1s"] == pytest.approx(0.1) and s["elsewhere"]["best_1s"] == pytest.approx(1.0)
+    assert "scored below another" in reading(s)
+    assert "has not learned" in reading(summarize_stops([row(0.2, 2.0, 2.0)] * 4))
+    assert "stops where the expert does" in reading(summarize_stops([row(0.2, 0.3, 0.3)] * 4))
+    assert "never stops" in reading(summarize_stops([row(2.0, 2.0, 2.0)]))
+    with pytest.raises(ConfigError, match="stop distance"):
+        summarize_stops([], stop_m=0)
