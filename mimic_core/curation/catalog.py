@@ -69,6 +69,7 @@ CATALOG_COLUMNS = (
     "truth_behavior",
     "truth_abnormal",
     "truth_abnormal_kind",
+    "camera",
 )
 
 #: column dtypes (what ``curate_log`` produces); a catalog without rows is written with these, so that
@@ -107,6 +108,7 @@ CATALOG_SCHEMA: dict[str, pl.DataType | type[pl.DataType]] = {
     "truth_behavior": _STR,
     "truth_abnormal": _BOOL,
     "truth_abnormal_kind": _STR,
+    "camera": _STR,
 }
 
 
@@ -114,9 +116,10 @@ def config_hash(cfg: CurationConfig) -> str:
     return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
 
-#: columns a catalog written before logs were keyed by their path (and their root recorded) lacks; reading
-#: and adding to such a catalog fill them with nulls
-LATER_COLUMNS = ("log_root",)
+#: columns a catalog written before logs were keyed by their path (and their root recorded), or before the
+#: camera of its samples was recorded (null: the log's default camera), lacks; reading and adding to such a
+#: catalog fill them with nulls
+LATER_COLUMNS = ("log_root", "camera")
 
 
 def split_of(log_name: str, cfg: CurationConfig) -> str:
@@ -150,7 +153,7 @@ def curate_log(
     key = key or path.name
     root = str(Path(root).resolve() if root is not None else path.resolve().parent)
     log_hash = log_hash or content_hash(path)
-    with open_log(path, roles=roles) as log:
+    with open_log(path, roles=roles, camera=cfg.camera) as log:
         # The truth is read after the state, in a pass of its own: its chunks are the state's, decompressed
         # again (about 0.1 ms each), but the decoded truth is never held beside the state (prefetch would keep
         # every message, some 100 MB for an hour-long log).
@@ -158,6 +161,7 @@ def curate_log(
         if not log.has_camera:
             raise NoCameraError(path, "has no camera image topic; curation needs camera frames")
         frame_t = log.frames.t_ns
+        camera = log.camera_name if cfg.camera is not None else None  # null: the log's default camera
         truth = read_truth(log)
         issues = [i.message for i in log.issues]
     if len(traj) < 2:
@@ -216,6 +220,7 @@ def curate_log(
         cols["truth_behavior"] = pl.Series([None] * n, dtype=pl.Utf8)
         cols["truth_abnormal"] = pl.Series([None] * n, dtype=pl.Boolean)
         cols["truth_abnormal_kind"] = pl.Series([None] * n, dtype=pl.Utf8)
+    cols["camera"] = pl.Series([camera] * n, dtype=pl.Utf8)
     return pl.DataFrame(cols).select(CATALOG_COLUMNS)
 
 

@@ -47,6 +47,9 @@ class CurationConfig:
     #: split fractions (train, val, test), assigned by log name
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
+    #: the camera whose frames the samples use (a name ``Log.cameras`` lists, e.g. ``left``); None: each log's
+    #: default (front) camera
+    camera: str | None = None
 
     def __post_init__(self) -> None:
         def bad(name, why):
@@ -72,4 +75,8 @@ class CurationConfig:
             bad("split", "must be three non-negative fractions summing to 1")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The settings (``camera`` only when one is named: a default config's dict, and hash, are as before)."""
+        d = asdict(self)
+        if d["camera"] is None:
+            del d["camera"]
+        return d

@@ -75,6 +75,7 @@ def describe_log(log: Log) -> dict[str, Any]:
         }
     else:
         out["camera"] = None
+    out["cameras"] = [_camera_summary(log, c.name) for c in log.cameras]
     out["trajectory"] = _trajectory_summary(traj)
     out["warnings"] = [i.message for i in log.issues]
     return out
@@ -109,3 +110,20 @@ def _trajectory_summary(traj: EgoTrajectory) -> dict[str, Any]:
             "max": round(float(d.max()), 3),
         }
     return summary
+
+
+def _camera_summary(log: Log, name: str) -> dict:
+    """One camera of the log: name, topics, resolution, rate, frames, whether it is the selected one."""
+    stream = log.camera_stream(name)
+    ch = log.channel(stream.image)
+    cam = log.camera_of(name)
+    return {
+        "name": name,
+        "topic": stream.image,
+        "calibration_topic": stream.calibration,
+        "width": cam.width,
+        "height": cam.height,
+        "rate_hz": round(ch.rate_hz, 3),
+        "frames": len(log.frames_of(name)),
+        "selected": stream.image == log.roles.get("camera"),
+    }

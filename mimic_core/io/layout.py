@@ -31,6 +31,19 @@ TOPICS = {
 }
 
 CAMERA_FRAME_ID = "camera_front"
+
+
+def camera_topics(layout: str, name: str) -> tuple[str, str, str]:
+    """Camera ``name``'s image topic, calibration topic and frame id in a layout: the front camera's with its
+    side word replaced (``/camera/left/image/compressed``, ``/camera/left/camera_info``, ``camera_left``)."""
+    t = TOPICS[layout]
+    return (
+        t["camera"].replace("/front/", f"/{name}/"),
+        t["calibration"].replace("/front/", f"/{name}/"),
+        CAMERA_FRAME_ID.replace("front", name),
+    )
+
+
 BODY_FRAME_ID = "base_link"
 WORLD_FRAME_ID = "world"
 

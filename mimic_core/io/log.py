@@ -25,7 +25,7 @@ from mimic_core.geometry import Camera, CameraMount, coco_front_camera
 from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
-from mimic_core.io.roles import TopicInfo, detect_roles
+from mimic_core.io.roles import SIDES, CameraStream, TopicInfo, detect_cameras, detect_roles
 from mimic_core.io.trajectory import EgoTrajectory, build_trajectory
 
 if TYPE_CHECKING:
@@ -57,15 +57,25 @@ class ChannelInfo:
         return (self.message_count - 1) / ((self.end_ns - self.start_ns) / 1e9)
 
 
-def open_log(path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> Log:
-    """Open an MCAP log. ``roles`` overrides detected topic roles, e.g. ``{"camera": "/cam"}``."""
-    return Log(path, roles=roles, chunk_cache=chunk_cache)
+def open_log(
+    path: str | os.PathLike, roles: dict[str, str] | None = None, *, camera: str | None = None, chunk_cache: int = 8
+) -> Log:
+    """Open an MCAP log. ``roles`` overrides detected topic roles, e.g. ``{"camera": "/cam"}``; ``camera`` selects
+    the camera (a name of ``log.cameras``, e.g. ``"left"``) whose topics play the camera and calibration roles."""
+    return Log(path, roles=roles, camera=camera, chunk_cache=chunk_cache)
 
 
 class Log:
     """An open robot log (see module docstring). Use as a context manager or call ``close()``."""
 
-    def __init__(self, path: str | os.PathLike, roles: dict[str, str] | None = None, *, chunk_cache: int = 8) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        roles: dict[str, str] | None = None,
+        *,
+        camera: str | None = None,
+        chunk_cache: int = 8,
+    ) -> None:
         self.path = Path(path)
         self.issues: list[Issue] = []
         self.file = McapFile(self.path, chunk_cache=chunk_cache, on_issue=self._report)
@@ -98,9 +108,14 @@ class Log:
                     )
                 )
         self._by_topic = {c.topic: c for c in self.channels}
-        self.roles = detect_roles(
-            [TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable) for c in self.channels], roles
-        )
+        infos = [TopicInfo(c.topic, c.schema_name, c.message_count, c.decodable) for c in self.channels]
+        self.cameras: list[CameraStream] = detect_cameras(infos)
+        try:
+            self.roles = detect_roles(infos, roles, camera)
+        except ConfigError as e:
+            self.file.close()
+            raise ConfigError(f"{self.path}: {e}") from None
+        self._default_camera = detect_roles(infos).get("camera") if camera is not None else self.roles.get("camera")
         self._decode_failures: dict[str, int] = {}
         self._prefetch: set[str] = set()
         self._stash: dict[str, list[tuple[int, Any]]] = {}
@@ -166,6 +181,20 @@ class Log:
     @property
     def has_camera(self) -> bool:
         return "camera" in self.roles
+
+    @property
+    def camera_name(self) -> str | None:
+        """The name of the selected camera (the one playing the ``camera`` role), None without one."""
+        topic = self.roles.get("camera")
+        return next((c.name for c in self.cameras if c.image == topic), None)
+
+    def camera_stream(self, name: str) -> CameraStream:
+        """One camera of ``cameras`` by name; a ConfigError naming the cameras there are if there is none."""
+        for c in self.cameras:
+            if c.name == name:
+                return c
+        have = ", ".join(c.name for c in self.cameras) or "none"
+        raise ConfigError(f"{self.path}: no camera {name!r} (cameras: {have})")
 
     # -- messages -------------------------------------------------------------------
     def _decoder(self, ch: ChannelInfo) -> Callable[[bytes], Any] | None:
@@ -285,8 +314,36 @@ class Log:
     @cached_property
     def camera(self) -> Camera:
         """The camera model from the calibration topic, else the Coco fisheye default (with a warning)."""
-        cal = self.role_channel("calibration")
-        problem = "the log has no calibration topic"
+        name = self.camera_name
+        if name is not None and self.roles.get("camera") != self._default_camera:
+            return self._camera_model(
+                self.role_channel("calibration"), self._image_size, f"camera {name} has no calibration topic"
+            )
+        return self._camera_model(self.role_channel("calibration"), self._image_size)
+
+    def camera_of(self, name: str) -> Camera:
+        """The camera model of camera ``name`` (see ``cameras``): its calibration, else the Coco default."""
+        stream = self.camera_stream(name)
+        if stream.image == self.roles.get("camera"):
+            return self.camera
+        cached = self._cameras_read.get(name)
+        if cached is None:
+            cal = self._by_topic[stream.calibration] if stream.calibration else None
+            cached = self._cameras_read[name] = self._camera_model(
+                cal, lambda: self._image_size(name), f"camera {name} has no calibration topic"
+            )
+        return cached
+
+    @cached_property
+    def _cameras_read(self) -> dict[str, Camera]:
+        return {}
+
+    def _camera_model(
+        self,
+        cal: ChannelInfo | None,
+        size: Callable[[], tuple[int, int]],
+        problem: str = "the log has no calibration topic",
+    ) -> Camera:
         if cal is not None:
             for _t, msg in self.messages(cal.topic):
                 try:
@@ -296,7 +353,7 @@ class Log:
                     break
             else:
                 problem = f"calibration topic {cal.topic} has no readable message"
-        width, height = self._image_size()
+        width, height = size()
         cam = coco_front_camera(width, height)
         self._report(
             Issue(
@@ -307,10 +364,10 @@ class Log:
         )
         return cam
 
-    def _image_size(self) -> tuple[int, int]:
+    def _image_size(self, name: str | None = None) -> tuple[int, int]:
         if self.has_camera:
             try:
-                img = self.frames.image(0)
+                img = (self.frames if name is None else self.frames_of(name)).image(0)
                 return int(img.shape[1]), int(img.shape[0])
             except Exception:  # noqa: BLE001 - fall back to the Coco size
                 pass
@@ -318,16 +375,40 @@ class Log:
 
     @cached_property
     def mount(self) -> CameraMount:
-        """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default."""
-        rec = self.metadata.get("camera_mount")
-        if rec:
-            try:
-                return CameraMount(
-                    **{k: float(v) for k, v in rec.items() if k in ("x", "y", "z", "roll", "pitch", "yaw")}
-                )
-            except (ValueError, TypeError):
-                pass
-        return CameraMount()
+        """The camera mounting from metadata ``camera_mount`` (x, y, z, roll, pitch, yaw), else the Coco default.
+
+        For a selected camera other than the default one: :meth:`mount_of` it."""
+        name = self.camera_name
+        if name is not None and self.roles.get("camera") != self._default_camera:
+            return self.mount_of(name)
+        return _mount_from(self.metadata.get("camera_mount")) or CameraMount()
+
+    def mount_of(self, name: str) -> CameraMount:
+        """Camera ``name``'s mounting: metadata ``camera_mount:NAME``, for the default camera ``camera_mount``;
+        else the Coco default turned to the camera's side (left +90 degrees of yaw, right -90, rear 180)."""
+        stream = self.camera_stream(name)
+        found = _mount_from(self.metadata.get(f"camera_mount:{name}"))
+        if found is None and stream.image == self._default_camera:
+            found = _mount_from(self.metadata.get("camera_mount"))
+        if found is not None:
+            return found
+        return CameraMount(yaw=SIDE_YAW.get(name, 0.0))
+
+    def frames_of(self, name: str) -> FrameIndex:
+        """The frame index over camera ``name``'s images (``frames`` for the selected one)."""
+        from mimic_core.io.frames import FrameIndex
+
+        stream = self.camera_stream(name)
+        if stream.image == self.roles.get("camera"):
+            return self.frames
+        cached = self._frames_read.get(name)
+        if cached is None:
+            cached = self._frames_read[name] = FrameIndex(self, self._by_topic[stream.image])
+        return cached
+
+    @cached_property
+    def _frames_read(self) -> dict[str, FrameIndex]:
+        return {}
 
     @cached_property
     def frames(self) -> FrameIndex:
@@ -338,6 +419,19 @@ class Log:
         if camera is None:  # the log has no camera role
             raise NoCameraError(self.path, "has no camera image topic")
         return FrameIndex(self, camera)
+
+
+#: a side camera's yaw on the robot when its log records no mount (radians; positive looks left)
+SIDE_YAW = dict(zip(SIDES, (0.0, np.pi / 2, -np.pi / 2, np.pi), strict=True))
+
+
+def _mount_from(rec: dict[str, str] | None) -> CameraMount | None:
+    if rec:
+        try:
+            return CameraMount(**{k: float(v) for k, v in rec.items() if k in ("x", "y", "z", "roll", "pitch", "yaw")})
+        except (ValueError, TypeError):
+            pass
+    return None
 
 
 #: Pose or GPS messages decoded together (:mod:`~mimic_core.io.pbcolumns`): about 1.5 MB of wire bytes held

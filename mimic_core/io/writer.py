@@ -35,6 +35,7 @@ from mimic_core.io.layout import (
     ROS2_MSGDEFS,
     TOPICS,
     WORLD_FRAME_ID,
+    camera_topics,
 )
 
 if TYPE_CHECKING:
@@ -110,8 +111,8 @@ class LogWriter:
         self._closed = False
         self._chunk_size = int(chunk_size)
         self._group_chunks = bool(group_chunks)
-        media = {self.topics[r]: r for r in ("camera", "depth", "semantic")}
-        self._group_of = lambda topic: media.get(topic, "state")
+        self._media = {self.topics[r]: r for r in ("camera", "depth", "semantic")}
+        self._group_of = lambda topic: self._media.get(topic, "state")
         self._pending: dict[str, list] = {}  # group -> [(channel id, t_ns, data)]
         self._pending_bytes: dict[str, int] = {}
 
@@ -207,15 +208,24 @@ class LogWriter:
             create_time=int(t_ns), log_time=int(t_ns), name=name, media_type=media_type, data=bytes(data)
         )
 
-    def write_image(self, t_ns: int, jpeg: bytes, fmt: str = "jpeg") -> None:
-        """One compressed camera frame (JPEG bytes as encoded, not re-encoded)."""
-        topic = self.topics["camera"]
+    def _camera(self, name: str) -> tuple[str, str, str]:
+        """Camera ``name``'s image topic, calibration topic and frame id (the front's: the layout's own)."""
+        if name == "front":
+            return self.topics["camera"], self.topics["calibration"], CAMERA_FRAME_ID
+        image, calibration, frame_id = camera_topics(self.layout, name)
+        self._media.setdefault(image, f"camera:{name}")  # each camera's frames fill chunks of their own
+        return image, calibration, frame_id
+
+    def write_image(self, t_ns: int, jpeg: bytes, fmt: str = "jpeg", camera: str = "front") -> None:
+        """One compressed camera frame (JPEG bytes as encoded, not re-encoded) of camera ``camera`` (topics:
+        :func:`~mimic_core.io.layout.camera_topics`)."""
+        topic, _, frame_id = self._camera(camera)
         if self.layout == "ros2":
             self._write(
                 topic,
                 "sensor_msgs/msg/CompressedImage",
                 t_ns,
-                {"header": self._header_ros(t_ns, CAMERA_FRAME_ID), "format": fmt, "data": bytes(jpeg)},
+                {"header": self._header_ros(t_ns, frame_id), "format": fmt, "data": bytes(jpeg)},
             )
         else:
             cls = _foxglove_class("foxglove.CompressedImage")
@@ -223,21 +233,21 @@ class LogWriter:
                 topic,
                 "foxglove.CompressedImage",
                 t_ns,
-                cls(timestamp=self._stamp_pb(t_ns), frame_id=CAMERA_FRAME_ID, data=bytes(jpeg), format=fmt),
+                cls(timestamp=self._stamp_pb(t_ns), frame_id=frame_id, data=bytes(jpeg), format=fmt),
             )
 
-    def write_calibration(self, t_ns: int, camera: Camera) -> None:
-        """The camera calibration (Kannala-Brandt fisheye or plumb-bob pinhole)."""
-        name, D, K, R, P = _calibration_arrays(camera)
-        topic = self.topics["calibration"]
+    def write_calibration(self, t_ns: int, camera: Camera, name: str = "front") -> None:
+        """Camera ``name``'s calibration (Kannala-Brandt fisheye or plumb-bob pinhole)."""
+        _, topic, frame_id = self._camera(name)
+        model_name, D, K, R, P = _calibration_arrays(camera)
         if self.layout == "ros2":
-            ros_name = "equidistant" if name == "kannala_brandt" else "plumb_bob"
+            ros_name = "equidistant" if model_name == "kannala_brandt" else "plumb_bob"
             self._write(
                 topic,
                 "sensor_msgs/msg/CameraInfo",
                 t_ns,
                 {
-                    "header": self._header_ros(t_ns, CAMERA_FRAME_ID),
+                    "header": self._header_ros(t_ns, frame_id),
                     "height": int(camera.height),
                     "width": int(camera.width),
                     "distortion_model": ros_name,
@@ -258,10 +268,10 @@ class LogWriter:
                 t_ns,
                 cls(
                     timestamp=self._stamp_pb(t_ns),
-                    frame_id=CAMERA_FRAME_ID,
+                    frame_id=frame_id,
                     width=int(camera.width),
                     height=int(camera.height),
-                    distortion_model=name,
+                    distortion_model=model_name,
                     D=D,
                     K=K,
                     R=R,

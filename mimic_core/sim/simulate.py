@@ -65,6 +65,34 @@ def default_mount() -> CameraMount:
     return CameraMount(x=0.3, y=0.0, z=0.456, roll=0.0, pitch=math.radians(3.0), yaw=0.0)
 
 
+#: the cameras the simulator can write, front first
+CAMERAS = ("front", "left", "right", "rear")
+
+
+def side_mount(name: str, front: CameraMount | None = None) -> CameraMount:
+    """The sim robot's camera ``name`` (:data:`CAMERAS`): the front mount's height and tilt, turned to its side
+    (left +90 degrees of yaw, right -90, rear 180) at the robot's edge (0.2 m out to the sides, 0.3 m back)."""
+    f = front if front is not None else default_mount()
+    if name == "front":
+        return f
+    x, y, yaw = {"left": (0.0, 0.2, math.pi / 2), "right": (0.0, -0.2, -math.pi / 2), "rear": (-0.3, 0.0, math.pi)}[
+        name
+    ]
+    return CameraMount(x=x, y=y, z=f.z, roll=f.roll, pitch=f.pitch, yaw=yaw)
+
+
+def parse_cameras(text: str) -> tuple[str, ...]:
+    """``"front,left"`` -> ("front", "left"): names of :data:`CAMERAS`, each once, the front among them."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in CAMERAS]
+    if bad or not names or len(set(names)) != len(names) or "front" not in names:
+        raise ConfigError(
+            f"cameras: expected a comma-separated list of {', '.join(CAMERAS)} (each once, front among them), "
+            f"got {text!r}"
+        )
+    return tuple(n for n in CAMERAS if n in names)
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """One synthetic log. Validates itself; the bad value is quoted.
@@ -75,7 +103,10 @@ class SimConfig:
     semantic images; quirks: rates of the real-log quirks; camera_hz: the
     camera's (and depth's, semantics') rate, a divisor of 20 (the state is
     always written at 20 Hz): 5 renders only what the policy's 5 Hz samples
-    read, a quarter of the work of the Coco camera's 20.
+    read, a quarter of the work of the Coco camera's 20. cameras: the cameras
+    written (:data:`CAMERAS`, the front among them): each its own image and
+    calibration topic and mount (:func:`side_mount`; metadata ``camera_mount:NAME``);
+    depth and semantics are the front camera's only.
     """
 
     seconds: float = 60.0
@@ -89,6 +120,7 @@ class SimConfig:
     mount: CameraMount = field(default_factory=default_mount)
     jpeg_quality: int = 85
     camera_hz: int = 20
+    cameras: tuple[str, ...] = ("front",)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.seconds, (int, float)) and math.isfinite(self.seconds) and 0 < self.seconds <= 3600):
@@ -110,6 +142,16 @@ class SimConfig:
             or 20 % self.camera_hz
         ):
             raise ConfigError(f"SimConfig: camera_hz must divide 20 (1, 2, 4, 5, 10 or 20), got {self.camera_hz!r}")
+        if (
+            not isinstance(self.cameras, tuple)
+            or not self.cameras
+            or self.cameras[0] != "front"
+            or any(c not in CAMERAS for c in self.cameras)
+            or len(set(self.cameras)) != len(self.cameras)
+        ):
+            raise ConfigError(
+                f"SimConfig: cameras must be front first, then any of left, right, rear, got {self.cameras!r}"
+            )
         if not 1 <= int(self.jpeg_quality) <= 100:
             raise ConfigError(f"SimConfig: jpeg_quality must be in [1, 100], got {self.jpeg_quality!r}")
 
@@ -142,7 +184,12 @@ class SimConfig:
             "mount": json.dumps(self.mount.to_dict(), sort_keys=True),
             "jpeg_quality": str(int(self.jpeg_quality)),
             **({"camera_hz": str(self.camera_hz)} if self.camera_hz != 20 else {}),
+            **({"cameras": ",".join(self.cameras)} if self.cameras != ("front",) else {}),
         }
+
+    def mounts(self) -> dict[str, CameraMount]:
+        """Each camera's mount (the front's is ``mount``)."""
+        return {name: side_mount(name, self.mount) for name in self.cameras}
 
 
 @dataclass
@@ -228,7 +275,12 @@ def _is_complete(path: Path, config: SimConfig) -> bool:
                     want = config.fingerprint()
                     # the camera rate sits in the fingerprint only when it is not 20 Hz
                     got_hz = md.metadata.get("camera_hz", "20")
-                    return got_hz == str(config.camera_hz) and all(md.metadata.get(k) == v for k, v in want.items())
+                    got_cams = md.metadata.get("cameras", "front")  # so are the cameras, when more than the front
+                    return (
+                        got_hz == str(config.camera_hz)
+                        and got_cams == ",".join(config.cameras)
+                        and all(md.metadata.get(k) == v for k, v in want.items())
+                    )
     except Exception:
         return False
     return False
@@ -253,6 +305,8 @@ def simulate_log(
     scene, traj = build(config)
     camera = coco_front_camera(config.width, config.height)
     renderer = SceneRenderer(camera, config.mount)
+    mounts = config.mounts()
+    others = {name: SceneRenderer(camera, m) for name, m in mounts.items() if name != "front"}
     truth = truth_messages(scene, traj)
     # odometry and truth share the scene frame; its geodetic origin is in the metadata (origin_lat/lon/alt)
     enu = LocalENU(*scene.geo_origin)
@@ -282,17 +336,24 @@ def simulate_log(
         w.add_metadata("mimic.sim", meta)
         # the reader takes the mounting from "camera_mount"; without it a sim log read as the Coco default mount
         w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in config.mount.to_dict().items()})
+        for name in others:  # each other camera's mount, read back by Log.mount_of
+            w.add_metadata(f"camera_mount:{name}", {k: repr(float(v)) for k, v in mounts[name].to_dict().items()})
         w.write_json(SCENE_TOPIC, int(traj.t_ns[0]), scene.to_dict(), "mimic.sim.Scene")
         for k in range(N):
             t = int(traj.t_ns[k])
             if k % 20 == 0:
                 w.write_calibration(t, camera)
+                for name in others:
+                    w.write_calibration(t, camera, name)
             if k % every == 0:
                 rgb, depth, sem = renderer.render_images(scene, true_pose(traj, k), t)
                 w.write_image(t, encode_jpeg(rgb, config.jpeg_quality))
                 if config.depth:
                     w.write_depth(t, depth)
                     w.write_semantic(t, sem)
+                for name, other in others.items():
+                    side_rgb = other.render_images(scene, true_pose(traj, k), t)[0]
+                    w.write_image(t, encode_jpeg(side_rgb, config.jpeg_quality), camera=name)
             w.write_odometry(
                 t,
                 float(traj.x[k]),
@@ -335,6 +396,7 @@ def simulate_logs(
     progress: Callable[[int, int, int], None] | None = None,
     camera_hz: int = 20,
     workers: int = 1,
+    cameras: tuple[str, ...] = ("front",),
 ) -> list[SimResult]:
     """Write ``n`` logs ``out_dir/log_000.mcap`` ... (deterministic in ``seed``).
 
@@ -342,7 +404,7 @@ def simulate_logs(
     already complete with the same settings are skipped. camera_hz: see
     :class:`SimConfig`. workers: logs rendered at once in worker processes (each
     log is the same whatever the number; with several, progress is reported per
-    finished log).
+    finished log). cameras: see :class:`SimConfig`.
     progress(log_index, frames_done, frames_total).
     """
     if not isinstance(n, int) or n < 1:
@@ -367,6 +429,7 @@ def simulate_logs(
                 depth=depth,
                 quirks=quirks if quirks is not None else QuirkConfig(),
                 camera_hz=camera_hz,
+                cameras=tuple(cameras),
             )
         )
     if workers > 1 and n > 1:
@@ -405,6 +468,7 @@ def load_scene(source: str | os.PathLike | Log) -> Scene:
 
 
 __all__ = [
+    "CAMERAS",
     "SimConfig",
     "SimResult",
     "build",
@@ -412,6 +476,8 @@ __all__ = [
     "encode_jpeg",
     "load_scene",
     "log_seed",
+    "parse_cameras",
+    "side_mount",
     "simulate_log",
     "simulate_logs",
     "true_pose",

@@ -171,6 +171,20 @@ def _os_error_line(e: OSError) -> str:
     return str(e)
 
 
+#: what ``--camera`` means, wherever a command uses one camera of a log
+CAMERA_HELP = (
+    "Which camera of the logs to use, by the name `mimic info` lists (front, left, right, rear, or a topic's own "
+    "name); default: the front one. Its image and calibration topics play the camera and calibration roles."
+)
+
+
+def camera_option():
+    """The ``--camera NAME`` option (one definition for every command that uses one camera of a log): None
+    (the default) leaves each log's front camera; a name a log does not have is an error naming the log and
+    the cameras it has (:class:`~mimic_core.errors.ConfigError`, raised when the log is opened)."""
+    return typer.Option(None, "--camera", metavar="NAME", help=CAMERA_HELP)
+
+
 def parse_roles(pairs: list[str]) -> dict[str, str]:
     """``["camera=/cam", ...]`` -> ``{"camera": "/cam"}`` (a bad pair is a usage error)."""
     out = {}

@@ -6,7 +6,14 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import fail_if_every_log_failed, per_log_progress, print_json, stdout_console, warn
+from mimic_viz.commands._common import (
+    camera_option,
+    fail_if_every_log_failed,
+    per_log_progress,
+    print_json,
+    stdout_console,
+    warn,
+)
 from mimic_viz.commands._ray import RAY_HELP, WORKERS_HELP, per_log_backend
 
 
@@ -29,13 +36,14 @@ def curate_cmd(
     straight_keep: float = typer.Option(0.35, "--straight-keep", help="Fraction of straight samples kept."),
     seed: int = typer.Option(0, "--seed", help="Seed of goals, balancing and splits."),
     audit: bool = typer.Option(False, "--audit", help="Score labels against the simulator's /sim/truth."),
+    camera: str = camera_option(),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     from mimic_core.curation import CurationConfig, curate, scan_catalog
     from mimic_core.curation.audit import audit_labels
     from mimic_core.io.discover import find_logs
 
-    cfg = CurationConfig(straight_keep=straight_keep, seed=seed)
+    cfg = CurationConfig(straight_keep=straight_keep, seed=seed, camera=camera)
     total = len(find_logs(inputs))
     with (
         per_log_backend(ray, workers) as (backend, n_workers),

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import parse_roles, print_json, stdout_console
+from mimic_viz.commands._common import camera_option, parse_roles, print_json, stdout_console
 
 
 def register(app: typer.Typer) -> None:
     app.command(
         "info",
-        help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, duration, "
+        help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, its cameras, duration, "
         "distance travelled, speed statistics and warnings. Chunks are CRC-checked as they are read; --check "
         "reads and checks every chunk first.\n\n"
         "Example: mimic info recordings/sample/log_000.mcap --check --json",
@@ -24,6 +24,7 @@ def info(
     log_path: Path = typer.Argument(..., metavar="LOG", help="An MCAP log file."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
+    camera: str = camera_option(),
     check: bool = typer.Option(
         False,
         "--check",
@@ -34,7 +35,7 @@ def info(
     from mimic_core.io import open_log
     from mimic_core.io.describe import check_chunks, describe_log
 
-    with open_log(log_path, roles=parse_roles(role)) as log:
+    with open_log(log_path, roles=parse_roles(role), camera=camera) as log:
         checked = check_chunks(log) if check else None
         d = describe_log(log)
     if checked is not None:
@@ -80,7 +81,10 @@ def _print_tables(d: dict) -> None:
         ("role", "left"),
     ):
         t.add_column(col, justify=just)
-    role_of = {v: k for k, v in d["roles"].items()}
+    role_of: dict[str, str] = {}
+    for k, v in d["roles"].items():  # a plain role (camera, calibration) before a camera's own (camera:left)
+        if ":" not in k or v not in role_of:
+            role_of[v] = k
     for c in d["channels"]:
         t.add_row(
             c["topic"],
@@ -99,6 +103,27 @@ def _print_tables(d: dict) -> None:
         )
     else:
         con.print("Camera: [yellow]none[/yellow] - this log has no camera image topic")
+    if len(d["cameras"]) > 1:
+        ct = Table(title="Cameras")
+        for col, just in (
+            ("name", "left"),
+            ("image topic", "left"),
+            ("calibration topic", "left"),
+            ("resolution", "left"),
+            ("rate Hz", "right"),
+            ("frames", "right"),
+        ):
+            ct.add_column(col, justify=just)
+        for c in d["cameras"]:
+            ct.add_row(
+                c["name"] + (" (selected)" if c["selected"] else ""),
+                c["topic"],
+                c["calibration_topic"] or "-",
+                f"{c['width']}x{c['height']}",
+                f"{c['rate_hz']:.2f}",
+                str(c["frames"]),
+            )
+        con.print(ct)
     tr = d["trajectory"]
     if tr["samples"]:
         line = f"Trajectory ({tr['source']}): {tr['samples']} samples, {tr['distance_m']:.1f} m travelled"

@@ -15,7 +15,8 @@ def register(app: typer.Typer) -> None:
         "simulate",
         help="Write synthetic sidewalk-robot logs (fisheye JPEG 20 Hz, calibration, depth, semantics, odometry, "
         "GPS, /sim/truth) as OUT_DIR/log_000.mcap ...; deterministic for a seed; logs already complete are "
-        "skipped. --camera-hz 5 renders the camera only at the policy's 5 Hz (4x less rendering; the state "
+        "skipped. --cameras front,left,right,rear adds side and rear fisheyes. --camera-hz 5 renders the camera "
+        "only at the policy's 5 Hz (4x less rendering; the state "
         "stays 20 Hz); --workers renders several logs at once.\n\n"
         "Example: mimic simulate recordings/sample --logs 2 --seconds 60 --seed 0",
     )(simulate)
@@ -32,11 +33,19 @@ def simulate(
     no_depth: bool = typer.Option(False, "--no-depth", help="Do not write depth and semantic images."),
     camera_hz: int = typer.Option(20, "--camera-hz", help="Camera rate, a divisor of 20 (5: the policy's rate)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Logs rendered at once (processes)."),
+    cameras: str = typer.Option(
+        "front",
+        "--cameras",
+        help="Cameras to write, e.g. front,left,right,rear: each its own image and calibration topic and mount "
+        "(left/right turned +-90 degrees, rear 180); depth and semantics are the front's only.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the logs written) at the end."),
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-    from mimic_core.sim.simulate import simulate_logs
+    from mimic_core.sim.simulate import parse_cameras, simulate_logs
+
+    names = parse_cameras(cameras)
 
     with progress_display(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=as_json
@@ -60,6 +69,7 @@ def simulate(
             progress=progress,
             camera_hz=camera_hz,
             workers=workers,
+            cameras=names,
         )
     if as_json:
         print_json({"logs": [{"path": str(r.path), "frames": r.frames, "skipped": r.skipped} for r in results]})
