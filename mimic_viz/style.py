@@ -103,6 +103,7 @@ TRUE_POSITIVE = _h("#66BB6A")
 ODOMETRY = _c(30, 136, 229)  # odometry path and speed
 GPS = _c(255, 112, 67)  # GPS path, fixes and GPS-odometry disagreement
 EGO = _c(38, 198, 218)  # the robot's body, camera frustum and map position
+CAMERAS = _c(255, 202, 40)  # the frustums of a log's other cameras (beside the selected one's, EGO)
 EGO_RING = _c(96, 104, 116)  # the ring on the ground around the robot in Rerun's 3-D view
 YAW_RATE = _c(142, 36, 170)
 UNDECODED_POINT = _c(180, 180, 180)  # point-cloud colour where the frame's image does not decode

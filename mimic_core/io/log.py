@@ -188,6 +188,11 @@ class Log:
         topic = self.roles.get("camera")
         return next((c.name for c in self.cameras if c.image == topic), None)
 
+    @property
+    def other_cameras(self) -> list[str]:
+        """The names of the cameras other than the selected one, in ``cameras`` order."""
+        return [c.name for c in self.cameras if c.image != self.roles.get("camera")]
+
     def camera_stream(self, name: str) -> CameraStream:
         """One camera of ``cameras`` by name; a ConfigError naming the cameras there are if there is none."""
         for c in self.cameras:

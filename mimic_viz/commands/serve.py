@@ -11,7 +11,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.errors import NO_SUCH_FILE, ConfigError, LogError
-from mimic_viz.commands._common import warn
+from mimic_viz.commands._common import camera_option, warn
 from mimic_viz.rerun.options import AnchorsOpt, CatalogOpt, PerSampleOpt, PredictionsOpt, SamplesOpt
 
 
@@ -21,7 +21,9 @@ def register(app: typer.Typer) -> None:
         help="Serve the web UI (viser) over the .mcap logs under a folder (a log file serves its folder, opened "
         "on that log): pick a log, scrub its frames (slider, play / pause, speed, one frame back / forward) with "
         "the time, behaviour and abnormal flags shown; a 3-D scene with the frame's coloured point cloud, the "
-        "robot and its camera frustum carrying the image, the driven path, the goal, the ground-truth future, "
+        "robot and its camera frustum carrying the image (a log with several cameras: a frustum and an image "
+        "of each; --camera picks the one the panel and the projections use), the driven path, the goal, the "
+        "ground-truth future, "
         "the policy's final modes (best in green) and each horizon's anchors, every layer toggleable. With "
         "--per-sample (or --predictions): a failure browser (sort by any error, filter by behaviour, subset, "
         "split; a click jumps to the frame). Given a fleet index (mimic index) and --query: a hit browser of the "
@@ -66,6 +68,7 @@ def serve(
         help="Depth for the point cloud and the "
         "'What if' views: auto (the log's depth, else flat ground), log, ground, mono:PATH.",
     ),
+    camera: str = camera_option(),
 ) -> None:
 
     from mimic_viz.predictions import PolicyInputs
@@ -88,7 +91,14 @@ def serve(
             raise LogError(log_or_dir, NO_SUCH_FILE)
         raise ConfigError(f"{log_or_dir}: --query needs a fleet index folder (mimic index --out), not a folder of logs")
     options = ServeOptions(
-        catalog=catalog, policy=policy, checkpoint=checkpoint, host=host, port=port, depth=depth, hits=hits
+        catalog=catalog,
+        policy=policy,
+        checkpoint=checkpoint,
+        host=host,
+        port=port,
+        depth=depth,
+        hits=hits,
+        camera=camera,
     )
     web = WebApp(log_or_dir, options)
     try:

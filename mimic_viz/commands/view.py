@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.parsing import parse_list
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import camera_option, print_json
 from mimic_viz.rerun.options import (
     AnchorsOpt,
     BindOpt,
@@ -71,6 +71,7 @@ def view(
         help="The camera as H.264 (a Rerun VideoStream, a tenth of the JPEGs' size; default where PyAV is "
         "installed) or the log's JPEGs passed through.",
     ),
+    camera: str = camera_option(),
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
 
@@ -106,6 +107,7 @@ def view(
         opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every, depth_stride=depth_stride, video=video),
         progress=report,
         policy=policy,
+        camera=camera,
     )
     if as_json:
         print_json(

@@ -17,7 +17,7 @@ import rerun.blueprint as rrb
 
 from mimic_viz import style
 from mimic_viz.rerun import entities
-from mimic_viz.rerun.registry import COLUMNS, View, views_of
+from mimic_viz.rerun.registry import COLUMNS, View, camera_views, views_of
 from mimic_viz.rerun.timeline import FRAME_TIMELINE
 
 #: Relative widths of the columns, and heights of a column's rows: the first row shown gets the lead share.
@@ -54,7 +54,7 @@ def make_view(view: View, follow: bool = True):
     if view.contents is not None:
         kwargs["contents"] = list(view.contents)
     if view.kind == "3d":
-        if follow:
+        if follow and view.follow:
             kwargs["eye_controls"] = rrb.EyeControls3D(
                 tracking_entity=TRACKED_ENTITY, position=EYE_POSITION, look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0]
             )
@@ -69,10 +69,19 @@ def _row(views: list[View], follow: bool):
     return rrb.Horizontal(*shown) if len(shown) > 1 else shown[0]
 
 
-def make_blueprint(layers, timeline: str = FRAME_TIMELINE, header=()) -> rrb.Blueprint:
-    """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`), its time
-    panel on ``timeline``; ``header``: views in a low row above the layers' (a recording of hits: which hit)."""
+def _views(layers, cameras) -> list[View]:
     views = views_of(layers)
+    if "cameras" in layers:
+        views += camera_views(cameras)
+    return views
+
+
+def make_blueprint(layers, timeline: str = FRAME_TIMELINE, header=(), cameras=()) -> rrb.Blueprint:
+    """The blueprint for a recording holding ``layers`` (names from :data:`~.registry.LAYERS`), its time
+    panel on ``timeline``; ``header``: views in a low row above the layers' (a recording of hits: which hit);
+    ``cameras``: the log's other cameras, each a 2-D view beside the selected camera's (with the cameras
+    layer)."""
+    views = _views(layers, cameras)
     follow = TRACKED_LAYER in layers
     cols, shares = [], []
     for column in COLUMNS:
@@ -91,13 +100,13 @@ def make_blueprint(layers, timeline: str = FRAME_TIMELINE, header=()) -> rrb.Blu
     return rrb.Blueprint(root, rrb.TimePanel(timeline=timeline), collapse_panels=False)
 
 
-def view_regions(layers) -> dict[str, tuple[float, float, float, float]]:
+def view_regions(layers, cameras=()) -> dict[str, tuple[float, float, float, float]]:
     """Where each view of :func:`make_blueprint` lies in the viewport, as fractions (x0, y0, x1, y1) of its
     width and height (title bars included). Of a row of tabs only the first (the one shown) is given.
 
     The same shares as the blueprint, so a screenshot of the viewer can be checked view by view.
     """
-    views = views_of(layers)
+    views = _views(layers, cameras)
     columns = [c for c in COLUMNS if any(v.column == c for v in views)]
     total = sum(COLUMN_SHARES[c] for c in columns) if len(columns) > 1 else 1
     out, x = {}, 0.0

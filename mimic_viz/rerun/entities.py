@@ -24,6 +24,16 @@ EGO_BODY = "world/ego/body"  # Boxes3D, static
 #: LineStrips3D, static: a ring on the ground around the robot (scale); the 3-D view's eye tracks it
 EGO_RING = "world/ego/ring"
 EGO_CAMERA = "world/ego/camera"  # Transform3D (mount) + Pinhole frustum, static
+#: the log's other cameras (beside the selected one): per camera NAME, ``EGO_CAMERAS/NAME`` holds its mount
+#: (Transform3D) and frustum (Pinhole), static, and ``EGO_CAMERAS/NAME/image`` its frames (EncodedImage)
+EGO_CAMERAS = "world/ego/cameras"
+
+
+def camera_entity(name: str) -> str:
+    """The entity of another camera ``name`` (see :data:`EGO_CAMERAS`)."""
+    return f"{EGO_CAMERAS}/{name}"
+
+
 PATH_ODOMETRY = "world/path/odometry"  # LineStrips3D, static
 PATH_GPS = "world/path/gps"  # LineStrips3D, static
 GPS_FIX = "world/gps"  # Points3D per fix

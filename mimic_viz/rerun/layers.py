@@ -107,12 +107,14 @@ def _quat_xyzw_yaw(yaw: np.ndarray) -> np.ndarray:
 # -- camera -------------------------------------------------------------------------------
 
 
-def _camera_payloads(excerpt: LogExcerpt):
+def _camera_payloads(excerpt: LogExcerpt, frames=None, numbers: np.ndarray | None = None):
     """(log time ns, media type, encoded bytes) of every camera frame in the excerpt, in one sequential pass;
-    None as the last item when the camera holds raw images (the caller falls back to decoding frames)."""
-    frames = excerpt.frames
+    None as the last item when the camera holds raw images (the caller falls back to decoding frames).
+    ``frames``, ``numbers``: another camera's frame index and the numbers of its frames in the excerpt."""
+    frames = excerpt.frames if frames is None else frames
+    numbers = excerpt.frame_numbers if numbers is None else numbers
     ch = frames.channel
-    lo, hi = int(excerpt.frame_numbers[0]), int(excerpt.frame_numbers[-1]) + 1
+    lo, hi = int(numbers[0]), int(numbers[-1]) + 1
     media = None
     # Foxglove protobuf: the JPEG is sliced out of the wire bytes, never decoded into a message (no copies).
     wire = ch.message_encoding == "protobuf" and ch.schema_name == "foxglove.CompressedImage"
@@ -359,32 +361,7 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
         static=True,
     )
     if excerpt.has_camera:
-        T = excerpt.mount.T_ego_cam
-        q = T.as_quat()  # wxyz
-        rec.log(
-            entities.EGO_CAMERA,
-            rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]),
-            static=True,
-        )
-        cam = excerpt.camera
-        # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
-        half_w = np.radians(cam.fov_deg() / 2.0)
-        rays = cam.unproject(np.array([[cam.cx, 0.0]]))
-        half_h = float(np.arctan2(abs(rays[0, 1]), rays[0, 2]))
-        fx = (cam.width / 2.0) / np.tan(min(half_w, np.radians(80)))
-        fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
-        rec.log(
-            entities.EGO_CAMERA,
-            rr.Pinhole(
-                focal_length=[fx, fy],
-                width=cam.width,
-                height=cam.height,
-                camera_xyz=rr.ViewCoordinates.RDF,
-                image_plane_distance=0.6,
-                color=style.EGO.rgb,
-            ),
-            static=True,
-        )
+        log_frustum(rec, entities.EGO_CAMERA, excerpt.camera, excerpt.mount, style.EGO.rgb)
     for rows in _batches(idx):
         rec.send_columns(
             entities.EGO,
@@ -395,6 +372,75 @@ def log_pose(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
             ),
         )
     return len(idx)
+
+
+def log_frustum(rec, path: str, cam, mount, color) -> None:
+    """A camera's mount (Transform3D from the robot) and frustum (Pinhole) at ``path``, static."""
+    T = mount.T_ego_cam
+    q = T.as_quat()  # wxyz
+    rec.log(path, rr.Transform3D(translation=T.translation, quaternion=[q[1], q[2], q[3], q[0]]), static=True)
+    # A pinhole with the fisheye's horizontal and vertical field of view draws the frustum.
+    half_w = np.radians(cam.fov_deg() / 2.0)
+    rays = cam.unproject(np.array([[cam.cx, 0.0]]))
+    half_h = float(np.arctan2(abs(rays[0, 1]), rays[0, 2]))
+    fx = (cam.width / 2.0) / np.tan(min(half_w, np.radians(80)))
+    fy = (cam.height / 2.0) / np.tan(min(half_h, np.radians(80)))
+    rec.log(
+        path,
+        rr.Pinhole(
+            focal_length=[fx, fy],
+            width=cam.width,
+            height=cam.height,
+            camera_xyz=rr.ViewCoordinates.RDF,
+            image_plane_distance=0.6,
+            color=color,
+        ),
+        static=True,
+    )
+
+
+def log_cameras(rec, excerpt: LogExcerpt, opts: LayerOptions) -> int:
+    """The log's other cameras: each one's mount and frustum under the robot and its frames in the frustum
+    (:data:`~.entities.EGO_CAMERAS`), stamped with the frame shown at their times. JPEG passed through."""
+    log = excerpt.log
+    n = 0
+    for name in log.other_cameras:
+        path = entities.camera_entity(name)
+        log_frustum(rec, path, log.camera_of(name), log.mount_of(name), style.CAMERAS.rgb)
+        frames = log.frames_of(name)
+        numbers = frames.indices_between(excerpt.start_ns, excerpt.end_ns)
+        if not len(numbers):
+            continue
+        blobs: list[bytes] = []
+        times: list[int] = []
+        media = None
+        for item in _camera_payloads(excerpt, frames, numbers):
+            if item is None:  # raw images: decoded one by one
+                for k in numbers:
+                    set_time(rec, excerpt, int(frames.t_ns[int(k)]))
+                    rec.log(f"{path}/image", rr.Image(frames.image(int(k))))
+                    n += 1
+                blobs.clear()
+                break
+            t, media, data = item
+            blobs.append(data)
+            times.append(t)
+            if len(blobs) >= IMAGE_BATCH:
+                _send_images(rec, excerpt, f"{path}/image", blobs, times, media)
+                n += len(times)
+                blobs, times = [], []
+        if blobs:
+            _send_images(rec, excerpt, f"{path}/image", blobs, times, media)
+            n += len(times)
+    return n
+
+
+def _send_images(rec, excerpt: LogExcerpt, path: str, blobs: list, times: list, media) -> None:
+    rec.send_columns(
+        path,
+        indexes=time_columns(excerpt, np.asarray(times, np.int64)),
+        columns=rr.EncodedImage.columns(blob=blob_column(blobs), media_type=[media] * len(blobs)),
+    )
 
 
 #: Rows of a time series (pose, GPS, speed) per send_columns call: what Rerun converts at once stays a

@@ -158,8 +158,12 @@ def view_logs(
     progress=None,
     policy=None,
     marks: Sequence[tuple[int, str]] = (),
+    camera: str | None = None,
 ) -> list[RecordResult]:
     """``mimic view`` as a function: one recording per log, sent to ``output``.
+
+    ``camera``: the camera shown as the log's camera (image, frustum, projections); the log's other cameras
+    are the cameras layer (default: the front one is the log's camera).
 
     ``policy``: the policy's files (:class:`~mimic_viz.predictions.PolicyInputs`, or a
     :class:`~mimic_viz.predictions.PolicyData` already read) for the policy layers.
@@ -186,10 +190,10 @@ def view_logs(
         targets = [tmpdir / f"{key_slug(f.key)}.rrd" for f in found]
     results = []
     for i, path in enumerate(logs):
-        with open_log(path) as log:
+        with open_log(path, camera=camera) as log:
             excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog, policy=policy)
             use, _ = available_layers(excerpt, layers)
-            bp = make_blueprint(use)
+            bp = make_blueprint(use, cameras=log.other_cameras)
             rec = rr.RecordingStream(
                 APPLICATION_ID, recording_id=key_slug(found[i].key), make_default=False, make_thread_default=False
             )

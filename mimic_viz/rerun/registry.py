@@ -36,6 +36,10 @@ def _camera(ex) -> str | None:
     return None if ex.log.has_camera else "the log has no camera"
 
 
+def _other_cameras(ex) -> str | None:
+    return None if len(ex.log.cameras) > 1 else "the log has one camera"
+
+
 def _role(role: str, what: str, camera: bool = False) -> Callable[[object], str | None]:
     def missing(ex) -> str | None:
         ok = role in ex.log.roles and (ex.log.has_camera or not camera)
@@ -94,6 +98,7 @@ def _closed_loop(ex) -> str | None:
 
 
 CAMERA = Need("camera", _camera)
+OTHER_CAMERAS = Need("other cameras", _other_cameras)
 DEPTH = Need("depth", _role("depth", "depth topic", camera=True))
 SEMANTIC = Need("semantic", _role("semantic", "semantic topic", camera=True))
 TRAJECTORY = Need("trajectory", _trajectory)
@@ -135,11 +140,15 @@ class View:
     position: int = 0
     tabs: bool = False
     contents: tuple[str, ...] | None = None
+    #: a 3-D view whose eye follows the robot (when the recording holds the pose layer)
+    follow: bool = True
 
 
 CAMERA_VIEW = View(
     "Camera (fisheye)", "2d", entities.IMAGE, "left", 0, contents=(f"/{entities.IMAGE}", f"/{entities.IMAGE}/**")
 )
+#: the other cameras' frustums and images on the robot (each camera's own 2-D view: :func:`camera_views`)
+CAMERAS_VIEW = View("Cameras on the robot", "3d", entities.EGO_CAMERAS, "left", 1, 2, follow=False)
 DEPTH_VIEW = View("Depth", "2d", entities.DEPTH, "left", 1, 0)
 SEMANTIC_VIEW = View("Semantics", "2d", entities.SEMANTIC, "left", 1, 1)
 EXPANSION_ORIGINAL_VIEW = View("Original", "2d", entities.EXPANSION_ORIGINAL, "left", 2, 0)
@@ -157,6 +166,15 @@ CLOSED_LOOP_LOG_VIEW = View(
 ERRORS_VIEW = View(
     "Policy errors per sample (minADE/minFDE_1s m; TP 1 = hit)", "time_series", entities.ERRORS, "left", 3
 )
+
+
+def camera_views(names) -> list[View]:
+    """A 2-D view of each of the log's other cameras (``names``), beside the selected camera's."""
+    return [
+        View(f"Camera {name}", "2d", entities.camera_entity(name), "left", 0, position=i + 1)
+        for i, name in enumerate(names)
+    ]
+
 
 # -- the layers ---------------------------------------------------------------------------------
 
@@ -216,6 +234,15 @@ LAYERS: dict[str, Layer] = {
             f"{_LAYERS}:log_image",
             (entities.IMAGE,),
             (CAMERA_VIEW,),
+        ),
+        Layer(
+            "cameras",
+            "the log's other cameras (beside the selected one): mount, frustum and frames of each",
+            True,
+            (OTHER_CAMERAS,),
+            f"{_LAYERS}:log_cameras",
+            (entities.EGO_CAMERAS,),
+            (CAMERAS_VIEW,),
         ),
         Layer(
             "depth",

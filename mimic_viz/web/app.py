@@ -73,6 +73,9 @@ class ServeOptions:
     depth: str = "auto"
     max_points: int = MAX_POINTS
     hits: Any = None
+    #: the camera each log is shown through (its image in the panel, the frustum, projections; the log's other
+    #: cameras are each a frustum and an image of their own); None: the front one
+    camera: str | None = None
 
 
 class _Shown:

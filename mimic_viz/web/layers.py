@@ -17,6 +17,8 @@ Node tree (names as viser takes them)::
         camera             the camera's mount
           frustum          the camera frustum carrying the current image (JPEG)
           cloud            the current frame's coloured point cloud (camera frame, float32)
+        cameras/NAME       each other camera's mount (a log with several cameras)
+          frustum          its frustum carrying its image nearest the current frame
 
 Static geometry is sent once per log and toggled by visibility; a frame
 change updates the ego pose, the image, the cloud and the few small lines
@@ -55,6 +57,7 @@ class LayerSpec:
 LAYERS: tuple[LayerSpec, ...] = (
     LayerSpec("cloud", "Point cloud", "the current frame's coloured points, from depth"),
     LayerSpec("robot", "Robot and camera", "the robot's body and the camera frustum with the current image"),
+    LayerSpec("cameras", "Other cameras", "each other camera's frustum with its current image (several cameras)"),
     LayerSpec("path", "Driven path", "the odometry path of the whole log"),
     LayerSpec("future", "Ground-truth future", "the recorded path over the next 8 s"),
     LayerSpec("goal", "Goal", "the catalog's goal of the current sample (closed loop: the step's waypoint)"),
@@ -253,6 +256,30 @@ class SceneLayers:
                 has_data=False,
             )
 
+        for name in sc.other_cameras:
+            T = sc.log.mount_of(name).T_ego_cam
+            api.add_frame(
+                f"/world/ego/cameras/{name}",
+                show_axes=False,
+                wxyz=np.asarray(T.as_quat()),
+                position=np.asarray(T.translation, np.float64),
+            )
+            fov, aspect = sc.other_fov(name)
+            self._add(
+                f"cameras/{name}",
+                "cameras",
+                api.add_camera_frustum(
+                    f"/world/ego/cameras/{name}/frustum",
+                    fov=fov,
+                    aspect=aspect,
+                    scale=FRUSTUM_SCALE,
+                    color=style.CAMERAS.rgb,
+                    thickness=WEB.frustum_m,
+                    format="jpeg",
+                    jpeg_quality=85,
+                ),
+            )
+
     def _build_route(self, api) -> None:
         """A closed-loop drive's route (polyline and waypoints) and its end, static (nothing for other logs)."""
         sc = self.scene
@@ -327,6 +354,11 @@ class SceneLayers:
             img = sc.display_image(i)
             if img is not None and "frustum" in self.nodes:
                 self.nodes["frustum"].image = img
+            if self.visible.get("cameras", True):
+                for name in sc.other_cameras:
+                    other = sc.other_image(name, i)
+                    if other is not None:
+                        self.nodes[f"cameras/{name}"].image = other
             if self.visible.get("cloud", True):
                 pts, cols = sc.cloud(i)
                 if len(pts):

@@ -104,6 +104,7 @@ class LogScene:
         self._clouds: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._panel_images: OrderedDict[int, np.ndarray] = OrderedDict()
         self._display: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._others: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
         self._labels: OrderedDict[int, dict] = OrderedDict()
         tr = self.excerpt.trajectory
         ok = np.isfinite(tr.x) & np.isfinite(tr.y) if len(tr) else np.zeros(0, bool)
@@ -302,10 +303,37 @@ class LogScene:
     @cached_property
     def camera_fov(self) -> tuple[float, float]:
         """(vertical field of view rad, aspect width / height) of the frustum drawn for the fisheye."""
-        cam = self.excerpt.camera
-        rays = cam.unproject(np.array([[cam.cx, 0.0]]))
-        half_h = min(float(np.arctan2(abs(rays[0, 1]), rays[0, 2])), math.radians(80))
-        return 2.0 * half_h, cam.width / cam.height
+        return _fov(self.excerpt.camera)
+
+    @cached_property
+    def other_cameras(self) -> list[str]:
+        """The log's cameras other than the one shown (see ``Log.cameras``), each a frustum and an image."""
+        return self.log.other_cameras if self.has_camera else []
+
+    def other_fov(self, name: str) -> tuple[float, float]:
+        """:attr:`camera_fov` of another camera ``name``."""
+        return _fov(self.log.camera_of(name))
+
+    def other_image(self, name: str, i: int) -> np.ndarray | None:
+        """Another camera's frame nearest frame ``i``'s time at :data:`PANEL_IMAGE_WIDTH`, or None."""
+        frames = self.log.frames_of(name)
+        if not len(frames):
+            return None
+        k = int(frames.index_at(int(self.t_ns[i])))
+
+        def make():
+            import cv2
+
+            try:
+                rgb = frames.image(k)
+            except Exception:  # noqa: BLE001 - a damaged frame shows nothing, the rest goes on
+                return np.zeros((0, 0, 3), np.uint8)
+            scale = PANEL_IMAGE_WIDTH / rgb.shape[1]
+            size = (PANEL_IMAGE_WIDTH, int(round(rgb.shape[0] * scale)))
+            return cv2.resize(rgb, size, interpolation=cv2.INTER_LINEAR if scale > 1 else cv2.INTER_AREA)
+
+        img = _lru_get(self._others, (name, k), make)
+        return img if img.size else None
 
     def image(self, i: int) -> np.ndarray | None:
         """(H, W, 3) uint8 RGB of frame ``i``, or None (no camera, or a frame that does not decode)."""
@@ -417,6 +445,12 @@ class LogScene:
                 cv2.circle(out, c, width + 4, style.BLACK.rgb, -1, cv2.LINE_AA)
                 cv2.circle(out, c, width + 3, style.GOAL.rgb, -1, cv2.LINE_AA)
         return out
+
+
+def _fov(cam) -> tuple[float, float]:
+    rays = cam.unproject(np.array([[cam.cx, 0.0]]))
+    half_h = min(float(np.arctan2(abs(rays[0, 1]), rays[0, 2])), math.radians(80))
+    return 2.0 * half_h, cam.width / cam.height
 
 
 def draw_ground_line(out: np.ndarray, camera, mount, ego_xy: np.ndarray, scale: float, rgb, width: int) -> None:

@@ -150,6 +150,9 @@ class ControlPanel:
                 "Follow the robot", True, hint="the world moves under the robot (off: the world stays)"
             )
             self.legend = gui.add_html("")
+        #: the open log's other cameras: a folder of their images (made per log, none for a log of one camera)
+        self.cameras_folder = None
+        self.camera_images: dict[str, object] = {}
         with gui.add_folder("Layers", order=1, expand_by_default=False):
             self.layer_boxes = {
                 spec.key: gui.add_checkbox(spec.label, app.visible[spec.key], hint=spec.hint) for spec in LAYERS
@@ -218,6 +221,17 @@ class ControlPanel:
         self.slider.disabled = len(scene) < 2
         self.legend.content = legend_html(scene)
         self.image.visible = scene.has_camera
+        if self.cameras_folder is not None:
+            self.cameras_folder.remove()
+            self.cameras_folder, self.camera_images = None, {}
+        if scene.other_cameras:
+            gui = self.app.server.gui
+            with gui.add_folder("Other cameras", order=0.5) as folder:
+                self.camera_images = {
+                    name: gui.add_image(blank_image(), label=f"camera {name}", format="jpeg", jpeg_quality=85)
+                    for name in scene.other_cameras
+                }
+            self.cameras_folder = folder
 
     def show_frame(self, i: int) -> None:
         scene = self.app.scene
@@ -225,6 +239,10 @@ class ControlPanel:
         img = scene.panel_image(i)
         if img is not None:
             self.image.image = img
+        for name, handle in self.camera_images.items():
+            other = scene.other_image(name, i)
+            if other is not None:
+                handle.image = other
         self.info.content = frame_info_html(scene, i)
 
     def show_note(self, text: str) -> None:

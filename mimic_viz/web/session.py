@@ -57,7 +57,7 @@ def open_log_scene(path: os.PathLike | str, options, policy) -> tuple:
     read fails here (the log closed again)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        log = open_log(path)
+        log = open_log(path, camera=options.camera)
         try:
             scene = LogScene(
                 log, catalog=options.catalog, policy=policy, depth=options.depth, max_points=options.max_points

@@ -16,7 +16,7 @@ import rerun.blueprint as rrb
 from rrd import rrd_summary
 from vizhelpers import make_catalog, write_policy_files
 
-from mimic_viz.rerun import blueprint, registry
+from mimic_viz.rerun import blueprint, entities, registry
 from mimic_viz.rerun.registry import COLUMNS, LAYERS, VIEW_KINDS, Layer, View
 from mimic_viz.rerun.timeline import time_columns
 
@@ -55,6 +55,19 @@ def drive_log(tmp_path_factory):
         return simulate_log(
             tmp_path_factory.mktemp("registry") / "drive.mcap",
             SimConfig(seconds=16.0, seed=2, width=96, height=54, quirks=q),
+        ).path
+
+
+@pytest.fixture(scope="module")
+def cameras_log(tmp_path_factory):
+    """2 s, 64x36, a front and a left camera at 5 Hz (the cameras layer draws only logs of several cameras)."""
+    from mimic_core.sim.simulate import SimConfig, simulate_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return simulate_log(
+            tmp_path_factory.mktemp("registry_cameras") / "cameras.mcap",
+            SimConfig(seconds=2.0, seed=3, width=64, height=36, camera_hz=5, cameras=("front", "left")),
         ).path
 
 
@@ -141,17 +154,21 @@ def test_cli_help_does_not_import_rerun(argv):
 # -- what is logged is what is declared -----------------------------------------------------------
 
 
-def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, closed_loop_log, tmp_path):
+def test_each_layer_logs_its_declared_entities_and_no_others(drive_log, closed_loop_log, cameras_log, tmp_path):
     from mimic_viz.rerun import Output, view_logs
 
     catalog = make_catalog(drive_log)
     policy, _ = write_policy_files(drive_log, tmp_path / "policy")
     logged: set[str] = set()
+    own = {"closed_loop": closed_loop_log, "cameras": cameras_log}  # layers that draw only such logs
     for name, layer in LAYERS.items():
-        log = closed_loop_log if name == "closed_loop" else drive_log  # a closed-loop drive's own layer
+        log = own.get(name, drive_log)
         (res,) = view_logs([log], Output(save=tmp_path / f"{name}.rrd"), layers=name, catalog=catalog, policy=policy)
         assert res.rows.get(name, 0) > 0, f"{name}: {res.skipped}"
         paths = {p.lstrip("/") for p in rrd_summary(res.path) if not p.startswith("/__")}
+        if name == "cameras":  # one subtree per camera, named by the log: world/ego/cameras/left, .../left/image
+            assert paths == {f"{entities.EGO_CAMERAS}/left", f"{entities.EGO_CAMERAS}/left/image"}, paths
+            paths = {entities.EGO_CAMERAS}
         assert paths <= set(layer.entities), f"{name} logs undeclared {sorted(paths - set(layer.entities))}"
         logged |= paths
     declared = {p for layer in LAYERS.values() for p in layer.entities}
