@@ -10,6 +10,11 @@ its time until the next sample, for at most :data:`~mimic_core.eval.hold.HOLD_S`
 camera gets everything but the image annotations, drawn at its trajectory's
 samples (at most 20 Hz) instead of at camera frames.
 
+A log with several cameras: the selected camera's annotations are on the plain image topics, each other
+camera's on its own (:func:`~mimic_core.foxglove.topics.camera_topic`: ``/mimic/image/future/left``,
+stamped with that camera's image stamps, drawn with its calibration and mount), and every camera's mount is
+in ``/mimic/tf``.
+
 Geometry is the toolkit's own: the recorded future of each frame
 (:func:`~mimic_core.io.futures.future_world`) in that frame's ego frame, and
 its pixels from :func:`~mimic_core.io.futures.project_ego_ground` (the log's
@@ -41,6 +46,7 @@ from mimic_core.foxglove.topics import (
     IMAGE_TOPICS,
     NO_CAMERA_RATE_HZ,
     TOPICS,
+    camera_topic,
 )
 from mimic_core.foxglove.writer import write_companion
 from mimic_core.geometry import quat_from_yaw
@@ -106,6 +112,7 @@ def export_companion(
     samples: str | os.PathLike | Iterable[str | os.PathLike] = (),
     palette: CompanionPalette = DEFAULT_PALETTE,
     roles: dict[str, str] | None = None,
+    camera: str | None = None,
 ) -> CompanionResult:
     """Write the companion MCAP of one log; returns a :class:`CompanionResult`.
 
@@ -113,14 +120,15 @@ def export_companion(
     flags and goals; ``predictions``: PREDICTIONS file(s) for the policy's
     final modes, read with ``samples`` (SAMPLES file(s); default: the
     SAMPLES.parquet beside each PREDICTIONS file). A catalog or SAMPLES with no
-    row of this log is a warning (their topics are then empty). The output is
-    written atomically.
+    row of this log is a warning (their topics are then empty). ``camera``: the
+    log's camera annotated on the plain image topics (default the front one;
+    the others on their own topics). The output is written atomically.
     """
     log_path, out = Path(log_path), Path(out)
     _check_out(log_path, out)
     predictions = _as_paths(predictions)
     samples = _as_paths(samples) or _samples_beside(predictions)
-    with open_log(log_path, roles=roles) as log:
+    with open_log(log_path, roles=roles, camera=camera) as log:
         frames = _frames(log)
         rows = _catalog_rows(catalog, log.path) if catalog is not None else None
         if rows is not None and not len(rows["t_ns"]):
@@ -144,6 +152,7 @@ def export_companion(
             "world_frame": frames.world,
             "ego_frame": frames.ego,
             "camera_frame": frames.camera or "",
+            **({"other_cameras": ",".join(log.other_cameras)} if frames.camera and log.other_cameras else {}),
             "catalog": str(catalog or ""),
             "predictions": ",".join(map(str, predictions)),
         }
@@ -211,10 +220,14 @@ def _frames(log) -> _Frames:
     frames = log.frames
     if not len(frames):
         raise LogError(log.path, "the camera topic has no frames")
-    topic = log.roles["camera"]
+    return _camera_frames(log, frames, log.roles["camera"], world, ego, DEFAULT_CAMERA_FRAME)
+
+
+def _camera_frames(log, frames, topic: str, world: str, ego: str, default_frame: str) -> _Frames:
+    """The :class:`_Frames` of one camera's frames (``frames``, a FrameIndex over ``topic``)."""
     t_ns = frames.t_ns.astype(np.int64)
     first = next(iter(log.messages(topic)), None)
-    camera = (adapters.frame_id(first[1]) if first else None) or DEFAULT_CAMERA_FRAME
+    camera = (adapters.frame_id(first[1]) if first else None) or default_frame
     stamps = t_ns
     first_stamp = adapters.stamp_ns(first[1]) if first else None
     if first is not None and first_stamp is not None and first_stamp != first[0]:
@@ -288,9 +301,29 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
     goal_at = shown_at(rows["t_ns"], fr.t_ns) if rows is not None else np.full(len(fr.t_ns), -1)
     images = _image_streams(log, fr, ego_future, valid, goal_at, rows, policy, pal) if fr.camera else {}
     cam_tf = None
+    other_tfs: list[tuple[str, tuple]] = []
     if fr.camera:
         T_ego_cam = log.mount.T_ego_cam
         cam_tf = (T_ego_cam.translation, T_ego_cam.as_quat())
+        used = {fr.camera}
+        for name in log.other_cameras:
+            frames = log.frames_of(name)
+            if not len(frames):
+                continue
+            ofr = _camera_frames(log, frames, log.camera_stream(name).image, fr.world, fr.ego, f"camera_{name}")
+            if ofr.camera in used:  # two cameras naming one frame (or none): this one's own
+                ofr.camera = f"camera_{name}"
+            used.add(ofr.camera)
+            oxy, ovalid = future_world(log.trajectory, ofr.t_ns)
+            o_future = world_to_ego_xy(oxy, ofr.states["x"], ofr.states["y"], ofr.states["yaw"])
+            o_goal = shown_at(rows["t_ns"], ofr.t_ns) if rows is not None else np.full(len(ofr.t_ns), -1)
+            o_images = _image_streams(
+                log, ofr, o_future, ovalid, o_goal, rows, policy, pal, camera=(log.camera_of(name), log.mount_of(name))
+            )
+            images.update({camera_topic(t, name): v for t, v in o_images.items()})
+            T = log.mount_of(name).T_ego_cam
+            assert ofr.camera is not None  # a camera's frames name their frame
+            other_tfs.append((ofr.camera, (T.translation, T.as_quat())))
 
     out: dict[str, list] = {t: [] for t in TOPICS}
     for i, t in enumerate(fr.t_ns.tolist()):
@@ -301,6 +334,7 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
         ]
         if cam_tf is not None and fr.camera:  # cam_tf is set exactly when there is a camera
             tfs.append(fm.frame_transform(t, fr.ego, fr.camera, *cam_tf))
+        tfs += [fm.frame_transform(t, fr.ego, frame, *tf) for frame, tf in other_tfs]
         out["/mimic/tf"].append((t, fm.frame_transforms(tfs).SerializeToString()))
         pts = ego_future[i][valid[i]]
         if len(pts) >= 2:
@@ -331,9 +365,12 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
     return {t: v for t, v in out.items() if v or t not in skip}
 
 
-def _image_streams(log, fr: _Frames, ego_future, valid, goal_at, rows, policy, pal: CompanionPalette) -> dict:
-    """The image annotation topics, one message per camera frame: the future (marks, goal, label) and the modes."""
-    camera, mount = log.camera, log.mount
+def _image_streams(
+    log, fr: _Frames, ego_future, valid, goal_at, rows, policy, pal: CompanionPalette, camera=None
+) -> dict:
+    """The image annotation topics, one message per camera frame: the future (marks, goal, label) and the modes.
+    ``camera``: (camera model, mount) of another camera than the selected one, whose frames ``fr`` are."""
+    camera, mount = camera if camera is not None else (log.camera, log.mount)
     st = fr.states
     ok = st["valid"]
     uv, seen = project_ego_ground(camera, mount, ego_future)

@@ -20,6 +20,24 @@ CATALOG_TOPICS = ("/mimic/goal", "/mimic/curation", "/mimic/events")
 PREDICTION_TOPICS = ("/mimic/modes", "/mimic/image/modes")
 #: the topics written only for a log with a camera
 IMAGE_TOPICS = ("/mimic/image/future", "/mimic/image/modes")
+
+
+def camera_topic(base: str, name: str) -> str:
+    """The image annotation topic ``base`` (of :data:`IMAGE_TOPICS`) of the log's other camera ``name``:
+    ``/mimic/image/future/left`` (the selected camera's are the plain ones)."""
+    return f"{base}/{name}"
+
+
+def schema_of(topic: str) -> str:
+    """The schema name of a companion topic (:data:`TOPICS`, or an other camera's :func:`camera_topic`)."""
+    if topic in TOPICS:
+        return TOPICS[topic]
+    for base in IMAGE_TOPICS:
+        if topic.startswith(base + "/"):
+            return TOPICS[base]
+    raise KeyError(topic)
+
+
 #: the time base of a log without a camera: its trajectory's samples, at most this often (Hz)
 NO_CAMERA_RATE_HZ = 20.0
 

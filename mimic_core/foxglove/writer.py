@@ -16,7 +16,7 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from mimic_core.foxglove.messages import MESSAGE_CLASSES
-from mimic_core.foxglove.topics import CURATION_SCHEMA, TOPICS
+from mimic_core.foxglove.topics import CURATION_SCHEMA, TOPICS, schema_of
 from mimic_core.io.atomic import atomic_write
 
 METADATA_NAME = "mimic.companion"
@@ -25,18 +25,19 @@ METADATA_NAME = "mimic.companion"
 def write_companion(
     out: str | os.PathLike, streams: dict[str, list[tuple[int, bytes]]], metadata: dict[str, str]
 ) -> Path:
-    """``streams``: {topic of :data:`~mimic_core.foxglove.topics.TOPICS`: [(log time ns, message bytes)], each
-    sorted by time}; every topic given gets a channel, even an empty one. Returns ``out``."""
+    """``streams``: {topic of :data:`~mimic_core.foxglove.topics.TOPICS` or an other camera's
+    (:func:`~mimic_core.foxglove.topics.camera_topic`): [(log time ns, message bytes)], each sorted by time};
+    every topic given gets a channel, even an empty one (the other cameras' after the rest). Returns ``out``."""
     from mcap_protobuf.schema import build_file_descriptor_set
 
-    order = [t for t in TOPICS if t in streams]
+    order = [t for t in TOPICS if t in streams] + [t for t in streams if t not in TOPICS]
     with atomic_write(out) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
         w.start(profile="", library="mimic-toolkit")
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for topic in order:
-            name = TOPICS[topic]
+            name = schema_of(topic)
             if name not in schemas:
                 if name in MESSAGE_CLASSES:
                     data = build_file_descriptor_set(MESSAGE_CLASSES[name]).SerializeToString()

@@ -8,7 +8,7 @@ import typer
 
 from mimic_core.errors import ConfigError
 from mimic_viz import style
-from mimic_viz.commands._common import parse_roles, print_json
+from mimic_viz.commands._common import camera_option, parse_roles, print_json
 from mimic_viz.rerun.options import CatalogOpt
 
 
@@ -20,7 +20,9 @@ def register(app: typer.Typer) -> None:
         "catalog's goal as 3-D lines in the ego frame (/mimic/future, /mimic/goal), the future projected into the "
         "camera image (/mimic/image/future, pairs with the camera topic's frames), the curation labels and "
         "abnormal flags (/mimic/curation as JSON, /mimic/events as log lines) and, with --predictions, the "
-        "policy's final modes coloured by score, the best green (/mimic/modes, /mimic/image/modes). Open the log "
+        "policy's final modes coloured by score, the best green (/mimic/modes, /mimic/image/modes). A log with "
+        "several cameras: each other camera's annotations on /mimic/image/future/NAME (and .../modes/NAME), its "
+        "mount in /mimic/tf; --camera picks the one on the plain topics. Open the log "
         "and the companion together (see docs/foxglove.md).\n\n"
         "Example: mimic export-foxglove recordings/sample/log_000.mcap --catalog recordings/sample/catalog.parquet "
         "--out recordings/sample/log_000.companion.mcap",
@@ -45,6 +47,7 @@ def export_foxglove(
         "default: the SAMPLES.parquet beside each PREDICTIONS file).",
     ),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
+    camera: str = camera_option(),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as one JSON object."),
 ) -> None:
     from mimic_core.foxglove import export_companion
@@ -62,6 +65,7 @@ def export_foxglove(
         samples=samples or (),
         palette=palette(),
         roles=parse_roles(role),
+        camera=camera,
     )
     if json_out:
         print_json(
