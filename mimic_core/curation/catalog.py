@@ -367,6 +367,15 @@ def curate(
     return res
 
 
+def catalog_cameras(df: pl.DataFrame) -> dict[str, str]:
+    """log -> the camera its samples were curated from, for the logs curated with a named one (``--camera``;
+    the others, and every log of a catalog older than the ``camera`` column, use the log's default camera)."""
+    if "camera" not in df.columns:
+        return {}
+    named = df.select("log", "camera").filter(pl.col("camera").is_not_null()).unique(subset="log", keep="first")
+    return dict(named.iter_rows())
+
+
 def with_later_columns(lf: pl.LazyFrame) -> pl.LazyFrame:
     """A catalog scan with the :data:`LATER_COLUMNS` an older catalog lacks, as nulls, in catalog order."""
     names = lf.collect_schema().names()

@@ -373,7 +373,8 @@ def _expand_log(args) -> tuple[str, list[dict], list[tuple[int, str]]]:
     results: list[dict] = []
     failures: list[tuple[int, str]] = []
     try:
-        log = open_log(log_path)
+        # the camera the log's samples were curated from (the catalog's camera; None: the log's default one)
+        log = open_log(log_path, camera=next((r["camera"] for r in rows if r.get("camera")), None))
     except MimicError as e:
         return name, [], [(int(r["t_ns"]), str(e)) for r in rows]
     with log:

@@ -63,7 +63,7 @@ import polars as pl
 import torch
 from torch.utils.data import Dataset, Sampler
 
-from mimic_core.curation.catalog import catalog_log_roots, scan_catalog
+from mimic_core.curation.catalog import catalog_cameras, catalog_log_roots, scan_catalog
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.curation.smoothing import smooth_window
 from mimic_core.curation.splits import SplitConfig, SplitInfo, assign_splits
@@ -199,6 +199,8 @@ class LogData:
     frame_t_ns: np.ndarray
     camera: np.ndarray
     sidecar: Path | None  # None: opened without images (futures only)
+    #: the log's camera the samples use (the catalog's ``camera``; None: the log's default one)
+    camera_name: str | None = None
 
     def states(self, t_ns: np.ndarray) -> dict[str, np.ndarray]:
         """x, y, yaw (de-flipped), v, w, valid at times (any shape)."""
@@ -238,22 +240,26 @@ def open_log_data(
     hz: float,
     progress: Callable[[int, int], None] | None = None,
     key: str | None = None,
+    camera: str | None = None,
 ) -> LogData:
     """Read what the dataset needs of one log and make sure its frame cache is built (not if cache_dir is None).
 
-    key: the log's key in the catalog (default its file name)."""
+    key: the log's key in the catalog (default its file name); camera: the log's camera (the catalog's
+    ``camera``; None: its default one)."""
     key = key or path.name
     sidecar = None
     if cache_dir is not None:
-        sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress, key=key)[0].sidecar
+        sidecar = ensure_cache(path, size, cache_dir, frames=frames, hz=hz, progress=progress, key=key, camera=camera)[
+            0
+        ].sidecar
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
-        with open_log(path) as log:
+        with open_log(path, camera=camera) as log:
             traj = log.trajectory
             motion = estimate_motion(traj)
             cam = camera_vector(log.camera, log.mount)
             frame_t = log.frames.t_ns.copy()
-    return LogData(key, path, traj, motion.t_s, motion.yaw, frame_t, cam, sidecar)
+    return LogData(key, path, traj, motion.t_s, motion.yaw, frame_t, cam, sidecar, camera)
 
 
 def catalog_hash(path: str | os.PathLike) -> str:
@@ -340,6 +346,7 @@ class PolicyDataset(Dataset):
             names = sorted(set(names) | set(self.corrective["log"].unique().to_list()))
         # every frame of a needed log's catalog rows goes into its cache (history frames are rows too)
         self.logs: dict[str, LogData] = {}
+        cameras = catalog_cameras(full)
         for name in names:
             frames = full.filter(pl.col("log") == name)["frame"].to_numpy()
             cb = None if progress is None else (lambda d, t, name=name: progress(name, d, t))
@@ -351,6 +358,7 @@ class PolicyDataset(Dataset):
                 self.cfg.sample_hz,
                 cb,
                 key=name,
+                camera=cameras.get(name),
             )
         self.with_images = with_images
         self._log_names = list(self.logs)

@@ -87,9 +87,14 @@ def nearest_rows(table: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
     return np.where(np.abs(table[jm] - t) <= np.abs(table[j] - t), jm, j)
 
 
-def sidecar_path(cache_dir: str | os.PathLike, log_name: str, size: int) -> Path:
-    """The sidecar of the log keyed ``log_name`` (a key or a file name) at ``size``."""
-    return Path(cache_dir) / f"{key_slug(log_name)}-{int(size)}.json"
+def sidecar_path(cache_dir: str | os.PathLike, log_name: str, size: int, camera: str | None = None) -> Path:
+    """The sidecar of the log keyed ``log_name`` (a key or a file name) at ``size``; ``camera``: of that camera's
+    frames (None: the log's default camera; a named one's cache files are named after it too)."""
+    return Path(cache_dir) / f"{_slug(log_name, camera)}-{int(size)}.json"
+
+
+def _slug(key: str, camera: str | None) -> str:
+    return key_slug(key) if camera is None else f"{key_slug(key)}@{key_slug(camera)}"
 
 
 def default_cache_dir(catalog: str | os.PathLike) -> Path:
@@ -154,12 +159,14 @@ def ensure_cache(
     log_hash: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     key: str | None = None,
+    camera: str | None = None,
 ) -> tuple[FrameCache, bool]:
     """The cache of one log at ``size`` x ``size``, built if missing or stale: (cache, built now).
 
     frames: camera frames it must hold besides the ``hz`` grid (e.g. a
     catalog's rows). progress(done, total) while building. key: the log's key in its catalog (default its
     file name), which names its cache files, so that same-named logs of a fleet keep caches of their own.
+    camera: the log's camera whose frames are cached (see ``Log.cameras``; None: its default one).
     """
     log_path = Path(log_path)
     size = int(size)
@@ -168,10 +175,12 @@ def ensure_cache(
     want = np.unique(np.asarray(list(frames) if frames is not None else [], np.int64))
     log_hash = log_hash or content_hash(log_path)
     key = key or log_path.name
-    sidecar = sidecar_path(cache_dir, key, size)
+    sidecar = sidecar_path(cache_dir, key, size, camera)
     if _usable(_read_sidecar(sidecar), sidecar, log_hash, size, want):
         return open_cache(sidecar), False
-    build_cache(log_path, size, cache_dir, frames=want, hz=hz, log_hash=log_hash, progress=progress, key=key)
+    build_cache(
+        log_path, size, cache_dir, frames=want, hz=hz, log_hash=log_hash, progress=progress, key=key, camera=camera
+    )
     return open_cache(sidecar), True
 
 
@@ -208,14 +217,16 @@ def _tmp_npy(folder: Path) -> Path:
     return Path(tmp)
 
 
-def _write_arrays(log_path: Path, size: int, cache_dir: Path, frames, hz: float, tmps: list[Path], progress):
+def _write_arrays(
+    log_path: Path, size: int, cache_dir: Path, frames, hz: float, tmps: list[Path], progress, camera=None
+):
     """Decode, resize and write the frames into temporary .npy files (appended to ``tmps``).
 
     Returns (camera frames (N,), their t_ns (N,), whether a foreground array was written).
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the log's recovered damage is reported by whoever curated it
-        with open_log(log_path) as log:
+        with open_log(log_path, camera=camera) as log:
             if not log.has_camera:
                 raise CacheError(f"{log_path}: has no camera image topic; nothing to cache")
             n_frames = len(log.frames)
@@ -253,19 +264,20 @@ def build_cache(
     log_hash: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     key: str | None = None,
+    camera: str | None = None,
 ) -> Path:
-    """(Re)build one log's cache (see the module docstring); returns the sidecar path (key: as for
+    """(Re)build one log's cache (see the module docstring); returns the sidecar path (key, camera: as for
     :func:`ensure_cache`)."""
     log_path = Path(log_path)
     key = key or log_path.name
-    slug = key_slug(key)
+    slug = _slug(key, camera)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     log_hash = log_hash or content_hash(log_path)
     tmps: list[Path] = []
     try:
         try:
-            idx, t_ns, has_fg = _write_arrays(log_path, size, cache_dir, frames, hz, tmps, progress)
+            idx, t_ns, has_fg = _write_arrays(log_path, size, cache_dir, frames, hz, tmps, progress, camera)
         except (MimicError, OSError):
             raise
         except Exception as e:  # noqa: BLE001 - e.g. a frame that does not decode: this log's cache, named
@@ -278,7 +290,7 @@ def build_cache(
         if has_fg:
             _publish(tmps[1], cache_dir / fg_name)
         tmps.clear()
-        sidecar = sidecar_path(cache_dir, key, size)
+        sidecar = sidecar_path(cache_dir, key, size, camera)
         meta = {
             "version": CACHE_VERSION,
             "log": key,
@@ -290,6 +302,7 @@ def build_cache(
             "hz": hz,
             "frames": idx.tolist(),
             "t_ns": t_ns.tolist(),
+            **({"camera": camera} if camera is not None else {}),
         }
         fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix=".tmp-", suffix=".json")
         tmps.append(Path(tmp))

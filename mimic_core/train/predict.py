@@ -171,7 +171,7 @@ def recovery_items(
     for (name,), grp in rows.group_by("log", maintain_order=True):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            with open_log(ds.logs[name].path) as log:
+            with open_log(ds.logs[name].path, camera=ds.logs[name].camera_name) as log:
                 synth = WindowSynth(log, SynthConfig(size=size))
                 for row in grp.iter_rows(named=True):
                     a = alpha if row["_i"] % 2 == 0 else -alpha

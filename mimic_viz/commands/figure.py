@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 from mimic_core.parsing import parse_list
-from mimic_viz.commands._common import warn
+from mimic_viz.commands._common import camera_option, warn
 from mimic_viz.rerun.options import CatalogOpt, PredictionsOpt, SamplesOpt
 
 
@@ -48,6 +48,7 @@ def figure(
     ),
     alpha: float = typer.Option(0.5, "--alpha", help="With --augmentation: lateral shift, metres."),
     style: str = typer.Option("dusk", "--style", help="With --augmentation: relighting style."),
+    camera: str = camera_option(),
 ) -> None:
     from mimic_viz.figures.panels import frame_figure
 
@@ -55,13 +56,13 @@ def figure(
     if augmentation:
         from mimic_viz.figures.augmentation import augmentation_figure
 
-        print(f"wrote {augmentation_figure(log_path, ks, out, alpha=alpha, style=style)}")
+        print(f"wrote {augmentation_figure(log_path, ks, out, alpha=alpha, style=style, camera=camera)}")
         return
     if subset not in ("regular", "recovery"):
         raise typer.BadParameter(f"expected regular or recovery, got {subset!r}", param_hint="--subset")
     panels = PolicyPanels()
     if predictions or samples:
-        panels = policy_panels(log_path, ks, predictions, samples, subset)
+        panels = policy_panels(log_path, ks, predictions, samples, subset, camera)
     path = frame_figure(
         log_path,
         ks,
@@ -73,6 +74,7 @@ def figure(
         images=panels.images or None,
         truths=panels.truths or None,
         title=panels.title(),
+        camera=camera,
     )
     print(f"wrote {path}")
 
@@ -92,7 +94,9 @@ class PolicyPanels:
         return "; ".join(f"frame {k}: {sid}, view synthesised from the shifted pose" for k, sid in self.shifted.items())
 
 
-def policy_panels(log_path: Path, frames: list[int], predictions, samples, subset: str = "regular") -> PolicyPanels:
+def policy_panels(
+    log_path: Path, frames: list[int], predictions, samples, subset: str = "regular", camera: str | None = None
+) -> PolicyPanels:
     """The modes of the frames that are samples of this log in SAMPLES (a warning for the others); a
     recovery sample's view and label from :func:`mimic_viz.failures.shifted_view` (its modes' frame)."""
     from mimic_core.io import open_log
@@ -115,7 +119,7 @@ def policy_panels(log_path: Path, frames: list[int], predictions, samples, subse
         sample = {"sample_id": table["sample_id"][row], "t_ns": int(table["t_ns"][row])}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            with open_log(log_path) as log:
+            with open_log(log_path, camera=camera) as log:
                 view = shifted_view(log, sample, policy)
         for w in caught:  # a view that cannot be synthesised is said once; the log's own warnings are not
             if "shifted view" in str(w.message):

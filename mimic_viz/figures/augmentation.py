@@ -64,8 +64,10 @@ def augmentation_figure(
     profile: str = "sin",
     depth: str = "auto",
     show_holes: bool = True,
+    camera: str | None = None,
 ) -> Path:
-    """Write the figure for windows ending at camera ``frames`` of a log; returns ``out``."""
+    """Write the figure for windows ending at camera ``frames`` of a log; returns ``out``. ``camera``: the log's
+    camera whose frames these are (None: the front one)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,7 +83,7 @@ def augmentation_figure(
     if not frames:
         raise ConfigError("augmentation figure: give at least one frame")
     relighting = Relighting()
-    with open_log(log_path) as log:
+    with open_log(log_path, camera=camera) as log:
         synth = WindowSynth(log, SynthConfig(depth=depth))
         cam, mount = synth.target_camera, synth.mount
         fig, axes = plt.subplots(

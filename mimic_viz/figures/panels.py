@@ -285,9 +285,11 @@ def frame_figure(
     title: str | None = None,
     images: dict[int, np.ndarray] | None = None,
     truths: dict[int, np.ndarray] | None = None,
+    camera: str | None = None,
 ) -> Path:
     """A grid of panels for camera frames ``frames`` of a log, saved to ``out`` (.png, .pdf or .svg).
 
+    ``camera``: the log's camera whose frames these are (see ``Log.cameras``; None: the front one).
     ``modes``: predicted modes per frame number (drawn by score, the best green); ``title``: a line
     above the panels; ``images`` / ``truths``: per frame number, an image and an ego-frame label that
     replace the recorded ones (see :func:`draw_frame`).
@@ -301,7 +303,7 @@ def frame_figure(
     frames = [int(f) for f in frames]
     if not frames:
         raise ConfigError("give at least one frame (--frames F1,F2,...)")
-    with open_log(log_path) as log, plt.rc_context(style.MATPLOTLIB_RC):
+    with open_log(log_path, camera=camera) as log, plt.rc_context(style.MATPLOTLIB_RC):
         excerpt = LogExcerpt(log, catalog=catalog)
         n = len(frames)
         cols = cols or (n if n <= 3 else (2 if n == 4 else 3))
