@@ -136,9 +136,10 @@ def detect_cameras(topics: list[TopicInfo]) -> list[CameraStream]:
     A camera with both a compressed and a raw image topic (``/cam/image_raw`` and ``/cam/image_raw/compressed``)
     is one camera: the compressed one. Names are unique (a name two topics would share gets the topic's own name).
     """
-    groups: dict[tuple[str, ...], list[TopicInfo]] = {}
-    for t in _camera_images(topics):
-        groups.setdefault(_prefix(t.topic) or (t.topic,), []).append(t)
+    groups: dict[tuple, list[TopicInfo]] = {}
+    for t in _camera_images(topics):  # one camera: one prefix and side (/cam/image_raw and its /compressed)
+        key = _prefix(t.topic) or (t.topic.removesuffix("/compressed"),)
+        groups.setdefault((key, _side(t.topic)), []).append(t)
     images = []
     for cands in groups.values():
         compressed = [c for c in cands if c.schema_name in COMPRESSED_IMAGE]

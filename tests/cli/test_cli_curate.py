@@ -128,3 +128,33 @@ def test_a_bare_ray_flag_never_takes_a_log_path_as_its_address():
     assert fill(["curate", "--ray", "--workers", "2"]) == ["curate", "--ray", "local", "--workers", "2"]
     for address in ("10.0.0.5:6379", "ray://head.example:10001", "auto"):
         assert fill(["curate", "--ray", address, "logs"]) == ["curate", "--ray", address, "logs"]
+
+
+def test_camera_curates_the_frames_of_that_camera(capsys, tmp_path, sim_cameras_log):
+    from mimic_core.io import open_log
+
+    front, left = tmp_path / "front.parquet", tmp_path / "left.parquet"
+    rc, _out, err = run(capsys, "curate", sim_cameras_log, "--out", front, "--json")
+    assert rc == 0, err
+    rc, _out, err = run(capsys, "curate", sim_cameras_log, "--out", left, "--camera", "left", "--json")
+    assert rc == 0, err
+    f, g = pl.read_parquet(front), pl.read_parquet(left)
+    assert f["camera"].null_count() == f.height  # the log's default camera, as every catalog before
+    assert g["camera"].unique().to_list() == ["left"]
+    assert f["config_hash"][0] != g["config_hash"][0]
+    with open_log(sim_cameras_log, camera="left") as log:
+        assert log.frames.channel.topic == "/camera/left/image"
+        assert (g["t_ns"].to_numpy() == log.frames.t_ns[g["frame"].to_numpy()]).all()
+    # curating again with the other camera redoes the log (another config), the same one skips it
+    rc, out, _err = run(capsys, "curate", sim_cameras_log, "--out", left, "--camera", "left", "--json")
+    assert json.loads(out)["skipped_unchanged"] == 1
+    rc, out, _err = run(capsys, "curate", sim_cameras_log, "--out", left, "--camera", "rear", "--json")
+    assert json.loads(out)["processed"] == 1 and pl.read_parquet(left)["camera"].unique().to_list() == ["rear"]
+
+
+def test_an_unknown_camera_is_one_error_line_naming_the_cameras(capsys, tmp_path, sim_cameras_log):
+    rc, out, err = run(capsys, "curate", sim_cameras_log, "--out", tmp_path / "c.parquet", "--camera", "top")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, sim_cameras_log)
+    assert "no camera 'top' (cameras: front, left, right, rear)" in err
+    assert not (tmp_path / "c.parquet").exists()

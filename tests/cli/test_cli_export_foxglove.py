@@ -456,3 +456,42 @@ def test_other_writers_logs_without_poses_are_one_line_errors(capsys, path, tmp_
     assert rc == 1
     assert_one_line_error(err, path)
     assert "no pose or GPS" in err and not out.exists()
+
+
+def test_each_camera_is_annotated_with_its_own_model_mount_and_frame(capsys, sim_cameras_log, tmp_path):
+    from mimic_core.geometry.transforms import quat_to_matrix
+    from mimic_core.io import open_log
+
+    out = tmp_path / "cameras.companion.mcap"
+    rc, stdout, err = run(capsys, "export-foxglove", sim_cameras_log, "--out", out, "--json")
+    assert rc == 0, err
+    back = read_companion(out)
+    for name in ("left", "right", "rear"):
+        assert back["channels"][f"/mimic/image/future/{name}"][0] == "foxglove.ImageAnnotations"
+    assert back["metadata"]["mimic.companion"]["other_cameras"] == "left,right,rear"
+    tf = back["messages"]["/mimic/tf"]
+    children = [t.child_frame_id for t in tf[0][1].transforms]
+    assert children == ["base_link", "camera_front", "camera_left", "camera_right", "camera_rear"]
+    for name in ("front", "left", "rear"):
+        with open_log(sim_cameras_log, camera=name) as log:
+            topic = "/mimic/image/future" + ("" if name == "front" else f"/{name}")
+            ann = back["messages"][topic]
+            assert [m[0] for m in ann] == log.frames.t_ns.tolist()  # one per frame of that camera
+            mount = log.mount.T_ego_cam
+            (cam_tf,) = [t for t in tf[5][1].transforms if t.child_frame_id == f"camera_{name}"]
+            q = np.array([cam_tf.rotation.w, cam_tf.rotation.x, cam_tf.rotation.y, cam_tf.rotation.z])
+            assert np.allclose(quat_to_matrix(q), mount.rotation, atol=1e-9)
+            for i in (0, 8, 15):
+                uv, seen = projected_future(log, int(log.frames.t_ns[i]))
+                pts = [points_of(a) for a in ann[i][1].points]
+                got = np.concatenate(pts) if pts else np.zeros((0, 2))
+                assert np.allclose(got, uv[seen], atol=1e-6), name  # drawn through this camera's model and mount
+            if name == "rear":  # the rear camera looks away from the path ahead
+                assert all(not m[1].points for m in ann)
+    # --camera rear: the rear camera on the plain topics, the front one on its own
+    rc, stdout, err = run(capsys, "export-foxglove", sim_cameras_log, "--out", out, "--camera", "rear", "--json")
+    assert rc == 0, err
+    back = read_companion(out)
+    assert (
+        json.loads(stdout)["frame_ids"]["camera"] == "camera_rear" and "/mimic/image/future/front" in back["channels"]
+    )

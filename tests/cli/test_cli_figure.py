@@ -159,3 +159,20 @@ def test_a_recovery_sample_is_drawn_from_its_shifted_view(capsys, tmp_path, cli_
         assert rc == 0 and err == "" and out.strip() == f"wrote {pngs[subset]}", err
     a, b = cv2.imread(str(pngs["regular"])), cv2.imread(str(pngs["recovery"]))
     assert a.shape != b.shape or np.abs(a.astype(int) - b.astype(int)).mean() > 1
+
+
+def test_camera_draws_the_panels_of_that_camera(capsys, tmp_path, sim_cameras_log):
+    front, rear = tmp_path / "front.png", tmp_path / "rear.png"
+    for camera, png in (("front", front), ("rear", rear)):
+        rc, _out, err = run(
+            capsys, "figure", sim_cameras_log, "--frames", "8", "--no-inset", "--camera", camera, "--out", png
+        )
+        assert rc == 0, err
+    a, b = cv2.imread(str(front)), cv2.imread(str(rear))
+    assert a.shape == b.shape and float(abs(a.astype(int) - b.astype(int)).mean()) > 5  # another picture
+    rc, _out, err = run(
+        capsys, "figure", sim_cameras_log, "--frames", "8", "--camera", "top", "--out", tmp_path / "x.png"
+    )
+    assert rc == 1
+    assert_one_line_error(err, sim_cameras_log)
+    assert "(cameras: front, left, right, rear)" in err

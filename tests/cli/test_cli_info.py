@@ -364,3 +364,52 @@ def test_chunks_are_crc_checked_when_first_read_and_all_with_check(capsys, tmp_p
     rc, out, err = run(capsys, "info", src, "--check")
     assert rc == 0 and err == ""
     assert "CRC-checked" in out and "all pass" in out
+
+
+# -- several cameras ------------------------------------------------------------------------------
+
+
+def test_info_lists_every_camera_of_another_writers_log(capsys, ros2_two_camera_log):
+    rc, out, err = run(capsys, "info", ros2_two_camera_log, "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert [
+        (c["name"], c["topic"], c["calibration_topic"], c["width"], c["height"], c["frames"]) for c in d["cameras"]
+    ] == [
+        ("front", "/front_camera/image_raw/compressed", "/front_camera/camera_info", 64, 48, 20),
+        ("left", "/left_camera/image_raw/compressed", "/left_camera/camera_info", 80, 60, 20),
+    ]
+    assert [c["rate_hz"] for c in d["cameras"]] == [10.0, 10.0] and [c["selected"] for c in d["cameras"]] == [
+        True,
+        False,
+    ]
+    assert d["roles"]["camera"] == d["roles"]["camera:front"] and d["roles"]["camera:left"].startswith("/left_camera")
+    rc, out, err = run(capsys, "info", ros2_two_camera_log)
+    assert rc == 0, err
+    assert "Cameras" in out
+    for line in (
+        "front (selected) │ /front_camera/image_raw/compressed │ /front_camera/camera_info │ 64x48",
+        "left             │ /left_camera/image_raw/compressed  │ /left_camera/camera_info  │ 80x60",
+    ):
+        assert line in out, out
+    assert "│ camera:left " in out and "│ calibration:left " in out  # the channel table's role column
+
+
+def test_info_camera_selects_one_and_an_unknown_name_is_one_line(capsys, sim_cameras_log):
+    rc, out, err = run(capsys, "info", sim_cameras_log, "--camera", "rear", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["camera"]["topic"] == "/camera/rear/image" and d["roles"]["calibration"] == "/camera/rear/calibration"
+    assert [c["name"] for c in d["cameras"] if c["selected"]] == ["rear"] and len(d["cameras"]) == 4
+    rc, out, err = run(capsys, "info", sim_cameras_log, "--camera", "top")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, sim_cameras_log)
+    assert "no camera 'top' (cameras: front, left, right, rear)" in err
+
+
+def test_info_of_a_single_camera_log_has_no_cameras_table(capsys, good_log):
+    rc, out, err = run(capsys, "info", good_log, "--json")
+    assert rc == 0, err
+    assert [c["name"] for c in json.loads(out)["cameras"]] == ["front"]
+    rc, out, err = run(capsys, "info", good_log)
+    assert "Cameras" not in out and "Camera: /camera/front/image" in out

@@ -69,3 +69,17 @@ def test_ros2_encoding_without_depth(capsys, tmp_path):
     with open_log(tmp_path / "log_000.mcap") as log:
         assert log.roles["camera"] == "/camera/front/image/compressed" and log.roles["odometry"] == "/odom"
         assert "depth" not in log.roles and "semantic" not in log.roles
+
+
+def test_cameras_writes_each_camera(capsys, tmp_path):
+    args = ["simulate", tmp_path, "--seconds", "0.5", "--size", "32x18", "--no-depth", "--camera-hz", "5"]
+    rc, _out, err = run(capsys, *args, "--cameras", "front,rear,left")
+    assert rc == 0, err
+    with open_log(tmp_path / "log_000.mcap") as log:
+        assert [c.name for c in log.cameras] == ["front", "left", "rear"]
+        assert [len(log.frames_of(c.name)) for c in log.cameras] == [3, 3, 3]
+        assert log.roles["camera"] == "/camera/front/image" and log.roles["camera:rear"] == "/camera/rear/image"
+    rc, _out, err = run(capsys, *args, "--cameras", "left,right")
+    assert rc == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: cameras: ") and "'left,right'" in lines[0], err

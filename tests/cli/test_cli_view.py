@@ -134,3 +134,37 @@ def test_recording_the_camera_pose_and_gps_loads_no_tables_or_image_decoders(tmp
         assert r.returncode == 0, r.stderr
         assert r.stdout.split("\n")[-2] == f"0 {decoders}", r.stdout + r.stderr
         assert out.stat().st_size > 0
+
+
+def test_every_camera_of_another_writers_log_is_recorded(capsys, tmp_path, ros2_two_camera_log):
+    from clihelpers import _viz_module
+
+    rrd = tmp_path / "cameras.rrd"
+    rc, out, err = run(capsys, "view", ros2_two_camera_log, "--save", rrd, "--video", "jpeg", "--json")
+    assert rc == 0, err
+    (res,) = json.loads(out)
+    assert res["rows"]["image"] == 20 and res["rows"]["cameras"] == 20  # the front's frames, the left's
+    summary = _viz_module("rrd").rrd_summary(rrd)
+    assert summary["/camera/image"]["rows"] == 20
+    left = summary["/world/ego/cameras/left"]
+    assert left["static"] and any("Pinhole" in c for c in left["columns"]), left
+    assert any("Transform3D" in c for c in left["columns"]), left
+    assert summary["/world/ego/cameras/left/image"]["rows"] == 20
+    assert summary["/world/ego/camera"]["static"]  # the selected camera's frustum, as before
+    # --camera left: the left camera is the log's camera, the front one the other
+    rrd = tmp_path / "left.rrd"
+    rc, out, err = run(capsys, "view", ros2_two_camera_log, "--camera", "left", "--save", rrd, "--json")
+    assert rc == 0, err
+    summary = _viz_module("rrd").rrd_summary(rrd)
+    assert "/world/ego/cameras/front/image" in summary and "/world/ego/cameras/left" not in summary
+    rc, out, err = run(capsys, "view", ros2_two_camera_log, "--camera", "rear", "--save", tmp_path / "x.rrd")
+    assert rc == 1
+    assert_one_line_error(err, ros2_two_camera_log)
+    assert "(cameras: front, left)" in err
+
+
+def test_a_single_camera_log_has_no_cameras_layer(capsys, tmp_path, cli_log):
+    rc, out, err = run(capsys, "view", cli_log, "--layers", "image,cameras", "--save", tmp_path / "x.rrd", "--json")
+    assert rc == 0, err
+    (res,) = json.loads(out)
+    assert set(res["rows"]) == {"image"} and res["skipped"]["cameras"] == "the log has one camera"

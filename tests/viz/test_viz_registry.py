@@ -235,3 +235,21 @@ def test_a_new_layer_is_one_record_and_one_function(monkeypatch, sim_log, tmp_pa
     assert titles == [registry.WORLD_VIEW.title, PROBE_VIEW.title]
     with pytest.raises(dataclasses.FrozenInstanceError):
         probe.name = "other"  # records are values: a layer is changed by editing its one record
+
+
+def test_each_other_camera_gets_a_view_beside_the_selected_ones():
+    layers = ["image", "pose", "cameras"]
+    shown = {
+        (v.name, str(v.origin)) for v in _blueprint_views(blueprint.make_blueprint(layers, cameras=["left", "rear"]))
+    }
+    assert {
+        ("Camera (fisheye)", "camera/image"),
+        ("Camera left", "world/ego/cameras/left"),
+        ("Camera rear", "world/ego/cameras/rear"),
+        ("Cameras on the robot", "world/ego/cameras"),
+    } <= {(name, origin.lstrip("/")) for name, origin in shown}
+    regions = blueprint.view_regions(layers, cameras=["left", "rear"])
+    row = [regions[t] for t in ("Camera (fisheye)", "Camera left", "Camera rear")]
+    assert [r[1] for r in row] == [0.0, 0.0, 0.0] and row[0][2] == row[1][0] and row[1][2] == row[2][0]
+    # without the cameras layer the names add nothing
+    assert len(_blueprint_views(blueprint.make_blueprint(["image"], cameras=["left"]))) == 1
