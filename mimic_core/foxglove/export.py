@@ -311,7 +311,7 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
             if not len(frames):
                 continue
             ofr = _camera_frames(log, frames, log.camera_stream(name).image, fr.world, fr.ego, f"camera_{name}")
-            if ofr.camera in used:  # two cameras naming one frame (or none): this one's own
+            if ofr.camera is None or ofr.camera in used:  # two cameras naming one frame: this one's own
                 ofr.camera = f"camera_{name}"
             used.add(ofr.camera)
             oxy, ovalid = future_world(log.trajectory, ofr.t_ns)
@@ -322,7 +322,6 @@ def _streams(log, fr: _Frames, rows, policy, pal: CompanionPalette) -> dict[str,
             )
             images.update({camera_topic(t, name): v for t, v in o_images.items()})
             T = log.mount_of(name).T_ego_cam
-            assert ofr.camera is not None  # a camera's frames name their frame
             other_tfs.append((ofr.camera, (T.translation, T.as_quat())))
 
     out: dict[str, list] = {t: [] for t in TOPICS}

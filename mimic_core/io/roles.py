@@ -140,11 +140,10 @@ def detect_cameras(topics: list[TopicInfo]) -> list[CameraStream]:
     for t in _camera_images(topics):  # one camera: one prefix and side (/cam/image_raw and its /compressed)
         key = _prefix(t.topic) or (t.topic.removesuffix("/compressed"),)
         groups.setdefault((key, _side(t.topic)), []).append(t)
-    images = []
-    for cands in groups.values():
-        compressed = [c for c in cands if c.schema_name in COMPRESSED_IMAGE]
-        images.append(_pick(compressed) or _pick(cands))
-    images = sorted(t for t in images if t)
+    picked = [
+        _pick([c for c in cands if c.schema_name in COMPRESSED_IMAGE]) or _pick(cands) for cands in groups.values()
+    ]
+    images: list[str] = sorted(t for t in picked if t)
     names = [_side(t) or _own_name(t) for t in images]
     names = [n if names.count(n) == 1 else _own_name(t) for t, n in zip(images, names, strict=True)]
     names = [n if names.count(n) == 1 else t.strip("/").replace("/", "_") for t, n in zip(images, names, strict=True)]
