@@ -44,7 +44,7 @@ def cache_cmd(
         transient=True,
         disable=as_json,
     ) as bar:
-        for path, folder, frames, key in jobs:
+        for path, folder, frames, key, camera in jobs:
             task = bar.add_task(key, total=None)
             cache, built = ensure_cache(
                 path,
@@ -53,6 +53,7 @@ def cache_cmd(
                 frames=frames,
                 progress=lambda d, t, task=task: bar.update(task, completed=d, total=t),
                 key=key,
+                camera=camera,
             )
             bar.remove_task(task)
             done.append(
@@ -75,16 +76,20 @@ def cache_cmd(
 
 
 def _jobs(inputs, logs, cache_dir, default_cache_dir):
-    """(log path, cache folder, frames it must hold) for each log to cache."""
+    """(log path, cache folder, frames it must hold, key, camera) for each log to cache (a catalog's camera:
+    the one its log was curated from, ``curate --camera``; None: the log's default)."""
     import polars as pl
 
     from mimic_core.curation import catalog_log_roots, scan_catalog
+    from mimic_core.curation.catalog import catalog_cameras
     from mimic_core.expansion.dataset import find_log_paths
     from mimic_core.io.discover import find_logs
 
     if len(inputs) == 1 and inputs[0].suffix == ".parquet":
         catalog = inputs[0]
-        df = scan_catalog(catalog).select("log", "frame").collect()
+        lf = scan_catalog(catalog)
+        df = lf.select("log", "frame", *(["camera"] if "camera" in lf.collect_schema().names() else [])).collect()
+        cameras = catalog_cameras(df)
         names = df["log"].unique().sort().to_list()
         roots = list(logs) if logs else catalog_log_roots(catalog)
         paths = find_log_paths(names, roots)
@@ -92,8 +97,8 @@ def _jobs(inputs, logs, cache_dir, default_cache_dir):
         if missing:
             raise LogError(missing[0], f"log of {catalog} not found under {', '.join(map(str, roots))}")
         folder = Path(cache_dir) if cache_dir else default_cache_dir(catalog)
-        return [(paths[n], folder, df.filter(pl.col("log") == n)["frame"].to_numpy(), n) for n in names]
+        return [(paths[n], folder, df.filter(pl.col("log") == n)["frame"].to_numpy(), n, cameras.get(n)) for n in names]
     found = find_logs(inputs)
     if not found:
         raise LogError(", ".join(map(str, inputs)), "no .mcap logs found")
-    return [(p, Path(cache_dir) if cache_dir else p.resolve().parent / "cache", None, p.name) for p in found]
+    return [(p, Path(cache_dir) if cache_dir else p.resolve().parent / "cache", None, p.name, None) for p in found]

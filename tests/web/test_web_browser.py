@@ -9,6 +9,7 @@ what-if is being computed. The screenshots are kept in ``recordings/web/``
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import re
 import shutil
@@ -167,3 +168,39 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
     err = capfd.readouterr().err
     assert "Traceback" not in err
     assert sum(f"client {second.client_id} left during a what-if" in line for line in err.splitlines()) == 1, err
+
+
+def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
+    """The side and rear cameras' frustums carry their images in 3-D, and their images are in the panel."""
+    from playwright.sync_api import sync_playwright
+
+    from mimic_core.sim.simulate import simulate_log
+    from mimic_viz.web import ServeOptions, WebApp
+
+    path = tmp_path / "cameras.mcap"
+    cfg = quiet_sim(3.0, seed=2, width=160, height=90)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulate_log(path, dataclasses.replace(cfg, camera_hz=5, cameras=("front", "left", "right", "rear")))
+    OUT.mkdir(parents=True, exist_ok=True)
+    with WebApp(path, ServeOptions(port=0)) as app, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(app.url)
+            page.get_by_text(re.compile(r"frame 1 / \d+")).wait_for(timeout=30_000)
+            close = page.locator(".mantine-Notification-closeButton")
+            if close.count():
+                close.first.click()
+            (session,) = app.wait_for_sessions(1)
+            session.set_layer("cloud", False)  # the frustums and their images, not the cloud, are what is looked at
+            session.set_frame(len(session.scene) // 2)
+            page.get_by_text(f"frame {session.frame + 1} / {len(session.scene)}").wait_for(timeout=15_000)
+            for name in ("left", "right", "rear"):
+                page.get_by_text(f"camera {name}").first.wait_for(timeout=15_000)  # each image in the panel
+            time.sleep(1.5)  # the images reach the GPU
+            px = wait_for_scene(page)
+            page.screenshot(path=OUT / "serve_cameras.png")
+        finally:
+            browser.close()
+    assert px.std() > 12, "the 3-D canvas is blank"
