@@ -7,13 +7,13 @@ from pathlib import Path
 
 import typer
 
-from mimic_viz.commands._common import parse_roles, print_json, stdout_console
+from mimic_viz.commands._common import camera_option, parse_roles, print_json, stdout_console
 
 
 def register(app: typer.Typer) -> None:
     app.command(
         "info",
-        help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, duration, "
+        help="Describe a log: channels (schema, encoding, count, rate), detected topic roles, its cameras, duration, "
         "distance travelled, speed statistics and warnings. Chunks are CRC-checked as they are read; --check "
         "reads and checks every chunk first. A LeRobot dataset folder (meta/info.json, e.g. from mimic "
         "export-lerobot) gets its fps, features, videos, tasks and episodes (index, length, duration, tasks).\n\n"
@@ -27,6 +27,7 @@ def info(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
+    camera: str = camera_option(),
     check: bool = typer.Option(
         False,
         "--check",
@@ -42,7 +43,7 @@ def info(
 
         info_dataset(log_path, as_json)
         return
-    with open_log(log_path, roles=parse_roles(role)) as log:
+    with open_log(log_path, roles=parse_roles(role), camera=camera) as log:
         checked = check_chunks(log) if check else None
         d = describe_log(log)
     if checked is not None:
@@ -88,7 +89,10 @@ def _print_tables(d: dict) -> None:
         ("role", "left"),
     ):
         t.add_column(col, justify=just)
-    role_of = {v: k for k, v in d["roles"].items()}
+    role_of: dict[str, str] = {}
+    for k, v in d["roles"].items():  # a plain role (camera, calibration) before a camera's own (camera:left)
+        if ":" not in k or v not in role_of:
+            role_of[v] = k
     for c in d["channels"]:
         t.add_row(
             c["topic"],
@@ -107,6 +111,27 @@ def _print_tables(d: dict) -> None:
         )
     else:
         con.print("Camera: [yellow]none[/yellow] - this log has no camera image topic")
+    if len(d["cameras"]) > 1:
+        ct = Table(title="Cameras")
+        for col, just in (
+            ("name", "left"),
+            ("image topic", "left"),
+            ("calibration topic", "left"),
+            ("resolution", "left"),
+            ("rate Hz", "right"),
+            ("frames", "right"),
+        ):
+            ct.add_column(col, justify=just)
+        for c in d["cameras"]:
+            ct.add_row(
+                c["name"] + (" (selected)" if c["selected"] else ""),
+                c["topic"],
+                c["calibration_topic"] or "-",
+                f"{c['width']}x{c['height']}",
+                f"{c['rate_hz']:.2f}",
+                str(c["frames"]),
+            )
+        con.print(ct)
     tr = d["trajectory"]
     if tr["samples"]:
         line = f"Trajectory ({tr['source']}): {tr['samples']} samples, {tr['distance_m']:.1f} m travelled"

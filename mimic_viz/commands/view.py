@@ -10,7 +10,7 @@ import typer
 from mimic_core.errors import ConfigError
 from mimic_core.lerobot.format import is_lerobot_folder
 from mimic_core.parsing import parse_list
-from mimic_viz.commands._common import print_json
+from mimic_viz.commands._common import camera_option, print_json
 from mimic_viz.rerun.options import (
     AnchorsOpt,
     BindOpt,
@@ -79,6 +79,7 @@ def view(
     episode: list[int] | None = typer.Option(
         None, "--episode", metavar="N", help="A LeRobot dataset's episode to show (repeatable; default: all)."
     ),
+    camera: str = camera_option(),
     as_json: bool = typer.Option(False, "--json", help="Print what each recording holds as JSON."),
 ) -> None:
 
@@ -122,6 +123,7 @@ def view(
             opts=LayerOptions(cloud_every=cloud_every, aux_every=aux_every, depth_stride=depth_stride, video=video),
             progress=report,
             policy=policy,
+            camera=camera,
         )
     if as_json:
         print_json(
