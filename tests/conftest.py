@@ -58,6 +58,12 @@ ROS2_CAMERAS = {
 
 
 @pytest.fixture(scope="session")
+def ros2_cameras():
+    """:data:`ROS2_CAMERAS`, for test modules (``from conftest import`` may find another folder's conftest)."""
+    return ROS2_CAMERAS
+
+
+@pytest.fixture(scope="session")
 def ros2_two_camera_log(tmp_path_factory):
     """A 2 s ROS 2 log written by another writer than the toolkit's (``mcap_ros2.writer.Writer``) with two
     cameras named as a ROS 2 robot names them (:data:`ROS2_CAMERAS`: CompressedImage at 10 Hz, a CameraInfo

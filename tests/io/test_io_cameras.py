@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROS2_CAMERAS
 
 from mimic_core.errors import ConfigError
 from mimic_core.io import open_log
@@ -114,14 +113,14 @@ def test_a_cameras_own_role_can_be_overridden():
         detect_roles(topics, {"camera:": "/other"})
 
 
-def test_a_two_camera_log_of_another_writer(ros2_two_camera_log):
+def test_a_two_camera_log_of_another_writer(ros2_two_camera_log, ros2_cameras):
     with open_log(ros2_two_camera_log) as log:
         assert log.file.header_library != "mimic-toolkit"
         assert [(c.name, c.image, c.calibration) for c in log.cameras] == [
-            (name, image, info) for name, (image, info, _) in ROS2_CAMERAS.items()
+            (name, image, info) for name, (image, info, _) in ros2_cameras.items()
         ]
         assert log.camera_name == "front" and log.other_cameras == ["left"]
-        for name, (_, _, (width, height)) in ROS2_CAMERAS.items():
+        for name, (_, _, (width, height)) in ros2_cameras.items():
             cam = log.camera_of(name)
             assert (cam.width, cam.height) == (width, height)
             assert len(log.frames_of(name)) == 20
