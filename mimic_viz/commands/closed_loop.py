@@ -48,6 +48,13 @@ def closed_loop(
         "480x270", "--size", help="Rendered camera size WIDTHxHEIGHT (then resized to the policy's input)."
     ),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads for a trained policy."),
+    speed_from: str = typer.Option(
+        None,
+        "--speed-from",
+        metavar="HEAD",
+        help="A trained MIMIC policy's near-term speed from a shorter head (I, S or M: 1, 2 or 4 s): every final "
+        "mode keeps its path and goes along it, over that head's horizon, as far as the head's best anchor goes.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
@@ -76,6 +83,7 @@ def closed_loop(
             size=wh,
             threads=threads,
             progress=progress,
+            speed_head=speed_from,
         )
         written = []
         if failures is not None:

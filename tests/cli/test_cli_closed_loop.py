@@ -59,7 +59,25 @@ def test_trained_run_dir(capsys, tmp_path, policy_run):
     assert rc == 0, err
     doc = json.loads((tmp_path / "cl" / "results.json").read_text())
     assert doc["settings"]["policy_image_size"] == 64  # the tiny preset's input
-    assert doc["routes"][0]["steps"] > 0
+    assert doc["routes"][0]["steps"] > 0 and doc["settings"]["speed_head"] is None
+    rc, out, err = run(
+        capsys,
+        "closed-loop",
+        policy_run,
+        "--routes",
+        "1",
+        "--size",
+        "64x36",
+        "--speed-from",
+        "S",
+        "--out",
+        tmp_path / "s",
+    )
+    assert rc == 0, err
+    assert json.loads((tmp_path / "s" / "results.json").read_text())["settings"]["speed_head"] == "S"
+    rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", "--speed-from", "S", "--out", tmp_path / "c")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, "cv")
 
 
 def test_usage_errors_and_a_bad_run_dir(capsys, tmp_path):

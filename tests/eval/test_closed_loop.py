@@ -281,3 +281,47 @@ def test_checkpoint_policy_drives_from_rendered_frames_and_the_log_shows_it(tiny
         assert read_outcome(log)["outcome"] == res.outcome
         assert log.metadata["mimic.closed_loop.outcome"]["outcome"] == res.outcome
         assert len(load_scene(log).boxes) == len(r.scene.boxes)
+
+
+def test_retime_keeps_the_path_and_takes_the_pace_of_another_plan():
+    from mimic_core.eval.closed_loop.policies import retime
+
+    t = np.arange(1, 41) * 0.2
+    arc = np.stack([3.0 * np.sin(t / 3), 3.0 * (1 - np.cos(t / 3)), t / 3], axis=1)  # 1 m/s on a 3 m circle
+    stop = np.zeros((10, 3))
+    stop[:, 0] = np.minimum(0.5 * t[:10], 0.3)  # 0.3 m, then stands for the rest of its 2 s
+    out = retime(arc, stop)
+    seg = np.hypot(*np.diff(np.concatenate([[[0.0, 0.0]], out[:, :2]]), axis=0).T)
+    along = np.cumsum(seg)
+    assert along[:10] == pytest.approx(np.minimum(0.5 * t[:10], 0.3), abs=0.02)  # the pace's distances
+    assert along[-1] == pytest.approx(0.3 + (t[-1] - t[9]) * 1.0, abs=0.05)  # then on at the path's own speed
+    r = np.hypot(out[:, 0], out[:, 1] - 3.0)
+    assert r == pytest.approx(np.full(40, 3.0), abs=0.02)  # every point on the path's circle
+    assert np.allclose(retime(arc, arc[:10]), arc)  # its own pace: unchanged
+    assert np.allclose(retime(arc, np.tile(arc[-1], (10, 1)) * 10)[-1], arc[-1])  # never past its end
+
+
+def test_speed_from_a_shorter_head_retimes_every_mode(tiny_checkpoint):
+    """The same inputs give the same scores; the modes are the plain policy's, re-timed to the S head's best
+    anchor; a head the model has not, or a built-in policy, is refused."""
+    from mimic_core.errors import ConfigError
+    from mimic_core.eval.closed_loop.policies import retime
+
+    torch.set_num_threads(1)
+    plain, paced = make_policy(tiny_checkpoint), make_policy(tiny_checkpoint, speed_head="S")
+    rng = np.random.default_rng(0)
+    size = plain.image_size
+    camera = RobotCamera((64, 36)).vector
+    for k in range(3):  # a few steps, so the history is the stream's own
+        image = rng.integers(0, 255, (3, size, size), dtype=np.uint8)
+        ego = np.array([0.8, 0.05, 0.16 * k, 0.0, 0.0])
+        goal = np.array([6.0, 1.0, 0.0])
+        a, sa = plain.step(image, int(k * 2e8), ego, goal, camera)
+        b, sb = paced.step(image, int(k * 2e8), ego, goal, camera)
+    out = paced.stream.last_output.last
+    pace = out.trajs["S"][0, int(out.scores["S"][0].argmax())].numpy()
+    assert np.allclose(sa, sb) and np.allclose(b, np.stack([retime(m, pace) for m in a]), atol=1e-6)
+    with pytest.raises(ConfigError, match="no head 'L'"):
+        make_policy(tiny_checkpoint, speed_head="L")
+    with pytest.raises(ConfigError, match="for a trained policy"):
+        make_policy("goal-line", speed_head="S")

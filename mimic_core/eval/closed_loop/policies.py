@@ -15,8 +15,10 @@ square size S of the camera image it reads; None if it reads none) and:
 
 Adapters (:func:`make_policy`): a run or checkpoint directory (anything
 :func:`~mimic_core.model.checkpoint.load_checkpoint` loads, stepped through
-``StreamingPolicy``); the analytic baselines ``cv`` and ``goal-line``
-(:mod:`mimic_core.eval.baselines`, from the robot's own speed and yaw rate);
+``StreamingPolicy``; with ``speed_head`` its final modes keep their paths but
+take their speed over the first steps from a shorter head, :func:`retime`);
+the analytic baselines ``cv`` and ``goal-line`` (:mod:`mimic_core.eval.baselines`,
+from the robot's own speed and yaw rate);
 and the test policies ``oracle`` (follows the route's safe path at the
 nominal speed), ``expert`` (the privileged expert of :mod:`.expert`: the oracle's
 path, yielding to people it sees ahead in the scene), ``straight`` (straight ahead at the nominal speed whatever the
@@ -32,7 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mimic_core.errors import ShapeError
+from mimic_core.errors import ConfigError, ShapeError
 from mimic_core.eval.baselines import constant_velocity, goal_line
 from mimic_core.eval.closed_loop.expert import ExpertDriver
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
@@ -42,6 +44,8 @@ from mimic_core.eval.closed_loop.vehicle import RobotState
 STEPS = 40
 STEP_S = 0.2
 BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "straight", "stationary")
+#: the heads a trained policy's speed can come from (``speed_head``): 1, 2 and 4 s
+SPEED_HEADS = ("I", "S", "M")
 
 
 class ClosedLoopPolicy(Protocol):
@@ -64,12 +68,39 @@ class ClosedLoopPolicy(Protocol):
     ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
+def retime(path: np.ndarray, pace: np.ndarray) -> np.ndarray:
+    """``path`` (T, 3) ``[x, y, psi]`` at 0.2 s steps, re-timed to go as far along itself at each of the
+    first T_p steps as ``pace`` (T_p, 3), another plan, goes along its own (arc length from the origin),
+    then on at ``path``'s own speed: the path's points are kept, only when the robot reaches them
+    changes. Arc lengths never decrease and stop at the path's end; psi follows the path (unwrapped)."""
+    path = np.asarray(path, np.float64).reshape(-1, 3)
+    pace = np.asarray(pace, np.float64).reshape(-1, 3)[: len(path)]
+    pts = np.concatenate([[[0.0, 0.0, 0.0]], path])
+    s_path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])[1:]
+    p = np.concatenate([[[0.0, 0.0]], pace[:, :2]])
+    s_pace = np.cumsum(np.hypot(*np.diff(p, axis=0).T))
+    k = len(s_pace)
+    want = s_path.copy()
+    if k:
+        want[:k] = s_pace
+        want[k:] = s_pace[-1] + (s_path[k:] - s_path[k - 1])
+    want = np.clip(np.maximum.accumulate(want), 0.0, s_path[-1] if len(s_path) else 0.0)
+    s_all = np.concatenate([[0.0], s_path])
+    psi = np.unwrap(pts[:, 2])
+    return np.stack([np.interp(want, s_all, pts[:, i]) for i in (0, 1)] + [np.interp(want, s_all, psi)], axis=1)
+
+
 class CheckpointPolicy:
-    """A trained policy (run or checkpoint directory) stepped through ``StreamingPolicy``."""
+    """A trained policy (run or checkpoint directory) stepped through ``StreamingPolicy``.
+
+    ``speed_head``: None (the final modes as they are) or a shorter head of the MIMIC decoder (``I``,
+    ``S`` or ``M``, 1, 2 or 4 s): every final mode is re-timed (:func:`retime`) to that head's best
+    anchor's pace over its horizon, so the robot takes its path from the 8 s modes and its near-term
+    speed from the head that scores near-term displacement directly."""
 
     needs_image = True
 
-    def __init__(self, source: str | os.PathLike[str], threads: int | None = None):
+    def __init__(self, source: str | os.PathLike[str], threads: int | None = None, speed_head: str | None = None):
         import torch
 
         from mimic_core.model.checkpoint import load_checkpoint
@@ -85,6 +116,13 @@ class CheckpointPolicy:
         self.name = str(Path(source))
         self.config_hash = policy.config.config_hash()
         self.step_count = int(extra.get("step", -1)) if isinstance(extra.get("step"), int) else None
+        heads = tuple(getattr(policy.config, "loss_heads", ())) if policy.config.architecture == "mimic" else ()
+        if speed_head is not None and (speed_head not in SPEED_HEADS or speed_head not in heads):
+            raise ConfigError(
+                f"{source}: no head {speed_head!r} to take the speed from (the MIMIC policy's shorter heads: "
+                f"{', '.join(SPEED_HEADS)})"
+            )
+        self.speed_head = speed_head
 
     def reset(self, route: Route | None = None) -> None:
         self.stream.reset()
@@ -95,7 +133,13 @@ class CheckpointPolicy:
         if image is None:
             raise ShapeError(f"closed loop: {self.name} reads the camera image, and none was given")
         trajs, scores, _idx = self.stream.step(image, int(t_ns), ego, goal, camera)
-        return trajs.cpu().numpy().astype(np.float64), scores.cpu().numpy().astype(np.float64)
+        modes = trajs.cpu().numpy().astype(np.float64)
+        if self.speed_head is not None:
+            out = self.stream.last_output.last
+            best = int(out.scores[self.speed_head][0].argmax())
+            pace = out.trajs[self.speed_head][0, best].cpu().numpy()
+            modes = np.stack([retime(m, pace) for m in modes])
+        return modes, scores.cpu().numpy().astype(np.float64)
 
 
 class _NoImage:
@@ -217,8 +261,11 @@ class ExpertPolicy(_NoImage):
         return plan[None], np.ones(1)
 
 
-def make_policy(spec: str | os.PathLike[str], threads: int | None = None) -> ClosedLoopPolicy:
-    """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory."""
+def make_policy(
+    spec: str | os.PathLike[str], threads: int | None = None, speed_head: str | None = None
+) -> ClosedLoopPolicy:
+    """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory (``speed_head``:
+    see :class:`CheckpointPolicy`; refused for a built-in policy)."""
     table: dict[str, Callable[[], ClosedLoopPolicy]] = {
         "cv": ConstantVelocityPolicy,
         "goal-line": GoalLinePolicy,
@@ -228,8 +275,10 @@ def make_policy(spec: str | os.PathLike[str], threads: int | None = None) -> Clo
         "stationary": StationaryPolicy,
     }
     if str(spec) in table:
+        if speed_head is not None:
+            raise ConfigError(f"{spec}: --speed-from is for a trained policy, {spec} has no heads")
         return table[str(spec)]()
-    return CheckpointPolicy(spec, threads=threads)
+    return CheckpointPolicy(spec, threads=threads, speed_head=speed_head)
 
 
 __all__ = [
@@ -240,7 +289,9 @@ __all__ = [
     "ExpertPolicy",
     "GoalLinePolicy",
     "OraclePolicy",
+    "SPEED_HEADS",
     "StationaryPolicy",
     "StraightPolicy",
     "make_policy",
+    "retime",
 ]

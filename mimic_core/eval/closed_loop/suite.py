@@ -59,16 +59,18 @@ def evaluate(
     threads: int | None = None,
     progress: Callable[[int, int, object], None] | None = None,
     policy: ClosedLoopPolicy | None = None,
+    speed_head: str | None = None,
 ) -> dict:
     """Run the suite and write ``out``/table.md and results.json; returns the results document.
 
     policy_spec: ``cv``, ``goal-line``, ``oracle``, ``straight``, ``stationary`` or a run /
-    checkpoint directory (``policy``: an already built policy object instead).
+    checkpoint directory (``policy``: an already built policy object instead); ``speed_head``: a trained
+    policy's near-term speed from a shorter head (:class:`~.policies.CheckpointPolicy`).
     progress(done, total, last RouteResult or None).
     """
     check_suite(routes, length, seed, "closed loop")
     out = Path(out)
-    policy = make_policy(policy_spec, threads=threads) if policy is None else policy
+    policy = make_policy(policy_spec, threads=threads, speed_head=speed_head) if policy is None else policy
     camera = RobotCamera(size)
     results = []
     if progress is not None:
@@ -88,6 +90,7 @@ def evaluate(
         "pedestrians": bool(pedestrians),
         "render_size": f"{size[0]}x{size[1]}",
         "policy_image_size": policy.image_size,
+        "speed_head": speed_head,
     }
     doc = {
         "format": RESULTS_FORMAT,
