@@ -102,6 +102,17 @@ def _left_line(err: str, who: int) -> list[str]:
     return [line for line in err.splitlines() if line.startswith(f"mimic serve: client {who} left")]
 
 
+def _stderr_until_left(capfd, who: int, timeout: float = 10.0) -> str:
+    """stderr until the line of client ``who`` leaving is there (the server says it after it has closed the
+    session, on the thread that noticed the client go, so it may come a moment after the test sees it closed)."""
+    err, deadline = "", time.monotonic() + timeout
+    while True:
+        err += capfd.readouterr().err
+        if _left_line(err, who) or time.monotonic() > deadline:
+            return err
+        time.sleep(0.05)
+
+
 def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
     clients, (a, b) = _connect(app, 2)
     _scrub(clients[0], WHATIF_FRAME)
@@ -123,7 +134,7 @@ def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
     assert _until(lambda: not app.sessions), app.sessions
     gc.collect()
     assert gone() is None, "something still holds the session of the client that left"
-    err = capfd.readouterr().err
+    err = _stderr_until_left(capfd, who)
     lines = _left_line(err, who)
     assert len(lines) == 1 and "during a what-if (its answer dropped)" in lines[0], err
     assert "Traceback" not in err
@@ -147,7 +158,7 @@ def test_a_browser_that_leaves_during_a_frame_change_is_freed(app, capfd):
     gc.collect()
     assert gone() is None, "something still holds the session of the client that left"
     clients[1].close()
-    err = capfd.readouterr().err
+    err = _stderr_until_left(capfd, who)
     lines = _left_line(err, who)
     assert len(lines) == 1 and "during a frame change" in lines[0], err
     assert "Traceback" not in err
@@ -174,7 +185,7 @@ def test_a_reload_during_a_what_if_gets_a_new_session(app, capfd):
         new.click(new.element("Re-synthesise this window"))  # the new page's own what-if works
         new.wait_html("re-rendered", after=seq, timeout_s=30)
         assert fresh.last_whatif is not None
-    err = capfd.readouterr().err
+    err = _stderr_until_left(capfd, a.client_id)
     assert "Traceback" not in err and len(_left_line(err, a.client_id)) == 1
 
 
