@@ -35,14 +35,7 @@ def quiet_log(name: str, seconds: float, seed: int, width: int, height: int, fig
     path = ROOT / "recordings" / "bench" / f"{name}.mcap"
     if not path.exists():
         t0 = timer()
-        quiet = QuirkConfig(
-            park_start_prob=0.0,
-            park_rate_per_min=0.0,
-            reverse_rate_per_min=0.0,
-            spin_rate_per_min=0.0,
-            heading_flip_rate_per_min=0.0,
-            gps_jump_rate_per_min=0.0,
-        )
+        quiet = QuirkConfig.clean()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             simulate_log(path, SimConfig(seconds=seconds, seed=seed, width=width, height=height, quirks=quiet))

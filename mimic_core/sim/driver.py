@@ -68,6 +68,20 @@ class QuirkConfig:
         if self.park_start_prob > 1:
             raise ConfigError(f"QuirkConfig: park_start_prob must be in [0, 1], got {self.park_start_prob!r}")
 
+    @classmethod
+    def clean(cls) -> QuirkConfig:
+        """No real-log quirks but the GPS noise: never parked at the start, no parking, reversing, spins,
+        heading flips or GPS jumps: a clean drive, whose curated samples a test can count on (``none``: the GPS
+        perfect too)."""
+        return cls(
+            park_start_prob=0.0,
+            park_rate_per_min=0.0,
+            reverse_rate_per_min=0.0,
+            spin_rate_per_min=0.0,
+            heading_flip_rate_per_min=0.0,
+            gps_jump_rate_per_min=0.0,
+        )
+
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 

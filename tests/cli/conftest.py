@@ -18,14 +18,7 @@ def cli_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    quiet = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    quiet = QuirkConfig.clean()
     cfg = SimConfig(seconds=16.0, seed=0, width=64, height=36, quirks=quiet)
     return simulate_log(tmp_path_factory.mktemp("cli_log") / "log_000.mcap", cfg).path
 

@@ -42,14 +42,7 @@ def probe_files(tmp_path_factory):
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
     d = tmp_path_factory.mktemp("probe")
-    quiet = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    quiet = QuirkConfig.clean()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         log = simulate_log(d / "log_000.mcap", SimConfig(seconds=3.0, seed=0, width=64, height=36, quirks=quiet)).path

@@ -13,14 +13,7 @@ def tiny_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
 
     d = tmp_path_factory.mktemp("exp")
-    q = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    q = QuirkConfig.clean()
     cfg = SimConfig(seconds=12.0, seed=4, width=96, height=54, quirks=q)
     return simulate_log(d / "tiny.mcap", cfg).path
 

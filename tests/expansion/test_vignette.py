@@ -14,14 +14,7 @@ def moving_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    q = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    q = QuirkConfig.clean()
     return simulate_log(
         tmp_path_factory.mktemp("vig") / "moving.mcap", SimConfig(seconds=8.0, seed=5, width=240, height=135, quirks=q)
     ).path

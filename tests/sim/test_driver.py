@@ -149,3 +149,16 @@ def test_the_driver_yields_to_people_crossing_its_path():
             assert dist.min() > 0.7, (seed, k, dist.min())
             met += int((dist < 3.0).any())
     assert met > 0  # the drives do meet them
+
+
+def test_a_clean_drive_has_no_quirk_but_the_gps_noise():
+    q = QuirkConfig.clean()
+    assert q == QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
+    assert q.gps_noise_m == QuirkConfig().gps_noise_m > 0 and QuirkConfig.none().gps_noise_m == 0

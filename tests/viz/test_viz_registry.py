@@ -42,14 +42,7 @@ def drive_log(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    q = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    q = QuirkConfig.clean()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return simulate_log(

@@ -25,14 +25,7 @@ def quiet_sim(seconds: float, seed: int, width: int = 64, height: int = 36):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig
 
-    quiet = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    quiet = QuirkConfig.clean()
     return SimConfig(seconds=seconds, seed=seed, width=width, height=height, quirks=quiet)
 
 
