@@ -11,19 +11,17 @@ episode's frame_index), with ``log_time`` too where the rows carry the log's ``t
 from __future__ import annotations
 
 import tempfile
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
 from mimic_core.errors import ConfigError
-from mimic_core.io.atomic import atomic_write
 from mimic_core.lerobot import format as fmt
 from mimic_core.lerobot.read import LeRobotFolder
 from mimic_viz import style
 from mimic_viz.rerun import entities
-from mimic_viz.rerun.recording import APPLICATION_ID, Output, RecordResult, serve_web
+from mimic_viz.rerun.recording import Output, RecordResult, recording_stream, serve_web
 from mimic_viz.rerun.timeline import FRAME_TIMELINE, LOG_TIME_TIMELINE, use_log_clock
 
 #: JPEG quality of the frames sent to Rerun (the logs store theirs at 92)
@@ -173,20 +171,9 @@ def view_dataset(path: Path, output: Output, episodes: list[int] | None = None, 
     bp = _blueprint(folder)
     results = []
     for i, e in enumerate(wanted):
-        rec = rr.RecordingStream(
-            APPLICATION_ID, recording_id=f"{path.name}_episode_{e:06d}", make_default=False, make_thread_default=False
-        )
-        with atomic_write(targets[i]) if targets else nullcontext() as tmp_path:
-            if tmp_path is not None:
-                rec.save(tmp_path, default_blueprint=bp)
-            elif output.spawn:
-                rec.spawn(default_blueprint=bp)
-            try:
-                res = record_episode(rec, folder, e)
-                res.seconds = folder.episode(e)["length"] / folder.fps
-                rec.flush()
-            finally:
-                rec.disconnect()
+        with recording_stream(f"{path.name}_episode_{e:06d}", targets[i] if targets else None, bp, output.spawn) as rec:
+            res = record_episode(rec, folder, e)
+            res.seconds = folder.episode(e)["length"] / folder.fps
         if targets:
             res.path = targets[i]
         results.append(res)

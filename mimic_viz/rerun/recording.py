@@ -62,6 +62,26 @@ class RecordResult:
     seconds: float = 0.0
 
 
+@contextlib.contextmanager
+def recording_stream(recording_id: str, target: Path | None, blueprint, spawn: bool = False):
+    """A recording of its own (not the thread's default) that goes to ``target`` (an .rrd written atomically:
+    it appears whole or not at all) or, without one, to a spawned viewer (``spawn``) or nowhere yet (a web
+    viewer connects later); flushed when the block ends well, disconnected in any case."""
+    import rerun as rr
+
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, make_default=False, make_thread_default=False)
+    with atomic_write(target) if target else nullcontext() as tmp:
+        if tmp is not None:
+            rec.save(tmp, default_blueprint=blueprint)
+        elif spawn:
+            rec.spawn(default_blueprint=blueprint)
+        try:
+            yield rec
+            rec.flush()
+        finally:
+            rec.disconnect()
+
+
 def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
     """``"image,pose"`` / ``["image", "pose"]`` / ``"all"`` / None (the defaults) -> layer names, checked.
 
@@ -171,7 +191,6 @@ def view_logs(
     :data:`~.entities.MARKS` at the frame shown then (Rerun cannot be told where to put
     its time cursor, so a mark is how a reader finds the moment).
     """
-    import rerun as rr
 
     from mimic_viz.rerun.blueprint import make_blueprint
 
@@ -194,20 +213,9 @@ def view_logs(
             excerpt = LogExcerpt(log, start_s, end_s, catalog=catalog, policy=policy)
             use, _ = available_layers(excerpt, layers)
             bp = make_blueprint(use, cameras=log.other_cameras)
-            rec = rr.RecordingStream(
-                APPLICATION_ID, recording_id=key_slug(found[i].key), make_default=False, make_thread_default=False
-            )
-            with atomic_write(targets[i]) if targets else nullcontext() as tmp:
-                if tmp is not None:
-                    rec.save(tmp, default_blueprint=bp)
-                elif output.spawn:
-                    rec.spawn(default_blueprint=bp)
-                try:
-                    res = record_log(rec, excerpt, layers, opts, name=found[i].key)
-                    log_marks(rec, excerpt, marks)
-                    rec.flush()
-                finally:
-                    rec.disconnect()
+            with recording_stream(key_slug(found[i].key), targets[i] if targets else None, bp, output.spawn) as rec:
+                res = record_log(rec, excerpt, layers, opts, name=found[i].key)
+                log_marks(rec, excerpt, marks)
             if targets:
                 res.path = targets[i]
             if output.spawn and targets:  # saved and shown
