@@ -78,14 +78,18 @@ def replay_drives(
     routes: int | None = None,
     only_yielding_routes: bool = True,
     threads: int | None = 1,
+    frozen_history: bool = False,
 ) -> list[dict]:
     """One row (:data:`COLUMNS`) per step of the drives of ``folder`` replayed through the policy of
     ``source`` (a run or checkpoint directory). ``routes``: the first N drives only;
     ``only_yielding_routes``: skip drives without a yielding step (they hold no stop to check).
-    Distances in metres from the step's pose; scores the sigmoid probabilities of the final modes."""
+    Distances in metres from the step's pose; scores the sigmoid probabilities of the final modes.
+    ``frozen_history``: every history frame shows the step's own image (times and ego states kept), so the
+    policy sees no motion in its images: how much its answers change says how much it reads from them."""
     from mimic_core.eval.closed_loop.policies import CheckpointPolicy
 
     policy = CheckpointPolicy(source, threads=threads)
+    policy.stream.history_images = not frozen_history
     rows: list[dict] = []
     for path in drive_paths(folder, routes):
         with np.load(path, allow_pickle=False) as z:

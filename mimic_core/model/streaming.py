@@ -104,6 +104,9 @@ class StreamingPolicy:
         self.config = policy.config
         self.stream = FrameStream(self.config.history)
         self.frames_encoded = 0  # how many backbone runs the stream has made (one per step)
+        #: False: every history frame shows the current image (its times and ego states stay): a probe of
+        #: how much a policy reads from what it saw before (``mimic yield-probe --frozen-history``)
+        self.history_images = True
 
     def reset(self) -> None:
         self.stream.reset()
@@ -129,8 +132,9 @@ class StreamingPolicy:
         def t(x):
             return torch.as_tensor(x, dtype=torch.float32, device=device).unsqueeze(0)
 
+        coarse = [f.coarse for f in window] if self.history_images else [window[-1].coarse] * len(window)
         out = self.policy.decode(
-            torch.stack([f.coarse for f in window]).unsqueeze(0),
+            torch.stack(coarse).unsqueeze(0),
             fine,
             t(frame_dt),
             t(rows),

@@ -30,15 +30,36 @@ def yield_probe_cmd(
         False, "--every-drive", help="Replay the drives without a yielding step too (by default skipped)."
     ),
     stop_m: float = typer.Option(0.8, "--stop-m", min=0.01, help="A label going less than this in 2 s stops (m)."),
+    frozen_history: bool = typer.Option(
+        False,
+        "--frozen-history",
+        help="Every history frame shows the step's own image (no motion in what the policy sees; times and "
+        "ego states kept): compare with a plain run to see how much it reads from its earlier frames.",
+    ),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the summary and every step)."),
 ) -> None:
     from mimic_core.eval.yield_probe import reading, replay_drives, summarize_stops
 
-    rows = replay_drives(source, folder, routes=routes, only_yielding_routes=not every_drive, threads=threads)
+    rows = replay_drives(
+        source,
+        folder,
+        routes=routes,
+        only_yielding_routes=not every_drive,
+        threads=threads,
+        frozen_history=frozen_history,
+    )
     summary = summarize_stops(rows, stop_m)
     if as_json:
-        print_json({"run": str(source), "collect": str(folder), "summary": summary, "steps": rows})
+        print_json(
+            {
+                "run": str(source),
+                "collect": str(folder),
+                "frozen_history": frozen_history,
+                "summary": summary,
+                "steps": rows,
+            }
+        )
         return
     con = stdout_console()
     s = summary

@@ -363,3 +363,17 @@ def test_the_yield_probe_summary_tells_scores_from_learning():
     assert "never stops" in reading(summarize_stops([row(2.0, 2.0, 2.0)]))
     with pytest.raises(ConfigError, match="stop distance"):
         summarize_stops([], stop_m=0)
+
+
+def test_a_frozen_history_changes_only_what_the_earlier_frames_showed(collected, tiny_checkpoint):
+    """With every history frame showing the current image, a segment's first step (whose history is that
+    frame repeated anyway) answers as before; later steps see no motion and may answer otherwise."""
+    from mimic_core.eval.yield_probe import replay_drives
+
+    out, _doc = collected
+    plain = replay_drives(tiny_checkpoint, out, only_yielding_routes=False)
+    frozen = replay_drives(tiny_checkpoint, out, only_yielding_routes=False, frozen_history=True)
+    assert [r["step"] for r in frozen] == [r["step"] for r in plain]
+    assert [r["label_2s"] for r in frozen] == [r["label_2s"] for r in plain]
+    assert frozen[0]["best_2s"] == pytest.approx(plain[0]["best_2s"], abs=1e-6)
+    assert any(abs(a["best_2s"] - b["best_2s"]) > 1e-6 for a, b in zip(plain[8:], frozen[8:]))
