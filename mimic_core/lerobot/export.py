@@ -4,7 +4,12 @@ One episode per log: its frames lie on a grid of ``fps`` over the span of the lo
 row's time, then every 1/fps s up to the last row), each the camera frame nearest its grid time, so that at
 the default 5 fps (the catalog's and the policy's rate) the frames are the catalog's samples. Per frame:
 
-- ``observation.images.<camera>``: the camera frame (video), resized to the dataset's size;
+- ``observation.images.<camera>``: the camera frame (video), resized to the dataset's size; the selected
+  camera's first (``camera``: default the catalog's camera of the log, else the log's default one), then
+  each of ``cameras``' others, each that camera's frame nearest the frame's ``t_ns`` (the selected camera's
+  frame time); with other cameras, per other camera ``log_frame.<camera>`` (its frame's number in its
+  stream) and ``camera_dt_ms.<camera>`` (its frame's time minus ``t_ns``, ms: beyond :func:`tolerance_ns`
+  the nearest frame is still taken, so it repeats, and the export counts such frames);
 - ``observation.state`` (5,): v m/s, w rad/s, x m, y m, yaw rad: the robot at the frame's time, world frame
   (yaw de-flipped and unwrapped, as the catalog's and the policy's);
 - ``observation.goal`` (3,): the catalog's goal (d m, cos phi, sin phi) in the frame's ego frame;
@@ -20,6 +25,8 @@ With ``expansions``, each ``ok`` corrective sample of a catalog row is an episod
 views, the shifted poses as the state (v and w from the log, w plus the perturbation's heading rate, as the
 policy's dataset takes them), the future from each view along the shifted path (at the last view, the
 sample's label) and the goal in each shifted frame; ``keep`` is True on its last frame, the sample itself.
+Only the selected camera (the one the samples were rendered from, the catalog's) is re-rendered: the other
+cameras show the log's frame nearest each view's time, unshifted (the episode's ``unshifted_cameras``).
 
 Episodes are ordered by split (train, val, test: ``info.json``'s ``splits`` are episode ranges, a log's
 split the one most of its rows have), within a split the logs by key, each followed by its corrective
@@ -34,7 +41,7 @@ import os
 import shutil
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,7 +51,7 @@ import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mimic_core.curation.catalog import catalog_log_roots
+from mimic_core.curation.catalog import catalog_cameras, catalog_log_roots
 from mimic_core.curation.motion import estimate_motion
 from mimic_core.errors import ConfigError
 from mimic_core.expansion.dataset import load_sample
@@ -78,6 +85,15 @@ class LeRobotExport:
     bytes: int = 0
     seconds: float = 0.0
     splits: dict[str, str] = field(default_factory=dict)
+    #: every video feature, the selected camera's (``video_key``) first
+    video_keys: list[str] = field(default_factory=list)
+    #: per other camera, the frames whose nearest frame of that camera was more than the tolerance away
+    far_frames: dict[str, int] = field(default_factory=dict)
+
+
+def tolerance_ns(fps: int) -> int:
+    """How far another camera's frame may be from a row's ``t_ns`` before it counts as far: half a period."""
+    return int(round(0.5e9 / fps))
 
 
 @dataclass
@@ -94,8 +110,11 @@ class _Episode:
     split: list[str]
     keep: np.ndarray  # (n,) bool
     weight: np.ndarray  # (n,) float32
-    images: Callable[[], Iterator[np.ndarray]]  # the n frames, (H, W, 3) uint8, at the dataset's size
+    #: per camera (the selected one first), its n frames, (H, W, 3) uint8, at the camera's size in the dataset
+    images: dict[str, Callable[[], Iterator[np.ndarray]]]
     meta: dict
+    #: per other camera, its (n,) frame numbers and (n,) frame time minus t_ns (ns)
+    other_frames: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -107,7 +126,8 @@ def export_lerobot(
     *,
     expansions: str | os.PathLike | None = None,
     fps: int = 5,
-    camera: str = fmt.DEFAULT_CAMERA,
+    camera: str | None = None,
+    cameras: str | Sequence[str] | None = None,
     size: tuple[int, int] | None = None,
     future: int = 40,
     step_s: float = 0.2,
@@ -118,16 +138,20 @@ def export_lerobot(
     """Write ``catalog``'s samples as a LeRobotDataset folder ``out`` (which must not exist, or be empty).
 
     expansions: a ``mimic expand`` folder whose ``ok`` samples of the catalog's rows become corrective
-    episodes (needs ``fps`` 5, their rate); fps: frames per second; camera: the video feature's name
-    (``observation.images.<camera>``; the log's camera topic is its ``camera`` role, see ``roles``);
-    size: (width, height) of the frames (default: the first log's camera, each side rounded down to even);
-    future, step_s: the action's waypoints; logs: where the catalog's logs are (default: where they were
-    curated from, then the catalog's folder); progress(done, total, name) after each episode.
-    The folder appears complete or not at all (it is written beside ``out`` and renamed).
+    episodes (needs ``fps`` 5, their rate); fps: frames per second; camera: the log's camera that is the
+    first video feature (``observation.images.<camera>``; default the catalog's camera of each log, else the
+    log's default camera, whose name is ``front`` where its topic names none); cameras: ``"all"`` (every
+    camera of the first log) or camera names, each another video feature beside the selected one (default:
+    none); size: (width, height) of every camera's frames (default: each camera's own in the first log, each
+    side rounded down to even); future, step_s: the action's waypoints; logs: where the catalog's logs are
+    (default: where they were curated from, then the catalog's folder); roles: topic role overrides;
+    progress(done, total, name) after each episode.
+    A camera a log lacks is a ConfigError naming the log and its cameras. The folder appears complete or not
+    at all (it is written beside ``out`` and renamed).
     """
     t0 = time.monotonic()
     catalog, out = Path(catalog), Path(out)
-    _check_args(out, fps, camera, size, future, step_s, expansions)
+    wanted = _check_args(out, fps, camera, cameras, size, future, step_s, expansions)
     df = read_catalog(catalog)
     names = df["log"].unique().sort().to_list()
     roots = [Path(r) for r in logs] if logs else catalog_log_roots(catalog)
@@ -135,8 +159,8 @@ def export_lerobot(
     missing = [n for n in names if n not in paths]
     if missing:
         raise ConfigError(f"{catalog}: log {missing[0]} not found under {', '.join(map(str, roots))} (give --logs)")
+    curated = catalog_cameras(df)
     corrective = _corrective_index(Path(expansions), df) if expansions is not None else None
-    key = fmt.video_key(camera)
     split_of = {
         r["log"]: r["split"] for r in df.group_by("log").agg(pl.col("split").mode().first()).iter_rows(named=True)
     }
@@ -152,24 +176,40 @@ def export_lerobot(
     tmp = temp_path_for(out)
     tmp.mkdir(parents=True)
     try:
-        w = _Writer(tmp, fps, key, future, step_s)
+        w: _Writer | None = None
+        sizes: dict[str, tuple[int, int]] = {}
+        first: _Log | None = None
         opened: dict[str, _Log] = {}
         for i, (sp, kind, what) in enumerate(plan):
             row = what if isinstance(what, dict) else {"log": what}
             name = str(row["log"])
             if name not in opened:  # a log's corrective samples follow it: keep one log open at a time
-                opened = {name: _open_log(paths[name], name, roles)}
+                lg = _open_log(paths[name], name, roles, camera or curated.get(name), wanted)
+                if first is None:
+                    first = lg
+                    sizes = {c: (size[0], size[1]) if size else s for c, s in lg.sizes.items()}
+                    w = _Writer(tmp, fps, lg.cameras, future, step_s)
+                else:
+                    _same_cameras(first, lg)
+                if samples_of.get(name) and camera is not None:
+                    shown = curated.get(name) or _default_camera(lg.path, roles)
+                    if shown != camera:
+                        raise ConfigError(
+                            f"{lg.path}: its corrective samples show camera {shown}, not --camera {camera} "
+                            "(export them with that camera, or without --expansions)"
+                        )
+                opened = {name: lg}
             lg = opened[name]
-            size = size or lg.size
+            assert w is not None
             if kind == "log":
-                ep = _log_episode(lg, df.filter(pl.col("log") == name), fps, size, future, step_s, sp)
+                ep = _log_episode(lg, df.filter(pl.col("log") == name), fps, sizes, future, step_s, sp)
             else:
                 assert expansions is not None
-                ep = _corrective_episode(lg, row, Path(expansions), size, future, step_s, fps, sp)
-            w.add(ep, size)
+                ep = _corrective_episode(lg, row, Path(expansions), sizes, future, step_s, fps, sp)
+            w.add(ep, sizes)
             if progress is not None:
                 progress(i + 1, len(plan), name if kind == "log" else str(row["id"]))
-        if not w.episodes:
+        if w is None or not w.episodes:
             raise ConfigError(f"{catalog}: no catalog rows to export")
         res = w.finish(catalog, expansions)
         if out.exists():
@@ -186,19 +226,40 @@ def export_lerobot(
 # -- inputs ----------------------------------------------------------------------------------------------
 
 
-def _check_args(out: Path, fps: int, camera: str, size, future: int, step_s: float, expansions) -> None:
+def _check_args(
+    out: Path, fps: int, camera: str | None, cameras, size, future: int, step_s: float, expansions
+) -> list[str] | None:
+    """The arguments checked; returns the other cameras asked for (None: all of them)."""
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ConfigError(f"{out}: exists and is not an empty folder; give a new folder for the dataset")
     if not isinstance(fps, int) or not 1 <= fps <= 60:
         raise ConfigError(f"--fps {fps}: give a whole number of frames per second in [1, 60]")
-    if not camera or not all(c.isalnum() or c in "_-" for c in camera):
+    if camera is not None and not _camera_name_ok(camera):
         raise ConfigError(f"--camera {camera!r}: a camera name is letters, digits, _ and - (it names a feature)")
+    wanted: list[str] | None
+    if cameras is None:
+        wanted = []
+    elif isinstance(cameras, str) and cameras.strip() == "all":
+        wanted = None
+    else:
+        wanted = [c.strip() for c in (cameras.split(",") if isinstance(cameras, str) else cameras)]
+        bad = next((c for c in wanted if not _camera_name_ok(c)), None)
+        if bad is not None or not wanted:
+            raise ConfigError(
+                f"--cameras {bad if bad is not None else ''!r}: give all, or camera names (letters, digits, _ "
+                "and -) separated by commas"
+            )
     if size is not None and (len(size) != 2 or min(size) < 2 or size[0] % 2 or size[1] % 2):
         raise ConfigError(f"--size {size[0]}x{size[1]}: width and height must be even numbers >= 2 (H.264 in 4:2:0)")
     if future < 1 or step_s <= 0:
         raise ConfigError(f"future {future} x {step_s} s: give at least one waypoint a positive step apart")
     if expansions is not None and fps != 5:
         raise ConfigError(f"--fps {fps}: corrective samples are 5 Hz windows; export them with --fps 5")
+    return wanted
+
+
+def _camera_name_ok(name: str) -> bool:
+    return bool(name) and all(c.isalnum() or c in "_-" for c in name)
 
 
 def _split_rank(split: str) -> int:
@@ -222,11 +283,20 @@ def _corrective_index(expansions: Path, df: pl.DataFrame) -> pl.DataFrame:
 
 @dataclass
 class _Log:
-    """A log's trajectory and frame times (as the policy's dataset keeps them), its roles and camera size."""
+    """A log's trajectory and frame times (as the policy's dataset keeps them), its roles and cameras."""
 
     data: LogData
     roles: dict[str, str] | None
-    size: tuple[int, int]  # the camera's (width, height), each rounded down to even
+    #: the cameras exported (their feature names), the selected one first
+    cameras: list[str]
+    #: per camera, its (width, height), each rounded down to even
+    sizes: dict[str, tuple[int, int]]
+    #: the camera to open the log with (None: its default one)
+    selected: str | None = None
+    #: per other camera, its frames' times
+    other_t_ns: dict[str, np.ndarray] = field(default_factory=dict)
+    #: every camera of the log, for messages
+    have: list[str] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -237,17 +307,50 @@ class _Log:
         return self.data.path
 
 
-def _open_log(path: Path, key: str, roles: dict[str, str] | None) -> _Log:
+def _even(img: np.ndarray) -> tuple[int, int]:
+    return int(img.shape[1]) // 2 * 2, int(img.shape[0]) // 2 * 2
+
+
+def _open_log(path: Path, key: str, roles: dict[str, str] | None, camera: str | None, wanted: list[str] | None) -> _Log:
+    """The log with camera ``camera`` selected (None: its default) and the other cameras ``wanted`` (None:
+    all); a ConfigError naming the log and its cameras where it lacks one."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
-        with open_log(path, roles=roles) as log:
+        with open_log(path, roles=roles, camera=camera) as log:
             traj = log.trajectory
             motion = estimate_motion(traj)
             frame_t = log.frames.t_ns.copy()  # NoCameraError (naming the log) without a camera
-            img = log.frames.image(0)
+            main = log.camera_name or fmt.DEFAULT_CAMERA
+            sizes = {main: _even(log.frames.image(0))}
+            others = [c for c in (log.other_cameras if wanted is None else wanted) if c != main]
+            other_t = {}
+            for c in dict.fromkeys(others):
+                fr = log.frames_of(c)  # a ConfigError naming the log and its cameras where it has none of c
+                if not len(fr):
+                    raise ConfigError(f"{path}: camera {c} has no frames")
+                other_t[c] = fr.t_ns.copy()
+                sizes[c] = _even(fr.image(0))
             cam = camera_vector(log.camera, log.mount)
-    data = LogData(key, path, traj, motion.t_s, motion.yaw, frame_t, cam, None)
-    return _Log(data, roles, (int(img.shape[1]) // 2 * 2, int(img.shape[0]) // 2 * 2))
+            have = [c.name for c in log.cameras]
+    data = LogData(key, path, traj, motion.t_s, motion.yaw, frame_t, cam, None, camera)
+    return _Log(data, roles, [main, *other_t], sizes, camera, other_t, have)
+
+
+def _default_camera(path: Path, roles: dict[str, str] | None) -> str:
+    """The name of the log's default camera (its samples' camera where the catalog names none)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(path, roles=roles) as log:
+            return log.camera_name or fmt.DEFAULT_CAMERA
+
+
+def _same_cameras(first: _Log, lg: _Log) -> None:
+    if lg.cameras != first.cameras:
+        have = ", ".join(lg.have) or "none"
+        raise ConfigError(
+            f"{lg.path}: exports cameras {', '.join(lg.cameras)} where {first.path.name} exports "
+            f"{', '.join(first.cameras)} (cameras: {have}); give --camera and --cameras NAME,NAME that every log has"
+        )
 
 
 def _resize(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -278,8 +381,39 @@ def _futures(ld: LogData, t_ns: np.ndarray, now: dict, future: int, step_s: floa
     return act.reshape(len(t_ns), -1).astype(np.float32), valid
 
 
+def _camera_images(
+    lg: _Log, name: str, frames: np.ndarray, size: tuple[int, int]
+) -> Callable[[], Iterator[np.ndarray]]:
+    """Camera ``name``'s frames ``frames`` of the log, resized, as the writer reads them (the log opened then)."""
+
+    def images() -> Iterator[np.ndarray]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
+            with open_log(lg.path, roles=lg.roles, camera=lg.selected) as log:
+                fr = log.frames if name == lg.cameras[0] else log.frames_of(name)
+                for k in frames:
+                    yield _resize(fr.image(int(k)), size)
+
+    return images
+
+
+def _other_frames(lg: _Log, t_ns: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per other camera, its frame nearest each time and that frame's time minus it."""
+    out = {}
+    for c, t in lg.other_t_ns.items():
+        k = _nearest(t, t_ns)
+        out[c] = (k, t[k].astype(np.int64) - t_ns)
+    return out
+
+
 def _log_episode(
-    lg: _Log, rows: pl.DataFrame, fps: int, size: tuple[int, int], future: int, step_s: float, split: str
+    lg: _Log,
+    rows: pl.DataFrame,
+    fps: int,
+    sizes: dict[str, tuple[int, int]],
+    future: int,
+    step_s: float,
+    split: str,
 ) -> _Episode:
     ld = lg.data
     t_rows = rows["t_ns"].to_numpy().astype(np.int64)
@@ -299,13 +433,9 @@ def _log_episode(
     sp = rows["split"].to_list()
     keep = rows["keep"].fill_null(False).to_numpy().astype(bool)[j] & near
     weight = np.where(near, rows["weight"].fill_null(0.0).to_numpy()[j], 0.0).astype(np.float32)
-
-    def images() -> Iterator[np.ndarray]:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # recovered damage was reported when the log was curated
-            with open_log(lg.path, roles=lg.roles) as log:
-                for k in frames:
-                    yield _resize(log.frames.image(int(k)), size)
+    others = _other_frames(lg, t_fr)
+    images = {lg.cameras[0]: _camera_images(lg, lg.cameras[0], frames, sizes[lg.cameras[0]])}
+    images.update({c: _camera_images(lg, c, k, sizes[c]) for c, (k, _dt) in others.items()})
 
     return _Episode(
         t_ns=t_fr,
@@ -320,6 +450,7 @@ def _log_episode(
         weight=weight,
         images=images,
         meta={"log": ld.name, "source": "log", "is_corrective": False, "split": split, "sample_id": None},
+        other_frames=others,
     )
 
 
@@ -336,7 +467,14 @@ def _goal_in(gx, gy, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarra
 
 
 def _corrective_episode(
-    lg: _Log, row: dict, expansions: Path, size: tuple[int, int], future: int, step_s: float, fps: int, split: str
+    lg: _Log,
+    row: dict,
+    expansions: Path,
+    sizes: dict[str, tuple[int, int]],
+    future: int,
+    step_s: float,
+    fps: int,
+    split: str,
 ) -> _Episode:
     ld = lg.data
     path = expansions / row["path"]
@@ -361,10 +499,16 @@ def _corrective_episode(
     keep = np.zeros(th, bool)
     keep[-1] = True
     views = s["images"]
+    main = lg.cameras[0]
 
-    def images() -> Iterator[np.ndarray]:
+    def rendered() -> Iterator[np.ndarray]:
         for v in views:
-            yield _resize(v, size)
+            yield _resize(v, sizes[main])
+
+    # the other cameras are not re-rendered: the log's frame nearest each view's time, unshifted
+    others = _other_frames(lg, t_fr)
+    images = {main: rendered}
+    images.update({c: _camera_images(lg, c, k, sizes[c]) for c, (k, _dt) in others.items()})
 
     return _Episode(
         t_ns=t_fr,
@@ -388,16 +532,25 @@ def _corrective_episode(
             "alpha_used": row.get("alpha_used"),
             "style": row.get("style"),
         },
+        other_frames=others,
     )
 
 
 # -- the writer ------------------------------------------------------------------------------------------
 
 
-def _features(key: str, size, future: int, step_s: float, fps: int) -> dict:
-    w, h = size
+def _features(cameras: list[str], sizes: dict[str, tuple[int, int]], future: int, step_s: float) -> dict:
+    videos = {
+        fmt.video_key(c): {
+            "dtype": "video",
+            "shape": [sizes[c][1], sizes[c][0], 3],
+            "names": ["height", "width", "channels"],
+            "info": None,
+        }
+        for c in cameras
+    }
     return {
-        key: {"dtype": "video", "shape": [h, w, 3], "names": ["height", "width", "channels"], "info": None},
+        **videos,
         fmt.STATE_KEY: {"dtype": "float32", "shape": [len(fmt.STATE_NAMES)], "names": list(fmt.STATE_NAMES)},
         fmt.GOAL_KEY: {"dtype": "float32", "shape": [len(fmt.GOAL_NAMES)], "names": list(fmt.GOAL_NAMES)},
         fmt.ACTION_KEY: {"dtype": "float32", "shape": [3 * future], "names": fmt.action_names(future, step_s)},
@@ -413,6 +566,8 @@ def _features(key: str, size, future: int, step_s: float, fps: int) -> dict:
         "weight": {"dtype": "float32", "shape": [1], "names": None},
         "t_ns": {"dtype": "int64", "shape": [1], "names": None},
         "log_frame": {"dtype": "int64", "shape": [1], "names": None},
+        **{fmt.LOG_FRAME_PREFIX + c: {"dtype": "int64", "shape": [1], "names": None} for c in cameras[1:]},
+        **{fmt.CAMERA_DT_PREFIX + c: {"dtype": "float32", "shape": [1], "names": None} for c in cameras[1:]},
         **{k: dict(v) for k, v in fmt.DEFAULT_FEATURES.items()},
     }
 
@@ -423,10 +578,12 @@ def _arrow_type(ft: dict) -> pa.DataType:
 
 
 class _Writer:
-    """Appends episodes to the dataset folder: data rows, a video per episode, the episodes' rows and stats."""
+    """Appends episodes to the dataset folder: data rows, a video per episode and camera, the episodes' rows
+    and stats."""
 
-    def __init__(self, root: Path, fps: int, key: str, future: int, step_s: float) -> None:
-        self.root, self.fps, self.key, self.future, self.step_s = root, fps, key, future, step_s
+    def __init__(self, root: Path, fps: int, cameras: list[str], future: int, step_s: float) -> None:
+        self.root, self.fps, self.cameras, self.future, self.step_s = root, fps, cameras, future, step_s
+        self.keys = [fmt.video_key(c) for c in cameras]
         self.features: dict | None = None
         self.schema: pa.Schema | None = None
         self.episodes: list[dict] = []
@@ -436,16 +593,17 @@ class _Writer:
         self.data_file = (0, 0)
         self.data_writer: pq.ParquetWriter | None = None
         self.data_bytes = 0
-        self.size: tuple[int, int] | None = None
+        self.sizes: dict[str, tuple[int, int]] = {}
+        self.far = dict.fromkeys(cameras[1:], 0)
 
     def _task(self, behavior: str | None) -> int:
         text = fmt.TASKS.get(behavior or "", fmt.DEFAULT_TASK)
         return self.tasks.setdefault(text, len(self.tasks))
 
-    def add(self, ep: _Episode, size) -> None:
+    def add(self, ep: _Episode, sizes: dict[str, tuple[int, int]]) -> None:
         if self.features is None:
-            self.size = tuple(size)
-            self.features = _features(self.key, size, self.future, self.step_s, self.fps)
+            self.sizes = dict(sizes)
+            self.features = _features(self.cameras, sizes, self.future, self.step_s)
             self.schema = pa.schema([(k, _arrow_type(ft)) for k, ft in self.features.items() if ft["dtype"] != "video"])
         e, n = len(self.episodes), len(ep)
         task = np.array([self._task(b) for b in ep.behavior], np.int64)
@@ -467,6 +625,12 @@ class _Writer:
             "index": self.frames + np.arange(n, dtype=np.int64),
             "task_index": task,
         }
+        far_ns = tolerance_ns(self.fps)
+        for c in self.cameras[1:]:
+            k, dt = ep.other_frames[c]
+            cols[fmt.LOG_FRAME_PREFIX + c] = np.asarray(k, np.int64)
+            cols[fmt.CAMERA_DT_PREFIX + c] = (np.asarray(dt, np.float64) / 1e6).astype(np.float32)
+            self.far[c] += int((np.abs(dt) > far_ns).sum())
         assert self.schema is not None
         arrays = []
         for f in self.schema:
@@ -482,28 +646,11 @@ class _Writer:
         self.data_writer.write_table(table)
         self.data_bytes += table.nbytes
 
-        # the video: one file per episode
+        # the videos: one file per episode and camera
         vchunk, vfile = divmod(e, fmt.CHUNKS_SIZE)
-        vpath = self.root / fmt.VIDEO_PATH.format(video_key=self.key, chunk_index=vchunk, file_index=vfile)
-        vpath.parent.mkdir(parents=True, exist_ok=True)
-        pick = set(np.unique(np.round(np.linspace(0, n - 1, min(n, 100))).astype(int)).tolist())
-        sampled: list[np.ndarray] = []
-
-        def frames() -> Iterator[np.ndarray]:
-            for i, img in enumerate(ep.images()):
-                if i in pick:
-                    sampled.append(img[::2, ::2] if max(img.shape[:2]) > 320 else img)
-                yield img
-
-        assert self.size is not None
-        wrote = encode_video(vpath, frames(), self.fps, *self.size)
-        if wrote != n:
-            raise ConfigError(f"{ep.meta['log']}: {wrote} camera frames for {n} rows")
-
-        st: dict[str, Stats] = {self.key: image_stats(np.stack(sampled))}
-        st["count_fix"] = {}
-        del st["count_fix"]
-        st[self.key]["count"] = np.array([n], np.int64)
+        st: dict[str, Stats] = {}
+        for cam, key in zip(self.cameras, self.keys, strict=True):
+            st[key] = self._video(ep, cam, key, vchunk, vfile)
         for k, ft in self.features.items():
             if ft["dtype"] in ("video", "string"):
                 continue
@@ -519,10 +666,13 @@ class _Writer:
             "data/file_index": file,
             "dataset_from_index": self.frames,
             "dataset_to_index": self.frames + n,
-            f"videos/{self.key}/chunk_index": vchunk,
-            f"videos/{self.key}/file_index": vfile,
-            f"videos/{self.key}/from_timestamp": 0.0,
-            f"videos/{self.key}/to_timestamp": n / self.fps,
+        }
+        for key in self.keys:
+            row[f"videos/{key}/chunk_index"] = vchunk
+            row[f"videos/{key}/file_index"] = vfile
+            row[f"videos/{key}/from_timestamp"] = 0.0
+            row[f"videos/{key}/to_timestamp"] = n / self.fps
+        row |= {
             "meta/episodes/chunk_index": 0,
             "meta/episodes/file_index": 0,
             "log": ep.meta["log"],
@@ -536,11 +686,34 @@ class _Writer:
             "start_ns": int(ep.t_ns[0]),
             "end_ns": int(ep.t_ns[-1]),
         }
+        if len(self.cameras) > 1:  # the cameras whose frames are the log's, not re-rendered along the shift
+            row["unshifted_cameras"] = list(self.cameras[1:]) if ep.meta["is_corrective"] else []
         for k, s in st.items():
             for name, v in s.items():
                 row[f"stats/{k}/{name}"] = np.asarray(v).tolist()
         self.episodes.append(row)
         self.frames += n
+
+    def _video(self, ep: _Episode, camera: str, key: str, vchunk: int, vfile: int) -> Stats:
+        """Encode the episode's frames of one camera; returns their image stats."""
+        n = len(ep)
+        vpath = self.root / fmt.VIDEO_PATH.format(video_key=key, chunk_index=vchunk, file_index=vfile)
+        vpath.parent.mkdir(parents=True, exist_ok=True)
+        pick = set(np.unique(np.round(np.linspace(0, n - 1, min(n, 100))).astype(int)).tolist())
+        sampled: list[np.ndarray] = []
+
+        def frames() -> Iterator[np.ndarray]:
+            for i, img in enumerate(ep.images[camera]()):
+                if i in pick:
+                    sampled.append(img[::2, ::2] if max(img.shape[:2]) > 320 else img)
+                yield img
+
+        wrote = encode_video(vpath, frames(), self.fps, *self.sizes[camera])
+        if wrote != n:
+            raise ConfigError(f"{ep.meta['log']}: {wrote} frames of camera {camera} for {n} rows")
+        st = image_stats(np.stack(sampled))
+        st["count"] = np.array([n], np.int64)
+        return st
 
     def _data_file(self, nbytes: int) -> tuple[int, int]:
         if self.data_writer is not None and self.data_bytes + nbytes > fmt.DATA_FILES_SIZE_MB * 1024 * 1024:
@@ -557,11 +730,12 @@ class _Writer:
         return self.data_file
 
     def finish(self, catalog: Path, expansions) -> LeRobotExport:
-        assert self.features is not None and self.size is not None and self.data_writer is not None
+        assert self.features is not None and self.data_writer is not None
         self.data_writer.close()
         root = self.root
-        first_video = root / fmt.VIDEO_PATH.format(video_key=self.key, chunk_index=0, file_index=0)
-        self.features[self.key]["info"] = video_info(first_video)
+        for key in self.keys:
+            first_video = root / fmt.VIDEO_PATH.format(video_key=key, chunk_index=0, file_index=0)
+            self.features[key]["info"] = video_info(first_video)
         # episodes
         ep_path = root / fmt.EPISODES_PATH.format(chunk_index=0, file_index=0)
         ep_path.parent.mkdir(parents=True, exist_ok=True)
@@ -604,20 +778,33 @@ class _Writer:
                 "goal": "d m, cos phi, sin phi of the catalog's goal in the frame's ego frame",
             },
         }
+        if len(self.cameras) > 1:
+            info["mimic"]["cameras"] = {
+                "selected": self.cameras[0],
+                "others": self.cameras[1:],
+                "frames": "each other camera's frame nearest the row's t_ns (the selected camera's frame time); "
+                f"camera_dt_ms.<camera> says how far it is, beyond {tolerance_ns(self.fps) / 1e6:g} ms its "
+                "nearest frame is repeated",
+                "far_frames": dict(self.far),
+                "corrective": "only the selected camera is re-rendered; the others show the log's frames",
+            }
         (root / fmt.INFO_PATH).write_text(json.dumps(info, indent=4))
         size = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+        w, h = self.sizes[self.cameras[0]]
         return LeRobotExport(
             root,
             self.fps,
-            self.key,
-            self.size[0],
-            self.size[1],
+            self.keys[0],
+            w,
+            h,
             episodes=len(self.episodes),
             corrective_episodes=n_corr,
             frames=self.frames,
             tasks=len(self.tasks),
             bytes=size,
             splits=splits,
+            video_keys=list(self.keys),
+            far_frames=dict(self.far),
         )
 
 

@@ -8,7 +8,8 @@ A dataset is a folder::
     meta/episodes/chunk-000/file-000.parquet         one row per episode: length, tasks, where its rows and
                                                      video are, its own stats (``stats/<feature>/<stat>``)
     data/chunk-CCC/file-FFF.parquet                  one row per frame
-    videos/<video key>/chunk-CCC/file-FFF.mp4        the camera, one file per episode (H.264, yuv420p)
+    videos/<video key>/chunk-CCC/file-FFF.mp4        a camera, one file per episode (H.264, yuv420p); one
+                                                     video key per camera
 
 The names here are those of LeRobot 0.4.4's ``lerobot.datasets.utils``, whose reader the test suite opens
 the export with.
@@ -46,7 +47,12 @@ DEFAULT_FEATURES = {
 }
 #: the video key prefix of a camera
 IMAGES_PREFIX = "observation.images."
+#: the feature name of a log's camera whose topic names none
 DEFAULT_CAMERA = "front"
+#: with several cameras, per other camera NAME: ``log_frame.NAME`` (its frame's number in its stream) and
+#: ``camera_dt_ms.NAME`` (its frame's time minus the row's ``t_ns``, ms)
+LOG_FRAME_PREFIX = "log_frame."
+CAMERA_DT_PREFIX = "camera_dt_ms."
 STATE_KEY = "observation.state"
 GOAL_KEY = "observation.goal"
 ACTION_KEY = "action"
@@ -85,3 +91,8 @@ def is_lerobot_folder(path: str | os.PathLike) -> bool:
     """Whether ``path`` is a folder holding ``meta/info.json`` (a LeRobot dataset's, by its layout)."""
     p = Path(path)
     return p.is_dir() and (p / INFO_PATH).is_file()
+
+
+def camera_of_key(key: str) -> str:
+    """The camera name of a video feature: ``observation.images.left`` -> ``left`` (another key as it is)."""
+    return key[len(IMAGES_PREFIX) :] if key.startswith(IMAGES_PREFIX) else key

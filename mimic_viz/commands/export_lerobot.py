@@ -15,7 +15,8 @@ def register(app: typer.Typer) -> None:
         "export-lerobot",
         help="The catalog's samples as a LeRobotDataset (format v3.0, as LeRobot 0.4 reads it): one episode "
         "per log, at --fps frames a second over its catalog rows, with the camera as an H.264 video "
-        "(observation.images.<camera>), observation.state (v, w, x, y, yaw), observation.goal (d, cos, sin), "
+        "(observation.images.<camera>; --cameras adds the log's other cameras, one video feature each), "
+        "observation.state (v, w, x, y, yaw), observation.goal (d, cos, sin), "
         "the future trajectory as the action (waypoints x, y, yaw every 0.2 s in the ego frame, flattened), "
         "the behaviour, split, keep and weight per frame, and a task text per behaviour. With --expansions, "
         "each corrective sample is an episode of its own (is_corrective). Open it with LeRobot's "
@@ -40,8 +41,18 @@ def export_lerobot(
         None, "--expansions", metavar="DIR", help="A mimic expand folder: its corrective samples as episodes."
     ),
     fps: int = typer.Option(5, "--fps", help="Frames per second (5: the catalog's and the policy's rate)."),
-    camera: str = typer.Option(
-        "front", "--camera", metavar="NAME", help="The camera's feature name: observation.images.NAME."
+    camera: str | None = typer.Option(
+        None,
+        "--camera",
+        metavar="NAME",
+        help="The log's camera that is the first video feature, observation.images.NAME (default: the catalog's "
+        "camera, else the log's default one).",
+    ),
+    cameras: str | None = typer.Option(
+        None,
+        "--cameras",
+        metavar="all|NAME,NAME",
+        help="Other cameras, each a video feature of its own (all: every camera of the log; default: none).",
     ),
     size: str | None = typer.Option(
         None, "--size", metavar="WxH", help="Frame size, even numbers (default: the first log's camera)."
@@ -53,7 +64,7 @@ def export_lerobot(
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as one JSON object."),
 ) -> None:
-    from mimic_core.lerobot.export import export_lerobot as export
+    from mimic_core.lerobot.export import export_lerobot as export, tolerance_ns
 
     with per_log_progress("exporting", disable=json_out) as bar:
         task = bar.add_task("", total=None)
@@ -67,6 +78,7 @@ def export_lerobot(
             expansions=expansions,
             fps=fps,
             camera=camera,
+            cameras=cameras,
             size=_size(size),
             future=future,
             logs=logs,
@@ -79,6 +91,8 @@ def export_lerobot(
                 "dataset": str(res.path),
                 "fps": res.fps,
                 "video_key": res.video_key,
+                "video_keys": res.video_keys,
+                "far_frames": res.far_frames,
                 "width": res.width,
                 "height": res.height,
                 "episodes": res.episodes,
@@ -92,8 +106,17 @@ def export_lerobot(
         )
         return
     corr = f" ({res.corrective_episodes} corrective)" if res.corrective_episodes else ""
-    stdout_console().print(
+    more = f" and {len(res.video_keys) - 1} more cameras" if len(res.video_keys) > 1 else ""
+    con = stdout_console()
+    con.print(
         f"wrote {res.path}: {res.episodes} episodes{corr}, {res.frames} frames at {res.fps} fps, "
-        f"{res.video_key} {res.width}x{res.height}, {res.bytes / 1e6:.1f} MB in {res.seconds:.1f} s",
+        f"{res.video_key} {res.width}x{res.height}{more}, {res.bytes / 1e6:.1f} MB in {res.seconds:.1f} s",
         highlight=False,
     )
+    for name, n in res.far_frames.items():
+        if n:
+            con.print(
+                f"  camera {name}: {n} frames had no frame of it within {tolerance_ns(res.fps) / 1e6:g} ms "
+                f"(its nearest repeated; camera_dt_ms.{name} says how far)",
+                highlight=False,
+            )

@@ -166,10 +166,11 @@ def test_stats_and_tasks(small_export):
 
 
 def test_other_fps_camera_and_size(small_catalog, tmp_path):
-    res = export_lerobot(small_catalog, tmp_path / "d", fps=10, camera="left", size=(32, 18), future=5)
+    res = export_lerobot(small_catalog, tmp_path / "d", fps=10, camera="front", size=(32, 18), future=5)
     info = json.loads((res.path / "meta/info.json").read_text())
     assert info["fps"] == 10 and info["total_episodes"] == 1
-    assert info["features"]["observation.images.left"]["shape"] == [18, 32, 3]
+    assert info["features"]["observation.images.front"]["shape"] == [18, 32, 3]
+    assert res.video_keys == ["observation.images.front"] and "cameras" not in info["mimic"]
     assert info["features"]["action"]["names"][-1] == "yaw_rad@+1s"
     rows = data_rows(res.path)
     assert rows.height == 159  # 15.8 s of catalog rows at 10 fps
