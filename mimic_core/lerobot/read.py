@@ -65,6 +65,7 @@ class LeRobotFolder:
 
     @property
     def video_keys(self) -> list[str]:
+        """The video features (one per camera), in info.json's order (the toolkit's: the selected camera first)."""
         return [k for k, f in self.features.items() if f.get("dtype") == "video"]
 
     @cached_property
@@ -192,6 +193,7 @@ class LeRobotFolder:
                 {"name": k, "dtype": f.get("dtype"), "shape": list(f.get("shape") or []), "names": f.get("names")}
                 for k, f in self.features.items()
             ],
+            "cameras": [fmt.camera_of_key(k) for k in self.video_keys],
             "videos": videos,
             "tasks": tasks,
             "episodes": episodes,

@@ -50,6 +50,8 @@ def info_dataset(path: Path, as_json: bool) -> None:
             f["name"], f["dtype"], "x".join(map(str, f["shape"])), shown if len(shown) < 70 else shown[:67] + "..."
         )
     con.print(t)
+    if len(d["cameras"]) > 1:
+        con.print(f"Cameras ({len(d['cameras'])}): {', '.join(d['cameras'])}", highlight=False)
     for v in d["videos"]:
         con.print(
             f"Video {v['key']}: {v['codec']} {v['pix_fmt']} {v['width']}x{v['height']} at {v['fps']} fps, "

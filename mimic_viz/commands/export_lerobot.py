@@ -64,7 +64,8 @@ def export_lerobot(
     role: list[str] = typer.Option([], "--role", help="Override a topic role, e.g. --role camera=/cam/image."),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as one JSON object."),
 ) -> None:
-    from mimic_core.lerobot.export import export_lerobot as export, tolerance_ns
+    from mimic_core.lerobot.export import export_lerobot as export
+    from mimic_core.lerobot.export import tolerance_ns
 
     with per_log_progress("exporting", disable=json_out) as bar:
         task = bar.add_task("", total=None)

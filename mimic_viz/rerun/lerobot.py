@@ -1,7 +1,8 @@
 """``mimic view`` of a LeRobot dataset folder: one recording per episode, as a log gets one.
 
-Read without LeRobot (:mod:`mimic_core.lerobot.read`): each camera's frames from its video (PyAV), as JPEGs
-on ``camera/image`` (a second camera under ``camera/<key>``); every dimension of ``observation.state`` as a
+Read without LeRobot (:mod:`mimic_core.lerobot.read`): each camera's frames from its video (PyAV), as JPEGs:
+the first video feature's on ``camera/image``, every other's on ``cameras/<camera>/image`` (``<camera>`` the
+key without ``observation.images.``), each camera a 2-D view of its own; every dimension of ``observation.state`` as a
 series (``series/state/<name>``); and, where the state is the toolkit's (v, w, x, y, yaw) and the action its
 flattened future waypoints (``mimic export-lerobot``), the robot's pose and path in 3-D with each frame's
 future drawn from the robot, as the log viewer draws the recorded future. The timeline is ``frame`` (the
@@ -29,6 +30,13 @@ from mimic_viz.rerun.timeline import FRAME_TIMELINE, LOG_TIME_TIMELINE, use_log_
 #: JPEG quality of the frames sent to Rerun (the logs store theirs at 92)
 JPEG_QUALITY = 90
 STATE_SERIES = "series/state"
+#: the dataset's other cameras (beside the first video feature): ``cameras/<camera>/image``
+OTHER_CAMERAS = "cameras"
+
+
+def image_entity(index: int, key: str) -> str:
+    """The entity of video feature ``key``, the ``index``-th of the dataset's."""
+    return entities.IMAGE if index == 0 else f"{OTHER_CAMERAS}/{fmt.camera_of_key(key)}/image"
 
 
 def _columns(rows) -> list:
@@ -62,7 +70,7 @@ def record_episode(rec, folder: LeRobotFolder, index: int) -> RecordResult:
     frame_of = dict(zip(rows["frame_index"].to_list(), range(n), strict=True))
     t_ns = rows["t_ns"].to_numpy() if "t_ns" in rows.columns else None
     for j, key in enumerate(folder.video_keys):
-        path = entities.IMAGE if j == 0 else f"{entities.CAMERA}/{key}"
+        path = image_entity(j, key)
         sent = 0
         for t, img in folder.images(index, key):
             k = int(round(t * folder.fps))
@@ -146,7 +154,12 @@ def _log_future(rec, rows, action: np.ndarray) -> int:
 def _blueprint(folder: LeRobotFolder):
     import rerun.blueprint as rrb
 
-    views = [rrb.Spatial2DView(name="camera", origin=entities.CAMERA)]
+    keys = folder.video_keys
+    cams = [
+        rrb.Spatial2DView(name=fmt.camera_of_key(k), origin=entities.CAMERA if j == 0 else image_entity(j, k))
+        for j, k in enumerate(keys)
+    ] or [rrb.Spatial2DView(name="camera", origin=entities.CAMERA)]
+    views = [cams[0] if len(cams) == 1 else rrb.Grid(*cams)]
     views.append(rrb.Spatial3DView(name="world", origin=entities.WORLD))
     views.append(rrb.TimeSeriesView(name="series", origin=entities.SERIES))
     return rrb.Blueprint(rrb.Horizontal(*views))

@@ -1,5 +1,6 @@
 """Run in the LeRobot environment (lerobot_env.py): read a dataset folder with LeRobot's own LeRobotDataset and
-dump every frame it serves to an .npz, for the test to compare with the catalog and the log.
+dump every frame it serves to an .npz, for the test to compare with the catalog and the log (the first camera's
+frames as ``images``, every other camera's as ``images:<video key>``).
 
     python read_with_lerobot.py DATASET_DIR OUT.npz
 
@@ -44,6 +45,7 @@ def main(root: str, out: str) -> None:
         )
     }
     images, tasks, behaviors = [], [], []
+    others: dict[str, list] = {k: [] for k in keys[1:]}  # every other camera's frames, as images
     for i in range(len(ds)):
         item = ds[i]
         for k in rows:
@@ -51,6 +53,8 @@ def main(root: str, out: str) -> None:
             rows[k].append(v.numpy() if isinstance(v, torch.Tensor) else np.asarray(v))
         img = item[keys[0]]  # (3, H, W) float32 in [0, 1]
         images.append(np.round(img.numpy().transpose(1, 2, 0) * 255).astype(np.uint8))
+        for k, got in others.items():
+            got.append(np.round(item[k].numpy().transpose(1, 2, 0) * 255).astype(np.uint8))
         tasks.append(item["task"])
         behaviors.append(item["behavior"])
     # a history window, as a policy reads one: the frames 0.4 and 0.2 s before each probed item, and padding
@@ -85,6 +89,7 @@ def main(root: str, out: str) -> None:
         hist_probe=np.array(probe),
         hist_images=np.stack(hist_images),
         hist_pad=np.stack(hist_pad),
+        **{f"images:{k}": np.stack(v) for k, v in others.items()},
         **{k: np.stack(v) for k, v in rows.items()},
     )
 
