@@ -245,3 +245,70 @@ def test_lerobot_reads_two_cameras(lerobot, all_cameras, tmp_path, sim_cameras_l
         assert diff.max() < IMAGE_TOLERANCE, (c, diff.max())
         assert (mean_abs_diff(served[c], truth[other]) > diff).all(), c
     assert pl.Series(got["episode_index"].reshape(-1)).unique().to_list() == [0]
+
+
+def test_a_catalog_curated_from_another_camera_selects_it(sim_cameras_log, tmp_path):
+    from mimic_core.curation import curate
+    from mimic_core.curation.config import CurationConfig
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cat = curate([sim_cameras_log], tmp_path / "catalog.parquet", CurationConfig(camera="left")).catalog
+    assert export_lerobot(cat, tmp_path / "one").video_keys == [key("left")]
+    res = export_lerobot(cat, tmp_path / "all", cameras="all")
+    assert res.video_keys == [key(c) for c in ("left", "front", "right", "rear")]
+    rows = data_rows(res.path)
+    truth = log_frames(sim_cameras_log, "left", rows["log_frame"].to_numpy())
+    assert mean_abs_diff(video(res.path, "left"), truth).max() < IMAGE_TOLERANCE
+
+
+@pytest.fixture(scope="module")
+def two_camera_expansions(tmp_path_factory):
+    """A 12 s log of two cameras (front, left) with the quirks off, curated, and one corrective sample of it."""
+    from mimic_core.curation import curate
+    from mimic_core.sim.driver import QuirkConfig
+    from mimic_core.sim.simulate import SimConfig, simulate_log
+
+    quiet = QuirkConfig(
+        park_start_prob=0.0,
+        park_rate_per_min=0.0,
+        reverse_rate_per_min=0.0,
+        spin_rate_per_min=0.0,
+        heading_flip_rate_per_min=0.0,
+        gps_jump_rate_per_min=0.0,
+    )
+    d = tmp_path_factory.mktemp("lerobot_two_cameras")
+    cfg = SimConfig(seconds=12.0, seed=0, width=64, height=36, quirks=quiet, cameras=("front", "left"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = simulate_log(d / "log.mcap", cfg).path
+        cat = curate([log], d / "catalog.parquet").catalog
+    argv = ["expand", cat, "--out", d / "exp", "--size", "32x32", "--no-fuse", "--alpha", "0.2", "--limit", "1"]
+    assert main([str(a) for a in argv]) == 0
+    return log, cat, d / "exp"
+
+
+def test_corrective_episodes_fill_the_other_cameras_from_the_log(two_camera_expansions, tmp_path):
+    from lrhelpers import resized
+
+    from mimic_core.expansion.dataset import load_sample
+
+    log, cat, exp = two_camera_expansions
+    res = export_lerobot(cat, tmp_path / "d", expansions=exp, cameras="all")
+    assert res.video_keys == [key("front"), key("left")] and res.corrective_episodes == 1
+    eps = episodes(res.path).sort("episode_index")
+    assert eps["unshifted_cameras"].to_list() == [[], ["left"]]
+    (path,) = pl.read_parquet(exp / "index.parquet").filter(pl.col("status") == "ok")["path"].to_list()
+    s = load_sample(exp / path)
+    rows = data_rows(res.path).filter(pl.col("episode_index") == 1)
+    front, left = video(res.path, "front", 1), video(res.path, "left", 1)
+    assert len(front) == len(left) == rows.height == 16
+    # the selected camera: the sample's re-rendered views; the other: the log's frames at the views' times
+    assert mean_abs_diff(front, resized(s["images"], 64, 36)).max() < IMAGE_TOLERANCE
+    assert (rows["camera_dt_ms.left"].to_numpy() == 0).all()
+    assert rows["log_frame.left"].to_list() == s["frames"].tolist()  # the cameras share their frame times
+    assert mean_abs_diff(left, log_frames(log, "left", rows["log_frame.left"].to_numpy())).max() < IMAGE_TOLERANCE
+    # the samples show the front camera: another --camera with them is one line
+    with pytest.raises(ConfigError, match=r"corrective samples show camera front, not --camera left") as e:
+        export_lerobot(cat, tmp_path / "e", expansions=exp, camera="left")
+    assert str(e.value).startswith(f"{log}: ") and "\n" not in str(e.value)
