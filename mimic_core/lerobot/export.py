@@ -627,8 +627,8 @@ class _Writer:
         }
         far_ns = tolerance_ns(self.fps)
         for c in self.cameras[1:]:
-            k, dt = ep.other_frames[c]
-            cols[fmt.LOG_FRAME_PREFIX + c] = np.asarray(k, np.int64)
+            fr, dt = ep.other_frames[c]
+            cols[fmt.LOG_FRAME_PREFIX + c] = np.asarray(fr, np.int64)
             cols[fmt.CAMERA_DT_PREFIX + c] = (np.asarray(dt, np.float64) / 1e6).astype(np.float32)
             self.far[c] += int((np.abs(dt) > far_ns).sum())
         assert self.schema is not None
@@ -779,7 +779,9 @@ class _Writer:
             },
         }
         if len(self.cameras) > 1:
-            info["mimic"]["cameras"] = {
+            mimic = info["mimic"]
+            assert isinstance(mimic, dict)
+            mimic["cameras"] = {
                 "selected": self.cameras[0],
                 "others": self.cameras[1:],
                 "frames": "each other camera's frame nearest the row's t_ns (the selected camera's frame time); "

@@ -29,9 +29,9 @@ def test_writes_a_dataset(capsys, tmp_path, cli_catalog):
     info = json.loads((out / "meta/info.json").read_text())
     assert info["total_frames"] == 80 and info["codebase_version"] == "v3.0"
 
-    rc, stdout, err = run(capsys, "export-lerobot", cli_catalog, "--out", tmp_path / "b", "--camera", "fisheye")
+    rc, stdout, err = run(capsys, "export-lerobot", cli_catalog, "--out", tmp_path / "b", "--camera", "front")
     assert rc == 0, err
-    assert stdout.startswith(f"wrote {tmp_path / 'b'}: 1 episodes, 80 frames at 5 fps, observation.images.fisheye")
+    assert stdout.startswith(f"wrote {tmp_path / 'b'}: 1 episodes, 80 frames at 5 fps, observation.images.front")
 
 
 def test_errors_are_one_line(capsys, tmp_path, cli_catalog):
@@ -48,4 +48,8 @@ def test_errors_are_one_line(capsys, tmp_path, cli_catalog):
     rc, _out, err = run(capsys, "export-lerobot", cli_catalog, "--out", tmp_path / "d", "--expansions", tmp_path)
     assert rc == 1
     assert_one_line_error(err, tmp_path / "index.parquet")
+    # --camera picks one of the log's cameras (it used to name the feature only)
+    rc, _out, err = run(capsys, "export-lerobot", cli_catalog, "--out", tmp_path / "d", "--camera", "fisheye")
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert err.strip().endswith(": no camera 'fisheye' (cameras: front)") and ".mcap: " in err, err
     assert not (tmp_path / "d").exists()
