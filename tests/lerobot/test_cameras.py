@@ -312,3 +312,27 @@ def test_corrective_episodes_fill_the_other_cameras_from_the_log(two_camera_expa
     with pytest.raises(ConfigError, match=r"corrective samples show camera front, not --camera left") as e:
         export_lerobot(cat, tmp_path / "e", expansions=exp, camera="left")
     assert str(e.value).startswith(f"{log}: ") and "\n" not in str(e.value)
+
+
+def test_cameras_of_other_sizes_keep_theirs(ros2_two_camera_log, ros2_cameras, tmp_path):
+    """The ROS 2 log of two cameras of other sizes (64x48 front, 80x60 left): each feature at its own size,
+    unless --size gives one for all."""
+    from mimic_core.curation import curate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cat = curate([ros2_two_camera_log], tmp_path / "catalog.parquet").catalog
+    res = export_lerobot(cat, tmp_path / "own", cameras="all")
+    ft = json.loads((res.path / "meta/info.json").read_text())["features"]
+    for c, (_image, _info, (w, h)) in ros2_cameras.items():
+        assert ft[key(c)]["shape"] == [h, w, 3] and (
+            ft[key(c)]["info"]["video.width"],
+            ft[key(c)]["info"]["video.height"],
+        ) == (w, h)
+        assert video(res.path, c).shape[1:] == (h, w, 3)
+    rows = data_rows(res.path)
+    truth = log_frames(ros2_two_camera_log, "left", rows["log_frame.left"].to_numpy())
+    assert mean_abs_diff(video(res.path, "left"), truth).max() < IMAGE_TOLERANCE
+    same = export_lerobot(cat, tmp_path / "same", cameras="all", size=(32, 24))
+    ft = json.loads((same.path / "meta/info.json").read_text())["features"]
+    assert [ft[key(c)]["shape"] for c in ros2_cameras] == [[24, 32, 3]] * 2
