@@ -107,7 +107,8 @@ def export_lerobot(
         )
         return
     corr = f" ({res.corrective_episodes} corrective)" if res.corrective_episodes else ""
-    more = f" and {len(res.video_keys) - 1} more cameras" if len(res.video_keys) > 1 else ""
+    more = ", ".join(k.removeprefix("observation.images.") for k in res.video_keys[1:])
+    more = f" (and {more})" if more else ""
     con = stdout_console()
     con.print(
         f"wrote {res.path}: {res.episodes} episodes{corr}, {res.frames} frames at {res.fps} fps, "
