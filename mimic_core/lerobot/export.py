@@ -345,7 +345,8 @@ def _default_camera(path: Path, roles: dict[str, str] | None) -> str:
 
 
 def _same_cameras(first: _Log, lg: _Log) -> None:
-    if lg.cameras != first.cameras:
+    """Every log exports the first log's cameras (the selected one the same; the others in any order)."""
+    if lg.cameras[0] != first.cameras[0] or set(lg.cameras) != set(first.cameras):
         have = ", ".join(lg.have) or "none"
         raise ConfigError(
             f"{lg.path}: exports cameras {', '.join(lg.cameras)} where {first.path.name} exports "

@@ -336,3 +336,26 @@ def test_cameras_of_other_sizes_keep_theirs(ros2_two_camera_log, ros2_cameras, t
     same = export_lerobot(cat, tmp_path / "same", cameras="all", size=(32, 24))
     ft = json.loads((same.path / "meta/info.json").read_text())["features"]
     assert [ft[key(c)]["shape"] for c in ros2_cameras] == [[24, 32, 3]] * 2
+
+
+def test_every_log_must_have_the_cameras(sim_cameras_log, tmp_path):
+    """A catalog over the 4-camera log and a log of one camera: --cameras all is one line naming the log
+    that lacks them; without --cameras both export."""
+    from mimic_core.curation import curate
+    from mimic_core.sim.simulate import SimConfig, simulate_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        one = simulate_log(tmp_path / "one.mcap", SimConfig(seconds=4.0, seed=3, width=64, height=36, camera_hz=5))
+        cat = curate([sim_cameras_log, one.path], tmp_path / "catalog.parquet").catalog
+    with pytest.raises(ConfigError) as e:
+        export_lerobot(cat, tmp_path / "all", cameras="all")
+    msg = str(e.value)
+    assert "\n" not in msg and msg.endswith(
+        "(cameras: front); give --camera and --cameras NAME,NAME that every log has"
+    )
+    assert msg.startswith(f"{one.path}: exports cameras front where cameras.mcap exports front, left, right, rear")
+    with pytest.raises(ConfigError, match=rf"^{one.path}: no camera 'left' \(cameras: front\)$"):
+        export_lerobot(cat, tmp_path / "left", cameras="left")
+    assert export_lerobot(cat, tmp_path / "front").episodes == 2
+    assert not (tmp_path / "all").exists() and not (tmp_path / "left").exists()
