@@ -20,7 +20,11 @@ Running it again:
 - a log that fails to open or read is listed in the manifest with its one-line
   error (and no part); the others are indexed; a damaged log that reads is
   indexed with what the reader recovered from (``log.issues``) in its
-  ``log_warnings`` column and its manifest entry.
+  ``log_warnings`` column and its manifest entry;
+- a saved closed-loop drive (``mimic closed-loop --save-logs``) has its outcome in
+  its manifest entry's ``closed_loop`` (:func:`~mimic_core.fleet.closed_loop.drive_outcome`;
+  null for other logs); an entry from an index made before that is read from the
+  log again (its frames are not measured again).
 
 Catalog join: the catalog's rows of a log are those whose ``log`` names it
 (a key, or an older catalog's bare file name: the index key ends with it, as
@@ -43,6 +47,7 @@ from pathlib import Path, PurePosixPath
 import polars as pl
 
 from mimic_core.errors import ConfigError, LogError, MimicError
+from mimic_core.fleet.closed_loop import drive_outcome
 from mimic_core.fleet.events import events
 from mimic_core.fleet.measure import MEASURE_VERSION, MeasureConfig, measure_log
 from mimic_core.fleet.schema import FRAME_COLUMNS, FRAME_SCHEMA, INDEX_FORMAT
@@ -189,8 +194,9 @@ def _index_log(
     log_hash: str | None = None,
     catalogs: Iterable[str | os.PathLike] = (),
     cfg: MeasureConfig | None = None,
-) -> tuple[pl.DataFrame, list[str]]:
-    """:func:`index_log`'s table and what the reader recovered from in the log."""
+) -> tuple[pl.DataFrame, list[str], dict | None]:
+    """:func:`index_log`'s table, what the reader recovered from in the log, and its closed-loop outcome
+    (:func:`~mimic_core.fleet.closed_loop.drive_outcome`; None if it is not a drive)."""
     path = Path(path)
     key = key or path.name
     root = Path(root) if root is not None else path.resolve().parent
@@ -199,6 +205,7 @@ def _index_log(
         if not log.has_camera:
             raise LogError(path, "has no camera image topic; the index has one row per camera frame")
         df = measure_log(log, cfg)
+        drive = drive_outcome(log)
         issues = [i.message for i in log.issues]
     n = df.height
     df = df.with_columns(
@@ -209,7 +216,7 @@ def _index_log(
     )
     df = _join_catalog(df, _catalog_rows(catalogs, key, log_hash))
     df = df.select(pl.col(c).cast(FRAME_SCHEMA[c]) for c in FRAME_COLUMNS).sort("t_ns")
-    return mark_tags(df), issues
+    return mark_tags(df), issues, drive
 
 
 def _write_part(out: Path, key: str, df: pl.DataFrame) -> None:
@@ -228,8 +235,9 @@ def _index_one(job: tuple) -> dict:
         tags = [t.name for t in TAGS]
         df = _join_catalog(df, cat).select(*FRAME_COLUMNS, *tags).sort("t_ns")
         df = df.with_columns(pl.col(c).cast(FRAME_SCHEMA[c]) for c in CATALOG_COLUMNS)
+        drive = _read_drive(path)
     else:
-        df, warn = _index_log(path, key, root=root, log_hash=log_hash, catalogs=catalogs, cfg=cfg)
+        df, warn, drive = _index_log(path, key, root=root, log_hash=log_hash, catalogs=catalogs, cfg=cfg)
     _write_part(out, key, df)
     if rejoin_only:
         warn = df["log_warnings"][0].to_list() if df.height else []
@@ -239,7 +247,14 @@ def _index_one(job: tuple) -> dict:
         "warnings": warn,
         "duration_s": (int(t.max()) - int(t.min())) / 1e9 if df.height > 1 else 0.0,
         "tags": _tag_summary(df),
+        "closed_loop": drive,
     }
+
+
+def _read_drive(path: str | os.PathLike) -> dict | None:
+    """A log's closed-loop outcome, read without measuring it (an older index's entry lacks it)."""
+    with open_log(path) as log:
+        return drive_outcome(log)
 
 
 # -- many logs ----------------------------------------------------------------------------------------------------
@@ -303,6 +318,11 @@ def build_index(
         if same and prev.get("catalogs") == cats_hash:
             res.skipped.append(f.key)
             entries[f.key] = {**prev, "root": str(f.root)}
+            if "closed_loop" not in prev:  # indexed before drives were recognised
+                try:
+                    entries[f.key]["closed_loop"] = _read_drive(f.path)
+                except MimicError:
+                    entries[f.key]["closed_loop"] = None
             if progress:
                 progress(f.key)
             continue
@@ -322,6 +342,7 @@ def build_index(
                 "error": None,
                 "catalogs": cats_hash,
                 "tags": v["tags"],
+                "closed_loop": v["closed_loop"],
             }
             if v["warnings"]:
                 res.warnings[key] = v["warnings"]

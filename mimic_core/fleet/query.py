@@ -410,6 +410,36 @@ def join_errors(
     return joined.filter(pl.col("_n") == 1).sort("_row").drop("_row", "_n"), ambiguous
 
 
+def hit_frames(
+    fleet_dir: str | os.PathLike,
+    frames: pl.LazyFrame,
+    query: str | None,
+    columns: list[str],
+    *,
+    what: str = "joining",
+) -> pl.LazyFrame:
+    """``frames``' ``columns`` (in their order) with ``_hit``: whether the frame is one of the query's hits
+    (every frame without a query). A condition is marked on each frame as it is read; full SQL must give its
+    rows' ``log`` and ``t_ns`` (else a :class:`QueryError` saying ``what`` needs them)."""
+    base = frames.select(columns)
+    if query is not None and not is_sql(query):  # a condition: marked on each frame as it is read
+        cond = query.strip().rstrip(";").strip()
+        cols = ", ".join(f'"{c}"' for c in columns)
+        return run_query(fleet_dir, f"SELECT {cols}, coalesce(({cond}), false) AS _hit FROM {TABLE}", frames=frames)
+    if query is not None:
+        hits = run_query(fleet_dir, query, frames=frames)
+        have = hits.collect_schema().names()
+        if "log" not in have or "t_ns" not in have:
+            raise QueryError(f"query {query.strip()!r}: {what} needs its rows' log and t_ns")
+        return base.join(
+            hits.select("log", "t_ns").unique().with_columns(pl.lit(True).alias("_hit")),
+            on=["log", "t_ns"],
+            how="left",
+            maintain_order="left",
+        ).with_columns(pl.col("_hit").fill_null(False))
+    return base.with_columns(pl.lit(True).alias("_hit"))
+
+
 def errors_by_tag(
     fleet_dir: str | os.PathLike,
     errors: pl.DataFrame,
@@ -441,24 +471,7 @@ def errors_by_tag(
     else:
         keys = lf.select("log").unique().collect()["log"].to_list()
     matched, missing = match_error_logs(errors["log"].unique().to_list(), keys)
-    base = lf.select(["log", "t_ns", "frame", "dist_m", *tags])
-    if query is not None and not is_sql(query):  # a condition: marked on each frame as it is read
-        cond = query.strip().rstrip(";").strip()
-        cols = ", ".join(f'"{c}"' for c in ["log", "t_ns", "frame", "dist_m", *tags])
-        base = run_query(fleet_dir, f"SELECT {cols}, coalesce(({cond}), false) AS _hit FROM {TABLE}", frames=lf)
-    elif query is not None:
-        hits = run_query(fleet_dir, query, frames=lf)
-        have = hits.collect_schema().names()
-        if "log" not in have or "t_ns" not in have:
-            raise QueryError(f"query {query.strip()!r}: joining errors needs its rows' log and t_ns")
-        base = base.join(
-            hits.select("log", "t_ns").unique().with_columns(pl.lit(True).alias("_hit")),
-            on=["log", "t_ns"],
-            how="left",
-            maintain_order="left",
-        ).with_columns(pl.col("_hit").fill_null(False))
-    else:
-        base = base.with_columns(pl.lit(True).alias("_hit"))
+    base = hit_frames(fleet_dir, lf, query, ["log", "t_ns", "frame", "dist_m", *tags], what="joining errors")
     presorted = frames is None  # open_frames' are
     spans = with_frame_spans(base, presorted=presorted).collect()
     err_cols = [c for c in ("sample_id", "log", "t_ns", metric) if c in errors.columns]
@@ -601,6 +614,7 @@ __all__ = [
     "errors_by_tag",
     "event_tags",
     "events_with_errors",
+    "hit_frames",
     "is_sql",
     "join_errors",
     "log_first_frames",

@@ -4,6 +4,12 @@ What it holds (protobuf layout, see docs/log-layout.md for the standard topics):
 
 - ``/camera/front/image`` at 5 Hz: the frames the policy saw, as rendered from
   the robot's actual pose (JPEG); ``/camera/front/calibration`` at 1 Hz;
+- ``/camera/front/depth`` (16UC1 millimetres along the optical axis) and
+  ``/camera/front/semantic`` (mono8 class ids) at 5 Hz, the same render's, in
+  the simulator's layout (metadata ``depth_kind = camera_z_m``), so that
+  ``mimic index`` measures the scene of a drive as of a simulated log
+  (``scene_images=False``, and logs saved before they were added, have none:
+  their index rows have null scene columns);
 - ``/robot/odometry`` at 20 Hz: the robot's true pose, speed and yaw rate,
   where the controller put it (an intervention shows as a jump);
 - ``/sim/scene`` once: the route's world with its people, so the log re-renders;
@@ -14,7 +20,8 @@ What it holds (protobuf layout, see docs/log-layout.md for the standard topics):
 - ``/closed_loop/event`` (JSON): each intervention;
 - ``/closed_loop/outcome`` (JSON) once at the end: the route's results entry;
 - metadata ``mimic.closed_loop`` (policy, route as JSON), ``mimic.closed_loop.outcome``
-  (outcome, time, distance, SPL, interventions) and ``camera_mount``.
+  (outcome, detail, time, distance, SPL, interventions, ``end_ns``: the outcome's
+  log time) and ``camera_mount``.
 
 The file is written atomically; a route that fails midway leaves no file.
 """
@@ -28,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from mimic_core.semantics import CLASS_NAMES
 from mimic_core.sim.simulate import SCENE_TOPIC
 
 if TYPE_CHECKING:
@@ -62,10 +70,12 @@ def _r(a: npt.ArrayLike, nd: int = 4) -> Any:
 
 
 class RouteLog:
-    """Records one route into ``path`` (see the module docstring); the runner calls it."""
+    """Records one route into ``path`` (see the module docstring); the runner calls it. ``scene_images``:
+    also the depth and semantic images of every frame (the runner renders them with the frame)."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, scene_images: bool = True):
         self.path = Path(path)
+        self.scene_images = bool(scene_images)
         self._w: LogWriter | None = None
         self._last_calib: int | None = None
 
@@ -89,6 +99,9 @@ class RouteLog:
                 "route": json.dumps(route.describe()),
                 "fps": "5",
                 "odometry_hz": "20",
+                "depth": str(self.scene_images).lower(),
+                "depth_kind": "camera_z_m",
+                "classes": json.dumps(CLASS_NAMES, sort_keys=True),
             },
         )
         w.add_metadata("camera_mount", {k: repr(float(v)) for k, v in camera.mount.to_dict().items()})
@@ -106,12 +119,18 @@ class RouteLog:
         trajs: np.ndarray,
         scores: np.ndarray,
         chosen: int,
+        *,
+        depth: np.ndarray | None = None,
+        semantic: np.ndarray | None = None,
     ) -> None:
         w = self._writer()
         if self._last_calib is None or t_ns - self._last_calib >= 1_000_000_000:
             w.write_calibration(t_ns, self._camera.camera)
             self._last_calib = t_ns
         w.write_image(t_ns, jpeg)
+        if self.scene_images and depth is not None and semantic is not None:
+            w.write_depth(t_ns, depth)
+            w.write_semantic(t_ns, semantic)
         w.write_json(
             STEP_TOPIC,
             t_ns,
@@ -151,6 +170,7 @@ class RouteLog:
                 "distance_m": repr(round(result.distance_m, 3)),
                 "spl": repr(round(result.spl, 4)),
                 "interventions": str(len(result.interventions)),
+                "end_ns": str(int(t_end_ns)),
             },
         )
         w.close()

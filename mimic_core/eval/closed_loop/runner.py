@@ -59,8 +59,13 @@ class RobotCamera:
 
     def capture(self, scene: Scene, st: RobotState, t_ns: int) -> bytes:
         """JPEG bytes of the view from the robot's pose at ``t_ns``."""
-        rgb, _depth, _sem = self.renderer.render_images(scene, (st.x, st.y, st.yaw), int(t_ns))
-        return encode_jpeg(rgb, self.jpeg_quality)
+        return self.capture_all(scene, st, t_ns)[0]
+
+    def capture_all(self, scene: Scene, st: RobotState, t_ns: int) -> tuple[bytes, np.ndarray, np.ndarray]:
+        """The view from the robot's pose at ``t_ns``: JPEG bytes, and the same view's depth (H, W) camera-z
+        metres and semantic classes (H, W) uint8, as the simulator writes them (one render gives all three)."""
+        rgb, depth, sem = self.renderer.render_images(scene, (st.x, st.y, st.yaw), int(t_ns))
+        return encode_jpeg(rgb, self.jpeg_quality), depth, sem
 
     @staticmethod
     def policy_image(jpeg: bytes, size: int) -> np.ndarray:
@@ -225,9 +230,14 @@ class _Drive:
         goal = goal_in_ego(st, route.waypoints[self.wp])
         image: np.ndarray | None = None
         jpeg: bytes | None = None
+        depth: np.ndarray | None = None
+        sem: np.ndarray | None = None
         if self.need_frames:
             assert camera is not None  # __init__ makes one whenever frames are needed
-            jpeg = camera.capture(route.scene, st, t_ns)
+            if self.log is not None and self.log.scene_images:
+                jpeg, depth, sem = camera.capture_all(route.scene, st, t_ns)
+            else:
+                jpeg = camera.capture(route.scene, st, t_ns)
             if self.policy.needs_image:
                 size = self.policy.image_size
                 if size is None:
@@ -241,7 +251,9 @@ class _Drive:
         self.controller.set_plan(trajs[best], st)
         if self.log is not None:
             assert jpeg is not None  # a log needs frames (need_frames)
-            self.log.step(t_ns, k, jpeg, st, goal, route.waypoints[self.wp], trajs, scores, best)
+            self.log.step(
+                t_ns, k, jpeg, st, goal, route.waypoints[self.wp], trajs, scores, best, depth=depth, semantic=sem
+            )
         return tic
 
     def follow_plan(self, t_ns: int) -> bool:
