@@ -1,4 +1,5 @@
-"""`mimic query`: frames or events of a fleet index by a tag condition or SQL; a policy's errors per tag."""
+"""`mimic query`: frames or events of a fleet index by a tag condition or SQL; a policy's errors per tag;
+closed-loop drives' failure rate per tag."""
 
 from __future__ import annotations
 
@@ -27,7 +28,10 @@ def register(app: typer.Typer) -> None:
         "(polars SQL). --events: the runs of hit frames per log (merged over --merge-gap, peak frame where "
         "--peak is smallest) instead. --per-sample (a policy's errors, mimic eval --per-sample): the error and "
         "failure rate per tag over the query's hits, with the hours and km of the fleet that carry each tag; "
-        "with --events, each event's error, worst first. --view writes one Rerun recording of the events, "
+        "with --events, each event's error, worst first. --closed-loop (an index of mimic closed-loop --save-logs "
+        "drives): per tag the drives that met it over the query's hits, how many failed, and the failures at the "
+        "tag (the failure within one of its events or --at-window seconds after), by kind ('mimic query "
+        "runs/cl_fleet true --closed-loop'). --view writes one Rerun recording of the events, "
         "--window seconds either side of each peak, one after another on the 'hits' timeline; logs are found "
         "where they were indexed, or under --logs.\n\n"
         'Example: mimic query runs/fleet "crossing_street and night" --events --top 10 --view runs/hits.rrd',
@@ -54,6 +58,12 @@ def query(
     fail_above: float = typer.Option(
         1.0, "--fail-above", min=0.0, help="A sample whose error is above this (m) is a failure."
     ),
+    closed_loop: bool = typer.Option(
+        False, "--closed-loop", help="Failure rate per tag of the index's closed-loop drives (--save-logs)."
+    ),
+    at_window: float = typer.Option(
+        3.0, "--at-window", min=0.0, help="--closed-loop: a failure is at a tag up to this long after it (s)."
+    ),
     merge_gap: float = typer.Option(1.0, "--merge-gap", min=0.0, help="Events: merge runs this close (s)."),
     min_duration: float = typer.Option(0.0, "--min-duration", min=0.0, help="Events: drop shorter ones (s)."),
     peak: str | None = typer.Option(
@@ -71,6 +81,12 @@ def query(
 
     frames = q.open_frames(fleet_dir)  # not an index: one line
     q.run_query(fleet_dir, text, frames=frames)  # a bad query: one line, before any file is read
+    if closed_loop:
+        for flag, given in (("--per-sample", per_sample is not None), ("--events", as_events), ("--view", view)):
+            if given:
+                raise typer.BadParameter(f"not with {flag}", param_hint="--closed-loop")
+        _closed_loop(fleet_dir, text, frames, at_window, as_json, out)
+        return
     table_kind = "frames"
     info: dict = {}
     errors = None
@@ -132,6 +148,59 @@ def query(
         print(f"wrote {rows.height} rows to {out}")
     if view is not None:
         print(f"wrote {view} ({len(clips)} hits on the 'hits' timeline) - open with: rerun {view}")
+
+
+def _closed_loop(fleet_dir: Path, text: str, frames, at_window: float, as_json: bool, out: Path | None) -> None:
+    from rich.table import Table
+
+    from mimic_core.fleet.closed_loop import FAILURE_KINDS, failures_by_tag
+    from mimic_core.fleet.query import ALL_ROW
+
+    table, drives, info = failures_by_tag(fleet_dir, query=text, window_s=at_window, frames=frames)
+    if info["logs_not_drives"]:
+        names = info["logs_not_drives"]
+        warn(f"{fleet_dir}: {len(names)} log(s) are not closed-loop drives, left out: {', '.join(names[:3])}")
+    if out is not None:
+        from mimic_core.io.atomic import atomic_write
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(out) as tmp:
+            table.write_parquet(tmp)
+    if as_json:
+        print_json(
+            {
+                "query": text,
+                "kind": "closed_loop",
+                "window_s": at_window,
+                "rows": table.to_dicts(),
+                "drives": drives.to_dicts(),
+                "logs_not_drives": info["logs_not_drives"],
+            }
+        )
+        return
+    con = stdout_console()
+    t = Table(title=f"closed-loop failures per tag over the hits of {text!r} ({info['drives']} drives)")
+    for c in ("tag", "drives", "failed", "failure rate", "failed at tag", "at rate", "at tag, by kind"):
+        t.add_column(c, justify="left" if c in ("tag", "at tag, by kind") else "right", no_wrap=True)
+    for r in table.iter_rows(named=True):
+        kinds = ", ".join(f"{k} {r[f'at_{k}']}" for k in FAILURE_KINDS if r[f"at_{k}"])
+        t.add_row(
+            r["tag"],
+            str(r["drives"]),
+            str(r["failed"]),
+            "-" if r["failure_rate"] is None else f"{100 * r['failure_rate']:.0f}%",
+            str(r["failed_at"]),
+            "-" if r["at_rate"] is None else f"{100 * r['at_rate']:.0f}%",
+            kinds or "-",
+            style="bold" if r["tag"] == ALL_ROW else None,
+        )
+    con.print(t)
+    con.print(
+        "a drive counts for every tag one of its hit frames carries; failed: its outcome is not reached; "
+        f"failed at tag: it failed within one of the tag's events or up to {at_window:g} s after it"
+    )
+    if out is not None:
+        print(f"wrote {table.height} rows to {out}")
 
 
 def _warn_unplaced(info: dict, per_sample: Path) -> None:

@@ -215,3 +215,42 @@ def test_view_finds_a_moved_tree_with_logs(capsys, real_fleet, tmp_path):
     )
     assert rc == 0, err
     assert str(moved / "data" / "day1" / "log_000.mcap") in out
+
+
+@pytest.fixture(scope="module")
+def cl_fleet(tmp_path_factory):
+    """Three real closed-loop drives (goal-line, 64x36; one hits a person), saved and indexed."""
+    return fleethelpers.closed_loop_fleet(tmp_path_factory.mktemp("qcl"))
+
+
+def test_closed_loop_failures_per_tag(capsys, cl_fleet, tmp_path):
+    fleet, _logs, results = cl_fleet
+    rc, out, err = run(capsys, "query", fleet, "true", "--closed-loop")
+    assert rc == 0 and err == "", err
+    assert "closed-loop failures per tag over the hits of 'true' (3 drives)" in out
+    everything = next(ln for ln in out.splitlines() if "(all)" in ln)
+    cells = [c.strip() for c in everything.split("│")]
+    assert cells[2:7] == ["3", "1", "33%", "1", "33%"] and "collision_person 1" in everything
+    assert "up to 3 s after it" in " ".join(out.split())
+    out_file = tmp_path / "cl.parquet"
+    rc, out, err = run(capsys, "query", fleet, "true", "--closed-loop", "--json", "--at-window", "1", "--out", out_file)
+    assert rc == 0 and err == "", err
+    doc = json.loads(out)
+    assert doc["kind"] == "closed_loop" and doc["window_s"] == 1.0
+    assert doc["rows"][-1]["tag"] == "(all)" and doc["rows"][-1]["failed"] == 1
+    by_log = {d["log"]: d for d in doc["drives"]}
+    assert {k: v["outcome"] for k, v in by_log.items()} == {k: r.outcome for k, r in results.items()}
+    assert by_log["route_003.mcap"]["kind"] == "collision_person"
+    assert pl.read_parquet(out_file).height == len(doc["rows"])
+
+
+def test_closed_loop_over_ordinary_logs_is_one_line(capsys, fleet):
+    rc, out, err = run(capsys, "query", fleet, "true", "--closed-loop")
+    assert rc == 1 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {fleet}: no closed-loop drive in the index"), err
+
+
+def test_closed_loop_with_events_is_a_usage_error(capsys, cl_fleet):
+    rc, _out, err = run(capsys, "query", cl_fleet[0], "true", "--closed-loop", "--events")
+    assert rc == 2 and "not with --events" in err

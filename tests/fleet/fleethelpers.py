@@ -151,3 +151,31 @@ def fleet_over_logs(fleet_dir: Path, root: Path, keys: list[str]) -> Path:
             t = np.asarray(log.frames.t_ns, np.int64)
         parts[key] = log_frames(key, j, str(root.resolve()), t_ns=t)
     return write_fleet(fleet_dir, parts)
+
+
+#: the drives of :func:`closed_loop_fleet`: (route index, scene images); seed 0's short routes with people, goal-line:
+#: route 1 reaches its goal past people (one seen walking across ahead), route 3 hits a crossing pedestrian; route 0 is saved as before depth and
+#: semantics were (no scene images)
+CLOSED_LOOP_ROUTES = ((0, False), (1, True), (3, True))
+
+
+def closed_loop_fleet(d: Path) -> tuple[Path, Path, dict]:
+    """Real closed-loop drives (goal-line, seed 0, short routes with pedestrians, 64x36) saved as logs under
+    ``d/logs`` and indexed by :func:`~mimic_core.fleet.index.build_index` into ``d/fleet``. Returns (the index,
+    the logs folder, log key -> the drive's RouteResult)."""
+    from mimic_core.eval.closed_loop import make_policy, make_route, run_route
+    from mimic_core.eval.closed_loop.logs import RouteLog
+    from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
+    from mimic_core.eval.closed_loop.runner import RobotCamera
+    from mimic_core.fleet.index import build_index
+
+    camera = RobotCamera((64, 36))
+    results = {}
+    for i, scene_images in CLOSED_LOOP_ROUTES:
+        route = make_route(0, i, "short")
+        add_pedestrians(route, 0)
+        key = f"route_{i:03d}.mcap"
+        log = RouteLog(d / "logs" / key, scene_images=scene_images)
+        results[key] = run_route(make_policy("goal-line"), route, camera=camera, log=log)
+    build_index(d / "logs", d / "fleet")
+    return d / "fleet", d / "logs", results
