@@ -147,8 +147,8 @@ def failures_by_tag(
                 "end_s": (end - int(t.min())) / 1e9,
                 "in_query": bool(hit.any()),
                 "at_query": bool(failed and near.any()),
-                "tags": [g for g, on in zip(tags, met.tolist()) if on],
-                "tags_at": [g for g, on in zip(tags, at.tolist()) if on],
+                "tags": [g for g, on in zip(tags, np.asarray(met, bool)) if on],
+                "tags_at": [g for g, on in zip(tags, np.asarray(at, bool)) if on],
             }
         )
     drive_table = pl.DataFrame(

@@ -153,9 +153,9 @@ def fleet_over_logs(fleet_dir: Path, root: Path, keys: list[str]) -> Path:
     return write_fleet(fleet_dir, parts)
 
 
-#: the drives of :func:`closed_loop_fleet`: (route index, scene images); seed 0's short routes with people, goal-line:
-#: route 1 reaches its goal past people (one seen walking across ahead), route 3 hits a crossing pedestrian; route 0 is saved as before depth and
-#: semantics were (no scene images)
+#: the drives of :func:`closed_loop_fleet`: (route index, scene images); seed 0's short routes with people,
+#: goal-line: route 1 reaches its goal past people (one seen walking across ahead), route 3 hits a crossing
+#: pedestrian; route 0 is saved as before depth and semantics were (no scene images)
 CLOSED_LOOP_ROUTES = ((0, False), (1, True), (3, True))
 
 
