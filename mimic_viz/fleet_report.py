@@ -9,7 +9,11 @@ first figure, and the other figures use it. What it shows (the tables of
 - the distributions of speed and curvature (hours per bin);
 - the catalog's abnormal segments (when the index has catalog columns);
 - with a per-sample errors file: the error and failure rate per tag, and per
-  tag its worst samples, each with the ``mimic view`` command that opens it.
+  tag its worst samples, each with the ``mimic view`` command that opens it;
+- with ``closed_loop``, over an index of saved closed-loop drives: the failure
+  rate per tag and the failures at each tag
+  (:func:`~mimic_core.fleet.closed_loop.failures_by_tag`), and the failed drives,
+  each with the command that opens its failure.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import polars as pl
 
 from mimic_core.fleet import query as q
 from mimic_core.fleet import summary as s
+from mimic_core.fleet.closed_loop import AT_WINDOW_S, failures_by_tag
 from mimic_core.io.atomic import atomic_write_text
 from mimic_viz import style
 
@@ -146,6 +151,30 @@ def _errors_fig(figs: _Figures, table: pl.DataFrame, metric: str, fail_above: fl
     return figs.div(fig)
 
 
+def _failures_fig(figs: _Figures, table: pl.DataFrame) -> str:
+    from plotly.subplots import make_subplots
+
+    t = table.filter(pl.col("drives") > 0)
+    fig = make_subplots(specs=[[{"secondary_y": True}]])
+    fig.add_bar(
+        x=t["tag"].to_list(), y=t["drives"].to_list(), name="drives that met the tag", marker_color=style.GPS.hex
+    )
+    for col, name, dash in (("failure_rate", "failure rate (%)", None), ("at_rate", "failed at the tag (%)", "dot")):
+        fig.add_scatter(
+            x=t["tag"].to_list(),
+            y=[100 * v for v in t[col].to_list()],
+            name=name,
+            mode="markers+lines",
+            marker={"size": 10, "color": style.FAILURE_RATE.hex},
+            line={"dash": dash},
+            secondary_y=True,
+        )
+    fig.update_layout(title="Closed-loop failure rate per tag")
+    fig.update_yaxes(title_text="drives", secondary_y=False)
+    fig.update_yaxes(title_text="failure rate (%)", secondary_y=True, rangemode="tozero")
+    return figs.div(fig)
+
+
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 24px auto; max-width: 1200px; color: #222; }
 h1 { font-size: 1.5em; } h2 { margin-top: 1.6em; border-bottom: 1px solid #ddd; }
@@ -165,9 +194,12 @@ def build_report(
     metric: str = "minADE_1s",
     fail_above: float = 1.0,
     logs: list[str | os.PathLike] | None = None,
+    closed_loop: bool = False,
+    at_window_s: float = AT_WINDOW_S,
 ) -> dict:
-    """Write the report of the index at ``fleet_dir`` (with the errors ``per_sample``) to ``out``; returns
-    what it holds (``figures``, ``tags``, totals)."""
+    """Write the report of the index at ``fleet_dir`` (with the errors ``per_sample``; with ``closed_loop`` the
+    drives' failures per tag, a failure at a tag up to ``at_window_s`` after it) to ``out``; returns what it
+    holds (``figures``, ``tags``, totals)."""
     frames = q.open_frames(fleet_dir)
     schema = frames.collect_schema()
     tags = q.tag_names(schema)
@@ -225,6 +257,9 @@ def build_report(
         worst_rows = pl.concat(worst) if worst else None
         if worst_rows is not None:
             starts_needed |= set(worst_rows["log"].to_list())
+    cl = failures_by_tag(fleet_dir, window_s=at_window_s, frames=frames) if closed_loop else None
+    if cl is not None:
+        starts_needed |= set(cl[1].filter(pl.col("failed"))["log"].to_list())
     starts = q.log_first_frames(frames, sorted(starts_needed))
     paths = q.log_paths(fleet_dir, sorted(starts_needed), logs)
 
@@ -278,6 +313,29 @@ def build_report(
                 .alias("open"),
             )
             parts.append(_table(shown, {"time s": ".1f", metric: ".3f"}, code=("open",)))
+    if cl is not None:
+        cl_table, drives, cl_info = cl
+        parts.append("<h2>Closed-loop failures per tag</h2>")
+        parts.append(
+            f"<p class='note'>{cl_info['drives']} drives. A drive counts for every tag one of its frames carries; "
+            "failed: its outcome is not reached; failed at the tag: it failed within one of the tag's events or up "
+            f"to {at_window_s:g} s after it.</p>"
+        )
+        parts.append(_failures_fig(figs, cl_table))
+        parts.append(_table(cl_table, {"failure_rate": ".1%", "at_rate": ".1%"}))
+        failed = drives.filter(pl.col("failed"))
+        if failed.height:
+            parts.append("<h3>Failed drives</h3>")
+            shown = failed.select(
+                "log",
+                "kind",
+                pl.col("end_s").alias("failed at s"),
+                pl.col("tags_at").list.join(", ").alias("at tags"),
+                pl.struct("log", "end_ns")
+                .map_elements(lambda r: command(r["log"], r["end_ns"]), return_dtype=pl.String)
+                .alias("open"),
+            )
+            parts.append(_table(shown, {"failed at s": ".1f"}, code=("open",)))
     page = (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
         f"<title>Fleet report: {html.escape(Path(fleet_dir).name)}</title><style>{CSS}</style></head><body>"

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from mimic_core.eval.closed_loop.logs import OUTCOME_TOPIC
 from mimic_core.fleet.query import ALL_ROW, QueryError, hit_frames, open_frames, tag_names
 from mimic_core.fleet.store import read_manifest
 from mimic_core.io.log import Log
@@ -52,6 +51,8 @@ def drive_outcome(log: Log) -> dict[str, Any] | None:
     """The closed-loop outcome of an open log, or None when it is not a saved closed-loop drive:
     ``{"outcome", "detail", "kind", "end_ns", "start_ns", "time_s", "interventions", "policy"}``
     (``end_ns``: log time of the outcome, the drive's end; ``start_ns``: of its start)."""
+    from mimic_core.eval.closed_loop.logs import OUTCOME_TOPIC  # deferred: the package brings the policies
+
     meta = log.metadata.get("mimic.closed_loop.outcome")
     ids = [c.id for c in log.channels if c.topic == OUTCOME_TOPIC]
     if meta is None and not ids:

@@ -52,3 +52,19 @@ def test_bad_input_is_one_line_and_writes_nothing(capsys, fleet, tmp_path, what)
     assert len(lines) == 1 and lines[0].startswith("error: "), err
     assert {"index": "not a fleet index", "errors": "no such file", "metric": "--metric 'minADE_9s'"}[what] in err
     assert not out.exists()
+
+
+def test_closed_loop_failures_per_tag(capsys, fleet, tmp_path):
+    cl_fleet, _logs, _results = fleethelpers.closed_loop_fleet(tmp_path / "cl")
+    out = tmp_path / "cl.html"
+    rc, stdout, err = run(capsys, "report", cl_fleet, "--closed-loop", "--out", out, "--json")
+    assert rc == 0 and err == "", err
+    assert json.loads(stdout)["figures"] == 6
+    page = out.read_text()
+    assert "Closed-loop failures per tag" in page and "up to 3 s after it" in page
+    failed = page.split("<h3>Failed drives</h3>", 1)[1]
+    assert "route_003.mcap" in failed and "collision_person" in failed and "mimic view " in failed
+    assert "route_001.mcap" not in failed  # reached
+    rc, stdout, err = run(capsys, "report", fleet, "--closed-loop", "--out", tmp_path / "x.html")
+    assert rc == 1 and stdout == "" and len(err.strip().splitlines()) == 1
+    assert "no closed-loop drive in the index" in err and not (tmp_path / "x.html").exists()
