@@ -106,6 +106,7 @@ class IndexResult:
     frames: int = 0  # every frame of the index (this run's and the skipped logs')
     hours: float = 0.0
     tags: dict[str, dict[str, float]] = field(default_factory=dict)  # tag -> {"events": n, "hours": h}
+    drives: int = 0  # closed-loop drives of the index (logs with a closed_loop outcome)
     written: bool = False
 
     @property
@@ -381,6 +382,7 @@ def _totals(res: IndexResult, doc: dict) -> None:
     tags: dict[str, dict[str, float]] = {t.name: {"events": 0, "hours": 0.0} for t in TAGS}
     for e in doc["logs"].values():
         res.frames += int(e.get("rows") or 0)
+        res.drives += int(bool(e.get("rows") and e.get("closed_loop")))
         res.hours += float(e.get("duration_s") or 0.0) / 3600.0
         for name, (n, secs) in (e.get("tags") or {}).items():
             if name in tags:

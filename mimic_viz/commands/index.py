@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 import typer
@@ -66,6 +67,7 @@ def index_cmd(
         "warnings": res.warnings,
         "frames": res.frames,
         "hours": round(res.hours, 4),
+        "closed_loop_drives": res.drives,
         "tags": {k: {"events": v["events"], "hours": round(v["hours"], 4)} for k, v in res.tags.items()},
     }
     if audit:
@@ -81,6 +83,11 @@ def index_cmd(
         + (f", {len(res.removed)} no longer given removed" if res.removed else "")
     )
     _print_tags(summary["tags"])
+    if res.drives:
+        print(
+            f"{res.drives} closed-loop drive(s): their failures per tag with "
+            f"mimic query {shlex.quote(str(res.fleet_dir))} true --closed-loop"
+        )
     if audit:
         _print_audit(summary["audit"])
 

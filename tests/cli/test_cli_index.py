@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import fleethelpers
 import polars as pl
 from clihelpers import assert_one_line_error, check_help_and_example, run
 
@@ -91,3 +92,13 @@ def test_on_ray_the_index_is_the_process_pools_and_a_bad_log_is_listed(capsys, t
     rc, out, err = run(capsys, "index", logs, "--out", on_ray, "--ray", "--json")
     assert rc == 0, err
     assert json.loads(out)["indexed"] == 0
+
+
+def test_closed_loop_drives_are_counted_and_pointed_to(capsys, tmp_path):
+    _fleet, logs, _results = fleethelpers.closed_loop_fleet(tmp_path / "cl")
+    out = tmp_path / "fleet"
+    rc, stdout, err = run(capsys, "index", logs, "--out", out)
+    assert rc == 0, err
+    assert f"3 closed-loop drive(s): their failures per tag with mimic query {out} true --closed-loop" in stdout
+    rc, stdout, err = run(capsys, "index", logs, "--out", out, "--json")
+    assert rc == 0 and json.loads(stdout)["closed_loop_drives"] == 3
