@@ -154,3 +154,26 @@ def test_an_older_index_entry_gets_its_outcome_without_measuring_again(drives, t
     res = build_index(logs, copy)
     assert sorted(res.skipped) == sorted(doc["logs"]) and not res.indexed
     assert read_manifest(copy)["logs"] == read_manifest(fleet)["logs"]
+
+
+def test_a_drive_saved_before_end_ns_was_in_its_metadata(tmp_path):
+    from mimic_core.eval.closed_loop import make_policy, make_route, run_route
+    from mimic_core.eval.closed_loop.logs import RouteLog
+    from mimic_core.eval.closed_loop.runner import RobotCamera
+    from mimic_core.fleet.closed_loop import drive_outcome
+
+    class OlderLog(RouteLog):  # the metadata as saved before: no end_ns, no depth and semantics
+        def finish(self, result, t_end_ns):
+            w = self._writer()
+            add = w.add_metadata
+            w.add_metadata = lambda name, d: add(name, {k: v for k, v in d.items() if k != "end_ns"})
+            super().finish(result, t_end_ns)
+
+    route = make_route(0, 7, "short")
+    path = tmp_path / "old.mcap"
+    res = run_route(make_policy("goal-line"), route, camera=RobotCamera((64, 36)), log=OlderLog(path, False))
+    with open_log(path) as log:
+        assert "end_ns" not in log.metadata["mimic.closed_loop.outcome"]
+        d = drive_outcome(log)
+    assert d is not None and d["outcome"] == res.outcome and d["kind"] == failure_kind(res.outcome, res.detail)
+    assert d["end_ns"] == int(route.scene.t0_ns) + round(res.time_s * 1e9) + 1
