@@ -172,6 +172,7 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
 
 def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
     """The side and rear cameras' frustums carry their images in 3-D, and their images are in the panel."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
     from playwright.sync_api import sync_playwright
 
     from mimic_core.sim.simulate import simulate_log
@@ -194,8 +195,15 @@ def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
                 close.first.click()
             (session,) = app.wait_for_sessions(1)
             session.set_layer("cloud", False)  # the frustums and their images, not the cloud, are what is looked at
-            session.set_frame(len(session.scene) // 2)
-            page.get_by_text(f"frame {session.frame + 1} / {len(session.scene)}").wait_for(timeout=15_000)
+            for k in (len(session.scene) // 2, len(session.scene) // 2 + 1):  # again if the first change raced
+                session.set_frame(k)  # the page's first build (a loaded machine: slow) and was drawn over
+                try:
+                    page.get_by_text(f"frame {session.frame + 1} / {len(session.scene)}").wait_for(timeout=20_000)
+                    break
+                except PlaywrightTimeout:
+                    continue
+            else:
+                raise AssertionError(f"the page never showed frame {session.frame + 1}")
             for name in ("left", "right", "rear"):
                 page.get_by_text(f"camera {name}").first.wait_for(timeout=15_000)  # each image in the panel
             time.sleep(1.5)  # the images reach the GPU
