@@ -49,7 +49,8 @@ VIEW_CLASSES = {
 
 def make_view(view: View, follow: bool = True):
     """The Rerun view of one :class:`~.registry.View`; 3-D views follow the robot when ``follow``
-    (the recording holds :data:`TRACKED_LAYER`), else their eye frames the whole scene."""
+    (the recording holds :data:`TRACKED_LAYER`), else their eye is the view's own (``View.eye``) or frames
+    the whole scene."""
     kwargs = {"name": view.title, "origin": view.origin}
     if view.contents is not None:
         kwargs["contents"] = list(view.contents)
@@ -57,6 +58,11 @@ def make_view(view: View, follow: bool = True):
         if follow and view.follow:
             kwargs["eye_controls"] = rrb.EyeControls3D(
                 tracking_entity=TRACKED_ENTITY, position=EYE_POSITION, look_target=EYE_TARGET, eye_up=[0.0, 0.0, 1.0]
+            )
+        elif view.eye is not None:
+            position, target = view.eye
+            kwargs["eye_controls"] = rrb.EyeControls3D(
+                position=list(position), look_target=list(target), eye_up=[0.0, 0.0, 1.0]
             )
         kwargs["background"] = rrb.Background(color=style.VIEWER_BACKGROUND.rgb)
     return VIEW_CLASSES[view.kind](**kwargs)

@@ -142,13 +142,26 @@ class View:
     contents: tuple[str, ...] | None = None
     #: a 3-D view whose eye follows the robot (when the recording holds the pose layer)
     follow: bool = True
+    #: a 3-D view that does not follow: where its eye is and looks, in its origin's frame (m); None: Rerun frames
+    #: the view's contents itself
+    eye: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
 
 CAMERA_VIEW = View(
     "Camera (fisheye)", "2d", entities.IMAGE, "left", 0, contents=(f"/{entities.IMAGE}", f"/{entities.IMAGE}/**")
 )
 #: the other cameras' frustums and images on the robot (each camera's own 2-D view: :func:`camera_views`)
-CAMERAS_VIEW = View("Cameras on the robot", "3d", entities.EGO_CAMERAS, "left", 1, 2, follow=False)
+#: its eye behind the robot's left shoulder, above it, so every mount, frustum and image is in sight
+CAMERAS_VIEW = View(
+    "Cameras on the robot",
+    "3d",
+    entities.EGO_CAMERAS,
+    "left",
+    1,
+    2,
+    follow=False,
+    eye=((-3.6, 2.6, 2.6), (0.0, 0.0, 0.2)),
+)
 DEPTH_VIEW = View("Depth", "2d", entities.DEPTH, "left", 1, 0)
 SEMANTIC_VIEW = View("Semantics", "2d", entities.SEMANTIC, "left", 1, 1)
 EXPANSION_ORIGINAL_VIEW = View("Original", "2d", entities.EXPANSION_ORIGINAL, "left", 2, 0)

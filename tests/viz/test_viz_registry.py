@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import json
+import math
 import subprocess
 import sys
 import warnings
@@ -246,3 +247,14 @@ def test_each_other_camera_gets_a_view_beside_the_selected_ones():
     assert [r[1] for r in row] == [0.0, 0.0, 0.0] and row[0][2] == row[1][0] and row[1][2] == row[2][0]
     # without the cameras layer the names add nothing
     assert len(_blueprint_views(blueprint.make_blueprint(["image"], cameras=["left"]))) == 1
+    # the cameras' 3-D view has its own eye, outside the frustums (Rerun's own framing put it among them)
+    (on_robot,) = [
+        v
+        for v in _blueprint_views(blueprint.make_blueprint(layers, cameras=["left"]))
+        if v.name == "Cameras on the robot"
+    ]
+    eye = on_robot.properties["EyeControls3D"]
+    position, target = registry.CAMERAS_VIEW.eye
+    assert eye.position.as_arrow_array().to_pylist() == [pytest.approx(list(position))]
+    assert eye.look_target.as_arrow_array().to_pylist() == [pytest.approx(list(target))]
+    assert math.dist(position, target) > 2.0
