@@ -18,7 +18,7 @@ Every event is kept in :attr:`SimulatedDrive.events` and per frame in
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -87,16 +87,8 @@ class QuirkConfig:
 
     @classmethod
     def none(cls) -> QuirkConfig:
-        """No quirks at all (and perfect GPS)."""
-        return cls(
-            park_start_prob=0.0,
-            park_rate_per_min=0.0,
-            reverse_rate_per_min=0.0,
-            spin_rate_per_min=0.0,
-            heading_flip_rate_per_min=0.0,
-            gps_noise_m=0.0,
-            gps_jump_rate_per_min=0.0,
-        )
+        """No quirks at all (and perfect GPS): :meth:`clean` without the GPS noise."""
+        return replace(cls.clean(), gps_noise_m=0.0)
 
 
 @dataclass

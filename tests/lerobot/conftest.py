@@ -6,6 +6,7 @@ expanded at +0.2 m for the first two kept rows (32x32 views), then exported with
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -48,3 +49,17 @@ def small_export(small_catalog, small_expansions):
 
     res = export_lerobot(small_catalog, small_catalog.parent / "lerobot", expansions=small_expansions)
     return res, small_catalog, small_expansions
+
+
+@pytest.fixture(scope="session")
+def lerobot():
+    """The Python of the cached LeRobot test environment (``lerobot_env``): made here if missing; in CI a
+    failure to make it fails the test, elsewhere (no network) skips it."""
+    from lerobot_env import LeRobotEnvError, lerobot_python
+
+    try:
+        return lerobot_python()
+    except LeRobotEnvError as e:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI: the LeRobot environment could not be made: {e}")
+        pytest.skip(f"the LeRobot environment could not be made (no network?): {e}")

@@ -201,18 +201,6 @@ def rc_out(capsys, *argv):
     return json.loads(out)
 
 
-@pytest.fixture(scope="module")
-def lerobot():
-    from lerobot_env import LeRobotEnvError, lerobot_python
-
-    try:
-        return lerobot_python()
-    except LeRobotEnvError as e:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(f"CI: the LeRobot environment could not be made: {e}")
-        pytest.skip(f"the LeRobot environment could not be made (no network?): {e}")
-
-
 def test_lerobot_reads_two_cameras(lerobot, all_cameras, tmp_path, sim_cameras_log):
     """A two-camera export (front and left, 20 frames at 32x18) read back with LeRobot's LeRobotDataset."""
     _res, catalog = all_cameras
@@ -269,14 +257,7 @@ def two_camera_expansions(tmp_path_factory):
     from mimic_core.sim.driver import QuirkConfig
     from mimic_core.sim.simulate import SimConfig, simulate_log
 
-    quiet = QuirkConfig(
-        park_start_prob=0.0,
-        park_rate_per_min=0.0,
-        reverse_rate_per_min=0.0,
-        spin_rate_per_min=0.0,
-        heading_flip_rate_per_min=0.0,
-        gps_jump_rate_per_min=0.0,
-    )
+    quiet = QuirkConfig.clean()
     d = tmp_path_factory.mktemp("lerobot_two_cameras")
     cfg = SimConfig(seconds=12.0, seed=0, width=64, height=36, quirks=quiet, cameras=("front", "left"))
     with warnings.catch_warnings():

@@ -18,23 +18,11 @@ import subprocess
 
 import numpy as np
 import polars as pl
-import pytest
-from lerobot_env import LeRobotEnvError, lerobot_python
 from lrhelpers import IMAGE_TOLERANCE, data_rows, log_images, mean_abs_diff, policy_futures, resized
 
 from mimic_core.lerobot.format import TASKS
 
 READER = os.path.join(os.path.dirname(__file__), "read_with_lerobot.py")
-
-
-@pytest.fixture(scope="module")
-def lerobot():
-    try:
-        return lerobot_python()
-    except LeRobotEnvError as e:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail(f"CI: the LeRobot environment could not be made: {e}")
-        pytest.skip(f"the LeRobot environment could not be made (no network?): {e}")
 
 
 def test_lerobot_reads_every_frame(lerobot, small_export, tmp_path):
