@@ -65,8 +65,9 @@ class RecordResult:
 @contextlib.contextmanager
 def recording_stream(recording_id: str, target: Path | None, blueprint, spawn: bool = False):
     """A recording of its own (not the thread's default) that goes to ``target`` (an .rrd written atomically:
-    it appears whole or not at all) or, without one, to a spawned viewer (``spawn``) or nowhere yet (a web
-    viewer connects later); flushed when the block ends well, disconnected in any case."""
+    it appears whole or not at all; with ``spawn`` a viewer then opens it) or, without one, to a spawned
+    viewer (``spawn``) or nowhere yet (a web viewer connects later); flushed when the block ends well,
+    disconnected in any case."""
     import rerun as rr
 
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, make_default=False, make_thread_default=False)
@@ -80,6 +81,8 @@ def recording_stream(recording_id: str, target: Path | None, blueprint, spawn: b
             rec.flush()
         finally:
             rec.disconnect()
+    if spawn and target:  # saved and shown
+        subprocess.Popen([_rerun_executable(), str(target)], start_new_session=True)
 
 
 def parse_layers(spec, given=frozenset()) -> tuple[str, ...]:
@@ -218,8 +221,6 @@ def view_logs(
                 log_marks(rec, excerpt, marks)
             if targets:
                 res.path = targets[i]
-            if output.spawn and targets:  # saved and shown
-                subprocess.Popen([_rerun_executable(), str(targets[i])], start_new_session=True)
             results.append(res)
         if progress:
             progress(res)

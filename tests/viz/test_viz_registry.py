@@ -258,3 +258,20 @@ def test_each_other_camera_gets_a_view_beside_the_selected_ones():
     assert eye.position.as_arrow_array().to_pylist() == [pytest.approx(list(position))]
     assert eye.look_target.as_arrow_array().to_pylist() == [pytest.approx(list(target))]
     assert math.dist(position, target) > 2.0
+
+
+def test_a_saved_and_spawned_recording_opens_a_viewer_on_the_finished_file(tmp_path, monkeypatch):
+    """``--save`` with ``--spawn`` (mimic view of logs or of a LeRobot dataset): the .rrd is written whole
+    first, then a viewer is started on it; a recording saved only starts none."""
+    from mimic_viz.rerun import recording
+
+    opened = []
+    monkeypatch.setattr(recording, "_rerun_executable", lambda: "rerun")
+    monkeypatch.setattr(
+        recording.subprocess, "Popen", lambda args, **kw: opened.append((args, (tmp_path / args[1]).is_file()))
+    )
+    for name, spawn in (("shown.rrd", True), ("saved.rrd", False)):
+        with recording.recording_stream(name, tmp_path / name, None, spawn) as rec:
+            rec.log("x", rr.Points3D([[0.0, 0.0, 0.0]]))
+        assert (tmp_path / name).stat().st_size > 0
+    assert opened == [(["rerun", str(tmp_path / "shown.rrd")], True)]
