@@ -102,18 +102,35 @@ def _left_line(err: str, who: int) -> list[str]:
     return [line for line in err.splitlines() if line.startswith(f"mimic serve: client {who} left")]
 
 
-def _stderr_until_left(capfd, who: int, timeout: float = 10.0) -> str:
-    """stderr until the line of client ``who`` leaving is there (the server says it after it has closed the
-    session, on the thread that noticed the client go, so it may come a moment after the test sees it closed)."""
-    err, deadline = "", time.monotonic() + timeout
-    while True:
-        err += capfd.readouterr().err
-        if _left_line(err, who) or time.monotonic() > deadline:
-            return err
+@pytest.fixture()
+def said(monkeypatch):
+    """Every line the server says (``say``), as a list filled on the server's threads: read from there, not
+    from captured stderr, whose read-and-truncate can lose bytes that another thread writes meanwhile."""
+    from mimic_viz.web import app as app_module
+    from mimic_viz.web import session as session_module
+
+    lines: list[str] = []
+    original = session_module.say
+
+    def record(message: str) -> None:
+        lines.append(f"mimic serve: {message}")
+        original(message)
+
+    monkeypatch.setattr(session_module, "say", record)
+    monkeypatch.setattr(app_module, "say", record)
+    return lines
+
+
+def _said_until_left(said: list[str], who: int, timeout: float = 10.0) -> str:
+    """The server's lines once client ``who``'s leaving is among them (it is said after the session is
+    closed, on the thread that noticed the client go, so it may come a moment after the test sees it)."""
+    deadline = time.monotonic() + timeout
+    while not _left_line("\n".join(said), who) and time.monotonic() < deadline:
         time.sleep(0.05)
+    return "\n".join(said)
 
 
-def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
+def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd, said):
     clients, (a, b) = _connect(app, 2)
     _scrub(clients[0], WHATIF_FRAME)
     gated = GatedWhatIf(a._what_ifs())
@@ -134,13 +151,12 @@ def test_a_browser_that_leaves_during_a_what_if_is_freed(app, capfd):
     assert _until(lambda: not app.sessions), app.sessions
     gc.collect()
     assert gone() is None, "something still holds the session of the client that left"
-    err = _stderr_until_left(capfd, who)
-    lines = _left_line(err, who)
-    assert len(lines) == 1 and "during a what-if (its answer dropped)" in lines[0], err
-    assert "Traceback" not in err
+    lines = _left_line(_said_until_left(said, who), who)
+    assert len(lines) == 1 and "during a what-if (its answer dropped)" in lines[0], said
+    assert "Traceback" not in capfd.readouterr().err
 
 
-def test_a_browser_that_leaves_during_a_frame_change_is_freed(app, capfd):
+def test_a_browser_that_leaves_during_a_frame_change_is_freed(app, capfd, said):
     clients, (a, b) = _connect(app, 2)
     gate = Gate(a.layers.show_frame)
     a.layers.show_frame = gate
@@ -158,13 +174,12 @@ def test_a_browser_that_leaves_during_a_frame_change_is_freed(app, capfd):
     gc.collect()
     assert gone() is None, "something still holds the session of the client that left"
     clients[1].close()
-    err = _stderr_until_left(capfd, who)
-    lines = _left_line(err, who)
-    assert len(lines) == 1 and "during a frame change" in lines[0], err
-    assert "Traceback" not in err
+    lines = _left_line(_said_until_left(said, who), who)
+    assert len(lines) == 1 and "during a frame change" in lines[0], said
+    assert "Traceback" not in capfd.readouterr().err
 
 
-def test_a_reload_during_a_what_if_gets_a_new_session(app, capfd):
+def test_a_reload_during_a_what_if_gets_a_new_session(app, capfd, said):
     (old,), (a,) = _connect(app, 1)
     _scrub(old, WHATIF_FRAME)
     gated = GatedWhatIf(a._what_ifs())
@@ -185,8 +200,8 @@ def test_a_reload_during_a_what_if_gets_a_new_session(app, capfd):
         new.click(new.element("Re-synthesise this window"))  # the new page's own what-if works
         new.wait_html("re-rendered", after=seq, timeout_s=30)
         assert fresh.last_whatif is not None
-    err = _stderr_until_left(capfd, a.client_id)
-    assert "Traceback" not in err and len(_left_line(err, a.client_id)) == 1
+    assert len(_left_line(_said_until_left(said, a.client_id), a.client_id)) == 1, said
+    assert "Traceback" not in capfd.readouterr().err
 
 
 def test_two_readers_of_one_log_on_two_threads_read_it_intact(web_root, recwarn):
