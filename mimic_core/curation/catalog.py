@@ -19,7 +19,7 @@ import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import overload
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 import polars as pl
@@ -33,8 +33,12 @@ from mimic_core.io import open_log
 from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs_keyed
 from mimic_core.io.hashing import content_hash
-from mimic_core.io.truth import read_truth
+from mimic_core.io.truth import has_truth, read_truth
+from mimic_core.io.windows import WINDOW_S, TrajectoryWindows, Window
 from mimic_core.parallel import Backend, map_logs
+
+if TYPE_CHECKING:
+    from mimic_core.io.log import Log
 
 CATALOG_COLUMNS = (
     "log",
@@ -142,11 +146,15 @@ def curate_log(
     roles: dict | None = None,
     key: str | None = None,
     root: str | os.PathLike | None = None,
+    window_s: float = WINDOW_S,
 ) -> pl.DataFrame:
     """One log's samples as a DataFrame with :data:`CATALOG_COLUMNS` (weights filled by ``curate``).
 
     key: the log's key (:func:`~mimic_core.io.discover.find_logs_keyed`; default its file name);
-    root: the folder it was found under (default its folder).
+    root: the folder it was found under (default its folder). The trajectory and the truth are read
+    ``window_s`` seconds of log time at a time (:mod:`~mimic_core.io.windows`), so that memory is
+    bounded by the window and the samples, not by the log's length; a log no longer than that is
+    read whole.
     """
     cfg = cfg or CurationConfig()
     path = Path(path)
@@ -154,50 +162,49 @@ def curate_log(
     root = str(Path(root).resolve() if root is not None else path.resolve().parent)
     log_hash = log_hash or content_hash(path)
     with open_log(path, roles=roles, camera=cfg.camera) as log:
-        # The truth is read after the state, in a pass of its own: its chunks are the state's, decompressed
-        # again (about 0.1 ms each), but the decoded truth is never held beside the state (prefetch would keep
-        # every message, some 100 MB for an hour-long log).
-        traj = log.trajectory
+        windows = TrajectoryWindows(log, window_s)
+        outline = windows.outline
         if not log.has_camera:
             raise NoCameraError(path, "has no camera image topic; curation needs camera frames")
+        if len(outline) < 2:
+            raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
         frame_t = log.frames.t_ns
         camera = log.camera_name if cfg.camera is not None else None  # null: the log's default camera
-        truth = read_truth(log)
+        fidx, seg = samples.sample_grid(frame_t, outline.t_ns, outline.segment, cfg.sample_hz)
+        t_ns = frame_t[fidx]
+        local = _LocalColumns(len(fidx), has_truth(log))
+        for window in windows:
+            # The truth is read window by window too, after the window's state: the decoded truth is never
+            # held beside the whole state (prefetch would keep every message, some 100 MB for an hour).
+            local.fill(window, t_ns, seg, cfg, log)
         issues = [i.message for i in log.issues]
-    if len(traj) < 2:
-        raise MimicError(f"{path}: no usable trajectory (odometry, pose or GPS) to curate")
-    motion = estimate_motion(traj)
-    fidx, seg = samples.sample_grid(frame_t, traj.t_ns, traj.segment, cfg.sample_hz)
-    t_ns = frame_t[fidx]
-    t0 = traj.t_ns[0]
-    tq = (t_ns - t0) / 1e9
-    t_s = motion.t_s
-    st = traj.states_at(t_ns)
-    yaw_clean = np.interp(tq, t_s, motion.yaw)
-    v = np.where(np.isfinite(traj.v), traj.v, 0.0)
-    behavior = samples.classify(tq, t_s, v, motion, cfg)
-    gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
-    kinds = samples.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
+    duration_s, distance_m = outline.duration_s, outline.distance_m
+    del windows, outline  # the whole log's pose times: not needed past here
+    n = len(fidx)
+
+    def same(value: str | None) -> pl.Series:  # one text in every row
+        return pl.repeat(value, n, dtype=pl.Utf8, eager=True)
+
+    behavior, kinds = local.behavior, local.kinds
     abnormal = np.array([k is not None for k in kinds], bool)
     full = samples.full_window(seg, cfg)
     window_abn = samples.window_touches(abnormal, cfg)
     rng = np.random.default_rng(_seed_for(log_hash, cfg))
-    goal = samples.goals(fidx, seg, st["x"], st["y"], yaw_clean, cfg, rng)
+    goal = samples.goals(fidx, seg, local.x, local.y, local.yaw, cfg, rng)
     keep = samples.balance(behavior, full & ~abnormal & (behavior != "reversing"), cfg, rng)
-    n = len(fidx)
     cols = {
-        "log": [key] * n,
-        "log_root": [root] * n,
-        "log_hash": [log_hash] * n,
-        "config_hash": [config_hash(cfg)] * n,
+        "log": same(key),
+        "log_root": same(root),
+        "log_hash": same(log_hash),
+        "config_hash": same(config_hash(cfg)),
         "t_ns": t_ns.astype(np.int64),
         "frame": fidx.astype(np.int64),
         "segment": seg.astype(np.int32),
-        "x": st["x"],
-        "y": st["y"],
-        "yaw": yaw_clean,
-        "v": st["v"],
-        "w": st["w"],
+        "x": local.x,
+        "y": local.y,
+        "yaw": local.yaw,
+        "v": local.v,
+        "w": local.w,
         "behavior": behavior.astype(str),
         "abnormal": abnormal,
         "abnormal_kind": pl.Series(list(kinds), dtype=pl.Utf8),
@@ -206,22 +213,68 @@ def curate_log(
         "keep": keep,
         "weight": np.zeros(n),
         **{k: (v_.astype(str) if k == "goal_strategy" else v_) for k, v_ in goal.items()},
-        "split": [split_of(key, cfg)] * n,
-        "log_duration_s": np.full(n, (traj.t_ns[-1] - traj.t_ns[0]) / 1e9),
-        "log_distance_m": np.full(n, traj.distance_m()),
-        "log_issues": pl.Series([issues] * n, dtype=pl.List(pl.Utf8)),
+        "split": same(split_of(key, cfg)),
+        "log_duration_s": np.full(n, duration_s),
+        "log_distance_m": np.full(n, distance_m),
+        "log_issues": pl.Series([issues], dtype=pl.List(pl.Utf8)).gather(np.zeros(n, np.int64)),
+        "truth_behavior": pl.Series(list(local.truth_behavior), dtype=pl.Utf8),
+        "truth_abnormal": pl.Series(list(local.truth_abnormal), dtype=pl.Boolean),
+        "truth_abnormal_kind": pl.Series(list(local.truth_kind), dtype=pl.Utf8),
+        "camera": same(camera),
     }
-    if truth is not None:
-        tb, ta, tk = truth_at(t_ns, truth, cfg.abnormal_margin_s)
-        cols["truth_behavior"] = pl.Series(list(tb), dtype=pl.Utf8)
-        cols["truth_abnormal"] = pl.Series(list(ta), dtype=pl.Boolean)
-        cols["truth_abnormal_kind"] = pl.Series(list(tk), dtype=pl.Utf8)
-    else:
-        cols["truth_behavior"] = pl.Series([None] * n, dtype=pl.Utf8)
-        cols["truth_abnormal"] = pl.Series([None] * n, dtype=pl.Boolean)
-        cols["truth_abnormal_kind"] = pl.Series([None] * n, dtype=pl.Utf8)
-    cols["camera"] = pl.Series([camera] * n, dtype=pl.Utf8)
     return pl.DataFrame(cols).select(CATALOG_COLUMNS)
+
+
+class _LocalColumns:
+    """The sample columns that need the full-rate trajectory around each sample (state, cleaned heading,
+    behaviour, abnormal kind, truth), filled a trajectory window at a time; arrays (S,)."""
+
+    def __init__(self, n: int, with_truth: bool) -> None:
+        self.x, self.y, self.yaw, self.v, self.w = (np.full(n, np.nan) for _ in range(5))
+        self.behavior = np.full(n, "straight", dtype=object)
+        self.kinds = np.full(n, None, dtype=object)
+        self.truth_behavior = np.full(n, None, dtype=object)
+        self.truth_abnormal = np.full(n, None, dtype=object)
+        self.truth_kind = np.full(n, None, dtype=object)
+        self.with_truth = with_truth
+        #: (sample index, segment, cleaned heading) of the last sample of the window before: a heading is
+        #: unwrapped from where its window's trajectory starts, so a later window's is shifted by whole
+        #: turns to continue it
+        self._last: tuple[int, int, float] | None = None
+
+    def fill(self, window: Window, t_ns: np.ndarray, seg: np.ndarray, cfg: CurationConfig, log: Log) -> None:
+        """Fill the samples at ``t_ns`` (S,) of segments ``seg`` (S,) that belong to ``window``."""
+        idx = np.flatnonzero(window.holds(t_ns))
+        traj = window.trajectory
+        if not len(idx) or len(traj) < 2:
+            return
+        motion = estimate_motion(traj)
+        t0 = traj.t_ns[0]
+        t_s = motion.t_s
+        tq = (t_ns[idx] - t0) / 1e9
+        st = traj.states_at(t_ns[idx])
+        yaw = np.interp(tq, t_s, motion.yaw)
+        if self._last is not None:
+            j, s, before = self._last
+            again = np.interp((t_ns[j] - t0) / 1e9, t_s, motion.yaw)  # the same sample, seen from this window
+            turns = np.round((before - again) / (2 * np.pi))
+            yaw = np.where(seg[idx] == s, yaw + turns * 2 * np.pi, yaw)
+        self.x[idx], self.y[idx], self.v[idx], self.w[idx], self.yaw[idx] = st["x"], st["y"], st["v"], st["w"], yaw
+        self._last = (int(idx[-1]), int(seg[idx[-1]]), float(yaw[-1]))
+        v = np.where(np.isfinite(traj.v), traj.v, 0.0)
+        self.behavior[idx] = samples.classify(tq, t_s, v, motion, cfg)
+        gaps_s = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in traj.gaps]
+        self.kinds[idx] = samples.abnormal_kinds(tq, motion, gaps_s, cfg.abnormal_margin_s)
+        if self.with_truth:
+            # truth_at looks at the nearest truth frame and those within the abnormal margin: a second more
+            # than that margin of truth either side of the window (its JSON is most of curation's time)
+            reach = int((cfg.abnormal_margin_s + 1.0) * 1e9)
+            lo = None if window.start_ns is None else window.start_ns - reach
+            hi = None if window.end_ns is None else window.end_ns + reach
+            truth = read_truth(log, lo, hi)
+            if truth is not None:
+                tb, ta, tk = truth_at(t_ns[idx], truth, cfg.abnormal_margin_s)
+                self.truth_behavior[idx], self.truth_abnormal[idx], self.truth_kind[idx] = tb, ta, tk
 
 
 @overload
@@ -231,24 +284,20 @@ def assign_weights(df: pl.LazyFrame) -> pl.LazyFrame: ...
 def assign_weights(df: pl.DataFrame | pl.LazyFrame) -> pl.DataFrame | pl.LazyFrame:
     """Inverse class frequency among kept samples, normalised to mean 1; dropped samples weigh 0.
 
-    Lazy in, lazy out (eager in, eager out).
+    Lazy in, lazy out (eager in, eager out). The class counts are gathered first (a small query over
+    ``keep`` and ``behavior``), so the weights are one mapped column: no join holds the catalog.
     """
     lf = df.lazy()
-    counts = lf.filter(pl.col("keep")).group_by("behavior").agg(pl.len().alias("_n"))
-    total = counts.select(pl.col("_n").sum().alias("_total"), pl.len().alias("_classes"))
-    out = (
-        lf.drop("weight")
-        .join(counts, on="behavior", how="left")
-        .join(total, how="cross")
-        .with_columns(
-            pl.when(pl.col("keep"))
-            .then(pl.col("_total") / (pl.col("_classes") * pl.col("_n")))
-            .otherwise(0.0)
-            .cast(pl.Float64)
-            .alias("weight")
-        )
-        .select(CATALOG_COLUMNS)
+    counts = lf.filter(pl.col("keep")).group_by("behavior").agg(pl.len().alias("n")).collect()
+    total, classes = int(counts["n"].sum()), counts.height
+    per_class = {b: total / (classes * n) for b, n in counts.iter_rows()}
+    weight = (
+        pl.when(pl.col("keep"))
+        .then(pl.col("behavior").replace_strict(per_class, default=0.0, return_dtype=pl.Float64))
+        .otherwise(0.0)
+        .cast(pl.Float64)
     )
+    out = lf.with_columns(weight.alias("weight")).select(CATALOG_COLUMNS)
     return out.collect() if isinstance(df, pl.DataFrame) else out
 
 
@@ -355,9 +404,14 @@ def curate(
     # Lazily: the old catalog is streamed through, never loaded whole.
     drop = sorted(set(res.processed) | {n for n, _ in res.failed} | superseded)
     parts = [existing.filter(~pl.col("log").is_in(drop))] if existing is not None else []
+    # Each log's rows come in time order, so new logs alone, in key order, are the catalog's order
+    # already: only rows kept from an earlier catalog make the (whole-catalog) sort necessary.
+    frames.sort(key=lambda df: df["log"][0] if df.height else "")
     parts.extend(df.lazy() for df in frames)
     if parts:
-        catalog = assign_weights(pl.concat(parts, how="vertical_relaxed")).sort("log", "t_ns")
+        catalog = assign_weights(pl.concat(parts, how="vertical_relaxed"))
+        if existing is not None:
+            catalog = catalog.sort("log", "t_ns")
     else:
         catalog = pl.LazyFrame(schema=CATALOG_SCHEMA)
     with atomic_write(out) as tmp:

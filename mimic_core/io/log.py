@@ -26,7 +26,7 @@ from mimic_core.io import adapters
 from mimic_core.io.decoding import Decoders
 from mimic_core.io.mcap_file import McapFile
 from mimic_core.io.roles import SIDES, CameraStream, TopicInfo, detect_cameras, detect_roles
-from mimic_core.io.trajectory import EgoTrajectory, build_trajectory
+from mimic_core.io.trajectory import EgoTrajectory, SegmentRule, build_trajectory
 
 if TYPE_CHECKING:
     import polars as pl
@@ -119,11 +119,19 @@ class Log:
         self._decode_failures: dict[str, int] = {}
         self._prefetch: set[str] = set()
         self._stash: dict[str, list[tuple[int, Any]]] = {}
+        self._row_failures: set[tuple[int, str]] = set()
 
     # -- plumbing ---------------------------------------------------------------
     def _report(self, issue: Issue) -> None:
         self.issues.append(issue)
         warnings.warn(LogWarning(issue.message), stacklevel=3)
+
+    def _first_row_failure(self, channel_id: int, kind: str) -> bool:
+        """Whether this is the first unusable pose or GPS message met on the channel (reported once per log,
+        however many windows of the log are read)."""
+        first = (channel_id, kind) not in self._row_failures
+        self._row_failures.add((channel_id, kind))
+        return first
 
     def close(self) -> None:
         self.file.close()
@@ -253,39 +261,10 @@ class Log:
     @cached_property
     def trajectory(self) -> EgoTrajectory:
         """The cleaned ego trajectory (odometry, else GPS), with GPS in a local ENU frame."""
-        odo = self.role_channel("odometry")
-        gps = self.role_channel("gps")
         extra = [self._by_topic[t] for t in sorted(self._prefetch)]
-        wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
         stash: dict[str, list[tuple[int, Any]]] = {c.topic: [] for c in extra if c.decodable}
-        poses = _Rows(self, odo, "pose", 10)
-        fixes = _Rows(self, gps, "gps", 4)
-        # Odometry and GPS of the Foxglove protobuf schemas: a chunk's messages at a time, straight into
-        # columns (pbcolumns); the rest in one pass over the other topics, message by message.
-        bulk = {rows.ch.id: rows for rows in (poses, fixes) if rows.ch is not None and rows.spec is not None}
-        if odo is not None and gps is not None and odo.id == gps.id:
-            bulk = {}
-        bulk = {cid: rows for cid, rows in bulk.items() if wanted[cid].topic not in stash}
-        for cid, data, t, starts, ends, leftovers in self.file.payload_spans(list(bulk)):
-            bulk[cid].add_spans(data, t, starts, ends)
-            for m in leftovers:
-                msg = self.decode(wanted[cid], m.data)
-                if msg is not None:
-                    bulk[cid].add_decoded(m.log_time, msg)
-        for m in self.file.iter_messages([cid for cid in wanted if cid not in bulk], view=True):
-            ch = wanted[m.channel_id]
-            msg = self.decode(ch, m.data)
-            if msg is None:
-                continue
-            if ch.topic in stash:
-                stash[ch.topic].append((m.log_time, msg))
-            if ch is odo:
-                poses.add_decoded(m.log_time, msg)
-            if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)
-                fixes.add_decoded(m.log_time, msg)
+        pose_t, pose_rows, gps_t, gps_rows = self._state_rows(stash=stash)
         self._stash.update(stash)
-        pose_t, pose_rows = poses.arrays()
-        gps_t, gps_rows = fixes.arrays()
         issues: list[Issue] = []
         traj = build_trajectory(
             pose_t,
@@ -299,6 +278,76 @@ class Log:
         for issue in issues:
             self._report(issue)
         return traj
+
+    def trajectory_between(
+        self,
+        start_ns: int | None,
+        end_ns: int | None,
+        *,
+        enu_origin: tuple[float, float, float] | None = None,
+        segments: SegmentRule | None = None,
+        issues: list[Issue] | None = None,
+    ) -> EgoTrajectory:
+        """The trajectory of the state messages logged in [start_ns, end_ns) alone (None: open-ended),
+        cleaned as :attr:`trajectory` is; nothing of it is kept on the log.
+
+        For a log read a window at a time (:mod:`~mimic_core.io.windows`): ``enu_origin`` (default: the
+        log's metadata, else the window's first fix) and ``segments`` (default: split at the window's own
+        time gaps) make windows agree with each other; what cleaning finds goes to ``issues``, not to
+        ``log.issues``.
+        """
+        pose_t, pose_rows, gps_t, gps_rows = self._state_rows(start_ns, end_ns)
+        return build_trajectory(
+            pose_t,
+            pose_rows,
+            gps_t,
+            gps_rows,
+            source=str(self.path),
+            enu_origin=enu_origin or self.enu_origin,
+            issues=issues if issues is not None else [],
+            segments=segments,
+        )
+
+    def _state_rows(
+        self,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stash: dict[str, list[tuple[int, Any]]] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(pose times (N,), pose rows (N, 10), GPS times (M,), GPS rows (M, 4)) of the messages logged in
+        [start_ns, end_ns), as read; with ``stash`` (topic -> list), those topics' decoded messages too."""
+        odo = self.role_channel("odometry")
+        gps = self.role_channel("gps")
+        stash = stash if stash is not None else {}
+        extra = [self._by_topic[t] for t in stash]
+        wanted = {c.id: c for c in (odo, gps, *extra) if c is not None and c.decodable}
+        poses = _Rows(self, odo, "pose", 10)
+        fixes = _Rows(self, gps, "gps", 4)
+        # Odometry and GPS of the Foxglove protobuf schemas: a chunk's messages at a time, straight into
+        # columns (pbcolumns); the rest in one pass over the other topics, message by message.
+        bulk = {rows.ch.id: rows for rows in (poses, fixes) if rows.ch is not None and rows.spec is not None}
+        if odo is not None and gps is not None and odo.id == gps.id:
+            bulk = {}
+        bulk = {cid: rows for cid, rows in bulk.items() if wanted[cid].topic not in stash}
+        for cid, data, t, starts, ends, leftovers in self.file.payload_spans(list(bulk), start_ns, end_ns):
+            bulk[cid].add_spans(data, t, starts, ends)
+            for m in leftovers:
+                msg = self.decode(wanted[cid], m.data)
+                if msg is not None:
+                    bulk[cid].add_decoded(m.log_time, msg)
+        others = [cid for cid in wanted if cid not in bulk]
+        for m in self.file.iter_messages(others, start_ns, end_ns, view=True):
+            ch = wanted[m.channel_id]
+            msg = self.decode(ch, m.data)
+            if msg is None:
+                continue
+            if ch.topic in stash:
+                stash[ch.topic].append((m.log_time, msg))
+            if ch is odo:
+                poses.add_decoded(m.log_time, msg)
+            if ch is gps:  # not elif: one topic may be given both roles (e.g. --role odometry=/gps/fix)
+                fixes.add_decoded(m.log_time, msg)
+        return (*poses.arrays(), *fixes.arrays())
 
     def trajectory_df(self) -> pl.DataFrame:
         """The ego trajectory as a polars DataFrame (columns: see ``TRAJECTORY_COLUMNS``)."""
@@ -512,7 +561,7 @@ class _Rows:
             try:
                 rows = adapters.pose_rows(ch.schema_name, msg)
             except (TypeError, ValueError, AttributeError) as e:  # a field that is not a number: damage
-                if not self.failures:
+                if not self.failures and log._first_row_failure(ch.id, "pose"):
                     log._report(
                         Issue(
                             "bad_message",
@@ -529,7 +578,7 @@ class _Rows:
         try:
             fix = adapters.gps_row(ch.schema_name, msg)
         except (TypeError, ValueError) as e:  # e.g. --role gps= a topic that holds no fixes
-            if not self.failures:
+            if not self.failures and log._first_row_failure(ch.id, "gps"):
                 log._report(
                     Issue(
                         "bad_message",

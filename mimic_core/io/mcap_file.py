@@ -69,6 +69,7 @@ from mimic_core.io.mcap_records import (
 )
 from mimic_core.io.mcap_recovery import scan_file
 from mimic_core.io.mcap_summary import read_summary
+from mimic_core.memory import release_freed_memory
 
 #: Bytes either side of a read that a page fault may map along with it: Linux maps the cached pages
 #: around a fault (fault-around, and the page cache's large folios); on a 1 GB log one byte read
@@ -157,6 +158,7 @@ class McapFile:
             self.close()
             raise
         self.release_pages(0, self.size)  # the summary and the message indexes are read into arrays
+        release_freed_memory()  # the index was assembled from many small per-chunk arrays, now freed
 
     def close(self) -> None:
         buf = getattr(self, "buf", None)
@@ -166,6 +168,10 @@ class McapFile:
         if getattr(self, "_fh", None) is not None:
             self._fh.close()
         self._cache.clear()
+        # Nothing can be read from a closed file: its message index (some 20 bytes a message, 8 MB for an
+        # hour-long log) goes too, even while the object lives on (a log's results are often built after
+        # its ``with`` block, the name still bound).
+        self._index, self._opened_index, self._walked = {}, {}, {}
 
     def __enter__(self) -> McapFile:
         return self
@@ -454,10 +460,13 @@ class McapFile:
         where = f"byte {offset}" if chunk < 0 else f"offset {offset} of the chunk at byte {self.chunks[chunk].offset}"
         self.report_issue(Issue(kind, f"{self.path}: {text(where)}"))
 
-    def payload_spans(self, channel_ids: Iterable[int]) -> Iterator[tuple]:
-        """The message payloads of ``channel_ids``, one chunk at a time, found with numpy (no per-message
-        Python): tuples ``(channel id, chunk records, log times (M,), starts (M,), ends (M,), leftovers)``,
-        message ``i``'s payload being ``records[starts[i]:ends[i]]``, in log-time order within a channel.
+    def payload_spans(
+        self, channel_ids: Iterable[int], start_ns: int | None = None, end_ns: int | None = None
+    ) -> Iterator[tuple]:
+        """The message payloads of ``channel_ids`` logged in [start_ns, end_ns), one chunk at a time, found
+        with numpy (no per-message Python): tuples ``(channel id, chunk records, log times (M,), starts (M,),
+        ends (M,), leftovers)``, message ``i``'s payload being ``records[starts[i]:ends[i]]``, in log-time
+        order within a channel.
 
         A message whose record is not where and what the index says (damage) is read through
         :meth:`read_at`, which recovers and reports, and comes as a RawMessage in ``leftovers``; so do
@@ -466,8 +475,10 @@ class McapFile:
         runs = []  # (chunk, channel, lo, hi): each channel's messages in one chunk
         for cid in channel_ids:
             ix = self.channel_index(cid)
-            cuts = np.flatnonzero(np.diff(ix.chunk)) + 1
-            for lo, hi in zip(np.r_[0, cuts].tolist(), np.r_[cuts, len(ix.chunk)].tolist()):
+            first = 0 if start_ns is None else int(np.searchsorted(ix.log_time, start_ns, "left"))
+            last = len(ix.log_time) if end_ns is None else int(np.searchsorted(ix.log_time, end_ns, "left"))
+            cuts = np.flatnonzero(np.diff(ix.chunk[first:last])) + 1 + first
+            for lo, hi in zip(np.r_[first, cuts].tolist(), np.r_[cuts, last].tolist()):
                 if hi > lo:
                     runs.append((int(ix.chunk[lo]), cid, lo, hi, ix))
         runs.sort(key=lambda r: r[0])  # the channels sharing a chunk one after the other: one decompression

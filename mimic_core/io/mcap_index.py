@@ -116,19 +116,21 @@ def build_indexes(parts: IndexParts) -> tuple[dict[int, ChannelIndex], list[tupl
     """Channel id -> ChannelIndex sorted by log time, (channel id, messages stored out of order) and
     (channel id, messages dropped for a log time past :data:`MAX_LOG_TIME`, which only damage makes).
 
-    Ties in log time keep file order (chunk, then offset). The second list
+    ``parts`` is emptied as it goes. Ties in log time keep file order (chunk, then offset). The second list
     names every channel whose messages are not stored in log-time order, with
     how many steps go back in time.
     """
     index: dict[int, ChannelIndex] = {}
     out_of_order: list[tuple[int, int]] = []
     bad_times: list[tuple[int, int]] = []
-    for cid, channel_parts in parts.items():
+    for cid in list(parts):
+        channel_parts = parts.pop(cid)  # let go of each channel's parts once its index is built
         if not channel_parts:
             continue
         times = np.concatenate([np.asarray(p[0], np.uint64) for p in channel_parts])
         chunks = np.concatenate([np.full(len(p[0]), p[1], np.int32) for p in channel_parts])
         offs = np.concatenate([p[2] for p in channel_parts])
+        del channel_parts
         ok = times < np.uint64(MAX_LOG_TIME)
         if not ok.all():
             bad_times.append((cid, int((~ok).sum())))

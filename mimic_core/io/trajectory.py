@@ -7,6 +7,7 @@ nothing downstream is fed them silently.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -22,6 +23,10 @@ if TYPE_CHECKING:
 GAP_MIN_S = 0.5
 #: GPS is interpolated only between fixes closer than this.
 GPS_MAX_GAP_S = 2.0
+
+#: How a trajectory is split at time gaps: cleaned pose times (N,) int64 ns -> (segment number (N,) int32,
+#: gaps [(t_ns before, t_ns after)]); :func:`split_at_gaps` by default
+SegmentRule = Callable[[np.ndarray], tuple[np.ndarray, list[tuple[int, int]]]]
 
 TRAJECTORY_COLUMNS = (
     "t_ns",
@@ -73,6 +78,8 @@ class EgoTrajectory:
     fix_e: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fix_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fix_std: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: (lat, lon, alt) of the local ENU frame's origin, None without GPS
+    enu_origin: tuple[float, float, float] | None = None
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -161,12 +168,14 @@ def build_trajectory(
     source: str,
     enu_origin: tuple[float, float, float] | None = None,
     issues: list[Issue] | None = None,
+    segments: SegmentRule | None = None,
 ) -> EgoTrajectory:
     """Clean and assemble the trajectory.
 
     pose_t: (N,) int64 ns; pose: (N, 10) rows of adapters.POSE_FIELDS (velocity
     columns NaN when not measured); gps_t: (M,) int64; gps: (M, 4) lat, lon,
-    alt, std. ``enu_origin`` (lat, lon, alt) defaults to the first fix.
+    alt, std. ``enu_origin`` (lat, lon, alt) defaults to the first fix;
+    ``segments`` defaults to :func:`split_at_gaps` (gaps reported to ``issues``).
     """
     issues = issues if issues is not None else []
     pose_t = np.asarray(pose_t, np.int64)
@@ -178,9 +187,10 @@ def build_trajectory(
     if len(gps_t):
         gps_t, gps = _clean_times(gps_t, gps, "GPS", source, issues, check=slice(0, 3))
     enu = None
+    origin = None
     gps_en = np.zeros((0, 2))
     if len(gps_t):
-        origin = enu_origin or (gps[0, 0], gps[0, 1], gps[0, 2])
+        origin = enu_origin or (float(gps[0, 0]), float(gps[0, 1]), float(gps[0, 2]))
         enu = LocalENU(*origin)
         gps_en = enu.to_enu(gps[:, 0], gps[:, 1], gps[:, 2])[:, :2]
 
@@ -227,7 +237,7 @@ def build_trajectory(
         )
 
     yaw = np.unwrap(yaw)
-    segment, gaps = _segments(pose_t, source, issues)
+    segment, gaps = segments(pose_t) if segments is not None else split_at_gaps(pose_t, source, issues)
     if not measured.all():
         dv, dw = _differentiate(pose_t, x, y, yaw, segment)
         v = np.where(measured, v, dv)
@@ -262,10 +272,13 @@ def build_trajectory(
         np.full(n, pose_from_gps),
         gaps,
         **fixes,
+        enu_origin=origin,
     )
 
 
-def _segments(t: np.ndarray, source: str, issues: list[Issue]):
+def split_at_gaps(t: np.ndarray, source: str, issues: list[Issue]) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Segment numbers (N,) int32 of cleaned pose times ``t`` (N,), split after every gap longer than
+    :data:`GAP_MIN_S` and 5 median periods, and the gaps; a ``time_gap`` Issue names them."""
     if len(t) < 2:
         return np.zeros(len(t), np.int32), []
     dt = np.diff(t)
