@@ -1,4 +1,4 @@
-"""Hour-long logs: `mimic info`, `mimic view --save`, `mimic serve` and `mimic curate` on a 60-minute log.
+"""Hour-long logs: `mimic info`, `view --save`, `serve`, `curate` and `index` on a 60-minute log.
 
 The logs are simulated (:mod:`mimic_core.sim`, ``mimic simulate``'s own writer: fisheye JPEG 20 Hz,
 calibration, depth and semantics 20 Hz, odometry 20 Hz, GPS 5 Hz, ``/sim/truth``) at a small size
@@ -24,8 +24,9 @@ seconds (user + system, every thread) and wall seconds are that process's, from 
   seen before, to the frame's summary arriving at the client. Goal: <= 50 ms.
 * ``long.curate.peak_rss_mb``: ``mimic curate LOG --out CAT.parquet``; ``long.curate.rss_ratio``
   the long log's over the short log's. Goal: <= 1.2.
-
-(``mimic index``, also named by the issue, does not exist yet.)
+* ``long.index.peak_rss_mb``: ``mimic index LOG --out DIR --workers 1`` (one row per camera frame,
+  the scene measured in depth and semantics); ``long.index.rss_ratio`` the long log's over the
+  short log's. Goal: <= 1.2, as for curation.
 
 Usage: python benchmarks/bench_long.py [--minutes 60] [--short-minutes 10] [--size 160x90] [--keep DIR]
 """
@@ -317,6 +318,22 @@ def bench_curate(logs: dict[str, Path], out: Path, minutes: float, short: float)
     _rss_ratio("curate", "mimic curate", r, minutes, short)
 
 
+def bench_index(logs: dict[str, Path], out: Path, minutes: float, short: float) -> None:
+    r = {
+        k: run([*MIMIC, "index", str(logs[k]), "--out", str(out / f"index_{k}"), "--workers", "1"])
+        for k in ("long", "short")
+    }
+    figure(
+        "long.index.peak_rss_mb",
+        r["long"].rss_mb,
+        "MB",
+        what=f"mimic index --workers 1 on the {minutes:g}-minute log: peak RSS",
+        wall_s=round(r["long"].wall_s, 2),
+        cpu_s=round(r["long"].cpu_s, 2),
+    )
+    _rss_ratio("index", "mimic index", r, minutes, short)
+
+
 def main() -> None:
     from mimic_core.parsing import parse_size
 
@@ -328,7 +345,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="runs of each timed command; the least CPU is reported")
     ap.add_argument("--frames", type=int, default=20, help="frame changes timed in mimic serve")
     ap.add_argument(
-        "--only", default="info,view,speed,serve,curate", help="what to measure (comma-separated; default all)"
+        "--only", default="info,view,speed,serve,curate,index", help="what to measure (comma-separated; default all)"
     )
     args = ap.parse_args()
     size = parse_size(args.size)
@@ -357,6 +374,8 @@ def main() -> None:
                 bench_serve(logs["long"], out, args.minutes, args.frames)
             if "curate" in only:
                 bench_curate(logs, out, args.minutes, args.short_minutes)
+            if "index" in only:
+                bench_index(logs, out, args.minutes, args.short_minutes)
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -27,8 +27,8 @@ import polars as pl
 
 from mimic_core.fleet.query import ALL_ROW, QueryError, hit_frames, open_frames, tag_names
 from mimic_core.fleet.store import read_manifest
+from mimic_core.io.layout import OUTCOME_TOPIC, SCENE_TOPIC
 from mimic_core.io.log import Log
-from mimic_core.sim.simulate import SCENE_TOPIC
 
 #: a failure counts "at" a tag when a frame carrying the tag lies this long (s) or less before it
 AT_WINDOW_S = 3.0
@@ -51,8 +51,6 @@ def drive_outcome(log: Log) -> dict[str, Any] | None:
     """The closed-loop outcome of an open log, or None when it is not a saved closed-loop drive:
     ``{"outcome", "detail", "kind", "end_ns", "start_ns", "time_s", "interventions", "policy"}``
     (``end_ns``: log time of the outcome, the drive's end; ``start_ns``: of its start)."""
-    from mimic_core.eval.closed_loop.logs import OUTCOME_TOPIC  # deferred: the package brings the policies
-
     meta = log.metadata.get("mimic.closed_loop.outcome")
     ids = [c.id for c in log.channels if c.topic == OUTCOME_TOPIC]
     if meta is None and not ids:

@@ -12,6 +12,7 @@ index stores as a tag's column).
 
 from __future__ import annotations
 
+import numpy as np
 import polars as pl
 
 #: columns of :func:`events`' result
@@ -87,6 +88,14 @@ def mark_events(frames: pl.DataFrame, ev: pl.DataFrame, column: str) -> pl.DataF
     """``frames`` with Boolean ``column``: the frame lies within one of the events ``ev`` (of its log)."""
     if ev.is_empty():
         return frames.with_columns(pl.lit(False).alias(column))
+    if frames.height and frames["log"].n_unique() == 1 and frames["t_ns"].is_sorted():
+        # one log's frames in time order (an index part): each frame's event by binary search, no join or sort
+        mine = ev.filter(pl.col("log") == frames["log"][0]).sort("start_ns")
+        t = frames["t_ns"].to_numpy()
+        start, end = mine["start_ns"].to_numpy(), mine["end_ns"].to_numpy()
+        j = np.searchsorted(start, t, "right") - 1
+        inside = (j >= 0) & (t <= end[np.maximum(j, 0)]) if len(start) else np.zeros(len(t), bool)
+        return frames.with_columns(pl.Series(column, inside, dtype=pl.Boolean))
     spans = ev.select("log", "start_ns", "end_ns").sort("log", "start_ns")
     marked = (
         frames.select("log", "t_ns")

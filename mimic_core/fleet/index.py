@@ -44,6 +44,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
+import numpy as np
 import polars as pl
 
 from mimic_core.errors import ConfigError, LogError, MimicError
@@ -213,10 +214,12 @@ def _index_log(
         pl.lit(key, pl.Utf8).alias("log"),
         pl.lit(str(root), pl.Utf8).alias("log_root"),
         pl.lit(log_hash, pl.Utf8).alias("log_hash"),
-        pl.Series("log_warnings", [issues] * n, dtype=pl.List(pl.Utf8)),
+        pl.Series("log_warnings", [issues], dtype=pl.List(pl.Utf8)).gather(np.zeros(n, np.int64)),
     )
     df = _join_catalog(df, _catalog_rows(catalogs, key, log_hash))
-    df = df.select(pl.col(c).cast(FRAME_SCHEMA[c]) for c in FRAME_COLUMNS).sort("t_ns")
+    df = df.select(pl.col(c).cast(FRAME_SCHEMA[c]) for c in FRAME_COLUMNS)
+    if not df["t_ns"].is_sorted():  # frames come in log-time order: this is for the odd log
+        df = df.sort("t_ns")
     return mark_tags(df), issues, drive
 
 

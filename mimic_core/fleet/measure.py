@@ -45,10 +45,12 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.errors import ConfigError, FrameIndexError
 from mimic_core.expansion.cloud import MIN_RAY_Z, ray_points
 from mimic_core.expansion.depth import pixel_rays
+from mimic_core.io.windows import WINDOW_S, Outline, TrajectoryWindows
 from mimic_core.semantics import CocoClass
 
 if TYPE_CHECKING:
     from mimic_core.io.log import Log
+    from mimic_core.io.trajectory import EgoTrajectory
 
 _C = CocoClass
 PERSON_IDS = (int(_C.ACTOR_PERSON), int(_C.ACTOR_RIDER))
@@ -467,15 +469,12 @@ def _nearest_index(t_all: np.ndarray, t_sub: np.ndarray) -> np.ndarray:
     return np.where(np.abs(t_all - left) <= np.abs(right - t_all), j - 1, j)
 
 
-def _motion_columns(log: Log, t_ns: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Motion and GPS columns at the frame times, and the signed arc length (m) driven (for carrying)."""
-    traj = log.trajectory
+def _motion_at(traj: EgoTrajectory, t_ns: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """Motion and GPS columns at the frame times ``t_ns`` (M,) from a trajectory (of at least 2 poses) that
+    covers them, the signed arc length (m) driven from its first pose (for carrying), and where the
+    recorded heading turns while the robot stands (M,) bool."""
     n = len(t_ns)
     nan = np.full(n, np.nan)
-    if len(traj) < 2:
-        cols = {c: nan.copy() for c in ("x", "y", "yaw", "speed", "yaw_rate", "accel", "curvature", "dist_m")}
-        cols |= {"heading_change_deg": nan.copy(), "gps_std_m": nan.copy(), "gps_jump_m": nan.copy()}
-        return cols, np.zeros(n)
     mo = estimate_motion(traj)
     base = traj.t_ns[0]
     ts = (traj.t_ns - base) / 1e9
@@ -533,7 +532,64 @@ def _motion_columns(log: Log, t_ns: np.ndarray) -> tuple[dict[str, np.ndarray], 
         cols["gps_jump_m"] = nan.copy()
     # a recorded heading that turns while the robot stands (spin quirk) is not the camera turning
     hold = np.interp(tq, ts, mo.spin.astype(float)) > 0.5
-    return cols | {"_yaw_world": _hold_where(yaw, hold)}, arc
+    return cols, arc, hold
+
+
+#: the motion columns of :func:`_motion_at`
+MOTION_COLUMNS = (
+    "x",
+    "y",
+    "yaw",
+    "speed",
+    "yaw_rate",
+    "accel",
+    "curvature",
+    "dist_m",
+    "heading_change_deg",
+    "gps_std_m",
+    "gps_jump_m",
+)
+
+
+def _motion_columns(log: Log, t_ns: np.ndarray, window_s: float = WINDOW_S) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Motion and GPS columns at the frame times (F,), the signed arc length (m) driven (for carrying),
+    and ``_yaw_world``, the heading held through spins in place.
+
+    The trajectory is read a window at a time (:class:`~mimic_core.io.windows.TrajectoryWindows`): each
+    window's frames take its columns; the running sums (distance, arc) and the unwrapped heading of a
+    window continue the window before at the last frame they share, so the columns are those of the
+    whole trajectory.
+    """
+    n = len(t_ns)
+    cols = {c: np.full(n, np.nan) for c in MOTION_COLUMNS}
+    arc, hold = np.zeros(n), np.zeros(n, bool)
+    windows = TrajectoryWindows(log, window_s)
+    outline = windows.outline
+    last: int | None = None  # the previous window's last frame
+    for win in windows:
+        idx = np.flatnonzero(win.holds(t_ns))
+        if not len(idx) or len(win.trajectory) < 2:
+            continue
+        at = idx if last is None else np.r_[last, idx]  # that frame again: where this window continues it
+        c, a, h = _motion_at(win.trajectory, t_ns[at])
+        if last is not None:
+            same = _segment_at(outline, t_ns[idx]) == _segment_at(outline, t_ns[last : last + 1])[0]
+            turns = np.round((cols["yaw"][last] - c["yaw"][0]) / (2 * np.pi)) * 2 * np.pi
+            c["yaw"] = c["yaw"] + np.where(np.r_[True, same], turns, 0.0)
+            c["dist_m"] = c["dist_m"] + (cols["dist_m"][last] - c["dist_m"][0])
+            a = a + (arc[last] - a[0])
+            c, a, h = {k: v[1:] for k, v in c.items()}, a[1:], h[1:]
+        for k in MOTION_COLUMNS:
+            cols[k][idx] = c[k]
+        arc[idx], hold[idx] = a, h
+        last = int(idx[-1])
+    return cols | {"_yaw_world": _hold_where(cols["yaw"], hold)}, arc
+
+
+def _segment_at(outline: Outline, t_ns: np.ndarray) -> np.ndarray:
+    """The trajectory segment of each time (M,): the segment of the latest pose at or before it."""
+    j = np.clip(np.searchsorted(outline.t_ns, t_ns, "right") - 1, 0, max(len(outline.t_ns) - 1, 0))
+    return outline.segment[j] if len(outline.t_ns) else np.zeros(len(t_ns), np.int32)
 
 
 def _hold_where(a: np.ndarray, hold: np.ndarray) -> np.ndarray:
@@ -562,17 +618,17 @@ def _carry(
     return np.where(ok, out, np.nan)
 
 
-def measure_log(log: Log, cfg: MeasureConfig | None = None) -> pl.DataFrame:
+def measure_log(log: Log, cfg: MeasureConfig | None = None, *, window_s: float = WINDOW_S) -> pl.DataFrame:
     """One row per camera frame of ``log`` with :data:`MEASURED_COLUMNS` (see the module docstring).
 
     ``log``: an open :class:`~mimic_core.io.log.Log` with a camera (else
-    :class:`~mimic_core.errors.NoCameraError`).
+    :class:`~mimic_core.errors.NoCameraError`); its trajectory is read ``window_s`` seconds at a time.
     """
     cfg = cfg or MeasureConfig()
     fr = log.frames
     t_ns = np.asarray(fr.t_ns, np.int64)
     n = len(t_ns)
-    cols, arc = _motion_columns(log, t_ns)
+    cols, arc = _motion_columns(log, t_ns, window_s)
     yaw_world = cols.pop("_yaw_world", cols["yaw"])
     cols["brightness"], cols["sky_brightness"] = _brightness(log, n)
     scene = _scene_columns(log, t_ns, arc, cols, yaw_world, cfg)

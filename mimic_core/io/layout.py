@@ -32,6 +32,13 @@ TOPICS = {
 
 CAMERA_FRAME_ID = "camera_front"
 
+#: the simulator's scene (one JSON message at the start of a simulated log or a saved closed-loop drive)
+SCENE_TOPIC = "/sim/scene"
+#: a saved closed-loop drive's steps, events and outcome (:mod:`mimic_core.eval.closed_loop.logs`)
+STEP_TOPIC = "/closed_loop/step"
+EVENT_TOPIC = "/closed_loop/event"
+OUTCOME_TOPIC = "/closed_loop/outcome"
+
 
 def camera_topics(layout: str, name: str) -> tuple[str, str, str]:
     """Camera ``name``'s image topic, calibration topic and frame id in a layout: the front camera's with its

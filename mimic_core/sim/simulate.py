@@ -34,6 +34,7 @@ import numpy as np
 from mimic_core.errors import ConfigError
 from mimic_core.geometry import SE3, CameraMount, LocalENU, coco_front_camera
 from mimic_core.io import Log, open_log
+from mimic_core.io.layout import SCENE_TOPIC
 from mimic_core.io.truth import TRUTH_SCHEMA, TRUTH_TOPIC
 from mimic_core.parallel import map_logs
 from mimic_core.parsing import parse_size
@@ -54,7 +55,6 @@ ground below the raised plane is drawn on the face it enters (a curb ramp's side
 included, found by walking the ground raster), not where it crosses that plane; 8: two to four people per
 world walk to and fro across a route leg's sidewalk (yard side to curb), so drives yield to people crossing
 their path as the closed loop's routes ask."""
-SCENE_TOPIC = "/sim/scene"
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
 """Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""

@@ -35,8 +35,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from mimic_core.io.layout import EVENT_TOPIC, OUTCOME_TOPIC, SCENE_TOPIC, STEP_TOPIC
 from mimic_core.semantics import CLASS_NAMES
-from mimic_core.sim.simulate import SCENE_TOPIC
 
 if TYPE_CHECKING:
     from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy
@@ -46,9 +46,6 @@ if TYPE_CHECKING:
     from mimic_core.io.log import Log
     from mimic_core.io.writer import LogWriter
 
-STEP_TOPIC = "/closed_loop/step"
-EVENT_TOPIC = "/closed_loop/event"
-OUTCOME_TOPIC = "/closed_loop/outcome"
 STEP_SCHEMA = {
     "type": "object",
     "properties": {
