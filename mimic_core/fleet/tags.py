@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import polars as pl
 
 from mimic_core.fleet.events import events, mark_events
@@ -213,11 +214,39 @@ def tag_events(frames: pl.DataFrame, tags: tuple[Tag, ...] = TAGS) -> pl.DataFra
 def mark_tags(frames: pl.DataFrame, tags: tuple[Tag, ...] = TAGS) -> pl.DataFrame:
     """``frames`` with one Boolean column per tag, true on the frames of its events (min duration and gap merge
     applied)."""
+    if frames.height and frames["log"].n_unique() == 1 and frames["t_ns"].is_sorted():
+        return _mark_one_log(frames, tags)
     out = frames
     for t in tags:
         ev = events(frames, t.where, name=t.name, merge_gap_s=t.merge_gap_s, min_duration_s=t.min_duration_s)
         out = mark_events(out, ev, t.name)
     return out
+
+
+def _mark_one_log(frames: pl.DataFrame, tags: tuple[Tag, ...]) -> pl.DataFrame:
+    """:func:`mark_tags` for one log's frames in time order (an index part), in numpy: the same runs,
+    merges and minimum durations as :func:`~mimic_core.fleet.events.events`, without its group-by and joins
+    (an hour-long log's part is 72 000 rows)."""
+    t = frames["t_ns"].to_numpy()
+    hits = frames.select(t.where.fill_null(False).alias(t.name) for t in tags)
+    marks = []
+    for tag in tags:
+        hit = hits[tag.name].to_numpy()
+        th = t[hit]
+        mark = np.zeros(len(t), bool)
+        if len(th):
+            new = np.r_[True, np.diff(th) > int(tag.merge_gap_s * 1e9)]
+            start = th[new]
+            end = np.maximum.reduceat(th, np.flatnonzero(new))
+            keep = (end - start) / 1e9 >= tag.min_duration_s
+            a = np.searchsorted(t, start[keep], "left")
+            b = np.searchsorted(t, end[keep], "right")
+            cover = np.zeros(len(t) + 1, np.int64)
+            np.add.at(cover, a, 1)
+            np.add.at(cover, b, -1)
+            mark = np.cumsum(cover[:-1]) > 0
+        marks.append(pl.Series(tag.name, mark, dtype=pl.Boolean))
+    return frames.with_columns(marks)
 
 
 __all__ = ["NIGHT_LUMA", "TAGS", "TAGS_VERSION", "TAG_NAMES", "Tag", "mark_tags", "tag_by_name", "tag_events"]

@@ -63,3 +63,16 @@ def test_marking_one_logs_events_by_search_is_the_join(fleet_index):
     assert fast["fast"].equals(joined["fast"][: frames.height])
     assert not joined["fast"][frames.height :].any()  # the other log has no events
     assert 0 < fast["fast"].sum() < frames.height
+
+
+def test_one_logs_tags_marked_in_numpy_are_the_event_tables(fleet_index):
+    from mimic_core.fleet.tags import TAGS, mark_tags
+
+    part = pl.read_parquet(next((fleet_index / "frames").rglob("*.parquet"))).drop(t.name for t in TAGS)
+    fast = mark_tags(part)  # one log in time order
+    both = mark_tags(pl.concat([part, part.with_columns(pl.lit("zz_other").alias("log"))]))  # through events()
+    marked = 0
+    for t in TAGS:
+        assert fast[t.name].equals(both[t.name][: part.height]), t.name
+        marked += int(fast[t.name].sum())
+    assert marked > 100
