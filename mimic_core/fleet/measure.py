@@ -88,7 +88,7 @@ _PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
 _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
-MEASURE_VERSION = "2"
+MEASURE_VERSION = "3"
 
 #: the columns :func:`measure_log` gives, in order
 MEASURED_COLUMNS = (
@@ -181,20 +181,28 @@ _SCENE_KEYS = (
 )
 
 
-def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0):
-    """People from their points' ground positions (M,) x, y: cells of ``cell`` m, 8-connected, are one
-    person. Returns per cluster (K,): nearest point's index, point count, centroid x, centroid y."""
+def _cluster_ids(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0):
+    """The person points' clusters on the ground: cells of ``cell`` m, 8-connected. Returns the indices of
+    the points within ``reach`` (M,) and their cluster label (M,)."""
     keep = (np.abs(px) < reach) & (np.abs(py) < reach)
     idx = np.flatnonzero(keep)
     if not len(idx):
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        return idx, np.zeros(0, np.int32)
     n = int(2 * reach / cell) + 1
     ix = ((px[idx] + reach) / cell).astype(np.int32)
     iy = ((py[idx] + reach) / cell).astype(np.int32)
     grid = np.zeros((n, n), np.uint8)
     grid[iy, ix] = 1
     _, lab = cv2.connectedComponents(grid, connectivity=8)
-    lbl = lab[iy, ix]
+    return idx, lab[iy, ix]
+
+
+def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0):
+    """People from their points' ground positions (M,) x, y: cells of ``cell`` m, 8-connected, are one
+    person. Returns per cluster (K,): nearest point's index, point count, centroid x, centroid y."""
+    idx, lbl = _cluster_ids(px, py, cell, reach)
+    if not len(idx):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     d = np.hypot(px[idx], py[idx])
     order = np.lexsort((d, lbl))
     lbl_s = lbl[order]
@@ -204,6 +212,38 @@ def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 
     cx = np.add.reduceat(px[idx][order], starts) / counts
     cy = np.add.reduceat(py[idx][order], starts) / counts
     return nearest, counts, cx, cy
+
+
+def _count_people(px: np.ndarray, py: np.ndarray, pz: np.ndarray, near_m: float) -> int:
+    """How many people the person points (M,) x, y, z show within ``near_m`` (to their nearest point). A
+    cluster of :func:`_clusters` (at least 2 points) is one person or several standing close together: it
+    is peeled nearest first, each piece the points within :data:`PERSON_REACH_M` of the nearest point left
+    (one body's width); a piece after the cluster's first counts as another person where it has a chest or
+    head of its own (2 points or more at :data:`PERSON_CHEST_Z_M` or higher), not only the far leg, hip or
+    arm of the one before."""
+    idx, lbl = _cluster_ids(px, py)
+    if not len(idx):
+        return 0
+    d = np.hypot(px[idx], py[idx])
+    n = 0
+    for c in np.unique(lbl[d <= near_m]):
+        mem = np.flatnonzero(lbl == c)
+        if len(mem) < 2:
+            continue
+        mem = mem[np.argsort(d[mem], kind="stable")]
+        mx, my, mz = px[idx[mem]], py[idx[mem]], pz[idx[mem]]
+        left = np.ones(len(mem), bool)
+        counted = False
+        while left.any():
+            q = int(np.argmax(left))  # the nearest point left (mem is sorted by distance)
+            if d[mem[q]] > near_m:
+                break
+            piece = left & (np.hypot(mx - mx[q], my - my[q]) <= PERSON_REACH_M)
+            if piece.sum() >= 2 and (not counted or int(np.sum(piece & (mz >= PERSON_CHEST_Z_M))) >= 2):
+                n += 1
+                counted = True
+            left &= ~piece
+    return n
 
 
 def _run_width(ok: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> float:
@@ -236,12 +276,17 @@ def _run_width(ok: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> fl
     return best * bin_m
 
 
+#: curb-class ground counts as a curb met ahead within this of the robot's line (m): the band of the wheels
+#: (where the audit's truth looks for steps of the ground); curb class farther out is a curb alongside
+CURB_CLASS_HALF_M = 0.2
 #: a person's points lie within this of their nearest point seen (m, on the ground): their body's width
 PERSON_REACH_M = 0.45
 #: a person whose centre is within this of the free-width band (m) stands in it (their body's radius)
 PERSON_BAND_REACH_M = 0.2
 #: a person's upper body (m above the robot's ground): where their position is taken from (the legs swing)
 PERSON_UPPER_Z_M = 0.8
+#: above anyone's hips (m above the ground): a piece of a cluster with points this high is a person's chest or head
+PERSON_CHEST_Z_M = 1.0
 #: the centroid of a body's visible surface lies this much nearer the camera than its axis (m): a 0.19 m
 #: torso seen from one side, its points denser where it faces the camera (pi/4 of the radius)
 PERSON_SURFACE_OFFSET_M = 0.15
@@ -293,7 +338,7 @@ def measure_scene(
         nearest, cx, cy = nearest[real], cx[real], cy[real]
         if len(nearest):
             dist = np.hypot(x[pidx][nearest], y[pidx][nearest])
-            out["people_within_5m"] = float(np.sum(dist <= cfg.near_people_m))
+            out["people_within_5m"] = float(_count_people(x[pidx], y[pidx], z[pidx], cfg.near_people_m))
             # every person's position (what the nearest one's walking speed is tracked through)
             centres = np.c_[cx, cy]
             for k in range(len(nearest)):
@@ -333,9 +378,10 @@ def measure_scene(
         if strip.any():
             out["_road_strip"] = float(np.mean(_ROADWAY[lab_g[strip]]))
             out["_strip_x"] = float(np.median(xg[strip]))
-        # curbs and ramps: curb class, or a step in the ground's height along the corridor
+        # curbs and ramps: curb class where the wheels go (a curb alongside, in the corridor's outer edge, is
+        # passed, not driven over), or a step in the ground's height along the corridor
         cand = [math.inf]
-        xc = xg[lab_g == int(_C.GROUND_CURB)]
+        xc = xg[(lab_g == int(_C.GROUND_CURB)) & (np.abs(y[gi]) <= CURB_CLASS_HALF_M)]
         if len(xc):
             cand.append(float(xc.min()))
         # per lane of the corridor (three of 0.3 m): a curb edge the robot meets at a slant crosses one
@@ -455,6 +501,38 @@ def _brightness(log: Log, n: int) -> tuple[np.ndarray, np.ndarray]:
             out[k] = float(g.mean()) / 255.0
             sky[k] = float(g[: max(1, g.shape[0] // 4)].mean()) / 255.0
     return out, sky
+
+
+#: the semantic class of the sky
+SKY_ID = int(_C.SKY)
+#: a frame whose sky pixels (after a one-pixel erosion) are fewer than this share of the image has no sky measured
+SKY_MIN_SHARE = 0.01
+
+
+def _sky_luma(log: Log, k: int, semantic: np.ndarray) -> float:
+    """Mean luma 0..1 of frame ``k``'s sky pixels (``semantic`` (H, W) class ids: :data:`SKY_ID`, eroded by
+    a pixel so that the JPEG's blur of the sky's edge with what stands before it is left out); NaN where
+    they are under :data:`SKY_MIN_SHARE` of the image or the image does not read. Images 320 pixels wide or
+    more are decoded at half scale (libjpeg scales in the DCT)."""
+    fr = log.frames
+    try:
+        enc = fr.encoded(k)
+        flag = cv2.IMREAD_REDUCED_GRAYSCALE_2 if int(log.camera.width) >= 320 else cv2.IMREAD_GRAYSCALE
+        g = cv2.imdecode(np.frombuffer(enc.data, np.uint8), flag)
+    except FrameIndexError:
+        try:  # raw images
+            g = cv2.cvtColor(fr.image(k), cv2.COLOR_RGB2GRAY)
+        except FrameIndexError:
+            return math.nan
+    if g is None or not g.size:
+        return math.nan
+    m = (np.asarray(semantic) == SKY_ID).astype(np.uint8)
+    if m.shape != g.shape:
+        m = cv2.resize(m, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_NEAREST)
+    m = cv2.erode(m, np.ones((3, 3), np.uint8)).astype(bool)
+    if m.mean() < SKY_MIN_SHARE:
+        return math.nan
+    return float(g[m].mean()) / 255.0
 
 
 def _nearest_index(t_all: np.ndarray, t_sub: np.ndarray) -> np.ndarray:
@@ -612,6 +690,7 @@ def _scene_columns(
                 s = s[..., 0]
             pts, lab = frame_points(d, s, geo)
             rows.append(measure_scene(pts, lab, cfg, eye=(float(geo.t[0]), float(geo.t[1]))))
+            rows[-1]["_sky"] = _sky_luma(log, int(k), s)
             picked.append(int(k))
     f64 = {k: pl.Series(k, [None] * n, dtype=pl.Float64) for k in ("person_ahead_m", "person_bearing_deg")}
     if not picked:
@@ -657,6 +736,13 @@ def _scene_columns(
     # on the road: the strip right ahead, as seen when the robot was a strip's distance behind
     under = _under(m["_road_strip"], m["_strip_x"], arc[k_m], arc)
     ppl = m["people_within_5m"][near]
+    # the sky's brightness: of the sky's own pixels where the semantics show some (a wall or a canopy over the
+    # image's top quarter darkens that by day), from the nearest measured frame that saw sky
+    sky = np.array([r["_sky"] for r in rows], np.float64)
+    has_sky = np.flatnonzero(np.isfinite(sky))
+    sky_cols = {}
+    if len(has_sky):
+        sky_cols["sky_brightness"] = pl.Series(sky[has_sky][_nearest_index(t_ns, t_ns[k_m[has_sky]])])
     out = {
         "scene": pl.Series("scene", np.ones(n, bool)),
         "person_ahead_m": pl.Series(m["person_ahead_m"][near], nan_to_null=True),
@@ -670,7 +756,7 @@ def _scene_columns(
         "obstacle_ahead_m": pl.Series(carried["obstacle_ahead_m"], nan_to_null=True),
         "free_width_m": pl.Series(m["free_width_m"][near], nan_to_null=True),
     }
-    return out
+    return out | sky_cols
 
 
 def _to_world(px, py, x, y, yaw):

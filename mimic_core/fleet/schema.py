@@ -47,7 +47,7 @@ FRAME_COLUMNS: dict[str, tuple[pl.DataType | type[pl.DataType], str, str]] = {
     "gps_jump_m": (_F, "m", "GPS fix minus odometry-predicted position, change over 1 s (null without GPS)"),
     # image
     "brightness": (_F, "0..1", "mean luma of the camera image"),
-    "sky_brightness": (_F, "0..1", "mean luma of the image's top quarter, mostly sky (added by the index)"),
+    "sky_brightness": (_F, "0..1", "mean luma of the sky's pixels (semantics; the image's top quarter without them)"),
     # curation (from --catalog; null without)
     "behavior": (_S, "", "the catalog's behaviour class of the nearest sample"),
     "abnormal": (_B, "", "the catalog's abnormal flag of the nearest sample"),
