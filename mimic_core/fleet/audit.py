@@ -4,8 +4,10 @@ For a simulated log, :func:`truth_frames` recomputes every quantity a
 checkable tag reads from what the simulator knows instead of what the log's
 sensors show: the true pose, speed and yaw rate and the quirks of ``/sim/truth``
 (:func:`~mimic_core.io.truth.read_truth`), the true positions of the people
-(``Scene.pedestrian_states``; a person counts where their torso is inside the
-camera's image, occlusion aside), the ground classes and heights of the scene's
+(``Scene.pedestrian_states``; a person counts where the camera sees some of
+their body: one of five body points in the image and not hidden by what the
+rendered depth shows in front of it; for the count of people near, walkers
+whose centres are within a body's radius of each other are one), the ground classes and heights of the scene's
 raster (``Scene.ground_class``, ``Scene.ground_height``), its obstacles'
 footprints and its lighting (``/sim/scene``). :func:`truth_conditions` applies
 each tag's thresholds to them, and the truth events are formed exactly as the
@@ -181,6 +183,34 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
     return out
 
 
+#: two people whose centres are nearer than this (m: one's centre inside the other's body) are one body to the
+#: camera: the simulator lets walkers pass through each other
+OVERLAP_M = BODY_RADIUS_M
+
+
+def _overlapped(ex: np.ndarray, ey: np.ndarray, d: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """(F, K) bool: the seen person overlaps a nearer seen person who counts (their centres within
+    :data:`OVERLAP_M`; nearest first, so of a pile of overlapping walkers one counts). ``ex``, ``ey``: ego
+    positions (F, K); ``d``: distances (F, K)."""
+    F, K = seen.shape
+    out = np.zeros((F, K), bool)
+    if K < 2:
+        return out
+    order = np.argsort(np.where(seen, d, np.inf), axis=1, kind="stable")
+    rows = np.arange(F)
+    counted = np.zeros((F, K), bool)
+    for r in range(K):
+        i = order[:, r]
+        ok = seen[rows, i]
+        if not ok.any():
+            break
+        near = (np.hypot(ex - ex[rows, i][:, None], ey - ey[rows, i][:, None]) < OVERLAP_M) & counted
+        dup = ok & near.any(axis=1)
+        out[rows, i] = dup
+        counted[rows, i] = ok & ~dup
+    return out
+
+
 def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -> pl.DataFrame | None:
     """The true quantities behind the checkable tags at the frame times ``t_ns`` (F,) of an open simulated
     ``log``; None when the log has no truth or scene."""
@@ -232,25 +262,26 @@ def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -
         ex, ey = to_ego(peds[..., 0], peds[..., 1])
         height = np.array([p.height for p in scene.pedestrians])
         gz = scene.ground_height(peds[..., 0], peds[..., 1]) - Z[:, None]
-        torso = np.stack([ex, ey, gz + 0.65 * height[None, :]], -1).reshape(-1, 3)
         T = mount.T_cam_ego
-        pc = torso @ np.asarray(T.rotation).T + np.asarray(T.translation)
-        seen = np.asarray(cam.project_with_mask(pc)[1], bool).reshape(F, K)
-        # probes of the body: torso centre, its two sides across the line of sight, head; one of them unhidden
+        # probes of the body: torso centre, its two sides across the line of sight, head, hips; one of them
+        # unhidden (legs and hips seen between the people in front show the person)
         r = np.hypot(ex, ey)
         sx, sy = -ey / np.maximum(r, 1e-6), ex / np.maximum(r, 1e-6)
         probes = []
-        for ox, oy, zf in ((0.0, 0.0, 0.65), (0.15, 0.15, 0.65), (-0.15, -0.15, 0.65), (0.0, 0.0, 0.91)):
+        body = ((0.0, 0.0, 0.65), (0.15, 0.15, 0.65), (-0.15, -0.15, 0.65), (0.0, 0.0, 0.91), (0.0, 0.0, 0.45))
+        for ox, oy, zf in body:
             bq = np.stack([ex + ox * sx, ey + oy * sy, gz + zf * height[None, :]], -1).reshape(-1, 3)
             qc = bq @ np.asarray(T.rotation).T + np.asarray(T.translation)
             uv, inimg = cam.project_with_mask(qc)
             probes.append(
                 (np.asarray(uv).reshape(F, K, 2), qc[:, 2].reshape(F, K), np.asarray(inimg, bool).reshape(F, K))
             )
+        seen = np.any([pr[2] for pr in probes], axis=0)  # some of the body in the image (not only the torso)
         seen &= _unoccluded(log, t_ns, probes, seen, cam)
         d = np.hypot(ex, ey) - BODY_RADIUS_M
+        own = seen & ~_overlapped(ex, ey, d, seen)
         for r in counts:
-            counts[r] = np.sum(seen & (d <= r), axis=1)
+            counts[r] = np.sum(own & (d <= r), axis=1)
         ahead = seen & (ex > 0)
         dd = np.where(ahead, d, np.inf)
         j = np.argmin(dd, axis=1)
