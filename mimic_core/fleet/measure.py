@@ -578,9 +578,12 @@ def _motion_at(traj: EgoTrajectory, t_ns: np.ndarray) -> tuple[dict[str, np.ndar
     sgn = np.sign(np.where(np.abs(v_tr[1:]) > 0.02, v_tr[1:], 1.0))
     arc_tr = np.concatenate([[0.0], np.cumsum(np.where(same & np.isfinite(step), step, 0.0) * sgn)])
     arc = np.interp(tq, ts, arc_tr)
-    # heading change over the 4 s round the frame (a yaw quirk while standing still is the cleaned heading's)
-    y_lo, y_hi = np.interp(tq - 2.0, ts, mo.yaw), np.interp(tq + 2.0, ts, mo.yaw)
-    heading_change = np.degrees(y_hi - y_lo)
+    # heading change over the 4 s round the frame, counting rotation only while the robot moves (as curation's
+    # behaviour classes do): a heading that turns while it stands is the spin-in-place quirk, not a corner
+    dyaw = np.diff(mo.yaw, prepend=mo.yaw[0])
+    dyaw[mo.stationary | np.r_[True, traj.segment[1:] != traj.segment[:-1]]] = 0.0
+    turned = np.cumsum(dyaw)
+    heading_change = np.degrees(np.interp(tq + 2.0, ts, turned) - np.interp(tq - 2.0, ts, turned))
     cols = {
         "x": x,
         "y": y,

@@ -41,7 +41,12 @@ FRAME_COLUMNS: dict[str, tuple[pl.DataType | type[pl.DataType], str, str]] = {
     "accel": (_F, "m/s^2", "forward acceleration"),
     "curvature": (_F, "1/m", "yaw rate / speed (null below 0.2 m/s)"),
     "dist_m": (_F, "m", "distance driven since the log's start"),
-    "heading_change_deg": (_F, "deg", "heading change over the 4 s round the frame, left + (added by the index)"),
+    "heading_change_deg": (
+        _F,
+        "deg",
+        "heading change over the 4 s round the frame while moving (turning on the spot left out), left + "
+        "(added by the index)",
+    ),
     # GPS
     "gps_std_m": (_F, "m", "reported horizontal 1-sigma of the nearest GPS fix (null without GPS)"),
     "gps_jump_m": (_F, "m", "GPS fix minus odometry-predicted position, change over 1 s (null without GPS)"),

@@ -4,10 +4,12 @@ The tables ``mimic report`` draws (:mod:`mimic_viz.fleet_report`), computed lazi
 columns each needs are read). A frame counts for the time to the next frame of its log and the distance
 driven meanwhile (:func:`~mimic_core.fleet.query.with_frame_spans`).
 
-Lighting is ``night`` where the ``night`` tag holds; otherwise ``dusk`` where the sky is dim: the mean luma of
-the image's top quarter (``sky_brightness``, what the night tag reads) below :data:`DUSK_SKY_BRIGHTNESS`, or
-for an index without it the whole image's below :data:`DUSK_BRIGHTNESS`; else ``day``. Without a ``night``
-tag, luma below :data:`NIGHT_BRIGHTNESS` is night. A frame without brightness is ``unknown``.
+Lighting is ``night`` where the ``night`` tag holds; otherwise ``dusk`` where the sky is dim: its mean luma
+(``sky_brightness``, what the night tag reads: the sky's pixels where the log has semantics, else the image's
+top quarter) below :data:`DUSK_SKY_BRIGHTNESS`, or for an index without it the whole image's below
+:data:`DUSK_BRIGHTNESS`; else ``day``. Without a ``night`` tag, luma below :data:`NIGHT_BRIGHTNESS` is night.
+A frame without brightness is ``unknown``. (The simulator's dusk sky is as bright as its day sky, 0.85-0.87
+against 0.87-0.88: its dusk logs count as day here; only their whole image is a little darker.)
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The index's measurements with the trajectory read a window at a time are those of the whole trajectory."""
+"""The index's motion columns: read a trajectory window at a time they are those of the whole trajectory, a
+heading that turns while the robot stands is no corner, and one log's tags are marked as events() marks them."""
 
 from __future__ import annotations
 
@@ -50,6 +51,32 @@ def test_windowed_measurements_match_the_whole_trajectorys(fleet_root, spinning_
         whole = _measure(path, 1e9)  # one window
         _assert_same(_measure(path, window_s), whole)
         assert whole["dist_m"].max() > 10.0  # it drove: the running distance was continued across windows
+
+
+def test_turning_on_the_spot_is_no_heading_change(spinning_log):
+    """The spin quirk turns the recorded heading while the robot stands: the 4 s heading change (what the turn
+    tags read) leaves that out and follows the true heading's, which the recorded heading does not."""
+    from mimic_core.io.truth import read_truth
+
+    df = _measure(spinning_log, 1e9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with open_log(spinning_log) as log:
+            truth = read_truth(log)
+            recorded = log.trajectory
+    spin = truth.filter(pl.col("abnormal_kind") == "spin_in_place")["t_ns"].to_numpy()
+    assert len(spin) >= 10
+    t = df["t_ns"].to_numpy()
+    near = (t >= spin.min() - 3e9) & (t <= spin.max() + 3e9)  # frames whose 4 s window holds the spin
+
+    def change(tt, yaw):
+        return np.degrees(np.interp(t[near] + 2e9, tt, yaw) - np.interp(t[near] - 2e9, tt, yaw))
+
+    true = change(truth["t_ns"].to_numpy(), np.unwrap(truth["yaw"].to_numpy()))
+    naive = change(recorded.t_ns, recorded.yaw)
+    measured = df["heading_change_deg"].to_numpy()[near]
+    assert np.abs(naive - true).max() > 15.0  # the recorded heading's spin
+    assert np.abs(measured - true).max() < 5.0
 
 
 def test_marking_one_logs_events_by_search_is_the_join(fleet_index):
