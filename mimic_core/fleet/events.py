@@ -84,6 +84,23 @@ def events(
     return out.collect()
 
 
+def one_log_spans(
+    t_ns: np.ndarray, hit: np.ndarray, merge_gap_s: float, min_duration_s: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`events`' start and end times (E,) int64 ns for one log's frames in time order, in numpy:
+    ``t_ns`` (F,) the frames' times, ``hit`` (F,) bool where the condition holds; runs closer than
+    ``merge_gap_s`` merge, runs shorter than ``min_duration_s`` drop (what an index part needs, without
+    the group-by)."""
+    th = np.asarray(t_ns, np.int64)[np.asarray(hit, bool)]
+    if not len(th):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    new = np.r_[True, np.diff(th) > int(merge_gap_s * 1e9)]
+    start = th[new]
+    end = np.maximum.reduceat(th, np.flatnonzero(new))
+    keep = (end - start) / 1e9 >= min_duration_s
+    return start[keep], end[keep]
+
+
 def mark_events(frames: pl.DataFrame, ev: pl.DataFrame, column: str) -> pl.DataFrame:
     """``frames`` with Boolean ``column``: the frame lies within one of the events ``ev`` (of its log)."""
     if ev.is_empty():
@@ -108,4 +125,4 @@ def mark_events(frames: pl.DataFrame, ev: pl.DataFrame, column: str) -> pl.DataF
     return frames.with_columns(marked[column])
 
 
-__all__ = ["EVENT_COLUMNS", "events", "mark_events"]
+__all__ = ["EVENT_COLUMNS", "events", "mark_events", "one_log_spans"]

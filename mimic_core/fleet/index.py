@@ -49,7 +49,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError, LogError, MimicError
 from mimic_core.fleet.closed_loop import drive_outcome
-from mimic_core.fleet.events import events
+from mimic_core.fleet.events import events, one_log_spans
 from mimic_core.fleet.measure import MEASURE_VERSION, MeasureConfig, measure_log
 from mimic_core.fleet.schema import FRAME_COLUMNS, FRAME_SCHEMA, INDEX_FORMAT
 from mimic_core.fleet.store import FRAMES_DIR, INDEX_JSON, PART_NAME, part_path
@@ -169,7 +169,12 @@ def _join_catalog(frames: pl.DataFrame, rows: pl.DataFrame | None) -> pl.DataFra
 def _tag_summary(part: pl.DataFrame) -> dict[str, list[float]]:
     """tag -> [events, seconds] of one log's part (from its tag columns)."""
     out = {}
+    one_log = part.height and part["log"].n_unique() == 1 and part["t_ns"].is_sorted()
     for t in TAGS:
+        if one_log:
+            start, end = one_log_spans(part["t_ns"].to_numpy(), part[t.name].to_numpy(), t.merge_gap_s)
+            out[t.name] = [len(start), float(np.sum((end - start) / 1e9))]
+            continue
         ev = events(part, pl.col(t.name), name=t.name, merge_gap_s=t.merge_gap_s)
         out[t.name] = [ev.height, float(ev["duration_s"].sum()) if ev.height else 0.0]
     return out
@@ -223,10 +228,14 @@ def _index_log(
     return mark_tags(df), issues, drive
 
 
+#: rows per row group of an index part: an hour-long log's 72 000 frames are encoded a quarter at a time
+PART_ROW_GROUP = 16384
+
+
 def _write_part(out: Path, key: str, df: pl.DataFrame) -> None:
     p = part_path(out, key)
     with atomic_write(p) as tmp:
-        df.write_parquet(tmp, metadata={"format": INDEX_FORMAT, "log": key})
+        df.write_parquet(tmp, metadata={"format": INDEX_FORMAT, "log": key}, row_group_size=PART_ROW_GROUP)
 
 
 def _index_one(job: tuple) -> dict:

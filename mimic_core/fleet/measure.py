@@ -730,13 +730,17 @@ def _scene_columns(
     fr = log.frames
     chans = [log.role_channel(r) for r in ("depth", "semantic")]
     has = all(ch is not None and ch.decodable for ch in chans)
-    rows: list[dict] = []
+    # per measured frame: the scene's values as columns (an hour at 5 Hz is 18 000 measurements: kept as
+    # dicts of Python floats they would be some 30 MB), the people seen (K, 2) and the sky's luma
     picked: list[int] = []
+    people: list[np.ndarray] = []
+    values: dict[str, np.ndarray] = {}
     if has and n:
         step_ns = int(1e9 / cfg.scene_hz)
         # one frame per scene period: the first at or after each period's start
         slots = (t_ns - t_ns[0]) // step_ns
         first = np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+        values = {key: np.full(len(first), np.nan) for key in (*_SCENE_KEYS, "_sky")}
         geo = _geometry(log, cfg)
         for k in first:
             d = fr.depth(int(k))
@@ -748,8 +752,12 @@ def _scene_columns(
             if s.ndim == 3:
                 s = s[..., 0]
             pts, lab = frame_points(d, s, geo)
-            rows.append(measure_scene(pts, lab, cfg, eye=(float(geo.t[0]), float(geo.t[1]))))
-            rows[-1]["_sky"] = _sky_luma(log, int(k), s)
+            r = measure_scene(pts, lab, cfg, eye=(float(geo.t[0]), float(geo.t[1])))
+            j = len(picked)
+            for key in _SCENE_KEYS:
+                values[key][j] = r[key]
+            values["_sky"][j] = _sky_luma(log, int(k), s)
+            people.append(np.asarray(r["_people"], np.float64).reshape(-1, 2))
             picked.append(int(k))
     f64 = {k: pl.Series(k, [None] * n, dtype=pl.Float64) for k in ("person_ahead_m", "person_bearing_deg")}
     if not picked:
@@ -765,14 +773,13 @@ def _scene_columns(
             out[c] = pl.Series([None] * n, dtype=pl.Float64)
         return out
     k_m = np.array(picked)
-    m = {key: np.array([r[key] for r in rows], np.float64) for key in _SCENE_KEYS}
+    m = {key: v[: len(picked)] for key, v in values.items()}
     near = _nearest_index(t_ns, t_ns[k_m])  # the measured frame each frame takes its values from
     yaw = cols["yaw"]
     # people: the nearest measurement's, and the nearest person's speed across the robot's heading
     px_w, py_w = _to_world(m["_person_x"], m["_person_y"], cols["x"][k_m], cols["y"][k_m], yaw_world[k_m])
     people_w = [
-        np.c_[_to_world(r["_people"][:, 0], r["_people"][:, 1], cols["x"][k], cols["y"][k], yaw_world[k])]
-        for r, k in zip(rows, k_m)
+        np.c_[_to_world(p[:, 0], p[:, 1], cols["x"][k], cols["y"][k], yaw_world[k])] for p, k in zip(people, k_m)
     ]
     cross = _crossing_speed(t_ns[k_m], px_w, py_w, yaw_world[k_m], people_w)
     # static things ahead: carried over the travel since they were seen
@@ -797,7 +804,7 @@ def _scene_columns(
     ppl = m["people_within_5m"][near]
     # the sky's brightness: of the sky's own pixels where the semantics show some (a wall or a canopy over the
     # image's top quarter darkens that by day), from the nearest measured frame that saw sky
-    sky = np.array([r["_sky"] for r in rows], np.float64)
+    sky = m["_sky"]
     has_sky = np.flatnonzero(np.isfinite(sky))
     sky_cols = {}
     if len(has_sky):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from mimic_core.fleet.events import events, mark_events
+from mimic_core.fleet.events import events, mark_events, one_log_spans
 
 #: bump when any rule, threshold or duration of TAGS changes
 TAGS_VERSION = "1"
@@ -225,27 +225,18 @@ def mark_tags(frames: pl.DataFrame, tags: tuple[Tag, ...] = TAGS) -> pl.DataFram
 
 def _mark_one_log(frames: pl.DataFrame, tags: tuple[Tag, ...]) -> pl.DataFrame:
     """:func:`mark_tags` for one log's frames in time order (an index part), in numpy: the same runs,
-    merges and minimum durations as :func:`~mimic_core.fleet.events.events`, without its group-by and joins
-    (an hour-long log's part is 72 000 rows)."""
+    merges and minimum durations as :func:`~mimic_core.fleet.events.events`
+    (:func:`~mimic_core.fleet.events.one_log_spans`), without its group-by and joins (an hour-long log's
+    part is 72 000 rows)."""
     t = frames["t_ns"].to_numpy()
-    hits = frames.select(t.where.fill_null(False).alias(t.name) for t in tags)
+    hits = frames.select(tag.where.fill_null(False).alias(tag.name) for tag in tags)
     marks = []
     for tag in tags:
-        hit = hits[tag.name].to_numpy()
-        th = t[hit]
-        mark = np.zeros(len(t), bool)
-        if len(th):
-            new = np.r_[True, np.diff(th) > int(tag.merge_gap_s * 1e9)]
-            start = th[new]
-            end = np.maximum.reduceat(th, np.flatnonzero(new))
-            keep = (end - start) / 1e9 >= tag.min_duration_s
-            a = np.searchsorted(t, start[keep], "left")
-            b = np.searchsorted(t, end[keep], "right")
-            cover = np.zeros(len(t) + 1, np.int64)
-            np.add.at(cover, a, 1)
-            np.add.at(cover, b, -1)
-            mark = np.cumsum(cover[:-1]) > 0
-        marks.append(pl.Series(tag.name, mark, dtype=pl.Boolean))
+        start, end = one_log_spans(t, hits[tag.name].to_numpy(), tag.merge_gap_s, tag.min_duration_s)
+        cover = np.zeros(len(t) + 1, np.int64)  # +1 where an event starts, -1 past its end
+        np.add.at(cover, np.searchsorted(t, start, "left"), 1)
+        np.add.at(cover, np.searchsorted(t, end, "right"), -1)
+        marks.append(pl.Series(tag.name, np.cumsum(cover[:-1]) > 0, dtype=pl.Boolean))
     return frames.with_columns(marks)
 
 

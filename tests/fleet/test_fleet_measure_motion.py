@@ -103,3 +103,18 @@ def test_one_logs_tags_marked_in_numpy_are_the_event_tables(fleet_index):
         assert fast[t.name].equals(both[t.name][: part.height]), t.name
         marked += int(fast[t.name].sum())
     assert marked > 100
+
+
+def test_one_logs_tag_summary_counts_the_events_events_finds(fleet_index):
+    from mimic_core.fleet.index import _tag_summary
+    from mimic_core.fleet.tags import TAGS
+
+    part = pl.read_parquet(next((fleet_index / "frames").rglob("*.parquet")))
+    summary = _tag_summary(part)
+    found = 0
+    for t in TAGS:
+        ev = events(part, pl.col(t.name), merge_gap_s=t.merge_gap_s)
+        assert summary[t.name][0] == ev.height, t.name
+        assert summary[t.name][1] == pytest.approx(float(ev["duration_s"].sum()) if ev.height else 0.0, abs=1e-9)
+        found += ev.height
+    assert found >= 3
