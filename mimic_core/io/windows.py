@@ -123,7 +123,8 @@ class TrajectoryWindows:
             yield Window(None, None, self.log.trajectory)
             return
         outline = self.outline
-        for a, b in self.cores:
+        last = len(self.cores) - 1
+        for k, (a, b) in enumerate(self.cores):
             assert a is not None and b is not None
             traj = self.log.trajectory_between(
                 a - self.margin_ns,
@@ -132,7 +133,9 @@ class TrajectoryWindows:
                 segments=lambda t: _segments_from(outline, t),
                 issues=[],  # reported by the first pass
             )
-            yield Window(a, b, traj)
+            # the first window also holds what comes before the first state message, the last what comes
+            # after the last (a camera frame there takes the nearest pose, as in the whole trajectory)
+            yield Window(None if k == 0 else a, None if k == last else b, traj)
             del traj
             release_freed_memory()  # what the window's reading and its consumer freed
 

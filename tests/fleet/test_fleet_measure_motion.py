@@ -118,3 +118,27 @@ def test_one_logs_tag_summary_counts_the_events_events_finds(fleet_index):
         assert summary[t.name][1] == pytest.approx(float(ev["duration_s"].sum()) if ev.height else 0.0, abs=1e-9)
         found += ev.height
     assert found >= 3
+
+
+def test_frames_before_and_after_the_states_take_the_nearest_pose_in_windows_too(tmp_path):
+    """Camera frames from 0 s to 30 s, odometry only from 2 s to 28 s: the frames outside take the first or
+    last pose's values, read in 5 s windows as read whole."""
+    import cv2
+
+    from mimic_core.geometry import coco_front_camera
+    from mimic_core.io.synthetic import T0_NS
+    from mimic_core.io.writer import LogWriter
+
+    jpeg = cv2.imencode(".jpg", np.full((18, 32, 3), 128, np.uint8))[1].tobytes()
+    path = tmp_path / "edges.mcap"
+    with LogWriter(path) as wr:
+        wr.write_calibration(T0_NS, coco_front_camera(32, 18))
+        for k in range(600):  # 20 Hz
+            t = T0_NS + k * 50_000_000
+            wr.write_image(t, jpeg)
+            if 40 <= k < 560:
+                s = (k - 40) * 0.05
+                wr.write_odometry(t, s, 0.1 * s, 0.1, 1.0, 0.0)
+    whole, windowed = _measure(path, 1e9), _measure(path, 5.0)
+    _assert_same(windowed, whole)
+    assert np.isfinite(whole["x"].to_numpy()).all()  # clamped to the first and last pose, not missing

@@ -72,13 +72,16 @@ def test_windows_tile_the_log_and_each_matches_the_whole_trajectory_there(gap_lo
         traj = whole.trajectory
         seen = np.zeros(len(traj), int)
         last_end = None
-        for win in windows:
-            assert win.start_ns is not None and win.end_ns is not None
-            assert last_end is None or win.start_ns == last_end
-            last_end = win.end_ns
+        every = list(windows)
+        assert every[0].start_ns is None and every[-1].end_ns is None  # open-ended: before and after the states
+        assert every[0].holds(np.array([0], np.int64)).all() and every[-1].holds(np.array([2**62], np.int64)).all()
+        for (a, b), win in zip(windows.cores, every):
+            assert a is not None and b is not None
+            assert last_end is None or a == last_end
+            last_end = b
             seen += win.holds(traj.t_ns)
             part = win.trajectory
-            lo, hi = win.start_ns - windows.margin_ns, win.end_ns + windows.margin_ns
+            lo, hi = a - windows.margin_ns, b + windows.margin_ns
             inside = (traj.t_ns >= lo) & (traj.t_ns < hi)
             np.testing.assert_array_equal(part.t_ns, traj.t_ns[inside])
             np.testing.assert_array_equal(part.segment, traj.segment[inside])  # the whole log's numbers

@@ -115,6 +115,23 @@ def test_the_page_shows_the_scene_and_follows_the_slider(browser_log):
     assert changed.mean() > 0.02, f"the scene did not change ({changed.mean():.3%} of the pixels)"
 
 
+def show_frame(session, page, i: int) -> int:
+    """Move ``session`` to frame ``i`` and wait for its page to say so; the frame shown. On a loaded machine
+    (the suite's two workers and a software-rendering Chromium) a page can take long to draw a change: it is
+    asked once more, with the next frame, before the page counts as not following its session."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    n = len(session.scene)
+    for k in (i, i + 1):
+        session.set_frame(k)
+        try:
+            page.get_by_text(f"frame {k + 1} / {n}").wait_for(timeout=20_000)
+            return k
+        except PlaywrightTimeout:
+            continue
+    raise AssertionError(f"the page never showed frame {i + 1} or {i + 2} of its session")
+
+
 def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(browser_log, capfd):
     from playwright.sync_api import sync_playwright
 
@@ -128,10 +145,8 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
             pages.append(open_page(browser, app.url))
             first, second = app.wait_for_sessions(2)
             n = len(first.scene)
-            for session, page, i in ((first, pages[0], n // 5), (second, pages[1], 4 * n // 5)):
-                session.set_frame(i)
-                page.get_by_text(f"frame {i + 1} / {n}").wait_for(timeout=15_000)
-            assert (first.frame, second.frame) == (n // 5, 4 * n // 5)
+            shown = [show_frame(s, p, i) for s, p, i in ((first, pages[0], n // 5), (second, pages[1], 4 * n // 5))]
+            assert (first.frame, second.frame) == tuple(shown)
             time.sleep(1.0)  # the new clouds and images reach the GPU
             shots = []
             for k, page in enumerate(pages):
@@ -160,9 +175,8 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
             while second.log is not None and time.monotonic() < deadline:
                 time.sleep(0.1)
             assert second.log is None and fresh.last_whatif is None
-            fresh.set_frame(n // 2)  # the reloaded page works
-            pages[1].get_by_text(f"frame {n // 2 + 1} / {n}").wait_for(timeout=15_000)
-            assert first.frame == n // 5  # and the other page was left alone
+            show_frame(fresh, pages[1], n // 2)  # the reloaded page works
+            assert first.frame == shown[0]  # and the other page was left alone
         finally:
             browser.close()
     err = capfd.readouterr().err
@@ -172,7 +186,6 @@ def test_two_pages_show_their_own_frames_and_a_reload_mid_what_if_starts_afresh(
 
 def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
     """The side and rear cameras' frustums carry their images in 3-D, and their images are in the panel."""
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
     from playwright.sync_api import sync_playwright
 
     from mimic_core.sim.simulate import simulate_log
@@ -195,15 +208,7 @@ def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
                 close.first.click()
             (session,) = app.wait_for_sessions(1)
             session.set_layer("cloud", False)  # the frustums and their images, not the cloud, are what is looked at
-            for k in (len(session.scene) // 2, len(session.scene) // 2 + 1):  # again if the first change raced
-                session.set_frame(k)  # the page's first build (a loaded machine: slow) and was drawn over
-                try:
-                    page.get_by_text(f"frame {session.frame + 1} / {len(session.scene)}").wait_for(timeout=20_000)
-                    break
-                except PlaywrightTimeout:
-                    continue
-            else:
-                raise AssertionError(f"the page never showed frame {session.frame + 1}")
+            show_frame(session, page, len(session.scene) // 2)
             for name in ("left", "right", "rear"):
                 page.get_by_text(f"camera {name}").first.wait_for(timeout=15_000)  # each image in the panel
             time.sleep(1.5)  # the images reach the GPU
