@@ -303,35 +303,20 @@ def _frames_of(client) -> int:
     raise SystemExit("the page shows no frame summary")
 
 
-def bench_curate(logs: dict[str, Path], out: Path, minutes: float, short: float) -> None:
-    r = {
-        k: run([*MIMIC, "curate", str(logs[k]), "--out", str(out / f"catalog_{k}.parquet")]) for k in ("long", "short")
-    }
+def bench_memory(command: str, logs: dict[str, Path], args: list[str], minutes: float, short: float) -> None:
+    """``long.<key>.peak_rss_mb`` of ``mimic ARGS`` on the long log and ``long.<key>.rss_ratio`` against the
+    short one (``key``: the command's name); ``args`` has ``{log}`` and ``{k}`` (which log) to fill in."""
+    key = args[0]
+    r = {k: run([*MIMIC, *(a.format(log=logs[k], k=k) for a in args)]) for k in ("long", "short")}
     figure(
-        "long.curate.peak_rss_mb",
+        f"long.{key}.peak_rss_mb",
         r["long"].rss_mb,
         "MB",
-        what=f"mimic curate on the {minutes:g}-minute log: peak RSS",
+        what=f"{command} on the {minutes:g}-minute log: peak RSS",
         wall_s=round(r["long"].wall_s, 2),
         cpu_s=round(r["long"].cpu_s, 2),
     )
-    _rss_ratio("curate", "mimic curate", r, minutes, short)
-
-
-def bench_index(logs: dict[str, Path], out: Path, minutes: float, short: float) -> None:
-    r = {
-        k: run([*MIMIC, "index", str(logs[k]), "--out", str(out / f"index_{k}"), "--workers", "1"])
-        for k in ("long", "short")
-    }
-    figure(
-        "long.index.peak_rss_mb",
-        r["long"].rss_mb,
-        "MB",
-        what=f"mimic index --workers 1 on the {minutes:g}-minute log: peak RSS",
-        wall_s=round(r["long"].wall_s, 2),
-        cpu_s=round(r["long"].cpu_s, 2),
-    )
-    _rss_ratio("index", "mimic index", r, minutes, short)
+    _rss_ratio(key, command, r, minutes, short)
 
 
 def main() -> None:
@@ -362,6 +347,7 @@ def main() -> None:
             "short": make_log(folder, args.short_minutes, size),
             "long": make_log(folder, args.minutes, size),
         }
+        lengths = (args.minutes, args.short_minutes)
         with tempfile.TemporaryDirectory(dir=folder) as work:
             out = Path(work)
             if "info" in only:
@@ -373,9 +359,12 @@ def main() -> None:
             if "serve" in only:
                 bench_serve(logs["long"], out, args.minutes, args.frames)
             if "curate" in only:
-                bench_curate(logs, out, args.minutes, args.short_minutes)
+                bench_memory(
+                    "mimic curate", logs, ["curate", "{log}", "--out", f"{out}/catalog_{{k}}.parquet"], *lengths
+                )
             if "index" in only:
-                bench_index(logs, out, args.minutes, args.short_minutes)
+                cmd = ["index", "{log}", "--out", f"{out}/index_{{k}}", "--workers", "1"]
+                bench_memory("mimic index --workers 1", logs, cmd, *lengths)
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -92,10 +92,8 @@ _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
 MEASURE_VERSION = "3"
 
-#: the columns :func:`measure_log` gives, in order
-MEASURED_COLUMNS = (
-    "t_ns",
-    "frame",
+#: the motion and GPS columns (:func:`_motion_at`), in order
+MOTION_COLUMNS = (
     "x",
     "y",
     "yaw",
@@ -107,6 +105,13 @@ MEASURED_COLUMNS = (
     "heading_change_deg",
     "gps_std_m",
     "gps_jump_m",
+)
+
+#: the columns :func:`measure_log` gives, in order
+MEASURED_COLUMNS = (
+    "t_ns",
+    "frame",
+    *MOTION_COLUMNS,
     "brightness",
     "sky_brightness",
     "scene",
@@ -614,22 +619,6 @@ def _motion_at(traj: EgoTrajectory, t_ns: np.ndarray) -> tuple[dict[str, np.ndar
     # a recorded heading that turns while the robot stands (spin quirk) is not the camera turning
     hold = np.interp(tq, ts, mo.spin.astype(float)) > 0.5
     return cols, arc, hold
-
-
-#: the motion columns of :func:`_motion_at`
-MOTION_COLUMNS = (
-    "x",
-    "y",
-    "yaw",
-    "speed",
-    "yaw_rate",
-    "accel",
-    "curvature",
-    "dist_m",
-    "heading_change_deg",
-    "gps_std_m",
-    "gps_jump_m",
-)
 
 
 def _motion_columns(log: Log, t_ns: np.ndarray, window_s: float = WINDOW_S) -> tuple[dict[str, np.ndarray], np.ndarray]:

@@ -8,25 +8,14 @@ import pytest
 
 from mimic_core.curation import curate, scan_catalog
 from mimic_core.curation.audit import audit_labels
-from mimic_core.sim.driver import QuirkConfig
-from mimic_core.sim.simulate import simulate_logs
 
 
 @pytest.fixture(scope="module")
-def catalog(tmp_path_factory):
+def catalog(quirky_logs, tmp_path_factory):
     out = tmp_path_factory.mktemp("audit")
-    # Quirks more frequent than the defaults so a few short logs hold every kind.
-    quirks = QuirkConfig(
-        park_rate_per_min=1.5,
-        reverse_rate_per_min=1.5,
-        spin_rate_per_min=1.5,
-        heading_flip_rate_per_min=6.0,
-        gps_jump_rate_per_min=1.5,
-    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        simulate_logs(out / "logs", 4, 45.0, seed=7, size=(32, 18), depth=False, quirks=quirks)
-        curate([out / "logs"], out / "catalog.parquet")
+        curate([quirky_logs], out / "catalog.parquet")
     return scan_catalog(out / "catalog.parquet")
 
 

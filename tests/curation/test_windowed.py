@@ -1,8 +1,6 @@
-"""Curation a trajectory window at a time gives the catalog that curating the whole log at once gives."""
+"""Curating a log a trajectory window at a time gives the catalog that curating it whole gives."""
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 import polars as pl
@@ -10,32 +8,8 @@ import pytest
 
 from mimic_core.curation import curate_log
 from mimic_core.io.synthetic import T0_NS, write_state_log
-from mimic_core.sim.driver import QuirkConfig
-from mimic_core.sim.simulate import simulate_logs
 
-
-@pytest.fixture(autouse=True)
-def _quiet():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        yield
-
-
-@pytest.fixture(scope="module")
-def quirky_logs(tmp_path_factory):
-    """Two simulated 60 s logs with every quirk often: parks, reversing, spins, heading flips, GPS jumps."""
-    out = tmp_path_factory.mktemp("windowed")
-    quirks = QuirkConfig(
-        park_rate_per_min=2.0,
-        reverse_rate_per_min=2.0,
-        spin_rate_per_min=2.0,
-        heading_flip_rate_per_min=8.0,
-        gps_jump_rate_per_min=2.0,
-    )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        simulate_logs(out, 2, 60.0, seed=11, size=(32, 18), depth=False, quirks=quirks)
-    return sorted(out.glob("*.mcap"))
+pytestmark = pytest.mark.filterwarnings("ignore")  # the logs' quirks are reported as LogWarnings
 
 
 def assert_same_catalog(a: pl.DataFrame, b: pl.DataFrame) -> None:
@@ -50,8 +24,8 @@ def assert_same_catalog(a: pl.DataFrame, b: pl.DataFrame) -> None:
 @pytest.mark.parametrize("window_s", [7.0, 13.0])
 def test_windows_give_the_whole_logs_catalog_on_quirky_logs(quirky_logs, window_s):
     behaviours, kinds = set(), set()
-    for path in quirky_logs:
-        whole = curate_log(path)  # 60 s: one window
+    for path in sorted(quirky_logs.glob("*.mcap")):
+        whole = curate_log(path)  # 45 s: one window
         windowed = curate_log(path, window_s=window_s)
         assert_same_catalog(windowed, whole)
         behaviours |= set(whole["behavior"].to_list())
