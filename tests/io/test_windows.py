@@ -18,6 +18,8 @@ from mimic_core.memory import release_freed_memory
 
 HZ = 20
 
+pytestmark = pytest.mark.filterwarnings("ignore::mimic_core.errors.LogWarning")  # the gap log's time gap
+
 
 def _states(seconds: float, gap: tuple[float, float] | None = None):
     """A figure-of-eight drive at 1 m/s (it turns through many full circles: the heading unwraps far)."""
