@@ -34,7 +34,7 @@ from mimic_core.io.atomic import atomic_write
 from mimic_core.io.discover import find_logs_keyed
 from mimic_core.io.hashing import content_hash
 from mimic_core.io.truth import has_truth, read_truth
-from mimic_core.io.windows import WINDOW_S, TrajectoryWindows, Window
+from mimic_core.io.windows import WINDOW_S, TrajectoryWindows, Window, continuing_turns
 from mimic_core.parallel import Backend, map_logs
 
 if TYPE_CHECKING:
@@ -257,8 +257,7 @@ class _LocalColumns:
         if self._last is not None:
             j, s, before = self._last
             again = np.interp((t_ns[j] - t0) / 1e9, t_s, motion.yaw)  # the same sample, seen from this window
-            turns = np.round((before - again) / (2 * np.pi))
-            yaw = np.where(seg[idx] == s, yaw + turns * 2 * np.pi, yaw)
+            yaw = np.where(seg[idx] == s, yaw + continuing_turns(before, float(again)), yaw)
         self.x[idx], self.y[idx], self.v[idx], self.w[idx], self.yaw[idx] = st["x"], st["y"], st["v"], st["w"], yaw
         self._last = (int(idx[-1]), int(seg[idx[-1]]), float(yaw[-1]))
         v = np.where(np.isfinite(traj.v), traj.v, 0.0)

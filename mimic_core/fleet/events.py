@@ -84,6 +84,11 @@ def events(
     return out.collect()
 
 
+def is_one_log(frames: pl.DataFrame) -> bool:
+    """Whether ``frames`` are one log's, in time order (an index part): what :func:`one_log_spans` takes."""
+    return bool(frames.height) and frames["log"].n_unique() == 1 and frames["t_ns"].is_sorted()
+
+
 def one_log_spans(
     t_ns: np.ndarray, hit: np.ndarray, merge_gap_s: float, min_duration_s: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -105,14 +110,6 @@ def mark_events(frames: pl.DataFrame, ev: pl.DataFrame, column: str) -> pl.DataF
     """``frames`` with Boolean ``column``: the frame lies within one of the events ``ev`` (of its log)."""
     if ev.is_empty():
         return frames.with_columns(pl.lit(False).alias(column))
-    if frames.height and frames["log"].n_unique() == 1 and frames["t_ns"].is_sorted():
-        # one log's frames in time order (an index part): each frame's event by binary search, no join or sort
-        mine = ev.filter(pl.col("log") == frames["log"][0]).sort("start_ns")
-        t = frames["t_ns"].to_numpy()
-        start, end = mine["start_ns"].to_numpy(), mine["end_ns"].to_numpy()
-        j = np.searchsorted(start, t, "right") - 1
-        inside = (j >= 0) & (t <= end[np.maximum(j, 0)]) if len(start) else np.zeros(len(t), bool)
-        return frames.with_columns(pl.Series(column, inside, dtype=pl.Boolean))
     spans = ev.select("log", "start_ns", "end_ns").sort("log", "start_ns")
     marked = (
         frames.select("log", "t_ns")
@@ -125,4 +122,4 @@ def mark_events(frames: pl.DataFrame, ev: pl.DataFrame, column: str) -> pl.DataF
     return frames.with_columns(marked[column])
 
 
-__all__ = ["EVENT_COLUMNS", "events", "mark_events", "one_log_spans"]
+__all__ = ["EVENT_COLUMNS", "events", "is_one_log", "mark_events", "one_log_spans"]

@@ -49,7 +49,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError, LogError, MimicError
 from mimic_core.fleet.closed_loop import drive_outcome
-from mimic_core.fleet.events import events, one_log_spans
+from mimic_core.fleet.events import events, is_one_log, one_log_spans
 from mimic_core.fleet.measure import MEASURE_VERSION, MeasureConfig, measure_log
 from mimic_core.fleet.schema import FRAME_COLUMNS, FRAME_SCHEMA, INDEX_FORMAT
 from mimic_core.fleet.store import FRAMES_DIR, INDEX_JSON, PART_NAME, part_path
@@ -169,7 +169,7 @@ def _join_catalog(frames: pl.DataFrame, rows: pl.DataFrame | None) -> pl.DataFra
 def _tag_summary(part: pl.DataFrame) -> dict[str, list[float]]:
     """tag -> [events, seconds] of one log's part (from its tag columns)."""
     out = {}
-    one_log = part.height and part["log"].n_unique() == 1 and part["t_ns"].is_sorted()
+    one_log = is_one_log(part)
     for t in TAGS:
         if one_log:
             start, end = one_log_spans(part["t_ns"].to_numpy(), part[t.name].to_numpy(), t.merge_gap_s)

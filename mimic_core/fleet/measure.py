@@ -45,7 +45,7 @@ from mimic_core.curation.motion import estimate_motion
 from mimic_core.errors import ConfigError, FrameIndexError
 from mimic_core.expansion.cloud import MIN_RAY_Z, ray_points
 from mimic_core.expansion.depth import pixel_rays
-from mimic_core.io.windows import WINDOW_S, Outline, TrajectoryWindows
+from mimic_core.io.windows import WINDOW_S, TrajectoryWindows, continuing_turns
 from mimic_core.semantics import CocoClass
 
 if TYPE_CHECKING:
@@ -643,8 +643,8 @@ def _motion_columns(log: Log, t_ns: np.ndarray, window_s: float = WINDOW_S) -> t
         at = idx if last is None else np.r_[last, idx]  # that frame again: where this window continues it
         c, a, h = _motion_at(win.trajectory, t_ns[at])
         if last is not None:
-            same = _segment_at(outline, t_ns[idx]) == _segment_at(outline, t_ns[last : last + 1])[0]
-            turns = np.round((cols["yaw"][last] - c["yaw"][0]) / (2 * np.pi)) * 2 * np.pi
+            same = outline.segment_at(t_ns[idx]) == outline.segment_at(t_ns[last : last + 1])[0]
+            turns = continuing_turns(cols["yaw"][last], c["yaw"][0])
             c["yaw"] = c["yaw"] + np.where(np.r_[True, same], turns, 0.0)
             c["dist_m"] = c["dist_m"] + (cols["dist_m"][last] - c["dist_m"][0])
             a = a + (arc[last] - a[0])
@@ -654,12 +654,6 @@ def _motion_columns(log: Log, t_ns: np.ndarray, window_s: float = WINDOW_S) -> t
         arc[idx], hold[idx] = a, h
         last = int(idx[-1])
     return cols | {"_yaw_world": _hold_where(cols["yaw"], hold)}, arc
-
-
-def _segment_at(outline: Outline, t_ns: np.ndarray) -> np.ndarray:
-    """The trajectory segment of each time (M,): the segment of the latest pose at or before it."""
-    j = np.clip(np.searchsorted(outline.t_ns, t_ns, "right") - 1, 0, max(len(outline.t_ns) - 1, 0))
-    return outline.segment[j] if len(outline.t_ns) else np.zeros(len(t_ns), np.int32)
 
 
 def _hold_where(a: np.ndarray, hold: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from mimic_core.fleet.events import events, mark_events, one_log_spans
+from mimic_core.fleet.events import events, is_one_log, mark_events, one_log_spans
 
 #: bump when any rule, threshold or duration of TAGS changes
 TAGS_VERSION = "1"
@@ -214,7 +214,7 @@ def tag_events(frames: pl.DataFrame, tags: tuple[Tag, ...] = TAGS) -> pl.DataFra
 def mark_tags(frames: pl.DataFrame, tags: tuple[Tag, ...] = TAGS) -> pl.DataFrame:
     """``frames`` with one Boolean column per tag, true on the frames of its events (min duration and gap merge
     applied)."""
-    if frames.height and frames["log"].n_unique() == 1 and frames["t_ns"].is_sorted():
+    if is_one_log(frames):
         return _mark_one_log(frames, tags)
     out = frames
     for t in tags:

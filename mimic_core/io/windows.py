@@ -60,6 +60,20 @@ class Outline:
     def duration_s(self) -> float:
         return (int(self.t_ns[-1]) - int(self.t_ns[0])) / 1e9 if len(self.t_ns) else 0.0
 
+    def segment_at(self, t_ns: np.ndarray) -> np.ndarray:
+        """The segment of each log time (M,) int32: the segment of the latest pose at or before it."""
+        if not len(self.t_ns):
+            return np.zeros(len(t_ns), np.int32)
+        j = np.clip(np.searchsorted(self.t_ns, t_ns, "right") - 1, 0, len(self.t_ns) - 1)
+        return self.segment[j].astype(np.int32)
+
+
+def continuing_turns(before: float, again: float) -> float:
+    """The whole turns (rad) to add to a window's unwrapped heading so that it continues the window
+    before: ``before`` is that window's heading at a sample both share, ``again`` this window's there (a
+    heading is unwrapped from where its window's trajectory starts)."""
+    return float(np.round((before - again) / (2 * np.pi)) * 2 * np.pi)
+
 
 @dataclass
 class Window:
@@ -192,9 +206,8 @@ def _segments_from(outline: Outline, t: np.ndarray) -> tuple[np.ndarray, list[tu
     """A window's segments (the whole log's numbers) and the gaps inside it, for its pose times ``t``."""
     if not len(t):
         return np.zeros(0, np.int32), []
-    j = np.clip(np.searchsorted(outline.t_ns, t), 0, len(outline.t_ns) - 1)
     gaps = [(a, b) for a, b in outline.gaps if a >= t[0] and b <= t[-1]]
-    return outline.segment[j].astype(np.int32), gaps
+    return outline.segment_at(t), gaps
 
 
 def merge_window_issues(found: list[list[Issue]], window_s: float) -> list[Issue]:
@@ -222,4 +235,12 @@ def merge_window_issues(found: list[list[Issue]], window_s: float) -> list[Issue
     return out
 
 
-__all__ = ["MARGIN_S", "WINDOW_S", "Outline", "TrajectoryWindows", "Window", "merge_window_issues"]
+__all__ = [
+    "MARGIN_S",
+    "WINDOW_S",
+    "Outline",
+    "TrajectoryWindows",
+    "Window",
+    "continuing_turns",
+    "merge_window_issues",
+]

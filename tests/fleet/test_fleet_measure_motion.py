@@ -9,7 +9,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from mimic_core.fleet.events import events, mark_events
+from mimic_core.fleet.events import events
 from mimic_core.fleet.measure import MeasureConfig, measure_log
 from mimic_core.io import open_log
 from mimic_core.sim.driver import QuirkConfig
@@ -77,19 +77,6 @@ def test_turning_on_the_spot_is_no_heading_change(spinning_log):
     measured = df["heading_change_deg"].to_numpy()[near]
     assert np.abs(naive - true).max() > 15.0  # the recorded heading's spin
     assert np.abs(measured - true).max() < 5.0
-
-
-def test_marking_one_logs_events_by_search_is_the_join(fleet_index):
-    frames = pl.read_parquet(next((fleet_index / "frames").rglob("*.parquet")))
-    frames = frames.select("log", "t_ns", "frame", "speed")
-    ev = events(frames, pl.col("speed") > 0.8, merge_gap_s=0.5, min_duration_s=1.0)
-    assert ev.height >= 2
-    fast = mark_events(frames, ev, "fast")  # one log in time order: binary search
-    other = frames.with_columns(pl.lit("zz_other").alias("log"))
-    joined = mark_events(pl.concat([frames, other]), ev, "fast")  # two logs: the join
-    assert fast["fast"].equals(joined["fast"][: frames.height])
-    assert not joined["fast"][frames.height :].any()  # the other log has no events
-    assert 0 < fast["fast"].sum() < frames.height
 
 
 def test_one_logs_tags_marked_in_numpy_are_the_event_tables(fleet_index):
