@@ -9,6 +9,11 @@ tags, writing the parts and the manifest. The reference is
 (state only, no pixels). Also: the index's size per hour of log, as a share of
 the logs' bytes (goal <= 1 %), and a re-run that skips every log.
 
+The floor (``index.hours_per_minute.decode_floor``): only reading what the index has to look at, in the
+same worker processes, with nothing measured: the state (as curation reads it), every JPEG decoded at 1/8
+scale, and the depth and semantic images of the frames measured at the scene rate. No indexer that
+measures every frame's pixels can be faster than this on the same machine.
+
 Usage: python benchmarks/bench_index.py [--logs 4] [--seconds 300] [--size 160x90] [--workers 2]
 """
 
@@ -25,6 +30,38 @@ from _common import ROOT, figure, timer
 
 def _bytes(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _decode_only(path: Path) -> int:
+    """Read what the index reads from one log, measuring nothing: the number of images decoded."""
+    import cv2
+    import numpy as np
+
+    from mimic_core.fleet.measure import MeasureConfig
+    from mimic_core.io.log import Log
+
+    with Log(path) as log:
+        log.trajectory  # noqa: B018 (the state, decoded and cleaned as curation does)
+        fr = log.frames
+        t_ns = np.asarray(fr.t_ns, np.int64)
+        for k in range(len(t_ns)):
+            cv2.imdecode(np.frombuffer(fr.encoded(k).data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
+        slots = (t_ns - t_ns[0]) // int(1e9 / MeasureConfig().scene_hz)
+        scene = np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+        for k in scene:
+            fr.depth(int(k))
+            fr.semantic(int(k))
+    return len(t_ns) + 2 * len(scene)
+
+
+def _decode_floor(logs: list[Path], workers: int) -> float:
+    """Seconds to :func:`_decode_only` every log with ``workers`` forked processes."""
+    import multiprocessing as mp
+
+    t0 = timer()
+    with mp.get_context("fork").Pool(workers) as pool:
+        pool.map(_decode_only, logs)
+    return timer() - t0
 
 
 def main() -> None:
@@ -47,7 +84,7 @@ def main() -> None:
     figure("index.simulate.seconds", timer() - t0, "s", what="making (or finding) the benchmark logs (not a goal)")
     hours = args.logs * args.seconds / 3600.0
     log_bytes = _bytes(logs)
-    what = f"{args.logs} x {args.seconds / 60:.0f} min simulated logs, {w}x{h} JPEG + depth + semantics at 20 Hz"
+    what = f"{args.logs} x {args.seconds / 60:g} min simulated logs, {w}x{h} JPEG + depth + semantics at 20 Hz"
     tmp = Path(tempfile.mkdtemp(prefix="bench_index_"))
     try:
         t0 = timer()
@@ -71,6 +108,15 @@ def main() -> None:
             "h/min",
             what=f"mimic curate (curation.curate) on the same logs, {args.workers} worker processes",
             seconds=round(dt_cur, 3),
+        )
+        dt_floor = _decode_floor(sorted(logs.rglob("*.mcap")), args.workers)
+        figure(
+            "index.hours_per_minute.decode_floor",
+            hours / (dt_floor / 60.0),
+            "h/min",
+            what="only reading and decoding what the index looks at (state, every JPEG at 1/8, depth + "
+            f"semantics at the scene rate), measuring nothing, {args.workers} worker processes: the ceiling",
+            seconds=round(dt_floor, 3),
         )
         size = _bytes(tmp / "idx")
         figure(

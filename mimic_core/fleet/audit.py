@@ -41,7 +41,7 @@ import polars as pl
 
 from mimic_core.errors import MimicError
 from mimic_core.fleet.events import events
-from mimic_core.fleet.measure import OBSTACLE_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, _run_width
+from mimic_core.fleet.measure import OBSTACLE_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, run_width
 from mimic_core.fleet.store import part_path, read_manifest
 from mimic_core.fleet.tags import TAGS, Tag
 from mimic_core.io import Log, open_log
@@ -333,8 +333,8 @@ def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -
     gx, gy = gx.reshape(1, -1).repeat(F, 0), gy.reshape(1, -1).repeat(F, 0)
     wx, wy = to_world(gx, gy)
     walk = np.isin(scene.ground_class(wx, wy), WALKABLE_IDS).reshape(F, len(xb), nbins)
-    ok: np.ndarray = np.any(walk, axis=1) & ~blocked
-    free = np.array([_run_width(ok[f], nbins // 2, bin_m) for f in range(F)])
+    walk_bins = np.any(walk, axis=1)
+    free = np.array([run_width(walk_bins[f], blocked[f], nbins // 2, bin_m) for f in range(F)])
     # ground steps along the corridor, from 0.3 m behind the centre to 1.6 m ahead (nearest step's distance)
     xs = np.arange(-0.3, 1.6 + 1e-9, 0.05)
     lat = np.array([-0.2, 0.0, 0.2])
@@ -391,7 +391,7 @@ def truth_conditions(tf: pl.DataFrame, edge: float) -> dict[str, pl.Expr]:
         "pedestrian_close": c("person_m") < 1.5 + m("pedestrian_close"),
         "passing_obstacle": (c("obstacle_m") <= 2.5 + m("passing_obstacle")) & (c("v") >= 0.2),
         "narrow_passage": (c("free_width_m") < 1.2 + m("narrow_passage")) & (c("v") >= 0.2),
-        "curb_ramp": (c("curb_m") <= 1.0 + m("curb_ramp")) & (c("v").abs() >= 0.1),
+        "curb_ramp": (c("curb_m") <= 1.0 + m("curb_ramp")) & (c("v") >= 0.1),
         "waiting": (c("v").abs() < 0.1) & (c("person_m") <= 4.0 + m("waiting")) & (lat <= 1.0 + 0.5 * m("waiting")),
         "reversing": c("q_reversing"),
         "spin_in_place": c("q_spin"),

@@ -90,7 +90,7 @@ _PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
 _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
-MEASURE_VERSION = "3"
+MEASURE_VERSION = "4"
 
 #: the motion and GPS columns (:func:`_motion_at`), in order
 MOTION_COLUMNS = (
@@ -253,15 +253,17 @@ def _count_people(px: np.ndarray, py: np.ndarray, pz: np.ndarray, near_m: float)
     return n
 
 
-def _run_width(ok: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> float:
-    """Width (m) of the run of ``ok`` bins (gaps of up to ``bridge`` unknown-free bins closed) holding
-    ``centre``; where the centre is blocked (something on the robot's line), the wider of the runs beside it
-    (each starting within 3 bins of the centre: the way round it); 0 if there is none."""
-    ok = ok.copy()
+def run_width(walk: np.ndarray, blocked: np.ndarray, centre: int, bin_m: float, bridge: int = 1) -> float:
+    """Width (m) of the run of free bins holding ``centre``: bins with walkable ground (``walk``; gaps of up to
+    ``bridge`` bins where no ground was seen are closed) and nothing standing in them (``blocked``, never
+    bridged: a pole one bin wide still splits the way). Where the centre is blocked (something on the
+    robot's line), the wider of the runs beside it (each starting within 3 bins of the centre: the way
+    round it); 0 if there is none."""
+    walk = np.asarray(walk, bool)
     if bridge:
-        k = np.ones(2 * bridge + 1, np.uint8)
-        closed = cv2.erode(cv2.dilate(ok.astype(np.uint8)[None, :], k[None, :]), k[None, :])[0].astype(bool)
-        ok = closed
+        k = np.ones((1, 2 * bridge + 1), np.uint8)
+        walk = cv2.erode(cv2.dilate(walk.astype(np.uint8)[None, :], k), k)[0].astype(bool)
+    ok = walk & ~np.asarray(blocked, bool)
 
     def run(c: int) -> int:
         lo = hi = c
@@ -428,15 +430,15 @@ def measure_scene(
         lb = labels[band]
         walk = np.bincount(yb, weights=_WALK[lb], minlength=nbins) > 0
         block_pts = _BLOCK[lb] & (z[band] < cfg.body_height_m)
-        ok = walk & ~(np.bincount(yb, weights=block_pts, minlength=nbins) > 0)
+        blocked = np.bincount(yb, weights=block_pts, minlength=nbins) > 0
         # a person whose body reaches into the band blocks 0.25 m either side of their centre (the camera sees
         # only their near side: one standing at the band's near edge has no points in it)
         ppl = out["_people"]
         inb = (ppl[:, 0] >= a - PERSON_BAND_REACH_M) & (ppl[:, 0] <= b2 + PERSON_BAND_REACH_M)
         if inb.any():
             centres_y = -4.0 + (np.arange(nbins) + 0.5) * bin_m
-            ok &= ~(np.abs(centres_y[None, :] - ppl[inb, 1][:, None]) <= 0.25 + bin_m / 2).any(axis=0)
-        out["free_width_m"] = _run_width(ok, nbins // 2, bin_m)
+            blocked |= (np.abs(centres_y[None, :] - ppl[inb, 1][:, None]) <= 0.25 + bin_m / 2).any(axis=0)
+        out["free_width_m"] = run_width(walk, blocked, nbins // 2, bin_m)
     return out
 
 
@@ -902,6 +904,7 @@ __all__ = [
     "WALKABLE_IDS",
     "MeasureConfig",
     "frame_points",
+    "run_width",
     "measure_log",
     "measure_scene",
 ]

@@ -24,7 +24,7 @@ import polars as pl
 from mimic_core.fleet.events import events, is_one_log, mark_events, one_log_spans
 
 #: bump when any rule, threshold or duration of TAGS changes
-TAGS_VERSION = "1"
+TAGS_VERSION = "2"
 
 #: the sky's brightness (mean luma 0..1 of the image's top quarter) below which a frame counts as night
 NIGHT_LUMA = 0.44
@@ -122,11 +122,12 @@ TAGS: tuple[Tag, ...] = (
     ),
     Tag(
         "curb_ramp",
-        "curb_ahead_m <= 1.0 AND |speed| >= 0.1",
-        (_c("curb_ahead_m") <= 1.0) & (_c("speed").abs() >= 0.1),
+        "curb_ahead_m <= 1.0 AND speed >= 0.1",
+        (_c("curb_ahead_m") <= 1.0) & (_c("speed") >= 0.1),
         0.3,
         1.0,
-        "driving over a curb ramp or curb edge (a step of the ground within 1 m ahead)",
+        "driving forward over a curb ramp or curb edge (a step of the ground within 1 m ahead; the camera "
+        "looks forward, so a curb driven over backwards is not seen)",
         _c("curb_ahead_m"),
     ),
     Tag(
