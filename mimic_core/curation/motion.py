@@ -165,6 +165,22 @@ def _gps_jumps(traj: EgoTrajectory) -> np.ndarray:
     return out
 
 
+def turn_rate(t_s: np.ndarray, yaw: np.ndarray, w: np.ndarray, segment: np.ndarray) -> np.ndarray:
+    """(N,) rad/s, how fast the recorded heading turns: of the reported yaw rate ``w`` (NaN: none) and the
+    slope of the cleaned (de-flipped) heading ``yaw``, each a mean over +-0.25 s, the larger in magnitude.
+    A spin in place shows in either: a log may report no rate while its heading turns (or, across a
+    heading flip, the rate of the wheels, not of the heading). ``t_s`` (N,) s ascending, ``segment`` (N,)
+    ids; NaN where ``yaw`` is NaN."""
+    n = len(t_s)
+    dyaw = np.zeros(n)
+    if n > 1:
+        dyaw[1:] = np.diff(yaw) / np.maximum(np.diff(t_s), 1e-3)
+        dyaw[np.concatenate([[True], segment[1:] != segment[:-1]])] = 0.0
+    a = _rolling_mean(np.where(np.isfinite(w), w, 0.0), t_s, 0.25)
+    b = _rolling_mean(np.where(np.isfinite(dyaw), dyaw, 0.0), t_s, 0.25)
+    return np.where(np.isfinite(yaw), np.where(np.abs(a) >= np.abs(b), a, b), np.nan)
+
+
 def estimate_motion(traj: EgoTrajectory) -> Motion:
     """Cleaned motion of a :class:`~mimic_core.io.trajectory.EgoTrajectory`."""
     n = len(traj)
@@ -176,15 +192,7 @@ def estimate_motion(traj: EgoTrajectory) -> Motion:
     v = np.where(np.isfinite(traj.v), traj.v, 0.0)
     yaw, flipped = _deflip(t_s, traj.yaw, v, travel, speed, traj.segment)
     stationary = (speed < STATIONARY_MPS) & (np.abs(v) < STATIONARY_MPS)
-    # Rotation while standing still: from the reported rate and from the cleaned heading.
-    dyaw = np.zeros(n)
-    if n > 1:
-        dt = np.maximum(np.diff(t_s), 1e-3)
-        dyaw[1:] = np.diff(yaw) / dt
-        dyaw[np.concatenate([[True], traj.segment[1:] != traj.segment[:-1]])] = 0.0
-    w = np.where(np.isfinite(traj.w), traj.w, 0.0)
-    rot = np.maximum(np.abs(_rolling_mean(w, t_s, 0.25)), np.abs(_rolling_mean(dyaw, t_s, 0.25)))
-    spin = stationary & (rot > ROTATING_RADPS)
+    spin = stationary & (np.abs(turn_rate(t_s, yaw, traj.w, traj.segment)) > ROTATING_RADPS)
     reversing = _rolling_mean(v, t_s, 0.25) < -0.1
     gps_jump = _gps_jumps(traj)
     return Motion(t_s, yaw, speed, stationary, flipped, spin, reversing, gps_jump)

@@ -82,7 +82,7 @@ EVIDENCE: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "curb_ramp": (("curb_ahead_m", "speed"), ("curb_m", "v")),
     "waiting": (("speed", "person_ahead_m", "person_bearing_deg"), ("v", "person_m", "person_lat_m")),
     "reversing": (("speed",), ("q_reversing",)),
-    "spin_in_place": (("yaw_rate", "speed"), ("q_spin",)),
+    "spin_in_place": (("turn_rate", "speed"), ("q_spin",)),
     "gps_jump": (("gps_jump_m",), ("q_gps_jump",)),
     "night": (("sky_brightness",), ("night",)),
     "crowded": (("people_within_5m",), ("people_5m",)),

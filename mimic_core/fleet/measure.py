@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 import polars as pl
 
-from mimic_core.curation.motion import estimate_motion
+from mimic_core.curation.motion import estimate_motion, turn_rate
 from mimic_core.errors import ConfigError, FrameIndexError
 from mimic_core.expansion.cloud import MIN_RAY_Z, ray_points
 from mimic_core.expansion.depth import pixel_rays
@@ -90,7 +90,7 @@ _PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
 _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
-MEASURE_VERSION = "4"
+MEASURE_VERSION = "5"
 
 #: the motion and GPS columns (:func:`_motion_at`), in order
 MOTION_COLUMNS = (
@@ -99,6 +99,7 @@ MOTION_COLUMNS = (
     "yaw",
     "speed",
     "yaw_rate",
+    "turn_rate",
     "accel",
     "curvature",
     "dist_m",
@@ -651,10 +652,13 @@ def _motion_columns(log: Log, t_ns: np.ndarray, window_s: float = WINDOW_S) -> t
             c["dist_m"] = c["dist_m"] + (cols["dist_m"][last] - c["dist_m"][0])
             a = a + (arc[last] - a[0])
             c, a, h = {k: v[1:] for k, v in c.items()}, a[1:], h[1:]
-        for k in MOTION_COLUMNS:
-            cols[k][idx] = c[k]
+        for k, v in c.items():
+            cols[k][idx] = v
         arc[idx], hold[idx] = a, h
         last = int(idx[-1])
+    # from the whole log's frame columns, so a window's edges cannot change it
+    if n:
+        cols["turn_rate"] = turn_rate((t_ns - t_ns[0]) / 1e9, cols["yaw"], cols["yaw_rate"], outline.segment_at(t_ns))
     return cols | {"_yaw_world": _hold_where(cols["yaw"], hold)}, arc
 
 

@@ -38,6 +38,7 @@ FRAME_COLUMNS: dict[str, tuple[pl.DataType | type[pl.DataType], str, str]] = {
     "yaw": (_F, "rad", "ego heading (cleaned, as curation uses it)"),
     "speed": (_F, "m/s", "forward speed (negative when reversing)"),
     "yaw_rate": (_F, "rad/s", "yaw rate"),
+    "turn_rate": (_F, "rad/s", "how fast the recorded heading turns (reported rate or de-flipped heading's slope)"),
     "accel": (_F, "m/s^2", "forward acceleration"),
     "curvature": (_F, "1/m", "yaw rate / speed (null below 0.2 m/s)"),
     "dist_m": (_F, "m", "distance driven since the log's start"),

@@ -24,7 +24,7 @@ import polars as pl
 from mimic_core.fleet.events import events, is_one_log, mark_events, one_log_spans
 
 #: bump when any rule, threshold or duration of TAGS changes
-TAGS_VERSION = "2"
+TAGS_VERSION = "3"
 
 #: the sky's brightness (mean luma 0..1 of the image's top quarter) below which a frame counts as night
 NIGHT_LUMA = 0.44
@@ -150,8 +150,8 @@ TAGS: tuple[Tag, ...] = (
     ),
     Tag(
         "spin_in_place",
-        "|yaw_rate| >= 0.25 AND |speed| < 0.08",
-        (_c("yaw_rate").abs() >= 0.25) & (_c("speed").abs() < 0.08),
+        "|turn_rate| >= 0.25 AND |speed| < 0.08",
+        (_c("turn_rate").abs() >= 0.25) & (_c("speed").abs() < 0.08),
         0.5,
         0.5,
         "the recorded heading turns while the robot stands still (a quirk of real logs)",

@@ -61,6 +61,7 @@ def log_frames(
         "yaw": yaw,
         "speed": speed,
         "yaw_rate": yaw_rate,
+        "turn_rate": yaw_rate,
         "accel": np.gradient(speed) * FPS,
         "curvature": np.where(speed >= 0.2, yaw_rate / np.maximum(speed, 0.2), np.nan),
         "dist_m": dist,

@@ -38,7 +38,14 @@ def test_tag_columns_apply_min_duration_and_merge_gaps():
     df = pl.DataFrame(
         {"log": ["a"] * n, "t_ns": [i * 50_000_000 for i in range(n)], "frame": list(range(n)), "speed": speed}
     )
-    for c in ("heading_change_deg", "yaw_rate", "person_ahead_m", "person_bearing_deg", "person_cross_mps"):
+    for c in (
+        "heading_change_deg",
+        "yaw_rate",
+        "turn_rate",
+        "person_ahead_m",
+        "person_bearing_deg",
+        "person_cross_mps",
+    ):
         df = df.with_columns(pl.lit(0.0).alias(c))
     for c in ("obstacle_ahead_m", "free_width_m", "curb_ahead_m", "gps_jump_m", "accel", "sky_brightness"):
         df = df.with_columns(pl.lit(None, pl.Float64).alias(c))

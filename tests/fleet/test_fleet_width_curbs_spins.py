@@ -1,5 +1,6 @@
 """The free width's bridge closes gaps in what was seen of the ground, never a thing standing in the way; a
-curb counts when driven over forwards, where the camera looks."""
+curb counts when driven over forwards, where the camera looks; a spin in place counts where the recorded
+heading turns, whatever rate the log reports."""
 
 from __future__ import annotations
 
@@ -43,3 +44,21 @@ def test_a_curb_counts_driven_over_forwards_not_backwards():
     # the truth alike: a step 0.5 m ahead while reversing away from it is not driving over it
     tf = pl.DataFrame({"curb_m": [0.5, 0.5], "v": [1.0, -1.0]})
     assert tf.select(truth_conditions(tf, 0.0)["curb_ramp"].alias("hit"))["hit"].to_list() == [True, False]
+
+
+def test_a_spin_shows_in_the_turn_rate_where_the_reported_rate_does_not():
+    from mimic_core.curation.motion import turn_rate
+
+    t = np.arange(0, 4, 0.05)
+    seg = np.zeros(len(t), np.int64)
+    spin = (t >= 1.0) & (t < 2.5)
+    yaw = np.cumsum(np.where(spin, 0.6, 0.0) * 0.05)  # the cleaned heading turns at 0.6 rad/s for 1.5 s
+    quiet = np.zeros(len(t))  # while the log reports no rate (the wheels' rate, across a heading flip)
+    r = turn_rate(t, yaw, quiet, seg)
+    assert np.all(np.abs(r[(t >= 1.3) & (t < 2.2)] - 0.6) < 1e-6) and np.all(np.abs(r[t < 0.7]) < 1e-9)
+    # a reported rate larger than the heading's slope wins, with its sign
+    r = turn_rate(t, yaw, np.where(spin, -1.0, 0.0), seg)
+    assert np.all(np.abs(r[(t >= 1.3) & (t < 2.2)] + 1.0) < 1e-6)
+    # the tag reads it: no yaw rate reported, the heading turning, the robot standing
+    df = pl.DataFrame({"turn_rate": [0.6, 0.6, 0.1], "yaw_rate": [0.0, 0.0, 0.0], "speed": [0.0, 0.5, 0.0]})
+    assert df.select(tag_by_name("spin_in_place").where.alias("hit"))["hit"].to_list() == [True, False, False]
