@@ -92,7 +92,8 @@ _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
 MEASURE_VERSION = "5"
 
-#: the motion and GPS columns (:func:`_motion_at`), in order
+#: the motion and GPS columns, in order (:func:`_motion_at`; ``turn_rate`` from the whole log's frames, in
+#: :func:`_motion_columns`)
 MOTION_COLUMNS = (
     "x",
     "y",
