@@ -281,17 +281,29 @@ def verdicts(table: list[dict]) -> list[str]:
     for r in mimic:
         if none is None or r is none:
             continue
-        a, b = r["columns"]["goal_reaching"], none["columns"]["goal_reaching"]
-        if len(a.get("values") or []) < 2 or len(b.get("values") or []) < 2:
-            judged = "one training seed: no std to judge it by"
-        else:
-            margin = (a["std"] or 0.0) + (b["std"] or 0.0)
-            judged = ("beyond" if a["mean"] - b["mean"] > margin else "not beyond") + " the seeds' std"
-        lines.append(
-            f"{r['name']} against no expansion on goal reaching: {100 * a['mean']:.0f}% vs "
-            f"{100 * b['mean']:.0f}% ({judged})."
-        )
+        lines.append(_against_no_expansion(r, none, "goal_reaching"))
+        if r["columns"].get("interventions_per_400m", {}).get("mean") is not None and (
+            none["columns"].get("interventions_per_400m", {}).get("mean") is not None
+        ):
+            lines.append(_against_no_expansion(r, none, "interventions_per_400m"))
     return lines
+
+
+def _against_no_expansion(r: dict, none: dict, column: str) -> str:
+    """One sentence: row ``r`` against the no-expansion row on ``column``, judged by the sum of the seeds'
+    stds (better: more goals, fewer interventions)."""
+    a, b = r["columns"][column], none["columns"][column]
+    if len(a.get("values") or []) < 2 or len(b.get("values") or []) < 2:
+        judged = "one training seed: no std to judge it by"
+    else:
+        margin = (a["std"] or 0.0) + (b["std"] or 0.0)
+        gain = a["mean"] - b["mean"] if column == "goal_reaching" else b["mean"] - a["mean"]
+        judged = ("beyond" if gain > margin else "not beyond") + " the seeds' std"
+    if column == "goal_reaching":
+        said = f"goal reaching: {100 * a['mean']:.0f}% vs {100 * b['mean']:.0f}%"
+    else:
+        said = f"interventions: {a['mean']:.1f} vs {b['mean']:.1f} per 400 m"
+    return f"{r['name']} against no expansion on {said} ({judged})."
 
 
 def markdown_closed_loop(

@@ -26,12 +26,33 @@ def test_a_baseline_ahead_of_every_mimic_row_is_named_and_expansion_is_judged_by
     )
     assert any(line.startswith("**CV needs as few interventions") for line in lines)
     assert not any(line.startswith("**Goal line") for line in lines)  # behind the best MIMIC row on both
-    assert any("corrective against no expansion" in line and "(beyond the seeds' std)" in line for line in lines)
+    assert any(
+        "corrective against no expansion on goal reaching" in line and "(beyond the seeds' std)" in line
+        for line in lines
+    )
+    # fewer interventions is better: 20 against 35 per 400 m with stds 0.02 is beyond them
+    assert (
+        "MIMIC + corrective against no expansion on interventions: 20.0 vs 35.0 per 400 m (beyond the seeds' std)."
+        in lines
+    )
+
+
+def test_fewer_interventions_within_the_seeds_std_are_not_beyond_it():
+    lines = verdicts(
+        [row("mimic", "MIMIC", 0.10, 33.2, 10.6), row("corrective", "MIMIC + corrective", 0.25, 22.5, 5.9)]
+    )
+    assert (
+        "MIMIC + corrective against no expansion on interventions: 22.5 vs 33.2 per 400 m (not beyond the seeds' std)."
+        in lines
+    )
+    assert "MIMIC + corrective against no expansion on goal reaching: 25% vs 10% (not beyond the seeds' std)." in lines
 
 
 def test_one_training_seed_is_not_judged_beyond_a_std_it_does_not_have():
     lines = verdicts([row("mimic", "MIMIC", 0.05, 30.0), row("corrective", "MIMIC + corrective", 0.10, 20.0)])
     assert lines == [
         "MIMIC + corrective against no expansion on goal reaching: 10% vs 5% "
-        "(one training seed: no std to judge it by)."
+        "(one training seed: no std to judge it by).",
+        "MIMIC + corrective against no expansion on interventions: 20.0 vs 30.0 per 400 m "
+        "(one training seed: no std to judge it by).",
     ]
