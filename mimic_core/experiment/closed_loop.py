@@ -282,9 +282,7 @@ def verdicts(table: list[dict]) -> list[str]:
         if none is None or r is none:
             continue
         lines.append(_against_no_expansion(r, none, "goal_reaching"))
-        if r["columns"].get("interventions_per_400m", {}).get("mean") is not None and (
-            none["columns"].get("interventions_per_400m", {}).get("mean") is not None
-        ):
+        if mean(r, "interventions_per_400m") is not None and mean(none, "interventions_per_400m") is not None:
             lines.append(_against_no_expansion(r, none, "interventions_per_400m"))
     return lines
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
+from mimic_core.curation.motion import turn_rate
+from mimic_core.fleet.audit import truth_conditions
 from mimic_core.fleet.measure import run_width
 from mimic_core.fleet.tags import tag_by_name
 
@@ -36,8 +38,6 @@ def test_a_gap_in_the_seen_ground_is_bridged_but_a_pole_is_not():
 
 
 def test_a_curb_counts_driven_over_forwards_not_backwards():
-    from mimic_core.fleet.audit import truth_conditions
-
     curb = tag_by_name("curb_ramp")
     df = pl.DataFrame({"curb_ahead_m": [0.5, 0.5, 0.5, 2.0], "speed": [1.0, -1.0, 0.05, 1.0]})
     assert df.select(curb.where.alias("hit"))["hit"].to_list() == [True, False, False, False]
@@ -47,8 +47,6 @@ def test_a_curb_counts_driven_over_forwards_not_backwards():
 
 
 def test_a_spin_shows_in_the_turn_rate_where_the_reported_rate_does_not():
-    from mimic_core.curation.motion import turn_rate
-
     t = np.arange(0, 4, 0.05)
     seg = np.zeros(len(t), np.int64)
     spin = (t >= 1.0) & (t < 2.5)
