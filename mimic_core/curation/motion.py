@@ -165,19 +165,42 @@ def _gps_jumps(traj: EgoTrajectory) -> np.ndarray:
     return out
 
 
+def _rolling_median_abs(x: np.ndarray, t_s: np.ndarray, half_s: float) -> np.ndarray:
+    """Median of |x| over about +-``half_s`` of every sample, in samples at the median spacing of ``t_s``: unlike a
+    mean it keeps a run's edges where they are and drops a lone spike."""
+    n = len(x)
+    a = np.abs(x)
+    if n < 2:
+        return a
+    h = int(round(half_s / max(float(np.median(np.diff(t_s))), 1e-3)))
+    if h < 1:
+        return a
+    p = np.pad(a, h, mode="edge")
+    out = np.empty(n)
+    for s in range(0, n, 65536):  # windows (rows, 2h+1) a block at a time: an hour at 100 Hz stays small
+        e = min(s + 65536, n)
+        out[s:e] = np.median(np.lib.stride_tricks.sliding_window_view(p[s : e + 2 * h], 2 * h + 1), axis=1)
+    return out
+
+
 def turn_rate(t_s: np.ndarray, yaw: np.ndarray, w: np.ndarray, segment: np.ndarray) -> np.ndarray:
     """(N,) rad/s, how fast the recorded heading turns: of the reported yaw rate ``w`` (NaN: none) and the
-    slope of the cleaned (de-flipped) heading ``yaw``, each a mean over +-0.25 s, the larger in magnitude.
+    slope of the cleaned (de-flipped) heading ``yaw``, the larger in magnitude.
     A spin in place shows in either: a log may report no rate while its heading turns (or, across a
-    heading flip, the rate of the wheels, not of the heading). ``t_s`` (N,) s ascending, ``segment`` (N,)
-    ids; NaN where ``yaw`` is NaN."""
+    heading flip, the rate of the wheels, not of the heading). The reported rate is the median of its
+    magnitude over +-0.1 s, signed as its mean there: a turn out and back (0.3 s left, 0.3 s right) does
+    not cancel and a spin keeps its length. The heading's slope, from differences of a noisier signal, is
+    a mean over +-0.1 s (the heading's change over 0.2 s). ``t_s`` (N,) s ascending, ``segment`` (N,) ids;
+    NaN where ``yaw`` is NaN."""
     n = len(t_s)
     dyaw = np.zeros(n)
     if n > 1:
         dyaw[1:] = np.diff(yaw) / np.maximum(np.diff(t_s), 1e-3)
         dyaw[np.concatenate([[True], segment[1:] != segment[:-1]])] = 0.0
-    a = _rolling_mean(np.where(np.isfinite(w), w, 0.0), t_s, 0.25)
-    b = _rolling_mean(np.where(np.isfinite(dyaw), dyaw, 0.0), t_s, 0.25)
+    w0 = np.where(np.isfinite(w), w, 0.0)
+    a_mag = _rolling_median_abs(w0, t_s, 0.1)
+    a = np.where(_rolling_mean(w0, t_s, 0.1) < 0.0, -a_mag, a_mag)
+    b = _rolling_mean(np.where(np.isfinite(dyaw), dyaw, 0.0), t_s, 0.1)
     return np.where(np.isfinite(yaw), np.where(np.abs(a) >= np.abs(b), a, b), np.nan)
 
 

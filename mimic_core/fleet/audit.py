@@ -41,7 +41,7 @@ import polars as pl
 
 from mimic_core.errors import MimicError
 from mimic_core.fleet.events import events
-from mimic_core.fleet.measure import OBSTACLE_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, run_width
+from mimic_core.fleet.measure import OBSTACLE_IDS, PERSON_IDS, ROADWAY_IDS, WALKABLE_IDS, MeasureConfig, run_width
 from mimic_core.fleet.store import part_path, read_manifest
 from mimic_core.fleet.tags import TAGS, Tag
 from mimic_core.io import Log, open_log
@@ -150,11 +150,15 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
     """(F, K) bool: the camera sees some of each person: of the body points ``probes`` (each: pixel (F, K, 2),
     camera depth (F, K), in the image (F, K)), one in the image where the simulator's rendered depth (the
     frame nearest each time) is not nearer than the point by more than :data:`OCCLUSION_M` (nothing stands in
-    front of it). All true where the log has no depth images."""
+    front of it) and, where the log has semantics, the pixel shows a person (a wall or fence within the
+    margin in front of someone walking along it hides them as well). All true where the log has no depth
+    images."""
     out = np.ones(seen.shape, bool)
     ch = log.role_channel("depth")
     if ch is None or not ch.decodable or not seen.any():
         return out
+    sem_ch = log.role_channel("semantic")
+    has_sem = sem_ch is not None and sem_ch.decodable
     fr = log.frames
     ft = np.asarray(fr.t_ns, np.int64)
     if not len(ft):
@@ -165,12 +169,18 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
     for f in np.flatnonzero(seen.any(axis=1)):
         try:
             d = fr.depth(int(k_of[f]))
+            lab = fr.semantic(int(k_of[f])) if has_sem else None
         except MimicError:
             continue
         if d is None:
             continue
         d = np.asarray(d[..., 0] if d.ndim == 3 else d, np.float32)
         h, w = d.shape
+        person = None
+        if lab is not None:
+            lab = np.asarray(lab[..., 0] if lab.ndim == 3 else lab)
+            if lab.shape[:2] == (h, w):
+                person = np.isin(lab, PERSON_IDS)
         ks = np.flatnonzero(seen[f])
         vis = np.zeros(len(ks), bool)
         for uv, z, ok in probes:
@@ -178,7 +188,10 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
             v = np.clip((uv[f, ks, 1] * h / cam.height).astype(np.int64), 0, h - 1)
             dv = d[v, u]
             with np.errstate(invalid="ignore"):
-                vis |= ok[f, ks] & (~np.isfinite(dv) | (dv <= 0) | (dv >= z[f, ks] - OCCLUSION_M))
+                clear = ~np.isfinite(dv) | (dv <= 0) | (dv >= z[f, ks] - OCCLUSION_M)
+            if person is not None:
+                clear &= person[v, u]
+            vis |= ok[f, ks] & clear
         out[f, ks] = vis
     return out
 

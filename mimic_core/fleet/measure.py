@@ -90,7 +90,7 @@ _PERSON, _GROUND, _WALK, _ROADWAY, _OBST = (
 _BLOCK = _lut(OBSTACLE_IDS + PERSON_IDS + (int(_C.ACTOR_VEHICLE),))
 
 #: bump when how a column is measured changes without a change of :class:`MeasureConfig` (re-indexes every log)
-MEASURE_VERSION = "5"
+MEASURE_VERSION = "6"
 
 #: the motion and GPS columns, in order (:func:`_motion_at`; ``turn_rate`` from the whole log's frames, in
 #: :func:`_motion_columns`)

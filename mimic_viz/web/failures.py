@@ -19,6 +19,7 @@ import polars as pl
 from mimic_core.eval.contract import ContractError
 from mimic_core.eval.per_sample import RANKABLE_METRICS, rank_samples
 from mimic_core.io.discover import naming_log
+from mimic_viz.web.callbacks import when_open
 from mimic_viz.web.pages import PAGE_ROWS, RowPages
 
 #: the filter value that keeps every row
@@ -82,7 +83,7 @@ class FailureBrowser(RowPages):
             self.filters = {c: gui.add_dropdown(c.capitalize(), self.table.options(c)) for c in FILTER_COLUMNS}
             self.add_rows(gui)
         for handle in (self.metric, self.order, *self.filters.values()):
-            handle.on_update(lambda _e: self.refresh(reset_page=True))
+            handle.on_update(when_open(lambda _e: self.refresh(reset_page=True)))
         self.refresh(reset_page=True)
 
     def current(self):

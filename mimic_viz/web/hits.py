@@ -20,6 +20,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError
 from mimic_core.fleet.query import event_tags, log_first_frames, log_paths, open_frames, query_events
+from mimic_viz.web.callbacks import when_open
 from mimic_viz.web.pages import PAGE_ROWS, RowPages
 
 ORDERS = ("by log and time", "longest first")
@@ -133,8 +134,8 @@ class HitBrowser(RowPages):
             self.choices = {tag_choice(t, n): t for t, n in self.table.tag_counts().items()}
             self.tag = gui.add_dropdown("Tag", (EVERY_HIT, *self.choices))
             self.add_rows(gui)
-        self.order.on_update(lambda _e: self.refresh(reset_page=True))
-        self.tag.on_update(lambda _e: self.refresh(reset_page=True))
+        self.order.on_update(when_open(lambda _e: self.refresh(reset_page=True)))
+        self.tag.on_update(when_open(lambda _e: self.refresh(reset_page=True)))
         self.refresh(reset_page=True)
 
     def current(self):

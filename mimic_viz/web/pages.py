@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mimic_viz import style
+from mimic_viz.web.callbacks import when_open
 
 #: rows shown per page
 PAGE_ROWS = 8
@@ -37,9 +38,10 @@ class RowPages:
         self.buttons = [gui.add_button("", visible=False) for _ in range(PAGE_ROWS)]
         self.pager = gui.add_button_group("Page", (_PREVIOUS, _NEXT))
         for b, button in enumerate(self.buttons):
-            button.on_click(self._jump(b))
+            button.on_click(when_open(self._jump(b)))
 
         @self.pager.on_click
+        @when_open
         def _(_event) -> None:
             self.page += -1 if self.pager.value == _PREVIOUS else 1
             self.refresh()

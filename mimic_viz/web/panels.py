@@ -17,6 +17,7 @@ import numpy as np
 
 from mimic_core.errors import MimicError
 from mimic_viz import style
+from mimic_viz.web.callbacks import SessionClosed, when_open
 from mimic_viz.web.layers import LAYERS
 
 #: playback speeds offered (times the log's own rate)
@@ -159,10 +160,13 @@ class ControlPanel:
             }
 
         @self.log_picker.on_update
+        @when_open
         def _(_event) -> None:
             if not self._muted and self.log_picker.value != app.log_name:
                 try:
                     app.open_log(self.log_picker.value)
+                except SessionClosed:
+                    raise  # the browser left: nothing to say in it
                 except (MimicError, OSError) as e:  # a damaged log: say so, keep the one that was open
                     self._quiet(self.log_picker, "value", app.log_name)
                     self.info.content = (
@@ -171,12 +175,14 @@ class ControlPanel:
                     )
 
         @self.slider.on_update
+        @when_open
         def _(_event) -> None:
             if not self._muted:
                 app.pause()
                 app.set_frame(int(self.slider.value))
 
         @buttons.on_click
+        @when_open
         def _(_event) -> None:
             which = buttons.value
             if which.startswith("\u25c0"):
@@ -189,15 +195,17 @@ class ControlPanel:
                 app.pause()
 
         @self.speed.on_update
+        @when_open
         def _(_event) -> None:
             app.set_speed(float(self.speed.value.rstrip("x")))
 
         @self.follow.on_update
+        @when_open
         def _(_event) -> None:
             app.set_follow(bool(self.follow.value))
 
         for key, box in self.layer_boxes.items():
-            box.on_update(self._toggle(key, box))
+            box.on_update(when_open(self._toggle(key, box)))
 
     def _toggle(self, key: str, box):
         def cb(_event) -> None:

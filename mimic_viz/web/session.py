@@ -38,12 +38,9 @@ import warnings
 
 from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
 from mimic_core.io import open_log
+from mimic_viz.web.callbacks import SessionClosed
 from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
 from mimic_viz.web.logscene import LogScene
-
-
-class SessionClosed(MimicError):
-    """The session was closed (its client left): nothing more is shown in it."""
 
 
 def say(message: str) -> None:
@@ -299,7 +296,10 @@ class ClientSession:
                 if self.frame >= len(self.scene) - 1:
                     self.pause()
                     continue
-                self.set_frame(self.frame + 1)
+                try:
+                    self.set_frame(self.frame + 1)
+                except SessionClosed:
+                    return  # closed between the loop's check and the frame
                 period = 1.0 / (self.scene.frame_rate_hz * self.speed)
             # late frames are not made up: playback slows down rather than skipping
             self.closed.wait(max(0.0, period - (time.perf_counter() - t0)))

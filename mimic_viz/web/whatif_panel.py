@@ -24,6 +24,7 @@ import numpy as np
 from mimic_core.errors import MimicError
 from mimic_viz import style
 from mimic_viz.style import WEB
+from mimic_viz.web.callbacks import when_open
 from mimic_viz.web.layers import many_segments, polyline_segments
 from mimic_viz.web.panels import blank_image
 from mimic_viz.web.whatif import default_goal
@@ -108,6 +109,7 @@ class WhatIfPanel:
         self._quiet = False
 
         @self.drag_goal.on_update
+        @when_open
         def _(_event) -> None:
             if self._quiet:
                 return
@@ -117,12 +119,13 @@ class WhatIfPanel:
                 self.remove_goal()
 
         @self.run.on_click
+        @when_open
         def _(_event) -> None:
             self.live = True
             self.refresh()
 
         for handle in (self.alpha, self.profile):
-            handle.on_update(lambda _e: self.refresh() if self.live else None)
+            handle.on_update(when_open(lambda _e: self.refresh() if self.live else None))
 
     def refresh(self):
         """Run the what-if for the controls' values; a skipped window is said in the status line."""
@@ -196,6 +199,7 @@ class WhatIfPanel:
         }
 
         @self._gizmo.on_update
+        @when_open
         def _(event) -> None:
             if event.phase == "end":  # dropped: ask once (not on every step of the drag)
                 p = np.asarray(event.target.position, np.float64)
