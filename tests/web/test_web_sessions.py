@@ -275,3 +275,21 @@ def test_a_log_replaced_on_disk_is_reopened(web_root, tmp_path, capfd):
         finally:
             for c in clients:
                 c.close()
+
+
+def test_a_callback_whose_browser_left_ends_quietly_and_other_errors_still_show():
+    from mimic_core.errors import ConfigError
+    from mimic_viz.web.callbacks import SessionClosed, when_open
+
+    calls = []
+
+    def left(event):
+        calls.append(event)
+        raise SessionClosed("client 3 is closed")
+
+    def broken(event):
+        raise ConfigError("a real bug")
+
+    assert when_open(left)("e") is None and calls == ["e"]  # viser prints nothing for it
+    with pytest.raises(ConfigError, match="a real bug"):
+        when_open(broken)("e")
