@@ -37,7 +37,7 @@ def _decode_only(path: Path) -> int:
     import cv2
     import numpy as np
 
-    from mimic_core.fleet.measure import MeasureConfig
+    from mimic_core.fleet.measure import MeasureConfig, scene_frames
     from mimic_core.io.log import Log
 
     with Log(path) as log:
@@ -46,8 +46,7 @@ def _decode_only(path: Path) -> int:
         t_ns = np.asarray(fr.t_ns, np.int64)
         for k in range(len(t_ns)):
             cv2.imdecode(np.frombuffer(fr.encoded(k).data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
-        slots = (t_ns - t_ns[0]) // int(1e9 / MeasureConfig().scene_hz)
-        scene = np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+        scene = scene_frames(t_ns, MeasureConfig().scene_hz)
         for k in scene:
             fr.depth(int(k))
             fr.semantic(int(k))

@@ -713,6 +713,15 @@ def measure_log(log: Log, cfg: MeasureConfig | None = None, *, window_s: float =
     return df.with_columns(**scene).select(MEASURED_COLUMNS)
 
 
+def scene_frames(t_ns: np.ndarray, scene_hz: float) -> np.ndarray:
+    """Indices of the frames the scene is measured at: one per period of ``scene_hz``, the first at or after
+    each period's start. ``t_ns`` (N,) ascending."""
+    if not len(t_ns):
+        return np.zeros(0, np.int64)
+    slots = (t_ns - t_ns[0]) // int(1e9 / scene_hz)
+    return np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+
+
 def _scene_columns(
     log: Log, t_ns: np.ndarray, arc: np.ndarray, cols: dict, yaw_world: np.ndarray, cfg: MeasureConfig
 ) -> dict[str, pl.Series]:
@@ -726,10 +735,7 @@ def _scene_columns(
     people: list[np.ndarray] = []
     values: dict[str, np.ndarray] = {}
     if has and n:
-        step_ns = int(1e9 / cfg.scene_hz)
-        # one frame per scene period: the first at or after each period's start
-        slots = (t_ns - t_ns[0]) // step_ns
-        first = np.flatnonzero(np.concatenate([[True], slots[1:] != slots[:-1]]))
+        first = scene_frames(t_ns, cfg.scene_hz)
         values = {key: np.full(len(first), np.nan) for key in (*_SCENE_KEYS, "_sky")}
         geo = _geometry(log, cfg)
         for k in first:
@@ -911,5 +917,6 @@ __all__ = [
     "frame_points",
     "run_width",
     "measure_log",
+    "scene_frames",
     "measure_scene",
 ]

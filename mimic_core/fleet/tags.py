@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
+from mimic_core.curation.motion import ROTATING_RADPS, STATIONARY_MPS
 from mimic_core.fleet.events import events, is_one_log, mark_events, one_log_spans
 
 #: bump when any rule, threshold or duration of TAGS changes
@@ -150,8 +151,8 @@ TAGS: tuple[Tag, ...] = (
     ),
     Tag(
         "spin_in_place",
-        "|turn_rate| >= 0.25 AND |speed| < 0.08",
-        (_c("turn_rate").abs() >= 0.25) & (_c("speed").abs() < 0.08),
+        f"|turn_rate| >= {ROTATING_RADPS:g} AND |speed| < {STATIONARY_MPS:g}",
+        (_c("turn_rate").abs() >= ROTATING_RADPS) & (_c("speed").abs() < STATIONARY_MPS),
         0.5,
         0.5,
         "the recorded heading turns while the robot stands still (a quirk of real logs)",

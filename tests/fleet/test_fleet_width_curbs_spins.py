@@ -1,6 +1,6 @@
 """The free width's bridge closes gaps in what was seen of the ground, never a thing standing in the way; a
 curb counts when driven over forwards, where the camera looks; a spin in place counts where the recorded
-heading turns, whatever rate the log reports."""
+heading turns, whatever rate the log reports, and a spin out and back does not cancel."""
 
 from __future__ import annotations
 
@@ -60,3 +60,26 @@ def test_a_spin_shows_in_the_turn_rate_where_the_reported_rate_does_not():
     # the tag reads it: no yaw rate reported, the heading turning, the robot standing
     df = pl.DataFrame({"turn_rate": [0.6, 0.6, 0.1], "yaw_rate": [0.0, 0.0, 0.0], "speed": [0.0, 0.5, 0.0]})
     assert df.select(tag_by_name("spin_in_place").where.alias("hit"))["hit"].to_list() == [True, False, False]
+
+
+def test_a_spin_out_and_back_does_not_cancel_in_the_turn_rate():
+    # the simulator's spin: the heading turns out at -0.5 rad/s for 0.3 s and back at +0.5 rad/s
+    t = np.arange(0, 3, 0.05)
+    seg = np.zeros(len(t), np.int64)
+    w = np.where((t >= 1.0) & (t < 1.3), -0.5, 0.0) + np.where((t >= 1.3) & (t < 1.6), 0.5, 0.0)
+    yaw = np.cumsum(w * 0.05)
+    r = turn_rate(t, yaw, w, seg)
+    mid = (t >= 1.2) & (t < 1.4)
+    assert np.all(np.abs(r[mid]) > 0.4)  # a plain mean of the signed rate is about 0 here
+    assert np.sum(np.abs(r) >= 0.25) * 0.05 >= 0.5  # long enough for the tag's 0.5 s
+    assert np.all(np.abs(r[t < 0.7]) < 1e-9) and np.all(np.abs(r[t > 1.9]) < 1e-9)
+    # a short spin keeps its length (a mean over the window would stretch it past the tag's 0.5 s) and a
+    # lone spike of the rate is no spin
+    short = np.where((t >= 1.0) & (t < 1.4), 0.8, 0.0)
+    r = turn_rate(t, np.cumsum(short * 0.05), short, seg)
+    assert abs(np.sum(np.abs(r) >= 0.25) * 0.05 - 0.4) <= 0.1 + 1e-9  # a sample either side at most
+    spike = np.where(np.isclose(t, 1.0), 1.0, 0.0)
+    assert np.all(np.abs(turn_rate(t, np.zeros(len(t)), spike, seg)) < 0.25)
+    # the sign follows the mean turn: a spin all one way keeps it
+    r = turn_rate(t, np.cumsum(np.where((t >= 1.0) & (t < 1.6), -0.5, 0.0) * 0.05), np.minimum(w, 0) * 2, seg)
+    assert np.all(r[(t >= 1.2) & (t < 1.4)] < -0.4)
