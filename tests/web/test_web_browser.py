@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from webhelpers import GatedWhatIf, quiet_sim
+from webhelpers import GatedWhatIf, dismiss_notices, quiet_sim
 
 CHROMIUM = shutil.which("chromium")
 ARGS = [
@@ -75,9 +75,7 @@ def open_page(browser, url: str):
     page = browser.new_page(viewport={"width": 960, "height": 600})
     page.goto(url)
     page.get_by_text(re.compile(r"frame 1 / \d+")).wait_for(timeout=30_000)
-    close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice: known here
-    if close.count():
-        close.first.click()
+    dismiss_notices(page)
     return page
 
 
@@ -203,9 +201,7 @@ def test_a_log_of_four_cameras_shows_a_frustum_and_an_image_of_each(tmp_path):
             page = browser.new_page(viewport={"width": 1280, "height": 900})
             page.goto(app.url)
             page.get_by_text(re.compile(r"frame 1 / \d+")).wait_for(timeout=30_000)
-            close = page.locator(".mantine-Notification-closeButton")
-            if close.count():
-                close.first.click()
+            dismiss_notices(page)
             (session,) = app.wait_for_sessions(1)
             session.set_layer("cloud", False)  # the frustums and their images, not the cloud, are what is looked at
             show_frame(session, page, len(session.scene) // 2)

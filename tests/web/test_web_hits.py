@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from webhelpers import dismiss_notices
 
 from mimic_viz.web import ServeOptions, WebApp
 from mimic_viz.web.hits import EVERY_HIT, FleetHits, HitTable, hit_label, tag_choice
@@ -151,9 +152,7 @@ def test_the_hit_browser_in_a_real_browser(fleet):
             page = browser.new_page(viewport={"width": 1100, "height": 800})
             page.goto(app.url)
             page.get_by_text(re.compile(r"frame 1 / \d+")).wait_for(timeout=30_000)
-            close = page.locator(".mantine-Notification-closeButton")
-            if close.count():
-                close.first.click()
+            dismiss_notices(page)
             assert len(app.wait_for_sessions(1)) == 1
             page.get_by_text("2 hits").wait_for(timeout=15_000)
             # "drive/log_000": the "." stands for the "/", which playwright's selector parser refuses

@@ -52,3 +52,10 @@ class GatedWhatIf:
 
     def __getattr__(self, name):
         return getattr(self.whatif, name)
+
+
+def dismiss_notices(page) -> None:
+    """Close viser's notifications (the "software WebGL" notice, known here) by a DOM click on each close
+    button: no waiting for the button to be still, which a notice sliding out or a page busy rendering with
+    software WebGL can keep from happening for longer than playwright's click waits."""
+    page.locator(".mantine-Notification-closeButton").evaluate_all("buttons => buttons.forEach(b => b.click())")
