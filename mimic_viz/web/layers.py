@@ -40,6 +40,8 @@ from mimic_viz.style import WEB
 PATH_Z, FUTURE_Z, MODES_Z, ANCHORS_Z, WHATIF_Z, ROUTE_Z = 0.04, 0.08, 0.1, 0.03, 0.12, 0.02
 #: the robot's box (length, width, height), m
 BODY = (0.72, 0.56, 0.6)
+#: the ambient light's intensity (viser's default lights light the faces turned to them)
+AMBIENT = 1.0
 #: the frustum's size (distance to its image plane), m
 FRUSTUM_SCALE = 0.6
 
@@ -72,6 +74,17 @@ LAYERS: tuple[LayerSpec, ...] = (
 )
 LAYER_KEYS = tuple(spec.key for spec in LAYERS)
 ANCHOR_HEADS = ("I", "S", "M", "L")
+
+
+def light_scene(scene) -> None:
+    """Light ``scene`` (a viser ``SceneApi``, one browser's or the server's) by lamps alone: viser's default
+    lights without their shadow maps and an even ambient light, in place of viser's image-based environment
+    map. A point cloud, camera images and flat boxes gain nothing from reflections or shadows; without a GPU
+    (software WebGL: a remote desktop, a CI machine) the map's prefiltering and per-pixel sampling and the
+    shadow passes cost most of each frame, and viser applies its messages, the panel's text too, once a frame."""
+    scene.configure_environment_map(None)
+    scene.configure_default_lights(enabled=True, cast_shadow=False)
+    scene.add_light_ambient("/ambient", intensity=AMBIENT)
 
 
 def yaw_wxyz(yaw: float) -> np.ndarray:

@@ -30,6 +30,7 @@ nothing and keeps its frame until the file opens.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -39,13 +40,15 @@ import warnings
 from mimic_core.errors import ConfigError, LogError, MimicError, NoCameraError
 from mimic_core.io import open_log
 from mimic_viz.web.callbacks import SessionClosed
-from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers
+from mimic_viz.web.layers import LAYER_KEYS, LAYERS, SceneLayers, light_scene
 from mimic_viz.web.logscene import LogScene
 
 
 def say(message: str) -> None:
-    """One line about a client or a log on stderr (``mimic serve``'s terminal)."""
-    print(f"mimic serve: {message}", file=sys.stderr, flush=True)
+    """One line about a client or a log on stderr (``mimic serve``'s terminal); dropped when stderr is closed
+    already (viser's threads can report a browser that left while the process shuts down)."""
+    with contextlib.suppress(ValueError, OSError):  # ValueError: I/O operation on a closed file
+        print(f"mimic serve: {message}", file=sys.stderr, flush=True)
 
 
 def open_log_scene(path: os.PathLike | str, options, policy) -> tuple:
@@ -123,6 +126,7 @@ class ClientSession:
         self._player: threading.Thread | None = None
         self._wake = threading.Event()
 
+        light_scene(self.server.scene)
         self.panel = ControlPanel(self)
         self.failures = FailureBrowser(self) if self.policy is not None and self.policy.has_errors else None
         self.hits = HitBrowser(self, self.options.hits) if self.options.hits is not None else None
