@@ -2,7 +2,7 @@
 
 ``curate_log`` runs the pipeline on one log; ``curate`` runs it over many
 (optionally in worker processes), skips logs already in the catalog with the
-same content hash and settings, reports and skips logs that fail to read, and
+same content hash, settings and rules version (:data:`RULES_VERSION`), reports and skips logs that fail to read, and
 writes the catalog atomically (nothing when every log failed, so a catalog
 already there is kept). What the reader recovered from in a log
 (``log.issues``: truncation, bad chunks, ...) is issued as a
@@ -45,6 +45,7 @@ CATALOG_COLUMNS = (
     "log_root",
     "log_hash",
     "config_hash",
+    "rules_version",
     "t_ns",
     "frame",
     "segment",
@@ -84,6 +85,7 @@ CATALOG_SCHEMA: dict[str, pl.DataType | type[pl.DataType]] = {
     "log_root": _STR,
     "log_hash": _STR,
     "config_hash": _STR,
+    "rules_version": _STR,
     "t_ns": _I64,
     "frame": _I64,
     "segment": pl.Int32,
@@ -120,10 +122,17 @@ def config_hash(cfg: CurationConfig) -> str:
     return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
 
-#: columns a catalog written before logs were keyed by their path (and their root recorded), or before the
-#: camera of its samples was recorded (null: the log's default camera), lacks; reading and adding to such a
-#: catalog fill them with nulls
-LATER_COLUMNS = ("log_root", "camera")
+#: The version of curation's rules (behaviour classes, abnormal masks, goals, balancing) as code, not
+#: settings: a log curated under another version is curated again, as one curated with other settings is.
+#: Raise it with every change to what a log's rows come out as. 1: catalogs without the column (null);
+#: 2: the spin-in-place mask reads the yaw rate as its median magnitude over +-0.1 s, signed by its mean
+#: (a spin out and back no longer cancels), the fleet index's ``turn_rate``.
+RULES_VERSION = "2"
+
+#: columns a catalog written before logs were keyed by their path (and their root recorded), before the
+#: camera of its samples was recorded (null: the log's default camera), or before the rules had a version,
+#: lacks; reading and adding to such a catalog fill them with nulls
+LATER_COLUMNS = ("log_root", "camera", "rules_version")
 
 
 def split_of(log_name: str, cfg: CurationConfig) -> str:
@@ -197,6 +206,7 @@ def curate_log(
         "log_root": same(root),
         "log_hash": same(log_hash),
         "config_hash": same(config_hash(cfg)),
+        "rules_version": same(RULES_VERSION),
         "t_ns": t_ns.astype(np.int64),
         "frame": fidx.astype(np.int64),
         "segment": seg.astype(np.int32),
@@ -360,7 +370,8 @@ def curate(
         names = set(existing.collect_schema().names())
         if set(CATALOG_COLUMNS) - set(LATER_COLUMNS) <= names:
             existing = with_later_columns(existing)
-            seen = existing.filter(pl.col("config_hash") == chash).select("log", "log_hash").unique().collect()
+            current = (pl.col("config_hash") == chash) & (pl.col("rules_version") == RULES_VERSION)
+            seen = existing.filter(current).select("log", "log_hash").unique().collect()
             known = dict(seen.iter_rows())
             every = existing.select("log", "log_hash").unique().collect()
             bare = {(k, h): k for k, h in every.iter_rows() if k and "/" not in k}

@@ -167,12 +167,14 @@ def prepare_data(
 
 
 def catalog_content(catalog: Path) -> list:
-    """``[[log, log content hash, curation config hash], ...]``: what a catalog was made from (its file's
-    bytes may change when it is rewritten unchanged)."""
-    from mimic_core.curation.catalog import scan_catalog
+    """``[[log, log content hash, curation config hash, curation rules version], ...]``: what a catalog was
+    made from (its file's bytes may change when it is rewritten unchanged). A catalog from before the rules
+    had a version gives rows without it, so the runs named after it keep their names."""
+    from mimic_core.curation.catalog import scan_catalog, with_later_columns
 
-    df = scan_catalog(catalog).select("log", "log_hash", "config_hash").unique().sort("log").collect()
-    return [list(r) for r in df.iter_rows()]
+    cols = ("log", "log_hash", "config_hash", "rules_version")
+    df = with_later_columns(scan_catalog(catalog)).select(cols).unique().sort("log").collect()
+    return [[v for k, v in zip(cols, r, strict=True) if v is not None or k != "rules_version"] for r in df.iter_rows()]
 
 
 def split_counts(catalog: Path) -> dict:

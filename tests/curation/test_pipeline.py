@@ -170,6 +170,37 @@ def test_goals_balancing_weights_and_catalog(tmp_path):
     assert sum(stats["classes_after_balancing"].values()) == stats["kept"]
 
 
+def test_a_log_curated_under_older_rules_is_curated_again(tmp_path):
+    # A change to curation's rules (not its settings) reaches a catalog already there: rows of another rules
+    # version, or of a catalog from before the column, are redone; the experiment names its data the old
+    # way for such a catalog, so runs named after it keep their names.
+    from mimic_core.curation.catalog import RULES_VERSION
+    from mimic_core.experiment.run import catalog_content
+
+    n = 20 * HZ
+    _log(tmp_path, "a.mcap", np.full(n, 1.0), np.zeros(n))
+    _log(tmp_path, "b.mcap", np.full(n, 0.8), np.full(n, 0.1), seed=1)
+    cat = tmp_path / "cat.parquet"
+    curate([tmp_path], cat)
+    df = pl.read_parquet(cat)
+    assert (df["rules_version"] == RULES_VERSION).all()
+    assert [len(r) for r in catalog_content(cat)] == [4, 4]
+    older = df.with_columns(
+        pl.when(pl.col("log") == "a.mcap").then(pl.lit("0")).otherwise("rules_version").alias("rules_version")
+    )
+    older.write_parquet(cat)
+    res = curate([tmp_path], cat)
+    assert res.processed == ["a.mcap"] and res.skipped == ["b.mcap"]
+    assert (pl.read_parquet(cat)["rules_version"] == RULES_VERSION).all()
+    df.drop("rules_version").write_parquet(cat)  # a catalog written before the column
+    assert [len(r) for r in catalog_content(cat)] == [3, 3]
+    res = curate([tmp_path], cat)
+    assert sorted(res.processed) == ["a.mcap", "b.mcap"] and not res.skipped
+    after = pl.read_parquet(cat)
+    assert after.columns == df.columns and after.height == df.height
+    assert after.drop("rules_version").equals(df.drop("rules_version"))  # the same rules, the same rows
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_bad_log_is_reported_and_others_processed(tmp_path, workers):
     n = 20 * HZ
