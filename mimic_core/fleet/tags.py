@@ -151,8 +151,8 @@ TAGS: tuple[Tag, ...] = (
     ),
     Tag(
         "spin_in_place",
-        f"|turn_rate| >= {ROTATING_RADPS:g} AND |speed| < {STATIONARY_MPS:g}",
-        (_c("turn_rate").abs() >= ROTATING_RADPS) & (_c("speed").abs() < STATIONARY_MPS),
+        f"|turn_rate| > {ROTATING_RADPS:g} AND |speed| < {STATIONARY_MPS:g}",
+        (_c("turn_rate").abs() > ROTATING_RADPS) & (_c("speed").abs() < STATIONARY_MPS),
         0.5,
         0.5,
         "the recorded heading turns while the robot stands still (a quirk of real logs)",
