@@ -73,6 +73,9 @@ class ViserClient:
         #: HTML contents as they arrived: (sequence number, seconds (perf_counter), uuid, content)
         self.html: deque[tuple[int, float, str, str]] = deque(maxlen=HTML_KEPT)
         self.html_seq = 0
+        #: how the scene is lit, as last received: message type (``EnvironmentMapMessage``,
+        #: ``EnableLightsMessage``, ``AmbientLightMessage``, ...) -> the message
+        self.lighting: dict[str, dict] = {}
         self.bytes_received = 0
         self.batches = 0
         self.closed = False
@@ -104,7 +107,9 @@ class ViserClient:
     def _take(self, m: dict, t: float) -> None:
         kind = m.get("type", "")
         uuid = m.get("uuid")
-        if kind == "GuiRemoveMessage":
+        if kind in ("EnvironmentMapMessage", "EnableLightsMessage") or kind.endswith("LightMessage"):
+            self.lighting[kind] = m
+        elif kind == "GuiRemoveMessage":
             self.elements.pop(uuid, None)
         elif kind == "GuiUpdateMessage" and uuid in self.elements:
             upd = m.get("updates", {})

@@ -76,6 +76,22 @@ def test_each_browser_has_its_own_frame_and_layers(app):
     assert app.session.client_id is None and app.session.frame == 0  # the API's session is back
 
 
+def test_every_browser_gets_a_scene_lit_by_lamps_without_an_environment_map_or_shadows(app):
+    # What keeps a browser without a GPU fast (docs/web-ui.md): viser's image-based environment map and its
+    # shadow maps are off for every page, and an ambient light keeps the faces turned from the lamps lit.
+    clients, _ = _connect(app, 2)
+    try:
+        for c in clients:
+            assert c.wait(lambda c=c: len(c.lighting) >= 3, 10), c.lighting
+            env, lamps = c.lighting["EnvironmentMapMessage"], c.lighting["EnableLightsMessage"]
+            assert env["hdri_data"] is None
+            assert lamps["enabled"] and not lamps["cast_shadow"]
+            assert c.lighting["AmbientLightMessage"]["props"]["intensity"] > 0
+    finally:
+        for c in clients:
+            c.close()
+
+
 def test_a_what_if_does_not_hold_up_another_browsers_scrubbing(app, capfd):
     clients, (a, b) = _connect(app, 2)
     try:
