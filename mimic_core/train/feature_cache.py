@@ -29,21 +29,32 @@ they train at the same speed:
   patch grid (Nc, Dp, h, w) of the current one;
 - online-correction frames (``online-<digest>-<S>-feat-<key>``): one row per drive step, as a frame
   cache's; a sample takes its history window's rows.
+
+Runs trained at once on one cache folder (``mimic experiment`` trains two at a time) share the work of a
+log's features: a build holds a lock beside its sidecar (``.<sidecar stem>.lock``, ``flock``), and
+:func:`ensure_features` with ``wait=False`` leaves a cache another process is building to it, so two
+runs that relight the same logs each compute half of the relit caches instead of all of them twice.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock, every process builds what it needs
+    fcntl = None  # type: ignore[assignment]
 
 from mimic_core.train.errors import CacheError
 from mimic_core.train.frame_cache import _publish, open_cache
@@ -115,6 +126,25 @@ def _fresh(side: Path, meta: dict) -> bool:
     except (OSError, ValueError, CacheError):
         pass
     return False
+
+
+@contextlib.contextmanager
+def build_lock(side: Path, wait: bool = True) -> Iterator[bool]:
+    """Hold the lock of the cache ``side`` while it is built (another process building it waits, or with
+    ``wait=False`` is told so); yields whether this process holds it."""
+    if fcntl is None:
+        yield True
+        return
+    with open(side.with_name(f".{side.stem}.lock"), "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _build(
@@ -195,12 +225,15 @@ def ensure_features(
     progress: Callable[[int, int], None] | None = None,
     style: str | None = None,
     relighting: Relighting | None = None,
-) -> tuple[Path, bool]:
+    wait: bool = True,
+) -> tuple[Path, bool | None]:
     """The feature cache of one frame cache for ``policy``'s frozen backbone: (its sidecar, built now).
 
     style: the features of the frames relit with this style (foreground from the frame cache's
     masks) by ``relighting`` (a :class:`~mimic_core.expansion.relight.Relighting`, default settings
     if None), as the dataset's sensor augmentation relights them.
+    wait: when another process is building this cache, wait for it (True) or return at once with
+    ``built`` None (the cache not there yet).
     """
     frame_sidecar = Path(frame_sidecar)
     frames = open_cache(frame_sidecar)
@@ -223,7 +256,12 @@ def ensure_features(
             return imgs
         return relighter.frames(imgs, None if frames.fg is None else np.asarray(frames.fg[a:b]), style)
 
-    _build(side, policy, len(frames), images, None, meta, batch, progress)
+    with build_lock(side, wait) as held:
+        if not held:
+            return side, None
+        if _fresh(side, meta):  # built by another process while this one waited
+            return side, False
+        _build(side, policy, len(frames), images, None, meta, batch, progress)
     return side, True
 
 

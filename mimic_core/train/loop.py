@@ -340,21 +340,33 @@ def attach_backbone_features(
         return None if progress is None else (lambda d, t: progress(what, d, t))
 
     for ds in datasets:
-        sidecars, relit = {}, {}
+        sidecars, relit, frames = {}, {}, {}
         for name, ld in ds.logs.items():
             if ld.sidecar is None:
                 raise TrainError(f"{name}: opened without images, so it has no frames to cache features of")
+            frames[name] = ld.sidecar
             sidecars[name] = ensure_features(ld.sidecar, policy, key, progress=report(f"{name} features"))[0]
-            if ds.cfg.relight:
-                for style in ds.cfg.relight_styles:
-                    relit.setdefault(style, {})[name] = ensure_features(
-                        ld.sidecar,
+        if ds.cfg.relight:
+            # First every relit cache no other process is building (runs trained at once share the work),
+            # then, waiting, those that were being built elsewhere.
+            pending = [(name, style) for name in sidecars for style in ds.cfg.relight_styles]
+            for wait in (False, True):
+                later = []
+                for name, style in pending:
+                    side, built = ensure_features(
+                        frames[name],
                         policy,
                         key,
                         progress=report(f"{name} features, {style}"),
                         style=style,
                         relighting=relighting,
-                    )[0]
+                        wait=wait,
+                    )
+                    if built is None:
+                        later.append((name, style))
+                    else:
+                        relit.setdefault(style, {})[name] = side
+                pending = later
         corrective = (
             ensure_corrective_features(ds, policy, key, progress=report("corrective features"))[0]
             if ds.n_corrective

@@ -127,3 +127,63 @@ def test_corrective_features_equal_the_backbone_on_the_views(sim_catalog, sim_ex
     torch.testing.assert_close(_outputs(frozen_policy, got), _outputs(frozen_policy, want), atol=1e-5, rtol=1e-5)
     side, built = ensure_corrective_features(feats, frozen_policy)
     assert not built and side.parent == feats.cache_dir
+
+
+def test_a_cache_another_process_is_building_is_left_to_it_or_waited_for(sim_catalog, frozen_policy, tmp_path):
+    # flock locks belong to an open file, so a lock held here stands for another process's build
+    from mimic_core.train.feature_cache import build_lock
+
+    log = sim_catalog.parent / "logs" / "log_000.mcap"
+    cache, _ = ensure_cache(log, 64, tmp_path)
+    side = cache.sidecar.with_name(f"{cache.sidecar.stem}-feat-{backbone_key(frozen_policy)}.json")
+    with build_lock(side) as held:
+        assert held
+        assert ensure_features(cache.sidecar, frozen_policy, wait=False) == (side, None)
+        assert not side.exists()  # left to the other builder
+    assert ensure_features(cache.sidecar, frozen_policy, wait=False) == (side, True)
+    assert ensure_features(cache.sidecar, frozen_policy, wait=False) == (side, False)
+
+
+def test_two_runs_at_once_build_each_relit_cache_once(sim_catalog, frozen_policy, tmp_path, monkeypatch):
+    """Two trainings that relight the same logs (an experiment's rows trained two at a time) split the
+    relit caches between them: each is computed once, and both runs get every style's."""
+    import threading
+    import time
+
+    from mimic_core.train import feature_cache
+    from mimic_core.train.loop import attach_backbone_features
+
+    built: list[str] = []
+    build = feature_cache._build
+
+    def slow_build(side, *args, **kwargs):
+        built.append(side.name)
+        time.sleep(0.3)  # long enough for the other run to reach the same caches
+        return build(side, *args, **kwargs)
+
+    monkeypatch.setattr(feature_cache, "_build", slow_build)
+    styles = ("night", "dusk", "rain")
+    cfg = DataConfig.for_model(4, 64, relight=True, relight_styles=styles)
+    runs = [PolicyDataset(sim_catalog, "val", cfg, cache_dir=tmp_path) for _ in range(2)]
+    policies = [frozen_policy, MimicPolicy(frozen_policy.config, frozen_policy.anchors)]
+    policies[1].load_state_dict(frozen_policy.state_dict())  # the same backbone weights: one key
+    errors = []
+
+    def train_like(policy, ds):
+        try:
+            attach_backbone_features(policy, [ds])
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=train_like, args=pair) for pair in zip(policies, runs, strict=True)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+    assert not errors, errors
+    logs = len(runs[0].logs)
+    relit = [n for n in built if any(f"-{st}-" in n for st in styles)]
+    assert sorted(relit) == sorted(set(relit)) and len(relit) == logs * len(styles)  # each once, all built
+    for ds in runs:
+        assert set(ds._relit_features) == set(styles)
+        assert all(len(by_log) == logs for by_log in ds._relit_features.values())
