@@ -2,9 +2,9 @@
 
 ``curate_log`` runs the pipeline on one log; ``curate`` runs it over many
 (optionally in worker processes), skips logs already in the catalog with the
-same content hash, settings and rules version (:data:`RULES_VERSION`), reports and skips logs that fail to read, and
-writes the catalog atomically (nothing when every log failed, so a catalog
-already there is kept). What the reader recovered from in a log
+same content hash, settings and rules version (:data:`RULES_VERSION`),
+reports and skips logs that fail to read, and writes the catalog atomically
+(nothing when every log failed, so a catalog already there is kept). What the reader recovered from in a log
 (``log.issues``: truncation, bad chunks, ...) is issued as a
 :class:`~mimic_core.errors.LogWarning` while it is curated, wherever it runs,
 and kept in the catalog's ``log_issues`` column. Reading the catalog back is a lazy polars scan,

@@ -172,9 +172,8 @@ def catalog_content(catalog: Path) -> list:
     had a version gives rows without it, so the runs named after it keep their names."""
     from mimic_core.curation.catalog import scan_catalog, with_later_columns
 
-    cols = ("log", "log_hash", "config_hash", "rules_version")
-    df = with_later_columns(scan_catalog(catalog)).select(cols).unique().sort("log").collect()
-    return [[v for k, v in zip(cols, r, strict=True) if v is not None or k != "rules_version"] for r in df.iter_rows()]
+    df = with_later_columns(scan_catalog(catalog)).select("log", "log_hash", "config_hash", "rules_version")
+    return [list(r) if r[3] is not None else list(r[:3]) for r in df.unique().sort("log").collect().iter_rows()]
 
 
 def split_counts(catalog: Path) -> dict:

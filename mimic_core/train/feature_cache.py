@@ -30,8 +30,8 @@ they train at the same speed:
 - online-correction frames (``online-<digest>-<S>-feat-<key>``): one row per drive step, as a frame
   cache's; a sample takes its history window's rows.
 
-Runs trained at once on one cache folder (``mimic experiment`` trains two at a time) share the work of a
-log's features: a build holds a lock beside its sidecar (``.<sidecar stem>.lock``, ``flock``), and
+Runs trained at once on one cache folder (``mimic experiment`` trains two at a time) never compute one
+cache twice at once: a build holds a lock beside its sidecar (``.<sidecar stem>.lock``, ``flock``), and
 :func:`ensure_features` with ``wait=False`` leaves a cache another process is building to it, so two
 runs that relight the same logs each compute half of the relit caches instead of all of them twice.
 """
@@ -147,6 +147,21 @@ def build_lock(side: Path, wait: bool = True) -> Iterator[bool]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _reuse_or_build(side: Path, meta: dict, build: Callable[[], None], wait: bool = True) -> tuple[Path, bool | None]:
+    """``(side, built now)``: the cache ``side`` reused when fresh, else built by ``build()`` under its
+    :func:`build_lock`, so no two processes compute one cache at once (``built`` None: another process
+    is building it and ``wait`` is False)."""
+    if _fresh(side, meta):
+        return side, False
+    with build_lock(side, wait) as held:
+        if not held:
+            return side, None
+        if _fresh(side, meta):  # built by another process while this one waited
+            return side, False
+        build()
+    return side, True
+
+
 def _build(
     side: Path,
     policy,
@@ -247,8 +262,6 @@ def ensure_features(
         relighter = relighting or Relighting()
         meta["relight"] = relighter.describe(style)
     side = _sidecar(frame_sidecar, key, style, meta.get("relight"))
-    if _fresh(side, meta):
-        return side, False
 
     def images(a: int, b: int) -> np.ndarray:
         imgs = np.asarray(frames.images[a:b])
@@ -256,13 +269,9 @@ def ensure_features(
             return imgs
         return relighter.frames(imgs, None if frames.fg is None else np.asarray(frames.fg[a:b]), style)
 
-    with build_lock(side, wait) as held:
-        if not held:
-            return side, None
-        if _fresh(side, meta):  # built by another process while this one waited
-            return side, False
-        _build(side, policy, len(frames), images, None, meta, batch, progress)
-    return side, True
+    return _reuse_or_build(
+        side, meta, lambda: _build(side, policy, len(frames), images, None, meta, batch, progress), wait
+    )
 
 
 def ensure_corrective_features(
@@ -351,10 +360,8 @@ def _dataset_features(
     digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
     dataset.cache_dir.mkdir(parents=True, exist_ok=True)
     side = dataset.cache_dir / f"{prefix}-{digest}-{dataset.cfg.image_size}-feat-{meta['key']}.json"
-    if _fresh(side, meta):
-        return side, False
-    _build(side, policy, n, images, views, meta, batch, progress)
-    return side, True
+    side, built = _reuse_or_build(side, meta, lambda: _build(side, policy, n, images, views, meta, batch, progress))
+    return side, bool(built)  # waited for: never None
 
 
 __all__ = [
