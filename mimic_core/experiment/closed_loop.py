@@ -245,7 +245,7 @@ def row_stats(rows: Iterable[Variant], drives: dict, route_seed: int) -> list[di
 
 
 #: the trained MIMIC rows, and which of them add expansion to the no-expansion row
-MIMIC_ROWS = ("mimic", "relight", "corrective", "relight-corrective", "online")
+MIMIC_ROWS = ("mimic", "relight", "corrective", "relight-corrective", "online", "corrective-hg", "online-hg")
 
 
 def verdicts(table: list[dict]) -> list[str]:

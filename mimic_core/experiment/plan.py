@@ -48,6 +48,8 @@ class Variant:
     #: online corrections: the key of the row whose trained run drives the collection routes and is
     #: fine-tuned on its own relabelled states (:mod:`mimic_core.eval.closed_loop.online`)
     online_from: str | None = None
+    #: run only when ``--rows`` names it (a variant of the method beside the paper's rows)
+    optional: bool = False
 
     @property
     def trained(self) -> bool:
@@ -55,6 +57,7 @@ class Variant:
 
 
 MIMIC = Variant("MIMIC", "mimic")
+HISTORY_GRID = {"coarse_grid": 4}  # the cpu-small-hg preset's change
 EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
     "main": (
         Variant("CV", "cv", baseline="cv"),
@@ -88,6 +91,22 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         Variant("MIMIC + both", "relight-corrective", relight=True, expansions=True),
         # the reference the paper's method suggests: what the policy's own states, relabelled, would give
         Variant("MIMIC + online corrections (privileged)", "online", expansions=True, online_from="corrective"),
+        # the same two rows with the cpu-small-hg history (each earlier frame's 4 x 4 patch grid)
+        Variant(
+            "MIMIC + corrective expansion, history grid",
+            "corrective-hg",
+            expansions=True,
+            model=HISTORY_GRID,
+            optional=True,
+        ),
+        Variant(
+            "MIMIC + online corrections, history grid (privileged)",
+            "online-hg",
+            expansions=True,
+            model=HISTORY_GRID,
+            online_from="corrective-hg",
+            optional=True,
+        ),
     ),
 }
 
@@ -221,10 +240,11 @@ def scale(name: str) -> Scale:
     return SCALES[name]
 
 
-def variants(experiment: str) -> tuple[Variant, ...]:
+def variants(experiment: str, optional: bool = True) -> tuple[Variant, ...]:
+    """The experiment's rows; ``optional=False``: without those run only when named."""
     if experiment not in EXPERIMENTS:
         raise ConfigError(f"experiment: {experiment!r} is not one of {', '.join(EXPERIMENTS)}")
-    return EXPERIMENTS[experiment]
+    return tuple(v for v in EXPERIMENTS[experiment] if optional or not v.optional)
 
 
 def training_settings(variant: Variant, sc: Scale) -> dict:

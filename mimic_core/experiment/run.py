@@ -520,7 +520,7 @@ def run_experiment(
 ) -> ExperimentResult:
     """Run ``experiment`` (``main``, ``heads``, ``data``, ``closed-loop``) at scale ``sc`` into ``out``; see the
     module docstring (and :mod:`.closed_loop` for the drives of ``closed-loop``). ``only``: the keys of the
-    rows to run (default all; the table lists the others as not run)."""
+    rows to run (default all but the optional ones; the table lists the others as not run)."""
     from mimic_core.experiment.table import write_outputs
 
     rows = variants(experiment)
@@ -534,14 +534,16 @@ def run_experiment(
         rows = tuple(v for v in rows if v.key in set(only))
         if not any(v.trained for v in rows):
             raise ConfigError("experiment: --rows needs at least one trained row (the baselines score its test split)")
+    else:
+        rows = variants(experiment, optional=False)
     seeds = sc.seeds if seeds is None else seeds
     if not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"experiment: seeds={seeds!r} must be an integer >= 1")
     t0 = time.perf_counter()
     out = Path(out)
     timings: dict = {}
+    check_online_rows(rows, sc)  # before the data: a bad --rows must not cost a simulation
     data = prepare_data(out / "data", sc, logs, any(v.expansions for v in rows), progress, timings)
-    check_online_rows(rows, sc)
     jobs = [
         (v, sc, data, out / "runs" / run_name(v, sc, data.key) / f"seed{seed}", seed, threads, device)
         for seed in range(seeds)
@@ -563,7 +565,7 @@ def run_experiment(
         drives = drive_rows(rows, records, out, sc, progress)
         timings["closed_loop_s"] = round(time.perf_counter() - t, 1)
         timings["total_s"] = round(time.perf_counter() - t0, 1)
-        skipped = [v.name for v in variants(experiment) if v not in rows]
+        skipped = [v.name for v in variants(experiment, optional=False) if v not in rows]
         table, results = write_closed_loop(
             out, sc, seeds, rows, records, drives, data, timings, command, not_run=skipped
         )

@@ -46,7 +46,7 @@ LOSS_HEADS = HEAD_NAMES + ("QF",)
 ARCHITECTURES = ("mimic", "vint", "citywalker")
 #: fields left out of ``to_dict`` (and so of the hash) at their default, so configs written before they
 #: existed keep their hash
-OPTIONAL_DEFAULTS = {"architecture": "mimic", "loss_heads": LOSS_HEADS}
+OPTIONAL_DEFAULTS = {"architecture": "mimic", "loss_heads": LOSS_HEADS, "coarse_grid": 0}
 
 
 def _fail(where: str, name: str, value: Any, problem: str) -> None:
@@ -135,6 +135,10 @@ class ModelConfig:
     ffn_mult: int = 4
     dropout: float = 0.1
     fine_grid: int = 8
+    #: 0: a history frame's coarse token is its global embedding (the paper's); g > 0: plus its patch
+    #: grid average-pooled to g x g, so where things are in each earlier frame (a person moving across
+    #: the view) reaches the decoder (the ``cpu-small-hg`` preset)
+    coarse_grid: int = 0
     anchors_per_horizon: int = 64
     horizons: tuple[int, ...] = (5, 10, 20, 40)
     qf_steps: int = 10
@@ -194,6 +198,7 @@ class ModelConfig:
             "final_modes",
         ):
             _check_int(w, name, getattr(self, name))
+        _check_int(w, "coarse_grid", self.coarse_grid, lo=0)
         if self.hidden % self.heads:
             _fail(w, "hidden", self.hidden, f"must be divisible by heads={self.heads!r}")
         multiple = self.image_multiple
@@ -207,6 +212,15 @@ class ModelConfig:
                 w,
                 "fine_grid",
                 self.fine_grid,
+                f"is larger than the backbone's {grid}x{grid} patch grid at image_size={self.image_size!r}",
+            )
+        if self.coarse_grid and self.architecture != "mimic":
+            _fail(w, "coarse_grid", self.coarse_grid, f"is for the mimic architecture, not {self.architecture}")
+        if self.coarse_grid > grid:
+            _fail(
+                w,
+                "coarse_grid",
+                self.coarse_grid,
                 f"is larger than the backbone's {grid}x{grid} patch grid at image_size={self.image_size!r}",
             )
         if (
@@ -358,10 +372,12 @@ PRESETS: dict[str, ModelConfig] = {
         anchors_per_horizon=8,
     ),
 }
+# cpu-small whose history frames each bring a 4 x 4 summary of where things are in them (``coarse_grid``)
+PRESETS["cpu-small-hg"] = PRESETS["cpu-small"].replace(coarse_grid=4)
 
 
 def preset(name: str) -> ModelConfig:
-    """The preset called ``name`` (``paper``, ``cpu-small``, ``tiny``)."""
+    """The preset called ``name`` (``paper``, ``cpu-small``, ``tiny``, ``cpu-small-hg``)."""
     if name not in PRESETS:
         raise ConfigError(f"model config: preset={name!r} is not one of {', '.join(PRESETS)}")
     return PRESETS[name]

@@ -3,9 +3,10 @@
 Two halves, split where streaming inference caches:
 
 - :class:`FrameEncoder` (per frame, no time dependence): backbone -> the frame's
-  coarse embedding ``(D,)`` (global embedding, LayerNorm, linear) and its fine
-  tokens ``(G*G, D)`` (patch grid average-pooled to ``G x G``, LayerNorm,
-  linear). A history frame's coarse embedding does not change as time moves on,
+  coarse embedding ``(D,)`` (global embedding, LayerNorm, linear; with
+  ``coarse_grid`` g > 0 plus the patch grid average-pooled to ``g x g``,
+  flattened, LayerNorm, linear) and its fine tokens ``(G*G, D)`` (patch grid
+  average-pooled to ``G x G``, LayerNorm, linear). A history frame's coarse embedding does not change as time moves on,
   so a stream encodes each frame once.
 - :class:`ContextEncoder` (per step): FiLM of each history frame's coarse
   embedding by its time offset (``e * (1 + gamma(dt)) + beta(dt)``), the current
@@ -79,13 +80,31 @@ class FrameEncoder(BackboneModule):
         d = config.hidden
         self.coarse_proj = nn.Sequential(nn.LayerNorm(self.backbone.global_dim), nn.Linear(self.backbone.global_dim, d))
         self.fine_proj = nn.Sequential(nn.LayerNorm(self.backbone.patch_dim), nn.Linear(self.backbone.patch_dim, d))
+        g = config.coarse_grid
+        if g:
+            # The global embedding pools away where things are; a small grid keeps it, so that the
+            # history shows how a person moved. Zero-initialised: training starts from the global one.
+            n = self.backbone.patch_dim * g * g
+            self.coarse_grid_proj = nn.Sequential(nn.LayerNorm(n), nn.Linear(n, d))
+            nn.init.zeros_(self.coarse_grid_proj[-1].weight)
+            nn.init.zeros_(self.coarse_grid_proj[-1].bias)
 
     def forward(self, images: torch.Tensor, fine: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
         glob, patches = self.run_backbone(images)
-        coarse = self.coarse_proj(glob)
+        coarse = self.encode_coarse(glob, patches)
         if not fine:
             return coarse, None
         return coarse, self.pool_fine(patches)
+
+    def encode_coarse(self, glob: torch.Tensor, patches: torch.Tensor | None) -> torch.Tensor:
+        """``glob (N, Dg)``, ``patches (N, Dp, h, w)`` (read only with ``coarse_grid``) -> coarse (N, D)."""
+        coarse = self.coarse_proj(glob)
+        c = self.config
+        if not c.coarse_grid:
+            return coarse
+        assert patches is not None, "coarse_grid needs every frame's patch grid"
+        grid = pool_patch_grid(patches, c.coarse_grid, c.image_size // c.patch_stride)
+        return coarse + self.coarse_grid_proj(grid.flatten(1))
 
     def pool_fine(self, patches: torch.Tensor) -> torch.Tensor:
         """Patch grid (N, Dp, h, w) -> fine tokens (N, G*G, D)."""

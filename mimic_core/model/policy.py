@@ -71,7 +71,8 @@ class FrameInputs:
                 raise ConfigError("policy batch: backbone features given but freeze_backbone is false")
             (dg,), (dp, h, w) = self.backbone_feature_shapes
             b = batch[FEATURE_KEYS[0]].shape[0]
-            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: (b, dp, h, w)}
+            patches = (b, c.history, dp, h, w) if c.coarse_grid else (b, dp, h, w)
+            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: patches}
         else:
             images = batch["images"]
             if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):
@@ -123,14 +124,22 @@ class MimicPolicy(FrameInputs, nn.Module):
         """``images (B, T_h, 3, H, W)`` uint8 -> coarse (B, T_h, D), fine tokens of the last frame (B, G*G, D)."""
         b, t = images.shape[:2]
         glob, patches = self.frame_encoder.run_backbone(images.reshape(b * t, *images.shape[2:]))
-        last = patches.reshape(b, t, *patches.shape[1:])[:, -1]
-        return self.encode_backbone_features(glob.reshape(b, t, -1), last)
+        patches = patches.reshape(b, t, *patches.shape[1:])
+        return self.encode_backbone_features(
+            glob.reshape(b, t, -1), patches if self.config.coarse_grid else patches[:, -1]
+        )
 
     def encode_backbone_features(self, glob: torch.Tensor, patches: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Backbone outputs -> tokens: ``glob (B, T_h, Dg)`` of every history frame and ``patches
-        (B, Dp, h, w)`` of the current one -> coarse (B, T_h, D), fine (B, G*G, D)."""
+        """Backbone outputs -> tokens: ``glob (B, T_h, Dg)`` of every history frame and ``patches``
+        of the current one ``(B, Dp, h, w)`` (with ``coarse_grid``: of every history frame, ``(B, T_h,
+        Dp, h, w)``) -> coarse (B, T_h, D), fine (B, G*G, D)."""
         fe = self.frame_encoder
-        return fe.coarse_proj(glob), fe.pool_fine(patches)
+        if not self.config.coarse_grid:
+            return fe.coarse_proj(glob), fe.pool_fine(patches)
+        b, t = glob.shape[:2]
+        flat = patches.reshape(b * t, *patches.shape[2:])
+        coarse = fe.encode_coarse(glob.reshape(b * t, -1), flat).reshape(b, t, -1)
+        return coarse, fe.pool_fine(patches[:, -1])
 
     def decode(
         self,
@@ -170,7 +179,8 @@ class MimicPolicy(FrameInputs, nn.Module):
 
         With a frozen backbone the batch may carry the backbone's outputs instead of images
         (``backbone_global`` (B, T_h, Dg) and ``backbone_patches`` (B, Dp, h, w) of the current
-        frame, from :meth:`backbone_features`), so a training loop can cache them per frame.
+        frame, with ``coarse_grid`` (B, T_h, Dp, h, w) of every history frame, from
+        :meth:`backbone_features`), so a training loop can cache them per frame.
         ``all_layers=False``: only the last decoder layer's heads run (inference).
         ``lazy_trajectories``: each layer's ``trajs`` are computed when read
         (:class:`~mimic_core.model.decoder.HeadTrajectories`), so a training step, whose loss reads

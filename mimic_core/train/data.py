@@ -383,6 +383,7 @@ class PolicyDataset(Dataset):
         self._online_features: list[Path] | None = None
         self._caches: dict = {}
         self._features: dict[int, Path] | None = None
+        self._history_patches = False  # feature items carry every history frame's patch grid
         self._relit_features: dict[str, dict[int, Path]] = {}
         self._corrective_features: Path | None = None
         self._feature_maps: dict = {}
@@ -539,6 +540,7 @@ class PolicyDataset(Dataset):
         relit: dict[str, dict[str, Path]] | None = None,
         corrective: Path | None = None,
         online: list[Path] | None = None,
+        history_patches: bool = False,
     ) -> None:
         """Serve a frozen backbone's cached outputs instead of images (:mod:`.feature_cache`).
 
@@ -548,7 +550,8 @@ class PolicyDataset(Dataset):
         online: the same for its online-correction samples, one per collect-online folder in the dataset's
         order (needed with ``online``).
         Items then carry ``backbone_global`` (T_h, Dg) and ``backbone_patches`` (Dp, h, w) of the current
-        frame in place of ``images``, and the model gives the outputs it would give on the images.
+        frame in place of ``images`` (``history_patches``: (T_h, Dp, h, w) of every history frame, for a
+        model with ``coarse_grid``), and the model gives the outputs it would give on the images.
         """
         if self.cfg.relight:
             missing = [st for st in self.cfg.relight_styles if st not in (relit or {})]
@@ -560,12 +563,21 @@ class PolicyDataset(Dataset):
             raise DataError("cached backbone features with expansions need the corrective samples' features")
         if self.n_online and online is None:
             raise DataError("cached backbone features with online samples need the online samples' features")
+        self._history_patches = history_patches
         self._features = {self._log_names.index(name): Path(p) for name, p in sidecars.items()}
         self._relit_features = {
             st: {self._log_names.index(name): Path(p) for name, p in by_log.items()}
             for st, by_log in (relit or {}).items()
         }
         self._corrective_features = None if corrective is None else Path(corrective)
+        if self._corrective_features is not None:
+            views = open_features(self._corrective_features).patches.ndim == 5  # (Nc, T_h, Dp, h, w)
+            if views != history_patches:
+                raise DataError(
+                    f"{self._corrective_features}: corrective features with "
+                    f"{'every' if views else 'the current'} view's patch grid, the model reads "
+                    f"{'every history frame' if history_patches else 'the current frame'}'s"
+                )
         self._online_features = None if online is None else [Path(p) for p in online]
         feats, folders = self._online_features, (self.online.folders if self.online is not None else None)
         if feats is not None and folders is not None and len(feats) != len(folders):
@@ -580,13 +592,18 @@ class PolicyDataset(Dataset):
             f = self._feature_maps[(li, style)] = open_features(side)
         return f
 
+    def _feature_view(self, f, rows: np.ndarray) -> dict:
+        """A history window's cached backbone outputs (rows of one feature cache, oldest first)."""
+        patches = f.patches[rows] if self._history_patches else f.patches[rows[-1]]
+        return {"backbone_global": f.glob[rows], "backbone_patches": patches}
+
     def _regular(self, i: int, aug_seed: int | None) -> dict:
         style = self._draw_style(aug_seed) if self.cfg.relight and aug_seed is not None else None
         li = int(self.log_of[i])
         rows = self.rows[i]
         if self._features is not None:
             f = self._feature_map(li, style)
-            view = {"backbone_global": f.glob[rows], "backbone_patches": f.patches[rows[-1]]}
+            view = self._feature_view(f, rows)
         else:
             cache = self._cache(li)
             images = np.asarray(cache.images[rows])  # (T_h, S, S, 3)
@@ -658,7 +675,7 @@ class PolicyDataset(Dataset):
             if f is None:
                 f = self._feature_maps[("online", i)] = open_features(self._online_features[i])
             rows = self.online.window_rows(j) - self.online.folder_starts[i]  # a drive is in one folder
-            view = {"backbone_global": f.glob[rows], "backbone_patches": f.patches[rows[-1]]}
+            view = self._feature_view(f, rows)
         return make_item({**self.online.arrays(j), **view}, self.online.meta(j))
 
     def corrective_views(self, j: int) -> np.ndarray:

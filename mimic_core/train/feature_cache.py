@@ -26,7 +26,8 @@ they train at the same speed:
 - corrective samples' views are fixed once ``mimic expand`` wrote them
   (``expansion-<digest>-<S>-feat-<key>``, the digest over the expansion index and the
   dataset's corrective rows): global outputs (Nc, T_h, Dg) of every history view and the
-  patch grid (Nc, Dp, h, w) of the current one;
+  patch grid (Nc, Dp, h, w) of the current one (for a model with ``coarse_grid``, which reads
+  every view's grid: (Nc, T_h, Dp, h, w), a cache of its own);
 - online-correction frames (``online-<digest>-<S>-feat-<key>``): one row per drive step, as a frame
   cache's; a sample takes its history window's rows.
 
@@ -171,17 +172,20 @@ def _build(
     meta: dict,
     batch: int,
     progress: Callable[[int, int], None] | None,
+    view_patches: bool = False,
 ) -> None:
     """Compute and publish the features of ``n`` items; ``images(a, b)`` gives items a..b-1's images,
     (b - a, S, S, 3) uint8 (``views`` None) or (b - a, views, S, S, 3) (``views`` per item: global
-    outputs of each, the patch grid of the last)."""
+    outputs of each, the patch grid of the last, or of each with ``view_patches``)."""
     (dg,), pshape = policy.backbone_feature_shapes
     gshape = (n, dg) if views is None else (n, views, dg)
+    if views is not None and view_patches:
+        pshape = (views, *pshape)
     folder, stem = side.parent, side.stem
     tmps = []
     try:
         arrays = []
-        for shape in (gshape, (n, *pshape)):
+        for shape in (gshape, (n, *pshape)):  # pshape: per item
             fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npy")
             os.close(fd)
             tmps.append(Path(tmp))
@@ -201,7 +205,8 @@ def _build(
                     arrays[0][a:b], arrays[1][a:b] = g, p
                 else:
                     arrays[0][a:b] = g.reshape(b - a, views, dg)
-                    arrays[1][a:b] = p.reshape(b - a, views, *pshape)[:, -1]
+                    p = p.reshape(b - a, views, *p.shape[1:])
+                    arrays[1][a:b] = p if view_patches else p[:, -1]
                 if progress is not None:
                     progress(b, n)
         policy.train(was_training)
@@ -282,7 +287,8 @@ def ensure_corrective_features(
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Path, bool]:
     """The features of a :class:`~mimic_core.train.data.PolicyDataset`'s corrective samples' views (as
-    the dataset gives them: the last T_h, resized to S), in its cache folder: (the sidecar, built now)."""
+    the dataset gives them: the last T_h, resized to S), in its cache folder: (the sidecar, built now).
+    A policy with ``coarse_grid`` gets every view's patch grid, the others the current view's."""
     from mimic_core.train.data import catalog_hash
 
     if dataset.corrective is None or dataset.expansions is None:
@@ -299,11 +305,16 @@ def ensure_corrective_features(
         "history": c.history,
         "image_size": c.image_size,
     }
+    view_patches = bool(getattr(policy.config, "coarse_grid", 0))
+    if view_patches:  # only then, so the caches written before keep their names
+        meta["view_patches"] = "all"
 
     def views(a: int, b: int) -> np.ndarray:
         return np.stack([dataset.corrective_views(j) for j in range(a, b)])
 
-    return _dataset_features(dataset, "expansion", meta, policy, len(rows), views, c.history, batch, progress)
+    return _dataset_features(
+        dataset, "expansion", meta, policy, len(rows), views, c.history, batch, progress, view_patches
+    )
 
 
 def ensure_online_features(
@@ -354,13 +365,16 @@ def _dataset_features(
     views: int | None,
     batch: int,
     progress: Callable[[int, int], None] | None,
+    view_patches: bool = False,
 ) -> tuple[Path, bool]:
     """The features of ``n`` items a dataset makes (not a log's frames) in its cache folder, named
     ``<prefix>-<digest of meta>-<S>-feat-<key>``: reused when fresh, else built (:func:`_build`)."""
     digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
     dataset.cache_dir.mkdir(parents=True, exist_ok=True)
     side = dataset.cache_dir / f"{prefix}-{digest}-{dataset.cfg.image_size}-feat-{meta['key']}.json"
-    side, built = _reuse_or_build(side, meta, lambda: _build(side, policy, n, images, views, meta, batch, progress))
+    side, built = _reuse_or_build(
+        side, meta, lambda: _build(side, policy, n, images, views, meta, batch, progress, view_patches)
+    )
     return side, bool(built)  # waited for: never None
 
 

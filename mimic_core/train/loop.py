@@ -373,7 +373,8 @@ def attach_backbone_features(
             else None
         )
         online = ensure_online_features(ds, policy, key, progress=report("online features"))[0] if ds.n_online else None
-        ds.attach_features(sidecars, relit or None, corrective, online)
+        history_patches = bool(getattr(policy.config, "coarse_grid", 0))
+        ds.attach_features(sidecars, relit or None, corrective, online, history_patches=history_patches)
 
 
 def init_weights(policy: PolicyNet, source: str | os.PathLike[str]) -> Path:

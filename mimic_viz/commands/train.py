@@ -34,7 +34,11 @@ D = TRAIN_DEFAULTS
 def train_cmd(
     catalog: Path = typer.Option(..., "--catalog", help="Catalog parquet from `mimic curate`."),
     out: Path = typer.Option(..., "--out", metavar="RUN_DIR", help="Run directory (checkpoints, metrics, tb/)."),
-    preset: str = typer.Option(D["preset"], "--preset", help="Model preset: paper, cpu-small or tiny."),
+    preset: str = typer.Option(
+        D["preset"],
+        "--preset",
+        help="Model preset: paper, cpu-small, cpu-small-hg (cpu-small whose history frames keep a 4x4 grid) or tiny.",
+    ),
     arch: str = typer.Option(
         "mimic",
         "--arch",

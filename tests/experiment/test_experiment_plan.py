@@ -75,3 +75,18 @@ def test_scale_training_fields_take_train_config_defaults():
             assert default != TRAIN_DEFAULTS[name], f"{name}: the same as TrainConfig's, drop it from the allow-list"
         else:
             assert default == TRAIN_DEFAULTS[name], name
+
+
+def test_optional_rows_run_only_when_named_and_a_bad_rows_list_fails_before_any_data(tmp_path):
+    from mimic_core.errors import ConfigError
+    from mimic_core.experiment.plan import variants
+    from mimic_core.experiment.run import run_experiment
+
+    every = {v.key for v in variants("closed-loop")}
+    default = {v.key for v in variants("closed-loop", optional=False)}
+    assert {"corrective-hg", "online-hg"} <= every - default and "online" in default
+    hg = next(v for v in variants("closed-loop") if v.key == "online-hg")
+    assert hg.online_from == "corrective-hg" and preset("cpu-small").replace(**hg.model).coarse_grid == 4
+    with pytest.raises(ConfigError, match="add it to --rows"):
+        run_experiment("closed-loop", tmp_path / "exp", SCALES["small"], only=["online-hg"])
+    assert not (tmp_path / "exp").exists()  # nothing simulated

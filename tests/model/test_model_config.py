@@ -25,6 +25,14 @@ def test_presets_have_the_stated_sizes():
     assert small.backbone == "efficientnet-lite0" and small.pretrained and small.freeze_backbone
     assert PRESETS["tiny"].backbone == "small-cnn"
     assert paper.context_tokens == 16 + 64 + 3
+    hg = PRESETS["cpu-small-hg"]
+    assert hg.coarse_grid == 4 and hg.replace(coarse_grid=0) == small
+    assert hg.context_tokens == small.context_tokens  # the grid enriches each history token, adds none
+
+
+def test_coarse_grid_off_keeps_the_hash_of_configs_written_before_it():
+    assert "coarse_grid" not in PRESETS["cpu-small"].to_dict()
+    assert PRESETS["cpu-small-hg"].to_dict()["coarse_grid"] == 4
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -58,6 +66,9 @@ def test_hash_changes_with_any_field():
         ({"nms_threshold_m": -1.0}, "nms_threshold_m=-1.0"),
         ({"qf_steps": 41}, "qf_steps=41"),
         ({"fine_grid": 40}, "fine_grid=40"),
+        ({"coarse_grid": -1}, "coarse_grid=-1"),
+        ({"coarse_grid": 17}, "coarse_grid=17"),
+        ({"coarse_grid": 2, "architecture": "vint"}, "coarse_grid=2"),
         ({"pretrained": True}, "pretrained=True"),  # dinov3 without a weights_dir
     ],
 )

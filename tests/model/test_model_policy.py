@@ -119,6 +119,36 @@ def test_cached_backbone_features_give_the_same_outputs():
         policy(dict(cached, backbone_patches=cached["backbone_patches"][:, :10]))
 
 
+def test_coarse_grid_reads_where_things_are_in_every_history_frame():
+    """cpu-small-hg: cached features (every history frame's patch grid) give the images' outputs, and the
+    earlier frames' grids matter: a history frame whose global embedding is kept but whose patches are
+    moved changes the output (without the grid it could not)."""
+    from mimic_core.model import PRESETS
+    from mimic_core.model.synthetic import synthetic_batch
+
+    config = PRESETS["cpu-small-hg"]
+    torch.manual_seed(0)
+    policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+    proj = policy.frame_encoder.coarse_grid_proj[-1]
+    assert not proj.weight.any() and not proj.bias.any()  # starts as cpu-small
+    torch.nn.init.normal_(proj.weight, std=0.05)
+    batch = synthetic_batch(config, 2)
+    b, t = batch["images"].shape[:2]
+    glob, patches = policy.backbone_features(batch["images"].flatten(0, 1))
+    cached = {k: v for k, v in batch.items() if k != "images"}
+    cached["backbone_global"] = glob.reshape(b, t, -1)
+    cached["backbone_patches"] = patches.reshape(b, t, *patches.shape[1:])
+    with torch.no_grad():
+        a, c = policy(batch).last, policy(cached).last
+        moved = dict(cached, backbone_patches=cached["backbone_patches"].clone())
+        moved["backbone_patches"][:, 0] = moved["backbone_patches"][:, 0].flip(-1)  # the oldest frame, mirrored
+        m = policy(moved).last
+    assert torch.allclose(a.scores["L"], c.scores["L"], atol=1e-5) and torch.allclose(a.qf, c.qf, atol=1e-5)
+    assert not torch.allclose(m.scores["L"], c.scores["L"], atol=1e-4)
+    with pytest.raises(ShapeError, match="backbone_patches expected"):
+        policy(dict(cached, backbone_patches=cached["backbone_patches"][:, -1]))  # the current frame's only
+
+
 def test_cached_features_need_a_frozen_backbone(tiny_policy):
     with pytest.raises(ConfigError, match="freeze_backbone"):
         tiny_policy.backbone_features(torch.zeros(1, 3, 64, 64, dtype=torch.uint8))

@@ -58,15 +58,18 @@ TINY_DINO = PRESETS["tiny"].replace(
     backbone="dinov3",
     vit=ViTConfig(hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4),
 )
-CONFIGS = [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO]
-CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3"]
+CONFIGS = [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO, PRESETS["tiny"].replace(coarse_grid=2)]
+CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3", "coarse-grid"]
 
 
 def build(config):
     torch.manual_seed(0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RandomWeightsWarning)
-        return MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+        policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
+    if config.coarse_grid:  # it starts at zero; weights that read the grid, so that a lost grid shows
+        torch.nn.init.normal_(policy.frame_encoder.coarse_grid_proj[-1].weight, std=0.2)
+    return policy
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=CONFIG_IDS)

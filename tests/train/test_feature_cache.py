@@ -30,6 +30,15 @@ def frozen_policy():
     return MimicPolicy(cfg, synthetic_anchors(cfg))
 
 
+@pytest.fixture(scope="module")
+def grid_policy(frozen_policy):
+    """The frozen tiny policy with a 2 x 2 coarse grid whose weights read it (it starts at zero)."""
+    torch.manual_seed(1)
+    policy = MimicPolicy(frozen_policy.config.replace(coarse_grid=2), frozen_policy.anchors)
+    torch.nn.init.normal_(policy.frame_encoder.coarse_grid_proj[-1].weight, std=0.2)
+    return policy
+
+
 def test_features_equal_the_backbone_and_are_reused(sim_catalog, frozen_policy, tmp_path):
     log = sim_catalog.parent / "logs" / "log_000.mcap"
     cache, _ = ensure_cache(log, 64, tmp_path)
@@ -71,6 +80,23 @@ def test_dataset_serves_features_for_the_model(sim_catalog, frozen_policy):
         lit.attach_features({})
 
 
+def test_dataset_serves_every_history_frames_patches_for_a_coarse_grid(sim_catalog, grid_policy):
+    from mimic_core.train.loop import attach_backbone_features
+
+    data = DataConfig.for_model(4, 64)
+    images = PolicyDataset(sim_catalog, "val", data)
+    feats = PolicyDataset(sim_catalog, "val", data)
+    attach_backbone_features(grid_policy, [feats])
+    bf, _ = collate([feats[i] for i in range(3)])
+    assert bf["backbone_patches"].shape[:2] == (3, 4)  # (B, T_h, Dp, h, w)
+    bi, _ = collate([images[i] for i in range(3)])
+    grid_policy.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(
+            grid_policy(bf).last.trajs["L"], grid_policy(bi).last.trajs["L"], atol=1e-5, rtol=1e-5
+        )
+
+
 def _outputs(policy, items):
     batch, _ = collate(items)
     policy.eval()
@@ -107,9 +133,13 @@ def test_relit_features_equal_the_backbone_on_the_relit_frames(sim_catalog, froz
     assert "night" in side.name and open_features(side).glob.shape[0] == open_features(feats._features[0]).glob.shape[0]
 
 
-def test_corrective_features_equal_the_backbone_on_the_views(sim_catalog, sim_expansions, frozen_policy):
+@pytest.mark.parametrize("which", ["frozen_policy", "grid_policy"])
+def test_corrective_features_equal_the_backbone_on_the_views(sim_catalog, sim_expansions, which, request):
+    """Also for a model with a coarse grid, whose cache keeps every view's patch grid (a cache of its own)."""
     from mimic_core.train.feature_cache import ensure_corrective_features
     from mimic_core.train.loop import attach_backbone_features
+
+    frozen_policy = request.getfixturevalue(which)
 
     cfg = DataConfig.for_model(4, 64, corrective_ratio=0.5)
     images = PolicyDataset(sim_catalog, "train", cfg, expansions=sim_expansions)
@@ -127,6 +157,12 @@ def test_corrective_features_equal_the_backbone_on_the_views(sim_catalog, sim_ex
     torch.testing.assert_close(_outputs(frozen_policy, got), _outputs(frozen_policy, want), atol=1e-5, rtol=1e-5)
     side, built = ensure_corrective_features(feats, frozen_policy)
     assert not built and side.parent == feats.cache_dir
+    grid = bool(frozen_policy.config.coarse_grid)
+    assert open_features(side).patches.ndim == (5 if grid else 4)
+    with pytest.raises(DataError, match="corrective features with"):  # a cache of the other kind
+        feats.attach_features(
+            {n: feats._features[i] for i, n in enumerate(feats.logs)}, corrective=side, history_patches=not grid
+        )
 
 
 def test_a_cache_another_process_is_building_is_left_to_it_or_waited_for(sim_catalog, frozen_policy, tmp_path):
