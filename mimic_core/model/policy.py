@@ -72,7 +72,7 @@ class FrameInputs:
             (dg,), (dp, h, w) = self.backbone_feature_shapes
             b = batch[FEATURE_KEYS[0]].shape[0]
             patches = (b, c.history, dp, h, w) if c.coarse_grid else (b, dp, h, w)
-            want = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: patches}
+            want: dict[str, tuple[int, ...]] = {FEATURE_KEYS[0]: (b, c.history, dg), FEATURE_KEYS[1]: patches}
         else:
             images = batch["images"]
             if images.ndim != 5 or tuple(images.shape[1:]) != (c.history, 3, c.image_size, c.image_size):

@@ -16,6 +16,14 @@ from mimic_viz.cli import main
 KEYS = ["robot1/day1/log_000.mcap", "robot2/day1/log_000.mcap"]
 
 
+def curation_config():
+    """Every straight sample kept: the default keeps a random 35 % of them, which can leave a log of 60 s
+    without one kept sample in its small validation block (the draw follows the log's bytes)."""
+    from mimic_core.curation import CurationConfig
+
+    return CurationConfig(straight_keep=1.0)
+
+
 def run(capsys, *argv):
     rc = main([str(a) for a in argv])
     out, err = capsys.readouterr()
@@ -34,7 +42,7 @@ def fleet(tmp_path_factory):
         warnings.simplefilter("ignore")
         simulate_logs(d / "fleet" / "robot1" / "day1", 1, 60.0, seed=2, size=(64, 36))
         simulate_logs(d / "fleet" / "robot2" / "day1", 1, 60.0, seed=3, size=(64, 36))
-        res = curate([d / "fleet"], d / "other" / "catalog.parquet")
+        res = curate([d / "fleet"], d / "other" / "catalog.parquet", curation_config())
     assert sorted(res.processed) == KEYS and not res.failed
     return d
 
@@ -52,7 +60,7 @@ def test_recuration_skips_both_same_named_logs(fleet):
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = curate([fleet / "fleet"], fleet / "other" / "catalog.parquet")
+        res = curate([fleet / "fleet"], fleet / "other" / "catalog.parquet", curation_config())
     assert sorted(res.skipped) == KEYS and not res.processed
 
 
@@ -150,7 +158,7 @@ def test_a_catalog_keyed_by_file_names_is_rekeyed_not_doubled(fleet, tmp_path):
     old.drop("log_root").with_columns(pl.lit("log_000.mcap").alias("log")).write_parquet(cat)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = curate([fleet / "fleet"], cat)
+        res = curate([fleet / "fleet"], cat, curation_config())
     assert sorted(res.processed) == KEYS
     logs = pl.read_parquet(cat)["log"]
     assert sorted(logs.unique()) == KEYS and logs.len() == pl.read_parquet(fleet / "other" / "catalog.parquet").height
