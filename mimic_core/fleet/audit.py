@@ -66,6 +66,17 @@ MARGINS = {
 }
 #: a person's body radius (m): the truth's distance to a person is to their centre less this
 BODY_RADIUS_M = 0.19
+#: points of a person's body the audit asks the camera about, ``(across the line of sight m, height as a share
+#: of the person's)``, all inside the simulator's body (torso: radius 0.19 m from 0.47 to 0.83 of the height;
+#: legs 0.1 m either side of the centre; head at 0.91, radius 0.11): the torso on a 7 x 5 grid, the head on
+#: 3 x 3, each leg at four heights. A fisheye's image corner can cut a body diagonally and leave a sliver of
+#: upper torso or a leg in view (legs and hips seen between the people in front show a person too), so a
+#: few probes miss what the camera sees.
+BODY_PROBES = (
+    tuple((o, zf) for zf in np.linspace(0.5, 0.82, 5) for o in np.linspace(-0.18, 0.18, 7))
+    + tuple((o, zf) for zf in (0.87, 0.91, 0.95) for o in (-0.08, 0.0, 0.08))
+    + tuple((o, zf) for zf in (0.1, 0.2, 0.3, 0.4) for o in (-0.1, 0.1))
+)
 #: tag -> (the index's columns, the truth's columns) that :func:`audit_frames` shows for its missed and false
 #: events (the median over the event's frames)
 EVIDENCE: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -146,13 +157,15 @@ def _obstacle_points(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 OCCLUSION_M = 0.45
 
 
-def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam) -> np.ndarray:
-    """(F, K) bool: the camera sees some of each person: of the body points ``probes`` (each: pixel (F, K, 2),
-    camera depth (F, K), in the image (F, K)), one in the image where the simulator's rendered depth (the
-    frame nearest each time) is not nearer than the point by more than :data:`OCCLUSION_M` (nothing stands in
-    front of it) and, where the log has semantics, the pixel shows a person (a wall or fence within the
-    margin in front of someone walking along it hides them as well). All true where the log has no depth
-    images."""
+def _unoccluded(
+    log: Log, t_ns: np.ndarray, probes: tuple[np.ndarray, np.ndarray, np.ndarray], seen: np.ndarray, cam
+) -> np.ndarray:
+    """(F, K) bool: the camera sees some of each person: of the body points ``probes`` (pixels (P, F, K, 2),
+    camera depths (P, F, K), in the image (P, F, K); :data:`BODY_PROBES`), one in the image where the
+    simulator's rendered depth (the frame nearest each time) is not nearer than the point by more than
+    :data:`OCCLUSION_M` (nothing stands in front of it) and, where the log has semantics, the pixel shows a
+    person (a wall or fence within the margin in front of someone walking along it hides them as well). All
+    true where the log has no depth images."""
     out = np.ones(seen.shape, bool)
     ch = log.role_channel("depth")
     if ch is None or not ch.decodable or not seen.any():
@@ -166,6 +179,7 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
     k_of = np.clip(np.searchsorted(ft, t_ns), 0, len(ft) - 1)
     prev = np.clip(k_of - 1, 0, len(ft) - 1)
     k_of = np.where(np.abs(ft[prev] - t_ns) < np.abs(ft[k_of] - t_ns), prev, k_of)
+    puv, pz, pok = probes
     for f in np.flatnonzero(seen.any(axis=1)):
         try:
             d = fr.depth(int(k_of[f]))
@@ -182,17 +196,14 @@ def _unoccluded(log: Log, t_ns: np.ndarray, probes: list, seen: np.ndarray, cam)
             if lab.shape[:2] == (h, w):
                 person = np.isin(lab, PERSON_IDS)
         ks = np.flatnonzero(seen[f])
-        vis = np.zeros(len(ks), bool)
-        for uv, z, ok in probes:
-            u = np.clip((uv[f, ks, 0] * w / cam.width).astype(np.int64), 0, w - 1)
-            v = np.clip((uv[f, ks, 1] * h / cam.height).astype(np.int64), 0, h - 1)
-            dv = d[v, u]
-            with np.errstate(invalid="ignore"):
-                clear = ~np.isfinite(dv) | (dv <= 0) | (dv >= z[f, ks] - OCCLUSION_M)
-            if person is not None:
-                clear &= person[v, u]
-            vis |= ok[f, ks] & clear
-        out[f, ks] = vis
+        u = np.clip((puv[:, f, ks, 0] * w / cam.width).astype(np.int64), 0, w - 1)  # (P, k)
+        v = np.clip((puv[:, f, ks, 1] * h / cam.height).astype(np.int64), 0, h - 1)
+        dv = d[v, u]
+        with np.errstate(invalid="ignore"):
+            clear = ~np.isfinite(dv) | (dv <= 0) | (dv >= pz[:, f, ks] - OCCLUSION_M)
+        if person is not None:
+            clear &= person[v, u]
+        out[f, ks] = (pok[:, f, ks] & clear).any(axis=0)
     return out
 
 
@@ -276,20 +287,18 @@ def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -
         height = np.array([p.height for p in scene.pedestrians])
         gz = scene.ground_height(peds[..., 0], peds[..., 1]) - Z[:, None]
         T = mount.T_cam_ego
-        # probes of the body: torso centre, its two sides across the line of sight, head, hips; one of them
-        # unhidden (legs and hips seen between the people in front show the person)
         r = np.hypot(ex, ey)
         sx, sy = -ey / np.maximum(r, 1e-6), ex / np.maximum(r, 1e-6)
-        probes = []
-        body = ((0.0, 0.0, 0.65), (0.15, 0.15, 0.65), (-0.15, -0.15, 0.65), (0.0, 0.0, 0.91), (0.0, 0.0, 0.45))
-        for ox, oy, zf in body:
-            bq = np.stack([ex + ox * sx, ey + oy * sy, gz + zf * height[None, :]], -1).reshape(-1, 3)
+        uv_l, z_l, ok_l = [], [], []
+        for ox, zf in BODY_PROBES:  # across the line of sight, height as a share of the person's
+            bq = np.stack([ex + ox * sx, ey + ox * sy, gz + zf * height[None, :]], -1).reshape(-1, 3)
             qc = bq @ np.asarray(T.rotation).T + np.asarray(T.translation)
             uv, inimg = cam.project_with_mask(qc)
-            probes.append(
-                (np.asarray(uv).reshape(F, K, 2), qc[:, 2].reshape(F, K), np.asarray(inimg, bool).reshape(F, K))
-            )
-        seen = np.any([pr[2] for pr in probes], axis=0)  # some of the body in the image (not only the torso)
+            uv_l.append(np.asarray(uv).reshape(F, K, 2))
+            z_l.append(qc[:, 2].reshape(F, K))
+            ok_l.append(np.asarray(inimg, bool).reshape(F, K))
+        probes = (np.stack(uv_l), np.stack(z_l), np.stack(ok_l))  # (P, F, K, 2), (P, F, K), (P, F, K)
+        seen = probes[2].any(axis=0)  # some of the body in the image (not only the torso)
         seen &= _unoccluded(log, t_ns, probes, seen, cam)
         d = np.hypot(ex, ey) - BODY_RADIUS_M
         own = seen & ~_overlapped(ex, ey, d, seen)

@@ -45,6 +45,32 @@ def test_a_person_is_seen_where_the_pixel_shows_a_person(front_m, label, seen):
     depth = np.full((4, 6), 1.9 if front_m is None else front_m, np.float32)
     semantic = None if front_m is None else np.full((4, 6), label, np.uint8)
     cam = SimpleNamespace(width=6, height=4)
-    probe = (np.array([[[3.0, 2.0]]]), np.array([[2.0]]), np.array([[True]]))  # pixel, camera z 2 m, in image
-    out = _unoccluded(_log(depth, semantic), np.array([0], np.int64), [probe], np.array([[True]]), cam)
+    # one probe (P = 1) of one person in one frame: pixel, camera z 2 m, in the image
+    probes = (np.array([[[[3.0, 2.0]]]]), np.array([[[2.0]]]), np.array([[[True]]]))
+    out = _unoccluded(_log(depth, semantic), np.array([0], np.int64), probes, np.array([[True]]), cam)
     assert out.tolist() == [[seen]]
+
+
+def test_one_unhidden_probe_of_many_shows_the_person():
+    """A sliver at the image's edge: of three probes, one is out of the image, one on a wall, one on the
+    person."""
+    depth = np.full((4, 6), 1.9, np.float32)
+    semantic = np.full((4, 6), int(CocoClass.STATIC_STRUCTURE), np.uint8)
+    semantic[:, 0] = PERSON_IDS[0]
+    cam = SimpleNamespace(width=6, height=4)
+    uv = np.array([[[[-1.0, 2.0]]], [[[3.0, 2.0]]], [[[0.4, 1.0]]]])  # (P=3, F=1, K=1, 2)
+    z = np.full((3, 1, 1), 2.0)
+    ok = np.array([[[False]], [[True]], [[True]]])
+    log, t, seen = _log(depth, semantic), np.array([0], np.int64), np.array([[True]])
+    assert _unoccluded(log, t, (uv, z, ok), seen, cam).tolist() == [[True]]
+    assert _unoccluded(log, t, (uv[:2], z[:2], ok[:2]), seen, cam).tolist() == [[False]]
+
+
+def test_the_probes_lie_inside_the_simulated_body():
+    from mimic_core.fleet.audit import BODY_PROBES
+
+    for o, zf in BODY_PROBES:
+        torso = 0.47 <= zf <= 0.83 and abs(o) < 0.19
+        head = 0.83 < zf and abs(o) < 0.11
+        legs = zf < 0.47 and abs(abs(o) - 0.1) < 0.075
+        assert torso or head or legs, (o, zf)
