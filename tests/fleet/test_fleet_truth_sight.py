@@ -71,6 +71,6 @@ def test_the_probes_lie_inside_the_simulated_body():
 
     for o, zf in BODY_PROBES:
         torso = 0.47 <= zf <= 0.83 and abs(o) < 0.19
-        head = 0.83 < zf and abs(o) < 0.11
+        head = zf > 0.83 and abs(o) < 0.11
         legs = zf < 0.47 and abs(abs(o) - 0.1) < 0.075
         assert torso or head or legs, (o, zf)

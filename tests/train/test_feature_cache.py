@@ -61,40 +61,27 @@ def test_features_equal_the_backbone_and_are_reused(sim_catalog, frozen_policy, 
     assert rebuilt and side2 == side and open_features(side2).glob.shape[0] == len(open_cache(cache2.sidecar))
 
 
-def test_dataset_serves_features_for_the_model(sim_catalog, frozen_policy):
+@pytest.mark.parametrize("which", ["frozen_policy", "grid_policy"])
+def test_dataset_serves_features_for_the_model(sim_catalog, which, request):
+    """A model with a coarse grid gets every history frame's patch grid, the others the current frame's."""
     from mimic_core.train.loop import attach_backbone_features
 
+    policy = request.getfixturevalue(which)
     cfg = DataConfig.for_model(4, 64)
     images = PolicyDataset(sim_catalog, "val", cfg)
     feats = PolicyDataset(sim_catalog, "val", cfg)
-    attach_backbone_features(frozen_policy, [feats])
+    attach_backbone_features(policy, [feats])
     bi, _ = collate([images[i] for i in range(4)])
     bf, _ = collate([feats[i] for i in range(4)])
     assert "images" not in bf and bf["backbone_global"].shape[:2] == (4, 4)
-    frozen_policy.eval()
+    assert bf["backbone_patches"].ndim == (5 if policy.config.coarse_grid else 4)  # (B, [T_h,] Dp, h, w)
+    policy.eval()
     with torch.no_grad():
-        oi, of = frozen_policy(bi), frozen_policy(bf)
+        oi, of = policy(bi), policy(bf)
     torch.testing.assert_close(of.last.trajs["L"], oi.last.trajs["L"], atol=1e-5, rtol=1e-5)
     lit = PolicyDataset(sim_catalog, "val", DataConfig.for_model(4, 64, relight=True))
     with pytest.raises(DataError, match="every style"):
         lit.attach_features({})
-
-
-def test_dataset_serves_every_history_frames_patches_for_a_coarse_grid(sim_catalog, grid_policy):
-    from mimic_core.train.loop import attach_backbone_features
-
-    data = DataConfig.for_model(4, 64)
-    images = PolicyDataset(sim_catalog, "val", data)
-    feats = PolicyDataset(sim_catalog, "val", data)
-    attach_backbone_features(grid_policy, [feats])
-    bf, _ = collate([feats[i] for i in range(3)])
-    assert bf["backbone_patches"].shape[:2] == (3, 4)  # (B, T_h, Dp, h, w)
-    bi, _ = collate([images[i] for i in range(3)])
-    grid_policy.eval()
-    with torch.no_grad():
-        torch.testing.assert_close(
-            grid_policy(bf).last.trajs["L"], grid_policy(bi).last.trajs["L"], atol=1e-5, rtol=1e-5
-        )
 
 
 def _outputs(policy, items):
