@@ -6,8 +6,9 @@ Two halves, split where streaming inference caches:
   coarse embedding ``(D,)`` (global embedding, LayerNorm, linear; with
   ``coarse_grid`` g > 0 plus the patch grid average-pooled to ``g x g``,
   flattened, LayerNorm, linear) and its fine tokens ``(G*G, D)`` (patch grid
-  average-pooled to ``G x G``, LayerNorm, linear). A history frame's coarse embedding does not change as time moves on,
-  so a stream encodes each frame once.
+  average-pooled to ``G x G``, LayerNorm, linear). A history frame's coarse
+  embedding does not change as time moves on, so a stream encodes each frame
+  once.
 - :class:`ContextEncoder` (per step): FiLM of each history frame's coarse
   embedding by its time offset (``e * (1 + gamma(dt)) + beta(dt)``), the current
   frame's fine tokens plus a learned grid position, MLP tokens for the goal, the
