@@ -298,7 +298,7 @@ def truth_frames(log: Log, t_ns: np.ndarray, cfg: MeasureConfig | None = None) -
             z_l.append(qc[:, 2].reshape(F, K))
             ok_l.append(np.asarray(inimg, bool).reshape(F, K))
         probes = (np.stack(uv_l), np.stack(z_l), np.stack(ok_l))  # (P, F, K, 2), (P, F, K), (P, F, K)
-        seen = probes[2].any(axis=0)  # some of the body in the image (not only the torso)
+        seen = np.asarray(probes[2].any(axis=0))  # some of the body in the image (not only the torso)
         seen &= _unoccluded(log, t_ns, probes, seen, cam)
         d = np.hypot(ex, ey) - BODY_RADIUS_M
         own = seen & ~_overlapped(ex, ey, d, seen)
