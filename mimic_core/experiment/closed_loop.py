@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mimic_core.errors import MimicError
-from mimic_core.experiment.plan import Scale, Variant, run_name
+from mimic_core.experiment.plan import EXPERIMENTS, Scale, Variant, run_name
 from mimic_core.experiment.table import _clean, markdown, summarize_row
 from mimic_core.io.atomic import atomic_write_text
 from mimic_core.parallel import map_logs
@@ -244,8 +244,11 @@ def row_stats(rows: Iterable[Variant], drives: dict, route_seed: int) -> list[di
     return out
 
 
-#: the trained MIMIC rows, and which of them add expansion to the no-expansion row
-MIMIC_ROWS = ("mimic", "relight", "corrective", "relight-corrective", "online", "corrective-hg", "online-hg")
+#: the trained MIMIC rows (not the baselines nor the re-trained ViNT* and CityWalker*); each but ``mimic`` adds
+#: something to the no-expansion row
+MIMIC_ROWS = tuple(
+    v.key for v in EXPERIMENTS["closed-loop"] if v.trained and v.model.get("architecture", "mimic") == "mimic"
+)
 
 
 def verdicts(table: list[dict]) -> list[str]:

@@ -305,7 +305,7 @@ def ensure_corrective_features(
         "history": c.history,
         "image_size": c.image_size,
     }
-    view_patches = bool(getattr(policy.config, "coarse_grid", 0))
+    view_patches = policy.config.coarse_grid > 0
     if view_patches:  # only then, so the caches written before keep their names
         meta["view_patches"] = "all"
 

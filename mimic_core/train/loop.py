@@ -340,7 +340,7 @@ def attach_backbone_features(
         return None if progress is None else (lambda d, t: progress(what, d, t))
 
     for ds in datasets:
-        sidecars, relit, frames = {}, {}, {}
+        sidecars, relit, frames = {}, {}, {}  # frames: each log's frame cache (checked to be there)
         for name, ld in ds.logs.items():
             if ld.sidecar is None:
                 raise TrainError(f"{name}: opened without images, so it has no frames to cache features of")
@@ -373,7 +373,7 @@ def attach_backbone_features(
             else None
         )
         online = ensure_online_features(ds, policy, key, progress=report("online features"))[0] if ds.n_online else None
-        history_patches = bool(getattr(policy.config, "coarse_grid", 0))
+        history_patches = policy.config.coarse_grid > 0  # the baselines' configs have it too, always 0
         ds.attach_features(sidecars, relit or None, corrective, online, history_patches=history_patches)
 
 

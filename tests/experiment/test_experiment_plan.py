@@ -87,6 +87,7 @@ def test_optional_rows_run_only_when_named_and_a_bad_rows_list_fails_before_any_
     assert {"corrective-hg", "online-hg"} <= every - default and "online" in default
     hg = next(v for v in variants("closed-loop") if v.key == "online-hg")
     assert hg.online_from == "corrective-hg" and preset("cpu-small").replace(**hg.model).coarse_grid == 4
+    assert preset("cpu-small").replace(**hg.model) == preset("cpu-small-hg")  # the preset's one change
     with pytest.raises(ConfigError, match="add it to --rows"):
         run_experiment("closed-loop", tmp_path / "exp", SCALES["small"], only=["online-hg"])
     assert not (tmp_path / "exp").exists()  # nothing simulated
