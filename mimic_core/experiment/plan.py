@@ -58,6 +58,7 @@ class Variant:
 
 MIMIC = Variant("MIMIC", "mimic")
 HISTORY_GRID = {"coarse_grid": 4}  # the cpu-small-hg preset's change
+NARROW_HISTORY_GRID = {"coarse_grid": 4, "coarse_grid_channels": 8}  # the cpu-small-hg8 preset's change
 EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
     "main": (
         Variant("CV", "cv", baseline="cv"),
@@ -105,6 +106,22 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
             expansions=True,
             model=HISTORY_GRID,
             online_from="corrective-hg",
+            optional=True,
+        ),
+        # and with the narrower grid (cpu-small-hg8: each cell squeezed to 8 channels)
+        Variant(
+            "MIMIC + corrective expansion, narrow history grid",
+            "corrective-hg8",
+            expansions=True,
+            model=NARROW_HISTORY_GRID,
+            optional=True,
+        ),
+        Variant(
+            "MIMIC + online corrections, narrow history grid (privileged)",
+            "online-hg8",
+            expansions=True,
+            model=NARROW_HISTORY_GRID,
+            online_from="corrective-hg8",
             optional=True,
         ),
     ),

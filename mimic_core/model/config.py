@@ -46,7 +46,7 @@ LOSS_HEADS = HEAD_NAMES + ("QF",)
 ARCHITECTURES = ("mimic", "vint", "citywalker")
 #: fields left out of ``to_dict`` (and so of the hash) at their default, so configs written before they
 #: existed keep their hash
-OPTIONAL_DEFAULTS = {"architecture": "mimic", "loss_heads": LOSS_HEADS, "coarse_grid": 0}
+OPTIONAL_DEFAULTS = {"architecture": "mimic", "loss_heads": LOSS_HEADS, "coarse_grid": 0, "coarse_grid_channels": 0}
 
 
 def _fail(where: str, name: str, value: Any, problem: str) -> None:
@@ -139,6 +139,10 @@ class ModelConfig:
     #: grid average-pooled to g x g, so where things are in each earlier frame (a person moving across
     #: the view) reaches the decoder (the ``cpu-small-hg`` preset)
     coarse_grid: int = 0
+    #: with ``coarse_grid``: 0, every grid cell brings all of the backbone's patch channels; c > 0, each
+    #: cell's channels are first squeezed to c by one layer shared by the cells (fewer inputs to learn
+    #: from: the ``cpu-small-hg8`` preset)
+    coarse_grid_channels: int = 0
     anchors_per_horizon: int = 64
     horizons: tuple[int, ...] = (5, 10, 20, 40)
     qf_steps: int = 10
@@ -199,6 +203,9 @@ class ModelConfig:
         ):
             _check_int(w, name, getattr(self, name))
         _check_int(w, "coarse_grid", self.coarse_grid, lo=0)
+        _check_int(w, "coarse_grid_channels", self.coarse_grid_channels, lo=0)
+        if self.coarse_grid_channels and not self.coarse_grid:
+            _fail(w, "coarse_grid_channels", self.coarse_grid_channels, "needs coarse_grid > 0")
         if self.hidden % self.heads:
             _fail(w, "hidden", self.hidden, f"must be divisible by heads={self.heads!r}")
         multiple = self.image_multiple
@@ -374,6 +381,8 @@ PRESETS: dict[str, ModelConfig] = {
 }
 # cpu-small whose history frames each bring a 4 x 4 summary of where things are in them (``coarse_grid``)
 PRESETS["cpu-small-hg"] = PRESETS["cpu-small"].replace(coarse_grid=4)
+# the same grid with each cell squeezed to 8 channels (128 inputs per frame instead of 1792)
+PRESETS["cpu-small-hg8"] = PRESETS["cpu-small-hg"].replace(coarse_grid_channels=8)
 
 
 def preset(name: str) -> ModelConfig:

@@ -85,7 +85,12 @@ class FrameEncoder(BackboneModule):
         if g:
             # The global embedding pools away where things are; a small grid keeps it, so that the
             # history shows how a person moved. Zero-initialised: training starts from the global one.
-            n = self.backbone.patch_dim * g * g
+            ch = config.coarse_grid_channels
+            pd = self.backbone.patch_dim
+            self.coarse_grid_cell: nn.Module = (
+                nn.Sequential(nn.LayerNorm(pd), nn.Linear(pd, ch)) if ch else nn.Identity()
+            )
+            n = (ch or pd) * g * g
             self.coarse_grid_proj = nn.Sequential(nn.LayerNorm(n), nn.Linear(n, d))
             nn.init.zeros_(self.coarse_grid_proj[-1].weight)
             nn.init.zeros_(self.coarse_grid_proj[-1].bias)
@@ -105,7 +110,7 @@ class FrameEncoder(BackboneModule):
             return coarse
         assert patches is not None, "coarse_grid needs every frame's patch grid"
         grid = pool_patch_grid(patches, c.coarse_grid, c.image_size // c.patch_stride)
-        return coarse + self.coarse_grid_proj(grid.flatten(1))
+        return coarse + self.coarse_grid_proj(self.coarse_grid_cell(grid).flatten(1))
 
     def pool_fine(self, patches: torch.Tensor) -> torch.Tensor:
         """Patch grid (N, Dp, h, w) -> fine tokens (N, G*G, D)."""

@@ -119,14 +119,15 @@ def test_cached_backbone_features_give_the_same_outputs():
         policy(dict(cached, backbone_patches=cached["backbone_patches"][:, :10]))
 
 
-def test_coarse_grid_reads_where_things_are_in_every_history_frame():
-    """cpu-small-hg: cached features (every history frame's patch grid) give the images' outputs, and the
+@pytest.mark.parametrize("preset", ["cpu-small-hg", "cpu-small-hg8"])
+def test_coarse_grid_reads_where_things_are_in_every_history_frame(preset):
+    """cpu-small-hg (and its narrow grid, cpu-small-hg8): cached features (every history frame's patch grid) give the images' outputs, and the
     earlier frames' grids matter: a history frame whose global embedding is kept but whose patches are
     moved changes the output (without the grid it could not)."""
     from mimic_core.model import PRESETS
     from mimic_core.model.synthetic import synthetic_batch
 
-    config = PRESETS["cpu-small-hg"]
+    config = PRESETS[preset]
     torch.manual_seed(0)
     policy = MimicPolicy(config, synthetic_anchors(config, n=400)).eval()
     proj = policy.frame_encoder.coarse_grid_proj[-1]
