@@ -57,6 +57,15 @@ def closed_loop(
         help="A trained MIMIC policy's near-term speed from a shorter head (I, S or M: 1, 2 or 4 s): every final "
         "mode keeps its path and goes along it, over that head's horizon, as far as the head's best anchor goes.",
     ),
+    cautious: float = typer.Option(
+        None,
+        "--cautious",
+        metavar="R",
+        min=0.0,
+        max=1.0,
+        help="A trained policy's followed mode driven at the pace of the slowest final mode (by distance in 2 s) "
+        "scoring at least R times the best (0 < R <= 1): a stop it predicts but scores second is taken.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
@@ -86,6 +95,7 @@ def closed_loop(
             threads=threads,
             progress=progress,
             speed_head=speed_from,
+            caution=cautious,
         )
         written = []
         if failures is not None:

@@ -78,6 +78,24 @@ def test_trained_run_dir(capsys, tmp_path, policy_run):
     rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", "--speed-from", "S", "--out", tmp_path / "c")
     assert rc == 1 and out == ""
     assert_one_line_error(err, "cv")
+    rc, out, err = run(
+        capsys,
+        "closed-loop",
+        policy_run,
+        "--routes",
+        "1",
+        "--size",
+        "64x36",
+        "--cautious",
+        "0.3",
+        "--out",
+        tmp_path / "k",
+    )
+    assert rc == 0, err
+    assert json.loads((tmp_path / "k" / "results.json").read_text())["settings"]["caution"] == 0.3
+    rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", "--cautious", "0.3", "--out", tmp_path / "c2")
+    assert rc == 1 and out == ""
+    assert_one_line_error(err, "cv")
 
 
 def test_usage_errors_and_a_bad_run_dir(capsys, tmp_path):

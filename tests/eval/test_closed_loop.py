@@ -301,6 +301,35 @@ def test_retime_keeps_the_path_and_takes_the_pace_of_another_plan():
     assert np.allclose(retime(arc, np.tile(arc[-1], (10, 1)) * 10)[-1], arc[-1])  # never past its end
 
 
+def test_cautious_drives_the_best_path_at_the_slowest_plausible_pace():
+    """The best mode keeps its path but takes the pace of the slowest mode scoring at least R times the
+    best; a slower mode scoring below that, or R = 1, leaves the modes as predicted."""
+    from mimic_core.eval.closed_loop.policies import cautious, retime
+
+    t = 0.2 * np.arange(1, 41)
+    go = np.stack([1.2 * t, 0.1 * t, 0 * t], -1)  # 1.2 m/s, drifting left
+    stop = np.stack([np.minimum(0.5 * t, 0.4), 0 * t, 0 * t], -1)  # stops after 0.4 m
+    mid = np.stack([0.8 * t, 0 * t, 0 * t], -1)
+    modes, scores = np.stack([mid, go, stop]), np.array([0.2, 0.5, 0.2])
+    out = cautious(modes, scores, 0.4)
+    assert np.allclose(out[[0, 2]], modes[[0, 2]])  # only the followed mode changes
+    assert np.allclose(out[1], retime(go, stop))  # the stop's pace on the best path
+    assert np.hypot(*out[1, -1, :2]) == pytest.approx(0.4, abs=0.01)  # so it stops 0.4 m along it
+    assert np.allclose(cautious(modes, scores, 0.5), modes)  # the stop scores 0.4 of the best: not plausible
+    assert np.allclose(cautious(modes, scores, 1.0), modes)
+
+
+def test_cautious_is_for_a_trained_policy_with_a_ratio(tiny_checkpoint):
+    from mimic_core.errors import ConfigError
+
+    assert make_policy(tiny_checkpoint, caution=0.3).caution == 0.3
+    for bad in (0.0, 1.5, -0.1):
+        with pytest.raises(ConfigError, match="--cautious must be a score ratio"):
+            make_policy(tiny_checkpoint, caution=bad)
+    with pytest.raises(ConfigError, match="for a trained policy"):
+        make_policy("cv", caution=0.5)
+
+
 def test_speed_from_a_shorter_head_retimes_every_mode(tiny_checkpoint):
     """The same inputs give the same scores; the modes are the plain policy's, re-timed to the S head's best
     anchor; a head the model has not, or a built-in policy, is refused."""

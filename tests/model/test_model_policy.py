@@ -121,9 +121,9 @@ def test_cached_backbone_features_give_the_same_outputs():
 
 @pytest.mark.parametrize("preset", ["cpu-small-hg", "cpu-small-hg8"])
 def test_coarse_grid_reads_where_things_are_in_every_history_frame(preset):
-    """cpu-small-hg (and its narrow grid, cpu-small-hg8): cached features (every history frame's patch grid) give the images' outputs, and the
-    earlier frames' grids matter: a history frame whose global embedding is kept but whose patches are
-    moved changes the output (without the grid it could not)."""
+    """cpu-small-hg (and its narrow grid, cpu-small-hg8): cached features (every history frame's patch grid)
+    give the images' outputs, and the earlier frames' grids matter: a history frame whose global embedding
+    is kept but whose patches are moved changes the output (without the grid it could not)."""
     from mimic_core.model import PRESETS
     from mimic_core.model.synthetic import synthetic_batch
 

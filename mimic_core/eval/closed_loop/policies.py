@@ -46,6 +46,8 @@ STEP_S = 0.2
 BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "straight", "stationary")
 #: the heads a trained policy's speed can come from (``speed_head``): 1, 2 and 4 s
 SPEED_HEADS = ("I", "S", "M")
+#: the plan step 2 s ahead (0.2 s steps): where :func:`cautious` compares how far the modes go
+AT_2S = 9
 
 
 class ClosedLoopPolicy(Protocol):
@@ -90,17 +92,54 @@ def retime(path: np.ndarray, pace: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(want, s_all, pts[:, i]) for i in (0, 1)] + [np.interp(want, s_all, psi)], axis=1)
 
 
+def check_caution(caution: float | None, what: object) -> float | None:
+    """``caution`` as a float in (0, 1], None kept; else a one-line :class:`ConfigError` naming ``what``."""
+    if caution is None:
+        return None
+    if not isinstance(caution, (int, float)) or not 0.0 < float(caution) <= 1.0:
+        raise ConfigError(f"{what}: --cautious must be a score ratio in (0, 1], got {caution!r}")
+    return float(caution)
+
+
+def cautious(modes: np.ndarray, scores: np.ndarray, ratio: float) -> np.ndarray:
+    """``modes`` (M, T, 3) with the best mode (the highest score, :func:`~mimic_core.eval.mode_rank.best_mode`)
+    re-timed (:func:`retime`) to the pace of the slowest mode, by distance covered at 2 s, among those whose
+    score is at least ``ratio`` times the best's; the other modes as they are. ``scores`` (M,) non-negative."""
+    from mimic_core.eval.mode_rank import best_mode
+
+    best = best_mode(scores)
+    ok = np.flatnonzero(np.asarray(scores) >= ratio * scores[best])
+    k = min(AT_2S, modes.shape[1] - 1)
+    slow = int(ok[np.argmin(np.hypot(modes[ok, k, 0], modes[ok, k, 1]))])
+    if slow == best:
+        return modes
+    out = modes.copy()
+    out[best] = retime(modes[best], modes[slow])
+    return out
+
+
 class CheckpointPolicy:
     """A trained policy (run or checkpoint directory) stepped through ``StreamingPolicy``.
 
     ``speed_head``: None (the final modes as they are) or a shorter head of the MIMIC decoder (``I``,
     ``S`` or ``M``, 1, 2 or 4 s): every final mode is re-timed (:func:`retime`) to that head's best
     anchor's pace over its horizon, so the robot takes its path from the 8 s modes and its near-term
-    speed from the head that scores near-term displacement directly."""
+    speed from the head that scores near-term displacement directly.
+
+    ``caution``: None (follow the best mode as predicted) or R in (0, 1]: the best mode (the one the
+    controller follows) is re-timed to the pace of the slowest final mode, by distance covered in 2 s, among
+    those scoring at least R times the best. The path stays the best mode's; only how fast it is driven
+    comes from a plausible slower mode, so a stop the policy predicts but scores second is taken."""
 
     needs_image = True
 
-    def __init__(self, source: str | os.PathLike[str], threads: int | None = None, speed_head: str | None = None):
+    def __init__(
+        self,
+        source: str | os.PathLike[str],
+        threads: int | None = None,
+        speed_head: str | None = None,
+        caution: float | None = None,
+    ):
         import torch
 
         from mimic_core.model.checkpoint import load_checkpoint
@@ -123,6 +162,7 @@ class CheckpointPolicy:
                 f"{', '.join(SPEED_HEADS)})"
             )
         self.speed_head = speed_head
+        self.caution = check_caution(caution, source)
 
     def reset(self, route: Route | None = None) -> None:
         self.stream.reset()
@@ -139,7 +179,10 @@ class CheckpointPolicy:
             best = int(out.scores[self.speed_head][0].argmax())
             pace = out.trajs[self.speed_head][0, best].cpu().numpy()
             modes = np.stack([retime(m, pace) for m in modes])
-        return modes, scores.cpu().numpy().astype(np.float64)
+        scores_np = scores.cpu().numpy().astype(np.float64)
+        if self.caution is not None:
+            modes = cautious(modes, scores_np, self.caution)
+        return modes, scores_np
 
 
 class _NoImage:
@@ -262,10 +305,13 @@ class ExpertPolicy(_NoImage):
 
 
 def make_policy(
-    spec: str | os.PathLike[str], threads: int | None = None, speed_head: str | None = None
+    spec: str | os.PathLike[str],
+    threads: int | None = None,
+    speed_head: str | None = None,
+    caution: float | None = None,
 ) -> ClosedLoopPolicy:
-    """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory (``speed_head``:
-    see :class:`CheckpointPolicy`; refused for a built-in policy)."""
+    """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory (``speed_head``,
+    ``caution``: see :class:`CheckpointPolicy`; refused for a built-in policy)."""
     table: dict[str, Callable[[], ClosedLoopPolicy]] = {
         "cv": ConstantVelocityPolicy,
         "goal-line": GoalLinePolicy,
@@ -277,8 +323,10 @@ def make_policy(
     if str(spec) in table:
         if speed_head is not None:
             raise ConfigError(f"{spec}: --speed-from is for a trained policy, {spec} has no heads")
+        if caution is not None:
+            raise ConfigError(f"{spec}: --cautious is for a trained policy, {spec} has one mode")
         return table[str(spec)]()
-    return CheckpointPolicy(spec, threads=threads, speed_head=speed_head)
+    return CheckpointPolicy(spec, threads=threads, speed_head=speed_head, caution=caution)
 
 
 __all__ = [
@@ -292,6 +340,7 @@ __all__ = [
     "SPEED_HEADS",
     "StationaryPolicy",
     "StraightPolicy",
+    "cautious",
     "make_policy",
     "retime",
 ]

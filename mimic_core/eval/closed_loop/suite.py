@@ -60,17 +60,20 @@ def evaluate(
     progress: Callable[[int, int, object], None] | None = None,
     policy: ClosedLoopPolicy | None = None,
     speed_head: str | None = None,
+    caution: float | None = None,
 ) -> dict:
     """Run the suite and write ``out``/table.md and results.json; returns the results document.
 
     policy_spec: ``cv``, ``goal-line``, ``oracle``, ``straight``, ``stationary`` or a run /
     checkpoint directory (``policy``: an already built policy object instead); ``speed_head``: a trained
-    policy's near-term speed from a shorter head (:class:`~.policies.CheckpointPolicy`).
+    policy's near-term speed from a shorter head; ``caution``: its followed mode driven at the pace of the
+    slowest plausible mode (both: :class:`~.policies.CheckpointPolicy`).
     progress(done, total, last RouteResult or None).
     """
     check_suite(routes, length, seed, "closed loop")
     out = Path(out)
-    policy = make_policy(policy_spec, threads=threads, speed_head=speed_head) if policy is None else policy
+    if policy is None:
+        policy = make_policy(policy_spec, threads=threads, speed_head=speed_head, caution=caution)
     camera = RobotCamera(size)
     results = []
     if progress is not None:
@@ -91,6 +94,7 @@ def evaluate(
         "render_size": f"{size[0]}x{size[1]}",
         "policy_image_size": policy.image_size,
         "speed_head": speed_head,
+        "caution": getattr(policy, "caution", None),
     }
     doc = {
         "format": RESULTS_FORMAT,
