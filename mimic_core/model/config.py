@@ -386,7 +386,7 @@ PRESETS["cpu-small-hg8"] = PRESETS["cpu-small-hg"].replace(coarse_grid_channels=
 
 
 def preset(name: str) -> ModelConfig:
-    """The preset called ``name`` (``paper``, ``cpu-small``, ``tiny``, ``cpu-small-hg``)."""
+    """The preset called ``name`` (``paper``, ``cpu-small``, ``tiny``, ``cpu-small-hg``, ``cpu-small-hg8``)."""
     if name not in PRESETS:
         raise ConfigError(f"model config: preset={name!r} is not one of {', '.join(PRESETS)}")
     return PRESETS[name]

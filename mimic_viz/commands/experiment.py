@@ -35,7 +35,9 @@ def experiment_cmd(
     seeds: int = typer.Option(None, "--seeds", min=1, help="Training seeds per row (default: the scale's)."),
     logs: list[Path] = typer.Option(None, "--logs", metavar="DIR", help="Use these logs instead of simulating."),
     preset: str = typer.Option(
-        None, "--preset", help="Override the scale's model preset (paper, cpu-small, cpu-small-hg, tiny)."
+        None,
+        "--preset",
+        help="Override the scale's model preset (paper, cpu-small, cpu-small-hg, cpu-small-hg8, tiny).",
     ),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Override the scale's training steps."),
     batch_size: int = typer.Option(None, "--batch-size", min=1, help="Override the scale's batch size."),

@@ -37,7 +37,8 @@ def train_cmd(
     preset: str = typer.Option(
         D["preset"],
         "--preset",
-        help="Model preset: paper, cpu-small, cpu-small-hg (cpu-small whose history frames keep a 4x4 grid) or tiny.",
+        help="Model preset: paper, cpu-small, cpu-small-hg (cpu-small whose history frames keep a 4x4 grid), "
+        "cpu-small-hg8 (the same grid, 8 channels a cell) or tiny.",
     ),
     arch: str = typer.Option(
         "mimic",
