@@ -60,42 +60,17 @@ def test_trained_run_dir(capsys, tmp_path, policy_run):
     doc = json.loads((tmp_path / "cl" / "results.json").read_text())
     assert doc["settings"]["policy_image_size"] == 64  # the tiny preset's input
     assert doc["routes"][0]["steps"] > 0 and doc["settings"]["speed_head"] is None
-    rc, out, err = run(
-        capsys,
-        "closed-loop",
-        policy_run,
-        "--routes",
-        "1",
-        "--size",
-        "64x36",
-        "--speed-from",
-        "S",
-        "--out",
-        tmp_path / "s",
-    )
-    assert rc == 0, err
-    assert json.loads((tmp_path / "s" / "results.json").read_text())["settings"]["speed_head"] == "S"
-    rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", "--speed-from", "S", "--out", tmp_path / "c")
-    assert rc == 1 and out == ""
-    assert_one_line_error(err, "cv")
-    rc, out, err = run(
-        capsys,
-        "closed-loop",
-        policy_run,
-        "--routes",
-        "1",
-        "--size",
-        "64x36",
-        "--cautious",
-        "0.3",
-        "--out",
-        tmp_path / "k",
-    )
-    assert rc == 0, err
-    assert json.loads((tmp_path / "k" / "results.json").read_text())["settings"]["caution"] == 0.3
-    rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", "--cautious", "0.3", "--out", tmp_path / "c2")
-    assert rc == 1 and out == ""
-    assert_one_line_error(err, "cv")
+    assert doc["settings"]["caution"] is None
+    for flag, value, key, want in (("--speed-from", "S", "speed_head", "S"), ("--cautious", "0.3", "caution", 0.3)):
+        out_dir = tmp_path / key
+        rc, out, err = run(
+            capsys, "closed-loop", policy_run, "--routes", "1", "--size", "64x36", flag, value, "--out", out_dir
+        )
+        assert rc == 0, err
+        assert json.loads((out_dir / "results.json").read_text())["settings"][key] == want
+        rc, out, err = run(capsys, "closed-loop", "cv", "--routes", "1", flag, value, "--out", tmp_path / f"cv{key}")
+        assert rc == 1 and out == ""
+        assert_one_line_error(err, "cv")
 
 
 def test_usage_errors_and_a_bad_run_dir(capsys, tmp_path):
