@@ -206,10 +206,11 @@ def _cluster_ids(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float
     return idx, lab[iy, ix]
 
 
-def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0):
+def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 15.0, ids=None):
     """People from their points' ground positions (M,) x, y: cells of ``cell`` m, 8-connected, are one
-    person. Returns per cluster (K,): nearest point's index, point count, centroid x, centroid y."""
-    idx, lbl = _cluster_ids(px, py, cell, reach)
+    person. Returns per cluster (K,): nearest point's index, point count, centroid x, centroid y.
+    ``ids``: :func:`_cluster_ids` of the same points, where the caller has them already."""
+    idx, lbl = _cluster_ids(px, py, cell, reach) if ids is None else ids
     if not len(idx):
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     d = np.hypot(px[idx], py[idx])
@@ -223,19 +224,20 @@ def _clusters(px: np.ndarray, py: np.ndarray, cell: float = 0.3, reach: float = 
     return nearest, counts, cx, cy
 
 
-def _count_people(px: np.ndarray, py: np.ndarray, pz: np.ndarray, near_m: float) -> int:
+def _count_people(px: np.ndarray, py: np.ndarray, pz: np.ndarray, near_m: float, ids=None) -> int:
     """How many people the person points (M,) x, y, z show within ``near_m`` (to their nearest point). A
     cluster of :func:`_clusters` (at least 2 points) is one person or several standing close together: it
     is peeled nearest first, each piece the points within :data:`PERSON_REACH_M` of the nearest point left
     (one body's width); a piece after the cluster's first counts as another person where it has a chest or
     head of its own (2 points or more at :data:`PERSON_CHEST_Z_M` or higher), not only the far leg, hip or
-    arm of the one before."""
-    idx, lbl = _cluster_ids(px, py)
+    arm of the one before. ``ids``: :func:`_cluster_ids` of the same points (default cell and reach), where
+    the caller has them already."""
+    idx, lbl = _cluster_ids(px, py) if ids is None else ids
     if not len(idx):
         return 0
     d = np.hypot(px[idx], py[idx])
     n = 0
-    for c in np.unique(lbl[d <= near_m]):
+    for c in np.flatnonzero(np.bincount(lbl[d <= near_m])):  # np.unique's labels, sorted, for less
         mem = np.flatnonzero(lbl == c)
         if len(mem) < 2:
             continue
@@ -330,7 +332,8 @@ def measure_scene(
     position seen within ``ahead_max_m`` + 2 m.
     """
     cfg = cfg or MeasureConfig()
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    # contiguous axes (free for frame_points' points): every pass below is over one of them
+    x, y, z = (np.ascontiguousarray(points[:, i], np.float64) for i in range(3))
     out: dict[str, Any] = dict.fromkeys(_SCENE_KEYS, math.nan)
     half = cfg.corridor_half_m
     ahead = x > 0.0
@@ -338,61 +341,64 @@ def measure_scene(
 
     # people
     labels = np.asarray(labels, np.uint8)
-    is_p = _PERSON[labels]
-    pidx = np.flatnonzero(is_p)
+    pidx = np.flatnonzero(np.take(_PERSON, labels))  # np.take: a LUT lookup faster than _PERSON[labels]
     out["people_within_5m"] = 0.0
     out["person_in_corridor"] = 0.0
     out["_people"] = np.zeros((0, 2))
     if len(pidx):
-        nearest, counts, cx, cy = _clusters(x[pidx], y[pidx])
+        px, py, pz = x[pidx], y[pidx], z[pidx]  # the person points (M,)
+        ids = _cluster_ids(px, py)  # one clustering for the people and their count
+        nearest, counts, cx, cy = _clusters(px, py, ids=ids)
         real = counts >= 2
         nearest, cx, cy = nearest[real], cx[real], cy[real]
         if len(nearest):
-            dist = np.hypot(x[pidx][nearest], y[pidx][nearest])
-            out["people_within_5m"] = float(_count_people(x[pidx], y[pidx], z[pidx], cfg.near_people_m))
+            dist = np.hypot(px[nearest], py[nearest])
+            out["people_within_5m"] = float(_count_people(px, py, pz, cfg.near_people_m, ids=ids))
             # every person's position (what the nearest one's walking speed is tracked through)
             centres = np.c_[cx, cy]
             for k in range(len(nearest)):
                 # the points within a body's reach of the cluster's nearest point: one person, where two
                 # walking close together make one cluster
-                q = pidx[nearest[k]]
-                mem = pidx[_member_mask(x[pidx], y[pidx], x[q], y[q], PERSON_REACH_M)[1]]
-                if len(mem):
-                    centres[k] = _person_centre(x[mem], y[mem], z[mem], eye)
+                q = nearest[k]
+                mem = _member_mask(px, py, px[q], py[q], PERSON_REACH_M)[1]
+                if mem.any():
+                    centres[k] = _person_centre(px[mem], py[mem], pz[mem], eye)
             out["_people"] = centres[dist <= cfg.ahead_max_m + 2.0]
             fwd = np.flatnonzero(cx > 0.0)
             if len(fwd):
                 j = fwd[np.argmin(dist[fwd])]
                 if dist[j] <= cfg.ahead_max_m:
-                    p = pidx[nearest[j]]
+                    q = nearest[j]
                     out["person_ahead_m"] = float(dist[j])
-                    out["person_bearing_deg"] = math.degrees(math.atan2(y[p], x[p]))
+                    out["person_bearing_deg"] = math.degrees(math.atan2(py[q], px[q]))
                     out["_person_x"], out["_person_y"] = float(centres[j, 0]), float(centres[j, 1])
                     # the cluster's own points: any inside the corridor?
-                    _, lab_pts = _member_mask(x[pidx], y[pidx], cx[j], cy[j])
-                    inside = lab_pts & (x[pidx] > 0) & (np.abs(y[pidx]) <= half)
+                    _, lab_pts = _member_mask(px, py, cx[j], cy[j])
+                    inside = lab_pts & (px > 0) & (np.abs(py) <= half)
                     out["person_in_corridor"] = float(inside.any())
 
+    # the corridor's points, in their order (the ground and obstacle passes below look at these only)
+    ci = np.flatnonzero(corridor)
+    xc_, yc_, zc_, lc_ = x[ci], y[ci], z[ci], labels[ci]
+
     # ground
-    is_g = _GROUND[labels]
-    gc = corridor & is_g & (x <= cfg.ahead_max_m)
-    gi = np.flatnonzero(gc)
+    gi = np.flatnonzero(np.take(_GROUND, lc_) & (xc_ <= cfg.ahead_max_m))
     if len(gi):
-        lab_g = labels[gi]
-        xg, zg = x[gi], z[gi]
+        lab_g = lc_[gi]
+        xg, yg, zg = xc_[gi], yc_[gi], zc_[gi]
         xw = xg[lab_g == int(_C.GROUND_CROSSWALK)]
         if len(xw):
             out["crosswalk_ahead_m"] = float(xw.min())
         # the strip right ahead (the nearest 0.6 m of corridor ground seen): where the robot will be
         near = xg.min()
-        strip = (xg <= near + 0.6) & (np.abs(y[gi]) <= 0.35)
+        strip = (xg <= near + 0.6) & (np.abs(yg) <= 0.35)
         if strip.any():
-            out["_road_strip"] = float(np.mean(_ROADWAY[lab_g[strip]]))
-            out["_strip_x"] = float(np.median(xg[strip]))
+            out["_road_strip"] = np.count_nonzero(np.take(_ROADWAY, lab_g[strip])) / np.count_nonzero(strip)
+            out["_strip_x"] = _median(xg[strip])
         # curbs and ramps: curb class where the wheels go (a curb alongside, in the corridor's outer edge, is
         # passed, not driven over), or a step in the ground's height along the corridor
         cand = [math.inf]
-        xc = xg[(lab_g == int(_C.GROUND_CURB)) & (np.abs(y[gi]) <= CURB_CLASS_HALF_M)]
+        xc = xg[(lab_g == int(_C.GROUND_CURB)) & (np.abs(yg) <= CURB_CLASS_HALF_M)]
         if len(xc):
             cand.append(float(xc.min()))
         # per lane of the corridor (three of 0.3 m): a curb edge the robot meets at a slant crosses one
@@ -400,38 +406,39 @@ def measure_scene(
         bin_m = 0.2
         b = ((xg - near) / bin_m).astype(np.int64)
         nb = int(b.max()) + 1
-        lane = np.clip(((y[gi] + half) / (2 * half / 3)).astype(np.int64), 0, 2)
+        lane = np.clip(((yg + half) / (2 * half / 3)).astype(np.int64), 0, 2)
+        # (3, nb) point counts and height sums per lane and bin, in one bincount each (each bin's sum adds
+        # its points in their order, as a bincount per lane would)
+        cell = lane * nb + b
+        cnt = np.bincount(cell, minlength=3 * nb).reshape(3, nb)
+        zmean = np.bincount(cell, weights=zg, minlength=3 * nb).reshape(3, nb) / np.maximum(cnt, 1)
+        have = cnt >= 3  # bins with fewer points have no height
         for ln in range(3):
-            inl = lane == ln
-            cnt = np.bincount(b[inl], minlength=nb)
-            zs = np.bincount(b[inl], weights=zg[inl], minlength=nb)
-            have = cnt >= 3
-            zmean = np.where(have, zs / np.maximum(cnt, 1), np.nan)
-            hb = np.flatnonzero(have)
+            hb = np.flatnonzero(have[ln])
             if len(hb) >= 2:
-                ref = zmean[hb[0]]
-                step = np.flatnonzero(np.abs(zmean[hb] - ref) > cfg.step_m)
+                zl = zmean[ln, hb]
+                step = np.flatnonzero(np.abs(zl - zl[0]) > cfg.step_m)
                 if len(step):
                     cand.append(float(near + hb[step[0]] * bin_m))
         if min(cand) < math.inf:
             out["curb_ahead_m"] = min(cand)
 
     # obstacles in the corridor
-    is_o = _OBST[labels] & corridor & (z < cfg.body_height_m) & (x <= cfg.obstacle_max_m)
+    is_o = np.take(_OBST, lc_) & (zc_ < cfg.body_height_m) & (xc_ <= cfg.obstacle_max_m)
     if is_o.any():
-        out["obstacle_ahead_m"] = float(x[is_o].min())
+        out["obstacle_ahead_m"] = float(xc_[is_o].min())
 
     # free walkable width in the band ahead: 0.15 m lateral bins that have walkable ground and nothing
     # standing in them; the run round the robot's line
     a, b2 = cfg.free_band_m
-    band = (x >= a) & (x <= b2) & (np.abs(y) <= 4.0)
-    if band.any():
+    band = np.flatnonzero((x >= a) & (x <= b2) & (np.abs(y) <= 4.0))
+    if len(band):
         bin_m = 0.15
         nbins = int(round(8.0 / bin_m))
         yb = np.clip(((y[band] + 4.0) / bin_m).astype(np.int64), 0, nbins - 1)
         lb = labels[band]
-        walk = np.bincount(yb, weights=_WALK[lb], minlength=nbins) > 0
-        block_pts = _BLOCK[lb] & (z[band] < cfg.body_height_m)
+        walk = np.bincount(yb, weights=np.take(_WALK, lb), minlength=nbins) > 0
+        block_pts = np.take(_BLOCK, lb) & (z[band] < cfg.body_height_m)
         blocked = np.bincount(yb, weights=block_pts, minlength=nbins) > 0
         # a person whose body reaches into the band blocks 0.25 m either side of their centre (the camera sees
         # only their near side: one standing at the band's near edge has no points in it)
@@ -442,6 +449,18 @@ def measure_scene(
             blocked |= (np.abs(centres_y[None, :] - ppl[inb, 1][:, None]) <= 0.25 + bin_m / 2).any(axis=0)
         out["free_width_m"] = run_width(walk, blocked, nbins // 2, bin_m)
     return out
+
+
+def _median(a: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D float array without NaN, the same value (the middle one, or the mean of
+    the two middle ones) at a fraction of its cost: numpy's checks and dispatch cost more than the
+    partition on arrays of a few hundred values, once per measured frame."""
+    n = len(a)
+    h = n // 2
+    if n % 2:
+        return float(np.partition(a, h)[h])
+    part = np.partition(a, (h - 1, h))
+    return float((part[h - 1] + part[h]) / 2.0)
 
 
 def _member_mask(px: np.ndarray, py: np.ndarray, cx: float, cy: float, reach: float = 0.8):
@@ -455,12 +474,19 @@ def _member_mask(px: np.ndarray, py: np.ndarray, cx: float, cy: float, reach: fl
 
 @dataclass
 class _Geometry:
-    """The pixels used (flat indices into the camera-size image), their rays and the mount's transform."""
+    """What turns a frame's depth into base-frame points, worked out once per log (the camera and mount are
+    fixed): per frame only a multiply-add is left.
+
+    shape: the camera's (H, W); pix: (P,) flat indices into the (H, W) image of the pixels used (strided to
+    about ``max_pixels``; rays with z under :data:`~mimic_core.expansion.cloud.MIN_RAY_Z` left out), or None
+    where that is every pixel, in order (no gather needed); dirs: (3, P) float64, base-frame metres per metre
+    of camera-z depth at each pixel (the mount's rotation of ``ray / ray_z``), one contiguous row per axis;
+    t: (3,) the camera's position in the base frame (m).
+    """
 
     shape: tuple[int, int]
-    pix: np.ndarray
-    rays: np.ndarray
-    R: np.ndarray
+    pix: np.ndarray | None
+    dirs: np.ndarray
     t: np.ndarray
 
 
@@ -474,23 +500,36 @@ def _geometry(log: Log, cfg: MeasureConfig) -> _Geometry:
     r = rays.reshape(-1, 3)[pix]
     ok = r[:, 2] > MIN_RAY_Z
     T = log.mount.T_ego_cam
-    return _Geometry((H, W), pix[ok], r[ok], np.asarray(T.rotation, np.float64), np.asarray(T.translation, np.float64))
+    R = np.asarray(T.rotation, np.float64)
+    # a point at camera-z depth d is ray * d / ray_z (ray_points), then R p + t; R (ray / ray_z) is per pixel
+    dirs = np.ascontiguousarray(R @ ray_points(r[ok], np.ones(int(ok.sum()))).T)
+    pix = pix[ok]
+    every = len(pix) == H * W  # stride 1 and no ray left out: pix is 0..H*W-1
+    return _Geometry((H, W), None if every else pix, dirs, np.asarray(T.translation, np.float64))
 
 
 def frame_points(depth: np.ndarray, semantic: np.ndarray, geo: _Geometry) -> tuple[np.ndarray, np.ndarray]:
     """A frame's points in the base frame (N, 3) and their labels (N,) from depth (H, W) camera-z metres
-    (0 or NaN: unknown) and semantic (H, W) class ids, at the pixels of ``geo``."""
+    (0 or NaN: unknown) and semantic (H, W) class ids, at the pixels of ``geo``.
+
+    The points are the transpose of a (3, N) array: each axis (``points[:, 0]`` ...) is contiguous, which
+    makes the many per-axis passes of :func:`measure_scene` cheaper than on the strided columns of (N, 3).
+    """
     H, W = geo.shape
     if depth.shape[:2] != (H, W):
         depth = cv2.resize(np.ascontiguousarray(depth, np.float32), (W, H), interpolation=cv2.INTER_NEAREST)
     if semantic.shape[:2] != (H, W):
         semantic = cv2.resize(np.ascontiguousarray(semantic, np.uint8), (W, H), interpolation=cv2.INTER_NEAREST)
-    d = np.asarray(depth, np.float32).reshape(-1)[geo.pix]
-    s = np.asarray(semantic).reshape(-1)[geo.pix]
+    d = np.asarray(depth, np.float32).reshape(-1)
+    s = np.asarray(semantic).reshape(-1)
+    if geo.pix is not None:
+        d, s = d[geo.pix], s[geo.pix]
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(d) & (d > 0)
-    pts = ray_points(geo.rays[ok], d[ok].astype(np.float64)) @ geo.R.T + geo.t
-    return pts, s[ok].astype(np.uint8)
+        ok = np.flatnonzero((d > 0) & (d < np.inf))  # known: finite and positive (NaN fails both)
+    pts = np.take(geo.dirs, ok, axis=1)  # (3, N), a copy; several times faster than dirs[:, ok]
+    pts *= d[ok].astype(np.float64)
+    pts += geo.t[:, None]
+    return pts.T, s[ok].astype(np.uint8)
 
 
 def _brightness(log: Log, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -509,13 +548,16 @@ def _brightness(log: Log, n: int) -> tuple[np.ndarray, np.ndarray]:
             except FrameIndexError:
                 continue
         if g is not None and g.size:
-            out[k] = float(g.mean()) / 255.0
-            sky[k] = float(g[: max(1, g.shape[0] // 4)].mean()) / 255.0
+            # sums of uint8 pixels are exact in a double, so sum / count is np.mean's value, for less
+            top = g[: max(1, g.shape[0] // 4)]
+            out[k] = cv2.sumElems(g)[0] / g.size / 255.0
+            sky[k] = cv2.sumElems(top)[0] / top.size / 255.0
     return out, sky
 
 
 #: the semantic class of the sky
 SKY_ID = int(_C.SKY)
+_ERODE_3X3 = np.ones((3, 3), np.uint8)
 #: a frame whose sky pixels (after a one-pixel erosion) are fewer than this share of the image has no sky measured
 SKY_MIN_SHARE = 0.01
 
@@ -540,10 +582,11 @@ def _sky_luma(log: Log, k: int, semantic: np.ndarray) -> float:
     m = (np.asarray(semantic) == SKY_ID).astype(np.uint8)
     if m.shape != g.shape:
         m = cv2.resize(m, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_NEAREST)
-    m = cv2.erode(m, np.ones((3, 3), np.uint8)).astype(bool)
-    if m.mean() < SKY_MIN_SHARE:
+    m = cv2.erode(m, _ERODE_3X3).astype(bool)
+    cnt = np.count_nonzero(m)
+    if cnt / m.size < SKY_MIN_SHARE:
         return math.nan
-    return float(g[m].mean()) / 255.0
+    return int(g[m].sum(dtype=np.int64)) / cnt / 255.0  # the mean (an exact sum over the count), for less
 
 
 def _nearest_index(t_all: np.ndarray, t_sub: np.ndarray) -> np.ndarray:
