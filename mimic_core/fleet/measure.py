@@ -355,7 +355,7 @@ def measure_scene(
             dist = np.hypot(px[nearest], py[nearest])
             out["people_within_5m"] = float(_count_people(px, py, pz, cfg.near_people_m, ids=ids))
             # every person's position (what the nearest one's walking speed is tracked through)
-            centres = np.c_[cx, cy]
+            centres = np.column_stack([cx, cy])
             for k in range(len(nearest)):
                 # the points within a body's reach of the cluster's nearest point: one person, where two
                 # walking close together make one cluster
@@ -406,7 +406,7 @@ def measure_scene(
         bin_m = 0.2
         b = ((xg - near) / bin_m).astype(np.int64)
         nb = int(b.max()) + 1
-        lane = np.clip(((yg + half) / (2 * half / 3)).astype(np.int64), 0, 2)
+        lane = np.minimum(((yg + half) / (2 * half / 3)).astype(np.int64), 2)  # >= 0: |yg| <= half
         # (3, nb) point counts and height sums per lane and bin, in one bincount each (each bin's sum adds
         # its points in their order, as a bincount per lane would)
         cell = lane * nb + b
@@ -435,7 +435,7 @@ def measure_scene(
     if len(band):
         bin_m = 0.15
         nbins = int(round(8.0 / bin_m))
-        yb = np.clip(((y[band] + 4.0) / bin_m).astype(np.int64), 0, nbins - 1)
+        yb = np.minimum(((y[band] + 4.0) / bin_m).astype(np.int64), nbins - 1)  # >= 0: |y| <= 4
         lb = labels[band]
         walk = np.bincount(yb, weights=np.take(_WALK, lb), minlength=nbins) > 0
         block_pts = np.take(_BLOCK, lb) & (z[band] < cfg.body_height_m)
@@ -817,9 +817,11 @@ def _scene_columns(
     yaw = cols["yaw"]
     # people: the nearest measurement's, and the nearest person's speed across the robot's heading
     px_w, py_w = _to_world(m["_person_x"], m["_person_y"], cols["x"][k_m], cols["y"][k_m], yaw_world[k_m])
-    people_w = [
-        np.c_[_to_world(p[:, 0], p[:, 1], cols["x"][k], cols["y"][k], yaw_world[k])] for p, k in zip(people, k_m)
-    ]
+    # every person seen, in the world: all measurements' at once (each person with their measurement's pose)
+    seen = np.concatenate(people)
+    at = np.repeat(k_m, [len(p) for p in people])
+    seen_w = np.column_stack(_to_world(seen[:, 0], seen[:, 1], cols["x"][at], cols["y"][at], yaw_world[at]))
+    people_w = np.split(seen_w, np.cumsum([len(p) for p in people])[:-1])
     cross = _crossing_speed(t_ns[k_m], px_w, py_w, yaw_world[k_m], people_w)
     # static things ahead: carried over the travel since they were seen
     carried = {}

@@ -224,7 +224,7 @@ class FrameIndex:
         if not len(times):
             return None
         t = int(self.t_ns[k])
-        j = int(np.clip(np.searchsorted(times, t), 0, len(times) - 1))
+        j = min(int(np.searchsorted(times, t)), len(times) - 1)  # (np.clip on a scalar costs more than the read)
         if j > 0 and abs(int(times[j - 1]) - t) < abs(int(times[j]) - t):
             j -= 1
         if abs(int(times[j]) - t) > AUX_MATCH_NS:
