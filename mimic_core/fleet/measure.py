@@ -527,9 +527,9 @@ def frame_points(depth: np.ndarray, semantic: np.ndarray, geo: _Geometry) -> tup
     with np.errstate(invalid="ignore"):
         ok = np.flatnonzero((d > 0) & (d < np.inf))  # known: finite and positive (NaN fails both)
     pts = np.take(geo.dirs, ok, axis=1)  # (3, N), a copy; several times faster than dirs[:, ok]
-    pts *= d[ok].astype(np.float64)
+    pts *= d[ok]  # float32 depth widened to float64 in the multiply
     pts += geo.t[:, None]
-    return pts.T, s[ok].astype(np.uint8)
+    return pts.T, s[ok].astype(np.uint8, copy=False)
 
 
 def _brightness(log: Log, n: int) -> tuple[np.ndarray, np.ndarray]:
