@@ -40,6 +40,7 @@ from mimic_core.eval.closed_loop.expert import ExpertDriver
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.vehicle import RobotState
+from mimic_core.eval.mode_rank import best_mode
 
 STEPS = 40
 STEP_S = 0.2
@@ -105,8 +106,6 @@ def cautious(modes: np.ndarray, scores: np.ndarray, ratio: float) -> np.ndarray:
     """``modes`` (M, T, 3) with the best mode (the highest score, :func:`~mimic_core.eval.mode_rank.best_mode`)
     re-timed (:func:`retime`) to the pace of the slowest mode, by distance covered at 2 s, among those whose
     score is at least ``ratio`` times the best's; the other modes as they are. ``scores`` (M,) non-negative."""
-    from mimic_core.eval.mode_rank import best_mode
-
     best = best_mode(scores)
     ok = np.flatnonzero(np.asarray(scores) >= ratio * scores[best])
     k = min(AT_2S, modes.shape[1] - 1)
