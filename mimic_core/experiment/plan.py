@@ -48,6 +48,9 @@ class Variant:
     #: online corrections: the key of the row whose trained run drives the collection routes and is
     #: fine-tuned on its own relabelled states (:mod:`mimic_core.eval.closed_loop.online`)
     online_from: str | None = None
+    #: online rows: :class:`~mimic_core.eval.closed_loop.online.CollectConfig` fields their collections
+    #: set (``{"expert_yields": True}``)
+    collect: dict = field(default_factory=dict)
     #: run only when ``--rows`` names it (a variant of the method beside the paper's rows)
     optional: bool = False
 
@@ -106,6 +109,15 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
             expansions=True,
             model=HISTORY_GRID,
             online_from="corrective-hg",
+            optional=True,
+        ),
+        # the online row whose collections let the expert drive where it yields (waiting and setting off)
+        Variant(
+            "MIMIC + online corrections, expert yields (privileged)",
+            "online-ey",
+            expansions=True,
+            online_from="corrective",
+            collect={"expert_yields": True},
             optional=True,
         ),
         # and with the narrower grid (cpu-small-hg8: each cell squeezed to 8 channels)
@@ -287,6 +299,7 @@ def training_settings(variant: Variant, sc: Scale) -> dict:
                     "ratio": sc.online_ratio,
                     "lr": sc.online_lr,
                     "size": list(sc.size),
+                    **({"collect": dict(sorted(variant.collect.items()))} if variant.collect else {}),
                 }
             }
             if variant.online_from

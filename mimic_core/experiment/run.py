@@ -251,18 +251,26 @@ def target_steps(variant: Variant, sc: Scale) -> int:
 
 
 def collect_round(
-    run_dir: Path, name: str, seed: int, sc: Scale, route_seed: int, target: Path, progress: Progress | None = None
+    run_dir: Path,
+    name: str,
+    seed: int,
+    sc: Scale,
+    route_seed: int,
+    target: Path,
+    progress: Progress | None = None,
+    collect: dict | None = None,
 ) -> Path:
     """One round's drives: ``run_dir``'s newest checkpoint drives ``online_routes`` short routes with
     pedestrians of ``route_seed`` into ``target``, relabelled by the privileged expert (reused when
-    collected with the same checkpoint and settings)."""
+    collected with the same checkpoint and settings); ``collect``: further ``CollectConfig`` fields (the
+    row's ``Variant.collect``)."""
     from mimic_core.eval.closed_loop.online import CollectConfig, collect_online
 
     ckpt, _step = checkpoint_step(run_dir)
     if ckpt is None:
         raise ConfigError(f"{run_dir}: {name} has no checkpoint to collect with")
     size = (int(sc.size[0]), int(sc.size[1]))
-    cfg = CollectConfig(routes=sc.online_routes, seed=int(route_seed), size=size, threads=1)
+    cfg = CollectConfig(routes=sc.online_routes, seed=int(route_seed), size=size, threads=1, **(collect or {}))
     doc_path = target / "collect.json"
     if doc_path.is_file():
         doc = json.loads(doc_path.read_text())
@@ -436,7 +444,7 @@ def train_online_rows(
             seeds = list(sc.online_route_seeds)
             for r, rs in enumerate(seeds):
                 target = folder / "collect" / f"routes{rs}"
-                collected.append(collect_round(policy, name, base.seed, sc, int(rs), target, progress))
+                collected.append(collect_round(policy, name, base.seed, sc, int(rs), target, progress, v.collect))
                 inputs = OnlineInputs(policy, tuple(collected))
                 if r == len(seeds) - 1:
                     done.append(

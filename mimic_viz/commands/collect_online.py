@@ -32,6 +32,12 @@ def collect_online_cmd(
     beta: float = typer.Option(
         0.0, "--beta", min=0.0, max=1.0, help="Share of steps the expert drives instead of the policy."
     ),
+    expert_yields: bool = typer.Option(
+        False,
+        "--expert-yields",
+        help="The expert also drives every step where it yields to someone (a safety driver letting people pass), "
+        "so the drives hold waiting and setting-off states.",
+    ),
     size: str = typer.Option("480x270", "--size", help="Rendered camera size WIDTHxHEIGHT."),
     workers: int = typer.Option(1, "--workers", min=1, help="Routes driven at once (processes)."),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads per process."),
@@ -44,7 +50,13 @@ def collect_online_cmd(
     if length not in ("short", "long"):
         raise typer.BadParameter(f"expected short or long, got {length!r}", param_hint="--length")
     cfg = CollectConfig(
-        routes=routes, length=length, seed=seed, size=parse_size(size, what="--size"), beta=beta, threads=threads
+        routes=routes,
+        length=length,
+        seed=seed,
+        size=parse_size(size, what="--size"),
+        beta=beta,
+        threads=threads,
+        expert_yields=expert_yields,
     )
     with progress_display(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True

@@ -13,7 +13,11 @@ collection seed's, which must not be a seed the closed loop reports on.
 
 ``beta``: each step, with this probability, the expert's label is what the
 robot follows instead of the policy's best mode (DAgger's mixing; 0: the
-policy drives throughout).
+policy drives throughout). ``expert_yields``: the expert also drives every step
+where it yields to someone (its label slows for a person within 2 s), as a
+safety driver who takes over to let people pass would (HG-DAgger's gating), so
+the drives hold the states of waiting for someone and of setting off again,
+which a policy that never stops does not reach.
 
 Layout of ``OUT``::
 
@@ -68,7 +72,8 @@ JPEG_QUALITY = 95
 @dataclass(frozen=True)
 class CollectConfig:
     """What :func:`collect_online` drives: ``routes`` routes of ``length`` of route seed ``seed`` with
-    pedestrians, rendered at ``size``; ``beta``: the expert's share of the steps driven."""
+    pedestrians, rendered at ``size``; ``beta``: the expert's share of the steps driven; ``expert_yields``:
+    the expert drives the steps where it yields too (see the module docstring)."""
 
     routes: int = 40
     length: str = "short"
@@ -76,6 +81,7 @@ class CollectConfig:
     size: tuple[int, int] = DEFAULT_RENDER_SIZE
     beta: float = 0.0
     threads: int = 1
+    expert_yields: bool = False
 
     def __post_init__(self) -> None:
         check_suite(self.routes, self.length, self.seed, "collect-online")
@@ -85,18 +91,21 @@ class CollectConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["size"] = list(self.size)
+        if not self.expert_yields:
+            del d["expert_yields"]  # as collections made before it existed recorded their settings
         return d
 
 
 class RelabellingPolicy:
     """Wraps the policy that drives: records each step's inputs with the expert's label of the state.
 
-    With probability ``beta`` per step the robot follows the expert's label instead of the policy's
-    best mode (the policy still steps, so its history stays its own)."""
+    With probability ``beta`` per step, and with ``expert_yields`` at every step where the expert yields,
+    the robot follows the expert's label instead of the policy's best mode (the policy still steps, so
+    its history stays its own)."""
 
     needs_image = True
 
-    def __init__(self, policy: ClosedLoopPolicy, beta: float = 0.0, seed: int = 0):
+    def __init__(self, policy: ClosedLoopPolicy, beta: float = 0.0, seed: int = 0, expert_yields: bool = False):
         if not policy.needs_image or policy.image_size is None:
             raise ConfigError(
                 f"collect-online: {policy.name} reads no camera image; online corrections are for a trained policy"
@@ -105,6 +114,7 @@ class RelabellingPolicy:
         self.name = policy.name
         self.image_size = int(policy.image_size)
         self.beta = float(beta)
+        self.expert_yields = bool(expert_yields)
         self.rng = np.random.default_rng(seed)
         self.expert: ExpertDriver | None = None
         self.segment = -1
@@ -125,7 +135,7 @@ class RelabellingPolicy:
         v, w, x, y, yaw = (float(e) for e in np.asarray(ego, np.float64))
         label = self.expert.label(RobotState(x, y, yaw, v, w), int(t_ns))
         trajs, scores = self.policy.step(image, t_ns, ego, goal, camera)
-        expert = bool(self.rng.random() < self.beta)
+        expert = bool(self.rng.random() < self.beta) or (self.expert_yields and self.expert.last_yield)
         self.steps.append(
             {
                 "image": np.ascontiguousarray(np.asarray(image).transpose(1, 2, 0)),
@@ -156,7 +166,7 @@ def _collect_route(job: _RouteJob) -> dict:
     """Drive one route with the relabelling wrapper; write its steps; its index rows and outcome."""
     cfg = job.cfg
     policy = make_policy(job.policy, threads=cfg.threads)
-    wrapper = RelabellingPolicy(policy, cfg.beta, seed=cfg.seed * 100_003 + job.index)
+    wrapper = RelabellingPolicy(policy, cfg.beta, seed=cfg.seed * 100_003 + job.index, expert_yields=cfg.expert_yields)
     route = suite_route(cfg.seed, job.index, cfg.length, pedestrians=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
