@@ -134,6 +134,31 @@ def test_collect_online_writes_the_policys_states_with_the_experts_labels(collec
     assert samples.meta(0)["subset"] == "online"
 
 
+def test_with_expert_yields_the_expert_drives_exactly_the_steps_where_it_yields(tiny_checkpoint):
+    """Someone standing on the path 3 m ahead: the expert yields from the first step, so with
+    ``expert_yields`` it drives those steps (the robot follows its label and waits) and the policy the
+    others; without it the expert drives none."""
+    from mimic_core.eval.closed_loop.online import RelabellingPolicy
+    from mimic_core.eval.closed_loop.runner import RobotCamera
+
+    torch.set_num_threads(1)
+    r = make_route(0, 1, "short")
+    i = 30
+    r.scene.pedestrians = [Pedestrian(path=[r.path.xy[i]], speed=0.0, phase=0.0, kind="standing")]
+    steps = {}
+    for gated in (False, True):
+        wrapper = RelabellingPolicy(make_policy(tiny_checkpoint), expert_yields=gated)
+        res = run_route(wrapper, r, camera=RobotCamera((64, 36)), interventions=False)
+        steps[gated] = wrapper.steps
+        drove = [s["expert_drove"] for s in wrapper.steps]
+        yielding = [s["yielding"] for s in wrapper.steps]
+        assert yielding[0]
+        assert drove == (yielding if gated else [False] * len(drove))
+    # waiting for them: the robot stands still short of the person, never reaching or hitting them
+    assert res.outcome == "stalled" and res.person_collisions == 0
+    assert sum(s["yielding"] for s in steps[True]) >= 5
+
+
 def test_training_mixes_online_samples_and_starts_from_a_run(collected, two_log_catalog, tmp_path):
     sim_catalog = two_log_catalog
     from mimic_core.train.data import DataConfig, PolicyDataset, StepSampler

@@ -77,6 +77,26 @@ def test_scale_training_fields_take_train_config_defaults():
             assert default == TRAIN_DEFAULTS[name], name
 
 
+def test_an_online_rows_collection_settings_are_valid_and_name_its_runs():
+    """``Variant.collect`` holds CollectConfig fields; a row that sets some gets runs of its own, and a row
+    that sets none keeps the run folder it had before the field existed (no ``collect`` in its settings)."""
+    from mimic_core.eval.closed_loop.online import CollectConfig
+    from mimic_core.experiment.plan import training_settings
+
+    sc = SCALES["small"]
+    rows = {v.key: v for v in EXPERIMENTS["closed-loop"]}
+    for v in rows.values():
+        CollectConfig(**v.collect)  # every row's settings are the collection's
+    online, ey = rows["online"], rows["online-ey"]
+    assert ey.collect == {"expert_yields": True} and ey.online_from == online.online_from and ey.optional
+    assert "collect" not in training_settings(online, sc)["online"]
+    assert training_settings(ey, sc)["online"]["collect"] == {"expert_yields": True}
+    data = {"catalog": [["log_000.mcap", "abc", "def"]]}
+    assert run_name(online, sc, data)[-8:] != run_name(ey, sc, data)[-8:]  # the settings' digests differ
+    assert "expert_yields" not in CollectConfig().to_dict()  # collections made before it are reused
+    assert CollectConfig(expert_yields=True).to_dict()["expert_yields"] is True
+
+
 def test_optional_rows_run_only_when_named_and_a_bad_rows_list_fails_before_any_data(tmp_path):
     from mimic_core.errors import ConfigError
     from mimic_core.experiment.plan import variants
@@ -88,6 +108,8 @@ def test_optional_rows_run_only_when_named_and_a_bad_rows_list_fails_before_any_
     hg = next(v for v in variants("closed-loop") if v.key == "online-hg")
     assert hg.online_from == "corrective-hg" and preset("cpu-small").replace(**hg.model).coarse_grid == 4
     assert preset("cpu-small").replace(**hg.model) == preset("cpu-small-hg")  # the preset's one change
+    hg8 = next(v for v in variants("closed-loop") if v.key == "corrective-hg8")
+    assert preset("cpu-small").replace(**hg8.model) == preset("cpu-small-hg8")
     with pytest.raises(ConfigError, match="add it to --rows"):
         run_experiment("closed-loop", tmp_path / "exp", SCALES["small"], only=["online-hg"])
     assert not (tmp_path / "exp").exists()  # nothing simulated
