@@ -33,6 +33,16 @@ def test_presets_have_the_stated_sizes():
 def test_coarse_grid_off_keeps_the_hash_of_configs_written_before_it():
     assert "coarse_grid" not in PRESETS["cpu-small"].to_dict()
     assert PRESETS["cpu-small-hg"].to_dict()["coarse_grid"] == 4
+    assert "coarse_grid_channels" not in PRESETS["cpu-small-hg"].to_dict()
+    hg8 = PRESETS["cpu-small-hg8"]
+    assert hg8.to_dict()["coarse_grid_channels"] == 8 and hg8.replace(coarse_grid_channels=0) == PRESETS["cpu-small-hg"]
+
+
+def test_grid_channels_need_a_grid():
+    with pytest.raises(ConfigError, match="coarse_grid_channels=8 needs coarse_grid > 0"):
+        PRESETS["cpu-small"].replace(coarse_grid_channels=8)
+    with pytest.raises(ConfigError, match="coarse_grid_channels=-1 must be >= 0"):
+        PRESETS["cpu-small-hg"].replace(coarse_grid_channels=-1)
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))

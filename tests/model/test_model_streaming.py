@@ -58,8 +58,14 @@ TINY_DINO = PRESETS["tiny"].replace(
     backbone="dinov3",
     vit=ViTConfig(hidden_size=32, num_layers=2, num_heads=2, intermediate_size=64, patch_size=8, num_register_tokens=4),
 )
-CONFIGS = [PRESETS["tiny"], PRESETS["cpu-small"], TINY_DINO, PRESETS["tiny"].replace(coarse_grid=2)]
-CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3", "coarse-grid"]
+CONFIGS = [
+    PRESETS["tiny"],
+    PRESETS["cpu-small"],
+    TINY_DINO,
+    PRESETS["tiny"].replace(coarse_grid=2),
+    PRESETS["tiny"].replace(coarse_grid=2, coarse_grid_channels=4),
+]
+CONFIG_IDS = ["small-cnn", "efficientnet-lite0", "dinov3", "coarse-grid", "narrow-coarse-grid"]
 
 
 def build(config):
