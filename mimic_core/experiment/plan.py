@@ -120,6 +120,16 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
             collect={"expert_yields": True},
             optional=True,
         ),
+        # both: the history grid, collected with the expert driving where it yields
+        Variant(
+            "MIMIC + online corrections, history grid, expert yields (privileged)",
+            "online-hg-ey",
+            expansions=True,
+            model=HISTORY_GRID,
+            online_from="corrective-hg",
+            collect={"expert_yields": True},
+            optional=True,
+        ),
         # and with the narrower grid (cpu-small-hg8: each cell squeezed to 8 channels)
         Variant(
             "MIMIC + corrective expansion, narrow history grid",

@@ -89,6 +89,8 @@ def test_an_online_rows_collection_settings_are_valid_and_name_its_runs():
         CollectConfig(**v.collect)  # every row's settings are the collection's
     online, ey = rows["online"], rows["online-ey"]
     assert ey.collect == {"expert_yields": True} and ey.online_from == online.online_from and ey.optional
+    both = rows["online-hg-ey"]
+    assert both.collect == ey.collect and both.model == rows["online-hg"].model and both.online_from == "corrective-hg"
     assert "collect" not in training_settings(online, sc)["online"]
     assert training_settings(ey, sc)["online"]["collect"] == {"expert_yields": True}
     data = {"catalog": [["log_000.mcap", "abc", "def"]]}
