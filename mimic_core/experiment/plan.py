@@ -62,6 +62,32 @@ class Variant:
 MIMIC = Variant("MIMIC", "mimic")
 HISTORY_GRID = {"coarse_grid": 4}  # the cpu-small-hg preset's change
 NARROW_HISTORY_GRID = {"coarse_grid": 4, "coarse_grid_channels": 8}  # the cpu-small-hg8 preset's change
+EXPERT_YIELDS = {"expert_yields": True}  # collect-online --expert-yields
+
+
+def _online_variant(name: str, key: str, base: str, collect: dict | None = None, model: dict | None = None) -> Variant:
+    """An optional online row: ``base``'s run fine-tuned on its own drives, collected with ``collect``."""
+    return Variant(
+        name,
+        key,
+        expansions=True,
+        model=dict(model or {}),
+        online_from=base,
+        collect=dict(collect or {}),
+        optional=True,
+    )
+
+
+def _optional_pair(what: str, suffix: str, model: dict) -> tuple[Variant, Variant]:
+    """The corrective and online rows with a model change, ``corrective-<suffix>`` and ``online-<suffix>``."""
+    base = Variant(
+        f"MIMIC + corrective expansion, {what}", f"corrective-{suffix}", expansions=True, model=model, optional=True
+    )
+    return base, _online_variant(
+        f"MIMIC + online corrections, {what} (privileged)", f"online-{suffix}", base.key, model=model
+    )
+
+
 EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
     "main": (
         Variant("CV", "cv", baseline="cv"),
@@ -95,57 +121,21 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         Variant("MIMIC + both", "relight-corrective", relight=True, expansions=True),
         # the reference the paper's method suggests: what the policy's own states, relabelled, would give
         Variant("MIMIC + online corrections (privileged)", "online", expansions=True, online_from="corrective"),
-        # the same two rows with the cpu-small-hg history (each earlier frame's 4 x 4 patch grid)
-        Variant(
-            "MIMIC + corrective expansion, history grid",
-            "corrective-hg",
-            expansions=True,
-            model=HISTORY_GRID,
-            optional=True,
-        ),
-        Variant(
-            "MIMIC + online corrections, history grid (privileged)",
-            "online-hg",
-            expansions=True,
-            model=HISTORY_GRID,
-            online_from="corrective-hg",
-            optional=True,
-        ),
+        *_optional_pair("history grid", "hg", HISTORY_GRID),  # the cpu-small-hg history (4 x 4 patch grid)
         # the online row whose collections let the expert drive where it yields (waiting and setting off)
-        Variant(
-            "MIMIC + online corrections, expert yields (privileged)",
-            "online-ey",
-            expansions=True,
-            online_from="corrective",
-            collect={"expert_yields": True},
-            optional=True,
+        _online_variant(
+            "MIMIC + online corrections, expert yields (privileged)", "online-ey", "corrective", EXPERT_YIELDS
         ),
         # both: the history grid, collected with the expert driving where it yields
-        Variant(
+        _online_variant(
             "MIMIC + online corrections, history grid, expert yields (privileged)",
             "online-hg-ey",
-            expansions=True,
-            model=HISTORY_GRID,
-            online_from="corrective-hg",
-            collect={"expert_yields": True},
-            optional=True,
+            "corrective-hg",
+            EXPERT_YIELDS,
+            HISTORY_GRID,
         ),
         # and with the narrower grid (cpu-small-hg8: each cell squeezed to 8 channels)
-        Variant(
-            "MIMIC + corrective expansion, narrow history grid",
-            "corrective-hg8",
-            expansions=True,
-            model=NARROW_HISTORY_GRID,
-            optional=True,
-        ),
-        Variant(
-            "MIMIC + online corrections, narrow history grid (privileged)",
-            "online-hg8",
-            expansions=True,
-            model=NARROW_HISTORY_GRID,
-            online_from="corrective-hg8",
-            optional=True,
-        ),
+        *_optional_pair("narrow history grid", "hg8", NARROW_HISTORY_GRID),
     ),
 }
 

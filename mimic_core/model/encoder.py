@@ -4,7 +4,8 @@ Two halves, split where streaming inference caches:
 
 - :class:`FrameEncoder` (per frame, no time dependence): backbone -> the frame's
   coarse embedding ``(D,)`` (global embedding, LayerNorm, linear; with
-  ``coarse_grid`` g > 0 plus the patch grid average-pooled to ``g x g``,
+  ``coarse_grid`` g > 0 plus the patch grid average-pooled to ``g x g``, each
+  cell squeezed to ``coarse_grid_channels`` channels where that is > 0,
   flattened, LayerNorm, linear) and its fine tokens ``(G*G, D)`` (patch grid
   average-pooled to ``G x G``, LayerNorm, linear). A history frame's coarse
   embedding does not change as time moves on, so a stream encodes each frame
