@@ -63,6 +63,7 @@ MIMIC = Variant("MIMIC", "mimic")
 HISTORY_GRID = {"coarse_grid": 4}  # the cpu-small-hg preset's change
 NARROW_HISTORY_GRID = {"coarse_grid": 4, "coarse_grid_channels": 8}  # the cpu-small-hg8 preset's change
 EXPERT_YIELDS = {"expert_yields": True}  # collect-online --expert-yields
+OBSERVED_EXPERT = {"expert_foresight": "observed"}  # collect-online --expert-foresight observed
 
 
 def _online_variant(name: str, key: str, base: str, collect: dict | None = None, model: dict | None = None) -> Variant:
@@ -136,6 +137,10 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         ),
         # and with the narrower grid (cpu-small-hg8: each cell squeezed to 8 channels)
         *_optional_pair("narrow history grid", "hg8", NARROW_HISTORY_GRID),
+        # labelled by an expert that yields on what the robot could see (people's motion now), not their future
+        _online_variant(
+            "MIMIC + online corrections, observed expert (privileged)", "online-obs", "corrective", OBSERVED_EXPERT
+        ),
     ),
 }
 

@@ -38,6 +38,12 @@ def collect_online_cmd(
         help="The expert also drives every step where it yields to someone (a safety driver letting people pass), "
         "so the drives hold waiting and setting-off states.",
     ),
+    expert_foresight: str = typer.Option(
+        "truth",
+        "--expert-foresight",
+        help="What the expert knows of the people: truth (their true future) or observed (only how they move "
+        "now, going on or turning back), so that its choice to yield is one the policy could make from what it sees.",
+    ),
     size: str = typer.Option("480x270", "--size", help="Rendered camera size WIDTHxHEIGHT."),
     workers: int = typer.Option(1, "--workers", min=1, help="Routes driven at once (processes)."),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads per process."),
@@ -57,6 +63,7 @@ def collect_online_cmd(
         beta=beta,
         threads=threads,
         expert_yields=expert_yields,
+        expert_foresight=expert_foresight,
     )
     with progress_display(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True

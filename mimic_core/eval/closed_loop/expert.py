@@ -19,16 +19,35 @@ closed loop's own pure-pursuit controller, re-planning at 5 Hz:
 
 The label is the rollout's 5 Hz poses in the ego frame of the starting pose:
 dynamically feasible for the robot, and what the controller would make of it
-reproduces the expert. It is privileged: the expert reads the people's future
-positions from the scene, which no camera gives.
+reproduces the expert.
+
+What the expert knows of the people (``foresight``):
+
+- ``"truth"`` (the default): their true future positions, read from the
+  scene. No camera gives these: a person walking along the yard side who will
+  turn across the path in two seconds is stopped for before they turn, so the
+  label's decision to yield is not a function of anything the policy can see.
+- ``"observed"``: only where each person is and how they move now (their
+  positions now and ``OBSERVE_DT`` earlier, as two consecutive camera frames
+  show them), extrapolated both ways: going on at that velocity, and turning
+  back (people who cross a sidewalk come back across it). Someone already
+  close ahead of a robot that is (nearly) standing is stopped for too: it
+  cannot get out of their way by going on. The decision to yield then depends
+  only on what the robot could have seen; the label still drives on into the
+  true future, so where people really go later shapes the rest of it.
+
+Both are privileged (they read the people's positions from the scene, not from
+pixels).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
+from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.pedestrians import NOMINAL_SPEED
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.vehicle import PLAN_DT, PurePursuit, RobotState, step_unicycle
@@ -53,38 +72,66 @@ REACH_M = 2.0
 #: a label "yields" when the expert slows for someone within this long of its start (s)
 YIELD_WITHIN_S = 2.0
 _TICKS = round(PLAN_DT * 20)
+#: what the expert may know of the people (see the module docstring)
+FORESIGHTS = ("truth", "observed")
+#: observed foresight: a person's velocity is their motion over this long (s): one 5 Hz policy step
+OBSERVE_DT = 0.2
+#: observed foresight: each person's extrapolations, as multiples of their velocity (on, and turning back)
+OBSERVE_HYPOTHESES = (1.0, -1.0)
+#: observed foresight: below this speed (m/s) the robot cannot get out of someone's way by going on, so
+#: anyone in the way further ahead than SLOW_BODY_M (the footprint's front) is stopped for
+SLOW_V = 0.3
+SLOW_BODY_M = 0.3
 
 
 class ExpertDriver:
     """The privileged expert on one route (see the module docstring)."""
 
-    def __init__(self, route: Route, speed: float = NOMINAL_SPEED):
+    def __init__(self, route: Route, speed: float = NOMINAL_SPEED, foresight: str = "truth"):
+        if foresight not in FORESIGHTS:
+            raise ConfigError(f"expert: foresight must be one of {', '.join(FORESIGHTS)}, got {foresight!r}")
         self.route = route
         self.speed = float(speed)
+        self.foresight = foresight
         self.path = route.path
         self.last_cap = self.speed
         self.last_yield = False
 
-    def speed_cap(self, s: float, t_ns: int) -> float:
-        """m/s the expert allows itself at route arc length ``s`` (m) at ``t_ns``: the nominal speed, or
-        less where someone is or will be in the way ahead."""
+    def _people_ahead(self, t_ns: int) -> Callable[[float], np.ndarray]:
+        """People's (x, y) the expert reckons with ``tau`` s after ``t_ns``: (P, 2) for the truth, (H P, 2)
+        for the observed foresight's extrapolations."""
+        scene = self.route.scene
+        if self.foresight == "truth":
+            return lambda tau: scene.pedestrian_states(int(t_ns) + int(tau * 1e9))[:, :2]
+        now = scene.pedestrian_states(int(t_ns))[:, :2]
+        vel = (now - scene.pedestrian_states(int(t_ns) - int(OBSERVE_DT * 1e9))[:, :2]) / OBSERVE_DT
+        return lambda tau: np.concatenate([now + h * tau * vel for h in OBSERVE_HYPOTHESES])
+
+    def speed_cap(self, s: float, t_ns: int, v: float | None = None) -> float:
+        """m/s the expert allows itself at route arc length ``s`` (m) at ``t_ns`` with the robot at ``v``
+        m/s (None: moving): the nominal speed, or less where someone is or will be in the way ahead."""
         scene = self.route.scene
         if not scene.pedestrians:
             return self.speed
         path = self.path
         lo = int(np.searchsorted(path.s, s))
         cap = self.speed
+        people_at = self._people_ahead(t_ns)
+        # nearer than this along the path, someone in the way walks into the robot's side: going on helps,
+        # unless (observed foresight) the robot is too slow to get away
+        slow = self.foresight == "observed" and v is not None and v < SLOW_V
+        body = SLOW_BODY_M if slow else BODY_M
         for tau in LOOK_AHEAD_S:
             reach = s + self.speed * tau + REACH_M
             hi = int(np.searchsorted(path.s, reach))
             if hi <= lo:
                 continue
             pts = path.xy[lo:hi]
-            peds = scene.pedestrian_states(int(t_ns) + int(tau * 1e9))[:, :2]
+            peds = people_at(tau)
             d2 = np.sum((peds[:, None, :] - pts[None, :, :]) ** 2, axis=-1)  # (P, n)
             near = np.argmin(d2, axis=1)
             gaps = path.s[lo + near] - s
-            inside = (d2[np.arange(len(peds)), near] < CORRIDOR_M**2) & (gaps >= BODY_M)
+            inside = (d2[np.arange(len(peds)), near] < CORRIDOR_M**2) & (gaps >= body)
             if not inside.any():
                 continue
             gap = float(gaps[inside].min())
@@ -97,7 +144,7 @@ class ExpertDriver:
         kept in ``last_cap``."""
         i = self.path.project(st.x, st.y, near)
         s0 = float(self.path.s[i])
-        v = self.last_cap = self.speed_cap(s0, t_ns)
+        v = self.last_cap = self.speed_cap(s0, t_ns, st.v)
         return self.path.plan_ahead(st.x, st.y, st.yaw, s0, v, LABEL_STEPS, PLAN_DT), i
 
     def label(self, st: RobotState, t_ns: int, near: int | None = None) -> np.ndarray:
@@ -125,4 +172,4 @@ class ExpertDriver:
         return np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi], -1).astype(np.float32)
 
 
-__all__ = ["CORRIDOR_M", "LABEL_STEPS", "ExpertDriver", "STOP_SHORT_M"]
+__all__ = ["CORRIDOR_M", "FORESIGHTS", "LABEL_STEPS", "ExpertDriver", "STOP_SHORT_M"]

@@ -17,7 +17,10 @@ policy drives throughout). ``expert_yields``: the expert also drives every step
 where it yields to someone (its label slows for a person within 2 s), as a
 safety driver who takes over to let people pass would (HG-DAgger's gating), so
 the drives hold the states of waiting for someone and of setting off again,
-which a policy that never stops does not reach.
+which a policy that never stops does not reach. ``expert_foresight``: what
+the expert knows of the people (:mod:`.expert`): their true future
+(``"truth"``), or only how they move now (``"observed"``), so that its decision
+to yield is one the policy could make from what it sees.
 
 Layout of ``OUT``::
 
@@ -54,7 +57,7 @@ import numpy as np
 import polars as pl
 
 from mimic_core.errors import ConfigError, MimicError
-from mimic_core.eval.closed_loop.expert import ExpertDriver
+from mimic_core.eval.closed_loop.expert import FORESIGHTS, ExpertDriver
 from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
@@ -73,7 +76,8 @@ JPEG_QUALITY = 95
 class CollectConfig:
     """What :func:`collect_online` drives: ``routes`` routes of ``length`` of route seed ``seed`` with
     pedestrians, rendered at ``size``; ``beta``: the expert's share of the steps driven; ``expert_yields``:
-    the expert drives the steps where it yields too (see the module docstring)."""
+    the expert drives the steps where it yields too; ``expert_foresight``: what the expert knows of the
+    people, ``"truth"`` or ``"observed"`` (see the module docstring)."""
 
     routes: int = 40
     length: str = "short"
@@ -82,17 +86,26 @@ class CollectConfig:
     beta: float = 0.0
     threads: int = 1
     expert_yields: bool = False
+    expert_foresight: str = "truth"
 
     def __post_init__(self) -> None:
         check_suite(self.routes, self.length, self.seed, "collect-online")
         if not 0.0 <= float(self.beta) <= 1.0:
             raise ConfigError(f"collect-online: beta must be in [0, 1], got {self.beta!r}")
+        if self.expert_foresight not in FORESIGHTS:
+            raise ConfigError(
+                f"collect-online: expert foresight must be one of {', '.join(FORESIGHTS)}, "
+                f"got {self.expert_foresight!r}"
+            )
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["size"] = list(self.size)
+        # left out at their defaults, as collections made before they existed recorded their settings
         if not self.expert_yields:
-            del d["expert_yields"]  # as collections made before it existed recorded their settings
+            del d["expert_yields"]
+        if self.expert_foresight == "truth":
+            del d["expert_foresight"]
         return d
 
 
@@ -105,7 +118,14 @@ class RelabellingPolicy:
 
     needs_image = True
 
-    def __init__(self, policy: ClosedLoopPolicy, beta: float = 0.0, seed: int = 0, expert_yields: bool = False):
+    def __init__(
+        self,
+        policy: ClosedLoopPolicy,
+        beta: float = 0.0,
+        seed: int = 0,
+        expert_yields: bool = False,
+        expert_foresight: str = "truth",
+    ):
         if not policy.needs_image or policy.image_size is None:
             raise ConfigError(
                 f"collect-online: {policy.name} reads no camera image; online corrections are for a trained policy"
@@ -115,6 +135,7 @@ class RelabellingPolicy:
         self.image_size = int(policy.image_size)
         self.beta = float(beta)
         self.expert_yields = bool(expert_yields)
+        self.expert_foresight = expert_foresight
         self.rng = np.random.default_rng(seed)
         self.expert: ExpertDriver | None = None
         self.segment = -1
@@ -123,7 +144,7 @@ class RelabellingPolicy:
     def reset(self, route: Route | None = None) -> None:
         self.policy.reset(route)
         if route is not None:
-            self.expert = ExpertDriver(route)
+            self.expert = ExpertDriver(route, foresight=self.expert_foresight)
         self.segment += 1
 
     def step(
@@ -166,7 +187,13 @@ def _collect_route(job: _RouteJob) -> dict:
     """Drive one route with the relabelling wrapper; write its steps; its index rows and outcome."""
     cfg = job.cfg
     policy = make_policy(job.policy, threads=cfg.threads)
-    wrapper = RelabellingPolicy(policy, cfg.beta, seed=cfg.seed * 100_003 + job.index, expert_yields=cfg.expert_yields)
+    wrapper = RelabellingPolicy(
+        policy,
+        cfg.beta,
+        seed=cfg.seed * 100_003 + job.index,
+        expert_yields=cfg.expert_yields,
+        expert_foresight=cfg.expert_foresight,
+    )
     route = suite_route(cfg.seed, job.index, cfg.length, pedestrians=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

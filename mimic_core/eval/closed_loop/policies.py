@@ -21,8 +21,10 @@ the analytic baselines ``cv`` and ``goal-line`` (:mod:`mimic_core.eval.baselines
 from the robot's own speed and yaw rate);
 and the test policies ``oracle`` (follows the route's safe path at the
 nominal speed), ``expert`` (the privileged expert of :mod:`.expert`: the oracle's
-path, yielding to people it sees ahead in the scene), ``straight`` (straight ahead at the nominal speed whatever the
-route) and ``stationary`` (stays put).
+path, yielding to people it sees ahead in the scene, knowing their true future),
+``expert-observed`` (the same expert knowing only how people move now: the
+labeller of ``collect-online --expert-foresight observed``), ``straight``
+(straight ahead at the nominal speed whatever the route) and ``stationary`` (stays put).
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from mimic_core.eval.mode_rank import best_mode
 
 STEPS = 40
 STEP_S = 0.2
-BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "straight", "stationary")
+BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "expert-observed", "straight", "stationary")
 #: the heads a trained policy's speed can come from (``speed_head``): 1, 2 and 4 s
 SPEED_HEADS = ("I", "S", "M")
 #: the plan step 2 s ahead (0.2 s steps): where :func:`cautious` compares how far the modes go
@@ -282,15 +284,18 @@ class ExpertPolicy(_NoImage):
 
     name = "expert"
 
-    def __init__(self, speed: float = NOMINAL_SPEED):
+    def __init__(self, speed: float = NOMINAL_SPEED, foresight: str = "truth"):
         self.speed = float(speed)
+        self.foresight = foresight
+        if foresight != "truth":
+            self.name = f"expert-{foresight}"
         self.route: Route | None = None
         self._expert: ExpertDriver | None = None
         self._near: int | None = None
 
     def reset(self, route: Route | None = None) -> None:
         self.route = route
-        self._expert = None if route is None else ExpertDriver(route, self.speed)
+        self._expert = None if route is None else ExpertDriver(route, self.speed, self.foresight)
         self._near = None
 
     def step(
@@ -316,6 +321,7 @@ def make_policy(
         "goal-line": GoalLinePolicy,
         "oracle": OraclePolicy,
         "expert": ExpertPolicy,
+        "expert-observed": lambda: ExpertPolicy(foresight="observed"),
         "straight": StraightPolicy,
         "stationary": StationaryPolicy,
     }
