@@ -59,3 +59,5 @@ def test_usage_errors_and_a_bad_run_dir(capsys, tmp_path):
     assert rc == 1
     assert_one_line_error(err, missing)
     assert not (tmp_path / "y" / "collect.json").exists()
+    rc, _out, err = run(capsys, "collect-online", "x", "--expert-foresight", "psychic", "--out", tmp_path / "z")
+    assert rc != 0 and "foresight must be one of truth, observed" in err and len(err.strip().splitlines()) == 1

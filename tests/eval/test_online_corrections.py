@@ -70,6 +70,78 @@ def test_label_from_a_drifted_state_leads_back_to_the_safe_path():
     assert float(np.sum(step)) > 6.0  # it drives on at about the cruise speed
 
 
+def _along_path(r, i: int, ahead: float, side: float) -> np.ndarray:
+    """The world point ``ahead`` m along the route's path from point ``i`` and ``side`` m to its left."""
+    j = int(np.searchsorted(r.path.s, r.path.s[i] + ahead))
+    yaw = float(r.path.yaw[j])
+    return r.path.xy[j] + side * np.array([-math.sin(yaw), math.cos(yaw)])
+
+
+def _capped(r, foresight: str, st: RobotState) -> bool:
+    """Whether the expert of that foresight slows below its cruise speed at ``st`` at the scene's start."""
+    expert = ExpertDriver(r, foresight=foresight)
+    expert.plan(st, int(r.scene.t0_ns))
+    return expert.last_cap < expert.speed
+
+
+def test_the_observed_expert_yields_on_how_people_move_now_not_on_their_future():
+    """Someone walking along the yard side, 1.8 m off the path, who will turn across it in 1.5 s: the
+    truth expert slows already, the observed one (seeing a person walking parallel) does not; once they
+    walk towards the path, both do."""
+    r = make_route(0, 1, "short")
+    i = 30
+    st = RobotState(*r.path.xy[i], float(r.path.yaw[i]), v=1.2)
+    turn, curb = _along_path(r, i, 3.5, 1.8), _along_path(r, i, 3.5, -1.6)
+    start = turn - 1.5 * 1.2 * np.array([math.cos(r.path.yaw[i]), math.sin(r.path.yaw[i])])
+    r.scene.pedestrians = [Pedestrian(path=[start, turn, curb], speed=1.2, phase=0.0, kind="across")]
+    assert _capped(r, "truth", st) and not _capped(r, "observed", st)
+    r.scene.pedestrians = [Pedestrian(path=[start, turn, curb], speed=1.2, phase=1.5 * 1.2 + 0.3, kind="across")]
+    assert _capped(r, "truth", st) and _capped(r, "observed", st)
+
+
+def test_the_observed_expert_reckons_with_someone_turning_back():
+    """Someone who has just crossed the path 3 m ahead and walks on away from it, never to return: the
+    truth expert goes on, the observed one (who cannot know they will not come back) slows."""
+    r = make_route(0, 1, "short")
+    i = 30
+    st = RobotState(*r.path.xy[i], float(r.path.yaw[i]), v=1.2)
+    near, far = _along_path(r, i, 3.0, -0.7), _along_path(r, i, 3.0, -30.0)
+    r.scene.pedestrians = [Pedestrian(path=[near, far], speed=1.2, phase=0.0, kind="across")]
+    assert not _capped(r, "truth", st) and _capped(r, "observed", st)
+
+
+def test_a_standing_robot_with_observed_foresight_does_not_set_off_into_someone_close_ahead():
+    """Someone crossing 0.5 m in front of a robot at rest: the truth expert goes on (out of the way of a
+    person who would walk into its side, as a moving robot can), the observed one at rest waits."""
+    r = make_route(0, 1, "short")
+    i = 30
+    a, b = _along_path(r, i, 0.5, 1.0), _along_path(r, i, 0.5, -1.0)
+    r.scene.pedestrians = [Pedestrian(path=[a, b], speed=1.0, phase=1.0, kind="across")]
+    at_rest = RobotState(*r.path.xy[i], float(r.path.yaw[i]), v=0.0)
+    assert not _capped(r, "truth", at_rest) and _capped(r, "observed", at_rest)
+    moving = RobotState(*r.path.xy[i], float(r.path.yaw[i]), v=1.0)
+    assert not _capped(r, "observed", moving)
+
+
+def test_the_observed_expert_reaches_the_goals_of_seeded_routes_with_crossing_people():
+    routes = [suite_route(7, i, "short", pedestrians=True) for i in range(8)]
+    results = [run_route(make_policy("expert-observed"), r) for r in routes]
+    assert sum(r.outcome == "reached" for r in results) >= 7, [(r.outcome, r.detail) for r in results]
+    assert summarize(results)["pedestrians_met"] >= 2
+
+
+def test_an_unknown_foresight_is_refused():
+    from mimic_core.errors import ConfigError
+    from mimic_core.eval.closed_loop.online import CollectConfig
+
+    with pytest.raises(ConfigError, match="foresight"):
+        ExpertDriver(make_route(0, 1, "short"), foresight="psychic")
+    with pytest.raises(ConfigError, match="foresight"):
+        CollectConfig(expert_foresight="psychic")
+    assert "expert_foresight" not in CollectConfig().to_dict()  # collections made before it are reused
+    assert CollectConfig(expert_foresight="observed").to_dict()["expert_foresight"] == "observed"
+
+
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
     from mimic_core.model import PRESETS, MimicPolicy
