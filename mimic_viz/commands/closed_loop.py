@@ -14,13 +14,13 @@ def register(app: typer.Typer) -> None:
     app.command(
         "closed-loop",
         help="Closed-loop evaluation in the simulated world: the policy (a run or checkpoint directory, or cv, "
-        "goal-line, oracle, expert, straight, stationary) drives the simulated robot along N seeded routes, each frame "
-        "rendered from where its actions took it; writes OUT/table.md and OUT/results.json (goal-reaching rate, "
-        "pedestrian-avoidance rate, SPL, interventions per route, outcomes), and with --save-logs every drive "
-        "as OUT/logs/route_NNN.mcap (with each frame's depth and semantics, so mimic index measures and tags it and "
-        "mimic query FLEET true --closed-loop gives the failures per tag). With --failures DIR, for every route "
-        "not reached a bird's-eye figure DIR/route_NNN.png and a Rerun recording DIR/route_NNN.rrd (its log is "
-        "kept under OUT/logs/).\n\n"
+        "goal-line, oracle, expert, expert-observed, straight, stationary) drives the simulated robot along N seeded "
+        "routes, each frame rendered from where its actions took it; writes OUT/table.md and OUT/results.json "
+        "(goal-reaching rate, pedestrian-avoidance rate, SPL, interventions per route, outcomes), and with "
+        "--save-logs every drive as OUT/logs/route_NNN.mcap (with each frame's depth and semantics, so mimic "
+        "index measures and tags it and mimic query FLEET true --closed-loop gives the failures per tag). With "
+        "--failures DIR, for every route not reached a bird's-eye figure DIR/route_NNN.png and a Rerun recording "
+        "DIR/route_NNN.rrd (its log is kept under OUT/logs/).\n\n"
         "Example: mimic closed-loop goal-line --routes 5 --length short --seed 0 --pedestrians --out runs/closed_loop "
         "--failures runs/closed_loop/failures",
     )(closed_loop)
@@ -30,7 +30,7 @@ def closed_loop(
     policy: str = typer.Argument(
         ...,
         metavar="RUN_DIR_OR_BASELINE",
-        help="A run or checkpoint directory, or cv, goal-line, oracle, expert, straight, stationary.",
+        help="A run or checkpoint directory, or cv, goal-line, oracle, expert, expert-observed, straight, stationary.",
     ),
     routes: int = typer.Option(20, "--routes", min=1, help="Number of routes."),
     length: str = typer.Option("short", "--length", help="short (~20 m, a turn or a crossing) or long (~400 m)."),
