@@ -141,6 +141,13 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         _online_variant(
             "MIMIC + online corrections, observed expert (privileged)", "online-obs", "corrective", OBSERVED_EXPERT
         ),
+        # and that expert driving where it yields: waiting and setting off when what it sees says so
+        _online_variant(
+            "MIMIC + online corrections, observed expert yields (privileged)",
+            "online-obs-ey",
+            "corrective",
+            {**OBSERVED_EXPERT, **EXPERT_YIELDS},
+        ),
     ),
 }
 

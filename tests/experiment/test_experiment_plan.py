@@ -97,7 +97,9 @@ def test_an_online_rows_collection_settings_are_valid_and_name_its_runs():
     assert run_name(online, sc, data)[-8:] != run_name(ey, sc, data)[-8:]  # the settings' digests differ
     obs = rows["online-obs"]
     assert obs.collect == {"expert_foresight": "observed"} and obs.online_from == "corrective" and obs.optional
-    assert len({run_name(v, sc, data) for v in (online, ey, obs)}) == 3
+    both_obs = rows["online-obs-ey"]
+    assert both_obs.collect == {**obs.collect, **ey.collect} and both_obs.online_from == "corrective"
+    assert len({run_name(v, sc, data) for v in (online, ey, obs, both_obs)}) == 4
     assert "expert_yields" not in CollectConfig().to_dict()  # collections made before it are reused
     assert CollectConfig(expert_yields=True).to_dict()["expert_yields"] is True
 
