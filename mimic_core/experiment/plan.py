@@ -141,6 +141,10 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         _online_variant(
             "MIMIC + online corrections, observed expert (privileged)", "online-obs", "corrective", OBSERVED_EXPERT
         ),
+        # the released recipe with twice the routes a round: twice the crossing people met (about 13 per 40 routes)
+        _online_variant(
+            "MIMIC + online corrections, 80 routes a round (privileged)", "online-r80", "corrective", {"routes": 80}
+        ),
         # and that expert driving where it yields: waiting and setting off when what it sees says so
         _online_variant(
             "MIMIC + online corrections, observed expert yields (privileged)",

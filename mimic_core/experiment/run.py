@@ -270,7 +270,10 @@ def collect_round(
     if ckpt is None:
         raise ConfigError(f"{run_dir}: {name} has no checkpoint to collect with")
     size = (int(sc.size[0]), int(sc.size[1]))
-    cfg = CollectConfig(routes=sc.online_routes, seed=int(route_seed), size=size, threads=1, **(collect or {}))
+    # the row's settings win over the scale's (an online row may drive more routes a round)
+    cfg = CollectConfig(
+        **{"routes": sc.online_routes, "seed": int(route_seed), "size": size, "threads": 1, **(collect or {})}
+    )
     doc_path = target / "collect.json"
     if doc_path.is_file():
         doc = json.loads(doc_path.read_text())
@@ -278,7 +281,7 @@ def collect_round(
             return target
     _say(
         progress,
-        f"collecting online corrections: {name} (seed {seed}) on {sc.online_routes} routes of seed {route_seed}",
+        f"collecting online corrections: {name} (seed {seed}) on {cfg.routes} routes of seed {route_seed}",
     )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
