@@ -99,7 +99,9 @@ def test_an_online_rows_collection_settings_are_valid_and_name_its_runs():
     assert obs.collect == {"expert_foresight": "observed"} and obs.online_from == "corrective" and obs.optional
     both_obs = rows["online-obs-ey"]
     assert both_obs.collect == {**obs.collect, **ey.collect} and both_obs.online_from == "corrective"
-    assert len({run_name(v, sc, data) for v in (online, ey, obs, both_obs)}) == 4
+    more = rows["online-r80"]
+    assert CollectConfig(**{"routes": sc.online_routes, **more.collect}).routes == 80 != sc.online_routes
+    assert len({run_name(v, sc, data) for v in (online, ey, obs, both_obs, more)}) == 5
     assert "expert_yields" not in CollectConfig().to_dict()  # collections made before it are reused
     assert CollectConfig(expert_yields=True).to_dict()["expert_yields"] is True
 
