@@ -12,6 +12,15 @@ def test_help_shows_a_valid_example(capsys):
     check_help_and_example(capsys, "closed-loop")
 
 
+def test_help_names_every_built_in_policy(capsys):
+    """The help lists the built-in policies by hand (importing them would slow every command's start)."""
+    from mimic_core.eval.closed_loop import BUILTIN_POLICIES
+
+    rc, out, _err = run(capsys, "closed-loop", "--help")
+    listed = " ".join(out.split())
+    assert rc == 0 and all(f"{name}," in listed or f"{name})" in listed for name in BUILTIN_POLICIES), listed
+
+
 def test_oracle_table_results_and_logs(capsys, tmp_path):
     from mimic_core.eval.closed_loop.logs import read_outcome
     from mimic_core.io import open_log

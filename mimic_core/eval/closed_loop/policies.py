@@ -46,7 +46,6 @@ from mimic_core.eval.mode_rank import best_mode
 
 STEPS = 40
 STEP_S = 0.2
-BUILTIN_POLICIES = ("cv", "goal-line", "oracle", "expert", "expert-observed", "straight", "stationary")
 #: the heads a trained policy's speed can come from (``speed_head``): 1, 2 and 4 s
 SPEED_HEADS = ("I", "S", "M")
 #: the plan step 2 s ahead (0.2 s steps): where :func:`cautious` compares how far the modes go
@@ -308,6 +307,19 @@ class ExpertPolicy(_NoImage):
         return plan[None], np.ones(1)
 
 
+#: the built-in policies by name (``make_policy``'s specs besides a run or checkpoint directory)
+_BUILTINS: dict[str, Callable[[], ClosedLoopPolicy]] = {
+    "cv": ConstantVelocityPolicy,
+    "goal-line": GoalLinePolicy,
+    "oracle": OraclePolicy,
+    "expert": ExpertPolicy,
+    "expert-observed": lambda: ExpertPolicy(foresight="observed"),
+    "straight": StraightPolicy,
+    "stationary": StationaryPolicy,
+}
+BUILTIN_POLICIES = tuple(_BUILTINS)
+
+
 def make_policy(
     spec: str | os.PathLike[str],
     threads: int | None = None,
@@ -316,21 +328,12 @@ def make_policy(
 ) -> ClosedLoopPolicy:
     """The policy named ``spec``: one of ``BUILTIN_POLICIES`` or a run / checkpoint directory (``speed_head``,
     ``caution``: see :class:`CheckpointPolicy`; refused for a built-in policy)."""
-    table: dict[str, Callable[[], ClosedLoopPolicy]] = {
-        "cv": ConstantVelocityPolicy,
-        "goal-line": GoalLinePolicy,
-        "oracle": OraclePolicy,
-        "expert": ExpertPolicy,
-        "expert-observed": lambda: ExpertPolicy(foresight="observed"),
-        "straight": StraightPolicy,
-        "stationary": StationaryPolicy,
-    }
-    if str(spec) in table:
+    if str(spec) in _BUILTINS:
         if speed_head is not None:
             raise ConfigError(f"{spec}: --speed-from is for a trained policy, {spec} has no heads")
         if caution is not None:
             raise ConfigError(f"{spec}: --cautious is for a trained policy, {spec} has one mode")
-        return table[str(spec)]()
+        return _BUILTINS[str(spec)]()
     return CheckpointPolicy(spec, threads=threads, speed_head=speed_head, caution=caution)
 
 
