@@ -64,6 +64,7 @@ HISTORY_GRID = {"coarse_grid": 4}  # the cpu-small-hg preset's change
 NARROW_HISTORY_GRID = {"coarse_grid": 4, "coarse_grid_channels": 8}  # the cpu-small-hg8 preset's change
 EXPERT_YIELDS = {"expert_yields": True}  # collect-online --expert-yields
 OBSERVED_EXPERT = {"expert_foresight": "observed"}  # collect-online --expert-foresight observed
+EVERY_ROUTE_CROSSED = {"crossing_share": 1.0}  # collect-online --crossing-share 1: twice the crossers met
 
 
 def _online_variant(name: str, key: str, base: str, collect: dict | None = None, model: dict | None = None) -> Variant:
@@ -144,6 +145,20 @@ EXPERIMENTS: dict[str, tuple[Variant, ...]] = {
         # the released recipe with twice the routes a round: twice the crossing people met (about 13 per 40 routes)
         _online_variant(
             "MIMIC + online corrections, 80 routes a round (privileged)", "online-r80", "corrective", {"routes": 80}
+        ),
+        # the released recipe with someone crossing on every collection route (half of them by default)
+        _online_variant(
+            "MIMIC + online corrections, a crosser on every route (privileged)",
+            "online-x",
+            "corrective",
+            EVERY_ROUTE_CROSSED,
+        ),
+        # and labelled by the observed expert
+        _online_variant(
+            "MIMIC + online corrections, observed expert, a crosser on every route (privileged)",
+            "online-obs-x",
+            "corrective",
+            {**OBSERVED_EXPERT, **EVERY_ROUTE_CROSSED},
         ),
         # and that expert driving where it yields: waiting and setting off when what it sees says so
         _online_variant(

@@ -44,6 +44,12 @@ def collect_online_cmd(
         help="What the expert knows of the people: truth (their true future) or observed (only how they move "
         "now, going on or turning back), so that its choice to yield is one the policy could make from what it sees.",
     ),
+    crossing_share: float = typer.Option(
+        0.5,
+        "--crossing-share",
+        help="Share of the short routes with someone crossing the robot's path (the closed-loop suites' 0.5; "
+        "1 meets twice the crossers in the same drives).",
+    ),
     size: str = typer.Option("480x270", "--size", help="Rendered camera size WIDTHxHEIGHT."),
     workers: int = typer.Option(1, "--workers", min=1, help="Routes driven at once (processes)."),
     threads: int = typer.Option(1, "--threads", min=1, help="Torch threads per process."),
@@ -64,6 +70,7 @@ def collect_online_cmd(
         threads=threads,
         expert_yields=expert_yields,
         expert_foresight=expert_foresight,
+        crossing_share=crossing_share,
     )
     with progress_display(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True

@@ -142,6 +142,25 @@ def test_an_unknown_foresight_is_refused():
     assert CollectConfig(expert_foresight="observed").to_dict()["expert_foresight"] == "observed"
 
 
+def test_a_higher_crossing_share_adds_crossers_and_keeps_the_default_worlds_ones():
+    from mimic_core.errors import ConfigError
+    from mimic_core.eval.closed_loop.online import CollectConfig
+
+    half = [suite_route(500, i, "short", pedestrians=True) for i in range(12)]
+    every = [suite_route(500, i, "short", pedestrians=True, crossing_share=1.0) for i in range(12)]
+    none = [suite_route(500, i, "short", pedestrians=True, crossing_share=0.0) for i in range(12)]
+    assert sum(len(r.crossing_pedestrians) for r in none) == 0
+    assert sum(len(r.crossing_pedestrians) for r in every) > sum(len(r.crossing_pedestrians) for r in half) > 0
+    for a, b in zip(half, every):
+        if a.crossing_pedestrians:  # the default world's crosser is still there, on the same path
+            (i, s), (j, t) = a.crossing_pedestrians[0], b.crossing_pedestrians[0]
+            assert s == t and np.array_equal(a.scene.pedestrians[i].path, b.scene.pedestrians[j].path)
+    with pytest.raises(ConfigError, match="crossing share"):
+        CollectConfig(crossing_share=1.5)
+    assert "crossing_share" not in CollectConfig().to_dict()  # collections made before it are reused
+    assert CollectConfig(crossing_share=1.0).to_dict()["crossing_share"] == 1.0
+
+
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
     from mimic_core.model import PRESETS, MimicPolicy

@@ -101,7 +101,9 @@ def test_an_online_rows_collection_settings_are_valid_and_name_its_runs():
     assert both_obs.collect == {**obs.collect, **ey.collect} and both_obs.online_from == "corrective"
     more = rows["online-r80"]
     assert CollectConfig(**{"routes": sc.online_routes, **more.collect}).routes == 80 != sc.online_routes
-    assert len({run_name(v, sc, data) for v in (online, ey, obs, both_obs, more)}) == 5
+    crossed, obs_crossed = rows["online-x"], rows["online-obs-x"]
+    assert crossed.collect == {"crossing_share": 1.0} and obs_crossed.collect == {**obs.collect, **crossed.collect}
+    assert len({run_name(v, sc, data) for v in (online, ey, obs, both_obs, more, crossed, obs_crossed)}) == 7
     assert "expert_yields" not in CollectConfig().to_dict()  # collections made before it are reused
     assert CollectConfig(expert_yields=True).to_dict()["expert_yields"] is True
 

@@ -20,7 +20,10 @@ the drives hold the states of waiting for someone and of setting off again,
 which a policy that never stops does not reach. ``expert_foresight``: what
 the expert knows of the people (:mod:`.expert`): their true future
 (``"truth"``), or only how they move now (``"observed"``), so that its decision
-to yield is one the policy could make from what it sees.
+to yield is one the policy could make from what it sees. ``crossing_share``:
+the share of the short routes with someone crossing the robot's path (the
+closed-loop suites' half by default; all of them to meet twice the crossers in
+the same drives).
 
 Layout of ``OUT``::
 
@@ -58,6 +61,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.eval.closed_loop.expert import FORESIGHTS, ExpertDriver
+from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE
 from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
@@ -77,7 +81,8 @@ class CollectConfig:
     """What :func:`collect_online` drives: ``routes`` routes of ``length`` of route seed ``seed`` with
     pedestrians, rendered at ``size``; ``beta``: the expert's share of the steps driven; ``expert_yields``:
     the expert drives the steps where it yields too; ``expert_foresight``: what the expert knows of the
-    people, ``"truth"`` or ``"observed"`` (see the module docstring)."""
+    people, ``"truth"`` or ``"observed"``; ``crossing_share``: the share of short routes with a crossing
+    pedestrian (see the module docstring)."""
 
     routes: int = 40
     length: str = "short"
@@ -87,6 +92,7 @@ class CollectConfig:
     threads: int = 1
     expert_yields: bool = False
     expert_foresight: str = "truth"
+    crossing_share: float = CROSSING_SHARE
 
     def __post_init__(self) -> None:
         check_suite(self.routes, self.length, self.seed, "collect-online")
@@ -97,6 +103,8 @@ class CollectConfig:
                 f"collect-online: expert foresight must be one of {', '.join(FORESIGHTS)}, "
                 f"got {self.expert_foresight!r}"
             )
+        if not 0.0 <= float(self.crossing_share) <= 1.0:
+            raise ConfigError(f"collect-online: crossing share must be in [0, 1], got {self.crossing_share!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -106,6 +114,8 @@ class CollectConfig:
             del d["expert_yields"]
         if self.expert_foresight == "truth":
             del d["expert_foresight"]
+        if self.crossing_share == CROSSING_SHARE:
+            del d["crossing_share"]
         return d
 
 
@@ -194,7 +204,7 @@ def _collect_route(job: _RouteJob) -> dict:
         expert_yields=cfg.expert_yields,
         expert_foresight=cfg.expert_foresight,
     )
-    route = suite_route(cfg.seed, job.index, cfg.length, pedestrians=True)
+    route = suite_route(cfg.seed, job.index, cfg.length, pedestrians=True, crossing_share=cfg.crossing_share)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = run_route(wrapper, route, camera=RobotCamera(cfg.size), interventions=True)

@@ -2,8 +2,9 @@
 
 With ``--pedestrians`` a route's world gets, from a seed of its own:
 
-- a *crossing* pedestrian on half of the short routes (and one every
-  ``LONG_CROSSING_EVERY_M`` metres of a long route): someone who walks along
+- a *crossing* pedestrian on half of the short routes (``CROSSING_SHARE``; a
+  collection may ask for more) and one every
+  ``LONG_CROSSING_EVERY_M`` metres of a long route: someone who walks along
   the yard side of the sidewalk, turns and crosses the robot's path to the
   curb, and back (and, much later, again), timed to be on the route's centre line
   when a robot cruising at ``NOMINAL_SPEED`` would get there, never in the
@@ -27,6 +28,8 @@ from mimic_core.sim.scene import Pedestrian
 NOMINAL_SPEED = 1.2
 """m/s: the cruise speed the crossings are timed for (the routes start at it)."""
 LONG_CROSSING_EVERY_M = 60.0
+CROSSING_SHARE = 0.5
+"""The share of short routes with a crossing pedestrian (the closed-loop suites' rule)."""
 MIN_NOTICE_M = 6.0
 """No one crosses the route in its first metres (at 1.2 m/s: 5 s to see them and yield)."""
 _SHIRTS = [(0.55, 0.08, 0.08), (0.08, 0.15, 0.45), (0.75, 0.75, 0.72), (0.15, 0.40, 0.20), (0.70, 0.55, 0.10)]
@@ -112,16 +115,19 @@ def along_pedestrian(route: Route, s0: float, s1: float, k: int, rng: np.random.
     )
 
 
-def add_pedestrians(route: Route, seed: int) -> None:
+def add_pedestrians(route: Route, seed: int, crossing_share: float = CROSSING_SHARE) -> None:
     """Put this route's people into its scene (in place); records the crossing ones on the route
-    as (index into ``scene.pedestrians``, route arc length where they cross)."""
+    as (index into ``scene.pedestrians``, route arc length where they cross).
+
+    ``crossing_share``: the chance that a short route has a crossing pedestrian. The draws are the
+    same whatever it is, so a route with a crosser at the default keeps that crosser at a higher share."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9ED5, route.index]))
     spans = _sidewalk_spans(route)
     peds: list[Pedestrian] = []
     crossing: list[tuple[int, float]] = []
     if spans:
         if route.length_class == "short":
-            targets = [float(rng.uniform(0.35, 0.75)) * route.length] if rng.random() < 0.5 else []
+            targets = [float(rng.uniform(0.35, 0.75)) * route.length] if rng.random() < crossing_share else []
         else:
             targets = list(np.arange(LONG_CROSSING_EVERY_M / 2, route.length - 10.0, LONG_CROSSING_EVERY_M))
         # not in the first MIN_NOTICE_M: a robot must have room to see the person and yield
@@ -150,6 +156,7 @@ def crosses_path(route: Route, ped_index: int, t_ns: int) -> bool:
 
 
 __all__ = [
+    "CROSSING_SHARE",
     "LONG_CROSSING_EVERY_M",
     "MIN_NOTICE_M",
     "NOMINAL_SPEED",

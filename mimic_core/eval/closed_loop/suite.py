@@ -18,7 +18,7 @@ from pathlib import Path
 from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.logs import RouteLog
 from mimic_core.eval.closed_loop.metrics import summarize, table_markdown
-from mimic_core.eval.closed_loop.pedestrians import add_pedestrians
+from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE, add_pedestrians
 from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import LENGTHS, Route, make_route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
@@ -37,12 +37,13 @@ def check_suite(routes: object, length: object, seed: object, what: str) -> None
         raise ConfigError(f"{what}: --seed must be an integer >= 0, got {seed!r}")
 
 
-def suite_route(seed: int, index: int, length: str, pedestrians: bool) -> Route:
+def suite_route(seed: int, index: int, length: str, pedestrians: bool, crossing_share: float = CROSSING_SHARE) -> Route:
     """Route ``index`` of a suite of ``seed``, with its people if ``pedestrians``: the one rule every
-    consumer of a suite (the evaluation, ``mimic distributions``, a release's check) builds routes by."""
+    consumer of a suite (the evaluation, ``mimic distributions``, a release's check) builds routes by.
+    ``crossing_share``: see :func:`~.pedestrians.add_pedestrians` (only collections change it)."""
     route = make_route(seed, index, length)
     if pedestrians:
-        add_pedestrians(route, seed)
+        add_pedestrians(route, seed, crossing_share)
     return route
 
 
