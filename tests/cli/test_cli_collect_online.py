@@ -61,3 +61,5 @@ def test_usage_errors_and_a_bad_run_dir(capsys, tmp_path):
     assert not (tmp_path / "y" / "collect.json").exists()
     rc, _out, err = run(capsys, "collect-online", "x", "--expert-foresight", "psychic", "--out", tmp_path / "z")
     assert rc != 0 and "foresight must be one of truth, observed" in err and len(err.strip().splitlines()) == 1
+    rc, _out, err = run(capsys, "collect-online", "x", "--crossing-share", "2", "--out", tmp_path / "z")
+    assert rc != 0 and "crossing share must be in [0, 1]" in err and len(err.strip().splitlines()) == 1
