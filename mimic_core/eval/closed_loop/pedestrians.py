@@ -119,8 +119,9 @@ def add_pedestrians(route: Route, seed: int, crossing_share: float = CROSSING_SH
     """Put this route's people into its scene (in place); records the crossing ones on the route
     as (index into ``scene.pedestrians``, route arc length where they cross).
 
-    ``crossing_share``: the chance that a short route has a crossing pedestrian. The draws are the
-    same whatever it is, so a route with a crosser at the default keeps that crosser at a higher share."""
+    ``crossing_share``: the chance that a short route has a crossing pedestrian. Each route draws
+    whether it has one first, from the same number, so a route with a crosser at a share keeps that
+    very crosser (and its other people) at every higher share."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x9ED5, route.index]))
     spans = _sidewalk_spans(route)
     peds: list[Pedestrian] = []
