@@ -152,9 +152,11 @@ def test_a_higher_crossing_share_adds_crossers_and_keeps_the_default_worlds_ones
     assert sum(len(r.crossing_pedestrians) for r in none) == 0
     assert sum(len(r.crossing_pedestrians) for r in every) > sum(len(r.crossing_pedestrians) for r in half) > 0
     for a, b in zip(half, every):
-        if a.crossing_pedestrians:  # the default world's crosser is still there, on the same path
-            (i, s), (j, t) = a.crossing_pedestrians[0], b.crossing_pedestrians[0]
-            assert s == t and np.array_equal(a.scene.pedestrians[i].path, b.scene.pedestrians[j].path)
+        if a.crossing_pedestrians:  # the default world's people are all still there, on the same paths
+            assert a.crossing_pedestrians == b.crossing_pedestrians
+            assert len(a.scene.pedestrians) == len(b.scene.pedestrians)
+            for p, q in zip(a.scene.pedestrians, b.scene.pedestrians):
+                assert np.array_equal(p.path, q.path) and p.phase == q.phase
     with pytest.raises(ConfigError, match="crossing share"):
         CollectConfig(crossing_share=1.5)
     assert "crossing_share" not in CollectConfig().to_dict()  # collections made before it are reused
