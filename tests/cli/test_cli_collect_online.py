@@ -12,6 +12,21 @@ def test_help_shows_a_valid_example(capsys):
     check_help_and_example(capsys, "collect-online")
 
 
+def test_the_options_defaults_are_the_collections_defaults():
+    """The command spells its defaults out (for --help); they must stay CollectConfig's, whose defaults
+    are left out of collect.json, so that a plain collection keeps reusing earlier ones."""
+    import inspect
+    from dataclasses import fields
+
+    from mimic_core.eval.closed_loop.online import CollectConfig
+    from mimic_viz.commands.collect_online import collect_online_cmd
+
+    options = inspect.signature(collect_online_cmd).parameters
+    for f in fields(CollectConfig):
+        if f.name in options and f.name != "size":  # size is parsed from WIDTHxHEIGHT
+            assert options[f.name].default.default == f.default, f.name
+
+
 def test_a_run_collects_and_trains_on_its_own_states(capsys, tmp_path, policy_run, policy_catalog):
     out = tmp_path / "online"
     rc, stdout, err = run(
