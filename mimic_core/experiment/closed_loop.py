@@ -55,6 +55,8 @@ class DriveJob:
     folder: str
 
     def settings(self) -> dict:
+        from mimic_core.eval.closed_loop.pedestrians import PEOPLE_VERSION
+
         return {
             "policy": self.policy,
             "checkpoint": self.checkpoint,
@@ -62,6 +64,7 @@ class DriveJob:
             "length": self.length,
             "routes": self.routes,
             "size": list(self.size),
+            "people_version": PEOPLE_VERSION,
         }
 
 

@@ -308,7 +308,10 @@ def variants(experiment: str, optional: bool = True) -> tuple[Variant, ...]:
 
 
 def training_settings(variant: Variant, sc: Scale) -> dict:
-    """What a trained row's run depends on (not max_steps: a longer run resumes a shorter one)."""
+    """What a trained row's run depends on (not max_steps: a longer run resumes a shorter one). An online
+    row's also has the closed loop's ``PEOPLE_VERSION``: its drives meet the routes' people."""
+    from mimic_core.eval.closed_loop.pedestrians import PEOPLE_VERSION
+
     return {
         "preset": sc.preset,
         "model": {**sc.model, **variant.model},
@@ -330,6 +333,7 @@ def training_settings(variant: Variant, sc: Scale) -> dict:
                     "ratio": sc.online_ratio,
                     "lr": sc.online_lr,
                     "size": list(sc.size),
+                    "people_version": PEOPLE_VERSION,
                     **({"collect": dict(sorted(variant.collect.items()))} if variant.collect else {}),
                 }
             }

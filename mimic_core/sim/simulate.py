@@ -45,7 +45,7 @@ from mimic_core.sim.scene import LIGHTINGS, Scene
 from mimic_core.sim.scene_render import SceneRenderer
 from mimic_core.sim.world import generate_scene
 
-SIM_VERSION = "8"
+SIM_VERSION = "9"
 """Part of every log's fingerprint: a log made by an older version is regenerated, not skipped.
 2: the camera mounting is also written as metadata "camera_mount"; 3: the reversing quirk covers
 every frame of the manoeuvre that moves backwards (the braking back to zero included); 4: the
@@ -54,7 +54,8 @@ step aside to keep clear of the robot (:mod:`~mimic_core.sim.clearance`); 7: a r
 ground below the raised plane is drawn on the face it enters (a curb ramp's side and back walls
 included, found by walking the ground raster), not where it crosses that plane; 8: two to four people per
 world walk to and fro across a route leg's sidewalk (yard side to curb), so drives yield to people crossing
-their path as the closed loop's routes ask."""
+their path as the closed loop's routes ask; 9: their walk along the yard side runs along the wall
+where a building fronts the sidewalk (:func:`~mimic_core.sim.crossers.crossing_walk`), not inside it."""
 ENCODINGS = ("protobuf", "ros2")
 START_NS = 1_718_000_000 * 10**9
 """Wall-clock time of the first frame of seed 0 (2024-06-10); each seed (mod 8760) starts an hour later."""

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mimic_core.errors import ConfigError
+from mimic_core.sim.crossers import crossing_walk
 from mimic_core.sim.scene import (
     G_CURB,
     G_DRIVEWAY,
@@ -607,23 +608,16 @@ def _path_crossers(rng, scene: Scene, route: np.ndarray, sw: float, walkable: li
         if k not in walkable or not 3.0 < s - cum[k] < seglen[k] - 3.0:
             continue
         dvec = seg[k] / seglen[k]
-        nrm = np.array([-dvec[1], dvec[0]])
         p = route[k] + dvec * (s - cum[k])
-        probe = sw / 2 + 2.5
-        left = scene.ground_height(*(p + nrm * probe)) > 0
-        right = scene.ground_height(*(p - nrm * probe)) > 0
-        side = 1.0 if left and not right else -1.0 if right and not left else (1.0 if left else -1.0)
-        yard, curb = p + nrm * side * (sw / 2 + 0.4), p - nrm * side * (sw / 2 + 0.5)
         # along the yard side first (the way with more room), then across to the curb and back
         room_ahead, room_behind = seglen[k] - (s - cum[k]), s - cum[k]
         lead = float(np.clip(rng.uniform(5.0, 15.0), 2.0, max(room_ahead, room_behind) - 1.0))
-        start = yard + dvec * (lead if room_ahead >= room_behind else -lead)
-        path = [start, yard, curb]
+        path, _ = crossing_walk(scene, p, dvec, sw, lead if room_ahead >= room_behind else -lead, curb_step=0.5)
         out.append(
             Pedestrian(
                 path=path,
                 speed=float(rng.uniform(0.9, 1.4)),
-                phase=float(rng.uniform(0, 2 * (lead + np.linalg.norm(yard - curb)))),
+                phase=float(rng.uniform(0, 2 * (lead + np.linalg.norm(path[1] - path[2])))),
                 kind="across_path",
                 **look(),
             )

@@ -61,7 +61,7 @@ import polars as pl
 
 from mimic_core.errors import ConfigError, MimicError
 from mimic_core.eval.closed_loop.expert import FORESIGHTS, ExpertDriver
-from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE
+from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE, PEOPLE_VERSION
 from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import Route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
@@ -116,6 +116,7 @@ class CollectConfig:
             del d["expert_foresight"]
         if self.crossing_share == CROSSING_SHARE:
             del d["crossing_share"]
+        d["people_version"] = PEOPLE_VERSION
         return d
 
 

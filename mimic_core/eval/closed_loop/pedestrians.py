@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from mimic_core.eval.closed_loop.routes import Route
+from mimic_core.sim.crossers import crossing_walk
 from mimic_core.sim.scene import Pedestrian
 
 NOMINAL_SPEED = 1.2
@@ -30,6 +31,11 @@ NOMINAL_SPEED = 1.2
 LONG_CROSSING_EVERY_M = 60.0
 CROSSING_SHARE = 0.5
 """The share of short routes with a crossing pedestrian (the closed-loop suites' rule)."""
+PEOPLE_VERSION = 2
+"""Part of every closed-loop result's and collection's settings, so results and drives made with older
+people are not reused. 2: a crosser's walk along the yard side runs along the wall where the yard is
+built up (:func:`~mimic_core.sim.crossers.crossing_walk`); before, it ran inside the building, and
+the person stepped out of the wall in front of the robot."""
 MIN_NOTICE_M = 6.0
 """No one crosses the route in its first metres (at 1.2 m/s: 5 s to see them and yield)."""
 _SHIRTS = [(0.55, 0.08, 0.08), (0.08, 0.15, 0.45), (0.75, 0.75, 0.72), (0.15, 0.40, 0.20), (0.70, 0.55, 0.10)]
@@ -68,33 +74,23 @@ def _frame_at(route: Route, s: float, k: int) -> tuple[np.ndarray, np.ndarray, n
     return p, t, np.array([-t[1], t[0]])
 
 
-def _yard_side(route: Route, p: np.ndarray, n: np.ndarray, sw: float) -> float:
-    """+1 if the yard (away from the road) is to the left of the route at ``p``, else -1."""
-    probe = sw / 2 + 2.5
-    left = route.scene.ground_height(*(p + n * probe)) > 0
-    right = route.scene.ground_height(*(p - n * probe)) > 0
-    return 1.0 if left and not right else -1.0 if right and not left else (1.0 if left else -1.0)
-
-
 def crossing_pedestrian(
     route: Route, s_cross: float, k: int, span: tuple[float, float], rng: np.random.Generator, eta_s: float
 ) -> Pedestrian:
-    """Someone walking along the yard side of the leg, then across the route at ``s_cross``,
-    reaching the centre line ``eta_s`` seconds after the route's start.
+    """Someone walking along the yard side of the leg (:func:`~mimic_core.sim.crossers.crossing_walk`),
+    then across the route at ``s_cross``, reaching the centre line ``eta_s`` seconds after the route's start.
 
     The walk along the yard side stays on the leg ``span`` (route arc lengths),
     going the way with more room, so it never cuts across another leg."""
     sw = float(route.scene.layout["sidewalk_w"])
-    p, t, n = _frame_at(route, s_cross, k)
-    side = _yard_side(route, p, n, sw)
-    yard, curb = p + n * side * (sw / 2 + 0.4), p - n * side * (sw / 2 + 0.6)
+    p, t, _ = _frame_at(route, s_cross, k)
     ahead, behind = span[1] - s_cross, s_cross - span[0]
     direction = 1.0 if ahead >= behind else -1.0
     lead = float(np.clip(max(ahead, behind), 2.0, 20.0))
-    path = np.stack([yard + t * direction * lead, yard, curb])
+    path, yard_off = crossing_walk(route.scene, p, t, sw, direction * lead, curb_step=0.6)
     speed = float(rng.uniform(1.0, 1.4))
-    to_centre = lead + sw / 2 + 0.4
-    period = 2.0 * (lead + sw + 1.0)
+    to_centre = lead + yard_off
+    period = 2.0 * float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     phase = (to_centre - speed * eta_s) % period
     return Pedestrian(path=path, speed=speed, phase=float(phase), kind="across", **_look(rng))
 
@@ -161,6 +157,7 @@ __all__ = [
     "LONG_CROSSING_EVERY_M",
     "MIN_NOTICE_M",
     "NOMINAL_SPEED",
+    "PEOPLE_VERSION",
     "add_pedestrians",
     "along_pedestrian",
     "crossing_pedestrian",

@@ -18,7 +18,7 @@ from pathlib import Path
 from mimic_core.errors import ConfigError
 from mimic_core.eval.closed_loop.logs import RouteLog
 from mimic_core.eval.closed_loop.metrics import summarize, table_markdown
-from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE, add_pedestrians
+from mimic_core.eval.closed_loop.pedestrians import CROSSING_SHARE, PEOPLE_VERSION, add_pedestrians
 from mimic_core.eval.closed_loop.policies import ClosedLoopPolicy, make_policy
 from mimic_core.eval.closed_loop.routes import LENGTHS, Route, make_route
 from mimic_core.eval.closed_loop.runner import DEFAULT_RENDER_SIZE, RobotCamera, run_route
@@ -92,6 +92,7 @@ def evaluate(
         "length": length,
         "seed": seed,
         "pedestrians": bool(pedestrians),
+        "people_version": PEOPLE_VERSION if pedestrians else None,
         "render_size": f"{size[0]}x{size[1]}",
         "policy_image_size": policy.image_size,
         "speed_head": speed_head,
