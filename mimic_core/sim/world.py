@@ -597,7 +597,8 @@ def _pedestrians(rng, scene: Scene, route: np.ndarray, sw: float, n: int | None)
 def _path_crossers(rng, scene: Scene, route: np.ndarray, sw: float, walkable: list, look) -> list:
     """People who walk to and fro across the sidewalk of a route leg, between the yard side and the curb
     (one per 30 m on average, up to 6 per world, on the first half of the route, which a log's drive
-    covers): the robot meets them crossing its path and must yield, as in the closed loop."""
+    covers): the robot meets them crossing its path and must yield, as in the closed loop. Where a
+    building fronts the sidewalk they walk along its wall (:func:`~mimic_core.sim.crossers.crossing_walk`)."""
     seg = np.diff(route, axis=0)
     seglen = np.linalg.norm(seg, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seglen)])

@@ -135,8 +135,10 @@ def test_config_validates():
 
 def test_the_driver_yields_to_people_crossing_its_path():
     """Worlds have people who walk across a route leg's sidewalk; the driver sees them coming (it looks
-    ahead in time) and keeps them clear of its footprint (contact: 0.35 m half length + 0.25 m person
-    radius = 0.6 m between centres) by a margin, before any sidestep of theirs."""
+    ahead in time) and keeps those ahead of it clear of its footprint (contact: 0.35 m half length +
+    0.25 m person radius = 0.6 m between centres) by a margin, before any sidestep of theirs. Someone
+    who walks up beside it from behind and cuts across its back is not one it sees coming: in a log
+    they step aside (:mod:`mimic_core.sim.clearance`)."""
     met = 0
     for seed in (0, 1, 2):
         sc = generate_scene(seed, route_length_m=260)
@@ -146,8 +148,9 @@ def test_the_driver_yields_to_people_crossing_its_path():
         for k in range(0, len(d.t_ns), 2):
             ped = sc.pedestrian_states(int(d.t_ns[k]))[crossers]
             dist = np.hypot(ped[:, 0] - d.x[k], ped[:, 1] - d.y[k])
-            assert dist.min() > 0.7, (seed, k, dist.min())
-            met += int((dist < 3.0).any())
+            ahead = np.cos(d.yaw[k]) * (ped[:, 0] - d.x[k]) + np.sin(d.yaw[k]) * (ped[:, 1] - d.y[k]) > 0.0
+            assert dist[ahead].min(initial=np.inf) > 0.7, (seed, k, dist.min())
+            met += int((dist[ahead] < 3.0).any())
     assert met > 0  # the drives do meet them
 
 
