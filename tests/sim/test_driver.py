@@ -149,7 +149,7 @@ def test_the_driver_yields_to_people_crossing_its_path():
             ped = sc.pedestrian_states(int(d.t_ns[k]))[crossers]
             dist = np.hypot(ped[:, 0] - d.x[k], ped[:, 1] - d.y[k])
             ahead = np.cos(d.yaw[k]) * (ped[:, 0] - d.x[k]) + np.sin(d.yaw[k]) * (ped[:, 1] - d.y[k]) > 0.0
-            assert dist[ahead].min(initial=np.inf) > 0.7, (seed, k, dist.min())
+            assert dist[ahead].min(initial=np.inf) > 0.7, (seed, k, dist[ahead].min(initial=np.inf))
             met += int((dist[ahead] < 3.0).any())
     assert met > 0  # the drives do meet them
 
